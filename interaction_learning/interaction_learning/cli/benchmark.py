@@ -1,0 +1,155 @@
+"""Per-frame latency of PPCA-IM and PM-IM (paper Fig. 6) and PM-IM training time vs hmmlearn.
+
+    ros2 run interaction_learning benchmark [--quick] [--json FILE]
+
+Models are trained once on synthetic 54-D agents (~120 frames per behaviour, the paper's
+operating point) and replicated to 1..12 behaviours: latency depends on the sizes, not on the
+parameter values. Timings are wall-clock per frame on one core (BLAS threads pinned to 1),
+median and p99 over the timed frames.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+
+def _pin_blas_threads():
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def _percentiles(samples):
+    import numpy as np
+    s = np.asarray(samples) * 1e3
+    return float(np.median(s)), float(np.percentile(s, 99))
+
+
+def _time_online(lib, B, repeats):
+    online = lib.online()
+    for b in B[: lib.warmup_frames() + 1]:
+        online.step(b)
+    times = []
+    clock = time.perf_counter
+    for _ in range(repeats):
+        for b in B:
+            t0 = clock()
+            online.step(b)
+            times.append(clock() - t0)
+    return _percentiles(times)
+
+
+def main(argv=None):
+    _pin_blas_threads()
+    import numpy as np
+    from ..library import InteractionLibrary
+    from ..synthetic import demos
+
+    ap = argparse.ArgumentParser(prog="benchmark", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer configurations and frames")
+    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    args = ap.parse_args(argv)
+
+    D = 54
+    data = demos(n_behaviors=1, n_trials=2, seed=args.seed, T=60, da=D, db=D)["b0"]
+    B_test = data[0][1]
+    behaviours = [1, 4, 12] if args.quick else [1, 2, 4, 8, 12]
+    repeats = 1 if args.quick else 3
+    rows = []
+
+    def emit(row):
+        rows.append(row)
+        print("  ".join(f"{row[k]!s:>{w}}" for k, w in COLS), flush=True)
+
+    COLS = [("algorithm", 9), ("path", 10), ("tau", 4), ("states", 6), ("cov", 5),
+            ("behaviors", 9), ("median_ms", 10), ("p99_ms", 9)]
+    print("Per-frame prediction latency (one core), paper Fig. 6 reports ~400 ms for one 60-state PM-IM")
+    print("  ".join(f"{k:>{w}}" for k, w in COLS))
+
+    for tau in (5, 10, 20):
+        base = InteractionLibrary("ppca", tau=tau, n_components=7, random_state=args.seed).fit({"b0": data})
+        for H in behaviours:
+            lib = InteractionLibrary.from_models([f"b{i}" for i in range(H)], base.models_ * H,
+                                                 algorithm="ppca", tau=tau)
+            med, p99 = _time_online(lib, B_test, repeats)
+            emit(dict(algorithm="PPCA-IM", path="posterior", tau=tau, states="-", cov="-",
+                      behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
+        # Paper-faithful: EM over training data + query, a few frames only (it is slow).
+        model = base.models_[0]
+        from ..ppca import TemporalEmbedding
+        Zo = TemporalEmbedding(tau).transform(B_test)[:3]
+        times = []
+        for z in Zo:
+            t0 = time.perf_counter()
+            model.predict_em(z, max_iter=50)
+            times.append(time.perf_counter() - t0)
+        med, p99 = _percentiles(times)
+        emit(dict(algorithm="PPCA-IM", path="paper-EM", tau=tau, states="-", cov="-", behaviors=1,
+                  median_ms=round(med, 2), p99_ms=round(p99, 2)))
+
+    state_grid = [10, 30, 70] if args.quick else [10, 30, 50, 60, 70]
+    for ctype in ("full", "diag"):
+        for N in state_grid:
+            base = InteractionLibrary("pmim", n_states=N, covariance_type=ctype, n_iter=5,
+                                      random_state=args.seed).fit({"b0": data})
+            for H in behaviours:
+                lib = InteractionLibrary.from_models([f"b{i}" for i in range(H)], base.models_ * H,
+                                                     algorithm="pmim", n_states=N,
+                                                     covariance_type=ctype)
+                med, p99 = _time_online(lib, B_test, repeats)
+                emit(dict(algorithm="PM-IM", path="filter", tau="-", states=N, cov=ctype,
+                          behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
+
+    print("\nPM-IM training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
+    train_rows = []
+    from ..pathmap_hmm import PathMapHMM
+    for N, ctype in ((60, "full"), (60, "diag"), (10, "diag"), (5, "full")):
+        t0 = time.perf_counter()
+        m = PathMapHMM(n_states=N, covariance_type=ctype, n_iter=20, tol=-1.0,
+                       random_state=args.seed).fit(data)
+        ours = time.perf_counter() - t0
+        theirs, note = _hmmlearn_fit(data, N, ctype, args.seed)
+        train_rows.append(dict(states=N, cov=ctype, ours_s=round(ours, 3), ours_ll=round(float(m.log_likelihood_[-1]), 1),
+                               hmmlearn_s=theirs, hmmlearn=note))
+        print(f"  states {N:3d} {ctype:4s}: ours {ours:7.3f} s (final log-lik {m.log_likelihood_[-1]:.1f}); "
+              f"hmmlearn {theirs if theirs is not None else '-'} s ({note})", flush=True)
+
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"latency": rows, "training": train_rows}, f, indent=2)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+def _hmmlearn_fit(data, N, ctype, seed):
+    try:
+        import logging
+        import warnings
+        import numpy as np
+        from hmmlearn.hmm import GaussianHMM
+    except ImportError:
+        return None, "hmmlearn not installed"
+    logging.getLogger("hmmlearn").setLevel(logging.CRITICAL)  # it logs per-iteration degeneracy
+    X = np.concatenate([np.concatenate([a, b], axis=1) for a, b in data])
+    lengths = [len(a) for a, _ in data]
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            h = GaussianHMM(n_components=N, covariance_type=ctype, n_iter=20, tol=-1.0,
+                            random_state=seed).fit(X, lengths)
+            score = h.score(X, lengths)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # hmmlearn fails outright at some settings
+            return None, f"failed: {type(exc).__name__}"
+    dt = round(time.perf_counter() - t0, 3)
+    if not np.isfinite(score):
+        return dt, "log-likelihood NaN"
+    return dt, f"log-lik {score:.1f}"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""Train PPCA-IM and PM-IM libraries on synthetic two-agent interactions and evaluate them on
+held-out trials (behaviour recognition and response error); writes the model files.
+
+    ros2 run interaction_learning synthetic_demo [--out DIR] [--seed N]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+
+def main(argv=None):
+    import numpy as np
+    from ..library import InteractionLibrary
+    from ..model_io import load_library, save_library
+    from ..synthetic import demos
+
+    ap = argparse.ArgumentParser(prog="synthetic_demo", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="models", help="folder for the model files (default: models)")
+    ap.add_argument("--behaviors", type=int, default=4, help="number of behaviours (default 4)")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    args = ap.parse_args(argv)
+
+    train = demos(args.behaviors, n_trials=6, seed=args.seed, T=60, da=54, db=54)
+    test = demos(args.behaviors, n_trials=3, seed=args.seed + 1000, T=60, da=54, db=54)
+    names_a = [f"a{i}" for i in range(54)]
+    names_b = [f"b{i}" for i in range(54)]
+    print(f"synthetic demo: {args.behaviors} behaviours x 6 training trials, 3 held-out trials each")
+    for alg, params in (("ppca", dict(tau=10)), ("pmim", dict(n_states=20))):
+        lib = InteractionLibrary(alg, random_state=args.seed, verbose=True, **params).fit(train)
+        path = os.path.join(args.out, f"synthetic_{alg}.npz")
+        save_library(path, lib, names_a, names_b, 10.0, {"source": "synthetic", "seed": args.seed})
+        lib, _ = load_library(path)
+        correct = frames = 0
+        errors = []
+        for k, trials in enumerate(test.values()):
+            for A, B in trials:
+                r = lib.predict(B)
+                w = lib.warmup_frames()
+                active = np.linalg.norm(B[w:], axis=1) > 1.0   # frames where the attack is under way
+                correct += int(np.sum(r["selected"][active] == k))
+                frames += int(active.sum())
+                errors.append(np.sqrt(np.mean((r["mean"] - A[w:]) ** 2)))
+        print(f"{alg}: model {path}; recognition {100.0 * correct / max(frames, 1):.1f} % of attack "
+              f"frames; response RMSE {np.mean(errors):.4f} rad")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

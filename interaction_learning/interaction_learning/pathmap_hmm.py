@@ -1,0 +1,516 @@
+"""PM-IM: the path-map HMM of the paper (section III-B), trained by K-means + Baum-Welch.
+
+Each hidden state s emits two Gaussians, one per agent: p_A(a | s) for the controlled agent and
+p_B(b | s) for the opponent; a and b are conditionally independent given s (paper Fig. 5), so
+training is a standard Gaussian HMM on [a, b] with a block-diagonal covariance per state.
+
+Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-Welch, Rabiner
+[20]) over several sequences. Where the paper is silent:
+
+* Forward-backward uses per-frame scaling with emissions shifted by their per-frame maximum, so
+  sequences of any length never underflow; a step whose scaled mass still underflows falls back
+  to log space for that step.
+* Covariances get ``reg_covar`` added to the diagonal (a floor): at the paper's operating point
+  (55-70 states, ~120 frames, 54-D agents) most states own one or two frames, and an unfloored
+  full covariance is singular (that is where hmmlearn's GaussianHMM returns NaN).
+* A state whose expected occupancy falls below ``min_occupancy`` frames is re-seeded at the
+  training frame the model explains worst, with the global covariance, instead of collapsing.
+* Transitions and start probabilities get a tiny pseudo-count (``transition_floor``) so a
+  re-seeded state stays reachable and log-probabilities stay finite.
+
+At run time only the opponent is observed: ``ForwardFilter`` updates the filtered state
+posterior with p_B alone (one O(N^2) step per frame, causal); the response is the controlled
+agent's emission mean under that posterior (``response="mean"``, continuous), the most likely
+state's mean (``"map"``, the paper's), or ``"map_interp"`` (the two most likely states' means
+weighted by their posterior, the paper's "interpolation"), with a per-joint variance.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import logsumexp
+
+__all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans"]
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+_RESPONSES = ("mean", "map", "map_interp")
+
+
+def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 100) -> np.ndarray:
+    """Lloyd's K-means with k-means++ seeding (deterministic for a given rng). Returns labels."""
+    n = X.shape[0]
+    if k > n:
+        raise ValueError(f"cannot make {k} states from {n} training frames")
+    sq = np.einsum("nd,nd->n", X, X)
+    centers = np.empty((k, X.shape[1]))
+    centers[0] = X[rng.integers(n)]
+    d2 = np.maximum(sq - 2 * X @ centers[0] + centers[0] @ centers[0], 0.0)
+    for j in range(1, k):
+        total = d2.sum()
+        idx = rng.choice(n, p=d2 / total) if total > 0 else rng.integers(n)
+        centers[j] = X[idx]
+        d2 = np.minimum(d2, np.maximum(sq - 2 * X @ centers[j] + centers[j] @ centers[j], 0.0))
+    labels = np.full(n, -1)
+    for _ in range(n_iter):
+        dist = sq[:, None] - 2 * X @ centers.T + np.einsum("kd,kd->k", centers, centers)[None]
+        new = np.argmin(dist, axis=1)
+        if np.array_equal(new, labels):
+            break
+        labels = new
+        counts = np.bincount(labels, minlength=k)
+        sums = np.zeros_like(centers)
+        np.add.at(sums, labels, X)
+        empty = counts == 0
+        centers[~empty] = sums[~empty] / counts[~empty, None]
+        if empty.any():  # re-seed empty clusters at the worst-fit points
+            worst = np.argsort(dist[np.arange(n), labels])[::-1][: int(empty.sum())]
+            centers[empty] = X[worst]
+    return labels
+
+
+class GaussianEmission:
+    """N Gaussians over one agent's vector, with precomputed precision Cholesky factors.
+
+    ``means`` (N, D); ``covars`` (N, D, D) for full or (N, D) for diagonal covariance.
+    ``log_prob(X)`` -> (T, N). ``quadratic_form()`` gives the per-frame linear form used by the
+    fast online path: log N_s(x) = c_s + h_s . x + Q_s . vech(x x^T).
+    """
+
+    def __init__(self, means: np.ndarray, covars: np.ndarray, covariance_type: str):
+        self.means = np.asarray(means, dtype=np.float64)
+        self.covars = np.asarray(covars, dtype=np.float64)
+        self.covariance_type = covariance_type
+        N, D = self.means.shape
+        if covariance_type == "full":
+            chol = np.linalg.cholesky(self.covars)                      # (N, D, D) lower
+            eye = np.broadcast_to(np.eye(D), (N, D, D))
+            self.prec_chol = np.swapaxes(np.linalg.solve(chol, eye), 1, 2)  # U_s = L_s^-T
+            logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+        elif covariance_type == "diag":
+            self.prec_chol = 1.0 / np.sqrt(self.covars)                 # (N, D)
+            logdet = np.log(self.covars).sum(axis=1)
+        else:
+            raise ValueError(f"covariance_type must be 'full' or 'diag', got {covariance_type!r}")
+        self.log_norm = -0.5 * (D * _LOG_2PI + logdet)                  # (N,)
+
+    @property
+    def variances(self) -> np.ndarray:
+        """Per-dimension variance (N, D)."""
+        if self.covariance_type == "full":
+            return np.diagonal(self.covars, axis1=1, axis2=2).copy()
+        return self.covars
+
+    def log_prob(self, X: np.ndarray) -> np.ndarray:
+        if self.covariance_type == "full":
+            # y_s = (x - mu_s) U_s for all states at once: (N, T, D)
+            Y = np.einsum("td,nde->nte", X, self.prec_chol) - np.einsum(
+                "nd,nde->ne", self.means, self.prec_chol)[:, None, :]
+            quad = np.einsum("nte,nte->tn", Y, Y)
+        else:
+            P = self.prec_chol ** 2
+            quad = (X ** 2) @ P.T - 2 * X @ (self.means * P).T + np.sum(self.means ** 2 * P, axis=1)
+        return self.log_norm[None, :] - 0.5 * quad
+
+    def quadratic_form(self):
+        """(const (N,), linear (N, D), quad (N, K)) with K = D(D+1)/2 for full, D for diag, such
+        that log N_s(x) = const_s + linear_s . x + quad_s . feats(x) (see ``features``)."""
+        N, D = self.means.shape
+        if self.covariance_type == "full":
+            prec = np.einsum("nde,nfe->ndf", self.prec_chol, self.prec_chol)  # Lambda_s
+            iu = np.triu_indices(D)
+            # x^T L x = sum_i L_ii x_i^2 + 2 sum_{i<j} L_ij x_i x_j
+            weight = np.where(iu[0] == iu[1], 1.0, 2.0)
+            quad = -0.5 * prec[:, iu[0], iu[1]] * weight
+            linear = np.einsum("nde,ne->nd", prec, self.means)
+            const = self.log_norm - 0.5 * np.einsum("nd,nd->n", linear, self.means)
+        else:
+            P = self.prec_chol ** 2
+            quad = -0.5 * P
+            linear = self.means * P
+            const = self.log_norm - 0.5 * np.sum(self.means ** 2 * P, axis=1)
+        return const, linear, quad
+
+    @staticmethod
+    def feature_index(D: int, covariance_type: str):
+        if covariance_type == "full":
+            return np.triu_indices(D)
+        return (np.arange(D), np.arange(D))
+
+
+class PathMapHMM:
+    """Path-map HMM (PM-IM) for one behaviour.
+
+    Parameters
+    ----------
+    n_states : number of hidden states N (paper: 55-70 for martial arts).
+    covariance_type : "full" or "diag" (per agent, per state).
+    reg_covar : added to the diagonal of every covariance [rad^2].
+    n_iter, tol : Baum-Welch limits; stop when the total log-likelihood gains less than ``tol``.
+    min_occupancy : expected frames below which a state is re-seeded.
+    transition_floor : pseudo-probability mixed into start and transition rows.
+    response : "mean" | "map" | "map_interp" (see module docstring).
+    random_state : seed of the K-means initialisation.
+    verbose : print the log-likelihood per iteration.
+
+    Fitted: ``startprob_`` (N,), ``transmat_`` (N, N), ``means_a_``/``covars_a_``,
+    ``means_b_``/``covars_b_``, ``n_features_a_``, ``n_features_b_``, ``log_likelihood_``
+    (per iteration), ``n_iter_``, ``converged_``, ``n_reseeded_``.
+    """
+
+    def __init__(self, n_states=60, covariance_type="full", reg_covar=1e-3, n_iter=50, tol=1e-2,
+                 min_occupancy=1e-3, transition_floor=1e-6, response="mean", random_state=0,
+                 verbose=False):
+        self.n_states = n_states
+        self.covariance_type = covariance_type
+        self.reg_covar = reg_covar
+        self.n_iter = n_iter
+        self.tol = tol
+        self.min_occupancy = min_occupancy
+        self.transition_floor = transition_floor
+        self.response = response
+        self.random_state = random_state
+        self.verbose = verbose
+
+    # -- validation ------------------------------------------------------------------------
+    def _validate_params(self):
+        if int(self.n_states) != self.n_states or self.n_states < 1:
+            raise ValueError(f"n_states must be a positive integer, got {self.n_states!r}")
+        if self.covariance_type not in ("full", "diag"):
+            raise ValueError(f"covariance_type must be 'full' or 'diag', got {self.covariance_type!r}")
+        if not self.reg_covar > 0:
+            raise ValueError(f"reg_covar must be positive, got {self.reg_covar!r}")
+        if self.response not in _RESPONSES:
+            raise ValueError(f"response must be one of {_RESPONSES}, got {self.response!r}")
+        if not 0 <= self.transition_floor < 1:
+            raise ValueError(f"transition_floor must be in [0, 1), got {self.transition_floor!r}")
+
+    @staticmethod
+    def _check_trials(trials):
+        out = []
+        da = db = None
+        for i, (A, B) in enumerate(trials):
+            A = np.asarray(A, dtype=np.float64)
+            B = np.asarray(B, dtype=np.float64)
+            if A.ndim != 2 or B.ndim != 2:
+                raise ValueError(f"trial {i}: A and B must be 2-D (frames x angles)")
+            if A.shape[0] != B.shape[0] or A.shape[0] == 0:
+                raise ValueError(f"trial {i}: A has {A.shape[0]} frames, B {B.shape[0]}")
+            if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+                raise ValueError(f"trial {i} contains NaN or inf (PM-IM needs complete frames)")
+            if da is None:
+                da, db = A.shape[1], B.shape[1]
+            elif (A.shape[1], B.shape[1]) != (da, db):
+                raise ValueError(f"trial {i}: joint dimensions {A.shape[1]}/{B.shape[1]} differ "
+                                 f"from the first trial's {da}/{db}")
+            out.append((A, B))
+        if not out:
+            raise ValueError("no trials given")
+        return out, da, db
+
+    # -- emissions -------------------------------------------------------------------------
+    def _set_emissions(self):
+        self.emission_a_ = GaussianEmission(self.means_a_, self.covars_a_, self.covariance_type)
+        self.emission_b_ = GaussianEmission(self.means_b_, self.covars_b_, self.covariance_type)
+        with np.errstate(divide="ignore"):
+            self._log_start = np.log(self.startprob_)
+            self._log_trans = np.log(self.transmat_)
+
+    def _estimate_covars(self, X, W, means):
+        """Weighted covariances of X (T, D) with weights W (T, N) around means (N, D)."""
+        Nk = W.sum(axis=0)
+        D = X.shape[1]
+        if self.covariance_type == "full":
+            cov = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
+            cov -= np.einsum("nd,ne->nde", means, means)
+            cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+            cov += self.reg_covar * np.eye(D)[None]
+        else:
+            cov = (W.T @ (X ** 2)) / Nk[:, None] - means ** 2
+            cov = np.maximum(cov, 0.0) + self.reg_covar
+        return cov
+
+    # -- fitting ---------------------------------------------------------------------------
+    def fit(self, trials) -> "PathMapHMM":
+        """``trials``: iterable of (A, B), A (T, Da) controlled agent, B (T, Db) opponent."""
+        self._validate_params()
+        trials, da, db = self._check_trials(list(trials))
+        A = np.concatenate([t[0] for t in trials])
+        B = np.concatenate([t[1] for t in trials])
+        lengths = np.array([len(t[0]) for t in trials])
+        X = np.concatenate([A, B], axis=1)
+        N = int(self.n_states)
+        rng = np.random.default_rng(self.random_state)
+        self.n_features_a_, self.n_features_b_ = da, db
+
+        # K-means on [a, b] (paper) -> responsibilities -> initial parameters.
+        labels = kmeans(X, N, rng)
+        W = np.zeros((X.shape[0], N))
+        W[np.arange(X.shape[0]), labels] = 1.0
+        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        start_counts = np.bincount(labels[starts], minlength=N).astype(float)
+        trans_counts = np.zeros((N, N))
+        for s, L in zip(starts, lengths):
+            np.add.at(trans_counts, (labels[s:s + L - 1], labels[s + 1:s + L]), 1.0)
+        self._global_cov = (self._estimate_covars(X, np.ones((X.shape[0], 1)),
+                                                  X.mean(axis=0, keepdims=True)))
+        self._m_step(X, W, start_counts, trans_counts, rng, da)
+        self.n_reseeded_ = 0
+
+        history = []
+        self.converged_ = False
+        for it in range(int(self.n_iter)):
+            log_b = self._log_emission_joint(A, B)
+            ll, W, start_counts, trans_counts = self._e_step(log_b, lengths)
+            history.append(ll)
+            if self.verbose and (it % 10 == 0 or it + 1 == self.n_iter):
+                print(f"  [PM-IM] iter {it + 1:3d}  log-likelihood {ll:14.3f}", flush=True)
+            if it > 0 and abs(ll - history[-2]) < self.tol:
+                self.converged_ = True
+                break
+            self._m_step(X, W, start_counts, trans_counts, rng, da, log_b)
+        self.log_likelihood_ = np.asarray(history)
+        self.n_iter_ = len(history)
+        return self
+
+    def _log_emission_joint(self, A, B):
+        return self.emission_a_.log_prob(A) + self.emission_b_.log_prob(B)
+
+    def _m_step(self, X, W, start_counts, trans_counts, rng, da, log_b=None):
+        N = W.shape[1]
+        Nk = W.sum(axis=0)
+        dead = Nk < max(self.min_occupancy, 1e-12)
+        if dead.any():
+            # Re-seed collapsed states at the frames the current model explains worst.
+            if log_b is not None:
+                fit = logsumexp(log_b, axis=1)
+                worst = np.argsort(fit)[: int(dead.sum())]
+            else:
+                worst = rng.choice(X.shape[0], size=int(dead.sum()), replace=False)
+            W = W.copy()
+            W[:, dead] = 0.0
+            W[worst, np.flatnonzero(dead)] = 1.0
+            Nk = W.sum(axis=0)
+            self.n_reseeded_ = getattr(self, "n_reseeded_", 0) + int(dead.sum())
+        means = (W.T @ X) / Nk[:, None]
+        Xa, Xb = X[:, :da], X[:, da:]
+        self.means_a_, self.means_b_ = means[:, :da], means[:, da:]
+        self.covars_a_ = self._estimate_covars(Xa, W, self.means_a_)
+        self.covars_b_ = self._estimate_covars(Xb, W, self.means_b_)
+        f = self.transition_floor
+        start = start_counts / max(start_counts.sum(), 1e-300)
+        self.startprob_ = (1 - f) * start + f / N
+        rows = trans_counts.sum(axis=1, keepdims=True)
+        trans = np.where(rows > 0, trans_counts / np.maximum(rows, 1e-300), 1.0 / N)
+        self.transmat_ = (1 - f) * trans + f / N
+        self._set_emissions()
+
+    def _forward(self, log_b):
+        """Scaled forward pass on one sequence: (alpha (T, N) normalised, log c (T,))."""
+        T, N = log_b.shape
+        m = log_b.max(axis=1)
+        emis = np.exp(log_b - m[:, None])
+        alpha = np.empty((T, N))
+        logc = np.empty(T)
+        a = self.startprob_ * emis[0]
+        for t in range(T):
+            if t > 0:
+                a = (alpha[t - 1] @ self.transmat_) * emis[t]
+            c = a.sum()
+            if not (c > 1e-300 and np.isfinite(c)):
+                # Underflow: redo this step in log space.
+                prev = self._log_start if t == 0 else logsumexp(
+                    np.log(np.maximum(alpha[t - 1], 1e-320))[:, None] + self._log_trans, axis=0)
+                la = prev + log_b[t] - m[t]
+                c_log = logsumexp(la)
+                a = np.exp(la - c_log)
+                alpha[t] = a
+                logc[t] = c_log + m[t]
+                continue
+            alpha[t] = a / c
+            logc[t] = np.log(c) + m[t]
+        return alpha, logc, emis, m
+
+    def _e_step(self, log_b, lengths):
+        T, N = log_b.shape
+        W = np.empty((T, N))
+        start_counts = np.zeros(N)
+        trans_counts = np.zeros((N, N))
+        total = 0.0
+        pos = 0
+        for L in lengths:
+            lb = log_b[pos:pos + L]
+            alpha, logc, emis, m = self._forward(lb)
+            total += logc.sum()
+            # Backward with the same scaling constants: beta_t = A (emis_{t+1} beta_{t+1}) / c_{t+1}
+            c = np.maximum(np.exp(logc - m), 1e-300)  # per-step normaliser, max-shifted units
+            beta = np.empty((L, N))
+            beta[-1] = 1.0
+            for t in range(L - 2, -1, -1):
+                beta[t] = self.transmat_ @ (emis[t + 1] * beta[t + 1]) / c[t + 1]
+            gamma = alpha * beta
+            gamma /= gamma.sum(axis=1, keepdims=True)
+            W[pos:pos + L] = gamma
+            start_counts += gamma[0]
+            if L > 1:
+                # xi summed over t: alpha_t^T (emis_{t+1} beta_{t+1} / c_{t+1}) * A
+                right = emis[1:] * beta[1:] / c[1:, None]
+                trans_counts += (alpha[:-1].T @ right) * self.transmat_
+            pos += L
+        return total, W, start_counts, trans_counts
+
+    # -- inference -------------------------------------------------------------------------
+    def _check_fitted(self):
+        if not hasattr(self, "transmat_"):
+            raise RuntimeError("this PathMapHMM is not fitted yet: call fit() first")
+
+    def _check_b(self, B):
+        B = np.asarray(B, dtype=np.float64)
+        if B.ndim != 2 or B.shape[1] != self.n_features_b_:
+            raise ValueError(f"B must be (frames, {self.n_features_b_}), got {B.shape}")
+        if not np.all(np.isfinite(B)):
+            raise ValueError("B contains NaN or inf")
+        return B
+
+    def score(self, A, B) -> float:
+        """log p(a_1..T, b_1..T) of one trial under the joint (both agents) model."""
+        self._check_fitted()
+        _, logc, _, _ = self._forward(self._log_emission_joint(np.asarray(A, float), self._check_b(B)))
+        return float(logc.sum())
+
+    def score_opponent(self, B) -> float:
+        """log p(b_1..T) with the controlled agent marginalised out (paper eq. 4)."""
+        self._check_fitted()
+        _, logc, _, _ = self._forward(self.emission_b_.log_prob(self._check_b(B)))
+        return float(logc.sum())
+
+    def filter(self, B):
+        """Causal filtered posteriors p(s_t | b_1..t) (T, N) and per-frame log p(b_t | b_<t)."""
+        self._check_fitted()
+        alpha, logc, _, _ = self._forward(self.emission_b_.log_prob(self._check_b(B)))
+        return alpha, logc
+
+    def viterbi(self, B):
+        """Most likely state path given the opponent's frames (paper), and its log-probability."""
+        self._check_fitted()
+        log_b = self.emission_b_.log_prob(self._check_b(B))
+        T, N = log_b.shape
+        delta = self._log_start + log_b[0]
+        back = np.empty((T, N), dtype=np.int64)
+        for t in range(1, T):
+            cand = delta[:, None] + self._log_trans
+            back[t] = np.argmax(cand, axis=0)
+            delta = cand[back[t], np.arange(N)] + log_b[t]
+        path = np.empty(T, dtype=np.int64)
+        path[-1] = int(np.argmax(delta))
+        for t in range(T - 1, 0, -1):
+            path[t - 1] = back[t, path[t]]
+        return path, float(delta.max())
+
+    def response_from_posterior(self, post: np.ndarray, response: str | None = None):
+        """Controlled agent's response (T, Da) and per-joint variance (T, Da) from state
+        posteriors (T, N)."""
+        response = response or self.response
+        post = np.atleast_2d(post)
+        if response == "map":
+            w = np.zeros_like(post)
+            w[np.arange(len(post)), np.argmax(post, axis=1)] = 1.0
+        elif response == "map_interp":
+            top2 = np.argsort(post, axis=1)[:, -2:]
+            w = np.zeros_like(post)
+            rows = np.arange(len(post))[:, None]
+            w[rows, top2] = post[rows, top2]
+            w /= w.sum(axis=1, keepdims=True)
+        elif response == "mean":
+            w = post
+        else:
+            raise ValueError(f"response must be one of {_RESPONSES}, got {response!r}")
+        mu = self.means_a_
+        mean = w @ mu
+        second = w @ (self.emission_a_.variances + mu ** 2)
+        return mean, np.maximum(second - mean ** 2, 0.0)
+
+    def predict(self, B, response: str | None = None, return_variance=False):
+        """Controlled agent's angles for every frame of the opponent trial B (causal filter)."""
+        post, _ = self.filter(B)
+        mean, var = self.response_from_posterior(post, response)
+        return (mean, var) if return_variance else mean
+
+
+class ForwardFilter:
+    """Online forward filtering of several PathMapHMMs at once (one behaviour each).
+
+    All behaviours must share the number of states and the agents' dimensions. One ``step(b)``
+    evaluates every state's p_B(b | s) of every behaviour with a single matrix-vector product
+    (quadratic-form features of b), then one O(N^2) forward update per behaviour, batched.
+    Preallocated: no per-frame allocation beyond numpy temporaries of size (H, N).
+    """
+
+    def __init__(self, models):
+        models = list(models)
+        if not models:
+            raise ValueError("ForwardFilter needs at least one model")
+        N = models[0].n_states
+        db = models[0].n_features_b_
+        ctype = models[0].covariance_type
+        for m in models:
+            m._check_fitted()
+            if (m.n_states, m.n_features_b_, m.covariance_type) != (N, db, ctype):
+                raise ValueError("all behaviours in one ForwardFilter need the same n_states, "
+                                 "opponent dimension and covariance type")
+        self.models = models
+        self.n_behaviors, self.n_states = len(models), N
+        forms = [m.emission_b_.quadratic_form() for m in models]
+        self._iu = GaussianEmission.feature_index(db, ctype)
+        const = np.concatenate([f[0] for f in forms])               # (H N,)
+        lin = np.concatenate([f[1] for f in forms])                 # (H N, D)
+        quad = np.concatenate([f[2] for f in forms])                # (H N, K)
+        self._G = np.ascontiguousarray(np.concatenate([lin, quad], axis=1).T)  # (D + K, H N)
+        self._const = const
+        self._feat = np.empty(self._G.shape[0])
+        self._db = db
+        self._trans = np.stack([m.transmat_ for m in models])      # (H, N, N)
+        self._start = np.stack([m.startprob_ for m in models])     # (H, N)
+        self._log_start = np.log(self._start)
+        self._log_trans = np.log(self._trans)
+        self.alpha = np.empty((self.n_behaviors, N))
+        self.last_log_increment = np.zeros(self.n_behaviors)
+        self.reset()
+
+    def reset(self) -> None:
+        self.t = 0
+
+    def emission_log_prob(self, b: np.ndarray) -> np.ndarray:
+        f = self._feat
+        f[: self._db] = b
+        f[self._db:] = b[self._iu[0]] * b[self._iu[1]]
+        return (self._const + f @ self._G).reshape(self.n_behaviors, self.n_states)
+
+    def step(self, b: np.ndarray) -> np.ndarray:
+        """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,)."""
+        log_b = self.emission_log_prob(b)
+        m = log_b.max(axis=1, keepdims=True)
+        emis = np.exp(log_b - m)
+        if self.t == 0:
+            pred = self._start
+        else:
+            pred = np.matmul(self.alpha[:, None, :], self._trans)[:, 0, :]
+        a = pred * emis
+        c = a.sum(axis=1)
+        inc = np.log(np.maximum(c, 1e-300)) + m[:, 0]
+        bad = ~(c > 1e-300)
+        if bad.any():  # underflow: this step in log space for those behaviours
+            for h in np.flatnonzero(bad):
+                prev = self._log_start[h] if self.t == 0 else logsumexp(
+                    np.log(np.maximum(self.alpha[h], 1e-320))[:, None] + self._log_trans[h], axis=0)
+                la = prev + log_b[h]
+                inc[h] = logsumexp(la)
+                a[h] = np.exp(la - inc[h])
+                c[h] = 1.0
+        np.divide(a, c[:, None], out=self.alpha)
+        self.last_log_increment = inc
+        self.t += 1
+        return self.last_log_increment
+
+    def response(self, h: int, response: str | None = None):
+        """Response of behaviour h from its current filtered posterior: (mean (Da,), var (Da,))."""
+        mean, var = self.models[h].response_from_posterior(self.alpha[h][None], response)
+        return mean[0], var[0]

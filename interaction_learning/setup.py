@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = "interaction_learning"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Interaction Learning developers",
+    maintainer_email="dev@interaction-learning.invalid",
+    description="Learning responsive robot behaviour by imitation: PPCA-IM and PM-IM interaction models, mocap import, MCAP bags, training and the online inference nodes.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "benchmark = interaction_learning.cli.benchmark:main",
+            "synthetic_demo = interaction_learning.cli.synthetic_demo:main",
+        ],
+    },
+)

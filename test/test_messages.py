@@ -1,0 +1,145 @@
+"""interaction_msgs: every message and the service round-trip through rclpy over DDS."""
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from builtin_interfaces.msg import Duration, Time
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from conftest import spin_until
+from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
+from interaction_msgs.srv import LoadModel
+
+
+def _posture():
+    m = AgentPosture()
+    m.header.stamp = Time(sec=12, nanosec=345_000_000)
+    m.header.frame_id = "kinect"
+    m.agent_id = "human"
+    m.role = AgentPosture.ROLE_OPPONENT
+    m.tracking_state = AgentPosture.TRACKING_TRACKED
+    m.joint_names = ["Hips.z", "Hips.y", "Hips.x"]
+    m.angles = [0.1, -0.2, 3.0]
+    return m
+
+
+def _response():
+    m = InteractionResponse()
+    m.header.stamp = Time(sec=7, nanosec=1)
+    m.header.frame_id = "kinect"
+    m.algorithm = "pmim"
+    m.behavior = "punch_right_high"
+    m.joint_names = ["RightArm.z", "RightArm.y"]
+    m.positions = [0.5, -1.25]
+    m.variances = [0.01, 0.02]
+    m.processing_time = Duration(sec=0, nanosec=250_000)
+    return m
+
+
+def _likelihoods():
+    m = BehaviorLikelihoods()
+    m.header.stamp = Time(sec=1, nanosec=2)
+    m.behaviors = ["high_five", "handover"]
+    m.log_likelihoods = [-10.5, -99.0]
+    m.selected_behavior = "high_five"
+    m.selected_index = 0
+    m.window_frames = 10
+    return m
+
+
+CASES = [(AgentPosture, _posture), (InteractionResponse, _response),
+         (BehaviorLikelihoods, _likelihoods)]
+
+
+@pytest.mark.parametrize("msg_type,make", CASES, ids=[c[0].__name__ for c in CASES])
+def test_message_round_trip_in_process(ros_context, msg_type, make):
+    import rclpy
+    node = rclpy.create_node("roundtrip", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    got = []
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(msg_type, "/roundtrip", got.append, qos)
+    pub = node.create_publisher(msg_type, "/roundtrip", qos)
+    sent = make()
+
+    def publish_and_check():
+        if not got:
+            pub.publish(sent)
+        return bool(got)
+
+    assert spin_until(executor, publish_and_check, timeout=5.0), "no message received"
+    assert got[0] == sent
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_load_model_service_round_trip(ros_context):
+    import rclpy
+    server = rclpy.create_node("load_model_server", context=ros_context)
+    client_node = rclpy.create_node("load_model_client", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(server)
+    executor.add_node(client_node)
+
+    def handle(req, resp):
+        resp.success = req.path.endswith(".npz")
+        resp.message = f"loaded {req.path}"
+        resp.behaviors = ["punch", "kick"]
+        return resp
+
+    server.create_service(LoadModel, "/load_model", handle)
+    client = client_node.create_client(LoadModel, "/load_model")
+    assert spin_until(executor, lambda: client.service_is_ready(), timeout=5.0)
+    future = client.call_async(LoadModel.Request(path="/tmp/model.npz"))
+    assert spin_until(executor, future.done, timeout=5.0)
+    resp = future.result()
+    assert resp.success is True
+    assert resp.message == "loaded /tmp/model.npz"
+    assert list(resp.behaviors) == ["punch", "kick"]
+    executor.shutdown()
+
+
+PUBLISHER = textwrap.dedent("""
+    import sys, time
+    import rclpy
+    from interaction_msgs.msg import InteractionResponse
+    rclpy.init()
+    node = rclpy.create_node("xproc_publisher")
+    pub = node.create_publisher(InteractionResponse, "/xproc/response", 10)
+    deadline = time.monotonic() + 20.0
+    i = 0
+    while time.monotonic() < deadline:
+        m = InteractionResponse(algorithm="ppca", behavior="high_five",
+                                joint_names=["a", "b"], positions=[float(i), 2.0])
+        m.header.stamp.sec = i
+        pub.publish(m)
+        i += 1
+        rclpy.spin_once(node, timeout_sec=0.05)
+    rclpy.shutdown()
+""")
+
+
+def test_cross_process_over_dds(ros_context, installed_env):
+    """A publisher in a child process; this process subscribes with a plain rclpy node."""
+    import rclpy
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=installed_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        node = rclpy.create_node("xproc_subscriber", context=ros_context)
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        got = []
+        node.create_subscription(InteractionResponse, "/xproc/response", got.append, 10)
+        assert spin_until(executor, lambda: len(got) >= 3, timeout=15.0), (
+            "no messages from the other process: " + (proc.stdout.read1().decode() if proc.poll() is not None else "still running"))
+        m = got[-1]
+        assert m.algorithm == "ppca" and m.behavior == "high_five"
+        assert list(m.joint_names) == ["a", "b"]
+        assert m.positions[0] == float(m.header.stamp.sec) and m.positions[1] == 2.0
+        executor.shutdown()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
