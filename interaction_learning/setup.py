@@ -20,6 +20,9 @@ setup(
         "console_scripts": [
             "benchmark = interaction_learning.cli.benchmark:main",
             "synthetic_demo = interaction_learning.cli.synthetic_demo:main",
+            "bvh_to_bag = interaction_learning.cli.bvh_to_bag:main",
+            "make_sample_bags = interaction_learning.cli.make_sample_bags:main",
+            "train = interaction_learning.cli.train:main",
         ],
     },
 )

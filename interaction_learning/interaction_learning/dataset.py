@@ -1,0 +1,89 @@
+"""From demonstration bags to training trials: read, validate, align, resample, group."""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import skeleton as sk
+from .bagio import (DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError, find_bags,
+                    read_demonstration_bag)
+
+__all__ = ["TrainingSet", "load_training_set", "read_manifest", "held_out_bags"]
+
+
+@dataclass
+class TrainingSet:
+    demos: dict                          # behaviour -> list of (A, B) at the model rate
+    bags: dict                           # behaviour -> list of bag paths (same order)
+    rate: float
+    offsets: dict = field(default_factory=dict)   # behaviour -> demonstrator offsets (first bag)
+
+    @property
+    def n_frames(self) -> int:
+        return int(sum(len(a) for trials in self.demos.values() for a, _ in trials))
+
+    @property
+    def n_trials(self) -> int:
+        return int(sum(len(t) for t in self.demos.values()))
+
+
+def read_manifest(folder) -> dict | None:
+    path = os.path.join(os.fspath(folder), "manifest.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        try:
+            return json.load(f)
+        except json.JSONDecodeError as exc:
+            raise BagError(f"{path}: not valid JSON: {exc}") from None
+
+
+def held_out_bags(paths) -> set:
+    """Bags marked ``held_out`` in any manifest.json found at or above the given paths."""
+    out = set()
+    seen = set()
+    for p in paths:
+        folder = os.path.abspath(os.fspath(p))
+        while folder and folder not in seen:
+            seen.add(folder)
+            man = read_manifest(folder)
+            if man:
+                for entry in man.get("bags", []):
+                    if entry.get("split") == "held_out":
+                        out.add(os.path.normpath(os.path.join(folder, entry["path"])))
+                break
+            parent = os.path.dirname(folder)
+            if parent == folder:
+                break
+            folder = parent
+    return out
+
+
+def load_training_set(paths=(), labelled=(), rate=10.0, opponent_topic=OPPONENT_TOPIC,
+                      demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None) -> TrainingSet:
+    """``paths``: bags or folders of bags whose behaviour label is in the bag;
+    ``labelled``: (behaviour, bag or folder) pairs that override the label; ``exclude``: bag
+    paths to skip (e.g. held-out trials). Raises BagError naming the bag and the problem."""
+    items = [(None, b) for b in find_bags(paths)] if paths else []
+    for name, p in labelled:
+        items += [(name, b) for b in find_bags([p])]
+    exclude = {os.path.normpath(os.path.abspath(e)) for e in exclude}
+    items = [(n, b) for n, b in items if os.path.normpath(os.path.abspath(b)) not in exclude]
+    if not items:
+        raise BagError("no training bags (all excluded, or none given)")
+    demos, bags, offsets = {}, {}, {}
+    for k, (name, bag) in enumerate(items):
+        d = read_demonstration_bag(bag, opponent_topic, demonstrator_topic, behavior=name)
+        _, A, B = d.aligned(rate)
+        if len(A) < 2:
+            raise BagError(f"{bag}: fewer than 2 frames at {rate} Hz")
+        demos.setdefault(d.behavior, []).append((A, B))
+        bags.setdefault(d.behavior, []).append(os.path.abspath(bag))
+        if d.behavior not in offsets and "demonstrator_offsets" in d.info:
+            offsets[d.behavior] = d.info["demonstrator_offsets"]
+        if progress:
+            progress(k + 1, len(items), bag, d.behavior, len(A))
+    return TrainingSet(demos=demos, bags=bags, rate=float(rate), offsets=offsets)

@@ -1,0 +1,268 @@
+"""The canonical human joint set of the interaction models, and the mappings onto it.
+
+18 joints x 3 angles = 54 values per agent (the paper's 18 joints, 3 angles each):
+
+    Hips (root orientation), Spine, Neck, Head,
+    LeftShoulder (clavicle), LeftArm (upper arm), LeftForeArm, LeftHand, and the same Right...,
+    LeftUpLeg (thigh), LeftLeg (shin), LeftFoot, and the same Right...
+
+Each joint's three angles are its rotation relative to its canonical parent (the Hips: relative
+to the world), as intrinsic Euler angles in radians, named ``"<Joint>.<axis>"`` in rotation
+order. All joints but the root use Z-Y-X, R = Rz(z) Ry(y) Rx(x) (the BVH channel order
+``Zrotation Yrotation Xrotation``): for limbs hanging down in the zero pose the middle axis is
+the twist about the bone, so the gimbal singularity (y = +-90 deg) lies outside the human range.
+The root uses Y-X-Z, R = Ry(y) Rx(x) Rz(z): heading about the vertical first, so a person
+turning round never meets the singularity (which is at 90 deg pitch, lying down). Over time
+each angle is unwrapped so it never jumps by 2 pi.
+Body frame (BVH convention): Y up, the person faces +Z, +X is the person's left.
+
+Mapping tables (one place, used everywhere):
+
+* ``CMU_BVH``: canonical joint -> the BVH joint whose global orientation defines it. A
+  canonical joint's rotation is the relative rotation between that BVH joint and the BVH joint
+  of its canonical parent, so intermediate joints (CMU's LowerBack, Spine, Neck, LHipJoint...)
+  are folded in.
+* ``KINECT_V2`` / ``KINECT_V1``: canonical joint -> Kinect joint name, following the Kinect SDK
+  convention that a joint's orientation is that of the bone ending at it (ElbowLeft = the left
+  upper arm). Kinect-style ``sensor_msgs/JointState`` streams name their values
+  ``"<KinectJoint>.<axis>"``, e.g. ``"ElbowLeft.z"``.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .bvh import BVH, BVHJoint
+
+__all__ = ["JOINTS", "PARENTS", "ANGLE_NAMES", "CMU_BVH", "KINECT_V2", "KINECT_V1",
+           "kinect_angle_names", "canonical_angles_from_bvh", "continuous_angles", "rotations_to_angles", "EULER_ORDER", "canonical_bvh", "angles_to_rotations",
+           "default_offsets", "forward_kinematics", "resample", "mapping_for_names"]
+
+JOINTS = ("Hips", "Spine", "Neck", "Head",
+          "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand",
+          "RightShoulder", "RightArm", "RightForeArm", "RightHand",
+          "LeftUpLeg", "LeftLeg", "LeftFoot",
+          "RightUpLeg", "RightLeg", "RightFoot")
+PARENTS = {"Hips": None, "Spine": "Hips", "Neck": "Spine", "Head": "Neck",
+           "LeftShoulder": "Spine", "LeftArm": "LeftShoulder", "LeftForeArm": "LeftArm",
+           "LeftHand": "LeftForeArm",
+           "RightShoulder": "Spine", "RightArm": "RightShoulder", "RightForeArm": "RightArm",
+           "RightHand": "RightForeArm",
+           "LeftUpLeg": "Hips", "LeftLeg": "LeftUpLeg", "LeftFoot": "LeftLeg",
+           "RightUpLeg": "Hips", "RightLeg": "RightUpLeg", "RightFoot": "RightLeg"}
+EULER_ORDER = {j: ("YXZ" if PARENTS[j] is None else "ZYX") for j in JOINTS}
+ANGLE_NAMES = tuple(f"{j}.{a.lower()}" for j in JOINTS for a in EULER_ORDER[j])
+PARENT_INDEX = np.array([-1 if PARENTS[j] is None else JOINTS.index(PARENTS[j]) for j in JOINTS])
+
+CMU_BVH = {"Hips": "Hips", "Spine": "Spine1", "Neck": "Neck1", "Head": "Head",
+           "LeftShoulder": "LeftShoulder", "LeftArm": "LeftArm", "LeftForeArm": "LeftForeArm",
+           "LeftHand": "LeftHand",
+           "RightShoulder": "RightShoulder", "RightArm": "RightArm", "RightForeArm": "RightForeArm",
+           "RightHand": "RightHand",
+           "LeftUpLeg": "LeftUpLeg", "LeftLeg": "LeftLeg", "LeftFoot": "LeftFoot",
+           "RightUpLeg": "RightUpLeg", "RightLeg": "RightLeg", "RightFoot": "RightFoot"}
+KINECT_V2 = {"Hips": "SpineBase", "Spine": "SpineMid", "Neck": "Neck", "Head": "Head",
+             "LeftShoulder": "ShoulderLeft", "LeftArm": "ElbowLeft", "LeftForeArm": "WristLeft",
+             "LeftHand": "HandLeft",
+             "RightShoulder": "ShoulderRight", "RightArm": "ElbowRight", "RightForeArm": "WristRight",
+             "RightHand": "HandRight",
+             "LeftUpLeg": "KneeLeft", "LeftLeg": "AnkleLeft", "LeftFoot": "FootLeft",
+             "RightUpLeg": "KneeRight", "RightLeg": "AnkleRight", "RightFoot": "FootRight"}
+KINECT_V1 = {"Hips": "HipCenter", "Spine": "Spine", "Neck": "ShoulderCenter", "Head": "Head",
+             "LeftShoulder": "ShoulderLeft", "LeftArm": "ElbowLeft", "LeftForeArm": "WristLeft",
+             "LeftHand": "HandLeft",
+             "RightShoulder": "ShoulderRight", "RightArm": "ElbowRight", "RightForeArm": "WristRight",
+             "RightHand": "HandRight",
+             "LeftUpLeg": "KneeLeft", "LeftLeg": "AnkleLeft", "LeftFoot": "FootLeft",
+             "RightUpLeg": "KneeRight", "RightLeg": "AnkleRight", "RightFoot": "FootRight"}
+MAPPINGS = {"canonical": {j: j for j in JOINTS}, "cmu": CMU_BVH, "kinect_v2": KINECT_V2,
+            "kinect_v1": KINECT_V1}
+
+# End effectors of the canonical skeleton: joint -> bone it ends (for FK and retargeting).
+END_SITES = {"Head": np.array([0.0, 18.0, 2.0]), "LeftHand": np.array([0.0, -8.0, 0.0]),
+             "RightHand": np.array([0.0, -8.0, 0.0]), "LeftFoot": np.array([0.0, -4.0, 14.0]),
+             "RightFoot": np.array([0.0, -4.0, 14.0])}
+
+
+def kinect_angle_names(version: int = 2):
+    """Kinect-style JointState names for the canonical angles, in canonical order."""
+    table = KINECT_V2 if version == 2 else KINECT_V1
+    return [f"{table[j]}.{a.lower()}" for j in JOINTS for a in EULER_ORDER[j]]
+
+
+def mapping_for_names(names) -> np.ndarray:
+    """Index array so that ``values[idx]`` are the canonical angles, for a list of
+    JointState names in any supported convention (canonical, Kinect v2 or v1); raises
+    ValueError naming missing or unknown joints."""
+    names = list(names)
+    pos = {n: i for i, n in enumerate(names)}
+    best = None
+    for label, table in MAPPINGS.items():
+        wanted = [f"{table[j]}.{a.lower()}" for j in JOINTS for a in EULER_ORDER[j]]
+        missing = [w for w in wanted if w not in pos]
+        if not missing:
+            return np.array([pos[w] for w in wanted])
+        if best is None or len(missing) < len(best[1]):
+            best = (label, missing)
+    label, missing = best
+    raise ValueError(f"joint names match no supported skeleton; closest is {label} which misses "
+                     f"{len(missing)} of 54 angles (first: {missing[:4]})")
+
+
+def rotations_to_angles(R: np.ndarray) -> np.ndarray:
+    """(T, 18, 3, 3) local rotations -> (T, 54) canonical Euler angles (not unwrapped)."""
+    T = R.shape[0]
+    out = np.empty((T, len(JOINTS), 3))
+    for order in set(EULER_ORDER.values()):
+        idx = [i for i, j in enumerate(JOINTS) if EULER_ORDER[j] == order]
+        e = Rotation.from_matrix(R[:, idx].reshape(-1, 3, 3)).as_euler(order)
+        out[:, idx] = e.reshape(T, len(idx), 3)
+    return out.reshape(T, -1)
+
+
+def angles_to_rotations(angles: np.ndarray) -> np.ndarray:
+    """(T, 54) canonical angles -> (T, 18, 3, 3) local rotations."""
+    a = np.asarray(angles, dtype=np.float64).reshape(-1, len(JOINTS), 3)
+    R = np.empty(a.shape[:2] + (3, 3))
+    for order in set(EULER_ORDER.values()):
+        idx = [i for i, j in enumerate(JOINTS) if EULER_ORDER[j] == order]
+        R[:, idx] = Rotation.from_euler(order, a[:, idx].reshape(-1, 3)).as_matrix().reshape(
+            len(a), len(idx), 3, 3)
+    return R
+
+
+def canonical_angles_from_bvh(bvh: BVH, mapping: dict | None = None) -> np.ndarray:
+    """(frames, 54) canonical angles (radians, unwrapped) of a BVH recording.
+
+    ``mapping``: canonical joint -> BVH joint; by default the canonical names themselves if the
+    file has them all, else CMU's (``CMU_BVH``)."""
+    if mapping is None:
+        names = set(bvh.names)
+        mapping = MAPPINGS["canonical"] if set(JOINTS) <= names else CMU_BVH
+    missing = [f"{j} (BVH joint {mapping[j]!r})" for j in JOINTS if mapping[j] not in bvh.names]
+    if missing:
+        raise ValueError(f"{bvh.source}: the BVH file lacks joints of the canonical set: {missing[:4]}")
+    _, R = bvh.forward_kinematics()
+    idx = np.array([bvh.index(mapping[j]) for j in JOINTS])
+    G = R[:, idx]                                                  # global orientations
+    local = G.copy()
+    for j, p in enumerate(PARENT_INDEX):
+        if p >= 0:
+            local[:, j] = np.swapaxes(G[:, p], 1, 2) @ G[:, j]
+    return continuous_angles(rotations_to_angles(local))
+
+
+BRANCH_START = -0.75 * np.pi
+
+
+def continuous_angles(angles: np.ndarray) -> np.ndarray:
+    """Unwrap (T, D) angles over time, then shift each column by a multiple of 2 pi so its
+    first frame lies in [-3/4 pi, 5/4 pi). The fixed branch makes separate recordings agree
+    (a person facing -Z has heading +pi in every trial, never -pi in some), and it puts the
+    branch cut away from the common headings 0, +-pi/2 and pi."""
+    a = np.unwrap(np.asarray(angles, dtype=np.float64), axis=0)
+    first = a[:1]
+    shift = np.floor((first - BRANCH_START) / (2 * np.pi)) * 2 * np.pi
+    return a - shift
+
+
+def default_offsets(height_cm: float = 175.0) -> dict:
+    """Adult skeleton offsets {joint: offset from the canonical parent} in cm, zero pose standing
+    with the arms hanging down; scaled by height (175 cm nominal)."""
+    s = height_cm / 175.0
+    off = {"Hips": [0.0, 95.0, 0.0], "Spine": [0.0, 25.0, 0.0], "Neck": [0.0, 27.0, 0.0],
+           "Head": [0.0, 8.0, 0.0],
+           "LeftShoulder": [3.0, 22.0, 0.0], "LeftArm": [15.0, 0.0, 0.0],
+           "LeftForeArm": [0.0, -29.0, 0.0], "LeftHand": [0.0, -25.0, 0.0],
+           "RightShoulder": [-3.0, 22.0, 0.0], "RightArm": [-15.0, 0.0, 0.0],
+           "RightForeArm": [0.0, -29.0, 0.0], "RightHand": [0.0, -25.0, 0.0],
+           "LeftUpLeg": [9.0, -3.0, 0.0], "LeftLeg": [0.0, -44.0, 0.0], "LeftFoot": [0.0, -43.0, 0.0],
+           "RightUpLeg": [-9.0, -3.0, 0.0], "RightLeg": [0.0, -44.0, 0.0],
+           "RightFoot": [0.0, -43.0, 0.0]}
+    return {k: np.array(v) * s for k, v in off.items()}
+
+
+def offsets_from_bvh(bvh: BVH, mapping: dict) -> dict:
+    """Canonical offsets of a BVH skeleton at its zero pose: each canonical joint's position
+    relative to its canonical parent's (intermediate joints folded in)."""
+    zero = BVH(joints=bvh.joints, frame_time=bvh.frame_time,
+               motion=np.zeros((1, bvh.motion.shape[1])), source=bvh.source)
+    p, _ = zero.forward_kinematics()
+    out = {}
+    for j in JOINTS:
+        pj = p[0, bvh.index(mapping[j])]
+        out[j] = pj if PARENTS[j] is None else pj - p[0, bvh.index(mapping[PARENTS[j]])]
+    return out
+
+
+def forward_kinematics(angles: np.ndarray, offsets: dict | None = None, root_positions=None):
+    """Canonical FK: (T, 54) angles -> global joint positions (T, 18, 3) and end sites
+    {Head, LeftHand, RightHand, LeftFoot, RightFoot: (T, 3)}, in the offsets' unit (cm)."""
+    offsets = offsets or default_offsets()
+    R_loc = angles_to_rotations(angles)
+    T = R_loc.shape[0]
+    off = np.stack([offsets[j] for j in JOINTS])
+    R = np.empty_like(R_loc)
+    p = np.empty((T, len(JOINTS), 3))
+    for j, par in enumerate(PARENT_INDEX):
+        if par < 0:
+            R[:, j] = R_loc[:, j]
+            p[:, j] = off[j] if root_positions is None else root_positions
+        else:
+            R[:, j] = R[:, par] @ R_loc[:, j]
+            p[:, j] = p[:, par] + R[:, par] @ off[j]
+    ends = {}
+    scale = np.linalg.norm(off[JOINTS.index("Spine")]) / 25.0
+    for name, site in END_SITES.items():
+        j = JOINTS.index(name)
+        ends[name] = p[:, j] + R[:, j] @ (site * scale)
+    return p, ends
+
+
+def canonical_bvh(angles: np.ndarray, rate: float, offsets: dict | None = None,
+                  root_positions: np.ndarray | None = None) -> BVH:
+    """A BVH of the canonical skeleton (cm, ZYX channels) playing ``angles`` (T, 54) radians."""
+    offsets = offsets or default_offsets()
+    angles = np.asarray(angles, dtype=np.float64)
+    T = angles.shape[0]
+    if root_positions is None:
+        root_positions = np.broadcast_to(offsets["Hips"], (T, 3))
+    joints = []
+    for j in JOINTS:
+        par = PARENTS[j]
+        chans = [f"{a}rotation" for a in EULER_ORDER[j]]
+        if par is None:
+            chans = ["Xposition", "Yposition", "Zposition"] + chans
+        end = END_SITES.get(j)
+        joints.append(BVHJoint(name=j, parent=-1 if par is None else JOINTS.index(par),
+                               offset=np.zeros(3) if par is None else np.array(offsets[j], float),
+                               channels=chans,
+                               end_site=None if end is None else end * (np.linalg.norm(offsets["Spine"]) / 25.0)))
+    start = 0
+    for jt in joints:
+        jt.channel_start = start
+        start += len(jt.channels)
+    deg = np.degrees(angles.reshape(T, len(JOINTS), 3))
+    cols = [np.asarray(root_positions, dtype=np.float64)]
+    for j in range(len(JOINTS)):
+        cols.append(deg[:, j])
+    return BVH(joints=joints, frame_time=1.0 / rate, motion=np.concatenate(cols, axis=1))
+
+
+def resample(values: np.ndarray, times: np.ndarray, rate: float, start: float | None = None,
+             stop: float | None = None):
+    """Linear resampling of (T, D) ``values`` stamped ``times`` (s) onto a uniform grid at
+    ``rate`` Hz from ``start`` to ``stop``; returns (grid times, values)."""
+    times = np.asarray(times, dtype=np.float64)
+    if times.ndim != 1 or len(times) != len(values) or len(times) < 2:
+        raise ValueError("resample needs at least 2 stamped frames")
+    if np.any(np.diff(times) <= 0):
+        raise ValueError("frame stamps must increase strictly")
+    start = times[0] if start is None else start
+    stop = times[-1] if stop is None else stop
+    n = int(np.floor((stop - start) * rate + 1e-9)) + 1
+    grid = start + np.arange(n) / rate
+    out = np.empty((n, values.shape[1]))
+    for d in range(values.shape[1]):
+        out[:, d] = np.interp(grid, times, values[:, d])
+    return grid, out
