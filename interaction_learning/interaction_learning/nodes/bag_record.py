@@ -1,0 +1,107 @@
+"""bag_record: record live topics into a rosbag2 MCAP bag (like `ros2 bag record`).
+
+usage: ros2 run interaction_learning bag_record TOPIC [TOPIC ...] --out BAG_DIR
+       [--duration S] [--discovery-timeout S] [--qos reliable|sensor_data]
+
+Subscribes to each topic with its advertised type (found on the graph), stores the serialized
+messages untouched with receive timestamps, and writes metadata.yaml when it stops (end of
+--duration, SIGINT or SIGTERM). The bag is readable by `ros2 bag info/play`.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="bag_record", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("topics", nargs="+", help="topics to record")
+    ap.add_argument("--out", "-o", required=True, help="bag folder to create (must not exist)")
+    ap.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: until Ctrl-C)")
+    ap.add_argument("--discovery-timeout", type=float, default=10.0,
+                    help="wait up to S seconds for each topic's type to appear (default 10)")
+    ap.add_argument("--qos", choices=["reliable", "sensor_data"], default="reliable",
+                    help="subscription QoS (default reliable; sensor_data for best-effort publishers)")
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+
+    from ..bagio import typestore
+    from .bag_replay import _msg_class
+    from .common import qos_by_name
+
+    import os
+    if os.path.exists(args.out):
+        print(f"bag_record: error: {args.out} exists", file=sys.stderr)
+        return 2
+    ts = typestore()
+    rclpy.init()
+    node = rclpy.create_node("bag_record")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = {"now": False}
+
+    def on_signal(signum, frame):
+        stop["now"] = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    writer = None
+    try:
+        types = {}
+        deadline = time.monotonic() + args.discovery_timeout
+        while len(types) < len(args.topics) and time.monotonic() < deadline and not stop["now"]:
+            for name, tys in node.get_topic_names_and_types():
+                if name in args.topics and tys:
+                    types[name] = tys[0]
+            executor.spin_once(timeout_sec=0.05)
+        missing = [t for t in args.topics if t not in types]
+        if missing:
+            node.get_logger().error(f"no publisher of {missing} appeared within "
+                                    f"{args.discovery_timeout:g} s; recording the others")
+        unknown = [t for t in types if types[t] not in ts.types]
+        for t in unknown:
+            node.get_logger().error(f"cannot record {t}: type {types[t]} has no definition here")
+            types.pop(t)
+        if not types:
+            return 1
+        writer = Writer(args.out, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        writer.open()
+        conns = {t: writer.add_connection(t, ty, typestore=ts) for t, ty in types.items()}
+        counts = {t: 0 for t in types}
+
+        def make_cb(topic):
+            conn = conns[topic]
+
+            def cb(raw):
+                writer.write(conn, node.get_clock().now().nanoseconds, bytes(raw))
+                counts[topic] += 1
+            return cb
+        for t, ty in types.items():
+            node.create_subscription(_msg_class(ty), t, make_cb(t), qos_by_name(args.qos), raw=True)
+        node.get_logger().info(f"recording {sorted(types)} to {args.out}")
+        t_end = time.monotonic() + args.duration if args.duration > 0 else None
+        while not stop["now"] and (t_end is None or time.monotonic() < t_end):
+            executor.spin_once(timeout_sec=0.05)
+        print(f"bag_record: wrote {args.out}: " + ", ".join(f"{t} {n}" for t, n in counts.items()),
+              flush=True)
+    finally:
+        if writer is not None:
+            writer.close()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,159 @@
+"""interaction_inference: the learned interaction model, online.
+
+usage: ros2 run interaction_learning interaction_inference --ros-args -p model:=FILE [-p ...]
+
+Subscribes  ~input_topic      (interaction_msgs/AgentPosture, default /interaction/observed)
+Publishes   ~response_topic   (interaction_msgs/InteractionResponse, default /interaction/response),
+            ~behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default /interaction/behaviors),
+            /diagnostics      (diagnostic_msgs/DiagnosticArray: frames, drops, latency percentiles)
+Service     ~/load_model      (interaction_msgs/LoadModel): swap the model; a bad file keeps the old one
+Parameters  model (required), algorithm (''|ppca|pmim: must match the file if given), behavior
+            ('' = automatic selection), response (''|mean|map|map_interp, PM-IM), input_topic,
+            response_topic, behaviors_topic, diagnostics_period (s)
+
+One response per tracked input frame after warm-up, stamped with the observation's stamp. On a
+NOT_TRACKED posture the model state is reset and nothing is published until tracking resumes.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+from collections import deque
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+
+from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
+from interaction_msgs.srv import LoadModel
+
+from ..inference import InteractionEngine
+from ..model_io import ModelFileError
+from .common import declare, install_validation, run_node
+
+
+class InteractionInferenceNode(Node):
+    """interaction_inference node (see module docstring)."""
+
+    node_name = "interaction_inference"
+
+    def __init__(self, **kwargs):
+        super().__init__(self.node_name, **kwargs)
+        model = declare(self, "model", "", "model library file written by `train` (required)")
+        self.algorithm = declare(self, "algorithm", "", "expected algorithm of the file",
+                                 choices=("", "ppca", "pmim"))
+        self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection")
+        self.response_kind = declare(self, "response", "", "PM-IM response: mean, map or map_interp",
+                                     choices=("", "mean", "map", "map_interp"))
+        inp = declare(self, "input_topic", "/interaction/observed", "AgentPosture input")
+        out = declare(self, "response_topic", "/interaction/response", "InteractionResponse output")
+        beh = declare(self, "behaviors_topic", "/interaction/behaviors", "BehaviorLikelihoods output")
+        period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s", min_value=0.05,
+                         max_value=3600.0)
+        install_validation(self)
+        if not model:
+            raise ValueError("parameter 'model' is required: --ros-args -p model:=/path/to/model.npz")
+        try:
+            self.engine = InteractionEngine.load(model, self.algorithm or None, self.behavior or None,
+                                                 self.response_kind or None)
+        except (ModelFileError, ValueError) as exc:
+            raise ValueError(f"cannot start: {exc}") from None
+        self._lock = threading.Lock()
+        self.frames = 0
+        self.responses = 0
+        self.dropped = 0
+        self.latencies = deque(maxlen=1000)
+        self.pub_response = self.create_publisher(InteractionResponse, out, 10)
+        self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, 10,
+                                            callback_group=MutuallyExclusiveCallbackGroup())
+        # The service loads in its own callback group: frames keep flowing through the old model
+        # while a new file is read, then the engines are swapped under the lock.
+        self.srv = self.create_service(LoadModel, "~/load_model", self.on_load_model,
+                                       callback_group=MutuallyExclusiveCallbackGroup())
+        self.timer = self.create_timer(period, self.publish_diagnostics)
+        self.get_logger().info(f"{self.engine.algorithm} library {model}: "
+                               f"{len(self.engine.behaviors)} behaviours {self.engine.behaviors}")
+
+    def on_posture(self, msg: AgentPosture):
+        self.frames += 1
+        with self._lock:
+            engine = self.engine
+            if msg.tracking_state == AgentPosture.TRACKING_NOT_TRACKED:
+                engine.reset()
+                return
+            try:
+                r = engine.step(msg.joint_names, msg.angles)
+            except ValueError as exc:
+                self.dropped += 1
+                self.get_logger().warning(f"dropped posture: {exc}", throttle_duration_sec=2.0)
+                return
+        if r is None:
+            return
+        self.latencies.append(r.seconds)
+        resp = InteractionResponse()
+        resp.header = msg.header
+        resp.algorithm = engine.algorithm
+        resp.behavior = r.behavior
+        resp.joint_names = engine.joint_names_a
+        resp.positions = r.mean.tolist()
+        resp.variances = np.broadcast_to(r.variance, r.mean.shape).tolist()
+        ns = int(r.seconds * 1e9)
+        resp.processing_time = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        self.pub_response.publish(resp)
+        lk = BehaviorLikelihoods()
+        lk.header = msg.header
+        lk.behaviors = engine.behaviors
+        lk.log_likelihoods = r.log_likelihoods.tolist()
+        lk.selected_index = int(r.selected)
+        lk.selected_behavior = r.behavior
+        lk.window_frames = int(engine.library.window)
+        self.pub_behaviors.publish(lk)
+        self.responses += 1
+
+    def on_load_model(self, request, response):
+        try:
+            engine = InteractionEngine.load(request.path, None, self.behavior or None,
+                                            self.response_kind or None)
+        except (ModelFileError, ValueError, OSError) as exc:
+            response.success = False
+            response.message = f"kept the running model: {exc}"
+            response.behaviors = self.engine.behaviors
+            self.get_logger().error(response.message)
+            return response
+        with self._lock:
+            self.engine = engine
+        response.success = True
+        response.message = f"loaded {engine.algorithm} library {request.path}"
+        response.behaviors = engine.behaviors
+        self.get_logger().info(response.message)
+        return response
+
+    def publish_diagnostics(self):
+        lat = np.asarray(self.latencies) * 1e3
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: inference",
+                                  hardware_id="interaction_model",
+                                  message=f"{self.engine.algorithm} {len(self.engine.behaviors)} behaviours")
+        vals = {"frames": self.frames, "responses": self.responses, "dropped_frames": self.dropped,
+                "model": self.engine.path,
+                "latency_p50_ms": f"{np.percentile(lat, 50):.4f}" if lat.size else "nan",
+                "latency_p99_ms": f"{np.percentile(lat, 99):.4f}" if lat.size else "nan"}
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
+        if self.dropped:
+            status.level = DiagnosticStatus.WARN
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self.pub_diag.publish(arr)
+
+
+def main(args=None):
+    return run_node(InteractionInferenceNode, args, executor_factory=lambda: MultiThreadedExecutor(2))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
