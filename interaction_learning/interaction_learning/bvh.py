@@ -70,15 +70,21 @@ class BVH:
         return R
 
     def local_translations(self) -> np.ndarray:
-        """(frames, joints, 3): offset plus any position channels."""
+        """(frames, joints, 3). The root's position channels are its position (they replace
+        the OFFSET on their axis, which exporters leave at zero); on any other joint position
+        channels translate it from its OFFSET (offset + value), as Blender and most tools read
+        them."""
         T, J = self.n_frames, len(self.joints)
         t = np.broadcast_to(np.stack([j.offset for j in self.joints]), (T, J, 3)).copy()
         for j, joint in enumerate(self.joints):
             for k, ch in enumerate(joint.channels):
                 if ch.endswith("position"):
-                    t[:, j, "XYZ".index(ch[0])] = self.motion[:, joint.channel_start + k]
-                    # Position channels replace the offset on that axis (common practice for
-                    # the root, whose OFFSET is usually zero).
+                    col = self.motion[:, joint.channel_start + k]
+                    axis = "XYZ".index(ch[0])
+                    if joint.parent < 0:
+                        t[:, j, axis] = col
+                    else:
+                        t[:, j, axis] += col
         return t
 
     def forward_kinematics(self):
@@ -281,7 +287,7 @@ def write_bvh(path, bvh: BVH) -> None:
     # The file's channel columns follow the order joints appear in the written hierarchy.
     cols = np.concatenate([np.arange(j.channel_start, j.channel_start + len(j.channels))
                            for j in order]).astype(int)
-    lines += ["MOTION", f"Frames: {bvh.n_frames}", f"Frame Time: {bvh.frame_time:.7f}"]
+    lines += ["MOTION", f"Frames: {bvh.n_frames}", f"Frame Time: {bvh.frame_time:.10f}"]
     lines += [" ".join(f"{v:.6f}" for v in row) for row in bvh.motion[:, cols]]
     path = os.fspath(path)
     tmp = path + ".tmp"

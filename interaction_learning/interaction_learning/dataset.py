@@ -20,6 +20,7 @@ class TrainingSet:
     bags: dict                           # behaviour -> list of bag paths (same order)
     rate: float
     offsets: dict = field(default_factory=dict)   # behaviour -> demonstrator offsets (first bag)
+    excluded: list = field(default_factory=list)  # candidate bags left out (held out)
 
     @property
     def n_frames(self) -> int:
@@ -71,7 +72,9 @@ def load_training_set(paths=(), labelled=(), rate=10.0, opponent_topic=OPPONENT_
     for name, p in labelled:
         items += [(name, b) for b in find_bags([p])]
     exclude = {os.path.normpath(os.path.abspath(e)) for e in exclude}
-    items = [(n, b) for n, b in items if os.path.normpath(os.path.abspath(b)) not in exclude]
+    norm = lambda b: os.path.normpath(os.path.abspath(b))  # noqa: E731
+    excluded = [b for _, b in items if norm(b) in exclude]
+    items = [(n, b) for n, b in items if norm(b) not in exclude]
     if not items:
         raise BagError("no training bags (all excluded, or none given)")
     demos, bags, offsets = {}, {}, {}
@@ -86,4 +89,5 @@ def load_training_set(paths=(), labelled=(), rate=10.0, opponent_topic=OPPONENT_
             offsets[d.behavior] = d.info["demonstrator_offsets"]
         if progress:
             progress(k + 1, len(items), bag, d.behavior, len(A))
-    return TrainingSet(demos=demos, bags=bags, rate=float(rate), offsets=offsets)
+    return TrainingSet(demos=demos, bags=bags, rate=float(rate), offsets=offsets,
+                       excluded=[os.path.abspath(b) for b in excluded])

@@ -134,8 +134,10 @@ def _defence_pose(kind, side, h):
     the blocking arm is the other side's name."""
     block = _other(side)
     if kind in ("punch", "uppercut"):
-        arm = _mirror(block, SideArm_x=-(20 + 75 * h), SideArm_z=22 + 25 * h,
-                      SideForeArm_x=-(125 - 35 * h), SideForeArm_y=25)
+        # Low: arm swept down-forward, nearly straight; centre: forearm upright before the
+        # chest; high: forearm above the forehead. Continuous in h.
+        arm = _mirror(block, SideArm_x=-(30 + 70 * h), SideArm_z=15 + 20 * h,
+                      SideForeArm_x=-(10 + 170 * h - 100 * h * h), SideForeArm_y=20 * h)
         return _with(_with(GUARD, **arm), Spine_x=-4 + 10 * (1 - h),
                      Spine_y=(-8 if block == "left" else 8))
     if kind == "hook":
@@ -192,7 +194,7 @@ def generate_trial(behavior: str, rng: np.random.Generator, rate: float = 30.0,
                               (t_peak + hold + back, guard)])
         t_def = onset + 0.25 + react
         dem = _trajectory(t, [(0.0, rest), (onset + react * 0.5, guard), (t_def, guard),
-                              (t_def + 0.75 * strike, defence), (t_peak + hold + 0.1, defence),
+                              (t_def + 0.6 * strike, defence), (t_peak + hold + 0.1, defence),
                               (t_peak + hold + 0.1 + back, guard)])
     elif kind == "high":      # high five
         h = 1.0 if height is None else height

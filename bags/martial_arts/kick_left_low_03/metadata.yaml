@@ -19,16 +19,16 @@ rosbag2_bagfile_information:
       0.0, 0.0], "RightFoot": [0.0, -43.0, 0.0], "RightForeArm": [0.0, -29.0, 0.0],
       "RightHand": [0.0, -25.0, 0.0], "RightLeg": [0.0, -44.0, 0.0], "RightShoulder":
       [-3.0, 22.0, 0.0], "RightUpLeg": [-9.0, -3.0, 0.0], "Spine": [0.0, 25.0, 0.0]},
-      "opponent_topic": "/human/joint_states", "rate": 30.000030000029998, "roles":
+      "opponent_topic": "/human/joint_states", "rate": 30.000000030000002, "roles":
       {"controlled_agent": "/demonstrator/joint_states", "opponent": "/human/joint_states"},
-      "skip_frames": 0, "source_rates": {"demonstrator": 30.000030000029998, "opponent":
-      30.000030000029998}, "sources": {"demonstrator": "generated", "opponent": "generated"},
+      "skip_frames": 0, "source_rates": {"demonstrator": 30.000000030000002, "opponent":
+      30.000000030000002}, "sources": {"demonstrator": "generated", "opponent": "generated"},
       "task": "martial_arts", "trial": 3}'
   duration:
-    nanoseconds: 4966661632
+    nanoseconds: 4966666752
   files:
   - duration:
-      nanoseconds: 4966661632
+      nanoseconds: 4966666752
     message_count: 301
     path: kick_left_low_03.mcap
     starting_time:

@@ -42,7 +42,8 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     total = 0
     with tempfile.TemporaryDirectory() as tmp:
-        for t_index, task in enumerate(args.tasks):
+        for task in args.tasks:
+            t_index = list(TASKS).index(task)
             task_dir = os.path.join(args.out, task)
             if os.path.isdir(task_dir):
                 shutil.rmtree(task_dir)

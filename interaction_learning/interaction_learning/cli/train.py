@@ -99,8 +99,9 @@ def main(argv=None):
     except (BagError, OSError) as exc:
         print(f"train: error: {exc}", file=sys.stderr)
         return 2
-    if exclude:
-        say(f"[train] left out {len(exclude)} held-out trials (manifest); --include-held-out to use them")
+    if data.excluded:
+        say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
+            f"--include-held-out to use them")
 
     n_states = args.states
     cv_scores = {}
@@ -133,7 +134,7 @@ def main(argv=None):
         print(f"train: error: training failed, no model written: {exc}", file=sys.stderr)
         return 2
     provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
-                  "seed": args.seed, "excluded_held_out": sorted(exclude),
+                  "seed": args.seed, "excluded_held_out": data.excluded,
                   "command": "train " + " ".join(argv if argv is not None else sys.argv[1:]),
                   "cv_scores": cv_scores, "demonstrator_offsets": data.offsets}
     meta = save_library(args.out, lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, args.rate, provenance)
