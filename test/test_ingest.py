@@ -81,3 +81,11 @@ def test_reset_starts_new_grid():
     ing.reset()
     out = ing.push(NAMES, np.zeros(54), T0 + 12_345_678)
     assert out[0][0] == T0 + 12_345_678
+
+
+def test_long_stamp_gap_starts_a_new_grid_instead_of_flooding():
+    ing = SkeletonIngestor(rate=10.0, max_gap=0.5)
+    ing.push(NAMES, np.zeros(54), T0)
+    out = ing.push(NAMES, np.ones(54), T0 + 100 * 10 ** 9)
+    assert len(out) == 1 and out[0][0] == T0 + 100 * 10 ** 9
+    np.testing.assert_allclose(out[0][1], 1.0)

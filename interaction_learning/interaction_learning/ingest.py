@@ -29,7 +29,9 @@ class SkeletonIngestor:
 
     Parameters: ``rate`` model rate [Hz]; ``unit`` 'rad' or 'deg' of the incoming values;
     ``max_future`` [s] how far ahead of ``now`` a stamp may be; ``max_values`` the largest
-    frame accepted (absurd sizes are rejected before any work).
+    frame accepted (absurd sizes are rejected before any work); ``max_gap`` [s] the longest
+    stamp gap bridged by interpolation (a longer one starts a new grid at the new frame, so a
+    stream that resumes never floods the output with invented frames).
 
     ``push(names, values, stamp_ns, now_ns)`` (integer nanoseconds: float seconds at epoch
     scale have only ~0.2 us resolution) returns a list of (grid stamp ns, angles (54,)) outputs
@@ -39,7 +41,7 @@ class SkeletonIngestor:
     """
 
     def __init__(self, rate: float = 10.0, unit: str = "rad", max_future: float = 1.0,
-                 max_values: int = 1000):
+                 max_values: int = 1000, max_gap: float = 0.5):
         if not (rate > 0 and math.isfinite(rate)):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
         if unit not in ("rad", "deg"):
@@ -49,6 +51,7 @@ class SkeletonIngestor:
         self.scale = 1.0 if unit == "rad" else math.pi / 180.0
         self.max_future_ns = int(max_future * 1e9)
         self.max_values = int(max_values)
+        self.max_gap_ns = int(max_gap * 1e9)
         self._names = None
         self._index = None
         self.reset()
@@ -92,6 +95,8 @@ class SkeletonIngestor:
             # Continuity with the previous frame: no 2 pi jumps.
             angles = angles - 2 * np.pi * np.round((angles - self._last_angles) / (2 * np.pi))
         out = []
+        if self._last_stamp is not None and stamp_ns - self._last_stamp > self.max_gap_ns:
+            self._last_stamp = self._last_angles = self._next_grid = None
         if self._next_grid is None:
             self._next_grid = stamp_ns
         t0, a0 = self._last_stamp, self._last_angles

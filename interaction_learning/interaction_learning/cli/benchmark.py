@@ -43,16 +43,39 @@ def _time_online(lib, B, repeats):
 
 def main(argv=None):
     _pin_blas_threads()
-    import numpy as np
-    from ..library import InteractionLibrary
-    from ..synthetic import demos
-
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer configurations and frames")
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ap.add_argument("--graph", metavar="MODEL",
+                    help="also measure end-to-end latency through the ROS graph with this model file")
+    ap.add_argument("--graph-bag", metavar="BAG", help="skeleton stream for --graph "
+                    "(default: a held-out martial-arts bag of bags/)")
+    ap.add_argument("--retarget", action="store_true",
+                    help="with --graph: include the retarget node (latency to /nao/joint_commands)")
+    ap.add_argument("--no-core", action="store_true", help="skip the learning-core tables")
     args = ap.parse_args(argv)
+    report = {}
+    if not args.no_core:
+        report.update(_core(args))
+    if args.graph:
+        from .graph_latency import measure, print_results
+        bag = args.graph_bag or os.path.join("bags", "martial_arts", "kick_left_low_03")
+        res = measure(args.graph, bag, retarget=args.retarget)
+        print_results(res, "to /nao/joint_commands" if args.retarget else "to /interaction/response")
+        report["graph"] = res
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=2)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+def _core(args):
+    import numpy as np
+    from ..library import InteractionLibrary
+    from ..synthetic import demos
 
     D = 54
     data = demos(n_behaviors=1, n_trials=2, seed=args.seed, T=60, da=D, db=D)["b0"]
@@ -118,11 +141,7 @@ def main(argv=None):
         print(f"  states {N:3d} {ctype:4s}: ours {ours:7.3f} s (final log-lik {m.log_likelihood_[-1]:.1f}); "
               f"hmmlearn {theirs if theirs is not None else '-'} s ({note})", flush=True)
 
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"latency": rows, "training": train_rows}, f, indent=2)
-        print(f"\nwrote {args.json}")
-    return 0
+    return {"latency": rows, "training": train_rows}
 
 
 def _hmmlearn_fit(data, N, ctype, seed):

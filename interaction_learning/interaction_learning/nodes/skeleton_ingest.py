@@ -49,7 +49,8 @@ class SkeletonIngestNode(Node):
         self.warn_period = declare(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
                                    min_value=0.0, max_value=3600.0)
         install_validation(self)
-        self.ingestor = SkeletonIngestor(rate=rate, unit=unit, max_future=max_future)
+        self.ingestor = SkeletonIngestor(rate=rate, unit=unit, max_future=max_future,
+                                         max_gap=self.max_gap)
         self.dropped = Counter()
         self.received = 0
         self.published = 0

@@ -1,0 +1,189 @@
+"""End-to-end latency through the ROS graph, and the highest input rate sustained without drops.
+
+    (part of `ros2 run interaction_learning benchmark --graph MODEL`)
+
+The pipeline nodes run as separate processes (as `ros2 run` starts them). This process publishes
+a recorded skeleton stream on /human/joint_states at a fixed rate, stamping every frame, and
+subscribes to the pipeline's output; latency is the output's arrival time minus the publish
+time of the frame it answers (matched by stamp), both on this machine's monotonic clock.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _exe(pkg, name):
+    prefix = os.environ.get("COLCON_PREFIX_PATH", "").split(os.pathsep)[0] or "install"
+    return os.path.join(prefix, pkg, "lib", pkg, name)
+
+
+class _Procs:
+    def __init__(self):
+        self.procs = []
+
+    def start(self, pkg, exe, *args):
+        log = open(os.environ["GRAPH_LOG"] + f"_{exe}_{len(self.procs)}.log", "w") if os.environ.get("GRAPH_LOG") else subprocess.DEVNULL
+        p = subprocess.Popen([_exe(pkg, exe), *map(str, args)], stdout=log,
+                             stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs.append(p)
+        return p
+
+    def stop(self):
+        for p in self.procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+def _frames(bag):
+    from ..bagio import read_demonstration_bag
+    from .. import skeleton as sk
+    d = read_demonstration_bag(bag)
+    return sk.kinect_angle_names(2), d.opponent
+
+
+def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_000_000):
+    """Publish ``frames`` (looped) at ``rate`` Hz for ``seconds``, stamps from ``base_s``;
+    return the publish times by stamp (ns)."""
+    from sensor_msgs.msg import JointState
+    sent = {}
+    period = 1.0 / rate
+    n = int(seconds * rate)
+    base = 1_000_000_000 * int(base_s)
+    t0 = time.monotonic() + 0.05
+    msg = JointState(name=list(names))
+    for k in range(n):
+        due = t0 + k * period
+        while True:
+            now = time.monotonic()
+            if now >= due:
+                break
+            executor.spin_once(timeout_sec=min(due - now, 0.005))
+        stamp = base + int(round(k * 1e9 / rate))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        msg.position = frames[k % len(frames)].tolist()
+        sent[stamp] = time.monotonic()
+        pub.publish(msg)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+    return sent
+
+
+def measure(model, bag, output="response", rates=(30.0,), ingest_rate=10.0, seconds=5.0,
+            sustain_rates=(30.0, 60.0, 120.0, 240.0, 480.0, 960.0), retarget=False):
+    """Latency at ``rates`` with the model rate ``ingest_rate``, and the highest input rate
+    (ingest at the input rate, so every frame is answered) with no frame lost."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from interaction_msgs.msg import InteractionResponse
+
+    names, frames = _frames(bag)
+    results = {"latency": [], "sustained": []}
+    rclpy.init()
+    node = rclpy.create_node("graph_latency")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    arrivals = {}
+
+    def on_out(msg):
+        arrivals[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = time.monotonic()
+    if retarget:
+        topic, mtype = "/nao/joint_commands", JointState
+    else:
+        topic, mtype = "/interaction/response", InteractionResponse
+    node.create_subscription(mtype, topic, on_out, 1000)
+    pub = node.create_publisher(JointState, "/human/joint_states", qos_profile_sensor_data)
+
+    sessions = [0]
+
+    def session(in_rate, model_rate, secs):
+        sessions[0] += 1
+        procs = _Procs()
+        procs.start("interaction_learning", "skeleton_ingest", "--ros-args", "-p", f"rate:={model_rate}",
+                    "-p", "max_gap:=5.0")
+        procs.start("interaction_learning", "interaction_inference", "--ros-args", "-p", f"model:={model}")
+        if retarget:
+            procs.start("nao_retarget", "retarget")
+        try:
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and (pub.get_subscription_count() == 0 or
+                                                   node.count_publishers(topic) == 0):
+                ex.spin_once(timeout_sec=0.05)
+            # Warm up until the whole chain answers (all subscriptions matched), then measure
+            # with later stamps; fresh stamps per session, so nothing earlier can match.
+            base = 1_700_000_000 + 1000 * sessions[0]
+            arrivals.clear()
+            for k in range(20):
+                run_stream(node, ex, pub, names, frames, in_rate, 0.5, base + k)
+                if arrivals:
+                    break
+            arrivals.clear()
+            sent = run_stream(node, ex, pub, names, frames, in_rate, secs, base + 100)
+        finally:
+            procs.stop()
+            # Let the graph forget the stopped nodes before the next session starts.
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and node.count_publishers(topic) > 0:
+                ex.spin_once(timeout_sec=0.05)
+        return sent, dict(arrivals)
+
+    try:
+        for r in rates:
+            sent, got = session(r, ingest_rate, seconds)
+            lat = np.array([got[s] - sent[s] for s in got if s in sent]) * 1e3
+            expected = len(range(0, len(sent), int(round(r / ingest_rate)))) if r >= ingest_rate else len(sent)
+            results["latency"].append({"input_hz": r, "model_hz": ingest_rate, "answered": int(lat.size),
+                                       "expected": expected,
+                                       "p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
+                                       "p99_ms": float(np.percentile(lat, 99)) if lat.size else None})
+        for r in sustain_rates:
+            for attempt in range(2):   # a second try, so one scheduling hiccup is not the verdict
+                sent, got = session(r, r, 3.0)
+                answered = sorted(s for s in got if s in sent)
+                due = list(sent)
+                lost = len(due) - len(answered)
+                if lost == 0:
+                    break
+            lat = np.array([got[s] - sent[s] for s in answered]) * 1e3
+            results["sustained"].append({"input_hz": r, "sent": len(due), "lost": lost,
+                                         "attempts": attempt + 1,
+                                         "p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
+                                         "p99_ms": float(np.percentile(lat, 99)) if lat.size else None})
+            if lost > 0 or not answered:
+                break
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    ok = [s["input_hz"] for s in results["sustained"] if s["lost"] == 0 and s["sent"] > 0]
+    results["max_sustained_hz"] = max(ok) if ok else None
+    return results
+
+
+def print_results(res, label):
+    print(f"\nEnd-to-end latency through the ROS graph ({label}), separate processes")
+    print(f"{'input Hz':>9} {'model Hz':>9} {'answered':>9} {'expected':>9} {'p50 ms':>8} {'p99 ms':>8}")
+    for r in res["latency"]:
+        print(f"{r['input_hz']:9.0f} {r['model_hz']:9.0f} {r['answered']:9d} {r['expected']:9d} "
+              f"{r['p50_ms'] or float('nan'):8.2f} {r['p99_ms'] or float('nan'):8.2f}")
+    print(f"{'input Hz':>9} {'sent':>9} {'lost':>9} {'p50 ms':>8} {'p99 ms':>8}   (model at input rate)")
+    for r in res["sustained"]:
+        print(f"{r['input_hz']:9.0f} {r['sent']:9d} {r['lost']:9d} {r['p50_ms'] or float('nan'):8.2f} "
+              f"{r['p99_ms'] or float('nan'):8.2f}")
+    print(f"highest input rate sustained without drops: {res['max_sustained_hz']} Hz")
+
+
+if __name__ == "__main__":
+    sys.exit(0)
