@@ -18,6 +18,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "retarget = nao_retarget.nodes.retarget:main",
+            "export_models = nao_retarget.export_models:main",
 
         ],
     },

@@ -18,6 +18,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "nao_sim = nao_sim_bridge.nodes.nao_sim:main",
 
         ],
     },

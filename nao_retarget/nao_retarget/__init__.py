@@ -1,1 +1,2 @@
-"""NAO correspondence: predicted human postures to NAO H25 joint commands (issue 6, not built yet)."""
+"""NAO correspondence: the NAO H25 model (one source for URDF and MJCF), human-to-NAO
+scaling and Pinocchio IK, and the retarget node."""

@@ -1,1 +1,1 @@
-"""MuJoCo-simulated NAO H25 behind ROS 2 topics (issue 7, not built yet)."""
+"""MuJoCo-simulated NAO H25 behind ROS 2 topics (MJCF from nao_retarget.nao_model)."""

@@ -1,0 +1,186 @@
+"""retarget: predicted human posture in, NAO joint commands out (IK correspondence).
+
+usage: ros2 run nao_retarget retarget [--ros-args -p name:=value ...]
+
+Subscribes  ~input_topic    (interaction_msgs/InteractionResponse, default /interaction/response)
+Publishes   ~output_topic   (sensor_msgs/JointState with NAO joint names, default /nao/joint_commands)
+            ~trajectory_topic (trajectory_msgs/JointTrajectory, if publish_trajectory)
+            ~markers_topic  (visualization_msgs/MarkerArray of targets and reached frames, if
+                             publish_markers)
+Parameters  hand_weight, foot_weight, head_weight, orientation_weight, arm_scale / leg_scale /
+            head_scale (0 = automatic, segment-wise), max_iterations, damping, velocity_scale
+            (fraction of NAO's velocity limits), timeout (s without responses before going to
+            rest), rest_rate (Hz), publish_trajectory, publish_markers, frame_id
+
+Every command is clamped to NAO's joint limits, velocity limited, and finite; RHipYawPitch
+always equals LHipYawPitch. Bad input (NaN, wrong joint names, mismatched lengths) is dropped
+with a throttled warning. No responses for `timeout` seconds: the robot moves smoothly to rest.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Point
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from interaction_learning import skeleton as sk
+from interaction_learning.nodes.common import declare, install_validation, run_node, stamp_ns
+from interaction_msgs.msg import InteractionResponse
+
+from .. import nao_model as nm
+from ..correspondence import HumanToNao
+from ..ik import NaoIK
+from ..safety import SafetyFilter
+
+
+class RetargetNode(Node):
+    """retarget node (see module docstring)."""
+
+    node_name = "retarget"
+
+    def __init__(self, **kwargs):
+        super().__init__(self.node_name, **kwargs)
+        inp = declare(self, "input_topic", "/interaction/response", "InteractionResponse input")
+        out = declare(self, "output_topic", "/nao/joint_commands", "NAO JointState commands")
+        traj = declare(self, "trajectory_topic", "/nao/joint_trajectory", "JointTrajectory output")
+        marks = declare(self, "markers_topic", "/nao/retarget_markers", "MarkerArray output")
+        w = {k: declare(self, f"{k}_weight", d, f"IK weight of the {k} position targets",
+                        min_value=0.0, max_value=100.0)
+             for k, d in (("hand", 1.0), ("foot", 1.0), ("head", 0.2))}
+        ow = declare(self, "orientation_weight", 0.05, "IK weight of feet and head orientations",
+                     min_value=0.0, max_value=100.0)
+        scales = {k: declare(self, f"{k}_scale", 0.0, f"{k} scaling human -> NAO (0: automatic)",
+                             min_value=0.0, max_value=10.0) for k in ("arm", "leg", "head")}
+        iters = declare(self, "max_iterations", 15, "IK iterations per frame (warm started)",
+                        min_value=1, max_value=1000)
+        damping = declare(self, "damping", 1e-4, "IK damping lambda", min_value=0.0, max_value=10.0)
+        vscale = declare(self, "velocity_scale", 0.5, "fraction of NAO's joint velocity limits",
+                         min_value=0.01, max_value=1.0)
+        self.timeout = declare(self, "timeout", 1.0, "seconds without responses before going to rest",
+                               min_value=0.05, max_value=3600.0)
+        rest_rate = declare(self, "rest_rate", 20.0, "command rate while moving to rest, Hz",
+                            min_value=1.0, max_value=1000.0)
+        self.publish_trajectory = declare(self, "publish_trajectory", False, "also publish JointTrajectory")
+        self.publish_markers = declare(self, "publish_markers", False, "publish MarkerArray of targets")
+        self.frame_id = declare(self, "frame_id", "torso", "frame of the markers")
+        install_validation(self)
+        self.ik = NaoIK(weights={"left_hand": w["hand"], "right_hand": w["hand"], "left_foot": w["foot"],
+                                 "right_foot": w["foot"], "head": w["head"]},
+                        orientation_weights={"left_foot": ow, "right_foot": ow, "head": ow},
+                        damping=damping, max_iterations=iters)
+        self.mapping = HumanToNao(scales={k: v for k, v in scales.items() if v > 0})
+        self.safety = SafetyFilter(velocity_scale=vscale)
+        self.q = self.safety.rest.copy()
+        self.safety.reset(self.q)
+        self._names = None
+        self._index = None
+        self._last_stamp = None
+        self._last_rx = None
+        self.dropped = 0
+        self.commands = 0
+        self.ik_times = []
+        self.residuals = []
+        self.pub = self.create_publisher(JointState, out, 10)
+        self.pub_traj = self.create_publisher(JointTrajectory, traj, 10) if self.publish_trajectory else None
+        self.pub_markers = self.create_publisher(MarkerArray, marks, 10) if self.publish_markers else None
+        self.sub = self.create_subscription(InteractionResponse, inp, self.on_response, 10)
+        self.timer = self.create_timer(1.0 / rest_rate, self.check_timeout)
+        self._rest_dt = 1.0 / rest_rate
+        self.get_logger().info(f"retargeting {inp} -> {out} (scales {self.mapping.scales})")
+
+    def _map(self, names):
+        if self._names is not None and names == self._names:
+            return self._index
+        pos = {n: i for i, n in enumerate(names)}
+        missing = [n for n in sk.ANGLE_NAMES if n not in pos]
+        if missing:
+            raise ValueError(f"response lacks {len(missing)} canonical joints (first: {missing[:3]})")
+        self._names, self._index = list(names), np.array([pos[n] for n in sk.ANGLE_NAMES])
+        return self._index
+
+    def on_response(self, msg: InteractionResponse):
+        try:
+            if len(msg.positions) != len(msg.joint_names):
+                raise ValueError(f"{len(msg.joint_names)} joint names but {len(msg.positions)} positions")
+            a = np.asarray(msg.positions, dtype=np.float64)[self._map(list(msg.joint_names))]
+            if not np.all(np.isfinite(a)):
+                raise ValueError("positions contain NaN or inf")
+        except ValueError as exc:
+            self.dropped += 1
+            self.get_logger().warning(f"dropped response: {exc}", throttle_duration_sec=2.0)
+            return
+        t0 = time.perf_counter()
+        targets = self.mapping.targets(a)
+        result = self.ik.solve(targets, self.q)
+        self.ik_times.append(time.perf_counter() - t0)
+        self.residuals.append(max(result.position_residuals.values()))
+        stamp = stamp_ns(msg.header.stamp)
+        dt = 0.1 if self._last_stamp is None or stamp <= self._last_stamp else (stamp - self._last_stamp) * 1e-9
+        self._last_stamp = stamp
+        self._last_rx = self.get_clock().now().nanoseconds
+        self.q = self.safety(result.q, dt)
+        self.publish(msg.header, dt, targets if self.publish_markers else None)
+
+    def check_timeout(self):
+        now = self.get_clock().now().nanoseconds
+        if self._last_rx is not None and (now - self._last_rx) * 1e-9 <= self.timeout:
+            return
+        if np.allclose(self.q, self.safety.rest, atol=1e-6) and self.commands > 0:
+            return   # at rest: no need to repeat
+        self.q = self.safety.towards_rest(self._rest_dt)
+        self._last_stamp = None
+        header = JointState().header
+        header.stamp = self.get_clock().now().to_msg()
+        self.publish(header, self._rest_dt, None)
+
+    def publish(self, header, dt, targets):
+        js = JointState()
+        js.header.stamp = header.stamp
+        js.header.frame_id = header.frame_id
+        js.name = nm.JOINT_NAMES
+        js.position = self.q.tolist()
+        self.pub.publish(js)
+        self.commands += 1
+        if self.pub_traj is not None:
+            tr = JointTrajectory()
+            tr.header = js.header
+            tr.joint_names = nm.JOINT_NAMES
+            ns = int(dt * 1e9)
+            tr.points = [JointTrajectoryPoint(positions=js.position,
+                                              time_from_start=Duration(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9))]
+            self.pub_traj.publish(tr)
+        if self.pub_markers is not None and targets is not None:
+            self.pub_markers.publish(self._markers(js.header, targets))
+
+    def _markers(self, header, targets):
+        reached = self.ik.forward(self.q)
+        arr = MarkerArray()
+        for i, (name, (pos, _)) in enumerate(targets.items()):
+            for k, (p, rgba) in enumerate(((pos, (1.0, 0.3, 0.2, 0.9)), (reached[name][0], (0.2, 0.6, 1.0, 0.9)))):
+                m = Marker()
+                m.header.stamp = header.stamp
+                m.header.frame_id = self.frame_id
+                m.ns = "human_targets" if k == 0 else "nao_reached"
+                m.id = i
+                m.type = Marker.SPHERE
+                m.action = Marker.ADD
+                m.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                m.pose.orientation.w = 1.0
+                m.scale.x = m.scale.y = m.scale.z = 0.03
+                m.color.r, m.color.g, m.color.b, m.color.a = rgba
+                arr.markers.append(m)
+        return arr
+
+
+def main(args=None):
+    return run_node(RetargetNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

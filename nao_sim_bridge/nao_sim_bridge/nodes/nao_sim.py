@@ -1,0 +1,156 @@
+"""nao_sim: a MuJoCo-simulated NAO H25 that robot software drives like the real robot.
+
+usage: ros2 run nao_sim_bridge nao_sim [--ros-args -p name:=value ...]
+
+Subscribes  ~command_topic     (sensor_msgs/JointState, NAO names, default /nao/joint_commands)
+            ~trajectory_topic  (trajectory_msgs/JointTrajectory, default /nao/joint_trajectory;
+                                the last point is taken as the position command)
+Publishes   ~state_topic       (sensor_msgs/JointState: positions, velocities, efforts,
+                                default /nao/joint_states) at publish_rate
+            /clock             (rosgraph_msgs/Clock, sim time, if publish_clock)
+Services    ~/reset            (std_srvs/Trigger): back to the home keyframe
+            ~/snapshot         (std_srvs/Trigger): write a PNG of the robot to snapshot_dir
+Parameters  floating (true: standing on the floor; false: torso fixed), timestep (s, 0.002),
+            realtime (true: paced by the wall clock; false: as fast as possible), publish_rate
+            (Hz, 50), publish_clock, steps_per_tick (when not realtime), snapshot_dir,
+            snapshot_width, snapshot_height, warn_period
+
+Commands for unknown joints or with NaN are rejected, out-of-range values clamped, each with a
+throttled warning; position actuators with bounded force keep the simulation stable whatever
+is commanded. Render headless with MUJOCO_GL=egl.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from interaction_learning.nodes.common import declare, install_validation, run_node
+
+from ..sim import NaoSim
+
+
+class NaoSimNode(Node):
+    """nao_sim node (see module docstring)."""
+
+    node_name = "nao_sim"
+
+    def __init__(self, **kwargs):
+        super().__init__(self.node_name, **kwargs)
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        floating = declare(self, "floating", True, "floating base on the floor (false: fixed torso)")
+        timestep = declare(self, "timestep", 0.002, "physics timestep, s", min_value=1e-5, max_value=0.05)
+        self.realtime = declare(self, "realtime", True, "pace the physics by the wall clock")
+        rate = declare(self, "publish_rate", 50.0, "joint state rate, Hz", min_value=1.0, max_value=2000.0)
+        self.publish_clock = declare(self, "publish_clock", False, "publish /clock with the sim time")
+        self.steps_per_tick = declare(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
+                                      min_value=1, max_value=100000)
+        cmd = declare(self, "command_topic", "/nao/joint_commands", "JointState command input")
+        traj = declare(self, "trajectory_topic", "/nao/joint_trajectory", "JointTrajectory input")
+        state = declare(self, "state_topic", "/nao/joint_states", "JointState output")
+        self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs")
+        self.snap_w = declare(self, "snapshot_width", 640, "snapshot width, px", min_value=16, max_value=4096)
+        self.snap_h = declare(self, "snapshot_height", 480, "snapshot height, px", min_value=16, max_value=4096)
+        self.warn_period = declare(self, "warn_period", 2.0, "warning throttle, s", min_value=0.0, max_value=3600.0)
+        install_validation(self)
+        self.sim = NaoSim(floating=floating, timestep=timestep)
+        self.commands = 0
+        self.rejected = 0
+        self.snapshots = 0
+        self.pub = self.create_publisher(JointState, state, 10)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
+        self.create_subscription(JointState, cmd, self.on_command, 10)
+        self.create_subscription(JointTrajectory, traj, self.on_trajectory, 10)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.create_service(Trigger, "~/snapshot", self.on_snapshot)
+        self._wall0 = time.monotonic()
+        self._sim0 = self.sim.time
+        self.timer = self.create_timer(1.0 / rate, self.tick)
+        self.get_logger().info(f"NAO simulated ({'floating' if floating else 'fixed torso'}, "
+                               f"dt={timestep:g} s, {'real time' if self.realtime else 'as fast as possible'})")
+
+    def _apply(self, names, positions, where):
+        if len(names) != len(positions):
+            self.rejected += 1
+            self.get_logger().warning(f"{where}: {len(names)} names but {len(positions)} positions",
+                                      throttle_duration_sec=self.warn_period)
+            return
+        rep = self.sim.set_command(names, positions)
+        self.commands += 1
+        if not rep.ok:
+            self.rejected += int(bool(rep.unknown or rep.non_finite))
+            self.get_logger().warning(f"{where}: {rep}", throttle_duration_sec=self.warn_period)
+
+    def on_command(self, msg: JointState):
+        self._apply(list(msg.name), list(msg.position), "command")
+
+    def on_trajectory(self, msg: JointTrajectory):
+        if msg.points:
+            self._apply(list(msg.joint_names), list(msg.points[-1].positions), "trajectory")
+
+    def tick(self):
+        if self.realtime:
+            due = self._sim0 + (time.monotonic() - self._wall0)
+            n = int((due - self.sim.time) / self.sim.model.opt.timestep)
+            n = min(max(n, 0), 10000)      # never a runaway catch-up after a stall
+        else:
+            n = self.steps_per_tick
+        self.sim.step(n)
+        if not self.sim.stable():
+            self.get_logger().error("simulation became unstable: resetting to the home keyframe")
+            self.sim.reset()
+            self._wall0, self._sim0 = time.monotonic(), self.sim.time
+        self.publish_state()
+
+    def publish_state(self):
+        q, v, e = self.sim.joint_state()
+        msg = JointState()
+        msg.header.stamp = self._sim_stamp() if self.publish_clock else self.get_clock().now().to_msg()
+        msg.name = self.sim.joint_names
+        msg.position, msg.velocity, msg.effort = q.tolist(), v.tolist(), e.tolist()
+        self.pub.publish(msg)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=self._sim_stamp()))
+
+    def _sim_stamp(self):
+        t = self.sim.time
+        stamp = JointState().header.stamp
+        stamp.sec = int(t)
+        stamp.nanosec = int((t - int(t)) * 1e9)
+        return stamp
+
+    def on_reset(self, request, response):
+        self.sim.reset()
+        self._wall0, self._sim0 = time.monotonic(), self.sim.time
+        response.success, response.message = True, "reset to the home keyframe"
+        return response
+
+    def on_snapshot(self, request, response):
+        try:
+            from PIL import Image
+            os.makedirs(self.snapshot_dir, exist_ok=True)
+            path = os.path.join(self.snapshot_dir, f"nao_{self.snapshots:04d}.png")
+            Image.fromarray(self.sim.render(self.snap_w, self.snap_h)).save(path)
+            self.snapshots += 1
+            response.success, response.message = True, os.path.abspath(path)
+        except Exception as exc:     # rendering needs an OpenGL context (MUJOCO_GL=egl)
+            response.success, response.message = False, f"snapshot failed: {type(exc).__name__}: {exc}"
+        return response
+
+    def destroy_node(self):
+        self.sim.close()
+        return super().destroy_node()
+
+
+def main(args=None):
+    return run_node(NaoSimNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
