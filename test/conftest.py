@@ -11,6 +11,8 @@ INSTALL = REPO / "install"
 SHARED = REPO.parent / "shared"
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+# MuJoCo picks its OpenGL backend when first imported (by any test module): headless EGL.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def shared_path(*parts) -> pathlib.Path:

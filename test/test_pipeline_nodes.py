@@ -245,7 +245,8 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
     robot software; bag_replay plays the held-out trial, bag_record records the responses."""
     import rclpy
     from rosbags.rosbag2 import Reader
-    ingest = Proc("skeleton_ingest", env=installed_env)
+    # Reliable input QoS: the replayed bag is reliable, so no frame may be lost on a busy machine.
+    ingest = Proc("skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable", env=installed_env)
     inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={models['pmim']}",
                      env=installed_env)
     record = Proc("bag_record", "/interaction/response", "/interaction/behaviors",
@@ -259,7 +260,8 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
     try:
         assert spin_until(ex, lambda: node.count_publishers("/interaction/response") > 0
                           and node.count_publishers("/interaction/observed") > 0, 20.0)
-        replay = Proc("bag_replay", HELD_OUT, "--delay", "2.0", env=installed_env)
+        replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states",
+                      "--wait-for-subscribers", "10", "--delay", "1.0", env=installed_env)
         assert spin_until(ex, lambda: replay.p.poll() is not None and len(responses) >= 50, 30.0), \
             (len(responses), replay.stop())
         assert replay.p.returncode == 0

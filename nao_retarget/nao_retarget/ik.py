@@ -42,8 +42,8 @@ class NaoIK:
     weight of its orientation (used when a target has a rotation); ``damping`` lambda;
     ``max_iterations``; ``tolerance`` on the weighted step [rad]; ``max_step`` [rad]."""
 
-    def __init__(self, weights=None, orientation_weights=None, damping=1e-4, max_iterations=15,
-                 tolerance=1e-5, max_step=0.4, success_tolerance=0.01):
+    def __init__(self, weights=None, orientation_weights=None, damping=1e-4, max_iterations=8,
+                 tolerance=1e-5, max_step=0.4, success_tolerance=0.01, reseed_threshold=0.05):
         self.weights = {"left_hand": 1.0, "right_hand": 1.0, "left_foot": 1.0, "right_foot": 1.0,
                         "head": 0.2}
         self.weights.update(weights or {})
@@ -55,6 +55,7 @@ class NaoIK:
         self.damping, self.max_iterations = float(damping), int(max_iterations)
         self.tolerance, self.max_step = float(tolerance), float(max_step)
         self.success_tolerance = float(success_tolerance)
+        self.reseed_threshold = float(reseed_threshold)
         self.model = pin.buildModelFromXML(nm.urdf())
         self.data = self.model.createData()
         # Pinocchio's q order -> our JOINT_NAMES order.
@@ -109,25 +110,31 @@ class NaoIK:
         """``targets``: name -> (position (3,), rotation (3, 3) or None). ``q0``: warm start
         (24,), default the rest posture.
 
-        Local IK from the warm start first; if a hand target is missed (e.g. the warm start
-        is on the wrong side of a joint limit, or an arm hangs straight at a singularity), it
-        is re-solved from seeds that aim each upper arm at its target with the elbow bent to
-        the target's distance, and the best result is kept."""
+        Local IK from the warm start first. If a target is missed (e.g. the start is on the
+        wrong side of a joint limit, or an arm hangs straight at a singularity), it is re-solved
+        from seeds that aim each upper arm at its target with the elbow bent to the target's
+        distance, and the best result is kept. With a warm start (``q0`` given: tracking) the
+        re-seeding happens only for a gross miss (> ``reseed_threshold``), so a target that is
+        simply out of NAO's reach costs no more than the local solve."""
         for k in targets:
             if k not in TARGET_FRAMES:
                 raise ValueError(f"unknown IK target {k!r} (known: {list(TARGET_FRAMES)})")
-        if q0 is None:
+        cold = q0 is None
+        if cold:
             q0 = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
         best = self._solve(targets, q0)
-        if best.success:
+        if best.success or (not cold and self._worst(best) < self.reseed_threshold):
             return best
         for seed in [best.q] + list(self._arm_seeds(targets, best.q)):
-            r = self._solve(targets, seed, 4 * self.max_iterations)
+            r = self._solve(targets, seed, max(60, 4 * self.max_iterations))
             if self._cost(r) < self._cost(best):
                 best = r
             if best.success:
                 break
         return best
+
+    def _worst(self, r: IKResult) -> float:
+        return max((v for k, v in r.position_residuals.items() if self.weights.get(k, 0) > 0), default=0.0)
 
     def _cost(self, r: IKResult) -> float:
         return sum(self.weights.get(k, 0.0) * v for k, v in r.position_residuals.items())

@@ -11,7 +11,11 @@ import math
 import os
 import tempfile
 
-import mujoco
+# MuJoCo picks its OpenGL backend at import: without a display, render offscreen through EGL.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+import mujoco  # noqa: E402
 import numpy as np
 
 from nao_retarget import nao_model as nm

@@ -52,6 +52,8 @@ def build_parser():
                     help="publish /clock at HZ (default 100 when given)")
     ap.add_argument("--delay", type=float, default=0.5, metavar="S",
                     help="wait before playing so subscribers are discovered (default 0.5)")
+    ap.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                    help="before playing, wait up to S seconds until every topic has a subscriber")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
 
@@ -96,6 +98,13 @@ def main(argv=None):
                 continue
             pubs[c.id] = node.create_publisher(cls, remap.get(c.topic, c.topic), _qos_from_offered(c))
         clock_pub = node.create_publisher(Clock, "/clock", 10) if args.clock else None
+        if args.wait_for_subscribers > 0:
+            end = time.monotonic() + args.wait_for_subscribers
+            while time.monotonic() < end and any(p.get_subscription_count() == 0 for p in pubs.values()):
+                rclpy.spin_once(node, timeout_sec=0.02)
+            lonely = [c.topic for c in conns if c.id in pubs and pubs[c.id].get_subscription_count() == 0]
+            if lonely and not args.quiet:
+                print(f"bag_replay: no subscriber yet on {lonely}; playing anyway", flush=True)
         if args.delay > 0:
             end = time.monotonic() + args.delay
             while time.monotonic() < end:

@@ -57,7 +57,7 @@ class RetargetNode(Node):
                      min_value=0.0, max_value=100.0)
         scales = {k: declare(self, f"{k}_scale", 0.0, f"{k} scaling human -> NAO (0: automatic)",
                              min_value=0.0, max_value=10.0) for k in ("arm", "leg", "head")}
-        iters = declare(self, "max_iterations", 15, "IK iterations per frame (warm started)",
+        iters = declare(self, "max_iterations", 8, "IK iterations per frame (warm started)",
                         min_value=1, max_value=1000)
         damping = declare(self, "damping", 1e-4, "IK damping lambda", min_value=0.0, max_value=10.0)
         vscale = declare(self, "velocity_scale", 0.5, "fraction of NAO's joint velocity limits",
@@ -85,7 +85,7 @@ class RetargetNode(Node):
         self.dropped = 0
         self.commands = 0
         self.ik_times = []
-        self.residuals = []
+        self.residuals = {}          # target -> IK position residuals (m), per frame
         self.pub = self.create_publisher(JointState, out, 10)
         self.pub_traj = self.create_publisher(JointTrajectory, traj, 10) if self.publish_trajectory else None
         self.pub_markers = self.create_publisher(MarkerArray, marks, 10) if self.publish_markers else None
@@ -119,7 +119,8 @@ class RetargetNode(Node):
         targets = self.mapping.targets(a)
         result = self.ik.solve(targets, self.q)
         self.ik_times.append(time.perf_counter() - t0)
-        self.residuals.append(max(result.position_residuals.values()))
+        for k, v in result.position_residuals.items():
+            self.residuals.setdefault(k, []).append(v)
         stamp = stamp_ns(msg.header.stamp)
         dt = 0.1 if self._last_stamp is None or stamp <= self._last_stamp else (stamp - self._last_stamp) * 1e-9
         self._last_stamp = stamp

@@ -43,7 +43,6 @@ class NaoSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        os.environ.setdefault("MUJOCO_GL", "egl")
         floating = declare(self, "floating", True, "floating base on the floor (false: fixed torso)")
         timestep = declare(self, "timestep", 0.002, "physics timestep, s", min_value=1e-5, max_value=0.05)
         self.realtime = declare(self, "realtime", True, "pace the physics by the wall clock")

@@ -1,0 +1,118 @@
+"""MuJoCo NAO: model compiles and is stable, postures are reached, rendering, the node."""
+import os
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+
+from conftest import spin_until
+from nao_retarget import nao_model as nm
+
+from nao_sim_bridge.sim import NaoSim
+
+
+@pytest.fixture
+def sim():
+    s = NaoSim(floating=True)
+    yield s
+    s.close()
+
+
+def test_ten_seconds_of_random_commands_no_warning_no_nan(sim):
+    rng = np.random.default_rng(0)
+    lo, hi = sim.ctrl_lo, sim.ctrl_hi
+    for k in range(50):                        # a new random in-range command every 0.2 s
+        sim.set_command(sim.actuated, rng.uniform(lo, hi))
+        sim.step(100)
+        assert sim.stable(), f"unstable after {sim.time:.1f} s"
+    assert sim.time == pytest.approx(10.0)
+    assert sim.warning_count() == 0
+
+
+def test_commanded_posture_reached_fixed_torso():
+    """Fixed torso: a commanded posture is reached within 0.05 rad in 1.0 s."""
+    s = NaoSim(floating=False)
+    try:
+        target = dict(nm.REST_POSTURE)
+        target.update(LShoulderPitch=-0.5, LShoulderRoll=0.6, LElbowRoll=-1.0, RShoulderPitch=0.3,
+                      HeadYaw=0.5, LHipPitch=-0.6, LKneePitch=1.0, LHipYawPitch=-0.3)
+        rep = s.set_command(list(target), list(target.values()))
+        assert rep.ok
+        s.step(500)
+        q, _, _ = s.joint_state()
+        want = np.array([target[n] for n in nm.JOINT_NAMES])
+        want[nm.JOINT_NAMES.index("RHipYawPitch")] = target["LHipYawPitch"]    # the coupling
+        assert np.abs(q - want).max() < 0.05, dict(zip(nm.JOINT_NAMES, np.round(q - want, 3)))
+    finally:
+        s.close()
+
+
+def test_standing_robot_stays_up(sim):
+    sim.step(2500)
+    assert sim.data.qpos[2] > 0.28 and sim.stable()
+
+
+def test_bad_commands_rejected_or_clamped(sim):
+    rep = sim.set_command(["NoSuchJoint", "LShoulderPitch", "HeadYaw"], [0.0, float("nan"), 99.0])
+    assert rep.unknown == ["NoSuchJoint"] and rep.non_finite == ["LShoulderPitch"] and rep.clamped == ["HeadYaw"]
+    sim.step(500)
+    assert sim.stable()
+    assert sim.joint_state()[0][nm.JOINT_NAMES.index("HeadYaw")] <= 2.0857 + 1e-3
+
+
+def test_rendered_frame_shows_the_robot(sim):
+    img = sim.render(160, 120)
+    assert img.shape == (120, 160, 3)
+    # Not blank: the robot (light grey) stands out against the floor and sky.
+    assert img.std() > 10
+    centre = img[30:100, 60:100].astype(float)
+    bright = (centre.min(axis=2) > 150).mean()
+    assert bright > 0.05
+
+
+def test_sim_node_round_trip(ros_context, tmp_path):
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+    from nao_sim_bridge.nodes.nao_sim import NaoSimNode
+    node = NaoSimNode(context=ros_context, parameter_overrides=[
+        Parameter("floating", value=False), Parameter("realtime", value=False),
+        Parameter("steps_per_tick", value=25), Parameter("publish_rate", value=100.0),
+        Parameter("snapshot_dir", value=str(tmp_path)), Parameter("snapshot_width", value=160),
+        Parameter("snapshot_height", value=120)])
+    test = rclpy.create_node("sim_driver", context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(test)
+    states = []
+    test.create_subscription(JointState, "/nao/joint_states", states.append, 10)
+    pub = test.create_publisher(JointState, "/nao/joint_commands", 10)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0 and states)
+        cmd = dict(nm.REST_POSTURE, LShoulderPitch=-0.4, RElbowRoll=1.2, HeadPitch=0.3)
+        msg = JointState(name=list(cmd), position=list(cmd.values()))
+        for _ in range(5):
+            pub.publish(msg)
+            ex.spin_once(timeout_sec=0.01)
+        t0 = node.sim.time
+        assert spin_until(ex, lambda: node.sim.time > t0 + 1.0, 20.0)
+        last = dict(zip(states[-1].name, states[-1].position))
+        for k in ("LShoulderPitch", "RElbowRoll", "HeadPitch"):
+            assert abs(last[k] - cmd[k]) < 0.05, (k, last[k])
+        assert len(states[-1].velocity) == 24 and len(states[-1].effort) == 24
+        pub.publish(JointState(name=["Bogus"], position=[1.0]))
+        assert spin_until(ex, lambda: node.rejected == 1, 2.0)
+        cli = test.create_client(Trigger, "/nao_sim/snapshot")
+        assert spin_until(ex, cli.service_is_ready)
+        fut = cli.call_async(Trigger.Request())
+        assert spin_until(ex, fut.done, 20.0) and fut.result().success, fut.result().message
+        assert os.path.getsize(fut.result().message) > 1000
+        reset = test.create_client(Trigger, "/nao_sim/reset")
+        fut = reset.call_async(Trigger.Request())
+        assert spin_until(ex, fut.done) and fut.result().success
+        assert node.sim.time < 0.1
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        test.destroy_node()
