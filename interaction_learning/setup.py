@@ -23,6 +23,7 @@ setup(
             "bvh_to_bag = interaction_learning.cli.bvh_to_bag:main",
             "make_sample_bags = interaction_learning.cli.make_sample_bags:main",
             "train = interaction_learning.cli.train:main",
+            "evaluate = interaction_learning.cli.evaluate:main",
             "skeleton_ingest = interaction_learning.nodes.skeleton_ingest:main",
             "interaction_inference = interaction_learning.nodes.interaction_inference:main",
             "bag_replay = interaction_learning.nodes.bag_replay:main",

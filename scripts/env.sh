@@ -24,3 +24,5 @@ export LD_LIBRARY_PATH="$_ws_libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 unset _ws_root _ws_venv _ws_site _ws_libs _d _ws_nounset
+# MuJoCo renders offscreen through EGL on a headless machine.
+if [ -z "${DISPLAY:-}" ]; then export MUJOCO_GL="${MUJOCO_GL:-egl}"; fi

@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
-# The main job: set up, then run the furthest working stage of the pipeline.
-# Today: train PPCA-IM and PM-IM libraries on synthetic interactions, evaluate them on held-out
-# trials, and print the per-frame latency table (paper Fig. 6). Output goes to out/.
+# The main job: set up (venv, wheels, colcon build; seconds when done), then the whole story of
+# the paper: train PPCA-IM and PM-IM from the sample bags, replay held-out interactions through
+# the node graph (ingest -> inference -> retarget -> simulated NAO) as separate processes,
+# record it, and write a report with figures. Extra arguments go to scripts/main_job.py
+# (e.g. --quick, --out DIR).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 cd "$ROOT"
-mkdir -p out
+# Keep the job's DDS traffic on this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-"$ROOT/install/interaction_learning/lib/interaction_learning/synthetic_demo" --out out/models
-"$ROOT/install/interaction_learning/lib/interaction_learning/benchmark" --quick --json out/benchmark.json
-echo "main: models in out/models, latency figures in out/benchmark.json"
+exec python "$ROOT/scripts/main_job.py" "$@"

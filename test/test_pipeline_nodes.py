@@ -79,12 +79,11 @@ class Graph:
 def _ground_truth():
     """The bag's info and the demonstrator's recorded canonical angles by stamp (ns)."""
     d = read_demonstration_bag(HELD_OUT)
-    truth = {}
-    for _, m in bag_messages(HELD_OUT, "/demonstrator/joint_states"):
-        idx = sk.mapping_for_names(list(m.name))
-        angles = sk.continuous_angles(np.asarray(m.position)[idx][None])[0]   # the fixed branch
-        truth[m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec] = angles
-    return d, truth
+    msgs = [m for _, m in bag_messages(HELD_OUT, "/demonstrator/joint_states")]
+    raw = np.array([np.asarray(m.position)[sk.mapping_for_names(list(m.name))] for m in msgs])
+    # Continuous over the stream with the fixed branch, as the ingestion makes them.
+    angles = sk.continuous_angles(raw)
+    return d, {m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec: a for m, a in zip(msgs, angles)}
 
 
 def _during_attack(behaviors):

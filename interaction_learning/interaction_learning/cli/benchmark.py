@@ -80,8 +80,9 @@ def _core(args):
     D = 54
     data = demos(n_behaviors=1, n_trials=2, seed=args.seed, T=60, da=D, db=D)["b0"]
     B_test = data[0][1]
-    behaviours = [1, 4, 12] if args.quick else [1, 2, 4, 8, 12]
-    repeats = 1 if args.quick else 3
+    tiny = getattr(args, "tiny", False)      # smallest grid (the report in the test suite)
+    behaviours = [1, 4] if tiny else [1, 4, 12] if args.quick else [1, 2, 4, 8, 12]
+    repeats = 1 if args.quick or tiny else 3
     rows = []
 
     def emit(row):
@@ -93,7 +94,7 @@ def _core(args):
     print("Per-frame prediction latency (one core), paper Fig. 6 reports ~400 ms for one 60-state PM-IM")
     print("  ".join(f"{k:>{w}}" for k, w in COLS))
 
-    for tau in (5, 10, 20):
+    for tau in ((5, 20) if tiny else (5, 10, 20)):
         base = InteractionLibrary("ppca", tau=tau, n_components=7, random_state=args.seed).fit({"b0": data})
         for H in behaviours:
             lib = InteractionLibrary.from_models([f"b{i}" for i in range(H)], base.models_ * H,
@@ -101,6 +102,8 @@ def _core(args):
             med, p99 = _time_online(lib, B_test, repeats)
             emit(dict(algorithm="PPCA-IM", path="posterior", tau=tau, states="-", cov="-",
                       behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
+        if tiny:
+            continue
         # Paper-faithful: EM over training data + query, a few frames only (it is slow).
         model = base.models_[0]
         from ..ppca import TemporalEmbedding
@@ -114,7 +117,7 @@ def _core(args):
         emit(dict(algorithm="PPCA-IM", path="paper-EM", tau=tau, states="-", cov="-", behaviors=1,
                   median_ms=round(med, 2), p99_ms=round(p99, 2)))
 
-    state_grid = [10, 30, 70] if args.quick else [10, 30, 50, 60, 70]
+    state_grid = [10, 30] if tiny else [10, 30, 70] if args.quick else [10, 30, 50, 60, 70]
     for ctype in ("full", "diag"):
         for N in state_grid:
             base = InteractionLibrary("pmim", n_states=N, covariance_type=ctype, n_iter=5,
@@ -127,6 +130,8 @@ def _core(args):
                 emit(dict(algorithm="PM-IM", path="filter", tau="-", states=N, cov=ctype,
                           behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
 
+    if tiny:
+        return {"latency": rows, "training": []}
     print("\nPM-IM training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
     train_rows = []
     from ..pathmap_hmm import PathMapHMM

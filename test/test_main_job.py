@@ -1,0 +1,46 @@
+"""The main job, shortened (one behaviour pair, two short replays): every stage produces output."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+
+
+@pytest.mark.slow
+def test_main_job_quick(tmp_path, installed_env):
+    out = subprocess.run([sys.executable, str(REPO / "scripts" / "main_job.py"), "--quick",
+                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=600,
+                         env=installed_env)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert "report:" in out.stdout
+    s = json.loads((tmp_path / "report" / "summary.json").read_text())
+    # Every stage produced output.
+    for r in s["trials"]:
+        assert r["observations"] == 50 and r["responses"] == 50, r
+        assert r["rmse_rad"] < 0.06, r
+        assert r["recognition"] == 1.0, r
+    assert s["commands"] > 80 and s["joint_states"] > 100
+    p50_resp, p99_resp = s["latency_observation_to_response_ms_p50_p99"]
+    p50_cmd, _ = s["latency_observation_to_nao_command_ms_p50_p99"]
+    assert 0 < p50_resp < 50 and 0 < p50_cmd < 100
+    # Generalisation: PPCA-IM follows the unseen centre punch better than PM-IM (paper Fig. 7).
+    gen = s["generalisation_wrist_height_rms_cm"]
+    assert gen["PPCA-IM"] < gen["PM-IM"] and gen["PPCA-IM"] < 8.0
+    # The figures exist and are real images.
+    from PIL import Image
+    figs = [s["figures"][k] for k in ("latent", "runtime", "generalisation", "likelihoods")]
+    figs += s["figures"]["snapshots"]
+    assert len(figs) == 6
+    for f in figs:
+        img = np.asarray(Image.open(f).convert("L"), dtype=float)
+        assert img.shape[0] > 200 and img.shape[1] > 300 and img.std() > 10, f
+    html = (tmp_path / "report" / "index.html").read_text()
+    assert all(f.split("/")[-1] in html for f in figs)
+    # The recording is a standard bag with the pipeline's topics.
+    from rosbags.rosbag2 import Reader
+    with Reader(tmp_path / "pipeline_bag") as r:
+        topics = {c.topic for c in r.connections}
+    assert {"/interaction/response", "/nao/joint_commands", "/nao/joint_states"} <= topics
