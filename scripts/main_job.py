@@ -199,7 +199,6 @@ def main(argv=None):
     if not (obs and resp and beh and cmds and states_msgs):
         raise RuntimeError(f"the recording lacks topics: { {t: len(v) for t, v in data.items()} }")
     summary_rows = []
-    lat_resp, lat_cmd = [], []
     key_moments = []
     for label, rel, w0, w1 in segments:
         lo, hi = int(w0 * 1e9), int(w1 * 1e9) + int(0.5e9)
@@ -220,9 +219,7 @@ def main(argv=None):
         o = {stamp(m): t for t, m in obs if lo <= t <= hi and m.tracking_state == 1}
         rs = [(t, m) for t, m in resp if lo <= t <= hi]
         bs = [(t, m) for t, m in beh if lo <= t <= hi]
-        cs = {stamp(m): t for t, m in cmds if lo <= t <= hi}
-        lat_resp += [(t - o[stamp(m)]) * 1e-6 for t, m in rs if stamp(m) in o]
-        lat_cmd += [(cs[s] - o[s]) * 1e-6 for s in o if s in cs]
+        ncmd = sum(1 for t, m in cmds if lo <= t <= hi)
         err = [np.asarray(m.positions) - truth[stamp(m)] for _, m in rs if stamp(m) in truth]
         rmse = float(np.sqrt(np.mean(np.square(err)))) if err else float("nan")
         t_first = min(stamp(m) for _, m in rs) if rs else 0
@@ -232,12 +229,22 @@ def main(argv=None):
         true_name = d.behavior
         acc = float(np.mean([s == true_name for s in win])) if win else float("nan")
         seen = true_name in behaviors
-        summary_rows.append(dict(trial=rel, behavior=true_name, seen=seen, responses=len(rs),
+        summary_rows.append(dict(trial=rel, behavior=true_name, seen=seen, responses=len(rs), commands=ncmd,
                                  observations=len(o), rmse_rad=rmse,
                                  recognition=acc if seen else None,
                                  selected=max(set(win), key=win.count) if win else ""))
         # Key moment: the attack at its height.
         key_moments.append((label, rel, t_first + int((onset + 0.9) * 1e9), lo, hi))
+
+    # End-to-end latency through the graph, measured where it is exact: one process publishes
+    # the skeleton stream at 30 Hz and receives the NAO commands (same monotonic clock).
+    from interaction_learning.cli.graph_latency import measure
+    say("   measuring end-to-end latency (30 Hz skeleton in -> response / NAO command out)")
+    lat = {}
+    for key, retarget in (("response", False), ("nao_command", True)):
+        res = measure(lib_paths["pmim"], os.path.join(BAGS, replay[0][1]), rates=(30.0,),
+                      sustain_rates=(), retarget=retarget, seconds=5.0)["latency"][0]
+        lat[key] = [round(res["p50_ms"], 2), round(res["p99_ms"], 2)]
 
     # -- 4. figures ------------------------------------------------------------------------
     from interaction_learning import report as rp
@@ -288,15 +295,13 @@ def main(argv=None):
     figs["snapshots"] = snapshots(key_moments, obs, states_msgs, report)
 
     # -- summary ---------------------------------------------------------------------------
-    def pct(v):
-        return np.percentile(v, [50, 99]).round(2).tolist() if len(v) else [None, None]
     summary = {
         "task": task, "behaviors": behaviors, "trials": summary_rows,
         "recognition_accuracy": float(np.nanmean([r["recognition"] for r in summary_rows
                                                   if r["recognition"] is not None])),
         "response_rmse_rad": float(np.nanmean([r["rmse_rad"] for r in summary_rows])),
-        "latency_observation_to_response_ms_p50_p99": pct(lat_resp),
-        "latency_observation_to_nao_command_ms_p50_p99": pct(lat_cmd),
+        "latency_observation_to_response_ms_p50_p99": lat["response"],
+        "latency_observation_to_nao_command_ms_p50_p99": lat["nao_command"],
         "generalisation_wrist_height_rms_cm": gen_err,
         "commands": len(cmds), "joint_states": len(states_msgs), "figures": figs,
         "recording": rec, "wall_time_s": round(time.perf_counter() - t_job, 1),
@@ -312,8 +317,9 @@ def main(argv=None):
         print(f"  {r['trial']:38s} {r['behavior']:22s} {str(r['seen']):5s} {r['responses']:9d} "
               f"{r['rmse_rad']:9.4f} {rec_s}  {r['selected']}")
     print(f"  recognition accuracy (seen behaviours, during the attack): {100 * summary['recognition_accuracy']:.0f} %")
-    print(f"  latency observation -> response p50/p99: {summary['latency_observation_to_response_ms_p50_p99']} ms; "
-          f"-> NAO command: {summary['latency_observation_to_nao_command_ms_p50_p99']} ms")
+    print(f"  end-to-end latency at 30 Hz, skeleton in -> response p50/p99: "
+          f"{summary['latency_observation_to_response_ms_p50_p99']} ms; -> NAO command: "
+          f"{summary['latency_observation_to_nao_command_ms_p50_p99']} ms")
     print(f"  generalisation (unseen centre punch) wrist-height RMS error: "
           + ", ".join(f"{k} {v:.1f} cm" for k, v in gen_err.items()))
     print(f"  report: {os.path.join(report, 'index.html')} (wall time {summary['wall_time_s']} s)")
