@@ -19,6 +19,7 @@ setup(
     entry_points={
         "console_scripts": [
             "nao_sim = nao_sim_bridge.nodes.nao_sim:main",
+            "sim_benchmark = nao_sim_bridge.benchmark:main",
 
         ],
     },

@@ -125,8 +125,13 @@ class NaoIK:
         best = self._solve(targets, q0)
         if best.success or (not cold and self._worst(best) < self.reseed_threshold):
             return best
-        for seed in [best.q] + list(self._arm_seeds(targets, best.q)):
-            r = self._solve(targets, seed, max(60, 4 * self.max_iterations))
+        # Cold: a thorough search. Tracking: one bounded retry, so a frame's cost stays small.
+        seeds = [best.q] + list(self._arm_seeds(targets, best.q))
+        iterations = max(60, 4 * self.max_iterations)
+        if not cold:
+            seeds, iterations = seeds[1:2], 2 * self.max_iterations
+        for seed in seeds:
+            r = self._solve(targets, seed, iterations)
             if self._cost(r) < self._cost(best):
                 best = r
             if best.success:
