@@ -280,6 +280,25 @@ def test_train_bad_inputs_name_the_bag_and_write_nothing(tmp_path, installed_env
         assert out.returncode == 2, out.stdout
         assert message in out.stderr and str(bag.name) in out.stderr, out.stderr
         assert not model.exists()
+    # A trial whose skeleton lacks a joint (mismatched joint set).
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import StoragePlugin
+    from interaction_learning.bagio import typestore
+    ts = typestore()
+    with Writer(tmp_path / "missing_joint", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        JS, H, T = (ts.types[n] for n in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
+                                          "builtin_interfaces/msg/Time"))
+        conns = [w.add_connection(t, "sensor_msgs/msg/JointState", typestore=ts)
+                 for t in ("/human/joint_states", "/demonstrator/joint_states")]
+        for k in range(30):
+            m = JS(header=H(stamp=T(sec=100 + k // 30, nanosec=(k % 30) * 33_333_333), frame_id=""),
+                   name=sk.kinect_angle_names(2)[:-3], position=np.zeros(51),
+                   velocity=np.zeros(0), effort=np.zeros(0))
+            for c in conns:
+                w.write(c, 100 * 10 ** 9 + k * 33_333_333, ts.serialize_cdr(m, "sensor_msgs/msg/JointState"))
+    out = run("train", "--behavior", f"x={tmp_path / 'missing_joint'}", "--out", model, env=installed_env)
+    assert out.returncode == 2 and "missing_joint" in out.stderr and "FootRight" in out.stderr, out.stderr
+    assert not model.exists()
     out = run("train", good, "--out", model, "--opponent-topic", "/nobody", env=installed_env)
     assert out.returncode == 2 and "topic /nobody is missing" in out.stderr
     assert not model.exists()

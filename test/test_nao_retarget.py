@@ -196,14 +196,20 @@ def test_retarget_node_from_recorded_responses(ros_context):
     from interaction_learning.bagio import read_demonstration_bag
     from interaction_msgs.msg import InteractionResponse
     from nao_retarget.nodes.retarget import RetargetNode
+    from trajectory_msgs.msg import JointTrajectory
+    from visualization_msgs.msg import MarkerArray
     node = RetargetNode(context=ros_context, parameter_overrides=[Parameter("timeout", value=0.3),
-                                                                  Parameter("publish_markers", value=True)])
+                                                                  Parameter("publish_markers", value=True),
+                                                                  Parameter("publish_trajectory", value=True)])
     test = rclpy.create_node("driver", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     ex.add_node(test)
     cmds = []
     test.create_subscription(JointState, "/nao/joint_commands", cmds.append, 100)
+    markers, trajs = [], []
+    test.create_subscription(MarkerArray, "/nao/retarget_markers", markers.append, 100)
+    test.create_subscription(JointTrajectory, "/nao/joint_trajectory", trajs.append, 100)
     pub = test.create_publisher(InteractionResponse, "/interaction/response", 10)
     assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
     d = read_demonstration_bag(REPO / "bags" / "martial_arts" / "kick_left_low_03")
@@ -235,6 +241,11 @@ def test_retarget_node_from_recorded_responses(ros_context):
         for k in ("left_foot", "right_foot", "head"):
             assert np.median(node.residuals[k]) < 0.005, k
         assert max(max(node.residuals["left_hand"]), max(node.residuals["right_hand"])) < 0.04
+        # Markers: one target and one reached frame per IK target; trajectories mirror commands.
+        assert markers and len(markers[-1].markers) == 10
+        assert {m.ns for m in markers[-1].markers} == {"human_targets", "nao_reached"}
+        assert trajs and list(trajs[-1].joint_names) == nm.JOINT_NAMES
+        assert len(trajs[-1].points) == 1 and len(trajs[-1].points[0].positions) == 24
         # Timeout: the commands move smoothly to the rest posture.
         assert spin_until(ex, lambda: np.allclose(cmds[-1].position, node.safety.rest, atol=1e-3), 10.0)
         tail = np.array([c.position for c in cmds[n_stream:]])

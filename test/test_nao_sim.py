@@ -80,13 +80,16 @@ def test_sim_node_round_trip(ros_context, tmp_path):
         Parameter("floating", value=False), Parameter("realtime", value=False),
         Parameter("steps_per_tick", value=25), Parameter("publish_rate", value=100.0),
         Parameter("snapshot_dir", value=str(tmp_path)), Parameter("snapshot_width", value=160),
-        Parameter("snapshot_height", value=120)])
+        Parameter("snapshot_height", value=120), Parameter("publish_clock", value=True)])
     test = rclpy.create_node("sim_driver", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     ex.add_node(test)
-    states = []
+    from rosgraph_msgs.msg import Clock
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    states, clocks = [], []
     test.create_subscription(JointState, "/nao/joint_states", states.append, 10)
+    test.create_subscription(Clock, "/clock", clocks.append, 10)
     pub = test.create_publisher(JointState, "/nao/joint_commands", 10)
     try:
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0 and states)
@@ -101,6 +104,18 @@ def test_sim_node_round_trip(ros_context, tmp_path):
         for k in ("LShoulderPitch", "RElbowRoll", "HeadPitch"):
             assert abs(last[k] - cmd[k]) < 0.05, (k, last[k])
         assert len(states[-1].velocity) == 24 and len(states[-1].effort) == 24
+        # /clock carries the simulated time.
+        assert clocks and abs(clocks[-1].clock.sec + 1e-9 * clocks[-1].clock.nanosec - node.sim.time) < 0.1
+        # A JointTrajectory command is followed as well (its last point).
+        tpub = test.create_publisher(JointTrajectory, "/nao/joint_trajectory", 10)
+        assert spin_until(ex, lambda: tpub.get_subscription_count() > 0)
+        tr = JointTrajectory(joint_names=["LShoulderPitch"],
+                             points=[JointTrajectoryPoint(positions=[0.5])])
+        tpub.publish(tr)
+        t1 = node.sim.time
+        assert spin_until(ex, lambda: node.sim.time > t1 + 1.0, 20.0)
+        last = dict(zip(states[-1].name, states[-1].position))
+        assert abs(last["LShoulderPitch"] - 0.5) < 0.05
         pub.publish(JointState(name=["Bogus"], position=[1.0]))
         assert spin_until(ex, lambda: node.rejected == 1, 2.0)
         cli = test.create_client(Trigger, "/nao_sim/snapshot")

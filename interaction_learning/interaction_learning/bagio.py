@@ -231,7 +231,8 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
             conns = list(reader.connections)
             info = {}
             info_conns = [c for c in conns if c.topic == INFO_TOPIC]
-            for conn, _, raw in reader.messages(connections=info_conns):
+            # (rosbags reads every topic when given no connection: only ask when there is one)
+            for conn, _, raw in (reader.messages(connections=info_conns) if info_conns else ()):
                 try:
                     info = json.loads(ts.deserialize_cdr(raw, conn.msgtype).data)
                 except (json.JSONDecodeError, AttributeError):

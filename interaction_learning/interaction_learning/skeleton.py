@@ -68,13 +68,8 @@ KINECT_V2 = {"Hips": "SpineBase", "Spine": "SpineMid", "Neck": "Neck", "Head": "
              "RightHand": "HandRight",
              "LeftUpLeg": "KneeLeft", "LeftLeg": "AnkleLeft", "LeftFoot": "FootLeft",
              "RightUpLeg": "KneeRight", "RightLeg": "AnkleRight", "RightFoot": "FootRight"}
-KINECT_V1 = {"Hips": "HipCenter", "Spine": "Spine", "Neck": "ShoulderCenter", "Head": "Head",
-             "LeftShoulder": "ShoulderLeft", "LeftArm": "ElbowLeft", "LeftForeArm": "WristLeft",
-             "LeftHand": "HandLeft",
-             "RightShoulder": "ShoulderRight", "RightArm": "ElbowRight", "RightForeArm": "WristRight",
-             "RightHand": "HandRight",
-             "LeftUpLeg": "KneeLeft", "LeftLeg": "AnkleLeft", "LeftFoot": "FootLeft",
-             "RightUpLeg": "KneeRight", "RightLeg": "AnkleRight", "RightFoot": "FootRight"}
+# Kinect v1 names the limbs as v2 does; only the trunk joints differ.
+KINECT_V1 = {**KINECT_V2, "Hips": "HipCenter", "Spine": "Spine", "Neck": "ShoulderCenter"}
 MAPPINGS = {"canonical": {j: j for j in JOINTS}, "cmu": CMU_BVH, "kinect_v2": KINECT_V2,
             "kinect_v1": KINECT_V1}
 

@@ -97,6 +97,9 @@ def main(argv=None):
                 node.get_logger().warning(f"skipping {c.topic}: message type {c.msgtype} is not installed")
                 continue
             pubs[c.id] = node.create_publisher(cls, remap.get(c.topic, c.topic), _qos_from_offered(c))
+        if not pubs:
+            print(f"bag_replay: error: {args.bag}: no playable topic", file=sys.stderr)
+            return 2
         clock_pub = node.create_publisher(Clock, "/clock", 10) if args.clock else None
         if args.wait_for_subscribers > 0:
             end = time.monotonic() + args.wait_for_subscribers
