@@ -13,6 +13,17 @@ cd "$ROOT"
 t0=$(date +%s.%N)
 say() { printf '[setup] %s\n' "$*"; }
 
+# System libraries: MuJoCo renders headless through EGL (Mesa). Debian images usually ship them;
+# install them when they are missing and we can (root with apt).
+if ! ldconfig -p 2>/dev/null | grep -q "libEGL.so.1"; then
+  if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+    say "installing EGL/Mesa for headless rendering (apt)"
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri) >/dev/null
+  else
+    say "warning: libEGL not found; MuJoCo snapshots need libegl1 + Mesa (apt-get install libegl1 libgl1-mesa-dri)"
+  fi
+fi
+
 if [ ! -x "$VENV/bin/python" ]; then
   say "creating virtual environment $VENV ($("$PYTHON" --version))"
   "$PYTHON" -m venv "$VENV"
