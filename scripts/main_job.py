@@ -24,6 +24,7 @@ import sys
 import time
 
 import numpy as np
+from interaction_learning.nodes.common import stamp_ns
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BAGS = os.path.join(ROOT, "bags")
@@ -103,7 +104,7 @@ def read_topics(bag):
 
 
 def stamp(m):
-    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+    return stamp_ns(m.header.stamp)
 
 
 def main(argv=None):
@@ -203,19 +204,9 @@ def main(argv=None):
     for label, rel, w0, w1 in segments:
         lo, hi = int(w0 * 1e9), int(w1 * 1e9) + int(0.5e9)
         d = read_demonstration_bag(os.path.join(BAGS, rel))
-        truth = {}
-        from rosbags.rosbag2 import Reader
-        from interaction_learning.bagio import typestore
-        ts = typestore()
-        stamps, raw_angles = [], []
-        with Reader(os.path.join(BAGS, rel)) as r:
-            for conn, _, raw in r.messages(connections=[c for c in r.connections
-                                                        if c.topic == "/demonstrator/joint_states"]):
-                m = ts.deserialize_cdr(raw, conn.msgtype)
-                stamps.append(stamp(m))
-                raw_angles.append(np.asarray(m.position)[sk.mapping_for_names(list(m.name))])
-        # Continuous over the whole stream, as the pipeline's ingestion makes them.
-        truth = dict(zip(stamps, sk.continuous_angles(np.array(raw_angles))))
+        # The demonstrator's recorded angles by stamp, continuous over the stream as the
+        # pipeline's ingestion makes them.
+        truth = dict(zip(d.demonstrator_stamps_ns.tolist(), d.demonstrator))
         o = {stamp(m): t for t, m in obs if lo <= t <= hi and m.tracking_state == 1}
         rs = [(t, m) for t, m in resp if lo <= t <= hi]
         bs = [(t, m) for t, m in beh if lo <= t <= hi]

@@ -181,6 +181,7 @@ def test_bag_round_trip_messages_and_stamps(tmp_path):
     np.testing.assert_array_equal(d.opponent, tr.opponent)
     np.testing.assert_array_equal(d.demonstrator, tr.demonstrator)
     np.testing.assert_allclose(d.opponent_times, 100.0 + np.arange(60) / 30.0, atol=1e-9)
+    np.testing.assert_array_equal(d.opponent_stamps_ns, np.round((100.0 + np.arange(60) / 30.0) * 1e9))
     ts = typestore()
     with Reader(out) as r:
         topics = {c.topic: c.msgtype for c in r.connections}

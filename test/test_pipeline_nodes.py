@@ -77,13 +77,10 @@ class Graph:
 
 
 def _ground_truth():
-    """The bag's info and the demonstrator's recorded canonical angles by stamp (ns)."""
+    """The bag's info and the demonstrator's recorded canonical angles by stamp (ns),
+    continuous over the stream with the fixed branch, as the ingestion makes them."""
     d = read_demonstration_bag(HELD_OUT)
-    msgs = [m for _, m in bag_messages(HELD_OUT, "/demonstrator/joint_states")]
-    raw = np.array([np.asarray(m.position)[sk.mapping_for_names(list(m.name))] for m in msgs])
-    # Continuous over the stream with the fixed branch, as the ingestion makes them.
-    angles = sk.continuous_angles(raw)
-    return d, {m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec: a for m, a in zip(msgs, angles)}
+    return d, dict(zip(d.demonstrator_stamps_ns.tolist(), d.demonstrator))
 
 
 def _during_attack(behaviors):

@@ -73,6 +73,9 @@ class Demonstration:
     demonstrator_times: np.ndarray
     demonstrator: np.ndarray
     info: dict = field(default_factory=dict)
+    # The exact header stamps [ns] (float seconds at epoch scale keep only ~0.2 us).
+    opponent_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    demonstrator_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def aligned(self, rate: float):
         """Both agents resampled onto one uniform grid at ``rate`` Hz over the overlap of the
@@ -190,7 +193,7 @@ def _joint_state_stream(path, reader, connections, topic, ts):
         raise BagError(f"{path}: topic {topic} is missing (the bag has {have})")
     if conns[0].msgtype != JOINT_STATE:
         raise BagError(f"{path}: topic {topic} is {conns[0].msgtype}, expected {JOINT_STATE}")
-    times, rows = [], []
+    stamps, rows = [], []
     idx = None
     names0 = None
     for k, (conn, _, raw) in enumerate(reader.messages(connections=conns)):
@@ -210,14 +213,14 @@ def _joint_state_stream(path, reader, connections, topic, ts):
         if not np.all(np.isfinite(pos)):
             raise BagError(f"{path}: {topic} message {k}: position has NaN or inf")
         rows.append(pos[idx])
-        times.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
     if not rows:
         raise BagError(f"{path}: topic {topic} has no messages")
-    times = np.asarray(times)
-    if np.any(np.diff(times) <= 0):
-        k = int(np.flatnonzero(np.diff(times) <= 0)[0]) + 1
+    stamps = np.asarray(stamps, dtype=np.int64)
+    if np.any(np.diff(stamps) <= 0):
+        k = int(np.flatnonzero(np.diff(stamps) <= 0)[0]) + 1
         raise BagError(f"{path}: {topic} message {k}: header stamps do not increase")
-    return times, sk.continuous_angles(np.asarray(rows))
+    return stamps, sk.continuous_angles(np.asarray(rows))
 
 
 def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
@@ -238,8 +241,8 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
                 except (json.JSONDecodeError, AttributeError):
                     raise BagError(f"{path}: {INFO_TOPIC} is not JSON") from None
                 break
-            t_b, B = _joint_state_stream(path, reader, conns, opponent_topic, ts)
-            t_a, A = _joint_state_stream(path, reader, conns, demonstrator_topic, ts)
+            ns_b, B = _joint_state_stream(path, reader, conns, opponent_topic, ts)
+            ns_a, A = _joint_state_stream(path, reader, conns, demonstrator_topic, ts)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises many types for corrupt or truncated files
@@ -249,5 +252,6 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     if not name:
         raise BagError(f"{path}: no behaviour label ({INFO_TOPIC} missing); give it with "
                        f"--behavior NAME=BAG")
-    return Demonstration(path=path, behavior=name, opponent_times=t_b, opponent=B,
-                         demonstrator_times=t_a, demonstrator=A, info=info)
+    return Demonstration(path=path, behavior=name, opponent_times=ns_b * 1e-9, opponent=B,
+                         demonstrator_times=ns_a * 1e-9, demonstrator=A, info=info,
+                         opponent_stamps_ns=ns_b, demonstrator_stamps_ns=ns_a)

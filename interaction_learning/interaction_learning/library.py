@@ -10,7 +10,6 @@ by more than ``hysteresis`` nats, so near ties do not flip-flop.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np

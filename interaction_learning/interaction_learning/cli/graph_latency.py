@@ -12,7 +12,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -28,8 +27,7 @@ class _Procs:
         self.procs = []
 
     def start(self, pkg, exe, *args):
-        log = open(os.environ["GRAPH_LOG"] + f"_{exe}_{len(self.procs)}.log", "w") if os.environ.get("GRAPH_LOG") else subprocess.DEVNULL
-        p = subprocess.Popen([_exe(pkg, exe), *map(str, args)], stdout=log,
+        p = subprocess.Popen([_exe(pkg, exe), *map(str, args)], stdout=subprocess.DEVNULL,
                              stderr=subprocess.STDOUT, start_new_session=True)
         self.procs.append(p)
         return p
@@ -184,6 +182,3 @@ def print_results(res, label):
               f"{r['p99_ms'] or float('nan'):8.2f}")
     print(f"highest input rate sustained without drops: {res['max_sustained_hz']} Hz")
 
-
-if __name__ == "__main__":
-    sys.exit(0)
