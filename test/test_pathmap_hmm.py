@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from interaction_learning.pathmap_hmm import ForwardFilter, PathMapHMM, kmeans
+from interaction_learning.models.pm_im import ForwardFilter, PathMapHMM, kmeans
 from interaction_learning.synthetic import demos
 
 

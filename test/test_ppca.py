@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg import subspace_angles
 
-from interaction_learning.ppca import PPCA, EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
+from interaction_learning.models.ppca_im import PPCA, EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
 from interaction_learning.synthetic import demos
 
 

@@ -5,8 +5,8 @@ maths can be tested and benchmarked alone.
 """
 from .library import InteractionLibrary, OnlinePredictor, select_n_states
 from .model_io import ModelFileError, load_library, save_library
-from .pathmap_hmm import ForwardFilter, PathMapHMM
-from .ppca import PPCA, EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
+from .models.pm_im import ForwardFilter, PathMapHMM
+from .models.ppca_im import PPCA, EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
 
 __all__ = ["InteractionLibrary", "OnlinePredictor", "select_n_states", "ModelFileError",
            "load_library", "save_library", "ForwardFilter", "PathMapHMM", "PPCA",

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import skeleton as sk
-from .ppca import TemporalEmbedding
+from .models.ppca_im import TemporalEmbedding
 
 __all__ = ["NearestNeighbourIM", "RidgeIM", "onset_index", "trial_metrics", "wrist_positions"]
 

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from .pathmap_hmm import ForwardFilter, PathMapHMM
-from .ppca import EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
+from .models.pm_im import ForwardFilter, PathMapHMM
+from .models.ppca_im import EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
 
 __all__ = ["InteractionLibrary", "OnlinePredictor", "BehaviorSelector", "select_n_states"]
 

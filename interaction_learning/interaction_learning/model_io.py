@@ -16,8 +16,8 @@ import zipfile
 import numpy as np
 
 from .library import InteractionLibrary
-from .pathmap_hmm import PathMapHMM
-from .ppca import PPCA, PPCAInteractionModel
+from .models.pm_im import PathMapHMM
+from .models.ppca_im import PPCA, PPCAInteractionModel
 
 __all__ = ["save_library", "load_library", "ModelFileError", "FORMAT_VERSION"]
 

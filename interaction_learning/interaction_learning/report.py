@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import skeleton as sk  # noqa: E402
-from .ppca import PPCAInteractionModel  # noqa: E402
+from .models.ppca_im import PPCAInteractionModel  # noqa: E402
 
 __all__ = ["latent_figure", "runtime_figure", "generalisation_figure", "likelihood_figure",
            "draw_skeleton", "PAPER_PMIM_60_STATES_S"]

@@ -106,7 +106,7 @@ def _core(args):
             continue
         # Paper-faithful: EM over training data + query, a few frames only (it is slow).
         model = base.models_[0]
-        from ..ppca import TemporalEmbedding
+        from ..models.ppca_im import TemporalEmbedding
         Zo = TemporalEmbedding(tau).transform(B_test)[:3]
         times = []
         for z in Zo:
@@ -134,7 +134,7 @@ def _core(args):
         return {"latency": rows, "training": []}
     print("\nPM-IM training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
     train_rows = []
-    from ..pathmap_hmm import PathMapHMM
+    from ..models.pm_im import PathMapHMM
     for N, ctype in ((60, "full"), (60, "diag"), (10, "diag"), (5, "full")):
         t0 = time.perf_counter()
         m = PathMapHMM(n_states=N, covariance_type=ctype, n_iter=20, tol=-1.0,
