@@ -139,9 +139,9 @@ def main(argv=None):
         states, task = "30", "martial arts (12 behaviours)"
     say(f"1/4 training on {task}")
     lib_paths = {}
-    for algo in ("pmim", "ppca"):
+    for algo in ("pm_im", "ppca_im"):
         lib_paths[algo] = os.path.join(models, f"{algo}.npz")
-        extra = ["--states", states] if algo == "pmim" else ["--latent-dims", "7"]
+        extra = ["--states", states] if algo == "pm_im" else ["--latent-dims", "7"]
         rc = train_cli.main([*train_sets, "--out", lib_paths[algo], "--algorithm", algo, "--quiet", *extra])
         if rc != 0:
             raise SystemExit(f"training {algo} failed")
@@ -158,7 +158,7 @@ def main(argv=None):
     try:
         g.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable")
         g.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
-                "-p", f"model:={lib_paths['pmim']}")
+                "-p", f"model:={lib_paths['pm_im']}")
         g.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", "timeout:=0.5")
         g.start("sim", "nao_sim_bridge", "nao_sim", "--ros-args", "-p", "floating:=false",
                 "-p", f"snapshot_dir:={os.path.join(out, 'snapshots')}")
@@ -190,7 +190,7 @@ def main(argv=None):
     # -- 3. analysis -----------------------------------------------------------------------
     say("3/4 analysing the recording and writing the report")
     data = read_topics(rec)
-    lib, meta = load_library(lib_paths["pmim"])
+    lib, meta = load_library(lib_paths["pm_im"])
     behaviors = list(lib.behaviors_)
     obs = data.get("/interaction/observed", [])
     resp = data.get("/interaction/response", [])
@@ -233,7 +233,7 @@ def main(argv=None):
     say("   measuring end-to-end latency (30 Hz skeleton in -> response / NAO command out)")
     lat = {}
     for key, retarget in (("response", False), ("nao_command", True)):
-        res = measure(lib_paths["pmim"], os.path.join(BAGS, replay[0][1]), rates=(30.0,),
+        res = measure(lib_paths["pm_im"], os.path.join(BAGS, replay[0][1]), rates=(30.0,),
                       sustain_rates=(), retarget=retarget, seconds=5.0)["latency"][0]
         lat[key] = [round(res["p50_ms"], 2), round(res["p99_ms"], 2)]
 
@@ -265,13 +265,13 @@ def main(argv=None):
     height = lambda A: wrist_positions(A)[:, 0, 1] + hips[1]   # noqa: E731  the blocking (left) wrist
     preds = {}
     gen_err = {}
-    for name, algo, params in (("PPCA-IM", "ppca", dict(tau=20, n_components=7)),
-                               ("PM-IM", "pmim", dict(n_states=int(states)))):
+    for algo, params in (("ppca_im", dict(tau=20, n_components=7)),
+                         ("pm_im", dict(n_states=int(states)))):
         glib = InteractionLibrary(algo, random_state=0, **params).fit(gen.demos)
         r = glib.predict(B_g)
-        w = glib.warmup_frames()
-        preds[name] = (t_g[w:] - t_g[0], height(r["mean"]))
-        gen_err[name] = float(np.sqrt(np.mean((height(r["mean"]) - height(A_g)[w:]) ** 2)))
+        name = glib.model.title
+        preds[name] = (t_g - t_g[0], height(r["mean"]))
+        gen_err[name] = float(np.sqrt(np.mean((height(r["mean"]) - height(A_g)) ** 2)))
     figs["generalisation"] = rp.generalisation_figure(
         t_g - t_g[0], height(A_g), preds, os.path.join(report, "fig_generalisation.png"),
         "Defence against an unseen centre punch; models trained on high and low punches (paper Fig. 7)")

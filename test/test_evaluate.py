@@ -38,8 +38,8 @@ def test_evaluate_on_sample_bags(tmp_path, installed_env):
     assert "Leave-one-trial-out over 8 trials of 2 behaviours" in out.stdout
     res = json.loads((tmp_path / "e.json").read_text())
     s = res["summary"]
-    assert set(s) == {"ppca", "pmim", "nn", "ridge"}
-    for algo in ("ppca", "pmim"):
+    assert set(s) == {"ppca_im", "pm_im", "nn", "ridge"}
+    for algo in ("ppca_im", "pm_im"):
         assert s[algo]["trials"] == 8
         assert s[algo]["rmse_rad"] < 0.06 and s[algo]["wrist_error_cm"] < 6.0
         assert s[algo]["recognition_accuracy"] > 0.9

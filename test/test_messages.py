@@ -29,7 +29,7 @@ def _response():
     m = InteractionResponse()
     m.header.stamp = Time(sec=7, nanosec=1)
     m.header.frame_id = "kinect"
-    m.algorithm = "pmim"
+    m.algorithm = "pm_im"
     m.behavior = "punch_right_high"
     m.joint_names = ["RightArm.z", "RightArm.y"]
     m.positions = [0.5, -1.25]
@@ -112,7 +112,7 @@ PUBLISHER = textwrap.dedent("""
     deadline = time.monotonic() + 20.0
     i = 0
     while time.monotonic() < deadline:
-        m = InteractionResponse(algorithm="ppca", behavior="high_five",
+        m = InteractionResponse(algorithm="ppca_im", behavior="high_five",
                                 joint_names=["a", "b"], positions=[float(i), 2.0])
         m.header.stamp.sec = i
         pub.publish(m)
@@ -136,7 +136,7 @@ def test_cross_process_over_dds(ros_context, installed_env):
         assert spin_until(executor, lambda: len(got) >= 3, timeout=15.0), (
             "no messages from the other process: " + (proc.stdout.read1().decode() if proc.poll() is not None else "still running"))
         m = got[-1]
-        assert m.algorithm == "ppca" and m.behavior == "high_five"
+        assert m.algorithm == "ppca_im" and m.behavior == "high_five"
         assert list(m.joint_names) == ["a", "b"]
         assert m.positions[0] == float(m.header.stamp.sec) and m.positions[1] == 2.0
         executor.shutdown()

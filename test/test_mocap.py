@@ -241,11 +241,11 @@ def test_sample_bags_regenerate_reproducibly(tmp_path, installed_env):
 
 
 # -- train --------------------------------------------------------------------------------------
-@pytest.mark.parametrize("algorithm", ["ppca", "pmim"])
-def test_train_on_sample_bags_gives_loadable_library(tmp_path, installed_env, algorithm):
+@pytest.mark.parametrize("algorithm,flags", [("ppca_im", ["--tau", "10"]), ("pm_im", ["--states", "15"])])
+def test_train_on_sample_bags_gives_loadable_library(tmp_path, installed_env, algorithm, flags):
     from interaction_learning.model_io import load_library
     out = run("train", BAGS / "high_five", BAGS / "handover", "--out", tmp_path / "m.npz",
-              "--algorithm", algorithm, "--states", "15", env=installed_env)
+              "--algorithm", algorithm, *flags, env=installed_env)
     assert out.returncode == 0, out.stderr
     assert "summary" in out.stdout and "left out 2 held-out" in out.stdout
     lib, meta = load_library(tmp_path / "m.npz")
@@ -253,6 +253,29 @@ def test_train_on_sample_bags_gives_loadable_library(tmp_path, installed_env, al
     assert meta["provenance"]["trials"] == {"handover": 3, "high_five": 3}
     assert meta["joint_names_b"] == list(sk.ANGLE_NAMES) and meta["sample_rate"] == 10.0
     assert not any("_03" in b for bags in meta["provenance"]["bags"].values() for b in bags)
+    assert meta["algorithm"] == algorithm and meta["params"][flags[0][2:].replace("states", "n_states")] \
+        == int(flags[1])
+
+
+def test_train_options_come_from_the_registry(tmp_path, installed_env):
+    """Every algorithm's parameters are flags of train, with the class's one default; an option
+    the chosen algorithm lacks is an error that says whose option it is."""
+    from interaction_learning.models import algorithm_names, get_algorithm
+    out = run("train", "--help", env=installed_env)
+    assert out.returncode == 0
+    help_text = " ".join(out.stdout.split())
+    for name in algorithm_names():
+        assert name in help_text
+        for p in get_algorithm(name).PARAMS:
+            assert p.cli_flag in help_text, p
+    assert "default 30 [pm_im]" in help_text and "default 20 [ppca_im" in help_text
+    out = run("train", BAGS / "high_five", "--out", tmp_path / "m.npz", "--algorithm", "ppca_im",
+              "--states", "15", env=installed_env)
+    assert out.returncode == 2 and "--states is not an option of ppca_im (it is one of pm_im" in out.stderr
+    out = run("train", BAGS / "high_five", "--out", tmp_path / "m.npz", "--algorithm", "ppca_im",
+              "--tau", "200", env=installed_env)
+    assert out.returncode == 2 and "too short for tau=200" in out.stderr, out.stderr
+    assert not (tmp_path / "m.npz").exists()
 
 
 def _copy_bag(src, dst):
@@ -314,12 +337,12 @@ def test_train_on_real_cmu_pair(tmp_path, installed_env):
     assert out.returncode == 0, out.stderr
     d = read_demonstration_bag(tmp_path / "cmu")
     assert d.opponent.shape == (303, 54) and d.info["source_rates"]["opponent"] == pytest.approx(120, rel=1e-3)
-    for algo in ("ppca", "pmim"):
+    for algo, flags in (("ppca_im", ["--tau", "5"]), ("pm_im", ["--states", "8"])):
         out = run("train", tmp_path / "cmu", "--out", tmp_path / f"{algo}.npz", "--algorithm", algo,
-                  "--tau", "5", "--states", "8", env=installed_env)
+                  *flags, env=installed_env)
         assert out.returncode == 0, out.stderr
     from interaction_learning.model_io import load_library
-    lib, _ = load_library(tmp_path / "pmim.npz")
+    lib, _ = load_library(tmp_path / "pm_im.npz")
     _, A, B = d.aligned(10.0)
     pred = lib.predict(B)["mean"]
     # Fitting a single trial, the response reproduces the demonstrator better than its mean.

@@ -216,7 +216,7 @@ def test_retarget_node_from_recorded_responses(ros_context):
     _, A, _ = d.aligned(10.0)
     try:
         for k, a in enumerate(A):
-            m = InteractionResponse(algorithm="pmim", behavior="kick_left_low",
+            m = InteractionResponse(algorithm="pm_im", behavior="kick_left_low",
                                     joint_names=list(sk.ANGLE_NAMES), positions=a.tolist())
             m.header.stamp.sec, m.header.stamp.nanosec = 100 + k // 10, (k % 10) * 100_000_000
             pub.publish(m)

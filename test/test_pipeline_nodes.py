@@ -30,8 +30,8 @@ def models(tmp_path_factory):
     labelled = [(b, MA / f"{b}_{k:02d}") for b in BEHAVIORS for k in range(3)]
     data = load_training_set(labelled=labelled, rate=10.0)
     paths = {}
-    for algo in ("pmim", "ppca"):
-        lib = InteractionLibrary(algo, n_states=15, tau=10, n_components=7, random_state=0).fit(data.demos)
+    for algo, params in (("pm_im", dict(n_states=15)), ("ppca_im", dict(tau=10, n_components=7))):
+        lib = InteractionLibrary(algo, random_state=0, **params).fit(data.demos)
         paths[algo] = folder / f"{algo}.npz"
         save_library(paths[algo], lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
     return paths
@@ -91,18 +91,18 @@ def _during_attack(behaviors):
             if onset + 0.6 < b.header.stamp.sec + 1e-9 * b.header.stamp.nanosec - t0 < onset + 1.3]
 
 
-@pytest.mark.parametrize("algo,warmup", [("pmim", 0), ("ppca", 10)])
-def test_in_process_graph_answers_every_frame(ros_context, models, algo, warmup):
+@pytest.mark.parametrize("algo", ["pm_im", "ppca_im"])
+def test_in_process_graph_answers_every_frame(ros_context, models, algo):
     g = Graph(ros_context, models[algo])
     try:
         msgs = [m for _, m in bag_messages(HELD_OUT)]
         g.feed(msgs)
-        expected = len(msgs[::3]) - warmup
+        expected = len(msgs[::3])      # every frame answered, from the first
         assert g.settle(lambda: len(g.responses) >= expected)
         assert len(g.observed) == len(msgs[::3])
         assert len(g.responses) == expected == len(g.behaviors)
         # Stamps: each response answers an observation, in order.
-        obs_stamps = [(o.header.stamp.sec, o.header.stamp.nanosec) for o in g.observed][warmup:]
+        obs_stamps = [(o.header.stamp.sec, o.header.stamp.nanosec) for o in g.observed]
         assert [(r.header.stamp.sec, r.header.stamp.nanosec) for r in g.responses] == obs_stamps
         d, truth = _ground_truth()
         during = _during_attack(g.behaviors)
@@ -121,7 +121,7 @@ def test_in_process_graph_answers_every_frame(ros_context, models, algo, warmup)
 
 
 def test_bad_frames_dropped_and_counted_good_frames_flow(ros_context, models):
-    g = Graph(ros_context, models["pmim"])
+    g = Graph(ros_context, models["pm_im"])
     try:
         msgs = [m for _, m in bag_messages(HELD_OUT)][:30]
         def bad(kind, m):
@@ -156,7 +156,7 @@ def test_bad_frames_dropped_and_counted_good_frames_flow(ros_context, models):
 
 
 def test_tracking_loss_resets_and_recovers(ros_context, models):
-    g = Graph(ros_context, models["pmim"], ingest_params=[Parameter("max_gap", value=0.2)])
+    g = Graph(ros_context, models["pm_im"], ingest_params=[Parameter("max_gap", value=0.2)])
     try:
         msgs = [m for _, m in bag_messages(HELD_OUT)]
         g.feed(msgs[:30])
@@ -177,7 +177,7 @@ def test_tracking_loss_resets_and_recovers(ros_context, models):
 
 
 def test_load_model_swaps_and_keeps_old_on_bad_file(ros_context, models, tmp_path):
-    g = Graph(ros_context, models["pmim"])
+    g = Graph(ros_context, models["pm_im"])
     try:
         client = g.node.create_client(LoadModel, "/interaction_inference/load_model")
         assert g.settle(client.service_is_ready)
@@ -194,19 +194,19 @@ def test_load_model_swaps_and_keeps_old_on_bad_file(ros_context, models, tmp_pat
         msgs = [m for _, m in bag_messages(HELD_OUT)]
         g.feed(msgs[:15])
         assert g.settle(lambda: len(g.responses) >= 5)
-        assert g.responses[-1].algorithm == "pmim"
-        res = call(models["ppca"])
+        assert g.responses[-1].algorithm == "pm_im"
+        res = call(models["ppca_im"])
         assert res.success is True and list(res.behaviors) == BEHAVIORS
         g.feed(msgs[15:])
         # The new PPCA-IM model answers once its window is full (tau = 10 frames).
-        assert g.settle(lambda: g.responses[-1].algorithm == "ppca")
+        assert g.settle(lambda: g.responses[-1].algorithm == "ppca_im")
     finally:
         g.close()
 
 
 def test_diagnostics_published(ros_context, models):
     from diagnostic_msgs.msg import DiagnosticArray
-    g = Graph(ros_context, models["pmim"], inference_params=[Parameter("diagnostics_period", value=0.2)])
+    g = Graph(ros_context, models["pm_im"], inference_params=[Parameter("diagnostics_period", value=0.2)])
     try:
         diags = []
         g.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
@@ -243,7 +243,7 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
     from rosbags.rosbag2 import Reader
     # Reliable input QoS: the replayed bag is reliable, so no frame may be lost on a busy machine.
     ingest = Proc("skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable", env=installed_env)
-    inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={models['pmim']}",
+    inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={models['pm_im']}",
                      env=installed_env)
     record = Proc("bag_record", "/interaction/response", "/interaction/behaviors",
                   "--out", tmp_path / "rec", env=installed_env)

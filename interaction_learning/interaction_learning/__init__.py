@@ -1,13 +1,12 @@
-"""Learning responsive robot behaviour by imitation: PPCA-IM and PM-IM interaction models.
+"""Learning responsive robot behaviour by imitation: interaction models (PPCA-IM, PM-IM and
+whatever else ``interaction_learning.models`` registers), libraries, model files.
 
 The modules here import no rclpy (the ROS nodes live in ``interaction_learning.nodes``), so the
 maths can be tested and benchmarked alone.
 """
-from .library import InteractionLibrary, OnlinePredictor, select_n_states
+from .library import InteractionLibrary, OnlinePredictor
 from .model_io import ModelFileError, load_library, save_library
-from .models.pm_im import ForwardFilter, PathMapHMM
-from .models.ppca_im import PPCA, EmbeddingWindow, PPCAInteractionModel, TemporalEmbedding
+from .models import algorithm_names, get_algorithm
 
-__all__ = ["InteractionLibrary", "OnlinePredictor", "select_n_states", "ModelFileError",
-           "load_library", "save_library", "ForwardFilter", "PathMapHMM", "PPCA",
-           "EmbeddingWindow", "PPCAInteractionModel", "TemporalEmbedding"]
+__all__ = ["InteractionLibrary", "OnlinePredictor", "ModelFileError", "load_library",
+           "save_library", "algorithm_names", "get_algorithm"]

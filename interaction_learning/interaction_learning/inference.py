@@ -1,5 +1,5 @@
-"""Online inference over a loaded model library, without ROS: name mapping, warm-up, reset,
-per-frame timing. The ROS node (``nodes/interaction_inference.py``) is a thin adapter."""
+"""Online inference over a loaded model library, without ROS: name mapping, reset, per-frame
+timing. The ROS node (``nodes/interaction_inference.py``) is a thin adapter."""
 from __future__ import annotations
 
 import time
@@ -23,10 +23,12 @@ class Response:
 class InteractionEngine:
     """A loaded model library plus its online predictor.
 
-    ``InteractionEngine.load(path, algorithm=None, behavior=None, response=None)`` raises
-    ModelFileError / ValueError with a clear message; ``step(names, angles)`` maps the frame
-    onto the model's opponent joints by name and returns a :class:`Response` or None during
-    warm-up; ``reset()`` forgets the history (tracking loss)."""
+    ``InteractionEngine.load(path, algorithm=None, behavior=None, overrides=None)`` raises
+    ModelFileError / ValueError with a clear message; ``overrides`` sets run-time parameters of
+    the algorithm (e.g. ``{"response": "map"}`` for PM-IM; a parameter the algorithm lacks or
+    fixes at training time is an error). ``step(names, values)`` maps the frame onto the
+    model's opponent joints by name and returns a :class:`Response` (every frame);
+    ``reset()`` forgets the history (tracking loss)."""
 
     def __init__(self, library, meta, path, behavior=None):
         self.library, self.meta, self.path = library, meta, path
@@ -39,17 +41,15 @@ class InteractionEngine:
         self._index = None
 
     @classmethod
-    def load(cls, path, algorithm=None, behavior=None, response=None):
+    def load(cls, path, algorithm=None, behavior=None, overrides=None):
         library, meta = load_library(path)
         if algorithm and algorithm != meta["algorithm"]:
             raise ValueError(f"{path}: the file holds a {meta['algorithm']} library, "
                              f"but algorithm={algorithm!r} was asked for")
         if behavior and behavior not in library.behaviors_:
             raise ValueError(f"{path}: no behaviour {behavior!r} (the library has {library.behaviors_})")
-        if response:
-            if meta["algorithm"] != "pmim":
-                raise ValueError("response is a PM-IM option")
-            library.response = response
+        if overrides:
+            library.model.set_runtime_params(**overrides)
         return cls(library, meta, path, behavior)
 
     def reset(self) -> None:
@@ -76,7 +76,5 @@ class InteractionEngine:
         if not np.all(np.isfinite(b)):
             raise ValueError("posture has NaN or inf angles")
         r = self.predictor.step(b)
-        if r is None:
-            return None
         return Response(r.mean, r.variance, r.log_likelihoods, r.selected,
                         self.behaviors[r.selected], time.perf_counter() - t0)

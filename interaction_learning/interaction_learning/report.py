@@ -58,27 +58,28 @@ def latent_figure(train_trials, test_trial, phase_signal, path, taus=(0, 20), ra
 
 
 def runtime_figure(rows, path):
-    """Paper Fig. 6: per-frame prediction time vs number of behaviours, for PPCA-IM (tau) and
-    PM-IM (states), next to the paper's 0.4 s for one 60-state PM-IM."""
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    for tau in sorted({r["tau"] for r in rows if r["algorithm"] == "PPCA-IM" and r["path"] == "posterior"}):
-        rs = sorted((r for r in rows if r["algorithm"] == "PPCA-IM" and r["path"] == "posterior"
-                     and r["tau"] == tau), key=lambda r: r["behaviors"])
-        a1.plot([r["behaviors"] for r in rs], [r["median_ms"] for r in rs], "o-", label=f"PPCA-IM tau={tau}")
-    for st in sorted({r["states"] for r in rows if r["algorithm"] == "PM-IM" and r["cov"] == "full"}):
-        rs = sorted((r for r in rows if r["algorithm"] == "PM-IM" and r["cov"] == "full" and r["states"] == st),
-                    key=lambda r: r["behaviors"])
-        a2.plot([r["behaviors"] for r in rs], [r["median_ms"] for r in rs], "s-", label=f"PM-IM {st} states")
-    for ax in (a1, a2):
+    """Paper Fig. 6: per-frame prediction time vs number of behaviours, one panel per algorithm
+    of the benchmark rows (one line per row ``series``, e.g. PPCA-IM's tau or PM-IM's states),
+    next to the paper's 0.4 s for one 60-state PM-IM."""
+    plotted = [r for r in rows if r.get("series")]
+    algos = list(dict.fromkeys(r["algorithm"] for r in plotted))
+    fig, axes = plt.subplots(1, max(len(algos), 1), figsize=(5.5 * max(len(algos), 1), 4.2),
+                             sharey=True, squeeze=False)
+    for ax, algo in zip(axes[0], algos):
+        mine = [r for r in plotted if r["algorithm"] == algo]
+        for series in dict.fromkeys(r["series"] for r in mine):
+            rs = sorted((r for r in mine if r["series"] == series), key=lambda r: r["behaviors"])
+            ax.plot([r["behaviors"] for r in rs], [r["median_ms"] for r in rs], "o-",
+                    label=f"{algo} {series}")
+        ax.set_title(f"{algo} ({mine[0]['path']})")
+    for ax in axes[0]:
         ax.axhline(PAPER_PMIM_60_STATES_S * 1e3, color="k", ls="--", lw=1)
         ax.text(1, PAPER_PMIM_60_STATES_S * 1e3 * 1.15, "paper: 0.4 s (one 60-state PM-IM)", fontsize=8)
         ax.set_yscale("log")
         ax.set_xlabel("number of behaviours")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="center right")
-    a1.set_ylabel("median time per prediction [ms] (one core)")
-    a1.set_title("PPCA-IM (closed-form posterior)")
-    a2.set_title("PM-IM (forward filter, full covariance)")
+    axes[0][0].set_ylabel("median time per prediction [ms] (one core)")
     return _save(fig, path)
 
 
@@ -86,12 +87,12 @@ def generalisation_figure(t, truth, predictions, path, title):
     """Paper Fig. 7: the controlled agent's wrist height over time: ground truth and models."""
     fig, ax = plt.subplots(figsize=(8, 4.2))
     ax.plot(t, truth, "k-", lw=2.5, label="ground truth (demonstrator)")
-    styles = {"PPCA-IM": "tab:blue", "PM-IM": "tab:orange"}
-    for name, (tp, h) in predictions.items():
+    colors = plt.get_cmap("tab10")
+    for k, (name, (tp, h)) in enumerate(predictions.items()):
         n = min(len(tp), len(h))
         ref = np.interp(tp[:n], t, truth)
         err = float(np.sqrt(np.mean((h[:n] - ref) ** 2)))
-        ax.plot(tp[:n], h[:n], "-", color=styles.get(name), lw=1.8, label=f"{name} (RMS error {err:.1f} cm)")
+        ax.plot(tp[:n], h[:n], "-", color=colors(k), lw=1.8, label=f"{name} (RMS error {err:.1f} cm)")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("wrist height [cm]")
     ax.set_title(title)

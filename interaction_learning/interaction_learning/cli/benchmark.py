@@ -29,8 +29,7 @@ def _percentiles(samples):
 
 def _time_online(lib, B, repeats):
     online = lib.online()
-    for b in B[: lib.warmup_frames() + 1]:
-        online.step(b)
+    online.step(B[0])
     times = []
     clock = time.perf_counter
     for _ in range(repeats):
@@ -95,17 +94,17 @@ def _core(args):
     print("  ".join(f"{k:>{w}}" for k, w in COLS))
 
     for tau in ((5, 20) if tiny else (5, 10, 20)):
-        base = InteractionLibrary("ppca", tau=tau, n_components=7, random_state=args.seed).fit({"b0": data})
+        base = InteractionLibrary("ppca_im", tau=tau, n_components=7, random_state=args.seed).fit({"b0": data})
+        title = base.model.title
         for H in behaviours:
-            lib = InteractionLibrary.from_models([f"b{i}" for i in range(H)], base.models_ * H,
-                                                 algorithm="ppca", tau=tau)
+            lib = InteractionLibrary(base.model.replicate(H))
             med, p99 = _time_online(lib, B_test, repeats)
-            emit(dict(algorithm="PPCA-IM", path="posterior", tau=tau, states="-", cov="-",
-                      behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
+            emit(dict(algorithm=title, path="posterior", tau=tau, states="-", cov="-",
+                      behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4), series=f"tau={tau}"))
         if tiny:
             continue
         # Paper-faithful: EM over training data + query, a few frames only (it is slow).
-        model = base.models_[0]
+        model = base.model.estimators_[0]
         from ..models.ppca_im import TemporalEmbedding
         Zo = TemporalEmbedding(tau).transform(B_test)[:3]
         times = []
@@ -114,25 +113,24 @@ def _core(args):
             model.predict_em(z, max_iter=50)
             times.append(time.perf_counter() - t0)
         med, p99 = _percentiles(times)
-        emit(dict(algorithm="PPCA-IM", path="paper-EM", tau=tau, states="-", cov="-", behaviors=1,
-                  median_ms=round(med, 2), p99_ms=round(p99, 2)))
+        emit(dict(algorithm=title, path="paper-EM", tau=tau, states="-", cov="-", behaviors=1,
+                  median_ms=round(med, 2), p99_ms=round(p99, 2), series=""))
 
     state_grid = [10, 30] if tiny else [10, 30, 70] if args.quick else [10, 30, 50, 60, 70]
     for ctype in ("full", "diag"):
         for N in state_grid:
-            base = InteractionLibrary("pmim", n_states=N, covariance_type=ctype, n_iter=5,
+            base = InteractionLibrary("pm_im", n_states=N, covariance_type=ctype, n_iter=5,
                                       random_state=args.seed).fit({"b0": data})
             for H in behaviours:
-                lib = InteractionLibrary.from_models([f"b{i}" for i in range(H)], base.models_ * H,
-                                                     algorithm="pmim", n_states=N,
-                                                     covariance_type=ctype)
+                lib = InteractionLibrary(base.model.replicate(H))
                 med, p99 = _time_online(lib, B_test, repeats)
-                emit(dict(algorithm="PM-IM", path="filter", tau="-", states=N, cov=ctype,
-                          behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
+                emit(dict(algorithm=base.model.title, path="filter", tau="-", states=N, cov=ctype,
+                          behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4),
+                          series=f"{N} states" if ctype == "full" else ""))
 
     if tiny:
         return {"latency": rows, "training": []}
-    print("\nPM-IM training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
+    print("\nPM-IM (PathMapHMM) training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
     train_rows = []
     from ..models.pm_im import PathMapHMM
     for N, ctype in ((60, "full"), (60, "diag"), (10, "diag"), (5, "full")):

@@ -19,7 +19,12 @@ import json
 import sys
 import time
 
-ALGOS = ("ppca", "pmim", "nn", "ridge")
+BASELINES = ("nn", "ridge")
+
+
+def _algos():
+    from ..models import algorithm_names
+    return (*algorithm_names(), *BASELINES)
 
 
 def build_parser():
@@ -28,7 +33,7 @@ def build_parser():
     ap.add_argument("bags", nargs="+", help="bag folders or folders of bags")
     ap.add_argument("--json", metavar="FILE", help="write all figures as JSON")
     ap.add_argument("--csv", metavar="FILE", help="write the per-trial table as CSV")
-    ap.add_argument("--algorithms", nargs="+", choices=ALGOS, default=list(ALGOS))
+    ap.add_argument("--algorithms", nargs="+", choices=_algos(), default=list(_algos()))
     ap.add_argument("--rate", type=float, default=10.0, help="model rate, Hz (default 10)")
     ap.add_argument("--tau", type=int, default=20, help="temporal embedding (PPCA-IM, baselines)")
     ap.add_argument("--latent-dims", type=int, default=7, help="PPCA-IM latent dims (paper: 7)")
@@ -50,6 +55,7 @@ def main(argv=None):
     from ..bagio import BagError, find_bags, read_demonstration_bag
     from ..evaluation import NearestNeighbourIM, RidgeIM, onset_index, recognition, trial_metrics
     from ..library import InteractionLibrary
+    from ..models import algorithm_names, get_algorithm
     from .. import skeleton as sk
 
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
@@ -80,15 +86,16 @@ def main(argv=None):
               f"too short for --tau {args.tau}", file=sys.stderr)
         return 2
     behaviors = sorted(trials)
-    params = {"ppca": dict(tau=args.tau, n_components=args.latent_dims),
-              "pmim": dict(n_states=args.states, n_iter=args.iterations)}
+    flags = dict(tau=args.tau, n_components=args.latent_dims, n_states=args.states, n_iter=args.iterations)
 
     def fit(algo, name, ts):
-        lib = InteractionLibrary(algo, random_state=args.seed, **params[algo])
-        return lib.fit({name: [(A, B) for A, B, _ in ts]}).models_[0]
+        own = {p.name for p in get_algorithm(algo).PARAMS}
+        lib = InteractionLibrary(algo, random_state=args.seed,
+                                 **{k: v for k, v in flags.items() if k in own})
+        return lib.fit({name: [(A, B) for A, B, _ in ts]}).model
 
     full = {}
-    for algo in ("ppca", "pmim"):
+    for algo in algorithm_names():
         if algo in args.algorithms:
             say(f"[evaluate] training {algo} on all trials of {len(behaviors)} behaviours")
             full[algo] = {n: fit(algo, n, trials[n]) for n in behaviors}
@@ -103,11 +110,11 @@ def main(argv=None):
             cm = args.cm_per_unit if args.cm_per_unit is not None else (1.0 if unit[name] == "cm" else float("nan"))
             off = offsets.get(name)
             for algo in args.algorithms:
-                if algo in ("ppca", "pmim"):
+                if algo not in BASELINES:
                     models = [full[algo][n] if n != name else fit(algo, name, rest) for n in behaviors]
-                    lib = InteractionLibrary.from_models(behaviors, models, algorithm=algo, **params[algo])
+                    lib = InteractionLibrary(get_algorithm(algo).merge(models))
                     r = lib.predict(B)
-                    w = lib.warmup_frames()
+                    w = 0   # the models answer every frame
                     m = trial_metrics(r["mean"], A, w, off, cm)
                     m.update(recognition(r["selected"], behaviors, name, onset, w, args.rate))
                 else:
@@ -138,7 +145,8 @@ def main(argv=None):
     print(f"{'algorithm':10s} {'RMSE rad':>9s} {'wrist cm':>9s} {'recog %':>8s} {'decide s':>9s}")
     def fmt(v, f):
         return (f % v) if v is not None else f"{'-':>{len(f % 0.0)}s}"
-    names = {"ppca": "PPCA-IM", "pmim": "PM-IM", "nn": "NN-embed", "ridge": "ridge-emb"}
+    names = {"nn": "NN-embed", "ridge": "ridge-emb",
+             **{a: get_algorithm(a).title for a in algorithm_names()}}
     for algo, s in summary.items():
         print(f"{names[algo]:10s} {fmt(s['rmse_rad'], '%9.4f')} {fmt(s['wrist_error_cm'], '%9.2f')} "
               f"{fmt(None if s['recognition_accuracy'] is None else 100 * s['recognition_accuracy'], '%8.1f')} "

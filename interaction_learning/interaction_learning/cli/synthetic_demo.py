@@ -1,4 +1,4 @@
-"""Train PPCA-IM and PM-IM libraries on synthetic two-agent interactions and evaluate them on
+"""Train a library of every registered algorithm on synthetic two-agent interactions and evaluate them on
 held-out trials (behaviour recognition and response error); writes the model files.
 
     ros2 run interaction_learning synthetic_demo [--out DIR] [--seed N]
@@ -14,6 +14,7 @@ def main(argv=None):
     import numpy as np
     from ..library import InteractionLibrary
     from ..model_io import load_library, save_library
+    from ..models import algorithm_names, get_algorithm
     from ..synthetic import demos
 
     ap = argparse.ArgumentParser(prog="synthetic_demo", description=__doc__,
@@ -28,8 +29,13 @@ def main(argv=None):
     names_a = [f"a{i}" for i in range(54)]
     names_b = [f"b{i}" for i in range(54)]
     print(f"synthetic demo: {args.behaviors} behaviours x 6 training trials, 3 held-out trials each")
-    for alg, params in (("ppca", dict(tau=10)), ("pmim", dict(n_states=20))):
-        lib = InteractionLibrary(alg, random_state=args.seed, verbose=True, **params).fit(train)
+    # Smaller than the defaults: the synthetic trials are short and simple.
+    small = {"tau": 10, "n_states": 20}
+    for alg in algorithm_names():
+        own = {p.name for p in get_algorithm(alg).PARAMS}
+        lib = InteractionLibrary(alg, random_state=args.seed,
+                                 **{k: v for k, v in small.items() if k in own})
+        lib.fit(train, progress=print)
         path = os.path.join(args.out, f"synthetic_{alg}.npz")
         save_library(path, lib, names_a, names_b, 10.0, {"source": "synthetic", "seed": args.seed})
         lib, _ = load_library(path)
@@ -38,11 +44,10 @@ def main(argv=None):
         for k, trials in enumerate(test.values()):
             for A, B in trials:
                 r = lib.predict(B)
-                w = lib.warmup_frames()
-                active = np.linalg.norm(B[w:], axis=1) > 1.0   # frames where the attack is under way
+                active = np.linalg.norm(B, axis=1) > 1.0   # frames where the attack is under way
                 correct += int(np.sum(r["selected"][active] == k))
                 frames += int(active.sum())
-                errors.append(np.sqrt(np.mean((r["mean"] - A[w:]) ** 2)))
+                errors.append(np.sqrt(np.mean((r["mean"] - A) ** 2)))
         print(f"{alg}: model {path}; recognition {100.0 * correct / max(frames, 1):.1f} % of attack "
               f"frames; response RMSE {np.mean(errors):.4f} rad")
     return 0

@@ -1,12 +1,14 @@
-"""Train an interaction-model library (PPCA-IM or PM-IM) offline from demonstration bags.
+"""Train an interaction-model library offline from demonstration bags.
 
-    ros2 run interaction_learning train BAG_OR_FOLDER... --out MODEL_FILE
+    ros2 run interaction_learning train BAG_OR_FOLDER... --out MODEL_FILE [--algorithm NAME]
     ros2 run interaction_learning train --behavior punch=bags/p1 --behavior kick=bags/k1 --out m.npz
 
 Bags follow the topic convention of bvh_to_bag (opponent on /human/joint_states, demonstrator on
 /demonstrator/joint_states, behaviour label on /demonstration/info). Trials marked held_out in a
 manifest.json beside the bags are left out unless --include-held-out is given. The model file is
-written only when training succeeded, atomically.
+written only when training succeeded, atomically. The algorithms and their options come from
+the model registry (interaction_learning.models); an option applies to the algorithms that have
+that parameter, and giving one the chosen algorithm lacks is an error.
 """
 from __future__ import annotations
 
@@ -16,56 +18,65 @@ import sys
 import time
 
 
-def _states(text):
-    """'60' -> 60; '20:70:10' -> [20, 30, ..., 70] (cross-validated)."""
-    if ":" in text:
-        parts = [int(p) for p in text.split(":")]
-        if len(parts) not in (2, 3) or parts[0] < 1 or parts[1] < parts[0]:
-            raise argparse.ArgumentTypeError(f"bad state range {text!r} (use MIN:MAX[:STEP])")
-        step = parts[2] if len(parts) == 3 else 10
-        return list(range(parts[0], parts[1] + 1, step))
-    n = int(text)
-    if n < 1:
-        raise argparse.ArgumentTypeError("states must be positive")
-    return n
+def _algorithm_params():
+    """{flag: (dest, Param, [algorithm names having it])} over every registered algorithm."""
+    from ..models import algorithm_names, get_algorithm
+    flags = {}
+    for name in algorithm_names():
+        for p in get_algorithm(name).PARAMS:
+            entry = flags.setdefault(p.cli_flag, (p.name, p, []))
+            if entry[0] != p.name:
+                raise RuntimeError(f"flag {p.cli_flag} means {entry[0]} and {p.name}")
+            entry[2].append(name)
+    return flags
 
 
-def _latent(text):
-    if text in ("auto", "95%"):
-        return None
-    n = int(text)
-    if n < 1:
-        raise argparse.ArgumentTypeError("latent dims must be positive or 'auto'")
-    return n
+def _converter(p):
+    def convert(text):
+        try:
+            return p.parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return convert
+
+
+def _add_param(group, p, dest, owners, defaults=None):
+    """One option from a Param; ``defaults`` {algorithm: default} when they differ."""
+    if defaults and len(set(map(repr, defaults.values()))) > 1:
+        d = ", ".join(f"{a} {v}" for a, v in defaults.items())
+    else:
+        d = "auto" if p.default is None else p.default
+    extra = f" [{'/'.join(owners)}]" if owners else ""
+    choices = f" ({'|'.join(p.choices)})" if p.choices else ""
+    group.add_argument(p.cli_flag, dest=dest, type=_converter(p), default=None,
+                       metavar=p.kind.upper() if not p.choices else None,
+                       help=f"{p.help}{choices}; default {d}{extra}".replace("%", "%%"))
 
 
 def build_parser():
+    from ..library import SELECTION_PARAMS
+    from ..models import DEFAULT_ALGORITHM, algorithm_names, get_algorithm
     ap = argparse.ArgumentParser(prog="train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="*", help="bag folders or folders of bags (labels from the bags)")
     ap.add_argument("--behavior", action="append", default=[], metavar="NAME=BAG",
                     help="bag (or folder) with an explicit behaviour label; repeatable")
     ap.add_argument("--out", required=True, help="model library file to write (.npz)")
-    ap.add_argument("--algorithm", choices=["ppca", "pmim"], default="pmim",
-                    help="PPCA-IM or PM-IM (default pmim)")
+    ap.add_argument("--algorithm", choices=algorithm_names(), default=DEFAULT_ALGORITHM,
+                    help=", ".join(f"{n} ({get_algorithm(n).title})" for n in algorithm_names())
+                    + f" (default {DEFAULT_ALGORITHM})")
     ap.add_argument("--opponent-topic", default="/human/joint_states")
     ap.add_argument("--demonstrator-topic", default="/demonstrator/joint_states")
     ap.add_argument("--rate", type=float, default=10.0, help="model rate, Hz (paper: 10)")
-    ap.add_argument("--tau", type=int, default=20, help="PPCA-IM temporal embedding (paper: 20)")
-    ap.add_argument("--latent-dims", type=_latent, default=None,
-                    help="PPCA-IM latent dimension, or 'auto' for 95%% variance (default)")
-    ap.add_argument("--shared-model", action="store_true",
-                    help="PPCA-IM: one model over all behaviours instead of one per behaviour")
-    ap.add_argument("--states", type=_states, default=30,
-                    help="PM-IM states per behaviour, or MIN:MAX[:STEP] to cross-validate (default 30)")
-    ap.add_argument("--covariance", choices=["full", "diag"], default="full")
-    ap.add_argument("--reg-covar", type=float, default=1e-2, help="PM-IM covariance floor, rad^2")
-    ap.add_argument("--iterations", type=int, default=50, help="PM-IM EM iterations (default 50)")
-    ap.add_argument("--window", type=int, default=10, help="behaviour-selection window, frames")
-    ap.add_argument("--hysteresis", type=float, default=2.0, help="selection hysteresis, nats")
+    group = ap.add_argument_group("algorithm options (from the model registry)")
+    for flag, (dest, p, owners) in _algorithm_params().items():
+        defaults = {a: get_algorithm(a).param(dest).default for a in owners}
+        _add_param(group, p, "param_" + dest, owners, defaults)
+    sel = ap.add_argument_group("behaviour selection")
+    for p in SELECTION_PARAMS:
+        _add_param(sel, p, "sel_" + p.name, [])
     ap.add_argument("--include-held-out", action="store_true",
                     help="also train on trials a manifest marks held_out")
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
 
@@ -77,9 +88,23 @@ def main(argv=None):
         ap.error("give bags (or folders of bags) and/or --behavior NAME=BAG")
     from ..bagio import BagError
     from ..dataset import held_out_bags, load_training_set
-    from ..library import InteractionLibrary, select_n_states
+    from ..library import SELECTION_PARAMS, InteractionLibrary
     from ..model_io import save_library
+    from ..models import get_algorithm
     from .. import skeleton as sk
+
+    cls = get_algorithm(args.algorithm)
+    own = {p.name for p in cls.PARAMS}
+    params = {}
+    for flag, (dest, _, owners) in _algorithm_params().items():
+        value = getattr(args, "param_" + dest)
+        if value is None:
+            continue
+        if dest not in own:
+            ap.error(f"{flag} is not an option of {args.algorithm} (it is one of {', '.join(owners)})")
+        params[dest] = value
+    selection = {p.name: getattr(args, "sel_" + p.name) for p in SELECTION_PARAMS
+                 if getattr(args, "sel_" + p.name) is not None}
 
     labelled = []
     for item in args.behavior:
@@ -103,47 +128,23 @@ def main(argv=None):
         say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
             f"--include-held-out to use them")
 
-    n_states = args.states
-    cv_scores = {}
-    if args.algorithm == "pmim" and isinstance(n_states, list):
-        chosen = {}
-        for name, trials in data.demos.items():
-            best, scores = select_n_states(trials, n_states, random_state=args.seed,
-                                           covariance_type=args.covariance, reg_covar=args.reg_covar,
-                                           n_iter=min(args.iterations, 20))
-            chosen[name] = best
-            cv_scores[name] = scores
-            say(f"[train] cross-validation {name}: states {best} "
-                f"(held-out log-lik/frame: {', '.join(f'{k}: {v:.1f}' for k, v in scores.items())})")
-        n_states = chosen
-    if args.algorithm == "ppca":
-        short = [(n, len(a)) for n, trials in data.demos.items() for a, _ in trials if len(a) <= args.tau]
-        if short:
-            print(f"train: error: trial of {short[0][0]!r} has {short[0][1]} frames at {args.rate} Hz, "
-                  f"too short for tau={args.tau}", file=sys.stderr)
-            return 2
-    lib = InteractionLibrary(args.algorithm, tau=args.tau, n_components=args.latent_dims,
-                             n_states=n_states, covariance_type=args.covariance,
-                             reg_covar=args.reg_covar, n_iter=args.iterations,
-                             shared_model=args.shared_model, window=args.window,
-                             hysteresis=args.hysteresis, random_state=args.seed,
-                             verbose=not args.quiet)
     try:
-        lib.fit(data.demos)
+        lib = InteractionLibrary(cls(**params), **selection)
+        lib.model.validate_params()
+        lib.fit(data.demos, progress=None if args.quiet else (lambda line: say(f"[train] {line}")))
     except (ValueError, FloatingPointError) as exc:
         print(f"train: error: training failed, no model written: {exc}", file=sys.stderr)
         return 2
     provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
-                  "seed": args.seed, "excluded_held_out": data.excluded,
+                  "excluded_held_out": data.excluded,
                   "command": "train " + " ".join(argv if argv is not None else sys.argv[1:]),
-                  "cv_scores": cv_scores, "demonstrator_offsets": data.offsets}
+                  "demonstrator_offsets": data.offsets}
     meta = save_library(args.out, lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, args.rate, provenance)
     dt = time.perf_counter() - t0
-    say(f"[train] summary: {args.algorithm} library {os.path.abspath(args.out)}")
-    for info in meta["per_behavior"]:
-        detail = (f"latent dims {info['n_components']}" if args.algorithm == "ppca" else
-                  f"states {info['n_states']}, training log-likelihood {info['log_likelihood']:.1f}")
-        say(f"[train]   {info['name']:22s} trials {info['trials']:2d}  {detail}")
+    say(f"[train] summary: {cls.title} library {os.path.abspath(args.out)}")
+    for h, name in enumerate(lib.behaviors_):
+        say(f"[train]   {name:22s} trials {lib.model.n_trials_.get(name, 0):2d}  "
+            f"{lib.model.describe_behavior(h)}")
     say(f"[train]   {len(lib.behaviors_)} behaviours, {data.n_trials} trials, {data.n_frames} frames "
         f"at {args.rate:g} Hz, {dt:.1f} s")
     return 0

@@ -11,11 +11,15 @@ import importlib
 
 from .base import InteractionModel, Param, Stepper
 
-__all__ = ["REGISTRY", "algorithm_names", "get_algorithm", "InteractionModel", "Param", "Stepper"]
+__all__ = ["REGISTRY", "DEFAULT_ALGORITHM", "algorithm_names", "get_algorithm", "InteractionModel", "Param", "Stepper"]
 
 # name -> "module:Class" (imported on first use). One line per algorithm.
 REGISTRY: dict[str, str] = {
+    "ppca_im": ".ppca_im:PPCAIM",
+    "pm_im": ".pm_im:PMIM",
 }
+
+DEFAULT_ALGORITHM = "pm_im"   # what train uses without --algorithm
 
 
 def algorithm_names() -> tuple:

@@ -18,7 +18,9 @@ agent (the part the robot plays), ``B`` (T, Db) the observed partner, at the mod
 Model files: ``to_arrays()`` returns ``(arrays, info)`` (float/int numpy arrays and a JSON-able
 dict); ``from_arrays(params, arrays, info, n_features_a, n_features_b)`` rebuilds a fitted model
 and must validate every array it reads (shape, dtype, finiteness, value ranges) and raise
-``ValueError`` naming the array; ``model_io`` adds the file name.
+``ValueError`` naming the array (:func:`read_array` does the common checks); ``model_io`` adds
+the file name and stores the arrays under the algorithm's name as a prefix. ``info`` handed to
+``from_arrays`` always carries ``"behaviors"`` (the fitted ``behaviors_``).
 
 Adding an algorithm = one module in this package with a subclass of :class:`InteractionModel`,
 and one line in ``models/__init__.py``'s registry.
@@ -31,7 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["Param", "InteractionModel", "Stepper"]
+__all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array"]
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,10 @@ class Param:
 
     ``kind`` is one of "int", "float", "str", "bool", "int_or_none" (``None`` = automatic),
     "int_or_list" (an int or a list of ints to cross-validate). ``check(value)`` raises
-    ValueError with the parameter's name when the value is not allowed."""
+    ValueError with the parameter's name when the value is not allowed; ``parse(text)`` turns a
+    command-line word into a value. ``flag`` is the command-line name (default: ``name`` with
+    dashes); ``runtime`` marks a parameter that only the stepper reads, so it may be changed on
+    a fitted (loaded) model, e.g. PM-IM's response rule."""
 
     name: str
     default: Any
@@ -49,6 +54,43 @@ class Param:
     choices: tuple = ()
     low: float | None = None          # inclusive lower bound for numbers
     high: float | None = None         # inclusive upper bound for numbers
+    flag: str = ""                    # command-line flag without dashes; default from the name
+    runtime: bool = False             # may be changed on a fitted model (read by the stepper only)
+
+    @property
+    def cli_flag(self) -> str:
+        return "--" + (self.flag or self.name.replace("_", "-"))
+
+    def parse(self, text: str):
+        """A command-line word -> checked value ("auto" = None for int_or_none; "MIN:MAX[:STEP]"
+        or "a,b,c" = a list for int_or_list; true/false/1/0/yes/no for bool)."""
+        t = str(text).strip()
+        if self.kind == "bool":
+            low = t.lower()
+            if low not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(f"{self.name} must be true or false, got {text!r}")
+            return low in ("true", "1", "yes")
+        if self.kind == "str":
+            return self.check(t)
+        if self.kind == "int_or_none" and t.lower() in ("auto", "none", ""):
+            return None
+        if self.kind == "int_or_list" and (":" in t or "," in t):
+            if ":" in t:
+                parts = [self._word(int, p) for p in t.split(":")]
+                if len(parts) not in (2, 3) or parts[1] < parts[0] or (len(parts) == 3 and parts[2] < 1):
+                    raise ValueError(f"{self.name}: bad range {text!r} (use MIN:MAX[:STEP])")
+                step = parts[2] if len(parts) == 3 else 10
+                return self.check(list(range(parts[0], parts[1] + 1, step)))
+            return self.check([self._word(int, p) for p in t.split(",")])
+        conv = float if self.kind == "float" else int
+        return self.check(self._word(conv, t))
+
+    def _word(self, conv, t):
+        try:
+            return conv(t)
+        except ValueError:
+            raise ValueError(f"{self.name} must be {'a number' if conv is float else 'a whole number'}, "
+                             f"got {t!r}") from None
 
     def check(self, value):
         import math
@@ -115,7 +157,7 @@ class Stepper(ABC):
 class InteractionModel(ABC):
     """Base class of every algorithm (see the module docstring).
 
-    Subclasses set ``name`` (registry key, e.g. "pmim"), ``title`` (e.g. "PM-IM") and ``PARAMS``
+    Subclasses set ``name`` (registry key, e.g. "pm_im"), ``title`` (e.g. "PM-IM") and ``PARAMS``
     (tuple of :class:`Param`); the constructor takes exactly those as keyword arguments.
     Fitted attributes every algorithm sets: ``behaviors_`` (list of str), ``n_features_a_``,
     ``n_features_b_``.
@@ -140,6 +182,27 @@ class InteractionModel(ABC):
 
     def get_params(self) -> dict:
         return {p.name: getattr(self, p.name) for p in self.PARAMS}
+
+    @classmethod
+    def param(cls, name: str) -> Param:
+        for p in cls.PARAMS:
+            if p.name == name:
+                return p
+        raise ValueError(f"{name!r} is not a parameter of {cls.name}; known: "
+                         f"{[p.name for p in cls.PARAMS]}")
+
+    def set_runtime_params(self, **params) -> None:
+        """Change run-time parameters (``Param.runtime``) of a fitted model; others are refused."""
+        for k, v in params.items():
+            p = self.param(k)
+            if not p.runtime:
+                raise ValueError(f"{k} of {self.name} is fixed at training time; it cannot be changed "
+                                 f"on a fitted model")
+            setattr(self, k, p.check(v))
+
+    def describe_behavior(self, h: int) -> str:
+        """One line about behaviour h's fitted model (training progress and summaries)."""
+        return ""
 
     def validate_params(self) -> None:
         """Check every hyper-parameter against its :class:`Param` (raises ValueError)."""
@@ -167,3 +230,110 @@ class InteractionModel(ABC):
     def check_fitted(self) -> None:
         if not hasattr(self, "behaviors_"):
             raise RuntimeError(f"this {type(self).__name__} is not fitted yet: call fit() first")
+
+
+def read_array(arrays: dict, key: str, shape: tuple | None = None, ndim: int | None = None,
+               kind: str = "f") -> np.ndarray:
+    """``arrays[key]`` checked: present, of numeric ``kind`` ("f" float, "i" integer), finite,
+    of ``shape`` (None entries match any length) or ``ndim``; ValueError naming the array."""
+    if key not in arrays:
+        raise ValueError(f"missing array '{key}'")
+    arr = np.asarray(arrays[key])
+    if kind == "f" and arr.dtype.kind != "f":
+        raise ValueError(f"array '{key}' must be floating point, got dtype {arr.dtype}")
+    if kind == "i" and arr.dtype.kind not in "iu":
+        raise ValueError(f"array '{key}' must be integer, got dtype {arr.dtype}")
+    if ndim is None and shape is not None:
+        ndim = len(shape)
+    if ndim is not None and arr.ndim != ndim:
+        raise ValueError(f"array '{key}' has shape {arr.shape}, expected {ndim} dimensions"
+                         + (f" {shape}" if shape is not None else ""))
+    if shape is not None and any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        raise ValueError(f"array '{key}' has shape {arr.shape}, expected {shape}")
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        raise ValueError(f"array '{key}' has NaN or inf values")
+    return np.ascontiguousarray(arr, dtype=np.float64 if kind == "f" else np.int64)
+
+
+class PerBehaviorModel(InteractionModel):
+    """Helper base for algorithms that keep one estimator per behaviour (the paper's libraries):
+    ``fit`` builds ``estimators_`` (same order as ``behaviors_``) with :meth:`_new_estimator`
+    and fits each on its behaviour's trials. Subclasses may regroup the trials
+    (:meth:`_groups`, e.g. one shared model over all behaviours)."""
+
+    def _new_estimator(self, behavior: str, trials: list):
+        raise NotImplementedError
+
+    def _groups(self, demos: dict) -> dict:
+        return demos
+
+    def _check_demos(self, demos) -> dict:
+        demos = {str(k): list(v) for k, v in dict(demos).items()}
+        if not demos:
+            raise ValueError("no behaviours given")
+        for name, trials in demos.items():
+            if not trials:
+                raise ValueError(f"behaviour {name!r} has no trials")
+        return demos
+
+    def fit(self, demos: dict, progress=None):
+        import time
+        self.validate_params()
+        groups = self._groups(self._check_demos(demos))
+        self.behaviors_, self.estimators_ = [], []
+        self.n_trials_, self.n_frames_ = {}, {}
+        for i, (name, trials) in enumerate(groups.items()):
+            frames = int(sum(len(a) for a, _ in trials))
+            if progress:
+                progress(f"{self.title} behaviour {i + 1}/{len(groups)} {name!r}: "
+                         f"{len(trials)} trials, {frames} frames")
+            t0 = time.perf_counter()
+            try:
+                est = self._new_estimator(name, trials).fit(trials)
+            except ValueError as exc:
+                raise ValueError(f"behaviour {name!r}: {exc}") from None
+            self.behaviors_.append(name)
+            self.estimators_.append(est)
+            self.n_trials_[name], self.n_frames_[name] = len(trials), frames
+            if progress:
+                progress(f"  done in {time.perf_counter() - t0:.2f} s ({self.describe_behavior(i)})")
+        self.n_features_a_ = self.estimators_[0].n_features_a_
+        self.n_features_b_ = self.estimators_[0].n_features_b_
+        return self
+
+    def _set_fitted(self, behaviors, estimators, n_features_a, n_features_b) -> None:
+        self.behaviors_, self.estimators_ = list(behaviors), list(estimators)
+        self.n_features_a_, self.n_features_b_ = int(n_features_a), int(n_features_b)
+
+    @classmethod
+    def merge(cls, models) -> "PerBehaviorModel":
+        """One model holding the behaviours of several fitted models of this algorithm (same
+        hyper-parameters), e.g. to swap one behaviour's estimator in leave-one-out evaluation."""
+        import copy
+        models = list(models)
+        if not models:
+            raise ValueError("merge needs at least one model")
+        for m in models:
+            m.check_fitted()
+            if type(m) is not cls or (m.n_features_a_, m.n_features_b_) != (
+                    models[0].n_features_a_, models[0].n_features_b_):
+                raise ValueError("merge needs fitted models of one algorithm and the same dimensions")
+        out = copy.copy(models[0])
+        out._set_fitted([b for m in models for b in m.behaviors_],
+                        [e for m in models for e in m.estimators_],
+                        models[0].n_features_a_, models[0].n_features_b_)
+        if len(set(out.behaviors_)) != len(out.behaviors_):
+            raise ValueError(f"merge: duplicate behaviours {out.behaviors_}")
+        out.n_trials_ = {k: v for m in models for k, v in getattr(m, "n_trials_", {}).items()}
+        out.n_frames_ = {k: v for m in models for k, v in getattr(m, "n_frames_", {}).items()}
+        return out
+
+    def replicate(self, n_behaviors: int) -> "PerBehaviorModel":
+        """A copy whose ``n_behaviors`` behaviours all reuse behaviour 0's fitted estimator
+        (for latency benchmarks over many behaviours without training them all)."""
+        import copy
+        self.check_fitted()
+        other = copy.copy(self)
+        other._set_fitted([f"b{i}" for i in range(n_behaviors)], self.estimators_[:1] * n_behaviors,
+                          self.n_features_a_, self.n_features_b_)
+        return other

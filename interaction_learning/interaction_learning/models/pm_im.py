@@ -29,10 +29,36 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import logsumexp
 
-__all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans"]
+from .base import Param, PerBehaviorModel, Stepper, read_array
+
+__all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
+           "select_n_states", "PARAMS"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _RESPONSES = ("mean", "map", "map_interp")
+
+# Every hyper-parameter of PM-IM, its one default (PathMapHMM, PMIM and the CLIs read them).
+PARAMS = (
+    Param("n_states", 30, "int_or_list", "hidden states per behaviour (paper: 55-70 for martial "
+          "arts), or several (MIN:MAX[:STEP] or a,b,c) to choose per behaviour by cross-validation",
+          low=1, flag="states"),
+    Param("covariance_type", "full", "str", "per-state covariance of each agent",
+          choices=("full", "diag"), flag="covariance"),
+    Param("reg_covar", 1e-2, "float", "added to every covariance's diagonal, rad^2 (a floor: most "
+          "states own few frames)", low=0.0),
+    Param("n_iter", 50, "int", "Baum-Welch iteration limit", low=1, flag="iterations"),
+    Param("tol", 1e-2, "float", "Baum-Welch stops when the log-likelihood gains less than this "
+          "(negative: never)"),
+    Param("min_occupancy", 1e-3, "float", "expected frames below which a state is re-seeded", low=0.0),
+    Param("transition_floor", 1e-6, "float", "pseudo-probability mixed into start and transition "
+          "rows", low=0.0, high=0.5),
+    Param("response", "mean", "str", "response rule: posterior mean, most likely state (paper) or "
+          "the two most likely states interpolated", choices=_RESPONSES, runtime=True),
+    Param("cv_iterations", 20, "int", "Baum-Welch iterations per fold when cross-validating n_states",
+          low=1),
+    Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
+)
+_D = {p.name: p.default for p in PARAMS}
 
 
 def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 100) -> np.ndarray:
@@ -156,9 +182,10 @@ class PathMapHMM:
     (per iteration), ``n_iter_``, ``converged_``, ``n_reseeded_``.
     """
 
-    def __init__(self, n_states=60, covariance_type="full", reg_covar=1e-3, n_iter=50, tol=1e-2,
-                 min_occupancy=1e-3, transition_floor=1e-6, response="mean", random_state=0,
-                 verbose=False):
+    def __init__(self, n_states=_D["n_states"], covariance_type=_D["covariance_type"],
+                 reg_covar=_D["reg_covar"], n_iter=_D["n_iter"], tol=_D["tol"],
+                 min_occupancy=_D["min_occupancy"], transition_floor=_D["transition_floor"],
+                 response=_D["response"], random_state=_D["random_state"], verbose=False):
         self.n_states = n_states
         self.covariance_type = covariance_type
         self.reg_covar = reg_covar
@@ -514,3 +541,163 @@ class ForwardFilter:
         """Response of behaviour h from its current filtered posterior: (mean (Da,), var (Da,))."""
         mean, var = self.models[h].response_from_posterior(self.alpha[h][None], response)
         return mean[0], var[0]
+
+
+def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_state"], **hmm_params):
+    """Number of PM-IM states by cross-validation on the training trials (paper): for each
+    candidate, train on all but one fold of trials and score the held-out trials' joint
+    log-likelihood per frame; returns (best, {candidate: mean held-out log-lik per frame})."""
+    trials = list(trials)
+    if len(trials) < 2:
+        raise ValueError("cross-validation needs at least 2 trials")
+    n_folds = min(n_folds or len(trials), len(trials))
+    folds = np.array_split(np.arange(len(trials)), n_folds)
+    scores = {}
+    for n in candidates:
+        total, frames = 0.0, 0
+        for fold in folds:
+            held = set(fold.tolist())
+            train = [t for i, t in enumerate(trials) if i not in held]
+            if sum(len(a) for a, _ in train) < n:
+                total = -np.inf
+                break
+            m = PathMapHMM(n_states=n, random_state=random_state, **hmm_params).fit(train)
+            for i in fold:
+                A, B = trials[i]
+                total += m.score(A, B)
+                frames += len(A)
+        scores[int(n)] = total / max(frames, 1)
+    best = max(scores, key=scores.get)
+    return best, scores
+
+
+class PMIMStepper(Stepper):
+    """Online PM-IM over all behaviours: batched forward filters (one :class:`ForwardFilter`
+    per group of behaviours with the same state count); ``step`` returns the per-frame
+    predictive log-likelihoods ``log p(b_t | b_<t, h)``."""
+
+    def __init__(self, behaviors, estimators, response: str):
+        self.behaviors = list(behaviors)
+        self.response_rule = response
+        groups = {}
+        for h, m in enumerate(estimators):
+            groups.setdefault(m.n_states, []).append(h)
+        self._filters = [(np.array(idx), ForwardFilter([estimators[h] for h in idx]))
+                         for idx in groups.values()]
+        self._where = {int(h): (g, j) for g, (idx, _) in enumerate(self._filters)
+                       for j, h in enumerate(idx)}
+        self._inc = np.empty(len(estimators))
+
+    def reset(self) -> None:
+        for _, f in self._filters:
+            f.reset()
+
+    def step(self, b: np.ndarray) -> np.ndarray:
+        for idx, f in self._filters:
+            self._inc[idx] = f.step(b)
+        return self._inc
+
+    def response(self, h: int):
+        g, j = self._where[h]
+        return self._filters[g][1].response(j, self.response_rule)
+
+
+class PMIM(PerBehaviorModel):
+    """PM-IM (paper III-B) as a library algorithm: one :class:`PathMapHMM` per behaviour, the
+    state count per behaviour given or chosen by cross-validation (``n_states`` a list),
+    stepped together by :class:`PMIMStepper`."""
+
+    name = "pm_im"
+    title = "PM-IM"
+    PARAMS = PARAMS
+
+    def _hmm_params(self):
+        return dict(covariance_type=self.covariance_type, reg_covar=self.reg_covar, tol=self.tol,
+                    min_occupancy=self.min_occupancy, transition_floor=self.transition_floor,
+                    response=self.response, random_state=self.random_state)
+
+    def fit(self, demos, progress=None):
+        self.cv_scores_ = {}
+        return super().fit(demos, progress)
+
+    def _new_estimator(self, behavior, trials):
+        n = self.n_states
+        if isinstance(n, list):
+            if len(n) == 1:
+                n = n[0]
+            else:
+                n, scores = select_n_states(trials, n, n_iter=min(self.n_iter, self.cv_iterations),
+                                            **self._hmm_params())
+                self.cv_scores_[behavior] = scores
+        return PathMapHMM(n_states=int(n), n_iter=self.n_iter, **self._hmm_params())
+
+    def describe_behavior(self, h):
+        m = self.estimators_[h]
+        cv = self.cv_scores_.get(self.behaviors_[h]) if hasattr(self, "cv_scores_") else None
+        text = f"{m.n_states} states, {m.n_iter_} EM iterations, log-likelihood {m.log_likelihood_[-1]:.1f}"
+        if cv:
+            text += " (cross-validated; held-out log-lik/frame " + ", ".join(
+                f"{k}: {v:.1f}" for k, v in cv.items()) + ")"
+        return text
+
+    def stepper(self) -> PMIMStepper:
+        self.check_fitted()
+        return PMIMStepper(self.behaviors_, self.estimators_, self.response)
+
+    def to_arrays(self):
+        self.check_fitted()
+        arrays, per = {}, []
+        for i, (name, m) in enumerate(zip(self.behaviors_, self.estimators_)):
+            for k in ("startprob", "transmat", "means_a", "covars_a", "means_b", "covars_b"):
+                arrays[f"b{i}/{k}"] = getattr(m, k + "_")
+            per.append({"name": name, "n_states": int(m.n_states), "n_iter": int(m.n_iter_),
+                        "log_likelihood": float(m.log_likelihood_[-1]),
+                        "trials": int(self.n_trials_.get(name, 0)),
+                        "frames": int(self.n_frames_.get(name, 0))})
+        info = {"behaviors": list(self.behaviors_), "per_behavior": per}
+        if getattr(self, "cv_scores_", None):
+            info["cv_scores"] = {b: {str(k): v for k, v in s.items()} for b, s in self.cv_scores_.items()}
+        return arrays, info
+
+    @classmethod
+    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
+        self = cls(**params)
+        self.validate_params()
+        behaviors = list(info["behaviors"])
+        per = info.get("per_behavior", [])
+        if not behaviors or len(per) != len(behaviors):
+            raise ValueError(f"{len(behaviors)} behaviours but {len(per)} per-behaviour entries")
+        da, db = int(n_features_a), int(n_features_b)
+        full = self.covariance_type == "full"
+        estimators = []
+        for i, entry in enumerate(per):
+            trans = read_array(arrays, f"b{i}/transmat", ndim=2)
+            N = trans.shape[0]
+            if trans.shape != (N, N) or N < 1:
+                raise ValueError(f"array 'b{i}/transmat' has shape {trans.shape}, expected square")
+            m = PathMapHMM(n_states=N, n_iter=self.n_iter, **self._hmm_params())
+            m.transmat_ = trans
+            m.startprob_ = read_array(arrays, f"b{i}/startprob", (N,))
+            for k, arr in (("transmat", m.transmat_), ("startprob", m.startprob_[None])):
+                if np.any(arr < 0) or not np.allclose(arr.sum(axis=1), 1.0, atol=1e-6):
+                    raise ValueError(f"array 'b{i}/{k}' is not a probability distribution (per row)")
+            for agent, d in (("a", da), ("b", db)):
+                setattr(m, f"means_{agent}_", read_array(arrays, f"b{i}/means_{agent}", (N, d)))
+                cov = read_array(arrays, f"b{i}/covars_{agent}", (N, d, d) if full else (N, d))
+                if not full and np.any(cov <= 0):
+                    raise ValueError(f"array 'b{i}/covars_{agent}' has variances <= 0")
+                setattr(m, f"covars_{agent}_", cov)
+            m.n_features_a_, m.n_features_b_ = da, db
+            m.n_iter_ = int(entry.get("n_iter", 0))
+            m.log_likelihood_ = np.array([float(entry.get("log_likelihood", np.nan))])
+            try:
+                m._set_emissions()
+            except np.linalg.LinAlgError:
+                raise ValueError(f"behaviour {i}: a covariance of 'b{i}/covars_a' or "
+                                 f"'b{i}/covars_b' is not positive definite") from None
+            estimators.append(m)
+        self._set_fitted(behaviors, estimators, da, db)
+        self.n_trials_ = {b: int(e.get("trials", 0)) for b, e in zip(behaviors, per)}
+        self.n_frames_ = {b: int(e.get("frames", 0)) for b, e in zip(behaviors, per)}
+        self.cv_scores_ = {}
+        return self

@@ -49,9 +49,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel"]
+from .base import Param, PerBehaviorModel, Stepper, read_array
+
+__all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel", "PPCAIM",
+           "PPCAStepper", "PARAMS"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+
+# Every hyper-parameter of PPCA-IM, its one default (the classes below and the CLIs read them).
+PARAMS = (
+    Param("tau", 20, "int", "temporal embedding: partner frames of history per row (paper: 20 at 10 Hz)",
+          low=0),
+    Param("n_components", None, "int_or_none", "latent dimension, or auto: the smallest that keeps "
+          "variance_retained of the variance", low=1, flag="latent-dims"),
+    Param("variance_retained", 0.95, "float", "variance kept when the latent dimension is auto "
+          "(paper: 0.95)", low=1e-9, high=1.0),
+    Param("max_iter", 500, "int", "EM iteration limit", low=1, flag="max-iter"),
+    Param("tol", 1e-5, "float", "EM stops when the objective changes less than this, relative "
+          "(paper: 1e-5)", low=1e-300),
+    Param("scale", False, "bool", "scale every column to unit variance before fitting (the paper does not)"),
+    Param("shared_model", False, "bool", "one model over all behaviours' trials instead of one per "
+          "behaviour (no selection)"),
+    Param("store_training_data", False, "bool", "keep the completed training matrix in the model "
+          "(only the paper-faithful EM prediction needs it; large)"),
+    Param("random_state", 0, "int", "seed of the EM initialisation", flag="seed"),
+)
+_D = {p.name: p.default for p in PARAMS}
 
 
 def _check_random_state(random_state) -> np.random.Generator:
@@ -80,7 +103,7 @@ class TemporalEmbedding:
     ``[b_t, b_{t-1}, ..., b_{t-tau}]`` for t = tau .. T-1.
     """
 
-    def __init__(self, tau: int = 20):
+    def __init__(self, tau: int = _D["tau"]):
         if int(tau) != tau or tau < 0:
             raise ValueError(f"tau must be a non-negative integer, got {tau!r}")
         self.tau = int(tau)
@@ -101,7 +124,9 @@ class EmbeddingWindow:
     """Online form of :class:`TemporalEmbedding` with no per-frame allocation.
 
     A doubled ring buffer keeps the last ``tau + 1`` frames contiguous, newest first, so
-    ``push`` returns a view equal to the latest row of ``TemporalEmbedding.transform``.
+    ``push`` returns a view equal to the latest row of ``TemporalEmbedding.transform``. The
+    first frame after a reset fills the whole window (the history is primed with it), so there
+    is an embedding from the first frame on; from frame tau on it equals the paper's eq. (1).
     """
 
     def __init__(self, tau: int, n_features: int):
@@ -118,9 +143,12 @@ class EmbeddingWindow:
 
     @property
     def ready(self) -> bool:
-        return self.count >= self._length
+        """True once a frame was pushed (the history is primed by the first frame)."""
+        return self.count > 0
 
     def push(self, frame: np.ndarray) -> np.ndarray:
+        if self.count == 0:
+            self._buffer[:] = frame
         self._head = (self._head - 1) % self._length
         self._buffer[self._head] = frame
         self._buffer[self._head + self._length] = frame
@@ -149,8 +177,9 @@ class PPCA:
     missing entries filled in, unscaled).
     """
 
-    def __init__(self, n_components=None, variance_retained=0.95, max_iter=500, tol=1e-5,
-                 scale=False, random_state=0):
+    def __init__(self, n_components=_D["n_components"], variance_retained=_D["variance_retained"],
+                 max_iter=_D["max_iter"], tol=_D["tol"], scale=_D["scale"],
+                 random_state=_D["random_state"]):
         self.n_components = n_components
         self.variance_retained = variance_retained
         self.max_iter = max_iter
@@ -374,8 +403,9 @@ class PPCAInteractionModel:
     ``n_features_a_``, ``n_features_b_``, ``n_frames_``.
     """
 
-    def __init__(self, tau=20, n_components=None, variance_retained=0.95, max_iter=500,
-                 tol=1e-5, scale=False, random_state=0):
+    def __init__(self, tau=_D["tau"], n_components=_D["n_components"],
+                 variance_retained=_D["variance_retained"], max_iter=_D["max_iter"], tol=_D["tol"],
+                 scale=_D["scale"], random_state=_D["random_state"]):
         self.tau = tau
         self.n_components = n_components
         self.variance_retained = variance_retained
@@ -443,7 +473,7 @@ class PPCAInteractionModel:
         p = self.ppca_
         if not hasattr(p, "completed_"):
             raise RuntimeError("paper-faithful EM prediction needs the training data, which this "
-                               "model was saved without (save_library(include_training_data=True))")
+                               "model was saved without (train with store_training_data=True)")
         da = self.n_features_a_
         z = np.concatenate([p.mean_[:da], np.asarray(z_observed, dtype=np.float64)])
         Zs = np.vstack([p.completed_, z]) / p.scale_
@@ -474,3 +504,132 @@ class PPCAInteractionModel:
     def _check_fitted(self):
         if not hasattr(self, "ppca_"):
             raise RuntimeError("this PPCAInteractionModel is not fitted yet: call fit() first")
+
+
+class PPCAStepper(Stepper):
+    """Online PPCA-IM over all behaviours: one embedding window, one mat-vec over the stacked
+    latent projections of every behaviour, then each behaviour's log-density of the embedding
+    (``log p(b*_t | h)``, the paper's selection score) and, on request, its response."""
+
+    def __init__(self, behaviors, estimators, tau: int, n_features_b: int):
+        conds = [m.conditional_ for m in estimators]
+        self.behaviors = list(behaviors)
+        self._window = EmbeddingWindow(tau, n_features_b)
+        self._slices = np.cumsum([0] + [c.proj.shape[0] for c in conds])
+        P = [c.proj * c.inv_scale_o[None, :] for c in conds]
+        self._P = np.ascontiguousarray(np.vstack(P))                       # (sum q, Do)
+        self._P_mu = np.concatenate([p @ c.mean_o for p, c in zip(P, conds)])
+        w2 = np.vstack([c.inv_scale_o ** 2 for c in conds])                # (H, Do)
+        self._mu_w2_mu = np.array([np.sum(c.inv_scale_o ** 2 * c.mean_o ** 2) for c in conds])
+        self._w2_mu_vec = np.ascontiguousarray(w2 * np.vstack([c.mean_o for c in conds]))
+        self._w2 = np.ascontiguousarray(w2)
+        self._conds = conds
+        self._ll = np.empty(len(conds))
+        self._Y = np.zeros(self._P.shape[0])
+
+    def reset(self) -> None:
+        self._window.reset()
+
+    def step(self, b: np.ndarray) -> np.ndarray:
+        z = self._window.push(b)
+        np.subtract(self._P @ z, self._P_mu, out=self._Y)
+        sq = self._w2 @ (z * z) - 2.0 * (self._w2_mu_vec @ z) + self._mu_w2_mu
+        for h, c in enumerate(self._conds):
+            y = self._Y[self._slices[h]: self._slices[h + 1]]
+            self._ll[h] = c.logdet_const - 0.5 * (sq[h] - (c.back @ y) @ y) / c.noise_variance
+        return self._ll
+
+    def response(self, h: int):
+        c = self._conds[h]
+        return c.mean_h + c.loadings_h @ self._Y[self._slices[h]: self._slices[h + 1]], c.variance_h
+
+
+class PPCAIM(PerBehaviorModel):
+    """PPCA-IM (paper III-A) as a library algorithm: one :class:`PPCAInteractionModel` per
+    behaviour (or one shared over all, ``shared_model``), stepped together by
+    :class:`PPCAStepper`. The run-time embedding is primed with the first frame, so it answers
+    from frame 0; training uses the paper's embedded rows t >= tau only."""
+
+    name = "ppca_im"
+    title = "PPCA-IM"
+    PARAMS = PARAMS
+
+    def _groups(self, demos):
+        short = [(n, i, len(a)) for n, trials in demos.items() for i, (a, _) in enumerate(trials)
+                 if len(a) <= int(self.tau)]
+        if short:
+            n, i, T = short[0]
+            raise ValueError(f"behaviour {n!r} trial {i} has {T} frames, too short for tau={self.tau}")
+        if self.shared_model:
+            return {"all": [t for trials in demos.values() for t in trials]}
+        return demos
+
+    def _new_estimator(self, behavior, trials):
+        return PPCAInteractionModel(self.tau, self.n_components, self.variance_retained,
+                                    self.max_iter, self.tol, self.scale, self.random_state)
+
+    def describe_behavior(self, h):
+        p = self.estimators_[h].ppca_
+        return f"latent dims {p.n_components_}, {p.n_iter_} EM iterations"
+
+    def stepper(self) -> PPCAStepper:
+        self.check_fitted()
+        return PPCAStepper(self.behaviors_, self.estimators_, int(self.tau), self.n_features_b_)
+
+    def to_arrays(self):
+        self.check_fitted()
+        arrays, per = {}, []
+        for i, (name, m) in enumerate(zip(self.behaviors_, self.estimators_)):
+            p = m.ppca_
+            arrays[f"b{i}/mean"], arrays[f"b{i}/scale"] = p.mean_, p.scale_
+            arrays[f"b{i}/components"] = p.components_
+            if self.store_training_data:
+                arrays[f"b{i}/completed"] = p.completed_
+            per.append({"name": name, "n_components": int(p.n_components_),
+                        "noise_variance": float(p.noise_variance_), "n_iter": int(p.n_iter_),
+                        "converged": bool(p.converged_), "frames": int(m.n_frames_),
+                        "trials": int(self.n_trials_.get(name, 0))})
+        return arrays, {"behaviors": list(self.behaviors_), "per_behavior": per}
+
+    @classmethod
+    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
+        self = cls(**params)
+        self.validate_params()
+        behaviors = list(info["behaviors"])
+        per = info.get("per_behavior", [])
+        if not behaviors or len(per) != len(behaviors):
+            raise ValueError(f"{len(behaviors)} behaviours but {len(per)} per-behaviour entries")
+        da, db, tau = int(n_features_a), int(n_features_b), int(self.tau)
+        D = da + db * (tau + 1)
+        estimators = []
+        for i, entry in enumerate(per):
+            comp = read_array(arrays, f"b{i}/components", (None, D))
+            if not 1 <= comp.shape[0] <= D:
+                raise ValueError(f"array 'b{i}/components' has {comp.shape[0]} latent dimensions")
+            p = PPCA(comp.shape[0], self.variance_retained, self.max_iter, self.tol, self.scale,
+                     self.random_state)
+            p.mean_ = read_array(arrays, f"b{i}/mean", (D,))
+            p.scale_ = read_array(arrays, f"b{i}/scale", (D,))
+            if not np.all(p.scale_ > 0):
+                raise ValueError(f"array 'b{i}/scale' has values <= 0")
+            p.components_ = comp
+            if f"b{i}/completed" in arrays:
+                p.completed_ = read_array(arrays, f"b{i}/completed", (None, D))
+            s2 = float(entry["noise_variance"])
+            if not (np.isfinite(s2) and s2 > 0):
+                raise ValueError(f"behaviour {i}: noise_variance must be positive, got {s2!r}")
+            p.noise_variance_ = s2
+            p.n_components_, p.n_features_in_ = comp.shape[0], D
+            p.n_iter_ = int(entry.get("n_iter", 0))
+            p.converged_ = bool(entry.get("converged", True))
+            p._precompute()
+            m = PPCAInteractionModel(tau, comp.shape[0], self.variance_retained, self.max_iter,
+                                     self.tol, self.scale, self.random_state)
+            m.ppca_, m.n_features_a_, m.n_features_b_ = p, da, db
+            m.n_frames_ = int(entry.get("frames", 0))
+            m._make_conditional()
+            estimators.append(m)
+        self._set_fitted(behaviors, estimators, da, db)
+        self.n_trials_ = {b: int(e.get("trials", 0)) for b, e in zip(behaviors, per)}
+        self.n_frames_ = {b: int(e.get("frames", 0)) for b, e in zip(behaviors, per)}
+        return self

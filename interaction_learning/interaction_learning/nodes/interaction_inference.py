@@ -7,12 +7,13 @@ Publishes   ~response_topic   (interaction_msgs/InteractionResponse, default /in
             ~behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default /interaction/behaviors),
             /diagnostics      (diagnostic_msgs/DiagnosticArray: frames, drops, latency percentiles)
 Service     ~/load_model      (interaction_msgs/LoadModel): swap the model; a bad file keeps the old one
-Parameters  model (required), algorithm (''|ppca|pmim: must match the file if given), behavior
-            ('' = automatic selection), response (''|mean|map|map_interp, PM-IM), input_topic,
-            response_topic, behaviors_topic, diagnostics_period (s)
+Parameters  model (required), algorithm ('' or a registered algorithm: must match the file if
+            given), behavior ('' = automatic selection), response ('' or the algorithm's
+            response rule, e.g. PM-IM's mean|map|map_interp), input_topic, response_topic,
+            behaviors_topic, diagnostics_period (s)
 
-One response per tracked input frame after warm-up, stamped with the observation's stamp. On a
-NOT_TRACKED posture the model state is reset and nothing is published until tracking resumes.
+One response per tracked input frame (from the first), stamped with the observation's stamp. On
+a NOT_TRACKED posture the model state is reset and nothing is published until tracking resumes.
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ from interaction_msgs.srv import LoadModel
 
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
+from ..models import algorithm_names
 from .common import declare, install_validation, run_node
 
 
@@ -44,10 +46,11 @@ class InteractionInferenceNode(Node):
         super().__init__(self.node_name, **kwargs)
         model = declare(self, "model", "", "model library file written by `train` (required)")
         self.algorithm = declare(self, "algorithm", "", "expected algorithm of the file",
-                                 choices=("", "ppca", "pmim"))
+                                 choices=("", *algorithm_names()))
         self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection")
-        self.response_kind = declare(self, "response", "", "PM-IM response: mean, map or map_interp",
-                                     choices=("", "mean", "map", "map_interp"))
+        self.response_kind = declare(self, "response", "", "response rule of the algorithm "
+                                     "(a run-time parameter, e.g. PM-IM: mean, map or map_interp); "
+                                     "empty: as trained")
         inp = declare(self, "input_topic", "/interaction/observed", "AgentPosture input")
         out = declare(self, "response_topic", "/interaction/response", "InteractionResponse output")
         beh = declare(self, "behaviors_topic", "/interaction/behaviors", "BehaviorLikelihoods output")
@@ -58,7 +61,7 @@ class InteractionInferenceNode(Node):
             raise ValueError("parameter 'model' is required: --ros-args -p model:=/path/to/model.npz")
         try:
             self.engine = InteractionEngine.load(model, self.algorithm or None, self.behavior or None,
-                                                 self.response_kind or None)
+                                                 self._overrides())
         except (ModelFileError, ValueError) as exc:
             raise ValueError(f"cannot start: {exc}") from None
         self._lock = threading.Lock()
@@ -79,6 +82,9 @@ class InteractionInferenceNode(Node):
         self.get_logger().info(f"{self.engine.algorithm} library {model}: "
                                f"{len(self.engine.behaviors)} behaviours {self.engine.behaviors}")
 
+    def _overrides(self) -> dict:
+        return {"response": self.response_kind} if self.response_kind else {}
+
     def on_posture(self, msg: AgentPosture):
         self.frames += 1
         with self._lock:
@@ -92,8 +98,6 @@ class InteractionInferenceNode(Node):
                 self.dropped += 1
                 self.get_logger().warning(f"dropped posture: {exc}", throttle_duration_sec=2.0)
                 return
-        if r is None:
-            return
         self.latencies.append(r.seconds)
         resp = InteractionResponse()
         resp.header = msg.header
@@ -118,7 +122,7 @@ class InteractionInferenceNode(Node):
     def on_load_model(self, request, response):
         try:
             engine = InteractionEngine.load(request.path, None, self.behavior or None,
-                                            self.response_kind or None)
+                                            self._overrides())
         except (ModelFileError, ValueError, OSError) as exc:
             response.success = False
             response.message = f"kept the running model: {exc}"

@@ -1,0 +1,158 @@
+"""The model protocol: an algorithm is its own module plus one registry line.
+
+A tiny constant-mean algorithm, defined here and registered with one line, goes through every
+generic part unchanged: train (CLI flags from its PARAMS), the model file, the library's
+selection and predict, and the run-time InteractionEngine."""
+import numpy as np
+import pytest
+
+from conftest import REPO
+from interaction_learning import models
+from interaction_learning.models.base import Param, PerBehaviorModel, Stepper, read_array
+from interaction_learning.synthetic import demos
+
+
+class _Gaussian:
+    """One behaviour: the controlled agent's mean pose; the partner a diagonal Gaussian."""
+
+    def __init__(self, floor):
+        self.floor = floor
+
+    def fit(self, trials):
+        A = np.concatenate([a for a, _ in trials])
+        B = np.concatenate([b for _, b in trials])
+        self.mean_a_, self.var_a_ = A.mean(0), A.var(0) + self.floor
+        self.mean_b_, self.var_b_ = B.mean(0), B.var(0) + self.floor
+        self.n_features_a_, self.n_features_b_ = A.shape[1], B.shape[1]
+        return self
+
+
+class _ConstantStepper(Stepper):
+    def __init__(self, behaviors, ests):
+        self.behaviors = behaviors
+        self._mb = np.stack([e.mean_b_ for e in ests])
+        self._vb = np.stack([e.var_b_ for e in ests])
+        self._const = -0.5 * np.log(2 * np.pi * self._vb).sum(1)
+        self._ests = ests
+
+    def reset(self):
+        pass
+
+    def step(self, b):
+        return self._const - 0.5 * (((b - self._mb) ** 2) / self._vb).sum(1)
+
+    def response(self, h):
+        return self._ests[h].mean_a_, self._ests[h].var_a_
+
+
+class ConstantMean(PerBehaviorModel):
+    name = "constant_mean"
+    title = "constant mean"
+    PARAMS = (Param("variance_floor", 1e-3, "float", "added to every variance", low=1e-12),)
+
+    def _new_estimator(self, behavior, trials):
+        return _Gaussian(self.variance_floor)
+
+    def stepper(self):
+        self.check_fitted()
+        return _ConstantStepper(self.behaviors_, self.estimators_)
+
+    def to_arrays(self):
+        arrays = {}
+        for i, e in enumerate(self.estimators_):
+            for k in ("mean_a", "var_a", "mean_b", "var_b"):
+                arrays[f"b{i}/{k}"] = getattr(e, k + "_")
+        return arrays, {"behaviors": self.behaviors_}
+
+    @classmethod
+    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
+        self = cls(**params)
+        self.validate_params()
+        ests = []
+        for i, _ in enumerate(info["behaviors"]):
+            e = _Gaussian(self.variance_floor)
+            for k, d in (("mean_a", n_features_a), ("var_a", n_features_a),
+                         ("mean_b", n_features_b), ("var_b", n_features_b)):
+                setattr(e, k + "_", read_array(arrays, f"b{i}/{k}", (d,)))
+            e.n_features_a_, e.n_features_b_ = n_features_a, n_features_b
+            ests.append(e)
+        self._set_fitted(info["behaviors"], ests, n_features_a, n_features_b)
+        return self
+
+
+@pytest.fixture
+def registered(monkeypatch):
+    # The one registry line an algorithm needs.
+    monkeypatch.setitem(models.REGISTRY, "constant_mean", f"{__name__}:ConstantMean")
+    return ConstantMean
+
+
+def test_a_registered_algorithm_runs_through_library_file_and_engine(tmp_path, registered):
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import load_library, save_library
+    train, test = demos(3, 4, seed=5, T=50), demos(3, 1, seed=6, T=50)
+    lib = InteractionLibrary("constant_mean", variance_floor=1e-2).fit(train)
+    names_a, names_b = [f"a{i}" for i in range(6)], [f"b{i}" for i in range(6)]
+    path = tmp_path / "cm.npz"
+    save_library(path, lib, names_a, names_b, 10.0)
+    lib2, meta = load_library(path)
+    assert meta["algorithm"] == "constant_mean" and meta["params"] == {"variance_floor": 1e-2}
+    assert isinstance(lib2.model, ConstantMean) and lib2.behaviors_ == ["b0", "b1", "b2"]
+    # Recognition through the generic selection: the partner's mean pose tells the behaviours apart.
+    for k, (name, trials) in enumerate(test.items()):
+        A, B = trials[0]
+        r = lib2.predict(B)
+        assert r["mean"].shape == A.shape            # one answer per frame
+        np.testing.assert_allclose(r["mean"][-1], lib.model.estimators_[r["selected"][-1]].mean_a_)
+        active = np.linalg.norm(B, axis=1) > 1.0
+        assert np.mean(r["selected"][active] == k) > 0.8, name
+    # The run-time engine, with the partner's joints in another order (mapped by name).
+    eng = InteractionEngine.load(path)
+    A, B = test["b1"][0]
+    order = np.random.default_rng(0).permutation(6)
+    out = [eng.step([names_b[i] for i in order], b[order]) for b in B]
+    ref = lib2.predict(B)
+    assert len(out) == len(B) and [o.selected for o in out] == ref["selected"].tolist()
+    np.testing.assert_allclose(np.stack([o.mean for o in out]), ref["mean"])
+    peak = int(np.argmax(np.linalg.norm(B, axis=1)))
+    assert out[peak].behavior == "b1"
+    with pytest.raises(ValueError, match="variance_floor of constant_mean is fixed at training time"):
+        InteractionEngine.load(path, overrides={"variance_floor": 1.0})
+
+
+def test_train_cli_takes_a_registered_algorithm_and_its_flags(tmp_path, registered, capsys):
+    from interaction_learning.cli import train
+    from interaction_learning.model_io import load_library
+    out = tmp_path / "cm.npz"
+    rc = train.main([str(REPO / "bags" / "high_five"), str(REPO / "bags" / "handover"), "--out", str(out),
+                     "--algorithm", "constant_mean", "--variance-floor", "0.05", "--quiet"])
+    assert rc == 0, capsys.readouterr().err
+    lib, meta = load_library(out)
+    assert meta["params"] == {"variance_floor": 0.05} and sorted(lib.behaviors_) == ["handover", "high_five"]
+    with pytest.raises(SystemExit):
+        train.main([str(REPO / "bags" / "high_five"), "--out", str(out), "--algorithm", "constant_mean",
+                    "--tau", "3"])
+    assert "--tau is not an option of constant_mean" in capsys.readouterr().err
+
+
+def test_unknown_algorithm_is_an_error_everywhere(tmp_path):
+    with pytest.raises(ValueError, match="unknown algorithm 'constant_mean'; known: .*pm_im"):
+        models.get_algorithm("constant_mean")
+    from interaction_learning.cli import train
+    with pytest.raises(SystemExit):
+        train.main(["x", "--out", str(tmp_path / "m.npz"), "--algorithm", "constant_mean"])
+
+
+def test_param_parse_and_check():
+    p = Param("n_states", 30, "int_or_list", "states", low=1, flag="states")
+    assert p.cli_flag == "--states"
+    assert p.parse("12") == 12 and p.parse("20:40:10") == [20, 30, 40] and p.parse("4,6") == [4, 6]
+    for bad, msg in (("0", ">= 1"), ("x", "whole number"), ("5:2", "bad range"), ("1.5", "whole number")):
+        with pytest.raises(ValueError, match=msg):
+            p.parse(bad)
+    q = Param("n_components", None, "int_or_none", "latent", low=1)
+    assert q.parse("auto") is None and q.parse("7") == 7
+    r = Param("covariance_type", "full", "str", "cov", choices=("full", "diag"))
+    with pytest.raises(ValueError, match="must be one of"):
+        r.parse("spherical")
