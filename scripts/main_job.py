@@ -24,7 +24,7 @@ import sys
 import time
 
 import numpy as np
-from interaction_learning.nodes.common import stamp_ns
+from interaction_learning import contract as rt
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BAGS = os.path.join(ROOT, "bags")
@@ -104,7 +104,7 @@ def read_topics(bag):
 
 
 def stamp(m):
-    return stamp_ns(m.header.stamp)
+    return rt.stamp_to_ns(m.header.stamp)
 
 
 def main(argv=None):
@@ -156,7 +156,8 @@ def main(argv=None):
     g = Graph(os.path.join(out, "logs"))
     segments = []
     try:
-        g.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable")
+        g.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable",
+                "-p", f"model:={lib_paths['pm_im']}")
         g.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
                 "-p", f"model:={lib_paths['pm_im']}")
         g.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", "timeout:=0.5")

@@ -21,14 +21,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import contract as rt
 from . import skeleton as sk
 
 __all__ = ["BagError", "Demonstration", "write_demonstration_bag", "read_demonstration_bag",
            "find_bags", "typestore", "OPPONENT_TOPIC", "DEMONSTRATOR_TOPIC", "INFO_TOPIC"]
 
-OPPONENT_TOPIC = "/human/joint_states"
-DEMONSTRATOR_TOPIC = "/demonstrator/joint_states"
-INFO_TOPIC = "/demonstration/info"
+OPPONENT_TOPIC = rt.bag_topic(rt.HUMAN_JOINT_STATES)
+DEMONSTRATOR_TOPIC = rt.bag_topic(rt.DEMONSTRATOR_JOINT_STATES)
+INFO_TOPIC = rt.bag_topic(rt.DEMONSTRATION_INFO)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STRING = "std_msgs/msg/String"
 
@@ -90,9 +91,7 @@ class Demonstration:
 
 
 def _stamp(ts, t: float):
-    Time = ts.types["builtin_interfaces/msg/Time"]
-    sec = int(np.floor(t))
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    return rt.seconds_to_stamp(t, ts.types["builtin_interfaces/msg/Time"])
 
 
 def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.ndarray,
@@ -137,7 +136,7 @@ def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.nd
                               else np.asarray(opponent_times) - opponent_times[0])
         t_dem = start_time + (np.arange(len(demonstrator)) / rate if demonstrator_times is None
                               else np.asarray(demonstrator_times) - demonstrator_times[0])
-        writer.write(c_info, int(round(min(t_opp[0], t_dem[0]) * 1e9)),
+        writer.write(c_info, rt.seconds_to_ns(min(t_opp[0], t_dem[0])),
                      ts.serialize_cdr(String(data=text), STRING))
         events = [(t, 0, i) for i, t in enumerate(t_opp)] + [(t, 1, i) for i, t in enumerate(t_dem)]
         for t, who, i in sorted(events):
@@ -145,7 +144,7 @@ def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.nd
             msg = JointState(header=Header(stamp=_stamp(ts, t), frame_id="mocap"), name=joint_names,
                              position=np.ascontiguousarray(values, dtype=np.float64),
                              velocity=empty, effort=empty)
-            writer.write(c_opp if who == 0 else c_dem, int(round(t * 1e9)),
+            writer.write(c_opp if who == 0 else c_dem, rt.seconds_to_ns(t),
                          ts.serialize_cdr(msg, JOINT_STATE))
     except BaseException:
         writer.close()
@@ -213,7 +212,7 @@ def _joint_state_stream(path, reader, connections, topic, ts):
         if not np.all(np.isfinite(pos)):
             raise BagError(f"{path}: {topic} message {k}: position has NaN or inf")
         rows.append(pos[idx])
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        stamps.append(rt.stamp_to_ns(msg.header.stamp))
     if not rows:
         raise BagError(f"{path}: topic {topic} has no messages")
     stamps = np.asarray(stamps, dtype=np.int64)
@@ -252,6 +251,6 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     if not name:
         raise BagError(f"{path}: no behaviour label ({INFO_TOPIC} missing); give it with "
                        f"--behavior NAME=BAG")
-    return Demonstration(path=path, behavior=name, opponent_times=ns_b * 1e-9, opponent=B,
-                         demonstrator_times=ns_a * 1e-9, demonstrator=A, info=info,
+    return Demonstration(path=path, behavior=name, opponent_times=rt.ns_to_seconds(ns_b), opponent=B,
+                         demonstrator_times=rt.ns_to_seconds(ns_a), demonstrator=A, info=info,
                          opponent_stamps_ns=ns_b, demonstrator_stamps_ns=ns_a)

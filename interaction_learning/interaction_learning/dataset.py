@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import contract as rt
 from . import skeleton as sk
 from .bagio import (DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError, find_bags,
                     read_demonstration_bag)
@@ -63,7 +64,7 @@ def held_out_bags(paths) -> set:
     return out
 
 
-def load_training_set(paths=(), labelled=(), rate=10.0, opponent_topic=OPPONENT_TOPIC,
+def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_topic=OPPONENT_TOPIC,
                       demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None) -> TrainingSet:
     """``paths``: bags or folders of bags whose behaviour label is in the bag;
     ``labelled``: (behaviour, bag or folder) pairs that override the label; ``exclude``: bag

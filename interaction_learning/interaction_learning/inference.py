@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from . import contract as rt
 from .model_io import load_library
 
 __all__ = ["InteractionEngine", "Response"]
@@ -37,8 +38,10 @@ class InteractionEngine:
         self.joint_names_a = list(meta["joint_names_a"])
         self.joint_names_b = list(meta["joint_names_b"])
         self.predictor = library.online(behavior=behavior or None)
-        self._names = None
-        self._index = None
+        self.sample_rate = float(meta["sample_rate"])
+        self.period_ns = rt.seconds_to_ns(1.0 / self.sample_rate)
+        self._name_index = rt.NameIndex(self.joint_names_b, what="posture")
+        self._last_stamp = None
 
     @classmethod
     def load(cls, path, algorithm=None, behavior=None, overrides=None):
@@ -54,21 +57,29 @@ class InteractionEngine:
 
     def reset(self) -> None:
         self.predictor.reset()
+        self._last_stamp = None
 
-    def _map(self, names):
-        if self._names is not None and (names is self._names or names == self._names):
-            return self._index
-        pos = {n: i for i, n in enumerate(names)}
-        missing = [n for n in self.joint_names_b if n not in pos]
-        if missing:
-            raise ValueError(f"posture lacks {len(missing)} joints the model needs (first: {missing[:3]})")
-        self._names = list(names)
-        self._index = np.array([pos[n] for n in self.joint_names_b])
-        return self._index
+    def check_period(self, stamp_ns: int) -> str | None:
+        """The contract's rate check: consecutive postures must be one model period apart
+        (within 25 %); returns a message saying what disagrees, or None. A gap longer than
+        three periods (a dropped frame, tracking loss) is not a rate mismatch."""
+        last, self._last_stamp = self._last_stamp, int(stamp_ns)
+        if last is None:
+            return None
+        dt = stamp_ns - last
+        if dt > 3 * self.period_ns or abs(dt - self.period_ns) <= 0.25 * self.period_ns:
+            return None
+        return (f"postures {rt.ns_to_seconds(dt) * 1e3:.1f} ms apart, but the model {self.path} was "
+                f"trained at {self.sample_rate:g} Hz ({rt.ns_to_seconds(self.period_ns) * 1e3:.1f} ms): "
+                f"ingest at the model's rate (skeleton_ingest -p model:=...)")
 
     def step(self, names, angles):
         t0 = time.perf_counter()
-        idx = self._map(names)
+        try:
+            idx = self._name_index.index(names)
+        except ValueError as exc:
+            raise ValueError(f"{exc}; the model {self.path} was trained on {len(self.joint_names_b)} "
+                             f"partner joints") from None
         a = np.asarray(angles, dtype=np.float64)
         if a.shape != (len(names),):
             raise ValueError(f"{len(names)} joint names but {a.size} angles")

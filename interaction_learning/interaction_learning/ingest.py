@@ -9,9 +9,10 @@ import math
 
 import numpy as np
 
+from . import contract as rt
 from . import skeleton as sk
 
-__all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS"]
+__all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS", "rate_from_model"]
 
 REJECT_REASONS = ("size", "length_mismatch", "non_finite", "joints", "stamp_order", "stamp_future")
 
@@ -40,20 +41,19 @@ class SkeletonIngestor:
     input stamps. ``reset()`` after tracking loss starts a new grid.
     """
 
-    def __init__(self, rate: float = 10.0, unit: str = "rad", max_future: float = 1.0,
+    def __init__(self, rate: float = rt.MODEL_RATE_HZ, unit: str = "rad", max_future: float = 1.0,
                  max_values: int = 1000, max_gap: float = 0.5):
         if not (rate > 0 and math.isfinite(rate)):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
-        if unit not in ("rad", "deg"):
-            raise ValueError(f"unit must be 'rad' or 'deg', got {unit!r}")
+        if unit not in rt.ANGLE_UNITS:
+            raise ValueError(f"unit must be one of {list(rt.ANGLE_UNITS)}, got {unit!r}")
         self.rate = float(rate)
-        self.period_ns = int(round(1e9 / self.rate))
-        self.scale = 1.0 if unit == "rad" else math.pi / 180.0
-        self.max_future_ns = int(max_future * 1e9)
+        self.period_ns = rt.seconds_to_ns(1.0 / self.rate)
+        self.scale = rt.ANGLE_UNITS[unit]
+        self.max_future_ns = rt.seconds_to_ns(max_future)
         self.max_values = int(max_values)
-        self.max_gap_ns = int(max_gap * 1e9)
-        self._names = None
-        self._index = None
+        self.max_gap_ns = rt.seconds_to_ns(max_gap)
+        self._name_index = rt.NameIndex(what="skeleton frame", resolve=sk.mapping_for_names)
         self.reset()
 
     def reset(self) -> None:
@@ -62,15 +62,10 @@ class SkeletonIngestor:
         self._next_grid = None
 
     def _map(self, names):
-        # Cache the index for the common case of the same names list frame after frame.
-        if self._names is not None and (names is self._names or names == self._names):
-            return self._index
         try:
-            idx = sk.mapping_for_names(names)
+            return self._name_index.index(names)
         except ValueError as exc:
             raise FrameRejected("joints", str(exc)) from None
-        self._names, self._index = list(names), idx
-        return idx
 
     def push(self, names, values, stamp_ns: int, now_ns: int | None = None):
         n = len(names)
@@ -84,10 +79,11 @@ class SkeletonIngestor:
             raise FrameRejected("non_finite", f"position of {names[bad]!r} is {v[bad]}")
         idx = self._map(names)
         if now_ns is not None and stamp_ns > now_ns + self.max_future_ns:
-            raise FrameRejected("stamp_future", f"stamp is {(stamp_ns - now_ns) * 1e-9:.3f} s in the future")
+            raise FrameRejected("stamp_future", f"stamp is {rt.ns_to_seconds(stamp_ns - now_ns):.3f} s "
+                                                "in the future")
         if self._last_stamp is not None and stamp_ns <= self._last_stamp:
-            raise FrameRejected("stamp_order", f"stamp {stamp_ns * 1e-9:.6f} s is not after the "
-                                               f"previous {self._last_stamp * 1e-9:.6f} s")
+            raise FrameRejected("stamp_order", f"stamp {rt.ns_to_seconds(stamp_ns):.6f} s is not after "
+                                               f"the previous {rt.ns_to_seconds(self._last_stamp):.6f} s")
         angles = v[idx] * self.scale
         if self._last_angles is None:
             angles = sk.continuous_angles(angles[None])[0]
@@ -111,3 +107,24 @@ class SkeletonIngestor:
             self._next_grid = g + self.period_ns
         self._last_stamp, self._last_angles = stamp_ns, angles
         return out
+
+
+def rate_from_model(model_path=None, rate=None) -> float:
+    """The ingestion rate: the model file's ``sample_rate`` (the contract between training and
+    run time), else ``rate``, else the default model rate. A model whose partner joint set is
+    not what this ingestion produces (the canonical angles), or a ``rate`` that disagrees with
+    the model's, is a :class:`~interaction_learning.contract.ContractError` naming both."""
+    if not model_path:
+        return float(rate) if rate else rt.MODEL_RATE_HZ
+    from .model_io import read_metadata
+    meta = read_metadata(model_path)
+    model_rate = float(meta["sample_rate"])
+    if meta.get("features", "angles") != "angles" or list(meta["joint_names_b"]) != list(sk.ANGLE_NAMES):
+        raise rt.ContractError(
+            f"{model_path}: the model expects the partner as {meta.get('features')} of "
+            f"{len(meta['joint_names_b'])} joints (first: {meta['joint_names_b'][:3]}), but this "
+            f"ingestion produces the {len(sk.ANGLE_NAMES)} canonical angles")
+    if rate and abs(float(rate) - model_rate) > 1e-9 * model_rate:
+        raise rt.ContractError(f"rate {rate:g} Hz disagrees with the model {model_path}, trained at "
+                               f"{model_rate:g} Hz (leave rate at 0 to take the model's)")
+    return model_rate

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import skeleton as sk  # noqa: E402
+from .contract import MODEL_RATE_HZ  # noqa: E402
 from .models.ppca_im import PPCAInteractionModel  # noqa: E402
 
 __all__ = ["latent_figure", "runtime_figure", "generalisation_figure", "likelihood_figure",
@@ -26,7 +27,7 @@ def _save(fig, path):
     return path
 
 
-def latent_figure(train_trials, test_trial, phase_signal, path, taus=(0, 20), rate=10.0):
+def latent_figure(train_trials, test_trial, phase_signal, path, taus=(0, 20), rate=MODEL_RATE_HZ):
     """Paper Fig. 3/4: 2-D PPCA latent trajectory of a defence for several tau. Going to the
     defence (green) and coming back (red) overlap at tau = 0 and separate with a longer window.
 

@@ -38,6 +38,7 @@ def main(argv=None):
 
     import rclpy
     from sensor_msgs.msg import JointState
+    from interaction_learning import contract as rt
     from nao_retarget import nao_model as nm
     prefix = os.environ.get("COLCON_PREFIX_PATH", "install").split(os.pathsep)[0]
     exe = os.path.join(prefix, "nao_sim_bridge", "lib", "nao_sim_bridge", "nao_sim")
@@ -46,9 +47,9 @@ def main(argv=None):
     rclpy.init()
     node = rclpy.create_node("sim_benchmark")
     states = []
-    node.create_subscription(JointState, "/nao/joint_states",
+    node.create_subscription(JointState, rt.NAO_JOINT_STATES,
                              lambda m: states.append((time.monotonic(), dict(zip(m.name, m.position)))), 100)
-    pub = node.create_publisher(JointState, "/nao/joint_commands", 10)
+    pub = node.create_publisher(JointState, rt.NAO_JOINT_COMMANDS, 10)
     try:
         end = time.monotonic() + 30
         while time.monotonic() < end and (pub.get_subscription_count() == 0 or not states):

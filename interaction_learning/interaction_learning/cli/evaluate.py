@@ -28,13 +28,14 @@ def _algos():
 
 
 def build_parser():
+    from ..contract import MODEL_RATE_HZ
     ap = argparse.ArgumentParser(prog="evaluate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", help="bag folders or folders of bags")
     ap.add_argument("--json", metavar="FILE", help="write all figures as JSON")
     ap.add_argument("--csv", metavar="FILE", help="write the per-trial table as CSV")
     ap.add_argument("--algorithms", nargs="+", choices=_algos(), default=list(_algos()))
-    ap.add_argument("--rate", type=float, default=10.0, help="model rate, Hz (default 10)")
+    ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ, help=f"model rate, Hz (default {MODEL_RATE_HZ:g})")
     ap.add_argument("--tau", type=int, default=20, help="temporal embedding (PPCA-IM, baselines)")
     ap.add_argument("--latent-dims", type=int, default=7, help="PPCA-IM latent dims (paper: 7)")
     ap.add_argument("--states", type=int, default=30, help="PM-IM states per behaviour")

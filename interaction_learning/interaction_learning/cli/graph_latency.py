@@ -54,10 +54,11 @@ def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_0
     """Publish ``frames`` (looped) at ``rate`` Hz for ``seconds``, stamps from ``base_s``;
     return the publish times by stamp (ns)."""
     from sensor_msgs.msg import JointState
+    from .. import contract as rt
     sent = {}
     period = 1.0 / rate
     n = int(seconds * rate)
-    base = 1_000_000_000 * int(base_s)
+    base = rt.NS_PER_S * int(base_s)
     t0 = time.monotonic() + 0.05
     msg = JointState(name=list(names))
     for k in range(n):
@@ -67,8 +68,8 @@ def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_0
             if now >= due:
                 break
             executor.spin_once(timeout_sec=min(due - now, 0.005))
-        stamp = base + int(round(k * 1e9 / rate))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        stamp = base + rt.seconds_to_ns(k / rate)
+        msg.header.stamp = rt.ns_to_stamp(stamp, type(msg.header.stamp))
         msg.position = frames[k % len(frames)].tolist()
         sent[stamp] = time.monotonic()
         pub.publish(msg)
@@ -78,15 +79,19 @@ def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_0
     return sent
 
 
-def measure(model, bag, output="response", rates=(30.0,), ingest_rate=10.0, seconds=5.0,
+def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seconds=5.0,
             sustain_rates=(30.0, 60.0, 120.0, 240.0, 480.0, 960.0), retarget=False):
-    """Latency at ``rates`` with the model rate ``ingest_rate``, and the highest input rate
-    (ingest at the input rate, so every frame is answered) with no frame lost."""
+    """Latency at ``rates`` with the model rate ``ingest_rate`` (default: the model file's), and
+    the highest input rate (ingest at the input rate, so every frame is answered) with no frame
+    lost."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
     from interaction_msgs.msg import InteractionResponse
+    from .. import contract as rt
+    from ..model_io import read_metadata
+    if ingest_rate is None:
+        ingest_rate = float(read_metadata(model)["sample_rate"])
 
     names, frames = _frames(bag)
     results = {"latency": [], "sustained": []}
@@ -97,13 +102,13 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=10.0, seco
     arrivals = {}
 
     def on_out(msg):
-        arrivals[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = time.monotonic()
+        arrivals[rt.stamp_to_ns(msg.header.stamp)] = time.monotonic()
     if retarget:
-        topic, mtype = "/nao/joint_commands", JointState
+        topic, mtype = rt.NAO_JOINT_COMMANDS, JointState
     else:
-        topic, mtype = "/interaction/response", InteractionResponse
+        topic, mtype = rt.RESPONSE, InteractionResponse
     node.create_subscription(mtype, topic, on_out, 1000)
-    pub = node.create_publisher(JointState, "/human/joint_states", qos_profile_sensor_data)
+    pub = node.create_publisher(JointState, rt.HUMAN_JOINT_STATES, rt.qos("sensor_data"))
 
     sessions = [0]
 

@@ -14,6 +14,7 @@ def main(argv=None):
     import numpy as np
     from ..library import InteractionLibrary
     from ..model_io import load_library, save_library
+    from ..contract import MODEL_RATE_HZ
     from ..models import algorithm_names, get_algorithm
     from ..synthetic import demos
 
@@ -37,7 +38,7 @@ def main(argv=None):
                                  **{k: v for k, v in small.items() if k in own})
         lib.fit(train, progress=print)
         path = os.path.join(args.out, f"synthetic_{alg}.npz")
-        save_library(path, lib, names_a, names_b, 10.0, {"source": "synthetic", "seed": args.seed})
+        save_library(path, lib, names_a, names_b, MODEL_RATE_HZ, {"source": "synthetic", "seed": args.seed})
         lib, _ = load_library(path)
         correct = frames = 0
         errors = []

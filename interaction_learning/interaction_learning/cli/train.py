@@ -54,6 +54,8 @@ def _add_param(group, p, dest, owners, defaults=None):
 
 
 def build_parser():
+    from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC
+    from ..contract import MODEL_RATE_HZ
     from ..library import SELECTION_PARAMS
     from ..models import DEFAULT_ALGORITHM, algorithm_names, get_algorithm
     ap = argparse.ArgumentParser(prog="train", description=__doc__,
@@ -65,9 +67,12 @@ def build_parser():
     ap.add_argument("--algorithm", choices=algorithm_names(), default=DEFAULT_ALGORITHM,
                     help=", ".join(f"{n} ({get_algorithm(n).title})" for n in algorithm_names())
                     + f" (default {DEFAULT_ALGORITHM})")
-    ap.add_argument("--opponent-topic", default="/human/joint_states")
-    ap.add_argument("--demonstrator-topic", default="/demonstrator/joint_states")
-    ap.add_argument("--rate", type=float, default=10.0, help="model rate, Hz (paper: 10)")
+    ap.add_argument("--opponent-topic", default=OPPONENT_TOPIC, help="partner's topic in the bags")
+    ap.add_argument("--demonstrator-topic", default=DEMONSTRATOR_TOPIC,
+                    help="demonstrator's topic in the bags")
+    ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ,
+                    help=f"model rate, Hz (default {MODEL_RATE_HZ:g}, the paper's); recorded in the "
+                    "model file, ingestion at run time follows it")
     group = ap.add_argument_group("algorithm options (from the model registry)")
     for flag, (dest, p, owners) in _algorithm_params().items():
         defaults = {a: get_algorithm(a).param(dest).default for a in owners}
@@ -139,7 +144,7 @@ def main(argv=None):
                   "excluded_held_out": data.excluded,
                   "command": "train " + " ".join(argv if argv is not None else sys.argv[1:]),
                   "demonstrator_offsets": data.offsets}
-    meta = save_library(args.out, lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, args.rate, provenance)
+    save_library(args.out, lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, args.rate, provenance)
     dt = time.perf_counter() - t0
     say(f"[train] summary: {cls.title} library {os.path.abspath(args.out)}")
     for h, name in enumerate(lib.behaviors_):

@@ -37,7 +37,7 @@ def main(argv=None):
 
     from ..bagio import typestore
     from .bag_replay import _msg_class
-    from .common import qos_by_name
+    from ..contract import qos
 
     import os
     if os.path.exists(args.out):
@@ -87,7 +87,7 @@ def main(argv=None):
                 counts[topic] += 1
             return cb
         for t, ty in types.items():
-            node.create_subscription(_msg_class(ty), t, make_cb(t), qos_by_name(args.qos), raw=True)
+            node.create_subscription(_msg_class(ty), t, make_cb(t), qos(args.qos), raw=True)
         node.get_logger().info(f"recording {sorted(types)} to {args.out}")
         t_end = time.monotonic() + args.duration if args.duration > 0 else None
         while not stop["now"] and (t_end is None or time.monotonic() < t_end):

@@ -15,6 +15,8 @@ import importlib
 import sys
 import time
 
+from .. import contract as rt
+
 
 def _msg_class(msgtype: str):
     pkg, kind, name = msgtype.split("/")
@@ -112,7 +114,7 @@ def main(argv=None):
             end = time.monotonic() + args.delay
             while time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.02)
-        t_start_bag = reader.start_time + int(args.start_offset * 1e9)
+        t_start_bag = reader.start_time + rt.seconds_to_ns(args.start_offset)
         count = 0
         while True:
             wall0 = time.monotonic()
@@ -123,7 +125,7 @@ def main(argv=None):
                 while True:
                     now = time.monotonic()
                     if clock_pub is not None and now - last_clock >= 1.0 / args.clock:
-                        bag_now = t_start_bag + int((now - wall0) * args.rate * 1e9)
+                        bag_now = t_start_bag + rt.seconds_to_ns((now - wall0) * args.rate)
                         clock_pub.publish(Clock(clock=_time(bag_now)))
                         last_clock = now
                     if now >= due:
@@ -151,7 +153,7 @@ def main(argv=None):
 
 def _time(ns):
     from builtin_interfaces.msg import Time
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+    return rt.ns_to_stamp(ns, Time)
 
 
 if __name__ == "__main__":

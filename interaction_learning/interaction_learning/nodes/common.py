@@ -1,23 +1,11 @@
-"""Small helpers shared by the nodes: declared-and-validated parameters, QoS by name, stamps,
-and a `main` that runs a node the way `ros2 run` does."""
+"""Small helpers shared by the nodes: declared-and-validated parameters and a `main` that runs
+a node the way `ros2 run` does. Topic names, QoS and stamps are the run-time contract's
+(``interaction_learning.contract``)."""
 from __future__ import annotations
 
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
-
-QOS_CHOICES = ("sensor_data", "reliable")
-
-
-def qos_by_name(name: str, depth: int = 10) -> QoSProfile:
-    if name == "sensor_data":
-        return qos_profile_sensor_data
-    if name == "reliable":
-        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                          history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
-    raise ValueError(f"qos must be one of {QOS_CHOICES}, got {name!r}")
 
 
 def declare(node, name, default, description, *, choices=None, min_value=None, max_value=None,
@@ -70,14 +58,6 @@ def install_validation(node, on_change=None):
             return on_change(params)
         return SetParametersResult(successful=True)
     node.add_on_set_parameters_callback(callback)
-
-
-def stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def to_stamp(ns: int, cls):
-    return cls(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
 
 
 def run_node(factory, args=None, executor_factory=None) -> int:

@@ -2,10 +2,11 @@
 
 usage: ros2 run interaction_learning interaction_inference --ros-args -p model:=FILE [-p ...]
 
-Subscribes  ~input_topic      (interaction_msgs/AgentPosture, default /interaction/observed)
-Publishes   ~response_topic   (interaction_msgs/InteractionResponse, default /interaction/response),
-            ~behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default /interaction/behaviors),
-            /diagnostics      (diagnostic_msgs/DiagnosticArray: frames, drops, latency percentiles)
+Subscribes  ~input_topic      (interaction_msgs/AgentPosture, default interaction/observed)
+Publishes   ~response_topic   (interaction_msgs/InteractionResponse, default interaction/response),
+            ~behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default interaction/behaviors),
+            /diagnostics      (diagnostic_msgs/DiagnosticArray: frames, drops, rate mismatches,
+                              latency percentiles)
 Service     ~/load_model      (interaction_msgs/LoadModel): swap the model; a bad file keeps the old one
 Parameters  model (required), algorithm ('' or a registered algorithm: must match the file if
             given), behavior ('' = automatic selection), response ('' or the algorithm's
@@ -14,6 +15,10 @@ Parameters  model (required), algorithm ('' or a registered algorithm: must matc
 
 One response per tracked input frame (from the first), stamped with the observation's stamp. On
 a NOT_TRACKED posture the model state is reset and nothing is published until tracking resumes.
+The model file is the contract: postures must carry the model's partner joints (by name; a
+posture without them is dropped with an error naming the model) and arrive at the model's
+sample_rate (a different period is logged as an error and counted as rate_mismatches, and the
+diagnostics turn ERROR).
 """
 from __future__ import annotations
 
@@ -22,7 +27,6 @@ import threading
 from collections import deque
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
@@ -31,6 +35,7 @@ from rclpy.node import Node
 from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
 from interaction_msgs.srv import LoadModel
 
+from .. import contract as rt
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
@@ -51,9 +56,9 @@ class InteractionInferenceNode(Node):
         self.response_kind = declare(self, "response", "", "response rule of the algorithm "
                                      "(a run-time parameter, e.g. PM-IM: mean, map or map_interp); "
                                      "empty: as trained")
-        inp = declare(self, "input_topic", "/interaction/observed", "AgentPosture input")
-        out = declare(self, "response_topic", "/interaction/response", "InteractionResponse output")
-        beh = declare(self, "behaviors_topic", "/interaction/behaviors", "BehaviorLikelihoods output")
+        inp = declare(self, "input_topic", rt.OBSERVED, "AgentPosture input")
+        out = declare(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
+        beh = declare(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
         period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s", min_value=0.05,
                          max_value=3600.0)
         install_validation(self)
@@ -68,11 +73,12 @@ class InteractionInferenceNode(Node):
         self.frames = 0
         self.responses = 0
         self.dropped = 0
+        self.rate_mismatches = 0
         self.latencies = deque(maxlen=1000)
-        self.pub_response = self.create_publisher(InteractionResponse, out, 10)
-        self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, 10,
+        self.pub_response = self.create_publisher(InteractionResponse, out, rt.qos("reliable"))
+        self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
+        self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
+        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"),
                                             callback_group=MutuallyExclusiveCallbackGroup())
         # The service loads in its own callback group: frames keep flowing through the old model
         # while a new file is read, then the engines are swapped under the lock.
@@ -92,6 +98,10 @@ class InteractionInferenceNode(Node):
             if msg.tracking_state == AgentPosture.TRACKING_NOT_TRACKED:
                 engine.reset()
                 return
+            problem = engine.check_period(rt.stamp_to_ns(msg.header.stamp))
+            if problem:
+                self.rate_mismatches += 1
+                self.get_logger().error(problem, throttle_duration_sec=2.0)
             try:
                 r = engine.step(msg.joint_names, msg.angles)
             except ValueError as exc:
@@ -106,8 +116,7 @@ class InteractionInferenceNode(Node):
         resp.joint_names = engine.joint_names_a
         resp.positions = r.mean.tolist()
         resp.variances = np.broadcast_to(r.variance, r.mean.shape).tolist()
-        ns = int(r.seconds * 1e9)
-        resp.processing_time = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        resp.processing_time = rt.duration_msg(r.seconds)
         self.pub_response.publish(resp)
         lk = BehaviorLikelihoods()
         lk.header = msg.header
@@ -143,12 +152,16 @@ class InteractionInferenceNode(Node):
                                   hardware_id="interaction_model",
                                   message=f"{self.engine.algorithm} {len(self.engine.behaviors)} behaviours")
         vals = {"frames": self.frames, "responses": self.responses, "dropped_frames": self.dropped,
+                "rate_mismatches": self.rate_mismatches, "model_rate_hz": self.engine.sample_rate,
                 "model": self.engine.path,
                 "latency_p50_ms": f"{np.percentile(lat, 50):.4f}" if lat.size else "nan",
                 "latency_p99_ms": f"{np.percentile(lat, 99):.4f}" if lat.size else "nan"}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
         if self.dropped:
             status.level = DiagnosticStatus.WARN
+        if self.rate_mismatches:
+            status.level = DiagnosticStatus.ERROR
+            status.message += f"; {self.rate_mismatches} postures off the model's {self.engine.sample_rate:g} Hz"
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [status]

@@ -2,10 +2,13 @@
 
 usage: ros2 run interaction_learning skeleton_ingest [--ros-args -p name:=value ...]
 
-Subscribes  ~input_topic   (sensor_msgs/JointState, default /human/joint_states, sensor-data QoS)
-Publishes   ~output_topic  (interaction_msgs/AgentPosture, default /interaction/observed)
-Parameters  input_topic, output_topic, rate (Hz, 10), angle_unit (rad|deg), max_gap (s, 0.5),
-            input_qos (sensor_data|reliable), agent_id, max_future (s, 1.0), warn_period (s, 2.0)
+Subscribes  ~input_topic   (sensor_msgs/JointState, default human/joint_states, sensor-data QoS)
+Publishes   ~output_topic  (interaction_msgs/AgentPosture, default interaction/observed)
+Parameters  model (optional model file: its sample_rate sets the rate and its partner joint set
+            is checked against this ingestion's output), rate (Hz; 0 = the model's, or 10
+            without a model; a rate that disagrees with the model's is an error), input_topic,
+            output_topic, angle_unit (rad|deg), max_gap (s, 0.5), input_qos
+            (sensor_data|reliable), agent_id, max_future (s, 1.0), warn_period (s, 2.0)
 
 Bad frames (length mismatch, NaN/inf, unknown or missing joints, stamps out of order or too far
 in the future, absurd sizes) are dropped with a throttled warning and counted; they never reach
@@ -22,9 +25,10 @@ from sensor_msgs.msg import JointState
 
 from interaction_msgs.msg import AgentPosture
 
+from .. import contract as rt
 from .. import skeleton as sk
-from ..ingest import FrameRejected, SkeletonIngestor
-from .common import QOS_CHOICES, declare, install_validation, qos_by_name, run_node, stamp_ns, to_stamp
+from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
+from .common import declare, install_validation, run_node
 
 
 class SkeletonIngestNode(Node):
@@ -34,21 +38,27 @@ class SkeletonIngestNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        self.input_topic = declare(self, "input_topic", "/human/joint_states",
+        self.input_topic = declare(self, "input_topic", rt.HUMAN_JOINT_STATES,
                                    "Kinect-style sensor_msgs/JointState stream to ingest")
-        self.output_topic = declare(self, "output_topic", "/interaction/observed",
+        self.output_topic = declare(self, "output_topic", rt.OBSERVED,
                                     "interaction_msgs/AgentPosture output at the model rate")
-        rate = declare(self, "rate", 10.0, "model rate in Hz (paper: 10)", min_value=0.1, max_value=1000.0)
-        unit = declare(self, "angle_unit", "rad", "unit of the incoming positions", choices=("rad", "deg"))
+        model = declare(self, "model", "", "model file whose sample_rate and joint set this "
+                        "ingestion serves (optional)", read_only=True)
+        rate = declare(self, "rate", 0.0, "model rate in Hz; 0 = the model file's (10 without "
+                       "one); must agree with the model's", min_value=0.0, max_value=1000.0)
+        unit = declare(self, "angle_unit", "rad", "unit of the incoming positions",
+                       choices=tuple(rt.ANGLE_UNITS))
         self.max_gap = declare(self, "max_gap", 0.5, "seconds without a valid frame before NOT_TRACKED",
                                min_value=0.01, max_value=60.0)
-        qos = declare(self, "input_qos", "sensor_data", "QoS of the input subscription", choices=QOS_CHOICES)
+        qos = declare(self, "input_qos", "sensor_data", "QoS of the input subscription",
+                      choices=("sensor_data", "reliable"))
         self.agent_id = declare(self, "agent_id", "human", "agent_id written into the postures")
         max_future = declare(self, "max_future", 1.0, "largest accepted stamp lead over now, s",
                              min_value=0.0, max_value=3600.0)
         self.warn_period = declare(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
                                    min_value=0.0, max_value=3600.0)
         install_validation(self)
+        rate = rate_from_model(model or None, rate or None)
         self.ingestor = SkeletonIngestor(rate=rate, unit=unit, max_future=max_future,
                                          max_gap=self.max_gap)
         self.dropped = Counter()
@@ -58,7 +68,7 @@ class SkeletonIngestNode(Node):
         self._last_good = None
         self._names = list(sk.ANGLE_NAMES)
         self.pub = self.create_publisher(AgentPosture, self.output_topic, 10)
-        self.sub = self.create_subscription(JointState, self.input_topic, self.on_frame, qos_by_name(qos))
+        self.sub = self.create_subscription(JointState, self.input_topic, self.on_frame, rt.qos(qos))
         self.timer = self.create_timer(min(self.max_gap / 4.0, 0.1), self.check_tracking)
         self.get_logger().info(f"ingesting {self.input_topic} -> {self.output_topic} at {rate:g} Hz "
                                f"({unit}, {qos} QoS)")
@@ -67,7 +77,7 @@ class SkeletonIngestNode(Node):
         self.received += 1
         now = self.get_clock().now().nanoseconds
         try:
-            outputs = self.ingestor.push(msg.name, msg.position, stamp_ns(msg.header.stamp), now)
+            outputs = self.ingestor.push(msg.name, msg.position, rt.stamp_to_ns(msg.header.stamp), now)
         except FrameRejected as exc:
             self.dropped[exc.reason] += 1
             self.get_logger().warning(
@@ -79,7 +89,7 @@ class SkeletonIngestNode(Node):
         self.tracking = True
         for t_ns, angles in outputs:
             out = AgentPosture()
-            out.header.stamp = to_stamp(t_ns, type(out.header.stamp))
+            out.header.stamp = rt.ns_to_stamp(t_ns, type(out.header.stamp))
             out.header.frame_id = msg.header.frame_id
             out.agent_id = self.agent_id
             out.role = AgentPosture.ROLE_OPPONENT
@@ -93,7 +103,7 @@ class SkeletonIngestNode(Node):
         if not self.tracking or self._last_good is None:
             return
         now = self.get_clock().now().nanoseconds
-        if (now - self._last_good) * 1e-9 > self.max_gap:
+        if rt.ns_to_seconds(now - self._last_good) > self.max_gap:
             self.tracking = False
             self.ingestor.reset()
             out = AgentPosture()

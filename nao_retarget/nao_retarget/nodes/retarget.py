@@ -2,8 +2,8 @@
 
 usage: ros2 run nao_retarget retarget [--ros-args -p name:=value ...]
 
-Subscribes  ~input_topic    (interaction_msgs/InteractionResponse, default /interaction/response)
-Publishes   ~output_topic   (sensor_msgs/JointState with NAO joint names, default /nao/joint_commands)
+Subscribes  ~input_topic    (interaction_msgs/InteractionResponse, default interaction/response)
+Publishes   ~output_topic   (sensor_msgs/JointState with NAO joint names, default nao/joint_commands)
             ~trajectory_topic (trajectory_msgs/JointTrajectory, if publish_trajectory)
             ~markers_topic  (visualization_msgs/MarkerArray of targets and reached frames, if
                              publish_markers)
@@ -20,23 +20,28 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
-from interaction_learning.nodes.common import declare, install_validation, run_node, stamp_ns
+from interaction_learning.nodes.common import declare, install_validation, run_node
 from interaction_msgs.msg import InteractionResponse
 
 from .. import nao_model as nm
 from ..correspondence import HumanToNao
 from ..ik import NaoIK
 from ..safety import SafetyFilter
+
+
+# Recent per-frame IK figures kept for diagnostics and tests (a ring: a node never grows).
+STATS_FRAMES = 1000
 
 
 class RetargetNode(Node):
@@ -46,10 +51,10 @@ class RetargetNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        inp = declare(self, "input_topic", "/interaction/response", "InteractionResponse input")
-        out = declare(self, "output_topic", "/nao/joint_commands", "NAO JointState commands")
-        traj = declare(self, "trajectory_topic", "/nao/joint_trajectory", "JointTrajectory output")
-        marks = declare(self, "markers_topic", "/nao/retarget_markers", "MarkerArray output")
+        inp = declare(self, "input_topic", rt.RESPONSE, "InteractionResponse input")
+        out = declare(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands")
+        traj = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory output")
+        marks = declare(self, "markers_topic", rt.NAO_RETARGET_MARKERS, "MarkerArray output")
         w = {k: declare(self, f"{k}_weight", d, f"IK weight of the {k} position targets",
                         min_value=0.0, max_value=100.0)
              for k, d in (("hand", 1.0), ("foot", 1.0), ("head", 0.2))}
@@ -78,14 +83,14 @@ class RetargetNode(Node):
         self.safety = SafetyFilter(velocity_scale=vscale)
         self.q = self.safety.rest.copy()
         self.safety.reset(self.q)
-        self._names = None
-        self._index = None
+        self._name_index = rt.NameIndex(sk.ANGLE_NAMES, what="response")
         self._last_stamp = None
+        self._last_dt = 1.0 / rt.MODEL_RATE_HZ    # until two responses give the real period
         self._last_rx = None
         self.dropped = 0
         self.commands = 0
-        self.ik_times = []
-        self.residuals = {}          # target -> IK position residuals (m), per frame
+        self.ik_times = deque(maxlen=STATS_FRAMES)
+        self.residuals = {}          # target -> recent IK position residuals (m), per frame (rings)
         self.pub = self.create_publisher(JointState, out, 10)
         self.pub_traj = self.create_publisher(JointTrajectory, traj, 10) if self.publish_trajectory else None
         self.pub_markers = self.create_publisher(MarkerArray, marks, 10) if self.publish_markers else None
@@ -94,21 +99,11 @@ class RetargetNode(Node):
         self._rest_dt = 1.0 / rest_rate
         self.get_logger().info(f"retargeting {inp} -> {out} (scales {self.mapping.scales})")
 
-    def _map(self, names):
-        if self._names is not None and names == self._names:
-            return self._index
-        pos = {n: i for i, n in enumerate(names)}
-        missing = [n for n in sk.ANGLE_NAMES if n not in pos]
-        if missing:
-            raise ValueError(f"response lacks {len(missing)} canonical joints (first: {missing[:3]})")
-        self._names, self._index = list(names), np.array([pos[n] for n in sk.ANGLE_NAMES])
-        return self._index
-
     def on_response(self, msg: InteractionResponse):
         try:
             if len(msg.positions) != len(msg.joint_names):
                 raise ValueError(f"{len(msg.joint_names)} joint names but {len(msg.positions)} positions")
-            a = np.asarray(msg.positions, dtype=np.float64)[self._map(list(msg.joint_names))]
+            a = np.asarray(msg.positions, dtype=np.float64)[self._name_index.index(list(msg.joint_names))]
             if not np.all(np.isfinite(a)):
                 raise ValueError("positions contain NaN or inf")
         except ValueError as exc:
@@ -120,9 +115,11 @@ class RetargetNode(Node):
         result = self.ik.solve(targets, self.q)
         self.ik_times.append(time.perf_counter() - t0)
         for k, v in result.position_residuals.items():
-            self.residuals.setdefault(k, []).append(v)
-        stamp = stamp_ns(msg.header.stamp)
-        dt = 0.1 if self._last_stamp is None or stamp <= self._last_stamp else (stamp - self._last_stamp) * 1e-9
+            self.residuals.setdefault(k, deque(maxlen=STATS_FRAMES)).append(v)
+        stamp = rt.stamp_to_ns(msg.header.stamp)
+        if self._last_stamp is not None and stamp > self._last_stamp:
+            self._last_dt = rt.ns_to_seconds(stamp - self._last_stamp)
+        dt = self._last_dt
         self._last_stamp = stamp
         self._last_rx = self.get_clock().now().nanoseconds
         self.q = self.safety(result.q, dt)
@@ -130,7 +127,7 @@ class RetargetNode(Node):
 
     def check_timeout(self):
         now = self.get_clock().now().nanoseconds
-        if self._last_rx is not None and (now - self._last_rx) * 1e-9 <= self.timeout:
+        if self._last_rx is not None and rt.ns_to_seconds(now - self._last_rx) <= self.timeout:
             return
         if np.allclose(self.q, self.safety.rest, atol=1e-6) and self.commands > 0:
             return   # at rest: no need to repeat
@@ -152,9 +149,7 @@ class RetargetNode(Node):
             tr = JointTrajectory()
             tr.header = js.header
             tr.joint_names = nm.JOINT_NAMES
-            ns = int(dt * 1e9)
-            tr.points = [JointTrajectoryPoint(positions=js.position,
-                                              time_from_start=Duration(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9))]
+            tr.points = [JointTrajectoryPoint(positions=js.position, time_from_start=rt.duration_msg(dt))]
             self.pub_traj.publish(tr)
         if self.pub_markers is not None and targets is not None:
             self.pub_markers.publish(self._markers(js.header, targets))

@@ -2,11 +2,11 @@
 
 usage: ros2 run nao_sim_bridge nao_sim [--ros-args -p name:=value ...]
 
-Subscribes  ~command_topic     (sensor_msgs/JointState, NAO names, default /nao/joint_commands)
-            ~trajectory_topic  (trajectory_msgs/JointTrajectory, default /nao/joint_trajectory;
+Subscribes  ~command_topic     (sensor_msgs/JointState, NAO names, default nao/joint_commands)
+            ~trajectory_topic  (trajectory_msgs/JointTrajectory, default nao/joint_trajectory;
                                 the last point is taken as the position command)
 Publishes   ~state_topic       (sensor_msgs/JointState: positions, velocities, efforts,
-                                default /nao/joint_states) at publish_rate
+                                default nao/joint_states) at publish_rate
             /clock             (rosgraph_msgs/Clock, sim time, if publish_clock)
 Services    ~/reset            (std_srvs/Trigger): back to the home keyframe
             ~/snapshot         (std_srvs/Trigger): write a PNG of the robot to snapshot_dir
@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from interaction_learning import contract as rt
 from interaction_learning.nodes.common import declare, install_validation, run_node
 
 from ..sim import NaoSim
@@ -50,9 +51,9 @@ class NaoSimNode(Node):
         self.publish_clock = declare(self, "publish_clock", False, "publish /clock with the sim time")
         self.steps_per_tick = declare(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
                                       min_value=1, max_value=100000)
-        cmd = declare(self, "command_topic", "/nao/joint_commands", "JointState command input")
-        traj = declare(self, "trajectory_topic", "/nao/joint_trajectory", "JointTrajectory input")
-        state = declare(self, "state_topic", "/nao/joint_states", "JointState output")
+        cmd = declare(self, "command_topic", rt.NAO_JOINT_COMMANDS, "JointState command input")
+        traj = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input")
+        state = declare(self, "state_topic", rt.NAO_JOINT_STATES, "JointState output")
         self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs")
         self.snap_w = declare(self, "snapshot_width", 640, "snapshot width, px", min_value=16, max_value=4096)
         self.snap_h = declare(self, "snapshot_height", 480, "snapshot height, px", min_value=16, max_value=4096)
@@ -118,11 +119,7 @@ class NaoSimNode(Node):
             self.pub_clock.publish(Clock(clock=self._sim_stamp()))
 
     def _sim_stamp(self):
-        t = self.sim.time
-        stamp = JointState().header.stamp
-        stamp.sec = int(t)
-        stamp.nanosec = int((t - int(t)) * 1e9)
-        return stamp
+        return rt.seconds_to_stamp(self.sim.time, type(JointState().header.stamp))
 
     def on_reset(self, request, response):
         self.sim.reset()

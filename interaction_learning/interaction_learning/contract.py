@@ -1,0 +1,149 @@
+"""The run-time contract: topic names, QoS, stamps, name->index mapping, rates and units.
+
+One place for what the nodes, tools, tests and the main job must agree on. Imports no rclpy
+at module level (QoS profiles are built on demand), so the maths modules may use it too.
+
+* Topics are *relative* names (they resolve under the node's namespace, so a second robot or
+  partner is a namespace, not a new set of parameters); bags record the absolute names
+  (:func:`bag_topic`), as written by ``bvh_to_bag`` / ``bag_record``.
+* QoS: skeleton streams are sensor data (best effort, keep last: a late frame is worth nothing),
+  model outputs and robot commands are reliable, one-off descriptions are latched
+  (transient local), see :func:`qos`.
+* Stamps are integer nanoseconds inside the code (float seconds at epoch scale only resolve
+  ~0.2 us), converted at the message boundary with :func:`stamp_to_ns` / :func:`ns_to_stamp`.
+* The model rate and the partner's joint set are the model file's (``sample_rate``,
+  ``joint_names_b``); :data:`MODEL_RATE_HZ` is only the default for training.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
+    "RESPONSE", "BEHAVIORS", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY",
+    "NAO_RETARGET_MARKERS", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
+    "MODEL_RATE_HZ", "ANGLE_UNITS", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
+    "seconds_to_stamp",
+    "ns_to_seconds", "duration_msg", "QOS_CHOICES", "qos", "NameIndex", "ContractError",
+]
+
+# -- topics (relative; bags use bag_topic(name)) -------------------------------------------------
+HUMAN_JOINT_STATES = "human/joint_states"            # sensor_msgs/JointState, the partner (Kinect-style)
+DEMONSTRATOR_JOINT_STATES = "demonstrator/joint_states"  # the demonstrator, in training bags
+DEMONSTRATION_INFO = "demonstration/info"            # std_msgs/String JSON, in training bags
+OBSERVED = "interaction/observed"                    # interaction_msgs/AgentPosture at the model rate
+RESPONSE = "interaction/response"                    # interaction_msgs/InteractionResponse
+BEHAVIORS = "interaction/behaviors"                  # interaction_msgs/BehaviorLikelihoods
+NAO_JOINT_COMMANDS = "nao/joint_commands"            # sensor_msgs/JointState to the robot
+NAO_JOINT_STATES = "nao/joint_states"                # sensor_msgs/JointState from the robot
+NAO_JOINT_TRAJECTORY = "nao/joint_trajectory"        # trajectory_msgs/JointTrajectory
+NAO_RETARGET_MARKERS = "nao/retarget_markers"        # visualization_msgs/MarkerArray
+DIAGNOSTICS = "/diagnostics"                         # the ROS-wide diagnostics topic (absolute)
+
+# What the pipeline publishes downstream of the skeleton stream (recorded by the main job).
+PIPELINE_TOPICS = (OBSERVED, RESPONSE, BEHAVIORS, NAO_JOINT_COMMANDS, NAO_JOINT_STATES)
+
+
+def bag_topic(name: str) -> str:
+    """The absolute name a relative topic has in bags (recorded in the root namespace)."""
+    return name if name.startswith("/") else "/" + name
+
+
+# -- rates and units ------------------------------------------------------------------------------
+MODEL_RATE_HZ = 10.0            # paper: the models run at 10 Hz (tau = 20 frames = 2 s)
+ANGLE_UNITS = {"rad": 1.0, "deg": float(np.pi / 180.0)}   # factor to radians
+
+# -- stamps ---------------------------------------------------------------------------------------
+NS_PER_S = 1_000_000_000
+
+
+def stamp_to_ns(stamp) -> int:
+    """builtin_interfaces/Time (or anything with sec/nanosec) -> integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int, cls):
+    """Integer nanoseconds -> an instance of the Time class ``cls`` (message or rosbags type)."""
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    return cls(sec=sec, nanosec=nanosec)
+
+
+def seconds_to_stamp(seconds: float, cls):
+    """Float seconds (e.g. epoch times of generated bags) -> Time class ``cls``, splitting off
+    the whole seconds first so the nanoseconds keep their precision at epoch scale."""
+    sec = int(np.floor(seconds))
+    nanosec = int(round((seconds - sec) * NS_PER_S))
+    if nanosec >= NS_PER_S:
+        sec, nanosec = sec + 1, nanosec - NS_PER_S
+    return cls(sec=sec, nanosec=nanosec)
+
+
+def seconds_to_ns(seconds: float) -> int:
+    return int(round(float(seconds) * NS_PER_S))
+
+
+def ns_to_seconds(ns) -> float:
+    return ns * 1e-9
+
+
+def duration_msg(seconds: float):
+    """builtin_interfaces/Duration of ``seconds`` (>= 0)."""
+    from builtin_interfaces.msg import Duration
+    return ns_to_stamp(max(seconds_to_ns(seconds), 0), Duration)
+
+
+# -- QoS ------------------------------------------------------------------------------------------
+QOS_CHOICES = ("sensor_data", "reliable", "latched")
+
+
+def qos(kind: str, depth: int = 10):
+    """The QoS profile of a kind of stream: "sensor_data" (skeleton streams: best effort, keep
+    last), "reliable" (model outputs, robot commands), "latched" (reliable + transient local,
+    depth 1: descriptions a late subscriber must still get)."""
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                           qos_profile_sensor_data)
+    if kind == "sensor_data":
+        return qos_profile_sensor_data
+    if kind == "reliable":
+        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+    if kind == "latched":
+        return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    raise ValueError(f"qos must be one of {QOS_CHOICES}, got {kind!r}")
+
+
+# -- name -> index --------------------------------------------------------------------------------
+class ContractError(ValueError):
+    """Data that break the contract between training and run time (joint set, rate)."""
+
+
+class NameIndex:
+    """Where each of ``wanted`` names sits in an incoming names list, cached for the common
+    case of the same list frame after frame (the check is an identity or equality test, no
+    allocation). ``index(names)`` -> int array (len(wanted),) or ValueError naming what is
+    missing; ``what`` says whose names they are in the message. ``resolve(names) -> index``
+    replaces the lookup when several naming conventions are accepted (e.g. Kinect v1/v2)."""
+
+    def __init__(self, wanted=(), what: str = "frame", resolve=None):
+        self.wanted = list(wanted)
+        self.what = what
+        self.resolve = resolve
+        self._names = None
+        self._index = None
+
+    def index(self, names) -> np.ndarray:
+        if self._names is not None and (names is self._names or names == self._names):
+            return self._index
+        if self.resolve is not None:
+            self._index = np.asarray(self.resolve(names), dtype=np.intp)
+            self._names = list(names)
+            return self._index
+        pos = {n: i for i, n in enumerate(names)}
+        missing = [n for n in self.wanted if n not in pos]
+        if missing:
+            raise ValueError(f"{self.what} lacks {len(missing)} of the {len(self.wanted)} joints "
+                             f"needed (first: {missing[:3]})")
+        self._index = np.array([pos[n] for n in self.wanted], dtype=np.intp)
+        self._names = list(names)
+        return self._index
