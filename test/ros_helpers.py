@@ -1,15 +1,5 @@
 """Helpers for the node tests: bag frames as JointState messages, child processes."""
-import os
-import signal
-import subprocess
-import sys
-import time
-
-import numpy as np
-
-from conftest import INSTALL
-
-LIB = INSTALL / "interaction_learning" / "lib" / "interaction_learning"
+from interaction_learning.processes import CAPTURE, Process
 
 
 def bag_messages(bag, topic="/human/joint_states"):
@@ -25,21 +15,9 @@ def bag_messages(bag, topic="/human/joint_states"):
     return out
 
 
-class Proc:
-    """A child process running an installed executable, killed at exit."""
+class Proc(Process):
+    """A child process running an installed interaction_learning executable, its output
+    captured (returned by ``stop()``)."""
 
     def __init__(self, exe, *args, env=None):
-        self.log = open(os.devnull, "w")
-        self.p = subprocess.Popen([str(LIB / exe), *map(str, args)], env=env,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                  start_new_session=True)
-
-    def stop(self, timeout=10.0):
-        if self.p.poll() is None:
-            os.killpg(self.p.pid, signal.SIGINT)
-            try:
-                self.p.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.p.pid, signal.SIGKILL)
-                self.p.wait()
-        return self.p.stdout.read()
+        super().__init__("interaction_learning", exe, *args, env=env, log=CAPTURE)

@@ -221,19 +221,19 @@ def test_diagnostics_published(ros_context, models):
 
 def test_start_up_errors_are_one_clear_line(installed_env, tmp_path):
     p = Proc("interaction_inference", env=installed_env)
-    p.p.wait(timeout=30)
+    p.popen.wait(timeout=30)
     out = p.stop()
-    assert p.p.returncode == 1 and "parameter 'model' is required" in out and "Traceback" not in out
+    assert p.popen.returncode == 1 and "parameter 'model' is required" in out and "Traceback" not in out
     bad = tmp_path / "bad.npz"
     bad.write_text("nope")
     p = Proc("interaction_inference", "--ros-args", "-p", f"model:={bad}", env=installed_env)
-    p.p.wait(timeout=30)
+    p.popen.wait(timeout=30)
     out = p.stop()
-    assert p.p.returncode == 1 and "bad.npz" in out and "Traceback" not in out
+    assert p.popen.returncode == 1 and "bad.npz" in out and "Traceback" not in out
     p = Proc("skeleton_ingest", "--ros-args", "-p", "angle_unit:=grad", env=installed_env)
-    p.p.wait(timeout=30)
+    p.popen.wait(timeout=30)
     out = p.stop()
-    assert p.p.returncode == 1 and "angle_unit" in out and "Traceback" not in out
+    assert p.popen.returncode == 1 and "angle_unit" in out and "Traceback" not in out
 
 
 def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, models, installed_env, tmp_path):
@@ -258,9 +258,9 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
                           and node.count_publishers("/interaction/observed") > 0, 20.0)
         replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states",
                       "--wait-for-subscribers", "10", "--delay", "1.0", env=installed_env)
-        assert spin_until(ex, lambda: replay.p.poll() is not None and len(responses) >= 50, 30.0), \
+        assert spin_until(ex, lambda: replay.popen.poll() is not None and len(responses) >= 50, 30.0), \
             (len(responses), replay.stop())
-        assert replay.p.returncode == 0
+        assert replay.popen.returncode == 0
         assert len(responses) == 50 and len(behaviors) == 50
         assert behaviors[-1].behaviors == BEHAVIORS
         during = _during_attack(behaviors)

@@ -190,9 +190,20 @@ def offsets_from_bvh(bvh: BVH, mapping: dict) -> dict:
     return out
 
 
-def forward_kinematics(angles: np.ndarray, offsets: dict | None = None, root_positions=None):
-    """Canonical FK: (T, 54) angles -> global joint positions (T, 18, 3) and end sites
-    {Head, LeftHand, RightHand, LeftFoot, RightFoot: (T, 3)}, in the offsets' unit (cm)."""
+# END_SITES are for the nominal skeleton, whose spine segment is this long (cm); other
+# skeletons scale them by their spine length (end_site_scale).
+NOMINAL_SPINE_CM = 25.0
+
+
+def end_site_scale(offsets: dict) -> float:
+    """Factor from the nominal skeleton's end sites (and head points) to ``offsets``' size."""
+    return float(np.linalg.norm(np.asarray(offsets["Spine"], dtype=float)) / NOMINAL_SPINE_CM)
+
+
+def global_pose(angles: np.ndarray, offsets: dict | None = None, root_positions=None):
+    """The one human forward kinematics: (T, 54) angles -> global joint positions (T, 18, 3)
+    and rotations (T, 18, 3, 3) along the canonical tree; the root at ``root_positions`` (T, 3)
+    or at its offset."""
     offsets = offsets or default_offsets()
     R_loc = angles_to_rotations(angles)
     T = R_loc.shape[0]
@@ -206,8 +217,16 @@ def forward_kinematics(angles: np.ndarray, offsets: dict | None = None, root_pos
         else:
             R[:, j] = R[:, par] @ R_loc[:, j]
             p[:, j] = p[:, par] + R[:, par] @ off[j]
+    return p, R
+
+
+def forward_kinematics(angles: np.ndarray, offsets: dict | None = None, root_positions=None):
+    """Canonical FK: (T, 54) angles -> global joint positions (T, 18, 3) and end sites
+    {Head, LeftHand, RightHand, LeftFoot, RightFoot: (T, 3)}, in the offsets' unit (cm)."""
+    offsets = offsets or default_offsets()
+    p, R = global_pose(angles, offsets, root_positions)
     ends = {}
-    scale = np.linalg.norm(off[JOINTS.index("Spine")]) / 25.0
+    scale = end_site_scale(offsets)
     for name, site in END_SITES.items():
         j = JOINTS.index(name)
         ends[name] = p[:, j] + R[:, j] @ (site * scale)
@@ -232,7 +251,7 @@ def canonical_bvh(angles: np.ndarray, rate: float, offsets: dict | None = None,
         joints.append(BVHJoint(name=j, parent=-1 if par is None else JOINTS.index(par),
                                offset=np.zeros(3) if par is None else np.array(offsets[j], float),
                                channels=chans,
-                               end_site=None if end is None else end * (np.linalg.norm(offsets["Spine"]) / 25.0)))
+                               end_site=None if end is None else end * end_site_scale(offsets)))
     start = 0
     for jt in joints:
         jt.channel_start = start

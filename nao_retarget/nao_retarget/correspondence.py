@@ -30,12 +30,9 @@ __all__ = ["HumanToNao", "retarget_to_nao", "HUMAN_TO_NAO_AXES"]
 HUMAN_TO_NAO_AXES = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 _J = {name: i for i, name in enumerate(sk.JOINTS)}
-_NAO_ROOTS = {"left_hand": np.array([0.0, 0.098, 0.100]), "right_hand": np.array([0.0, -0.098, 0.100]),
-              "left_foot": np.array([0.0, 0.050, -0.085]), "right_foot": np.array([0.0, -0.050, -0.085]),
-              "head": np.array([0.0, 0.0, 0.1265])}
-# NAO limb lengths (m): shoulder -> gripper, hip -> ankle, neck -> gaze [nao_facts section 2, 4].
-_NAO_LENGTHS = {"arm": 0.105 + 0.05595 + 0.05775, "leg": 0.100 + 0.1029,
-                "head": float(np.hypot(0.05871, 0.06364))}
+# NAO's limb roots and lengths are nao_model's (the one source of its geometry).
+_NAO_ROOTS = nm.LIMB_ROOTS
+_NAO_LENGTHS = nm.LIMB_LENGTHS
 # The human point that corresponds to NAO's gaze frame: between the eyes, forward and up of the
 # head joint in the same 47 deg direction as NAO's (cm, 175 cm adult).
 HUMAN_EYES = np.array([0.0, 8.5, 7.8])
@@ -43,10 +40,11 @@ HUMAN_EYES = np.array([0.0, 8.5, 7.8])
 
 def _human_lengths(offsets):
     o = {k: np.asarray(v, dtype=float) for k, v in offsets.items()}
-    end = sk.END_SITES["LeftHand"] * (np.linalg.norm(o["Spine"]) / 25.0)
+    scale = sk.end_site_scale(o)
+    end = sk.END_SITES["LeftHand"] * scale
     arm = np.linalg.norm(o["LeftForeArm"]) + np.linalg.norm(o["LeftHand"]) + np.linalg.norm(end)
     leg = np.linalg.norm(o["LeftLeg"]) + np.linalg.norm(o["LeftFoot"])
-    head = np.linalg.norm(HUMAN_EYES * (np.linalg.norm(o["Spine"]) / 25.0))
+    head = np.linalg.norm(HUMAN_EYES * scale)
     return {"arm": arm, "leg": leg, "head": head}
 
 
@@ -63,25 +61,16 @@ class HumanToNao:
                 raise ValueError(f"bad scale {k}={v!r}")
             self.scales[k] = float(v)
         self._P = HUMAN_TO_NAO_AXES
+        self._scale_end = sk.end_site_scale(self.offsets)
+        self._root = np.zeros((1, 3))
 
     def targets(self, angles: np.ndarray) -> dict:
         """54 canonical angles -> {target: (position (3,), rotation (3, 3) or None)} in NAO's
         torso frame."""
         a = np.asarray(angles, dtype=np.float64).reshape(1, -1)
-        R_loc = sk.angles_to_rotations(a)[0]
-        # Global rotations/positions along the canonical tree (root at the origin).
-        R = np.empty_like(R_loc)
-        p = np.empty((len(sk.JOINTS), 3))
-        off = self.offsets
-        for j, name in enumerate(sk.JOINTS):
-            par = sk.PARENT_INDEX[j]
-            if par < 0:
-                R[j] = R_loc[j]
-                p[j] = 0.0
-            else:
-                R[j] = R[par] @ R_loc[j]
-                p[j] = p[par] + R[par] @ np.asarray(off[name], dtype=float)
-        scale_end = np.linalg.norm(np.asarray(off["Spine"], dtype=float)) / 25.0
+        P3, R3 = sk.global_pose(a, self.offsets, root_positions=self._root)
+        p, R = P3[0], R3[0]
+        scale_end = self._scale_end
         to_pelvis = R[_J["Hips"]].T
         P = self._P
 

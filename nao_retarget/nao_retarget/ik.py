@@ -146,14 +146,14 @@ class NaoIK:
 
     def _arm_seeds(self, targets, q):
         """Seeds with both upper arms aimed at their hand targets (see ``solve``)."""
-        a, b = 0.105, 0.05595 + 0.05775
+        a, b = nm.UPPER_ARM_LENGTH, nm.FOREARM_LENGTH
         for elbow_yaw, swing in ((-1.2, 1), (0.0, 1), (-2.0, 1), (1.0, 1), (-1.2, -1), (0.0, -1),
                                  (2.0, 1), (-0.6, -1), (1.6, -1)):
             seed = np.array(q, dtype=float)
             for side, key, sgn in (("L", "left_hand", 1.0), ("R", "right_hand", -1.0)):
                 if key not in targets:
                     continue
-                d = targets[key][0] - np.array([0.0, sgn * 0.098, 0.100])
+                d = targets[key][0] - nm.LIMB_ROOTS[key]
                 r = float(np.linalg.norm(d))
                 if r < 1e-6:
                     continue

@@ -114,7 +114,28 @@ FRAMES = {
     "gaze": ("Head", (0.05871, 0, 0.06364)),
     "imu": ("torso", (-0.008, 0.00606, 0.027)),
 }
-TORSO_HEIGHT = 0.085 + 0.100 + 0.1029 + 0.04519     # torso point above the floor at zero pose
+
+_JOINT_BY_NAME = {j.name: j for j in JOINTS}
+
+
+def joint_origin(name: str) -> np.ndarray:
+    """Origin of joint ``name`` in its parent link's frame (m)."""
+    return np.array(_JOINT_BY_NAME[name].origin, dtype=float)
+
+
+# Derived geometry for retargeting (one source: the joint origins and frames above).
+# Roots of the limbs the correspondence scales, in the torso frame (m).
+LIMB_ROOTS = {"left_hand": joint_origin("LShoulderPitch"), "right_hand": joint_origin("RShoulderPitch"),
+              "left_foot": joint_origin("LHipYawPitch"), "right_foot": joint_origin("RHipYawPitch"),
+              "head": joint_origin("HeadYaw")}
+UPPER_ARM_LENGTH = float(joint_origin("LElbowYaw")[0])                            # shoulder -> elbow
+FOREARM_LENGTH = float(joint_origin("LWristYaw")[0] + FRAMES["l_gripper"][1][0])  # elbow -> gripper
+# Limb lengths (m): shoulder -> gripper, hip -> ankle, neck -> gaze [nao_facts section 2, 4].
+LIMB_LENGTHS = {"arm": UPPER_ARM_LENGTH + FOREARM_LENGTH,
+                "leg": float(-joint_origin("LKneePitch")[2] - joint_origin("LAnklePitch")[2]),
+                "head": float(np.hypot(FRAMES["gaze"][1][0], FRAMES["gaze"][1][2]))}
+# Torso point above the floor at the zero pose: hip offset + leg + ankle -> sole.
+TORSO_HEIGHT = float(-joint_origin("LHipYawPitch")[2] + LIMB_LENGTHS["leg"] - FRAMES["l_sole"][1][2])
 
 
 # -- inertials [facts section 5, V5; 5b V6 head]: left side, right side mirrored -----------------------

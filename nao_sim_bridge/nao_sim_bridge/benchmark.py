@@ -11,9 +11,6 @@ period), and the time until it has moved 90 % of the way (the actuator's respons
 from __future__ import annotations
 
 import argparse
-import os
-import signal
-import subprocess
 import sys
 import time
 
@@ -40,10 +37,9 @@ def main(argv=None):
     from sensor_msgs.msg import JointState
     from interaction_learning import contract as rt
     from nao_retarget import nao_model as nm
-    prefix = os.environ.get("COLCON_PREFIX_PATH", "install").split(os.pathsep)[0]
-    exe = os.path.join(prefix, "nao_sim_bridge", "lib", "nao_sim_bridge", "nao_sim")
-    proc = subprocess.Popen([exe, "--ros-args", "-p", "floating:=false", "-p", "publish_rate:=100.0"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True)
+    from interaction_learning.processes import Process
+    proc = Process("nao_sim_bridge", "nao_sim", "--ros-args", "-p", "floating:=false",
+                   "-p", "publish_rate:=100.0")
     rclpy.init()
     node = rclpy.create_node("sim_benchmark")
     states = []
@@ -83,8 +79,7 @@ def main(argv=None):
     finally:
         node.destroy_node()
         rclpy.shutdown()
-        os.killpg(proc.pid, signal.SIGINT)
-        proc.wait(timeout=10)
+        proc.stop(timeout=10)
     return 0
 
 

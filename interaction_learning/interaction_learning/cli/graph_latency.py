@@ -9,38 +9,11 @@ time of the frame it answers (matched by stamp), both on this machine's monotoni
 """
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
 import time
 
 import numpy as np
 
-
-def _exe(pkg, name):
-    prefix = os.environ.get("COLCON_PREFIX_PATH", "").split(os.pathsep)[0] or "install"
-    return os.path.join(prefix, pkg, "lib", pkg, name)
-
-
-class _Procs:
-    def __init__(self):
-        self.procs = []
-
-    def start(self, pkg, exe, *args):
-        p = subprocess.Popen([_exe(pkg, exe), *map(str, args)], stdout=subprocess.DEVNULL,
-                             stderr=subprocess.STDOUT, start_new_session=True)
-        self.procs.append(p)
-        return p
-
-    def stop(self):
-        for p in self.procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        for p in self.procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
+from ..processes import ProcessGroup
 
 
 def _frames(bag):
@@ -114,12 +87,13 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seco
 
     def session(in_rate, model_rate, secs):
         sessions[0] += 1
-        procs = _Procs()
-        procs.start("interaction_learning", "skeleton_ingest", "--ros-args", "-p", f"rate:={model_rate}",
-                    "-p", "max_gap:=5.0")
-        procs.start("interaction_learning", "interaction_inference", "--ros-args", "-p", f"model:={model}")
+        procs = ProcessGroup()
+        procs.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args",
+                    "-p", f"rate:={model_rate}", "-p", "max_gap:=5.0")
+        procs.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
+                    "-p", f"model:={model}")
         if retarget:
-            procs.start("nao_retarget", "retarget")
+            procs.start("retarget", "nao_retarget", "retarget")
         try:
             deadline = time.monotonic() + 20
             while time.monotonic() < deadline and (pub.get_subscription_count() == 0 or
@@ -136,7 +110,7 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seco
             arrivals.clear()
             sent = run_stream(node, ex, pub, names, frames, in_rate, secs, base + 100)
         finally:
-            procs.stop()
+            procs.stop_all(timeout=10)
             # Let the graph forget the stopped nodes before the next session starts.
             deadline = time.monotonic() + 10
             while time.monotonic() < deadline and node.count_publishers(topic) > 0:
