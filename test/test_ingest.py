@@ -89,3 +89,40 @@ def test_long_stamp_gap_starts_a_new_grid_instead_of_flooding():
     out = ing.push(NAMES, np.ones(54), T0 + 100 * 10 ** 9)
     assert len(out) == 1 and out[0][0] == T0 + 100 * 10 ** 9
     np.testing.assert_allclose(out[0][1], 1.0)
+
+
+@pytest.mark.parametrize("bag,rate", [("martial_arts/kick_left_low_03", 10.0), ("handover/handover_00", 10.0),
+                                      ("high_five/high_five_01", 7.0)])
+def test_a_bag_gives_the_same_model_frames_through_training_and_through_the_ingestor(bag, rate):
+    """One ingestion path: the frames training sees (dataset -> Demonstration.aligned) are the
+    ones skeleton_ingest publishes when the bag's partner stream is played into it (raw
+    JointState names/positions/stamps, as the node receives them), stamps included; also at a
+    rate that does not divide the bag's 30 Hz."""
+    from conftest import REPO
+    from interaction_learning import contract as rt
+    from interaction_learning.dataset import load_training_set
+    from rosbags.rosbag2 import Reader
+    from interaction_learning.bagio import OPPONENT_TOPIC, read_demonstration_bag, typestore
+    path = REPO / "bags" / bag
+    d = read_demonstration_bag(path)
+    data = load_training_set(labelled=[(d.behavior, path)], rate=rate)
+    (A_train, B_train), = data.demos[d.behavior]
+    t_train, _, _ = d.aligned(rate)
+    ing = SkeletonIngestor(rate=rate)
+    ts = typestore()
+    online = []
+    with Reader(path) as r:
+        conns = [c for c in r.connections if c.topic == OPPONENT_TOPIC]
+        for conn, _, raw in r.messages(connections=conns):
+            m = ts.deserialize_cdr(raw, conn.msgtype)
+            online += ing.push(list(m.name), m.position, rt.stamp_to_ns(m.header.stamp))
+    stamps = np.array([t for t, _ in online])
+    frames_online = np.array([a for _, a in online])
+    # Training keeps the grid points where the demonstrator exists too: a prefix of the stream.
+    n = len(B_train)
+    assert n >= 0.9 * len(online) and n > 20
+    # Same grid (float seconds at epoch scale resolve ~0.2 us); at 10 Hz the bag's own stamps.
+    np.testing.assert_allclose(stamps[:n] - stamps[0], (np.asarray(t_train) - t_train[0]) * 1e9, atol=1e3, rtol=0)
+    if rate == 10.0:
+        np.testing.assert_array_equal(stamps[:n], d.opponent_stamps_ns[::3][:n])
+    np.testing.assert_allclose(B_train, frames_online[:n], atol=1e-12)

@@ -79,15 +79,23 @@ class Demonstration:
     demonstrator_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def aligned(self, rate: float):
-        """Both agents resampled onto one uniform grid at ``rate`` Hz over the overlap of the
-        two streams: (times, A = demonstrator (controlled agent), B = opponent)."""
-        start = max(self.opponent_times[0], self.demonstrator_times[0])
-        stop = min(self.opponent_times[-1], self.demonstrator_times[-1])
-        if stop - start < 1.0 / rate:
+        """Both agents on the model grid at ``rate`` Hz where both streams exist: (times s,
+        A = demonstrator (controlled agent), B = opponent). The grid and the resampling are
+        the online ingestion's (``ingest.align_streams``): training sees the frames
+        skeleton_ingest would publish for this bag."""
+        from .ingest import align_streams
+
+        def ns(stamps, times):
+            return stamps if len(stamps) == len(times) else np.array(
+                [rt.seconds_to_ns(t) for t in times], dtype=np.int64)
+        t_ns, A, B = align_streams(ns(self.demonstrator_stamps_ns, self.demonstrator_times),
+                                   self.demonstrator, ns(self.opponent_stamps_ns, self.opponent_times),
+                                   self.opponent, rate)
+        if len(t_ns) < 2:
+            start = max(self.opponent_times[0], self.demonstrator_times[0])
+            stop = min(self.opponent_times[-1], self.demonstrator_times[-1])
             raise BagError(f"{self.path}: the two streams overlap for {max(stop - start, 0):.3f} s only")
-        t, B = sk.resample(self.opponent, self.opponent_times, rate, start, stop)
-        _, A = sk.resample(self.demonstrator, self.demonstrator_times, rate, start, stop)
-        return t, A, B
+        return rt.ns_to_seconds(t_ns), A, B
 
 
 def _stamp(ts, t: float):

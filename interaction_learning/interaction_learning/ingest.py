@@ -2,6 +2,8 @@
 canonical joint angles, keep them continuous, and resample them onto the model's rate.
 
 The ROS node (``nodes/skeleton_ingest.py``) is a thin adapter around :class:`SkeletonIngestor`.
+Training goes through the same resampling code (:class:`UniformResampler`, via
+:func:`align_streams`), so a bag gives the same model frames offline and online.
 """
 from __future__ import annotations
 
@@ -12,7 +14,76 @@ import numpy as np
 from . import contract as rt
 from . import skeleton as sk
 
-__all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS", "rate_from_model"]
+__all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS", "rate_from_model",
+           "UniformResampler", "resample_stream", "align_streams"]
+
+_TOL_NS = 1000  # 1 us: recorded stamps are rounded to whole nanoseconds
+
+
+class UniformResampler:
+    """A stamped stream onto a uniform grid of period 1/``rate``, one frame at a time, by
+    linear interpolation between consecutive frames. The grid starts at the first frame's
+    stamp, or at the first point of ``origin_ns + k period`` at or after it; a grid point that
+    meets an input stamp (within 1 us) gives that frame exactly, stamped as the input, so with
+    rates that divide (30 -> 10 Hz) output stamps are input stamps. ``push(stamp_ns, values)``
+    -> list of (grid stamp ns, values); ``reset()`` starts a new grid at the next frame."""
+
+    def __init__(self, rate: float, origin_ns: int | None = None):
+        self.period_ns = rt.seconds_to_ns(1.0 / float(rate))
+        self.origin_ns = origin_ns
+        self.reset()
+
+    def reset(self) -> None:
+        self._t = self._v = self._next = None
+
+    def _first_grid(self, stamp_ns: int) -> int:
+        if self.origin_ns is None:
+            return stamp_ns
+        k = max(0, -(-(stamp_ns - _TOL_NS - self.origin_ns) // self.period_ns))
+        return self.origin_ns + k * self.period_ns
+
+    def push(self, stamp_ns: int, values: np.ndarray) -> list:
+        if self._next is None:
+            self._next = self._first_grid(stamp_ns)
+        t0, v0 = self._t, self._v
+        out = []
+        while self._next <= stamp_ns + _TOL_NS:
+            g = self._next
+            if t0 is None or abs(g - stamp_ns) <= _TOL_NS:
+                out.append((stamp_ns, values.copy()))
+            else:
+                w = (g - t0) / (stamp_ns - t0)
+                out.append((g, v0 + w * (values - v0)))
+            self._next = g + self.period_ns
+        self._t, self._v = stamp_ns, values
+        return out
+
+
+def resample_stream(stamps_ns, values, rate: float, origin_ns: int | None = None):
+    """A whole recorded stream through :class:`UniformResampler`: (grid stamps ns (N,) int64,
+    values (N, D))."""
+    r = UniformResampler(rate, origin_ns)
+    values = np.asarray(values, dtype=np.float64)
+    out = [o for t, v in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(), values) for o in r.push(t, v)]
+    if not out:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, values.shape[1]))
+    return np.array([t for t, _ in out], dtype=np.int64), np.stack([v for _, v in out])
+
+
+def align_streams(stamps_a, A, stamps_b, B, rate: float):
+    """Two recorded streams on the grid the online ingestion would make for the partner: the
+    grid starts at the partner's (B's) first frame; both are resampled onto it with the same
+    code as :class:`SkeletonIngestor` and kept where both exist. Returns (grid stamps ns (N,),
+    A (N, Da), B (N, Db))."""
+    stamps_b = np.asarray(stamps_b, dtype=np.int64)
+    origin = int(stamps_b[0])
+    tb, Bg = resample_stream(stamps_b, B, rate, origin)
+    ta, Ag = resample_stream(stamps_a, A, rate, origin)
+    period = rt.seconds_to_ns(1.0 / float(rate))
+    kb = np.rint((tb - origin) / period).astype(np.int64)
+    ka = np.rint((ta - origin) / period).astype(np.int64)
+    common, ib, ia = np.intersect1d(kb, ka, assume_unique=True, return_indices=True)
+    return tb[ib], Ag[ia], Bg[ib]
 
 REJECT_REASONS = ("size", "length_mismatch", "non_finite", "joints", "stamp_order", "stamp_future")
 
@@ -54,12 +125,13 @@ class SkeletonIngestor:
         self.max_values = int(max_values)
         self.max_gap_ns = rt.seconds_to_ns(max_gap)
         self._name_index = rt.NameIndex(what="skeleton frame", resolve=sk.mapping_for_names)
+        self._resampler = UniformResampler(self.rate)
         self.reset()
 
     def reset(self) -> None:
         self._last_stamp = None
         self._last_angles = None
-        self._next_grid = None
+        self._resampler.reset()
 
     def _map(self, names):
         try:
@@ -90,23 +162,10 @@ class SkeletonIngestor:
         else:
             # Continuity with the previous frame: no 2 pi jumps.
             angles = angles - 2 * np.pi * np.round((angles - self._last_angles) / (2 * np.pi))
-        out = []
         if self._last_stamp is not None and stamp_ns - self._last_stamp > self.max_gap_ns:
-            self._last_stamp = self._last_angles = self._next_grid = None
-        if self._next_grid is None:
-            self._next_grid = stamp_ns
-        t0, a0 = self._last_stamp, self._last_angles
-        tol = 1000  # 1 us: recorded stamps are rounded to whole nanoseconds
-        while self._next_grid <= stamp_ns + tol:
-            g = self._next_grid
-            if t0 is None or abs(g - stamp_ns) <= tol:
-                out.append((stamp_ns, angles.copy()))
-            else:
-                w = (g - t0) / (stamp_ns - t0)
-                out.append((g, a0 + w * (angles - a0)))
-            self._next_grid = g + self.period_ns
+            self._resampler.reset()     # a new grid at this frame: never invent frames over a gap
         self._last_stamp, self._last_angles = stamp_ns, angles
-        return out
+        return self._resampler.push(stamp_ns, angles)
 
 
 def rate_from_model(model_path=None, rate=None) -> float:
