@@ -2,7 +2,7 @@
 canonical joint angles, keep them continuous, and resample them onto the model's rate.
 
 The ROS node (``nodes/skeleton_ingest.py``) is a thin adapter around :class:`SkeletonIngestor`.
-Training goes through the same resampling code (:class:`UniformResampler`, via
+Training goes through the same resampling code (:class:`RateGrid`, via
 :func:`align_streams`), so a bag gives the same model frames offline and online.
 """
 from __future__ import annotations
@@ -15,26 +15,31 @@ from . import contract as rt
 from . import skeleton as sk
 
 __all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS", "rate_from_model",
-           "UniformResampler", "resample_stream", "align_streams"]
+           "RateGrid", "resample_stream", "align_streams"]
 
 _TOL_NS = 1000  # 1 us: recorded stamps are rounded to whole nanoseconds
 
 
-class UniformResampler:
-    """A stamped stream onto a uniform grid of period 1/``rate``, one frame at a time, by
-    linear interpolation between consecutive frames. The grid starts at the first frame's
-    stamp, or at the first point of ``origin_ns + k period`` at or after it; a grid point that
-    meets an input stamp (within 1 us) gives that frame exactly, stamped as the input, so with
-    rates that divide (30 -> 10 Hz) output stamps are input stamps. ``push(stamp_ns, values)``
-    -> list of (grid stamp ns, values); ``reset()`` starts a new grid at the next frame."""
+class RateGrid:
+    """Linear resampling of a stamped stream onto a uniform grid at ``rate`` Hz, online, one
+    frame at a time (the one resampling code: skeleton_ingest and training both use it).
 
-    def __init__(self, rate: float, origin_ns: int | None = None):
+    ``push(stamp_ns, values)`` returns [(grid stamp ns, values)] for the grid points up to this
+    frame (interpolated between the previous frame and this one). The grid starts at the first
+    frame's stamp, or at the first point of ``origin_ns + k period`` at or after it; a grid
+    point that meets an input stamp (within 1 us) gives that frame exactly, stamped as the
+    input, so with rates that divide (30 -> 10 Hz) output stamps are input stamps. A stamp gap
+    above ``max_gap`` s starts a new grid at the new frame, so a stream that resumes never
+    floods the output with invented frames."""
+
+    def __init__(self, rate: float, max_gap: float = math.inf, origin_ns: int | None = None):
         self.period_ns = rt.seconds_to_ns(1.0 / float(rate))
+        self.max_gap_ns = math.inf if math.isinf(max_gap) else rt.seconds_to_ns(max_gap)
         self.origin_ns = origin_ns
         self.reset()
 
     def reset(self) -> None:
-        self._t = self._v = self._next = None
+        self.last_stamp = self.last_values = self.next_grid = None
 
     def _first_grid(self, stamp_ns: int) -> int:
         if self.origin_ns is None:
@@ -43,26 +48,28 @@ class UniformResampler:
         return self.origin_ns + k * self.period_ns
 
     def push(self, stamp_ns: int, values: np.ndarray) -> list:
-        if self._next is None:
-            self._next = self._first_grid(stamp_ns)
-        t0, v0 = self._t, self._v
+        if self.last_stamp is not None and stamp_ns - self.last_stamp > self.max_gap_ns:
+            self.reset()
+        if self.next_grid is None:
+            self.next_grid = self._first_grid(stamp_ns)
+        t0, v0 = self.last_stamp, self.last_values
         out = []
-        while self._next <= stamp_ns + _TOL_NS:
-            g = self._next
+        while self.next_grid <= stamp_ns + _TOL_NS:
+            g = self.next_grid
             if t0 is None or abs(g - stamp_ns) <= _TOL_NS:
                 out.append((stamp_ns, values.copy()))
             else:
                 w = (g - t0) / (stamp_ns - t0)
                 out.append((g, v0 + w * (values - v0)))
-            self._next = g + self.period_ns
-        self._t, self._v = stamp_ns, values
+            self.next_grid = g + self.period_ns
+        self.last_stamp, self.last_values = stamp_ns, values
         return out
 
 
 def resample_stream(stamps_ns, values, rate: float, origin_ns: int | None = None):
-    """A whole recorded stream through :class:`UniformResampler`: (grid stamps ns (N,) int64,
-    values (N, D))."""
-    r = UniformResampler(rate, origin_ns)
+    """A whole recorded stream through :class:`RateGrid` (no gap limit: a recorded trial is
+    interpolated across tracking gaps): (grid stamps ns (N,) int64, values (N, D))."""
+    r = RateGrid(rate, origin_ns=origin_ns)
     values = np.asarray(values, dtype=np.float64)
     out = [o for t, v in zip(np.asarray(stamps_ns, dtype=np.int64).tolist(), values) for o in r.push(t, v)]
     if not out:
@@ -123,15 +130,14 @@ class SkeletonIngestor:
         self.scale = rt.ANGLE_UNITS[unit]
         self.max_future_ns = rt.seconds_to_ns(max_future)
         self.max_values = int(max_values)
-        self.max_gap_ns = rt.seconds_to_ns(max_gap)
         self._name_index = rt.NameIndex(what="skeleton frame", resolve=sk.mapping_for_names)
-        self._resampler = UniformResampler(self.rate)
+        self._grid = RateGrid(self.rate, max_gap)
         self.reset()
 
     def reset(self) -> None:
         self._last_stamp = None
         self._last_angles = None
-        self._resampler.reset()
+        self._grid.reset()
 
     def _map(self, names):
         try:
@@ -162,10 +168,8 @@ class SkeletonIngestor:
         else:
             # Continuity with the previous frame: no 2 pi jumps.
             angles = angles - 2 * np.pi * np.round((angles - self._last_angles) / (2 * np.pi))
-        if self._last_stamp is not None and stamp_ns - self._last_stamp > self.max_gap_ns:
-            self._resampler.reset()     # a new grid at this frame: never invent frames over a gap
         self._last_stamp, self._last_angles = stamp_ns, angles
-        return self._resampler.push(stamp_ns, angles)
+        return self._grid.push(stamp_ns, angles)
 
 
 def rate_from_model(model_path=None, rate=None) -> float:
