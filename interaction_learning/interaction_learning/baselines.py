@@ -10,7 +10,7 @@ project's convention, :func:`primed_embedding`).
 * :class:`MeanPose` (``mean``): the controlled agent's mean pose over all training frames.
 * :class:`NearestNeighbour` (``nn``): the controlled agent's frame of the nearest training
   embedding (Euclidean), pooled over behaviours.
-* :class:`RidgeEmbedding` (``ridge``): ridge regression from the standardised embedding to A.
+* :class:`RidgeEmbedding` (``ridge``): ridge regression from the (globally scaled) embedding to A.
 * :class:`GaussianMixtureRegression` (``gmr``): a Gaussian mixture over [embedding, A] fitted by
   EM (k-means++ start, seeded), then E[A | embedding] (Calinon's GMR). The embedding is first
   reduced by PCA (``n_pca``): a full-covariance mixture over the raw 20-frame embedding (hundreds
@@ -122,6 +122,14 @@ class Baseline:
         return {k: v for k, v in vars(self).items() if not k.endswith("_") and not k.startswith("_")}
 
 
+def _global_scale(X) -> float:
+    """One scale for all input columns (their RMS standard deviation): penalties and floors then
+    mean the same for angles and positions, while near-constant columns (a joint that never
+    moves) are not blown up to unit variance as per-column standardisation would."""
+    s = float(np.sqrt(np.mean(X.var(axis=0))))
+    return s if s > 1e-12 else 1.0
+
+
 def _pooled_embedding(demos, tau):
     X = np.concatenate([primed_embedding(B, tau) for trials in demos.values() for _, B in trials])
     Y = np.concatenate([A for trials in demos.values() for A, _ in trials])
@@ -166,10 +174,10 @@ class NearestNeighbour(Baseline):
 
 
 class RidgeEmbedding(Baseline):
-    """Ridge regression from the standardised primed embedding to A (closed form, centred).
+    """Ridge regression from the primed embedding to A (closed form, centred).
 
-    ``tau``: embedding length; ``alpha``: ridge penalty on standardised inputs (so it means the
-    same for angles and positions)."""
+    ``tau``: embedding length; ``alpha``: ridge penalty on the embedding divided by one global
+    scale (its RMS column deviation), so it means the same for angles and positions."""
 
     name = "ridge"
 
@@ -182,8 +190,7 @@ class RidgeEmbedding(Baseline):
             raise ValueError(f"alpha must be >= 0, got {self.alpha!r}")
         X, Y = _pooled_embedding(demos, self.tau)
         self.x_mean_, self.y_mean_ = X.mean(axis=0), Y.mean(axis=0)
-        sd = X.std(axis=0)
-        self.x_scale_ = np.where(sd > 1e-12, sd, 1.0)
+        self.x_scale_ = _global_scale(X)
         Xc, Yc = (X - self.x_mean_) / self.x_scale_, Y - self.y_mean_
         alpha = max(self.alpha, 1e-10)
         if Xc.shape[0] < Xc.shape[1]:        # dual form with fewer samples than features
@@ -251,7 +258,8 @@ def _gmm_log_prob(X, means, covars):
 class GaussianMixtureRegression(Baseline):
     """GMR from the primed embedding to A, pooled over behaviours.
 
-    The embedding is standardised and reduced to ``n_pca`` principal components (departure: see
+    The embedding is centred, divided by one global scale and reduced to ``n_pca`` principal
+    components (departure: see
     the module docstring); a ``n_components`` full-covariance mixture over [x, A] is fitted by
     :func:`gmm_em` and the answer is ``sum_k w_k(x) (mu_a,k + S_ax,k S_xx,k^-1 (x - mu_x,k))`` with
     ``w_k(x)`` the components' responsibilities for x alone. ``reg_covar`` is relative to each
@@ -274,8 +282,7 @@ class GaussianMixtureRegression(Baseline):
             raise ValueError("n_components and n_pca must be >= 1")
         X, Y = _pooled_embedding(demos, self.tau)
         self.x_mean_ = X.mean(axis=0)
-        sd = X.std(axis=0)
-        self.x_scale_ = np.where(sd > 1e-12, sd, 1.0)
+        self.x_scale_ = _global_scale(X)
         Xs = (X - self.x_mean_) / self.x_scale_
         # Principal axes from the Gram matrix (one GEMM + a symmetric eigensolver: much
         # cheaper than an SVD of the tall data matrix).

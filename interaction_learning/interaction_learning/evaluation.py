@@ -1,113 +1,472 @@
-"""Evaluation of interaction models on demonstration trials, and two baselines.
+"""Evaluation harness: project models and baselines on identical cross-validation splits.
 
-Metrics per test trial (controlled agent A predicted from the opponent B):
-* joint-angle RMSE [rad] over all 54 angles and frames after the model's warm-up;
-* wrist position error [cm]: mean distance of both predicted wrists (canonical FK with the
-  demonstrator's skeleton) to the recorded ones;
-* recognition: the fraction of frames from the attack onset on where the selected behaviour is
-  the trial's, and the time from the onset to the first frame from which the selection stays
-  correct. The onset is detected from the data alone (the first frame where any opponent angle
-  has moved more than ``onset_threshold`` rad from the first frame), so it works on any bag.
+No rclpy; importable and fast (vectorised, nothing parallel) so a model can be tuned with it::
 
-Baselines (both on the same temporal embedding as PPCA-IM, trained on all training trials of
-all behaviours pooled, so they need no behaviour selection):
-* :class:`NearestNeighbourIM`: the controlled agent's angles of the nearest training embedding;
-* :class:`RidgeIM`: ridge regression from the embedding to the controlled agent's angles.
+    from interaction_learning.evaluation import Trial, evaluate
+    res = evaluate(trials, methods=["ppca_im", "ridge", "promp"], features="positions",
+                   group_by="group", rate=10.0, progress=print)
+    res["methods"]["promp"]["rmse_cm"], res["per_behavior"]["promp"]["wave"]["recognition"]
+
+Splits. ``group_by=None``: leave-one-trial-out (every trial is the test set once, all the
+others train). ``group_by="group"``: leave-one-group-out by the trials' ``group`` (e.g. the
+pair or the repetition). The splits are made once and every method sees exactly the same
+training and test trials. A behaviour absent from a fold's training set is still evaluated
+(its recognition is then necessarily wrong).
+
+Metrics, computed only inside each test trial's ``active`` [start, stop) frames when given
+(else all frames):
+
+* ``features="positions"`` (A is J 3-D joints, flattened J*3, metres): ``rmse_cm`` is the root
+  of the mean, over active frames *and* joints, of the squared Euclidean distance between the
+  predicted and the recorded joint, in cm: ``100 sqrt(mean_{t,j} ||a^_tj - a_tj||^2)``.
+* ``features="angles"`` (A the 54 canonical Euler angles): ``rmse_rad`` is the RMS over active
+  frames and all angles; ``wrist_cm`` is the same RMS Euclidean error as above over the two
+  wrists, from canonical forward kinematics with the demonstrator's offsets (the bag's length
+  unit times ``cm_per_unit``; None when that unit is unknown); ``rmse_cm`` equals ``wrist_cm``.
+* ``recognition``: the fraction of active frames whose selected behaviour is the trial's.
+* ``decision_s``: seconds from the active start to the first frame after which the selection
+  stays correct to the end of the active part; a trial never decided (wrong on its last active
+  frame) counts as the whole active length (and is counted in ``undecided``).
+
+Aggregation: errors pool squared errors over all test frames of all folds (an RMSE over every
+evaluated frame), recognition pools frames, decision time is the mean over trials. The same
+figures are reported per behaviour. Methods that select no behaviour report ``None`` for
+recognition and decision time.
+
+Methods: the registered algorithms (:func:`interaction_learning.models.algorithm_names`; each
+fitted on all behaviours, run frame by frame through its :class:`~models.base.Stepper`, the
+behaviour chosen from a window of per-frame log-likelihoods with hysteresis like the library
+does) and the baselines of :mod:`interaction_learning.baselines`. Until the registry holds the
+paper's algorithms, ``ppca_im`` and ``pm_im`` run through the legacy
+:class:`~interaction_learning.library.InteractionLibrary` (history primed so they answer every
+frame). A fold where a method fails is reported (in ``errors``) and skipped for that method; a
+trial too short or with bad values is reported and left out before splitting.
 """
 from __future__ import annotations
+
+import inspect
+import time
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import skeleton as sk
-from .models.ppca_im import TemporalEmbedding
+from .baselines import BASELINES
 
-__all__ = ["NearestNeighbourIM", "RidgeIM", "onset_index", "trial_metrics", "wrist_positions"]
+__all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names",
+           "trial_errors", "recognition", "check_trials", "wrist_positions", "adapt_params",
+           "split_single_trials"]
 
-
-class _EmbeddingBaseline:
-    def __init__(self, tau=20):
-        self.tau = int(tau)
-
-    def _xy(self, trials):
-        emb = TemporalEmbedding(self.tau)
-        X = np.concatenate([emb.transform(B) for _, B in trials])
-        Y = np.concatenate([A[self.tau:] for A, _ in trials])
-        return X, Y
-
-    def warmup_frames(self):
-        return self.tau
+PROJECT_MODELS = ("ppca_im", "pm_im", "hmm_ppca_im")
 
 
-class NearestNeighbourIM(_EmbeddingBaseline):
-    """1-nearest neighbour on the temporal embedding (Euclidean)."""
+@dataclass
+class Trial:
+    """One test/training trial: A (T, Da) controlled agent, B (T, Db) partner, model rate."""
 
-    def fit(self, trials):
-        self.X_, self.Y_ = self._xy(trials)
-        self._sq = np.einsum("nd,nd->n", self.X_, self.X_)
-        return self
+    behavior: str
+    A: np.ndarray
+    B: np.ndarray
+    name: str = ""
+    group: str | None = None
+    active: tuple | None = None          # [start, stop) frames of the interaction
+    offsets: dict | None = None          # demonstrator's skeleton offsets (angle features)
+    cm_per_unit: float = 1.0             # length unit of the offsets, in cm
 
-    def predict(self, B):
-        Z = TemporalEmbedding(self.tau).transform(B)
-        d = self._sq[None, :] - 2.0 * Z @ self.X_.T
-        return self.Y_[np.argmin(d, axis=1)]
+    def active_slice(self) -> slice:
+        T = len(self.A)
+        if self.active is None:
+            return slice(0, T)
+        s, e = int(self.active[0]), int(self.active[1])
+        return slice(max(0, min(s, T)), max(0, min(e, T)))
 
 
-class RidgeIM(_EmbeddingBaseline):
-    """Ridge regression (centred, closed form) on the temporal embedding."""
-
-    def __init__(self, tau=20, alpha=1.0):
-        super().__init__(tau)
-        self.alpha = float(alpha)
-
-    def fit(self, trials):
-        X, Y = self._xy(trials)
-        self.x_mean_, self.y_mean_ = X.mean(axis=0), Y.mean(axis=0)
-        Xc, Yc = X - self.x_mean_, Y - self.y_mean_
-        # Dual form when there are fewer samples than features.
-        if Xc.shape[0] < Xc.shape[1]:
-            K = Xc @ Xc.T + self.alpha * np.eye(Xc.shape[0])
-            self.coef_ = Xc.T @ np.linalg.solve(K, Yc)
+def check_trials(trials, min_frames=2, report=None) -> list:
+    """Trials usable for evaluation; each bad one is reported (``report(str)``) and left out."""
+    good = []
+    dims = None
+    for tr in trials:
+        why = None
+        A, B = np.asarray(tr.A, dtype=np.float64), np.asarray(tr.B, dtype=np.float64)
+        if A.ndim != 2 or B.ndim != 2 or len(A) != len(B):
+            why = f"A {A.shape} and B {B.shape} are not two frame-aligned 2-D arrays"
+        elif len(A) < min_frames:
+            why = f"{len(A)} frames, fewer than {min_frames}"
+        elif not (np.isfinite(A).all() and np.isfinite(B).all()):
+            why = "NaN or inf values"
+        elif dims is not None and (A.shape[1], B.shape[1]) != dims:
+            why = f"{A.shape[1]}/{B.shape[1]} features where the others have {dims[0]}/{dims[1]}"
         else:
-            self.coef_ = np.linalg.solve(Xc.T @ Xc + self.alpha * np.eye(Xc.shape[1]), Xc.T @ Yc)
+            sl = tr.active_slice()
+            if tr.active is not None and sl.stop - sl.start < 1:
+                why = f"active range {tuple(tr.active)} is empty inside {len(A)} frames"
+        if why:
+            if report:
+                report(f"[evaluate] skipping trial {tr.name or tr.behavior!r}: {why}")
+            continue
+        dims = (A.shape[1], B.shape[1])
+        tr.A, tr.B = A, B
+        good.append(tr)
+    return good
+
+
+def split_single_trials(trials, parts=2, report=None) -> list:
+    """A behaviour with a single trial cannot be left out and learned: cut that trial into
+    ``parts`` consecutive segments that serve as its trials (reported)."""
+    by = {}
+    for tr in trials:
+        by.setdefault(tr.behavior, []).append(tr)
+    out = []
+    for name, ts in by.items():
+        if len(ts) == 1 and parts > 1 and len(ts[0].A) >= 2 * parts:
+            tr = ts[0]
+            cuts = np.array_split(np.arange(len(tr.A)), parts)
+            if report:
+                report(f"[evaluate] {name}: one trial, cut into {parts} segments of "
+                       f"~{len(cuts[0])} frames")
+            for k, c in enumerate(cuts):
+                act = None
+                if tr.active is not None:
+                    s = max(tr.active[0] - c[0], 0)
+                    e = min(tr.active[1] - c[0], len(c))
+                    act = (s, e) if e > s else (0, len(c))
+                out.append(Trial(name, tr.A[c], tr.B[c], f"{tr.name}#part{k}",
+                                 f"{tr.group}#part{k}" if tr.group is not None else f"part{k}",
+                                 act, tr.offsets, tr.cm_per_unit))
+        else:
+            out.extend(ts)
+    return out
+
+
+def make_splits(trials, group_by=None) -> list:
+    """[(fold name, test indices, train indices)], deterministic. ``group_by=None``:
+    leave-one-trial-out; ``"group"``: leave-one-group-out by ``Trial.group`` (trials without a
+    group are each their own group)."""
+    if group_by is None:
+        return [(trials[i].name or f"trial{i}", [i], [j for j in range(len(trials)) if j != i])
+                for i in range(len(trials))]
+    if group_by != "group":
+        raise ValueError(f"group_by must be None or 'group', got {group_by!r}")
+    keys = [tr.group if tr.group is not None else f"#{i}" for i, tr in enumerate(trials)]
+    folds = []
+    for g in dict.fromkeys(keys):
+        test = [i for i, k in enumerate(keys) if k == g]
+        folds.append((str(g), test, [i for i, k in enumerate(keys) if k != g]))
+    return folds
+
+
+# -- methods ---------------------------------------------------------------------------------
+class Method:
+    """A named way of answering: ``fit(demos)`` then ``run(B)`` -> (mean (T, Da), selected
+    behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order."""
+
+    def __init__(self, name, fit, run):
+        self.name = name
+        self._fit, self._run = fit, run
+        self.behaviors = []
+
+    def fit(self, demos):
+        self.behaviors = list(demos)
+        self._state = self._fit(demos)
         return self
 
-    def predict(self, B):
-        Z = TemporalEmbedding(self.tau).transform(B)
-        return self.y_mean_ + (Z - self.x_mean_) @ self.coef_
+    def run(self, B):
+        return self._run(self._state, B)
 
 
-def onset_index(B, threshold=0.2) -> int:
-    """First frame where any opponent angle moved more than ``threshold`` rad from frame 0."""
-    moved = np.abs(np.asarray(B) - B[0]).max(axis=1) > threshold
-    idx = np.flatnonzero(moved)
-    return int(idx[0]) if idx.size else len(B)
+def method_names() -> tuple:
+    """Every method name evaluate knows: the registered algorithms, the legacy ports of the
+    paper's two, and the baselines."""
+    from .models import algorithm_names
+    names = list(algorithm_names())
+    for n in ("ppca_im", "pm_im"):
+        if n not in names:
+            names.append(n)
+    return tuple(names) + tuple(BASELINES)
 
 
+def adapt_params(name, params, demos, report=None) -> dict:
+    """Hyper-parameters adapted to short data (reported): PM-IM's states capped at the fewest
+    frames of any behaviour's training trials divided by 2, the temporal embedding's tau capped
+    at the shortest training trial minus 2 (at least 1)."""
+    params = dict(params)
+    shortest = min(len(A) for ts in demos.values() for A, _ in ts)
+    fewest = min(sum(len(A) for A, _ in ts) for ts in demos.values())
+    for key in ("n_states",):
+        if key in params and isinstance(params[key], (int, np.integer)):
+            cap = max(2, fewest // 2)
+            if params[key] > cap:
+                if report:
+                    report(f"[evaluate] {name}: {params[key]} states from {fewest} frames is too "
+                           f"many; using {cap}")
+                params[key] = cap
+    if "tau" in params and params["tau"] is not None and params["tau"] > max(shortest - 2, 1):
+        cap = max(shortest - 2, 1)
+        if report:
+            report(f"[evaluate] {name}: tau {params['tau']} for trials of {shortest} frames; "
+                   f"using {cap}")
+        params["tau"] = cap
+    return params
+
+
+def _selector_run(stepper_factory, window, hysteresis):
+    from .library import BehaviorSelector
+
+    def run(state, B):
+        stepper, response = stepper_factory(state)
+        T = len(B)
+        H = len(state["behaviors"])
+        ring = np.zeros((int(window), H))
+        ev = np.zeros(H)
+        sel_obj = BehaviorSelector(hysteresis)
+        mean = None
+        sel = np.empty(T, dtype=int)
+        for t in range(T):
+            ll = np.asarray(stepper(B[t]), dtype=np.float64)
+            ev += ll - ring[t % ring.shape[0]]
+            ring[t % ring.shape[0]] = ll
+            s = sel_obj.update(ev)
+            m = response(s)
+            if mean is None:
+                mean = np.empty((T, len(m)))
+            mean[t] = m
+            sel[t] = s
+        return mean, sel
+    return run
+
+
+def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None) -> Method:
+    """The method ``name`` with hyper-parameters ``params`` (a dict of constructor arguments;
+    unknown ones are an error naming the method)."""
+    params = dict(params or {})
+    if name in BASELINES:
+        cls = BASELINES[name]
+        if "random_state" in inspect.signature(cls).parameters:
+            params.setdefault("random_state", seed)
+
+        def fit(demos):
+            est = cls(**adapt_params(name, params, demos, report)).fit(demos)
+            return est
+
+        def run(est, B):
+            if hasattr(est, "predict_behavior"):
+                mean, sel, _, _ = est.predict_behavior(B)
+                return mean, sel
+            return est.predict(B), None
+        return Method(name, fit, run)
+
+    from .models import algorithm_names, get_algorithm
+    if name in algorithm_names():
+        cls = get_algorithm(name)
+        spec = {p.name for p in getattr(cls, "PARAMS", ())}
+        if "random_state" in spec:
+            params.setdefault("random_state", seed)
+
+        def fit(demos):
+            model = cls(**adapt_params(name, params, demos, report))
+            model.fit(demos)
+            return {"model": model, "behaviors": list(model.behaviors_)}
+
+        def factory(state):
+            st = state["model"].stepper()
+            st.reset()
+            return st.step, (lambda h: st.response(h)[0])
+
+        m = Method(name, fit, _selector_run(factory, window, hysteresis))
+        return m
+
+    if name in ("ppca_im", "pm_im"):
+        return _legacy_method(name, params, window, hysteresis, seed, report)
+    raise ValueError(f"unknown method {name!r}; known: {', '.join(method_names())}")
+
+
+def _legacy_method(name, params, window, hysteresis, seed, report):
+    """PPCA-IM / PM-IM through the pre-protocol library (until the registry has them)."""
+    from .library import InteractionLibrary
+    algo = "ppca" if name == "ppca_im" else "pmim"
+    defaults = (dict(tau=20, n_components=7) if algo == "ppca"
+                else dict(n_states=30, n_iter=30))
+    defaults.update(params)
+
+    def fit(demos):
+        p = adapt_params(name, defaults, demos, report)
+        lib = InteractionLibrary(algo, window=window, hysteresis=hysteresis, random_state=seed, **p)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            lib.fit(demos)
+        return {"lib": lib, "behaviors": list(lib.behaviors_)}
+
+    def run(state, B):
+        lib = state["lib"]
+        w = lib.warmup_frames()
+        Bp = np.concatenate([np.repeat(B[:1], w, axis=0), B]) if w else B
+        r = lib.predict(Bp)
+        return r["mean"], r["selected"]
+    return Method(name, fit, run)
+
+
+# -- metrics ---------------------------------------------------------------------------------
 def wrist_positions(A, offsets=None) -> np.ndarray:
     """(T, 2, 3) left and right wrist positions (canonical FK, root at the origin)."""
     p, _ = sk.forward_kinematics(A, offsets, root_positions=np.zeros((len(A), 3)))
     return p[:, [sk.JOINTS.index("LeftHand"), sk.JOINTS.index("RightHand")]]
 
 
-def trial_metrics(pred, A, warmup, offsets=None, cm_per_unit=1.0):
-    """RMSE [rad] and wrist error [cm] of predictions for frames warmup.. of trial A."""
-    A = A[warmup:]
-    n = min(len(pred), len(A))
-    pred, A = pred[:n], A[:n]
-    rmse = float(np.sqrt(np.mean((pred - A) ** 2)))
-    err = np.linalg.norm(wrist_positions(pred, offsets) - wrist_positions(A, offsets), axis=2)
-    return {"rmse_rad": rmse, "wrist_error_cm": float(err.mean() * cm_per_unit)}
+def trial_errors(pred, trial: Trial, features: str) -> dict:
+    """Sums of squared errors and counts over the trial's active frames (pooled later):
+    ``sq_cm`` / ``n_cm`` (squared Euclidean joint errors in cm^2, per joint and frame) and for
+    angles ``sq_rad`` / ``n_rad``."""
+    sl = trial.active_slice()
+    P, A = np.asarray(pred)[sl], trial.A[sl]
+    if features == "positions":
+        if A.shape[1] % 3:
+            raise ValueError(f"positions features need J*3 columns, got {A.shape[1]}")
+        d2 = np.sum(((P - A) * 100.0).reshape(len(A), -1, 3) ** 2, axis=2)   # (T, J) cm^2
+        return {"sq_cm": float(d2.sum()), "n_cm": int(d2.size)}
+    if features != "angles":
+        raise ValueError(f"features must be 'angles' or 'positions', got {features!r}")
+    err = (np.linalg.norm(wrist_positions(P, trial.offsets) - wrist_positions(A, trial.offsets),
+                          axis=2) * trial.cm_per_unit)
+    return {"sq_cm": float(np.sum(err ** 2)), "n_cm": int(err.size),
+            "sq_rad": float(np.sum((P - A) ** 2)), "n_rad": int(A.size)}
 
 
-def recognition(selected, names, truth, onset, warmup, rate):
-    """Accuracy from the onset and time to a stable correct decision [s] (None if never)."""
-    sel = np.asarray([names[i] for i in selected])
-    start = max(onset - warmup, 0)
-    after = sel[start:]
-    if after.size == 0:
-        return {"accuracy": None, "decision_s": None}
-    correct = after == truth
+def recognition(selected, names, truth, active: slice, rate) -> dict:
+    """Correct active frames, their count, and the decision time [s] (see module docstring)."""
+    sel = np.asarray(selected)[active]
+    n = sel.size
+    if n == 0:
+        return {"correct": 0, "frames": 0, "decision_s": None, "decided": False}
+    correct = np.array([names[i] == truth if 0 <= i < len(names) else False for i in sel])
     wrong = np.flatnonzero(~correct)
-    first_stable = 0 if wrong.size == 0 else int(wrong[-1]) + 1
-    decision = None if first_stable >= after.size else first_stable / rate
-    return {"accuracy": float(correct.mean()), "decision_s": decision}
+    decided = not (wrong.size and wrong[-1] == n - 1)
+    first = 0 if wrong.size == 0 else int(wrong[-1]) + 1
+    return {"correct": int(correct.sum()), "frames": int(n),
+            "decision_s": (first if decided else n) / float(rate), "decided": bool(decided)}
+
+
+class _Acc:
+    """Pooled figures of one method (overall or for one behaviour)."""
+
+    def __init__(self):
+        self.sq_cm = self.sq_rad = 0.0
+        self.n_cm = self.n_rad = 0
+        self.correct = self.frames = 0
+        self.decisions = []
+        self.undecided = 0
+        self.trials = 0
+
+    def add(self, err, rec):
+        self.trials += 1
+        self.sq_cm += err["sq_cm"]
+        self.n_cm += err["n_cm"]
+        self.sq_rad += err.get("sq_rad", 0.0)
+        self.n_rad += err.get("n_rad", 0)
+        if rec is not None:
+            self.correct += rec["correct"]
+            self.frames += rec["frames"]
+            if rec["decision_s"] is not None:
+                self.decisions.append(rec["decision_s"])
+                self.undecided += 0 if rec["decided"] else 1
+
+    def summary(self, features, recognises):
+        def root(sq, n):    # None when nothing was scored or the length unit is unknown
+            v = float(np.sqrt(sq / n)) if n else float("nan")
+            return v if np.isfinite(v) else None
+        out = {"rmse_cm": root(self.sq_cm, self.n_cm),
+               "recognition": (self.correct / self.frames if recognises and self.frames else None),
+               "decision_s": (float(np.mean(self.decisions))
+                              if recognises and self.decisions else None)}
+        if features == "angles":
+            out["rmse_rad"] = root(self.sq_rad, self.n_rad)
+            out["wrist_cm"] = out["rmse_cm"]
+        out["trials"] = self.trials
+        if recognises:
+            out["undecided"] = self.undecided
+        return out
+
+
+def evaluate(trials, methods, features="positions", group_by=None, rate=10.0, params=None,
+             window=10, hysteresis=2.0, seed=0, progress=None) -> dict:
+    """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
+
+    ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
+    per fold and every skipped trial or failed fold. Returns ``{"methods": {name: summary},
+    "per_behavior": {name: {behaviour: summary}}, "folds": [...], "errors": [...],
+    "behaviors": [...], "seconds": {name: fit+run seconds}}`` (see the module docstring for the
+    figures)."""
+    say = progress or (lambda s: None)
+    params = params or {}
+    trials = check_trials(list(trials), report=say)
+    if not trials:
+        raise ValueError("no usable trials")
+    behaviors = sorted({t.behavior for t in trials})
+    splits = make_splits(trials, group_by)
+    methods = list(methods)
+    known = method_names()
+    for m in methods:
+        if m not in known:
+            raise ValueError(f"unknown method {m!r}; known: {', '.join(known)}")
+    overall = {m: _Acc() for m in methods}
+    per_b = {m: {b: _Acc() for b in behaviors} for m in methods}
+    recognises = {m: False for m in methods}
+    seconds = {m: 0.0 for m in methods}
+    folds, errors = [], []
+    t_start = time.perf_counter()
+    for k, (fold, test, train) in enumerate(splits):
+        demos = {}
+        for j in train:
+            demos.setdefault(trials[j].behavior, []).append((trials[j].A, trials[j].B))
+        demos = {b: demos[b] for b in sorted(demos)}
+        entry = {"fold": fold, "test": [trials[i].name for i in test],
+                 "behaviors": sorted({trials[i].behavior for i in test}), "methods": {}}
+        if not demos:
+            errors.append({"fold": fold, "method": None, "error": "no training trials"})
+            say(f"[evaluate] fold {fold}: no training trials, skipped")
+            continue
+        line = []
+        for m in methods:
+            t0 = time.perf_counter()
+            acc = _Acc()
+            try:
+                meth = make_method(m, params.get(m), window, hysteresis, seed, say).fit(demos)
+                results = []
+                for i in test:
+                    tr = trials[i]
+                    mean, sel = meth.run(tr.B)
+                    mean = np.asarray(mean)
+                    if mean.shape != tr.A.shape:
+                        raise ValueError(f"answered {mean.shape} for a trial of shape {tr.A.shape}")
+                    err = trial_errors(mean, tr, features)
+                    rec = (None if sel is None else
+                           recognition(sel, meth.behaviors, tr.behavior, tr.active_slice(), rate))
+                    results.append((tr, err, rec))
+            except Exception as exc:  # one failing fold/method is reported, never a traceback
+                msg = f"{type(exc).__name__}: {exc}"
+                errors.append({"fold": fold, "method": m, "error": msg})
+                say(f"[evaluate] fold {fold}: {m} failed ({msg}); skipped")
+                seconds[m] += time.perf_counter() - t0
+                continue
+            for tr, err, rec in results:
+                recognises[m] |= rec is not None
+                acc.add(err, rec)
+                overall[m].add(err, rec)
+                per_b[m][tr.behavior].add(err, rec)
+            seconds[m] += time.perf_counter() - t0
+            entry["methods"][m] = acc.summary(features, recognises[m])
+            s = entry["methods"][m]
+            err_txt = (f"{s['rmse_cm']:.1f} cm" if s["rmse_cm"] is not None else
+                       f"{s['rmse_rad']:.3f} rad" if s.get("rmse_rad") is not None else "-")
+            line.append(f"{m} {err_txt}" + (
+                f" {100 * s['recognition']:.0f} %" if s.get("recognition") is not None else ""))
+        folds.append(entry)
+        say(f"[evaluate] fold {k + 1}/{len(splits)} {fold} ({time.perf_counter() - t_start:.0f} s): "
+            + ", ".join(line))
+    return {"methods": {m: overall[m].summary(features, recognises[m]) for m in methods},
+            "per_behavior": {m: {b: per_b[m][b].summary(features, recognises[m])
+                                 for b in behaviors} for m in methods},
+            "folds": folds, "errors": errors, "behaviors": behaviors,
+            "seconds": seconds, "features": features,
+            "split": "leave-one-group-out" if group_by else "leave-one-trial-out"}
+

@@ -1,30 +1,36 @@
-"""Leave-one-trial-out evaluation of PPCA-IM, PM-IM and two baselines on demonstration bags.
+"""Cross-validate the interaction models and the baselines on demonstration bags.
 
-    ros2 run interaction_learning evaluate BAG_OR_FOLDER... [--json FILE] [--csv FILE]
+    ros2 run interaction_learning evaluate BAG_OR_FOLDER... [--features angles|positions]
+        [--group-by group] [--methods NAME...] [--json FILE] [--csv FILE]
 
-Every trial of every behaviour is held out once: the held-out behaviour's model is retrained
-without it (the other behaviours' models use all their trials), and the trial is replayed
-frame by frame through the online predictor. Reported per algorithm: controlled-agent
-joint-angle RMSE (rad), wrist position error (cm), behaviour recognition accuracy from the
-attack onset, and the time from the onset to a stable correct decision. Baselines: nearest
-neighbour and ridge regression on the temporal embedding (pooled over behaviours). A behaviour
-with a single trial (e.g. one real recording) is cut into --split time segments that serve as
-its trials. All bags are used, held-out ones included.
+Splits: leave-one-trial-out (default) or, with ``--group-by group``, leave-one-group-out by the
+bags' ``group`` (e.g. the pair or the repetition). Every method is trained and tested on the
+same splits. Metrics only inside each bag's ``active`` part when it has one (generated bags:
+from the attack onset on): RMSE in cm (for
+positions: all joints' Euclidean errors; for angles: the wrists', plus the angles' RMSE in rad),
+per-frame behaviour recognition and the decision time (see
+:mod:`interaction_learning.evaluation` for the exact definitions). Methods: the project's
+models (ppca_im, pm_im, and hmm_ppca_im when registered) and the baselines nn, ridge, gmr, mean
+and promp. Bags marked ``held_out`` in a manifest.json are left out unless --include-held-out.
+A behaviour with a single trial is cut into --split segments. A bad or short bag is reported and
+skipped. Hyper-parameters: --tau / --states / --latent-dims for the common ones, ``--set
+METHOD.PARAM=VALUE`` for any constructor argument.
+
+``--json`` writes exactly ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[,
+"rmse_rad", "wrist_cm"]}}, "folds": [...]}`` (recognition a fraction in [0, 1] or null for
+methods that select no behaviour; a fold lists its test trials and every method's figures on
+them); ``--csv`` one row per method and behaviour (and "all"), as the printed table.
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import json
+import os
 import sys
 import time
 
-BASELINES = ("nn", "ridge")
-
-
-def _algos():
-    from ..models import algorithm_names
-    return (*algorithm_names(), *BASELINES)
+DEFAULT_METHODS = ("ppca_im", "pm_im", "hmm_ppca_im", "nn", "ridge", "gmr", "mean", "promp")
 
 
 def build_parser():
@@ -32,135 +38,190 @@ def build_parser():
     ap = argparse.ArgumentParser(prog="evaluate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", help="bag folders or folders of bags")
-    ap.add_argument("--json", metavar="FILE", help="write all figures as JSON")
-    ap.add_argument("--csv", metavar="FILE", help="write the per-trial table as CSV")
-    ap.add_argument("--algorithms", nargs="+", choices=_algos(), default=list(_algos()))
-    ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ, help=f"model rate, Hz (default {MODEL_RATE_HZ:g})")
-    ap.add_argument("--tau", type=int, default=20, help="temporal embedding (PPCA-IM, baselines)")
-    ap.add_argument("--latent-dims", type=int, default=7, help="PPCA-IM latent dims (paper: 7)")
-    ap.add_argument("--states", type=int, default=30, help="PM-IM states per behaviour")
-    ap.add_argument("--iterations", type=int, default=30, help="PM-IM EM iterations")
-    ap.add_argument("--ridge-alpha", type=float, default=1.0)
+    ap.add_argument("--features", choices=("angles", "positions"), default="angles",
+                    help="feature space of the models (default angles)")
+    ap.add_argument("--group-by", choices=("group",), default=None,
+                    help="leave-one-group-out by the bags' group (default: leave-one-trial-out)")
+    ap.add_argument("--methods", nargs="+", metavar="NAME", default=None,
+                    help=f"methods to evaluate (default: those of {', '.join(DEFAULT_METHODS)} "
+                         "that exist)")
+    ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    ap.add_argument("--csv", metavar="FILE", help="write the per-behaviour table as CSV")
+    ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ,
+                    help=f"model rate, Hz (default {MODEL_RATE_HZ:g})")
+    ap.add_argument("--tau", type=int, default=None,
+                    help="temporal embedding in frames for ppca_im, nn, ridge, gmr (default 20)")
+    ap.add_argument("--latent-dims", type=int, default=None, help="PPCA-IM latent dims (paper: 7)")
+    ap.add_argument("--states", type=int, default=None, help="PM-IM states per behaviour")
+    ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
+                    help="any hyper-parameter of a method (repeatable), e.g. promp.n_basis=15")
+    ap.add_argument("--window", type=int, default=10, help="behaviour evidence window, frames")
+    ap.add_argument("--hysteresis", type=float, default=2.0, help="selection hysteresis, nats")
     ap.add_argument("--split", type=int, default=2, help="segments for single-trial behaviours")
-    ap.add_argument("--onset-threshold", type=float, default=0.2, help="rad, attack onset detection")
+    ap.add_argument("--include-held-out", action="store_true",
+                    help="also use bags a manifest marks held_out")
     ap.add_argument("--cm-per-unit", type=float, default=None,
-                    help="length unit of the bags' skeletons in cm (default: from the bags; 1 for cm)")
+                    help="angles: the bags' skeleton length unit in cm (default: from the bags)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
+
+
+def _parse_sets(items, methods):
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        meth, dot, param = key.partition(".")
+        if not sep or not dot or not param:
+            raise ValueError(f"--set {item!r}: expected METHOD.PARAM=VALUE")
+        if meth not in methods:
+            raise ValueError(f"--set {item!r}: {meth!r} is not among the methods {list(methods)}")
+        try:
+            v = json.loads(value)
+        except json.JSONDecodeError:
+            v = value
+        out.setdefault(meth, {})[param] = v
+    return out
+
+
+def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None, say=print):
+    """Evaluation trials from bags (one per bag); a bad bag is reported and skipped."""
+    import numpy as np
+    from ..bagio import BagError, find_bags, read_demonstration_bag
+    from ..dataset import held_out_bags
+    from ..evaluation import Trial
+    bags = find_bags(paths)
+    held = set() if include_held_out else held_out_bags(paths)
+    if held:
+        n = len(bags)
+        bags = [b for b in bags if os.path.normpath(os.path.abspath(b)) not in held]
+        say(f"[evaluate] {n - len(bags)} held-out bag(s) left out (manifest.json)")
+    trials = []
+    unknown_units = set()
+    for k, bag in enumerate(bags):
+        try:
+            d = read_demonstration_bag(bag)
+            if hasattr(d, "aligned_features"):
+                t, A, B = d.aligned_features(rate, features)
+            elif features == "angles":
+                t, A, B = d.aligned(rate)
+            else:
+                raise BagError(f"{bag}: position features need bags with position skeletons")
+            active = tuple(d.active_frames(t)) if hasattr(d, "active_frames") else None
+            if active == (0, len(t)):
+                active = None
+            if active is None and "attack_onset" in d.info:    # generated bags: onset in s
+                start = int(np.searchsorted(np.asarray(t) - t[0], float(d.info["attack_onset"])))
+                active = (min(start, len(t) - 1), len(t))
+            offsets = unit = None
+            if features == "angles":
+                if "demonstrator_offsets" in d.info:
+                    offsets = {j: np.asarray(v) for j, v in d.info["demonstrator_offsets"].items()}
+                lu = d.info.get("length_unit", "cm")
+                unit = cm_per_unit if cm_per_unit is not None else (1.0 if lu == "cm" else float("nan"))
+                if unit != unit and lu not in unknown_units:
+                    unknown_units.add(lu)
+                    say(f"[evaluate] {bag}: skeleton length unit {lu!r}: wrist errors in cm need "
+                        f"--cm-per-unit (CMU BVH: 5.64); reported as null")
+            trials.append(Trial(d.behavior, A, B, os.fspath(bag), d.info.get("group"), active,
+                                offsets, 1.0 if unit is None else unit))
+        except (BagError, OSError, ValueError, KeyError) as exc:
+            say(f"[evaluate] skipping {bag}: {exc}")
+        if (k + 1) % 20 == 0:
+            say(f"[evaluate] read {k + 1}/{len(bags)} bags")
+    return trials
+
+
+def _fmt(v, spec, scale=1.0):
+    width = int(spec.split(".")[0])
+    return f"{'-':>{width}s}" if v is None else format(v * scale, spec)
+
+
+def print_table(res, features):
+    hdr = f"{'method':12s} {'behaviour':12s} {'RMSE cm':>8s}"
+    if features == "angles":
+        hdr += f" {'RMSE rad':>9s}"
+    hdr += f" {'recog %':>8s} {'decide s':>9s} {'trials':>6s}"
+    print(hdr)
+    for m, s in res["methods"].items():
+        rows = [("all", s)] + list(res["per_behavior"][m].items())
+        for b, v in rows:
+            line = f"{m:12s} {b:12s} {_fmt(v['rmse_cm'], '8.2f')}"
+            if features == "angles":
+                line += f" {_fmt(v.get('rmse_rad'), '9.4f')}"
+            line += (f" {_fmt(v['recognition'], '8.1f', 100)} {_fmt(v['decision_s'], '9.2f')}"
+                     f" {v['trials']:6d}")
+            print(line)
 
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    import numpy as np
-    from ..bagio import BagError, find_bags, read_demonstration_bag
-    from ..evaluation import NearestNeighbourIM, RidgeIM, onset_index, recognition, trial_metrics
-    from ..library import InteractionLibrary
-    from ..models import algorithm_names, get_algorithm
-    from .. import skeleton as sk
-
+    from ..evaluation import evaluate, method_names, split_single_trials
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    t_start = time.perf_counter()
+    known = method_names()
+    if args.methods is None:
+        methods = [m for m in DEFAULT_METHODS if m in known]
+    else:
+        bad = [m for m in args.methods if m not in known]
+        if bad:
+            print(f"evaluate: error: unknown method(s) {bad}; known: {', '.join(known)}",
+                  file=sys.stderr)
+            return 2
+        methods = list(dict.fromkeys(args.methods))
     try:
-        trials = {}
-        offsets = {}
-        unit = {}
-        for bag in find_bags(args.bags):
-            d = read_demonstration_bag(bag)
-            _, A, B = d.aligned(args.rate)
-            trials.setdefault(d.behavior, []).append((A, B, bag))
-            if "demonstrator_offsets" in d.info and d.behavior not in offsets:
-                offsets[d.behavior] = {k: np.asarray(v) for k, v in d.info["demonstrator_offsets"].items()}
-            unit.setdefault(d.behavior, d.info.get("length_unit", "cm"))
-    except (BagError, OSError) as exc:
+        params = _parse_sets(args.set, methods)
+    except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
-    for name, ts in list(trials.items()):
-        if len(ts) == 1:
-            A, B, bag = ts[0]
-            cuts = np.array_split(np.arange(len(A)), args.split)
-            trials[name] = [(A[c], B[c], f"{bag}#part{k}") for k, c in enumerate(cuts)]
-            say(f"[evaluate] {name}: one trial, cut into {args.split} segments of ~{len(cuts[0])} frames")
-    short = [(n, len(A)) for n, ts in trials.items() for A, _, _ in ts if len(A) <= args.tau + 1]
-    if short:
-        print(f"evaluate: error: a trial of {short[0][0]!r} has {short[0][1]} frames at {args.rate:g} Hz, "
-              f"too short for --tau {args.tau}", file=sys.stderr)
+    for m in methods:
+        p = params.setdefault(m, {})
+        if args.tau is not None and m in ("ppca_im", "nn", "ridge", "gmr", "hmm_ppca_im"):
+            p.setdefault("tau", args.tau)
+        if args.latent_dims is not None and m == "ppca_im":
+            p.setdefault("n_components", args.latent_dims)
+        if args.states is not None and m in ("pm_im", "hmm_ppca_im"):
+            p.setdefault("n_states", args.states)
+    t0 = time.perf_counter()
+    try:
+        trials = load_trials(args.bags, args.features, args.rate, args.include_held_out,
+                             args.cm_per_unit, say)
+    except Exception as exc:  # a folder that is not there, no bags at all
+        print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
-    behaviors = sorted(trials)
-    flags = dict(tau=args.tau, n_components=args.latent_dims, n_states=args.states, n_iter=args.iterations)
-
-    def fit(algo, name, ts):
-        own = {p.name for p in get_algorithm(algo).PARAMS}
-        lib = InteractionLibrary(algo, random_state=args.seed,
-                                 **{k: v for k, v in flags.items() if k in own})
-        return lib.fit({name: [(A, B) for A, B, _ in ts]}).model
-
-    full = {}
-    for algo in algorithm_names():
-        if algo in args.algorithms:
-            say(f"[evaluate] training {algo} on all trials of {len(behaviors)} behaviours")
-            full[algo] = {n: fit(algo, n, trials[n]) for n in behaviors}
-    rows = []
-    n_trials = sum(len(v) for v in trials.values())
-    k = 0
-    for name in behaviors:
-        for i, (A, B, bag) in enumerate(trials[name]):
-            k += 1
-            rest = [t for j, t in enumerate(trials[name]) if j != i]
-            onset = onset_index(B, args.onset_threshold)
-            cm = args.cm_per_unit if args.cm_per_unit is not None else (1.0 if unit[name] == "cm" else float("nan"))
-            off = offsets.get(name)
-            for algo in args.algorithms:
-                if algo not in BASELINES:
-                    models = [full[algo][n] if n != name else fit(algo, name, rest) for n in behaviors]
-                    lib = InteractionLibrary(get_algorithm(algo).merge(models))
-                    r = lib.predict(B)
-                    w = 0   # the models answer every frame
-                    m = trial_metrics(r["mean"], A, w, off, cm)
-                    m.update(recognition(r["selected"], behaviors, name, onset, w, args.rate))
-                else:
-                    pool = [(a, b) for n in behaviors for j, (a, b, _) in enumerate(trials[n])
-                            if not (n == name and j == i)]
-                    model = (NearestNeighbourIM(args.tau) if algo == "nn"
-                             else RidgeIM(args.tau, args.ridge_alpha)).fit(pool)
-                    m = trial_metrics(model.predict(B), A, args.tau, off, cm)
-                    m.update({"accuracy": None, "decision_s": None})
-                rows.append(dict(behavior=name, trial=str(bag), algorithm=algo, **m))
-            say(f"[evaluate] {k}/{n_trials} {name} trial {i}: " + ", ".join(
-                f"{r['algorithm']} {r['rmse_rad']:.3f} rad" for r in rows[-len(args.algorithms):]))
-
-    def mean(vals):
-        vals = [v for v in vals if v is not None and np.isfinite(v)]
-        return float(np.mean(vals)) if vals else None
-
-    summary = {}
-    for algo in args.algorithms:
-        rs = [r for r in rows if r["algorithm"] == algo]
-        summary[algo] = {"rmse_rad": mean([r["rmse_rad"] for r in rs]),
-                         "wrist_error_cm": mean([r["wrist_error_cm"] for r in rs]),
-                         "recognition_accuracy": mean([r["accuracy"] for r in rs]),
-                         "decision_s": mean([r["decision_s"] for r in rs]),
-                         "trials": len(rs)}
-    print(f"\nLeave-one-trial-out over {n_trials} trials of {len(behaviors)} behaviours "
-          f"({time.perf_counter() - t_start:.0f} s)")
-    print(f"{'algorithm':10s} {'RMSE rad':>9s} {'wrist cm':>9s} {'recog %':>8s} {'decide s':>9s}")
-    def fmt(v, f):
-        return (f % v) if v is not None else f"{'-':>{len(f % 0.0)}s}"
-    names = {"nn": "NN-embed", "ridge": "ridge-emb",
-             **{a: get_algorithm(a).title for a in algorithm_names()}}
-    for algo, s in summary.items():
-        print(f"{names[algo]:10s} {fmt(s['rmse_rad'], '%9.4f')} {fmt(s['wrist_error_cm'], '%9.2f')} "
-              f"{fmt(None if s['recognition_accuracy'] is None else 100 * s['recognition_accuracy'], '%8.1f')} "
-              f"{fmt(s['decision_s'], '%9.2f')}")
+    trials = split_single_trials(trials, args.split, say)
+    if len(trials) < 2:
+        print(f"evaluate: error: {len(trials)} usable trial(s); cross-validation needs 2",
+              file=sys.stderr)
+        return 2
+    try:
+        res = evaluate(trials, methods, features=args.features, group_by=args.group_by,
+                       rate=args.rate, params=params, window=args.window,
+                       hysteresis=args.hysteresis, seed=args.seed, progress=say)
+    except Exception as exc:  # reported in one line, never a traceback
+        print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    n_b = len(res["behaviors"])
+    print(f"\n{res['split'].capitalize()} over {len(trials)} trials of {n_b} behaviours, "
+          f"{len(res['folds'])} folds, {args.features} ({time.perf_counter() - t0:.0f} s)")
+    print_table(res, args.features)
+    for e in res["errors"]:
+        print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
+        keep = ("rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm")
+        out = {"methods": {m: {k: v for k, v in s.items() if k in keep}
+                           for m, s in res["methods"].items()},
+               "folds": res["folds"]}
         with open(args.json, "w") as f:
-            json.dump({"summary": summary, "trials": rows, "behaviors": behaviors,
-                       "settings": vars(args)}, f, indent=1, default=str)
+            json.dump(out, f, indent=1, default=str)
     if args.csv:
+        fields = ["method", "behavior", "rmse_cm", "rmse_rad", "recognition", "decision_s",
+                  "trials"]
         with open(args.csv, "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
+            wr = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             wr.writeheader()
-            wr.writerows(rows)
+            for m, s in res["methods"].items():
+                for b, v in [("all", s)] + list(res["per_behavior"][m].items()):
+                    wr.writerow(dict(v, method=m, behavior=b))
     return 0
 
 
