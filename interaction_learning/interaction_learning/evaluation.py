@@ -34,13 +34,13 @@ figures are reported per behaviour. Methods that select no behaviour report ``No
 recognition and decision time.
 
 Methods: the registered algorithms (:func:`interaction_learning.models.algorithm_names`; each
-fitted on all behaviours, run frame by frame through its :class:`~models.base.Stepper`, the
-behaviour chosen from a window of per-frame log-likelihoods with hysteresis like the library
-does) and the baselines of :mod:`interaction_learning.baselines`. Until the registry holds the
-paper's algorithms, ``ppca_im`` and ``pm_im`` run through the legacy
-:class:`~interaction_learning.library.InteractionLibrary` (history primed so they answer every
-frame). A fold where a method fails is reported (in ``errors``) and skipped for that method; a
-trial too short or with bad values is reported and left out before splitting.
+fitted on all behaviours of the fold's training trials and run frame by frame through
+:class:`~interaction_learning.library.InteractionLibrary`, i.e. its stepper plus the window
+evidence and hysteresis selection) and the baselines of :mod:`interaction_learning.baselines`.
+Short training data lower the models' tau / state counts with a warning (the models do it;
+the warnings appear as progress lines). A fold where a method fails is reported (in
+``errors``) and skipped for that method; a trial too short or with bad values is reported and
+left out before splitting.
 """
 from __future__ import annotations
 
@@ -55,11 +55,7 @@ from . import skeleton as sk
 from .baselines import BASELINES
 
 __all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names",
-           "trial_errors", "recognition", "check_trials", "wrist_positions", "adapt_params",
-           "split_single_trials"]
-
-PROJECT_MODELS = ("ppca_im", "pm_im", "hmm_ppca_im")
-
+           "trial_errors", "recognition", "check_trials", "wrist_positions", "split_single_trials"]
 
 @dataclass
 class Trial:
@@ -176,69 +172,27 @@ class Method:
 
 
 def method_names() -> tuple:
-    """Every method name evaluate knows: the registered algorithms, the legacy ports of the
-    paper's two, and the baselines."""
+    """Every method name evaluate knows: the registered algorithms, then the baselines."""
     from .models import algorithm_names
-    names = list(algorithm_names())
-    for n in ("ppca_im", "pm_im"):
-        if n not in names:
-            names.append(n)
-    return tuple(names) + tuple(BASELINES)
+    return tuple(algorithm_names()) + tuple(BASELINES)
 
 
-def adapt_params(name, params, demos, report=None) -> dict:
-    """Hyper-parameters adapted to short data (reported): PM-IM's states capped at the fewest
-    frames of any behaviour's training trials divided by 2, the temporal embedding's tau capped
-    at the shortest training trial minus 2 (at least 1)."""
-    params = dict(params)
-    shortest = min(len(A) for ts in demos.values() for A, _ in ts)
-    fewest = min(sum(len(A) for A, _ in ts) for ts in demos.values())
-    for key in ("n_states",):
-        if key in params and isinstance(params[key], (int, np.integer)):
-            cap = max(2, fewest // 2)
-            if params[key] > cap:
-                if report:
-                    report(f"[evaluate] {name}: {params[key]} states from {fewest} frames is too "
-                           f"many; using {cap}")
-                params[key] = cap
-    if "tau" in params and params["tau"] is not None and params["tau"] > max(shortest - 2, 1):
-        cap = max(shortest - 2, 1)
-        if report:
-            report(f"[evaluate] {name}: tau {params['tau']} for trials of {shortest} frames; "
-                   f"using {cap}")
-        params["tau"] = cap
-    return params
-
-
-def _selector_run(stepper_factory, window, hysteresis):
-    from .library import BehaviorSelector
-
-    def run(state, B):
-        stepper, response = stepper_factory(state)
-        T = len(B)
-        H = len(state["behaviors"])
-        ring = np.zeros((int(window), H))
-        ev = np.zeros(H)
-        sel_obj = BehaviorSelector(hysteresis)
-        mean = None
-        sel = np.empty(T, dtype=int)
-        for t in range(T):
-            ll = np.asarray(stepper(B[t]), dtype=np.float64)
-            ev += ll - ring[t % ring.shape[0]]
-            ring[t % ring.shape[0]] = ll
-            s = sel_obj.update(ev)
-            m = response(s)
-            if mean is None:
-                mean = np.empty((T, len(m)))
-            mean[t] = m
-            sel[t] = s
-        return mean, sel
-    return run
+def _fit_reporting(fit, name, report):
+    """Run ``fit()``; the UserWarnings it raises (e.g. tau or states lowered for short data)
+    become progress lines."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fit()
+    for w in caught:
+        if issubclass(w.category, UserWarning) and report:
+            report(f"[evaluate] {name}: {w.message}")
+    return out
 
 
 def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None) -> Method:
     """The method ``name`` with hyper-parameters ``params`` (a dict of constructor arguments;
-    unknown ones are an error naming the method)."""
+    unknown ones are an error naming the method). Registered algorithms run through
+    :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``)."""
     params = dict(params or {})
     if name in BASELINES:
         cls = BASELINES[name]
@@ -246,8 +200,7 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
             params.setdefault("random_state", seed)
 
         def fit(demos):
-            est = cls(**adapt_params(name, params, demos, report)).fit(demos)
-            return est
+            return _fit_reporting(lambda: cls(**params).fit(demos), name, report)
 
         def run(est, B):
             if hasattr(est, "predict_behavior"):
@@ -256,52 +209,20 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
             return est.predict(B), None
         return Method(name, fit, run)
 
-    from .models import algorithm_names, get_algorithm
-    if name in algorithm_names():
-        cls = get_algorithm(name)
-        spec = {p.name for p in getattr(cls, "PARAMS", ())}
-        if "random_state" in spec:
-            params.setdefault("random_state", seed)
-
-        def fit(demos):
-            model = cls(**adapt_params(name, params, demos, report))
-            model.fit(demos)
-            return {"model": model, "behaviors": list(model.behaviors_)}
-
-        def factory(state):
-            st = state["model"].stepper()
-            st.reset()
-            return st.step, (lambda h: st.response(h)[0])
-
-        m = Method(name, fit, _selector_run(factory, window, hysteresis))
-        return m
-
-    if name in ("ppca_im", "pm_im"):
-        return _legacy_method(name, params, window, hysteresis, seed, report)
-    raise ValueError(f"unknown method {name!r}; known: {', '.join(method_names())}")
-
-
-def _legacy_method(name, params, window, hysteresis, seed, report):
-    """PPCA-IM / PM-IM through the pre-protocol library (until the registry has them)."""
     from .library import InteractionLibrary
-    algo = "ppca" if name == "ppca_im" else "pmim"
-    defaults = (dict(tau=20, n_components=7) if algo == "ppca"
-                else dict(n_states=30, n_iter=30))
-    defaults.update(params)
+    from .models import algorithm_names, get_algorithm
+    if name not in algorithm_names():
+        raise ValueError(f"unknown method {name!r}; known: {', '.join(method_names())}")
+    cls = get_algorithm(name)
+    if "random_state" in {p.name for p in cls.PARAMS}:
+        params.setdefault("random_state", seed)
 
     def fit(demos):
-        p = adapt_params(name, defaults, demos, report)
-        lib = InteractionLibrary(algo, window=window, hysteresis=hysteresis, random_state=seed, **p)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            lib.fit(demos)
-        return {"lib": lib, "behaviors": list(lib.behaviors_)}
+        lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis)
+        return _fit_reporting(lambda: lib.fit(demos), name, report)
 
-    def run(state, B):
-        lib = state["lib"]
-        w = lib.warmup_frames()
-        Bp = np.concatenate([np.repeat(B[:1], w, axis=0), B]) if w else B
-        r = lib.predict(Bp)
+    def run(lib, B):
+        r = lib.predict(B)
         return r["mean"], r["selected"]
     return Method(name, fit, run)
 
@@ -413,6 +334,12 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=10.0, pa
     recognises = {m: False for m in methods}
     seconds = {m: 0.0 for m in methods}
     folds, errors = [], []
+    said = set()
+
+    def say_once(line):      # the same warning from every fold is said once
+        if line not in said:
+            said.add(line)
+            say(line)
     t_start = time.perf_counter()
     for k, (fold, test, train) in enumerate(splits):
         demos = {}
@@ -430,7 +357,7 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=10.0, pa
             t0 = time.perf_counter()
             acc = _Acc()
             try:
-                meth = make_method(m, params.get(m), window, hysteresis, seed, say).fit(demos)
+                meth = make_method(m, params.get(m), window, hysteresis, seed, say_once).fit(demos)
                 results = []
                 for i in test:
                     tr = trials[i]

@@ -26,6 +26,8 @@ weighted by their posterior, the paper's "interpolation"), with a per-joint vari
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.special import logsumexp
 
@@ -622,6 +624,18 @@ class PMIM(PerBehaviorModel):
 
     def _new_estimator(self, behavior, trials):
         n = self.n_states
+        # Short data: K-means needs a frame per state and a state's covariance a few; cap the
+        # states at half the behaviour's frames (per fold when cross-validating), with a warning.
+        frames = int(sum(len(a) for a, _ in trials))
+        fold_frames = frames - max(len(a) for a, _ in trials) if len(trials) > 1 else frames
+        cap = max(1, (fold_frames if isinstance(n, list) and len(n) > 1 else frames) // 2)
+        wanted = n if isinstance(n, list) else [n]
+        if max(wanted) > cap:
+            kept = sorted({min(int(k), cap) for k in wanted})
+            warnings.warn(f"PM-IM: behaviour {behavior!r} has {frames} training frames, too few "
+                          f"for {max(wanted)} states; using {kept if len(kept) > 1 else kept[0]}",
+                          UserWarning, stacklevel=3)
+            n = kept if isinstance(n, list) else kept[0]
         if isinstance(n, list):
             if len(n) == 1:
                 n = n[0]

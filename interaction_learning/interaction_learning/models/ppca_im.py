@@ -47,6 +47,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import warnings
+
 import numpy as np
 
 from .base import Param, PerBehaviorModel, Stepper, read_array
@@ -555,11 +557,15 @@ class PPCAIM(PerBehaviorModel):
     PARAMS = PARAMS
 
     def _groups(self, demos):
-        short = [(n, i, len(a)) for n, trials in demos.items() for i, (a, _) in enumerate(trials)
-                 if len(a) <= int(self.tau)]
-        if short:
-            n, i, T = short[0]
-            raise ValueError(f"behaviour {n!r} trial {i} has {T} frames, too short for tau={self.tau}")
+        # Short data (e.g. a 2.5 s recording): lower tau so every trial still gives two embedded
+        # rows, say so, and keep the value used (the model file records it).
+        n, i, T = min(((n, i, len(a)) for n, trials in demos.items()
+                       for i, (a, _) in enumerate(trials)), key=lambda x: x[2])
+        if T <= int(self.tau) + 1:
+            cap = max(T - 2, 0)
+            warnings.warn(f"PPCA-IM: behaviour {n!r} trial {i} has {T} frames, too short for "
+                          f"tau={self.tau}; using tau={cap}", UserWarning, stacklevel=3)
+            self.tau = cap
         if self.shared_model:
             return {"all": [t for trials in demos.values() for t in trials]}
         return demos
