@@ -93,7 +93,7 @@ def test_posterior_and_paper_em_agree_on_held_out(interaction_data):
     fast = model.predict(B)
     Zo = TemporalEmbedding(5).transform(B)
     frames = np.arange(0, len(Zo), 5)
-    em = np.stack([model.predict_em(Zo[i], max_iter=300) for i in frames])
+    em = np.stack([model.predict_em(Zo[i], max_iter=300, refit=True) for i in frames])
     scale = np.std(A)
     # Stated tolerance: within 5 % of the controlled agent's angle spread.
     assert np.max(np.abs(em - fast[frames])) < 0.05 * scale
@@ -121,3 +121,35 @@ def test_predict_variance_positive(interaction_data):
     mean, var = model.predict(interaction_data[4][1], return_variance=True)
     assert mean.shape == (47, 6) and var.shape == (6,)
     assert np.all(var > model.ppca_.noise_variance_ * 0.999)
+
+
+def test_online_em_is_the_closed_form_posterior_and_cheap(interaction_data):
+    """With C and sigma^2 fixed the paper's one-row EM is a latent-space iteration whose fixed
+    point is the closed-form posterior; warm starts from the previous frame converge faster."""
+    import time
+    model = PPCAInteractionModel(tau=5, n_components=3, random_state=0).fit(interaction_data[:5])
+    A, B = interaction_data[5]
+    fast = model.predict(B)
+    em = model.predict(B, method="em")
+    np.testing.assert_allclose(em, fast, atol=1e-8 * np.abs(fast).max())
+    Zo = TemporalEmbedding(5).transform(B)
+    cold = [model.predict_em(z, max_iter=1, tol=0.0) for z in Zo]     # one iteration: not there yet
+    assert np.max(np.abs(np.array(cold) - fast)) > 1e-6
+    y = None
+    t0 = time.perf_counter()
+    for z in Zo:
+        _, y = model.predict_em(z, y0=y, return_latent=True)
+    per_frame = (time.perf_counter() - t0) / len(Zo)
+    assert per_frame < 5e-3                                            # far from seconds per frame
+
+
+def test_refitting_em_needs_the_training_data(interaction_data):
+    model = PPCAInteractionModel(tau=5, n_components=3, random_state=0).fit(interaction_data[:5])
+    Zo = TemporalEmbedding(5).transform(interaction_data[5][1])
+    fixed = model.predict_em(Zo[3])
+    refit = model.predict_em(Zo[3], refit=True, max_iter=300)
+    assert np.max(np.abs(refit - fixed)) < 0.05 * np.std(interaction_data[5][0])
+    del model.ppca_.completed_
+    with pytest.raises(RuntimeError, match="store_training_data=True"):
+        model.predict_em(Zo[3], refit=True)
+    model.predict_em(Zo[3])                                            # the online EM does not

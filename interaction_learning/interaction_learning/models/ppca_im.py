@@ -39,9 +39,12 @@ Prediction of the hidden part (the controlled agent) from the observed part (the
   closed-form Gaussian posterior ``y | z_o ~ N(M_o^-1 C_o (z_o - mu_o), sigma^2 M_o^-1)`` with
   ``M_o = sigma^2 I + C_o C_o^T``; the hidden part's mean is ``mu_h + C_h^T E[y]`` and its
   variance ``sigma^2 + diag(C_h^T Cov[y] C_h)``. Precomputed, so one frame is a few mat-vecs.
-* ``method="em"`` (paper-faithful): append the query to the training data with its hidden part
-  missing and iterate the same EM (warm-started from the fitted parameters) until Psi settles;
-  the hidden part's final estimate is the answer. Slow by construction (it refits on all data).
+* ``method="em"`` (paper-faithful): the paper's missing-value EM for the query with its hidden
+  part missing. With C and sigma^2 fixed after training it reduces to a q-dimensional
+  iteration in latent space (microseconds per frame, warm-started from the previous frame)
+  whose fixed point is exactly the closed-form posterior mean above; ``"em_refit"`` is the
+  literal version that appends the query to the training data and re-estimates C and sigma^2
+  too (seconds per frame; differs by one row's O(1/S) influence). See ``predict_em``.
 """
 from __future__ import annotations
 
@@ -454,37 +457,89 @@ class PPCAInteractionModel:
         """Controlled agent's angles for every frame t >= tau of the opponent trial B.
 
         Returns (T - tau, Da) [and the per-joint variance (Da,)]. ``method="em"`` runs the
-        paper's missing-value EM per frame (slow; see module docstring).
+        paper's missing-value EM per frame with C and sigma^2 fixed (:meth:`predict_em`,
+        warm-started from the previous frame's latent); ``"em_refit"`` the literal
+        append-and-refit EM (slow; needs the training data).
         """
         self._check_fitted()
         Zo = TemporalEmbedding(self.tau).transform(self._check_b(B))
         if method == "posterior":
             mean, var = self.conditional_.predict(Zo)
-        elif method == "em":
-            mean = np.stack([self.predict_em(z) for z in Zo])
+        elif method in ("em", "em_refit"):
+            mean = np.empty((len(Zo), self.n_features_a_))
+            y = None
+            for t, z in enumerate(Zo):
+                if method == "em":
+                    mean[t], y = self.predict_em(z, y0=y, return_latent=True)
+                else:
+                    mean[t] = self.predict_em(z, refit=True)
             var = self.conditional_.variance_h
         else:
-            raise ValueError(f"method must be 'posterior' or 'em', got {method!r}")
+            raise ValueError(f"method must be 'posterior', 'em' or 'em_refit', got {method!r}")
         return (mean, var) if return_variance else mean
 
-    def predict_em(self, z_observed: np.ndarray, max_iter: int = 200) -> np.ndarray:
-        """Paper-faithful prediction for one embedded observation (Do,): append it to the
-        training data with the controlled agent's part missing (starting at the mean, i.e. zero
-        after centring) and iterate EM warm-started from the fitted C and sigma^2."""
+    def _em_operators(self):
+        """(a_proj, K) of the one-row EM in latent space (scaled units), computed once:
+        y <- a_proj zc_o + K y with a_proj = sigma^-2 Sigma C_o, K = sigma^-2 Sigma C_h C_h^T."""
+        ops = getattr(self, "_em_ops", None)
+        if ops is None:
+            p = self.ppca_
+            C, s2, da = p.components_, p.noise_variance_, self.n_features_a_
+            q = C.shape[0]
+            Sigma = np.linalg.inv(np.eye(q) + (C @ C.T) / s2)
+            Ch = C[:, :da]
+            ops = self._em_ops = (Sigma @ C[:, da:] / s2, Sigma @ (Ch @ Ch.T) / s2)
+        return ops
+
+    def predict_em(self, z_observed: np.ndarray, max_iter: int = 200, tol: float = 1e-10,
+                   y0: np.ndarray | None = None, refit: bool = False,
+                   return_latent: bool = False):
+        """The paper's missing-value EM prediction for one embedded observation (Do,).
+
+        The paper appends the query z = [z_h missing, z_o] to the training data, starts z_h at
+        zero (the mean, after centring) and iterates EM. ``refit=False`` (default, usable
+        online) keeps C, sigma^2 and the mean at their fitted values: the EM then touches only
+        the appended row, and its E-step / missing-value update (paper eq. 3) become the
+        q-dimensional iteration ``y <- sigma^-2 Sigma (C_o zc_o + C_h C_h^T y)``, ``z_h = mu_h +
+        C_h^T y``, with Sigma = (I + sigma^-2 C C^T)^-1. It converges geometrically to the
+        closed-form posterior mean M_o^-1 C_o zc_o (``method="posterior"``): the fixed point
+        solves (I + sigma^-2 C_o C_o^T) y = sigma^-2 C_o zc_o. Each iteration is a q x q
+        mat-vec; ``y0`` warm-starts it (e.g. the previous frame's latent, ``return_latent``
+        gives it), ``tol`` bounds the relative latent change. ``refit=True`` is the literal
+        version: all training rows plus the query, C and sigma^2 re-estimated every iteration
+        (warm-started from the fitted ones); it differs from the fixed-parameter answer by the
+        O(1/S) influence of one row on C and sigma^2, costs a full EM over the training data per
+        frame (seconds at 424 x 528), and needs the training data (store_training_data=True).
+        """
         self._check_fitted()
         p = self.ppca_
-        if not hasattr(p, "completed_"):
-            raise RuntimeError("paper-faithful EM prediction needs the training data, which this "
-                               "model was saved without (train with store_training_data=True)")
         da = self.n_features_a_
-        z = np.concatenate([p.mean_[:da], np.asarray(z_observed, dtype=np.float64)])
-        Zs = np.vstack([p.completed_, z]) / p.scale_
-        missing = np.zeros(Zs.shape, dtype=bool)
-        missing[-1, :da] = True
-        # The training rows' own missing entries stay as completed at fit time.
-        Zs, _, _, _, _ = PPCA._em(Zs, missing, p.components_.copy(), p.noise_variance_,
-                                  max_iter, min(self.tol, 1e-9))
-        return Zs[-1, :da] * p.scale_[:da]
+        z_o = np.asarray(z_observed, dtype=np.float64)
+        if refit:
+            if not hasattr(p, "completed_"):
+                raise RuntimeError("the refitting EM prediction needs the training data, which this "
+                                   "model was saved without (train with store_training_data=True)")
+            z = np.concatenate([p.mean_[:da], z_o])
+            Zs = np.vstack([p.completed_, z]) / p.scale_
+            missing = np.zeros(Zs.shape, dtype=bool)
+            missing[-1, :da] = True
+            # The training rows' own missing entries stay as completed at fit time.
+            Zs, _, _, _, _ = PPCA._em(Zs, missing, p.components_.copy(), p.noise_variance_,
+                                      max_iter, min(self.tol, 1e-9))
+            out = Zs[-1, :da] * p.scale_[:da]
+            return (out, None) if return_latent else out
+        a_proj, K = self._em_operators()
+        a = a_proj @ ((z_o - p.mean_[da:]) / p.scale_[da:])
+        # The paper's start (z_h at the mean) gives y = a after the first E-step.
+        y = a if y0 is None else np.asarray(y0, dtype=np.float64)
+        for _ in range(int(max_iter)):
+            y_new = a + K @ y
+            done = np.linalg.norm(y_new - y) <= tol * (np.linalg.norm(y_new) + 1e-300)
+            y = y_new
+            if done:
+                break
+        out = p.mean_[:da] + (p.components_[:, :da].T @ y) * p.scale_[:da]
+        return (out, y) if return_latent else out
 
     def score_samples(self, B) -> np.ndarray:
         """log p(b*_t) under this behaviour's model for every t >= tau."""
