@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import skeleton as sk
+from .contract import MODEL_RATE_HZ
 from .baselines import BASELINES
 
 __all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names",
@@ -308,7 +309,7 @@ class _Acc:
         return out
 
 
-def evaluate(trials, methods, features="positions", group_by=None, rate=10.0, params=None,
+def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
              window=10, hysteresis=2.0, seed=0, progress=None) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
