@@ -10,13 +10,29 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
 * Forward-backward uses per-frame scaling with emissions shifted by their per-frame maximum, so
   sequences of any length never underflow; a step whose scaled mass still underflows falls back
   to log space for that step.
-* Covariances get ``reg_covar`` added to the diagonal (a floor): at the paper's operating point
-  (55-70 states, ~120 frames, 54-D agents) most states own one or two frames, and an unfloored
-  full covariance is singular (that is where hmmlearn's GaussianHMM returns NaN).
-* A state whose expected occupancy falls below ``min_occupancy`` frames is re-seeded at the
-  training frame the model explains worst, with the global covariance, instead of collapsing.
-* Transitions and start probabilities get a tiny pseudo-count (``transition_floor``) so a
-  re-seeded state stays reachable and log-probabilities stay finite.
+* Baum-Welch is monotone: every M-step is an exact maximiser of the expected complete-data
+  log-likelihood over a fixed constraint set that also holds the previous parameters, so the
+  log-likelihood never decreases beyond round-off (``converged_`` only on a gain in
+  ``[-round-off, tol)``; a larger decrease, which would be a bug, restores the previous
+  parameters and warns). The constraints:
+
+  - Covariance floor: every covariance satisfies ``Sigma >= Lambda`` (Loewner order), with
+    ``Lambda = diag(reg_covar * v_d)`` and ``v_d`` the training data's variance of dimension d
+    (floored at 1e-3 of the agent's mean variance, so a constant joint still gets a floor). The
+    floor is therefore relative to the data: angles in rad and positions in metres get the same
+    relative floor, never a fixed 10 cm. The constrained maximiser clips the eigenvalues of the
+    whitened weighted scatter ``Lambda^-1/2 S Lambda^-1/2`` at 1 (an additive floor
+    ``S + Lambda`` is not a maximiser and made EM go down on real data). At the paper's
+    operating point (55-70 states, ~120 frames, 54-D agents) most states own one or two frames;
+    an unfloored full covariance is singular (that is where hmmlearn's GaussianHMM returns NaN).
+  - Transition and start rows: every probability is at least ``transition_floor / N`` (the
+    maximiser under that bound, "water-filling"), so every state stays reachable and
+    log-probabilities stay finite.
+
+* States are re-seeded only at initialisation (a K-means cluster left empty starts at a random
+  training frame with the floor as covariance). During EM a state whose expected occupancy falls
+  below ``min_occupancy`` frames keeps its emission parameters (a partial M-step: still monotone)
+  instead of being estimated from almost no data; it can pick up frames again later.
 
 At run time only the opponent is observed: ``ForwardFilter`` updates the filtered state
 posterior with p_B alone (one O(N^2) step per frame, causal); the response is the controlled
@@ -25,6 +41,8 @@ state's mean (``"map"``, the paper's), or ``"map_interp"`` (the two most likely 
 weighted by their posterior, the paper's "interpolation"), with a per-joint variance.
 """
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 from scipy.special import logsumexp
@@ -44,14 +62,15 @@ PARAMS = (
           low=1, flag="states"),
     Param("covariance_type", "full", "str", "per-state covariance of each agent",
           choices=("full", "diag"), flag="covariance"),
-    Param("reg_covar", 1e-2, "float", "added to every covariance's diagonal, rad^2 (a floor: most "
-          "states own few frames)", low=0.0),
+    Param("reg_covar", 1e-2, "float", "covariance floor as a fraction of each dimension's training "
+          "variance (unit-free: rad or m alike; most states own few frames)", low=0.0),
     Param("n_iter", 50, "int", "Baum-Welch iteration limit", low=1, flag="iterations"),
     Param("tol", 1e-2, "float", "Baum-Welch stops when the log-likelihood gains less than this "
           "(negative: never)"),
-    Param("min_occupancy", 1e-3, "float", "expected frames below which a state is re-seeded", low=0.0),
-    Param("transition_floor", 1e-6, "float", "pseudo-probability mixed into start and transition "
-          "rows", low=0.0, high=0.5),
+    Param("min_occupancy", 1e-3, "float", "expected frames below which a state keeps its emission "
+          "parameters during Baum-Welch", low=0.0),
+    Param("transition_floor", 1e-6, "float", "lower bound on start and transition probabilities, "
+          "times the number of states", low=0.0, high=0.5),
     Param("response", "mean", "str", "response rule: posterior mean, most likely state (paper) or "
           "the two most likely states interpolated", choices=_RESPONSES, runtime=True),
     Param("cv_iterations", 20, "int", "Baum-Welch iterations per fold when cross-validating n_states",
@@ -91,6 +110,39 @@ def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 100) -
             worst = np.argsort(dist[np.arange(n), labels])[::-1][: int(empty.sum())]
             centers[empty] = X[worst]
     return labels
+
+
+def _clip_covariance(S: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """argmax over Sigma >= diag(floor) of -log|Sigma| - tr(S Sigma^-1), for a stack S (N, D, D)
+    of weighted scatter matrices: clip the eigenvalues of the whitened scatter at 1."""
+    r = np.sqrt(floor)
+    rr = r[:, None] * r[None, :]
+    Sw = S / rr
+    Sw = 0.5 * (Sw + np.swapaxes(Sw, 1, 2))
+    w, V = np.linalg.eigh(Sw)
+    C = (V * np.maximum(w, 1.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
+    C = 0.5 * (C + np.swapaxes(C, 1, 2))
+    return C * rr
+
+
+def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
+    """Rows p maximising sum_j c_j log p_j subject to p_j >= eps, sum_j p_j = 1 (water-filling:
+    p_j = max(c_j / mu, eps)); an all-zero row becomes uniform."""
+    counts = np.asarray(counts, dtype=np.float64)
+    R, N = counts.shape
+    total = counts.sum(axis=1, keepdims=True)
+    empty = total[:, 0] <= 0
+    clamped = np.zeros(counts.shape, dtype=bool)
+    for _ in range(N):
+        free = np.where(clamped, 0.0, counts)
+        mass = 1.0 - eps * clamped.sum(axis=1, keepdims=True)
+        p = np.where(clamped, eps, free * mass / np.maximum(free.sum(axis=1, keepdims=True), 1e-300))
+        new = (p < eps) & ~clamped
+        if not new.any():
+            break
+        clamped |= new
+    p[empty] = 1.0 / N
+    return p
 
 
 class GaussianEmission:
@@ -169,17 +221,21 @@ class PathMapHMM:
     ----------
     n_states : number of hidden states N (paper: 55-70 for martial arts).
     covariance_type : "full" or "diag" (per agent, per state).
-    reg_covar : added to the diagonal of every covariance [rad^2].
-    n_iter, tol : Baum-Welch limits; stop when the total log-likelihood gains less than ``tol``.
-    min_occupancy : expected frames below which a state is re-seeded.
-    transition_floor : pseudo-probability mixed into start and transition rows.
+    reg_covar : covariance floor relative to the data: every covariance is at least
+        ``reg_covar`` times the training data's per-dimension variance (see module docstring).
+    n_iter, tol : Baum-Welch limits; converged when the total log-likelihood gains less than
+        ``tol`` (and not less than -round-off); a negative ``tol`` never converges.
+    min_occupancy : expected frames below which a state keeps its emission parameters.
+    transition_floor : lower bound on start and transition probabilities, times N.
     response : "mean" | "map" | "map_interp" (see module docstring).
     random_state : seed of the K-means initialisation.
     verbose : print the log-likelihood per iteration.
 
     Fitted: ``startprob_`` (N,), ``transmat_`` (N, N), ``means_a_``/``covars_a_``,
     ``means_b_``/``covars_b_``, ``n_features_a_``, ``n_features_b_``, ``log_likelihood_``
-    (per iteration), ``n_iter_``, ``converged_``, ``n_reseeded_``.
+    (per iteration, non-decreasing), ``n_iter_``, ``converged_``, ``n_reseeded_`` (states
+    re-seeded at initialisation), ``covar_floor_a_``/``covar_floor_b_`` (the floors Lambda, per
+    dimension).
     """
 
     def __init__(self, n_states=_D["n_states"], covariance_type=_D["covariance_type"],
@@ -241,19 +297,25 @@ class PathMapHMM:
             self._log_start = np.log(self.startprob_)
             self._log_trans = np.log(self.transmat_)
 
-    def _estimate_covars(self, X, W, means):
-        """Weighted covariances of X (T, D) with weights W (T, N) around means (N, D)."""
+    def _estimate_covars(self, X, W, means, floor):
+        """Constrained M-step covariances: the maximiser of the weighted Gaussian likelihood of
+        X (T, D) with weights W (T, N) around ``means`` (N, D) subject to Sigma >= diag(floor)."""
         Nk = W.sum(axis=0)
-        D = X.shape[1]
         if self.covariance_type == "full":
-            cov = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
-            cov -= np.einsum("nd,ne->nde", means, means)
-            cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
-            cov += self.reg_covar * np.eye(D)[None]
-        else:
-            cov = (W.T @ (X ** 2)) / Nk[:, None] - means ** 2
-            cov = np.maximum(cov, 0.0) + self.reg_covar
-        return cov
+            S = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
+            S -= np.einsum("nd,ne->nde", means, means)
+            return _clip_covariance(S, floor)
+        S = (W.T @ (X ** 2)) / Nk[:, None] - means ** 2
+        return np.maximum(S, floor[None, :])
+
+    @staticmethod
+    def _variance_floor(X, reg_covar):
+        """Per-dimension floor ``reg_covar * v_d`` (v_d the data's variance, at least 1e-3 of the
+        mean variance so constant dimensions get one too; 1 when all data are constant)."""
+        v = X.var(axis=0)
+        mean_v = float(v.mean()) if v.size else 0.0
+        v = np.maximum(v, 1e-3 * mean_v) if mean_v > 0 else np.ones_like(v)
+        return reg_covar * v
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(self, trials) -> "PathMapHMM":
@@ -268,6 +330,9 @@ class PathMapHMM:
         rng = np.random.default_rng(self.random_state)
         self.n_features_a_, self.n_features_b_ = da, db
 
+        self.covar_floor_a_ = self._variance_floor(A, float(self.reg_covar))
+        self.covar_floor_b_ = self._variance_floor(B, float(self.reg_covar))
+
         # K-means on [a, b] (paper) -> responsibilities -> initial parameters.
         labels = kmeans(X, N, rng)
         W = np.zeros((X.shape[0], N))
@@ -277,58 +342,88 @@ class PathMapHMM:
         trans_counts = np.zeros((N, N))
         for s, L in zip(starts, lengths):
             np.add.at(trans_counts, (labels[s:s + L - 1], labels[s + 1:s + L]), 1.0)
-        self._global_cov = (self._estimate_covars(X, np.ones((X.shape[0], 1)),
-                                                  X.mean(axis=0, keepdims=True)))
-        self._m_step(X, W, start_counts, trans_counts, rng, da)
         self.n_reseeded_ = 0
+        self._m_step(X, W, start_counts, trans_counts, rng, da, initial=True)
 
         history = []
         self.converged_ = False
+        previous = None
         for it in range(int(self.n_iter)):
             log_b = self._log_emission_joint(A, B)
             ll, W, start_counts, trans_counts = self._e_step(log_b, lengths)
+            if history:
+                gain = ll - history[-1]
+                roundoff = 1e-10 * max(1.0, abs(ll))
+                if gain < -roundoff:
+                    # Cannot happen with exact M-steps: keep the better model and say so.
+                    warnings.warn(f"PM-IM Baum-Welch: log-likelihood went down by {-gain:.3g} at "
+                                  f"iteration {it + 1}; keeping the previous parameters",
+                                  RuntimeWarning, stacklevel=2)
+                    self._set_params(previous)
+                    break
+                if gain < self.tol:
+                    history.append(ll)
+                    self.converged_ = True
+                    break
             history.append(ll)
             if self.verbose and (it % 10 == 0 or it + 1 == self.n_iter):
                 print(f"  [PM-IM] iter {it + 1:3d}  log-likelihood {ll:14.3f}", flush=True)
-            if it > 0 and abs(ll - history[-2]) < self.tol:
-                self.converged_ = True
-                break
-            self._m_step(X, W, start_counts, trans_counts, rng, da, log_b)
+            previous = self._get_params()
+            self._m_step(X, W, start_counts, trans_counts, rng, da)
         self.log_likelihood_ = np.asarray(history)
         self.n_iter_ = len(history)
         return self
 
+    _PARAM_NAMES = ("startprob_", "transmat_", "means_a_", "means_b_", "covars_a_", "covars_b_")
+
+    def _get_params(self):
+        return {k: getattr(self, k) for k in self._PARAM_NAMES}
+
+    def _set_params(self, params):
+        for k, v in params.items():
+            setattr(self, k, v)
+        self._set_emissions()
+
     def _log_emission_joint(self, A, B):
         return self.emission_a_.log_prob(A) + self.emission_b_.log_prob(B)
 
-    def _m_step(self, X, W, start_counts, trans_counts, rng, da, log_b=None):
+    def _m_step(self, X, W, start_counts, trans_counts, rng, da, initial=False):
+        """Exact constrained maximiser of the expected complete-data log-likelihood (module
+        docstring). ``initial``: after K-means, empty states are re-seeded at random frames;
+        during EM, states below ``min_occupancy`` keep their emission parameters."""
         N = W.shape[1]
         Nk = W.sum(axis=0)
         dead = Nk < max(self.min_occupancy, 1e-12)
-        if dead.any():
-            # Re-seed collapsed states at the frames the current model explains worst.
-            if log_b is not None:
-                fit = logsumexp(log_b, axis=1)
-                worst = np.argsort(fit)[: int(dead.sum())]
-            else:
-                worst = rng.choice(X.shape[0], size=int(dead.sum()), replace=False)
+        if initial and dead.any():
+            worst = rng.choice(X.shape[0], size=int(dead.sum()), replace=False)
             W = W.copy()
             W[:, dead] = 0.0
             W[worst, np.flatnonzero(dead)] = 1.0
             Nk = W.sum(axis=0)
-            self.n_reseeded_ = getattr(self, "n_reseeded_", 0) + int(dead.sum())
-        means = (W.T @ X) / Nk[:, None]
+            self.n_reseeded_ += int(dead.sum())
+            dead[:] = False
+        live = ~dead
+        Wl = W[:, live]
+        means = (Wl.T @ X) / Nk[live, None]
         Xa, Xb = X[:, :da], X[:, da:]
-        self.means_a_, self.means_b_ = means[:, :da], means[:, da:]
-        self.covars_a_ = self._estimate_covars(Xa, W, self.means_a_)
-        self.covars_b_ = self._estimate_covars(Xb, W, self.means_b_)
-        f = self.transition_floor
-        start = start_counts / max(start_counts.sum(), 1e-300)
-        self.startprob_ = (1 - f) * start + f / N
-        rows = trans_counts.sum(axis=1, keepdims=True)
-        trans = np.where(rows > 0, trans_counts / np.maximum(rows, 1e-300), 1.0 / N)
-        self.transmat_ = (1 - f) * trans + f / N
+        ma, mb = means[:, :da], means[:, da:]
+        ca = self._estimate_covars(Xa, Wl, ma, self.covar_floor_a_)
+        cb = self._estimate_covars(Xb, Wl, mb, self.covar_floor_b_)
+        if dead.any():
+            ma, mb, ca, cb = (self._keep(old, new, live) for old, new in
+                              ((self.means_a_, ma), (self.means_b_, mb),
+                               (self.covars_a_, ca), (self.covars_b_, cb)))
+        self.means_a_, self.means_b_, self.covars_a_, self.covars_b_ = ma, mb, ca, cb
+        eps = float(self.transition_floor) / N
+        self.startprob_ = _floored_distribution(start_counts[None], eps)[0]
+        self.transmat_ = _floored_distribution(trans_counts, eps)
         self._set_emissions()
+
+    @staticmethod
+    def _keep(old, new, live):
+        out = old.copy()
+        out[live] = new
+        return out
 
     def _forward(self, log_b):
         """Scaled forward pass on one sequence: (alpha (T, N) normalised, log c (T,))."""
