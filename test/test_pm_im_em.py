@@ -155,3 +155,55 @@ def test_floored_distribution_is_the_constrained_maximiser():
     for _ in range(500):
         q = eps + (1 - 4 * eps) * rng.dirichlet(np.ones(4))
         assert f(q) <= f(p[0]) + 1e-12
+
+
+# -- the fast EM kernels equal the direct formulas ------------------------------------------
+def _reference_covariances(X, W, means, floor):
+    """The direct formula: 3-operand einsum scatter, D x D eigenvalue clip."""
+    Nk = W.sum(axis=0)
+    S = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
+    S -= np.einsum("nd,ne->nde", means, means)
+    return pm_im._clip_covariance(S, floor)
+
+
+def _reference_log_prob(self, X):
+    if self.covariance_type != "full":
+        return _fast_log_prob(self, X)
+    chol = np.linalg.cholesky(self.covars)
+    D = X.shape[1]
+    U = np.swapaxes(np.linalg.solve(chol, np.broadcast_to(np.eye(D), chol.shape)), 1, 2)
+    Y = np.einsum("td,nde->nte", X, U) - np.einsum("nd,nde->ne", self.means, U)[:, None, :]
+    return self.log_norm[None, :] - 0.5 * np.einsum("nte,nte->tn", Y, Y)
+
+
+_fast_log_prob = pm_im.GaussianEmission.log_prob
+
+
+@pytest.mark.parametrize("n_states,T", [(12, 30), (3, 80)])   # few and many frames per state
+def test_fast_covariances_equal_the_direct_formula(n_states, T):
+    rng = np.random.default_rng(0)
+    D = 7
+    X = rng.normal(size=(T, D)) * rng.uniform(0.1, 2.0, D) + rng.normal(size=D)
+    W = rng.dirichlet(np.full(n_states, 0.05), size=T)          # peaked responsibilities
+    W[:, 0] = 0.0
+    W[3, 0] = 1e-3                                               # one state owns a sliver of a frame
+    means = (W.T @ X) / W.sum(axis=0)[:, None]
+    floor = 0.01 * X.var(axis=0)
+    fast = pm_im._clipped_weighted_covariances(X, W, means, floor)
+    ref = _reference_covariances(X, W, means, floor)
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+def test_fast_em_equals_the_direct_formulas(monkeypatch):
+    data = demos(1, 2, seed=1, T=30, da=6, db=5)["b0"]
+    fast = PathMapHMM(n_states=12, n_iter=8, tol=-1, random_state=0).fit(data)
+    monkeypatch.setattr(pm_im, "_clipped_weighted_covariances", _reference_covariances)
+    monkeypatch.setattr(pm_im.GaussianEmission, "log_prob", _reference_log_prob)
+    ref = PathMapHMM(n_states=12, n_iter=8, tol=-1, random_state=0).fit(data)
+    np.testing.assert_allclose(fast.log_likelihood_, ref.log_likelihood_, rtol=1e-12)
+    for k in ("startprob_", "transmat_", "means_a_", "means_b_", "covars_a_", "covars_b_"):
+        a, b = getattr(fast, k), getattr(ref, k)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(b).max(), err_msg=k)
+    _, B = data[0]
+    np.testing.assert_allclose(fast.emission_b_.log_prob(B), _reference_log_prob(fast.emission_b_, B),
+                               rtol=1e-11)

@@ -45,6 +45,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from scipy.linalg.lapack import dtrtri as _dtrtri
 from scipy.special import logsumexp
 
 from .base import Param, PerBehaviorModel, Stepper, read_array
@@ -125,6 +126,52 @@ def _clip_covariance(S: np.ndarray, floor: np.ndarray) -> np.ndarray:
     return C * rr
 
 
+# A frame whose weighted whitened squared distance to a state is below this adds less than
+# round-off to that state's whitened scatter (whose eigenvalues are clipped at 1): left out.
+_NEGLIGIBLE = 1e-14
+
+
+def _clipped_weighted_covariances(X, W, means, floor):
+    """``_clip_covariance`` of the weighted scatters of X (T, D) with weights W (T, N) around
+    ``means`` (N, D), computed fast: in whitened coordinates, states supported by fewer than D
+    frames (the usual case: a few frames per state) use the eigen-decomposition of their small
+    Gram matrix (K x K, K their frame count) instead of D x D; the others one batched GEMM and
+    a D x D eigen-decomposition. Equal to the direct formula up to round-off."""
+    T, D = X.shape
+    N = W.shape[1]
+    r = np.sqrt(floor)
+    Xw = X / r
+    Mw = means / r
+    Wn = W / W.sum(axis=0)                                   # normalised weights (T, N)
+    sq = np.einsum("td,td->t", Xw, Xw)[:, None] - 2.0 * (Xw @ Mw.T) + np.einsum("nd,nd->n", Mw, Mw)
+    keep = Wn * np.maximum(sq, 0.0) > _NEGLIGIBLE            # (T, N)
+    support = keep.sum(axis=0)
+    out = np.empty((N, D, D))
+    small = np.flatnonzero(support < D)
+    large = np.flatnonzero(support >= D)
+    eye = np.eye(D)
+    if small.size:
+        K = max(int(support[small].max()), 1)
+        # Row k of state g's Z: sqrt(w) (x - mu) of its k-th kept frame; zero rows pad.
+        order = np.argsort(~keep[:, small], axis=0, kind="stable")[:K]          # (K, n_small)
+        valid = np.arange(K)[:, None] < support[small][None, :]
+        wk = np.where(valid, Wn[order, small[None, :]], 0.0)                     # (K, n_small)
+        Z = (Xw[order] - Mw[small][None]) * np.sqrt(wk)[:, :, None]              # (K, n, D)
+        Z = np.ascontiguousarray(Z.transpose(1, 0, 2))                           # (n, K, D)
+        G = Z @ np.swapaxes(Z, 1, 2)                                             # (n, K, K)
+        s, U = np.linalg.eigh(G)
+        coef = np.where(s > 1.0, (s - 1.0) / np.where(s > 1.0, s, 1.0), 0.0)
+        M = np.swapaxes(Z, 1, 2) @ U                                             # (n, D, K)
+        out[small] = eye + (M * coef[:, None, :]) @ np.swapaxes(M, 1, 2)
+    if large.size:
+        Xc = Xw[None] - Mw[large][:, None, :]                                    # (n, T, D)
+        Sw = np.swapaxes(Xc * Wn.T[large][:, :, None], 1, 2) @ Xc                # batched GEMM
+        w, V = np.linalg.eigh(0.5 * (Sw + np.swapaxes(Sw, 1, 2)))
+        out[large] = (V * np.maximum(w, 1.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
+    out = 0.5 * (out + np.swapaxes(out, 1, 2))
+    return out * (r[:, None] * r[None, :])
+
+
 def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
     """Rows p maximising sum_j c_j log p_j subject to p_j >= eps, sum_j p_j = 1 (water-filling:
     p_j = max(c_j / mu, eps)); an all-zero row becomes uniform."""
@@ -160,9 +207,16 @@ class GaussianEmission:
         N, D = self.means.shape
         if covariance_type == "full":
             chol = np.linalg.cholesky(self.covars)                      # (N, D, D) lower
-            eye = np.broadcast_to(np.eye(D), (N, D, D))
-            self.prec_chol = np.swapaxes(np.linalg.solve(chol, eye), 1, 2)  # U_s = L_s^-T
+            inv = np.empty_like(chol)
+            for s in range(N):                                          # L_s^-1 (LAPACK trtri)
+                inv[s], info = _dtrtri(chol[s], lower=1)
+                if info != 0:
+                    raise np.linalg.LinAlgError("singular covariance")
+            self.prec_chol = np.swapaxes(inv, 1, 2)                     # U_s = L_s^-T
             logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+            # For log_prob: one (T, D) x (D, N D) GEMM gives x U_s for every state at once.
+            self._prec_flat = np.ascontiguousarray(self.prec_chol.transpose(1, 0, 2).reshape(D, N * D))
+            self._mean_proj = np.einsum("nd,nde->ne", self.means, self.prec_chol)
         elif covariance_type == "diag":
             self.prec_chol = 1.0 / np.sqrt(self.covars)                 # (N, D)
             logdet = np.log(self.covars).sum(axis=1)
@@ -179,10 +233,11 @@ class GaussianEmission:
 
     def log_prob(self, X: np.ndarray) -> np.ndarray:
         if self.covariance_type == "full":
-            # y_s = (x - mu_s) U_s for all states at once: (N, T, D)
-            Y = np.einsum("td,nde->nte", X, self.prec_chol) - np.einsum(
-                "nd,nde->ne", self.means, self.prec_chol)[:, None, :]
-            quad = np.einsum("nte,nte->tn", Y, Y)
+            # y_s = (x - mu_s) U_s for all states at once: (T, N, D)
+            N, D = self.means.shape
+            Y = (X @ self._prec_flat).reshape(len(X), N, D)
+            Y -= self._mean_proj[None]
+            quad = np.einsum("tne,tne->tn", Y, Y)
         else:
             P = self.prec_chol ** 2
             quad = (X ** 2) @ P.T - 2 * X @ (self.means * P).T + np.sum(self.means ** 2 * P, axis=1)
@@ -302,9 +357,7 @@ class PathMapHMM:
         X (T, D) with weights W (T, N) around ``means`` (N, D) subject to Sigma >= diag(floor)."""
         Nk = W.sum(axis=0)
         if self.covariance_type == "full":
-            S = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
-            S -= np.einsum("nd,ne->nde", means, means)
-            return _clip_covariance(S, floor)
+            return _clipped_weighted_covariances(X, W, means, floor)
         S = (W.T @ (X ** 2)) / Nk[:, None] - means ** 2
         return np.maximum(S, floor[None, :])
 
