@@ -49,6 +49,7 @@ from scipy.linalg.lapack import dtrtri as _dtrtri
 from scipy.special import logsumexp
 
 from .base import Param, PerBehaviorModel, Stepper, read_array
+from .quadratic_emission import QuadraticFormEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
            "select_n_states", "PARAMS"]
@@ -196,8 +197,8 @@ class GaussianEmission:
     """N Gaussians over one agent's vector, with precomputed precision Cholesky factors.
 
     ``means`` (N, D); ``covars`` (N, D, D) for full or (N, D) for diagonal covariance.
-    ``log_prob(X)`` -> (T, N). ``quadratic_form()`` gives the per-frame linear form used by the
-    fast online path: log N_s(x) = c_s + h_s . x + Q_s . vech(x x^T).
+    ``log_prob(X)`` -> (T, N). The online path evaluates the same densities as one GEMV
+    (:class:`~interaction_learning.models.quadratic_emission.QuadraticFormEmission`).
     """
 
     def __init__(self, means: np.ndarray, covars: np.ndarray, covariance_type: str):
@@ -243,30 +244,12 @@ class GaussianEmission:
             quad = (X ** 2) @ P.T - 2 * X @ (self.means * P).T + np.sum(self.means ** 2 * P, axis=1)
         return self.log_norm[None, :] - 0.5 * quad
 
-    def quadratic_form(self):
-        """(const (N,), linear (N, D), quad (N, K)) with K = D(D+1)/2 for full, D for diag, such
-        that log N_s(x) = const_s + linear_s . x + quad_s . feats(x) (see ``features``)."""
-        N, D = self.means.shape
+    @property
+    def precisions(self) -> np.ndarray:
+        """Precision matrices (N, D, D) for full, diagonal precisions (N, D) for diag."""
         if self.covariance_type == "full":
-            prec = np.einsum("nde,nfe->ndf", self.prec_chol, self.prec_chol)  # Lambda_s
-            iu = np.triu_indices(D)
-            # x^T L x = sum_i L_ii x_i^2 + 2 sum_{i<j} L_ij x_i x_j
-            weight = np.where(iu[0] == iu[1], 1.0, 2.0)
-            quad = -0.5 * prec[:, iu[0], iu[1]] * weight
-            linear = np.einsum("nde,ne->nd", prec, self.means)
-            const = self.log_norm - 0.5 * np.einsum("nd,nd->n", linear, self.means)
-        else:
-            P = self.prec_chol ** 2
-            quad = -0.5 * P
-            linear = self.means * P
-            const = self.log_norm - 0.5 * np.sum(self.means ** 2 * P, axis=1)
-        return const, linear, quad
-
-    @staticmethod
-    def feature_index(D: int, covariance_type: str):
-        if covariance_type == "full":
-            return np.triu_indices(D)
-        return (np.arange(D), np.arange(D))
+            return self.prec_chol @ np.swapaxes(self.prec_chol, 1, 2)
+        return self.prec_chol ** 2
 
 
 class PathMapHMM:
@@ -615,11 +598,13 @@ class ForwardFilter:
 
     All behaviours must share the number of states and the agents' dimensions. One ``step(b)``
     evaluates every state's p_B(b | s) of every behaviour with a single matrix-vector product
-    (quadratic-form features of b), then one O(N^2) forward update per behaviour, batched.
-    Preallocated: no per-frame allocation beyond numpy temporaries of size (H, N).
+    (:class:`QuadraticFormEmission`, expanded around the mean state, in ``emission_dtype``:
+    float32 by default, which halves the bytes the memory-bound product streams; the constants,
+    the forward recursion and everything after it stay float64), then one O(N^2) forward update
+    per behaviour, batched. Preallocated: no per-frame allocation beyond small temporaries.
     """
 
-    def __init__(self, models):
+    def __init__(self, models, emission_dtype=np.float32):
         models = list(models)
         if not models:
             raise ValueError("ForwardFilter needs at least one model")
@@ -632,45 +617,53 @@ class ForwardFilter:
                 raise ValueError("all behaviours in one ForwardFilter need the same n_states, "
                                  "opponent dimension and covariance type")
         self.models = models
-        self.n_behaviors, self.n_states = len(models), N
-        forms = [m.emission_b_.quadratic_form() for m in models]
-        self._iu = GaussianEmission.feature_index(db, ctype)
-        const = np.concatenate([f[0] for f in forms])               # (H N,)
-        lin = np.concatenate([f[1] for f in forms])                 # (H N, D)
-        quad = np.concatenate([f[2] for f in forms])                # (H N, K)
-        self._G = np.ascontiguousarray(np.concatenate([lin, quad], axis=1).T)  # (D + K, H N)
-        self._const = const
-        self._feat = np.empty(self._G.shape[0])
-        self._db = db
+        H = len(models)
+        self.n_behaviors, self.n_states = H, N
+        em = [m.emission_b_ for m in models]
+        self.emission = QuadraticFormEmission(
+            np.concatenate([e.means for e in em]), np.concatenate([e.precisions for e in em]),
+            np.concatenate([e.log_norm for e in em]), dtype=emission_dtype)
         self._trans = np.stack([m.transmat_ for m in models])      # (H, N, N)
         self._start = np.stack([m.startprob_ for m in models])     # (H, N)
         self._log_start = np.log(self._start)
         self._log_trans = np.log(self._trans)
-        self.alpha = np.empty((self.n_behaviors, N))
-        self.last_log_increment = np.zeros(self.n_behaviors)
+        # Posterior-mean response: E[a] = alpha mu, E[a^2] = alpha (var + mu^2), per behaviour.
+        self._mean_a = np.stack([m.means_a_ for m in models])                       # (H, N, Da)
+        self._second_a = np.stack([m.emission_a_.variances + m.means_a_ ** 2 for m in models])
+        self.alpha = np.empty((H, N))
+        self._pred = np.empty((H, 1, N))
+        self._emis = np.empty((H, N))
+        self._max = np.empty((H, 1))
+        self._c = np.empty(H)
+        self.last_log_increment = np.zeros(H)
         self.reset()
 
     def reset(self) -> None:
         self.t = 0
 
     def emission_log_prob(self, b: np.ndarray) -> np.ndarray:
-        f = self._feat
-        f[: self._db] = b
-        f[self._db:] = b[self._iu[0]] * b[self._iu[1]]
-        return (self._const + f @ self._G).reshape(self.n_behaviors, self.n_states)
+        """log p_B(b | s) for every behaviour and state, (H, N) (a view of a reused buffer)."""
+        return self.emission(b).reshape(self.n_behaviors, self.n_states)
 
     def step(self, b: np.ndarray) -> np.ndarray:
-        """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,)."""
+        """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,), in a buffer
+        the next step overwrites (``last_log_increment``)."""
         log_b = self.emission_log_prob(b)
-        m = log_b.max(axis=1, keepdims=True)
-        emis = np.exp(log_b - m)
+        m, emis, c = self._max, self._emis, self._c
+        np.max(log_b, axis=1, keepdims=True, out=m)
+        np.subtract(log_b, m, out=emis)
+        np.exp(emis, out=emis)
         if self.t == 0:
-            pred = self._start
+            a = self._pred[:, 0, :]
+            a[:] = self._start
         else:
-            pred = np.matmul(self.alpha[:, None, :], self._trans)[:, 0, :]
-        a = pred * emis
-        c = a.sum(axis=1)
-        inc = np.log(np.maximum(c, 1e-300)) + m[:, 0]
+            np.matmul(self.alpha[:, None, :], self._trans, out=self._pred)
+            a = self._pred[:, 0, :]
+        a *= emis
+        np.sum(a, axis=1, out=c)
+        inc = self.last_log_increment
+        np.log(np.maximum(c, 1e-300), out=inc)
+        inc += m[:, 0]
         bad = ~(c > 1e-300)
         if bad.any():  # underflow: this step in log space for those behaviours
             for h in np.flatnonzero(bad):
@@ -681,12 +674,17 @@ class ForwardFilter:
                 a[h] = np.exp(la - inc[h])
                 c[h] = 1.0
         np.divide(a, c[:, None], out=self.alpha)
-        self.last_log_increment = inc
         self.t += 1
-        return self.last_log_increment
+        return inc
 
     def response(self, h: int, response: str | None = None):
         """Response of behaviour h from its current filtered posterior: (mean (Da,), var (Da,))."""
+        if (response or self.models[h].response) == "mean":
+            w = self.alpha[h]
+            mean = w @ self._mean_a[h]
+            var = w @ self._second_a[h]
+            var -= mean * mean
+            return mean, np.maximum(var, 0.0, out=var)
         mean, var = self.models[h].response_from_posterior(self.alpha[h][None], response)
         return mean[0], var[0]
 
