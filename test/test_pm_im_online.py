@@ -117,7 +117,7 @@ def test_library_predictions_do_not_flip_with_float32(martial_arts, monkeypatch)
     from interaction_learning import library as library_module
     from interaction_learning.library import InteractionLibrary
     train, held = martial_arts
-    lib = InteractionLibrary("pmim", n_states=20, n_iter=15, random_state=0).fit(train)
+    lib = InteractionLibrary("pm_im", n_states=20, n_iter=15, random_state=0).fit(train)
     runs = {}
     original = pm_im.ForwardFilter
     for dtype in (np.float32, np.float64):
