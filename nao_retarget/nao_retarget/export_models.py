@@ -5,6 +5,8 @@ base), nao_fixed.xml (fixed torso), scene.xml (floor and light, includes nao.xml
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import os
 import sys

@@ -4,21 +4,19 @@
 
 Models are trained once on synthetic 54-D agents (~120 frames per behaviour, the paper's
 operating point) and replicated to 1..12 behaviours: latency depends on the sizes, not on the
-parameter values. Timings are wall-clock per frame on one core (BLAS threads pinned to 1),
-median and p99 over the timed frames.
+parameter values. Timings are wall-clock per frame on one core (BLAS threads pinned to 1, see
+interaction_learning.blas_threads; the count measured is printed first), median and p99 over the
+timed frames.
 """
 from __future__ import annotations
+
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import json
 import os
 import sys
 import time
-
-
-def _pin_blas_threads():
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
 
 
 def _percentiles(samples):
@@ -41,7 +39,6 @@ def _time_online(lib, B, repeats):
 
 
 def main(argv=None):
-    _pin_blas_threads()
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer configurations and frames")
@@ -55,7 +52,9 @@ def main(argv=None):
                     help="with --graph: include the retarget node (latency to /nao/joint_commands)")
     ap.add_argument("--no-core", action="store_true", help="skip the learning-core tables")
     args = ap.parse_args(argv)
-    report = {}
+    threads = blas_threads.measured()
+    print(f"Measured with {blas_threads.describe()}", flush=True)
+    report = {"blas_threads": threads}
     if not args.no_core:
         report.update(_core(args))
     if args.graph:

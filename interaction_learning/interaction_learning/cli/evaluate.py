@@ -13,6 +13,8 @@ its trials. All bags are used, held-out ones included.
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import csv
 import json

@@ -8,6 +8,8 @@ held_out in manifest.json (train skips those unless told otherwise).
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import json
 import os

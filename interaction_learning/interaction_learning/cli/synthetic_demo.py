@@ -5,6 +5,8 @@ held-out trials (behaviour recognition and response error); writes the model fil
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import os
 import sys

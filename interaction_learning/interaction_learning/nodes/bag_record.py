@@ -9,6 +9,8 @@ messages untouched with receive timestamps, and writes metadata.yaml when it sto
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import signal
 import sys

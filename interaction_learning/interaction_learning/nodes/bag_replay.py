@@ -10,6 +10,8 @@ through as recorded (serialized CDR), never re-encoded.
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import importlib
 import sys

@@ -82,29 +82,36 @@ def to_stamp(ns: int, cls):
 
 def run_node(factory, args=None, executor_factory=None) -> int:
     """`ros2 run` entry: init, build the node (a ValueError/RuntimeError from the constructor is
-    one clear error line and exit code 1, not a traceback), spin until Ctrl-C."""
+    one clear error line and exit code 1, not a traceback), spin until Ctrl-C. ``factory`` may
+    return one node or a list of nodes (a single-process pipeline): all of them spin on one
+    single-threaded executor (one thread per process, no wait-set contention)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from .. import blas_threads
     if args is None:
         args = sys.argv
     if any(a in ("-h", "--help") for a in args[1:]) and "--ros-args" not in args:
         print(sys.modules[factory.__module__].__doc__ or factory.__doc__ or "")
         return 0
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
         try:
-            node = factory()
+            made = factory()
+            nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         except (ValueError, RuntimeError, OSError) as exc:
             rclpy.logging.get_logger(getattr(factory, "node_name", "node")).fatal(str(exc))
             return 1
+        nodes[0].get_logger().info(f"math libraries: {blas_threads.describe()}")
         executor = executor_factory() if executor_factory else SingleThreadedExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -17,6 +17,8 @@ a NOT_TRACKED posture the model state is reset and nothing is published until tr
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import sys
 import threading
 from collections import deque

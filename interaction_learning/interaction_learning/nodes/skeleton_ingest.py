@@ -14,6 +14,8 @@ resumes with the next good frame.
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import sys
 from collections import Counter
 

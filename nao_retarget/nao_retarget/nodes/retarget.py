@@ -18,6 +18,8 @@ with a throttled warning. No responses for `timeout` seconds: the robot moves sm
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import sys
 import time
 

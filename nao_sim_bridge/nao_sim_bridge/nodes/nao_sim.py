@@ -21,6 +21,8 @@ is commanded. Render headless with MUJOCO_GL=egl.
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import os
 import sys
 import time
