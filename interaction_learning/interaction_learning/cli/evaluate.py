@@ -23,6 +23,8 @@ them); ``--csv`` one row per method and behaviour (and "all"), as the printed ta
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import csv
 import json

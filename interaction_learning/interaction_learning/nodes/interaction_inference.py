@@ -22,6 +22,8 @@ diagnostics turn ERROR).
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import sys
 import threading
 from collections import deque
