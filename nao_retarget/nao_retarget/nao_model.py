@@ -276,7 +276,7 @@ def _urdf_geom(kind, p):
 
 
 def mjcf(version="V6", floating=True, torso_height=None) -> str:
-    """The MJCF (MuJoCo Menagerie conventions: default classes, visual/collision classes, named
+    """The MJCF (MuJoCo Menagerie conventions: default classes, shell/collision classes, named
     position actuators, hip coupling as an equality, IMU and sole sites, home keyframe).
 
     ``floating``: a free joint on the torso standing on the floor (include it from scene.xml);
@@ -297,7 +297,10 @@ def mjcf(version="V6", floating=True, torso_height=None) -> str:
              '    <default class="nao">',
              '      <joint damping="0.4" armature="0.01" frictionloss="0.02"/>',
              '      <position kp="18" dampratio="1" inheritrange="1"/>',
-             '      <default class="visual"><geom contype="0" conaffinity="0" group="2" rgba="0.9 0.9 0.92 1"/></default>',
+             # Shells (every link but the feet) collide with the floor only (contype 2 against the
+             # floor's conaffinity 3), never with each other or the feet: a fall shows as a
+             # shell-floor contact and the robot cannot sink through the floor.
+             '      <default class="shell"><geom contype="2" conaffinity="0" group="2" condim="3" friction="0.9 0.01 0.001" rgba="0.9 0.9 0.92 1"/></default>',
              '      <default class="collision"><geom contype="1" conaffinity="1" group="3" condim="3" friction="0.9 0.01 0.001" rgba="0.3 0.3 0.35 1"/></default>',
              '      <site group="4" size="0.005"/>',
              '    </default>',
@@ -322,7 +325,7 @@ def mjcf(version="V6", floating=True, torso_height=None) -> str:
             lines.append(f'{ind}  <joint name="{joint.name}" axis="{_f(joint.axis)}" '
                          f'range="{joint.lower:.9g} {joint.upper:.9g}" actuatorfrcrange="{-joint.effort:.9g} {joint.effort:.9g}"/>')
         for kind, p in link.geoms:
-            cls = "collision" if kind == "foot" else "visual"
+            cls = "collision" if kind == "foot" else "shell"
             lines.append(f"{ind}  " + _mjcf_geom(kind, p, cls, link_name))
         for name, xyz in frames_by_link.get(link_name, []):
             lines.append(f'{ind}  <site name="{name}" pos="{_f(xyz)}"/>')
@@ -391,7 +394,7 @@ def scene_xml(robot_file="nao.xml") -> str:
   </asset>
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1" directional="true"/>
-    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="1" conaffinity="1"/>
+    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="1" conaffinity="3"/>
   </worldbody>
 </mujoco>
 """

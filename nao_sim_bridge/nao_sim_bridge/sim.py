@@ -4,6 +4,15 @@
 ``NaoSim`` loads the scene (floating base on the floor, or a fixed torso), holds position
 commands for the actuated joints, steps the physics at a fixed timestep, reports joint states,
 resets to the ``home`` keyframe and renders offscreen (``MUJOCO_GL=egl`` on a headless machine).
+
+Servo inputs: a new command either steps the setpoint or ramps it over a given time with the
+matching velocity feed-forward (``set_command(..., duration=...)``). Stabilising controller
+(``gravity_compensation``, default on): the position servos also get a
+gravity feed-forward on the head and arm joints, the torque that holds each joint's subtree
+against gravity (its row of MuJoCo's bias force; exact for these chains whatever the feet do,
+since no contact acts on them). It is added as a setpoint offset ff/kp, so the actuator's force
+range (NAO's effort limits) still bounds the total. The legs are plain PD: their load depends on
+how the weight splits between the feet. No force acts on the torso or feet other than physics.
 """
 from __future__ import annotations
 
@@ -47,7 +56,7 @@ class CommandReport:
 
 class NaoSim:
     def __init__(self, floating: bool = True, timestep: float = 0.002, version: str = "V6",
-                 model_dir: str | None = None):
+                 model_dir: str | None = None, gravity_compensation: bool = True):
         self._tmp = None
         if model_dir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="nao_mjcf_")
@@ -69,6 +78,12 @@ class NaoSim:
                           for n in self.actuated}
         self.ctrl_lo = self.model.actuator_ctrlrange[:, 0].copy()
         self.ctrl_hi = self.model.actuator_ctrlrange[:, 1].copy()
+        self.gravity_compensation = bool(gravity_compensation)
+        upper = [n for n in self.actuated if not any(p in n for p in ("Hip", "Knee", "Ankle"))]
+        self._ff_act = np.array([self.act_index[n] for n in upper])
+        self._ff_dof = np.array([self.qvel_adr[self.joint_names.index(n)] for n in upper])
+        self._kp = self.model.actuator_gainprm[:, 0].copy()
+        self._kv = -self.model.actuator_biasprm[:, 2].copy()
         self._renderer = None
         self.reset()
 
@@ -76,6 +91,9 @@ class NaoSim:
         key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
         mujoco.mj_resetDataKeyframe(self.model, self.data, key)
         mujoco.mj_forward(self.model, self.data)
+        self.command = self.data.ctrl.copy()       # the setpoint being moved to
+        self._from = self.command.copy()           # ... from this one
+        self._t0 = self._t1 = self.time            # ... over this (simulated) time window
         self._warnings0 = self.warning_count()
 
     @property
@@ -85,11 +103,26 @@ class NaoSim:
     def warning_count(self) -> int:
         return int(sum(w.number for w in self.data.warning))
 
-    def set_command(self, names, positions) -> CommandReport:
+    def setpoint(self, t=None) -> np.ndarray:
+        """The servos' position setpoints (nu,) at simulated time ``t`` (default now)."""
+        t = self.time if t is None else t
+        if self._t1 <= self._t0:
+            return self.command.copy()
+        s = min(max((t - self._t0) / (self._t1 - self._t0), 0.0), 1.0)
+        return self._from + s * (self.command - self._from)
+
+    def set_command(self, names, positions, duration: float = 0.0) -> CommandReport:
         """Position commands by joint name. Unknown names and non-finite values are rejected;
         out-of-range values are clamped; a follower of a coupled pair (RHipYawPitch) is
-        accepted only as its leader's value (the equality constraint moves it)."""
+        accepted only as its leader's value (the equality constraint moves it).
+
+        ``duration`` [s] > 0: the setpoint moves linearly from where it is to the command over
+        that time, with the matching velocity feed-forward (as NAO's motor boards interpolate
+        between commands); 0: a step."""
         rep = CommandReport()
+        self._from = self.setpoint()
+        d = float(duration) if math.isfinite(duration) and duration > 0 else 0.0
+        self._t0, self._t1 = self.time, self.time + d
         for name, value in zip(names, positions):
             v = float(value)
             if name in nm.COUPLED:
@@ -104,12 +137,32 @@ class NaoSim:
             c = min(max(v, self.ctrl_lo[idx]), self.ctrl_hi[idx])
             if c != v:
                 rep.clamped.append(name)
-            self.data.ctrl[idx] = c
+            self.command[idx] = c
             rep.accepted.append(name)
+        if d == 0.0:
+            self._from = self.command.copy()
+        self.data.ctrl[:] = self.setpoint()
         return rep
 
-    def step(self, n: int = 1) -> None:
-        mujoco.mj_step(self.model, self.data, nstep=int(n)) if n > 0 else None
+    def step(self, n: int = 1, ff_period: int = 5) -> None:
+        """``n`` physics steps. The servo inputs (setpoint, its velocity, the gravity
+        feed-forward) are refreshed every ``ff_period`` steps, each added to the position
+        setpoint as an offset (ff / kp) so the actuators' force limits bound the total."""
+        n = int(n)
+        dt = self.model.opt.timestep
+        while n > 0:
+            k = min(n, ff_period)
+            t = self.time + 0.5 * k * dt
+            ctrl = self.setpoint(t)
+            if self._t0 < t < self._t1:
+                vel = (self.command - self._from) / (self._t1 - self._t0)
+                ctrl += self._kv * vel / self._kp
+            if self.gravity_compensation:
+                ctrl[self._ff_act] += self.data.qfrc_bias[self._ff_dof] / self._kp[self._ff_act]
+            np.clip(ctrl, self.ctrl_lo, self.ctrl_hi, out=ctrl)
+            self.data.ctrl[:] = ctrl
+            mujoco.mj_step(self.model, self.data, nstep=k)
+            n -= k
 
     def joint_state(self):
         """(positions, velocities, efforts) of all joints in JOINT_NAMES order; effort is the

@@ -1,0 +1,436 @@
+"""Balance-aware retargeting for a free-standing NAO (Pinocchio, floating base, one QP per iterate).
+
+The fixed-torso IK (:mod:`.ik`) matches the human's extremities in the torso frame. A NAO that
+stands on its own feet must also keep them on the floor and keep its centre of mass (CoM) over
+the support polygon. :class:`BalanceIK` solves, per frame, a few Gauss-Newton iterates of the
+quadratic programme (variables: the 23 independent joints and the 6-D floating base, RHipYawPitch
+tied to LHipYawPitch as in :mod:`.ik`)
+
+    min  sum_k w_k |J_k dx - e_k|^2 + lambda |dx|^2
+    s.t. J_foot dx = e_foot                    each planted foot: 6-D, world frame (flat, no slip)
+         a_i . (c + J_com dx)_xy <= b_i - m    CoM inside the support polygon shrunk by m
+         max(lower, q_prev - vel dt) <= q + dx <= min(upper, q_prev + vel dt)   limits, velocity
+
+solved with DAQP (a dense active-set QP solver), warm started from the previous frame. Soft
+tasks k: both hands (position) and the head (position, and gaze orientation) at the human's
+scaled targets, the torso's height (the pelvis goes down when the human's pelvis goes down, e.g.
+kneeling) and its tilt (the human pelvis's, heading removed), and a weak posture term.
+
+Frames. The world is the floor (z up) with NAO starting at the rest posture above its origin,
+as the simulator's home keyframe; feet are planted where they stand at :meth:`BalanceIK.reset`.
+The human targets of :class:`.correspondence.HumanToNao` are relative to the pelvis (NAO's
+torso); here they are placed at the torso's *desired* height and tilt and its *actual*
+horizontal position (balance moves the torso sideways, the arms follow it), so the hand error
+counts what balance costs the hands (a torso that cannot crouch as deep lifts the hands too).
+
+The paper (IV-D) retargets with IK on the extremities and a fixed robot torso; balance is our
+addition. A human's kneel (one knee on the floor) becomes a squat with both feet flat: NAO's
+feet stay planted unless the human lifts a foot on purpose (:func:`lifted_foot`, e.g. a kick),
+then the CoM is first moved over the stance foot, the foot lifts and follows the human, and is
+put back down at its old place before double support resumes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+import pinocchio as pin
+
+from interaction_learning import skeleton as sk
+
+from . import nao_model as nm
+from .correspondence import HUMAN_TO_NAO_AXES
+
+__all__ = ["BalanceIK", "BalanceResult", "SupportPolygon", "sole_corners", "pelvis_rotation",
+           "torso_height_target", "lifted_foot", "FOOT_FRAMES", "HAND_FRAMES"]
+
+FOOT_FRAMES = {"left_foot": "l_sole", "right_foot": "r_sole"}
+HAND_FRAMES = {"left_hand": "l_gripper", "right_hand": "r_gripper"}
+_ANKLE_LINK = {"left_foot": "l_ankle", "right_foot": "r_ankle"}
+_SOLE_Z = nm.FRAMES["l_sole"][1][2]            # ankle -> sole (m), negative
+_HIP_Z = -0.085                                # torso -> hip line [facts 2]
+_LEG = 0.100 + 0.1029                          # thigh + tibia [facts 2]
+_HIPS = sk.JOINTS.index("Hips")
+
+
+def sole_corners(side: str) -> np.ndarray:
+    """(4, 2) corners (x, y) of a foot's sole rectangle in its sole frame, from the foot box of
+    :mod:`.nao_model` (B-Human's outline)."""
+    kind, p = next(g for g in nm.LINKS[_ANKLE_LINK[side]].geoms if g[0] == "foot")
+    (x, y, _), (hx, hy, _) = p["pos"], p["half"]
+    return np.array([[x - hx, y - hy], [x + hx, y - hy], [x + hx, y + hy], [x - hx, y + hy]])
+
+
+class SupportPolygon:
+    """Convex hull of the planted soles' corners (world x, y) as half-planes ``A c <= b``.
+    ``margin(c)``: distance from c to the nearest edge, positive inside, negative outside."""
+
+    def __init__(self, points):
+        pts = np.unique(np.round(np.asarray(points, dtype=float), 12), axis=0)
+        self.vertices = _hull(pts)
+        d = np.roll(self.vertices, -1, axis=0) - self.vertices
+        n = np.stack([d[:, 1], -d[:, 0]], axis=1)            # outward normals of a CCW hull
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        self.A = n
+        self.b = np.einsum("ij,ij->i", n, self.vertices)
+
+    def margin(self, c) -> float:
+        c = np.asarray(c, dtype=float)[:2]
+        return float(np.min(self.b - self.A @ c))
+
+    def inradius(self) -> float:
+        """Largest margin any point can have (the Chebyshev radius, by a small LP on the edges)."""
+        best = 0.0
+        # The Chebyshev centre of a polygon this small is well approximated on a grid of the
+        # bounding box; exact enough for choosing a feasible margin.
+        lo, hi = self.vertices.min(0), self.vertices.max(0)
+        g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 41), np.linspace(lo[1], hi[1], 41)), -1).reshape(-1, 2)
+        best = float(np.max(np.min(self.b[None] - g @ self.A.T, axis=1)))
+        return best
+
+
+def _hull(pts):
+    """Andrew's monotone chain, counter-clockwise, no repeated end point."""
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+
+    def half(points):
+        out = []
+        for p in points:
+            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def pelvis_rotation(angles) -> np.ndarray:
+    """The human pelvis's orientation in NAO's world axes with its heading removed: the tilt the
+    robot's torso should copy (3, 3). ``angles``: 54 canonical angles."""
+    R = sk.angles_to_rotations(np.asarray(angles, dtype=np.float64).reshape(1, -1))[0][_HIPS]
+    P = HUMAN_TO_NAO_AXES
+    Rn = P @ R @ P.T
+    yaw = np.arctan2(Rn[1, 0], Rn[0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ Rn
+
+
+def torso_height_target(targets, rotation, standing_height) -> float:
+    """NAO's torso height above the floor for the human's posture: NAO's standing height minus
+    the human's (scaled) pelvis drop, i.e. how much shorter than a straight leg the longer of the
+    two hip-to-ankle verticals is (both from the scaled torso-frame foot targets)."""
+    drops = [-(rotation @ targets[k][0])[2] for k in FOOT_FRAMES if k in targets]
+    if not drops:
+        return standing_height
+    full = -_HIP_Z + _LEG
+    return standing_height - max(0.0, full - max(drops))
+
+
+def lifted_foot(targets, rotation, lift_height=0.025, straight=0.85):
+    """The foot the human lifts on purpose (e.g. a kick), or None: one ankle is at least
+    ``lift_height`` (m, NAO scale) above the other while the stance leg is nearly straight
+    (vertical hip-to-ankle at least ``straight`` x the leg). A kneel (stance leg bent, pelvis
+    low) therefore keeps both feet down."""
+    if not all(k in targets for k in FOOT_FRAMES):
+        return None
+    z = {k: (rotation @ targets[k][0])[2] for k in FOOT_FRAMES}
+    low, high = sorted(FOOT_FRAMES, key=lambda k: z[k])
+    if z[high] - z[low] < lift_height:
+        return None
+    if -z[low] + _HIP_Z < straight * _LEG:
+        return None
+    return high
+
+
+@dataclass
+class BalanceResult:
+    q: np.ndarray                 # (24,) joint angles, nao_model.JOINT_NAMES order
+    base: np.ndarray              # (7,) torso placement in the world: xyz + quaternion (x, y, z, w)
+    com: np.ndarray               # (3,) world
+    support_margin: float         # m, CoM to the nearest edge of the support polygon (> 0 inside)
+    hand_errors: dict             # hand -> m, world-frame distance to its placed target
+    position_residuals: dict      # every target -> m (hands, head; swing foot)
+    foot_errors: dict             # planted foot -> (position m, orientation rad) from its plant
+    support: tuple                # planted feet
+    torso_height: float           # m, achieved; the target is ``torso_height_target``
+    torso_height_target: float
+    iterations: int
+    success: bool                 # every QP solved with the constraints met
+
+
+class BalanceIK:
+    """Floating-base IK keeping NAO balanced (see the module docstring).
+
+    ``com_margin`` [m]: how far inside the support polygon the CoM stays (capped to 80 % of the
+    polygon's inradius, so a single foot stays feasible); ``weights``: task weights (keys
+    ``hand``, ``head``, ``head_orientation``, ``torso_height``, ``torso_tilt``, ``torso_xy``,
+    ``swing_foot``, ``posture``, ``com_shift``); ``damping`` lambda; ``max_iterations`` QPs per frame; ``velocity_scale``: the
+    fraction of NAO's joint velocity limits a frame may use (as the safety filter);
+    ``allow_foot_lift``: a foot may lift when the human lifts one on purpose."""
+
+    DEFAULT_WEIGHTS = {"hand": 1.0, "head": 0.2, "head_orientation": 0.05, "torso_height": 10.0,
+                       "torso_tilt": 2.0, "torso_xy": 0.5, "swing_foot": 1.0, "posture": 2e-3,
+                       "com_shift": 50.0}
+
+    def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=3,
+                 velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01):
+        if not (0 <= com_margin < 0.1 and np.isfinite(com_margin)):
+            raise ValueError(f"com_margin must be in [0, 0.1) m, got {com_margin!r}")
+        if not 0 < velocity_scale <= 1:
+            raise ValueError(f"velocity_scale must be in (0, 1], got {velocity_scale!r}")
+        self.weights = dict(self.DEFAULT_WEIGHTS)
+        for k, v in (weights or {}).items():
+            if k not in self.DEFAULT_WEIGHTS or not (v >= 0 and np.isfinite(v)):
+                raise ValueError(f"bad balance weight {k}={v!r} (known: {list(self.DEFAULT_WEIGHTS)})")
+            self.weights[k] = float(v)
+        self.com_margin, self.damping = float(com_margin), float(damping)
+        self.max_iterations, self.velocity_scale = int(max_iterations), float(velocity_scale)
+        self.allow_foot_lift, self.lift_height = bool(allow_foot_lift), float(lift_height)
+        self.model = pin.buildModelFromXML(nm.urdf(), pin.JointModelFreeFlyer())
+        self.data = self.model.createData()
+        model = self.model
+        self.q_index = np.array([model.joints[model.getJointId(n)].idx_q for n in nm.JOINT_NAMES])
+        v_index = np.array([model.joints[model.getJointId(n)].idx_v for n in nm.JOINT_NAMES])
+        self.variables = list(nm.ACTUATED_JOINTS)
+        nj = len(self.variables)
+        self.n = nj + 6
+        S = np.zeros((model.nv, self.n))            # Pinocchio velocity <- [joints, base]
+        for i, name in enumerate(nm.JOINT_NAMES):
+            S[v_index[i], self.variables.index(nm.COUPLED.get(name, name))] = 1.0
+        S[:6, nj:] = np.eye(6)
+        self.S = S
+        self._var_q = np.array([self.q_index[nm.JOINT_NAMES.index(n)] for n in self.variables])
+        self._full_of_var = np.array([self.variables.index(nm.COUPLED.get(n, n)) for n in nm.JOINT_NAMES])
+        lo, hi, vel = nm.limits(self.variables)
+        # Limits shrunk like the safety filter's, so it never has to clamp what this solves.
+        self.lower, self.upper = lo + limit_margin, hi - limit_margin
+        self.velocity = vel * self.velocity_scale
+        self.fid = {k: model.getFrameId(f) for k, f in {**FOOT_FRAMES, **HAND_FRAMES, "head": "gaze"}.items()}
+        self.rest = np.array([nm.REST_POSTURE[n] for n in self.variables])
+        self._legs = np.array([i for i, n in enumerate(self.variables) if any(
+            p in n for p in ("Hip", "Knee", "Ankle"))])
+        self._post_J = np.zeros((len(self._legs), self.n))
+        self._post_J[np.arange(len(self._legs)), self._legs] = 1.0
+        self._eye = np.eye(self.n)
+        self.reset()
+
+    # -- state --------------------------------------------------------------------------------
+    def reset(self, q=None):
+        """Stand at joint angles ``q`` (24,; default the rest posture) with the torso upright
+        over the world origin and both soles flat on the floor; plant both feet there."""
+        qj = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES]) if q is None else np.asarray(q, float)
+        qp = pin.neutral(self.model)
+        qp[self.q_index] = qj
+        pin.framesForwardKinematics(self.model, self.data, qp)
+        soles = [self.data.oMf[self.fid[k]].translation for k in FOOT_FRAMES]
+        qp[2] = -min(s[2] for s in soles)
+        self.qp = qp
+        pin.framesForwardKinematics(self.model, self.data, qp)
+        self.planted = {k: self.data.oMf[self.fid[k]].copy() for k in FOOT_FRAMES}
+        self.home = {k: M.copy() for k, M in self.planted.items()}
+        self.standing_height = float(qp[2])
+        self.phase, self.swing = "double", None
+        self._update_polygon()
+        return self
+
+    def _update_polygon(self):
+        pts = [ (M.rotation[:2, :2] @ sole_corners(k).T).T + M.translation[:2] for k, M in self.planted.items()]
+        self.polygon = SupportPolygon(np.vstack(pts))
+        self._centre = np.mean([M.translation[:2] for M in self.planted.values()], axis=0)
+        self._margin = min(self.com_margin, 0.8 * self.polygon.inradius())
+
+    @property
+    def joints(self) -> np.ndarray:
+        return self.qp[self.q_index].copy()
+
+    def com(self, qp=None) -> np.ndarray:
+        return pin.centerOfMass(self.model, self.data, self.qp if qp is None else qp).copy()
+
+    def placements(self, qp=None) -> dict:
+        """World placements (pos, R) of the feet, hands, head and torso for a full Pinocchio q."""
+        qp = self.qp if qp is None else qp
+        pin.framesForwardKinematics(self.model, self.data, qp)
+        out = {k: (self.data.oMf[f].translation.copy(), self.data.oMf[f].rotation.copy())
+               for k, f in self.fid.items()}
+        out["torso"] = (self.data.oMi[1].translation.copy(), self.data.oMi[1].rotation.copy())
+        return out
+
+    def full_q(self, joints, base) -> np.ndarray:
+        """Pinocchio configuration from joint angles (24,) and a base placement (7,)."""
+        qp = pin.neutral(self.model)
+        qp[:7] = base
+        qp[self.q_index] = joints
+        return qp
+
+    # -- targets --------------------------------------------------------------------------------
+    def place(self, targets, rotation, torso_xy, height):
+        """Torso-frame targets -> world: at the torso's desired height and tilt, its actual x, y."""
+        origin = np.array([torso_xy[0], torso_xy[1], height])
+        return {k: (origin + rotation @ p, None if R is None else rotation @ R) for k, (p, R) in targets.items()}
+
+    def hand_errors(self, targets, rotation, qp) -> dict:
+        """World-frame hand errors (m) of configuration ``qp`` against torso-frame ``targets``."""
+        pl = self.placements(qp)
+        h = torso_height_target(targets, rotation, self.standing_height)
+        w = self.place(targets, rotation, pl["torso"][0][:2], h)
+        return {k: float(np.linalg.norm(w[k][0] - pl[k][0])) for k in HAND_FRAMES if k in targets}
+
+    # -- solve ----------------------------------------------------------------------------------
+    def step(self, targets: dict, dt: float, rotation=None) -> BalanceResult:
+        """One frame. ``targets``: :meth:`HumanToNao.targets` (torso frame); ``dt`` [s] since
+        the previous frame (velocity limits); ``rotation``: the human pelvis tilt
+        (:func:`pelvis_rotation`), default upright."""
+        R_des = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+        h_des = float(np.clip(torso_height_target(targets, R_des, self.standing_height),
+                              0.15, self.standing_height + 0.01))
+        self._phase_update(targets, R_des)
+        dt = float(dt) if dt > 0 and np.isfinite(dt) else 0.1
+        v_prev = self.qp[self._var_q]
+        lo = np.maximum(self.lower, v_prev - self.velocity * dt)
+        hi = np.minimum(self.upper, v_prev + self.velocity * dt)
+        ok = True
+        it = 0
+        for it in range(1, self.max_iterations + 1):
+            dx, solved = self._qp(targets, R_des, h_des, lo, hi)
+            ok = ok and solved
+            self.qp = pin.integrate(self.model, self.qp, self.S @ dx)
+            if np.max(np.abs(dx)) < 1e-5:
+                break
+        # Exact planting (no drift of the linearisation): nothing to do, the equality is re-solved
+        # from the current error every iterate, so residuals stay at the solver's tolerance.
+        return self._result(targets, R_des, h_des, it, ok)
+
+    def _phase_update(self, targets, R):
+        """Double support unless the human lifts a foot on purpose (see the module docstring)."""
+        if not self.allow_foot_lift:
+            return
+        lifted = lifted_foot(targets, R, self.lift_height)
+        if self.phase == "double" and lifted is not None:
+            self.phase, self.swing = "shift", lifted
+            stance = [k for k in FOOT_FRAMES if k != lifted]
+            M = self.planted[stance[0]]
+            self._stance_polygon = SupportPolygon((M.rotation[:2, :2] @ sole_corners(stance[0]).T).T
+                                                  + M.translation[:2])
+        elif self.phase == "shift":
+            if lifted != self.swing:
+                self.phase, self.swing = "double", None
+            elif self._stance_polygon.margin(self.com()) >= min(self.com_margin, 0.8 * self._stance_polygon.inradius()) - 1e-3:
+                self.phase = "single"
+                del self.planted[self.swing]
+                self.polygon, self._margin = self._stance_polygon, min(self.com_margin, 0.8 * self._stance_polygon.inradius())
+        elif self.phase == "single" and lifted != self.swing:
+            self.phase = "land"
+        elif self.phase == "land":
+            pl = self.placements()[self.swing]
+            home = self.home[self.swing]
+            if np.linalg.norm(pl[0] - home.translation) < 0.004 and \
+                    np.linalg.norm(pin.log3(pl[1].T @ home.rotation)) < 0.05:
+                self.planted[self.swing] = home.copy()
+                self.phase, self.swing = "double", None
+                self._update_polygon()
+
+    def _qp(self, targets, R_des, h_des, lo, hi):
+        model, data, S, qp = self.model, self.data, self.S, self.qp
+        pin.computeJointJacobians(model, data, qp)
+        pin.updateFramePlacements(model, data)
+        c = pin.centerOfMass(model, data, qp)
+        Jc = pin.jacobianCenterOfMass(model, data, qp, False) @ S
+        J_t = pin.getJointJacobian(model, data, 1, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ S
+        p_t, R_t = data.oMi[1].translation, data.oMi[1].rotation
+        w = self.weights
+        rows_J, rows_e, rows_w = [], [], []
+
+        def add(J, e, weight):
+            rows_J.append(J)
+            rows_e.append(e)
+            rows_w.append(np.full(len(e), weight))
+
+        origin = np.array([p_t[0], p_t[1], h_des])
+        for k in ("left_hand", "right_hand", "head"):
+            if k not in targets:
+                continue
+            pos, rot = targets[k]
+            J = pin.getFrameJacobian(model, data, self.fid[k], pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ S
+            M = data.oMf[self.fid[k]]
+            Jp = J[:3].copy()
+            Jp[:2] -= J_t[:2, :]          # the target moves with the torso horizontally
+            add(Jp, origin + R_des @ pos - M.translation, w["head" if k == "head" else "hand"])
+            if k == "head" and rot is not None and w["head_orientation"] > 0:
+                add(J[3:], pin.log3(R_des @ rot @ M.rotation.T), w["head_orientation"])
+        add(J_t[2:3], np.array([h_des - p_t[2]]), w["torso_height"])
+        add(J_t[:2], self._centre - p_t[:2], w["torso_xy"])     # weakly over the feet
+        add(J_t[3:], pin.log3(R_des @ R_t.T), w["torso_tilt"])
+        # Weak posture term on the legs only (their redundancy: knee forward, hips back); on the
+        # arms it would pull the hands off their targets.
+        add(self._post_J, (self.rest - qp[self._var_q])[self._legs], w["posture"])
+        if self.phase in ("single", "land") and self.swing is not None:
+            J = pin.getFrameJacobian(model, data, self.fid[self.swing], pin.ReferenceFrame.LOCAL) @ S
+            M = data.oMf[self.fid[self.swing]]
+            if self.phase == "single" and self.swing in targets:
+                # The human's foot, placed like the hands, never below the floor, sole flat.
+                goal = origin + R_des @ (targets[self.swing][0] + np.array([0, 0, _SOLE_Z]))
+                goal[2] = max(goal[2], 0.01)
+                goal = pin.SE3(self.home[self.swing].rotation, goal)
+            else:
+                goal = self.home[self.swing]
+            add(J, pin.log6(M.actInv(goal)).vector, w["swing_foot"])
+        if self.phase == "shift":
+            # Bring the CoM over the stance foot before lifting (a strong soft task).
+            P = self._stance_polygon
+            goal = P.vertices.mean(0)
+            add(Jc[:2], goal - c[:2], w["com_shift"])
+        Jall = np.vstack(rows_J)
+        JW = Jall.T * np.concatenate(rows_w)
+        H = JW @ Jall + self.damping * self._eye
+        f = -(JW @ np.concatenate(rows_e))
+        # Constraints: planted feet (equalities), CoM in the shrunk polygon (inequalities).
+        rows, up, low, sense = [], [], [], []
+        for k, M_goal in self.planted.items():
+            J = pin.getFrameJacobian(model, data, self.fid[k], pin.ReferenceFrame.LOCAL) @ S
+            e = pin.log6(data.oMf[self.fid[k]].actInv(M_goal)).vector
+            rows.append(J)
+            up.append(e)
+            low.append(e)
+            sense.append(np.full(6, 5, dtype=np.int32))
+        Pg = self.polygon
+        A_c = Pg.A @ Jc[:2]
+        b_c = Pg.b - self._margin - Pg.A @ c[:2]
+        rows.append(A_c)
+        up.append(b_c)
+        low.append(np.full(len(b_c), -1e30))
+        sense.append(np.zeros(len(b_c), dtype=np.int32))
+        A = np.vstack(rows)
+        nj = len(self.variables)
+        v = qp[self._var_q]
+        bu = np.concatenate([hi - v, np.concatenate(up)])
+        bl = np.concatenate([lo - v, np.concatenate(low)])
+        sn = np.concatenate([np.zeros(nj, dtype=np.int32), np.concatenate(sense)])
+        x, _, flag, info = daqp.solve(H, f, A, bu, bl, sn)
+        self.last_qp_iterations = info["iterations"]
+        if flag == 1:
+            return np.asarray(x), True
+        # Infeasible (e.g. the CoM was pushed out by a phase change): the CoM bounds become soft.
+        sn[nj + sum(len(u) for u in up[:-1]):] = 8
+        x, _, flag, _ = daqp.solve(H, f, A, bu, bl, sn)
+        if flag == 1:
+            return np.asarray(x), False
+        return np.zeros(self.n), False
+
+    def _result(self, targets, R_des, h_des, it, ok):
+        qp = self.qp
+        pl = self.placements(qp)
+        c = self.com(qp)
+        origin = np.array([pl["torso"][0][0], pl["torso"][0][1], h_des])
+        res = {}
+        for k in ("left_hand", "right_hand", "head"):
+            if k in targets:
+                res[k] = float(np.linalg.norm(origin + R_des @ targets[k][0] - pl[k][0]))
+        feet = {k: (float(np.linalg.norm(pl[k][0] - M.translation)),
+                    float(np.linalg.norm(pin.log3(pl[k][1].T @ M.rotation)))) for k, M in self.planted.items()}
+        q = qp[self.q_index].copy()
+        return BalanceResult(q=q, base=qp[:7].copy(), com=c, support_margin=self.polygon.margin(c),
+                             hand_errors={k: res[k] for k in HAND_FRAMES if k in res},
+                             position_residuals=res, foot_errors=feet, support=tuple(self.planted),
+                             torso_height=float(pl["torso"][0][2]), torso_height_target=h_des,
+                             iterations=it, success=bool(ok))
