@@ -12,6 +12,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>nao_retarget</exec_depend>
   <exec_depend>interaction_learning</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -126,9 +126,12 @@ def main(argv=None):
 
     # -- 1. train --------------------------------------------------------------------------
     if args.quick:
-        train_sets = [os.path.join(BAGS, "high_five"), os.path.join(BAGS, "handover")]
-        replay = [("high_five", "high_five/high_five_03"), ("handover", "handover/handover_03")]
-        states, task = "12", "high_five + handover"
+        # A kneeling defence too: the free-standing NAO squats with both feet planted.
+        train_sets = [os.path.join(BAGS, "high_five"), os.path.join(BAGS, "handover")] + [
+            os.path.join(BAGS, "martial_arts", f"kick_left_low_{k:02d}") for k in range(3)]
+        replay = [("high_five", "high_five/high_five_03"), ("handover", "handover/handover_03"),
+                  ("kick_left_low", "martial_arts/kick_left_low_03")]
+        states, task = "12", "high_five + handover + kick_left_low"
     else:
         train_sets = [os.path.join(BAGS, "martial_arts")]
         replay = [("kick_left_low", "martial_arts/kick_left_low_03"),
@@ -161,10 +164,10 @@ def main(argv=None):
         g.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
                 "-p", f"model:={lib_paths['pm_im']}")
         g.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", "timeout:=0.5")
-        g.start("sim", "nao_sim_bridge", "nao_sim", "--ros-args", "-p", "floating:=false",
+        g.start("sim", "nao_sim_bridge", "nao_sim", "--ros-args", "-p", "floating:=true",
                 "-p", f"snapshot_dir:={os.path.join(out, 'snapshots')}")
         topics = ["/interaction/observed", "/interaction/response", "/interaction/behaviors",
-                  "/nao/joint_commands", "/nao/joint_states"]
+                  "/nao/joint_commands", "/nao/joint_states", rt.bag_topic(rt.NAO_ODOM)]
         if not wait_for_graph(topics, ["/human/joint_states", "/interaction/observed",
                                        "/interaction/response", "/nao/joint_commands"]):
             g.check()
@@ -228,6 +231,17 @@ def main(argv=None):
         # Key moment: the attack at its height.
         key_moments.append((label, rel, t_first + int((onset + 0.9) * 1e9), lo, hi))
 
+    # The free-standing NAO: balance per replayed trial (recorded states), the ROS-free replay of
+    # every defence and the hand-error / balance-margin trade-off.
+    from nao_sim_bridge import balance_report as br
+    balance = br.recorded_balance(data, segments)
+    for row in summary_rows:
+        b = balance[row["trial"]]
+        row.update({k: b.get(k) for k in ("floating", "fell", "min_support_margin_cm", "foot_slip_cm",
+                                          "hand_error_cm", "fell_reason")})
+    say("   balance replay of the defences (no ROS, MuJoCo faster than real time)")
+    offline = br.offline_balance(BAGS, report, quick=args.quick, log=say)
+
     # End-to-end latency through the graph, measured where it is exact: one process publishes
     # the skeleton stream at 30 Hz and receives the NAO commands (same monotonic clock).
     from interaction_learning.cli.graph_latency import measure
@@ -284,7 +298,8 @@ def main(argv=None):
         [((w0 * 1e9 - tb0) * 1e-9, (w1 * 1e9 - tb0) * 1e-9, label) for label, _, w0, w1 in segments],
         os.path.join(report, "fig_likelihoods.png"))
     # Snapshots: opponent, demonstrator and the simulated NAO at the attack's height.
-    figs["snapshots"] = snapshots(key_moments, obs, states_msgs, report)
+    figs["snapshots"] = snapshots(key_moments, obs, states_msgs, report, data.get(rt.bag_topic(rt.NAO_ODOM), []))
+    figs["balance_tradeoff"] = offline["figure"]
 
     # -- summary ---------------------------------------------------------------------------
     summary = {
@@ -295,6 +310,7 @@ def main(argv=None):
         "latency_observation_to_response_ms_p50_p99": lat["response"],
         "latency_observation_to_nao_command_ms_p50_p99": lat["nao_command"],
         "generalisation_wrist_height_rms_cm": gen_err,
+        "balance_replay": offline["rows"], "balance_tradeoff": offline["sweep"],
         "commands": len(cmds), "joint_states": len(states_msgs), "figures": figs,
         "recording": rec, "wall_time_s": round(time.perf_counter() - t_job, 1),
     }
@@ -308,6 +324,10 @@ def main(argv=None):
         rec_s = f"{100 * r['recognition']:6.0f}%" if r["recognition"] is not None else "      -"
         print(f"  {r['trial']:38s} {r['behavior']:22s} {str(r['seen']):5s} {r['responses']:9d} "
               f"{r['rmse_rad']:9.4f} {rec_s}  {r['selected']}")
+    for r in summary_rows:
+        print(f"  free-standing NAO, {r['trial']}: {_balance_cells(r)}")
+    print(f"  balance replay (no ROS): {len(summary['balance_replay'])} trials, "
+          f"{sum(r['fell'] for r in summary['balance_replay'])} falls")
     print(f"  recognition accuracy (seen behaviours, during the attack): {100 * summary['recognition_accuracy']:.0f} %")
     print(f"  end-to-end latency at 30 Hz, skeleton in -> response p50/p99: "
           f"{summary['latency_observation_to_response_ms_p50_p99']} ms; -> NAO command: "
@@ -318,7 +338,7 @@ def main(argv=None):
     return 0
 
 
-def snapshots(key_moments, obs, states_msgs, report):
+def snapshots(key_moments, obs, states_msgs, report, odoms=()):
     """One PNG per key moment: opponent and demonstrator (recorded skeletons) and NAO (rendered
     from the recorded /nao/joint_states)."""
     import matplotlib
@@ -327,10 +347,10 @@ def snapshots(key_moments, obs, states_msgs, report):
     from interaction_learning import report as rp
     from interaction_learning.bagio import read_demonstration_bag
     from interaction_learning.demonstrations import SEPARATION_CM
-    from nao_retarget import nao_model as nm
     from nao_sim_bridge.sim import NaoSim
-    import mujoco
-    sim = NaoSim(floating=False)
+    from nao_sim_bridge.balance_report import set_state
+    odom_by_stamp = {stamp(m): m for _, m in odoms}
+    sim = NaoSim(floating=bool(odom_by_stamp))
     paths = []
     try:
         for k, (label, rel, t_key, lo, hi) in enumerate(key_moments):
@@ -343,10 +363,7 @@ def snapshots(key_moments, obs, states_msgs, report):
             t_obs = [t for t, m in obs if lo <= t <= hi and stamp(m) >= t_key]
             t_nao = (t_obs[0] if t_obs else hi) + int(0.2e9)
             js = min(states_msgs, key=lambda x: abs(x[0] - t_nao))[1]
-            q = dict(zip(js.name, js.position))
-            for n in nm.JOINT_NAMES:
-                sim.data.qpos[sim.qpos_adr[nm.JOINT_NAMES.index(n)]] = q.get(n, 0.0)
-            mujoco.mj_forward(sim.model, sim.data)
+            set_state(sim.model, sim.data, js, odom_by_stamp.get(stamp(js)))
             img = sim.render(360, 420, azimuth=200, elevation=-8, distance=1.0)
             fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.3, 1]})
             root = np.array(sk_root())
@@ -356,7 +373,8 @@ def snapshots(key_moments, obs, states_msgs, report):
             axes[0].set_title(f"{label}: recorded humans, side view, t = {t_rel:.1f} s")
             axes[1].imshow(img)
             axes[1].axis("off")
-            axes[1].set_title("simulated NAO (MuJoCo), same moment")
+            axes[1].set_title("simulated NAO (MuJoCo, " + ("standing free" if odom_by_stamp else "fixed torso")
+                              + "), same moment")
             path = os.path.join(report, f"fig_snapshot_{k}.png")
             fig.savefig(path, dpi=100, bbox_inches="tight")
             plt.close(fig)
@@ -371,18 +389,31 @@ def sk_root():
     return sk.default_offsets()["Hips"]
 
 
+def _balance_cells(r):
+    if not r.get("floating"):
+        return "fixed torso"
+    return (f"{'FELL (' + r['fell_reason'] + ')' if r['fell'] else 'stood'} / {r['min_support_margin_cm']} cm / "
+            f"{r['foot_slip_cm']} cm / {r['hand_error_cm']} cm")
+
+
+def balance_table(rows):
+    from nao_sim_bridge.balance_replay import format_table
+    return format_table(rows)
+
+
 def write_report(folder, s):
     def recog(r):
         return "" if r["recognition"] is None else f"{100 * r['recognition']:.0f} %"
     rows = "\n".join(
         f"<tr><td>{r['trial']}</td><td>{r['behavior']}</td><td>{'yes' if r['seen'] else 'no (unseen)'}</td>"
         f"<td>{r['responses']}</td><td>{r['rmse_rad']:.4f}</td><td>{recog(r)}</td>"
-        f"<td>{r['selected']}</td></tr>" for r in s["trials"])
+        f"<td>{r['selected']}</td><td>{_balance_cells(r)}</td></tr>" for r in s["trials"])
     figs = s["figures"]
     imgs = [("Latent trajectories of a defence, tau = 0 vs 20 (paper Fig. 3/4)", figs["latent"]),
             ("Runtime per prediction (paper Fig. 6)", figs["runtime"]),
             ("Generalisation to an unseen centre punch (paper Fig. 7)", figs["generalisation"]),
-            ("Behaviour log-likelihoods and selection during the replay (paper Fig. 8)", figs["likelihoods"])]
+            ("Behaviour log-likelihoods and selection during the replay (paper Fig. 8)", figs["likelihoods"]),
+            ("Free-standing NAO: hand error vs balance margin (CoM-margin sweep)", figs["balance_tradeoff"])]
     imgs += [(f"Snapshot {k + 1}", p) for k, p in enumerate(figs["snapshots"])]
     html = ["<!doctype html><html><head><meta charset='utf-8'><title>Interaction learning report</title>",
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:100%}"
@@ -393,7 +424,10 @@ def write_report(folder, s):
             f"Latency observation to response p50/p99: {s['latency_observation_to_response_ms_p50_p99']} ms; "
             f"to NAO command: {s['latency_observation_to_nao_command_ms_p50_p99']} ms.</p>",
             "<table><tr><th>trial</th><th>behaviour</th><th>in training</th><th>responses</th><th>RMSE rad</th>"
-            "<th>recognition</th><th>selected</th></tr>", rows, "</table>"]
+            "<th>recognition</th><th>selected</th><th>free-standing NAO: fell / min support margin / "
+            "foot slip / hand error</th></tr>", rows, "</table>",
+            "<h2>Free-standing NAO: every defence replayed without ROS (balance IK + MuJoCo)</h2>",
+            "<pre>" + balance_table(s["balance_replay"]) + "</pre>"]
     md = ["# Interaction learning report", "",
           f"Task: {s['task']}; behaviours: {', '.join(s['behaviors'])}", "",
           f"- recognition accuracy (seen behaviours, during the attack): {100 * s['recognition_accuracy']:.0f} %",
@@ -401,7 +435,11 @@ def write_report(folder, s):
           f"- latency observation -> response p50/p99: {s['latency_observation_to_response_ms_p50_p99']} ms",
           f"- latency observation -> NAO command p50/p99: {s['latency_observation_to_nao_command_ms_p50_p99']} ms",
           "- generalisation wrist-height RMS error: "
-          + ", ".join(f"{k} {v:.1f} cm" for k, v in s["generalisation_wrist_height_rms_cm"].items()), ""]
+          + ", ".join(f"{k} {v:.1f} cm" for k, v in s["generalisation_wrist_height_rms_cm"].items()), "",
+          "## Free-standing NAO through the ROS graph (floating base on the floor)", "",
+          "\n".join(f"- {r['trial']}: {_balance_cells(r)}" for r in s["trials"]), "",
+          "## Free-standing NAO: every defence replayed without ROS (balance IK + MuJoCo)", "",
+          balance_table(s["balance_replay"]), ""]
     for title, p in imgs:
         rel = os.path.basename(p)
         html.append(f"<h2>{title}</h2><img src='{rel}' alt='{title}'>")

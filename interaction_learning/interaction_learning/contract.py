@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = [
     "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
-    "RESPONSE", "BEHAVIORS", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY",
+    "RESPONSE", "BEHAVIORS", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
     "NAO_RETARGET_MARKERS", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
     "MODEL_RATE_HZ", "ANGLE_UNITS", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
     "seconds_to_stamp",
@@ -37,6 +37,7 @@ BEHAVIORS = "interaction/behaviors"                  # interaction_msgs/Behavior
 NAO_JOINT_COMMANDS = "nao/joint_commands"            # sensor_msgs/JointState to the robot
 NAO_JOINT_STATES = "nao/joint_states"                # sensor_msgs/JointState from the robot
 NAO_JOINT_TRAJECTORY = "nao/joint_trajectory"        # trajectory_msgs/JointTrajectory
+NAO_ODOM = "nao/odom"                                # nav_msgs/Odometry, the torso in the world (floating base)
 NAO_RETARGET_MARKERS = "nao/retarget_markers"        # visualization_msgs/MarkerArray
 DIAGNOSTICS = "/diagnostics"                         # the ROS-wide diagnostics topic (absolute)
 

@@ -173,7 +173,7 @@ class BalanceIK:
                        "torso_tilt": 2.0, "torso_xy": 0.5, "swing_foot": 1.0, "posture": 2e-3,
                        "com_shift": 50.0}
 
-    def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=3,
+    def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=5,
                  velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01):
         if not (0 <= com_margin < 0.1 and np.isfinite(com_margin)):
             raise ValueError(f"com_margin must be in [0, 0.1) m, got {com_margin!r}")
@@ -371,10 +371,16 @@ class BalanceIK:
                 # The human's foot, placed like the hands, never below the floor, sole flat.
                 goal = origin + R_des @ (targets[self.swing][0] + np.array([0, 0, _SOLE_Z]))
                 goal[2] = max(goal[2], 0.01)
+                # Up first, then out: no dragging along the floor.
+                home = self.home[self.swing].translation
+                goal[:2] = home[:2] + (goal[:2] - home[:2]) * min(max(M.translation[2] / 0.02, 0.0), 1.0)
                 goal = pin.SE3(self.home[self.swing].rotation, goal)
             else:
                 goal = self.home[self.swing]
-            add(J, pin.log6(M.actInv(goal)).vector, w["swing_foot"])
+            # Landing is the priority once the human's foot is down again.
+            add(J, pin.log6(M.actInv(goal)).vector, w["swing_foot"] * (1.0 if self.phase == "single" else 20.0))
+            swing_floor = (pin.getFrameJacobian(model, data, self.fid[self.swing],
+                                                pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ S)[2:3], M.translation[2]
         if self.phase == "shift":
             # Bring the CoM over the stance foot before lifting (a strong soft task).
             P = self._stance_polygon
@@ -400,6 +406,13 @@ class BalanceIK:
         up.append(b_c)
         low.append(np.full(len(b_c), -1e30))
         sense.append(np.zeros(len(b_c), dtype=np.int32))
+        if self.phase in ("single", "land") and self.swing is not None:
+            # The lifted sole never goes below the floor.
+            Jz, z = swing_floor
+            rows.append(Jz)
+            up.append(np.array([1e30]))
+            low.append(np.array([-z]))
+            sense.append(np.zeros(1, dtype=np.int32))
         A = np.vstack(rows)
         nj = len(self.variables)
         v = qp[self._var_q]
@@ -411,7 +424,8 @@ class BalanceIK:
         if flag == 1:
             return np.asarray(x), True
         # Infeasible (e.g. the CoM was pushed out by a phase change): the CoM bounds become soft.
-        sn[nj + sum(len(u) for u in up[:-1]):] = 8
+        n_feet = 6 * len(self.planted)
+        sn[nj + n_feet:nj + n_feet + len(b_c)] = 8
         x, _, flag, _ = daqp.solve(H, f, A, bu, bl, sn)
         if flag == 1:
             return np.asarray(x), False

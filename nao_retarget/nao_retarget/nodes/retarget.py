@@ -7,7 +7,9 @@ Publishes   ~output_topic   (sensor_msgs/JointState with NAO joint names, defaul
             ~trajectory_topic (trajectory_msgs/JointTrajectory, if publish_trajectory)
             ~markers_topic  (visualization_msgs/MarkerArray of targets and reached frames, if
                              publish_markers)
-Parameters  hand_weight, foot_weight, head_weight, orientation_weight, arm_scale / leg_scale /
+Parameters  balance (true: the free-standing robot's balance IK, feet planted and the CoM com_margin
+            inside the support polygon, nao_retarget.balance; false: the fixed-torso IK),
+            com_margin (m), hand_weight, foot_weight, head_weight, orientation_weight, arm_scale / leg_scale /
             head_scale (0 = automatic, segment-wise), max_iterations, damping, velocity_scale
             (fraction of NAO's velocity limits), timeout (s without responses before going to
             rest), rest_rate (Hz), publish_trajectory, publish_markers, frame_id
@@ -35,6 +37,7 @@ from interaction_learning.nodes.common import declare, install_validation, run_n
 from interaction_msgs.msg import InteractionResponse
 
 from .. import nao_model as nm
+from ..balance import BalanceIK, pelvis_rotation
 from ..correspondence import HumanToNao
 from ..ik import NaoIK
 from ..safety import SafetyFilter
@@ -74,7 +77,15 @@ class RetargetNode(Node):
         self.publish_trajectory = declare(self, "publish_trajectory", False, "also publish JointTrajectory")
         self.publish_markers = declare(self, "publish_markers", False, "publish MarkerArray of targets")
         self.frame_id = declare(self, "frame_id", "torso", "frame of the markers")
+        self.balance = declare(self, "balance", True, "balance IK for a free-standing NAO (false: "
+                               "fixed-torso IK)", read_only=True)
+        com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
+                             min_value=0.0, max_value=0.05, read_only=True)
         install_validation(self)
+        self.balance_ik = BalanceIK(com_margin=com_margin, velocity_scale=vscale,
+                                    weights={"hand": w["hand"], "head": w["head"]}) if self.balance else None
+        self._resting = True
+        self.support_margins = deque(maxlen=STATS_FRAMES)     # m, per frame (balance IK)
         self.ik = NaoIK(weights={"left_hand": w["hand"], "right_hand": w["hand"], "left_foot": w["foot"],
                                  "right_foot": w["foot"], "head": w["head"]},
                         orientation_weights={"left_foot": ow, "right_foot": ow, "head": ow},
@@ -110,16 +121,23 @@ class RetargetNode(Node):
             self.dropped += 1
             self.get_logger().warning(f"dropped response: {exc}", throttle_duration_sec=2.0)
             return
-        t0 = time.perf_counter()
-        targets = self.mapping.targets(a)
-        result = self.ik.solve(targets, self.q)
-        self.ik_times.append(time.perf_counter() - t0)
-        for k, v in result.position_residuals.items():
-            self.residuals.setdefault(k, deque(maxlen=STATS_FRAMES)).append(v)
         stamp = rt.stamp_to_ns(msg.header.stamp)
         if self._last_stamp is not None and stamp > self._last_stamp:
             self._last_dt = rt.ns_to_seconds(stamp - self._last_stamp)
         dt = self._last_dt
+        t0 = time.perf_counter()
+        targets = self.mapping.targets(a)
+        if self.balance_ik is not None:
+            if self._resting:         # standing where the last commands left the robot
+                self.balance_ik.reset(self.q)
+            result = self.balance_ik.step(targets, dt, pelvis_rotation(a))
+            self.support_margins.append(result.support_margin)
+        else:
+            result = self.ik.solve(targets, self.q)
+        self._resting = False
+        self.ik_times.append(time.perf_counter() - t0)
+        for k, v in result.position_residuals.items():
+            self.residuals.setdefault(k, deque(maxlen=STATS_FRAMES)).append(v)
         self._last_stamp = stamp
         self._last_rx = self.get_clock().now().nanoseconds
         self.q = self.safety(result.q, dt)
@@ -133,6 +151,7 @@ class RetargetNode(Node):
             return   # at rest: no need to repeat
         self.q = self.safety.towards_rest(self._rest_dt)
         self._last_stamp = None
+        self._resting = True
         header = JointState().header
         header.stamp = self.get_clock().now().to_msg()
         self.publish(header, self._rest_dt, None)
@@ -155,7 +174,7 @@ class RetargetNode(Node):
             self.pub_markers.publish(self._markers(js.header, targets))
 
     def _markers(self, header, targets):
-        reached = self.ik.forward(self.q)
+        reached = self.ik.forward(self.q)      # torso frame, as the targets
         arr = MarkerArray()
         for i, (name, (pos, _)) in enumerate(targets.items()):
             for k, (p, rgba) in enumerate(((pos, (1.0, 0.3, 0.2, 0.9)), (reached[name][0], (0.2, 0.6, 1.0, 0.9)))):

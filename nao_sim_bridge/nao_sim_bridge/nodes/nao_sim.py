@@ -7,10 +7,15 @@ Subscribes  ~command_topic     (sensor_msgs/JointState, NAO names, default nao/j
                                 the last point is taken as the position command)
 Publishes   ~state_topic       (sensor_msgs/JointState: positions, velocities, efforts,
                                 default nao/joint_states) at publish_rate
+            ~odom_topic        (nav_msgs/Odometry: the torso's pose and twist in the world, frame
+                                "world", floating base only; default nao/odom) with each state
             /clock             (rosgraph_msgs/Clock, sim time, if publish_clock)
 Services    ~/reset            (std_srvs/Trigger): back to the home keyframe
             ~/snapshot         (std_srvs/Trigger): write a PNG of the robot to snapshot_dir
 Parameters  floating (true: standing on the floor; false: torso fixed), timestep (s, 0.002),
+            command_interpolation (s: each command is reached by a linear ramp over this time,
+            with velocity feed-forward, like NAO's motor boards; 0: a step), gravity_compensation
+            (upper-body gravity feed-forward on the servos),
             realtime (true: paced by the wall clock; false: as fast as possible), publish_rate
             (Hz, 50), publish_clock, steps_per_tick (when not realtime), snapshot_dir,
             snapshot_width, snapshot_height, warn_period
@@ -26,6 +31,7 @@ import sys
 import time
 
 from rclpy.node import Node
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -58,12 +64,18 @@ class NaoSimNode(Node):
         self.snap_w = declare(self, "snapshot_width", 640, "snapshot width, px", min_value=16, max_value=4096)
         self.snap_h = declare(self, "snapshot_height", 480, "snapshot height, px", min_value=16, max_value=4096)
         self.warn_period = declare(self, "warn_period", 2.0, "warning throttle, s", min_value=0.0, max_value=3600.0)
-        install_validation(self)
-        self.sim = NaoSim(floating=floating, timestep=timestep)
+        self.interpolation = declare(self, "command_interpolation", 0.1,
+                                     "ramp time to each new command, s (0: step)", min_value=0.0, max_value=2.0)
+        gravity = declare(self, "gravity_compensation", True, "upper-body gravity feed-forward",
+                          read_only=True)
+        odom = declare(self, "odom_topic", rt.NAO_ODOM, "Odometry output (torso in the world)")
+        install_validation(self, self._on_params)
+        self.sim = NaoSim(floating=floating, timestep=timestep, gravity_compensation=gravity)
         self.commands = 0
         self.rejected = 0
         self.snapshots = 0
         self.pub = self.create_publisher(JointState, state, 10)
+        self.pub_odom = self.create_publisher(Odometry, odom, 10) if floating else None
         self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
         self.create_subscription(JointState, cmd, self.on_command, 10)
         self.create_subscription(JointTrajectory, traj, self.on_trajectory, 10)
@@ -81,7 +93,7 @@ class NaoSimNode(Node):
             self.get_logger().warning(f"{where}: {len(names)} names but {len(positions)} positions",
                                       throttle_duration_sec=self.warn_period)
             return
-        rep = self.sim.set_command(names, positions)
+        rep = self.sim.set_command(names, positions, duration=self.interpolation)
         self.commands += 1
         if not rep.ok:
             self.rejected += int(bool(rep.unknown or rep.non_finite))
@@ -115,11 +127,30 @@ class NaoSimNode(Node):
         msg.name = self.sim.joint_names
         msg.position, msg.velocity, msg.effort = q.tolist(), v.tolist(), e.tolist()
         self.pub.publish(msg)
+        if self.pub_odom is not None:
+            d = self.sim.data
+            od = Odometry()
+            od.header.stamp = msg.header.stamp
+            od.header.frame_id, od.child_frame_id = "world", "torso"
+            p, o = od.pose.pose.position, od.pose.pose.orientation
+            p.x, p.y, p.z = (float(x) for x in d.qpos[:3])
+            o.w, o.x, o.y, o.z = (float(x) for x in d.qpos[3:7])
+            lin, ang = od.twist.twist.linear, od.twist.twist.angular
+            lin.x, lin.y, lin.z = (float(x) for x in d.qvel[:3])
+            ang.x, ang.y, ang.z = (float(x) for x in d.qvel[3:6])
+            self.pub_odom.publish(od)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=self._sim_stamp()))
 
     def _sim_stamp(self):
         return rt.seconds_to_stamp(self.sim.time, type(JointState().header.stamp))
+
+    def _on_params(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        for p in params:
+            if p.name == "command_interpolation":
+                self.interpolation = float(p.value)
+        return SetParametersResult(successful=True)
 
     def on_reset(self, request, response):
         self.sim.reset()
