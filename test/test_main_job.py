@@ -1,4 +1,5 @@
-"""The main job, shortened (one behaviour pair, two short replays): every stage produces output."""
+"""The main job, shortened (three behaviours, three replays incl. a kneeling defence on the
+free-standing NAO): every stage produces output."""
 import json
 import subprocess
 import sys
@@ -26,14 +27,22 @@ def test_main_job_quick(tmp_path, installed_env):
     p50_resp, p99_resp = s["latency_observation_to_response_ms_p50_p99"]
     p50_cmd, _ = s["latency_observation_to_nao_command_ms_p50_p99"]
     assert 0 < p50_resp < 50 and 0 < p50_cmd < 100
+    # The free-standing NAO (floating base on the floor) replayed a kneeling defence too and stood.
+    assert any(r["behavior"] == "kick_left_low" for r in s["trials"])
+    for r in s["trials"]:
+        assert r["floating"] is True and r["fell"] is False, r
+        assert r["min_support_margin_cm"] > 0.5 and r["foot_slip_cm"] < 2.0, r
+        assert 0 <= r["hand_error_cm"] < 6.0, r
+    assert s["balance_replay"] and not any(r["fell"] for r in s["balance_replay"])
+    assert len(s["balance_tradeoff"]) >= 2
     # Generalisation: PPCA-IM follows the unseen centre punch better than PM-IM (paper Fig. 7).
     gen = s["generalisation_wrist_height_rms_cm"]
     assert gen["PPCA-IM"] < gen["PM-IM"] and gen["PPCA-IM"] < 8.0
     # The figures exist and are real images.
     from PIL import Image
-    figs = [s["figures"][k] for k in ("latent", "runtime", "generalisation", "likelihoods")]
+    figs = [s["figures"][k] for k in ("latent", "runtime", "generalisation", "likelihoods", "balance_tradeoff")]
     figs += s["figures"]["snapshots"]
-    assert len(figs) == 6
+    assert len(figs) == 8
     for f in figs:
         img = np.asarray(Image.open(f).convert("L"), dtype=float)
         assert img.shape[0] > 200 and img.shape[1] > 300 and img.std() > 10, f
@@ -43,4 +52,4 @@ def test_main_job_quick(tmp_path, installed_env):
     from rosbags.rosbag2 import Reader
     with Reader(tmp_path / "pipeline_bag") as r:
         topics = {c.topic for c in r.connections}
-    assert {"/interaction/response", "/nao/joint_commands", "/nao/joint_states"} <= topics
+    assert {"/interaction/response", "/nao/joint_commands", "/nao/joint_states", "/nao/odom"} <= topics

@@ -187,9 +187,12 @@ def test_safety_filter_limits_velocity_clamps_and_never_outputs_nan():
 
 
 # -- node ---------------------------------------------------------------------------------------
-def test_retarget_node_from_recorded_responses(ros_context):
+@pytest.mark.parametrize("balance", [True, False])
+def test_retarget_node_from_recorded_responses(ros_context, balance):
     """In-process: a demonstrator's recorded posture stream as InteractionResponses in,
-    NAO commands out: finite, within limits, velocity limited; rest after a timeout."""
+    NAO commands out: finite, within limits, velocity limited; rest after a timeout. With
+    ``balance`` the free-standing robot's IK (feet planted, CoM inside the support polygon),
+    without it the fixed-torso IK."""
     import rclpy
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
@@ -200,7 +203,8 @@ def test_retarget_node_from_recorded_responses(ros_context):
     from visualization_msgs.msg import MarkerArray
     node = RetargetNode(context=ros_context, parameter_overrides=[Parameter("timeout", value=0.3),
                                                                   Parameter("publish_markers", value=True),
-                                                                  Parameter("publish_trajectory", value=True)])
+                                                                  Parameter("publish_trajectory", value=True),
+                                                                  Parameter("balance", value=balance)])
     test = rclpy.create_node("driver", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
@@ -238,9 +242,17 @@ def test_retarget_node_from_recorded_responses(ros_context):
         assert knee.max() > 1.0 and knee[0] < 0.8
         # Feet and head follow closely; the hands miss by up to ~3.5 cm where the human's elbow
         # bends more than NAO's 88.5 deg (the fists-up guard).
-        for k in ("left_foot", "right_foot", "head"):
-            assert np.median(node.residuals[k]) < 0.005, k
-        assert max(max(node.residuals["left_hand"]), max(node.residuals["right_hand"])) < 0.04
+        if balance:
+            # Both feet stay planted (no foot targets: the feet are constraints), the CoM stays
+            # 2 cm inside the support polygon, the head follows.
+            assert set(node.residuals) == {"left_hand", "right_hand", "head"}
+            assert min(node.support_margins) >= 0.02 - 1e-4
+            assert np.median(node.residuals["head"]) < 0.01
+            assert np.median(node.residuals["left_hand"] + node.residuals["right_hand"]) < 0.03
+        else:
+            for k in ("left_foot", "right_foot", "head"):
+                assert np.median(node.residuals[k]) < 0.005, k
+            assert max(max(node.residuals["left_hand"]), max(node.residuals["right_hand"])) < 0.04
         # Markers: one target and one reached frame per IK target; trajectories mirror commands.
         assert markers and len(markers[-1].markers) == 10
         assert {m.ns for m in markers[-1].markers} == {"human_targets", "nao_reached"}

@@ -131,3 +131,49 @@ def test_sim_node_round_trip(ros_context, tmp_path):
         ex.shutdown()
         node.destroy_node()
         test.destroy_node()
+
+
+def test_floating_sim_node_publishes_odometry(ros_context):
+    """Floating base (the default): the torso's pose in the world comes with each joint state,
+    stamped alike, standing upright on the floor; commands are ramped (command_interpolation)."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from nao_sim_bridge.nodes.nao_sim import NaoSimNode
+    node = NaoSimNode(context=ros_context, parameter_overrides=[
+        Parameter("realtime", value=False), Parameter("steps_per_tick", value=25),
+        Parameter("publish_rate", value=100.0)])
+    test = rclpy.create_node("odom_driver", context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(test)
+    odoms, states = [], []
+    test.create_subscription(Odometry, "/nao/odom", odoms.append, 50)
+    test.create_subscription(JointState, "/nao/joint_states", states.append, 50)
+    try:
+        assert node.sim.floating and node.interpolation == pytest.approx(0.1)
+        assert spin_until(ex, lambda: len(odoms) > 20 and len(states) > 20, 20.0)
+        o = odoms[-1]
+        assert o.header.frame_id == "world" and o.child_frame_id == "torso"
+        assert 0.28 < o.pose.pose.position.z < 0.34 and o.pose.pose.orientation.w > 0.99
+        stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in states}
+        assert (o.header.stamp.sec, o.header.stamp.nanosec) in stamps
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        test.destroy_node()
+
+
+def test_command_ramp_reaches_the_command_with_velocity_feed_forward():
+    s = NaoSim(floating=False)
+    try:
+        q0 = s.setpoint()
+        i = s.act_index["HeadYaw"]
+        s.set_command(["HeadYaw"], [0.8], duration=0.2)
+        s.step(50)                                      # half-way through the ramp
+        assert s.setpoint()[i] == pytest.approx(q0[i] + 0.5 * (0.8 - q0[i]), abs=1e-9)
+        s.step(200)
+        assert abs(s.joint_state()[0][nm.JOINT_NAMES.index("HeadYaw")] - 0.8) < 0.02
+    finally:
+        s.close()

@@ -90,6 +90,10 @@ class SupportPolygon:
         return best
 
 
+def _cross(u, v):
+    return u[0] * v[1] - u[1] * v[0]
+
+
 def _hull(pts):
     """Andrew's monotone chain, counter-clockwise, no repeated end point."""
     pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
@@ -97,7 +101,7 @@ def _hull(pts):
     def half(points):
         out = []
         for p in points:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and _cross(out[-1] - out[-2], p - out[-2]) <= 0:
                 out.pop()
             out.append(p)
         return out
@@ -165,8 +169,10 @@ class BalanceIK:
     ``com_margin`` [m]: how far inside the support polygon the CoM stays (capped to 80 % of the
     polygon's inradius, so a single foot stays feasible); ``weights``: task weights (keys
     ``hand``, ``head``, ``head_orientation``, ``torso_height``, ``torso_tilt``, ``torso_xy``,
-    ``swing_foot``, ``posture``, ``com_shift``); ``damping`` lambda; ``max_iterations`` QPs per frame; ``velocity_scale``: the
+    ``swing_foot``, ``posture``, ``com_shift``); ``damping`` lambda; ``max_iterations`` QPs per frame (fewer when a step moves no variable by
+    more than ``tolerance`` [rad or m]); ``velocity_scale``: the
     fraction of NAO's joint velocity limits a frame may use (as the safety filter);
+    ``com_shift_speed`` [m/s]: how fast the weight moves onto the stance foot before a lift;
     ``allow_foot_lift``: a foot may lift when the human lifts one on purpose."""
 
     DEFAULT_WEIGHTS = {"hand": 1.0, "head": 0.2, "head_orientation": 0.05, "torso_height": 10.0,
@@ -174,7 +180,8 @@ class BalanceIK:
                        "com_shift": 50.0}
 
     def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=5,
-                 velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01):
+                 velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01,
+                 tolerance=2e-3, com_shift_speed=0.15):
         if not (0 <= com_margin < 0.1 and np.isfinite(com_margin)):
             raise ValueError(f"com_margin must be in [0, 0.1) m, got {com_margin!r}")
         if not 0 < velocity_scale <= 1:
@@ -186,6 +193,8 @@ class BalanceIK:
             self.weights[k] = float(v)
         self.com_margin, self.damping = float(com_margin), float(damping)
         self.max_iterations, self.velocity_scale = int(max_iterations), float(velocity_scale)
+        self.tolerance, self.com_shift_speed = float(tolerance), float(com_shift_speed)
+        self._dt = 0.1
         self.allow_foot_lift, self.lift_height = bool(allow_foot_lift), float(lift_height)
         self.model = pin.buildModelFromXML(nm.urdf(), pin.JointModelFreeFlyer())
         self.data = self.model.createData()
@@ -286,19 +295,21 @@ class BalanceIK:
                               0.15, self.standing_height + 0.01))
         self._phase_update(targets, R_des)
         dt = float(dt) if dt > 0 and np.isfinite(dt) else 0.1
+        self._dt = dt
         v_prev = self.qp[self._var_q]
         lo = np.maximum(self.lower, v_prev - self.velocity * dt)
         hi = np.minimum(self.upper, v_prev + self.velocity * dt)
         ok = True
         it = 0
-        for it in range(1, self.max_iterations + 1):
+        # A few more iterates if the planted feet are still off (the equalities are linearised:
+        # a large step, e.g. the weight shift before a kick, leaves millimetres).
+        for it in range(1, self.max_iterations + 4):
             dx, solved = self._qp(targets, R_des, h_des, lo, hi)
             ok = ok and solved
             self.qp = pin.integrate(self.model, self.qp, self.S @ dx)
-            if np.max(np.abs(dx)) < 1e-5:
+            if self._plant_error < 1e-4 and (np.max(np.abs(dx)) < self.tolerance
+                                             or it >= self.max_iterations):
                 break
-        # Exact planting (no drift of the linearisation): nothing to do, the equality is re-solved
-        # from the current error every iterate, so residuals stay at the solver's tolerance.
         return self._result(targets, R_des, h_des, it, ok)
 
     def _phase_update(self, targets, R):
@@ -384,8 +395,11 @@ class BalanceIK:
         if self.phase == "shift":
             # Bring the CoM over the stance foot before lifting (a strong soft task).
             P = self._stance_polygon
-            goal = P.vertices.mean(0)
-            add(Jc[:2], goal - c[:2], w["com_shift"])
+            step = P.vertices.mean(0) - c[:2]
+            n = np.linalg.norm(step)
+            if n > self.com_shift_speed * self._dt:     # a gradual weight shift
+                step *= self.com_shift_speed * self._dt / n
+            add(Jc[:2], step, w["com_shift"])
         Jall = np.vstack(rows_J)
         JW = Jall.T * np.concatenate(rows_w)
         H = JW @ Jall + self.damping * self._eye
@@ -399,6 +413,7 @@ class BalanceIK:
             up.append(e)
             low.append(e)
             sense.append(np.full(6, 5, dtype=np.int32))
+        self._plant_error = max((float(np.max(np.abs(u))) for u in up), default=0.0)
         Pg = self.polygon
         A_c = Pg.A @ Jc[:2]
         b_c = Pg.b - self._margin - Pg.A @ c[:2]

@@ -7,7 +7,8 @@ recording with :func:`qpos_from_state`) and reports per trial:
   (and the ``allowed_contacts`` bodies, e.g. knees when a behaviour kneels on purpose) touched the
   floor; ``fell_reason`` and ``fell_time`` say which and when;
 * ``min_support_margin_cm``: the smallest distance of the CoM's ground projection inside the
-  support polygon (convex hull of the sole corners on the floor; negative = outside);
+  support polygon (convex hull of the sole corners on the floor; negative = outside), over the
+  samples that had one; ``support_lost``: some sample had fewer than three sole corners down;
 * ``foot_slip_cm``: the largest horizontal displacement of a sole from where it stood at
   :meth:`BalanceMonitor.start`;
 * ``hand_error_cm``: median world-frame distance of the hands to their targets (the torso-frame
@@ -124,9 +125,12 @@ class BalanceMonitor:
     def summary(self) -> dict:
         h = np.asarray(self.hand_errors)
         m = np.asarray(self.margins)
+        lost = bool(np.any(~np.isfinite(m)))
+        m = m[np.isfinite(m)]
         return {"floating": True, "fell": bool(self.fell), "fell_reason": self.fell_reason,
                 "fell_time_s": self.fell_time,
-                "min_support_margin_cm": round(100 * float(m.min()), 2) if len(m) and np.isfinite(m.min()) else None,
+                "min_support_margin_cm": round(100 * float(m.min()), 2) if len(m) else None,
+                "support_lost": lost,
                 "foot_slip_cm": round(100 * float(max(self.slips, default=0.0)), 2),
                 "hand_error_cm": round(100 * float(np.median(h)), 2) if len(h) else None,
                 "hand_error_p95_cm": round(100 * float(np.percentile(h, 95)), 2) if len(h) else None,
