@@ -166,13 +166,14 @@ class BalanceResult:
 class BalanceIK:
     """Floating-base IK keeping NAO balanced (see the module docstring).
 
-    ``com_margin`` [m]: how far inside the support polygon the CoM stays (capped to 80 % of the
-    polygon's inradius, so a single foot stays feasible); ``weights``: task weights (keys
+    ``com_margin`` [m]: how far inside the support polygon the CoM stays (capped 5 mm short of
+    the polygon's inradius, so a single foot stays feasible); ``weights``: task weights (keys
     ``hand``, ``head``, ``head_orientation``, ``torso_height``, ``torso_tilt``, ``torso_xy``,
     ``swing_foot``, ``posture``, ``com_shift``); ``damping`` lambda; ``max_iterations`` QPs per frame (fewer when a step moves no variable by
     more than ``tolerance`` [rad or m]); ``velocity_scale``: the
     fraction of NAO's joint velocity limits a frame may use (as the safety filter);
     ``com_shift_speed`` [m/s]: how fast the weight moves onto the stance foot before a lift;
+    ``torso_speed`` [m/s]: the fastest the torso-height target moves (crouching, standing up);
     ``allow_foot_lift``: a foot may lift when the human lifts one on purpose."""
 
     DEFAULT_WEIGHTS = {"hand": 1.0, "head": 0.2, "head_orientation": 0.05, "torso_height": 10.0,
@@ -181,7 +182,7 @@ class BalanceIK:
 
     def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=5,
                  velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01,
-                 tolerance=2e-3, com_shift_speed=0.15):
+                 tolerance=2e-3, com_shift_speed=0.15, torso_speed=0.15):
         if not (0 <= com_margin < 0.1 and np.isfinite(com_margin)):
             raise ValueError(f"com_margin must be in [0, 0.1) m, got {com_margin!r}")
         if not 0 < velocity_scale <= 1:
@@ -195,6 +196,7 @@ class BalanceIK:
         self.max_iterations, self.velocity_scale = int(max_iterations), float(velocity_scale)
         self.tolerance, self.com_shift_speed = float(tolerance), float(com_shift_speed)
         self._dt = 0.1
+        self.torso_speed = float(torso_speed)
         self.allow_foot_lift, self.lift_height = bool(allow_foot_lift), float(lift_height)
         self.model = pin.buildModelFromXML(nm.urdf(), pin.JointModelFreeFlyer())
         self.data = self.model.createData()
@@ -240,6 +242,7 @@ class BalanceIK:
         self.home = {k: M.copy() for k, M in self.planted.items()}
         self.standing_height = float(qp[2])
         self.phase, self.swing = "double", None
+        self._h_prev = None
         self._update_polygon()
         return self
 
@@ -247,7 +250,12 @@ class BalanceIK:
         pts = [ (M.rotation[:2, :2] @ sole_corners(k).T).T + M.translation[:2] for k, M in self.planted.items()]
         self.polygon = SupportPolygon(np.vstack(pts))
         self._centre = np.mean([M.translation[:2] for M in self.planted.values()], axis=0)
-        self._margin = min(self.com_margin, 0.8 * self.polygon.inradius())
+        self._margin = self._feasible_margin(self.polygon)
+
+    def _feasible_margin(self, polygon) -> float:
+        """The CoM margin used on ``polygon``: ``com_margin``, but at least 5 mm short of the
+        polygon's inradius (a single foot is narrower than a large margin)."""
+        return max(0.0, min(self.com_margin, polygon.inradius() - 0.005))
 
     @property
     def joints(self) -> np.ndarray:
@@ -291,11 +299,16 @@ class BalanceIK:
         the previous frame (velocity limits); ``rotation``: the human pelvis tilt
         (:func:`pelvis_rotation`), default upright."""
         R_des = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
-        h_des = float(np.clip(torso_height_target(targets, R_des, self.standing_height),
-                              0.15, self.standing_height + 0.01))
-        self._phase_update(targets, R_des)
         dt = float(dt) if dt > 0 and np.isfinite(dt) else 0.1
         self._dt = dt
+        h_des = float(np.clip(torso_height_target(targets, R_des, self.standing_height),
+                              0.15, self.standing_height + 0.01))
+        # The torso goes down and up no faster than torso_speed: dropping fast unloads the feet
+        # (they slide) and stopping fast loads them with more than the weight.
+        if self._h_prev is not None:
+            h_des = float(np.clip(h_des, self._h_prev - self.torso_speed * dt, self._h_prev + self.torso_speed * dt))
+        self._h_prev = h_des
+        self._phase_update(targets, R_des)
         v_prev = self.qp[self._var_q]
         lo = np.maximum(self.lower, v_prev - self.velocity * dt)
         hi = np.minimum(self.upper, v_prev + self.velocity * dt)
@@ -326,10 +339,10 @@ class BalanceIK:
         elif self.phase == "shift":
             if lifted != self.swing:
                 self.phase, self.swing = "double", None
-            elif self._stance_polygon.margin(self.com()) >= min(self.com_margin, 0.8 * self._stance_polygon.inradius()) - 1e-3:
+            elif self._stance_polygon.margin(self.com()) >= self._feasible_margin(self._stance_polygon) - 1e-3:
                 self.phase = "single"
                 del self.planted[self.swing]
-                self.polygon, self._margin = self._stance_polygon, min(self.com_margin, 0.8 * self._stance_polygon.inradius())
+                self.polygon, self._margin = self._stance_polygon, self._feasible_margin(self._stance_polygon)
         elif self.phase == "single" and lifted != self.swing:
             self.phase = "land"
         elif self.phase == "land":

@@ -11,7 +11,9 @@ result. Printed: one row per trial (fell, minimum support margin, foot slip, han
 simulator and in the IK, the fixed-torso IK's hand error for reference, wall time).
 
 ``--sweep``: the trade-off between the hand error and the balance margin, for CoM margins of
-0 to 4 cm (IK and simulator), written to ``--json``.
+0 to 7.5 cm (IK and simulator; the two-foot polygon's inradius is 8.1 cm), written to ``--json``. ``--fixed-reference``: also replay each
+trial with the torso fixed in the air and the fixed-torso IK (the old main job) for the hand
+error it gives in the simulator.
 """
 from __future__ import annotations
 
@@ -81,9 +83,9 @@ def replay_trial(bag, com_margin=0.02, rate=10.0, settle=1.0, sim=None, ik=None,
     for k, a in enumerate(A):
         targets = mapping.targets(a)
         R = pelvis_rotation(a)
-        s0 = time.perf_counter()
+        s0 = time.thread_time()        # CPU time: the machine may be shared
         r = ik.step(targets, 1.0 / rate, R)
-        ik_times.append(time.perf_counter() - s0)
+        ik_times.append(time.thread_time() - s0)
         ik_hand += list(r.hand_errors.values())
         ik_margin.append(r.support_margin)
         if fixed_ik is not None:
@@ -110,7 +112,40 @@ def replay_trial(bag, com_margin=0.02, rate=10.0, settle=1.0, sim=None, ik=None,
     return out
 
 
-def sweep(bags, margins=(0.0, 0.01, 0.02, 0.03, 0.04), frames=None):
+def replay_fixed_trial(bag, sim, ik, rate=10.0, settle=1.0):
+    """The reference: the same demonstration with the torso fixed in the air (the main job's
+    old set-up) and the fixed-torso IK; median hand error (m) in the simulator, torso frame."""
+    import mujoco
+    from interaction_learning.bagio import read_demonstration_bag
+    from nao_retarget import nao_model as nm
+    from nao_retarget.correspondence import HumanToNao
+    from nao_retarget.safety import SafetyFilter
+    _, A, _ = read_demonstration_bag(bag).aligned(rate)
+    sim.reset()
+    mapping, safety = HumanToNao(), SafetyFilter()
+    q = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
+    safety.reset(q)
+    sim.set_command(nm.JOINT_NAMES, q)
+    sim.step(int(settle / sim.model.opt.timestep))
+    sites = {k: mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, s)
+             for k, s in (("left_hand", "l_gripper"), ("right_hand", "r_gripper"))}
+    torso = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
+    period = int(round(1.0 / (rate * sim.model.opt.timestep)))
+    errors, q_ik = [], None
+    for a in A:
+        targets = mapping.targets(a)
+        r = ik.solve(targets, q_ik)
+        q_ik = r.q
+        sim.set_command(nm.JOINT_NAMES, safety(r.q, 1.0 / rate), duration=1.0 / rate)
+        for _ in range(10):
+            sim.step(period // 10)
+            T, Rt = sim.data.xpos[torso], sim.data.xmat[torso].reshape(3, 3)
+            errors += [float(np.linalg.norm(Rt.T @ (sim.data.site_xpos[s] - T) - targets[k][0]))
+                       for k, s in sites.items()]
+    return float(np.median(errors))
+
+
+def sweep(bags, margins=(0.0, 0.04, 0.06, 0.07, 0.075), frames=None):
     """Hand error vs balance margin: for each CoM margin, median hand error and the smallest
     support margin over the trials, in the IK and in the simulator."""
     from .sim import NaoSim
@@ -131,13 +166,19 @@ def sweep(bags, margins=(0.0, 0.01, 0.02, 0.03, 0.04), frames=None):
 
 
 def format_table(rows):
-    head = (f"| {'trial':32s} | fell | min margin cm | foot slip cm | hand err cm (sim) | "
-            f"hand err cm (IK) | fixed-torso IK cm | IK ms p50 |")
+    """Markdown table of :func:`replay_trial` rows (hand errors: median over the trial)."""
+    ref = any("fixed_torso_sim_hand_error_cm" in r for r in rows)
+    head = (f"| {'trial':32s} | fell | min margin cm | foot slip cm | max tilt deg | hand err cm (sim) | "
+            f"hand err cm (IK) | fixed-torso IK cm |" + (" fixed-torso sim cm |" if ref else "")
+            + " IK ms p50 |")
     lines = [head, "|" + "|".join("-" * (len(c)) for c in head.split("|")[1:-1]) + "|"]
+    nan = float("nan")
     for r in rows:
-        lines.append(f"| {r['trial']:32s} | {'yes' if r['fell'] else 'no':4s} | {r['min_support_margin_cm']:13.2f} | "
-                     f"{r['foot_slip_cm']:12.2f} | {r['hand_error_cm']:17.2f} | {r['ik_hand_error_cm']:16.2f} | "
-                     f"{r.get('fixed_torso_hand_error_cm', float('nan')):17.2f} | {r['ik_ms_p50']:9.2f} |")
+        lines.append(f"| {r['trial']:32s} | {'YES' if r['fell'] else 'no':4s} | {r['min_support_margin_cm']:13.2f} | "
+                     f"{r['foot_slip_cm']:12.2f} | {r['max_tilt_deg']:12.1f} | {r['hand_error_cm']:17.2f} | "
+                     f"{r['ik_hand_error_cm']:16.2f} | {r.get('fixed_torso_hand_error_cm', nan):17.2f} |"
+                     + (f" {r.get('fixed_torso_sim_hand_error_cm', nan):18.2f} |" if ref else "")
+                     + f" {r['ik_ms_p50']:9.2f} |")
     return "\n".join(lines)
 
 
@@ -150,6 +191,8 @@ def main(argv=None):
     ap.add_argument("--sweep", action="store_true", help="hand error vs margin trade-off")
     ap.add_argument("--frames", type=int, default=None, help="only the first N frames of each trial")
     ap.add_argument("--json", default=None, help="write the rows (and sweep) as JSON")
+    ap.add_argument("--fixed-reference", action="store_true",
+                    help="also the fixed-torso simulator's hand error per trial")
     args = ap.parse_args(argv)
     if not 0 <= args.margin < 0.1:
         ap.error(f"--margin must be in [0, 0.1) m, got {args.margin}")
@@ -160,21 +203,28 @@ def main(argv=None):
     from nao_retarget.ik import NaoIK
     from .sim import NaoSim
     sim = NaoSim(floating=True)
+    sim_fixed = NaoSim(floating=False) if args.fixed_reference else None
     fixed = NaoIK()
     rows = []
     t0 = time.perf_counter()
     try:
         for b in bags:
             rows.append(replay_trial(b, com_margin=args.margin, sim=sim, fixed_ik=fixed, frames=args.frames))
+            if sim_fixed is not None:
+                rows[-1]["fixed_torso_sim_hand_error_cm"] = round(100 * replay_fixed_trial(b, sim_fixed, fixed), 2)
             print(f"  {rows[-1]['trial']}: fell={rows[-1]['fell']} ({rows[-1]['wall_s']} s)", file=sys.stderr, flush=True)
     finally:
         sim.close()
+        if sim_fixed is not None:
+            sim_fixed.close()
     print(format_table(rows))
     sim_s = sum(r["frames"] for r in rows) / 10.0
     print(f"\n{len(rows)} trials, {sum(r['fell'] for r in rows)} falls; hand error median "
           f"{np.median([r['hand_error_cm'] for r in rows]):.2f} cm (sim), "
           f"{np.median([r['ik_hand_error_cm'] for r in rows]):.2f} cm (IK), fixed-torso IK "
-          f"{np.median([r['fixed_torso_hand_error_cm'] for r in rows]):.2f} cm; {sim_s:.0f} s of "
+          f"{np.median([r['fixed_torso_hand_error_cm'] for r in rows]):.2f} cm"
+          + (f", fixed-torso sim {np.median([r['fixed_torso_sim_hand_error_cm'] for r in rows]):.2f} cm"
+             if args.fixed_reference else "") + f"; {sim_s:.0f} s of "
           f"motion replayed in {time.perf_counter() - t0:.1f} s wall")
     result = {"trials": rows}
     if args.sweep:

@@ -140,11 +140,11 @@ def offline_balance(bags_dir, report_dir, quick=False, log=print):
     if quick:
         bags = [os.path.join(bags_dir, p) for p in ("martial_arts/kick_left_low_03", "high_five/high_five_03",
                                                     "handover/handover_03")]
-        sweep_bags, margins, frames = [os.path.join(bags_dir, SWEEP_TRIALS[0])], (0.0, 0.03), 35
+        sweep_bags, margins, frames = [os.path.join(bags_dir, SWEEP_TRIALS[0])], (0.0, 0.07), None
     else:
         bags = held_out_trials(bags_dir)
         sweep_bags, margins, frames = [os.path.join(bags_dir, p) for p in SWEEP_TRIALS], \
-            (0.0, 0.01, 0.02, 0.03, 0.04), None
+            (0.0, 0.04, 0.06, 0.07, 0.075), None
     sim = NaoSim(floating=True)
     fixed = NaoIK()
     rows = []
