@@ -9,13 +9,15 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
+find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AgentPosture.msg"
   "msg/InteractionResponse.msg"
   "msg/BehaviorLikelihoods.msg"
+  "msg/Skeleton3D.msg"
   "srv/LoadModel.srv"
-  DEPENDENCIES std_msgs builtin_interfaces
+  DEPENDENCIES std_msgs builtin_interfaces geometry_msgs
 )
 
 # No-op on a standard ROS install; repairs imported targets of ROS wheels (see the file).

@@ -20,6 +20,7 @@ import numpy as np
 
 __all__ = [
     "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
+    "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA",
     "RESPONSE", "BEHAVIORS", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
     "NAO_RETARGET_MARKERS", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
     "MODEL_RATE_HZ", "ANGLE_UNITS", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
@@ -31,6 +32,9 @@ __all__ = [
 HUMAN_JOINT_STATES = "human/joint_states"            # sensor_msgs/JointState, the partner (Kinect-style)
 DEMONSTRATOR_JOINT_STATES = "demonstrator/joint_states"  # the demonstrator, in training bags
 DEMONSTRATION_INFO = "demonstration/info"            # std_msgs/String JSON, in training bags
+HUMAN_SKELETON = "human/skeleton"                    # interaction_msgs/Skeleton3D, the partner's 3-D joints
+DEMONSTRATOR_SKELETON = "demonstrator/skeleton"      # the demonstrator's 3-D joints, in training bags
+BODY_TRACKING_DATA = "body_tracking_data"            # visualization_msgs/MarkerArray, Azure Kinect driver
 OBSERVED = "interaction/observed"                    # interaction_msgs/AgentPosture at the model rate
 RESPONSE = "interaction/response"                    # interaction_msgs/InteractionResponse
 BEHAVIORS = "interaction/behaviors"                  # interaction_msgs/BehaviorLikelihoods
