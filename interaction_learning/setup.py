@@ -21,6 +21,7 @@ setup(
             "benchmark = interaction_learning.cli.benchmark:main",
             "synthetic_demo = interaction_learning.cli.synthetic_demo:main",
             "bvh_to_bag = interaction_learning.cli.bvh_to_bag:main",
+            "import_skeletons = interaction_learning.cli.import_skeletons:main",
             "make_sample_bags = interaction_learning.cli.make_sample_bags:main",
             "train = interaction_learning.cli.train:main",
             "evaluate = interaction_learning.cli.evaluate:main",

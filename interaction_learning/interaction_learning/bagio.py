@@ -31,7 +31,7 @@ import numpy as np
 from . import contract as rt
 from . import skeleton as sk
 
-__all__ = ["BagError", "Demonstration", "SkeletonStream", "write_demonstration_bag",
+__all__ = ["BagError", "Demonstration", "SkeletonStream", "write_demonstration_bag", "write_trial_bag",
            "read_demonstration_bag", "find_bags", "typestore", "OPPONENT_TOPIC",
            "DEMONSTRATOR_TOPIC", "OPPONENT_SKELETON_TOPIC", "DEMONSTRATOR_SKELETON_TOPIC",
            "INFO_TOPIC", "SKELETON3D"]
@@ -467,3 +467,33 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
                          demonstrator_times=rt.ns_to_seconds(ns_a), demonstrator=A, info=info,
                          opponent_stamps_ns=ns_b, demonstrator_stamps_ns=ns_a,
                          opponent_skeleton=s_b, demonstrator_skeleton=s_a)
+
+
+def write_trial_bag(out_dir, trial, start_time: float = 1_750_000_000.0, overwrite=False,
+                    info: dict | None = None, frame_id: str | None = None) -> str:
+    """Write an imported trial (:class:`importers.Trial`) as a bag: both skeletons on
+    /human/skeleton (the partner) and /demonstrator/skeleton (the controlled person), plus the
+    angle pair when ``trial.source["angles"]`` has it (BVH); info carries group, active and
+    shared_frame."""
+    times = np.asarray(trial.times, dtype=np.float64)
+    ns = np.round((times - times[0]) * 1e9).astype(np.int64)
+    fid = frame_id or ("world" if trial.shared_frame else "person")
+    streams = {"opponent": SkeletonStream(tuple(trial.partner_joints), trial.partner, ns,
+                                          frame_id=fid),
+               "demonstrator": SkeletonStream(tuple(trial.controlled_joints), trial.controlled, ns,
+                                              frame_id=fid)}
+    src = {k: v for k, v in trial.source.items() if k != "angles"}
+    meta = {"group": trial.group, "active": [int(trial.active[0]), int(trial.active[1])],
+            "active_s": [trial.active[0] / trial.rate, trial.active[1] / trial.rate],
+            "shared_frame": bool(trial.shared_frame), "source": src,
+            "roles_description": {"opponent": "partner (observed, initiates)",
+                                  "demonstrator": "controlled (the robot's part)"}}
+    meta.update(info or {})
+    angles = trial.source.get("angles")
+    return write_demonstration_bag(
+        out_dir, trial.behavior, trial.rate,
+        None if angles is None else angles["partner"],
+        None if angles is None else angles["controlled"], info=meta, start_time=start_time,
+        opponent_times=None if angles is None else times,
+        demonstrator_times=None if angles is None else times, overwrite=overwrite,
+        skeletons=streams)

@@ -12,7 +12,22 @@ from . import skeleton as sk
 from .bagio import (DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError, find_bags,
                     read_demonstration_bag)
 
-__all__ = ["TrainingSet", "load_training_set", "read_manifest", "held_out_bags"]
+__all__ = ["TrainingSet", "TrialInfo", "load_training_set", "read_manifest", "held_out_bags",
+           "FEATURES"]
+
+FEATURES = ("angles", "positions")
+
+
+@dataclass
+class TrialInfo:
+    """Per-trial metadata, parallel to ``TrainingSet.demos[behavior]``: where the trial came
+    from, its group (for leave-one-group-out; the bag's info ``group``, else the bag's name)
+    and its active frames [start, stop) on the model-rate grid (the whole trial if unknown)."""
+    behavior: str
+    bag: str
+    group: str
+    active: tuple
+    n_frames: int
 
 
 @dataclass
@@ -22,6 +37,15 @@ class TrainingSet:
     rate: float
     offsets: dict = field(default_factory=dict)   # behaviour -> demonstrator offsets (first bag)
     excluded: list = field(default_factory=list)  # candidate bags left out (held out)
+    features: str = "angles"
+    meta: dict = field(default_factory=dict)      # behaviour -> list of TrialInfo (same order)
+    joint_names_a: tuple = ()            # controlled agent's joints (angle names for angles)
+    joint_names_b: tuple = ()            # observed partner's joints
+
+    def trials(self):
+        """Flat list of (A, B, TrialInfo) over all behaviours."""
+        return [(a, b, m) for name in self.demos
+                for (a, b), m in zip(self.demos[name], self.meta.get(name, []))]
 
     @property
     def n_frames(self) -> int:
@@ -65,10 +89,15 @@ def held_out_bags(paths) -> set:
 
 
 def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_topic=OPPONENT_TOPIC,
-                      demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None) -> TrainingSet:
+                      demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None,
+                      features="angles") -> TrainingSet:
     """``paths``: bags or folders of bags whose behaviour label is in the bag;
     ``labelled``: (behaviour, bag or folder) pairs that override the label; ``exclude``: bag
-    paths to skip (e.g. held-out trials). Raises BagError naming the bag and the problem."""
+    paths to skip (e.g. held-out trials); ``features``: ``angles`` (54 canonical angles, rad)
+    or ``positions`` (each person's joints in their own body frame, J*3, m; every bag must
+    have the same joint names per role). Raises BagError naming the bag and the problem."""
+    if features not in FEATURES:
+        raise ValueError(f"features must be one of {FEATURES}, got {features!r}")
     items = [(None, b) for b in find_bags(paths)] if paths else []
     for name, p in labelled:
         items += [(name, b) for b in find_bags([p])]
@@ -78,17 +107,32 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
     items = [(n, b) for n, b in items if norm(b) not in exclude]
     if not items:
         raise BagError("no training bags (all excluded, or none given)")
-    demos, bags, offsets = {}, {}, {}
+    demos, bags, offsets, meta = {}, {}, {}, {}
+    names_a = names_b = None
     for k, (name, bag) in enumerate(items):
         d = read_demonstration_bag(bag, opponent_topic, demonstrator_topic, behavior=name)
-        _, A, B = d.aligned(rate)
+        t, A, B = d.aligned_features(rate, features)
         if len(A) < 2:
             raise BagError(f"{bag}: fewer than 2 frames at {rate} Hz")
+        if features == "positions":
+            na, nb = d.demonstrator_skeleton.names, d.opponent_skeleton.names
+        else:
+            na = nb = tuple(sk.ANGLE_NAMES)
+        if names_a is None:
+            names_a, names_b, first = na, nb, bag
+        elif (na, nb) != (names_a, names_b):
+            raise BagError(f"{bag}: joint names differ from {first}'s ({len(na)}/{len(nb)} vs "
+                           f"{len(names_a)}/{len(names_b)} joints); one model needs one joint set")
         demos.setdefault(d.behavior, []).append((A, B))
         bags.setdefault(d.behavior, []).append(os.path.abspath(bag))
+        group = d.info.get("group") or os.path.basename(os.path.normpath(bag))
+        meta.setdefault(d.behavior, []).append(TrialInfo(
+            behavior=d.behavior, bag=os.path.abspath(bag), group=str(group),
+            active=d.active_frames(t), n_frames=len(A)))
         if d.behavior not in offsets and "demonstrator_offsets" in d.info:
             offsets[d.behavior] = d.info["demonstrator_offsets"]
         if progress:
             progress(k + 1, len(items), bag, d.behavior, len(A))
     return TrainingSet(demos=demos, bags=bags, rate=float(rate), offsets=offsets,
-                       excluded=[os.path.abspath(b) for b in excluded])
+                       excluded=[os.path.abspath(b) for b in excluded], features=features,
+                       meta=meta, joint_names_a=tuple(names_a), joint_names_b=tuple(names_b))

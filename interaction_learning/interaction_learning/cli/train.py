@@ -75,6 +75,10 @@ def build_parser():
     ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ,
                     help=f"model rate, Hz (default {MODEL_RATE_HZ:g}, the paper's); recorded in the "
                     "model file, ingestion at run time follows it")
+    ap.add_argument("--features", choices=["angles", "positions"], default="angles",
+                    help="angles: the 54 canonical joint angles (rad, /human/joint_states); "
+                         "positions: each person's 3-D joints in their own body frame (m, "
+                         "/human/skeleton; see interaction_learning.features) (default angles)")
     group = ap.add_argument_group("algorithm options (from the model registry)")
     for flag, (dest, p, owners) in _algorithm_params().items():
         defaults = {a: get_algorithm(a).param(dest).default for a in owners}
@@ -98,7 +102,6 @@ def main(argv=None):
     from ..library import SELECTION_PARAMS, InteractionLibrary
     from ..model_io import save_library
     from ..models import get_algorithm
-    from .. import skeleton as sk
 
     cls = get_algorithm(args.algorithm)
     own = {p.name for p in cls.PARAMS}
@@ -127,7 +130,7 @@ def main(argv=None):
         progress = None if args.quiet else (
             lambda k, n, bag, beh, T: print(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)", flush=True))
         data = load_training_set(args.bags, labelled, args.rate, args.opponent_topic,
-                                 args.demonstrator_topic, exclude, progress)
+                                 args.demonstrator_topic, exclude, progress, features=args.features)
     except (BagError, OSError) as exc:
         print(f"train: error: {exc}", file=sys.stderr)
         return 2
@@ -146,14 +149,19 @@ def main(argv=None):
                   "excluded_held_out": data.excluded,
                   "command": "train " + " ".join(argv if argv is not None else sys.argv[1:]),
                   "demonstrator_offsets": data.offsets}
-    save_library(args.out, lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, args.rate, provenance)
+    try:
+        save_library(args.out, lib, list(data.joint_names_a), list(data.joint_names_b),
+                     args.rate, provenance, features=data.features)
+    except (ValueError, OSError) as exc:
+        print(f"train: error: no model written: {exc}", file=sys.stderr)
+        return 2
     dt = time.perf_counter() - t0
     say(f"[train] summary: {cls.title} library {os.path.abspath(args.out)}")
     for h, name in enumerate(lib.behaviors_):
         say(f"[train]   {name:22s} trials {lib.model.n_trials_.get(name, 0):2d}  "
             f"{lib.model.describe_behavior(h)}")
     say(f"[train]   {len(lib.behaviors_)} behaviours, {data.n_trials} trials, {data.n_frames} frames "
-        f"at {args.rate:g} Hz, {dt:.1f} s")
+        f"at {args.rate:g} Hz, features {data.features}, {dt:.1f} s")
     return 0
 
 

@@ -1,0 +1,188 @@
+"""Import real two-person recordings as standard demonstration bags (one bag per trial).
+
+    ros2 run interaction_learning import_skeletons FILE... --format F --out BAG_DIR
+        [--behavior NAME] [--group G] [--rate HZ] [--partner-agent 1|2]
+
+Formats (FILE may be a file of the recording or its folder):
+  npz       the interchange .npz (see the README): one trial per file
+  nuisi-v1  NuiSI v1 <interaction>_agent{1,2}.npz (either file, or the v1 folder for all four
+            interactions); repetitions are segmented into separate trials
+  nuisi-v2  NuiSI v2 Rocket_p{1,2}.txt (either file, or the folder): 12 repetitions
+  kth       KTH handover folder (giver -> taker)
+  bvh       pairs of BVH files: PARTNER.bvh CONTROLLED.bvh [PARTNER2.bvh CONTROLLED2.bvh ...]
+            (positions through forward kinematics, plus the canonical joint angles)
+
+Each bag has both people's 3-D joint positions on /human/skeleton (the partner, observed) and
+/demonstrator/skeleton (the controlled person, the robot's part) as interaction_msgs/Skeleton3D
+at the model rate, and /demonstration/info with the behaviour, group and active frames. One
+trial: BAG_DIR is the bag. Several: BAG_DIR/<group>/ bags and BAG_DIR/manifest.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+FORMATS = ("npz", "nuisi-v1", "nuisi-v2", "kth", "bvh")
+
+
+def _nuisi_v1(files, args):
+    from ..importers import nuisi
+    out, seen = [], set()
+    for f in files:
+        if os.path.isdir(f):
+            names = [n for n in nuisi.V1_INTERACTIONS
+                     if os.path.isfile(os.path.join(f, f"{n}_agent1.npz"))]
+            if not names:
+                raise nuisi.RecordingError(f"{f}: no <interaction>_agent1.npz in this folder")
+            pairs = [(f, n) for n in names]
+        else:
+            base = os.path.basename(f)
+            if not base.endswith(("_agent1.npz", "_agent2.npz")):
+                raise nuisi.RecordingError(f"{f}: a NuiSI v1 file is named <interaction>_agent1.npz "
+                                           f"or _agent2.npz")
+            pairs = [(os.path.dirname(f) or ".", base[:-len("_agent1.npz")])]
+        for folder, name in pairs:
+            key = (os.path.abspath(folder), name)
+            if key not in seen:
+                seen.add(key)
+                out += nuisi.load_v1_pair(folder, name, args.rate, args.partner_agent,
+                                          behavior=args.behavior)
+    return out
+
+
+def _nuisi_v2(files, args):
+    from ..importers import nuisi
+    folders = {os.path.abspath(f if os.path.isdir(f) else os.path.dirname(f) or ".") for f in files}
+    out = []
+    for folder in sorted(folders):
+        out += nuisi.load_v2(folder, args.rate, args.partner_agent, behavior=args.behavior or "rocket")
+    return out
+
+
+def _kth(files, args):
+    from ..importers import kth
+    folders = {os.path.abspath(f if os.path.isdir(f) else os.path.dirname(f) or ".") for f in files}
+    out = []
+    for folder in sorted(folders):
+        out += kth.load(folder, args.rate, behavior=args.behavior or "handover")
+    return out
+
+
+def _npz(files, args):
+    from ..importers import interchange
+    out = []
+    for f in files:
+        out += interchange.load(f, args.rate, behavior=args.behavior)
+    return out
+
+
+def _bvh(files, args):
+    from ..importers import bvh_pair
+    if len(files) % 2:
+        raise ValueError(f"--format bvh takes pairs PARTNER.bvh CONTROLLED.bvh, got {len(files)} files")
+    if not args.behavior:
+        raise ValueError("--format bvh needs --behavior NAME (BVH files carry no label)")
+    out = []
+    for k in range(0, len(files), 2):
+        out += bvh_pair.load_pair(files[k], files[k + 1], args.behavior, args.rate,
+                                  skip_frames=args.skip_frames, length_unit=args.length_unit)
+    return out
+
+
+READERS = {"npz": _npz, "nuisi-v1": _nuisi_v1, "nuisi-v2": _nuisi_v2, "kth": _kth, "bvh": _bvh}
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="import_skeletons", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("files", nargs="+", metavar="FILE", help="recording files or folders")
+    ap.add_argument("--format", required=True, choices=FORMATS, help="recording format")
+    ap.add_argument("--out", required=True, metavar="BAG_DIR",
+                    help="bag folder (one trial) or folder of bags (several)")
+    ap.add_argument("--behavior", help="behaviour label (overrides the file's)")
+    ap.add_argument("--group", help="group label of every trial (overrides the file's; with "
+                                    "several trials each gets GROUP-<n>)")
+    ap.add_argument("--rate", type=float, default=10.0, help="model rate, Hz (default 10)")
+    ap.add_argument("--partner-agent", type=int, choices=(1, 2), default=1,
+                    help="NuiSI: the agent/person observed as the partner (default 1, who "
+                         "initiates); the other is the controlled agent")
+    ap.add_argument("--skip-frames", type=int, default=0,
+                    help="BVH: drop this many leading frames (1 for CMU's added T-pose)")
+    ap.add_argument("--length-unit", type=float, default=None, metavar="M",
+                    help="BVH: metres per file unit (default: guessed from the skeleton)")
+    ap.add_argument("--overwrite", action="store_true", help="replace existing bags")
+    ap.add_argument("--quiet", action="store_true", help="no progress output")
+    return ap
+
+
+def main(argv=None):
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if not args.rate > 0:
+        ap.error("--rate must be positive")
+    if args.skip_frames < 0:
+        ap.error("--skip-frames must be >= 0")
+    from ..bagio import BagError, write_trial_bag
+    from ..bvh import BVHError
+    from ..importers import RecordingError
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    t0 = time.perf_counter()
+    for f in args.files:
+        if not os.path.exists(f):
+            print(f"import_skeletons: error: {f}: no such file or folder", file=sys.stderr)
+            return 2
+    try:
+        say(f"[import] reading {len(args.files)} {args.format} input(s)")
+        trials = READERS[args.format](args.files, args)
+    except (RecordingError, BVHError, ValueError, OSError) as exc:
+        print(f"import_skeletons: error: {exc}", file=sys.stderr)
+        return 2
+    if not trials:
+        print("import_skeletons: error: no trials found", file=sys.stderr)
+        return 2
+    if args.group:
+        for k, t in enumerate(trials):
+            t.group = args.group if len(trials) == 1 else f"{args.group}-{k:02d}"
+    out = os.path.abspath(args.out)
+    single = len(trials) == 1
+    if not single:
+        names = [t.group for t in trials]
+        if len(set(names)) != len(names):
+            for k, t in enumerate(trials):
+                t.group = f"{t.group}-{k:02d}"
+        if os.path.isfile(os.path.join(out, "metadata.yaml")):
+            print(f"import_skeletons: error: {out} is a bag; several trials need a folder",
+                  file=sys.stderr)
+            return 2
+        os.makedirs(out, exist_ok=True)
+    entries = []
+    try:
+        for k, t in enumerate(trials):
+            path = out if single else os.path.join(out, t.group)
+            write_trial_bag(path, t, overwrite=args.overwrite)
+            entries.append({"path": os.path.relpath(path, out) if not single else ".",
+                            "behavior": t.behavior, "group": t.group, "frames": t.n_frames,
+                            "active": list(t.active), "rate": t.rate, "split": "train"})
+            say(f"[import] {k + 1}/{len(trials)} {path} ({t.behavior}, group {t.group}, "
+                f"{t.n_frames} frames, active {t.active[0]}-{t.active[1]})")
+    except (FileExistsError, BagError, OSError, ValueError) as exc:
+        print(f"import_skeletons: error: {exc}", file=sys.stderr)
+        return 2
+    if not single:
+        man = os.path.join(out, "manifest.json")
+        tmp = man + ".partial"
+        with open(tmp, "w") as f:
+            json.dump({"format": args.format, "sources": [os.path.abspath(x) for x in args.files],
+                       "rate": args.rate, "bags": entries}, f, indent=1, sort_keys=True)
+        os.replace(tmp, man)
+    beh = sorted({t.behavior for t in trials})
+    say(f"[import] wrote {len(trials)} bag(s) to {out} ({', '.join(beh)}) in "
+        f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
