@@ -345,6 +345,18 @@ def find_bags(paths):
     return out
 
 
+def _checked_stamps(path, topic, stamps) -> np.ndarray:
+    """A stream's header stamps (ns) as int64; BagError when there are none or they do not
+    increase."""
+    if not stamps:
+        raise BagError(f"{path}: topic {topic} has no messages")
+    stamps = np.asarray(stamps, dtype=np.int64)
+    if np.any(np.diff(stamps) <= 0):
+        k = int(np.flatnonzero(np.diff(stamps) <= 0)[0]) + 1
+        raise BagError(f"{path}: {topic} message {k}: header stamps do not increase")
+    return stamps
+
+
 def _joint_state_stream(path, reader, connections, topic, ts):
     conns = [c for c in connections if c.topic == topic]
     if not conns:
@@ -373,12 +385,7 @@ def _joint_state_stream(path, reader, connections, topic, ts):
             raise BagError(f"{path}: {topic} message {k}: position has NaN or inf")
         rows.append(pos[idx])
         stamps.append(rt.stamp_to_ns(msg.header.stamp))
-    if not rows:
-        raise BagError(f"{path}: topic {topic} has no messages")
-    stamps = np.asarray(stamps, dtype=np.int64)
-    if np.any(np.diff(stamps) <= 0):
-        k = int(np.flatnonzero(np.diff(stamps) <= 0)[0]) + 1
-        raise BagError(f"{path}: {topic} message {k}: header stamps do not increase")
+    stamps = _checked_stamps(path, topic, stamps)
     return stamps, sk.continuous_angles(np.asarray(rows))
 
 
@@ -410,12 +417,7 @@ def _skeleton_stream(path, reader, connections, topic, ts) -> SkeletonStream:
         rows.append(pos)
         confs.append(conf if conf.size else np.ones(len(names)))
         stamps.append(rt.stamp_to_ns(msg.header.stamp))
-    if not rows:
-        raise BagError(f"{path}: topic {topic} has no messages")
-    stamps = np.asarray(stamps, dtype=np.int64)
-    if np.any(np.diff(stamps) <= 0):
-        k = int(np.flatnonzero(np.diff(stamps) <= 0)[0]) + 1
-        raise BagError(f"{path}: {topic} message {k}: header stamps do not increase")
+    stamps = _checked_stamps(path, topic, stamps)
     return SkeletonStream(names=names0, positions=np.stack(rows), stamps_ns=stamps,
                           confidences=np.stack(confs), frame_id=frame0)
 
