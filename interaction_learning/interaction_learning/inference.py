@@ -37,10 +37,18 @@ class InteractionEngine:
         self.behaviors = list(library.behaviors_)
         self.joint_names_a = list(meta["joint_names_a"])
         self.joint_names_b = list(meta["joint_names_b"])
+        self.features = meta.get("features", "angles")
+        # The names a posture carries: one per value ("<joint>.x|y|z" for position features).
+        if self.features == "positions":
+            from .features import feature_names
+            self.value_names_a = feature_names(self.joint_names_a)
+            self.value_names_b = feature_names(self.joint_names_b)
+        else:
+            self.value_names_a, self.value_names_b = self.joint_names_a, self.joint_names_b
         self.predictor = library.online(behavior=behavior or None)
         self.sample_rate = float(meta["sample_rate"])
         self.period_ns = rt.seconds_to_ns(1.0 / self.sample_rate)
-        self._name_index = rt.NameIndex(self.joint_names_b, what="posture")
+        self._name_index = rt.NameIndex(self.value_names_b, what="posture")
         self._last_stamp = None
 
     @classmethod

@@ -92,7 +92,8 @@ def align_streams(stamps_a, A, stamps_b, B, rate: float):
     common, ib, ia = np.intersect1d(kb, ka, assume_unique=True, return_indices=True)
     return tb[ib], Ag[ia], Bg[ib]
 
-REJECT_REASONS = ("size", "length_mismatch", "non_finite", "joints", "stamp_order", "stamp_future")
+REJECT_REASONS = ("size", "length_mismatch", "non_finite", "joints", "stamp_order", "stamp_future",
+                  "untracked")
 
 
 class FrameRejected(ValueError):
@@ -172,17 +173,23 @@ class SkeletonIngestor:
         return self._grid.push(stamp_ns, angles)
 
 
-def rate_from_model(model_path=None, rate=None) -> float:
+def rate_from_model(model_path=None, rate=None, features: str = "angles") -> float:
     """The ingestion rate: the model file's ``sample_rate`` (the contract between training and
     run time), else ``rate``, else the default model rate. A model whose partner joint set is
-    not what this ingestion produces (the canonical angles), or a ``rate`` that disagrees with
-    the model's, is a :class:`~interaction_learning.contract.ContractError` naming both."""
+    not what this ingestion produces (``features`` "angles": the canonical angles; "positions":
+    a position model, whose joints the position ingestor checks), or a ``rate`` that disagrees
+    with the model's, is a :class:`~interaction_learning.contract.ContractError` naming both."""
     if not model_path:
         return float(rate) if rate else rt.MODEL_RATE_HZ
     from .model_io import read_metadata
     meta = read_metadata(model_path)
     model_rate = float(meta["sample_rate"])
-    if meta.get("features", "angles") != "angles" or list(meta["joint_names_b"]) != list(sk.ANGLE_NAMES):
+    if features == "positions":
+        if meta.get("features", "angles") != "positions":
+            raise rt.ContractError(f"{model_path}: the model expects the partner as "
+                                   f"{meta.get('features', 'angles')}, but this ingestion "
+                                   f"produces positions")
+    elif meta.get("features", "angles") != "angles" or list(meta["joint_names_b"]) != list(sk.ANGLE_NAMES):
         raise rt.ContractError(
             f"{model_path}: the model expects the partner as {meta.get('features')} of "
             f"{len(meta['joint_names_b'])} joints (first: {meta['joint_names_b'][:3]}), but this "

@@ -34,7 +34,8 @@ from scipy.spatial.transform import Rotation
 
 from .bvh import BVH, BVHJoint
 
-__all__ = ["JOINTS", "PARENTS", "ANGLE_NAMES", "CMU_BVH", "KINECT_V2", "KINECT_V1",
+__all__ = ["JOINTS", "PARENTS", "ANGLE_NAMES", "CMU_BVH", "KINECT_V2", "KINECT_V1", "K4ABT_JOINTS",
+           "NUISI_TO_K4ABT",
            "kinect_angle_names", "canonical_angles_from_bvh", "continuous_angles", "rotations_to_angles", "EULER_ORDER", "canonical_bvh", "angles_to_rotations",
            "default_offsets", "forward_kinematics", "resample", "mapping_for_names"]
 
@@ -72,6 +73,23 @@ KINECT_V2 = {"Hips": "SpineBase", "Spine": "SpineMid", "Neck": "Neck", "Head": "
 KINECT_V1 = {**KINECT_V2, "Hips": "HipCenter", "Spine": "Spine", "Neck": "ShoulderCenter"}
 MAPPINGS = {"canonical": {j: j for j in JOINTS}, "cmu": CMU_BVH, "kinect_v2": KINECT_V2,
             "kinect_v1": KINECT_V1}
+
+# Azure Kinect Body Tracking SDK joints (k4abt_joint_id_t), in SDK index order: a marker of the
+# Azure Kinect ROS driver on /body_tracking_data has id = body_id * 100 + this index. These are
+# 3-D position skeletons (interaction_learning.features), not the canonical angle set.
+K4ABT_JOINTS = ("PELVIS", "SPINE_NAVEL", "SPINE_CHEST", "NECK",
+                "CLAVICLE_LEFT", "SHOULDER_LEFT", "ELBOW_LEFT", "WRIST_LEFT", "HAND_LEFT",
+                "HANDTIP_LEFT", "THUMB_LEFT",
+                "CLAVICLE_RIGHT", "SHOULDER_RIGHT", "ELBOW_RIGHT", "WRIST_RIGHT", "HAND_RIGHT",
+                "HANDTIP_RIGHT", "THUMB_RIGHT",
+                "HIP_LEFT", "KNEE_LEFT", "ANKLE_LEFT", "FOOT_LEFT",
+                "HIP_RIGHT", "KNEE_RIGHT", "ANKLE_RIGHT", "FOOT_RIGHT",
+                "HEAD", "NOSE", "EYE_LEFT", "EAR_LEFT", "EYE_RIGHT", "EAR_RIGHT")
+# NuiSI's (Nuitrack's) 10 joints -> k4abt names, to import a recording under k4abt names.
+NUISI_TO_K4ABT = {"head": "HEAD", "neck": "NECK", "torso": "SPINE_CHEST", "waist": "PELVIS",
+                  "left_shoulder": "SHOULDER_LEFT", "left_elbow": "ELBOW_LEFT",
+                  "left_hand": "HAND_LEFT", "right_shoulder": "SHOULDER_RIGHT",
+                  "right_elbow": "ELBOW_RIGHT", "right_hand": "HAND_RIGHT"}
 
 # End effectors of the canonical skeleton: joint -> bone it ends (for FK and retargeting).
 END_SITES = {"Head": np.array([0.0, 18.0, 2.0]), "LeftHand": np.array([0.0, -8.0, 0.0]),

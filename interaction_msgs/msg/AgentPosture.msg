@@ -16,6 +16,8 @@ string agent_id                # free-form source name, e.g. "human", "demonstra
 uint8 role
 uint8 tracking_state
 
-# Canonical joint-angle names, e.g. "LeftArm.z" (joint, then Euler axis); see interaction_learning.skeleton.
+# One name per value. Angle features: canonical joint-angle names, e.g. "LeftArm.z" (joint, then
+# Euler axis; see interaction_learning.skeleton). Position features: "<joint>.x|y|z", the joint's
+# coordinates in the person's body frame (interaction_learning.features).
 string[] joint_names
-float64[] angles               # [rad], same order and length as joint_names
+float64[] angles               # [rad] angle features, [m] position features; order of joint_names

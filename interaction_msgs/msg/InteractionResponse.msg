@@ -7,8 +7,9 @@ std_msgs/Header header
 string algorithm               # "ppca" (PPCA-IM) or "pmim" (PM-IM)
 string behavior                # behaviour whose model produced the response
 
-string[] joint_names           # canonical joint-angle names of the controlled agent
-float64[] positions            # [rad], predicted angles, same order as joint_names
-float64[] variances            # [rad^2], per-joint predictive variance, same order
+string[] joint_names           # the controlled agent's value names: canonical joint-angle names,
+                               # or "<joint>.x|y|z" for position features (body frame)
+float64[] positions            # predicted values, same order as joint_names: [rad] angles, [m] positions
+float64[] variances            # per-value predictive variance, same order: [rad^2] or [m^2]
 
 builtin_interfaces/Duration processing_time   # model time from observation received to response

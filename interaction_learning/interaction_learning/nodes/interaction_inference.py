@@ -115,7 +115,7 @@ class InteractionInferenceNode(Node):
         resp.header = msg.header
         resp.algorithm = engine.algorithm
         resp.behavior = r.behavior
-        resp.joint_names = engine.joint_names_a
+        resp.joint_names = engine.value_names_a
         resp.positions = r.mean.tolist()
         resp.variances = np.broadcast_to(r.variance, r.mean.shape).tolist()
         resp.processing_time = rt.duration_msg(r.seconds)

@@ -1,14 +1,27 @@
-"""skeleton_ingest: Kinect-style skeleton stream in, canonical postures at the model rate out.
+"""skeleton_ingest: a skeleton stream in, the model's features at the model rate out.
 
 usage: ros2 run interaction_learning skeleton_ingest [--ros-args -p name:=value ...]
 
-Subscribes  ~input_topic   (sensor_msgs/JointState, default human/joint_states, sensor-data QoS)
+input_type (read-only):
+  joint_state   sensor_msgs/JointState of Kinect-style canonical angles (default topic
+                human/joint_states) -> AgentPosture of the 54 canonical angles [rad]
+  azure_kinect  visualization_msgs/MarkerArray as the Azure Kinect ROS driver publishes body
+                tracking (default body_tracking_data; id = body_id * 100 + k4abt joint index)
+  skeleton3d    interaction_msgs/Skeleton3D (default human/skeleton)
+  The last two give position features: AgentPosture joint_names "<joint>.x|y|z", values [m]
+  in the partner's body frame (interaction_learning.features, the code training uses).
+Subscribes  ~input_topic   (sensor-data QoS by default)
 Publishes   ~output_topic  (interaction_msgs/AgentPosture, default interaction/observed)
 Parameters  model (optional model file: its sample_rate sets the rate and its partner joint set
             is checked against this ingestion's output), rate (Hz; 0 = the model's, or 10
-            without a model; a rate that disagrees with the model's is an error), input_topic,
-            output_topic, angle_unit (rad|deg), max_gap (s, 0.5), input_qos
-            (sensor_data|reliable), agent_id, max_future (s, 1.0), warn_period (s, 2.0)
+            without a model; a rate that disagrees with the model's is an error), input_type,
+            input_topic (empty: the input type's usual topic), output_topic, angle_unit
+            (rad|deg), max_gap (s, 0.5), input_qos (sensor_data|reliable), agent_id, max_future
+            (s, 1.0), warn_period (s, 2.0); positions only: body_selection (nearest|fixed),
+            body_id, robot_position (x, y, z in the input frame), body_x (forward|robot: the
+            body frame's x), up_rotation (9 numbers, row-major, input frame -> z up; default
+            identity), min_confidence (0.5). A model whose partner joints the input lacks
+            (azure_kinect: not k4abt joints) is an error at start-up.
 
 Bad frames (length mismatch, NaN/inf, unknown or missing joints, stamps out of order or too far
 in the future, absurd sizes) are dropped with a throttled warning and counted; they never reach
@@ -32,6 +45,10 @@ from .. import skeleton as sk
 from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
 from .common import declare, install_validation, run_node
 
+INPUT_TYPES = ("joint_state", "azure_kinect", "skeleton3d")
+DEFAULT_TOPICS = {"joint_state": rt.HUMAN_JOINT_STATES, "azure_kinect": rt.BODY_TRACKING_DATA,
+                  "skeleton3d": rt.HUMAN_SKELETON}
+
 
 class SkeletonIngestNode(Node):
     """skeleton_ingest node (see module docstring)."""
@@ -40,8 +57,12 @@ class SkeletonIngestNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        self.input_topic = declare(self, "input_topic", rt.HUMAN_JOINT_STATES,
-                                   "Kinect-style sensor_msgs/JointState stream to ingest")
+        self.input_type = declare(self, "input_type", "joint_state",
+                                  "input message kind: JointState angles, Azure Kinect MarkerArray "
+                                  "or Skeleton3D positions", choices=INPUT_TYPES, read_only=True)
+        self.input_topic = declare(self, "input_topic", "",
+                                   "stream to ingest (empty: the input type's usual topic)")
+        self.input_topic = self.input_topic or DEFAULT_TOPICS[self.input_type]
         self.output_topic = declare(self, "output_topic", rt.OBSERVED,
                                     "interaction_msgs/AgentPosture output at the model rate")
         model = declare(self, "model", "", "model file whose sample_rate and joint set this "
@@ -59,10 +80,15 @@ class SkeletonIngestNode(Node):
                              min_value=0.0, max_value=3600.0)
         self.warn_period = declare(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
                                    min_value=0.0, max_value=3600.0)
+        positions = self.input_type != "joint_state"
+        rate = rate_from_model(model or None, rate or None,
+                               features="positions" if positions else "angles")
+        if positions:
+            self._declare_positions(model, rate, max_future)
         install_validation(self)
-        rate = rate_from_model(model or None, rate or None)
-        self.ingestor = SkeletonIngestor(rate=rate, unit=unit, max_future=max_future,
-                                         max_gap=self.max_gap)
+        self.ingestor = (self.positions if positions else
+                         SkeletonIngestor(rate=rate, unit=unit, max_future=max_future,
+                                          max_gap=self.max_gap))
         self.dropped = Counter()
         self.received = 0
         self.published = 0
@@ -70,10 +96,125 @@ class SkeletonIngestNode(Node):
         self._last_good = None
         self._names = list(sk.ANGLE_NAMES)
         self.pub = self.create_publisher(AgentPosture, self.output_topic, 10)
-        self.sub = self.create_subscription(JointState, self.input_topic, self.on_frame, rt.qos(qos))
+        if self.input_type == "joint_state":
+            self.sub = self.create_subscription(JointState, self.input_topic, self.on_frame,
+                                                rt.qos(qos))
+        elif self.input_type == "azure_kinect":
+            from visualization_msgs.msg import MarkerArray
+            self.sub = self.create_subscription(MarkerArray, self.input_topic, self.on_markers,
+                                                rt.qos(qos))
+        else:
+            from interaction_msgs.msg import Skeleton3D
+            self.sub = self.create_subscription(Skeleton3D, self.input_topic, self.on_skeleton,
+                                                rt.qos(qos))
         self.timer = self.create_timer(min(self.max_gap / 4.0, 0.1), self.check_tracking)
         self.get_logger().info(f"ingesting {self.input_topic} -> {self.output_topic} at {rate:g} Hz "
                                f"({unit}, {qos} QoS)")
+
+    def _declare_positions(self, model, rate, max_future):
+        """Parameters and the ingestor of the position inputs (azure_kinect, skeleton3d)."""
+        import numpy as np
+        from ..body_tracking import BodySelector, PositionIngestor
+        from ..features import feature_names
+        selection = declare(self, "body_selection", "nearest", "which tracked body is the "
+                            "partner (kept while tracked)", choices=("nearest", "fixed"))
+        body_id = declare(self, "body_id", -1, "the partner's body id for body_selection=fixed",
+                          min_value=-1, max_value=2**31)
+        robot = declare(self, "robot_position", [0.0, 0.0, 0.0], "the robot's position in the "
+                        "input frame, m (nearest body; body_x=robot)", read_only=True)
+        body_x = declare(self, "body_x", "forward", "body frame x axis: the body's forward "
+                         "direction, or towards robot_position", choices=("forward", "robot"),
+                         read_only=True)
+        up = declare(self, "up_rotation", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                     "rotation from the input frame to a z-up frame, 9 numbers row-major "
+                     "(identity: the input frame is z up)", read_only=True)
+        min_conf = declare(self, "min_confidence", 0.5, "joint confidence below which a joint "
+                           "is held at its last position (tracking state INFERRED)",
+                           min_value=0.0, max_value=1.0, read_only=True)
+        if len(robot) != 3 or len(up) != 9:
+            raise ValueError(f"robot_position needs 3 numbers and up_rotation 9, got "
+                             f"{len(robot)} and {len(up)}")
+        joints = None
+        if model:
+            from ..model_io import read_metadata
+            joints = read_metadata(model)["joint_names_b"]
+        R = np.reshape(up, (3, 3))
+        self.positions = PositionIngestor(
+            rate=rate, joint_names=joints, up_rotation=R,
+            robot_position=robot if body_x == "robot" else None, min_confidence=min_conf,
+            max_future=max_future, max_gap=self.max_gap)
+        self.selector = BodySelector(selection, body_id, robot_position=R @ np.asarray(robot))
+        if self.input_type == "azure_kinect":
+            missing = self.positions.covers(sk.K4ABT_JOINTS)
+            if missing:
+                raise ValueError(f"{model}: the model's partner joints {missing[:4]} are not "
+                                 f"k4abt joints (input_type=azure_kinect gives "
+                                 f"{', '.join(sk.K4ABT_JOINTS[:4])}, ...)")
+            if joints is None:
+                self.positions.joint_names = sk.K4ABT_JOINTS
+        self._feature_names = None if joints is None else feature_names(joints)
+
+    def on_markers(self, msg):
+        """Azure Kinect body tracking: group markers into bodies, pick the partner, ingest."""
+        import numpy as np
+        from ..body_tracking import bodies_from_markers
+        self.received += 1
+        markers = [m for m in msg.markers if m.action == 0]   # ADD/MODIFY; DELETE carry no pose
+        if not markers:
+            return
+        ids = np.fromiter((m.id for m in markers), dtype=np.int64, count=len(markers))
+        pos = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in markers])
+        bodies = bodies_from_markers(ids, pos)
+        # selection in the z-up frame (robot_position is converted the same way)
+        R = self.positions.R
+        body = self.selector.select({b: (P @ R.T, ok) for b, (P, ok) in bodies.items()})
+        if body is None:
+            return
+        P, present = bodies[body]
+        first = markers[0]
+        self._ingest(sk.K4ABT_JOINTS, P, present.astype(np.float64),
+                     rt.stamp_to_ns(first.header.stamp), first.header.frame_id)
+
+    def on_skeleton(self, msg):
+        import numpy as np
+        self.received += 1
+        pos = np.array([(q.x, q.y, q.z) for q in msg.positions]).reshape(-1, 3)
+        self._ingest(list(msg.joint_names), pos, np.asarray(msg.confidences),
+                     rt.stamp_to_ns(msg.header.stamp), msg.header.frame_id)
+
+    def _ingest(self, names, positions, confidences, stamp, frame_id):
+        now = self.get_clock().now().nanoseconds
+        try:
+            outputs, state = self.positions.push(names, positions, confidences, stamp, now)
+        except FrameRejected as exc:
+            self._drop(exc)
+            return
+        if self._feature_names is None:
+            from ..features import feature_names
+            self._feature_names = feature_names(self.positions.joint_names)
+        self._publish(outputs, frame_id, self._feature_names, state, now)
+
+    def _drop(self, exc):
+        self.dropped[exc.reason] += 1
+        self.get_logger().warning(
+            f"dropped frame on {self.input_topic} ({exc.reason}): {exc} "
+            f"[{sum(self.dropped.values())} dropped so far]",
+            throttle_duration_sec=self.warn_period)
+
+    def _publish(self, outputs, frame_id, names, state, now):
+        self._last_good = now
+        self.tracking = True
+        for t_ns, values in outputs:
+            out = AgentPosture()
+            out.header.stamp = rt.ns_to_stamp(t_ns, type(out.header.stamp))
+            out.header.frame_id = frame_id
+            out.agent_id = self.agent_id
+            out.role = AgentPosture.ROLE_OPPONENT
+            out.tracking_state = state
+            out.joint_names = names
+            out.angles = values.tolist()
+            self.pub.publish(out)
+            self.published += 1
 
     def on_frame(self, msg: JointState):
         self.received += 1
@@ -81,25 +222,9 @@ class SkeletonIngestNode(Node):
         try:
             outputs = self.ingestor.push(msg.name, msg.position, rt.stamp_to_ns(msg.header.stamp), now)
         except FrameRejected as exc:
-            self.dropped[exc.reason] += 1
-            self.get_logger().warning(
-                f"dropped frame on {self.input_topic} ({exc.reason}): {exc} "
-                f"[{sum(self.dropped.values())} dropped so far]",
-                throttle_duration_sec=self.warn_period)
+            self._drop(exc)
             return
-        self._last_good = now
-        self.tracking = True
-        for t_ns, angles in outputs:
-            out = AgentPosture()
-            out.header.stamp = rt.ns_to_stamp(t_ns, type(out.header.stamp))
-            out.header.frame_id = msg.header.frame_id
-            out.agent_id = self.agent_id
-            out.role = AgentPosture.ROLE_OPPONENT
-            out.tracking_state = AgentPosture.TRACKING_TRACKED
-            out.joint_names = self._names
-            out.angles = angles.tolist()
-            self.pub.publish(out)
-            self.published += 1
+        self._publish(outputs, msg.header.frame_id, self._names, AgentPosture.TRACKING_TRACKED, now)
 
     def check_tracking(self):
         if not self.tracking or self._last_good is None:
