@@ -169,16 +169,18 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                                 QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
     try:
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                          and node.count_publishers("/interaction/observed") > 0
+                          and node.count_subscribers("/interaction/observed") > 0
                           and node.count_publishers("/interaction/response") > 0, 30.0)
-        time.sleep(0.5)
+        spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
         base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
         for k in range(T):
             ns = base + k * 100_000_000
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
             pub.publish(_marker_array(Marker, MarkerArray, Header, stamp,
                                       {7: (cam7[k], keep7[k]), 3: (cam3[k], keep[k])}))
-            spin_until(ex, lambda: False, 0.03)
-        assert spin_until(ex, lambda: len(responses) >= T, 20.0), (len(responses), ingest.stop())
+            spin_until(ex, lambda: False, 0.08)   # about the model rate: no queue overflows
+        assert spin_until(ex, lambda: len(responses) >= T, 20.0), (T, len(responses), ingest.stop(), inference.stop())
     finally:
         out_inf = inference.stop()
         out_ing = ingest.stop()
@@ -200,6 +202,6 @@ def test_azure_kinect_model_joints_not_k4abt_is_a_startup_error(installed_env, t
     save_library(model, lib, list(nuisi.JOINTS), list(nuisi.JOINTS), 10.0, features="positions")
     p = Proc("skeleton_ingest", "--ros-args", "-p", "input_type:=azure_kinect",
              "-p", f"model:={model}", env=installed_env)
-    p.p.wait(timeout=30)
+    p.popen.wait(timeout=30)
     out = p.stop()
-    assert p.p.returncode == 1 and "are not k4abt joints" in out and "Traceback" not in out
+    assert p.popen.returncode == 1 and "are not k4abt joints" in out and "Traceback" not in out

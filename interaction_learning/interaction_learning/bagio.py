@@ -136,14 +136,16 @@ class Demonstration:
         if not self.has_positions:
             raise BagError(f"{self.path}: no position skeletons ({OPPONENT_SKELETON_TOPIC}, "
                            f"{DEMONSTRATOR_SKELETON_TOPIC}) in this bag")
+        from .ingest import align_streams
         o, d = self.opponent_skeleton, self.demonstrator_skeleton
-        start, stop = max(o.times[0], d.times[0]), min(o.times[-1], d.times[-1])
-        if stop - start < 1.0 / rate:
+        # the online ingestion's grid and resampling, as for the angle streams (aligned)
+        t_ns, A, B = align_streams(d.stamps_ns, d.positions.reshape(len(d.stamps_ns), -1),
+                                   o.stamps_ns, o.positions.reshape(len(o.stamps_ns), -1), rate)
+        if len(t_ns) < 2:
+            start, stop = max(o.times[0], d.times[0]), min(o.times[-1], d.times[-1])
             raise BagError(f"{self.path}: the two skeleton streams overlap for "
                            f"{max(stop - start, 0):.3f} s only")
-        t, B = sk.resample(o.positions.reshape(len(o.times), -1), o.times, rate, start, stop)
-        _, A = sk.resample(d.positions.reshape(len(d.times), -1), d.times, rate, start, stop)
-        return t, A.reshape(len(t), -1, 3), B.reshape(len(t), -1, 3)
+        return rt.ns_to_seconds(t_ns), A.reshape(len(t_ns), -1, 3), B.reshape(len(t_ns), -1, 3)
 
     def aligned_features(self, rate: float, features: str = "angles"):
         """(times, A, B) at ``rate`` Hz in the model's feature space: ``angles`` (the 54
