@@ -57,7 +57,7 @@ _HIPS = sk.JOINTS.index("Hips")
 def sole_corners(side: str) -> np.ndarray:
     """(4, 2) corners (x, y) of a foot's sole rectangle in its sole frame, from the foot box of
     :mod:`.nao_model` (B-Human's outline)."""
-    kind, p = next(g for g in nm.LINKS[_ANKLE_LINK[side]].geoms if g[0] == "foot")
+    _, p = next(g for g in nm.LINKS[_ANKLE_LINK[side]].geoms if g[0] == "foot")
     (x, y, _), (hx, hy, _) = p["pos"], p["half"]
     return np.array([[x - hx, y - hy], [x + hx, y - hy], [x + hx, y + hy], [x - hx, y + hy]])
 
@@ -74,20 +74,22 @@ class SupportPolygon:
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         self.A = n
         self.b = np.einsum("ij,ij->i", n, self.vertices)
+        self._inradius = None
 
     def margin(self, c) -> float:
         c = np.asarray(c, dtype=float)[:2]
         return float(np.min(self.b - self.A @ c))
 
     def inradius(self) -> float:
-        """Largest margin any point can have (the Chebyshev radius, by a small LP on the edges)."""
-        best = 0.0
-        # The Chebyshev centre of a polygon this small is well approximated on a grid of the
-        # bounding box; exact enough for choosing a feasible margin.
-        lo, hi = self.vertices.min(0), self.vertices.max(0)
-        g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 41), np.linspace(lo[1], hi[1], 41)), -1).reshape(-1, 2)
-        best = float(np.max(np.min(self.b[None] - g @ self.A.T, axis=1)))
-        return best
+        """The largest margin any point has (Chebyshev radius), from below: the best point of a
+        41 x 41 grid over the bounding box (within ~2 % of the size for these small polygons;
+        an underestimate, so a margin below it is feasible). Computed once."""
+        if self._inradius is None:
+            lo, hi = self.vertices.min(0), self.vertices.max(0)
+            g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 41), np.linspace(lo[1], hi[1], 41)),
+                         -1).reshape(-1, 2)
+            self._inradius = float(np.max(np.min(self.b[None] - g @ self.A.T, axis=1)))
+        return self._inradius
 
 
 def _cross(u, v):
@@ -272,26 +274,6 @@ class BalanceIK:
                for k, f in self.fid.items()}
         out["torso"] = (self.data.oMi[1].translation.copy(), self.data.oMi[1].rotation.copy())
         return out
-
-    def full_q(self, joints, base) -> np.ndarray:
-        """Pinocchio configuration from joint angles (24,) and a base placement (7,)."""
-        qp = pin.neutral(self.model)
-        qp[:7] = base
-        qp[self.q_index] = joints
-        return qp
-
-    # -- targets --------------------------------------------------------------------------------
-    def place(self, targets, rotation, torso_xy, height):
-        """Torso-frame targets -> world: at the torso's desired height and tilt, its actual x, y."""
-        origin = np.array([torso_xy[0], torso_xy[1], height])
-        return {k: (origin + rotation @ p, None if R is None else rotation @ R) for k, (p, R) in targets.items()}
-
-    def hand_errors(self, targets, rotation, qp) -> dict:
-        """World-frame hand errors (m) of configuration ``qp`` against torso-frame ``targets``."""
-        pl = self.placements(qp)
-        h = torso_height_target(targets, rotation, self.standing_height)
-        w = self.place(targets, rotation, pl["torso"][0][:2], h)
-        return {k: float(np.linalg.norm(w[k][0] - pl[k][0])) for k in HAND_FRAMES if k in targets}
 
     # -- solve ----------------------------------------------------------------------------------
     def step(self, targets: dict, dt: float, rotation=None) -> BalanceResult:
