@@ -14,7 +14,7 @@ from . import skeleton as sk  # noqa: E402
 from .contract import MODEL_RATE_HZ  # noqa: E402
 from .models.ppca_im import PPCAInteractionModel  # noqa: E402
 
-__all__ = ["latent_figure", "runtime_figure", "generalisation_figure", "likelihood_figure",
+__all__ = ["write_report", "latent_figure", "runtime_figure", "generalisation_figure", "likelihood_figure",
            "draw_skeleton", "PAPER_PMIM_60_STATES_S"]
 
 PAPER_PMIM_60_STATES_S = 0.4     # paper IV-B: one 60-state PM-IM prediction
@@ -148,3 +148,57 @@ def draw_skeleton(ax, angles, root, color, offsets=None, view="side", label=None
         ax.text(p[0, 0, h], -12, label, color=color, ha="center", fontsize=9)
     ax.set_aspect("equal")
     ax.axis("off")
+
+
+def write_report(folder, s, extra_column=None, sections=(), figures=()):
+    """index.html and README.md of the main job's report from its summary ``s`` (the figures'
+    PNGs are in ``folder``). Other packages' parts come in as data: ``extra_column`` (header,
+    row -> cell text) of the trial table, ``sections`` [(title, preformatted text)] after it,
+    ``figures`` [(title, key of s["figures"])] after the paper's figures."""
+    header, cell = extra_column or ("", None)
+    def recog(r):
+        return "" if r["recognition"] is None else f"{100 * r['recognition']:.0f} %"
+    rows = "\n".join(
+        f"<tr><td>{r['trial']}</td><td>{r['behavior']}</td><td>{'yes' if r['seen'] else 'no (unseen)'}</td>"
+        f"<td>{r['responses']}</td><td>{r['rmse_rad']:.4f}</td><td>{recog(r)}</td>"
+        f"<td>{r['selected']}</td>" + (f"<td>{cell(r)}</td>" if cell else "") + "</tr>" for r in s["trials"])
+    figs = s["figures"]
+    imgs = [("Latent trajectories of a defence, tau = 0 vs 20 (paper Fig. 3/4)", figs["latent"]),
+            ("Runtime per prediction (paper Fig. 6)", figs["runtime"]),
+            ("Generalisation to an unseen centre punch (paper Fig. 7)", figs["generalisation"]),
+            ("Behaviour log-likelihoods and selection during the replay (paper Fig. 8)", figs["likelihoods"])]
+    imgs += [(title, figs[key]) for title, key in figures]
+    imgs += [(f"Snapshot {k + 1}", p) for k, p in enumerate(figs["snapshots"])]
+    html = ["<!doctype html><html><head><meta charset='utf-8'><title>Interaction learning report</title>",
+            "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:100%}"
+            "td,th{padding:2px 8px;border-bottom:1px solid #ddd}</style></head><body>",
+            "<h1>Learning responsive robot behaviour by imitation: report</h1>",
+            f"<p>Task: {s['task']}; {len(s['behaviors'])} behaviours. Recognition accuracy (seen behaviours, "
+            f"during the attack): {100 * s['recognition_accuracy']:.0f} %. Response RMSE: {s['response_rmse_rad']:.4f} rad. "
+            f"Latency observation to response p50/p99: {s['latency_observation_to_response_ms_p50_p99']} ms; "
+            f"to NAO command: {s['latency_observation_to_nao_command_ms_p50_p99']} ms.</p>",
+            "<table><tr><th>trial</th><th>behaviour</th><th>in training</th><th>responses</th><th>RMSE rad</th>"
+            "<th>recognition</th><th>selected</th>" + (f"<th>{header}</th>" if cell else "") + "</tr>",
+            rows, "</table>"]
+    for title, text in sections:
+        html.append(f"<h2>{title}</h2><pre>{text}</pre>")
+    md = ["# Interaction learning report", "",
+          f"Task: {s['task']}; behaviours: {', '.join(s['behaviors'])}", "",
+          f"- recognition accuracy (seen behaviours, during the attack): {100 * s['recognition_accuracy']:.0f} %",
+          f"- response RMSE: {s['response_rmse_rad']:.4f} rad",
+          f"- latency observation -> response p50/p99: {s['latency_observation_to_response_ms_p50_p99']} ms",
+          f"- latency observation -> NAO command p50/p99: {s['latency_observation_to_nao_command_ms_p50_p99']} ms",
+          "- generalisation wrist-height RMS error: "
+          + ", ".join(f"{k} {v:.1f} cm" for k, v in s["generalisation_wrist_height_rms_cm"].items()), ""]
+    for title, text in sections:
+        md += [f"## {title}", "", text, ""]
+    for title, p in imgs:
+        rel = os.path.basename(p)
+        html.append(f"<h2>{title}</h2><img src='{rel}' alt='{title}'>")
+        md += [f"## {title}", "", f"![{title}]({rel})", ""]
+    html.append("<p>The data used in this project for the real-recording tests was obtained from mocap.cs.cmu.edu; "
+                "the sample bags are generated.</p></body></html>")
+    with open(os.path.join(folder, "index.html"), "w") as f:
+        f.write("\n".join(html))
+    with open(os.path.join(folder, "README.md"), "w") as f:
+        f.write("\n".join(md))

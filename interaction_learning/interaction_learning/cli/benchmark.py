@@ -70,6 +70,12 @@ def main(argv=None):
     return 0
 
 
+def latency_tables(quick=False, tiny=False, seed=0) -> dict:
+    """The learning-core tables as data: {"latency": rows, "training": rows}; ``tiny`` is the
+    smallest grid (the main job's report in the test suite)."""
+    return _core(argparse.Namespace(quick=quick, tiny=tiny, seed=seed))
+
+
 def _core(args):
     import numpy as np
     from ..library import InteractionLibrary

@@ -92,15 +92,59 @@ def build_parser():
     return ap
 
 
+class TrainingError(RuntimeError):
+    """Training failed (a bad bag, bad parameters, a failed fit); no model was written."""
+
+
+def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=None, labelled=(),
+                    rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
+                    say=None, features="angles", command=""):
+    """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
+    the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
+    gets progress lines. Raises :class:`TrainingError` with the message the CLI prints."""
+    from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
+    from ..contract import MODEL_RATE_HZ
+    from ..dataset import held_out_bags, load_training_set
+    from ..library import InteractionLibrary
+    from ..model_io import save_library
+    from ..models import DEFAULT_ALGORITHM, get_algorithm
+    say = say or (lambda line: None)
+    rate = MODEL_RATE_HZ if rate is None else rate
+    try:
+        exclude = set() if include_held_out else held_out_bags(list(bags) + [b for _, b in labelled])
+        data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
+                                 demonstrator_topic or DEMONSTRATOR_TOPIC, exclude,
+                                 lambda k, n, bag, beh, T: say(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)"),
+                                 features=features)
+    except (BagError, OSError) as exc:
+        raise TrainingError(str(exc)) from None
+    if data.excluded:
+        say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
+            f"--include-held-out to use them")
+    try:
+        lib = InteractionLibrary(get_algorithm(algorithm or DEFAULT_ALGORITHM)(**(params or {})),
+                                 **(selection or {}))
+        lib.model.validate_params()
+        lib.fit(data.demos, progress=lambda line: say(f"[train] {line}"))
+    except (ValueError, FloatingPointError) as exc:
+        raise TrainingError(f"training failed, no model written: {exc}") from None
+    provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
+                  "excluded_held_out": data.excluded, "command": command,
+                  "demonstrator_offsets": data.offsets}
+    try:
+        meta = save_library(out, lib, list(data.joint_names_a), list(data.joint_names_b), rate,
+                            provenance, features=data.features)
+    except (ValueError, OSError) as exc:
+        raise TrainingError(f"no model written: {exc}") from None
+    return lib, meta, data
+
+
 def main(argv=None):
     ap = build_parser()
     args = ap.parse_args(argv)
     if not args.bags and not args.behavior:
         ap.error("give bags (or folders of bags) and/or --behavior NAME=BAG")
-    from ..bagio import BagError
-    from ..dataset import held_out_bags, load_training_set
-    from ..library import SELECTION_PARAMS, InteractionLibrary
-    from ..model_io import save_library
+    from ..library import SELECTION_PARAMS
     from ..models import get_algorithm
 
     cls = get_algorithm(args.algorithm)
@@ -115,7 +159,6 @@ def main(argv=None):
         params[dest] = value
     selection = {p.name: getattr(args, "sel_" + p.name) for p in SELECTION_PARAMS
                  if getattr(args, "sel_" + p.name) is not None}
-
     labelled = []
     for item in args.behavior:
         if "=" not in item:
@@ -125,35 +168,12 @@ def main(argv=None):
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     t0 = time.perf_counter()
     try:
-        exclude = set() if args.include_held_out else held_out_bags(
-            list(args.bags) + [b for _, b in labelled])
-        progress = None if args.quiet else (
-            lambda k, n, bag, beh, T: print(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)", flush=True))
-        data = load_training_set(args.bags, labelled, args.rate, args.opponent_topic,
-                                 args.demonstrator_topic, exclude, progress, features=args.features)
-    except (BagError, OSError) as exc:
+        lib, _, data = train_from_bags(
+            args.bags, args.out, args.algorithm, params, selection, labelled, args.rate,
+            args.include_held_out, args.opponent_topic, args.demonstrator_topic, say,
+            features=args.features, command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
+    except TrainingError as exc:
         print(f"train: error: {exc}", file=sys.stderr)
-        return 2
-    if data.excluded:
-        say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
-            f"--include-held-out to use them")
-
-    try:
-        lib = InteractionLibrary(cls(**params), **selection)
-        lib.model.validate_params()
-        lib.fit(data.demos, progress=None if args.quiet else (lambda line: say(f"[train] {line}")))
-    except (ValueError, FloatingPointError) as exc:
-        print(f"train: error: training failed, no model written: {exc}", file=sys.stderr)
-        return 2
-    provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
-                  "excluded_held_out": data.excluded,
-                  "command": "train " + " ".join(argv if argv is not None else sys.argv[1:]),
-                  "demonstrator_offsets": data.offsets}
-    try:
-        save_library(args.out, lib, list(data.joint_names_a), list(data.joint_names_b),
-                     args.rate, provenance, features=data.features)
-    except (ValueError, OSError) as exc:
-        print(f"train: error: no model written: {exc}", file=sys.stderr)
         return 2
     dt = time.perf_counter() - t0
     say(f"[train] summary: {cls.title} library {os.path.abspath(args.out)}")

@@ -1,0 +1,102 @@
+"""The online pipeline as separate node processes (as `ros2 run` starts them): skeleton_ingest
+-> interaction_inference -> retarget -> nao_sim, a recorder, and bag replays into it. Used by
+the main job; plain Python over :mod:`interaction_learning.processes` (rclpy only to wait for
+the graph)."""
+from __future__ import annotations
+
+import os
+import time
+
+from . import contract as rt
+from .processes import CAPTURE, Process, ProcessGroup
+
+__all__ = ["Pipeline", "wait_for_graph", "replay"]
+
+
+def _graph_counts(topics, timeout: float, condition):
+    """Poll (publisher counts, subscriber counts) of ``topics`` until ``condition(pubs, subs)``
+    holds (True) or ``timeout`` s pass (False)."""
+    import rclpy
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("pipeline_probe", context=ctx)
+    try:
+        end = time.monotonic() + timeout
+        while True:
+            names = [rt.bag_topic(t) for t in topics]
+            pubs = [node.count_publishers(t) for t in names]
+            subs = [node.count_subscribers(t) for t in names]
+            if condition(pubs, subs):
+                return True, subs
+            if time.monotonic() > end:
+                return False, subs
+            time.sleep(0.1)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def wait_for_graph(publishers, subscribers, timeout: float = 60.0) -> bool:
+    """True once every topic in ``publishers`` has a publisher and every one in ``subscribers``
+    a subscriber (names resolved in the root namespace), False after ``timeout`` s."""
+    topics = list(publishers) + list(subscribers)
+    n = len(publishers)
+    ok, _ = _graph_counts(topics, timeout, lambda p, s: all(x > 0 for x in p[:n]) and all(x > 0 for x in s[n:]))
+    return ok
+
+
+def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 0.3, timeout: float = 120.0):
+    """Play ``topics`` of a bag at real speed through bag_replay (waits for subscribers);
+    returns (wall start, wall end) in time.time() seconds; RuntimeError with its output if it
+    fails."""
+    t0 = time.time()
+    p = Process("interaction_learning", "bag_replay", bag, "--topics", *[rt.bag_topic(t) for t in topics],
+                "--wait-for-subscribers", "20", "--delay", str(delay), "--quiet", log=CAPTURE)
+    try:
+        p.popen.wait(timeout=timeout)
+    finally:
+        output = p.stop()
+    if p.returncode != 0:
+        raise RuntimeError(f"bag_replay {bag} failed ({p.returncode}): {output}")
+    return t0, time.time()
+
+
+class Pipeline(ProcessGroup):
+    """The pipeline's node processes; logs in ``out/logs``."""
+
+    def __init__(self, logdir: str):
+        os.makedirs(logdir, exist_ok=True)
+        super().__init__(logdir)
+
+    def start_nodes(self, model: str, snapshot_dir: str | None = None, retarget_timeout: float = 0.5,
+                    floating: bool = False):
+        """skeleton_ingest (rate and joint set from the model), interaction_inference,
+        retarget, nao_sim (standing free on the floor if ``floating``, else a fixed torso);
+        waits until the graph is connected."""
+        self.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args",
+                   "-p", "input_qos:=reliable", "-p", f"model:={model}")
+        self.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
+                   "-p", f"model:={model}")
+        self.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", f"timeout:={retarget_timeout}")
+        sim = ["--ros-args", "-p", f"floating:={str(bool(floating)).lower()}"]
+        if snapshot_dir:
+            sim += ["-p", f"snapshot_dir:={snapshot_dir}"]
+        self.start("sim", "nao_sim_bridge", "nao_sim", *sim)
+        published = (*rt.PIPELINE_TOPICS, rt.NAO_ODOM) if floating else rt.PIPELINE_TOPICS
+        if not wait_for_graph(published, (rt.HUMAN_JOINT_STATES, rt.OBSERVED, rt.RESPONSE,
+                                                  rt.NAO_JOINT_COMMANDS)):
+            self.check()
+            raise RuntimeError("the pipeline nodes did not come up within 60 s")
+
+    def start_recorder(self, out: str, topics=rt.PIPELINE_TOPICS, timeout: float = 30.0):
+        """bag_record of ``topics`` into ``out``; returns once it subscribes to every one of
+        them (under load discovery takes seconds: frames before that would be lost)."""
+        _, before = _graph_counts(topics, 0.0, lambda p, s: True)
+        self.start("record", "interaction_learning", "bag_record", *[rt.bag_topic(t) for t in topics],
+                   "--out", out)
+        ok, _ = _graph_counts(topics, timeout, lambda p, s: all(a > b for a, b in zip(s, before)))
+        time.sleep(1.0)         # the publishers match the new subscriptions
+        self.check()
+        if not ok:
+            raise RuntimeError(f"bag_record did not subscribe to {list(topics)} within {timeout:g} s")
