@@ -266,3 +266,21 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         ex.shutdown()
         node.destroy_node()
         test.destroy_node()
+
+
+def test_retarget_statistics_are_bounded_rings(ros_context, monkeypatch):
+    """A node never grows: the per-frame IK figures are rings of STATS_FRAMES entries; the
+    command period follows the responses' stamps."""
+    from nao_retarget.nodes import retarget
+    from interaction_msgs.msg import InteractionResponse
+    monkeypatch.setattr(retarget, "STATS_FRAMES", 4)
+    node = retarget.RetargetNode(context=ros_context)
+    try:
+        for k in range(7):
+            m = InteractionResponse(joint_names=list(sk.ANGLE_NAMES), positions=[0.0] * 54)
+            m.header.stamp.sec, m.header.stamp.nanosec = 100, k * 50_000_000     # 20 Hz
+            node.on_response(m)
+        assert len(node.ik_times) == 4 and all(len(v) == 4 for v in node.residuals.values())
+        assert node._last_dt == pytest.approx(0.05)
+    finally:
+        node.destroy_node()
