@@ -5,11 +5,6 @@
 # record it, and write a report with figures. Extra arguments go to scripts/main_job.py
 # (e.g. --quick, --out DIR).
 set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-"$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
-source "$ROOT/scripts/env.sh"
-cd "$ROOT"
-# Keep the job's DDS traffic on this machine.
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+source "$(dirname "${BASH_SOURCE[0]}")/workspace.sh"
 exec python "$ROOT/scripts/main_job.py" "$@"

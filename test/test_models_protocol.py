@@ -57,27 +57,15 @@ class ConstantMean(PerBehaviorModel):
         self.check_fitted()
         return _ConstantStepper(self.behaviors_, self.estimators_)
 
-    def to_arrays(self):
-        arrays = {}
-        for i, e in enumerate(self.estimators_):
-            for k in ("mean_a", "var_a", "mean_b", "var_b"):
-                arrays[f"b{i}/{k}"] = getattr(e, k + "_")
-        return arrays, {"behaviors": self.behaviors_}
+    def _estimator_arrays(self, i, e):
+        return {k: getattr(e, k + "_") for k in ("mean_a", "var_a", "mean_b", "var_b")}, {}
 
-    @classmethod
-    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
-        self = cls(**params)
-        self.validate_params()
-        ests = []
-        for i, _ in enumerate(info["behaviors"]):
-            e = _Gaussian(self.variance_floor)
-            for k, d in (("mean_a", n_features_a), ("var_a", n_features_a),
-                         ("mean_b", n_features_b), ("var_b", n_features_b)):
-                setattr(e, k + "_", read_array(arrays, f"b{i}/{k}", (d,)))
-            e.n_features_a_, e.n_features_b_ = n_features_a, n_features_b
-            ests.append(e)
-        self._set_fitted(info["behaviors"], ests, n_features_a, n_features_b)
-        return self
+    def _estimator_from_arrays(self, i, arrays, entry, da, db):
+        e = _Gaussian(self.variance_floor)
+        for k, d in (("mean_a", da), ("var_a", da), ("mean_b", db), ("var_b", db)):
+            setattr(e, k + "_", read_array(arrays, f"b{i}/{k}", (d,)))
+        e.n_features_a_, e.n_features_b_ = da, db
+        return e
 
 
 @pytest.fixture

@@ -55,13 +55,8 @@ EULER_ORDER = {j: ("YXZ" if PARENTS[j] is None else "ZYX") for j in JOINTS}
 ANGLE_NAMES = tuple(f"{j}.{a.lower()}" for j in JOINTS for a in EULER_ORDER[j])
 PARENT_INDEX = np.array([-1 if PARENTS[j] is None else JOINTS.index(PARENTS[j]) for j in JOINTS])
 
-CMU_BVH = {"Hips": "Hips", "Spine": "Spine1", "Neck": "Neck1", "Head": "Head",
-           "LeftShoulder": "LeftShoulder", "LeftArm": "LeftArm", "LeftForeArm": "LeftForeArm",
-           "LeftHand": "LeftHand",
-           "RightShoulder": "RightShoulder", "RightArm": "RightArm", "RightForeArm": "RightForeArm",
-           "RightHand": "RightHand",
-           "LeftUpLeg": "LeftUpLeg", "LeftLeg": "LeftLeg", "LeftFoot": "LeftFoot",
-           "RightUpLeg": "RightUpLeg", "RightLeg": "RightLeg", "RightFoot": "RightFoot"}
+# CMU's BVH skeleton names the canonical joints as we do, but for the spine and neck segments.
+CMU_BVH = {**{j: j for j in JOINTS}, "Spine": "Spine1", "Neck": "Neck1"}
 KINECT_V2 = {"Hips": "SpineBase", "Spine": "SpineMid", "Neck": "Neck", "Head": "Head",
              "LeftShoulder": "ShoulderLeft", "LeftArm": "ElbowLeft", "LeftForeArm": "WristLeft",
              "LeftHand": "HandLeft",

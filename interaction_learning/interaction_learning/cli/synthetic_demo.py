@@ -13,19 +13,18 @@ import sys
 
 
 def main(argv=None):
-    import numpy as np
-    from ..library import InteractionLibrary
-    from ..model_io import load_library, save_library
-    from ..contract import MODEL_RATE_HZ
-    from ..models import algorithm_names, get_algorithm
-    from ..synthetic import demos
-
     ap = argparse.ArgumentParser(prog="synthetic_demo", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="models", help="folder for the model files (default: models)")
     ap.add_argument("--behaviors", type=int, default=4, help="number of behaviours (default 4)")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     args = ap.parse_args(argv)
+    import numpy as np
+    from ..contract import MODEL_RATE_HZ
+    from ..library import InteractionLibrary
+    from ..model_io import load_library, save_library
+    from ..models import algorithm_names, get_algorithm
+    from ..synthetic import demos
 
     train = demos(args.behaviors, n_trials=6, seed=args.seed, T=60, da=54, db=54)
     test = demos(args.behaviors, n_trials=3, seed=args.seed + 1000, T=60, da=54, db=54)

@@ -33,7 +33,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array"]
+__all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
+           "check_trials"]
 
 
 @dataclass(frozen=True)
@@ -232,6 +233,43 @@ class InteractionModel(ABC):
             raise RuntimeError(f"this {type(self).__name__} is not fitted yet: call fit() first")
 
 
+def check_trials(trials, allow_nan: bool = False, why: str = ""):
+    """Validated training trials: [(A (T, Da), B (T, Db)) float64], Da, Db; every trial 2-D,
+    non-empty, A and B of equal length, the same dimensions in every trial, finite (NaN
+    allowed as "missing" when ``allow_nan``; ``why`` is added to the message otherwise)."""
+    out, da, db = [], None, None
+    for i, (A, B) in enumerate(trials):
+        A = np.asarray(A, dtype=np.float64)
+        B = np.asarray(B, dtype=np.float64)
+        if A.ndim != 2 or B.ndim != 2 or 0 in A.shape or 0 in B.shape:
+            raise ValueError(f"trial {i}: A and B must be non-empty 2-D arrays (frames x values), "
+                             f"got shapes {A.shape} and {B.shape}")
+        if A.shape[0] != B.shape[0]:
+            raise ValueError(f"trial {i}: A has {A.shape[0]} frames, B {B.shape[0]}")
+        if allow_nan:
+            if np.isinf(A).any() or np.isinf(B).any():
+                raise ValueError(f"trial {i} contains inf (NaN marks missing values; inf is not allowed)")
+        elif not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+            raise ValueError(f"trial {i} contains NaN or inf{why}")
+        if da is None:
+            da, db = A.shape[1], B.shape[1]
+        elif (A.shape[1], B.shape[1]) != (da, db):
+            raise ValueError(f"trial {i}: dimensions {A.shape[1]}/{B.shape[1]} differ from the first "
+                             f"trial's {da}/{db}")
+        out.append((A, B))
+    if not out:
+        raise ValueError("no trials given")
+    return out, da, db
+
+
+def store_params(obj, arguments: dict) -> None:
+    """scikit-learn style constructors: keep every argument as an attribute of the same name
+    (``store_params(self, locals())`` as a constructor's only line)."""
+    for k, v in arguments.items():
+        if k not in ("self", "__class__"):
+            setattr(obj, k, v)
+
+
 def read_array(arrays: dict, key: str, shape: tuple | None = None, ndim: int | None = None,
                kind: str = "f") -> np.ndarray:
     """``arrays[key]`` checked: present, of numeric ``kind`` ("f" float, "i" integer), finite,
@@ -299,6 +337,44 @@ class PerBehaviorModel(InteractionModel):
                 progress(f"  done in {time.perf_counter() - t0:.2f} s ({self.describe_behavior(i)})")
         self.n_features_a_ = self.estimators_[0].n_features_a_
         self.n_features_b_ = self.estimators_[0].n_features_b_
+        return self
+
+    # -- model files: one set of arrays ``b<i>/...`` and one info entry per behaviour ----------
+    def _estimator_arrays(self, i: int, estimator) -> tuple[dict, dict]:
+        """(arrays {name: array}, info {...}) of behaviour i's fitted estimator; the arrays are
+        stored as ``b<i>/<name>``."""
+        raise NotImplementedError
+
+    def _estimator_from_arrays(self, i: int, arrays: dict, entry: dict, n_features_a: int,
+                               n_features_b: int):
+        """Behaviour i's estimator rebuilt from ``arrays[f"b{i}/..."]`` and its info ``entry``;
+        validates what it reads (:func:`read_array`), ValueError naming the array."""
+        raise NotImplementedError
+
+    def to_arrays(self):
+        self.check_fitted()
+        arrays, per = {}, []
+        for i, (name, est) in enumerate(zip(self.behaviors_, self.estimators_)):
+            own, entry = self._estimator_arrays(i, est)
+            arrays.update({f"b{i}/{k}": v for k, v in own.items()})
+            per.append({"name": name, "trials": int(self.n_trials_.get(name, 0)),
+                        "frames": int(self.n_frames_.get(name, 0)), **entry})
+        return arrays, {"behaviors": list(self.behaviors_), "per_behavior": per}
+
+    @classmethod
+    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
+        self = cls(**params)
+        self.validate_params()
+        behaviors = list(info["behaviors"])
+        per = info.get("per_behavior", [])
+        if not behaviors or not isinstance(per, list) or len(per) != len(behaviors):
+            raise ValueError(f"{len(behaviors)} behaviours but {len(per)} per-behaviour entries")
+        da, db = int(n_features_a), int(n_features_b)
+        estimators = [self._estimator_from_arrays(i, arrays, dict(entry), da, db)
+                      for i, entry in enumerate(per)]
+        self._set_fitted(behaviors, estimators, da, db)
+        self.n_trials_ = {b: int(e.get("trials", 0)) for b, e in zip(behaviors, per)}
+        self.n_frames_ = {b: int(e.get("frames", 0)) for b, e in zip(behaviors, per)}
         return self
 
     def _set_fitted(self, behaviors, estimators, n_features_a, n_features_b) -> None:

@@ -48,7 +48,7 @@ import numpy as np
 from scipy.linalg.lapack import dtrtri as _dtrtri
 from scipy.special import logsumexp
 
-from .base import Param, PerBehaviorModel, Stepper, read_array
+from .base import Param, PerBehaviorModel, Stepper, check_trials, read_array, store_params
 from .quadratic_emission import QuadraticFormEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
@@ -280,16 +280,7 @@ class PathMapHMM:
                  reg_covar=_D["reg_covar"], n_iter=_D["n_iter"], tol=_D["tol"],
                  min_occupancy=_D["min_occupancy"], transition_floor=_D["transition_floor"],
                  response=_D["response"], random_state=_D["random_state"], verbose=False):
-        self.n_states = n_states
-        self.covariance_type = covariance_type
-        self.reg_covar = reg_covar
-        self.n_iter = n_iter
-        self.tol = tol
-        self.min_occupancy = min_occupancy
-        self.transition_floor = transition_floor
-        self.response = response
-        self.random_state = random_state
-        self.verbose = verbose
+        store_params(self, locals())
 
     # -- validation ------------------------------------------------------------------------
     def _validate_params(self):
@@ -306,26 +297,7 @@ class PathMapHMM:
 
     @staticmethod
     def _check_trials(trials):
-        out = []
-        da = db = None
-        for i, (A, B) in enumerate(trials):
-            A = np.asarray(A, dtype=np.float64)
-            B = np.asarray(B, dtype=np.float64)
-            if A.ndim != 2 or B.ndim != 2:
-                raise ValueError(f"trial {i}: A and B must be 2-D (frames x angles)")
-            if A.shape[0] != B.shape[0] or A.shape[0] == 0:
-                raise ValueError(f"trial {i}: A has {A.shape[0]} frames, B {B.shape[0]}")
-            if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-                raise ValueError(f"trial {i} contains NaN or inf (PM-IM needs complete frames)")
-            if da is None:
-                da, db = A.shape[1], B.shape[1]
-            elif (A.shape[1], B.shape[1]) != (da, db):
-                raise ValueError(f"trial {i}: joint dimensions {A.shape[1]}/{B.shape[1]} differ "
-                                 f"from the first trial's {da}/{db}")
-            out.append((A, B))
-        if not out:
-            raise ValueError("no trials given")
-        return out, da, db
+        return check_trials(trials, why=" (PM-IM needs complete frames)")
 
     # -- emissions -------------------------------------------------------------------------
     def _set_emissions(self):
@@ -803,59 +775,47 @@ class PMIM(PerBehaviorModel):
         return PMIMStepper(self.behaviors_, self.estimators_, self.response)
 
     def to_arrays(self):
-        self.check_fitted()
-        arrays, per = {}, []
-        for i, (name, m) in enumerate(zip(self.behaviors_, self.estimators_)):
-            for k in ("startprob", "transmat", "means_a", "covars_a", "means_b", "covars_b"):
-                arrays[f"b{i}/{k}"] = getattr(m, k + "_")
-            per.append({"name": name, "n_states": int(m.n_states), "n_iter": int(m.n_iter_),
-                        "log_likelihood": float(m.log_likelihood_[-1]),
-                        "trials": int(self.n_trials_.get(name, 0)),
-                        "frames": int(self.n_frames_.get(name, 0))})
-        info = {"behaviors": list(self.behaviors_), "per_behavior": per}
+        arrays, info = super().to_arrays()
         if getattr(self, "cv_scores_", None):
             info["cv_scores"] = {b: {str(k): v for k, v in s.items()} for b, s in self.cv_scores_.items()}
         return arrays, info
 
+    def _estimator_arrays(self, i, m):
+        arrays = {k: getattr(m, k + "_") for k in ("startprob", "transmat", "means_a", "covars_a",
+                                                   "means_b", "covars_b")}
+        return arrays, {"n_states": int(m.n_states), "n_iter": int(m.n_iter_),
+                        "log_likelihood": float(m.log_likelihood_[-1])}
+
     @classmethod
     def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
-        self = cls(**params)
-        self.validate_params()
-        behaviors = list(info["behaviors"])
-        per = info.get("per_behavior", [])
-        if not behaviors or len(per) != len(behaviors):
-            raise ValueError(f"{len(behaviors)} behaviours but {len(per)} per-behaviour entries")
-        da, db = int(n_features_a), int(n_features_b)
-        full = self.covariance_type == "full"
-        estimators = []
-        for i, entry in enumerate(per):
-            trans = read_array(arrays, f"b{i}/transmat", ndim=2)
-            N = trans.shape[0]
-            if trans.shape != (N, N) or N < 1:
-                raise ValueError(f"array 'b{i}/transmat' has shape {trans.shape}, expected square")
-            m = PathMapHMM(n_states=N, n_iter=self.n_iter, **self._hmm_params())
-            m.transmat_ = trans
-            m.startprob_ = read_array(arrays, f"b{i}/startprob", (N,))
-            for k, arr in (("transmat", m.transmat_), ("startprob", m.startprob_[None])):
-                if np.any(arr < 0) or not np.allclose(arr.sum(axis=1), 1.0, atol=1e-6):
-                    raise ValueError(f"array 'b{i}/{k}' is not a probability distribution (per row)")
-            for agent, d in (("a", da), ("b", db)):
-                setattr(m, f"means_{agent}_", read_array(arrays, f"b{i}/means_{agent}", (N, d)))
-                cov = read_array(arrays, f"b{i}/covars_{agent}", (N, d, d) if full else (N, d))
-                if not full and np.any(cov <= 0):
-                    raise ValueError(f"array 'b{i}/covars_{agent}' has variances <= 0")
-                setattr(m, f"covars_{agent}_", cov)
-            m.n_features_a_, m.n_features_b_ = da, db
-            m.n_iter_ = int(entry.get("n_iter", 0))
-            m.log_likelihood_ = np.array([float(entry.get("log_likelihood", np.nan))])
-            try:
-                m._set_emissions()
-            except np.linalg.LinAlgError:
-                raise ValueError(f"behaviour {i}: a covariance of 'b{i}/covars_a' or "
-                                 f"'b{i}/covars_b' is not positive definite") from None
-            estimators.append(m)
-        self._set_fitted(behaviors, estimators, da, db)
-        self.n_trials_ = {b: int(e.get("trials", 0)) for b, e in zip(behaviors, per)}
-        self.n_frames_ = {b: int(e.get("frames", 0)) for b, e in zip(behaviors, per)}
+        self = super().from_arrays(params, arrays, info, n_features_a, n_features_b)
         self.cv_scores_ = {}
         return self
+
+    def _estimator_from_arrays(self, i, arrays, entry, da, db):
+        full = self.covariance_type == "full"
+        trans = read_array(arrays, f"b{i}/transmat", ndim=2)
+        N = trans.shape[0]
+        if trans.shape != (N, N) or N < 1:
+            raise ValueError(f"array 'b{i}/transmat' has shape {trans.shape}, expected square")
+        m = PathMapHMM(n_states=N, n_iter=self.n_iter, **self._hmm_params())
+        m.transmat_ = trans
+        m.startprob_ = read_array(arrays, f"b{i}/startprob", (N,))
+        for k, arr in (("transmat", m.transmat_), ("startprob", m.startprob_[None])):
+            if np.any(arr < 0) or not np.allclose(arr.sum(axis=1), 1.0, atol=1e-6):
+                raise ValueError(f"array 'b{i}/{k}' is not a probability distribution (per row)")
+        for agent, d in (("a", da), ("b", db)):
+            setattr(m, f"means_{agent}_", read_array(arrays, f"b{i}/means_{agent}", (N, d)))
+            cov = read_array(arrays, f"b{i}/covars_{agent}", (N, d, d) if full else (N, d))
+            if not full and np.any(cov <= 0):
+                raise ValueError(f"array 'b{i}/covars_{agent}' has variances <= 0")
+            setattr(m, f"covars_{agent}_", cov)
+        m.n_features_a_, m.n_features_b_ = da, db
+        m.n_iter_ = int(entry.get("n_iter", 0))
+        m.log_likelihood_ = np.array([float(entry.get("log_likelihood", np.nan))])
+        try:
+            m._set_emissions()
+        except np.linalg.LinAlgError:
+            raise ValueError(f"behaviour {i}: a covariance of 'b{i}/covars_a' or "
+                             f"'b{i}/covars_b' is not positive definite") from None
+        return m

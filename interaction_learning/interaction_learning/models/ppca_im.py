@@ -54,7 +54,7 @@ import warnings
 
 import numpy as np
 
-from .base import Param, PerBehaviorModel, Stepper, read_array
+from .base import Param, PerBehaviorModel, Stepper, read_array, store_params, check_trials
 
 __all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel", "PPCAIM",
            "PPCAStepper", "PARAMS"]
@@ -185,12 +185,7 @@ class PPCA:
     def __init__(self, n_components=_D["n_components"], variance_retained=_D["variance_retained"],
                  max_iter=_D["max_iter"], tol=_D["tol"], scale=_D["scale"],
                  random_state=_D["random_state"]):
-        self.n_components = n_components
-        self.variance_retained = variance_retained
-        self.max_iter = max_iter
-        self.tol = tol
-        self.scale = scale
-        self.random_state = random_state
+        store_params(self, locals())
 
     # -- fitting ---------------------------------------------------------------------------
     def _validate_params(self, D: int, S: int) -> None:
@@ -411,31 +406,14 @@ class PPCAInteractionModel:
     def __init__(self, tau=_D["tau"], n_components=_D["n_components"],
                  variance_retained=_D["variance_retained"], max_iter=_D["max_iter"], tol=_D["tol"],
                  scale=_D["scale"], random_state=_D["random_state"]):
-        self.tau = tau
-        self.n_components = n_components
-        self.variance_retained = variance_retained
-        self.max_iter = max_iter
-        self.tol = tol
-        self.scale = scale
-        self.random_state = random_state
+        store_params(self, locals())
 
     def _stack(self, trials):
         emb = TemporalEmbedding(self.tau)
         rows = []
-        da = db = None
-        for i, (A, B) in enumerate(trials):
-            A = _as_2d_float(A, f"trial {i} A", allow_nan=True)
-            B = _as_2d_float(B, f"trial {i} B", allow_nan=True)
-            if A.shape[0] != B.shape[0]:
-                raise ValueError(f"trial {i}: A has {A.shape[0]} frames, B {B.shape[0]}")
-            if da is None:
-                da, db = A.shape[1], B.shape[1]
-            elif (A.shape[1], B.shape[1]) != (da, db):
-                raise ValueError(f"trial {i}: joint dimensions {A.shape[1]}/{B.shape[1]} differ "
-                                 f"from the first trial's {da}/{db}")
+        trials, da, db = check_trials(trials, allow_nan=True)
+        for A, B in trials:
             rows.append(np.concatenate([A[self.tau:], emb.transform(B)], axis=1))
-        if not rows:
-            raise ValueError("no trials given")
         return np.concatenate(rows, axis=0), da, db
 
     def fit(self, trials) -> "PPCAInteractionModel":
@@ -637,60 +615,40 @@ class PPCAIM(PerBehaviorModel):
         self.check_fitted()
         return PPCAStepper(self.behaviors_, self.estimators_, int(self.tau), self.n_features_b_)
 
-    def to_arrays(self):
-        self.check_fitted()
-        arrays, per = {}, []
-        for i, (name, m) in enumerate(zip(self.behaviors_, self.estimators_)):
-            p = m.ppca_
-            arrays[f"b{i}/mean"], arrays[f"b{i}/scale"] = p.mean_, p.scale_
-            arrays[f"b{i}/components"] = p.components_
-            if self.store_training_data:
-                arrays[f"b{i}/completed"] = p.completed_
-            per.append({"name": name, "n_components": int(p.n_components_),
-                        "noise_variance": float(p.noise_variance_), "n_iter": int(p.n_iter_),
-                        "converged": bool(p.converged_), "frames": int(m.n_frames_),
-                        "trials": int(self.n_trials_.get(name, 0))})
-        return arrays, {"behaviors": list(self.behaviors_), "per_behavior": per}
+    def _estimator_arrays(self, i, m):
+        p = m.ppca_
+        arrays = {"mean": p.mean_, "scale": p.scale_, "components": p.components_}
+        if self.store_training_data:
+            arrays["completed"] = p.completed_
+        return arrays, {"n_components": int(p.n_components_), "noise_variance": float(p.noise_variance_),
+                        "n_iter": int(p.n_iter_), "converged": bool(p.converged_)}
 
-    @classmethod
-    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
-        self = cls(**params)
-        self.validate_params()
-        behaviors = list(info["behaviors"])
-        per = info.get("per_behavior", [])
-        if not behaviors or len(per) != len(behaviors):
-            raise ValueError(f"{len(behaviors)} behaviours but {len(per)} per-behaviour entries")
-        da, db, tau = int(n_features_a), int(n_features_b), int(self.tau)
+    def _estimator_from_arrays(self, i, arrays, entry, da, db):
+        tau = int(self.tau)
         D = da + db * (tau + 1)
-        estimators = []
-        for i, entry in enumerate(per):
-            comp = read_array(arrays, f"b{i}/components", (None, D))
-            if not 1 <= comp.shape[0] <= D:
-                raise ValueError(f"array 'b{i}/components' has {comp.shape[0]} latent dimensions")
-            p = PPCA(comp.shape[0], self.variance_retained, self.max_iter, self.tol, self.scale,
-                     self.random_state)
-            p.mean_ = read_array(arrays, f"b{i}/mean", (D,))
-            p.scale_ = read_array(arrays, f"b{i}/scale", (D,))
-            if not np.all(p.scale_ > 0):
-                raise ValueError(f"array 'b{i}/scale' has values <= 0")
-            p.components_ = comp
-            if f"b{i}/completed" in arrays:
-                p.completed_ = read_array(arrays, f"b{i}/completed", (None, D))
-            s2 = float(entry["noise_variance"])
-            if not (np.isfinite(s2) and s2 > 0):
-                raise ValueError(f"behaviour {i}: noise_variance must be positive, got {s2!r}")
-            p.noise_variance_ = s2
-            p.n_components_, p.n_features_in_ = comp.shape[0], D
-            p.n_iter_ = int(entry.get("n_iter", 0))
-            p.converged_ = bool(entry.get("converged", True))
-            p._precompute()
-            m = PPCAInteractionModel(tau, comp.shape[0], self.variance_retained, self.max_iter,
-                                     self.tol, self.scale, self.random_state)
-            m.ppca_, m.n_features_a_, m.n_features_b_ = p, da, db
-            m.n_frames_ = int(entry.get("frames", 0))
-            m._make_conditional()
-            estimators.append(m)
-        self._set_fitted(behaviors, estimators, da, db)
-        self.n_trials_ = {b: int(e.get("trials", 0)) for b, e in zip(behaviors, per)}
-        self.n_frames_ = {b: int(e.get("frames", 0)) for b, e in zip(behaviors, per)}
-        return self
+        comp = read_array(arrays, f"b{i}/components", (None, D))
+        if not 1 <= comp.shape[0] <= D:
+            raise ValueError(f"array 'b{i}/components' has {comp.shape[0]} latent dimensions")
+        p = PPCA(comp.shape[0], self.variance_retained, self.max_iter, self.tol, self.scale,
+                 self.random_state)
+        p.mean_ = read_array(arrays, f"b{i}/mean", (D,))
+        p.scale_ = read_array(arrays, f"b{i}/scale", (D,))
+        if not np.all(p.scale_ > 0):
+            raise ValueError(f"array 'b{i}/scale' has values <= 0")
+        p.components_ = comp
+        if f"b{i}/completed" in arrays:
+            p.completed_ = read_array(arrays, f"b{i}/completed", (None, D))
+        s2 = float(entry["noise_variance"])
+        if not (np.isfinite(s2) and s2 > 0):
+            raise ValueError(f"behaviour {i}: noise_variance must be positive, got {s2!r}")
+        p.noise_variance_ = s2
+        p.n_components_, p.n_features_in_ = comp.shape[0], D
+        p.n_iter_ = int(entry.get("n_iter", 0))
+        p.converged_ = bool(entry.get("converged", True))
+        p._precompute()
+        m = PPCAInteractionModel(tau, comp.shape[0], self.variance_retained, self.max_iter,
+                                 self.tol, self.scale, self.random_state)
+        m.ppca_, m.n_features_a_, m.n_features_b_ = p, da, db
+        m.n_frames_ = int(entry.get("frames", 0))
+        m._make_conditional()
+        return m
