@@ -12,6 +12,13 @@ from interaction_learning.body_tracking import (INFERRED, TRACKED, BodySelector,
 from interaction_learning.features import position_features
 from interaction_learning.ingest import FrameRejected
 from ros_helpers import Proc
+from sensor_msgs.msg import JointState
+
+
+def ProcRetarget(exe, env=None):
+    """nao_retarget's retarget node as a child process (fixed-torso IK)."""
+    from interaction_learning.processes import CAPTURE, Process
+    return Process("nao_retarget", exe, "--ros-args", "-p", "balance:=false", env=env, log=CAPTURE)
 
 # camera optical frame (x right, y down, z forward) -> z up (x forward, y left, z up)
 CAMERA_TO_Z_UP = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -84,6 +91,27 @@ def test_position_ingest_camera_frame_hold_and_errors():
     assert PositionIngestor(joint_names=["pelvis"]).covers(sk.K4ABT_JOINTS) == ["pelvis"]
     with pytest.raises(ValueError, match="proper rotation"):
         PositionIngestor(up_rotation=np.diag([1.0, 1.0, -1.0]))
+
+
+def test_positions_to_nao_targets():
+    from nao_retarget import nao_model as nm
+    from nao_retarget.position_targets import PositionsToNao, joint_names_of_values
+    from interaction_learning.features import feature_names
+    names, P = _person()
+    assert joint_names_of_values(feature_names(names)) == names
+    assert joint_names_of_values(list(sk.ANGLE_NAMES)) is None
+    m = PositionsToNao(names)
+    t = m.targets(P.ravel())
+    assert sorted(t) == ["left_hand", "right_hand"]            # upper body: no feet, no head
+    i = {n: k for k, n in enumerate(names)}
+    human_arm = max(np.linalg.norm(P[i[f"ELBOW_{s}"]] - P[i[f"SHOULDER_{s}"]])
+                    + np.linalg.norm(P[i[f"HAND_{s}"]] - P[i[f"ELBOW_{s}"]]) for s in ("LEFT", "RIGHT"))
+    assert m.scales["arm"] == pytest.approx(nm.LIMB_LENGTHS["arm"] / human_arm)
+    np.testing.assert_allclose(t["right_hand"][0], nm.LIMB_ROOTS["right_hand"] + m.scales["arm"]
+                               * (P[i["HAND_RIGHT"]] - P[i["SHOULDER_RIGHT"]]))
+    assert t["right_hand"][0][0] > nm.LIMB_ROOTS["right_hand"][0]   # the hand in front
+    with pytest.raises(ValueError, match="no shoulder and hand"):
+        PositionsToNao(["PELVIS", "HEAD"])
 
 
 # -- the chain in separate processes, driven by a real recording ------------------------------
@@ -160,18 +188,22 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                   "-p", f"up_rotation:=[{up}]", env=installed_env)
     inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={model}",
                      env=installed_env)
+    retarget = ProcRetarget("retarget", env=installed_env)
     node = rclpy.create_node("body_tracker", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     responses = []
     node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 200)
+    commands = []
+    node.create_subscription(JointState, "/nao/joint_commands", commands.append, 500)
     pub = node.create_publisher(MarkerArray, "/body_tracking_data",
                                 QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
     try:
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and node.count_publishers("/interaction/observed") > 0
                           and node.count_subscribers("/interaction/observed") > 0
-                          and node.count_publishers("/interaction/response") > 0, 30.0)
+                          and node.count_publishers("/interaction/response") > 0
+                          and node.count_publishers("/nao/joint_commands") > 0, 30.0)
         spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
         base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
         for k in range(T):
@@ -181,7 +213,9 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                                       {7: (cam7[k], keep7[k]), 3: (cam3[k], keep[k])}))
             spin_until(ex, lambda: False, 0.08)   # about the model rate: no queue overflows
         assert spin_until(ex, lambda: len(responses) >= T, 20.0), (T, len(responses), ingest.stop(), inference.stop())
+        spin_until(ex, lambda: False, 0.5)
     finally:
+        out_ret = retarget.stop()
         out_inf = inference.stop()
         out_ing = ingest.stop()
         node.destroy_node()
@@ -189,7 +223,15 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
     assert list(responses[0].joint_names) == engine.value_names_a
     online = np.array([r.positions for r in responses])
     np.testing.assert_allclose(online, offline, atol=1e-6)
-    assert "Traceback" not in out_ing + out_inf
+    assert "Traceback" not in out_ing + out_inf + out_ret
+    # retarget answered the position responses: NAO raises its right arm with the wave
+    # (RShoulderPitch < 0 is up), and every command is finite and inside the joint limits
+    from nao_retarget import nao_model as nm
+    moving = [c for c in commands if c.header.stamp.sec > 0 and len(c.position)]
+    assert len(moving) >= T - 2, (len(moving), out_ret)
+    q = np.array([c.position for c in moving])
+    k = list(moving[0].name).index("RShoulderPitch")
+    assert np.all(np.isfinite(q)) and q[:, k].min() < nm.REST_POSTURE["RShoulderPitch"] - 0.5
 
 
 def test_azure_kinect_model_joints_not_k4abt_is_a_startup_error(installed_env, tmp_path):

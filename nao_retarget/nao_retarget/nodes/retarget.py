@@ -14,6 +14,9 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             (fraction of NAO's velocity limits), timeout (s without responses before going to
             rest), rest_rate (Hz), publish_trajectory, publish_markers, frame_id
 
+A response in position features (joint names "<joint>.x|y|z", metres in the controlled person's
+body frame) is retargeted from the predicted positions directly (nao_retarget.position_targets).
+
 Every command is clamped to NAO's joint limits, velocity limited, and finite; RHipYawPitch
 always equals LHipYawPitch. Bad input (NaN, wrong joint names, mismatched lengths) is dropped
 with a throttled warning. No responses for `timeout` seconds: the robot moves smoothly to rest.
@@ -42,6 +45,7 @@ from .. import nao_model as nm
 from ..balance import BalanceIK, pelvis_rotation
 from ..correspondence import HumanToNao
 from ..ik import NaoIK
+from ..position_targets import PositionsToNao, joint_names_of_values
 from ..safety import SafetyFilter
 
 
@@ -93,6 +97,8 @@ class RetargetNode(Node):
                         orientation_weights={"left_foot": ow, "right_foot": ow, "head": ow},
                         damping=damping, max_iterations=iters)
         self.mapping = HumanToNao(scales={k: v for k, v in scales.items() if v > 0})
+        self._fixed = {k for k, v in scales.items() if v > 0}
+        self._positions = None       # (value names, PositionsToNao) of position responses
         self.safety = SafetyFilter(velocity_scale=vscale)
         self.q = self.safety.rest.copy()
         self.safety.reset(self.q)
@@ -112,13 +118,30 @@ class RetargetNode(Node):
         self._rest_dt = 1.0 / rest_rate
         self.get_logger().info(f"retargeting {inp} -> {out} (scales {self.mapping.scales})")
 
+    def _targets_of(self, msg):
+        """(IK targets, pelvis tilt or None) of a response in angles or in position features
+        ("<joint>.x|y|z": targets straight from the predicted positions, position_targets)."""
+        names = list(msg.joint_names)
+        if len(msg.positions) != len(names):
+            raise ValueError(f"{len(names)} joint names but {len(msg.positions)} positions")
+        v = np.asarray(msg.positions, dtype=np.float64)
+        if not np.all(np.isfinite(v)):
+            raise ValueError("positions contain NaN or inf")
+        if names and names[0].endswith(".x"):
+            if self._positions is None or self._positions[0] != names:
+                joints = joint_names_of_values(names)
+                if joints is None:
+                    raise ValueError(f"joint names {names[:3]}... are neither canonical angles "
+                                     f"nor position features <joint>.x|y|z")
+                self._positions = (names, PositionsToNao(
+                    joints, {k: v for k, v in self.mapping.scales.items() if k in self._fixed}))
+            return self._positions[1].targets(v), None
+        a = v[self._name_index.index(names)]
+        return self.mapping.targets(a), pelvis_rotation(a)
+
     def on_response(self, msg: InteractionResponse):
         try:
-            if len(msg.positions) != len(msg.joint_names):
-                raise ValueError(f"{len(msg.joint_names)} joint names but {len(msg.positions)} positions")
-            a = np.asarray(msg.positions, dtype=np.float64)[self._name_index.index(list(msg.joint_names))]
-            if not np.all(np.isfinite(a)):
-                raise ValueError("positions contain NaN or inf")
+            targets, rotation = self._targets_of(msg)
         except ValueError as exc:
             self.dropped += 1
             self.get_logger().warning(f"dropped response: {exc}", throttle_duration_sec=2.0)
@@ -128,11 +151,10 @@ class RetargetNode(Node):
             self._last_dt = rt.ns_to_seconds(stamp - self._last_stamp)
         dt = self._last_dt
         t0 = time.perf_counter()
-        targets = self.mapping.targets(a)
         if self.balance_ik is not None:
             if self._resting:         # standing where the last commands left the robot
                 self.balance_ik.reset(self.q)
-            result = self.balance_ik.step(targets, dt, pelvis_rotation(a))
+            result = self.balance_ik.step(targets, dt, rotation)
             self.support_margins.append(result.support_margin)
         else:
             result = self.ik.solve(targets, self.q)
