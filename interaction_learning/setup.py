@@ -22,6 +22,7 @@ setup(
             "synthetic_demo = interaction_learning.cli.synthetic_demo:main",
             "bvh_to_bag = interaction_learning.cli.bvh_to_bag:main",
             "import_skeletons = interaction_learning.cli.import_skeletons:main",
+            "skeleton_stream_to_bag = interaction_learning.cli.skeleton_stream_to_bag:main",
             "make_sample_bags = interaction_learning.cli.make_sample_bags:main",
             "train = interaction_learning.cli.train:main",
             "evaluate = interaction_learning.cli.evaluate:main",

@@ -247,3 +247,56 @@ def test_azure_kinect_model_joints_not_k4abt_is_a_startup_error(installed_env, t
     p.popen.wait(timeout=30)
     out = p.stop()
     assert p.popen.returncode == 1 and "are not k4abt joints" in out and "Traceback" not in out
+
+
+def test_offline_converter_from_a_recorded_marker_stream(tmp_path):
+    """A recorded /body_tracking_data bag (two bodies, dropped joints) -> a training bag through
+    the same grouping and hold code; its features are the recording's."""
+    import subprocess
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import StoragePlugin
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import Marker, MarkerArray
+    from builtin_interfaces.msg import Time
+    from conftest import INSTALL
+    from interaction_learning.bagio import read_demonstration_bag, typestore
+    trial = _k4abt_trials()[1]
+    T = trial.n_frames
+    keep = np.ones((T, 10), bool)
+    keep[1:, 9] = np.random.default_rng(1).random(T - 1) > 0.3        # HAND_RIGHT drops out
+    cam_p = trial.partner @ CAMERA_TO_Z_UP
+    cam_c = (trial.controlled + [0.0, 1.5, 0.0]) @ CAMERA_TO_Z_UP
+    src = tmp_path / "stream"
+    w = Writer(src, version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    c = w.add_connection("/body_tracking_data", "visualization_msgs/msg/MarkerArray",
+                         typestore=typestore())
+    for k in range(T):
+        ns = T0 + k * 100_000_000
+        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg = _marker_array(Marker, MarkerArray, Header, stamp,
+                            {3: (cam_p[k], keep[k]), 7: (cam_c[k], np.ones(10, bool))})
+        w.write(c, ns, serialize_message(msg))
+    w.close()
+    exe = INSTALL / "interaction_learning" / "lib" / "interaction_learning" / "skeleton_stream_to_bag"
+    up = [f"{v:.1f}" for v in CAMERA_TO_Z_UP.ravel()]
+    r = subprocess.run([str(exe), str(src), "--input-type", "azure_kinect", "--partner-body", "3",
+                        "--controlled-body", "7", "--behavior", "wave", "--body-x", "forward",
+                        "--up-rotation", *up, "--out", str(tmp_path / "train")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    d = read_demonstration_bag(tmp_path / "train")
+    names = d.opponent_skeleton.names           # the joints the stream carries, in k4abt order
+    assert sorted(names) == sorted(trial.partner_joints) and d.behavior == "wave"
+    assert names == tuple(j for j in sk.K4ABT_JOINTS if j in names)
+    _, A, B = d.aligned_features(10.0, "positions")
+    assert len(A) == T
+    held_P = trial.partner.copy()
+    for k in range(1, T):
+        held_P[k, ~keep[k]] = held_P[k - 1, ~keep[k]]
+    order = [trial.partner_joints.index(j) for j in names]
+    ref_b, _ = position_features(held_P[:, order], names)
+    ref_a, _ = position_features(trial.controlled[:, order], names)
+    np.testing.assert_allclose(B, ref_b, atol=1e-6)
+    np.testing.assert_allclose(A, ref_a, atol=1e-6)

@@ -23,8 +23,8 @@ from .features import body_frame
 from .ingest import FrameRejected, RateGrid
 from .skeleton import K4ABT_JOINTS
 
-__all__ = ["bodies_from_markers", "BodySelector", "PositionIngestor", "TRACKED", "INFERRED",
-           "MARKER_ID_STRIDE"]
+__all__ = ["bodies_from_markers", "BodySelector", "JointHold", "PositionIngestor", "TRACKED",
+           "INFERRED", "MARKER_ID_STRIDE", "check_rotation"]
 
 MARKER_ID_STRIDE = 100   # Azure Kinect ROS driver: marker id = body_id * 100 + joint index
 TRACKED, INFERRED = 1, 2  # = AgentPosture.TRACKING_TRACKED / TRACKING_INFERRED
@@ -82,6 +82,45 @@ class BodySelector:
         return self.current
 
 
+def check_rotation(R) -> np.ndarray:
+    """``R`` as a proper rotation matrix (3, 3), or ValueError."""
+    R = np.eye(3) if R is None else np.asarray(R, dtype=np.float64).reshape(3, 3)
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ValueError("up_rotation must be a proper rotation matrix (3 x 3, R R^T = I, det +1)")
+    return R
+
+
+class JointHold:
+    """Joints whose confidence is below ``min_confidence`` (or whose position is NaN) held at
+    their last confident position. ``update(positions (J, 3), confidences (J,))`` returns
+    (positions (J, 3), TRACKED or INFERRED) or raises FrameRejected ("untracked") when under
+    half the joints are confident or a joint has never been seen since ``reset()``."""
+
+    def __init__(self, min_confidence: float = 0.5, names=None):
+        self.min_confidence = float(min_confidence)
+        self.names = names
+        self.reset()
+
+    def reset(self) -> None:
+        self._held = None
+
+    def update(self, q, c):
+        good = (c >= self.min_confidence) & np.all(np.isfinite(q), axis=1)
+        if good.sum() * 2 < len(good):
+            raise FrameRejected("untracked", f"only {int(good.sum())} of {len(good)} joints "
+                                             f"tracked")
+        if self._held is None:
+            if not good.all():
+                bad = np.flatnonzero(~good)[:3]
+                bad = [self.names[k] for k in bad] if self.names else bad.tolist()
+                raise FrameRejected("untracked", f"joints {bad} not tracked yet (the first frame "
+                                                 f"must have every joint)")
+            self._held = np.array(q, dtype=np.float64)
+        else:
+            self._held[good] = q[good]
+        return self._held.copy(), (TRACKED if good.all() else INFERRED)
+
+
 class PositionIngestor:
     """A position skeleton stream in (names, (J, 3) positions, confidences, stamp), position
     features of the model's joints at ``rate`` Hz out.
@@ -101,15 +140,10 @@ class PositionIngestor:
                  robot_position=None, min_confidence: float = 0.5, max_future: float = 1.0,
                  max_gap: float = 0.5, max_joints: int = 1000):
         self.joint_names = None if joint_names is None else tuple(joint_names)
-        R = np.eye(3) if up_rotation is None else np.asarray(up_rotation, dtype=np.float64)
-        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-6) \
-                or np.linalg.det(R) < 0:
-            raise ValueError("up_rotation must be a proper rotation matrix (3 x 3, R R^T = I, "
-                             "det +1)")
-        self.R = R
+        self.R = R = check_rotation(up_rotation)
         self.robot = None if robot_position is None or len(robot_position) == 0 else \
             R @ np.asarray(robot_position, dtype=np.float64)
-        self.min_confidence = float(min_confidence)
+        self.hold = JointHold(min_confidence)
         self.max_future_ns = int(max_future * 1e9)
         self.max_joints = int(max_joints)
         self._grid = RateGrid(rate, max_gap)
@@ -120,7 +154,7 @@ class PositionIngestor:
         """Forget the body frame, the held joints and the grid (tracking loss)."""
         self._grid.reset()
         self.frame = None
-        self._held = None
+        self.hold.reset()
 
     def covers(self, names) -> list:
         """The model joints missing from ``names`` (empty when the input covers the model)."""
@@ -165,21 +199,9 @@ class PositionIngestor:
         if last is not None and stamp_ns <= last:
             raise FrameRejected("stamp_order", f"stamp {stamp_ns * 1e-9:.6f} s is not after the "
                                                f"previous {last * 1e-9:.6f} s")
-        q, cq = p[idx] @ self.R.T, c[idx]
-        good = (cq >= self.min_confidence) & np.all(np.isfinite(q), axis=1)
-        if good.sum() * 2 < len(good):
-            raise FrameRejected("untracked", f"only {int(good.sum())} of {len(good)} joints "
-                                             f"tracked")
-        if self._held is None:
-            if not good.all():
-                bad = [self.joint_names[k] for k in np.flatnonzero(~good)[:3]]
-                raise FrameRejected("untracked", f"joints {bad} not tracked yet (the first frame "
-                                                 f"must have every joint)")
-            self._held = q.copy()
-        else:
-            self._held[good] = q[good]
-        state = TRACKED if good.all() else INFERRED
+        self.hold.names = self.joint_names
+        held, state = self.hold.update(p[idx] @ self.R.T, c[idx])
         if self.frame is None:
-            self.frame = body_frame(self._held, self.joint_names,
+            self.frame = body_frame(held, self.joint_names,
                                     None if self.robot is None else self.robot[None])
-        return self._grid.push(stamp_ns, self.frame.apply(self._held)), state
+        return self._grid.push(stamp_ns, self.frame.apply(held)), state
