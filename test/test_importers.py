@@ -249,6 +249,11 @@ def test_import_cli_and_train_on_positions(tmp_path):
     assert read_demonstration_bag(tmp_path / "kth").info["group"] == "s1"
     r = run("import_skeletons", src, "--format", "nuisi-v2", "--out", tmp_path / "v2")
     assert r.returncode == 2 and "exists" in r.stderr
+    r = run("import_skeletons", src, "--format", "nuisi-v2", "--joint-names", "k4abt",
+            "--out", tmp_path / "v2k")
+    assert r.returncode == 0, r.stderr
+    assert read_demonstration_bag(tmp_path / "v2k" / "rocket-r00").opponent_skeleton.names[:4] == (
+        "HEAD", "NECK", "SPINE_CHEST", "PELVIS")
     r = run("train", tmp_path / "v2", "--features", "positions", "--states", "6",
             "--iterations", "5", "--out", tmp_path / "m.npz")
     assert r.returncode == 0, r.stderr

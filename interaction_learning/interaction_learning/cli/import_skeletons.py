@@ -113,6 +113,9 @@ def build_parser():
                     help="BVH: drop this many leading frames (1 for CMU's added T-pose)")
     ap.add_argument("--length-unit", type=float, default=None, metavar="M",
                     help="BVH: metres per file unit (default: guessed from the skeleton)")
+    ap.add_argument("--joint-names", choices=("source", "k4abt"), default="source",
+                    help="nuisi-v1/v2: keep Nuitrack's names (default) or rename to the Azure "
+                         "Kinect k4abt names, so the model runs from /body_tracking_data")
     ap.add_argument("--overwrite", action="store_true", help="replace existing bags")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -143,6 +146,15 @@ def main(argv=None):
     if not trials:
         print("import_skeletons: error: no trials found", file=sys.stderr)
         return 2
+    if args.joint_names == "k4abt":
+        from ..skeleton import NUISI_TO_K4ABT
+        if not args.format.startswith("nuisi"):
+            print("import_skeletons: error: --joint-names k4abt is for the NuiSI formats",
+                  file=sys.stderr)
+            return 2
+        for t in trials:
+            t.partner_joints = tuple(NUISI_TO_K4ABT[j] for j in t.partner_joints)
+            t.controlled_joints = tuple(NUISI_TO_K4ABT[j] for j in t.controlled_joints)
     if args.group:
         for k, t in enumerate(trials):
             t.group = args.group if len(trials) == 1 else f"{args.group}-{k:02d}"
