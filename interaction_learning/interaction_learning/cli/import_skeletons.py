@@ -19,6 +19,8 @@ trial: BAG_DIR is the bag. Several: BAG_DIR/<group>/ bags and BAG_DIR/manifest.j
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import argparse
 import json
 import os
