@@ -133,7 +133,8 @@ def load_v1_pair(folder, interaction: str, rate: float = 10.0, partner_agent: in
     The two streams (irregular, ~9 and ~6 Hz, own start times) are aligned on their shared
     ROS clock ``t`` and resampled by linear interpolation over their overlap; repetitions are
     segmented by the active hand's height (:func:`importers.detect_active`), each trial spanning
-    its active window plus up to ``margin_s`` of rest on either side."""
+    its active window plus up to ``margin_s`` of rest on either side; a repetition cut by the
+    start or end of the overlap is left out."""
     if partner_agent not in (1, 2):
         raise ValueError(f"partner_agent must be 1 or 2, got {partner_agent}")
     paths = {a: os.path.join(os.fspath(folder), f"{interaction}_agent{a}.npz") for a in (1, 2)}
@@ -154,6 +155,8 @@ def load_v1_pair(folder, interaction: str, rate: float = 10.0, partner_agent: in
     controlled_agent = 3 - partner_agent
     P, C = res[partner_agent], res[controlled_agent]
     windows = detect_active(_activity(P, C), rate)
+    # a repetition cut by the start or the end of the two streams' overlap is incomplete
+    windows = [(a, b) for a, b in windows if a > 0 and b < len(grid)]
     if not windows:
         raise RecordingError(f"{paths[1]}: no repetition found (the hands never rise)")
     out = []
