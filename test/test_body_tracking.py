@@ -12,6 +12,13 @@ from interaction_learning.body_tracking import (INFERRED, TRACKED, BodySelector,
 from interaction_learning.features import position_features
 from interaction_learning.ingest import FrameRejected
 from ros_helpers import Proc
+from sensor_msgs.msg import JointState
+
+
+def ProcRetarget(exe, env=None):
+    """nao_retarget's retarget node as a child process (fixed-torso IK)."""
+    from interaction_learning.processes import CAPTURE, Process
+    return Process("nao_retarget", exe, "--ros-args", "-p", "balance:=false", env=env, log=CAPTURE)
 
 # camera optical frame (x right, y down, z forward) -> z up (x forward, y left, z up)
 CAMERA_TO_Z_UP = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -84,6 +91,27 @@ def test_position_ingest_camera_frame_hold_and_errors():
     assert PositionIngestor(joint_names=["pelvis"]).covers(sk.K4ABT_JOINTS) == ["pelvis"]
     with pytest.raises(ValueError, match="proper rotation"):
         PositionIngestor(up_rotation=np.diag([1.0, 1.0, -1.0]))
+
+
+def test_positions_to_nao_targets():
+    from nao_retarget import nao_model as nm
+    from nao_retarget.position_targets import PositionsToNao, joint_names_of_values
+    from interaction_learning.features import feature_names
+    names, P = _person()
+    assert joint_names_of_values(feature_names(names)) == names
+    assert joint_names_of_values(list(sk.ANGLE_NAMES)) is None
+    m = PositionsToNao(names)
+    t = m.targets(P.ravel())
+    assert sorted(t) == ["left_hand", "right_hand"]            # upper body: no feet, no head
+    i = {n: k for k, n in enumerate(names)}
+    human_arm = max(np.linalg.norm(P[i[f"ELBOW_{s}"]] - P[i[f"SHOULDER_{s}"]])
+                    + np.linalg.norm(P[i[f"HAND_{s}"]] - P[i[f"ELBOW_{s}"]]) for s in ("LEFT", "RIGHT"))
+    assert m.scales["arm"] == pytest.approx(nm.LIMB_LENGTHS["arm"] / human_arm)
+    np.testing.assert_allclose(t["right_hand"][0], nm.LIMB_ROOTS["right_hand"] + m.scales["arm"]
+                               * (P[i["HAND_RIGHT"]] - P[i["SHOULDER_RIGHT"]]))
+    assert t["right_hand"][0][0] > nm.LIMB_ROOTS["right_hand"][0]   # the hand in front
+    with pytest.raises(ValueError, match="no shoulder and hand"):
+        PositionsToNao(["PELVIS", "HEAD"])
 
 
 # -- the chain in separate processes, driven by a real recording ------------------------------
@@ -160,18 +188,22 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                   "-p", f"up_rotation:=[{up}]", env=installed_env)
     inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={model}",
                      env=installed_env)
+    retarget = ProcRetarget("retarget", env=installed_env)
     node = rclpy.create_node("body_tracker", context=ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     responses = []
     node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 200)
+    commands = []
+    node.create_subscription(JointState, "/nao/joint_commands", commands.append, 500)
     pub = node.create_publisher(MarkerArray, "/body_tracking_data",
                                 QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
     try:
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and node.count_publishers("/interaction/observed") > 0
                           and node.count_subscribers("/interaction/observed") > 0
-                          and node.count_publishers("/interaction/response") > 0, 30.0)
+                          and node.count_publishers("/interaction/response") > 0
+                          and node.count_publishers("/nao/joint_commands") > 0, 30.0)
         spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
         base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
         for k in range(T):
@@ -181,7 +213,9 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                                       {7: (cam7[k], keep7[k]), 3: (cam3[k], keep[k])}))
             spin_until(ex, lambda: False, 0.08)   # about the model rate: no queue overflows
         assert spin_until(ex, lambda: len(responses) >= T, 20.0), (T, len(responses), ingest.stop(), inference.stop())
+        spin_until(ex, lambda: False, 0.5)
     finally:
+        out_ret = retarget.stop()
         out_inf = inference.stop()
         out_ing = ingest.stop()
         node.destroy_node()
@@ -189,7 +223,15 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
     assert list(responses[0].joint_names) == engine.value_names_a
     online = np.array([r.positions for r in responses])
     np.testing.assert_allclose(online, offline, atol=1e-6)
-    assert "Traceback" not in out_ing + out_inf
+    assert "Traceback" not in out_ing + out_inf + out_ret
+    # retarget answered the position responses: NAO raises its right arm with the wave
+    # (RShoulderPitch < 0 is up), and every command is finite and inside the joint limits
+    from nao_retarget import nao_model as nm
+    moving = [c for c in commands if c.header.stamp.sec > 0 and len(c.position)]
+    assert len(moving) >= T - 2, (len(moving), out_ret)
+    q = np.array([c.position for c in moving])
+    k = list(moving[0].name).index("RShoulderPitch")
+    assert np.all(np.isfinite(q)) and q[:, k].min() < nm.REST_POSTURE["RShoulderPitch"] - 0.5
 
 
 def test_azure_kinect_model_joints_not_k4abt_is_a_startup_error(installed_env, tmp_path):
@@ -205,3 +247,56 @@ def test_azure_kinect_model_joints_not_k4abt_is_a_startup_error(installed_env, t
     p.popen.wait(timeout=30)
     out = p.stop()
     assert p.popen.returncode == 1 and "are not k4abt joints" in out and "Traceback" not in out
+
+
+def test_offline_converter_from_a_recorded_marker_stream(tmp_path):
+    """A recorded /body_tracking_data bag (two bodies, dropped joints) -> a training bag through
+    the same grouping and hold code; its features are the recording's."""
+    import subprocess
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import StoragePlugin
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import Marker, MarkerArray
+    from builtin_interfaces.msg import Time
+    from conftest import INSTALL
+    from interaction_learning.bagio import read_demonstration_bag, typestore
+    trial = _k4abt_trials()[1]
+    T = trial.n_frames
+    keep = np.ones((T, 10), bool)
+    keep[1:, 9] = np.random.default_rng(1).random(T - 1) > 0.3        # HAND_RIGHT drops out
+    cam_p = trial.partner @ CAMERA_TO_Z_UP
+    cam_c = (trial.controlled + [0.0, 1.5, 0.0]) @ CAMERA_TO_Z_UP
+    src = tmp_path / "stream"
+    w = Writer(src, version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    c = w.add_connection("/body_tracking_data", "visualization_msgs/msg/MarkerArray",
+                         typestore=typestore())
+    for k in range(T):
+        ns = T0 + k * 100_000_000
+        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg = _marker_array(Marker, MarkerArray, Header, stamp,
+                            {3: (cam_p[k], keep[k]), 7: (cam_c[k], np.ones(10, bool))})
+        w.write(c, ns, serialize_message(msg))
+    w.close()
+    exe = INSTALL / "interaction_learning" / "lib" / "interaction_learning" / "skeleton_stream_to_bag"
+    up = [f"{v:.1f}" for v in CAMERA_TO_Z_UP.ravel()]
+    r = subprocess.run([str(exe), str(src), "--input-type", "azure_kinect", "--partner-body", "3",
+                        "--controlled-body", "7", "--behavior", "wave", "--body-x", "forward",
+                        "--up-rotation", *up, "--out", str(tmp_path / "train")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    d = read_demonstration_bag(tmp_path / "train")
+    names = d.opponent_skeleton.names           # the joints the stream carries, in k4abt order
+    assert sorted(names) == sorted(trial.partner_joints) and d.behavior == "wave"
+    assert names == tuple(j for j in sk.K4ABT_JOINTS if j in names)
+    _, A, B = d.aligned_features(10.0, "positions")
+    assert len(A) == T
+    held_P = trial.partner.copy()
+    for k in range(1, T):
+        held_P[k, ~keep[k]] = held_P[k - 1, ~keep[k]]
+    order = [trial.partner_joints.index(j) for j in names]
+    ref_b, _ = position_features(held_P[:, order], names)
+    ref_a, _ = position_features(trial.controlled[:, order], names)
+    np.testing.assert_allclose(B, ref_b, atol=1e-6)
+    np.testing.assert_allclose(A, ref_a, atol=1e-6)
