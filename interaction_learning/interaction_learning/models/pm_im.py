@@ -17,8 +17,9 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   parameters and warns). The constraints:
 
   - Covariance floor: every covariance satisfies ``Sigma >= Lambda`` (Loewner order), with
-    ``Lambda = diag(reg_covar * v_d)`` and ``v_d`` the training data's variance of dimension d
-    (floored at 1e-3 of the agent's mean variance, so a constant joint still gets a floor). The
+    ``Lambda = diag(reg_covar * v_d)``, ``v_d = max(var_d, mean_k var_k)``: the training data's
+    variance of dimension d, but at least the agent's mean variance over its dimensions, so that
+    nearly constant joints (sensor noise) do not become razor-sharp evidence. The
     floor is therefore relative to the data: angles in rad and positions in metres get the same
     relative floor, never a fixed 10 cm. The constrained maximiser clips the eigenvalues of the
     whitened weighted scatter ``Lambda^-1/2 S Lambda^-1/2`` at 1 (an additive floor
@@ -64,8 +65,9 @@ PARAMS = (
           low=1, flag="states"),
     Param("covariance_type", "full", "str", "per-state covariance of each agent",
           choices=("full", "diag"), flag="covariance"),
-    Param("reg_covar", 1e-2, "float", "covariance floor as a fraction of each dimension's training "
-          "variance (unit-free: rad or m alike; most states own few frames)", low=0.0),
+    Param("reg_covar", 0.1, "float", "covariance floor as a fraction of each dimension's training "
+          "variance (at least the mean variance; unit-free: rad or m alike; most states own few "
+          "frames)", low=0.0),
     Param("n_iter", 50, "int", "Baum-Welch iteration limit", low=1, flag="iterations"),
     Param("tol", 1e-2, "float", "Baum-Welch stops when the log-likelihood gains less than this "
           "(negative: never)"),
@@ -260,7 +262,8 @@ class PathMapHMM:
     n_states : number of hidden states N (paper: 55-70 for martial arts).
     covariance_type : "full" or "diag" (per agent, per state).
     reg_covar : covariance floor relative to the data: every covariance is at least
-        ``reg_covar`` times the training data's per-dimension variance (see module docstring).
+        ``reg_covar`` times the training data's per-dimension variance, or the mean variance where
+        that is larger (see module docstring).
     n_iter, tol : Baum-Welch limits; converged when the total log-likelihood gains less than
         ``tol`` (and not less than -round-off); a negative ``tol`` never converges.
     min_occupancy : expected frames below which a state keeps its emission parameters.
@@ -346,11 +349,11 @@ class PathMapHMM:
 
     @staticmethod
     def _variance_floor(X, reg_covar):
-        """Per-dimension floor ``reg_covar * v_d`` (v_d the data's variance, at least 1e-3 of the
-        mean variance so constant dimensions get one too; 1 when all data are constant)."""
+        """Per-dimension floor ``reg_covar * v_d``, v_d = max(var_d, mean variance) (1 when all
+        data are constant)."""
         v = X.var(axis=0)
         mean_v = float(v.mean()) if v.size else 0.0
-        v = np.maximum(v, 1e-3 * mean_v) if mean_v > 0 else np.ones_like(v)
+        v = np.maximum(v, mean_v) if mean_v > 0 else np.ones_like(v)
         return reg_covar * v
 
     # -- fitting ---------------------------------------------------------------------------
