@@ -31,8 +31,8 @@ from collections import deque
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
 from interaction_msgs.srv import LoadModel
@@ -71,7 +71,6 @@ class InteractionInferenceNode(Node):
                                                  self._overrides())
         except (ModelFileError, ValueError) as exc:
             raise ValueError(f"cannot start: {exc}") from None
-        self._lock = threading.Lock()
         self.frames = 0
         self.responses = 0
         self.dropped = 0
@@ -80,10 +79,12 @@ class InteractionInferenceNode(Node):
         self.pub_response = self.create_publisher(InteractionResponse, out, rt.qos("reliable"))
         self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
         self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
-        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"),
-                                            callback_group=MutuallyExclusiveCallbackGroup())
-        # The service loads in its own callback group: frames keep flowing through the old model
-        # while a new file is read, then the engines are swapped under the lock.
+        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"))
+        # One thread spins everything (a single-threaded executor: no hand-offs, no locks); a
+        # model file is read in a worker thread while frames keep flowing through the old model,
+        # and the new engine is swapped in on the executor thread, between two frames. (The
+        # service has its own callback group: while its coroutine waits for the worker, it holds
+        # that group, not the subscription's.)
         self.srv = self.create_service(LoadModel, "~/load_model", self.on_load_model,
                                        callback_group=MutuallyExclusiveCallbackGroup())
         self.timer = self.create_timer(period, self.publish_diagnostics)
@@ -95,21 +96,20 @@ class InteractionInferenceNode(Node):
 
     def on_posture(self, msg: AgentPosture):
         self.frames += 1
-        with self._lock:
-            engine = self.engine
-            if msg.tracking_state == AgentPosture.TRACKING_NOT_TRACKED:
-                engine.reset()
-                return
-            problem = engine.check_period(rt.stamp_to_ns(msg.header.stamp))
-            if problem:
-                self.rate_mismatches += 1
-                self.get_logger().error(problem, throttle_duration_sec=2.0)
-            try:
-                r = engine.step(msg.joint_names, msg.angles)
-            except ValueError as exc:
-                self.dropped += 1
-                self.get_logger().warning(f"dropped posture: {exc}", throttle_duration_sec=2.0)
-                return
+        engine = self.engine
+        if msg.tracking_state == AgentPosture.TRACKING_NOT_TRACKED:
+            engine.reset()
+            return
+        problem = engine.check_period(rt.stamp_to_ns(msg.header.stamp))
+        if problem:
+            self.rate_mismatches += 1
+            self.get_logger().error(problem, throttle_duration_sec=2.0)
+        try:
+            r = engine.step(msg.joint_names, msg.angles)
+        except ValueError as exc:
+            self.dropped += 1
+            self.get_logger().warning(f"dropped posture: {exc}", throttle_duration_sec=2.0)
+            return
         self.latencies.append(r.seconds)
         resp = InteractionResponse()
         resp.header = msg.header
@@ -130,23 +130,47 @@ class InteractionInferenceNode(Node):
         self.pub_behaviors.publish(lk)
         self.responses += 1
 
-    def on_load_model(self, request, response):
-        try:
-            engine = InteractionEngine.load(request.path, None, self.behavior or None,
-                                            self._overrides())
-        except (ModelFileError, ValueError, OSError) as exc:
+    def _load_engine(self, path):
+        return InteractionEngine.load(path, None, self.behavior or None, self._overrides())
+
+    async def on_load_model(self, request, response):
+        """Read the file in a worker thread; the executor keeps serving frames meanwhile (this
+        callback is a coroutine awaiting the worker), then the engine is swapped in here, on the
+        executor thread, so no frame ever sees a half-swapped model."""
+        executor = self.executor
+        if executor is None:                     # not spinning in an executor: load in place
+            outcome = self._load_outcome(request.path)
+        else:
+            done = Future()
+
+            def work():
+                result = self._load_outcome(request.path)
+                try:
+                    executor.create_task(lambda: done.set_result(result))   # wakes the executor
+                except (AttributeError, RuntimeError):   # the executor shut down meanwhile
+                    pass
+
+            threading.Thread(target=work, name="load_model", daemon=True).start()
+            outcome = await done
+        engine, problem = outcome
+        if engine is None:
             response.success = False
-            response.message = f"kept the running model: {exc}"
+            response.message = f"kept the running model: {problem}"
             response.behaviors = self.engine.behaviors
             self.get_logger().error(response.message)
             return response
-        with self._lock:
-            self.engine = engine
+        self.engine = engine
         response.success = True
         response.message = f"loaded {engine.algorithm} library {request.path}"
         response.behaviors = engine.behaviors
         self.get_logger().info(response.message)
         return response
+
+    def _load_outcome(self, path):
+        try:
+            return self._load_engine(path), None
+        except (ModelFileError, ValueError, OSError) as exc:
+            return None, exc
 
     def publish_diagnostics(self):
         lat = np.asarray(self.latencies) * 1e3
@@ -171,7 +195,7 @@ class InteractionInferenceNode(Node):
 
 
 def main(args=None):
-    return run_node(InteractionInferenceNode, args, executor_factory=lambda: MultiThreadedExecutor(2))
+    return run_node(InteractionInferenceNode, args)
 
 
 if __name__ == "__main__":
