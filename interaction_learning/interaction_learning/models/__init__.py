@@ -17,6 +17,7 @@ __all__ = ["REGISTRY", "DEFAULT_ALGORITHM", "algorithm_names", "get_algorithm", 
 REGISTRY: dict[str, str] = {
     "ppca_im": ".ppca_im:PPCAIM",
     "pm_im": ".pm_im:PMIM",
+    "hmm_ppca_im": ".hmm_ppca_im:HMMPPCAIM",
 }
 
 DEFAULT_ALGORITHM = "pm_im"   # what train uses without --algorithm

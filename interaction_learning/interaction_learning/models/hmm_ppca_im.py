@@ -1,0 +1,739 @@
+"""HMM-PPCA-IM: a hidden Markov model whose states carry PPCA-IM models (the paper's proposal).
+
+Paper: "Learning Responsive Robot Behavior by Imitation", section IV-E and V: "it would be
+interesting to combine the approaches presented in this paper by using a HMM with PPCA-IM models
+as emissions. In such a case, the HMM can be used to realize a spacetime linearization of the
+training data, while the PPCA-IM can take on the role of modelling the correlations in the
+movements of the interaction partners in a particular temporal context." This module builds it:
+
+* One HMM per behaviour (the paper's libraries; each gives its own likelihood for selection).
+  State s of behaviour h emits ``z_t = [a_t, b*_t]`` (controlled agent, partner features) from a
+  PPCA (Tipping & Bishop): ``z = W_s y + mu_s + eps``, ``y ~ N(0, I_q)``, ``eps ~ N(0, sigma_s^2 I)``,
+  so ``z | s ~ N(mu_s, W_s W_s^T + sigma_s^2 I)``: the HMM gives the phase, the state's PPCA the
+  correlation between the two people in that phase (paper eq. 2 with the state as the temporal
+  context).
+* Partner features ``b*_t = [b_t, b_t - b_{t-d}]`` (``velocity_lag`` d; 0 = the frame alone). This
+  departs from the paper's 20-frame temporal embedding (eq. 1): the HMM state already carries the
+  temporal context, so a short embedding (position and velocity) is enough to say where in the
+  phase and in which direction the partner moves; a 20-frame window would need ~20x the data per
+  state. History is primed: before d frames exist the first frame is repeated (velocity 0).
+* Every column is standardised by its training mean and standard deviation (floored at
+  ``1e-6`` of the mean variance), so the isotropic noise ``sigma_s^2`` and ``reg_covar`` are
+  relative to each dimension's spread: the model is the same in radians, metres or millimetres.
+* Training: Baum-Welch (paper ref. [20], as PM-IM). The M-step for the emissions is the
+  responsibility-weighted PPCA of Tipping & Bishop's mixture of PPCA in closed form: with the
+  state's weighted mean mu_s and covariance S_s, ``W_s = U_q (L_q - sigma^2 I)^1/2`` and
+  ``sigma_s^2`` the mean of the discarded eigenvalues. Where the paper is silent:
+  - a fixed prior keeps states with few frames proper: the M-step fits the PPCA to
+    ``S'_s = (N_s S_s + nu r I) / (N_s + nu)`` (r = ``reg_covar``, nu = 1 frame), which is the
+    exact maximiser of the log-likelihood plus ``-nu/2 (log|C_s| + r tr C_s^-1)`` per state;
+    transitions and start probabilities get Dirichlet pseudo-counts ``transition_floor`` on the
+    allowed entries. The monitored objective (``log_likelihood_``: log-likelihood plus these log
+    priors) is therefore non-decreasing at every iteration (EM for a MAP estimate); ``converged_``
+    is set only on a non-negative gain below ``tol`` nats per frame. No re-seeding (it would break
+    monotonicity): the prior keeps empty states finite instead.
+  - ``topology="left_right"`` (default): each state goes to itself or the next, and the last to
+    the first (so repeated interactions in a continuous stream are followed); initialised by
+    cutting every trial into n equal-time segments. ``"ergodic"``: all transitions, K-means
+    initialisation (k-means++ seeded by ``random_state``).
+  - ``n_states=None`` adapts to the data: about one state per ``frames_per_state`` frames of
+    the median trial, in [2, 12]; ``n_components=None`` uses q = min(4, D - 1, frames/state...).
+* Online (``stepper``): the forward filter of every behaviour with the partner's marginal
+  ``b* | s ~ N(mu_b, W_b W_b^T + sigma^2 I)`` evaluated by Woodbury/low rank (O(q D_b) per
+  state: one stacked GEMV for all states of all behaviours, float64). Per frame it returns
+  ``log p(b*_t | b*_<t, h)`` per behaviour (the library's selection sums these). The response of
+  behaviour h is the filtered-posterior-weighted conditional mean ``sum_s w_s E[a | b*, s]`` with
+  ``E[a | b*, s] = mu_a + W_a M_b^-1 W_b^T (b* - mu_b)`` (``M_b = W_b^T W_b + sigma^2 I``) and the
+  per-dimension variance by the law of total variance over states.
+* ``response_model="linear"``: instead of the PPCA coupling, a responsibility-weighted ridge
+  regression ``a = K_s b* + c_s`` per state fitted after EM (the HMM and its likelihoods are the
+  same); kept to compare the two couplings.
+
+Data: ``fit({behaviour: [(A, B), ...]})`` with A (T, Da) the controlled agent and B (T, Db) the
+partner, float64, at the model rate.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .base import InteractionModel, Param, Stepper
+
+__all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+_PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
+_TOPOLOGIES = ("left_right", "ergodic")
+_RESPONSES = ("ppca", "linear")
+
+
+def _check_trial(A, B, where):
+    A = np.asarray(A, dtype=np.float64)
+    B = np.asarray(B, dtype=np.float64)
+    if A.ndim != 2 or B.ndim != 2:
+        raise ValueError(f"{where}: A and B must be 2-D (frames x features), got {A.shape}, {B.shape}")
+    if A.shape[0] != B.shape[0]:
+        raise ValueError(f"{where}: A has {A.shape[0]} frames, B {B.shape[0]}")
+    if A.shape[0] < 1 or A.shape[1] < 1 or B.shape[1] < 1:
+        raise ValueError(f"{where}: empty trial (A {A.shape}, B {B.shape})")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError(f"{where}: contains NaN or inf")
+    return A, B
+
+
+def partner_features(B: np.ndarray, lag: int) -> np.ndarray:
+    """``b*_t = [b_t, b_t - b_{t-lag}]`` (primed: frames before the first repeat it); lag 0 = B."""
+    if lag == 0:
+        return B
+    prev = np.concatenate([np.repeat(B[:1], lag, axis=0), B[:-lag]], axis=0)
+    return np.concatenate([B, B - prev], axis=1)
+
+
+def _logsumexp(x, axis):
+    m = np.max(x, axis=axis, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    with np.errstate(divide="ignore"):
+        out = np.log(np.sum(np.exp(x - m), axis=axis, keepdims=True)) + m
+    return np.squeeze(out, axis=axis)
+
+
+def _ppca_from_cov(S, q):
+    """Closed-form ML PPCA for covariance S (D, D): (W (D, q), sigma^2)."""
+    lam, U = np.linalg.eigh(S)
+    lam, U = lam[::-1], U[:, ::-1]
+    sigma2 = float(np.mean(lam[q:]))
+    W = U[:, :q] * np.sqrt(np.maximum(lam[:q] - sigma2, 0.0))
+    return W, sigma2
+
+
+def _ppca_terms(W, sigma2):
+    """For N(mu, W W^T + s2 I): P = M^-1 W^T (q, D), M (q, q), logdet of the covariance."""
+    D, q = W.shape
+    M = W.T @ W + sigma2 * np.eye(q)
+    P = np.linalg.solve(M, W.T)
+    logdet = (D - q) * np.log(sigma2) + np.linalg.slogdet(M)[1]
+    return P, M, float(logdet)
+
+
+def _ppca_log_density(Z, mu, W, sigma2):
+    """log N(z; mu, W W^T + sigma2 I) per row of Z (T, D), by Woodbury."""
+    P, _, logdet = _ppca_terms(W, sigma2)
+    d = Z - mu
+    u = d @ W                                   # (T, q)
+    y = d @ P.T
+    quad = (np.einsum("td,td->t", d, d) - np.einsum("tq,tq->t", u, y)) / sigma2
+    return -0.5 * (Z.shape[1] * _LOG_2PI + logdet + quad)
+
+
+def _kmeans_labels(X, k, rng, n_iter=50):
+    n = X.shape[0]
+    centers = np.empty((k, X.shape[1]))
+    centers[0] = X[rng.integers(n)]
+    d2 = np.sum((X - centers[0]) ** 2, axis=1)
+    for j in range(1, k):
+        tot = d2.sum()
+        centers[j] = X[rng.choice(n, p=d2 / tot) if tot > 0 else rng.integers(n)]
+        d2 = np.minimum(d2, np.sum((X - centers[j]) ** 2, axis=1))
+    labels = np.full(n, -1)
+    for _ in range(n_iter):
+        dist = np.sum(X ** 2, 1)[:, None] - 2 * X @ centers.T + np.sum(centers ** 2, 1)[None]
+        new = np.argmin(dist, axis=1)
+        if np.array_equal(new, labels):
+            break
+        labels = new
+        for j in range(k):
+            if np.any(labels == j):
+                centers[j] = X[labels == j].mean(axis=0)
+    return labels
+
+
+class _BehaviourHMM:
+    """Baum-Welch for one behaviour's HMM with PPCA emissions, in standardised units."""
+
+    def __init__(self, n_states, q, topology, reg_covar, transition_floor, n_iter, tol, rng):
+        self.n, self.q, self.topology = n_states, q, topology
+        self.r, self.c = reg_covar, transition_floor
+        self.n_iter, self.tol, self.rng = n_iter, tol, rng
+
+    def _mask(self):
+        n = self.n
+        if self.topology == "ergodic":
+            return np.ones((n, n), dtype=bool)
+        m = np.eye(n, dtype=bool) | np.eye(n, k=1, dtype=bool)
+        m[n - 1, 0] = True
+        return m
+
+    def _log_emissions(self, Z):
+        return np.stack([_ppca_log_density(Z, self.mu[s], self.W[s], self.s2[s])
+                         for s in range(self.n)], axis=1)
+
+    def _m_step_emissions(self, Z, G):
+        D = Z.shape[1]
+        Ns = G.sum(axis=0)
+        for s in range(self.n):
+            if Ns[s] > 1e-10:
+                self.mu[s] = G[:, s] @ Z / Ns[s]
+            d = Z - self.mu[s]
+            S = (d * G[:, s:s + 1]).T @ d
+            S = (S + _PRIOR_FRAMES * self.r * np.eye(D)) / (Ns[s] + _PRIOR_FRAMES)
+            self.W[s], self.s2[s] = _ppca_from_cov(S, self.q)
+
+    def _m_step_transitions(self, start_counts, trans_counts):
+        mask = self._mask()
+        pc = np.where(mask, trans_counts + self.c, 0.0)
+        self.A = pc / pc.sum(axis=1, keepdims=True)
+        sp = start_counts + self.c
+        self.pi = sp / sp.sum()
+
+    def _log_prior(self):
+        D = self.mu.shape[1]
+        lp = 0.0
+        for s in range(self.n):
+            P, _, logdet = _ppca_terms(self.W[s], self.s2[s])
+            # tr(C^-1) = (D - tr(W P)) / s2 (Woodbury)
+            tr_inv = (D - np.sum(self.W[s] * P.T)) / self.s2[s]
+            lp += -0.5 * _PRIOR_FRAMES * (logdet + self.r * tr_inv)
+        with np.errstate(divide="ignore"):
+            lp += self.c * (np.sum(np.log(self.A[self._mask()])) + np.sum(np.log(self.pi)))
+        return float(lp)
+
+    def _e_step(self, Zs):
+        logA = np.log(np.where(self._mask(), self.A, 1.0))
+        logA[~self._mask()] = -np.inf
+        logpi = np.log(self.pi)
+        total = 0.0
+        G_all = []
+        start = np.zeros(self.n)
+        trans = np.zeros((self.n, self.n))
+        for Z in Zs:
+            L = self._log_emissions(Z)
+            T = len(Z)
+            la = np.empty((T, self.n))
+            la[0] = logpi + L[0]
+            for t in range(1, T):
+                la[t] = L[t] + _logsumexp(la[t - 1][:, None] + logA, axis=0)
+            lb = np.zeros((T, self.n))
+            for t in range(T - 2, -1, -1):
+                lb[t] = _logsumexp(logA + (L[t + 1] + lb[t + 1])[None, :], axis=1)
+            ll = float(_logsumexp(la[-1], axis=0))
+            total += ll
+            G = np.exp(la + lb - ll)
+            G /= G.sum(axis=1, keepdims=True)
+            G_all.append(G)
+            start += G[0]
+            if T > 1:
+                x = la[:-1, :, None] + logA[None] + (L[1:] + lb[1:])[:, None, :] - ll
+                trans += np.exp(x).sum(axis=0)
+        return total, np.concatenate(G_all), start, trans
+
+    def fit(self, Zs, progress=None, label=""):
+        n, q = self.n, self.q
+        Z = np.concatenate(Zs)
+        D = Z.shape[1]
+        # initial responsibilities
+        if self.topology == "left_right":
+            G = np.concatenate([np.eye(n)[np.minimum((np.arange(len(z)) * n) // len(z), n - 1)]
+                                for z in Zs])
+        else:
+            G = np.eye(n)[_kmeans_labels(Z, n, self.rng)]
+        self.mu = np.zeros((n, D))
+        self.W = np.zeros((n, D, q))
+        self.s2 = np.ones(n)
+        self._m_step_emissions(Z, G)
+        starts = np.zeros(n)
+        trans = np.zeros((n, n))
+        off = 0
+        for z in Zs:
+            g = G[off: off + len(z)]
+            starts += g[0]
+            trans += g[:-1].T @ g[1:]
+            off += len(z)
+        self._m_step_transitions(starts, trans)
+        hist = []
+        converged = False
+        frames = len(Z)
+        for it in range(self.n_iter):
+            ll, G, starts, trans = self._e_step(Zs)
+            obj = ll + self._log_prior()      # objective of the current parameters
+            hist.append(obj)
+            if progress is not None:
+                progress(f"[train] {label} EM iteration {it + 1}: log-likelihood {ll:.1f} "
+                         f"(objective {obj:.1f})")
+            if len(hist) > 1:
+                gain = (hist[-1] - hist[-2]) / frames
+                if 0.0 <= gain < self.tol:
+                    converged = True
+                    break
+            self._m_step_emissions(Z, G)
+            self._m_step_transitions(starts, trans)
+        self.log_likelihood_ = np.asarray(hist)
+        self.n_iter_ = len(hist)
+        self.converged_ = converged
+        self.gamma_ = G
+        return self
+
+
+class HMMPPCAIM(InteractionModel):
+    __doc__ = __doc__
+
+    name = "hmm_ppca_im"
+    title = "HMM-PPCA-IM"
+    PARAMS = (
+        Param("n_states", None, "int_or_none",
+              "HMM states per behaviour (None: about one per frames_per_state frames of the "
+              "median trial, in [2, 12])", low=1),
+        Param("frames_per_state", 3.0, "float",
+              "frames of the median trial per state when n_states is None", low=0.5),
+        Param("n_components", None, "int_or_none",
+              "latent dimensions q of each state's PPCA (None: min(3, D - 1))", low=1),
+        Param("velocity_lag", 1, "int",
+              "partner features [b_t, b_t - b_{t-lag}] (0: the frame alone)", low=0, high=100),
+        Param("topology", "left_right", "str",
+              "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
+        Param("response_model", "ppca", "str",
+              "coupling a | b* per state: the PPCA conditional or a weighted ridge regression",
+              choices=_RESPONSES),
+        Param("reg_covar", 1e-2, "float",
+              "covariance prior, relative to each dimension's variance", low=0.0),
+        Param("transition_floor", 1e-2, "float",
+              "Dirichlet pseudo-count on allowed transitions and starts", low=0.0),
+        Param("n_iter", 30, "int", "maximum Baum-Welch iterations", low=1),
+        Param("tol", 1e-4, "float", "stop on a non-negative gain below this, nats per frame",
+              low=0.0),
+        Param("random_state", 0, "int", "seed (K-means initialisation of ergodic models)", low=0),
+    )
+
+    # -- fitting -----------------------------------------------------------------------------
+    def _check_demos(self, demos):
+        demos = {str(k): list(v) for k, v in dict(demos).items()}
+        if not demos:
+            raise ValueError("no behaviours given")
+        da = db = None
+        out = {}
+        for name, trials in demos.items():
+            if not trials:
+                raise ValueError(f"behaviour {name!r} has no trials")
+            checked = []
+            for i, tr in enumerate(trials):
+                A, B = _check_trial(tr[0], tr[1], f"behaviour {name!r} trial {i}")
+                if da is None:
+                    da, db = A.shape[1], B.shape[1]
+                elif (A.shape[1], B.shape[1]) != (da, db):
+                    raise ValueError(f"behaviour {name!r} trial {i}: {A.shape[1]}/{B.shape[1]} "
+                                     f"features, the first trial {da}/{db}")
+                checked.append((A, B))
+            out[name] = checked
+        return out, da, db
+
+    def _sizes(self, trials, D, progress):
+        lengths = np.array([len(a) for a, _ in trials])
+        total = int(lengths.sum())
+        if self.n_states is None:
+            n = int(np.clip(round(np.median(lengths) / self.frames_per_state), 2, 12))
+        else:
+            n = int(self.n_states)
+        n_max = max(1, min(total // 2, int(np.min(lengths)) if self.topology == "left_right" else total))
+        if n > n_max:
+            if progress is not None:
+                progress(f"[train] warning: {n} states from {total} frames (shortest trial "
+                         f"{int(lengths.min())}) is too many; using {n_max}")
+            n = n_max
+        q = min(3, D - 1) if self.n_components is None else int(self.n_components)
+        if q > D - 1:
+            if progress is not None:
+                progress(f"[train] warning: n_components {q} >= {D} features; using {D - 1}")
+            q = D - 1
+        return n, max(q, 1)
+
+    def fit(self, demos, progress=None) -> "HMMPPCAIM":
+        self.validate_params()
+        demos, da, db = self._check_demos(demos)
+        lag = int(self.velocity_lag)
+        t0 = time.perf_counter()
+        # global standardisation (one scale for all behaviours: one input transform online)
+        Zall = np.concatenate([np.concatenate([A, partner_features(B, lag)], axis=1)
+                               for trials in demos.values() for A, B in trials])
+        offset = Zall.mean(axis=0)
+        var = Zall.var(axis=0)
+        scale = np.sqrt(np.maximum(var, 1e-6 * max(float(var.mean()), 1e-300)))
+        D = Zall.shape[1]
+        rng = np.random.default_rng(self.random_state)
+        hmms = []
+        for i, (name, trials) in enumerate(demos.items()):
+            n, q = self._sizes(trials, D, progress)
+            if progress is not None:
+                progress(f"[train] hmm_ppca_im behaviour {i + 1}/{len(demos)} {name!r}: "
+                         f"{len(trials)} trials, {sum(len(a) for a, _ in trials)} frames, "
+                         f"{n} states, q={q}")
+            Zs = [(np.concatenate([A, partner_features(B, lag)], axis=1) - offset) / scale
+                  for A, B in trials]
+            hmm = _BehaviourHMM(n, q, self.topology, self.reg_covar, self.transition_floor,
+                                self.n_iter, self.tol, rng).fit(Zs, progress, name)
+            if self.response_model == "linear":
+                hmm.coef = self._fit_linear(Zs, hmm.gamma_, da)
+            hmms.append(hmm)
+        self._set_fitted(list(demos), da, db, offset, scale, hmms)
+        self.log_likelihood_ = {b: h.log_likelihood_ for b, h in zip(self.behaviors_, hmms)}
+        self.n_iter_ = {b: h.n_iter_ for b, h in zip(self.behaviors_, hmms)}
+        self.converged_ = all(h.converged_ for h in hmms)
+        self.fit_seconds_ = time.perf_counter() - t0
+        if progress is not None:
+            progress(f"[train] hmm_ppca_im done in {self.fit_seconds_:.2f} s")
+        return self
+
+    def _fit_linear(self, Zs, G, da):
+        """Per state, responsibility-weighted ridge a = K b* + c (standardised units):
+        returns (n, da, Db* + 1) coefficients [K, c] and (n, da) residual variances."""
+        Z = np.concatenate(Zs)
+        X = np.concatenate([Z[:, da:], np.ones((len(Z), 1))], axis=1)
+        Y = Z[:, :da]
+        n = G.shape[1]
+        coef = np.empty((n, da, X.shape[1]))
+        rvar = np.empty((n, da))
+        ridge = np.eye(X.shape[1]) * max(self.reg_covar, 1e-6)
+        ridge[-1, -1] = 0.0
+        for s in range(n):
+            w = G[:, s]
+            Xw = X * w[:, None]
+            K = np.linalg.solve(Xw.T @ X + ridge + 1e-9 * np.eye(X.shape[1]), Xw.T @ Y).T
+            coef[s] = K
+            res = Y - X @ K.T
+            rvar[s] = (w @ res ** 2 + _PRIOR_FRAMES * self.reg_covar) / (w.sum() + _PRIOR_FRAMES)
+        return coef, rvar
+
+    def _set_fitted(self, behaviors, da, db, offset, scale, hmms):
+        self.behaviors_ = list(behaviors)
+        self.n_features_a_, self.n_features_b_ = int(da), int(db)
+        self.offset_, self.scale_ = offset, scale
+        self.n_states_ = np.array([h.n for h in hmms], dtype=np.int64)
+        S = int(self.n_states_.sum())
+        q = max(h.q for h in hmms)
+        D = offset.shape[0]
+        self.means_ = np.concatenate([h.mu for h in hmms])
+        W = np.zeros((S, D, q))
+        o = 0
+        for h in hmms:
+            W[o:o + h.n, :, :h.q] = h.W
+            o += h.n
+        self.components_ = W
+        self.noise_variance_ = np.concatenate([h.s2 for h in hmms])
+        self.startprob_ = np.concatenate([h.pi for h in hmms])
+        self.transmat_ = np.zeros((S, S))
+        o = 0
+        for h in hmms:
+            self.transmat_[o:o + h.n, o:o + h.n] = h.A
+            o += h.n
+        if self.response_model == "linear":
+            self.linear_coef_ = np.concatenate([h.coef[0] for h in hmms])
+            self.linear_var_ = np.concatenate([h.coef[1] for h in hmms])
+        self._precompute()
+
+    # -- precomputation for inference ----------------------------------------------------------
+    def _precompute(self):
+        da = self.n_features_a_
+        S, D, q = self.components_.shape
+        Wb = self.components_[:, da:, :]                   # (S, Db*, q)
+        Wa = self.components_[:, :da, :]
+        s2 = self.noise_variance_
+        Db = D - da
+        M = np.einsum("sdq,sdr->sqr", Wb, Wb) + s2[:, None, None] * np.eye(q)
+        Minv = np.linalg.inv(M)
+        P = np.einsum("sqr,sdr->sqd", Minv, Wb)              # M^-1 W_b^T  (S, q, Db*)
+        logdet = (Db - q) * np.log(s2) + np.linalg.slogdet(M)[1]
+        mu_b = self.means_[:, da:]
+        inv_scale_b = 1.0 / self.scale_[da:]
+        off_b = self.offset_[da:]
+        # Work on raw b*: standardised d = (b* - off) * inv - mu_b = b* * inv - (off * inv + mu_b)
+        self._inv_scale_b = inv_scale_b
+        self._shift_b = off_b * inv_scale_b                   # (Db*,)
+        self._P = np.ascontiguousarray(P.reshape(S * q, Db))  # y_s = P_s (x - mu_s)
+        self._P_mu = np.einsum("sqd,sd->sq", P, mu_b).reshape(S * q)
+        self._M = M
+        self._mu_b = np.ascontiguousarray(mu_b)
+        self._mu_b_sq = np.einsum("sd,sd->s", mu_b, mu_b)
+        self._s2 = s2
+        self._const = -0.5 * (Db * _LOG_2PI + logdet)
+        self._q = q
+        block = np.repeat(np.arange(len(self.behaviors_)), self.n_states_)
+        self._block = block
+        self._starts = np.r_[0, np.cumsum(self.n_states_)[:-1]]
+        # response: per state mean = mu_a + Wa y ; var = s2 + s2 diag(Wa Minv Wa^T) (std units)
+        sa = self.scale_[:da]
+        self._resp_Wa = Wa * sa[None, :, None]                 # (S, da, q) data units
+        self._resp_mu = self.means_[:, :da] * sa + self.offset_[:da]
+        self._resp_var = (s2[:, None] + s2[:, None] * np.einsum("saq,sqr,sar->sa", Wa, Minv, Wa)) \
+            * sa ** 2
+        if self.response_model == "linear":
+            K = self.linear_coef_                              # (S, da, Db*+1) std units
+            # a_raw = sa * (K_b (b* inv - shift) + c) + off_a
+            self._lin_K = K[:, :, :-1] * inv_scale_b[None, None, :] * sa[None, :, None]
+            self._lin_c = (K[:, :, -1] - np.einsum("sad,d->sa", K[:, :, :-1], self._shift_b)) * sa \
+                + self.offset_[:da]
+            self._resp_var = self.linear_var_ * sa ** 2
+
+    # -- inference -----------------------------------------------------------------------------
+    def features(self, B) -> np.ndarray:
+        """Partner features b* of a trial B (T, Db) (primed, as online)."""
+        return partner_features(np.asarray(B, dtype=np.float64), int(self.velocity_lag))
+
+    def _emissions_std(self, X):
+        """log p(b*_t | s) for rows of *standardised* b* X (T, Db*) -> (T, S); also latents."""
+        S = len(self._s2)
+        q = self._q
+        Y = (X @ self._P.T - self._P_mu).reshape(len(X), S, q)
+        U = np.einsum("sqr,tsr->tsq", self._M, Y)
+        sq = np.einsum("td,td->t", X, X)[:, None] - 2.0 * X @ self._mu_b.T + self._mu_b_sq
+        quad = (sq - np.einsum("tsq,tsq->ts", U, Y)) / self._s2
+        return self._const - 0.5 * quad, Y
+
+    def _responses(self, post, Y, X):
+        """Posterior-weighted means and variances over states for each behaviour.
+        post (T, S) filtered state posteriors (each behaviour's block sums to 1)."""
+        if self.response_model == "linear":
+            Xr = X / self._inv_scale_b + self._shift_b / self._inv_scale_b
+            m = np.einsum("sad,td->tsa", self._lin_K, Xr) + self._lin_c
+        else:
+            m = self._resp_mu + np.einsum("saq,tsq->tsa", self._resp_Wa, Y)    # (T, S, da)
+        H = len(self.behaviors_)
+        T = len(post)
+        means = np.empty((T, H, m.shape[2]))
+        vars_ = np.empty((T, H, m.shape[2]))
+        for h in range(H):
+            sl = slice(self._starts[h], self._starts[h] + self.n_states_[h])
+            w = post[:, sl, None]
+            mh = np.sum(w * m[:, sl], axis=1)
+            second = np.sum(w * (self._resp_var[sl] + m[:, sl] ** 2), axis=1)
+            means[:, h] = mh
+            vars_[:, h] = np.maximum(second - mh ** 2, 0.0)
+        return means, vars_
+
+    def predict(self, B):
+        """Offline run over one partner trial B (T, Db), the same maths as the stepper:
+        returns dict ``log_likelihoods`` (T, H) per-frame log p(b*_t | b*_<t, h), ``mean``
+        (T, H, Da), ``variance`` (T, H, Da), ``posterior`` (T, S) filtered state posteriors."""
+        self.check_fitted()
+        B = np.asarray(B, dtype=np.float64)
+        if B.ndim != 2 or B.shape[1] != self.n_features_b_:
+            raise ValueError(f"B must be (T, {self.n_features_b_}), got {B.shape}")
+        X = self.features(B) * self._inv_scale_b - self._shift_b
+        L, Y = self._emissions_std(X)
+        T = len(X)
+        post = np.empty_like(L)
+        lls = np.empty((T, len(self.behaviors_)))
+        f = _Filter(self)
+        for t in range(T):
+            lls[t] = f.update(L[t])
+            post[t] = f.alpha
+        means, vars_ = self._responses(post, Y, X)
+        return {"log_likelihoods": lls, "mean": means, "variance": vars_, "posterior": post}
+
+    def stepper(self) -> "HMMPPCAStepper":
+        self.check_fitted()
+        return HMMPPCAStepper(self)
+
+    # -- model files ----------------------------------------------------------------------------
+    def to_arrays(self):
+        self.check_fitted()
+        arrays = {"offset": self.offset_, "scale": self.scale_, "n_states": self.n_states_,
+                  "means": self.means_, "components": self.components_,
+                  "noise_variance": self.noise_variance_, "startprob": self.startprob_,
+                  "transmat": self.transmat_}
+        if self.response_model == "linear":
+            arrays["linear_coef"] = self.linear_coef_
+            arrays["linear_var"] = self.linear_var_
+        info = {"behaviors": list(self.behaviors_)}
+        return arrays, info
+
+    @classmethod
+    def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
+        m = cls(**params)
+        m.validate_params()
+        behaviors = info.get("behaviors") if isinstance(info, dict) else None
+        if not isinstance(behaviors, list) or not behaviors or \
+                not all(isinstance(b, str) for b in behaviors) or len(set(behaviors)) != len(behaviors):
+            raise ValueError("info 'behaviors' must be a non-empty list of distinct strings")
+        da, db = int(n_features_a), int(n_features_b)
+        if da < 1 or db < 1:
+            raise ValueError(f"feature counts must be positive, got {da}, {db}")
+        H = len(behaviors)
+        Dstar = db * (2 if int(m.velocity_lag) > 0 else 1)
+        D = da + Dstar
+
+        def get(name, ndim=None, shape=None, integer=False):
+            if name not in arrays:
+                raise ValueError(f"array {name!r} is missing")
+            a = np.asarray(arrays[name])
+            if integer:
+                if a.dtype.kind not in "iu":
+                    raise ValueError(f"array {name!r} must be integer, got {a.dtype}")
+            elif a.dtype.kind not in "fiu":
+                raise ValueError(f"array {name!r} must be numeric, got {a.dtype}")
+            if shape is not None and a.shape != shape:
+                raise ValueError(f"array {name!r} has shape {a.shape}, expected {shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"array {name!r} contains NaN or inf")
+            return a if integer else a.astype(np.float64)
+
+        n_states = get("n_states", shape=(H,), integer=True).astype(np.int64)
+        if np.any(n_states < 1):
+            raise ValueError("array 'n_states' must be >= 1 for every behaviour")
+        S = int(n_states.sum())
+        comps = np.asarray(arrays.get("components", np.zeros(0)))
+        if comps.ndim != 3:
+            raise ValueError(f"array 'components' must be 3-D (states, {D}, q), got {comps.shape}")
+        q = comps.shape[2]
+        if q < 1 or q >= D + 1:
+            raise ValueError(f"array 'components' has q={q}, must be in [1, {D}]")
+        offset = get("offset", shape=(D,))
+        scale = get("scale", shape=(D,))
+        if np.any(scale <= 0):
+            raise ValueError("array 'scale' must be positive")
+        means = get("means", shape=(S, D))
+        comps = get("components", shape=(S, D, q))
+        s2 = get("noise_variance", shape=(S,))
+        if np.any(s2 <= 0):
+            raise ValueError("array 'noise_variance' must be positive")
+        pi = get("startprob", shape=(S,))
+        A = get("transmat", shape=(S, S))
+        if np.any(pi < 0) or np.any(A < 0):
+            raise ValueError("arrays 'startprob' and 'transmat' must be non-negative")
+        starts = np.r_[0, np.cumsum(n_states)[:-1]]
+        block = np.repeat(np.arange(H), n_states)
+        if np.any(A[block[:, None] != block[None, :]] != 0):
+            raise ValueError("array 'transmat' has transitions between behaviours (must be "
+                             "block-diagonal)")
+        if not np.allclose(A.sum(axis=1), 1.0, atol=1e-6):
+            raise ValueError("array 'transmat' rows must sum to 1")
+        for h in range(H):
+            if not np.isclose(pi[starts[h]: starts[h] + n_states[h]].sum(), 1.0, atol=1e-6):
+                raise ValueError(f"array 'startprob' must sum to 1 for behaviour {behaviors[h]!r}")
+        if m.response_model == "linear":
+            m.linear_coef_ = get("linear_coef", shape=(S, da, Dstar + 1))
+            m.linear_var_ = get("linear_var", shape=(S, da))
+            if np.any(m.linear_var_ <= 0):
+                raise ValueError("array 'linear_var' must be positive")
+        m.behaviors_ = list(behaviors)
+        m.n_features_a_, m.n_features_b_ = da, db
+        m.offset_, m.scale_, m.n_states_ = offset, scale, n_states
+        m.means_, m.components_, m.noise_variance_ = means, comps, s2
+        m.startprob_, m.transmat_ = pi, A
+        m._precompute()
+        return m
+
+
+class _Filter:
+    """Forward filter over all behaviours' states at once (block-diagonal transitions)."""
+
+    def __init__(self, model: HMMPPCAIM):
+        self.A = model.transmat_
+        self.AT = np.ascontiguousarray(model.transmat_.T)
+        self.pi = model.startprob_
+        self.block = model._block
+        self.starts = model._starts
+        self.H = len(model.behaviors_)
+        self.logA = None
+        self.alpha = np.zeros_like(self.pi)
+        self.first = True
+        self._ll = np.empty(self.H)
+
+    def reset(self):
+        self.first = True
+
+    def update(self, L):
+        """Absorb per-state emission log-likelihoods L (S,); returns (H,) log p(b*_t | past)."""
+        prior = self.pi if self.first else self.AT @ self.alpha
+        m = np.maximum.reduceat(L, self.starts)
+        e = np.exp(L - m[self.block])
+        p = prior * e
+        c = np.add.reduceat(p, self.starts)
+        ok = c > 1e-250
+        if not ok.all():                     # underflow in a block: redo it in log space
+            return self._log_space(L, prior, ok)
+        self.alpha = p / c[self.block]
+        self.first = False
+        np.log(c, out=self._ll)
+        self._ll += m
+        return self._ll
+
+    def _log_space(self, L, prior, ok):
+        with np.errstate(divide="ignore"):
+            lp = np.log(prior) + L
+        alpha = np.empty_like(lp)
+        out = np.empty(self.H)
+        for h in range(self.H):
+            sl = slice(self.starts[h], self.starts[h + 1] if h + 1 < self.H else len(L))
+            mx = np.max(lp[sl])
+            if not np.isfinite(mx):          # no reachable state explains it: restart the block
+                lp[sl] = np.log(self.pi[sl] + 1e-300) + L[sl]
+                mx = np.max(lp[sl])
+            s = np.sum(np.exp(lp[sl] - mx))
+            out[h] = mx + np.log(s)
+            alpha[sl] = np.exp(lp[sl] - out[h])
+        self.alpha = alpha
+        self.first = False
+        self._ll[:] = out
+        return self._ll
+
+
+class HMMPPCAStepper(Stepper):
+    """Online filter of :class:`HMMPPCAIM`: ``step(b)`` -> (H,) log p(b*_t | b*_<t, h);
+    ``response(h)`` -> (mean (Da,), variance (Da,)) after the last step."""
+
+    def __init__(self, model: HMMPPCAIM):
+        self.model = model
+        self.behaviors = list(model.behaviors_)
+        self.lag = int(model.velocity_lag)
+        self.db = model.n_features_b_
+        self._hist = np.zeros((max(self.lag, 1), self.db))   # ring of the last lag frames
+        self._pos = 0
+        self._x = np.zeros(model._inv_scale_b.shape[0])
+        self._filter = _Filter(model)
+        self._Y = None
+        self.reset()
+
+    def reset(self) -> None:
+        self._count = 0
+        self._pos = 0
+        self._filter.reset()
+        self._Y = None
+
+    def step(self, b: np.ndarray) -> np.ndarray:
+        b = np.asarray(b, dtype=np.float64)
+        if b.shape != (self.db,):
+            raise ValueError(f"frame must have {self.db} features, got shape {b.shape}")
+        if not np.all(np.isfinite(b)):
+            raise ValueError("frame contains NaN or inf")
+        db = self.db
+        x = self._x
+        x[:db] = b
+        if self.lag > 0:
+            if self._count == 0:
+                self._hist[:] = b
+            prev = self._hist[self._pos]             # b_{t-lag}
+            x[db:] = b - prev
+            self._hist[self._pos] = b
+            self._pos = (self._pos + 1) % self.lag
+        self._count += 1
+        m = self.model
+        x *= m._inv_scale_b
+        x -= m._shift_b
+        L, Y = m._emissions_std(x[None, :])
+        self._Y = Y
+        self._xs = x[None, :].copy()
+        return self._filter.update(L[0]).copy()
+
+    def response(self, h: int):
+        if self._Y is None:
+            raise RuntimeError("response() before the first step()")
+        m = self.model
+        sl = slice(m._starts[h], m._starts[h] + m.n_states_[h])
+        w = self._filter.alpha[sl]
+        if m.response_model == "linear":
+            xr = (self._xs[0] + m._shift_b) / m._inv_scale_b
+            ms = m._lin_K[sl] @ xr + m._lin_c[sl]
+        else:
+            ms = m._resp_mu[sl] + np.einsum("saq,sq->sa", m._resp_Wa[sl], self._Y[0, sl])
+        mean = w @ ms
+        var = np.maximum(w @ (m._resp_var[sl] + ms ** 2) - mean ** 2, 0.0)
+        return mean, var
