@@ -294,6 +294,9 @@ class HMMPPCAIM(InteractionModel):
         Param("response_model", "ppca", "str",
               "coupling a | b* per state: the PPCA conditional or a weighted ridge regression",
               choices=_RESPONSES),
+        Param("standardize", "dimension", "str",
+              "column scaling before the PPCAs: one scale per block (the agent, the partner, "
+              "the partner's velocity) or per dimension", choices=("block", "dimension")),
         Param("reg_covar", 1e-2, "float",
               "covariance prior, relative to each dimension's variance", low=0.0),
         Param("transition_floor", 1e-2, "float",
@@ -356,6 +359,12 @@ class HMMPPCAIM(InteractionModel):
                                for trials in demos.values() for A, B in trials])
         offset = Zall.mean(axis=0)
         var = Zall.var(axis=0)
+        if self.standardize == "block":
+            # one scale per block (a, b, velocity of b): keeps each person's geometry
+            bounds = [0, da, da + db, Zall.shape[1]]
+            for lo, hi in zip(bounds[:-1], bounds[1:]):
+                if hi > lo:
+                    var[lo:hi] = var[lo:hi].mean()
         scale = np.sqrt(np.maximum(var, 1e-6 * max(float(var.mean()), 1e-300)))
         D = Zall.shape[1]
         rng = np.random.default_rng(self.random_state)

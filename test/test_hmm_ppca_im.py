@@ -1,0 +1,152 @@
+"""HMM-PPCA-IM: EM monotone, online == offline, model arrays round trip and validation,
+determinism, recovery of known phases and couplings, short data."""
+import numpy as np
+import pytest
+
+from interaction_learning.models import get_algorithm
+from interaction_learning.models.hmm_ppca_im import HMMPPCAIM, partner_features
+from interaction_learning.synthetic import demos as synthetic_demos
+
+
+def _phased_trials(n_trials, rng, T=40, da=3, db=4, noise=0.05):
+    """Three phases of random length; in phase k, b = m_k + noise and a = K_k b + c_k."""
+    means = np.array([[0, 0, 0, 0], [2, -1, 1, 0], [0, 2, -2, 1]], float)[:, :db]
+    K = rng.normal(size=(3, da, db))
+    c = rng.normal(size=(3, da))
+    trials, phases = [], []
+    for _ in range(n_trials):
+        cuts = np.sort(rng.integers(8, T - 8, size=2))
+        ph = np.searchsorted(cuts, np.arange(T), side="right")
+        B = means[ph] + rng.normal(size=(T, db)) * 0.3
+        A = np.einsum("tad,td->ta", K[ph], B) + c[ph] + rng.normal(size=(T, da)) * noise
+        trials.append((A, B))
+        phases.append(ph)
+    return trials, phases, (K, c)
+
+
+def test_registered():
+    assert get_algorithm("hmm_ppca_im") is HMMPPCAIM
+    assert HMMPPCAIM.title == "HMM-PPCA-IM"
+
+
+@pytest.mark.parametrize("topology", ["left_right", "ergodic"])
+def test_em_objective_never_decreases(topology):
+    demos = synthetic_demos(n_behaviors=3, n_trials=5, seed=3)
+    m = HMMPPCAIM(n_states=6, n_components=2, topology=topology, n_iter=25, tol=0.0).fit(demos)
+    for name, hist in m.log_likelihood_.items():
+        assert len(hist) > 3
+        gains = np.diff(hist)
+        assert np.all(gains >= -1e-9 * np.abs(hist[1:])), (name, gains.min())
+
+
+def test_converged_only_on_small_nonnegative_gain():
+    demos = synthetic_demos(n_behaviors=2, n_trials=4, seed=1)
+    m = HMMPPCAIM(n_states=4, n_components=2, n_iter=200, tol=1e-3).fit(demos)
+    assert m.converged_
+    for hist in m.log_likelihood_.values():
+        assert 0.0 <= (hist[-1] - hist[-2]) / 240 < 1e-3
+
+
+@pytest.mark.parametrize("response_model", ["ppca", "linear"])
+def test_online_equals_offline(response_model):
+    demos = synthetic_demos(n_behaviors=3, n_trials=4, seed=0)
+    m = HMMPPCAIM(n_states=5, velocity_lag=2, response_model=response_model).fit(demos)
+    B = demos["b1"][0][1]
+    off = m.predict(B)
+    st = m.stepper()
+    for t, b in enumerate(B):
+        ll = st.step(b)
+        np.testing.assert_allclose(ll, off["log_likelihoods"][t], rtol=1e-10, atol=1e-9)
+        for h in range(3):
+            mean, var = st.response(h)
+            np.testing.assert_allclose(mean, off["mean"][t, h], rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(var, off["variance"][t, h], rtol=1e-9, atol=1e-12)
+    assert off["log_likelihoods"].shape == (len(B), 3)      # answers every frame
+    st.reset()                                              # reset restarts the history
+    np.testing.assert_allclose(st.step(B[0]), off["log_likelihoods"][0], rtol=1e-10)
+
+
+def test_partner_features_primed():
+    B = np.arange(12.0).reshape(6, 2)
+    X = partner_features(B, 2)
+    np.testing.assert_array_equal(X[:, :2], B)
+    np.testing.assert_array_equal(X[0, 2:], [0, 0])
+    np.testing.assert_array_equal(X[1, 2:], B[1] - B[0])
+    np.testing.assert_array_equal(X[4, 2:], B[4] - B[2])
+
+
+def test_recovers_known_phases_and_couplings():
+    rng = np.random.default_rng(5)
+    trials, phases, (K, c) = _phased_trials(12, rng)
+    m = HMMPPCAIM(n_states=3, n_components=3, velocity_lag=0).fit({"x": trials[:10]})
+    for (A, B), ph in zip(trials[10:], phases[10:]):
+        out = m.predict(B)
+        state = np.argmax(out["posterior"], axis=1)
+        assert np.mean(state == ph) > 0.9                     # left-to-right: same order
+        # Away from the switches the response follows the phase's own linear map.
+        inner = np.ones(len(ph), bool)
+        sw = np.flatnonzero(np.diff(ph)) + 1
+        for s in sw:
+            inner[max(s - 2, 0): s + 2] = False
+        err = out["mean"][inner, 0] - A[inner]
+        assert np.sqrt(np.mean(err ** 2)) < 0.25 * A.std()
+
+
+def test_round_trip_and_validation():
+    demos = synthetic_demos(n_behaviors=2, n_trials=3, seed=2)
+    for response_model in ("ppca", "linear"):
+        m = HMMPPCAIM(n_states=4, response_model=response_model).fit(demos)
+        arrays, info = m.to_arrays()
+        assert all(isinstance(a, np.ndarray) and a.dtype != object for a in arrays.values())
+        m2 = HMMPPCAIM.from_arrays(m.get_params(), arrays, info, 6, 6)
+        B = demos["b0"][1][1]
+        a, b = m.predict(B), m2.predict(B)
+        for k in ("log_likelihoods", "mean", "variance"):
+            np.testing.assert_array_equal(a[k], b[k])
+    arrays, info = HMMPPCAIM(n_states=4).fit(demos).to_arrays()
+    params = HMMPPCAIM(n_states=4).get_params()
+
+    def bad(name, value, match):
+        broken = dict(arrays)
+        broken[name] = value
+        with pytest.raises(ValueError, match=match):
+            HMMPPCAIM.from_arrays(params, broken, info, 6, 6)
+
+    bad("means", np.full_like(arrays["means"], np.nan), "'means' contains NaN")
+    bad("means", arrays["means"][:, :3], "'means' has shape")
+    bad("noise_variance", -arrays["noise_variance"], "'noise_variance' must be positive")
+    T = arrays["transmat"].copy()
+    T[0, -1] = 0.5
+    bad("transmat", T, "transmat")
+    bad("n_states", arrays["n_states"].astype(float), "'n_states' must be integer")
+    with pytest.raises(ValueError, match="'startprob' is missing"):
+        HMMPPCAIM.from_arrays(params, {k: v for k, v in arrays.items() if k != "startprob"},
+                              info, 6, 6)
+    with pytest.raises(ValueError, match="behaviors"):
+        HMMPPCAIM.from_arrays(params, arrays, {"behaviors": []}, 6, 6)
+
+
+def test_deterministic_with_seed():
+    demos = synthetic_demos(n_behaviors=2, n_trials=3, seed=4)
+    a = HMMPPCAIM(n_states=4, topology="ergodic", random_state=7).fit(demos).to_arrays()[0]
+    b = HMMPPCAIM(n_states=4, topology="ergodic", random_state=7).fit(demos).to_arrays()[0]
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_short_data_caps_states_with_a_warning():
+    rng = np.random.default_rng(0)
+    trials = [(rng.normal(size=(6, 2)), rng.normal(size=(6, 3))) for _ in range(2)]
+    lines = []
+    m = HMMPPCAIM(n_states=30).fit({"short": trials}, progress=lines.append)
+    assert m.n_states_[0] == 6
+    assert any("warning" in s for s in lines)
+    assert m.predict(trials[0][1])["mean"].shape == (6, 1, 2)
+
+
+def test_bad_input_names_the_trial():
+    with pytest.raises(ValueError, match="behaviour 'x' trial 1"):
+        HMMPPCAIM().fit({"x": [(np.zeros((5, 2)), np.zeros((5, 2))),
+                               (np.zeros((5, 2)), np.full((5, 2), np.nan))]})
+    with pytest.raises(ValueError, match="n_states"):
+        HMMPPCAIM(n_states=0).fit({"x": [(np.zeros((5, 2)), np.zeros((5, 2)))]})
