@@ -199,33 +199,38 @@ class _BehaviourHMM:
         return float(lp)
 
     def _e_step(self, Zs):
-        logA = np.log(np.where(self._mask(), self.A, 1.0))
-        logA[~self._mask()] = -np.inf
-        logpi = np.log(self.pi)
-        total = 0.0
-        G_all = []
-        start = np.zeros(self.n)
-        trans = np.zeros((self.n, self.n))
-        for Z in Zs:
-            L = self._log_emissions(Z)
-            T = len(Z)
-            la = np.empty((T, self.n))
-            la[0] = logpi + L[0]
-            for t in range(1, T):
-                la[t] = L[t] + _logsumexp(la[t - 1][:, None] + logA, axis=0)
-            lb = np.zeros((T, self.n))
-            for t in range(T - 2, -1, -1):
-                lb[t] = _logsumexp(logA + (L[t + 1] + lb[t + 1])[None, :], axis=1)
-            ll = float(_logsumexp(la[-1], axis=0))
-            total += ll
-            G = np.exp(la + lb - ll)
-            G /= G.sum(axis=1, keepdims=True)
-            G_all.append(G)
-            start += G[0]
-            if T > 1:
-                x = la[:-1, :, None] + logA[None] + (L[1:] + lb[1:])[:, None, :] - ll
-                trans += np.exp(x).sum(axis=0)
-        return total, np.concatenate(G_all), start, trans
+        """Forward-backward in log space for all trials at once (padded to the longest):
+        (total log-likelihood, responsibilities (sum T, n), start counts, transition counts)."""
+        mask = self._mask()
+        with np.errstate(divide="ignore"):
+            logA = np.where(mask, np.log(np.where(mask, self.A, 1.0)), -np.inf)
+            logpi = np.log(self.pi)
+        lengths = np.array([len(z) for z in Zs])
+        K, Tm, n = len(Zs), int(lengths.max()), self.n
+        Lflat = self._log_emissions(np.concatenate(Zs))
+        L = np.zeros((K, Tm, n))
+        valid = np.arange(Tm)[None, :] < lengths[:, None]           # (K, Tm)
+        L[valid] = Lflat
+        la = np.empty((K, Tm, n))
+        la[:, 0] = logpi + L[:, 0]
+        for t in range(1, Tm):
+            nxt = L[:, t] + _logsumexp(la[:, t - 1, :, None] + logA[None], axis=1)
+            la[:, t] = np.where(valid[:, t, None], nxt, la[:, t - 1])
+        lb = np.zeros((K, Tm, n))
+        for t in range(Tm - 2, -1, -1):
+            nxt = _logsumexp(logA[None] + (L[:, t + 1] + lb[:, t + 1])[:, None, :], axis=2)
+            lb[:, t] = np.where(valid[:, t + 1, None], nxt, 0.0)
+        last = la[np.arange(K), lengths - 1]
+        ll = _logsumexp(last, axis=1)                                # (K,)
+        G = np.exp(la + lb - ll[:, None, None])
+        G /= G.sum(axis=2, keepdims=True)
+        trans = np.zeros((n, n))
+        if Tm > 1:
+            x = (la[:, :-1, :, None] + logA[None, None] + (L[:, 1:] + lb[:, 1:])[:, :, None, :]
+                 - ll[:, None, None, None])
+            x = np.where(valid[:, 1:, None, None], x, -np.inf)
+            trans = np.exp(x).sum(axis=(0, 1))
+        return float(ll.sum()), G[valid], G[:, 0].sum(axis=0), trans
 
     def fit(self, Zs, progress=None, label=""):
         n, q = self.n, self.q
