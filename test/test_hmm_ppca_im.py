@@ -150,3 +150,55 @@ def test_bad_input_names_the_trial():
                                (np.zeros((5, 2)), np.full((5, 2), np.nan))]})
     with pytest.raises(ValueError, match="n_states"):
         HMMPPCAIM(n_states=0).fit({"x": [(np.zeros((5, 2)), np.zeros((5, 2)))]})
+
+
+def test_model_file_round_trip(tmp_path):
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import ModelFileError, load_library, save_library
+    demos = synthetic_demos(n_behaviors=3, n_trials=3, seed=6)
+    lib = InteractionLibrary("hmm_ppca_im", n_states=4).fit(demos)
+    path = tmp_path / "m.npz"
+    save_library(path, lib, [f"a{i}" for i in range(6)], [f"b{i}" for i in range(6)], 10.0)
+    lib2, meta = load_library(path)
+    assert meta["algorithm"] == "hmm_ppca_im" and lib2.behaviors_ == ["b0", "b1", "b2"]
+    B = demos["b2"][0][1]
+    a, b = lib.predict(B), lib2.predict(B)
+    for k in ("mean", "variance", "log_likelihoods", "selected"):
+        np.testing.assert_array_equal(a[k], b[k])
+    assert np.mean(a["selected"][10:40] == 2) > 0.9
+    # a corrupted array is refused with the file and the array named
+    data = dict(np.load(path, allow_pickle=False))
+    data["hmm_ppca_im/noise_variance"] = np.zeros_like(data["hmm_ppca_im/noise_variance"])
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **data)
+    with pytest.raises(ModelFileError, match="bad.npz.*noise_variance"):
+        load_library(bad)
+
+
+def test_nuisi_recognises_and_beats_the_mean_pose():
+    """Real data: two NuiSI v1 interactions, every third repetition held out."""
+    from conftest import shared_path
+    from interaction_learning.importers import nuisi
+    folder = shared_path("mocap", "nuisi", "v1")
+    trials = [t for t in nuisi.load_v1(str(folder)) if t.behavior in ("highfive", "wave")]
+    train, test = {}, []
+    count = {}
+    for t in trials:
+        i = count[t.behavior] = count.get(t.behavior, -1) + 1
+        (test.append(t) if i % 3 == 0 else train.setdefault(t.behavior, []).append(t.features()))
+    m = HMMPPCAIM().fit(train)
+    names = list(m.behaviors_)
+    mean_pose = np.concatenate([A for v in train.values() for A, _ in v]).mean(axis=0)
+    err, err_mean, correct, frames = 0.0, 0.0, 0, 0
+    for t in test:
+        A, B = t.features()
+        out = m.predict(B)
+        a0, a1 = t.active
+        h = names.index(t.behavior)
+        evidence = np.cumsum(out["log_likelihoods"], axis=0)[a0:a1]
+        correct += int(np.sum(np.argmax(evidence, axis=1) == h))
+        frames += a1 - a0
+        err += np.sum((out["mean"][a0:a1, h] - A[a0:a1]) ** 2)
+        err_mean += np.sum((mean_pose - A[a0:a1]) ** 2)
+    assert correct / frames > 0.9
+    assert err < 0.7 * err_mean
