@@ -50,7 +50,7 @@ def test_converged_only_on_small_nonnegative_gain():
 @pytest.mark.parametrize("response_model", ["ppca", "linear"])
 def test_online_equals_offline(response_model):
     demos = synthetic_demos(n_behaviors=3, n_trials=4, seed=0)
-    m = HMMPPCAIM(n_states=5, velocity_lag=2, response_model=response_model).fit(demos)
+    m = HMMPPCAIM(n_states=5, velocity_lag=2, n_lags=3, response_model=response_model).fit(demos)
     B = demos["b1"][0][1]
     off = m.predict(B)
     st = m.stepper()
@@ -73,6 +73,10 @@ def test_partner_features_primed():
     np.testing.assert_array_equal(X[0, 2:], [0, 0])
     np.testing.assert_array_equal(X[1, 2:], B[1] - B[0])
     np.testing.assert_array_equal(X[4, 2:], B[4] - B[2])
+    X = partner_features(B, 1, 3)
+    assert X.shape == (6, 8)
+    np.testing.assert_array_equal(X[4, 2:], np.concatenate([B[4] - B[3], B[4] - B[2], B[4] - B[1]]))
+    np.testing.assert_array_equal(X[1, 2:], np.concatenate([B[1] - B[0]] * 3))
 
 
 def test_recovers_known_phases_and_couplings():

@@ -12,7 +12,8 @@ movements of the interaction partners in a particular temporal context." This mo
   so ``z | s ~ N(mu_s, W_s W_s^T + sigma_s^2 I)``: the HMM gives the phase, the state's PPCA the
   correlation between the two people in that phase (paper eq. 2 with the state as the temporal
   context).
-* Partner features ``b*_t = [b_t, b_t - b_{t-d}]`` (``velocity_lag`` d; 0 = the frame alone). This
+* Partner features ``b*_t = [b_t, b_t - b_{t-d}, ..., b_t - b_{t-nd}]`` (``velocity_lag`` d,
+  ``n_lags`` n; default n = 1, a velocity; d = 0 the frame alone). This
   departs from the paper's 20-frame temporal embedding (eq. 1): the HMM state already carries the
   temporal context, so a short embedding (position and velocity) is enough to say where in the
   phase and in which direction the partner moves; a 20-frame window would need ~20x the data per
@@ -82,12 +83,16 @@ def _check_trial(A, B, where):
     return A, B
 
 
-def partner_features(B: np.ndarray, lag: int) -> np.ndarray:
-    """``b*_t = [b_t, b_t - b_{t-lag}]`` (primed: frames before the first repeat it); lag 0 = B."""
-    if lag == 0:
+def partner_features(B: np.ndarray, lag: int, n_lags: int = 1) -> np.ndarray:
+    """``b*_t = [b_t, b_t - b_{t-lag}, ..., b_t - b_{t-n_lags lag}]`` (primed: frames before
+    the first repeat it); ``lag`` or ``n_lags`` 0 = B alone."""
+    if lag == 0 or n_lags == 0:
         return B
-    prev = np.concatenate([np.repeat(B[:1], lag, axis=0), B[:-lag]], axis=0)
-    return np.concatenate([B, B - prev], axis=1)
+    span = lag * n_lags
+    P = np.concatenate([np.repeat(B[:1], span, axis=0), B], axis=0)
+    T = len(B)
+    return np.concatenate([B] + [B - P[span - k * lag: span - k * lag + T]
+                                 for k in range(1, n_lags + 1)], axis=1)
 
 
 def _logsumexp(x, axis):
@@ -293,7 +298,10 @@ class HMMPPCAIM(InteractionModel):
         Param("n_components", None, "int_or_none",
               "latent dimensions q of each state's PPCA (None: min(3, D - 1))", low=1),
         Param("velocity_lag", 1, "int",
-              "partner features [b_t, b_t - b_{t-lag}] (0: the frame alone)", low=0, high=100),
+              "frames between the partner's history samples (0: the frame alone)", low=0, high=100),
+        Param("n_lags", 1, "int",
+              "partner features [b_t, b_t - b_{t-k lag}, k = 1..n_lags] (1: a velocity)",
+              low=0, high=50),
         Param("topology", "left_right", "str",
               "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
         Param("response_model", "ppca", "str",
@@ -360,7 +368,7 @@ class HMMPPCAIM(InteractionModel):
         lag = int(self.velocity_lag)
         t0 = time.perf_counter()
         # global standardisation (one scale for all behaviours: one input transform online)
-        Zall = np.concatenate([np.concatenate([A, partner_features(B, lag)], axis=1)
+        Zall = np.concatenate([np.concatenate([A, partner_features(B, lag, int(self.n_lags))], axis=1)
                                for trials in demos.values() for A, B in trials])
         offset = Zall.mean(axis=0)
         var = Zall.var(axis=0)
@@ -380,7 +388,7 @@ class HMMPPCAIM(InteractionModel):
                 progress(f"[train] hmm_ppca_im behaviour {i + 1}/{len(demos)} {name!r}: "
                          f"{len(trials)} trials, {sum(len(a) for a, _ in trials)} frames, "
                          f"{n} states, q={q}")
-            Zs = [(np.concatenate([A, partner_features(B, lag)], axis=1) - offset) / scale
+            Zs = [(np.concatenate([A, partner_features(B, lag, int(self.n_lags))], axis=1) - offset) / scale
                   for A, B in trials]
             hmm = _BehaviourHMM(n, q, self.topology, self.reg_covar, self.transition_floor,
                                 self.n_iter, self.tol, rng).fit(Zs, progress, name)
@@ -489,7 +497,8 @@ class HMMPPCAIM(InteractionModel):
     # -- inference -----------------------------------------------------------------------------
     def features(self, B) -> np.ndarray:
         """Partner features b* of a trial B (T, Db) (primed, as online)."""
-        return partner_features(np.asarray(B, dtype=np.float64), int(self.velocity_lag))
+        return partner_features(np.asarray(B, dtype=np.float64), int(self.velocity_lag),
+                                int(self.n_lags))
 
     def _emissions_std(self, X):
         """log p(b*_t | s) for rows of *standardised* b* X (T, Db*) -> (T, S); also latents."""
@@ -571,7 +580,7 @@ class HMMPPCAIM(InteractionModel):
         if da < 1 or db < 1:
             raise ValueError(f"feature counts must be positive, got {da}, {db}")
         H = len(behaviors)
-        Dstar = db * (2 if int(m.velocity_lag) > 0 else 1)
+        Dstar = db * (1 + (int(m.n_lags) if int(m.velocity_lag) > 0 else 0))
         D = da + Dstar
 
         def get(name, ndim=None, shape=None, integer=False):
@@ -698,9 +707,11 @@ class HMMPPCAStepper(Stepper):
         self.model = model
         self.behaviors = list(model.behaviors_)
         self.lag = int(model.velocity_lag)
+        self.n_lags = int(model.n_lags) if self.lag > 0 else 0
         self.db = model.n_features_b_
-        self._hist = np.zeros((max(self.lag, 1), self.db))   # ring of the last lag frames
-        self._pos = 0
+        self._span = max(self.lag * self.n_lags, 1)
+        self._hist = np.zeros((self._span, self.db))          # ring of the last span frames
+        self._pos = 0                                         # slot of the oldest frame
         self._x = np.zeros(model._inv_scale_b.shape[0])
         self._filter = _Filter(model)
         self._Y = None
@@ -721,13 +732,14 @@ class HMMPPCAStepper(Stepper):
         db = self.db
         x = self._x
         x[:db] = b
-        if self.lag > 0:
+        if self.n_lags > 0:
             if self._count == 0:
                 self._hist[:] = b
-            prev = self._hist[self._pos]             # b_{t-lag}
-            x[db:] = b - prev
-            self._hist[self._pos] = b
-            self._pos = (self._pos + 1) % self.lag
+            span, pos = self._span, self._pos
+            for k in range(1, self.n_lags + 1):          # b_{t-k lag} sits k lag slots back
+                x[k * db:(k + 1) * db] = b - self._hist[(pos - k * self.lag) % span]
+            self._hist[pos] = b
+            self._pos = (pos + 1) % span
         self._count += 1
         m = self.model
         x *= m._inv_scale_b
