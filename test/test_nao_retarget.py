@@ -1,5 +1,6 @@
 """NAO model (one source for URDF and MJCF), IK, correspondence, safety, retarget node."""
 import re
+import time
 
 import mujoco
 import numpy as np
@@ -175,13 +176,14 @@ def test_safety_filter_limits_velocity_clamps_and_never_outputs_nan():
     q0 = f.rest.copy()
     f.reset(q0)
     far = q0 + 10.0
-    out = f(far, dt=0.1)
+    f(far, now=10.0)                   # the first call is credited no time
+    out = f(far, now=10.1)
     _, _, vel = nm.limits()
     assert np.all(np.abs(out - q0) <= 0.5 * vel * 0.1 + 1e-12)
-    for _ in range(100):
-        out = f(far, 0.1)
+    for k in range(100):
+        out = f(far, 10.2 + 0.1 * k)
     assert np.all(out <= f.upper + 1e-12)
-    nan = f(np.full(24, np.nan), 0.1)
+    nan = f(np.full(24, np.nan), 21.0)
     np.testing.assert_array_equal(nan, out)
     assert out[nm.JOINT_NAMES.index("RHipYawPitch")] == out[nm.JOINT_NAMES.index("LHipYawPitch")]
 
@@ -209,8 +211,12 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     ex.add_node(test)
-    cmds = []
-    test.create_subscription(JointState, "/nao/joint_commands", cmds.append, 100)
+    cmds, rx = [], []
+
+    def on_cmd(m):
+        rx.append(time.monotonic())
+        cmds.append(m)
+    test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 100)
     markers, trajs = [], []
     test.create_subscription(MarkerArray, "/nao/retarget_markers", markers.append, 100)
     test.create_subscription(JointTrajectory, "/nao/joint_trajectory", trajs.append, 100)
@@ -219,10 +225,13 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
     d = read_demonstration_bag(REPO / "bags" / "martial_arts" / "kick_left_low_03")
     _, A, _ = d.aligned(10.0)
     try:
+        t0 = time.monotonic()
         for k, a in enumerate(A):
             m = InteractionResponse(algorithm="pm_im", behavior="kick_left_low",
                                     joint_names=list(sk.ANGLE_NAMES), positions=a.tolist())
             m.header.stamp.sec, m.header.stamp.nanosec = 100 + k // 10, (k % 10) * 100_000_000
+            # At the model rate in wall-clock time: the safety limits count elapsed time.
+            spin_until(ex, lambda: time.monotonic() >= t0 + 0.1 * k, 1.0, step=0.005)
             pub.publish(m)
             n = len(cmds)
             spin_until(ex, lambda: len(cmds) > n, 1.0, step=0.005)
@@ -236,7 +245,10 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         Q = np.array([c.position for c in cmds])
         assert list(cmds[0].name) == nm.JOINT_NAMES
         assert np.all(np.isfinite(Q)) and np.all(Q >= lo) and np.all(Q <= hi)
-        assert np.all(np.abs(np.diff(Q, axis=0)) <= 0.5 * vel * 0.1 + 1e-9)
+        # Each command moves at most 0.5 x the velocity limits over the time since the last one
+        # (receive times, + 50 ms for delivery jitter on a loaded machine).
+        gaps = np.diff(np.array(rx))[:, None] + 0.05
+        assert np.all(np.abs(np.diff(Q, axis=0)) <= 0.5 * vel * gaps)
         # The demonstrator kneels to block the low kick: so does NAO.
         knee = Q[:, nm.JOINT_NAMES.index("LKneePitch")]
         assert knee.max() > 1.0 and knee[0] < 0.8
@@ -261,7 +273,8 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         # Timeout: the commands move smoothly to the rest posture.
         assert spin_until(ex, lambda: np.allclose(cmds[-1].position, node.safety.rest, atol=1e-3), 10.0)
         tail = np.array([c.position for c in cmds[n_stream:]])
-        assert np.all(np.abs(np.diff(tail, axis=0)) <= 0.5 * vel * 0.05 + 1e-9)
+        gaps = np.diff(np.array(rx[n_stream:]))[:, None] + 0.05
+        assert np.all(np.abs(np.diff(tail, axis=0)) <= 0.5 * vel * gaps)
     finally:
         ex.shutdown()
         node.destroy_node()

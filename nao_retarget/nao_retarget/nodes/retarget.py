@@ -11,13 +11,15 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             inside the support polygon, nao_retarget.balance; false: the fixed-torso IK),
             com_margin (m), hand_weight, foot_weight, head_weight, orientation_weight, arm_scale / leg_scale /
             head_scale (0 = automatic, segment-wise), max_iterations, damping, velocity_scale
-            (fraction of NAO's velocity limits), timeout (s without responses before going to
+            (fraction of NAO's velocity limits), acceleration_time (s from rest to that
+            velocity: the acceleration limit; 0 = none), timeout (s without responses before going to
             rest), rest_rate (Hz), publish_trajectory, publish_markers, frame_id
 
 A response in position features (joint names "<joint>.x|y|z", metres in the controlled person's
 body frame) is retargeted from the predicted positions directly (nao_retarget.position_targets).
 
-Every command is clamped to NAO's joint limits, velocity limited, and finite; RHipYawPitch
+Every command is clamped to NAO's joint limits, velocity and acceleration limited over the
+elapsed wall-clock (steady) time between commands whatever the stamps say, and finite; RHipYawPitch
 always equals LHipYawPitch. Bad input (NaN, wrong joint names, mismatched lengths) is dropped
 with a throttled warning. No responses for `timeout` seconds: the robot moves smoothly to rest.
 """
@@ -76,6 +78,8 @@ class RetargetNode(Node):
         damping = declare(self, "damping", 1e-4, "IK damping lambda", min_value=0.0, max_value=10.0)
         vscale = declare(self, "velocity_scale", 0.5, "fraction of NAO's joint velocity limits",
                          min_value=0.01, max_value=1.0)
+        accel_time = declare(self, "acceleration_time", 0.1, "seconds from rest to the velocity limit "
+                             "(sets the acceleration limit; 0: none)", min_value=0.0, max_value=10.0)
         self.timeout = declare(self, "timeout", 1.0, "seconds without responses before going to rest",
                                min_value=0.05, max_value=3600.0)
         rest_rate = declare(self, "rest_rate", 20.0, "command rate while moving to rest, Hz",
@@ -99,13 +103,13 @@ class RetargetNode(Node):
         self.mapping = HumanToNao(scales={k: v for k, v in scales.items() if v > 0})
         self._fixed = {k for k, v in scales.items() if v > 0}
         self._positions = None       # (value names, PositionsToNao) of position responses
-        self.safety = SafetyFilter(velocity_scale=vscale)
+        self.safety = SafetyFilter(velocity_scale=vscale, acceleration_time=accel_time)
         self.q = self.safety.rest.copy()
         self.safety.reset(self.q)
         self._name_index = rt.NameIndex(sk.ANGLE_NAMES, what="response")
         self._last_stamp = None
         self._last_dt = 1.0 / rt.MODEL_RATE_HZ    # until two responses give the real period
-        self._last_rx = None
+        self._last_rx = None         # time.monotonic() of the last response
         self.dropped = 0
         self.commands = 0
         self.ik_times = deque(maxlen=STATS_FRAMES)
@@ -146,6 +150,8 @@ class RetargetNode(Node):
             self.dropped += 1
             self.get_logger().warning(f"dropped response: {exc}", throttle_duration_sec=2.0)
             return
+        # The stamps give the stream's period (the IK step, the trajectory point's time_from_start)
+        # and nothing else: the safety limits count the elapsed wall-clock time, whatever they say.
         stamp = rt.stamp_to_ns(msg.header.stamp)
         if self._last_stamp is not None and stamp > self._last_stamp:
             self._last_dt = rt.ns_to_seconds(stamp - self._last_stamp)
@@ -163,17 +169,17 @@ class RetargetNode(Node):
         for k, v in result.position_residuals.items():
             self.residuals.setdefault(k, deque(maxlen=STATS_FRAMES)).append(v)
         self._last_stamp = stamp
-        self._last_rx = self.get_clock().now().nanoseconds
-        self.q = self.safety(result.q, dt)
-        self.publish(msg.header, dt, targets if self.publish_markers else None)
+        self._last_rx = time.monotonic()
+        self.q = self.safety(result.q, self._last_rx)
+        self.publish(msg.header, self._last_dt, targets if self.publish_markers else None)
 
     def check_timeout(self):
-        now = self.get_clock().now().nanoseconds
-        if self._last_rx is not None and rt.ns_to_seconds(now - self._last_rx) <= self.timeout:
+        now = time.monotonic()
+        if self._last_rx is not None and now - self._last_rx <= self.timeout:
             return
         if np.allclose(self.q, self.safety.rest, atol=1e-6) and self.commands > 0:
             return   # at rest: no need to repeat
-        self.q = self.safety.towards_rest(self._rest_dt)
+        self.q = self.safety.towards_rest(now)
         self._last_stamp = None
         self._resting = True
         header = JointState().header
