@@ -30,6 +30,7 @@ import numpy as np
 
 from . import contract as rt
 from . import skeleton as sk
+from .plausibility import MAX_ABS_ANGLE, ImplausibleValue, check_plausible
 
 __all__ = ["BagError", "Demonstration", "SkeletonStream", "write_demonstration_bag", "write_trial_bag",
            "read_demonstration_bag", "find_bags", "typestore", "OPPONENT_TOPIC",
@@ -359,7 +360,7 @@ def _checked_stamps(path, topic, stamps) -> np.ndarray:
     return stamps
 
 
-def _joint_state_stream(path, reader, connections, topic, ts):
+def _joint_state_stream(path, reader, connections, topic, ts, max_abs_angle=MAX_ABS_ANGLE):
     conns = [c for c in connections if c.topic == topic]
     if not conns:
         have = sorted({c.topic for c in connections})
@@ -385,6 +386,11 @@ def _joint_state_stream(path, reader, connections, topic, ts):
             raise BagError(f"{path}: {topic} message {k}: {len(names)} names but {pos.size} positions")
         if not np.all(np.isfinite(pos)):
             raise BagError(f"{path}: {topic} message {k}: position has NaN or inf")
+        try:
+            check_plausible(pos, names, max_abs_angle, "rad", "position")
+        except ImplausibleValue as exc:
+            raise BagError(f"{path}: {topic} message {k}: {exc}; positions must be radians "
+                           f"(--max-abs-angle to change the limit)") from None
         rows.append(pos[idx])
         stamps.append(rt.stamp_to_ns(msg.header.stamp))
     stamps = _checked_stamps(path, topic, stamps)
@@ -427,9 +433,11 @@ def _skeleton_stream(path, reader, connections, topic, ts) -> SkeletonStream:
 def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
                            demonstrator_topic=DEMONSTRATOR_TOPIC, behavior=None,
                            opponent_skeleton_topic=OPPONENT_SKELETON_TOPIC,
-                           demonstrator_skeleton_topic=DEMONSTRATOR_SKELETON_TOPIC) -> Demonstration:
+                           demonstrator_skeleton_topic=DEMONSTRATOR_SKELETON_TOPIC,
+                           max_abs_angle=MAX_ABS_ANGLE) -> Demonstration:
     """Read a demonstration bag (the angle pair, the skeleton pair, or both); raises BagError
-    naming the bag and the problem."""
+    naming the bag and the problem (also for finite but absurd angles beyond
+    ``max_abs_angle`` rad, e.g. degrees; 0: no limit)."""
     from rosbags.rosbag2 import Reader
     path = os.fspath(path)
     ts = typestore()
@@ -449,8 +457,8 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
             skel = {opponent_skeleton_topic, demonstrator_skeleton_topic} <= topics
             angles = {opponent_topic, demonstrator_topic} <= topics
             if angles or not skel:  # (the angle pair's error names the missing topic)
-                ns_b, B = _joint_state_stream(path, reader, conns, opponent_topic, ts)
-                ns_a, A = _joint_state_stream(path, reader, conns, demonstrator_topic, ts)
+                ns_b, B = _joint_state_stream(path, reader, conns, opponent_topic, ts, max_abs_angle)
+                ns_a, A = _joint_state_stream(path, reader, conns, demonstrator_topic, ts, max_abs_angle)
             else:
                 ns_a = ns_b = np.zeros(0, dtype=np.int64)
                 A = B = np.zeros((0, len(sk.ANGLE_NAMES)))

@@ -9,6 +9,7 @@ import numpy as np
 
 from . import contract as rt
 from . import skeleton as sk
+from .plausibility import MAX_ABS_ANGLE
 from .bagio import (DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError, find_bags,
                     read_demonstration_bag)
 
@@ -90,12 +91,13 @@ def held_out_bags(paths) -> set:
 
 def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_topic=OPPONENT_TOPIC,
                       demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None,
-                      features="angles") -> TrainingSet:
+                      features="angles", max_abs_angle=MAX_ABS_ANGLE) -> TrainingSet:
     """``paths``: bags or folders of bags whose behaviour label is in the bag;
     ``labelled``: (behaviour, bag or folder) pairs that override the label; ``exclude``: bag
     paths to skip (e.g. held-out trials); ``features``: ``angles`` (54 canonical angles, rad)
     or ``positions`` (each person's joints in their own body frame, J*3, m; every bag must
-    have the same joint names per role). Raises BagError naming the bag and the problem."""
+    have the same joint names per role); ``max_abs_angle`` the plausibility limit of a
+    recorded angle [rad]. Raises BagError naming the bag and the problem."""
     if features not in FEATURES:
         raise ValueError(f"features must be one of {FEATURES}, got {features!r}")
     items = [(None, b) for b in find_bags(paths)] if paths else []
@@ -110,7 +112,8 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
     demos, bags, offsets, meta = {}, {}, {}, {}
     names_a = names_b = None
     for k, (name, bag) in enumerate(items):
-        d = read_demonstration_bag(bag, opponent_topic, demonstrator_topic, behavior=name)
+        d = read_demonstration_bag(bag, opponent_topic, demonstrator_topic, behavior=name,
+                                   max_abs_angle=max_abs_angle)
         t, A, B = d.aligned_features(rate, features)
         if len(A) < 2:
             raise BagError(f"{bag}: fewer than 2 frames at {rate} Hz")

@@ -8,8 +8,16 @@ import numpy as np
 
 from . import contract as rt
 from .model_io import load_library
+from .plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION, check_plausible, limit_for
 
-__all__ = ["InteractionEngine", "Response"]
+__all__ = ["InteractionEngine", "Response", "StateReset"]
+
+
+_ABSURD_LOG_LIKELIHOOD = 1e12   # |window log-likelihood| beyond this is a poisoned state
+
+
+class StateReset(ValueError):
+    """The model's state became non-finite on a frame: it was reset, the frame dropped."""
 
 
 class Response:
@@ -29,9 +37,16 @@ class InteractionEngine:
     the algorithm (e.g. ``{"response": "map"}`` for PM-IM; a parameter the algorithm lacks or
     fixes at training time is an error). ``step(names, values)`` maps the frame onto the
     model's opponent joints by name and returns a :class:`Response` (every frame);
-    ``reset()`` forgets the history (tracking loss)."""
+    ``reset()`` forgets the history (tracking loss).
 
-    def __init__(self, library, meta, path, behavior=None):
+    One bad frame never poisons the next: a non-finite value, or one beyond the plausibility
+    limit (``max_abs_angle`` rad, or ``max_abs_position`` m for position features; 0 = none),
+    is refused before it reaches the model (ValueError naming the joint), and a frame that
+    still drives the model's state or answer non-finite resets the state (:class:`StateReset`),
+    so the next valid frame answers as after a tracking loss."""
+
+    def __init__(self, library, meta, path, behavior=None, max_abs_angle=MAX_ABS_ANGLE,
+                 max_abs_position=MAX_ABS_POSITION):
         self.library, self.meta, self.path = library, meta, path
         self.algorithm = meta["algorithm"]
         self.behaviors = list(library.behaviors_)
@@ -50,9 +65,12 @@ class InteractionEngine:
         self.period_ns = rt.seconds_to_ns(1.0 / self.sample_rate)
         self._name_index = rt.NameIndex(self.value_names_b, what="posture")
         self._last_stamp = None
+        self.limit, self.limit_unit = limit_for(meta.get("features", "angles"), max_abs_angle,
+                                                max_abs_position)
+        self._limit_param = "max_abs_position" if self.limit_unit == "m" else "max_abs_angle"
 
     @classmethod
-    def load(cls, path, algorithm=None, behavior=None, overrides=None):
+    def load(cls, path, algorithm=None, behavior=None, overrides=None, **limits):
         library, meta = load_library(path)
         if algorithm and algorithm != meta["algorithm"]:
             raise ValueError(f"{path}: the file holds a {meta['algorithm']} library, "
@@ -61,7 +79,7 @@ class InteractionEngine:
             raise ValueError(f"{path}: no behaviour {behavior!r} (the library has {library.behaviors_})")
         if overrides:
             library.model.set_runtime_params(**overrides)
-        return cls(library, meta, path, behavior)
+        return cls(library, meta, path, behavior, **limits)
 
     def reset(self) -> None:
         self.predictor.reset()
@@ -93,7 +111,25 @@ class InteractionEngine:
             raise ValueError(f"{len(names)} joint names but {a.size} angles")
         b = a[idx]
         if not np.all(np.isfinite(b)):
-            raise ValueError("posture has NaN or inf angles")
-        r = self.predictor.step(b)
+            bad = int(np.flatnonzero(~np.isfinite(b))[0])
+            raise ValueError(f"posture value of {self.joint_names_b[bad]!r} is {b[bad]}")
+        check_plausible(b, self.joint_names_b, self.limit, self.limit_unit,
+                        "position" if self.limit_unit == "m" else "angle", self._limit_param)
+        try:
+            with np.errstate(all="ignore"):
+                r = self.predictor.step(b)
+        except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
+            self.predictor.reset()
+            raise StateReset(f"the model failed on this frame ({exc}); its state was reset") from None
+        # Finite is not enough: window evidence of 1e200 would swallow every later frame's
+        # increments (a + x - a = 0 in floating point) and an answer of 1e100 rad is no posture.
+        with np.errstate(invalid="ignore"):
+            sane = (np.all(np.abs(r.log_likelihoods) < _ABSURD_LOG_LIKELIHOOD)
+                    and np.all(np.isfinite(r.variance))
+                    and np.all(np.abs(r.mean) <= (self.limit if self.limit > 0 else np.inf)))
+        if not sane:
+            self.predictor.reset()
+            raise StateReset("the model's state or answer became non-finite or absurd on this "
+                             "frame; its state was reset (the next valid frame starts afresh)")
         return Response(r.mean, r.variance, r.log_likelihoods, r.selected,
                         self.behaviors[r.selected], time.perf_counter() - t0)

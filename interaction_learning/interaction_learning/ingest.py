@@ -13,6 +13,7 @@ import numpy as np
 
 from . import contract as rt
 from . import skeleton as sk
+from .plausibility import MAX_ABS_ANGLE, ImplausibleValue, check_plausible
 
 __all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS", "rate_from_model",
            "RateGrid", "resample_stream", "align_streams"]
@@ -92,8 +93,8 @@ def align_streams(stamps_a, A, stamps_b, B, rate: float):
     common, ib, ia = np.intersect1d(kb, ka, assume_unique=True, return_indices=True)
     return tb[ib], Ag[ia], Bg[ib]
 
-REJECT_REASONS = ("size", "length_mismatch", "non_finite", "joints", "stamp_order", "stamp_future",
-                  "untracked")
+REJECT_REASONS = ("size", "length_mismatch", "non_finite", "implausible", "joints", "stamp_order",
+                  "stamp_future", "untracked")
 
 
 class FrameRejected(ValueError):
@@ -111,7 +112,9 @@ class SkeletonIngestor:
     ``max_future`` [s] how far ahead of ``now`` a stamp may be; ``max_values`` the largest
     frame accepted (absurd sizes are rejected before any work); ``max_gap`` [s] the longest
     stamp gap bridged by interpolation (a longer one starts a new grid at the new frame, so a
-    stream that resumes never floods the output with invented frames).
+    stream that resumes never floods the output with invented frames); ``max_abs_angle`` [rad]
+    the plausibility limit of an incoming angle (after the unit conversion; 0 disables): a
+    finite but absurd value (degrees sent as radians, 1e15) rejects the frame.
 
     ``push(names, values, stamp_ns, now_ns)`` (integer nanoseconds: float seconds at epoch
     scale have only ~0.2 us resolution) returns a list of (grid stamp ns, angles (54,)) outputs
@@ -121,7 +124,8 @@ class SkeletonIngestor:
     """
 
     def __init__(self, rate: float = rt.MODEL_RATE_HZ, unit: str = "rad", max_future: float = 1.0,
-                 max_values: int = 1000, max_gap: float = 0.5):
+                 max_values: int = 1000, max_gap: float = 0.5,
+                 max_abs_angle: float = MAX_ABS_ANGLE):
         if not (rate > 0 and math.isfinite(rate)):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
         if unit not in rt.ANGLE_UNITS:
@@ -133,6 +137,9 @@ class SkeletonIngestor:
         self.max_values = int(max_values)
         self._name_index = rt.NameIndex(what="skeleton frame", resolve=sk.mapping_for_names)
         self._grid = RateGrid(self.rate, max_gap)
+        if not max_abs_angle >= 0:
+            raise ValueError(f"max_abs_angle must be >= 0 rad (0: no limit), got {max_abs_angle!r}")
+        self.max_abs_angle = float(max_abs_angle)
         self.reset()
 
     def reset(self) -> None:
@@ -156,6 +163,10 @@ class SkeletonIngestor:
         if not np.all(np.isfinite(v)):
             bad = int(np.flatnonzero(~np.isfinite(v))[0])
             raise FrameRejected("non_finite", f"position of {names[bad]!r} is {v[bad]}")
+        try:
+            check_plausible(v * self.scale, names, self.max_abs_angle, "rad", "position")
+        except ImplausibleValue as exc:
+            raise FrameRejected("implausible", str(exc)) from None
         idx = self._map(names)
         if now_ns is not None and stamp_ns > now_ns + self.max_future_ns:
             raise FrameRejected("stamp_future", f"stamp is {rt.ns_to_seconds(stamp_ns - now_ns):.3f} s "

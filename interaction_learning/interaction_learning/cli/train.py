@@ -86,6 +86,9 @@ def build_parser():
     sel = ap.add_argument_group("behaviour selection")
     for p in SELECTION_PARAMS:
         _add_param(sel, p, "sel_" + p.name, [])
+    ap.add_argument("--max-abs-angle", type=float, default=None, metavar="RAD",
+                    help="plausibility limit of a recorded angle (default 4 pi; 0: none): a bag "
+                         "with larger values (degrees, 1e15) is refused")
     ap.add_argument("--include-held-out", action="store_true",
                     help="also train on trials a manifest marks held_out")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
@@ -98,7 +101,7 @@ class TrainingError(RuntimeError):
 
 def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=None, labelled=(),
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
-                    say=None, features="angles", command=""):
+                    say=None, features="angles", command="", max_abs_angle=None):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
     gets progress lines. Raises :class:`TrainingError` with the message the CLI prints."""
@@ -115,7 +118,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
                                  demonstrator_topic or DEMONSTRATOR_TOPIC, exclude,
                                  lambda k, n, bag, beh, T: say(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)"),
-                                 features=features)
+                                 features=features,
+                                 **({} if max_abs_angle is None else {"max_abs_angle": max_abs_angle}))
     except (BagError, OSError) as exc:
         raise TrainingError(str(exc)) from None
     if data.excluded:
@@ -171,7 +175,8 @@ def main(argv=None):
         lib, _, data = train_from_bags(
             args.bags, args.out, args.algorithm, params, selection, labelled, args.rate,
             args.include_held_out, args.opponent_topic, args.demonstrator_topic, say,
-            features=args.features, command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
+            features=args.features, max_abs_angle=args.max_abs_angle,
+            command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
     except TrainingError as exc:
         print(f"train: error: {exc}", file=sys.stderr)
         return 2

@@ -11,7 +11,8 @@ Service     ~/load_model      (interaction_msgs/LoadModel): swap the model; a ba
 Parameters  model (required), algorithm ('' or a registered algorithm: must match the file if
             given), behavior ('' = automatic selection), response ('' or the algorithm's
             response rule, e.g. PM-IM's mean|map|map_interp), input_topic, response_topic,
-            behaviors_topic, diagnostics_period (s)
+            behaviors_topic, diagnostics_period (s), max_abs_angle (rad, 4 pi) /
+            max_abs_position (m, 5): plausibility limits of the input (0 = none)
 
 One response per tracked input frame (from the first), stamped with the observation's stamp. On
 a NOT_TRACKED posture the model state is reset and nothing is published until tracking resumes.
@@ -19,6 +20,9 @@ The model file is the contract: postures must carry the model's partner joints (
 posture without them is dropped with an error naming the model) and arrive at the model's
 sample_rate (a different period is logged as an error and counted as rate_mismatches, and the
 diagnostics turn ERROR).
+A frame with NaN/inf or values beyond the plausibility limits is dropped with a throttled warning
+naming the joint; a frame that drives the model's state non-finite resets it, so the next valid
+frame answers normally.
 """
 from __future__ import annotations
 
@@ -41,6 +45,7 @@ from .. import contract as rt
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
+from ..plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION
 from .common import declare, install_validation, run_node
 
 
@@ -63,12 +68,19 @@ class InteractionInferenceNode(Node):
         beh = declare(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
         period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s", min_value=0.05,
                          max_value=3600.0)
+        self.limits = {
+            "max_abs_angle": declare(self, "max_abs_angle", MAX_ABS_ANGLE, "plausibility limit of an "
+                                     "input angle, rad (0: none); beyond it the frame is dropped",
+                                     min_value=0.0, max_value=1e6, read_only=True),
+            "max_abs_position": declare(self, "max_abs_position", MAX_ABS_POSITION, "plausibility "
+                                        "limit of an input joint position, m (0: none)",
+                                        min_value=0.0, max_value=1e6, read_only=True)}
         install_validation(self)
         if not model:
             raise ValueError("parameter 'model' is required: --ros-args -p model:=/path/to/model.npz")
         try:
             self.engine = InteractionEngine.load(model, self.algorithm or None, self.behavior or None,
-                                                 self._overrides())
+                                                 self._overrides(), **self.limits)
         except (ModelFileError, ValueError) as exc:
             raise ValueError(f"cannot start: {exc}") from None
         self.frames = 0
@@ -131,7 +143,7 @@ class InteractionInferenceNode(Node):
         self.responses += 1
 
     def _load_engine(self, path):
-        return InteractionEngine.load(path, None, self.behavior or None, self._overrides())
+        return InteractionEngine.load(path, None, self.behavior or None, self._overrides(), **self.limits)
 
     async def on_load_model(self, request, response):
         """Read the file in a worker thread; the executor keeps serving frames meanwhile (this
@@ -171,6 +183,8 @@ class InteractionInferenceNode(Node):
             return self._load_engine(path), None
         except (ModelFileError, ValueError, OSError) as exc:
             return None, exc
+        except Exception as exc:    # every request is answered; any failure keeps the old model
+            return None, f"{path}: {type(exc).__name__}: {exc}"
 
     def publish_diagnostics(self):
         lat = np.asarray(self.latencies) * 1e3

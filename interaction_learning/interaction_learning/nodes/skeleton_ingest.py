@@ -20,12 +20,13 @@ Parameters  model (optional model file: its sample_rate sets the rate and its pa
             (s, 1.0), warn_period (s, 2.0); positions only: body_selection (nearest|fixed),
             body_id, robot_position (x, y, z in the input frame), body_x (forward|robot: the
             body frame's x), up_rotation (9 numbers, row-major, input frame -> z up; default
-            identity), min_confidence (0.5). A model whose partner joints the input lacks
+            identity), min_confidence (0.5); joint_state only: max_abs_angle (rad, 4 pi:
+            plausibility limit, 0 = none). A model whose partner joints the input lacks
             (azure_kinect: not k4abt joints) is an error at start-up.
 
-Bad frames (length mismatch, NaN/inf, unknown or missing joints, stamps out of order or too far
-in the future, absurd sizes) are dropped with a throttled warning and counted; they never reach
-the output. No valid frame for max_gap seconds publishes one NOT_TRACKED posture; tracking
+Bad frames (length mismatch, NaN/inf, absurd values beyond max_abs_angle, unknown or missing
+joints, stamps out of order or too far in the future, absurd sizes) are dropped with a throttled
+warning and counted; they never reach the output. No valid frame for max_gap seconds publishes one NOT_TRACKED posture; tracking
 resumes with the next good frame.
 """
 from __future__ import annotations
@@ -43,6 +44,7 @@ from interaction_msgs.msg import AgentPosture
 from .. import contract as rt
 from .. import skeleton as sk
 from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
+from ..plausibility import MAX_ABS_ANGLE
 from .common import declare, install_validation, run_node
 
 INPUT_TYPES = ("joint_state", "azure_kinect", "skeleton3d")
@@ -78,6 +80,9 @@ class SkeletonIngestNode(Node):
         self.agent_id = declare(self, "agent_id", "human", "agent_id written into the postures")
         max_future = declare(self, "max_future", 1.0, "largest accepted stamp lead over now, s",
                              min_value=0.0, max_value=3600.0)
+        max_abs = declare(self, "max_abs_angle", MAX_ABS_ANGLE, "plausibility limit of an incoming "
+                          "angle in rad (0: none); beyond it the frame is dropped", min_value=0.0,
+                          max_value=1e6, read_only=True)
         self.warn_period = declare(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
                                    min_value=0.0, max_value=3600.0)
         positions = self.input_type != "joint_state"
@@ -88,7 +93,7 @@ class SkeletonIngestNode(Node):
         install_validation(self)
         self.ingestor = (self.positions if positions else
                          SkeletonIngestor(rate=rate, unit=unit, max_future=max_future,
-                                          max_gap=self.max_gap))
+                                          max_gap=self.max_gap, max_abs_angle=max_abs))
         self.dropped = Counter()
         self.received = 0
         self.published = 0
