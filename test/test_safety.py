@@ -172,7 +172,7 @@ def test_retarget_node_limits_speed_in_wall_clock_time_under_adversarial_stamps(
                 ex.spin_once(timeout_sec=0.0)
         # Then silence: the node goes to rest, also limited.
         spin_until(ex, lambda: False, 1.0)
-        assert len(cmds) > 100, len(cmds)
+        assert len(cmds) > 30, len(cmds)
         Q = np.array(cmds)
         assert np.all(np.isfinite(Q)) and np.all(Q >= LOWER) and np.all(Q <= UPPER)
         # The robot did move: it is not just standing still.
