@@ -30,6 +30,7 @@ setup(
             "interaction_inference = interaction_learning.nodes.interaction_inference:main",
             "bag_replay = interaction_learning.nodes.bag_replay:main",
             "bag_record = interaction_learning.nodes.bag_record:main",
+            "bag_reindex = interaction_learning.cli.bag_reindex:main",
         ],
     },
 )

@@ -50,6 +50,10 @@ _MSG_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..
                            "interaction_msgs", "msg")
 
 
+REPAIR_HINT = ("; a recording cut short is repaired with "
+               "`ros2 run interaction_learning bag_reindex BAG_DIR`")
+
+
 class BagError(ValueError):
     """A bag that cannot be used; the message names the bag and the problem."""
 
@@ -341,7 +345,9 @@ def find_bags(paths):
         elif os.path.isdir(p):
             found = sorted(root for root, _, files in os.walk(p) if "metadata.yaml" in files)
             if not found:
-                raise BagError(f"{p}: no rosbag2 bag (metadata.yaml) in this folder")
+                lone = any(f.endswith(".mcap") for f in os.listdir(p))
+                raise BagError(f"{p}: no rosbag2 bag (metadata.yaml) in this folder"
+                               + (REPAIR_HINT if lone else ""))
             out += found
         else:
             raise BagError(f"{p}: not a bag folder (no metadata.yaml) and not a folder of bags")
@@ -470,7 +476,7 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
         raise
     except Exception as exc:  # rosbags raises many types for corrupt or truncated files
         raise BagError(f"{path}: cannot read the bag (corrupt or truncated?): "
-                       f"{type(exc).__name__}: {exc}") from None
+                       f"{type(exc).__name__}: {exc}{REPAIR_HINT}") from None
     name = behavior or info.get("behavior")
     if not name:
         raise BagError(f"{path}: no behaviour label ({INFO_TOPIC} missing); give it with "

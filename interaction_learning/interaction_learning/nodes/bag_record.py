@@ -3,9 +3,13 @@
 usage: ros2 run interaction_learning bag_record TOPIC [TOPIC ...] --out BAG_DIR
        [--duration S] [--discovery-timeout S] [--qos reliable|sensor_data]
 
-Subscribes to each topic with its advertised type (found on the graph), stores the serialized
-messages untouched with receive timestamps, and writes metadata.yaml when it stops (end of
---duration, SIGINT or SIGTERM). The bag is readable by `ros2 bag info/play`.
+Subscribes to each topic with its advertised type (found on the graph) and stores the serialized
+messages untouched with receive timestamps. Crash-safe: metadata.yaml is written at the start,
+and every --flush-period seconds (1) the data so far goes to disk as a readable bag, so a
+SIGKILL or power-less stop loses at most that last period; a clean stop (end of --duration,
+SIGINT or SIGTERM) writes the full MCAP index. The bag is readable by `ros2 bag info/play`,
+train and bag_replay. A recording killed in the middle of a write is repaired with
+`ros2 run interaction_learning bag_reindex BAG_DIR`.
 """
 from __future__ import annotations
 
@@ -25,6 +29,8 @@ def build_parser():
     ap.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: until Ctrl-C)")
     ap.add_argument("--discovery-timeout", type=float, default=10.0,
                     help="wait up to S seconds for each topic's type to appear (default 10)")
+    ap.add_argument("--flush-period", type=float, default=1.0, metavar="S",
+                    help="put the data on disk every S seconds (default 1): a crash loses at most S")
     ap.add_argument("--qos", choices=["reliable", "sensor_data"], default="reliable",
                     help="subscription QoS (default reliable; sensor_data for best-effort publishers)")
     return ap
@@ -34,14 +40,20 @@ def main(argv=None):
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rosbags.rosbag2 import Writer
-    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
-
     from ..bagio import typestore
+    from ..recording import CrashSafeWriter
     from .bag_replay import _msg_class
     from ..contract import qos
 
+    import math
     import os
+    for flag, value, lo, hi in (("--duration", args.duration, 0.0, 1e7),
+                                ("--discovery-timeout", args.discovery_timeout, 0.0, 3600.0),
+                                ("--flush-period", args.flush_period, 0.01, 60.0)):
+        if not (math.isfinite(value) and lo <= value <= hi):
+            print(f"bag_record: error: {flag} must be between {lo:g} and {hi:g} s, got {value!r}",
+                  file=sys.stderr)
+            return 2
     if os.path.exists(args.out):
         print(f"bag_record: error: {args.out} exists", file=sys.stderr)
         return 2
@@ -75,10 +87,10 @@ def main(argv=None):
             types.pop(t)
         if not types:
             return 1
-        writer = Writer(args.out, version=9, storage_plugin=StoragePlugin.MCAP)
-        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        writer = CrashSafeWriter(args.out)
         writer.open()
         conns = {t: writer.add_connection(t, ty, typestore=ts) for t, ty in types.items()}
+        writer.flush()                # metadata.yaml with the topics from the start
         counts = {t: 0 for t in types}
 
         def make_cb(topic):
@@ -92,8 +104,12 @@ def main(argv=None):
             node.create_subscription(_msg_class(ty), t, make_cb(t), qos(args.qos), raw=True)
         node.get_logger().info(f"recording {sorted(types)} to {args.out}")
         t_end = time.monotonic() + args.duration if args.duration > 0 else None
+        next_flush = time.monotonic() + args.flush_period
         while not stop["now"] and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() >= next_flush:
+                writer.flush()
+                next_flush = time.monotonic() + args.flush_period
         print(f"bag_record: wrote {args.out}: " + ", ".join(f"{t} {n}" for t, n in counts.items()),
               flush=True)
     finally:

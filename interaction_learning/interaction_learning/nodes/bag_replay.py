@@ -82,7 +82,8 @@ def main(argv=None):
         reader = Reader(args.bag)
         reader.open()
     except Exception as exc:
-        print(f"bag_replay: error: {args.bag}: cannot open bag: {exc}", file=sys.stderr)
+        from ..bagio import REPAIR_HINT
+        print(f"bag_replay: error: {args.bag}: cannot open bag: {exc}{REPAIR_HINT}", file=sys.stderr)
         return 2
     conns = [c for c in reader.connections if not args.topics or c.topic in args.topics]
     if args.topics:
