@@ -16,6 +16,9 @@ import numpy as np
 
 __all__ = ["BVHError", "BVHJoint", "BVH", "read_bvh", "write_bvh", "axis_rotations"]
 
+# Plausible frame times [s]: capture systems run at 0.1 Hz .. 10 kHz (1e-300 or inf is a broken
+# file, not a recording).
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-4, 10.0
 _CHANNELS = {"Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"}
 
 
@@ -178,17 +181,17 @@ def parse_bvh(text: str, source: str = "<string>") -> BVH:
     joints: list[BVHJoint] = []
     n_channels = 0
 
-    def parse_joint(parent: int, keyword_line: int):
+    def open_joint(parent: int):
+        """Read a joint's header (name, OFFSET, CHANNELS); returns (index, next token)."""
         nonlocal n_channels
         name, _ = tk.next("a joint name")
         tk.expect("{")
         tk.expect("OFFSET")
         offset = np.array([tk.number(f"OFFSET of {name}") for _ in range(3)])
         joint = BVHJoint(name=name, parent=parent, offset=offset)
-        idx = len(joints)
         joints.append(joint)
-        tok, line = tk.next("CHANNELS")
-        if tok.upper() == "CHANNELS":
+        tok = tk.next("CHANNELS")
+        if tok[0].upper() == "CHANNELS":
             count_tok, cline = tk.next("a channel count")
             if not count_tok.isdigit():
                 raise tk.error(f"channel count of {name} must be an integer, found {count_tok!r}", cline)
@@ -199,24 +202,34 @@ def parse_bvh(text: str, source: str = "<string>") -> BVH:
                 joint.channels.append(ch)
             joint.channel_start = n_channels
             n_channels += len(joint.channels)
-            tok, line = tk.next("JOINT, End Site or }")
-        while tok != "}":
-            if tok.upper() == "JOINT":
-                parse_joint(idx, line)
-            elif tok.upper() == "END":
-                tk.expect("Site")
-                tk.expect("{")
-                tk.expect("OFFSET")
-                joint.end_site = np.array([tk.number(f"End Site OFFSET of {name}") for _ in range(3)])
-                tk.expect("}")
-            else:
-                raise tk.error(f"unexpected {tok!r} in joint {name}", line)
-            tok, line = tk.next("JOINT, End Site or }")
+            tok = tk.next("JOINT, End Site or }")
+        return len(joints) - 1, tok
 
     tok, line = tk.next("ROOT")
     if tok.upper() != "ROOT":
         raise tk.error(f"expected ROOT, found {tok!r}", line)
-    parse_joint(-1, line)
+    # An explicit stack of open joints, not recursion: any depth of hierarchy parses.
+    idx, (tok, line) = open_joint(-1)
+    stack = [idx]
+    while stack:
+        joint = joints[stack[-1]]
+        if tok == "}":
+            stack.pop()
+            if not stack:
+                break
+        elif tok.upper() == "JOINT":
+            idx, (tok, line) = open_joint(stack[-1])
+            stack.append(idx)
+            continue
+        elif tok.upper() == "END":
+            tk.expect("Site")
+            tk.expect("{")
+            tk.expect("OFFSET")
+            joint.end_site = np.array([tk.number(f"End Site OFFSET of {joint.name}") for _ in range(3)])
+            tk.expect("}")
+        else:
+            raise tk.error(f"unexpected {tok!r} in joint {joint.name}", line)
+        tok, line = tk.next("JOINT, End Site or }")
     tok, line = tk.next("MOTION")
     if tok.upper() != "MOTION":
         raise tk.error(f"expected MOTION after the hierarchy, found {tok!r}", line)
@@ -228,8 +241,9 @@ def parse_bvh(text: str, source: str = "<string>") -> BVH:
     tk.expect("Frame")
     tk.expect("Time:")
     frame_time = tk.number("Frame Time")
-    if not frame_time > 0:
-        raise tk.error(f"Frame Time must be positive, found {frame_time}")
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise tk.error(f"Frame Time must be between {MIN_FRAME_TIME:g} and {MAX_FRAME_TIME:g} s "
+                       f"(10 kHz .. 0.1 Hz), found {frame_time}")
     rest = tk.items[tk.pos:]
     need = n_frames * n_channels
     if len(rest) < need:
@@ -266,24 +280,28 @@ def write_bvh(path, bvh: BVH) -> None:
             children[j.parent].append(i)
     lines = ["HIERARCHY"]
     order = []
-
-    def emit(i, depth):
+    # Depth-first with an explicit stack (no recursion limit on deep hierarchies):
+    # ("open", joint, depth) writes the header and schedules the children and the close.
+    todo = [("open", 0, 0)]
+    while todo:
+        what, i, depth = todo.pop()
         j = bvh.joints[i]
-        order.append(j)
         ind = "\t" * depth
+        if what == "close":
+            if j.end_site is not None:
+                lines.extend([f"{ind}\tEnd Site", f"{ind}\t{{",
+                              f"{ind}\t\tOFFSET {' '.join(_fmt(v) for v in j.end_site)}", f"{ind}\t}}"])
+            lines.append(f"{ind}}}")
+            continue
+        order.append(j)
         lines.append(f"{ind}{'ROOT' if j.parent < 0 else 'JOINT'} {j.name}")
         lines.append(f"{ind}{{")
         lines.append(f"{ind}\tOFFSET {' '.join(_fmt(v) for v in j.offset)}")
         if j.channels:
             lines.append(f"{ind}\tCHANNELS {len(j.channels)} {' '.join(j.channels)}")
-        for c in children[i]:
-            emit(c, depth + 1)
-        if j.end_site is not None:
-            lines.extend([f"{ind}\tEnd Site", f"{ind}\t{{",
-                          f"{ind}\t\tOFFSET {' '.join(_fmt(v) for v in j.end_site)}", f"{ind}\t}}"])
-        lines.append(f"{ind}}}")
+        todo.append(("close", i, depth))
+        todo.extend(("open", c, depth + 1) for c in reversed(children[i]))
 
-    emit(0, 0)
     # The file's channel columns follow the order joints appear in the written hierarchy.
     cols = np.concatenate([np.arange(j.channel_start, j.channel_start + len(j.channels))
                            for j in order]).astype(int)

@@ -27,9 +27,10 @@ def write_all(out, version="V6"):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="export_models", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", required=True, help="output folder")
+    from interaction_learning.cli.args import ArgumentParser, output_folder
+    ap = ArgumentParser(prog="export_models", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, type=output_folder, help="output folder")
     ap.add_argument("--version", choices=["V6", "V5"], default="V6", help="NAO version (head mass)")
     args = ap.parse_args(argv)
     for p in write_all(args.out, args.version):

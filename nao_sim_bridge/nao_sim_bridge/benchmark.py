@@ -18,10 +18,11 @@ import time
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="sim_benchmark", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds for the RTF")
-    ap.add_argument("--trials", type=int, default=10, help="step commands for the latency")
+    from interaction_learning.cli.args import ArgumentParser, number
+    ap = ArgumentParser(prog="sim_benchmark", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=number(float, 0, 3600, low_open=True, what="--seconds"), default=10.0, help="simulated seconds for the RTF")
+    ap.add_argument("--trials", type=number(int, 1, 10000, what="--trials"), default=10, help="step commands for the latency")
     args = ap.parse_args(argv)
     import numpy as np
     from .sim import NaoSim

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from .args import ArgumentParser
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="bag_reindex", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="bag_reindex", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", metavar="BAG_DIR", help="bag folders to repair")
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     from ..recording import RepairError, reindex

@@ -18,6 +18,8 @@ import os
 import sys
 import time
 
+from .args import ArgumentParser, output_file
+
 
 def _percentiles(samples):
     import numpy as np
@@ -39,10 +41,10 @@ def _time_online(lib, B, repeats):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="benchmark", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="benchmark", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer configurations and frames")
-    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--json", metavar="FILE", type=output_file, help="also write the figures as JSON")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     ap.add_argument("--graph", metavar="MODEL",
                     help="also measure end-to-end latency through the ROS graph with this model file")

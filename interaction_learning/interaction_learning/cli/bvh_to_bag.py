@@ -14,6 +14,7 @@ from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins m
 import argparse
 import os
 import sys
+from .args import ArgumentParser, number, output_folder
 
 
 def convert(opponent_bvh, demonstrator_bvh, behavior, out, skip_frames=0, mapping="auto",
@@ -57,19 +58,19 @@ def convert(opponent_bvh, demonstrator_bvh, behavior, out, skip_frames=0, mappin
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="bvh_to_bag", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="bvh_to_bag", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("opponent", help="BVH of the opponent (the person the robot answers)")
     ap.add_argument("demonstrator", help="BVH of the demonstrator (the robot's part)")
     ap.add_argument("--behavior", required=True, help="behaviour label, e.g. punch_right_high")
-    ap.add_argument("--out", required=True, help="bag folder to create")
-    ap.add_argument("--skip-frames", type=int, default=0,
+    ap.add_argument("--out", required=True, type=output_folder, help="bag folder to create")
+    ap.add_argument("--skip-frames", type=number(int, 0, 10**9, what="--skip-frames"), default=0,
                     help="drop this many leading frames (1 for CMU's added T-pose; default 0)")
     ap.add_argument("--mapping", choices=["auto", "canonical", "cmu"], default="auto",
                     help="BVH joint names to canonical joints (default: auto)")
     ap.add_argument("--names", choices=["kinect_v2", "canonical"], default="kinect_v2",
                     help="JointState naming convention (default: kinect_v2)")
-    ap.add_argument("--demonstrator-delay", type=float, default=0.0, metavar="S",
+    ap.add_argument("--demonstrator-delay", type=number(float, -3600, 3600, what="--demonstrator-delay"), default=0.0, metavar="S",
                     help="clock offset of the demonstrator's recording, seconds (default 0)")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing bag folder")
     args = ap.parse_args(argv)

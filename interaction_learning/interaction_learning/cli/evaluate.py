@@ -32,13 +32,15 @@ import os
 import sys
 import time
 
+from .args import ArgumentParser, number, output_file
+
 DEFAULT_METHODS = ("ppca_im", "pm_im", "hmm_ppca_im", "nn", "ridge", "gmr", "mean", "promp")
 
 
 def build_parser():
     from ..contract import MODEL_RATE_HZ
-    ap = argparse.ArgumentParser(prog="evaluate", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="evaluate", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", help="bag folders or folders of bags")
     ap.add_argument("--features", choices=("angles", "positions"), default="angles",
                     help="feature space of the models (default angles)")
@@ -47,22 +49,22 @@ def build_parser():
     ap.add_argument("--methods", nargs="+", metavar="NAME", default=None,
                     help=f"methods to evaluate (default: those of {', '.join(DEFAULT_METHODS)} "
                          "that exist)")
-    ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
-    ap.add_argument("--csv", metavar="FILE", help="write the per-behaviour table as CSV")
-    ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ,
+    ap.add_argument("--json", metavar="FILE", type=output_file, help="write the figures as JSON")
+    ap.add_argument("--csv", metavar="FILE", type=output_file, help="write the per-behaviour table as CSV")
+    ap.add_argument("--rate", type=number(float, 0, 1000, low_open=True, what="--rate"), default=MODEL_RATE_HZ,
                     help=f"model rate, Hz (default {MODEL_RATE_HZ:g})")
-    ap.add_argument("--tau", type=int, default=None,
+    ap.add_argument("--tau", type=number(int, 0, 10000, what="--tau"), default=None,
                     help="temporal embedding in frames for ppca_im, nn, ridge, gmr (default 20)")
-    ap.add_argument("--latent-dims", type=int, default=None, help="PPCA-IM latent dims (paper: 7)")
-    ap.add_argument("--states", type=int, default=None, help="PM-IM states per behaviour")
+    ap.add_argument("--latent-dims", type=number(int, 1, 10000, what="--latent-dims"), default=None, help="PPCA-IM latent dims (paper: 7)")
+    ap.add_argument("--states", type=number(int, 1, 10000, what="--states"), default=None, help="PM-IM states per behaviour")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. promp.n_basis=15")
-    ap.add_argument("--window", type=int, default=10, help="behaviour evidence window, frames")
-    ap.add_argument("--hysteresis", type=float, default=2.0, help="selection hysteresis, nats")
-    ap.add_argument("--split", type=int, default=2, help="segments for single-trial behaviours")
+    ap.add_argument("--window", type=number(int, 1, 100000, what="--window"), default=10, help="behaviour evidence window, frames")
+    ap.add_argument("--hysteresis", type=number(float, 0, what="--hysteresis"), default=2.0, help="selection hysteresis, nats")
+    ap.add_argument("--split", type=number(int, 1, 1000, what="--split"), default=2, help="segments for single-trial behaviours")
     ap.add_argument("--include-held-out", action="store_true",
                     help="also use bags a manifest marks held_out")
-    ap.add_argument("--cm-per-unit", type=float, default=None,
+    ap.add_argument("--cm-per-unit", type=number(float, 0, 1e6, low_open=True, what="--cm-per-unit"), default=None,
                     help="angles: the bags' skeleton length unit in cm (default: from the bags)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")

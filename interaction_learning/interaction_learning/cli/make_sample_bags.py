@@ -16,6 +16,7 @@ import os
 import shutil
 import sys
 import tempfile
+from .args import ArgumentParser, number, output_folder
 
 
 def main(argv=None):
@@ -25,12 +26,12 @@ def main(argv=None):
     from ..demonstrations import TASKS, generate_trial
     from .bvh_to_bag import convert
 
-    ap = argparse.ArgumentParser(prog="make_sample_bags", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="bags", help="output folder (default: bags)")
-    ap.add_argument("--trials", type=int, default=4, help="trials per behaviour (default 4)")
+    ap = ArgumentParser(prog="make_sample_bags", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="bags", type=output_folder, help="output folder (default: bags)")
+    ap.add_argument("--trials", type=number(int, 1, 1000, what="--trials"), default=4, help="trials per behaviour (default 4)")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    ap.add_argument("--rate", type=float, default=30.0, help="capture rate, Hz (default 30, Kinect)")
+    ap.add_argument("--rate", type=number(float, 1, 1000, what="--rate"), default=30.0, help="capture rate, Hz (default 30, Kinect)")
     ap.add_argument("--tasks", nargs="*", default=list(TASKS), choices=list(TASKS),
                     help="tasks to generate (default: all four)")
     args = ap.parse_args(argv)

@@ -10,13 +10,14 @@ from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins m
 import argparse
 import os
 import sys
+from .args import ArgumentParser, number, output_folder
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="synthetic_demo", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="models", help="folder for the model files (default: models)")
-    ap.add_argument("--behaviors", type=int, default=4, help="number of behaviours (default 4)")
+    ap = ArgumentParser(prog="synthetic_demo", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="models", type=output_folder, help="folder for the model files (default: models)")
+    ap.add_argument("--behaviors", type=number(int, 1, 100, what="--behaviors"), default=4, help="number of behaviours (default 4)")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     args = ap.parse_args(argv)
     import numpy as np

@@ -18,6 +18,7 @@ import argparse
 import os
 import sys
 import time
+from .args import ArgumentParser, number, output_file
 
 
 def _algorithm_params():
@@ -60,19 +61,20 @@ def build_parser():
     from ..contract import MODEL_RATE_HZ
     from ..library import SELECTION_PARAMS
     from ..models import DEFAULT_ALGORITHM, algorithm_names, get_algorithm
-    ap = argparse.ArgumentParser(prog="train", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = ArgumentParser(prog="train", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="*", help="bag folders or folders of bags (labels from the bags)")
     ap.add_argument("--behavior", action="append", default=[], metavar="NAME=BAG",
                     help="bag (or folder) with an explicit behaviour label; repeatable")
-    ap.add_argument("--out", required=True, help="model library file to write (.npz)")
+    ap.add_argument("--out", required=True, type=output_file,
+                    help="model library file to write (.npz)")
     ap.add_argument("--algorithm", choices=algorithm_names(), default=DEFAULT_ALGORITHM,
                     help=", ".join(f"{n} ({get_algorithm(n).title})" for n in algorithm_names())
                     + f" (default {DEFAULT_ALGORITHM})")
     ap.add_argument("--opponent-topic", default=OPPONENT_TOPIC, help="partner's topic in the bags")
     ap.add_argument("--demonstrator-topic", default=DEMONSTRATOR_TOPIC,
                     help="demonstrator's topic in the bags")
-    ap.add_argument("--rate", type=float, default=MODEL_RATE_HZ,
+    ap.add_argument("--rate", type=number(float, 0, 1000, low_open=True, what="--rate"), default=MODEL_RATE_HZ,
                     help=f"model rate, Hz (default {MODEL_RATE_HZ:g}, the paper's); recorded in the "
                     "model file, ingestion at run time follows it")
     ap.add_argument("--features", choices=["angles", "positions"], default="angles",
@@ -86,7 +88,7 @@ def build_parser():
     sel = ap.add_argument_group("behaviour selection")
     for p in SELECTION_PARAMS:
         _add_param(sel, p, "sel_" + p.name, [])
-    ap.add_argument("--max-abs-angle", type=float, default=None, metavar="RAD",
+    ap.add_argument("--max-abs-angle", type=number(float, 0, 1e6, what="--max-abs-angle"), default=None, metavar="RAD",
                     help="plausibility limit of a recorded angle (default 4 pi; 0: none): a bag "
                          "with larger values (degrees, 1e15) is refused")
     ap.add_argument("--include-held-out", action="store_true",

@@ -22,14 +22,15 @@ import time
 
 
 def build_parser():
-    ap = argparse.ArgumentParser(prog="bag_record", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from ..cli.args import ArgumentParser, number, output_folder
+    ap = ArgumentParser(prog="bag_record", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("topics", nargs="+", help="topics to record")
-    ap.add_argument("--out", "-o", required=True, help="bag folder to create (must not exist)")
-    ap.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: until Ctrl-C)")
-    ap.add_argument("--discovery-timeout", type=float, default=10.0,
+    ap.add_argument("--out", "-o", required=True, type=output_folder, help="bag folder to create (must not exist)")
+    ap.add_argument("--duration", type=number(float, 0, 1e7, what="--duration"), default=0.0, help="stop after S seconds (0: until Ctrl-C)")
+    ap.add_argument("--discovery-timeout", type=number(float, 0, 3600, what="--discovery-timeout"), default=10.0,
                     help="wait up to S seconds for each topic's type to appear (default 10)")
-    ap.add_argument("--flush-period", type=float, default=1.0, metavar="S",
+    ap.add_argument("--flush-period", type=number(float, 0.01, 60, what="--flush-period"), default=1.0, metavar="S",
                     help="put the data on disk every S seconds (default 1): a crash loses at most S")
     ap.add_argument("--qos", choices=["reliable", "sensor_data"], default="reliable",
                     help="subscription QoS (default reliable; sensor_data for best-effort publishers)")
@@ -45,15 +46,7 @@ def main(argv=None):
     from .bag_replay import _msg_class
     from ..contract import qos
 
-    import math
     import os
-    for flag, value, lo, hi in (("--duration", args.duration, 0.0, 1e7),
-                                ("--discovery-timeout", args.discovery_timeout, 0.0, 3600.0),
-                                ("--flush-period", args.flush_period, 0.01, 60.0)):
-        if not (math.isfinite(value) and lo <= value <= hi):
-            print(f"bag_record: error: {flag} must be between {lo:g} and {hi:g} s, got {value!r}",
-                  file=sys.stderr)
-            return 2
     if os.path.exists(args.out):
         print(f"bag_record: error: {args.out} exists", file=sys.stderr)
         return 2

@@ -42,21 +42,22 @@ def _qos_from_offered(conn):
 
 
 def build_parser():
-    ap = argparse.ArgumentParser(prog="bag_replay", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from ..cli.args import ArgumentParser, number
+    ap = ArgumentParser(prog="bag_replay", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="rosbag2 bag folder (metadata.yaml + .mcap or .db3)")
-    ap.add_argument("--rate", "-r", type=float, default=1.0, help="playback rate factor (default 1)")
+    ap.add_argument("--rate", "-r", type=number(float, 0, 1000, low_open=True, what="--rate"), default=1.0, help="playback rate factor (default 1)")
     ap.add_argument("--loop", "-l", action="store_true", help="play again from the start at the end")
-    ap.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+    ap.add_argument("--start-offset", type=number(float, 0, what="--start-offset"), default=0.0, metavar="S",
                     help="skip the first S seconds of the bag")
     ap.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     ap.add_argument("--remap", "-m", nargs="+", default=[], metavar="FROM:=TO",
                     help="publish a topic under another name")
-    ap.add_argument("--clock", nargs="?", type=float, const=100.0, default=None, metavar="HZ",
+    ap.add_argument("--clock", nargs="?", type=number(float, 0, 10000, low_open=True, what="--clock"), const=100.0, default=None, metavar="HZ",
                     help="publish /clock at HZ (default 100 when given)")
-    ap.add_argument("--delay", type=float, default=0.5, metavar="S",
+    ap.add_argument("--delay", type=number(float, 0, 3600, what="--delay"), default=0.5, metavar="S",
                     help="wait before playing so subscribers are discovered (default 0.5)")
-    ap.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+    ap.add_argument("--wait-for-subscribers", type=number(float, 0, 3600, what="--wait-for-subscribers"), default=0.0, metavar="S",
                     help="before playing, wait up to S seconds until every topic has a subscriber")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
