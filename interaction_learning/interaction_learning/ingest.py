@@ -97,6 +97,10 @@ REJECT_REASONS = ("size", "length_mismatch", "non_finite", "implausible", "joint
                   "stamp_future", "untracked")
 
 
+# A stamp lead that jumps by more than this over the previous frame's is an outlier stamp.
+_OUTLIER_LEAD_NS = 100_000_000
+
+
 class FrameRejected(ValueError):
     """A bad frame; ``reason`` is one of REJECT_REASONS, the message says what was wrong."""
 
@@ -146,6 +150,18 @@ class SkeletonIngestor:
         self._last_stamp = None
         self._last_angles = None
         self._grid.reset()
+        self._leads = (None, None)     # stamp - arrival [ns] of the last two accepted frames
+
+    def _last_was_a_future_outlier(self, stamp_ns, now_ns) -> bool:
+        """A frame stamped ahead of the stream (say 1 s in the future, within max_future) must
+        not make every later frame 'out of order' until the clock catches up. It shows as a jump
+        of the stamp's lead over the arrival time that the next frame undoes: then the previous
+        frame was the outlier. (A late, stale frame instead has a lead below the stream's.)"""
+        before, last = self._leads
+        if now_ns is None or before is None or last is None:
+            return False
+        lead = stamp_ns - now_ns
+        return last - before > _OUTLIER_LEAD_NS and abs(lead - before) <= _OUTLIER_LEAD_NS
 
     def _map(self, names):
         try:
@@ -172,8 +188,10 @@ class SkeletonIngestor:
             raise FrameRejected("stamp_future", f"stamp is {rt.ns_to_seconds(stamp_ns - now_ns):.3f} s "
                                                 "in the future")
         if self._last_stamp is not None and stamp_ns <= self._last_stamp:
-            raise FrameRejected("stamp_order", f"stamp {rt.ns_to_seconds(stamp_ns):.6f} s is not after "
-                                               f"the previous {rt.ns_to_seconds(self._last_stamp):.6f} s")
+            if not self._last_was_a_future_outlier(stamp_ns, now_ns):
+                raise FrameRejected("stamp_order", f"stamp {rt.ns_to_seconds(stamp_ns):.6f} s is not after "
+                                                   f"the previous {rt.ns_to_seconds(self._last_stamp):.6f} s")
+            self.reset()       # the stream goes on from this frame; the outlier is forgotten
         angles = v[idx] * self.scale
         if self._last_angles is None:
             angles = sk.continuous_angles(angles[None])[0]
@@ -181,6 +199,8 @@ class SkeletonIngestor:
             # Continuity with the previous frame: no 2 pi jumps.
             angles = angles - 2 * np.pi * np.round((angles - self._last_angles) / (2 * np.pi))
         self._last_stamp, self._last_angles = stamp_ns, angles
+        if now_ns is not None:
+            self._leads = (self._leads[1], stamp_ns - now_ns)
         return self._grid.push(stamp_ns, angles)
 
 

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 
 import numpy as np
+
+from .atomic import atomic_write
 
 from .library import SELECTION_PARAMS, InteractionLibrary
 from .models import algorithm_names, get_algorithm
@@ -87,20 +88,8 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
     }
     meta = _jsonable(meta)
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), dtype=np.uint8)
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    # Atomic, and no temporary file left behind (nor one of an earlier killed writer).
+    atomic_write(path, lambda f: np.savez_compressed(f, **arrays), suffix=".npz")
     return meta
 
 

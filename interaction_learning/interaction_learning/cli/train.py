@@ -146,6 +146,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
 
 
 def main(argv=None):
+    from ..atomic import cleanup_on_signals
+    cleanup_on_signals()           # SIGTERM mid-write leaves no temporary model file
     ap = build_parser()
     args = ap.parse_args(argv)
     if not args.bags and not args.behavior:

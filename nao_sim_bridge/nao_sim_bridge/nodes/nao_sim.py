@@ -11,7 +11,8 @@ Publishes   ~state_topic       (sensor_msgs/JointState: positions, velocities, e
                                 "world", floating base only; default nao/odom) with each state
             /clock             (rosgraph_msgs/Clock, sim time, if publish_clock)
 Services    ~/reset            (std_srvs/Trigger): back to the home keyframe
-            ~/snapshot         (std_srvs/Trigger): write a PNG of the robot to snapshot_dir
+            ~/snapshot         (std_srvs/Trigger): write a PNG of the robot to snapshot_dir (a new
+                               numbered file: never overwrites one, never follows a symlink)
 Parameters  floating (true: standing on the floor; false: torso fixed), timestep (s, 0.002),
             command_interpolation (s: each command is reached by a linear ramp over this time,
             with velocity feed-forward, like NAO's motor boards; 0: a step), gravity_compensation
@@ -29,6 +30,7 @@ from __future__ import annotations
 from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import os
+import re
 import sys
 import time
 
@@ -43,6 +45,9 @@ from interaction_learning import contract as rt
 from interaction_learning.nodes.common import declare, install_validation, run_node
 
 from ..sim import NaoSim
+
+
+_SNAPSHOT = re.compile(r"^nao_(\d+)\.png$")
 
 
 class NaoSimNode(Node):
@@ -163,9 +168,23 @@ class NaoSimNode(Node):
     def on_snapshot(self, request, response):
         try:
             from PIL import Image
+            from interaction_learning.atomic import create_new_file
             os.makedirs(self.snapshot_dir, exist_ok=True)
-            path = os.path.join(self.snapshot_dir, f"nao_{self.snapshots:04d}.png")
-            Image.fromarray(self.sim.render(self.snap_w, self.snap_h)).save(path)
+            image = Image.fromarray(self.sim.render(self.snap_w, self.snap_h))
+            # Never overwrite an earlier snapshot (also one from before a restart) and never
+            # write through a symbolic link: a new file with the next free number.
+            taken = [int(m.group(1)) for m in map(_SNAPSHOT.match, os.listdir(self.snapshot_dir)) if m]
+            k = max(taken, default=-1) + 1
+            for k in range(k, k + 1000):
+                path = os.path.join(self.snapshot_dir, f"nao_{k:04d}.png")
+                try:
+                    with create_new_file(path) as f:
+                        image.save(f, format="PNG")
+                    break
+                except FileExistsError:
+                    continue
+            else:
+                raise FileExistsError(f"no free snapshot name in {self.snapshot_dir}")
             self.snapshots += 1
             response.success, response.message = True, os.path.abspath(path)
         except Exception as exc:     # rendering needs an OpenGL context (MUJOCO_GL=egl)
