@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from ros_helpers import LIB
+from interaction_learning.processes import executable
 
 BAG = str(REPO / "bags" / "martial_arts" / "kick_left_low_00")
 
@@ -100,7 +100,7 @@ def test_installed_executables_give_one_line_and_exit_2(tmp_path, installed_env)
     for exe, argv in (("train", [BAG, "--out", str(tmp_path), "--rate", "0"]),
                       ("bvh_to_bag", ["a.bvh", "b.bvh", "--behavior", "x", "--out", str(tmp_path / "o")]),
                       ("bag_replay", [BAG, "--rate", "nan"])):
-        res = subprocess.run([str(LIB / exe), *argv], capture_output=True, text=True, timeout=60,
+        res = subprocess.run([executable("interaction_learning", exe), *argv], capture_output=True, text=True, timeout=60,
                              env=installed_env)
         assert res.returncode == 2, (exe, res.stderr)
         assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr

@@ -14,15 +14,16 @@ import pytest
 from rclpy.executors import SingleThreadedExecutor
 
 from conftest import REPO, spin_until
-from ros_helpers import LIB, Proc
+from interaction_learning.processes import executable
+from ros_helpers import Proc
 
 HELD_OUT = REPO / "bags" / "martial_arts" / "kick_left_low_03"
 
 
 def _kill(proc):
-    os.killpg(proc.p.pid, signal.SIGKILL)
-    proc.p.wait(timeout=10)
-    return proc.p.stdout.read()
+    os.killpg(proc.popen.pid, signal.SIGKILL)
+    proc.popen.wait(timeout=10)
+    return proc.popen.stdout.read()
 
 
 def _wait_for_subscription(ex, pub, timeout=30.0):
@@ -53,7 +54,7 @@ def test_sigkill_loses_at_most_the_last_second_and_the_bag_opens(ros_context, in
         t_kill = time.monotonic()
         _kill(rec)
     finally:
-        if rec.p.poll() is None:
+        if rec.popen.poll() is None:
             _kill(rec)
         ex.shutdown()
         node.destroy_node()
@@ -91,10 +92,10 @@ def test_killed_recording_opens_in_train_and_bag_replay(ros_context, installed_e
                 break
             time.sleep(0.05)
         time.sleep(3.0)
-        assert replay.p.poll() is None, "the replay ended before the kill"
+        assert replay.popen.poll() is None, "the replay ended before the kill"
         _kill(rec)
     finally:
-        if rec.p.poll() is None:
+        if rec.popen.poll() is None:
             _kill(rec)
         replay.stop()
     err = io.StringIO()
@@ -114,9 +115,9 @@ def test_killed_recording_opens_in_train_and_bag_replay(ros_context, installed_e
     play = Proc("bag_replay", out, "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
                 env=installed_env)
     try:
-        assert spin_until(ex, lambda: play.p.poll() is not None, 60.0)
+        assert spin_until(ex, lambda: play.popen.poll() is not None, 60.0)
         spin_until(ex, lambda: len(got) >= len(d.opponent_times), 2.0)
-        assert play.p.returncode == 0
+        assert play.popen.returncode == 0
         assert len(got) == len(d.opponent_times)
     finally:
         play.stop()
@@ -157,7 +158,7 @@ def test_bag_reindex_repairs_a_torn_recording(tmp_path):
     with pytest.raises(Exception, match="magic"):
         with Reader(tmp_path / "torn") as r:
             list(r.messages())
-    exe = str(LIB / "bag_reindex")
+    exe = executable("interaction_learning", "bag_reindex")
     res = subprocess.run([exe, str(tmp_path / "torn")], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert "300 messages" in res.stdout and "torn tail" in res.stdout

@@ -9,17 +9,25 @@ No object arrays, so files load with ``allow_pickle=False`` and never execute da
 written to a temporary file in the same folder, flushed and fsync'ed, then renamed over the
 target: a crash never leaves a half-written model, and readers never see one. Version 1 files
 (before the model protocol) are not read: retrain them.
+
+Reading validates everything before use (a bad file is one ModelFileError naming the file and the
+problem, and never half-loads): the zip directory and every array's .npy header are checked
+*before any data is decompressed* (only ``meta`` and ``<algorithm>/b<i>/<name>`` members, numeric
+dtypes, declared sizes within the member, at most ``max_bytes`` in all); then the metadata's
+types and values; then each algorithm's ``from_arrays`` checks its arrays (shapes, finiteness,
+probabilities, positive-definite covariances); an array the algorithm does not read is refused.
 """
 from __future__ import annotations
 
 import json
+import math
 import os
+import re
 import zipfile
 
 import numpy as np
 
 from .atomic import atomic_write
-
 from .library import SELECTION_PARAMS, InteractionLibrary
 from .models import algorithm_names, get_algorithm
 
@@ -31,6 +39,15 @@ FORMAT_NAME = "interaction_learning.model_library"
 # Feature kinds and how many numbers each joint name stands for (see features.py).
 FEATURES = {"angles": 1, "positions": 3}
 DEFAULT_FEATURES = "angles"
+
+
+# Size limits checked from the zip directory before decompression (uncompressed bytes).
+MAX_MODEL_BYTES = 1 << 30
+MAX_META_BYTES = 16 << 20
+MAX_MEMBERS = 100_000
+MAX_WINDOW = 100_000          # behaviour-selection window, frames (it is allocated per behaviour)
+MAX_RATE_HZ = 1000.0
+_MEMBER = re.compile(r"^(meta|[a-z][a-z0-9_]*/b[0-9]+/[A-Za-z][A-Za-z0-9_]*)\.npy$")
 
 
 class ModelFileError(ValueError):
@@ -98,13 +115,20 @@ def read_metadata(path) -> dict:
     return _read(path)[1]
 
 
-def load_library(path) -> tuple[InteractionLibrary, dict]:
-    """Load a model library file; returns (library, metadata). Raises ModelFileError."""
+def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLibrary, dict]:
+    """Load a model library file; returns (library, metadata). Raises ModelFileError (and only
+    that) for any file that cannot be used; ``max_bytes`` bounds its uncompressed size."""
     path = os.fspath(path)
-    data, meta = _read(path)
+    data, meta = _read(path, max_bytes)
     algo = meta["algorithm"]
     prefix = algo + "/"
-    arrays = {k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)}
+    n_behaviors = len(meta["behaviors"])
+    for k in data:
+        m = re.match(r"^[a-z0-9_]+/b([0-9]+)/", k)
+        if not k.startswith(prefix) or int(m.group(1)) >= n_behaviors:
+            raise ModelFileError(f"{path}: array '{k}' is not part of a {algo} model of "
+                                 f"{n_behaviors} behaviours")
+    arrays = _ReadTracker({k[len(prefix):]: v for k, v in data.items()})
     per = FEATURES[meta["features"]]
     da, db = len(meta["joint_names_a"]) * per, len(meta["joint_names_b"]) * per
     try:
@@ -113,22 +137,86 @@ def load_library(path) -> tuple[InteractionLibrary, dict]:
         model = cls.from_arrays(dict(meta["params"]), arrays, info, da, db)
         if list(model.behaviors_) != list(meta["behaviors"]):
             raise ValueError("the model's behaviours differ from the metadata's")
+        unread = sorted(set(arrays) - arrays.read)
+        if unread:
+            raise ValueError(f"array '{unread[0]}' is not part of the format ({len(unread)} unread)")
         lib = InteractionLibrary(model, **{k: v for k, v in meta["selection"].items()})
-    except (KeyError, IndexError, TypeError, ValueError, np.linalg.LinAlgError) as exc:
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError,
+            np.linalg.LinAlgError) as exc:
         text = str(exc).replace("array '", f"array '{prefix}")
         raise ModelFileError(f"{path}: {algo} model: {type(exc).__name__}: {text}"
                              if not isinstance(exc, ValueError) else f"{path}: {algo} model: {text}") from None
+    except MemoryError:
+        raise ModelFileError(f"{path}: {algo} model: too large to build in memory") from None
     return lib, meta
 
 
-def _read(path):
+class _ReadTracker(dict):
+    """The arrays handed to ``from_arrays``, remembering which it read (the rest are not part
+    of the format and refuse the file)."""
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        self.read = set()
+
+    def __getitem__(self, key):
+        self.read.add(key)
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self.read.add(key)
+        return super().get(key, default)
+
+
+def _inspect_zip(path, max_bytes):
+    """Check the zip directory and each member's .npy header before any data is decompressed:
+    names of the format, numeric dtypes, declared sizes within the member and the limits."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            infos = z.infolist()
+            if len(infos) > MAX_MEMBERS:
+                raise ModelFileError(f"{path}: {len(infos)} arrays (limit {MAX_MEMBERS})")
+            total = 0
+            for info in infos:
+                if not _MEMBER.match(info.filename):
+                    raise ModelFileError(f"{path}: member '{info.filename}' is not part of the "
+                                         f"format (only 'meta' and '<algorithm>/b<i>/<array>')")
+                name = info.filename[:-4]
+                limit = MAX_META_BYTES if name == "meta" else max_bytes
+                total += info.file_size
+                if info.file_size > limit or total > max_bytes:
+                    raise ModelFileError(f"{path}: array '{name}' is {info.file_size} bytes uncompressed"
+                                         f" ({total} so far; limit {limit} per array, {max_bytes} in "
+                                         f"all): refused before decompression")
+                with z.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    shape, _, dtype = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
+                                       else np.lib.format.read_array_header_2_0(f))
+                if dtype.hasobject or dtype.kind not in ("u" if name == "meta" else "fiu") \
+                        or dtype.fields is not None:
+                    raise ModelFileError(f"{path}: array '{name}' has dtype {dtype}, not a number type "
+                                         f"of the format")
+                need = math.prod(shape) * dtype.itemsize
+                if need > info.file_size:
+                    raise ModelFileError(f"{path}: array '{name}' declares {shape} {dtype} ({need} "
+                                         f"bytes) but holds {info.file_size}")
+    except ModelFileError:
+        raise
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError,
+            NotImplementedError, RuntimeError) as exc:
+        raise ModelFileError(f"{path}: not a readable model file (truncated or corrupt?): "
+                             f"{type(exc).__name__}: {exc}") from None
+
+
+def _read(path, max_bytes=MAX_MODEL_BYTES):
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ModelFileError(f"{path}: no such model file")
+    _inspect_zip(path, max_bytes)
     try:
         with np.load(path, allow_pickle=False) as npz:
             data = {k: npz[k] for k in npz.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError) as exc:
         raise ModelFileError(f"{path}: not a readable model file (truncated or corrupt?): {exc}") from None
     if "meta" not in data:
         raise ModelFileError(f"{path}: missing 'meta' (not an interaction model library)")
@@ -153,6 +241,9 @@ def _check_meta(path, meta):
                 "joint_names_b", "sample_rate"):
         if key not in meta:
             raise ModelFileError(f"{path}: metadata misses '{key}'")
+    for key in ("algorithm", "features"):
+        if not isinstance(meta[key], str):
+            raise ModelFileError(f"{path}: metadata '{key}' must be a string, got {meta[key]!r:.80}")
     if meta["algorithm"] not in algorithm_names():
         raise ModelFileError(f"{path}: unknown algorithm {meta['algorithm']!r} "
                              f"(this software knows {', '.join(algorithm_names())})")
@@ -165,8 +256,10 @@ def _check_meta(path, meta):
         if len(set(v)) != len(v):
             raise ModelFileError(f"{path}: metadata '{key}' has duplicate names")
     rate = meta["sample_rate"]
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (np.isfinite(rate) and rate > 0):
-        raise ModelFileError(f"{path}: metadata 'sample_rate' must be a positive number, got {rate!r}")
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (np.isfinite(rate)
+                                                                            and 0 < rate <= MAX_RATE_HZ):
+        raise ModelFileError(f"{path}: metadata 'sample_rate' must be a number of Hz in "
+                             f"(0, {MAX_RATE_HZ:g}], got {rate!r:.80}")
     for key in ("params", "selection"):
         if not isinstance(meta[key], dict):
             raise ModelFileError(f"{path}: metadata '{key}' must be an object")
@@ -174,3 +267,25 @@ def _check_meta(path, meta):
     unknown = sorted(set(meta["selection"]) - known)
     if unknown:
         raise ModelFileError(f"{path}: unknown selection parameter(s) {unknown}")
+    for p in SELECTION_PARAMS:
+        if p.name in meta["selection"]:
+            try:
+                p.check(meta["selection"][p.name])
+            except ValueError as exc:
+                raise ModelFileError(f"{path}: metadata 'selection': {exc}") from None
+    window = meta["selection"].get("window", 1)
+    if window > MAX_WINDOW:
+        raise ModelFileError(f"{path}: metadata 'selection': window {window} frames is beyond "
+                             f"{MAX_WINDOW}")
+    for k, v in meta["params"].items():
+        if not (v is None or isinstance(v, (bool, int, float, str)) or (
+                isinstance(v, list) and all(isinstance(x, (int, float)) for x in v))):
+            raise ModelFileError(f"{path}: metadata 'params': {k} must be a number, string, "
+                                 f"boolean or list of numbers, got {v!r:.80}")
+    model = meta.get("model")
+    if model is not None:
+        if not isinstance(model, dict):
+            raise ModelFileError(f"{path}: metadata 'model' must be an object")
+        per = model.get("per_behavior", [])
+        if not isinstance(per, list) or not all(isinstance(e, dict) for e in per):
+            raise ModelFileError(f"{path}: metadata 'model.per_behavior' must be a list of objects")

@@ -83,6 +83,8 @@ class InteractionInferenceNode(Node):
                                                  self._overrides(), **self.limits)
         except (ModelFileError, ValueError) as exc:
             raise ValueError(f"cannot start: {exc}") from None
+        except Exception as exc:    # never a traceback at start-up: one line naming the file
+            raise ValueError(f"cannot start: {model}: {type(exc).__name__}: {exc}") from None
         self.frames = 0
         self.responses = 0
         self.dropped = 0
