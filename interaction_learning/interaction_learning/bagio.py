@@ -475,8 +475,9 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     except BagError:
         raise
     except Exception as exc:  # rosbags raises many types for corrupt or truncated files
+        text = " ".join(str(exc).split())      # one line (YAML errors span several)
         raise BagError(f"{path}: cannot read the bag (corrupt or truncated?): "
-                       f"{type(exc).__name__}: {exc}{REPAIR_HINT}") from None
+                       f"{type(exc).__name__}: {text}{REPAIR_HINT}") from None
     name = behavior or info.get("behavior")
     if not name:
         raise BagError(f"{path}: no behaviour label ({INFO_TOPIC} missing); give it with "

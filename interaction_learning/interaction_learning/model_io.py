@@ -202,8 +202,7 @@ def _inspect_zip(path, max_bytes):
                                          f"bytes) but holds {info.file_size}")
     except ModelFileError:
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError,
-            NotImplementedError, RuntimeError) as exc:
+    except Exception as exc:   # zipfile/zlib/numpy raise many types for corrupt files
         raise ModelFileError(f"{path}: not a readable model file (truncated or corrupt?): "
                              f"{type(exc).__name__}: {exc}") from None
 
@@ -216,7 +215,7 @@ def _read(path, max_bytes=MAX_MODEL_BYTES):
     try:
         with np.load(path, allow_pickle=False) as npz:
             data = {k: npz[k] for k in npz.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError) as exc:
+    except Exception as exc:   # (zlib.error, EOFError, ValueError, ...: a corrupt member)
         raise ModelFileError(f"{path}: not a readable model file (truncated or corrupt?): {exc}") from None
     if "meta" not in data:
         raise ModelFileError(f"{path}: missing 'meta' (not an interaction model library)")
@@ -256,8 +255,8 @@ def _check_meta(path, meta):
         if len(set(v)) != len(v):
             raise ModelFileError(f"{path}: metadata '{key}' has duplicate names")
     rate = meta["sample_rate"]
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (np.isfinite(rate)
-                                                                            and 0 < rate <= MAX_RATE_HZ):
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (
+            0 < rate <= MAX_RATE_HZ):          # (NaN fails too; no float() of a huge int)
         raise ModelFileError(f"{path}: metadata 'sample_rate' must be a number of Hz in "
                              f"(0, {MAX_RATE_HZ:g}], got {rate!r:.80}")
     for key in ("params", "selection"):
@@ -271,7 +270,7 @@ def _check_meta(path, meta):
         if p.name in meta["selection"]:
             try:
                 p.check(meta["selection"][p.name])
-            except ValueError as exc:
+            except (ValueError, TypeError, OverflowError) as exc:
                 raise ModelFileError(f"{path}: metadata 'selection': {exc}") from None
     window = meta["selection"].get("window", 1)
     if window > MAX_WINDOW:

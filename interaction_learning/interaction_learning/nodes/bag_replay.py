@@ -84,7 +84,8 @@ def main(argv=None):
         reader.open()
     except Exception as exc:
         from ..bagio import REPAIR_HINT
-        print(f"bag_replay: error: {args.bag}: cannot open bag: {exc}{REPAIR_HINT}", file=sys.stderr)
+        text = " ".join(str(exc).split())
+        print(f"bag_replay: error: {args.bag}: cannot open bag: {text}{REPAIR_HINT}", file=sys.stderr)
         return 2
     conns = [c for c in reader.connections if not args.topics or c.topic in args.topics]
     if args.topics:
