@@ -55,6 +55,7 @@ def primed_embedding(B: np.ndarray, tau: int) -> np.ndarray:
 
 def check_demos(demos) -> tuple[dict, int, int]:
     """Validate ``{behaviour: [(A, B), ...]}``; returns (demos as float arrays, Da, Db)."""
+    from .models.base import check_trials
     if not isinstance(demos, dict) or not demos:
         raise ValueError("demos must be a non-empty dict {behaviour: [(A, B), ...]}")
     out, da, db = {}, None, None
@@ -62,28 +63,16 @@ def check_demos(demos) -> tuple[dict, int, int]:
         trials = list(trials)
         if not trials:
             raise ValueError(f"behaviour {name!r} has no trials")
-        conv = []
         for i, trial in enumerate(trials):
-            try:
-                A, B = trial
-            except (TypeError, ValueError):
-                raise ValueError(f"behaviour {name!r} trial {i}: expected a pair (A, B)") from None
-            A = np.asarray(A, dtype=np.float64)
-            B = np.asarray(B, dtype=np.float64)
-            where = f"behaviour {name!r} trial {i}"
-            if A.ndim != 2 or B.ndim != 2:
-                raise ValueError(f"{where}: A and B must be 2-D (frames x features), "
-                                 f"got shapes {A.shape} and {B.shape}")
-            if A.shape[0] != B.shape[0] or A.shape[0] < 1:
-                raise ValueError(f"{where}: A has {A.shape[0]} frames, B {B.shape[0]}")
-            if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-                raise ValueError(f"{where}: NaN or inf in A or B")
-            if da is None:
-                da, db = A.shape[1], B.shape[1]
-            elif (A.shape[1], B.shape[1]) != (da, db):
-                raise ValueError(f"{where}: {A.shape[1]}/{B.shape[1]} features, the first "
-                                 f"trial has {da}/{db}")
-            conv.append((A, B))
+            if not isinstance(trial, (tuple, list)) or len(trial) != 2:
+                raise ValueError(f"behaviour {name!r} trial {i}: expected a pair (A, B)")
+        try:
+            conv, a, b = check_trials(trials)
+        except ValueError as exc:
+            raise ValueError(f"behaviour {name!r} {exc}") from None
+        if da is not None and (a, b) != (da, db):
+            raise ValueError(f"behaviour {name!r}: {a}/{b} features, the first behaviour has {da}/{db}")
+        da, db = a, b
         out[str(name)] = conv
     return out, da, db
 
