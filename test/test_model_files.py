@@ -250,3 +250,25 @@ def test_start_up_with_a_bad_model_file_is_one_line(good, tmp_path, installed_en
         assert res.returncode == 1, (name, text)
         assert "Traceback" not in text and len(text.splitlines()) == 1, (name, text)
         assert name in text
+
+
+def test_every_registered_algorithm_round_trips_through_the_validated_reader(tmp_path):
+    """The strict reader accepts what every algorithm writes (its own array layout, e.g. not
+    per-behaviour) and refuses an array it does not read."""
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.models import algorithm_names
+    from interaction_learning.synthetic import demos
+    data = demos(2, n_trials=3, seed=0, T=40, da=4, db=4)
+    small = {"pm_im": dict(n_states=3, n_iter=2), "ppca_im": dict(tau=2, n_components=2),
+             "hmm_ppca_im": dict(n_states=3, n_iter=2)}
+    names_a, names_b = [f"a{i}" for i in range(4)], [f"b{i}" for i in range(4)]
+    for algo in algorithm_names():
+        lib = InteractionLibrary(algo, random_state=0, **small.get(algo, {})).fit(data)
+        path = tmp_path / f"{algo}.npz"
+        save_library(path, lib, names_a, names_b, 10.0)
+        again, meta = load_library(path)
+        assert again.behaviors_ == lib.behaviors_ and meta["algorithm"] == algo
+        meta, arrays = _parts(path)
+        arrays[f"{algo}/unexpected"] = np.zeros(2)
+        with pytest.raises(ModelFileError, match="not part of the format"):
+            load_library(_write(tmp_path / f"{algo}_extra.npz", meta, arrays))

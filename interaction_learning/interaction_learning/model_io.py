@@ -12,7 +12,7 @@ target: a crash never leaves a half-written model, and readers never see one. Ve
 
 Reading validates everything before use (a bad file is one ModelFileError naming the file and the
 problem, and never half-loads): the zip directory and every array's .npy header are checked
-*before any data is decompressed* (only ``meta`` and ``<algorithm>/b<i>/<name>`` members, numeric
+*before any data is decompressed* (only ``meta`` and ``<algorithm>/<array>`` members, numeric
 dtypes, declared sizes within the member, at most ``max_bytes`` in all); then the metadata's
 types and values; then each algorithm's ``from_arrays`` checks its arrays (shapes, finiteness,
 probabilities, positive-definite covariances); an array the algorithm does not read is refused.
@@ -47,7 +47,8 @@ MAX_META_BYTES = 16 << 20
 MAX_MEMBERS = 100_000
 MAX_WINDOW = 100_000          # behaviour-selection window, frames (it is allocated per behaviour)
 MAX_RATE_HZ = 1000.0
-_MEMBER = re.compile(r"^(meta|[a-z][a-z0-9_]*/b[0-9]+/[A-Za-z][A-Za-z0-9_]*)\.npy$")
+# 'meta' and '<algorithm>/<name>[/<name>...]' (per-behaviour models use '<algorithm>/b<i>/<array>').
+_MEMBER = re.compile(r"^(meta|[a-z][a-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)+)\.npy$")
 
 
 class ModelFileError(ValueError):
@@ -125,7 +126,7 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     n_behaviors = len(meta["behaviors"])
     for k in data:
         m = re.match(r"^[a-z0-9_]+/b([0-9]+)/", k)
-        if not k.startswith(prefix) or int(m.group(1)) >= n_behaviors:
+        if not k.startswith(prefix) or (m is not None and int(m.group(1)) >= n_behaviors):
             raise ModelFileError(f"{path}: array '{k}' is not part of a {algo} model of "
                                  f"{n_behaviors} behaviours")
     arrays = _ReadTracker({k[len(prefix):]: v for k, v in data.items()})
@@ -180,7 +181,7 @@ def _inspect_zip(path, max_bytes):
             for info in infos:
                 if not _MEMBER.match(info.filename):
                     raise ModelFileError(f"{path}: member '{info.filename}' is not part of the "
-                                         f"format (only 'meta' and '<algorithm>/b<i>/<array>')")
+                                         f"format (only 'meta' and '<algorithm>/<array>')")
                 name = info.filename[:-4]
                 limit = MAX_META_BYTES if name == "meta" else max_bytes
                 total += info.file_size
