@@ -135,6 +135,16 @@ def _core(args):
                           behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4),
                           series=f"{N} states" if ctype == "full" else ""))
 
+    for N in ([8] if tiny else [8, 12]):     # HMM-PPCA-IM: N states per behaviour, q = 3
+        base = InteractionLibrary("hmm_ppca_im", n_states=N, n_iter=5,
+                                  random_state=args.seed).fit({"b0": data})
+        for H in behaviours:
+            lib = InteractionLibrary(base.model.replicate(H))
+            med, p99 = _time_online(lib, B_test, repeats)
+            emit(dict(algorithm=base.model.title, path="filter", tau="-", states=N, cov="ppca",
+                      behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4),
+                      series=f"HMM-PPCA {N} states"))
+
     if tiny:
         return {"latency": rows, "training": []}
     print("\nPM-IM (PathMapHMM) training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")

@@ -58,6 +58,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import scipy.linalg
 
 from .base import InteractionModel, Param, Stepper
 
@@ -105,10 +106,13 @@ def _logsumexp(x, axis):
 
 def _ppca_from_cov(S, q):
     """Closed-form ML PPCA for covariance S (D, D): (W (D, q), sigma^2)."""
-    lam, U = np.linalg.eigh(S)
+    D = S.shape[0]
+    # only the q leading eigenpairs are needed; the rest enter through the trace
+    lam, U = scipy.linalg.eigh(S, subset_by_index=(D - q, D - 1))
     lam, U = lam[::-1], U[:, ::-1]
-    sigma2 = float(np.mean(lam[q:]))
-    W = U[:, :q] * np.sqrt(np.maximum(lam[:q] - sigma2, 0.0))
+    sigma2 = float(max(np.trace(S) - lam.sum(), 0.0) / (D - q))
+    sigma2 = max(sigma2, 1e-12 * float(np.trace(S)) / D, 1e-300)
+    W = U * np.sqrt(np.maximum(lam - sigma2, 0.0))
     return W, sigma2
 
 
@@ -554,6 +558,21 @@ class HMMPPCAIM(InteractionModel):
     def stepper(self) -> "HMMPPCAStepper":
         self.check_fitted()
         return HMMPPCAStepper(self)
+
+    def replicate(self, n_behaviors: int) -> "HMMPPCAIM":
+        """A model whose ``n_behaviors`` behaviours all copy behaviour 0's HMM (for latency
+        benchmarks over many behaviours without training them all)."""
+        self.check_fitted()
+        arrays, _ = self.to_arrays()
+        n0 = int(self.n_states_[0])
+        out = dict(arrays, n_states=np.full(n_behaviors, n0, dtype=np.int64),
+                   transmat=np.kron(np.eye(n_behaviors), self.transmat_[:n0, :n0]))
+        for k in ("means", "components", "noise_variance", "startprob", "linear_coef", "linear_var"):
+            if k in arrays:
+                out[k] = np.concatenate([arrays[k][:n0]] * n_behaviors)
+        return type(self).from_arrays(self.get_params(), out,
+                                      {"behaviors": [f"b{i}" for i in range(n_behaviors)]},
+                                      self.n_features_a_, self.n_features_b_)
 
     # -- model files ----------------------------------------------------------------------------
     def to_arrays(self):
