@@ -92,10 +92,10 @@ def _startup_line(env, wait=20.0):
     try:
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
-            line = p.p.stdout.readline()
+            line = p.popen.stdout.readline()
             if "math libraries:" in line:
                 return line
-            if not line and p.p.poll() is not None:
+            if not line and not p.alive():
                 break
         return ""
     finally:
@@ -114,6 +114,7 @@ def test_a_started_node_process_runs_with_one_blas_thread(installed_env):
 def test_measured_without_threadpoolctl_reads_openblas(monkeypatch):
     """The fallback (no threadpoolctl): OpenBLAS found through numpy's build config."""
     tpc = pytest.importorskip("threadpoolctl")
+    import numpy  # noqa: F401  (loads the BLAS, so threadpoolctl lists it)
     from interaction_learning import blas_threads
     real = max(i["num_threads"] for i in tpc.threadpool_info() if i["user_api"] == "blas")
     monkeypatch.setitem(sys.modules, "threadpoolctl", None)    # import now fails
