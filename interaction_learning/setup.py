@@ -28,6 +28,7 @@ setup(
             "evaluate = interaction_learning.cli.evaluate:main",
             "skeleton_ingest = interaction_learning.nodes.skeleton_ingest:main",
             "interaction_inference = interaction_learning.nodes.interaction_inference:main",
+            "pipeline = interaction_learning.nodes.pipeline:main",
             "bag_replay = interaction_learning.nodes.bag_replay:main",
             "bag_record = interaction_learning.nodes.bag_record:main",
             "bag_reindex = interaction_learning.cli.bag_reindex:main",
