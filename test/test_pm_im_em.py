@@ -158,25 +158,9 @@ def test_floored_distribution_is_the_constrained_maximiser():
 
 
 # -- the fast EM kernels equal the direct formulas ------------------------------------------
-def _reference_covariances(X, W, means, floor):
-    """The direct formula: 3-operand einsum scatter, D x D eigenvalue clip."""
-    Nk = W.sum(axis=0)
-    S = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
-    S -= np.einsum("nd,ne->nde", means, means)
-    return pm_im._clip_covariance(S, floor)
+from interaction_learning.cli.benchmark import direct_formula_kernels  # noqa: E402
 
-
-def _reference_log_prob(self, X):
-    if self.covariance_type != "full":
-        return _fast_log_prob(self, X)
-    chol = np.linalg.cholesky(self.covars)
-    D = X.shape[1]
-    U = np.swapaxes(np.linalg.solve(chol, np.broadcast_to(np.eye(D), chol.shape)), 1, 2)
-    Y = np.einsum("td,nde->nte", X, U) - np.einsum("nd,nde->ne", self.means, U)[:, None, :]
-    return self.log_norm[None, :] - 0.5 * np.einsum("nte,nte->tn", Y, Y)
-
-
-_fast_log_prob = pm_im.GaussianEmission.log_prob
+_reference_covariances, _reference_log_prob = direct_formula_kernels()
 
 
 @pytest.mark.parametrize("n_states,T", [(12, 30), (3, 80)])   # few and many frames per state

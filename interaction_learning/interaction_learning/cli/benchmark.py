@@ -51,20 +51,38 @@ def main(argv=None):
     ap.add_argument("--graph-bag", metavar="BAG", help="skeleton stream for --graph "
                     "(default: a held-out martial-arts bag of bags/)")
     ap.add_argument("--retarget", action="store_true",
-                    help="with --graph: include the retarget node (latency to /nao/joint_commands)")
+                    help="with --sustained: include the retarget node (latency to /nao/joint_commands)")
+    ap.add_argument("--graph-rates", type=float, nargs="+", default=[30.0, 120.0], metavar="HZ",
+                    help="with --graph: skeleton input rates (default 30 120)")
+    ap.add_argument("--graph-model-rate", type=float, default=30.0, metavar="HZ",
+                    help="with --graph: ingest output (model) rate (default 30)")
+    ap.add_argument("--sustained", action="store_true",
+                    help="with --graph: also search the highest input rate with no frame lost "
+                         "(separate processes, model at the input rate)")
     ap.add_argument("--no-core", action="store_true", help="skip the learning-core tables")
+    ap.add_argument("--markdown", nargs="+", metavar="JSON",
+                    help="print the README's tables from files written by --json (medians over "
+                         "several files: repeated runs on a shared machine), then exit")
     args = ap.parse_args(argv)
+    if args.markdown:
+        print(markdown(args.markdown))
+        return 0
     threads = blas_threads.measured()
     print(f"Measured with {blas_threads.describe()}", flush=True)
     report = {"blas_threads": threads}
     if not args.no_core:
         report.update(_core(args))
     if args.graph:
-        from .graph_latency import measure, print_results
+        from .graph_latency import measure, measure_layouts, print_layouts, print_results
         bag = args.graph_bag or os.path.join("bags", "martial_arts", "kick_left_low_03")
-        res = measure(args.graph, bag, retarget=args.retarget)
-        print_results(res, "to /nao/joint_commands" if args.retarget else "to /interaction/response")
-        report["graph"] = res
+        rows = measure_layouts(args.graph, bag, rates=tuple(args.graph_rates),
+                               model_rate=args.graph_model_rate)
+        print_layouts(rows)
+        report["graph_layouts"] = rows
+        if args.sustained:
+            res = measure(args.graph, bag, retarget=args.retarget)
+            print_results(res, "to /nao/joint_commands" if args.retarget else "to /interaction/response")
+            report["graph"] = res
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=2)
@@ -147,6 +165,8 @@ def _core(args):
 
     if tiny:
         return {"latency": rows, "training": []}
+    bound = _bandwidth_bound(data, args.seed, repeats)
+    em = _em_speed(args.seed)
     print("\nPM-IM (PathMapHMM) training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
     train_rows = []
     from ..models.pm_im import PathMapHMM
@@ -161,7 +181,169 @@ def _core(args):
         print(f"  states {N:3d} {ctype:4s}: ours {ours:7.3f} s (final log-lik {m.log_likelihood_[-1]:.1f}); "
               f"hmmlearn {theirs if theirs is not None else '-'} s ({note})", flush=True)
 
-    return {"latency": rows, "training": train_rows}
+    return {"latency": rows, "training": train_rows, "bandwidth_bound": bound, "em": em}
+
+
+def markdown(paths) -> str:
+    """README tables from one or more ``--json`` reports (numbers: the median over the files)."""
+    import numpy as np
+    reports = []
+    for p in paths:
+        with open(p) as f:
+            reports.append(json.load(f))
+
+    def med(rows_per_report, key):
+        vals = [r[key] for r in rows_per_report if r.get(key) is not None]
+        return float(np.median(vals)) if vals else None
+
+    def fmt(v, nd=2):
+        return "-" if v is None else f"{v:.{nd}f}"
+    out = [f"Medians over {len(reports)} run(s); BLAS threads: "
+           + ", ".join(sorted({str(r.get('blas_threads', {}).get('threads')) for r in reports}))]
+    lat = [r for r in reports if r.get("latency")]
+    if lat:
+        out += ["", "| algorithm | path | tau | states | cov | behaviours | median ms | p99 ms |",
+                "|---|---|---|---|---|---|---|---|"]
+        for i, row in enumerate(lat[0]["latency"]):
+            same = [r["latency"][i] for r in lat if len(r["latency"]) > i]
+            out.append(f"| {row['algorithm']} | {row['path']} | {row['tau']} | {row['states']} | "
+                       f"{row['cov']} | {row['behaviors']} | {fmt(med(same, 'median_ms'), 3)} | "
+                       f"{fmt(med(same, 'p99_ms'), 3)} |")
+    bw = [r for r in reports if r.get("bandwidth_bound")]
+    if bw:
+        out += ["", "| PM-IM 12 x 70 full step | MB per frame | copy GB/s | bandwidth bound ms | "
+                "step ms | x bound |", "|---|---|---|---|---|---|"]
+        for i, row in enumerate(bw[0]["bandwidth_bound"]):
+            same = [r["bandwidth_bound"][i] for r in bw]
+            out.append(f"| {row['emission']} emission | {row['mb_per_frame']:.2f} | "
+                       f"{fmt(med(same, 'copy_gb_s'))} | {fmt(med(same, 'bound_ms'), 3)} | "
+                       f"{fmt(med(same, 'step_ms'), 3)} | {fmt(med(same, 'x_bound'))} |")
+    em = [r["em"] for r in reports if r.get("em")]
+    if em:
+        e = em[0]
+        out += ["", f"PM-IM EM, {e['behaviors']} behaviours x {e['states']} states, "
+                f"{e['iterations']} iterations: {fmt(med(em, 'fast_s'), 1)} s; the direct formulas "
+                f"(before the speed-up) {fmt(med(em, 'direct_formulas_s'), 1)} s: "
+                f"{fmt(med(em, 'speedup'), 1)}x, same log-likelihood: "
+                f"{all(x['same_log_likelihood'] for x in em)}."]
+    gl = [r for r in reports if r.get("graph_layouts")]
+    if gl:
+        out += ["", "| layout | in Hz | out Hz | frames lost | skeleton -> response p50 / p99 ms | "
+                "skeleton -> NAO command p50 / p99 ms | CPU ms per message |",
+                "|---|---|---|---|---|---|---|"]
+        for i, row in enumerate(gl[0]["graph_layouts"]):
+            same = [r["graph_layouts"][i] for r in gl if len(r["graph_layouts"]) > i]
+            lost = max(max(x["lost_response"], x["lost_command"]) for x in same)
+            cpu = ", ".join(f"{k} {np.median([x['cpu_ms_per_msg'][k] for x in same]):.2f}"
+                            for k in row["cpu_ms_per_msg"])
+            out.append(f"| {row['layout']} | {row['input_hz']:.0f} | {row['model_hz']:.0f} | "
+                       f"{lost} of {row['due']} (worst run) | {fmt(med(same, 'p50_response_ms'))} / "
+                       f"{fmt(med(same, 'p99_response_ms'))} | {fmt(med(same, 'p50_command_ms'))} / "
+                       f"{fmt(med(same, 'p99_command_ms'))} | {cpu} |")
+    return "\n".join(out)
+
+
+def _median_ms(fn, n):
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    import numpy as np
+    return float(np.median(ts) * 1e3)
+
+
+def _bandwidth_bound(data, seed, repeats, H=12, N=70):
+    """The PM-IM 12 x 70 full-covariance step against the memory-bandwidth bound of the same
+    formulation: bytes the step streams (emission GEMV coefficients, transition matrices, the
+    selected behaviour's response moments) / bandwidth of a numpy copy of that many bytes."""
+    import numpy as np
+    from ..models.pm_im import ForwardFilter, PathMapHMM
+    m = PathMapHMM(n_states=N, n_iter=5, random_state=seed).fit(data)
+    B = data[0][1]
+    out = []
+    print(f"\nPM-IM {H} x {N} full-covariance step vs the memory-bandwidth bound (one core)")
+    print(f"{'emission':>9} {'MB/frame':>9} {'copy GB/s':>10} {'bound ms':>9} {'step ms':>8} {'x bound':>8}")
+    for dtype in (np.float64, np.float32):
+        f = ForwardFilter([m] * H, emission_dtype=dtype)
+        streamed = (f.emission.bytes_per_frame + f._trans.nbytes + f._mean_a[0].nbytes
+                    + f._second_a[0].nbytes)
+        src = np.ones(streamed // 8)
+        dst = np.empty_like(src)
+        copy_ms = _median_ms(lambda: np.copyto(dst, src), 200)
+        bandwidth = 2 * src.nbytes / (copy_ms * 1e-3)           # read + write bytes per second
+        bound_ms = streamed / bandwidth * 1e3
+        f.step(B[0])
+        ts = []
+        for _ in range(max(repeats, 3)):
+            for b in B:
+                t0 = time.perf_counter()
+                f.step(b)
+                f.response(0)
+                ts.append(time.perf_counter() - t0)
+        step_ms = float(np.median(ts) * 1e3)
+        row = dict(emission=np.dtype(dtype).name, behaviors=H, states=N,
+                   mb_per_frame=round(streamed / 1e6, 3), copy_gb_s=round(bandwidth / 1e9, 2),
+                   bound_ms=round(bound_ms, 4), step_ms=round(step_ms, 4),
+                   x_bound=round(step_ms / bound_ms, 2))
+        out.append(row)
+        print(f"{row['emission']:>9} {row['mb_per_frame']:9.2f} {row['copy_gb_s']:10.2f} "
+              f"{row['bound_ms']:9.4f} {row['step_ms']:8.4f} {row['x_bound']:8.2f}", flush=True)
+    return out
+
+
+def direct_formula_kernels():
+    """The EM kernels before the speed-up, as (covariances, log_prob) replacements for
+    ``pm_im._clipped_weighted_covariances`` and ``GaussianEmission.log_prob``: a 3-operand einsum
+    scatter with a D x D eigenvalue clip, and einsum log-densities with solve()-based precision
+    factors. Same results to round-off; used for the speed-up figure and its equality test."""
+    import numpy as np
+    from ..models import pm_im
+    fast_log_prob = pm_im.GaussianEmission.log_prob
+
+    def covariances(X, W, means, floor):
+        Nk = W.sum(axis=0)
+        S = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
+        S -= np.einsum("nd,ne->nde", means, means)
+        return pm_im._clip_covariance(S, floor)
+
+    def log_prob(self, X):
+        if self.covariance_type != "full":
+            return fast_log_prob(self, X)
+        chol = np.linalg.cholesky(self.covars)
+        U = np.swapaxes(np.linalg.solve(chol, np.broadcast_to(np.eye(X.shape[1]), chol.shape)), 1, 2)
+        Y = np.einsum("td,nde->nte", X, U) - np.einsum("nd,nde->ne", self.means, U)[:, None, :]
+        return self.log_norm[None, :] - 0.5 * np.einsum("nte,nte->tn", Y, Y)
+    return covariances, log_prob
+
+
+def _em_speed(seed, H=12, N=70, n_iter=20):
+    """Baum-Welch for H behaviours x N states (2 trials x 60 frames of 54+54-D each): the fast
+    kernels on all H, the direct formulas on one behaviour (times H), same iterations."""
+    from ..models import pm_im
+    from ..synthetic import demos
+    dd = demos(n_behaviors=H, n_trials=2, seed=seed, T=60, da=54, db=54)
+    t0 = time.perf_counter()
+    lls = [pm_im.PathMapHMM(n_states=N, n_iter=n_iter, tol=-1, random_state=seed).fit(d).log_likelihood_[-1]
+           for d in dd.values()]
+    fast = time.perf_counter() - t0
+    first = next(iter(dd.values()))
+    covariances, log_prob = direct_formula_kernels()
+    saved = pm_im._clipped_weighted_covariances, pm_im.GaussianEmission.log_prob
+    pm_im._clipped_weighted_covariances, pm_im.GaussianEmission.log_prob = covariances, log_prob
+    try:
+        t0 = time.perf_counter()
+        ref = pm_im.PathMapHMM(n_states=N, n_iter=n_iter, tol=-1, random_state=seed).fit(first)
+        direct = (time.perf_counter() - t0) * H
+    finally:
+        pm_im._clipped_weighted_covariances, pm_im.GaussianEmission.log_prob = saved
+    row = dict(behaviors=H, states=N, iterations=n_iter, fast_s=round(fast, 2),
+               direct_formulas_s=round(direct, 2), speedup=round(direct / fast, 1),
+               same_log_likelihood=bool(abs(ref.log_likelihood_[-1] - lls[0]) < 1e-6 * abs(lls[0])))
+    print(f"\nPM-IM EM, {H} behaviours x {N} states, {n_iter} iterations: {fast:.2f} s; the direct "
+          f"formulas (einsum scatter, einsum log-densities) {direct:.2f} s (1 behaviour x {H}): "
+          f"{row['speedup']}x, same log-likelihood: {row['same_log_likelihood']}", flush=True)
+    return row
 
 
 def _hmmlearn_fit(data, N, ctype, seed):

@@ -161,3 +161,119 @@ def print_results(res, label):
               f"{r['p99_ms'] or float('nan'):8.2f}")
     print(f"highest input rate sustained without drops: {res['max_sustained_hz']} Hz")
 
+
+
+LAYOUTS = ("separate", "single", "single_all")
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc)."""
+    import os
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.0,
+                    layouts=LAYOUTS):
+    """For each layout ("separate": skeleton_ingest, interaction_inference and retarget as three
+    processes; "single": the `pipeline` executable (ingest + inference) and retarget in its own
+    process; "single_all": `pipeline -p retarget:=true`, all three in one process) and input
+    rate: p50/p99
+    latency skeleton -> response and skeleton -> NAO command, frames lost (outputs due on the
+    model-rate grid that never came) and CPU ms per message of every process (from /proc)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from interaction_msgs.msg import InteractionResponse
+    from .. import contract as rt
+
+    names, frames = _frames(bag)
+    rclpy.init()
+    node = rclpy.create_node("graph_latency")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    arrivals = {"response": {}, "command": {}}
+    node.create_subscription(InteractionResponse, rt.RESPONSE,
+                             lambda m: arrivals["response"].__setitem__(rt.stamp_to_ns(m.header.stamp),
+                                                                        time.monotonic()), 1000)
+    node.create_subscription(JointState, rt.NAO_JOINT_COMMANDS,
+                             lambda m: arrivals["command"].__setitem__(rt.stamp_to_ns(m.header.stamp),
+                                                                       time.monotonic()), 1000)
+    pub = node.create_publisher(JointState, rt.HUMAN_JOINT_STATES, rt.qos("sensor_data"))
+    rows = []
+    session = 0
+    try:
+        for layout in layouts:
+            for rate in rates:
+                session += 1
+                procs = ProcessGroup()
+                ingest = ["-p", f"skeleton_ingest:rate:={model_rate}", "-p", "skeleton_ingest:max_gap:=5.0"]
+                if layout.startswith("single"):
+                    procs.start("pipeline", "interaction_learning", "pipeline", "--ros-args",
+                                "-p", f"model:={model}", *ingest,
+                                "-p", f"retarget:={'true' if layout == 'single_all' else 'false'}")
+                    if layout == "single":
+                        procs.start("retarget", "nao_retarget", "retarget")
+                else:
+                    procs.start("skeleton_ingest", "interaction_learning", "skeleton_ingest",
+                                "--ros-args", "-p", f"model:={model}", *ingest)
+                    procs.start("interaction_inference", "interaction_learning",
+                                "interaction_inference", "--ros-args", "-p", f"model:={model}")
+                    procs.start("retarget", "nao_retarget", "retarget")
+                try:
+                    deadline = time.monotonic() + 40
+                    while time.monotonic() < deadline and (
+                            pub.get_subscription_count() == 0
+                            or node.count_publishers(rt.NAO_JOINT_COMMANDS) == 0):
+                        ex.spin_once(timeout_sec=0.05)
+                        procs.check()
+                    base = 1_700_000_000 + 1000 * session
+                    for k in range(40):          # warm up until the whole chain answers
+                        for a in arrivals.values():
+                            a.clear()
+                        run_stream(node, ex, pub, names, frames, rate, 0.5, base + k)
+                        if arrivals["command"]:
+                            break
+                    for a in arrivals.values():
+                        a.clear()
+                    cpu0 = {k: _cpu_seconds(p.popen.pid) for k, p in procs.procs.items()}
+                    sent = run_stream(node, ex, pub, names, frames, rate, seconds, base + 100)
+                    cpu1 = {k: _cpu_seconds(p.popen.pid) for k, p in procs.procs.items()}
+                finally:
+                    procs.stop_all(timeout=10)
+                    deadline = time.monotonic() + 10
+                    while time.monotonic() < deadline and node.count_publishers(rt.RESPONSE) > 0:
+                        ex.spin_once(timeout_sec=0.05)
+                step = max(1, int(round(rate / model_rate)))
+                due = sorted(sent)[::step]
+                row = {"layout": layout, "input_hz": rate, "model_hz": model_rate, "sent": len(sent),
+                       "due": len(due)}
+                for key in ("response", "command"):
+                    got = arrivals[key]
+                    lat = np.array([got[s] - sent[s] for s in due if s in got]) * 1e3
+                    row[f"lost_{key}"] = int(len(due) - lat.size)
+                    row[f"p50_{key}_ms"] = float(np.percentile(lat, 50)) if lat.size else None
+                    row[f"p99_{key}_ms"] = float(np.percentile(lat, 99)) if lat.size else None
+                per = {"skeleton_ingest": len(sent), "interaction_inference": len(due),
+                       "retarget": len(due), "pipeline": len(sent)}
+                row["cpu_ms_per_msg"] = {k: round(1e3 * (cpu1[k] - cpu0[k]) / max(per[k], 1), 3)
+                                         for k in cpu0}
+                rows.append(row)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    return rows
+
+
+def print_layouts(rows):
+    print("\nEnd-to-end through the ROS graph: skeleton in -> interaction/response and -> "
+          "nao/joint_commands (retarget), by layout")
+    print(f"{'layout':>9} {'in Hz':>6} {'out Hz':>6} {'due':>5} {'lost':>5} {'resp p50':>9} {'p99':>7} "
+          f"{'NAO p50':>8} {'p99':>7}  CPU ms per message (per input frame for ingest/pipeline)")
+    f = lambda v: float("nan") if v is None else v  # noqa: E731
+    for r in rows:
+        cpu = ", ".join(f"{k} {v:.2f}" for k, v in r["cpu_ms_per_msg"].items())
+        print(f"{r['layout']:>9} {r['input_hz']:6.0f} {r['model_hz']:6.0f} {r['due']:5d} "
+              f"{max(r['lost_response'], r['lost_command']):5d} {f(r['p50_response_ms']):9.2f} "
+              f"{f(r['p99_response_ms']):7.2f} {f(r['p50_command_ms']):8.2f} {f(r['p99_command_ms']):7.2f}  {cpu}")
