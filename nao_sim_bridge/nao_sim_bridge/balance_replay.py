@@ -154,7 +154,7 @@ def sweep(bags, margins=(0.0, 0.04, 0.06, 0.07, 0.075), frames=None):
     try:
         for m in margins:
             rs = [replay_trial(b, com_margin=m, sim=sim, frames=frames) for b in bags]
-            rows.append(dict(com_margin_cm=100 * m,
+            rows.append(dict(com_margin_cm=round(100 * m, 2),
                              hand_error_cm=float(np.median([r["hand_error_cm"] for r in rs])),
                              ik_hand_error_cm=float(np.median([r["ik_hand_error_cm"] for r in rs])),
                              min_support_margin_cm=float(min(r["min_support_margin_cm"] for r in rs)),

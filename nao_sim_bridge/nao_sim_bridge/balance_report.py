@@ -113,7 +113,7 @@ def tradeoff_figure(rows, path):
     a2.plot([r["ik_min_support_margin_cm"] for r in rows], [r["ik_hand_error_cm"] for r in rows], "s--",
             label="balance IK")
     for r in rows:
-        a2.annotate(f"{r['com_margin_cm']:.0f} cm" + (f", {r['falls']} falls" if r["falls"] else ""),
+        a2.annotate(f"{r['com_margin_cm']:g} cm" + (f", {r['falls']} falls" if r["falls"] else ""),
                     (r["min_support_margin_cm"], r["hand_error_cm"]), fontsize=8)
     a2.set_xlabel("smallest support margin over the trials [cm]")
     a2.set_ylabel("median hand error [cm]")

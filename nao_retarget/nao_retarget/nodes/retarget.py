@@ -9,7 +9,8 @@ Publishes   ~output_topic   (sensor_msgs/JointState with NAO joint names, defaul
                              publish_markers)
 Parameters  balance (true: the free-standing robot's balance IK, feet planted and the CoM com_margin
             inside the support polygon, nao_retarget.balance; false: the fixed-torso IK),
-            com_margin (m), hand_weight, foot_weight, head_weight, orientation_weight, arm_scale / leg_scale /
+            com_margin (m), hand_weight, foot_weight (with balance: a lifted foot's; planted feet are
+            constraints), head_weight, orientation_weight, arm_scale / leg_scale /
             head_scale (0 = automatic, segment-wise), max_iterations, damping, velocity_scale
             (fraction of NAO's velocity limits), acceleration_time (s from rest to that
             velocity: the acceleration limit; 0 = none), timeout (s without responses before going to
@@ -92,8 +93,11 @@ class RetargetNode(Node):
         com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
                              min_value=0.0, max_value=0.05, read_only=True)
         install_validation(self)
-        self.balance_ik = BalanceIK(com_margin=com_margin, velocity_scale=vscale,
-                                    weights={"hand": w["hand"], "head": w["head"]}) if self.balance else None
+        # Balance IK: planted feet are constraints, so foot_weight is the lifted foot's weight.
+        self.balance_ik = BalanceIK(com_margin=com_margin, velocity_scale=vscale, damping=damping,
+                                    max_iterations=iters,
+                                    weights={"hand": w["hand"], "head": w["head"], "swing_foot": w["foot"],
+                                             "head_orientation": ow}) if self.balance else None
         self._resting = True
         self.support_margins = deque(maxlen=STATS_FRAMES)     # m, per frame (balance IK)
         self.ik = NaoIK(weights={"left_hand": w["hand"], "right_hand": w["hand"], "left_foot": w["foot"],
