@@ -289,3 +289,30 @@ def test_import_cli_bvh_pair_positions_and_angles(tmp_path):
     # the two walk towards each other: the partner's body-frame x points at subject 19
     _, A, B = d.aligned_features(10.0, "positions")
     assert A.shape == B.shape == (26, 54)
+
+
+def test_bag_replay_plays_an_imported_position_bag(ros_context, installed_env, tmp_path):
+    """bag_replay publishes the Skeleton3D streams of an imported bag as recorded."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from conftest import spin_until
+    from interaction_msgs.msg import Skeleton3D
+    from ros_helpers import Proc
+    (t,) = kth.load(shared_path("mocap", "kth_handover", "handover_sample"))
+    write_trial_bag(tmp_path / "kth", t)
+    node = rclpy.create_node("listener", context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    got = []
+    node.create_subscription(Skeleton3D, "/human/skeleton", got.append, 200)
+    replay = Proc("bag_replay", tmp_path / "kth", "--topics", "/human/skeleton", "--rate", "4",
+                  "--wait-for-subscribers", "10", env=installed_env)
+    try:
+        assert spin_until(ex, lambda: len(got) >= t.n_frames, 30.0), (len(got), replay.stop())
+    finally:
+        out = replay.stop()
+        node.destroy_node()
+    assert len(got) == t.n_frames, out
+    assert tuple(got[0].joint_names) == kth.SEGMENTS and got[0].header.frame_id == "world"
+    P = np.array([[(p.x, p.y, p.z) for p in m.positions] for m in got])
+    np.testing.assert_allclose(P, t.partner, atol=1e-12)
