@@ -94,7 +94,7 @@ def replay_trial(bag, com_margin=0.02, rate=10.0, settle=1.0, sim=None, ik=None,
             rf = fixed_ik.solve(targets, q_fixed)
             q_fixed = rf.q
             fixed_hand += [rf.position_residuals[h] for h in ("left_hand", "right_hand")]
-        q_cmd = safety(r.q, 1.0 / rate)
+        q_cmd = safety(r.q, sim.time)      # the safety filter's clock: simulated time here
         sim.set_command(names, q_cmd, duration=1.0 / rate if interpolate else 0.0)
         for i in range(n_sub):
             sim.step(sub_steps)
@@ -138,7 +138,7 @@ def replay_fixed_trial(bag, sim, ik, rate=10.0, settle=1.0):
         targets = mapping.targets(a)
         r = ik.solve(targets, q_ik)
         q_ik = r.q
-        sim.set_command(nm.JOINT_NAMES, safety(r.q, 1.0 / rate), duration=1.0 / rate)
+        sim.set_command(nm.JOINT_NAMES, safety(r.q, sim.time), duration=1.0 / rate)
         for _ in range(10):
             sim.step(period // 10)
             T, Rt = sim.data.xpos[torso], sim.data.xmat[torso].reshape(3, 3)
