@@ -182,7 +182,7 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
     names_b = engine.value_names_b
     offline = np.array([engine.step(names_b, b).mean for b in ref_b])
 
-    up = ",".join(f"{v:.1f}" for v in CAMERA_TO_Z_UP.ravel())   # doubles, not integers
+    up = ",".join(f"{v:g}" for v in CAMERA_TO_Z_UP.ravel())   # integers, as a user types them
     ingest = Proc("skeleton_ingest", "--ros-args", "-p", "input_type:=azure_kinect",
                   "-p", "input_qos:=reliable", "-p", f"model:={model}",
                   "-p", f"up_rotation:=[{up}]", env=installed_env)
@@ -213,7 +213,10 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                                       {7: (cam7[k], keep7[k]), 3: (cam3[k], keep[k])}))
             spin_until(ex, lambda: False, 0.08)   # about the model rate: no queue overflows
         assert spin_until(ex, lambda: len(responses) >= T, 20.0), (T, len(responses), ingest.stop(), inference.stop())
-        spin_until(ex, lambda: False, 0.5)
+        stamps = {(r.header.stamp.sec, r.header.stamp.nanosec) for r in responses}
+        answered = lambda: [c for c in commands  # noqa: E731
+                            if (c.header.stamp.sec, c.header.stamp.nanosec) in stamps]
+        spin_until(ex, lambda: len(answered()) >= T, 20.0)   # IK is slow on a loaded machine
     finally:
         out_ret = retarget.stop()
         out_inf = inference.stop()
@@ -227,8 +230,8 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
     # retarget answered the position responses: NAO raises its right arm with the wave
     # (RShoulderPitch < 0 is up), and every command is finite and inside the joint limits
     from nao_retarget import nao_model as nm
-    moving = [c for c in commands if c.header.stamp.sec > 0 and len(c.position)]
-    assert len(moving) >= T - 2, (len(moving), out_ret)
+    moving = answered()                      # the commands that answer a response (its stamp)
+    assert len(moving) == T, (len(moving), out_ret)
     q = np.array([c.position for c in moving])
     k = list(moving[0].name).index("RShoulderPitch")
     assert np.all(np.isfinite(q)) and q[:, k].min() < nm.REST_POSTURE["RShoulderPitch"] - 0.5
@@ -247,6 +250,12 @@ def test_azure_kinect_model_joints_not_k4abt_is_a_startup_error(installed_env, t
     p.popen.wait(timeout=30)
     out = p.stop()
     assert p.popen.returncode == 1 and "are not k4abt joints" in out and "Traceback" not in out
+    p = Proc("skeleton_ingest", "--ros-args", "-p", "input_type:=skeleton3d",
+             "-p", "up_rotation:=[1,0,0]", env=installed_env)
+    p.popen.wait(timeout=30)
+    out = p.stop()
+    assert p.popen.returncode == 1 and "up_rotation" in out and "9 finite numbers" in out
+    assert "Traceback" not in out
 
 
 def test_offline_converter_from_a_recorded_marker_stream(tmp_path):

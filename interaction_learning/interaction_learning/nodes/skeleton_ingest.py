@@ -116,6 +116,21 @@ class SkeletonIngestNode(Node):
         self.get_logger().info(f"ingesting {self.input_topic} -> {self.output_topic} at {rate:g} Hz "
                                f"({unit}, {qos} QoS)")
 
+    def _numbers(self, name, default, n, description):
+        """A read-only array of ``n`` numbers; integers are accepted too (``[0,0,1,...]`` as a
+        user types it on the command line), so the parameter is dynamically typed."""
+        from rcl_interfaces.msg import ParameterDescriptor
+        self.declare_parameter(name, default, ParameterDescriptor(
+            description=description, read_only=True, dynamic_typing=True))
+        value = self.get_parameter(name).value
+        try:
+            out = [float(v) for v in value]
+        except (TypeError, ValueError):
+            raise ValueError(f"parameter {name}={value!r} must be {n} numbers") from None
+        if len(out) != n or not all(abs(v) < float("inf") for v in out):
+            raise ValueError(f"parameter {name}={value!r} must be {n} finite numbers")
+        return out
+
     def _declare_positions(self, model, rate, max_future):
         """Parameters and the ingestor of the position inputs (azure_kinect, skeleton3d)."""
         import numpy as np
@@ -125,20 +140,17 @@ class SkeletonIngestNode(Node):
                             "partner (kept while tracked)", choices=("nearest", "fixed"))
         body_id = declare(self, "body_id", -1, "the partner's body id for body_selection=fixed",
                           min_value=-1, max_value=2**31)
-        robot = declare(self, "robot_position", [0.0, 0.0, 0.0], "the robot's position in the "
-                        "input frame, m (nearest body; body_x=robot)", read_only=True)
+        robot = self._numbers("robot_position", [0.0, 0.0, 0.0], 3, "the robot's position in "
+                              "the input frame, m (nearest body; body_x=robot)")
         body_x = declare(self, "body_x", "forward", "body frame x axis: the body's forward "
                          "direction, or towards robot_position", choices=("forward", "robot"),
                          read_only=True)
-        up = declare(self, "up_rotation", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-                     "rotation from the input frame to a z-up frame, 9 numbers row-major "
-                     "(identity: the input frame is z up)", read_only=True)
+        up = self._numbers("up_rotation", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], 9,
+                           "rotation from the input frame to a z-up frame, 9 numbers row-major "
+                           "(identity: the input frame is z up)")
         min_conf = declare(self, "min_confidence", 0.5, "joint confidence below which a joint "
                            "is held at its last position (tracking state INFERRED)",
                            min_value=0.0, max_value=1.0, read_only=True)
-        if len(robot) != 3 or len(up) != 9:
-            raise ValueError(f"robot_position needs 3 numbers and up_rotation 9, got "
-                             f"{len(robot)} and {len(up)}")
         joints = None
         if model:
             from ..model_io import read_metadata
