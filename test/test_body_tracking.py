@@ -203,7 +203,8 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                           and node.count_publishers("/interaction/observed") > 0
                           and node.count_subscribers("/interaction/observed") > 0
                           and node.count_publishers("/interaction/response") > 0
-                          and node.count_publishers("/nao/joint_commands") > 0, 30.0)
+                          and node.count_publishers("/nao/joint_commands") > 0
+                          and node.count_subscribers("/interaction/response") >= 2, 30.0)
         spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
         base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
         for k in range(T):
