@@ -105,7 +105,9 @@ def test_evaluate_on_sample_bags(tmp_path, installed_env):
         assert {"rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm"} <= set(s)
         assert np.isfinite(s["rmse_cm"])
     for name in ("ppca_im", "pm_im"):
-        assert m[name]["recognition"] > 0.85 and m[name]["rmse_rad"] < 0.06
+        # Measured with the absolute 1e-2 rad^2 PM-IM floor: pm_im 95.5 %, 0.035 rad; ppca_im
+        # 92 %, 0.047 rad. A drop here is a model regression, not noise.
+        assert m[name]["recognition"] > 0.85 and m[name]["rmse_rad"] < 0.06, (name, m[name])
     assert m["promp"]["recognition"] > 0.8
     assert m["mean"]["rmse_cm"] > max(m["pm_im"]["rmse_cm"], m["promp"]["rmse_cm"])
     assert len(res["folds"]) == 6

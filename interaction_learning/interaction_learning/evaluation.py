@@ -55,7 +55,7 @@ from . import skeleton as sk
 from .contract import MODEL_RATE_HZ
 from .baselines import BASELINES
 
-__all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names",
+__all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names", "method_params",
            "trial_errors", "recognition", "check_trials", "wrist_positions", "split_single_trials"]
 
 @dataclass
@@ -176,6 +176,14 @@ def method_names() -> tuple:
     """Every method name evaluate knows: the registered algorithms, then the baselines."""
     from .models import algorithm_names
     return tuple(algorithm_names()) + tuple(BASELINES)
+
+
+def method_params(name) -> set:
+    """The hyper-parameter names method ``name`` accepts."""
+    if name in BASELINES:
+        return set(inspect.signature(BASELINES[name]).parameters)
+    from .models import get_algorithm
+    return {p.name for p in get_algorithm(name).PARAMS}
 
 
 def _fit_reporting(fit, name, report):

@@ -56,7 +56,7 @@ def build_parser():
     ap.add_argument("--tau", type=number(int, 0, 10000, what="--tau"), default=None,
                     help="temporal embedding in frames for ppca_im, nn, ridge, gmr (default 20)")
     ap.add_argument("--latent-dims", type=number(int, 1, 10000, what="--latent-dims"), default=None, help="PPCA-IM latent dims (paper: 7)")
-    ap.add_argument("--states", type=number(int, 1, 10000, what="--states"), default=None, help="PM-IM states per behaviour")
+    ap.add_argument("--states", type=number(int, 1, 10000, what="--states"), default=None, help="states per behaviour for every method with n_states (pm_im, hmm_ppca_im)")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. promp.n_basis=15")
     ap.add_argument("--window", type=number(int, 1, 100000, what="--window"), default=10, help="behaviour evidence window, frames")
@@ -160,7 +160,7 @@ def print_table(res, features):
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    from ..evaluation import evaluate, method_names, split_single_trials
+    from ..evaluation import evaluate, method_names, method_params, split_single_trials
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     known = method_names()
     if args.methods is None:
@@ -177,14 +177,15 @@ def main(argv=None):
     except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
+    shortcuts = {"tau": args.tau, "n_components": args.latent_dims, "n_states": args.states}
     for m in methods:
         p = params.setdefault(m, {})
-        if args.tau is not None and m in ("ppca_im", "nn", "ridge", "gmr", "hmm_ppca_im"):
-            p.setdefault("tau", args.tau)
-        if args.latent_dims is not None and m == "ppca_im":
-            p.setdefault("n_components", args.latent_dims)
-        if args.states is not None and m in ("pm_im", "hmm_ppca_im"):
-            p.setdefault("n_states", args.states)
+        accepted = method_params(m)
+        for key, value in shortcuts.items():
+            # A shortcut flag goes to every method that has that hyper-parameter (--latent-dims
+            # only to PPCA-IM: n_components means mixture components to gmr).
+            if value is not None and key in accepted and (key != "n_components" or m == "ppca_im"):
+                p.setdefault(key, value)
     t0 = time.perf_counter()
     try:
         trials = load_trials(args.bags, args.features, args.rate, args.include_held_out,
