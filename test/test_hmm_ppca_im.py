@@ -47,7 +47,7 @@ def test_converged_only_on_small_nonnegative_gain():
         assert 0.0 <= (hist[-1] - hist[-2]) / 240 < 1e-3
 
 
-@pytest.mark.parametrize("response_model", ["ppca", "linear"])
+@pytest.mark.parametrize("response_model", ["ppca", "state_mean", "linear"])
 def test_online_equals_offline(response_model):
     demos = synthetic_demos(n_behaviors=3, n_trials=4, seed=0)
     m = HMMPPCAIM(n_states=5, velocity_lag=2, n_lags=3, response_model=response_model).fit(demos)
@@ -98,7 +98,7 @@ def test_recovers_known_phases_and_couplings():
 
 def test_round_trip_and_validation():
     demos = synthetic_demos(n_behaviors=2, n_trials=3, seed=2)
-    for response_model in ("ppca", "linear"):
+    for response_model in ("ppca", "state_mean", "linear"):
         m = HMMPPCAIM(n_states=4, response_model=response_model).fit(demos)
         arrays, info = m.to_arrays()
         assert all(isinstance(a, np.ndarray) and a.dtype != object for a in arrays.values())

@@ -48,7 +48,8 @@ movements of the interaction partners in a particular temporal context." This mo
   per-dimension variance by the law of total variance over states.
 * ``response_model="linear"``: instead of the PPCA coupling, a responsibility-weighted ridge
   regression ``a = K_s b* + c_s`` per state fitted after EM (the HMM and its likelihoods are the
-  same); kept to compare the two couplings.
+  same); kept to compare the two couplings. ``response_model="state_mean"``: no coupling, the
+  posterior-weighted state means of a (the phase alone; same HMM and likelihoods).
 
 Data: ``fit({behaviour: [(A, B), ...]})`` with A (T, Da) the controlled agent and B (T, Db) the
 partner, float64, at the model rate.
@@ -67,7 +68,7 @@ __all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
 _TOPOLOGIES = ("left_right", "ergodic")
-_RESPONSES = ("ppca", "linear")
+_RESPONSES = ("ppca", "state_mean", "linear")
 
 
 def _check_trial(A, B, where):
@@ -309,7 +310,8 @@ class HMMPPCAIM(InteractionModel):
         Param("topology", "left_right", "str",
               "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
         Param("response_model", "ppca", "str",
-              "coupling a | b* per state: the PPCA conditional or a weighted ridge regression",
+              "response per state: the PPCA conditional E[a | b*, s], the state's mean of a "
+              "(no coupling), or a weighted ridge regression b* -> a",
               choices=_RESPONSES),
         Param("standardize", "dimension", "str",
               "column scaling before the PPCAs: one scale per block (the agent, the partner, "
@@ -490,6 +492,10 @@ class HMMPPCAIM(InteractionModel):
         self._resp_mu = self.means_[:, :da] * sa + self.offset_[:da]
         self._resp_var = (s2[:, None] + s2[:, None] * np.einsum("saq,sqr,sar->sa", Wa, Minv, Wa)) \
             * sa ** 2
+        if self.response_model == "state_mean":
+            # no coupling: each state's mean of a, with its marginal variance
+            self._resp_Wa = np.zeros_like(self._resp_Wa)
+            self._resp_var = (s2[:, None] + np.einsum("saq,saq->sa", Wa, Wa)) * sa ** 2
         if self.response_model == "linear":
             K = self.linear_coef_                              # (S, da, Db*+1) std units
             # a_raw = sa * (K_b (b* inv - shift) + c) + off_a
