@@ -13,11 +13,11 @@ movements of the interaction partners in a particular temporal context." This mo
   correlation between the two people in that phase (paper eq. 2 with the state as the temporal
   context).
 * Partner features ``b*_t = [b_t, b_t - b_{t-d}, ..., b_t - b_{t-nd}]`` (``velocity_lag`` d,
-  ``n_lags`` n; default n = 1, a velocity; d = 0 the frame alone). This
-  departs from the paper's 20-frame temporal embedding (eq. 1): the HMM state already carries the
-  temporal context, so a short embedding (position and velocity) is enough to say where in the
-  phase and in which direction the partner moves; a 20-frame window would need ~20x the data per
-  state. History is primed: before d frames exist the first frame is repeated (velocity 0).
+  ``n_lags`` n; default d = 2, n = 3: 0.6 s of history at 10 Hz; n = 1 is a velocity, d = 0 the
+  frame alone). This departs from the paper's 20-frame temporal embedding (eq. 1): the HMM
+  state already carries the temporal context, so a short, subsampled embedding is enough to say
+  where in the phase the partner is and where it is going; a 20-frame window would need far more
+  data per state. History is primed: before n d frames exist the first frame is repeated.
 * Every column is standardised by its training mean and standard deviation (floored at
   ``1e-6`` of the mean variance), so the isotropic noise ``sigma_s^2`` and ``reg_covar`` are
   relative to each dimension's spread: the model is the same in radians, metres or millimetres.
@@ -38,7 +38,8 @@ movements of the interaction partners in a particular temporal context." This mo
     cutting every trial into n equal-time segments. ``"ergodic"``: all transitions, K-means
     initialisation (k-means++ seeded by ``random_state``).
   - ``n_states=None`` adapts to the data: about one state per ``frames_per_state`` frames of
-    the median trial, in [2, 12]; ``n_components=None`` uses q = min(4, D - 1, frames/state...).
+    the median trial, in [2, 12] (capped, with a warning, by the shortest trial for left-to-right
+    models); ``n_components=None`` uses q = min(3, D - 1).
 * Online (``stepper``): the forward filter of every behaviour with the partner's marginal
   ``b* | s ~ N(mu_b, W_b W_b^T + sigma^2 I)`` evaluated by Woodbury/low rank (O(q D_b) per
   state: one stacked GEMV for all states of all behaviours, float64). Per frame it returns
@@ -302,11 +303,11 @@ class HMMPPCAIM(InteractionModel):
               "frames of the median trial per state when n_states is None", low=0.5),
         Param("n_components", None, "int_or_none",
               "latent dimensions q of each state's PPCA (None: min(3, D - 1))", low=1),
-        Param("velocity_lag", 1, "int",
+        Param("velocity_lag", 2, "int",
               "frames between the partner's history samples (0: the frame alone)", low=0, high=100),
-        Param("n_lags", 1, "int",
-              "partner features [b_t, b_t - b_{t-k lag}, k = 1..n_lags] (1: a velocity)",
-              low=0, high=50),
+        Param("n_lags", 3, "int",
+              "partner features [b_t, b_t - b_{t-k lag}, k = 1..n_lags] (1: a velocity); the "
+              "default spans 0.6 s at 10 Hz", low=0, high=50),
         Param("topology", "left_right", "str",
               "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
         Param("response_model", "ppca", "str",
