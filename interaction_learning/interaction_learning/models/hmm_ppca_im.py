@@ -13,11 +13,11 @@ movements of the interaction partners in a particular temporal context." This mo
   correlation between the two people in that phase (paper eq. 2 with the state as the temporal
   context).
 * Partner features ``b*_t = [b_t, b_t - b_{t-d}, ..., b_t - b_{t-nd}]`` (``velocity_lag`` d,
-  ``n_lags`` n; default n = 1, a velocity; d = 0 the frame alone). This
-  departs from the paper's 20-frame temporal embedding (eq. 1): the HMM state already carries the
-  temporal context, so a short embedding (position and velocity) is enough to say where in the
-  phase and in which direction the partner moves; a 20-frame window would need ~20x the data per
-  state. History is primed: before d frames exist the first frame is repeated (velocity 0).
+  ``n_lags`` n; default d = 2, n = 3: 0.6 s of history at 10 Hz; n = 1 is a velocity, d = 0 the
+  frame alone). This departs from the paper's 20-frame temporal embedding (eq. 1): the HMM
+  state already carries the temporal context, so a short, subsampled embedding is enough to say
+  where in the phase the partner is and where it is going; a 20-frame window would need far more
+  data per state. History is primed: before n d frames exist the first frame is repeated.
 * Every column is standardised by its training mean and standard deviation (floored at
   ``1e-6`` of the mean variance), so the isotropic noise ``sigma_s^2`` and ``reg_covar`` are
   relative to each dimension's spread: the model is the same in radians, metres or millimetres.
@@ -38,7 +38,8 @@ movements of the interaction partners in a particular temporal context." This mo
     cutting every trial into n equal-time segments. ``"ergodic"``: all transitions, K-means
     initialisation (k-means++ seeded by ``random_state``).
   - ``n_states=None`` adapts to the data: about one state per ``frames_per_state`` frames of
-    the median trial, in [2, 12]; ``n_components=None`` uses q = min(4, D - 1, frames/state...).
+    the median trial, in [2, 12] (capped, with a warning, by the shortest trial for left-to-right
+    models); ``n_components=None`` uses q = min(3, D - 1).
 * Online (``stepper``): the forward filter of every behaviour with the partner's marginal
   ``b* | s ~ N(mu_b, W_b W_b^T + sigma^2 I)`` evaluated by Woodbury/low rank (O(q D_b) per
   state: one stacked GEMV for all states of all behaviours, float64). Per frame it returns
@@ -48,7 +49,8 @@ movements of the interaction partners in a particular temporal context." This mo
   per-dimension variance by the law of total variance over states.
 * ``response_model="linear"``: instead of the PPCA coupling, a responsibility-weighted ridge
   regression ``a = K_s b* + c_s`` per state fitted after EM (the HMM and its likelihoods are the
-  same); kept to compare the two couplings.
+  same); kept to compare the two couplings. ``response_model="state_mean"``: no coupling, the
+  posterior-weighted state means of a (the phase alone; same HMM and likelihoods).
 
 Data: ``fit({behaviour: [(A, B), ...]})`` with A (T, Da) the controlled agent and B (T, Db) the
 partner, float64, at the model rate.
@@ -67,7 +69,7 @@ __all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
 _TOPOLOGIES = ("left_right", "ergodic")
-_RESPONSES = ("ppca", "linear")
+_RESPONSES = ("ppca", "state_mean", "linear")
 
 
 def _check_trial(A, B, where):
@@ -301,15 +303,16 @@ class HMMPPCAIM(InteractionModel):
               "frames of the median trial per state when n_states is None", low=0.5),
         Param("n_components", None, "int_or_none",
               "latent dimensions q of each state's PPCA (None: min(3, D - 1))", low=1),
-        Param("velocity_lag", 1, "int",
+        Param("velocity_lag", 2, "int",
               "frames between the partner's history samples (0: the frame alone)", low=0, high=100),
-        Param("n_lags", 1, "int",
-              "partner features [b_t, b_t - b_{t-k lag}, k = 1..n_lags] (1: a velocity)",
-              low=0, high=50),
+        Param("n_lags", 3, "int",
+              "partner features [b_t, b_t - b_{t-k lag}, k = 1..n_lags] (1: a velocity); the "
+              "default spans 0.6 s at 10 Hz", low=0, high=50),
         Param("topology", "left_right", "str",
               "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
         Param("response_model", "ppca", "str",
-              "coupling a | b* per state: the PPCA conditional or a weighted ridge regression",
+              "response per state: the PPCA conditional E[a | b*, s], the state's mean of a "
+              "(no coupling), or a weighted ridge regression b* -> a",
               choices=_RESPONSES),
         Param("standardize", "dimension", "str",
               "column scaling before the PPCAs: one scale per block (the agent, the partner, "
@@ -490,6 +493,10 @@ class HMMPPCAIM(InteractionModel):
         self._resp_mu = self.means_[:, :da] * sa + self.offset_[:da]
         self._resp_var = (s2[:, None] + s2[:, None] * np.einsum("saq,sqr,sar->sa", Wa, Minv, Wa)) \
             * sa ** 2
+        if self.response_model == "state_mean":
+            # no coupling: each state's mean of a, with its marginal variance
+            self._resp_Wa = np.zeros_like(self._resp_Wa)
+            self._resp_var = (s2[:, None] + np.einsum("saq,saq->sa", Wa, Wa)) * sa ** 2
         if self.response_model == "linear":
             K = self.linear_coef_                              # (S, da, Db*+1) std units
             # a_raw = sa * (K_b (b* inv - shift) + c) + off_a
