@@ -258,8 +258,8 @@ def _check_meta(path, meta):
     rate = meta["sample_rate"]
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (
             0 < rate <= MAX_RATE_HZ):          # (NaN fails too; no float() of a huge int)
-        raise ModelFileError(f"{path}: metadata 'sample_rate' must be a number of Hz in "
-                             f"(0, {MAX_RATE_HZ:g}], got {rate!r:.80}")
+        raise ModelFileError(f"{path}: metadata 'sample_rate' must be a positive number of Hz, "
+                             f"at most {MAX_RATE_HZ:g}, got {rate!r:.80}")
     for key in ("params", "selection"):
         if not isinstance(meta[key], dict):
             raise ModelFileError(f"{path}: metadata '{key}' must be an object")
