@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "interaction_learning"
@@ -9,6 +11,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -32,6 +36,7 @@ setup(
             "bag_replay = interaction_learning.nodes.bag_replay:main",
             "bag_record = interaction_learning.nodes.bag_record:main",
             "bag_reindex = interaction_learning.cli.bag_reindex:main",
+            "interaction_markers = interaction_learning.nodes.interaction_markers:main",
         ],
     },
 )

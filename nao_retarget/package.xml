@@ -14,7 +14,11 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <!-- Python libraries (pip names in requirements.in: pin) -->
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

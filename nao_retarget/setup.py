@@ -1,6 +1,21 @@
+import os
+import sys
+
 from setuptools import find_packages, setup
 
 package_name = "nao_retarget"
+here = os.path.dirname(os.path.abspath(__file__))
+
+# The robot description files are generated at build time from nao_model, their single source
+# (never committed), and installed under share/nao_retarget/{urdf,mjcf}/ for RViz, Foxglove and
+# MuJoCo users.
+sys.path.insert(0, here)
+from nao_retarget.export_models import write_all  # noqa: E402
+
+generated = os.path.join("generated")
+files = write_all(os.path.join(here, generated))
+urdf_files = [os.path.join(generated, os.path.basename(f)) for f in files if f.endswith(".urdf")]
+mjcf_files = [os.path.join(generated, os.path.basename(f)) for f in files if f.endswith(".xml")]
 
 setup(
     name=package_name,
@@ -9,6 +24,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/urdf", urdf_files),
+        ("share/" + package_name + "/mjcf", mjcf_files),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -13,9 +13,15 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <!-- /tf and /tf_static (optional at run time: without it nao_sim says so once and goes on) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>nao_retarget</exec_depend>
   <exec_depend>interaction_learning</exec_depend>
+  <!-- Python libraries (pip names in requirements.in: mujoco, pillow comes with matplotlib) -->
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

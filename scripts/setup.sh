@@ -56,7 +56,7 @@ fi
 # Build only when a package source changed since the last successful build.
 PACKAGES=(interaction_msgs interaction_learning nao_retarget nao_sim_bridge)
 src_hash="$( { echo "$want"; cat colcon.meta; find "${PACKAGES[@]}" -type f -not -name '*.pyc' \
-  -not -path '*/__pycache__/*' -print0 | sort -z | xargs -0 sha256sum; } | sha256sum | cut -d' ' -f1)"
+  -not -path '*/__pycache__/*' -not -path 'nao_retarget/generated/*' -print0 | sort -z | xargs -0 sha256sum; } | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$ROOT/install/.source.sha256" 2>/dev/null)" != "$src_hash" ]; then
   say "colcon build (${PACKAGES[*]})"
   (

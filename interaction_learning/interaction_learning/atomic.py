@@ -65,6 +65,10 @@ def atomic_write(path, write, suffix: str = "") -> None:
     remove_stale_temporaries(folder, suffix)
     fd, tmp = tempfile.mkstemp(prefix=f".tmp-{os.getpid()}-", suffix=suffix, dir=folder)
     try:
+        # mkstemp creates 0600; the file is an ordinary one: 0666 less the umask (0644 usually).
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()

@@ -268,9 +268,14 @@ def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.nd
         latched = _latched_qos()
         c_info = writer.add_connection(INFO_TOPIC, STRING, typestore=ts, offered_qos_profiles=latched)
         events = []   # (time s, connection, serialised message thunk)
+        # Skeleton streams are offered with sensor-data QoS, as a tracker's driver offers them
+        # (recorded in metadata.yaml, so `ros2 bag play` and bag_replay offer it again).
+        sensor = _sensor_data_qos()
         if has_angles:
-            c_opp = writer.add_connection(OPPONENT_TOPIC, JOINT_STATE, typestore=ts)
-            c_dem = writer.add_connection(DEMONSTRATOR_TOPIC, JOINT_STATE, typestore=ts)
+            c_opp = writer.add_connection(OPPONENT_TOPIC, JOINT_STATE, typestore=ts,
+                                          offered_qos_profiles=sensor)
+            c_dem = writer.add_connection(DEMONSTRATOR_TOPIC, JOINT_STATE, typestore=ts,
+                                          offered_qos_profiles=sensor)
             t_opp = start_time + (np.arange(len(opponent)) / rate if opponent_times is None
                                   else np.asarray(opponent_times) - opponent_times[0])
             t_dem = start_time + (np.arange(len(demonstrator)) / rate if demonstrator_times is None
@@ -287,7 +292,7 @@ def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.nd
         if skeletons:
             for k, (role, topic) in enumerate((("opponent", OPPONENT_SKELETON_TOPIC),
                                                ("demonstrator", DEMONSTRATOR_SKELETON_TOPIC))):
-                c = writer.add_connection(topic, SKELETON3D, typestore=ts)
+                c = writer.add_connection(topic, SKELETON3D, typestore=ts, offered_qos_profiles=sensor)
                 stream = skeletons[role]
                 events += [(t, 2 + k, i, c, stream, _skeleton_serializer(ts, Header))
                            for i, t in enumerate(sk_times[role])]
@@ -331,6 +336,17 @@ def _latched_qos():
     inf = QosTime(sec=9223372036, nsec=854775807)
     return [Qos(history=QosHistory.KEEP_LAST, depth=1, reliability=QosReliability.RELIABLE,
                 durability=QosDurability.TRANSIENT_LOCAL, deadline=inf, lifespan=inf,
+                liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=inf,
+                avoid_ros_namespace_conventions=False)]
+
+
+def _sensor_data_qos():
+    """rclpy's qos_profile_sensor_data as a rosbag2 offered-QoS record."""
+    from rosbags.rosbag2.metadata import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                          QosReliability, QosTime)
+    inf = QosTime(sec=9223372036, nsec=854775807)
+    return [Qos(history=QosHistory.KEEP_LAST, depth=5, reliability=QosReliability.BEST_EFFORT,
+                durability=QosDurability.VOLATILE, deadline=inf, lifespan=inf,
                 liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=inf,
                 avoid_ros_namespace_conventions=False)]
 

@@ -85,6 +85,12 @@ class NaoSim:
         self._kp = self.model.actuator_gainprm[:, 0].copy()
         self._kv = -self.model.actuator_biasprm[:, 2].copy()
         self._renderer = None
+        self._torso_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
+        self._joint_parents = [j.parent for j in nm.JOINTS]
+        self._joint_children = [j.child for j in nm.JOINTS]
+        self._joint_origins = np.array([j.origin for j in nm.JOINTS], dtype=np.float64)
+        axes = np.array([j.axis for j in nm.JOINTS], dtype=np.float64)
+        self._joint_axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
         self.reset()
 
     def reset(self) -> None:
@@ -169,6 +175,22 @@ class NaoSim:
         actuator force on the joint (N m)."""
         return (self.data.qpos[self.qpos_adr].copy(), self.data.qvel[self.qvel_adr].copy(),
                 self.data.qfrc_actuator[self.qvel_adr].copy())
+
+    def link_transforms(self):
+        """The robot's kinematic tree now, as robot_state_publisher would give it from the URDF:
+        (parents, children, translations (J, 3), quaternions (J, 4) xyzw) of every joint's child
+        link in its parent link, in JOINT_NAMES order (the URDF origins carry no rotation)."""
+        q = self.data.qpos[self.qpos_adr]
+        half = 0.5 * q
+        quat = np.empty((len(q), 4))
+        quat[:, :3] = self._joint_axes * np.sin(half)[:, None]
+        quat[:, 3] = np.cos(half)
+        return self._joint_parents, self._joint_children, self._joint_origins, quat
+
+    def base_pose(self):
+        """(position (3,), quaternion xyzw (4,)) of the torso in the world frame."""
+        w, x, y, z = self.data.xquat[self._torso_id]
+        return self.data.xpos[self._torso_id].copy(), np.array([x, y, z, w])
 
     def stable(self) -> bool:
         return bool(np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))

@@ -9,7 +9,10 @@ and every --flush-period seconds (1) the data so far goes to disk as a readable 
 SIGKILL or power-less stop loses at most that last period; a clean stop (end of --duration,
 SIGINT or SIGTERM) writes the full MCAP index. The bag is readable by `ros2 bag info/play`,
 train and bag_replay. A recording killed in the middle of a write is repaired with
-`ros2 run interaction_learning bag_reindex BAG_DIR`.
+`ros2 run interaction_learning bag_reindex BAG_DIR`. metadata.yaml records each topic's offered
+QoS (the publishers'), so a replay offers it again (sensor-data JointState streams stay best
+effort, latched topics such as robot_description and tf_static stay transient local); --qos auto
+(default) subscribes compatibly with the publishers.
 """
 from __future__ import annotations
 
@@ -32,26 +35,59 @@ def build_parser():
                     help="wait up to S seconds for each topic's type to appear (default 10)")
     ap.add_argument("--flush-period", type=number(float, 0.01, 60, what="--flush-period"), default=1.0, metavar="S",
                     help="put the data on disk every S seconds (default 1): a crash loses at most S")
-    ap.add_argument("--qos", choices=["reliable", "sensor_data"], default="reliable",
-                    help="subscription QoS (default reliable; sensor_data for best-effort publishers)")
+    ap.add_argument("--qos", choices=["auto", "reliable", "sensor_data"], default="auto",
+                    help="subscription QoS (default auto: matches the publishers' offered QoS)")
     return ap
+
+
+def _offered(node, topic):
+    """The publishers' offered QoS of ``topic`` as rosbags Qos records (for metadata.yaml) and
+    a subscription QoS that matches all of them (best effort if one is, transient local only if
+    all are)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.rosbag2.metadata import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                          QosReliability, QosTime)
+    infos = node.get_publishers_info_by_topic(topic)
+    records = []
+    for i in infos:
+        q = i.qos_profile
+
+        def t(d):
+            ns = d.nanoseconds
+            return QosTime(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+        records.append(Qos(
+            history=QosHistory(int(q.history)), depth=int(q.depth),
+            reliability=QosReliability(int(q.reliability)), durability=QosDurability(int(q.durability)),
+            deadline=t(q.deadline), lifespan=t(q.lifespan), liveliness=QosLiveliness(int(q.liveliness)),
+            liveliness_lease_duration=t(q.liveliness_lease_duration),
+            avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions)))
+    best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
+    latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                  for i in infos)
+    sub = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return records, sub
 
 
 def main(argv=None):
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
     from ..bagio import typestore
     from ..recording import CrashSafeWriter
     from .bag_replay import _msg_class
     from ..contract import qos
+    from .common import exit_now
 
     import os
     if os.path.exists(args.out):
         print(f"bag_record: error: {args.out} exists", file=sys.stderr)
         return 2
     ts = typestore()
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("bag_record")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -62,6 +98,7 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     writer = None
+    code = 0
     try:
         types = {}
         deadline = time.monotonic() + args.discovery_timeout
@@ -79,10 +116,13 @@ def main(argv=None):
             node.get_logger().error(f"cannot record {t}: type {types[t]} has no definition here")
             types.pop(t)
         if not types:
-            return 1
+            code = 1
+            return code
         writer = CrashSafeWriter(args.out)
         writer.open()
-        conns = {t: writer.add_connection(t, ty, typestore=ts) for t, ty in types.items()}
+        offered = {t: _offered(node, t) for t in types}
+        conns = {t: writer.add_connection(t, ty, typestore=ts, offered_qos_profiles=offered[t][0])
+                 for t, ty in types.items()}
         writer.flush()                # metadata.yaml with the topics from the start
         counts = {t: 0 for t in types}
 
@@ -94,7 +134,8 @@ def main(argv=None):
                 counts[topic] += 1
             return cb
         for t, ty in types.items():
-            node.create_subscription(_msg_class(ty), t, make_cb(t), qos(args.qos), raw=True)
+            sub_qos = offered[t][1] if args.qos == "auto" else qos(args.qos)
+            node.create_subscription(_msg_class(ty), t, make_cb(t), sub_qos, raw=True)
         node.get_logger().info(f"recording {sorted(types)} to {args.out}")
         t_end = time.monotonic() + args.duration if args.duration > 0 else None
         next_flush = time.monotonic() + args.flush_period
@@ -111,7 +152,9 @@ def main(argv=None):
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+        if argv is None:
+            exit_now(code)
+    return code
 
 
 if __name__ == "__main__":

@@ -2,11 +2,22 @@
 
 usage: ros2 run interaction_learning bag_replay BAG_DIR [--rate R] [--loop] [--start-offset S]
        [--topics T ...] [--remap FROM:=TO ...] [--clock [HZ]] [--delay S] [--quiet]
+       [--ros-args -r __ns:=/robot1]
 
 Publishes every selected topic with its recorded type and offered QoS (transient-local topics
 stay latched), paced by the bag's receive timestamps scaled by --rate; exits at the end unless
---loop. --clock publishes /clock (rosgraph_msgs/Clock) with the bag time. Messages are passed
-through as recorded (serialized CDR), never re-encoded.
+--loop. Messages are passed through as recorded (serialized CDR), never re-encoded.
+
+Names: a bag's topics (/human/joint_states) are published relative to the node's namespace:
+without one they keep their names, with `--ros-args -r __ns:=/robot1` they become
+/robot1/human/joint_states. --remap renames first (FROM is the bag's name).
+
+Time: the messages keep their recorded header stamps (the capture time). --clock publishes
+/clock with the bag time; run the nodes with `-p use_sim_time:=true` so that their clocks (and
+the latencies a subscriber computes from the stamps) follow the bag. --loop shifts the header
+stamps, the receive times and /clock by the bag's length (plus one message period) on every
+loop, so time never runs backwards and the pipeline sees one continuous stream, no restart.
+SIGINT / SIGTERM stop it at once (exit code 0).
 """
 from __future__ import annotations
 
@@ -63,8 +74,29 @@ def build_parser():
     return ap
 
 
+def _header_offset(cls):
+    """True when the message's first field is a std_msgs/Header: its stamp is then the first
+    8 bytes after the 4-byte CDR encapsulation, so a loop can shift it without re-encoding."""
+    fields = list(cls.get_fields_and_field_types().items())
+    return bool(fields) and fields[0][1] == "std_msgs/Header"
+
+
+def _shift_stamp(raw: bytes, shift_ns: int) -> bytes:
+    """The serialized message with its header stamp moved by ``shift_ns`` (CDR: int32 sec,
+    uint32 nanosec, byte order from the encapsulation header)."""
+    import struct
+    fmt = "<iI" if raw[1] & 1 else ">iI"
+    sec, nsec = struct.unpack_from(fmt, raw, 4)
+    t = sec * 1_000_000_000 + nsec + shift_ns
+    out = bytearray(raw)
+    struct.pack_into(fmt, out, 4, t // 1_000_000_000, t % 1_000_000_000)
+    return bytes(out)
+
+
 def main(argv=None):
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    from rclpy.utilities import remove_ros_args
+    full = sys.argv if argv is None else ["bag_replay", *argv]
+    args = build_parser().parse_args(remove_ros_args(full)[1:])
     if not args.rate > 0:
         print("bag_replay: error: --rate must be positive", file=sys.stderr)
         return 2
@@ -76,8 +108,11 @@ def main(argv=None):
         a, b = item.split(":=", 1)
         remap[a] = b
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from rosbags.rosbag2 import Reader
     from rosgraph_msgs.msg import Clock
+
+    from .common import exit_now, request_stop_on_signals
 
     try:
         reader = Reader(args.bag)
@@ -93,41 +128,62 @@ def main(argv=None):
         if missing:
             print(f"bag_replay: error: {args.bag}: no topics {sorted(missing)} in the bag", file=sys.stderr)
             return 2
-    rclpy.init()
+    rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+    stop = request_stop_on_signals()
     node = rclpy.create_node("bag_replay")
+    code = 0
     try:
-        pubs = {}
+        pubs, stamped = {}, set()
         for c in conns:
             try:
                 cls = _msg_class(c.msgtype)
             except (ImportError, AttributeError, ValueError):
                 node.get_logger().warning(f"skipping {c.topic}: message type {c.msgtype} is not installed")
                 continue
-            pubs[c.id] = node.create_publisher(cls, remap.get(c.topic, c.topic), _qos_from_offered(c))
+            # Relative: the node's namespace applies (none: the bag's own absolute names).
+            name = remap.get(c.topic, c.topic).lstrip("/")
+            pubs[c.id] = node.create_publisher(cls, name, _qos_from_offered(c))
+            if _header_offset(cls):
+                stamped.add(c.id)
         if not pubs:
             print(f"bag_replay: error: {args.bag}: no playable topic", file=sys.stderr)
-            return 2
+            code = 2
+            return code
+        if not args.quiet:
+            print("bag_replay: publishing " + ", ".join(p.topic_name for p in pubs.values()), flush=True)
         clock_pub = node.create_publisher(Clock, "/clock", 10) if args.clock else None
+
+        def pause(seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not stop.is_set():
+                rclpy.spin_once(node, timeout_sec=0.02)
+
         if args.wait_for_subscribers > 0:
             end = time.monotonic() + args.wait_for_subscribers
-            while time.monotonic() < end and any(p.get_subscription_count() == 0 for p in pubs.values()):
+            while time.monotonic() < end and not stop.is_set() and \
+                    any(p.get_subscription_count() == 0 for p in pubs.values()):
                 rclpy.spin_once(node, timeout_sec=0.02)
             lonely = [c.topic for c in conns if c.id in pubs and pubs[c.id].get_subscription_count() == 0]
             if lonely and not args.quiet:
                 print(f"bag_replay: no subscriber yet on {lonely}; playing anyway", flush=True)
         if args.delay > 0:
-            end = time.monotonic() + args.delay
-            while time.monotonic() < end:
-                rclpy.spin_once(node, timeout_sec=0.02)
+            pause(args.delay)
+        played = [c for c in conns if c.id in pubs]
         t_start_bag = reader.start_time + rt.seconds_to_ns(args.start_offset)
+        span = max(reader.end_time - t_start_bag, 0)
+        # One loop lasts the span plus one period of the densest topic: the next loop's first
+        # message then follows the last one as the bag's own messages follow each other.
+        densest = max((c.msgcount for c in played), default=1)
+        loop_ns = span + (span // (densest - 1) if densest > 1 else 1_000_000)
         count = 0
-        while True:
-            wall0 = time.monotonic()
-            last_clock = 0.0
-            for conn, t_ns, raw in reader.messages(connections=[c for c in conns if c.id in pubs],
-                                                   start=t_start_bag):
-                due = wall0 + (t_ns - t_start_bag) * 1e-9 / args.rate
-                while True:
+        loop = 0
+        wall0 = time.monotonic()
+        last_clock = 0.0
+        while not stop.is_set():
+            shift = loop * loop_ns
+            for conn, t_ns, raw in reader.messages(connections=played, start=t_start_bag):
+                due = wall0 + (t_ns + shift - t_start_bag) * 1e-9 / args.rate
+                while not stop.is_set():
                     now = time.monotonic()
                     if clock_pub is not None and now - last_clock >= 1.0 / args.clock:
                         bag_now = t_start_bag + rt.seconds_to_ns((now - wall0) * args.rate)
@@ -136,16 +192,22 @@ def main(argv=None):
                     if now >= due:
                         break
                     time.sleep(min(due - now, 0.002 if clock_pub is None else 1.0 / args.clock))
-                pubs[conn.id].publish(bytes(raw))
+                if stop.is_set():
+                    break
+                data = bytes(raw)
+                if shift and conn.id in stamped:
+                    data = _shift_stamp(data, shift)
+                pubs[conn.id].publish(data)
                 count += 1
-            if not args.quiet:
-                print(f"bag_replay: played {count} messages from {args.bag}", flush=True)
+            if not args.quiet and not stop.is_set():
+                print(f"bag_replay: played {count} messages from {args.bag}"
+                      + (f" (loop {loop + 1})" if args.loop else ""), flush=True)
             if not args.loop:
                 break
+            loop += 1
         # Give reliable subscribers a moment to take the last messages before we go.
-        end = time.monotonic() + 0.2
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.02)
+        if not stop.is_set():
+            pause(0.2)
     except KeyboardInterrupt:
         pass
     finally:
@@ -153,7 +215,9 @@ def main(argv=None):
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+        if argv is None:
+            exit_now(code)
+    return code
 
 
 def _time(ns):

@@ -3,18 +3,28 @@ a node the way `ros2 run` does. Topic names, QoS and stamps are the run-time con
 (``interaction_learning.contract``)."""
 from __future__ import annotations
 
+import math
+import os
 import sys
+import time
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
 
 def declare(node, name, default, description, *, choices=None, min_value=None, max_value=None,
-            read_only=False):
+            read_only=False, on_set=None):
     """Declare a parameter with a descriptor (shown by `ros2 param describe`) and remember its
-    constraints so :func:`install_validation` can reject bad values at start-up and at run time."""
-    desc = ParameterDescriptor(description=description, read_only=read_only)
+    constraints so :func:`install_validation` can reject bad values at start-up and at run time.
+
+    Every parameter either takes effect when set at run time or is read-only, never accepted and
+    ignored: give ``on_set(value)`` (applies the new value; raises ValueError with the reason to
+    reject it, before changing anything) or ``read_only=True`` (`ros2 param set` is refused).
+    :func:`install_validation` refuses a node that declares a parameter with neither."""
+    desc = ParameterDescriptor(description=description + (" (read-only: set it at start-up)"
+                                                          if read_only else ""),
+                               read_only=read_only)
     if choices:
-        desc.additional_constraints = "one of: " + ", ".join(choices)
+        desc.additional_constraints = "one of: " + ", ".join(repr(c) for c in choices)
     if isinstance(default, float) and (min_value is not None or max_value is not None):
         desc.floating_point_range = [FloatingPointRange(
             from_value=float(min_value if min_value is not None else -1e308),
@@ -27,6 +37,8 @@ def declare(node, name, default, description, *, choices=None, min_value=None, m
     node.declare_parameter(name, default, desc)
     rules = node.__dict__.setdefault("_param_rules", {})
     rules[name] = (choices, min_value, max_value)
+    if not read_only:
+        node.__dict__.setdefault("_param_appliers", {})[name] = on_set
     value = node.get_parameter(name).value
     problem = _check(name, value, rules[name])
     if problem:
@@ -46,7 +58,19 @@ def _check(name, value, rule):
 
 
 def install_validation(node, on_change=None):
-    """Reject run-time parameter changes that break the declared constraints."""
+    """Install the run-time parameter callback: a change breaking the declared constraints is
+    rejected with the reason; an accepted one is applied by its parameter's ``on_set``.
+
+    rclpy calls the callback before it stores the values, so an applier sees the new value as
+    its argument and the old ones through ``get_parameter``. In a multi-parameter (atomic) set
+    the appliers run in order; the first that fails rejects the set (those before it have
+    taken effect and are reported)."""
+    appliers = node.__dict__.get("_param_appliers", {})
+    unhandled = sorted(n for n, fn in appliers.items() if fn is None)
+    if unhandled:
+        raise RuntimeError(f"{node.get_name()}: parameters {unhandled} are neither read-only nor "
+                           "applied at run time (declare(..., on_set=...) or read_only=True)")
+
     def callback(params):
         for p in params:
             rule = node._param_rules.get(p.name)
@@ -54,45 +78,118 @@ def install_validation(node, on_change=None):
                 problem = _check(p.name, p.value, rule)
                 if problem:
                     return SetParametersResult(successful=False, reason=problem)
+        applied = []
+        for p in params:
+            fn = appliers.get(p.name)
+            if fn is None:
+                continue
+            if p.value == node.get_parameter(p.name).value:
+                continue        # unchanged: nothing to apply
+            try:
+                fn(p.value)
+            except (ValueError, OSError, RuntimeError) as exc:
+                done = f" (already applied: {applied})" if applied else ""
+                return SetParametersResult(successful=False, reason=f"{p.name}: {exc}{done}")
+            applied.append(p.name)
+            node.get_logger().info(f"parameter {p.name} set to {p.value!r}")
         if on_change:
             return on_change(params)
         return SetParametersResult(successful=True)
     node.add_on_set_parameters_callback(callback)
 
 
+def plain(value):
+    """A value as plain Python for logs and messages (numpy scalars print as 0.5, not
+    np.float64(0.5)); dicts, lists and tuples converted recursively."""
+    if isinstance(value, dict):
+        return {plain(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(plain(v) for v in value)
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", 1) == 0:
+        return value.item()
+    return value
+
+
+def warn_throttled(node, key: str, period: float, message: str) -> None:
+    """A warning at most once per ``period`` seconds (monotonic clock) per ``key``. Unlike
+    rclpy's throttle_duration_sec, which is fixed per call site (a changed value raises), the
+    period can follow a run-time parameter."""
+    now = time.monotonic()
+    last = node.__dict__.setdefault("_warned_at", {})
+    if period <= 0 or now - last.get(key, -math.inf) >= period:
+        last[key] = now
+        node.get_logger().warning(message)
+
+
+def request_stop_on_signals():
+    """SIGINT / SIGTERM set the returned Event instead of raising inside a callback: a tool or
+    node finishes the callback it is in, then stops (rclpy's own handlers shut the context
+    down under running callbacks, which then fail with 'context is not valid')."""
+    import signal
+    import threading
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    return stop
+
+
+def exit_now(code: int = 0):
+    """Leave the process at once after an orderly ROS shutdown (entities destroyed, context shut
+    down, logs flushed): skips the interpreter's module teardown and the DDS participant's
+    deferred destruction, which take 0.3-0.7 s and do nothing the graph still needs."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def run_node(factory, args=None, executor_factory=None) -> int:
     """`ros2 run` entry: init, build the node (a ValueError/RuntimeError from the constructor is
-    one clear error line and exit code 1, not a traceback), spin until Ctrl-C. ``factory`` may
-    return one node or a list of nodes (a single-process pipeline): all of them spin on one
-    single-threaded executor (one thread per process, no wait-set contention)."""
+    one clear error line and exit code 1, not a traceback), spin until SIGINT/SIGTERM, then
+    stop cleanly (exit code 0) within a spin period. ``factory`` may return one node or a list
+    of nodes (a single-process pipeline): all of them spin on one executor. ``args=None``: the process's own
+    arguments, and the process exits when done (:func:`exit_now`)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from .. import blas_threads
+    entry = args is None
     if args is None:
         args = sys.argv
     if any(a in ("-h", "--help") for a in args[1:]) and "--ros-args" not in args:
         print(sys.modules[factory.__module__].__doc__ or factory.__doc__ or "")
         return 0
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = request_stop_on_signals()
     nodes = []
+    executor = None
+    code = 0
     try:
         try:
             made = factory()
             nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         except (ValueError, RuntimeError, OSError) as exc:
             rclpy.logging.get_logger(getattr(factory, "node_name", "node")).fatal(str(exc))
-            return 1
+            code = 1
+            return code
         nodes[0].get_logger().info(f"math libraries: {blas_threads.describe()}")
         executor = executor_factory() if executor_factory else SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=0.2)
         for node in reversed(nodes):
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+        if entry:
+            exit_now(code)
+    return code

@@ -2,17 +2,21 @@
 
 usage: ros2 run interaction_learning interaction_inference --ros-args -p model:=FILE [-p ...]
 
-Subscribes  ~input_topic      (interaction_msgs/AgentPosture, default interaction/observed)
-Publishes   ~response_topic   (interaction_msgs/InteractionResponse, default interaction/response),
-            ~behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default interaction/behaviors),
-            /diagnostics      (diagnostic_msgs/DiagnosticArray: frames, drops, rate mismatches,
-                              latency percentiles)
-Service     ~/load_model      (interaction_msgs/LoadModel): swap the model; a bad file keeps the old one
-Parameters  model (required), algorithm ('' or a registered algorithm: must match the file if
-            given), behavior ('' = automatic selection), response ('' or the algorithm's
-            response rule, e.g. PM-IM's mean|map|map_interp), input_topic, response_topic,
-            behaviors_topic, diagnostics_period (s), max_abs_angle (rad, 4 pi) /
-            max_abs_position (m, 5): plausibility limits of the input (0 = none)
+Subscribes  input_topic      (interaction_msgs/AgentPosture, default interaction/observed)
+Publishes   response_topic   (interaction_msgs/InteractionResponse, default interaction/response),
+            behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default interaction/behaviors),
+            /diagnostics     (diagnostic_msgs/DiagnosticArray: frames, drops, rate mismatches,
+                             latency percentiles)
+Service     ~/load_model     (interaction_msgs/LoadModel): swap the model; a bad file keeps the old
+                             one; the `model` parameter follows it
+Parameters  model (required; setting it at run time loads the file like ~/load_model, a bad file
+            is rejected with the reason and the running model kept), algorithm ('' or a registered
+            algorithm: the file must hold it), behavior ('' = automatic selection), response (''
+            or the algorithm's response rule, e.g. PM-IM's mean|map|map_interp), diagnostics_period
+            (s); read-only: input_topic, response_topic, behaviors_topic (remap the topics instead),
+            max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility limits of the input
+            (0 = none)
+Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
 One response per tracked input frame (from the first), stamped with the observation's stamp. On
 a NOT_TRACKED posture the model state is reset and nothing is published until tracking resumes.
@@ -37,6 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
+from rclpy.parameter import Parameter
 
 from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
 from interaction_msgs.srv import LoadModel
@@ -56,18 +61,25 @@ class InteractionInferenceNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        model = declare(self, "model", "", "model library file written by `train` (required)")
+        self.engine = None
+        self._model_from_service = None
+        self._lock = threading.Lock()
+        model = declare(self, "model", "", "model library file written by `train` (required)",
+                        on_set=self._set_model)
         self.algorithm = declare(self, "algorithm", "", "expected algorithm of the file",
-                                 choices=("", *algorithm_names()))
-        self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection")
+                                 choices=("", *algorithm_names()), on_set=self._set_algorithm)
+        self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection",
+                                on_set=lambda v: self._load(self.engine.path, behavior=v))
         self.response_kind = declare(self, "response", "", "response rule of the algorithm "
                                      "(a run-time parameter, e.g. PM-IM: mean, map or map_interp); "
-                                     "empty: as trained")
-        inp = declare(self, "input_topic", rt.OBSERVED, "AgentPosture input")
-        out = declare(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
-        beh = declare(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
-        period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s", min_value=0.05,
-                         max_value=3600.0)
+                                     "empty: as trained",
+                                     on_set=lambda v: self._load(self.engine.path, response=v))
+        inp = declare(self, "input_topic", rt.OBSERVED, "AgentPosture input", read_only=True)
+        out = declare(self, "response_topic", rt.RESPONSE, "InteractionResponse output", read_only=True)
+        beh = declare(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output", read_only=True)
+        self.diagnostics_period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s",
+                                          min_value=0.05, max_value=3600.0,
+                                          on_set=self._set_diagnostics_period)
         self.limits = {
             "max_abs_angle": declare(self, "max_abs_angle", MAX_ABS_ANGLE, "plausibility limit of an "
                                      "input angle, rad (0: none); beyond it the frame is dropped",
@@ -79,9 +91,8 @@ class InteractionInferenceNode(Node):
         if not model:
             raise ValueError("parameter 'model' is required: --ros-args -p model:=/path/to/model.npz")
         try:
-            self.engine = InteractionEngine.load(model, self.algorithm or None, self.behavior or None,
-                                                 self._overrides(), **self.limits)
-        except (ModelFileError, ValueError) as exc:
+            self._load(model)
+        except ValueError as exc:
             raise ValueError(f"cannot start: {exc}") from None
         except Exception as exc:    # never a traceback at start-up: one line naming the file
             raise ValueError(f"cannot start: {model}: {type(exc).__name__}: {exc}") from None
@@ -101,12 +112,50 @@ class InteractionInferenceNode(Node):
         # that group, not the subscription's.)
         self.srv = self.create_service(LoadModel, "~/load_model", self.on_load_model,
                                        callback_group=MutuallyExclusiveCallbackGroup())
-        self.timer = self.create_timer(period, self.publish_diagnostics)
+        self.timer = self.create_timer(self.diagnostics_period, self.publish_diagnostics)
         self.get_logger().info(f"{self.engine.algorithm} library {model}: "
-                               f"{len(self.engine.behaviors)} behaviours {self.engine.behaviors}")
+                               f"{len(self.engine.behaviors)} behaviours {self.engine.behaviors}; "
+                               f"{self.sub.topic_name} -> {self.pub_response.topic_name}, "
+                               f"{self.pub_behaviors.topic_name}; service {self.srv.srv_name}")
+    def _load(self, path, *, algorithm=None, behavior=None, response=None):
+        """Load ``path`` with the node's algorithm/behavior/response (or the given new values)
+        and swap it in; raise ValueError with the reason (the running model is kept)."""
+        algorithm = self.algorithm if algorithm is None else algorithm
+        behavior = self.behavior if behavior is None else behavior
+        response = self.response_kind if response is None else response
+        if not path:
+            raise ValueError("model must name a model file")
+        try:
+            engine = InteractionEngine.load(path, algorithm or None, behavior or None,
+                                            {"response": response} if response else {}, **self.limits)
+        except (ModelFileError, ValueError, OSError) as exc:
+            raise ValueError(str(exc)) from None
+        except Exception as exc:    # any failure keeps the running model, with the reason
+            raise ValueError(f"{path}: {type(exc).__name__}: {exc}") from None
+        with self._lock:
+            self.engine = engine
+        self.algorithm, self.behavior, self.response_kind = algorithm, behavior, response
+        return engine
 
-    def _overrides(self) -> dict:
-        return {"response": self.response_kind} if self.response_kind else {}
+    def _set_model(self, path):
+        """`ros2 param set model FILE`: load it like ~/load_model (a bad file is refused with
+        the reason and the running model kept). When ~/load_model has just swapped the model in,
+        the parameter only follows it."""
+        if self._model_from_service == path:
+            return
+        self._load(path)
+
+    def _set_algorithm(self, value):
+        if value and self.engine is not None and value != self.engine.algorithm:
+            raise ValueError(f"the running model {self.engine.path} holds a {self.engine.algorithm} "
+                             f"library; load a {value} model (set `model`) instead")
+        self.algorithm = value
+
+    def _set_diagnostics_period(self, value):
+        self.diagnostics_period = value
+        self.destroy_timer(self.timer)
+        self.timer = self.create_timer(value, self.publish_diagnostics)
+
 
     def on_posture(self, msg: AgentPosture):
         self.frames += 1
@@ -144,8 +193,12 @@ class InteractionInferenceNode(Node):
         self.pub_behaviors.publish(lk)
         self.responses += 1
 
+    def _overrides(self) -> dict:
+        return {"response": self.response_kind} if self.response_kind else {}
+
     def _load_engine(self, path):
-        return InteractionEngine.load(path, None, self.behavior or None, self._overrides(), **self.limits)
+        return InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
+                                      self._overrides(), **self.limits)
 
     async def on_load_model(self, request, response):
         """Read the file in a worker thread; the executor keeps serving frames meanwhile (this
@@ -174,6 +227,12 @@ class InteractionInferenceNode(Node):
             self.get_logger().error(response.message)
             return response
         self.engine = engine
+        # The `model` parameter follows the service: `ros2 param get model` names the running file.
+        self._model_from_service = request.path
+        try:
+            self.set_parameters([Parameter("model", value=request.path)])
+        finally:
+            self._model_from_service = None
         response.success = True
         response.message = f"loaded {engine.algorithm} library {request.path}"
         response.behaviors = engine.behaviors
@@ -190,7 +249,7 @@ class InteractionInferenceNode(Node):
 
     def publish_diagnostics(self):
         lat = np.asarray(self.latencies) * 1e3
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: inference",
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_fully_qualified_name()}: inference",
                                   hardware_id="interaction_model",
                                   message=f"{self.engine.algorithm} {len(self.engine.behaviors)} behaviours")
         vals = {"frames": self.frames, "responses": self.responses, "dropped_frames": self.dropped,

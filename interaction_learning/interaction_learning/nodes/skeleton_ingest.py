@@ -16,13 +16,17 @@ Parameters  model (optional model file: its sample_rate sets the rate and its pa
             is checked against this ingestion's output), rate (Hz; 0 = the model's, or 10
             without a model; a rate that disagrees with the model's is an error), input_type,
             input_topic (empty: the input type's usual topic), output_topic, angle_unit
-            (rad|deg), max_gap (s, 0.5), input_qos (sensor_data|reliable), agent_id, max_future
-            (s, 1.0), warn_period (s, 2.0); positions only: body_selection (nearest|fixed),
-            body_id, robot_position (x, y, z in the input frame), body_x (forward|robot: the
-            body frame's x), up_rotation (9 numbers, row-major, input frame -> z up; default
-            identity), min_confidence (0.5); joint_state only: max_abs_angle (rad, 4 pi:
-            plausibility limit, 0 = none). A model whose partner joints the input lacks
-            (azure_kinect: not k4abt joints) is an error at start-up.
+            (rad|deg; joint_state only), max_gap (s, 0.5), input_qos (sensor_data|reliable),
+            agent_id, max_future (s, 1.0), warn_period (s, 2.0); positions only: body_selection
+            (nearest|fixed), body_id, robot_position (x, y, z in the input frame), body_x
+            (forward|robot: the body frame's x), up_rotation (9 numbers, row-major, input frame
+            -> z up; default identity), min_confidence (0.5); joint_state only: max_abs_angle (rad,
+            4 pi: plausibility limit, 0 = none). A model whose partner joints the
+            input lacks (azure_kinect: not k4abt joints) is an error at start-up.
+            At run time: rate, angle_unit, max_gap, max_future (restart the output grid),
+            agent_id, warn_period, body_selection, body_id take effect; the others are read-only
+            (set them at start-up; remap topics instead of renaming them).
+Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
 Bad frames (length mismatch, NaN/inf, absurd values beyond max_abs_angle, unknown or missing
 joints, stamps out of order or too far in the future, absurd sizes) are dropped with a throttled
@@ -45,7 +49,7 @@ from .. import contract as rt
 from .. import skeleton as sk
 from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
 from ..plausibility import MAX_ABS_ANGLE
-from .common import declare, install_validation, run_node
+from .common import declare, install_validation, run_node, warn_throttled
 
 INPUT_TYPES = ("joint_state", "azure_kinect", "skeleton3d")
 DEFAULT_TOPICS = {"joint_state": rt.HUMAN_JOINT_STATES, "azure_kinect": rt.BODY_TRACKING_DATA,
@@ -63,37 +67,43 @@ class SkeletonIngestNode(Node):
                                   "input message kind: JointState angles, Azure Kinect MarkerArray "
                                   "or Skeleton3D positions", choices=INPUT_TYPES, read_only=True)
         self.input_topic = declare(self, "input_topic", "",
-                                   "stream to ingest (empty: the input type's usual topic)")
+                                   "stream to ingest (empty: the input type's usual topic)", read_only=True)
         self.input_topic = self.input_topic or DEFAULT_TOPICS[self.input_type]
         self.output_topic = declare(self, "output_topic", rt.OBSERVED,
-                                    "interaction_msgs/AgentPosture output at the model rate")
-        model = declare(self, "model", "", "model file whose sample_rate and joint set this "
+                                    "interaction_msgs/AgentPosture output at the model rate", read_only=True)
+        self.model = model = declare(self, "model", "", "model file whose sample_rate and joint set this "
                         "ingestion serves (optional)", read_only=True)
-        rate = declare(self, "rate", 0.0, "model rate in Hz; 0 = the model file's (10 without "
-                       "one); must agree with the model's", min_value=0.0, max_value=1000.0)
-        unit = declare(self, "angle_unit", "rad", "unit of the incoming positions",
-                       choices=tuple(rt.ANGLE_UNITS))
-        self.max_gap = declare(self, "max_gap", 0.5, "seconds without a valid frame before NOT_TRACKED",
-                               min_value=0.01, max_value=60.0)
+        self._grid = {
+            "rate": declare(self, "rate", 0.0, "model rate in Hz; 0 = the model file's (10 without "
+                            "one); must agree with the model's", min_value=0.0, max_value=1000.0,
+                            on_set=lambda v: self._set_grid(rate=v)),
+            "unit": declare(self, "angle_unit", "rad", "unit of the incoming positions (joint_state)",
+                            choices=tuple(rt.ANGLE_UNITS), on_set=lambda v: self._set_grid(unit=v)),
+            "max_gap": declare(self, "max_gap", 0.5, "seconds without a valid frame before NOT_TRACKED",
+                               min_value=0.01, max_value=60.0, on_set=lambda v: self._set_grid(max_gap=v)),
+            "max_future": declare(self, "max_future", 1.0, "largest accepted stamp lead over now, s",
+                                  min_value=0.0, max_value=3600.0,
+                                  on_set=lambda v: self._set_grid(max_future=v)),
+        }
         qos = declare(self, "input_qos", "sensor_data", "QoS of the input subscription",
-                      choices=("sensor_data", "reliable"))
-        self.agent_id = declare(self, "agent_id", "human", "agent_id written into the postures")
-        max_future = declare(self, "max_future", 1.0, "largest accepted stamp lead over now, s",
-                             min_value=0.0, max_value=3600.0)
-        max_abs = declare(self, "max_abs_angle", MAX_ABS_ANGLE, "plausibility limit of an incoming "
-                          "angle in rad (0: none); beyond it the frame is dropped", min_value=0.0,
-                          max_value=1e6, read_only=True)
+                      choices=("sensor_data", "reliable"), read_only=True)
+        self.agent_id = declare(self, "agent_id", "human", "agent_id written into the postures",
+                                on_set=lambda v: setattr(self, "agent_id", v))
+        self.max_abs_angle = declare(self, "max_abs_angle", MAX_ABS_ANGLE, "plausibility limit of an "
+                                     "incoming angle in rad (0: none); beyond it the frame is dropped",
+                                     min_value=0.0, max_value=1e6, read_only=True)
         self.warn_period = declare(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
-                                   min_value=0.0, max_value=3600.0)
-        positions = self.input_type != "joint_state"
-        rate = rate_from_model(model or None, rate or None,
-                               features="positions" if positions else "angles")
-        if positions:
-            self._declare_positions(model, rate, max_future)
+                                   min_value=0.0, max_value=3600.0,
+                                   on_set=lambda v: setattr(self, "warn_period", v))
+        self._positions_input = self.input_type != "joint_state"
+        rate = self._grid_rate(self._grid["rate"])
+        self.max_gap = self._grid["max_gap"]
+        if self._positions_input:
+            self._declare_positions(model, rate, self._grid["max_future"])
         install_validation(self)
-        self.ingestor = (self.positions if positions else
-                         SkeletonIngestor(rate=rate, unit=unit, max_future=max_future,
-                                          max_gap=self.max_gap, max_abs_angle=max_abs))
+        self.timer = None
+        self._set_grid()
+        unit = self._grid["unit"]
         self.dropped = Counter()
         self.received = 0
         self.published = 0
@@ -112,8 +122,9 @@ class SkeletonIngestNode(Node):
             from interaction_msgs.msg import Skeleton3D
             self.sub = self.create_subscription(Skeleton3D, self.input_topic, self.on_skeleton,
                                                 rt.qos(qos))
-        self.timer = self.create_timer(min(self.max_gap / 4.0, 0.1), self.check_tracking)
-        self.get_logger().info(f"ingesting {self.input_topic} -> {self.output_topic} at {rate:g} Hz "
+        # Resolved names (namespace and remapping applied), not the parameters' defaults.
+        self.input_topic, self.output_topic = self.sub.topic_name, self.pub.topic_name
+        self.get_logger().info(f"ingesting {self.input_topic} -> {self.output_topic} at {self.rate:g} Hz "
                                f"({unit}, {qos} QoS)")
 
     def _numbers(self, name, default, n, description):
@@ -131,15 +142,38 @@ class SkeletonIngestNode(Node):
             raise ValueError(f"parameter {name}={value!r} must be {n} finite numbers")
         return out
 
+    def _grid_rate(self, rate):
+        return rate_from_model(self.model or None, rate or None,
+                               features="positions" if self._positions_input else "angles")
+
+    def _set_grid(self, **change):
+        """(Re)build the ingestor with the grid settings; a run-time change starts a new grid."""
+        cfg = {**self._grid, **change}
+        rate = self._grid_rate(cfg["rate"])
+        if self._positions_input:
+            if "unit" in change:
+                raise ValueError("angle_unit applies to input_type joint_state only (positions are m)")
+            ingestor = self._position_ingestor(rate, cfg["max_future"], cfg["max_gap"])
+            self.positions = ingestor
+        else:
+            ingestor = SkeletonIngestor(rate=rate, unit=cfg["unit"], max_future=cfg["max_future"],
+                                        max_gap=cfg["max_gap"], max_abs_angle=self.max_abs_angle)
+        self._grid, self.ingestor = cfg, ingestor
+        self.rate, self.max_gap = rate, cfg["max_gap"]
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        self.timer = self.create_timer(min(self.max_gap / 4.0, 0.1), self.check_tracking)
+
     def _declare_positions(self, model, rate, max_future):
         """Parameters and the ingestor of the position inputs (azure_kinect, skeleton3d)."""
         import numpy as np
         from ..body_tracking import BodySelector, PositionIngestor
         from ..features import feature_names
         selection = declare(self, "body_selection", "nearest", "which tracked body is the "
-                            "partner (kept while tracked)", choices=("nearest", "fixed"))
+                            "partner (kept while tracked)", choices=("nearest", "fixed"),
+                            on_set=lambda v: self._set_selector(selection=v))
         body_id = declare(self, "body_id", -1, "the partner's body id for body_selection=fixed",
-                          min_value=-1, max_value=2**31)
+                          min_value=-1, max_value=2**31, on_set=lambda v: self._set_selector(body_id=v))
         robot = self._numbers("robot_position", [0.0, 0.0, 0.0], 3, "the robot's position in "
                               "the input frame, m (nearest body; body_x=robot)")
         body_x = declare(self, "body_x", "forward", "body frame x axis: the body's forward "
@@ -156,11 +190,25 @@ class SkeletonIngestNode(Node):
             from ..model_io import read_metadata
             joints = read_metadata(model)["joint_names_b"]
         R = np.reshape(up, (3, 3))
-        self.positions = PositionIngestor(
-            rate=rate, joint_names=joints, up_rotation=R,
-            robot_position=robot if body_x == "robot" else None, min_confidence=min_conf,
-            max_future=max_future, max_gap=self.max_gap)
-        self.selector = BodySelector(selection, body_id, robot_position=R @ np.asarray(robot))
+
+        def position_ingestor(rate, max_future, max_gap):
+            ingestor = PositionIngestor(
+                rate=rate, joint_names=joints, up_rotation=R,
+                robot_position=robot if body_x == "robot" else None, min_confidence=min_conf,
+                max_future=max_future, max_gap=max_gap)
+            if self.input_type == "azure_kinect" and joints is None:
+                ingestor.joint_names = sk.K4ABT_JOINTS
+            return ingestor
+        self._position_ingestor = position_ingestor
+        self.positions = position_ingestor(rate, max_future, self.max_gap)
+        self._selector_cfg = {"selection": selection, "body_id": body_id}
+
+        def set_selector(**change):
+            cfg = {**self._selector_cfg, **change}
+            self.selector = BodySelector(cfg["selection"], cfg["body_id"], robot_position=R @ np.asarray(robot))
+            self._selector_cfg = cfg
+        self._set_selector = set_selector
+        set_selector()
         if self.input_type == "azure_kinect":
             missing = self.positions.covers(sk.K4ABT_JOINTS)
             if missing:
@@ -213,10 +261,10 @@ class SkeletonIngestNode(Node):
 
     def _drop(self, exc):
         self.dropped[exc.reason] += 1
-        self.get_logger().warning(
+        warn_throttled(
+            self, "dropped", self.warn_period,
             f"dropped frame on {self.input_topic} ({exc.reason}): {exc} "
-            f"[{sum(self.dropped.values())} dropped so far]",
-            throttle_duration_sec=self.warn_period)
+            f"[{sum(self.dropped.values())} dropped so far]")
 
     def _publish(self, outputs, frame_id, names, state, now):
         self._last_good = now

@@ -2,19 +2,25 @@
 
 usage: ros2 run nao_retarget retarget [--ros-args -p name:=value ...]
 
-Subscribes  ~input_topic    (interaction_msgs/InteractionResponse, default interaction/response)
-Publishes   ~output_topic   (sensor_msgs/JointState with NAO joint names, default nao/joint_commands)
-            ~trajectory_topic (trajectory_msgs/JointTrajectory, if publish_trajectory)
-            ~markers_topic  (visualization_msgs/MarkerArray of targets and reached frames, if
-                             publish_markers)
+Subscribes  input_topic    (interaction_msgs/InteractionResponse, default interaction/response)
+Publishes   output_topic   (sensor_msgs/JointState with NAO joint names, default nao/joint_commands)
+            trajectory_topic (trajectory_msgs/JointTrajectory, default nao/joint_trajectory, if
+                             publish_trajectory)
+            markers_topic  (visualization_msgs/MarkerArray of IK targets and reached frames in
+                             frame_id, default nao/retarget_markers, if publish_markers)
+            robot_description (std_msgs/String, transient local: the NAO URDF, the file installed
+                             as share/nao_retarget/urdf/nao.urdf)
 Parameters  balance (true: the free-standing robot's balance IK, feet planted and the CoM com_margin
             inside the support polygon, nao_retarget.balance; false: the fixed-torso IK),
-            com_margin (m), hand_weight, foot_weight (with balance: a lifted foot's; planted feet are
-            constraints), head_weight, orientation_weight, arm_scale / leg_scale /
-            head_scale (0 = automatic, segment-wise), max_iterations, damping, velocity_scale
-            (fraction of NAO's velocity limits), acceleration_time (s from rest to that
-            velocity: the acceleration limit; 0 = none), timeout (s without responses before going to
-            rest), rest_rate (Hz), publish_trajectory, publish_markers, frame_id
+            com_margin (m): both read-only; hand_weight, foot_weight (with balance: a lifted foot's;
+            planted feet are constraints), head_weight,
+            orientation_weight, arm_scale / leg_scale / head_scale (0 = automatic, segment-wise),
+            max_iterations, damping, velocity_scale (fraction of NAO's velocity limits),
+            acceleration_time (s from rest to that velocity; 0 = none), timeout (s without
+            responses before going to rest), rest_rate (Hz), publish_trajectory,
+            publish_markers, frame_id: all take effect when set at run time; read-only: the
+            *_topic names (remap the topics instead)
+Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
 A response in position features (joint names "<joint>.x|y|z", metres in the controlled person's
 body frame) is retargeted from the predicted positions directly (nao_retarget.position_targets).
@@ -35,13 +41,15 @@ from collections import deque
 import numpy as np
 from geometry_msgs.msg import Point
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
-from interaction_learning.nodes.common import declare, install_validation, run_node
+from interaction_learning.nodes.common import declare, install_validation, plain, run_node
 from interaction_msgs.msg import InteractionResponse
 
 from .. import nao_model as nm
@@ -63,53 +71,60 @@ class RetargetNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        inp = declare(self, "input_topic", rt.RESPONSE, "InteractionResponse input")
-        out = declare(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands")
-        traj = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory output")
-        marks = declare(self, "markers_topic", rt.NAO_RETARGET_MARKERS, "MarkerArray output")
-        w = {k: declare(self, f"{k}_weight", d, f"IK weight of the {k} position targets",
-                        min_value=0.0, max_value=100.0)
-             for k, d in (("hand", 1.0), ("foot", 1.0), ("head", 0.2))}
-        ow = declare(self, "orientation_weight", 0.05, "IK weight of feet and head orientations",
-                     min_value=0.0, max_value=100.0)
-        scales = {k: declare(self, f"{k}_scale", 0.0, f"{k} scaling human -> NAO (0: automatic)",
-                             min_value=0.0, max_value=10.0) for k in ("arm", "leg", "head")}
-        iters = declare(self, "max_iterations", 8, "IK iterations per frame (warm started)",
-                        min_value=1, max_value=1000)
-        damping = declare(self, "damping", 1e-4, "IK damping lambda", min_value=0.0, max_value=10.0)
-        vscale = declare(self, "velocity_scale", 0.5, "fraction of NAO's joint velocity limits",
-                         min_value=0.01, max_value=1.0)
-        accel_time = declare(self, "acceleration_time", 0.1, "seconds from rest to the velocity limit "
-                             "(sets the acceleration limit; 0: none)", min_value=0.0, max_value=10.0)
+        inp = declare(self, "input_topic", rt.RESPONSE, "InteractionResponse input",
+                      read_only=True)
+        out = declare(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands",
+                      read_only=True)
+        self._traj_topic = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY,
+                                   "JointTrajectory output", read_only=True)
+        self._markers_topic = declare(self, "markers_topic", rt.NAO_RETARGET_MARKERS, "MarkerArray output",
+                                      read_only=True)
+        # IK, correspondence and safety settings: a run-time change rebuilds the part it belongs to.
+        cfg = {}
+        for k, d in (("hand", 1.0), ("foot", 1.0), ("head", 0.2)):
+            cfg[f"{k}_weight"] = declare(self, f"{k}_weight", d, f"IK weight of the {k} position targets",
+                                         min_value=0.0, max_value=100.0,
+                                         on_set=lambda v, n=f"{k}_weight": self._configure(**{n: v}))
+        cfg["orientation_weight"] = declare(
+            self, "orientation_weight", 0.05, "IK weight of feet and head orientations",
+            min_value=0.0, max_value=100.0, on_set=lambda v: self._configure(orientation_weight=v))
+        for k in ("arm", "leg", "head"):
+            cfg[f"{k}_scale"] = declare(self, f"{k}_scale", 0.0, f"{k} scaling human -> NAO (0: automatic)",
+                                        min_value=0.0, max_value=10.0,
+                                        on_set=lambda v, n=f"{k}_scale": self._configure(**{n: v}))
+        cfg["max_iterations"] = declare(self, "max_iterations", 8, "IK iterations per frame (warm started)",
+                                        min_value=1, max_value=1000,
+                                        on_set=lambda v: self._configure(max_iterations=v))
+        cfg["damping"] = declare(self, "damping", 1e-4, "IK damping lambda", min_value=0.0, max_value=10.0,
+                                 on_set=lambda v: self._configure(damping=v))
+        cfg["velocity_scale"] = declare(self, "velocity_scale", 0.5, "fraction of NAO's joint velocity limits",
+                                        min_value=0.01, max_value=1.0,
+                                        on_set=lambda v: self._configure(velocity_scale=v))
+        cfg["acceleration_time"] = declare(self, "acceleration_time", 0.1, "seconds from rest to the "
+                                           "velocity limit (sets the acceleration limit; 0: none)",
+                                           min_value=0.0, max_value=10.0,
+                                           on_set=lambda v: self._configure(acceleration_time=v))
         self.timeout = declare(self, "timeout", 1.0, "seconds without responses before going to rest",
-                               min_value=0.05, max_value=3600.0)
+                               min_value=0.05, max_value=3600.0,
+                               on_set=lambda v: setattr(self, "timeout", v))
         rest_rate = declare(self, "rest_rate", 20.0, "command rate while moving to rest, Hz",
-                            min_value=1.0, max_value=1000.0)
-        self.publish_trajectory = declare(self, "publish_trajectory", False, "also publish JointTrajectory")
-        self.publish_markers = declare(self, "publish_markers", False, "publish MarkerArray of targets")
-        self.frame_id = declare(self, "frame_id", "torso", "frame of the markers")
+                            min_value=1.0, max_value=1000.0, on_set=self._set_rest_rate)
+        self.publish_trajectory = declare(self, "publish_trajectory", False, "also publish JointTrajectory",
+                                          on_set=self._set_publish_trajectory)
+        self.publish_markers = declare(self, "publish_markers", False, "publish MarkerArray of targets",
+                                       on_set=self._set_publish_markers)
+        self.frame_id = declare(self, "frame_id", "torso", "frame of the markers (a URDF link)",
+                                on_set=self._set_frame_id)
         self.balance = declare(self, "balance", True, "balance IK for a free-standing NAO (false: "
                                "fixed-torso IK)", read_only=True)
-        com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
-                             min_value=0.0, max_value=0.05, read_only=True)
+        self.com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
+                                  min_value=0.0, max_value=0.05, read_only=True)
         install_validation(self)
-        # Balance IK: planted feet are constraints, so foot_weight is the lifted foot's weight.
-        self.balance_ik = BalanceIK(com_margin=com_margin, velocity_scale=vscale, damping=damping,
-                                    max_iterations=iters,
-                                    weights={"hand": w["hand"], "head": w["head"], "swing_foot": w["foot"],
-                                             "head_orientation": ow}) if self.balance else None
+        self._cfg = {}
+        self.q = None
         self._resting = True
         self.support_margins = deque(maxlen=STATS_FRAMES)     # m, per frame (balance IK)
-        self.ik = NaoIK(weights={"left_hand": w["hand"], "right_hand": w["hand"], "left_foot": w["foot"],
-                                 "right_foot": w["foot"], "head": w["head"]},
-                        orientation_weights={"left_foot": ow, "right_foot": ow, "head": ow},
-                        damping=damping, max_iterations=iters)
-        self.mapping = HumanToNao(scales={k: v for k, v in scales.items() if v > 0})
-        self._fixed = {k for k, v in scales.items() if v > 0}
-        self._positions = None       # (value names, PositionsToNao) of position responses
-        self.safety = SafetyFilter(velocity_scale=vscale, acceleration_time=accel_time)
-        self.q = self.safety.rest.copy()
-        self.safety.reset(self.q)
+        self._configure(**cfg)
         self._name_index = rt.NameIndex(sk.ANGLE_NAMES, what="response")
         self._last_stamp = None
         self._last_dt = 1.0 / rt.MODEL_RATE_HZ    # until two responses give the real period
@@ -119,12 +134,78 @@ class RetargetNode(Node):
         self.ik_times = deque(maxlen=STATS_FRAMES)
         self.residuals = {}          # target -> recent IK position residuals (m), per frame (rings)
         self.pub = self.create_publisher(JointState, out, 10)
-        self.pub_traj = self.create_publisher(JointTrajectory, traj, 10) if self.publish_trajectory else None
-        self.pub_markers = self.create_publisher(MarkerArray, marks, 10) if self.publish_markers else None
+        self.pub_traj = self.pub_markers = None
+        self._set_publish_trajectory(self.publish_trajectory)
+        self._set_publish_markers(self.publish_markers)
+        # The robot model's owner publishes it, latched, for RViz / Foxglove (robot_state_publisher's
+        # topic and QoS).
+        self.pub_description = self.create_publisher(
+            String, "robot_description",
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       reliability=ReliabilityPolicy.RELIABLE))
+        self.pub_description.publish(String(data=nm.urdf()))
         self.sub = self.create_subscription(InteractionResponse, inp, self.on_response, 10)
-        self.timer = self.create_timer(1.0 / rest_rate, self.check_timeout)
-        self._rest_dt = 1.0 / rest_rate
-        self.get_logger().info(f"retargeting {inp} -> {out} (scales {self.mapping.scales})")
+        self.timer = None
+        self._set_rest_rate(rest_rate)
+        self.get_logger().info(f"retargeting {self.sub.topic_name} -> {self.pub.topic_name} "
+                               f"(scales {plain(self.mapping.scales)}); URDF on "
+                               f"{self.pub_description.topic_name}")
+
+    def _configure(self, **change):
+        """(Re)build the IK, the correspondence and the safety filter from the settings; the
+        safety filter keeps the current posture, so a change never makes the robot jump."""
+        cfg = {**self._cfg, **change}
+        ik = NaoIK(weights={"left_hand": cfg["hand_weight"], "right_hand": cfg["hand_weight"],
+                            "left_foot": cfg["foot_weight"], "right_foot": cfg["foot_weight"],
+                            "head": cfg["head_weight"]},
+                   orientation_weights={t: cfg["orientation_weight"] for t in ("left_foot", "right_foot", "head")},
+                   damping=cfg["damping"], max_iterations=cfg["max_iterations"])
+        mapping = HumanToNao(scales={k: cfg[f"{k}_scale"] for k in ("arm", "leg", "head")
+                                     if cfg[f"{k}_scale"] > 0})
+        safety = SafetyFilter(velocity_scale=cfg["velocity_scale"],
+                              acceleration_time=cfg["acceleration_time"])
+        # Balance IK: planted feet are constraints, so foot_weight is the lifted foot's weight.
+        balance_ik = BalanceIK(com_margin=self.com_margin, velocity_scale=cfg["velocity_scale"],
+                               damping=cfg["damping"], max_iterations=cfg["max_iterations"],
+                               weights={"hand": cfg["hand_weight"], "head": cfg["head_weight"],
+                                        "swing_foot": cfg["foot_weight"],
+                                        "head_orientation": cfg["orientation_weight"]}) \
+            if self.balance else None
+        if self.q is None:
+            self.q = safety.rest.copy()
+        safety.reset(self.q)
+        self._cfg, self.ik, self.mapping, self.safety = cfg, ik, mapping, safety
+        self.balance_ik = balance_ik
+        self._fixed = {k for k in ("arm", "leg", "head") if cfg[f"{k}_scale"] > 0}
+        self._positions = None       # (value names, PositionsToNao) of position responses
+        self._resting = True       # the (new) balance IK starts from where the robot stands
+
+    def _set_rest_rate(self, rate):
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+        self._rest_dt = 1.0 / rate
+        self.timer = self.create_timer(self._rest_dt, self.check_timeout)
+
+    def _set_publish_trajectory(self, on):
+        if on and self.pub_traj is None:
+            self.pub_traj = self.create_publisher(JointTrajectory, self._traj_topic, 10)
+        elif not on and self.pub_traj is not None:
+            self.destroy_publisher(self.pub_traj)
+            self.pub_traj = None
+        self.publish_trajectory = on
+
+    def _set_publish_markers(self, on):
+        if on and self.pub_markers is None:
+            self.pub_markers = self.create_publisher(MarkerArray, self._markers_topic, 10)
+        elif not on and self.pub_markers is not None:
+            self.destroy_publisher(self.pub_markers)
+            self.pub_markers = None
+        self.publish_markers = on
+
+    def _set_frame_id(self, value):
+        if not value:
+            raise ValueError("frame_id must name a frame")
+        self.frame_id = value
 
     def _targets_of(self, msg):
         """(IK targets, pelvis tilt or None) of a response in angles or in position features
@@ -210,10 +291,13 @@ class RetargetNode(Node):
     def _markers(self, header, targets):
         reached = self.ik.forward(self.q)      # torso frame, as the targets
         arr = MarkerArray()
+        # Stamped with the node clock (sim time under use_sim_time), so a viewer can look the
+        # frame up in /tf at that time; the message stamps carry the observation time.
+        stamp = self.get_clock().now().to_msg()
         for i, (name, (pos, _)) in enumerate(targets.items()):
             for k, (p, rgba) in enumerate(((pos, (1.0, 0.3, 0.2, 0.9)), (reached[name][0], (0.2, 0.6, 1.0, 0.9)))):
                 m = Marker()
-                m.header.stamp = header.stamp
+                m.header.stamp = stamp
                 m.header.frame_id = self.frame_id
                 m.ns = "human_targets" if k == 0 else "nao_reached"
                 m.id = i

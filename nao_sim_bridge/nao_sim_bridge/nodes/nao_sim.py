@@ -2,24 +2,30 @@
 
 usage: ros2 run nao_sim_bridge nao_sim [--ros-args -p name:=value ...]
 
-Subscribes  ~command_topic     (sensor_msgs/JointState, NAO names, default nao/joint_commands)
-            ~trajectory_topic  (trajectory_msgs/JointTrajectory, default nao/joint_trajectory;
-                                the last point is taken as the position command)
-Publishes   ~state_topic       (sensor_msgs/JointState: positions, velocities, efforts,
-                                default nao/joint_states) at publish_rate
-            ~odom_topic        (nav_msgs/Odometry: the torso's pose and twist in the world, frame
-                                "world", floating base only; default nao/odom) with each state
-            /clock             (rosgraph_msgs/Clock, sim time, if publish_clock)
-Services    ~/reset            (std_srvs/Trigger): back to the home keyframe
-            ~/snapshot         (std_srvs/Trigger): write a PNG of the robot to snapshot_dir (a new
-                               numbered file: never overwrites one, never follows a symlink)
-Parameters  floating (true: standing on the floor; false: torso fixed), timestep (s, 0.002),
-            command_interpolation (s: each command is reached by a linear ramp over this time,
-            with velocity feed-forward, like NAO's motor boards; 0: a step), gravity_compensation
-            (upper-body gravity feed-forward on the servos),
-            realtime (true: paced by the wall clock; false: as fast as possible), publish_rate
-            (Hz, 50), publish_clock, steps_per_tick (when not realtime), snapshot_dir,
-            snapshot_width, snapshot_height, warn_period
+Subscribes  command_topic     (sensor_msgs/JointState, NAO names, default nao/joint_commands)
+            trajectory_topic  (trajectory_msgs/JointTrajectory, default nao/joint_trajectory;
+                               the last point is taken as the position command)
+Publishes   state_topic       (sensor_msgs/JointState: positions, velocities, efforts,
+                               default nao/joint_states) at publish_rate
+            odom_topic        (nav_msgs/Odometry: the torso's pose and twist in the world, frame
+                               "world", floating base only; default nao/odom) with each state
+            tf, tf_static     (tf2_msgs/TFMessage, if publish_tf: world -> torso and every link
+                               of the URDF, as robot_state_publisher would; relative names, so
+                               /tf and /tf_static without a namespace)
+            /clock            (rosgraph_msgs/Clock, sim time, if publish_clock)
+Services    ~/reset           (std_srvs/Trigger): back to the home keyframe
+            ~/snapshot        (std_srvs/Trigger): write a PNG of the robot to snapshot_dir (a new
+                              numbered file: never overwrites one, never follows a symlink)
+Parameters  floating (true: standing on the floor; false: torso fixed; a change rebuilds the
+            simulation at the home keyframe), timestep (s, 0.002), command_interpolation (s: each
+            command is reached by a linear ramp over this time, with velocity feed-forward, like
+            NAO's motor boards; 0: a step), realtime (true: paced by the wall clock; false: as fast
+            as possible), publish_rate (Hz, 50), publish_clock, publish_tf, steps_per_tick (when
+            not realtime), snapshot_dir, snapshot_width, snapshot_height, warn_period: all take
+            effect when set at run time; read-only: gravity_compensation (upper-body gravity
+            feed-forward on the servos) and the *_topic names (remap the topics instead)
+Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
+Frames: `world` (floor at z = 0, the robot starts facing +x) -> `torso` -> the URDF links.
 
 Commands for unknown joints or with NaN are rejected, out-of-range values clamped, each with a
 throttled warning; position actuators with bounded force keep the simulation stable whatever
@@ -34,7 +40,9 @@ import re
 import sys
 import time
 
+from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -42,9 +50,18 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from interaction_learning import contract as rt
-from interaction_learning.nodes.common import declare, install_validation, run_node
+from interaction_learning.nodes.common import declare, install_validation, run_node, warn_throttled
+
+from nao_retarget import nao_model as nm
 
 from ..sim import NaoSim
+
+try:        # a standard ROS 2 install has tf2_msgs; a bare PyPI rclpy may not
+    from tf2_msgs.msg import TFMessage
+except ImportError:
+    TFMessage = None
+
+WORLD_FRAME = "world"
 
 
 _SNAPSHOT = re.compile(r"^nao_(\d+)\.png$")
@@ -57,54 +74,164 @@ class NaoSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        floating = declare(self, "floating", True, "floating base on the floor (false: fixed torso)")
-        timestep = declare(self, "timestep", 0.002, "physics timestep, s", min_value=1e-5, max_value=0.05)
-        self.realtime = declare(self, "realtime", True, "pace the physics by the wall clock")
-        rate = declare(self, "publish_rate", 50.0, "joint state rate, Hz", min_value=1.0, max_value=2000.0)
-        self.publish_clock = declare(self, "publish_clock", False, "publish /clock with the sim time")
+        self.floating = declare(self, "floating", True, "floating base on the floor (false: fixed torso)",
+                                on_set=lambda v: self._build_sim(floating=v))
+        self.timestep = declare(self, "timestep", 0.002, "physics timestep, s", min_value=1e-5,
+                                max_value=0.05, on_set=self._set_timestep)
+        self.realtime = declare(self, "realtime", True, "pace the physics by the wall clock",
+                                on_set=self._set_realtime)
+        rate = declare(self, "publish_rate", 50.0, "joint state rate, Hz", min_value=1.0, max_value=2000.0,
+                       on_set=self._set_publish_rate)
+        self.publish_clock = declare(self, "publish_clock", False, "publish /clock with the sim time",
+                                     on_set=self._set_publish_clock)
+        self.publish_tf = declare(self, "publish_tf", True, "publish tf / tf_static of the robot's links",
+                                  on_set=self._set_publish_tf)
         self.steps_per_tick = declare(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
-                                      min_value=1, max_value=100000)
-        cmd = declare(self, "command_topic", rt.NAO_JOINT_COMMANDS, "JointState command input")
-        traj = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input")
-        state = declare(self, "state_topic", rt.NAO_JOINT_STATES, "JointState output")
-        self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs")
-        self.snap_w = declare(self, "snapshot_width", 640, "snapshot width, px", min_value=16, max_value=4096)
-        self.snap_h = declare(self, "snapshot_height", 480, "snapshot height, px", min_value=16, max_value=4096)
-        self.warn_period = declare(self, "warn_period", 2.0, "warning throttle, s", min_value=0.0, max_value=3600.0)
+                                      min_value=1, max_value=100000,
+                                      on_set=lambda v: setattr(self, "steps_per_tick", v))
+        cmd = declare(self, "command_topic", rt.NAO_JOINT_COMMANDS, "JointState command input", read_only=True)
+        traj = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input",
+                       read_only=True)
+        state = declare(self, "state_topic", rt.NAO_JOINT_STATES, "JointState output", read_only=True)
+        self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs",
+                                    on_set=self._set_snapshot_dir)
+        self.snap_w = declare(self, "snapshot_width", 640, "snapshot width, px", min_value=16, max_value=4096,
+                              on_set=lambda v: setattr(self, "snap_w", v))
+        self.snap_h = declare(self, "snapshot_height", 480, "snapshot height, px", min_value=16,
+                              max_value=4096, on_set=lambda v: setattr(self, "snap_h", v))
+        self.warn_period = declare(self, "warn_period", 2.0, "warning throttle, s", min_value=0.0,
+                                   max_value=3600.0, on_set=lambda v: setattr(self, "warn_period", v))
         self.interpolation = declare(self, "command_interpolation", 0.1,
-                                     "ramp time to each new command, s (0: step)", min_value=0.0, max_value=2.0)
-        gravity = declare(self, "gravity_compensation", True, "upper-body gravity feed-forward",
-                          read_only=True)
-        odom = declare(self, "odom_topic", rt.NAO_ODOM, "Odometry output (torso in the world)")
-        install_validation(self, self._on_params)
-        self.sim = NaoSim(floating=floating, timestep=timestep, gravity_compensation=gravity)
+                                     "ramp time to each new command, s (0: step)", min_value=0.0, max_value=2.0,
+                                     on_set=lambda v: setattr(self, "interpolation", float(v)))
+        self.gravity = declare(self, "gravity_compensation", True, "upper-body gravity feed-forward",
+                               read_only=True)
+        self._odom_topic = declare(self, "odom_topic", rt.NAO_ODOM, "Odometry output (torso in the world)",
+                                   read_only=True)
+        install_validation(self)
+        self.sim = None
+        self.pub_odom = None
+        self._build_sim()
         self.commands = 0
         self.rejected = 0
         self.snapshots = 0
         self.pub = self.create_publisher(JointState, state, 10)
-        self.pub_odom = self.create_publisher(Odometry, odom, 10) if floating else None
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
-        self.create_subscription(JointState, cmd, self.on_command, 10)
-        self.create_subscription(JointTrajectory, traj, self.on_trajectory, 10)
+        self.pub_clock = self.pub_tf = self.pub_tf_static = None
+        self._set_publish_clock(self.publish_clock)
+        self._set_publish_tf(self.publish_tf)
+        self.sub_cmd = self.create_subscription(JointState, cmd, self.on_command, 10)
+        self.sub_traj = self.create_subscription(JointTrajectory, traj, self.on_trajectory, 10)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/snapshot", self.on_snapshot)
-        self._wall0 = time.monotonic()
-        self._sim0 = self.sim.time
+        self.timer = None
+        self._set_publish_rate(rate)
+        self.get_logger().info(
+            f"NAO simulated ({'floating' if self.floating else 'fixed torso'}, dt={self.timestep:g} s, "
+            f"{'real time' if self.realtime else 'as fast as possible'}); {self.sub_cmd.topic_name}, "
+            f"{self.sub_traj.topic_name} -> {self.pub.topic_name}"
+            + (f", {self.pub_tf.topic_name}, {self.pub_tf_static.topic_name}" if self.pub_tf else ""))
+
+    # -- run-time parameter changes -------------------------------------------------------------
+    def _build_sim(self, floating=None):
+        floating = self.floating if floating is None else floating
+        sim = NaoSim(floating=floating, timestep=self.timestep, gravity_compensation=self.gravity)
+        old, self.sim, self.floating = self.sim, sim, floating
+        # The torso's odometry exists for a floating base only.
+        if floating and self.pub_odom is None:
+            self.pub_odom = self.create_publisher(Odometry, self._odom_topic, 10)
+        elif not floating and self.pub_odom is not None:
+            self.destroy_publisher(self.pub_odom)
+            self.pub_odom = None
+        if old is not None:
+            old.close()
+            self.get_logger().info(f"simulation rebuilt ({'floating' if floating else 'fixed torso'}), "
+                                   "at the home keyframe")
+            if self.pub_tf_static is not None:
+                self._publish_tf_static()
+        self._wall0, self._sim0 = time.monotonic(), self.sim.time
+
+    def _set_timestep(self, value):
+        self.sim.model.opt.timestep = value
+        self.timestep = value
+
+    def _set_realtime(self, value):
+        self.realtime = value
+        self._wall0, self._sim0 = time.monotonic(), self.sim.time
+
+    def _set_publish_rate(self, rate):
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
         self.timer = self.create_timer(1.0 / rate, self.tick)
-        self.get_logger().info(f"NAO simulated ({'floating' if floating else 'fixed torso'}, "
-                               f"dt={timestep:g} s, {'real time' if self.realtime else 'as fast as possible'})")
+
+    def _set_publish_clock(self, on):
+        if on and self.pub_clock is None:
+            self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        elif not on and self.pub_clock is not None:
+            self.destroy_publisher(self.pub_clock)
+            self.pub_clock = None
+        self.publish_clock = on
+
+    def _set_publish_tf(self, on):
+        if on and TFMessage is None:
+            if not getattr(self, "_said_no_tf", False):
+                self.get_logger().warning("tf2_msgs is not installed: no tf / tf_static (the robot "
+                                          "runs on; a standard ROS 2 install has tf2_msgs)")
+                self._said_no_tf = True
+        elif on and self.pub_tf is None:
+            self.pub_tf = self.create_publisher(TFMessage, "tf", 100)
+            self.pub_tf_static = self.create_publisher(
+                TFMessage, "tf_static", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                                   reliability=ReliabilityPolicy.RELIABLE))
+            self._publish_tf_static()
+        elif not on and self.pub_tf is not None:
+            self.destroy_publisher(self.pub_tf)
+            self.destroy_publisher(self.pub_tf_static)
+            self.pub_tf = self.pub_tf_static = None
+        self.publish_tf = on
+
+    def _set_snapshot_dir(self, value):
+        if not value:
+            raise ValueError("snapshot_dir must name a folder")
+        self.snapshot_dir = value
+
+    # -- tf -------------------------------------------------------------------------------------
+    @staticmethod
+    def _transform(stamp, parent, child, xyz, quat):
+        t = TransformStamped()
+        t.header.stamp = stamp
+        t.header.frame_id = parent
+        t.child_frame_id = child
+        t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = map(float, xyz)
+        (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+         t.transform.rotation.w) = map(float, quat)
+        return t
+
+    def _publish_tf_static(self):
+        """The URDF's fixed frames (grippers, soles, gaze, IMU), latched."""
+        stamp = self.get_clock().now().to_msg()
+        self.pub_tf_static.publish(TFMessage(transforms=[
+            self._transform(stamp, parent, name, xyz, (0.0, 0.0, 0.0, 1.0))
+            for name, (parent, xyz) in nm.FRAMES.items()]))
+
+    def _publish_tf(self, stamp):
+        parents, children, xyz, quat = self.sim.link_transforms()
+        base_xyz, base_quat = self.sim.base_pose()
+        transforms = [self._transform(stamp, WORLD_FRAME, "torso", base_xyz, base_quat)]
+        transforms += [self._transform(stamp, p, c, t, r)
+                       for p, c, t, r in zip(parents, children, xyz.tolist(), quat.tolist())]
+        self.pub_tf.publish(TFMessage(transforms=transforms))
 
     def _apply(self, names, positions, where):
         if len(names) != len(positions):
             self.rejected += 1
-            self.get_logger().warning(f"{where}: {len(names)} names but {len(positions)} positions",
-                                      throttle_duration_sec=self.warn_period)
+            warn_throttled(self, where, self.warn_period,
+                           f"{where}: {len(names)} names but {len(positions)} positions")
             return
         rep = self.sim.set_command(names, positions, duration=self.interpolation)
         self.commands += 1
         if not rep.ok:
             self.rejected += int(bool(rep.unknown or rep.non_finite))
-            self.get_logger().warning(f"{where}: {rep}", throttle_duration_sec=self.warn_period)
+            warn_throttled(self, where, self.warn_period, f"{where}: {rep}")
 
     def on_command(self, msg: JointState):
         self._apply(list(msg.name), list(msg.position), "command")
@@ -134,6 +261,8 @@ class NaoSimNode(Node):
         msg.name = self.sim.joint_names
         msg.position, msg.velocity, msg.effort = q.tolist(), v.tolist(), e.tolist()
         self.pub.publish(msg)
+        if self.pub_tf is not None:
+            self._publish_tf(msg.header.stamp)
         if self.pub_odom is not None:
             d = self.sim.data
             od = Odometry()
@@ -152,12 +281,6 @@ class NaoSimNode(Node):
     def _sim_stamp(self):
         return rt.seconds_to_stamp(self.sim.time, type(JointState().header.stamp))
 
-    def _on_params(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-        for p in params:
-            if p.name == "command_interpolation":
-                self.interpolation = float(p.value)
-        return SetParametersResult(successful=True)
 
     def on_reset(self, request, response):
         self.sim.reset()

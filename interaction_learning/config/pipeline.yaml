@@ -1,0 +1,75 @@
+# Parameters of the pipeline's nodes (pipeline.launch.py loads this file; the values are the
+# nodes' defaults). `/**/NODE` matches the node in any namespace (namespace:=/robot1 too).
+# Topic names are relative (they resolve in the namespace) and read-only at run time; every
+# other parameter takes effect when changed with `ros2 param set` (see each node's --help).
+/**/skeleton_ingest:
+  ros__parameters:
+    input_topic: human/joint_states       # sensor_msgs/JointState (Kinect-style skeleton)
+    output_topic: interaction/observed    # interaction_msgs/AgentPosture at the model rate
+    input_qos: sensor_data                # sensor_data | reliable
+    rate: 10.0                            # model rate, Hz (paper: 10)
+    angle_unit: rad                       # rad | deg
+    max_gap: 0.5                          # s without a valid frame before NOT_TRACKED
+    max_future: 1.0                       # largest accepted stamp lead over now, s
+    agent_id: human
+    warn_period: 2.0                      # throttle of bad-frame warnings, s
+
+/**/interaction_inference:
+  ros__parameters:
+    # model: set by the launch file (model:=FILE)
+    algorithm: ""                         # '' | ppca | pmim: the file must hold it
+    behavior: ""                          # '' = automatic selection
+    response: ""                          # '' | mean | map | map_interp (PM-IM)
+    input_topic: interaction/observed
+    response_topic: interaction/response
+    behaviors_topic: interaction/behaviors
+    diagnostics_period: 1.0               # s
+
+/**/retarget:
+  ros__parameters:
+    input_topic: interaction/response
+    output_topic: nao/joint_commands
+    trajectory_topic: nao/joint_trajectory
+    markers_topic: nao/retarget_markers
+    hand_weight: 1.0
+    foot_weight: 1.0
+    head_weight: 0.2
+    orientation_weight: 0.05
+    arm_scale: 0.0                        # 0 = automatic (segment-wise)
+    leg_scale: 0.0
+    head_scale: 0.0
+    max_iterations: 8
+    damping: 0.0001
+    velocity_scale: 0.5                   # fraction of NAO's joint velocity limits
+    timeout: 1.0                          # s without responses before going to rest
+    rest_rate: 20.0                       # Hz
+    publish_trajectory: false
+    publish_markers: false
+    frame_id: torso
+
+/**/nao_sim:
+  ros__parameters:
+    command_topic: nao/joint_commands
+    trajectory_topic: nao/joint_trajectory
+    state_topic: nao/joint_states
+    floating: true                        # set by the launch file (floating:=...)
+    timestep: 0.002                       # s
+    realtime: true
+    publish_rate: 50.0                    # Hz
+    publish_clock: false
+    publish_tf: true
+    steps_per_tick: 10
+    snapshot_dir: nao_snapshots
+    snapshot_width: 640
+    snapshot_height: 480
+    warn_period: 2.0
+
+/**/interaction_markers:
+  ros__parameters:
+    observed_topic: interaction/observed
+    response_topic: interaction/response
+    markers_topic: interaction/markers
+    frame_id: world
+    partner_pose: [1.2, 0.0, 3.141592653589793]   # x, y (m), yaw (rad): facing the robot
+    response_pose: [0.0, -0.9, 0.0]
+    scale: 1.0

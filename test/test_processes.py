@@ -1,0 +1,193 @@
+"""Real processes: every node and tool stops within 0.5 s of SIGINT / SIGTERM with exit code 0
+and no traceback; bag_replay --loop keeps time running forward; bag_record and the bag writer
+record the offered QoS."""
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+
+from conftest import INSTALL, REPO, spin_until
+from interaction_learning import skeleton as sk
+from ros_helpers import bag_messages
+
+MA = REPO / "bags" / "martial_arts"
+BAG = MA / "kick_left_low_03"
+STOP_BUDGET_S = 0.5
+
+
+def exe(pkg, name):
+    return str(INSTALL / pkg / "lib" / pkg / name)
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    from interaction_learning.dataset import load_training_set
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import save_library
+    path = tmp_path_factory.mktemp("model") / "pm_im.npz"
+    data = load_training_set(labelled=[(b, MA / f"{b}_00") for b in ("punch_right_high", "kick_left_low")],
+                             rate=10.0)
+    save_library(path, InteractionLibrary("pm_im", n_states=6, random_state=0).fit(data.demos),
+                 sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
+    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())     # 0644, not mkstemp's 0600
+    return path
+
+
+def _umask():
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+def _start(cmd, env):
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def _wait_for_nodes(names, timeout=60.0):
+    import rclpy
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("process_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        return spin_until(ex, lambda: set(names) <= set(node.get_node_names()), timeout, step=0.1)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_every_node_and_tool_stops_fast_and_clean(sig, model, installed_env, tmp_path):
+    env = dict(installed_env, PYTHONUNBUFFERED="1")
+    procs = {
+        "skeleton_ingest": [exe("interaction_learning", "skeleton_ingest")],
+        "interaction_inference": [exe("interaction_learning", "interaction_inference"), "--ros-args",
+                                  "-p", f"model:={model}"],
+        "interaction_markers": [exe("interaction_learning", "interaction_markers")],
+        "retarget": [exe("nao_retarget", "retarget")],
+        "nao_sim": [exe("nao_sim_bridge", "nao_sim"), "--ros-args", "-p", "floating:=false"],
+        "bag_replay": [exe("interaction_learning", "bag_replay"), str(BAG), "--loop", "--clock",
+                       "--topics", "/human/joint_states"],
+        "bag_record": [exe("interaction_learning", "bag_record"), "/human/joint_states",
+                       "/interaction/observed", "--out", str(tmp_path / "rec")],
+    }
+    running = {k: _start(cmd, env) for k, cmd in procs.items()}
+    try:
+        assert _wait_for_nodes(procs), {k: p.poll() for k, p in running.items()}
+        time.sleep(2.0)                       # data flowing through the graph, the recorder writing
+        times = {}
+        for name, p in running.items():
+            assert p.poll() is None, f"{name} exited early: {p.stdout.read()[-2000:]}"
+            t0 = time.monotonic()
+            os.killpg(p.pid, sig)
+            p.wait(timeout=10)
+            times[name] = time.monotonic() - t0
+        outputs = {k: p.stdout.read() for k, p in running.items()}
+    finally:
+        for p in running.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+    for name, p in running.items():
+        assert p.returncode == 0, f"{name}: exit code {p.returncode}\n{outputs[name][-2000:]}"
+        assert "Traceback" not in outputs[name], f"{name}:\n{outputs[name][-3000:]}"
+        assert "context is not valid" not in outputs[name] and "context is invalid" not in outputs[name]
+    slow = {k: round(v, 3) for k, v in times.items() if v > STOP_BUDGET_S}
+    assert not slow, f"slower than {STOP_BUDGET_S} s to stop (machine under load?): {slow}; all {times}"
+    meta = yaml.safe_load((tmp_path / "rec" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts.get("/human/joint_states", 0) > 0, counts     # the bag was closed properly
+
+
+def test_bag_replay_loop_keeps_time_running_forward(installed_env, ros_context):
+    """Two loops of a bag: header stamps and /clock keep increasing across the loop start, by
+    about one frame period, so the ingest sees one continuous stream (no stamp rejections, no
+    tracking loss)."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    from interaction_msgs.msg import AgentPosture
+    n_bag = len(bag_messages(BAG))
+    node = rclpy.create_node("loop_probe", context=ros_context)
+    ingest = SkeletonIngestNode(context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(ingest)
+    frames, clocks, postures = [], [], []
+    node.create_subscription(JointState, "/human/joint_states", frames.append, qos_profile_sensor_data)
+    node.create_subscription(Clock, "/clock", clocks.append, 100)
+    node.create_subscription(AgentPosture, "/interaction/observed", postures.append, 100)
+    p = _start([exe("interaction_learning", "bag_replay"), str(BAG), "--loop", "--clock", "--rate", "2",
+                "--topics", "/human/joint_states", "--wait-for-subscribers", "20"], installed_env)
+    try:
+        assert spin_until(ex, lambda: len(frames) > n_bag + 15, 30.0), (len(frames), n_bag)
+    finally:
+        os.killpg(p.pid, signal.SIGINT)
+        out = p.communicate(timeout=10)[0]
+        ex.shutdown()
+        ingest.destroy_node()
+        node.destroy_node()
+    assert p.returncode == 0 and "Traceback" not in out, out
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in frames])
+    steps = np.diff(stamps)
+    assert np.all(steps > 0), "stamps ran backwards at a loop start"
+    period = np.median(steps)
+    assert steps.max() < 1.5 * period, f"a gap of {steps.max() / 1e9:.3f} s at the loop start"
+    clock = np.array([c.clock.sec * 10**9 + c.clock.nanosec for c in clocks])
+    assert np.all(np.diff(clock) >= 0) and len(clock) > 10
+    assert sum(ingest.dropped.values()) == 0, dict(ingest.dropped)
+    assert not [q for q in postures if q.tracking_state == AgentPosture.TRACKING_NOT_TRACKED]
+
+
+def test_bag_record_stores_offered_qos(installed_env, ros_context, tmp_path):
+    """A sensor-data JointState publisher: the recorder subscribes best effort (else it would
+    get nothing) and metadata.yaml says BEST_EFFORT, so a replay offers it again."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    node = rclpy.create_node("qos_probe", context=ros_context)
+    pub = node.create_publisher(JointState, "/qos_probe/joint_states", qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    out = tmp_path / "rec"
+    p = _start([exe("interaction_learning", "bag_record"), "/qos_probe/joint_states", "--out", str(out)],
+               installed_env)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0)
+        for k in range(20):
+            pub.publish(JointState(name=["a"], position=[float(k)]))
+            spin_until(ex, lambda: False, 0.02)
+    finally:
+        os.killpg(p.pid, signal.SIGTERM)
+        log = p.communicate(timeout=10)[0]
+        ex.shutdown()
+        node.destroy_node()
+    assert p.returncode == 0, log
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    (topic,) = meta["topics_with_message_count"]
+    assert topic["message_count"] > 0
+    qos = topic["topic_metadata"]["offered_qos_profiles"]
+    text = qos if isinstance(qos, str) else yaml.safe_dump(qos)
+    assert "best_effort" in text.lower() or "reliability: 2" in text.lower(), text
+
+
+def test_written_bags_offer_sensor_data_qos(tmp_path):
+    from rosbags.rosbag2 import Reader
+    from rosbags.interfaces import QosReliability
+    from interaction_learning.bagio import write_demonstration_bag
+    a = np.zeros((5, len(sk.ANGLE_NAMES)))
+    bag = write_demonstration_bag(tmp_path / "demo", "wave", 10.0, a, a)
+    with Reader(bag) as r:
+        rel = {c.topic: [q.reliability for q in c.ext.offered_qos_profiles] for c in r.connections}
+    assert rel["/human/joint_states"] == [QosReliability.BEST_EFFORT]
+    assert rel["/demonstrator/joint_states"] == [QosReliability.BEST_EFFORT]

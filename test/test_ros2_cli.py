@@ -1,0 +1,147 @@
+"""The pipeline as a ROS 2 user drives it, with the real `ros2` command line: `ros2 launch` under a
+namespace, `ros2 topic echo` of the responses, `ros2 param set` taking effect (and refused for a
+read-only parameter or a bad model file), Ctrl-C stopping everything cleanly.
+
+Needs the standard tools (ros2cli, launch_ros; tf2_msgs for /tf), which the PyPI ROS wheels lack:
+`../shared/ros2_tools/install.sh .venv build/ros2_tools` installs them (.ci/run does it when
+../shared/ros2_tools exists). Without them these tests skip with that message."""
+import importlib.util
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+
+from conftest import REPO, spin_until
+from interaction_learning import skeleton as sk
+
+MA = REPO / "bags" / "martial_arts"
+NS = "/rosws_cli_test"
+
+
+def _tools_setup():
+    p = os.environ.get("ROS2_TOOLS_SETUP")
+    return pathlib.Path(p) if p else REPO / "build" / "ros2_tools" / "install" / "setup.bash"
+
+
+@pytest.fixture(scope="module")
+def ros2_env():
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    setup = _tools_setup()
+    if setup.is_file():
+        out = subprocess.run(["bash", "-c", f'source "{setup}" >/dev/null 2>&1; env -0'], env=env,
+                             capture_output=True, check=True).stdout
+        env = dict(kv.split("=", 1) for kv in out.decode().split("\0") if "=" in kv)
+    if shutil.which("ros2", path=env.get("PATH")) is None or importlib.util.find_spec("ros2launch") is None:
+        pytest.skip("the real ros2 command line (ros2cli, ros2launch) is not installed here: "
+                    "run ../shared/ros2_tools/install.sh .venv build/ros2_tools (CI does it when "
+                    "../shared/ros2_tools exists)")
+    yield env
+    subprocess.run(["ros2", "daemon", "stop"], env=env, capture_output=True, timeout=30)
+
+
+def ros2(env, *args, timeout=60):
+    r = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
+    return r.returncode, r.stdout + r.stderr
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    from interaction_learning.dataset import load_training_set
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import save_library
+    path = tmp_path_factory.mktemp("model") / "pm_im.npz"
+    data = load_training_set(labelled=[(b, MA / f"{b}_{k:02d}") for b in ("punch_right_high", "kick_left_low")
+                                       for k in range(2)], rate=10.0)
+    save_library(path, InteractionLibrary("pm_im", n_states=8, random_state=0).fit(data.demos),
+                 sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
+    return path
+
+
+def test_pkg_xml_and_launch_file_are_installed(ros2_env):
+    rc, out = ros2(ros2_env, "pkg", "xml", "nao_sim_bridge")
+    assert rc == 0 and "<exec_depend>tf2_msgs</exec_depend>" in out and "mujoco" in out, out
+    rc, out = ros2(ros2_env, "pkg", "xml", "interaction_learning")
+    assert rc == 0 and "launch_ros" in out and "ament_index_python" in out and "rosbags" in out, out
+    rc, out = ros2(ros2_env, "launch", "interaction_learning", "pipeline.launch.py", "--show-args")
+    assert rc == 0, out
+    for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag"):
+        assert f"'{arg}'" in out, f"launch argument {arg} missing:\n{out}"
+
+
+def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_context):
+    import rclpy
+    from interaction_msgs.msg import AgentPosture
+    launch = subprocess.Popen(
+        ["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
+         f"namespace:={NS}", f"bag:={MA / 'kick_left_low_03'}", "bag_loop:=true", "floating:=false"],
+        env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    probe = rclpy.create_node("cli_probe", context=ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(probe)
+    observed = []
+    probe.create_subscription(AgentPosture, f"{NS}/interaction/observed", observed.append, 100)
+    try:
+        nodes = {f"{NS}/{n}" for n in ("skeleton_ingest", "interaction_inference", "retarget", "nao_sim",
+                                       "interaction_markers", "bag_replay")}
+        assert spin_until(ex, lambda: nodes <= set(probe.get_fully_qualified_node_names()), 90.0, 0.1), \
+            probe.get_fully_qualified_node_names()
+        want = {f"{NS}/{t}" for t in ("human/joint_states", "interaction/observed", "interaction/response",
+                                      "interaction/behaviors", "interaction/markers", "nao/joint_commands",
+                                      "nao/joint_states", "robot_description")}
+
+        def topic_names():
+            return {n for n, _ in probe.get_topic_names_and_types()}
+        assert spin_until(ex, lambda: want <= topic_names(), 30.0, 0.1), sorted(want - topic_names())
+        topics = topic_names()
+        assert "/interaction/response" not in topics and "/nao/joint_states" not in topics
+
+        rc, out = ros2(ros2_env, "topic", "echo", "--once", "--no-daemon", f"{NS}/interaction/response",
+                       "--field", "behavior", timeout=60)
+        assert rc == 0 and out.split()[0] in ("kick_left_low", "punch_right_high"), out
+
+        # A parameter that takes effect: the ingest's output rate.
+        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "rate", "20.0")
+        assert rc == 0 and "successful" in out.lower(), out
+        spin_until(ex, lambda: False, 1.5)          # drain what was queued while the CLI ran
+        n = len(observed)
+        assert spin_until(ex, lambda: len(observed) > n + 30, 20.0)
+        tracked = [m for m in observed[n:] if m.tracking_state == AgentPosture.TRACKING_TRACKED]
+        stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in tracked])
+        assert np.median(np.diff(stamps)) == pytest.approx(0.05e9, rel=0.05)       # 20 Hz, not 10
+
+        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/retarget", "timeout", "5.0")
+        assert rc == 0 and "successful" in out.lower(), out
+        rc, out = ros2(ros2_env, "param", "get", "--no-daemon", f"{NS}/retarget", "timeout")
+        assert "5.0" in out, out
+
+        # Refused with the reason, and the running model is what `param get` reports.
+        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "input_topic", "x")
+        assert "read-only" in out, out
+        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/interaction_inference", "model",
+                       "/nonexistent.npz")
+        assert "failed" in out.lower() and "/nonexistent.npz" in out, out
+        rc, out = ros2(ros2_env, "param", "get", "--no-daemon", f"{NS}/interaction_inference", "model")
+        assert str(model) in out, out
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        t0 = time.monotonic()
+        os.killpg(launch.pid, signal.SIGINT)
+        try:
+            log = launch.communicate(timeout=30)[0]
+        except subprocess.TimeoutExpired:
+            os.killpg(launch.pid, signal.SIGKILL)
+            log = launch.communicate()[0]
+    assert launch.returncode == 0, log[-4000:]
+    assert "Traceback" not in log, log[-4000:]
+    assert log.count("process has finished cleanly") >= 5, log[-4000:]
+    assert time.monotonic() - t0 < 10.0
+    # Start-up logs name the resolved (namespaced) topics.
+    assert f"{NS}/human/joint_states -> {NS}/interaction/observed" in log, log[-4000:]
