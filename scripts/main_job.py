@@ -32,7 +32,7 @@ from interaction_learning.cli.train import train_from_bags
 from interaction_learning.dataset import load_training_set
 from interaction_learning.evaluation import wrist_positions
 from interaction_learning.models import DEFAULT_ALGORITHM
-from interaction_learning.pipeline import Pipeline, replay
+from interaction_learning.pipeline import Pipeline, replay, visualisation_topics
 from nao_sim_bridge import balance_report as br
 from nao_sim_bridge.balance_replay import format_table
 from nao_sim_bridge.snapshots import snapshot_figures
@@ -95,7 +95,8 @@ def main(argv=None):
     segments = []
     with Pipeline(os.path.join(out, "logs")) as g:
         g.start_nodes(paths[LIVE], snapshot_dir=os.path.join(out, "snapshots"), floating=True)
-        g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM))
+        # The recording also shows partner and robot in Foxglove (README: "Visualisation").
+        g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM, *visualisation_topics()))
         for label, rel in cfg["replay"]:
             say(f"   replaying {rel} ({label}) at real speed")
             segments.append((label, rel, *replay(os.path.join(BAGS, rel))))

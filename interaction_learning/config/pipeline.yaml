@@ -7,7 +7,8 @@
     input_topic: human/joint_states       # sensor_msgs/JointState (Kinect-style skeleton)
     output_topic: interaction/observed    # interaction_msgs/AgentPosture at the model rate
     input_qos: sensor_data                # sensor_data | reliable
-    rate: 10.0                            # model rate, Hz (paper: 10)
+    # model: set by the launch file (model:=FILE): its sample_rate is the rate
+    rate: 0.0                             # model rate, Hz; 0 = the model file's (10 without one)
     angle_unit: rad                       # rad | deg
     max_gap: 0.5                          # s without a valid frame before NOT_TRACKED
     max_future: 1.0                       # largest accepted stamp lead over now, s
@@ -46,6 +47,8 @@
     publish_trajectory: false
     publish_markers: false
     frame_id: torso
+    balance: true                         # balance IK for the free-standing robot (read-only)
+    com_margin: 0.02                      # m (read-only)
 
 /**/nao_sim:
   ros__parameters:
@@ -63,6 +66,9 @@
     snapshot_width: 640
     snapshot_height: 480
     warn_period: 2.0
+    command_interpolation: 0.1            # s ramp to each command (0: step)
+    gravity_compensation: true            # read-only
+    odom_topic: nao/odom
 
 /**/interaction_markers:
   ros__parameters:

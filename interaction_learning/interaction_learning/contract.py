@@ -44,6 +44,12 @@ NAO_JOINT_TRAJECTORY = "nao/joint_trajectory"        # trajectory_msgs/JointTraj
 NAO_ODOM = "nao/odom"                                # nav_msgs/Odometry, the torso in the world (floating base)
 NAO_RETARGET_MARKERS = "nao/retarget_markers"        # visualization_msgs/MarkerArray
 DIAGNOSTICS = "/diagnostics"                         # the ROS-wide diagnostics topic (absolute)
+# Visualisation (RViz / Foxglove): the URDF (latched), the robot's links, the skeleton markers.
+ROBOT_DESCRIPTION = "robot_description"              # std_msgs/String, transient local (retarget)
+TF = "tf"                                            # tf2_msgs/TFMessage (nao_sim)
+TF_STATIC = "tf_static"                              # tf2_msgs/TFMessage, transient local (nao_sim)
+INTERACTION_MARKERS = "interaction/markers"          # visualization_msgs/MarkerArray (interaction_markers)
+VISUALISATION_TOPICS = (ROBOT_DESCRIPTION, INTERACTION_MARKERS)   # + TF, TF_STATIC where tf2_msgs exists
 
 # What the pipeline publishes downstream of the skeleton stream (recorded by the main job).
 PIPELINE_TOPICS = (OBSERVED, RESPONSE, BEHAVIORS, NAO_JOINT_COMMANDS, NAO_JOINT_STATES)

@@ -62,6 +62,16 @@ def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 0.3, timeout: fl
     return t0, time.time()
 
 
+def visualisation_topics():
+    """What Foxglove / RViz need to show the partner and the robot: the URDF, the skeleton
+    markers and, where tf2_msgs exists (nao_sim publishes tf only then), tf and tf_static."""
+    try:
+        import tf2_msgs.msg  # noqa: F401
+        return (*rt.VISUALISATION_TOPICS, rt.TF, rt.TF_STATIC)
+    except ImportError:
+        return rt.VISUALISATION_TOPICS
+
+
 class Pipeline(ProcessGroup):
     """The pipeline's node processes; logs in ``out/logs``."""
 
@@ -83,11 +93,15 @@ class Pipeline(ProcessGroup):
         if snapshot_dir:
             sim += ["-p", f"snapshot_dir:={snapshot_dir}"]
         self.start("sim", "nao_sim_bridge", "nao_sim", *sim)
+        self.start("markers", "interaction_learning", "interaction_markers")
         published = (*rt.PIPELINE_TOPICS, rt.NAO_ODOM) if floating else rt.PIPELINE_TOPICS
         if not wait_for_graph(published, (rt.HUMAN_JOINT_STATES, rt.OBSERVED, rt.RESPONSE,
                                                   rt.NAO_JOINT_COMMANDS)):
             self.check()
             raise RuntimeError("the pipeline nodes did not come up within 60 s")
+        if not wait_for_graph(visualisation_topics(), ()):
+            self.check()
+            raise RuntimeError("the visualisation topics did not come up within 60 s")
 
     def start_recorder(self, out: str, topics=rt.PIPELINE_TOPICS, timeout: float = 30.0):
         """bag_record of ``topics`` into ``out``; returns once it subscribes to every one of

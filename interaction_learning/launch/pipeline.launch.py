@@ -43,12 +43,12 @@ def _nodes(context):
     common = [cfg["params_file"], {"use_sim_time": sim_time}]
     actions = [
         Node(package="interaction_learning", executable="skeleton_ingest", name="skeleton_ingest",
-             parameters=common, output="screen"),
+             parameters=[*common, {"model": cfg["model"]}], output="screen"),
         Node(package="interaction_learning", executable="interaction_inference",
              name="interaction_inference", output="screen",
              parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"]}]),
-        Node(package="nao_retarget", executable="retarget", name="retarget", parameters=common,
-             output="screen"),
+        Node(package="nao_retarget", executable="retarget", name="retarget", output="screen",
+             parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE}]),
         Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen",
              parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}],
              condition=IfCondition(cfg["sim"])),

@@ -32,6 +32,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 
+from .. import contract as rt
 from .. import skeleton as sk
 from .common import declare, install_validation, run_node
 
@@ -60,10 +61,10 @@ class InteractionMarkersNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        obs = declare(self, "observed_topic", "interaction/observed", "AgentPosture input", read_only=True)
-        resp = declare(self, "response_topic", "interaction/response", "InteractionResponse input",
+        obs = declare(self, "observed_topic", rt.OBSERVED, "AgentPosture input", read_only=True)
+        resp = declare(self, "response_topic", rt.RESPONSE, "InteractionResponse input",
                        read_only=True)
-        out = declare(self, "markers_topic", "interaction/markers", "MarkerArray output", read_only=True)
+        out = declare(self, "markers_topic", rt.INTERACTION_MARKERS, "MarkerArray output", read_only=True)
         self.frame_id = declare(self, "frame_id", "world", "frame of the markers",
                                 on_set=self._set_frame_id)
         self.poses = {

@@ -140,7 +140,7 @@ class RetargetNode(Node):
         # The robot model's owner publishes it, latched, for RViz / Foxglove (robot_state_publisher's
         # topic and QoS).
         self.pub_description = self.create_publisher(
-            String, "robot_description",
+            String, rt.ROBOT_DESCRIPTION,
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_description.publish(String(data=nm.urdf()))

@@ -178,9 +178,9 @@ class NaoSimNode(Node):
                                           "runs on; a standard ROS 2 install has tf2_msgs)")
                 self._said_no_tf = True
         elif on and self.pub_tf is None:
-            self.pub_tf = self.create_publisher(TFMessage, "tf", 100)
+            self.pub_tf = self.create_publisher(TFMessage, rt.TF, 100)
             self.pub_tf_static = self.create_publisher(
-                TFMessage, "tf_static", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                TFMessage, rt.TF_STATIC, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                                                    reliability=ReliabilityPolicy.RELIABLE))
             self._publish_tf_static()
         elif not on and self.pub_tf is not None:
