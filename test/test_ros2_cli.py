@@ -47,8 +47,14 @@ def ros2_env():
 
 
 def ros2(env, *args, timeout=60):
-    r = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
-    return r.returncode, r.stdout + r.stderr
+    """Run a ros2 command; without the daemon a fresh CLI node may not have discovered the
+    target node yet ("Node not found"): try again, up to three times."""
+    for _ in range(3):
+        r = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
+        out = r.stdout + r.stderr
+        if "Node not found" not in out:
+            break
+    return r.returncode, out
 
 
 @pytest.fixture(scope="module")

@@ -105,8 +105,8 @@ def _feed_ingest(rig, msgs):
 
 def test_ingest_topics_and_qos_are_read_only(ingest):
     _every_parameter_handled(ingest.node)
-    assert _read_only(ingest.node) == ["input_qos", "input_topic", "output_topic"]
-    for name in ("input_topic", "output_topic", "input_qos"):
+    assert _read_only(ingest.node) == ["input_qos", "input_topic", "model", "output_topic"]
+    for name in ("input_topic", "output_topic", "input_qos", "model"):
         assert_rejected(ingest.node, name, "other", "read-only")
     assert ingest.node.sub.topic_name == "/human/joint_states"
 
@@ -117,7 +117,7 @@ def test_ingest_rate_takes_effect(ingest):
     stamps = np.array([p.header.stamp.sec * 1e9 + p.header.stamp.nanosec for p in out])
     assert 19 <= len(out) <= 21, len(out)
     assert np.allclose(np.diff(stamps), 0.05e9, atol=2e6)
-    assert_rejected(ingest.node, "rate", 0.0, "range")
+    assert_rejected(ingest.node, "rate", -1.0, "range")
 
 
 def test_ingest_angle_unit_takes_effect(ingest):
@@ -363,7 +363,8 @@ def test_retarget_outputs_switch_at_run_time(retarget):
     assert {m.header.frame_id for m in got[0].markers} == {"l_sole"}
     stamp = got[0].markers[0].header.stamp
     assert abs(stamp.sec - node.get_clock().now().nanoseconds / 1e9) < 5   # node clock, not the message's
-    assert _read_only(node) == ["input_topic", "markers_topic", "output_topic", "trajectory_topic"]
+    assert _read_only(node) == ["balance", "com_margin", "input_topic", "markers_topic", "output_topic",
+                                "trajectory_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
 
@@ -404,6 +405,8 @@ def test_sim_floating_and_timestep_take_effect(sim):
 
 def test_sim_stepping_parameters_take_effect(sim):
     node = sim.node
+    assert set_param(node, "command_interpolation", 0.0).successful
+    assert node.interpolation == 0.0
     assert set_param(node, "steps_per_tick", 3).successful
     t0 = node.sim.time
     node.tick()
@@ -449,7 +452,8 @@ def test_sim_snapshot_parameters_take_effect(sim, tmp_path):
     assert Image.open(res.message).size == (96, 64)
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
-    assert _read_only(node) == ["command_topic", "state_topic", "trajectory_topic"]
+    assert _read_only(node) == ["command_topic", "gravity_compensation", "odom_topic", "state_topic",
+                                "trajectory_topic"]
 
 
 # -- interaction_markers ---------------------------------------------------------------------------

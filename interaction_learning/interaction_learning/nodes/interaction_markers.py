@@ -21,6 +21,8 @@ viewer finds the frame at that time. A NOT_TRACKED posture deletes the partner's
 """
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
 import math
 import sys
 
