@@ -105,7 +105,7 @@ def _feed_ingest(rig, msgs):
 
 def test_ingest_topics_and_qos_are_read_only(ingest):
     _every_parameter_handled(ingest.node)
-    assert _read_only(ingest.node) == ["input_qos", "input_topic", "model", "output_topic"]
+    assert _read_only(ingest.node) == ["input_qos", "input_topic", "input_type", "model", "output_topic"]
     for name in ("input_topic", "output_topic", "input_qos", "model"):
         assert_rejected(ingest.node, name, "other", "read-only")
     assert ingest.node.sub.topic_name == "/human/joint_states"
