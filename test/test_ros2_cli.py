@@ -112,15 +112,16 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
                        "--field", "behavior", timeout=60)
         assert rc == 0 and out.split()[0] in ("kick_left_low", "punch_right_high"), out
 
-        # A parameter that takes effect: the ingest's output rate.
-        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "rate", "20.0")
+        # A parameter that takes effect: the ingest's agent_id, in every posture from then on.
+        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "agent_id", "partner_2")
         assert rc == 0 and "successful" in out.lower(), out
         spin_until(ex, lambda: False, 1.5)          # drain what was queued while the CLI ran
         n = len(observed)
-        assert spin_until(ex, lambda: len(observed) > n + 30, 20.0)
-        tracked = [m for m in observed[n:] if m.tracking_state == AgentPosture.TRACKING_TRACKED]
-        stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in tracked])
-        assert np.median(np.diff(stamps)) == pytest.approx(0.05e9, rel=0.05)       # 20 Hz, not 10
+        assert spin_until(ex, lambda: len(observed) > n + 10, 20.0)
+        assert {m.agent_id for m in observed[n:]} == {"partner_2"}
+        # The model is the contract: a rate other than the model's is refused with the reason.
+        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "rate", "20.0")
+        assert "failed" in out.lower() and "disagrees with the model" in out, out
 
         rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/retarget", "timeout", "5.0")
         assert rc == 0 and "successful" in out.lower(), out

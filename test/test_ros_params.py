@@ -527,4 +527,5 @@ def test_sim_tf_matches_the_simulated_links(sim):
         frame = edges[frame].header.frame_id
     site = mujoco.mj_name2id(node.sim.model, mujoco.mjtObj.mjOBJ_SITE, "l_sole")
     assert np.allclose(T[:3, 3], node.sim.data.site_xpos[site], atol=1e-6)
-    assert np.allclose(T[:3, :3], node.sim.data.site_xmat[site].reshape(3, 3), atol=1e-6)
+    # (orientation to 1e-5: MuJoCo renormalises the free joint's quaternion, qpos keeps it as integrated)
+    assert np.allclose(T[:3, :3], node.sim.data.site_xmat[site].reshape(3, 3), atol=1e-5)
