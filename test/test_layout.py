@@ -2,6 +2,7 @@
 and every console script at lib/<pkg>/<exe>, runnable with --help."""
 import ast
 import os
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 
@@ -44,6 +45,8 @@ def test_executables_where_ros2_run_looks(pkg, installed_env):
                              text=True, timeout=60)
         assert out.returncode == 0, f"{exe} --help failed: {out.stderr[-2000:]}"
         assert "usage" in out.stdout.lower(), f"{exe} --help printed no usage"
+        # Parameters are named as `ros2 param` and `-p` take them (no `~`; `~/` is for services).
+        assert not re.search(r"~[a-z]", out.stdout), f"{exe} --help writes a parameter with '~'"
 
 
 def test_setup_bash_exposes_packages():

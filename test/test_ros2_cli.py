@@ -148,6 +148,7 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
             log = launch.communicate()[0]
     assert launch.returncode == 0, log[-4000:]
     assert "Traceback" not in log, log[-4000:]
+    assert "np.float64" not in log, "numpy reprs in the logs"
     assert log.count("process has finished cleanly") >= 5, log[-4000:]
     assert time.monotonic() - t0 < 10.0
     # Start-up logs name the resolved (namespaced) topics.

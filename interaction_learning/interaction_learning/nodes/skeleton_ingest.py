@@ -10,8 +10,8 @@ input_type (read-only):
   skeleton3d    interaction_msgs/Skeleton3D (default human/skeleton)
   The last two give position features: AgentPosture joint_names "<joint>.x|y|z", values [m]
   in the partner's body frame (interaction_learning.features, the code training uses).
-Subscribes  ~input_topic   (sensor-data QoS by default)
-Publishes   ~output_topic  (interaction_msgs/AgentPosture, default interaction/observed)
+Subscribes  input_topic   (sensor-data QoS by default)
+Publishes   output_topic  (interaction_msgs/AgentPosture, default interaction/observed)
 Parameters  model (optional model file: its sample_rate sets the rate and its partner joint set
             is checked against this ingestion's output), rate (Hz; 0 = the model's, or 10
             without a model; a rate that disagrees with the model's is an error), input_type,
