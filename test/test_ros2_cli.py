@@ -48,11 +48,12 @@ def ros2_env():
 
 def ros2(env, *args, timeout=60):
     """Run a ros2 command; without the daemon a fresh CLI node may not have discovered the
-    target node yet ("Node not found"): try again, up to three times."""
+    target node or topic yet ("Node not found", "Could not determine the type"): try again, up
+    to three times."""
     for _ in range(3):
         r = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
         out = r.stdout + r.stderr
-        if "Node not found" not in out:
+        if "Node not found" not in out and "Could not determine the type" not in out:
             break
     return r.returncode, out
 
