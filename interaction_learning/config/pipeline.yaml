@@ -15,6 +15,7 @@
     max_future: 1.0                       # largest accepted stamp lead over now, s
     agent_id: human
     warn_period: 2.0                      # throttle of bad-frame warnings, s
+    max_abs_angle: 12.566370614359172     # rad, plausibility limit (read-only; 0 = none)
 
 /**/interaction_inference:
   ros__parameters:
@@ -26,6 +27,8 @@
     response_topic: interaction/response
     behaviors_topic: interaction/behaviors
     diagnostics_period: 1.0               # s
+    max_abs_angle: 12.566370614359172     # rad, plausibility limit of the input (read-only)
+    max_abs_position: 5.0                 # m (read-only)
 
 /**/retarget:
   ros__parameters:
@@ -43,6 +46,7 @@
     max_iterations: 8
     damping: 0.0001
     velocity_scale: 0.5                   # fraction of NAO's joint velocity limits
+    acceleration_time: 0.1                # s from rest to the velocity limit (0 = none)
     timeout: 1.0                          # s without responses before going to rest
     rest_rate: 20.0                       # Hz
     publish_trajectory: false
