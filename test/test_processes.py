@@ -125,7 +125,7 @@ def test_bag_replay_loop_keeps_time_running_forward(installed_env, ros_context):
     ex.add_node(node)
     ex.add_node(ingest)
     frames, clocks, postures = [], [], []
-    node.create_subscription(JointState, "/human/joint_states", frames.append, qos_profile_sensor_data)
+    node.create_subscription(JointState, "/human/joint_states", frames.append, 500)   # reliable: no loss
     node.create_subscription(Clock, "/clock", clocks.append, 100)
     node.create_subscription(AgentPosture, "/interaction/observed", postures.append, 100)
     p = _start([exe("interaction_learning", "bag_replay"), str(BAG), "--loop", "--clock", "--rate", "2",

@@ -105,7 +105,8 @@ def _feed_ingest(rig, msgs):
 
 def test_ingest_topics_and_qos_are_read_only(ingest):
     _every_parameter_handled(ingest.node)
-    assert _read_only(ingest.node) == ["input_qos", "input_topic", "input_type", "model", "output_topic"]
+    assert _read_only(ingest.node) == ["input_qos", "input_topic", "input_type", "max_abs_angle", "model",
+                                       "output_topic"]
     for name in ("input_topic", "output_topic", "input_qos", "model"):
         assert_rejected(ingest.node, name, "other", "read-only")
     assert ingest.node.sub.topic_name == "/human/joint_states"
@@ -141,13 +142,17 @@ def test_ingest_max_gap_takes_effect(ingest):
 
 
 def test_ingest_max_future_takes_effect(ingest):
-    now = ingest.node.get_clock().now().nanoseconds
-    ahead = _frames(2, now_ns=now + 5 * 10**8)      # 0.5 s in the future
-    ingest.node.on_frame(ahead[0])
+    frames = _frames(2)
+
+    def ahead(msg, seconds):      # stamped `seconds` ahead of the node's clock now
+        t = ingest.node.get_clock().now().nanoseconds + int(seconds * 1e9)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = t // 10**9, t % 10**9
+        return msg
+    ingest.node.on_frame(ahead(frames[0], 0.5))
     assert sum(ingest.node.dropped.values()) == 0    # default 1 s lead accepted
     assert set_param(ingest.node, "max_future", 0.1).successful
-    ingest.node.on_frame(_frames(2, now_ns=now + 6 * 10**8)[1])
-    assert sum(ingest.node.dropped.values()) == 1
+    ingest.node.on_frame(ahead(frames[1], 0.6))
+    assert dict(ingest.node.dropped) == {"stamp_future": 1}
 
 
 def test_ingest_agent_id_takes_effect(ingest):
@@ -271,7 +276,8 @@ def test_response_parameter_takes_effect(inference):
 def test_inference_topics_read_only_and_diagnostics_period(inference):
     from diagnostic_msgs.msg import DiagnosticArray
     node = inference.node
-    assert _read_only(node) == ["behaviors_topic", "input_topic", "response_topic"]
+    assert _read_only(node) == ["behaviors_topic", "input_topic", "max_abs_angle", "max_abs_position",
+                                "response_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
     got = inference.listen(DiagnosticArray, "/diagnostics")
@@ -335,14 +341,16 @@ def test_retarget_timeout_and_rest_rate_take_effect(retarget):
     got = retarget.listen(JointState, "nao/joint_commands")
     assert retarget.until(lambda: node.pub.get_subscription_count() > 0)
     assert set_param(node, "timeout", 5.0).successful
-    node.on_response(_response(np.full(len(sk.ANGLE_NAMES), 0.3)))
+    for _ in range(10):                             # away from rest (acceleration limited)
+        node.on_response(_response(np.full(len(sk.ANGLE_NAMES), 0.3)))
+    assert not np.allclose(node.q, node.safety.rest, atol=1e-3)
     retarget.spin(1.5)                              # default 1 s would have gone to rest
-    assert len(got) == 1
+    assert len(got) == 10
     assert set_param(node, "rest_rate", 50.0).successful
     assert node.timer.timer_period_ns == int(1e9 / 50.0)
     assert set_param(node, "timeout", 0.1).successful
     retarget.spin(0.6)
-    assert len(got) > 1                             # moving to rest
+    assert len(got) > 11                            # moving to rest
 
 
 def test_retarget_outputs_switch_at_run_time(retarget):
@@ -415,7 +423,8 @@ def test_sim_stepping_parameters_take_effect(sim):
     t0, w0 = node.sim.time, time.monotonic()
     time.sleep(0.2)
     node.tick()
-    assert node.sim.time - t0 == pytest.approx(time.monotonic() - w0, abs=0.05)   # paced by the wall
+    # Paced by the wall clock (not 3 steps = 6 ms; catch-up may be capped per tick).
+    assert node.sim.time - t0 > 0.1
     assert set_param(node, "publish_rate", 25.0).successful
     assert node.timer.timer_period_ns == int(1e9 / 25.0)
 
