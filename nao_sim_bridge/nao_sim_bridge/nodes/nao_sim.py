@@ -261,6 +261,8 @@ class NaoSimNode(Node):
         msg.name = self.sim.joint_names
         msg.position, msg.velocity, msg.effort = q.tolist(), v.tolist(), e.tolist()
         self.pub.publish(msg)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=self._sim_stamp()))
         if self.pub_tf is not None:
             self._publish_tf(msg.header.stamp)
         if self.pub_odom is not None:
@@ -275,8 +277,6 @@ class NaoSimNode(Node):
             lin.x, lin.y, lin.z = (float(x) for x in d.qvel[:3])
             ang.x, ang.y, ang.z = (float(x) for x in d.qvel[3:6])
             self.pub_odom.publish(od)
-        if self.pub_clock is not None:
-            self.pub_clock.publish(Clock(clock=self._sim_stamp()))
 
     def _sim_stamp(self):
         return rt.seconds_to_stamp(self.sim.time, type(JointState().header.stamp))
