@@ -49,12 +49,13 @@ def ros2_env():
 def ros2(env, *args, timeout=60):
     """Run a ros2 command; without the daemon a fresh CLI node may not have discovered the
     target node or topic yet ("Node not found", "Could not determine the type"): try again, up
-    to three times."""
-    for _ in range(3):
+    to five times."""
+    for _ in range(5):
         r = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
         out = r.stdout + r.stderr
         if "Node not found" not in out and "Could not determine the type" not in out:
             break
+        time.sleep(1.0)
     return r.returncode, out
 
 
