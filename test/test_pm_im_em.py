@@ -75,29 +75,37 @@ def test_a_decrease_restores_the_previous_parameters(monkeypatch):
         m = PathMapHMM(n_states=10, n_iter=20, tol=-1, random_state=0).fit(trials)
     assert not m.converged_ and m.n_iter_ == 3
     _assert_monotone(m.log_likelihood_)
-    assert m.score(*trials[0]) + sum(m.score(*t) for t in trials[1:]) == pytest.approx(
-        m.log_likelihood_[-1], rel=1e-9)
+    # The model kept is the one after the 2nd EM M-step (the spoiled one was dropped).
+    monkeypatch.setattr(PathMapHMM, "_m_step", real)
+    ref = PathMapHMM(n_states=10, n_iter=2, tol=-1, random_state=0).fit(trials)
+    np.testing.assert_allclose(m.means_b_, ref.means_b_)
 
 
 def test_covariance_floor_is_relative_to_the_data():
     trials = _nuisi_positions()
     reg = PathMapHMM().reg_covar
     m = PathMapHMM(n_states=20, n_iter=10, random_state=0).fit(trials)
-    A = np.concatenate([a for a, _ in trials])
-    B = np.concatenate([b for _, b in trials])
-    for X, floor, cov in ((A, m.covar_floor_a_, m.covars_a_), (B, m.covar_floor_b_, m.covars_b_)):
-        v = X.var(axis=0)
-        np.testing.assert_allclose(floor, reg * np.maximum(v, v.mean()))
-        # Positions in metres: the floor is a fraction of the joints' spread, never 10 cm.
-        assert np.sqrt(floor).max() <= np.sqrt(reg * v.max()) + 1e-12
-        assert np.sqrt(floor).max() < 0.07 and np.median(np.sqrt(floor)) < 0.025
-        # Every covariance respects the floor (Sigma - Lambda is PSD) ...
+    X = np.concatenate([np.concatenate([a, b], axis=1) for a, b in trials])
+    v = X.var(axis=0).mean()
+    for floor, cov in ((m.covar_floor_a_, m.covars_a_), (m.covar_floor_b_, m.covars_b_)):
+        np.testing.assert_allclose(floor, reg * v)
+        # Positions in metres: a fraction of the joints' spread (5 cm here), not 10 cm.
+        assert np.sqrt(floor).max() < 0.07
+        # Every covariance holds the floor on its diagonal (S + Lambda, S PSD).
         r = 1.0 / np.sqrt(floor)
-        w = np.linalg.eigvalsh(cov * r[:, None] * r[None, :])
-        assert w.min() >= 1.0 - 1e-9
-        # ... and is not swamped by it: the states are much tighter than 10 cm.
-        std = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
-        assert np.median(std) < 0.03 and np.percentile(std, 90) < 0.06
+        assert np.linalg.eigvalsh(cov * r[:, None] * r[None, :]).min() >= 1.0 - 1e-9
+
+
+def test_one_floor_for_all_behaviours_of_a_library():
+    """Per-behaviour floors would make the behaviours' likelihoods incomparable."""
+    from interaction_learning.models.pm_im import PMIM
+    d = demos(2, 2, seed=3, T=40, da=6, db=5)
+    d = {"small": [(a * 0.1, b * 0.1) for a, b in d["b0"]], "large": d["b1"]}
+    model = PMIM(n_states=4, n_iter=5).fit(d)
+    floors = [e.covar_floor_b_[0] for e in model.estimators_]
+    assert floors[0] == floors[1]
+    X = np.concatenate([np.concatenate([a, b], axis=1) for t in d.values() for a, b in t])
+    assert floors[0] == pytest.approx(model.reg_covar * X.var(axis=0).mean())
 
 
 def test_fit_is_scale_equivariant():
@@ -113,28 +121,6 @@ def test_fit_is_scale_equivariant():
     D = trials[0][0].shape[1] + trials[0][1].shape[1]
     T = sum(len(a) for a, _ in trials)
     np.testing.assert_allclose(m2.log_likelihood_, m1.log_likelihood_ - T * D * np.log(c), rtol=1e-8)
-
-
-def test_clip_covariance_is_the_constrained_maximiser():
-    rng = np.random.default_rng(0)
-    D = 5
-    Z = rng.normal(size=(3, D)) * [1.0, 2.0, 0.1, 0.5, 3.0]   # rank 3 < D: singular scatter
-    S = (Z.T @ Z / 3)[None]
-    floor = np.array([0.5, 0.1, 0.2, 1.0, 0.05])
-    C = pm_im._clip_covariance(S, floor)[0]
-
-    def objective(Sig):
-        sign, logdet = np.linalg.slogdet(Sig)
-        return -logdet - np.trace(np.linalg.solve(Sig, S[0]))
-    r = 1 / np.sqrt(floor)
-    assert np.linalg.eigvalsh(C * np.outer(r, r)).min() >= 1 - 1e-12
-    best = objective(C)
-    for _ in range(200):   # any other feasible covariance is worse
-        M = rng.normal(size=(D, D))
-        other = np.diag(floor) + 0.3 * M @ M.T + 0.05 * rng.random() * (C - np.diag(floor))
-        assert objective(other) <= best + 1e-12
-    # The additive floor S + Lambda (the old rule) is feasible but not the maximiser.
-    assert objective(S[0] + np.diag(floor)) < best
 
 
 def test_floored_distribution_is_the_constrained_maximiser():
@@ -173,7 +159,7 @@ def test_fast_covariances_equal_the_direct_formula(n_states, T):
     W[3, 0] = 1e-3                                               # one state owns a sliver of a frame
     means = (W.T @ X) / W.sum(axis=0)[:, None]
     floor = 0.01 * X.var(axis=0)
-    fast = pm_im._clipped_weighted_covariances(X, W, means, floor)
+    fast = pm_im._floored_weighted_covariances(X, W, means, floor)
     ref = _reference_covariances(X, W, means, floor)
     np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
 
@@ -181,7 +167,7 @@ def test_fast_covariances_equal_the_direct_formula(n_states, T):
 def test_fast_em_equals_the_direct_formulas(monkeypatch):
     data = demos(1, 2, seed=1, T=30, da=6, db=5)["b0"]
     fast = PathMapHMM(n_states=12, n_iter=8, tol=-1, random_state=0).fit(data)
-    monkeypatch.setattr(pm_im, "_clipped_weighted_covariances", _reference_covariances)
+    monkeypatch.setattr(pm_im, "_floored_weighted_covariances", _reference_covariances)
     monkeypatch.setattr(pm_im.GaussianEmission, "log_prob", _reference_log_prob)
     ref = PathMapHMM(n_states=12, n_iter=8, tol=-1, random_state=0).fit(data)
     np.testing.assert_allclose(fast.log_likelihood_, ref.log_likelihood_, rtol=1e-12)

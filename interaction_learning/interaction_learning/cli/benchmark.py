@@ -294,9 +294,8 @@ def _bandwidth_bound(data, seed, repeats, H=12, N=70):
 
 def direct_formula_kernels():
     """The EM kernels before the speed-up, as (covariances, log_prob) replacements for
-    ``pm_im._clipped_weighted_covariances`` and ``GaussianEmission.log_prob``: a 3-operand einsum
-    scatter with a D x D eigenvalue clip, and einsum log-densities with solve()-based precision
-    factors. Same results to round-off; used for the speed-up figure and its equality test."""
+    ``pm_im._floored_weighted_covariances`` and ``GaussianEmission.log_prob``: a 3-operand einsum
+    scatter, and einsum log-densities with solve()-based precision factors. Same results to round-off; used for the speed-up figure and its equality test."""
     import numpy as np
     from ..models import pm_im
     fast_log_prob = pm_im.GaussianEmission.log_prob
@@ -305,7 +304,8 @@ def direct_formula_kernels():
         Nk = W.sum(axis=0)
         S = np.einsum("tn,td,te->nde", W, X, X) / Nk[:, None, None]
         S -= np.einsum("nd,ne->nde", means, means)
-        return pm_im._clip_covariance(S, floor)
+        S = 0.5 * (S + np.swapaxes(S, 1, 2))
+        return S + np.diag(floor)[None]
 
     def log_prob(self, X):
         if self.covariance_type != "full":
@@ -329,14 +329,14 @@ def _em_speed(seed, H=12, N=70, n_iter=20):
     fast = time.perf_counter() - t0
     first = next(iter(dd.values()))
     covariances, log_prob = direct_formula_kernels()
-    saved = pm_im._clipped_weighted_covariances, pm_im.GaussianEmission.log_prob
-    pm_im._clipped_weighted_covariances, pm_im.GaussianEmission.log_prob = covariances, log_prob
+    saved = pm_im._floored_weighted_covariances, pm_im.GaussianEmission.log_prob
+    pm_im._floored_weighted_covariances, pm_im.GaussianEmission.log_prob = covariances, log_prob
     try:
         t0 = time.perf_counter()
         ref = pm_im.PathMapHMM(n_states=N, n_iter=n_iter, tol=-1, random_state=seed).fit(first)
         direct = (time.perf_counter() - t0) * H
     finally:
-        pm_im._clipped_weighted_covariances, pm_im.GaussianEmission.log_prob = saved
+        pm_im._floored_weighted_covariances, pm_im.GaussianEmission.log_prob = saved
     row = dict(behaviors=H, states=N, iterations=n_iter, fast_s=round(fast, 2),
                direct_formulas_s=round(direct, 2), speedup=round(direct / fast, 1),
                same_log_likelihood=bool(abs(ref.log_likelihood_[-1] - lls[0]) < 1e-6 * abs(lls[0])))

@@ -10,26 +10,23 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
 * Forward-backward uses per-frame scaling with emissions shifted by their per-frame maximum, so
   sequences of any length never underflow; a step whose scaled mass still underflows falls back
   to log space for that step.
-* Baum-Welch is monotone: every M-step is an exact maximiser of the expected complete-data
-  log-likelihood over a fixed constraint set that also holds the previous parameters, so the
-  log-likelihood never decreases beyond round-off (``converged_`` only on a gain in
-  ``[-round-off, tol)``; a larger decrease, which would be a bug, restores the previous
-  parameters and warns). The constraints:
-
-  - Covariance floor: every covariance satisfies ``Sigma >= Lambda`` (Loewner order), with
-    ``Lambda = diag(reg_covar * v_d)``, ``v_d = max(var_d, mean_k var_k)``: the training data's
-    variance of dimension d, but at least the agent's mean variance over its dimensions, so that
-    nearly constant joints (sensor noise) do not become razor-sharp evidence. The
-    floor is therefore relative to the data: angles in rad and positions in metres get the same
-    relative floor, never a fixed 10 cm. The constrained maximiser clips the eigenvalues of the
-    whitened weighted scatter ``Lambda^-1/2 S Lambda^-1/2`` at 1 (an additive floor
-    ``S + Lambda`` is not a maximiser and made EM go down on real data). At the paper's
-    operating point (55-70 states, ~120 frames, 54-D agents) most states own one or two frames;
-    an unfloored full covariance is singular (that is where hmmlearn's GaussianHMM returns NaN).
-  - Transition and start rows: every probability is at least ``transition_floor / N`` (the
-    maximiser under that bound, "water-filling"), so every state stays reachable and
-    log-probabilities stay finite.
-
+* Covariance floor, relative to the data: ``Lambda = reg_covar * v * I`` with ``v`` the mean
+  per-dimension variance of the training frames (in a library: of all behaviours' frames, so
+  that every behaviour has the same floor and their likelihoods stay comparable). Unit-free:
+  angles in rad and positions in metres get the same relative floor (default 1: on the sample
+  angle data this is the 0.1 rad the project always used; a fixed 1e-2 would be a 10 cm floor on
+  positions). At the paper's operating point (55-70 states, ~120 frames, 54-D agents) most
+  states own one or two frames; an unfloored full covariance is singular (that is where
+  hmmlearn's GaussianHMM returns NaN).
+* Baum-Welch is exactly monotone in the objective it reports (``log_likelihood_``): the
+  log-likelihood of the HMM whose emissions are ``N(x; mu_s, Sigma_s) exp(-tr(Lambda
+  Sigma_s^-1) / 2)``, the expected log-density of each frame jittered by N(0, Lambda). Its M-step
+  maximiser is the floored covariance ``S + Lambda`` exactly (the plain log-likelihood with
+  ``S + Lambda`` went down on real data, 49912.4 -> 49912.2). Start and transition rows are the
+  maximisers under ``p >= transition_floor / N`` ("water-filling"), so every state stays
+  reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
+  be a bug, restores the previous parameters and warns. ``score``/``filter``/``predict`` use the
+  plain Gaussians.
 * States are re-seeded only at initialisation (a K-means cluster left empty starts at a random
   training frame with the floor as covariance). During EM a state whose expected occupancy falls
   below ``min_occupancy`` frames keeps its emission parameters (a partial M-step: still monotone)
@@ -65,9 +62,9 @@ PARAMS = (
           low=1, flag="states"),
     Param("covariance_type", "full", "str", "per-state covariance of each agent",
           choices=("full", "diag"), flag="covariance"),
-    Param("reg_covar", 0.1, "float", "covariance floor as a fraction of each dimension's training "
-          "variance (at least the mean variance; unit-free: rad or m alike; most states own few "
-          "frames)", low=0.0),
+    Param("reg_covar", 1.0, "float", "covariance floor as a fraction of the training data's mean "
+          "per-dimension variance, the same for all behaviours (unit-free: rad or m alike; most "
+          "states own few frames)", low=0.0),
     Param("n_iter", 50, "int", "Baum-Welch iteration limit", low=1, flag="iterations"),
     Param("tol", 1e-2, "float", "Baum-Welch stops when the log-likelihood gains less than this "
           "(negative: never)"),
@@ -116,63 +113,16 @@ def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 100) -
     return labels
 
 
-def _clip_covariance(S: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """argmax over Sigma >= diag(floor) of -log|Sigma| - tr(S Sigma^-1), for a stack S (N, D, D)
-    of weighted scatter matrices: clip the eigenvalues of the whitened scatter at 1."""
-    r = np.sqrt(floor)
-    rr = r[:, None] * r[None, :]
-    Sw = S / rr
-    Sw = 0.5 * (Sw + np.swapaxes(Sw, 1, 2))
-    w, V = np.linalg.eigh(Sw)
-    C = (V * np.maximum(w, 1.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
-    C = 0.5 * (C + np.swapaxes(C, 1, 2))
-    return C * rr
-
-
-# A frame whose weighted whitened squared distance to a state is below this adds less than
-# round-off to that state's whitened scatter (whose eigenvalues are clipped at 1): left out.
-_NEGLIGIBLE = 1e-14
-
-
-def _clipped_weighted_covariances(X, W, means, floor):
-    """``_clip_covariance`` of the weighted scatters of X (T, D) with weights W (T, N) around
-    ``means`` (N, D), computed fast: in whitened coordinates, states supported by fewer than D
-    frames (the usual case: a few frames per state) use the eigen-decomposition of their small
-    Gram matrix (K x K, K their frame count) instead of D x D; the others one batched GEMM and
-    a D x D eigen-decomposition. Equal to the direct formula up to round-off."""
-    T, D = X.shape
-    N = W.shape[1]
-    r = np.sqrt(floor)
-    Xw = X / r
-    Mw = means / r
+def _floored_weighted_covariances(X, W, means, floor):
+    """Weighted scatters of X (T, D) with weights W (T, N) around ``means`` (N, D), plus
+    diag(floor): one batched GEMM over centred frames (no 3-operand einsum)."""
     Wn = W / W.sum(axis=0)                                   # normalised weights (T, N)
-    sq = np.einsum("td,td->t", Xw, Xw)[:, None] - 2.0 * (Xw @ Mw.T) + np.einsum("nd,nd->n", Mw, Mw)
-    keep = Wn * np.maximum(sq, 0.0) > _NEGLIGIBLE            # (T, N)
-    support = keep.sum(axis=0)
-    out = np.empty((N, D, D))
-    small = np.flatnonzero(support < D)
-    large = np.flatnonzero(support >= D)
-    eye = np.eye(D)
-    if small.size:
-        K = max(int(support[small].max()), 1)
-        # Row k of state g's Z: sqrt(w) (x - mu) of its k-th kept frame; zero rows pad.
-        order = np.argsort(~keep[:, small], axis=0, kind="stable")[:K]          # (K, n_small)
-        valid = np.arange(K)[:, None] < support[small][None, :]
-        wk = np.where(valid, Wn[order, small[None, :]], 0.0)                     # (K, n_small)
-        Z = (Xw[order] - Mw[small][None]) * np.sqrt(wk)[:, :, None]              # (K, n, D)
-        Z = np.ascontiguousarray(Z.transpose(1, 0, 2))                           # (n, K, D)
-        G = Z @ np.swapaxes(Z, 1, 2)                                             # (n, K, K)
-        s, U = np.linalg.eigh(G)
-        coef = np.where(s > 1.0, (s - 1.0) / np.where(s > 1.0, s, 1.0), 0.0)
-        M = np.swapaxes(Z, 1, 2) @ U                                             # (n, D, K)
-        out[small] = eye + (M * coef[:, None, :]) @ np.swapaxes(M, 1, 2)
-    if large.size:
-        Xc = Xw[None] - Mw[large][:, None, :]                                    # (n, T, D)
-        Sw = np.swapaxes(Xc * Wn.T[large][:, :, None], 1, 2) @ Xc                # batched GEMM
-        w, V = np.linalg.eigh(0.5 * (Sw + np.swapaxes(Sw, 1, 2)))
-        out[large] = (V * np.maximum(w, 1.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
-    out = 0.5 * (out + np.swapaxes(out, 1, 2))
-    return out * (r[:, None] * r[None, :])
+    Xc = X[None] - means[:, None, :]                         # (N, T, D)
+    S = np.swapaxes(Xc * Wn.T[:, :, None], 1, 2) @ Xc          # (N, D, D)
+    S = 0.5 * (S + np.swapaxes(S, 1, 2))
+    idx = np.arange(X.shape[1])
+    S[:, idx, idx] += floor
+    return S
 
 
 def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
@@ -261,9 +211,9 @@ class PathMapHMM:
     ----------
     n_states : number of hidden states N (paper: 55-70 for martial arts).
     covariance_type : "full" or "diag" (per agent, per state).
-    reg_covar : covariance floor relative to the data: every covariance is at least
-        ``reg_covar`` times the training data's per-dimension variance, or the mean variance where
-        that is larger (see module docstring).
+    reg_covar : covariance floor relative to the data: ``reg_covar`` times the mean
+        per-dimension variance (``data_variance``, default: of the training frames) is added to
+        every covariance's diagonal (see module docstring).
     n_iter, tol : Baum-Welch limits; converged when the total log-likelihood gains less than
         ``tol`` (and not less than -round-off); a negative ``tol`` never converges.
     min_occupancy : expected frames below which a state keeps its emission parameters.
@@ -271,6 +221,7 @@ class PathMapHMM:
     response : "mean" | "map" | "map_interp" (see module docstring).
     random_state : seed of the K-means initialisation.
     verbose : print the log-likelihood per iteration.
+    data_variance : the variance the floor is relative to (a library passes all behaviours').
 
     Fitted: ``startprob_`` (N,), ``transmat_`` (N, N), ``means_a_``/``covars_a_``,
     ``means_b_``/``covars_b_``, ``n_features_a_``, ``n_features_b_``, ``log_likelihood_``
@@ -282,7 +233,8 @@ class PathMapHMM:
     def __init__(self, n_states=_D["n_states"], covariance_type=_D["covariance_type"],
                  reg_covar=_D["reg_covar"], n_iter=_D["n_iter"], tol=_D["tol"],
                  min_occupancy=_D["min_occupancy"], transition_floor=_D["transition_floor"],
-                 response=_D["response"], random_state=_D["random_state"], verbose=False):
+                 response=_D["response"], random_state=_D["random_state"], verbose=False,
+                 data_variance=None):
         store_params(self, locals())
 
     # -- validation ------------------------------------------------------------------------
@@ -311,22 +263,13 @@ class PathMapHMM:
             self._log_trans = np.log(self.transmat_)
 
     def _estimate_covars(self, X, W, means, floor):
-        """Constrained M-step covariances: the maximiser of the weighted Gaussian likelihood of
-        X (T, D) with weights W (T, N) around ``means`` (N, D) subject to Sigma >= diag(floor)."""
+        """M-step covariances S + diag(floor): the exact maximiser of the floored objective (module
+        docstring) for X (T, D) with weights W (T, N) around ``means`` (N, D)."""
         Nk = W.sum(axis=0)
         if self.covariance_type == "full":
-            return _clipped_weighted_covariances(X, W, means, floor)
+            return _floored_weighted_covariances(X, W, means, floor)
         S = (W.T @ (X ** 2)) / Nk[:, None] - means ** 2
-        return np.maximum(S, floor[None, :])
-
-    @staticmethod
-    def _variance_floor(X, reg_covar):
-        """Per-dimension floor ``reg_covar * v_d``, v_d = max(var_d, mean variance) (1 when all
-        data are constant)."""
-        v = X.var(axis=0)
-        mean_v = float(v.mean()) if v.size else 0.0
-        v = np.maximum(v, mean_v) if mean_v > 0 else np.ones_like(v)
-        return reg_covar * v
+        return np.maximum(S, 0.0) + floor[None, :]
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(self, trials) -> "PathMapHMM":
@@ -341,8 +284,11 @@ class PathMapHMM:
         rng = np.random.default_rng(self.random_state)
         self.n_features_a_, self.n_features_b_ = da, db
 
-        self.covar_floor_a_ = self._variance_floor(A, float(self.reg_covar))
-        self.covar_floor_b_ = self._variance_floor(B, float(self.reg_covar))
+        v = self.data_variance
+        if v is None:
+            v = float(X.var(axis=0).mean()) if X.size else 0.0
+        floor = np.full(X.shape[1], float(self.reg_covar) * (v if v > 0 else 1.0))
+        self.covar_floor_a_, self.covar_floor_b_ = floor[:da], floor[da:]
 
         # K-means on [a, b] (paper) -> responsibilities -> initial parameters.
         labels = kmeans(X, N, rng)
@@ -360,7 +306,7 @@ class PathMapHMM:
         self.converged_ = False
         previous = None
         for it in range(int(self.n_iter)):
-            log_b = self._log_emission_joint(A, B)
+            log_b = self._log_emission_joint(A, B) + self._floor_penalty()
             ll, W, start_counts, trans_counts = self._e_step(log_b, lengths)
             if history:
                 gain = ll - history[-1]
@@ -394,6 +340,19 @@ class PathMapHMM:
         for k, v in params.items():
             setattr(self, k, v)
         self._set_emissions()
+
+    def _floor_penalty(self):
+        """Per state -tr(Lambda Sigma_s^-1) / 2 over both agents (N,): the training objective's
+        emission is N(x; mu_s, Sigma_s) exp(-tr(Lambda Sigma_s^-1) / 2), the expected log-density
+        of the frame jittered by N(0, Lambda); S + Lambda maximises it exactly."""
+        out = 0.0
+        for em, floor in ((self.emission_a_, self.covar_floor_a_), (self.emission_b_, self.covar_floor_b_)):
+            if em.covariance_type == "full":
+                prec_diag = np.einsum("nde,nde->nd", em.prec_chol, em.prec_chol)
+            else:
+                prec_diag = em.prec_chol ** 2
+            out = out - 0.5 * prec_diag @ floor
+        return out[None, :]
 
     def _log_emission_joint(self, A, B):
         return self.emission_a_.log_prob(A) + self.emission_b_.log_prob(B)
@@ -735,10 +694,17 @@ class PMIM(PerBehaviorModel):
     def _hmm_params(self):
         return dict(covariance_type=self.covariance_type, reg_covar=self.reg_covar, tol=self.tol,
                     min_occupancy=self.min_occupancy, transition_floor=self.transition_floor,
-                    response=self.response, random_state=self.random_state)
+                    response=self.response, random_state=self.random_state,
+                    data_variance=getattr(self, "data_variance_", None))
 
     def fit(self, demos, progress=None):
         self.cv_scores_ = {}
+        # One covariance floor for every behaviour (reg_covar x the mean per-dimension variance
+        # of all behaviours' frames): per-behaviour floors would make the behaviours'
+        # likelihoods incomparable and bias the selection.
+        frames = [np.concatenate([np.asarray(a, float), np.asarray(b, float)], axis=1)
+                  for trials in dict(demos).values() for a, b in trials]
+        self.data_variance_ = float(np.concatenate(frames).var(axis=0).mean()) if frames else None
         return super().fit(demos, progress)
 
     def _new_estimator(self, behavior, trials):
