@@ -68,8 +68,8 @@ def test_single_process_pipeline_with_retarget(ros_context, models, installed_en
     try:
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and node.count_publishers("/nao/joint_commands") > 0, 30.0), proc.stop()
-        names = {n for n, _ in node.get_node_names_and_namespaces()}
-        assert {"skeleton_ingest", "interaction_inference", "retarget"} <= names
+        want = {"skeleton_ingest", "interaction_inference", "retarget"}
+        assert spin_until(ex, lambda: want <= {n for n, _ in node.get_node_names_and_namespaces()}, 10.0)
         msgs = [m for _, m in bag_messages(HELD_OUT)]
         for m in msgs[:60]:                     # 2 s at the bag's 30 Hz
             pub.publish(m)
