@@ -31,6 +31,7 @@ import re
 
 import numpy as np
 
+from .. import contract as rt
 from . import (RecordingError, Trial, detect_active, fill_missing, level_frame,
                resample_positions, segment_repetitions)
 
@@ -126,7 +127,7 @@ def leader_lag(trials, level=0.3):
     return float(np.nanmedian(lags)) if np.isfinite(lags).any() else float("nan")
 
 
-def load_v1_pair(folder, interaction: str, rate: float = 10.0, partner_agent: int = 1,
+def load_v1_pair(folder, interaction: str, rate: float = rt.MODEL_RATE_HZ, partner_agent: int = 1,
                  behavior: str | None = None, margin_s: float = 1.5):
     """The repetitions in ``<folder>/<interaction>_agent{1,2}.npz`` as trials at ``rate`` Hz.
 
@@ -177,7 +178,7 @@ def load_v1_pair(folder, interaction: str, rate: float = 10.0, partner_agent: in
     return out
 
 
-def load_v1(folder, rate: float = 10.0, partner_agent: int = 1, interactions=V1_INTERACTIONS):
+def load_v1(folder, rate: float = rt.MODEL_RATE_HZ, partner_agent: int = 1, interactions=V1_INTERACTIONS):
     """All v1 interactions found in ``folder`` (default the four of the data set)."""
     out = []
     for name in interactions:
@@ -223,7 +224,7 @@ def read_v2_text(path):
     return np.array(idx), np.array(times), np.array(pos), np.array(conf)
 
 
-def load_v2(folder, rate: float = 10.0, partner_person: int = 1, behavior: str = "rocket",
+def load_v2(folder, rate: float = rt.MODEL_RATE_HZ, partner_person: int = 1, behavior: str = "rocket",
             repetitions=V2_REPETITIONS):
     """The 12 rocket fist bumps of ``<folder>/Rocket_p{1,2}.txt`` as trials at ``rate`` Hz,
     one per repetition frame range; ``active`` is where the hands are raised within it (the
