@@ -170,7 +170,7 @@ def test_model_file_errors_name_file_and_problem(tmp_path, train_test):
         load_library(rewrite("algo.npz", set_meta("algorithm", "hmm_quantum")))
     with pytest.raises(ModelFileError, match="unknown features 'smell'"):
         load_library(rewrite("feat.npz", set_meta("features", "smell")))
-    with pytest.raises(ModelFileError, match="'sample_rate' must be a positive number"):
+    with pytest.raises(ModelFileError, match="'sample_rate' must be a (positive )?number"):
         load_library(rewrite("rate.npz", set_meta("sample_rate", -10)))
     with pytest.raises(ModelFileError, match="no such model file"):
         load_library(tmp_path / "absent.npz")

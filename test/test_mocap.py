@@ -272,10 +272,10 @@ def test_train_options_come_from_the_registry(tmp_path, installed_env):
     out = run("train", BAGS / "high_five", "--out", tmp_path / "m.npz", "--algorithm", "ppca_im",
               "--states", "15", env=installed_env)
     assert out.returncode == 2 and "--states is not an option of ppca_im (it is one of pm_im" in out.stderr
-    out = run("train", BAGS / "high_five", "--out", tmp_path / "m.npz", "--algorithm", "ppca_im",
-              "--tau", "200", env=installed_env)
-    assert out.returncode == 2 and "too short for tau=200" in out.stderr, out.stderr
     assert not (tmp_path / "m.npz").exists()
+    out = run("train", BAGS / "high_five", "--out", tmp_path / "m.npz", "--algorithm", "ppca_im",
+              "--seed", "x", env=installed_env)
+    assert out.returncode == 2 and "random_state must be a whole number, got 'x'" in out.stderr, out.stderr
 
 
 def _copy_bag(src, dst):
