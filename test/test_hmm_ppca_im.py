@@ -82,7 +82,8 @@ def test_partner_features_primed():
 def test_recovers_known_phases_and_couplings():
     rng = np.random.default_rng(5)
     trials, phases, (K, c) = _phased_trials(12, rng)
-    m = HMMPPCAIM(n_states=3, n_components=3, velocity_lag=0).fit({"x": trials[:10]})
+    m = HMMPPCAIM(n_states=3, n_components=3, velocity_lag=0, response_model="ppca").fit(
+        {"x": trials[:10]})
     for (A, B), ph in zip(trials[10:], phases[10:]):
         out = m.predict(B)
         state = np.argmax(out["posterior"], axis=1)

@@ -43,10 +43,19 @@ movements of the interaction partners in a particular temporal context." This mo
 * Online (``stepper``): the forward filter of every behaviour with the partner's marginal
   ``b* | s ~ N(mu_b, W_b W_b^T + sigma^2 I)`` evaluated by Woodbury/low rank (O(q D_b) per
   state: one stacked GEMV for all states of all behaviours, float64). Per frame it returns
-  ``log p(b*_t | b*_<t, h)`` per behaviour (the library's selection sums these). The response of
+  ``log p(b*_t | b*_<t, h)`` per behaviour (the library's selection sums these). With
+  ``response_model="ppca"`` the response of
   behaviour h is the filtered-posterior-weighted conditional mean ``sum_s w_s E[a | b*, s]`` with
   ``E[a | b*, s] = mu_a + W_a M_b^-1 W_b^T (b* - mu_b)`` (``M_b = W_b^T W_b + sigma^2 I``) and the
   per-dimension variance by the law of total variance over states.
+* Default response (``response_model="state_mean"``): measured on NuiSI (13-30 repetitions per
+  interaction, 5-fold leave-one-group-out, one library of 5 behaviours), the coupling term
+  ``W_a M_b^-1 W_b^T (b* - mu_b)`` did not generalise: RMSE 10.53 cm with it, 9.86 cm with the
+  posterior-weighted state means of a alone (the same HMM, PPCA emissions and likelihoods),
+  because within a phase the follower's free hand moves independently of the partner and a
+  few repetitions make spurious loadings. ``response_model="ppca"`` is the paper's full proposal
+  (the PPCA conditional per state) and wins where the within-phase coupling is real (NuiSI
+  wave: 6.75 vs 7.01 cm); prefer it when there are many demonstrations per behaviour.
 * ``response_model="linear"``: instead of the PPCA coupling, a responsibility-weighted ridge
   regression ``a = K_s b* + c_s`` per state fitted after EM (the HMM and its likelihoods are the
   same); kept to compare the two couplings. ``response_model="state_mean"``: no coupling, the
@@ -310,7 +319,7 @@ class HMMPPCAIM(InteractionModel):
               "default spans 0.6 s at 10 Hz", low=0, high=50),
         Param("topology", "left_right", "str",
               "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
-        Param("response_model", "ppca", "str",
+        Param("response_model", "state_mean", "str",
               "response per state: the PPCA conditional E[a | b*, s], the state's mean of a "
               "(no coupling), or a weighted ridge regression b* -> a",
               choices=_RESPONSES),
