@@ -29,11 +29,12 @@ def test_pm_im_caps_states_at_half_the_frames_with_a_warning():
     assert out["mean"].shape == (13, 2) and np.all(np.isfinite(out["mean"]))
 
 
-def test_pm_im_cross_validated_states_are_capped_per_fold():
-    demos = _short_demos(T=13, n=3)
-    with pytest.warns(UserWarning, match="too few for 40 states"):
-        model = get_algorithm("pm_im")(n_states=[4, 40]).fit(demos)
-    assert model.estimators_[0].n_states <= 13
+def test_only_the_defaults_adapt_a_chosen_value_is_an_error():
+    demos = _short_demos(T=13, n=2)
+    with pytest.raises(ValueError, match="cannot make 40 states from 26"):
+        get_algorithm("pm_im")(n_states=40).fit(demos)
+    with pytest.raises(ValueError, match="13 frames, too short for tau=15"):
+        get_algorithm("ppca_im")(tau=15).fit(demos)
 
 
 def test_ppca_im_lowers_tau_for_short_trials_with_a_warning():

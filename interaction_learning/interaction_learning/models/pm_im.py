@@ -709,13 +709,14 @@ class PMIM(PerBehaviorModel):
 
     def _new_estimator(self, behavior, trials):
         n = self.n_states
-        # Short data: K-means needs a frame per state and a state's covariance a few; cap the
-        # states at half the behaviour's frames (per fold when cross-validating), with a warning.
+        # Short data: K-means needs a frame per state and a state's covariance a few; the default
+        # state count is capped at half the behaviour's frames, with a warning.
         frames = int(sum(len(a) for a, _ in trials))
         fold_frames = frames - max(len(a) for a, _ in trials) if len(trials) > 1 else frames
         cap = max(1, (fold_frames if isinstance(n, list) and len(n) > 1 else frames) // 2)
         wanted = n if isinstance(n, list) else [n]
-        if max(wanted) > cap:
+        if max(wanted) > cap and n == _D["n_states"]:   # only the default adapts; a chosen count
+            # the data cannot give fails in K-means with the counts named
             kept = sorted({min(int(k), cap) for k in wanted})
             warnings.warn(f"PM-IM: behaviour {behavior!r} has {frames} training frames, too few "
                           f"for {max(wanted)} states; using {kept if len(kept) > 1 else kept[0]}",

@@ -590,10 +590,13 @@ class PPCAIM(PerBehaviorModel):
     PARAMS = PARAMS
 
     def _groups(self, demos):
-        # Short data (e.g. a 2.5 s recording): lower tau so every trial still gives two embedded
-        # rows, say so, and keep the value used (the model file records it).
+        # Short data (e.g. a 2.5 s recording): the default tau is lowered so every trial still
+        # gives two embedded rows, with a warning, and the value used is kept (the model file
+        # records it); a tau the user chose that the data cannot give is an error.
         n, i, T = min(((n, i, len(a)) for n, trials in demos.items()
                        for i, (a, _) in enumerate(trials)), key=lambda x: x[2])
+        if T <= int(self.tau) and self.tau != _D["tau"]:   # a tau the user chose: say so
+            raise ValueError(f"behaviour {n!r} trial {i} has {T} frames, too short for tau={self.tau}")
         if T <= int(self.tau) + 1:
             cap = max(T - 2, 0)
             warnings.warn(f"PPCA-IM: behaviour {n!r} trial {i} has {T} frames, too short for "
