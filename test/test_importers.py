@@ -304,7 +304,10 @@ def test_bag_replay_plays_an_imported_position_bag(ros_context, installed_env, t
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     got = []
-    node.create_subscription(Skeleton3D, "/human/skeleton", got.append, 200)
+    # The bag offers the skeleton stream as recorded: sensor-data QoS (best effort).
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    node.create_subscription(Skeleton3D, "/human/skeleton", got.append,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
     replay = Proc("bag_replay", tmp_path / "kth", "--topics", "/human/skeleton", "--rate", "4",
                   "--wait-for-subscribers", "10", env=installed_env)
     try:
