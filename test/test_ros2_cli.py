@@ -38,7 +38,10 @@ def ros2_env():
         out = subprocess.run(["bash", "-c", f'source "{setup}" >/dev/null 2>&1; env -0'], env=env,
                              capture_output=True, check=True).stdout
         env = dict(kv.split("=", 1) for kv in out.decode().split("\0") if "=" in kv)
-    if shutil.which("ros2", path=env.get("PATH")) is None or importlib.util.find_spec("ros2launch") is None:
+    # The tools' own colcon install (composition_interfaces, tf2_msgs) must be there too: a venv
+    # with ros2cli but without it cannot load launch_ros.
+    if (not setup.is_file() or shutil.which("ros2", path=env.get("PATH")) is None
+            or importlib.util.find_spec("ros2launch") is None):
         pytest.skip("the real ros2 command line (ros2cli, ros2launch) is not installed here: "
                     "run ../shared/ros2_tools/install.sh .venv build/ros2_tools (CI does it when "
                     "../shared/ros2_tools exists)")
