@@ -330,25 +330,25 @@ def _skeleton_serializer(ts, Header):
     return make
 
 
-def _latched_qos():
+def _offered_qos(reliability: str, durability: str, depth: int):
+    """One offered-QoS record of rosbag2's metadata (infinite deadline, lifespan and lease)."""
     from rosbags.rosbag2.metadata import (Qos, QosDurability, QosHistory, QosLiveliness,
                                           QosReliability, QosTime)
     inf = QosTime(sec=9223372036, nsec=854775807)
-    return [Qos(history=QosHistory.KEEP_LAST, depth=1, reliability=QosReliability.RELIABLE,
-                durability=QosDurability.TRANSIENT_LOCAL, deadline=inf, lifespan=inf,
+    return [Qos(history=QosHistory.KEEP_LAST, depth=depth,
+                reliability=getattr(QosReliability, reliability),
+                durability=getattr(QosDurability, durability), deadline=inf, lifespan=inf,
                 liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=inf,
                 avoid_ros_namespace_conventions=False)]
+
+
+def _latched_qos():
+    return _offered_qos("RELIABLE", "TRANSIENT_LOCAL", 1)
 
 
 def _sensor_data_qos():
     """rclpy's qos_profile_sensor_data as a rosbag2 offered-QoS record."""
-    from rosbags.rosbag2.metadata import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                          QosReliability, QosTime)
-    inf = QosTime(sec=9223372036, nsec=854775807)
-    return [Qos(history=QosHistory.KEEP_LAST, depth=5, reliability=QosReliability.BEST_EFFORT,
-                durability=QosDurability.VOLATILE, deadline=inf, lifespan=inf,
-                liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=inf,
-                avoid_ros_namespace_conventions=False)]
+    return _offered_qos("BEST_EFFORT", "VOLATILE", 5)
 
 
 def find_bags(paths):

@@ -35,6 +35,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from .models.base import check_demos
+
 __all__ = ["BASELINES", "Baseline", "MeanPose", "NearestNeighbour", "RidgeEmbedding",
            "GaussianMixtureRegression", "InteractionProMP", "check_demos", "primed_embedding",
            "gmm_em"]
@@ -51,30 +53,6 @@ def primed_embedding(B: np.ndarray, tau: int) -> np.ndarray:
     T = B.shape[0]
     P = np.concatenate([np.repeat(B[:1], tau, axis=0), B], axis=0)
     return np.concatenate([P[tau - k: tau - k + T] for k in range(tau + 1)], axis=1)
-
-
-def check_demos(demos) -> tuple[dict, int, int]:
-    """Validate ``{behaviour: [(A, B), ...]}``; returns (demos as float arrays, Da, Db)."""
-    from .models.base import check_trials
-    if not isinstance(demos, dict) or not demos:
-        raise ValueError("demos must be a non-empty dict {behaviour: [(A, B), ...]}")
-    out, da, db = {}, None, None
-    for name, trials in demos.items():
-        trials = list(trials)
-        if not trials:
-            raise ValueError(f"behaviour {name!r} has no trials")
-        for i, trial in enumerate(trials):
-            if not isinstance(trial, (tuple, list)) or len(trial) != 2:
-                raise ValueError(f"behaviour {name!r} trial {i}: expected a pair (A, B)")
-        try:
-            conv, a, b = check_trials(trials)
-        except ValueError as exc:
-            raise ValueError(f"behaviour {name!r} {exc}") from None
-        if da is not None and (a, b) != (da, db):
-            raise ValueError(f"behaviour {name!r}: {a}/{b} features, the first behaviour has {da}/{db}")
-        da, db = a, b
-        out[str(name)] = conv
-    return out, da, db
 
 
 def _check_random_state(seed) -> np.random.Generator:

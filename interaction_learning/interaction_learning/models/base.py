@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 __all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
-           "check_trials"]
+           "check_trials", "check_demos"]
 
 
 @dataclass(frozen=True)
@@ -259,6 +259,29 @@ def check_trials(trials, allow_nan: bool = False, why: str = ""):
         out.append((A, B))
     if not out:
         raise ValueError("no trials given")
+    return out, da, db
+
+
+def check_demos(demos) -> tuple[dict, int, int]:
+    """Validate ``{behaviour: [(A, B), ...]}``; returns (demos as float arrays, Da, Db)."""
+    if not isinstance(demos, dict) or not demos:
+        raise ValueError("demos must be a non-empty dict {behaviour: [(A, B), ...]}")
+    out, da, db = {}, None, None
+    for name, trials in demos.items():
+        trials = list(trials)
+        if not trials:
+            raise ValueError(f"behaviour {name!r} has no trials")
+        for i, trial in enumerate(trials):
+            if not isinstance(trial, (tuple, list)) or len(trial) != 2:
+                raise ValueError(f"behaviour {name!r} trial {i}: expected a pair (A, B)")
+        try:
+            conv, a, b = check_trials(trials)
+        except ValueError as exc:
+            raise ValueError(f"behaviour {name!r} {exc}") from None
+        if da is not None and (a, b) != (da, db):
+            raise ValueError(f"behaviour {name!r}: {a}/{b} features, the first behaviour has {da}/{db}")
+        da, db = a, b
+        out[str(name)] = conv
     return out, da, db
 
 

@@ -71,7 +71,7 @@ import time
 import numpy as np
 import scipy.linalg
 
-from .base import InteractionModel, Param, Stepper
+from .base import InteractionModel, Param, Stepper, check_demos
 
 __all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
 
@@ -79,20 +79,6 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 _PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
 _TOPOLOGIES = ("left_right", "ergodic")
 _RESPONSES = ("ppca", "state_mean", "linear")
-
-
-def _check_trial(A, B, where):
-    A = np.asarray(A, dtype=np.float64)
-    B = np.asarray(B, dtype=np.float64)
-    if A.ndim != 2 or B.ndim != 2:
-        raise ValueError(f"{where}: A and B must be 2-D (frames x features), got {A.shape}, {B.shape}")
-    if A.shape[0] != B.shape[0]:
-        raise ValueError(f"{where}: A has {A.shape[0]} frames, B {B.shape[0]}")
-    if A.shape[0] < 1 or A.shape[1] < 1 or B.shape[1] < 1:
-        raise ValueError(f"{where}: empty trial (A {A.shape}, B {B.shape})")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise ValueError(f"{where}: contains NaN or inf")
-    return A, B
 
 
 def partner_features(B: np.ndarray, lag: int, n_lags: int = 1) -> np.ndarray:
@@ -337,27 +323,6 @@ class HMMPPCAIM(InteractionModel):
     )
 
     # -- fitting -----------------------------------------------------------------------------
-    def _check_demos(self, demos):
-        demos = {str(k): list(v) for k, v in dict(demos).items()}
-        if not demos:
-            raise ValueError("no behaviours given")
-        da = db = None
-        out = {}
-        for name, trials in demos.items():
-            if not trials:
-                raise ValueError(f"behaviour {name!r} has no trials")
-            checked = []
-            for i, tr in enumerate(trials):
-                A, B = _check_trial(tr[0], tr[1], f"behaviour {name!r} trial {i}")
-                if da is None:
-                    da, db = A.shape[1], B.shape[1]
-                elif (A.shape[1], B.shape[1]) != (da, db):
-                    raise ValueError(f"behaviour {name!r} trial {i}: {A.shape[1]}/{B.shape[1]} "
-                                     f"features, the first trial {da}/{db}")
-                checked.append((A, B))
-            out[name] = checked
-        return out, da, db
-
     def _sizes(self, trials, D, progress):
         lengths = np.array([len(a) for a, _ in trials])
         total = int(lengths.sum())
@@ -380,7 +345,7 @@ class HMMPPCAIM(InteractionModel):
 
     def fit(self, demos, progress=None) -> "HMMPPCAIM":
         self.validate_params()
-        demos, da, db = self._check_demos(demos)
+        demos, da, db = check_demos(demos)
         lag = int(self.velocity_lag)
         t0 = time.perf_counter()
         # global standardisation (one scale for all behaviours: one input transform online)

@@ -80,7 +80,7 @@ def main(argv=None):
     from ..recording import CrashSafeWriter
     from .bag_replay import _msg_class
     from ..contract import qos
-    from .common import exit_now
+    from .common import finish
 
     import os
     if os.path.exists(args.out):
@@ -149,11 +149,7 @@ def main(argv=None):
     finally:
         if writer is not None:
             writer.close()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        if argv is None:
-            exit_now(code)
+        finish([node], code, argv is None)
     return code
 
 

@@ -112,7 +112,7 @@ def main(argv=None):
     from rosbags.rosbag2 import Reader
     from rosgraph_msgs.msg import Clock
 
-    from .common import exit_now, request_stop_on_signals
+    from .common import finish, request_stop_on_signals
 
     try:
         reader = Reader(args.bag)
@@ -212,11 +212,7 @@ def main(argv=None):
         pass
     finally:
         reader.close()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        if argv is None:
-            exit_now(code)
+        finish([node], code, argv is None)
     return code
 
 

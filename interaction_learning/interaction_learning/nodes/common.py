@@ -136,6 +136,19 @@ def request_stop_on_signals():
     return stop
 
 
+def finish(nodes, code: int, leave: bool) -> int:
+    """Orderly end of a node process: destroy ``nodes`` (last first), shut rclpy down, and when
+    ``leave`` (a console entry point) leave the process at once with ``code``."""
+    import rclpy
+    for node in reversed(list(nodes)):
+        node.destroy_node()
+    if rclpy.ok():
+        rclpy.shutdown()
+    if leave:
+        exit_now(code)
+    return code
+
+
 def exit_now(code: int = 0):
     """Leave the process at once after an orderly ROS shutdown (entities destroyed, context shut
     down, logs flushed): skips the interpreter's module teardown and the DDS participant's
@@ -186,10 +199,5 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     finally:
         if executor is not None:
             executor.shutdown(timeout_sec=0.2)
-        for node in reversed(nodes):
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        if entry:
-            exit_now(code)
+        finish(nodes, code, entry)
     return code
