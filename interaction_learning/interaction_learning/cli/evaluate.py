@@ -34,9 +34,6 @@ import time
 
 from .args import ArgumentParser, number, output_file
 
-DEFAULT_METHODS = ("ppca_im", "pm_im", "hmm_ppca_im", "nn", "ridge", "gmr", "mean", "promp")
-
-
 def build_parser():
     from ..contract import MODEL_RATE_HZ
     ap = ArgumentParser(prog="evaluate", description=__doc__,
@@ -47,8 +44,8 @@ def build_parser():
     ap.add_argument("--group-by", choices=("group",), default=None,
                     help="leave-one-group-out by the bags' group (default: leave-one-trial-out)")
     ap.add_argument("--methods", nargs="+", metavar="NAME", default=None,
-                    help=f"methods to evaluate (default: those of {', '.join(DEFAULT_METHODS)} "
-                         "that exist)")
+                    help="methods to evaluate (default: every registered algorithm, then every "
+                         "baseline)")
     ap.add_argument("--json", metavar="FILE", type=output_file, help="write the figures as JSON")
     ap.add_argument("--csv", metavar="FILE", type=output_file, help="write the per-behaviour table as CSV")
     ap.add_argument("--rate", type=number(float, 0, 1000, low_open=True, what="--rate"), default=MODEL_RATE_HZ,
@@ -164,7 +161,7 @@ def main(argv=None):
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     known = method_names()
     if args.methods is None:
-        methods = [m for m in DEFAULT_METHODS if m in known]
+        methods = list(known)
     else:
         bad = [m for m in args.methods if m not in known]
         if bad:
