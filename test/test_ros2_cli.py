@@ -52,13 +52,13 @@ def ros2_env():
 def ros2(env, *args, timeout=60):
     """Run a ros2 command; without the daemon a fresh CLI node may not have discovered the
     target node or topic yet ("Node not found", "Could not determine the type"): try again, up
-    to five times."""
-    for _ in range(5):
+    to ten times (discovery of a fresh CLI participant takes seconds on a loaded machine)."""
+    for _ in range(10):
         r = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
         out = r.stdout + r.stderr
         if "Node not found" not in out and "Could not determine the type" not in out:
             break
-        time.sleep(1.0)
+        time.sleep(2.0)
     return r.returncode, out
 
 
