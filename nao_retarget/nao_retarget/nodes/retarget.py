@@ -186,20 +186,21 @@ class RetargetNode(Node):
         self._rest_dt = 1.0 / rate
         self.timer = self.create_timer(self._rest_dt, self.check_timeout)
 
+    def _optional_publisher(self, pub, on, msg_type, topic):
+        """``pub`` created when switched on, destroyed when switched off; returns the new one."""
+        if on and pub is None:
+            return self.create_publisher(msg_type, topic, 10)
+        if not on and pub is not None:
+            self.destroy_publisher(pub)
+            return None
+        return pub
+
     def _set_publish_trajectory(self, on):
-        if on and self.pub_traj is None:
-            self.pub_traj = self.create_publisher(JointTrajectory, self._traj_topic, 10)
-        elif not on and self.pub_traj is not None:
-            self.destroy_publisher(self.pub_traj)
-            self.pub_traj = None
+        self.pub_traj = self._optional_publisher(self.pub_traj, on, JointTrajectory, self._traj_topic)
         self.publish_trajectory = on
 
     def _set_publish_markers(self, on):
-        if on and self.pub_markers is None:
-            self.pub_markers = self.create_publisher(MarkerArray, self._markers_topic, 10)
-        elif not on and self.pub_markers is not None:
-            self.destroy_publisher(self.pub_markers)
-            self.pub_markers = None
+        self.pub_markers = self._optional_publisher(self.pub_markers, on, MarkerArray, self._markers_topic)
         self.publish_markers = on
 
     def _set_frame_id(self, value):
