@@ -254,8 +254,13 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
     node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 100)
     node.create_subscription(BehaviorLikelihoods, "/interaction/behaviors", behaviors.append, 100)
     try:
+        # bag_record subscribes only once it has discovered the publishers: wait for its two
+        # subscriptions (besides ours) too, or the replay's first frames go unrecorded.
         assert spin_until(ex, lambda: node.count_publishers("/interaction/response") > 0
-                          and node.count_publishers("/interaction/observed") > 0, 20.0)
+                          and node.count_publishers("/interaction/observed") > 0
+                          and node.count_subscribers("/interaction/response") >= 2
+                          and node.count_subscribers("/interaction/behaviors") >= 2, 30.0), \
+            ("bag_record did not subscribe", record.alive())
         replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states",
                       "--wait-for-subscribers", "10", "--delay", "1.0", env=installed_env)
         assert spin_until(ex, lambda: replay.popen.poll() is not None and len(responses) >= 50, 30.0), \
@@ -270,6 +275,7 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
         inference.stop()
         ingest.stop()
         ex.shutdown()
+        node.destroy_node()
     with Reader(tmp_path / "rec") as r:
         counts = {c.topic: c.msgcount for c in r.connections}
     assert counts["/interaction/response"] == 50, out_rec

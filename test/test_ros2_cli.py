@@ -110,8 +110,16 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
         def topic_names():
             return {n for n, _ in probe.get_topic_names_and_types()}
         assert spin_until(ex, lambda: want <= topic_names(), 30.0, 0.1), sorted(want - topic_names())
-        topics = topic_names()
-        assert "/interaction/response" not in topics and "/nao/joint_states" not in topics
+        # Every topic of the namespaced nodes resolves under the namespace (the graph may also hold
+        # other tests' un-namespaced topics, so ask per node rather than for the whole graph).
+        outside = set()
+        for name in nodes:
+            ns, base = name.rsplit("/", 1)
+            for get in (probe.get_publisher_names_and_types_by_node,
+                        probe.get_subscriber_names_and_types_by_node):
+                outside |= {t for t, _ in get(base, ns) if not t.startswith(NS + "/")}
+        # /diagnostics is absolute by convention (diagnostic_updater, the aggregator listen there).
+        assert outside <= {"/rosout", "/parameter_events", "/diagnostics"}, sorted(outside)
 
         rc, out = ros2(ros2_env, "topic", "echo", "--once", "--no-daemon", f"{NS}/interaction/response",
                        "--field", "behavior", timeout=60)
