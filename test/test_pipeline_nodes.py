@@ -241,7 +241,7 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
     robot software; bag_replay plays the held-out trial, bag_record records the responses."""
     import rclpy
     from rosbags.rosbag2 import Reader
-    # Reliable input QoS: the replayed bag is reliable, so no frame may be lost on a busy machine.
+    # Reliable input QoS and a reliable replay (the bag offers sensor data): no frame may be lost on a busy machine.
     ingest = Proc("skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable", env=installed_env)
     inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={models['pm_im']}",
                      env=installed_env)
@@ -261,7 +261,7 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
                           and node.count_subscribers("/interaction/response") >= 2
                           and node.count_subscribers("/interaction/behaviors") >= 2, 30.0), \
             ("bag_record did not subscribe", record.alive())
-        replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states",
+        replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states", "--reliability", "reliable",
                       "--wait-for-subscribers", "10", "--delay", "1.0", env=installed_env)
         assert spin_until(ex, lambda: replay.popen.poll() is not None and len(responses) >= 50, 30.0), \
             (len(responses), replay.stop())

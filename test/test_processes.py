@@ -129,7 +129,8 @@ def test_bag_replay_loop_keeps_time_running_forward(installed_env, ros_context):
     node.create_subscription(Clock, "/clock", clocks.append, 100)
     node.create_subscription(AgentPosture, "/interaction/observed", postures.append, 100)
     p = _start([exe("interaction_learning", "bag_replay"), str(BAG), "--loop", "--clock", "--rate", "2",
-                "--topics", "/human/joint_states", "--wait-for-subscribers", "20"], installed_env)
+                "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
+                "--reliability", "reliable"], installed_env)   # the bag offers sensor data (best effort)
     try:
         assert spin_until(ex, lambda: len(frames) > n_bag + 15, 30.0), (len(frames), n_bag)
     finally:
@@ -191,3 +192,41 @@ def test_written_bags_offer_sensor_data_qos(tmp_path):
         rel = {c.topic: [q.reliability for q in c.ext.offered_qos_profiles] for c in r.connections}
     assert rel["/human/joint_states"] == [QosReliability.BEST_EFFORT]
     assert rel["/demonstrator/joint_states"] == [QosReliability.BEST_EFFORT]
+
+
+def test_committed_sample_bags_offer_sensor_data_qos():
+    """Every sample bag under bags/ records sensor-data QoS for its skeleton streams (so
+    `ros2 bag play` and bag_replay offer them best effort, as a tracker's driver does)."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.interfaces import QosReliability
+    bags = sorted(p.parent for p in (REPO / "bags").glob("*/*/metadata.yaml"))
+    assert len(bags) >= 80
+    wrong = []
+    for bag in bags:
+        with Reader(bag) as r:
+            for c in r.connections:
+                if c.msgtype == "sensor_msgs/msg/JointState":
+                    rel = [q.reliability for q in c.ext.offered_qos_profiles]
+                    if rel != [QosReliability.BEST_EFFORT]:
+                        wrong.append((bag.name, c.topic, rel))
+    assert not wrong, wrong[:5]
+
+
+def test_bag_replay_reliability_override():
+    """--reliability reliable|best_effort overrides a volatile topic's recorded reliability;
+    latched topics stay reliable transient local."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    from rosbags.rosbag2 import Reader
+    from interaction_learning.nodes.bag_replay import _qos_from_offered
+    with Reader(BAG) as r:
+        conns = {c.topic: c for c in r.connections}
+    js = conns["/human/joint_states"]
+    latched = [c for c in conns.values() if c.ext.offered_qos_profiles
+               and "TRANSIENT_LOCAL" in str(c.ext.offered_qos_profiles[0].durability).upper()]
+    assert latched, "the sample bag has no latched topic"
+    assert _qos_from_offered(js).reliability == ReliabilityPolicy.BEST_EFFORT
+    assert _qos_from_offered(js, "reliable").reliability == ReliabilityPolicy.RELIABLE
+    assert _qos_from_offered(js, "best_effort").reliability == ReliabilityPolicy.BEST_EFFORT
+    for how in ("recorded", "reliable", "best_effort"):
+        q = _qos_from_offered(latched[0], how)
+        assert q.durability == DurabilityPolicy.TRANSIENT_LOCAL and q.reliability == ReliabilityPolicy.RELIABLE

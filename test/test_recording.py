@@ -112,8 +112,10 @@ def test_killed_recording_opens_in_train_and_bag_replay(ros_context, installed_e
     ex.add_node(node)
     got = []
     node.create_subscription(JointState, "/human/joint_states", got.append, 1000)
+    # The recording kept the replay's offered sensor-data QoS; replay it reliable so that the
+    # count below is exact on a busy machine.
     play = Proc("bag_replay", out, "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
-                env=installed_env)
+                "--reliability", "reliable", env=installed_env)
     try:
         assert spin_until(ex, lambda: play.popen.poll() is not None, 60.0)
         spin_until(ex, lambda: len(got) >= len(d.opponent_times), 2.0)

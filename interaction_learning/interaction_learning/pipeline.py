@@ -51,8 +51,11 @@ def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 0.3, timeout: fl
     returns (wall start, wall end) in time.time() seconds; RuntimeError with its output if it
     fails."""
     t0 = time.time()
+    # Reliable, like the job's ingest subscription: the bags offer sensor-data QoS (best effort),
+    # and the job measures the models, so no frame may be dropped on a busy machine.
     p = Process("interaction_learning", "bag_replay", bag, "--topics", *[rt.bag_topic(t) for t in topics],
-                "--wait-for-subscribers", "20", "--delay", str(delay), "--quiet", log=CAPTURE)
+                "--wait-for-subscribers", "20", "--delay", str(delay), "--reliability", "reliable",
+                "--quiet", log=CAPTURE)
     try:
         p.popen.wait(timeout=timeout)
     finally:

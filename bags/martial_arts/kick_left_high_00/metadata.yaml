@@ -11,13 +11,13 @@ rosbag2_bagfile_information:
       [0.0, -43.0, 0.0], "RightForeArm": [0.0, -29.0, 0.0], "RightHand": [0.0, -25.0,
       0.0], "RightLeg": [0.0, -44.0, 0.0], "RightShoulder": [-3.0, 22.0, 0.0], "RightUpLeg":
       [-9.0, -3.0, 0.0], "Spine": [0.0, 25.0, 0.0]}, "demonstrator_topic": "/demonstrator/joint_states",
-      "length_unit": "cm", "mapping": "auto", "names": "kinect_v2", "opponent_offsets":
-      {"Head": [0.0, 8.0, 0.0], "Hips": [0.0, 0.0, 0.0], "LeftArm": [15.0, 0.0, 0.0],
-      "LeftFoot": [0.0, -43.0, 0.0], "LeftForeArm": [0.0, -29.0, 0.0], "LeftHand":
-      [0.0, -25.0, 0.0], "LeftLeg": [0.0, -44.0, 0.0], "LeftShoulder": [3.0, 22.0,
-      0.0], "LeftUpLeg": [9.0, -3.0, 0.0], "Neck": [0.0, 27.0, 0.0], "RightArm": [-15.0,
-      0.0, 0.0], "RightFoot": [0.0, -43.0, 0.0], "RightForeArm": [0.0, -29.0, 0.0],
-      "RightHand": [0.0, -25.0, 0.0], "RightLeg": [0.0, -44.0, 0.0], "RightShoulder":
+      "features": ["angles"], "length_unit": "cm", "mapping": "auto", "names": "kinect_v2",
+      "opponent_offsets": {"Head": [0.0, 8.0, 0.0], "Hips": [0.0, 0.0, 0.0], "LeftArm":
+      [15.0, 0.0, 0.0], "LeftFoot": [0.0, -43.0, 0.0], "LeftForeArm": [0.0, -29.0,
+      0.0], "LeftHand": [0.0, -25.0, 0.0], "LeftLeg": [0.0, -44.0, 0.0], "LeftShoulder":
+      [3.0, 22.0, 0.0], "LeftUpLeg": [9.0, -3.0, 0.0], "Neck": [0.0, 27.0, 0.0], "RightArm":
+      [-15.0, 0.0, 0.0], "RightFoot": [0.0, -43.0, 0.0], "RightForeArm": [0.0, -29.0,
+      0.0], "RightHand": [0.0, -25.0, 0.0], "RightLeg": [0.0, -44.0, 0.0], "RightShoulder":
       [-3.0, 22.0, 0.0], "RightUpLeg": [-9.0, -3.0, 0.0], "Spine": [0.0, 25.0, 0.0]},
       "opponent_topic": "/human/joint_states", "rate": 30.000000030000002, "roles":
       {"controlled_agent": "/demonstrator/joint_states", "opponent": "/human/joint_states"},
@@ -67,7 +67,22 @@ rosbag2_bagfile_information:
   - message_count: 150
     topic_metadata:
       name: /human/joint_states
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 5
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/JointState
       type_description_hash: 
@@ -75,7 +90,22 @@ rosbag2_bagfile_information:
   - message_count: 150
     topic_metadata:
       name: /demonstrator/joint_states
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 5
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: best_effort
       serialization_format: cdr
       type: sensor_msgs/msg/JointState
       type_description_hash: 

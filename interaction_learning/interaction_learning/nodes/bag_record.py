@@ -103,9 +103,12 @@ def main(argv=None):
         types = {}
         deadline = time.monotonic() + args.discovery_timeout
         while len(types) < len(args.topics) and time.monotonic() < deadline and not stop["now"]:
-            for name, tys in node.get_topic_names_and_types():
-                if name in args.topics and tys:
-                    types[name] = tys[0]
+            # A topic counts once it has a publisher: one seen only through a subscriber has no
+            # offered QoS yet, and a reliable guess would never match a best-effort publisher.
+            for name in args.topics:
+                infos = [] if name in types else node.get_publishers_info_by_topic(name)
+                if infos:
+                    types[name] = infos[0].topic_type
             executor.spin_once(timeout_sec=0.05)
         missing = [t for t in args.topics if t not in types]
         if missing:

@@ -1,11 +1,12 @@
 """bag_replay: play a rosbag2 bag's topics with their recorded timing (like `ros2 bag play`).
 
 usage: ros2 run interaction_learning bag_replay BAG_DIR [--rate R] [--loop] [--start-offset S]
-       [--topics T ...] [--remap FROM:=TO ...] [--clock [HZ]] [--delay S] [--quiet]
+       [--topics T ...] [--remap FROM:=TO ...] [--clock [HZ]] [--delay S]
+       [--reliability recorded|reliable|best_effort] [--quiet]
        [--ros-args -r __ns:=/robot1]
 
 Publishes every selected topic with its recorded type and offered QoS (transient-local topics
-stay latched), paced by the bag's receive timestamps scaled by --rate; exits at the end unless
+stay latched; --reliability overrides the reliability of the others), paced by the bag's receive timestamps scaled by --rate; exits at the end unless
 --loop. Messages are passed through as recorded (serialized CDR), never re-encoded.
 
 Names: a bag's topics (/human/joint_states) are published relative to the node's namespace:
@@ -36,7 +37,10 @@ def _msg_class(msgtype: str):
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-def _qos_from_offered(conn):
+def _qos_from_offered(conn, reliability: str = "recorded"):
+    """The publisher QoS for one recorded connection: its offered QoS (reliable by default, as
+    `ros2 bag play` does for a bag without it); ``reliability`` reliable|best_effort overrides
+    the reliability of every volatile topic (latched topics stay reliable transient local)."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     profiles = getattr(conn.ext, "offered_qos_profiles", None) or []
     qos = QoSProfile(depth=10)
@@ -49,6 +53,9 @@ def _qos_from_offered(conn):
             qos.depth = max(1, int(getattr(p, "depth", 1) or 1))
         if rel is not None and "BEST_EFFORT" in str(rel).upper():
             qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    if reliability != "recorded" and qos.durability != DurabilityPolicy.TRANSIENT_LOCAL:
+        qos.reliability = (ReliabilityPolicy.RELIABLE if reliability == "reliable"
+                           else ReliabilityPolicy.BEST_EFFORT)
     return qos
 
 
@@ -70,6 +77,10 @@ def build_parser():
                     help="wait before playing so subscribers are discovered (default 0.5)")
     ap.add_argument("--wait-for-subscribers", type=number(float, 0, 3600, what="--wait-for-subscribers"), default=0.0, metavar="S",
                     help="before playing, wait up to S seconds until every topic has a subscriber")
+    ap.add_argument("--reliability", choices=("recorded", "reliable", "best_effort"), default="recorded",
+                    help="publisher reliability of the (volatile) topics: as the bag's offered QoS "
+                         "says (default; the sample bags' skeleton streams are sensor data, best "
+                         "effort), or reliable, e.g. for a subscriber that must not lose a frame")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
 
@@ -142,7 +153,7 @@ def main(argv=None):
                 continue
             # Relative: the node's namespace applies (none: the bag's own absolute names).
             name = remap.get(c.topic, c.topic).lstrip("/")
-            pubs[c.id] = node.create_publisher(cls, name, _qos_from_offered(c))
+            pubs[c.id] = node.create_publisher(cls, name, _qos_from_offered(c, args.reliability))
             if _header_offset(cls):
                 stamped.add(c.id)
         if not pubs:
