@@ -124,6 +124,17 @@ def test_train_cli_takes_a_registered_algorithm_and_its_flags(tmp_path, register
     assert "--tau is not an option of constant_mean" in capsys.readouterr().err
 
 
+def test_benchmark_times_a_registered_algorithm(registered, capsys):
+    """benchmark takes its per-frame configurations from each registered class (default: the
+    class defaults, once), so a new algorithm is timed without touching the benchmark."""
+    from interaction_learning.cli import benchmark
+    rows = benchmark.latency_tables(tiny=True)["latency"]
+    mine = [r for r in rows if r["algorithm"] == "constant mean"]
+    assert [r["behaviors"] for r in mine] == [1, 4] and all(r["path"] == "online" for r in mine)
+    assert all(r["median_ms"] > 0 for r in mine)
+    assert {r["algorithm"] for r in rows} >= {"PPCA-IM", "PM-IM", "HMM-PPCA-IM", "constant mean"}
+
+
 def test_unknown_algorithm_is_an_error_everywhere(tmp_path):
     with pytest.raises(ValueError, match="unknown algorithm 'constant_mean'; known: .*pm_im"):
         models.get_algorithm("constant_mean")

@@ -37,7 +37,7 @@ from .bvh import BVH, BVHJoint
 __all__ = ["JOINTS", "PARENTS", "ANGLE_NAMES", "CMU_BVH", "KINECT_V2", "KINECT_V1", "K4ABT_JOINTS",
            "NUISI_TO_K4ABT",
            "kinect_angle_names", "canonical_angles_from_bvh", "continuous_angles", "rotations_to_angles", "EULER_ORDER", "canonical_bvh", "angles_to_rotations",
-           "default_offsets", "forward_kinematics", "resample", "mapping_for_names"]
+           "default_offsets", "forward_kinematics", "mapping_for_names"]
 
 JOINTS = ("Hips", "Spine", "Neck", "Head",
           "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand",
@@ -274,22 +274,3 @@ def canonical_bvh(angles: np.ndarray, rate: float, offsets: dict | None = None,
     for j in range(len(JOINTS)):
         cols.append(deg[:, j])
     return BVH(joints=joints, frame_time=1.0 / rate, motion=np.concatenate(cols, axis=1))
-
-
-def resample(values: np.ndarray, times: np.ndarray, rate: float, start: float | None = None,
-             stop: float | None = None):
-    """Linear resampling of (T, D) ``values`` stamped ``times`` (s) onto a uniform grid at
-    ``rate`` Hz from ``start`` to ``stop``; returns (grid times, values)."""
-    times = np.asarray(times, dtype=np.float64)
-    if times.ndim != 1 or len(times) != len(values) or len(times) < 2:
-        raise ValueError("resample needs at least 2 stamped frames")
-    if np.any(np.diff(times) <= 0):
-        raise ValueError("frame stamps must increase strictly")
-    start = times[0] if start is None else start
-    stop = times[-1] if stop is None else stop
-    n = int(np.floor((stop - start) * rate + 1e-9)) + 1
-    grid = start + np.arange(n) / rate
-    out = np.empty((n, values.shape[1]))
-    for d in range(values.shape[1]):
-        out[:, d] = np.interp(grid, times, values[:, d])
-    return grid, out

@@ -99,6 +99,7 @@ def latency_tables(quick=False, tiny=False, seed=0) -> dict:
 def _core(args):
     import numpy as np
     from ..library import InteractionLibrary
+    from ..models import algorithm_names, get_algorithm
     from ..synthetic import demos
 
     D = 54
@@ -118,50 +119,23 @@ def _core(args):
     print("Per-frame prediction latency (one core), paper Fig. 6 reports ~400 ms for one 60-state PM-IM")
     print("  ".join(f"{k:>{w}}" for k, w in COLS))
 
-    for tau in ((5, 20) if tiny else (5, 10, 20)):
-        base = InteractionLibrary("ppca_im", tau=tau, n_components=7, random_state=args.seed).fit({"b0": data})
-        title = base.model.title
-        for H in behaviours:
-            lib = InteractionLibrary(base.model.replicate(H))
-            med, p99 = _time_online(lib, B_test, repeats)
-            emit(dict(algorithm=title, path="posterior", tau=tau, states="-", cov="-",
-                      behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4), series=f"tau={tau}"))
-        if tiny:
-            continue
-        # Paper-faithful: EM over training data + query, a few frames only (it is slow).
-        model = base.model.estimators_[0]
-        from ..models.ppca_im import TemporalEmbedding
-        Zo = TemporalEmbedding(tau).transform(B_test)[:3]
-        times = []
-        for z in Zo:
-            t0 = time.perf_counter()
-            model.predict_em(z, max_iter=50)
-            times.append(time.perf_counter() - t0)
-        med, p99 = _percentiles(times)
-        emit(dict(algorithm=title, path="paper-EM", tau=tau, states="-", cov="-", behaviors=1,
-                  median_ms=round(med, 2), p99_ms=round(p99, 2), series=""))
-
-    state_grid = [10, 30] if tiny else [10, 30, 70] if args.quick else [10, 30, 50, 60, 70]
-    for ctype in ("full", "diag"):
-        for N in state_grid:
-            base = InteractionLibrary("pm_im", n_states=N, covariance_type=ctype, n_iter=5,
-                                      random_state=args.seed).fit({"b0": data})
+    level = "tiny" if tiny else "quick" if args.quick else "full"
+    for name in algorithm_names():
+        cls = get_algorithm(name)
+        seed = {"random_state": args.seed} if "random_state" in cls.defaults() else {}
+        for params, labels in cls.benchmark_grid(level):
+            base = InteractionLibrary(name, **seed, **params).fit({"b0": data})
+            cells = dict(algorithm=base.model.title, tau="-", states="-", cov="-", series="")
+            cells.update(labels)
             for H in behaviours:
                 lib = InteractionLibrary(base.model.replicate(H))
                 med, p99 = _time_online(lib, B_test, repeats)
-                emit(dict(algorithm=base.model.title, path="filter", tau="-", states=N, cov=ctype,
-                          behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4),
-                          series=f"{N} states" if ctype == "full" else ""))
-
-    for N in ([8] if tiny else [8, 12]):     # HMM-PPCA-IM: N states per behaviour, q = 3
-        base = InteractionLibrary("hmm_ppca_im", n_states=N, n_iter=5,
-                                  random_state=args.seed).fit({"b0": data})
-        for H in behaviours:
-            lib = InteractionLibrary(base.model.replicate(H))
-            med, p99 = _time_online(lib, B_test, repeats)
-            emit(dict(algorithm=base.model.title, path="filter", tau="-", states=N, cov="ppca",
-                      behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4),
-                      series=f"HMM-PPCA {N} states"))
+                emit(dict(cells, behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
+            if tiny:
+                continue
+            for extra, times in base.model.benchmark_extra_rows(B_test):
+                med, p99 = _percentiles(times)
+                emit(dict(cells, series="", **extra, behaviors=1, median_ms=round(med, 2), p99_ms=round(p99, 2)))
 
     if tiny:
         return {"latency": rows, "training": []}

@@ -107,7 +107,10 @@ def build_parser():
     ap.add_argument("--behavior", help="behaviour label (overrides the file's)")
     ap.add_argument("--group", help="group label of every trial (overrides the file's; with "
                                     "several trials each gets GROUP-<n>)")
-    ap.add_argument("--rate", type=float, default=10.0, help="model rate, Hz (default 10)")
+    from ..contract import MODEL_RATE_HZ
+    from .args import number
+    ap.add_argument("--rate", type=number(float, 0, 1000, low_open=True, what="--rate"), default=MODEL_RATE_HZ,
+                    help=f"model rate, Hz (default {MODEL_RATE_HZ:g})")
     ap.add_argument("--partner-agent", type=int, choices=(1, 2), default=1,
                     help="NuiSI: the agent/person observed as the partner (default 1, who "
                          "initiates); the other is the controlled agent")

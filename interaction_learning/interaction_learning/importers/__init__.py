@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trial", "RecordingError", "resample_positions", "fill_missing", "level_frame",
+__all__ = ["Trial", "RecordingError", "resample_frames", "fill_missing", "level_frame",
            "segment_repetitions", "detect_active"]
 
 
@@ -86,16 +86,17 @@ def fill_missing(positions: np.ndarray, times: np.ndarray, missing: np.ndarray,
     return p, notes
 
 
-def resample_positions(positions: np.ndarray, times: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Linear interpolation of (N, J, 3) ``positions`` stamped ``times`` onto ``grid`` (M,)."""
+def resample_frames(values: np.ndarray, times: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Linear interpolation of (N, ...) ``values`` (positions (N, J, 3), angles (N, D)) stamped
+    ``times`` (s, strictly increasing) onto ``grid`` (M,); held constant outside, as np.interp."""
     times = np.asarray(times, dtype=np.float64)
     if np.any(np.diff(times) <= 0):
         raise RecordingError("frame times must increase strictly")
-    flat = positions.reshape(len(times), -1)
+    flat = np.asarray(values, dtype=np.float64).reshape(len(times), -1)
     out = np.empty((len(grid), flat.shape[1]))
-    for d in range(flat.shape[1]):
+    for d in range(flat.shape[1]):        # offline, once per recording: np.interp per column
         out[:, d] = np.interp(grid, times, flat[:, d])
-    return out.reshape((len(grid),) + positions.shape[1:])
+    return out.reshape((len(grid),) + np.shape(values)[1:])
 
 
 def level_frame(positions: np.ndarray, up_from: int, up_to: int, left: int, right: int,

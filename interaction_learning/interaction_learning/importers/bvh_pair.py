@@ -15,7 +15,7 @@ import os
 import numpy as np
 
 from .. import contract as rt
-from . import RecordingError, Trial, resample_positions
+from . import RecordingError, Trial, resample_frames
 from .. import skeleton as sk
 from ..bvh import BVH, read_bvh
 
@@ -65,9 +65,9 @@ def load_pair(partner_bvh, controlled_bvh, behavior: str, rate: float = rt.MODEL
     grid = start + np.arange(int(np.floor((stop - start) * rate + 1e-9)) + 1) / rate
     if len(grid) < 2:
         raise RecordingError(f"{partner_bvh} and {controlled_bvh} overlap for under 2 frames")
-    P = resample_positions(recs[0][1], recs[0][0], grid)
-    C = resample_positions(recs[1][1], recs[1][0], grid)
-    ang = [sk.resample(r[2], r[0], rate, start, stop)[1] for r in recs]
+    P = resample_frames(recs[0][1], recs[0][0], grid)
+    C = resample_frames(recs[1][1], recs[1][0], grid)
+    ang = [resample_frames(r[2], r[0], grid) for r in recs]
     name = group or os.path.splitext(os.path.basename(os.fspath(partner_bvh)))[0]
     return [Trial(partner=P, controlled=C, partner_joints=sk.JOINTS, controlled_joints=sk.JOINTS,
                   behavior=behavior, group=name, active=(0, len(grid)), times=grid,

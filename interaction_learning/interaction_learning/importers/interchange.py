@@ -21,7 +21,7 @@ import zipfile
 
 import numpy as np
 
-from . import RecordingError, Trial, resample_positions
+from . import RecordingError, Trial, resample_frames
 
 __all__ = ["InterchangeError", "REQUIRED", "OPTIONAL", "read", "load", "save"]
 
@@ -113,8 +113,8 @@ def load(path, rate: float = 10.0, behavior: str | None = None, group: str | Non
     if len(grid) < 2:
         raise InterchangeError(f"{path}: array 't' spans {t[-1] - t[0]:.3f} s, under 2 frames "
                                f"at {rate:g} Hz")
-    P = resample_positions(a["partner_positions"], t, grid)
-    C = resample_positions(a["controlled_positions"], t, grid)
+    P = resample_frames(a["partner_positions"], t, grid)
+    C = resample_frames(a["controlled_positions"], t, grid)
     if "active" in a:
         s, e = a["active"]
         act = (int(np.searchsorted(grid, t[s], side="left")),

@@ -14,7 +14,7 @@ import os
 import numpy as np
 
 from .. import contract as rt
-from . import RecordingError, Trial, detect_active, resample_positions
+from . import RecordingError, Trial, detect_active, resample_frames
 
 __all__ = ["SEGMENTS", "RATE", "read_pose_csv", "load"]
 
@@ -71,14 +71,14 @@ def load(folder, rate: float = rt.MODEL_RATE_HZ, behavior: str = "handover", gro
     N = len(people["giver"])
     t = np.arange(N) / source_rate
     grid = np.arange(int(np.floor(t[-1] * rate + 1e-9)) + 1) / rate
-    P = resample_positions(people["giver"], t, grid)
-    C = resample_positions(people["taker"], t, grid)
+    P = resample_frames(people["giver"], t, grid)
+    C = resample_frames(people["taker"], t, grid)
     act = (0, len(grid))
     baton = os.path.join(folder, "baton_pose_saved.csv")
     if os.path.isfile(baton):
         b = read_pose_csv(baton)[:, :3]
         if len(b) == N:
-            bg = resample_positions(b[:, None, :], t, grid)[:, 0]
+            bg = resample_frames(b[:, None, :], t, grid)[:, 0]
             speed = np.r_[0.0, np.linalg.norm(np.diff(bg, axis=0), axis=1) * rate]
             win = detect_active(speed, rate, high=0.2, low=0.1, min_s=0.2, merge_s=2.0,
                                 level=(0.0, speed.max()))

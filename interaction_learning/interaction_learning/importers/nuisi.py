@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import contract as rt
 from . import (RecordingError, Trial, detect_active, fill_missing, level_frame,
-               resample_positions, segment_repetitions)
+               resample_frames, segment_repetitions)
 
 __all__ = ["JOINTS", "NUITRACK_SLOTS", "V2_REPETITIONS", "V1_INTERACTIONS", "load_v1_pair",
            "load_v1", "load_v2", "read_v2_text", "leader_lag"]
@@ -152,7 +152,7 @@ def load_v1_pair(folder, interaction: str, rate: float = rt.MODEL_RATE_HZ, partn
     if stop - start < 2.0:
         raise RecordingError(f"{paths[1]} and {paths[2]} overlap for {max(stop - start, 0):.2f} s only")
     grid = start + np.arange(int(np.floor((stop - start) * rate + 1e-9)) + 1) / rate
-    res = {a: resample_positions(lev[a][1], lev[a][0], grid) for a in (1, 2)}
+    res = {a: resample_frames(lev[a][1], lev[a][0], grid) for a in (1, 2)}
     controlled_agent = 3 - partner_agent
     P, C = res[partner_agent], res[controlled_agent]
     windows = detect_active(_activity(P, C), rate)
@@ -265,7 +265,7 @@ def load_v2(folder, rate: float = rt.MODEL_RATE_HZ, partner_person: int = 1, beh
             keep = np.concatenate([[True], np.diff(tt) > 0])
             pp, notes = fill_missing(d["pos"][sel][keep], tt[keep], ~(d["conf"][sel][keep] > 0),
                                      FALLBACK)
-            res[a] = resample_positions(pp, tt[keep], grid)
+            res[a] = resample_frames(pp, tt[keep], grid)
             filled[a] = {JOINTS[j]: v for j, v in notes.items()}
         P, C = res[partner_person], res[ctrl]
         win = detect_active(_activity(P, C), rate, merge_s=5.0)

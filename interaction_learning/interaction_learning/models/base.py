@@ -205,6 +205,21 @@ class InteractionModel(ABC):
         """One line about behaviour h's fitted model (training progress and summaries)."""
         return ""
 
+    # -- what `benchmark` times (so that the benchmark names no algorithm) -------------------
+    @classmethod
+    def benchmark_grid(cls, level: str) -> list[tuple[dict, dict]]:
+        """The configurations `benchmark` times per frame, for ``level`` "tiny" (the test suite's
+        report), "quick" or "full": [(constructor parameters, table labels)], labels among
+        ``path``, ``tau``, ``states``, ``cov``, ``series`` (the plot's line). Default: the
+        class defaults, once."""
+        return [({}, {"path": "online"})]
+
+    def benchmark_extra_rows(self, B: np.ndarray) -> list[tuple[dict, list[float]]]:
+        """Further per-frame timings of this fitted one-behaviour model on the partner frames
+        ``B`` that do not go through :meth:`stepper` (e.g. PPCA-IM's paper-faithful EM
+        prediction): [(table labels, per-frame seconds)]. Default: none."""
+        return []
+
     def validate_params(self) -> None:
         """Check every hyper-parameter against its :class:`Param` (raises ValueError)."""
         for p in self.PARAMS:

@@ -536,6 +536,12 @@ class HMMPPCAIM(InteractionModel):
         means, vars_ = self._responses(post, Y, X)
         return {"log_likelihoods": lls, "mean": means, "variance": vars_, "posterior": post}
 
+    @classmethod
+    def benchmark_grid(cls, level):
+        states = [8] if level == "tiny" else [8, 12]
+        return [({"n_states": n, "n_iter": 5}, {"path": "filter", "states": n, "cov": "ppca",
+                                               "series": f"HMM-PPCA {n} states"}) for n in states]
+
     def stepper(self) -> "HMMPPCAStepper":
         self.check_fitted()
         return HMMPPCAStepper(self)

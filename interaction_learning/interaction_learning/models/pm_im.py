@@ -740,6 +740,13 @@ class PMIM(PerBehaviorModel):
                 f"{k}: {v:.1f}" for k, v in cv.items()) + ")"
         return text
 
+    @classmethod
+    def benchmark_grid(cls, level):
+        states = [10, 30] if level == "tiny" else [10, 30, 70] if level == "quick" else [10, 30, 50, 60, 70]
+        return [({"n_states": n, "covariance_type": cov, "n_iter": 5},
+                 {"path": "filter", "states": n, "cov": cov, "series": f"{n} states" if cov == "full" else ""})
+                for cov in ("full", "diag") for n in states]
+
     def stepper(self) -> PMIMStepper:
         self.check_fitted()
         return PMIMStepper(self.behaviors_, self.estimators_, self.response)
