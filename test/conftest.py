@@ -1,4 +1,5 @@
 """Shared fixtures: a private rclpy Context per test, spinning helpers, paths."""
+import contextlib
 import os
 import pathlib
 import sys
@@ -37,6 +38,28 @@ def ros_context():
             rclpy.shutdown(context=ctx)
         except Exception:  # already shut down by the test
             pass
+
+
+@contextlib.contextmanager
+def driver_and_executor(ros_context, *nodes, name="driver"):
+    """``with driver_and_executor(ctx, node_under_test, name="probe") as (driver, executor):``
+
+    A plain rclpy node ``name`` (the test's own publishers, subscriptions and clients) and one
+    SingleThreadedExecutor spinning it with ``nodes``; on leaving, the executor is shut down and
+    every node (``nodes`` and the driver) destroyed, however the block ends."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    driver = rclpy.create_node(name, context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    everyone = (*nodes, driver)
+    for n in everyone:
+        executor.add_node(n)
+    try:
+        yield driver, executor
+    finally:
+        executor.shutdown()
+        for n in everyone:
+            n.destroy_node()
 
 
 def spin_until(executor, predicate, timeout=5.0, step=0.02):

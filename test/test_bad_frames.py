@@ -5,10 +5,9 @@ import contextlib
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.dataset import load_training_set
 from interaction_learning.inference import InteractionEngine, StateReset
@@ -82,19 +81,14 @@ def test_a_frame_that_poisons_the_state_resets_it_cleanly(small_models, algo, va
 
 
 def test_inference_node_answers_normally_after_an_absurd_posture(ros_context, small_models):
-    import rclpy
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_msgs.msg import AgentPosture, InteractionResponse
     node = InteractionInferenceNode(context=ros_context,
                                     parameter_overrides=[Parameter("model", value=str(small_models["pm_im"]))])
-    test = rclpy.create_node("driver", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    got = []
-    test.create_subscription(InteractionResponse, "/interaction/response", got.append, 100)
-    pub = test.create_publisher(AgentPosture, "/interaction/observed", 100)
-    try:
+    with driver_and_executor(ros_context, node) as (test, ex):
+        got = []
+        test.create_subscription(InteractionResponse, "/interaction/response", got.append, 100)
+        pub = test.create_publisher(AgentPosture, "/interaction/observed", 100)
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and node.pub_response.get_subscription_count() > 0)
         B = _frames()
@@ -115,10 +109,6 @@ def test_inference_node_answers_normally_after_an_absurd_posture(ros_context, sm
         assert node.dropped == 1 and len(got) == 29
         P = np.array([r.positions for r in got])
         assert np.all(np.isfinite(P)) and np.abs(P).max() < 4
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
 
 
 @pytest.mark.parametrize("scale,value", [(180 / np.pi, None), (1.0, 1e15), (1.0, 1e300)])

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import shared_path, spin_until
+from conftest import driver_and_executor, shared_path, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.body_tracking import (INFERRED, TRACKED, BodySelector, PositionIngestor,
                                                 bodies_from_markers)
@@ -142,8 +142,6 @@ def _marker_array(Marker, MarkerArray, Header, stamp, bodies):
 
 def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
         ros_context, installed_env, tmp_path):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Header
     from visualization_msgs.msg import Marker, MarkerArray
@@ -189,40 +187,37 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
     inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={model}",
                      env=installed_env)
     retarget = ProcRetarget("retarget", env=installed_env)
-    node = rclpy.create_node("body_tracker", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    responses = []
-    node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 200)
-    commands = []
-    node.create_subscription(JointState, "/nao/joint_commands", commands.append, 500)
-    pub = node.create_publisher(MarkerArray, "/body_tracking_data",
-                                QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
-    try:
-        assert spin_until(ex, lambda: pub.get_subscription_count() > 0
-                          and node.count_publishers("/interaction/observed") > 0
-                          and node.count_subscribers("/interaction/observed") > 0
-                          and node.count_publishers("/interaction/response") > 0
-                          and node.count_publishers("/nao/joint_commands") > 0
-                          and node.count_subscribers("/interaction/response") >= 2, 30.0)
-        spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
-        base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
-        for k in range(T):
-            ns = base + k * 100_000_000
-            stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-            pub.publish(_marker_array(Marker, MarkerArray, Header, stamp,
-                                      {7: (cam7[k], keep7[k]), 3: (cam3[k], keep[k])}))
-            spin_until(ex, lambda: False, 0.08)   # about the model rate: no queue overflows
-        assert spin_until(ex, lambda: len(responses) >= T, 20.0), (T, len(responses), ingest.stop(), inference.stop())
-        stamps = {(r.header.stamp.sec, r.header.stamp.nanosec) for r in responses}
-        answered = lambda: [c for c in commands  # noqa: E731
-                            if (c.header.stamp.sec, c.header.stamp.nanosec) in stamps]
-        spin_until(ex, lambda: len(answered()) >= T, 20.0)   # IK is slow on a loaded machine
-    finally:
-        out_ret = retarget.stop()
-        out_inf = inference.stop()
-        out_ing = ingest.stop()
-        node.destroy_node()
+    with driver_and_executor(ros_context, name="body_tracker") as (node, ex):
+        responses = []
+        node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 200)
+        commands = []
+        node.create_subscription(JointState, "/nao/joint_commands", commands.append, 500)
+        pub = node.create_publisher(MarkerArray, "/body_tracking_data",
+                                    QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
+        try:
+            assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                              and node.count_publishers("/interaction/observed") > 0
+                              and node.count_subscribers("/interaction/observed") > 0
+                              and node.count_publishers("/interaction/response") > 0
+                              and node.count_publishers("/nao/joint_commands") > 0
+                              and node.count_subscribers("/interaction/response") >= 2, 30.0)
+            spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
+            base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
+            for k in range(T):
+                ns = base + k * 100_000_000
+                stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+                pub.publish(_marker_array(Marker, MarkerArray, Header, stamp,
+                                          {7: (cam7[k], keep7[k]), 3: (cam3[k], keep[k])}))
+                spin_until(ex, lambda: False, 0.08)   # about the model rate: no queue overflows
+            assert spin_until(ex, lambda: len(responses) >= T, 20.0), (T, len(responses), ingest.stop(), inference.stop())
+            stamps = {(r.header.stamp.sec, r.header.stamp.nanosec) for r in responses}
+            answered = lambda: [c for c in commands  # noqa: E731
+                                if (c.header.stamp.sec, c.header.stamp.nanosec) in stamps]
+            spin_until(ex, lambda: len(answered()) >= T, 20.0)   # IK is slow on a loaded machine
+        finally:
+            out_ret = retarget.stop()
+            out_inf = inference.stop()
+            out_ing = ingest.stop()
     assert len(responses) == T, (out_ing, out_inf)
     assert list(responses[0].joint_names) == engine.value_names_a
     online = np.array([r.positions for r in responses])

@@ -10,15 +10,13 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 
-from conftest import spin_until
+from conftest import driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.ingest import FrameRejected, SkeletonIngestor
 
 
 def test_snapshot_takes_a_new_name_and_never_writes_through_a_symlink(ros_context, tmp_path):
-    import rclpy
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
     from nao_sim_bridge.nodes.nao_sim import NaoSimNode
@@ -33,11 +31,7 @@ def test_snapshot_takes_a_new_name_and_never_writes_through_a_symlink(ros_contex
         Parameter("floating", value=False), Parameter("realtime", value=False),
         Parameter("snapshot_dir", value=str(snaps)), Parameter("snapshot_width", value=64),
         Parameter("snapshot_height", value=48)])
-    test = rclpy.create_node("snap_driver", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    try:
+    with driver_and_executor(ros_context, node, name="snap_driver") as (test, ex):
         cli = test.create_client(Trigger, "/nao_sim/snapshot")
         assert spin_until(ex, cli.service_is_ready, 10.0)
         paths = []
@@ -45,10 +39,6 @@ def test_snapshot_takes_a_new_name_and_never_writes_through_a_symlink(ros_contex
             fut = cli.call_async(Trigger.Request())
             assert spin_until(ex, fut.done, 20.0) and fut.result().success, fut.result().message
             paths.append(fut.result().message)
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
     assert earlier.read_bytes() == b"an earlier run's snapshot"
     assert victim.read_text() == "precious" and os.path.islink(snaps / "nao_0002.png")
     # Numbers after every name already there (the planted link included), none reused.

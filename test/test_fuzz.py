@@ -10,11 +10,10 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 
@@ -77,7 +76,6 @@ def _stamp(rng, base_ns, k):
 
 
 def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
-    import rclpy
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
     from interaction_msgs.msg import AgentPosture, InteractionResponse
@@ -88,21 +86,17 @@ def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
     ingest = SkeletonIngestNode(context=ros_context, parameter_overrides=[Parameter("model", value=str(model))])
     inference = InteractionInferenceNode(context=ros_context, parameter_overrides=[Parameter("model", value=str(model))])
     retarget = RetargetNode(context=ros_context, parameter_overrides=[Parameter("timeout", value=0.5)])
-    drv = rclpy.create_node("fuzzer", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    for n in (ingest, inference, retarget, drv):
-        ex.add_node(n)
-    cmds, rx, responses = [], [], []
+    with driver_and_executor(ros_context, ingest, inference, retarget, name="fuzzer") as (drv, ex):
+        cmds, rx, responses = [], [], []
 
-    def on_cmd(m):
-        rx.append(time.monotonic())
-        cmds.append(m)
-    drv.create_subscription(JointState, "/nao/joint_commands", on_cmd, 1000)
-    drv.create_subscription(InteractionResponse, "/interaction/response", responses.append, 1000)
-    p_js = drv.create_publisher(JointState, "/human/joint_states", qos_profile_sensor_data)
-    p_ap = drv.create_publisher(AgentPosture, "/interaction/observed", 100)
-    p_ir = drv.create_publisher(InteractionResponse, "/interaction/response", 100)
-    try:
+        def on_cmd(m):
+            rx.append(time.monotonic())
+            cmds.append(m)
+        drv.create_subscription(JointState, "/nao/joint_commands", on_cmd, 1000)
+        drv.create_subscription(InteractionResponse, "/interaction/response", responses.append, 1000)
+        p_js = drv.create_publisher(JointState, "/human/joint_states", qos_profile_sensor_data)
+        p_ap = drv.create_publisher(AgentPosture, "/interaction/observed", 100)
+        p_ir = drv.create_publisher(InteractionResponse, "/interaction/response", 100)
         assert spin_until(ex, lambda: p_js.get_subscription_count() and p_ap.get_subscription_count()
                           and p_ir.get_subscription_count() >= 2, 10.0)
         good = [m for _, m in bag_messages(BAG)]
@@ -158,10 +152,6 @@ def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
         assert np.all(np.isfinite(Q)) and np.all(Q >= LOWER) and np.all(Q <= UPPER)
         gaps = np.diff(np.array(rx))[:, None] + 0.05
         assert np.all(np.abs(np.diff(Q, axis=0)) <= VEL * gaps)
-    finally:
-        ex.shutdown()
-        for n in (ingest, inference, retarget, drv):
-            n.destroy_node()
 
 
 def _mutations(rng, blob: bytes, n):

@@ -6,7 +6,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import INSTALL, shared_path
+from conftest import INSTALL, driver_and_executor, shared_path
 from interaction_learning.bagio import read_demonstration_bag, write_trial_bag
 from interaction_learning.dataset import load_training_set
 from interaction_learning.features import body_frame, position_features
@@ -293,28 +293,23 @@ def test_import_cli_bvh_pair_positions_and_angles(tmp_path):
 
 def test_bag_replay_plays_an_imported_position_bag(ros_context, installed_env, tmp_path):
     """bag_replay publishes the Skeleton3D streams of an imported bag as recorded."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from conftest import spin_until
     from interaction_msgs.msg import Skeleton3D
     from ros_helpers import Proc
     (t,) = kth.load(shared_path("mocap", "kth_handover", "handover_sample"))
     write_trial_bag(tmp_path / "kth", t)
-    node = rclpy.create_node("listener", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    got = []
-    # The bag offers the skeleton stream as recorded: sensor-data QoS (best effort).
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    node.create_subscription(Skeleton3D, "/human/skeleton", got.append,
-                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
-    replay = Proc("bag_replay", tmp_path / "kth", "--topics", "/human/skeleton", "--rate", "4",
-                  "--wait-for-subscribers", "10", env=installed_env)
-    try:
-        assert spin_until(ex, lambda: len(got) >= t.n_frames, 30.0), (len(got), replay.stop())
-    finally:
-        out = replay.stop()
-        node.destroy_node()
+    with driver_and_executor(ros_context, name="listener") as (node, ex):
+        got = []
+        # The bag offers the skeleton stream as recorded: sensor-data QoS (best effort).
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        node.create_subscription(Skeleton3D, "/human/skeleton", got.append,
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
+        replay = Proc("bag_replay", tmp_path / "kth", "--topics", "/human/skeleton", "--rate", "4",
+                      "--wait-for-subscribers", "10", env=installed_env)
+        try:
+            assert spin_until(ex, lambda: len(got) >= t.n_frames, 30.0), (len(got), replay.stop())
+        finally:
+            out = replay.stop()
     assert len(got) == t.n_frames, out
     assert tuple(got[0].joint_names) == kth.SEGMENTS and got[0].header.frame_id == "world"
     P = np.array([[(p.x, p.y, p.z) for p in m.positions] for m in got])

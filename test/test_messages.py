@@ -5,10 +5,9 @@ import textwrap
 
 import pytest
 from builtin_interfaces.msg import Duration, Time
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from conftest import spin_until
+from conftest import driver_and_executor, spin_until
 from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
 from interaction_msgs.srv import LoadModel
 
@@ -55,34 +54,25 @@ CASES = [(AgentPosture, _posture), (InteractionResponse, _response),
 
 @pytest.mark.parametrize("msg_type,make", CASES, ids=[c[0].__name__ for c in CASES])
 def test_message_round_trip_in_process(ros_context, msg_type, make):
-    import rclpy
-    node = rclpy.create_node("roundtrip", context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
-    got = []
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(msg_type, "/roundtrip", got.append, qos)
-    pub = node.create_publisher(msg_type, "/roundtrip", qos)
-    sent = make()
+    with driver_and_executor(ros_context, name="roundtrip") as (node, executor):
+        got = []
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(msg_type, "/roundtrip", got.append, qos)
+        pub = node.create_publisher(msg_type, "/roundtrip", qos)
+        sent = make()
 
-    def publish_and_check():
-        if not got:
-            pub.publish(sent)
-        return bool(got)
+        def publish_and_check():
+            if not got:
+                pub.publish(sent)
+            return bool(got)
 
-    assert spin_until(executor, publish_and_check, timeout=5.0), "no message received"
-    assert got[0] == sent
-    executor.shutdown()
-    node.destroy_node()
+        assert spin_until(executor, publish_and_check, timeout=5.0), "no message received"
+        assert got[0] == sent
 
 
 def test_load_model_service_round_trip(ros_context):
     import rclpy
     server = rclpy.create_node("load_model_server", context=ros_context)
-    client_node = rclpy.create_node("load_model_client", context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(server)
-    executor.add_node(client_node)
 
     def handle(req, resp):
         resp.success = req.path.endswith(".npz")
@@ -91,15 +81,15 @@ def test_load_model_service_round_trip(ros_context):
         return resp
 
     server.create_service(LoadModel, "/load_model", handle)
-    client = client_node.create_client(LoadModel, "/load_model")
-    assert spin_until(executor, lambda: client.service_is_ready(), timeout=5.0)
-    future = client.call_async(LoadModel.Request(path="/tmp/model.npz"))
-    assert spin_until(executor, future.done, timeout=5.0)
-    resp = future.result()
+    with driver_and_executor(ros_context, server, name="load_model_client") as (client_node, executor):
+        client = client_node.create_client(LoadModel, "/load_model")
+        assert spin_until(executor, lambda: client.service_is_ready(), timeout=5.0)
+        future = client.call_async(LoadModel.Request(path="/tmp/model.npz"))
+        assert spin_until(executor, future.done, timeout=5.0)
+        resp = future.result()
     assert resp.success is True
     assert resp.message == "loaded /tmp/model.npz"
     assert list(resp.behaviors) == ["punch", "kick"]
-    executor.shutdown()
 
 
 PUBLISHER = textwrap.dedent("""
@@ -124,22 +114,18 @@ PUBLISHER = textwrap.dedent("""
 
 def test_cross_process_over_dds(ros_context, installed_env):
     """A publisher in a child process; this process subscribes with a plain rclpy node."""
-    import rclpy
     proc = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=installed_env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        node = rclpy.create_node("xproc_subscriber", context=ros_context)
-        executor = SingleThreadedExecutor(context=ros_context)
-        executor.add_node(node)
-        got = []
-        node.create_subscription(InteractionResponse, "/xproc/response", got.append, 10)
-        assert spin_until(executor, lambda: len(got) >= 3, timeout=15.0), (
-            "no messages from the other process: " + (proc.stdout.read1().decode() if proc.poll() is not None else "still running"))
+        with driver_and_executor(ros_context, name="xproc_subscriber") as (node, executor):
+            got = []
+            node.create_subscription(InteractionResponse, "/xproc/response", got.append, 10)
+            assert spin_until(executor, lambda: len(got) >= 3, timeout=15.0), (
+                "no messages from the other process: " + (proc.stdout.read1().decode() if proc.poll() is not None else "still running"))
         m = got[-1]
         assert m.algorithm == "ppca_im" and m.behavior == "high_five"
         assert list(m.joint_names) == ["a", "b"]
         assert m.positions[0] == float(m.header.stamp.sec) and m.positions[1] == 2.0
-        executor.shutdown()
     finally:
         proc.terminate()
         proc.wait(timeout=10)

@@ -9,10 +9,9 @@ import zipfile
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.model_io import ModelFileError, load_library, save_library
 
@@ -201,20 +200,15 @@ def test_an_oversized_array_is_refused_before_decompression(tmp_path, good):
 
 
 def test_load_model_service_answers_every_broken_file_and_keeps_the_model(ros_context, good, tmp_path):
-    import rclpy
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_msgs.msg import AgentPosture, InteractionResponse
     from interaction_msgs.srv import LoadModel
     node = InteractionInferenceNode(context=ros_context,
                                     parameter_overrides=[Parameter("model", value=str(good["pm_im"]))])
-    test = rclpy.create_node("loader", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    got = []
-    test.create_subscription(InteractionResponse, "/interaction/response", got.append, 100)
-    pub = test.create_publisher(AgentPosture, "/interaction/observed", 10)
-    try:
+    with driver_and_executor(ros_context, node, name="loader") as (test, ex):
+        got = []
+        test.create_subscription(InteractionResponse, "/interaction/response", got.append, 100)
+        pub = test.create_publisher(AgentPosture, "/interaction/observed", 10)
         cli = test.create_client(LoadModel, "/interaction_inference/load_model")
         assert spin_until(ex, cli.service_is_ready, 10.0)
         engine = node.engine
@@ -233,10 +227,6 @@ def test_load_model_service_answers_every_broken_file_and_keeps_the_model(ros_co
         pub.publish(m)
         assert spin_until(ex, lambda: len(got) == 1, 5.0)
         assert np.all(np.isfinite(got[0].positions))
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
 
 
 def test_start_up_with_a_bad_model_file_is_one_line(good, tmp_path, installed_env):

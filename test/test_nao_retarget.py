@@ -6,9 +6,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 from nao_retarget.correspondence import HumanToNao, retarget_to_nao
@@ -195,7 +194,6 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
     NAO commands out: finite, within limits, velocity limited; rest after a timeout. With
     ``balance`` the free-standing robot's IK (feet planted, CoM inside the support polygon),
     without it the fixed-torso IK."""
-    import rclpy
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from interaction_learning.bagio import read_demonstration_bag
@@ -207,24 +205,20 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
                                                                   Parameter("publish_markers", value=True),
                                                                   Parameter("publish_trajectory", value=True),
                                                                   Parameter("balance", value=balance)])
-    test = rclpy.create_node("driver", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    cmds, rx = [], []
+    with driver_and_executor(ros_context, node) as (test, ex):
+        cmds, rx = [], []
 
-    def on_cmd(m):
-        rx.append(time.monotonic())
-        cmds.append(m)
-    test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 100)
-    markers, trajs = [], []
-    test.create_subscription(MarkerArray, "/nao/retarget_markers", markers.append, 100)
-    test.create_subscription(JointTrajectory, "/nao/joint_trajectory", trajs.append, 100)
-    pub = test.create_publisher(InteractionResponse, "/interaction/response", 10)
-    assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
-    d = read_demonstration_bag(REPO / "bags" / "martial_arts" / "kick_left_low_03")
-    _, A, _ = d.aligned(10.0)
-    try:
+        def on_cmd(m):
+            rx.append(time.monotonic())
+            cmds.append(m)
+        test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 100)
+        markers, trajs = [], []
+        test.create_subscription(MarkerArray, "/nao/retarget_markers", markers.append, 100)
+        test.create_subscription(JointTrajectory, "/nao/joint_trajectory", trajs.append, 100)
+        pub = test.create_publisher(InteractionResponse, "/interaction/response", 10)
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        d = read_demonstration_bag(REPO / "bags" / "martial_arts" / "kick_left_low_03")
+        _, A, _ = d.aligned(10.0)
         t0 = time.monotonic()
         for k, a in enumerate(A):
             m = InteractionResponse(algorithm="pm_im", behavior="kick_left_low",
@@ -276,10 +270,6 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         tail = np.array([c.position for c in cmds[n_stream:]])
         gaps = np.diff(np.array(rx[n_stream:]))[:, None] + 0.05
         assert np.all(np.abs(np.diff(tail, axis=0)) <= vel * gaps)
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
 
 
 def test_retarget_statistics_are_bounded_rings(ros_context, monkeypatch):

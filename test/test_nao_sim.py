@@ -3,9 +3,8 @@ import os
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 
-from conftest import spin_until
+from conftest import driver_and_executor, spin_until
 from nao_retarget import nao_model as nm
 
 from nao_sim_bridge.sim import NaoSim
@@ -71,7 +70,6 @@ def test_rendered_frame_shows_the_robot(sim):
 
 
 def test_sim_node_round_trip(ros_context, tmp_path):
-    import rclpy
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
@@ -81,17 +79,13 @@ def test_sim_node_round_trip(ros_context, tmp_path):
         Parameter("steps_per_tick", value=25), Parameter("publish_rate", value=100.0),
         Parameter("snapshot_dir", value=str(tmp_path)), Parameter("snapshot_width", value=160),
         Parameter("snapshot_height", value=120), Parameter("publish_clock", value=True)])
-    test = rclpy.create_node("sim_driver", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    from rosgraph_msgs.msg import Clock
-    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-    states, clocks = [], []
-    test.create_subscription(JointState, "/nao/joint_states", states.append, 10)
-    test.create_subscription(Clock, "/clock", clocks.append, 10)
-    pub = test.create_publisher(JointState, "/nao/joint_commands", 10)
-    try:
+    with driver_and_executor(ros_context, node, name="sim_driver") as (test, ex):
+        from rosgraph_msgs.msg import Clock
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+        states, clocks = [], []
+        test.create_subscription(JointState, "/nao/joint_states", states.append, 10)
+        test.create_subscription(Clock, "/clock", clocks.append, 10)
+        pub = test.create_publisher(JointState, "/nao/joint_commands", 10)
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0 and states)
         cmd = dict(nm.REST_POSTURE, LShoulderPitch=-0.4, RElbowRoll=1.2, HeadPitch=0.3)
         msg = JointState(name=list(cmd), position=list(cmd.values()))
@@ -127,16 +121,11 @@ def test_sim_node_round_trip(ros_context, tmp_path):
         fut = reset.call_async(Trigger.Request())
         assert spin_until(ex, fut.done) and fut.result().success
         assert node.sim.time < 0.1
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
 
 
 def test_floating_sim_node_publishes_odometry(ros_context):
     """Floating base (the default): the torso's pose in the world comes with each joint state,
     stamped alike, standing upright on the floor; commands are ramped (command_interpolation)."""
-    import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
@@ -144,14 +133,10 @@ def test_floating_sim_node_publishes_odometry(ros_context):
     node = NaoSimNode(context=ros_context, parameter_overrides=[
         Parameter("realtime", value=False), Parameter("steps_per_tick", value=25),
         Parameter("publish_rate", value=100.0)])
-    test = rclpy.create_node("odom_driver", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    odoms, states = [], []
-    test.create_subscription(Odometry, "/nao/odom", odoms.append, 50)
-    test.create_subscription(JointState, "/nao/joint_states", states.append, 50)
-    try:
+    with driver_and_executor(ros_context, node, name="odom_driver") as (test, ex):
+        odoms, states = [], []
+        test.create_subscription(Odometry, "/nao/odom", odoms.append, 50)
+        test.create_subscription(JointState, "/nao/joint_states", states.append, 50)
         assert node.sim.floating and node.interpolation == pytest.approx(0.1)
         assert spin_until(ex, lambda: len(odoms) > 20 and len(states) > 20, 20.0)
         o = odoms[-1]
@@ -159,10 +144,6 @@ def test_floating_sim_node_publishes_odometry(ros_context):
         assert 0.28 < o.pose.pose.position.z < 0.34 and o.pose.pose.orientation.w > 0.99
         stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in states}
         assert (o.header.stamp.sec, o.header.stamp.nanosec) in stamps
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
 
 
 def test_command_ramp_reaches_the_command_with_velocity_feed_forward():

@@ -47,49 +47,43 @@ def test_frames_keep_flowing_while_a_model_loads(ros_context, models):  # noqa: 
 def test_single_process_pipeline_with_retarget(ros_context, models, installed_env):  # noqa: F811
     """`pipeline`: ingest + inference + retarget in one process, the same topics and
     parameters as the separate nodes; every frame answered with a response and a NAO command."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
-    from conftest import spin_until
+    from conftest import driver_and_executor, spin_until
     from interaction_msgs.msg import InteractionResponse
     from ros_helpers import Process
     proc = Process("interaction_learning", "pipeline", "--ros-args", "-p", f"model:={models['pm_im']}",
                    "-p", "retarget:=true", "-p", "skeleton_ingest:max_gap:=2.0",
                    env=installed_env, log="capture")
-    node = rclpy.create_node("robot_software", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    responses, commands = [], []
-    node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 100)
-    node.create_subscription(JointState, "/nao/joint_commands", commands.append, 100)
-    pub = node.create_publisher(JointState, "/human/joint_states", qos_profile_sensor_data)
-    try:
-        assert spin_until(ex, lambda: pub.get_subscription_count() > 0
-                          and node.count_publishers("/nao/joint_commands") > 0, 30.0), proc.stop()
-        want = {"skeleton_ingest", "interaction_inference", "retarget"}
-        assert spin_until(ex, lambda: want <= {n for n, _ in node.get_node_names_and_namespaces()}, 10.0)
-        msgs = [m for _, m in bag_messages(HELD_OUT)]
-        for m in msgs[:60]:                     # 2 s at the bag's 30 Hz
-            pub.publish(m)
-            spin_until(ex, lambda: False, 1.0 / 30.0, step=0.005)
-        assert spin_until(ex, lambda: len(responses) >= 20, 10.0), (len(responses), proc.stop())
-        stamps = {(r.header.stamp.sec, r.header.stamp.nanosec) for r in responses}
-        assert len(responses) == 20 and responses[-1].algorithm == "pm_im"
-        # The retarget stage in the same process answered the responses (same stamps).
-        assert spin_until(ex, lambda: len({(c.header.stamp.sec, c.header.stamp.nanosec)
-                                           for c in commands} & stamps) >= 20, 5.0)
-        # Per-node parameters reach their node in the shared process.
-        from rcl_interfaces.srv import GetParameters
-        cli = node.create_client(GetParameters, "/skeleton_ingest/get_parameters")
-        assert spin_until(ex, cli.service_is_ready, 10.0)
-        fut = cli.call_async(GetParameters.Request(names=["max_gap"]))
-        assert spin_until(ex, fut.done, 10.0)
-        assert fut.result().values[0].double_value == 2.0
-    finally:
-        out = proc.stop()
-        ex.shutdown()
-        node.destroy_node()
+    with driver_and_executor(ros_context, name="robot_software") as (node, ex):
+        responses, commands = [], []
+        node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 100)
+        node.create_subscription(JointState, "/nao/joint_commands", commands.append, 100)
+        pub = node.create_publisher(JointState, "/human/joint_states", qos_profile_sensor_data)
+        try:
+            assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                              and node.count_publishers("/nao/joint_commands") > 0, 30.0), proc.stop()
+            want = {"skeleton_ingest", "interaction_inference", "retarget"}
+            assert spin_until(ex, lambda: want <= {n for n, _ in node.get_node_names_and_namespaces()}, 10.0)
+            msgs = [m for _, m in bag_messages(HELD_OUT)]
+            for m in msgs[:60]:                     # 2 s at the bag's 30 Hz
+                pub.publish(m)
+                spin_until(ex, lambda: False, 1.0 / 30.0, step=0.005)
+            assert spin_until(ex, lambda: len(responses) >= 20, 10.0), (len(responses), proc.stop())
+            stamps = {(r.header.stamp.sec, r.header.stamp.nanosec) for r in responses}
+            assert len(responses) == 20 and responses[-1].algorithm == "pm_im"
+            # The retarget stage in the same process answered the responses (same stamps).
+            assert spin_until(ex, lambda: len({(c.header.stamp.sec, c.header.stamp.nanosec)
+                                               for c in commands} & stamps) >= 20, 5.0)
+            # Per-node parameters reach their node in the shared process.
+            from rcl_interfaces.srv import GetParameters
+            cli = node.create_client(GetParameters, "/skeleton_ingest/get_parameters")
+            assert spin_until(ex, cli.service_is_ready, 10.0)
+            fut = cli.call_async(GetParameters.Request(names=["max_gap"]))
+            assert spin_until(ex, fut.done, 10.0)
+            assert fut.result().values[0].double_value == 2.0
+        finally:
+            out = proc.stop()
     assert "math libraries: 1 BLAS thread" in out and "Traceback" not in out, out
 

@@ -1,14 +1,14 @@
 """The online pipeline as ROS 2 nodes: in-process graph, fault cases, separate processes."""
+import contextlib
 import copy
 import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning.bagio import read_demonstration_bag
 from interaction_learning.dataset import load_training_set
 from interaction_learning.library import InteractionLibrary
@@ -43,14 +43,12 @@ class Graph:
     def __init__(self, ctx, model, ingest_params=(), inference_params=()):
         from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
         from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
-        import rclpy
         self.ingest = SkeletonIngestNode(context=ctx, parameter_overrides=list(ingest_params))
         self.inference = InteractionInferenceNode(
             context=ctx, parameter_overrides=[Parameter("model", value=str(model)), *inference_params])
-        self.node = rclpy.create_node("test_driver", context=ctx)
-        self.executor = SingleThreadedExecutor(context=ctx)
-        for n in (self.ingest, self.inference, self.node):
-            self.executor.add_node(n)
+        self._nodes = contextlib.ExitStack()
+        self.node, self.executor = self._nodes.enter_context(
+            driver_and_executor(ctx, self.ingest, self.inference, name="test_driver"))
         self.observed, self.responses, self.behaviors = [], [], []
         self.node.create_subscription(AgentPosture, "/interaction/observed", self.observed.append, 100)
         self.node.create_subscription(InteractionResponse, "/interaction/response", self.responses.append, 100)
@@ -71,9 +69,7 @@ class Graph:
         return spin_until(self.executor, predicate, timeout)
 
     def close(self):
-        self.executor.shutdown()
-        for n in (self.ingest, self.inference, self.node):
-            n.destroy_node()
+        self._nodes.close()
 
 
 def _ground_truth():
@@ -239,7 +235,6 @@ def test_start_up_errors_are_one_clear_line(installed_env, tmp_path):
 def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, models, installed_env, tmp_path):
     """The nodes as OS processes (as `ros2 run` starts them); this process stands in for other
     robot software; bag_replay plays the held-out trial, bag_record records the responses."""
-    import rclpy
     from rosbags.rosbag2 import Reader
     # Reliable input QoS and a reliable replay (the bag offers sensor data): no frame may be lost on a busy machine.
     ingest = Proc("skeleton_ingest", "--ros-args", "-p", "input_qos:=reliable", env=installed_env)
@@ -247,35 +242,31 @@ def test_separate_processes_over_dds_with_bag_replay_and_record(ros_context, mod
                      env=installed_env)
     record = Proc("bag_record", "/interaction/response", "/interaction/behaviors",
                   "--out", tmp_path / "rec", env=installed_env)
-    node = rclpy.create_node("robot_software", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    responses, behaviors = [], []
-    node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 100)
-    node.create_subscription(BehaviorLikelihoods, "/interaction/behaviors", behaviors.append, 100)
-    try:
-        # bag_record subscribes only once it has discovered the publishers: wait for its two
-        # subscriptions (besides ours) too, or the replay's first frames go unrecorded.
-        assert spin_until(ex, lambda: node.count_publishers("/interaction/response") > 0
-                          and node.count_publishers("/interaction/observed") > 0
-                          and node.count_subscribers("/interaction/response") >= 2
-                          and node.count_subscribers("/interaction/behaviors") >= 2, 30.0), \
-            ("bag_record did not subscribe", record.alive())
-        replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states", "--reliability", "reliable",
-                      "--wait-for-subscribers", "10", "--delay", "1.0", env=installed_env)
-        assert spin_until(ex, lambda: replay.popen.poll() is not None and len(responses) >= 50, 30.0), \
-            (len(responses), replay.stop())
-        assert replay.popen.returncode == 0
-        assert len(responses) == 50 and len(behaviors) == 50
-        assert behaviors[-1].behaviors == BEHAVIORS
-        during = _during_attack(behaviors)
-        assert len(during) >= 5 and set(during) == {"kick_left_low"}, during
-    finally:
-        out_rec = record.stop()
-        inference.stop()
-        ingest.stop()
-        ex.shutdown()
-        node.destroy_node()
+    with driver_and_executor(ros_context, name="robot_software") as (node, ex):
+        responses, behaviors = [], []
+        node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 100)
+        node.create_subscription(BehaviorLikelihoods, "/interaction/behaviors", behaviors.append, 100)
+        try:
+            # bag_record subscribes only once it has discovered the publishers: wait for its two
+            # subscriptions (besides ours) too, or the replay's first frames go unrecorded.
+            assert spin_until(ex, lambda: node.count_publishers("/interaction/response") > 0
+                              and node.count_publishers("/interaction/observed") > 0
+                              and node.count_subscribers("/interaction/response") >= 2
+                              and node.count_subscribers("/interaction/behaviors") >= 2, 30.0), \
+                ("bag_record did not subscribe", record.alive())
+            replay = Proc("bag_replay", HELD_OUT, "--topics", "/human/joint_states", "--reliability", "reliable",
+                          "--wait-for-subscribers", "10", "--delay", "1.0", env=installed_env)
+            assert spin_until(ex, lambda: replay.popen.poll() is not None and len(responses) >= 50, 30.0), \
+                (len(responses), replay.stop())
+            assert replay.popen.returncode == 0
+            assert len(responses) == 50 and len(behaviors) == 50
+            assert behaviors[-1].behaviors == BEHAVIORS
+            during = _during_attack(behaviors)
+            assert len(during) >= 5 and set(during) == {"kick_left_low"}, during
+        finally:
+            out_rec = record.stop()
+            inference.stop()
+            ingest.stop()
     with Reader(tmp_path / "rec") as r:
         counts = {c.topic: c.msgcount for c in r.connections}
     assert counts["/interaction/response"] == 50, out_rec

@@ -9,10 +9,9 @@ import time
 import numpy as np
 import pytest
 import yaml
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import INSTALL, REPO, spin_until
+from conftest import INSTALL, REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from ros_helpers import bag_messages
 
@@ -55,14 +54,10 @@ def _wait_for_nodes(names, timeout=60.0):
     from rclpy.context import Context
     ctx = Context()
     rclpy.init(context=ctx)
-    node = rclpy.create_node("process_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
     try:
-        return spin_until(ex, lambda: set(names) <= set(node.get_node_names()), timeout, step=0.1)
+        with driver_and_executor(ctx, name="process_probe") as (node, ex):
+            return spin_until(ex, lambda: set(names) <= set(node.get_node_names()), timeout, step=0.1)
     finally:
-        ex.shutdown()
-        node.destroy_node()
         rclpy.shutdown(context=ctx)
 
 
@@ -113,32 +108,25 @@ def test_bag_replay_loop_keeps_time_running_forward(installed_env, ros_context):
     """Two loops of a bag: header stamps and /clock keep increasing across the loop start, by
     about one frame period, so the ingest sees one continuous stream (no stamp rejections, no
     tracking loss)."""
-    import rclpy
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
     from interaction_msgs.msg import AgentPosture
     n_bag = len(bag_messages(BAG))
-    node = rclpy.create_node("loop_probe", context=ros_context)
     ingest = SkeletonIngestNode(context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(ingest)
-    frames, clocks, postures = [], [], []
-    node.create_subscription(JointState, "/human/joint_states", frames.append, 500)   # reliable: no loss
-    node.create_subscription(Clock, "/clock", clocks.append, 100)
-    node.create_subscription(AgentPosture, "/interaction/observed", postures.append, 100)
-    p = _start([exe("interaction_learning", "bag_replay"), str(BAG), "--loop", "--clock", "--rate", "2",
-                "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
-                "--reliability", "reliable"], installed_env)   # the bag offers sensor data (best effort)
-    try:
-        assert spin_until(ex, lambda: len(frames) > n_bag + 15, 30.0), (len(frames), n_bag)
-    finally:
-        os.killpg(p.pid, signal.SIGINT)
-        out = p.communicate(timeout=10)[0]
-        ex.shutdown()
-        ingest.destroy_node()
-        node.destroy_node()
+    with driver_and_executor(ros_context, ingest, name="loop_probe") as (node, ex):
+        frames, clocks, postures = [], [], []
+        node.create_subscription(JointState, "/human/joint_states", frames.append, 500)   # reliable: no loss
+        node.create_subscription(Clock, "/clock", clocks.append, 100)
+        node.create_subscription(AgentPosture, "/interaction/observed", postures.append, 100)
+        p = _start([exe("interaction_learning", "bag_replay"), str(BAG), "--loop", "--clock", "--rate", "2",
+                    "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
+                    "--reliability", "reliable"], installed_env)   # the bag offers sensor data (best effort)
+        try:
+            assert spin_until(ex, lambda: len(frames) > n_bag + 15, 30.0), (len(frames), n_bag)
+        finally:
+            os.killpg(p.pid, signal.SIGINT)
+            out = p.communicate(timeout=10)[0]
     assert p.returncode == 0 and "Traceback" not in out, out
     stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in frames])
     steps = np.diff(stamps)
@@ -154,25 +142,20 @@ def test_bag_replay_loop_keeps_time_running_forward(installed_env, ros_context):
 def test_bag_record_stores_offered_qos(installed_env, ros_context, tmp_path):
     """A sensor-data JointState publisher: the recorder subscribes best effort (else it would
     get nothing) and metadata.yaml says BEST_EFFORT, so a replay offers it again."""
-    import rclpy
     from sensor_msgs.msg import JointState
-    node = rclpy.create_node("qos_probe", context=ros_context)
-    pub = node.create_publisher(JointState, "/qos_probe/joint_states", qos_profile_sensor_data)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    out = tmp_path / "rec"
-    p = _start([exe("interaction_learning", "bag_record"), "/qos_probe/joint_states", "--out", str(out)],
-               installed_env)
-    try:
-        assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0)
-        for k in range(20):
-            pub.publish(JointState(name=["a"], position=[float(k)]))
-            spin_until(ex, lambda: False, 0.02)
-    finally:
-        os.killpg(p.pid, signal.SIGTERM)
-        log = p.communicate(timeout=10)[0]
-        ex.shutdown()
-        node.destroy_node()
+    with driver_and_executor(ros_context, name="qos_probe") as (node, ex):
+        pub = node.create_publisher(JointState, "/qos_probe/joint_states", qos_profile_sensor_data)
+        out = tmp_path / "rec"
+        p = _start([exe("interaction_learning", "bag_record"), "/qos_probe/joint_states", "--out", str(out)],
+                   installed_env)
+        try:
+            assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0)
+            for k in range(20):
+                pub.publish(JointState(name=["a"], position=[float(k)]))
+                spin_until(ex, lambda: False, 0.02)
+        finally:
+            os.killpg(p.pid, signal.SIGTERM)
+            log = p.communicate(timeout=10)[0]
     assert p.returncode == 0, log
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     (topic,) = meta["topics_with_message_count"]

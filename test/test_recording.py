@@ -11,9 +11,8 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning.processes import executable
 from ros_helpers import Proc
 
@@ -31,33 +30,28 @@ def _wait_for_subscription(ex, pub, timeout=30.0):
 
 
 def test_sigkill_loses_at_most_the_last_second_and_the_bag_opens(ros_context, installed_env, tmp_path):
-    import rclpy
     from rosbags.rosbag2 import Reader
     from std_msgs.msg import String
     out = tmp_path / "rec"
     rec = Proc("bag_record", "/reliab/chatter", "--out", out, "--discovery-timeout", "30", env=installed_env)
-    node = rclpy.create_node("talker", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    pub = node.create_publisher(String, "/reliab/chatter", 100)
-    try:
-        _wait_for_subscription(ex, pub)
-        assert (out / "metadata.yaml").is_file()        # written at the start
-        sent = []                                       # (monotonic time, index)
-        t0 = time.monotonic()
-        k = 0
-        while time.monotonic() - t0 < 3.5:
-            pub.publish(String(data=f"msg {k}"))
-            sent.append((time.monotonic(), k))
-            k += 1
-            ex.spin_once(timeout_sec=0.02)
-        t_kill = time.monotonic()
-        _kill(rec)
-    finally:
-        if rec.popen.poll() is None:
+    with driver_and_executor(ros_context, name="talker") as (node, ex):
+        pub = node.create_publisher(String, "/reliab/chatter", 100)
+        try:
+            _wait_for_subscription(ex, pub)
+            assert (out / "metadata.yaml").is_file()        # written at the start
+            sent = []                                       # (monotonic time, index)
+            t0 = time.monotonic()
+            k = 0
+            while time.monotonic() - t0 < 3.5:
+                pub.publish(String(data=f"msg {k}"))
+                sent.append((time.monotonic(), k))
+                k += 1
+                ex.spin_once(timeout_sec=0.02)
+            t_kill = time.monotonic()
             _kill(rec)
-        ex.shutdown()
-        node.destroy_node()
+        finally:
+            if rec.popen.poll() is None:
+                _kill(rec)
     # The bag opens as it is and holds every message older than ~1 s (+ delivery slack).
     with Reader(out) as r:
         got = [bytes(raw) for _, _, raw in r.messages()]
@@ -75,7 +69,6 @@ def test_sigkill_loses_at_most_the_last_second_and_the_bag_opens(ros_context, in
 def test_killed_recording_opens_in_train_and_bag_replay(ros_context, installed_env, tmp_path):
     """A demonstration played by bag_replay, recorded by bag_record, bag_record killed with
     SIGKILL mid-way: train learns from the killed bag and bag_replay plays it."""
-    import rclpy
     from sensor_msgs.msg import JointState
     from interaction_learning.cli.train import main as train
     out = tmp_path / "killed"
@@ -107,24 +100,20 @@ def test_killed_recording_opens_in_train_and_bag_replay(ros_context, installed_e
     d = read_demonstration_bag(out, behavior="kick_left_low")
     assert 2.0 < d.opponent_times[-1] - d.opponent_times[0] < 4.9
     # bag_replay plays it.
-    node = rclpy.create_node("listener", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    got = []
-    node.create_subscription(JointState, "/human/joint_states", got.append, 1000)
-    # The recording kept the replay's offered sensor-data QoS; replay it reliable so that the
-    # count below is exact on a busy machine.
-    play = Proc("bag_replay", out, "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
-                "--reliability", "reliable", env=installed_env)
-    try:
-        assert spin_until(ex, lambda: play.popen.poll() is not None, 60.0)
-        spin_until(ex, lambda: len(got) >= len(d.opponent_times), 2.0)
-        assert play.popen.returncode == 0
-        assert len(got) == len(d.opponent_times)
-    finally:
-        play.stop()
-        ex.shutdown()
-        node.destroy_node()
+    with driver_and_executor(ros_context, name="listener") as (node, ex):
+        got = []
+        node.create_subscription(JointState, "/human/joint_states", got.append, 1000)
+        # The recording kept the replay's offered sensor-data QoS; replay it reliable so that the
+        # count below is exact on a busy machine.
+        play = Proc("bag_replay", out, "--topics", "/human/joint_states", "--wait-for-subscribers", "20",
+                    "--reliability", "reliable", env=installed_env)
+        try:
+            assert spin_until(ex, lambda: play.popen.poll() is not None, 60.0)
+            spin_until(ex, lambda: len(got) >= len(d.opponent_times), 2.0)
+            assert play.popen.returncode == 0
+            assert len(got) == len(d.opponent_times)
+        finally:
+            play.stop()
 
 
 def _write_bag(path, n, flush_every=None):

@@ -15,9 +15,8 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 
-from conftest import REPO, spin_until
+from conftest import REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 
 MA = REPO / "bags" / "martial_arts"
@@ -87,78 +86,73 @@ def test_pkg_xml_and_launch_file_are_installed(ros2_env):
 
 
 def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_context):
-    import rclpy
     from interaction_msgs.msg import AgentPosture
     launch = subprocess.Popen(
         ["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
          f"namespace:={NS}", f"bag:={MA / 'kick_left_low_03'}", "bag_loop:=true", "floating:=false"],
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    probe = rclpy.create_node("cli_probe", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(probe)
-    observed = []
-    probe.create_subscription(AgentPosture, f"{NS}/interaction/observed", observed.append, 100)
-    try:
-        nodes = {f"{NS}/{n}" for n in ("skeleton_ingest", "interaction_inference", "retarget", "nao_sim",
-                                       "interaction_markers", "bag_replay")}
-        assert spin_until(ex, lambda: nodes <= set(probe.get_fully_qualified_node_names()), 90.0, 0.1), \
-            probe.get_fully_qualified_node_names()
-        want = {f"{NS}/{t}" for t in ("human/joint_states", "interaction/observed", "interaction/response",
-                                      "interaction/behaviors", "interaction/markers", "nao/joint_commands",
-                                      "nao/joint_states", "robot_description")}
-
-        def topic_names():
-            return {n for n, _ in probe.get_topic_names_and_types()}
-        assert spin_until(ex, lambda: want <= topic_names(), 30.0, 0.1), sorted(want - topic_names())
-        # Every topic of the namespaced nodes resolves under the namespace (the graph may also hold
-        # other tests' un-namespaced topics, so ask per node rather than for the whole graph).
-        outside = set()
-        for name in nodes:
-            ns, base = name.rsplit("/", 1)
-            for get in (probe.get_publisher_names_and_types_by_node,
-                        probe.get_subscriber_names_and_types_by_node):
-                outside |= {t for t, _ in get(base, ns) if not t.startswith(NS + "/")}
-        # /diagnostics is absolute by convention (diagnostic_updater, the aggregator listen there).
-        assert outside <= {"/rosout", "/parameter_events", "/diagnostics"}, sorted(outside)
-
-        rc, out = ros2(ros2_env, "topic", "echo", "--once", "--no-daemon", f"{NS}/interaction/response",
-                       "--field", "behavior", timeout=60)
-        assert rc == 0 and out.split()[0] in ("kick_left_low", "punch_right_high"), out
-
-        # A parameter that takes effect: the ingest's agent_id, in every posture from then on.
-        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "agent_id", "partner_2")
-        assert rc == 0 and "successful" in out.lower(), out
-        spin_until(ex, lambda: False, 1.5)          # drain what was queued while the CLI ran
-        n = len(observed)
-        assert spin_until(ex, lambda: len(observed) > n + 10, 20.0)
-        assert {m.agent_id for m in observed[n:]} == {"partner_2"}
-        # The model is the contract: a rate other than the model's is refused with the reason.
-        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "rate", "20.0")
-        assert "failed" in out.lower() and "disagrees with the model" in out, out
-
-        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/retarget", "timeout", "5.0")
-        assert rc == 0 and "successful" in out.lower(), out
-        rc, out = ros2(ros2_env, "param", "get", "--no-daemon", f"{NS}/retarget", "timeout")
-        assert "5.0" in out, out
-
-        # Refused with the reason, and the running model is what `param get` reports.
-        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "input_topic", "x")
-        assert "read-only" in out, out
-        rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/interaction_inference", "model",
-                       "/nonexistent.npz")
-        assert "failed" in out.lower() and "/nonexistent.npz" in out, out
-        rc, out = ros2(ros2_env, "param", "get", "--no-daemon", f"{NS}/interaction_inference", "model")
-        assert str(model) in out, out
-    finally:
-        ex.shutdown()
-        probe.destroy_node()
-        t0 = time.monotonic()
-        os.killpg(launch.pid, signal.SIGINT)
+    with driver_and_executor(ros_context, name="cli_probe") as (probe, ex):
+        observed = []
+        probe.create_subscription(AgentPosture, f"{NS}/interaction/observed", observed.append, 100)
         try:
-            log = launch.communicate(timeout=30)[0]
-        except subprocess.TimeoutExpired:
-            os.killpg(launch.pid, signal.SIGKILL)
-            log = launch.communicate()[0]
+            nodes = {f"{NS}/{n}" for n in ("skeleton_ingest", "interaction_inference", "retarget", "nao_sim",
+                                           "interaction_markers", "bag_replay")}
+            assert spin_until(ex, lambda: nodes <= set(probe.get_fully_qualified_node_names()), 90.0, 0.1), \
+                probe.get_fully_qualified_node_names()
+            want = {f"{NS}/{t}" for t in ("human/joint_states", "interaction/observed", "interaction/response",
+                                          "interaction/behaviors", "interaction/markers", "nao/joint_commands",
+                                          "nao/joint_states", "robot_description")}
+
+            def topic_names():
+                return {n for n, _ in probe.get_topic_names_and_types()}
+            assert spin_until(ex, lambda: want <= topic_names(), 30.0, 0.1), sorted(want - topic_names())
+            # Every topic of the namespaced nodes resolves under the namespace (the graph may also hold
+            # other tests' un-namespaced topics, so ask per node rather than for the whole graph).
+            outside = set()
+            for name in nodes:
+                ns, base = name.rsplit("/", 1)
+                for get in (probe.get_publisher_names_and_types_by_node,
+                            probe.get_subscriber_names_and_types_by_node):
+                    outside |= {t for t, _ in get(base, ns) if not t.startswith(NS + "/")}
+            # /diagnostics is absolute by convention (diagnostic_updater, the aggregator listen there).
+            assert outside <= {"/rosout", "/parameter_events", "/diagnostics"}, sorted(outside)
+
+            rc, out = ros2(ros2_env, "topic", "echo", "--once", "--no-daemon", f"{NS}/interaction/response",
+                           "--field", "behavior", timeout=60)
+            assert rc == 0 and out.split()[0] in ("kick_left_low", "punch_right_high"), out
+
+            # A parameter that takes effect: the ingest's agent_id, in every posture from then on.
+            rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "agent_id", "partner_2")
+            assert rc == 0 and "successful" in out.lower(), out
+            spin_until(ex, lambda: False, 1.5)          # drain what was queued while the CLI ran
+            n = len(observed)
+            assert spin_until(ex, lambda: len(observed) > n + 10, 20.0)
+            assert {m.agent_id for m in observed[n:]} == {"partner_2"}
+            # The model is the contract: a rate other than the model's is refused with the reason.
+            rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "rate", "20.0")
+            assert "failed" in out.lower() and "disagrees with the model" in out, out
+
+            rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/retarget", "timeout", "5.0")
+            assert rc == 0 and "successful" in out.lower(), out
+            rc, out = ros2(ros2_env, "param", "get", "--no-daemon", f"{NS}/retarget", "timeout")
+            assert "5.0" in out, out
+
+            # Refused with the reason, and the running model is what `param get` reports.
+            rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/skeleton_ingest", "input_topic", "x")
+            assert "read-only" in out, out
+            rc, out = ros2(ros2_env, "param", "set", "--no-daemon", f"{NS}/interaction_inference", "model",
+                           "/nonexistent.npz")
+            assert "failed" in out.lower() and "/nonexistent.npz" in out, out
+            rc, out = ros2(ros2_env, "param", "get", "--no-daemon", f"{NS}/interaction_inference", "model")
+            assert str(model) in out, out
+        finally:
+            t0 = time.monotonic()
+            os.killpg(launch.pid, signal.SIGINT)
+            try:
+                log = launch.communicate(timeout=30)[0]
+            except subprocess.TimeoutExpired:
+                os.killpg(launch.pid, signal.SIGKILL)
+                log = launch.communicate()[0]
     assert launch.returncode == 0, log[-4000:]
     assert "Traceback" not in log, log[-4000:]
     assert "np.float64" not in log, "numpy reprs in the logs"

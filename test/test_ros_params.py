@@ -1,16 +1,16 @@
 """Every parameter of every node takes effect when set at run time, or is read-only; nothing is
 accepted and ignored. In-process rclpy: each test sets parameters through the node's parameter
 API (what the parameter services call) and asserts the effect or the rejection."""
+import contextlib
 import math
 import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from conftest import INSTALL, REPO, spin_until
+from conftest import INSTALL, REPO, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 from ros_helpers import bag_messages
@@ -37,12 +37,10 @@ class Rig:
     """A node under test, a helper node and one executor on a private context."""
 
     def __init__(self, ctx, node):
-        import rclpy
         self.node = node
-        self.helper = rclpy.create_node("param_test_helper", context=ctx)
-        self.executor = SingleThreadedExecutor(context=ctx)
-        self.executor.add_node(node)
-        self.executor.add_node(self.helper)
+        self._nodes = contextlib.ExitStack()
+        self.helper, self.executor = self._nodes.enter_context(
+            driver_and_executor(ctx, node, name="param_test_helper"))
 
     def listen(self, cls, topic, qos=50):
         got = []
@@ -57,10 +55,18 @@ class Rig:
     def until(self, predicate, timeout=5.0):
         return spin_until(self.executor, predicate, timeout)
 
+    def assert_parameter_toggles_publisher(self, name, topic, on_at_start=False):
+        """The boolean parameter ``name`` creates and destroys the node's publisher on ``topic``
+        at run time, as the graph sees it: from its start-up state to the other one and back."""
+        def publishers_are(on):
+            return self.until(lambda: self.helper.count_publishers(topic) == int(on))
+        assert publishers_are(on_at_start), f"{topic} at start-up: not {name}={on_at_start}"
+        for on in (not on_at_start, on_at_start):
+            assert set_param(self.node, name, on).successful
+            assert publishers_are(on), f"{name}={on}: {self.helper.count_publishers(topic)} publishers on {topic}"
+
     def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.helper.destroy_node()
+        self._nodes.close()
 
 
 def _read_only(node):
@@ -356,11 +362,7 @@ def test_retarget_timeout_and_rest_rate_take_effect(retarget):
 def test_retarget_outputs_switch_at_run_time(retarget):
     from visualization_msgs.msg import MarkerArray
     node = retarget.node
-    assert retarget.helper.count_publishers("/nao/joint_trajectory") == 0
-    assert set_param(node, "publish_trajectory", True).successful
-    assert retarget.until(lambda: retarget.helper.count_publishers("/nao/joint_trajectory") == 1)
-    assert set_param(node, "publish_trajectory", False).successful
-    assert retarget.until(lambda: retarget.helper.count_publishers("/nao/joint_trajectory") == 0)
+    retarget.assert_parameter_toggles_publisher("publish_trajectory", "/nao/joint_trajectory")
     got = retarget.listen(MarkerArray, "nao/retarget_markers")
     assert set_param(node, "publish_markers", True).successful
     assert set_param(node, "frame_id", "l_sole").successful
@@ -432,17 +434,11 @@ def test_sim_stepping_parameters_take_effect(sim):
 def test_sim_clock_and_tf_switch_at_run_time(sim):
     from nao_sim_bridge.nodes import nao_sim as mod
     node = sim.node
-    assert sim.helper.count_publishers("/clock") == 0
-    assert set_param(node, "publish_clock", True).successful
-    assert sim.until(lambda: sim.helper.count_publishers("/clock") == 1)
-    assert set_param(node, "publish_clock", False).successful
-    assert sim.until(lambda: sim.helper.count_publishers("/clock") == 0)
+    sim.assert_parameter_toggles_publisher("publish_clock", "/clock")
     if mod.TFMessage is None:
         assert node.pub_tf is None and node._said_no_tf      # said so once, runs on
         return
-    assert sim.until(lambda: sim.helper.count_publishers("/tf") == 1)
-    assert set_param(node, "publish_tf", False).successful
-    assert sim.until(lambda: sim.helper.count_publishers("/tf") == 0)
+    sim.assert_parameter_toggles_publisher("publish_tf", "/tf", on_at_start=True)
 
 
 def test_sim_snapshot_parameters_take_effect(sim, tmp_path):

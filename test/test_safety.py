@@ -9,10 +9,9 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from conftest import spin_until
+from conftest import driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 from nao_retarget.safety import SafetyFilter
@@ -130,23 +129,18 @@ def test_retarget_node_limits_speed_in_wall_clock_time_under_adversarial_stamps(
     """Responses in bursts (5 per spin), stamps jumping by 10 s, standing still or running
     backwards, postures alternating between extremes: the commands NAO receives never move
     faster than its velocity limits over the time that really passed (before the fix: 15x)."""
-    import rclpy
     from interaction_msgs.msg import InteractionResponse
     from nao_retarget.nodes.retarget import RetargetNode
     from sensor_msgs.msg import JointState
     node = RetargetNode(context=ros_context, parameter_overrides=[Parameter("timeout", value=0.3)])
-    test = rclpy.create_node("adversary", context=ros_context)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    ex.add_node(test)
-    cmds, rx = [], []
+    with driver_and_executor(ros_context, node, name="adversary") as (test, ex):
+        cmds, rx = [], []
 
-    def on_cmd(m):
-        rx.append(time.monotonic())
-        cmds.append(np.array(m.position))
-    test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 1000)
-    pub = test.create_publisher(InteractionResponse, "/interaction/response", 1000)
-    try:
+        def on_cmd(m):
+            rx.append(time.monotonic())
+            cmds.append(np.array(m.position))
+        test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 1000)
+        pub = test.create_publisher(InteractionResponse, "/interaction/response", 1000)
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
         # Two extreme but valid postures: arms up / legs kneeling vs T-pose.
         up = np.zeros(54)
@@ -180,7 +174,3 @@ def test_retarget_node_limits_speed_in_wall_clock_time_under_adversarial_stamps(
         assert np.abs(Q - Q[0]).max() > 0.5
         worst = _wall_clock_violations(rx, Q, slack=0.05)
         assert worst <= 1.0, f"commands moved {worst:.2f}x faster than allowed in wall-clock time"
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        test.destroy_node()
