@@ -16,6 +16,26 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def sample_model_files(folder, behaviors, trials, **params_by_algorithm) -> dict:
+    """Small libraries trained on the sample martial-arts bags (trials ``00`` .. ``trials-1`` of
+    each of ``behaviors``; canonical angles at the model rate, seed 0), saved as model files:
+    ``sample_model_files(d, ["kick_left_low"], 2, pm_im={"n_states": 8})`` -> {"pm_im": d/"pm_im.npz"}."""
+    from interaction_learning import skeleton as sk
+    from interaction_learning.contract import MODEL_RATE_HZ
+    from interaction_learning.dataset import load_training_set
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import save_library
+    bags = REPO / "bags" / "martial_arts"
+    data = load_training_set(labelled=[(b, bags / f"{b}_{k:02d}") for b in behaviors for k in range(trials)],
+                             rate=MODEL_RATE_HZ)
+    paths = {}
+    for algorithm, params in params_by_algorithm.items():
+        lib = InteractionLibrary(algorithm, random_state=0, **params).fit(data.demos)
+        paths[algorithm] = pathlib.Path(folder) / f"{algorithm}.npz"
+        save_library(paths[algorithm], lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, MODEL_RATE_HZ)
+    return paths
+
+
 def shared_path(*parts) -> pathlib.Path:
     """A file under ../shared, or skip the test with a clear message when it is absent."""
     p = SHARED.joinpath(*parts)

@@ -7,13 +7,10 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from conftest import REPO, driver_and_executor, spin_until
+from conftest import REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
-from interaction_learning.dataset import load_training_set
 from interaction_learning.inference import InteractionEngine, StateReset
 from interaction_learning.ingest import FrameRejected, SkeletonIngestor
-from interaction_learning.library import InteractionLibrary
-from interaction_learning.model_io import save_library
 
 MA = REPO / "bags" / "martial_arts"
 BEHAVIORS = ["punch_right_high", "kick_left_low"]
@@ -23,14 +20,8 @@ HELD_OUT = MA / "kick_left_low_03"
 @pytest.fixture(scope="module")
 def small_models(tmp_path_factory):
     """Small PM-IM and PPCA-IM libraries (seconds to train)."""
-    folder = tmp_path_factory.mktemp("small_models")
-    data = load_training_set(labelled=[(b, MA / f"{b}_{k:02d}") for b in BEHAVIORS for k in range(2)])
-    paths = {}
-    for algo, params in (("pm_im", dict(n_states=8, n_iter=10)), ("ppca_im", dict(tau=5, n_components=5))):
-        lib = InteractionLibrary(algo, random_state=0, **params).fit(data.demos)
-        paths[algo] = folder / f"{algo}.npz"
-        save_library(paths[algo], lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
-    return paths
+    return sample_model_files(tmp_path_factory.mktemp("small_models"), BEHAVIORS, 2,
+                              pm_im=dict(n_states=8, n_iter=10), ppca_im=dict(tau=5, n_components=5))
 
 
 def _frames():

@@ -13,7 +13,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import REPO, driver_and_executor, spin_until
+from conftest import REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 
@@ -24,14 +24,8 @@ LOWER, UPPER, VEL = nm.limits()
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    from interaction_learning.dataset import load_training_set
-    from interaction_learning.library import InteractionLibrary
-    from interaction_learning.model_io import save_library
-    data = load_training_set(labelled=[(b, MA / f"{b}_00") for b in ("punch_right_high", "kick_left_low")])
-    lib = InteractionLibrary("pm_im", n_states=5, n_iter=3, random_state=0).fit(data.demos)
-    path = tmp_path_factory.mktemp("fuzz_model") / "pm_im.npz"
-    save_library(path, lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
-    return path
+    return sample_model_files(tmp_path_factory.mktemp("fuzz_model"), ("punch_right_high", "kick_left_low"), 1,
+                              pm_im=dict(n_states=5, n_iter=3))["pm_im"]
 
 
 _NASTY = np.array([np.nan, np.inf, -np.inf, 1e300, -1e300, 1e15, 180.0, -720.0, 0.0, 1e-300])

@@ -11,25 +11,15 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from conftest import REPO, driver_and_executor, spin_until
+from conftest import driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.model_io import ModelFileError, load_library, save_library
-
-MA = REPO / "bags" / "martial_arts"
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory):
-    from interaction_learning.dataset import load_training_set
-    from interaction_learning.library import InteractionLibrary
-    folder = tmp_path_factory.mktemp("good_models")
-    data = load_training_set(labelled=[(b, MA / f"{b}_00") for b in ("punch_right_high", "kick_left_low")])
-    paths = {}
-    for algo, params in (("pm_im", dict(n_states=4, n_iter=3)), ("ppca_im", dict(tau=3, n_components=3))):
-        lib = InteractionLibrary(algo, random_state=0, **params).fit(data.demos)
-        paths[algo] = folder / f"{algo}.npz"
-        save_library(paths[algo], lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
-    return paths
+    return sample_model_files(tmp_path_factory.mktemp("good_models"), ("punch_right_high", "kick_left_low"), 1,
+                              pm_im=dict(n_states=4, n_iter=3), ppca_im=dict(tau=3, n_components=3))
 
 
 def _parts(path):

@@ -8,11 +8,8 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import REPO, driver_and_executor, spin_until
+from conftest import REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning.bagio import read_demonstration_bag
-from interaction_learning.dataset import load_training_set
-from interaction_learning.library import InteractionLibrary
-from interaction_learning.model_io import save_library
 from interaction_learning import skeleton as sk
 from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
 from interaction_msgs.srv import LoadModel
@@ -26,15 +23,8 @@ HELD_OUT = MA / "kick_left_low_03"
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("models")
-    labelled = [(b, MA / f"{b}_{k:02d}") for b in BEHAVIORS for k in range(3)]
-    data = load_training_set(labelled=labelled, rate=10.0)
-    paths = {}
-    for algo, params in (("pm_im", dict(n_states=15)), ("ppca_im", dict(tau=10, n_components=7))):
-        lib = InteractionLibrary(algo, random_state=0, **params).fit(data.demos)
-        paths[algo] = folder / f"{algo}.npz"
-        save_library(paths[algo], lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
-    return paths
+    return sample_model_files(tmp_path_factory.mktemp("models"), BEHAVIORS, 3,
+                              pm_im=dict(n_states=15), ppca_im=dict(tau=10, n_components=7))
 
 
 class Graph:

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import INSTALL, REPO, driver_and_executor, spin_until
+from conftest import INSTALL, REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from ros_helpers import bag_messages
 
@@ -26,14 +26,8 @@ def exe(pkg, name):
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    from interaction_learning.dataset import load_training_set
-    from interaction_learning.library import InteractionLibrary
-    from interaction_learning.model_io import save_library
-    path = tmp_path_factory.mktemp("model") / "pm_im.npz"
-    data = load_training_set(labelled=[(b, MA / f"{b}_00") for b in ("punch_right_high", "kick_left_low")],
-                             rate=10.0)
-    save_library(path, InteractionLibrary("pm_im", n_states=6, random_state=0).fit(data.demos),
-                 sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
+    path = sample_model_files(tmp_path_factory.mktemp("model"), ("punch_right_high", "kick_left_low"), 1,
+                              pm_im=dict(n_states=6))["pm_im"]
     assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())     # 0644, not mkstemp's 0600
     return path
 

@@ -16,8 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import REPO, driver_and_executor, spin_until
-from interaction_learning import skeleton as sk
+from conftest import REPO, driver_and_executor, sample_model_files, spin_until
 
 MA = REPO / "bags" / "martial_arts"
 NS = "/rosws_cli_test"
@@ -63,15 +62,8 @@ def ros2(env, *args, timeout=60):
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    from interaction_learning.dataset import load_training_set
-    from interaction_learning.library import InteractionLibrary
-    from interaction_learning.model_io import save_library
-    path = tmp_path_factory.mktemp("model") / "pm_im.npz"
-    data = load_training_set(labelled=[(b, MA / f"{b}_{k:02d}") for b in ("punch_right_high", "kick_left_low")
-                                       for k in range(2)], rate=10.0)
-    save_library(path, InteractionLibrary("pm_im", n_states=8, random_state=0).fit(data.demos),
-                 sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
-    return path
+    return sample_model_files(tmp_path_factory.mktemp("model"), ("punch_right_high", "kick_left_low"), 2,
+                              pm_im=dict(n_states=8))["pm_im"]
 
 
 def test_pkg_xml_and_launch_file_are_installed(ros2_env):

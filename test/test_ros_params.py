@@ -10,7 +10,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from conftest import INSTALL, REPO, driver_and_executor, spin_until
+from conftest import INSTALL, REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 from ros_helpers import bag_messages
@@ -187,18 +187,8 @@ def test_ingest_warn_period_takes_effect(ingest):
 # -- interaction_inference ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    from interaction_learning.dataset import load_training_set
-    from interaction_learning.library import InteractionLibrary
-    from interaction_learning.model_io import save_library
-    folder = tmp_path_factory.mktemp("models")
-    labelled = [(b, MA / f"{b}_{k:02d}") for b in ("punch_right_high", "kick_left_low") for k in range(2)]
-    data = load_training_set(labelled=labelled, rate=10.0)
-    paths = {}
-    for algo, params in (("pm_im", {"n_states": 8}), ("ppca_im", {"tau": 5, "n_components": 4})):
-        lib = InteractionLibrary(algo, random_state=0, **params).fit(data.demos)
-        paths[algo] = folder / f"{algo}.npz"
-        save_library(paths[algo], lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
-    return paths
+    return sample_model_files(tmp_path_factory.mktemp("models"), ("punch_right_high", "kick_left_low"), 2,
+                              pm_im={"n_states": 8}, ppca_im={"tau": 5, "n_components": 4})
 
 
 @pytest.fixture
