@@ -8,7 +8,8 @@ import math
 import os
 import tempfile
 
-__all__ = ["ArgumentParser", "number", "output_file", "output_folder", "check_output_file"]
+__all__ = ["ArgumentParser", "generator_parser", "number", "output_file", "output_folder",
+           "check_output_file"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -16,6 +17,17 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def generator_parser(prog, doc, out_default, out_help) -> ArgumentParser:
+    """The parser of a command that generates data from a seed: ``doc`` (the module docstring)
+    as the description, ``--out`` (the folder it fills, default ``out_default``) and ``--seed``
+    (default 0: the same seed gives the same output). The command adds its own arguments."""
+    ap = ArgumentParser(prog=prog, description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=out_default, type=output_folder,
+                    help=f"{out_help} (default: {out_default})")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    return ap
 
 
 def number(kind=float, low=None, high=None, low_open=False, what="value"):

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
-import argparse
 import json
 import os
 import shutil
 import sys
 import tempfile
-from .args import ArgumentParser, number, output_folder
+from .args import generator_parser, number
 
 
 def main(argv=None):
@@ -26,11 +25,8 @@ def main(argv=None):
     from ..demonstrations import TASKS, generate_trial
     from .bvh_to_bag import convert
 
-    ap = ArgumentParser(prog="make_sample_bags", description=__doc__,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="bags", type=output_folder, help="output folder (default: bags)")
+    ap = generator_parser("make_sample_bags", __doc__, "bags", "output folder")
     ap.add_argument("--trials", type=number(int, 1, 1000, what="--trials"), default=4, help="trials per behaviour (default 4)")
-    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     ap.add_argument("--rate", type=number(float, 1, 1000, what="--rate"), default=30.0, help="capture rate, Hz (default 30, Kinect)")
     ap.add_argument("--tasks", nargs="*", default=list(TASKS), choices=list(TASKS),
                     help="tasks to generate (default: all four)")

@@ -7,18 +7,14 @@ from __future__ import annotations
 
 from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
-import argparse
 import os
 import sys
-from .args import ArgumentParser, number, output_folder
+from .args import generator_parser, number
 
 
 def main(argv=None):
-    ap = ArgumentParser(prog="synthetic_demo", description=__doc__,
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="models", type=output_folder, help="folder for the model files (default: models)")
+    ap = generator_parser("synthetic_demo", __doc__, "models", "folder for the model files")
     ap.add_argument("--behaviors", type=number(int, 1, 100, what="--behaviors"), default=4, help="number of behaviours (default 4)")
-    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     args = ap.parse_args(argv)
     import numpy as np
     from ..contract import MODEL_RATE_HZ
