@@ -46,6 +46,23 @@ def declare(node, name, default, description, *, choices=None, min_value=None, m
     return value
 
 
+def declare_topic(node, name, default, description):
+    """:func:`declare` a topic-name parameter: read-only, because the node makes its publisher or
+    subscription once, at start-up (remapping the topic works as well). ``default``: the
+    run-time contract's relative name."""
+    return declare(node, name, default, description, read_only=True)
+
+
+def declare_attribute(node, name, default, description, *, attr=None, **constraints):
+    """:func:`declare` a parameter whose value is simply the node's attribute ``attr`` (default:
+    the parameter's name): set now, and again whenever the parameter is set at run time (after
+    validation). ``constraints``: choices, min_value, max_value. Returns the value."""
+    attr = attr or name
+    value = declare(node, name, default, description, on_set=lambda v: setattr(node, attr, v), **constraints)
+    setattr(node, attr, value)
+    return value
+
+
 def _check(name, value, rule):
     choices, lo, hi = rule
     if choices and value not in choices:

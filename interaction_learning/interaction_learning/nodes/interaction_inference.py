@@ -51,7 +51,7 @@ from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
 from ..plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION
-from .common import declare, install_validation, run_node
+from .common import declare, declare_topic, install_validation, run_node
 
 
 class InteractionInferenceNode(Node):
@@ -74,9 +74,9 @@ class InteractionInferenceNode(Node):
                                      "(a run-time parameter, e.g. PM-IM: mean, map or map_interp); "
                                      "empty: as trained",
                                      on_set=lambda v: self._load(self.engine.path, response=v))
-        inp = declare(self, "input_topic", rt.OBSERVED, "AgentPosture input", read_only=True)
-        out = declare(self, "response_topic", rt.RESPONSE, "InteractionResponse output", read_only=True)
-        beh = declare(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output", read_only=True)
+        inp = declare_topic(self, "input_topic", rt.OBSERVED, "AgentPosture input")
+        out = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
+        beh = declare_topic(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
         self.diagnostics_period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s",
                                           min_value=0.05, max_value=3600.0,
                                           on_set=self._set_diagnostics_period)

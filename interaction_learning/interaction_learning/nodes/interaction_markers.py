@@ -36,7 +36,7 @@ from interaction_msgs.msg import AgentPosture, InteractionResponse
 
 from .. import contract as rt
 from .. import skeleton as sk
-from .common import declare, install_validation, run_node
+from .common import declare, declare_attribute, declare_topic, install_validation, run_node
 
 # Canonical skeleton axes (x left, y up, z forward, cm) -> ROS body axes (x forward, y left,
 # z up, m).
@@ -63,10 +63,9 @@ class InteractionMarkersNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        obs = declare(self, "observed_topic", rt.OBSERVED, "AgentPosture input", read_only=True)
-        resp = declare(self, "response_topic", rt.RESPONSE, "InteractionResponse input",
-                       read_only=True)
-        out = declare(self, "markers_topic", rt.INTERACTION_MARKERS, "MarkerArray output", read_only=True)
+        obs = declare_topic(self, "observed_topic", rt.OBSERVED, "AgentPosture input")
+        resp = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse input")
+        out = declare_topic(self, "markers_topic", rt.INTERACTION_MARKERS, "MarkerArray output")
         self.frame_id = declare(self, "frame_id", "world", "frame of the markers",
                                 on_set=self._set_frame_id)
         self.poses = {
@@ -77,8 +76,8 @@ class InteractionMarkersNode(Node):
                                            "where the predicted response is drawn: x, y (m), yaw (rad)",
                                            on_set=lambda v: self._set_pose("response", v))),
         }
-        self.scale = declare(self, "scale", 1.0, "skeleton scale (1: a 1.75 m adult)", min_value=0.01,
-                             max_value=10.0, on_set=lambda v: setattr(self, "scale", v))
+        declare_attribute(self, "scale", 1.0, "skeleton scale (1: a 1.75 m adult)",
+                          min_value=0.01, max_value=10.0)
         install_validation(self)
         self.published = 0
         self.pub = self.create_publisher(MarkerArray, out, 10)

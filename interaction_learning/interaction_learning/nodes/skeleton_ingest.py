@@ -49,7 +49,8 @@ from .. import contract as rt
 from .. import skeleton as sk
 from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
 from ..plausibility import MAX_ABS_ANGLE
-from .common import declare, install_validation, run_node, warn_throttled
+from .common import (declare, declare_attribute, declare_topic, install_validation, run_node,
+                     warn_throttled)
 
 INPUT_TYPES = ("joint_state", "azure_kinect", "skeleton3d")
 DEFAULT_TOPICS = {"joint_state": rt.HUMAN_JOINT_STATES, "azure_kinect": rt.BODY_TRACKING_DATA,
@@ -66,11 +67,11 @@ class SkeletonIngestNode(Node):
         self.input_type = declare(self, "input_type", "joint_state",
                                   "input message kind: JointState angles, Azure Kinect MarkerArray "
                                   "or Skeleton3D positions", choices=INPUT_TYPES, read_only=True)
-        self.input_topic = declare(self, "input_topic", "",
-                                   "stream to ingest (empty: the input type's usual topic)", read_only=True)
+        self.input_topic = declare_topic(self, "input_topic", "",
+                                         "stream to ingest (empty: the input type's usual topic)")
         self.input_topic = self.input_topic or DEFAULT_TOPICS[self.input_type]
-        self.output_topic = declare(self, "output_topic", rt.OBSERVED,
-                                    "interaction_msgs/AgentPosture output at the model rate", read_only=True)
+        self.output_topic = declare_topic(self, "output_topic", rt.OBSERVED,
+                                          "interaction_msgs/AgentPosture output at the model rate")
         self.model = model = declare(self, "model", "", "model file whose sample_rate and joint set this "
                         "ingestion serves (optional)", read_only=True)
         self._grid = {
@@ -87,14 +88,12 @@ class SkeletonIngestNode(Node):
         }
         qos = declare(self, "input_qos", "sensor_data", "QoS of the input subscription",
                       choices=("sensor_data", "reliable"), read_only=True)
-        self.agent_id = declare(self, "agent_id", "human", "agent_id written into the postures",
-                                on_set=lambda v: setattr(self, "agent_id", v))
+        declare_attribute(self, "agent_id", "human", "agent_id written into the postures")
         self.max_abs_angle = declare(self, "max_abs_angle", MAX_ABS_ANGLE, "plausibility limit of an "
                                      "incoming angle in rad (0: none); beyond it the frame is dropped",
                                      min_value=0.0, max_value=1e6, read_only=True)
-        self.warn_period = declare(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
-                                   min_value=0.0, max_value=3600.0,
-                                   on_set=lambda v: setattr(self, "warn_period", v))
+        declare_attribute(self, "warn_period", 2.0, "throttle period of bad-frame warnings, s",
+                          min_value=0.0, max_value=3600.0)
         self._positions_input = self.input_type != "joint_state"
         rate = self._grid_rate(self._grid["rate"])
         self.max_gap = self._grid["max_gap"]

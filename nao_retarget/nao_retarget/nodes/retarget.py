@@ -49,7 +49,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
-from interaction_learning.nodes.common import declare, install_validation, plain, run_node
+from interaction_learning.nodes.common import (declare, declare_attribute, declare_topic, install_validation,
+                                              plain, run_node)
 from interaction_msgs.msg import InteractionResponse
 
 from .. import nao_model as nm
@@ -71,14 +72,12 @@ class RetargetNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        inp = declare(self, "input_topic", rt.RESPONSE, "InteractionResponse input",
-                      read_only=True)
-        out = declare(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands",
-                      read_only=True)
-        self._traj_topic = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY,
-                                   "JointTrajectory output", read_only=True)
-        self._markers_topic = declare(self, "markers_topic", rt.NAO_RETARGET_MARKERS, "MarkerArray output",
-                                      read_only=True)
+        inp = declare_topic(self, "input_topic", rt.RESPONSE, "InteractionResponse input")
+        out = declare_topic(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands")
+        self._traj_topic = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY,
+                                         "JointTrajectory output")
+        self._markers_topic = declare_topic(self, "markers_topic", rt.NAO_RETARGET_MARKERS,
+                                            "MarkerArray output")
         # IK, correspondence and safety settings: a run-time change rebuilds the part it belongs to.
         cfg = {}
         for k, d in (("hand", 1.0), ("foot", 1.0), ("head", 0.2)):
@@ -104,9 +103,8 @@ class RetargetNode(Node):
                                            "velocity limit (sets the acceleration limit; 0: none)",
                                            min_value=0.0, max_value=10.0,
                                            on_set=lambda v: self._configure(acceleration_time=v))
-        self.timeout = declare(self, "timeout", 1.0, "seconds without responses before going to rest",
-                               min_value=0.05, max_value=3600.0,
-                               on_set=lambda v: setattr(self, "timeout", v))
+        declare_attribute(self, "timeout", 1.0, "seconds without responses before going to rest",
+                          min_value=0.05, max_value=3600.0)
         rest_rate = declare(self, "rest_rate", 20.0, "command rate while moving to rest, Hz",
                             min_value=1.0, max_value=1000.0, on_set=self._set_rest_rate)
         self.publish_trajectory = declare(self, "publish_trajectory", False, "also publish JointTrajectory",

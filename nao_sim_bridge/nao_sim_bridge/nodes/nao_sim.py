@@ -50,7 +50,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from interaction_learning import contract as rt
-from interaction_learning.nodes.common import declare, install_validation, run_node, warn_throttled
+from interaction_learning.nodes.common import (declare, declare_attribute, declare_topic, install_validation,
+                                              run_node, warn_throttled)
 
 from nao_retarget import nao_model as nm
 
@@ -86,28 +87,24 @@ class NaoSimNode(Node):
                                      on_set=self._set_publish_clock)
         self.publish_tf = declare(self, "publish_tf", True, "publish tf / tf_static of the robot's links",
                                   on_set=self._set_publish_tf)
-        self.steps_per_tick = declare(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
-                                      min_value=1, max_value=100000,
-                                      on_set=lambda v: setattr(self, "steps_per_tick", v))
-        cmd = declare(self, "command_topic", rt.NAO_JOINT_COMMANDS, "JointState command input", read_only=True)
-        traj = declare(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input",
-                       read_only=True)
-        state = declare(self, "state_topic", rt.NAO_JOINT_STATES, "JointState output", read_only=True)
+        declare_attribute(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
+                          min_value=1, max_value=100000)
+        cmd = declare_topic(self, "command_topic", rt.NAO_JOINT_COMMANDS, "JointState command input")
+        traj = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input")
+        state = declare_topic(self, "state_topic", rt.NAO_JOINT_STATES, "JointState output")
         self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs",
                                     on_set=self._set_snapshot_dir)
-        self.snap_w = declare(self, "snapshot_width", 640, "snapshot width, px", min_value=16, max_value=4096,
-                              on_set=lambda v: setattr(self, "snap_w", v))
-        self.snap_h = declare(self, "snapshot_height", 480, "snapshot height, px", min_value=16,
-                              max_value=4096, on_set=lambda v: setattr(self, "snap_h", v))
-        self.warn_period = declare(self, "warn_period", 2.0, "warning throttle, s", min_value=0.0,
-                                   max_value=3600.0, on_set=lambda v: setattr(self, "warn_period", v))
-        self.interpolation = declare(self, "command_interpolation", 0.1,
-                                     "ramp time to each new command, s (0: step)", min_value=0.0, max_value=2.0,
-                                     on_set=lambda v: setattr(self, "interpolation", float(v)))
+        declare_attribute(self, "snapshot_width", 640, "snapshot width, px", attr="snap_w",
+                          min_value=16, max_value=4096)
+        declare_attribute(self, "snapshot_height", 480, "snapshot height, px", attr="snap_h",
+                          min_value=16, max_value=4096)
+        declare_attribute(self, "warn_period", 2.0, "warning throttle, s", min_value=0.0, max_value=3600.0)
+        declare_attribute(self, "command_interpolation", 0.1, "ramp time to each new command, s (0: step)",
+                          attr="interpolation", min_value=0.0, max_value=2.0)
         self.gravity = declare(self, "gravity_compensation", True, "upper-body gravity feed-forward",
                                read_only=True)
-        self._odom_topic = declare(self, "odom_topic", rt.NAO_ODOM, "Odometry output (torso in the world)",
-                                   read_only=True)
+        self._odom_topic = declare_topic(self, "odom_topic", rt.NAO_ODOM,
+                                         "Odometry output (torso in the world)")
         install_validation(self)
         self.sim = None
         self.pub_odom = None
