@@ -34,36 +34,31 @@ from scipy.spatial.transform import Rotation
 
 from .bvh import BVH, BVHJoint
 
-__all__ = ["JOINTS", "PARENTS", "ANGLE_NAMES", "CMU_BVH", "KINECT_V2", "KINECT_V1", "K4ABT_JOINTS",
+__all__ = ["JOINTS", "PARENTS", "SIDES", "ANGLE_NAMES", "CMU_BVH", "KINECT_V2", "KINECT_V1", "K4ABT_JOINTS",
            "NUISI_TO_K4ABT",
            "kinect_angle_names", "canonical_angles_from_bvh", "continuous_angles", "rotations_to_angles", "EULER_ORDER", "canonical_bvh", "angles_to_rotations",
            "default_offsets", "forward_kinematics", "mapping_for_names"]
 
-JOINTS = ("Hips", "Spine", "Neck", "Head",
-          "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand",
-          "RightShoulder", "RightArm", "RightForeArm", "RightHand",
-          "LeftUpLeg", "LeftLeg", "LeftFoot",
-          "RightUpLeg", "RightLeg", "RightFoot")
-PARENTS = {"Hips": None, "Spine": "Hips", "Neck": "Spine", "Head": "Neck",
-           "LeftShoulder": "Spine", "LeftArm": "LeftShoulder", "LeftForeArm": "LeftArm",
-           "LeftHand": "LeftForeArm",
-           "RightShoulder": "Spine", "RightArm": "RightShoulder", "RightForeArm": "RightArm",
-           "RightHand": "RightForeArm",
-           "LeftUpLeg": "Hips", "LeftLeg": "LeftUpLeg", "LeftFoot": "LeftLeg",
-           "RightUpLeg": "Hips", "RightLeg": "RightUpLeg", "RightFoot": "RightLeg"}
+SIDES = ("Left", "Right")
+# The kinematic tree, written once as chains that each start at a joint already in it: the
+# trunk, then the arms (from the spine) and the legs (from the hips), left before right.
+_CHAINS = (("Hips", "Spine", "Neck", "Head"),
+           *(("Spine", f"{s}Shoulder", f"{s}Arm", f"{s}ForeArm", f"{s}Hand") for s in SIDES),
+           *(("Hips", f"{s}UpLeg", f"{s}Leg", f"{s}Foot") for s in SIDES))
+JOINTS = ("Hips",) + tuple(j for chain in _CHAINS for j in chain[1:])
+PARENTS = {"Hips": None, **{j: parent for chain in _CHAINS for parent, j in zip(chain, chain[1:])}}
 EULER_ORDER = {j: ("YXZ" if PARENTS[j] is None else "ZYX") for j in JOINTS}
 ANGLE_NAMES = tuple(f"{j}.{a.lower()}" for j in JOINTS for a in EULER_ORDER[j])
 PARENT_INDEX = np.array([-1 if PARENTS[j] is None else JOINTS.index(PARENTS[j]) for j in JOINTS])
 
 # CMU's BVH skeleton names the canonical joints as we do, but for the spine and neck segments.
 CMU_BVH = {**{j: j for j in JOINTS}, "Spine": "Spine1", "Neck": "Neck1"}
+# Kinect v2 names the trunk joints its own way and a limb joint "<Joint><Side>" after the joint
+# at the end of its bone (LeftArm, the upper arm, is ElbowLeft).
+_KINECT_LIMB_JOINTS = {"Shoulder": "Shoulder", "Arm": "Elbow", "ForeArm": "Wrist", "Hand": "Hand",
+                       "UpLeg": "Knee", "Leg": "Ankle", "Foot": "Foot"}
 KINECT_V2 = {"Hips": "SpineBase", "Spine": "SpineMid", "Neck": "Neck", "Head": "Head",
-             "LeftShoulder": "ShoulderLeft", "LeftArm": "ElbowLeft", "LeftForeArm": "WristLeft",
-             "LeftHand": "HandLeft",
-             "RightShoulder": "ShoulderRight", "RightArm": "ElbowRight", "RightForeArm": "WristRight",
-             "RightHand": "HandRight",
-             "LeftUpLeg": "KneeLeft", "LeftLeg": "AnkleLeft", "LeftFoot": "FootLeft",
-             "RightUpLeg": "KneeRight", "RightLeg": "AnkleRight", "RightFoot": "FootRight"}
+             **{f"{s}{limb}": f"{kinect}{s}" for s in SIDES for limb, kinect in _KINECT_LIMB_JOINTS.items()}}
 # Kinect v1 names the limbs as v2 does; only the trunk joints differ.
 KINECT_V1 = {**KINECT_V2, "Hips": "HipCenter", "Spine": "Spine", "Neck": "ShoulderCenter"}
 MAPPINGS = {"canonical": {j: j for j in JOINTS}, "cmu": CMU_BVH, "kinect_v2": KINECT_V2,
