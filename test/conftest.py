@@ -10,6 +10,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 INSTALL = REPO / "install"
 SHARED = REPO.parent / "shared"
+MARTIAL_ARTS = REPO / "bags" / "martial_arts"      # the sample bags the tests train on and replay
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 # MuJoCo picks its OpenGL backend when first imported (by any test module): headless EGL.
@@ -25,9 +26,8 @@ def sample_model_files(folder, behaviors, trials, **params_by_algorithm) -> dict
     from interaction_learning.dataset import load_training_set
     from interaction_learning.library import InteractionLibrary
     from interaction_learning.model_io import save_library
-    bags = REPO / "bags" / "martial_arts"
-    data = load_training_set(labelled=[(b, bags / f"{b}_{k:02d}") for b in behaviors for k in range(trials)],
-                             rate=MODEL_RATE_HZ)
+    labelled = [(b, MARTIAL_ARTS / f"{b}_{k:02d}") for b in behaviors for k in range(trials)]
+    data = load_training_set(labelled=labelled, rate=MODEL_RATE_HZ)
     paths = {}
     for algorithm, params in params_by_algorithm.items():
         lib = InteractionLibrary(algorithm, random_state=0, **params).fit(data.demos)

@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from conftest import REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.inference import InteractionEngine, StateReset
 from interaction_learning.ingest import FrameRejected, SkeletonIngestor
 
-MA = REPO / "bags" / "martial_arts"
 BEHAVIORS = ["punch_right_high", "kick_left_low"]
-HELD_OUT = MA / "kick_left_low_03"
+HELD_OUT = MARTIAL_ARTS / "kick_left_low_03"
 
 
 @pytest.fixture(scope="module")

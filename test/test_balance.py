@@ -3,14 +3,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import MARTIAL_ARTS
 from interaction_learning.bagio import read_demonstration_bag
 from nao_retarget import nao_model as nm
 from nao_retarget.balance import BalanceIK, SupportPolygon, pelvis_rotation, sole_corners
 from nao_retarget.correspondence import HumanToNao
 from nao_retarget.ik import NaoIK
 
-KNEEL = REPO / "bags" / "martial_arts" / "kick_left_low_03"
+KNEEL = MARTIAL_ARTS / "kick_left_low_03"
 
 
 def _stream(bag, agent="demonstrator"):
@@ -71,7 +71,7 @@ def test_a_lifted_foot_means_single_support_over_the_stance_foot():
     """Fed the opponent's high kick as if it were NAO's part: the CoM moves over the right foot
     first, then the left foot lifts (never below the floor) while the right stays planted, and
     is put back where it stood."""
-    B = _stream(REPO / "bags" / "martial_arts" / "kick_left_high_03", agent="opponent")
+    B = _stream(MARTIAL_ARTS / "kick_left_high_03", agent="opponent")
     mapping, ik = HumanToNao(), BalanceIK(com_margin=0.02)
     stance = SupportPolygon(sole_corners("right_foot") + ik.planted["right_foot"].translation[:2])
     home = ik.planted["left_foot"].translation.copy()

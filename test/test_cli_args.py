@@ -8,10 +8,10 @@ import time
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import MARTIAL_ARTS
 from interaction_learning.processes import executable
 
-BAG = str(REPO / "bags" / "martial_arts" / "kick_left_low_00")
+BAG = str(MARTIAL_ARTS / "kick_left_low_00")
 
 
 def _run(main, argv):

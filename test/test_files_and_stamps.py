@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import driver_and_executor, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from interaction_learning.ingest import FrameRejected, SkeletonIngestor
 
@@ -87,10 +87,10 @@ def test_save_library_leaves_no_temporaries_of_a_killed_training(tmp_path):
     from interaction_learning.dataset import load_training_set
     from interaction_learning.library import InteractionLibrary
     from interaction_learning.model_io import save_library
-    from conftest import REPO
+    from conftest import MARTIAL_ARTS
     stale = tmp_path / f".tmp-{_dead_pid()}-x1y2.npz"
     stale.write_bytes(b"PK\x03\x04 torn")
-    data = load_training_set(labelled=[("k", REPO / "bags" / "martial_arts" / "kick_left_low_00")])
+    data = load_training_set(labelled=[("k", MARTIAL_ARTS / "kick_left_low_00")])
     lib = InteractionLibrary("pm_im", n_states=3, n_iter=2).fit(data.demos)
     save_library(tmp_path / "m.npz", lib, sk.ANGLE_NAMES, sk.ANGLE_NAMES, 10.0)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]

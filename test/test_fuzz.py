@@ -13,12 +13,11 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 
-MA = REPO / "bags" / "martial_arts"
-BAG = MA / "kick_left_low_03"
+BAG = MARTIAL_ARTS / "kick_left_low_03"
 LOWER, UPPER, VEL = nm.limits()
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import REPO, driver_and_executor, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 from nao_retarget.correspondence import HumanToNao, retarget_to_nao
@@ -217,7 +217,7 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         test.create_subscription(JointTrajectory, "/nao/joint_trajectory", trajs.append, 100)
         pub = test.create_publisher(InteractionResponse, "/interaction/response", 10)
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
-        d = read_demonstration_bag(REPO / "bags" / "martial_arts" / "kick_left_low_03")
+        d = read_demonstration_bag(MARTIAL_ARTS / "kick_left_low_03")
         _, A, _ = d.aligned(10.0)
         t0 = time.monotonic()
         for k, a in enumerate(A):

@@ -8,7 +8,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, sample_model_files, spin_until
 from interaction_learning.bagio import read_demonstration_bag
 from interaction_learning import skeleton as sk
 from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
@@ -16,9 +16,8 @@ from interaction_msgs.srv import LoadModel
 from ros_helpers import Proc, bag_messages
 from sensor_msgs.msg import JointState
 
-MA = REPO / "bags" / "martial_arts"
 BEHAVIORS = ["punch_right_high", "punch_left_low", "kick_left_low", "hook_right"]
-HELD_OUT = MA / "kick_left_low_03"
+HELD_OUT = MARTIAL_ARTS / "kick_left_low_03"
 
 
 @pytest.fixture(scope="module")

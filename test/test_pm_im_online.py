@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import MARTIAL_ARTS, REPO
 from interaction_learning.dataset import load_training_set
 from interaction_learning.models import pm_im
 from interaction_learning.models.pm_im import ForwardFilter, PathMapHMM
@@ -60,7 +60,7 @@ def test_bad_arguments_are_named():
 @pytest.fixture(scope="module")
 def martial_arts():
     """The sample martial-arts bags: 12 behaviours, their train and held-out trials at 10 Hz."""
-    ma = REPO / "bags" / "martial_arts"
+    ma = MARTIAL_ARTS
     entries = json.loads((REPO / "bags" / "manifest.json").read_text())["bags"]
     train = [(e["behavior"], REPO / "bags" / e["path"]) for e in entries
              if e["task"] == "martial_arts" and e["split"] == "train"]

@@ -11,12 +11,11 @@ import pytest
 import yaml
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import INSTALL, REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import INSTALL, MARTIAL_ARTS, REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from ros_helpers import bag_messages
 
-MA = REPO / "bags" / "martial_arts"
-BAG = MA / "kick_left_low_03"
+BAG = MARTIAL_ARTS / "kick_left_low_03"
 STOP_BUDGET_S = 0.5
 
 

@@ -12,11 +12,11 @@ import time
 import numpy as np
 import pytest
 
-from conftest import REPO, driver_and_executor, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, spin_until
 from interaction_learning.processes import executable
 from ros_helpers import Proc
 
-HELD_OUT = REPO / "bags" / "martial_arts" / "kick_left_low_03"
+HELD_OUT = MARTIAL_ARTS / "kick_left_low_03"
 
 
 def _kill(proc):

@@ -16,9 +16,8 @@ import time
 import numpy as np
 import pytest
 
-from conftest import REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import MARTIAL_ARTS, REPO, driver_and_executor, sample_model_files, spin_until
 
-MA = REPO / "bags" / "martial_arts"
 NS = "/rosws_cli_test"
 
 
@@ -81,7 +80,8 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
     from interaction_msgs.msg import AgentPosture
     launch = subprocess.Popen(
         ["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
-         f"namespace:={NS}", f"bag:={MA / 'kick_left_low_03'}", "bag_loop:=true", "floating:=false"],
+         f"namespace:={NS}", f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true",
+         "floating:=false"],
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     with driver_and_executor(ros_context, name="cli_probe") as (probe, ex):
         observed = []

@@ -10,13 +10,12 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from conftest import INSTALL, REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import INSTALL, MARTIAL_ARTS, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 from ros_helpers import bag_messages
 
-MA = REPO / "bags" / "martial_arts"
-HELD_OUT = MA / "kick_left_low_03"
+HELD_OUT = MARTIAL_ARTS / "kick_left_low_03"
 
 
 def set_param(node, name, value):
