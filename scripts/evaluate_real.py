@@ -2,13 +2,17 @@
 """The real-data table: every method on the NuiSI recordings (v1: fistbump, handshake, highfive,
 wave; v2: rocket), positions in each person's body frame, at 10 Hz.
 
-    python scripts/evaluate_real.py [--shared ../shared] [--split rep5|rep] [--methods ...]
-                                    [--json F] [--markdown F]
+    python scripts/evaluate_real.py [--shared ../shared] [--split rep5|rep|block5] [--methods ...]
+                                    [--set METHOD.PARAM=VALUE ...] [--json F] [--markdown F]
 
 Splits (identical for every method): ``rep5`` (default) groups the repetitions by their index
 mod 5 (five folds, every interaction's repetitions spread over all folds: each fold holds out
 about a fifth of every interaction); ``rep`` leaves one repetition index out at a time (one
-repetition of every interaction per fold, ~30 folds; about 6x slower). Partner = agent 1 / p1
+repetition of every interaction per fold, ~30 folds; about 6x slower); ``block5`` holds out
+five *consecutive* blocks of each interaction's repetitions (a fifth each, in recording
+order), so what a person did in the neighbouring repetitions is not in the training set: the
+harder test of generalisation (the follower's habits drift over a session, e.g. raising the
+free hand in runs of repetitions). Partner = agent 1 / p1
 (the importers' default). Metrics only inside each repetition's active frames
 (:mod:`interaction_learning.evaluation`). Prints progress, the overall and per-interaction
 table (markdown), and the per-method time.
@@ -29,31 +33,45 @@ def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
                     help="the shared data folder (default ../shared beside the repo)")
-    ap.add_argument("--split", choices=("rep5", "rep"), default="rep5")
+    ap.add_argument("--split", choices=("rep5", "rep", "block5"), default="rep5")
     ap.add_argument("--methods", nargs="+", default=None, help="default: every known method")
+    ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
+                    help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)
 
+    from interaction_learning.cli.evaluate import _parse_sets
     from interaction_learning.evaluation import Trial, evaluate, method_names
     from interaction_learning.importers import nuisi
     methods = args.methods or list(method_names())
+    try:
+        params = _parse_sets(args.set, methods)
+    except ValueError as exc:
+        ap.error(str(exc))
     root = os.path.join(args.shared, "mocap", "nuisi")
     if not os.path.isdir(root):
         print(f"evaluate_real: error: {root} is absent", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     imported = nuisi.load_v1(os.path.join(root, "v1")) + nuisi.load_v2(os.path.join(root, "v2"))
+
+    def rep_index(t):
+        rep = re.search(r"r(\d+)$", t.group)
+        return int(rep.group(1)) if rep else 0
+    n_reps = {}                                   # repetition indices per interaction
+    for t in imported:
+        n_reps[t.behavior] = max(n_reps.get(t.behavior, 0), rep_index(t) + 1)
     trials = []
     for t in imported:
         A, B = t.features()
-        rep = re.search(r"r(\d+)$", t.group)
-        k = int(rep.group(1)) if rep else 0
-        group = f"r{k:02d}" if args.split == "rep" else f"k{k % 5}"
+        k = rep_index(t)
+        group = {"rep": f"r{k:02d}", "rep5": f"k{k % 5}",
+                 "block5": f"b{k * 5 // n_reps[t.behavior]}"}[args.split]
         trials.append(Trial(t.behavior, A, B, t.group, group, tuple(t.active)))
     print(f"[evaluate_real] {len(trials)} repetitions imported in {time.perf_counter() - t0:.0f} s",
           flush=True)
-    res = evaluate(trials, methods, features="positions", group_by="group",
+    res = evaluate(trials, methods, features="positions", group_by="group", params=params,
                    progress=lambda s: print(s, flush=True))
     behs = res["behaviors"]
 
@@ -76,6 +94,7 @@ def main(argv=None):
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
+        res["joints"] = list(imported[0].controlled_joints)    # order of joint_rmse_cm
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1, default=str)
     if args.markdown:

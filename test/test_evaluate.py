@@ -43,6 +43,18 @@ def test_metrics_only_inside_active_and_in_cm():
     pred[2:8, 0] = 0.03               # joint 0 off by 3 cm, joint 1 exact
     e = trial_errors(pred, Trial("x", A, A, active=(2, 8)), "positions")
     assert e["n_cm"] == 12 and np.sqrt(e["sq_cm"] / e["n_cm"]) == pytest.approx(3 / np.sqrt(2))
+    assert e["n_frames"] == 6 and np.allclose(e["sq_cm_joint"], [6 * 9.0, 0.0])
+
+
+def test_per_joint_rmse_pools_to_the_total():
+    res = evaluate(_trials(np.random.default_rng(3)), ["mean", "ridge"], group_by="group")
+    for m in ("mean", "ridge"):
+        s = res["methods"][m]
+        jr = np.asarray(s["joint_rmse_cm"])
+        assert jr.shape == (2,) and np.all(jr > 0)
+        assert np.sqrt(np.mean(jr ** 2)) == pytest.approx(s["rmse_cm"], rel=1e-12)
+        per_b = [res["per_behavior"][m][b]["joint_rmse_cm"] for b in ("down", "up")]
+        assert all(len(v) == 2 for v in per_b)
 
 
 def test_recognition_and_decision_time():

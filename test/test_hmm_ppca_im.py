@@ -47,10 +47,13 @@ def test_converged_only_on_small_nonnegative_gain():
         assert 0.0 <= (hist[-1] - hist[-2]) / 240 < 1e-3
 
 
-@pytest.mark.parametrize("response_model", ["ppca", "state_mean", "linear"])
-def test_online_equals_offline(response_model):
+@pytest.mark.parametrize("response_model,smoothing", [("ppca", 0.0), ("state_mean", 0.0),
+                                                      ("linear", 0.0), ("state_mean", 0.5),
+                                                      ("linear", 0.3)])
+def test_online_equals_offline(response_model, smoothing):
     demos = synthetic_demos(n_behaviors=3, n_trials=4, seed=0)
-    m = HMMPPCAIM(n_states=5, velocity_lag=2, n_lags=3, response_model=response_model).fit(demos)
+    m = HMMPPCAIM(n_states=5, velocity_lag=2, n_lags=3, response_model=response_model,
+                  response_smoothing=smoothing).fit(demos)
     B = demos["b1"][0][1]
     off = m.predict(B)
     st = m.stepper()
@@ -64,6 +67,41 @@ def test_online_equals_offline(response_model):
     assert off["log_likelihoods"].shape == (len(B), 3)      # answers every frame
     st.reset()                                              # reset restarts the history
     np.testing.assert_allclose(st.step(B[0]), off["log_likelihoods"][0], rtol=1e-10)
+
+
+def test_response_smoothing_weights_the_state_means_by_the_smoothed_posterior():
+    demos = synthetic_demos(n_behaviors=2, n_trials=4, seed=8)
+    m = HMMPPCAIM(n_states=5, response_model="state_mean").fit(demos)
+    B = demos["b0"][0][1]
+    raw = m.predict(B)
+    m.set_runtime_params(response_smoothing=0.6)         # read by predict and the stepper only
+    sm = m.predict(B)
+    np.testing.assert_array_equal(sm["posterior"], raw["posterior"])
+    np.testing.assert_array_equal(sm["log_likelihoods"], raw["log_likelihoods"])
+    w = raw["posterior"].copy()
+    for t in range(1, len(w)):
+        w[t] = 0.6 * w[t - 1] + 0.4 * raw["posterior"][t]
+    n0 = int(m.n_states_[0])
+    expect = w[:, :n0] @ m._resp_mu[:n0]
+    np.testing.assert_allclose(sm["mean"][:, 0], expect, rtol=1e-10, atol=1e-12)
+    # smoother: smaller frame-to-frame jumps than the filtered answer
+    assert np.abs(np.diff(sm["mean"][:, 0], axis=0)).sum() < \
+        np.abs(np.diff(raw["mean"][:, 0], axis=0)).sum()
+
+
+def test_coupling_ridge_shrinks_the_linear_response_to_the_state_means():
+    rng = np.random.default_rng(5)
+    trials, _, _ = _phased_trials(10, rng)
+    B = trials[0][1]
+    kw = dict(n_states=3, n_components=3, velocity_lag=0)
+    state_mean = HMMPPCAIM(response_model="state_mean", **kw).fit({"x": trials}).predict(B)["mean"]
+    err = {}
+    for ridge in (0.0, 1e9):
+        m = HMMPPCAIM(response_model="linear", coupling_ridge=ridge, **kw).fit({"x": trials})
+        err[ridge] = np.sqrt(np.mean((m.predict(B)["mean"][:, 0] - trials[0][0]) ** 2))
+        if ridge > 1:
+            np.testing.assert_allclose(m.predict(B)["mean"], state_mean, atol=0.05 * B.std())
+    assert err[0.0] < 0.3 * err[1e9]       # the real coupling is linear: least squares finds it
 
 
 def test_partner_features_primed():

@@ -23,6 +23,8 @@ Metrics, computed only inside each test trial's ``active`` [start, stop) frames 
   frames and all angles; ``wrist_cm`` is the same RMS Euclidean error as above over the two
   wrists, from canonical forward kinematics with the demonstrator's offsets (the bag's length
   unit times ``cm_per_unit``; None when that unit is unknown); ``rmse_cm`` equals ``wrist_cm``.
+  ``joint_rmse_cm`` lists the same RMS error per joint (in the order of A's joints), so that
+  ``rmse_cm ** 2`` is the mean of their squares.
 * ``recognition``: the fraction of active frames whose selected behaviour is the trial's.
 * ``decision_s``: seconds from the active start to the first frame after which the selection
   stays correct to the end of the active part; a trial never decided (wrong on its last active
@@ -245,7 +247,8 @@ def wrist_positions(A, offsets=None) -> np.ndarray:
 
 def trial_errors(pred, trial: Trial, features: str) -> dict:
     """Sums of squared errors and counts over the trial's active frames (pooled later):
-    ``sq_cm`` / ``n_cm`` (squared Euclidean joint errors in cm^2, per joint and frame) and for
+    ``sq_cm`` / ``n_cm`` (squared Euclidean joint errors in cm^2, per joint and frame); for
+    positions also ``sq_cm_joint`` (J,) (the same sums per joint) and ``n_frames``; for
     angles ``sq_rad`` / ``n_rad``."""
     sl = trial.active_slice()
     P, A = np.asarray(pred)[sl], trial.A[sl]
@@ -253,7 +256,8 @@ def trial_errors(pred, trial: Trial, features: str) -> dict:
         if A.shape[1] % 3:
             raise ValueError(f"positions features need J*3 columns, got {A.shape[1]}")
         d2 = np.sum(((P - A) * 100.0).reshape(len(A), -1, 3) ** 2, axis=2)   # (T, J) cm^2
-        return {"sq_cm": float(d2.sum()), "n_cm": int(d2.size)}
+        return {"sq_cm": float(d2.sum()), "n_cm": int(d2.size),
+                "sq_cm_joint": d2.sum(axis=0), "n_frames": int(len(A))}
     if features != "angles":
         raise ValueError(f"features must be 'angles' or 'positions', got {features!r}")
     err = (np.linalg.norm(wrist_positions(P, trial.offsets) - wrist_positions(A, trial.offsets),
@@ -286,9 +290,15 @@ class _Acc:
         self.decisions = []
         self.undecided = 0
         self.trials = 0
+        self.sq_joint = None              # (J,) per-joint sums (positions)
+        self.n_frames = 0
 
     def add(self, err, rec):
         self.trials += 1
+        if "sq_cm_joint" in err:
+            sj = np.asarray(err["sq_cm_joint"], dtype=np.float64)
+            self.sq_joint = sj.copy() if self.sq_joint is None else self.sq_joint + sj
+            self.n_frames += err["n_frames"]
         self.sq_cm += err["sq_cm"]
         self.n_cm += err["n_cm"]
         self.sq_rad += err.get("sq_rad", 0.0)
@@ -308,6 +318,8 @@ class _Acc:
                "recognition": (self.correct / self.frames if recognises and self.frames else None),
                "decision_s": (float(np.mean(self.decisions))
                               if recognises and self.decisions else None)}
+        if self.sq_joint is not None and self.n_frames:
+            out["joint_rmse_cm"] = [float(v) for v in np.sqrt(self.sq_joint / self.n_frames)]
         if features == "angles":
             out["rmse_rad"] = root(self.sq_rad, self.n_rad)
             out["wrist_cm"] = out["rmse_cm"]

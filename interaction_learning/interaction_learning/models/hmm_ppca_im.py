@@ -309,6 +309,14 @@ class HMMPPCAIM(InteractionModel):
               "response per state: the PPCA conditional E[a | b*, s], the state's mean of a "
               "(no coupling), or a weighted ridge regression b* -> a",
               choices=_RESPONSES),
+        Param("coupling_ridge", 300.0, "float",
+              "response_model=linear: ridge penalty on each state's coupling b* -> a, in frames "
+              "of standardised partner features (shrinks the coupling towards the state mean; "
+              "0: least squares)", low=0.0),
+        Param("response_smoothing", 0.0, "float",
+              "the response's state weights are the filtered posterior smoothed over frames, "
+              "w_t = s w_{t-1} + (1 - s) alpha_t (0: the filtered posterior itself)",
+              low=0.0, high=0.99, runtime=True),
         Param("standardize", "dimension", "str",
               "column scaling before the PPCAs: one scale per block (the agent, the partner, "
               "the partner's velocity) or per dimension", choices=("block", "dimension")),
@@ -394,8 +402,8 @@ class HMMPPCAIM(InteractionModel):
         n = G.shape[1]
         coef = np.empty((n, da, X.shape[1]))
         rvar = np.empty((n, da))
-        ridge = np.eye(X.shape[1]) * max(self.reg_covar, 1e-6)
-        ridge[-1, -1] = 0.0
+        ridge = np.eye(X.shape[1]) * max(float(self.coupling_ridge), 1e-6)
+        ridge[-1, -1] = 0.0                                  # the intercept is not shrunk
         for s in range(n):
             w = G[:, s]
             Xw = X * w[:, None]
@@ -516,6 +524,18 @@ class HMMPPCAIM(InteractionModel):
             vars_[:, h] = np.maximum(second - mh ** 2, 0.0)
         return means, vars_
 
+    def _smoothed(self, post):
+        """The response's state weights: the filtered posteriors (T, S) smoothed over frames
+        (``response_smoothing``; the first frame's weights are its posterior)."""
+        lam = float(self.response_smoothing)
+        if lam == 0.0:
+            return post
+        w = np.empty_like(post)
+        w[0] = post[0]
+        for t in range(1, len(post)):
+            w[t] = lam * w[t - 1] + (1.0 - lam) * post[t]
+        return w
+
     def predict(self, B):
         """Offline run over one partner trial B (T, Db), the same maths as the stepper:
         returns dict ``log_likelihoods`` (T, H) per-frame log p(b*_t | b*_<t, h), ``mean``
@@ -533,7 +553,7 @@ class HMMPPCAIM(InteractionModel):
         for t in range(T):
             lls[t] = f.update(L[t])
             post[t] = f.alpha
-        means, vars_ = self._responses(post, Y, X)
+        means, vars_ = self._responses(self._smoothed(post), Y, X)
         return {"log_likelihoods": lls, "mean": means, "variance": vars_, "posterior": post}
 
     @classmethod
@@ -720,6 +740,7 @@ class HMMPPCAStepper(Stepper):
         self._pos = 0                                         # slot of the oldest frame
         self._x = np.zeros(model._inv_scale_b.shape[0])
         self._filter = _Filter(model)
+        self._smoothing = float(model.response_smoothing)
         self._Y = None
         self.reset()
 
@@ -728,6 +749,7 @@ class HMMPPCAStepper(Stepper):
         self._pos = 0
         self._filter.reset()
         self._Y = None
+        self._w = None                                        # the response's state weights
 
     def step(self, b: np.ndarray) -> np.ndarray:
         b = np.asarray(b, dtype=np.float64)
@@ -753,14 +775,22 @@ class HMMPPCAStepper(Stepper):
         L, Y = m._emissions_std(x[None, :])
         self._Y = Y
         self._xs = x[None, :].copy()
-        return self._filter.update(L[0]).copy()
+        ll = self._filter.update(L[0]).copy()
+        alpha = self._filter.alpha
+        lam = self._smoothing
+        if self._w is None or lam == 0.0:
+            self._w = alpha.copy()
+        else:
+            self._w *= lam
+            self._w += (1.0 - lam) * alpha
+        return ll
 
     def response(self, h: int):
         if self._Y is None:
             raise RuntimeError("response() before the first step()")
         m = self.model
         sl = slice(m._starts[h], m._starts[h] + m.n_states_[h])
-        w = self._filter.alpha[sl]
+        w = self._w[sl]
         if m.response_model == "linear":
             xr = (self._xs[0] + m._shift_b) / m._inv_scale_b
             ms = m._lin_K[sl] @ xr + m._lin_c[sl]
