@@ -31,7 +31,6 @@ import sys
 
 import numpy as np
 
-BASELINES = ("nn", "ridge", "gmr", "mean", "promp")
 FREE_ARM = ("left_shoulder", "left_elbow", "left_hand")
 
 
@@ -85,6 +84,7 @@ def analyse(res, trials, free=FREE_ARM, target=0.85):
         raise ValueError("the JSON has no per-joint RMSE (joint_rmse_cm): re-run evaluate_real.py")
     jr = {m: np.asarray(res["methods"][m]["joint_rmse_cm"]) for m in methods}
     total = {m: float(res["methods"][m]["rmse_cm"]) for m in methods}
+    from interaction_learning.baselines import BASELINES
     base = [m for m in methods if m in BASELINES]
     best_base = min(base, key=total.get) if base else None
     segs = {}

@@ -93,7 +93,7 @@ def test_coupling_ridge_shrinks_the_linear_response_to_the_state_means():
     rng = np.random.default_rng(5)
     trials, _, _ = _phased_trials(10, rng)
     B = trials[0][1]
-    kw = dict(n_states=3, n_components=3, velocity_lag=0)
+    kw = dict(n_states=3, n_components=3, velocity_lag=0, response_smoothing=0.0)
     state_mean = HMMPPCAIM(response_model="state_mean", **kw).fit({"x": trials}).predict(B)["mean"]
     err = {}
     for ridge in (0.0, 1e9):

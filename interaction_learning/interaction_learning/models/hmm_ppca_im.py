@@ -48,18 +48,31 @@ movements of the interaction partners in a particular temporal context." This mo
   behaviour h is the filtered-posterior-weighted conditional mean ``sum_s w_s E[a | b*, s]`` with
   ``E[a | b*, s] = mu_a + W_a M_b^-1 W_b^T (b* - mu_b)`` (``M_b = W_b^T W_b + sigma^2 I``) and the
   per-dimension variance by the law of total variance over states.
-* Default response (``response_model="state_mean"``): measured on NuiSI (13-30 repetitions per
-  interaction, 5-fold leave-one-group-out, one library of 5 behaviours), the coupling term
-  ``W_a M_b^-1 W_b^T (b* - mu_b)`` did not generalise: RMSE 10.53 cm with it, 9.86 cm with the
-  posterior-weighted state means of a alone (the same HMM, PPCA emissions and likelihoods),
-  because within a phase the follower's free hand moves independently of the partner and a
-  few repetitions make spurious loadings. ``response_model="ppca"`` is the paper's full proposal
-  (the PPCA conditional per state) and wins where the within-phase coupling is real (NuiSI
-  wave: 6.75 vs 7.01 cm); prefer it when there are many demonstrations per behaviour.
-* ``response_model="linear"``: instead of the PPCA coupling, a responsibility-weighted ridge
-  regression ``a = K_s b* + c_s`` per state fitted after EM (the HMM and its likelihoods are the
-  same); kept to compare the two couplings. ``response_model="state_mean"``: no coupling, the
-  posterior-weighted state means of a (the phase alone; same HMM and likelihoods).
+* Default response (``response_model="linear"``, ``coupling_ridge`` 1000,
+  ``response_smoothing`` 0.3): per state a responsibility-weighted *ridge* regression
+  ``a = K_s b* + c_s`` fitted after EM on the standardised features (the HMM and its likelihoods
+  are unchanged), with a penalty of ``coupling_ridge`` frames on K_s, so that a state's
+  coupling is shrunk towards its mean of a unless many frames support it; the response is
+  ``sum_s w_s (K_s b*_t + c_s)`` with the weights w the filtered posterior smoothed over
+  frames (``w_t = s w_{t-1} + (1 - s) alpha_t``: the filtered posterior jumps between adjacent
+  states from frame to frame; the smoothing costs ~0.1 s of lag at 10 Hz). Measured on NuiSI
+  (12-30 repetitions per interaction, one library of 5 behaviours; RMSE over all joints):
+  ========================================  ==========  ====================
+  response                                   rep5 split  block5 (held-out runs)
+  ========================================  ==========  ====================
+  PPCA conditional (``ppca``, the paper's)    10.53 cm    -
+  state means (``state_mean``)                 9.86 cm    10.17 cm
+  state means, smoothed 0.3                    9.73 cm    10.06 cm
+  ridge coupling 1e-2 (least squares)         15.10 cm    -
+  ridge coupling 300                           9.63 cm     9.98 cm
+  ridge coupling 1000, smoothed 0.3            9.50 cm     9.82 cm
+  ========================================  ==========  ====================
+  (same recognition, 97 % / 96 %). The full PPCA coupling ``W_a M_b^-1 W_b^T (b* - mu_b)``
+  and the unshrunk regression over-fit: with 100+ partner features and a few hundred frames
+  per state they make spurious loadings (within a phase the follower's free hand moves
+  independently of the partner). ``response_model="ppca"`` is the paper's full proposal (the
+  PPCA conditional per state): prefer it with many demonstrations per behaviour;
+  ``"state_mean"``: no coupling, the posterior-weighted state means of a (the phase alone).
 
 Data: ``fit({behaviour: [(A, B), ...]})`` with A (T, Da) the controlled agent and B (T, Db) the
 partner, float64, at the model rate.
@@ -305,15 +318,15 @@ class HMMPPCAIM(InteractionModel):
               "default spans 0.6 s at 10 Hz", low=0, high=50),
         Param("topology", "left_right", "str",
               "transitions: left_right (self, next, last->first) or ergodic", choices=_TOPOLOGIES),
-        Param("response_model", "state_mean", "str",
+        Param("response_model", "linear", "str",
               "response per state: the PPCA conditional E[a | b*, s], the state's mean of a "
               "(no coupling), or a weighted ridge regression b* -> a",
               choices=_RESPONSES),
-        Param("coupling_ridge", 300.0, "float",
+        Param("coupling_ridge", 1000.0, "float",
               "response_model=linear: ridge penalty on each state's coupling b* -> a, in frames "
               "of standardised partner features (shrinks the coupling towards the state mean; "
               "0: least squares)", low=0.0),
-        Param("response_smoothing", 0.0, "float",
+        Param("response_smoothing", 0.3, "float",
               "the response's state weights are the filtered posterior smoothed over frames, "
               "w_t = s w_{t-1} + (1 - s) alpha_t (0: the filtered posterior itself)",
               low=0.0, high=0.99, runtime=True),
