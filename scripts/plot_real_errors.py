@@ -131,7 +131,7 @@ def draw(an, peaks, out, dpi=72):
     for k, m in enumerate(methods):
         ax.bar(x + k * w, an["joint_rmse"][m], w, label=m)
     ax.bar(x + len(methods) * w, an["oracle_joint_rmse"], w, label="phase oracle",
-           color="k", alpha=0.5)
+           color="w", edgecolor="k", hatch="///")
     for i in an["free_idx"]:
         ax.axvspan(i - 0.1, i + 0.9, color="0.9", zorder=-1)
     ax.set_xticks(x + 0.4 - w / 2)
@@ -211,6 +211,13 @@ def main(argv=None):
               f"{an['target_cm']:.2f} cm")
     print(f"lower bounds on the total RMSE ({J} joints): best free arm of any method "
           f"{an['bound_best_free_cm']:.2f} cm; phase oracle's free arm {an['bound_oracle_cm']:.2f} cm")
+    if an["target_cm"]:
+        rest = [j for j in range(J) if j not in an["free_idx"]]
+        allowance = np.sqrt(max(an["target_cm"] ** 2 - an["bound_best_free_cm"] ** 2, 0.0))
+        print(f"with the best free arm, the target leaves the other {len(rest)} joints "
+              f"{allowance:.2f} cm (their share sqrt(sum rmse_j^2 / {J})); they take: "
+              + ", ".join(f"{m} {floor_rmse(an['joint_rmse'][m], rest):.2f}" for m in an["methods"])
+              + f", phase oracle {floor_rmse(an['oracle_joint_rmse'], rest):.2f} cm")
     draw(an, left_hand_peaks(trials), args.out, args.dpi)
     print(f"wrote {args.out} ({os.path.getsize(args.out) // 1024} KB)")
     return 0
