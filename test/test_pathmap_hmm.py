@@ -65,7 +65,8 @@ def test_online_filter_equals_batch_forward():
     m = PathMapHMM(n_states=8, random_state=0).fit(demos(1, 3, seed=3, T=40)["b0"])
     _, B = demos(1, 1, seed=4, T=40)["b0"][0]
     post, logc = m.filter(B)
-    f = ForwardFilter([m, m], emission_dtype=np.float64)   # the exact path; float32: test_pm_im_online.py
+    f = ForwardFilter([m, m], emission_dtype=np.float64, emission_rank_tol=None)   # the exact path;
+    # float32 and the low-rank form: test_pm_im_online.py
     for t, b in enumerate(B):
         inc = f.step(b)
         np.testing.assert_allclose(inc, [logc[t]] * 2, rtol=1e-9, atol=1e-9)

@@ -1,5 +1,6 @@
-"""PM-IM online step: the float32 quadratic-form emission against float64 (densities, filtered
-log-likelihoods, responses, behaviour selections on the sample bags)."""
+"""PM-IM online step: the fast emissions (float32, the low-rank form of floored covariances)
+against the exact float64 quadratic form (densities, filtered log-likelihoods, responses,
+behaviour selections on the sample bags and on NuiSI)."""
 import json
 
 import numpy as np
@@ -9,7 +10,8 @@ from conftest import MARTIAL_ARTS, REPO
 from interaction_learning.dataset import load_training_set
 from interaction_learning.models import pm_im
 from interaction_learning.models.pm_im import ForwardFilter, PathMapHMM
-from interaction_learning.models.quadratic_emission import QuadraticFormEmission
+from interaction_learning.models.quadratic_emission import (LowRankEmission, QuadraticFormEmission,
+                                                            SplitEmission, full_covariance_emission)
 from interaction_learning.synthetic import demos
 
 
@@ -76,8 +78,8 @@ def test_float32_online_step_matches_float64_on_the_sample_bags(martial_arts, ct
     names = sorted(train)
     models = [PathMapHMM(n_states=20, covariance_type=ctype, n_iter=15, random_state=0).fit(train[n])
               for n in names]
-    f64 = ForwardFilter(models, emission_dtype=np.float64)
-    f32 = ForwardFilter(models)
+    f64 = ForwardFilter(models, emission_dtype=np.float64, emission_rank_tol=None)   # exact
+    f32 = ForwardFilter(models)                                   # the default: float32, low rank
     assert f32.emission.dtype == np.float32
     worst_inc = worst_mean = worst_var = 0.0
     frames = 0
@@ -121,7 +123,8 @@ def test_library_predictions_do_not_flip_with_float32(martial_arts, monkeypatch)
     runs = {}
     original = pm_im.ForwardFilter
     for dtype in (np.float32, np.float64):
-        patched = partial(original, emission_dtype=dtype)
+        patched = partial(original, emission_dtype=dtype,
+                          emission_rank_tol=1e-8 if dtype == np.float32 else None)
         for module in (library_module, pm_im):     # whichever builds the filters
             if hasattr(module, "ForwardFilter"):
                 monkeypatch.setattr(module, "ForwardFilter", patched)
@@ -130,3 +133,151 @@ def test_library_predictions_do_not_flip_with_float32(martial_arts, monkeypatch)
         np.testing.assert_array_equal(r32["selected"], r64["selected"])
         np.testing.assert_allclose(r32["mean"], r64["mean"], atol=1e-3)
         np.testing.assert_allclose(r32["log_likelihoods"], r64["log_likelihoods"], rtol=2e-6, atol=0.05)
+
+
+def _few_frames_per_state(seed=2, n_states=30):
+    """The paper's regime (most states own one or two frames): floored, low-rank covariances."""
+    data = demos(1, 2, seed=seed, T=50, da=9, db=12)["b0"]
+    return data, PathMapHMM(n_states=n_states, n_iter=30, random_state=0).fit(data)
+
+
+def test_low_rank_emission_equals_the_gaussian_density():
+    data, m = _few_frames_per_state()
+    em = m.emission_b_
+    B = np.concatenate([data[1][1], data[1][1] + 0.5])       # near and far from the states
+    exact = em.log_prob(B)
+    # rank_tol 0: only the exact zeros are dropped; the same densities to round-off.
+    lr0 = LowRankEmission(em.means, m.covars_b_, rank_tol=0, dtype=np.float64)
+    np.testing.assert_allclose(np.array([lr0(b).copy() for b in B]), exact, rtol=1e-9, atol=1e-8)
+    assert lr0.ranks.max() <= 11                               # the floor's own direction goes
+    for tol in (1e-8, 1e-4, 1e-2):
+        lr = LowRankEmission(em.means, m.covars_b_, rank_tol=tol, dtype=np.float64)
+        got = np.array([lr(b).copy() for b in B])
+        bound = np.array([lr.error_bound(b) for b in B])
+        # never above the exact density, below it by at most the stated bound
+        assert np.all(exact - got >= -1e-9), (exact - got).min()
+        assert np.all(exact - got <= bound + 1e-9), (exact - got - bound).max()
+        assert np.all(bound <= tol * 0.5 * np.sum((B[:, None] - em.means[None]) ** 2, axis=2)
+                      / np.linalg.eigvalsh(m.covars_b_)[None, :, 0] + 1e-12)
+    lr32 = LowRankEmission(em.means, m.covars_b_, rank_tol=1e-8)
+    assert lr32.dtype == np.float32
+    got32 = np.array([lr32(b).copy() for b in B])
+    assert np.abs(got32 - exact).max() < 1e-5 * np.abs(exact).max()
+
+
+def _floored_gaussians(ranks, D=12, floor=0.05, seed=0):
+    """Means and covariances ``floor I + U_s U_s^T`` with U_s of rank ``ranks[s]``, exact log
+    densities by solve."""
+    rng = np.random.default_rng(seed)
+    means = rng.normal(size=(len(ranks), D))
+    covs = np.array([floor * np.eye(D) + (lambda U: U @ U.T)(rng.normal(size=(D, r)) * 0.3)
+                     for r in ranks])
+    prec = np.linalg.inv(covs)
+    log_norm = -0.5 * (D * np.log(2 * np.pi) + np.linalg.slogdet(covs)[1])
+
+    def exact(X):
+        diff = X[:, None, :] - means[None]
+        return log_norm[None] - 0.5 * np.einsum("tsd,sde,tse->ts", diff, prec, diff)
+    return means, covs, prec, log_norm, exact
+
+
+def test_the_cheaper_form_is_chosen_per_state():
+    ranks = [0, 1, 2, 3, 1, 12, 11, 2]                 # two states own many frames (full rank)
+    means, covs, prec, log_norm, exact = _floored_gaussians(ranks)
+    X = means[[0, 3, 5]] + np.random.default_rng(1).normal(size=(3, 12)) * 0.3
+    mixed = full_covariance_emission(means, covs, prec, log_norm, dtype=np.float64, rank_tol=1e-8)
+    assert isinstance(mixed, SplitEmission)
+    (lo, low), (hi, quad) = mixed.parts
+    assert isinstance(low, LowRankEmission) and isinstance(quad, QuadraticFormEmission)
+    assert list(hi) == [5, 6] and list(lo) == [0, 1, 2, 3, 4, 7]
+    assert list(low.ranks) == [0, 1, 2, 3, 1, 2]
+    quad_all = QuadraticFormEmission(means, prec, log_norm, dtype=np.float64)
+    assert mixed.bytes_per_frame < 0.6 * quad_all.bytes_per_frame
+    got = np.array([mixed(x).copy() for x in X])
+    np.testing.assert_allclose(got, exact(X), rtol=1e-9, atol=1e-8)
+    # rank_tol None: the quadratic form everywhere; no full-rank state: the low-rank form alone.
+    assert isinstance(full_covariance_emission(means, covs, prec, log_norm, rank_tol=None),
+                      QuadraticFormEmission)
+    keep = [0, 1, 2, 3, 4, 7]
+    only_low = full_covariance_emission(means[keep], covs[keep], prec[keep], log_norm[keep])
+    assert isinstance(only_low, LowRankEmission) and only_low.dtype == np.float32
+    ref = exact(X)[:, keep]
+    assert np.abs(np.array([only_low(x).copy() for x in X]) - ref).max() < 1e-5 * np.abs(ref).max()
+
+
+def test_low_rank_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="covariances"):
+        LowRankEmission(np.zeros((3, 2)), np.ones((3, 2)))
+    with pytest.raises(ValueError, match="positive definite"):
+        LowRankEmission(np.zeros((1, 2)), -np.eye(2)[None])
+    with pytest.raises(ValueError, match="rank_tol"):
+        LowRankEmission(np.zeros((1, 2)), np.eye(2)[None], rank_tol=-1.0)
+
+
+def _compare_fast_with_exact(models, trials, names):
+    """Default ForwardFilter (float32, low rank) against the exact float64 quadratic form over
+    ``trials`` [(true behaviour, B)]: worst relative log-lik error, response errors, flips."""
+    exact = ForwardFilter(models, emission_dtype=np.float64, emission_rank_tol=None)
+    fast = ForwardFilter(models)
+    worst_inc = worst_mean = 0.0
+    flips = frames = 0
+    for _, B in trials:
+        exact.reset()
+        fast.reset()
+        ev_e = np.zeros(len(names))
+        ev_f = np.zeros(len(names))
+        for b in B:
+            ie = exact.step(b).copy()
+            i_f = fast.step(b).copy()
+            worst_inc = max(worst_inc, (np.abs(ie - i_f) / (0.01 + 1e-6 * np.abs(ie))).max())
+            ev_e += ie
+            ev_f += i_f
+            flips += int(np.argmax(ev_e) != np.argmax(ev_f))
+            for h in range(len(names)):
+                worst_mean = max(worst_mean, np.abs(exact.response(h)[0] - fast.response(h)[0]).max())
+            frames += 1
+    return fast, worst_inc, worst_mean, flips, frames
+
+
+def test_low_rank_step_at_the_paper_operating_point_on_the_sample_bags(martial_arts):
+    """12 behaviours x 70 states on the sample bags (~120 frames each): the default step uses
+    the low-rank form for most states, 3x fewer bytes, and answers as the exact path does."""
+    train, held = martial_arts
+    names = sorted(train)
+    models = [PathMapHMM(n_states=70, n_iter=15, random_state=0).fit(train[n]) for n in names]
+    trials = [(n, B) for n in names for _, B in held[n]]
+    fast, worst_inc, worst_mean, flips, frames = _compare_fast_with_exact(models, trials, names)
+    quad_bytes = ForwardFilter(models, emission_rank_tol=None).emission.bytes_per_frame
+    assert isinstance(fast.emission, (SplitEmission, LowRankEmission))
+    assert fast.emission.bytes_per_frame < quad_bytes / 3, (fast.emission.bytes_per_frame, quad_bytes)
+    assert frames > 100 and flips == 0
+    assert worst_inc < 1.0, worst_inc              # |error| < 0.01 nat + 1e-6 |log-likelihood|
+    assert worst_mean < 1e-3, worst_mean           # rad
+    print(f"\n12 x 70 sample bags: {fast.emission.bytes_per_frame / 1e6:.2f} MB per frame "
+          f"(quadratic form {quad_bytes / 1e6:.2f} MB), {frames} frames, log-lik error "
+          f"{worst_inc:.3f} x (0.01 nat + 1e-6 |ll|), response {worst_mean:.1e} rad, 0 flips")
+
+
+def test_low_rank_step_on_nuisi_positions():
+    """Real depth-camera positions (NuiSI v1, 4 interactions, metres, 30-D partner): the default
+    step against the exact path on the held-out repetitions (every third)."""
+    from conftest import shared_path
+    from interaction_learning.importers import nuisi
+    folder = shared_path("mocap", "nuisi", "v1")
+    train, test = {}, []
+    count = {}
+    for t in nuisi.load_v1(str(folder)):
+        i = count[t.behavior] = count.get(t.behavior, -1) + 1
+        A, B = t.features()
+        (test.append((t.behavior, B)) if i % 3 == 0 else train.setdefault(t.behavior, []).append((A, B)))
+    names = sorted(train)
+    v = float(np.concatenate([np.concatenate([a, b], axis=1) for n in names for a, b in train[n]])
+              .var(axis=0).mean())
+    models = [PathMapHMM(n_states=30, n_iter=20, random_state=0, data_variance=v).fit(train[n])
+              for n in names]
+    fast, worst_inc, worst_mean, flips, frames = _compare_fast_with_exact(models, test, names)
+    assert frames > 100 and flips == 0
+    assert worst_inc < 1.0, worst_inc
+    assert worst_mean < 1e-4, worst_mean           # m
+    print(f"\nNuiSI: {type(fast.emission).__name__}, {frames} frames, log-lik error "
+          f"{worst_inc:.3f} x (0.01 nat + 1e-6 |ll|), response {worst_mean:.1e} m, 0 flips")

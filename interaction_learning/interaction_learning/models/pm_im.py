@@ -47,7 +47,7 @@ from scipy.linalg.lapack import dtrtri as _dtrtri
 from scipy.special import logsumexp
 
 from .base import Param, PerBehaviorModel, Stepper, check_trials, read_array, store_params
-from .quadratic_emission import QuadraticFormEmission
+from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
            "select_n_states", "PARAMS"]
@@ -531,14 +531,21 @@ class ForwardFilter:
     """Online forward filtering of several PathMapHMMs at once (one behaviour each).
 
     All behaviours must share the number of states and the agents' dimensions. One ``step(b)``
-    evaluates every state's p_B(b | s) of every behaviour with a single matrix-vector product
-    (:class:`QuadraticFormEmission`, expanded around the mean state, in ``emission_dtype``:
-    float32 by default, which halves the bytes the memory-bound product streams; the constants,
-    the forward recursion and everything after it stay float64), then one O(N^2) forward update
-    per behaviour, batched. Preallocated: no per-frame allocation beyond small temporaries.
+    evaluates every state's p_B(b | s) of every behaviour with a single matrix-vector product,
+    then one O(N^2) forward update per behaviour, batched. The product runs in
+    ``emission_dtype`` (float32 by default: half the bytes of the memory-bound product; the
+    constants, the forward recursion and everything after it stay float64) and, for full
+    covariances, in the smaller of two exact forms: the quadratic form of each precision
+    (:class:`QuadraticFormEmission`, expanded around the mean state) or the precision as the
+    floor minus a low-rank correction (:class:`LowRankEmission`: states that own few frames,
+    the paper's 55-70 states on ~120 frames, have scatters of rank 2-8). ``emission_rank_tol``
+    is the relative weight below which the low-rank form drops an eigen-direction (default
+    1e-8: at most 1e-8 times the floor's Mahalanobis term, 1e-6 nat on the sample bags, below
+    float32's rounding); ``None`` always uses the quadratic form. Preallocated: no per-frame
+    allocation beyond small temporaries.
     """
 
-    def __init__(self, models, emission_dtype=np.float32):
+    def __init__(self, models, emission_dtype=np.float32, emission_rank_tol=1e-8):
         models = list(models)
         if not models:
             raise ValueError("ForwardFilter needs at least one model")
@@ -554,9 +561,15 @@ class ForwardFilter:
         H = len(models)
         self.n_behaviors, self.n_states = H, N
         em = [m.emission_b_ for m in models]
-        self.emission = QuadraticFormEmission(
-            np.concatenate([e.means for e in em]), np.concatenate([e.precisions for e in em]),
-            np.concatenate([e.log_norm for e in em]), dtype=emission_dtype)
+        means = np.concatenate([e.means for e in em])
+        precisions = np.concatenate([e.precisions for e in em])
+        log_norm = np.concatenate([e.log_norm for e in em])
+        if ctype == "full":
+            self.emission = full_covariance_emission(
+                means, np.concatenate([m.covars_b_ for m in models]), precisions, log_norm,
+                dtype=emission_dtype, rank_tol=emission_rank_tol)
+        else:
+            self.emission = QuadraticFormEmission(means, precisions, log_norm, dtype=emission_dtype)
         self._trans = np.stack([m.transmat_ for m in models])      # (H, N, N)
         self._start = np.stack([m.startprob_ for m in models])     # (H, N)
         self._log_start = np.log(self._start)
@@ -596,10 +609,13 @@ class ForwardFilter:
         a *= emis
         np.sum(a, axis=1, out=c)
         inc = self.last_log_increment
-        np.log(np.maximum(c, 1e-300), out=inc)
-        inc += m[:, 0]
-        bad = ~(c > 1e-300)
-        if bad.any():  # underflow: this step in log space for those behaviours
+        if c.min() > 1e-300:
+            np.log(c, out=inc)
+            inc += m[:, 0]
+        else:  # underflow (or NaN): this step in log space for those behaviours
+            bad = ~(c > 1e-300)
+            np.log(np.maximum(c, 1e-300), out=inc)
+            inc += m[:, 0]
             for h in np.flatnonzero(bad):
                 prev = self._log_start[h] if self.t == 0 else logsumexp(
                     np.log(np.maximum(self.alpha[h], 1e-320))[:, None] + self._log_trans[h], axis=0)
