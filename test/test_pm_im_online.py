@@ -11,7 +11,7 @@ from interaction_learning.dataset import load_training_set
 from interaction_learning.models import pm_im
 from interaction_learning.models.pm_im import ForwardFilter, PathMapHMM
 from interaction_learning.models.quadratic_emission import (LowRankEmission, QuadraticFormEmission,
-                                                            SplitEmission, full_covariance_emission)
+                                                            full_covariance_emission)
 from interaction_learning.synthetic import demos
 
 
@@ -186,21 +186,27 @@ def test_the_cheaper_form_is_chosen_per_state():
     means, covs, prec, log_norm, exact = _floored_gaussians(ranks)
     X = means[[0, 3, 5]] + np.random.default_rng(1).normal(size=(3, 12)) * 0.3
     mixed = full_covariance_emission(means, covs, prec, log_norm, dtype=np.float64, rank_tol=1e-8)
-    assert isinstance(mixed, SplitEmission)
-    (lo, low), (hi, quad) = mixed.parts
-    assert isinstance(low, LowRankEmission) and isinstance(quad, QuadraticFormEmission)
-    assert list(hi) == [5, 6] and list(lo) == [0, 1, 2, 3, 4, 7]
-    assert list(low.ranks) == [0, 1, 2, 3, 1, 2]
+    assert isinstance(mixed, LowRankEmission)
+    assert list(np.flatnonzero(~mixed.low_rank)) == [5, 6]      # as quadratic forms
+    assert list(mixed.ranks) == [min(r, 11) for r in ranks]   # the smallest direction is the floor
     quad_all = QuadraticFormEmission(means, prec, log_norm, dtype=np.float64)
     assert mixed.bytes_per_frame < 0.6 * quad_all.bytes_per_frame
     got = np.array([mixed(x).copy() for x in X])
     np.testing.assert_allclose(got, exact(X), rtol=1e-9, atol=1e-8)
+    mixed32 = full_covariance_emission(means, covs, prec, log_norm)
+    got32 = np.array([mixed32(x).copy() for x in X])
+    assert np.abs(got32 - exact(X)).max() < 1e-5 * np.abs(exact(X)).max()
+    # Every state as a quadratic form (quadratic_above=-1): the same densities.
+    allq = LowRankEmission(means, covs, dtype=np.float64, quadratic_above=-1)
+    assert not allq.low_rank.any()
+    np.testing.assert_allclose(np.array([allq(x).copy() for x in X]), exact(X), rtol=1e-9, atol=1e-8)
     # rank_tol None: the quadratic form everywhere; no full-rank state: the low-rank form alone.
     assert isinstance(full_covariance_emission(means, covs, prec, log_norm, rank_tol=None),
                       QuadraticFormEmission)
     keep = [0, 1, 2, 3, 4, 7]
     only_low = full_covariance_emission(means[keep], covs[keep], prec[keep], log_norm[keep])
-    assert isinstance(only_low, LowRankEmission) and only_low.dtype == np.float32
+    assert isinstance(only_low, LowRankEmission) and only_low.low_rank.all()
+    assert only_low.dtype == np.float32
     ref = exact(X)[:, keep]
     assert np.abs(np.array([only_low(x).copy() for x in X]) - ref).max() < 1e-5 * np.abs(ref).max()
 
@@ -248,7 +254,7 @@ def test_low_rank_step_at_the_paper_operating_point_on_the_sample_bags(martial_a
     trials = [(n, B) for n in names for _, B in held[n]]
     fast, worst_inc, worst_mean, flips, frames = _compare_fast_with_exact(models, trials, names)
     quad_bytes = ForwardFilter(models, emission_rank_tol=None).emission.bytes_per_frame
-    assert isinstance(fast.emission, (SplitEmission, LowRankEmission))
+    assert isinstance(fast.emission, LowRankEmission) and fast.emission.low_rank.mean() > 0.5
     assert fast.emission.bytes_per_frame < quad_bytes / 3, (fast.emission.bytes_per_frame, quad_bytes)
     assert frames > 100 and flips == 0
     assert worst_inc < 1.0, worst_inc              # |error| < 0.01 nat + 1e-6 |log-likelihood|

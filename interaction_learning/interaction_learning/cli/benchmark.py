@@ -185,11 +185,12 @@ def markdown(paths) -> str:
                        f"{fmt(med(same, 'p99_ms'), 3)} |")
     bw = [r for r in reports if r.get("bandwidth_bound")]
     if bw:
-        out += ["", "| PM-IM 12 x 70 full step | MB per frame | copy GB/s | bandwidth bound ms | "
-                "step ms | x bound |", "|---|---|---|---|---|---|"]
+        out += ["", "| PM-IM 12 x 70 full step | emission | MB per frame | read GB/s | copy GB/s | "
+                "bandwidth bound ms | step ms | x bound |", "|---|---|---|---|---|---|---|---|"]
         for i, row in enumerate(bw[0]["bandwidth_bound"]):
-            same = [r["bandwidth_bound"][i] for r in bw]
-            out.append(f"| {row['emission']} emission | {row['mb_per_frame']:.2f} | "
+            same = [r["bandwidth_bound"][i] for r in bw if len(r["bandwidth_bound"]) > i]
+            out.append(f"| {row.get('model', 'synthetic')} | {row['emission']} | "
+                       f"{row['mb_per_frame']:.2f} | {fmt(med(same, 'read_gb_s'))} | "
                        f"{fmt(med(same, 'copy_gb_s'))} | {fmt(med(same, 'bound_ms'), 3)} | "
                        f"{fmt(med(same, 'step_ms'), 3)} | {fmt(med(same, 'x_bound'))} |")
     em = [r["em"] for r in reports if r.get("em")]
@@ -227,42 +228,86 @@ def _median_ms(fn, n):
     return float(np.median(ts) * 1e3)
 
 
+def _read_bandwidth(nbytes, n=300):
+    """Bytes per second of a read-only stream over ``nbytes`` (a float32 GEMV, as the step's
+    product: it only reads its matrix), and of a numpy copy (read + write counted)."""
+    import numpy as np
+    cols = 840
+    M = np.ones((max(nbytes // 4 // cols, 1), cols), dtype=np.float32)
+    v = np.ones(M.shape[0], dtype=np.float32)
+    out = np.empty(cols, dtype=np.float32)
+    read = M.nbytes / (_median_ms(lambda: np.dot(v, M, out=out), n) * 1e-3)
+    src = np.ones(max(nbytes // 8, 1))
+    dst = np.empty_like(src)
+    copy = 2 * src.nbytes / (_median_ms(lambda: np.copyto(dst, src), n) * 1e-3)
+    return read, copy
+
+
+def _sample_bag_models(N, seed):
+    """12 PM-IM behaviours of N states trained on the sample martial-arts bags (the paper's
+    operating point: ~120 frames per behaviour at 10 Hz) and their partner frames; None when
+    bags/martial_arts is absent (run from the repository)."""
+    import numpy as np
+    from ..dataset import load_training_set
+    from ..models.pm_im import PathMapHMM
+    folder = os.path.join("bags", "martial_arts")
+    if not os.path.isdir(folder):
+        return None
+    demos = load_training_set(paths=[folder]).demos
+    v = float(np.concatenate([np.concatenate([a, b], axis=1) for t in demos.values()
+                              for a, b in t]).var(axis=0).mean())
+    models = [PathMapHMM(n_states=N, n_iter=15, random_state=seed, data_variance=v).fit(t)
+              for _, t in sorted(demos.items())]
+    return models, np.concatenate([b for t in demos.values() for _, b in t])
+
+
 def _bandwidth_bound(data, seed, repeats, H=12, N=70):
-    """The PM-IM 12 x 70 full-covariance step against the memory-bandwidth bound of the same
+    """The PM-IM 12 x 70 full-covariance step against the memory-bandwidth bound of each
     formulation: bytes the step streams (emission GEMV coefficients, transition matrices, the
-    selected behaviour's response moments) / bandwidth of a numpy copy of that many bytes."""
+    selected behaviour's response moments) / the read bandwidth of a GEMV over as many bytes
+    (the step's product only reads its matrix; below ~2 MB the matrix stays in the core's L2).
+    Three emissions: the exact float64 quadratic form, float32 quadratic form, and the default
+    (float32, low-rank form where it is smaller); on the benchmark's synthetic model (one
+    behaviour replicated) and on 12 behaviours trained on the sample bags."""
     import numpy as np
     from ..models.pm_im import ForwardFilter, PathMapHMM
     m = PathMapHMM(n_states=N, n_iter=5, random_state=seed).fit(data)
-    B = data[0][1]
+    sets = [("synthetic", [m] * H, data[0][1])]
+    bags = _sample_bag_models(N, seed)
+    if bags is not None:
+        sets.append(("sample bags", bags[0][:H], bags[1]))
+    variants = (("float64 quadratic", np.float64, None), ("float32 quadratic", np.float32, None),
+                ("float32 default", np.float32, 1e-8))
     out = []
     print(f"\nPM-IM {H} x {N} full-covariance step vs the memory-bandwidth bound (one core)")
-    print(f"{'emission':>9} {'MB/frame':>9} {'copy GB/s':>10} {'bound ms':>9} {'step ms':>8} {'x bound':>8}")
-    for dtype in (np.float64, np.float32):
-        f = ForwardFilter([m] * H, emission_dtype=dtype)
-        streamed = (f.emission.bytes_per_frame + f._trans.nbytes + f._mean_a[0].nbytes
-                    + f._second_a[0].nbytes)
-        src = np.ones(streamed // 8)
-        dst = np.empty_like(src)
-        copy_ms = _median_ms(lambda: np.copyto(dst, src), 200)
-        bandwidth = 2 * src.nbytes / (copy_ms * 1e-3)           # read + write bytes per second
-        bound_ms = streamed / bandwidth * 1e3
-        f.step(B[0])
-        ts = []
-        for _ in range(max(repeats, 3)):
-            for b in B:
-                t0 = time.perf_counter()
-                f.step(b)
-                f.response(0)
-                ts.append(time.perf_counter() - t0)
-        step_ms = float(np.median(ts) * 1e3)
-        row = dict(emission=np.dtype(dtype).name, behaviors=H, states=N,
-                   mb_per_frame=round(streamed / 1e6, 3), copy_gb_s=round(bandwidth / 1e9, 2),
-                   bound_ms=round(bound_ms, 4), step_ms=round(step_ms, 4),
-                   x_bound=round(step_ms / bound_ms, 2))
-        out.append(row)
-        print(f"{row['emission']:>9} {row['mb_per_frame']:9.2f} {row['copy_gb_s']:10.2f} "
-              f"{row['bound_ms']:9.4f} {row['step_ms']:8.4f} {row['x_bound']:8.2f}", flush=True)
+    print(f"{'model':>12} {'emission':>18} {'MB/frame':>9} {'read GB/s':>10} {'copy GB/s':>10} "
+          f"{'bound ms':>9} {'step ms':>8} {'x bound':>8}")
+    for model_name, models, B in sets:
+        for name, dtype, rank_tol in variants:
+            f = ForwardFilter(models, emission_dtype=dtype, emission_rank_tol=rank_tol)
+            streamed = (f.emission.bytes_per_frame + f._trans.nbytes + f._mean_a[0].nbytes
+                        + f._second_a[0].nbytes)
+            read, copy = _read_bandwidth(streamed)
+            bound_ms = streamed / read * 1e3
+            f.step(B[0])
+            ts = []
+            frames = B if len(B) <= 200 else B[:: max(len(B) // 200, 1)]
+            for _ in range(max(repeats, 3)):
+                for b in frames:
+                    t0 = time.perf_counter()
+                    f.step(b)
+                    f.response(0)
+                    ts.append(time.perf_counter() - t0)
+            step_ms = float(np.median(ts) * 1e3)
+            row = dict(model=model_name, emission=name, behaviors=H, states=N,
+                       form=type(f.emission).__name__,
+                       mb_per_frame=round(streamed / 1e6, 3), read_gb_s=round(read / 1e9, 2),
+                       copy_gb_s=round(copy / 1e9, 2), bound_ms=round(bound_ms, 4),
+                       step_ms=round(step_ms, 4), x_bound=round(step_ms / bound_ms, 2))
+            out.append(row)
+            print(f"{model_name:>12} {name:>18} {row['mb_per_frame']:9.2f} {row['read_gb_s']:10.2f} "
+                  f"{row['copy_gb_s']:10.2f} {row['bound_ms']:9.4f} {row['step_ms']:8.4f} "
+                  f"{row['x_bound']:8.2f}", flush=True)
     return out
 
 

@@ -583,6 +583,11 @@ class ForwardFilter:
         self._max = np.empty((H, 1))
         self._c = np.empty(H)
         self.last_log_increment = np.zeros(H)
+        # Views made once (a slice per step costs as much as a small ufunc); both emissions
+        # answer in one reused buffer, ``_out``.
+        self._log_b = self.emission._out.reshape(H, N)
+        self._alpha_row, self._pred_row = self.alpha[:, None, :], self._pred[:, 0, :]
+        self._max_col, self._c_col = self._max[:, 0], self._c[:, None]
         self.reset()
 
     def reset(self) -> None:
@@ -595,27 +600,26 @@ class ForwardFilter:
     def step(self, b: np.ndarray) -> np.ndarray:
         """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,), in a buffer
         the next step overwrites (``last_log_increment``)."""
-        log_b = self.emission_log_prob(b)
-        m, emis, c = self._max, self._emis, self._c
+        self.emission(b)
+        log_b = self._log_b
+        m, emis, c, a = self._max, self._emis, self._c, self._pred_row
         np.max(log_b, axis=1, keepdims=True, out=m)
         np.subtract(log_b, m, out=emis)
         np.exp(emis, out=emis)
         if self.t == 0:
-            a = self._pred[:, 0, :]
             a[:] = self._start
         else:
-            np.matmul(self.alpha[:, None, :], self._trans, out=self._pred)
-            a = self._pred[:, 0, :]
+            np.matmul(self._alpha_row, self._trans, out=self._pred)
         a *= emis
         np.sum(a, axis=1, out=c)
         inc = self.last_log_increment
         if c.min() > 1e-300:
             np.log(c, out=inc)
-            inc += m[:, 0]
+            inc += self._max_col
         else:  # underflow (or NaN): this step in log space for those behaviours
             bad = ~(c > 1e-300)
             np.log(np.maximum(c, 1e-300), out=inc)
-            inc += m[:, 0]
+            inc += self._max_col
             for h in np.flatnonzero(bad):
                 prev = self._log_start[h] if self.t == 0 else logsumexp(
                     np.log(np.maximum(self.alpha[h], 1e-320))[:, None] + self._log_trans[h], axis=0)
@@ -623,7 +627,7 @@ class ForwardFilter:
                 inc[h] = logsumexp(la)
                 a[h] = np.exp(la - inc[h])
                 c[h] = 1.0
-        np.divide(a, c[:, None], out=self.alpha)
+        np.divide(a, self._c_col, out=self.alpha)
         self.t += 1
         return inc
 

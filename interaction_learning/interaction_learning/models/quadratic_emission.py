@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["QuadraticFormEmission", "LowRankEmission", "SplitEmission", "full_covariance_emission"]
+__all__ = ["QuadraticFormEmission", "LowRankEmission", "full_covariance_emission"]
 
 
 class QuadraticFormEmission:
@@ -75,6 +75,7 @@ class QuadraticFormEmission:
         self._right = np.empty(K, dtype=self.dtype) if not self.diagonal else None
         self._lin_out = np.empty(S, dtype=self.dtype)
         self._out = np.empty(S, dtype=np.float64)
+        self._d, self._phi = self._feat[:D], self._feat[D:]      # views made once
 
     @classmethod
     def from_covariances(cls, means, covariances, dtype=np.float32, center=None):
@@ -98,17 +99,15 @@ class QuadraticFormEmission:
         return int(self.G.nbytes)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        D = self.n_features
-        f = self._feat
-        d = f[:D]
+        d = self._d
         np.subtract(x, self.center, out=d, casting="same_kind")
         if self.diagonal:
-            np.multiply(d, d, out=f[D:])
+            np.multiply(d, d, out=self._phi)
         else:
             np.take(d, self._iu[0], out=self._left)
             np.take(d, self._iu[1], out=self._right)
-            np.multiply(self._left, self._right, out=f[D:])
-        np.dot(f, self.G, out=self._lin_out)
+            np.multiply(self._left, self._right, out=self._phi)
+        np.dot(self._feat, self.G, out=self._lin_out)
         np.add(self.const, self._lin_out, out=self._out)
         return self._out
 
@@ -125,17 +124,19 @@ class LowRankEmission:
         Sigma_s^-1 = I / c_s - sum_k (1 / c_s - 1 / e_k) v_k v_k^T,
 
     and a term is negligible when its relative weight ``w_k = 1 - c_s / e_k`` (in [0, 1)) is:
-    eigen-directions of the floor alone have ``w_k = 0``. Keeping the terms with
+    eigen-directions of the floor alone have ``w_k = 0``. Keeping the r_s terms with
     ``w_k > rank_tol``:
 
-        log N_s(x) = k_s + (e_s / c_s) . d - |d|^2 / (2 c_s) + |A_s (d - e_s)|^2 / 2,
+        log N_s(x) = k_s + (e_s / c_s) . d - |d|^2 / (2 c_s) + |A_s (d - e_s)|^2,
 
-    ``d = x - center``, ``e_s = mu_s - center``, ``A_s`` the kept rows ``sqrt(w_k / c_s) v_k^T``
-    (r_s rows). One GEMV over ``[d, |d|^2]`` with the stacked (D + 1, S + sum r_s) matrix, then a
-    segmented sum of squares: ``(S + R)(D + 1)`` coefficients per frame instead of
-    ``S (D + D(D+1)/2)``. At the paper's operating point (12 behaviours x 70 states, 54-D, ~120
-    frames per behaviour) the states keep 3-8 rows each: 5-8x fewer bytes, small enough for the
-    core's L2 cache.
+    ``d = x - center``, ``e_s = mu_s - center``, ``A_s`` the kept rows ``sqrt(w_k / (2 c_s)) v_k^T``.
+    One GEMV over ``[|d|^2, d]`` with a (D + 1, S + sum r_s) matrix, then a segmented sum of
+    squares: ``(r_s + 1)(D + 1)`` coefficients per state instead of the quadratic form's
+    ``D + D(D+1)/2``. A state whose scatter has a high rank (it owns many frames) is cheaper as
+    a quadratic form: those states (``low_rank`` False) go through a second GEMV over
+    ``[d, phi(d)]`` as in :class:`QuadraticFormEmission`, in the same call. At the paper's
+    operating point (12 behaviours x 70 states, 54-D, ~120 frames per behaviour) most states
+    keep 2-8 rows: 2-4x fewer bytes per frame.
 
     The dropped terms only raise the density, so the result is never above the exact one and
     below it by at most ``rank_tol |x - mu_s|^2 / (2 c_s)`` (``error_bound``): ``rank_tol``
@@ -146,11 +147,14 @@ class LowRankEmission:
     ----------
     means : (S, D). covariances : (S, D, D) symmetric positive definite.
     rank_tol : relative weight below which an eigen-direction is dropped (see above).
-    dtype : np.float32 (default) or np.float64, of the GEMV (constants stay float64).
+    dtype : np.float32 (default) or np.float64, of the GEMVs (constants stay float64).
     center : (D,) expansion point; default the mean of ``means``.
+    quadratic_above : states keeping more rows than this use the quadratic form; default where
+        that reads fewer bytes, ``(D + D(D+1)/2) / (D + 1) - 1`` rows.
     """
 
-    def __init__(self, means, covariances, rank_tol=1e-8, dtype=np.float32, center=None):
+    def __init__(self, means, covariances, rank_tol=1e-8, dtype=np.float32, center=None,
+                 quadratic_above=None):
         means = np.asarray(means, dtype=np.float64)
         cov = np.asarray(covariances, dtype=np.float64)
         if means.ndim != 2:
@@ -170,40 +174,69 @@ class LowRankEmission:
         w = 1.0 - c[:, None] / evals                           # (S, D) in [0, 1)
         keep = w > rank_tol
         self.ranks = keep.sum(axis=1)
-        # Every state owns at least one row (a zero row if it keeps none) so that the segmented
-        # sum never sees an empty segment.
-        rows = np.maximum(self.ranks, 1)
-        self._starts = np.concatenate([[0], np.cumsum(rows)[:-1]]).astype(np.intp)
-        R = int(rows.sum())
+        if quadratic_above is None:
+            quadratic_above = (D + D * (D + 1) // 2) // (D + 1) - 1
+        self.low_rank = self.ranks <= quadratic_above
+        lo, hi = np.flatnonzero(self.low_rank), np.flatnonzero(~self.low_rank)
         self.center = means.mean(axis=0) if center is None else np.asarray(center, np.float64).copy()
         e = means - self.center
-        A = np.zeros((R, D))
-        owner = np.repeat(np.arange(S), rows)
-        for s in range(S):
-            k = keep[s]
-            n = int(self.ranks[s])
-            A[self._starts[s]:self._starts[s] + n] = np.sqrt(w[s, k] / c[s])[:, None] * evecs[s][:, k].T
-        dropped = np.where(keep, 0.0, w)
-        self._dropped = dropped.max(axis=1) / c                # (S,) largest dropped coefficient
-        self._inv_c = 1.0 / c
-        self._means = means
         log_norm = -0.5 * (D * np.log(2.0 * np.pi) + np.log(evals).sum(axis=1))
-        self.const = log_norm - 0.5 * np.einsum("sd,sd->s", e, e) / c        # float64
-        top = np.concatenate([e / c[:, None], (-0.5 / c)[:, None]], axis=1)   # (S, D + 1)
-        bottom = np.concatenate([A, np.zeros((R, 1))], axis=1)                # (R, D + 1)
-        # (D + 1, S + R): ``feat @ M`` runs along the long rows (faster than M^T's short ones).
+
+        # Low-rank states: every one owns at least one row (a zero row if it keeps none), so
+        # that the segmented sum never sees an empty segment.
+        rows = np.maximum(self.ranks[lo], 1)
+        self._starts = np.concatenate([[0], np.cumsum(rows)[:-1]]).astype(np.intp)
+        R = int(rows.sum())
+        A = np.zeros((R, D))
+        for j, s in enumerate(lo):
+            k = keep[s]
+            A[self._starts[j]:self._starts[j] + self.ranks[s]] = (
+                np.sqrt(w[s, k] / (2.0 * c[s]))[:, None] * evecs[s][:, k].T)
+        owner = np.repeat(lo, rows)
+        self._offset = np.einsum("rd,rd->r", A, e[owner]).astype(self.dtype)   # A_s e_s per row
+        top = np.concatenate([(-0.5 / c[lo])[:, None], e[lo] / c[lo, None]], axis=1)  # (S_lo, D+1)
+        bottom = np.concatenate([np.zeros((R, 1)), A], axis=1)                       # (R, D+1)
+        # (D + 1, S_lo + R): ``feat @ M`` runs along the long rows (faster than M^T's short ones).
         self.M = np.ascontiguousarray(np.concatenate([top, bottom]).T, dtype=self.dtype)
-        self._offset = np.einsum("rd,rd->r", A, e[owner]).astype(self.dtype)  # A_s e_s per row
+        const = log_norm - 0.5 * np.einsum("sd,sd->s", e, e) / c
+        # High-rank states: the quadratic form (its coefficients from the eigenvectors).
+        n_lo = len(lo)
+        if len(hi):
+            prec = np.einsum("sdk,sk,sek->sde", evecs[hi], 1.0 / evals[hi], evecs[hi])
+            quad = QuadraticFormEmission(means[hi], prec, log_norm[hi], self.dtype, self.center)
+            self.G, self._iu = quad.G, quad._iu
+            const[hi] = quad.const
+            K = len(self._iu[0])
+            self._left = np.empty(K, dtype=self.dtype)
+            self._right = np.empty(K, dtype=self.dtype)
+        else:
+            self.G, K = None, 0
+        self.const = const                                     # float64, original order
+        self._dropped = np.where(keep, 0.0, w).max(axis=1) / c  # (S,) largest dropped coefficient
+        self._dropped[hi] = 0.0
+        self._means = means
         self.n_states, self.n_features, self.n_rows = S, D, R
-        self._feat = np.empty(D + 1, dtype=self.dtype)
-        self._y = np.empty(S + R, dtype=self.dtype)
-        self._seg = np.empty(S, dtype=self.dtype)
+        self._n_lo, self._n_lr = n_lo, n_lo + R
+        # out[s] = const[s] + y[gather[s]]: low-rank states first in y, then their rows, then
+        # the quadratic-form states.
+        gather = np.empty(S, dtype=np.intp)
+        gather[lo] = np.arange(n_lo)
+        gather[hi] = self._n_lr + np.arange(len(hi))
+        self._gather = gather
+        self._feat = np.empty(1 + D + K, dtype=self.dtype)      # [|d|^2, d, phi(d)]
+        self._y = np.empty(self._n_lr + len(hi), dtype=self.dtype)
+        self._seg = np.empty(n_lo, dtype=self.dtype)
+        self._tmp = np.empty(S, dtype=self.dtype)
         self._out = np.empty(S, dtype=np.float64)
+        # Views made once (a slice per call costs as much as a small ufunc).
+        f, y, n_lr = self._feat, self._y, self._n_lr
+        self._v = dict(d=f[1:D + 1], f_lr=f[:D + 1], f_q=f[1:], phi=f[D + 1:], y_lr=y[:n_lr],
+                       y_q=y[n_lr:], y_lo=y[:n_lo], z=y[n_lo:n_lr])
 
     @property
     def bytes_per_frame(self) -> int:
-        """Bytes of coefficients read per frame (the GEMV matrix and the row offsets)."""
-        return int(self.M.nbytes + self._offset.nbytes)
+        """Bytes of coefficients read per frame (the GEMV matrices and the row offsets)."""
+        return int(self.M.nbytes + self._offset.nbytes + (self.G.nbytes if self.G is not None else 0))
 
     def error_bound(self, x: np.ndarray) -> np.ndarray:
         """Largest possible ``exact - self(x)`` per state (S,), from the dropped terms (>= 0)."""
@@ -211,76 +244,35 @@ class LowRankEmission:
         return 0.5 * self._dropped * np.einsum("sd,sd->s", diff, diff)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        D, S = self.n_features, self.n_states
-        f = self._feat
-        d = f[:D]
+        v = self._v
+        d = v["d"]
         np.subtract(x, self.center, out=d, casting="same_kind")
-        f[D] = np.dot(d, d)
-        y = self._y
-        np.dot(f, self.M, out=y)
-        z = y[S:]
-        np.subtract(z, self._offset, out=z)
-        np.multiply(z, z, out=z)
-        np.add.reduceat(z, self._starts, out=self._seg)
-        self._seg *= 0.5
-        self._seg += y[:S]
-        np.add(self.const, self._seg, out=self._out)
-        return self._out
-
-
-class SplitEmission:
-    """Several evaluators over disjoint subsets of S states, answering as one: ``parts`` is a
-    list of (state indices, evaluator); ``__call__(x)`` -> (S,) float64 in the original order."""
-
-    def __init__(self, n_states, parts):
-        self.parts = [(np.asarray(idx, dtype=np.intp), em) for idx, em in parts]
-        covered = np.sort(np.concatenate([idx for idx, _ in self.parts]))
-        if not np.array_equal(covered, np.arange(n_states)):
-            raise ValueError(f"the parts must cover the {n_states} states exactly once")
-        self.n_states = n_states
-        self.dtype = self.parts[0][1].dtype
-        self._out = np.empty(n_states, dtype=np.float64)
-
-    @property
-    def bytes_per_frame(self) -> int:
-        return int(sum(em.bytes_per_frame for _, em in self.parts))
-
-    def error_bound(self, x: np.ndarray) -> np.ndarray:
-        out = np.zeros(self.n_states)
-        for idx, em in self.parts:
-            if hasattr(em, "error_bound"):
-                out[idx] = em.error_bound(x)
-        return out
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        for idx, em in self.parts:
-            np.put(self._out, idx, em(x))
+        self._feat[0] = np.dot(d, d)
+        np.dot(v["f_lr"], self.M, out=v["y_lr"])
+        if self.G is not None:
+            np.take(d, self._iu[0], out=self._left)
+            np.take(d, self._iu[1], out=self._right)
+            np.multiply(self._left, self._right, out=v["phi"])
+            np.dot(v["f_q"], self.G, out=v["y_q"])
+        if self._n_lo:
+            z = v["z"]
+            np.subtract(z, self._offset, out=z)
+            np.multiply(z, z, out=z)
+            np.add.reduceat(z, self._starts, out=self._seg)
+            np.add(v["y_lo"], self._seg, out=v["y_lo"])
+        np.take(self._y, self._gather, out=self._tmp)
+        np.add(self.const, self._tmp, out=self._out)
         return self._out
 
 
 def full_covariance_emission(means, covariances, precisions, log_norm, dtype=np.float32,
                              rank_tol=1e-8):
-    """The cheapest exact-form evaluator of S full-covariance Gaussians, chosen per state: a
-    state whose covariance keeps r eigen-directions at ``rank_tol`` costs (r + 1)(D + 1)
-    coefficients in :class:`LowRankEmission`, D + D(D+1)/2 in :class:`QuadraticFormEmission`
-    (states that own many frames have near-full-rank scatters). Both parts share one expansion
-    centre; ``rank_tol=None``: the quadratic form for every state."""
-    means = np.asarray(means, dtype=np.float64)
-    cov = np.asarray(covariances, dtype=np.float64)
-    precisions = np.asarray(precisions, dtype=np.float64)
-    log_norm = np.asarray(log_norm, dtype=np.float64)
-    if rank_tol is None:
-        return QuadraticFormEmission(means, precisions, log_norm, dtype=dtype)
-    S, D = means.shape
-    evals = np.linalg.eigvalsh(cov)
-    ranks = (1.0 - evals[:, :1] / evals > rank_tol).sum(axis=1)
-    low = (ranks + 1) * (D + 1) < D + D * (D + 1) // 2
-    center = means.mean(axis=0)
-    if low.all():
-        return LowRankEmission(means, cov, rank_tol, dtype, center)
-    if not low.any():
-        return QuadraticFormEmission(means, precisions, log_norm, dtype, center)
-    lo, hi = np.flatnonzero(low), np.flatnonzero(~low)
-    return SplitEmission(S, [
-        (lo, LowRankEmission(means[lo], cov[lo], rank_tol, dtype, center)),
-        (hi, QuadraticFormEmission(means[hi], precisions[hi], log_norm[hi], dtype, center))])
+    """The evaluator of S full-covariance Gaussians that reads the fewest bytes per frame:
+    :class:`LowRankEmission` (each state in the cheaper of its two forms) when at least one
+    state is low-rank at ``rank_tol``, else :class:`QuadraticFormEmission`; ``rank_tol=None``:
+    the quadratic form (exact to round-off) always."""
+    if rank_tol is not None:
+        low = LowRankEmission(means, covariances, rank_tol=rank_tol, dtype=dtype)
+        if low.low_rank.any():
+            return low
+    return QuadraticFormEmission(means, precisions, log_norm, dtype=dtype)
