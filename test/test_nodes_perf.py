@@ -87,3 +87,55 @@ def test_single_process_pipeline_with_retarget(ros_context, models, installed_en
             out = proc.stop()
     assert "math libraries: 1 BLAS thread" in out and "Traceback" not in out, out
 
+
+
+def test_nodes_carry_only_the_waitables_they_need(ros_context, models):  # noqa: F811
+    """Every waitable is in the executor's wait set on every wake-up: the nodes start no
+    ~/get_type_description service and their publishers no QoS event handlers; the parameter
+    services stay (and work), the subscriptions keep their incompatible-QoS warnings, and the
+    type description service comes back when a user asks for it."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.executors import SingleThreadedExecutor
+
+    from conftest import spin_until
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    from nao_retarget.nodes.retarget import RetargetNode
+    params = {"describe_parameters", "get_parameters", "get_parameter_types", "list_parameters",
+              "set_parameters", "set_parameters_atomically"}
+    nodes = [SkeletonIngestNode(context=ros_context),
+             InteractionInferenceNode(context=ros_context, parameter_overrides=[
+                 Parameter("model", value=str(models["pm_im"]))]),
+             RetargetNode(context=ros_context)]
+    own = {"skeleton_ingest": set(), "interaction_inference": {"load_model"}, "retarget": set()}
+    try:
+        for n in nodes:
+            services = {s.srv_name.split("/")[-1] for s in n.services}
+            assert services == params | own[n.get_name()], (n.get_name(), services)
+            subs = list(n.subscriptions)
+            assert all(not p.event_handlers for p in n.publishers)
+            handlers = list(n.waitables)
+            assert len(handlers) == sum(len(s.event_handlers) for s in subs) and handlers
+            assert len(list(n.timers)) == 1
+            wait_set = len(subs) + len(list(n.timers)) + len(services) + len(handlers)
+            assert wait_set <= 11, (n.get_name(), wait_set)        # was 15-20
+        # The parameter services answer (as `ros2 param set` uses them).
+        ex = SingleThreadedExecutor(context=ros_context)
+        for n in nodes:
+            ex.add_node(n)
+        client = nodes[0].create_client(SetParameters, "/skeleton_ingest/set_parameters")
+        assert spin_until(ex, client.service_is_ready, 5.0)
+        fut = client.call_async(SetParameters.Request(parameters=[ParameterMsg(
+            name="max_gap", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.8))]))
+        assert spin_until(ex, fut.done, 5.0) and fut.result().results[0].successful
+        assert nodes[0].max_gap == 0.8
+        ex.shutdown()
+        # Asked for: the type description service is there.
+        extra = SkeletonIngestNode(context=ros_context, namespace="with_types", parameter_overrides=[
+            Parameter("start_type_description_service", value=True)])
+        assert "get_type_description" in {s.srv_name.split("/")[-1] for s in extra.services}
+        extra.destroy_node()
+    finally:
+        for n in nodes:
+            n.destroy_node()

@@ -9,6 +9,54 @@ import sys
 import time
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+TYPE_DESCRIPTION_PARAM = "start_type_description_service"   # rclpy's node parameter
+
+
+class LeanNode(Node):
+    """An rclpy Node with only the waitables the project's nodes need (each one is added to,
+    and checked in, the executor's wait set on every wake-up: per message, not per second).
+
+    * No ``~/get_type_description`` service: nothing in the graph asks for it (the tools have
+      the message definitions installed; bags store their own type hashes). A user who wants it
+      gives ``-p start_type_description_service:=true`` (command line or params file).
+    * Publishers without rclpy's default QoS event handlers (two waitables each: the
+      incompatible-QoS and incompatible-type warnings). The subscriptions keep theirs, so a
+      mismatch on a node's input is still reported where it matters, by the subscriber.
+    * The six parameter services stay (`ros2 param get/set/list/describe`).
+    """
+
+    def __init__(self, node_name, **kwargs):
+        overrides = list(kwargs.pop("parameter_overrides", None) or [])
+        if not any(p.name == TYPE_DESCRIPTION_PARAM for p in overrides) and not _user_sets(
+                TYPE_DESCRIPTION_PARAM, kwargs.get("cli_args")):
+            overrides.append(Parameter(TYPE_DESCRIPTION_PARAM, value=False))
+        super().__init__(node_name, parameter_overrides=overrides, **kwargs)
+
+    def create_publisher(self, *args, event_callbacks=None, **kwargs):
+        if event_callbacks is None:
+            event_callbacks = PublisherEventCallbacks(use_default_callbacks=False)
+        return super().create_publisher(*args, event_callbacks=event_callbacks, **kwargs)
+
+
+def _user_sets(name, cli_args=None) -> bool:
+    """Whether the process's (or the node's own) ROS arguments set parameter ``name``, with
+    ``-p`` or in a ``--params-file``."""
+    args = list(sys.argv) + list(cli_args or [])
+    for i, a in enumerate(args):
+        if a.endswith(f"{name}:=") or f"{name}:=" in a:
+            return True
+        if a == "--params-file" and i + 1 < len(args):
+            try:
+                with open(args[i + 1]) as f:
+                    if name in f.read():
+                        return True
+            except OSError:
+                pass
+    return False
 
 
 def declare(node, name, default, description, *, choices=None, min_value=None, max_value=None,

@@ -39,7 +39,6 @@ from collections import deque
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.parameter import Parameter
 
@@ -51,10 +50,10 @@ from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
 from ..plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION
-from .common import declare, declare_topic, install_validation, run_node
+from .common import LeanNode, declare, declare_topic, install_validation, run_node
 
 
-class InteractionInferenceNode(Node):
+class InteractionInferenceNode(LeanNode):
     """interaction_inference node (see module docstring)."""
 
     node_name = "interaction_inference"

@@ -28,7 +28,6 @@ import sys
 
 import numpy as np
 from geometry_msgs.msg import Point
-from rclpy.node import Node
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -36,7 +35,7 @@ from interaction_msgs.msg import AgentPosture, InteractionResponse
 
 from .. import contract as rt
 from .. import skeleton as sk
-from .common import declare, declare_attribute, declare_topic, install_validation, run_node
+from .common import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
 
 # Canonical skeleton axes (x left, y up, z forward, cm) -> ROS body axes (x forward, y left,
 # z up, m).
@@ -56,7 +55,7 @@ def skeleton_points(angles: np.ndarray, pose, scale: float = 1.0) -> np.ndarray:
     return body @ rot.T + np.array([x, y, 0.0])
 
 
-class InteractionMarkersNode(Node):
+class InteractionMarkersNode(LeanNode):
     """interaction_markers node (see module docstring)."""
 
     node_name = "interaction_markers"

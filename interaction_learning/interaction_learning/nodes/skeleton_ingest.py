@@ -40,7 +40,6 @@ from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins m
 import sys
 from collections import Counter
 
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from interaction_msgs.msg import AgentPosture
@@ -49,15 +48,15 @@ from .. import contract as rt
 from .. import skeleton as sk
 from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
 from ..plausibility import MAX_ABS_ANGLE
-from .common import (declare, declare_attribute, declare_topic, install_validation, run_node,
-                     warn_throttled)
+from .common import (LeanNode, declare, declare_attribute, declare_topic, install_validation,
+                     run_node, warn_throttled)
 
 INPUT_TYPES = ("joint_state", "azure_kinect", "skeleton3d")
 DEFAULT_TOPICS = {"joint_state": rt.HUMAN_JOINT_STATES, "azure_kinect": rt.BODY_TRACKING_DATA,
                   "skeleton3d": rt.HUMAN_SKELETON}
 
 
-class SkeletonIngestNode(Node):
+class SkeletonIngestNode(LeanNode):
     """skeleton_ingest node (see module docstring)."""
 
     node_name = "skeleton_ingest"

@@ -40,7 +40,6 @@ from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import Point
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -49,8 +48,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
-from interaction_learning.nodes.common import (declare, declare_attribute, declare_topic, install_validation,
-                                              plain, run_node)
+from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
+                                              install_validation, plain, run_node)
 from interaction_msgs.msg import InteractionResponse
 
 from .. import nao_model as nm
@@ -65,7 +64,7 @@ from ..safety import SafetyFilter
 STATS_FRAMES = 1000
 
 
-class RetargetNode(Node):
+class RetargetNode(LeanNode):
     """retarget node (see module docstring)."""
 
     node_name = "retarget"

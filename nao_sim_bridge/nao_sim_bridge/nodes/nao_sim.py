@@ -41,7 +41,6 @@ import sys
 import time
 
 from geometry_msgs.msg import TransformStamped
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -50,8 +49,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from interaction_learning import contract as rt
-from interaction_learning.nodes.common import (declare, declare_attribute, declare_topic, install_validation,
-                                              run_node, warn_throttled)
+from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
+                                              install_validation, run_node, warn_throttled)
 
 from nao_retarget import nao_model as nm
 
@@ -68,7 +67,7 @@ WORLD_FRAME = "world"
 _SNAPSHOT = re.compile(r"^nao_(\d+)\.png$")
 
 
-class NaoSimNode(Node):
+class NaoSimNode(LeanNode):
     """nao_sim node (see module docstring)."""
 
     node_name = "nao_sim"
