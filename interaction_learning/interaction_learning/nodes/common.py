@@ -44,10 +44,11 @@ class LeanNode(Node):
 
 def _user_sets(name, cli_args=None) -> bool:
     """Whether the process's (or the node's own) ROS arguments set parameter ``name``, with
-    ``-p`` or in a ``--params-file``."""
+    ``-p`` or in a ``--params-file`` (for any node: then rclpy's own rules apply to every node
+    of the process)."""
     args = list(sys.argv) + list(cli_args or [])
     for i, a in enumerate(args):
-        if a.endswith(f"{name}:=") or f"{name}:=" in a:
+        if f"{name}:=" in a:
             return True
         if a == "--params-file" and i + 1 < len(args):
             try:
