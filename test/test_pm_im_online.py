@@ -72,44 +72,51 @@ def martial_arts():
     return load_training_set(labelled=train).demos, load_training_set(labelled=held).demos
 
 
+def _compare_fast_with_exact(models, trials, names):
+    """Default ForwardFilter (float32, low rank) against the exact float64 quadratic form over
+    ``trials`` [(true behaviour, B)]: (fast filter, worst log-lik error relative to 0.01 nat +
+    1e-6 |ll|, worst response mean and variance errors over all behaviours, selection flips of
+    the accumulated evidence, frames)."""
+    exact = ForwardFilter(models, emission_dtype=np.float64, emission_rank_tol=None)
+    fast = ForwardFilter(models)
+    worst_inc = worst_mean = worst_var = 0.0
+    flips = frames = 0
+    for _, B in trials:
+        exact.reset()
+        fast.reset()
+        ev_e = np.zeros(len(names))
+        ev_f = np.zeros(len(names))
+        for b in B:
+            ie = exact.step(b).copy()
+            i_f = fast.step(b).copy()
+            # float32 error is relative: frames far from every state of a behaviour have
+            # log-likelihoods of -1e5 nats; near ones (those that decide) a few nats.
+            worst_inc = max(worst_inc, (np.abs(ie - i_f) / (0.01 + 1e-6 * np.abs(ie))).max())
+            ev_e += ie
+            ev_f += i_f
+            flips += int(np.argmax(ev_e) != np.argmax(ev_f))
+            for h in range(len(names)):
+                (me, ve), (mf, vf) = exact.response(h), fast.response(h)
+                worst_mean = max(worst_mean, np.abs(me - mf).max())
+                worst_var = max(worst_var, np.abs(ve - vf).max())
+            frames += 1
+    return fast, worst_inc, worst_mean, worst_var, flips, frames
+
+
 @pytest.mark.parametrize("ctype", ["full", "diag"])
 def test_float32_online_step_matches_float64_on_the_sample_bags(martial_arts, ctype):
     train, held = martial_arts
     names = sorted(train)
     models = [PathMapHMM(n_states=20, covariance_type=ctype, n_iter=15, random_state=0).fit(train[n])
               for n in names]
-    f64 = ForwardFilter(models, emission_dtype=np.float64, emission_rank_tol=None)   # exact
-    f32 = ForwardFilter(models)                                   # the default: float32, low rank
-    assert f32.emission.dtype == np.float32
-    worst_inc = worst_mean = worst_var = 0.0
-    frames = 0
-    for true_name in names:
-        for _, B in held[true_name]:
-            f64.reset()
-            f32.reset()
-            ev64 = np.zeros(len(names))
-            ev32 = np.zeros(len(names))
-            for b in B:
-                i64 = f64.step(b).copy()
-                i32 = f32.step(b).copy()
-                # float32 error is relative: frames far from every state of a behaviour have
-                # log-likelihoods of -1e5 nats; near ones (those that decide) a few nats.
-                worst_inc = max(worst_inc, (np.abs(i64 - i32) / (0.01 + 1e-6 * np.abs(i64))).max())
-                ev64 += i64
-                ev32 += i32
-                # Same behaviour selected, and each behaviour's response nearly equal.
-                assert np.argmax(ev64) == np.argmax(ev32)
-                for h in range(len(names)):
-                    m64, v64 = f64.response(h)
-                    m32, v32 = f32.response(h)
-                    worst_mean = max(worst_mean, np.abs(m64 - m32).max())
-                    worst_var = max(worst_var, np.abs(v64 - v32).max())
-                frames += 1
-    assert frames > 100
+    trials = [(n, B) for n in names for _, B in held[n]]
+    fast, worst_inc, worst_mean, worst_var, flips, frames = _compare_fast_with_exact(models, trials, names)
+    assert fast.emission.dtype == np.float32
+    assert frames > 100 and flips == 0          # the same behaviour selected at every frame
     assert worst_inc < 1.0, worst_inc           # |error| < 0.01 nat + 1e-6 |log-likelihood|
     assert worst_mean < 1e-3, worst_mean        # rad, any behaviour (also hopeless ones)
     assert worst_var < 1e-3, worst_var          # rad^2
-    print(f"\n{ctype}: float32 vs float64 over {frames} held-out frames: "
+    print(f"\n{ctype}: default vs exact float64 over {frames} held-out frames: "
           f"log-lik error {worst_inc:.2f} x (0.01 nat + 1e-6 |ll|), response {worst_mean:.2e} rad, variance {worst_var:.2e}")
 
 
@@ -220,31 +227,6 @@ def test_low_rank_bad_arguments_are_named():
         LowRankEmission(np.zeros((1, 2)), np.eye(2)[None], rank_tol=-1.0)
 
 
-def _compare_fast_with_exact(models, trials, names):
-    """Default ForwardFilter (float32, low rank) against the exact float64 quadratic form over
-    ``trials`` [(true behaviour, B)]: worst relative log-lik error, response errors, flips."""
-    exact = ForwardFilter(models, emission_dtype=np.float64, emission_rank_tol=None)
-    fast = ForwardFilter(models)
-    worst_inc = worst_mean = 0.0
-    flips = frames = 0
-    for _, B in trials:
-        exact.reset()
-        fast.reset()
-        ev_e = np.zeros(len(names))
-        ev_f = np.zeros(len(names))
-        for b in B:
-            ie = exact.step(b).copy()
-            i_f = fast.step(b).copy()
-            worst_inc = max(worst_inc, (np.abs(ie - i_f) / (0.01 + 1e-6 * np.abs(ie))).max())
-            ev_e += ie
-            ev_f += i_f
-            flips += int(np.argmax(ev_e) != np.argmax(ev_f))
-            for h in range(len(names)):
-                worst_mean = max(worst_mean, np.abs(exact.response(h)[0] - fast.response(h)[0]).max())
-            frames += 1
-    return fast, worst_inc, worst_mean, flips, frames
-
-
 def test_low_rank_step_at_the_paper_operating_point_on_the_sample_bags(martial_arts):
     """12 behaviours x 70 states on the sample bags (~120 frames each): the default step uses
     the low-rank form for most states, 3x fewer bytes, and answers as the exact path does."""
@@ -252,7 +234,7 @@ def test_low_rank_step_at_the_paper_operating_point_on_the_sample_bags(martial_a
     names = sorted(train)
     models = [PathMapHMM(n_states=70, n_iter=15, random_state=0).fit(train[n]) for n in names]
     trials = [(n, B) for n in names for _, B in held[n]]
-    fast, worst_inc, worst_mean, flips, frames = _compare_fast_with_exact(models, trials, names)
+    fast, worst_inc, worst_mean, _, flips, frames = _compare_fast_with_exact(models, trials, names)
     quad_bytes = ForwardFilter(models, emission_rank_tol=None).emission.bytes_per_frame
     assert isinstance(fast.emission, LowRankEmission) and fast.emission.low_rank.mean() > 0.5
     assert fast.emission.bytes_per_frame < quad_bytes / 3, (fast.emission.bytes_per_frame, quad_bytes)
@@ -281,7 +263,7 @@ def test_low_rank_step_on_nuisi_positions():
               .var(axis=0).mean())
     models = [PathMapHMM(n_states=30, n_iter=20, random_state=0, data_variance=v).fit(train[n])
               for n in names]
-    fast, worst_inc, worst_mean, flips, frames = _compare_fast_with_exact(models, test, names)
+    fast, worst_inc, worst_mean, _, flips, frames = _compare_fast_with_exact(models, test, names)
     assert frames > 100 and flips == 0
     assert worst_inc < 1.0, worst_inc
     assert worst_mean < 1e-4, worst_mean           # m
