@@ -3,6 +3,8 @@ thread (frames keep flowing while a file is read, then an atomic swap)."""
 import threading
 import time
 
+import pytest
+
 from rclpy.parameter import Parameter
 
 from interaction_msgs.srv import LoadModel
@@ -44,9 +46,11 @@ def test_frames_keep_flowing_while_a_model_loads(ros_context, models):  # noqa: 
         g.close()
 
 
-def test_single_process_pipeline_with_retarget(ros_context, models, installed_env):  # noqa: F811
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_single_process_pipeline_with_retarget(ros_context, models, installed_env, executor):  # noqa: F811
     """`pipeline`: ingest + inference + retarget in one process, the same topics and
-    parameters as the separate nodes; every frame answered with a response and a NAO command."""
+    parameters as the separate nodes; every frame answered with a response and a NAO command.
+    Also with the opt-in EventsExecutor (INTERACTION_LEARNING_EXECUTOR=events)."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
@@ -55,7 +59,7 @@ def test_single_process_pipeline_with_retarget(ros_context, models, installed_en
     from ros_helpers import Process
     proc = Process("interaction_learning", "pipeline", "--ros-args", "-p", f"model:={models['pm_im']}",
                    "-p", "retarget:=true", "-p", "skeleton_ingest:max_gap:=2.0",
-                   env=installed_env, log="capture")
+                   env=dict(installed_env, INTERACTION_LEARNING_EXECUTOR=executor), log="capture")
     with driver_and_executor(ros_context, name="robot_software") as (node, ex):
         responses, commands = [], []
         node.create_subscription(InteractionResponse, "/interaction/response", responses.append, 100)
@@ -86,6 +90,19 @@ def test_single_process_pipeline_with_retarget(ros_context, models, installed_en
         finally:
             out = proc.stop()
     assert "math libraries: 1 BLAS thread" in out and "Traceback" not in out, out
+    assert ("executor: EventsExecutor" if executor == "events" else "executor: SingleThreadedExecutor") in out
+    assert proc.returncode == 0, out
+
+
+def test_an_unknown_executor_is_one_clear_error(models, installed_env):  # noqa: F811
+    from ros_helpers import Process
+    proc = Process("interaction_learning", "interaction_inference", "--ros-args", "-p",
+                   f"model:={models['pm_im']}", env=dict(installed_env, INTERACTION_LEARNING_EXECUTOR="fast"),
+                   log="capture")
+    proc.popen.wait(timeout=30)
+    out = proc.stop()
+    assert proc.returncode == 1 and "Traceback" not in out, out
+    assert "INTERACTION_LEARNING_EXECUTOR='fast' must be one of ['single', 'events']" in out, out
 
 
 

@@ -224,6 +224,26 @@ def exit_now(code: int = 0):
     os._exit(code)
 
 
+EXECUTOR_ENV = "INTERACTION_LEARNING_EXECUTOR"
+EXECUTORS = ("single", "events")
+
+
+def make_executor():
+    """The executor a node process spins: ``single`` (default, rclpy's SingleThreadedExecutor)
+    or, opt-in with ``INTERACTION_LEARNING_EXECUTOR=events``, rclpy's experimental C++
+    EventsExecutor (no wait set rebuilt per wake-up: 20-45 % less CPU per message in
+    ``benchmark --graph``; experimental in rclpy, so not the default). Raises ValueError on
+    another value."""
+    from rclpy.executors import SingleThreadedExecutor
+    kind = os.environ.get(EXECUTOR_ENV, "single") or "single"
+    if kind not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV}={kind!r} must be one of {list(EXECUTORS)}")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def run_node(factory, args=None, executor_factory=None) -> int:
     """`ros2 run` entry: init, build the node (a ValueError/RuntimeError from the constructor is
     one clear error line and exit code 1, not a traceback), spin until SIGINT/SIGTERM, then
@@ -231,7 +251,7 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     of nodes (a single-process pipeline): all of them spin on one executor. ``args=None``: the process's own
     arguments, and the process exits when done (:func:`exit_now`)."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
     from .. import blas_threads
@@ -255,7 +275,13 @@ def run_node(factory, args=None, executor_factory=None) -> int:
             code = 1
             return code
         nodes[0].get_logger().info(f"math libraries: {blas_threads.describe()}")
-        executor = executor_factory() if executor_factory else SingleThreadedExecutor()
+        try:
+            executor = executor_factory() if executor_factory else make_executor()
+        except ValueError as exc:
+            nodes[0].get_logger().fatal(str(exc))
+            code = 1
+            return code
+        nodes[0].get_logger().info(f"executor: {type(executor).__name__}")
         for node in nodes:
             executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
