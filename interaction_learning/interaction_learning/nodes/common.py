@@ -231,7 +231,7 @@ EXECUTORS = ("single", "events")
 def make_executor():
     """The executor a node process spins: ``single`` (default, rclpy's SingleThreadedExecutor)
     or, opt-in with ``INTERACTION_LEARNING_EXECUTOR=events``, rclpy's experimental C++
-    EventsExecutor (no wait set rebuilt per wake-up: 20-45 % less CPU per message in
+    EventsExecutor (no wait set rebuilt per wake-up: 12-46 % less CPU per message in
     ``benchmark --graph``; experimental in rclpy, so not the default). Raises ValueError on
     another value."""
     from rclpy.executors import SingleThreadedExecutor
