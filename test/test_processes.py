@@ -42,14 +42,24 @@ def _start(cmd, env):
                             start_new_session=True)
 
 
-def _wait_for_nodes(names, timeout=60.0):
+def _wait_for_nodes(names, timeout=60.0, subscribed=None):
+    """True once every node of ``names`` is in the graph and, for ``subscribed``
+    ({node: topics}), each of those nodes subscribes to all its topics."""
     import rclpy
     from rclpy.context import Context
     ctx = Context()
     rclpy.init(context=ctx)
+
+    def subscriptions(node, name):
+        try:
+            return {t for t, _ in node.get_subscriber_names_and_types_by_node(name, "/")}
+        except Exception:       # not discovered yet
+            return set()
     try:
         with driver_and_executor(ctx, name="process_probe") as (node, ex):
-            return spin_until(ex, lambda: set(names) <= set(node.get_node_names()), timeout, step=0.1)
+            return spin_until(ex, lambda: set(names) <= set(node.get_node_names()) and all(
+                set(topics) <= subscriptions(node, n) for n, topics in (subscribed or {}).items()),
+                timeout, step=0.1)
     finally:
         rclpy.shutdown(context=ctx)
 
@@ -71,7 +81,10 @@ def test_every_node_and_tool_stops_fast_and_clean(sig, model, installed_env, tmp
     }
     running = {k: _start(cmd, env) for k, cmd in procs.items()}
     try:
-        assert _wait_for_nodes(procs), {k: p.poll() for k, p in running.items()}
+        # bag_record subscribes once it has discovered a publisher of each topic (on a busy
+        # machine that can take seconds after the nodes appear): wait for it, then record.
+        assert _wait_for_nodes(procs, subscribed={"bag_record": ["/human/joint_states", "/interaction/observed"]}), \
+            {k: p.poll() for k, p in running.items()}
         time.sleep(2.0)                       # data flowing through the graph, the recorder writing
         times = {}
         for name, p in running.items():
@@ -94,7 +107,7 @@ def test_every_node_and_tool_stops_fast_and_clean(sig, model, installed_env, tmp
     assert not slow, f"slower than {STOP_BUDGET_S} s to stop (machine under load?): {slow}; all {times}"
     meta = yaml.safe_load((tmp_path / "rec" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert counts.get("/human/joint_states", 0) > 0, counts     # the bag was closed properly
+    assert counts.get("/human/joint_states", 0) > 0, (counts, outputs["bag_record"][-3000:])     # the bag was closed properly
 
 
 def test_bag_replay_loop_keeps_time_running_forward(installed_env, ros_context):

@@ -111,7 +111,9 @@ def main(argv=None):
                     types[name] = infos[0].topic_type
             executor.spin_once(timeout_sec=0.05)
         missing = [t for t in args.topics if t not in types]
-        if missing:
+        if missing and stop["now"]:
+            node.get_logger().warning(f"stopped before a publisher of {missing} appeared")
+        elif missing:
             node.get_logger().error(f"no publisher of {missing} appeared within "
                                     f"{args.discovery_timeout:g} s; recording the others")
         unknown = [t for t in types if types[t] not in ts.types]
