@@ -18,13 +18,8 @@ import os
 import sys
 import time
 
+from ..timing import cell, median_over, percentiles_ms
 from .args import ArgumentParser, output_file
-
-
-def _percentiles(samples):
-    import numpy as np
-    s = np.asarray(samples) * 1e3
-    return float(np.median(s)), float(np.percentile(s, 99))
 
 
 def _time_online(lib, B, repeats):
@@ -37,7 +32,7 @@ def _time_online(lib, B, repeats):
             t0 = clock()
             online.step(b)
             times.append(clock() - t0)
-    return _percentiles(times)
+    return percentiles_ms(times)
 
 
 def main(argv=None):
@@ -133,7 +128,7 @@ def _core(args):
             if tiny:
                 continue
             for extra, times in base.model.benchmark_extra_rows(B_test):
-                med, p99 = _percentiles(times)
+                med, p99 = percentiles_ms(times)
                 emit(dict(cells, series="", **extra, behaviors=1, median_ms=round(med, 2), p99_ms=round(p99, 2)))
 
     if tiny:
@@ -166,12 +161,6 @@ def markdown(paths) -> str:
         with open(p) as f:
             reports.append(json.load(f))
 
-    def med(rows_per_report, key):
-        vals = [r[key] for r in rows_per_report if r.get(key) is not None]
-        return float(np.median(vals)) if vals else None
-
-    def fmt(v, nd=2):
-        return "-" if v is None else f"{v:.{nd}f}"
     out = [f"Medians over {len(reports)} run(s); BLAS threads: "
            + ", ".join(sorted({str(r.get('blas_threads', {}).get('threads')) for r in reports}))]
     lat = [r for r in reports if r.get("latency")]
@@ -181,8 +170,8 @@ def markdown(paths) -> str:
         for i, row in enumerate(lat[0]["latency"]):
             same = [r["latency"][i] for r in lat if len(r["latency"]) > i]
             out.append(f"| {row['algorithm']} | {row['path']} | {row['tau']} | {row['states']} | "
-                       f"{row['cov']} | {row['behaviors']} | {fmt(med(same, 'median_ms'), 3)} | "
-                       f"{fmt(med(same, 'p99_ms'), 3)} |")
+                       f"{row['cov']} | {row['behaviors']} | {cell(median_over(same, 'median_ms'), 3)} | "
+                       f"{cell(median_over(same, 'p99_ms'), 3)} |")
     from ..models import algorithm_names, get_algorithm
     for name in algorithm_names():
         out += get_algorithm(name).speed_markdown(reports)
@@ -197,9 +186,9 @@ def markdown(paths) -> str:
             cpu = ", ".join(f"{k} {np.median([x['cpu_ms_per_msg'][k] for x in same]):.2f}"
                             for k in row["cpu_ms_per_msg"])
             out.append(f"| {row['layout']} | {row['input_hz']:.0f} | {row['model_hz']:.0f} | "
-                       f"{lost} of {row['due']} (worst run) | {fmt(med(same, 'p50_response_ms'))} / "
-                       f"{fmt(med(same, 'p99_response_ms'))} | {fmt(med(same, 'p50_command_ms'))} / "
-                       f"{fmt(med(same, 'p99_command_ms'))} | {cpu} |")
+                       f"{lost} of {row['due']} (worst run) | {cell(median_over(same, 'p50_response_ms'))} / "
+                       f"{cell(median_over(same, 'p99_response_ms'))} | {cell(median_over(same, 'p50_command_ms'))} / "
+                       f"{cell(median_over(same, 'p99_command_ms'))} | {cpu} |")
     return "\n".join(out)
 
 

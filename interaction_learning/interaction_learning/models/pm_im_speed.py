@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import time
 
+from ..timing import cell, median_ms, median_over
+
 __all__ = ["studies", "markdown", "bandwidth_bound", "em_speed", "direct_formula_kernels"]
 
 
@@ -37,14 +39,6 @@ def training_vs_hmmlearn(data, seed):
 
 def markdown(reports) -> list:
     """The README's PM-IM lines from ``benchmark --json`` reports (medians over the reports)."""
-    import numpy as np
-
-    def med(rows, key):
-        vals = [r[key] for r in rows if r.get(key) is not None]
-        return float(np.median(vals)) if vals else None
-
-    def fmt(v, nd=2):
-        return "-" if v is None else f"{v:.{nd}f}"
     out = []
     bw = [r for r in reports if r.get("bandwidth_bound")]
     if bw:
@@ -53,28 +47,18 @@ def markdown(reports) -> list:
         for i, row in enumerate(bw[0]["bandwidth_bound"]):
             same = [r["bandwidth_bound"][i] for r in bw if len(r["bandwidth_bound"]) > i]
             out.append(f"| {row.get('model', 'synthetic')} | {row['emission']} | "
-                       f"{row['mb_per_frame']:.2f} | {fmt(med(same, 'read_gb_s'))} | "
-                       f"{fmt(med(same, 'copy_gb_s'))} | {fmt(med(same, 'bound_ms'), 3)} | "
-                       f"{fmt(med(same, 'step_ms'), 3)} | {fmt(med(same, 'x_bound'))} |")
+                       f"{row['mb_per_frame']:.2f} | {cell(median_over(same, 'read_gb_s'))} | "
+                       f"{cell(median_over(same, 'copy_gb_s'))} | {cell(median_over(same, 'bound_ms'), 3)} | "
+                       f"{cell(median_over(same, 'step_ms'), 3)} | {cell(median_over(same, 'x_bound'))} |")
     em = [r["em"] for r in reports if r.get("em")]
     if em:
         e = em[0]
         out += ["", f"PM-IM EM, {e['behaviors']} behaviours x {e['states']} states, "
-                f"{e['iterations']} iterations: {fmt(med(em, 'fast_s'), 1)} s; the direct formulas "
-                f"(before the speed-up) {fmt(med(em, 'direct_formulas_s'), 1)} s: "
-                f"{fmt(med(em, 'speedup'), 1)}x, same log-likelihood: "
+                f"{e['iterations']} iterations: {cell(median_over(em, 'fast_s'), 1)} s; the direct formulas "
+                f"(before the speed-up) {cell(median_over(em, 'direct_formulas_s'), 1)} s: "
+                f"{cell(median_over(em, 'speedup'), 1)}x, same log-likelihood: "
                 f"{all(x['same_log_likelihood'] for x in em)}."]
     return out
-
-
-def _median_ms(fn, n):
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    import numpy as np
-    return float(np.median(ts) * 1e3)
 
 
 def _read_bandwidth(nbytes, n=300):
@@ -85,10 +69,10 @@ def _read_bandwidth(nbytes, n=300):
     M = np.ones((max(nbytes // 4 // cols, 1), cols), dtype=np.float32)
     v = np.ones(M.shape[0], dtype=np.float32)
     out = np.empty(cols, dtype=np.float32)
-    read = M.nbytes / (_median_ms(lambda: np.dot(v, M, out=out), n) * 1e-3)
+    read = M.nbytes / (median_ms(lambda: np.dot(v, M, out=out), n) * 1e-3)
     src = np.ones(max(nbytes // 8, 1))
     dst = np.empty_like(src)
-    copy = 2 * src.nbytes / (_median_ms(lambda: np.copyto(dst, src), n) * 1e-3)
+    copy = 2 * src.nbytes / (median_ms(lambda: np.copyto(dst, src), n) * 1e-3)
     return read, copy
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
-import signal
 import sys
 import time
 
@@ -80,7 +79,7 @@ def main(argv=None):
     from ..recording import CrashSafeWriter
     from .bag_replay import _msg_class
     from ..contract import qos
-    from .common import finish
+    from .common import finish, request_stop_on_signals
 
     import os
     if os.path.exists(args.out):
@@ -91,18 +90,13 @@ def main(argv=None):
     node = rclpy.create_node("bag_record")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    stop = {"now": False}
-
-    def on_signal(signum, frame):
-        stop["now"] = True
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    stop = request_stop_on_signals()
     writer = None
     code = 0
     try:
         types = {}
         deadline = time.monotonic() + args.discovery_timeout
-        while len(types) < len(args.topics) and time.monotonic() < deadline and not stop["now"]:
+        while len(types) < len(args.topics) and time.monotonic() < deadline and not stop.is_set():
             # A topic counts once it has a publisher: one seen only through a subscriber has no
             # offered QoS yet, and a reliable guess would never match a best-effort publisher.
             for name in args.topics:
@@ -111,7 +105,7 @@ def main(argv=None):
                     types[name] = infos[0].topic_type
             executor.spin_once(timeout_sec=0.05)
         missing = [t for t in args.topics if t not in types]
-        if missing and stop["now"]:
+        if missing and stop.is_set():
             node.get_logger().warning(f"stopped before a publisher of {missing} appeared")
         elif missing:
             node.get_logger().error(f"no publisher of {missing} appeared within "
@@ -144,7 +138,7 @@ def main(argv=None):
         node.get_logger().info(f"recording {sorted(types)} to {args.out}")
         t_end = time.monotonic() + args.duration if args.duration > 0 else None
         next_flush = time.monotonic() + args.flush_period
-        while not stop["now"] and (t_end is None or time.monotonic() < t_end):
+        while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.05)
             if time.monotonic() >= next_flush:
                 writer.flush()
