@@ -49,12 +49,12 @@ def main(argv=None):
         params = _parse_sets(args.set, methods)
     except ValueError as exc:
         ap.error(str(exc))
-    root = os.path.join(args.shared, "mocap", "nuisi")
-    if not os.path.isdir(root):
-        print(f"evaluate_real: error: {root} is absent", file=sys.stderr)
-        return 2
     t0 = time.perf_counter()
-    imported = nuisi.load_v1(os.path.join(root, "v1")) + nuisi.load_v2(os.path.join(root, "v2"))
+    try:
+        imported = nuisi.load_all(os.path.join(args.shared, "mocap", "nuisi"))
+    except FileNotFoundError as exc:
+        print(f"evaluate_real: error: {exc}", file=sys.stderr)
+        return 2
 
     def rep_index(t):
         rep = re.search(r"r(\d+)$", t.group)

@@ -66,10 +66,7 @@ def phase_oracle(segments_by_behaviour):
 
 def load_nuisi(shared):
     from interaction_learning.importers import nuisi
-    root = os.path.join(shared, "mocap", "nuisi")
-    if not os.path.isdir(root):
-        raise FileNotFoundError(f"{root} is absent")
-    return nuisi.load_v1(os.path.join(root, "v1")) + nuisi.load_v2(os.path.join(root, "v2"))
+    return nuisi.load_all(os.path.join(shared, "mocap", "nuisi"))
 
 
 def analyse(res, trials, free=FREE_ARM, target=0.85):

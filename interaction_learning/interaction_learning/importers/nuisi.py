@@ -36,7 +36,7 @@ from . import (RecordingError, Trial, detect_active, fill_missing, level_frame,
                resample_frames, segment_repetitions)
 
 __all__ = ["JOINTS", "NUITRACK_SLOTS", "V2_REPETITIONS", "V1_INTERACTIONS", "load_v1_pair",
-           "load_v1", "load_v2", "read_v2_text", "leader_lag"]
+           "load_v1", "load_v2", "load_all", "read_v2_text", "leader_lag"]
 
 JOINTS = ("head", "neck", "torso", "waist", "left_shoulder", "left_elbow", "left_hand",
           "right_shoulder", "right_elbow", "right_hand")
@@ -288,3 +288,12 @@ if __name__ == "__main__":  # print the leader lag of every v1 file
         tr = load_v1_pair(folder, name)
         print(f"{name}: {len(tr)} repetitions, agent 1 leads agent 2 by "
               f"{tr[0].source['onset_lag_s']:+.2f} s at the model rate")
+
+
+def load_all(root, rate: float = rt.MODEL_RATE_HZ):
+    """Every interaction of the data set under ``root`` (``<root>/v1``: fist bump, handshake,
+    high five, wave; ``<root>/v2``: the rocket fist bump), partner = agent / person 1: the
+    evaluation set of ``scripts/evaluate_real.py``. FileNotFoundError when ``root`` is absent."""
+    if not os.path.isdir(root):
+        raise FileNotFoundError(f"{root} is absent")
+    return load_v1(os.path.join(root, "v1"), rate) + load_v2(os.path.join(root, "v2"), rate)
