@@ -51,9 +51,10 @@ def _wait_for_nodes(names, timeout=60.0, subscribed=None):
     rclpy.init(context=ctx)
 
     def subscriptions(node, name):
+        from rclpy.node import NodeNameNonExistentError
         try:
             return {t for t, _ in node.get_subscriber_names_and_types_by_node(name, "/")}
-        except Exception:       # not discovered yet
+        except NodeNameNonExistentError:       # not discovered yet
             return set()
     try:
         with driver_and_executor(ctx, name="process_probe") as (node, ex):
