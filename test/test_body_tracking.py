@@ -201,7 +201,10 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
                               and node.count_publishers("/interaction/response") > 0
                               and node.count_publishers("/nao/joint_commands") > 0
                               and node.count_subscribers("/interaction/response") >= 2, 30.0)
-            spin_until(ex, lambda: False, 1.0)   # let the two processes match each other too
+            # This node sees every endpoint now, but ingest and inference must also have matched
+            # each other (reliable, volatile: a posture sent before that is lost); nothing outside
+            # the two processes can observe that match, and under load it took over 1 s in CI.
+            spin_until(ex, lambda: False, 3.0)
             base = node.get_clock().now().nanoseconds - (T + 10) * 100_000_000
             for k in range(T):
                 ns = base + k * 100_000_000
