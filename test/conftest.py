@@ -82,6 +82,14 @@ def driver_and_executor(ros_context, *nodes, name="driver"):
             n.destroy_node()
 
 
+def publish_time(info) -> float:
+    """The DDS source timestamp (s, system clock) of a received message, from the message info a
+    two-argument subscription callback gets: when the publisher sent it. Timing checks of what a
+    node publishes use it rather than the receive time, which a busy executor delays by tens
+    of milliseconds for one message and not the next."""
+    return info["source_timestamp"] * 1e-9
+
+
 def spin_until(executor, predicate, timeout=5.0, step=0.02):
     """Step ``executor`` with spin_once until ``predicate()`` is true or ``timeout`` passes."""
     deadline = time.monotonic() + timeout

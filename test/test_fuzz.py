@@ -13,7 +13,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from conftest import MARTIAL_ARTS, driver_and_executor, sample_model_files, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, publish_time, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 
@@ -80,10 +80,10 @@ def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
     inference = InteractionInferenceNode(context=ros_context, parameter_overrides=[Parameter("model", value=str(model))])
     retarget = RetargetNode(context=ros_context, parameter_overrides=[Parameter("timeout", value=0.5)])
     with driver_and_executor(ros_context, ingest, inference, retarget, name="fuzzer") as (drv, ex):
-        cmds, rx, responses = [], [], []
+        cmds, sent_at, responses = [], [], []
 
-        def on_cmd(m):
-            rx.append(time.monotonic())
+        def on_cmd(m, info):
+            sent_at.append(publish_time(info))
             cmds.append(m)
         drv.create_subscription(JointState, "/nao/joint_commands", on_cmd, 1000)
         drv.create_subscription(InteractionResponse, "/interaction/response", responses.append, 1000)
@@ -143,7 +143,7 @@ def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
         Q = np.array([c.position for c in cmds])
         assert all(list(c.name) == nm.JOINT_NAMES for c in cmds)
         assert np.all(np.isfinite(Q)) and np.all(Q >= LOWER) and np.all(Q <= UPPER)
-        gaps = np.diff(np.array(rx))[:, None] + 0.05
+        gaps = np.diff(np.array(sent_at))[:, None] + 0.05
         assert np.all(np.abs(np.diff(Q, axis=0)) <= VEL * gaps)
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import MARTIAL_ARTS, driver_and_executor, spin_until
+from conftest import MARTIAL_ARTS, driver_and_executor, publish_time, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 from nao_retarget.correspondence import HumanToNao, retarget_to_nao
@@ -206,10 +206,10 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
                                                                   Parameter("publish_trajectory", value=True),
                                                                   Parameter("balance", value=balance)])
     with driver_and_executor(ros_context, node) as (test, ex):
-        cmds, rx = [], []
+        cmds, sent = [], []
 
-        def on_cmd(m):
-            rx.append(time.monotonic())
+        def on_cmd(m, info):
+            sent.append(publish_time(info))
             cmds.append(m)
         test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 100)
         markers, trajs = [], []
@@ -240,9 +240,9 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         assert list(cmds[0].name) == nm.JOINT_NAMES
         assert np.all(np.isfinite(Q)) and np.all(Q >= lo) and np.all(Q <= hi)
         # The node moves each joint at most 0.5 x its velocity limit over the elapsed time (the
-        # property test in test_safety.py checks that exactly); over receive times, + 50 ms, the
-        # full limit leaves a factor 2 for delivery jitter on a loaded machine.
-        gaps = np.diff(np.array(rx))[:, None] + 0.05
+        # property test in test_safety.py checks that exactly); over publish times, + 50 ms, the
+        # full limit leaves a factor 2 for timer jitter on a loaded machine.
+        gaps = np.diff(np.array(sent))[:, None] + 0.05
         assert np.all(np.abs(np.diff(Q, axis=0)) <= vel * gaps)
         # The demonstrator kneels to block the low kick: so does NAO.
         knee = Q[:, nm.JOINT_NAMES.index("LKneePitch")]
@@ -268,7 +268,7 @@ def test_retarget_node_from_recorded_responses(ros_context, balance):
         # Timeout: the commands move smoothly to the rest posture.
         assert spin_until(ex, lambda: np.allclose(cmds[-1].position, node.safety.rest, atol=1e-3), 10.0)
         tail = np.array([c.position for c in cmds[n_stream:]])
-        gaps = np.diff(np.array(rx[n_stream:]))[:, None] + 0.05
+        gaps = np.diff(np.array(sent[n_stream:]))[:, None] + 0.05
         assert np.all(np.abs(np.diff(tail, axis=0)) <= vel * gaps)
 
 

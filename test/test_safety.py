@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from conftest import driver_and_executor, spin_until
+from conftest import driver_and_executor, publish_time, spin_until
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 from nao_retarget.safety import SafetyFilter
@@ -112,15 +112,15 @@ def test_filter_holds_on_a_clock_that_does_not_advance():
     np.testing.assert_array_equal(q, f.rest)
 
 
-def _wall_clock_violations(rx, Q, slack):
-    """Largest ratio of displacement to NAO's velocity limit times the receive interval
-    (+ slack for delivery jitter), over all pairs of commands. The node is set to 0.5 x the
-    limits, which leaves a factor 2 for receive-time jitter on a loaded machine."""
-    rx, Q = np.asarray(rx), np.asarray(Q)
+def _wall_clock_violations(sent, Q, slack):
+    """Largest ratio of displacement to NAO's velocity limit times the publish interval
+    (DDS source timestamps, + slack for timer jitter), over all pairs of commands. The node is
+    set to 0.5 x the limits, which leaves a factor 2 for jitter on a loaded machine."""
+    sent, Q = np.asarray(sent), np.asarray(Q)
     worst = 0.0
-    for k in range(len(rx) - 1):
+    for k in range(len(sent) - 1):
         d = np.abs(Q[k + 1:] - Q[k])                              # (n-k-1, 24)
-        allowed = VEL[None, :] * (rx[k + 1:, None] - rx[k] + slack)
+        allowed = VEL[None, :] * (sent[k + 1:, None] - sent[k] + slack)
         worst = max(worst, float((d / allowed).max()))
     return worst
 
@@ -134,10 +134,10 @@ def test_retarget_node_limits_speed_in_wall_clock_time_under_adversarial_stamps(
     from sensor_msgs.msg import JointState
     node = RetargetNode(context=ros_context, parameter_overrides=[Parameter("timeout", value=0.3)])
     with driver_and_executor(ros_context, node, name="adversary") as (test, ex):
-        cmds, rx = [], []
+        cmds, sent = [], []
 
-        def on_cmd(m):
-            rx.append(time.monotonic())
+        def on_cmd(m, info):
+            sent.append(publish_time(info))
             cmds.append(np.array(m.position))
         test.create_subscription(JointState, "/nao/joint_commands", on_cmd, 1000)
         pub = test.create_publisher(InteractionResponse, "/interaction/response", 1000)
@@ -172,5 +172,5 @@ def test_retarget_node_limits_speed_in_wall_clock_time_under_adversarial_stamps(
         assert np.all(np.isfinite(Q)) and np.all(Q >= LOWER) and np.all(Q <= UPPER)
         # The robot did move: it is not just standing still.
         assert np.abs(Q - Q[0]).max() > 0.5
-        worst = _wall_clock_violations(rx, Q, slack=0.05)
+        worst = _wall_clock_violations(sent, Q, slack=0.05)
         assert worst <= 1.0, f"commands moved {worst:.2f}x faster than allowed in wall-clock time"
