@@ -95,7 +95,7 @@ def main(argv=None):
     segments = []
     with Pipeline(os.path.join(out, "logs")) as g:
         g.start_nodes(paths[LIVE], snapshot_dir=os.path.join(out, "snapshots"), floating=True)
-        # The recording also shows partner and robot in Foxglove (README: "Visualisation").
+        # The recording also shows partner and robot in Foxglove (doc/ros_usage.md: "Visualisation").
         g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM, *visualisation_topics()))
         for label, rel in cfg["replay"]:
             say(f"   replaying {rel} ({label}) at real speed")

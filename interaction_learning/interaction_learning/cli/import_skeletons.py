@@ -4,7 +4,7 @@
         [--behavior NAME] [--group G] [--rate HZ] [--partner-agent 1|2]
 
 Formats (FILE may be a file of the recording or its folder):
-  npz       the interchange .npz (see the README): one trial per file
+  npz       the interchange .npz (see doc/data_formats.md): one trial per file
   nuisi-v1  NuiSI v1 <interaction>_agent{1,2}.npz (either file, or the v1 folder for all four
             interactions); repetitions are segmented into separate trials
   nuisi-v2  NuiSI v2 Rocket_p{1,2}.txt (either file, or the folder): 12 repetitions

@@ -1,4 +1,4 @@
-"""The interchange ``.npz`` of a two-person recording (documented in the README).
+"""The interchange ``.npz`` of a two-person recording (documented in doc/data_formats.md).
 
 Arrays (``np.load(..., allow_pickle=False)``; no object arrays):
 
