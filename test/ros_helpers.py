@@ -21,3 +21,17 @@ class Proc(Process):
 
     def __init__(self, exe, *args, env=None):
         super().__init__("interaction_learning", exe, *args, env=env, log=CAPTURE)
+
+
+
+def started_with(cmd, disposition="SIG_IGN", signals=("SIGINT", "SIGTERM")):
+    """``cmd`` started with ``signals`` set to ``disposition`` ("SIG_IGN": as a background job of
+    a script or nohup starts it; "SIG_DFL": the defaults, whatever this process inherited). A
+    tiny Python exec's into ``cmd`` (dispositions other than handlers survive exec; no
+    preexec_fn, which is not safe in a process with DDS threads). A process that passes a stop
+    test started with SIG_IGN installs its own handlers."""
+    import sys
+    code = ("import os, signal, sys\n"
+            f"for s in {list(signals)!r}: signal.signal(getattr(signal, s), signal.{disposition})\n"
+            "os.execv(sys.argv[1], sys.argv[1:])")
+    return [sys.executable, "-c", code, *map(str, cmd)]

@@ -96,10 +96,20 @@ def test_save_library_leaves_no_temporaries_of_a_killed_training(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
 
 
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_a_signal_during_a_write_leaves_no_temporary(tmp_path, sig):
+def test_a_signal_during_a_write_leaves_no_temporary(tmp_path, sig, inherited):
+    """SIGINT / SIGTERM mid-write: the writer exits non-zero and leaves no temporary, whether
+    the process inherited the signal's default disposition or an ignored one (a background job
+    of a script): :func:`cleanup_on_signals` installs the handlers it relies on. The test sets
+    the child's inherited disposition itself, so it does not depend on how pytest was started."""
+    from ros_helpers import started_with
+    expect = "(signal.SIG_IGN, signal.SIG_IGN)" if inherited == "ignored" else \
+        "(signal.default_int_handler, signal.SIG_DFL)"
     script = textwrap.dedent(f"""
-        import sys, time
+        import signal, time
+        inherited = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+        assert inherited == {expect}, inherited
         from interaction_learning.atomic import atomic_write, cleanup_on_signals
         cleanup_on_signals()
         def slow(f):
@@ -108,9 +118,10 @@ def test_a_signal_during_a_write_leaves_no_temporary(tmp_path, sig):
             time.sleep(30)
         atomic_write({str(tmp_path / 'm.npz')!r}, slow, suffix=".npz")
     """)
-    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
-    assert p.stdout.readline().strip() == "writing"
+    cmd = started_with([sys.executable, "-c", script], "SIG_IGN" if inherited == "ignored" else "SIG_DFL")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = p.stdout.readline().strip()
+    assert line == "writing", (line, p.poll() is not None and p.stderr.read())
     assert any(n.startswith(".tmp-") for n in os.listdir(tmp_path))
     p.send_signal(sig)
     p.wait(timeout=20)

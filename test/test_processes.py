@@ -1,5 +1,5 @@
 """Real processes: every node and tool stops within 0.5 s of SIGINT / SIGTERM with exit code 0
-and no traceback; bag_replay --loop keeps time running forward; bag_record and the bag writer
+and no traceback, even when started with those signals ignored; bag_replay --loop keeps time running forward; bag_record and the bag writer
 record the offered QoS."""
 import os
 import signal
@@ -13,7 +13,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from conftest import INSTALL, MARTIAL_ARTS, REPO, driver_and_executor, sample_model_files, spin_until
 from interaction_learning import skeleton as sk
-from ros_helpers import bag_messages
+from ros_helpers import bag_messages, started_with
 
 BAG = MARTIAL_ARTS / "kick_left_low_03"
 STOP_BUDGET_S = 0.5
@@ -38,7 +38,10 @@ def _umask():
 
 
 def _start(cmd, env):
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    """``cmd`` in its own session, started with SIGINT and SIGTERM *ignored* (as a background job
+    of a script starts it): the stop tests pass only if each node and tool installs the handlers
+    it relies on, and never depend on the dispositions this test run inherited."""
+    return subprocess.Popen(started_with(cmd), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
 
 

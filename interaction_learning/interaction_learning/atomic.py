@@ -2,7 +2,7 @@
 
 :func:`atomic_write` writes to ``.tmp-<pid>-XXXX<suffix>`` in the target's folder, fsyncs, then
 renames over the target: readers never see half a file. The temporary file is removed when the
-write fails, on Ctrl-C, and on SIGTERM/SIGHUP once :func:`cleanup_on_signals` is installed; a
+write fails, on Ctrl-C, and on SIGINT/SIGTERM/SIGHUP once :func:`cleanup_on_signals` is installed; a
 process killed with SIGKILL cannot clean up, so every write first removes the temporaries of
 writers that are no longer running (their pid is in the name). No rclpy.
 """
@@ -85,11 +85,22 @@ def _exit_on_signal(signum, frame):
 
 
 def cleanup_on_signals() -> None:
-    """Turn SIGTERM and SIGHUP into SystemExit (as Ctrl-C is KeyboardInterrupt), so that
-    ``finally`` blocks, and :func:`atomic_write`'s clean-up, run when a tool is terminated."""
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        if signal.getsignal(sig) in (signal.SIG_DFL, None):
-            signal.signal(sig, _exit_on_signal)
+    """Install the handlers the clean-up relies on, whatever dispositions the process inherited:
+    SIGINT raises KeyboardInterrupt (Python's own Ctrl-C) and SIGTERM raises SystemExit, so that
+    ``finally`` blocks, and :func:`atomic_write`'s clean-up, run when a tool is stopped.
+
+    Both are installed even when the process was started with them *ignored* (a background job
+    of a non-interactive shell inherits an ignored SIGINT, and Python then installs no
+    KeyboardInterrupt handler): a tool that promises a clean stop on SIGINT/SIGTERM stops cleanly
+    on them, as ``ros2 bag record`` (rclcpp installs its handlers unconditionally) and this
+    project's nodes (``nodes.common.request_stop_on_signals``) do. A handler the program set
+    itself (a Python callable) is kept. SIGHUP raises SystemExit only where it has its default
+    disposition: ``nohup`` ignores it on purpose, and that is respected."""
+    for sig, handler in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, _exit_on_signal)):
+        if signal.getsignal(sig) in (signal.SIG_DFL, signal.SIG_IGN, None):
+            signal.signal(sig, handler)
+    if signal.getsignal(signal.SIGHUP) in (signal.SIG_DFL, None):
+        signal.signal(signal.SIGHUP, _exit_on_signal)
 
 
 def create_new_file(path):

@@ -147,7 +147,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
 
 def main(argv=None):
     from ..atomic import cleanup_on_signals
-    cleanup_on_signals()           # SIGTERM mid-write leaves no temporary model file
+    cleanup_on_signals()           # SIGINT/SIGTERM mid-write leave no temporary model file
     ap = build_parser()
     args = ap.parse_args(argv)
     if not args.bags and not args.behavior:
