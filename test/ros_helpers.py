@@ -33,5 +33,5 @@ def started_with(cmd, disposition="SIG_IGN", signals=("SIGINT", "SIGTERM")):
     import sys
     code = ("import os, signal, sys\n"
             f"for s in {list(signals)!r}: signal.signal(getattr(signal, s), signal.{disposition})\n"
-            "os.execv(sys.argv[1], sys.argv[1:])")
+            "os.execvp(sys.argv[1], sys.argv[1:])")
     return [sys.executable, "-c", code, *map(str, cmd)]

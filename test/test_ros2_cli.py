@@ -15,8 +15,10 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
-from conftest import MARTIAL_ARTS, REPO, driver_and_executor, sample_model_files, spin_until
+from conftest import INSTALL, MARTIAL_ARTS, REPO, driver_and_executor, sample_model_files, spin_until
+from ros_helpers import started_with
 
 NS = "/rosws_cli_test"
 
@@ -78,10 +80,10 @@ def test_pkg_xml_and_launch_file_are_installed(ros2_env):
 
 def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_context):
     from interaction_msgs.msg import AgentPosture
-    launch = subprocess.Popen(
-        ["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
-         f"namespace:={NS}", f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true",
-         "floating:=false"],
+    launch = subprocess.Popen(   # started with SIGINT/SIGTERM ignored: launch installs its own handlers
+        started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
+                      f"namespace:={NS}", f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true",
+                      "floating:=false"]),
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     with driver_and_executor(ros_context, name="cli_probe") as (probe, ex):
         observed = []
@@ -152,3 +154,40 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
     assert time.monotonic() - t0 < 10.0
     # Start-up logs name the resolved (namespaced) topics.
     assert f"{NS}/human/joint_states -> {NS}/interaction/observed" in log, log[-4000:]
+
+
+@pytest.mark.slow
+def test_ros2_param_lists_sets_and_swaps_the_algorithm_parameters(ros2_env, model, tmp_path):
+    """`ros2 param list/set/dump` on interaction_inference: the loaded algorithm's run-time
+    parameters are there, a valid value is taken, a bad one refused with the reason; swapping
+    the model for another algorithm's (`ros2 param set model`) replaces them by the new model's.
+    (Descriptors, every parameter of every algorithm: test_ros_params, in-process; each CLI
+    call here costs 2-4 s.)"""
+    hmm = sample_model_files(tmp_path, ("punch_right_high", "kick_left_low"), 1,
+                             hmm_ppca_im=dict(n_states=4, n_components=2, n_iter=3))["hmm_ppca_im"]
+    ns = NS + "_params"
+    node = f"{ns}/interaction_inference"
+    proc = subprocess.Popen(
+        [str(INSTALL / "interaction_learning" / "lib" / "interaction_learning" / "interaction_inference"),
+         "--ros-args", "-p", f"model:={model}", "-r", f"__ns:={ns}"],
+        env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        rc, out = ros2(ros2_env, "param", "list", node)
+        assert rc == 0, out
+        names = out.split()
+        assert "response" in names and "response_smoothing" not in names, out
+        rc, out = ros2(ros2_env, "param", "set", node, "response", "map")
+        assert rc == 0 and "successful" in out.lower(), out
+
+        rc, out = ros2(ros2_env, "param", "set", node, "model", str(hmm))
+        assert rc == 0 and "successful" in out.lower(), out
+        rc, out = ros2(ros2_env, "param", "dump", node)          # names and values at once
+        params = yaml.safe_load(out)[node]["ros__parameters"]
+        assert params["response_smoothing"] == 0.3 and "response" not in params, out   # the new model's
+        rc, out = ros2(ros2_env, "param", "set", node, "response_smoothing", "2.0")
+        assert "failed" in out.lower() and "0.99" in out, out          # out of range, with the range
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        log = proc.communicate(timeout=20)[0]
+    assert proc.returncode == 0 and "Traceback" not in log, log[-3000:]
+    assert "parameter response set to 'map'" in log, log[-3000:]

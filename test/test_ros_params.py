@@ -187,7 +187,8 @@ def test_ingest_warn_period_takes_effect(ingest):
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     return sample_model_files(tmp_path_factory.mktemp("models"), ("punch_right_high", "kick_left_low"), 2,
-                              pm_im={"n_states": 8}, ppca_im={"tau": 5, "n_components": 4})
+                              pm_im={"n_states": 8}, ppca_im={"tau": 5, "n_components": 4},
+                              hmm_ppca_im={"n_states": 4, "n_components": 2, "n_iter": 4})
 
 
 @pytest.fixture
@@ -260,12 +261,124 @@ def test_behavior_parameter_fixes_the_behaviour(inference):
     assert {r.behavior for r in got} == {"punch_right_high"}
 
 
-def test_response_parameter_takes_effect(inference):
+def _other_value(p, current):
+    """A valid value of Param ``p`` unlike ``current`` (as a ROS parameter value)."""
+    if p.choices:
+        return next(c for c in p.choices if c != current)
+    if p.kind == "bool":
+        return not current
+    lo = p.low if p.low is not None else current - 1
+    hi = p.high if p.high is not None else current + 1
+    conv = float if p.kind == "float" else int
+    return conv(lo if abs(current - lo) > abs(current - hi) else hi)
+
+
+def _bad_values(p, name):
+    """(value, part of the reason) pairs the node must refuse for Param ``p``."""
+    bad = []
+    if p.choices:
+        bad.append(("bogus", "one of"))
+    if p.kind in ("int", "float"):
+        bad.append(("text", "type"))                                    # rclpy: wrong type
+        if p.high is not None:
+            bad.append((float(p.high) + 1.0 if p.kind == "float" else int(p.high) + 1, "range"))
+        if p.low is not None:
+            bad.append((float(p.low) - 1.0 if p.kind == "float" else int(p.low) - 1, "range"))
+    if p.kind == "str" or p.kind == "bool":
+        bad.append((3.5, "type"))
+    return bad
+
+
+def _responses(inference, node, postures):
+    """The published responses' positions for ``postures`` fed from a reset model state."""
+    got = inference.listen(InteractionResponse, "interaction/response")
+    assert inference.until(lambda: node.pub_response.get_subscription_count() > 0)
+    inference.spin(0.2)
+    node.engine.reset()
+    for p in postures:
+        node.on_posture(p)
+    assert inference.until(lambda: len(got) >= len(postures)), len(got)
+    return np.array([r.positions for r in got[:len(postures)]])
+
+
+def test_every_runtime_param_of_every_algorithm_is_a_ros_parameter(inference, models):
+    """For each registered algorithm: its `Param(runtime=True)` are exactly the node's algorithm
+    parameters (declared by a model swap, the old ones undeclared), with the model's value, the
+    help and range in the descriptor; setting each changes the responses exactly as a model
+    file loaded with that value answers (the running stepper took it), and bad values (out of
+    range, not a choice, wrong type) are refused with the reason."""
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.models import algorithm_names, get_algorithm
+    node = inference.node
+    postures = _postures(15)
+    assert set(models) == set(algorithm_names())
+    node_own = {"model", "algorithm", "behavior", "diagnostics_period"}
+    for algorithm in algorithm_names():
+        assert set_param(node, "model", str(models[algorithm])).successful
+        assert node.engine.algorithm == algorithm
+        runtime = [p for p in get_algorithm(algorithm).PARAMS if p.runtime]
+        names = {(p.name if p.name not in node_own else f"{algorithm}.{p.name}"): p for p in runtime}
+        declared = set(node.algorithm_params)
+        assert declared == set(names), (algorithm, declared)
+        for other in algorithm_names():        # no other algorithm's parameter lingers
+            for q in get_algorithm(other).PARAMS:
+                if q.runtime and q.name not in names:
+                    assert not node.has_parameter(q.name), (algorithm, q.name)
+        _every_parameter_handled(node)
+        for name, p in names.items():
+            model = node.engine.library.model
+            assert node.get_parameter(name).value == getattr(model, p.name), name
+            desc = node.describe_parameter(name)
+            assert p.help.split()[0] in desc.description and not desc.read_only, desc
+            if p.kind == "float" and p.high is not None:
+                (r,) = desc.floating_point_range
+                assert (r.from_value, r.to_value) == (p.low, p.high), r
+            if p.choices:
+                assert all(str(c) in desc.description for c in p.choices), desc.description
+            before = _responses(inference, node, postures)
+            new = _other_value(p, node.get_parameter(name).value)
+            stepper = node.engine.predictor.stepper
+            assert set_param(node, name, new).successful, (name, new)
+            assert getattr(node.engine.library.model, p.name) == new
+            assert node.engine.predictor.stepper is stepper          # taken in place, state kept
+            after = _responses(inference, node, postures)
+            assert not np.allclose(before, after), f"{algorithm} {name}={new!r} changed no response"
+            # Exactly what a model loaded with that value answers:
+            ref = InteractionEngine.load(models[algorithm], overrides={p.name: new})
+            expected = np.array([ref.step(q.joint_names, q.angles).mean for q in postures])
+            np.testing.assert_allclose(after, expected, rtol=1e-9, atol=1e-12)
+            for bad, reason in _bad_values(p, name):
+                assert_rejected(node, name, bad, reason)
+            assert getattr(node.engine.library.model, p.name) == new       # a refusal changes nothing
+    # The swap declared the new model's values: back to pm_im, the file's `response` again.
+    assert set_param(node, "model", str(models["pm_im"])).successful
+    assert node.get_parameter("response").value == get_algorithm("pm_im")().response
+    assert not node.has_parameter("response_smoothing")
+
+
+def test_algorithm_parameters_given_at_start_up_override_the_file(ros_context, models):
+    """`-p response:=map` (or a parameter file) at start-up sets the loaded model's value; a bad
+    one stops the node with the reason."""
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    node = InteractionInferenceNode(context=ros_context, parameter_overrides=[
+        Parameter("model", value=str(models["hmm_ppca_im"])), Parameter("response_smoothing", value=0.8)])
+    try:
+        assert node.get_parameter("response_smoothing").value == 0.8
+        assert node.engine.library.model.response_smoothing == 0.8
+        assert node.engine.predictor.stepper._smoothing == 0.8
+    finally:
+        node.destroy_node()
+    with pytest.raises(ValueError, match="response"):
+        InteractionInferenceNode(context=ros_context, parameter_overrides=[
+            Parameter("model", value=str(models["pm_im"])), Parameter("response", value="bogus")])
+
+
+def test_behavior_change_keeps_the_algorithm_parameters(inference):
     node = inference.node
     assert set_param(node, "response", "map").successful
-    assert node.engine.library.model.response == "map"
-    assert_rejected(node, "response", "bogus", "response")
-    assert node.engine.library.model.response == "map"
+    assert set_param(node, "behavior", "kick_left_low").successful
+    assert node.get_parameter("response").value == "map" == node.engine.library.model.response
+    assert node.engine.predictor.stepper.response_rule == "map"
 
 
 def test_inference_topics_read_only_and_diagnostics_period(inference):

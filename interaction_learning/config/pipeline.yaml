@@ -20,9 +20,11 @@
 /**/interaction_inference:
   ros__parameters:
     # model: set by the launch file (model:=FILE)
-    algorithm: ""                         # '' | ppca | pmim: the file must hold it
+    algorithm: ""                         # '' | ppca_im | pm_im | hmm_ppca_im: the file must hold it
     behavior: ""                          # '' = automatic selection
-    response: ""                          # '' | mean | map | map_interp (PM-IM)
+    # response: map                       # the loaded algorithm's run-time parameters (PM-IM: response
+    #                                     # mean|map|map_interp; hmm_ppca_im: response_smoothing):
+    #                                     # declared with the model file's values; set one to override
     input_topic: interaction/observed
     response_topic: interaction/response
     behaviors_topic: interaction/behaviors

@@ -81,6 +81,32 @@ class InteractionEngine:
             library.model.set_runtime_params(**overrides)
         return cls(library, meta, path, behavior, **limits)
 
+    def runtime_params(self) -> list:
+        """The loaded algorithm's run-time parameters (:class:`~.models.base.Param` with
+        ``runtime``), in declaration order."""
+        return [p for p in type(self.library.model).PARAMS if p.runtime]
+
+    def set_runtime_params(self, **params) -> bool:
+        """Change run-time parameters of the running model, on the running stepper: all are
+        checked first (ValueError naming the parameter and the rule; nothing changed), then set
+        on the model and on its stepper. Returns True when the stepper took them in place (its
+        state kept); False when it had to be rebuilt from the model (its state restarts, as
+        after a tracking loss)."""
+        model = self.library.model
+        checked = {}
+        for name, value in params.items():
+            p = model.param(name)
+            if not p.runtime:
+                raise ValueError(f"{name} of {model.name} is fixed at training time; it cannot be "
+                                 f"changed on a loaded model")
+            checked[name] = p.check(value)
+        model.set_runtime_params(**checked)
+        if self.predictor.stepper.set_runtime_params(**checked):
+            return True
+        self.predictor.stepper = model.stepper()
+        self.predictor.reset()
+        return False
+
     def reset(self) -> None:
         self.predictor.reset()
         self._last_stamp = None

@@ -145,6 +145,20 @@ class Stepper(ABC):
 
     behaviors: list
 
+    #: run-time parameter (``Param.runtime``) -> the attribute of this stepper that holds it, for
+    #: those the stepper copies at construction: :meth:`set_runtime_params` changes them in place
+    RUNTIME_ATTRS: ClassVar[dict] = {}
+
+    def set_runtime_params(self, **params) -> bool:
+        """Apply run-time parameters (values already checked by their :class:`Param`) to this
+        running stepper, keeping its state: True when every one is in :attr:`RUNTIME_ATTRS`;
+        False (nothing changed) when the caller must build a new stepper from the model."""
+        if not set(params) <= set(self.RUNTIME_ATTRS):
+            return False
+        for name, value in params.items():
+            setattr(self, self.RUNTIME_ATTRS[name], value)
+        return True
+
     @abstractmethod
     def reset(self) -> None: ...
 

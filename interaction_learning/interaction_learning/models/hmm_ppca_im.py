@@ -742,6 +742,8 @@ class HMMPPCAStepper(Stepper):
     """Online filter of :class:`HMMPPCAIM`: ``step(b)`` -> (H,) log p(b*_t | b*_<t, h);
     ``response(h)`` -> (mean (Da,), variance (Da,)) after the last step."""
 
+    RUNTIME_ATTRS = {"response_smoothing": "_smoothing"}
+
     def __init__(self, model: HMMPPCAIM):
         self.model = model
         self.behaviors = list(model.behaviors_)

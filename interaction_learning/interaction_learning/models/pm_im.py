@@ -676,6 +676,8 @@ class PMIMStepper(Stepper):
     per group of behaviours with the same state count); ``step`` returns the per-frame
     predictive log-likelihoods ``log p(b_t | b_<t, h)``."""
 
+    RUNTIME_ATTRS = {"response": "response_rule"}
+
     def __init__(self, behaviors, estimators, response: str):
         self.behaviors = list(behaviors)
         self.response_rule = response

@@ -61,14 +61,16 @@ def _user_sets(name, cli_args=None) -> bool:
 
 
 def declare(node, name, default, description, *, choices=None, min_value=None, max_value=None,
-            read_only=False, on_set=None):
+            read_only=False, on_set=None, ignore_override=False):
     """Declare a parameter with a descriptor (shown by `ros2 param describe`) and remember its
     constraints so :func:`install_validation` can reject bad values at start-up and at run time.
 
     Every parameter either takes effect when set at run time or is read-only, never accepted and
     ignored: give ``on_set(value)`` (applies the new value; raises ValueError with the reason to
     reject it, before changing anything) or ``read_only=True`` (`ros2 param set` is refused).
-    :func:`install_validation` refuses a node that declares a parameter with neither."""
+    :func:`install_validation` refuses a node that declares a parameter with neither.
+    ``ignore_override``: declare with ``default`` even if the command line or a parameter file
+    set ``name`` (a value the node takes from elsewhere, e.g. a newly loaded model's)."""
     desc = ParameterDescriptor(description=description + (" (read-only: set it at start-up)"
                                                           if read_only else ""),
                                read_only=read_only)
@@ -83,7 +85,7 @@ def declare(node, name, default, description, *, choices=None, min_value=None, m
         desc.integer_range = [IntegerRange(from_value=int(min_value if min_value is not None else -2**62),
                                            to_value=int(max_value if max_value is not None else 2**62),
                                            step=1)]
-    node.declare_parameter(name, default, desc)
+    node.declare_parameter(name, default, desc, ignore_override=ignore_override)
     rules = node.__dict__.setdefault("_param_rules", {})
     rules[name] = (choices, min_value, max_value)
     if not read_only:
@@ -93,6 +95,14 @@ def declare(node, name, default, description, *, choices=None, min_value=None, m
     if problem:
         raise ValueError(problem)
     return value
+
+
+def undeclare(node, name) -> None:
+    """Undeclare a parameter made with :func:`declare` (gone from `ros2 param list`; setting it
+    is refused as undeclared) and forget its constraints and applier."""
+    node.undeclare_parameter(name)
+    node.__dict__.get("_param_rules", {}).pop(name, None)
+    node.__dict__.get("_param_appliers", {}).pop(name, None)
 
 
 def declare_topic(node, name, default, description):

@@ -11,11 +11,21 @@ Service     ~/load_model     (interaction_msgs/LoadModel): swap the model; a bad
                              one; the `model` parameter follows it
 Parameters  model (required; setting it at run time loads the file like ~/load_model, a bad file
             is rejected with the reason and the running model kept), algorithm ('' or a registered
-            algorithm: the file must hold it), behavior ('' = automatic selection), response (''
-            or the algorithm's response rule, e.g. PM-IM's mean|map|map_interp), diagnostics_period
-            (s); read-only: input_topic, response_topic, behaviors_topic (remap the topics instead),
-            max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility limits of the input
-            (0 = none)
+            algorithm: the file must hold it), behavior ('' = automatic selection),
+            diagnostics_period (s); read-only: input_topic, response_topic, behaviors_topic (remap
+            the topics instead), max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility
+            limits of the input (0 = none)
+Algorithm parameters: every run-time parameter of the loaded algorithm (its `Param(runtime=True)`,
+            `train --help` lists them) is a ROS parameter, declared with the algorithm's help, range
+            (`ros2 param describe`) or allowed values, and the loaded model's value. Named as the
+            algorithm names it (PM-IM: `response` mean|map|map_interp; hmm_ppca_im:
+            `response_smoothing` 0..0.99; ppca_im: none) unless that name is one of the node's own
+            parameters above, then `<algorithm>.<name>`. Set at run time it takes effect on the
+            running model from the next frame (the filter's state kept), or is refused with the
+            reason (out of range, not an allowed value, wrong type). Given at start-up (`-p
+            response:=map`) it overrides the file's value. A model swap (`model`, ~/load_model)
+            undeclares the old algorithm's and declares the new model's, with the new file's
+            values; changing `behavior` keeps them.
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
 One response per tracked input frame (from the first), stamped with the observation's stamp. On
@@ -50,7 +60,7 @@ from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
 from ..plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION
-from .common import LeanNode, declare, declare_topic, install_validation, run_node
+from .common import LeanNode, declare, declare_topic, install_validation, run_node, undeclare
 
 
 class InteractionInferenceNode(LeanNode):
@@ -68,11 +78,8 @@ class InteractionInferenceNode(LeanNode):
         self.algorithm = declare(self, "algorithm", "", "expected algorithm of the file",
                                  choices=("", *algorithm_names()), on_set=self._set_algorithm)
         self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection",
-                                on_set=lambda v: self._load(self.engine.path, behavior=v))
-        self.response_kind = declare(self, "response", "", "response rule of the algorithm "
-                                     "(a run-time parameter, e.g. PM-IM: mean, map or map_interp); "
-                                     "empty: as trained",
-                                     on_set=lambda v: self._load(self.engine.path, response=v))
+                                on_set=lambda v: self._load(self.engine.path, behavior=v,
+                                                            keep_algorithm_params=True))
         inp = declare_topic(self, "input_topic", rt.OBSERVED, "AgentPosture input")
         out = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
         beh = declare_topic(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
@@ -86,11 +93,14 @@ class InteractionInferenceNode(LeanNode):
             "max_abs_position": declare(self, "max_abs_position", MAX_ABS_POSITION, "plausibility "
                                         "limit of an input joint position, m (0: none)",
                                         min_value=0.0, max_value=1e6, read_only=True)}
+        self.algorithm_params = {}          # ROS name -> Param of the loaded algorithm
+        self._algorithm_params_declared = False
         install_validation(self)
         if not model:
             raise ValueError("parameter 'model' is required: --ros-args -p model:=/path/to/model.npz")
         try:
             self._load(model)
+            self._declare_algorithm_params(start_up=True)
         except ValueError as exc:
             raise ValueError(f"cannot start: {exc}") from None
         except Exception as exc:    # never a traceback at start-up: one line naming the file
@@ -116,25 +126,76 @@ class InteractionInferenceNode(LeanNode):
                                f"{len(self.engine.behaviors)} behaviours {self.engine.behaviors}; "
                                f"{self.sub.topic_name} -> {self.pub_response.topic_name}, "
                                f"{self.pub_behaviors.topic_name}; service {self.srv.srv_name}")
-    def _load(self, path, *, algorithm=None, behavior=None, response=None):
-        """Load ``path`` with the node's algorithm/behavior/response (or the given new values)
-        and swap it in; raise ValueError with the reason (the running model is kept)."""
+    def _load(self, path, *, algorithm=None, behavior=None, keep_algorithm_params=False):
+        """Load ``path`` with the node's algorithm/behavior (or the given new values) and swap it
+        in; raise ValueError with the reason (the running model is kept). A new model brings its
+        own algorithm parameters (re-declared); ``keep_algorithm_params`` (a reload of the same
+        file for another behaviour) keeps the running model's values instead."""
         algorithm = self.algorithm if algorithm is None else algorithm
         behavior = self.behavior if behavior is None else behavior
-        response = self.response_kind if response is None else response
         if not path:
             raise ValueError("model must name a model file")
+        overrides = None
+        if keep_algorithm_params and self.engine is not None:
+            old = self.engine.library.model
+            overrides = {p.name: getattr(old, p.name) for p in self.engine.runtime_params()}
         try:
-            engine = InteractionEngine.load(path, algorithm or None, behavior or None,
-                                            {"response": response} if response else {}, **self.limits)
+            engine = InteractionEngine.load(path, algorithm or None, behavior or None, overrides,
+                                            **self.limits)
         except (ModelFileError, ValueError, OSError) as exc:
             raise ValueError(str(exc)) from None
         except Exception as exc:    # any failure keeps the running model, with the reason
             raise ValueError(f"{path}: {type(exc).__name__}: {exc}") from None
+        self._swap(engine, redeclare=not keep_algorithm_params)
+        self.algorithm, self.behavior = algorithm, behavior
+        return engine
+
+    def _swap(self, engine, redeclare=True):
         with self._lock:
             self.engine = engine
-        self.algorithm, self.behavior, self.response_kind = algorithm, behavior, response
-        return engine
+        if redeclare and self._algorithm_params_declared:     # (at start-up: declared once loaded)
+            self._declare_algorithm_params(start_up=False)
+
+    # -- the loaded algorithm's run-time parameters ------------------------------------------
+    def _declare_algorithm_params(self, start_up: bool):
+        """Undeclare the previous algorithm's run-time parameters and declare the loaded
+        model's (see the module docstring). ``start_up``: values given on the command line or
+        in a parameter file override the file's (and are applied); later, a newly loaded model
+        declares its own values."""
+        for name in list(self.algorithm_params):
+            undeclare(self, name)
+        self.algorithm_params = {}
+        self._algorithm_params_declared = True
+        engine = self.engine
+        model = engine.library.model
+        own = set(self._parameters)
+        applied = {}
+        for p in engine.runtime_params():
+            name = p.name if p.name not in own else f"{engine.algorithm}.{p.name}"
+            value = _to_ros(p, getattr(model, p.name))
+            help_ = f"{engine.algorithm} run-time parameter: {p.help}"
+            if p.choices:
+                help_ += f" (one of: {', '.join(map(str, p.choices))})"
+            elif p.kind in ("int_or_none", "int_or_list"):
+                help_ += " (a whole number or 'auto')" if p.kind == "int_or_none" else " (whole numbers, a,b,c)"
+            rng = {"min_value": p.low, "max_value": p.high} if p.kind in ("int", "float") else {}
+            given = declare(self, name, value, help_, choices=p.choices or None,
+                            on_set=lambda v, p=p: self._set_algorithm_param(p, v),
+                            ignore_override=not start_up, **rng)
+            self.algorithm_params[name] = p
+            if given != value:
+                applied[p.name] = _from_ros(p, given, name)
+        if applied:
+            engine.set_runtime_params(**applied)
+
+    def _set_algorithm_param(self, p, value):
+        """`ros2 param set <p>`: the running stepper takes it from the next frame (ValueError
+        with the reason otherwise: nothing changed)."""
+        v = _from_ros(p, value, p.name)
+        with self._lock:
+            in_place = self.engine.set_runtime_params(**{p.name: v})
+        if not in_place:
+            self.get_logger().info(f"{p.name}: the model's online state restarts with the new value")
 
     def _set_model(self, path):
         """`ros2 param set model FILE`: load it like ~/load_model (a bad file is refused with
@@ -192,12 +253,9 @@ class InteractionInferenceNode(LeanNode):
         self.pub_behaviors.publish(lk)
         self.responses += 1
 
-    def _overrides(self) -> dict:
-        return {"response": self.response_kind} if self.response_kind else {}
-
     def _load_engine(self, path):
         return InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
-                                      self._overrides(), **self.limits)
+                                      None, **self.limits)
 
     async def on_load_model(self, request, response):
         """Read the file in a worker thread; the executor keeps serving frames meanwhile (this
@@ -225,7 +283,7 @@ class InteractionInferenceNode(LeanNode):
             response.behaviors = self.engine.behaviors
             self.get_logger().error(response.message)
             return response
-        self.engine = engine
+        self._swap(engine)
         # The `model` parameter follows the service: `ros2 param get model` names the running file.
         self._model_from_service = request.path
         try:
@@ -266,6 +324,30 @@ class InteractionInferenceNode(LeanNode):
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [status]
         self.pub_diag.publish(arr)
+
+
+def _to_ros(p, value):
+    """An algorithm parameter's value as a ROS parameter value: bool, int, float and str as they
+    are; "int_or_none" / "int_or_list" as the command-line text (`train --help`: 'auto', '3',
+    '2,4,8')."""
+    if p.kind in ("int_or_none", "int_or_list"):
+        if value is None:
+            return "auto"
+        return ",".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
+    if p.kind == "float":
+        return float(value)
+    if p.kind == "int":
+        return int(value)
+    return value
+
+
+def _from_ros(p, value, name):
+    """The inverse of :func:`_to_ros`, checked by the Param (ValueError naming ``name``)."""
+    if p.kind in ("int_or_none", "int_or_list"):
+        if not isinstance(value, str):
+            raise ValueError(f"{name} must be given as text, e.g. 'auto' or '3', got {value!r}")
+        return p.parse(value)
+    return p.check(value)
 
 
 def main(args=None):
