@@ -175,6 +175,59 @@ def test_bag_record_stores_offered_qos(installed_env, ros_context, tmp_path):
     assert "best_effort" in text.lower() or "reliability: 2" in text.lower(), text
 
 
+def _mcap_qos(bag, topic):
+    """The offered_qos_profiles text of ``topic``'s channel in the bag's MCAP file."""
+    from mcap.reader import make_reader
+    (path,) = list(bag.glob("*.mcap"))
+    with open(path, "rb") as f:
+        channels = [c for c in make_reader(f).get_summary().channels.values() if c.topic == topic]
+    assert len(channels) == 1, channels
+    return channels[0].metadata.get("offered_qos_profiles", "")
+
+
+@pytest.mark.slow
+def test_bag_record_keeps_discovering(installed_env, ros_context, tmp_path):
+    """As `ros2 bag record`: a topic of the list, and with --all any topic, whose publisher
+    appears only after bag_record started is recorded from then on, with the QoS offered
+    (best effort here, so a reliable guess would have received nothing), in metadata.yaml and
+    the MCAP channel."""
+    from sensor_msgs.msg import JointState
+    topic = "/late_probe/joint_states"
+    listed, every = tmp_path / "listed", tmp_path / "all"
+    procs = [_start([exe("interaction_learning", "bag_record"), topic, "--out", str(listed),
+                     "--discovery-timeout", "0.5"], installed_env),
+             _start([exe("interaction_learning", "bag_record"), "--all", "--out", str(every)], installed_env)]
+    try:
+        assert _wait_for_nodes(["bag_record"]), [p.poll() for p in procs]
+        time.sleep(1.0)                  # past the discovery timeout: the topic is new to both
+        assert all(p.poll() is None for p in procs)
+        with driver_and_executor(ros_context, name="late_probe") as (node, ex):
+            pub = node.create_publisher(JointState, topic, qos_profile_sensor_data)
+            assert spin_until(ex, lambda: pub.get_subscription_count() >= 2, 30.0), pub.get_subscription_count()
+            spin_until(ex, lambda: False, 0.3)
+            for k in range(20):
+                pub.publish(JointState(name=["a"], position=[float(k)]))
+                spin_until(ex, lambda: False, 0.02)
+            spin_until(ex, lambda: False, 0.3)
+    finally:
+        for p in procs:
+            os.killpg(p.pid, signal.SIGINT)
+        logs = [p.communicate(timeout=10)[0] for p in procs]
+    assert "appeared within 0.5 s; recording them if they appear" in logs[0], logs[0]
+    for p, bag, log in zip(procs, (listed, every), logs):
+        assert p.returncode == 0, log
+        meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        (entry,) = [t for t in meta["topics_with_message_count"] if t["topic_metadata"]["name"] == topic]
+        assert entry["message_count"] >= 15, (bag, entry, log)
+        positions = [m.position[0] for _, m in bag_messages(bag, topic)]
+        assert positions == sorted(positions) and positions[-1] == 19.0, positions
+        qos = entry["topic_metadata"]["offered_qos_profiles"]
+        text = qos if isinstance(qos, str) else yaml.safe_dump(qos)
+        mcap = _mcap_qos(bag, topic)
+        for t in (text, mcap):
+            assert "best_effort" in t.lower() or "reliability: 2" in t.lower(), t
+
+
 def test_written_bags_offer_sensor_data_qos(tmp_path):
     from rosbags.rosbag2 import Reader
     from rosbags.interfaces import QosReliability

@@ -1,18 +1,28 @@
 """bag_record: record live topics into a rosbag2 MCAP bag (like `ros2 bag record`).
 
-usage: ros2 run interaction_learning bag_record TOPIC [TOPIC ...] --out BAG_DIR
-       [--duration S] [--discovery-timeout S] [--qos reliable|sensor_data]
+usage: ros2 run interaction_learning bag_record (TOPIC [TOPIC ...] | --all) --out BAG_DIR
+       [--duration S] [--discovery-timeout S] [--polling-interval MS] [--no-discovery]
+       [--qos auto|reliable|sensor_data]
 
 Subscribes to each topic with its advertised type (found on the graph) and stores the serialized
-messages untouched with receive timestamps. Crash-safe: metadata.yaml is written at the start,
-and every --flush-period seconds (1) the data so far goes to disk as a readable bag, so a
-SIGKILL or power-less stop loses at most that last period; a clean stop (end of --duration,
-SIGINT or SIGTERM) writes the full MCAP index. The bag is readable by `ros2 bag info/play`,
-train and bag_replay. A recording killed in the middle of a write is repaired with
-`ros2 run interaction_learning bag_reindex BAG_DIR`. metadata.yaml records each topic's offered
-QoS (the publishers'), so a replay offers it again (sensor-data JointState streams stay best
-effort, latched topics such as robot_description and tf_static stay transient local); --qos auto
-(default) subscribes compatibly with the publishers.
+messages untouched with receive timestamps. Discovery keeps going, as `ros2 bag record` does: the
+graph is polled every --polling-interval ms (100), and a topic of the list (or, with --all, any
+topic that is not hidden, i.e. has no path element starting with '_') that gets its first
+publisher later is recorded from then on, with the QoS its publishers offer then. A topic counts
+once it has a publisher (one seen only through a subscriber has no offered QoS). Topics of the
+list still absent after --discovery-timeout S (10) are named in a warning; they are still
+recorded if they appear. --no-discovery: only what appeared within --discovery-timeout is
+recorded. Stopped before any topic appeared: no bag, exit code 1.
+
+Crash-safe: metadata.yaml is written when the first topic is found, and every --flush-period
+seconds (1) the data so far goes to disk as a readable bag, so a SIGKILL or power-less stop
+loses at most that last period; a clean stop (end of --duration, SIGINT or SIGTERM) writes the
+full MCAP index. The bag is readable by `ros2 bag info/play`, train and bag_replay. A recording
+killed in the middle of a write is repaired with `ros2 run interaction_learning bag_reindex
+BAG_DIR`. metadata.yaml records each topic's offered QoS (the publishers'), so a replay offers it
+again (sensor-data JointState streams stay best effort, latched topics such as
+robot_description and tf_static stay transient local); --qos auto (default) subscribes
+compatibly with the publishers.
 """
 from __future__ import annotations
 
@@ -27,11 +37,18 @@ def build_parser():
     from ..cli.args import ArgumentParser, number, output_folder
     ap = ArgumentParser(prog="bag_record", description=__doc__,
                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("topics", nargs="+", help="topics to record")
+    ap.add_argument("topics", nargs="*", help="topics to record (or --all)")
+    ap.add_argument("--all", "-a", action="store_true",
+                    help="record every topic with a publisher (not hidden ones), also those that appear later")
     ap.add_argument("--out", "-o", required=True, type=output_folder, help="bag folder to create (must not exist)")
     ap.add_argument("--duration", type=number(float, 0, 1e7, what="--duration"), default=0.0, help="stop after S seconds (0: until Ctrl-C)")
     ap.add_argument("--discovery-timeout", type=number(float, 0, 3600, what="--discovery-timeout"), default=10.0,
-                    help="wait up to S seconds for each topic's type to appear (default 10)")
+                    help="warn about the topics still absent after S seconds (default 10); with "
+                         "--no-discovery, record only what appeared by then")
+    ap.add_argument("--polling-interval", type=number(float, 1, 60000, what="--polling-interval"), default=100.0,
+                    metavar="MS", help="look for new topics on the graph every MS milliseconds (default 100)")
+    ap.add_argument("--no-discovery", action="store_true",
+                    help="stop looking for new topics after --discovery-timeout")
     ap.add_argument("--flush-period", type=number(float, 0.01, 60, what="--flush-period"), default=1.0, metavar="S",
                     help="put the data on disk every S seconds (default 1): a crash loses at most S")
     ap.add_argument("--qos", choices=["auto", "reliable", "sensor_data"], default="auto",
@@ -69,8 +86,15 @@ def _offered(node, topic):
     return records, sub
 
 
+def _is_hidden(topic: str) -> bool:
+    return any(part.startswith("_") for part in topic.split("/"))
+
+
 def main(argv=None):
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    ap = build_parser()
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.all == bool(args.topics):
+        ap.error("give the topics to record, or --all (not both)")
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -91,58 +115,87 @@ def main(argv=None):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     stop = request_stop_on_signals()
+    log = node.get_logger()
     writer = None
     code = 0
-    try:
-        types = {}
-        deadline = time.monotonic() + args.discovery_timeout
-        while len(types) < len(args.topics) and time.monotonic() < deadline and not stop.is_set():
-            # A topic counts once it has a publisher: one seen only through a subscriber has no
-            # offered QoS yet, and a reliable guess would never match a best-effort publisher.
-            for name in args.topics:
-                infos = [] if name in types else node.get_publishers_info_by_topic(name)
+    conns, counts, refused = {}, {}, set()
+
+    def make_cb(topic):
+        conn = conns[topic]
+
+        def cb(raw):
+            writer.write(conn, node.get_clock().now().nanoseconds, bytes(raw))
+            counts[topic] += 1
+        return cb
+
+    def candidates():
+        """{topic: type} of the wanted topics that have a publisher now and are not recorded."""
+        if args.all:
+            found = {t: types[0] for t, types in node.get_topic_names_and_types()
+                     if not _is_hidden(t) and t not in conns and t not in refused}
+            return {t: ty for t, ty in found.items() if node.count_publishers(t) > 0}
+        found = {}
+        for name in args.topics:
+            if name not in conns and name not in refused:
+                infos = node.get_publishers_info_by_topic(name)
                 if infos:
-                    types[name] = infos[0].topic_type
-            executor.spin_once(timeout_sec=0.05)
-        missing = [t for t in args.topics if t not in types]
-        if missing and stop.is_set():
-            node.get_logger().warning(f"stopped before a publisher of {missing} appeared")
-        elif missing:
-            node.get_logger().error(f"no publisher of {missing} appeared within "
-                                    f"{args.discovery_timeout:g} s; recording the others")
-        unknown = [t for t in types if types[t] not in ts.types]
-        for t in unknown:
-            node.get_logger().error(f"cannot record {t}: type {types[t]} has no definition here")
-            types.pop(t)
-        if not types:
-            code = 1
-            return code
-        writer = CrashSafeWriter(args.out)
-        writer.open()
-        offered = {t: _offered(node, t) for t in types}
-        conns = {t: writer.add_connection(t, ty, typestore=ts, offered_qos_profiles=offered[t][0])
-                 for t, ty in types.items()}
-        writer.flush()                # metadata.yaml with the topics from the start
-        counts = {t: 0 for t in types}
+                    found[name] = infos[0].topic_type
+        return found
 
-        def make_cb(topic):
-            conn = conns[topic]
+    def add(found):
+        """Subscribe to and record the newly found topics (from now on)."""
+        nonlocal writer
+        for t, ty in sorted(found.items()):
+            if ty not in ts.types:
+                log.error(f"cannot record {t}: type {ty} has no definition here")
+                refused.add(t)
+                continue
+            if writer is None:
+                writer = CrashSafeWriter(args.out)
+                writer.open()
+            records, sub_qos = _offered(node, t)
+            conns[t] = writer.add_connection(t, ty, typestore=ts, offered_qos_profiles=records)
+            counts[t] = 0
+            node.create_subscription(_msg_class(ty), t, make_cb(t),
+                                     sub_qos if args.qos == "auto" else qos(args.qos), raw=True)
+            log.info(f"recording {t} ({ty}) to {args.out}")
+        if writer is not None and found:
+            writer.flush()            # metadata.yaml names the new topics at once
 
-            def cb(raw):
-                writer.write(conn, node.get_clock().now().nanoseconds, bytes(raw))
-                counts[topic] += 1
-            return cb
-        for t, ty in types.items():
-            sub_qos = offered[t][1] if args.qos == "auto" else qos(args.qos)
-            node.create_subscription(_msg_class(ty), t, make_cb(t), sub_qos, raw=True)
-        node.get_logger().info(f"recording {sorted(types)} to {args.out}")
-        t_end = time.monotonic() + args.duration if args.duration > 0 else None
-        next_flush = time.monotonic() + args.flush_period
+    try:
+        start = time.monotonic()
+        deadline = start + args.discovery_timeout
+        t_end = start + args.duration if args.duration > 0 else None
+        poll = args.polling_interval / 1000.0
+        next_poll = start
+        next_flush = start + args.flush_period
+        discovering, warned = True, False
         while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
-            executor.spin_once(timeout_sec=0.05)
-            if time.monotonic() >= next_flush:
+            now = time.monotonic()
+            if discovering and now >= next_poll:
+                add(candidates())
+                next_poll = now + poll
+            if not warned and now >= deadline:
+                warned = True
+                missing = [t for t in args.topics if t not in conns and t not in refused]
+                if missing:
+                    more = "" if args.no_discovery else "; recording them if they appear"
+                    log.warning(f"no publisher of {missing} appeared within {args.discovery_timeout:g} s{more}")
+                elif args.all and not conns:
+                    log.warning(f"no topic appeared within {args.discovery_timeout:g} s")
+                if args.no_discovery:
+                    discovering = False
+                    if not conns:
+                        break
+            executor.spin_once(timeout_sec=min(0.05, poll))
+            if writer is not None and time.monotonic() >= next_flush:
                 writer.flush()
                 next_flush = time.monotonic() + args.flush_period
+        if writer is None:
+            wanted = "any topic" if args.all else str(args.topics)
+            log.error(f"no publisher of {wanted} appeared: no bag written")
+            code = 1
+            return code
         print(f"bag_record: wrote {args.out}: " + ", ".join(f"{t} {n}" for t, n in counts.items()),
               flush=True)
     finally:
