@@ -81,10 +81,11 @@ class HumanToNao:
             return P @ (to_pelvis @ Rg) @ P.T
 
         hand = {s: p[_J[f"{s}Hand"]] + R[_J[f"{s}Hand"]] @ (sk.END_SITES[f"{s}Hand"] * scale_end)
-                for s in ("Left", "Right")}
+                for s in sk.SIDES}
         eyes = p[_J["Head"]] + R[_J["Head"]] @ (HUMAN_EYES * scale_end)
         out = {}
-        for s, key in (("Left", "left"), ("Right", "right")):
+        for s in sk.SIDES:
+            key = s.lower()
             out[f"{key}_hand"] = (_NAO_ROOTS[f"{key}_hand"]
                                   + self.scales["arm"] * rel(hand[s] - p[_J[f"{s}Arm"]]), None)
             out[f"{key}_foot"] = (_NAO_ROOTS[f"{key}_foot"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from interaction_learning.features import side_joint
+from interaction_learning.skeleton import SIDES
 
 from . import nao_model as nm
 
@@ -53,7 +54,7 @@ class PositionsToNao:
         self.joint_names = list(joint_names)
         n = self.joint_names
         self.limbs = {}
-        for side in ("left", "right"):
+        for side in (s.lower() for s in SIDES):
             sh, el = _pick(n, ("shoulder", "arm"), side), _pick(n, ("elbow", "forearm", "farm"), side)
             ha = _pick(n, ("hand", "wrist"), side)
             if sh is not None and ha is not None:

@@ -133,12 +133,15 @@ def _core(args):
 
     if tiny:
         return {"latency": rows, "training": []}
-    # Each algorithm's own speed studies (its class's speed_studies hook), with the sample
-    # bags' demonstrations as real data.
+    # Each algorithm's own speed studies (models.SPEED_STUDIES), with the sample bags'
+    # demonstrations as real data.
+    from ..models import get_speed_studies
     report = {"latency": rows, "training": []}
     real = _sample_demos()
     for name in algorithm_names():
-        report.update(get_algorithm(name).speed_studies(args.seed, repeats, real))
+        studies = get_speed_studies(name)
+        if studies is not None:
+            report.update(studies.studies(args.seed, repeats, real))
     return report
 
 
@@ -172,9 +175,11 @@ def markdown(paths) -> str:
             out.append(f"| {row['algorithm']} | {row['path']} | {row['tau']} | {row['states']} | "
                        f"{row['cov']} | {row['behaviors']} | {cell(median_over(same, 'median_ms'), 3)} | "
                        f"{cell(median_over(same, 'p99_ms'), 3)} |")
-    from ..models import algorithm_names, get_algorithm
+    from ..models import algorithm_names, get_speed_studies
     for name in algorithm_names():
-        out += get_algorithm(name).speed_markdown(reports)
+        studies = get_speed_studies(name)
+        if studies is not None:
+            out += studies.markdown(reports)
     gl = [r for r in reports if r.get("graph_layouts")]
     if gl:
         out += ["", "| layout | in Hz | out Hz | frames lost | skeleton -> response p50 / p99 ms | "

@@ -234,19 +234,6 @@ class InteractionModel(ABC):
         prediction): [(table labels, per-frame seconds)]. Default: none."""
         return []
 
-    @classmethod
-    def speed_studies(cls, seed: int, repeats: int, real_demos: dict | None = None) -> dict:
-        """This algorithm's own speed studies for `benchmark` beyond the per-frame grid (they
-        print their tables): {report key: data} merged into ``benchmark --json``. ``real_demos``:
-        the sample bags' demonstrations, or None. Default: none."""
-        return {}
-
-    @classmethod
-    def speed_markdown(cls, reports: list) -> list[str]:
-        """README lines for this algorithm's :meth:`speed_studies` from ``benchmark --json``
-        reports (medians over them). Default: none."""
-        return []
-
     def validate_params(self) -> None:
         """Check every hyper-parameter against its :class:`Param` (raises ValueError)."""
         for p in self.PARAMS:

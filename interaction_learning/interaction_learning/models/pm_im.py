@@ -753,16 +753,6 @@ class PMIM(PerBehaviorModel):
                 self.cv_scores_[behavior] = scores
         return PathMapHMM(n_states=int(n), n_iter=self.n_iter, **self._hmm_params())
 
-    @classmethod
-    def speed_studies(cls, seed, repeats, real_demos=None):
-        from . import pm_im_speed
-        return pm_im_speed.studies(seed, repeats, real_demos)
-
-    @classmethod
-    def speed_markdown(cls, reports):
-        from . import pm_im_speed
-        return pm_im_speed.markdown(reports)
-
     def describe_behavior(self, h):
         m = self.estimators_[h]
         cv = self.cv_scores_.get(self.behaviors_[h]) if hasattr(self, "cv_scores_") else None

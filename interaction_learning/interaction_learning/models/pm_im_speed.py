@@ -1,7 +1,8 @@
-"""PM-IM speed studies for ``benchmark`` (reached through ``PMIM.speed_studies``): the online
-step against the memory-bandwidth bound of each emission formulation, the EM speed-up against
-the direct formulas, and training time against hmmlearn. Plain numpy, no rclpy; prints its
-tables and returns them as data (``benchmark --json``), ``markdown`` renders the README's."""
+"""PM-IM speed studies for ``benchmark`` (found through ``models.SPEED_STUDIES``: the studies
+import the model, never the reverse): the online step against the memory-bandwidth bound of each
+emission formulation, the EM speed-up against the direct formulas, and training time against
+hmmlearn. Plain numpy, no rclpy; prints its tables and returns them as data (``benchmark
+--json``), ``markdown`` renders the README's."""
 from __future__ import annotations
 
 import time
