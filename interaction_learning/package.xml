@@ -27,6 +27,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hmmlearn-pip</test_depend>

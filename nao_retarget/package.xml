@@ -16,9 +16,10 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <!-- Python libraries (pip names in requirements.in: pin) -->
+  <!-- Python libraries (pip names in requirements.in: pin, daqp) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-daqp-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -178,7 +178,7 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
                     layouts=LAYOUTS):
     """For each layout ("separate": skeleton_ingest, interaction_inference and retarget as three
     processes; "single": the `pipeline` executable (ingest + inference) and retarget in its own
-    process; "single_all": `pipeline -p retarget:=true`, all three in one process) and input
+    process; "single_all": nao_retarget's `pipeline`, all three in one process) and input
     rate: p50/p99
     latency skeleton -> response and skeleton -> NAO command, frames lost (outputs due on the
     model-rate grid that never came) and CPU ms per message of every process (from /proc)."""
@@ -210,9 +210,9 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
                 procs = ProcessGroup()
                 ingest = ["-p", f"skeleton_ingest:rate:={model_rate}", "-p", "skeleton_ingest:max_gap:=5.0"]
                 if layout.startswith("single"):
-                    procs.start("pipeline", "interaction_learning", "pipeline", "--ros-args",
-                                "-p", f"model:={model}", *ingest,
-                                "-p", f"retarget:={'true' if layout == 'single_all' else 'false'}")
+                    # single_all: nao_retarget's pipeline (ingest + inference + retarget)
+                    procs.start("pipeline", "nao_retarget" if layout == "single_all" else "interaction_learning",
+                                "pipeline", "--ros-args", "-p", f"model:={model}", *ingest)
                     if layout == "single":
                         procs.start("retarget", "nao_retarget", "retarget")
                 else:
