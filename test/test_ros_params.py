@@ -235,10 +235,15 @@ def test_load_model_service_keeps_the_parameter_in_sync(inference, models):
     assert fut.result().success, fut.result().message
     assert node.get_parameter("model").value == str(models["ppca_im"])
     assert node.engine.algorithm == "ppca_im"
+    assert not node.has_parameter("response") and node.algorithm_params == {}    # PM-IM's went with it
+    fut = client.call_async(LoadModel.Request(path=str(models["hmm_ppca_im"])))
+    assert inference.until(fut.done, 10.0) and fut.result().success, fut.result().message
+    assert node.get_parameter("response_smoothing").value == node.engine.library.model.response_smoothing
     fut = client.call_async(LoadModel.Request(path="/nonexistent.npz"))
     assert inference.until(fut.done, 10.0)
     assert not fut.result().success and "kept the running model" in fut.result().message
-    assert node.get_parameter("model").value == str(models["ppca_im"])
+    assert node.get_parameter("model").value == str(models["hmm_ppca_im"])
+    assert node.has_parameter("response_smoothing")                    # kept with the running model
 
 
 def test_algorithm_parameter_checks_the_running_model(inference):
