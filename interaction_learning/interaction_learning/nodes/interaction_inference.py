@@ -100,6 +100,7 @@ class InteractionInferenceNode(LeanNode):
             raise ValueError("parameter 'model' is required: --ros-args -p model:=/path/to/model.npz")
         try:
             self._load(model)
+            # after every parameter of the node's own (a clash gets the algorithm's prefix)
             self._declare_algorithm_params(start_up=True)
         except ValueError as exc:
             raise ValueError(f"cannot start: {exc}") from None
