@@ -145,6 +145,20 @@ class Stepper(ABC):
 
     behaviors: list
 
+    #: run-time parameter (``Param.runtime``) -> the attribute of this stepper that holds it, for
+    #: those the stepper copies at construction: :meth:`set_runtime_params` changes them in place
+    RUNTIME_ATTRS: ClassVar[dict] = {}
+
+    def set_runtime_params(self, **params) -> bool:
+        """Apply run-time parameters (values already checked by their :class:`Param`) to this
+        running stepper, keeping its state: True when every one is in :attr:`RUNTIME_ATTRS`;
+        False (nothing changed) when the caller must build a new stepper from the model."""
+        if not set(params) <= set(self.RUNTIME_ATTRS):
+            return False
+        for name, value in params.items():
+            setattr(self, self.RUNTIME_ATTRS[name], value)
+        return True
+
     @abstractmethod
     def reset(self) -> None: ...
 
@@ -218,19 +232,6 @@ class InteractionModel(ABC):
         """Further per-frame timings of this fitted one-behaviour model on the partner frames
         ``B`` that do not go through :meth:`stepper` (e.g. PPCA-IM's paper-faithful EM
         prediction): [(table labels, per-frame seconds)]. Default: none."""
-        return []
-
-    @classmethod
-    def speed_studies(cls, seed: int, repeats: int, real_demos: dict | None = None) -> dict:
-        """This algorithm's own speed studies for `benchmark` beyond the per-frame grid (they
-        print their tables): {report key: data} merged into ``benchmark --json``. ``real_demos``:
-        the sample bags' demonstrations, or None. Default: none."""
-        return {}
-
-    @classmethod
-    def speed_markdown(cls, reports: list) -> list[str]:
-        """README lines for this algorithm's :meth:`speed_studies` from ``benchmark --json``
-        reports (medians over them). Default: none."""
         return []
 
     def validate_params(self) -> None:

@@ -676,6 +676,8 @@ class PMIMStepper(Stepper):
     per group of behaviours with the same state count); ``step`` returns the per-frame
     predictive log-likelihoods ``log p(b_t | b_<t, h)``."""
 
+    RUNTIME_ATTRS = {"response": "response_rule"}
+
     def __init__(self, behaviors, estimators, response: str):
         self.behaviors = list(behaviors)
         self.response_rule = response
@@ -750,16 +752,6 @@ class PMIM(PerBehaviorModel):
                                             **self._hmm_params())
                 self.cv_scores_[behavior] = scores
         return PathMapHMM(n_states=int(n), n_iter=self.n_iter, **self._hmm_params())
-
-    @classmethod
-    def speed_studies(cls, seed, repeats, real_demos=None):
-        from . import pm_im_speed
-        return pm_im_speed.studies(seed, repeats, real_demos)
-
-    @classmethod
-    def speed_markdown(cls, reports):
-        from . import pm_im_speed
-        return pm_im_speed.markdown(reports)
 
     def describe_behavior(self, h):
         m = self.estimators_[h]
