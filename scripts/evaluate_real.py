@@ -33,10 +33,17 @@ def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
                     help="the shared data folder (default ../shared beside the repo)")
-    ap.add_argument("--split", choices=("rep5", "rep", "block5"), default="rep5")
+    ap.add_argument("--split", choices=("swap", "rep5", "rep", "block5"), default="swap",
+                    help="swap: the cross-person split (default); rep5 / rep / block5: held-out "
+                         "repetitions of the same people")
     ap.add_argument("--methods", nargs="+", default=None, help="default: every known method")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")
+    ap.add_argument("--size-normalised", action="store_true",
+                    help="person-invariant features: each person's joints divided by their own "
+                         "size (interaction_learning.features.FeatureTransform)")
+    ap.add_argument("--velocity", action="store_true",
+                    help="the partner's per-frame velocity as extra input channels")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)
@@ -50,8 +57,16 @@ def main(argv=None):
     except ValueError as exc:
         ap.error(str(exc))
     t0 = time.perf_counter()
+    # swap: both role assignments; the group of a trial is its person/role assignment
+    # ("partner=1": agent / person 1 observed, 2 controlled), so leave-one-group-out trains on
+    # one assignment and tests on the other: the controlled person of the test set is never
+    # the controlled person in training, nor the partner the partner.
+    partners = (1, 2) if args.split == "swap" else (1,)
     try:
-        imported = nuisi.load_all(os.path.join(args.shared, "mocap", "nuisi"))
+        imported = []
+        for a in partners:
+            imported += [(a, t) for t in nuisi.load_all(os.path.join(args.shared, "mocap", "nuisi"),
+                                                       partner=a)]
     except FileNotFoundError as exc:
         print(f"evaluate_real: error: {exc}", file=sys.stderr)
         return 2
@@ -60,19 +75,23 @@ def main(argv=None):
         rep = re.search(r"r(\d+)$", t.group)
         return int(rep.group(1)) if rep else 0
     n_reps = {}                                   # repetition indices per interaction
-    for t in imported:
+    for _, t in imported:
         n_reps[t.behavior] = max(n_reps.get(t.behavior, 0), rep_index(t) + 1)
     trials = []
-    for t in imported:
+    for a, t in imported:
         A, B = t.features()
         k = rep_index(t)
-        group = {"rep": f"r{k:02d}", "rep5": f"k{k % 5}",
+        group = {"swap": f"partner={a}", "rep": f"r{k:02d}", "rep5": f"k{k % 5}",
                  "block5": f"b{k * 5 // n_reps[t.behavior]}"}[args.split]
-        trials.append(Trial(t.behavior, A, B, t.group, group, tuple(t.active)))
+        name = f"{t.group}@partner={a}" if args.split == "swap" else t.group
+        trials.append(Trial(t.behavior, A, B, name, group, tuple(t.active)))
     print(f"[evaluate_real] {len(trials)} repetitions imported in {time.perf_counter() - t0:.0f} s",
           flush=True)
+    options = {k: True for k in ("size_normalised", "velocity") if getattr(args, k)}
+    t_first = imported[0][1]
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
-                   progress=lambda s: print(s, flush=True))
+                   progress=lambda s: print(s, flush=True), feature_options=options,
+                   joint_names=(t_first.controlled_joints, t_first.partner_joints))
     behs = res["behaviors"]
 
     def cell(v):
@@ -86,7 +105,8 @@ def main(argv=None):
         lines.append(f"| {m} | {cell(res['methods'][m])} | "
                      + " | ".join(cell(res["per_behavior"][m][b]) for b in behs) + " |")
     table = "\n".join(lines)
-    print(f"\n{res['split']} ({args.split}), {len(res['folds'])} folds, {len(trials)} repetitions; "
+    print(f"\n{res['split']} ({args.split}), {len(res['folds'])} folds, {len(trials)} repetitions, "
+          f"feature options {options or 'none'}; "
           "cells: RMSE (all joints) / recognition / decision time\n")
     print(table)
     print("\nseconds per method (fit + run, all folds): "
@@ -94,7 +114,7 @@ def main(argv=None):
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
-        res["joints"] = list(imported[0].controlled_joints)    # order of joint_rmse_cm
+        res["joints"] = list(imported[0][1].controlled_joints)    # order of joint_rmse_cm
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1, default=str)
     if args.markdown:

@@ -290,10 +290,12 @@ if __name__ == "__main__":  # print the leader lag of every v1 file
               f"{tr[0].source['onset_lag_s']:+.2f} s at the model rate")
 
 
-def load_all(root, rate: float = rt.MODEL_RATE_HZ):
+def load_all(root, rate: float = rt.MODEL_RATE_HZ, partner: int = 1):
     """Every interaction of the data set under ``root`` (``<root>/v1``: fist bump, handshake,
-    high five, wave; ``<root>/v2``: the rocket fist bump), partner = agent / person 1: the
-    evaluation set of ``scripts/evaluate_real.py``. FileNotFoundError when ``root`` is absent."""
+    high five, wave; ``<root>/v2``: the rocket fist bump), partner = agent / person ``partner``
+    (default 1; 2 swaps the roles): the evaluation set of ``scripts/evaluate_real.py``.
+    FileNotFoundError when ``root`` is absent."""
     if not os.path.isdir(root):
         raise FileNotFoundError(f"{root} is absent")
-    return load_v1(os.path.join(root, "v1"), rate) + load_v2(os.path.join(root, "v2"), rate)
+    return (load_v1(os.path.join(root, "v1"), rate, partner_agent=partner)
+            + load_v2(os.path.join(root, "v2"), rate, partner_person=partner))
