@@ -42,6 +42,8 @@ def main(argv=None):
     ap.add_argument("--size-normalised", action="store_true",
                     help="person-invariant features: each person's joints divided by their own "
                          "size (interaction_learning.features.FeatureTransform)")
+    ap.add_argument("--rest-relative", action="store_true",
+                    help="each person's joints relative to their own first-frames posture")
     ap.add_argument("--velocity", action="store_true",
                     help="the partner's per-frame velocity as extra input channels")
     ap.add_argument("--json", metavar="FILE")
@@ -87,7 +89,7 @@ def main(argv=None):
         trials.append(Trial(t.behavior, A, B, name, group, tuple(t.active)))
     print(f"[evaluate_real] {len(trials)} repetitions imported in {time.perf_counter() - t0:.0f} s",
           flush=True)
-    options = {k: True for k in ("size_normalised", "velocity") if getattr(args, k)}
+    options = {k: True for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)}
     t_first = imported[0][1]
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
                    progress=lambda s: print(s, flush=True), feature_options=options,

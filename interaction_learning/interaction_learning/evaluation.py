@@ -329,15 +329,46 @@ class _Acc:
         return out
 
 
+def _feature_views(trials, features, feature_options, joint_names) -> list:
+    """Per trial (A the models see, B the models see, answer -> metres of the recorded A)."""
+    from .features import FeatureTransform
+    ft = FeatureTransform.from_options(feature_options)
+    if not ft.active:
+        return [(tr.A, tr.B, lambda m: m) for tr in trials]
+    if features != "positions":
+        raise ValueError(f"feature_options {feature_options} need position features, not {features!r}")
+    if joint_names is None:
+        raise ValueError("feature_options need joint_names = (controlled joints, partner joints)")
+    names_a, names_b = joint_names
+    out = []
+    for tr in trials:
+        An, back = ft.transform_a(tr.A, names_a)     # back: the exact inverse for this person
+        out.append((An, ft.transform_b(tr.B, names_b), back))
+    return out
+
+
 def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
-             window=10, hysteresis=2.0, seed=0, progress=None) -> dict:
+             window=10, hysteresis=2.0, seed=0, progress=None, feature_options=None,
+             joint_names=None, factories=None) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
     ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
     per fold and every skipped trial or failed fold. Returns ``{"methods": {name: summary},
     "per_behavior": {name: {behaviour: summary}}, "folds": [...], "errors": [...],
     "behaviors": [...], "seconds": {name: fit+run seconds}}`` (see the module docstring for the
-    figures)."""
+    figures).
+
+    ``feature_options`` (positions only; :class:`features.FeatureTransform`, e.g.
+    ``{"size_normalised": True}``) and ``joint_names`` = (controlled, partner) joint names:
+    every method -- models and baselines alike -- is fitted and run on the transformed
+    features of each trial, and its answer is mapped back to the test person's metres (their
+    own size from their first frames) before it is scored against the recorded A.
+
+    ``factories`` {method name: factory(report) -> unfitted method}: build that method so
+    instead of :func:`make_method` (e.g. :func:`tuning.tuned_factories`: hyper-parameters by
+    inner cross-validation on each fold's training trials; such a method's ``fit`` gets the
+    training trials' groups and active ranges too, and its ``record()`` lands in the fold's
+    ``tuning``)."""
     say = progress or (lambda s: None)
     params = params or {}
     trials = check_trials(list(trials), report=say)
@@ -345,6 +376,7 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
         raise ValueError("no usable trials")
     behaviors = sorted({t.behavior for t in trials})
     splits = make_splits(trials, group_by)
+    views = _feature_views(trials, features, feature_options, joint_names)
     methods = list(methods)
     known = method_names()
     for m in methods:
@@ -363,9 +395,12 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             say(line)
     t_start = time.perf_counter()
     for k, (fold, test, train) in enumerate(splits):
-        demos = {}
+        demos, groups, actives = {}, {}, {}
         for j in train:
-            demos.setdefault(trials[j].behavior, []).append((trials[j].A, trials[j].B))
+            demos.setdefault(trials[j].behavior, []).append(views[j][:2])
+            groups.setdefault(trials[j].behavior, []).append(
+                trials[j].group if trials[j].group is not None else trials[j].name)
+            actives.setdefault(trials[j].behavior, []).append(trials[j].active)
         demos = {b: demos[b] for b in sorted(demos)}
         entry = {"fold": fold, "test": [trials[i].name for i in test],
                  "behaviors": sorted({trials[i].behavior for i in test}), "methods": {}}
@@ -378,14 +413,21 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             t0 = time.perf_counter()
             acc = _Acc()
             try:
-                meth = make_method(m, params.get(m), window, hysteresis, seed, say_once).fit(demos)
+                if factories and m in factories:
+                    meth = factories[m](say)
+                    meth.fit(demos, groups, actives)
+                    entry.setdefault("tuning", {})[m] = meth.record()
+                else:
+                    meth = make_method(m, params.get(m), window, hysteresis, seed, say_once).fit(demos)
                 results = []
                 for i in test:
                     tr = trials[i]
-                    mean, sel = meth.run(tr.B)
+                    An, Bn, back = views[i]
+                    mean, sel = meth.run(Bn)
                     mean = np.asarray(mean)
-                    if mean.shape != tr.A.shape:
-                        raise ValueError(f"answered {mean.shape} for a trial of shape {tr.A.shape}")
+                    if mean.shape != An.shape:
+                        raise ValueError(f"answered {mean.shape} for a trial of shape {An.shape}")
+                    mean = back(mean)
                     err = trial_errors(mean, tr, features)
                     rec = (None if sel is None else
                            recognition(sel, meth.behaviors, tr.behavior, tr.active_slice(), rate))

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BodyFrame", "body_frame", "position_features", "PELVIS_NAMES", "side_joint",
-           "feature_names"]
+           "feature_names", "body_size", "FeatureTransform", "FEATURE_OPTIONS",
+           "check_feature_options", "feature_channels", "REFERENCE_SIZE_M"]
 
 # Pelvis names of the supported skeletons, tried in this order (case-insensitive).
 PELVIS_NAMES = ("pelvis", "waist", "hips", "hip", "spinebase", "hipcenter", "spine_base",
@@ -131,3 +132,214 @@ def position_features(positions, joint_names, partner_positions=None, frame: Bod
 def feature_names(joint_names):
     """Names of the flattened features, ``"<joint>.x|y|z"`` in order."""
     return [f"{j}.{a}" for j in joint_names for a in "xyz"]
+
+
+# -- person-invariant features (issue 23: size normalisation, velocity channels) --------------
+# The measured effect of each choice is in the FeatureTransform docstring; ``feature_options``
+# (model files, evaluate / train flags) selects them. Absent options = the body-frame metres
+# above, unchanged.
+
+# Reference body size (m): shoulder width + neck-pelvis height of the NuiSI people at rest
+# (0.30 + 0.52 v1, 0.32-0.34 + 0.55 v2). Normalised features are in "metres of a person of this
+# size", so the models' absolute hyper-parameters (covariance floors, ridge in metres) keep
+# their meaning.
+REFERENCE_SIZE_M = 0.85
+# The first model-rate frames over which a person's size is measured (0.5 s at 10 Hz): a
+# median over them, causal (frame t uses the frames up to t), frozen after them.
+SIZE_FRAMES = 5
+
+# The keys of ``feature_options`` this module owns (model files, evaluate / train flags):
+# booleans selecting the transform, and what training recorded for the run-time mapping.
+FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": bool,
+                   "size_a": float, "rest_a": list}
+_TRANSFORM_KEYS = ("size_normalised", "velocity", "rest_relative")
+
+
+def _size_parts(p, joint_names):
+    """(..., J, 3) -> list of (..., ) segment lengths and their reference share."""
+    parts = []
+    i, j = side_joint(joint_names, "shoulder", "left"), side_joint(joint_names, "shoulder", "right")
+    if i is not None and j is not None:
+        parts.append((np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1), 0.30))
+    k = _find(joint_names, PELVIS_NAMES)
+    n = _find(joint_names, ("neck", "spine_shoulder", "spineshoulder", "neck1", "shouldercenter",
+                            "shoulder_center"))
+    if k is not None and n is not None:
+        parts.append((np.linalg.norm(p[..., n, :] - p[..., k, :], axis=-1), 0.55))
+    return parts
+
+
+def body_size(first_positions, joint_names) -> float:
+    """A person's size (m) from their first frames ``first_positions`` (T, J, 3) or (J, 3),
+    any rigid frame (world or body frame: only distances count): the median over the frames
+    of shoulder width + neck-pelvis height. These two segments are rigid and tracked well at
+    rest; arm length is not used (a lost hand, filled from its elbow, shortens it by 40 % in
+    NuiSI v2). Skeletons lacking one of the two segments use the other one scaled by its
+    share of :data:`REFERENCE_SIZE_M`; lacking both, twice the RMS distance of the joints from
+    their centroid. ValueError for a non-finite or zero size."""
+    p = np.asarray(first_positions, dtype=np.float64)
+    if p.ndim == 2:
+        p = p[None]
+    if p.ndim != 3 or p.shape[2] != 3 or p.shape[1] != len(joint_names) or len(p) == 0:
+        raise ValueError(f"body_size needs (T, J, 3) positions for {len(joint_names)} joints, "
+                         f"got shape {np.shape(first_positions)}")
+    parts = _size_parts(p, joint_names)
+    if parts:
+        share = sum(s for _, s in parts)
+        per_frame = sum(v for v, _ in parts) * (1.0 if len(parts) == 2 else 0.85 / share)
+    else:
+        c = p - p.mean(axis=1, keepdims=True)
+        per_frame = 2.0 * np.sqrt(np.mean(np.sum(c ** 2, axis=2), axis=1))
+    size = float(np.median(per_frame))
+    if not (np.isfinite(size) and size > 1e-3):
+        raise ValueError(f"body_size: the first frames give a size of {size!r} m")
+    return size
+
+
+def check_feature_options(options, where="feature_options") -> dict:
+    """The validated options dict (unknown keys, wrong types: ValueError naming ``where``)."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"{where} must be an object, got {type(options).__name__}")
+    out = {}
+    for k, v in options.items():
+        if k not in FEATURE_OPTIONS:
+            raise ValueError(f"{where}: unknown option {k!r} (known: {sorted(FEATURE_OPTIONS)})")
+        want = FEATURE_OPTIONS[k]
+        ok = (isinstance(v, bool) if want is bool else
+              isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v > 0
+              if want is float else
+              isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                          and np.isfinite(x) for x in v))
+        if not ok:
+            what = {bool: "true or false", float: "a positive number",
+                    list: "a list of finite numbers"}[want]
+            raise ValueError(f"{where}: {k} must be {what}, got {v!r:.40}")
+        out[k] = v
+    return out
+
+
+def feature_channels(options) -> int:
+    """How many values per partner joint coordinate the model sees (2 with velocity)."""
+    return 2 if check_feature_options(options).get("velocity") else 1
+
+
+class FeatureTransform:
+    """Person-invariant position features of one trial or stream, ``fit``/``transform``/
+    ``inverse_transform`` style. Input: body-frame features (T, J*3) metres (the output of
+    :func:`position_features`), partner B and controlled person A.
+
+    * ``size_normalised``: B -> B * REFERENCE_SIZE_M / size_B and A -> A * REFERENCE_SIZE_M /
+      size_A, sizes from :func:`body_size` over each person's first :data:`SIZE_FRAMES` frames;
+      predictions are mapped back with the controlled person's size.
+    * ``rest_relative``: each person's joints relative to their own posture on the first
+      :data:`SIZE_FRAMES` frames (their mean; the trials start at rest), so a person's habitual
+      stance is not read as motion; predictions add the controlled person's rest posture back.
+    * ``velocity``: B gets extra channels, its per-frame difference (normalised units per
+      frame, 0 on the first frame), appended after the positions.
+
+    The first-frame statistics are causal (frame t < SIZE_FRAMES uses the frames up to t) and
+    then frozen, so the batch transform of a trial and the streaming one (:meth:`step_b`, the
+    inference engine) give identical values. Offline (evaluation) the answer is mapped back
+    with the test person's own first-frame size and rest posture (their calibration frames);
+    at run time with the ones recorded at training (the mean of the trained controlled
+    people: ``size_a`` / ``rest_a`` in the model's ``feature_options``).
+
+    Measured effect of each choice: the module docstring's table (filled from
+    doc/new_partners.md)."""
+
+    def __init__(self, size_normalised=False, velocity=False, rest_relative=False,
+                 size_frames=SIZE_FRAMES):
+        self.size_normalised = bool(size_normalised)
+        self.velocity = bool(velocity)
+        self.rest_relative = bool(rest_relative)
+        self.size_frames = int(size_frames)
+        self.reset()
+
+    @classmethod
+    def from_options(cls, options):
+        o = check_feature_options(options)
+        return cls(**{k: v for k, v in o.items() if k in _TRANSFORM_KEYS})
+
+    @property
+    def active(self) -> bool:
+        return self.size_normalised or self.velocity or self.rest_relative
+
+    # -- first-frame statistics ----------------------------------------------------------
+    def causal_stats(self, X, joint_names):
+        """(scale (T, 1), rest (T, D)): the factor REFERENCE_SIZE_M / size and the rest
+        posture known at each frame (1 and 0 when the option is off)."""
+        X = np.asarray(X, dtype=np.float64)
+        T, D = X.shape
+        scale, rest = np.ones((T, 1)), np.zeros((T, D))
+        k = max(1, min(self.size_frames, T))
+        for t in range(k):
+            if self.size_normalised:
+                scale[t] = REFERENCE_SIZE_M / body_size(X[:t + 1].reshape(t + 1, -1, 3), joint_names)
+            if self.rest_relative:
+                rest[t] = X[:t + 1].mean(axis=0)
+        scale[k:], rest[k:] = scale[k - 1], rest[k - 1]
+        return scale, rest
+
+    def size(self, X, joint_names) -> float:
+        """The frozen size (m) of the person in X (body-frame features (T, J*3)): the median
+        over the first ``size_frames`` frames."""
+        X = np.asarray(X, dtype=np.float64)
+        k = max(1, min(self.size_frames, len(X)))
+        return body_size(X[:k].reshape(k, -1, 3), joint_names)
+
+    def rest(self, X) -> np.ndarray:
+        """The frozen rest posture (D,) of the person in X: the mean of the first frames."""
+        X = np.asarray(X, dtype=np.float64)
+        return X[:max(1, min(self.size_frames, len(X)))].mean(axis=0)
+
+    # -- batch ---------------------------------------------------------------------------
+    def transform_b(self, B, joint_names_b) -> np.ndarray:
+        B = np.asarray(B, dtype=np.float64)
+        scale, rest = self.causal_stats(B, joint_names_b)
+        Bn = (B - rest) * scale
+        if self.velocity:
+            V = np.zeros_like(Bn)
+            V[1:] = Bn[1:] - Bn[:-1]
+            Bn = np.concatenate([Bn, V], axis=1)
+        return Bn
+
+    def transform_a(self, A, joint_names_a):
+        """(normalised A, its exact inverse: a function of normalised predictions)."""
+        A = np.asarray(A, dtype=np.float64)
+        scale, rest = self.causal_stats(A, joint_names_a)
+        return (A - rest) * scale, (lambda M: np.asarray(M) / scale + rest)
+
+    def inverse_transform_a(self, A_n, size_a=None, rest_a=None) -> np.ndarray:
+        """Normalised predictions -> metres of a person of size ``size_a`` (m) standing at
+        rest in ``rest_a`` (D,) (the run-time mapping; offline use transform_a's inverse)."""
+        M = np.asarray(A_n, dtype=np.float64)
+        if self.size_normalised:
+            M = M * (float(size_a) / REFERENCE_SIZE_M)
+        if self.rest_relative:
+            M = M + np.asarray(rest_a, dtype=np.float64)
+        return M
+
+    # -- streaming (the inference engine) -----------------------------------------------
+    def reset(self):
+        self._first = []
+        self._scale, self._rest = 1.0, 0.0
+        self._prev = None
+
+    def step_b(self, b, joint_names_b) -> np.ndarray:
+        """One partner frame (J*3,) -> its features, as :meth:`transform_b` gives for it."""
+        b = np.asarray(b, dtype=np.float64)
+        if (self.size_normalised or self.rest_relative) and len(self._first) < self.size_frames:
+            self._first.append(b)
+            F = np.stack(self._first)
+            if self.size_normalised:
+                self._scale = REFERENCE_SIZE_M / body_size(F.reshape(len(F), -1, 3), joint_names_b)
+            if self.rest_relative:
+                self._rest = F.mean(axis=0)
+        bn = (b - self._rest) * self._scale
+        if self.velocity:
+            v = np.zeros_like(bn) if self._prev is None else bn - self._prev
+            self._prev = bn
+            bn = np.concatenate([bn, v])
+        return bn
