@@ -2,18 +2,24 @@
 """The real-data table: every method on the NuiSI recordings (v1: fistbump, handshake, highfive,
 wave; v2: rocket), positions in each person's body frame, at 10 Hz.
 
-    python scripts/evaluate_real.py [--shared ../shared] [--split rep5|rep|block5] [--methods ...]
-                                    [--set METHOD.PARAM=VALUE ...] [--json F] [--markdown F]
+    python scripts/evaluate_real.py [--shared ../shared] [--split swap|rep5|rep|block5]
+        [--methods ...] [--set METHOD.PARAM=VALUE ...] [--size-normalised] [--rest-relative]
+        [--velocity] [--tune [METHOD ...]] [--jobs N] [--json F] [--markdown F]
 
-Splits (identical for every method): ``rep5`` (default) groups the repetitions by their index
-mod 5 (five folds, every interaction's repetitions spread over all folds: each fold holds out
-about a fifth of every interaction); ``rep`` leaves one repetition index out at a time (one
-repetition of every interaction per fold, ~30 folds; about 6x slower); ``block5`` holds out
-five *consecutive* blocks of each interaction's repetitions (a fifth each, in recording
-order), so what a person did in the neighbouring repetitions is not in the training set: the
-harder test of generalisation (the follower's habits drift over a session, e.g. raising the
-free hand in runs of repetitions). Partner = agent 1 / p1
-(the importers' default). Metrics only inside each repetition's active frames
+Splits (identical for every method; importers.nuisi.evaluation_trials): ``swap`` (default,
+the cross-person split) takes every recording with both role assignments (train with agent /
+person 1 as the partner and 2 as the one the robot plays, test the other way round: two
+leave-one-group-out folds, group = the person/role assignment). The others hold out
+repetitions of the same people, partner = agent 1 / p1: ``rep5`` groups the repetitions by
+their index mod 5 (five folds, every interaction's repetitions spread over all folds: each
+fold holds out about a fifth of every interaction); ``rep`` leaves one repetition index out
+at a time (one repetition of every interaction per fold, ~30 folds; about 6x slower);
+``block5`` holds out five *consecutive* blocks of each interaction's repetitions (a fifth
+each, in recording order), so what a person did in the neighbouring repetitions is not in the
+training set (the follower's habits drift over a session, e.g. raising the free hand in runs
+of repetitions). ``--size-normalised`` / ``--rest-relative`` / ``--velocity``: the
+person-invariant features (features.FeatureTransform) for every method alike; ``--tune``:
+hyper-parameters by inner cross-validation (tuning.InteractionModelCV). Metrics only inside each repetition's active frames
 (:mod:`interaction_learning.evaluation`). Prints progress, the overall and per-interaction
 table (markdown), and the per-method time.
 """
@@ -22,7 +28,6 @@ from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads 
 import argparse
 import json
 import os
-import re
 import sys
 import time
 
@@ -46,12 +51,17 @@ def main(argv=None):
                     help="each person's joints relative to their own first-frames posture")
     ap.add_argument("--velocity", action="store_true",
                     help="the partner's per-frame velocity as extra input channels")
+    ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
+                    help="choose these methods' hyper-parameters (all given: every method with a "
+                         "grid in tuning.DEFAULT_GRIDS) by inner cross-validation on each fold's "
+                         "training trials")
+    ap.add_argument("--jobs", type=int, default=1, help="joblib workers for --tune (-1: every core)")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)
 
     from interaction_learning.cli.evaluate import _parse_sets
-    from interaction_learning.evaluation import Trial, evaluate, method_names
+    from interaction_learning.evaluation import evaluate, method_names
     from interaction_learning.importers import nuisi
     methods = args.methods or list(method_names())
     try:
@@ -59,41 +69,24 @@ def main(argv=None):
     except ValueError as exc:
         ap.error(str(exc))
     t0 = time.perf_counter()
-    # swap: both role assignments; the group of a trial is its person/role assignment
-    # ("partner=1": agent / person 1 observed, 2 controlled), so leave-one-group-out trains on
-    # one assignment and tests on the other: the controlled person of the test set is never
-    # the controlled person in training, nor the partner the partner.
-    partners = (1, 2) if args.split == "swap" else (1,)
     try:
-        imported = []
-        for a in partners:
-            imported += [(a, t) for t in nuisi.load_all(os.path.join(args.shared, "mocap", "nuisi"),
-                                                       partner=a)]
+        trials, imported = nuisi.evaluation_trials(os.path.join(args.shared, "mocap", "nuisi"),
+                                                   args.split)
     except FileNotFoundError as exc:
         print(f"evaluate_real: error: {exc}", file=sys.stderr)
         return 2
-
-    def rep_index(t):
-        rep = re.search(r"r(\d+)$", t.group)
-        return int(rep.group(1)) if rep else 0
-    n_reps = {}                                   # repetition indices per interaction
-    for _, t in imported:
-        n_reps[t.behavior] = max(n_reps.get(t.behavior, 0), rep_index(t) + 1)
-    trials = []
-    for a, t in imported:
-        A, B = t.features()
-        k = rep_index(t)
-        group = {"swap": f"partner={a}", "rep": f"r{k:02d}", "rep5": f"k{k % 5}",
-                 "block5": f"b{k * 5 // n_reps[t.behavior]}"}[args.split]
-        name = f"{t.group}@partner={a}" if args.split == "swap" else t.group
-        trials.append(Trial(t.behavior, A, B, name, group, tuple(t.active)))
     print(f"[evaluate_real] {len(trials)} repetitions imported in {time.perf_counter() - t0:.0f} s",
           flush=True)
     options = {k: True for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)}
-    t_first = imported[0][1]
+    t_first = imported[0]
+    factories = None
+    if args.tune is not None:
+        from interaction_learning.tuning import tuned_factories
+        factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs)
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
                    progress=lambda s: print(s, flush=True), feature_options=options,
-                   joint_names=(t_first.controlled_joints, t_first.partner_joints))
+                   joint_names=(t_first.controlled_joints, t_first.partner_joints),
+                   factories=factories)
     behs = res["behaviors"]
 
     def cell(v):
@@ -113,10 +106,13 @@ def main(argv=None):
     print(table)
     print("\nseconds per method (fit + run, all folds): "
           + ", ".join(f"{m} {s:.0f}" for m, s in res["seconds"].items()))
+    for f in res["folds"]:
+        for m, t in f.get("tuning", {}).items():
+            print(f"tuned on fold {f['fold']}: {m} {t['chosen']} ({t['rmse_cm']:.2f} cm inner CV)")
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
-        res["joints"] = list(imported[0][1].controlled_joints)    # order of joint_rmse_cm
+        res["joints"] = list(imported[0].controlled_joints)    # order of joint_rmse_cm
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1, default=str)
     if args.markdown:

@@ -27,7 +27,7 @@ import numpy as np
 
 __all__ = ["BodyFrame", "body_frame", "position_features", "PELVIS_NAMES", "side_joint",
            "feature_names", "body_size", "FeatureTransform", "FEATURE_OPTIONS",
-           "check_feature_options", "feature_channels", "REFERENCE_SIZE_M"]
+           "check_feature_options", "feature_channels", "REFERENCE_SIZE_M", "transform_demos"]
 
 # Pelvis names of the supported skeletons, tried in this order (case-insensitive).
 PELVIS_NAMES = ("pelvis", "waist", "hips", "hip", "spinebase", "hipcenter", "spine_base",
@@ -343,3 +343,25 @@ class FeatureTransform:
             self._prev = bn
             bn = np.concatenate([bn, v])
         return bn
+
+
+def transform_demos(demos, options, joint_names_a, joint_names_b):
+    """Training data through :class:`FeatureTransform`: ({behaviour: [(A_n, B_n)]}, the options
+    to record in the model file, with ``size_a`` (the trained controlled people's mean size, m)
+    and ``rest_a`` (their mean rest posture, J*3) for the run-time mapping)."""
+    ft = FeatureTransform.from_options(options)
+    opts = {k: v for k, v in check_feature_options(options).items() if k in _TRANSFORM_KEYS and v}
+    if not ft.active:
+        return demos, {}
+    out, sizes, rests = {}, [], []
+    for name, trials in demos.items():
+        for A, B in trials:
+            An, _ = ft.transform_a(A, joint_names_a)
+            out.setdefault(name, []).append((An, ft.transform_b(B, joint_names_b)))
+            sizes.append(ft.size(A, joint_names_a))
+            rests.append(ft.rest(A))
+    if ft.size_normalised:
+        opts["size_a"] = float(np.mean(sizes))
+    if ft.rest_relative:
+        opts["rest_a"] = [float(v) for v in np.mean(rests, axis=0)]
+    return out, opts

@@ -68,6 +68,18 @@ class InteractionEngine:
         self.limit, self.limit_unit = limit_for(meta.get("features", "angles"), max_abs_angle,
                                                 max_abs_position)
         self._limit_param = "max_abs_position" if self.limit_unit == "m" else "max_abs_angle"
+        # Person-invariant features (the model file's feature_options): the partner's frames
+        # go through the same FeatureTransform as in training, answers are mapped back to the
+        # trained controlled person's size and rest posture (features.FeatureTransform).
+        from .features import REFERENCE_SIZE_M, FeatureTransform
+        fo = meta.get("feature_options") or {}
+        self.transform = FeatureTransform.from_options(fo)
+        if not self.transform.active:
+            self.transform = None
+        else:
+            self._size_a = float(fo.get("size_a", REFERENCE_SIZE_M))
+            self._rest_a = np.asarray(fo.get("rest_a", np.zeros(len(self.value_names_a))))
+            self._var_scale = (self._size_a / REFERENCE_SIZE_M) ** 2 if self.transform.size_normalised else 1.0
 
     @classmethod
     def load(cls, path, algorithm=None, behavior=None, overrides=None, **limits):
@@ -81,9 +93,18 @@ class InteractionEngine:
             library.model.set_runtime_params(**overrides)
         return cls(library, meta, path, behavior, **limits)
 
+    def reset_state(self) -> None:
+        """The model's state after a poisoned frame: the partner's measured size and rest
+        posture are kept (a tracking loss, :meth:`reset`, measures them afresh)."""
+        self.predictor.reset()
+        if self.transform is not None:
+            self.transform._prev = None
+
     def reset(self) -> None:
         self.predictor.reset()
         self._last_stamp = None
+        if self.transform is not None:
+            self.transform.reset()
 
     def check_period(self, stamp_ns: int) -> str | None:
         """The contract's rate check: consecutive postures must be one model period apart
@@ -117,19 +138,25 @@ class InteractionEngine:
                         "position" if self.limit_unit == "m" else "angle", self._limit_param)
         try:
             with np.errstate(all="ignore"):
-                r = self.predictor.step(b)
+                if self.transform is None:
+                    r = self.predictor.step(b)
+                    mean, var = r.mean, r.variance
+                else:
+                    r = self.predictor.step(self.transform.step_b(b, self.joint_names_b))
+                    mean = self.transform.inverse_transform_a(r.mean, self._size_a, self._rest_a)
+                    var = r.variance * self._var_scale
         except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
-            self.predictor.reset()
+            self.reset_state()
             raise StateReset(f"the model failed on this frame ({exc}); its state was reset") from None
         # Finite is not enough: window evidence of 1e200 would swallow every later frame's
         # increments (a + x - a = 0 in floating point) and an answer of 1e100 rad is no posture.
         with np.errstate(invalid="ignore"):
             sane = (np.all(np.abs(r.log_likelihoods) < _ABSURD_LOG_LIKELIHOOD)
-                    and np.all(np.isfinite(r.variance))
-                    and np.all(np.abs(r.mean) <= (self.limit if self.limit > 0 else np.inf)))
+                    and np.all(np.isfinite(var))
+                    and np.all(np.abs(mean) <= (self.limit if self.limit > 0 else np.inf)))
         if not sane:
-            self.predictor.reset()
+            self.reset_state()
             raise StateReset("the model's state or answer became non-finite or absurd on this "
                              "frame; its state was reset (the next valid frame starts afresh)")
-        return Response(r.mean, r.variance, r.log_likelihoods, r.selected,
+        return Response(mean, var, r.log_likelihoods, r.selected,
                         self.behaviors[r.selected], time.perf_counter() - t0)

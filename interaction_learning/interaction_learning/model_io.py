@@ -4,7 +4,9 @@ Layout (format version 2): key ``meta`` holds the UTF-8 JSON metadata as a uint8
 other key is ``<algorithm>/<array>``, the algorithm's own arrays (``to_arrays()``), e.g.
 ``pm_im/b0/transmat``. The metadata records the algorithm's registry name and hyper-parameters,
 the selection parameters, the behaviours, the features (``angles`` or ``positions``), the joint
-names of both agents and the model rate: the file is the contract between training and run time.
+names of both agents and the model rate, and (optional) ``feature_options``, the person-invariant
+feature options (features.FeatureTransform) with the controlled person's size / rest posture for the
+run-time mapping: the file is the contract between training and run time.
 No object arrays, so files load with ``allow_pickle=False`` and never execute data. Files are
 written to a temporary file in the same folder, flushed and fsync'ed, then renamed over the
 target: a crash never leaves a half-written model, and readers never see one. Version 1 files
@@ -28,6 +30,7 @@ import zipfile
 import numpy as np
 
 from .atomic import atomic_write
+from .features import FeatureTransform, check_feature_options, feature_channels
 from .library import SELECTION_PARAMS, InteractionLibrary
 from .models import algorithm_names, get_algorithm
 
@@ -77,14 +80,19 @@ def _jsonable(v):
 
 def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b,
                  sample_rate: float, provenance: dict | None = None,
-                 features: str = DEFAULT_FEATURES) -> dict:
-    """Write ``library`` to ``path`` atomically; returns the metadata written."""
+                 features: str = DEFAULT_FEATURES, feature_options: dict | None = None) -> dict:
+    """Write ``library`` to ``path`` atomically; returns the metadata written.
+    ``feature_options``: the person-invariant feature options the library was trained with
+    (:func:`features.check_feature_options`; stored under ``feature_options``, absent when
+    empty = plain body-frame features)."""
     library._check_fitted()
     model = library.model
     per = values_per_joint(features)
+    feature_options = _check_feature_options("save_library", feature_options, features,
+                                             len(joint_names_a))
     joint_names_a, joint_names_b = list(joint_names_a), list(joint_names_b)
     if (len(joint_names_a) * per != library.n_features_a_
-            or len(joint_names_b) * per != library.n_features_b_):
+            or len(joint_names_b) * per * feature_channels(feature_options) != library.n_features_b_):
         raise ValueError(f"joint names ({len(joint_names_a)}, {len(joint_names_b)}) x {per} "
                          f"({features}) do not match the model ({library.n_features_a_}, "
                          f"{library.n_features_b_})")
@@ -104,6 +112,8 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
         "features": features, "joint_names_a": joint_names_a, "joint_names_b": joint_names_b,
         "sample_rate": float(sample_rate), "model": info, "provenance": provenance or {},
     }
+    if feature_options:
+        meta["feature_options"] = feature_options
     meta = _jsonable(meta)
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     # Atomic, and no temporary file left behind (nor one of an earlier killed writer).
@@ -131,7 +141,8 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
                                  f"{n_behaviors} behaviours")
     arrays = _ReadTracker({k[len(prefix):]: v for k, v in data.items()})
     per = FEATURES[meta["features"]]
-    da, db = len(meta["joint_names_a"]) * per, len(meta["joint_names_b"]) * per
+    da = len(meta["joint_names_a"]) * per
+    db = len(meta["joint_names_b"]) * per * feature_channels(meta.get("feature_options"))
     try:
         cls = get_algorithm(algo)
         info = dict(meta.get("model") or {}, behaviors=list(meta["behaviors"]))
@@ -150,6 +161,25 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     except MemoryError:
         raise ModelFileError(f"{path}: {algo} model: too large to build in memory") from None
     return lib, meta
+
+
+def _check_feature_options(where, options, features, n_joints_a) -> dict:
+    """Validated ``feature_options`` (ValueError): known keys and types, position features
+    only, and what the run-time mapping needs (``size_a`` with size normalisation, ``rest_a``
+    of J*3 numbers with rest-relative features)."""
+    o = check_feature_options(options, f"{where} 'feature_options'")
+    if not FeatureTransform.from_options(o).active:
+        return o
+    if features != "positions":
+        raise ValueError(f"{where} 'feature_options' {sorted(o)} need position features, not {features!r}")
+    if o.get("size_normalised") and "size_a" not in o:
+        raise ValueError(f"{where} 'feature_options': size_normalised needs size_a (the "
+                         f"controlled person's size, m)")
+    if o.get("rest_relative") and len(o.get("rest_a", ())) != 3 * n_joints_a:
+        raise ValueError(f"{where} 'feature_options': rest_relative needs rest_a of "
+                         f"{3 * n_joints_a} numbers (the controlled person's rest posture), got "
+                         f"{len(o.get('rest_a', ()))}")
+    return o
 
 
 class _ReadTracker(dict):
@@ -282,6 +312,12 @@ def _check_meta(path, meta):
                 isinstance(v, list) and all(isinstance(x, (int, float)) for x in v))):
             raise ModelFileError(f"{path}: metadata 'params': {k} must be a number, string, "
                                  f"boolean or list of numbers, got {v!r:.80}")
+    if "feature_options" in meta:
+        try:
+            _check_feature_options("metadata", meta["feature_options"], meta["features"],
+                                   len(meta["joint_names_a"]))
+        except ValueError as exc:
+            raise ModelFileError(f"{path}: {exc}") from None
     model = meta.get("model")
     if model is not None:
         if not isinstance(model, dict):

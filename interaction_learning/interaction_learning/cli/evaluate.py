@@ -63,6 +63,15 @@ def build_parser():
                     help="also use bags a manifest marks held_out")
     ap.add_argument("--cm-per-unit", type=number(float, 0, 1e6, low_open=True, what="--cm-per-unit"), default=None,
                     help="angles: the bags' skeleton length unit in cm (default: from the bags)")
+    from .train import add_feature_option_flags
+    add_feature_option_flags(ap)
+    ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
+                    help="choose these methods' hyper-parameters (none given: every method with a "
+                         "grid in interaction_learning.tuning.DEFAULT_GRIDS) by inner "
+                         "cross-validation on each fold's training trials (their groups, else "
+                         "blocks of trials); the choice per fold is printed and in --json's folds")
+    ap.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
+                    help="joblib workers for --tune (-1: every core; identical to serial)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -85,8 +94,11 @@ def _parse_sets(items, methods):
     return out
 
 
-def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None, say=print):
-    """Evaluation trials from bags (one per bag); a bad bag is reported and skipped."""
+def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None, say=print,
+                names=None):
+    """Evaluation trials from bags (one per bag); a bad bag is reported and skipped.
+    ``names``: a dict that receives the position skeletons' joint names ("a", "b") of the
+    first bag read."""
     import numpy as np
     from ..bagio import BagError, find_bags, read_demonstration_bag
     from ..dataset import held_out_bags
@@ -108,6 +120,9 @@ def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None,
                 t, A, B = d.aligned(rate)
             else:
                 raise BagError(f"{bag}: position features need bags with position skeletons")
+            if names is not None and features == "positions" and "a" not in names:
+                names["a"] = tuple(d.demonstrator_skeleton.names)
+                names["b"] = tuple(d.opponent_skeleton.names)
             active = tuple(d.active_frames(t)) if hasattr(d, "active_frames") else None
             if active == (0, len(t)):
                 active = None
@@ -185,8 +200,9 @@ def main(argv=None):
                 p.setdefault(key, value)
     t0 = time.perf_counter()
     try:
+        names = {}
         trials = load_trials(args.bags, args.features, args.rate, args.include_held_out,
-                             args.cm_per_unit, say)
+                             args.cm_per_unit, say, names)
     except Exception as exc:  # a folder that is not there, no bags at all
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
@@ -195,10 +211,24 @@ def main(argv=None):
         print(f"evaluate: error: {len(trials)} usable trial(s); cross-validation needs 2",
               file=sys.stderr)
         return 2
+    from .train import feature_options_from
+    options = feature_options_from(args)
+    if options and args.features != "positions":
+        print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
+        return 2
+    factories = None
+    if args.tune is not None:
+        from ..tuning import tuned_factories
+        factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs,
+                                    features=args.features, window=args.window,
+                                    hysteresis=args.hysteresis, seed=args.seed)
     try:
         res = evaluate(trials, methods, features=args.features, group_by=args.group_by,
                        rate=args.rate, params=params, window=args.window,
-                       hysteresis=args.hysteresis, seed=args.seed, progress=say)
+                       hysteresis=args.hysteresis, seed=args.seed, progress=say,
+                       feature_options=options,
+                       joint_names=(names.get("a"), names.get("b")) if options else None,
+                       factories=factories)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
@@ -206,6 +236,9 @@ def main(argv=None):
     print(f"\n{res['split'].capitalize()} over {len(trials)} trials of {n_b} behaviours, "
           f"{len(res['folds'])} folds, {args.features} ({time.perf_counter() - t0:.0f} s)")
     print_table(res, args.features)
+    for f in res["folds"]:
+        for m, t in f.get("tuning", {}).items():
+            print(f"tuned on fold {f['fold']}: {m} {t['chosen']} ({t['rmse_cm']:.2f} cm inner CV)")
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:

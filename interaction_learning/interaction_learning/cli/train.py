@@ -56,6 +56,35 @@ def _add_param(group, p, dest, owners, defaults=None):
                        help=f"{p.help}{choices}; default {d}{extra}".replace("%", "%%"))
 
 
+def add_feature_option_flags(ap):
+    """--size-normalised / --rest-relative / --velocity (position features only): the
+    person-invariant feature options of interaction_learning.features.FeatureTransform."""
+    g = ap.add_argument_group("person-invariant position features (interaction_learning.features)")
+    g.add_argument("--size-normalised", action="store_true",
+                   help="each person's joints divided by their own size (shoulder width + "
+                        "neck-pelvis height over the first frames)")
+    g.add_argument("--rest-relative", action="store_true",
+                   help="each person's joints relative to their own posture on the first frames")
+    g.add_argument("--velocity", action="store_true",
+                   help="the partner's per-frame velocity as extra input channels")
+
+
+def feature_options_from(args) -> dict:
+    return {k: True for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)}
+
+
+def parse_grid(items, cls):
+    """--tune-grid PARAM=V1,V2 words -> {param: [values]} checked by the algorithm's Params."""
+    grid = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        if not sep or not values:
+            raise ValueError(f"--tune-grid {item!r}: expected PARAM=V1,V2,...")
+        p = cls.param(name.strip())
+        grid[p.name] = [p.check(p.parse(v)) for v in values.split(",")]
+    return grid
+
+
 def build_parser():
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC
     from ..contract import MODEL_RATE_HZ
@@ -93,6 +122,22 @@ def build_parser():
                          "with larger values (degrees, 1e15) is refused")
     ap.add_argument("--include-held-out", action="store_true",
                     help="also train on trials a manifest marks held_out")
+    add_feature_option_flags(ap)
+    tune = ap.add_argument_group("hyper-parameters by inner cross-validation "
+                                 "(interaction_learning.tuning)")
+    tune.add_argument("--tune", action=argparse.BooleanOptionalAction, default=False,
+                      help="choose the algorithm's model size by inner cross-validation over the "
+                           "bags' groups (persons / pairs; else blocks of trials) on a bounded "
+                           "grid, then refit; the choice and its score go into the model file "
+                           "(default --no-tune: the fixed values)")
+    tune.add_argument("--tune-grid", action="append", default=[], metavar="PARAM=V1,V2,...",
+                      help="grid of one parameter (repeatable; default the algorithm's grid in "
+                           "tuning.DEFAULT_GRIDS)")
+    tune.add_argument("--tune-folds", type=number(int, 2, 100, what="--tune-folds"), default=3,
+                      help="inner folds at most (default 3)")
+    tune.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
+                      help="joblib workers for the inner cross-validation (-1: every core; the "
+                           "result is identical to a serial run)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
 
@@ -103,10 +148,14 @@ class TrainingError(RuntimeError):
 
 def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=None, labelled=(),
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
-                    say=None, features="angles", command="", max_abs_angle=None):
+                    say=None, features="angles", command="", max_abs_angle=None,
+                    feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
-    gets progress lines. Raises :class:`TrainingError` with the message the CLI prints."""
+    gets progress lines. Raises :class:`TrainingError` with the message the CLI prints.
+    ``feature_options``: person-invariant position features (features.FeatureTransform);
+    ``tune``: choose the model size by :class:`tuning.InteractionModelCV` (``tune_grid``,
+    ``tune_folds``, ``jobs``) over the bags' groups; recorded in the provenance."""
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
     from ..contract import MODEL_RATE_HZ
     from ..dataset import held_out_bags, load_training_set
@@ -127,19 +176,41 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     if data.excluded:
         say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
             f"--include-held-out to use them")
+    from ..features import transform_demos
+    algorithm = algorithm or DEFAULT_ALGORITHM
     try:
-        lib = InteractionLibrary(get_algorithm(algorithm or DEFAULT_ALGORITHM)(**(params or {})),
+        if feature_options and data.features != "positions":
+            raise ValueError(f"feature options {sorted(feature_options)} need --features positions")
+        demos, recorded = transform_demos(data.demos, feature_options, data.joint_names_a,
+                                          data.joint_names_b)
+        if recorded:
+            say(f"[train] feature options {recorded if 'rest_a' not in recorded else dict(recorded, rest_a='...')}")
+        tuning = None
+        if tune:
+            from ..tuning import InteractionModelCV
+            sel = selection or {}
+            cv = InteractionModelCV(algorithm, grid=tune_grid or None, params=params,
+                                    max_folds=tune_folds, n_jobs=jobs,
+                                    window=sel.get("window", 10), hysteresis=sel.get("hysteresis", 2.0),
+                                    features=data.features, progress=say)
+            cv.fit(demos, {b: [m.group for m in data.meta[b]] for b in demos},
+                   {b: [m.active for m in data.meta[b]] for b in demos})
+            params = dict(params or {}, **cv.best_params_)
+            tuning = cv.tuning_record()
+        lib = InteractionLibrary(get_algorithm(algorithm)(**(params or {})),
                                  **(selection or {}))
         lib.model.validate_params()
-        lib.fit(data.demos, progress=lambda line: say(f"[train] {line}"))
+        lib.fit(demos, progress=lambda line: say(f"[train] {line}"))
     except (ValueError, FloatingPointError) as exc:
         raise TrainingError(f"training failed, no model written: {exc}") from None
     provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
                   "excluded_held_out": data.excluded, "command": command,
                   "demonstrator_offsets": data.offsets}
+    if tuning is not None:
+        provenance["tuning"] = tuning
     try:
         meta = save_library(out, lib, list(data.joint_names_a), list(data.joint_names_b), rate,
-                            provenance, features=data.features)
+                            provenance, features=data.features, feature_options=recorded)
     except (ValueError, OSError) as exc:
         raise TrainingError(f"no model written: {exc}") from None
     return lib, meta, data
@@ -174,17 +245,26 @@ def main(argv=None):
         name, bag = item.split("=", 1)
         labelled.append((name, bag))
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    try:
+        grid = parse_grid(args.tune_grid, cls)
+    except ValueError as exc:
+        ap.error(str(exc))
     t0 = time.perf_counter()
     try:
-        lib, _, data = train_from_bags(
+        lib, meta, data = train_from_bags(
             args.bags, args.out, args.algorithm, params, selection, labelled, args.rate,
             args.include_held_out, args.opponent_topic, args.demonstrator_topic, say,
             features=args.features, max_abs_angle=args.max_abs_angle,
+            feature_options=feature_options_from(args), tune=args.tune, tune_grid=grid,
+            tune_folds=args.tune_folds, jobs=args.jobs,
             command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
     except TrainingError as exc:
         print(f"train: error: {exc}", file=sys.stderr)
         return 2
     dt = time.perf_counter() - t0
+    t = meta["provenance"].get("tuning")
+    if t:
+        say(f"[train] tuned: {t['chosen']} ({t['rmse_cm']:.2f} cm over {t['folds']} inner folds)")
     say(f"[train] summary: {cls.title} library {os.path.abspath(args.out)}")
     for h, name in enumerate(lib.behaviors_):
         say(f"[train]   {name:22s} trials {lib.model.n_trials_.get(name, 0):2d}  "

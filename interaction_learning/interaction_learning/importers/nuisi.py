@@ -36,7 +36,8 @@ from . import (RecordingError, Trial, detect_active, fill_missing, level_frame,
                resample_frames, segment_repetitions)
 
 __all__ = ["JOINTS", "NUITRACK_SLOTS", "V2_REPETITIONS", "V1_INTERACTIONS", "load_v1_pair",
-           "load_v1", "load_v2", "load_all", "read_v2_text", "leader_lag"]
+           "load_v1", "load_v2", "load_all", "read_v2_text", "leader_lag", "evaluation_trials",
+           "SPLITS"]
 
 JOINTS = ("head", "neck", "torso", "waist", "left_shoulder", "left_elbow", "left_hand",
           "right_shoulder", "right_elbow", "right_hand")
@@ -299,3 +300,51 @@ def load_all(root, rate: float = rt.MODEL_RATE_HZ, partner: int = 1):
         raise FileNotFoundError(f"{root} is absent")
     return (load_v1(os.path.join(root, "v1"), rate, partner_agent=partner)
             + load_v2(os.path.join(root, "v2"), rate, partner_person=partner))
+
+
+SPLITS = ("swap", "rep5", "rep", "block5")
+
+
+def person_ids(trial) -> tuple:
+    """(partner, controlled) person ids of an imported trial, e.g. ("v1.agent1", "v1.agent2")."""
+    src = trial.source
+    if src.get("format") == "nuisi-v2":
+        p = int(src["partner_person"])
+        return f"v2.p{p}", f"v2.p{3 - p}"
+    p = int(src["partner_agent"])
+    return f"v1.agent{p}", f"v1.agent{3 - p}"
+
+
+def evaluation_trials(root, split: str = "swap", rate: float = rt.MODEL_RATE_HZ):
+    """The evaluation trials of ``scripts/evaluate_real.py`` (evaluation.Trial, body-frame
+    position features) with their leave-one-group-out group, and the imported trials.
+
+    ``swap`` (the cross-person split): both role assignments of every recording; a trial's
+    group is its person/role assignment (``partner=1``: agent / person 1 observed, 2 the one
+    the robot plays), so leave-one-group-out trains on one assignment and tests on the other:
+    the test's controlled person is never the controlled person in training, nor the partner
+    the partner. ``rep5`` / ``rep`` / ``block5``: partner = 1, held-out repetitions (the
+    script's docstring). Returns (trials, imported trials in the same order)."""
+    from ..evaluation import Trial
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+    imported = []
+    for a in ((1, 2) if split == "swap" else (1,)):
+        imported += [(a, t) for t in load_all(root, rate, partner=a)]
+
+    def rep_index(t):
+        import re
+        m = re.search(r"r(\d+)$", t.group)
+        return int(m.group(1)) if m else 0
+    n_reps = {}
+    for _, t in imported:
+        n_reps[t.behavior] = max(n_reps.get(t.behavior, 0), rep_index(t) + 1)
+    trials = []
+    for a, t in imported:
+        A, B = t.features()
+        k = rep_index(t)
+        group = {"swap": f"partner={a}", "rep": f"r{k:02d}", "rep5": f"k{k % 5}",
+                 "block5": f"b{k * 5 // n_reps[t.behavior]}"}[split]
+        name = f"{t.group}@partner={a}" if split == "swap" else t.group
+        trials.append(Trial(t.behavior, A, B, name, group, tuple(t.active)))
+    return trials, [t for _, t in imported]

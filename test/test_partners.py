@@ -1,0 +1,162 @@
+"""Issue 23 (new partners): person-invariant features (size normalisation, rest-relative),
+their model-file record and the online engine's use of them, the inner-CV estimator
+(deterministic, parallel == serial) and the NuiSI cross-person split."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import shared_path
+from interaction_learning.evaluation import Trial, evaluate, make_splits
+from interaction_learning.features import (REFERENCE_SIZE_M, FeatureTransform, body_size,
+                                           transform_demos)
+from interaction_learning.importers.nuisi import JOINTS
+
+ALL = dict(size_normalised=True, rest_relative=True, velocity=True)
+
+
+def _person(rng, T=25):
+    """(T, 10*3) body-frame features of a NuiSI-like skeleton that moves its right hand."""
+    base = np.array([[0, 0, .75], [0, 0, .52], [0, 0, .3], [0, 0, 0], [0, .16, .5], [0, .3, .3],
+                     [0, .33, .05], [0, -.16, .5], [0, -.3, .3], [0, -.33, .05]])
+    P = np.repeat(base[None], T, axis=0) + rng.normal(0, .002, (T, 10, 3))
+    P[:, 9, 0] += 0.3 * np.sin(np.linspace(0, np.pi, T))
+    return P.reshape(T, -1)
+
+
+def test_size_normalisation_is_invariant_to_scaling_a_person():
+    rng = np.random.default_rng(0)
+    X = _person(rng)
+    assert body_size(X[:5].reshape(5, 10, 3), JOINTS) == pytest.approx(0.84, abs=0.01)
+    for opts in (dict(size_normalised=True), ALL):
+        ft = FeatureTransform(**opts)
+        for c in (0.8, 1.25):
+            assert np.allclose(ft.transform_b(c * X, JOINTS), ft.transform_b(X, JOINTS), atol=1e-12)
+            An, back = ft.transform_a(X, JOINTS)
+            An_c, back_c = ft.transform_a(c * X, JOINTS)
+            assert np.allclose(An_c, An, atol=1e-12)
+            M = An + 0.01                         # a prediction in normalised units
+            assert np.allclose(back_c(M), c * back(M))        # rescaled to the person's size
+            assert np.allclose(back(An), X)
+        # the streaming transform (the inference engine) gives the batch values frame by frame
+        ft.reset()
+        assert np.array_equal(np.stack([ft.step_b(x, JOINTS) for x in X]), ft.transform_b(X, JOINTS))
+
+
+def _trials(rng, n=4, T=30):
+    """Two behaviours, n trials each in n groups; people of different sizes."""
+    out = []
+    for k, kind in enumerate(("up", "down")):
+        for i in range(n):
+            B = _person(rng, T) * (0.9 + 0.05 * i)
+            A = np.vstack([B[:1], B[:-1]]) * (1.1 - 0.05 * i)
+            if kind == "down":
+                A[:, 2::3] *= 0.9
+            out.append(Trial(kind, A, B, f"{kind}{i}", f"g{i}", (5, T)))
+    return out
+
+
+def test_evaluate_gives_every_method_the_same_transformed_features():
+    tr = _trials(np.random.default_rng(1))
+    plain = evaluate(tr, ["mean", "ridge"], group_by="group")
+    normal = evaluate(tr, ["mean", "ridge"], group_by="group",
+                      feature_options={"size_normalised": True, "rest_relative": True},
+                      joint_names=(JOINTS, JOINTS))
+    for m in ("mean", "ridge"):
+        assert normal["methods"][m]["rmse_cm"] < plain["methods"][m]["rmse_cm"]
+    with pytest.raises(ValueError, match="joint_names"):
+        evaluate(tr, ["mean"], group_by="group", feature_options={"size_normalised": True})
+
+
+def test_inner_cv_is_deterministic_and_parallel_equals_serial():
+    from interaction_learning.tuning import InteractionModelCV, cv_folds
+    tr = _trials(np.random.default_rng(2), n=3)
+    demos, groups = {}, {}
+    for t in tr:
+        demos.setdefault(t.behavior, []).append((t.A, t.B))
+        groups.setdefault(t.behavior, []).append(t.group)
+    grid = {"n_components": [1, 3], "tau": [2, 5]}      # GMR: seeded EM from k-means++
+    runs = [InteractionModelCV("gmr", grid=grid, n_jobs=j).fit(demos, groups) for j in (1, 2, 1)]
+    assert runs[0].cv_results_ == runs[1].cv_results_ == runs[2].cv_results_
+    assert runs[0].best_params_ == runs[1].best_params_
+    assert runs[0].best_score_ == min(r["rmse_cm"] for r in runs[0].cv_results_)
+    assert len({r["rmse_cm"] for r in runs[0].cv_results_}) == 4     # the grid points differ
+    assert runs[0].n_folds_ == 3 and runs[0].library_ is None
+    rec = runs[0].tuning_record()
+    assert rec["chosen"] == runs[0].best_params_ and len(rec["scores_cm"]) == 4
+    hmm = InteractionModelCV("hmm_ppca_im", grid={"coupling_ridge": [10.0, 1000.0]},
+                             params={"n_lags": 1}, max_folds=2).fit(demos, groups)
+    assert hmm.library_ is not None and hmm.cv_results_[0]["recognition"] is not None
+    B = tr[0].B
+    assert np.array_equal(runs[0].run(B)[0], runs[1].run(B)[0])
+    # folds: each group wholly on one side; no groups -> blocks of consecutive trials
+    beh = [t.behavior for t in tr]
+    for train, test in cv_folds(beh, [t.group for t in tr]):
+        assert not {tr[i].group for i in train} & {tr[i].group for i in test}
+    assert [te for _, te in cv_folds(beh, None)] == [[0, 3], [1, 4], [2, 5]]
+
+
+def _library(options):
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.models import get_algorithm
+    tr = _trials(np.random.default_rng(3), n=3)
+    demos = {}
+    for t in tr:
+        demos.setdefault(t.behavior, []).append((t.A, t.B))
+    dn, recorded = transform_demos(demos, options, JOINTS, JOINTS)
+    lib = InteractionLibrary(get_algorithm("hmm_ppca_im")(n_lags=1)).fit(dn)
+    return lib, recorded, tr
+
+
+def test_feature_options_round_trip_drive_the_engine_and_bad_ones_are_refused(tmp_path):
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.model_io import ModelFileError, load_library, save_library
+    lib, recorded, tr = _library(ALL)
+    assert set(recorded) == set(ALL) | {"size_a", "rest_a"} and len(recorded["rest_a"]) == 30
+    path = tmp_path / "m.npz"
+    meta = save_library(path, lib, JOINTS, JOINTS, 10.0, features="positions", feature_options=recorded)
+    lib2, meta2 = load_library(path)
+    assert meta2["feature_options"] == meta["feature_options"] == json.loads(json.dumps(recorded))
+    # the engine: the partner's raw body-frame frames in, the transform applied online, the
+    # answer mapped back to the recorded controlled size and rest posture
+    eng = InteractionEngine.load(path)
+    names = eng.value_names_b
+    B = tr[0].B
+    got = np.stack([eng.step(names, b).mean for b in B])
+    ft = FeatureTransform(**ALL)
+    want = ft.inverse_transform_a(lib.predict(ft.transform_b(B, JOINTS))["mean"], recorded["size_a"],
+                                  recorded["rest_a"])
+    assert np.allclose(got, want, atol=1e-9)
+    assert recorded["size_a"] != pytest.approx(REFERENCE_SIZE_M, abs=1e-3)
+    # refused: on save, and in a file
+    with pytest.raises(ValueError, match="unknown option 'speed'"):
+        save_library(tmp_path / "x.npz", lib, JOINTS, JOINTS, 10.0, features="positions",
+                     feature_options=dict(recorded, speed=True))
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    m = json.loads(bytes(arrays.pop("meta")).decode())
+    for bad, why in (({"size_normalised": "yes"}, "true or false"),
+                     (dict(recorded, rest_a=[0.0]), "rest_a of 30"),
+                     ({k: v for k, v in recorded.items() if k != "size_a"}, "needs size_a"),
+                     ([1, 2], "must be an object")):
+        m["feature_options"] = bad
+        p = tmp_path / "bad.npz"
+        np.savez_compressed(p, meta=np.frombuffer(json.dumps(m).encode(), dtype=np.uint8), **arrays)
+        with pytest.raises(ModelFileError, match=why):
+            load_library(p)
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_the_swap_split_puts_each_person_role_on_exactly_one_side():
+    from interaction_learning.importers import nuisi
+    root = shared_path("mocap", "nuisi")
+    trials, imported = nuisi.evaluation_trials(root, "swap")
+    folds = make_splits(trials, "group")
+    assert [f for f, _, _ in folds] == ["partner=1", "partner=2"]
+    ids = [nuisi.person_ids(t) for t in imported]
+    for _, test, train in folds:
+        assert sorted(test + train) == list(range(len(trials)))
+        for role in (0, 1):            # partner, controlled
+            assert not {ids[i][role] for i in test} & {ids[i][role] for i in train}
+        assert {trials[i].behavior for i in test} == {trials[i].behavior for i in train}
+    assert len(trials) == 200
