@@ -56,6 +56,8 @@ def main(argv=None):
                          "grid in tuning.DEFAULT_GRIDS) by inner cross-validation on each fold's "
                          "training trials")
     ap.add_argument("--jobs", type=int, default=1, help="joblib workers for --tune (-1: every core)")
+    ap.add_argument("--window", type=int, default=10, help="behaviour evidence window, frames")
+    ap.add_argument("--hysteresis", type=float, default=2.0, help="selection hysteresis, nats")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)
@@ -82,11 +84,12 @@ def main(argv=None):
     factories = None
     if args.tune is not None:
         from interaction_learning.tuning import tuned_factories
-        factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs)
+        factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs,
+                                    window=args.window, hysteresis=args.hysteresis)
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
                    progress=lambda s: print(s, flush=True), feature_options=options,
                    joint_names=(t_first.controlled_joints, t_first.partner_joints),
-                   factories=factories)
+                   factories=factories, window=args.window, hysteresis=args.hysteresis)
     behs = res["behaviors"]
 
     def cell(v):

@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+"""Floors of the NuiSI cross-person split (``evaluate_real.py --split swap``): what knowing the
+interaction and its exact timing gives, from the other person (the training side) and from the
+same person (the test person's own other repetitions).
+
+    python scripts/cross_person_floors.py [--shared ../shared] [--rest-relative] [--json F]
+
+* ``cross-person phase oracle``: each test repetition's active part is predicted by the mean
+  of the *training* repetitions of the same interaction (the other person in that role), each
+  read at the same normalised phase of its active part (linear interpolation). It is told the
+  interaction and the exact start and end of the active part: no model conditioned on the
+  partner's observed motion is expected below it unless the partner's motion says how this
+  repetition differs from the mean one.
+* ``same-person phase oracle``: the same from the test person's own other repetitions (what a
+  held-out-repetition split like ``rep5`` rewards; not available for a new person).
+* ``--rest-relative``: both oracles predict the displacement from each person's first-frames
+  posture and add the test person's own (as ``evaluate --rest-relative`` maps answers back).
+
+Prints the overall and per-interaction RMSE (cm, active frames, all joints).
+"""
+from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def _at(x, ts):
+    """(T, D) read at normalised times ts (linear interpolation)."""
+    src = np.linspace(0.0, 1.0, len(x))
+    return np.stack([np.interp(ts, src, x[:, k]) for k in range(x.shape[1])], axis=1)
+
+
+def floors(trials, folds, rest_relative=False, rest_frames=5):
+    """{"cross": {behaviour|"all": rmse_cm}, "same": {...}} over the folds' test trials."""
+    def active(tr):
+        sl = tr.active_slice()
+        rest = tr.A[:rest_frames].mean(axis=0) if rest_relative else 0.0
+        return tr.A[sl], tr.A[sl] - rest, rest
+    acc = {"cross": {}, "same": {}}
+
+    def add(kind, beh, pred, truth):
+        d2 = np.sum(((pred - truth) * 100.0).reshape(len(truth), -1, 3) ** 2, axis=2)
+        for key in (beh, "all"):
+            s, n = acc[kind].get(key, (0.0, 0))
+            acc[kind][key] = (s + float(d2.sum()), n + d2.size)
+    for _, test, train in folds:
+        for i in test:
+            tr = trials[i]
+            truth, _, rest = active(tr)
+            ts = np.linspace(0.0, 1.0, len(truth))
+            others = [active(trials[j])[1] for j in train if trials[j].behavior == tr.behavior]
+            if others:
+                add("cross", tr.behavior, np.mean([_at(o, ts) for o in others], axis=0) + rest, truth)
+            own = [active(trials[j])[1] for j in test if j != i and trials[j].behavior == tr.behavior]
+            if own:
+                add("same", tr.behavior, np.mean([_at(o, ts) for o in own], axis=0) + rest, truth)
+    return {k: {b: float(np.sqrt(s / n)) for b, (s, n) in sorted(v.items())} for k, v in acc.items()}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"))
+    ap.add_argument("--rest-relative", action="store_true")
+    ap.add_argument("--json", metavar="FILE")
+    args = ap.parse_args(argv)
+    from interaction_learning.evaluation import make_splits
+    from interaction_learning.importers import nuisi
+    try:
+        trials, _ = nuisi.evaluation_trials(os.path.join(args.shared, "mocap", "nuisi"), "swap")
+    except FileNotFoundError as exc:
+        print(f"cross_person_floors: error: {exc}", file=sys.stderr)
+        return 2
+    res = floors(trials, make_splits(trials, "group"), args.rest_relative)
+    behs = [b for b in res["cross"] if b != "all"]
+    print("| oracle | all | " + " | ".join(behs) + " |")
+    print("|---|" + "---|" * (len(behs) + 1))
+    for k, label in (("cross", "cross-person phase oracle"), ("same", "same-person phase oracle")):
+        print(f"| {label} | " + " | ".join(f"{res[k][b]:.1f} cm" for b in ["all"] + behs) + " |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
