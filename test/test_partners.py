@@ -1,6 +1,8 @@
 """Issue 23 (new partners): person-invariant features (size normalisation, rest-relative),
 their model-file record and the online engine's use of them, the inner-CV estimator
 (deterministic, parallel == serial) and the NuiSI cross-person split."""
+from interaction_learning import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
+
 import json
 
 import numpy as np
@@ -160,3 +162,30 @@ def test_the_swap_split_puts_each_person_role_on_exactly_one_side():
             assert not {ids[i][role] for i in test} & {ids[i][role] for i in train}
         assert {trials[i].behavior for i in test} == {trials[i].behavior for i in train}
     assert len(trials) == 200
+
+
+@pytest.mark.slow
+def test_train_cli_records_feature_options_and_the_tuned_choice(tmp_path):
+    from test_importers import run
+    from interaction_learning.model_io import read_metadata
+    r = run("import_skeletons", shared_path("mocap", "nuisi", "v2", "Rocket_p1.txt"),
+            "--format", "nuisi-v2", "--out", tmp_path / "v2")
+    assert r.returncode == 0, r.stderr
+    r = run("train", tmp_path / "v2", "--features", "positions", "--size-normalised",
+            "--rest-relative", "--tune", "--tune-grid", "n_states=4,8", "--iterations", "5",
+            "--out", tmp_path / "m.npz")
+    assert r.returncode == 0, r.stderr
+    meta = read_metadata(tmp_path / "m.npz")
+    t = meta["provenance"]["tuning"]
+    assert t["grid"] == [{"n_states": 4}, {"n_states": 8}] and t["folds"] == 3
+    assert meta["params"]["n_states"] == t["chosen"]["n_states"]
+    assert f"[train] tuned: {t['chosen']}" in r.stdout
+    fo = meta["feature_options"]
+    assert fo["size_normalised"] and fo["rest_relative"] and 0.7 < fo["size_a"] < 1.1
+    r = run("train", tmp_path / "v2", "--features", "positions", "--iterations", "5",
+            "--states", "4", "--out", tmp_path / "plain.npz")
+    meta = read_metadata(tmp_path / "plain.npz")
+    assert "feature_options" not in meta and "tuning" not in meta["provenance"]    # --no-tune
+    r = run("train", tmp_path / "v2", "--size-normalised", "--out", tmp_path / "a.npz")
+    assert r.returncode == 2 and "need --features positions" in r.stderr
+    assert not (tmp_path / "a.npz").exists()

@@ -164,6 +164,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     from ..models import DEFAULT_ALGORITHM, get_algorithm
     say = say or (lambda line: None)
     rate = MODEL_RATE_HZ if rate is None else rate
+    if feature_options and features != "positions":
+        raise TrainingError(f"feature options {sorted(feature_options)} need --features positions")
     try:
         exclude = set() if include_held_out else held_out_bags(list(bags) + [b for _, b in labelled])
         data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
@@ -179,8 +181,6 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     from ..features import transform_demos
     algorithm = algorithm or DEFAULT_ALGORITHM
     try:
-        if feature_options and data.features != "positions":
-            raise ValueError(f"feature options {sorted(feature_options)} need --features positions")
         demos, recorded = transform_demos(data.demos, feature_options, data.joint_names_a,
                                           data.joint_names_b)
         if recorded:
