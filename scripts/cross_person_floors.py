@@ -3,7 +3,8 @@
 interaction and its exact timing gives, from the other person (the training side) and from the
 same person (the test person's own other repetitions).
 
-    python scripts/cross_person_floors.py [--shared ../shared] [--rest-relative] [--json F]
+    python scripts/cross_person_floors.py [--shared ../shared] [--rest-relative]
+        [--size-normalised] [--told METHOD ...] [--json F]
 
 * ``cross-person phase oracle``: each test repetition's active part is predicted by the mean
   of the *training* repetitions of the same interaction (the other person in that role), each
@@ -13,6 +14,9 @@ same person (the test person's own other repetitions).
   repetition differs from the mean one.
 * ``same-person phase oracle``: the same from the test person's own other repetitions (what a
   held-out-repetition split like ``rep5`` rewards; not available for a new person).
+* ``--told METHOD``: a registered algorithm told the interaction (its library run with the
+  true behaviour fixed, the features of ``--rest-relative`` / ``--size-normalised``): the
+  regression error left when recognition is perfect.
 * ``--rest-relative``: both oracles predict the displacement from each person's first-frames
   posture and add the test person's own (as ``evaluate --rest-relative`` maps answers back).
 
@@ -61,12 +65,33 @@ def floors(trials, folds, rest_relative=False, rest_frames=5):
     return {k: {b: float(np.sqrt(s / n)) for b, (s, n) in sorted(v.items())} for k, v in acc.items()}
 
 
+def told(trials, folds, method, options, joint_names):
+    """{behaviour|"all": rmse_cm} of ``method`` run with the true behaviour fixed."""
+    from interaction_learning.evaluation import _feature_views, make_method, trial_errors
+    views = _feature_views(trials, "positions", options, joint_names)
+    acc = {}
+    for _, test, train in folds:
+        demos = {}
+        for j in train:
+            demos.setdefault(trials[j].behavior, []).append(views[j][:2])
+        lib = make_method(method).fit({b: demos[b] for b in sorted(demos)})._state
+        for i in test:
+            pred = views[i][2](lib.predict(views[i][1], behavior=trials[i].behavior)["mean"])
+            e = trial_errors(pred, trials[i], "positions")
+            for key in (trials[i].behavior, "all"):
+                s, n = acc.get(key, (0.0, 0))
+                acc[key] = (s + e["sq_cm"], n + e["n_cm"])
+    return {b: float(np.sqrt(s / n)) for b, (s, n) in sorted(acc.items())}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"))
     ap.add_argument("--rest-relative", action="store_true")
+    ap.add_argument("--size-normalised", action="store_true", help="for --told")
+    ap.add_argument("--told", nargs="*", default=[], metavar="METHOD")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args(argv)
     from interaction_learning.evaluation import make_splits
@@ -76,11 +101,17 @@ def main(argv=None):
     except FileNotFoundError as exc:
         print(f"cross_person_floors: error: {exc}", file=sys.stderr)
         return 2
-    res = floors(trials, make_splits(trials, "group"), args.rest_relative)
+    folds = make_splits(trials, "group")
+    res = floors(trials, folds, args.rest_relative)
+    options = {k: True for k in ("rest_relative", "size_normalised") if getattr(args, k)}
+    names = (nuisi.JOINTS, nuisi.JOINTS)
+    for m in args.told:
+        res[f"told:{m}"] = told(trials, folds, m, options, names)
     behs = [b for b in res["cross"] if b != "all"]
     print("| oracle | all | " + " | ".join(behs) + " |")
     print("|---|" + "---|" * (len(behs) + 1))
-    for k, label in (("cross", "cross-person phase oracle"), ("same", "same-person phase oracle")):
+    for k, label in [("cross", "cross-person phase oracle"), ("same", "same-person phase oracle")] + [
+            (f"told:{m}", f"{m} told the interaction") for m in args.told]:
         print(f"| {label} | " + " | ".join(f"{res[k][b]:.1f} cm" for b in ["all"] + behs) + " |")
     if args.json:
         with open(args.json, "w") as f:

@@ -18,6 +18,41 @@ then held, so the features keep the person's translation and turning during the 
 Everything is vectorised numpy with no rclpy: :func:`body_frame` once, then
 :meth:`BodyFrame.apply` per frame (shape (J, 3)) or per trial (shape (T, J, 3)) -- the online
 ingest node and training call the same code.
+
+Person-invariant options (issue 23; :class:`FeatureTransform`, ``feature_options`` in model
+files, ``train`` / ``evaluate`` / ``evaluate_real.py`` flags ``--size-normalised``,
+``--rest-relative``, ``--velocity``; default off = the body-frame metres above). Measured on
+the NuiSI cross-person split (``scripts/evaluate_real.py --split swap``: train with agent /
+person 1 as the partner, test with 2, and the reverse), every method on the same transformed
+features and splits, fixed hyper-parameters; RMSE cm (recognition) of hmm_ppca_im, pm_im,
+and the baselines gmr / mean / nn / ridge:
+
+============================  ===========  ===========  ====  ====  ====  ====
+features                      hmm_ppca_im  pm_im        gmr   mean  nn    ridge
+============================  ===========  ===========  ====  ====  ====  ====
+body frame (today)            13.4 (60 %)  14.5 (51 %)  13.5  14.1  14.6  16.1
+size-normalised               12.9 (64 %)  14.1 (48 %)  14.1  14.1  14.6  16.0
+rest-relative                 11.5 (67 %)  11.5 (57 %)  11.3  12.7  12.5  15.4
+rest-relative + size          11.4 (68 %)  12.0 (54 %)  11.4  12.6  12.6  15.0
+rest-relative + velocity      12.2 (60 %)  11.9 (56 %)  11.3  12.7  12.6  15.8
+============================  ===========  ===========  ====  ====  ====  ====
+
+* Size normalisation (:func:`body_size`: shoulder width + neck-pelvis height over the first
+  frames; features in metres of a :data:`REFERENCE_SIZE_M` person, answers rescaled to the
+  controlled person's size): -0.5 cm for hmm_ppca_im, +0.6 cm for gmr, within noise
+  elsewhere. The NuiSI people differ by under 7 % in this size, so it cannot show much here;
+  it is what makes the features of a child and of an adult comparable, and costs nothing.
+* Rest-relative (each person's joints minus their own mean posture over the first frames;
+  answers add the controlled person's own): the largest gain, -1.9 cm for hmm_ppca_im, -3.0
+  for pm_im, -2.2 for gmr, -1.4 for the mean pose. Much of what differs between two people
+  at the same phase of an interaction is their habitual stance (where the free hand hangs,
+  how the torso leans), which the first frames of a repetition show before anything happens.
+* Velocity channels (the partner's per-frame difference appended): worse for the HMMs
+  (+0.7 cm, recognition -7 points for hmm_ppca_im), no change for gmr: off. hmm_ppca_im
+  already has velocity lags; a person's speed does not transfer to another person.
+* The recommended choice for new people is rest-relative + size (``--rest-relative
+  --size-normalised``): it is where the default model is best (11.4 cm) and invariant to a
+  person's size by construction; doc/new_partners.md has every method and interaction.
 """
 from __future__ import annotations
 
@@ -246,8 +281,7 @@ class FeatureTransform:
     at run time with the ones recorded at training (the mean of the trained controlled
     people: ``size_a`` / ``rest_a`` in the model's ``feature_options``).
 
-    Measured effect of each choice: the module docstring's table (filled from
-    doc/new_partners.md)."""
+    Measured effect of each choice: the module docstring's table."""
 
     def __init__(self, size_normalised=False, velocity=False, rest_relative=False,
                  size_frames=SIZE_FRAMES):
