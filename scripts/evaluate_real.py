@@ -45,13 +45,8 @@ def main(argv=None):
     ap.add_argument("--methods", nargs="+", default=None, help="default: every known method")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")
-    ap.add_argument("--size-normalised", action="store_true",
-                    help="person-invariant features: each person's joints divided by their own "
-                         "size (interaction_learning.features.FeatureTransform)")
-    ap.add_argument("--rest-relative", action="store_true",
-                    help="each person's joints relative to their own first-frames posture")
-    ap.add_argument("--velocity", action="store_true",
-                    help="the partner's per-frame velocity as extra input channels")
+    from interaction_learning.cli.train import add_feature_option_flags, feature_options_from
+    add_feature_option_flags(ap)
     ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
                     help="choose these methods' hyper-parameters (all given: every method with a "
                          "grid in tuning.DEFAULT_GRIDS) by inner cross-validation on each fold's "
@@ -80,7 +75,7 @@ def main(argv=None):
         return 2
     print(f"[evaluate_real] {len(trials)} repetitions imported in {time.perf_counter() - t0:.0f} s",
           flush=True)
-    options = {k: True for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)}
+    options = feature_options_from(args)
     t_first = imported[0]
     factories = None
     if args.tune is not None:
