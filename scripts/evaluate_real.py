@@ -105,6 +105,14 @@ def main(argv=None):
     print(table)
     print("\nseconds per method (fit + run, all folds): "
           + ", ".join(f"{m} {s:.0f}" for m, s in res["seconds"].items()))
+    for m, rows in res["confusion"].items():
+        print(f"\n{m}: recognition, % of each interaction's active frames (rows: truth)")
+        print("| truth \\ selected | " + " | ".join(behs) + " |")
+        print("|---|" + "---|" * len(behs))
+        for b in behs:
+            n = max(sum(rows.get(b, {}).values()), 1)
+            print(f"| {b} | " + " | ".join(f"{100 * rows.get(b, {}).get(c, 0) / n:.0f}"
+                                           for c in behs) + " |")
     for f in res["folds"]:
         for m, t in f.get("tuning", {}).items():
             print(f"tuned on fold {f['fold']}: {m} {t['chosen']} ({t['rmse_cm']:.2f} cm inner CV)")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import shared_path
-from interaction_learning.evaluation import Trial, evaluate, make_splits
+from interaction_learning.evaluation import Trial, evaluate, make_splits, recognition
 from interaction_learning.features import (REFERENCE_SIZE_M, FeatureTransform, body_size,
                                            transform_demos)
 from interaction_learning.importers.nuisi import JOINTS
@@ -66,6 +66,8 @@ def test_evaluate_gives_every_method_the_same_transformed_features():
                       joint_names=(JOINTS, JOINTS))
     for m in ("mean", "ridge"):
         assert normal["methods"][m]["rmse_cm"] < plain["methods"][m]["rmse_cm"]
+    rec = recognition(np.array([0, 0, 1, 1, 1, 2]), ["up", "down"], "down", slice(1, 6), 10.0)
+    assert rec["selected"] == {"up": 1, "down": 3, "none": 1} and rec["correct"] == 3
     with pytest.raises(ValueError, match="joint_names"):
         evaluate(tr, ["mean"], group_by="group", feature_options={"size_normalised": True})
 

@@ -26,6 +26,8 @@ Metrics, computed only inside each test trial's ``active`` [start, stop) frames 
   ``joint_rmse_cm`` lists the same RMS error per joint (in the order of A's joints), so that
   ``rmse_cm ** 2`` is the mean of their squares.
 * ``recognition``: the fraction of active frames whose selected behaviour is the trial's.
+* ``confusion`` (in the result, per recognising method): active frames per true and selected
+  behaviour, pooled over folds.
 * ``decision_s``: seconds from the active start to the first frame after which the selection
   stays correct to the end of the active part; a trial never decided (wrong on its last active
   frame) counts as the whole active length (and is counted in ``undecided``).
@@ -276,8 +278,13 @@ def recognition(selected, names, truth, active: slice, rate) -> dict:
     wrong = np.flatnonzero(~correct)
     decided = not (wrong.size and wrong[-1] == n - 1)
     first = 0 if wrong.size == 0 else int(wrong[-1]) + 1
+    counts = {}
+    for i in sel:                  # the selected behaviours' frames (the confusion matrix's row)
+        key = names[i] if 0 <= i < len(names) else "none"
+        counts[key] = counts.get(key, 0) + 1
     return {"correct": int(correct.sum()), "frames": int(n),
-            "decision_s": (first if decided else n) / float(rate), "decided": bool(decided)}
+            "decision_s": (first if decided else n) / float(rate), "decided": bool(decided),
+            "selected": counts}
 
 
 class _Acc:
@@ -387,6 +394,7 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     recognises = {m: False for m in methods}
     seconds = {m: 0.0 for m in methods}
     folds, errors = [], []
+    confusion = {}               # {method: {true behaviour: {selected behaviour: frames}}}
     said = set()
 
     def say_once(line):      # the same warning from every fold is said once
@@ -440,6 +448,10 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                 continue
             for tr, err, rec in results:
                 recognises[m] |= rec is not None
+                if rec is not None:
+                    row = confusion.setdefault(m, {}).setdefault(tr.behavior, {})
+                    for name, c in rec.get("selected", {}).items():
+                        row[name] = row.get(name, 0) + c
                 acc.add(err, rec)
                 overall[m].add(err, rec)
                 per_b[m][tr.behavior].add(err, rec)
@@ -457,6 +469,6 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             "per_behavior": {m: {b: per_b[m][b].summary(features, recognises[m])
                                  for b in behaviors} for m in methods},
             "folds": folds, "errors": errors, "behaviors": behaviors,
-            "seconds": seconds, "features": features,
+            "seconds": seconds, "features": features, "confusion": confusion,
             "split": "leave-one-group-out" if group_by else "leave-one-trial-out"}
 
