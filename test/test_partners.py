@@ -72,6 +72,7 @@ def test_evaluate_gives_every_method_the_same_transformed_features():
         evaluate(tr, ["mean"], group_by="group", feature_options={"size_normalised": True})
 
 
+@pytest.mark.slow      # 3-7 s: joblib starts its worker processes
 def test_inner_cv_is_deterministic_and_parallel_equals_serial():
     from interaction_learning.tuning import InteractionModelCV, cv_folds
     tr = _trials(np.random.default_rng(2), n=3)
