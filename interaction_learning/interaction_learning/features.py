@@ -61,8 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BodyFrame", "body_frame", "position_features", "PELVIS_NAMES", "side_joint",
-           "feature_names", "body_size", "FeatureTransform", "FEATURE_OPTIONS",
-           "check_feature_options", "feature_channels", "REFERENCE_SIZE_M", "transform_demos"]
+           "feature_names"]
 
 # Pelvis names of the supported skeletons, tried in this order (case-insensitive).
 PELVIS_NAMES = ("pelvis", "waist", "hips", "hip", "spinebase", "hipcenter", "spine_base",
@@ -170,6 +169,8 @@ def feature_names(joint_names):
 
 
 # -- person-invariant features (issue 23: size normalisation, velocity channels) --------------
+__all__ += ["body_size", "FeatureTransform", "FEATURE_OPTIONS", "check_feature_options",
+            "feature_channels", "REFERENCE_SIZE_M", "transform_demos"]
 # The measured effect of each choice is in the FeatureTransform docstring; ``feature_options``
 # (model files, evaluate / train flags) selects them. Absent options = the body-frame metres
 # above, unchanged.
