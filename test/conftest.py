@@ -1,4 +1,9 @@
 """Shared fixtures: a private rclpy Context per test, spinning helpers, paths."""
+# The test process pins the math libraries to one thread before numpy loads, like every node and
+# tool (unpinned, OpenBLAS spins one thread per core and the small linear algebra of the tests
+# runs up to 10x slower on a loaded 2-core machine). Children inherit the variables; the tests
+# of the pinning itself start their children with a clean environment (test_blas_threads).
+from interaction_learning import blas_threads  # noqa: F401,E402  (first: before numpy)
 import contextlib
 import os
 import pathlib
