@@ -103,11 +103,14 @@ class InteractionLibrary:
         self._check_fitted()
         return self.model.n_features_b_
 
-    def predict(self, B, behavior: str | None = None):
+    def predict(self, B, behavior: str | None = None, lookahead: float = 0.0):
         """Offline run over one opponent trial B (T, Db), identical to feeding ``online()``
         frame by frame. Returns dict with ``mean`` (T, Da), ``variance`` (T, Da),
-        ``log_likelihoods`` (T, H) window evidence, ``selected`` (T,) behaviour indices."""
+        ``log_likelihoods`` (T, H) window evidence, ``selected`` (T,) behaviour indices.
+        ``lookahead`` (frames at the model rate, >= 0, may be fractional): row t is the
+        response predicted at t for frame t + lookahead (see :class:`OnlinePredictor`)."""
         online = self.online(behavior=behavior)
+        online.lookahead = lookahead
         B = np.asarray(B, dtype=np.float64)
         if B.ndim != 2:
             raise ValueError(f"B must be (frames, {self.n_features_b_}), got shape {B.shape}")
@@ -136,7 +139,37 @@ class _Result:
 class OnlinePredictor:
     """Per-frame inference over a whole library. ``step(b)`` absorbs one opponent frame and
     returns the response (every frame, from the first); ``reset()`` forgets the history (e.g.
-    on tracking loss)."""
+    on tracking loss).
+
+    ``lookahead`` (frames at the model rate, >= 0; settable at any time): the response is the
+    selected behaviour's prediction that many frames ahead (the stepper's
+    ``response(h, lookahead=k)``); a fractional lookahead interpolates linearly between the
+    responses at its two neighbouring whole frames. 0 (default) is the plain response.
+    ``forecast(steps)`` is the partner's predicted trajectory under the selected behaviour."""
+
+    _lookahead = 0.0
+    _k0, _frac = 0, 0.0
+
+    @property
+    def lookahead(self) -> float:
+        return self._lookahead
+
+    @lookahead.setter
+    def lookahead(self, frames) -> None:
+        f = float(frames)
+        if not (np.isfinite(f) and f >= 0):
+            raise ValueError(f"lookahead must be >= 0 frames, got {frames!r}")
+        self._lookahead = f
+        self._k0 = int(np.floor(f))
+        self._frac = f - self._k0
+
+    def forecast(self, steps: int):
+        """(means (steps, Db), variances (steps, Db)) of the partner 1..steps frames ahead under
+        the behaviour selected at the last step."""
+        if self._n == 0:
+            raise RuntimeError("forecast() before the first step()")
+        return self.stepper.forecast(self.selector.current if self.fixed is None else self.fixed,
+                                     steps)
 
     def __init__(self, library: InteractionLibrary, behavior: str | None = None):
         self.library = library
@@ -177,5 +210,13 @@ class OnlinePredictor:
         if b.shape != (self._db,):
             raise ValueError(f"frame must have {self._db} values, got shape {b.shape}")
         sel = self._evidence(self.stepper.step(b))
-        mean, var = self.stepper.response(sel)
+        if self._lookahead == 0.0:
+            mean, var = self.stepper.response(sel)
+        else:
+            mean, var = self.stepper.response(sel, lookahead=self._k0)
+            if self._frac:
+                m1, v1 = self.stepper.response(sel, lookahead=self._k0 + 1)
+                f = self._frac
+                mean = (1.0 - f) * mean + f * m1
+                var = (1.0 - f) * var + f * v1
         return _Result(mean, var, self._ring_sum.copy(), sel)

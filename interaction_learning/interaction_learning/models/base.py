@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 __all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
-           "check_trials", "check_demos"]
+           "check_trials", "check_demos", "check_lookahead", "TransitionPowers"]
 
 
 @dataclass(frozen=True)
@@ -141,6 +141,15 @@ class Stepper(ABC):
     frame), so an offline ``predict`` over T frames gives T answers. ``response(h)`` is the
     controlled agent's (mean (Da,), variance (Da,)) under behaviour h after the last step.
     ``reset()`` forgets the history (tracking loss). Per-frame paths allocate nothing large.
+
+    Anticipation (issue 22; the paper's first future-work item is predicting the partner):
+    ``response(h, lookahead=k)`` is the controlled agent's predicted (mean, variance) ``k``
+    frames (model rate, an int >= 0) after the last step, from the state the filter holds now
+    (an HMM propagates its filtered posterior k steps through its transitions, alpha A^k);
+    ``lookahead=0`` is the plain response, by the same code path. ``forecast(h, steps)`` is the
+    partner's predicted trajectory over the next ``steps`` frames, (means (steps, Db), variances
+    (steps, Db)), row i at i + 1 frames ahead. A stepper that cannot anticipate raises
+    ValueError saying why.
     """
 
     behaviors: list
@@ -152,7 +161,37 @@ class Stepper(ABC):
     def step(self, b: np.ndarray) -> np.ndarray: ...
 
     @abstractmethod
-    def response(self, h: int) -> tuple[np.ndarray, np.ndarray]: ...
+    def response(self, h: int, lookahead: int = 0) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def forecast(self, h: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        raise ValueError(f"{type(self).__name__} does not forecast the partner")
+
+
+def check_lookahead(k) -> int:
+    """A lookahead in frames: an int >= 0 (ValueError otherwise)."""
+    if isinstance(k, (bool, np.bool_)) or int(k) != k or k < 0:
+        raise ValueError(f"lookahead must be a whole number of frames >= 0, got {k!r}")
+    return int(k)
+
+
+class TransitionPowers:
+    """Powers A^k of a transition matrix (or a stack of them, (..., N, N)), computed once per k
+    and kept: propagating a filtered posterior k steps ahead is then one vector-matrix product
+    per frame (``propagate``), whatever k is."""
+
+    def __init__(self, transmat: np.ndarray):
+        self.transmat = np.asarray(transmat, dtype=np.float64)
+        self._powers = {}
+
+    def power(self, k: int) -> np.ndarray:
+        P = self._powers.get(k)
+        if P is None:
+            P = self._powers[k] = np.linalg.matrix_power(self.transmat, k)
+        return P
+
+    def propagate(self, alpha: np.ndarray, k: int) -> np.ndarray:
+        """alpha A^k (alpha (..., N) against A (..., N, N))."""
+        return alpha if k == 0 else (alpha[..., None, :] @ self.power(k))[..., 0, :]
 
 
 class InteractionModel(ABC):

@@ -74,6 +74,14 @@ movements of the interaction partners in a particular temporal context." This mo
   PPCA conditional per state): prefer it with many demonstrations per behaviour;
   ``"state_mean"``: no coupling, the posterior-weighted state means of a (the phase alone).
 
+* Anticipation (beyond the paper; its first future-work item is predicting the partner): the
+  response ``k`` frames ahead weights the states by the response weights propagated through
+  the behaviour's transitions, ``w_t A^k``, each state still answering with its coupling to the
+  partner's features now (``K_s b*_t + c_s``: the partner's future features are not known;
+  the coupling is shrunk towards the state's mean anyway). The partner's forecast propagates
+  the filtered posterior step by step and mixes the states' partner means (PPCA mean) and
+  variances (``W W^T + sigma^2``).
+
 Data: ``fit({behaviour: [(A, B), ...]})`` with A (T, Da) the controlled agent and B (T, Db) the
 partner, float64, at the model rate.
 """
@@ -84,7 +92,7 @@ import time
 import numpy as np
 import scipy.linalg
 
-from .base import InteractionModel, Param, Stepper, check_demos
+from .base import InteractionModel, Param, Stepper, TransitionPowers, check_demos, check_lookahead
 
 __all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
 
@@ -456,6 +464,7 @@ class HMMPPCAIM(InteractionModel):
     # -- precomputation for inference ----------------------------------------------------------
     def _precompute(self):
         da = self.n_features_a_
+        self._fc_mean = self._fc_second = None     # the partner forecast's state moments (lazy)
         S, D, q = self.components_.shape
         Wb = self.components_[:, da:, :]                   # (S, Db*, q)
         Wa = self.components_[:, :da, :]
@@ -753,6 +762,7 @@ class HMMPPCAStepper(Stepper):
         self._pos = 0                                         # slot of the oldest frame
         self._x = np.zeros(model._inv_scale_b.shape[0])
         self._filter = _Filter(model)
+        self._powers = [None] * len(self.behaviors)            # per behaviour, on first use
         self._smoothing = float(model.response_smoothing)
         self._Y = None
         self.reset()
@@ -798,12 +808,50 @@ class HMMPPCAStepper(Stepper):
             self._w += (1.0 - lam) * alpha
         return ll
 
-    def response(self, h: int):
+    def _block(self, h: int) -> slice:
+        m = self.model
+        return slice(m._starts[h], m._starts[h] + m.n_states_[h])
+
+    def _powers_of(self, h: int) -> TransitionPowers:
+        p = self._powers[h]
+        if p is None:
+            sl = self._block(h)
+            p = self._powers[h] = TransitionPowers(self.model.transmat_[sl, sl])
+        return p
+
+    def forecast(self, h: int, steps: int):
+        """The partner's frames 1..steps ahead under behaviour h: the filtered posterior of h's
+        block propagated step by step, the states' partner means and variances (the first Db
+        columns of each state's PPCA, in data units) mixed (law of total variance)."""
+        if self._Y is None:
+            raise RuntimeError("forecast() before the first step()")
+        steps = check_lookahead(steps)
+        m, sl = self.model, self._block(h)
+        if m._fc_mean is None:
+            db, da = self.db, m.n_features_a_
+            cols = slice(da, da + db)
+            sc, off = m.scale_[cols], m.offset_[cols]
+            m._fc_mean = m.means_[:, cols] * sc + off
+            Wb = m.components_[:, cols, :]
+            v = (np.einsum("sdq,sdq->sd", Wb, Wb) + m.noise_variance_[:, None]) * sc ** 2
+            m._fc_second = v + m._fc_mean ** 2
+        W = np.empty((steps, sl.stop - sl.start))
+        w, A = self._filter.alpha[sl], m.transmat_[sl, sl]
+        for i in range(steps):
+            w = W[i] = w @ A
+        mean = W @ m._fc_mean[sl]
+        var = W @ m._fc_second[sl] - mean * mean
+        return mean, np.maximum(var, 0.0, out=var)
+
+    def response(self, h: int, lookahead: int = 0):
         if self._Y is None:
             raise RuntimeError("response() before the first step()")
         m = self.model
-        sl = slice(m._starts[h], m._starts[h] + m.n_states_[h])
+        sl = self._block(h)
         w = self._w[sl]
+        k = check_lookahead(lookahead)
+        if k:
+            w = w @ self._powers_of(h).power(k)
         if m.response_model == "linear":
             xr = (self._xs[0] + m._shift_b) / m._inv_scale_b
             ms = m._lin_K[sl] @ xr + m._lin_c[sl]

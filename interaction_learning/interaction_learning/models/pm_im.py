@@ -37,6 +37,12 @@ posterior with p_B alone (one O(N^2) step per frame, causal); the response is th
 agent's emission mean under that posterior (``response="mean"``, continuous), the most likely
 state's mean (``"map"``, the paper's), or ``"map_interp"`` (the two most likely states' means
 weighted by their posterior, the paper's "interpolation"), with a per-joint variance.
+
+Anticipation (beyond the paper, whose first future-work item is predicting the partner): the
+response ``k`` frames ahead uses the filtered posterior propagated through the transitions,
+``alpha_t A^k`` (the HMM's own prediction of the state k frames on, given the partner so far;
+``A^k`` computed once per k), in place of ``alpha_t``; the partner's forecast over a horizon is
+the same propagation step by step with the partner's emissions (mean and total variance).
 """
 from __future__ import annotations
 
@@ -46,7 +52,8 @@ import numpy as np
 from scipy.linalg.lapack import dtrtri as _dtrtri
 from scipy.special import logsumexp
 
-from .base import Param, PerBehaviorModel, Stepper, check_trials, read_array, store_params
+from .base import (Param, PerBehaviorModel, Stepper, TransitionPowers, check_lookahead, check_trials,
+                   read_array, store_params)
 from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
@@ -577,6 +584,11 @@ class ForwardFilter:
         # Posterior-mean response: E[a] = alpha mu, E[a^2] = alpha (var + mu^2), per behaviour.
         self._mean_a = np.stack([m.means_a_ for m in models])                       # (H, N, Da)
         self._second_a = np.stack([m.emission_a_.variances + m.means_a_ ** 2 for m in models])
+        # Anticipation: the posterior propagated k steps (alpha A^k, powers cached per k) and
+        # the partner's emission moments for its forecast.
+        self._powers = TransitionPowers(self._trans)
+        self._mean_b = np.stack([m.means_b_ for m in models])                       # (H, N, Db)
+        self._second_b = np.stack([m.emission_b_.variances + m.means_b_ ** 2 for m in models])
         self.alpha = np.empty((H, N))
         self._pred = np.empty((H, 1, N))
         self._emis = np.empty((H, N))
@@ -631,16 +643,36 @@ class ForwardFilter:
         self.t += 1
         return inc
 
-    def response(self, h: int, response: str | None = None):
-        """Response of behaviour h from its current filtered posterior: (mean (Da,), var (Da,))."""
+    def posterior_ahead(self, h: int, lookahead: int = 0) -> np.ndarray:
+        """Behaviour h's filtered posterior propagated ``lookahead`` steps through its
+        transitions, alpha_t A^k (N,): the state distribution k frames ahead given the partner
+        so far. k = 0 is the filtered posterior itself (the same array, no copy)."""
+        w = self.alpha[h]
+        return w if lookahead == 0 else w @ self._powers.power(lookahead)[h]
+
+    def response(self, h: int, response: str | None = None, lookahead: int = 0):
+        """Response of behaviour h from its filtered posterior propagated ``lookahead`` steps
+        (0: the current posterior): (mean (Da,), var (Da,))."""
+        w = self.posterior_ahead(h, lookahead)
         if (response or self.models[h].response) == "mean":
-            w = self.alpha[h]
             mean = w @ self._mean_a[h]
             var = w @ self._second_a[h]
             var -= mean * mean
             return mean, np.maximum(var, 0.0, out=var)
-        mean, var = self.models[h].response_from_posterior(self.alpha[h][None], response)
+        mean, var = self.models[h].response_from_posterior(w[None], response)
         return mean[0], var[0]
+
+    def forecast(self, h: int, steps: int):
+        """The partner's predicted frames 1..steps ahead of behaviour h: the posterior
+        propagated step by step, then the mixture of the states' partner emissions (means
+        (steps, Db), per-dimension variances (steps, Db), law of total variance)."""
+        W = np.empty((steps, self.n_states))
+        w, A = self.alpha[h], self._trans[h]
+        for i in range(steps):
+            w = W[i] = w @ A
+        mean = W @ self._mean_b[h]
+        var = W @ self._second_b[h] - mean * mean
+        return mean, np.maximum(var, 0.0, out=var)
 
 
 def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_state"], **hmm_params):
@@ -697,9 +729,13 @@ class PMIMStepper(Stepper):
             self._inc[idx] = f.step(b)
         return self._inc
 
-    def response(self, h: int):
+    def response(self, h: int, lookahead: int = 0):
         g, j = self._where[h]
-        return self._filters[g][1].response(j, self.response_rule)
+        return self._filters[g][1].response(j, self.response_rule, check_lookahead(lookahead))
+
+    def forecast(self, h: int, steps: int):
+        g, j = self._where[h]
+        return self._filters[g][1].forecast(j, check_lookahead(steps))
 
 
 class PMIM(PerBehaviorModel):

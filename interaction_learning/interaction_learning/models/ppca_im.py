@@ -33,6 +33,15 @@ What is implemented (and where it departs from the paper's text):
 * Latent dimension: given, or the smallest that retains ``variance_retained`` (paper: 95 %) of
   the variance of the mean-imputed, centred training data.
 
+Anticipation (beyond the paper, whose first future-work item is predicting the partner): a
+linear state-space model in the latent space, AR(1) ``y_{t+1} = F y_t + g + e`` fitted by least
+squares on the training trials' latent trajectories (``latent_dynamics_``, stored in the model
+file); the response k frames ahead is ``mu_h + C_h^T (F^k y_t + sum_{j<k} F^j g)`` with the
+propagated covariance added to its variance, and the partner forecast reads the same latent out
+through the embedding's newest frame. (Extrapolating the latent at constant velocity is the
+evaluation's ``const_velocity`` baseline: the response is linear in the latent, so the two are
+the same thing; see doc/anticipation.md for which is better.)
+
 Prediction of the hidden part (the controlled agent) from the observed part (the embedding):
 
 * ``method="posterior"`` (fast default): with C, sigma^2 and mu fixed after training, the
@@ -54,7 +63,7 @@ import warnings
 
 import numpy as np
 
-from .base import Param, PerBehaviorModel, Stepper, read_array, store_params, check_trials
+from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, read_array, store_params
 
 __all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel", "PPCAIM",
            "PPCAStepper", "PARAMS"]
@@ -418,13 +427,64 @@ class PPCAInteractionModel:
 
     def fit(self, trials) -> "PPCAInteractionModel":
         """``trials``: iterable of (A, B) pairs, A (T, Da) controlled agent, B (T, Db) opponent."""
-        Z, da, db = self._stack(list(trials))
+        trials = list(trials)
+        Z, da, db = self._stack(trials)
         self.ppca_ = PPCA(self.n_components, self.variance_retained, self.max_iter, self.tol,
                           self.scale, self.random_state).fit(Z)
         self.n_features_a_, self.n_features_b_ = da, db
         self.n_frames_ = Z.shape[0]
         self._make_conditional()
+        self.fit_latent_dynamics(trials)
         return self
+
+    def fit_latent_dynamics(self, trials, ridge: float = 1e-6) -> "PPCAInteractionModel":
+        """The latent state-space model of the anticipation (see :class:`PPCAIM`): AR(1)
+        ``y_{t+1} = F y_t + g + e``, ``e ~ N(0, Q)``, fitted by (ridge-stabilised) least squares
+        on the latent trajectories E[y | b*_t] of the training trials (pairs with a missing
+        value are left out). Sets ``latent_dynamics_`` = (F, g, Q)."""
+        X, Y = [], []
+        for _, B in trials:
+            B = np.asarray(B, dtype=np.float64)
+            if len(B) <= self.tau + 1:
+                continue
+            L = self.conditional_.latent(TemporalEmbedding(self.tau).transform(B))
+            ok = np.all(np.isfinite(L), axis=1)
+            ok = ok[:-1] & ok[1:]
+            X.append(L[:-1][ok])
+            Y.append(L[1:][ok])
+        q = self.conditional_.proj.shape[0]
+        X = np.concatenate(X) if X else np.zeros((0, q))
+        Y = np.concatenate(Y) if Y else np.zeros((0, q))
+        if len(X) < q + 2:     # too short to fit: a latent that stays where it is
+            self.latent_dynamics_ = (np.eye(q), np.zeros(q), np.zeros((q, q)))
+            return self
+        X1 = np.concatenate([X, np.ones((len(X), 1))], axis=1)
+        G = X1.T @ X1 + ridge * len(X) * np.diag(np.r_[np.ones(q), 0.0])
+        coef = np.linalg.solve(G, X1.T @ Y)                     # (q + 1, q)
+        res = Y - X1 @ coef
+        self.latent_dynamics_ = (np.ascontiguousarray(coef[:q].T), coef[q].copy(),
+                                 res.T @ res / len(res))
+        self._ahead = {}
+        return self
+
+    def ahead(self, k: int):
+        """(F^k, c_k, Q_k): the latent k frames on is ``F^k y + c_k`` with covariance Q_k (the
+        AR(1) model iterated; cached per k). ValueError when the model has no latent dynamics
+        (a file written before they existed)."""
+        dyn = getattr(self, "latent_dynamics_", None)
+        if dyn is None:
+            raise ValueError("this PPCA-IM model has no latent dynamics (written before "
+                             "anticipation existed): retrain it to use a lookahead")
+        cache = self.__dict__.setdefault("_ahead", {})
+        out = cache.get(k)
+        if out is None:
+            F, g, Q = dyn
+            q = len(g)
+            Fk, c, Qk = np.eye(q), np.zeros(q), np.zeros((q, q))
+            for _ in range(k):
+                Fk, c, Qk = F @ Fk, F @ c + g, F @ Qk @ F.T + Q
+            out = cache[k] = (Fk, c, Qk)
+        return out
 
     def _make_conditional(self):
         da = self.n_features_a_
@@ -559,6 +619,7 @@ class PPCAStepper(Stepper):
         self._w2_mu_vec = np.ascontiguousarray(w2 * np.vstack([c.mean_o for c in conds]))
         self._w2 = np.ascontiguousarray(w2)
         self._conds = conds
+        self._estimators = list(estimators)
         self._ll = np.empty(len(conds))
         self._Y = np.zeros(self._P.shape[0])
 
@@ -574,9 +635,33 @@ class PPCAStepper(Stepper):
             self._ll[h] = c.logdet_const - 0.5 * (sq[h] - (c.back @ y) @ y) / c.noise_variance
         return self._ll
 
-    def response(self, h: int):
+    def response(self, h: int, lookahead: int = 0):
         c = self._conds[h]
-        return c.mean_h + c.loadings_h @ self._Y[self._slices[h]: self._slices[h + 1]], c.variance_h
+        y = self._Y[self._slices[h]: self._slices[h + 1]]
+        k = check_lookahead(lookahead)
+        if k == 0:
+            return c.mean_h + c.loadings_h @ y, c.variance_h
+        Fk, ck, Qk = self._estimators[h].ahead(k)
+        L = c.loadings_h
+        var = c.variance_h + np.einsum("hq,qr,hr->h", L, Qk, L)
+        return c.mean_h + L @ (Fk @ y + ck), var
+
+    def forecast(self, h: int, steps: int):
+        """The partner's frames 1..steps ahead: the latent iterated by the AR(1) model, read
+        out through the loadings of the embedding's newest frame (mean, noise + propagated
+        latent variance)."""
+        est = self._estimators[h]
+        y = self._Y[self._slices[h]: self._slices[h + 1]]
+        p, da, db = est.ppca_, est.n_features_a_, est.n_features_b_
+        cols = slice(da, da + db)
+        L = p.components_[:, cols].T * p.scale_[cols][:, None]            # (Db, q)
+        noise = p.noise_variance_ * p.scale_[cols] ** 2
+        mean, var = np.empty((steps, db)), np.empty((steps, db))
+        for i in range(check_lookahead(steps)):
+            Fk, ck, Qk = est.ahead(i + 1)
+            mean[i] = p.mean_[cols] + L @ (Fk @ y + ck)
+            var[i] = noise + np.einsum("dq,qr,dr->d", L, Qk, L)
+        return mean, var
 
 
 class PPCAIM(PerBehaviorModel):
@@ -639,6 +724,8 @@ class PPCAIM(PerBehaviorModel):
     def _estimator_arrays(self, i, m):
         p = m.ppca_
         arrays = {"mean": p.mean_, "scale": p.scale_, "components": p.components_}
+        if getattr(m, "latent_dynamics_", None) is not None:
+            arrays.update(zip(("latent_F", "latent_g", "latent_Q"), m.latent_dynamics_))
         if self.store_training_data:
             arrays["completed"] = p.completed_
         return arrays, {"n_components": int(p.n_components_), "noise_variance": float(p.noise_variance_),
@@ -672,4 +759,9 @@ class PPCAIM(PerBehaviorModel):
         m.ppca_, m.n_features_a_, m.n_features_b_ = p, da, db
         m.n_frames_ = int(entry.get("frames", 0))
         m._make_conditional()
+        q = comp.shape[0]
+        if f"b{i}/latent_F" in arrays:     # absent in files written before the anticipation
+            m.latent_dynamics_ = (read_array(arrays, f"b{i}/latent_F", (q, q)),
+                                  read_array(arrays, f"b{i}/latent_g", (q,)),
+                                  read_array(arrays, f"b{i}/latent_Q", (q, q)))
         return m

@@ -1,0 +1,108 @@
+"""Anticipation (issue 22): the response k frames ahead and the partner's forecast.
+
+The HMMs' propagated state equals alpha A^k computed directly; lookahead 0 is the old path
+bit for bit; online == offline with a lookahead; the model files keep PPCA-IM's latent
+dynamics; the forecast has the documented shape and is the propagated partner emission."""
+import numpy as np
+import pytest
+
+from interaction_learning.library import InteractionLibrary
+from interaction_learning.synthetic import demos
+
+PARAMS = {"pm_im": dict(n_states=6, n_iter=5), "hmm_ppca_im": dict(n_states=5, n_iter=5),
+          "ppca_im": dict(tau=3, n_components=3)}
+
+
+@pytest.fixture(scope="module")
+def libs():
+    d = demos(n_behaviors=2, n_trials=3, seed=1, T=40)
+    return {a: InteractionLibrary(a, **p).fit(d) for a, p in PARAMS.items()}, d
+
+
+def test_pm_im_propagated_posterior_is_alpha_times_a_power(libs):
+    lib = libs[0]["pm_im"]
+    B = libs[1]["b0"][0][1]
+    st = lib.model.stepper()
+    for b in B[:15]:
+        st.step(b)
+    f = st._filters[0][1]
+    for h in range(2):
+        direct = f.alpha[h]
+        for _ in range(3):
+            direct = direct @ f.models[h].transmat_
+        np.testing.assert_allclose(f.posterior_ahead(h, 3), direct, rtol=1e-12, atol=1e-15)
+        m = lib.model.estimators_[h]
+        mean, _ = st.response(h, lookahead=3)
+        np.testing.assert_allclose(mean, direct @ m.means_a_, rtol=1e-10, atol=1e-12)
+
+
+def test_hmm_ppca_response_ahead_uses_propagated_weights(libs):
+    lib = libs[0]["hmm_ppca_im"]
+    B = libs[1]["b1"][0][1]
+    st = lib.model.stepper()
+    for b in B[:12]:
+        st.step(b)
+    m = lib.model
+    sl = slice(m._starts[1], m._starts[1] + m.n_states_[1])
+    A = m.transmat_[sl, sl]
+    st2 = lib.model.stepper()
+    for b in B[:12]:
+        st2.step(b)
+    # the same response with the state weights replaced by w A^2, by hand
+    w = st._w[sl].copy()
+    st2._w[sl] = w @ A @ A
+    np.testing.assert_allclose(st.response(1, lookahead=2)[0], st2.response(1)[0], rtol=1e-10)
+
+
+@pytest.mark.parametrize("algo", list(PARAMS))
+def test_lookahead_zero_is_the_old_path_and_online_equals_offline(libs, algo):
+    lib, d = libs[0][algo], libs[1]
+    B = d["b1"][1][1]
+    plain = lib.predict(B)
+    zero = lib.predict(B, lookahead=0)
+    assert plain["mean"].tobytes() == zero["mean"].tobytes()
+    assert plain["variance"].tobytes() == zero["variance"].tobytes()
+    ahead = lib.predict(B, lookahead=2.5)
+    on = lib.online()
+    on.lookahead = 2.5
+    rows = np.array([on.step(b).mean for b in B])
+    np.testing.assert_array_equal(rows, ahead["mean"])
+    assert not np.allclose(ahead["mean"], plain["mean"])
+    # 2.5 frames: halfway between the 2- and 3-frame answers
+    two, three = lib.predict(B, lookahead=2)["mean"], lib.predict(B, lookahead=3)["mean"]
+    np.testing.assert_allclose(ahead["mean"], 0.5 * (two + three), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("algo", list(PARAMS))
+def test_forecast_shape_and_first_step(libs, algo):
+    lib, d = libs[0][algo], libs[1]
+    on = lib.online()
+    B = d["b0"][2][1]
+    for b in B[:20]:
+        on.step(b)
+    mean, var = on.forecast(5)
+    assert mean.shape == var.shape == (5, B.shape[1])
+    assert np.all(np.isfinite(mean)) and np.all(var >= 0)
+    if algo == "pm_im":
+        f = on.stepper._filters[0][1]
+        h = on.selector.current
+        w = f.alpha[h] @ f.models[h].transmat_
+        np.testing.assert_allclose(mean[0], w @ f.models[h].means_b_, rtol=1e-10, atol=1e-12)
+
+
+def test_ppca_latent_dynamics_survive_the_model_file(libs, tmp_path):
+    from interaction_learning.model_io import load_library, save_library
+    lib = libs[0]["ppca_im"]
+    path = tmp_path / "p.npz"
+    save_library(path, lib, [f"a{i}" for i in range(6)], [f"b{i}" for i in range(6)], 10.0)
+    back, _ = load_library(path)
+    B = libs[1]["b0"][0][1]
+    np.testing.assert_allclose(back.predict(B, lookahead=3)["mean"], lib.predict(B, lookahead=3)["mean"])
+
+
+def test_bad_lookahead_is_refused(libs):
+    on = libs[0]["pm_im"].online()
+    with pytest.raises(ValueError, match="lookahead"):
+        on.lookahead = -1
+    with pytest.raises(ValueError, match="lookahead"):
+        on.stepper.response(0, lookahead=1.5)
