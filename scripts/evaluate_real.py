@@ -37,6 +37,9 @@ def main(argv=None):
     ap.add_argument("--methods", nargs="+", default=None, help="default: every known method")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")
+    ap.add_argument("--lookahead", type=float, default=None, metavar="S",
+                    help="score the response at t + S s (predicted at t) next to hold-last and "
+                         "constant-velocity baselines (evaluate --lookahead)")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)
@@ -72,7 +75,7 @@ def main(argv=None):
     print(f"[evaluate_real] {len(trials)} repetitions imported in {time.perf_counter() - t0:.0f} s",
           flush=True)
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
-                   progress=lambda s: print(s, flush=True))
+                   progress=lambda s: print(s, flush=True), lookahead=args.lookahead)
     behs = res["behaviors"]
 
     def cell(v):
@@ -82,7 +85,7 @@ def main(argv=None):
         return c
 
     lines = ["| method | all | " + " | ".join(behs) + " |", "|---|" + "---|" * (len(behs) + 1)]
-    for m in methods:
+    for m in res["methods"]:
         lines.append(f"| {m} | {cell(res['methods'][m])} | "
                      + " | ".join(cell(res["per_behavior"][m][b]) for b in behs) + " |")
     table = "\n".join(lines)

@@ -106,3 +106,68 @@ def test_bad_lookahead_is_refused(libs):
         on.lookahead = -1
     with pytest.raises(ValueError, match="lookahead"):
         on.stepper.response(0, lookahead=1.5)
+
+
+def _lag_trials(n=3, T=40):
+    """Positions: A follows B one frame late (two behaviours, one group per repetition)."""
+    from interaction_learning.evaluation import Trial
+    rng = np.random.default_rng(0)
+    out = []
+    for sign, kind in ((1, "up"), (-1, "down")):
+        for i in range(n):
+            z = np.linspace(0, 1, T)
+            s = sign * np.sin(np.pi * z)
+            B = np.stack([s, 0 * z, z, 0 * z, s, 0.5 * z], 1) * 0.3 + rng.normal(0, 0.003, (T, 6))
+            out.append(Trial(kind, np.vstack([B[:1], B[:-1]]) * 0.8, B, f"{kind}{i}", f"g{i}", (5, T - 5)))
+    return out
+
+
+def test_evaluate_lookahead_keys_and_baselines():
+    from interaction_learning.evaluation import evaluate, trial_errors
+    res = evaluate(_lag_trials(), ["pm_im", "ridge"], features="positions", group_by="group",
+                   params={"pm_im": {"n_states": 6, "n_iter": 5}, "ridge": {"tau": 2}},
+                   rate=10.0, lookahead=0.3)
+    m = res["methods"]
+    assert res["lookahead_s"] == 0.3 and res["lookahead_frames"] == 3
+    for name in ("pm_im", "ridge"):
+        assert {name, f"{name}/hold_last", f"{name}/const_velocity", f"{name}/now"} <= set(m)
+        assert all(np.isfinite(m[k]["rmse_cm"]) for k in m)
+    assert m["pm_im"]["anticipates"] and not m["ridge"]["anticipates"]
+    # a method that cannot anticipate is scored as its own hold-last
+    assert m["ridge"]["rmse_cm"] == m["ridge/hold_last"]["rmse_cm"]
+    # the baselines by hand on one trial: hold-last = the answer 3 frames before, constant
+    # velocity = that answer plus 3 times its last change; scored on frames >= 3 of the active part
+    from interaction_learning.evaluation import lookahead_variants, make_method
+    tr = _lag_trials()
+    demos = {}
+    for t in tr[1:]:
+        demos.setdefault(t.behavior, []).append((t.A, t.B))
+    meth = make_method("ridge", {"tau": 2}).fit(demos)
+    now, _ = meth.run(tr[0].B)
+    v, scored = lookahead_variants(meth, tr[0], 3)
+    assert scored.active == (5, 35)
+    np.testing.assert_array_equal(v["/hold_last"][0][10], now[7])
+    np.testing.assert_allclose(v["/const_velocity"][0][10], now[7] + 3 * (now[7] - now[6]))
+    assert trial_errors(v["/now"][0], scored, "positions")["n_cm"] == 30 * 2
+
+
+def test_evaluate_lookahead_zero_equals_now():
+    from interaction_learning.evaluation import evaluate
+    res = evaluate(_lag_trials(), ["pm_im"], features="positions", group_by="group",
+                   params={"pm_im": {"n_states": 6, "n_iter": 5}}, lookahead=0.0)
+    m = res["methods"]
+    assert m["pm_im"]["rmse_cm"] == m["pm_im/hold_last"]["rmse_cm"] == m["pm_im/now"]["rmse_cm"] \
+        == m["pm_im/const_velocity"]["rmse_cm"]
+
+
+def test_evaluate_cli_lookahead_json(tmp_path):
+    import json
+    from conftest import REPO
+    from interaction_learning.cli.evaluate import main
+    out = tmp_path / "e.json"
+    assert main([str(REPO / "bags" / "high_five"), "--methods", "pm_im", "--states", "6",
+                 "--lookahead", "0.2", "--json", str(out), "--quiet"]) == 0
+    res = json.loads(out.read_text())
+    assert res["lookahead_s"] == 0.2 and res["lookahead_frames"] == 2
+    assert set(res["methods"]) == {"pm_im", "pm_im/hold_last", "pm_im/const_velocity", "pm_im/now"}
+    assert all({"rmse_cm", "recognition", "decision_s"} <= set(s) for s in res["methods"].values())

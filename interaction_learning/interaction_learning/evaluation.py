@@ -58,7 +58,8 @@ from .contract import MODEL_RATE_HZ
 from .baselines import BASELINES
 
 __all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names", "method_params",
-           "trial_errors", "recognition", "check_trials", "wrist_positions", "split_single_trials"]
+           "trial_errors", "recognition", "check_trials", "wrist_positions", "split_single_trials",
+           "lookahead_variants", "LOOKAHEAD_VARIANTS"]
 
 @dataclass
 class Trial:
@@ -158,19 +159,29 @@ def make_splits(trials, group_by=None) -> list:
 # -- methods ---------------------------------------------------------------------------------
 class Method:
     """A named way of answering: ``fit(demos)`` then ``run(B)`` -> (mean (T, Da), selected
-    behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order."""
+    behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order.
+    ``run(B, lookahead=k)``: row t predicted at t for frame t + k (only methods that
+    ``anticipates``: the registered algorithms)."""
 
-    def __init__(self, name, fit, run):
+    def __init__(self, name, fit, run, run_ahead=None):
         self.name = name
-        self._fit, self._run = fit, run
+        self._fit, self._run, self._run_ahead = fit, run, run_ahead
         self.behaviors = []
+
+    @property
+    def anticipates(self) -> bool:
+        return self._run_ahead is not None
 
     def fit(self, demos):
         self.behaviors = list(demos)
         self._state = self._fit(demos)
         return self
 
-    def run(self, B):
+    def run(self, B, lookahead=0):
+        if lookahead:
+            if self._run_ahead is None:
+                raise ValueError(f"{self.name} cannot predict ahead")
+            return self._run_ahead(self._state, B, lookahead)
         return self._run(self._state, B)
 
 
@@ -235,7 +246,43 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
     def run(lib, B):
         r = lib.predict(B)
         return r["mean"], r["selected"]
-    return Method(name, fit, run)
+
+    def run_ahead(lib, B, k):
+        r = lib.predict(B, lookahead=k)
+        return r["mean"], r["selected"]
+    return Method(name, fit, run, run_ahead)
+
+
+# -- anticipation (issue 22) -----------------------------------------------------------------
+LOOKAHEAD_VARIANTS = ("hold_last", "const_velocity", "now")
+
+
+def lookahead_variants(meth: Method, trial: Trial, k: int):
+    """The answers ``evaluate(lookahead=...)`` scores for one test trial, ``k`` frames ahead:
+    {suffix: (prediction for frame t (T, Da), selection or None)} and the trial restricted to
+    the frames t >= k (where a prediction made at t - k exists). Suffix "" is the method's own
+    prediction made at t - k for t (a method that cannot anticipate: its answer at t - k, i.e.
+    hold-last); "/hold_last" the answer at t - k; "/const_velocity" the answer at t - k
+    extrapolated at its velocity then, ``a_{t-k} + k (a_{t-k} - a_{t-k-1})``; "/now" the
+    answer at t itself (the error at +0 s on the same frames)."""
+    import dataclasses
+    now, sel = meth.run(trial.B)
+    now = np.asarray(now, dtype=np.float64)
+    T = len(now)
+    sl = trial.active_slice()
+    shifted = dataclasses.replace(trial, active=(max(sl.start, k), max(sl.stop, max(sl.start, k))))
+
+    def later(P):           # row t = P[t - k]; the first k rows (never scored) repeat row 0
+        return np.concatenate([np.repeat(P[:1], k, axis=0), P[:T - k]]) if k else P
+    vel = np.diff(now, axis=0, prepend=now[:1])
+    out = {"/hold_last": (later(now), None), "/const_velocity": (later(now + k * vel), None),
+           "/now": (now, None)}
+    if meth.anticipates:
+        ahead, sel_a = meth.run(trial.B, lookahead=k)
+        out[""] = (later(np.asarray(ahead, dtype=np.float64)), None if sel_a is None else later(sel_a))
+    else:
+        out[""] = (later(now), None if sel is None else later(np.asarray(sel)))
+    return out, shifted
 
 
 # -- metrics ---------------------------------------------------------------------------------
@@ -330,15 +377,27 @@ class _Acc:
 
 
 def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
-             window=10, hysteresis=2.0, seed=0, progress=None) -> dict:
+             window=10, hysteresis=2.0, seed=0, progress=None, lookahead=None) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
     ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
     per fold and every skipped trial or failed fold. Returns ``{"methods": {name: summary},
     "per_behavior": {name: {behaviour: summary}}, "folds": [...], "errors": [...],
     "behaviors": [...], "seconds": {name: fit+run seconds}}`` (see the module docstring for the
-    figures)."""
+    figures).
+
+    ``lookahead`` (seconds, None: off): score the response predicted at t for t + S against the
+    truth at t + S (S rounded to whole frames at ``rate``), on the frames t + S inside the
+    active part; each method NAME is then reported as NAME (its prediction ahead, see
+    :func:`lookahead_variants`) next to NAME/hold_last, NAME/const_velocity and NAME/now (the
+    error at +0 s on the same frames); the result gains ``lookahead_s`` and
+    ``lookahead_frames``."""
     say = progress or (lambda s: None)
+    k_ahead = None
+    if lookahead is not None:
+        if not (np.isfinite(lookahead) and lookahead >= 0):
+            raise ValueError(f"lookahead must be >= 0 s, got {lookahead!r}")
+        k_ahead = int(round(float(lookahead) * rate))
     params = params or {}
     trials = check_trials(list(trials), report=say)
     if not trials:
@@ -350,9 +409,12 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     for m in methods:
         if m not in known:
             raise ValueError(f"unknown method {m!r}; known: {', '.join(known)}")
-    overall = {m: _Acc() for m in methods}
-    per_b = {m: {b: _Acc() for b in behaviors} for m in methods}
-    recognises = {m: False for m in methods}
+    keys = {m: [m] + ([m + v for v in ("/hold_last", "/const_velocity", "/now")]
+                      if k_ahead is not None else []) for m in methods}
+    every = [key for m in methods for key in keys[m]]
+    overall = {m: _Acc() for m in every}
+    per_b = {m: {b: _Acc() for b in behaviors} for m in every}
+    recognises = {m: False for m in every}
     seconds = {m: 0.0 for m in methods}
     folds, errors = [], []
     said = set()
@@ -382,25 +444,30 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                 results = []
                 for i in test:
                     tr = trials[i]
-                    mean, sel = meth.run(tr.B)
-                    mean = np.asarray(mean)
-                    if mean.shape != tr.A.shape:
-                        raise ValueError(f"answered {mean.shape} for a trial of shape {tr.A.shape}")
-                    err = trial_errors(mean, tr, features)
-                    rec = (None if sel is None else
-                           recognition(sel, meth.behaviors, tr.behavior, tr.active_slice(), rate))
-                    results.append((tr, err, rec))
+                    if k_ahead is None:
+                        answers, scored = {"": meth.run(tr.B)}, tr
+                    else:
+                        answers, scored = lookahead_variants(meth, tr, k_ahead)
+                    for suffix, (mean, sel) in answers.items():
+                        mean = np.asarray(mean)
+                        if mean.shape != tr.A.shape:
+                            raise ValueError(f"answered {mean.shape} for a trial of shape {tr.A.shape}")
+                        err = trial_errors(mean, scored, features)
+                        rec = (None if sel is None else
+                               recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), rate))
+                        results.append((m + suffix, tr, err, rec))
             except Exception as exc:  # one failing fold/method is reported, never a traceback
                 msg = f"{type(exc).__name__}: {exc}"
                 errors.append({"fold": fold, "method": m, "error": msg})
                 say(f"[evaluate] fold {fold}: {m} failed ({msg}); skipped")
                 seconds[m] += time.perf_counter() - t0
                 continue
-            for tr, err, rec in results:
-                recognises[m] |= rec is not None
-                acc.add(err, rec)
-                overall[m].add(err, rec)
-                per_b[m][tr.behavior].add(err, rec)
+            for key, tr, err, rec in results:
+                recognises[key] |= rec is not None
+                if key == m:
+                    acc.add(err, rec)
+                overall[key].add(err, rec)
+                per_b[key][tr.behavior].add(err, rec)
             seconds[m] += time.perf_counter() - t0
             entry["methods"][m] = acc.summary(features, recognises[m])
             s = entry["methods"][m]
@@ -411,10 +478,16 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
         folds.append(entry)
         say(f"[evaluate] fold {k + 1}/{len(splits)} {fold} ({time.perf_counter() - t_start:.0f} s): "
             + ", ".join(line))
-    return {"methods": {m: overall[m].summary(features, recognises[m]) for m in methods},
-            "per_behavior": {m: {b: per_b[m][b].summary(features, recognises[m])
-                                 for b in behaviors} for m in methods},
-            "folds": folds, "errors": errors, "behaviors": behaviors,
-            "seconds": seconds, "features": features,
-            "split": "leave-one-group-out" if group_by else "leave-one-trial-out"}
+    out = {"methods": {m: overall[m].summary(features, recognises[m]) for m in every},
+           "per_behavior": {m: {b: per_b[m][b].summary(features, recognises[m])
+                                for b in behaviors} for m in every},
+           "folds": folds, "errors": errors, "behaviors": behaviors,
+           "seconds": seconds, "features": features,
+           "split": "leave-one-group-out" if group_by else "leave-one-trial-out"}
+    if k_ahead is not None:
+        out["lookahead_s"] = float(lookahead)
+        out["lookahead_frames"] = k_ahead
+        for m in methods:
+            out["methods"][m]["anticipates"] = make_method(m, params.get(m)).anticipates
+    return out
 

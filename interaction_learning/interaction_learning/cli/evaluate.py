@@ -16,6 +16,11 @@ A behaviour with a single trial is cut into --split segments. A bad or short bag
 skipped. Hyper-parameters: --tau / --states / --latent-dims for the common ones, ``--set
 METHOD.PARAM=VALUE`` for any constructor argument.
 
+``--lookahead S`` scores the response predicted at t for t + S (the models' anticipation)
+against the truth at t + S, next to the hold-last (the answer at t used for t + S), the
+constant-velocity extrapolation of the answer and the answer at +0 s on the same frames, as
+methods NAME/hold_last, NAME/const_velocity and NAME/now; the JSON gains ``lookahead_s``.
+
 ``--json`` writes exactly ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[,
 "rmse_rad", "wrist_cm"]}}, "folds": [...]}`` (recognition a fraction in [0, 1] or null for
 methods that select no behaviour; a fold lists its test trials and every method's figures on
@@ -63,6 +68,10 @@ def build_parser():
                     help="also use bags a manifest marks held_out")
     ap.add_argument("--cm-per-unit", type=number(float, 0, 1e6, low_open=True, what="--cm-per-unit"), default=None,
                     help="angles: the bags' skeleton length unit in cm (default: from the bags)")
+    ap.add_argument("--lookahead", type=number(float, 0, 10, what="--lookahead"), default=None,
+                    metavar="S", help="score the response predicted at t for t + S s against the "
+                    "truth at t + S, next to each method's hold-last, constant-velocity and +0 s "
+                    "answers (NAME/hold_last, NAME/const_velocity, NAME/now)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -198,7 +207,8 @@ def main(argv=None):
     try:
         res = evaluate(trials, methods, features=args.features, group_by=args.group_by,
                        rate=args.rate, params=params, window=args.window,
-                       hysteresis=args.hysteresis, seed=args.seed, progress=say)
+                       hysteresis=args.hysteresis, seed=args.seed, progress=say,
+                       lookahead=args.lookahead)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
@@ -213,6 +223,8 @@ def main(argv=None):
         out = {"methods": {m: {k: v for k, v in s.items() if k in keep}
                            for m, s in res["methods"].items()},
                "folds": res["folds"]}
+        if "lookahead_s" in res:
+            out["lookahead_s"], out["lookahead_frames"] = res["lookahead_s"], res["lookahead_frames"]
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1, default=str)
     if args.csv:
