@@ -1,0 +1,52 @@
+"""The lag estimator (interaction_learning.delay) recovers known delays on synthetic signals."""
+import numpy as np
+import pytest
+
+from interaction_learning.delay import TrackingLag, estimate_lag, lookahead_from_budget, resample
+
+
+@pytest.mark.parametrize("true_lag", [0.0, 0.05, 0.137, 0.3])
+def test_estimate_lag_recovers_a_known_delay(true_lag):
+    rng = np.random.default_rng(0)
+    dt = 0.01
+    t = np.arange(0, 6, dt)
+    # three joints, smooth random motions (a sum of sines), the second a delayed, noisy copy
+    f = rng.uniform(0.3, 1.5, (3, 4))
+    ph = rng.uniform(0, 2 * np.pi, (3, 4))
+
+    def sig(tt):
+        return np.sin(2 * np.pi * f[None] * tt[:, None, None] + ph[None]).sum(axis=2)
+    x = sig(t)
+    y = 0.8 * sig(t - true_lag) + rng.normal(0, 0.02, x.shape)
+    lag, corr = estimate_lag(x, y, dt, max_lag=0.6)
+    assert abs(lag - true_lag) < 0.004 and corr > 0.9
+    lag2, _ = estimate_lag(y, x, dt, max_lag=0.6)       # the other way round: negative
+    assert abs(lag2 + true_lag) < 0.004
+
+
+def test_nothing_moving_is_nan_and_resample_interpolates():
+    lag, corr = estimate_lag(np.ones((50, 2)), np.ones((50, 2)), 0.01)
+    assert np.isnan(lag) and np.isnan(corr)
+    out = resample([0.0, 1.0, 3.0], np.array([[0.0], [1.0], [5.0]]), [0.5, 2.0, 4.0])
+    np.testing.assert_allclose(out[:, 0], [0.5, 3.0, 5.0])
+
+
+def test_tracking_lag_online_from_irregular_stamps():
+    rng = np.random.default_rng(1)
+    est = TrackingLag(window=3.0, dt=0.01, max_lag=0.5)
+    assert est.estimate() is None
+    lag = 0.15
+    q = lambda s: np.array([0.4 * np.sin(2.1 * s), 0.3 * np.sin(3.3 * s + 1), 0.0])
+    for s in np.cumsum(rng.uniform(0.025, 0.04, 200)):        # commands ~30 Hz, jittered
+        est.add_command(s, q(s))
+    for s in np.arange(0.0, 6.5, 0.01):                        # states at 100 Hz, lagging
+        est.add_state(s, q(s - lag))
+    got, corr = est.estimate()
+    assert abs(got - lag) < 0.01 and corr > 0.95
+
+
+def test_lookahead_from_budget_sums_and_clips():
+    assert lookahead_from_budget(0.03, 0.15) == pytest.approx(0.18)
+    assert lookahead_from_budget(None, 0.2) == pytest.approx(0.2)
+    assert lookahead_from_budget(0.5, 2.0, max_lookahead=1.0) == 1.0
+    assert lookahead_from_budget(-0.2, None) == 0.0
