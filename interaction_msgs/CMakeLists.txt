@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/InteractionResponse.msg"
   "msg/BehaviorLikelihoods.msg"
   "msg/Skeleton3D.msg"
+  "msg/PartnerForecast.msg"
   "srv/LoadModel.srv"
   DEPENDENCIES std_msgs builtin_interfaces geometry_msgs
 )

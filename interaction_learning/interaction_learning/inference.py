@@ -85,6 +85,25 @@ class InteractionEngine:
         self.predictor.reset()
         self._last_stamp = None
 
+    @property
+    def lookahead(self) -> float:
+        """The response's lookahead in seconds (frames at the model rate / rate)."""
+        return self.predictor.lookahead / self.sample_rate
+
+    def set_lookahead(self, seconds: float) -> None:
+        """Answer ``seconds`` ahead (>= 0; fractional frames interpolate): takes effect from the
+        next frame, the model's state is kept."""
+        s = float(seconds)
+        if not (np.isfinite(s) and s >= 0):
+            raise ValueError(f"lookahead must be >= 0 s, got {seconds!r}")
+        self.predictor.lookahead = s * self.sample_rate
+
+    def forecast(self, horizon: float):
+        """The partner's predicted values over ``horizon`` s after the last frame, one row per
+        model period: (means (steps, Db), variances (steps, Db)); steps >= 1."""
+        steps = max(1, int(round(float(horizon) * self.sample_rate)))
+        return self.predictor.forecast(steps)
+
     def check_period(self, stamp_ns: int) -> str | None:
         """The contract's rate check: consecutive postures must be one model period apart
         (within 25 %); returns a message saying what disagrees, or None. A gap longer than

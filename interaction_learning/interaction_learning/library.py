@@ -159,6 +159,9 @@ class OnlinePredictor:
         f = float(frames)
         if not (np.isfinite(f) and f >= 0):
             raise ValueError(f"lookahead must be >= 0 frames, got {frames!r}")
+        problem = self.stepper.anticipation_problem() if f > 0 else None
+        if problem:
+            raise ValueError(problem)
         self._lookahead = f
         self._k0 = int(np.floor(f))
         self._frac = f - self._k0

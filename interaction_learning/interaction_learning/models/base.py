@@ -166,6 +166,10 @@ class Stepper(ABC):
     def forecast(self, h: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{type(self).__name__} does not forecast the partner")
 
+    def anticipation_problem(self) -> str | None:
+        """Why this stepper cannot answer with a lookahead > 0 (e.g. an old model file), or None."""
+        return None
+
 
 def check_lookahead(k) -> int:
     """A lookahead in frames: an int >= 0 (ValueError otherwise)."""

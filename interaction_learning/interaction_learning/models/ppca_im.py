@@ -646,6 +646,12 @@ class PPCAStepper(Stepper):
         var = c.variance_h + np.einsum("hq,qr,hr->h", L, Qk, L)
         return c.mean_h + L @ (Fk @ y + ck), var
 
+    def anticipation_problem(self):
+        if any(getattr(e, "latent_dynamics_", None) is None for e in self._estimators):
+            return ("this PPCA-IM model has no latent dynamics (written before anticipation "
+                    "existed): retrain it to use a lookahead")
+        return None
+
     def forecast(self, h: int, steps: int):
         """The partner's frames 1..steps ahead: the latent iterated by the AR(1) model, read
         out through the loadings of the embedding's newest frame (mean, noise + propagated

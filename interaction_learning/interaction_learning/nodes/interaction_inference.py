@@ -5,15 +5,23 @@ usage: ros2 run interaction_learning interaction_inference --ros-args -p model:=
 Subscribes  input_topic      (interaction_msgs/AgentPosture, default interaction/observed)
 Publishes   response_topic   (interaction_msgs/InteractionResponse, default interaction/response),
             behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default interaction/behaviors),
+            forecast_topic   (interaction_msgs/PartnerForecast, default interaction/partner_forecast:
+                             the partner's predicted trajectory over forecast_horizon s, one row per
+                             model period, with variances; while someone subscribes),
             /diagnostics     (diagnostic_msgs/DiagnosticArray: frames, drops, rate mismatches,
                              latency percentiles)
+Subscribes  delay_topic      (diagnostic_msgs/DiagnosticArray, default interaction/delay_budget, from
+                             delay_monitor) when lookahead_mode is auto
 Service     ~/load_model     (interaction_msgs/LoadModel): swap the model; a bad file keeps the old
                              one; the `model` parameter follows it
 Parameters  model (required; setting it at run time loads the file like ~/load_model, a bad file
             is rejected with the reason and the running model kept), algorithm ('' or a registered
             algorithm: the file must hold it), behavior ('' = automatic selection), response (''
             or the algorithm's response rule, e.g. PM-IM's mean|map|map_interp), diagnostics_period
-            (s); read-only: input_topic, response_topic, behaviors_topic (remap the topics instead),
+            (s), lookahead (s, [0, 1]: answer that far ahead, the model's anticipation),
+            lookahead_mode (fixed: the lookahead parameter; auto: the delay budget's sensor ->
+            command latency plus the robot's tracking lag, clipped to [0, lookahead_max]),
+            lookahead_max (s), forecast_horizon (s, 0 = no forecast); read-only: input_topic, response_topic, behaviors_topic (remap the topics instead),
             max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility limits of the input
             (0 = none)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
@@ -42,7 +50,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.task import Future
 from rclpy.parameter import Parameter
 
-from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
+from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse, PartnerForecast
 from interaction_msgs.srv import LoadModel
 
 from .. import contract as rt
@@ -73,6 +81,23 @@ class InteractionInferenceNode(LeanNode):
                                      "(a run-time parameter, e.g. PM-IM: mean, map or map_interp); "
                                      "empty: as trained",
                                      on_set=lambda v: self._load(self.engine.path, response=v))
+        # Anticipation (issue 22): answer `lookahead` s ahead, fixed or from the delay budget.
+        self.lookahead = declare(self, "lookahead", 0.0, "answer this far ahead, s (the model "
+                                 "predicts the response at t + lookahead; lookahead_mode fixed)",
+                                 min_value=0.0, max_value=1.0, on_set=self._set_lookahead)
+        self.lookahead_mode = declare(self, "lookahead_mode", "fixed", "fixed: the lookahead "
+                                      "parameter; auto: the measured downstream delay (delay_topic)",
+                                      choices=("fixed", "auto"), on_set=self._set_lookahead_mode)
+        self.lookahead_max = declare(self, "lookahead_max", 0.5, "upper bound of the automatic "
+                                     "lookahead, s", min_value=0.0, max_value=1.0,
+                                     on_set=self._set_lookahead_max)
+        self.auto_lookahead = None          # the latest value the delay budget gave, s
+        self.forecast_horizon = declare(self, "forecast_horizon", 0.5, "the partner forecast's "
+                                        "horizon, s (0: no forecast)", min_value=0.0, max_value=5.0,
+                                        on_set=lambda v: setattr(self, "forecast_horizon", v))
+        fc = declare_topic(self, "forecast_topic", rt.PARTNER_FORECAST, "PartnerForecast output")
+        delay = declare_topic(self, "delay_topic", rt.DELAY_BUDGET, "delay budget input "
+                              "(DiagnosticArray of delay_monitor), read when lookahead_mode is auto")
         inp = declare_topic(self, "input_topic", rt.OBSERVED, "AgentPosture input")
         out = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
         beh = declare_topic(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
@@ -103,6 +128,8 @@ class InteractionInferenceNode(LeanNode):
         self.pub_response = self.create_publisher(InteractionResponse, out, rt.qos("reliable"))
         self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
         self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
+        self.pub_forecast = self.create_publisher(PartnerForecast, fc, rt.qos("reliable"))
+        self.sub_delay = self.create_subscription(DiagnosticArray, delay, self.on_delay_budget, 10)
         self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"))
         # One thread spins everything (a single-threaded executor: no hand-offs, no locks); a
         # model file is read in a worker thread while frames keep flowing through the old model,
@@ -131,10 +158,79 @@ class InteractionInferenceNode(LeanNode):
             raise ValueError(str(exc)) from None
         except Exception as exc:    # any failure keeps the running model, with the reason
             raise ValueError(f"{path}: {type(exc).__name__}: {exc}") from None
+        engine.set_lookahead(self.effective_lookahead())
         with self._lock:
             self.engine = engine
         self.algorithm, self.behavior, self.response_kind = algorithm, behavior, response
         return engine
+
+    # -- anticipation ----------------------------------------------------------------------
+    def effective_lookahead(self, mode=None, fixed=None) -> float:
+        """The lookahead in use, s: the parameter (fixed), or the delay budget's (auto; 0 until
+        the first budget arrives)."""
+        mode = self.lookahead_mode if mode is None else mode
+        if mode == "auto":
+            return min(self.auto_lookahead or 0.0, self.lookahead_max)
+        return self.lookahead if fixed is None else fixed
+
+    def _apply_lookahead(self, seconds):
+        if self.engine is not None:
+            self.engine.set_lookahead(seconds)
+
+    def _set_lookahead(self, value):
+        self.lookahead = value
+        if self.lookahead_mode == "fixed":
+            self._apply_lookahead(value)
+
+    def _set_lookahead_mode(self, value):
+        self.lookahead_mode = value
+        self._apply_lookahead(self.effective_lookahead())
+
+    def _set_lookahead_max(self, value):
+        self.lookahead_max = value
+        self._apply_lookahead(self.effective_lookahead())
+
+    def on_delay_budget(self, msg: DiagnosticArray):
+        """delay_monitor's budget: the sensor -> command latency and the tracking lag (s) give
+        the automatic lookahead (interaction_learning.delay.lookahead_from_budget)."""
+        from ..delay import lookahead_from_budget
+        for st in msg.status:
+            vals = {kv.key: kv.value for kv in st.values}
+            if "tracking_lag_s" not in vals and "command_latency_s" not in vals:
+                continue
+
+            def num(key):
+                try:
+                    v = float(vals.get(key, "nan"))
+                except ValueError:
+                    return None
+                return v if np.isfinite(v) else None
+            self.auto_lookahead = lookahead_from_budget(num("command_latency_s"),
+                                                        num("tracking_lag_s"), self.lookahead_max)
+            if self.lookahead_mode == "auto":
+                try:
+                    self._apply_lookahead(self.auto_lookahead)
+                except ValueError as exc:
+                    self.get_logger().error(f"automatic lookahead refused: {exc}",
+                                            throttle_duration_sec=10.0)
+            return
+
+    def _publish_forecast(self, msg, engine, r):
+        try:
+            mean, var = engine.forecast(self.forecast_horizon)
+        except (ValueError, RuntimeError) as exc:     # an algorithm without a forecast: say once
+            self.get_logger().warning(f"no partner forecast: {exc}", throttle_duration_sec=60.0)
+            return
+        fc = PartnerForecast()
+        fc.header = msg.header
+        fc.algorithm = engine.algorithm
+        fc.behavior = r.behavior
+        fc.joint_names = engine.value_names_b
+        fc.step = rt.duration_msg(1.0 / engine.sample_rate)
+        fc.steps = int(mean.shape[0])
+        fc.positions = mean.ravel().tolist()
+        fc.variances = var.ravel().tolist()
+        self.pub_forecast.publish(fc)
 
     def _set_model(self, path):
         """`ros2 param set model FILE`: load it like ~/load_model (a bad file is refused with
@@ -191,13 +287,17 @@ class InteractionInferenceNode(LeanNode):
         lk.window_frames = int(engine.library.window)
         self.pub_behaviors.publish(lk)
         self.responses += 1
+        if self.forecast_horizon > 0 and self.pub_forecast.get_subscription_count():
+            self._publish_forecast(msg, engine, r)
 
     def _overrides(self) -> dict:
         return {"response": self.response_kind} if self.response_kind else {}
 
     def _load_engine(self, path):
-        return InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
-                                      self._overrides(), **self.limits)
+        engine = InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
+                                        self._overrides(), **self.limits)
+        engine.set_lookahead(self.effective_lookahead())
+        return engine
 
     async def on_load_model(self, request, response):
         """Read the file in a worker thread; the executor keeps serving frames meanwhile (this
@@ -253,7 +353,8 @@ class InteractionInferenceNode(LeanNode):
                                   message=f"{self.engine.algorithm} {len(self.engine.behaviors)} behaviours")
         vals = {"frames": self.frames, "responses": self.responses, "dropped_frames": self.dropped,
                 "rate_mismatches": self.rate_mismatches, "model_rate_hz": self.engine.sample_rate,
-                "model": self.engine.path,
+                "model": self.engine.path, "lookahead_s": f"{self.engine.lookahead:.3f}",
+                "lookahead_mode": self.lookahead_mode,
                 "latency_p50_ms": f"{np.percentile(lat, 50):.4f}" if lat.size else "nan",
                 "latency_p99_ms": f"{np.percentile(lat, 99):.4f}" if lat.size else "nan"}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]

@@ -1,0 +1,98 @@
+"""interaction_inference's anticipation at run time (issue 22): the `lookahead` parameter takes
+effect (and equals an engine loaded with it: online == offline), bad values are refused,
+`lookahead_mode:=auto` follows the delay budget, and the partner forecast is published with the
+documented shape. In-process rclpy on a private context."""
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.parameter import Parameter
+
+from conftest import sample_model_files
+from interaction_msgs.msg import InteractionResponse, PartnerForecast
+from test_ros_params import Rig, _postures, assert_rejected, set_param
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    return sample_model_files(tmp_path_factory.mktemp("models"), ("punch_right_high", "kick_left_low"), 2,
+                              pm_im={"n_states": 8})
+
+
+@pytest.fixture
+def inference(ros_context, models):
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    node = InteractionInferenceNode(context=ros_context,
+                                    parameter_overrides=[Parameter("model", value=str(models["pm_im"]))])
+    rig = Rig(ros_context, node)
+    yield rig
+    rig.close()
+
+
+def _run(rig, postures):
+    got = rig.listen(InteractionResponse, "interaction/response")
+    assert rig.until(lambda: rig.node.pub_response.get_subscription_count() > 0)
+    rig.node.engine.reset()
+    for p in postures:
+        rig.node.on_posture(p)
+    assert rig.until(lambda: len(got) >= len(postures))
+    return np.array([r.positions for r in got])
+
+
+def test_lookahead_parameter_takes_effect_and_matches_an_offline_engine(inference, models):
+    from interaction_learning.inference import InteractionEngine
+    node, postures = inference.node, _postures(15)
+    plain = _run(inference, postures)
+    assert set_param(node, "lookahead", 0.3).successful
+    assert node.engine.lookahead == pytest.approx(0.3)
+    ahead = _run(inference, postures)
+    assert not np.allclose(plain, ahead)
+    offline = InteractionEngine.load(str(models["pm_im"]))
+    offline.set_lookahead(0.3)
+    rows = np.array([offline.step(p.joint_names, p.angles).mean for p in postures])
+    np.testing.assert_allclose(ahead, rows, rtol=0, atol=0)
+    assert_rejected(node, "lookahead", 1.5, "range")
+    assert_rejected(node, "lookahead_mode", "sometimes", "one of")
+    assert set_param(node, "lookahead", 0.0).successful
+    np.testing.assert_array_equal(_run(inference, postures), plain)
+
+
+def test_auto_lookahead_follows_the_delay_budget(inference):
+    node = inference.node
+    pub = inference.helper.create_publisher(DiagnosticArray, "interaction/delay_budget", 10)
+    assert inference.until(lambda: pub.get_subscription_count() > 0)
+
+    def budget(cmd, lag):
+        st = DiagnosticStatus(name="delay_budget", values=[
+            KeyValue(key="command_latency_s", value=str(cmd)), KeyValue(key="tracking_lag_s", value=str(lag))])
+        pub.publish(DiagnosticArray(status=[st]))
+    budget(0.03, 0.15)
+    assert inference.until(lambda: node.auto_lookahead is not None)
+    assert node.engine.lookahead == 0.0                      # fixed mode: the parameter (0)
+    assert set_param(node, "lookahead_mode", "auto").successful
+    assert node.engine.lookahead == pytest.approx(0.18)
+    budget(0.05, 2.0)                                        # clipped at lookahead_max (0.5)
+    assert inference.until(lambda: abs(node.engine.lookahead - 0.5) < 1e-9)
+    assert set_param(node, "lookahead_mode", "fixed").successful
+    assert node.engine.lookahead == 0.0
+
+
+def test_partner_forecast_is_published_with_its_shape(inference):
+    node = inference.node
+    got = inference.listen(PartnerForecast, "interaction/partner_forecast")
+    assert inference.until(lambda: node.pub_forecast.get_subscription_count() > 0)
+    postures = _postures(6)
+    for p in postures:
+        node.on_posture(p)
+    assert inference.until(lambda: len(got) >= 6)
+    fc = got[-1]
+    nb = len(node.engine.value_names_b)
+    assert fc.steps == 5 and list(fc.joint_names) == node.engine.value_names_b     # 0.5 s at 10 Hz
+    assert fc.step.sec == 0 and fc.step.nanosec == 100_000_000
+    assert len(fc.positions) == len(fc.variances) == 5 * nb
+    assert fc.header.stamp == postures[-1].header.stamp and fc.behavior
+    mean, var = node.engine.forecast(0.5)
+    np.testing.assert_allclose(np.reshape(fc.positions, (5, nb)), mean)
+    assert np.all(np.asarray(fc.variances) >= 0)
+    assert set_param(node, "forecast_horizon", 0.3).successful
+    node.on_posture(postures[0])
+    assert inference.until(lambda: len(got) >= 7) and got[-1].steps == 3
