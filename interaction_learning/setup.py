@@ -37,6 +37,7 @@ setup(
             "bag_record = interaction_learning.nodes.bag_record:main",
             "bag_reindex = interaction_learning.cli.bag_reindex:main",
             "interaction_markers = interaction_learning.nodes.interaction_markers:main",
+            "delay_monitor = interaction_learning.nodes.delay_monitor:main",
         ],
     },
 )

@@ -96,3 +96,54 @@ def test_partner_forecast_is_published_with_its_shape(inference):
     assert set_param(node, "forecast_horizon", 0.3).successful
     node.on_posture(postures[0])
     assert inference.until(lambda: len(got) >= 7) and got[-1].steps == 3
+
+
+def test_delay_monitor_measures_the_stages_and_the_tracking_lag(ros_context):
+    """Synthetic commands and joint states 120 ms apart (by stamp), observations and responses:
+    the published budget names the tracking lag and the automatic lookahead."""
+    from builtin_interfaces.msg import Time
+    from sensor_msgs.msg import JointState
+    from interaction_learning import contract as rt
+    from interaction_learning.nodes.delay_monitor import DelayMonitorNode
+    from interaction_msgs.msg import AgentPosture
+    node = DelayMonitorNode(context=ros_context, parameter_overrides=[Parameter("period", value=0.1)])
+    rig = Rig(ros_context, node)
+    try:
+        got = rig.listen(DiagnosticArray, "interaction/delay_budget")
+        names = ["LShoulderPitch", "RShoulderPitch"]
+        t0 = node.get_clock().now().nanoseconds
+        for i in range(120):                                     # 4 s of 30 Hz commands
+            s = i / 30.0
+            cmd = JointState(name=names, position=[0.5 * np.sin(2.0 * s), 0.3 * np.sin(3.1 * s)])
+            cmd.header.stamp = rt.ns_to_stamp(t0 + rt.seconds_to_ns(s), Time)
+            node.on_command(cmd)
+        for i in range(400):                                     # 100 Hz states, 120 ms behind
+            s = i / 100.0
+            st = JointState(name=names[::-1], position=[0.3 * np.sin(3.1 * (s - 0.12)),
+                                                        0.5 * np.sin(2.0 * (s - 0.12))])
+            st.header.stamp = rt.ns_to_stamp(t0 + rt.seconds_to_ns(s), Time)
+            node.on_state(st)
+        obs = AgentPosture()
+        obs.header.stamp = rt.ns_to_stamp(node.get_clock().now().nanoseconds, Time)
+        node.on_observed(obs)
+        node.on_response(InteractionResponse(header=obs.header))
+        b = node.budget()
+        assert abs(b["tracking_lag_s"] - 0.12) < 0.01 and b["tracking_correlation"] > 0.95
+        assert 0 <= b["observed_to_response_s"] < 0.1 and 0 <= b["sensor_to_observed_s"] < 0.1
+        assert b["lookahead_auto_s"] == pytest.approx(b["tracking_lag_s"] + b["command_latency_s"])
+        assert rig.until(lambda: len(got) > 0, 5.0)
+        vals = {kv.key: kv.value for kv in got[-1].status[0].values}
+        assert abs(float(vals["tracking_lag_s"]) - 0.12) < 0.01
+        assert_rejected(node, "window", 0.1, "range")
+        assert set_param(node, "max_lag", 0.05).successful        # searched range shrinks: 50 ms cap
+        assert node.tracker.max_lag == 0.05
+    finally:
+        rig.close()
+
+
+def test_delay_monitor_help(installed_env):
+    import subprocess
+    from conftest import INSTALL
+    exe = INSTALL / "interaction_learning" / "lib" / "interaction_learning" / "delay_monitor"
+    out = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60, env=installed_env)
+    assert out.returncode == 0 and "delay_budget" in out.stdout and "tracking_lag_s" in out.stdout

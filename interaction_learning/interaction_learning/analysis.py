@@ -4,6 +4,7 @@
 * :func:`analyse_replays`: per replayed trial, how many observations, responses and commands
   the pipeline produced, the response error against the demonstrator's recorded angles (matched
   by stamp) and the recognition during the attack.
+* :func:`wrist_lag`: per replayed trial, the robot's wrist lag behind the demonstrator's.
 * :func:`generalisation`: the paper's Fig. 7 experiment (train on some trials, follow an unseen
   one) for every registered algorithm.
 """
@@ -13,7 +14,8 @@ import numpy as np
 
 from . import contract as rt
 
-__all__ = ["read_topics", "analyse_replays", "generalisation", "summarise", "RECOGNITION_WINDOW_S"]
+__all__ = ["read_topics", "analyse_replays", "generalisation", "summarise", "wrist_lag",
+           "RECOGNITION_WINDOW_S"]
 
 # Recognition is scored from 0.6 to 1.3 s after the attack onset (the attack is under way).
 RECOGNITION_WINDOW_S = (0.6, 1.3)
@@ -73,6 +75,46 @@ def analyse_replays(data: dict, segments, behaviors, read_bag, tail_s: float = 0
     return rows, key_moments
 
 
+def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, dt: float = 0.01,
+              max_lag: float = 0.6, tail_s: float = 0.5) -> dict:
+    """Per replayed trial, how long the robot's wrists trail the demonstrator's (issue 22): the
+    cross-correlation peak (:func:`interaction_learning.delay.estimate_lag`, both hands' x, y, z
+    in the robot's torso frame, on a ``dt`` grid) of the robot's hands from its recorded joint
+    states (``robot_hands(JointState) -> (2, 3)``, e.g. forward kinematics) against the
+    demonstrator's hand targets from the replayed bag (``demonstrator_hands(angles (54,)) ->
+    (2, 3)``, e.g. the retargeting correspondence) put on the run's clock: a bag stamp maps to
+    the time the replay delivered it, the median of (log time - stamp) of the recorded partner
+    frames (``human/joint_states``) of the trial. Returns {trial: {"wrist_lag_ms", "wrist_lag_corr"}}
+    (None where a trial has too little of either)."""
+    from .delay import estimate_lag, resample
+    human = data.get(rt.bag_topic(rt.HUMAN_JOINT_STATES), [])
+    states = data.get(rt.bag_topic(rt.NAO_JOINT_STATES), [])
+    out = {}
+    for _label, bag, w0, w1 in segments:
+        lo, hi = rt.seconds_to_ns(w0), rt.seconds_to_ns(w1 + tail_s)
+        hs = [(t, _stamp(m)) for t, m in human if lo <= t <= hi]
+        js = [m for t, m in states if lo <= t <= hi]
+        out[bag] = {"wrist_lag_ms": None, "wrist_lag_corr": None}
+        if len(hs) < 10 or len(js) < 10:
+            continue
+        offset = int(np.median([t - s for t, s in hs]))            # bag stamp -> run clock, ns
+        d = read_bag(bag)
+        td = rt.ns_to_seconds(d.demonstrator_stamps_ns + offset - lo)
+        demo = np.stack([np.asarray(demonstrator_hands(a), float).ravel() for a in d.demonstrator])
+        tr = rt.ns_to_seconds(np.array([_stamp(m) for m in js]) - lo)
+        robot = np.stack([np.asarray(robot_hands(m), float).ravel() for m in js])
+        order = np.argsort(tr, kind="stable")
+        tr, robot = tr[order], robot[order]
+        a, b = max(td[0], tr[0]), min(td[-1], tr[-1])
+        if b - a < 4 * max_lag:
+            continue
+        grid = np.arange(a, b, dt)
+        lag, corr = estimate_lag(resample(td, demo, grid), resample(tr, robot, grid), dt, max_lag)
+        if np.isfinite(lag):
+            out[bag] = {"wrist_lag_ms": round(1e3 * lag, 1), "wrist_lag_corr": round(corr, 3)}
+    return out
+
+
 def generalisation(train_demos, test_trial, height, params_by_algorithm, seed: int = 0):
     """Fig. 7: fit every algorithm in ``params_by_algorithm`` ({name: params}) on
     ``train_demos``, follow the unseen ``test_trial`` (times s, A, B); ``height(A)`` -> (T,)
@@ -98,5 +140,10 @@ def generalisation(train_demos, test_trial, height, params_by_algorithm, seed: i
 def summarise(rows) -> dict:
     """Recognition (seen behaviours) and response RMSE over the replays."""
     rec = [r["recognition"] for r in rows if r["recognition"] is not None]
-    return {"recognition_accuracy": float(np.nanmean(rec)) if rec else float("nan"),
-            "response_rmse_rad": float(np.nanmean([r["rmse_rad"] for r in rows]))}
+    out = {"recognition_accuracy": float(np.nanmean(rec)) if rec else float("nan"),
+           "response_rmse_rad": float(np.nanmean([r["rmse_rad"] for r in rows]))}
+    lags = [r["wrist_lag_ms"] for r in rows if r.get("wrist_lag_ms") is not None]
+    if lags:          # the robot's wrist behind the demonstrator's (wrist_lag), over the replays
+        out["wrist_lag_ms_median"] = float(np.median(lags))
+        out["wrist_lag_ms_max"] = float(np.max(lags))
+    return out

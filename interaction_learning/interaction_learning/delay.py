@@ -2,10 +2,9 @@
 budget of the pipeline (issue 22).
 
 * :func:`estimate_lag` - the lag of ``delayed`` behind ``reference`` (both (T, D) on one uniform
-  grid): the peak of their cross-correlation, summed over the dimensions (each dimension
-  centred; a dimension weighs by how much it moves), each lag's sum divided by its overlap so
-  long lags are not penalised, the peak refined to a fraction of a sample by a parabola through
-  its neighbours. One FFT per signal, vectorised over dimensions.
+  grid): the peak of their correlation over the shifts (Pearson's over each shift's overlap,
+  pooled over the dimensions), refined to a fraction of a sample by a parabola through its
+  neighbours. One FFT per signal plus cumulative sums, vectorised over dimensions.
 * :func:`resample` - irregularly stamped samples onto a uniform grid (linear interpolation, one
   vectorised gather).
 * :class:`TrackingLag` - the robot's tracking lag online: the last ``window`` seconds of its
@@ -30,7 +29,12 @@ def estimate_lag(reference, delayed, dt: float, max_lag: float | None = None,
     maximising the correlation of reference(t) with delayed(t + L); L > 0 means ``delayed``
     trails. Both (T,) or (T, D), the same uniform grid of step ``dt`` s. ``max_lag`` (s) bounds
     |L| (default: a third of the signal). Dimensions whose reference moves less than
-    ``min_std`` (standard deviation) are left out. Returns (nan, nan) when nothing moves."""
+    ``min_std`` (standard deviation) are left out. Returns (nan, nan) when nothing moves.
+
+    The correlation at each shift is Pearson's over exactly the overlapping samples (their own
+    means and variances, pooled over the dimensions: a dimension weighs by how much it moves),
+    so a window that cuts a slow movement does not bias the peak; the products of every shift
+    come from one FFT per signal, the overlap sums from cumulative sums."""
     r = np.asarray(reference, dtype=np.float64)
     y = np.asarray(delayed, dtype=np.float64)
     if r.ndim == 1:
@@ -40,25 +44,41 @@ def estimate_lag(reference, delayed, dt: float, max_lag: float | None = None,
     T = r.shape[0]
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt!r}")
-    r = r - r.mean(axis=0)
-    y = y - y.mean(axis=0)
-    keep = (r.std(axis=0) > min_std) & (y.std(axis=0) > 0)
-    if T < 4 or not keep.any():
+    if T < 4:
         return float("nan"), float("nan")
-    r, y = r[:, keep], y[:, keep]
+    keep = (r.std(axis=0) > min_std) & (y.std(axis=0) > 0)
+    if not keep.any():
+        return float("nan"), float("nan")
+    r = r[:, keep] - r[:, keep].mean(axis=0)          # centring only for round-off
+    y = y[:, keep] - y[:, keep].mean(axis=0)
     n = 1 << int(np.ceil(np.log2(2 * T)))
     cc = np.fft.irfft(np.sum(np.conj(np.fft.rfft(r, n, axis=0)) * np.fft.rfft(y, n, axis=0), axis=1), n)
-    kmax = int(min(T - 2, T // 3 if max_lag is None else np.floor(max_lag / dt)))
+    kmax = int(min(T - 4, T // 3 if max_lag is None else np.floor(max_lag / dt)))
     lags = np.arange(-kmax, kmax + 1)
-    c = cc[lags % n] / (T - np.abs(lags))                    # mean product per overlapping sample
+    m = (T - np.abs(lags)).astype(np.float64)          # overlapping samples per shift
+    # overlap of r: [max(0, -L), T - max(0, L)); of y: [max(0, L), T - max(0, -L))
+    r0, r1 = np.maximum(0, -lags), T - np.maximum(0, lags)
+    y0, y1 = np.maximum(0, lags), T - np.maximum(0, -lags)
+    zero = np.zeros((1, r.shape[1]))
+    cr, cy = np.vstack([zero, np.cumsum(r, axis=0)]), np.vstack([zero, np.cumsum(y, axis=0)])
+    cr2 = np.concatenate([[0.0], np.cumsum(np.sum(r * r, axis=1))])
+    cy2 = np.concatenate([[0.0], np.cumsum(np.sum(y * y, axis=1))])
+    Sr, Sy = cr[r1] - cr[r0], cy[y1] - cy[y0]           # (K, D) overlap sums
+    cov = cc[lags % n] - np.sum(Sr * Sy, axis=1) / m
+    vr = (cr2[r1] - cr2[r0]) - np.sum(Sr * Sr, axis=1) / m
+    vy = (cy2[y1] - cy2[y0]) - np.sum(Sy * Sy, axis=1) / m
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = cov / np.sqrt(np.maximum(vr, 0.0) * np.maximum(vy, 0.0))
+    c = np.where(np.isfinite(c), c, -np.inf)
     i = int(np.argmax(c))
+    if not np.isfinite(c[i]):
+        return float("nan"), float("nan")
     frac = 0.0
-    if 0 < i < len(c) - 1:                                   # parabola through the peak
-        a, b, d = c[i - 1], c[i], c[i + 1]
+    if 0 < i < len(c) - 1 and np.isfinite(c[i - 1]) and np.isfinite(c[i + 1]):
+        a, b, d = c[i - 1], c[i], c[i + 1]            # parabola through the peak
         den = a - 2 * b + d
-        frac = 0.5 * (a - d) / den if den < 0 else 0.0
-    norm = np.sqrt(np.sum(r * r) * np.sum(y * y)) / T
-    return float((lags[i] + frac) * dt), float(c[i] / norm) if norm > 0 else float("nan")
+        frac = float(np.clip(0.5 * (a - d) / den, -0.5, 0.5)) if den < 0 else 0.0
+    return float((lags[i] + frac) * dt), float(c[i])
 
 
 def resample(stamps, values, grid) -> np.ndarray:
