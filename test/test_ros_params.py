@@ -271,8 +271,8 @@ def test_response_parameter_takes_effect(inference):
 def test_inference_topics_read_only_and_diagnostics_period(inference):
     from diagnostic_msgs.msg import DiagnosticArray
     node = inference.node
-    assert _read_only(node) == ["behaviors_topic", "input_topic", "max_abs_angle", "max_abs_position",
-                                "response_topic"]
+    assert _read_only(node) == ["behaviors_topic", "delay_topic", "forecast_topic", "input_topic",
+                                "max_abs_angle", "max_abs_position", "response_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
     got = inference.listen(DiagnosticArray, "/diagnostics")
