@@ -56,6 +56,7 @@ FULL = dict(task="martial arts (12 behaviours)", train=["martial_arts"], states=
 JOB_PARAMS = {"pm_im": lambda cfg: {"n_states": cfg["states"]},
               "ppca_im": lambda cfg: {"n_components": 7, "tau": 20}}
 LIVE = DEFAULT_ALGORITHM        # the algorithm that drives the robot in the replay
+DEFAULT_LOOKAHEAD = "0"         # interaction_inference's lookahead in the replay (s or auto)
 BALANCE_KEYS = ("floating", "fell", "min_support_margin_cm", "foot_slip_cm", "hand_error_cm", "fell_reason")
 
 
@@ -71,7 +72,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=os.path.join(ROOT, "out"), help="output folder (default out/)")
     ap.add_argument("--quick", action="store_true", help="small and short (used by the tests)")
+    ap.add_argument("--lookahead", default=DEFAULT_LOOKAHEAD, metavar="S|auto",
+                    help="interaction_inference's lookahead: seconds, or auto (from delay_monitor's "
+                         f"budget) (default {DEFAULT_LOOKAHEAD})")
     args = ap.parse_args(argv)
+    if args.lookahead == "auto":
+        inference_params = ["lookahead_mode:=auto"]
+    else:
+        try:
+            inference_params = [f"lookahead:={float(args.lookahead)}"]
+        except ValueError:
+            ap.error(f"--lookahead must be seconds or auto, got {args.lookahead!r}")
     t_job = time.perf_counter()
     cfg = QUICK if args.quick else FULL
     out = os.path.abspath(args.out)
@@ -94,9 +105,12 @@ def main(argv=None):
     shutil.rmtree(rec, ignore_errors=True)
     segments = []
     with Pipeline(os.path.join(out, "logs")) as g:
-        g.start_nodes(paths[LIVE], snapshot_dir=os.path.join(out, "snapshots"), floating=True)
-        # The recording also shows partner and robot in Foxglove (README: "Visualisation").
-        g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM, *visualisation_topics()))
+        g.start_nodes(paths[LIVE], snapshot_dir=os.path.join(out, "snapshots"), floating=True,
+                      inference_params=inference_params, delay_monitor=True)
+        # The recording also shows partner and robot in Foxglove (README: "Visualisation"), and
+        # keeps the delay budget.
+        g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM, rt.DELAY_BUDGET,
+                               *visualisation_topics()))
         for label, rel in cfg["replay"]:
             say(f"   replaying {rel} ({label}) at real speed")
             segments.append((label, rel, *replay(os.path.join(BAGS, rel))))
@@ -112,6 +126,12 @@ def main(argv=None):
     balance = br.recorded_balance(data, segments)
     for row in rows:
         row.update({k: balance[row["trial"]].get(k) for k in BALANCE_KEYS})
+    # The NAO's wrists behind the demonstrator's (issue 22): Pinocchio FK of the recorded joint
+    # states vs the demonstrator's retargeted hand targets from the replayed bag.
+    lags = analysis.wrist_lag(data, segments, bag, nao_hands(), demonstrator_hands())
+    for row in rows:
+        row.update(lags[row["trial"]])
+    budget = last_delay_budget(data)
     say("   balance replay of the defences (no ROS, MuJoCo faster than real time)")
     offline = br.offline_balance(BAGS, report, quick=args.quick, log=say)
     # End-to-end latency through the graph, measured where it is exact: one process publishes
@@ -170,6 +190,7 @@ def main(argv=None):
         "generalisation_wrist_height_rms_cm": gen_err,
         "generalisation_wrist_height_rms_cm_after_tau": gen_err_hist,
         "balance_replay": offline["rows"], "balance_tradeoff": offline["sweep"],
+        "lookahead": args.lookahead, "delay_budget": budget,
         "commands": len(data[rt.bag_topic(rt.NAO_JOINT_COMMANDS)]),
         "joint_states": len(data[rt.bag_topic(rt.NAO_JOINT_STATES)]), "figures": figs,
         "recording": rec, "wall_time_s": round(time.perf_counter() - t_job, 1),
@@ -185,6 +206,46 @@ def main(argv=None):
         figures=[("Free-standing NAO: hand error vs balance margin (CoM-margin sweep)", "balance_tradeoff")])
     print_summary(summary, report)
     return 0
+
+
+def nao_hands():
+    """JointState -> (2, 3) NAO left and right hand positions in the torso frame (Pinocchio FK
+    of the recorded URDF, the IK's own model)."""
+    from nao_retarget import nao_model as nm
+    from nao_retarget.ik import NaoIK
+    ik = NaoIK()
+    index = rt.NameIndex(nm.JOINT_NAMES, what="NAO joint state")
+
+    def hands(js):
+        q = np.asarray(js.position, dtype=float)[index.index(list(js.name))]
+        f = ik.forward(q)
+        return np.stack([f["left_hand"][0], f["right_hand"][0]])
+    return hands
+
+
+def demonstrator_hands():
+    """54 canonical angles -> (2, 3) the hand targets retarget gives NAO for them (torso frame)."""
+    from nao_retarget.correspondence import HumanToNao
+    mapping = HumanToNao()
+
+    def hands(a):
+        t = mapping.targets(a)
+        return np.stack([t["left_hand"][0], t["right_hand"][0]])
+    return hands
+
+
+def last_delay_budget(data):
+    """The delay budget delay_monitor published last in the recording ({key: float})."""
+    msgs = data.get(rt.bag_topic(rt.DELAY_BUDGET), [])
+    if not msgs:
+        return {}
+    out = {}
+    for kv in msgs[-1][1].status[0].values:
+        try:
+            out[kv.key] = float(kv.value)
+        except ValueError:
+            pass
+    return out
 
 
 def balance_cells(r):
@@ -204,6 +265,14 @@ def print_summary(s, report):
               f"{r['rmse_rad']:9.4f} {rec_s}  {r['selected']}")
     for r in s["trials"]:
         print(f"  free-standing NAO, {r['trial']}: {balance_cells(r)}")
+    lags = [r.get("wrist_lag_ms") for r in s["trials"]]
+    print(f"  NAO wrist lag behind the demonstrator (lookahead {s['lookahead']}): "
+          + ", ".join("-" if v is None else f"{v:.0f}" for v in lags) + " ms"
+          + (f"; median {s['wrist_lag_ms_median']:.0f} ms" if "wrist_lag_ms_median" in s else ""))
+    if s.get("delay_budget"):
+        b = s["delay_budget"]
+        print("  delay budget (s): " + ", ".join(f"{k} {b[k]:.3f}" for k in (
+            "observed_to_response_s", "response_to_command_s", "tracking_lag_s", "lookahead_auto_s") if k in b))
     print(f"  balance replay (no ROS): {len(s['balance_replay'])} trials, "
           f"{sum(r['fell'] for r in s['balance_replay'])} falls")
     print(f"  recognition accuracy (seen behaviours, during the attack): {100 * s['recognition_accuracy']:.0f} %")

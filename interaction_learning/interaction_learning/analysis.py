@@ -83,11 +83,13 @@ def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, d
     states (``robot_hands(JointState) -> (2, 3)``, e.g. forward kinematics) against the
     demonstrator's hand targets from the replayed bag (``demonstrator_hands(angles (54,)) ->
     (2, 3)``, e.g. the retargeting correspondence) put on the run's clock: a bag stamp maps to
-    the time the replay delivered it, the median of (log time - stamp) of the recorded partner
-    frames (``human/joint_states``) of the trial. Returns {trial: {"wrist_lag_ms", "wrist_lag_corr"}}
-    (None where a trial has too little of either)."""
+    the time the replay delivered that partner frame, estimated as the 10th percentile of (log
+    time - stamp) of the trial's observations (``interaction/observed``: the replay's pacing
+    plus the ingest's processing of a frame on the model's grid, ~1 ms; the percentile leaves out
+    the observations that waited for a later frame). Returns {trial: {"wrist_lag_ms",
+    "wrist_lag_corr"}} (None where a trial has too little of either)."""
     from .delay import estimate_lag, resample
-    human = data.get(rt.bag_topic(rt.HUMAN_JOINT_STATES), [])
+    human = data.get(rt.bag_topic(rt.OBSERVED), [])
     states = data.get(rt.bag_topic(rt.NAO_JOINT_STATES), [])
     out = {}
     for _label, bag, w0, w1 in segments:
@@ -97,7 +99,7 @@ def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, d
         out[bag] = {"wrist_lag_ms": None, "wrist_lag_corr": None}
         if len(hs) < 10 or len(js) < 10:
             continue
-        offset = int(np.median([t - s for t, s in hs]))            # bag stamp -> run clock, ns
+        offset = int(np.percentile([t - s for t, s in hs], 10))   # bag stamp -> run clock, ns
         d = read_bag(bag)
         td = rt.ns_to_seconds(d.demonstrator_stamps_ns + offset - lo)
         demo = np.stack([np.asarray(demonstrator_hands(a), float).ravel() for a in d.demonstrator])

@@ -83,14 +83,17 @@ class Pipeline(ProcessGroup):
         super().__init__(logdir)
 
     def start_nodes(self, model: str, snapshot_dir: str | None = None, retarget_timeout: float = 0.5,
-                    floating: bool = False):
-        """skeleton_ingest (rate and joint set from the model), interaction_inference,
-        retarget, nao_sim (standing free on the floor if ``floating``, else a fixed torso);
-        waits until the graph is connected."""
+                    floating: bool = False, inference_params=(), delay_monitor: bool = False):
+        """skeleton_ingest (rate and joint set from the model), interaction_inference (plus
+        ``inference_params``, e.g. ["lookahead:=0.18"]), retarget, nao_sim (standing free on the
+        floor if ``floating``, else a fixed torso), and delay_monitor if asked; waits until the
+        graph is connected."""
         self.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args",
                    "-p", "input_qos:=reliable", "-p", f"model:={model}")
         self.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
-                   "-p", f"model:={model}")
+                   "-p", f"model:={model}", *[a for p in inference_params for a in ("-p", p)])
+        if delay_monitor:
+            self.start("delay", "interaction_learning", "delay_monitor")
         self.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", f"timeout:={retarget_timeout}")
         sim = ["--ros-args", "-p", f"floating:={str(bool(floating)).lower()}"]
         if snapshot_dir:

@@ -17,8 +17,11 @@ Publishes   budget_topic    (diagnostic_msgs/DiagnosticArray, default interactio
               command_latency_s      sensor stamp -> command (the sum of the stages above that
                                      are known)
               tracking_lag_s         the robot's state behind its commands: cross-correlation
-                                     peak over the last `window` s (interaction_learning.delay);
-                                     "nan" until the robot has moved enough
+                                     peak over the last `window` s (interaction_learning.delay),
+                                     both timed by their receive time here (the commands' stamps
+                                     may be the observation's, on another clock); "nan" until
+                                     the robot has moved enough; the median of the last 10
+                                     estimates (one per publication)
               tracking_correlation   the peak's normalised correlation
               lookahead_auto_s       what interaction_inference's lookahead_mode:=auto uses:
                                      command_latency_s + tracking_lag_s, clipped to [0, 1]
@@ -35,6 +38,7 @@ from __future__ import annotations
 from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import sys
+from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -102,6 +106,7 @@ class DelayMonitorNode(LeanNode):
         for k, v in change.items():
             setattr(self, k, v)
         self.tracker = TrackingLag(window=self.window, max_lag=self.max_lag, min_motion=self.min_motion)
+        self._lags = deque(maxlen=10)
 
     # -- inputs (short: stamps and vectors only) ----------------------------------------------
     def _now_ns(self) -> int:
@@ -133,7 +138,7 @@ class DelayMonitorNode(LeanNode):
             self._state_index = rt.NameIndex(self._cmd_names, what="joint state")
             self.tracker.reset()
         if len(msg.position) == len(msg.name):
-            self.tracker.add_command(rt.ns_to_seconds(rt.stamp_to_ns(msg.header.stamp)), msg.position)
+            self.tracker.add_command(rt.ns_to_seconds(now), msg.position)
 
     def on_state(self, msg: JointState):
         if self._cmd_names is None or len(msg.position) != len(msg.name):
@@ -143,8 +148,7 @@ class DelayMonitorNode(LeanNode):
         except ValueError as exc:
             self.get_logger().warning(f"{exc}", throttle_duration_sec=10.0)
             return
-        self.tracker.add_state(rt.ns_to_seconds(rt.stamp_to_ns(msg.header.stamp)),
-                               np.asarray(msg.position)[idx])
+        self.tracker.add_state(rt.ns_to_seconds(self._now_ns()), np.asarray(msg.position)[idx])
 
     # -- output -------------------------------------------------------------------------------
     def budget(self) -> dict:
@@ -156,6 +160,10 @@ class DelayMonitorNode(LeanNode):
         known = [vals[f"{k}_s"] for k in self.stages if np.isfinite(vals[f"{k}_s"])]
         vals["command_latency_s"] = float(sum(known)) if known else np.nan
         lag = self.tracker.estimate()
+        if lag is not None:
+            self._lags.append(lag)
+        if self._lags:        # the median of the recent estimates: one window may catch a pause
+            lag = tuple(np.median(np.array(self._lags), axis=0))
         vals["tracking_lag_s"], vals["tracking_correlation"] = lag if lag else (np.nan, np.nan)
         vals["lookahead_auto_s"] = lookahead_from_budget(
             vals["command_latency_s"] if known else None, lag[0] if lag else None)
