@@ -57,6 +57,8 @@ JOB_PARAMS = {"pm_im": lambda cfg: {"n_states": cfg["states"]},
               "ppca_im": lambda cfg: {"n_components": 7, "tau": 20}}
 LIVE = DEFAULT_ALGORITHM        # the algorithm that drives the robot in the replay
 DEFAULT_LOOKAHEAD = "0"         # interaction_inference's lookahead in the replay (s or auto)
+DEFAULT_MARGIN = 0.0            # auto: added to the measured delay, s
+DEFAULT_AUTO_START = 0.2        # auto: the lookahead until the first delay budget arrives, s
 BALANCE_KEYS = ("floating", "fell", "min_support_margin_cm", "foot_slip_cm", "hand_error_cm", "fell_reason")
 
 
@@ -75,9 +77,12 @@ def main(argv=None):
     ap.add_argument("--lookahead", default=DEFAULT_LOOKAHEAD, metavar="S|auto",
                     help="interaction_inference's lookahead: seconds, or auto (from delay_monitor's "
                          f"budget) (default {DEFAULT_LOOKAHEAD})")
+    ap.add_argument("--lookahead-margin", type=float, default=DEFAULT_MARGIN, metavar="S",
+                    help=f"with --lookahead auto: added to the measured delay (default {DEFAULT_MARGIN})")
     args = ap.parse_args(argv)
     if args.lookahead == "auto":
-        inference_params = ["lookahead_mode:=auto"]
+        inference_params = ["lookahead_mode:=auto", f"lookahead_margin:={args.lookahead_margin}",
+                            f"lookahead:={DEFAULT_AUTO_START}"]
     else:
         try:
             inference_params = [f"lookahead:={float(args.lookahead)}"]
@@ -132,6 +137,9 @@ def main(argv=None):
     for row in rows:
         row.update(lags[row["trial"]])
     budget = last_delay_budget(data)
+    h = used_lookahead(args.lookahead, args.lookahead_margin, data)
+    for trial, v in analysis.response_rmse_ahead(data, segments, bag, h).items():
+        next(r for r in rows if r["trial"] == trial)["rmse_rad_at_lookahead"] = v
     say("   balance replay of the defences (no ROS, MuJoCo faster than real time)")
     offline = br.offline_balance(BAGS, report, quick=args.quick, log=say)
     # End-to-end latency through the graph, measured where it is exact: one process publishes
@@ -234,6 +242,19 @@ def demonstrator_hands():
     return hands
 
 
+def used_lookahead(lookahead, margin, data, lookahead_max=0.5):
+    """The lookahead the replay ran with, s: the fixed value, or (auto) the median of the
+    recorded budgets' lookahead_auto_s plus the margin, clipped as interaction_inference does."""
+    if lookahead != "auto":
+        return float(lookahead)
+    vals = []
+    for _, m in data.get(rt.bag_topic(rt.DELAY_BUDGET), []):
+        for kv in m.status[0].values:
+            if kv.key == "lookahead_auto_s" and kv.value != "nan":
+                vals.append(float(kv.value))
+    return min(float(np.median(vals)) + margin, lookahead_max) if vals else 0.0
+
+
 def last_delay_budget(data):
     """The delay budget delay_monitor published last in the recording ({key: float})."""
     msgs = data.get(rt.bag_topic(rt.DELAY_BUDGET), [])
@@ -265,6 +286,9 @@ def print_summary(s, report):
               f"{r['rmse_rad']:9.4f} {rec_s}  {r['selected']}")
     for r in s["trials"]:
         print(f"  free-standing NAO, {r['trial']}: {balance_cells(r)}")
+    if "response_rmse_rad_at_lookahead" in s:
+        print(f"  response RMSE against the demonstrator at t + lookahead: "
+              f"{s['response_rmse_rad_at_lookahead']:.4f} rad (at t: {s['response_rmse_rad']:.4f} rad)")
     lags = [r.get("wrist_lag_ms") for r in s["trials"]]
     print(f"  NAO wrist lag behind the demonstrator (lookahead {s['lookahead']}): "
           + ", ".join("-" if v is None else f"{v:.0f}" for v in lags) + " ms"

@@ -65,11 +65,18 @@ def test_auto_lookahead_follows_the_delay_budget(inference):
         st = DiagnosticStatus(name="delay_budget", values=[
             KeyValue(key="command_latency_s", value=str(cmd)), KeyValue(key="tracking_lag_s", value=str(lag))])
         pub.publish(DiagnosticArray(status=[st]))
+    assert set_param(node, "lookahead_mode", "auto").successful   # no budget yet: the parameter
+    assert set_param(node, "lookahead", 0.2).successful
+    assert node.engine.lookahead == pytest.approx(0.2)
+    assert set_param(node, "lookahead", 0.0).successful
+    assert set_param(node, "lookahead_mode", "fixed").successful
     budget(0.03, 0.15)
     assert inference.until(lambda: node.auto_lookahead is not None)
     assert node.engine.lookahead == 0.0                      # fixed mode: the parameter (0)
     assert set_param(node, "lookahead_mode", "auto").successful
     assert node.engine.lookahead == pytest.approx(0.18)
+    assert set_param(node, "lookahead_margin", 0.1).successful
+    assert node.engine.lookahead == pytest.approx(0.28)
     budget(0.05, 2.0)                                        # clipped at lookahead_max (0.5)
     assert inference.until(lambda: abs(node.engine.lookahead - 0.5) < 1e-9)
     assert set_param(node, "lookahead_mode", "fixed").successful
@@ -112,17 +119,17 @@ def test_delay_monitor_measures_the_stages_and_the_tracking_lag(ros_context):
         got = rig.listen(DiagnosticArray, "interaction/delay_budget")
         names = ["LShoulderPitch", "RShoulderPitch"]
         t0 = node.get_clock().now().nanoseconds
-        for i in range(120):                                     # 4 s of 30 Hz commands
-            s = i / 30.0
-            cmd = JointState(name=names, position=[0.5 * np.sin(2.0 * s), 0.3 * np.sin(3.1 * s)])
-            cmd.header.stamp = rt.ns_to_stamp(t0 + rt.seconds_to_ns(s), Time)
-            node.on_command(cmd)
-        for i in range(400):                                     # 100 Hz states, 120 ms behind
-            s = i / 100.0
-            st = JointState(name=names[::-1], position=[0.3 * np.sin(3.1 * (s - 0.12)),
-                                                        0.5 * np.sin(2.0 * (s - 0.12))])
-            st.header.stamp = rt.ns_to_stamp(t0 + rt.seconds_to_ns(s), Time)
-            node.on_state(st)
+        clock = [t0]
+        node._now_ns = lambda: clock[0]             # receive times: those of a live stream
+        events = [(i / 30.0, "cmd") for i in range(120)] + [(i / 100.0, "state") for i in range(400)]
+        for s, kind in sorted(events):              # 4 s: 30 Hz commands, 100 Hz states 120 ms behind
+            clock[0] = t0 + rt.seconds_to_ns(s)
+            if kind == "cmd":
+                node.on_command(JointState(name=names, position=[0.5 * np.sin(2.0 * s), 0.3 * np.sin(3.1 * s)]))
+            else:
+                node.on_state(JointState(name=names[::-1], position=[0.3 * np.sin(3.1 * (s - 0.12)),
+                                                                     0.5 * np.sin(2.0 * (s - 0.12))]))
+        del node._now_ns
         obs = AgentPosture()
         obs.header.stamp = rt.ns_to_stamp(node.get_clock().now().nanoseconds, Time)
         node.on_observed(obs)

@@ -15,7 +15,7 @@ import numpy as np
 from . import contract as rt
 
 __all__ = ["read_topics", "analyse_replays", "generalisation", "summarise", "wrist_lag",
-           "RECOGNITION_WINDOW_S"]
+           "response_rmse_ahead", "RECOGNITION_WINDOW_S"]
 
 # Recognition is scored from 0.6 to 1.3 s after the attack onset (the attack is under way).
 RECOGNITION_WINDOW_S = (0.6, 1.3)
@@ -117,6 +117,30 @@ def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, d
     return out
 
 
+def response_rmse_ahead(data: dict, segments, read_bag, lookahead_s: float, tail_s: float = 0.5) -> dict:
+    """Per replayed trial, the RMS error (rad) of the responses against the demonstrator's
+    recorded angles ``lookahead_s`` after each response's observation stamp (the time an
+    anticipating response is meant for; the nearest recorded frame within 20 ms): {trial: rmse}."""
+    resp = data.get(rt.bag_topic(rt.RESPONSE), [])
+    shift = rt.seconds_to_ns(lookahead_s)
+    out = {}
+    for _label, bag, w0, w1 in segments:
+        lo, hi = rt.seconds_to_ns(w0), rt.seconds_to_ns(w1 + tail_s)
+        d = read_bag(bag)
+        st = np.asarray(d.demonstrator_stamps_ns)
+        err = []
+        for t, m in resp:
+            if not lo <= t <= hi:
+                continue
+            want = _stamp(m) + shift
+            j = int(np.clip(np.searchsorted(st, want), 1, len(st) - 1))
+            j = j if abs(st[j] - want) < abs(st[j - 1] - want) else j - 1
+            if abs(st[j] - want) <= 20_000_000:
+                err.append(np.asarray(m.positions) - d.demonstrator[j])
+        out[bag] = float(np.sqrt(np.mean(np.square(err)))) if err else None
+    return out
+
+
 def generalisation(train_demos, test_trial, height, params_by_algorithm, seed: int = 0):
     """Fig. 7: fit every algorithm in ``params_by_algorithm`` ({name: params}) on
     ``train_demos``, follow the unseen ``test_trial`` (times s, A, B); ``height(A)`` -> (T,)
@@ -144,6 +168,9 @@ def summarise(rows) -> dict:
     rec = [r["recognition"] for r in rows if r["recognition"] is not None]
     out = {"recognition_accuracy": float(np.nanmean(rec)) if rec else float("nan"),
            "response_rmse_rad": float(np.nanmean([r["rmse_rad"] for r in rows]))}
+    ahead = [r["rmse_rad_at_lookahead"] for r in rows if r.get("rmse_rad_at_lookahead") is not None]
+    if ahead:         # the responses against the demonstrator at the time they are meant for
+        out["response_rmse_rad_at_lookahead"] = float(np.mean(ahead))
     lags = [r["wrist_lag_ms"] for r in rows if r.get("wrist_lag_ms") is not None]
     if lags:          # the robot's wrist behind the demonstrator's (wrist_lag), over the replays
         out["wrist_lag_ms_median"] = float(np.median(lags))

@@ -20,7 +20,8 @@ Parameters  model (required; setting it at run time loads the file like ~/load_m
             or the algorithm's response rule, e.g. PM-IM's mean|map|map_interp), diagnostics_period
             (s), lookahead (s, [0, 1]: answer that far ahead, the model's anticipation),
             lookahead_mode (fixed: the lookahead parameter; auto: the delay budget's sensor ->
-            command latency plus the robot's tracking lag, clipped to [0, lookahead_max]),
+            command latency plus the robot's tracking lag, plus lookahead_margin, clipped to
+            [0, lookahead_max]; the lookahead parameter until the first budget arrives),
             lookahead_max (s), forecast_horizon (s, 0 = no forecast); read-only: input_topic, response_topic, behaviors_topic (remap the topics instead),
             max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility limits of the input
             (0 = none)
@@ -91,6 +92,11 @@ class InteractionInferenceNode(LeanNode):
         self.lookahead_max = declare(self, "lookahead_max", 0.5, "upper bound of the automatic "
                                      "lookahead, s", min_value=0.0, max_value=1.0,
                                      on_set=self._set_lookahead_max)
+        self.lookahead_margin = declare(self, "lookahead_margin", 0.0, "lookahead_mode auto: "
+                                        "added to the measured delay (what the budget cannot see: "
+                                        "the model's own lag, the servos' smoothing), s",
+                                        min_value=0.0, max_value=1.0,
+                                        on_set=self._set_lookahead_margin)
         self.auto_lookahead = None          # the latest value the delay budget gave, s
         self.forecast_horizon = declare(self, "forecast_horizon", 0.5, "the partner forecast's "
                                         "horizon, s (0: no forecast)", min_value=0.0, max_value=5.0,
@@ -169,8 +175,10 @@ class InteractionInferenceNode(LeanNode):
         """The lookahead in use, s: the parameter (fixed), or the delay budget's (auto; 0 until
         the first budget arrives)."""
         mode = self.lookahead_mode if mode is None else mode
-        if mode == "auto":
-            return min(self.auto_lookahead or 0.0, self.lookahead_max)
+        if mode == "auto":     # until the first budget arrives: the lookahead parameter
+            if self.auto_lookahead is None:
+                return self.lookahead
+            return min(self.auto_lookahead + self.lookahead_margin, self.lookahead_max)
         return self.lookahead if fixed is None else fixed
 
     def _apply_lookahead(self, seconds):
@@ -178,12 +186,19 @@ class InteractionInferenceNode(LeanNode):
             self.engine.set_lookahead(seconds)
 
     def _set_lookahead(self, value):
+        if self.engine is not None and value > 0:
+            problem = self.engine.predictor.stepper.anticipation_problem()
+            if problem:
+                raise ValueError(problem)
         self.lookahead = value
-        if self.lookahead_mode == "fixed":
-            self._apply_lookahead(value)
+        self._apply_lookahead(self.effective_lookahead())
 
     def _set_lookahead_mode(self, value):
         self.lookahead_mode = value
+        self._apply_lookahead(self.effective_lookahead())
+
+    def _set_lookahead_margin(self, value):
+        self.lookahead_margin = value
         self._apply_lookahead(self.effective_lookahead())
 
     def _set_lookahead_max(self, value):
@@ -209,7 +224,7 @@ class InteractionInferenceNode(LeanNode):
                                                         num("tracking_lag_s"), self.lookahead_max)
             if self.lookahead_mode == "auto":
                 try:
-                    self._apply_lookahead(self.auto_lookahead)
+                    self._apply_lookahead(self.effective_lookahead())
                 except ValueError as exc:
                     self.get_logger().error(f"automatic lookahead refused: {exc}",
                                             throttle_duration_sec=10.0)
