@@ -620,6 +620,7 @@ class PPCAStepper(Stepper):
         self._w2 = np.ascontiguousarray(w2)
         self._conds = conds
         self._estimators = list(estimators)
+        self._ahead_ops, self._forecast_ops = {}, {}      # anticipation, cached per k / steps
         self._ll = np.empty(len(conds))
         self._Y = np.zeros(self._P.shape[0])
 
@@ -641,10 +642,14 @@ class PPCAStepper(Stepper):
         k = check_lookahead(lookahead)
         if k == 0:
             return c.mean_h + c.loadings_h @ y, c.variance_h
-        Fk, ck, Qk = self._estimators[h].ahead(k)
-        L = c.loadings_h
-        var = c.variance_h + np.einsum("hq,qr,hr->h", L, Qk, L)
-        return c.mean_h + L @ (Fk @ y + ck), var
+        ops = self._ahead_ops.get((h, k))
+        if ops is None:      # per (behaviour, k): the response is M y + m, its variance constant
+            Fk, ck, Qk = self._estimators[h].ahead(k)
+            L = c.loadings_h
+            ops = self._ahead_ops[(h, k)] = (L @ Fk, c.mean_h + L @ ck,
+                                             c.variance_h + np.einsum("hq,qr,hr->h", L, Qk, L))
+        M, m, var = ops
+        return M @ y + m, var
 
     def anticipation_problem(self):
         if any(getattr(e, "latent_dynamics_", None) is None for e in self._estimators):
@@ -656,18 +661,25 @@ class PPCAStepper(Stepper):
         """The partner's frames 1..steps ahead: the latent iterated by the AR(1) model, read
         out through the loadings of the embedding's newest frame (mean, noise + propagated
         latent variance)."""
-        est = self._estimators[h]
+        steps = check_lookahead(steps)
         y = self._Y[self._slices[h]: self._slices[h + 1]]
-        p, da, db = est.ppca_, est.n_features_a_, est.n_features_b_
-        cols = slice(da, da + db)
-        L = p.components_[:, cols].T * p.scale_[cols][:, None]            # (Db, q)
-        noise = p.noise_variance_ * p.scale_[cols] ** 2
-        mean, var = np.empty((steps, db)), np.empty((steps, db))
-        for i in range(check_lookahead(steps)):
-            Fk, ck, Qk = est.ahead(i + 1)
-            mean[i] = p.mean_[cols] + L @ (Fk @ y + ck)
-            var[i] = noise + np.einsum("dq,qr,dr->d", L, Qk, L)
-        return mean, var
+        ops = self._forecast_ops.get((h, steps))
+        if ops is None:      # per (behaviour, steps): all steps' means as one (steps Db, q) product
+            est = self._estimators[h]
+            p, da, db = est.ppca_, est.n_features_a_, est.n_features_b_
+            cols = slice(da, da + db)
+            L = p.components_[:, cols].T * p.scale_[cols][:, None]        # (Db, q)
+            noise = p.noise_variance_ * p.scale_[cols] ** 2
+            M, m, var = [], [], []
+            for i in range(steps):
+                Fk, ck, Qk = est.ahead(i + 1)
+                M.append(L @ Fk)
+                m.append(p.mean_[cols] + L @ ck)
+                var.append(noise + np.einsum("dq,qr,dr->d", L, Qk, L))
+            ops = self._forecast_ops[(h, steps)] = (np.vstack(M), np.concatenate(m),
+                                                    np.stack(var), db)
+        M, m, var, db = ops
+        return (M @ y + m).reshape(steps, db), var.copy()
 
 
 class PPCAIM(PerBehaviorModel):
