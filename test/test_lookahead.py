@@ -171,3 +171,20 @@ def test_evaluate_cli_lookahead_json(tmp_path):
     assert res["lookahead_s"] == 0.2 and res["lookahead_frames"] == 2
     assert set(res["methods"]) == {"pm_im", "pm_im/hold_last", "pm_im/const_velocity", "pm_im/now"}
     assert all({"rmse_cm", "recognition", "decision_s"} <= set(s) for s in res["methods"].values())
+
+
+def test_a_stepper_without_lookahead_refuses_it():
+    from interaction_learning.models.base import Stepper
+
+    class Old(Stepper):
+        behaviors = ["x"]
+
+        def reset(self):
+            pass
+
+        def step(self, b):
+            return np.zeros(1)
+
+        def response(self, h):
+            return np.zeros(1), np.zeros(1)
+    assert "cannot anticipate" in Old().anticipation_problem()

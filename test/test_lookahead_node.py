@@ -7,25 +7,9 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.parameter import Parameter
 
-from conftest import sample_model_files
 from interaction_msgs.msg import InteractionResponse, PartnerForecast
 from test_ros_params import Rig, _postures, assert_rejected, set_param
-
-
-@pytest.fixture(scope="module")
-def models(tmp_path_factory):
-    return sample_model_files(tmp_path_factory.mktemp("models"), ("punch_right_high", "kick_left_low"), 2,
-                              pm_im={"n_states": 8})
-
-
-@pytest.fixture
-def inference(ros_context, models):
-    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
-    node = InteractionInferenceNode(context=ros_context,
-                                    parameter_overrides=[Parameter("model", value=str(models["pm_im"]))])
-    rig = Rig(ros_context, node)
-    yield rig
-    rig.close()
+from test_ros_params import inference, models  # noqa: F401  (the interaction_inference rig and its models)
 
 
 def _run(rig, postures):
@@ -70,6 +54,9 @@ def test_auto_lookahead_follows_the_delay_budget(inference):
     assert node.engine.lookahead == pytest.approx(0.2)
     assert set_param(node, "lookahead", 0.0).successful
     assert set_param(node, "lookahead_mode", "fixed").successful
+    budget(0.03, float("nan"))                               # no tracking lag yet: ignored
+    inference.spin(0.3)
+    assert node.auto_lookahead is None
     budget(0.03, 0.15)
     assert inference.until(lambda: node.auto_lookahead is not None)
     assert node.engine.lookahead == 0.0                      # fixed mode: the parameter (0)

@@ -167,7 +167,11 @@ class Stepper(ABC):
         raise ValueError(f"{type(self).__name__} does not forecast the partner")
 
     def anticipation_problem(self) -> str | None:
-        """Why this stepper cannot answer with a lookahead > 0 (e.g. an old model file), or None."""
+        """Why this stepper cannot answer with a lookahead > 0 (e.g. an old model file), or None.
+        Default: None if its ``response`` takes a ``lookahead`` argument."""
+        import inspect
+        if "lookahead" not in inspect.signature(self.response).parameters:
+            return f"{type(self).__name__}.response() takes no lookahead: this algorithm cannot anticipate"
         return None
 
 

@@ -220,6 +220,8 @@ class InteractionInferenceNode(LeanNode):
                 except ValueError:
                     return None
                 return v if np.isfinite(v) else None
+            if num("tracking_lag_s") is None:   # the robot has not moved enough yet: keep the
+                return                          # previous value (or the lookahead parameter)
             self.auto_lookahead = lookahead_from_budget(num("command_latency_s"),
                                                         num("tracking_lag_s"), self.lookahead_max)
             if self.lookahead_mode == "auto":
