@@ -29,6 +29,26 @@
     diagnostics_period: 1.0               # s
     max_abs_angle: 12.566370614359172     # rad, plausibility limit of the input (read-only)
     max_abs_position: 5.0                 # m (read-only)
+    lookahead: 0.0                        # s, [0, 1]: answer this far ahead (doc/anticipation.md)
+    lookahead_mode: fixed                 # fixed | auto (from delay_monitor's budget)
+    lookahead_margin: 0.0                 # s, added to the measured delay in auto mode
+    lookahead_max: 0.5                    # s, cap of the automatic lookahead
+    forecast_horizon: 0.5                 # s, partner forecast (0 = none)
+    forecast_topic: interaction/partner_forecast
+    delay_topic: interaction/delay_budget
+
+/**/delay_monitor:
+  ros__parameters:
+    observed_topic: interaction/observed
+    response_topic: interaction/response
+    command_topic: nao/joint_commands
+    state_topic: nao/joint_states
+    budget_topic: interaction/delay_budget
+    period: 1.0                           # s
+    window: 4.0                           # s of commands and states per tracking-lag estimate
+    max_lag: 0.6                          # s
+    min_motion: 0.02                      # rad
+    max_clock_offset: 1.0                 # s
 
 /**/retarget:
   ros__parameters:

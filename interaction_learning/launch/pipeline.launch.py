@@ -15,6 +15,8 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
   bag            a demonstration bag to replay into <namespace>/human/joint_states ('' = none)
   bag_loop       true: replay the bag in a loop (stamps shifted by the bag's duration each loop)
   markers        true: start interaction_markers (partner and response skeletons)
+  lookahead      interaction_inference's lookahead: seconds, or auto (delay_monitor's budget)
+  delay_monitor  true: start delay_monitor (interaction/delay_budget; needed by lookahead:=auto)
   params_file    the nodes' parameter file (default: this package's config/pipeline.yaml)
 
 All topic names are relative, so the graph moves with the namespace: <ns>/human/joint_states,
@@ -36,17 +38,24 @@ _TRUE = ("true", "1", "yes", "on")
 def _nodes(context):
     cfg = {k: LaunchConfiguration(k).perform(context) for k in (
         "model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag", "bag_loop",
-        "markers", "params_file")}
+        "markers", "params_file", "lookahead", "delay_monitor")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     sim_time = cfg["use_sim_time"].lower() in _TRUE
     common = [cfg["params_file"], {"use_sim_time": sim_time}]
+    la = cfg["lookahead"].strip().lower()
+    try:
+        lookahead = {"lookahead_mode": "auto"} if la == "auto" else {"lookahead": float(la or 0.0)}
+    except ValueError:
+        raise RuntimeError(f"pipeline.launch.py: lookahead:={cfg['lookahead']!r} must be seconds or auto") from None
     actions = [
         Node(package="interaction_learning", executable="skeleton_ingest", name="skeleton_ingest",
              parameters=[*common, {"model": cfg["model"]}], output="screen"),
         Node(package="interaction_learning", executable="interaction_inference",
              name="interaction_inference", output="screen",
-             parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"]}]),
+             parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"], **lookahead}]),
+        Node(package="interaction_learning", executable="delay_monitor", name="delay_monitor",
+             parameters=common, output="screen", condition=IfCondition(cfg["delay_monitor"])),
         Node(package="nao_retarget", executable="retarget", name="retarget", output="screen",
              parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE}]),
         Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen",
@@ -81,6 +90,8 @@ def generate_launch_description():
         ("bag", "", "demonstration bag to replay into human/joint_states"),
         ("bag_loop", "false", "replay the bag in a loop"),
         ("markers", "true", "publish partner and response skeleton markers"),
+        ("lookahead", "0", "interaction_inference's lookahead: seconds or auto"),
+        ("delay_monitor", "true", "start delay_monitor (the delay budget; lookahead:=auto needs it)"),
         ("params_file", os.path.join(share, "config", "pipeline.yaml"), "the nodes' parameter file"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]

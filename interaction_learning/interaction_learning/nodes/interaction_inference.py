@@ -22,8 +22,9 @@ Parameters  model (required; setting it at run time loads the file like ~/load_m
             lookahead_mode (fixed: the lookahead parameter; auto: the delay budget's sensor ->
             command latency plus the robot's tracking lag, plus lookahead_margin, clipped to
             [0, lookahead_max]; the lookahead parameter until the first budget arrives),
-            lookahead_max (s), forecast_horizon (s, 0 = no forecast); read-only: input_topic, response_topic, behaviors_topic (remap the topics instead),
-            max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility limits of the input
+            lookahead_margin (s), lookahead_max (s), forecast_horizon (s, 0 = no forecast);
+            read-only: input_topic, response_topic, behaviors_topic, forecast_topic, delay_topic
+            (remap the topics instead), max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility limits of the input
             (0 = none)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
@@ -55,6 +56,7 @@ from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionR
 from interaction_msgs.srv import LoadModel
 
 from .. import contract as rt
+from ..delay import lookahead_from_budget
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
@@ -171,15 +173,12 @@ class InteractionInferenceNode(LeanNode):
         return engine
 
     # -- anticipation ----------------------------------------------------------------------
-    def effective_lookahead(self, mode=None, fixed=None) -> float:
-        """The lookahead in use, s: the parameter (fixed), or the delay budget's (auto; 0 until
-        the first budget arrives)."""
-        mode = self.lookahead_mode if mode is None else mode
-        if mode == "auto":     # until the first budget arrives: the lookahead parameter
-            if self.auto_lookahead is None:
-                return self.lookahead
+    def effective_lookahead(self) -> float:
+        """The lookahead in use, s: the parameter (fixed), or the delay budget's plus the margin,
+        capped (auto; the parameter until the first complete budget arrives)."""
+        if self.lookahead_mode == "auto" and self.auto_lookahead is not None:
             return min(self.auto_lookahead + self.lookahead_margin, self.lookahead_max)
-        return self.lookahead if fixed is None else fixed
+        return self.lookahead
 
     def _apply_lookahead(self, seconds):
         if self.engine is not None:
@@ -208,7 +207,6 @@ class InteractionInferenceNode(LeanNode):
     def on_delay_budget(self, msg: DiagnosticArray):
         """delay_monitor's budget: the sensor -> command latency and the tracking lag (s) give
         the automatic lookahead (interaction_learning.delay.lookahead_from_budget)."""
-        from ..delay import lookahead_from_budget
         for st in msg.status:
             vals = {kv.key: kv.value for kv in st.values}
             if "tracking_lag_s" not in vals and "command_latency_s" not in vals:
