@@ -43,31 +43,28 @@ def test_lookahead_parameter_takes_effect_and_matches_an_offline_engine(inferenc
 def test_auto_lookahead_follows_the_delay_budget(inference):
     node = inference.node
     pub = inference.helper.create_publisher(DiagnosticArray, "interaction/delay_budget", 10)
+    assert node.sub_delay is None                            # fixed mode: not subscribed
+    assert set_param(node, "lookahead_mode", "auto").successful
     assert inference.until(lambda: pub.get_subscription_count() > 0)
 
     def budget(cmd, lag):
         st = DiagnosticStatus(name="delay_budget", values=[
             KeyValue(key="command_latency_s", value=str(cmd)), KeyValue(key="tracking_lag_s", value=str(lag))])
         pub.publish(DiagnosticArray(status=[st]))
-    assert set_param(node, "lookahead_mode", "auto").successful   # no budget yet: the parameter
-    assert set_param(node, "lookahead", 0.2).successful
+    assert set_param(node, "lookahead", 0.2).successful      # no budget yet: the parameter
     assert node.engine.lookahead == pytest.approx(0.2)
-    assert set_param(node, "lookahead", 0.0).successful
-    assert set_param(node, "lookahead_mode", "fixed").successful
     budget(0.03, float("nan"))                               # no tracking lag yet: ignored
     inference.spin(0.3)
-    assert node.auto_lookahead is None
+    assert node.auto_lookahead is None and node.engine.lookahead == pytest.approx(0.2)
     budget(0.03, 0.15)
     assert inference.until(lambda: node.auto_lookahead is not None)
-    assert node.engine.lookahead == 0.0                      # fixed mode: the parameter (0)
-    assert set_param(node, "lookahead_mode", "auto").successful
     assert node.engine.lookahead == pytest.approx(0.18)
     assert set_param(node, "lookahead_margin", 0.1).successful
     assert node.engine.lookahead == pytest.approx(0.28)
     budget(0.05, 2.0)                                        # clipped at lookahead_max (0.5)
     assert inference.until(lambda: abs(node.engine.lookahead - 0.5) < 1e-9)
     assert set_param(node, "lookahead_mode", "fixed").successful
-    assert node.engine.lookahead == 0.0
+    assert node.engine.lookahead == pytest.approx(0.2) and node.sub_delay is None
 
 
 def test_partner_forecast_is_published_with_its_shape(inference):

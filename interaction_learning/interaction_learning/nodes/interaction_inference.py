@@ -11,7 +11,7 @@ Publishes   response_topic   (interaction_msgs/InteractionResponse, default inte
             /diagnostics     (diagnostic_msgs/DiagnosticArray: frames, drops, rate mismatches,
                              latency percentiles)
 Subscribes  delay_topic      (diagnostic_msgs/DiagnosticArray, default interaction/delay_budget, from
-                             delay_monitor) when lookahead_mode is auto
+                             delay_monitor) while lookahead_mode is auto
 Service     ~/load_model     (interaction_msgs/LoadModel): swap the model; a bad file keeps the old
                              one; the `model` parameter follows it
 Parameters  model (required; setting it at run time loads the file like ~/load_model, a bad file
@@ -137,7 +137,8 @@ class InteractionInferenceNode(LeanNode):
         self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
         self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
         self.pub_forecast = self.create_publisher(PartnerForecast, fc, rt.qos("reliable"))
-        self.sub_delay = self.create_subscription(DiagnosticArray, delay, self.on_delay_budget, 10)
+        self._delay_topic, self.sub_delay = delay, None   # subscribed only in lookahead_mode auto
+        self._subscribe_budget()
         self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"))
         # One thread spins everything (a single-threaded executor: no hand-offs, no locks); a
         # model file is read in a worker thread while frames keep flowing through the old model,
@@ -194,7 +195,21 @@ class InteractionInferenceNode(LeanNode):
 
     def _set_lookahead_mode(self, value):
         self.lookahead_mode = value
+        self._subscribe_budget()
         self._apply_lookahead(self.effective_lookahead())
+
+    def _subscribe_budget(self):
+        """The delay budget is read only in auto mode (in fixed mode the node keeps no extra
+        subscription in its wait set)."""
+        if not hasattr(self, "_delay_topic"):          # during the constructor's declarations
+            return
+        want = self.lookahead_mode == "auto"
+        if want and self.sub_delay is None:
+            self.sub_delay = self.create_subscription(DiagnosticArray, self._delay_topic,
+                                                      self.on_delay_budget, 10)
+        elif not want and self.sub_delay is not None:
+            self.destroy_subscription(self.sub_delay)
+            self.sub_delay = None
 
     def _set_lookahead_margin(self, value):
         self.lookahead_margin = value
