@@ -54,6 +54,9 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=1, help="joblib workers for --tune (-1: every core)")
     ap.add_argument("--window", type=int, default=10, help="behaviour evidence window, frames")
     ap.add_argument("--hysteresis", type=float, default=2.0, help="selection hysteresis, nats")
+    ap.add_argument("--lookahead", type=float, default=None, metavar="S",
+                    help="score the response at t + S s (predicted at t) next to hold-last and "
+                         "constant-velocity baselines (evaluate --lookahead)")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)
@@ -85,7 +88,8 @@ def main(argv=None):
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
                    progress=lambda s: print(s, flush=True), feature_options=options,
                    joint_names=(t_first.controlled_joints, t_first.partner_joints),
-                   factories=factories, window=args.window, hysteresis=args.hysteresis)
+                   factories=factories, window=args.window, hysteresis=args.hysteresis,
+                   lookahead=args.lookahead)
     behs = res["behaviors"]
 
     def cell(v):
@@ -95,7 +99,7 @@ def main(argv=None):
         return c
 
     lines = ["| method | all | " + " | ".join(behs) + " |", "|---|" + "---|" * (len(behs) + 1)]
-    for m in methods:
+    for m in res["methods"]:
         lines.append(f"| {m} | {cell(res['methods'][m])} | "
                      + " | ".join(cell(res["per_behavior"][m][b]) for b in behs) + " |")
     table = "\n".join(lines)

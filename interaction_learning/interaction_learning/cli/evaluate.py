@@ -16,6 +16,11 @@ A behaviour with a single trial is cut into --split segments. A bad or short bag
 skipped. Hyper-parameters: --tau / --states / --latent-dims for the common ones, ``--set
 METHOD.PARAM=VALUE`` for any constructor argument.
 
+``--lookahead S`` scores the response predicted at t for t + S (the models' anticipation)
+against the truth at t + S, next to the hold-last (the answer at t used for t + S), the
+constant-velocity extrapolation of the answer and the answer at +0 s on the same frames, as
+methods NAME/hold_last, NAME/const_velocity and NAME/now; the JSON gains ``lookahead_s``.
+
 ``--json`` writes exactly ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[,
 "rmse_rad", "wrist_cm"]}}, "folds": [...]}`` (recognition a fraction in [0, 1] or null for
 methods that select no behaviour; a fold lists its test trials and every method's figures on
@@ -72,6 +77,10 @@ def build_parser():
                          "blocks of trials); the choice per fold is printed and in --json's folds")
     ap.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
                     help="joblib workers for --tune (-1: every core; identical to serial)")
+    ap.add_argument("--lookahead", type=number(float, 0, 10, what="--lookahead"), default=None,
+                    metavar="S", help="score the response predicted at t for t + S s against the "
+                    "truth at t + S, next to each method's hold-last, constant-velocity and +0 s "
+                    "answers (NAME/hold_last, NAME/const_velocity, NAME/now)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -228,7 +237,8 @@ def main(argv=None):
                        hysteresis=args.hysteresis, seed=args.seed, progress=say,
                        feature_options=options,
                        joint_names=(names.get("a"), names.get("b")) if options else None,
-                       factories=factories)
+                       factories=factories,
+                       lookahead=args.lookahead)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
@@ -246,6 +256,8 @@ def main(argv=None):
         out = {"methods": {m: {k: v for k, v in s.items() if k in keep}
                            for m, s in res["methods"].items()},
                "folds": res["folds"]}
+        if "lookahead_s" in res:
+            out["lookahead_s"], out["lookahead_frames"] = res["lookahead_s"], res["lookahead_frames"]
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1, default=str)
     if args.csv:

@@ -5,16 +5,26 @@ usage: ros2 run interaction_learning interaction_inference --ros-args -p model:=
 Subscribes  input_topic      (interaction_msgs/AgentPosture, default interaction/observed)
 Publishes   response_topic   (interaction_msgs/InteractionResponse, default interaction/response),
             behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default interaction/behaviors),
+            forecast_topic   (interaction_msgs/PartnerForecast, default interaction/partner_forecast:
+                             the partner's predicted trajectory over forecast_horizon s, one row per
+                             model period, with variances; while someone subscribes),
             /diagnostics     (diagnostic_msgs/DiagnosticArray: frames, drops, rate mismatches,
                              latency percentiles)
+Subscribes  delay_topic      (diagnostic_msgs/DiagnosticArray, default interaction/delay_budget, from
+                             delay_monitor) while lookahead_mode is auto
 Service     ~/load_model     (interaction_msgs/LoadModel): swap the model; a bad file keeps the old
                              one; the `model` parameter follows it
 Parameters  model (required; setting it at run time loads the file like ~/load_model, a bad file
             is rejected with the reason and the running model kept), algorithm ('' or a registered
             algorithm: the file must hold it), behavior ('' = automatic selection),
-            diagnostics_period (s); read-only: input_topic, response_topic, behaviors_topic (remap
-            the topics instead), max_abs_angle (rad, 4 pi) / max_abs_position (m, 5): plausibility
-            limits of the input (0 = none)
+            diagnostics_period (s), lookahead (s, [0, 1]: answer that far ahead, the model's
+            anticipation), lookahead_mode (fixed: the lookahead parameter; auto: the delay budget's
+            sensor -> command latency plus the robot's tracking lag, plus lookahead_margin, clipped
+            to [0, lookahead_max]; the lookahead parameter until the first budget arrives),
+            lookahead_margin (s), lookahead_max (s), forecast_horizon (s, 0 = no forecast);
+            read-only: input_topic, response_topic, behaviors_topic, forecast_topic, delay_topic
+            (remap the topics instead), max_abs_angle (rad, 4 pi) / max_abs_position (m, 5):
+            plausibility limits of the input (0 = none)
 Algorithm parameters: every run-time parameter of the loaded algorithm (its `Param(runtime=True)`,
             `train --help` lists them) is a ROS parameter, declared with the algorithm's help, range
             (`ros2 param describe`) or allowed values, and the loaded model's value. Named as the
@@ -52,10 +62,11 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.task import Future
 from rclpy.parameter import Parameter
 
-from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse
+from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse, PartnerForecast
 from interaction_msgs.srv import LoadModel
 
 from .. import contract as rt
+from ..delay import lookahead_from_budget
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
@@ -80,6 +91,28 @@ class InteractionInferenceNode(LeanNode):
         self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection",
                                 on_set=lambda v: self._load(self.engine.path, behavior=v,
                                                             keep_algorithm_params=True))
+        # Anticipation (issue 22): answer `lookahead` s ahead, fixed or from the delay budget.
+        self.lookahead = declare(self, "lookahead", 0.0, "answer this far ahead, s (the model "
+                                 "predicts the response at t + lookahead; lookahead_mode fixed)",
+                                 min_value=0.0, max_value=1.0, on_set=self._set_lookahead)
+        self.lookahead_mode = declare(self, "lookahead_mode", "fixed", "fixed: the lookahead "
+                                      "parameter; auto: the measured downstream delay (delay_topic)",
+                                      choices=("fixed", "auto"), on_set=self._set_lookahead_mode)
+        self.lookahead_max = declare(self, "lookahead_max", 0.5, "upper bound of the automatic "
+                                     "lookahead, s", min_value=0.0, max_value=1.0,
+                                     on_set=self._set_lookahead_max)
+        self.lookahead_margin = declare(self, "lookahead_margin", 0.0, "lookahead_mode auto: "
+                                        "added to the measured delay (what the budget cannot see: "
+                                        "the model's own lag, the servos' smoothing), s",
+                                        min_value=0.0, max_value=1.0,
+                                        on_set=self._set_lookahead_margin)
+        self.auto_lookahead = None          # the latest value the delay budget gave, s
+        self.forecast_horizon = declare(self, "forecast_horizon", 0.5, "the partner forecast's "
+                                        "horizon, s (0: no forecast)", min_value=0.0, max_value=5.0,
+                                        on_set=lambda v: setattr(self, "forecast_horizon", v))
+        fc = declare_topic(self, "forecast_topic", rt.PARTNER_FORECAST, "PartnerForecast output")
+        delay = declare_topic(self, "delay_topic", rt.DELAY_BUDGET, "delay budget input "
+                              "(DiagnosticArray of delay_monitor), read when lookahead_mode is auto")
         inp = declare_topic(self, "input_topic", rt.OBSERVED, "AgentPosture input")
         out = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
         beh = declare_topic(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
@@ -114,6 +147,9 @@ class InteractionInferenceNode(LeanNode):
         self.pub_response = self.create_publisher(InteractionResponse, out, rt.qos("reliable"))
         self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
         self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
+        self.pub_forecast = self.create_publisher(PartnerForecast, fc, rt.qos("reliable"))
+        self._delay_topic, self.sub_delay = delay, None   # subscribed only in lookahead_mode auto
+        self._subscribe_budget()
         self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"))
         # One thread spins everything (a single-threaded executor: no hand-offs, no locks); a
         # model file is read in a worker thread while frames keep flowing through the old model,
@@ -147,6 +183,7 @@ class InteractionInferenceNode(LeanNode):
             raise ValueError(str(exc)) from None
         except Exception as exc:    # any failure keeps the running model, with the reason
             raise ValueError(f"{path}: {type(exc).__name__}: {exc}") from None
+        engine.set_lookahead(self.effective_lookahead())
         self._swap(engine, redeclare=not keep_algorithm_params)
         self.algorithm, self.behavior = algorithm, behavior
         return engine
@@ -197,6 +234,95 @@ class InteractionInferenceNode(LeanNode):
             in_place = self.engine.set_runtime_params(**{p.name: v})
         if not in_place:
             self.get_logger().info(f"{p.name}: the model's online state restarts with the new value")
+
+    # -- anticipation ----------------------------------------------------------------------
+    def effective_lookahead(self) -> float:
+        """The lookahead in use, s: the parameter (fixed), or the delay budget's plus the margin,
+        capped (auto; the parameter until the first complete budget arrives)."""
+        if self.lookahead_mode == "auto" and self.auto_lookahead is not None:
+            return min(self.auto_lookahead + self.lookahead_margin, self.lookahead_max)
+        return self.lookahead
+
+    def _apply_lookahead(self, seconds):
+        if self.engine is not None:
+            self.engine.set_lookahead(seconds)
+
+    def _set_lookahead(self, value):
+        if self.engine is not None and value > 0:
+            problem = self.engine.predictor.stepper.anticipation_problem()
+            if problem:
+                raise ValueError(problem)
+        self.lookahead = value
+        self._apply_lookahead(self.effective_lookahead())
+
+    def _set_lookahead_mode(self, value):
+        self.lookahead_mode = value
+        self._subscribe_budget()
+        self._apply_lookahead(self.effective_lookahead())
+
+    def _subscribe_budget(self):
+        """The delay budget is read only in auto mode (in fixed mode the node keeps no extra
+        subscription in its wait set)."""
+        if not hasattr(self, "_delay_topic"):          # during the constructor's declarations
+            return
+        want = self.lookahead_mode == "auto"
+        if want and self.sub_delay is None:
+            self.sub_delay = self.create_subscription(DiagnosticArray, self._delay_topic,
+                                                      self.on_delay_budget, 10)
+        elif not want and self.sub_delay is not None:
+            self.destroy_subscription(self.sub_delay)
+            self.sub_delay = None
+
+    def _set_lookahead_margin(self, value):
+        self.lookahead_margin = value
+        self._apply_lookahead(self.effective_lookahead())
+
+    def _set_lookahead_max(self, value):
+        self.lookahead_max = value
+        self._apply_lookahead(self.effective_lookahead())
+
+    def on_delay_budget(self, msg: DiagnosticArray):
+        """delay_monitor's budget: the sensor -> command latency and the tracking lag (s) give
+        the automatic lookahead (interaction_learning.delay.lookahead_from_budget)."""
+        for st in msg.status:
+            vals = {kv.key: kv.value for kv in st.values}
+            if "tracking_lag_s" not in vals and "command_latency_s" not in vals:
+                continue
+
+            def num(key):
+                try:
+                    v = float(vals.get(key, "nan"))
+                except ValueError:
+                    return None
+                return v if np.isfinite(v) else None
+            if num("tracking_lag_s") is None:   # the robot has not moved enough yet: keep the
+                return                          # previous value (or the lookahead parameter)
+            self.auto_lookahead = lookahead_from_budget(num("command_latency_s"),
+                                                        num("tracking_lag_s"), self.lookahead_max)
+            if self.lookahead_mode == "auto":
+                try:
+                    self._apply_lookahead(self.effective_lookahead())
+                except ValueError as exc:
+                    self.get_logger().error(f"automatic lookahead refused: {exc}",
+                                            throttle_duration_sec=10.0)
+            return
+
+    def _publish_forecast(self, msg, engine, r):
+        try:
+            mean, var = engine.forecast(self.forecast_horizon)
+        except (ValueError, RuntimeError) as exc:     # an algorithm without a forecast: say once
+            self.get_logger().warning(f"no partner forecast: {exc}", throttle_duration_sec=60.0)
+            return
+        fc = PartnerForecast()
+        fc.header = msg.header
+        fc.algorithm = engine.algorithm
+        fc.behavior = r.behavior
+        fc.joint_names = engine.value_names_b
+        fc.step = rt.duration_msg(1.0 / engine.sample_rate)
+        fc.steps = int(mean.shape[0])
+        fc.positions = mean.ravel().tolist()
+        fc.variances = var.ravel().tolist()
+        self.pub_forecast.publish(fc)
 
     def _set_model(self, path):
         """`ros2 param set model FILE`: load it like ~/load_model (a bad file is refused with
@@ -253,10 +379,14 @@ class InteractionInferenceNode(LeanNode):
         lk.window_frames = int(engine.library.window)
         self.pub_behaviors.publish(lk)
         self.responses += 1
+        if self.forecast_horizon > 0 and self.pub_forecast.get_subscription_count():
+            self._publish_forecast(msg, engine, r)
 
     def _load_engine(self, path):
-        return InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
-                                      None, **self.limits)
+        engine = InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
+                                        None, **self.limits)
+        engine.set_lookahead(self.effective_lookahead())
+        return engine
 
     async def on_load_model(self, request, response):
         """Read the file in a worker thread; the executor keeps serving frames meanwhile (this
@@ -312,7 +442,8 @@ class InteractionInferenceNode(LeanNode):
                                   message=f"{self.engine.algorithm} {len(self.engine.behaviors)} behaviours")
         vals = {"frames": self.frames, "responses": self.responses, "dropped_frames": self.dropped,
                 "rate_mismatches": self.rate_mismatches, "model_rate_hz": self.engine.sample_rate,
-                "model": self.engine.path,
+                "model": self.engine.path, "lookahead_s": f"{self.engine.lookahead:.3f}",
+                "lookahead_mode": self.lookahead_mode,
                 "latency_p50_ms": f"{np.percentile(lat, 50):.4f}" if lat.size else "nan",
                 "latency_p99_ms": f"{np.percentile(lat, 99):.4f}" if lat.size else "nan"}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
