@@ -69,7 +69,8 @@ PYTHON_DEPENDENCIES = {"numpy": "python3-numpy", "scipy": "python3-scipy",
                        "ruamel": "python3-ruamel.yaml", "mcap": "python3-mcap-pip",
                        "pinocchio": "pinocchio", "daqp": "python3-daqp-pip",
                        "mujoco": "python3-mujoco-pip", "PIL": "python3-pil",
-                       "hmmlearn": "python3-hmmlearn-pip", "threadpoolctl": "python3-threadpoolctl"}
+                       "hmmlearn": "python3-hmmlearn-pip", "threadpoolctl": "python3-threadpoolctl",
+                       "joblib": "python3-joblib"}
 
 
 def _guarded(tree):
