@@ -123,15 +123,35 @@ def rotations_to_angles(R: np.ndarray) -> np.ndarray:
     return out.reshape(T, -1)
 
 
+def _euler_entries():
+    """Flat positions in a (18 joints, 3 channels, 3, 3) array of each channel's elementary
+    rotation entries: 1 at (i, i), cos at (j, j) and (k, k), -sin at (j, k), sin at (k, j), with
+    i the channel's axis and (i, j, k) cyclic."""
+    i = np.array([["XYZ".index(c) for c in EULER_ORDER[jn]] for jn in JOINTS]).ravel()
+    j, k = (i + 1) % 3, (i + 2) % 3
+    base = 9 * np.arange(len(i))
+    return tuple(base + 3 * r + c for r, c in ((i, i), (j, j), (k, k), (j, k), (k, j)))
+
+
+_EULER_ENTRIES = _euler_entries()
+
+
 def angles_to_rotations(angles: np.ndarray) -> np.ndarray:
-    """(T, 54) canonical angles -> (T, 18, 3, 3) local rotations."""
-    a = np.asarray(angles, dtype=np.float64).reshape(-1, len(JOINTS), 3)
-    R = np.empty(a.shape[:2] + (3, 3))
-    for order in set(EULER_ORDER.values()):
-        idx = [i for i, j in enumerate(JOINTS) if EULER_ORDER[j] == order]
-        R[:, idx] = Rotation.from_euler(order, a[:, idx].reshape(-1, 3)).as_matrix().reshape(
-            len(a), len(idx), 3, 3)
-    return R
+    """(T, 54) canonical angles -> (T, 18, 3, 3) local rotations: intrinsic Euler rotations in
+    each joint's EULER_ORDER (scipy's upper-case convention), R = E0 E1 E2 of the channels'
+    elementary rotations, in numpy (the same matrices as scipy's Rotation.from_euler, to
+    rounding, at a fraction of its per-call cost: one frame per message)."""
+    a = np.asarray(angles, dtype=np.float64).reshape(-1, 3 * len(JOINTS))
+    c, s = np.cos(a), np.sin(a)
+    E = np.zeros((a.shape[0], 27 * len(JOINTS)))
+    one, jj, kk, jk, kj = _EULER_ENTRIES
+    E[:, one] = 1.0
+    E[:, jj] = c
+    E[:, kk] = c
+    E[:, jk] = -s
+    E[:, kj] = s
+    E = E.reshape(-1, len(JOINTS), 3, 3, 3)
+    return E[:, :, 0] @ E[:, :, 1] @ E[:, :, 2]
 
 
 def canonical_angles_from_bvh(bvh: BVH, mapping: dict | None = None) -> np.ndarray:
