@@ -37,6 +37,7 @@ setup(
         "console_scripts": [
             "retarget = nao_retarget.nodes.retarget:main",
             "export_models = nao_retarget.export_models:main",
+            "ik_bench = nao_retarget.ik_bench:main",
 
         ],
     },

@@ -117,3 +117,35 @@ def test_floating_sim_kneels_without_falling():
         assert "floor" in s["fell_reason"] or "tilt" in s["fell_reason"]
     finally:
         sim.close()
+
+
+def test_fast_iteration_keeps_the_answers_and_the_constraints():
+    """The fast path (task-space convergence test, wrist-yaw overshoot damped) against the
+    iteration as it was (``fast=False``: step norm only), at 30 Hz like the retarget node, on two
+    real streams: a high punch (targets out of reach: the old iterates swing the wrist yaw
+    between its velocity bounds) and a high kick (single support). Per frame the hand errors
+    agree within millimetres, their median within 0.1 mm; every frame meets the constraints
+    (feet planted, CoM margin, joint and velocity limits); it takes under 60 % of the QPs and the
+    wrist yaws jitter less."""
+    from nao_retarget.ik_bench import command_stream, replay
+    lo, hi, vel = nm.limits()
+    wrists = [nm.JOINT_NAMES.index(n) for n in ("LWristYaw", "RWristYaw")]
+    for bag in ("punch_right_high_03", "kick_left_high_03"):
+        stream = command_stream(MARTIAL_ARTS / bag, 30.0, "opponent")
+        old = replay(stream, BalanceIK(max_iterations=8, fast=False))
+        new = replay(stream, BalanceIK(max_iterations=8))
+        d = np.abs(new["hand"] - old["hand"])
+        assert np.median(d) < 1e-4 and np.percentile(d, 95) < 1e-3 and d.max() < 5e-3, (bag, d.max())
+        assert abs(np.median(new["hand"]) - np.median(old["hand"])) < 1e-4
+        assert new["hand"].max() < old["hand"].max() + 1e-3
+        assert new["success"].all()
+        assert np.all(new["margin"] >= new["required"] - 1e-4)
+        # Planted soles stay put; a foot put back down is planted within 4 mm of its old place
+        # (the landing test) and pulled there by the equality over the next frames.
+        assert np.median(new["foot"]) < 1e-5 and new["foot"].max() < 0.004
+        assert np.all(new["q"] >= lo - 1e-6) and np.all(new["q"] <= hi + 1e-6)
+        assert np.all(np.abs(np.diff(new["q"], axis=0)) <= 0.5 * vel / 30.0 + 1e-6)
+        assert np.array_equal(new["support"], old["support"])       # the same kick phases
+        assert new["iterations"].sum() < 0.6 * old["iterations"].sum()
+        jitter = [np.abs(np.diff(r["q"][:, wrists], 2, axis=0)).mean() for r in (old, new)]
+        assert jitter[1] < jitter[0]

@@ -16,6 +16,14 @@ tasks k: both hands (position) and the head (position, and gaze orientation) at 
 scaled targets, the torso's height (the pelvis goes down when the human's pelvis goes down, e.g.
 kneeling) and its tilt (the human pelvis's, heading removed), and a weak posture term.
 
+Speed (doc/retarget_speed.md). Per frame the QP's shape is laid out once (which Jacobian rows
+make which task, weights, bounds, preallocated); an iterate stacks the few frame Jacobians of
+one ``computeJointJacobians``, maps them to the QP's variables with one product and assembles H,
+f and the constraints with a handful of numpy calls. A frame stops iterating once a step moves
+no task by more than ``task_tolerance`` (the state carries over to the next frame, which goes
+on from there), and the wrist yaws' Gauss-Newton step is damped where it would overshoot
+(:meth:`BalanceIK._qp`). ``fast=False`` keeps the previous iteration for comparison.
+
 Frames. The world is the floor (z up) with NAO starting at the rest posture above its origin,
 as the simulator's home keyframe; feet are planted where they stand at :meth:`BalanceIK.reset`.
 The human targets of :class:`.correspondence.HumanToNao` are relative to the pelvis (NAO's
@@ -52,6 +60,7 @@ _SOLE_Z = nm.FRAMES["l_sole"][1][2]            # ankle -> sole (m), negative
 _HIP_Z = -0.085                                # torso -> hip line [facts 2]
 _LEG = 0.100 + 0.1029                          # thigh + tibia [facts 2]
 _HIPS = sk.JOINTS.index("Hips")
+_LWA, _LOCAL = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, pin.ReferenceFrame.LOCAL
 
 
 def sole_corners(side: str) -> np.ndarray:
@@ -171,8 +180,13 @@ class BalanceIK:
     ``com_margin`` [m]: how far inside the support polygon the CoM stays (capped 5 mm short of
     the polygon's inradius, so a single foot stays feasible); ``weights``: task weights (keys
     ``hand``, ``head``, ``head_orientation``, ``torso_height``, ``torso_tilt``, ``torso_xy``,
-    ``swing_foot``, ``posture``, ``com_shift``); ``damping`` lambda; ``max_iterations`` QPs per frame (fewer when a step moves no variable by
-    more than ``tolerance`` [rad or m]); ``velocity_scale``: the
+    ``swing_foot``, ``posture``, ``com_shift``); ``damping`` lambda; ``max_iterations`` QPs per
+    frame (fewer when a step moves no variable by more than ``tolerance`` [rad or m], or, with
+    ``fast``, no task -- hand, head, torso, swing foot -- by more than ``task_tolerance`` [m or
+    rad]: the wrist yaws and other weakly determined joints may still creep, their effect on the
+    tasks is below it); ``fast`` also damps the wrist yaws' Gauss-Newton overshoot (see
+    :meth:`_qp`); ``fast=False`` is the iteration as it was before (step norm only, for
+    comparison: ``ik_bench --compare``); ``velocity_scale``: the
     fraction of NAO's joint velocity limits a frame may use (as the safety filter);
     ``com_shift_speed`` [m/s]: how fast the weight moves onto the stance foot before a lift;
     ``torso_speed`` [m/s]: the fastest the torso-height target moves (crouching, standing up);
@@ -184,7 +198,7 @@ class BalanceIK:
 
     def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=5,
                  velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01,
-                 tolerance=2e-3, com_shift_speed=0.15, torso_speed=0.15):
+                 tolerance=2e-3, com_shift_speed=0.15, torso_speed=0.15, fast=True, task_tolerance=5e-4):
         if not (0 <= com_margin < 0.1 and np.isfinite(com_margin)):
             raise ValueError(f"com_margin must be in [0, 0.1) m, got {com_margin!r}")
         if not 0 < velocity_scale <= 1:
@@ -197,6 +211,7 @@ class BalanceIK:
         self.com_margin, self.damping = float(com_margin), float(damping)
         self.max_iterations, self.velocity_scale = int(max_iterations), float(velocity_scale)
         self.tolerance, self.com_shift_speed = float(tolerance), float(com_shift_speed)
+        self.fast, self.task_tolerance = bool(fast), float(task_tolerance)
         self._dt = 0.1
         self.torso_speed = float(torso_speed)
         self.allow_foot_lift, self.lift_height = bool(allow_foot_lift), float(lift_height)
@@ -223,9 +238,11 @@ class BalanceIK:
         self.rest = np.array([nm.REST_POSTURE[n] for n in self.variables])
         self._legs = np.array([i for i, n in enumerate(self.variables) if any(
             p in n for p in ("Hip", "Knee", "Ankle"))])
-        self._post_J = np.zeros((len(self._legs), self.n))
-        self._post_J[np.arange(len(self._legs)), self._legs] = 1.0
-        self._eye = np.eye(self.n)
+        # The posture term (legs only) and the damping are diagonal in the QP's Hessian.
+        self._post_w = np.zeros(self.n)
+        self._post_w[self._legs] = self.weights["posture"]
+        self._diag = self.damping + self._post_w
+        self._wrist_yaw = np.array([self.variables.index(n) for n in ("LWristYaw", "RWristYaw")])
         self.reset()
 
     # -- state --------------------------------------------------------------------------------
@@ -296,16 +313,17 @@ class BalanceIK:
         hi = np.minimum(self.upper, v_prev + self.velocity * dt)
         ok = True
         it = 0
+        L = self._layout(targets, R_des, h_des)
         # A few more iterates if the planted feet are still off (the equalities are linearised:
         # a large step, e.g. the weight shift before a kick, leaves millimetres).
         for it in range(1, self.max_iterations + 4):
-            dx, solved = self._qp(targets, R_des, h_des, lo, hi)
+            dx, solved = self._qp(L, lo, hi)
             ok = ok and solved
             self.qp = pin.integrate(self.model, self.qp, self.S @ dx)
-            if self._plant_error < 1e-4 and (np.max(np.abs(dx)) < self.tolerance
-                                             or it >= self.max_iterations):
+            if self._plant_error < 1e-4 and (np.abs(dx).max() < self.tolerance or it >= self.max_iterations
+                                             or (self.fast and np.abs(self._Jt @ dx).max() < self.task_tolerance)):
                 break
-        return self._result(targets, R_des, h_des, it, ok)
+        return self._result(L, it, ok)
 
     def _phase_update(self, targets, R):
         """Double support unless the human lifts a foot on purpose (see the module docstring)."""
@@ -336,125 +354,201 @@ class BalanceIK:
                 self.phase, self.swing = "double", None
                 self._update_polygon()
 
-    def _qp(self, targets, R_des, h_des, lo, hi):
-        model, data, S, qp = self.model, self.data, self.S, self.qp
+    def _layout(self, targets, R_des, h_des):
+        """The QP's shape for one frame (constant over its iterates): which Jacobian rows make
+        the tasks and constraints, their weights, the desired offsets, and preallocated bounds.
+
+        Jacobian stack (Pinocchio velocity columns, times ``S`` once per iterate): 6 rows per
+        position target (hands, head; world-aligned), the torso's 6 (world-aligned), the CoM's
+        3, 6 per planted foot (local), and the swing foot's 6 (local) and 6 (world-aligned)."""
+        w, model = self.weights, self.model
+        L = {}
+        keys = [k for k in ("left_hand", "right_hand", "head") if k in targets]
+        L["frames"] = [(self.fid[k], _LWA) for k in keys]
+        o_t = 6 * len(keys)
+        o_c = o_t + 6
+        o_f = o_c + 3
+        L["frames"] += [(self.fid[k], _LOCAL) for k in self.planted]
+        swing = self.swing if self.phase in ("single", "land") and self.swing is not None else None
+        o_s = o_f + 6 * len(self.planted)
+        if swing is not None:
+            L["frames"] += [(self.fid[swing], _LOCAL), (self.fid[swing], _LWA)]
+        L["swing"] = swing
+        L["o_t"], L["o_c"] = o_t, o_c
+        # Task rows, in the order of the error vector (see _qp).
+        rows, sub, weights = [], [], []
+        for i, k in enumerate(keys):
+            rows += [6 * i, 6 * i + 1, 6 * i + 2]
+            sub += [len(rows) - 3, len(rows) - 2]          # the target moves with the torso
+            weights += [w["head" if k == "head" else "hand"]] * 3
+        L["pos_fids"], L["pos_keys"] = [self.fid[k] for k in keys], keys
+        L["pos_des"] = np.array([R_des @ targets[k][0] for k in keys], dtype=float).reshape(-1, 3)
+        head_rot = "head" in targets and targets["head"][1] is not None and w["head_orientation"] > 0
+        L["head_rot"] = (self.fid["head"], R_des @ targets["head"][1]) if head_rot else None
+        if head_rot:
+            j = 6 * keys.index("head")
+            rows += [j + 3, j + 4, j + 5]
+            weights += [w["head_orientation"]] * 3
+        rows += [o_t + 2, o_t, o_t + 1, o_t + 3, o_t + 4, o_t + 5]       # height, xy, tilt
+        weights += [w["torso_height"]] + [w["torso_xy"]] * 2 + [w["torso_tilt"]] * 3
+        if swing is not None:
+            rows += list(range(o_s, o_s + 6))
+            weights += [w["swing_foot"] * (1.0 if self.phase == "single" else 20.0)] * 6
+        if self.phase == "shift":
+            rows += [o_c, o_c + 1]
+            weights += [w["com_shift"]] * 2
+        L["rows"], L["weights"] = np.array(rows), np.array(weights)
+        L["sub"] = np.array(sub, dtype=int)
+        L["sub_src"] = np.tile([o_t, o_t + 1], len(keys))
+        L["e"] = np.empty(len(rows))
+        L["R_des"], L["h_des"] = R_des, h_des
+        # Swing-foot goal (single support: the human's foot, placed like the hands).
+        if swing is not None and self.phase == "single" and swing in targets:
+            L["swing_goal"] = R_des @ (targets[swing][0] + np.array([0, 0, _SOLE_Z]))
+        else:
+            L["swing_goal"] = None
+        # Constraints: joint bounds (simple), planted feet (equalities), CoM in the shrunk
+        # polygon (inequalities), the swing sole above the floor.
+        nj, nf, nb = len(self.variables), 6 * len(self.planted), len(self.polygon.b)
+        m = nf + nb + (1 if swing is not None else 0)
+        L["A_rows"] = np.array([o_f + i for i in range(nf)], dtype=int)
+        L["A"] = np.empty((m, self.n))
+        L["bu"], L["bl"] = np.empty(nj + m), np.empty(nj + m)
+        L["bl"][nj + nf:nj + nf + nb] = -1e30
+        if swing is not None:
+            L["bu"][-1] = 1e30
+        sn = np.zeros(nj + m, dtype=np.int32)
+        sn[nj:nj + nf] = 5
+        L["sense"] = sn
+        L["o_sz"] = o_s + 6 + 2 if swing is not None else None      # swing, world z row
+        L["n_task"], L["nf"], L["nb"] = len(rows), nf, nb
+        return L
+
+    def _qp(self, L, lo, hi):
+        """One Gauss-Newton iterate: the QP of the module docstring at the current ``qp``;
+        returns (dx, solved). Assembled with a handful of numpy calls on the layout ``L``."""
+        model, data, qp = self.model, self.data, self.qp
         pin.computeJointJacobians(model, data, qp)
         pin.updateFramePlacements(model, data)
         c = pin.centerOfMass(model, data, qp)
-        Jc = pin.jacobianCenterOfMass(model, data, qp, False) @ S
-        J_t = pin.getJointJacobian(model, data, 1, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ S
-        p_t, R_t = data.oMi[1].translation, data.oMi[1].rotation
-        w = self.weights
-        rows_J, rows_e, rows_w = [], [], []
-
-        def add(J, e, weight):
-            rows_J.append(J)
-            rows_e.append(e)
-            rows_w.append(np.full(len(e), weight))
-
+        Jstack = [pin.getFrameJacobian(model, data, f, rf) for f, rf in L["frames"]]
+        Jstack.insert(len(L["pos_fids"]), pin.jacobianCenterOfMass(model, data, qp, False))
+        Jstack.insert(len(L["pos_fids"]), pin.getJointJacobian(model, data, 1, _LWA))
+        JS = np.concatenate(Jstack) @ self.S
+        Jt = JS[L["rows"]]
+        Jt[L["sub"]] -= JS[L["sub_src"]]
+        self._Jt = Jt
+        # Errors, in the order of the task rows.
+        Mt = data.oMi[1]
+        p_t, R_t = Mt.translation, Mt.rotation
+        R_des, h_des = L["R_des"], L["h_des"]
         origin = np.array([p_t[0], p_t[1], h_des])
-        for k in ("left_hand", "right_hand", "head"):
-            if k not in targets:
-                continue
-            pos, rot = targets[k]
-            J = pin.getFrameJacobian(model, data, self.fid[k], pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ S
-            M = data.oMf[self.fid[k]]
-            Jp = J[:3].copy()
-            Jp[:2] -= J_t[:2, :]          # the target moves with the torso horizontally
-            add(Jp, origin + R_des @ pos - M.translation, w["head" if k == "head" else "hand"])
-            if k == "head" and rot is not None and w["head_orientation"] > 0:
-                add(J[3:], pin.log3(R_des @ rot @ M.rotation.T), w["head_orientation"])
-        add(J_t[2:3], np.array([h_des - p_t[2]]), w["torso_height"])
-        add(J_t[:2], self._centre - p_t[:2], w["torso_xy"])     # weakly over the feet
-        add(J_t[3:], pin.log3(R_des @ R_t.T), w["torso_tilt"])
-        # Weak posture term on the legs only (their redundancy: knee forward, hips back); on the
-        # arms it would pull the hands off their targets.
-        add(self._post_J, (self.rest - qp[self._var_q])[self._legs], w["posture"])
-        if self.phase in ("single", "land") and self.swing is not None:
-            J = pin.getFrameJacobian(model, data, self.fid[self.swing], pin.ReferenceFrame.LOCAL) @ S
-            M = data.oMf[self.fid[self.swing]]
-            if self.phase == "single" and self.swing in targets:
-                # The human's foot, placed like the hands, never below the floor, sole flat.
-                goal = origin + R_des @ (targets[self.swing][0] + np.array([0, 0, _SOLE_Z]))
+        e = L["e"]
+        npos = 3 * len(L["pos_fids"])
+        if npos:
+            e[:npos] = (origin + L["pos_des"] - np.array([data.oMf[f].translation for f in L["pos_fids"]])).ravel()
+        i = npos
+        if L["head_rot"] is not None:
+            fid, R_goal = L["head_rot"]
+            e[i:i + 3] = pin.log3(R_goal @ data.oMf[fid].rotation.T)
+            i += 3
+        e[i] = h_des - p_t[2]
+        e[i + 1:i + 3] = self._centre - p_t[:2]             # weakly over the feet
+        e[i + 3:i + 6] = pin.log3(R_des @ R_t.T)
+        i += 6
+        swing = L["swing"]
+        if swing is not None:
+            M = data.oMf[self.fid[swing]]
+            if L["swing_goal"] is not None:
+                # The human's foot, never below the floor, sole flat; up first, then out.
+                goal = origin + L["swing_goal"]
                 goal[2] = max(goal[2], 0.01)
-                # Up first, then out: no dragging along the floor.
-                home = self.home[self.swing].translation
+                home = self.home[swing].translation
                 goal[:2] = home[:2] + (goal[:2] - home[:2]) * min(max(M.translation[2] / 0.02, 0.0), 1.0)
-                goal = pin.SE3(self.home[self.swing].rotation, goal)
+                goal = pin.SE3(self.home[swing].rotation, goal)
             else:
-                goal = self.home[self.swing]
-            # Landing is the priority once the human's foot is down again.
-            add(J, pin.log6(M.actInv(goal)).vector, w["swing_foot"] * (1.0 if self.phase == "single" else 20.0))
-            swing_floor = (pin.getFrameJacobian(model, data, self.fid[self.swing],
-                                                pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ S)[2:3], M.translation[2]
+                goal = self.home[swing]      # landing is the priority once the human's foot is down
+            e[i:i + 6] = pin.log6(M.actInv(goal)).vector
+            i += 6
         if self.phase == "shift":
-            # Bring the CoM over the stance foot before lifting (a strong soft task).
-            P = self._stance_polygon
-            step = P.vertices.mean(0) - c[:2]
+            # Bring the CoM over the stance foot before lifting (a strong soft task), gradually.
+            step = self._stance_polygon.vertices.mean(0) - c[:2]
             n = np.linalg.norm(step)
-            if n > self.com_shift_speed * self._dt:     # a gradual weight shift
+            if n > self.com_shift_speed * self._dt:
                 step *= self.com_shift_speed * self._dt / n
-            add(Jc[:2], step, w["com_shift"])
-        Jall = np.vstack(rows_J)
-        JW = Jall.T * np.concatenate(rows_w)
-        H = JW @ Jall + self.damping * self._eye
-        f = -(JW @ np.concatenate(rows_e))
-        # Constraints: planted feet (equalities), CoM in the shrunk polygon (inequalities).
-        rows, up, low, sense = [], [], [], []
-        for k, M_goal in self.planted.items():
-            J = pin.getFrameJacobian(model, data, self.fid[k], pin.ReferenceFrame.LOCAL) @ S
-            e = pin.log6(data.oMf[self.fid[k]].actInv(M_goal)).vector
-            rows.append(J)
-            up.append(e)
-            low.append(e)
-            sense.append(np.full(6, 5, dtype=np.int32))
-        self._plant_error = max((float(np.max(np.abs(u))) for u in up), default=0.0)
-        Pg = self.polygon
-        A_c = Pg.A @ Jc[:2]
-        b_c = Pg.b - self._margin - Pg.A @ c[:2]
-        rows.append(A_c)
-        up.append(b_c)
-        low.append(np.full(len(b_c), -1e30))
-        sense.append(np.zeros(len(b_c), dtype=np.int32))
-        if self.phase in ("single", "land") and self.swing is not None:
-            # The lifted sole never goes below the floor.
-            Jz, z = swing_floor
-            rows.append(Jz)
-            up.append(np.array([1e30]))
-            low.append(np.array([-z]))
-            sense.append(np.zeros(1, dtype=np.int32))
-        A = np.vstack(rows)
-        nj = len(self.variables)
+            e[i:i + 2] = step
+        JW = Jt.T * L["weights"]
+        H = JW @ Jt
+        H.flat[::self.n + 1] += self._diag
+        if self.fast and npos:
+            # Gauss-Newton drops the residual's curvature: for a point at distance r from a
+            # joint's axis the true Hessian has up to w |e| r more on that joint's diagonal
+            # than Gauss-Newton's w r^2. Where |e| > r (a target out of reach and a short
+            # lever: the wrist yaw turns the gripper on a 1.2 cm circle) the step overshoots
+            # more than twice over and the iterates swing between the velocity bounds instead
+            # of converging. Half the deficit, w r (|e| - r) / 2, on the wrist yaws restores
+            # convergence; it damps the step only: the fixed point (the QP's step zero) is
+            # the same.
+            wy = self._wrist_yaw
+            Jp = Jt[:npos, wy].reshape(-1, 3, len(wy))
+            r = np.sqrt(np.einsum("kij,kij->kj", Jp, Jp))
+            err = e[:npos].reshape(-1, 3)
+            err = np.sqrt(np.einsum("ij,ij->i", err, err))
+            H[wy, wy] += np.einsum("k,kj->j", 0.5 * L["weights"][:npos:3], r * np.maximum(err[:, None] - r, 0.0))
         v = qp[self._var_q]
-        bu = np.concatenate([hi - v, np.concatenate(up)])
-        bl = np.concatenate([lo - v, np.concatenate(low)])
-        sn = np.concatenate([np.zeros(nj, dtype=np.int32), np.concatenate(sense)])
+        # The weak posture term on the legs only (their redundancy: knee forward, hips back; on
+        # the arms it would pull the hands off their targets) is diagonal: added to H and f.
+        nj, nf, nb = len(self.variables), L["nf"], L["nb"]
+        f = -(JW @ e)
+        f[:nj] += self._post_w[:nj] * (v - self.rest)
+        # Constraints.
+        A, bu, bl = L["A"], L["bu"], L["bl"]
+        A[:nf] = JS[L["A_rows"]]
+        Pg = self.polygon
+        A[nf:nf + nb] = Pg.A @ JS[L["o_c"]:L["o_c"] + 2]
+        bu[:nj] = hi - v
+        bl[:nj] = lo - v
+        for j, (k, M_goal) in enumerate(self.planted.items()):
+            bu[nj + 6 * j:nj + 6 * j + 6] = pin.log6(data.oMf[self.fid[k]].actInv(M_goal)).vector
+        bl[nj:nj + nf] = bu[nj:nj + nf]
+        self._plant_error = float(np.abs(bu[nj:nj + nf]).max()) if nf else 0.0
+        bu[nj + nf:nj + nf + nb] = Pg.b - self._margin - Pg.A @ c[:2]
+        if swing is not None:
+            A[-1] = JS[L["o_sz"]]
+            bl[-1] = -data.oMf[self.fid[swing]].translation[2]
+        sn = L["sense"]
         x, _, flag, info = daqp.solve(H, f, A, bu, bl, sn)
         self.last_qp_iterations = info["iterations"]
         if flag == 1:
             return np.asarray(x), True
         # Infeasible (e.g. the CoM was pushed out by a phase change): the CoM bounds become soft.
-        n_feet = 6 * len(self.planted)
-        sn[nj + n_feet:nj + n_feet + len(b_c)] = 8
+        sn = sn.copy()
+        sn[nj + nf:nj + nf + nb] = 8
         x, _, flag, _ = daqp.solve(H, f, A, bu, bl, sn)
         if flag == 1:
             return np.asarray(x), False
         return np.zeros(self.n), False
 
-    def _result(self, targets, R_des, h_des, it, ok):
-        qp = self.qp
-        pl = self.placements(qp)
-        c = self.com(qp)
-        origin = np.array([pl["torso"][0][0], pl["torso"][0][1], h_des])
+    def _result(self, L, it, ok):
+        model, data, qp = self.model, self.data, self.qp
+        c = pin.centerOfMass(model, data, qp).copy()       # also the joint placements
+        pin.updateFramePlacements(model, data)
+        p_t = data.oMi[1].translation
+        h_des = L["h_des"]
         res = {}
-        for k in ("left_hand", "right_hand", "head"):
-            if k in targets:
-                res[k] = float(np.linalg.norm(origin + R_des @ targets[k][0] - pl[k][0]))
-        feet = {k: (float(np.linalg.norm(pl[k][0] - M.translation)),
-                    float(np.linalg.norm(pin.log3(pl[k][1].T @ M.rotation)))) for k, M in self.planted.items()}
-        q = qp[self.q_index].copy()
-        return BalanceResult(q=q, base=qp[:7].copy(), com=c, support_margin=self.polygon.margin(c),
+        if L["pos_fids"]:
+            origin = np.array([p_t[0], p_t[1], h_des])
+            d = origin + L["pos_des"] - np.array([data.oMf[f].translation for f in L["pos_fids"]])
+            res = dict(zip(L["pos_keys"], np.sqrt(np.einsum("ij,ij->i", d, d)).tolist()))
+        feet = {}
+        for k, M in self.planted.items():
+            Mf = data.oMf[self.fid[k]]
+            feet[k] = (float(np.linalg.norm(Mf.translation - M.translation)),
+                       float(np.linalg.norm(pin.log3(Mf.rotation.T @ M.rotation))))
+        Pg = self.polygon
+        return BalanceResult(q=qp[self.q_index], base=qp[:7].copy(), com=c,
+                             support_margin=float((Pg.b - Pg.A @ c[:2]).min()),
                              hand_errors={k: res[k] for k in HAND_FRAMES if k in res},
                              position_residuals=res, foot_errors=feet, support=tuple(self.planted),
-                             torso_height=float(pl["torso"][0][2]), torso_height_target=h_des,
+                             torso_height=float(p_t[2]), torso_height_target=h_des,
                              iterations=it, success=bool(ok))
