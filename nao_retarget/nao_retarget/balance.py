@@ -21,7 +21,7 @@ make which task, weights, bounds, preallocated); an iterate stacks the few frame
 one ``computeJointJacobians``, maps them to the QP's variables with one product and assembles H,
 f and the constraints with a handful of numpy calls. A frame stops iterating once a step moves
 no task by more than ``task_tolerance`` (the state carries over to the next frame, which goes
-on from there), and the wrist yaws' Gauss-Newton step is damped where it would overshoot
+on from there), and a weak joint's Gauss-Newton step (wrist yaw, elbow yaw) is damped where it would overshoot
 (:meth:`BalanceIK._qp`). ``fast=False`` keeps the previous iteration for comparison.
 
 Frames. The world is the floor (z up) with NAO starting at the rest posture above its origin,
@@ -184,7 +184,7 @@ class BalanceIK:
     frame (fewer when a step moves no variable by more than ``tolerance`` [rad or m], or, with
     ``fast``, no task -- hand, head, torso, swing foot -- by more than ``task_tolerance`` [m or
     rad]: the wrist yaws and other weakly determined joints may still creep, their effect on the
-    tasks is below it); ``fast`` also damps the wrist yaws' Gauss-Newton overshoot (see
+    tasks is below it); ``fast`` also damps the Gauss-Newton overshoot of weak joints (see
     :meth:`_qp`); ``fast=False`` is the iteration as it was before (step norm only, for
     comparison: ``ik_bench --compare``); ``velocity_scale``: the
     fraction of NAO's joint velocity limits a frame may use (as the safety filter);
@@ -242,7 +242,6 @@ class BalanceIK:
         self._post_w = np.zeros(self.n)
         self._post_w[self._legs] = self.weights["posture"]
         self._diag = self.damping + self._post_w
-        self._wrist_yaw = np.array([self.variables.index(n) for n in ("LWristYaw", "RWristYaw")])
         self.reset()
 
     # -- state --------------------------------------------------------------------------------
@@ -483,18 +482,20 @@ class BalanceIK:
         if self.fast and npos:
             # Gauss-Newton drops the residual's curvature: for a point at distance r from a
             # joint's axis the true Hessian has up to w |e| r more on that joint's diagonal
-            # than Gauss-Newton's w r^2. Where |e| > r (a target out of reach and a short
-            # lever: the wrist yaw turns the gripper on a 1.2 cm circle) the step overshoots
-            # more than twice over and the iterates swing between the velocity bounds instead
-            # of converging. Half the deficit, w r (|e| - r) / 2, on the wrist yaws restores
-            # convergence; it damps the step only: the fixed point (the QP's step zero) is
-            # the same.
-            wy = self._wrist_yaw
-            Jp = Jt[:npos, wy].reshape(-1, 3, len(wy))
+            # than Gauss-Newton's w r^2 (r: the norm of the joint's Jacobian column). Where
+            # |e| > r (a target out of reach and a short lever: the wrist yaw turns the gripper
+            # on a 1.2 cm circle, the elbow yaw of a straight arm hardly more) the step
+            # overshoots more than twice over and the iterates swing between the velocity
+            # bounds instead of converging. Half the deficit, w r (|e| - r) / 2, restores
+            # convergence; it damps the step only: the fixed point (the QP's step zero) is the
+            # same.
+            nj = len(self.variables)
+            Jp = Jt[:npos, :nj].reshape(-1, 3, nj)
             r = np.sqrt(np.einsum("kij,kij->kj", Jp, Jp))
             err = e[:npos].reshape(-1, 3)
             err = np.sqrt(np.einsum("ij,ij->i", err, err))
-            H[wy, wy] += np.einsum("k,kj->j", 0.5 * L["weights"][:npos:3], r * np.maximum(err[:, None] - r, 0.0))
+            H.flat[:nj * (self.n + 1):self.n + 1] += np.einsum(
+                "k,kj->j", 0.5 * L["weights"][:npos:3], r * np.maximum(err[:, None] - r, 0.0))
         v = qp[self._var_q]
         # The weak posture term on the legs only (their redundancy: knee forward, hips back; on
         # the arms it would pull the hands off their targets) is diagonal: added to H and f.
