@@ -242,6 +242,7 @@ class BalanceIK:
         self._post_w = np.zeros(self.n)
         self._post_w[self._legs] = self.weights["posture"]
         self._diag = self.damping + self._post_w
+        self._layouts = {}             # QP layouts by shape (see _layout)
         self.reset()
 
     # -- state --------------------------------------------------------------------------------
@@ -355,20 +356,38 @@ class BalanceIK:
 
     def _layout(self, targets, R_des, h_des):
         """The QP's shape for one frame (constant over its iterates): which Jacobian rows make
-        the tasks and constraints, their weights, the desired offsets, and preallocated bounds.
+        the tasks and constraints, their weights and preallocated bounds (cached per shape:
+        targets present, phase, planted feet, polygon size), plus this frame's desired offsets."""
+        keys = tuple(k for k in ("left_hand", "right_hand", "head") if k in targets)
+        head_rot = "head" in targets and targets["head"][1] is not None and self.weights["head_orientation"] > 0
+        swing = self.swing if self.phase in ("single", "land") and self.swing is not None else None
+        shape = (keys, head_rot, self.phase, swing, tuple(self.planted), len(self.polygon.b))
+        L = self._layouts.get(shape)
+        if L is None:
+            if len(self._layouts) > 64:
+                self._layouts.clear()
+            L = self._layouts[shape] = self._new_layout(keys, head_rot, swing)
+        L["pos_des"] = np.array([R_des @ targets[k][0] for k in keys], dtype=float).reshape(-1, 3)
+        L["head_rot"] = (self.fid["head"], R_des @ targets["head"][1]) if head_rot else None
+        L["R_des"], L["h_des"] = R_des, h_des
+        # Swing-foot goal (single support: the human's foot, placed like the hands).
+        if swing is not None and self.phase == "single" and swing in targets:
+            L["swing_goal"] = R_des @ (targets[swing][0] + np.array([0, 0, _SOLE_Z]))
+        else:
+            L["swing_goal"] = None
+        return L
 
-        Jacobian stack (Pinocchio velocity columns, times ``S`` once per iterate): 6 rows per
+    def _new_layout(self, keys, head_rot, swing):
+        """Jacobian stack (Pinocchio velocity columns, times ``S`` once per iterate): 6 rows per
         position target (hands, head; world-aligned), the torso's 6 (world-aligned), the CoM's
         3, 6 per planted foot (local), and the swing foot's 6 (local) and 6 (world-aligned)."""
-        w, model = self.weights, self.model
+        w = self.weights
         L = {}
-        keys = [k for k in ("left_hand", "right_hand", "head") if k in targets]
         L["frames"] = [(self.fid[k], _LWA) for k in keys]
         o_t = 6 * len(keys)
         o_c = o_t + 6
         o_f = o_c + 3
         L["frames"] += [(self.fid[k], _LOCAL) for k in self.planted]
-        swing = self.swing if self.phase in ("single", "land") and self.swing is not None else None
         o_s = o_f + 6 * len(self.planted)
         if swing is not None:
             L["frames"] += [(self.fid[swing], _LOCAL), (self.fid[swing], _LWA)]
@@ -381,9 +400,6 @@ class BalanceIK:
             sub += [len(rows) - 3, len(rows) - 2]          # the target moves with the torso
             weights += [w["head" if k == "head" else "hand"]] * 3
         L["pos_fids"], L["pos_keys"] = [self.fid[k] for k in keys], keys
-        L["pos_des"] = np.array([R_des @ targets[k][0] for k in keys], dtype=float).reshape(-1, 3)
-        head_rot = "head" in targets and targets["head"][1] is not None and w["head_orientation"] > 0
-        L["head_rot"] = (self.fid["head"], R_des @ targets["head"][1]) if head_rot else None
         if head_rot:
             j = 6 * keys.index("head")
             rows += [j + 3, j + 4, j + 5]
@@ -397,15 +413,10 @@ class BalanceIK:
             rows += [o_c, o_c + 1]
             weights += [w["com_shift"]] * 2
         L["rows"], L["weights"] = np.array(rows), np.array(weights)
+        L["w_pos"] = 0.5 * L["weights"][:3 * len(keys):3]
         L["sub"] = np.array(sub, dtype=int)
         L["sub_src"] = np.tile([o_t, o_t + 1], len(keys))
         L["e"] = np.empty(len(rows))
-        L["R_des"], L["h_des"] = R_des, h_des
-        # Swing-foot goal (single support: the human's foot, placed like the hands).
-        if swing is not None and self.phase == "single" and swing in targets:
-            L["swing_goal"] = R_des @ (targets[swing][0] + np.array([0, 0, _SOLE_Z]))
-        else:
-            L["swing_goal"] = None
         # Constraints: joint bounds (simple), planted feet (equalities), CoM in the shrunk
         # polygon (inequalities), the swing sole above the floor.
         nj, nf, nb = len(self.variables), 6 * len(self.planted), len(self.polygon.b)
@@ -490,12 +501,11 @@ class BalanceIK:
             # convergence; it damps the step only: the fixed point (the QP's step zero) is the
             # same.
             nj = len(self.variables)
-            Jp = Jt[:npos, :nj].reshape(-1, 3, nj)
-            r = np.sqrt(np.einsum("kij,kij->kj", Jp, Jp))
+            Jp = Jt[:npos, :nj]
+            r = np.sqrt((Jp * Jp).reshape(-1, 3, nj).sum(1))
             err = e[:npos].reshape(-1, 3)
-            err = np.sqrt(np.einsum("ij,ij->i", err, err))
-            H.flat[:nj * (self.n + 1):self.n + 1] += np.einsum(
-                "k,kj->j", 0.5 * L["weights"][:npos:3], r * np.maximum(err[:, None] - r, 0.0))
+            err = np.sqrt((err * err).sum(1))
+            H.flat[:nj * (self.n + 1):self.n + 1] += L["w_pos"] @ (r * np.maximum(err[:, None] - r, 0.0))
         v = qp[self._var_q]
         # The weak posture term on the legs only (their redundancy: knee forward, hips back; on
         # the arms it would pull the hands off their targets) is diagonal: added to H and f.
