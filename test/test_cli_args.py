@@ -28,13 +28,13 @@ def _mains():
     from interaction_learning.cli import (bag_reindex, benchmark, bvh_to_bag, evaluate,
                                           make_sample_bags, synthetic_demo, train)
     from interaction_learning.nodes import bag_record, bag_replay
-    from nao_retarget import export_models
+    from nao_retarget import export_models, ik_bench
     from nao_sim_bridge import benchmark as sim_benchmark
     return {"train": train.main, "evaluate": evaluate.main, "bvh_to_bag": bvh_to_bag.main,
             "make_sample_bags": make_sample_bags.main, "synthetic_demo": synthetic_demo.main,
             "benchmark": benchmark.main, "bag_replay": bag_replay.main, "bag_record": bag_record.main,
             "bag_reindex": bag_reindex.main, "sim_benchmark": sim_benchmark.main,
-            "export_models": export_models.main}
+            "export_models": export_models.main, "ik_bench": ik_bench.main}
 
 
 def _bad_sets(tmp):
@@ -75,7 +75,9 @@ def _bad_sets(tmp):
              ("bag_reindex", [str(tmp / "no_bag")], "not a bag folder"),
              ("sim_benchmark", ["--seconds", "-1"], "--seconds"),
              ("sim_benchmark", ["--trials", "0"], "--trials"),
-             ("export_models", ["--out", str(tmp / "a_file")], "not a folder")]
+             ("export_models", ["--out", str(tmp / "a_file")], "not a folder"),
+             ("ik_bench", ["--rate", "0"], "--rate"),
+             ("ik_bench", [str(tmp / "no_bag")], "no_bag")]
     return sets
 
 

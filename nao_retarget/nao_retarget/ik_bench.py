@@ -114,21 +114,21 @@ def _print(label, s):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="ik_bench", description=__doc__.split("\n\n")[0],
-                                 epilog="Figures only: nothing is asserted (see test_balance.py).")
+    from interaction_learning.cli.args import ArgumentParser, number, output_file
+    ap = ArgumentParser(prog="ik_bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                        epilog="Figures only: nothing is asserted (see test_balance.py).")
     ap.add_argument("bags", nargs="*", help=f"demonstration bags (default: the held-out trials under "
                                             f"{DEFAULT_BAGS} in its manifest.json)")
-    ap.add_argument("--rate", type=float, default=30.0, help="command rate, Hz (default 30)")
+    ap.add_argument("--rate", type=number(float, 0, 1000, low_open=True, what="--rate"), default=30.0,
+                    help="command rate, Hz (default 30)")
     ap.add_argument("--agent", choices=("demonstrator", "opponent", "both"), default="both",
                     help="whose postures NAO plays (default both: every trial twice)")
-    ap.add_argument("--max-iterations", type=int, default=8,
+    ap.add_argument("--max-iterations", type=number(int, 1, 1000, what="--max-iterations"), default=8,
                     help="BalanceIK max_iterations (default 8, the retarget node's)")
     ap.add_argument("--reference", action="store_true", help="the IK without the convergence shortcuts")
     ap.add_argument("--compare", action="store_true", help="fast and reference, and their differences")
-    ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--json", type=output_file, help="write the figures here")
     args = ap.parse_args(argv)
-    if not args.rate > 0:
-        ap.error(f"--rate must be positive, got {args.rate}")
     from interaction_learning.dataset import held_out_bags
 
     from .balance import BalanceIK
@@ -139,7 +139,10 @@ def main(argv=None):
     if not bags:
         ap.error(f"no bags given and no held-out trials under {DEFAULT_BAGS} (run from the repository top)")
     agents = ("demonstrator", "opponent") if args.agent == "both" else (args.agent,)
-    streams = [(b, a, command_stream(b, args.rate, a)) for b in bags for a in agents]
+    try:
+        streams = [(b, a, command_stream(b, args.rate, a)) for b in bags for a in agents]
+    except (OSError, ValueError) as exc:        # bagio.BagError names the bag and the problem
+        ap.error(str(exc))
     print(f"{len(streams)} streams from {len(bags)} bags at {args.rate:g} Hz, "
           f"{sum(len(s) for *_, s in streams)} frames; BLAS threads pinned "
           f"({os.environ.get('OPENBLAS_NUM_THREADS', '?')})")
@@ -152,15 +155,25 @@ def main(argv=None):
         results[label] = summary(runs[label], args.rate)
         _print(label, results[label])
     if args.compare:
-        dq = np.concatenate([np.max(np.abs(a["q"] - b["q"]), axis=1) for a, b in zip(runs["reference"], runs["fast"])])
+        from . import nao_model as nm
+        # The wrist yaws barely move the grippers (1.2 cm lever): the position targets leave
+        # them nearly free, so they are compared apart.
+        wy = [nm.JOINT_NAMES.index(n) for n in ("LWristYaw", "RWristYaw")]
+        rest = [i for i in range(len(nm.JOINT_NAMES)) if i not in wy]
+        dq = np.concatenate([np.max(np.abs(a["q"][:, rest] - b["q"][:, rest]), axis=1)
+                             for a, b in zip(runs["reference"], runs["fast"])])
+        dwy = np.concatenate([np.max(np.abs(a["q"][:, wy] - b["q"][:, wy]), axis=1)
+                              for a, b in zip(runs["reference"], runs["fast"])])
         dh = np.concatenate([np.abs(a["hand"] - b["hand"]).ravel() for a, b in zip(runs["reference"], runs["fast"])])
         dh = dh[np.isfinite(dh)]
         results["difference"] = {"joint_rad_p50": float(np.median(dq)), "joint_rad_max": float(np.max(dq)),
+                                 "wrist_yaw_rad_p50": float(np.median(dwy)), "wrist_yaw_rad_max": float(np.max(dwy)),
                                  "hand_error_m_p50": float(np.median(dh)), "hand_error_m_p99": float(np.percentile(dh, 99)),
                                  "hand_error_m_max": float(np.max(dh)),
                                  "ik_speedup_p50": results["reference"]["ik_ms_p50"] / results["fast"]["ik_ms_p50"]}
         d = results["difference"]
-        print(f"fast vs reference, per frame: joints max |dq| p50 {d['joint_rad_p50']:.2e} max {d['joint_rad_max']:.2e} rad; "
+        print(f"fast vs reference, per frame: joints but the wrist yaws max |dq| p50 {d['joint_rad_p50']:.2e} "
+              f"max {d['joint_rad_max']:.2e} rad, wrist yaws p50 {d['wrist_yaw_rad_p50']:.2e} max {d['wrist_yaw_rad_max']:.2e}; "
               f"hand error |d| p50 {d['hand_error_m_p50']:.2e} p99 {d['hand_error_m_p99']:.2e} max "
               f"{d['hand_error_m_max']:.2e} m; IK speed-up (p50) {d['ik_speedup_p50']:.2f}x")
     if args.json:
