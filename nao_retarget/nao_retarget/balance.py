@@ -190,7 +190,9 @@ class BalanceIK:
     fraction of NAO's joint velocity limits a frame may use (as the safety filter);
     ``com_shift_speed`` [m/s]: how fast the weight moves onto the stance foot before a lift;
     ``torso_speed`` [m/s]: the fastest the torso-height target moves (crouching, standing up);
-    ``allow_foot_lift``: a foot may lift when the human lifts one on purpose."""
+    ``allow_foot_lift``: a foot may lift when the human lifts one on purpose. The settings are
+    read at construction (the QP layouts are cached): a change means a new ``BalanceIK``, as
+    the retarget node does."""
 
     DEFAULT_WEIGHTS = {"hand": 1.0, "head": 0.2, "head_orientation": 0.05, "torso_height": 10.0,
                        "torso_tilt": 2.0, "torso_xy": 0.5, "swing_foot": 1.0, "posture": 2e-3,
