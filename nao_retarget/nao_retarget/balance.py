@@ -21,8 +21,9 @@ make which task, weights, bounds, preallocated); an iterate stacks the few frame
 one ``computeJointJacobians``, maps them to the QP's variables with one product and assembles H,
 f and the constraints with a handful of numpy calls. A frame stops iterating once a step moves
 no task by more than ``task_tolerance`` (the state carries over to the next frame, which goes
-on from there), and a weak joint's Gauss-Newton step (wrist yaw, elbow yaw) is damped where it would overshoot
-(:meth:`BalanceIK._qp`). ``fast=False`` keeps the previous iteration for comparison.
+on from there), and a weak joint's Gauss-Newton step (the wrist yaw's) is damped where it
+would overshoot (:meth:`BalanceIK._qp`). ``fast=False`` keeps the previous iteration for
+comparison.
 
 Frames. The world is the floor (z up) with NAO starting at the rest posture above its origin,
 as the simulator's home keyframe; feet are planted where they stand at :meth:`BalanceIK.reset`.
@@ -200,9 +201,12 @@ class BalanceIK:
 
     def __init__(self, com_margin=0.02, weights=None, damping=1e-4, max_iterations=5,
                  velocity_scale=0.5, allow_foot_lift=True, lift_height=0.025, limit_margin=0.01,
-                 tolerance=2e-3, com_shift_speed=0.15, torso_speed=0.15, fast=True, task_tolerance=5e-4):
+                 tolerance=2e-3, com_shift_speed=0.15, torso_speed=0.15, fast=True,
+                 task_tolerance=5e-4):
         if not (0 <= com_margin < 0.1 and np.isfinite(com_margin)):
             raise ValueError(f"com_margin must be in [0, 0.1) m, got {com_margin!r}")
+        if not (task_tolerance >= 0 and np.isfinite(task_tolerance)):
+            raise ValueError(f"task_tolerance must be >= 0 (m or rad), got {task_tolerance!r}")
         if not 0 < velocity_scale <= 1:
             raise ValueError(f"velocity_scale must be in (0, 1], got {velocity_scale!r}")
         self.weights = dict(self.DEFAULT_WEIGHTS)
