@@ -228,6 +228,18 @@ def end_site_scale(offsets: dict) -> float:
     return float(np.linalg.norm(np.asarray(offsets["Spine"], dtype=float)) / NOMINAL_SPINE_CM)
 
 
+def _tree_levels():
+    """The canonical joints by depth in the tree (the root alone first) and their parents."""
+    depth = np.zeros(len(JOINTS), dtype=int)
+    for j, par in enumerate(PARENT_INDEX):      # parents come before their children
+        depth[j] = 0 if par < 0 else depth[par] + 1
+    levels = [np.flatnonzero(depth == d) for d in range(depth.max() + 1)]
+    return levels, [PARENT_INDEX[lv] for lv in levels]
+
+
+_TREE_LEVELS, _TREE_LEVEL_PARENTS = _tree_levels()
+
+
 def global_pose(angles: np.ndarray, offsets: dict | None = None, root_positions=None):
     """The one human forward kinematics: (T, 54) angles -> global joint positions (T, 18, 3)
     and rotations (T, 18, 3, 3) along the canonical tree; the root at ``root_positions`` (T, 3)
@@ -238,13 +250,13 @@ def global_pose(angles: np.ndarray, offsets: dict | None = None, root_positions=
     off = np.stack([offsets[j] for j in JOINTS])
     R = np.empty_like(R_loc)
     p = np.empty((T, len(JOINTS), 3))
-    for j, par in enumerate(PARENT_INDEX):
-        if par < 0:
-            R[:, j] = R_loc[:, j]
-            p[:, j] = off[j] if root_positions is None else root_positions
-        else:
-            R[:, j] = R[:, par] @ R_loc[:, j]
-            p[:, j] = p[:, par] + R[:, par] @ off[j]
+    root = _TREE_LEVELS[0]
+    R[:, root] = R_loc[:, root]
+    p[:, root] = off[root] if root_positions is None else np.asarray(root_positions).reshape(-1, 1, 3)
+    for idx, par in zip(_TREE_LEVELS[1:], _TREE_LEVEL_PARENTS[1:]):     # one level at a time
+        Rp = R[:, par]
+        R[:, idx] = Rp @ R_loc[:, idx]
+        p[:, idx] = p[:, par] + (Rp @ off[idx][..., None])[..., 0]
     return p, R
 
 
