@@ -4,7 +4,7 @@
                                    [--compare] [--reference] [--json F]
 
 Each trial's recorded postures (default: the held-out martial-arts trials in bags/manifest.json,
-the demonstrator's part -- the robot's -- and, with ``--agent both``, also the opponent's, whose
+the demonstrator's part -- the robot's -- and, with ``--agent both`` (the default), also the opponent's, whose
 kicks exercise the single-support path) go through what the retarget node does per response:
 the human-to-NAO correspondence and pelvis tilt (``targets``), the balance IK
 (:class:`nao_retarget.balance.BalanceIK` with the node's default settings, one ``step`` per frame
