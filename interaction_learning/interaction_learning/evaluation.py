@@ -72,6 +72,7 @@ class Trial:
     active: tuple | None = None          # [start, stop) frames of the interaction
     offsets: dict | None = None          # demonstrator's skeleton offsets (angle features)
     cm_per_unit: float = 1.0             # length unit of the offsets, in cm
+    world: dict | None = None            # both people in one world frame (contact.world_info)
 
     def active_slice(self) -> slice:
         T = len(self.A)
@@ -132,10 +133,16 @@ def split_single_trials(trials, parts=2, report=None) -> list:
                     act = (s, e) if e > s else (0, len(c))
                 out.append(Trial(name, tr.A[c], tr.B[c], f"{tr.name}#part{k}",
                                  f"{tr.group}#part{k}" if tr.group is not None else f"part{k}",
-                                 act, tr.offsets, tr.cm_per_unit))
+                                 act, tr.offsets, tr.cm_per_unit,
+                                 world=_slice_world(tr.world, c)))
         else:
             out.extend(ts)
     return out
+
+
+def _slice_world(world, index):
+    from .contact import slice_world
+    return slice_world(world, index)
 
 
 def make_splits(trials, group_by=None) -> list:
@@ -330,20 +337,38 @@ class _Acc:
 
 
 def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
-             window=10, hysteresis=2.0, seed=0, progress=None) -> dict:
+             window=10, hysteresis=2.0, seed=0, progress=None, contact=None,
+             contact_radius=None) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
     ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
     per fold and every skipped trial or failed fold. Returns ``{"methods": {name: summary},
     "per_behavior": {name: {behaviour: summary}}, "folds": [...], "errors": [...],
     "behaviors": [...], "seconds": {name: fit+run seconds}}`` (see the module docstring for the
-    figures)."""
+    figures).
+
+    ``contact``: [(controlled joint, partner joint)] names (positions features, every trial
+    with ``world``): each method's summary (overall and per behaviour) then has ``"contact"``
+    (:mod:`interaction_learning.contact`: frames, reach_rate, median_miss_cm, mean_miss_cm,
+    onset_lag_s, never_reached, episodes) within ``contact_radius`` m (default 0.10), and with
+    more than one pair ``"contact_pairs"`` ({"A:B": the same figures})."""
     say = progress or (lambda s: None)
     params = params or {}
     trials = check_trials(list(trials), report=say)
     if not trials:
         raise ValueError("no usable trials")
     behaviors = sorted({t.behavior for t in trials})
+    pairs = [tuple(p) for p in (contact or [])]
+    if pairs:
+        from .contact import DEFAULT_RADIUS, ContactAccumulator, contact_trial, resolve_pairs
+        if features != "positions":
+            raise ValueError("contact: needs features 'positions' (joints in a world frame)")
+        radius = DEFAULT_RADIUS if contact_radius is None else float(contact_radius)
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
+        pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
+        c_all = {m: ContactAccumulator(len(pairs)) for m in methods}
+        c_beh = {m: {b: ContactAccumulator(len(pairs)) for b in behaviors} for m in methods}
     splits = make_splits(trials, group_by)
     methods = list(methods)
     known = method_names()
@@ -389,14 +414,19 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                     err = trial_errors(mean, tr, features)
                     rec = (None if sel is None else
                            recognition(sel, meth.behaviors, tr.behavior, tr.active_slice(), rate))
-                    results.append((tr, err, rec))
+                    con = (contact_trial(mean, tr.world, pair_idx[i], tr.active_slice(), radius,
+                                         rate) if pairs else None)
+                    results.append((tr, err, rec, con))
             except Exception as exc:  # one failing fold/method is reported, never a traceback
                 msg = f"{type(exc).__name__}: {exc}"
                 errors.append({"fold": fold, "method": m, "error": msg})
                 say(f"[evaluate] fold {fold}: {m} failed ({msg}); skipped")
                 seconds[m] += time.perf_counter() - t0
                 continue
-            for tr, err, rec in results:
+            for tr, err, rec, con in results:
+                if con is not None:
+                    c_all[m].add(con)
+                    c_beh[m][tr.behavior].add(con)
                 recognises[m] |= rec is not None
                 acc.add(err, rec)
                 overall[m].add(err, rec)
@@ -411,10 +441,21 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
         folds.append(entry)
         say(f"[evaluate] fold {k + 1}/{len(splits)} {fold} ({time.perf_counter() - t_start:.0f} s): "
             + ", ".join(line))
-    return {"methods": {m: overall[m].summary(features, recognises[m]) for m in methods},
-            "per_behavior": {m: {b: per_b[m][b].summary(features, recognises[m])
-                                 for b in behaviors} for m in methods},
+    summaries = {m: overall[m].summary(features, recognises[m]) for m in methods}
+    per_behavior = {m: {b: per_b[m][b].summary(features, recognises[m]) for b in behaviors}
+                    for m in methods}
+    if pairs:
+        names = [f"{a}:{b}" for a, b in pairs]
+        for m in methods:
+            for s, acc in [(summaries[m], c_all[m])] + [(per_behavior[m][b], c_beh[m][b])
+                                                          for b in behaviors]:
+                s["contact"] = acc.summary()
+                if len(pairs) > 1:
+                    s["contact_pairs"] = dict(zip(names, acc.per_pair()))
+    return {"methods": summaries,
+            "per_behavior": per_behavior,
             "folds": folds, "errors": errors, "behaviors": behaviors,
             "seconds": seconds, "features": features,
-            "split": "leave-one-group-out" if group_by else "leave-one-trial-out"}
+            "split": "leave-one-group-out" if group_by else "leave-one-trial-out",
+            "contact_radius": radius if pairs else None}
 

@@ -20,6 +20,14 @@ METHOD.PARAM=VALUE`` for any constructor argument.
 "rmse_rad", "wrist_cm"]}}, "folds": [...]}`` (recognition a fraction in [0, 1] or null for
 methods that select no behaviour; a fold lists its test trials and every method's figures on
 them); ``--csv`` one row per method and behaviour (and "all"), as the printed table.
+
+Contact (``--contact CONTROLLED_JOINT:PARTNER_JOINT``, repeatable, ``--contact-radius M``,
+default 0.10 m; needs ``--features positions`` and bags with both people in one world frame):
+each method's JSON entry gets ``"contact": {"frames", "reach_rate", "median_miss_cm",
+"mean_miss_cm", "onset_lag_s", "never_reached", "episodes"}``: on the active frames where the
+real pair of joints is within the radius, how often the predicted controlled joint (mapped back
+to the world through the controlled person's body frame) is within the radius of the partner's
+real joint (exact definitions: :mod:`interaction_learning.contact`).
 """
 from __future__ import annotations
 
@@ -63,6 +71,11 @@ def build_parser():
                     help="also use bags a manifest marks held_out")
     ap.add_argument("--cm-per-unit", type=number(float, 0, 1e6, low_open=True, what="--cm-per-unit"), default=None,
                     help="angles: the bags' skeleton length unit in cm (default: from the bags)")
+    ap.add_argument("--contact", action="append", default=[], metavar="CONTROLLED_JOINT:PARTNER_JOINT",
+                    help="contact metric for this joint pair (repeatable; positions features, "
+                         "both people in one world frame), e.g. RightHand:RightHand")
+    ap.add_argument("--contact-radius", type=number(float, 0, 10, low_open=True, what="--contact-radius"),
+                    default=None, metavar="M", help="contact radius, metres (default 0.10)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -125,12 +138,24 @@ def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None,
                     say(f"[evaluate] {bag}: skeleton length unit {lu!r}: wrist errors in cm need "
                         f"--cm-per-unit (CMU BVH: 5.64); reported as null")
             trials.append(Trial(d.behavior, A, B, os.fspath(bag), d.info.get("group"), active,
-                                offsets, 1.0 if unit is None else unit))
+                                offsets, 1.0 if unit is None else unit,
+                                world=_world(d, rate) if features == "positions" else None))
         except (BagError, OSError, ValueError, KeyError) as exc:
             say(f"[evaluate] skipping {bag}: {exc}")
         if (k + 1) % 20 == 0:
             say(f"[evaluate] read {k + 1}/{len(bags)} bags")
     return trials
+
+
+def _world(d, rate):
+    """Both people in the world (contact.world_info) for a bag with a shared frame, else None."""
+    if not bool(d.info.get("shared_frame", True)):
+        return None
+    from ..contact import world_info
+    from ..features import body_frame
+    _, A, B = d.aligned_positions(rate)
+    names_a, names_b = d.demonstrator_skeleton.names, d.opponent_skeleton.names
+    return world_info(body_frame(A[0], names_a, B[0]), A, B, names_a, names_b)
 
 
 def _fmt(v, spec, scale=1.0):
@@ -155,6 +180,19 @@ def print_table(res, features):
             print(line)
 
 
+def print_contact(res):
+    r = res["contact_radius"]
+    print(f"\nContact within {100 * r:.0f} cm ({'frames':s} = active frames where the real pair "
+          f"is within it)")
+    print(f"{'method':12s} {'frames':>6s} {'reach %':>8s} {'median cm':>10s} {'mean cm':>8s} "
+          f"{'lag s':>6s} {'never':>5s}")
+    for m, s in res["methods"].items():
+        c = s["contact"]
+        print(f"{m:12s} {c['frames']:6d} {_fmt(c['reach_rate'], '8.1f', 100)} "
+              f"{_fmt(c['median_miss_cm'], '10.1f')} {_fmt(c['mean_miss_cm'], '8.1f')} "
+              f"{_fmt(c['onset_lag_s'], '6.2f')} {c['never_reached']:2d}/{c['episodes']:<2d}")
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
     from ..evaluation import evaluate, method_names, method_params, split_single_trials
@@ -171,6 +209,14 @@ def main(argv=None):
         methods = list(dict.fromkeys(args.methods))
     try:
         params = _parse_sets(args.set, methods)
+    except ValueError as exc:
+        print(f"evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        from ..contact import parse_pair
+        pairs = [parse_pair(c) for c in args.contact]
+        if pairs and args.features != "positions":
+            raise ValueError("--contact needs --features positions (joints in a world frame)")
     except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
@@ -195,10 +241,19 @@ def main(argv=None):
         print(f"evaluate: error: {len(trials)} usable trial(s); cross-validation needs 2",
               file=sys.stderr)
         return 2
+    if pairs:
+        from ..contact import resolve_pairs
+        try:
+            for tr in trials:
+                resolve_pairs(pairs, tr.world, tr.name)
+        except ValueError as exc:
+            print(f"evaluate: error: {exc}", file=sys.stderr)
+            return 2
     try:
         res = evaluate(trials, methods, features=args.features, group_by=args.group_by,
                        rate=args.rate, params=params, window=args.window,
-                       hysteresis=args.hysteresis, seed=args.seed, progress=say)
+                       hysteresis=args.hysteresis, seed=args.seed, progress=say,
+                       contact=pairs, contact_radius=args.contact_radius)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
@@ -206,10 +261,13 @@ def main(argv=None):
     print(f"\n{res['split'].capitalize()} over {len(trials)} trials of {n_b} behaviours, "
           f"{len(res['folds'])} folds, {args.features} ({time.perf_counter() - t0:.0f} s)")
     print_table(res, args.features)
+    if pairs:
+        print_contact(res)
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
-        keep = ("rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm")
+        keep = ("rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm", "contact",
+                "contact_pairs")
         out = {"methods": {m: {k: v for k, v in s.items() if k in keep}
                            for m, s in res["methods"].items()},
                "folds": res["folds"]}

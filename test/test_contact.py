@@ -1,0 +1,126 @@
+"""Task-space contact (issue 20): the contact metric on constructed cases with known answers,
+``evaluate --contact`` and its one-line errors, contact discovery, the contact-aware response
+online == offline, and its model-file round trip."""
+import json
+
+import numpy as np
+import pytest
+
+from interaction_learning.contact import (ContactAccumulator, contact_trial, parse_pair,
+                                          resolve_pairs, world_info)
+from interaction_learning.evaluation import Trial, evaluate
+from interaction_learning.features import body_frame
+
+RATE = 10.0
+NAMES = ("pelvis", "left_shoulder", "right_shoulder", "right_hand")
+
+
+def _pair(T=30, reach=(10, 20), shift=0.0, seed=0):
+    """Controlled person at the origin facing +x, partner at x = 1 m facing -x. The controlled
+    right hand moves from its rest to exactly the partner's hand (held at x = 0.5 m, 1.1 m high)
+    on frames ``reach`` and back; ``shift`` moves the partner sideways (y) in the world."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(T)
+    A = np.zeros((T, 4, 3))
+    A[:, 0] = [0, 0, 1.0]
+    A[:, 1] = [0, 0.2, 1.4]
+    A[:, 2] = [0, -0.2, 1.4]
+    B = A.copy() * [-1, -1, 1] + [1.0, 0, 0]          # mirrored, 1 m in front
+    B[:, :, 1] += shift
+    target = np.array([0.5, shift, 1.1])
+    B[:, 3] = target
+    rest = np.array([0.1, -0.25, 0.9])
+    w = np.clip(np.minimum(t - reach[0] + 4, reach[1] + 3 - t) / 4.0, 0, 1)[:, None]
+    A[:, 3] = rest + w * (target - rest) + rng.normal(0, 1e-4, (T, 3)) * (w < 1)
+    return A, B
+
+
+def _trial(A, B, name="t", behavior="shake"):
+    fa = body_frame(A[0], NAMES, B[0])
+    fb = body_frame(B[0], NAMES, A[0])
+    return Trial(behavior, fa.apply(A), fb.apply(B), name, name, None,
+                 world=world_info(fa, A, B, NAMES, NAMES))
+
+
+def _summary(pred, tr, radius=0.10):
+    acc = ContactAccumulator(1)
+    acc.add(contact_trial(pred, tr.world, resolve_pairs([("right_hand", "right_hand")], tr.world),
+                          tr.active_slice(), radius, RATE))
+    return acc.summary()
+
+
+def test_metric_exact_reach_and_15cm_miss():
+    A, B = _pair()
+    tr = _trial(A, B)
+    s = _summary(tr.A, tr)                     # the recorded response itself
+    assert s["frames"] == 10 and s["reach_rate"] == 1.0
+    assert s["median_miss_cm"] < 5.0 and s["onset_lag_s"] == 0.0 and s["never_reached"] == 0
+    # The same response 15 cm to the side: never within 10 cm, the miss is 15 cm when touching.
+    miss = tr.world["A_frame"].inverse(tr.A)
+    miss[:, 3, 1] += 0.15
+    s15 = _summary(tr.world["A_frame"].apply(miss), tr)
+    assert s15["frames"] == s["frames"] and s15["reach_rate"] == 0.0
+    assert s15["median_miss_cm"] == pytest.approx(15.0, abs=0.01)
+    assert s15["never_reached"] == 1 and s15["episodes"] == 1 and s15["onset_lag_s"] is None
+    # Late by 3 frames: the onset lag is 0.3 s.
+    late = np.vstack([np.repeat(tr.A[:1], 3, 0), tr.A[:-3]])
+    assert _summary(late, tr)["onset_lag_s"] == pytest.approx(0.3)
+
+
+def test_metric_uses_the_world_not_the_body_frame():
+    """The partner stands 30 cm to the side: the body-frame response of a pair where the partner
+    stood straight ahead misses once mapped back to the world."""
+    A, B = _pair()
+    A2, B2 = _pair(shift=0.3)
+    tr2 = _trial(A2, B2)
+    ahead = _trial(A, B)
+    s = _summary(ahead.A, tr2)
+    assert s["reach_rate"] == 0.0 and s["median_miss_cm"] > 10.0
+
+
+def test_evaluate_contact_json_and_errors():
+    trials = [_trial(*_pair(reach=(10 + k, 20 + k), seed=k), name=f"t{k}") for k in range(4)]
+    res = evaluate(trials, ["mean"], features="positions", contact=[("right_hand", "right_hand")])
+    c = res["methods"]["mean"]["contact"]
+    assert set(c) >= {"frames", "reach_rate", "median_miss_cm", "mean_miss_cm", "onset_lag_s",
+                      "never_reached"}
+    assert c["frames"] == 40 and c["reach_rate"] == 0.0 and c["never_reached"] == 4
+    assert res["per_behavior"]["mean"]["shake"]["contact"]["frames"] == c["frames"]
+    with pytest.raises(ValueError, match="controlled joint 'RightHnd' is not in t0"):
+        evaluate(trials, ["mean"], features="positions", contact=[("RightHnd", "right_hand")])
+    trials[1].world = None
+    with pytest.raises(ValueError, match="not in one world frame"):
+        evaluate(trials, ["mean"], features="positions", contact=[("right_hand", "right_hand")])
+    with pytest.raises(ValueError, match="CONTROLLED_JOINT:PARTNER_JOINT"):
+        parse_pair("right_hand")
+
+
+def test_evaluate_cli_contact_errors_are_one_line(tmp_path, capsys):
+    from interaction_learning.bagio import write_trial_bag
+    from interaction_learning.cli import evaluate as cli
+    from interaction_learning.importers import Trial as Rec
+    A, B = _pair()
+    for shared in (True, False):
+        for k in range(2):
+            rec = Rec(B, A, NAMES, NAMES, "shake", f"g{k}", (0, len(A)), np.arange(len(A)) / RATE,
+                      RATE, shared_frame=shared)
+            write_trial_bag(tmp_path / f"s{int(shared)}" / f"b{k}", rec)
+    out = tmp_path / "c.json"
+    assert cli.main([str(tmp_path / "s1"), "--features", "positions", "--methods", "mean",
+                     "--contact", "right_hand:right_hand", "--json", str(out), "--quiet"]) == 0
+    c = json.loads(out.read_text())["methods"]["mean"]["contact"]
+    # the mean pose never brings the hand to the partner's: 2 episodes, never reached
+    assert c["frames"] == 2 * 10 and c["episodes"] == 2 and c["never_reached"] == 2
+    assert c["reach_rate"] == 0.0 and c["median_miss_cm"] > 20.0
+    capsys.readouterr()
+    assert cli.main([str(tmp_path / "s0"), "--features", "positions", "--methods", "mean",
+                     "--contact", "right_hand:right_hand", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "not in one world frame" in err and "NuiSI" in err
+    assert cli.main([str(tmp_path / "s1"), "--features", "positions", "--methods", "mean",
+                     "--contact", "right_hand:hand", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "partner joint 'hand'" in err and "right_hand" in err
+    assert cli.main([str(tmp_path / "s1"), "--methods", "mean", "--contact",
+                     "right_hand:right_hand", "--quiet"]) == 2
+    assert "--features positions" in capsys.readouterr().err
