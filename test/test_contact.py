@@ -124,3 +124,85 @@ def test_evaluate_cli_contact_errors_are_one_line(tmp_path, capsys):
     assert cli.main([str(tmp_path / "s1"), "--methods", "mean", "--contact",
                      "right_hand:right_hand", "--quiet"]) == 2
     assert "--features positions" in capsys.readouterr().err
+
+
+# -- contact-aware response ------------------------------------------------------------------
+def _synthetic(behavior="handover", n=4, seed=0):
+    """Synthetic pairs (demonstrations.py) in one world frame, with partner-relative B."""
+    from interaction_learning import skeleton as sk
+    from interaction_learning.demonstrations import generate_trial, world_positions
+    from interaction_learning.features import position_features, with_partner_relative
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        opp, dem = world_positions(generate_trial(behavior, rng, rate=10.0))
+        A, fa = position_features(dem, sk.JOINTS, opp)
+        B, _ = position_features(opp, sk.JOINTS, dem)
+        out.append((A, with_partner_relative(B, fa, opp)))
+    return out
+
+
+def test_contact_discovery_on_the_synthetic_handover():
+    from interaction_learning import skeleton as sk
+    from interaction_learning.contact import ContactModel
+    demos = {"handover": _synthetic()}
+    cm = ContactModel(radius=0.35).fit(demos)
+    found = cm.describe(sk.JOINTS, sk.JOINTS)
+    # the taker's right hand meets the giver's right hand (33 cm apart: right hands of two
+    # people facing each other are on opposite sides), nothing else within 35 cm
+    assert [(d["controlled"], d["partner"]) for d in found] == [("RightHand", "RightHand")]
+    assert 0.28 < np.linalg.norm(cm.offsets_[0]) < 0.35 and 0.0 < cm.priors_[0] < 0.3
+    # on the contact frames the phase is high, at rest (first frame) low
+    B = demos["handover"][0][1]
+    w = cm.phase(B, 0)[:, 0]
+    assert w[0] < 0.05 and w.max() > 0.5
+    assert ContactModel(radius=0.10).fit(demos).describe() == []
+
+
+@pytest.fixture(scope="module")
+def contact_library():
+    from interaction_learning.contact import ContactModel
+    from interaction_learning.library import InteractionLibrary
+    demos = {"handover": _synthetic(n=4), "high_five": _synthetic("high_five", n=3, seed=1)}
+    lib = InteractionLibrary("ppca_im", tau=5, n_components=3,
+                             contact=ContactModel(radius=0.35)).fit(demos)
+    plain = InteractionLibrary("ppca_im", tau=5, n_components=3).fit(demos)
+    return lib, plain, _synthetic(n=1, seed=7)[0][1]
+
+
+def test_contact_online_equals_offline_and_adapts(contact_library):
+    lib, plain, B = contact_library
+    off = lib.predict(B)
+    on = lib.online()
+    steps = np.array([on.step(b).mean for b in B])
+    np.testing.assert_array_equal(steps, off["mean"])
+    base = plain.predict(B)
+    np.testing.assert_array_equal(base["selected"], off["selected"])
+    np.testing.assert_allclose(lib.contact.adapt_all(base["mean"], B, base["selected"]),
+                               off["mean"], atol=1e-12)
+    moved = np.abs(off["mean"] - base["mean"]).reshape(len(B), -1, 3).max(axis=(0, 2))
+    from interaction_learning import skeleton as sk
+    assert set(np.flatnonzero(moved > 1e-9)) == {sk.JOINTS.index("RightHand")}
+
+
+def test_contact_model_file_round_trip(contact_library, tmp_path):
+    from interaction_learning import skeleton as sk
+    from interaction_learning.model_io import ModelFileError, load_library, save_library
+    lib, _, B = contact_library
+    path = tmp_path / "m.npz"
+    with pytest.raises(ValueError, match="partner_relative"):
+        save_library(path, lib, sk.JOINTS, sk.JOINTS * 2, 10.0, features="positions")
+    meta = save_library(path, lib, sk.JOINTS, sk.JOINTS, 10.0, features="positions",
+                        feature_options={"partner_relative": True})
+    assert meta["feature_options"] == {"partner_relative": True} and "contact" in meta
+    lib2, meta2 = load_library(path)
+    assert meta2["contact"]["params"]["radius"] == 0.35
+    np.testing.assert_array_equal(lib2.predict(B)["mean"], lib.predict(B)["mean"])
+    # a broken contact array is one ModelFileError naming it
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["contact/covs"] = -arrays["contact/covs"]
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(ModelFileError, match="contact/covs"):
+        load_library(bad)

@@ -25,13 +25,36 @@ Contact metric (:func:`contact_trial` per trial, :class:`ContactAccumulator` poo
   episodes that reach of (predicted onset - real onset) / rate, seconds (None when none
   reaches); ``never_reached`` = the number of episodes whose predicted joint is within r on
   none of the trial's active frames; ``episodes`` their number.
+
+Contact-aware response (:class:`ContactModel`): needs partner-relative input, i.e. B = [the
+partner in their own frame, the partner in the controlled person's frame]
+(:func:`interaction_learning.features.with_partner_relative`), so that the live partner's
+joints relative to the robot's part are in every frame the model receives, offline and online.
+
+* Discovery (``fit``), per behaviour, no joint names needed: for every (controlled joint j,
+  partner joint k) the distance between the demonstrator's joint and the partner's joint, both
+  in the controlled person's frame; a pair is a *contact pair* when that distance falls below
+  ``radius`` in at least ``min_demo_fraction`` of the behaviour's demonstrations (and on
+  ``min_frames`` frames in all); each controlled joint keeps the partner joint it meets on the
+  most frames. Its *offset* is the mean of (a_j - p_k) over the contact frames: the learned
+  relative placement (interaction-mesh-like: the robot keeps the demonstrators' relative pose
+  of the two joints, not zero distance).
+* Contact phase: a two-class Gaussian discriminant of the partner joint's position (in the
+  controlled frame) on contact vs other frames gives p(contact | partner frame) per frame.
+  Departure from "blended by the HMM state probability": the library works over any algorithm
+  and no generic stepper exposes state posteriors, so the phase is estimated from the same
+  observation, the same way for every model.
+* Run time (``adapt``): for the selected behaviour's pairs, with w = p(contact), the response's
+  joint j becomes (1 - w) a_j + w (p_k + offset). Applied in
+  :class:`~interaction_learning.library.OnlinePredictor` (so ``InteractionLibrary.predict``,
+  offline, is identical). Only the contacting joint moves (its chain is left to the IK).
 """
 from __future__ import annotations
 
 import numpy as np
 
 __all__ = ["DEFAULT_RADIUS", "parse_pair", "resolve_pairs", "check_world", "contact_trial",
-           "ContactAccumulator", "world_info", "slice_world"]
+           "ContactAccumulator", "world_info", "slice_world", "ContactModel", "recording_features"]
 
 DEFAULT_RADIUS = 0.10
 
@@ -50,6 +73,18 @@ def world_info(A_frame, A_world, B_world, A_joints, B_joints) -> dict:
     return {"A_frame": A_frame, "A_world": np.asarray(A_world, dtype=np.float64),
             "B_world": np.asarray(B_world, dtype=np.float64),
             "A_joints": tuple(A_joints), "B_joints": tuple(B_joints)}
+
+
+def recording_features(rec):
+    """An imported recording (:class:`interaction_learning.importers.Trial`) with a shared
+    frame -> (A, B, world): its position features (as ``rec.features()``) and the world dict."""
+    from .features import position_features
+    if not rec.shared_frame:
+        check_world(rec.behavior, None)
+    A, fa = position_features(rec.controlled, rec.controlled_joints, rec.partner)
+    B, _ = position_features(rec.partner, rec.partner_joints, rec.controlled)
+    return A, B, world_info(fa, rec.controlled, rec.partner, rec.controlled_joints,
+                            rec.partner_joints)
 
 
 def slice_world(world, index):
@@ -131,3 +166,165 @@ class ContactAccumulator:
 
     def per_pair(self) -> list:
         return [self._summary(p) for p in self.parts]
+
+
+class ContactModel:
+    """Contact pairs, offsets and contact phases learned from demonstrations (see the module
+    docstring). Hyper-parameters: ``radius`` (m), ``min_demo_fraction``, ``min_frames``,
+    ``reg`` (covariance regularisation, m^2: 5 cm std by default, so a new partner who holds
+    the hand a few cm elsewhere is still recognised). Fitted: ``pairs_`` {behaviour index: (n, 2) int
+    [controlled joint, partner joint]}, ``offsets_`` (n, 3), the discriminants' ``means_``
+    (n, 2, 3), ``covs_`` (n, 2, 3, 3) (class 0 other, 1 contact), ``priors_`` (n,) p(contact);
+    ``n_features_a_``, ``n_features_b_``, ``behaviors_``."""
+
+    ARRAYS = ("behavior", "pairs", "offsets", "means", "covs", "priors")
+
+    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2):
+        self.radius = float(radius)
+        self.min_demo_fraction = float(min_demo_fraction)
+        self.min_frames = int(min_frames)
+        self.reg = float(reg)
+        if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
+                and self.reg > 0):
+            raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
+
+    def get_params(self) -> dict:
+        return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
+                "min_frames": self.min_frames, "reg": self.reg}
+
+    def fit(self, demos, behaviors=None) -> "ContactModel":
+        """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]};
+        ``behaviors``: the library's behaviour order (default sorted as the models sort)."""
+        self.behaviors_ = list(behaviors if behaviors is not None else demos)
+        first = next(iter(demos.values()))[0]
+        da, db = first[0].shape[1], first[1].shape[1]
+        if da % 3 or db % 6:
+            raise ValueError(f"ContactModel needs position features with partner-relative "
+                             f"channels (A J*3, B 2*K*3), got {da} and {db} columns")
+        self.n_features_a_, self.n_features_b_ = da, db
+        rows = []
+        for h, name in enumerate(self.behaviors_):
+            trials = demos.get(name, [])
+            if not trials:
+                continue
+            As = [np.asarray(A, dtype=np.float64).reshape(len(A), -1, 3) for A, _ in trials]
+            Ps = [np.asarray(B, dtype=np.float64)[:, db // 2:].reshape(len(B), -1, 3)
+                  for _, B in trials]
+            D = [np.linalg.norm(a[:, :, None] - p[:, None], axis=3) <= self.radius
+                 for a, p in zip(As, Ps)]                       # (T, J, K) contact masks
+            frames = sum(c.sum(axis=0) for c in D)              # (J, K)
+            demo_frac = sum(c.any(axis=0) for c in D) / len(D)
+            ok = (demo_frac >= self.min_demo_fraction) & (frames >= self.min_frames)
+            for j in np.flatnonzero(ok.any(axis=1)):
+                k = int(np.argmax(np.where(ok[j], frames[j], -1)))
+                c = np.concatenate([m[:, j, k] for m in D])
+                a = np.concatenate([x[:, j] for x in As])
+                p = np.concatenate([x[:, k] for x in Ps])
+                rows.append((h, j, k, (a[c] - p[c]).mean(axis=0), self._gauss(p[~c]),
+                             self._gauss(p[c]), c.mean()))
+        n = len(rows)
+        self.behavior_ = np.array([r[0] for r in rows], dtype=np.int64)
+        self.pairs_all_ = np.array([[r[1], r[2]] for r in rows], dtype=np.int64).reshape(n, 2)
+        self.offsets_ = np.array([r[3] for r in rows]).reshape(n, 3)
+        self.means_ = np.array([[r[4][0], r[5][0]] for r in rows]).reshape(n, 2, 3)
+        self.covs_ = np.array([[r[4][1], r[5][1]] for r in rows]).reshape(n, 2, 3, 3)
+        self.priors_ = np.array([r[6] for r in rows], dtype=np.float64).reshape(n)
+        self._prepare()
+        return self
+
+    def _gauss(self, x):
+        if len(x) < 2:   # a class with (almost) no frames: broad, so it never dominates
+            return np.zeros(3), np.eye(3)
+        return x.mean(axis=0), np.cov(x.T) + self.reg * np.eye(3)
+
+    def _prepare(self):
+        """Per-behaviour index lists and the discriminants' precisions for the per-frame path."""
+        self.pairs_ = {h: np.flatnonzero(self.behavior_ == h) for h in range(len(self.behaviors_))}
+        self._prec = np.linalg.inv(self.covs_)
+        _, logdet = np.linalg.slogdet(self.covs_)
+        pr = np.clip(self.priors_, 1e-6, 1 - 1e-6)
+        self._bias = (np.log(pr) - np.log1p(-pr) - 0.5 * (logdet[:, 1] - logdet[:, 0]))
+        self._cols_a = self.pairs_all_[:, 0:1] * 3 + np.arange(3)
+        self._cols_p = self.n_features_b_ // 2 + self.pairs_all_[:, 1:2] * 3 + np.arange(3)
+
+    def describe(self, joints_a=None, joints_b=None) -> list:
+        """[{behavior, controlled, partner, offset_cm, contact_fraction}] of the fitted pairs."""
+        name = lambda names, i: names[i] if names is not None else int(i)  # noqa: E731
+        return [{"behavior": self.behaviors_[h], "controlled": name(joints_a, j),
+                 "partner": name(joints_b, k),
+                 "offset_cm": [round(float(v) * 100, 1) for v in self.offsets_[i]],
+                 "contact_fraction": round(float(self.priors_[i]), 3)}
+                for i, (h, (j, k)) in enumerate(zip(self.behavior_, self.pairs_all_))]
+
+    def phase(self, B, h) -> np.ndarray:
+        """p(contact) (T, n_h) of behaviour ``h``'s pairs for partner frames B (T, Db)."""
+        idx = self.pairs_[h]
+        p = np.asarray(B, dtype=np.float64)[:, self._cols_p[idx]]          # (T, n, 3)
+        d0 = p - self.means_[idx, 0]
+        d1 = p - self.means_[idx, 1]
+        q0 = np.einsum("tni,nij,tnj->tn", d0, self._prec[idx, 0], d0)
+        q1 = np.einsum("tni,nij,tnj->tn", d1, self._prec[idx, 1], d1)
+        z = np.clip(self._bias[idx] - 0.5 * (q1 - q0), -50, 50)
+        return 1.0 / (1.0 + np.exp(-z))
+
+    def adapt(self, mean, b, h) -> np.ndarray:
+        """The response ``mean`` (Da,) adapted to the partner frame ``b`` (Db,) for behaviour
+        ``h``: each contacting joint pulled to the partner's joint plus the offset, by p(contact).
+        Returns a new array (``mean`` is not changed)."""
+        idx = self.pairs_.get(int(h))
+        if idx is None or not len(idx):
+            return mean
+        w = self.phase(b[None], h)[0][:, None]                              # (n, 1)
+        out = np.array(mean, dtype=np.float64)
+        ca = self._cols_a[idx]
+        target = b[self._cols_p[idx]] + self.offsets_[idx]
+        out[ca] = (1.0 - w) * out[ca] + w * target
+        return out
+
+    def adapt_all(self, mean, B, selected) -> np.ndarray:
+        """:meth:`adapt` over a whole trial (T, Da) with the selected behaviour per frame."""
+        out = np.array(mean, dtype=np.float64)
+        for t in range(len(out)):
+            out[t] = self.adapt(out[t], B[t], selected[t])
+        return out
+
+    def to_arrays(self) -> tuple:
+        arrays = {"behavior": self.behavior_, "pairs": self.pairs_all_, "offsets": self.offsets_,
+                  "means": self.means_, "covs": self.covs_, "priors": self.priors_}
+        info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
+                "n_features_b": self.n_features_b_}
+        return arrays, info
+
+    @classmethod
+    def from_arrays(cls, arrays, info, behaviors) -> "ContactModel":
+        """Rebuild from :meth:`to_arrays`; every array's shape, range and finiteness is checked
+        (ValueError naming the array)."""
+        m = cls(**info["params"])
+        m.behaviors_ = list(behaviors)
+        m.n_features_a_, m.n_features_b_ = int(info["n_features_a"]), int(info["n_features_b"])
+        missing = [k for k in cls.ARRAYS if k not in arrays]
+        if missing:
+            raise ValueError(f"contact: array 'contact/{missing[0]}' is missing")
+        beh = np.asarray(arrays["behavior"])
+        n = beh.shape[0] if beh.ndim == 1 else -1
+        shapes = {"behavior": (n,), "pairs": (n, 2), "offsets": (n, 3), "means": (n, 2, 3),
+                  "covs": (n, 2, 3, 3), "priors": (n,)}
+        for k, shp in shapes.items():
+            a = np.asarray(arrays[k])
+            if n < 0 or a.shape != shp or not np.all(np.isfinite(a)):
+                raise ValueError(f"contact: array 'contact/{k}' must be finite {shp}, got {a.shape}")
+        pairs = np.asarray(arrays["pairs"])
+        if (n and (beh.min() < 0 or beh.max() >= len(m.behaviors_) or pairs.min() < 0
+                   or pairs[:, 0].max() >= m.n_features_a_ // 3
+                   or pairs[:, 1].max() >= m.n_features_b_ // 6)):
+            raise ValueError("contact: array 'contact/pairs' or 'contact/behavior' out of range")
+        if np.any(np.linalg.eigvalsh(np.asarray(arrays["covs"])) <= 0):
+            raise ValueError("contact: array 'contact/covs' is not positive definite")
+        pri = np.asarray(arrays["priors"])
+        if np.any((pri < 0) | (pri > 1)):
+            raise ValueError("contact: array 'contact/priors' must be in [0, 1]")
+        m.behavior_, m.pairs_all_ = beh.astype(np.int64), pairs.astype(np.int64)
+        m.offsets_, m.means_ = np.asarray(arrays["offsets"], float), np.asarray(arrays["means"], float)
+        m.covs_, m.priors_ = np.asarray(arrays["covs"], float), pri.astype(float)
+        m._prepare()
+        return m

@@ -236,3 +236,16 @@ def generate_trial(behavior: str, rng: np.random.Generator, rate: float = 30.0,
         dem_root[:, 1] -= 38.0 * np.clip(knee, 0, 1)
     return Trial(behavior=behavior, rate=rate, opponent=opp, demonstrator=dem,
                  opponent_root=opp_root, demonstrator_root=dem_root, height=h, onset=onset)
+
+
+def world_positions(trial: Trial):
+    """Both people's canonical joints in one world frame: (opponent (T, 18, 3), demonstrator
+    (T, 18, 3)) in metres, z up (the generator's Y-up frame turned as the BVH importer turns
+    it, (x, y, z) -> (z, x, y)), joints :data:`skeleton.JOINTS`; for the contact metric."""
+    turn = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    out = []
+    for angles, root in ((trial.opponent, trial.opponent_root),
+                         (trial.demonstrator, trial.demonstrator_root)):
+        p, _ = sk.global_pose(angles, None, root)
+        out.append((p / 100.0) @ turn.T)
+    return out[0], out[1]

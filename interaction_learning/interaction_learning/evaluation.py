@@ -145,6 +145,19 @@ def _slice_world(world, index):
     return slice_world(world, index)
 
 
+def _with_partner_relative(trials) -> list:
+    """Copies of ``trials`` whose B carries the partner-relative channels."""
+    import dataclasses
+    from .contact import check_world
+    from .features import with_partner_relative
+    out = []
+    for tr in trials:
+        check_world(tr.name or tr.behavior, tr.world)
+        out.append(dataclasses.replace(tr, B=with_partner_relative(
+            tr.B, tr.world["A_frame"], tr.world["B_world"])))
+    return out
+
+
 def make_splits(trials, group_by=None) -> list:
     """[(fold name, test indices, train indices)], deterministic. ``group_by=None``:
     leave-one-trial-out; ``"group"``: leave-one-group-out by ``Trial.group`` (trials without a
@@ -207,10 +220,13 @@ def _fit_reporting(fit, name, report):
     return out
 
 
-def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None) -> Method:
+def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None,
+                contact_model=None) -> Method:
     """The method ``name`` with hyper-parameters ``params`` (a dict of constructor arguments;
     unknown ones are an error naming the method). Registered algorithms run through
-    :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``)."""
+    :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``);
+    ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel` arguments)
+    gives that library a contact model (baselines have none)."""
     params = dict(params or {})
     if name in BASELINES:
         cls = BASELINES[name]
@@ -236,7 +252,12 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
         params.setdefault("random_state", seed)
 
     def fit(demos):
-        lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis)
+        contact = None
+        if contact_model is not None:
+            from .contact import ContactModel
+            contact = ContactModel(**contact_model)
+        lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis,
+                                 contact=contact)
         return _fit_reporting(lambda: lib.fit(demos), name, report)
 
     def run(lib, B):
@@ -338,7 +359,7 @@ class _Acc:
 
 def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
              window=10, hysteresis=2.0, seed=0, progress=None, contact=None,
-             contact_radius=None) -> dict:
+             contact_radius=None, partner_relative=False, contact_model=None) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
     ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
@@ -351,12 +372,20 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     with ``world``): each method's summary (overall and per behaviour) then has ``"contact"``
     (:mod:`interaction_learning.contact`: frames, reach_rate, median_miss_cm, mean_miss_cm,
     onset_lag_s, never_reached, episodes) within ``contact_radius`` m (default 0.10), and with
-    more than one pair ``"contact_pairs"`` ({"A:B": the same figures})."""
+    more than one pair ``"contact_pairs"`` ({"A:B": the same figures}).
+
+    ``partner_relative``: B gets the partner's joints in the controlled person's frame appended
+    (:func:`~interaction_learning.features.with_partner_relative`; every trial needs ``world``).
+    ``contact_model``: a dict of :class:`~interaction_learning.contact.ContactModel` arguments
+    (implies ``partner_relative``): every registered algorithm's library adapts its responses
+    to the partner's real joints (see :mod:`interaction_learning.contact`)."""
     say = progress or (lambda s: None)
     params = params or {}
     trials = check_trials(list(trials), report=say)
     if not trials:
         raise ValueError("no usable trials")
+    if partner_relative or contact_model is not None:
+        trials = _with_partner_relative(trials)
     behaviors = sorted({t.behavior for t in trials})
     pairs = [tuple(p) for p in (contact or [])]
     if pairs:
@@ -403,7 +432,8 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             t0 = time.perf_counter()
             acc = _Acc()
             try:
-                meth = make_method(m, params.get(m), window, hysteresis, seed, say_once).fit(demos)
+                meth = make_method(m, params.get(m), window, hysteresis, seed, say_once,
+                                   contact_model).fit(demos)
                 results = []
                 for i in test:
                     tr = trials[i]

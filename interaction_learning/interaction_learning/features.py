@@ -131,3 +131,24 @@ def position_features(positions, joint_names, partner_positions=None, frame: Bod
 def feature_names(joint_names):
     """Names of the flattened features, ``"<joint>.x|y|z"`` in order."""
     return [f"{j}.{a}" for j in joint_names for a in "xyz"]
+
+
+# -- partner-relative input (issue 20; FEATURES.md item 2) -----------------------------------
+def partner_relative(frame: BodyFrame, partner_world) -> np.ndarray:
+    """The partner's world joints (..., K, 3) in the controlled person's body ``frame``,
+    flattened (..., K*3): where the partner is relative to the robot's part."""
+    return frame.apply(partner_world)
+
+
+def with_partner_relative(B, frame: BodyFrame, partner_world) -> np.ndarray:
+    """B (T, K*3) (the partner in their own frame) with the partner-relative channels appended:
+    (T, 2*K*3) = [B, partner_relative(frame, partner_world)]; the contact model reads the second
+    half (:class:`interaction_learning.contact.ContactModel`)."""
+    B = np.asarray(B, dtype=np.float64)
+    rel = partner_relative(frame, partner_world)
+    if rel.shape != B.shape:
+        raise ValueError(f"partner-relative channels {rel.shape} do not match B {B.shape}")
+    return np.concatenate([B, rel], axis=-1)
+
+
+__all__ += ["partner_relative", "with_partner_relative"]

@@ -55,12 +55,16 @@ class InteractionLibrary:
     model : an :class:`~interaction_learning.models.InteractionModel` (fitted or not), or a
         registered algorithm name (then ``**params`` are its hyper-parameters).
     window, hysteresis : behaviour selection (see module docstring).
+    contact : optional :class:`~interaction_learning.contact.ContactModel` (partner-relative
+        position features): fitted with the model, it adapts every response, online and so in
+        ``predict``.
 
     ``fit(demos, progress=None)`` fits the model; ``behaviors_``, ``n_features_a_``,
     ``n_features_b_`` are the model's; ``fit_seconds_`` the training time.
     """
 
-    def __init__(self, model, window=_SEL["window"], hysteresis=_SEL["hysteresis"], **params):
+    def __init__(self, model, window=_SEL["window"], hysteresis=_SEL["hysteresis"], contact=None,
+                 **params):
         if isinstance(model, str):
             model = get_algorithm(model)(**params)
         elif params:
@@ -70,6 +74,7 @@ class InteractionLibrary:
         self.model = model
         self.window = SELECTION_PARAMS[0].check(window)
         self.hysteresis = SELECTION_PARAMS[1].check(hysteresis)
+        self.contact = contact
 
     @property
     def algorithm(self) -> str:
@@ -82,6 +87,8 @@ class InteractionLibrary:
         """``demos``: mapping behaviour name -> list of (A, B) trials."""
         t0 = time.perf_counter()
         self.model.fit(demos, progress)
+        if self.contact is not None:
+            self.contact.fit(demos, self.model.behaviors_)
         self.fit_seconds_ = time.perf_counter() - t0
         return self
 
@@ -148,6 +155,7 @@ class OnlinePredictor:
         self.selector = BehaviorSelector(library.hysteresis)
         self.stepper = library.model.stepper()
         self._db = library.n_features_b_
+        self.contact = getattr(library, "contact", None)
         self._ring = np.zeros((int(library.window), H))
         self._ring_sum = np.zeros(H)
         self.reset()
@@ -178,4 +186,6 @@ class OnlinePredictor:
             raise ValueError(f"frame must have {self._db} values, got shape {b.shape}")
         sel = self._evidence(self.stepper.step(b))
         mean, var = self.stepper.response(sel)
+        if self.contact is not None:
+            mean = self.contact.adapt(mean, b, sel)
         return _Result(mean, var, self._ring_sum.copy(), sel)

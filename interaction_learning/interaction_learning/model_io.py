@@ -77,14 +77,21 @@ def _jsonable(v):
 
 def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b,
                  sample_rate: float, provenance: dict | None = None,
-                 features: str = DEFAULT_FEATURES) -> dict:
-    """Write ``library`` to ``path`` atomically; returns the metadata written."""
+                 features: str = DEFAULT_FEATURES, feature_options: dict | None = None) -> dict:
+    """Write ``library`` to ``path`` atomically; returns the metadata written.
+
+    ``feature_options`` (recorded under that key; absent = today's features), e.g.
+    ``{"partner_relative": True}``: B is [the partner in their own frame, the partner in the
+    controlled person's frame], twice the partner's joints. A library with a contact model
+    (:class:`~interaction_learning.contact.ContactModel`) stores its arrays as ``contact/<name>``
+    and its settings under ``contact``."""
     library._check_fitted()
     model = library.model
     per = values_per_joint(features)
     joint_names_a, joint_names_b = list(joint_names_a), list(joint_names_b)
+    feature_options = _check_feature_options("save_library", feature_options or {})
     if (len(joint_names_a) * per != library.n_features_a_
-            or len(joint_names_b) * per != library.n_features_b_):
+            or len(joint_names_b) * per * _b_channels(feature_options) != library.n_features_b_):
         raise ValueError(f"joint names ({len(joint_names_a)}, {len(joint_names_b)}) x {per} "
                          f"({features}) do not match the model ({library.n_features_a_}, "
                          f"{library.n_features_b_})")
@@ -104,6 +111,14 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
         "features": features, "joint_names_a": joint_names_a, "joint_names_b": joint_names_b,
         "sample_rate": float(sample_rate), "model": info, "provenance": provenance or {},
     }
+    if feature_options:
+        meta["feature_options"] = feature_options
+    contact = getattr(library, "contact", None)
+    if contact is not None:
+        if not feature_options.get("partner_relative"):
+            raise ValueError("a contact model needs feature_options partner_relative")
+        c_arrays, meta["contact"] = contact.to_arrays()
+        arrays.update({f"contact/{k}": np.asarray(v) for k, v in c_arrays.items()})
     meta = _jsonable(meta)
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     # Atomic, and no temporary file left behind (nor one of an earlier killed writer).
@@ -121,6 +136,7 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     that) for any file that cannot be used; ``max_bytes`` bounds its uncompressed size."""
     path = os.fspath(path)
     data, meta = _read(path, max_bytes)
+    contact_arrays = {k[len("contact/"):]: data.pop(k) for k in list(data) if k.startswith("contact/")}
     algo = meta["algorithm"]
     prefix = algo + "/"
     n_behaviors = len(meta["behaviors"])
@@ -131,7 +147,9 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
                                  f"{n_behaviors} behaviours")
     arrays = _ReadTracker({k[len(prefix):]: v for k, v in data.items()})
     per = FEATURES[meta["features"]]
-    da, db = len(meta["joint_names_a"]) * per, len(meta["joint_names_b"]) * per
+    options = meta.get("feature_options") or {}
+    da = len(meta["joint_names_a"]) * per
+    db = len(meta["joint_names_b"]) * per * _b_channels(options)
     try:
         cls = get_algorithm(algo)
         info = dict(meta.get("model") or {}, behaviors=list(meta["behaviors"]))
@@ -142,6 +160,7 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
         if unread:
             raise ValueError(f"array '{unread[0]}' is not part of the format ({len(unread)} unread)")
         lib = InteractionLibrary(model, **{k: v for k, v in meta["selection"].items()})
+        lib.contact = _load_contact(meta, contact_arrays, da, db)
     except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError,
             np.linalg.LinAlgError) as exc:
         text = str(exc).replace("array '", f"array '{prefix}")
@@ -237,6 +256,11 @@ def _read(path, max_bytes=MAX_MODEL_BYTES):
 
 def _check_meta(path, meta):
     """The contract fields every reader relies on (types and consistency)."""
+    if "feature_options" in meta:
+        try:
+            _check_feature_options("metadata", meta["feature_options"])
+        except ValueError as exc:
+            raise ModelFileError(f"{path}: {exc}") from None
     for key in ("algorithm", "params", "selection", "behaviors", "features", "joint_names_a",
                 "joint_names_b", "sample_rate"):
         if key not in meta:
@@ -289,3 +313,48 @@ def _check_meta(path, meta):
         per = model.get("per_behavior", [])
         if not isinstance(per, list) or not all(isinstance(e, dict) for e in per):
             raise ModelFileError(f"{path}: metadata 'model.per_behavior' must be a list of objects")
+
+
+# -- feature options and the contact model (issue 20) ----------------------------------------
+# Each feature option: (type, how many partner channel blocks it makes when true).
+FEATURE_OPTIONS = {"partner_relative": (bool, 2)}
+
+
+def _check_feature_options(where, options) -> dict:
+    if not isinstance(options, dict):
+        raise ValueError(f"{where} 'feature_options' must be an object, got {options!r:.80}")
+    for k, v in options.items():
+        if k not in FEATURE_OPTIONS:
+            raise ValueError(f"{where} 'feature_options': unknown option {k!r} "
+                             f"(known: {sorted(FEATURE_OPTIONS)})")
+        if not isinstance(v, FEATURE_OPTIONS[k][0]):
+            raise ValueError(f"{where} 'feature_options': {k} must be "
+                             f"{FEATURE_OPTIONS[k][0].__name__}, got {v!r:.80}")
+    return dict(options)
+
+
+def _b_channels(options) -> int:
+    """How many blocks of the partner's joints B holds (2 with partner-relative channels)."""
+    n = 1
+    for k, (_, blocks) in FEATURE_OPTIONS.items():
+        if options.get(k):
+            n *= blocks
+    return n
+
+
+def _load_contact(meta, arrays, da, db):
+    """The library's ContactModel from ``contact/*`` arrays and ``meta["contact"]``, or None."""
+    info = meta.get("contact")
+    if info is None:
+        if arrays:
+            raise ValueError(f"array 'contact/{sorted(arrays)[0]}' without metadata 'contact'")
+        return None
+    from .contact import ContactModel
+    if not (meta.get("feature_options") or {}).get("partner_relative"):
+        raise ValueError("metadata 'contact' needs feature_options partner_relative")
+    if not isinstance(info, dict) or not isinstance(info.get("params"), dict):
+        raise ValueError("metadata 'contact' must be an object with 'params'")
+    if (info.get("n_features_a"), info.get("n_features_b")) != (da, db):
+        raise ValueError(f"metadata 'contact': feature sizes {info.get('n_features_a')!r:.20}/"
+                         f"{info.get('n_features_b')!r:.20} differ from the model's {da}/{db}")
+    return ContactModel.from_arrays(arrays, info, meta["behaviors"])

@@ -76,6 +76,14 @@ def build_parser():
                          "both people in one world frame), e.g. RightHand:RightHand")
     ap.add_argument("--contact-radius", type=number(float, 0, 10, low_open=True, what="--contact-radius"),
                     default=None, metavar="M", help="contact radius, metres (default 0.10)")
+    ap.add_argument("--partner-relative", action="store_true",
+                    help="also give the models the partner's joints in the controlled person's "
+                         "frame (positions, shared world frame)")
+    ap.add_argument("--contact-adapt", action="store_true",
+                    help="contact-aware response: contact pairs and phases learned from the "
+                         "training demonstrations within --contact-radius; the contacting joint "
+                         "is pulled to the partner's joint plus the learned offset (implies "
+                         "--partner-relative; registered algorithms only)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -217,6 +225,8 @@ def main(argv=None):
         pairs = [parse_pair(c) for c in args.contact]
         if pairs and args.features != "positions":
             raise ValueError("--contact needs --features positions (joints in a world frame)")
+        if (args.partner_relative or args.contact_adapt) and args.features != "positions":
+            raise ValueError("--partner-relative and --contact-adapt need --features positions")
     except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
@@ -241,10 +251,11 @@ def main(argv=None):
         print(f"evaluate: error: {len(trials)} usable trial(s); cross-validation needs 2",
               file=sys.stderr)
         return 2
-    if pairs:
-        from ..contact import resolve_pairs
+    if pairs or args.partner_relative or args.contact_adapt:
+        from ..contact import check_world, resolve_pairs
         try:
             for tr in trials:
+                check_world(tr.name, tr.world)
                 resolve_pairs(pairs, tr.world, tr.name)
         except ValueError as exc:
             print(f"evaluate: error: {exc}", file=sys.stderr)
@@ -253,7 +264,10 @@ def main(argv=None):
         res = evaluate(trials, methods, features=args.features, group_by=args.group_by,
                        rate=args.rate, params=params, window=args.window,
                        hysteresis=args.hysteresis, seed=args.seed, progress=say,
-                       contact=pairs, contact_radius=args.contact_radius)
+                       contact=pairs, contact_radius=args.contact_radius,
+                       partner_relative=args.partner_relative,
+                       contact_model=({} if args.contact_radius is None else
+                                      {"radius": args.contact_radius}) if args.contact_adapt else None)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
