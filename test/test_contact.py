@@ -154,7 +154,7 @@ def test_contact_discovery_on_the_synthetic_handover():
     assert 0.28 < np.linalg.norm(cm.offsets_[0]) < 0.35 and 0.0 < cm.priors_[0] < 0.3
     # on the contact frames the phase is high, at rest (first frame) low
     B = demos["handover"][0][1]
-    w = cm.phase(B, 0)[:, 0]
+    w = cm.phase(B, demos["handover"][0][0], 0)[:, 0]
     assert w[0] < 0.05 and w.max() > 0.5
     assert ContactModel(radius=0.10).fit(demos).describe() == []
 
@@ -178,7 +178,8 @@ def test_contact_online_equals_offline_and_adapts(contact_library):
     np.testing.assert_array_equal(steps, off["mean"])
     base = plain.predict(B)
     np.testing.assert_array_equal(base["selected"], off["selected"])
-    np.testing.assert_allclose(lib.contact.adapt_all(base["mean"], B, base["selected"]),
+    np.testing.assert_allclose(lib.contact.adapt_all(base["mean"], B, base["selected"],
+                                                     base["variance"]),
                                off["mean"], atol=1e-12)
     moved = np.abs(off["mean"] - base["mean"]).reshape(len(B), -1, 3).max(axis=(0, 2))
     from interaction_learning import skeleton as sk

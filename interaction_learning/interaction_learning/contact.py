@@ -36,16 +36,23 @@ joints relative to the robot's part are in every frame the model receives, offli
   in the controlled person's frame; a pair is a *contact pair* when that distance falls below
   ``radius`` in at least ``min_demo_fraction`` of the behaviour's demonstrations (and on
   ``min_frames`` frames in all); each controlled joint keeps the partner joint it meets on the
-  most frames. Its *offset* is the mean of (a_j - p_k) over the contact frames: the learned
-  relative placement (interaction-mesh-like: the robot keeps the demonstrators' relative pose
-  of the two joints, not zero distance).
-* Contact phase: a two-class Gaussian discriminant of the partner joint's position (in the
-  controlled frame) on contact vs other frames gives p(contact | partner frame) per frame.
-  Departure from "blended by the HMM state probability": the library works over any algorithm
-  and no generic stepper exposes state posteriors, so the phase is estimated from the same
-  observation, the same way for every model.
+  most frames. Its *offset* is the learned relative placement a_j - p_k on the contact frames
+  (interaction-mesh-like: the robot keeps the demonstrators' relative pose of the two joints,
+  not zero distance), as a ridge-regularised affine function of where the partner's joint is,
+  o(p) = c + W (p - mean p) (a hand held farther away is met with a longer reach).
+* Contact phase: a two-class Gaussian discriminant on contact vs other frames gives
+  p(contact) per frame from x = [p_k, a_j - p_k]: where the partner's joint is (in the
+  controlled frame) and where the model's own response puts the controlled joint relative to
+  it (at fit time the demonstrator's joint stands for the response). The response carries the
+  model's phase: a partner who already holds the hand out, while the demonstrators were still
+  on their way, is not yet contact. Departure from "blended by the HMM state probability": the
+  library works over any algorithm and no generic stepper exposes state posteriors, so the
+  phase is read from the model's answer and the observation, the same way for every model.
 * Run time (``adapt``): for the selected behaviour's pairs, with w = p(contact), the response's
-  joint j becomes (1 - w) a_j + w (p_k + offset). Applied in
+  joint j becomes (1 - w) a_j + w t_j with the contact target p_k + o(p_k). With the model's
+  response variance s_m (``fuse=True``, the default) t_j is the product of the two Gaussians,
+  per axis: t_j = a_j + s_m / (s_m + s_o) (p_k + o(p_k) - a_j), s_o the placement's residual
+  variance on the training contact frames: a confident model keeps more of its own answer. Applied in
   :class:`~interaction_learning.library.OnlinePredictor` (so ``InteractionLibrary.predict``,
   offline, is identical). Only the contacting joint moves (its chain is left to the IK).
 """
@@ -173,24 +180,28 @@ class ContactModel:
     docstring). Hyper-parameters: ``radius`` (m), ``min_demo_fraction``, ``min_frames``,
     ``reg`` (covariance regularisation, m^2: 5 cm std by default, so a new partner who holds
     the hand a few cm elsewhere is still recognised). Fitted: ``pairs_`` {behaviour index: (n, 2) int
-    [controlled joint, partner joint]}, ``offsets_`` (n, 3), the discriminants' ``means_``
-    (n, 2, 3), ``covs_`` (n, 2, 3, 3) (class 0 other, 1 contact), ``priors_`` (n,) p(contact);
+    [controlled joint, partner joint]}, ``offsets_`` (n, 3) (c), ``coefs_`` (n, 3, 3) (W, in
+    ``o = c + (p - means_[:, 1, :3]) @ coefs_``), the discriminants' ``means_``
+    (n, 2, 6), ``covs_`` (n, 2, 6, 6) (class 0 other, 1 contact; x = [p_k, a_j - p_k]),
+    ``priors_`` (n,) p(contact);
     ``n_features_a_``, ``n_features_b_``, ``behaviors_``."""
 
-    ARRAYS = ("behavior", "pairs", "offsets", "means", "covs", "priors")
+    ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
 
-    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2):
+    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2,
+                 fuse=True):
         self.radius = float(radius)
         self.min_demo_fraction = float(min_demo_fraction)
         self.min_frames = int(min_frames)
         self.reg = float(reg)
+        self.fuse = bool(fuse)
         if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
                 and self.reg > 0):
             raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
 
     def get_params(self) -> dict:
         return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
-                "min_frames": self.min_frames, "reg": self.reg}
+                "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse}
 
     def fit(self, demos, behaviors=None) -> "ContactModel":
         """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]};
@@ -220,22 +231,34 @@ class ContactModel:
                 c = np.concatenate([m[:, j, k] for m in D])
                 a = np.concatenate([x[:, j] for x in As])
                 p = np.concatenate([x[:, k] for x in Ps])
-                rows.append((h, j, k, (a[c] - p[c]).mean(axis=0), self._gauss(p[~c]),
-                             self._gauss(p[c]), c.mean()))
+                off, W, res = self._placement(p[c], a[c] - p[c])
+                x = np.hstack([p, a - p])
+                rows.append((h, j, k, off, self._gauss(x[~c]), self._gauss(x[c]), c.mean(), W,
+                             res))
         n = len(rows)
         self.behavior_ = np.array([r[0] for r in rows], dtype=np.int64)
         self.pairs_all_ = np.array([[r[1], r[2]] for r in rows], dtype=np.int64).reshape(n, 2)
         self.offsets_ = np.array([r[3] for r in rows]).reshape(n, 3)
-        self.means_ = np.array([[r[4][0], r[5][0]] for r in rows]).reshape(n, 2, 3)
-        self.covs_ = np.array([[r[4][1], r[5][1]] for r in rows]).reshape(n, 2, 3, 3)
+        self.coefs_ = np.array([r[7] for r in rows]).reshape(n, 3, 3)
+        self.resid_ = np.array([r[8] for r in rows]).reshape(n, 3)
+        self.means_ = np.array([[r[4][0], r[5][0]] for r in rows]).reshape(n, 2, 6)
+        self.covs_ = np.array([[r[4][1], r[5][1]] for r in rows]).reshape(n, 2, 6, 6)
         self.priors_ = np.array([r[6] for r in rows], dtype=np.float64).reshape(n)
         self._prepare()
         return self
 
+    def _placement(self, p, y):
+        """Ridge fit y ~ c + (p - mean p) W on the contact frames (penalty ``reg`` per frame)."""
+        X = p - p.mean(axis=0)
+        W = np.linalg.solve(X.T @ X + self.reg * len(p) * np.eye(3), X.T @ (y - y.mean(axis=0)))
+        res = y - y.mean(axis=0) - X @ W
+        return y.mean(axis=0), W, np.mean(res ** 2, axis=0) + 1e-6     # (residual variance, m^2)
+
     def _gauss(self, x):
+        d = x.shape[1]
         if len(x) < 2:   # a class with (almost) no frames: broad, so it never dominates
-            return np.zeros(3), np.eye(3)
-        return x.mean(axis=0), np.cov(x.T) + self.reg * np.eye(3)
+            return np.zeros(d), np.eye(d)
+        return x.mean(axis=0), np.cov(x.T) + self.reg * np.eye(d)
 
     def _prepare(self):
         """Per-behaviour index lists and the discriminants' precisions for the per-frame path."""
@@ -256,40 +279,51 @@ class ContactModel:
                  "contact_fraction": round(float(self.priors_[i]), 3)}
                 for i, (h, (j, k)) in enumerate(zip(self.behavior_, self.pairs_all_))]
 
-    def phase(self, B, h) -> np.ndarray:
-        """p(contact) (T, n_h) of behaviour ``h``'s pairs for partner frames B (T, Db)."""
+    def phase(self, B, A, h) -> np.ndarray:
+        """p(contact) (T, n_h) of behaviour ``h``'s pairs for partner frames B (T, Db) and the
+        model's responses A (T, Da)."""
         idx = self.pairs_[h]
         p = np.asarray(B, dtype=np.float64)[:, self._cols_p[idx]]          # (T, n, 3)
-        d0 = p - self.means_[idx, 0]
-        d1 = p - self.means_[idx, 1]
+        a = np.asarray(A, dtype=np.float64)[:, self._cols_a[idx]]
+        x = np.concatenate([p, a - p], axis=2)                              # (T, n, 6)
+        d0 = x - self.means_[idx, 0]
+        d1 = x - self.means_[idx, 1]
         q0 = np.einsum("tni,nij,tnj->tn", d0, self._prec[idx, 0], d0)
         q1 = np.einsum("tni,nij,tnj->tn", d1, self._prec[idx, 1], d1)
         z = np.clip(self._bias[idx] - 0.5 * (q1 - q0), -50, 50)
         return 1.0 / (1.0 + np.exp(-z))
 
-    def adapt(self, mean, b, h) -> np.ndarray:
+    def adapt(self, mean, b, h, variance=None) -> np.ndarray:
         """The response ``mean`` (Da,) adapted to the partner frame ``b`` (Db,) for behaviour
-        ``h``: each contacting joint pulled to the partner's joint plus the offset, by p(contact).
+        ``h``: each contacting joint pulled to the partner's joint plus the offset, by p(contact)
+        (fused with the model's ``variance`` (Da,) when given and ``fuse``).
         Returns a new array (``mean`` is not changed)."""
         idx = self.pairs_.get(int(h))
         if idx is None or not len(idx):
             return mean
-        w = self.phase(b[None], h)[0][:, None]                              # (n, 1)
+        w = self.phase(b[None], np.asarray(mean)[None], h)[0][:, None]       # (n, 1)
         out = np.array(mean, dtype=np.float64)
         ca = self._cols_a[idx]
-        target = b[self._cols_p[idx]] + self.offsets_[idx]
+        p = b[self._cols_p[idx]]
+        target = p + self.offsets_[idx] + np.einsum("ni,nij->nj", p - self.means_[idx, 1, :3],
+                                                    self.coefs_[idx])
+        if self.fuse and variance is not None:
+            s_m = np.asarray(variance, dtype=np.float64)[ca]
+            target = out[ca] + s_m / (s_m + self.resid_[idx]) * (target - out[ca])
         out[ca] = (1.0 - w) * out[ca] + w * target
         return out
 
-    def adapt_all(self, mean, B, selected) -> np.ndarray:
+    def adapt_all(self, mean, B, selected, variance=None) -> np.ndarray:
         """:meth:`adapt` over a whole trial (T, Da) with the selected behaviour per frame."""
         out = np.array(mean, dtype=np.float64)
         for t in range(len(out)):
-            out[t] = self.adapt(out[t], B[t], selected[t])
+            out[t] = self.adapt(out[t], B[t], selected[t],
+                                None if variance is None else variance[t])
         return out
 
     def to_arrays(self) -> tuple:
         arrays = {"behavior": self.behavior_, "pairs": self.pairs_all_, "offsets": self.offsets_,
+                  "coefs": self.coefs_, "resid": self.resid_,
                   "means": self.means_, "covs": self.covs_, "priors": self.priors_}
         info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
                 "n_features_b": self.n_features_b_}
@@ -307,8 +341,10 @@ class ContactModel:
             raise ValueError(f"contact: array 'contact/{missing[0]}' is missing")
         beh = np.asarray(arrays["behavior"])
         n = beh.shape[0] if beh.ndim == 1 else -1
-        shapes = {"behavior": (n,), "pairs": (n, 2), "offsets": (n, 3), "means": (n, 2, 3),
-                  "covs": (n, 2, 3, 3), "priors": (n,)}
+        shapes = {"behavior": (n,), "pairs": (n, 2), "offsets": (n, 3), "coefs": (n, 3, 3),
+                  "resid": (n, 3),
+                  "means": (n, 2, 6),
+                  "covs": (n, 2, 6, 6), "priors": (n,)}
         for k, shp in shapes.items():
             a = np.asarray(arrays[k])
             if n < 0 or a.shape != shp or not np.all(np.isfinite(a)):
@@ -325,6 +361,9 @@ class ContactModel:
             raise ValueError("contact: array 'contact/priors' must be in [0, 1]")
         m.behavior_, m.pairs_all_ = beh.astype(np.int64), pairs.astype(np.int64)
         m.offsets_, m.means_ = np.asarray(arrays["offsets"], float), np.asarray(arrays["means"], float)
+        m.coefs_, m.resid_ = np.asarray(arrays["coefs"], float), np.asarray(arrays["resid"], float)
+        if np.any(m.resid_ <= 0):
+            raise ValueError("contact: array 'contact/resid' must be positive variances")
         m.covs_, m.priors_ = np.asarray(arrays["covs"], float), pri.astype(float)
         m._prepare()
         return m

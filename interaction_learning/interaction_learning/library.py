@@ -187,5 +187,5 @@ class OnlinePredictor:
         sel = self._evidence(self.stepper.step(b))
         mean, var = self.stepper.response(sel)
         if self.contact is not None:
-            mean = self.contact.adapt(mean, b, sel)
+            mean = self.contact.adapt(mean, b, sel, var)
         return _Result(mean, var, self._ring_sum.copy(), sel)
