@@ -207,3 +207,38 @@ def test_contact_model_file_round_trip(contact_library, tmp_path):
     np.savez(bad, **arrays)
     with pytest.raises(ModelFileError, match="contact/covs"):
         load_library(bad)
+
+
+# -- at the robot ------------------------------------------------------------------------------
+def test_partner_to_robot_transform_and_reach():
+    from nao_retarget import nao_model as nm
+    from nao_retarget.contact_target import contact_override, into_reach, parse_transform, to_robot
+    R, t = parse_transform([1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0])      # 180 deg about z
+    np.testing.assert_allclose(to_robot([0.5, 0.0, 0.0], (R, t)), [0.5, 0.2, 0.6], atol=1e-12)
+    with pytest.raises(ValueError, match="7 finite numbers"):
+        parse_transform([0, 0, 0, 0, 0, 1])
+    with pytest.raises(ValueError, match="not unit length"):
+        parse_transform([0, 0, 0, 0, 0, 0, 0])
+    far = into_reach(np.array([1.0, -0.1, 0.1]))
+    assert np.linalg.norm(far - nm.LIMB_ROOTS["right_hand"]) == pytest.approx(
+        0.95 * nm.LIMB_LENGTHS["arm"])
+    tg = {"right_hand": (np.zeros(3), None), "left_hand": (np.ones(3), None)}
+    assert contact_override(tg, far, 0.0) is tg
+    half = contact_override(tg, np.array([0.1, -0.1, 0.05]), 0.5)
+    np.testing.assert_allclose(half["right_hand"][0], [0.05, -0.05, 0.025])
+    assert half["left_hand"] is tg["left_hand"]
+
+
+@pytest.mark.slow
+def test_kth_giver_in_front_of_the_simulated_nao():
+    """The KTH giver, scaled to face the 58 cm NAO and seen through a sensor frame, hands over:
+    on the contact frames the NAO's right hand is within 3 cm of its contact target (the giver's
+    hand pulled into reach) and within the scaled contact radius of the giver's hand; no fall."""
+    from conftest import shared_path
+    from nao_sim_bridge.contact_replay import replay_kth_contact
+    shared = shared_path("mocap", "kth_handover", "handover_sample").parent.parent.parent
+    out = replay_kth_contact(shared)
+    out["sim"].close()
+    assert out["frames"] >= 5 and not out["fell"]
+    assert out["within_3cm"] >= 0.9 and out["within_radius"] >= 0.9
+    assert out["balance"]["min_support_margin_cm"] > 0

@@ -1,0 +1,178 @@
+"""A real recording's partner in front of the simulated NAO, and the NAO's hand meeting theirs
+(issue 20, item 3). No rclpy.
+
+    python -m nao_sim_bridge.contact_replay [--shared ../shared] [--plot contact.png]
+
+The KTH handover (giver = partner, taker = the robot's part): both people are expressed in the
+taker's body frame (:mod:`interaction_learning.features`), scaled about the taker's pelvis by
+NAO's torso height over the taker's pelvis height and lifted to NAO's standing torso height,
+so the giver faces a 58 cm robot as they faced the taker. The giver is then put into a "sensor"
+frame (a camera 1 m ahead of the robot, facing it) and brought back with
+:func:`nao_retarget.contact_target.to_robot` and the static transform ``partner_to_robot``, the
+path of a live skeleton. Per frame (10 Hz) the taker's own response gives the retarget targets
+(:class:`nao_retarget.position_targets.PositionsToNao`), the balance IK solves them, the safety
+filter limits them and MuJoCo runs them on the free-standing NAO. Contact frames: the frames
+where the real taker's right hand is within ``radius`` (human scale; 0.45 m, the KTH hand markers
+never come closer than 41 cm, the baton is between them) of the giver's right hand; on them (and
+``lead`` frames before, for the arm to get there) the right-hand target moves to the giver's
+scaled hand, pulled into NAO's reach (:func:`~nao_retarget.contact_target.contact_override`).
+Departure: the contact phase is the recording's own here (its real contact frames), not a
+ContactModel's estimate: the test isolates the robot side.
+
+Figures: the NAO hand's distance to its contact target (the giver's hand pulled into reach) and
+to the giver's hand itself on every frame, and a side view at the middle contact frame.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["replay_kth_contact", "plot"]
+
+SENSOR = [1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0]     # sensor 1 m ahead, turned 180 deg about z
+
+
+def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_margin=0.02,
+                       render=False):
+    """Run the replay; returns a dict of per-frame arrays and the summary figures."""
+    from interaction_learning.features import body_frame
+    from interaction_learning.importers import kth
+    from nao_retarget import nao_model as nm
+    from nao_retarget.balance import BalanceIK
+    from nao_retarget.contact_target import contact_override, into_reach, parse_transform, scale_partner, to_robot
+    from nao_retarget.position_targets import PositionsToNao
+    from nao_retarget.safety import SafetyFilter
+    import mujoco
+    from .balance_eval import BalanceMonitor
+    from .sim import NaoSim
+
+    rec = kth.load(os.path.join(shared, "mocap", "kth_handover", "handover_sample"), rate=rate)[0]
+    names_a, names_b = list(rec.controlled_joints), list(rec.partner_joints)
+    frame = body_frame(rec.controlled[0], names_a, rec.partner[0])
+    A_local = frame.apply(rec.controlled).reshape(rec.n_frames, -1, 3)
+    B_local = frame.apply(rec.partner).reshape(rec.n_frames, -1, 3)
+    ha, hb = names_a.index("RHand"), names_b.index("RHand")
+    real = np.linalg.norm(A_local[:, ha] - B_local[:, hb], axis=1)
+    contact = real <= radius
+    near = contact.copy()
+    for k in range(1, lead + 1):
+        near[:-k] |= contact[k:]
+
+    sim = NaoSim(floating=True)
+    ik = BalanceIK(com_margin=com_margin)
+    ik.reset()
+    scale = ik.standing_height / float(rec.controlled[0, names_a.index("hip"), 2])
+    partner_robot = scale_partner(B_local, np.zeros(3), scale, ik.standing_height)   # (T, K, 3)
+    R, t = parse_transform(SENSOR)
+    partner_sensor = (partner_robot - t) @ R          # what the sensor would see
+    mapping = PositionsToNao(names_a)
+    safety = SafetyFilter()
+    safety.reset(ik.joints)
+    monitor = BalanceMonitor(sim.model)
+    hand_site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "r_gripper")
+    sim.set_command(nm.JOINT_NAMES, ik.joints)
+    sim.step(int(settle / sim.model.opt.timestep))
+    monitor.start(sim.data)
+    period = int(round(1.0 / (rate * sim.model.opt.timestep)))
+    T = rec.n_frames
+    c_idx = np.flatnonzero(contact)
+    snap = int(c_idx[len(c_idx) // 2]) if len(c_idx) else -1
+    out = {"snapshot_frame": snap, "snapshot": None, "partner_robot": partner_robot,
+           "partner_joints": names_b, "to_target": np.full(T, np.nan), "to_partner": np.full(T, np.nan), "contact": contact,
+           "hand": np.zeros((T, 3)), "target": np.zeros((T, 3)), "partner_hand": np.zeros((T, 3)),
+           "margin": np.zeros(T), "scale": scale, "radius_robot": radius * scale}
+    for k in range(T):
+        targets = mapping.targets(A_local[k].ravel())
+        p_world = to_robot(partner_sensor[k], (R, t))[hb]          # back in the robot frame
+        base, _ = sim.base_pose()                                 # the robot's measured torso
+        origin = np.array([base[0], base[1], ik.standing_height])
+        if near[k]:
+            targets = contact_override(targets, p_world - origin, 1.0)
+        r = ik.step(targets, 1.0 / rate)
+        sim.set_command(nm.JOINT_NAMES, safety(r.q, sim.time), duration=1.0 / rate)
+        for _ in range(10):
+            sim.step(period // 10)
+            monitor.update(sim.data, sim.time)
+        hand = sim.data.site_xpos[hand_site].copy()
+        goal = origin + into_reach(p_world - origin)
+        out["hand"][k], out["target"][k], out["partner_hand"][k] = hand, goal, p_world
+        out["to_target"][k] = np.linalg.norm(hand - goal)
+        out["to_partner"][k] = np.linalg.norm(hand - p_world)
+        out["margin"][k] = r.support_margin
+        if k == snap and render:
+            out["snapshot"] = sim.render(400, 400, azimuth=90.0, elevation=0.0, distance=1.0)
+    summ = monitor.summary()
+    c = contact
+    out.update(fell=bool(summ["fell"]), frames=int(c.sum()),
+               within_3cm=float(np.mean(out["to_target"][c] <= 0.03)) if c.any() else None,
+               median_to_target_cm=float(np.median(out["to_target"][c]) * 100) if c.any() else None,
+               median_to_partner_cm=float(np.median(out["to_partner"][c]) * 100) if c.any() else None,
+               within_radius=float(np.mean(out["to_partner"][c] <= radius * scale)) if c.any() else None,
+               balance=summ, sim=sim)
+    return out
+
+
+def plot(out, path):
+    """Side view (x-z) at the middle contact frame and the hand distances over time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    c = np.flatnonzero(out["contact"])
+    k = out["snapshot_frame"]
+    fig, (a, s, b) = plt.subplots(1, 3, figsize=(15, 4.4), gridspec_kw={"width_ratios": [1, 1, 1.5]})
+    if out["snapshot"] is not None:
+        a.imshow(out["snapshot"])
+    a.set_title(f"simulated NAO at contact frame {k}")
+    a.axis("off")
+    P = out["partner_robot"][k]
+    s.scatter(P[:, 0], P[:, 2], c="tab:orange", s=14, label="partner (KTH giver, scaled)")
+    hb = out["partner_joints"].index("RHand")
+    s.scatter([P[hb, 0]], [P[hb, 2]], c="tab:red", s=40, marker="*", label="partner's right hand")
+    s.scatter([out["target"][k, 0]], [out["target"][k, 2]], facecolors="none", edgecolors="k",
+              s=60, label="contact target (in reach)")
+    s.plot(out["hand"][c, 0], out["hand"][c, 2], "b.-", label="NAO right hand (contact frames)")
+    s.plot([0, 0], [0, 0.58], color="0.6", lw=6, alpha=0.5, label="NAO (0.58 m)")
+    s.set_aspect("equal")
+    s.set_xlabel("x forward (m)")
+    s.set_ylabel("z up (m)")
+    s.set_title("side view at contact (robot frame)")
+    s.legend(fontsize=7, loc="lower right")
+    t = np.arange(len(out["to_target"])) / 10.0
+    b.plot(t, 100 * out["to_target"], label="NAO hand to contact target")
+    b.plot(t, 100 * out["to_partner"], label="NAO hand to partner's hand (scaled)")
+    b.axhline(3.0, color="k", ls=":", label="3 cm")
+    b.axhline(100 * out["radius_robot"], color="r", ls=":", label="contact radius (scaled)")
+    for i in c:
+        b.axvspan(t[i] - 0.05, t[i] + 0.05, color="orange", alpha=0.15, lw=0)
+    b.set_xlabel("s")
+    b.set_ylabel("cm")
+    b.set_title("hand distances (contact frames shaded)")
+    b.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None):
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "..", "shared"))
+    ap.add_argument("--plot", metavar="PNG")
+    args = ap.parse_args(argv)
+    out = replay_kth_contact(args.shared, render=bool(args.plot))
+    print(f"contact frames {out['frames']}, within 3 cm of the contact target "
+          f"{100 * out['within_3cm']:.0f} %, median {out['median_to_target_cm']:.1f} cm; "
+          f"to the partner's hand median {out['median_to_partner_cm']:.1f} cm (scaled radius "
+          f"{100 * out['radius_robot']:.1f} cm, within it {100 * out['within_radius']:.0f} %); "
+          f"fell {out['fell']}, min support margin {out['balance']['min_support_margin_cm']} cm")
+    if args.plot:
+        print("wrote", plot(out, args.plot))
+    out["sim"].close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
