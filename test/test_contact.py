@@ -242,3 +242,51 @@ def test_kth_giver_in_front_of_the_simulated_nao():
     assert out["frames"] >= 5 and not out["fell"]
     assert out["within_3cm"] >= 0.9 and out["within_radius"] >= 0.9
     assert out["balance"]["min_support_margin_cm"] > 0
+
+
+def test_retarget_node_meets_the_partners_hand(ros_context):
+    """retarget with contact_radius: a partner skeleton (Skeleton3D, through partner_to_robot)
+    whose right hand is 6 cm from the response's own hand target pulls the balance IK's hand
+    onto it; with contact_radius 0 the hand stays on the response's target; a skeleton without a
+    hand is dropped, the node keeps running."""
+    from geometry_msgs.msg import Point
+    from rclpy.parameter import Parameter
+    from interaction_msgs.msg import InteractionResponse, Skeleton3D
+    from nao_retarget.contact_target import to_robot
+    from nao_retarget.nodes.retarget import RetargetNode
+    names = [f"{j}.{a}" for j in NAMES for a in "xyz"]
+    pose = np.array([[0, 0, 0], [0, 0.2, 0.4], [0, -0.2, 0.4], [0.45, -0.2, 0.35]])   # reach out
+    transform = [0.5, 0.0, 0.3, 0.0, 0.0, 1.0, 0.0]          # a sensor 0.5 m ahead, facing NAO
+    ends = {}
+    for radius in (0.0, 0.1):
+        node = RetargetNode(context=ros_context, parameter_overrides=[
+            Parameter("contact_radius", value=radius), Parameter("partner_to_robot", value=transform)])
+        try:
+            m = InteractionResponse(joint_names=names, positions=pose.ravel().tolist())
+            targets, _ = node._targets_of(m)
+            goal = targets["right_hand"][0] + [0.0, 0.06, 0.0]   # 6 cm to the robot's left
+            R_inv = np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]])     # robot -> sensor
+            in_sensor = (goal - np.array(transform[:3])) @ R_inv.T
+            np.testing.assert_allclose(to_robot(in_sensor, transform), goal, atol=1e-12)
+            node.on_partner(Skeleton3D(joint_names=["head"], positions=[Point()]))   # dropped
+            sk3 = Skeleton3D(joint_names=["pelvis", "right_hand"],
+                             positions=[Point(x=0.0, y=0.0, z=0.0),
+                                        Point(x=float(in_sensor[0]), y=float(in_sensor[1]),
+                                              z=float(in_sensor[2]))])
+            for k in range(20):
+                node.on_partner(sk3)
+                m.header.stamp.sec, m.header.stamp.nanosec = 100 + k // 10, (k % 10) * 100_000_000
+                node.on_response(m)
+            pl = node.balance_ik.placements()
+            hand = pl["right_hand"][0] - [pl["torso"][0][0], pl["torso"][0][1],
+                                          node.balance_ik._h_prev]
+            ends[radius] = (np.linalg.norm(hand - goal), node.contact.weight)
+            bad = node.set_parameters([Parameter("partner_to_robot", value=[0.0] * 7)])[0]
+            assert not bad.successful and "not unit length" in bad.reason
+            assert not node.set_parameters([Parameter("contact_radius", value=-1.0)])[0].successful
+            assert node.set_parameters([Parameter("contact_radius", value=0.2)])[0].successful
+            assert node.contact.radius == 0.2
+        finally:
+            node.destroy_node()
+    assert ends[0.1][1] == 1.0 and ends[0.0][1] == 0.0
+    assert ends[0.1][0] < 0.02 and ends[0.0][0] > 0.04

@@ -16,6 +16,12 @@ to NAO) expressed in the torso frame and pulled into NAO's reach (:func:`into_re
 sphere of ``reach`` x the arm length around the shoulder, and not behind the shoulder's
 frontal plane). The hand stays a weighted task of the balance IK: feet planted and the CoM
 inside the support polygon remain its hard constraints, so balance wins over contact.
+
+At the node (:class:`PartnerContact`, used by ``retarget``): the contact weight is geometric,
+:func:`contact_weight`: 1 while the response's own hand target is within ``radius`` of the
+partner's hand (both in the torso frame), falling linearly to 0 at twice the radius; the model's
+response (with its ContactModel, if any) decides when the hand goes there, the override makes it
+meet the partner's real hand. A partner frame older than ``max_age`` s (wall clock) is ignored.
 """
 from __future__ import annotations
 
@@ -23,7 +29,10 @@ import numpy as np
 
 from . import nao_model as nm
 
-__all__ = ["parse_transform", "to_robot", "into_reach", "contact_override", "scale_partner"]
+__all__ = ["parse_transform", "to_robot", "into_reach", "contact_override", "scale_partner",
+           "contact_weight", "PartnerContact", "IDENTITY"]
+
+IDENTITY = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
 
 
 def parse_transform(values) -> tuple:
@@ -84,3 +93,71 @@ def contact_override(targets: dict, partner_hand, weight: float, hand="right_han
     own, rot = targets[hand]
     out[hand] = ((1.0 - w) * np.asarray(own, dtype=np.float64) + w * goal, rot)
     return out
+
+
+def contact_weight(own, partner, radius) -> float:
+    """1 within ``radius`` of ``partner``, 0 beyond 2 ``radius``, linear between; 0 when
+    ``radius`` <= 0 (off)."""
+    if not radius > 0:
+        return 0.0
+    d = float(np.linalg.norm(np.asarray(own, dtype=np.float64) - partner))
+    return float(np.clip(2.0 - d / radius, 0.0, 1.0))
+
+
+class PartnerContact:
+    """The live partner's hand in NAO's torso frame and the contact override of the retarget's
+    targets (see the module docstring). ``transform``: ``partner_to_robot`` (7 numbers, the
+    partner skeleton's frame in NAO's torso frame); ``radius`` m (0: off); ``joint``: the
+    partner's hand joint name ("" = the right hand, found by name as position_targets does)."""
+
+    def __init__(self, transform=IDENTITY, radius=0.0, joint="", hand="right_hand",
+                 max_age=0.5, reach=0.95):
+        self.set_transform(transform)
+        self.radius, self.joint, self.hand = float(radius), str(joint), hand
+        self.max_age, self.reach = float(max_age), float(reach)
+        self.partner = None           # (3,) torso frame
+        self.stamp = None             # wall-clock (monotonic) time of the partner frame
+        self.weight = 0.0
+        self._names = None
+
+    def set_transform(self, values) -> None:
+        self.transform = parse_transform(values)
+
+    def _index(self, names):
+        if self._names is None or self._names[0] != names:
+            if self.joint:
+                if self.joint not in names:
+                    raise ValueError(f"partner skeleton has no joint {self.joint!r} "
+                                     f"(joints: {', '.join(names[:8])}...)")
+                i = names.index(self.joint)
+            else:
+                from interaction_learning.features import side_joint
+                i = next((k for k in (side_joint(names, p, "right") for p in ("hand", "wrist"))
+                          if k is not None), None)
+                if i is None:
+                    raise ValueError(f"partner skeleton has no right hand joint "
+                                     f"(joints: {', '.join(names[:8])}...)")
+            self._names = (list(names), i)
+        return self._names[1]
+
+    def update(self, joint_names, positions, now) -> None:
+        """One partner frame: names (K,), positions (K, 3) in the skeleton's frame; ValueError
+        for a bad frame (nothing changes then)."""
+        names = list(joint_names)
+        p = np.asarray(positions, dtype=np.float64)
+        if p.shape != (len(names), 3):
+            raise ValueError(f"{len(names)} joint names but positions of shape {p.shape}")
+        i = self._index(names)
+        if not np.all(np.isfinite(p[i])):
+            raise ValueError(f"partner joint {names[i]!r} is NaN or inf")
+        self.partner = to_robot(p[i], self.transform)
+        self.stamp = float(now)
+
+    def apply(self, targets: dict, now) -> dict:
+        """``targets`` with the hand moved towards the partner's hand by the contact weight."""
+        self.weight = 0.0
+        if (self.radius <= 0 or self.partner is None or self.hand not in targets
+                or now - self.stamp > self.max_age):
+            return targets
+        self.weight = contact_weight(targets[self.hand][0], self.partner, self.radius)
+        return contact_override(targets, self.partner, self.weight, self.hand, self.reach)

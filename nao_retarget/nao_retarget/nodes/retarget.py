@@ -22,6 +22,12 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             *_topic names (remap the topics instead)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
+Contact (issue 20): with contact_radius > 0 the partner's skeleton (interaction_msgs/Skeleton3D
+on partner_topic, default human/skeleton), brought into NAO's torso frame by the static
+transform partner_to_robot [x y z qx qy qz qw], pulls the right-hand target onto the partner's
+hand (partner_hand, default the right hand) while the response's own hand target is near it
+(nao_retarget.contact_target); the balance constraints stay hard.
+
 A response in position features (joint names "<joint>.x|y|z", metres in the controlled person's
 body frame) is retargeted from the predicted positions directly (nao_retarget.position_targets).
 
@@ -50,12 +56,13 @@ from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
 from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
                                               install_validation, plain, run_node)
-from interaction_msgs.msg import InteractionResponse
+from interaction_msgs.msg import InteractionResponse, Skeleton3D
 
 from .. import nao_model as nm
 from ..balance import BalanceIK, pelvis_rotation
 from ..correspondence import HumanToNao
 from ..ik import NaoIK
+from ..contact_target import IDENTITY, PartnerContact
 from ..position_targets import PositionsToNao, joint_names_of_values
 from ..safety import SafetyFilter
 
@@ -116,6 +123,18 @@ class RetargetNode(LeanNode):
                                "fixed-torso IK)", read_only=True)
         self.com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
                                   min_value=0.0, max_value=0.05, read_only=True)
+        self.contact = PartnerContact(
+            declare(self, "partner_to_robot", list(IDENTITY), "the partner skeleton's frame in "
+                    "NAO's torso frame: [x y z qx qy qz qw] (static transform)",
+                    on_set=lambda v: self.contact.set_transform(v)),
+            declare(self, "contact_radius", 0.0, "m: the hand target meets the partner's hand "
+                    "while within this of it (0: off)", min_value=0.0, max_value=1.0,
+                    on_set=lambda v: setattr(self.contact, "radius", float(v))),
+            declare(self, "partner_hand", "", "the partner's hand joint (empty: the right hand)",
+                    on_set=lambda v: (setattr(self.contact, "joint", v),
+                                      setattr(self.contact, "_names", None))))
+        partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
+                                      "the partner's Skeleton3D (contact)")
         install_validation(self)
         self._cfg = {}
         self.q = None
@@ -142,6 +161,8 @@ class RetargetNode(LeanNode):
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_description.publish(String(data=nm.urdf()))
         self.sub = self.create_subscription(InteractionResponse, inp, self.on_response, 10)
+        self.sub_partner = self.create_subscription(Skeleton3D, partner_topic, self.on_partner,
+                                                    rt.qos("sensor_data"))
         self.timer = None
         self._set_rest_rate(rest_rate)
         self.get_logger().info(f"retargeting {self.sub.topic_name} -> {self.pub.topic_name} "
@@ -226,9 +247,17 @@ class RetargetNode(LeanNode):
         a = v[self._name_index.index(names)]
         return self.mapping.targets(a), pelvis_rotation(a)
 
+    def on_partner(self, msg: Skeleton3D):
+        try:
+            self.contact.update(msg.joint_names, [(p.x, p.y, p.z) for p in msg.positions],
+                                time.monotonic())
+        except ValueError as exc:
+            self.get_logger().warning(f"dropped partner skeleton: {exc}", throttle_duration_sec=2.0)
+
     def on_response(self, msg: InteractionResponse):
         try:
             targets, rotation = self._targets_of(msg)
+            targets = self.contact.apply(targets, time.monotonic())
         except ValueError as exc:
             self.dropped += 1
             self.get_logger().warning(f"dropped response: {exc}", throttle_duration_sec=2.0)
