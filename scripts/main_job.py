@@ -162,6 +162,7 @@ def main(argv=None):
                                          data[rt.bag_topic(rt.NAO_JOINT_STATES)], bag, report,
                                          data.get(rt.bag_topic(rt.NAO_ODOM), []))
     figs["balance_tradeoff"] = offline["figure"]
+    contact_text = contact_section(report, figs)
 
     summary = {
         "task": cfg["task"], "behaviors": behaviors, "trials": rows, **analysis.summarise(rows),
@@ -172,7 +173,7 @@ def main(argv=None):
         "balance_replay": offline["rows"], "balance_tradeoff": offline["sweep"],
         "commands": len(data[rt.bag_topic(rt.NAO_JOINT_COMMANDS)]),
         "joint_states": len(data[rt.bag_topic(rt.NAO_JOINT_STATES)]), "figures": figs,
-        "recording": rec, "wall_time_s": round(time.perf_counter() - t_job, 1),
+        "recording": rec, "contact": contact_text, "wall_time_s": round(time.perf_counter() - t_job, 1),
     }
     with open(os.path.join(report, "summary.json"), "w") as f:
         json.dump(summary, f, indent=1, default=str)
@@ -181,10 +182,30 @@ def main(argv=None):
         sections=[("Free-standing NAO through the ROS graph (floating base on the floor)",
                    "\n".join(f"- {r['trial']}: {balance_cells(r)}" for r in rows)),
                   ("Free-standing NAO: every defence replayed without ROS (balance IK + MuJoCo)",
-                   format_table(offline["rows"]))],
-        figures=[("Free-standing NAO: hand error vs balance margin (CoM-margin sweep)", "balance_tradeoff")])
+                   format_table(offline["rows"])),
+                  ("Contact: the KTH giver in front of the simulated NAO (doc/contact.md)", contact_text)],
+        figures=[("Free-standing NAO: hand error vs balance margin (CoM-margin sweep)", "balance_tradeoff")]
+        + ([("Contact: side view at contact, hand distance over time", "contact")]
+           if "contact" in figs else []))
     print_summary(summary, report)
     return 0
+
+
+def contact_section(report, figs):
+    """The KTH giver, scaled, hands over to the simulated NAO (nao_sim_bridge.contact_replay);
+    skipped with a note when ../shared is absent."""
+    from nao_sim_bridge.contact_replay import plot, replay_kth_contact
+    shared = os.path.join(ROOT, "..", "shared")
+    if not os.path.isdir(os.path.join(shared, "mocap", "kth_handover")):
+        return f"skipped: {shared}/mocap/kth_handover is absent"
+    say("   contact: the KTH giver in front of the simulated NAO")
+    out = replay_kth_contact(shared, render=True)
+    figs["contact"] = plot(out, os.path.join(report, "fig_contact.png"))
+    out["sim"].close()
+    return (f"{out['frames']} contact frames: NAO hand within 3 cm of its contact target on "
+            f"{100 * out['within_3cm']:.0f} % (median {out['median_to_target_cm']:.1f} cm), "
+            f"{out['median_to_partner_cm']:.1f} cm from the partner's hand (scaled radius "
+            f"{100 * out['radius_robot']:.1f} cm); fell: {out['fell']}")
 
 
 def balance_cells(r):
