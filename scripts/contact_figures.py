@@ -4,7 +4,9 @@ without the contact-aware response, on the recordings with both people in one wo
 the KTH handover (giver -> taker, RHand:RHand), the CMU handshake (18_01 -> 19_01,
 RightHand:RightHand; both single recordings, cut into two halves as ``evaluate`` does) and the
 synthetic high five and handover (interaction_learning.demonstrations, ``--trials`` each,
-leave-one-trial-out, RightHand:RightHand).
+leave-one-trial-out, RightHand:RightHand), and ``meet`` (interaction_learning.synthetic.
+contact_pairs: the partner stands 0.75-1.27 m away and the right hands meet half-way, 8 trials;
+both people move the same in their own frames in every trial).
 
     python scripts/contact_figures.py [--shared ../shared] [--datasets kth cmu high_five handover]
         [--methods pm_im hmm_ppca_im gmr promp] [--trials 6] [--json F]
@@ -23,9 +25,11 @@ import os
 import sys
 import time
 
-RADII = {"kth": 0.45, "cmu": 0.45, "high_five": 0.30, "handover": 0.35}
+RADII = {"kth": 0.45, "cmu": 0.45, "high_five": 0.30, "handover": 0.35, "meet": 0.05}
 PAIRS = {"kth": ("RHand", "RHand"), "cmu": ("RightHand", "RightHand"),
-         "high_five": ("RightHand", "RightHand"), "handover": ("RightHand", "RightHand")}
+         "high_five": ("RightHand", "RightHand"), "handover": ("RightHand", "RightHand"),
+         "meet": ("right_hand", "right_hand")}
+MEET_DISTANCES = (0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27)
 
 
 def load(name, shared, trials=6, seed=0):
@@ -47,6 +51,15 @@ def load(name, shared, trials=6, seed=0):
             A, B, w = recording_features(r)
             out.append(Trial(r.behavior, A, B, name, r.group, tuple(r.active), world=w))
         return split_single_trials(out, 2)
+    if name == "meet":
+        from interaction_learning.features import body_frame
+        from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
+        out = []
+        for k, (A, B) in enumerate(contact_pairs(MEET_DISTANCES, seed=seed)):
+            fa, fb = body_frame(A[0], CONTACT_JOINTS, B[0]), body_frame(B[0], CONTACT_JOINTS, A[0])
+            out.append(Trial("meet", fa.apply(A), fb.apply(B), f"meet{k}", f"meet{k}",
+                             world=world_info(fa, A, B, CONTACT_JOINTS, CONTACT_JOINTS)))
+        return out
     from interaction_learning import skeleton as sk
     from interaction_learning.demonstrations import generate_trial, world_positions
     rng = np.random.default_rng([seed, 20])
@@ -80,7 +93,7 @@ def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"))
     ap.add_argument("--datasets", nargs="+", default=list(RADII), choices=list(RADII))
-    ap.add_argument("--methods", nargs="+", default=["pm_im", "hmm_ppca_im", "gmr", "promp"])
+    ap.add_argument("--methods", nargs="+", default=["pm_im", "hmm_ppca_im", "ppca_im", "gmr"])
     ap.add_argument("--variants", nargs="+", default=["plain", "relative", "contact"],
                     choices=["plain", "relative", "contact"])
     ap.add_argument("--trials", type=int, default=6, help="synthetic trials per data set")
@@ -94,7 +107,7 @@ def main(argv=None):
         near = closest(trials, pair)
         print(f"[contact] {ds}: {len(trials)} trials, {pair[0]}:{pair[1]} closest real approach "
               f"{100 * near:.1f} cm", flush=True)
-        for radius in (0.10, RADII[ds]):
+        for radius in sorted({0.10, RADII[ds]}):
             for var in args.variants:
                 res = evaluate(trials, args.methods, features="positions", contact=[pair],
                                contact_radius=radius, partner_relative=var == "relative",

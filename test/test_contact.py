@@ -166,7 +166,9 @@ def contact_library():
     demos = {"handover": _synthetic(n=4), "high_five": _synthetic("high_five", n=3, seed=1)}
     lib = InteractionLibrary("ppca_im", tau=5, n_components=3,
                              contact=ContactModel(radius=0.35)).fit(demos)
-    plain = InteractionLibrary("ppca_im", tau=5, n_components=3).fit(demos)
+    # the interaction model itself sees the partner in their own frame (the first half of B)
+    own = {h: [(A, B[:, : B.shape[1] // 2]) for A, B in ts] for h, ts in demos.items()}
+    plain = InteractionLibrary("ppca_im", tau=5, n_components=3).fit(own)
     return lib, plain, _synthetic(n=1, seed=7)[0][1]
 
 
@@ -176,7 +178,7 @@ def test_contact_online_equals_offline_and_adapts(contact_library):
     on = lib.online()
     steps = np.array([on.step(b).mean for b in B])
     np.testing.assert_array_equal(steps, off["mean"])
-    base = plain.predict(B)
+    base = plain.predict(B[:, : B.shape[1] // 2])
     np.testing.assert_array_equal(base["selected"], off["selected"])
     np.testing.assert_allclose(lib.contact.adapt_all(base["mean"], B, base["selected"],
                                                      base["variance"]),
@@ -290,3 +292,24 @@ def test_retarget_node_meets_the_partners_hand(ros_context):
             node.destroy_node()
     assert ends[0.1][1] == 1.0 and ends[0.0][1] == 0.0
     assert ends[0.1][0] < 0.02 and ends[0.0][0] > 0.04
+
+
+def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
+    """The partner stands 0.8-1.2 m away and the hands meet half-way (synthetic.contact_pairs):
+    in their own frames both move the same in every trial, so without partner-relative input the
+    response cannot know how far to reach; with the contact model the hand meets the partner's
+    (radius 5 cm), and the whole-body RMSE is no worse."""
+    from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
+    trials = []
+    for k, (A, B) in enumerate(contact_pairs((0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27))):
+        fa, fb = body_frame(A[0], CONTACT_JOINTS, B[0]), body_frame(B[0], CONTACT_JOINTS, A[0])
+        trials.append(Trial("meet", fa.apply(A), fb.apply(B), f"d{k}", f"d{k}",
+                            world=world_info(fa, A, B, CONTACT_JOINTS, CONTACT_JOINTS)))
+    kw = dict(features="positions", contact=[("right_hand", "right_hand")], contact_radius=0.05,
+              params={"pm_im": {"n_states": 6}})
+    plain = evaluate(trials, ["pm_im"], **kw)["methods"]["pm_im"]
+    adapted = evaluate(trials, ["pm_im"], contact_model={"radius": 0.05}, **kw)["methods"]["pm_im"]
+    assert adapted["contact"]["frames"] == plain["contact"]["frames"] >= 80
+    assert adapted["contact"]["reach_rate"] >= 0.9 > plain["contact"]["reach_rate"]
+    assert adapted["contact"]["median_miss_cm"] < 1.0 < plain["contact"]["median_miss_cm"]
+    assert adapted["rmse_cm"] <= plain["rmse_cm"]

@@ -179,7 +179,11 @@ class ContactModel:
     """Contact pairs, offsets and contact phases learned from demonstrations (see the module
     docstring). Hyper-parameters: ``radius`` (m), ``min_demo_fraction``, ``min_frames``,
     ``reg`` (covariance regularisation, m^2: 5 cm std by default, so a new partner who holds
-    the hand a few cm elsewhere is still recognised). Fitted: ``pairs_`` {behaviour index: (n, 2) int
+    the hand a few cm elsewhere is still recognised), ``fuse`` (see the module docstring),
+    ``model_sees_relative``: whether the interaction model itself also gets the
+    partner-relative channels (default False: the library gives the model the partner in their
+    own frame only, as today, and the contact model the rest; with few demonstrations the doubled
+    input made every model's RMSE worse, e.g. pm_im 1.6 -> 2.7 cm on synthetic.contact_pairs). Fitted: ``pairs_`` {behaviour index: (n, 2) int
     [controlled joint, partner joint]}, ``offsets_`` (n, 3) (c), ``coefs_`` (n, 3, 3) (W, in
     ``o = c + (p - means_[:, 1, :3]) @ coefs_``), the discriminants' ``means_``
     (n, 2, 6), ``covs_`` (n, 2, 6, 6) (class 0 other, 1 contact; x = [p_k, a_j - p_k]),
@@ -189,19 +193,21 @@ class ContactModel:
     ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
 
     def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2,
-                 fuse=True):
+                 fuse=True, model_sees_relative=False):
         self.radius = float(radius)
         self.min_demo_fraction = float(min_demo_fraction)
         self.min_frames = int(min_frames)
         self.reg = float(reg)
         self.fuse = bool(fuse)
+        self.model_sees_relative = bool(model_sees_relative)
         if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
                 and self.reg > 0):
             raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
 
     def get_params(self) -> dict:
         return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
-                "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse}
+                "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse,
+                "model_sees_relative": self.model_sees_relative}
 
     def fit(self, demos, behaviors=None) -> "ContactModel":
         """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]};

@@ -86,11 +86,23 @@ class InteractionLibrary:
     def fit(self, demos, progress=None) -> "InteractionLibrary":
         """``demos``: mapping behaviour name -> list of (A, B) trials."""
         t0 = time.perf_counter()
-        self.model.fit(demos, progress)
+        self.model.fit(self._model_demos(demos), progress)
         if self.contact is not None:
             self.contact.fit(demos, self.model.behaviors_)
         self.fit_seconds_ = time.perf_counter() - t0
         return self
+
+    @property
+    def _split(self) -> bool:
+        """The model sees only the first half of B (the contact model reads the rest)."""
+        c = self.contact
+        return c is not None and not c.model_sees_relative
+
+    def _model_demos(self, demos):
+        if not self._split:
+            return demos
+        return {h: [(A, np.asarray(B)[:, : np.asarray(B).shape[1] // 2]) for A, B in ts]
+                for h, ts in demos.items()}
 
     def _check_fitted(self):
         self.model.check_fitted()
@@ -108,7 +120,7 @@ class InteractionLibrary:
     @property
     def n_features_b_(self) -> int:
         self._check_fitted()
-        return self.model.n_features_b_
+        return self.model.n_features_b_ * (2 if self._split else 1)
 
     def predict(self, B, behavior: str | None = None):
         """Offline run over one opponent trial B (T, Db), identical to feeding ``online()``
@@ -156,6 +168,7 @@ class OnlinePredictor:
         self.stepper = library.model.stepper()
         self._db = library.n_features_b_
         self.contact = getattr(library, "contact", None)
+        self._model_db = library.model.n_features_b_
         self._ring = np.zeros((int(library.window), H))
         self._ring_sum = np.zeros(H)
         self.reset()
@@ -184,7 +197,7 @@ class OnlinePredictor:
         b = np.asarray(b, dtype=np.float64)
         if b.shape != (self._db,):
             raise ValueError(f"frame must have {self._db} values, got shape {b.shape}")
-        sel = self._evidence(self.stepper.step(b))
+        sel = self._evidence(self.stepper.step(b[: self._model_db]))
         mean, var = self.stepper.response(sel)
         if self.contact is not None:
             mean = self.contact.adapt(mean, b, sel, var)

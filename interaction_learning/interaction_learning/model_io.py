@@ -153,7 +153,10 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     try:
         cls = get_algorithm(algo)
         info = dict(meta.get("model") or {}, behaviors=list(meta["behaviors"]))
-        model = cls.from_arrays(dict(meta["params"]), arrays, info, da, db)
+        c_info = meta.get("contact")
+        split = isinstance(c_info, dict) and isinstance(c_info.get("params"), dict) and \
+            not c_info["params"].get("model_sees_relative", False)
+        model = cls.from_arrays(dict(meta["params"]), arrays, info, da, db // 2 if split else db)
         if list(model.behaviors_) != list(meta["behaviors"]):
             raise ValueError("the model's behaviours differ from the metadata's")
         unread = sorted(set(arrays) - arrays.read)

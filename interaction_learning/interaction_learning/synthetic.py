@@ -31,3 +31,29 @@ def demos(n_behaviors=3, n_trials=4, seed=0, **kw):
     rng = np.random.default_rng(seed)
     return {f"b{k}": [trial(k, rng, n_behaviors=max(n_behaviors, 4), **kw) for _ in range(n_trials)]
             for k in range(n_behaviors)}
+
+
+CONTACT_JOINTS = ("pelvis", "left_shoulder", "right_shoulder", "right_hand")
+
+
+def contact_pairs(distances=(0.8, 0.93, 1.07, 1.2, 0.87, 1.13), T=30, seed=0):
+    """Two people in one world frame whose right hands meet half-way (issue 20's contact tests):
+    the controlled person at the origin facing +x, the partner ``distance`` m away facing them;
+    both hands rise from their rest (minimum jerk) to the meeting point (x = distance / 2, 1.1 m
+    high) on frames [10, 20) and go back. Joints :data:`CONTACT_JOINTS`. In their own frames
+    both people move identically in every trial: only where the partner stands tells where to
+    reach. Returns [(A_world (T, 4, 3), B_world (T, 4, 3))]."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(T)
+    w = min_jerk(np.minimum(t - 6, 23 - t) / 4.0)[:, None]      # 0 at rest, 1 on frames 10..19
+    out = []
+    for dist in distances:
+        A = np.tile([[0, 0, 1.0], [0, 0.2, 1.4], [0, -0.2, 1.4], [0, 0, 0]], (T, 1, 1))
+        B = A * [-1, -1, 1] + [dist, 0, 0]
+        meet = np.array([0.5 * dist, 0.0, 1.1])
+        A[:, 3] = [0.1, -0.25, 0.9] + w * (meet - [0.1, -0.25, 0.9])
+        B[:, 3] = [dist - 0.1, 0.25, 0.9] + w * (meet - [dist - 0.1, 0.25, 0.9])
+        A += rng.normal(0, 1e-3, A.shape)
+        B += rng.normal(0, 1e-3, B.shape)
+        out.append((A, B))
+    return out
