@@ -313,3 +313,24 @@ def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
     assert adapted["contact"]["reach_rate"] >= 0.9 > plain["contact"]["reach_rate"]
     assert adapted["contact"]["median_miss_cm"] < 1.0 < plain["contact"]["median_miss_cm"]
     assert adapted["rmse_cm"] <= plain["rmse_cm"]
+
+
+def test_evaluate_cli_contact_adapt(tmp_path):
+    """``evaluate --contact-adapt`` from bags (synthetic.contact_pairs written as trial bags)."""
+    from interaction_learning.bagio import write_trial_bag
+    from interaction_learning.cli import evaluate as cli
+    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
+    for k, (A, B) in enumerate(contact_pairs((0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27))):
+        write_trial_bag(tmp_path / "b" / f"m{k}", Rec(B, A, CONTACT_JOINTS, CONTACT_JOINTS, "meet",
+                                                      f"m{k}", (0, len(A)), np.arange(len(A)) / RATE,
+                                                      RATE))
+    figs = {}
+    for flag in ([], ["--contact-adapt"]):
+        out = tmp_path / f"c{len(flag)}.json"
+        assert cli.main([str(tmp_path / "b"), "--features", "positions", "--methods", "ppca_im",
+                         "--tau", "3", "--latent-dims", "2", "--contact", "right_hand:right_hand",
+                         "--contact-radius", "0.05", "--json", str(out), "--quiet"] + flag) == 0
+        figs[len(flag)] = json.loads(out.read_text())["methods"]["ppca_im"]
+    assert figs[1]["contact"]["reach_rate"] >= 0.9 > figs[0]["contact"]["reach_rate"]
+    assert figs[1]["rmse_cm"] <= figs[0]["rmse_cm"]
