@@ -296,9 +296,8 @@ def test_retarget_node_meets_the_partners_hand(ros_context):
 
 def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
     """The partner stands 0.8-1.2 m away and the hands meet half-way (synthetic.contact_pairs):
-    in their own frames both move the same in every trial, so without partner-relative input the
-    response cannot know how far to reach; with the contact model the hand meets the partner's
-    (radius 5 cm), and the whole-body RMSE is no worse."""
+    with the contact model pm_im's hand meets the partner's (radius 5 cm) where without it it
+    misses on some frames, and the whole-body RMSE is no worse."""
     from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
     trials = []
     for k, (A, B) in enumerate(contact_pairs((0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27))):

@@ -40,9 +40,9 @@ def contact_pairs(distances=(0.8, 0.93, 1.07, 1.2, 0.87, 1.13), T=30, seed=0):
     """Two people in one world frame whose right hands meet half-way (issue 20's contact tests):
     the controlled person at the origin facing +x, the partner ``distance`` m away facing them;
     both hands rise from their rest (minimum jerk) to the meeting point (x = distance / 2, 1.1 m
-    high) on frames [10, 20) and go back. Joints :data:`CONTACT_JOINTS`. In their own frames
-    both people move identically in every trial: only where the partner stands tells where to
-    reach. Returns [(A_world (T, 4, 3), B_world (T, 4, 3))]."""
+    high) on frames [10, 20) and go back. Joints :data:`CONTACT_JOINTS`. In the partner's own
+    frame the distance shows only in how far their hand reaches out; in the partner-relative
+    channels directly. Returns [(A_world (T, 4, 3), B_world (T, 4, 3))]."""
     rng = np.random.default_rng(seed)
     t = np.arange(T)
     w = min_jerk(np.minimum(t - 6, 23 - t) / 4.0)[:, None]      # 0 at rest, 1 on frames 10..19
