@@ -27,7 +27,12 @@ each method's JSON entry gets ``"contact": {"frames", "reach_rate", "median_miss
 "mean_miss_cm", "onset_lag_s", "never_reached", "episodes"}``: on the active frames where the
 real pair of joints is within the radius, how often the predicted controlled joint (mapped back
 to the world through the controlled person's body frame) is within the radius of the partner's
-real joint (exact definitions: :mod:`interaction_learning.contact`).
+real joint (exact definitions: :mod:`interaction_learning.contact`); the JSON's top level
+then has ``"contact_radius"``. ``--partner-relative`` also gives the models the partner's joints
+in the controlled person's frame; ``--contact-adapt`` adds the contact-aware response
+(:class:`interaction_learning.contact.ContactModel`, pairs and phases learned from each fold's
+training demonstrations within the contact radius; registered algorithms only). Both need
+``--features positions`` and a shared world frame. See doc/contact.md.
 """
 from __future__ import annotations
 
@@ -285,6 +290,8 @@ def main(argv=None):
         out = {"methods": {m: {k: v for k, v in s.items() if k in keep}
                            for m, s in res["methods"].items()},
                "folds": res["folds"]}
+        if pairs:
+            out["contact_radius"] = res["contact_radius"]
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1, default=str)
     if args.csv:
