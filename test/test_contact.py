@@ -209,6 +209,15 @@ def test_contact_model_file_round_trip(contact_library, tmp_path):
     np.savez(bad, **arrays)
     with pytest.raises(ModelFileError, match="contact/covs"):
         load_library(bad)
+    # feature_options are validated: an unknown option or a wrong type is refused
+    arrays = {k: v for k, v in arrays.items() if k != "contact/covs"}
+    import json as js
+    meta = js.loads(bytes(arrays["meta"]).decode())
+    meta["feature_options"] = {"partner_relative": "yes"}
+    arrays["meta"] = np.frombuffer(js.dumps(meta).encode(), dtype=np.uint8)
+    np.savez(bad, **arrays)
+    with pytest.raises(ModelFileError, match="partner_relative must be bool"):
+        load_library(bad)
 
 
 # -- at the robot ------------------------------------------------------------------------------
