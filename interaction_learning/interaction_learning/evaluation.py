@@ -76,6 +76,7 @@ class Trial:
     active: tuple | None = None          # [start, stop) frames of the interaction
     offsets: dict | None = None          # demonstrator's skeleton offsets (angle features)
     cm_per_unit: float = 1.0             # length unit of the offsets, in cm
+    world: dict | None = None            # both people in one world frame (contact.world_info)
 
     def active_slice(self) -> slice:
         T = len(self.A)
@@ -136,9 +137,28 @@ def split_single_trials(trials, parts=2, report=None) -> list:
                     act = (s, e) if e > s else (0, len(c))
                 out.append(Trial(name, tr.A[c], tr.B[c], f"{tr.name}#part{k}",
                                  f"{tr.group}#part{k}" if tr.group is not None else f"part{k}",
-                                 act, tr.offsets, tr.cm_per_unit))
+                                 act, tr.offsets, tr.cm_per_unit,
+                                 world=_slice_world(tr.world, c)))
         else:
             out.extend(ts)
+    return out
+
+
+def _slice_world(world, index):
+    from .contact import slice_world
+    return slice_world(world, index)
+
+
+def _with_partner_relative(trials) -> list:
+    """Copies of ``trials`` whose B carries the partner-relative channels."""
+    import dataclasses
+    from .contact import check_world
+    from .features import with_partner_relative
+    out = []
+    for tr in trials:
+        check_world(tr.name or tr.behavior, tr.world)
+        out.append(dataclasses.replace(tr, B=with_partner_relative(
+            tr.B, tr.world["A_frame"], tr.world["B_world"])))
     return out
 
 
@@ -214,10 +234,13 @@ def _fit_reporting(fit, name, report):
     return out
 
 
-def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None) -> Method:
+def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None,
+                contact_model=None) -> Method:
     """The method ``name`` with hyper-parameters ``params`` (a dict of constructor arguments;
     unknown ones are an error naming the method). Registered algorithms run through
-    :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``)."""
+    :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``);
+    ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel` arguments)
+    gives that library a contact model (baselines have none)."""
     params = dict(params or {})
     if name in BASELINES:
         cls = BASELINES[name]
@@ -243,7 +266,12 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
         params.setdefault("random_state", seed)
 
     def fit(demos):
-        lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis)
+        contact = None
+        if contact_model is not None:
+            from .contact import ContactModel
+            contact = ContactModel(**contact_model)
+        lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis,
+                                 contact=contact)
         return _fit_reporting(lambda: lib.fit(demos), name, report)
 
     def run(lib, B):
@@ -404,7 +432,8 @@ def _feature_views(trials, features, feature_options, joint_names) -> list:
 
 def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
              window=10, hysteresis=2.0, seed=0, progress=None, feature_options=None,
-             joint_names=None, factories=None, lookahead=None) -> dict:
+             joint_names=None, factories=None, lookahead=None, contact=None,
+             contact_radius=None, partner_relative=False, contact_model=None) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
     ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
@@ -430,7 +459,19 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     active part; each method NAME is then reported as NAME (its prediction ahead, see
     :func:`lookahead_variants`) next to NAME/hold_last, NAME/const_velocity and NAME/now (the
     error at +0 s on the same frames); the result gains ``lookahead_s`` and
-    ``lookahead_frames``."""
+    ``lookahead_frames``.
+
+    ``contact``: [(controlled joint, partner joint)] names (positions features, every trial
+    with ``world``): each method's summary (overall and per behaviour) then has ``"contact"``
+    (:mod:`interaction_learning.contact`: frames, reach_rate, median_miss_cm, mean_miss_cm,
+    onset_lag_s, never_reached, episodes) within ``contact_radius`` m (default 0.10), and with
+    more than one pair ``"contact_pairs"`` ({"A:B": the same figures}).
+
+    ``partner_relative``: B gets the partner's joints in the controlled person's frame appended
+    (:func:`~interaction_learning.features.with_partner_relative`; every trial needs ``world``).
+    ``contact_model``: a dict of :class:`~interaction_learning.contact.ContactModel` arguments
+    (implies ``partner_relative``): every registered algorithm's library adapts its responses
+    to the partner's real joints (see :mod:`interaction_learning.contact`)."""
     say = progress or (lambda s: None)
     k_ahead = None
     if lookahead is not None:
@@ -441,7 +482,24 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     trials = check_trials(list(trials), report=say)
     if not trials:
         raise ValueError("no usable trials")
+    if partner_relative or contact_model is not None:
+        from .features import FeatureTransform
+        if FeatureTransform.from_options(feature_options).active:
+            raise ValueError(f"partner-relative channels (the contact model's) cannot be combined "
+                             f"with feature_options {sorted(k for k, v in feature_options.items() if v)} yet")
+        trials = _with_partner_relative(trials)
     behaviors = sorted({t.behavior for t in trials})
+    pairs = [tuple(p) for p in (contact or [])]
+    if pairs:
+        from .contact import DEFAULT_RADIUS, ContactAccumulator, contact_trial, resolve_pairs
+        if features != "positions":
+            raise ValueError("contact: needs features 'positions' (joints in a world frame)")
+        radius = DEFAULT_RADIUS if contact_radius is None else float(contact_radius)
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
+        pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
+        c_all = {m: ContactAccumulator(len(pairs)) for m in methods}
+        c_beh = {m: {b: ContactAccumulator(len(pairs)) for b in behaviors} for m in methods}
     splits = make_splits(trials, group_by)
     views = _feature_views(trials, features, feature_options, joint_names)
     methods = list(methods)
@@ -489,7 +547,8 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                     meth.fit(demos, groups, actives)
                     entry.setdefault("tuning", {})[m] = meth.record()
                 else:
-                    meth = make_method(m, params.get(m), window, hysteresis, seed, say_once).fit(demos)
+                    meth = make_method(m, params.get(m), window, hysteresis, seed, say_once,
+                                       contact_model).fit(demos)
                 results = []
                 for i in test:
                     tr = trials[i]
@@ -508,14 +567,19 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                         err = trial_errors(mean, scored, features)
                         rec = (None if sel is None else
                                recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), rate))
-                        results.append((m + suffix, tr, err, rec))
+                        con = (contact_trial(mean, tr.world, pair_idx[i], scored.active_slice(),
+                                             radius, rate) if pairs and suffix == "" else None)
+                        results.append((m + suffix, tr, err, rec, con))
             except Exception as exc:  # one failing fold/method is reported, never a traceback
                 msg = f"{type(exc).__name__}: {exc}"
                 errors.append({"fold": fold, "method": m, "error": msg})
                 say(f"[evaluate] fold {fold}: {m} failed ({msg}); skipped")
                 seconds[m] += time.perf_counter() - t0
                 continue
-            for key, tr, err, rec in results:
+            for key, tr, err, rec, con in results:
+                if con is not None:
+                    c_all[m].add(con)
+                    c_beh[m][tr.behavior].add(con)
                 recognises[key] |= rec is not None
                 if key == m:
                     if rec is not None:
@@ -535,12 +599,22 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
         folds.append(entry)
         say(f"[evaluate] fold {k + 1}/{len(splits)} {fold} ({time.perf_counter() - t_start:.0f} s): "
             + ", ".join(line))
-    out = {"methods": {m: overall[m].summary(features, recognises[m]) for m in every},
-           "per_behavior": {m: {b: per_b[m][b].summary(features, recognises[m])
-                                for b in behaviors} for m in every},
+    summaries = {m: overall[m].summary(features, recognises[m]) for m in every}
+    per_behavior = {m: {b: per_b[m][b].summary(features, recognises[m]) for b in behaviors}
+                    for m in every}
+    if pairs:
+        names = [f"{a}:{b}" for a, b in pairs]
+        for m in methods:
+            for s, acc in [(summaries[m], c_all[m])] + [(per_behavior[m][b], c_beh[m][b])
+                                                          for b in behaviors]:
+                s["contact"] = acc.summary()
+                if len(pairs) > 1:
+                    s["contact_pairs"] = dict(zip(names, acc.per_pair()))
+    out = {"methods": summaries, "per_behavior": per_behavior,
            "folds": folds, "errors": errors, "behaviors": behaviors,
            "seconds": seconds, "features": features, "confusion": confusion,
-           "split": "leave-one-group-out" if group_by else "leave-one-trial-out"}
+           "split": "leave-one-group-out" if group_by else "leave-one-trial-out",
+           "contact_radius": radius if pairs else None}
     if k_ahead is not None:
         out["lookahead_s"] = float(lookahead)
         out["lookahead_frames"] = k_ahead

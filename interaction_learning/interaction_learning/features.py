@@ -187,7 +187,10 @@ SIZE_FRAMES = 5
 # The keys of ``feature_options`` this module owns (model files, evaluate / train flags):
 # booleans selecting the transform, and what training recorded for the run-time mapping.
 FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": bool,
-                   "size_a": float, "rest_a": list}
+                   "size_a": float, "rest_a": list,
+                   # issue 20: B also holds the partner in the controlled person's frame
+                   # (:func:`with_partner_relative`), read by the contact model.
+                   "partner_relative": bool}
 _TRANSFORM_KEYS = ("size_normalised", "velocity", "rest_relative")
 
 
@@ -253,12 +256,19 @@ def check_feature_options(options, where="feature_options") -> dict:
                     list: "a list of finite numbers"}[want]
             raise ValueError(f"{where}: {k} must be {what}, got {v!r:.40}")
         out[k] = v
+    if out.get("partner_relative") and any(out.get(k) for k in _TRANSFORM_KEYS):
+        # The transform would treat the appended partner-relative block as more joints of the
+        # partner; the contact model needs those channels in metres of the controlled frame.
+        raise ValueError(f"{where}: partner_relative (the contact model's channels) cannot be "
+                         f"combined with {', '.join(k for k in _TRANSFORM_KEYS if out.get(k))} yet")
     return out
 
 
 def feature_channels(options) -> int:
-    """How many values per partner joint coordinate the model sees (2 with velocity)."""
-    return 2 if check_feature_options(options).get("velocity") else 1
+    """How many values per partner joint coordinate the library's B holds (2 with velocity
+    channels, 2 with the partner-relative block)."""
+    o = check_feature_options(options)
+    return (2 if o.get("velocity") else 1) * (2 if o.get("partner_relative") else 1)
 
 
 class FeatureTransform:
@@ -400,3 +410,24 @@ def transform_demos(demos, options, joint_names_a, joint_names_b):
     if ft.rest_relative:
         opts["rest_a"] = [float(v) for v in np.mean(rests, axis=0)]
     return out, opts
+
+
+# -- partner-relative input (issue 20; FEATURES.md item 2) -----------------------------------
+def partner_relative(frame: BodyFrame, partner_world) -> np.ndarray:
+    """The partner's world joints (..., K, 3) in the controlled person's body ``frame``,
+    flattened (..., K*3): where the partner is relative to the robot's part."""
+    return frame.apply(partner_world)
+
+
+def with_partner_relative(B, frame: BodyFrame, partner_world) -> np.ndarray:
+    """B (T, K*3) (the partner in their own frame) with the partner-relative channels appended:
+    (T, 2*K*3) = [B, partner_relative(frame, partner_world)]; the contact model reads the second
+    half (:class:`interaction_learning.contact.ContactModel`)."""
+    B = np.asarray(B, dtype=np.float64)
+    rel = partner_relative(frame, partner_world)
+    if rel.shape != B.shape:
+        raise ValueError(f"partner-relative channels {rel.shape} do not match B {B.shape}")
+    return np.concatenate([B, rel], axis=-1)
+
+
+__all__ += ["partner_relative", "with_partner_relative"]

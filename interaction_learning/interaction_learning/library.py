@@ -55,12 +55,16 @@ class InteractionLibrary:
     model : an :class:`~interaction_learning.models.InteractionModel` (fitted or not), or a
         registered algorithm name (then ``**params`` are its hyper-parameters).
     window, hysteresis : behaviour selection (see module docstring).
+    contact : optional :class:`~interaction_learning.contact.ContactModel` (partner-relative
+        position features): fitted with the model, it adapts every response, online and so in
+        ``predict``.
 
     ``fit(demos, progress=None)`` fits the model; ``behaviors_``, ``n_features_a_``,
     ``n_features_b_`` are the model's; ``fit_seconds_`` the training time.
     """
 
-    def __init__(self, model, window=_SEL["window"], hysteresis=_SEL["hysteresis"], **params):
+    def __init__(self, model, window=_SEL["window"], hysteresis=_SEL["hysteresis"], contact=None,
+                 **params):
         if isinstance(model, str):
             model = get_algorithm(model)(**params)
         elif params:
@@ -70,6 +74,7 @@ class InteractionLibrary:
         self.model = model
         self.window = SELECTION_PARAMS[0].check(window)
         self.hysteresis = SELECTION_PARAMS[1].check(hysteresis)
+        self.contact = contact
 
     @property
     def algorithm(self) -> str:
@@ -81,9 +86,23 @@ class InteractionLibrary:
     def fit(self, demos, progress=None) -> "InteractionLibrary":
         """``demos``: mapping behaviour name -> list of (A, B) trials."""
         t0 = time.perf_counter()
-        self.model.fit(demos, progress)
+        self.model.fit(self._model_demos(demos), progress)
+        if self.contact is not None:
+            self.contact.fit(demos, self.model.behaviors_)
         self.fit_seconds_ = time.perf_counter() - t0
         return self
+
+    @property
+    def _split(self) -> bool:
+        """The model sees only the first half of B (the contact model reads the rest)."""
+        c = self.contact
+        return c is not None and not c.model_sees_relative
+
+    def _model_demos(self, demos):
+        if not self._split:
+            return demos
+        return {h: [(A, np.asarray(B)[:, : np.asarray(B).shape[1] // 2]) for A, B in ts]
+                for h, ts in demos.items()}
 
     def _check_fitted(self):
         self.model.check_fitted()
@@ -101,7 +120,7 @@ class InteractionLibrary:
     @property
     def n_features_b_(self) -> int:
         self._check_fitted()
-        return self.model.n_features_b_
+        return self.model.n_features_b_ * (2 if self._split else 1)
 
     def predict(self, B, behavior: str | None = None, lookahead: float = 0.0):
         """Offline run over one opponent trial B (T, Db), identical to feeding ``online()``
@@ -184,6 +203,8 @@ class OnlinePredictor:
         self.selector = BehaviorSelector(library.hysteresis)
         self.stepper = library.model.stepper()
         self._db = library.n_features_b_
+        self.contact = getattr(library, "contact", None)
+        self._model_db = library.model.n_features_b_
         self._ring = np.zeros((int(library.window), H))
         self._ring_sum = np.zeros(H)
         self.reset()
@@ -212,7 +233,7 @@ class OnlinePredictor:
         b = np.asarray(b, dtype=np.float64)
         if b.shape != (self._db,):
             raise ValueError(f"frame must have {self._db} values, got shape {b.shape}")
-        sel = self._evidence(self.stepper.step(b))
+        sel = self._evidence(self.stepper.step(b[: self._model_db]))
         if self._lookahead == 0.0:
             mean, var = self.stepper.response(sel)
         else:
@@ -222,4 +243,6 @@ class OnlinePredictor:
                 f = self._frac
                 mean = (1.0 - f) * mean + f * m1
                 var = (1.0 - f) * var + f * v1
+        if self.contact is not None:
+            mean = self.contact.adapt(mean, b, sel, var)
         return _Result(mean, var, self._ring_sum.copy(), sel)

@@ -84,7 +84,11 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
     """Write ``library`` to ``path`` atomically; returns the metadata written.
     ``feature_options``: the person-invariant feature options the library was trained with
     (:func:`features.check_feature_options`; stored under ``feature_options``, absent when
-    empty = plain body-frame features)."""
+    empty = plain body-frame features). E.g.
+    ``{"partner_relative": True}``: B is [the partner in their own frame, the partner in the
+    controlled person's frame], twice the partner's joints. A library with a contact model
+    (:class:`~interaction_learning.contact.ContactModel`) stores its arrays as ``contact/<name>``
+    and its settings under ``contact``."""
     library._check_fitted()
     model = library.model
     per = values_per_joint(features)
@@ -114,6 +118,12 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
     }
     if feature_options:
         meta["feature_options"] = feature_options
+    contact = getattr(library, "contact", None)
+    if contact is not None:
+        if not feature_options.get("partner_relative"):
+            raise ValueError("a contact model needs feature_options partner_relative")
+        c_arrays, meta["contact"] = contact.to_arrays()
+        arrays.update({f"contact/{k}": np.asarray(v) for k, v in c_arrays.items()})
     meta = _jsonable(meta)
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     # Atomic, and no temporary file left behind (nor one of an earlier killed writer).
@@ -131,6 +141,7 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     that) for any file that cannot be used; ``max_bytes`` bounds its uncompressed size."""
     path = os.fspath(path)
     data, meta = _read(path, max_bytes)
+    contact_arrays = {k[len("contact/"):]: data.pop(k) for k in list(data) if k.startswith("contact/")}
     algo = meta["algorithm"]
     prefix = algo + "/"
     n_behaviors = len(meta["behaviors"])
@@ -141,18 +152,23 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
                                  f"{n_behaviors} behaviours")
     arrays = _ReadTracker({k[len(prefix):]: v for k, v in data.items()})
     per = FEATURES[meta["features"]]
+    options = meta.get("feature_options") or {}
     da = len(meta["joint_names_a"]) * per
-    db = len(meta["joint_names_b"]) * per * feature_channels(meta.get("feature_options"))
+    db = len(meta["joint_names_b"]) * per * feature_channels(options)
     try:
         cls = get_algorithm(algo)
         info = dict(meta.get("model") or {}, behaviors=list(meta["behaviors"]))
-        model = cls.from_arrays(dict(meta["params"]), arrays, info, da, db)
+        c_info = meta.get("contact")
+        split = isinstance(c_info, dict) and isinstance(c_info.get("params"), dict) and \
+            not c_info["params"].get("model_sees_relative", False)
+        model = cls.from_arrays(dict(meta["params"]), arrays, info, da, db // 2 if split else db)
         if list(model.behaviors_) != list(meta["behaviors"]):
             raise ValueError("the model's behaviours differ from the metadata's")
         unread = sorted(set(arrays) - arrays.read)
         if unread:
             raise ValueError(f"array '{unread[0]}' is not part of the format ({len(unread)} unread)")
         lib = InteractionLibrary(model, **{k: v for k, v in meta["selection"].items()})
+        lib.contact = _load_contact(meta, contact_arrays, da, db)
     except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError,
             np.linalg.LinAlgError) as exc:
         text = str(exc).replace("array '", f"array '{prefix}")
@@ -325,3 +341,22 @@ def _check_meta(path, meta):
         per = model.get("per_behavior", [])
         if not isinstance(per, list) or not all(isinstance(e, dict) for e in per):
             raise ModelFileError(f"{path}: metadata 'model.per_behavior' must be a list of objects")
+
+
+# -- the contact model (issue 20) -------------------------------------------------------------
+def _load_contact(meta, arrays, da, db):
+    """The library's ContactModel from ``contact/*`` arrays and ``meta["contact"]``, or None."""
+    info = meta.get("contact")
+    if info is None:
+        if arrays:
+            raise ValueError(f"array 'contact/{sorted(arrays)[0]}' without metadata 'contact'")
+        return None
+    from .contact import ContactModel
+    if not (meta.get("feature_options") or {}).get("partner_relative"):
+        raise ValueError("metadata 'contact' needs feature_options partner_relative")
+    if not isinstance(info, dict) or not isinstance(info.get("params"), dict):
+        raise ValueError("metadata 'contact' must be an object with 'params'")
+    if (info.get("n_features_a"), info.get("n_features_b")) != (da, db):
+        raise ValueError(f"metadata 'contact': feature sizes {info.get('n_features_a')!r:.20}/"
+                         f"{info.get('n_features_b')!r:.20} differ from the model's {da}/{db}")
+    return ContactModel.from_arrays(arrays, info, meta["behaviors"])

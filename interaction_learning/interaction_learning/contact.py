@@ -1,0 +1,375 @@
+"""Task-space contact: the contact metric of ``evaluate --contact`` and the contact-aware
+response (:class:`ContactModel`). Plain numpy, no rclpy.
+
+World information of a trial (``evaluation.Trial.world``, None when the two people are not in
+one world frame, e.g. NuiSI): a dict with
+
+* ``A_frame``: the controlled person's :class:`~interaction_learning.features.BodyFrame` (the
+  one A's features are expressed in), so a prediction maps back to the world with
+  ``A_frame.inverse``;
+* ``A_world`` (T, J, 3), ``B_world`` (T, K, 3): both people's joints in the world, metres;
+* ``A_joints`` (J,), ``B_joints`` (K,): their joint names.
+
+Contact metric (:func:`contact_trial` per trial, :class:`ContactAccumulator` pooled). For a pair
+(controlled joint j, partner joint k) and radius r, over a trial's active frames S:
+
+* real distance d(t) = ||A_world[t, j] - B_world[t, k]||; the *contact frames* are
+  C = {t in S : d(t) <= r};
+* the predicted joint in the world a^(t) = A_frame.inverse(prediction)[t, j]; its *miss*
+  m(t) = ||a^(t) - B_world[t, k]|| (against the partner's real joint);
+* ``frames`` = |C| (pooled over trials and pairs); ``reach_rate`` = the fraction of C with
+  m(t) <= r; ``median_miss_cm`` / ``mean_miss_cm`` = the median / mean of m over C, cm;
+* an *episode* is one (trial, pair) with at least one contact frame. Its real onset is the
+  first contact frame; its predicted onset the first active frame with m(t) <= r (anywhere in
+  the active part, so reaching early gives a negative lag). ``onset_lag_s`` = the mean over the
+  episodes that reach of (predicted onset - real onset) / rate, seconds (None when none
+  reaches); ``never_reached`` = the number of episodes whose predicted joint is within r on
+  none of the trial's active frames; ``episodes`` their number.
+
+Contact-aware response (:class:`ContactModel`): needs partner-relative input, i.e. B = [the
+partner in their own frame, the partner in the controlled person's frame]
+(:func:`interaction_learning.features.with_partner_relative`), so that the live partner's
+joints relative to the robot's part are in every frame the model receives, offline and online.
+
+* Discovery (``fit``), per behaviour, no joint names needed: for every (controlled joint j,
+  partner joint k) the distance between the demonstrator's joint and the partner's joint, both
+  in the controlled person's frame; a pair is a *contact pair* when that distance falls below
+  ``radius`` in at least ``min_demo_fraction`` of the behaviour's demonstrations (and on
+  ``min_frames`` frames in all); each controlled joint keeps the partner joint it meets on the
+  most frames. Its *offset* is the learned relative placement a_j - p_k on the contact frames
+  (interaction-mesh-like: the robot keeps the demonstrators' relative pose of the two joints,
+  not zero distance), as a ridge-regularised affine function of where the partner's joint is,
+  o(p) = c + W (p - mean p) (a hand held farther away is met with a longer reach).
+* Contact phase: a two-class Gaussian discriminant on contact vs other frames gives
+  p(contact) per frame from x = [p_k, a_j - p_k]: where the partner's joint is (in the
+  controlled frame) and where the model's own response puts the controlled joint relative to
+  it (at fit time the demonstrator's joint stands for the response). The response carries the
+  model's phase: a partner who already holds the hand out, while the demonstrators were still
+  on their way, is not yet contact. Departure from "blended by the HMM state probability": the
+  library works over any algorithm and no generic stepper exposes state posteriors, so the
+  phase is read from the model's answer and the observation, the same way for every model.
+* Run time (``adapt``): for the selected behaviour's pairs, with w = p(contact), the response's
+  joint j becomes (1 - w) a_j + w t_j with the contact target p_k + o(p_k). With the model's
+  response variance s_m (``fuse=True``, the default) t_j is the product of the two Gaussians,
+  per axis: t_j = a_j + s_m / (s_m + s_o) (p_k + o(p_k) - a_j), s_o the placement's residual
+  variance on the training contact frames: a confident model keeps more of its own answer. Applied in
+  :class:`~interaction_learning.library.OnlinePredictor` (so ``InteractionLibrary.predict``,
+  offline, is identical). Only the contacting joint moves (its chain is left to the IK).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["DEFAULT_RADIUS", "parse_pair", "resolve_pairs", "check_world", "contact_trial",
+           "ContactAccumulator", "world_info", "slice_world", "ContactModel", "recording_features"]
+
+DEFAULT_RADIUS = 0.10
+
+
+def parse_pair(text: str) -> tuple:
+    """``"CONTROLLED_JOINT:PARTNER_JOINT"`` -> (controlled, partner)."""
+    a, sep, b = str(text).partition(":")
+    if not sep or not a or not b or ":" in b:
+        raise ValueError(f"--contact {text!r}: expected CONTROLLED_JOINT:PARTNER_JOINT, "
+                         f"e.g. RightHand:RightHand")
+    return a, b
+
+
+def world_info(A_frame, A_world, B_world, A_joints, B_joints) -> dict:
+    """The ``Trial.world`` dict (see the module docstring)."""
+    return {"A_frame": A_frame, "A_world": np.asarray(A_world, dtype=np.float64),
+            "B_world": np.asarray(B_world, dtype=np.float64),
+            "A_joints": tuple(A_joints), "B_joints": tuple(B_joints)}
+
+
+def recording_features(rec):
+    """An imported recording (:class:`interaction_learning.importers.Trial`) with a shared
+    frame -> (A, B, world): its position features (as ``rec.features()``) and the world dict."""
+    from .features import position_features
+    if not rec.shared_frame:
+        check_world(rec.behavior, None)
+    A, fa = position_features(rec.controlled, rec.controlled_joints, rec.partner)
+    B, _ = position_features(rec.partner, rec.partner_joints, rec.controlled)
+    return A, B, world_info(fa, rec.controlled, rec.partner, rec.controlled_joints,
+                            rec.partner_joints)
+
+
+def slice_world(world, index):
+    """``world`` restricted to the frames ``index`` (the body frame stays the trial's)."""
+    if world is None:
+        return None
+    return dict(world, A_world=world["A_world"][index], B_world=world["B_world"][index])
+
+
+def check_world(trial_name, world) -> None:
+    if world is None:
+        raise ValueError(f"contact: {trial_name}: the two people are not in one world frame "
+                         f"(shared_frame false, e.g. NuiSI: each person in their own sensor "
+                         f"frame); the contact metric needs a shared frame")
+
+
+def resolve_pairs(pairs, world, trial_name="") -> list:
+    """Joint-name pairs -> [(j, k)] indices into ``world``'s controlled / partner joints; an
+    unknown name is a ValueError naming it and the known joints."""
+    check_world(trial_name, world)
+    out = []
+    for a, b in pairs:
+        for name, names, who in ((a, world["A_joints"], "controlled"),
+                                 (b, world["B_joints"], "partner")):
+            if name not in names:
+                raise ValueError(f"contact: {who} joint {name!r} is not in {trial_name or 'the trial'}"
+                                 f"; its {who} joints: {', '.join(names)}")
+        out.append((list(world["A_joints"]).index(a), list(world["B_joints"]).index(b)))
+    return out
+
+
+def contact_trial(pred, world, pairs_idx, active: slice, radius: float, rate: float) -> list:
+    """Per pair of ``pairs_idx`` one dict of raw figures on one trial: ``miss`` (n,) m over the
+    contact frames, ``reached`` (n,) bool, ``episode`` (bool), ``lag_s`` (float or None),
+    ``ever`` (predicted joint within r on some active frame)."""
+    pw = world["A_frame"].inverse(np.asarray(pred, dtype=np.float64))[active]
+    Aw, Bw = world["A_world"][active], world["B_world"][active]
+    out = []
+    for j, k in pairs_idx:
+        d = np.linalg.norm(Aw[:, j] - Bw[:, k], axis=1)
+        m = np.linalg.norm(pw[:, j] - Bw[:, k], axis=1)
+        c = d <= radius
+        hit = m <= radius
+        r = {"miss": m[c], "reached": hit[c], "episode": bool(c.any()), "lag_s": None,
+             "ever": bool(hit.any())}
+        if c.any() and hit.any():
+            r["lag_s"] = (int(np.argmax(hit)) - int(np.argmax(c))) / float(rate)
+        out.append(r)
+    return out
+
+
+class ContactAccumulator:
+    """Pools :func:`contact_trial` figures (all pairs together, and per pair)."""
+
+    def __init__(self, n_pairs=1):
+        self.parts = [[] for _ in range(n_pairs)]
+
+    def add(self, per_pair) -> None:
+        for p, r in zip(self.parts, per_pair):
+            p.append(r)
+
+    @staticmethod
+    def _summary(rs) -> dict:
+        miss = np.concatenate([r["miss"] for r in rs]) if rs else np.zeros(0)
+        reached = np.concatenate([r["reached"] for r in rs]) if rs else np.zeros(0, bool)
+        eps = [r for r in rs if r["episode"]]
+        lags = [r["lag_s"] for r in eps if r["lag_s"] is not None]
+        n = int(miss.size)
+        return {"frames": n,
+                "reach_rate": float(reached.mean()) if n else None,
+                "median_miss_cm": float(np.median(miss) * 100.0) if n else None,
+                "mean_miss_cm": float(np.mean(miss) * 100.0) if n else None,
+                "onset_lag_s": float(np.mean(lags)) if lags else None,
+                "never_reached": int(sum(1 for r in eps if not r["ever"])),
+                "episodes": len(eps)}
+
+    def summary(self) -> dict:
+        return self._summary([r for p in self.parts for r in p])
+
+    def per_pair(self) -> list:
+        return [self._summary(p) for p in self.parts]
+
+
+class ContactModel:
+    """Contact pairs, offsets and contact phases learned from demonstrations (see the module
+    docstring). Hyper-parameters: ``radius`` (m), ``min_demo_fraction``, ``min_frames``,
+    ``reg`` (covariance regularisation, m^2: 5 cm std by default, so a new partner who holds
+    the hand a few cm elsewhere is still recognised), ``fuse`` (see the module docstring),
+    ``model_sees_relative``: whether the interaction model itself also gets the
+    partner-relative channels (default False: the library gives the model the partner in their
+    own frame only, as today, and the contact model the rest; with few demonstrations the doubled
+    input made every model's RMSE worse, e.g. pm_im 1.6 -> 2.7 cm on synthetic.contact_pairs). Fitted: ``pairs_`` {behaviour index: (n, 2) int
+    [controlled joint, partner joint]}, ``offsets_`` (n, 3) (c), ``coefs_`` (n, 3, 3) (W, in
+    ``o = c + (p - means_[:, 1, :3]) @ coefs_``), the discriminants' ``means_``
+    (n, 2, 6), ``covs_`` (n, 2, 6, 6) (class 0 other, 1 contact; x = [p_k, a_j - p_k]),
+    ``priors_`` (n,) p(contact);
+    ``n_features_a_``, ``n_features_b_``, ``behaviors_``."""
+
+    ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
+
+    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2,
+                 fuse=True, model_sees_relative=False):
+        self.radius = float(radius)
+        self.min_demo_fraction = float(min_demo_fraction)
+        self.min_frames = int(min_frames)
+        self.reg = float(reg)
+        self.fuse = bool(fuse)
+        self.model_sees_relative = bool(model_sees_relative)
+        if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
+                and self.reg > 0):
+            raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
+
+    def get_params(self) -> dict:
+        return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
+                "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse,
+                "model_sees_relative": self.model_sees_relative}
+
+    def fit(self, demos, behaviors=None) -> "ContactModel":
+        """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]};
+        ``behaviors``: the library's behaviour order (default sorted as the models sort)."""
+        self.behaviors_ = list(behaviors if behaviors is not None else demos)
+        first = next(iter(demos.values()))[0]
+        da, db = first[0].shape[1], first[1].shape[1]
+        if da % 3 or db % 6:
+            raise ValueError(f"ContactModel needs position features with partner-relative "
+                             f"channels (A J*3, B 2*K*3), got {da} and {db} columns")
+        self.n_features_a_, self.n_features_b_ = da, db
+        rows = []
+        for h, name in enumerate(self.behaviors_):
+            trials = demos.get(name, [])
+            if not trials:
+                continue
+            As = [np.asarray(A, dtype=np.float64).reshape(len(A), -1, 3) for A, _ in trials]
+            Ps = [np.asarray(B, dtype=np.float64)[:, db // 2:].reshape(len(B), -1, 3)
+                  for _, B in trials]
+            D = [np.linalg.norm(a[:, :, None] - p[:, None], axis=3) <= self.radius
+                 for a, p in zip(As, Ps)]                       # (T, J, K) contact masks
+            frames = sum(c.sum(axis=0) for c in D)              # (J, K)
+            demo_frac = sum(c.any(axis=0) for c in D) / len(D)
+            ok = (demo_frac >= self.min_demo_fraction) & (frames >= self.min_frames)
+            for j in np.flatnonzero(ok.any(axis=1)):
+                k = int(np.argmax(np.where(ok[j], frames[j], -1)))
+                c = np.concatenate([m[:, j, k] for m in D])
+                a = np.concatenate([x[:, j] for x in As])
+                p = np.concatenate([x[:, k] for x in Ps])
+                off, W, res = self._placement(p[c], a[c] - p[c])
+                x = np.hstack([p, a - p])
+                rows.append((h, j, k, off, self._gauss(x[~c]), self._gauss(x[c]), c.mean(), W,
+                             res))
+        n = len(rows)
+        self.behavior_ = np.array([r[0] for r in rows], dtype=np.int64)
+        self.pairs_all_ = np.array([[r[1], r[2]] for r in rows], dtype=np.int64).reshape(n, 2)
+        self.offsets_ = np.array([r[3] for r in rows]).reshape(n, 3)
+        self.coefs_ = np.array([r[7] for r in rows]).reshape(n, 3, 3)
+        self.resid_ = np.array([r[8] for r in rows]).reshape(n, 3)
+        self.means_ = np.array([[r[4][0], r[5][0]] for r in rows]).reshape(n, 2, 6)
+        self.covs_ = np.array([[r[4][1], r[5][1]] for r in rows]).reshape(n, 2, 6, 6)
+        self.priors_ = np.array([r[6] for r in rows], dtype=np.float64).reshape(n)
+        self._prepare()
+        return self
+
+    def _placement(self, p, y):
+        """Ridge fit y ~ c + (p - mean p) W on the contact frames (penalty ``reg`` per frame)."""
+        X = p - p.mean(axis=0)
+        W = np.linalg.solve(X.T @ X + self.reg * len(p) * np.eye(3), X.T @ (y - y.mean(axis=0)))
+        res = y - y.mean(axis=0) - X @ W
+        return y.mean(axis=0), W, np.mean(res ** 2, axis=0) + 1e-6     # (residual variance, m^2)
+
+    def _gauss(self, x):
+        d = x.shape[1]
+        if len(x) < 2:   # a class with (almost) no frames: broad, so it never dominates
+            return np.zeros(d), np.eye(d)
+        return x.mean(axis=0), np.cov(x.T) + self.reg * np.eye(d)
+
+    def _prepare(self):
+        """Per-behaviour index lists and the discriminants' precisions for the per-frame path."""
+        self.pairs_ = {h: np.flatnonzero(self.behavior_ == h) for h in range(len(self.behaviors_))}
+        self._prec = np.linalg.inv(self.covs_)
+        _, logdet = np.linalg.slogdet(self.covs_)
+        pr = np.clip(self.priors_, 1e-6, 1 - 1e-6)
+        self._bias = (np.log(pr) - np.log1p(-pr) - 0.5 * (logdet[:, 1] - logdet[:, 0]))
+        self._cols_a = self.pairs_all_[:, 0:1] * 3 + np.arange(3)
+        self._cols_p = self.n_features_b_ // 2 + self.pairs_all_[:, 1:2] * 3 + np.arange(3)
+
+    def describe(self, joints_a=None, joints_b=None) -> list:
+        """[{behavior, controlled, partner, offset_cm, contact_fraction}] of the fitted pairs."""
+        name = lambda names, i: names[i] if names is not None else int(i)  # noqa: E731
+        return [{"behavior": self.behaviors_[h], "controlled": name(joints_a, j),
+                 "partner": name(joints_b, k),
+                 "offset_cm": [round(float(v) * 100, 1) for v in self.offsets_[i]],
+                 "contact_fraction": round(float(self.priors_[i]), 3)}
+                for i, (h, (j, k)) in enumerate(zip(self.behavior_, self.pairs_all_))]
+
+    def phase(self, B, A, h) -> np.ndarray:
+        """p(contact) (T, n_h) of behaviour ``h``'s pairs for partner frames B (T, Db) and the
+        model's responses A (T, Da)."""
+        idx = self.pairs_[h]
+        p = np.asarray(B, dtype=np.float64)[:, self._cols_p[idx]]          # (T, n, 3)
+        a = np.asarray(A, dtype=np.float64)[:, self._cols_a[idx]]
+        x = np.concatenate([p, a - p], axis=2)                              # (T, n, 6)
+        d0 = x - self.means_[idx, 0]
+        d1 = x - self.means_[idx, 1]
+        q0 = np.einsum("tni,nij,tnj->tn", d0, self._prec[idx, 0], d0)
+        q1 = np.einsum("tni,nij,tnj->tn", d1, self._prec[idx, 1], d1)
+        z = np.clip(self._bias[idx] - 0.5 * (q1 - q0), -50, 50)
+        return 1.0 / (1.0 + np.exp(-z))
+
+    def adapt(self, mean, b, h, variance=None) -> np.ndarray:
+        """The response ``mean`` (Da,) adapted to the partner frame ``b`` (Db,) for behaviour
+        ``h``: each contacting joint pulled to the partner's joint plus the offset, by p(contact)
+        (fused with the model's ``variance`` (Da,) when given and ``fuse``).
+        Returns a new array (``mean`` is not changed)."""
+        idx = self.pairs_.get(int(h))
+        if idx is None or not len(idx):
+            return mean
+        w = self.phase(b[None], np.asarray(mean)[None], h)[0][:, None]       # (n, 1)
+        out = np.array(mean, dtype=np.float64)
+        ca = self._cols_a[idx]
+        p = b[self._cols_p[idx]]
+        target = p + self.offsets_[idx] + np.einsum("ni,nij->nj", p - self.means_[idx, 1, :3],
+                                                    self.coefs_[idx])
+        if self.fuse and variance is not None:
+            s_m = np.asarray(variance, dtype=np.float64)[ca]
+            target = out[ca] + s_m / (s_m + self.resid_[idx]) * (target - out[ca])
+        out[ca] = (1.0 - w) * out[ca] + w * target
+        return out
+
+    def adapt_all(self, mean, B, selected, variance=None) -> np.ndarray:
+        """:meth:`adapt` over a whole trial (T, Da) with the selected behaviour per frame."""
+        out = np.array(mean, dtype=np.float64)
+        for t in range(len(out)):
+            out[t] = self.adapt(out[t], B[t], selected[t],
+                                None if variance is None else variance[t])
+        return out
+
+    def to_arrays(self) -> tuple:
+        arrays = {"behavior": self.behavior_, "pairs": self.pairs_all_, "offsets": self.offsets_,
+                  "coefs": self.coefs_, "resid": self.resid_,
+                  "means": self.means_, "covs": self.covs_, "priors": self.priors_}
+        info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
+                "n_features_b": self.n_features_b_}
+        return arrays, info
+
+    @classmethod
+    def from_arrays(cls, arrays, info, behaviors) -> "ContactModel":
+        """Rebuild from :meth:`to_arrays`; every array's shape, range and finiteness is checked
+        (ValueError naming the array)."""
+        m = cls(**info["params"])
+        m.behaviors_ = list(behaviors)
+        m.n_features_a_, m.n_features_b_ = int(info["n_features_a"]), int(info["n_features_b"])
+        missing = [k for k in cls.ARRAYS if k not in arrays]
+        if missing:
+            raise ValueError(f"contact: array 'contact/{missing[0]}' is missing")
+        beh = np.asarray(arrays["behavior"])
+        n = beh.shape[0] if beh.ndim == 1 else -1
+        shapes = {"behavior": (n,), "pairs": (n, 2), "offsets": (n, 3), "coefs": (n, 3, 3),
+                  "resid": (n, 3),
+                  "means": (n, 2, 6),
+                  "covs": (n, 2, 6, 6), "priors": (n,)}
+        for k, shp in shapes.items():
+            a = np.asarray(arrays[k])
+            if n < 0 or a.shape != shp or not np.all(np.isfinite(a)):
+                raise ValueError(f"contact: array 'contact/{k}' must be finite {shp}, got {a.shape}")
+        pairs = np.asarray(arrays["pairs"])
+        if (n and (beh.min() < 0 or beh.max() >= len(m.behaviors_) or pairs.min() < 0
+                   or pairs[:, 0].max() >= m.n_features_a_ // 3
+                   or pairs[:, 1].max() >= m.n_features_b_ // 6)):
+            raise ValueError("contact: array 'contact/pairs' or 'contact/behavior' out of range")
+        if np.any(np.linalg.eigvalsh(np.asarray(arrays["covs"])) <= 0):
+            raise ValueError("contact: array 'contact/covs' is not positive definite")
+        pri = np.asarray(arrays["priors"])
+        if np.any((pri < 0) | (pri > 1)):
+            raise ValueError("contact: array 'contact/priors' must be in [0, 1]")
+        m.behavior_, m.pairs_all_ = beh.astype(np.int64), pairs.astype(np.int64)
+        m.offsets_, m.means_ = np.asarray(arrays["offsets"], float), np.asarray(arrays["means"], float)
+        m.coefs_, m.resid_ = np.asarray(arrays["coefs"], float), np.asarray(arrays["resid"], float)
+        if np.any(m.resid_ <= 0):
+            raise ValueError("contact: array 'contact/resid' must be positive variances")
+        m.covs_, m.priors_ = np.asarray(arrays["covs"], float), pri.astype(float)
+        m._prepare()
+        return m
