@@ -216,7 +216,7 @@ def test_contact_model_file_round_trip(contact_library, tmp_path):
     meta["feature_options"] = {"partner_relative": "yes"}
     arrays["meta"] = np.frombuffer(js.dumps(meta).encode(), dtype=np.uint8)
     np.savez(bad, **arrays)
-    with pytest.raises(ModelFileError, match="partner_relative must be bool"):
+    with pytest.raises(ModelFileError, match="partner_relative must be true or false"):
         load_library(bad)
 
 
