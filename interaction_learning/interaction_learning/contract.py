@@ -22,7 +22,7 @@ __all__ = [
     "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
     "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA",
     "RESPONSE", "BEHAVIORS", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
-    "NAO_RETARGET_MARKERS", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
+    "NAO_RETARGET_MARKERS", "NAOQI_JOINT_ANGLES", "NAOQI_JOINT_STATES", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
     "MODEL_RATE_HZ", "ANGLE_UNITS", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
     "seconds_to_stamp",
     "ns_to_seconds", "duration_msg", "QOS_CHOICES", "qos", "NameIndex", "ContractError",
@@ -43,6 +43,9 @@ NAO_JOINT_STATES = "nao/joint_states"                # sensor_msgs/JointState fr
 NAO_JOINT_TRAJECTORY = "nao/joint_trajectory"        # trajectory_msgs/JointTrajectory
 NAO_ODOM = "nao/odom"                                # nav_msgs/Odometry, the torso in the world (floating base)
 NAO_RETARGET_MARKERS = "nao/retarget_markers"        # visualization_msgs/MarkerArray
+# NAO's own driver, naoqi_driver2 (retarget / nao_sim with interface:=naoqi), its topic names.
+NAOQI_JOINT_ANGLES = "joint_angles"                  # naoqi_bridge_msgs/JointAnglesWithSpeed to the robot
+NAOQI_JOINT_STATES = "joint_states"                  # sensor_msgs/JointState, the robot's measured angles
 DIAGNOSTICS = "/diagnostics"                         # the ROS-wide diagnostics topic (absolute)
 # Visualisation (RViz / Foxglove): the URDF (latched), the robot's links, the skeleton markers.
 ROBOT_DESCRIPTION = "robot_description"              # std_msgs/String, transient local (retarget)

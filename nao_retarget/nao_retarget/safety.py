@@ -82,6 +82,18 @@ class SafetyFilter:
         self.velocity = np.zeros_like(self.last)
         self._t = None
 
+    def hold(self, mask, q) -> None:
+        """Joints in ``mask`` (bool (24,)) start again from ``q`` at rest (a measured posture:
+        joints the caller stopped commanding, e.g. a hot joint, follow the robot, so they
+        resume from where they are, without a jump)."""
+        mask = np.asarray(mask, dtype=bool)
+        q = np.asarray(q, dtype=np.float64)
+        ok = mask & np.isfinite(q)
+        self.last[ok] = np.clip(q[ok], self.lower[ok], self.upper[ok])
+        for f, l in self._follow:
+            self.last[f] = self.last[l]
+        self.velocity[ok] = 0.0
+
     def _brake(self, distance, dt):
         """Largest speed towards something ``distance`` away that can still stop before it
         after moving for ``dt`` (discrete-time braking bound)."""
