@@ -126,3 +126,187 @@ def test_measured_posture_restarts_after_a_gap_and_measures_the_deviation():
     assert m.update(nm.JOINT_NAMES, q, 0.9)             # after the gap: restart
     d, j = m.deviation(q + np.where(np.array(nm.JOINT_NAMES) == "RKneePitch", 0.7, 0.0))
     assert j == "RKneePitch" and d == pytest.approx(0.7)
+
+
+# -- the nodes over DDS ----------------------------------------------------------------------------
+def _responses(n=30, trial="kick_left_low_03"):
+    from interaction_learning.bagio import read_demonstration_bag
+    from interaction_msgs.msg import InteractionResponse
+    _, A, _ = read_demonstration_bag(MARTIAL_ARTS / trial).aligned(10.0)
+    return [InteractionResponse(algorithm="pm_im", behavior="kick_left_low", joint_names=list(sk.ANGLE_NAMES),
+                                positions=a.tolist()) for a in A[:n]]
+
+
+class Rig:
+    """retarget and nao_sim with interface:=naoqi on one executor, and the test's probe:
+    every /joint_angles message (with its DDS source time) and /joint_states kept."""
+
+    def __init__(self, ros_context, retarget_params=(), sim=True):
+        from nao_retarget.nodes.retarget import RetargetNode
+        from nao_sim_bridge.nodes.nao_sim import NaoSimNode
+        self.JA = _joint_angles_type()
+        self.retarget = RetargetNode(context=ros_context, parameter_overrides=[
+            Parameter("interface", value="naoqi"), Parameter("balance", value=False),
+            Parameter("timeout", value=0.5), *retarget_params])
+        self.sim = NaoSimNode(context=ros_context, parameter_overrides=[
+            Parameter("interface", value="naoqi"), Parameter("floating", value=False),
+            Parameter("publish_tf", value=False)]) if sim else None
+        self.ctx = ros_context
+
+    def __enter__(self):
+        from interaction_msgs.msg import InteractionResponse
+        from sensor_msgs.msg import JointState
+        nodes = [self.retarget] + ([self.sim] if self.sim else [])
+        self._cm = driver_and_executor(self.ctx, *nodes, name="naoqi_probe")
+        self.probe, self.ex = self._cm.__enter__()
+        self.cmds, self.sent, self.states = [], [], []
+
+        def on_cmd(m, info):
+            self.sent.append(publish_time(info))
+            self.cmds.append(m)
+        self.probe.create_subscription(self.JA, "/joint_angles", on_cmd, 1000)
+        self.probe.create_subscription(JointState, "/joint_states",
+                                       lambda m, i: self.states.append((publish_time(i), m)), 1000)
+        self.pub = self.probe.create_publisher(InteractionResponse, "/interaction/response", 10)
+        assert spin_until(self.ex, lambda: self.pub.get_subscription_count() > 0
+                          and self.probe.count_subscribers("/joint_angles") >= 2 - (self.sim is None))
+        if self.sim is not None:
+            assert spin_until(self.ex, lambda: len(self.states) > 0, 10.0)
+        return self
+
+    def __exit__(self, *exc):
+        return self._cm.__exit__(*exc)
+
+    def play(self, responses, rate=10.0):
+        t0 = time.monotonic()
+        for k, m in enumerate(responses):
+            spin_until(self.ex, lambda: time.monotonic() >= t0 + k / rate, 1.0, step=0.005)
+            m.header.stamp.sec, m.header.stamp.nanosec = 100 + k // 10, (k % 10) * 100_000_000
+            self.pub.publish(m)
+
+    def measured(self):
+        m = self.states[-1][1]
+        d = dict(zip(m.name, m.position))
+        return np.array([d[n] for n in nm.JOINT_NAMES])
+
+
+def _check_messages(cmds, sent, scale=SCALE):
+    """Every JointAnglesWithSpeed valid (NAO names, URDF limits, 0 < speed <= scale, absolute),
+    and consecutive commands of a joint never further apart than its allowed velocity over the
+    time between them (DDS source timestamps, 30 ms slack for timer jitter)."""
+    last = {}
+    for m, t in zip(cmds, sent):
+        names = list(m.joint_names)
+        assert len(names) == len(m.joint_angles) and set(names) <= set(nm.JOINT_NAMES) and len(set(names)) == len(names)
+        assert 0 < m.speed <= scale + 1e-6 and m.relative == 0
+        idx = [nm.JOINT_NAMES.index(n) for n in names]
+        a = np.array(m.joint_angles, dtype=np.float64)
+        assert np.all(a >= LOWER[idx]) and np.all(a <= UPPER[idx]), names
+        for i, v in zip(idx, a):
+            if i in last:
+                t0, v0 = last[i]
+                assert abs(v - v0) <= scale * VEL[i] * (t - t0 + 0.03) + 1e-5, (nm.JOINT_NAMES[i], v - v0, t - t0)
+            last[i] = (t, v)
+
+
+def test_naoqi_replay_every_joint_angles_message_is_valid_and_starts_from_the_measured_posture(ros_context):
+    """A 3 s replay through retarget -> nao_sim, both interface:=naoqi: no command before the
+    robot's first joint_states, the first one at the measured posture (the simulator's home
+    keyframe, not retarget's rest), every message valid, the robot following its commands."""
+    # A long timeout: retarget does not take the robot to rest before the first response.
+    with Rig(ros_context, [Parameter("timeout", value=30.0)]) as rig:
+        # Another controller (or a hand) puts the arms forward before retarget runs.
+        rig.ex.remove_node(rig.retarget)
+        other = rig.probe.create_publisher(rig.JA, "/joint_angles", 10)
+        arms = rig.JA(joint_names=["LShoulderPitch", "RShoulderPitch"], joint_angles=[0.2, 0.3], speed=0.3)
+        spin_until(rig.ex, lambda: rig.sim.commands > 0 or other.publish(arms), 3.0, step=0.1)
+        assert spin_until(rig.ex, lambda: abs(rig.measured()[nm.JOINT_NAMES.index("RShoulderPitch")] - 0.3) < 0.05, 5.0)
+        spin_until(rig.ex, lambda: False, 0.3)
+        rig.probe.destroy_publisher(other)
+        home = rig.measured()
+        del rig.cmds[:], rig.sent[:]             # the other controller's messages
+        rig.ex.add_node(rig.retarget)
+        assert spin_until(rig.ex, lambda: rig.retarget.measured.q is not None, 10.0)
+        rig.play(_responses(30))
+        spin_until(rig.ex, lambda: False, 0.5)
+        assert len(rig.cmds) >= 28, len(rig.cmds)
+        _check_messages(rig.cmds, rig.sent)
+        first = np.array(rig.cmds[0].joint_angles)
+        assert np.abs(first - home).max() < 0.05, np.abs(first - home).max()
+        assert np.abs(np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES]) - home).max() > 1.0
+        # The robot follows: head and arms within 0.05 rad of the last command (0.5 s to settle;
+        # the fixed-torso simulator's hanging legs sag under gravity, in either interface).
+        q_cmd = np.array(rig.cmds[-1].joint_angles)
+        assert np.abs(rig.measured() - q_cmd)[:12].max() < 0.05
+        moved = max(np.abs(np.array(c.joint_angles) - first).max() for c in rig.cmds)
+        assert moved > 0.3, moved
+        assert rig.sim.rejected == 0
+
+
+def test_naoqi_joint_states_stop_then_commands_stop_and_resume_from_the_measured_posture(ros_context):
+    with Rig(ros_context, [Parameter("state_timeout", value=0.3)]) as rig:
+        assert spin_until(rig.ex, lambda: rig.retarget.measured.q is not None, 10.0)
+        rig.play(_responses(10))
+        # The robot's driver goes silent (the simulator stops: its node leaves the executor).
+        rig.ex.remove_node(rig.sim)
+        t_stop = time.monotonic()
+        rig.play(_responses(20)[10:])
+        late = [t for t in rig.sent if t > time.time() - (time.monotonic() - t_stop) + 0.3 + 0.15]
+        assert not late, f"{len(late)} commands more than state_timeout after the last joint_states"
+        n = len(rig.cmds)
+        # The driver is back (reconnect): commands start again from the measured posture.
+        rig.ex.add_node(rig.sim)
+        rig.play(_responses(30)[20:])
+        spin_until(rig.ex, lambda: False, 0.3)
+        assert len(rig.cmds) > n + 5 and rig.retarget.resyncs == 2
+        _check_messages(rig.cmds[n:], rig.sent[n:])
+        t_back = rig.sent[n]
+        before = [m for t, m in rig.states if t < t_back][-1]
+        d = dict(zip(before.name, before.position))
+        q0 = np.array([d[j] for j in nm.JOINT_NAMES])
+        assert np.abs(np.array(rig.cmds[n].joint_angles) - q0).max() < 0.05
+
+
+def test_naoqi_a_hot_or_unstiffened_joint_is_no_longer_commanded(ros_context):
+    from diagnostic_msgs.msg import DiagnosticArray
+    with Rig(ros_context) as rig:
+        diag = rig.probe.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        assert spin_until(rig.ex, lambda: rig.retarget.measured.q is not None
+                          and diag.get_subscription_count() > 0, 10.0)
+        rig.play(_responses(8))
+        diag.publish(_driver_diagnostics(temps={"LShoulderPitch": 75}, stiff={"RElbowRoll": 0.0,
+                                                                              "LHipYawPitch": 0.1}))
+        assert spin_until(rig.ex, lambda: len(rig.retarget.faults) == 4, 2.0), rig.retarget.faults
+        n = len(rig.cmds)
+        rig.play(_responses(20)[8:])
+        out = {"LShoulderPitch", "RElbowRoll", "LHipYawPitch", "RHipYawPitch"}
+        for m in rig.cmds[n + 1:]:
+            assert out.isdisjoint(m.joint_names) and len(m.joint_names) == 20
+        # Healthy again: commanded again, from where the robot holds it (no jump).
+        diag.publish(_driver_diagnostics())
+        assert spin_until(rig.ex, lambda: not rig.retarget.faults, 2.0)
+        k = len(rig.cmds)
+        t_held, held = rig.states[-1][0], rig.measured()
+        rig.play(_responses(26)[20:])
+        m = rig.cmds[k]
+        assert out <= set(m.joint_names)
+        # Resumed from its measured angle, within its velocity limit since (no jump).
+        i = nm.JOINT_NAMES.index("LShoulderPitch")
+        step = abs(m.joint_angles[list(m.joint_names).index("LShoulderPitch")] - held[i])
+        assert step <= SCALE * VEL[i] * (rig.sent[k] - t_held + 0.03), (step, rig.sent[k] - t_held)
+        _check_messages(rig.cmds[k:], rig.sent[k:])
+
+
+def test_naoqi_interface_without_naoqi_bridge_msgs_is_a_clear_start_up_error(installed_env):
+    """Where naoqi_bridge_msgs is not installed, retarget -p interface:=naoqi stops at once
+    with an error naming the package (and the default interface never needs it)."""
+    from interaction_learning.processes import executable
+    env = dict(installed_env)
+    tools = "ros2_tools"
+    for k in ("PYTHONPATH", "AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "CMAKE_PREFIX_PATH"):
+        env[k] = os.pathsep.join(p for p in env.get(k, "").split(os.pathsep) if tools not in p)
+    r = subprocess.run([executable("nao_retarget", "retarget"), "--ros-args", "-p", "interface:=naoqi",
+                        "-p", "balance:=false"], env=env, capture_output=True, text=True, timeout=120)
+    out = r.stdout + r.stderr
+    assert r.returncode == 1, out[-2000:]
+    assert "naoqi_bridge_msgs" in out and "Traceback" not in out, out[-2000:]

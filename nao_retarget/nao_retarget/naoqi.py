@@ -197,9 +197,12 @@ class MeasuredPosture:
             self._stale = True
         return ok
 
-    def deviation(self, commanded, mask=None):
-        """(largest |measured - commanded| over the joints in ``mask``, its joint name)."""
-        d = np.abs(self.q - np.asarray(commanded, float))
+    def deviation(self, recent, mask=None):
+        """(largest over the joints in ``mask`` of the distance from the measured angle to the
+        nearest of the ``recent`` commands (k, 24) or (24,), its joint name). The nearest of
+        the last few commands, not the last one: a robot following with a delay is not off."""
+        c = np.atleast_2d(np.asarray(recent, float))
+        d = np.abs(c - self.q[None, :]).min(axis=0)
         if mask is not None:
             d = np.where(mask, d, 0.0)
         k = int(np.argmax(d))

@@ -22,6 +22,31 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             *_topic names (remap the topics instead)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
+interface (read-only): ``sim`` (default) publishes the JointState commands above (nao_sim reads
+them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
+  Publishes   joint_angles_topic (naoqi_bridge_msgs/JointAnglesWithSpeed, default joint_angles;
+                             no JointState commands): absolute angles (relative = 0) of the NAO
+                             joints commanded, inside the URDF limits, one speed per message =
+                             the largest (safety-filtered velocity / velocity limit) over them,
+                             at most velocity_scale (nao_retarget.naoqi.speed_fraction)
+  Subscribes  robot_state_topic (sensor_msgs/JointState, default joint_states: the robot's
+                             measured angles, sensor-data QoS)
+              diagnostics_topic (diagnostic_msgs/DiagnosticArray, default /diagnostics: the
+                             driver's per-joint Temperature / Stiffness)
+  Parameters  state_timeout (s, 0.5), resync_bound (rad, 0.5), lag_warning (rad, 0.2),
+              hot_temperature (deg C, 68), min_stiffness (0.5): all take effect at run time.
+  * No command before the first joint_states: the safety filter starts from the measured
+    posture, and again when the states resume after more than state_timeout (a reconnect) or
+    when a joint is measured more than resync_bound from its last command (moved by hand).
+  * joint_states older than state_timeout: no commands at all (warning, throttled).
+  * The robot lagging its commands by more than lag_warning: a throttled warning.
+  * A joint the diagnostics report hot (level WARN or worse, or Temperature >=
+    hot_temperature) or not stiff (Stiffness < min_stiffness) is no longer commanded (left out
+    of the messages; ALMotion holds it); its safety-filter state follows its measured angle, so
+    when it is healthy again it resumes from where it is. HipYawPitch is one motor: L and R
+    drop out together.
+  naoqi_bridge_msgs must be installed (a start-up error names it otherwise).
+
 A response in position features (joint names "<joint>.x|y|z", metres in the controlled person's
 body frame) is retargeted from the predicted positions directly (nao_retarget.position_targets).
 
@@ -58,6 +83,13 @@ from ..correspondence import HumanToNao
 from ..ik import NaoIK
 from ..position_targets import PositionsToNao, joint_names_of_values
 from ..safety import SafetyFilter
+from .. import naoqi as nq
+
+INTERFACES = ("sim", "naoqi")
+# naoqi: the measured posture is compared with the nearest of this many recent commands (the
+# robot follows with a delay of a few command periods: that is lag, not a push).
+RECENT_COMMANDS = 5
+
 
 
 # Recent per-frame IK figures kept for diagnostics and tests (a ring: a node never grows).
@@ -71,6 +103,10 @@ class RetargetNode(LeanNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
+        self.interface = declare(self, "interface", "sim", "robot interface: sim (JointState "
+                                 "commands) or naoqi (naoqi_driver2: JointAnglesWithSpeed, the "
+                                 "robot's joint_states and diagnostics)", choices=INTERFACES,
+                                 read_only=True)
         inp = declare_topic(self, "input_topic", rt.RESPONSE, "InteractionResponse input")
         out = declare_topic(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands")
         self._traj_topic = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY,
@@ -116,6 +152,8 @@ class RetargetNode(LeanNode):
                                "fixed-torso IK)", read_only=True)
         self.com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
                                   min_value=0.0, max_value=0.05, read_only=True)
+        if self.interface == "naoqi":
+            self._declare_naoqi()
         install_validation(self)
         self._cfg = {}
         self.q = None
@@ -130,7 +168,11 @@ class RetargetNode(LeanNode):
         self.commands = 0
         self.ik_times = deque(maxlen=STATS_FRAMES)
         self.residuals = {}          # target -> recent IK position residuals (m), per frame (rings)
-        self.pub = self.create_publisher(JointState, out, 10)
+        if self.interface == "naoqi":
+            self._start_naoqi()
+            self.pub = self.pub_angles
+        else:
+            self.pub = self.create_publisher(JointState, out, 10)
         self.pub_traj = self.pub_markers = None
         self._set_publish_trajectory(self.publish_trajectory)
         self._set_publish_markers(self.publish_markers)
@@ -147,6 +189,123 @@ class RetargetNode(LeanNode):
         self.get_logger().info(f"retargeting {self.sub.topic_name} -> {self.pub.topic_name} "
                                f"(scales {plain(self.mapping.scales)}); URDF on "
                                f"{self.pub_description.topic_name}")
+
+    # -- naoqi_driver2 interface ------------------------------------------------------------------
+    def _declare_naoqi(self):
+        self._JointAngles = nq.joint_angles_type()
+        self._angles_topic = declare_topic(self, "joint_angles_topic", rt.NAOQI_JOINT_ANGLES,
+                                           "JointAnglesWithSpeed output (naoqi_driver2 input)")
+        self._state_topic = declare_topic(self, "robot_state_topic", rt.NAOQI_JOINT_STATES,
+                                          "the robot's measured JointState (naoqi_driver2 output)")
+        self._diag_topic = declare_topic(self, "diagnostics_topic", rt.DIAGNOSTICS,
+                                         "naoqi_driver2's DiagnosticArray (joint temperature, stiffness)")
+        mp = {"timeout": declare(self, "state_timeout", 0.5, "seconds without joint_states before the "
+                                 "commands stop", min_value=0.05, max_value=60.0,
+                                 on_set=lambda v: self._set_measured(timeout=v)),
+              "resync_bound": declare(self, "resync_bound", 0.5, "rad between a measured joint and its "
+                                      "command beyond which the commands restart from the measured "
+                                      "posture (robot moved by hand)", min_value=0.01, max_value=10.0,
+                                      on_set=lambda v: self._set_measured(resync_bound=v)),
+              "lag_bound": declare(self, "lag_warning", 0.2, "rad of lag behind the commands worth a "
+                                   "warning", min_value=0.005, max_value=10.0,
+                                   on_set=lambda v: self._set_measured(lag_bound=v))}
+        declare_attribute(self, "hot_temperature", nq.HOT_TEMPERATURE, "deg C from which a joint is "
+                          "no longer commanded", min_value=0.0, max_value=200.0)
+        declare_attribute(self, "min_stiffness", nq.MIN_STIFFNESS, "stiffness under which a joint is "
+                          "no longer commanded", min_value=0.0, max_value=1.0)
+        self.measured = nq.MeasuredPosture(**mp)
+        self._mp_cfg = mp
+
+    def _set_measured(self, **change):
+        cfg = {**self._mp_cfg, **change}
+        m = nq.MeasuredPosture(**cfg)        # ValueError (rejects the change) before anything moves
+        m.q, m.t = self.measured.q, self.measured.t
+        self.measured, self._mp_cfg = m, cfg
+
+    def _start_naoqi(self):
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.pub_angles = self.create_publisher(self._JointAngles, self._angles_topic, 10)
+        self.sub_state = self.create_subscription(JointState, self._state_topic, self.on_state,
+                                                  rt.qos("sensor_data"))
+        self.sub_diag = self.create_subscription(DiagnosticArray, self._diag_topic,
+                                                 self.on_diagnostics, rt.qos("sensor_data"))
+        self.health = {}
+        self.faults = {}                  # joint -> reason (not commanded)
+        self.commanded = np.ones(len(nm.JOINT_NAMES), dtype=bool)
+        self.resyncs = 0
+        self._pair = {**nm.COUPLED, **{l: f for f, l in nm.COUPLED.items()}}
+        self._index = {n: i for i, n in enumerate(nm.JOINT_NAMES)}
+
+    def on_state(self, msg: JointState):
+        now = time.monotonic()
+        try:
+            restarted = self.measured.update(list(msg.name), list(msg.position), now)
+        except (TypeError, ValueError) as exc:
+            self.get_logger().warning(f"bad joint_states on {self.sub_state.topic_name}: {exc}",
+                                      throttle_duration_sec=2.0)
+            return
+        if self.measured.q is None:
+            return
+        if restarted:
+            self._resync(f"joint_states on {self.sub_state.topic_name} "
+                         + ("(re)started" if self.resyncs else "started"))
+            return
+        if self.commands == 0:        # nothing sent yet: the commands will start from here
+            self.q = np.clip(self.measured.q, self.safety.lower, self.safety.upper)
+            self.safety.reset(self.q)
+            self.q = self.safety.last.copy()
+            return
+        if not self.commanded.all():
+            self.safety.hold(~self.commanded, self.measured.q)
+        dev, joint = self.measured.deviation(self._sent, self.commanded)
+        if dev > self.measured.resync_bound:
+            self._resync(f"{joint} measured {dev:.2f} rad from its command (moved by hand?)")
+        elif dev > self.measured.lag_bound:
+            self.get_logger().warning(f"the robot lags its commands: {joint} {dev:.2f} rad behind "
+                                      f"(lag_warning {self.measured.lag_bound:g} rad)",
+                                      throttle_duration_sec=2.0)
+
+    def _resync(self, why):
+        """The safety filter (and the balance IK's start) restart from the measured posture."""
+        self.q = np.clip(self.measured.q, self.safety.lower, self.safety.upper)
+        self.safety.reset(self.q)
+        self.q = self.safety.last.copy()
+        self._sent = deque([self.q.copy()], maxlen=RECENT_COMMANDS)
+        self._resting = True
+        self.resyncs += 1
+        self.get_logger().info(f"{why}: commands start from the measured posture")
+
+    def on_diagnostics(self, msg):
+        self.health.update(nq.joint_health(msg.status))
+        faults = nq.faulty_joints(self.health, self.hot_temperature, self.min_stiffness)
+        for j in list(faults):
+            if j in self._pair and self._pair[j] not in faults:
+                faults[self._pair[j]] = f"{j} is the same motor: {faults[j]}"
+        if faults == self.faults:
+            return
+        for j in sorted(set(faults) - set(self.faults)):
+            self.get_logger().warning(f"{j} {faults[j]}: no longer commanded")
+        for j in sorted(set(self.faults) - set(faults)):
+            self.get_logger().info(f"{j} healthy again: commanded again from its measured angle")
+        self.faults = faults
+        self.commanded = np.array([n not in faults for n in nm.JOINT_NAMES])
+        if self.measured.q is not None and not self.commanded.all():
+            self.safety.hold(~self.commanded, self.measured.q)
+
+    def _robot_ready(self, now) -> bool:
+        """naoqi: commands only while the robot's joint_states are fresh (sim: always)."""
+        if self.interface != "naoqi":
+            return True
+        if self.measured.q is None:
+            self.get_logger().info(f"waiting for the robot's joint_states on {self.sub_state.topic_name}",
+                                   throttle_duration_sec=5.0)
+            return False
+        if not self.measured.fresh(now):
+            self.get_logger().warning(f"no joint_states on {self.sub_state.topic_name} for "
+                                      f"{now - self.measured.t:.1f} s: commands stopped",
+                                      throttle_duration_sec=2.0)
+            return False
+        return True
 
     def _configure(self, **change):
         """(Re)build the IK, the correspondence and the safety filter from the settings; the
@@ -227,6 +386,8 @@ class RetargetNode(LeanNode):
         return self.mapping.targets(a), pelvis_rotation(a)
 
     def on_response(self, msg: InteractionResponse):
+        if not self._robot_ready(time.monotonic()):
+            return
         try:
             targets, rotation = self._targets_of(msg)
         except ValueError as exc:
@@ -253,6 +414,7 @@ class RetargetNode(LeanNode):
             self.residuals.setdefault(k, deque(maxlen=STATS_FRAMES)).append(v)
         self._last_stamp = stamp
         self._last_rx = time.monotonic()
+        self._prev_q = self.q
         self.q = self.safety(result.q, self._last_rx)
         self.publish(msg.header, self._last_dt, targets if self.publish_markers else None)
 
@@ -260,8 +422,11 @@ class RetargetNode(LeanNode):
         now = time.monotonic()
         if self._last_rx is not None and now - self._last_rx <= self.timeout:
             return
+        if not self._robot_ready(now):
+            return
         if np.allclose(self.q, self.safety.rest, atol=1e-6) and self.commands > 0:
             return   # at rest: no need to repeat
+        self._prev_q = self.q
         self.q = self.safety.towards_rest(now)
         self._last_stamp = None
         self._resting = True
@@ -270,6 +435,38 @@ class RetargetNode(LeanNode):
         self.publish(header, self._rest_dt, None)
 
     def publish(self, header, dt, targets):
+        if self.interface == "naoqi":
+            self._publish_angles(header)
+        else:
+            self._publish_state(header)
+        if self.pub_traj is not None:
+            tr = JointTrajectory()
+            tr.header.stamp, tr.header.frame_id = header.stamp, header.frame_id
+            tr.joint_names = nm.JOINT_NAMES
+            tr.points = [JointTrajectoryPoint(positions=self.q.tolist(), time_from_start=rt.duration_msg(dt))]
+            self.pub_traj.publish(tr)
+        if self.pub_markers is not None and targets is not None:
+            self.pub_markers.publish(self._markers(header, targets))
+
+    def _publish_angles(self, header):
+        """One JointAnglesWithSpeed (setAngles) of the joints commanded."""
+        if not self.commanded.any():
+            self.get_logger().warning("no joint may be commanded (diagnostics): nothing sent",
+                                      throttle_duration_sec=2.0)
+            return
+        prev = getattr(self, "_prev_q", None)
+        speed = nq.speed_fraction(self.q if prev is None else prev, self.q, self.safety.last_dt,
+                                  self._cfg["velocity_scale"], self.commanded)
+        msg = self._JointAngles()
+        msg.header.stamp = header.stamp
+        msg.header.frame_id = header.frame_id
+        names, angles, msg.speed, msg.relative = nq.joint_angles_fields(self.q, speed, self.commanded)
+        msg.joint_names, msg.joint_angles = names, angles
+        self.pub.publish(msg)
+        self._sent.append(self.q.copy())
+        self.commands += 1
+
+    def _publish_state(self, header):
         js = JointState()
         js.header.stamp = header.stamp
         js.header.frame_id = header.frame_id
@@ -277,14 +474,6 @@ class RetargetNode(LeanNode):
         js.position = self.q.tolist()
         self.pub.publish(js)
         self.commands += 1
-        if self.pub_traj is not None:
-            tr = JointTrajectory()
-            tr.header = js.header
-            tr.joint_names = nm.JOINT_NAMES
-            tr.points = [JointTrajectoryPoint(positions=js.position, time_from_start=rt.duration_msg(dt))]
-            self.pub_traj.publish(tr)
-        if self.pub_markers is not None and targets is not None:
-            self.pub_markers.publish(self._markers(js.header, targets))
 
     def _markers(self, header, targets):
         reached = self.ik.forward(self.q)      # torso frame, as the targets

@@ -25,6 +25,17 @@ Parameters  floating (true: standing on the floor; false: torso fixed; a change 
             effect when set at run time; read-only: gravity_compensation (upper-body gravity
             feed-forward on the servos) and the *_topic names (remap the topics instead)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
+
+interface (read-only): ``sim`` (default) as above; ``naoqi`` speaks naoqi_driver2's interface, so
+one launch drives the real NAO or this simulator (doc/real_nao.md):
+  Subscribes  command_topic (naoqi_bridge_msgs/JointAnglesWithSpeed, default joint_angles) with
+              ALMotion.setAngles semantics: each joint named moves towards its target at
+              speed x its velocity limit (nao_retarget.naoqi.SetAngles; the URDF's limits), a
+              new message replaces the target and speed of the joints it names; relative != 0
+              adds the angles to the current setpoints (changeAngles); RHipYawPitch follows
+              LHipYawPitch (one motor). No trajectory_topic.
+  Publishes   state_topic (sensor_msgs/JointState, default joint_states) as above.
+  command_interpolation does not apply (the speed field sets the motion).
 Frames: `world` (floor at z = 0, the robot starts facing +x) -> `torso` -> the URDF links.
 
 Commands for unknown joints or with NaN are rejected, out-of-range values clamped, each with a
@@ -54,6 +65,8 @@ from interaction_learning.nodes.common import (LeanNode, declare, declare_attrib
 
 from nao_retarget import nao_model as nm
 
+from nao_retarget import naoqi as nq
+
 from ..sim import NaoSim
 
 try:        # a standard ROS 2 install has tf2_msgs; a bare PyPI rclpy may not
@@ -74,6 +87,10 @@ class NaoSimNode(LeanNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
+        self.interface = declare(self, "interface", "sim", "command interface: sim (JointState / "
+                                 "JointTrajectory) or naoqi (naoqi_driver2's JointAnglesWithSpeed, "
+                                 "setAngles semantics)", choices=("sim", "naoqi"), read_only=True)
+        naoqi = self.interface == "naoqi"
         self.floating = declare(self, "floating", True, "floating base on the floor (false: fixed torso)",
                                 on_set=lambda v: self._build_sim(floating=v))
         self.timestep = declare(self, "timestep", 0.002, "physics timestep, s", min_value=1e-5,
@@ -88,9 +105,11 @@ class NaoSimNode(LeanNode):
                                   on_set=self._set_publish_tf)
         declare_attribute(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
                           min_value=1, max_value=100000)
-        cmd = declare_topic(self, "command_topic", rt.NAO_JOINT_COMMANDS, "JointState command input")
+        cmd = declare_topic(self, "command_topic", rt.NAOQI_JOINT_ANGLES if naoqi else rt.NAO_JOINT_COMMANDS,
+                            "command input (JointState; interface naoqi: JointAnglesWithSpeed)")
         traj = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input")
-        state = declare_topic(self, "state_topic", rt.NAO_JOINT_STATES, "JointState output")
+        state = declare_topic(self, "state_topic", rt.NAOQI_JOINT_STATES if naoqi else rt.NAO_JOINT_STATES,
+                              "JointState output")
         self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs",
                                     on_set=self._set_snapshot_dir)
         declare_attribute(self, "snapshot_width", 640, "snapshot width, px", attr="snap_w",
@@ -115,16 +134,22 @@ class NaoSimNode(LeanNode):
         self.pub_clock = self.pub_tf = self.pub_tf_static = None
         self._set_publish_clock(self.publish_clock)
         self._set_publish_tf(self.publish_tf)
-        self.sub_cmd = self.create_subscription(JointState, cmd, self.on_command, 10)
-        self.sub_traj = self.create_subscription(JointTrajectory, traj, self.on_trajectory, 10)
+        self.set_angles = None        # naoqi: the setAngles targets and rates (first command)
+        if naoqi:
+            self.sub_cmd = self.create_subscription(nq.joint_angles_type(), cmd, self.on_joint_angles, 10)
+            self.sub_traj = None
+        else:
+            self.sub_cmd = self.create_subscription(JointState, cmd, self.on_command, 10)
+            self.sub_traj = self.create_subscription(JointTrajectory, traj, self.on_trajectory, 10)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/snapshot", self.on_snapshot)
         self.timer = None
         self._set_publish_rate(rate)
         self.get_logger().info(
             f"NAO simulated ({'floating' if self.floating else 'fixed torso'}, dt={self.timestep:g} s, "
-            f"{'real time' if self.realtime else 'as fast as possible'}); {self.sub_cmd.topic_name}, "
-            f"{self.sub_traj.topic_name} -> {self.pub.topic_name}"
+            f"{'real time' if self.realtime else 'as fast as possible'}); {self.sub_cmd.topic_name}"
+            + (f", {self.sub_traj.topic_name}" if self.sub_traj else " (setAngles)")
+            + f" -> {self.pub.topic_name}"
             + (f", {self.pub_tf.topic_name}, {self.pub_tf_static.topic_name}" if self.pub_tf else ""))
 
     # -- run-time parameter changes -------------------------------------------------------------
@@ -138,6 +163,7 @@ class NaoSimNode(LeanNode):
         elif not floating and self.pub_odom is not None:
             self.destroy_publisher(self.pub_odom)
             self.pub_odom = None
+        self.set_angles = None        # naoqi: setAngles state, from the (new) sim's setpoints
         if old is not None:
             old.close()
             self.get_logger().info(f"simulation rebuilt ({'floating' if floating else 'fixed torso'}), "
@@ -229,6 +255,25 @@ class NaoSimNode(LeanNode):
             self.rejected += int(bool(rep.unknown or rep.non_finite))
             warn_throttled(self, where, self.warn_period, f"{where}: {rep}")
 
+    def _setangles_start(self):
+        """setAngles state from the simulator's current setpoints (first command, after a reset)."""
+        names = sorted(self.sim.actuated, key=self.sim.act_index.get)
+        sp = self.sim.setpoint()
+        return nq.SetAngles(names, sp[[self.sim.act_index[n] for n in names]])
+
+    def on_joint_angles(self, msg):
+        if self.set_angles is None:
+            self.set_angles = self._setangles_start()
+        names, angles = list(msg.joint_names), list(msg.joint_angles)
+        bad = self.set_angles.command(names, angles, float(msg.speed), int(msg.relative))
+        self.commands += 1
+        if bad:
+            self.rejected += 1
+            warn_throttled(self, "command", self.warn_period,
+                           f"joint_angles: rejected {bad[:4]} (unknown joint, non-finite angle, "
+                           f"{len(names)} names vs {len(angles)} angles, or speed {msg.speed:g} "
+                           f"outside (0, 1])")
+
     def on_command(self, msg: JointState):
         self._apply(list(msg.name), list(msg.position), "command")
 
@@ -243,10 +288,14 @@ class NaoSimNode(LeanNode):
             n = min(max(n, 0), 10000)      # never a runaway catch-up after a stall
         else:
             n = self.steps_per_tick
+        if self.set_angles is not None and n > 0:
+            d = n * self.sim.model.opt.timestep
+            self.sim.set_command(self.set_angles.names, self.set_angles.step(d), duration=d)
         self.sim.step(n)
         if not self.sim.stable():
             self.get_logger().error("simulation became unstable: resetting to the home keyframe")
             self.sim.reset()
+            self.set_angles = None
             self._wall0, self._sim0 = time.monotonic(), self.sim.time
         self.publish_state()
 
@@ -280,6 +329,7 @@ class NaoSimNode(LeanNode):
 
     def on_reset(self, request, response):
         self.sim.reset()
+        self.set_angles = None
         self._wall0, self._sim0 = time.monotonic(), self.sim.time
         response.success, response.message = True, "reset to the home keyframe"
         return response
