@@ -30,7 +30,6 @@ Mapping tables (one place, used everywhere):
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .bvh import BVH, BVHJoint
 
@@ -118,6 +117,7 @@ def rotations_to_angles(R: np.ndarray) -> np.ndarray:
     out = np.empty((T, len(JOINTS), 3))
     for order in set(EULER_ORDER.values()):
         idx = [i for i, j in enumerate(JOINTS) if EULER_ORDER[j] == order]
+        from scipy.spatial.transform import Rotation   # here: 1 s of import a node start need not pay
         e = Rotation.from_matrix(R[:, idx].reshape(-1, 3, 3)).as_euler(order)
         out[:, idx] = e.reshape(T, len(idx), 3)
     return out.reshape(T, -1)
@@ -129,6 +129,7 @@ def angles_to_rotations(angles: np.ndarray) -> np.ndarray:
     R = np.empty(a.shape[:2] + (3, 3))
     for order in set(EULER_ORDER.values()):
         idx = [i for i, j in enumerate(JOINTS) if EULER_ORDER[j] == order]
+        from scipy.spatial.transform import Rotation
         R[:, idx] = Rotation.from_euler(order, a[:, idx].reshape(-1, 3)).as_matrix().reshape(
             len(a), len(idx), 3, 3)
     return R

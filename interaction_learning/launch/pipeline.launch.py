@@ -10,7 +10,14 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
   algorithm      expected algorithm of the file ('' = whatever it holds)
   namespace      namespace of every node and topic ('' = none), e.g. /robot1
   use_sim_time   true: every node follows /clock (give a bag: bag_replay publishes it with --clock)
-  sim            true: start the simulated NAO (nao_sim); false: drive a real robot's driver
+  robot          sim: JointState commands on nao/joint_commands (nao_sim's interface);
+                 naoqi: NAO's own driver, naoqi_driver2 (JointAnglesWithSpeed on joint_angles, the
+                 robot's joint_states and /diagnostics read back; doc/real_nao.md)
+  sim            start the simulated NAO (nao_sim, speaking the robot interface); default: true
+                 for robot:=sim, false for robot:=naoqi (sim:=true robot:=naoqi: the naoqi path
+                 end to end on the simulator)
+  respawn        true: a pipeline node that dies is started again after respawn_delay seconds
+  respawn_delay  seconds before a dead node is started again (0.3)
   floating       true: the simulated NAO stands on the floor; false: torso fixed in the air
   bag            a demonstration bag to replay into <namespace>/human/joint_states ('' = none)
   bag_loop       true: replay the bag in a loop (stamps shifted by the bag's duration each loop)
@@ -19,7 +26,9 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
 
 All topic names are relative, so the graph moves with the namespace: <ns>/human/joint_states,
 <ns>/interaction/{observed,response,behaviors,markers}, <ns>/nao/{joint_commands,joint_states},
-<ns>/robot_description, <ns>/tf, <ns>/tf_static (without a namespace: /tf and /tf_static).
+<ns>/robot_description, <ns>/tf, <ns>/tf_static (without a namespace: /tf and /tf_static);
+robot:=naoqi: <ns>/joint_angles and <ns>/joint_states instead of nao/joint_commands and
+nao/joint_states (naoqi_driver2's names: start the driver in the same namespace, or remap).
 """
 import os
 
@@ -35,25 +44,39 @@ _TRUE = ("true", "1", "yes", "on")
 
 def _nodes(context):
     cfg = {k: LaunchConfiguration(k).perform(context) for k in (
-        "model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag", "bag_loop",
-        "markers", "params_file")}
+        "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
+        "markers", "params_file", "respawn", "respawn_delay")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
+    robot = cfg["robot"].strip().lower()
+    if robot not in ("sim", "naoqi"):
+        raise RuntimeError(f"pipeline.launch.py: robot:={cfg['robot']} must be sim or naoqi")
+    sim = cfg["sim"].strip().lower()
+    sim = (robot == "sim") if sim in ("", "auto") else sim in _TRUE
+    try:
+        delay = float(cfg["respawn_delay"])
+    except ValueError:
+        raise RuntimeError(f"pipeline.launch.py: respawn_delay:={cfg['respawn_delay']} must be seconds") from None
+    respawn = {"respawn": cfg["respawn"].lower() in _TRUE, "respawn_delay": delay}
     sim_time = cfg["use_sim_time"].lower() in _TRUE
     common = [cfg["params_file"], {"use_sim_time": sim_time}]
+    # robot:=naoqi: retarget and the simulator speak naoqi_driver2 (topics joint_angles, joint_states).
+    naoqi = {"interface": "naoqi", "command_topic": "joint_angles", "state_topic": "joint_states"} \
+        if robot == "naoqi" else {}
     actions = [
         Node(package="interaction_learning", executable="skeleton_ingest", name="skeleton_ingest",
-             parameters=[*common, {"model": cfg["model"]}], output="screen"),
+             parameters=[*common, {"model": cfg["model"]}], output="screen", **respawn),
         Node(package="interaction_learning", executable="interaction_inference",
-             name="interaction_inference", output="screen",
+             name="interaction_inference", output="screen", **respawn,
              parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"]}]),
-        Node(package="nao_retarget", executable="retarget", name="retarget", output="screen",
-             parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE}]),
-        Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen",
-             parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}],
-             condition=IfCondition(cfg["sim"])),
+        Node(package="nao_retarget", executable="retarget", name="retarget", output="screen", **respawn,
+             parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE},
+                         {"interface": "naoqi"} if naoqi else {}]),
+        Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen", **respawn,
+             parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}, naoqi],
+             condition=IfCondition(str(sim).lower())),
         Node(package="interaction_learning", executable="interaction_markers",
-             name="interaction_markers", parameters=common, output="screen",
+             name="interaction_markers", parameters=common, output="screen", **respawn,
              condition=IfCondition(cfg["markers"])),
     ]
     if cfg["bag"]:
@@ -76,12 +99,16 @@ def generate_launch_description():
         ("algorithm", "", "expected algorithm of the model file ('' = whatever it holds)"),
         ("namespace", "", "namespace of every node and topic, e.g. /robot1"),
         ("use_sim_time", "false", "follow /clock (with bag: bag_replay publishes it)"),
-        ("sim", "true", "start the MuJoCo-simulated NAO (nao_sim)"),
+        ("robot", "sim", "robot interface: sim (JointState commands) or naoqi (naoqi_driver2)"),
+        ("sim", "", "start the MuJoCo-simulated NAO (nao_sim); default: true for robot:=sim, "
+                    "false for robot:=naoqi"),
         ("floating", "true", "simulated NAO on the floor (false: torso fixed)"),
         ("bag", "", "demonstration bag to replay into human/joint_states"),
         ("bag_loop", "false", "replay the bag in a loop"),
         ("markers", "true", "publish partner and response skeleton markers"),
         ("params_file", os.path.join(share, "config", "pipeline.yaml"), "the nodes' parameter file"),
+        ("respawn", "true", "start a pipeline node again when it dies"),
+        ("respawn_delay", "0.3", "seconds before a dead node is started again"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]
                              + [OpaqueFunction(function=_nodes)])

@@ -165,7 +165,7 @@ class MeasuredPosture:
     lag_bound : rad; a lag beyond it (but under ``resync_bound``) is worth a warning.
     """
 
-    def __init__(self, timeout: float = 0.5, resync_bound: float = 0.5, lag_bound: float = 0.2):
+    def __init__(self, timeout: float = 0.5, resync_bound: float = 1.0, lag_bound: float = 0.2):
         if not (timeout > 0 and resync_bound > lag_bound > 0):
             raise ValueError("need timeout > 0 and resync_bound > lag_bound > 0")
         self.timeout, self.resync_bound, self.lag_bound = float(timeout), float(resync_bound), float(lag_bound)
@@ -199,10 +199,11 @@ class MeasuredPosture:
 
     def deviation(self, recent, mask=None):
         """(largest over the joints in ``mask`` of the distance from the measured angle to the
-        nearest of the ``recent`` commands (k, 24) or (24,), its joint name). The nearest of
-        the last few commands, not the last one: a robot following with a delay is not off."""
+        range the ``recent`` commands (k, 24) or (24,) span, its joint name). A robot following
+        with a delay is somewhere on the way its last few commands went: that is not off; a
+        joint pushed (or blocked) away from that way is."""
         c = np.atleast_2d(np.asarray(recent, float))
-        d = np.abs(c - self.q[None, :]).min(axis=0)
+        d = np.maximum(np.maximum(c.min(axis=0) - self.q, self.q - c.max(axis=0)), 0.0)
         if mask is not None:
             d = np.where(mask, d, 0.0)
         k = int(np.argmax(d))

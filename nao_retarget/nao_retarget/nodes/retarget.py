@@ -33,7 +33,7 @@ them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
                              measured angles, sensor-data QoS)
               diagnostics_topic (diagnostic_msgs/DiagnosticArray, default /diagnostics: the
                              driver's per-joint Temperature / Stiffness)
-  Parameters  state_timeout (s, 0.5), resync_bound (rad, 0.5), lag_warning (rad, 0.2),
+  Parameters  state_timeout (s, 0.5), resync_bound (rad, 1.0), lag_warning (rad, 0.2),
               hot_temperature (deg C, 68), min_stiffness (0.5): all take effect at run time.
   * No command before the first joint_states: the safety filter starts from the measured
     posture, and again when the states resume after more than state_timeout (a reconnect) or
@@ -86,7 +86,7 @@ from ..safety import SafetyFilter
 from .. import naoqi as nq
 
 INTERFACES = ("sim", "naoqi")
-# naoqi: the measured posture is compared with the nearest of this many recent commands (the
+# naoqi: the measured posture is compared with the range of this many recent commands (the
 # robot follows with a delay of a few command periods: that is lag, not a push).
 RECENT_COMMANDS = 5
 
@@ -202,7 +202,7 @@ class RetargetNode(LeanNode):
         mp = {"timeout": declare(self, "state_timeout", 0.5, "seconds without joint_states before the "
                                  "commands stop", min_value=0.05, max_value=60.0,
                                  on_set=lambda v: self._set_measured(timeout=v)),
-              "resync_bound": declare(self, "resync_bound", 0.5, "rad between a measured joint and its "
+              "resync_bound": declare(self, "resync_bound", 1.0, "rad between a measured joint and its "
                                       "command beyond which the commands restart from the measured "
                                       "posture (robot moved by hand)", min_value=0.01, max_value=10.0,
                                       on_set=lambda v: self._set_measured(resync_bound=v)),
