@@ -420,3 +420,61 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
     out = log.text()
     assert "Traceback" not in out, out[-4000:]
     assert launch.returncode == 0, out[-4000:]
+
+
+def test_two_sensors_on_the_skeleton_topic_ingest_follows_one_and_says_which(ros_context):
+    """Two publishers on human/joint_states (two sensors: frame_ids 'mocap' and 'kinect2', the
+    second seeing the partner 0.4 rad off): every posture out is the followed sensor's; when it
+    falls silent for max_gap the ingest follows the other, and it logs both events."""
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    from interaction_msgs.msg import AgentPosture
+    from sensor_msgs.msg import JointState
+    from ros_helpers import bag_messages
+    frames = [m for _, m in bag_messages(MARTIAL_ARTS / "kick_left_low_03")]
+    node = SkeletonIngestNode(context=ros_context, parameter_overrides=[
+        Parameter("input_qos", value="reliable"), Parameter("max_gap", value=0.3)])
+    with driver_and_executor(ros_context, node, name="sensor_a") as (a, ex):
+        import rclpy
+        b = rclpy.create_node("sensor_b", context=ros_context)
+        ex.add_node(b)
+        try:
+            out = []
+            a.create_subscription(AgentPosture, "/interaction/observed", out.append, 100)
+            pubs = {"mocap": a.create_publisher(JointState, "/human/joint_states", 10),
+                    "kinect2": b.create_publisher(JointState, "/human/joint_states", 10)}
+            assert spin_until(ex, lambda: node.count_publishers(node.input_topic) == 2
+                              and all(p.get_subscription_count() for p in pubs.values()))
+
+            def send(k, who):
+                for frame_id in who:
+                    m = JointState(name=frames[k].name, position=list(np.asarray(frames[k].position)
+                                                                      + (0.4 if frame_id == "kinect2" else 0.0)))
+                    m.header.stamp = node.get_clock().now().to_msg()
+                    m.header.frame_id = frame_id
+                    pubs[frame_id].publish(m)
+            t0 = time.monotonic()
+            for k in range(45):                        # 1.5 s at 30 Hz: both sensors
+                spin_until(ex, lambda: time.monotonic() >= t0 + k / 30, 1.0, step=0.005)
+                # 'mocap' first, then both, in alternating order
+                send(k, ("mocap",) if k == 0 else ("mocap", "kinect2") if k % 2 else ("kinect2", "mocap"))
+            spin_until(ex, lambda: False, 0.2)
+            assert node.sources.following == "mocap" and node.ignored["kinect2"] >= 40
+            both = [np.asarray(m.angles) for m in out if m.tracking_state == AgentPosture.TRACKING_TRACKED]
+            assert len(both) >= 12
+            # The followed sensor's partner: within the motion of one frame of 'mocap', never 0.4 off.
+            ref = np.array([f.position for f in frames[:45]])
+            for v in both:
+                assert np.abs(ref - v).mean(axis=1).min() < 0.05
+            n = len(out)
+            t1 = time.monotonic()
+            for k in range(45, 90):                    # 'mocap' silent: the ingest moves to 'kinect2'
+                spin_until(ex, lambda: time.monotonic() >= t1 + (k - 45) / 30, 1.0, step=0.005)
+                send(k, ("kinect2",))
+            spin_until(ex, lambda: False, 0.2)
+            assert node.sources.following == "kinect2"
+            later = [np.asarray(m.angles) for m in out[n:] if m.tracking_state == AgentPosture.TRACKING_TRACKED]
+            ref_b = np.array([f.position for f in frames[45:90]]) + 0.4
+            assert later and all(np.abs(ref_b - v).mean(axis=1).min() < 0.05 for v in later)
+        finally:
+            ex.remove_node(b)
+            b.destroy_node()

@@ -362,8 +362,8 @@ def test_retarget_outputs_switch_at_run_time(retarget):
     assert {m.header.frame_id for m in got[0].markers} == {"l_sole"}
     stamp = got[0].markers[0].header.stamp
     assert abs(stamp.sec - node.get_clock().now().nanoseconds / 1e9) < 5   # node clock, not the message's
-    assert _read_only(node) == ["balance", "com_margin", "input_topic", "markers_topic", "output_topic",
-                                "trajectory_topic"]
+    assert _read_only(node) == ["balance", "com_margin", "input_topic", "interface", "markers_topic",
+                                "output_topic", "trajectory_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
 
@@ -446,8 +446,8 @@ def test_sim_snapshot_parameters_take_effect(sim, tmp_path):
     assert Image.open(res.message).size == (96, 64)
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
-    assert _read_only(node) == ["command_topic", "gravity_compensation", "odom_topic", "state_topic",
-                                "trajectory_topic"]
+    assert _read_only(node) == ["command_topic", "gravity_compensation", "interface", "odom_topic",
+                                "state_topic", "trajectory_topic"]
 
 
 # -- interaction_markers ---------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from . import contract as rt
 from . import skeleton as sk
 from .plausibility import MAX_ABS_ANGLE, ImplausibleValue, check_plausible
 
-__all__ = ["FrameRejected", "SkeletonIngestor", "REJECT_REASONS", "rate_from_model",
+__all__ = ["FrameRejected", "SkeletonIngestor", "SourceFollower", "REJECT_REASONS", "rate_from_model",
            "RateGrid", "resample_stream", "align_streams"]
 
 _TOL_NS = 1000  # 1 us: recorded stamps are rounded to whole nanoseconds
@@ -202,6 +202,43 @@ class SkeletonIngestor:
         if now_ns is not None:
             self._leads = (self._leads[1], stamp_ns - now_ns)
         return self._grid.push(stamp_ns, angles)
+
+
+class SourceFollower:
+    """Which of several sensors publishing on one skeleton topic the ingest follows.
+
+    Two sensors (two publishers) on one topic would interleave two people's or two viewpoints'
+    frames. The source of a frame is its ``header.frame_id`` (each sensor driver stamps its own
+    frame; rclpy's message info carries no publisher id). The first source seen is followed;
+    frames of any other are ignored until the followed one has been silent for ``max_gap_ns``,
+    then the next source that sends a frame is followed. Times are the caller's clock (ns).
+
+    :meth:`accept` returns ``(accepted, event)``: event ``"following"`` (first source, or a
+    switch after the followed one fell silent), ``"ignoring"`` (a source seen for the first
+    time while another is followed) or None.
+    """
+
+    def __init__(self, max_gap_ns: int):
+        self.max_gap_ns = int(max_gap_ns)
+        self.following = None
+        self.ignored = set()
+        self._last = None
+
+    def accept(self, source: str, now_ns: int):
+        if self.following is None or (source != self.following and self._last is not None
+                                      and now_ns - self._last > self.max_gap_ns):
+            self.ignored.discard(source)
+            if self.following is not None:
+                self.ignored.add(self.following)
+            self.following, self._last = source, now_ns
+            return True, "following"
+        if source == self.following:
+            self._last = now_ns
+            return True, None
+        if source in self.ignored:
+            return False, None
+        self.ignored.add(source)
+        return False, "ignoring"
 
 
 def rate_from_model(model_path=None, rate=None, features: str = "angles") -> float:

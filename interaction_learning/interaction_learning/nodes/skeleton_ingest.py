@@ -30,7 +30,13 @@ Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot
 
 Bad frames (length mismatch, NaN/inf, absurd values beyond max_abs_angle, unknown or missing
 joints, stamps out of order or too far in the future, absurd sizes) are dropped with a throttled
-warning and counted; they never reach the output. No valid frame for max_gap seconds publishes one NOT_TRACKED posture; tracking
+warning and counted; they never reach the output.
+
+Two sensors publishing on input_topic: the ingest follows one, the first whose frames arrive,
+told apart by header.frame_id (each sensor driver stamps its own frame), and logs which it
+follows, which it ignores and the publishers' nodes; frames of the others are ignored (counted
+in ``ignored``) until the followed one is silent for max_gap, then it follows the next that
+sends. Two publishers with the same frame_id cannot be told apart: a throttled warning says so. No valid frame for max_gap seconds publishes one NOT_TRACKED posture; tracking
 resumes with the next good frame.
 """
 from __future__ import annotations
@@ -46,7 +52,7 @@ from interaction_msgs.msg import AgentPosture
 
 from .. import contract as rt
 from .. import skeleton as sk
-from ..ingest import FrameRejected, SkeletonIngestor, rate_from_model
+from ..ingest import FrameRejected, SkeletonIngestor, SourceFollower, rate_from_model
 from ..plausibility import MAX_ABS_ANGLE
 from .common import (LeanNode, declare, declare_attribute, declare_topic, install_validation,
                      run_node, warn_throttled)
@@ -103,6 +109,7 @@ class SkeletonIngestNode(LeanNode):
         self._set_grid()
         unit = self._grid["unit"]
         self.dropped = Counter()
+        self.ignored = Counter()          # frames of sensors not followed, by frame_id
         self.received = 0
         self.published = 0
         self.tracking = False
@@ -158,6 +165,7 @@ class SkeletonIngestNode(LeanNode):
                                         max_gap=cfg["max_gap"], max_abs_angle=self.max_abs_angle)
         self._grid, self.ingestor = cfg, ingestor
         self.rate, self.max_gap = rate, cfg["max_gap"]
+        self.sources = SourceFollower(rt.seconds_to_ns(self.max_gap))
         if self.timer is not None:
             self.destroy_timer(self.timer)
         self.timer = self.create_timer(min(self.max_gap / 4.0, 0.1), self.check_tracking)
@@ -245,8 +253,38 @@ class SkeletonIngestNode(LeanNode):
         self._ingest(list(msg.joint_names), pos, np.asarray(msg.confidences),
                      rt.stamp_to_ns(msg.header.stamp), msg.header.frame_id)
 
+    def _followed(self, frame_id, now) -> bool:
+        """Whether a frame of sensor ``frame_id`` is from the sensor followed (see the module doc)."""
+        ok, event = self.sources.accept(frame_id, now)
+        if event is not None:
+            pubs = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                    for i in self.get_publishers_info_by_topic(self.input_topic)]
+            following = self.sources.following
+            if event == "following":
+                self.get_logger().info(f"following the sensor with frame_id '{following}' on "
+                                       f"{self.input_topic} (publishers: {', '.join(pubs) or '?'})")
+            else:
+                self.get_logger().warning(
+                    f"a second sensor on {self.input_topic}: frame_id '{frame_id}' is ignored, "
+                    f"following '{following}' (publishers: {', '.join(pubs)}); it is followed "
+                    f"only if '{following}' is silent for {self.max_gap:g} s")
+        if not ok:
+            self.ignored[frame_id] += 1
+        return ok
+
+    def _check_sources(self):
+        """Several publishers but one frame_id: their frames cannot be told apart."""
+        n = self.count_publishers(self.input_topic)
+        if n > 1 and not self.sources.ignored and self.tracking:
+            warn_throttled(self, "sources", max(self.warn_period, 5.0),
+                           f"{n} publishers on {self.input_topic} but every frame has frame_id "
+                           f"'{self.sources.following}': their frames cannot be told apart (give "
+                           f"each sensor its own frame_id)")
+
     def _ingest(self, names, positions, confidences, stamp, frame_id):
         now = self.get_clock().now().nanoseconds
+        if not self._followed(frame_id, now):
+            return
         try:
             outputs, state = self.positions.push(names, positions, confidences, stamp, now)
         except FrameRejected as exc:
@@ -282,6 +320,8 @@ class SkeletonIngestNode(LeanNode):
     def on_frame(self, msg: JointState):
         self.received += 1
         now = self.get_clock().now().nanoseconds
+        if not self._followed(msg.header.frame_id, now):
+            return
         try:
             outputs = self.ingestor.push(msg.name, msg.position, rt.stamp_to_ns(msg.header.stamp), now)
         except FrameRejected as exc:
@@ -290,6 +330,9 @@ class SkeletonIngestNode(LeanNode):
         self._publish(outputs, msg.header.frame_id, self._names, AgentPosture.TRACKING_TRACKED, now)
 
     def check_tracking(self):
+        self._ticks = getattr(self, "_ticks", 0) + 1
+        if self._ticks % 20 == 0:
+            self._check_sources()
         if not self.tracking or self._last_good is None:
             return
         now = self.get_clock().now().nanoseconds
