@@ -32,6 +32,10 @@
 
 /**/retarget:
   ros__parameters:
+    # interface: sim | naoqi (read-only; the launch's robot:= sets it). naoqi adds joint_angles_topic,
+    # robot_state_topic, diagnostics_topic, state_timeout, resync_bound, lag_warning,
+    # hot_temperature, min_stiffness (doc/real_nao.md)
+    interface: sim
     input_topic: interaction/response
     output_topic: nao/joint_commands
     trajectory_topic: nao/joint_trajectory
@@ -57,9 +61,10 @@
 
 /**/nao_sim:
   ros__parameters:
-    command_topic: nao/joint_commands
+    interface: sim                        # sim | naoqi (read-only; robot:=naoqi sim:=true sets naoqi)
+    command_topic: nao/joint_commands     # robot:=naoqi: joint_angles (set by the launch file)
     trajectory_topic: nao/joint_trajectory
-    state_topic: nao/joint_states
+    state_topic: nao/joint_states         # robot:=naoqi: joint_states (set by the launch file)
     floating: true                        # set by the launch file (floating:=...)
     timestep: 0.002                       # s
     realtime: true

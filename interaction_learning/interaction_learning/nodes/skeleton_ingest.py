@@ -30,14 +30,14 @@ Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot
 
 Bad frames (length mismatch, NaN/inf, absurd values beyond max_abs_angle, unknown or missing
 joints, stamps out of order or too far in the future, absurd sizes) are dropped with a throttled
-warning and counted; they never reach the output.
+warning and counted; they never reach the output. No valid frame for max_gap seconds publishes
+one NOT_TRACKED posture; tracking resumes with the next good frame.
 
 Two sensors publishing on input_topic: the ingest follows one, the first whose frames arrive,
 told apart by header.frame_id (each sensor driver stamps its own frame), and logs which it
 follows, which it ignores and the publishers' nodes; frames of the others are ignored (counted
 in ``ignored``) until the followed one is silent for max_gap, then it follows the next that
-sends. Two publishers with the same frame_id cannot be told apart: a throttled warning says so. No valid frame for max_gap seconds publishes one NOT_TRACKED posture; tracking
-resumes with the next good frame.
+sends. Two publishers with the same frame_id cannot be told apart: a throttled warning says so.
 """
 from __future__ import annotations
 
