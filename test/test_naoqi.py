@@ -52,9 +52,36 @@ def test_speed_fraction_keeps_every_joint_within_the_filters_velocity():
             assert np.all(np.abs(q - prev)[mask] <= s * VEL[mask] * f.last_dt * (1 + 1e-9) + 1e-12)
         prev = q
     assert nq.speed_fraction(prev, prev, 0.1, SCALE) == nq.MIN_SPEED      # nothing moves
+    assert nq.speed_groups(prev, prev, 0.1, SCALE) == [(pytest.approx(np.ones(24, bool)), nq.MIN_SPEED)]
     assert nq.speed_fraction(prev, prev + 1, 0.0, SCALE) == nq.MIN_SPEED   # no time credited
     with pytest.raises(ValueError, match="velocity_scale"):
         nq.speed_fraction(prev, prev, 0.1, 1.5)
+
+
+def test_speed_groups_give_each_joint_a_speed_close_to_what_it_needs():
+    """The joints of a command in at most 4 messages: every joint sent once, each reaches its
+    target within dt at its group's speed, none faster than velocity_scale; inside a group (not
+    the last) the fastest needs at most twice the slowest's fraction."""
+    rng = np.random.default_rng(1)
+    f = SafetyFilter(velocity_scale=SCALE)
+    prev, t = f.last.copy(), 0.0
+    for k in range(200):
+        t += 0.1
+        q = f(prev + rng.normal(0, 0.2, prev.size), t)
+        mask = rng.random(q.size) > 0.2
+        groups = nq.speed_groups(prev, q, f.last_dt, SCALE, mask)
+        assert 1 <= len(groups) <= 4
+        cover = np.sum([g for g, _ in groups], axis=0)
+        np.testing.assert_array_equal(cover, mask.astype(int))
+        if f.last_dt == 0:                 # the first call is credited no time: no motion
+            prev = q
+            continue
+        need = np.abs(q - prev) / (f.last_dt * VEL)
+        for j, (g, s) in enumerate(groups):
+            assert 0 < s <= SCALE and np.all(need[g] <= s * (1 + 1e-9) + 1e-12)
+            if j < len(groups) - 1:
+                assert np.all(np.maximum(need[g], nq.MIN_SPEED) >= s / 2 - 1e-12)
+        prev = q
 
 
 def test_joint_angles_fields_are_nao_names_inside_the_urdf_limits_after_float32():
@@ -194,6 +221,23 @@ class Rig:
         return np.array([d[n] for n in nm.JOINT_NAMES])
 
 
+def _cycles(cmds, sent):
+    """[(time, {joint: angle})]: the messages of one command (a few, the joints grouped by
+    speed, all with the command's stamp) put together."""
+    out, last = [], None
+    for m, t in zip(cmds, sent):
+        stamp = (m.header.stamp.sec, m.header.stamp.nanosec)
+        if stamp != last:
+            out.append((t, {}))
+            last = stamp
+        out[-1][1].update(zip(m.joint_names, m.joint_angles))
+    return out
+
+
+def _vector(angles):
+    return np.array([angles[n] for n in nm.JOINT_NAMES])
+
+
 def _check_messages(cmds, sent, states=(), scale=SCALE, slack=0.05):
     """Every JointAnglesWithSpeed valid (NAO names, URDF limits, 0 < speed <= scale, absolute:
     under setAngles no joint moves faster than scale x its limit), and every command of a joint
@@ -224,6 +268,7 @@ def _check_messages(cmds, sent, states=(), scale=SCALE, slack=0.05):
             last[i] = (t, v)
 
 
+@pytest.mark.slow
 def test_naoqi_replay_every_joint_angles_message_is_valid_and_starts_from_the_measured_posture(ros_context):
     """A 3 s replay through retarget -> nao_sim, both interface:=naoqi: no command before the
     robot's first joint_states, the first one at the measured posture (the simulator's home
@@ -244,16 +289,19 @@ def test_naoqi_replay_every_joint_angles_message_is_valid_and_starts_from_the_me
         assert spin_until(rig.ex, lambda: rig.retarget.measured.q is not None, 10.0)
         rig.play(_responses(30))
         spin_until(rig.ex, lambda: False, 0.5)
-        assert len(rig.cmds) >= 28, len(rig.cmds)
+        cycles = _cycles(rig.cmds, rig.sent)
+        assert len(cycles) >= 28, len(cycles)
+        assert all(len(c) == 24 for _, c in cycles)          # every joint, in up to 4 messages
+        assert len(rig.cmds) <= 4 * len(cycles)
         _check_messages(rig.cmds, rig.sent, rig.states)
-        first = np.array(rig.cmds[0].joint_angles)
+        first = _vector(cycles[0][1])
         assert np.abs(first - home).max() < 0.05, np.abs(first - home).max()
         assert np.abs(np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES]) - home).max() > 1.0
         # The robot follows: head and arms within 0.05 rad of the last command (0.5 s to settle;
         # the fixed-torso simulator's hanging legs sag under gravity, in either interface).
-        q_cmd = np.array(rig.cmds[-1].joint_angles)
+        q_cmd = _vector(cycles[-1][1])
         assert np.abs(rig.measured() - q_cmd)[:12].max() < 0.05
-        moved = max(np.abs(np.array(c.joint_angles) - first).max() for c in rig.cmds)
+        moved = max(np.abs(_vector(c) - first).max() for _, c in cycles)
         assert moved > 0.3, moved
         assert rig.sim.rejected == 0
 
@@ -281,7 +329,8 @@ def test_naoqi_joint_states_stop_then_commands_stop_and_resume_from_the_measured
         t_meas, before = [(t, m) for t, m in rig.states if t < t_back][-1]
         d = dict(zip(before.name, before.position))
         q0 = np.array([d[j] for j in nm.JOINT_NAMES])
-        assert np.all(np.abs(np.array(rig.cmds[n].joint_angles) - q0) <= VEL * (t_back - t_meas + 0.05))
+        q_back = _vector(_cycles(rig.cmds[n:], rig.sent[n:])[0][1])
+        assert np.all(np.abs(q_back - q0) <= VEL * (t_back - t_meas + 0.05))
 
 
 def test_naoqi_a_hot_or_unstiffened_joint_is_no_longer_commanded(ros_context):
@@ -297,20 +346,20 @@ def test_naoqi_a_hot_or_unstiffened_joint_is_no_longer_commanded(ros_context):
         n = len(rig.cmds)
         rig.play(_responses(20)[8:])
         out = {"LShoulderPitch", "RElbowRoll", "LHipYawPitch", "RHipYawPitch"}
-        for m in rig.cmds[n + 1:]:
-            assert out.isdisjoint(m.joint_names) and len(m.joint_names) == 20
+        for _, c in _cycles(rig.cmds, rig.sent)[len(_cycles(rig.cmds[:n], rig.sent[:n])) + 1:]:
+            assert out.isdisjoint(c) and len(c) == 20
         # Healthy again: commanded again, from where the robot holds it (no jump).
         diag.publish(_driver_diagnostics())
         assert spin_until(rig.ex, lambda: not rig.retarget.faults, 2.0)
         k = len(rig.cmds)
         t_held, held = rig.states[-1][0], rig.measured()
         rig.play(_responses(26)[20:])
-        m = rig.cmds[k]
-        assert out <= set(m.joint_names)
+        t_k, c = _cycles(rig.cmds[k:], rig.sent[k:])[0]
+        assert out <= set(c)
         # Resumed from its measured angle, within its velocity limit since (no jump).
         i = nm.JOINT_NAMES.index("LShoulderPitch")
-        step = abs(m.joint_angles[list(m.joint_names).index("LShoulderPitch")] - held[i])
-        assert step <= SCALE * VEL[i] * (rig.sent[k] - t_held + 0.03), (step, rig.sent[k] - t_held)
+        step = abs(c["LShoulderPitch"] - held[i])
+        assert step <= SCALE * VEL[i] * (t_k - t_held + 0.03), (step, t_k - t_held)
         _check_messages(rig.cmds[k:], rig.sent[k:], rig.states)
 
 
@@ -405,8 +454,8 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
         # head for the rest posture (each one closer), within the velocity limit (checked above).
         rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
         t0 = kills["interaction_inference"]
-        resting = [np.abs(np.array(m.joint_angles) - rest).max() for m, t in zip(cmds, sent)
-                   if t0 + 1.2 < t < t0 + answers["interaction_inference"]]
+        resting = [np.abs(_vector(c) - rest).max() for t, c in _cycles(cmds, sent)
+                   if t0 + 1.2 < t < t0 + answers["interaction_inference"] and len(c) == 24]
         if answers["interaction_inference"] > 1.5:
             assert len(resting) >= 2 and all(b <= a + 1e-6 for a, b in zip(resting, resting[1:])), resting
     finally:

@@ -83,23 +83,27 @@ class Pipeline(ProcessGroup):
         super().__init__(logdir)
 
     def start_nodes(self, model: str, snapshot_dir: str | None = None, retarget_timeout: float = 0.5,
-                    floating: bool = False):
+                    floating: bool = False, interface: str = "sim"):
         """skeleton_ingest (rate and joint set from the model), interaction_inference,
         retarget, nao_sim (standing free on the floor if ``floating``, else a fixed torso);
-        waits until the graph is connected."""
+        waits until the graph is connected. ``interface="naoqi"``: retarget and nao_sim speak
+        naoqi_driver2's interface (joint_angles / joint_states; needs naoqi_bridge_msgs)."""
         self.start("ingest", "interaction_learning", "skeleton_ingest", "--ros-args",
                    "-p", "input_qos:=reliable", "-p", f"model:={model}")
         self.start("inference", "interaction_learning", "interaction_inference", "--ros-args",
                    "-p", f"model:={model}")
-        self.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", f"timeout:={retarget_timeout}")
-        sim = ["--ros-args", "-p", f"floating:={str(bool(floating)).lower()}"]
+        self.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", f"timeout:={retarget_timeout}",
+                   "-p", f"interface:={interface}")
+        sim = ["--ros-args", "-p", f"floating:={str(bool(floating)).lower()}", "-p", f"interface:={interface}"]
         if snapshot_dir:
             sim += ["-p", f"snapshot_dir:={snapshot_dir}"]
         self.start("sim", "nao_sim_bridge", "nao_sim", *sim)
         self.start("markers", "interaction_learning", "interaction_markers")
-        published = (*rt.PIPELINE_TOPICS, rt.NAO_ODOM) if floating else rt.PIPELINE_TOPICS
-        if not wait_for_graph(published, (rt.HUMAN_JOINT_STATES, rt.OBSERVED, rt.RESPONSE,
-                                                  rt.NAO_JOINT_COMMANDS)):
+        naoqi = interface == "naoqi"
+        commands = rt.NAOQI_JOINT_ANGLES if naoqi else rt.NAO_JOINT_COMMANDS
+        published = (rt.OBSERVED, rt.RESPONSE, rt.BEHAVIORS, commands,
+                     rt.NAOQI_JOINT_STATES if naoqi else rt.NAO_JOINT_STATES) + ((rt.NAO_ODOM,) if floating else ())
+        if not wait_for_graph(published, (rt.HUMAN_JOINT_STATES, rt.OBSERVED, rt.RESPONSE, commands)):
             self.check()
             raise RuntimeError("the pipeline nodes did not come up within 60 s")
         if not wait_for_graph(visualisation_topics(), ()):

@@ -12,8 +12,9 @@ plus an aggregate ``naoqi_driver_joints:Status`` and battery / CPU statuses
 
 Here:
 
-* :func:`speed_fraction` / :func:`joint_angles_fields` - a safety-filtered command as the
-  fields of one JointAnglesWithSpeed message. setAngles takes ONE speed per message, a
+* :func:`speed_fraction` / :func:`speed_groups` / :func:`joint_angles_fields` - a
+  safety-filtered command as the fields of JointAnglesWithSpeed messages (a few per command:
+  :func:`speed_groups`). setAngles takes ONE speed per message, a
   fraction of every joint's maximum velocity; each joint then moves towards its target at
   ``speed * velocity_limit``. The speed is the largest ratio, over the joints commanded, of the
   velocity the safety filter allowed for this command to the joint's limit, so the joint that
@@ -37,7 +38,7 @@ import numpy as np
 
 from . import nao_model as nm
 
-__all__ = ["joint_angles_type", "MIN_SPEED", "speed_fraction", "joint_angles_fields", "JointHealth", "joint_health",
+__all__ = ["joint_angles_type", "MIN_SPEED", "speed_fraction", "speed_groups", "joint_angles_fields", "JointHealth", "joint_health",
            "faulty_joints", "MeasuredPosture", "SetAngles", "DIAGNOSTIC_PREFIX",
            "HOT_TEMPERATURE", "MIN_STIFFNESS"]
 
@@ -83,6 +84,41 @@ def speed_fraction(previous, command, dt: float, velocity_scale: float, mask=Non
     if not math.isfinite(s):
         return floor
     return min(max(s, floor), float(velocity_scale))
+
+
+def speed_groups(previous, command, dt: float, velocity_scale: float, mask=None,
+                 max_groups: int = 4, spread: float = 2.0):
+    """The joints of one command split into at most ``max_groups`` JointAnglesWithSpeed
+    messages, each with its own speed: [(mask (24,) bool, speed)].
+
+    One speed per message makes every joint in it move at ``speed * v_max_j``: a wrist (24.6
+    rad/s) sent with a shoulder that needs 40 % of its 8.3 rad/s would race at 9.8 rad/s to a
+    target it needs 1 rad/s for, then stop (a jerk). ALMotion runs the setAngles of different
+    joints as independent tasks, so the joints are grouped by the speed fraction each needs
+    (:func:`speed_fraction` of that joint alone): within a group the fastest needs at most
+    ``spread`` times the slowest's; the group's speed is its fastest's (so every joint reaches
+    its target within ``dt``, none moves faster than ``velocity_scale * v_max``); beyond
+    ``max_groups`` the last group takes all the rest. Joints that do not move end up in the
+    last group at the least speed."""
+    floor = min(MIN_SPEED, velocity_scale)
+    sel = np.ones(_VELOCITY.size, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    if not (dt > 0 and math.isfinite(dt)):
+        return [(sel.copy(), floor)] if sel.any() else []
+    r = np.abs(np.asarray(command, float) - np.asarray(previous, float)) / (dt * _VELOCITY)
+    r = np.clip(np.where(np.isfinite(r), r, velocity_scale), floor, velocity_scale)
+    order = [int(i) for i in np.argsort(-r, kind="stable") if sel[i]]
+    groups = []
+    while order:
+        top = r[order[0]]
+        if len(groups) == max_groups - 1:
+            members, order = order, []
+        else:
+            n = next((k for k, i in enumerate(order) if r[i] < top / spread), len(order))
+            members, order = order[:n], order[n:]
+        g = np.zeros(_VELOCITY.size, dtype=bool)
+        g[members] = True
+        groups.append((g, float(top)))
+    return groups
 
 
 def joint_angles_fields(command, speed: float, mask=None):
@@ -202,12 +238,15 @@ class MeasuredPosture:
         range the ``recent`` commands (k, 24) or (24,) span, its joint name). A robot following
         with a delay is somewhere on the way its last few commands went: that is not off; a
         joint pushed (or blocked) away from that way is."""
-        c = np.atleast_2d(np.asarray(recent, float))
-        d = np.maximum(np.maximum(c.min(axis=0) - self.q, self.q - c.max(axis=0)), 0.0)
-        if mask is not None:
-            d = np.where(mask, d, 0.0)
+        d = self.deviations(recent, mask)
         k = int(np.argmax(d))
         return float(d[k]), nm.JOINT_NAMES[k]
+
+    def deviations(self, recent, mask=None) -> np.ndarray:
+        """(24,) per joint: the distance :meth:`deviation` takes the largest of (0 outside ``mask``)."""
+        c = np.atleast_2d(np.asarray(recent, float))
+        d = np.maximum(np.maximum(c.min(axis=0) - self.q, self.q - c.max(axis=0)), 0.0)
+        return d if mask is None else np.where(mask, d, 0.0)
 
 
 class SetAngles:

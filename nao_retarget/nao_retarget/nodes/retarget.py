@@ -26,9 +26,10 @@ interface (read-only): ``sim`` (default) publishes the JointState commands above
 them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
   Publishes   joint_angles_topic (naoqi_bridge_msgs/JointAnglesWithSpeed, default joint_angles;
                              no JointState commands): absolute angles (relative = 0) of the NAO
-                             joints commanded, inside the URDF limits, one speed per message =
-                             the largest (safety-filtered velocity / velocity limit) over them,
-                             at most velocity_scale (nao_retarget.naoqi.speed_fraction)
+                             joints commanded, inside the URDF limits; per command up to 4
+                             messages, the joints grouped by the speed fraction each needs, the
+                             speed of each = the largest (safety-filtered velocity / velocity
+                             limit) in it, at most velocity_scale (nao_retarget.naoqi.speed_groups)
   Subscribes  robot_state_topic (sensor_msgs/JointState, default joint_states: the robot's
                              measured angles, sensor-data QoS)
               diagnostics_topic (diagnostic_msgs/DiagnosticArray, default /diagnostics: the
@@ -36,8 +37,9 @@ them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
   Parameters  state_timeout (s, 0.5), resync_bound (rad, 1.0), lag_warning (rad, 0.2),
               hot_temperature (deg C, 68), min_stiffness (0.5): all take effect at run time.
   * No command before the first joint_states: the safety filter starts from the measured
-    posture, and again when the states resume after more than state_timeout (a reconnect) or
-    when a joint is measured more than resync_bound from its last command (moved by hand).
+    posture, and again when the states resume after more than state_timeout (a reconnect); a
+    joint measured more than resync_bound outside the range of its last 5 commands (moved by
+    hand, blocked) restarts from its measured angle, alone.
   * joint_states older than state_timeout: no commands at all (warning, throttled).
   * The robot lagging its commands by more than lag_warning: a throttled warning.
   * A joint the diagnostics report hot (level WARN or worse, or Temperature >=
@@ -257,9 +259,19 @@ class RetargetNode(LeanNode):
             return
         if not self.commanded.all():
             self.safety.hold(~self.commanded, self.measured.q)
-        dev, joint = self.measured.deviation(self._sent, self.commanded)
-        if dev > self.measured.resync_bound:
-            self._resync(f"{joint} measured {dev:.2f} rad from its command (moved by hand?)")
+        d = self.measured.deviations(self._sent, self.commanded)
+        moved = d > self.measured.resync_bound
+        k = int(np.argmax(d))
+        dev, joint = float(d[k]), nm.JOINT_NAMES[k]
+        if moved.any():
+            # Those joints (only) restart from where they are: no pull back at speed, and the
+            # rest of the body (the balance IK's stance) carries on.
+            self.safety.hold(moved, self.measured.q)
+            self.q = self.safety.last.copy()
+            self.resyncs += 1
+            self.get_logger().info(f"{', '.join(n for n, m in zip(nm.JOINT_NAMES, moved) if m)} measured "
+                                   f"up to {dev:.2f} rad from the commands (moved by hand?): restarting "
+                                   f"from the measured angle", throttle_duration_sec=1.0)
         elif dev > self.measured.lag_bound:
             self.get_logger().warning(f"the robot lags its commands: {joint} {dev:.2f} rad behind "
                                       f"(lag_warning {self.measured.lag_bound:g} rad)",
@@ -455,14 +467,14 @@ class RetargetNode(LeanNode):
                                       throttle_duration_sec=2.0)
             return
         prev = getattr(self, "_prev_q", None)
-        speed = nq.speed_fraction(self.q if prev is None else prev, self.q, self.safety.last_dt,
-                                  self._cfg["velocity_scale"], self.commanded)
-        msg = self._JointAngles()
-        msg.header.stamp = header.stamp
-        msg.header.frame_id = header.frame_id
-        names, angles, msg.speed, msg.relative = nq.joint_angles_fields(self.q, speed, self.commanded)
-        msg.joint_names, msg.joint_angles = names, angles
-        self.pub.publish(msg)
+        for mask, speed in nq.speed_groups(self.q if prev is None else prev, self.q, self.safety.last_dt,
+                                           self._cfg["velocity_scale"], self.commanded):
+            msg = self._JointAngles()
+            msg.header.stamp = header.stamp
+            msg.header.frame_id = header.frame_id
+            names, angles, msg.speed, msg.relative = nq.joint_angles_fields(self.q, speed, mask)
+            msg.joint_names, msg.joint_angles = names, angles
+            self.pub.publish(msg)
         self._sent.append(self.q.copy())
         self.commands += 1
 
