@@ -455,9 +455,12 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
         rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
         t0 = kills["interaction_inference"]
         resting = [np.abs(_vector(c) - rest).max() for t, c in _cycles(cmds, sent)
-                   if t0 + 1.2 < t < t0 + answers["interaction_inference"] and len(c) == 24]
+                   if t0 + 1.0 < t < t0 + answers["interaction_inference"] and len(c) == 24]
+        # Until retarget hears the respawned inference (maybe before this probe does): closer to
+        # rest each command, reaching it (at rest retarget stops repeating itself).
+        k = next((i for i in range(1, len(resting)) if resting[i] > resting[i - 1] + 1e-6), len(resting))
         if answers["interaction_inference"] > 1.5:
-            assert len(resting) >= 2 and all(b <= a + 1e-6 for a, b in zip(resting, resting[1:])), resting
+            assert k >= 1 and (k >= 3 or resting[k - 1] < 0.05), resting
     finally:
         os.killpg(launch.pid, signal.SIGINT)
         try:
