@@ -221,7 +221,7 @@ class RetargetNode(LeanNode):
     def _set_measured(self, **change):
         cfg = {**self._mp_cfg, **change}
         m = nq.MeasuredPosture(**cfg)        # ValueError (rejects the change) before anything moves
-        m.q, m.t = self.measured.q, self.measured.t
+        m.q, m.t, m._stale = self.measured.q, self.measured.t, self.measured._stale
         self.measured, self._mp_cfg = m, cfg
 
     def _start_naoqi(self):
@@ -283,6 +283,7 @@ class RetargetNode(LeanNode):
         self.safety.reset(self.q)
         self.q = self.safety.last.copy()
         self._sent = deque([self.q.copy()], maxlen=RECENT_COMMANDS)
+        self._prev_q = self.q
         self._resting = True
         self.resyncs += 1
         self.get_logger().info(f"{why}: commands start from the measured posture")
