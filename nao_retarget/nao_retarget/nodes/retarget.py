@@ -28,6 +28,33 @@ transform partner_to_robot [x y z qx qy qz qw], pulls the right-hand target onto
 hand (partner_hand, default the right hand) while the response's own hand target is near it
 (nao_retarget.contact_target); the balance constraints stay hard.
 
+interface (read-only): ``sim`` (default) publishes the JointState commands above (nao_sim reads
+them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
+  Publishes   joint_angles_topic (naoqi_bridge_msgs/JointAnglesWithSpeed, default joint_angles;
+                             no JointState commands): absolute angles (relative = 0) of the NAO
+                             joints commanded, inside the URDF limits; per command up to 4
+                             messages, the joints grouped by the speed fraction each needs, the
+                             speed of each = the largest (safety-filtered velocity / velocity
+                             limit) in it, at most velocity_scale (nao_retarget.naoqi.speed_groups)
+  Subscribes  robot_state_topic (sensor_msgs/JointState, default joint_states: the robot's
+                             measured angles, sensor-data QoS)
+              diagnostics_topic (diagnostic_msgs/DiagnosticArray, default /diagnostics: the
+                             driver's per-joint Temperature / Stiffness)
+  Parameters  state_timeout (s, 0.5), resync_bound (rad, 1.0), lag_warning (rad, 0.2),
+              hot_temperature (deg C, 68), min_stiffness (0.5): all take effect at run time.
+  * No command before the first joint_states: the safety filter starts from the measured
+    posture, and again when the states resume after more than state_timeout (a reconnect); a
+    joint measured more than resync_bound outside the range of its last 5 commands (moved by
+    hand, blocked) restarts from its measured angle, alone.
+  * joint_states older than state_timeout: no commands at all (warning, throttled).
+  * The robot lagging its commands by more than lag_warning: a throttled warning.
+  * A joint the diagnostics report hot (level WARN or worse, or Temperature >=
+    hot_temperature) or not stiff (Stiffness < min_stiffness) is no longer commanded (left out
+    of the messages; ALMotion holds it); its safety-filter state follows its measured angle, so
+    when it is healthy again it resumes from where it is. HipYawPitch is one motor: L and R
+    drop out together.
+  naoqi_bridge_msgs must be installed (a start-up error names it otherwise).
+
 A response in position features (joint names "<joint>.x|y|z", metres in the controlled person's
 body frame) is retargeted from the predicted positions directly (nao_retarget.position_targets).
 
@@ -65,6 +92,13 @@ from ..ik import NaoIK
 from ..contact_target import IDENTITY, PartnerContact
 from ..position_targets import PositionsToNao, joint_names_of_values
 from ..safety import SafetyFilter
+from .. import naoqi as nq
+
+INTERFACES = ("sim", "naoqi")
+# naoqi: the measured posture is compared with the range of this many recent commands (the
+# robot follows with a delay of a few command periods: that is lag, not a push).
+RECENT_COMMANDS = 5
+
 
 
 # Recent per-frame IK figures kept for diagnostics and tests (a ring: a node never grows).
@@ -78,6 +112,10 @@ class RetargetNode(LeanNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
+        self.interface = declare(self, "interface", "sim", "robot interface: sim (JointState "
+                                 "commands) or naoqi (naoqi_driver2: JointAnglesWithSpeed, the "
+                                 "robot's joint_states and diagnostics)", choices=INTERFACES,
+                                 read_only=True)
         inp = declare_topic(self, "input_topic", rt.RESPONSE, "InteractionResponse input")
         out = declare_topic(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands")
         self._traj_topic = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY,
@@ -135,6 +173,8 @@ class RetargetNode(LeanNode):
                                       setattr(self.contact, "_names", None))))
         partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
                                       "the partner's Skeleton3D (contact)")
+        if self.interface == "naoqi":
+            self._declare_naoqi()
         install_validation(self)
         self._cfg = {}
         self.q = None
@@ -149,7 +189,11 @@ class RetargetNode(LeanNode):
         self.commands = 0
         self.ik_times = deque(maxlen=STATS_FRAMES)
         self.residuals = {}          # target -> recent IK position residuals (m), per frame (rings)
-        self.pub = self.create_publisher(JointState, out, 10)
+        if self.interface == "naoqi":
+            self._start_naoqi()
+            self.pub = self.pub_angles
+        else:
+            self.pub = self.create_publisher(JointState, out, 10)
         self.pub_traj = self.pub_markers = None
         self._set_publish_trajectory(self.publish_trajectory)
         self._set_publish_markers(self.publish_markers)
@@ -168,6 +212,134 @@ class RetargetNode(LeanNode):
         self.get_logger().info(f"retargeting {self.sub.topic_name} -> {self.pub.topic_name} "
                                f"(scales {plain(self.mapping.scales)}); URDF on "
                                f"{self.pub_description.topic_name}")
+
+    # -- naoqi_driver2 interface ------------------------------------------------------------------
+    def _declare_naoqi(self):
+        self._JointAngles = nq.joint_angles_type()
+        self._angles_topic = declare_topic(self, "joint_angles_topic", rt.NAOQI_JOINT_ANGLES,
+                                           "JointAnglesWithSpeed output (naoqi_driver2 input)")
+        self._state_topic = declare_topic(self, "robot_state_topic", rt.NAOQI_JOINT_STATES,
+                                          "the robot's measured JointState (naoqi_driver2 output)")
+        self._diag_topic = declare_topic(self, "diagnostics_topic", rt.DIAGNOSTICS,
+                                         "naoqi_driver2's DiagnosticArray (joint temperature, stiffness)")
+        mp = {"timeout": declare(self, "state_timeout", 0.5, "seconds without joint_states before the "
+                                 "commands stop", min_value=0.05, max_value=60.0,
+                                 on_set=lambda v: self._set_measured(timeout=v)),
+              "resync_bound": declare(self, "resync_bound", 1.0, "rad between a measured joint and its "
+                                      "command beyond which the commands restart from the measured "
+                                      "posture (robot moved by hand)", min_value=0.01, max_value=10.0,
+                                      on_set=lambda v: self._set_measured(resync_bound=v)),
+              "lag_bound": declare(self, "lag_warning", 0.2, "rad of lag behind the commands worth a "
+                                   "warning", min_value=0.005, max_value=10.0,
+                                   on_set=lambda v: self._set_measured(lag_bound=v))}
+        declare_attribute(self, "hot_temperature", nq.HOT_TEMPERATURE, "deg C from which a joint is "
+                          "no longer commanded", min_value=0.0, max_value=200.0)
+        declare_attribute(self, "min_stiffness", nq.MIN_STIFFNESS, "stiffness under which a joint is "
+                          "no longer commanded", min_value=0.0, max_value=1.0)
+        self.measured = nq.MeasuredPosture(**mp)
+        self._mp_cfg = mp
+
+    def _set_measured(self, **change):
+        cfg = {**self._mp_cfg, **change}
+        m = nq.MeasuredPosture(**cfg)        # ValueError (rejects the change) before anything moves
+        m.q, m.t, m._stale = self.measured.q, self.measured.t, self.measured._stale
+        self.measured, self._mp_cfg = m, cfg
+
+    def _start_naoqi(self):
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.pub_angles = self.create_publisher(self._JointAngles, self._angles_topic, 10)
+        self.sub_state = self.create_subscription(JointState, self._state_topic, self.on_state,
+                                                  rt.qos("sensor_data"))
+        self.sub_diag = self.create_subscription(DiagnosticArray, self._diag_topic,
+                                                 self.on_diagnostics, rt.qos("sensor_data"))
+        self.health = {}
+        self.faults = {}                  # joint -> reason (not commanded)
+        self.commanded = np.ones(len(nm.JOINT_NAMES), dtype=bool)
+        self.resyncs = 0
+        self._pair = {**nm.COUPLED, **{l: f for f, l in nm.COUPLED.items()}}
+        self._index = {n: i for i, n in enumerate(nm.JOINT_NAMES)}
+
+    def on_state(self, msg: JointState):
+        now = time.monotonic()
+        try:
+            restarted = self.measured.update(list(msg.name), list(msg.position), now)
+        except (TypeError, ValueError) as exc:
+            self.get_logger().warning(f"bad joint_states on {self.sub_state.topic_name}: {exc}",
+                                      throttle_duration_sec=2.0)
+            return
+        if self.measured.q is None:
+            return
+        if restarted:
+            self._resync(f"joint_states on {self.sub_state.topic_name} "
+                         + ("(re)started" if self.resyncs else "started"))
+            return
+        if self.commands == 0:        # nothing sent yet: the commands will start from here
+            self.q = np.clip(self.measured.q, self.safety.lower, self.safety.upper)
+            self.safety.reset(self.q)
+            self.q = self.safety.last.copy()
+            return
+        if not self.commanded.all():
+            self.safety.hold(~self.commanded, self.measured.q)
+        d = self.measured.deviations(self._sent, self.commanded)
+        moved = d > self.measured.resync_bound
+        k = int(np.argmax(d))
+        dev, joint = float(d[k]), nm.JOINT_NAMES[k]
+        if moved.any():
+            # Those joints (only) restart from where they are: no pull back at speed, and the
+            # rest of the body (the balance IK's stance) carries on.
+            self.safety.hold(moved, self.measured.q)
+            self.q = self.safety.last.copy()
+            self.resyncs += 1
+            self.get_logger().info(f"{', '.join(n for n, m in zip(nm.JOINT_NAMES, moved) if m)} measured "
+                                   f"up to {dev:.2f} rad from the commands (moved by hand?): restarting "
+                                   f"from the measured angle", throttle_duration_sec=1.0)
+        elif dev > self.measured.lag_bound:
+            self.get_logger().warning(f"the robot lags its commands: {joint} {dev:.2f} rad behind "
+                                      f"(lag_warning {self.measured.lag_bound:g} rad)",
+                                      throttle_duration_sec=2.0)
+
+    def _resync(self, why):
+        """The safety filter (and the balance IK's start) restart from the measured posture."""
+        self.q = np.clip(self.measured.q, self.safety.lower, self.safety.upper)
+        self.safety.reset(self.q)
+        self.q = self.safety.last.copy()
+        self._sent = deque([self.q.copy()], maxlen=RECENT_COMMANDS)
+        self._prev_q = self.q
+        self._resting = True
+        self.resyncs += 1
+        self.get_logger().info(f"{why}: commands start from the measured posture")
+
+    def on_diagnostics(self, msg):
+        self.health.update(nq.joint_health(msg.status))
+        faults = nq.faulty_joints(self.health, self.hot_temperature, self.min_stiffness)
+        for j in list(faults):
+            if j in self._pair and self._pair[j] not in faults:
+                faults[self._pair[j]] = f"{j} is the same motor: {faults[j]}"
+        if faults == self.faults:
+            return
+        for j in sorted(set(faults) - set(self.faults)):
+            self.get_logger().warning(f"{j} {faults[j]}: no longer commanded")
+        for j in sorted(set(self.faults) - set(faults)):
+            self.get_logger().info(f"{j} healthy again: commanded again from its measured angle")
+        self.faults = faults
+        self.commanded = np.array([n not in faults for n in nm.JOINT_NAMES])
+        if self.measured.q is not None and not self.commanded.all():
+            self.safety.hold(~self.commanded, self.measured.q)
+
+    def _robot_ready(self, now) -> bool:
+        """naoqi: commands only while the robot's joint_states are fresh (sim: always)."""
+        if self.interface != "naoqi":
+            return True
+        if self.measured.q is None:
+            self.get_logger().info(f"waiting for the robot's joint_states on {self.sub_state.topic_name}",
+                                   throttle_duration_sec=5.0)
+            return False
+        if not self.measured.fresh(now):
+            self.get_logger().warning(f"no joint_states on {self.sub_state.topic_name} for "
+                                      f"{now - self.measured.t:.1f} s: commands stopped",
+                                      throttle_duration_sec=2.0)
+            return False
+        return True
 
     def _configure(self, **change):
         """(Re)build the IK, the correspondence and the safety filter from the settings; the
@@ -255,6 +427,8 @@ class RetargetNode(LeanNode):
             self.get_logger().warning(f"dropped partner skeleton: {exc}", throttle_duration_sec=2.0)
 
     def on_response(self, msg: InteractionResponse):
+        if not self._robot_ready(time.monotonic()):
+            return
         try:
             targets, rotation = self._targets_of(msg)
             targets = self.contact.apply(targets, time.monotonic())
@@ -282,6 +456,7 @@ class RetargetNode(LeanNode):
             self.residuals.setdefault(k, deque(maxlen=STATS_FRAMES)).append(v)
         self._last_stamp = stamp
         self._last_rx = time.monotonic()
+        self._prev_q = self.q
         self.q = self.safety(result.q, self._last_rx)
         self.publish(msg.header, self._last_dt, targets if self.publish_markers else None)
 
@@ -289,8 +464,11 @@ class RetargetNode(LeanNode):
         now = time.monotonic()
         if self._last_rx is not None and now - self._last_rx <= self.timeout:
             return
+        if not self._robot_ready(now):
+            return
         if np.allclose(self.q, self.safety.rest, atol=1e-6) and self.commands > 0:
             return   # at rest: no need to repeat
+        self._prev_q = self.q
         self.q = self.safety.towards_rest(now)
         self._last_stamp = None
         self._resting = True
@@ -299,6 +477,38 @@ class RetargetNode(LeanNode):
         self.publish(header, self._rest_dt, None)
 
     def publish(self, header, dt, targets):
+        if self.interface == "naoqi":
+            self._publish_angles(header)
+        else:
+            self._publish_state(header)
+        if self.pub_traj is not None:
+            tr = JointTrajectory()
+            tr.header.stamp, tr.header.frame_id = header.stamp, header.frame_id
+            tr.joint_names = nm.JOINT_NAMES
+            tr.points = [JointTrajectoryPoint(positions=self.q.tolist(), time_from_start=rt.duration_msg(dt))]
+            self.pub_traj.publish(tr)
+        if self.pub_markers is not None and targets is not None:
+            self.pub_markers.publish(self._markers(header, targets))
+
+    def _publish_angles(self, header):
+        """One JointAnglesWithSpeed (setAngles) of the joints commanded."""
+        if not self.commanded.any():
+            self.get_logger().warning("no joint may be commanded (diagnostics): nothing sent",
+                                      throttle_duration_sec=2.0)
+            return
+        prev = getattr(self, "_prev_q", None)
+        for mask, speed in nq.speed_groups(self.q if prev is None else prev, self.q, self.safety.last_dt,
+                                           self._cfg["velocity_scale"], self.commanded):
+            msg = self._JointAngles()
+            msg.header.stamp = header.stamp
+            msg.header.frame_id = header.frame_id
+            names, angles, msg.speed, msg.relative = nq.joint_angles_fields(self.q, speed, mask)
+            msg.joint_names, msg.joint_angles = names, angles
+            self.pub.publish(msg)
+        self._sent.append(self.q.copy())
+        self.commands += 1
+
+    def _publish_state(self, header):
         js = JointState()
         js.header.stamp = header.stamp
         js.header.frame_id = header.frame_id
@@ -306,14 +516,6 @@ class RetargetNode(LeanNode):
         js.position = self.q.tolist()
         self.pub.publish(js)
         self.commands += 1
-        if self.pub_traj is not None:
-            tr = JointTrajectory()
-            tr.header = js.header
-            tr.joint_names = nm.JOINT_NAMES
-            tr.points = [JointTrajectoryPoint(positions=js.position, time_from_start=rt.duration_msg(dt))]
-            self.pub_traj.publish(tr)
-        if self.pub_markers is not None and targets is not None:
-            self.pub_markers.publish(self._markers(js.header, targets))
 
     def _markers(self, header, targets):
         reached = self.ik.forward(self.q)      # torso frame, as the targets
