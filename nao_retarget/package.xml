@@ -16,6 +16,9 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- interface:=naoqi also needs naoqi_bridge_msgs (NAO's driver messages), imported only
+       there: not a dependency of the default (simulator) path. -->
   <!-- Python libraries (pip names in requirements.in: pin, daqp) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>

@@ -359,7 +359,9 @@ def test_naoqi_a_hot_or_unstiffened_joint_is_no_longer_commanded(ros_context):
         # Resumed from its measured angle, within its velocity limit since (no jump).
         i = nm.JOINT_NAMES.index("LShoulderPitch")
         step = abs(c["LShoulderPitch"] - held[i])
-        assert step <= SCALE * VEL[i] * (t_k - t_held + 0.03), (step, t_k - t_held)
+        # (+0.06 s: the measurement retarget resumed from may be a state older than the probe's
+        # latest, with the held joint still settling towards its old target meanwhile.)
+        assert step <= SCALE * VEL[i] * (t_k - t_held + 0.06), (step, t_k - t_held)
         _check_messages(rig.cmds[k:], rig.sent[k:], rig.states)
 
 
