@@ -3,22 +3,24 @@
 wave; v2: rocket), positions in each person's body frame, at 10 Hz.
 
     python scripts/evaluate_real.py [--shared ../shared] [--split swap|rep5|rep|block5]
-        [--methods ...] [--set METHOD.PARAM=VALUE ...] [--size-normalised] [--rest-relative]
-        [--velocity] [--tune [METHOD ...]] [--jobs N] [--json F] [--markdown F]
+        [--methods ...] [--set METHOD.PARAM=VALUE ...] [--no-size-normalised]
+        [--no-rest-relative] [--velocity] [--tune [METHOD ...]] [--jobs N] [--json F]
+        [--markdown F]
 
-Splits (identical for every method; importers.nuisi.evaluation_trials): ``swap`` (the
-cross-person split, the headline of doc/new_partners.md) takes every recording with both role
+Splits (identical for every method; importers.nuisi.evaluation_trials): ``swap`` (default;
+the cross-person split, the headline of doc/new_partners.md) takes every recording with both role
 assignments (train with agent / person 1 as the partner and 2 as the one the robot plays, test
 the other way round: two leave-one-group-out folds, group = the person/role assignment). The
-others hold out repetitions of the same people, partner = agent 1 / p1: ``rep5`` (default)
+others hold out repetitions of the same people, partner = agent 1 / p1: ``rep5`` (the secondary table)
 groups the repetitions by their index mod 5 (five folds, every interaction's repetitions spread
 over all folds: each fold holds out about a fifth of every interaction); ``rep`` leaves one
 repetition index out at a time (one repetition of every interaction per fold, ~30 folds; about
 6x slower); ``block5`` holds out five *consecutive* blocks of each interaction's repetitions (a
 fifth each, in recording order), so what a person did in the neighbouring repetitions is not in
 the training set (the follower's habits drift over a session, e.g. raising the free hand in runs
-of repetitions). ``--size-normalised`` / ``--rest-relative`` / ``--velocity``: the
-person-invariant features (features.FeatureTransform) for every method alike; ``--tune``:
+of repetitions). ``--[no-]size-normalised`` / ``--[no-]rest-relative`` / ``--[no-]velocity``:
+the person-invariant features (features.FeatureTransform) for every method alike, by default
+rest-relative + size-normalised (features.DEFAULT_POSITION_OPTIONS, as ``evaluate``); ``--tune``:
 hyper-parameters by inner cross-validation (tuning.InteractionModelCV). Metrics only inside
 each repetition's active frames
 (:mod:`interaction_learning.evaluation`). Prints progress, the overall and per-interaction
@@ -39,9 +41,10 @@ def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
                     help="the shared data folder (default ../shared beside the repo)")
-    ap.add_argument("--split", choices=("swap", "rep5", "rep", "block5"), default="rep5",
-                    help="swap: the cross-person split (the headline, doc/new_partners.md); "
-                         "rep5 (default) / rep / block5: held-out repetitions of the same people")
+    ap.add_argument("--split", choices=("swap", "rep5", "rep", "block5"), default="swap",
+                    help="swap (default): the cross-person split (the headline, "
+                         "doc/new_partners.md); rep5 / rep / block5: held-out repetitions of the "
+                         "same people")
     ap.add_argument("--methods", nargs="+", default=None, help="default: every known method")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")

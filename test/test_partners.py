@@ -4,6 +4,7 @@ their model-file record and the online engine's use of them, the inner-CV estima
 from interaction_learning import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -185,10 +186,73 @@ def test_train_cli_records_feature_options_and_the_tuned_choice(tmp_path):
     assert f"[train] tuned: {t['chosen']}" in r.stdout
     fo = meta["feature_options"]
     assert fo["size_normalised"] and fo["rest_relative"] and 0.7 < fo["size_a"] < 1.1
+    # the defaults for positions: rest-relative + size-normalised, recorded; --no-tune
     r = run("train", tmp_path / "v2", "--features", "positions", "--iterations", "5",
-            "--states", "4", "--out", tmp_path / "plain.npz")
-    meta = read_metadata(tmp_path / "plain.npz")
-    assert "feature_options" not in meta and "tuning" not in meta["provenance"]    # --no-tune
+            "--states", "4", "--out", tmp_path / "default.npz")
+    assert r.returncode == 0, r.stderr
+    meta = read_metadata(tmp_path / "default.npz")
+    fo = meta["feature_options"]
+    assert fo["size_normalised"] and fo["rest_relative"] and "velocity" not in fo
+    assert len(fo["rest_a"]) == 3 * len(meta["joint_names_a"]) and 0.7 < fo["size_a"] < 1.1
+    assert "tuning" not in meta["provenance"]
+    r = run("train", tmp_path / "v2", "--features", "positions", "--iterations", "5",
+            "--states", "4", "--no-rest-relative", "--no-size-normalised",
+            "--out", tmp_path / "plain.npz")
+    assert r.returncode == 0, r.stderr
+    assert "feature_options" not in read_metadata(tmp_path / "plain.npz")
     r = run("train", tmp_path / "v2", "--size-normalised", "--out", tmp_path / "a.npz")
     assert r.returncode == 2 and "need --features positions" in r.stderr
     assert not (tmp_path / "a.npz").exists()
+
+
+def _pair_files(folder, scales, rng):
+    """Interchange files of pseudo-pairs in ONE world frame, face to face 1 m apart, 31 Hz:
+    per pair (its name, partner scale, controlled scale) two trials of 'bump' (the partner's
+    right hand pushed forward, the controlled person's answers it) and of 'wave' (raised)."""
+    from interaction_learning.importers import Trial as Rec, interchange
+    turn = np.diag([-1.0, -1.0, 1.0])
+    for pair, sp, sc in scales:
+        for beh, axis in (("bump", 0), ("wave", 2)):
+            for k in range(2):
+                T = 40 + 3 * k
+                P = _person(rng, T).reshape(T, 10, 3)
+                C = _person(rng, T).reshape(T, 10, 3)
+                s = np.sin(np.linspace(0, np.pi, T - 10)) * (0.25 + 0.05 * k)
+                P[10:, 9, axis] += s
+                C[10:, 9, axis] += s
+                C[:, 9, 0] -= 0.3 * np.sin(np.linspace(0, np.pi, T))      # undo _person's motion
+                C = (sc * C) @ turn.T + np.array([1.0, 0.0, 0.0])
+                rec = Rec(partner=sp * P, controlled=C, partner_joints=JOINTS,
+                          controlled_joints=JOINTS, behavior=beh, group=pair, active=(8, T),
+                          times=np.arange(T) / 31.0, rate=31.0, shared_frame=True)
+                interchange.save(folder / f"{pair}_{beh}{k}.npz", rec)
+
+
+@pytest.mark.slow
+def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pairs_out(tmp_path):
+    """import_skeletons --format npz, then evaluate --features positions --group-by group with
+    the DEFAULT options (how the models are judged on new pairs): the bags keep their pair as
+    group (leave-one-pair-out, one fold per pair), the features are rest-relative + size-
+    normalised, and on pairs of different sizes that beats the body-frame metres."""
+    from test_importers import run
+    from interaction_learning.bagio import read_demonstration_bag
+    (tmp_path / "npz").mkdir()
+    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
+                np.random.default_rng(3))
+    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
+            "--out", tmp_path / "bags", "--quiet")
+    assert r.returncode == 0, r.stderr
+    man = json.loads((tmp_path / "bags" / "manifest.json").read_text())
+    assert sorted({b["group"] for b in man["bags"]}) == ["pairA", "pairB", "pairC"]
+    assert read_demonstration_bag(tmp_path / "bags" / man["bags"][0]["path"]).group == "pairA"
+    out = {}
+    for name, extra in (("default", []), ("off", ["--no-rest-relative", "--no-size-normalised"])):
+        r = run("evaluate", tmp_path / "bags", "--features", "positions", "--group-by", "group",
+                "--methods", "mean", "ridge", "--quiet", "--json", tmp_path / f"{name}.json", *extra)
+        assert r.returncode == 0, r.stderr
+        out[name] = json.loads((tmp_path / f"{name}.json").read_text())
+        assert [sorted({os.path.basename(t).split("-")[0] for t in f["test"]}) for f in out[name]["folds"]] == [
+            ["pairA"], ["pairB"], ["pairC"]]
+        assert ("positions (rest_relative, size_normalised)" in r.stdout) == (name == "default")
+    for m in ("mean", "ridge"):
+        assert out["default"]["methods"][m]["rmse_cm"] < 0.8 * out["off"]["methods"][m]["rmse_cm"]

@@ -400,3 +400,12 @@ def transform_demos(demos, options, joint_names_a, joint_names_b):
     if ft.rest_relative:
         opts["rest_a"] = [float(v) for v in np.mean(rests, axis=0)]
     return out, opts
+
+
+# What ``train`` / ``evaluate`` / ``evaluate_real.py`` use for ``--features positions`` unless
+# told otherwise (``--no-rest-relative``, ``--no-size-normalised``): the options that won on the
+# cross-person split (module docstring). The library functions (``evaluation.evaluate``,
+# ``train_from_bags``, :class:`FeatureTransform`) keep "off" as their own default.
+DEFAULT_POSITION_OPTIONS = {"rest_relative": True, "size_normalised": True}
+__all__ += ["DEFAULT_POSITION_OPTIONS"]
+

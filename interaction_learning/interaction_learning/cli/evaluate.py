@@ -14,7 +14,10 @@ models (ppca_im, pm_im, and hmm_ppca_im when registered) and the baselines nn, r
 and promp. Bags marked ``held_out`` in a manifest.json are left out unless --include-held-out.
 A behaviour with a single trial is cut into --split segments. A bad or short bag is reported and
 skipped. Hyper-parameters: --tau / --states / --latent-dims for the common ones, ``--set
-METHOD.PARAM=VALUE`` for any constructor argument.
+METHOD.PARAM=VALUE`` for any constructor argument. With ``--features positions`` every method
+gets the person-invariant features by default (rest-relative + size-normalised,
+interaction_learning.features.DEFAULT_POSITION_OPTIONS, the winners on the cross-person split of
+doc/new_partners.md); ``--no-rest-relative`` / ``--no-size-normalised`` turn them off.
 
 ``--json`` writes exactly ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[,
 "rmse_rad", "wrist_cm"]}}, "folds": [...]}`` (recognition a fraction in [0, 1] or null for
@@ -233,8 +236,9 @@ def main(argv=None):
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
     n_b = len(res["behaviors"])
+    feats = args.features + (f" ({', '.join(sorted(options))})" if options else "")
     print(f"\n{res['split'].capitalize()} over {len(trials)} trials of {n_b} behaviours, "
-          f"{len(res['folds'])} folds, {args.features} ({time.perf_counter() - t0:.0f} s)")
+          f"{len(res['folds'])} folds, {feats} ({time.perf_counter() - t0:.0f} s)")
     print_table(res, args.features)
     for f in res["folds"]:
         for m, t in f.get("tuning", {}).items():

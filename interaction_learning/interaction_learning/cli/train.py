@@ -8,7 +8,11 @@ Bags follow the topic convention of bvh_to_bag (opponent on /human/joint_states,
 manifest.json beside the bags are left out unless --include-held-out is given. The model file is
 written only when training succeeded, atomically. The algorithms and their options come from
 the model registry (interaction_learning.models); an option applies to the algorithms that have
-that parameter, and giving one the chosen algorithm lacks is an error.
+that parameter, and giving one the chosen algorithm lacks is an error. With ``--features
+positions`` the person-invariant features are on by default (rest-relative + size-normalised,
+interaction_learning.features.DEFAULT_POSITION_OPTIONS; recorded in the model file's
+``feature_options``, applied again at run time); ``--no-rest-relative --no-size-normalised``
+gives the plain body-frame metres.
 """
 from __future__ import annotations
 
@@ -57,20 +61,39 @@ def _add_param(group, p, dest, owners, defaults=None):
 
 
 def add_feature_option_flags(ap):
-    """--size-normalised / --rest-relative / --velocity (position features only): the
-    person-invariant feature options of interaction_learning.features.FeatureTransform."""
+    """--[no-]size-normalised / --[no-]rest-relative / --[no-]velocity (position features only):
+    the person-invariant feature options of interaction_learning.features.FeatureTransform.
+    Unset, they take :data:`features.DEFAULT_POSITION_OPTIONS` with ``--features positions``
+    (rest-relative + size-normalised: what won on the cross-person split) and are off for angles."""
+    from ..features import DEFAULT_POSITION_OPTIONS
+    on = lambda k: "on" if DEFAULT_POSITION_OPTIONS.get(k) else "off"  # noqa: E731
     g = ap.add_argument_group("person-invariant position features (interaction_learning.features)")
-    g.add_argument("--size-normalised", action="store_true",
+    g.add_argument("--size-normalised", action=argparse.BooleanOptionalAction, default=None,
                    help="each person's joints divided by their own size (shoulder width + "
-                        "neck-pelvis height over the first frames)")
-    g.add_argument("--rest-relative", action="store_true",
-                   help="each person's joints relative to their own posture on the first frames")
-    g.add_argument("--velocity", action="store_true",
-                   help="the partner's per-frame velocity as extra input channels")
+                        "neck-pelvis height over the first frames), answers rescaled to the "
+                        f"controlled person's (default {on('size_normalised')} for positions)")
+    g.add_argument("--rest-relative", action=argparse.BooleanOptionalAction, default=None,
+                   help="each person's joints relative to their own posture on the first frames "
+                        f"(default {on('rest_relative')} for positions)")
+    g.add_argument("--velocity", action=argparse.BooleanOptionalAction, default=None,
+                   help=f"the partner's per-frame velocity as extra input channels (default "
+                        f"{on('velocity')} for positions)")
 
 
-def feature_options_from(args) -> dict:
-    return {k: True for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)}
+def feature_options_from(args, features=None) -> dict:
+    """The feature options of the parsed flags: the ones given, the rest from
+    DEFAULT_POSITION_OPTIONS when ``features`` (default ``args.features``, else positions) is
+    positions; with angles only the ones switched on explicitly (an error downstream)."""
+    from ..features import DEFAULT_POSITION_OPTIONS
+    features = features or getattr(args, "features", "positions")
+    out = {}
+    for k in ("size_normalised", "rest_relative", "velocity"):
+        v = getattr(args, k)
+        if v is None:
+            v = features == "positions" and bool(DEFAULT_POSITION_OPTIONS.get(k))
+        if v:
+            out[k] = True
+    return out
 
 
 def parse_grid(items, cls):
