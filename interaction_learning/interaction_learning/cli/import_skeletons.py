@@ -15,7 +15,8 @@ Formats (FILE may be a file of the recording or its folder):
 Each bag has both people's 3-D joint positions on /human/skeleton (the partner, observed) and
 /demonstrator/skeleton (the controlled person, the robot's part) as interaction_msgs/Skeleton3D
 at the model rate, and /demonstration/info with the behaviour, group and active frames. One
-trial: BAG_DIR is the bag. Several: BAG_DIR/<group>/ bags and BAG_DIR/manifest.json.
+trial: BAG_DIR is the bag. Several: BAG_DIR/<group>/ bags (BAG_DIR/<group>-<n>/ when trials
+share a group, e.g. the files of one pair; each keeps its group) and BAG_DIR/manifest.json.
 """
 from __future__ import annotations
 
@@ -165,11 +166,12 @@ def main(argv=None):
             t.group = args.group if len(trials) == 1 else f"{args.group}-{k:02d}"
     out = os.path.abspath(args.out)
     single = len(trials) == 1
+    folders = [t.group for t in trials]
     if not single:
-        names = [t.group for t in trials]
-        if len(set(names)) != len(names):
-            for k, t in enumerate(trials):
-                t.group = f"{t.group}-{k:02d}"
+        # Several trials of one group (the files of one pair): each bag gets its own folder,
+        # GROUP-<n>, and keeps its group, so `evaluate --group-by group` holds the pair out.
+        if len(set(folders)) != len(folders):
+            folders = [f"{g}-{k:02d}" for k, g in enumerate(folders)]
         if os.path.isfile(os.path.join(out, "metadata.yaml")):
             print(f"import_skeletons: error: {out} is a bag; several trials need a folder",
                   file=sys.stderr)
@@ -178,7 +180,7 @@ def main(argv=None):
     entries = []
     try:
         for k, t in enumerate(trials):
-            path = out if single else os.path.join(out, t.group)
+            path = out if single else os.path.join(out, folders[k])
             write_trial_bag(path, t, overwrite=args.overwrite)
             entries.append({"path": os.path.relpath(path, out) if not single else ".",
                             "behavior": t.behavior, "group": t.group, "frames": t.n_frames,
