@@ -256,3 +256,15 @@ def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pai
         assert ("positions (rest_relative, size_normalised)" in r.stdout) == (name == "default")
     for m in ("mean", "ridge"):
         assert out["default"]["methods"][m]["rmse_cm"] < 0.8 * out["off"]["methods"][m]["rmse_cm"]
+
+
+def test_body_size_takes_the_upper_arm_roots_where_shoulder_names_a_clavicle():
+    """BVH (CMU: LeftShoulder at the neck, LeftArm the shoulder proper) and KTH (LShoulder /
+    LUArm): the shoulder width is measured between the upper arms' roots."""
+    for names in (("Hips", "Neck", "LeftShoulder", "LeftArm", "RightShoulder", "RightArm"),
+                  ("hip", "neck", "LShoulder", "LUArm", "RShoulder", "RUArm")):
+        P = np.array([[0, 0, 0], [0, 0, .5], [0, .03, .5], [0, .17, .48], [0, -.03, .5],
+                      [0, -.17, .48]], float)
+        assert body_size(P, names) == pytest.approx(0.34 + 0.5)
+        assert body_size(1.2 * P, names) == pytest.approx(1.2 * (0.34 + 0.5))
+    assert body_size(P[[0, 1, 2, 4]], ("hip", "neck", "LShoulder", "RShoulder")) == pytest.approx(0.56)
