@@ -42,6 +42,8 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="folder for the .npz files")
     ap.add_argument("--rate", type=float, default=31.0, help="frame rate of the files, Hz")
     ap.add_argument("--distance", type=float, default=1.0, help="pelvis-to-pelvis distance, m")
+    ap.add_argument("--no-active", action="store_true",
+                    help="leave the files' active part out (metrics over every frame)")
     args = ap.parse_args(argv)
 
     import numpy as np
@@ -75,7 +77,11 @@ def main(argv=None):
                         controlled_joints=list(POINTS), behavior=t.behavior,
                         group=f"pair{g}", active=tuple(t.active), times=t.times,
                         rate=args.rate, shared_frame=True, source={})
-            interchange.save(os.path.join(args.out, f"pair{g}_{t.group}.npz"), out)
+            path = interchange.save(os.path.join(args.out, f"pair{g}_{t.group}.npz"), out)
+            if args.no_active:
+                with np.load(path, allow_pickle=False) as d:
+                    arrays = {k: d[k] for k in d.files if k != "active"}
+                np.savez_compressed(path, **arrays)
             n += 1
     print(f"[shared_frame_pairs] wrote {n} interchange files to {args.out}")
     return 0

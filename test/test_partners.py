@@ -268,3 +268,22 @@ def test_body_size_takes_the_upper_arm_roots_where_shoulder_names_a_clavicle():
         assert body_size(P, names) == pytest.approx(0.34 + 0.5)
         assert body_size(1.2 * P, names) == pytest.approx(1.2 * (0.34 + 0.5))
     assert body_size(P[[0, 1, 2, 4]], ("hip", "neck", "LShoulder", "RShoulder")) == pytest.approx(0.56)
+
+
+def test_position_feature_defaults_of_the_command_line_tools():
+    """train / evaluate: rest-relative + size-normalised for positions unless --no-...;
+    nothing for angles unless asked (then an error downstream)."""
+    from interaction_learning.cli import evaluate as ev, train as tr
+    from interaction_learning.cli.train import feature_options_from
+    from interaction_learning.features import DEFAULT_POSITION_OPTIONS
+    assert DEFAULT_POSITION_OPTIONS == {"rest_relative": True, "size_normalised": True}
+    for ap, pre in ((ev.build_parser(), ["b"]), (tr.build_parser(), ["b", "--out", "m.npz"])):
+        def opts(*a):
+            return feature_options_from(ap.parse_args(pre + list(a)))
+        assert opts("--features", "positions") == DEFAULT_POSITION_OPTIONS
+        assert opts("--features", "positions", "--no-rest-relative") == {"size_normalised": True}
+        assert opts("--features", "positions", "--no-rest-relative", "--no-size-normalised") == {}
+        assert opts("--features", "positions", "--velocity") == dict(DEFAULT_POSITION_OPTIONS,
+                                                                     velocity=True)
+        assert opts() == {} and opts("--features", "angles") == {}
+        assert opts("--size-normalised") == {"size_normalised": True}      # refused later
