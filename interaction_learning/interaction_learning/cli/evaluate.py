@@ -14,7 +14,10 @@ models (ppca_im, pm_im, and hmm_ppca_im when registered) and the baselines nn, r
 and promp. Bags marked ``held_out`` in a manifest.json are left out unless --include-held-out.
 A behaviour with a single trial is cut into --split segments. A bad or short bag is reported and
 skipped. Hyper-parameters: --tau / --states / --latent-dims for the common ones, ``--set
-METHOD.PARAM=VALUE`` for any constructor argument.
+METHOD.PARAM=VALUE`` for any constructor argument. With ``--features positions`` every method
+gets the person-invariant features by default (rest-relative + size-normalised,
+interaction_learning.features.DEFAULT_POSITION_OPTIONS, the winners on the cross-person split of
+doc/new_partners.md); ``--no-rest-relative`` / ``--no-size-normalised`` turn them off.
 
 ``--lookahead S`` scores the response predicted at t for t + S (the models' anticipation)
 against the truth at t + S, next to the hold-last (the answer at t used for t + S), the
@@ -283,6 +286,19 @@ def main(argv=None):
         return 2
     from .train import feature_options_from
     options = feature_options_from(args)
+    if args.partner_relative or args.contact_adapt:
+        # The contact model reads the partner-relative channels in metres of the controlled
+        # frame; the person-invariant transform would rescale them as more partner joints.
+        explicit = [k for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)]
+        if explicit:
+            print(f"evaluate: error: --partner-relative/--contact-adapt cannot be combined with "
+                  f"--{explicit[0].replace('_', '-')} yet", file=sys.stderr)
+            return 2
+        if options:
+            say(f"[evaluate] --partner-relative/--contact-adapt: plain body-frame metres (the "
+                f"default {', '.join(sorted(options))} features do not combine with the "
+                f"partner-relative channels yet)")
+        options = {}
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
         return 2
@@ -317,8 +333,9 @@ def main(argv=None):
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
     n_b = len(res["behaviors"])
+    feats = args.features + (f" ({', '.join(sorted(options))})" if options else "")
     print(f"\n{res['split'].capitalize()} over {len(trials)} trials of {n_b} behaviours, "
-          f"{len(res['folds'])} folds, {args.features} ({time.perf_counter() - t0:.0f} s)")
+          f"{len(res['folds'])} folds, {feats} ({time.perf_counter() - t0:.0f} s)")
     print_table(res, args.features)
     for f in res["folds"]:
         for m, t in f.get("tuning", {}).items():
