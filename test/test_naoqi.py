@@ -15,6 +15,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from conftest import MARTIAL_ARTS, driver_and_executor, publish_time, spin_until
+from ros_helpers import started_with
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
 from nao_retarget import naoqi as nq
@@ -418,10 +419,12 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
     from sensor_msgs.msg import JointState
     JA = _joint_angles_type()
     ns = "/naoqi_kill"
+    # Default signal dispositions whatever the test run inherited: `ros2 launch` does not take
+    # back an inherited ignored SIGINT (test_ros2_cli says why that matters with respawn).
     launch = subprocess.Popen(
-        ["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}", f"namespace:={ns}",
-         "robot:=naoqi", "sim:=true", "floating:=false", "markers:=false",
-         f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true"],
+        started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
+                      f"namespace:={ns}", "robot:=naoqi", "sim:=true", "floating:=false", "markers:=false",
+                      f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true"], "SIG_DFL"),
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     log = LaunchLog(launch)
     answers = {}

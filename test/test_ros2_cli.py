@@ -80,10 +80,13 @@ def test_pkg_xml_and_launch_file_are_installed(ros2_env):
 
 def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_context):
     from interaction_msgs.msg import AgentPosture
-    launch = subprocess.Popen(   # started with SIGINT/SIGTERM ignored: launch installs its own handlers
+    # Started with the default SIGINT/SIGTERM dispositions, whatever this test run inherited:
+    # `ros2 launch` (upstream) does not take SIGINT back when it inherits it ignored, and with
+    # respawn (the default) it would then restart the nodes that the group's SIGINT stopped.
+    launch = subprocess.Popen(
         started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
                       f"namespace:={NS}", f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true",
-                      "floating:=false"]),
+                      "floating:=false"], "SIG_DFL"),
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     with driver_and_executor(ros_context, name="cli_probe") as (probe, ex):
         observed = []

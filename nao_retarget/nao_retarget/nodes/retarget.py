@@ -167,7 +167,7 @@ class RetargetNode(LeanNode):
                     on_set=lambda v: self.contact.set_transform(v)),
             declare(self, "contact_radius", 0.0, "m: the hand target meets the partner's hand "
                     "while within this of it (0: off)", min_value=0.0, max_value=1.0,
-                    on_set=lambda v: setattr(self.contact, "radius", float(v))),
+                    on_set=self._set_contact_radius),
             declare(self, "partner_hand", "", "the partner's hand joint (empty: the right hand)",
                     on_set=lambda v: (setattr(self.contact, "joint", v),
                                       setattr(self.contact, "_names", None))))
@@ -205,8 +205,9 @@ class RetargetNode(LeanNode):
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_description.publish(String(data=nm.urdf()))
         self.sub = self.create_subscription(InteractionResponse, inp, self.on_response, 10)
-        self.sub_partner = self.create_subscription(Skeleton3D, partner_topic, self.on_partner,
-                                                    rt.qos("sensor_data"))
+        # The partner's skeleton only while contact is on: no idle waitable in the wait set.
+        self._partner_topic, self.sub_partner = partner_topic, None
+        self._set_contact_radius(self.contact.radius)
         self.timer = None
         self._set_rest_rate(rest_rate)
         self.get_logger().info(f"retargeting {self.sub.topic_name} -> {self.pub.topic_name} "
@@ -369,6 +370,16 @@ class RetargetNode(LeanNode):
         self._fixed = {k for k in ("arm", "leg", "head") if cfg[f"{k}_scale"] > 0}
         self._positions = None       # (value names, PositionsToNao) of position responses
         self._resting = True       # the (new) balance IK starts from where the robot stands
+
+    def _set_contact_radius(self, radius):
+        """contact_radius > 0: subscribe to the partner's skeleton; 0: unsubscribe."""
+        self.contact.radius = float(radius)
+        if self.contact.radius > 0 and self.sub_partner is None:
+            self.sub_partner = self.create_subscription(Skeleton3D, self._partner_topic,
+                                                        self.on_partner, rt.qos("sensor_data"))
+        elif self.contact.radius <= 0 and self.sub_partner is not None:
+            self.destroy_subscription(self.sub_partner)
+            self.sub_partner = None
 
     def _set_rest_rate(self, rate):
         if self.timer is not None:
