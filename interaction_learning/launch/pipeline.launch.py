@@ -17,7 +17,7 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
                  for robot:=sim, false for robot:=naoqi (sim:=true robot:=naoqi: the naoqi path
                  end to end on the simulator)
   respawn        true: a pipeline node that dies is started again after respawn_delay seconds
-  respawn_delay  seconds before a dead node is started again (0.3)
+  respawn_delay  seconds before a dead node is started again (0.1)
   floating       true: the simulated NAO stands on the floor; false: torso fixed in the air
   bag            a demonstration bag to replay into <namespace>/human/joint_states ('' = none)
   bag_loop       true: replay the bag in a loop (stamps shifted by the bag's duration each loop)
@@ -119,7 +119,7 @@ def generate_launch_description():
         ("delay_monitor", "true", "start delay_monitor (the delay budget; lookahead:=auto needs it)"),
         ("params_file", os.path.join(share, "config", "pipeline.yaml"), "the nodes' parameter file"),
         ("respawn", "true", "start a pipeline node again when it dies"),
-        ("respawn_delay", "0.3", "seconds before a dead node is started again"),
+        ("respawn_delay", "0.1", "seconds before a dead node is started again"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]
                              + [OpaqueFunction(function=_nodes)])

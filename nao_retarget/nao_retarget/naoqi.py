@@ -87,7 +87,7 @@ def speed_fraction(previous, command, dt: float, velocity_scale: float, mask=Non
 
 
 def speed_groups(previous, command, dt: float, velocity_scale: float, mask=None,
-                 max_groups: int = 4, spread: float = 2.0):
+                 max_groups: int = 4, spread: float = 2.0, measured=None):
     """The joints of one command split into at most ``max_groups`` JointAnglesWithSpeed
     messages, each with its own speed: [(mask (24,) bool, speed)].
 
@@ -99,12 +99,23 @@ def speed_groups(previous, command, dt: float, velocity_scale: float, mask=None,
     ``spread`` times the slowest's; the group's speed is its fastest's (so every joint reaches
     its target within ``dt``, none moves faster than ``velocity_scale * v_max``); beyond
     ``max_groups`` the last group takes all the rest. Joints that do not move end up in the
-    last group at the least speed."""
+    last group at the least speed.
+
+    ``measured`` (24,), the robot's own measured posture when fresh: a joint's speed is then
+    also enough to close the distance from where the robot *is* to the target within ``dt``
+    (the larger of the two, still at most ``velocity_scale``). From the previous command alone
+    a robot that lags keeps its lag for ever (setAngles moves it exactly as fast as the
+    commands move); from the measurement it catches up, never faster than the safety filter's
+    bound."""
     floor = min(MIN_SPEED, velocity_scale)
     sel = np.ones(_VELOCITY.size, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     if not (dt > 0 and math.isfinite(dt)):
         return [(sel.copy(), floor)] if sel.any() else []
-    r = np.abs(np.asarray(command, float) - np.asarray(previous, float)) / (dt * _VELOCITY)
+    q = np.asarray(command, float)
+    r = np.abs(q - np.asarray(previous, float)) / (dt * _VELOCITY)
+    if measured is not None:
+        r_meas = np.abs(q - np.asarray(measured, float)) / (dt * _VELOCITY)
+        r = np.fmax(r, np.where(np.isfinite(r_meas), r_meas, 0.0))
     r = np.clip(np.where(np.isfinite(r), r, velocity_scale), floor, velocity_scale)
     order = [int(i) for i in np.argsort(-r, kind="stable") if sel[i]]
     groups = []
