@@ -59,6 +59,13 @@ def main(argv=None):
                     help="print the README's tables from files written by --json (medians over "
                          "several files: repeated runs on a shared machine), then exit")
     args = ap.parse_args(argv)
+    # The graph's inputs are checked up front: the core tables before them take minutes.
+    bag = args.graph_bag or os.path.join("bags", "martial_arts", "kick_left_low_03")
+    if args.graph and not os.path.isfile(args.graph):
+        ap.error(f"--graph {args.graph}: no such model file")
+    if args.graph and not os.path.isdir(bag):
+        ap.error(f"--graph-bag {bag}: no such bag folder (the default is relative to the "
+                 f"workspace root: run from there or name one)")
     if args.markdown:
         print(markdown(args.markdown))
         return 0
@@ -69,7 +76,6 @@ def main(argv=None):
         report.update(_core(args))
     if args.graph:
         from .graph_latency import measure, measure_layouts, print_layouts, print_results
-        bag = args.graph_bag or os.path.join("bags", "martial_arts", "kick_left_low_03")
         rows = measure_layouts(args.graph, bag, rates=tuple(args.graph_rates),
                                model_rate=args.graph_model_rate)
         print_layouts(rows)
