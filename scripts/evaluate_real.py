@@ -50,16 +50,8 @@ def main(argv=None):
                     help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")
     from interaction_learning.cli.train import add_feature_option_flags, feature_options_from
     add_feature_option_flags(ap)
-    ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
-                    help="choose these methods' hyper-parameters (all given: every method with a "
-                         "grid in tuning.DEFAULT_GRIDS) by inner cross-validation on each fold's "
-                         "training trials")
-    ap.add_argument("--jobs", type=int, default=1, help="joblib workers for --tune (-1: every core)")
-    ap.add_argument("--window", type=int, default=10, help="behaviour evidence window, frames")
-    ap.add_argument("--hysteresis", type=float, default=2.0, help="selection hysteresis, nats")
-    ap.add_argument("--lookahead", type=float, default=None, metavar="S",
-                    help="score the response at t + S s (predicted at t) next to hold-last and "
-                         "constant-velocity baselines (evaluate --lookahead)")
+    from interaction_learning.cli.evaluate import add_run_flags
+    add_run_flags(ap)
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--markdown", metavar="FILE")
     args = ap.parse_args(argv)

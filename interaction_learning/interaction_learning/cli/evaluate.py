@@ -55,6 +55,25 @@ import time
 
 from .args import ArgumentParser, number, output_file
 
+def add_run_flags(ap):
+    """The flags of how the methods run and are scored, shared with scripts/evaluate_real.py
+    (validated once): the behaviour selection (--window, --hysteresis), tuning (--tune,
+    --jobs) and --lookahead."""
+    ap.add_argument("--window", type=number(int, 1, 100000, what="--window"), default=10, help="behaviour evidence window, frames")
+    ap.add_argument("--hysteresis", type=number(float, 0, what="--hysteresis"), default=2.0, help="selection hysteresis, nats")
+    ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
+                    help="choose these methods' hyper-parameters (none given: every method with a "
+                         "grid in interaction_learning.tuning.DEFAULT_GRIDS) by inner "
+                         "cross-validation on each fold's training trials (their groups, else "
+                         "blocks of trials); the choice per fold is printed and in --json's folds")
+    ap.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
+                    help="joblib workers for --tune (-1: every core; identical to serial)")
+    ap.add_argument("--lookahead", type=number(float, 0, 10, what="--lookahead"), default=None,
+                    metavar="S", help="score the response predicted at t for t + S s against the "
+                    "truth at t + S, next to each method's hold-last, constant-velocity and +0 s "
+                    "answers (NAME/hold_last, NAME/const_velocity, NAME/now)")
+
+
 def build_parser():
     from ..contract import MODEL_RATE_HZ
     ap = ArgumentParser(prog="evaluate", description=__doc__,
@@ -77,8 +96,6 @@ def build_parser():
     ap.add_argument("--states", type=number(int, 1, 10000, what="--states"), default=None, help="states per behaviour for every method with n_states (pm_im, hmm_ppca_im)")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. promp.n_basis=15")
-    ap.add_argument("--window", type=number(int, 1, 100000, what="--window"), default=10, help="behaviour evidence window, frames")
-    ap.add_argument("--hysteresis", type=number(float, 0, what="--hysteresis"), default=2.0, help="selection hysteresis, nats")
     ap.add_argument("--split", type=number(int, 1, 1000, what="--split"), default=2, help="segments for single-trial behaviours")
     ap.add_argument("--include-held-out", action="store_true",
                     help="also use bags a manifest marks held_out")
@@ -86,17 +103,7 @@ def build_parser():
                     help="angles: the bags' skeleton length unit in cm (default: from the bags)")
     from .train import add_feature_option_flags
     add_feature_option_flags(ap)
-    ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
-                    help="choose these methods' hyper-parameters (none given: every method with a "
-                         "grid in interaction_learning.tuning.DEFAULT_GRIDS) by inner "
-                         "cross-validation on each fold's training trials (their groups, else "
-                         "blocks of trials); the choice per fold is printed and in --json's folds")
-    ap.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
-                    help="joblib workers for --tune (-1: every core; identical to serial)")
-    ap.add_argument("--lookahead", type=number(float, 0, 10, what="--lookahead"), default=None,
-                    metavar="S", help="score the response predicted at t for t + S s against the "
-                    "truth at t + S, next to each method's hold-last, constant-velocity and +0 s "
-                    "answers (NAME/hold_last, NAME/const_velocity, NAME/now)")
+    add_run_flags(ap)
     ap.add_argument("--contact", action="append", default=[], metavar="CONTROLLED_JOINT:PARTNER_JOINT",
                     help="contact metric for this joint pair (repeatable; positions features, "
                          "both people in one world frame), e.g. RightHand:RightHand")
