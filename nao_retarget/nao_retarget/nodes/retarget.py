@@ -508,10 +508,10 @@ class RetargetNode(LeanNode):
                                       throttle_duration_sec=2.0)
             return
         prev = getattr(self, "_prev_q", None)
-        measured = self.measured.q if self.measured.fresh(time.monotonic()) else None
+        # Every caller passed _robot_ready: the measured posture is fresh here.
         for mask, speed in nq.speed_groups(self.q if prev is None else prev, self.q, self.safety.last_dt,
                                            self._cfg["velocity_scale"], self.commanded,
-                                           measured=measured):
+                                           measured=self.measured.q):
             msg = self._JointAngles()
             msg.header.stamp = header.stamp
             msg.header.frame_id = header.frame_id
