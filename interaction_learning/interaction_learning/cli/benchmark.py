@@ -19,7 +19,7 @@ import sys
 import time
 
 from ..timing import cell, median_over, percentiles_ms
-from .args import ArgumentParser, output_file
+from .args import ArgumentParser, number, output_file
 
 
 def _time_online(lib, B, repeats):
@@ -51,6 +51,10 @@ def main(argv=None):
                     help="with --graph: skeleton input rates (default 30 120)")
     ap.add_argument("--graph-model-rate", type=float, default=30.0, metavar="HZ",
                     help="with --graph: ingest output (model) rate (default 30)")
+    ap.add_argument("--graph-seconds", type=number(float, 1.0, 3600, what="--graph-seconds"), default=6.0, metavar="S",
+                    help="with --graph: seconds of skeleton stream timed per layout and rate "
+                         "(default 6: 180 commands at 30 Hz, so the p99 is the second worst; "
+                         "longer gives a steadier p99)")
     ap.add_argument("--sustained", action="store_true",
                     help="with --graph: also search the highest input rate with no frame lost "
                          "(separate processes, model at the input rate)")
@@ -77,7 +81,7 @@ def main(argv=None):
     if args.graph:
         from .graph_latency import measure, measure_layouts, print_layouts, print_results
         rows = measure_layouts(args.graph, bag, rates=tuple(args.graph_rates),
-                               model_rate=args.graph_model_rate)
+                               model_rate=args.graph_model_rate, seconds=args.graph_seconds)
         print_layouts(rows)
         report["graph_layouts"] = rows
         if args.sustained:

@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from ..processes import ProcessGroup
+from ..timing import freeze_startup_heap
 
 
 def _frames(bag):
@@ -72,6 +73,7 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seco
     node = rclpy.create_node("graph_latency")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
+    freeze_startup_heap()     # the measuring process's own full GC sweeps would show as latency
     arrivals = {}
 
     def on_out(msg):
@@ -193,6 +195,7 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
     node = rclpy.create_node("graph_latency")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
+    freeze_startup_heap()     # the measuring process's own full GC sweeps would show as latency
     arrivals = {"response": {}, "command": {}}
     node.create_subscription(InteractionResponse, rt.RESPONSE,
                              lambda m: arrivals["response"].__setitem__(rt.stamp_to_ns(m.header.stamp),

@@ -30,6 +30,7 @@ import sys
 import time
 
 from .. import contract as rt
+from ..timing import freeze_startup_heap
 
 
 def _msg_class(msgtype: str):
@@ -163,6 +164,7 @@ def main(argv=None):
         if not args.quiet:
             print("bag_replay: publishing " + ", ".join(p.topic_name for p in pubs.values()), flush=True)
         clock_pub = node.create_publisher(Clock, "/clock", 10) if args.clock else None
+        freeze_startup_heap()      # no 10 ms full GC sweep between two frames of the replay
 
         def pause(seconds):
             end = time.monotonic() + seconds

@@ -13,6 +13,8 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from .. import timing
+
 TYPE_DESCRIPTION_PARAM = "start_type_description_service"   # rclpy's node parameter
 
 
@@ -294,6 +296,8 @@ def run_node(factory, args=None, executor_factory=None) -> int:
         nodes[0].get_logger().info(f"executor: {type(executor).__name__}")
         for node in nodes:
             executor.add_node(node)
+        # Start-up state out of the collector's full sweeps: 10 ms each, the latency tail.
+        timing.freeze_startup_heap()
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
