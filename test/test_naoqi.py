@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from conftest import MARTIAL_ARTS, driver_and_executor, publish_time, spin_until
+from conftest import INSTALL, MARTIAL_ARTS, driver_and_executor, publish_time, spin_until
 from ros_helpers import started_with
 from interaction_learning import skeleton as sk
 from nao_retarget import nao_model as nm
@@ -428,6 +428,36 @@ class LaunchLog:
         return "".join(self.lines)
 
 
+DDS_PROFILE = INSTALL / "interaction_learning" / "share" / "interaction_learning" / "config" / "fastdds_discovery.xml"
+
+
+def test_the_launchs_dds_profile_loads_in_fast_dds_and_announces_every_half_second():
+    """pipeline.launch.py's dds_profile:=auto file: Fast DDS parses it (a bad file is only an
+    "XMLPARSER Error" on stderr and the defaults silently) and its one change is the 0.5 s
+    participant announcement period (doc/real_nao.md has why)."""
+    import sys
+    import xml.etree.ElementTree as ET
+    ns = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.parse(DDS_PROFILE).getroot()
+    part = root.find("p:participant", ns)
+    assert part.get("is_default_profile") == "true"
+    period = part.find("p:rtps/p:builtin/p:discovery_config/p:leaseAnnouncement", ns)
+    assert (period.find("p:sec", ns).text, period.find("p:nanosec", ns).text) == ("0", "500000000")
+    env = {**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": str(DDS_PROFILE), "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
+    r = subprocess.run([sys.executable, "-c", "import rclpy; rclpy.init(); rclpy.create_node('profile_probe'); "
+                        "print('participant up')"], env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "participant up" in r.stdout, r.stdout + r.stderr
+    assert "XMLPARSER" not in r.stdout + r.stderr, r.stderr
+
+
+def test_launch_refuses_a_dds_profile_that_is_not_a_file(ros2_env, model):
+    r = subprocess.run(started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py",
+                                     f"model:={model}", "dds_profile:=/nonexistent/profile.xml"], "SIG_DFL"),
+                       env=ros2_env, capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0
+    assert "dds_profile:=/nonexistent/profile.xml: no such file" in r.stdout + r.stderr, r.stdout + r.stderr
+
+
 @pytest.mark.slow
 def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_too_fast(ros2_env, model, ros_context):
     """`ros2 launch ... robot:=naoqi sim:=true` (the naoqi path on the simulator): SIGKILL
@@ -468,6 +498,10 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
                 assert spin_until(ex, lambda: any(t > t_kill + 0.3 for t in topic)
                                   and len(log.pids[node]) == 2, 10.0, 0.02), (node, log.text()[-3000:])
                 answers[node] = min(t for t in topic if t > t_kill + 0.3) - t_kill
+                # The respawned process has the launch's DDS profile (dds_profile:=auto).
+                with open(f"/proc/{log.pids[node][-1]}/environ", "rb") as f:
+                    environ = dict(kv.split(b"=", 1) for kv in f.read().split(b"\0") if b"=" in kv)
+                assert environ.get(b"FASTRTPS_DEFAULT_PROFILES_FILE") == str(DDS_PROFILE).encode(), environ
                 spin_until(ex, lambda: False, 1.0)
         _check_messages(cmds, sent, states)
         # 3 s is the target on a machine with a core per process; where the other work on the

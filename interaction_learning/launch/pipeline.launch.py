@@ -25,6 +25,11 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
   lookahead      interaction_inference's lookahead: seconds, or auto (delay_monitor's budget)
   delay_monitor  true: start delay_monitor (interaction/delay_budget; needed by lookahead:=auto)
   params_file    the nodes' parameter file (default: this package's config/pipeline.yaml)
+  dds_profile    Fast DDS profile file given to the nodes (FASTRTPS_DEFAULT_PROFILES_FILE):
+                 auto (default) = this package's config/fastdds_discovery.xml (participants
+                 re-announce every 0.5 s, so a respawned node finds its peers within about
+                 0.5 s), unless the environment already names a profile file or another RMW is
+                 selected; none = Fast DDS's own defaults; or a path
 
 All topic names are relative, so the graph moves with the namespace: <ns>/human/joint_states,
 <ns>/interaction/{observed,response,behaviors,markers}, <ns>/nao/{joint_commands,joint_states},
@@ -44,10 +49,27 @@ from launch_ros.actions import Node, PushRosNamespace
 _TRUE = ("true", "1", "yes", "on")
 
 
+def _dds_env(choice):
+    """The environment the nodes get for dds_profile:=auto|none|PATH (see the module docstring)."""
+    choice = choice.strip()
+    if choice.lower() == "none":
+        return {}
+    if choice.lower() in ("", "auto"):
+        if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE") or \
+                os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") not in ("", "rmw_fastrtps_cpp"):
+            return {}        # the user's own DDS set-up wins
+        choice = os.path.join(get_package_share_directory("interaction_learning"), "config",
+                              "fastdds_discovery.xml")
+    elif not os.path.isfile(choice):
+        raise RuntimeError(f"pipeline.launch.py: dds_profile:={choice}: no such file")
+    return {"FASTRTPS_DEFAULT_PROFILES_FILE": os.path.abspath(choice)}
+
+
 def _nodes(context):
     cfg = {k: LaunchConfiguration(k).perform(context) for k in (
         "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
-        "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay")}
+        "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay",
+        "dds_profile")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     robot = cfg["robot"].strip().lower()
@@ -59,7 +81,8 @@ def _nodes(context):
         delay = float(cfg["respawn_delay"])
     except ValueError:
         raise RuntimeError(f"pipeline.launch.py: respawn_delay:={cfg['respawn_delay']} must be seconds") from None
-    respawn = {"respawn": cfg["respawn"].lower() in _TRUE, "respawn_delay": delay}
+    per_node = {"respawn": cfg["respawn"].lower() in _TRUE, "respawn_delay": delay,
+                "additional_env": _dds_env(cfg["dds_profile"])}
     sim_time = cfg["use_sim_time"].lower() in _TRUE
     common = [cfg["params_file"], {"use_sim_time": sim_time}]
     la = cfg["lookahead"].strip().lower()
@@ -72,20 +95,21 @@ def _nodes(context):
         if robot == "naoqi" else {}
     actions = [
         Node(package="interaction_learning", executable="skeleton_ingest", name="skeleton_ingest",
-             parameters=[*common, {"model": cfg["model"]}], output="screen", **respawn),
+             parameters=[*common, {"model": cfg["model"]}], output="screen", **per_node),
         Node(package="interaction_learning", executable="interaction_inference",
-             name="interaction_inference", output="screen", **respawn,
+             name="interaction_inference", output="screen", **per_node,
              parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"], **lookahead}]),
         Node(package="interaction_learning", executable="delay_monitor", name="delay_monitor",
-             parameters=common, output="screen", condition=IfCondition(cfg["delay_monitor"])),
-        Node(package="nao_retarget", executable="retarget", name="retarget", output="screen", **respawn,
+             parameters=common, output="screen", condition=IfCondition(cfg["delay_monitor"]),
+             additional_env=per_node["additional_env"]),
+        Node(package="nao_retarget", executable="retarget", name="retarget", output="screen", **per_node,
              parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE},
                          {"interface": "naoqi"} if naoqi else {}]),
-        Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen", **respawn,
+        Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen", **per_node,
              parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}, naoqi],
              condition=IfCondition(str(sim).lower())),
         Node(package="interaction_learning", executable="interaction_markers",
-             name="interaction_markers", parameters=common, output="screen", **respawn,
+             name="interaction_markers", parameters=common, output="screen", **per_node,
              condition=IfCondition(cfg["markers"])),
     ]
     if cfg["bag"]:
@@ -96,7 +120,8 @@ def _nodes(context):
         if cfg["bag_loop"].lower() in _TRUE:
             args.append("--loop")
         actions.append(Node(package="interaction_learning", executable="bag_replay", name="bag_replay",
-                            arguments=args, output="screen"))
+                            arguments=args, output="screen",
+                            additional_env=per_node["additional_env"]))
     ns = cfg["namespace"].strip()
     return [GroupAction([PushRosNamespace(ns), *actions]) if ns else GroupAction(actions)]
 
@@ -120,6 +145,9 @@ def generate_launch_description():
         ("params_file", os.path.join(share, "config", "pipeline.yaml"), "the nodes' parameter file"),
         ("respawn", "true", "start a pipeline node again when it dies"),
         ("respawn_delay", "0.1", "seconds before a dead node is started again"),
+        ("dds_profile", "auto", "Fast DDS profile file for the nodes: auto (this package's "
+                                "config/fastdds_discovery.xml unless the environment names one), "
+                                "none, or a path"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]
                              + [OpaqueFunction(function=_nodes)])

@@ -278,9 +278,17 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     nodes = []
     executor = None
     code = 0
+    # The process's DDS participant comes up with its first node: a hidden one, made before the
+    # factory (which may load a model for half a second), lets participant discovery run
+    # meanwhile, so a respawned node finds its peers sooner.
+    early = rclpy.create_node("_" + getattr(factory, "node_name", "node") + "_discovery",
+                              enable_rosout=False, start_parameter_services=False)
     try:
         try:
-            made = factory()
+            try:
+                made = factory()
+            finally:
+                early.destroy_node()
             nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         except (ValueError, RuntimeError, OSError) as exc:
             rclpy.logging.get_logger(getattr(factory, "node_name", "node")).fatal(str(exc))
