@@ -33,6 +33,7 @@ from interaction_learning.dataset import load_training_set
 from interaction_learning.evaluation import wrist_positions
 from interaction_learning.models import DEFAULT_ALGORITHM
 from interaction_learning.pipeline import Pipeline, replay, visualisation_topics
+from nao_retarget.lead import SIM_SERVO_LEAD
 from nao_sim_bridge import balance_report as br
 from nao_sim_bridge.balance_replay import format_table
 from nao_sim_bridge.snapshots import snapshot_figures
@@ -56,7 +57,8 @@ FULL = dict(task="martial arts (12 behaviours)", train=["martial_arts"], states=
 JOB_PARAMS = {"pm_im": lambda cfg: {"n_states": cfg["states"]},
               "ppca_im": lambda cfg: {"n_components": 7, "tau": 20}}
 LIVE = DEFAULT_ALGORITHM        # the algorithm that drives the robot in the replay
-DEFAULT_LOOKAHEAD = "0"         # interaction_inference's lookahead in the replay (s or auto)
+DEFAULT_LOOKAHEAD = "0.08"      # interaction_inference's lookahead in the replay (s or auto): the model's own lag
+DEFAULT_LEAD = SIM_SERVO_LEAD   # retarget's lead, s: the simulated servos' lag
 DEFAULT_MARGIN = 0.0            # auto: added to the measured delay, s
 DEFAULT_AUTO_START = 0.2        # auto: the lookahead until the first delay budget arrives, s
 BALANCE_KEYS = ("floating", "fell", "min_support_margin_cm", "foot_slip_cm", "hand_error_cm", "fell_reason")
@@ -79,7 +81,12 @@ def main(argv=None):
                          f"budget) (default {DEFAULT_LOOKAHEAD})")
     ap.add_argument("--lookahead-margin", type=float, default=DEFAULT_MARGIN, metavar="S",
                     help=f"with --lookahead auto: added to the measured delay (default {DEFAULT_MARGIN})")
+    ap.add_argument("--lead", type=float, default=DEFAULT_LEAD, metavar="S",
+                    help="retarget's lead: head and arm commands ahead of the IK posture by its "
+                         f"velocity x S, against the servos' lag (default {DEFAULT_LEAD})")
     args = ap.parse_args(argv)
+    if not 0.0 <= args.lead <= 1.0:
+        ap.error(f"--lead must be in [0, 1] s, got {args.lead}")
     if args.lookahead == "auto":
         inference_params = ["lookahead_mode:=auto", f"lookahead_margin:={args.lookahead_margin}",
                             f"lookahead:={DEFAULT_AUTO_START}"]
@@ -111,7 +118,8 @@ def main(argv=None):
     segments = []
     with Pipeline(os.path.join(out, "logs")) as g:
         g.start_nodes(paths[LIVE], snapshot_dir=os.path.join(out, "snapshots"), floating=True,
-                      inference_params=inference_params, delay_monitor=True)
+                      inference_params=inference_params, delay_monitor=True,
+                      retarget_params=[f"lead:={args.lead}"])
         # The recording also shows partner and robot in Foxglove (doc/ros_usage.md: "Visualisation"), and
         # keeps the delay budget.
         g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM, rt.DELAY_BUDGET,
@@ -199,7 +207,7 @@ def main(argv=None):
         "generalisation_wrist_height_rms_cm": gen_err,
         "generalisation_wrist_height_rms_cm_after_tau": gen_err_hist,
         "balance_replay": offline["rows"], "balance_tradeoff": offline["sweep"],
-        "lookahead": args.lookahead, "delay_budget": budget,
+        "lookahead": args.lookahead, "lead_s": args.lead, "delay_budget": budget,
         "commands": len(data[rt.bag_topic(rt.NAO_JOINT_COMMANDS)]),
         "joint_states": len(data[rt.bag_topic(rt.NAO_JOINT_STATES)]), "figures": figs,
         "recording": rec, "contact": contact_text, "wall_time_s": round(time.perf_counter() - t_job, 1),

@@ -448,6 +448,33 @@ def test_retarget_velocity_scale_takes_effect(retarget):
     assert np.all(np.abs(node.q - q0) <= node.safety.max_speed * 0.1 + 1e-9)
 
 
+def test_retarget_lead_takes_effect_on_the_arms_only(retarget, ros_context):
+    """lead set at run time: the same responses give head and arm commands further along their
+    motion than a twin node without lead, and the same legs."""
+    from nao_retarget import nao_model as nm
+    from nao_retarget.nodes.retarget import RetargetNode
+    node = retarget.node
+    assert set_param(node, "lead", 0.2).successful and node.lead.lead == 0.2
+    assert_rejected(node, "lead", 2.0, "range")
+    twin = RetargetNode(context=ros_context)
+    try:
+        up = np.isin(nm.JOINT_NAMES, nm.UPPER_BODY_JOINTS)
+        k = sk.ANGLE_NAMES.index("RightForeArm.z")       # the right elbow
+        for step in range(8):              # an elbow motion at 30 Hz (wall clock: the filter's)
+            a = np.zeros(len(sk.ANGLE_NAMES))
+            a[k] = 0.02 * step
+            for n in (node, twin):
+                n.on_response(_response(a))
+            time.sleep(1 / 30)
+        d = np.abs(twin.q - node.q)
+        # The arms are further along; the legs differ only by the two calls' few microseconds of
+        # wall clock in the filter's acceleration bound.
+        assert d[up].max() > 0.01 and d[up].max() > 20 * d[~up].max(), d
+    finally:
+        twin.destroy_node()
+    assert set_param(node, "lead", 0.0).successful and node.lead.lead == 0.0
+
+
 def test_retarget_timeout_and_rest_rate_take_effect(retarget):
     from sensor_msgs.msg import JointState
     node = retarget.node

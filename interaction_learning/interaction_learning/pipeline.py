@@ -84,9 +84,9 @@ class Pipeline(ProcessGroup):
 
     def start_nodes(self, model: str, snapshot_dir: str | None = None, retarget_timeout: float = 0.5,
                     floating: bool = False, inference_params=(), delay_monitor: bool = False,
-                    interface: str = "sim"):
+                    interface: str = "sim", retarget_params=()):
         """skeleton_ingest (rate and joint set from the model), interaction_inference (plus
-        ``inference_params``, e.g. ["lookahead:=0.18"]), retarget, nao_sim (standing free on the
+        ``inference_params``, e.g. ["lookahead:=0.18"]), retarget (plus ``retarget_params``), nao_sim (standing free on the
         floor if ``floating``, else a fixed torso), and delay_monitor if asked; waits until the
         graph is connected. ``interface="naoqi"``: retarget and nao_sim speak
         naoqi_driver2's interface (joint_angles / joint_states; needs naoqi_bridge_msgs)."""
@@ -97,7 +97,7 @@ class Pipeline(ProcessGroup):
         if delay_monitor:
             self.start("delay", "interaction_learning", "delay_monitor")
         self.start("retarget", "nao_retarget", "retarget", "--ros-args", "-p", f"timeout:={retarget_timeout}",
-                   "-p", f"interface:={interface}")
+                   "-p", f"interface:={interface}", *[a for p in retarget_params for a in ("-p", p)])
         sim = ["--ros-args", "-p", f"floating:={str(bool(floating)).lower()}", "-p", f"interface:={interface}"]
         if snapshot_dir:
             sim += ["-p", f"snapshot_dir:={snapshot_dir}"]

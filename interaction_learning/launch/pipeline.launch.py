@@ -23,6 +23,10 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
   bag_loop       true: replay the bag in a loop (stamps shifted by the bag's duration each loop)
   markers        true: start interaction_markers (partner and response skeletons)
   lookahead      interaction_inference's lookahead: seconds, or auto (delay_monitor's budget)
+  lead           retarget's lead (s): head and arm commands ahead of the IK posture by its
+                 velocity x lead, against the servos' lag; auto (default) = 0.15 s for
+                 robot:=sim (the simulated servos, doc/anticipation.md), 0 for robot:=naoqi
+                 (measure your robot's first: delay_monitor's tracking lag)
   delay_monitor  true: start delay_monitor (interaction/delay_budget; needed by lookahead:=auto)
   params_file    the nodes' parameter file (default: this package's config/pipeline.yaml)
   dds_profile    Fast DDS profile file given to the nodes (FASTRTPS_DEFAULT_PROFILES_FILE):
@@ -47,6 +51,9 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node, PushRosNamespace
 
 _TRUE = ("true", "1", "yes", "on")
+# s: retarget's lead for the simulated NAO; = nao_retarget.lead.SIM_SERVO_LEAD (this package does not
+# import nao_retarget; test_lead checks they agree).
+SIM_SERVO_LEAD = 0.15
 
 
 def _dds_env(choice):
@@ -69,7 +76,7 @@ def _nodes(context):
     cfg = {k: LaunchConfiguration(k).perform(context) for k in (
         "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
         "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay",
-        "dds_profile")}
+        "dds_profile", "lead")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     robot = cfg["robot"].strip().lower()
@@ -90,6 +97,11 @@ def _nodes(context):
         lookahead = {"lookahead_mode": "auto"} if la == "auto" else {"lookahead": float(la or 0.0)}
     except ValueError:
         raise RuntimeError(f"pipeline.launch.py: lookahead:={cfg['lookahead']!r} must be seconds or auto") from None
+    ld = cfg["lead"].strip().lower()
+    try:
+        lead = (SIM_SERVO_LEAD if robot == "sim" else 0.0) if ld in ("", "auto") else float(ld)
+    except ValueError:
+        raise RuntimeError(f"pipeline.launch.py: lead:={cfg['lead']!r} must be seconds or auto") from None
     # robot:=naoqi: retarget and the simulator speak naoqi_driver2 (topics joint_angles, joint_states).
     naoqi = {"interface": "naoqi", "command_topic": "joint_angles", "state_topic": "joint_states"} \
         if robot == "naoqi" else {}
@@ -103,7 +115,7 @@ def _nodes(context):
              parameters=common, output="screen", condition=IfCondition(cfg["delay_monitor"]),
              additional_env=per_node["additional_env"]),
         Node(package="nao_retarget", executable="retarget", name="retarget", output="screen", **per_node,
-             parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE},
+             parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE, "lead": lead},
                          {"interface": "naoqi"} if naoqi else {}]),
         Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen", **per_node,
              parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}, naoqi],
@@ -145,6 +157,8 @@ def generate_launch_description():
         ("params_file", os.path.join(share, "config", "pipeline.yaml"), "the nodes' parameter file"),
         ("respawn", "true", "start a pipeline node again when it dies"),
         ("respawn_delay", "0.1", "seconds before a dead node is started again"),
+        ("lead", "auto", "retarget's lead, s, against the servos' lag: auto = 0.15 for robot:=sim, "
+                         "0 for robot:=naoqi"),
         ("dds_profile", "auto", "Fast DDS profile file for the nodes: auto (this package's "
                                 "config/fastdds_discovery.xml unless the environment names one), "
                                 "none, or a path"),

@@ -103,6 +103,8 @@ JOINTS = ([_j("HeadYaw", "torso", "Neck", (0, 0, 1), (0, 0, 0.1265), -2.0857, 2.
           + _arm("L") + _arm("R") + _leg("L") + _leg("R"))
 JOINT_NAMES = [j.name for j in JOINTS]
 COUPLED = {"RHipYawPitch": "LHipYawPitch"}          # follower -> leader (one motor)
+# Head and arms: the joints whose chains hang from the torso alone (no support, no balance).
+UPPER_BODY_JOINTS = [n for n in JOINT_NAMES if n.startswith("Head") or n[1:].startswith(("Shoulder", "Elbow", "Wrist"))]
 ACTUATED_JOINTS = [n for n in JOINT_NAMES if n not in COUPLED]
 
 # Fixed frames (end effectors, sensors) [facts section 4]: name -> (parent link, xyz).

@@ -15,6 +15,7 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             com_margin (m): both read-only; hand_weight, foot_weight (with balance: a lifted foot's;
             planted feet are constraints), head_weight,
             orientation_weight, arm_scale / leg_scale / head_scale (0 = automatic, segment-wise),
+            lead (s: head and arm commands ahead by velocity x lead, against servo lag; 0 = off),
             max_iterations, damping, velocity_scale (fraction of NAO's velocity limits),
             acceleration_time (s from rest to that velocity; 0 = none), timeout (s without
             responses before going to rest), rest_rate (Hz), publish_trajectory,
@@ -90,6 +91,7 @@ from ..balance import BalanceIK, pelvis_rotation
 from ..correspondence import HumanToNao
 from ..ik import NaoIK
 from ..contact_target import IDENTITY, PartnerContact
+from ..lead import VelocityLead
 from ..position_targets import PositionsToNao, joint_names_of_values
 from ..safety import SafetyFilter
 from .. import naoqi as nq
@@ -147,6 +149,10 @@ class RetargetNode(LeanNode):
                                            "velocity limit (sets the acceleration limit; 0: none)",
                                            min_value=0.0, max_value=10.0,
                                            on_set=lambda v: self._configure(acceleration_time=v))
+        self.lead = VelocityLead(declare(
+            self, "lead", 0.0, "s: the head and arm commands lead the IK posture by its velocity "
+            "times this, against the servos' tracking lag (0: off; legs never; nao_retarget.lead)",
+            min_value=0.0, max_value=1.0, on_set=self._set_lead))
         declare_attribute(self, "timeout", 1.0, "seconds without responses before going to rest",
                           min_value=0.05, max_value=3600.0)
         rest_rate = declare(self, "rest_rate", 20.0, "command rate while moving to rest, Hz",
@@ -381,6 +387,10 @@ class RetargetNode(LeanNode):
             self.destroy_subscription(self.sub_partner)
             self.sub_partner = None
 
+    def _set_lead(self, value):
+        lead = VelocityLead(value)        # ValueError refuses the change
+        self.lead = lead
+
     def _set_rest_rate(self, rate):
         if self.timer is not None:
             self.destroy_timer(self.timer)
@@ -461,6 +471,8 @@ class RetargetNode(LeanNode):
             self.support_margins.append(result.support_margin)
         else:
             result = self.ik.solve(targets, self.q)
+        if self._resting:
+            self.lead.reset()         # no velocity from where the robot stood
         self._resting = False
         self.ik_times.append(time.perf_counter() - t0)
         for k, v in result.position_residuals.items():
@@ -468,7 +480,7 @@ class RetargetNode(LeanNode):
         self._last_stamp = stamp
         self._last_rx = time.monotonic()
         self._prev_q = self.q
-        self.q = self.safety(result.q, self._last_rx)
+        self.q = self.safety(self.lead(result.q, dt), self._last_rx)
         self.publish(msg.header, self._last_dt, targets if self.publish_markers else None)
 
     def check_timeout(self):
