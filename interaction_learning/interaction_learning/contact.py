@@ -61,7 +61,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["DEFAULT_RADIUS", "parse_pair", "resolve_pairs", "check_world", "contact_trial",
-           "ContactAccumulator", "world_info", "slice_world", "ContactModel", "recording_features"]
+           "ContactAccumulator", "world_info", "slice_world", "ContactModel", "recording_features",
+           "bag_world", "controlled_height"]
 
 DEFAULT_RADIUS = 0.10
 
@@ -92,6 +93,25 @@ def recording_features(rec):
     B, _ = position_features(rec.partner, rec.partner_joints, rec.controlled)
     return A, B, world_info(fa, rec.controlled, rec.partner, rec.controlled_joints,
                             rec.partner_joints)
+
+
+def bag_world(d, rate):
+    """Both people in the world (:func:`world_info`) of a demonstration bag ``d``
+    (:class:`~interaction_learning.bagio.DemonstrationBag`) with a shared frame, on the grid of
+    ``d.aligned_features(rate, "positions")``; None when its info says ``shared_frame`` false."""
+    if not bool(d.info.get("shared_frame", True)):
+        return None
+    from .features import body_frame
+    _, A, B = d.aligned_positions(rate)
+    names_a, names_b = d.demonstrator_skeleton.names, d.opponent_skeleton.names
+    return world_info(body_frame(A[0], names_a, B[0]), A, B, names_a, names_b)
+
+
+def controlled_height(world) -> float:
+    """The controlled person's body-frame origin height above the floor (world z = 0, z up, as
+    every importer delivers), m: the scale reference of the robot's view of the partner
+    (:mod:`interaction_learning.robot_view`)."""
+    return float(world["A_frame"].origin[2])
 
 
 def slice_world(world, index):

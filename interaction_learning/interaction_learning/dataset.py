@@ -42,6 +42,9 @@ class TrainingSet:
     meta: dict = field(default_factory=dict)      # behaviour -> list of TrialInfo (same order)
     joint_names_a: tuple = ()            # controlled agent's joints (angle names for angles)
     joint_names_b: tuple = ()            # observed partner's joints
+    # partner_relative (issue 20): each trial's controlled person's body-frame origin height
+    # above the floor, m (contact.controlled_height), same order as trials()
+    controlled_heights: list = field(default_factory=list)
 
     def trials(self):
         """Flat list of (A, B, TrialInfo) over all behaviours."""
@@ -91,15 +94,22 @@ def held_out_bags(paths) -> set:
 
 def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_topic=OPPONENT_TOPIC,
                       demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None,
-                      features="angles", max_abs_angle=MAX_ABS_ANGLE) -> TrainingSet:
+                      features="angles", max_abs_angle=MAX_ABS_ANGLE,
+                      partner_relative=False) -> TrainingSet:
     """``paths``: bags or folders of bags whose behaviour label is in the bag;
     ``labelled``: (behaviour, bag or folder) pairs that override the label; ``exclude``: bag
     paths to skip (e.g. held-out trials); ``features``: ``angles`` (54 canonical angles, rad)
     or ``positions`` (each person's joints in their own body frame, J*3, m; every bag must
     have the same joint names per role); ``max_abs_angle`` the plausibility limit of a
-    recorded angle [rad]. Raises BagError naming the bag and the problem."""
+    recorded angle [rad]; ``partner_relative`` (positions, both people in one world frame):
+    B also holds the partner in the controlled person's body frame
+    (:func:`features.with_partner_relative`, what :class:`contact.ContactModel` reads). Raises
+    BagError naming the bag and the problem."""
     if features not in FEATURES:
         raise ValueError(f"features must be one of {FEATURES}, got {features!r}")
+    if partner_relative and features != "positions":
+        raise BagError("partner-relative channels need --features positions (joints in a world "
+                       "frame), not angles")
     items = [(None, b) for b in find_bags(paths)] if paths else []
     for name, p in labelled:
         items += [(name, b) for b in find_bags([p])]
@@ -109,7 +119,7 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
     items = [(n, b) for n, b in items if norm(b) not in exclude]
     if not items:
         raise BagError("no training bags (all excluded, or none given)")
-    demos, bags, offsets, meta = {}, {}, {}, {}
+    demos, bags, offsets, meta, heights = {}, {}, {}, {}, {}
     names_a = names_b = None
     for k, (name, bag) in enumerate(items):
         d = read_demonstration_bag(bag, opponent_topic, demonstrator_topic, behavior=name,
@@ -126,6 +136,16 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
         elif (na, nb) != (names_a, names_b):
             raise BagError(f"{bag}: joint names differ from {first}'s ({len(na)}/{len(nb)} vs "
                            f"{len(names_a)}/{len(names_b)} joints); one model needs one joint set")
+        if partner_relative:
+            from .contact import bag_world, controlled_height
+            from .features import with_partner_relative
+            world = bag_world(d, rate)
+            if world is None:
+                raise BagError(f"{bag}: the two people are not in one world frame (shared_frame "
+                               f"false, e.g. NuiSI: each person in their own sensor frame); the "
+                               f"partner-relative channels / contact model need a shared frame")
+            B = with_partner_relative(B, world["A_frame"], world["B_world"])
+            heights.setdefault(d.behavior, []).append(controlled_height(world))
         demos.setdefault(d.behavior, []).append((A, B))
         bags.setdefault(d.behavior, []).append(os.path.abspath(bag))
         group = d.info.get("group") or os.path.basename(os.path.normpath(bag))
@@ -138,4 +158,5 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
             progress(k + 1, len(items), bag, d.behavior, len(A))
     return TrainingSet(demos=demos, bags=bags, rate=float(rate), offsets=offsets,
                        excluded=[os.path.abspath(b) for b in excluded], features=features,
-                       meta=meta, joint_names_a=tuple(names_a), joint_names_b=tuple(names_b))
+                       meta=meta, joint_names_a=tuple(names_a), joint_names_b=tuple(names_b),
+                       controlled_heights=[h for name in demos for h in heights.get(name, [])])

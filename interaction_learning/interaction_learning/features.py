@@ -201,7 +201,11 @@ FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": b
                    "size_a": float, "rest_a": list,
                    # issue 20: B also holds the partner in the controlled person's frame
                    # (:func:`with_partner_relative`), read by the contact model.
-                   "partner_relative": bool}
+                   "partner_relative": bool,
+                   # with partner_relative: the trained controlled people's mean body-frame
+                   # origin (pelvis) height above the floor, m; the live robot view's scale
+                   # reference (interaction_learning.robot_view)
+                   "controlled_height": float}
 _TRANSFORM_KEYS = ("size_normalised", "velocity", "rest_relative")
 
 

@@ -147,6 +147,7 @@ def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None,
     import numpy as np
     from ..bagio import BagError, find_bags, read_demonstration_bag
     from ..dataset import held_out_bags
+    from ..contact import bag_world
     from ..evaluation import Trial
     bags = find_bags(paths)
     held = set() if include_held_out else held_out_bags(paths)
@@ -186,23 +187,12 @@ def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None,
                         f"--cm-per-unit (CMU BVH: 5.64); reported as null")
             trials.append(Trial(d.behavior, A, B, os.fspath(bag), d.info.get("group"), active,
                                 offsets, 1.0 if unit is None else unit,
-                                world=_world(d, rate) if features == "positions" else None))
+                                world=bag_world(d, rate) if features == "positions" else None))
         except (BagError, OSError, ValueError, KeyError) as exc:
             say(f"[evaluate] skipping {bag}: {exc}")
         if (k + 1) % 20 == 0:
             say(f"[evaluate] read {k + 1}/{len(bags)} bags")
     return trials
-
-
-def _world(d, rate):
-    """Both people in the world (contact.world_info) for a bag with a shared frame, else None."""
-    if not bool(d.info.get("shared_frame", True)):
-        return None
-    from ..contact import world_info
-    from ..features import body_frame
-    _, A, B = d.aligned_positions(rate)
-    names_a, names_b = d.demonstrator_skeleton.names, d.opponent_skeleton.names
-    return world_info(body_frame(A[0], names_a, B[0]), A, B, names_a, names_b)
 
 
 def _fmt(v, spec, scale=1.0):

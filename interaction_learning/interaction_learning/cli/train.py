@@ -161,6 +161,22 @@ def build_parser():
     tune.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
                       help="joblib workers for the inner cross-validation (-1: every core; the "
                            "result is identical to a serial run)")
+    con = ap.add_argument_group("task-space contact (issue 20; positions, both people in one "
+                                "world frame; doc/contact.md)")
+    con.add_argument("--partner-relative", action="store_true",
+                     help="also give the model the partner's joints in the controlled person's "
+                          "body frame (where the partner is relative to the robot's part); "
+                          "recorded as feature_options partner_relative, computed live by "
+                          "skeleton_ingest from the partner's frame in the robot's")
+    con.add_argument("--contact-adapt", action="store_true",
+                     help="learn the contact-aware response (interaction_learning.contact."
+                          "ContactModel: which controlled joint meets which partner joint, the "
+                          "learned placement, the contact phases, within --contact-radius) and "
+                          "store it in the model file; implies --partner-relative")
+    con.add_argument("--contact-radius", type=number(float, 0, 10, low_open=True,
+                                                     what="--contact-radius"),
+                     default=None, metavar="M",
+                     help="contact radius of --contact-adapt, metres (default 0.10)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
 
@@ -172,13 +188,17 @@ class TrainingError(RuntimeError):
 def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=None, labelled=(),
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
                     say=None, features="angles", command="", max_abs_angle=None,
-                    feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1):
+                    feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1,
+                    partner_relative=False, contact=None):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
     gets progress lines. Raises :class:`TrainingError` with the message the CLI prints.
     ``feature_options``: person-invariant position features (features.FeatureTransform);
     ``tune``: choose the model size by :class:`tuning.InteractionModelCV` (``tune_grid``,
-    ``tune_folds``, ``jobs``) over the bags' groups; recorded in the provenance."""
+    ``tune_folds``, ``jobs``) over the bags' groups; recorded in the provenance.
+    ``partner_relative``: B also holds the partner in the controlled person's frame (positions,
+    shared world frame); ``contact``: a dict of :class:`contact.ContactModel` arguments (implies
+    ``partner_relative``): the library's contact model, fitted and saved with it."""
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
     from ..contract import MODEL_RATE_HZ
     from ..dataset import held_out_bags, load_training_set
@@ -189,12 +209,20 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     rate = MODEL_RATE_HZ if rate is None else rate
     if feature_options and features != "positions":
         raise TrainingError(f"feature options {sorted(feature_options)} need --features positions")
+    partner_relative = bool(partner_relative or contact is not None)
+    if partner_relative and features != "positions":
+        raise TrainingError("--partner-relative and --contact-adapt need --features positions "
+                            "(joints in a world frame)")
+    if partner_relative and feature_options:
+        raise TrainingError(f"--partner-relative/--contact-adapt cannot be combined with "
+                            f"{', '.join(sorted(feature_options))} yet (the contact model reads "
+                            f"the partner-relative channels in metres of the controlled frame)")
     try:
         exclude = set() if include_held_out else held_out_bags(list(bags) + [b for _, b in labelled])
         data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
                                  demonstrator_topic or DEMONSTRATOR_TOPIC, exclude,
                                  lambda k, n, bag, beh, T: say(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)"),
-                                 features=features,
+                                 features=features, partner_relative=partner_relative,
                                  **({} if max_abs_angle is None else {"max_abs_angle": max_abs_angle}))
     except (BagError, OSError) as exc:
         raise TrainingError(str(exc)) from None
@@ -206,6 +234,10 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     try:
         demos, recorded = transform_demos(data.demos, feature_options, data.joint_names_a,
                                           data.joint_names_b)
+        if partner_relative:
+            import numpy as np
+            recorded = dict(recorded, partner_relative=True,
+                            controlled_height=float(np.mean(data.controlled_heights)))
         if recorded:
             say(f"[train] feature options {recorded if 'rest_a' not in recorded else dict(recorded, rest_a='...')}")
         tuning = None
@@ -220,8 +252,12 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                    {b: [m.active for m in data.meta[b]] for b in demos})
             params = dict(params or {}, **cv.best_params_)
             tuning = cv.tuning_record()
+        contact_model = None
+        if contact is not None:
+            from ..contact import ContactModel
+            contact_model = ContactModel(**contact)
         lib = InteractionLibrary(get_algorithm(algorithm)(**(params or {})),
-                                 **(selection or {}))
+                                 contact=contact_model, **(selection or {}))
         lib.model.validate_params()
         lib.fit(demos, progress=lambda line: say(f"[train] {line}"))
     except (ValueError, FloatingPointError) as exc:
@@ -231,6 +267,11 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                   "demonstrator_offsets": data.offsets}
     if tuning is not None:
         provenance["tuning"] = tuning
+    if lib.contact is not None:
+        found = lib.contact.describe(list(data.joint_names_a), list(data.joint_names_b))
+        say(f"[train] contact model (radius {lib.contact.radius:g} m): "
+            + ("; ".join(f"{d['behavior']}: {d['controlled']} meets {d['partner']}" for d in found)
+               or "no contact pair found in the demonstrations (the model adapts nothing)"))
     try:
         meta = save_library(out, lib, list(data.joint_names_a), list(data.joint_names_b), rate,
                             provenance, features=data.features, feature_options=recorded)
@@ -268,6 +309,24 @@ def main(argv=None):
         name, bag = item.split("=", 1)
         labelled.append((name, bag))
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    if args.contact_radius is not None and not args.contact_adapt:
+        ap.error("--contact-radius is the radius of --contact-adapt; give --contact-adapt too")
+    options = feature_options_from(args)
+    if args.partner_relative or args.contact_adapt:
+        if args.features != "positions":
+            ap.error("--partner-relative and --contact-adapt need --features positions")
+        explicit = [k for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)]
+        if explicit:
+            ap.error(f"--partner-relative/--contact-adapt cannot be combined with "
+                     f"--{explicit[0].replace('_', '-')} yet")
+        if args.tune:
+            ap.error("--tune with --partner-relative/--contact-adapt is not supported yet (the "
+                     "inner cross-validation does not fit the contact model)")
+        if options:
+            say(f"[train] --partner-relative/--contact-adapt: plain body-frame metres (the "
+                f"default {', '.join(sorted(options))} features do not combine with the "
+                f"partner-relative channels yet)")
+        options = {}
     try:
         grid = parse_grid(args.tune_grid, cls)
     except ValueError as exc:
@@ -278,8 +337,11 @@ def main(argv=None):
             args.bags, args.out, args.algorithm, params, selection, labelled, args.rate,
             args.include_held_out, args.opponent_topic, args.demonstrator_topic, say,
             features=args.features, max_abs_angle=args.max_abs_angle,
-            feature_options=feature_options_from(args), tune=args.tune, tune_grid=grid,
+            feature_options=options, tune=args.tune, tune_grid=grid,
             tune_folds=args.tune_folds, jobs=args.jobs,
+            partner_relative=args.partner_relative,
+            contact=(({} if args.contact_radius is None else {"radius": args.contact_radius})
+                     if args.contact_adapt else None),
             command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
     except TrainingError as exc:
         print(f"train: error: {exc}", file=sys.stderr)
