@@ -106,3 +106,137 @@ def test_train_contact_errors_are_one_line(tmp_path, capsys):
         train.main(["--help"])
     out = capsys.readouterr().out
     assert "--contact-adapt" in out and "--contact-radius" in out and "--partner-relative" in out
+
+
+# -- the live path: the partner seen from the robot (robot_view), online == offline ------------
+SENSOR = [1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0]      # a sensor 1 m ahead of NAO's torso, facing it
+
+
+def _robot_scene(controlled_height=None, distance=1.0, seed=9):
+    """A meet recording's partner scaled about the controlled person's pelvis to face the robot
+    (the contact_replay construction, by NAO's torso height over ``controlled_height``, default
+    the recording's own pelvis height; the torso frame stands for the pelvis frame) and seen by
+    SENSOR: (A_world, B_world, B_sensor (T, K, 3), scale)."""
+    from interaction_learning.contract import ROBOT_TORSO_HEIGHT_M
+    from interaction_learning.features import body_frame
+    from interaction_learning.tf_tree import Transform, parse_transform
+    (A, B), = contact_pairs((distance,), seed=seed)
+    fa = body_frame(A[0], CONTACT_JOINTS, B[0])
+    s = ROBOT_TORSO_HEIGHT_M / (controlled_height or fa.origin[2])
+    B_torso = s * fa.apply(B).reshape(B.shape)
+    B_sensor = Transform(*parse_transform(SENSOR)).inverse().apply(B_torso)
+    return A, B, B_sensor, s
+
+
+def test_robot_view_gives_the_trained_channels():
+    """The partner scaled to face the robot and seen through a sensor: RobotView (the
+    partner_to_robot transform, then the human/NAO height ratio) gives exactly the
+    partner-relative channels the model was trained on; the transform's format and the view's
+    errors are one line."""
+    from interaction_learning.features import body_frame, with_partner_relative
+    from interaction_learning.robot_view import RobotView
+    from interaction_learning.contract import ROBOT_TORSO_HEIGHT_M
+    A, B, B_sensor, s = _robot_scene()
+    fa = body_frame(A[0], CONTACT_JOINTS, B[0])
+    view = RobotView(fa.origin[2], SENSOR)
+    assert view.scale == pytest.approx(s) and 0.3 < s < 0.34
+    trained = with_partner_relative(np.zeros((len(B), B.shape[1] * 3)), fa, B)[:, B.shape[1] * 3:]
+    np.testing.assert_allclose(view.apply(B_sensor), trained, atol=1e-12)
+    np.testing.assert_allclose(view.own(s * np.ones(3)), np.ones(3), atol=1e-15)
+    np.testing.assert_allclose(view.robot_from_model(view.apply(B_sensor)),
+                               B_sensor @ np.diag([-1.0, -1, 1]) + SENSOR[:3], atol=1e-12)
+    with pytest.raises(ValueError, match="controlled_height"):
+        RobotView.for_model({"partner_relative": True}, "m.npz")
+    assert RobotView.for_model({}, "m.npz") is None
+    with pytest.raises(ValueError, match="not unit length"):
+        RobotView(1.0, [0, 0, 0, 0, 0, 0, 0])
+    # the robot's height is nao_retarget's (one number in the contract, checked against the IK)
+    from nao_retarget.balance import BalanceIK
+    ik = BalanceIK()
+    ik.reset()
+    assert ik.standing_height == pytest.approx(ROBOT_TORSO_HEIGHT_M, abs=0.002)
+
+
+def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, timeout=10.0):
+    """skeleton_ingest + interaction_inference in one executor over DDS: the Skeleton3D frames
+    B_sensor at 10 Hz stamps in, the observed postures and the responses out."""
+    from geometry_msgs.msg import Point
+    from rclpy.parameter import Parameter
+    from conftest import driver_and_executor, spin_until
+    from interaction_learning import contract as rt
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    from interaction_msgs.msg import AgentPosture, InteractionResponse, Skeleton3D
+    ingest = SkeletonIngestNode(context=ros_context, parameter_overrides=[
+        Parameter("model", value=str(model)), Parameter("input_type", value="skeleton3d"),
+        *ingest_params])
+    inference = InteractionInferenceNode(context=ros_context,
+                                         parameter_overrides=[Parameter("model", value=str(model))])
+    observed, responses = [], []
+    with driver_and_executor(ros_context, ingest, inference) as (driver, ex):
+        if tf_publish is not None:
+            tf_publish(driver, ex)
+        pub = driver.create_publisher(Skeleton3D, rt.HUMAN_SKELETON, rt.qos("sensor_data"))
+        driver.create_subscription(AgentPosture, rt.OBSERVED, observed.append, rt.qos("reliable", 100))
+        driver.create_subscription(InteractionResponse, rt.RESPONSE, responses.append,
+                                   rt.qos("reliable", 100))
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                          and inference.pub_response.get_subscription_count() > 0, 5.0)
+        t0 = driver.get_clock().now().nanoseconds - 10 * rt.NS_PER_S
+        for k, frame in enumerate(B_sensor):
+            m = Skeleton3D(joint_names=list(CONTACT_JOINTS),
+                           positions=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in frame],
+                           confidences=[1.0] * len(CONTACT_JOINTS))
+            m.header.stamp = rt.ns_to_stamp(t0 + k * rt.NS_PER_S // 10, type(m.header.stamp))
+            m.header.frame_id = "camera"
+            pub.publish(m)
+            assert spin_until(ex, lambda: ingest.received > k, 2.0)
+        spin_until(ex, lambda: len(responses) >= len(B_sensor), timeout)
+        stats = (ingest.received, dict(ingest.dropped), inference.dropped)
+    return observed, responses, stats
+
+
+def _robot_position(A, B, s):
+    """The controlled person's mean joint at the first frame (what training's partner body frame
+    points its x at) as the sensor sees the robot scene: skeleton_ingest's robot_position."""
+    from interaction_learning.features import body_frame
+    from interaction_learning.tf_tree import Transform, parse_transform
+    fa = body_frame(A[0], CONTACT_JOINTS, B[0])
+    mean = s * fa.apply(A[0].mean(axis=0)[None]).ravel()
+    return Transform(*parse_transform(SENSOR)).inverse().apply(mean).tolist()
+
+
+def test_live_contact_model_equals_offline_predict(meet_models, ros_context):
+    """Over real DDS: skeleton_ingest (static partner_to_robot) sees a meet recording's partner
+    scaled to face the robot, computes the features of the contact model's file (the scene at
+    the trained person's scale), interaction_inference answers: the observed features equal the
+    offline features of the recording itself and the responses equal
+    InteractionLibrary.predict on it; the contact model moved the right hand."""
+    from rclpy.parameter import Parameter
+    from interaction_learning.model_io import load_library
+    from interaction_learning.robot_view import partner_relative_names
+    lib, meta = load_library(meet_models["contact"])
+    height = meta["feature_options"]["controlled_height"]
+    A, B, B_sensor, s = _robot_scene(height)
+    observed, responses, stats = _run_live(
+        ros_context, meet_models["contact"], B_sensor,
+        [Parameter("partner_to_robot", value=SENSOR), Parameter("body_x", value="robot"),
+         Parameter("robot_position", value=_robot_position(A, B, s))])
+    T, K3 = len(B_sensor), 3 * len(CONTACT_JOINTS)
+    assert len(responses) == T and stats[1] == {} and stats[2] == 0, stats
+    assert list(observed[0].joint_names)[K3:] == partner_relative_names(CONTACT_JOINTS)
+    live_B = np.array([m.angles for m in observed])
+    offline_B = _offline_B(A, B, True)                  # evaluate's / train's features
+    np.testing.assert_allclose(live_B, offline_B, atol=1e-9)
+    off = lib.predict(offline_B)["mean"]
+    np.testing.assert_allclose(np.array([r.positions for r in responses]), off, atol=1e-9)
+    # the contact model moved the right hand (and nothing else) on the contact frames
+    import copy
+    bare = copy.copy(lib)
+    bare.contact = None
+    moved = np.abs(off - bare.predict(offline_B[:, :K3])["mean"]).reshape(T, -1, 3).max(axis=2)
+    hand = CONTACT_JOINTS.index("right_hand")
+    assert moved[:, hand].max() > 0.01 and np.delete(moved, hand, axis=1).max() < 1e-12
+    # and the live answer meets the partner's hand: measured 10/10 contact frames, 0.06 cm
+    reach = _reach(np.array([r.positions for r in responses]), A, B).summary()
+    assert reach["frames"] >= 8 and reach["reach_rate"] == 1.0 and reach["median_miss_cm"] < 1.0

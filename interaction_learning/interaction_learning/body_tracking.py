@@ -134,12 +134,17 @@ class PositionIngestor:
     otherwise the body's forward direction (as NuiSI trains). A joint with confidence below
     ``min_confidence`` (or a NaN position) is held at its last confident position and the frame
     is INFERRED; a frame with under half the joints confident, or a joint never seen, is
-    rejected. ``push`` returns ([(grid stamp ns, features (J*3,))], tracking state) or raises
+    rejected. ``robot_view`` (:class:`~interaction_learning.robot_view.RobotView`, settable):
+    the scene at the trained person's scale: the own-frame features scaled by it and the
+    partner-relative channels of a ``partner_relative`` model appended to every output,
+    computed from the same held joints in the input frame (before ``up_rotation``: the view's
+    transform maps the input frame itself) and resampled on the same grid. ``push`` returns ([(grid stamp ns, features (J*3,))], tracking state) or raises
     :class:`ingest.FrameRejected`."""
 
     def __init__(self, rate: float = rt.MODEL_RATE_HZ, joint_names=None, up_rotation=None,
                  robot_position=None, min_confidence: float = 0.5, max_future: float = 1.0,
-                 max_gap: float = 0.5, max_joints: int = 1000):
+                 max_gap: float = 0.5, max_joints: int = 1000, robot_view=None):
+        self.robot_view = robot_view
         self.joint_names = None if joint_names is None else tuple(joint_names)
         self.R = R = check_rotation(up_rotation)
         self.robot = None if robot_position is None or len(robot_position) == 0 else \
@@ -205,4 +210,8 @@ class PositionIngestor:
         if self.frame is None:
             self.frame = body_frame(held, self.joint_names,
                                     None if self.robot is None else self.robot[None])
-        return self._grid.push(stamp_ns, self.frame.apply(held)), state
+        values = self.frame.apply(held)
+        if self.robot_view is not None:
+            values = np.concatenate([self.robot_view.own(values),
+                                     self.robot_view.apply(held @ self.R)])
+        return self._grid.push(stamp_ns, values), state

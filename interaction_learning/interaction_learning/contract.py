@@ -23,7 +23,7 @@ __all__ = [
     "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA",
     "RESPONSE", "BEHAVIORS", "PARTNER_FORECAST", "DELAY_BUDGET", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
     "NAO_RETARGET_MARKERS", "NAOQI_JOINT_ANGLES", "NAOQI_JOINT_STATES", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
-    "MODEL_RATE_HZ", "ANGLE_UNITS", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
+    "MODEL_RATE_HZ", "ANGLE_UNITS", "ROBOT_TORSO_HEIGHT_M", "ROBOT_FRAME", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
     "seconds_to_stamp",
     "ns_to_seconds", "duration_msg", "QOS_CHOICES", "qos", "NameIndex", "ContractError",
 ]
@@ -68,6 +68,14 @@ def bag_topic(name: str) -> str:
 # -- rates and units ------------------------------------------------------------------------------
 MODEL_RATE_HZ = 10.0            # paper: the models run at 10 Hz (tau = 20 frames = 2 s)
 ANGLE_UNITS = {"rad": 1.0, "deg": float(np.pi / 180.0)}   # factor to radians
+
+# -- robot geometry shared with interaction_learning (which cannot import nao_retarget) -----------
+# NAO's torso frame origin above the floor in the balance IK's standing pose (knees slightly
+# bent; nao_retarget.balance.BalanceIK.standing_height, test_contact_live checks they agree):
+# the live robot view's scale reference (interaction_learning.robot_view).
+ROBOT_TORSO_HEIGHT_M = 0.321
+# The robot frame the partner is expressed in (NAO's torso: the counterpart of a person's pelvis).
+ROBOT_FRAME = "torso"
 
 # -- stamps ---------------------------------------------------------------------------------------
 NS_PER_S = 1_000_000_000

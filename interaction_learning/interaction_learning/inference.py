@@ -58,6 +58,10 @@ class InteractionEngine:
             from .features import feature_names
             self.value_names_a = feature_names(self.joint_names_a)
             self.value_names_b = feature_names(self.joint_names_b)
+            if (meta.get("feature_options") or {}).get("partner_relative"):
+                # the partner seen from the robot (issue 20): skeleton_ingest computes them
+                from .robot_view import partner_relative_names
+                self.value_names_b = self.value_names_b + partner_relative_names(self.joint_names_b)
         else:
             self.value_names_a, self.value_names_b = self.joint_names_a, self.joint_names_b
         self.predictor = library.online(behavior=behavior or None)
@@ -170,16 +174,20 @@ class InteractionEngine:
         try:
             idx = self._name_index.index(names)
         except ValueError as exc:
+            hint = ""
+            if len(self.value_names_b) > 3 * len(self.joint_names_b):
+                hint = (" and their partner-relative channels (robot/<joint>.x|y|z: run "
+                        "skeleton_ingest with -p model:= this file)")
             raise ValueError(f"{exc}; the model {self.path} was trained on {len(self.joint_names_b)} "
-                             f"partner joints") from None
+                             f"partner joints{hint}") from None
         a = np.asarray(angles, dtype=np.float64)
         if a.shape != (len(names),):
             raise ValueError(f"{len(names)} joint names but {a.size} angles")
         b = a[idx]
         if not np.all(np.isfinite(b)):
             bad = int(np.flatnonzero(~np.isfinite(b))[0])
-            raise ValueError(f"posture value of {self.joint_names_b[bad]!r} is {b[bad]}")
-        check_plausible(b, self.joint_names_b, self.limit, self.limit_unit,
+            raise ValueError(f"posture value of {self.value_names_b[bad]!r} is {b[bad]}")
+        check_plausible(b, self.value_names_b, self.limit, self.limit_unit,
                         "position" if self.limit_unit == "m" else "angle", self._limit_param)
         try:
             with np.errstate(all="ignore"):

@@ -94,7 +94,7 @@ def align_streams(stamps_a, A, stamps_b, B, rate: float):
     return tb[ib], Ag[ia], Bg[ib]
 
 REJECT_REASONS = ("size", "length_mismatch", "non_finite", "implausible", "joints", "stamp_order",
-                  "stamp_future", "untracked")
+                  "stamp_future", "untracked", "transform")
 
 
 # A stamp lead that jumps by more than this over the previous frame's is an outlier stamp.

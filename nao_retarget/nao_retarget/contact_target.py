@@ -27,30 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 
+# One source of truth for the transform's format (the ingest's robot view and /tf use it too).
+from interaction_learning.tf_tree import IDENTITY, parse_transform
+
 from . import nao_model as nm
 
 __all__ = ["parse_transform", "to_robot", "into_reach", "contact_override", "scale_partner",
            "contact_weight", "PartnerContact", "IDENTITY"]
-
-IDENTITY = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-
-
-def parse_transform(values) -> tuple:
-    """[x, y, z, qx, qy, qz, qw] -> (R (3, 3), t (3,)); a ValueError naming the problem."""
-    v = np.asarray(values, dtype=np.float64).ravel()
-    if v.shape != (7,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"partner_to_robot must be 7 finite numbers [x y z qx qy qz qw], "
-                         f"got {list(np.asarray(values).ravel())[:8]}")
-    q = v[3:]
-    n = np.linalg.norm(q)
-    if not 0.9 < n < 1.1:
-        raise ValueError(f"partner_to_robot: quaternion {q.tolist()} is not unit length ({n:.3g})")
-    x, y, z, w = q / n
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    return R, v[:3].copy()
-
 
 def to_robot(points, transform) -> np.ndarray:
     """Sensor-frame points (..., 3) -> robot frame with ``transform`` = (R, t) or 7 numbers."""

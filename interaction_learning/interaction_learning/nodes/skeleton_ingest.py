@@ -9,7 +9,9 @@ input_type (read-only):
                 tracking (default body_tracking_data; id = body_id * 100 + k4abt joint index)
   skeleton3d    interaction_msgs/Skeleton3D (default human/skeleton)
   The last two give position features: AgentPosture joint_names "<joint>.x|y|z", values [m]
-  in the partner's body frame (interaction_learning.features, the code training uses).
+  in the partner's body frame (interaction_learning.features, the code training uses); for a
+  partner_relative model also "robot/<joint>.x|y|z": the partner seen from the robot, scaled
+  to the trained person's size (interaction_learning.robot_view).
 Subscribes  input_topic   (sensor-data QoS by default)
 Publishes   output_topic  (interaction_msgs/AgentPosture, default interaction/observed)
 Parameters  model (optional model file: its sample_rate sets the rate and its partner joint set
@@ -20,11 +22,17 @@ Parameters  model (optional model file: its sample_rate sets the rate and its pa
             agent_id, max_future (s, 1.0), warn_period (s, 2.0); positions only: body_selection
             (nearest|fixed), body_id, robot_position (x, y, z in the input frame), body_x
             (forward|robot: the body frame's x), up_rotation (9 numbers, row-major, input frame
-            -> z up; default identity), min_confidence (0.5); joint_state only: max_abs_angle (rad,
+            -> z up; default identity), min_confidence (0.5), and for a model trained with
+            partner-relative channels (train --partner-relative/--contact-adapt): partner_to_robot
+            (the skeleton's frame in the robot's torso frame, x y z qx qy qz qw; retarget's value),
+            partner_frame (empty: partner_to_robot; else its tf frame, looked up on /tf and
+            /tf_static towards robot_frame, default torso; needs tf2_msgs), tf_max_age (s, 0.5:
+            an older /tf transform drops the frame); joint_state only: max_abs_angle (rad,
             4 pi: plausibility limit, 0 = none). A model whose partner joints the
             input lacks (azure_kinect: not k4abt joints) is an error at start-up.
             At run time: rate, angle_unit, max_gap, max_future (restart the output grid),
-            agent_id, warn_period, body_selection, body_id take effect; the others are read-only
+            agent_id, warn_period, body_selection, body_id, partner_to_robot, tf_max_age take
+            effect; the others are read-only
             (set them at start-up; remap topics instead of renaming them).
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
@@ -191,17 +199,19 @@ class SkeletonIngestNode(LeanNode):
         min_conf = declare(self, "min_confidence", 0.5, "joint confidence below which a joint "
                            "is held at its last position (tracking state INFERRED)",
                            min_value=0.0, max_value=1.0, read_only=True)
-        joints = None
+        joints, options = None, {}
         if model:
             from ..model_io import read_metadata
-            joints = read_metadata(model)["joint_names_b"]
+            meta = read_metadata(model)
+            joints, options = meta["joint_names_b"], meta.get("feature_options") or {}
+        self._declare_robot_view(model, options)
         R = np.reshape(up, (3, 3))
 
         def position_ingestor(rate, max_future, max_gap):
             ingestor = PositionIngestor(
                 rate=rate, joint_names=joints, up_rotation=R,
                 robot_position=robot if body_x == "robot" else None, min_confidence=min_conf,
-                max_future=max_future, max_gap=max_gap)
+                max_future=max_future, max_gap=max_gap, robot_view=self.robot_view)
             if self.input_type == "azure_kinect" and joints is None:
                 ingestor.joint_names = sk.K4ABT_JOINTS
             return ingestor
@@ -224,6 +234,50 @@ class SkeletonIngestNode(LeanNode):
             if joints is None:
                 self.positions.joint_names = sk.K4ABT_JOINTS
         self._feature_names = None if joints is None else feature_names(joints)
+        if self.robot_view is not None:
+            from ..robot_view import partner_relative_names
+            self._feature_names += partner_relative_names(joints)
+
+    def _declare_robot_view(self, model, options):
+        """The partner-relative channels of a ``partner_relative`` model (issue 20,
+        interaction_learning.robot_view): the partner's frame in the robot's from the static
+        ``partner_to_robot`` or, with ``partner_frame``, from /tf."""
+        from .. import tf_tree
+        from ..robot_view import RobotView
+        static = declare(self, "partner_to_robot", list(tf_tree.IDENTITY), "the partner "
+                         "skeleton's frame in the robot's torso frame [x y z qx qy qz qw] (static "
+                         "transform; the value retarget's partner_to_robot has), used while "
+                         "partner_frame is empty", on_set=self._set_partner_to_robot)
+        tf_tree.parse_transform(static)
+        self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf frame "
+                                     "(the sensor's): look the transform up on /tf and /tf_static "
+                                     "(empty: the static partner_to_robot)", read_only=True)
+        self.robot_frame = declare(self, "robot_frame", rt.ROBOT_FRAME, "the robot's tf frame "
+                                   "the partner is expressed in (NAO's torso)", read_only=True)
+        declare_attribute(self, "tf_max_age", 0.5, "a /tf transform older than this, s, than "
+                          "the skeleton frame is stale: the frame is dropped",
+                          min_value=0.0, max_value=3600.0)
+        self.robot_view = RobotView.for_model(options, model, transform=static)
+        self.tf = None
+        if self.robot_view is None:
+            if self.partner_frame:
+                self.get_logger().info(f"partner_frame '{self.partner_frame}' unused: the model "
+                                       f"has no partner-relative channels")
+            return
+        if self.partner_frame:
+            from .tf_listener import TfListener
+            self.tf = TfListener(self)
+            where = f"/tf '{self.partner_frame}' -> '{self.robot_frame}'"
+        else:
+            where = f"partner_to_robot {list(static)}"
+        self.get_logger().info(f"partner-relative channels (robot view, scale "
+                               f"{self.robot_view.scale:.3f}) from {where}")
+
+    def _set_partner_to_robot(self, value):
+        from ..tf_tree import parse_transform
+        parse_transform(value)                 # refused with the reason before anything changes
+        if self.robot_view is not None and not self.partner_frame:
+            self.robot_view.set_transform(value)
 
     def on_markers(self, msg):
         """Azure Kinect body tracking: group markers into bodies, pick the partner, ingest."""
@@ -286,6 +340,13 @@ class SkeletonIngestNode(LeanNode):
         if not self._followed(frame_id, now):
             return
         try:
+            if self.tf is not None:
+                from ..tf_tree import TfLookupError
+                try:
+                    self.robot_view.set_transform(self.tf.tree.lookup(
+                        self.robot_frame, self.partner_frame, stamp, self.tf_max_age))
+                except TfLookupError as exc:
+                    raise FrameRejected("transform", str(exc)) from None
             outputs, state = self.positions.push(names, positions, confidences, stamp, now)
         except FrameRejected as exc:
             self._drop(exc)
