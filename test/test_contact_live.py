@@ -157,9 +157,11 @@ def test_robot_view_gives_the_trained_channels():
     assert ik.standing_height == pytest.approx(ROBOT_TORSO_HEIGHT_M, abs=0.002)
 
 
-def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, timeout=10.0):
+def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, timeout=10.0,
+              late=0):
     """skeleton_ingest + interaction_inference in one executor over DDS: the Skeleton3D frames
-    B_sensor at 10 Hz stamps in, the observed postures and the responses out."""
+    B_sensor at 10 Hz stamps in (the last ``late`` of them 2 s later), the observed postures,
+    the responses and (received, dropped by reason, inference drops) out."""
     from geometry_msgs.msg import Point
     from rclpy.parameter import Parameter
     from conftest import driver_and_executor, spin_until
@@ -187,11 +189,14 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
             m = Skeleton3D(joint_names=list(CONTACT_JOINTS),
                            positions=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in frame],
                            confidences=[1.0] * len(CONTACT_JOINTS))
-            m.header.stamp = rt.ns_to_stamp(t0 + k * rt.NS_PER_S // 10, type(m.header.stamp))
+            lag = 2 * rt.NS_PER_S if k >= len(B_sensor) - late else 0
+            m.header.stamp = rt.ns_to_stamp(t0 + k * rt.NS_PER_S // 10 + lag, type(m.header.stamp))
             m.header.frame_id = "camera"
             pub.publish(m)
             assert spin_until(ex, lambda: ingest.received > k, 2.0)
-        spin_until(ex, lambda: len(responses) >= len(B_sensor), timeout)
+        spin_until(ex, lambda: len(responses) >= len(B_sensor) - late, timeout)
+        if late:
+            spin_until(ex, lambda: False, 0.3)
         stats = (ingest.received, dict(ingest.dropped), inference.dropped)
     return observed, responses, stats
 
@@ -240,3 +245,115 @@ def test_live_contact_model_equals_offline_predict(meet_models, ros_context):
     # and the live answer meets the partner's hand: measured 10/10 contact frames, 0.06 cm
     reach = _reach(np.array([r.positions for r in responses]), A, B).summary()
     assert reach["frames"] >= 8 and reach["reach_rate"] == 1.0 and reach["median_miss_cm"] < 1.0
+
+
+# -- /tf: the partner's frame -> the robot's torso through the tf tree -------------------------
+def test_tf_tree_composes_inverts_and_goes_stale():
+    from interaction_learning.tf_tree import TfLookupError, TfTree, Transform
+    rng = np.random.default_rng(0)
+
+    def rand():
+        q = rng.normal(size=4)
+        return Transform.from_xyz_quat(rng.normal(size=3), q / np.linalg.norm(q))
+    world_torso, torso_head, head_cam, world_odom = rand(), rand(), rand(), rand()
+    tree = TfTree()
+    tree.set("world", "torso", world_torso, stamp_ns=10**9)
+    tree.set("torso", "head", torso_head, static=True)
+    tree.set("/head", "camera", head_cam, static=True)          # a leading slash is ignored
+    tree.set("world", "odom", world_odom, static=True)
+    p = rng.normal(size=(5, 3))
+    np.testing.assert_allclose(tree.lookup("torso", "camera").apply(p),
+                               torso_head.apply(head_cam.apply(p)), atol=1e-12)
+    np.testing.assert_allclose(tree.lookup("camera", "torso").apply(torso_head.apply(head_cam.apply(p))),
+                               p, atol=1e-12)
+    np.testing.assert_allclose(   # across the root: camera -> head -> torso -> world -> odom
+        tree.lookup("odom", "camera").apply(p),
+        world_odom.inverse().apply(world_torso.apply(torso_head.apply(head_cam.apply(p)))), atol=1e-12)
+    np.testing.assert_allclose(tree.lookup("head", "head").apply(p), p, atol=1e-15)
+    # staleness: the dynamic world -> torso edge, not the static ones
+    tree.lookup("torso", "camera", at_ns=5 * 10**9, max_age=0.5)           # static only: fine
+    with pytest.raises(TfLookupError, match=r"'world' -> 'torso' is 4.000 s old"):
+        tree.lookup("odom", "camera", at_ns=5 * 10**9, max_age=0.5)
+    tree.lookup("odom", "camera", at_ns=int(1.4e9), max_age=0.5)
+    with pytest.raises(TfLookupError, match="'kinect' is not in the tree"):
+        tree.lookup("torso", "kinect")
+    tree.set("map", "sensor", rand())
+    with pytest.raises(TfLookupError, match="not connected"):
+        tree.lookup("torso", "sensor")
+    with pytest.raises(ValueError, match="not unit length"):
+        Transform.from_xyz_quat([0, 0, 0], [0, 0, 0, 0.2])
+
+
+def test_tf_needs_tf2_msgs_or_says_so(ros_context, monkeypatch, meet_models):
+    """Without tf2_msgs, asking for a /tf lookup is a start-up error naming the package."""
+    import sys
+    from rclpy.parameter import Parameter
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    monkeypatch.setitem(sys.modules, "tf2_msgs.msg", None)        # import fails: not installed
+    monkeypatch.setitem(sys.modules, "tf2_msgs", None)
+    with pytest.raises(ValueError, match="needs the tf2_msgs package"):
+        SkeletonIngestNode(context=ros_context, parameter_overrides=[
+            Parameter("model", value=str(meet_models["contact"])),
+            Parameter("input_type", value="skeleton3d"), Parameter("partner_frame", value="camera")])
+
+
+def test_live_contact_through_tf(meet_models, ros_context):
+    """The same scene, the transform from the tf tree instead of partner_to_robot: a static
+    world -> camera (/tf_static, latched, sent before the nodes start) and a 10 Hz world -> torso
+    (/tf) in real tf2_msgs over DDS; the features equal the offline ones. A frame whose
+    world -> torso transform is older than tf_max_age is dropped (reason transform), the node
+    keeps running."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        pytest.skip("tf2_msgs is not installed (../shared/ros2_tools builds it; scripts/test.sh "
+                    "sources $ROS2_TOOLS_SETUP): no /tf to test")
+    from geometry_msgs.msg import TransformStamped
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from interaction_learning import contract as rt
+    from interaction_learning.model_io import read_metadata
+    from interaction_learning.tf_tree import Transform, parse_transform
+    height = read_metadata(meet_models["contact"])["feature_options"]["controlled_height"]
+    A, B, B_sensor, s = _robot_scene(height)
+    world_torso = Transform.from_xyz_quat([0.3, -0.2, 0.32], [0, 0, np.sin(0.2), np.cos(0.2)])
+    world_cam = world_torso @ Transform(*parse_transform(SENSOR))   # torso -> camera is SENSOR
+
+    def stamped(parent, child, T, stamp_ns):
+        q = _quat(T.R)
+        ts = TransformStamped()
+        ts.header.frame_id, ts.child_frame_id = parent, child
+        ts.header.stamp = rt.ns_to_stamp(stamp_ns, type(ts.header.stamp))
+        (ts.transform.translation.x, ts.transform.translation.y,
+         ts.transform.translation.z) = map(float, T.t)
+        (ts.transform.rotation.x, ts.transform.rotation.y, ts.transform.rotation.z,
+         ts.transform.rotation.w) = map(float, q)
+        return ts
+
+    holder = {}
+
+    def tf_publish(driver, ex):
+        static = driver.create_publisher(TFMessage, rt.TF_STATIC, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
+        static.publish(TFMessage(transforms=[stamped("world", "camera", world_cam, 0)]))
+        holder["tf"] = driver.create_publisher(TFMessage, rt.TF, rt.qos("reliable", 100))
+        t0 = driver.get_clock().now().nanoseconds - 10 * rt.NS_PER_S
+        holder["tf"].publish(TFMessage(transforms=[
+            stamped("world", "torso", world_torso, t0 + k * rt.NS_PER_S // 10)
+            for k in range(len(B_sensor))]))
+    observed, responses, stats = _run_live(
+        ros_context, meet_models["contact"], B_sensor,
+        [Parameter("partner_frame", value="camera"), Parameter("body_x", value="robot"),
+         Parameter("robot_position", value=_robot_position(A, B, s))], tf_publish=tf_publish,
+        late=1)
+    T = len(B_sensor)
+    assert len(responses) == T - 1 and stats[1] == {"transform": 1}, stats
+    np.testing.assert_allclose(np.array([m.angles for m in observed]),
+                               _offline_B(A, B, True)[:-1], atol=1e-9)
+
+
+def _quat(R):
+    """Rotation matrix -> quaternion (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_matrix(R).as_quat()
