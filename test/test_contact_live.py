@@ -357,3 +357,48 @@ def _quat(R):
     """Rotation matrix -> quaternion (x, y, z, w)."""
     from scipy.spatial.transform import Rotation
     return Rotation.from_matrix(R).as_quat()
+
+
+def test_retarget_takes_the_partner_from_the_same_tf_tree(ros_context):
+    """retarget with partner_frame: the partner's hand reaches NAO's torso frame through the tf
+    tree (the one skeleton_ingest reads), equal to the static partner_to_robot of the same
+    transform; an unknown frame drops the partner frame with the reason, the node runs on."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        pytest.skip("tf2_msgs is not installed (../shared/ros2_tools builds it; scripts/test.sh "
+                    "sources $ROS2_TOOLS_SETUP): no /tf to test")
+    from geometry_msgs.msg import Point, TransformStamped
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from conftest import driver_and_executor, spin_until
+    from interaction_learning import contract as rt
+    from interaction_msgs.msg import Skeleton3D
+    from nao_retarget.contact_target import to_robot
+    from nao_retarget.nodes.retarget import RetargetNode
+    node = RetargetNode(context=ros_context, parameter_overrides=[
+        Parameter("contact_radius", value=0.1), Parameter("partner_frame", value="camera")])
+    with driver_and_executor(ros_context, node) as (driver, ex):
+        static = driver.create_publisher(TFMessage, rt.TF_STATIC, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
+        ts = TransformStamped()
+        ts.header.frame_id, ts.child_frame_id = "torso", "camera"
+        tr, q = ts.transform.translation, ts.transform.rotation
+        tr.x, tr.y, tr.z = SENSOR[:3]
+        q.x, q.y, q.z, q.w = SENSOR[3:]
+        static.publish(TFMessage(transforms=[ts]))
+        assert spin_until(ex, lambda: "camera" in node.tf.tree.frames(), 5.0)
+        hand = [0.4, 0.1, 0.2]
+        sk3 = Skeleton3D(joint_names=["pelvis", "right_hand"],
+                         positions=[Point(), Point(x=hand[0], y=hand[1], z=hand[2])])
+        node.on_partner(sk3)
+        np.testing.assert_allclose(node.contact.partner, to_robot(hand, SENSOR), atol=1e-12)
+        before = node.contact.partner.copy()
+        node.partner_frame = "kinect"            # not in the tree: dropped, nothing changes
+        node.on_partner(Skeleton3D(joint_names=["pelvis", "right_hand"],
+                                   positions=[Point(), Point(x=9.0)]))
+        np.testing.assert_array_equal(node.contact.partner, before)
+        assert len(node.tf.subs) == 2
+        assert node.set_parameters([Parameter("contact_radius", value=0.0)])[0].successful
+        assert node.tf is None and node.sub_partner is None      # no tf subscriptions left

@@ -481,7 +481,8 @@ def test_retarget_outputs_switch_at_run_time(retarget):
     stamp = got[0].markers[0].header.stamp
     assert abs(stamp.sec - node.get_clock().now().nanoseconds / 1e9) < 5   # node clock, not the message's
     assert _read_only(node) == ["balance", "com_margin", "input_topic", "interface", "markers_topic",
-                                "output_topic", "partner_topic", "trajectory_topic"]
+                                "output_topic", "partner_frame", "partner_topic", "robot_frame",
+                                "trajectory_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
 

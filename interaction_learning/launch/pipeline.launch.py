@@ -25,6 +25,11 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
   lookahead      interaction_inference's lookahead: seconds, or auto (delay_monitor's budget)
   delay_monitor  true: start delay_monitor (interaction/delay_budget; needed by lookahead:=auto)
   params_file    the nodes' parameter file (default: this package's config/pipeline.yaml)
+  partner_to_robot  the partner skeleton's frame in NAO's torso frame, "x y z qx qy qz qw"
+                 ('' = the parameter file's): one value for skeleton_ingest (a contact model's
+                 partner-relative channels) and retarget (its contact override)
+  partner_frame  the skeleton's tf frame: both nodes look the transform up on /tf instead
+                 ('' = the static partner_to_robot)
 
 All topic names are relative, so the graph moves with the namespace: <ns>/human/joint_states,
 <ns>/interaction/{observed,response,behaviors,markers}, <ns>/nao/{joint_commands,joint_states},
@@ -47,7 +52,8 @@ _TRUE = ("true", "1", "yes", "on")
 def _nodes(context):
     cfg = {k: LaunchConfiguration(k).perform(context) for k in (
         "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
-        "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay")}
+        "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay",
+        "partner_to_robot", "partner_frame")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     robot = cfg["robot"].strip().lower()
@@ -70,9 +76,20 @@ def _nodes(context):
     # robot:=naoqi: retarget and the simulator speak naoqi_driver2 (topics joint_angles, joint_states).
     naoqi = {"interface": "naoqi", "command_topic": "joint_angles", "state_topic": "joint_states"} \
         if robot == "naoqi" else {}
+    partner = {}        # where the partner is: one value for skeleton_ingest and retarget
+    if cfg["partner_to_robot"].strip():
+        try:
+            partner["partner_to_robot"] = [float(v) for v in cfg["partner_to_robot"].replace(",", " ").split()]
+        except ValueError:
+            partner["partner_to_robot"] = []
+        if len(partner["partner_to_robot"]) != 7:
+            raise RuntimeError(f"pipeline.launch.py: partner_to_robot:={cfg['partner_to_robot']!r} "
+                               f"must be 7 numbers 'x y z qx qy qz qw'")
+    if cfg["partner_frame"].strip():
+        partner["partner_frame"] = cfg["partner_frame"].strip()
     actions = [
         Node(package="interaction_learning", executable="skeleton_ingest", name="skeleton_ingest",
-             parameters=[*common, {"model": cfg["model"]}], output="screen", **respawn),
+             parameters=[*common, {"model": cfg["model"]}, partner], output="screen", **respawn),
         Node(package="interaction_learning", executable="interaction_inference",
              name="interaction_inference", output="screen", **respawn,
              parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"], **lookahead}]),
@@ -80,7 +97,7 @@ def _nodes(context):
              parameters=common, output="screen", condition=IfCondition(cfg["delay_monitor"])),
         Node(package="nao_retarget", executable="retarget", name="retarget", output="screen", **respawn,
              parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE},
-                         {"interface": "naoqi"} if naoqi else {}]),
+                         {"interface": "naoqi"} if naoqi else {}, partner]),
         Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen", **respawn,
              parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}, naoqi],
              condition=IfCondition(str(sim).lower())),
@@ -120,6 +137,10 @@ def generate_launch_description():
         ("params_file", os.path.join(share, "config", "pipeline.yaml"), "the nodes' parameter file"),
         ("respawn", "true", "start a pipeline node again when it dies"),
         ("respawn_delay", "0.1", "seconds before a dead node is started again"),
+        ("partner_to_robot", "", "the partner skeleton's frame in NAO's torso frame, 'x y z qx qy "
+                                 "qz qw', for skeleton_ingest and retarget ('' = the parameter file's)"),
+        ("partner_frame", "", "the skeleton's tf frame: skeleton_ingest and retarget look it up on "
+                              "/tf ('' = the static partner_to_robot)"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]
                              + [OpaqueFunction(function=_nodes)])

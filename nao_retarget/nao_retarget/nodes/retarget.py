@@ -24,7 +24,9 @@ Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot
 
 Contact (issue 20): with contact_radius > 0 the partner's skeleton (interaction_msgs/Skeleton3D
 on partner_topic, default human/skeleton), brought into NAO's torso frame by the static
-transform partner_to_robot [x y z qx qy qz qw], pulls the right-hand target onto the partner's
+transform partner_to_robot [x y z qx qy qz qw] or, with partner_frame set, by the tf tree
+(/tf and /tf_static: partner_frame -> robot_frame, default torso; an edge older than
+tf_max_age s drops the partner frame; needs tf2_msgs), pulls the right-hand target onto the partner's
 hand (partner_hand, default the right hand) while the response's own hand target is near it
 (nao_retarget.contact_target); the balance constraints stay hard.
 
@@ -173,6 +175,16 @@ class RetargetNode(LeanNode):
                                       setattr(self.contact, "_names", None))))
         partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
                                       "the partner's Skeleton3D (contact)")
+        self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf "
+                                     "frame: look its transform to robot_frame up on /tf and "
+                                     "/tf_static (empty: the static partner_to_robot)",
+                                     read_only=True)
+        self.robot_frame = declare(self, "robot_frame", rt.ROBOT_FRAME, "the robot's tf frame "
+                                   "of the contact targets (NAO's torso)", read_only=True)
+        declare_attribute(self, "tf_max_age", 0.5, "a /tf transform older than this, s, than the "
+                          "partner frame is stale: the partner frame is dropped",
+                          min_value=0.0, max_value=3600.0)
+        self.tf = None
         if self.interface == "naoqi":
             self._declare_naoqi()
         install_validation(self)
@@ -375,11 +387,17 @@ class RetargetNode(LeanNode):
         """contact_radius > 0: subscribe to the partner's skeleton; 0: unsubscribe."""
         self.contact.radius = float(radius)
         if self.contact.radius > 0 and self.sub_partner is None:
+            if self.partner_frame:           # the tf tree, where skeleton_ingest looks it up too
+                from interaction_learning.nodes.tf_listener import TfListener
+                self.tf = TfListener(self)
             self.sub_partner = self.create_subscription(Skeleton3D, self._partner_topic,
                                                         self.on_partner, rt.qos("sensor_data"))
         elif self.contact.radius <= 0 and self.sub_partner is not None:
             self.destroy_subscription(self.sub_partner)
             self.sub_partner = None
+            if self.tf is not None:
+                self.tf.destroy()
+                self.tf = None
 
     def _set_rest_rate(self, rate):
         if self.timer is not None:
@@ -432,6 +450,14 @@ class RetargetNode(LeanNode):
 
     def on_partner(self, msg: Skeleton3D):
         try:
+            if self.tf is not None:
+                from interaction_learning.tf_tree import TfLookupError
+                try:
+                    self.contact.transform = self.tf.tree.lookup(
+                        self.robot_frame, self.partner_frame, rt.stamp_to_ns(msg.header.stamp),
+                        self.tf_max_age).as_tuple()
+                except TfLookupError as exc:
+                    raise ValueError(str(exc)) from None
             self.contact.update(msg.joint_names, [(p.x, p.y, p.z) for p in msg.positions],
                                 time.monotonic())
         except ValueError as exc:
