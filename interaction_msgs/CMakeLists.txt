@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BehaviorLikelihoods.msg"
   "msg/Skeleton3D.msg"
   "msg/PartnerForecast.msg"
+  "msg/ContactPhase.msg"
   "srv/LoadModel.srv"
   DEPENDENCIES std_msgs builtin_interfaces geometry_msgs
 )

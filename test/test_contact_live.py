@@ -168,19 +168,21 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
     from interaction_learning import contract as rt
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
-    from interaction_msgs.msg import AgentPosture, InteractionResponse, Skeleton3D
+    from interaction_msgs.msg import AgentPosture, ContactPhase, InteractionResponse, Skeleton3D
     ingest = SkeletonIngestNode(context=ros_context, parameter_overrides=[
         Parameter("model", value=str(model)), Parameter("input_type", value="skeleton3d"),
         *ingest_params])
     inference = InteractionInferenceNode(context=ros_context,
                                          parameter_overrides=[Parameter("model", value=str(model))])
-    observed, responses = [], []
+    observed, responses, phases = [], [], []
     with driver_and_executor(ros_context, ingest, inference) as (driver, ex):
         if tf_publish is not None:
             tf_publish(driver, ex)
         pub = driver.create_publisher(Skeleton3D, rt.HUMAN_SKELETON, rt.qos("sensor_data"))
         driver.create_subscription(AgentPosture, rt.OBSERVED, observed.append, rt.qos("reliable", 100))
         driver.create_subscription(InteractionResponse, rt.RESPONSE, responses.append,
+                                   rt.qos("reliable", 100))
+        driver.create_subscription(ContactPhase, rt.CONTACT_PHASE, phases.append,
                                    rt.qos("reliable", 100))
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and inference.pub_response.get_subscription_count() > 0, 5.0)
@@ -197,7 +199,8 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
         spin_until(ex, lambda: len(responses) >= len(B_sensor) - late, timeout)
         if late:
             spin_until(ex, lambda: False, 0.3)
-        stats = (ingest.received, dict(ingest.dropped), inference.dropped)
+        spin_until(ex, lambda: len(phases) >= len(responses), 1.0)
+        stats = (ingest.received, dict(ingest.dropped), inference.dropped, phases)
     return observed, responses, stats
 
 
@@ -242,6 +245,16 @@ def test_live_contact_model_equals_offline_predict(meet_models, ros_context):
     moved = np.abs(off - bare.predict(offline_B[:, :K3])["mean"]).reshape(T, -1, 3).max(axis=2)
     hand = CONTACT_JOINTS.index("right_hand")
     assert moved[:, hand].max() > 0.01 and np.delete(moved, hand, axis=1).max() < 1e-12
+    # p(contact) on interaction/contact, one ContactPhase per frame, as the library computes it
+    phases = stats[3]
+    assert len(phases) == T and [p.header.stamp for p in phases] == [r.header.stamp for r in responses]
+    assert {(tuple(p.controlled_joints), tuple(p.partner_joints)) for p in phases} == {
+        (("right_hand",), ("right_hand",))}
+    raw = bare.predict(offline_B[:, :K3])
+    np.testing.assert_allclose([p.weights[0] for p in phases],
+                               lib.contact.phase(offline_B, raw["mean"], 0)[:, 0], atol=1e-9)
+    w = np.array([p.weights[0] for p in phases])
+    assert w[:3].max() < 0.1 and w.max() > 0.9          # at rest: no contact; reaching: contact
     # and the live answer meets the partner's hand: measured 10/10 contact frames, 0.06 cm
     reach = _reach(np.array([r.positions for r in responses]), A, B).summary()
     assert reach["frames"] >= 8 and reach["reach_rate"] == 1.0 and reach["median_miss_cm"] < 1.0
@@ -402,3 +415,47 @@ def test_retarget_takes_the_partner_from_the_same_tf_tree(ros_context):
         assert len(node.tf.subs) == 2
         assert node.set_parameters([Parameter("contact_radius", value=0.0)])[0].successful
         assert node.tf is None and node.sub_partner is None      # no tf subscriptions left
+
+
+def test_retarget_contact_weight_from_the_model(ros_context):
+    """contact_source model: the hand goes to the partner's hand by the ContactPhase's p(contact)
+    even where the geometric rule gives 0 (the response's hand 15 cm away, beyond twice the
+    radius); a phase of 0 leaves it on the response's target; a malformed phase is dropped."""
+    from geometry_msgs.msg import Point
+    from rclpy.parameter import Parameter
+    from interaction_msgs.msg import ContactPhase, InteractionResponse, Skeleton3D
+    from nao_retarget.nodes.retarget import RetargetNode
+    names = [f"{j}.{a}" for j in ("pelvis", "left_shoulder", "right_shoulder", "right_hand")
+             for a in "xyz"]
+    pose = np.array([[0, 0, 0], [0, 0.2, 0.4], [0, -0.2, 0.4], [0.45, -0.2, 0.35]])
+    ends = {}
+    for source, phase in (("geometric", None), ("model", 1.0), ("model", 0.0)):
+        node = RetargetNode(context=ros_context, parameter_overrides=[
+            Parameter("contact_radius", value=0.05), Parameter("contact_source", value=source)])
+        try:
+            assert (node.sub_phase is not None) == (source == "model")
+            m = InteractionResponse(joint_names=names, positions=pose.ravel().tolist())
+            targets, _ = node._targets_of(m)
+            goal = targets["right_hand"][0] + [-0.10, 0.0, 0.11]     # 15 cm, in reach
+            sk3 = Skeleton3D(joint_names=["pelvis", "right_hand"],
+                             positions=[Point(), Point(x=float(goal[0]), y=float(goal[1]),
+                                                       z=float(goal[2]))])
+            node.on_contact_phase(ContactPhase(controlled_joints=["right_hand"], weights=[0.5, 0.5]))
+            for k in range(20):
+                node.on_partner(sk3)
+                if phase is not None:
+                    node.on_contact_phase(ContactPhase(controlled_joints=["right_hand"],
+                                                       partner_joints=["right_hand"],
+                                                       weights=[phase]))
+                m.header.stamp.sec, m.header.stamp.nanosec = 100 + k // 10, (k % 10) * 100_000_000
+                node.on_response(m)
+            pl = node.balance_ik.placements()
+            hand = pl["right_hand"][0] - [pl["torso"][0][0], pl["torso"][0][1],
+                                          node.balance_ik._h_prev]
+            ends[(source, phase)] = (np.linalg.norm(hand - goal), node.contact.weight)
+            assert not node.set_parameters([Parameter("contact_source", value="x")])[0].successful
+        finally:
+            node.destroy_node()
+    assert ends[("geometric", None)][1] == 0.0 and ends[("model", 1.0)][1] == 1.0
+    assert ends[("model", 1.0)][0] < 0.03 < 0.1 < ends[("model", 0.0)][0]
+    assert ends[("model", 0.0)][1] == 0.0

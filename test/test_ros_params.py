@@ -389,8 +389,8 @@ def test_behavior_change_keeps_the_algorithm_parameters(inference):
 def test_inference_topics_read_only_and_diagnostics_period(inference):
     from diagnostic_msgs.msg import DiagnosticArray
     node = inference.node
-    assert _read_only(node) == ["behaviors_topic", "delay_topic", "forecast_topic", "input_topic",
-                                "max_abs_angle", "max_abs_position", "response_topic"]
+    assert _read_only(node) == ["behaviors_topic", "contact_topic", "delay_topic", "forecast_topic",
+                                "input_topic", "max_abs_angle", "max_abs_position", "response_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
     got = inference.listen(DiagnosticArray, "/diagnostics")
@@ -480,9 +480,9 @@ def test_retarget_outputs_switch_at_run_time(retarget):
     assert {m.header.frame_id for m in got[0].markers} == {"l_sole"}
     stamp = got[0].markers[0].header.stamp
     assert abs(stamp.sec - node.get_clock().now().nanoseconds / 1e9) < 5   # node clock, not the message's
-    assert _read_only(node) == ["balance", "com_margin", "input_topic", "interface", "markers_topic",
-                                "output_topic", "partner_frame", "partner_topic", "robot_frame",
-                                "trajectory_topic"]
+    assert _read_only(node) == ["balance", "com_margin", "contact_topic", "input_topic", "interface",
+                                "markers_topic", "output_topic", "partner_frame", "partner_topic",
+                                "robot_frame", "trajectory_topic"]
     for name in _read_only(node):
         assert_rejected(node, name, "x", "read-only")
 

@@ -319,14 +319,15 @@ class ContactModel:
         z = np.clip(self._bias[idx] - 0.5 * (q1 - q0), -50, 50)
         return 1.0 / (1.0 + np.exp(-z))
 
-    def adapt(self, mean, b, h, variance=None) -> np.ndarray:
+    def adapt(self, mean, b, h, variance=None, return_phase=False):
         """The response ``mean`` (Da,) adapted to the partner frame ``b`` (Db,) for behaviour
         ``h``: each contacting joint pulled to the partner's joint plus the offset, by p(contact)
         (fused with the model's ``variance`` (Da,) when given and ``fuse``).
-        Returns a new array (``mean`` is not changed)."""
+        Returns a new array (``mean`` is not changed); with ``return_phase`` (array,
+        p(contact) (n,) of behaviour ``h``'s pairs, :meth:`pairs_of`)."""
         idx = self.pairs_.get(int(h))
         if idx is None or not len(idx):
-            return mean
+            return (mean, np.zeros(0)) if return_phase else mean
         w = self.phase(b[None], np.asarray(mean)[None], h)[0][:, None]       # (n, 1)
         out = np.array(mean, dtype=np.float64)
         ca = self._cols_a[idx]
@@ -337,7 +338,13 @@ class ContactModel:
             s_m = np.asarray(variance, dtype=np.float64)[ca]
             target = out[ca] + s_m / (s_m + self.resid_[idx]) * (target - out[ca])
         out[ca] = (1.0 - w) * out[ca] + w * target
-        return out
+        return (out, w[:, 0]) if return_phase else out
+
+    def pairs_of(self, h) -> np.ndarray:
+        """(n, 2) [controlled joint, partner joint] indices of behaviour ``h``'s pairs, in the
+        order of :meth:`adapt`'s phase."""
+        idx = self.pairs_.get(int(h))
+        return np.zeros((0, 2), dtype=np.int64) if idx is None else self.pairs_all_[idx]
 
     def adapt_all(self, mean, B, selected, variance=None) -> np.ndarray:
         """:meth:`adapt` over a whole trial (T, Da) with the selected behaviour per frame."""

@@ -21,7 +21,7 @@ import numpy as np
 __all__ = [
     "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
     "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA",
-    "RESPONSE", "BEHAVIORS", "PARTNER_FORECAST", "DELAY_BUDGET", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
+    "RESPONSE", "BEHAVIORS", "PARTNER_FORECAST", "CONTACT_PHASE", "DELAY_BUDGET", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
     "NAO_RETARGET_MARKERS", "NAOQI_JOINT_ANGLES", "NAOQI_JOINT_STATES", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
     "MODEL_RATE_HZ", "ANGLE_UNITS", "ROBOT_TORSO_HEIGHT_M", "ROBOT_FRAME", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
     "seconds_to_stamp",
@@ -39,6 +39,7 @@ OBSERVED = "interaction/observed"                    # interaction_msgs/AgentPos
 RESPONSE = "interaction/response"                    # interaction_msgs/InteractionResponse
 BEHAVIORS = "interaction/behaviors"                  # interaction_msgs/BehaviorLikelihoods
 PARTNER_FORECAST = "interaction/partner_forecast"    # interaction_msgs/PartnerForecast (issue 22)
+CONTACT_PHASE = "interaction/contact"                # interaction_msgs/ContactPhase (issue 20)
 DELAY_BUDGET = "interaction/delay_budget"            # diagnostic_msgs/DiagnosticArray, delay_monitor
 NAO_JOINT_COMMANDS = "nao/joint_commands"            # sensor_msgs/JointState to the robot
 NAO_JOINT_STATES = "nao/joint_states"                # sensor_msgs/JointState from the robot

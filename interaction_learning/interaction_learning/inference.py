@@ -21,12 +21,14 @@ class StateReset(ValueError):
 
 
 class Response:
-    __slots__ = ("mean", "variance", "log_likelihoods", "selected", "behavior", "seconds")
+    __slots__ = ("mean", "variance", "log_likelihoods", "selected", "behavior", "seconds",
+                 "contact")
 
-    def __init__(self, mean, variance, log_likelihoods, selected, behavior, seconds):
+    def __init__(self, mean, variance, log_likelihoods, selected, behavior, seconds, contact=None):
         self.mean, self.variance = mean, variance
         self.log_likelihoods, self.selected = log_likelihoods, selected
         self.behavior, self.seconds = behavior, seconds
+        self.contact = contact      # p(contact) per pair of the selected behaviour (contact model)
 
 
 class InteractionEngine:
@@ -212,4 +214,14 @@ class InteractionEngine:
             raise StateReset("the model's state or answer became non-finite or absurd on this "
                              "frame; its state was reset (the next valid frame starts afresh)")
         return Response(mean, var, r.log_likelihoods, r.selected,
-                        self.behaviors[r.selected], time.perf_counter() - t0)
+                        self.behaviors[r.selected], time.perf_counter() - t0, r.contact)
+
+    def contact_pairs(self, selected) -> tuple:
+        """(controlled joint names, partner joint names) of behaviour ``selected``'s contact
+        pairs (the order of :attr:`Response.contact`); empty without a contact model."""
+        c = self.library.contact
+        if c is None:
+            return [], []
+        pairs = c.pairs_of(selected)
+        return ([self.joint_names_a[j] for j in pairs[:, 0]],
+                [self.joint_names_b[k] for k in pairs[:, 1]])

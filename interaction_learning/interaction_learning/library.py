@@ -148,11 +148,12 @@ class InteractionLibrary:
 
 
 class _Result:
-    __slots__ = ("mean", "variance", "log_likelihoods", "selected")
+    __slots__ = ("mean", "variance", "log_likelihoods", "selected", "contact")
 
-    def __init__(self, mean, variance, log_likelihoods, selected):
+    def __init__(self, mean, variance, log_likelihoods, selected, contact=None):
         self.mean, self.variance = mean, variance
         self.log_likelihoods, self.selected = log_likelihoods, selected
+        self.contact = contact      # p(contact) (n,) of the selected behaviour's pairs, or None
 
 
 class OnlinePredictor:
@@ -243,6 +244,7 @@ class OnlinePredictor:
                 f = self._frac
                 mean = (1.0 - f) * mean + f * m1
                 var = (1.0 - f) * var + f * v1
+        phase = None
         if self.contact is not None:
-            mean = self.contact.adapt(mean, b, sel, var)
-        return _Result(mean, var, self._ring_sum.copy(), sel)
+            mean, phase = self.contact.adapt(mean, b, sel, var, return_phase=True)
+        return _Result(mean, var, self._ring_sum.copy(), sel, phase)

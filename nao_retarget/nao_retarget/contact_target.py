@@ -17,11 +17,15 @@ sphere of ``reach`` x the arm length around the shoulder, and not behind the sho
 frontal plane). The hand stays a weighted task of the balance IK: feet planted and the CoM
 inside the support polygon remain its hard constraints, so balance wins over contact.
 
-At the node (:class:`PartnerContact`, used by ``retarget``): the contact weight is geometric,
-:func:`contact_weight`: 1 while the response's own hand target is within ``radius`` of the
-partner's hand (both in the torso frame), falling linearly to 0 at twice the radius; the model's
-response (with its ContactModel, if any) decides when the hand goes there, the override makes it
-meet the partner's real hand. A partner frame older than ``max_age`` s (wall clock) is ignored.
+At the node (:class:`PartnerContact`, used by ``retarget``): the contact weight is geometric
+(``source`` ``geometric``, the default), :func:`contact_weight`: 1 while the response's own hand
+target is within ``radius`` of the partner's hand (both in the torso frame), falling linearly to
+0 at twice the radius; the model's response (with its ContactModel, if any) decides when the
+hand goes there, the override makes it meet the partner's real hand. With ``source`` ``model``
+the weight is the ContactModel's own p(contact) of the right hand's pair (interaction_msgs/
+ContactPhase from interaction_inference, :meth:`PartnerContact.update_phase`): the phase the
+model learned from the demonstrations, not a distance rule. A partner frame or a phase older
+than ``max_age`` s (wall clock) is ignored (weight 0).
 """
 from __future__ import annotations
 
@@ -93,9 +97,14 @@ class PartnerContact:
     partner skeleton's frame in NAO's torso frame); ``radius`` m (0: off); ``joint``: the
     partner's hand joint name ("" = the right hand, found by name as position_targets does)."""
 
+    SOURCES = ("geometric", "model")
+
     def __init__(self, transform=IDENTITY, radius=0.0, joint="", hand="right_hand",
-                 max_age=0.5, reach=0.95):
+                 max_age=0.5, reach=0.95, source="geometric"):
         self.set_transform(transform)
+        self.set_source(source)
+        self.phase = None             # the model's p(contact) of the hand's pair (source model)
+        self.phase_stamp = None       # wall-clock (monotonic) time it arrived
         self.radius, self.joint, self.hand = float(radius), str(joint), hand
         self.max_age, self.reach = float(max_age), float(reach)
         self.partner = None           # (3,) torso frame
@@ -105,6 +114,27 @@ class PartnerContact:
 
     def set_transform(self, values) -> None:
         self.transform = parse_transform(values)
+
+    def set_source(self, source) -> None:
+        """``geometric``: the weight from the hand targets' distance (:func:`contact_weight`);
+        ``model``: the interaction model's p(contact) (:meth:`update_phase`)."""
+        if source not in self.SOURCES:
+            raise ValueError(f"contact_source must be one of {self.SOURCES}, got {source!r}")
+        self.source = source
+
+    def update_phase(self, controlled_joints, weights, now) -> None:
+        """A ContactPhase: the weight of the pair whose controlled joint is the right hand (by
+        name, as position_targets finds it), or 0 when the selected behaviour has none."""
+        from interaction_learning.features import side_joint
+        names = list(controlled_joints)
+        w = np.asarray(weights, dtype=np.float64).ravel()
+        if w.shape != (len(names),) or not np.all(np.isfinite(w)):
+            raise ValueError(f"contact phase: {len(names)} joints but weights {w.tolist()[:4]}")
+        side = self.hand.split("_")[0]
+        i = next((k for k in (side_joint(names, p, side) for p in ("hand", "wrist"))
+                  if k is not None), None)
+        self.phase = 0.0 if i is None else float(np.clip(w[i], 0.0, 1.0))
+        self.phase_stamp = float(now)
 
     def _index(self, names):
         if self._names is None or self._names[0] != names:
@@ -142,5 +172,9 @@ class PartnerContact:
         if (self.radius <= 0 or self.partner is None or self.hand not in targets
                 or now - self.stamp > self.max_age):
             return targets
-        self.weight = contact_weight(targets[self.hand][0], self.partner, self.radius)
+        if self.source == "model":
+            fresh = self.phase is not None and now - self.phase_stamp <= self.max_age
+            self.weight = self.phase if fresh else 0.0
+        else:
+            self.weight = contact_weight(targets[self.hand][0], self.partner, self.radius)
         return contact_override(targets, self.partner, self.weight, self.hand, self.reach)

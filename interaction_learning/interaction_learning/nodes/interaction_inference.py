@@ -5,6 +5,9 @@ usage: ros2 run interaction_learning interaction_inference --ros-args -p model:=
 Subscribes  input_topic      (interaction_msgs/AgentPosture, default interaction/observed)
 Publishes   response_topic   (interaction_msgs/InteractionResponse, default interaction/response),
             behaviors_topic  (interaction_msgs/BehaviorLikelihoods, default interaction/behaviors),
+            contact_topic    (interaction_msgs/ContactPhase, default interaction/contact: a model
+                             with a contact model's p(contact) per contact pair, every frame, before
+                             the frame's response; retarget contact_source model reads it),
             forecast_topic   (interaction_msgs/PartnerForecast, default interaction/partner_forecast:
                              the partner's predicted trajectory over forecast_horizon s, one row per
                              model period, with variances; while someone subscribes),
@@ -22,8 +25,8 @@ Parameters  model (required; setting it at run time loads the file like ~/load_m
             sensor -> command latency plus the robot's tracking lag, plus lookahead_margin, clipped
             to [0, lookahead_max]; the lookahead parameter until the first budget arrives),
             lookahead_margin (s), lookahead_max (s), forecast_horizon (s, 0 = no forecast);
-            read-only: input_topic, response_topic, behaviors_topic, forecast_topic, delay_topic
-            (remap the topics instead), max_abs_angle (rad, 4 pi) / max_abs_position (m, 5):
+            read-only: input_topic, response_topic, behaviors_topic, forecast_topic, contact_topic,
+            delay_topic (remap the topics instead), max_abs_angle (rad, 4 pi) / max_abs_position (m, 5):
             plausibility limits of the input (0 = none)
 Algorithm parameters: every run-time parameter of the loaded algorithm (its `Param(runtime=True)`,
             `train --help` lists them) is a ROS parameter, declared with the algorithm's help, range
@@ -62,7 +65,8 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.task import Future
 from rclpy.parameter import Parameter
 
-from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods, InteractionResponse, PartnerForecast
+from interaction_msgs.msg import (AgentPosture, BehaviorLikelihoods, ContactPhase,
+                                  InteractionResponse, PartnerForecast)
 from interaction_msgs.srv import LoadModel
 
 from .. import contract as rt
@@ -111,6 +115,8 @@ class InteractionInferenceNode(LeanNode):
                                         "horizon, s (0: no forecast)", min_value=0.0, max_value=5.0,
                                         on_set=lambda v: setattr(self, "forecast_horizon", v))
         fc = declare_topic(self, "forecast_topic", rt.PARTNER_FORECAST, "PartnerForecast output")
+        ct = declare_topic(self, "contact_topic", rt.CONTACT_PHASE, "ContactPhase output (a model "
+                           "with a contact model: p(contact) per pair, each frame)")
         delay = declare_topic(self, "delay_topic", rt.DELAY_BUDGET, "delay budget input "
                               "(DiagnosticArray of delay_monitor), read when lookahead_mode is auto")
         inp = declare_topic(self, "input_topic", rt.OBSERVED, "AgentPosture input")
@@ -148,6 +154,7 @@ class InteractionInferenceNode(LeanNode):
         self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
         self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
         self.pub_forecast = self.create_publisher(PartnerForecast, fc, rt.qos("reliable"))
+        self.pub_contact = self.create_publisher(ContactPhase, ct, rt.qos("reliable"))
         self._delay_topic, self.sub_delay = delay, None   # subscribed only in lookahead_mode auto
         self._subscribe_budget()
         self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"))
@@ -361,6 +368,13 @@ class InteractionInferenceNode(LeanNode):
             self.get_logger().warning(f"dropped posture: {exc}", throttle_duration_sec=2.0)
             return
         self.latencies.append(r.seconds)
+        if r.contact is not None:    # before the response: retarget blends that frame with it
+            cp = ContactPhase()
+            cp.header = msg.header
+            cp.behavior = r.behavior
+            cp.controlled_joints, cp.partner_joints = engine.contact_pairs(r.selected)
+            cp.weights = r.contact.tolist()
+            self.pub_contact.publish(cp)
         resp = InteractionResponse()
         resp.header = msg.header
         resp.algorithm = engine.algorithm

@@ -28,7 +28,9 @@ transform partner_to_robot [x y z qx qy qz qw] or, with partner_frame set, by th
 (/tf and /tf_static: partner_frame -> robot_frame, default torso; an edge older than
 tf_max_age s drops the partner frame; needs tf2_msgs), pulls the right-hand target onto the partner's
 hand (partner_hand, default the right hand) while the response's own hand target is near it
-(nao_retarget.contact_target); the balance constraints stay hard.
+(contact_source geometric, the default) or by the contact model's p(contact) (contact_source
+model: interaction_msgs/ContactPhase on contact_topic, default interaction/contact, from
+interaction_inference) (nao_retarget.contact_target); the balance constraints stay hard.
 
 interface (read-only): ``sim`` (default) publishes the JointState commands above (nao_sim reads
 them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
@@ -85,7 +87,7 @@ from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
 from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
                                               install_validation, plain, run_node)
-from interaction_msgs.msg import InteractionResponse, Skeleton3D
+from interaction_msgs.msg import ContactPhase, InteractionResponse, Skeleton3D
 
 from .. import nao_model as nm
 from ..balance import BalanceIK, pelvis_rotation
@@ -185,6 +187,14 @@ class RetargetNode(LeanNode):
                           "partner frame is stale: the partner frame is dropped",
                           min_value=0.0, max_value=3600.0)
         self.tf = None
+        self.contact.set_source(declare(
+            self, "contact_source", "geometric", "what sets the contact weight: geometric (the "
+            "response's hand within contact_radius of the partner's) or model (the contact "
+            "model's p(contact) on contact_topic)", choices=PartnerContact.SOURCES,
+            on_set=self._set_contact_source))
+        self._contact_topic = declare_topic(self, "contact_topic", rt.CONTACT_PHASE,
+                                            "the ContactPhase input (contact_source model)")
+        self.sub_phase = None
         if self.interface == "naoqi":
             self._declare_naoqi()
         install_validation(self)
@@ -383,9 +393,32 @@ class RetargetNode(LeanNode):
         self._positions = None       # (value names, PositionsToNao) of position responses
         self._resting = True       # the (new) balance IK starts from where the robot stands
 
+    def _set_contact_source(self, source):
+        self.contact.set_source(source)
+        self._set_contact_radius(self.contact.radius)
+
+    def _subscribe_phase(self):
+        """The ContactPhase subscription exists while contact is on with contact_source model."""
+        want = self.contact.radius > 0 and self.contact.source == "model"
+        if want and self.sub_phase is None:
+            self.sub_phase = self.create_subscription(ContactPhase, self._contact_topic,
+                                                      self.on_contact_phase, rt.qos("reliable"))
+        elif not want and self.sub_phase is not None:
+            self.destroy_subscription(self.sub_phase)
+            self.sub_phase = None
+
+    def on_contact_phase(self, msg: ContactPhase):
+        try:
+            self.contact.update_phase(msg.controlled_joints, msg.weights, time.monotonic())
+        except ValueError as exc:
+            self.get_logger().warning(f"dropped contact phase: {exc}", throttle_duration_sec=2.0)
+
     def _set_contact_radius(self, radius):
-        """contact_radius > 0: subscribe to the partner's skeleton; 0: unsubscribe."""
+        """contact_radius > 0: subscribe to the partner's skeleton (and the contact phase with
+        contact_source model); 0: unsubscribe."""
         self.contact.radius = float(radius)
+        if hasattr(self, "sub_phase"):
+            self._subscribe_phase()
         if self.contact.radius > 0 and self.sub_partner is None:
             if self.partner_frame:           # the tf tree, where skeleton_ingest looks it up too
                 from interaction_learning.nodes.tf_listener import TfListener
