@@ -2,6 +2,7 @@
 (issue 20, item 3). No rclpy.
 
     python -m nao_sim_bridge.contact_replay [--shared ../shared] [--plot contact.png]
+    python -m nao_sim_bridge.contact_replay --model meet_contact.npz [--plot contact_model.png]
 
 The KTH handover (giver = partner, taker = the robot's part): both people are expressed in the
 taker's body frame (:mod:`interaction_learning.features`), scaled about the taker's pelvis by
@@ -30,9 +31,46 @@ import os
 
 import numpy as np
 
-__all__ = ["replay_kth_contact", "plot"]
+__all__ = ["replay_kth_contact", "replay_contact_model", "plot", "plot_model"]
 
 SENSOR = [1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0]     # sensor 1 m ahead, turned 180 deg about z
+
+
+class _StandingNao:
+    """The free-standing MuJoCo NAO behind retarget's position targets, balance IK and safety
+    filter, settled for ``settle`` s; ``step(targets)`` runs one model period and returns (the
+    IK result, the right gripper's world position)."""
+
+    def __init__(self, joint_names_a, rate, settle=1.0, com_margin=0.02):
+        from nao_retarget import nao_model as nm
+        from nao_retarget.balance import BalanceIK
+        from nao_retarget.position_targets import PositionsToNao
+        from nao_retarget.safety import SafetyFilter
+        import mujoco
+        from .balance_eval import BalanceMonitor
+        from .sim import NaoSim
+        self.nm, self.rate = nm, float(rate)
+        self.sim = NaoSim(floating=True)
+        self.ik = BalanceIK(com_margin=com_margin)
+        self.ik.reset()
+        self.mapping = PositionsToNao(joint_names_a)
+        self.safety = SafetyFilter()
+        self.safety.reset(self.ik.joints)
+        self.monitor = BalanceMonitor(self.sim.model)
+        self.hand_site = mujoco.mj_name2id(self.sim.model, mujoco.mjtObj.mjOBJ_SITE, "r_gripper")
+        self.sim.set_command(nm.JOINT_NAMES, self.ik.joints)
+        self.sim.step(int(settle / self.sim.model.opt.timestep))
+        self.monitor.start(self.sim.data)
+        self.period = int(round(1.0 / (self.rate * self.sim.model.opt.timestep)))
+
+    def step(self, targets):
+        sim = self.sim
+        r = self.ik.step(targets, 1.0 / self.rate)
+        sim.set_command(self.nm.JOINT_NAMES, self.safety(r.q, sim.time), duration=1.0 / self.rate)
+        for _ in range(10):
+            sim.step(self.period // 10)
+            self.monitor.update(sim.data, sim.time)
+        return r, sim.data.site_xpos[self.hand_site].copy()
 
 
 def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_margin=0.02,
@@ -40,14 +78,7 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
     """Run the replay; returns a dict of per-frame arrays and the summary figures."""
     from interaction_learning.features import body_frame
     from interaction_learning.importers import kth
-    from nao_retarget import nao_model as nm
-    from nao_retarget.balance import BalanceIK
     from nao_retarget.contact_target import contact_override, into_reach, parse_transform, scale_partner, to_robot
-    from nao_retarget.position_targets import PositionsToNao
-    from nao_retarget.safety import SafetyFilter
-    import mujoco
-    from .balance_eval import BalanceMonitor
-    from .sim import NaoSim
 
     rec = kth.load(os.path.join(shared, "mocap", "kth_handover", "handover_sample"), rate=rate)[0]
     names_a, names_b = list(rec.controlled_joints), list(rec.partner_joints)
@@ -61,22 +92,12 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
     for k in range(1, lead + 1):
         near[:-k] |= contact[k:]
 
-    sim = NaoSim(floating=True)
-    ik = BalanceIK(com_margin=com_margin)
-    ik.reset()
+    nao = _StandingNao(names_a, rate, settle, com_margin)
+    sim, ik, mapping, monitor = nao.sim, nao.ik, nao.mapping, nao.monitor
     scale = ik.standing_height / float(rec.controlled[0, names_a.index("hip"), 2])
     partner_robot = scale_partner(B_local, np.zeros(3), scale, ik.standing_height)   # (T, K, 3)
     R, t = parse_transform(SENSOR)
     partner_sensor = (partner_robot - t) @ R          # what the sensor would see
-    mapping = PositionsToNao(names_a)
-    safety = SafetyFilter()
-    safety.reset(ik.joints)
-    monitor = BalanceMonitor(sim.model)
-    hand_site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "r_gripper")
-    sim.set_command(nm.JOINT_NAMES, ik.joints)
-    sim.step(int(settle / sim.model.opt.timestep))
-    monitor.start(sim.data)
-    period = int(round(1.0 / (rate * sim.model.opt.timestep)))
     T = rec.n_frames
     c_idx = np.flatnonzero(contact)
     snap = int(c_idx[len(c_idx) // 2]) if len(c_idx) else -1
@@ -91,12 +112,7 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
         origin = np.array([base[0], base[1], ik.standing_height])
         if near[k]:
             targets = contact_override(targets, p_world - origin, 1.0)
-        r = ik.step(targets, 1.0 / rate)
-        sim.set_command(nm.JOINT_NAMES, safety(r.q, sim.time), duration=1.0 / rate)
-        for _ in range(10):
-            sim.step(period // 10)
-            monitor.update(sim.data, sim.time)
-        hand = sim.data.site_xpos[hand_site].copy()
+        r, hand = nao.step(targets)
         goal = origin + into_reach(p_world - origin)
         out["hand"][k], out["target"][k], out["partner_hand"][k] = hand, goal, p_world
         out["to_target"][k] = np.linalg.norm(hand - goal)
@@ -113,6 +129,101 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
                within_radius=float(np.mean(out["to_partner"][c] <= radius * scale)) if c.any() else None,
                balance=summ, sim=sim)
     return out
+
+
+def replay_contact_model(model, distance=1.0, seed=9, settle=1.0, com_margin=0.02,
+                         sensor=SENSOR, use_phase=True):
+    """The whole live chain without ROS, with a trained contact model (``train --contact-adapt``
+    on ``synthetic.contact_pairs``, joints CONTACT_JOINTS) in charge of the contact phase: a
+    ``meet`` partner at ``distance`` m, scaled to face the NAO (robot_view's scale: NAO's
+    torso height over the model's ``controlled_height``, about the controlled person's pelvis =
+    NAO's torso origin) and seen by ``sensor`` (the partner skeleton's frame in NAO's torso
+    frame) goes through the ingest's :class:`~interaction_learning.body_tracking.PositionIngestor`
+    with the model's :class:`~interaction_learning.robot_view.RobotView`, the
+    :class:`~interaction_learning.inference.InteractionEngine` (its response and p(contact)),
+    retarget's targets (:class:`~nao_retarget.position_targets.PositionsToNao`) with the
+    contact override weighted by that p(contact) (``contact_source`` model), the balance IK,
+    the safety filter and the free-standing MuJoCo NAO (``use_phase`` False: no override, the
+    response's own hand target). Contact frames: the recording's real hands within the model's
+    contact radius. Returns per-frame arrays and the summary."""
+    from interaction_learning.body_tracking import PositionIngestor
+    from interaction_learning.features import body_frame
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.robot_view import RobotView
+    from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
+    from nao_retarget.contact_target import contact_override, into_reach, parse_transform
+
+    engine = InteractionEngine.load(model)
+    fo = engine.meta.get("feature_options") or {}
+    view = RobotView.for_model(fo, model, transform=sensor)
+    if view is None or engine.library.contact is None:
+        raise ValueError(f"{model}: not a contact model (train --contact-adapt)")
+    names = list(CONTACT_JOINTS)
+    (A, B), = contact_pairs((distance,), seed=seed)
+    fa = body_frame(A[0], names, B[0])
+    T, rate = len(A), engine.sample_rate
+    R, t = parse_transform(sensor)
+    B_torso = view.scale * fa.apply(B).reshape(B.shape)           # the partner facing NAO
+    B_sensor = (B_torso - t) @ R                                  # what the sensor sees
+    robot_in_sensor = (view.scale * fa.apply(A[0].mean(axis=0)[None]).ravel() - t) @ R
+    ingest = PositionIngestor(rate=rate, joint_names=engine.joint_names_b,
+                              robot_position=robot_in_sensor, robot_view=view)
+    hk = names.index("right_hand")
+    radius = engine.library.contact.radius
+    contact = np.linalg.norm(A[:, hk] - B[:, hk], axis=1) <= radius
+    nao = _StandingNao(engine.joint_names_a, rate, settle, com_margin)
+    sim, ik, mapping, monitor = nao.sim, nao.ik, nao.mapping, nao.monitor
+    out = {"contact": contact, "weight": np.zeros(T), "to_target": np.full(T, np.nan),
+           "to_partner": np.full(T, np.nan), "hand": np.zeros((T, 3)), "target": np.zeros((T, 3)),
+           "partner_hand": B_torso[:, hk], "scale": view.scale}
+    for k in range(T):
+        [(stamp, values)], _ = ingest.push(names, B_sensor[k], None, int(k * 1e9 / rate))
+        r = engine.step(engine.value_names_b, values)
+        w = float(r.contact[0]) if use_phase and len(r.contact) else 0.0
+        _, hand = nao.step(contact_override(mapping.targets(r.mean), B_torso[k, hk], w))
+        base, _ = sim.base_pose()
+        origin = np.array([base[0], base[1], ik.standing_height])
+        goal = origin + into_reach(B_torso[k, hk])
+        out["weight"][k], out["hand"][k], out["target"][k] = w, hand, goal
+        out["to_target"][k] = np.linalg.norm(hand - goal)
+        out["to_partner"][k] = np.linalg.norm(hand - origin - B_torso[k, hk])
+    summ = monitor.summary()
+    c = contact
+    out.update(fell=bool(summ["fell"]), frames=int(c.sum()), balance=summ, sim=sim,
+               within_3cm=float(np.mean(out["to_target"][c] <= 0.03)) if c.any() else None,
+               median_to_target_cm=float(np.median(out["to_target"][c]) * 100) if c.any() else None,
+               median_to_partner_cm=float(np.median(out["to_partner"][c]) * 100) if c.any() else None,
+               mean_weight_contact=float(out["weight"][c].mean()) if c.any() else None,
+               max_weight_rest=float(out["weight"][:5].max()))
+    return out
+
+
+def plot_model(out, path):
+    """:func:`replay_contact_model`'s hand distances and p(contact) over time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t = np.arange(len(out["weight"])) / 10.0
+    fig, a = plt.subplots(figsize=(8, 3.6))
+    a.plot(t, 100 * out["to_target"], label="NAO hand to contact target (partner's hand in reach)")
+    a.plot(t, 100 * out["to_partner"], "--", label="NAO hand to the partner's hand")
+    a.axhline(3.0, color="k", ls=":", label="3 cm")
+    for i in np.flatnonzero(out["contact"]):
+        a.axvspan(t[i] - 0.05, t[i] + 0.05, color="orange", alpha=0.15, lw=0)
+    a.set_xlabel("s")
+    a.set_ylabel("cm")
+    b = a.twinx()
+    b.plot(t, out["weight"], "g.-", label="p(contact) (ContactModel)")
+    b.set_ylim(-0.05, 1.05)
+    b.set_ylabel("p(contact)")
+    h1, l1 = a.get_legend_handles_labels()
+    h2, l2 = b.get_legend_handles_labels()
+    a.legend(h1 + h2, l1 + l2, fontsize=7, loc="center left", bbox_to_anchor=(0.0, 0.62))
+    a.set_title("meet partner scaled to face the simulated NAO; contact frames shaded")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot(out, path):
@@ -163,7 +274,20 @@ def main(argv=None):
     here = os.path.dirname(os.path.abspath(__file__))
     ap.add_argument("--shared", default=os.path.join(here, "..", "..", "..", "shared"))
     ap.add_argument("--plot", metavar="PNG")
+    ap.add_argument("--model", metavar="NPZ", help="instead of KTH: a contact model trained by "
+                    "`train --contact-adapt` on synthetic.contact_pairs bags, its p(contact) in "
+                    "charge of the contact phase (replay_contact_model)")
     args = ap.parse_args(argv)
+    if args.model:
+        out = replay_contact_model(args.model)
+        print(f"contact frames {out['frames']}, within 3 cm of the contact target "
+              f"{100 * out['within_3cm']:.0f} %, median {out['median_to_target_cm']:.1f} cm; "
+              f"p(contact) mean {out['mean_weight_contact']:.2f} on them; fell {out['fell']}, "
+              f"min support margin {out['balance']['min_support_margin_cm']} cm")
+        if args.plot:
+            print("wrote", plot_model(out, args.plot))
+        out["sim"].close()
+        return 0
     out = replay_kth_contact(args.shared, render=bool(args.plot))
     print(f"contact frames {out['frames']}, within 3 cm of the contact target "
           f"{100 * out['within_3cm']:.0f} %, median {out['median_to_target_cm']:.1f} cm; "
