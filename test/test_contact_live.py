@@ -168,13 +168,14 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
     from interaction_learning import contract as rt
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
-    from interaction_msgs.msg import AgentPosture, ContactPhase, InteractionResponse, Skeleton3D
+    from interaction_msgs.msg import (AgentPosture, ContactPhase, InteractionResponse,
+                                      PartnerForecast, Skeleton3D)
     ingest = SkeletonIngestNode(context=ros_context, parameter_overrides=[
         Parameter("model", value=str(model)), Parameter("input_type", value="skeleton3d"),
         *ingest_params])
     inference = InteractionInferenceNode(context=ros_context,
                                          parameter_overrides=[Parameter("model", value=str(model))])
-    observed, responses, phases = [], [], []
+    observed, responses, phases, forecasts = [], [], [], []
     with driver_and_executor(ros_context, ingest, inference) as (driver, ex):
         if tf_publish is not None:
             tf_publish(driver, ex)
@@ -183,6 +184,8 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
         driver.create_subscription(InteractionResponse, rt.RESPONSE, responses.append,
                                    rt.qos("reliable", 100))
         driver.create_subscription(ContactPhase, rt.CONTACT_PHASE, phases.append,
+                                   rt.qos("reliable", 100))
+        driver.create_subscription(PartnerForecast, rt.PARTNER_FORECAST, forecasts.append,
                                    rt.qos("reliable", 100))
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and inference.pub_response.get_subscription_count() > 0, 5.0)
@@ -200,7 +203,7 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
         if late:
             spin_until(ex, lambda: False, 0.3)
         spin_until(ex, lambda: len(phases) >= len(responses), 1.0)
-        stats = (ingest.received, dict(ingest.dropped), inference.dropped, phases)
+        stats = (ingest.received, dict(ingest.dropped), inference.dropped, phases, forecasts)
     return observed, responses, stats
 
 
@@ -253,6 +256,10 @@ def test_live_contact_model_equals_offline_predict(meet_models, ros_context):
     raw = bare.predict(offline_B[:, :K3])
     np.testing.assert_allclose([p.weights[0] for p in phases],
                                lib.contact.phase(offline_B, raw["mean"], 0)[:, 0], atol=1e-9)
+    # the partner forecast names the model's own partner values (not the robot/ channels)
+    from interaction_learning.features import feature_names
+    assert stats[4] and all(list(f.joint_names) == feature_names(CONTACT_JOINTS)
+                            and len(f.positions) == f.steps * K3 for f in stats[4])
     w = np.array([p.weights[0] for p in phases])
     assert w[:3].max() < 0.1 and w.max() > 0.9          # at rest: no contact; reaching: contact
     # and the live answer meets the partner's hand: measured 10/10 contact frames, 0.06 cm

@@ -324,7 +324,9 @@ class InteractionInferenceNode(LeanNode):
         fc.header = msg.header
         fc.algorithm = engine.algorithm
         fc.behavior = r.behavior
-        fc.joint_names = engine.value_names_b
+        # the model's own partner values (a contact model's library forecasts the partner's
+        # own-frame half only, not the robot/<joint> channels)
+        fc.joint_names = engine.value_names_b[: mean.shape[1]]
         fc.step = rt.duration_msg(1.0 / engine.sample_rate)
         fc.steps = int(mean.shape[0])
         fc.positions = mean.ravel().tolist()
