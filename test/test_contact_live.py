@@ -485,3 +485,28 @@ def test_simulated_nao_meets_the_partner_by_the_models_phase(meet_models):
     bare = replay_contact_model(meet_models["contact"], use_phase=False)
     bare["sim"].close()
     assert bare["median_to_partner_cm"] > 3 * out["median_to_partner_cm"] + 3.0
+
+
+def test_ingest_robot_view_parameters(ros_context, meet_models):
+    """skeleton_ingest with a contact model: partner_to_robot set at run time takes effect (the
+    view's transform) or is refused with the reason; tf_max_age too; partner_frame and
+    robot_frame are read-only; without partner_frame there is no tf subscription."""
+    from rclpy.parameter import Parameter
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    node = SkeletonIngestNode(context=ros_context, parameter_overrides=[
+        Parameter("model", value=str(meet_models["contact"])),
+        Parameter("input_type", value="skeleton3d")])
+    try:
+        assert node.tf is None and node.robot_view is not None
+        bad = node.set_parameters([Parameter("partner_to_robot", value=[0.0] * 7)])[0]
+        assert not bad.successful and "not unit length" in bad.reason
+        assert node.set_parameters([Parameter("partner_to_robot", value=SENSOR)])[0].successful
+        np.testing.assert_allclose(node.robot_view.apply(np.zeros((1, 3))),
+                                   np.array(SENSOR[:3]) / node.robot_view.scale, atol=1e-12)
+        assert node.set_parameters([Parameter("tf_max_age", value=2.0)])[0].successful
+        assert node.tf_max_age == 2.0
+        assert not node.set_parameters([Parameter("tf_max_age", value=-1.0)])[0].successful
+        for name in ("partner_frame", "robot_frame"):
+            assert not node.set_parameters([Parameter(name, value="x")])[0].successful
+    finally:
+        node.destroy_node()
