@@ -510,3 +510,20 @@ def test_ingest_robot_view_parameters(ros_context, meet_models):
             assert not node.set_parameters([Parameter(name, value="x")])[0].successful
     finally:
         node.destroy_node()
+
+
+def test_partner_body_frame_points_at_the_robot_of_the_transform():
+    """body_x robot with a partner-relative model and robot_position left at its default: the
+    partner's body frame x points (horizontally) at the robot's torso as the same transform
+    places it in the sensor frame -- one source for where the robot is."""
+    from interaction_learning.body_tracking import PositionIngestor
+    from interaction_learning.robot_view import RobotView
+    A, B, B_sensor, s = _robot_scene()
+    view = RobotView(1.0, SENSOR)
+    ing = PositionIngestor(joint_names=CONTACT_JOINTS, robot_position=[0.0, 0.0, 0.0],
+                           robot_view=view, robot_from_view=True)
+    ing.push(CONTACT_JOINTS, B_sensor[0], None, 0)
+    robot = view.robot_origin()
+    np.testing.assert_allclose(robot, [1.0, 0.2, -0.6], atol=1e-12)   # SENSOR's inverse
+    want = (robot - B_sensor[0].mean(axis=0)) * [1, 1, 0]     # body_frame: from the joints' mean
+    np.testing.assert_allclose(ing.frame.rotation[0], want / np.linalg.norm(want), atol=1e-9)

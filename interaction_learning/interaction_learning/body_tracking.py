@@ -138,13 +138,18 @@ class PositionIngestor:
     the scene at the trained person's scale: the own-frame features scaled by it and the
     partner-relative channels of a ``partner_relative`` model appended to every output,
     computed from the same held joints in the input frame (before ``up_rotation``: the view's
-    transform maps the input frame itself) and resampled on the same grid. ``push`` returns ([(grid stamp ns, features (J*3,))], tracking state) or raises
+    transform maps the input frame itself) and resampled on the same grid;
+    ``robot_from_view``: the body frame's x points at the view's robot (its torso origin in the
+    input frame, from the view's transform at the stream's first frame) instead of
+    ``robot_position``. ``push`` returns ([(grid stamp ns, features (J*3,))], tracking state) or raises
     :class:`ingest.FrameRejected`."""
 
     def __init__(self, rate: float = rt.MODEL_RATE_HZ, joint_names=None, up_rotation=None,
                  robot_position=None, min_confidence: float = 0.5, max_future: float = 1.0,
-                 max_gap: float = 0.5, max_joints: int = 1000, robot_view=None):
+                 max_gap: float = 0.5, max_joints: int = 1000, robot_view=None,
+                 robot_from_view=False):
         self.robot_view = robot_view
+        self.robot_from_view = bool(robot_from_view)
         self.joint_names = None if joint_names is None else tuple(joint_names)
         self.R = R = check_rotation(up_rotation)
         self.robot = None if robot_position is None or len(robot_position) == 0 else \
@@ -208,8 +213,10 @@ class PositionIngestor:
         self.hold.names = self.joint_names
         held, state = self.hold.update(p[idx] @ self.R.T, c[idx])
         if self.frame is None:
-            self.frame = body_frame(held, self.joint_names,
-                                    None if self.robot is None else self.robot[None])
+            robot = self.robot
+            if self.robot_from_view and self.robot_view is not None:
+                robot = self.R @ self.robot_view.robot_origin()      # the transform's robot
+            self.frame = body_frame(held, self.joint_names, None if robot is None else robot[None])
         values = self.frame.apply(held)
         if self.robot_view is not None:
             values = np.concatenate([self.robot_view.own(values),

@@ -92,6 +92,11 @@ class RobotView:
         self._R = transform.R / self.scale          # one affine map per frame: (R p + t) / s
         self._t = transform.t / self.scale
 
+    def robot_origin(self) -> np.ndarray:
+        """The robot's torso origin in the sensor frame (3,): where the partner's body frame
+        points its x (skeleton_ingest body_x robot), from the same transform."""
+        return self.transform.inverse().t
+
     def own(self, features) -> np.ndarray:
         """The partner's own body-frame features (metres of the sensor's scene) at the trained
         person's scale: ``features / s``."""

@@ -20,7 +20,9 @@ Parameters  model (optional model file: its sample_rate sets the rate and its pa
             input_topic (empty: the input type's usual topic), output_topic, angle_unit
             (rad|deg; joint_state only), max_gap (s, 0.5), input_qos (sensor_data|reliable),
             agent_id, max_future (s, 1.0), warn_period (s, 2.0); positions only: body_selection
-            (nearest|fixed), body_id, robot_position (x, y, z in the input frame), body_x
+            (nearest|fixed), body_id, robot_position (x, y, z in the input frame; with a
+            partner-relative model and body_x robot, the default [0, 0, 0] means the robot's torso
+            as partner_to_robot / the tf tree place it), body_x
             (forward|robot: the body frame's x), up_rotation (9 numbers, row-major, input frame
             -> z up; default identity), min_confidence (0.5), and for a model trained with
             partner-relative channels (train --partner-relative/--contact-adapt): partner_to_robot
@@ -206,12 +208,17 @@ class SkeletonIngestNode(LeanNode):
             joints, options = meta["joint_names_b"], meta.get("feature_options") or {}
         self._declare_robot_view(model, options)
         R = np.reshape(up, (3, 3))
+        # a partner-relative model knows where the robot is (partner_to_robot / tf): with
+        # body_x robot and robot_position left at its default, the body frame points there
+        from_view = (self.robot_view is not None and body_x == "robot"
+                     and list(robot) == [0.0, 0.0, 0.0])
 
         def position_ingestor(rate, max_future, max_gap):
             ingestor = PositionIngestor(
                 rate=rate, joint_names=joints, up_rotation=R,
                 robot_position=robot if body_x == "robot" else None, min_confidence=min_conf,
-                max_future=max_future, max_gap=max_gap, robot_view=self.robot_view)
+                max_future=max_future, max_gap=max_gap, robot_view=self.robot_view,
+                robot_from_view=from_view)
             if self.input_type == "azure_kinect" and joints is None:
                 ingestor.joint_names = sk.K4ABT_JOINTS
             return ingestor
