@@ -25,9 +25,13 @@ Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot
 
 Contact (issue 20): with contact_radius > 0 the partner's skeleton (interaction_msgs/Skeleton3D
 on partner_topic, default human/skeleton), brought into NAO's torso frame by the static
-transform partner_to_robot [x y z qx qy qz qw], pulls the right-hand target onto the partner's
+transform partner_to_robot [x y z qx qy qz qw] or, with partner_frame set, by the tf tree
+(/tf and /tf_static: partner_frame -> robot_frame, default torso; an edge older than
+tf_max_age s drops the partner frame; needs tf2_msgs), pulls the right-hand target onto the partner's
 hand (partner_hand, default the right hand) while the response's own hand target is near it
-(nao_retarget.contact_target); the balance constraints stay hard.
+(contact_source geometric, the default) or by the contact model's p(contact) (contact_source
+model: interaction_msgs/ContactPhase on contact_topic, default interaction/contact, from
+interaction_inference) (nao_retarget.contact_target); the balance constraints stay hard.
 
 interface (read-only): ``sim`` (default) publishes the JointState commands above (nao_sim reads
 them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
@@ -84,7 +88,7 @@ from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
 from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
                                               install_validation, plain, run_node)
-from interaction_msgs.msg import InteractionResponse, Skeleton3D
+from interaction_msgs.msg import ContactPhase, InteractionResponse, Skeleton3D
 
 from .. import nao_model as nm
 from ..balance import BalanceIK, pelvis_rotation
@@ -179,6 +183,24 @@ class RetargetNode(LeanNode):
                                       setattr(self.contact, "_names", None))))
         partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
                                       "the partner's Skeleton3D (contact)")
+        self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf "
+                                     "frame: look its transform to robot_frame up on /tf and "
+                                     "/tf_static (empty: the static partner_to_robot)",
+                                     read_only=True)
+        self.robot_frame = declare(self, "robot_frame", rt.ROBOT_FRAME, "the robot's tf frame "
+                                   "of the contact targets (NAO's torso)", read_only=True)
+        declare_attribute(self, "tf_max_age", 0.5, "a /tf transform older than this, s, than the "
+                          "partner frame is stale: the partner frame is dropped",
+                          min_value=0.0, max_value=3600.0)
+        self.tf = None
+        self.contact.set_source(declare(
+            self, "contact_source", "geometric", "what sets the contact weight: geometric (the "
+            "response's hand within contact_radius of the partner's) or model (the contact "
+            "model's p(contact) on contact_topic)", choices=PartnerContact.SOURCES,
+            on_set=self._set_contact_source))
+        self._contact_topic = declare_topic(self, "contact_topic", rt.CONTACT_PHASE,
+                                            "the ContactPhase input (contact_source model)")
+        self.sub_phase = None
         if self.interface == "naoqi":
             self._declare_naoqi()
         install_validation(self)
@@ -377,15 +399,44 @@ class RetargetNode(LeanNode):
         self._positions = None       # (value names, PositionsToNao) of position responses
         self._resting = True       # the (new) balance IK starts from where the robot stands
 
+    def _set_contact_source(self, source):
+        self.contact.set_source(source)
+        self._set_contact_radius(self.contact.radius)
+
+    def _subscribe_phase(self):
+        """The ContactPhase subscription exists while contact is on with contact_source model."""
+        want = self.contact.radius > 0 and self.contact.source == "model"
+        if want and self.sub_phase is None:
+            self.sub_phase = self.create_subscription(ContactPhase, self._contact_topic,
+                                                      self.on_contact_phase, rt.qos("reliable"))
+        elif not want and self.sub_phase is not None:
+            self.destroy_subscription(self.sub_phase)
+            self.sub_phase = None
+
+    def on_contact_phase(self, msg: ContactPhase):
+        try:
+            self.contact.update_phase(msg.controlled_joints, msg.weights, time.monotonic())
+        except ValueError as exc:
+            self.get_logger().warning(f"dropped contact phase: {exc}", throttle_duration_sec=2.0)
+
     def _set_contact_radius(self, radius):
-        """contact_radius > 0: subscribe to the partner's skeleton; 0: unsubscribe."""
+        """contact_radius > 0: subscribe to the partner's skeleton (and the contact phase with
+        contact_source model); 0: unsubscribe."""
         self.contact.radius = float(radius)
+        if hasattr(self, "sub_phase"):
+            self._subscribe_phase()
         if self.contact.radius > 0 and self.sub_partner is None:
+            if self.partner_frame:           # the tf tree, where skeleton_ingest looks it up too
+                from interaction_learning.nodes.tf_listener import TfListener
+                self.tf = TfListener(self)
             self.sub_partner = self.create_subscription(Skeleton3D, self._partner_topic,
                                                         self.on_partner, rt.qos("sensor_data"))
         elif self.contact.radius <= 0 and self.sub_partner is not None:
             self.destroy_subscription(self.sub_partner)
             self.sub_partner = None
+            if self.tf is not None:
+                self.tf.destroy()
+                self.tf = None
 
     def _set_lead(self, value):
         lead = VelocityLead(value)        # ValueError refuses the change
@@ -442,6 +493,14 @@ class RetargetNode(LeanNode):
 
     def on_partner(self, msg: Skeleton3D):
         try:
+            if self.tf is not None:
+                from interaction_learning.tf_tree import TfLookupError
+                try:
+                    self.contact.transform = self.tf.tree.lookup(
+                        self.robot_frame, self.partner_frame, rt.stamp_to_ns(msg.header.stamp),
+                        self.tf_max_age).as_tuple()
+                except TfLookupError as exc:
+                    raise ValueError(str(exc)) from None
             self.contact.update(msg.joint_names, [(p.x, p.y, p.z) for p in msg.positions],
                                 time.monotonic())
         except ValueError as exc:
