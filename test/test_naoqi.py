@@ -509,11 +509,9 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
         # discovery is slowed in proportion, and so is the bound.
         load = os.getloadavg()[0] / (os.cpu_count() or 1)
         print(f"answers again after SIGKILL (s): {answers}, load {load:.1f} per core")
-        # The target is 3 s; measured idle: 1.3-2.9 s, with outliers to 4.0 s where the
-        # respawned retarget takes up to 0.9 s to discover the robot's joint_states publisher
-        # (DDS discovery; it must start from the measured posture). The test holds the worst
-        # case seen, not the target (doc/real_nao.md).
-        assert all(a < 4.5 * max(1.0, load) for a in answers.values()), (answers, load)
+        # The target, 3 s. Measured idle with every participant on the discovery profile
+        # (the launch's nodes, and this process through scripts/env.sh): 1.3-2.2 s over 16 kills.
+        assert all(a < 3.0 * max(1.0, load) for a in answers.values()), (answers, load)
         # Inference dead: once retarget's timeout (1 s) passed without responses, its commands
         # head for the rest posture (each one closer), within the velocity limit (checked above).
         rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
