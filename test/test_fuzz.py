@@ -130,7 +130,9 @@ def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
         # Alive: a clean stream afterwards is answered (responses and NAO commands).
         n_resp, n_cmd = len(responses), len(cmds)
         t0 = time.monotonic()
-        for j, m in enumerate(good[:45]):
+        # 75 frames (2.5 s): the fuzz's last sensor (frame_id 'mocap') stays followed until it has
+        # been silent for max_gap (0.5 s), so the first ~15 clean frames are ignored by design.
+        for j, m in enumerate(good[:75]):
             m = copy.deepcopy(m)
             ns = int(1e9 * (time.time() + 0.05)) + j * 33_333_333   # fresh stamps: after the fuzz
             m.header.stamp.sec, m.header.stamp.nanosec = ns // 10 ** 9, ns % 10 ** 9

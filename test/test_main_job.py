@@ -24,10 +24,12 @@ def test_main_job_quick(tmp_path, installed_env):
         assert r["rmse_rad"] < 0.06, r
         assert r["recognition"] == 1.0, r
     assert s["commands"] > 80 and s["joint_states"] > 100
-    # The NAO's wrist lag behind the demonstrator (issue 22; no lookahead: 160-280 ms measured)
+    # The NAO's wrist lag behind the demonstrator (issue 22; without lead and lookahead: 160-280 ms measured)
     # and the delay budget delay_monitor published.
-    assert all(0 < r["wrist_lag_ms"] < 500 and r["wrist_lag_corr"] > 0.8 for r in s["trials"]), s["trials"]
-    assert 0 < s["delay_budget"]["tracking_lag_s"] < 0.6 and s["wrist_lag_ms_median"] > 0
+    # With the default lead (0.15 s) and lookahead (0.08 s) the wrist may also lead a little.
+    assert s["lead_s"] == 0.15 and s["lookahead"] == "0.08", (s["lead_s"], s["lookahead"])
+    assert all(-300 < r["wrist_lag_ms"] < 500 and r["wrist_lag_corr"] > 0.8 for r in s["trials"]), s["trials"]
+    assert 0 < s["delay_budget"]["tracking_lag_s"] < 0.6 and -300 < s["wrist_lag_ms_median"] < 500
     p50_resp, p99_resp = s["latency_observation_to_response_ms_p50_p99"]
     p50_cmd, _ = s["latency_observation_to_nao_command_ms_p50_p99"]
     assert 0 < p50_resp < 50 and 0 < p50_cmd < 100
