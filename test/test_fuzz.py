@@ -132,9 +132,12 @@ def test_fuzzed_messages_through_the_real_nodes(ros_context, model):
         t0 = time.monotonic()
         # 75 frames (2.5 s): the fuzz's last sensor (frame_id 'mocap') stays followed until it has
         # been silent for max_gap (0.5 s), so the first ~15 clean frames are ignored by design.
+        # Fresh stamps after the fuzz, on the wall clock's pace (a stamp taken from time.time() at
+        # each frame plus j periods ran ahead at twice real time, into ingest's max_future drop).
+        base_ns = int(1e9 * (time.time() + 0.05))
         for j, m in enumerate(good[:75]):
             m = copy.deepcopy(m)
-            ns = int(1e9 * (time.time() + 0.05)) + j * 33_333_333   # fresh stamps: after the fuzz
+            ns = base_ns + j * 33_333_333
             m.header.stamp.sec, m.header.stamp.nanosec = ns // 10 ** 9, ns % 10 ** 9
             spin_until(ex, lambda: time.monotonic() >= t0 + j / 30.0, 1.0, step=0.002)
             p_js.publish(m)
