@@ -154,7 +154,9 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
     assert "Traceback" not in log, log[-4000:]
     assert "np.float64" not in log, "numpy reprs in the logs"
     assert log.count("process has finished cleanly") >= 5, log[-4000:]
-    assert time.monotonic() - t0 < 10.0
+    stop_s = time.monotonic() - t0
+    print(f"ros2 launch stopped {stop_s:.1f} s after SIGINT")
+    assert stop_s < 10.0, log[-4000:]
     # Start-up logs name the resolved (namespaced) topics.
     assert f"{NS}/human/joint_states -> {NS}/interaction/observed" in log, log[-4000:]
 
