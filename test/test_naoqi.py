@@ -433,8 +433,8 @@ DDS_PROFILE = INSTALL / "interaction_learning" / "share" / "interaction_learning
 
 def test_the_launchs_dds_profile_loads_in_fast_dds_and_announces_every_half_second():
     """pipeline.launch.py's dds_profile:=auto file: Fast DDS parses it (a bad file is only an
-    "XMLPARSER Error" on stderr and the defaults silently) and its one change is the 0.5 s
-    participant announcement period (doc/real_nao.md has why)."""
+    "XMLPARSER Error" on stderr and the defaults silently) and its two changes are the 0.5 s
+    participant announcement period and the 3 s lease (doc/real_nao.md has why)."""
     import sys
     import xml.etree.ElementTree as ET
     ns = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
@@ -443,6 +443,8 @@ def test_the_launchs_dds_profile_loads_in_fast_dds_and_announces_every_half_seco
     assert part.get("is_default_profile") == "true"
     period = part.find("p:rtps/p:builtin/p:discovery_config/p:leaseAnnouncement", ns)
     assert (period.find("p:sec", ns).text, period.find("p:nanosec", ns).text) == ("0", "500000000")
+    lease = part.find("p:rtps/p:builtin/p:discovery_config/p:leaseDuration", ns)
+    assert (lease.find("p:sec", ns).text, lease.find("p:nanosec", ns).text) == ("3", "0")
     env = {**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": str(DDS_PROFILE), "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
     r = subprocess.run([sys.executable, "-c", "import rclpy; rclpy.init(); rclpy.create_node('profile_probe'); "
                         "print('participant up')"], env=env, capture_output=True, text=True, timeout=60)
