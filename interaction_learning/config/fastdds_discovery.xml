@@ -14,7 +14,7 @@
 
   Why the lease: a process that dies (SIGKILL, or a node's fast exit, which skips the DDS
   goodbye) stays in its peers' discovery for the whole lease, and every publisher keeps
-  serialising and sending to its dead readers. Measured with benchmark --graph (layouts started
+  serialising and sending to its dead readers. Measured with the benchmark's graph run (layouts started
   one after another): the last layout's CPU per frame 4.6-6.9 ms and NAO command p99 5.6-8.9 ms
   with the 20 s lease, 3.8-4.6 ms and 4.9-6.4 ms with 3 s; stalls with lost frames in the first
   layout after a previous run went away.
