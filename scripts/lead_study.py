@@ -57,15 +57,18 @@ def hands_behind_targets(bag, lead, rate, sim, fk):
 
 
 def main(argv=None):
+    from interaction_learning.cli.args import number
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="*", help="demonstration bags (default: the main job's five replays)")
     ap.add_argument("--leads", default="0,0.1,0.15,0.2", help="comma-separated leads, s (default 0,0.1,0.15,0.2)")
-    ap.add_argument("--rate", type=float, default=30.0, help="command rate, Hz (default 30)")
+    ap.add_argument("--rate", type=number(float, 1.0, 1000.0, what="--rate"), default=30.0,
+                    help="command rate, Hz (default 30)")
     args = ap.parse_args(argv)
+    lead = number(float, 0.0, 1.0, what="each of --leads")
     try:
-        leads = [float(x) for x in args.leads.split(",")]
-    except ValueError:
-        ap.error(f"--leads must be comma-separated seconds, got {args.leads!r}")
+        leads = [lead(x) for x in args.leads.split(",")]
+    except argparse.ArgumentTypeError as exc:
+        ap.error(str(exc))
     bags = args.bags or [os.path.join(ROOT, "bags", b) for b in DEFAULT_BAGS]
     for b in bags:
         if not os.path.isdir(b):

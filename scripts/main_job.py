@@ -26,6 +26,7 @@ import numpy as np
 from interaction_learning import analysis, report as rp, skeleton as sk
 from interaction_learning import contract as rt
 from interaction_learning.bagio import read_demonstration_bag
+from interaction_learning.cli.args import number
 from interaction_learning.cli.benchmark import latency_tables
 from interaction_learning.cli.graph_latency import measure
 from interaction_learning.cli.train import train_from_bags
@@ -81,12 +82,10 @@ def main(argv=None):
                          f"budget) (default {DEFAULT_LOOKAHEAD})")
     ap.add_argument("--lookahead-margin", type=float, default=DEFAULT_MARGIN, metavar="S",
                     help=f"with --lookahead auto: added to the measured delay (default {DEFAULT_MARGIN})")
-    ap.add_argument("--lead", type=float, default=DEFAULT_LEAD, metavar="S",
+    ap.add_argument("--lead", type=number(float, 0.0, 1.0, what="--lead"), default=DEFAULT_LEAD, metavar="S",
                     help="retarget's lead: head and arm commands ahead of the IK posture by its "
                          f"velocity x S, against the servos' lag (default {DEFAULT_LEAD})")
     args = ap.parse_args(argv)
-    if not 0.0 <= args.lead <= 1.0:
-        ap.error(f"--lead must be in [0, 1] s, got {args.lead}")
     if args.lookahead == "auto":
         inference_params = ["lookahead_mode:=auto", f"lookahead_margin:={args.lookahead_margin}",
                             f"lookahead:={DEFAULT_AUTO_START}"]

@@ -278,11 +278,10 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     nodes = []
     executor = None
     code = 0
-    # The process's DDS participant comes up with its first node: a hidden one, made before the
-    # factory (which may load a model for half a second), lets participant discovery run
-    # meanwhile, so a respawned node finds its peers sooner.
-    # Hidden (leading underscore), and deaf to the command line's remaps (`-r __node:=...` would
-    # otherwise give it the real node's name for that moment).
+    # The process's DDS participant comes up with its first node: a hidden one (leading
+    # underscore) made before the factory, which may load a model for half a second, lets
+    # discovery run meanwhile, so a respawned node finds its peers sooner. It ignores the command
+    # line's remaps, or `-r __node:=X` would give it the real node's name for that moment.
     early = rclpy.create_node("_" + getattr(factory, "node_name", "node") + "_discovery",
                               enable_rosout=False, start_parameter_services=False,
                               use_global_arguments=False)

@@ -439,8 +439,7 @@ class RetargetNode(LeanNode):
                 self.tf = None
 
     def _set_lead(self, value):
-        lead = VelocityLead(value)        # ValueError refuses the change
-        self.lead = lead
+        self.lead = VelocityLead(value)        # ValueError refuses the change
 
     def _set_rest_rate(self, rate):
         if self.timer is not None:
