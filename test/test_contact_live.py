@@ -34,8 +34,8 @@ def meet_models(tmp_path_factory):
     paths = {"plain": tmp / "plain.npz", "contact": tmp / "contact.npz"}
     assert train.main(common + ["--no-rest-relative", "--no-size-normalised",
                                 "--out", str(paths["plain"])]) == 0
-    assert train.main(common + ["--contact-adapt", "--contact-radius", "0.05",
-                                "--out", str(paths["contact"])]) == 0
+    assert train.main(common + ["--no-rest-relative", "--no-size-normalised", "--contact-adapt",
+                                "--contact-radius", "0.05", "--out", str(paths["contact"])]) == 0
     return paths
 
 
@@ -95,8 +95,8 @@ def test_train_contact_errors_are_one_line(tmp_path, capsys):
     assert not (tmp_path / "m.npz").exists()
     for argv, words in (([str(nuisi_like), "--contact-adapt", "--out", str(tmp_path / "m.npz")],
                          "need --features positions"),
-                        ([str(nuisi_like), "--contact-adapt", "--rest-relative"] + base,
-                         "cannot be combined with --rest-relative"),
+                        ([str(nuisi_like), "--contact-adapt", "--velocity"] + base,
+                         "cannot be combined with --velocity"),
                         ([str(nuisi_like), "--contact-radius", "0.2"] + base,
                          "give --contact-adapt too")):
         with pytest.raises(SystemExit):
@@ -527,3 +527,79 @@ def test_partner_body_frame_points_at_the_robot_of_the_transform():
     np.testing.assert_allclose(robot, [1.0, 0.2, -0.6], atol=1e-12)   # SENSOR's inverse
     want = (robot - B_sensor[0].mean(axis=0)) * [1, 1, 0]     # body_frame: from the joints' mean
     np.testing.assert_allclose(ing.frame.rotation[0], want / np.linalg.norm(want), atol=1e-9)
+
+
+# -- the contact model on the person-invariant features (rest-relative + size-normalised) -----
+def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
+    """``train --contact-adapt`` on the default position features (rest-relative +
+    size-normalised, no flag) and with ``--tune``: the file records both, the engine answers
+    each frame as the offline library does (the partner-relative half passes the transform in
+    metres, the contact model adapts in the trained person's metres), and a partner at a new
+    distance is met where the same features without the contact model miss."""
+    from interaction_learning.cli import train
+    from interaction_learning.contact import ContactAccumulator
+    from interaction_learning.features import FeatureTransform, feature_names
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.model_io import load_library
+    from interaction_learning.robot_view import partner_relative_names
+    bags = _write_bags(tmp_path / "bags", TRAIN_DISTANCES)
+    common = [str(bags), "--features", "positions", "--algorithm", "ppca_im", "--tau", "3",
+              "--quiet"]
+    out = tmp_path / "m.npz"
+    assert train.main(common + ["--contact-adapt", "--contact-radius", "0.05", "--tune",
+                                "--tune-grid", "n_components=2,3", "--out", str(out)]) == 0
+    lib, meta = load_library(out)
+    fo = meta["feature_options"]
+    assert fo["rest_relative"] and fo["size_normalised"] and fo["partner_relative"]
+    assert meta["provenance"]["tuning"]["chosen"]["n_components"] in (2, 3)
+    assert lib.contact is not None and lib.contact.err_ is not None    # cross-fitted
+    plain_out = tmp_path / "plain.npz"
+    assert train.main(common + ["--latent-dims", "2", "--out", str(plain_out)]) == 0
+    plain, _ = load_library(plain_out)
+    engine = InteractionEngine.load(str(out))
+    names = feature_names(CONTACT_JOINTS) + partner_relative_names(CONTACT_JOINTS)
+    ft = FeatureTransform.from_options(fo)
+    accs = {k: ContactAccumulator(1) for k in ("plain", "contact")}
+    for A, B in contact_pairs(TEST_DISTANCES, seed=5):
+        engine.reset()
+        Bx = _offline_B(A, B, True)
+        live = np.array([engine.step(names, b).mean for b in Bx])
+        off = lib.predict(ft.transform_b(Bx, CONTACT_JOINTS),
+                          a_map=ft.run_time_map(fo["size_a"], fo["rest_a"]))["mean"]
+        np.testing.assert_allclose(live, ft.inverse_transform_a(off, fo["size_a"], fo["rest_a"]),
+                                   atol=1e-9)
+        accs["contact"].parts[0] += _reach(live, A, B).parts[0]
+        ftp = FeatureTransform(rest_relative=True, size_normalised=True)
+        p = plain.predict(ftp.transform_b(_offline_B(A, B, False), CONTACT_JOINTS))["mean"]
+        pm = ftp.inverse_transform_a(p, size_a=fo["size_a"], rest_a=fo["rest_a"])
+        accs["plain"].parts[0] += _reach(pm, A, B).parts[0]
+    s = {k: a.summary() for k, a in accs.items()}
+    assert s["contact"]["frames"] >= 30
+    assert s["contact"]["reach_rate"] >= 0.9 and s["contact"]["median_miss_cm"] < 2.0, s
+    assert s["contact"]["median_miss_cm"] < s["plain"]["median_miss_cm"], s
+
+
+def test_evaluate_contact_adapt_on_default_features(tmp_path, capsys):
+    """``evaluate --contact-adapt`` keeps the default person-invariant features and reports each
+    project model twice: adapted, and NAME/no_contact (the same fitted model before the
+    adaptation), whose figures equal a run without --contact-adapt; the baselines see what
+    the models see (the partner in their own frame) in both runs."""
+    import json
+    from interaction_learning.cli import evaluate
+    bags = _write_bags(tmp_path / "bags", TRAIN_DISTANCES[:6])
+    base = [str(bags), "--features", "positions", "--methods", "ppca_im", "ridge",
+            "--set", "ppca_im.tau=3", "--set", "ppca_im.n_components=2",
+            "--contact", "right_hand:right_hand", "--quiet"]
+    res = {}
+    for name, extra in (("plain", []), ("adapt", ["--contact-adapt"])):
+        assert evaluate.main(base + extra + ["--json", str(tmp_path / f"{name}.json")]) == 0
+        res[name] = json.loads((tmp_path / f"{name}.json").read_text())["methods"]
+    out = capsys.readouterr().out
+    assert "rest_relative" in out and "size_normalised" in out     # the features line
+    assert set(res["adapt"]) == {"ppca_im", "ppca_im/no_contact", "ridge"}
+    for key in ("rmse_cm", "recognition"):
+        assert res["adapt"]["ppca_im/no_contact"][key] == pytest.approx(res["plain"]["ppca_im"][key], abs=1e-9)
+    assert res["adapt"]["ridge"]["rmse_cm"] == pytest.approx(res["plain"]["ridge"]["rmse_cm"], abs=1e-9)
+    c, c0 = res["adapt"]["ppca_im"]["contact"], res["adapt"]["ppca_im/no_contact"]["contact"]
+    assert c["frames"] == c0["frames"] > 0
+    assert c["median_miss_cm"] < c0["median_miss_cm"] and c["reach_rate"] >= c0["reach_rate"]

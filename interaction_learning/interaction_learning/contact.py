@@ -211,27 +211,40 @@ class ContactModel:
     ``n_features_a_``, ``n_features_b_``, ``behaviors_``."""
 
     ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
+    OPTIONAL_ARRAYS = ("err",)
 
     def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2,
-                 fuse=True, model_sees_relative=False):
+                 fuse=True, model_sees_relative=False, cross_fit=3):
         self.radius = float(radius)
         self.min_demo_fraction = float(min_demo_fraction)
         self.min_frames = int(min_frames)
         self.reg = float(reg)
         self.fuse = bool(fuse)
         self.model_sees_relative = bool(model_sees_relative)
+        self.cross_fit = int(cross_fit)
         if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
-                and self.reg > 0):
+                and self.reg > 0 and self.cross_fit >= 0):
             raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
 
     def get_params(self) -> dict:
         return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
                 "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse,
-                "model_sees_relative": self.model_sees_relative}
+                "model_sees_relative": self.model_sees_relative, "cross_fit": self.cross_fit}
 
-    def fit(self, demos, behaviors=None) -> "ContactModel":
-        """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]};
-        ``behaviors``: the library's behaviour order (default sorted as the models sort)."""
+    def fit(self, demos, behaviors=None, predictions=None) -> "ContactModel":
+        """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]},
+        A in metres of the controlled body frame; ``behaviors``: the library's behaviour order
+        (default sorted as the models sort); ``predictions``: {behaviour: [(T, J*3) the
+        model's answers to each demonstration's partner, metres]} from models that did not
+        see it (``InteractionLibrary`` cross-fits them, ``cross_fit`` folds), or None.
+
+        Pairs, offsets and the contact frames always come from the demonstrators' real joints.
+        With ``predictions`` the phase discriminant is fitted on the model's answers (the run
+        time input: a model that misses by 15 cm on a new partner must still be recognised as
+        in contact) and ``err_`` (n, 3), the model's squared error on the contact frames per
+        axis, replaces the model's own variance in the fusion (``fuse``): a model's variance
+        says how its demonstrators varied, not how far it misses a new person. Without them
+        the demonstrator's joint stands for the answer and ``err_`` is None."""
         self.behaviors_ = list(behaviors if behaviors is not None else demos)
         first = next(iter(demos.values()))[0]
         da, db = first[0].shape[1], first[1].shape[1]
@@ -252,15 +265,21 @@ class ContactModel:
             frames = sum(c.sum(axis=0) for c in D)              # (J, K)
             demo_frac = sum(c.any(axis=0) for c in D) / len(D)
             ok = (demo_frac >= self.min_demo_fraction) & (frames >= self.min_frames)
+            Ms = None
+            if predictions is not None:
+                Ms = [np.asarray(M, dtype=np.float64).reshape(len(M), -1, 3)
+                      for M in predictions[name]]
             for j in np.flatnonzero(ok.any(axis=1)):
                 k = int(np.argmax(np.where(ok[j], frames[j], -1)))
                 c = np.concatenate([m[:, j, k] for m in D])
                 a = np.concatenate([x[:, j] for x in As])
                 p = np.concatenate([x[:, k] for x in Ps])
                 off, W, res = self._placement(p[c], a[c] - p[c])
-                x = np.hstack([p, a - p])
+                answer = a if Ms is None else np.concatenate([x[:, j] for x in Ms])
+                err = None if Ms is None else np.mean((answer[c] - a[c]) ** 2, axis=0) + 1e-6
+                x = np.hstack([p, answer - p])
                 rows.append((h, j, k, off, self._gauss(x[~c]), self._gauss(x[c]), c.mean(), W,
-                             res))
+                             res, err))
         n = len(rows)
         self.behavior_ = np.array([r[0] for r in rows], dtype=np.int64)
         self.pairs_all_ = np.array([[r[1], r[2]] for r in rows], dtype=np.int64).reshape(n, 2)
@@ -270,6 +289,7 @@ class ContactModel:
         self.means_ = np.array([[r[4][0], r[5][0]] for r in rows]).reshape(n, 2, 6)
         self.covs_ = np.array([[r[4][1], r[5][1]] for r in rows]).reshape(n, 2, 6, 6)
         self.priors_ = np.array([r[6] for r in rows], dtype=np.float64).reshape(n)
+        self.err_ = None if predictions is None else np.array([r[9] for r in rows]).reshape(n, 3)
         self._prepare()
         return self
 
@@ -334,8 +354,9 @@ class ContactModel:
         p = b[self._cols_p[idx]]
         target = p + self.offsets_[idx] + np.einsum("ni,nij->nj", p - self.means_[idx, 1, :3],
                                                     self.coefs_[idx])
-        if self.fuse and variance is not None:
-            s_m = np.asarray(variance, dtype=np.float64)[ca]
+        if self.fuse and (variance is not None or self.err_ is not None):
+            s_m = (np.asarray(variance, dtype=np.float64)[ca] if self.err_ is None
+                   else self.err_[idx])
             target = out[ca] + s_m / (s_m + self.resid_[idx]) * (target - out[ca])
         out[ca] = (1.0 - w) * out[ca] + w * target
         return (out, w[:, 0]) if return_phase else out
@@ -358,6 +379,8 @@ class ContactModel:
         arrays = {"behavior": self.behavior_, "pairs": self.pairs_all_, "offsets": self.offsets_,
                   "coefs": self.coefs_, "resid": self.resid_,
                   "means": self.means_, "covs": self.covs_, "priors": self.priors_}
+        if self.err_ is not None:
+            arrays["err"] = self.err_
         info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
                 "n_features_b": self.n_features_b_}
         return arrays, info
@@ -398,5 +421,12 @@ class ContactModel:
         if np.any(m.resid_ <= 0):
             raise ValueError("contact: array 'contact/resid' must be positive variances")
         m.covs_, m.priors_ = np.asarray(arrays["covs"], float), pri.astype(float)
+        m.err_ = None
+        if "err" in arrays:
+            err = np.asarray(arrays["err"])
+            if err.shape != (n, 3) or not np.all(np.isfinite(err)) or np.any(err <= 0):
+                raise ValueError(f"contact: array 'contact/err' must be positive finite {(n, 3)}, "
+                                 f"got {err.shape}")
+            m.err_ = err.astype(float)
         m._prepare()
         return m

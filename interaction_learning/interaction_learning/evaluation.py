@@ -184,28 +184,36 @@ class Method:
     """A named way of answering: ``fit(demos)`` then ``run(B)`` -> (mean (T, Da), selected
     behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order.
     ``run(B, lookahead=k)``: row t predicted at t for frame t + k (only methods that
-    ``anticipates``: the registered algorithms)."""
+    ``anticipates``: the registered algorithms). ``fit(demos, a_maps=, groups=)`` and
+    ``run(B, a_map=)``: what a registered algorithm's contact model needs (see
+    :class:`~interaction_learning.library.InteractionLibrary`); the baselines ignore them.
+    ``run_contact(B, a_map)``: (adapted answer, the model's answer before the contact model,
+    selection) of a method with a contact model, else None."""
 
-    def __init__(self, name, fit, run, run_ahead=None):
+    def __init__(self, name, fit, run, run_ahead=None, run_contact=None):
         self.name = name
         self._fit, self._run, self._run_ahead = fit, run, run_ahead
+        self._run_contact = run_contact
         self.behaviors = []
 
     @property
     def anticipates(self) -> bool:
         return self._run_ahead is not None
 
-    def fit(self, demos):
+    def fit(self, demos, **contact_data):
         self.behaviors = list(demos)
-        self._state = self._fit(demos)
+        self._state = self._fit(demos, **contact_data)
         return self
 
-    def run(self, B, lookahead=0):
+    def run(self, B, lookahead=0, a_map=None):
         if lookahead:
             if self._run_ahead is None:
                 raise ValueError(f"{self.name} cannot predict ahead")
-            return self._run_ahead(self._state, B, lookahead)
-        return self._run(self._state, B)
+            return self._run_ahead(self._state, B, lookahead, a_map)
+        return self._run(self._state, B, a_map)
+
+    def run_contact(self, B, a_map=None):
+        return None if self._run_contact is None else self._run_contact(self._state, B, a_map)
 
 
 def method_names() -> tuple:
@@ -240,17 +248,23 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
     unknown ones are an error naming the method). Registered algorithms run through
     :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``);
     ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel` arguments)
-    gives that library a contact model (baselines have none)."""
+    gives that library a contact model; a baseline has none and then sees, like the library's
+    model, only the partner in their own frame (B's first half), not the partner-relative
+    channels."""
     params = dict(params or {})
     if name in BASELINES:
         cls = BASELINES[name]
         if "random_state" in inspect.signature(cls).parameters:
             params.setdefault("random_state", seed)
+        own = ((lambda B: np.asarray(B)[:, : np.asarray(B).shape[1] // 2])
+               if contact_model is not None else (lambda B: B))
 
-        def fit(demos):
+        def fit(demos, **_):
+            demos = {h: [(A, own(B)) for A, B in ts] for h, ts in demos.items()}
             return _fit_reporting(lambda: cls(**params).fit(demos), name, report)
 
-        def run(est, B):
+        def run(est, B, a_map=None):
+            B = own(B)
             if hasattr(est, "predict_behavior"):
                 mean, sel, _, _ = est.predict_behavior(B)
                 return mean, sel
@@ -265,30 +279,36 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
     if "random_state" in {p.name for p in cls.PARAMS}:
         params.setdefault("random_state", seed)
 
-    def fit(demos):
+    def fit(demos, a_maps=None, groups=None):
         contact = None
         if contact_model is not None:
             from .contact import ContactModel
             contact = ContactModel(**contact_model)
         lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis,
                                  contact=contact)
-        return _fit_reporting(lambda: lib.fit(demos), name, report)
+        return _fit_reporting(lambda: lib.fit(demos, a_maps=a_maps, groups=groups), name, report)
 
-    def run(lib, B):
-        r = lib.predict(B)
+    def run(lib, B, a_map=None):
+        r = lib.predict(B, a_map=a_map)
         return r["mean"], r["selected"]
 
-    def run_ahead(lib, B, k):
-        r = lib.predict(B, lookahead=k)
+    def run_ahead(lib, B, k, a_map=None):
+        r = lib.predict(B, lookahead=k, a_map=a_map)
         return r["mean"], r["selected"]
-    return Method(name, fit, run, run_ahead)
+
+    def run_contact(lib, B, a_map=None):
+        if lib.contact is None:
+            return None
+        r = lib.predict(B, a_map=a_map)
+        return r["mean"], r["model_mean"], r["selected"]
+    return Method(name, fit, run, run_ahead, run_contact)
 
 
 # -- anticipation (issue 22) -----------------------------------------------------------------
 LOOKAHEAD_VARIANTS = ("hold_last", "const_velocity", "now")
 
 
-def lookahead_variants(meth: Method, trial: Trial, k: int):
+def lookahead_variants(meth: Method, trial: Trial, k: int, a_map=None):
     """The answers ``evaluate(lookahead=...)`` scores for one test trial, ``k`` frames ahead:
     {suffix: (prediction for frame t (T, Da), selection or None)} and the trial restricted to
     the frames t >= k (where a prediction made at t - k exists). Suffix "" is the method's own
@@ -297,7 +317,7 @@ def lookahead_variants(meth: Method, trial: Trial, k: int):
     extrapolated at its velocity then, ``a_{t-k} + k (a_{t-k} - a_{t-k-1})``; "/now" the
     answer at t itself (the error at +0 s on the same frames)."""
     import dataclasses
-    now, sel = meth.run(trial.B)
+    now, sel = meth.run(trial.B, a_map=a_map)
     now = np.asarray(now, dtype=np.float64)
     T = len(now)
     sl = trial.active_slice()
@@ -309,7 +329,7 @@ def lookahead_variants(meth: Method, trial: Trial, k: int):
     out = {"/hold_last": (later(now), None), "/const_velocity": (later(now + k * vel), None),
            "/now": (now, None)}
     if meth.anticipates:
-        ahead, sel_a = meth.run(trial.B, lookahead=k)
+        ahead, sel_a = meth.run(trial.B, lookahead=k, a_map=a_map)
         out[""] = (later(np.asarray(ahead, dtype=np.float64)), None if sel_a is None else later(sel_a))
     else:
         out[""] = (later(now), None if sel is None else later(np.asarray(sel)))
@@ -414,10 +434,10 @@ class _Acc:
 
 def _feature_views(trials, features, feature_options, joint_names) -> list:
     """Per trial (A the models see, B the models see, answer -> metres of the recorded A)."""
-    from .features import FeatureTransform
+    from .features import AMap, FeatureTransform
     ft = FeatureTransform.from_options(feature_options)
     if not ft.active:
-        return [(tr.A, tr.B, lambda m: m) for tr in trials]
+        return [(tr.A, tr.B, AMap.identity()) for tr in trials]
     if features != "positions":
         raise ValueError(f"feature_options {feature_options} need position features, not {features!r}")
     if joint_names is None:
@@ -471,7 +491,11 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     (:func:`~interaction_learning.features.with_partner_relative`; every trial needs ``world``).
     ``contact_model``: a dict of :class:`~interaction_learning.contact.ContactModel` arguments
     (implies ``partner_relative``): every registered algorithm's library adapts its responses
-    to the partner's real joints (see :mod:`interaction_learning.contact`)."""
+    to the partner's real joints (see :mod:`interaction_learning.contact`), and is also
+    reported as NAME/no_contact: the same fitted model's answers before the adaptation, so
+    the two rows differ by the contact model only. Both combine with ``feature_options``
+    (not velocity): the partner-relative channels stay in metres, the contact model adapts
+    the answers in the test person's metres (their AMap, as scored)."""
     say = progress or (lambda s: None)
     k_ahead = None
     if lookahead is not None:
@@ -483,10 +507,8 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     if not trials:
         raise ValueError("no usable trials")
     if partner_relative or contact_model is not None:
-        from .features import FeatureTransform
-        if FeatureTransform.from_options(feature_options).active:
-            raise ValueError(f"partner-relative channels (the contact model's) cannot be combined "
-                             f"with feature_options {sorted(k for k, v in feature_options.items() if v)} yet")
+        from .features import check_feature_options
+        feature_options = check_feature_options(dict(feature_options or {}, partner_relative=True))
         trials = _with_partner_relative(trials)
     behaviors = sorted({t.behavior for t in trials})
     pairs = [tuple(p) for p in (contact or [])]
@@ -498,8 +520,6 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
         if not (np.isfinite(radius) and radius > 0):
             raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
         pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
-        c_all = {m: ContactAccumulator(len(pairs)) for m in methods}
-        c_beh = {m: {b: ContactAccumulator(len(pairs)) for b in behaviors} for m in methods}
     splits = make_splits(trials, group_by)
     views = _feature_views(trials, features, feature_options, joint_names)
     methods = list(methods)
@@ -507,9 +527,17 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     for m in methods:
         if m not in known:
             raise ValueError(f"unknown method {m!r}; known: {', '.join(known)}")
+    from .models import algorithm_names
+    with_contact = set(algorithm_names()) if contact_model is not None else set()
     keys = {m: [m] + ([m + v for v in ("/hold_last", "/const_velocity", "/now")]
-                      if k_ahead is not None else []) for m in methods}
+                      if k_ahead is not None else [])
+            + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
+            for m in methods}
     every = [key for m in methods for key in keys[m]]
+    scored_contact = [key for key in every if key in methods or key.endswith("/no_contact")]
+    if pairs:
+        c_all = {m: ContactAccumulator(len(pairs)) for m in scored_contact}
+        c_beh = {m: {b: ContactAccumulator(len(pairs)) for b in behaviors} for m in scored_contact}
     overall = {m: _Acc() for m in every}
     per_b = {m: {b: _Acc() for b in behaviors} for m in every}
     recognises = {m: False for m in every}
@@ -524,9 +552,10 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             say(line)
     t_start = time.perf_counter()
     for k, (fold, test, train) in enumerate(splits):
-        demos, groups, actives = {}, {}, {}
+        demos, groups, actives, maps = {}, {}, {}, {}
         for j in train:
             demos.setdefault(trials[j].behavior, []).append(views[j][:2])
+            maps.setdefault(trials[j].behavior, []).append(views[j][2])
             groups.setdefault(trials[j].behavior, []).append(
                 trials[j].group if trials[j].group is not None else trials[j].name)
             actives.setdefault(trials[j].behavior, []).append(trials[j].active)
@@ -542,22 +571,26 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             t0 = time.perf_counter()
             acc = _Acc()
             try:
+                contact_data = ({"a_maps": maps, "groups": groups} if m in with_contact else {})
                 if factories and m in factories:
                     meth = factories[m](say)
-                    meth.fit(demos, groups, actives)
+                    meth.fit(demos, groups, actives, **({"a_maps": maps} if contact_data else {}))
                     entry.setdefault("tuning", {})[m] = meth.record()
                 else:
                     meth = make_method(m, params.get(m), window, hysteresis, seed, say_once,
-                                       contact_model).fit(demos)
+                                       contact_model).fit(demos, **contact_data)
                 results = []
                 for i in test:
                     tr = trials[i]
                     An, Bn, back = views[i]
                     if k_ahead is None:
-                        answers, scored = {"": meth.run(Bn)}, tr
+                        both = meth.run_contact(Bn, back) if m in with_contact else None
+                        answers = ({"": meth.run(Bn, a_map=back)} if both is None else
+                                   {"": (both[0], both[2]), "/no_contact": (both[1], both[2])})
+                        scored = tr
                     else:
                         answers, shifted = lookahead_variants(
-                            meth, dataclasses.replace(tr, A=An, B=Bn), k_ahead)
+                            meth, dataclasses.replace(tr, A=An, B=Bn), k_ahead, back)
                         scored = dataclasses.replace(tr, active=shifted.active)
                     for suffix, (mean, sel) in answers.items():
                         mean = np.asarray(mean)
@@ -568,7 +601,8 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                         rec = (None if sel is None else
                                recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), rate))
                         con = (contact_trial(mean, tr.world, pair_idx[i], scored.active_slice(),
-                                             radius, rate) if pairs and suffix == "" else None)
+                                             radius, rate)
+                               if pairs and suffix in ("", "/no_contact") else None)
                         results.append((m + suffix, tr, err, rec, con))
             except Exception as exc:  # one failing fold/method is reported, never a traceback
                 msg = f"{type(exc).__name__}: {exc}"
@@ -578,8 +612,8 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                 continue
             for key, tr, err, rec, con in results:
                 if con is not None:
-                    c_all[m].add(con)
-                    c_beh[m][tr.behavior].add(con)
+                    c_all[key].add(con)
+                    c_beh[key][tr.behavior].add(con)
                 recognises[key] |= rec is not None
                 if key == m:
                     if rec is not None:
@@ -604,7 +638,7 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
                     for m in every}
     if pairs:
         names = [f"{a}:{b}" for a, b in pairs]
-        for m in methods:
+        for m in scored_contact:
             for s, acc in [(summaries[m], c_all[m])] + [(per_behavior[m][b], c_beh[m][b])
                                                           for b in behaviors]:
                 s["contact"] = acc.summary()

@@ -277,11 +277,11 @@ def check_feature_options(options, where="feature_options") -> dict:
                     list: "a list of finite numbers"}[want]
             raise ValueError(f"{where}: {k} must be {what}, got {v!r:.40}")
         out[k] = v
-    if out.get("partner_relative") and any(out.get(k) for k in _TRANSFORM_KEYS):
-        # The transform would treat the appended partner-relative block as more joints of the
-        # partner; the contact model needs those channels in metres of the controlled frame.
+    if out.get("partner_relative") and out.get("velocity"):
+        # The contact model finds the partner-relative block as the second half of B; velocity
+        # channels would make B three blocks. Velocity is off by default (measured worse).
         raise ValueError(f"{where}: partner_relative (the contact model's channels) cannot be "
-                         f"combined with {', '.join(k for k in _TRANSFORM_KEYS if out.get(k))} yet")
+                         f"combined with velocity")
     return out
 
 
@@ -305,6 +305,10 @@ class FeatureTransform:
       stance is not read as motion; predictions add the controlled person's rest posture back.
     * ``velocity``: B gets extra channels, its per-frame difference (normalised units per
       frame, 0 on the first frame), appended after the positions.
+    * ``partner_relative`` (issue 20): B's second half, the partner in the controlled person's
+      frame (:func:`with_partner_relative`), passes through unchanged, in metres: the contact
+      model measures distances between the two people with it; the model sees only the first
+      half, the partner in their own frame, transformed as above.
 
     The first-frame statistics are causal (frame t < SIZE_FRAMES uses the frames up to t) and
     then frozen, so the batch transform of a trial and the streaming one (:meth:`step_b`, the
@@ -316,17 +320,20 @@ class FeatureTransform:
     Measured effect of each choice: the module docstring's table."""
 
     def __init__(self, size_normalised=False, velocity=False, rest_relative=False,
-                 size_frames=SIZE_FRAMES):
+                 size_frames=SIZE_FRAMES, partner_relative=False):
         self.size_normalised = bool(size_normalised)
         self.velocity = bool(velocity)
         self.rest_relative = bool(rest_relative)
         self.size_frames = int(size_frames)
+        self.partner_relative = bool(partner_relative)
+        if self.partner_relative and self.velocity:
+            raise ValueError("FeatureTransform: partner_relative cannot be combined with velocity")
         self.reset()
 
     @classmethod
     def from_options(cls, options):
         o = check_feature_options(options)
-        return cls(**{k: v for k, v in o.items() if k in _TRANSFORM_KEYS})
+        return cls(**{k: v for k, v in o.items() if k in _TRANSFORM_KEYS + ("partner_relative",)})
 
     @property
     def active(self) -> bool:
@@ -363,6 +370,13 @@ class FeatureTransform:
     # -- batch ---------------------------------------------------------------------------
     def transform_b(self, B, joint_names_b) -> np.ndarray:
         B = np.asarray(B, dtype=np.float64)
+        if self.partner_relative:
+            half = B.shape[1] // 2
+            return np.concatenate([self._transform_own_b(B[:, :half], joint_names_b),
+                                   B[:, half:]], axis=1)
+        return self._transform_own_b(B, joint_names_b)
+
+    def _transform_own_b(self, B, joint_names_b) -> np.ndarray:
         scale, rest = self.causal_stats(B, joint_names_b)
         Bn = (B - rest) * scale
         if self.velocity:
@@ -372,10 +386,16 @@ class FeatureTransform:
         return Bn
 
     def transform_a(self, A, joint_names_a):
-        """(normalised A, its exact inverse: a function of normalised predictions)."""
+        """(normalised A, its exact inverse: the :class:`AMap` of this person)."""
         A = np.asarray(A, dtype=np.float64)
         scale, rest = self.causal_stats(A, joint_names_a)
-        return (A - rest) * scale, (lambda M: np.asarray(M) / scale + rest)
+        return (A - rest) * scale, AMap(scale, rest)
+
+    def run_time_map(self, size_a=None, rest_a=None) -> "AMap":
+        """The :class:`AMap` of :meth:`inverse_transform_a` (constant over frames)."""
+        s = REFERENCE_SIZE_M / float(size_a) if self.size_normalised else 1.0
+        r = np.asarray(rest_a, dtype=np.float64) if self.rest_relative else np.zeros(1)
+        return AMap(np.full((1, 1), s), r.reshape(1, -1))
 
     def inverse_transform_a(self, A_n, size_a=None, rest_a=None) -> np.ndarray:
         """Normalised predictions -> metres of a person of size ``size_a`` (m) standing at
@@ -396,6 +416,12 @@ class FeatureTransform:
     def step_b(self, b, joint_names_b) -> np.ndarray:
         """One partner frame (J*3,) -> its features, as :meth:`transform_b` gives for it."""
         b = np.asarray(b, dtype=np.float64)
+        if self.partner_relative:
+            half = b.shape[0] // 2
+            return np.concatenate([self._step_own_b(b[:half], joint_names_b), b[half:]])
+        return self._step_own_b(b, joint_names_b)
+
+    def _step_own_b(self, b, joint_names_b) -> np.ndarray:
         if (self.size_normalised or self.rest_relative) and len(self._first) < self.size_frames:
             self._first.append(b)
             F = np.stack(self._first)
@@ -411,26 +437,59 @@ class FeatureTransform:
         return bn
 
 
-def transform_demos(demos, options, joint_names_a, joint_names_b):
+def transform_demos(demos, options, joint_names_a, joint_names_b, return_maps=False):
     """Training data through :class:`FeatureTransform`: ({behaviour: [(A_n, B_n)]}, the options
     to record in the model file, with ``size_a`` (the trained controlled people's mean size, m)
-    and ``rest_a`` (their mean rest posture, J*3) for the run-time mapping)."""
+    and ``rest_a`` (their mean rest posture, J*3) for the run-time mapping). With
+    ``return_maps`` also {behaviour: [:class:`AMap` per trial]} (None when nothing is
+    transformed): each demonstrator's answers back to their metres, what the contact model
+    measures in (``InteractionLibrary.fit(a_maps=...)``)."""
     ft = FeatureTransform.from_options(options)
     opts = {k: v for k, v in check_feature_options(options).items() if k in _TRANSFORM_KEYS and v}
     if not ft.active:
-        return demos, {}
-    out, sizes, rests = {}, [], []
+        return (demos, {}, None) if return_maps else (demos, {})
+    out, maps, sizes, rests = {}, {}, [], []
     for name, trials in demos.items():
         for A, B in trials:
-            An, _ = ft.transform_a(A, joint_names_a)
+            An, back = ft.transform_a(A, joint_names_a)
             out.setdefault(name, []).append((An, ft.transform_b(B, joint_names_b)))
+            maps.setdefault(name, []).append(back)
             sizes.append(ft.size(A, joint_names_a))
             rests.append(ft.rest(A))
     if ft.size_normalised:
         opts["size_a"] = float(np.mean(sizes))
     if ft.rest_relative:
         opts["rest_a"] = [float(v) for v in np.mean(rests, axis=0)]
-    return out, opts
+    return (out, opts, maps) if return_maps else (out, opts)
+
+
+class AMap:
+    """The affine map of one person's normalised answers back to their metres,
+    ``metres = M / scale + rest``, per frame: ``scale`` (T, 1), ``rest`` (T, D) (the causal
+    first-frame statistics of :meth:`FeatureTransform.causal_stats`; one row = constant, the
+    run-time map). Calling it maps a whole trial (T, D); :meth:`row` gives frame t's factors
+    (the last row for t beyond T), for the per-frame path."""
+
+    __slots__ = ("scale", "rest")
+
+    def __init__(self, scale, rest):
+        self.scale = np.asarray(scale, dtype=np.float64)
+        self.rest = np.asarray(rest, dtype=np.float64)
+
+    @classmethod
+    def identity(cls) -> "AMap":
+        return cls(np.ones((1, 1)), np.zeros((1, 1)))
+
+    def __call__(self, M) -> np.ndarray:
+        return np.asarray(M, dtype=np.float64) / self.scale + self.rest
+
+    def row(self, t: int) -> tuple:
+        """(scale (), rest (D,) or ()) of frame ``t``."""
+        i = min(int(t), len(self.scale) - 1)
+        return float(self.scale[i, 0]), self.rest[i] if self.rest.shape[1] > 1 else float(self.rest[i, 0])
+
+
+__all__ += ["AMap"]
 
 
 # -- partner-relative input (issue 20; FEATURES.md item 2) -----------------------------------

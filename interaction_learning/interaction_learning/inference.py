@@ -86,6 +86,8 @@ class InteractionEngine:
             self._size_a = float(fo.get("size_a", REFERENCE_SIZE_M))
             self._rest_a = np.asarray(fo.get("rest_a", np.zeros(len(self.value_names_a))))
             self._var_scale = (self._size_a / REFERENCE_SIZE_M) ** 2 if self.transform.size_normalised else 1.0
+            # the contact model adapts in metres of the trained controlled person, as trained
+            self.predictor.a_map = self.transform.run_time_map(self._size_a, self._rest_a)
 
     @classmethod
     def load(cls, path, algorithm=None, behavior=None, overrides=None, **limits):

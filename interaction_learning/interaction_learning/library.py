@@ -12,6 +12,7 @@ never names an algorithm: it works through :mod:`interaction_learning.models`.
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
@@ -59,8 +60,16 @@ class InteractionLibrary:
         position features): fitted with the model, it adapts every response, online and so in
         ``predict``.
 
-    ``fit(demos, progress=None)`` fits the model; ``behaviors_``, ``n_features_a_``,
-    ``n_features_b_`` are the model's; ``fit_seconds_`` the training time.
+    ``fit(demos, progress=None, a_maps=None, groups=None)`` fits the model (and the contact
+    model); ``behaviors_``, ``n_features_a_``, ``n_features_b_`` are the model's;
+    ``fit_seconds_`` the training time.
+
+    With person-invariant features (:class:`~interaction_learning.features.FeatureTransform`)
+    the model answers in normalised units while the contact model measures metres of the
+    controlled person's body frame: ``a_maps`` {behaviour: [:class:`~interaction_learning.
+    features.AMap` per demonstration]} maps each demonstrator's normalised A back to metres
+    for the contact model's fit, and ``predict(..., a_map=)`` / ``OnlinePredictor.a_map`` the
+    answers at run time (identity when None).
     """
 
     def __init__(self, model, window=_SEL["window"], hysteresis=_SEL["hysteresis"], contact=None,
@@ -83,14 +92,59 @@ class InteractionLibrary:
     def selection_params(self) -> dict:
         return {"window": self.window, "hysteresis": self.hysteresis}
 
-    def fit(self, demos, progress=None) -> "InteractionLibrary":
-        """``demos``: mapping behaviour name -> list of (A, B) trials."""
+    def fit(self, demos, progress=None, a_maps=None, groups=None) -> "InteractionLibrary":
+        """``demos``: mapping behaviour name -> list of (A, B) trials; ``a_maps`` (see the class
+        docstring) and ``groups`` {behaviour: [group per trial]} (the contact model's
+        cross-fitting folds: persons or pairs where known) matter only with a contact model."""
         t0 = time.perf_counter()
         self.model.fit(self._model_demos(demos), progress)
         if self.contact is not None:
-            self.contact.fit(demos, self.model.behaviors_)
+            metres = {h: [(a_maps[h][i](A) if a_maps else A, B) for i, (A, B) in enumerate(ts)]
+                      for h, ts in demos.items()}
+            predictions = self._cross_fitted(demos, a_maps, groups, progress)
+            self.contact.fit(metres, self.model.behaviors_, predictions=predictions)
         self.fit_seconds_ = time.perf_counter() - t0
         return self
+
+    def _cross_fitted(self, demos, a_maps, groups, progress):
+        """{behaviour: [the model's answers to each demonstration, metres]} from models fitted
+        without that demonstration's fold (``contact.cross_fit`` folds: by ``groups`` where
+        there are enough, else round robin), or None when cross-fitting is off. The contact
+        model learns its phase and the model's error from what the model answers to partners
+        it was not fitted on, as at run time, not from the demonstrator's own joints."""
+        k = int(self.contact.cross_fit)
+        if k < 2:
+            return None
+        trials = [(h, i) for h in demos for i in range(len(demos[h]))]
+        keys = [groups[h][i] if groups else None for h, i in trials]
+        distinct = sorted({str(g) for g in keys if g is not None})
+        if len(distinct) >= k:
+            fold = [distinct.index(str(g)) % k if g is not None else n % k for n, g in enumerate(keys)]
+        else:
+            fold = [i % k for _, i in trials]
+        out = {h: [None] * len(ts) for h, ts in demos.items()}
+        model_demos = self._model_demos(demos)
+        for f in range(k):
+            held = [n for n, fo in enumerate(fold) if fo == f]
+            if not held:
+                continue
+            train = {}
+            for n, (h, i) in enumerate(trials):
+                # a behaviour with every demonstration held out keeps them (in-sample answers)
+                if fold[n] != f or all(fold[m] == f for m, (g, _) in enumerate(trials) if g == h):
+                    train.setdefault(h, []).append(model_demos[h][i])
+            model = type(self.model)(**self.model.get_params())
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")          # tau / states lowered for less data
+                model.fit({h: train[h] for h in demos if h in train})
+            lib = InteractionLibrary(model, window=self.window, hysteresis=self.hysteresis)
+            for n in held:
+                h, i = trials[n]
+                mean = lib.predict(model_demos[h][i][1])["mean"]
+                out[h][i] = a_maps[h][i](mean) if a_maps else mean
+            if progress:
+                progress(f"contact model: cross-fitted answers, fold {f + 1}/{k}")
+        return out
 
     @property
     def _split(self) -> bool:
@@ -122,24 +176,31 @@ class InteractionLibrary:
         self._check_fitted()
         return self.model.n_features_b_ * (2 if self._split else 1)
 
-    def predict(self, B, behavior: str | None = None, lookahead: float = 0.0):
+    def predict(self, B, behavior: str | None = None, lookahead: float = 0.0, a_map=None):
         """Offline run over one opponent trial B (T, Db), identical to feeding ``online()``
         frame by frame. Returns dict with ``mean`` (T, Da), ``variance`` (T, Da),
-        ``log_likelihoods`` (T, H) window evidence, ``selected`` (T,) behaviour indices.
-        ``lookahead`` (frames at the model rate, >= 0, may be fractional): row t is the
-        response predicted at t for frame t + lookahead (see :class:`OnlinePredictor`)."""
+        ``log_likelihoods`` (T, H) window evidence, ``selected`` (T,) behaviour indices, and
+        with a contact model ``model_mean`` (T, Da), the answers before the contact
+        adaptation. ``lookahead`` (frames at the model rate, >= 0, may be fractional): row t
+        is the response predicted at t for frame t + lookahead (see :class:`OnlinePredictor`).
+        ``a_map``: this person's normalised answers -> metres (see the class docstring)."""
         online = self.online(behavior=behavior)
         online.lookahead = lookahead
+        online.a_map = a_map
         B = np.asarray(B, dtype=np.float64)
         if B.ndim != 2:
             raise ValueError(f"B must be (frames, {self.n_features_b_}), got shape {B.shape}")
         T, H, Da = len(B), len(self.behaviors_), self.n_features_a_
         out = {"mean": np.empty((T, Da)), "variance": np.empty((T, Da)),
                "log_likelihoods": np.empty((T, H)), "selected": np.empty(T, dtype=int)}
+        if self.contact is not None:
+            out["model_mean"] = np.empty((T, Da))
         for t, b in enumerate(B):
             r = online.step(b)
             out["mean"][t], out["variance"][t] = r.mean, r.variance
             out["log_likelihoods"][t], out["selected"][t] = r.log_likelihoods, r.selected
+            if self.contact is not None:
+                out["model_mean"][t] = r.model_mean
         return out
 
     def online(self, behavior: str | None = None) -> "OnlinePredictor":
@@ -148,12 +209,13 @@ class InteractionLibrary:
 
 
 class _Result:
-    __slots__ = ("mean", "variance", "log_likelihoods", "selected", "contact")
+    __slots__ = ("mean", "variance", "log_likelihoods", "selected", "contact", "model_mean")
 
-    def __init__(self, mean, variance, log_likelihoods, selected, contact=None):
+    def __init__(self, mean, variance, log_likelihoods, selected, contact=None, model_mean=None):
         self.mean, self.variance = mean, variance
         self.log_likelihoods, self.selected = log_likelihoods, selected
         self.contact = contact      # p(contact) (n,) of the selected behaviour's pairs, or None
+        self.model_mean = mean if model_mean is None else model_mean   # before the contact model
 
 
 class OnlinePredictor:
@@ -165,9 +227,14 @@ class OnlinePredictor:
     selected behaviour's prediction that many frames ahead (the stepper's
     ``response(h, lookahead=k)``); a fractional lookahead interpolates linearly between the
     responses at its two neighbouring whole frames. 0 (default) is the plain response.
-    ``forecast(steps)`` is the partner's predicted trajectory under the selected behaviour."""
+    ``forecast(steps)`` is the partner's predicted trajectory under the selected behaviour.
+
+    ``a_map`` (settable; None = identity): an :class:`~interaction_learning.features.AMap`
+    from the model's normalised answers to metres of the controlled body frame, where the
+    contact model adapts them (its row t at the stream's frame t)."""
 
     _lookahead = 0.0
+    a_map = None
     _k0, _frac = 0, 0.0
 
     @property
@@ -244,7 +311,14 @@ class OnlinePredictor:
                 f = self._frac
                 mean = (1.0 - f) * mean + f * m1
                 var = (1.0 - f) * var + f * v1
-        phase = None
+        phase = model_mean = None
         if self.contact is not None:
-            mean, phase = self.contact.adapt(mean, b, sel, var, return_phase=True)
-        return _Result(mean, var, self._ring_sum.copy(), sel, phase)
+            model_mean = mean
+            if self.a_map is None:
+                mean, phase = self.contact.adapt(mean, b, sel, var, return_phase=True)
+            else:
+                s, rest = self.a_map.row(self._n - 1)
+                m, phase = self.contact.adapt(mean / s + rest, b, sel, var / (s * s),
+                                              return_phase=True)
+                mean = (m - rest) * s
+        return _Result(mean, var, self._ring_sum.copy(), sel, phase, model_mean)

@@ -46,10 +46,16 @@ def wait_for_graph(publishers, subscribers, timeout: float = 60.0) -> bool:
     return ok
 
 
-def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 0.3, timeout: float = 120.0):
+def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 1.0, timeout: float = 120.0):
     """Play ``topics`` of a bag at real speed through bag_replay (waits for subscribers);
     returns (wall start, wall end) in time.time() seconds; RuntimeError with its output if it
-    fails."""
+    fails.
+
+    ``delay``: after bag_replay's writer has matched a subscriber. That match is one-sided: the
+    subscriber's reader matches the new writer on its own discovery, and a volatile reader that
+    matches after the first sample never gets it (the main job once counted 49 of a trial's 50
+    frames, the first one missing, with 0.3 s). 1 s covers two of the discovery profile's 0.5 s
+    announcement periods, so one lost announcement on a loaded machine is repeated in time."""
     t0 = time.time()
     # Reliable, like the job's ingest subscription: the bags offer sensor-data QoS (best effort),
     # and the job measures the models, so no frame may be dropped on a busy machine.

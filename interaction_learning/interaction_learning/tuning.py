@@ -124,11 +124,18 @@ class InteractionModelCV:
     ``progress(str)``: one line per grid point. Fitted: ``best_params_``, ``best_score_`` (RMSE
     cm), ``cv_results_`` (a list of {"params", "rmse_cm", "recognition"} per point),
     ``n_folds_``, ``method_`` (the refitted :class:`evaluation.Method`), ``library_`` (its
-    InteractionLibrary for the project's algorithms, else None), ``seconds_``."""
+    InteractionLibrary for the project's algorithms, else None), ``seconds_``.
+
+    ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel`
+    arguments): the refitted library gets a contact model (``fit(..., a_maps=)``); the grid
+    is scored on the model's own answers (the contact model moves only the contacting joint
+    in the contact phases, and needs no size of its own)."""
 
     def __init__(self, method="hmm_ppca_im", grid=None, params=None, max_folds=3, max_points=16,
-                 n_jobs=1, window=10, hysteresis=2.0, seed=0, features="positions", progress=None):
+                 n_jobs=1, window=10, hysteresis=2.0, seed=0, features="positions", progress=None,
+                 contact_model=None):
         self.method = method
+        self.contact_model = contact_model
         self.features = features
         self.grid = grid
         self.params = params
@@ -144,10 +151,11 @@ class InteractionModelCV:
         grid = DEFAULT_GRIDS.get(self.method, {}) if self.grid is None else self.grid
         return expand_grid(grid, self.max_points) if grid else [{}]
 
-    def fit(self, demos: dict, groups: dict | None = None, active: dict | None = None):
+    def fit(self, demos: dict, groups: dict | None = None, active: dict | None = None,
+            a_maps: dict | None = None):
         """``demos`` {behaviour: [(A, B), ...]}; ``groups`` {behaviour: [group per trial]} (None:
         blocks of trials); ``active`` {behaviour: [(start, stop) or None per trial]} (None: all
-        frames are scored)."""
+        frames are scored); ``a_maps``: for the contact model (see the class docstring)."""
         from joblib import Parallel, delayed
         t0 = time.perf_counter()
         say = self.progress or (lambda s: None)
@@ -155,7 +163,10 @@ class InteractionModelCV:
         for b in sorted(demos):
             for k, (A, B) in enumerate(demos[b]):
                 beh.append(b)
-                AB.append((np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)))
+                B = np.asarray(B, dtype=np.float64)
+                if self.contact_model is not None:
+                    B = B[:, : B.shape[1] // 2]      # the grid scores the model alone
+                AB.append((np.asarray(A, dtype=np.float64), B))
                 grp.append(None if groups is None else groups[b][k])
                 act.append(None if active is None else active[b][k])
         folds = cv_folds(beh, None if groups is None else grp, self.max_folds)
@@ -191,16 +202,21 @@ class InteractionModelCV:
         self.best_score_ = self.cv_results_[best]["rmse_cm"]
         self.n_folds_ = nf
         say(f"[tune] {self.method}: chose {self.best_params_} ({self.best_score_:.2f} cm inner CV)")
-        self.method_ = make_method(self.method, dict(fixed, **self.best_params_), self.window,
-                                   self.hysteresis, self.seed).fit(
-            {b: [AB[i] for i in range(len(beh)) if beh[i] == b] for b in sorted(demos)})
+        final = make_method(self.method, dict(fixed, **self.best_params_), self.window,
+                            self.hysteresis, self.seed, contact_model=self.contact_model)
+        if self.contact_model is None:
+            self.method_ = final.fit(
+                {b: [AB[i] for i in range(len(beh)) if beh[i] == b] for b in sorted(demos)})
+        else:
+            self.method_ = final.fit({b: demos[b] for b in sorted(demos)}, a_maps=a_maps,
+                                     groups=groups)
         state = self.method_._state
         self.library_ = state if hasattr(state, "online") else None
         self.seconds_ = time.perf_counter() - t0
         return self
 
-    def run(self, B):
-        return self.method_.run(B)
+    def run(self, B, a_map=None):
+        return self.method_.run(B, a_map=a_map)
 
     def tuning_record(self) -> dict:
         """What a model file records under ``provenance.tuning``."""
@@ -221,20 +237,27 @@ class TunedMethod:
         self.behaviors = []
         self.cv_ = None
 
-    def fit(self, demos, groups=None, active=None):
-        self.cv_ = InteractionModelCV(self.name, **self.cv_args).fit(demos, groups, active)
+    def fit(self, demos, groups=None, active=None, a_maps=None):
+        self.cv_ = InteractionModelCV(self.name, **self.cv_args).fit(demos, groups, active, a_maps)
         self.behaviors = list(self.cv_.method_.behaviors)
         return self
 
-    def run(self, B):
-        return self.cv_.run(B)
+    def run(self, B, lookahead=0, a_map=None):
+        return self.cv_.method_.run(B, lookahead=lookahead, a_map=a_map)
+
+    def run_contact(self, B, a_map=None):
+        return self.cv_.method_.run_contact(B, a_map)
+
+    @property
+    def anticipates(self) -> bool:
+        return self.cv_.method_.anticipates
 
     def record(self) -> dict:
         return self.cv_.tuning_record()
 
 
 def tuned_factories(methods, grids=None, params=None, n_jobs=1, max_folds=3, features="positions",
-                    window=10, hysteresis=2.0, seed=0):
+                    window=10, hysteresis=2.0, seed=0, contact_model=None):
     """{method: factory(report) -> TunedMethod} for ``evaluation.evaluate(factories=...)``;
     ``grids`` {method: grid} (absent: :data:`DEFAULT_GRIDS`; a method without a grid is left
     out: it keeps its fixed values)."""
@@ -246,5 +269,6 @@ def tuned_factories(methods, grids=None, params=None, n_jobs=1, max_folds=3, fea
             continue
         out[m] = (lambda report, m=m, grid=grid: TunedMethod(
             m, grid=grid, params=(params or {}).get(m), n_jobs=n_jobs, max_folds=max_folds,
-            features=features, window=window, hysteresis=hysteresis, seed=seed, progress=report))
+            features=features, window=window, hysteresis=hysteresis, seed=seed, progress=report,
+            contact_model=contact_model))
     return out

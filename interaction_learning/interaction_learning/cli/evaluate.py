@@ -39,8 +39,10 @@ real joint (exact definitions: :mod:`interaction_learning.contact`); the JSON's 
 then has ``"contact_radius"``. ``--partner-relative`` also gives the models the partner's joints
 in the controlled person's frame; ``--contact-adapt`` adds the contact-aware response
 (:class:`interaction_learning.contact.ContactModel`, pairs and phases learned from each fold's
-training demonstrations within the contact radius; registered algorithms only). Both need
-``--features positions`` and a shared world frame. See doc/contact.md.
+training demonstrations within the contact radius; registered algorithms only; each is then
+also reported as NAME/no_contact, the same fitted model before the adaptation). Both need
+``--features positions`` and a shared world frame, and combine with the default person-invariant
+features (not ``--velocity``). See doc/contact.md.
 """
 from __future__ import annotations
 
@@ -201,7 +203,8 @@ def _fmt(v, spec, scale=1.0):
 
 
 def print_table(res, features):
-    hdr = f"{'method':12s} {'behaviour':12s} {'RMSE cm':>8s}"
+    w = max([12] + [len(m) for m in res["methods"]])
+    hdr = f"{'method':{w}s} {'behaviour':12s} {'RMSE cm':>8s}"
     if features == "angles":
         hdr += f" {'RMSE rad':>9s}"
     hdr += f" {'recog %':>8s} {'decide s':>9s} {'trials':>6s}"
@@ -209,7 +212,7 @@ def print_table(res, features):
     for m, s in res["methods"].items():
         rows = [("all", s)] + list(res["per_behavior"][m].items())
         for b, v in rows:
-            line = f"{m:12s} {b:12s} {_fmt(v['rmse_cm'], '8.2f')}"
+            line = f"{m:{w}s} {b:12s} {_fmt(v['rmse_cm'], '8.2f')}"
             if features == "angles":
                 line += f" {_fmt(v.get('rmse_rad'), '9.4f')}"
             line += (f" {_fmt(v['recognition'], '8.1f', 100)} {_fmt(v['decision_s'], '9.2f')}"
@@ -221,11 +224,13 @@ def print_contact(res):
     r = res["contact_radius"]
     print(f"\nContact within {100 * r:.0f} cm ({'frames':s} = active frames where the real pair "
           f"is within it)")
-    print(f"{'method':12s} {'frames':>6s} {'reach %':>8s} {'median cm':>10s} {'mean cm':>8s} "
+    print(f"{'method':24s} {'frames':>6s} {'reach %':>8s} {'median cm':>10s} {'mean cm':>8s} "
           f"{'lag s':>6s} {'never':>5s}")
     for m, s in res["methods"].items():
-        c = s["contact"]
-        print(f"{m:12s} {c['frames']:6d} {_fmt(c['reach_rate'], '8.1f', 100)} "
+        c = s.get("contact")
+        if c is None:            # a lookahead variant
+            continue
+        print(f"{m:24s} {c['frames']:6d} {_fmt(c['reach_rate'], '8.1f', 100)} "
               f"{_fmt(c['median_miss_cm'], '10.1f')} {_fmt(c['mean_miss_cm'], '8.1f')} "
               f"{_fmt(c['onset_lag_s'], '6.2f')} {c['never_reached']:2d}/{c['episodes']:<2d}")
 
@@ -283,19 +288,13 @@ def main(argv=None):
         return 2
     from .train import feature_options_from
     options = feature_options_from(args)
-    if args.partner_relative or args.contact_adapt:
-        # The contact model reads the partner-relative channels in metres of the controlled
-        # frame; the person-invariant transform would rescale them as more partner joints.
-        explicit = [k for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)]
-        if explicit:
-            print(f"evaluate: error: --partner-relative/--contact-adapt cannot be combined with "
-                  f"--{explicit[0].replace('_', '-')} yet", file=sys.stderr)
-            return 2
-        if options:
-            say(f"[evaluate] --partner-relative/--contact-adapt: plain body-frame metres (the "
-                f"default {', '.join(sorted(options))} features do not combine with the "
-                f"partner-relative channels yet)")
-        options = {}
+    if (args.partner_relative or args.contact_adapt) and options.get("velocity"):
+        # the contact model finds the partner-relative channels as the second half of B
+        print("evaluate: error: --partner-relative/--contact-adapt cannot be combined with "
+              "--velocity", file=sys.stderr)
+        return 2
+    contact_model = (({} if args.contact_radius is None else {"radius": args.contact_radius})
+                     if args.contact_adapt else None)
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
         return 2
@@ -304,7 +303,8 @@ def main(argv=None):
         from ..tuning import tuned_factories
         factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs,
                                     features=args.features, window=args.window,
-                                    hysteresis=args.hysteresis, seed=args.seed)
+                                    hysteresis=args.hysteresis, seed=args.seed,
+                                    contact_model=contact_model)
     if pairs or args.partner_relative or args.contact_adapt:
         from ..contact import check_world, resolve_pairs
         try:
@@ -324,8 +324,7 @@ def main(argv=None):
                        lookahead=args.lookahead,
                        contact=pairs, contact_radius=args.contact_radius,
                        partner_relative=args.partner_relative,
-                       contact_model=({} if args.contact_radius is None else
-                                      {"radius": args.contact_radius}) if args.contact_adapt else None)
+                       contact_model=contact_model)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2

@@ -213,10 +213,9 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     if partner_relative and features != "positions":
         raise TrainingError("--partner-relative and --contact-adapt need --features positions "
                             "(joints in a world frame)")
-    if partner_relative and feature_options:
-        raise TrainingError(f"--partner-relative/--contact-adapt cannot be combined with "
-                            f"{', '.join(sorted(feature_options))} yet (the contact model reads "
-                            f"the partner-relative channels in metres of the controlled frame)")
+    if partner_relative and (feature_options or {}).get("velocity"):
+        raise TrainingError("--partner-relative/--contact-adapt cannot be combined with "
+                            "--velocity (the contact model reads B's second half)")
     try:
         exclude = set() if include_held_out else held_out_bags(list(bags) + [b for _, b in labelled])
         data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
@@ -232,8 +231,11 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     from ..features import transform_demos
     algorithm = algorithm or DEFAULT_ALGORITHM
     try:
-        demos, recorded = transform_demos(data.demos, feature_options, data.joint_names_a,
-                                          data.joint_names_b)
+        # partner_relative: the partner-relative half of B passes the transform in metres
+        demos, recorded, a_maps = transform_demos(
+            data.demos, dict(feature_options or {}, **({"partner_relative": True} if partner_relative else {})),
+            data.joint_names_a, data.joint_names_b, return_maps=True)
+        groups = {b: [m.group for m in data.meta[b]] for b in demos}
         if partner_relative:
             import numpy as np
             recorded = dict(recorded, partner_relative=True,
@@ -248,8 +250,11 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                                     max_folds=tune_folds, n_jobs=jobs,
                                     window=sel.get("window", 10), hysteresis=sel.get("hysteresis", 2.0),
                                     features=data.features, progress=say)
-            cv.fit(demos, {b: [m.group for m in data.meta[b]] for b in demos},
-                   {b: [m.active for m in data.meta[b]] for b in demos})
+            # the grid is scored on the model alone (its half of B); the contact model is
+            # fitted once below, with the chosen size
+            cv_demos = demos if contact is None else {
+                b: [(A, B[:, : B.shape[1] // 2]) for A, B in ts] for b, ts in demos.items()}
+            cv.fit(cv_demos, groups, {b: [m.active for m in data.meta[b]] for b in demos})
             params = dict(params or {}, **cv.best_params_)
             tuning = cv.tuning_record()
         contact_model = None
@@ -259,7 +264,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         lib = InteractionLibrary(get_algorithm(algorithm)(**(params or {})),
                                  contact=contact_model, **(selection or {}))
         lib.model.validate_params()
-        lib.fit(demos, progress=lambda line: say(f"[train] {line}"))
+        lib.fit(demos, progress=lambda line: say(f"[train] {line}"), a_maps=a_maps, groups=groups)
     except (ValueError, FloatingPointError) as exc:
         raise TrainingError(f"training failed, no model written: {exc}") from None
     provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
@@ -315,18 +320,8 @@ def main(argv=None):
     if args.partner_relative or args.contact_adapt:
         if args.features != "positions":
             ap.error("--partner-relative and --contact-adapt need --features positions")
-        explicit = [k for k in ("size_normalised", "rest_relative", "velocity") if getattr(args, k)]
-        if explicit:
-            ap.error(f"--partner-relative/--contact-adapt cannot be combined with "
-                     f"--{explicit[0].replace('_', '-')} yet")
-        if args.tune:
-            ap.error("--tune with --partner-relative/--contact-adapt is not supported yet (the "
-                     "inner cross-validation does not fit the contact model)")
-        if options:
-            say(f"[train] --partner-relative/--contact-adapt: plain body-frame metres (the "
-                f"default {', '.join(sorted(options))} features do not combine with the "
-                f"partner-relative channels yet)")
-        options = {}
+        if args.velocity:
+            ap.error("--partner-relative/--contact-adapt cannot be combined with --velocity")
     try:
         grid = parse_grid(args.tune_grid, cls)
     except ValueError as exc:
