@@ -255,7 +255,7 @@ def test_live_contact_model_equals_offline_predict(meet_models, ros_context):
         (("right_hand",), ("right_hand",))}
     raw = bare.predict(offline_B[:, :K3])
     np.testing.assert_allclose([p.weights[0] for p in phases],
-                               lib.contact.phase(offline_B, raw["mean"], 0)[:, 0], atol=1e-9)
+                               lib.contact.phase_track(offline_B, raw["mean"], 0)[:, 0], atol=1e-9)
     # the partner forecast names the model's own partner values (not the robot/ channels)
     from interaction_learning.features import feature_names
     assert stats[4] and all(list(f.joint_names) == feature_names(CONTACT_JOINTS)

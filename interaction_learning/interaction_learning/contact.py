@@ -211,10 +211,10 @@ class ContactModel:
     ``n_features_a_``, ``n_features_b_``, ``behaviors_``."""
 
     ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
-    OPTIONAL_ARRAYS = ("err",)
+    OPTIONAL_ARRAYS = ("err", "trans")
 
     def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2,
-                 fuse=True, model_sees_relative=False, cross_fit=3):
+                 fuse=False, model_sees_relative=False, cross_fit=3, phase_filter=True):
         self.radius = float(radius)
         self.min_demo_fraction = float(min_demo_fraction)
         self.min_frames = int(min_frames)
@@ -222,6 +222,7 @@ class ContactModel:
         self.fuse = bool(fuse)
         self.model_sees_relative = bool(model_sees_relative)
         self.cross_fit = int(cross_fit)
+        self.phase_filter = bool(phase_filter)
         if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
                 and self.reg > 0 and self.cross_fit >= 0):
             raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
@@ -229,7 +230,8 @@ class ContactModel:
     def get_params(self) -> dict:
         return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
                 "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse,
-                "model_sees_relative": self.model_sees_relative, "cross_fit": self.cross_fit}
+                "model_sees_relative": self.model_sees_relative, "cross_fit": self.cross_fit,
+                "phase_filter": self.phase_filter}
 
     def fit(self, demos, behaviors=None, predictions=None) -> "ContactModel":
         """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]},
@@ -279,7 +281,7 @@ class ContactModel:
                 err = None if Ms is None else np.mean((answer[c] - a[c]) ** 2, axis=0) + 1e-6
                 x = np.hstack([p, answer - p])
                 rows.append((h, j, k, off, self._gauss(x[~c]), self._gauss(x[c]), c.mean(), W,
-                             res, err))
+                             res, err, self._transitions([m[:, j, k] for m in D])))
         n = len(rows)
         self.behavior_ = np.array([r[0] for r in rows], dtype=np.int64)
         self.pairs_all_ = np.array([[r[1], r[2]] for r in rows], dtype=np.int64).reshape(n, 2)
@@ -290,8 +292,19 @@ class ContactModel:
         self.covs_ = np.array([[r[4][1], r[5][1]] for r in rows]).reshape(n, 2, 6, 6)
         self.priors_ = np.array([r[6] for r in rows], dtype=np.float64).reshape(n)
         self.err_ = None if predictions is None else np.array([r[9] for r in rows]).reshape(n, 3)
+        self.trans_ = np.array([r[10] for r in rows], dtype=np.float64).reshape(n, 2)
         self._prepare()
         return self
+
+    @staticmethod
+    def _transitions(masks):
+        """[p(other -> contact), p(contact -> contact)] per frame over the demonstrations'
+        contact masks (add-one smoothed): the contact phase's two-state chain."""
+        n = np.zeros((2, 2))
+        for c in masks:
+            c = np.asarray(c, dtype=int)
+            np.add.at(n, (c[:-1], c[1:]), 1)
+        return [(n[0, 1] + 1) / (n[0].sum() + 2), (n[1, 1] + 1) / (n[1].sum() + 2)]
 
     def _placement(self, p, y):
         """Ridge fit y ~ c + (p - mean p) W on the contact frames (penalty ``reg`` per frame)."""
@@ -312,7 +325,8 @@ class ContactModel:
         self._prec = np.linalg.inv(self.covs_)
         _, logdet = np.linalg.slogdet(self.covs_)
         pr = np.clip(self.priors_, 1e-6, 1 - 1e-6)
-        self._bias = (np.log(pr) - np.log1p(-pr) - 0.5 * (logdet[:, 1] - logdet[:, 0]))
+        self._prior_odds = np.log(pr) - np.log1p(-pr)
+        self._lbias = -0.5 * (logdet[:, 1] - logdet[:, 0])
         self._cols_a = self.pairs_all_[:, 0:1] * 3 + np.arange(3)
         self._cols_p = self.n_features_b_ // 2 + self.pairs_all_[:, 1:2] * 3 + np.arange(3)
 
@@ -327,7 +341,42 @@ class ContactModel:
 
     def phase(self, B, A, h) -> np.ndarray:
         """p(contact) (T, n_h) of behaviour ``h``'s pairs for partner frames B (T, Db) and the
-        model's responses A (T, Da)."""
+        model's responses A (T, Da), each frame alone (the discriminant with the contact
+        frames' share as prior; :meth:`adapt` with a ``state`` filters it over time)."""
+        idx = self.pairs_[h]
+        z = np.clip(self._prior_odds[idx] + self._evidence(B, A, h), -50, 50)
+        return 1.0 / (1.0 + np.exp(-z))
+
+    def phase_track(self, B, A, h) -> np.ndarray:
+        """p(contact) (T, n_h) of behaviour ``h``'s pairs as one stream's :meth:`adapt` gives
+        it (the phase filter from :meth:`initial_state`; each frame alone without it)."""
+        if not (self.phase_filter and self.trans_ is not None):
+            return self.phase(B, A, h)
+        state = self.initial_state()
+        B, A = np.asarray(B, dtype=np.float64), np.asarray(A, dtype=np.float64)
+        return np.array([self._filtered(B[t:t + 1], A[t:t + 1], h, state)
+                         for t in range(len(B))]).reshape(len(B), -1)
+
+    def initial_state(self) -> np.ndarray:
+        """The phase filter's state before a stream's first frame: p(contact) (n,) of every
+        pair, the contact frames' share in the demonstrations."""
+        return np.clip(self.priors_, 1e-6, 1 - 1e-6).astype(np.float64)
+
+    def _filtered(self, B, A, h, state) -> np.ndarray:
+        """One step of the contact phase's two-state forward filter for behaviour ``h``'s
+        pairs (``state`` (n,) updated in place): the previous p(contact) through the learned
+        transitions, then this frame's evidence. Brief doubts of one frame no longer let the
+        hand drop off the partner's, and a run of frames that all lean to contact adds up."""
+        idx = self.pairs_[h]
+        s = state[idx]
+        prior = np.clip(s * self.trans_[idx, 1] + (1.0 - s) * self.trans_[idx, 0], 1e-9, 1 - 1e-9)
+        z = np.clip(np.log(prior) - np.log1p(-prior) + self._evidence(B, A, h)[0], -50, 50)
+        w = 1.0 / (1.0 + np.exp(-z))
+        state[idx] = w
+        return w
+
+    def _evidence(self, B, A, h) -> np.ndarray:
+        """log N(x | contact) - log N(x | other) (T, n_h), x = [p_k, a_j - p_k]."""
         idx = self.pairs_[h]
         p = np.asarray(B, dtype=np.float64)[:, self._cols_p[idx]]          # (T, n, 3)
         a = np.asarray(A, dtype=np.float64)[:, self._cols_a[idx]]
@@ -336,19 +385,23 @@ class ContactModel:
         d1 = x - self.means_[idx, 1]
         q0 = np.einsum("tni,nij,tnj->tn", d0, self._prec[idx, 0], d0)
         q1 = np.einsum("tni,nij,tnj->tn", d1, self._prec[idx, 1], d1)
-        z = np.clip(self._bias[idx] - 0.5 * (q1 - q0), -50, 50)
-        return 1.0 / (1.0 + np.exp(-z))
+        return self._lbias[idx] - 0.5 * (q1 - q0)
 
-    def adapt(self, mean, b, h, variance=None, return_phase=False):
+    def adapt(self, mean, b, h, variance=None, return_phase=False, state=None):
         """The response ``mean`` (Da,) adapted to the partner frame ``b`` (Db,) for behaviour
         ``h``: each contacting joint pulled to the partner's joint plus the offset, by p(contact)
-        (fused with the model's ``variance`` (Da,) when given and ``fuse``).
+        (with ``fuse``: fused with the model's error or ``variance`` (Da,)). ``state``: the
+        stream's phase filter state (:meth:`initial_state`, updated in place; with
+        ``phase_filter`` the phase is then filtered over the frames, else each frame alone).
         Returns a new array (``mean`` is not changed); with ``return_phase`` (array,
         p(contact) (n,) of behaviour ``h``'s pairs, :meth:`pairs_of`)."""
         idx = self.pairs_.get(int(h))
         if idx is None or not len(idx):
             return (mean, np.zeros(0)) if return_phase else mean
-        w = self.phase(b[None], np.asarray(mean)[None], h)[0][:, None]       # (n, 1)
+        if state is not None and self.phase_filter and self.trans_ is not None:
+            w = self._filtered(b[None], np.asarray(mean)[None], h, state)[:, None]
+        else:
+            w = self.phase(b[None], np.asarray(mean)[None], h)[0][:, None]   # (n, 1)
         out = np.array(mean, dtype=np.float64)
         ca = self._cols_a[idx]
         p = b[self._cols_p[idx]]
@@ -368,11 +421,13 @@ class ContactModel:
         return np.zeros((0, 2), dtype=np.int64) if idx is None else self.pairs_all_[idx]
 
     def adapt_all(self, mean, B, selected, variance=None) -> np.ndarray:
-        """:meth:`adapt` over a whole trial (T, Da) with the selected behaviour per frame."""
+        """:meth:`adapt` over a whole trial (T, Da) with the selected behaviour per frame (one
+        stream: the phase filter runs from :meth:`initial_state`)."""
         out = np.array(mean, dtype=np.float64)
+        state = self.initial_state()
         for t in range(len(out)):
             out[t] = self.adapt(out[t], B[t], selected[t],
-                                None if variance is None else variance[t])
+                                None if variance is None else variance[t], state=state)
         return out
 
     def to_arrays(self) -> tuple:
@@ -381,6 +436,8 @@ class ContactModel:
                   "means": self.means_, "covs": self.covs_, "priors": self.priors_}
         if self.err_ is not None:
             arrays["err"] = self.err_
+        if self.trans_ is not None:
+            arrays["trans"] = self.trans_
         info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
                 "n_features_b": self.n_features_b_}
         return arrays, info
@@ -428,5 +485,12 @@ class ContactModel:
                 raise ValueError(f"contact: array 'contact/err' must be positive finite {(n, 3)}, "
                                  f"got {err.shape}")
             m.err_ = err.astype(float)
+        m.trans_ = None            # files before the phase filter: each frame alone
+        if "trans" in arrays:
+            tr = np.asarray(arrays["trans"])
+            if tr.shape != (n, 2) or not np.all(np.isfinite(tr)) or np.any((tr <= 0) | (tr >= 1)):
+                raise ValueError(f"contact: array 'contact/trans' must be probabilities in (0, 1) "
+                                 f"{(n, 2)}, got {tr.shape}")
+            m.trans_ = tr.astype(float)
         m._prepare()
         return m

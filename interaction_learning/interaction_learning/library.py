@@ -296,6 +296,8 @@ class OnlinePredictor:
         self._n = 0
         self.selector.reset()
         self.stepper.reset()
+        # the contact phase filter restarts with the stream (tracking loss, a new partner)
+        self._contact_state = None if self.contact is None else self.contact.initial_state()
 
     def step(self, b) -> _Result:
         b = np.asarray(b, dtype=np.float64)
@@ -315,10 +317,11 @@ class OnlinePredictor:
         if self.contact is not None:
             model_mean = mean
             if self.a_map is None:
-                mean, phase = self.contact.adapt(mean, b, sel, var, return_phase=True)
+                mean, phase = self.contact.adapt(mean, b, sel, var, return_phase=True,
+                                                 state=self._contact_state)
             else:
                 s, rest = self.a_map.row(self._n - 1)
                 m, phase = self.contact.adapt(mean / s + rest, b, sel, var / (s * s),
-                                              return_phase=True)
+                                              return_phase=True, state=self._contact_state)
                 mean = (m - rest) * s
         return _Result(mean, var, self._ring_sum.copy(), sel, phase, model_mean)
