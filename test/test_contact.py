@@ -154,7 +154,7 @@ def test_contact_discovery_on_the_synthetic_handover():
     assert 0.28 < np.linalg.norm(cm.offsets_[0]) < 0.35 and 0.0 < cm.priors_[0] < 0.3
     # on the contact frames the phase is high, at rest (first frame) low
     B = demos["handover"][0][1]
-    w = cm.phase(B, demos["handover"][0][0], 0)[:, 0]
+    w = cm.phase_track(B, demos["handover"][0][0], 0)[:, 0]
     assert w[0] < 0.05 and w.max() > 0.5
     assert ContactModel(radius=0.10).fit(demos).describe() == []
 

@@ -40,21 +40,29 @@ joints relative to the robot's part are in every frame the model receives, offli
   (interaction-mesh-like: the robot keeps the demonstrators' relative pose of the two joints,
   not zero distance), as a ridge-regularised affine function of where the partner's joint is,
   o(p) = c + W (p - mean p) (a hand held farther away is met with a longer reach).
-* Contact phase: a two-class Gaussian discriminant on contact vs other frames gives
-  p(contact) per frame from x = [p_k, a_j - p_k]: where the partner's joint is (in the
+* Contact phase: a two-class Gaussian discriminant on contact vs other frames gives the
+  evidence of each frame from x = [p_k, a_j - p_k]: where the partner's joint is (in the
   controlled frame) and where the model's own response puts the controlled joint relative to
-  it (at fit time the demonstrator's joint stands for the response). The response carries the
-  model's phase: a partner who already holds the hand out, while the demonstrators were still
-  on their way, is not yet contact. Departure from "blended by the HMM state probability": the
-  library works over any algorithm and no generic stepper exposes state posteriors, so the
-  phase is read from the model's answer and the observation, the same way for every model.
+  it. At fit time the response is the model's *cross-fitted* answer (the library refits the
+  model without each fold of demonstrations; ``cross_fit``), the input it will get at run
+  time; without it the demonstrator's joint stands for it. The response carries the model's
+  phase: a partner who already holds the hand out, while the demonstrators were still on their
+  way, is not yet contact. p(contact) is the forward filter of a two-state chain (contact /
+  other) whose transitions are counted on the demonstrations' contact frames
+  (``phase_filter``): evidence adds up over frames, as an HMM state posterior does. Departure
+  from "blended by the HMM state probability": the library works over any algorithm and no
+  generic stepper exposes state posteriors, so the contact phase is its own small HMM over
+  the model's answer and the observation, the same for every model.
 * Run time (``adapt``): for the selected behaviour's pairs, with w = p(contact), the response's
-  joint j becomes (1 - w) a_j + w t_j with the contact target p_k + o(p_k). With the model's
-  response variance s_m (``fuse=True``, the default) t_j is the product of the two Gaussians,
-  per axis: t_j = a_j + s_m / (s_m + s_o) (p_k + o(p_k) - a_j), s_o the placement's residual
-  variance on the training contact frames: a confident model keeps more of its own answer. Applied in
-  :class:`~interaction_learning.library.OnlinePredictor` (so ``InteractionLibrary.predict``,
-  offline, is identical). Only the contacting joint moves (its chain is left to the IK).
+  joint j becomes (1 - w) a_j + w t_j with the contact target t_j = p_k + o(p_k). With
+  ``fuse`` (off by default) t_j is instead the product of the two Gaussians, per axis:
+  a_j + s_m / (s_m + s_o) (p_k + o(p_k) - a_j), s_m the model's cross-fitted squared error
+  (else its response variance), s_o the placement's residual variance on the training contact
+  frames. Applied in :class:`~interaction_learning.library.OnlinePredictor` (so
+  ``InteractionLibrary.predict``, offline, is identical; the phase filter's state is the
+  stream's and restarts with ``reset``). Only the contacting joint moves (its chain is left to
+  the IK). With person-invariant features the adaptation happens in the controlled person's
+  metres (``OnlinePredictor.a_map``).
 """
 from __future__ import annotations
 
@@ -65,6 +73,16 @@ __all__ = ["DEFAULT_RADIUS", "parse_pair", "resolve_pairs", "check_world", "cont
            "bag_world", "controlled_height"]
 
 DEFAULT_RADIUS = 0.10
+# The contact model's regularisation (std, m) candidates, and the value without data to choose
+# from (ContactModel.fit).
+REG_GRID = (0.05, 0.10, 0.15, 0.20)
+DEFAULT_REG_STD = 0.10
+REG_REACH_TOLERANCE = 0.02
+
+
+def _rel_start(B) -> int:
+    """Where the partner-relative channels start in B (its second half)."""
+    return np.shape(B)[-1] // 2
 
 
 def parse_pair(text: str) -> tuple:
@@ -198,33 +216,44 @@ class ContactAccumulator:
 class ContactModel:
     """Contact pairs, offsets and contact phases learned from demonstrations (see the module
     docstring). Hyper-parameters: ``radius`` (m), ``min_demo_fraction``, ``min_frames``,
-    ``reg`` (covariance regularisation, m^2: 5 cm std by default, so a new partner who holds
-    the hand a few cm elsewhere is still recognised), ``fuse`` (see the module docstring),
-    ``model_sees_relative``: whether the interaction model itself also gets the
-    partner-relative channels (default False: the library gives the model the partner in their
-    own frame only, as today, and the contact model the rest; with few demonstrations the doubled
-    input made every model's RMSE worse, e.g. pm_im 1.6 -> 2.7 cm on synthetic.contact_pairs). Fitted: ``pairs_`` {behaviour index: (n, 2) int
-    [controlled joint, partner joint]}, ``offsets_`` (n, 3) (c), ``coefs_`` (n, 3, 3) (W, in
-    ``o = c + (p - means_[:, 1, :3]) @ coefs_``), the discriminants' ``means_``
-    (n, 2, 6), ``covs_`` (n, 2, 6, 6) (class 0 other, 1 contact; x = [p_k, a_j - p_k]),
-    ``priors_`` (n,) p(contact);
-    ``n_features_a_``, ``n_features_b_``, ``behaviors_``."""
+    ``reg`` (covariance regularisation of the phase discriminant and ridge of the placement,
+    m^2; default None: chosen in ``fit`` from the cross-fitted answers among
+    :data:`REG_GRID`, else :data:`DEFAULT_REG_STD` squared; it sets how far from where the
+    demonstrators met a new partner's contact is still recognised. Measured on NuiSI
+    registered, swap split, pm_im, reach within 10 cm, fixed values: 5 cm std (the former
+    default) 60 % on the high five and 83 % on the rocket, 10 cm 89 % / 88 %, 15 cm 97 % / 88 %),
+    ``fuse`` (default off: with it the answer keeps a share of the model's own answer, weighed
+    by the model's cross-fitted error; on a new person that error is larger than any estimate
+    from the training people, measured: handshake reach 93 % -> 80 % with it), ``cross_fit``
+    (folds of :meth:`InteractionLibrary.fit`'s cross-fitted answers; 0 or 1: the
+    demonstrator's joint stands for the answer), ``phase_filter`` (the contact phase as a
+    two-state forward filter, default; off: each frame alone), ``model_sees_relative``:
+    whether the interaction model itself also gets the partner-relative channels (default
+    False: the library gives the model the partner in their own frame only, and the contact
+    model the rest; with few demonstrations the doubled input made every model's RMSE worse,
+    e.g. pm_im 1.6 -> 2.7 cm on synthetic.contact_pairs). Fitted: ``pairs_`` {behaviour
+    index: (n, 2) int [controlled joint, partner joint]}, ``offsets_`` (n, 3) (c), ``coefs_``
+    (n, 3, 3) (W, in ``o = c + (p - means_[:, 1, :3]) @ coefs_``), the discriminants'
+    ``means_`` (n, 2, 6), ``covs_`` (n, 2, 6, 6) (class 0 other, 1 contact; x = [p_k,
+    a_j - p_k]), ``priors_`` (n,) p(contact), ``trans_`` (n, 2) [p(other -> contact),
+    p(contact -> contact)] per frame, ``err_`` (n, 3) or None; ``n_features_a_``,
+    ``n_features_b_``, ``behaviors_``."""
 
     ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
     OPTIONAL_ARRAYS = ("err", "trans")
 
-    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=0.05 ** 2,
+    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=None,
                  fuse=False, model_sees_relative=False, cross_fit=3, phase_filter=True):
         self.radius = float(radius)
         self.min_demo_fraction = float(min_demo_fraction)
         self.min_frames = int(min_frames)
-        self.reg = float(reg)
+        self.reg = None if reg is None else float(reg)     # None: chosen in fit (reg_)
         self.fuse = bool(fuse)
         self.model_sees_relative = bool(model_sees_relative)
         self.cross_fit = int(cross_fit)
         self.phase_filter = bool(phase_filter)
         if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
-                and self.reg > 0 and self.cross_fit >= 0):
+                and (self.reg is None or self.reg > 0) and self.cross_fit >= 0):
             raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
 
     def get_params(self) -> dict:
@@ -233,12 +262,13 @@ class ContactModel:
                 "model_sees_relative": self.model_sees_relative, "cross_fit": self.cross_fit,
                 "phase_filter": self.phase_filter}
 
-    def fit(self, demos, behaviors=None, predictions=None) -> "ContactModel":
+    def fit(self, demos, behaviors=None, predictions=None, folds=None) -> "ContactModel":
         """``demos``: {behaviour: [(A (T, J*3), B (T, 2*K*3) with partner-relative channels)]},
         A in metres of the controlled body frame; ``behaviors``: the library's behaviour order
         (default sorted as the models sort); ``predictions``: {behaviour: [(T, J*3) the
         model's answers to each demonstration's partner, metres]} from models that did not
-        see it (``InteractionLibrary`` cross-fits them, ``cross_fit`` folds), or None.
+        see it (``InteractionLibrary`` cross-fits them, ``cross_fit`` folds), or None;
+        ``folds``: {behaviour: [the cross-fitting fold of each demonstration]}.
 
         Pairs, offsets and the contact frames always come from the demonstrators' real joints.
         With ``predictions`` the phase discriminant is fitted on the model's answers (the run
@@ -246,7 +276,15 @@ class ContactModel:
         in contact) and ``err_`` (n, 3), the model's squared error on the contact frames per
         axis, replaces the model's own variance in the fusion (``fuse``): a model's variance
         says how its demonstrators varied, not how far it misses a new person. Without them
-        the demonstrator's joint stands for the answer and ``err_`` is None."""
+        the demonstrator's joint stands for the answer and ``err_`` is None.
+
+        ``reg`` None (default) is chosen from the data: with ``predictions`` and ``folds`` of
+        at least two folds, each of :data:`REG_GRID` (std, m) is scored by the same folds
+        (fitted without a fold, its reach within ``radius`` on that fold's contact frames,
+        adapted from its cross-fitted answers); of those within :data:`REG_REACH_TOLERANCE`
+        of the best reach, the one with the lowest squared error of the adapted joints over
+        all frames; else :data:`DEFAULT_REG_STD`. ``reg_`` (m^2) is the value
+        used, ``reg_scores_`` {std: [reach, squared error]} the scores."""
         self.behaviors_ = list(behaviors if behaviors is not None else demos)
         first = next(iter(demos.values()))[0]
         da, db = first[0].shape[1], first[1].shape[1]
@@ -254,6 +292,56 @@ class ContactModel:
             raise ValueError(f"ContactModel needs position features with partner-relative "
                              f"channels (A J*3, B 2*K*3), got {da} and {db} columns")
         self.n_features_a_, self.n_features_b_ = da, db
+        self.reg_scores_ = None
+        reg = self.reg
+        if reg is None:
+            reg = DEFAULT_REG_STD ** 2
+            ids = sorted({f for fs in (folds or {}).values() for f in fs})
+            if predictions is not None and len(ids) >= 2:
+                self.reg_scores_ = {std: self._score_reg(demos, predictions, folds, ids, std ** 2)
+                                    for std in REG_GRID}
+                top = max(v[0] for v in self.reg_scores_.values())
+                # within REG_REACH_TOLERANCE of the best reach (one frame more or less decides
+                # nothing), the lowest squared error: the RMSE is to be no worse
+                best = min((std for std in REG_GRID
+                            if self.reg_scores_[std][0] >= top - REG_REACH_TOLERANCE),
+                           key=lambda std: self.reg_scores_[std][1])
+                reg = best ** 2
+        self.reg_ = float(reg)
+        self._fit_rows(demos, predictions, self.reg_)
+        return self
+
+    def _score_reg(self, demos, predictions, folds, ids, reg):
+        """[reach within radius on the held-out folds' contact frames, squared error of the
+        adapted contacting joints over all their frames] of ``reg``, fold by fold."""
+        hits = frames = 0
+        sq = 0.0
+        for f in ids:
+            train = {h: [d for d, g in zip(ts, folds[h]) if g != f] for h, ts in demos.items()}
+            pred = {h: [m for m, g in zip(predictions[h], folds[h]) if g != f] for h in demos}
+            keep = [h for h in demos if train[h]]
+            self._fit_rows({h: train[h] for h in keep}, {h: pred[h] for h in keep}, reg)
+            for h, ts in demos.items():
+                hi = self.behaviors_.index(h)
+                for (A, B), M, g in zip(ts, predictions[h], folds[h]):
+                    if g != f:
+                        continue
+                    pairs = self.pairs_of(hi)
+                    if not len(pairs):
+                        continue
+                    out = self.adapt_all(M, B, np.full(len(B), hi))
+                    for j, k in pairs:
+                        p = B[:, _rel_start(B) + 3 * k: _rel_start(B) + 3 * k + 3]
+                        real = np.linalg.norm(A[:, 3 * j:3 * j + 3] - p, axis=1) <= self.radius
+                        miss = np.linalg.norm(out[:, 3 * j:3 * j + 3] - p, axis=1)
+                        hits += int(np.sum(miss[real] <= self.radius))
+                        frames += int(real.sum())
+                        sq += float(np.sum((out[:, 3 * j:3 * j + 3] - A[:, 3 * j:3 * j + 3]) ** 2))
+        return [hits / frames if frames else 0.0, sq]
+
+    def _fit_rows(self, demos, predictions, reg):
+        """Pairs, placements, discriminants and transitions of ``demos`` with ``reg``."""
+        db = self.n_features_b_
         rows = []
         for h, name in enumerate(self.behaviors_):
             trials = demos.get(name, [])
@@ -276,12 +364,13 @@ class ContactModel:
                 c = np.concatenate([m[:, j, k] for m in D])
                 a = np.concatenate([x[:, j] for x in As])
                 p = np.concatenate([x[:, k] for x in Ps])
-                off, W, res = self._placement(p[c], a[c] - p[c])
+                off, W, res = self._placement(p[c], a[c] - p[c], reg)
                 answer = a if Ms is None else np.concatenate([x[:, j] for x in Ms])
                 err = None if Ms is None else np.mean((answer[c] - a[c]) ** 2, axis=0) + 1e-6
                 x = np.hstack([p, answer - p])
-                rows.append((h, j, k, off, self._gauss(x[~c]), self._gauss(x[c]), c.mean(), W,
-                             res, err, self._transitions([m[:, j, k] for m in D])))
+                rows.append((h, j, k, off, self._gauss(x[~c], reg), self._gauss(x[c], reg),
+                             c.mean(), W, res, err,
+                             self._transitions([m[:, j, k] for m in D])))
         n = len(rows)
         self.behavior_ = np.array([r[0] for r in rows], dtype=np.int64)
         self.pairs_all_ = np.array([[r[1], r[2]] for r in rows], dtype=np.int64).reshape(n, 2)
@@ -294,7 +383,6 @@ class ContactModel:
         self.err_ = None if predictions is None else np.array([r[9] for r in rows]).reshape(n, 3)
         self.trans_ = np.array([r[10] for r in rows], dtype=np.float64).reshape(n, 2)
         self._prepare()
-        return self
 
     @staticmethod
     def _transitions(masks):
@@ -306,18 +394,20 @@ class ContactModel:
             np.add.at(n, (c[:-1], c[1:]), 1)
         return [(n[0, 1] + 1) / (n[0].sum() + 2), (n[1, 1] + 1) / (n[1].sum() + 2)]
 
-    def _placement(self, p, y):
+    @staticmethod
+    def _placement(p, y, reg):
         """Ridge fit y ~ c + (p - mean p) W on the contact frames (penalty ``reg`` per frame)."""
         X = p - p.mean(axis=0)
-        W = np.linalg.solve(X.T @ X + self.reg * len(p) * np.eye(3), X.T @ (y - y.mean(axis=0)))
+        W = np.linalg.solve(X.T @ X + reg * len(p) * np.eye(3), X.T @ (y - y.mean(axis=0)))
         res = y - y.mean(axis=0) - X @ W
         return y.mean(axis=0), W, np.mean(res ** 2, axis=0) + 1e-6     # (residual variance, m^2)
 
-    def _gauss(self, x):
+    @staticmethod
+    def _gauss(x, reg):
         d = x.shape[1]
         if len(x) < 2:   # a class with (almost) no frames: broad, so it never dominates
             return np.zeros(d), np.eye(d)
-        return x.mean(axis=0), np.cov(x.T) + self.reg * np.eye(d)
+        return x.mean(axis=0), np.cov(x.T) + reg * np.eye(d)
 
     def _prepare(self):
         """Per-behaviour index lists and the discriminants' precisions for the per-frame path."""
@@ -439,7 +529,7 @@ class ContactModel:
         if self.trans_ is not None:
             arrays["trans"] = self.trans_
         info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
-                "n_features_b": self.n_features_b_}
+                "n_features_b": self.n_features_b_, "reg_chosen": self.reg_}
         return arrays, info
 
     @classmethod
@@ -485,6 +575,8 @@ class ContactModel:
                 raise ValueError(f"contact: array 'contact/err' must be positive finite {(n, 3)}, "
                                  f"got {err.shape}")
             m.err_ = err.astype(float)
+        m.reg_ = info.get("reg_chosen", m.reg)
+        m.reg_scores_ = None
         m.trans_ = None            # files before the phase filter: each frame alone
         if "trans" in arrays:
             tr = np.asarray(arrays["trans"])

@@ -101,20 +101,21 @@ class InteractionLibrary:
         if self.contact is not None:
             metres = {h: [(a_maps[h][i](A) if a_maps else A, B) for i, (A, B) in enumerate(ts)]
                       for h, ts in demos.items()}
-            predictions = self._cross_fitted(demos, a_maps, groups, progress)
-            self.contact.fit(metres, self.model.behaviors_, predictions=predictions)
+            predictions, folds = self._cross_fitted(demos, a_maps, groups, progress)
+            self.contact.fit(metres, self.model.behaviors_, predictions=predictions, folds=folds)
         self.fit_seconds_ = time.perf_counter() - t0
         return self
 
     def _cross_fitted(self, demos, a_maps, groups, progress):
-        """{behaviour: [the model's answers to each demonstration, metres]} from models fitted
+        """({behaviour: [the model's answers to each demonstration, metres]} from models fitted
         without that demonstration's fold (``contact.cross_fit`` folds: by ``groups`` where
-        there are enough, else round robin), or None when cross-fitting is off. The contact
+        there are enough, else round robin), {behaviour: [its fold]}), or (None, None) when
+        cross-fitting is off. The contact
         model learns its phase and the model's error from what the model answers to partners
         it was not fitted on, as at run time, not from the demonstrator's own joints."""
         k = int(self.contact.cross_fit)
         if k < 2:
-            return None
+            return None, None
         trials = [(h, i) for h in demos for i in range(len(demos[h]))]
         keys = [groups[h][i] if groups else None for h, i in trials]
         distinct = sorted({str(g) for g in keys if g is not None})
@@ -144,7 +145,10 @@ class InteractionLibrary:
                 out[h][i] = a_maps[h][i](mean) if a_maps else mean
             if progress:
                 progress(f"contact model: cross-fitted answers, fold {f + 1}/{k}")
-        return out
+        folds = {h: [None] * len(ts) for h, ts in demos.items()}
+        for n, (h, i) in enumerate(trials):
+            folds[h][i] = fold[n]
+        return out, folds
 
     @property
     def _split(self) -> bool:
