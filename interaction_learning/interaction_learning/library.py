@@ -103,14 +103,17 @@ class InteractionLibrary:
                       for h, ts in demos.items()}
             predictions, folds = self._cross_fitted(demos, a_maps, groups, progress)
             self.contact.fit(metres, self.model.behaviors_, predictions=predictions, folds=folds)
+            self.contact_folds_ = "groups" if folds else "repetitions" if predictions else None
         self.fit_seconds_ = time.perf_counter() - t0
         return self
 
     def _cross_fitted(self, demos, a_maps, groups, progress):
         """({behaviour: [the model's answers to each demonstration, metres]} from models fitted
         without that demonstration's fold (``contact.cross_fit`` folds: by ``groups`` where
-        there are enough, else round robin), {behaviour: [its fold]}), or (None, None) when
-        cross-fitting is off. The contact
+        there are enough, else round robin), {behaviour: [its fold]} when the folds are by
+        group, else None), or (None, None) when cross-fitting is off. Folds of one person's
+        repetitions say how the model misses that person, not a new one, so they do not
+        choose the contact model's regularisation (it keeps its default). The contact
         model learns its phase and the model's error from what the model answers to partners
         it was not fitted on, as at run time, not from the demonstrator's own joints."""
         k = int(self.contact.cross_fit)
@@ -119,7 +122,8 @@ class InteractionLibrary:
         trials = [(h, i) for h in demos for i in range(len(demos[h]))]
         keys = [groups[h][i] if groups else None for h, i in trials]
         distinct = sorted({str(g) for g in keys if g is not None})
-        if len(distinct) >= k:
+        by_group = len(distinct) >= k
+        if by_group:
             fold = [distinct.index(str(g)) % k if g is not None else n % k for n, g in enumerate(keys)]
         else:
             fold = [i % k for _, i in trials]
@@ -145,6 +149,8 @@ class InteractionLibrary:
                 out[h][i] = a_maps[h][i](mean) if a_maps else mean
             if progress:
                 progress(f"contact model: cross-fitted answers, fold {f + 1}/{k}")
+        if not by_group:
+            return out, None
         folds = {h: [None] * len(ts) for h, ts in demos.items()}
         for n, (h, i) in enumerate(trials):
             folds[h][i] = fold[n]

@@ -274,7 +274,11 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         provenance["tuning"] = tuning
     if lib.contact is not None:
         found = lib.contact.describe(list(data.joint_names_a), list(data.joint_names_b))
-        say(f"[train] contact model (radius {lib.contact.radius:g} m): "
+        how = {"groups": "chosen on folds of groups", "repetitions": "default: no groups to "
+               "choose it on"}.get(getattr(lib, "contact_folds_", None), "default")
+        how = "given" if lib.contact.reg is not None else how
+        say(f"[train] contact model (radius {lib.contact.radius:g} m, phase regularisation "
+            f"{100 * lib.contact.reg_ ** 0.5:.0f} cm std, {how}): "
             + ("; ".join(f"{d['behavior']}: {d['controlled']} meets {d['partner']}" for d in found)
                or "no contact pair found in the demonstrations (the model adapts nothing)"))
     try:
