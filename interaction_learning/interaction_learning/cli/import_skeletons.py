@@ -2,6 +2,7 @@
 
     ros2 run interaction_learning import_skeletons FILE... --format F --out BAG_DIR
         [--behavior NAME] [--group G] [--rate HZ] [--partner-agent 1|2]
+        [--register-shared-frame]
 
 Formats (FILE may be a file of the recording or its folder):
   npz       the interchange .npz (see doc/data_formats.md): one trial per file
@@ -17,6 +18,14 @@ Each bag has both people's 3-D joint positions on /human/skeleton (the partner, 
 at the model rate, and /demonstration/info with the behaviour, group and active frames. One
 trial: BAG_DIR is the bag. Several: BAG_DIR/<group>/ bags (BAG_DIR/<group>-<n>/ when trials
 share a group, e.g. the files of one pair; each keeps its group) and BAG_DIR/manifest.json.
+
+--register-shared-frame (nuisi-v1, nuisi-v2): put both people in one frame (person 2 mapped into
+person 1's levelled sensor frame, one yaw + translation per recording) ESTIMATED by assuming the
+right hands meet at each repetition's contact moment (importers.nuisi_register; a development
+proxy with real contact, not a measured placement). The bags' info then says shared_frame true
+and source.registration has the fit (yaw, translation, residuals, facing angle, torso distance),
+so `evaluate --contact right_hand:right_hand` runs on them. The wave has no contact: it is left
+out (an error when nothing else is left).
 """
 from __future__ import annotations
 
@@ -122,6 +131,9 @@ def build_parser():
     ap.add_argument("--joint-names", choices=("source", "k4abt"), default="source",
                     help="nuisi-v1/v2: keep Nuitrack's names (default) or rename to the Azure "
                          "Kinect k4abt names, so the model runs from /body_tracking_data")
+    ap.add_argument("--register-shared-frame", action="store_true",
+                    help="nuisi-v1/v2: estimate one shared frame per recording from the assumed "
+                         "hand contact (see above); the wave is left out")
     ap.add_argument("--overwrite", action="store_true", help="replace existing bags")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -139,6 +151,10 @@ def main(argv=None):
     from ..importers import RecordingError
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     t0 = time.perf_counter()
+    if args.register_shared_frame and not args.format.startswith("nuisi"):
+        print(f"import_skeletons: error: --register-shared-frame is for the NuiSI formats "
+              f"(nuisi-v1, nuisi-v2), not --format {args.format}", file=sys.stderr)
+        return 2
     for f in args.files:
         if not os.path.exists(f):
             print(f"import_skeletons: error: {f}: no such file or folder", file=sys.stderr)
@@ -152,6 +168,26 @@ def main(argv=None):
     if not trials:
         print("import_skeletons: error: no trials found", file=sys.stderr)
         return 2
+    if args.register_shared_frame:
+        from ..importers import nuisi_register
+        kinds = nuisi_register.CONTACT_JOINTS
+        left_out = sorted({t.group.rsplit("-r", 1)[0] for t in trials
+                           if nuisi_register.interaction_kind(t) not in kinds})
+        trials = [t for t in trials if nuisi_register.interaction_kind(t) in kinds]
+        if not trials:
+            print(f"import_skeletons: error: --register-shared-frame: {', '.join(left_out)} has no "
+                  f"hand contact to register on (registered: "
+                  f"{', '.join(sorted(nuisi_register.CONTACT_JOINTS))})", file=sys.stderr)
+            return 2
+        if left_out:
+            say(f"[import] {', '.join(left_out)}: no hand contact to register on, left out")
+        try:
+            trials, regs = nuisi_register.register_trials(trials)
+        except RecordingError as exc:
+            print(f"import_skeletons: error: {exc}", file=sys.stderr)
+            return 2
+        for reg in regs.values():
+            say(f"[import] registered {reg.summary()}")
     if args.joint_names == "k4abt":
         from ..skeleton import NUISI_TO_K4ABT
         if not args.format.startswith("nuisi"):

@@ -1,0 +1,126 @@
+"""NuiSI registered into one shared frame (issue 20's development proxy with real hand contact):
+the yaw-only Kabsch, the round trip of a known transform, the registered recordings' contact /
+facing / distance figures, the swap-split interchange files and the import CLI."""
+import dataclasses
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import INSTALL, shared_path
+from interaction_learning.importers import RecordingError, interchange, nuisi
+from interaction_learning.importers import nuisi_register as nr
+
+EXE = INSTALL / "interaction_learning" / "lib" / "interaction_learning"
+RH = nuisi.JOINTS.index("right_hand")
+
+
+def _recording(name):
+    if name == "rocket":
+        return nuisi.load_v2(shared_path("mocap", "nuisi", "v2"))
+    return nuisi.load_v1_pair(shared_path("mocap", "nuisi", "v1"), name)
+
+
+def test_yaw_kabsch_recovers_a_rotation_about_z_exactly():
+    rng = np.random.default_rng(0)
+    Q = rng.normal(size=(20, 3))
+    for yaw in (0.3, -2.0, np.pi):
+        t = np.array([0.5, -1.0, 0.2])
+        y, tt = nr.yaw_kabsch(Q @ nr.yaw_matrix(yaw).T + t, Q)
+        assert abs(np.angle(np.exp(1j * (y - yaw)))) < 1e-12
+        np.testing.assert_allclose(tt, t, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["handshake2", "rocket"])
+def test_registration_round_trip_of_a_known_partner_move(name):
+    """Person 2 moved by a known yaw + translation in their own frame: the fit undoes it (the
+    registered positions are the same; measured: 1e-15 m on all four recordings, any yaw)."""
+    trials = _recording(name)
+    ref, regs = nr.register_trials(trials)
+    (r0,) = regs.values()
+    for yaw_deg, t in ((40, (0.3, -0.5, 0.1)), (-120, (1.0, 2.0, -0.2))):
+        R = nr.yaw_matrix(np.radians(yaw_deg))
+        moved = [dataclasses.replace(x, controlled=x.controlled @ R.T + np.array(t)) for x in trials]
+        out, regs = nr.register_trials(moved)
+        (r,) = regs.values()
+        assert abs(np.degrees(np.angle(np.exp(1j * (r.yaw - r0.yaw + np.radians(yaw_deg)))))) < 1e-6
+        for a, b in zip(out, ref):
+            np.testing.assert_allclose(a.controlled, b.controlled, atol=1e-9)
+            np.testing.assert_array_equal(a.partner, b.partner)     # person 1 stays put
+            assert a.shared_frame and a.source["shared_frame"] == "registered"
+
+
+@pytest.mark.parametrize("name", nr.INTERACTIONS)
+def test_registered_hands_meet_and_torsos_face_each_other(name):
+    """What the fit does not constrain: the torsos 0.5-1.5 m apart, facing each other at rest
+    (before each repetition), the contact-points-only yaw within 3 of its bootstrap sd of the
+    fitted (facing) yaw (measured 0.4-2.6 sd, 10-25 deg); the hands within 10 cm at the contact
+    moment of nearly every repetition."""
+    trials, regs = nr.register_trials(_recording(name))
+    (r,) = regs.values()
+    assert r.used.mean() >= 0.9
+    d = r.as_dict()
+    assert d["residual_cm_median"] < 5.0, r.summary()
+    assert np.mean(r.residual_cm < 10.0) >= 0.9
+    assert np.median(r.facing_deg) > 170.0 and d["facing_rest_deg_median"] > 160.0, r.summary()
+    assert np.all((r.torso_distance_m > 0.5) & (r.torso_distance_m < 1.5)), r.summary()
+    gap = abs(np.degrees(np.angle(np.exp(1j * np.radians(d["yaw_contact_deg"] - d["yaw_deg"])))))
+    assert gap < max(3.0 * d["yaw_contact_sd_deg"], 15.0), r.summary()
+    closest = [np.linalg.norm(t.partner[slice(*t.active), RH] - t.controlled[slice(*t.active), RH],
+                              axis=1).min() for t in trials]
+    assert np.mean(np.array(closest) < 0.10) >= 0.9
+
+
+def test_registration_refuses_the_wave_and_other_formats():
+    wave = nuisi.load_v1_pair(shared_path("mocap", "nuisi", "v1"), "wave1")
+    with pytest.raises(RecordingError, match=r"v1:wave1: behaviour 'wave' has no contact"):
+        nr.register_trials(wave)
+    other = [dataclasses.replace(wave[0], source={"format": "kth"})]
+    with pytest.raises(RecordingError, match="not a NuiSI trial"):
+        nr.register_trials(other)
+
+
+def test_swap_npz_are_shared_frame_role_groups(tmp_path):
+    trials, regs = nr.swap_trials(shared_path("mocap", "nuisi"), ["fistbump1"])
+    assert sorted({t.group for t in trials}) == ["partner=1", "partner=2"]
+    one = {t.source["repetition_group"]: t for t in trials if t.group == "partner=1"}
+    two = {t.source["repetition_group"]: t for t in trials if t.group == "partner=2"}
+    assert one.keys() == two.keys()
+    for k in one:     # the same shared frame whichever person is observed
+        np.testing.assert_allclose(one[k].partner, two[k].controlled, atol=1e-12)
+    paths = nr.write_swap_npz(tmp_path, trials)
+    a = interchange.read(paths[0])
+    assert a["shared_frame"] is True and a["group"] in ("partner=1", "partner=2")
+    assert paths[0].endswith("fistbump1-r00@partner=1.npz")
+
+
+def run(*args):
+    return subprocess.run([str(EXE / "import_skeletons"), *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_import_cli_register_shared_frame(tmp_path):
+    src = shared_path("mocap", "nuisi", "v1", "fistbump1_agent1.npz")
+    r = run(src, "--format", "nuisi-v1", "--register-shared-frame", "--out", tmp_path / "fb")
+    assert r.returncode == 0, r.stderr
+    assert "[import] registered v1:fistbump1: yaw" in r.stdout
+    from interaction_learning.bagio import read_demonstration_bag
+    d = read_demonstration_bag(tmp_path / "fb" / "fistbump1-r00")
+    reg = d.info["source"]["registration"]
+    assert d.info["shared_frame"] is True and d.info["source"]["shared_frame"] == "registered"
+    assert reg["yaw_from"] == "facing" and reg["residual_cm_median"] < 5.0
+    assert 0.5 < reg["torso_distance_m_median"] < 1.5
+    _, A, B = d.aligned_positions(10.0)
+    hands = np.linalg.norm(A[:, RH] - B[:, RH], axis=1)
+    assert hands.min() < 0.05
+    # one-line errors: a format it does not apply to, a recording without contact
+    for argv, msg in (((src, "--format", "npz"), "--register-shared-frame is for the NuiSI formats"),
+                      ((shared_path("mocap", "nuisi", "v1", "wave1_agent1.npz"), "--format",
+                        "nuisi-v1"), "wave1 has no hand contact to register on")):
+        r = run(*argv, "--register-shared-frame", "--out", tmp_path / "x")
+        assert r.returncode == 2 and msg in r.stderr
+        assert r.stderr.strip().count("\n") == 0, r.stderr
+    assert not (tmp_path / "x").exists()
+    man = json.loads((tmp_path / "fb" / "manifest.json").read_text())
+    assert len(man["bags"]) == 12
