@@ -1,0 +1,170 @@
+#!/usr/bin/env python3
+"""Contact figures on real hand contact (issue 20's development proxy): NuiSI registered into one
+shared frame (interaction_learning.importers.nuisi_register: one yaw + translation per recording,
+ESTIMATED by assuming the right hands meet at each repetition's contact moment), evaluated on the
+swap split (train with person 1 observed, test with person 2 observed, and the reverse).
+
+    python scripts/contact_real.py [--shared ../shared] [--work DIR]
+        [--interactions fistbump1 handshake2 highfive1 rocket]
+        [--methods pm_im hmm_ppca_im ppca_im gmr ridge nn promp mean]
+        [--variants plain contact [relative metres]] [--together] [--radius 0.10] [--json F]
+
+The pipeline is the one the held-out judging uses: the registered trials of both role assignments
+are written as interchange .npz files (group = the role assignment ``partner=1|2``), imported with
+``import_skeletons --format npz``, and each interaction evaluated with
+``evaluate BAGS --features positions --group-by group --contact right_hand:right_hand
+--contact-radius R [--contact-adapt]`` (the commands run in-process through their ``main``, as
+they are: whatever the features / contact options of ``evaluate`` are today). Prints the
+registration figures, progress, a markdown table (RMSE cm and the contact block per interaction,
+method and variant) and writes the JSON. The whole default run takes about a minute on the shared
+2-core machine (measured: 52 s for plain + contact); ``--interactions`` / ``--methods`` for a part.
+"""
+from interaction_learning import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+
+import argparse
+import glob
+import json
+import os
+import sys
+import tempfile
+import time
+
+METHODS = ["pm_im", "hmm_ppca_im", "ppca_im", "gmr", "ridge", "nn", "promp", "mean"]
+PAIR = "right_hand:right_hand"
+# evaluate's extra flags per variant: plain = evaluate's defaults (the person-invariant features
+# today); contact = --contact-adapt; relative = the partner-relative input alone (today the
+# feature space --contact-adapt runs in, without the adaptation); metres = plain body-frame
+# metres (what --contact-adapt forces today, without the partner channels)
+VARIANTS = {"plain": [], "contact": ["--contact-adapt"], "relative": ["--partner-relative"],
+            "metres": ["--no-rest-relative", "--no-size-normalised"]}
+
+
+def prepare(shared, work, interactions, say):
+    """Register, write the swap-split .npz files and import them: {interaction: bag folder},
+    {interaction: Registration}."""
+    from interaction_learning.cli import import_skeletons
+    from interaction_learning.importers import nuisi_register as nr
+    root = os.path.join(shared, "mocap", "nuisi")
+    if not os.path.isdir(root):
+        raise FileNotFoundError(f"{root} is absent (NuiSI is read from ../shared/mocap/nuisi)")
+    bags, regs = {}, {}
+    for name in interactions:
+        trials, reg = nr.swap_trials(root, [name])
+        regs[name] = reg[name]
+        say(f"[contact_real] registered {reg[name].summary()}")
+        npz = os.path.join(work, "npz", name)
+        nr.write_swap_npz(npz, trials)
+        out = os.path.join(work, "bags", name)
+        rc = import_skeletons.main(sorted(glob.glob(os.path.join(npz, "*.npz")))
+                                   + ["--format", "npz", "--out", out, "--overwrite", "--quiet"])
+        if rc != 0:
+            raise RuntimeError(f"import_skeletons failed on {npz} (exit {rc})")
+        bags[name] = out
+        say(f"[contact_real] {name}: {len(trials)} trials (both role assignments) -> {out}")
+    return bags, regs
+
+
+def run(bags, methods, variant, radius, work, name, seed=0):
+    from interaction_learning.cli import evaluate
+    out = os.path.join(work, f"eval_{name}_{variant}.json")
+    argv = [*bags, "--features", "positions", "--group-by", "group", "--contact", PAIR,
+            "--contact-radius", f"{radius:g}", "--methods", *methods, "--json", out,
+            "--seed", str(seed), "--quiet"]
+    argv += VARIANTS[variant]
+    import contextlib
+    import io
+    with contextlib.redirect_stdout(io.StringIO()):   # its own tables: the JSON has them
+        rc = evaluate.main(argv)
+    if rc not in (0, None):
+        raise RuntimeError(f"evaluate {' '.join(argv)} exited {rc}")
+    with open(out) as f:
+        return json.load(f)
+
+
+def main(argv=None):
+    from interaction_learning.importers.nuisi_register import INTERACTIONS
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+                    help="the shared data folder (default ../shared)")
+    ap.add_argument("--work", metavar="DIR", help="keep the .npz files, bags and per-run JSON here "
+                                                  "(default: a temporary folder, removed)")
+    ap.add_argument("--interactions", nargs="+", default=list(INTERACTIONS), choices=INTERACTIONS)
+    ap.add_argument("--methods", nargs="+", default=METHODS, metavar="NAME",
+                    help=f"evaluate's method names (default: {' '.join(METHODS)})")
+    ap.add_argument("--variants", nargs="+", default=["plain", "contact"], choices=list(VARIANTS),
+                    help="plain: evaluate as is; contact: with --contact-adapt; relative: with "
+                         "--partner-relative; metres: --no-rest-relative --no-size-normalised "
+                         "(default: plain contact)")
+    ap.add_argument("--together", action="store_true",
+                    help="also one evaluate run over all the interactions at once (the models "
+                         "then also recognise the behaviour; row 'together')")
+    ap.add_argument("--radius", type=float, default=0.10, help="contact radius, m (default 0.10)")
+    ap.add_argument("--json", metavar="FILE", help="write {registration, results} as JSON")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    if not 0 < args.radius <= 1:
+        ap.error("--radius must be in (0, 1] m")
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    t0 = time.perf_counter()
+    tmp = None
+    if args.work is None:
+        tmp = tempfile.TemporaryDirectory(prefix="contact_real_")
+        work = tmp.name
+    else:
+        work = args.work
+        os.makedirs(work, exist_ok=True)
+    try:
+        bags, regs = prepare(args.shared, work, args.interactions, say)
+        results = {}
+        runs = [(name, [bags[name]]) for name in args.interactions]
+        if args.together:
+            runs.append(("together", [bags[n] for n in args.interactions]))
+        for name, folders in runs:
+            for var in args.variants:
+                res = run(folders, args.methods, var, args.radius, work, name)
+                results.setdefault(name, {})[var] = {
+                    m: {"rmse_cm": s["rmse_cm"], "contact": s.get("contact")}
+                    for m, s in res["methods"].items()}
+                say(f"[contact_real] {name} {var} done ({time.perf_counter() - t0:.0f} s)")
+    except (FileNotFoundError, RuntimeError, ValueError) as exc:
+        print(f"contact_real: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+    print("\n| recording | residual cm (median / max) | facing deg | torso distance m | yaw sd deg "
+          "| contact-only yaw deg |")
+    print("|---|---|---|---|---|---|")
+    for name, r in regs.items():
+        d = r.as_dict()
+        print(f"| {name} | {d['residual_cm_median']:.1f} / {d['residual_cm_max_used']:.1f} "
+              f"({d['used']}/{d['repetitions']} used) | {d['facing_deg_median']:.0f} | "
+              f"{d['torso_distance_m_median']:.2f} | {d['yaw_sd_deg']:.1f} | "
+              f"{d['yaw_contact_deg']:+.0f} +- {d['yaw_contact_sd_deg']:.0f} (fit {d['yaw_deg']:+.0f}) |")
+    print(f"\n| interaction | method | variant | RMSE cm | contact frames | reach % (r = "
+          f"{100 * args.radius:.0f} cm) | median miss cm | never reached |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, byvar in results.items():
+        for m in args.methods:
+            for var in args.variants:
+                s = byvar[var].get(m)
+                if s is None:
+                    continue
+                c = s["contact"] or {}
+                rr = c.get("reach_rate")
+                print(f"| {name} | {m} | {var} | {f(s['rmse_cm'], '.1f')} | {c.get('frames')} | "
+                      f"{f(None if rr is None else 100 * rr, '.0f')} | {f(c.get('median_miss_cm'), '.1f')} | "
+                      f"{c.get('never_reached')}/{c.get('episodes')} |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"radius": args.radius, "registration": {n: r.as_dict() for n, r in regs.items()},
+                       "results": results}, fh, indent=1)
+    say(f"[contact_real] done in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
