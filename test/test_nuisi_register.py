@@ -124,3 +124,26 @@ def test_import_cli_register_shared_frame(tmp_path):
     assert not (tmp_path / "x").exists()
     man = json.loads((tmp_path / "fb" / "manifest.json").read_text())
     assert len(man["bags"]) == 12
+
+
+def test_contact_real_script_runs_the_swap_split_on_registered_bags(tmp_path):
+    """The script's pipeline (swap .npz -> import_skeletons --format npz -> evaluate --contact)
+    on the fist bump: 136 contact frames in 24 test trials; the contact model reaches where the
+    plain model does not (measured pm_im 3 % -> 93 %)."""
+    import importlib.util
+    import pathlib
+    shared = shared_path("mocap", "nuisi").parents[1]
+    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "contact_real.py"
+    spec = importlib.util.spec_from_file_location("contact_real", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "r.json"
+    assert mod.main(["--shared", str(shared), "--interactions", "fistbump1", "--methods", "pm_im",
+                     "--json", str(out), "--quiet", "--work", str(tmp_path / "w")]) == 0
+    res = json.loads(out.read_text())
+    assert res["registration"]["fistbump1"]["yaw_from"] == "facing"
+    plain, contact = (res["results"]["fistbump1"][v]["pm_im"] for v in ("plain", "contact"))
+    assert plain["contact"]["frames"] == contact["contact"]["frames"] == 136
+    assert plain["contact"]["episodes"] == 24
+    assert contact["contact"]["reach_rate"] > 0.6 and plain["contact"]["reach_rate"] < 0.3
+    assert len(list((tmp_path / "w" / "bags" / "fistbump1").glob("partner=*"))) == 24
