@@ -135,14 +135,15 @@ def main(argv=None):
         if tmp is not None:
             tmp.cleanup()
     f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
-    print("\n| recording | residual cm (median / max) | facing deg | torso distance m | yaw sd deg "
-          "| contact-only yaw deg |")
-    print("|---|---|---|---|---|---|")
+    print("\n| recording | residual cm (median / max) | facing deg (contact / rest) | torso distance m "
+          "| floor gap cm | yaw sd deg | contact-only yaw deg |")
+    print("|---|---|---|---|---|---|---|")
     for name, r in regs.items():
         d = r.as_dict()
         print(f"| {name} | {d['residual_cm_median']:.1f} / {d['residual_cm_max_used']:.1f} "
-              f"({d['used']}/{d['repetitions']} used) | {d['facing_deg_median']:.0f} | "
-              f"{d['torso_distance_m_median']:.2f} | {d['yaw_sd_deg']:.1f} | "
+              f"({d['used']}/{d['repetitions']} used) | {d['facing_deg_median']:.0f} / "
+              f"{d['facing_rest_deg_median']:.0f} | {d['torso_distance_m_median']:.2f} | "
+              f"{d['floor_gap_cm']:+.0f} | {d['yaw_sd_deg']:.1f} | "
               f"{d['yaw_contact_deg']:+.0f} +- {d['yaw_contact_sd_deg']:.0f} (fit {d['yaw_deg']:+.0f}) |")
     print(f"\n| interaction | method | variant | RMSE cm | contact frames | reach % (r = "
           f"{100 * args.radius:.0f} cm) | median miss cm | never reached |")

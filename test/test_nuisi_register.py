@@ -53,10 +53,10 @@ def test_registration_round_trip_of_a_known_partner_move(name):
 
 @pytest.mark.parametrize("name", nr.INTERACTIONS)
 def test_registered_hands_meet_and_torsos_face_each_other(name):
-    """What the fit does not constrain: the torsos 0.5-1.5 m apart, facing each other at rest
-    (before each repetition), the contact-points-only yaw within 3 of its bootstrap sd of the
-    fitted (facing) yaw (measured 0.4-2.6 sd, 10-25 deg); the hands within 10 cm at the contact
-    moment of nearly every repetition."""
+    """What the fit does not constrain: the torsos 0.5-1.5 m apart, standing on one floor, facing
+    each other at rest (before each repetition), the contact-points-only yaw within 3 of its
+    bootstrap sd of the fitted (facing) yaw (measured 0.4-2.6 sd, 10-25 deg); the hands within
+    10 cm at the contact moment of nearly every repetition."""
     trials, regs = nr.register_trials(_recording(name))
     (r,) = regs.values()
     assert r.used.mean() >= 0.9
@@ -67,6 +67,12 @@ def test_registered_hands_meet_and_torsos_face_each_other(name):
     assert np.all((r.torso_distance_m > 0.5) & (r.torso_distance_m < 1.5)), r.summary()
     gap = abs(np.degrees(np.angle(np.exp(1j * np.radians(d["yaw_contact_deg"] - d["yaw_deg"])))))
     assert gap < max(3.0 * d["yaw_contact_sd_deg"], 15.0), r.summary()
+    # z = 0 is the floor estimated under person 1; person 2's own estimate agrees (measured 4-7 cm)
+    assert abs(d["floor_gap_cm"]) < 10.0, r.summary()
+    waist = nuisi.JOINTS.index("waist")
+    for t in trials:
+        for p in (t.partner, t.controlled):
+            assert 0.7 < np.median(p[:, waist, 2]) < 1.1
     closest = [np.linalg.norm(t.partner[slice(*t.active), RH] - t.controlled[slice(*t.active), RH],
                               axis=1).min() for t in trials]
     assert np.mean(np.array(closest) < 0.10) >= 0.9
@@ -110,7 +116,7 @@ def test_import_cli_register_shared_frame(tmp_path):
     reg = d.info["source"]["registration"]
     assert d.info["shared_frame"] is True and d.info["source"]["shared_frame"] == "registered"
     assert reg["yaw_from"] == "facing" and reg["residual_cm_median"] < 5.0
-    assert 0.5 < reg["torso_distance_m_median"] < 1.5
+    assert 0.5 < reg["torso_distance_m_median"] < 1.5 and abs(reg["floor_gap_cm"]) < 10
     _, A, B = d.aligned_positions(10.0)
     hands = np.linalg.norm(A[:, RH] - B[:, RH], axis=1)
     assert hands.min() < 0.05

@@ -57,8 +57,14 @@ import numpy as np
 from . import RecordingError
 
 __all__ = ["CONTACT_JOINTS", "Registration", "yaw_kabsch", "yaw_matrix", "fit", "register_trials",
-           "forward_direction", "recording_key", "interaction_kind", "INTERACTIONS", "load_registered",
+           "forward_direction", "recording_key", "interaction_kind", "INTERACTIONS",
+           "WAIST_HEIGHT_PER_TRUNK", "load_registered",
            "swap_trials", "write_swap_npz"]
+
+# The waist's height above the floor over the neck-waist length (NuiSI has no feet): about
+# 1.7 for adult proportions (hip joint 0.53 of the stature, neck-waist ~0.31), 0.85-0.95 m for
+# the NuiSI people. The registered frame's z = 0 is the floor so estimated from person 1.
+WAIST_HEIGHT_PER_TRUNK = 1.7
 
 # the registered recordings under the NuiSI root: v1 file pairs and v2's rocket
 INTERACTIONS = ("fistbump1", "handshake2", "highfive1", "rocket")
@@ -148,14 +154,16 @@ class Registration:
                 f"{d['residual_cm_median']:.1f} cm (max used {d['residual_cm_max_used']:.1f}), "
                 f"{d['used']}/{d['repetitions']} repetitions used, torsos facing "
                 f"{d['facing_deg_median']:.0f} deg apart at contact ({d['facing_rest_deg_median']:.0f} at "
-                f"rest), {d['torso_distance_m_median']:.2f} m apart")
+                f"rest), {d['torso_distance_m_median']:.2f} m apart"
+                + (f", floors {d['floor_gap_cm']:+.0f} cm apart" if "floor_gap_cm" in d else ""))
 
 
 def _apex(h1, h2, torso1, torso2, f1, f2, active):
     """The active frame where both hands are furthest in front of their torsos (along each
     body's own forward direction, so the choice does not depend on where the sensors were)."""
     s, e = active
-    reach = np.sum((h1[s:e] - torso1[s:e]) * f1[s:e], axis=1) + np.sum((h2[s:e] - torso2[s:e]) * f2[s:e], axis=1)
+    reach = (np.sum((h1[s:e] - torso1[s:e]) * f1[s:e], axis=1)
+             + np.sum((h2[s:e] - torso2[s:e]) * f2[s:e], axis=1))
     return s + int(np.argmax(reach))
 
 
@@ -292,7 +300,8 @@ def fit(reps, joints, recording: str = "", yaw_from: str = "facing", span: int =
     rms = (lambda v, c: float(np.degrees(np.sqrt(np.mean(_wrap(np.asarray(v) - c) ** 2))))
            if len(v) else float("nan"))
     sd = rms(ys, yaw_c) if yaw_from == "contact" else rms(yf, yaw)
-    extra = {"yaw_from": yaw_from, "facing_rest_deg_median": round(float(np.median(rest)), 1), "yaw_contact_deg": round(float(np.degrees(yaw_c)), 1),
+    extra = {"yaw_from": yaw_from, "facing_rest_deg_median": round(float(np.median(rest)), 1),
+             "yaw_contact_deg": round(float(np.degrees(yaw_c)), 1),
              "yaw_contact_sd_deg": round(rms(ys, yaw_c), 1),
              "yaw_facing_deg": round(float(np.degrees(_circmean(ang[idx]))), 1)}
     return Registration(recording=recording, joints=tuple(joints), yaw=float(yaw),
@@ -326,7 +335,11 @@ def register_trials(trials, contact_joints=None, **fit_options):
     """NuiSI trials (:func:`nuisi.load_v1_pair` / :func:`nuisi.load_v2`, either role
     assignment) -> (the same trials with person 2 mapped into person 1's levelled frame and
     ``shared_frame`` True, {recording: Registration}). One transform per recording, fitted on
-    its repetitions; ``trial.source["registration"]`` records its figures. ``contact_joints``
+    its repetitions; ``trial.source["registration"]`` records its figures. The shared frame is
+    person 1's levelled frame lifted so that z = 0 is the floor estimated under person 1
+    (:data:`WAIST_HEIGHT_PER_TRUNK`; NuiSI has no feet; ``floor_m`` is its height in person 1's
+    levelled frame, and the Registration's translation includes the lift); ``floor_gap_cm`` is
+    person 2's floor estimate minus it (a check of the vertical translation). ``contact_joints``
     overrides :data:`CONTACT_JOINTS` (behaviour -> (person 1 joint, person 2 joint)). A
     behaviour without contact (the wave) is a RecordingError naming it."""
     import dataclasses
@@ -349,17 +362,36 @@ def register_trials(trials, contact_joints=None, **fit_options):
             reps.append((p1, p2, tuple(t.active)))
         regs[key] = fit(reps, contact[beh], recording=key, joint_names=ts[0].partner_joints,
                         **fit_options)
+    for key, ts in groups.items():   # the floor (z = 0) from person 1, checked against person 2
+        names = ts[0].partner_joints
+        p1 = np.concatenate([_person1_first(t)[0] for t in ts])
+        p2 = regs[key].apply(np.concatenate([_person1_first(t)[1] for t in ts]))
+        floor = [_floor(p, names) for p in (p1, p2)]
+        regs[key].translation = regs[key].translation - np.array([0.0, 0.0, floor[0]])
+        regs[key].extra.update(floor_m=round(float(floor[0]), 3),
+                               floor_gap_cm=round(float(100 * (floor[1] - floor[0])), 1))
     out = []
     for t in trials:
         reg = regs[recording_key(t)]
         _, _, p1_is_partner = _person1_first(t)
         src = dict(t.source, registration=reg.as_dict(), shared_frame="registered")
+        lift = np.array([0.0, 0.0, -reg.extra["floor_m"]])
         if p1_is_partner:
-            new = dataclasses.replace(t, controlled=reg.apply(t.controlled), shared_frame=True, source=src)
+            new = dataclasses.replace(t, partner=t.partner + lift, controlled=reg.apply(t.controlled),
+                                      shared_frame=True, source=src)
         else:
-            new = dataclasses.replace(t, partner=reg.apply(t.partner), shared_frame=True, source=src)
+            new = dataclasses.replace(t, controlled=t.controlled + lift, partner=reg.apply(t.partner),
+                                      shared_frame=True, source=src)
         out.append(new)
     return out, regs
+
+
+def _floor(p, names) -> float:
+    """Estimated floor height (m) under a person (T, J, 3): median waist height minus
+    :data:`WAIST_HEIGHT_PER_TRUNK` x the median neck-waist length."""
+    j = {n: i for i, n in enumerate(names)}
+    trunk = np.median(np.linalg.norm(p[:, j["neck"]] - p[:, j["waist"]], axis=1))
+    return float(np.median(p[:, j["waist"], 2]) - WAIST_HEIGHT_PER_TRUNK * trunk)
 
 
 def load_registered(root, interaction: str, partner: int = 1, rate: float | None = None, **fit_options):
