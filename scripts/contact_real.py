@@ -5,7 +5,7 @@ ESTIMATED by assuming the right hands meet at each repetition's contact moment),
 swap split (train with person 1 observed, test with person 2 observed, and the reverse).
 
     python scripts/contact_real.py [--shared ../shared] [--work DIR]
-        [--interactions fistbump1 handshake2 highfive1 rocket]
+        [--interactions fistbump1 handshake2 highfive1 rocket [wave1]] [--registration own|others]
         [--methods pm_im hmm_ppca_im ppca_im gmr ridge nn promp mean]
         [--variants plain contact [relative metres]] [--together] [--radius 0.10] [--json F]
 
@@ -39,7 +39,7 @@ VARIANTS = {"plain": [], "contact": ["--contact-adapt"], "relative": ["--partner
             "metres": ["--no-rest-relative", "--no-size-normalised"]}
 
 
-def prepare(shared, work, interactions, say):
+def prepare(shared, work, interactions, say, registration="own"):
     """Register, write the swap-split .npz files and import them: {interaction: bag folder},
     {interaction: Registration}."""
     from interaction_learning.cli import import_skeletons
@@ -49,7 +49,7 @@ def prepare(shared, work, interactions, say):
         raise FileNotFoundError(f"{root} is absent (NuiSI is read from ../shared/mocap/nuisi)")
     bags, regs = {}, {}
     for name in interactions:
-        trials, reg = nr.swap_trials(root, [name])
+        trials, reg = nr.swap_trials(root, [name], registration=registration)
         regs[name] = reg[name]
         say(f"[contact_real] registered {reg[name].summary()}")
         npz = os.path.join(work, "npz", name)
@@ -90,7 +90,14 @@ def main(argv=None):
                     help="the shared data folder (default ../shared)")
     ap.add_argument("--work", metavar="DIR", help="keep the .npz files, bags and per-run JSON here "
                                                   "(default: a temporary folder, removed)")
-    ap.add_argument("--interactions", nargs="+", default=list(INTERACTIONS), choices=INTERACTIONS)
+    ap.add_argument("--interactions", nargs="+", default=list(INTERACTIONS),
+                    choices=INTERACTIONS + ("wave1",),
+                    help="registered recordings (default: the four with contact; wave1 gets the "
+                         "frame of the v1 contact recordings)")
+    ap.add_argument("--registration", choices=("own", "others"), default="own",
+                    help="own: each recording's frame fitted on its own contact moments "
+                         "(default); others: each v1 recording's frame transferred from the other "
+                         "v1 contact recordings (same sensors; the rocket, alone in v2, keeps its own)")
     ap.add_argument("--methods", nargs="+", default=METHODS, metavar="NAME",
                     help=f"evaluate's method names (default: {' '.join(METHODS)})")
     ap.add_argument("--variants", nargs="+", default=["plain", "contact"], choices=list(VARIANTS),
@@ -116,7 +123,7 @@ def main(argv=None):
         work = args.work
         os.makedirs(work, exist_ok=True)
     try:
-        bags, regs = prepare(args.shared, work, args.interactions, say)
+        bags, regs = prepare(args.shared, work, args.interactions, say, args.registration)
         results = {}
         runs = [(name, [bags[name]]) for name in args.interactions]
         if args.together:
@@ -135,16 +142,19 @@ def main(argv=None):
         if tmp is not None:
             tmp.cleanup()
     f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
-    print("\n| recording | residual cm (median / max) | facing deg (contact / rest) | torso distance m "
-          "| floor gap cm | yaw sd deg | contact-only yaw deg |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| recording | frame from | residual / hand gap cm (median / max) | facing deg (contact / "
+          "rest) | torso distance m | floor gap cm | yaw deg (sd) | contact-only yaw deg |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, r in regs.items():
         d = r.as_dict()
-        print(f"| {name} | {d['residual_cm_median']:.1f} / {d['residual_cm_max_used']:.1f} "
-              f"({d['used']}/{d['repetitions']} used) | {d['facing_deg_median']:.0f} / "
-              f"{d['facing_rest_deg_median']:.0f} | {d['torso_distance_m_median']:.2f} | "
-              f"{d['floor_gap_cm']:+.0f} | {d['yaw_sd_deg']:.1f} | "
-              f"{d['yaw_contact_deg']:+.0f} +- {d['yaw_contact_sd_deg']:.0f} (fit {d['yaw_deg']:+.0f}) |")
+        src = "+".join(k.split(":")[1] for k in d["from"]) if "from" in d else f"own ({d['yaw_from']})"
+        cy = (f"{d['yaw_contact_deg']:+.0f} +- {d['yaw_contact_sd_deg']:.0f}"
+              if "yaw_contact_deg" in d else "-")
+        print(f"| {name} | {src} | {f(d['residual_cm_median'], '.1f')} / "
+              f"{f(d['residual_cm_max_used'], '.1f')} ({d['used']}/{d['repetitions']} used) | "
+              f"{f(d['facing_deg_median'], '.0f')} / {f(d['facing_rest_deg_median'], '.0f')} | "
+              f"{f(d['torso_distance_m_median'], '.2f')} | {d['floor_gap_cm']:+.0f} | "
+              f"{d['yaw_deg']:+.0f} ({f(d['yaw_sd_deg'], '.1f')}) | {cy} |")
     print(f"\n| interaction | method | variant | RMSE cm | contact frames | reach % (r = "
           f"{100 * args.radius:.0f} cm) | median miss cm | never reached |")
     print("|---|---|---|---|---|---|---|---|")

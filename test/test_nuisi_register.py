@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import INSTALL, shared_path
+from interaction_learning.bagio import read_demonstration_bag
 from interaction_learning.importers import RecordingError, interchange, nuisi
 from interaction_learning.importers import nuisi_register as nr
 
@@ -78,6 +79,28 @@ def test_registered_hands_meet_and_torsos_face_each_other(name):
     assert np.mean(np.array(closest) < 0.10) >= 0.9
 
 
+def test_a_frame_transferred_from_the_other_recordings_still_meets_the_hands():
+    """NuiSI v1's recordings share their sensors: each contact recording registered with the
+    frame of the other two (leave-one-recording-out, so its own contact moments are not used)
+    still puts the hands within 10 cm at the closest frame of nearly every repetition (measured
+    median gap 5.3-5.8 cm), one floor (3-6 cm), facing at rest (167-173 deg); the wave, which
+    has no contact, gets the frame of all three (torsos 1.04 m apart, facing 174 deg at rest)."""
+    root = shared_path("mocap", "nuisi")
+    trials, regs = nr.load_registered(root, nr.INTERACTIONS[:3] + ("wave1",), registration="others")
+    for name in nr.INTERACTIONS[:3]:
+        d = regs[name].as_dict()
+        assert d["yaw_from"] == "transfer" and f"v1:{name}" not in d["from"] and len(d["from"]) == 2
+        assert d["residual_cm_median"] < 8.0 and np.mean(regs[name].residual_cm < 10.0) >= 0.9, d
+        assert abs(d["floor_gap_cm"]) < 10 and d["facing_rest_deg_median"] > 160, d
+    w = regs["wave1"].as_dict()
+    assert w["yaw_from"] == "transfer" and len(w["from"]) == 3 and w["residual_cm_median"] is None
+    assert 0.5 < w["torso_distance_m_median"] < 1.5 and w["facing_rest_deg_median"] > 160, w
+    assert abs(w["floor_gap_cm"]) < 10
+    assert {t.behavior for t in trials} == {"fistbump", "handshake", "highfive", "wave"}
+    assert all(t.shared_frame for t in trials)
+    json.dumps(w)       # None, not NaN, where nothing was measured: valid JSON
+
+
 def test_registration_refuses_the_wave_and_other_formats():
     wave = nuisi.load_v1_pair(shared_path("mocap", "nuisi", "v1"), "wave1")
     with pytest.raises(RecordingError, match=r"v1:wave1: behaviour 'wave' has no contact"):
@@ -108,10 +131,13 @@ def run(*args):
 
 def test_import_cli_register_shared_frame(tmp_path):
     src = shared_path("mocap", "nuisi", "v1", "fistbump1_agent1.npz")
-    r = run(src, "--format", "nuisi-v1", "--register-shared-frame", "--out", tmp_path / "fb")
+    wave = shared_path("mocap", "nuisi", "v1", "wave1_agent2.npz")
+    r = run(src, wave, "--format", "nuisi-v1", "--register-shared-frame", "--out", tmp_path / "fb")
     assert r.returncode == 0, r.stderr
     assert "[import] registered v1:fistbump1: yaw" in r.stdout
-    from interaction_learning.bagio import read_demonstration_bag
+    assert "[import] registered v1:wave1: yaw -169.5 deg from transfer of v1:fistbump1" in r.stdout
+    w = read_demonstration_bag(tmp_path / "fb" / "wave1-r00")
+    assert w.info["shared_frame"] is True and w.info["source"]["registration"]["yaw_from"] == "transfer"
     d = read_demonstration_bag(tmp_path / "fb" / "fistbump1-r00")
     reg = d.info["source"]["registration"]
     assert d.info["shared_frame"] is True and d.info["source"]["shared_frame"] == "registered"
@@ -123,13 +149,14 @@ def test_import_cli_register_shared_frame(tmp_path):
     # one-line errors: a format it does not apply to, a recording without contact
     for argv, msg in (((src, "--format", "npz"), "--register-shared-frame is for the NuiSI formats"),
                       ((shared_path("mocap", "nuisi", "v1", "wave1_agent1.npz"), "--format",
-                        "nuisi-v1"), "wave1 has no hand contact to register on")):
+                        "nuisi-v1"), "v1:wave1: behaviour 'wave' has no contact to register on and no "
+                                     "recording with contact from the same sensors")):
         r = run(*argv, "--register-shared-frame", "--out", tmp_path / "x")
         assert r.returncode == 2 and msg in r.stderr
         assert r.stderr.strip().count("\n") == 0, r.stderr
     assert not (tmp_path / "x").exists()
     man = json.loads((tmp_path / "fb" / "manifest.json").read_text())
-    assert len(man["bags"]) == 12
+    assert len(man["bags"]) == 12 + 27
 
 
 def test_contact_real_script_runs_the_swap_split_on_registered_bags(tmp_path):

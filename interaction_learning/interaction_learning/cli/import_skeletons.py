@@ -24,8 +24,9 @@ person 1's levelled sensor frame, one yaw + translation per recording) ESTIMATED
 right hands meet at each repetition's contact moment (importers.nuisi_register; a development
 proxy with real contact, not a measured placement). The bags' info then says shared_frame true
 and source.registration has the fit (yaw, translation, residuals, facing angle, torso distance),
-so `evaluate --contact right_hand:right_hand` runs on them. The wave has no contact: it is left
-out (an error when nothing else is left).
+so `evaluate --contact right_hand:right_hand` runs on them. The wave has no contact: it gets the
+frame of the contact recordings of the same folder (same sensors), an error without them. The
+shared frame is person 1's with z = 0 at a floor estimated from person 1's trunk (no feet).
 """
 from __future__ import annotations
 
@@ -133,7 +134,7 @@ def build_parser():
                          "Kinect k4abt names, so the model runs from /body_tracking_data")
     ap.add_argument("--register-shared-frame", action="store_true",
                     help="nuisi-v1/v2: estimate one shared frame per recording from the assumed "
-                         "hand contact (see above); the wave is left out")
+                         "hand contact (see above); the wave gets its session's frame")
     ap.add_argument("--overwrite", action="store_true", help="replace existing bags")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -170,21 +171,10 @@ def main(argv=None):
         return 2
     if args.register_shared_frame:
         from ..importers import nuisi_register
-        kinds = nuisi_register.CONTACT_JOINTS
-        left_out = sorted({t.group.rsplit("-r", 1)[0] for t in trials
-                           if nuisi_register.interaction_kind(t) not in kinds})
-        trials = [t for t in trials if nuisi_register.interaction_kind(t) in kinds]
-        if not trials:
-            print(f"import_skeletons: error: --register-shared-frame: {', '.join(left_out)} has no "
-                  f"hand contact to register on (registered: "
-                  f"{', '.join(sorted(nuisi_register.CONTACT_JOINTS))})", file=sys.stderr)
-            return 2
-        if left_out:
-            say(f"[import] {', '.join(left_out)}: no hand contact to register on, left out")
         try:
-            trials, regs = nuisi_register.register_trials(trials)
+            trials, regs = nuisi_register.register_all(trials)
         except RecordingError as exc:
-            print(f"import_skeletons: error: {exc}", file=sys.stderr)
+            print(f"import_skeletons: error: --register-shared-frame: {exc}", file=sys.stderr)
             return 2
         for reg in regs.values():
             say(f"[import] registered {reg.summary()}")

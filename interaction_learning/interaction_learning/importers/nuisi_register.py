@@ -57,8 +57,9 @@ import numpy as np
 from . import RecordingError
 
 __all__ = ["CONTACT_JOINTS", "Registration", "yaw_kabsch", "yaw_matrix", "fit", "register_trials",
+           "transfer",
            "forward_direction", "recording_key", "interaction_kind", "INTERACTIONS",
-           "WAIST_HEIGHT_PER_TRUNK", "load_registered",
+           "WAIST_HEIGHT_PER_TRUNK", "load_registered", "register_all",
            "swap_trials", "write_swap_npz"]
 
 # The waist's height above the floor over the neck-waist length (NuiSI has no feet): about
@@ -120,41 +121,64 @@ class Registration:
     yaw_sd_deg: float               # bootstrap sd over repetitions
     iterations: int
     extra: dict = field(default_factory=dict)
+    floor_m: float = 0.0            # the shared frame's floor (z = 0) in person 1's levelled frame
 
     @property
     def rotation(self) -> np.ndarray:
         return yaw_matrix(self.yaw)
 
     def apply(self, points) -> np.ndarray:
-        return np.asarray(points, np.float64) @ self.rotation.T + self.translation
+        """Person 2's levelled points -> the shared frame (person 1's levelled frame, z from the
+        floor)."""
+        return (np.asarray(points, np.float64) @ self.rotation.T + self.translation
+                - np.array([0.0, 0.0, self.floor_m]))
+
+    def lift(self, points) -> np.ndarray:
+        """Person 1's levelled points -> the shared frame."""
+        return np.asarray(points, np.float64) - np.array([0.0, 0.0, self.floor_m])
 
     def as_dict(self) -> dict:
-        """JSON-able figures (recorded in the bag info / printed)."""
+        """JSON-able figures (recorded in the bag info / printed); None where not measured."""
         u = self.used
+
+        def stat(fn, v, nd):
+            v = np.asarray(v, np.float64)
+            v = v[np.isfinite(v)]
+            return round(float(fn(v)), nd) if len(v) else None
+        src = self.extra.get("yaw_from", "facing")
+        how = (f"transferred from {', '.join(self.extra.get('from', []))} (same sensors)"
+               if src == "transfer" else
+               f"translation from the assumed hand contact at each repetition's contact moment, "
+               f"yaw from {src}")
         return {"recording": self.recording, "joints": list(self.joints),
-                "method": f"translation from the assumed hand contact at each repetition's contact "
-                          f"moment, yaw from {self.extra.get('yaw_from', 'facing')} (a development "
-                          f"proxy, not a measured placement)",
+                "method": f"{how} (a development proxy, not a measured placement)",
                 "yaw_deg": round(float(np.degrees(self.yaw)), 2),
                 "translation_m": [round(float(v), 4) for v in self.translation],
+                "floor_m": round(float(self.floor_m), 3),
                 "repetitions": int(len(u)), "used": int(u.sum()),
-                "residual_cm_median": round(float(np.median(self.residual_cm[u])), 2),
-                "residual_cm_max_used": round(float(self.residual_cm[u].max()), 2),
-                "residual_cm": [round(float(v), 2) for v in self.residual_cm],
-                "facing_deg_median": round(float(np.median(self.facing_deg)), 1),
-                "torso_distance_m_median": round(float(np.median(self.torso_distance_m)), 3),
-                "yaw_sd_deg": round(float(self.yaw_sd_deg), 2), **self.extra}
+                "residual_cm_median": stat(np.median, self.residual_cm[u], 2),
+                "residual_cm_max_used": stat(np.max, self.residual_cm[u], 2),
+                "residual_cm": [None if not np.isfinite(v) else round(float(v), 2)
+                                for v in self.residual_cm],
+                "facing_deg_median": stat(np.median, self.facing_deg, 1),
+                "torso_distance_m_median": stat(np.median, self.torso_distance_m, 3),
+                "yaw_sd_deg": stat(np.mean, [self.yaw_sd_deg], 2), **self.extra}
 
     def summary(self) -> str:
         d = self.as_dict()
-        return (f"{self.recording}: yaw {d['yaw_deg']:+.1f} deg from {d['yaw_from']} (bootstrap sd "
-                f"{d['yaw_sd_deg']:.1f}; contact points alone {d['yaw_contact_deg']:+.0f} +- "
-                f"{d['yaw_contact_sd_deg']:.0f}), "
-                f"t [{', '.join(f'{v:+.2f}' for v in self.translation)}] m, residual median "
-                f"{d['residual_cm_median']:.1f} cm (max used {d['residual_cm_max_used']:.1f}), "
+        f = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+        head = (f"{self.recording}: yaw {d['yaw_deg']:+.1f} deg from {d['yaw_from']}"
+                + (f" of {', '.join(d['from'])}" if "from" in d else "")
+                + (f" (bootstrap sd {f(d['yaw_sd_deg'], '.1f')}; contact points alone "
+                   f"{d['yaw_contact_deg']:+.0f} +- {d['yaw_contact_sd_deg']:.0f})"
+                   if "yaw_contact_deg" in d else ""))
+        return (f"{head}, t [{', '.join(f'{v:+.2f}' for v in self.translation)}] m, "
+                f"{'hand gap' if d['yaw_from'] == 'transfer' else 'residual'} median "
+                f"{f(d['residual_cm_median'], '.1f')} cm (max used {f(d['residual_cm_max_used'], '.1f')}), "
                 f"{d['used']}/{d['repetitions']} repetitions used, torsos facing "
-                f"{d['facing_deg_median']:.0f} deg apart at contact ({d['facing_rest_deg_median']:.0f} at "
-                f"rest), {d['torso_distance_m_median']:.2f} m apart"
+                f"{f(d['facing_deg_median'], '.0f')} deg apart at contact "
+                f"({f(d.get('facing_rest_deg_median'), '.0f')} at rest), "
+                f"{f(d['torso_distance_m_median'], '.2f')} m apart"
                 + (f", floors {d['floor_gap_cm']:+.0f} cm apart" if "floor_gap_cm" in d else ""))
 
 
@@ -173,6 +197,58 @@ def _moments(h1, h2, active, yaw, t, span):
     d = np.linalg.norm(h1[s:e] - (h2[s:e] @ yaw_matrix(yaw).T + t), axis=1)
     k = s + int(np.argmin(d))
     return k, np.arange(max(s, k - span), min(e, k + span + 1))
+
+
+def _validation(reps, names, moments, yaw, t):
+    """Per repetition, what the fit does not use: the angle between the torsos' forward
+    directions at the contact moment, the horizontal torso-torso distance there (m), and the
+    facing angle at rest (the frames before the repetition's active part)."""
+    R, torso = yaw_matrix(yaw), list(names).index("torso")
+    facing, dist, rest = [], [], []
+    for (p1, p2, act), i in zip(reps, moments):
+        f1, f2 = forward_direction(p1, names), forward_direction(p2, names) @ R.T
+        facing.append(np.degrees(np.arccos(np.clip(f1[i] @ f2[i], -1.0, 1.0))))
+        d = p1[i, torso] - (R @ p2[i, torso] + t)
+        dist.append(np.hypot(d[0], d[1]))
+        n = max(act[0], 1)
+        g1, g2 = f1[:n].mean(axis=0), f2[:n].mean(axis=0)
+        rest.append(np.degrees(np.arccos(np.clip(g1 @ g2 / np.linalg.norm(g1) / np.linalg.norm(g2),
+                                                 -1.0, 1.0))))
+    return np.array(facing), np.array(dist), np.array(rest)
+
+
+def transfer(regs, recording: str, reps, joints=None, joint_names=None) -> Registration:
+    """The transform of other recordings made with the same sensors (``regs``: fitted
+    Registrations) applied to ``recording`` (circular mean yaw, mean translation, in the levelled
+    frames): for the wave, which has no contact to fit on, and for registering a recording
+    without its own contact moments. On ``reps`` (as :func:`fit`) it records the figures: with
+    ``joints`` the closest gap of the contacting joints per repetition (``residual_cm``, a
+    held-out figure) and the facing / distance there, else at the middle of the active part."""
+    from .nuisi import JOINTS
+    names = tuple(joint_names or JOINTS)
+    regs = list(regs)
+    if not regs:
+        raise RecordingError(f"{recording}: no registered recording to transfer the frame from")
+    yaw = _circmean([r.yaw for r in regs])
+    t = np.mean([r.translation for r in regs], axis=0)
+    if joints is not None:
+        a, b = names.index(joints[0]), names.index(joints[1])
+        mom = [_moments(p1[:, a], p2[:, b], act, yaw, t, 0)[0] for p1, p2, act in reps]
+        R = yaw_matrix(yaw)
+        res = np.array([np.linalg.norm(p1[i, a] - (R @ p2[i, b] + t)) for (p1, p2, _), i in zip(reps, mom)])
+    else:
+        mom = [(act[0] + act[1] - 1) // 2 for _, _, act in reps]
+        res = np.full(len(reps), np.nan)
+    facing, dist, rest = _validation(reps, names, mom, yaw, t)
+    spread = max(abs(float(np.degrees(_wrap(r.yaw - yaw)))) for r in regs)
+    return Registration(recording=recording, joints=tuple(joints or ()), yaw=float(yaw),
+                        translation=t, residual_cm=100 * res, used=np.ones(len(reps), bool),
+                        contact_frame=np.array(mom), facing_deg=facing, torso_distance_m=dist,
+                        yaw_sd_deg=spread, iterations=0,
+                        extra={"yaw_from": "transfer", "from": [r.recording for r in regs],
+                               "facing_rest_deg_median": round(float(np.median(rest)), 1),
+                               "translation_spread_cm": round(float(100 * max(
+                                   np.linalg.norm(r.translation - t) for r in regs)), 1)})
 
 
 def _circmean(a, w=None):
@@ -264,25 +340,9 @@ def fit(reps, joints, recording: str = "", yaw_from: str = "facing", span: int =
         yaw, t, used = float(_wrap(y_new)), t_new, keep
         if done:
             break
-    R = yaw_matrix(yaw)
     mom, P, Q, ang = gather(yaw, t)
     res = residuals(P, Q, yaw, t)
-    # validation: facing angle (by construction near 180 with yaw_from="facing"; its spread over
-    # the repetitions is the figure), torso distance at the contact moment (not used by the fit)
-    facing, dist = [], []
-    for k, (p1, p2, _) in enumerate(reps):
-        i = mom[k][0]
-        f2 = R @ F2[k][i]
-        facing.append(np.degrees(np.arccos(np.clip(F1[k][i] @ f2, -1.0, 1.0))))
-        d = p1[i, torso] - (R @ p2[i, torso] + t)
-        dist.append(np.hypot(d[0], d[1]))
-    # facing at rest (the frames before the repetition's active part, which the fit never sees)
-    rest = []
-    for k in range(len(reps)):
-        n = max(act[k][0], 1)
-        f1, f2 = F1[k][:n].mean(axis=0), R @ F2[k][:n].mean(axis=0)
-        rest.append(np.degrees(np.arccos(np.clip(f1 @ f2 / np.linalg.norm(f1) / np.linalg.norm(f2),
-                                                 -1.0, 1.0))))
+    facing, dist, rest = _validation(reps, names, [m[0] for m in mom], yaw, t)
     # the yaw of the contact points alone, and its bootstrap sd over the kept repetitions
     idx = np.flatnonzero(used)
     wk = np.concatenate([np.full(len(P[k]), 1.0 / len(P[k])) for k in idx])
@@ -331,19 +391,22 @@ def _person1_first(trial):
     return (trial.partner, trial.controlled, True) if p == 1 else (trial.controlled, trial.partner, False)
 
 
-def register_trials(trials, contact_joints=None, **fit_options):
+def register_trials(trials, contact_joints=None, given=None, **fit_options):
     """NuiSI trials (:func:`nuisi.load_v1_pair` / :func:`nuisi.load_v2`, either role
-    assignment) -> (the same trials with person 2 mapped into person 1's levelled frame and
-    ``shared_frame`` True, {recording: Registration}). One transform per recording, fitted on
-    its repetitions; ``trial.source["registration"]`` records its figures. The shared frame is
-    person 1's levelled frame lifted so that z = 0 is the floor estimated under person 1
-    (:data:`WAIST_HEIGHT_PER_TRUNK`; NuiSI has no feet; ``floor_m`` is its height in person 1's
-    levelled frame, and the Registration's translation includes the lift); ``floor_gap_cm`` is
-    person 2's floor estimate minus it (a check of the vertical translation). ``contact_joints``
-    overrides :data:`CONTACT_JOINTS` (behaviour -> (person 1 joint, person 2 joint)). A
-    behaviour without contact (the wave) is a RecordingError naming it."""
+    assignment) -> (the same trials with both people in one shared frame and ``shared_frame``
+    True, {recording: Registration}). One transform per recording, fitted on its repetitions
+    (:func:`fit`), or for the recordings in ``given`` ({recording key: [Registrations of other
+    recordings with the same sensors]}) transferred from those (:func:`transfer`; the wave has
+    no contact and is registered only this way). ``trial.source["registration"]`` records the
+    figures. The shared frame is person 1's levelled frame lifted so that z = 0 is the floor
+    estimated under person 1 (:data:`WAIST_HEIGHT_PER_TRUNK`; NuiSI has no feet;
+    ``Registration.floor_m``); ``floor_gap_cm`` is person 2's floor estimate minus it (a check
+    of the vertical translation). ``contact_joints`` overrides :data:`CONTACT_JOINTS` (behaviour
+    -> (person 1 joint, person 2 joint)). A behaviour without contact and not in ``given`` is a
+    RecordingError naming it."""
     import dataclasses
     contact = dict(CONTACT_JOINTS if contact_joints is None else contact_joints)
+    given = dict(given or {})
     groups: dict = {}
     for t in trials:
         if not str(t.source.get("format", "")).startswith("nuisi"):
@@ -353,34 +416,31 @@ def register_trials(trials, contact_joints=None, **fit_options):
     regs = {}
     for key, ts in groups.items():
         beh = interaction_kind(ts[0])
-        if beh not in contact:
+        names = ts[0].partner_joints
+        reps = [_person1_first(t)[:2] + (tuple(t.active),) for t in ts]
+        if key in given:
+            reg = transfer(given[key], key, reps, contact.get(beh), joint_names=names)
+        elif beh in contact:
+            reg = fit(reps, contact[beh], recording=key, joint_names=names, **fit_options)
+        else:
             raise RecordingError(f"{key}: behaviour {beh!r} has no contact to register on (known: "
                                  f"{', '.join(sorted(contact))}); leave it out")
-        reps = []
-        for t in ts:
-            p1, p2, _ = _person1_first(t)
-            reps.append((p1, p2, tuple(t.active)))
-        regs[key] = fit(reps, contact[beh], recording=key, joint_names=ts[0].partner_joints,
-                        **fit_options)
-    for key, ts in groups.items():   # the floor (z = 0) from person 1, checked against person 2
-        names = ts[0].partner_joints
-        p1 = np.concatenate([_person1_first(t)[0] for t in ts])
-        p2 = regs[key].apply(np.concatenate([_person1_first(t)[1] for t in ts]))
+        # the floor (z = 0) from person 1, checked against person 2
+        p1 = np.concatenate([r[0] for r in reps])
+        p2 = reg.apply(np.concatenate([r[1] for r in reps]))
         floor = [_floor(p, names) for p in (p1, p2)]
-        regs[key].translation = regs[key].translation - np.array([0.0, 0.0, floor[0]])
-        regs[key].extra.update(floor_m=round(float(floor[0]), 3),
-                               floor_gap_cm=round(float(100 * (floor[1] - floor[0])), 1))
+        regs[key] = dataclasses.replace(reg, floor_m=floor[0], extra=dict(
+            reg.extra, floor_gap_cm=round(float(100 * (floor[1] - floor[0])), 1)))
     out = []
     for t in trials:
         reg = regs[recording_key(t)]
         _, _, p1_is_partner = _person1_first(t)
         src = dict(t.source, registration=reg.as_dict(), shared_frame="registered")
-        lift = np.array([0.0, 0.0, -reg.extra["floor_m"]])
         if p1_is_partner:
-            new = dataclasses.replace(t, partner=t.partner + lift, controlled=reg.apply(t.controlled),
+            new = dataclasses.replace(t, partner=reg.lift(t.partner), controlled=reg.apply(t.controlled),
                                       shared_frame=True, source=src)
         else:
-            new = dataclasses.replace(t, controlled=t.controlled + lift, partner=reg.apply(t.partner),
+            new = dataclasses.replace(t, controlled=reg.lift(t.controlled), partner=reg.apply(t.partner),
                                       shared_frame=True, source=src)
         out.append(new)
     return out, regs
@@ -394,25 +454,77 @@ def _floor(p, names) -> float:
     return float(np.median(p[:, j["waist"], 2]) - WAIST_HEIGHT_PER_TRUNK * trunk)
 
 
-def load_registered(root, interaction: str, partner: int = 1, rate: float | None = None, **fit_options):
-    """One recording of the NuiSI root (``<root>/v1/<interaction>_agent{1,2}.npz`` or, for
-    ``"rocket"``, ``<root>/v2``) with person / agent ``partner`` as the partner, registered:
-    (trials with shared_frame True, its Registration)."""
+def _sensor_set(trial) -> str:
+    """The recording session (same sensors) of a NuiSI trial: the folder of its files."""
+    import os
+    return os.path.dirname(next(iter(trial.source["files"].values())))
+
+
+def register_all(trials, registration: str = "own", **fit_options):
+    """:func:`register_trials` for a mixed set: the recordings with contact fitted on their own
+    repetitions (``registration="own"``) or, with ``"others"``, each transferred from the
+    *other* contact recordings of the same session (the same sensors: NuiSI v1's three contact
+    file pairs; a session with one contact recording, v2's rocket, keeps its own fit); a
+    recording without contact (the wave) is transferred from every contact recording of its
+    session, and is a RecordingError when there is none."""
+    if registration not in ("own", "others"):
+        raise ValueError(f"registration must be 'own' or 'others', got {registration!r}")
+    keys, session = {}, {}
+    for t in trials:
+        keys.setdefault(recording_key(t), interaction_kind(t))
+        session.setdefault(recording_key(t), _sensor_set(t))
+    contact = {k for k, kind in keys.items() if kind in CONTACT_JOINTS}
+    _, own = register_trials([t for t in trials if recording_key(t) in contact], **fit_options) \
+        if contact else ([], {})
+    given = {}
+    for k in keys:
+        mates = [own[c] for c in sorted(contact) if session[c] == session[k] and c != k]
+        if k not in contact:
+            if not mates:
+                raise RecordingError(f"{k}: behaviour {keys[k]!r} has no contact to register on and "
+                                     f"no recording with contact from the same sensors "
+                                     f"({session[k]}) to transfer the frame from")
+            given[k] = mates
+        elif registration == "others" and mates:
+            given[k] = mates
+    return register_trials(trials, given=given, **fit_options)
+
+
+def load_registered(root, interactions=INTERACTIONS, partner: int = 1, rate: float | None = None,
+                    registration: str = "own", **fit_options):
+    """Recordings of the NuiSI root (``<root>/v1/<interaction>_agent{1,2}.npz``; ``"rocket"``:
+    ``<root>/v2``) with person / agent ``partner`` as the partner, registered by
+    :func:`register_all` (the v1 contact recordings are also read where they are the
+    wave's or ``"others"``' sources): (trials of ``interactions`` with shared_frame True,
+    {interaction: Registration})."""
     import os
     from . import nuisi
     from .. import contract as rt
     rate = rt.MODEL_RATE_HZ if rate is None else rate
-    if interaction == "rocket":
-        trials = nuisi.load_v2(os.path.join(root, "v2"), rate, partner_person=partner)
-    elif interaction in nuisi.V1_INTERACTIONS:
-        trials = nuisi.load_v1_pair(os.path.join(root, "v1"), interaction, rate, partner_agent=partner)
-    else:
-        raise ValueError(f"interaction must be one of {', '.join(INTERACTIONS)}, got {interaction!r}")
-    out, regs = register_trials(trials, **fit_options)
-    return out, next(iter(regs.values()))
+    bad = [n for n in interactions if n not in INTERACTIONS + ("wave1",)]
+    if bad:
+        raise ValueError(f"interaction must be one of {', '.join(INTERACTIONS + ('wave1',))}, "
+                         f"got {bad[0]!r}")
+    # the v1 contact recordings are the wave's and "others"' sources
+    need_v1 = "wave1" in interactions or (registration == "others" and any(
+        n != "rocket" for n in interactions))
+    names = [n for n in INTERACTIONS if n != "rocket"] if need_v1 else []
+    names += [n for n in interactions if n not in names]
+    trials = []
+    for name in names:
+        if name == "rocket":
+            trials += nuisi.load_v2(os.path.join(root, "v2"), rate, partner_person=partner)
+        else:
+            trials += nuisi.load_v1_pair(os.path.join(root, "v1"), name, rate, partner_agent=partner)
+    out, regs = register_all(trials, registration, **fit_options)
+    by_name = {k.split(":", 1)[1]: r for k, r in regs.items()}
+    keep = set(interactions)
+    return ([t for t in out if recording_key(t).split(":", 1)[1] in keep],
+            {n: by_name[n] for n in interactions})
 
 
-def swap_trials(root, interactions=INTERACTIONS, rate: float | None = None, **fit_options):
+def swap_trials(root, interactions=INTERACTIONS, rate: float | None = None,
+                registration: str = "own", **fit_options):
     """Both role assignments of every registered recording, the NuiSI "swap" split of
     :func:`nuisi.evaluation_trials` in one shared frame: each trial's ``group`` is its role
     assignment ``"partner=1"`` / ``"partner=2"`` (leave-one-group-out trains with person 1
@@ -420,13 +532,14 @@ def swap_trials(root, interactions=INTERACTIONS, rate: float | None = None, **fi
     ``source["repetition_group"]``. Returns (trials, {interaction: Registration})."""
     import dataclasses
     out, regs = [], {}
-    for name in interactions:
-        for a in (1, 2):
-            trials, reg = load_registered(root, name, partner=a, rate=rate, **fit_options)
-            regs.setdefault(name, reg)   # the same fit whichever role person 1 plays
-            out += [dataclasses.replace(t, group=f"partner={a}",
-                                        source=dict(t.source, repetition_group=t.group))
-                    for t in trials]
+    for a in (1, 2):
+        trials, reg = load_registered(root, interactions, partner=a, rate=rate,
+                                      registration=registration, **fit_options)
+        for n in interactions:
+            regs.setdefault(n, reg[n])   # the same fit whichever role person 1 plays
+        out += [dataclasses.replace(t, group=f"partner={a}",
+                                    source=dict(t.source, repetition_group=t.group))
+                for t in trials]
     return out, regs
 
 
