@@ -45,8 +45,15 @@ per-repetition residuals (the hand gap left at each contact moment; median 1.6-2
 Contacting joints (:data:`CONTACT_JOINTS`): handshake, fist bump and rocket right hand with
 right hand; the high five too (checked on the data: both people raise the right hand across to
 their left, the left hands stay at the hip; pairing a right hand with the other's left hand
-puts the torsos 0.58-0.60 m apart and person 2 40 cm higher or lower). The wave has no contact
-and is not registered (:func:`register_trials` raises for it).
+puts the torsos 0.58-0.60 m apart and person 2 40 cm higher or lower).
+
+Transfer (:func:`transfer`, :func:`register_all`): NuiSI v1's recordings share their sensors
+(the three contact fits agree within 9 deg and 9 cm), so a recording can be registered with the
+frame of the *other* v1 contact recordings, which does not use its own contact moments: the
+hands then still come within 10 cm at the closest frame of 60 of the 61 repetitions (median gap
+5.3 / 5.8 / 5.8 cm for fist bump / handshake / high five), the floors agree within 3-6 cm and
+the torsos face each other at rest within 167-173 deg. The wave, which has no contact, is
+registered this way (the frame of all three: torsos 1.04 m apart, facing 174 deg at rest).
 """
 from __future__ import annotations
 
