@@ -8,6 +8,7 @@ swap split (train with person 1 observed, test with person 2 observed, and the r
         [--interactions fistbump1 handshake2 highfive1 rocket [wave1]] [--registration own|others]
         [--methods pm_im hmm_ppca_im ppca_im gmr ridge nn promp mean]
         [--variants plain contact [relative metres]] [--together] [--radius 0.10] [--json F]
+        [--plot PNG] [--no-evaluate]
 
 The pipeline is the one the held-out judging uses: the registered trials of both role assignments
 are written as interchange .npz files (group = the role assignment ``partner=1|2``), imported with
@@ -47,10 +48,11 @@ def prepare(shared, work, interactions, say, registration="own"):
     root = os.path.join(shared, "mocap", "nuisi")
     if not os.path.isdir(root):
         raise FileNotFoundError(f"{root} is absent (NuiSI is read from ../shared/mocap/nuisi)")
-    bags, regs = {}, {}
+    bags, regs, shown = {}, {}, {}
     for name in interactions:
         trials, reg = nr.swap_trials(root, [name], registration=registration)
         regs[name] = reg[name]
+        shown[name] = [t for t in trials if t.group == "partner=1"]   # person 1 = partner
         say(f"[contact_real] registered {reg[name].summary()}")
         npz = os.path.join(work, "npz", name)
         nr.write_swap_npz(npz, trials)
@@ -61,7 +63,59 @@ def prepare(shared, work, interactions, say, registration="own"):
             raise RuntimeError(f"import_skeletons failed on {npz} (exit {rc})")
         bags[name] = out
         say(f"[contact_real] {name}: {len(trials)} trials (both role assignments) -> {out}")
-    return bags, regs
+    return bags, regs, shown
+
+
+def plot(regs, shown, path):
+    """Top view of both people at each repetition's contact moment (shoulder lines, torsos,
+    right hands) and the right hands' distance around it, per recording."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from interaction_learning.importers.nuisi import JOINTS
+    j = {n: i for i, n in enumerate(JOINTS)}
+    names = list(regs)
+    fig, axes = plt.subplots(2, len(names), figsize=(3.6 * len(names), 7.2), squeeze=False)
+    for c, name in enumerate(names):
+        reg, trials = regs[name], shown[name]
+        ax = axes[0, c]
+        for k, t in enumerate(trials):
+            i = int(reg.contact_frame[k])
+            for p, col in ((t.partner[i], "C0"), (t.controlled[i], "C3")):
+                sh = p[[j["left_shoulder"], j["right_shoulder"]]]
+                ax.plot(sh[:, 0], sh[:, 1], color=col, lw=0.8, alpha=0.6)
+                ax.plot(*p[j["torso"], :2], "o", color=col, ms=3, alpha=0.6)
+                ax.plot(*p[j["right_hand"], :2], "x", color=col, ms=4, alpha=0.8)
+        d = reg.as_dict()
+        src = f"frame of {len(d['from'])} other recording(s)" if "from" in d else "own frame"
+        ax.set_title(f"{name} ({src})\ntorsos {d['torso_distance_m_median']:.2f} m, facing "
+                     f"{d['facing_rest_deg_median']:.0f} deg at rest", fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [m] (person 1's sensor frame)")
+        if c == 0:
+            ax.set_ylabel("y [m]")
+            ax.plot([], [], "C0", label="person 1: shoulders, torso o, right hand x")
+            ax.plot([], [], "C3", label="person 2 (registered)")
+            ax.legend(fontsize=7, loc="lower left")
+        ax = axes[1, c]
+        for k, t in enumerate(trials):
+            dist = np.linalg.norm(t.partner[:, j["right_hand"]] - t.controlled[:, j["right_hand"]], axis=1)
+            ax.plot((np.arange(len(dist)) - reg.contact_frame[k]) / t.rate, 100 * dist, lw=0.7,
+                    color="0.3", alpha=0.5)
+        ax.axhline(10, color="C2", ls="--", lw=1, label="10 cm")
+        ax.set_xlim(-2.5, 2.5)
+        ax.set_ylim(0, 80)
+        ax.set_xlabel("time from the contact moment [s]" if d["joints"] else
+                      "time from the middle of the active part [s]")
+        if c == 0:
+            ax.set_ylabel("right hand - right hand [cm]")
+            ax.legend(fontsize=7)
+    fig.suptitle("NuiSI registered into one shared frame (estimated by assuming the hands meet "
+                 "at contact: a development proxy)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=72)
+    plt.close(fig)
 
 
 def run(bags, methods, variant, radius, work, name, seed=0):
@@ -109,6 +163,10 @@ def main(argv=None):
                          "then also recognise the behaviour; row 'together')")
     ap.add_argument("--radius", type=float, default=0.10, help="contact radius, m (default 0.10)")
     ap.add_argument("--json", metavar="FILE", help="write {registration, results} as JSON")
+    ap.add_argument("--plot", metavar="PNG", help="top view at the contact moments and the hands' "
+                                                 "distance around them, per recording")
+    ap.add_argument("--no-evaluate", action="store_true",
+                    help="register (and --plot) only, no evaluate runs")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     if not 0 < args.radius <= 1:
@@ -123,10 +181,13 @@ def main(argv=None):
         work = args.work
         os.makedirs(work, exist_ok=True)
     try:
-        bags, regs = prepare(args.shared, work, args.interactions, say, args.registration)
+        bags, regs, shown = prepare(args.shared, work, args.interactions, say, args.registration)
+        if args.plot:
+            plot(regs, shown, args.plot)
+            say(f"[contact_real] wrote {args.plot}")
         results = {}
-        runs = [(name, [bags[name]]) for name in args.interactions]
-        if args.together:
+        runs = [] if args.no_evaluate else [(name, [bags[name]]) for name in args.interactions]
+        if args.together and not args.no_evaluate:
             runs.append(("together", [bags[n] for n in args.interactions]))
         for name, folders in runs:
             for var in args.variants:

@@ -64,10 +64,9 @@ import numpy as np
 from . import RecordingError
 
 __all__ = ["CONTACT_JOINTS", "Registration", "yaw_kabsch", "yaw_matrix", "fit", "register_trials",
-           "transfer",
-           "forward_direction", "recording_key", "interaction_kind", "INTERACTIONS",
-           "WAIST_HEIGHT_PER_TRUNK", "load_registered", "register_all",
-           "swap_trials", "write_swap_npz"]
+           "transfer", "forward_direction", "recording_key", "interaction_kind", "INTERACTIONS",
+           "WAIST_HEIGHT_PER_TRUNK", "load_registered", "register_all", "swap_trials",
+           "write_swap_npz"]
 
 # The waist's height above the floor over the neck-waist length (NuiSI has no feet): about
 # 1.7 for adult proportions (hip joint 0.53 of the stature, neck-waist ~0.31), 0.85-0.95 m for
@@ -113,13 +112,16 @@ def forward_direction(positions, joints) -> np.ndarray:
 
 @dataclass
 class Registration:
-    """The estimated transform person 2 -> person 1 (levelled frames) of one recording and its
-    figures. ``apply(points)`` maps (..., 3) person-2 points into person 1's frame."""
+    """The estimated transform of one recording and its figures: ``yaw`` and ``translation``
+    map person 2's levelled frame into person 1's; ``apply(points)`` maps (..., 3) person-2
+    points into the shared frame (person 1's levelled frame with z from the floor ``floor_m``),
+    ``lift(points)`` person 1's. ``yaw_sd_deg``: the bootstrap sd over repetitions (a transfer:
+    the largest yaw difference among its sources)."""
     recording: str
     joints: tuple                   # (person 1's contacting joint, person 2's)
     yaw: float                      # rad
     translation: np.ndarray         # (3,) m
-    residual_cm: np.ndarray         # (R,) per repetition: RMS hand distance at its contact moment
+    residual_cm: np.ndarray         # (R,) per repetition: hand distance at its contact moment
     used: np.ndarray                # (R,) bool: repetitions kept by the outlier rejection
     contact_frame: np.ndarray       # (R,) contact moment (frame in the repetition's trial)
     facing_deg: np.ndarray          # (R,) angle between the two torsos' forward directions at
