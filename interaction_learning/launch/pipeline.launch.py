@@ -39,6 +39,13 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
                  partner-relative channels) and retarget (its contact override)
   partner_frame  the skeleton's tf frame: both nodes look the transform up on /tf instead
                  ('' = the static partner_to_robot)
+  input_type     skeleton_ingest's input: joint_state | azure_kinect | skeleton3d ('' = the
+                 parameter file's, joint_state); skeleton3d reads <ns>/human/skeleton, the topic
+                 retarget's contact override reads the partner's hand from
+  contact_radius retarget's contact override, m ('' = the parameter file's, 0 = off): the hand
+                 target meets the partner's hand (doc/contact.md)
+  contact_source what sets the contact weight: geometric or model (the contact model's
+                 p(contact) on <ns>/interaction/contact) ('' = the parameter file's, geometric)
 
 All topic names are relative, so the graph moves with the namespace: <ns>/human/joint_states,
 <ns>/interaction/{observed,response,behaviors,markers}, <ns>/nao/{joint_commands,joint_states},
@@ -81,7 +88,8 @@ def _nodes(context):
     cfg = {k: LaunchConfiguration(k).perform(context) for k in (
         "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
         "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay",
-        "dds_profile", "lead", "partner_to_robot", "partner_frame")}
+        "dds_profile", "lead", "partner_to_robot", "partner_frame", "input_type", "contact_radius",
+        "contact_source")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     robot = cfg["robot"].strip().lower()
@@ -121,9 +129,23 @@ def _nodes(context):
                                f"must be 7 numbers 'x y z qx qy qz qw'")
     if cfg["partner_frame"].strip():
         partner["partner_frame"] = cfg["partner_frame"].strip()
+    # input_type: the topic is that type's usual one (input_topic '' in the node), not the
+    # parameter file's human/joint_states
+    ingest = {"input_type": cfg["input_type"].strip(), "input_topic": ""} \
+        if cfg["input_type"].strip() else {}
+    contact = {}        # retarget's contact override (the nodes check the values)
+    if cfg["contact_radius"].strip():
+        try:
+            contact["contact_radius"] = float(cfg["contact_radius"])
+        except ValueError:
+            raise RuntimeError(f"pipeline.launch.py: contact_radius:={cfg['contact_radius']!r} "
+                               f"must be metres") from None
+    if cfg["contact_source"].strip():
+        contact["contact_source"] = cfg["contact_source"].strip()
     actions = [
         Node(package="interaction_learning", executable="skeleton_ingest", name="skeleton_ingest",
-             parameters=[*common, {"model": cfg["model"]}, partner], output="screen", **per_node),
+             parameters=[*common, {"model": cfg["model"]}, ingest, partner], output="screen",
+             **per_node),
         Node(package="interaction_learning", executable="interaction_inference",
              name="interaction_inference", output="screen", **per_node,
              parameters=[*common, {"model": cfg["model"], "algorithm": cfg["algorithm"], **lookahead}]),
@@ -132,7 +154,7 @@ def _nodes(context):
              additional_env=per_node["additional_env"]),
         Node(package="nao_retarget", executable="retarget", name="retarget", output="screen", **per_node,
              parameters=[*common, {"balance": cfg["floating"].lower() in _TRUE, "lead": lead},
-                         {"interface": "naoqi"} if naoqi else {}, partner]),
+                         {"interface": "naoqi"} if naoqi else {}, partner, contact]),
         Node(package="nao_sim_bridge", executable="nao_sim", name="nao_sim", output="screen", **per_node,
              parameters=[*common, {"floating": cfg["floating"].lower() in _TRUE}, naoqi],
              condition=IfCondition(str(sim).lower())),
@@ -182,6 +204,11 @@ def generate_launch_description():
                                  "qz qw', for skeleton_ingest and retarget ('' = the parameter file's)"),
         ("partner_frame", "", "the skeleton's tf frame: skeleton_ingest and retarget look it up on "
                               "/tf ('' = the static partner_to_robot)"),
+        ("input_type", "", "skeleton_ingest's input: joint_state, azure_kinect or skeleton3d "
+                           "(human/skeleton) ('' = the parameter file's)"),
+        ("contact_radius", "", "retarget's contact override, m (0 = off; '' = the parameter file's)"),
+        ("contact_source", "", "retarget's contact weight: geometric or model (interaction/contact) "
+                               "('' = the parameter file's)"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]
                              + [OpaqueFunction(function=_nodes)])
