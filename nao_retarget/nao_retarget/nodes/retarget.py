@@ -32,6 +32,10 @@ hand (partner_hand, default the right hand) while the response's own hand target
 (contact_source geometric, the default) or by the contact model's p(contact) (contact_source
 model: interaction_msgs/ContactPhase on contact_topic, default interaction/contact, from
 interaction_inference) (nao_retarget.contact_target); the balance constraints stay hard.
+With contact_source model each response is answered with the phase of its own frame (same
+stamp): inference publishes the phase first, but the two topics may be taken in either order,
+so once the phases follow the responses a response whose phase has not arrived yet waits for
+it (at most PHASE_WAIT s, or until the next response) instead of taking the previous frame's.
 
 interface (read-only): ``sim`` (default) publishes the JointState commands above (nao_sim reads
 them); ``naoqi`` speaks NAO's own driver, naoqi_driver2 (doc/real_nao.md):
@@ -104,8 +108,9 @@ INTERFACES = ("sim", "naoqi")
 # naoqi: the measured posture is compared with the range of this many recent commands (the
 # robot follows with a delay of a few command periods: that is lag, not a push).
 RECENT_COMMANDS = 5
-
-
+# contact_source model: longest wait of a response for its own frame's contact phase, s (the
+# rest timer checks it; the phase is published just before the response, a few ms)
+PHASE_WAIT = 0.03
 
 # Recent per-frame IK figures kept for diagnostics and tests (a ring: a node never grows).
 STATS_FRAMES = 1000
@@ -201,6 +206,8 @@ class RetargetNode(LeanNode):
         self._contact_topic = declare_topic(self, "contact_topic", rt.CONTACT_PHASE,
                                             "the ContactPhase input (contact_source model)")
         self.sub_phase = None
+        self._phase_ns = None        # stamp of the last contact phase (its observation's)
+        self._held = None            # (response, time.monotonic()) waiting for its phase
         if self.interface == "naoqi":
             self._declare_naoqi()
         install_validation(self)
@@ -418,6 +425,22 @@ class RetargetNode(LeanNode):
             self.contact.update_phase(msg.controlled_joints, msg.weights, time.monotonic())
         except ValueError as exc:
             self.get_logger().warning(f"dropped contact phase: {exc}", throttle_duration_sec=2.0)
+            return
+        self._phase_ns = rt.stamp_to_ns(msg.header.stamp)
+        if self._held is not None and self._phase_ns >= rt.stamp_to_ns(self._held[0].header.stamp):
+            self._release()           # the held response's own phase
+
+    def _awaits_phase(self, msg) -> bool:
+        """True when ``msg``'s phase is due but not here yet: contact_source model, the last
+        phase was the previous response's (phases follow the responses) and is fresh."""
+        c = self.contact
+        return (self.sub_phase is not None and self._phase_ns is not None
+                and self._phase_ns == self._last_stamp and rt.stamp_to_ns(msg.header.stamp) > self._phase_ns
+                and c.phase_stamp is not None and time.monotonic() - c.phase_stamp <= c.max_age)
+
+    def _release(self):
+        held, self._held = self._held, None
+        self._respond(held[0])
 
     def _set_contact_radius(self, radius):
         """contact_radius > 0: subscribe to the partner's skeleton (and the contact phase with
@@ -506,6 +529,14 @@ class RetargetNode(LeanNode):
             self.get_logger().warning(f"dropped partner skeleton: {exc}", throttle_duration_sec=2.0)
 
     def on_response(self, msg: InteractionResponse):
+        if self._held is not None:    # its phase never came: answered with the latest one
+            self._release()
+        if self._awaits_phase(msg):
+            self._held = (msg, time.monotonic())
+            return
+        self._respond(msg)
+
+    def _respond(self, msg: InteractionResponse):
         if not self._robot_ready(time.monotonic()):
             return
         try:
@@ -543,6 +574,8 @@ class RetargetNode(LeanNode):
 
     def check_timeout(self):
         now = time.monotonic()
+        if self._held is not None and now - self._held[1] > PHASE_WAIT:
+            self._release()
         if self._last_rx is not None and now - self._last_rx <= self.timeout:
             return
         if not self._robot_ready(now):
