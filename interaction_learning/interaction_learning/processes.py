@@ -38,9 +38,10 @@ def executable(pkg: str, name: str) -> str:
 
 class Process:
     """One child process of an installed executable. ``log``: a file path, :data:`CAPTURE`, or
-    None (discarded)."""
+    None (discarded). ``argv``: this command line instead (e.g. ``ros2 launch ...``; ``pkg``
+    and ``args`` unused, ``name`` names it)."""
 
-    def __init__(self, pkg: str, name: str, *args, env=None, log=None):
+    def __init__(self, pkg: str | None, name: str, *args, env=None, log=None, argv=None):
         self.name = name
         if log == CAPTURE:
             out = subprocess.PIPE
@@ -49,7 +50,8 @@ class Process:
             out = open(log, "w")
         else:
             out = subprocess.DEVNULL
-        self.popen = subprocess.Popen([executable(pkg, name), *map(str, args)], env=env, stdout=out,
+        cmd = list(map(str, argv)) if argv is not None else [executable(pkg, name), *map(str, args)]
+        self.popen = subprocess.Popen(cmd, env=env, stdout=out,
                                       stderr=subprocess.STDOUT, text=True, start_new_session=True)
         if out not in (subprocess.PIPE, subprocess.DEVNULL):
             out.close()     # the child has its own copy

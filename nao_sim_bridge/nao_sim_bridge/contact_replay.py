@@ -31,7 +31,8 @@ import os
 
 import numpy as np
 
-__all__ = ["replay_kth_contact", "replay_contact_model", "plot", "plot_model"]
+__all__ = ["replay_kth_contact", "replay_contact_model", "partner_scene", "meet_scene", "kth_scene",
+           "kth_recording", "plot", "plot_model"]
 
 SENSOR = [1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0]     # sensor 1 m ahead, turned 180 deg about z
 
@@ -77,10 +78,9 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
                        render=False):
     """Run the replay; returns a dict of per-frame arrays and the summary figures."""
     from interaction_learning.features import body_frame
-    from interaction_learning.importers import kth
     from nao_retarget.contact_target import contact_override, into_reach, parse_transform, scale_partner, to_robot
 
-    rec = kth.load(os.path.join(shared, "mocap", "kth_handover", "handover_sample"), rate=rate)[0]
+    rec = kth_recording(shared, rate)
     names_a, names_b = list(rec.controlled_joints), list(rec.partner_joints)
     frame = body_frame(rec.controlled[0], names_a, rec.partner[0])
     A_local = frame.apply(rec.controlled).reshape(rec.n_frames, -1, 3)
@@ -131,6 +131,63 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
     return out
 
 
+def partner_scene(model, A, B, names_a, names_b, pair, sensor=SENSOR):
+    """A recording's partner (``A``, ``B``: (T, J, 3) world positions of the controlled person
+    and the partner, one world frame) scaled to face the NAO as the contact model ``model``'s
+    robot view scales the live scene (NAO's torso height over the model's
+    ``controlled_height``, about the controlled person's pelvis = NAO's torso origin: the
+    inverse of the view, so the ingest computes the features the model was trained on) and
+    seen by ``sensor`` (the partner skeleton's frame in NAO's torso frame,
+    ``partner_to_robot``). ``pair``: (controlled joint, partner joint) names of the contact.
+    Returns {"joints" (the partner's), "hand" (the partner joint's index), "partner_torso"
+    (T, K, 3) in NAO's torso frame, "partner_sensor" (T, K, 3) as the sensor sees it,
+    "robot_in_sensor" (the controlled person's mean joint at frame 0, seen by the sensor),
+    "contact" (T,) (the recording's real pair within the contact model's radius), "radius" (m,
+    human scale), "view" (the RobotView), "scale"}."""
+    from interaction_learning.features import body_frame
+    from interaction_learning.model_io import load_library
+    from interaction_learning.robot_view import RobotView
+    from nao_retarget.contact_target import parse_transform
+    library, meta = load_library(model)
+    view = RobotView.for_model(meta.get("feature_options") or {}, model, transform=sensor)
+    if view is None or library.contact is None:
+        raise ValueError(f"{model}: not a contact model (train --contact-adapt)")
+    names_a, names_b = list(names_a), list(names_b)
+    fa = body_frame(A[0], names_a, B[0])
+    R, t = parse_transform(sensor)
+    B_torso = view.scale * fa.apply(B).reshape(B.shape)           # the partner facing NAO
+    ja, hk = names_a.index(pair[0]), names_b.index(pair[1])
+    radius = float(library.contact.radius)
+    return {"joints": names_b, "hand": hk, "partner_torso": B_torso,
+            "partner_sensor": (B_torso - t) @ R,                    # what the sensor sees
+            "robot_in_sensor": (view.scale * fa.apply(A[0].mean(axis=0)[None]).ravel() - t) @ R,
+            "contact": np.linalg.norm(A[:, ja] - B[:, hk], axis=1) <= radius,
+            "radius": radius, "view": view, "scale": view.scale}
+
+
+def meet_scene(model, distance=1.0, seed=9, sensor=SENSOR):
+    """:func:`partner_scene` of a ``meet`` pair (:func:`interaction_learning.synthetic.
+    contact_pairs`, the partner ``distance`` m away, the right hands meet half-way)."""
+    from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
+    (A, B), = contact_pairs((distance,), seed=seed)
+    return partner_scene(model, A, B, CONTACT_JOINTS, CONTACT_JOINTS, ("right_hand", "right_hand"),
+                         sensor)
+
+
+def kth_scene(model, shared, rate=10.0, sensor=SENSOR):
+    """:func:`partner_scene` of the KTH handover (the giver is the partner, the taker the
+    robot's part; contact: the right hands, RHand)."""
+    rec = kth_recording(shared, rate)
+    return partner_scene(model, rec.controlled, rec.partner, rec.controlled_joints,
+                         rec.partner_joints, ("RHand", "RHand"), sensor)
+
+
+def kth_recording(shared, rate=10.0):
+    """The KTH handover sample (``shared``/mocap/kth_handover/handover_sample) at ``rate``."""
+    from interaction_learning.importers import kth
+    return kth.load(os.path.join(shared, "mocap", "kth_handover", "handover_sample"), rate=rate)[0]
+
+
 def replay_contact_model(model, distance=1.0, seed=9, settle=1.0, com_margin=0.02,
                          sensor=SENSOR, use_phase=True):
     """The whole live chain without ROS, with a trained contact model (``train --contact-adapt``
@@ -147,30 +204,16 @@ def replay_contact_model(model, distance=1.0, seed=9, settle=1.0, com_margin=0.0
     response's own hand target). Contact frames: the recording's real hands within the model's
     contact radius. Returns per-frame arrays and the summary."""
     from interaction_learning.body_tracking import PositionIngestor
-    from interaction_learning.features import body_frame
     from interaction_learning.inference import InteractionEngine
-    from interaction_learning.robot_view import RobotView
-    from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
-    from nao_retarget.contact_target import contact_override, into_reach, parse_transform
+    from nao_retarget.contact_target import contact_override, into_reach
 
     engine = InteractionEngine.load(model)
-    fo = engine.meta.get("feature_options") or {}
-    view = RobotView.for_model(fo, model, transform=sensor)
-    if view is None or engine.library.contact is None:
-        raise ValueError(f"{model}: not a contact model (train --contact-adapt)")
-    names = list(CONTACT_JOINTS)
-    (A, B), = contact_pairs((distance,), seed=seed)
-    fa = body_frame(A[0], names, B[0])
-    T, rate = len(A), engine.sample_rate
-    R, t = parse_transform(sensor)
-    B_torso = view.scale * fa.apply(B).reshape(B.shape)           # the partner facing NAO
-    B_sensor = (B_torso - t) @ R                                  # what the sensor sees
-    robot_in_sensor = (view.scale * fa.apply(A[0].mean(axis=0)[None]).ravel() - t) @ R
+    scene = meet_scene(model, distance, seed, sensor)
+    view, names, hk, contact = scene["view"], scene["joints"], scene["hand"], scene["contact"]
+    B_torso, B_sensor = scene["partner_torso"], scene["partner_sensor"]
+    T, rate = len(B_torso), engine.sample_rate
     ingest = PositionIngestor(rate=rate, joint_names=engine.joint_names_b,
-                              robot_position=robot_in_sensor, robot_view=view)
-    hk = names.index("right_hand")
-    radius = engine.library.contact.radius
-    contact = np.linalg.norm(A[:, hk] - B[:, hk], axis=1) <= radius
+                              robot_position=scene["robot_in_sensor"], robot_view=view)
     nao = _StandingNao(engine.joint_names_a, rate, settle, com_margin)
     sim, ik, mapping, monitor = nao.sim, nao.ik, nao.mapping, nao.monitor
     out = {"contact": contact, "weight": np.zeros(T), "to_target": np.full(T, np.nan),
@@ -227,7 +270,9 @@ def plot_model(out, path):
 
 
 def plot(out, path):
-    """Side view (x-z) at the middle contact frame and the hand distances over time."""
+    """Side view (x-z) at the middle contact frame and the hand distances over time (also of
+    :func:`nao_sim_bridge.contact_graph.measure`'s ROS run: its ``hand_joint``, ``label``,
+    ``title`` and the p(contact) ``weight`` per frame)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -239,8 +284,9 @@ def plot(out, path):
     a.set_title(f"simulated NAO at contact frame {k}")
     a.axis("off")
     P = out["partner_robot"][k]
-    s.scatter(P[:, 0], P[:, 2], c="tab:orange", s=14, label="partner (KTH giver, scaled)")
-    hb = out["partner_joints"].index("RHand")
+    s.scatter(P[:, 0], P[:, 2], c="tab:orange", s=14,
+              label=out.get("label", "partner (KTH giver, scaled)"))
+    hb = out["partner_joints"].index(out.get("hand_joint", "RHand"))
     s.scatter([P[hb, 0]], [P[hb, 2]], c="tab:red", s=40, marker="*", label="partner's right hand")
     s.scatter([out["target"][k, 0]], [out["target"][k, 2]], facecolors="none", edgecolors="k",
               s=60, label="contact target (in reach)")
@@ -261,7 +307,20 @@ def plot(out, path):
     b.set_xlabel("s")
     b.set_ylabel("cm")
     b.set_title("hand distances (contact frames shaded)")
-    b.legend(fontsize=8)
+    w = np.asarray(out.get("weight", []), dtype=float)
+    if np.isfinite(w).any():
+        bw = b.twinx()
+        bw.plot(t, w, "g.-", lw=0.8, label="p(contact) (interaction/contact)")
+        bw.set_ylim(-0.05, 1.05)
+        bw.set_ylabel("p(contact)")
+        h1, l1 = b.get_legend_handles_labels()
+        h2, l2 = bw.get_legend_handles_labels()
+        b.legend(h1 + h2, l1 + l2, fontsize=7, ncol=3, loc="upper center",
+                 bbox_to_anchor=(0.5, -0.16))
+    else:
+        b.legend(fontsize=8)
+    if out.get("title"):
+        fig.suptitle(out["title"])
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
