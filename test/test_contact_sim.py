@@ -71,6 +71,18 @@ def test_whole_graph_kth_giver_in_front_of_the_nao(ros2_env, tmp_path):  # noqa:
     assert s["reachable"] == 0.0 and s["within_radius"] == 1.0, s
 
 
+def test_launch_refuses_a_contact_radius_that_is_not_metres(ros2_env):  # noqa: F811
+    """pipeline.launch.py's contact arguments: a radius that is not a number is a one-line
+    error naming the argument, before any node starts."""
+    from ros_helpers import started_with
+    r = subprocess.run(started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py",
+                                     "model:=/nonexistent.npz", "contact_radius:=five"], "SIG_DFL"),
+                       env=ros2_env, capture_output=True, text=True, timeout=60)
+    out = r.stdout + r.stderr
+    assert r.returncode != 0 and "contact_radius:='five' must be metres" in out, out
+    assert "process started" not in out, out
+
+
 def _response(stamp_s):
     from interaction_msgs.msg import InteractionResponse
     names = [f"{j}.{a}" for j in ("pelvis", "left_shoulder", "right_shoulder", "right_hand")

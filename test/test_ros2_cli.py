@@ -74,7 +74,8 @@ def test_pkg_xml_and_launch_file_are_installed(ros2_env):
     assert rc == 0 and "launch_ros" in out and "ament_index_python" in out and "rosbags" in out, out
     rc, out = ros2(ros2_env, "launch", "interaction_learning", "pipeline.launch.py", "--show-args")
     assert rc == 0, out
-    for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag"):
+    for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag",
+                "input_type", "contact_radius", "contact_source"):
         assert f"'{arg}'" in out, f"launch argument {arg} missing:\n{out}"
 
 
