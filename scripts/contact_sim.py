@@ -210,6 +210,27 @@ def run(model, out, namespace="/contact_sim", data="meet", shared=None, distance
     return res
 
 
+def figure(res, data, path):
+    """The side view at contact and the hand distances over time (contact_replay.plot)."""
+    from nao_sim_bridge.contact_replay import plot
+    res.update(label=f"partner ({'KTH giver' if data == 'kth' else 'meet'}, scaled to NAO)",
+               title="through the ROS graph: skeleton_ingest -> interaction_inference -> "
+                     "retarget (contact_source model) -> nao_sim")
+    return plot(res, path)
+
+
+def describe(res):
+    """One line of :func:`run`'s figures."""
+    return (f"{res['frames']} contact frames: NAO hand within 3 cm of its contact target on "
+            f"{100 * res['within_3cm']:.0f} % (median {res['median_to_target_cm']:.1f} cm, max "
+            f"{res['max_to_target_cm']:.1f}); to the partner's hand median "
+            f"{res['median_to_partner_cm']:.1f} cm (within the scaled radius "
+            f"{100 * res['radius_robot']:.1f} cm on {100 * res['within_radius']:.0f} %, reachable "
+            f"{100 * res['reachable']:.0f} %); p(contact) {res['mean_weight_contact']:.2f} on them; "
+            f"fell {res['fell']}, min support margin {res['balance']['min_support_margin_cm']} cm; "
+            f"{res['responses']} responses, median {res['response_lag_ms']:.0f} ms after their frame")
+
+
 SUMMARY_KEYS = ("frames", "within_3cm", "median_to_target_cm", "max_to_target_cm",
                 "median_to_partner_cm", "within_radius", "reachable", "radius_robot",
                 "mean_weight_contact", "max_weight_rest", "fell", "min_torso_height_m",
@@ -252,22 +273,10 @@ def main(argv=None):
                    contact=res["contact"].astype(int).tolist(),
                    weight=[None if not np.isfinite(w) else round(float(w), 3) for w in res["weight"]])
     if not args.no_plot:
-        from nao_sim_bridge.contact_replay import plot
-        res.update(label=f"partner ({'KTH giver' if args.data == 'kth' else 'meet'}, scaled to NAO)",
-                   title="through the ROS graph: skeleton_ingest -> interaction_inference -> "
-                         "retarget (contact_source model) -> nao_sim")
-        summary["figure"] = plot(res, os.path.join(out, "contact_sim.png"))
+        summary["figure"] = figure(res, args.data, os.path.join(out, "contact_sim.png"))
     with open(os.path.join(out, "contact_sim.json"), "w") as f:
         json.dump(summary, f, indent=1)
-    say(f"{res['frames']} contact frames: NAO hand within 3 cm of its contact target on "
-        f"{100 * res['within_3cm']:.0f} % (median {res['median_to_target_cm']:.1f} cm, max "
-        f"{res['max_to_target_cm']:.1f}); to the partner's hand median "
-        f"{res['median_to_partner_cm']:.1f} cm (within the scaled radius "
-        f"{100 * res['radius_robot']:.1f} cm on {100 * res['within_radius']:.0f} %, reachable "
-        f"{100 * res['reachable']:.0f} %); p(contact) {res['mean_weight_contact']:.2f} on them; "
-        f"fell {res['fell']}, min support margin {res['balance']['min_support_margin_cm']} cm; "
-        f"{res['responses']} responses, median {res['response_lag_ms']:.0f} ms after their frame; "
-        f"{summary['wall_time_s']} s")
+    say(describe(res) + f"; {summary['wall_time_s']} s")
     say("wrote", os.path.join(out, "contact_sim.json"))
     return 0
 

@@ -6,7 +6,9 @@
    `ros2 run` would), replay held-out trials through them with bag_replay at real speed, and
    record the pipeline's topics with bag_record;
 3. analyse the recording and write a report folder (index.html + README.md with PNG figures:
-   latent trajectories, runtime, generalisation, behaviour likelihoods, NAO snapshots);
+   latent trajectories, runtime, generalisation, behaviour likelihoods, NAO snapshots; the KTH
+   giver in front of the simulated NAO, without ROS and through `ros2 launch` with the contact
+   model, scripts/contact_sim.py, when ../shared and the ros2 command line are there);
 4. print a summary.
 
 usage: scripts/main_job.py [--out DIR] [--quick]
@@ -198,6 +200,7 @@ def main(argv=None):
                                          data.get(rt.bag_topic(rt.NAO_ODOM), []))
     figs["balance_tradeoff"] = offline["figure"]
     contact_text = contact_section(report, figs)
+    contact_graph_text = contact_graph_section(out, report, figs)
 
     summary = {
         "task": cfg["task"], "behaviors": behaviors, "trials": rows, **analysis.summarise(rows),
@@ -209,7 +212,8 @@ def main(argv=None):
         "lookahead": args.lookahead, "lead_s": args.lead, "delay_budget": budget,
         "commands": len(data[rt.bag_topic(rt.NAO_JOINT_COMMANDS)]),
         "joint_states": len(data[rt.bag_topic(rt.NAO_JOINT_STATES)]), "figures": figs,
-        "recording": rec, "contact": contact_text, "wall_time_s": round(time.perf_counter() - t_job, 1),
+        "recording": rec, "contact": contact_text, "contact_graph": contact_graph_text,
+        "wall_time_s": round(time.perf_counter() - t_job, 1),
     }
     with open(os.path.join(report, "summary.json"), "w") as f:
         json.dump(summary, f, indent=1, default=str)
@@ -219,10 +223,14 @@ def main(argv=None):
                    "\n".join(f"- {r['trial']}: {balance_cells(r)}" for r in rows)),
                   ("Free-standing NAO: every defence replayed without ROS (balance IK + MuJoCo)",
                    format_table(offline["rows"])),
-                  ("Contact: the KTH giver in front of the simulated NAO (doc/contact.md)", contact_text)],
+                  ("Contact: the KTH giver in front of the simulated NAO (doc/contact.md)", contact_text),
+                  ("Contact through the ROS graph: the KTH giver, the contact model's p(contact), "
+                   "nao_sim (doc/contact.md, section 8)", contact_graph_text)],
         figures=[("Free-standing NAO: hand error vs balance margin (CoM-margin sweep)", "balance_tradeoff")]
         + ([("Contact: side view at contact, hand distance over time", "contact")]
-           if "contact" in figs else []))
+           if "contact" in figs else [])
+        + ([("Contact through the ROS graph: side view at contact, hand distance over time",
+             "contact_graph")] if "contact_graph" in figs else []))
     print_summary(summary, report)
     return 0
 
@@ -295,6 +303,27 @@ def contact_section(report, figs):
             f"{100 * out['within_3cm']:.0f} % (median {out['median_to_target_cm']:.1f} cm), "
             f"{out['median_to_partner_cm']:.1f} cm from the partner's hand (scaled radius "
             f"{100 * out['radius_robot']:.1f} cm); fell: {out['fell']}")
+
+
+def contact_graph_section(out, report, figs):
+    """The KTH giver through the whole ROS graph (scripts/contact_sim.py: `ros2 launch ...
+    contact_source:=model`, nao_sim, a model trained by `train --contact-adapt`); skipped with
+    a note when ../shared or the ros2 command line is absent."""
+    import importlib.util
+    shared = os.path.join(ROOT, "..", "shared")
+    if not os.path.isdir(os.path.join(shared, "mocap", "kth_handover")):
+        return f"skipped: {shared}/mocap/kth_handover is absent"
+    if shutil.which("ros2") is None or importlib.util.find_spec("ros2launch") is None:
+        return ("skipped: the ros2 command line (ros2 launch) is not installed: source "
+                "$ROS2_TOOLS_SETUP (../shared/ros2_tools/install.sh)")
+    import contact_sim       # scripts/, beside this file
+    say("   contact: the KTH giver through the ROS graph (ros2 launch, nao_sim)")
+    folder = os.path.join(out, "contact_graph")
+    os.makedirs(folder, exist_ok=True)
+    model = contact_sim.train_model(folder, "kth", shared)
+    res = contact_sim.run(model, folder, "/main_job_contact", "kth", shared)
+    figs["contact_graph"] = contact_sim.figure(res, "kth", os.path.join(report, "fig_contact_graph.png"))
+    return contact_sim.describe(res)
 
 
 def balance_cells(r):

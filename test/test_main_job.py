@@ -49,6 +49,10 @@ def test_main_job_quick(tmp_path, installed_env):
     figs = [s["figures"][k] for k in ("latent", "runtime", "generalisation", "likelihoods", "balance_tradeoff")]
     figs += s["figures"]["snapshots"]
     assert len(figs) == 8
+    # the contact model through the ROS graph (issue 20): the KTH giver in front of nao_sim
+    if not s["contact_graph"].startswith("skipped"):
+        figs.append(s["figures"]["contact_graph"])
+        assert "contact frames: NAO hand within 3 cm" in s["contact_graph"] and "fell False" in s["contact_graph"]
     for f in figs:
         img = np.asarray(Image.open(f).convert("L"), dtype=float)
         assert img.shape[0] > 200 and img.shape[1] > 300 and img.std() > 10, f
