@@ -71,6 +71,60 @@ def test_whole_graph_kth_giver_in_front_of_the_nao(ros2_env, tmp_path):  # noqa:
     assert s["reachable"] == 0.0 and s["within_radius"] == 1.0, s
 
 
+def _sim_messages(sim, stamp_ns, dx=0.0):
+    """nao_sim's JointState + Odometry of ``sim``'s state (the torso ``dx`` m further along x),
+    stamped ``stamp_ns``."""
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+    from interaction_learning import contract as rt
+    q, _, _ = sim.joint_state()
+    js = JointState(name=sim.joint_names, position=q.tolist())
+    od = Odometry()
+    js.header.stamp = od.header.stamp = rt.ns_to_stamp(stamp_ns, type(js.header.stamp))
+    p, o = od.pose.pose.position, od.pose.pose.orientation
+    p.x, p.y, p.z = (float(x) for x in sim.data.qpos[:3] + [dx, 0, 0])
+    o.w, o.x, o.y, o.z = (float(x) for x in sim.data.qpos[3:7])
+    return js, od
+
+
+def test_measure_reads_the_hand_from_the_simulators_messages():
+    """contact_graph.measure rebuilds the NAO from nao_sim's JointState + Odometry: with the
+    partner's hand put where the simulated gripper is (NAO's torso frame, at the standing
+    height), the measured hand is on it; per frame the state of one period later is used;
+    bad input is a one-line error naming what is missing."""
+    import mujoco
+    from nao_retarget.balance import BalanceIK
+    from nao_sim_bridge.contact_graph import measure
+    from nao_sim_bridge.sim import NaoSim
+    sim = NaoSim(floating=True)
+    try:
+        sim.step(200)
+        site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "r_gripper")
+        t0 = 10**12
+        # 50 Hz for 0.6 s, the robot 1 mm further each message
+        msgs = [_sim_messages(sim, t0 + k * 20_000_000, 1e-3 * k) for k in range(30)]
+        origin = np.r_[sim.data.qpos[:2], BalanceIK().standing_height]
+        hand = sim.data.site_xpos[site] - origin
+    finally:
+        sim.close()
+    T = 3
+    P = np.zeros((T, 4, 3))
+    P[:, 3] = hand
+    scene = {"partner_torso": P, "hand": 3, "contact": np.array([False, True, True]),
+             "radius": 0.05, "scale": 0.32, "joints": ["pelvis", "a", "b", "right_hand"]}
+    times = t0 * 1e-9 + 0.1 * np.arange(T)
+    out = measure(scene, times, [m[0] for m in msgs], [m[1] for m in msgs])
+    assert out["frames"] == 2 and out["within_3cm"] == 1.0 and not out["fell"]
+    np.testing.assert_allclose(out["to_partner"], 0.0, atol=1e-5)     # um: the state round trip
+    # frame k (0.1 s apart): the state stamped one period later, message 5 k + 5
+    np.testing.assert_allclose(out["hand"], origin + hand + np.outer(1e-3 * (5 * np.arange(T) + 5),
+                                                                     [1, 0, 0]), atol=1e-5)
+    with pytest.raises(ValueError, match="2 frame times for a scene of 3 frames"):
+        measure(scene, times[:2], [m[0] for m in msgs], [m[1] for m in msgs])
+    with pytest.raises(ValueError, match="no nao/joint_states with a matching nao/odom"):
+        measure(scene, times, [m[0] for m in msgs], [])
+
+
 def test_launch_refuses_a_contact_radius_that_is_not_metres(ros2_env):  # noqa: F811
     """pipeline.launch.py's contact arguments: a radius that is not a number is a one-line
     error naming the argument, before any node starts."""
