@@ -42,9 +42,10 @@ def test_whole_graph_brings_the_nao_hand_to_the_partners(ros2_env, tmp_path):  #
     """The issue's simulation target through the ROS graph, the meet partner (the hands touch):
     on the contact frames the NAO's hand (the simulator's measured state) is within 3 cm of its
     contact target on >= 90 % of them, that target being the partner's hand itself (in reach),
-    driven by the published p(contact); no fall. Measured (21 runs): 10 contact frames, 100 %
-    within 3 cm, median 1.5 cm, max 1.8 cm; within the contact radius scaled to NAO (1.6 cm)
-    on 70 %; support margin >= 5.6 cm; ~11 s."""
+    driven by the published p(contact); no fall. Measured (24 runs): 10 contact frames, 100 %
+    within 3 cm, median 1.5 cm (0.9-1.6), max 1.7 cm (1.3-2.7: the first frame, the later the
+    more loaded the machine); within the contact radius scaled to NAO (1.6 cm) on 60-70 %;
+    support margin >= 5.6 cm; ~13 s."""
     s = _run_graph(ros2_env, tmp_path, "--namespace", "/contact_sim_test")
     assert len(s["contact"]) == 30 and s["frames"] >= 8
     assert s["within_3cm"] >= 0.9 and s["median_to_target_cm"] < 2.5, s
@@ -59,9 +60,9 @@ def test_whole_graph_kth_giver_in_front_of_the_nao(ros2_env, tmp_path):  # noqa:
     graph with a model trained by `train --contact-adapt --contact-radius 0.45` on the
     recording. The giver's scaled hand is beyond NAO's reach: the contact target is it pulled
     into reach, and the NAO's hand comes within the contact radius scaled to NAO (16 cm) of the
-    giver's on every contact frame. Measured (5 runs): 8 contact frames, within 3 cm of the
-    target on 7-8 of them (the first, arriving, is 3.0-3.2 cm: 88-100 %), median 0.8 cm; 12.4 cm
-    from the giver's hand; support margin 4.3 cm; ~14 s."""
+    giver's on every contact frame. Measured (11 runs): 8 contact frames, within 3 cm of the
+    target on 7 of them in 8 runs, 8 in 3 (the first, arriving, is 2.9-3.5 cm), median 0.8 cm;
+    12.4 cm from the giver's hand; support margin 4.3 cm; ~16 s."""
     shared = shared_path("mocap", "kth_handover").parents[1]
     s = _run_graph(ros2_env, tmp_path, "--data", "kth", "--shared", str(shared),
                    "--namespace", "/contact_sim_kth_test")
