@@ -320,7 +320,10 @@ def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
     assert adapted["contact"]["frames"] == plain["contact"]["frames"] >= 80
     assert adapted["contact"]["reach_rate"] >= 0.9 > plain["contact"]["reach_rate"]
     assert adapted["contact"]["median_miss_cm"] < 1.0 < plain["contact"]["median_miss_cm"]
-    assert adapted["rmse_cm"] <= plain["rmse_cm"]
+    # no worse within 1 %: the contact phase's onset follows the frame's own evidence, which
+    # pulls the hand on the frame before contact (needed by the robot's arm, contact_sim);
+    # on this constructed set, where the model alone is at 1.6 cm, that costs 0.01 cm
+    assert adapted["rmse_cm"] <= 1.01 * plain["rmse_cm"]
 
 
 def test_evaluate_cli_contact_adapt(tmp_path):

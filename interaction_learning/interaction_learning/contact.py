@@ -456,14 +456,22 @@ class ContactModel:
         """One step of the contact phase's two-state forward filter for behaviour ``h``'s
         pairs (``state`` (n,) updated in place): the previous p(contact) through the learned
         transitions, then this frame's evidence. Brief doubts of one frame no longer let the
-        hand drop off the partner's, and a run of frames that all lean to contact adds up."""
+        hand drop off the partner's, and a run of frames that all lean to contact adds up.
+        Returns the larger of that and the frame's own p(contact) (:meth:`phase`): fast onset,
+        filtered hold."""
         idx = self.pairs_[h]
         s = state[idx]
         prior = np.clip(s * self.trans_[idx, 1] + (1.0 - s) * self.trans_[idx, 0], 1e-9, 1 - 1e-9)
-        z = np.clip(np.log(prior) - np.log1p(-prior) + self._evidence(B, A, h)[0], -50, 50)
+        e = self._evidence(B, A, h)[0]
+        z = np.clip(np.log(prior) - np.log1p(-prior) + e, -50, 50)
         w = 1.0 / (1.0 + np.exp(-z))
         state[idx] = w
-        return w
+        # The onset follows the frame's own evidence: the chain's rare entry would hold the
+        # first contact frame back by one frame, and an arm that starts moving a frame late
+        # arrives late (whole graph, meet: 80 % of the contact frames within 3 cm instead of
+        # 100 %). Once in contact the filter holds it through brief doubts.
+        alone = 1.0 / (1.0 + np.exp(-np.clip(self._prior_odds[idx] + e, -50, 50)))
+        return np.maximum(w, alone)
 
     def _evidence(self, B, A, h) -> np.ndarray:
         """log N(x | contact) - log N(x | other) (T, n_h), x = [p_k, a_j - p_k]."""
