@@ -8,6 +8,7 @@ swap split (train with person 1 observed, test with person 2 observed, and the r
         [--interactions fistbump1 handshake2 highfive1 rocket [wave1]] [--registration own|others]
         [--methods pm_im hmm_ppca_im ppca_im gmr ridge nn promp mean]
         [--variants plain contact [relative metres]] [--together] [--radius 0.10] [--json F]
+        [--split swap|pairs]
         [--plot PNG] [--no-evaluate]
 
 The pipeline is the one the held-out judging uses: the registered trials of both role assignments
@@ -40,9 +41,29 @@ VARIANTS = {"plain": [], "contact": ["--contact-adapt"], "relative": ["--partner
             "metres": ["--no-rest-relative", "--no-size-normalised"]}
 
 
-def prepare(shared, work, interactions, say, registration="own"):
-    """Register, write the swap-split .npz files and import them: {interaction: bag folder},
-    {interaction: Registration}."""
+# --split pairs: repetition k goes to pseudo-pair k % 5 with this role assignment (as
+# scripts/shared_frame_pairs.py does), so leave-one-group-out has five folds and the training
+# side four groups: the path where the contact model cross-fits and chooses its
+# regularisation on folds of groups. The pseudo-pairs are the same two people.
+PAIR_ROLES = ("partner=1", "partner=2", "partner=1", "partner=2", "partner=1")
+
+
+def pseudo_pairs(trials):
+    """The swap trials regrouped into five pseudo-pairs (``PAIR_ROLES``)."""
+    import dataclasses
+    import re
+    out = []
+    for t in trials:
+        rep = t.source.get("repetition_group", t.group)
+        k = int(re.findall(r"(\d+)$", rep)[-1])
+        if t.group == PAIR_ROLES[k % 5]:
+            out.append(dataclasses.replace(t, group=f"pair{k % 5}"))
+    return out
+
+
+def prepare(shared, work, interactions, say, registration="own", split="swap"):
+    """Register, write the swap-split (or pseudo-pair) .npz files and import them:
+    {interaction: bag folder}, {interaction: Registration}."""
     from interaction_learning.cli import import_skeletons
     from interaction_learning.importers import nuisi_register as nr
     root = os.path.join(shared, "mocap", "nuisi")
@@ -54,6 +75,8 @@ def prepare(shared, work, interactions, say, registration="own"):
         regs[name] = reg[name]
         shown[name] = [t for t in trials if t.group == "partner=1"]   # person 1 = partner
         say(f"[contact_real] registered {reg[name].summary()}")
+        if split == "pairs":
+            trials = pseudo_pairs(trials)
         npz = os.path.join(work, "npz", name)
         nr.write_swap_npz(npz, trials)
         out = os.path.join(work, "bags", name)
@@ -152,6 +175,11 @@ def main(argv=None):
                     help="own: each recording's frame fitted on its own contact moments "
                          "(default); others: each v1 recording's frame transferred from the other "
                          "v1 contact recordings (same sensors; the rocket, alone in v2, keeps its own)")
+    ap.add_argument("--split", choices=("swap", "pairs"), default="swap",
+                    help="swap: the two role assignments, train on one, test on the other "
+                         "(default); pairs: five pseudo-pairs of the same two people (repetition "
+                         "k -> pair k %% 5, alternating roles), leave-one-pair-out: the contact "
+                         "model then chooses its regularisation on folds of groups")
     ap.add_argument("--methods", nargs="+", default=METHODS, metavar="NAME",
                     help=f"evaluate's method names (default: {' '.join(METHODS)})")
     ap.add_argument("--variants", nargs="+", default=["plain", "contact"], choices=list(VARIANTS),
@@ -181,7 +209,8 @@ def main(argv=None):
         work = args.work
         os.makedirs(work, exist_ok=True)
     try:
-        bags, regs, shown = prepare(args.shared, work, args.interactions, say, args.registration)
+        bags, regs, shown = prepare(args.shared, work, args.interactions, say, args.registration,
+                                    args.split)
         if args.plot:
             plot(regs, shown, args.plot)
             say(f"[contact_real] wrote {args.plot}")
