@@ -345,3 +345,29 @@ def test_evaluate_cli_contact_adapt(tmp_path):
         figs[len(flag)] = json.loads(out.read_text())["methods"]["ppca_im"]
     assert figs[1]["contact"]["reach_rate"] >= 0.9 > figs[0]["contact"]["reach_rate"]
     assert figs[1]["rmse_cm"] <= figs[0]["rmse_cm"]
+
+
+def test_contact_with_a_lookahead_meets_the_partner_ahead(contact_library):
+    """With a lookahead of k frames the contact model meets the partner's hand where it will be
+    k frames later (its partner-relative channels extrapolated at their last velocity), the
+    same answer as adapting the model's k-ahead response to that extrapolated frame."""
+    lib, _, B = contact_library
+    k = 2.0
+    on = lib.online()
+    on.lookahead = k
+    half = B.shape[1] // 2
+    bare = lib.online()
+    bare.lookahead = k
+    contact, bare.contact = bare.contact, None
+    state = contact.initial_state()
+    for t, b in enumerate(B):
+        r = on.step(b)
+        raw = bare.step(b)
+        np.testing.assert_array_equal(r.model_mean, raw.mean)
+        ahead = b.copy()
+        if t:
+            ahead[half:] = b[half:] + k * (b[half:] - B[t - 1, half:])
+        want = contact.adapt(raw.mean, ahead, raw.selected, raw.variance, state=state)
+        np.testing.assert_allclose(r.mean, want, atol=1e-12)
+    # offline predict with the lookahead is the same stream
+    np.testing.assert_allclose(lib.predict(B, lookahead=k)["mean"][-1], r.mean, atol=1e-12)

@@ -241,7 +241,8 @@ class OnlinePredictor:
 
     ``a_map`` (settable; None = identity): an :class:`~interaction_learning.features.AMap`
     from the model's normalised answers to metres of the controlled body frame, where the
-    contact model adapts them (its row t at the stream's frame t)."""
+    contact model adapts them (its row t at the stream's frame t). With a lookahead the
+    contact model meets the partner where they will be then (:meth:`_contact_frame`)."""
 
     _lookahead = 0.0
     a_map = None
@@ -308,6 +309,25 @@ class OnlinePredictor:
         self.stepper.reset()
         # the contact phase filter restarts with the stream (tracking loss, a new partner)
         self._contact_state = None if self.contact is None else self.contact.initial_state()
+        self._prev_rel = None
+
+    def _contact_frame(self, b):
+        """The partner frame the contact model meets: ``b`` itself, or with a lookahead its
+        partner-relative half where it will be then (constant velocity over the last frame:
+        those channels are the contact model's, the interaction model forecasts only its own
+        half), so the hand is sent to where the partner's hand will be when the robot gets
+        there, not where it was."""
+        if not self._lookahead:
+            self._prev_rel = None
+            return b
+        half = self._db // 2
+        rel = b[half:]
+        prev, self._prev_rel = self._prev_rel, rel.copy()
+        if prev is None:
+            return b
+        out = b.copy()
+        out[half:] = rel + self._lookahead * (rel - prev)
+        return out
 
     def step(self, b) -> _Result:
         b = np.asarray(b, dtype=np.float64)
@@ -326,6 +346,7 @@ class OnlinePredictor:
         phase = model_mean = None
         if self.contact is not None:
             model_mean = mean
+            b = self._contact_frame(b)
             if self.a_map is None:
                 mean, phase = self.contact.adapt(mean, b, sel, var, return_phase=True,
                                                  state=self._contact_state)
