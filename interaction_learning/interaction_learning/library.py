@@ -133,10 +133,12 @@ class InteractionLibrary:
             held = [n for n, fo in enumerate(fold) if fo == f]
             if not held:
                 continue
+            # a behaviour whose demonstrations are all in this fold keeps them (in-sample
+            # answers): every model must know every behaviour to select among them
+            whole = {h for h, _ in trials} - {trials[n][0] for n, fo in enumerate(fold) if fo != f}
             train = {}
             for n, (h, i) in enumerate(trials):
-                # a behaviour with every demonstration held out keeps them (in-sample answers)
-                if fold[n] != f or all(fold[m] == f for m, (g, _) in enumerate(trials) if g == h):
+                if fold[n] != f or h in whole:
                     train.setdefault(h, []).append(model_demos[h][i])
             model = type(self.model)(**self.model.get_params())
             with warnings.catch_warnings():
