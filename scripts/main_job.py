@@ -313,15 +313,20 @@ def contact_graph_section(out, report, figs):
     shared = os.path.join(ROOT, "..", "shared")
     if not os.path.isdir(os.path.join(shared, "mocap", "kth_handover")):
         return f"skipped: {shared}/mocap/kth_handover is absent"
-    if shutil.which("ros2") is None or importlib.util.find_spec("ros2launch") is None:
-        return ("skipped: the ros2 command line (ros2 launch) is not installed: source "
-                "$ROS2_TOOLS_SETUP (../shared/ros2_tools/install.sh)")
+    if shutil.which("ros2") is None or any(importlib.util.find_spec(m) is None for m in (
+            "ros2launch", "launch_ros", "composition_interfaces")):
+        return ("skipped: the ros2 command line (ros2 launch, composition_interfaces) is not "
+                "installed: set ROS2_TOOLS_SETUP (../shared/ros2_tools/install.sh builds it)")
     import contact_sim       # scripts/, beside this file
     say("   contact: the KTH giver through the ROS graph (ros2 launch, nao_sim)")
     folder = os.path.join(out, "contact_graph")
     os.makedirs(folder, exist_ok=True)
     model = contact_sim.train_model(folder, "kth", shared)
-    res = contact_sim.run(model, folder, "/main_job_contact", "kth", shared)
+    try:
+        res = contact_sim.run(model, folder, "/main_job_contact", "kth", shared)
+    except RuntimeError as exc:       # an extra of the report: said there, the job goes on
+        say(f"   contact: the ROS graph run FAILED: {exc}")
+        return f"FAILED: {exc}"
     figs["contact_graph"] = contact_sim.figure(res, "kth", os.path.join(report, "fig_contact_graph.png"))
     return contact_sim.describe(res)
 

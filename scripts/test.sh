@@ -4,14 +4,6 @@
 set -euo pipefail
 # shellcheck disable=SC1091
 source "$(dirname "${BASH_SOURCE[0]}")/workspace.sh"
-# The standard ros2 tools (ros2cli, launch, tf2_msgs), when installed (.ci/run does it from
-# ../shared/ros2_tools): the tests that use them skip otherwise.
-if [ -n "${ROS2_TOOLS_SETUP:-}" ] && [ -f "$ROS2_TOOLS_SETUP" ]; then
-  set +u
-  # shellcheck disable=SC1090
-  source "$ROS2_TOOLS_SETUP"
-  set -u
-fi
 # Keep DDS traffic of the tests away from other ROS graphs on this machine.
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 100 ))}"
 set +e
