@@ -80,9 +80,9 @@ DEFAULT_REG_STD = 0.10
 REG_REACH_TOLERANCE = 0.02
 
 
-def _rel_start(B) -> int:
-    """Where the partner-relative channels start in B (its second half)."""
-    return np.shape(B)[-1] // 2
+def _sigmoid(z):
+    """p from log-odds z (clipped so that exp never overflows)."""
+    return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
 
 
 def parse_pair(text: str) -> tuple:
@@ -240,7 +240,6 @@ class ContactModel:
     ``n_features_b_``, ``behaviors_``."""
 
     ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
-    OPTIONAL_ARRAYS = ("err", "trans")
 
     def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=None,
                  fuse=False, model_sees_relative=False, cross_fit=3, phase_filter=True):
@@ -316,6 +315,7 @@ class ContactModel:
         adapted contacting joints over all their frames] of ``reg``, fold by fold."""
         hits = frames = 0
         sq = 0.0
+        half = self.n_features_b_ // 2           # the partner-relative channels
         for f in ids:
             train = {h: [d for d, g in zip(ts, folds[h]) if g != f] for h, ts in demos.items()}
             pred = {h: [m for m, g in zip(predictions[h], folds[h]) if g != f] for h in demos}
@@ -323,15 +323,15 @@ class ContactModel:
             self._fit_rows({h: train[h] for h in keep}, {h: pred[h] for h in keep}, reg)
             for h, ts in demos.items():
                 hi = self.behaviors_.index(h)
+                pairs = self.pairs_of(hi)
+                if not len(pairs):
+                    continue
                 for (A, B), M, g in zip(ts, predictions[h], folds[h]):
                     if g != f:
                         continue
-                    pairs = self.pairs_of(hi)
-                    if not len(pairs):
-                        continue
                     out = self.adapt_all(M, B, np.full(len(B), hi))
                     for j, k in pairs:
-                        p = B[:, _rel_start(B) + 3 * k: _rel_start(B) + 3 * k + 3]
+                        p = B[:, half + 3 * k: half + 3 * k + 3]
                         real = np.linalg.norm(A[:, 3 * j:3 * j + 3] - p, axis=1) <= self.radius
                         miss = np.linalg.norm(out[:, 3 * j:3 * j + 3] - p, axis=1)
                         hits += int(np.sum(miss[real] <= self.radius))
@@ -434,8 +434,7 @@ class ContactModel:
         model's responses A (T, Da), each frame alone (the discriminant with the contact
         frames' share as prior; :meth:`adapt` with a ``state`` filters it over time)."""
         idx = self.pairs_[h]
-        z = np.clip(self._prior_odds[idx] + self._evidence(B, A, h), -50, 50)
-        return 1.0 / (1.0 + np.exp(-z))
+        return _sigmoid(self._prior_odds[idx] + self._evidence(B, A, h))
 
     def phase_track(self, B, A, h) -> np.ndarray:
         """p(contact) (T, n_h) of behaviour ``h``'s pairs as one stream's :meth:`adapt` gives
@@ -463,15 +462,13 @@ class ContactModel:
         s = state[idx]
         prior = np.clip(s * self.trans_[idx, 1] + (1.0 - s) * self.trans_[idx, 0], 1e-9, 1 - 1e-9)
         e = self._evidence(B, A, h)[0]
-        z = np.clip(np.log(prior) - np.log1p(-prior) + e, -50, 50)
-        w = 1.0 / (1.0 + np.exp(-z))
+        w = _sigmoid(np.log(prior) - np.log1p(-prior) + e)
         state[idx] = w
         # The onset follows the frame's own evidence: the chain's rare entry would hold the
         # first contact frame back by one frame, and an arm that starts moving a frame late
         # arrives late (whole graph, meet: 80 % of the contact frames within 3 cm instead of
         # 100 %). Once in contact the filter holds it through brief doubts.
-        alone = 1.0 / (1.0 + np.exp(-np.clip(self._prior_odds[idx] + e, -50, 50)))
-        return np.maximum(w, alone)
+        return np.maximum(w, _sigmoid(self._prior_odds[idx] + e))
 
     def _evidence(self, B, A, h) -> np.ndarray:
         """log N(x | contact) - log N(x | other) (T, n_h), x = [p_k, a_j - p_k]."""

@@ -256,8 +256,8 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
         cls = BASELINES[name]
         if "random_state" in inspect.signature(cls).parameters:
             params.setdefault("random_state", seed)
-        own = ((lambda B: np.asarray(B)[:, : np.asarray(B).shape[1] // 2])
-               if contact_model is not None else (lambda B: B))
+        from .features import own_channels
+        own = own_channels if contact_model is not None else (lambda B: B)
 
         def fit(demos, **_):
             demos = {h: [(A, own(B)) for A, B in ts] for h, ts in demos.items()}

@@ -499,6 +499,13 @@ def partner_relative(frame: BodyFrame, partner_world) -> np.ndarray:
     return frame.apply(partner_world)
 
 
+def own_channels(B) -> np.ndarray:
+    """B without its partner-relative half (:func:`with_partner_relative`): the partner in
+    their own frame, what the interaction model and the baselines see."""
+    B = np.asarray(B)
+    return B[..., : B.shape[-1] // 2]
+
+
 def with_partner_relative(B, frame: BodyFrame, partner_world) -> np.ndarray:
     """B (T, K*3) (the partner in their own frame) with the partner-relative channels appended:
     (T, 2*K*3) = [B, partner_relative(frame, partner_world)]; the contact model reads the second
@@ -510,7 +517,7 @@ def with_partner_relative(B, frame: BodyFrame, partner_world) -> np.ndarray:
     return np.concatenate([B, rel], axis=-1)
 
 
-__all__ += ["partner_relative", "with_partner_relative"]
+__all__ += ["partner_relative", "with_partner_relative", "own_channels"]
 
 
 # What ``train`` / ``evaluate`` / ``evaluate_real.py`` use for ``--features positions`` unless

@@ -16,6 +16,7 @@ import warnings
 
 import numpy as np
 
+from .features import own_channels
 from .models import InteractionModel, Param, get_algorithm
 
 __all__ = ["InteractionLibrary", "OnlinePredictor", "BehaviorSelector", "SELECTION_PARAMS"]
@@ -167,7 +168,7 @@ class InteractionLibrary:
     def _model_demos(self, demos):
         if not self._split:
             return demos
-        return {h: [(A, np.asarray(B)[:, : np.asarray(B).shape[1] // 2]) for A, B in ts]
+        return {h: [(A, own_channels(B)) for A, B in ts]
                 for h, ts in demos.items()}
 
     def _check_fitted(self):

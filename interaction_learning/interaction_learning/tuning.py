@@ -37,6 +37,7 @@ import time
 import numpy as np
 
 from .evaluation import Trial, make_method, recognition, trial_errors
+from .features import own_channels
 
 __all__ = ["InteractionModelCV", "DEFAULT_GRIDS", "cv_folds", "expand_grid", "TunedMethod",
            "tuned_factories"]
@@ -165,7 +166,7 @@ class InteractionModelCV:
                 beh.append(b)
                 B = np.asarray(B, dtype=np.float64)
                 if self.contact_model is not None:
-                    B = B[:, : B.shape[1] // 2]      # the grid scores the model alone
+                    B = own_channels(B)              # the grid scores the model alone
                 AB.append((np.asarray(A, dtype=np.float64), B))
                 grp.append(None if groups is None else groups[b][k])
                 act.append(None if active is None else active[b][k])

@@ -228,7 +228,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     if data.excluded:
         say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
             f"--include-held-out to use them")
-    from ..features import transform_demos
+    from ..features import own_channels, transform_demos
     algorithm = algorithm or DEFAULT_ALGORITHM
     try:
         # partner_relative: the partner-relative half of B passes the transform in metres
@@ -253,7 +253,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             # the grid is scored on the model alone (its half of B); the contact model is
             # fitted once below, with the chosen size
             cv_demos = demos if contact is None else {
-                b: [(A, B[:, : B.shape[1] // 2]) for A, B in ts] for b, ts in demos.items()}
+                b: [(A, own_channels(B)) for A, B in ts] for b, ts in demos.items()}
             cv.fit(cv_demos, groups, {b: [m.active for m in data.meta[b]] for b in demos})
             params = dict(params or {}, **cv.best_params_)
             tuning = cv.tuning_record()
