@@ -49,20 +49,19 @@ left out before splitting.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import time
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import skeleton as sk
 from .contract import MODEL_RATE_HZ
-from .baselines import BASELINES
+from .methods import (LOOKAHEAD_VARIANTS, Method, make_method, method_names, method_params,  # noqa: F401
+                      lookahead_variants)
+from .scoring import Pooled, recognition, trial_errors, wrist_positions
 
-__all__ = ["Trial", "Method", "make_splits", "evaluate", "make_method", "method_names", "method_params",
-           "trial_errors", "recognition", "check_trials", "wrist_positions", "split_single_trials",
-           "lookahead_variants", "LOOKAHEAD_VARIANTS"]
+__all__ = ["Trial", "Method", "make_splits", "evaluate", "EvaluationConfig", "run_fold", "make_method",
+           "method_names", "method_params", "trial_errors", "recognition", "check_trials",
+           "wrist_positions", "split_single_trials", "lookahead_variants", "LOOKAHEAD_VARIANTS"]
 
 @dataclass
 class Trial:
@@ -151,7 +150,6 @@ def _slice_world(world, index):
 
 def _with_partner_relative(trials) -> list:
     """Copies of ``trials`` whose B carries the partner-relative channels."""
-    import dataclasses
     from .contact import check_world
     from .features import with_partner_relative
     out = []
@@ -179,259 +177,6 @@ def make_splits(trials, group_by=None) -> list:
     return folds
 
 
-# -- methods ---------------------------------------------------------------------------------
-class Method:
-    """A named way of answering: ``fit(demos)`` then ``run(B)`` -> (mean (T, Da), selected
-    behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order.
-    ``run(B, lookahead=k)``: row t predicted at t for frame t + k (only methods that
-    ``anticipates``: the registered algorithms). ``fit(demos, a_maps=, groups=)`` and
-    ``run(B, a_map=)``: what a registered algorithm's contact model needs (see
-    :class:`~interaction_learning.library.InteractionLibrary`); the baselines ignore them.
-    ``run_contact(B, a_map)``: (adapted answer, the model's answer before the contact model,
-    selection) of a method with a contact model, else None."""
-
-    def __init__(self, name, fit, run, run_ahead=None, run_contact=None):
-        self.name = name
-        self._fit, self._run, self._run_ahead = fit, run, run_ahead
-        self._run_contact = run_contact
-        self.behaviors = []
-
-    @property
-    def anticipates(self) -> bool:
-        return self._run_ahead is not None
-
-    def fit(self, demos, **contact_data):
-        self.behaviors = list(demos)
-        self._state = self._fit(demos, **contact_data)
-        return self
-
-    def run(self, B, lookahead=0, a_map=None):
-        if lookahead:
-            if self._run_ahead is None:
-                raise ValueError(f"{self.name} cannot predict ahead")
-            return self._run_ahead(self._state, B, lookahead, a_map)
-        return self._run(self._state, B, a_map)
-
-    def run_contact(self, B, a_map=None):
-        return None if self._run_contact is None else self._run_contact(self._state, B, a_map)
-
-
-def method_names() -> tuple:
-    """Every method name evaluate knows: the registered algorithms, then the baselines."""
-    from .models import algorithm_names
-    return tuple(algorithm_names()) + tuple(BASELINES)
-
-
-def method_params(name) -> set:
-    """The hyper-parameter names method ``name`` accepts."""
-    if name in BASELINES:
-        return set(inspect.signature(BASELINES[name]).parameters)
-    from .models import get_algorithm
-    return {p.name for p in get_algorithm(name).PARAMS}
-
-
-def _fit_reporting(fit, name, report):
-    """Run ``fit()``; the UserWarnings it raises (e.g. tau or states lowered for short data)
-    become progress lines."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        out = fit()
-    for w in caught:
-        if issubclass(w.category, UserWarning) and report:
-            report(f"[evaluate] {name}: {w.message}")
-    return out
-
-
-def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None,
-                contact_model=None) -> Method:
-    """The method ``name`` with hyper-parameters ``params`` (a dict of constructor arguments;
-    unknown ones are an error naming the method). Registered algorithms run through
-    :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``);
-    ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel` arguments)
-    gives that library a contact model; a baseline has none and then sees, like the library's
-    model, only the partner in their own frame (B's first half), not the partner-relative
-    channels."""
-    params = dict(params or {})
-    if name in BASELINES:
-        cls = BASELINES[name]
-        if "random_state" in inspect.signature(cls).parameters:
-            params.setdefault("random_state", seed)
-        from .features import own_channels
-        own = own_channels if contact_model is not None else (lambda B: B)
-
-        def fit(demos, **_):
-            demos = {h: [(A, own(B)) for A, B in ts] for h, ts in demos.items()}
-            return _fit_reporting(lambda: cls(**params).fit(demos), name, report)
-
-        def run(est, B, a_map=None):
-            B = own(B)
-            if hasattr(est, "predict_behavior"):
-                mean, sel, _, _ = est.predict_behavior(B)
-                return mean, sel
-            return est.predict(B), None
-        return Method(name, fit, run)
-
-    from .library import InteractionLibrary
-    from .models import algorithm_names, get_algorithm
-    if name not in algorithm_names():
-        raise ValueError(f"unknown method {name!r}; known: {', '.join(method_names())}")
-    cls = get_algorithm(name)
-    if "random_state" in {p.name for p in cls.PARAMS}:
-        params.setdefault("random_state", seed)
-
-    def fit(demos, a_maps=None, groups=None):
-        contact = None
-        if contact_model is not None:
-            from .contact import ContactModel
-            contact = ContactModel(**contact_model)
-        lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis,
-                                 contact=contact)
-        return _fit_reporting(lambda: lib.fit(demos, a_maps=a_maps, groups=groups), name, report)
-
-    def run(lib, B, a_map=None):
-        r = lib.predict(B, a_map=a_map)
-        return r["mean"], r["selected"]
-
-    def run_ahead(lib, B, k, a_map=None):
-        r = lib.predict(B, lookahead=k, a_map=a_map)
-        return r["mean"], r["selected"]
-
-    def run_contact(lib, B, a_map=None):
-        if lib.contact is None:
-            return None
-        r = lib.predict(B, a_map=a_map)
-        return r["mean"], r["model_mean"], r["selected"]
-    return Method(name, fit, run, run_ahead, run_contact)
-
-
-# -- anticipation (issue 22) -----------------------------------------------------------------
-LOOKAHEAD_VARIANTS = ("hold_last", "const_velocity", "now")
-
-
-def lookahead_variants(meth: Method, trial: Trial, k: int, a_map=None):
-    """The answers ``evaluate(lookahead=...)`` scores for one test trial, ``k`` frames ahead:
-    {suffix: (prediction for frame t (T, Da), selection or None)} and the trial restricted to
-    the frames t >= k (where a prediction made at t - k exists). Suffix "" is the method's own
-    prediction made at t - k for t (a method that cannot anticipate: its answer at t - k, i.e.
-    hold-last); "/hold_last" the answer at t - k; "/const_velocity" the answer at t - k
-    extrapolated at its velocity then, ``a_{t-k} + k (a_{t-k} - a_{t-k-1})``; "/now" the
-    answer at t itself (the error at +0 s on the same frames)."""
-    import dataclasses
-    now, sel = meth.run(trial.B, a_map=a_map)
-    now = np.asarray(now, dtype=np.float64)
-    T = len(now)
-    sl = trial.active_slice()
-    shifted = dataclasses.replace(trial, active=(max(sl.start, k), max(sl.stop, max(sl.start, k))))
-
-    def later(P):           # row t = P[t - k]; the first k rows (never scored) repeat row 0
-        return np.concatenate([np.repeat(P[:1], k, axis=0), P[:T - k]]) if k else P
-    vel = np.diff(now, axis=0, prepend=now[:1])
-    out = {"/hold_last": (later(now), None), "/const_velocity": (later(now + k * vel), None),
-           "/now": (now, None)}
-    if meth.anticipates:
-        ahead, sel_a = meth.run(trial.B, lookahead=k, a_map=a_map)
-        out[""] = (later(np.asarray(ahead, dtype=np.float64)), None if sel_a is None else later(sel_a))
-    else:
-        out[""] = (later(now), None if sel is None else later(np.asarray(sel)))
-    return out, shifted
-
-
-# -- metrics ---------------------------------------------------------------------------------
-def wrist_positions(A, offsets=None) -> np.ndarray:
-    """(T, 2, 3) left and right wrist positions (canonical FK, root at the origin)."""
-    p, _ = sk.forward_kinematics(A, offsets, root_positions=np.zeros((len(A), 3)))
-    return p[:, [sk.JOINTS.index("LeftHand"), sk.JOINTS.index("RightHand")]]
-
-
-def trial_errors(pred, trial: Trial, features: str) -> dict:
-    """Sums of squared errors and counts over the trial's active frames (pooled later):
-    ``sq_cm`` / ``n_cm`` (squared Euclidean joint errors in cm^2, per joint and frame); for
-    positions also ``sq_cm_joint`` (J,) (the same sums per joint) and ``n_frames``; for
-    angles ``sq_rad`` / ``n_rad``."""
-    sl = trial.active_slice()
-    P, A = np.asarray(pred)[sl], trial.A[sl]
-    if features == "positions":
-        if A.shape[1] % 3:
-            raise ValueError(f"positions features need J*3 columns, got {A.shape[1]}")
-        d2 = np.sum(((P - A) * 100.0).reshape(len(A), -1, 3) ** 2, axis=2)   # (T, J) cm^2
-        return {"sq_cm": float(d2.sum()), "n_cm": int(d2.size),
-                "sq_cm_joint": d2.sum(axis=0), "n_frames": int(len(A))}
-    if features != "angles":
-        raise ValueError(f"features must be 'angles' or 'positions', got {features!r}")
-    err = (np.linalg.norm(wrist_positions(P, trial.offsets) - wrist_positions(A, trial.offsets),
-                          axis=2) * trial.cm_per_unit)
-    return {"sq_cm": float(np.sum(err ** 2)), "n_cm": int(err.size),
-            "sq_rad": float(np.sum((P - A) ** 2)), "n_rad": int(A.size)}
-
-
-def recognition(selected, names, truth, active: slice, rate) -> dict:
-    """Correct active frames, their count, and the decision time [s] (see module docstring)."""
-    sel = np.asarray(selected)[active]
-    n = sel.size
-    if n == 0:
-        return {"correct": 0, "frames": 0, "decision_s": None, "decided": False}
-    correct = np.array([names[i] == truth if 0 <= i < len(names) else False for i in sel])
-    wrong = np.flatnonzero(~correct)
-    decided = not (wrong.size and wrong[-1] == n - 1)
-    first = 0 if wrong.size == 0 else int(wrong[-1]) + 1
-    counts = {}
-    for i in sel:                  # the selected behaviours' frames (the confusion matrix's row)
-        key = names[i] if 0 <= i < len(names) else "none"
-        counts[key] = counts.get(key, 0) + 1
-    return {"correct": int(correct.sum()), "frames": int(n),
-            "decision_s": (first if decided else n) / float(rate), "decided": bool(decided),
-            "selected": counts}
-
-
-class _Acc:
-    """Pooled figures of one method (overall or for one behaviour)."""
-
-    def __init__(self):
-        self.sq_cm = self.sq_rad = 0.0
-        self.n_cm = self.n_rad = 0
-        self.correct = self.frames = 0
-        self.decisions = []
-        self.undecided = 0
-        self.trials = 0
-        self.sq_joint = None              # (J,) per-joint sums (positions)
-        self.n_frames = 0
-
-    def add(self, err, rec):
-        self.trials += 1
-        if "sq_cm_joint" in err:
-            sj = np.asarray(err["sq_cm_joint"], dtype=np.float64)
-            self.sq_joint = sj.copy() if self.sq_joint is None else self.sq_joint + sj
-            self.n_frames += err["n_frames"]
-        self.sq_cm += err["sq_cm"]
-        self.n_cm += err["n_cm"]
-        self.sq_rad += err.get("sq_rad", 0.0)
-        self.n_rad += err.get("n_rad", 0)
-        if rec is not None:
-            self.correct += rec["correct"]
-            self.frames += rec["frames"]
-            if rec["decision_s"] is not None:
-                self.decisions.append(rec["decision_s"])
-                self.undecided += 0 if rec["decided"] else 1
-
-    def summary(self, features, recognises):
-        def root(sq, n):    # None when nothing was scored or the length unit is unknown
-            v = float(np.sqrt(sq / n)) if n else float("nan")
-            return v if np.isfinite(v) else None
-        out = {"rmse_cm": root(self.sq_cm, self.n_cm),
-               "recognition": (self.correct / self.frames if recognises and self.frames else None),
-               "decision_s": (float(np.mean(self.decisions))
-                              if recognises and self.decisions else None)}
-        if self.sq_joint is not None and self.n_frames:
-            out["joint_rmse_cm"] = [float(v) for v in np.sqrt(self.sq_joint / self.n_frames)]
-        if features == "angles":
-            out["rmse_rad"] = root(self.sq_rad, self.n_rad)
-            out["wrist_cm"] = out["rmse_cm"]
-        out["trials"] = self.trials
-        if recognises:
-            out["undecided"] = self.undecided
-        return out
-
-
 def _feature_views(trials, features, feature_options, joint_names) -> list:
     """Per trial (A the models see, B the models see, answer -> metres of the recorded A)."""
     from .features import AMap, FeatureTransform
@@ -450,10 +195,305 @@ def _feature_views(trials, features, feature_options, joint_names) -> list:
     return out
 
 
-def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RATE_HZ, params=None,
-             window=10, hysteresis=2.0, seed=0, progress=None, feature_options=None,
-             joint_names=None, factories=None, lookahead=None, contact=None,
-             contact_radius=None, partner_relative=False, contact_model=None) -> dict:
+# -- the cross-validation: its options, the folds, the pooled figures --------------------------
+@dataclass
+class EvaluationConfig:
+    """The options of :func:`evaluate` (its docstring says what each one does)."""
+
+    features: str = "positions"
+    group_by: str | None = None
+    rate: float = MODEL_RATE_HZ
+    params: dict | None = None
+    window: int = 10
+    hysteresis: float = 2.0
+    seed: int = 0
+    feature_options: dict | None = None
+    joint_names: tuple | None = None
+    factories: dict | None = None
+    lookahead: float | None = None
+    contact: list | None = None
+    contact_radius: float | None = None
+    partner_relative: bool = False
+    contact_model: dict | None = None
+    scheduler: object = None
+
+
+@dataclass
+class _Plan:
+    """What every fold needs, prepared once from the trials and the options."""
+
+    cfg: EvaluationConfig
+    trials: list
+    views: list               # per trial (A, B the methods see, answer -> metres of the recorded A)
+    splits: list              # make_splits
+    methods: list
+    behaviors: list
+    keys: dict                # {method: the rows it is reported as: NAME[, NAME/variant...]}
+    with_contact: set         # methods whose library has a contact model
+    k_ahead: int | None       # the lookahead in frames
+    pairs: list               # the contact metric's joint-name pairs
+    pair_idx: list            # per trial, their joint indices
+    radius: float | None      # the contact metric's radius, m
+
+    @property
+    def every(self) -> list:
+        return [key for m in self.methods for key in self.keys[m]]
+
+    @property
+    def scored_contact(self) -> list:
+        return [key for key in self.every if key in self.methods or key.endswith("/no_contact")]
+
+
+def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
+    """Check the trials and the options, make the splits and the feature views."""
+    k_ahead = None
+    if cfg.lookahead is not None:
+        if not (np.isfinite(cfg.lookahead) and cfg.lookahead >= 0):
+            raise ValueError(f"lookahead must be >= 0 s, got {cfg.lookahead!r}")
+        k_ahead = int(round(float(cfg.lookahead) * cfg.rate))
+    trials = check_trials(list(trials), report=say)
+    if not trials:
+        raise ValueError("no usable trials")
+    feature_options = cfg.feature_options
+    if cfg.partner_relative or cfg.contact_model is not None:
+        from .features import check_feature_options
+        feature_options = check_feature_options(dict(feature_options or {}, partner_relative=True))
+        trials = _with_partner_relative(trials)
+    behaviors = sorted({t.behavior for t in trials})
+    pairs = [tuple(p) for p in (cfg.contact or [])]
+    radius, pair_idx = None, []
+    if pairs:
+        from .contact import DEFAULT_RADIUS, resolve_pairs
+        if cfg.features != "positions":
+            raise ValueError("contact: needs features 'positions' (joints in a world frame)")
+        radius = DEFAULT_RADIUS if cfg.contact_radius is None else float(cfg.contact_radius)
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
+        pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
+    splits = make_splits(trials, cfg.group_by)
+    views = _feature_views(trials, cfg.features, feature_options, cfg.joint_names)
+    methods = list(methods)
+    known = method_names()
+    for m in methods:
+        if m not in known:
+            raise ValueError(f"unknown method {m!r}; known: {', '.join(known)}")
+    from .models import algorithm_names
+    with_contact = set(algorithm_names()) if cfg.contact_model is not None else set()
+    keys = {m: [m] + ([m + v for v in ("/hold_last", "/const_velocity", "/now")]
+                      if k_ahead is not None else [])
+            + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
+            for m in methods}
+    return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, k_ahead,
+                 pairs, pair_idx, radius)
+
+
+def _training_data(plan: _Plan, train) -> tuple:
+    """The fold's training demonstrations {behaviour: [(A, B)]} (behaviours sorted) and, alike,
+    their answer maps, groups and active ranges."""
+    demos, maps, groups, actives = {}, {}, {}, {}
+    for j in train:
+        tr, view = plan.trials[j], plan.views[j]
+        demos.setdefault(tr.behavior, []).append(view[:2])
+        maps.setdefault(tr.behavior, []).append(view[2])
+        groups.setdefault(tr.behavior, []).append(tr.group if tr.group is not None else tr.name)
+        actives.setdefault(tr.behavior, []).append(tr.active)
+    return {b: demos[b] for b in sorted(demos)}, maps, groups, actives
+
+
+def _fit_method(plan: _Plan, m, data, log, out):
+    """Method ``m`` fitted on the fold's training ``data``; a tuned method's record goes to
+    ``out["tuning"]`` (kept even when its scoring fails later)."""
+    demos, maps, groups, actives = data
+    cfg = plan.cfg
+    contact_data = {"a_maps": maps, "groups": groups} if m in plan.with_contact else {}
+    if cfg.factories and m in cfg.factories:
+        meth = cfg.factories[m](log)
+        meth.fit(demos, groups, actives, **({"a_maps": maps} if contact_data else {}))
+        out["tuning"] = meth.record()
+        return meth
+    return make_method(m, (cfg.params or {}).get(m), cfg.window, cfg.hysteresis, cfg.seed,
+                       lambda line: log(line, once=True), cfg.contact_model).fit(demos, **contact_data)
+
+
+def _answers(plan: _Plan, m, meth, i) -> tuple:
+    """{row suffix: (answer in the test person's metres, selection or None)} of the fitted
+    method ``m`` on test trial ``i``, and that trial as scored (its active part shifted by the
+    lookahead)."""
+    tr = plan.trials[i]
+    An, Bn, back = plan.views[i]
+    if plan.k_ahead is None:
+        both = meth.run_contact(Bn, back) if m in plan.with_contact else None
+        answers = ({"": meth.run(Bn, a_map=back)} if both is None else
+                   {"": (both[0], both[2]), "/no_contact": (both[1], both[2])})
+        scored = tr
+    else:
+        answers, shifted = lookahead_variants(
+            meth, dataclasses.replace(tr, A=An, B=Bn), plan.k_ahead, back)
+        scored = dataclasses.replace(tr, active=shifted.active)
+    out = {}
+    for suffix, (mean, sel) in answers.items():
+        mean = np.asarray(mean)
+        if mean.shape != An.shape:
+            raise ValueError(f"answered {mean.shape} for a trial of shape {An.shape}")
+        out[suffix] = (back(mean), sel)
+    return out, scored
+
+
+def _score_trial(plan: _Plan, m, meth, i) -> list:
+    """[(row, trial index, errors, recognition or None, contact figures or None)] of the fitted
+    method ``m`` on test trial ``i``: one row per answer it is reported by."""
+    from .contact import contact_trial
+    cfg, tr = plan.cfg, plan.trials[i]
+    answers, scored = _answers(plan, m, meth, i)
+    rows = []
+    for suffix, (mean, sel) in answers.items():
+        err = trial_errors(mean, scored, cfg.features)
+        rec = (None if sel is None else
+               recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), cfg.rate))
+        con = (contact_trial(mean, tr.world, plan.pair_idx[i], scored.active_slice(),
+                             plan.radius, cfg.rate)
+               if plan.pairs and suffix in ("", "/no_contact") else None)
+        rows.append((m + suffix, i, err, rec, con))
+    return rows
+
+
+def _run_method(plan: _Plan, m, fold, data, test, log) -> dict:
+    """Method ``m`` fitted on one fold and scored on its test trials: {"rows": see
+    :func:`_score_trial`, "error": message or None, "tuning": record or None, "seconds"}."""
+    t0 = time.perf_counter()
+    out = {"rows": [], "error": None, "tuning": None}
+    try:
+        meth = _fit_method(plan, m, data, log, out)
+        out["rows"] = [row for i in test for row in _score_trial(plan, m, meth, i)]
+    except Exception as exc:  # one failing fold/method is reported, never a traceback
+        out["error"] = f"{type(exc).__name__}: {exc}"
+        log(f"[evaluate] fold {fold}: {m} failed ({out['error']}); skipped")
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def run_fold(plan: _Plan, k: int, log=None) -> dict:
+    """Fold ``k`` of the plan, every method: {"fold", "test", "behaviors", "methods": {name:
+    :func:`_run_method`'s dict}, "skipped" (no training trials), "log"}. ``log(line, once)``
+    gets the progress lines as they come; None: they are kept in "log" (a cluster worker's
+    fold, replayed by the caller)."""
+    fold, test, train = plan.splits[k]
+    lines = []
+    log = log or (lambda line, once=False: lines.append((line, once)))
+    res = {"fold": fold, "test": [plan.trials[i].name for i in test],
+           "behaviors": sorted({plan.trials[i].behavior for i in test}), "methods": {},
+           "skipped": False, "log": lines}
+    data = _training_data(plan, train)
+    if not data[0]:
+        res["skipped"] = True
+        log(f"[evaluate] fold {fold}: no training trials, skipped")
+        return res
+    for m in plan.methods:
+        res["methods"][m] = _run_method(plan, m, fold, data, test, log)
+    return res
+
+
+def _fold_results(plan: _Plan, log):
+    """Every fold's :func:`run_fold` result, in fold order: here, or on the Dask cluster."""
+    if plan.cfg.scheduler is None:
+        for k in range(len(plan.splits)):
+            yield run_fold(plan, k, log)
+        return
+    from .cluster import connect, ordered_results
+    with connect(plan.cfg.scheduler) as client:
+        shared = client.scatter(plan, broadcast=True)
+        yield from ordered_results(client, run_fold, shared, [(k,) for k in range(len(plan.splits))])
+
+
+def _fold_figures(m, s) -> str:
+    err = (f"{s['rmse_cm']:.1f} cm" if s["rmse_cm"] is not None else
+           f"{s['rmse_rad']:.3f} rad" if s.get("rmse_rad") is not None else "-")
+    return f"{m} {err}" + (f" {100 * s['recognition']:.0f} %" if s.get("recognition") is not None else "")
+
+
+class _Totals:
+    """The figures of every reported row pooled over the folds (added in fold order)."""
+
+    def __init__(self, plan: _Plan):
+        self.plan = plan
+        every, behaviors = plan.every, plan.behaviors
+        self.overall = {m: Pooled() for m in every}
+        self.per_b = {m: {b: Pooled() for b in behaviors} for m in every}
+        self.recognises = {m: False for m in every}
+        self.seconds = {m: 0.0 for m in plan.methods}
+        self.folds, self.errors = [], []
+        self.confusion = {}      # {method: {true behaviour: {selected behaviour: frames}}}
+        if plan.pairs:
+            from .contact import ContactAccumulator
+            n = len(plan.pairs)
+            self.c_all = {m: ContactAccumulator(n) for m in plan.scored_contact}
+            self.c_beh = {m: {b: ContactAccumulator(n) for b in behaviors} for m in plan.scored_contact}
+
+    def add_fold(self, res) -> str | None:
+        """Pool one :func:`run_fold` result; returns its methods' figures for the progress line
+        (None for a skipped fold)."""
+        if res["skipped"]:
+            self.errors.append({"fold": res["fold"], "method": None, "error": "no training trials"})
+            return None
+        entry = {"fold": res["fold"], "test": res["test"], "behaviors": res["behaviors"],
+                 "methods": {}}
+        line = []
+        for m, r in res["methods"].items():
+            if r["tuning"] is not None:
+                entry.setdefault("tuning", {})[m] = r["tuning"]
+            self.seconds[m] += r["seconds"]
+            if r["error"] is not None:
+                self.errors.append({"fold": res["fold"], "method": m, "error": r["error"]})
+                continue
+            acc = Pooled()
+            for key, i, err, rec, con in r["rows"]:
+                beh = self.plan.trials[i].behavior
+                if con is not None:
+                    self.c_all[key].add(con)
+                    self.c_beh[key][beh].add(con)
+                self.recognises[key] |= rec is not None
+                if key == m:
+                    if rec is not None:
+                        row = self.confusion.setdefault(m, {}).setdefault(beh, {})
+                        for name, c in rec.get("selected", {}).items():
+                            row[name] = row.get(name, 0) + c
+                    acc.add(err, rec)
+                self.overall[key].add(err, rec)
+                self.per_b[key][beh].add(err, rec)
+            entry["methods"][m] = acc.summary(self.plan.cfg.features, self.recognises[m])
+            line.append(_fold_figures(m, entry["methods"][m]))
+        self.folds.append(entry)
+        return ", ".join(line)
+
+    def result(self) -> dict:
+        plan, cfg = self.plan, self.plan.cfg
+        behaviors = plan.behaviors
+        summaries = {m: self.overall[m].summary(cfg.features, self.recognises[m]) for m in plan.every}
+        per_behavior = {m: {b: self.per_b[m][b].summary(cfg.features, self.recognises[m])
+                            for b in behaviors} for m in plan.every}
+        if plan.pairs:
+            names = [f"{a}:{b}" for a, b in plan.pairs]
+            for m in plan.scored_contact:
+                for s, acc in [(summaries[m], self.c_all[m])] + [
+                        (per_behavior[m][b], self.c_beh[m][b]) for b in behaviors]:
+                    s["contact"] = acc.summary()
+                    if len(plan.pairs) > 1:
+                        s["contact_pairs"] = dict(zip(names, acc.per_pair()))
+        out = {"methods": summaries, "per_behavior": per_behavior,
+               "folds": self.folds, "errors": self.errors, "behaviors": behaviors,
+               "seconds": self.seconds, "features": cfg.features, "confusion": self.confusion,
+               "split": "leave-one-group-out" if cfg.group_by else "leave-one-trial-out",
+               "contact_radius": plan.radius if plan.pairs else None}
+        if plan.k_ahead is not None:
+            out["lookahead_s"] = float(cfg.lookahead)
+            out["lookahead_frames"] = plan.k_ahead
+            for m in plan.methods:
+                out["methods"][m]["anticipates"] = make_method(m, (cfg.params or {}).get(m)).anticipates
+        return out
+
+
+def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = None,
+             **options) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
 
     ``params``: {method name: {constructor argument: value}}. ``progress(str)`` gets one line
@@ -495,164 +535,33 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
     reported as NAME/no_contact: the same fitted model's answers before the adaptation, so
     the two rows differ by the contact model only. Both combine with ``feature_options``
     (not velocity): the partner-relative channels stay in metres, the contact model adapts
-    the answers in the test person's metres (their AMap, as scored)."""
+    the answers in the test person's metres (their AMap, as scored).
+
+    ``scheduler``: a Dask scheduler's address (or a ``distributed.Client``): the folds run as
+    tasks on that cluster (:mod:`interaction_learning.cluster`), each fitting and scoring every
+    method; the result is the same as a serial run's but for ``seconds``. The options may be
+    given as one :class:`EvaluationConfig` (``config=``) instead of keywords."""
+    if config is not None and options:
+        raise TypeError(f"evaluate: give the options as config= or as keywords, not both "
+                        f"({', '.join(sorted(options))})")
+    cfg = config if config is not None else EvaluationConfig(**options)
     say = progress or (lambda s: None)
-    k_ahead = None
-    if lookahead is not None:
-        if not (np.isfinite(lookahead) and lookahead >= 0):
-            raise ValueError(f"lookahead must be >= 0 s, got {lookahead!r}")
-        k_ahead = int(round(float(lookahead) * rate))
-    params = params or {}
-    trials = check_trials(list(trials), report=say)
-    if not trials:
-        raise ValueError("no usable trials")
-    if partner_relative or contact_model is not None:
-        from .features import check_feature_options
-        feature_options = check_feature_options(dict(feature_options or {}, partner_relative=True))
-        trials = _with_partner_relative(trials)
-    behaviors = sorted({t.behavior for t in trials})
-    pairs = [tuple(p) for p in (contact or [])]
-    if pairs:
-        from .contact import DEFAULT_RADIUS, ContactAccumulator, contact_trial, resolve_pairs
-        if features != "positions":
-            raise ValueError("contact: needs features 'positions' (joints in a world frame)")
-        radius = DEFAULT_RADIUS if contact_radius is None else float(contact_radius)
-        if not (np.isfinite(radius) and radius > 0):
-            raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
-        pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
-    splits = make_splits(trials, group_by)
-    views = _feature_views(trials, features, feature_options, joint_names)
-    methods = list(methods)
-    known = method_names()
-    for m in methods:
-        if m not in known:
-            raise ValueError(f"unknown method {m!r}; known: {', '.join(known)}")
-    from .models import algorithm_names
-    with_contact = set(algorithm_names()) if contact_model is not None else set()
-    keys = {m: [m] + ([m + v for v in ("/hold_last", "/const_velocity", "/now")]
-                      if k_ahead is not None else [])
-            + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
-            for m in methods}
-    every = [key for m in methods for key in keys[m]]
-    scored_contact = [key for key in every if key in methods or key.endswith("/no_contact")]
-    if pairs:
-        c_all = {m: ContactAccumulator(len(pairs)) for m in scored_contact}
-        c_beh = {m: {b: ContactAccumulator(len(pairs)) for b in behaviors} for m in scored_contact}
-    overall = {m: _Acc() for m in every}
-    per_b = {m: {b: _Acc() for b in behaviors} for m in every}
-    recognises = {m: False for m in every}
-    seconds = {m: 0.0 for m in methods}
-    folds, errors = [], []
-    confusion = {}               # {method: {true behaviour: {selected behaviour: frames}}}
+    plan = _prepare(trials, methods, cfg, say)
     said = set()
 
-    def say_once(line):      # the same warning from every fold is said once
-        if line not in said:
+    def log(line, once=False):       # once: the same warning from every fold is said once
+        if once:
+            if line in said:
+                return
             said.add(line)
-            say(line)
+        say(line)
+    totals = _Totals(plan)
     t_start = time.perf_counter()
-    for k, (fold, test, train) in enumerate(splits):
-        demos, groups, actives, maps = {}, {}, {}, {}
-        for j in train:
-            demos.setdefault(trials[j].behavior, []).append(views[j][:2])
-            maps.setdefault(trials[j].behavior, []).append(views[j][2])
-            groups.setdefault(trials[j].behavior, []).append(
-                trials[j].group if trials[j].group is not None else trials[j].name)
-            actives.setdefault(trials[j].behavior, []).append(trials[j].active)
-        demos = {b: demos[b] for b in sorted(demos)}
-        entry = {"fold": fold, "test": [trials[i].name for i in test],
-                 "behaviors": sorted({trials[i].behavior for i in test}), "methods": {}}
-        if not demos:
-            errors.append({"fold": fold, "method": None, "error": "no training trials"})
-            say(f"[evaluate] fold {fold}: no training trials, skipped")
-            continue
-        line = []
-        for m in methods:
-            t0 = time.perf_counter()
-            acc = _Acc()
-            try:
-                contact_data = ({"a_maps": maps, "groups": groups} if m in with_contact else {})
-                if factories and m in factories:
-                    meth = factories[m](say)
-                    meth.fit(demos, groups, actives, **({"a_maps": maps} if contact_data else {}))
-                    entry.setdefault("tuning", {})[m] = meth.record()
-                else:
-                    meth = make_method(m, params.get(m), window, hysteresis, seed, say_once,
-                                       contact_model).fit(demos, **contact_data)
-                results = []
-                for i in test:
-                    tr = trials[i]
-                    An, Bn, back = views[i]
-                    if k_ahead is None:
-                        both = meth.run_contact(Bn, back) if m in with_contact else None
-                        answers = ({"": meth.run(Bn, a_map=back)} if both is None else
-                                   {"": (both[0], both[2]), "/no_contact": (both[1], both[2])})
-                        scored = tr
-                    else:
-                        answers, shifted = lookahead_variants(
-                            meth, dataclasses.replace(tr, A=An, B=Bn), k_ahead, back)
-                        scored = dataclasses.replace(tr, active=shifted.active)
-                    for suffix, (mean, sel) in answers.items():
-                        mean = np.asarray(mean)
-                        if mean.shape != An.shape:
-                            raise ValueError(f"answered {mean.shape} for a trial of shape {An.shape}")
-                        mean = back(mean)
-                        err = trial_errors(mean, scored, features)
-                        rec = (None if sel is None else
-                               recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), rate))
-                        con = (contact_trial(mean, tr.world, pair_idx[i], scored.active_slice(),
-                                             radius, rate)
-                               if pairs and suffix in ("", "/no_contact") else None)
-                        results.append((m + suffix, tr, err, rec, con))
-            except Exception as exc:  # one failing fold/method is reported, never a traceback
-                msg = f"{type(exc).__name__}: {exc}"
-                errors.append({"fold": fold, "method": m, "error": msg})
-                say(f"[evaluate] fold {fold}: {m} failed ({msg}); skipped")
-                seconds[m] += time.perf_counter() - t0
-                continue
-            for key, tr, err, rec, con in results:
-                if con is not None:
-                    c_all[key].add(con)
-                    c_beh[key][tr.behavior].add(con)
-                recognises[key] |= rec is not None
-                if key == m:
-                    if rec is not None:
-                        row = confusion.setdefault(m, {}).setdefault(tr.behavior, {})
-                        for name, c in rec.get("selected", {}).items():
-                            row[name] = row.get(name, 0) + c
-                    acc.add(err, rec)
-                overall[key].add(err, rec)
-                per_b[key][tr.behavior].add(err, rec)
-            seconds[m] += time.perf_counter() - t0
-            entry["methods"][m] = acc.summary(features, recognises[m])
-            s = entry["methods"][m]
-            err_txt = (f"{s['rmse_cm']:.1f} cm" if s["rmse_cm"] is not None else
-                       f"{s['rmse_rad']:.3f} rad" if s.get("rmse_rad") is not None else "-")
-            line.append(f"{m} {err_txt}" + (
-                f" {100 * s['recognition']:.0f} %" if s.get("recognition") is not None else ""))
-        folds.append(entry)
-        say(f"[evaluate] fold {k + 1}/{len(splits)} {fold} ({time.perf_counter() - t_start:.0f} s): "
-            + ", ".join(line))
-    summaries = {m: overall[m].summary(features, recognises[m]) for m in every}
-    per_behavior = {m: {b: per_b[m][b].summary(features, recognises[m]) for b in behaviors}
-                    for m in every}
-    if pairs:
-        names = [f"{a}:{b}" for a, b in pairs]
-        for m in scored_contact:
-            for s, acc in [(summaries[m], c_all[m])] + [(per_behavior[m][b], c_beh[m][b])
-                                                          for b in behaviors]:
-                s["contact"] = acc.summary()
-                if len(pairs) > 1:
-                    s["contact_pairs"] = dict(zip(names, acc.per_pair()))
-    out = {"methods": summaries, "per_behavior": per_behavior,
-           "folds": folds, "errors": errors, "behaviors": behaviors,
-           "seconds": seconds, "features": features, "confusion": confusion,
-           "split": "leave-one-group-out" if group_by else "leave-one-trial-out",
-           "contact_radius": radius if pairs else None}
-    if k_ahead is not None:
-        out["lookahead_s"] = float(lookahead)
-        out["lookahead_frames"] = k_ahead
-        for m in methods:
-            out["methods"][m]["anticipates"] = make_method(m, params.get(m)).anticipates
-    return out
-
+    for k, res in enumerate(_fold_results(plan, log)):
+        for line, once in res["log"]:        # a cluster worker's lines
+            log(line, once)
+        figures = totals.add_fold(res)
+        if figures is not None:
+            say(f"[evaluate] fold {k + 1}/{len(plan.splits)} {res['fold']} "
+                f"({time.perf_counter() - t_start:.0f} s): " + figures)
+    return totals.result()

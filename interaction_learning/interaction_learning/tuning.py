@@ -36,7 +36,9 @@ import time
 
 import numpy as np
 
-from .evaluation import Trial, make_method, recognition, trial_errors
+from .evaluation import Trial
+from .methods import make_method
+from .scoring import recognition, trial_errors
 from .features import own_channels
 
 __all__ = ["InteractionModelCV", "DEFAULT_GRIDS", "cv_folds", "expand_grid", "TunedMethod",
