@@ -22,7 +22,8 @@ over the training trials' groups, then refits on all of them.
 * Parallel: the (grid point, fold) fits run through joblib (``n_jobs``; the default backend is
   processes on this machine's cores). The results are gathered in task order and every fit is
   seeded, so any ``n_jobs`` and any backend give the same choice and scores as a serial run.
-  A cluster user switches the backend without code changes, e.g.
+  On a cluster: ``scheduler="tcp://HOST:PORT"`` (a Dask scheduler; the fits are its tasks,
+  the trials sent to each worker once), or joblib's own backends without code changes, e.g.
   ``with joblib.parallel_config(backend="dask"): cv.fit(demos, groups)`` (with a
   ``dask.distributed.Client`` running) or ``backend="ray"`` after ``ray.util.joblib.register_ray()``.
 
@@ -120,6 +121,18 @@ def _score_task(method, params, window, hysteresis, seed, train, test, features=
     return float(sq), int(n), int(correct), int(frames)
 
 
+def _score_split(data, method, params, train, test):
+    """:func:`_score_task` of one (grid point, fold): ``data`` = (behaviours, (A, B) pairs,
+    active ranges, window, hysteresis, seed, features) of every trial, shared by all tasks;
+    ``train`` / ``test`` the fold's trial indices."""
+    beh, AB, act, window, hysteresis, seed, features = data
+    tr = {}
+    for i in train:
+        tr.setdefault(beh[i], []).append(AB[i])
+    te = [(beh[i], AB[i][0], AB[i][1], act[i]) for i in test]
+    return _score_task(method, params, window, hysteresis, seed, tr, te, features)
+
+
 class InteractionModelCV:
     """Choose ``method``'s hyper-parameters by inner cross-validation, then refit (module
     docstring). ``params``: fixed constructor arguments under every grid point; ``grid``:
@@ -132,12 +145,17 @@ class InteractionModelCV:
     ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel`
     arguments): the refitted library gets a contact model (``fit(..., a_maps=)``); the grid
     is scored on the model's own answers (the contact model moves only the contacting joint
-    in the contact phases, and needs no size of its own)."""
+    in the contact phases, and needs no size of its own).
+
+    ``scheduler``: a Dask scheduler's address (or a ``distributed.Client``): the (grid point,
+    fold) fits run as tasks on that cluster instead of joblib's workers (``n_jobs`` is then
+    unused), the same choice and scores (:mod:`interaction_learning.cluster`)."""
 
     def __init__(self, method="hmm_ppca_im", grid=None, params=None, max_folds=3, max_points=16,
                  n_jobs=1, window=10, hysteresis=2.0, seed=0, features="positions", progress=None,
-                 contact_model=None):
+                 contact_model=None, scheduler=None):
         self.method = method
+        self.scheduler = scheduler
         self.contact_model = contact_model
         self.features = features
         self.grid = grid
@@ -175,20 +193,20 @@ class InteractionModelCV:
         folds = cv_folds(beh, None if groups is None else grp, self.max_folds)
         points = self._grid()
         fixed = dict(self.params or {})
-        tasks = []
-        for p in points:
-            for train, test in folds:
-                tr = {}
-                for i in train:
-                    tr.setdefault(beh[i], []).append(AB[i])
-                te = [(beh[i], AB[i][0], AB[i][1], act[i]) for i in test]
-                tasks.append(delayed(_score_task)(self.method, dict(fixed, **p), self.window,
-                                                  self.hysteresis, self.seed, tr, te,
-                                                  self.features))
+        data = (beh, AB, act, self.window, self.hysteresis, self.seed, self.features)
+        calls = [(self.method, dict(fixed, **p), train, test) for p in points for train, test in folds]
+        where = (f"n_jobs={self.n_jobs}" if self.scheduler is None else
+                 f"on the Dask scheduler {self.scheduler}")
         say(f"[tune] {self.method}: {len(points)} grid points x {len(folds)} folds "
             f"({'groups' if groups is not None and len(set(grp)) >= 2 else 'blocks of trials'}), "
-            f"n_jobs={self.n_jobs}")
-        out = Parallel(n_jobs=self.n_jobs)(tasks)
+            + where)
+        if self.scheduler is None:
+            out = Parallel(n_jobs=self.n_jobs)(delayed(_score_split)(data, *c) for c in calls)
+        else:
+            from .cluster import connect, ordered_results
+            with connect(self.scheduler) as client:
+                out = list(ordered_results(client, _score_split,
+                                           client.scatter(data, broadcast=True), calls))
         self.cv_results_ = []
         nf = len(folds)
         for j, p in enumerate(points):
@@ -260,10 +278,10 @@ class TunedMethod:
 
 
 def tuned_factories(methods, grids=None, params=None, n_jobs=1, max_folds=3, features="positions",
-                    window=10, hysteresis=2.0, seed=0, contact_model=None):
+                    window=10, hysteresis=2.0, seed=0, contact_model=None, scheduler=None):
     """{method: factory(report) -> TunedMethod} for ``evaluation.evaluate(factories=...)``;
     ``grids`` {method: grid} (absent: :data:`DEFAULT_GRIDS`; a method without a grid is left
-    out: it keeps its fixed values)."""
+    out: it keeps its fixed values); ``scheduler``: each grid on that Dask cluster."""
     grids = grids or {}
     out = {}
     for m in methods:
@@ -273,5 +291,5 @@ def tuned_factories(methods, grids=None, params=None, n_jobs=1, max_folds=3, fea
         out[m] = (lambda report, m=m, grid=grid: TunedMethod(
             m, grid=grid, params=(params or {}).get(m), n_jobs=n_jobs, max_folds=max_folds,
             features=features, window=window, hysteresis=hysteresis, seed=seed, progress=report,
-            contact_model=contact_model))
+            contact_model=contact_model, scheduler=scheduler))
     return out

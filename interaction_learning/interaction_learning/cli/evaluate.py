@@ -60,7 +60,7 @@ from .args import ArgumentParser, number, output_file
 def add_run_flags(ap):
     """The flags of how the methods run and are scored, shared with scripts/evaluate_real.py
     (validated once): the behaviour selection (--window, --hysteresis), tuning (--tune,
-    --jobs) and --lookahead."""
+    --jobs), --dask-scheduler and --lookahead."""
     ap.add_argument("--window", type=number(int, 1, 100000, what="--window"), default=10, help="behaviour evidence window, frames")
     ap.add_argument("--hysteresis", type=number(float, 0, what="--hysteresis"), default=2.0, help="selection hysteresis, nats")
     ap.add_argument("--tune", nargs="*", metavar="METHOD", default=None,
@@ -70,6 +70,10 @@ def add_run_flags(ap):
                          "blocks of trials); the choice per fold is printed and in --json's folds")
     ap.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
                     help="joblib workers for --tune (-1: every core; identical to serial)")
+    ap.add_argument("--dask-scheduler", metavar="ADDRESS", default=None,
+                    help="run the cross-validation's folds on this Dask cluster (e.g. "
+                         "tcp://HOST:8786; a --tune grid then runs inside its fold's task); "
+                         "the same figures as a serial run")
     ap.add_argument("--lookahead", type=number(float, 0, 10, what="--lookahead"), default=None,
                     metavar="S", help="score the response predicted at t for t + S s against the "
                     "truth at t + S, next to each method's hold-last, constant-velocity and +0 s "
@@ -301,7 +305,11 @@ def main(argv=None):
     factories = None
     if args.tune is not None:
         from ..tuning import tuned_factories
-        factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs,
+        if args.dask_scheduler and args.jobs != 1:
+            say(f"[evaluate] --jobs {args.jobs} unused: with --dask-scheduler each fold's "
+                f"tuning runs in that fold's task")
+        factories = tuned_factories(args.tune or methods, params=params,
+                                    n_jobs=1 if args.dask_scheduler else args.jobs,
                                     features=args.features, window=args.window,
                                     hysteresis=args.hysteresis, seed=args.seed,
                                     contact_model=contact_model)
@@ -324,7 +332,7 @@ def main(argv=None):
                        lookahead=args.lookahead,
                        contact=pairs, contact_radius=args.contact_radius,
                        partner_relative=args.partner_relative,
-                       contact_model=contact_model)
+                       contact_model=contact_model, scheduler=args.dask_scheduler)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2

@@ -161,6 +161,9 @@ def build_parser():
     tune.add_argument("--jobs", type=number(int, -1, 1000, what="--jobs"), default=1,
                       help="joblib workers for the inner cross-validation (-1: every core; the "
                            "result is identical to a serial run)")
+    tune.add_argument("--dask-scheduler", metavar="ADDRESS", default=None,
+                      help="run the --tune grid's fits on this Dask cluster (e.g. "
+                           "tcp://HOST:8786) instead of --jobs local workers; the same choice")
     con = ap.add_argument_group("task-space contact (issue 20; positions, both people in one "
                                 "world frame; doc/contact.md)")
     con.add_argument("--partner-relative", action="store_true",
@@ -189,17 +192,19 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
                     say=None, features="angles", command="", max_abs_angle=None,
                     feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1,
-                    partner_relative=False, contact=None):
+                    partner_relative=False, contact=None, scheduler=None):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
     gets progress lines. Raises :class:`TrainingError` with the message the CLI prints.
     ``feature_options``: person-invariant position features (features.FeatureTransform);
     ``tune``: choose the model size by :class:`tuning.InteractionModelCV` (``tune_grid``,
-    ``tune_folds``, ``jobs``) over the bags' groups; recorded in the provenance.
+    ``tune_folds``, ``jobs``, or the Dask cluster ``scheduler``) over the bags' groups;
+    recorded in the provenance.
     ``partner_relative``: B also holds the partner in the controlled person's frame (positions,
     shared world frame); ``contact``: a dict of :class:`contact.ContactModel` arguments (implies
     ``partner_relative``): the library's contact model, fitted and saved with it."""
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
+    from ..cluster import ClusterError
     from ..contract import MODEL_RATE_HZ
     from ..dataset import held_out_bags, load_training_set
     from ..library import InteractionLibrary
@@ -247,7 +252,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             from ..tuning import InteractionModelCV
             sel = selection or {}
             cv = InteractionModelCV(algorithm, grid=tune_grid or None, params=params,
-                                    max_folds=tune_folds, n_jobs=jobs,
+                                    max_folds=tune_folds, n_jobs=jobs, scheduler=scheduler,
                                     window=sel.get("window", 10), hysteresis=sel.get("hysteresis", 2.0),
                                     features=data.features, progress=say)
             # the grid is scored on the model alone (its half of B); the contact model is
@@ -267,6 +272,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         lib.fit(demos, progress=lambda line: say(f"[train] {line}"), a_maps=a_maps, groups=groups)
     except (ValueError, FloatingPointError) as exc:
         raise TrainingError(f"training failed, no model written: {exc}") from None
+    except ClusterError as exc:
+        raise TrainingError(f"no model written: {exc}") from None
     provenance = {"bags": data.bags, "trials": {k: len(v) for k, v in data.demos.items()},
                   "excluded_held_out": data.excluded, "command": command,
                   "demonstrator_offsets": data.offsets}
@@ -326,6 +333,8 @@ def main(argv=None):
             ap.error("--partner-relative and --contact-adapt need --features positions")
         if args.velocity:
             ap.error("--partner-relative/--contact-adapt cannot be combined with --velocity")
+    if args.dask_scheduler and not args.tune:
+        ap.error("--dask-scheduler runs the --tune grid on a cluster; give --tune too")
     try:
         grid = parse_grid(args.tune_grid, cls)
     except ValueError as exc:
@@ -337,7 +346,7 @@ def main(argv=None):
             args.include_held_out, args.opponent_topic, args.demonstrator_topic, say,
             features=args.features, max_abs_angle=args.max_abs_angle,
             feature_options=options, tune=args.tune, tune_grid=grid,
-            tune_folds=args.tune_folds, jobs=args.jobs,
+            tune_folds=args.tune_folds, jobs=args.jobs, scheduler=args.dask_scheduler,
             partner_relative=args.partner_relative,
             contact=(({} if args.contact_radius is None else {"radius": args.contact_radius})
                      if args.contact_adapt else None),
