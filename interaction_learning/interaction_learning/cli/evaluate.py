@@ -24,10 +24,17 @@ against the truth at t + S, next to the hold-last (the answer at t used for t + 
 constant-velocity extrapolation of the answer and the answer at +0 s on the same frames, as
 methods NAME/hold_last, NAME/const_velocity and NAME/now; the JSON gains ``lookahead_s``.
 
-``--json`` writes exactly ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[,
-"rmse_rad", "wrist_cm"]}}, "folds": [...]}`` (recognition a fraction in [0, 1] or null for
-methods that select no behaviour; a fold lists its test trials and every method's figures on
-them); ``--csv`` one row per method and behaviour (and "all"), as the printed table.
+``--json`` writes ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[, "rmse_rad",
+"wrist_cm"][, "joint_rmse_cm"]}}, "folds": [...], "per_behavior": {NAME: {BEHAVIOUR: the same
+figures}}[, "joints": [...]][, "gain_over_mean": {...}]}`` (recognition a fraction in [0, 1] or
+null for methods that select no behaviour; a fold lists its test trials and every method's
+figures on them). With positions, ``joint_rmse_cm`` is the RMSE per controlled joint (in the
+order of ``joints``; the mean of their squares is ``rmse_cm`` squared). When the mean posture
+(method ``mean``) is evaluated, ``gain_over_mean`` has, per method and per behaviour (and
+"all"), ``{"rmse_cm": the mean posture's RMSE minus the method's (positive: better), "ratio":
+the method's RMSE over the mean posture's, "joint_rmse_cm": {JOINT: the same difference}}``
+(:func:`interaction_learning.scoring.gains_over`). ``--csv`` one row per method and behaviour
+(and "all"), as the printed table.
 
 Contact (``--contact CONTROLLED_JOINT:PARTNER_JOINT``, repeatable, ``--contact-radius M``,
 default 0.10 m; needs ``--features positions`` and bags with both people in one world frame):
@@ -239,6 +246,26 @@ def print_contact(res):
               f"{_fmt(c['onset_lag_s'], '6.2f')} {c['never_reached']:2d}/{c['episodes']:<2d}")
 
 
+JSON_KEYS = ("rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm", "contact",
+             "contact_pairs", "joint_rmse_cm")
+
+
+def json_figures(res, joints=None) -> dict:
+    """What ``--json`` writes of an :func:`evaluation.evaluate` result (module docstring);
+    ``joints``: the controlled person's joint names (positions)."""
+    from ..scoring import gains_over
+    keep = lambda s: {k: v for k, v in s.items() if k in JSON_KEYS}  # noqa: E731
+    out = {"methods": {m: keep(s) for m, s in res["methods"].items()}, "folds": res["folds"],
+           "per_behavior": {m: {b: keep(s) for b, s in per.items()}
+                            for m, per in res["per_behavior"].items()}}
+    if joints is not None:
+        out["joints"] = list(joints)
+    gains = gains_over(res["methods"], res["per_behavior"], "mean", joints)
+    if gains:
+        out["gain_over_mean"] = gains
+    return out
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
     from ..evaluation import evaluate, method_names, method_params, split_single_trials
@@ -349,11 +376,7 @@ def main(argv=None):
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
-        keep = ("rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm", "contact",
-                "contact_pairs")
-        out = {"methods": {m: {k: v for k, v in s.items() if k in keep}
-                           for m, s in res["methods"].items()},
-               "folds": res["folds"]}
+        out = json_figures(res, names.get("a"))
         if "lookahead_s" in res:
             out["lookahead_s"], out["lookahead_frames"] = res["lookahead_s"], res["lookahead_frames"]
         if pairs:
