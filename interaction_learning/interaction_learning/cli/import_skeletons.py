@@ -2,7 +2,7 @@
 
     ros2 run interaction_learning import_skeletons FILE... --format F --out BAG_DIR
         [--behavior NAME] [--group G] [--rate HZ] [--partner-agent 1|2]
-        [--register-shared-frame]
+        [--register-shared-frame] [--joint-map FILE] [--rename SRC=DST ...]
 
 Formats (FILE may be a file of the recording or its folder):
   npz       the interchange .npz (see doc/data_formats.md): one trial per file
@@ -18,6 +18,12 @@ Each bag has both people's 3-D joint positions on /human/skeleton (the partner, 
 at the model rate, and /demonstration/info with the behaviour, group and active frames. One
 trial: BAG_DIR is the bag. Several: BAG_DIR/<group>/ bags (BAG_DIR/<group>-<n>/ when trials
 share a group, e.g. the files of one pair; each keeps its group) and BAG_DIR/manifest.json.
+
+Joint names: any joint set works whose parts carry the usual names (e.g. the 8 upper-body points
+spine_chest, head, right/left_shoulder, right/left_elbow, right/left_hand; no pelvis or neck
+needed: see interaction_learning.features). Other names are renamed on import with --joint-map
+FILE (YAML/JSON 'SOURCE: NEW_NAME', both people) and/or --rename SRC=DST; an unknown or
+duplicate name is an error naming the file and line.
 
 --register-shared-frame (nuisi-v1, nuisi-v2): put both people in one frame (person 2 mapped into
 person 1's levelled sensor frame, one yaw + translation per recording) ESTIMATED by assuming the
@@ -132,6 +138,12 @@ def build_parser():
     ap.add_argument("--joint-names", choices=("source", "k4abt"), default="source",
                     help="nuisi-v1/v2: keep Nuitrack's names (default) or rename to the Azure "
                          "Kinect k4abt names, so the model runs from /body_tracking_data")
+    ap.add_argument("--joint-map", metavar="FILE",
+                    help="rename joints on import: a YAML/JSON mapping 'SOURCE: NEW_NAME' per line "
+                         "(both people; e.g. RSho: right_shoulder), so the position features "
+                         "find the usual names")
+    ap.add_argument("--rename", action="append", default=[], metavar="SRC=DST",
+                    help="rename one joint on import (repeatable; with --joint-map too)")
     ap.add_argument("--register-shared-frame", action="store_true",
                     help="nuisi-v1/v2: estimate one shared frame per recording from the assumed "
                          "hand contact (see above); the wave gets its session's frame")
@@ -187,6 +199,15 @@ def main(argv=None):
         for t in trials:
             t.partner_joints = tuple(NUISI_TO_K4ABT[j] for j in t.partner_joints)
             t.controlled_joints = tuple(NUISI_TO_K4ABT[j] for j in t.controlled_joints)
+    if args.joint_map or args.rename:
+        from ..importers.joint_map import apply_joint_map, parse_renames, read_joint_map
+        try:
+            entries = (read_joint_map(args.joint_map) if args.joint_map else []) + parse_renames(args.rename)
+            mapping = apply_joint_map(trials, entries)
+        except RecordingError as exc:
+            print(f"import_skeletons: error: {exc}", file=sys.stderr)
+            return 2
+        say("[import] joints renamed: " + ", ".join(f"{a} -> {b}" for a, b in mapping.items()))
     if args.group:
         for k, t in enumerate(trials):
             t.group = args.group if len(trials) == 1 else f"{args.group}-{k:02d}"
