@@ -337,12 +337,12 @@ def test_evaluate_cli_contact_adapt(tmp_path):
                                                       f"m{k}", (0, len(A)), np.arange(len(A)) / RATE,
                                                       RATE))
     figs = {}
-    for flag in ([], ["--contact-adapt"]):
-        out = tmp_path / f"c{len(flag)}.json"
+    for key, flag in ((0, ["--no-contact-adapt"]), (1, ["--contact-adapt"])):
+        out = tmp_path / f"c{key}.json"
         assert cli.main([str(tmp_path / "b"), "--features", "positions", "--methods", "ppca_im",
                          "--tau", "3", "--latent-dims", "2", "--contact", "right_hand:right_hand",
                          "--contact-radius", "0.05", "--json", str(out), "--quiet"] + flag) == 0
-        figs[len(flag)] = json.loads(out.read_text())["methods"]["ppca_im"]
+        figs[key] = json.loads(out.read_text())["methods"]["ppca_im"]
     assert figs[1]["contact"]["reach_rate"] >= 0.9 > figs[0]["contact"]["reach_rate"]
     assert figs[1]["rmse_cm"] <= figs[0]["rmse_cm"]
 

@@ -32,7 +32,7 @@ def meet_models(tmp_path_factory):
     common = [str(bags), "--features", "positions", "--algorithm", "ppca_im", "--tau", "3",
               "--latent-dims", "2", "--quiet"]
     paths = {"plain": tmp / "plain.npz", "contact": tmp / "contact.npz"}
-    assert train.main(common + ["--no-rest-relative", "--no-size-normalised",
+    assert train.main(common + ["--no-rest-relative", "--no-size-normalised", "--no-contact-adapt",
                                 "--out", str(paths["plain"])]) == 0
     assert train.main(common + ["--no-rest-relative", "--no-size-normalised", "--contact-adapt",
                                 "--contact-radius", "0.05", "--out", str(paths["contact"])]) == 0
@@ -554,7 +554,8 @@ def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
     assert meta["provenance"]["tuning"]["chosen"]["n_components"] in (2, 3)
     assert lib.contact is not None and lib.contact.err_ is not None    # cross-fitted
     plain_out = tmp_path / "plain.npz"
-    assert train.main(common + ["--latent-dims", "2", "--out", str(plain_out)]) == 0
+    assert train.main(common + ["--latent-dims", "2", "--no-contact-adapt",
+                                "--out", str(plain_out)]) == 0
     plain, _ = load_library(plain_out)
     engine = InteractionEngine.load(str(out))
     names = feature_names(CONTACT_JOINTS) + partner_relative_names(CONTACT_JOINTS)
@@ -591,7 +592,7 @@ def test_evaluate_contact_adapt_on_default_features(tmp_path, capsys):
             "--set", "ppca_im.tau=3", "--set", "ppca_im.n_components=2",
             "--contact", "right_hand:right_hand", "--quiet"]
     res = {}
-    for name, extra in (("plain", []), ("adapt", ["--contact-adapt"])):
+    for name, extra in (("plain", ["--no-contact-adapt"]), ("adapt", ["--contact-adapt"])):
         assert evaluate.main(base + extra + ["--json", str(tmp_path / f"{name}.json")]) == 0
         res[name] = json.loads((tmp_path / f"{name}.json").read_text())["methods"]
     out = capsys.readouterr().out

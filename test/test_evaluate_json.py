@@ -55,36 +55,39 @@ def test_json_has_per_joint_rmse_and_gains_over_the_mean_posture(tmp_path):
                      "--methods", "ridge", "mean", "--tau", "3", "--no-rest-relative",
                      "--no-size-normalised", "--json", str(path), "--quiet"]) == 0
     out = json.loads(path.read_text())
-    # the shape it always had
+    # the shape it always had: the new figures live inside each method's entry
+    assert set(out) == {"methods", "folds"}
     assert set(out["methods"]) == {"ridge", "mean"} and len(out["folds"]) == 3
+    joints = list(CONTACT_JOINTS)
     for s in out["methods"].values():
-        assert {"rmse_cm", "recognition", "decision_s"} <= set(s)
-    # per joint, in the order of "joints"; their squares pool to the total
-    assert out["joints"] == list(CONTACT_JOINTS)
-    for m, s in out["methods"].items():
-        assert len(s["joint_rmse_cm"]) == len(CONTACT_JOINTS)
-        assert np.mean(np.square(s["joint_rmse_cm"])) == pytest.approx(s["rmse_cm"] ** 2)
+        assert {"rmse_cm", "recognition", "decision_s", "joint_rmse_cm", "per_behavior"} <= set(s)
+        # per joint, by name; their squares pool to the total
+        assert list(s["joint_rmse_cm"]) == joints
+        assert np.mean(np.square(list(s["joint_rmse_cm"].values()))) == pytest.approx(s["rmse_cm"] ** 2)
     # the values: the mean posture's per-joint RMSE recomputed from the bags by hand
     want = _mean_posture_by_hand(tmp_path / "b")
-    np.testing.assert_allclose(out["methods"]["mean"]["joint_rmse_cm"], want["all"], rtol=1e-9)
-    assert set(out["per_behavior"]["mean"]) == {"lift", "meet"}
+    mean = out["methods"]["mean"]
+    np.testing.assert_allclose([mean["joint_rmse_cm"][j] for j in joints], want["all"], rtol=1e-9)
+    assert set(mean["per_behavior"]) == {"lift", "meet"}
     for beh in ("lift", "meet"):
-        np.testing.assert_allclose(out["per_behavior"]["mean"][beh]["joint_rmse_cm"], want[beh],
-                                   rtol=1e-9)
+        np.testing.assert_allclose([mean["per_behavior"][beh]["joint_rmse_cm"][j] for j in joints],
+                                   want[beh], rtol=1e-9)
     # the gains: the mean posture's RMSE minus the method's, overall / per behaviour / per joint
-    gains = out["gain_over_mean"]
-    assert set(gains) == {"ridge"} and set(gains["ridge"]) == {"all", "lift", "meet"}
+    assert "gain_over_mean" not in mean
+    ridge = out["methods"]["ridge"]
+    gains = ridge["gain_over_mean"]
+    assert set(gains) == {"all", "lift", "meet"}
     for key in ("all", "lift", "meet"):
-        s = out["methods"]["ridge"] if key == "all" else out["per_behavior"]["ridge"][key]
-        ref = out["methods"]["mean"] if key == "all" else out["per_behavior"]["mean"][key]
-        g = gains["ridge"][key]
+        s = ridge if key == "all" else ridge["per_behavior"][key]
+        ref = mean if key == "all" else mean["per_behavior"][key]
+        g = gains[key]
         assert g["rmse_cm"] == pytest.approx(ref["rmse_cm"] - s["rmse_cm"])
         assert g["ratio"] == pytest.approx(s["rmse_cm"] / ref["rmse_cm"])
-        assert list(g["joint_rmse_cm"]) == list(CONTACT_JOINTS)
-        np.testing.assert_allclose([g["joint_rmse_cm"][j] for j in CONTACT_JOINTS],
-                                   np.subtract(ref["joint_rmse_cm"], s["joint_rmse_cm"]))
+        assert list(g["joint_rmse_cm"]) == joints
+        for j in joints:
+            assert g["joint_rmse_cm"][j] == pytest.approx(ref["joint_rmse_cm"][j] - s["joint_rmse_cm"][j])
     # the moving hand is where ridge, which sees the partner, gains over the mean posture
-    assert gains["ridge"]["all"]["joint_rmse_cm"]["right_hand"] > 1.0
+    assert gains["all"]["joint_rmse_cm"]["right_hand"] > 1.0
 
 
 def test_no_gains_without_the_mean_posture(tmp_path):
@@ -94,4 +97,5 @@ def test_no_gains_without_the_mean_posture(tmp_path):
     assert cli.main([str(tmp_path / "b"), "--features", "positions", "--group-by", "group",
                      "--methods", "ridge", "--tau", "3", "--json", str(path), "--quiet"]) == 0
     out = json.loads(path.read_text())
-    assert "gain_over_mean" not in out and len(out["methods"]["ridge"]["joint_rmse_cm"]) == 4
+    assert "gain_over_mean" not in out["methods"]["ridge"]
+    assert len(out["methods"]["ridge"]["joint_rmse_cm"]) == 4

@@ -69,14 +69,14 @@ def test_eight_upper_body_points_work_end_to_end(tmp_path):
                           "group", "--methods", "pm_im", "ridge", "mean", "--states", "6",
                           "--tau", "5", "--json", str(path), "--quiet"]) == 0
     out = json.loads(path.read_text())
-    assert out["joints"] == list(UPPER_BODY) and len(out["folds"]) == 3
+    assert len(out["folds"]) == 3
     for m in ("pm_im", "ridge", "mean"):
         s = out["methods"][m]
-        assert np.isfinite(s["rmse_cm"]) and len(s["joint_rmse_cm"]) == 8
+        assert np.isfinite(s["rmse_cm"]) and list(s["joint_rmse_cm"]) == list(UPPER_BODY)
     # the partner drives the answer: the project's model and ridge beat the mean posture on the
     # moving right hand, of pairs they never saw
     for m in ("pm_im", "ridge"):
-        assert out["gain_over_mean"][m]["all"]["joint_rmse_cm"]["right_hand"] > 2.0
+        assert out["methods"][m]["gain_over_mean"]["all"]["joint_rmse_cm"]["right_hand"] > 2.0
     assert out["methods"]["pm_im"]["recognition"] > 0.6
     # train with the defaults: the model file records the 8 joints and the features it used
     assert train.main([str(tmp_path / "bags"), "--features", "positions", "--algorithm", "pm_im",

@@ -45,6 +45,10 @@ class TrainingSet:
     # partner_relative (issue 20): each trial's controlled person's body-frame origin height
     # above the floor, m (contact.controlled_height), same order as trials()
     controlled_heights: list = field(default_factory=list)
+    # whether B holds the partner-relative channels (with partner_relative="auto": only when
+    # every bag shares one world frame), and the bags that do not (info shared_frame false)
+    partner_relative: bool = False
+    not_shared: list = field(default_factory=list)
 
     def trials(self):
         """Flat list of (A, B, TrialInfo) over all behaviours."""
@@ -103,8 +107,10 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
     have the same joint names per role); ``max_abs_angle`` the plausibility limit of a
     recorded angle [rad]; ``partner_relative`` (positions, both people in one world frame):
     B also holds the partner in the controlled person's body frame
-    (:func:`features.with_partner_relative`, what :class:`contact.ContactModel` reads). Raises
-    BagError naming the bag and the problem."""
+    (:func:`features.with_partner_relative`, what :class:`contact.ContactModel` reads);
+    ``"auto"``: the same when every bag shares one world frame, else none has them (and
+    ``not_shared`` lists the bags that do not). Raises BagError naming the bag and the
+    problem."""
     if features not in FEATURES:
         raise ValueError(f"features must be one of {FEATURES}, got {features!r}")
     if partner_relative and features != "positions":
@@ -119,7 +125,7 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
     items = [(n, b) for n, b in items if norm(b) not in exclude]
     if not items:
         raise BagError("no training bags (all excluded, or none given)")
-    demos, bags, offsets, meta, heights = {}, {}, {}, {}, {}
+    demos, bags, offsets, meta, heights, not_shared = {}, {}, {}, {}, {}, []
     names_a = names_b = None
     for k, (name, bag) in enumerate(items):
         d = read_demonstration_bag(bag, opponent_topic, demonstrator_topic, behavior=name,
@@ -140,12 +146,15 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
             from .contact import bag_world, controlled_height
             from .features import with_partner_relative
             world = bag_world(d, rate)
-            if world is None:
+            if world is None and partner_relative != "auto":
                 raise BagError(f"{bag}: the two people are not in one world frame (shared_frame "
                                f"false, e.g. NuiSI: each person in their own sensor frame); the "
                                f"partner-relative channels / contact model need a shared frame")
-            B = with_partner_relative(B, world["A_frame"], world["B_world"])
-            heights.setdefault(d.behavior, []).append(controlled_height(world))
+            if world is None:
+                not_shared.append(os.path.abspath(bag))
+            else:
+                B = with_partner_relative(B, world["A_frame"], world["B_world"])
+                heights.setdefault(d.behavior, []).append(controlled_height(world))
         demos.setdefault(d.behavior, []).append((A, B))
         bags.setdefault(d.behavior, []).append(os.path.abspath(bag))
         group = d.info.get("group") or os.path.basename(os.path.normpath(bag))
@@ -156,7 +165,12 @@ def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_top
             offsets[d.behavior] = d.info["demonstrator_offsets"]
         if progress:
             progress(k + 1, len(items), bag, d.behavior, len(A))
+    if not_shared:             # "auto" and a bag without one world frame: no bag has them
+        demos = {b: [(A, B[:, :3 * len(names_b)]) for A, B in ts] for b, ts in demos.items()}
+        heights = {}
     return TrainingSet(demos=demos, bags=bags, rate=float(rate), offsets=offsets,
                        excluded=[os.path.abspath(b) for b in excluded], features=features,
                        meta=meta, joint_names_a=tuple(names_a), joint_names_b=tuple(names_b),
-                       controlled_heights=[h for name in demos for h in heights.get(name, [])])
+                       controlled_heights=[h for name in demos for h in heights.get(name, [])],
+                       partner_relative=bool(partner_relative) and not not_shared,
+                       not_shared=not_shared)

@@ -25,14 +25,14 @@ constant-velocity extrapolation of the answer and the answer at +0 s on the same
 methods NAME/hold_last, NAME/const_velocity and NAME/now; the JSON gains ``lookahead_s``.
 
 ``--json`` writes ``{"methods": {NAME: {"rmse_cm", "recognition", "decision_s"[, "rmse_rad",
-"wrist_cm"][, "joint_rmse_cm"]}}, "folds": [...], "per_behavior": {NAME: {BEHAVIOUR: the same
-figures}}[, "joints": [...]][, "gain_over_mean": {...}]}`` (recognition a fraction in [0, 1] or
-null for methods that select no behaviour; a fold lists its test trials and every method's
-figures on them). With positions, ``joint_rmse_cm`` is the RMSE per controlled joint (in the
-order of ``joints``; the mean of their squares is ``rmse_cm`` squared). When the mean posture
-(method ``mean``) is evaluated, ``gain_over_mean`` has, per method and per behaviour (and
-"all"), ``{"rmse_cm": the mean posture's RMSE minus the method's (positive: better), "ratio":
-the method's RMSE over the mean posture's, "joint_rmse_cm": {JOINT: the same difference}}``
+"wrist_cm"][, "joint_rmse_cm"], "per_behavior", ["gain_over_mean"]}}, "folds": [...]}``
+(recognition a fraction in [0, 1] or null for methods that select no behaviour; a fold lists its
+test trials and every method's figures on them). With positions, ``joint_rmse_cm`` is ``{JOINT:
+RMSE cm}`` per controlled joint (the mean of their squares is ``rmse_cm`` squared);
+``per_behavior`` ``{BEHAVIOUR: the same figures}``; when the mean posture (method ``mean``) is
+evaluated, every other method's ``gain_over_mean`` is, for "all" and per behaviour,
+``{"rmse_cm": the mean posture's RMSE minus the method's (positive: better), "ratio": the
+method's RMSE over the mean posture's, "joint_rmse_cm": {JOINT: the same difference}}``
 (:func:`interaction_learning.scoring.gains_over`). ``--csv`` one row per method and behaviour
 (and "all"), as the printed table.
 
@@ -125,11 +125,14 @@ def build_parser():
     ap.add_argument("--partner-relative", action="store_true",
                     help="also give the models the partner's joints in the controlled person's "
                          "frame (positions, shared world frame)")
-    ap.add_argument("--contact-adapt", action="store_true",
+    ap.add_argument("--contact-adapt", action=argparse.BooleanOptionalAction, default=None,
                     help="contact-aware response: contact pairs and phases learned from the "
                          "training demonstrations within --contact-radius; the contacting joint "
                          "is pulled to the partner's joint plus the learned offset (implies "
-                         "--partner-relative; registered algorithms only)")
+                         "--partner-relative; registered algorithms only, each also reported "
+                         "as NAME/no_contact). Default: on where it applies, as train's "
+                         "(positions, every bag in one world frame, contact in the bags), said "
+                         "with the reason when off; --no-contact-adapt: off")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -150,6 +153,27 @@ def _parse_sets(items, methods):
             v = value
         out.setdefault(meth, {})[param] = v
     return out
+
+
+def _contact_default(trials, args, options, names, say):
+    """The contact model by default for the project's models (train's rule,
+    :func:`train.contact_default`): its arguments, or None (the reason said)."""
+    from .train import contact_blocker, contact_default
+    why = contact_blocker(args.features, options)
+    model = None
+    if why is None:
+        from ..features import with_partner_relative
+        demos = {}
+        for tr in trials:
+            if tr.world is not None:
+                demos.setdefault(tr.behavior, []).append(
+                    (tr.A, with_partner_relative(tr.B, tr.world["A_frame"], tr.world["B_world"])))
+        model, why = contact_default(demos, [tr.name for tr in trials if tr.world is None],
+                                     len(trials), (names.get("a"), names.get("b")), say,
+                                     args.contact_radius, who="evaluate")
+    if why:
+        say(f"[evaluate] contact model off: {why}")
+    return model
 
 
 def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None, say=print,
@@ -254,16 +278,19 @@ def json_figures(res, joints=None) -> dict:
     """What ``--json`` writes of an :func:`evaluation.evaluate` result (module docstring);
     ``joints``: the controlled person's joint names (positions)."""
     from ..scoring import gains_over
-    keep = lambda s: {k: v for k, v in s.items() if k in JSON_KEYS}  # noqa: E731
-    out = {"methods": {m: keep(s) for m, s in res["methods"].items()}, "folds": res["folds"],
-           "per_behavior": {m: {b: keep(s) for b, s in per.items()}
-                            for m, per in res["per_behavior"].items()}}
-    if joints is not None:
-        out["joints"] = list(joints)
+
+    def keep(s):
+        out = {k: v for k, v in s.items() if k in JSON_KEYS}
+        if "joint_rmse_cm" in out and joints is not None:
+            out["joint_rmse_cm"] = dict(zip(joints, out["joint_rmse_cm"]))
+        return out
     gains = gains_over(res["methods"], res["per_behavior"], "mean", joints)
-    if gains:
-        out["gain_over_mean"] = gains
-    return out
+    methods = {}
+    for m, s in res["methods"].items():
+        methods[m] = dict(keep(s), per_behavior={b: keep(v) for b, v in res["per_behavior"][m].items()})
+        if m in gains:
+            methods[m]["gain_over_mean"] = gains[m]
+    return {"methods": methods, "folds": res["folds"]}
 
 
 def main(argv=None):
@@ -326,6 +353,8 @@ def main(argv=None):
         return 2
     contact_model = (({} if args.contact_radius is None else {"radius": args.contact_radius})
                      if args.contact_adapt else None)
+    if args.contact_adapt is None:
+        contact_model = _contact_default(trials, args, options, names, say)
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
         return 2

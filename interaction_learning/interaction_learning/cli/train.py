@@ -171,17 +171,69 @@ def build_parser():
                           "body frame (where the partner is relative to the robot's part); "
                           "recorded as feature_options partner_relative, computed live by "
                           "skeleton_ingest from the partner's frame in the robot's")
-    con.add_argument("--contact-adapt", action="store_true",
+    con.add_argument("--contact-adapt", action=argparse.BooleanOptionalAction, default=None,
                      help="learn the contact-aware response (interaction_learning.contact."
                           "ContactModel: which controlled joint meets which partner joint, the "
                           "learned placement, the contact phases, within --contact-radius) and "
-                          "store it in the model file; implies --partner-relative")
+                          "store it in the model file; implies --partner-relative. Default: on "
+                          "where it applies (position features, every bag with both people in "
+                          "one world frame, i.e. its info shared_frame, and contact in the "
+                          "demonstrations), said in the output with the reason when off; "
+                          "--no-contact-adapt: off")
     con.add_argument("--contact-radius", type=number(float, 0, 10, low_open=True,
                                                      what="--contact-radius"),
                      default=None, metavar="M",
                      help="contact radius of --contact-adapt, metres (default 0.10)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
+
+
+def contact_blocker(features, feature_options=None):
+    """Why the contact model cannot apply to these features (None: it can)."""
+    if features != "positions":
+        return "angle features (it needs --features positions, both people in one world frame)"
+    if (feature_options or {}).get("velocity"):
+        return "--velocity (the contact model reads the partner-relative half of B)"
+    return None
+
+
+def contact_pairs_of(cm, demos) -> list:
+    """[(behaviour, controlled joint, partner joint, contact frames)] of a fitted
+    :class:`~interaction_learning.contact.ContactModel` over its training ``demos``."""
+    return [(cm.behaviors_[h], int(j), int(k),
+             int(round(cm.priors_[i] * sum(len(A) for A, _ in demos[cm.behaviors_[h]]))))
+            for i, (h, (j, k)) in enumerate(zip(cm.behavior_, cm.pairs_all_))]
+
+
+def contact_found(demos, radius=None) -> list:
+    """:func:`contact_pairs_of` the pairs a contact model finds in ``demos`` {behaviour: [(A
+    metres, B with the partner-relative channels)]} (its discovery on the demonstrators' real
+    joints); [] when they contain no contact."""
+    from ..contact import ContactModel
+    cm = ContactModel(**({} if radius is None else {"radius": radius}))
+    return contact_pairs_of(cm.fit(demos, behaviors=sorted(demos)), demos)
+
+
+def contact_default(demos, not_shared, n_bags, joint_names, say, radius=None, who="train"):
+    """The contact model by default: ({} or {"radius": r} = on, None = off) and why it is off.
+    On when no bag lacks one world frame (``not_shared``: those that do, of ``n_bags``) and
+    the ``demos`` {behaviour: [(A metres, B with the partner-relative channels)]} contain
+    contact; said on ``say`` with ``joint_names`` = (controlled, partner)."""
+    from ..contact import DEFAULT_RADIUS
+    if not_shared:
+        return None, (f"{len(not_shared)} of {n_bags} bags do not have both people in one world "
+                      f"frame (their info says shared_frame false), e.g. {not_shared[0]}")
+    found = contact_found(demos, radius)
+    if not found:
+        return None, (f"no contact in the demonstrations (no controlled joint within "
+                      f"{DEFAULT_RADIUS if radius is None else radius:g} m of a partner joint in "
+                      f"at least half of a behaviour's demonstrations)")
+    a, b = joint_names
+    say(f"[{who}] contact model on: the bags share one world frame and the demonstrations "
+        f"contain contact (" + "; ".join(f"{beh}: {a[j]} meets {b[k]} on {n} frames"
+                                         for beh, j, k, n in found)
+        + "); --no-contact-adapt to leave it out")
+    return {} if radius is None else {"radius": radius}, None
 
 
 class TrainingError(RuntimeError):
@@ -192,7 +244,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
                     say=None, features="angles", command="", max_abs_angle=None,
                     feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1,
-                    partner_relative=False, contact=None, scheduler=None):
+                    partner_relative=False, contact=None, scheduler=None, auto_contact=False):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
     gets progress lines. Raises :class:`TrainingError` with the message the CLI prints.
@@ -214,6 +266,10 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     rate = MODEL_RATE_HZ if rate is None else rate
     if feature_options and features != "positions":
         raise TrainingError(f"feature options {sorted(feature_options)} need --features positions")
+    auto, why_off = bool(auto_contact) and contact is None, None
+    if auto:
+        why_off = contact_blocker(features, feature_options)
+        auto = why_off is None
     partner_relative = bool(partner_relative or contact is not None)
     if partner_relative and features != "positions":
         raise TrainingError("--partner-relative and --contact-adapt need --features positions "
@@ -226,10 +282,21 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
                                  demonstrator_topic or DEMONSTRATOR_TOPIC, exclude,
                                  lambda k, n, bag, beh, T: say(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)"),
-                                 features=features, partner_relative=partner_relative,
+                                 features=features,
+                                 partner_relative="auto" if auto and not partner_relative else partner_relative,
                                  **({} if max_abs_angle is None else {"max_abs_angle": max_abs_angle}))
     except (BagError, OSError) as exc:
         raise TrainingError(str(exc)) from None
+    if auto:
+        contact, why_off = contact_default(data.demos, data.not_shared, data.n_trials,
+                                           (data.joint_names_a, data.joint_names_b), say)
+        if contact is None and not partner_relative and data.partner_relative:
+            from ..features import own_channels            # the check's channels go again
+            data.demos = {b: [(A, own_channels(B)) for A, B in ts] for b, ts in data.demos.items()}
+            data.controlled_heights, data.partner_relative = [], False
+        partner_relative = bool(partner_relative or contact is not None)
+    if why_off:
+        say(f"[train] contact model off: {why_off}")
     if data.excluded:
         say(f"[train] left out {len(data.excluded)} held-out trials (manifest); "
             f"--include-held-out to use them")
@@ -284,9 +351,11 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         how = {"groups": "chosen on folds of groups", "repetitions": "default: no groups to "
                "choose it on"}.get(getattr(lib, "contact_folds_", None), "default")
         how = "given" if lib.contact.reg is not None else how
+        frames = [n for *_, n in contact_pairs_of(lib.contact, demos)]
         say(f"[train] contact model (radius {lib.contact.radius:g} m, phase regularisation "
             f"{100 * lib.contact.reg_ ** 0.5:.0f} cm std, {how}): "
-            + ("; ".join(f"{d['behavior']}: {d['controlled']} meets {d['partner']}" for d in found)
+            + ("; ".join(f"{d['behavior']}: {d['controlled']} meets {d['partner']} ({n} contact "
+                         f"frames)" for d, n in zip(found, frames))
                or "no contact pair found in the demonstrations (the model adapts nothing)"))
     try:
         meta = save_library(out, lib, list(data.joint_names_a), list(data.joint_names_b), rate,
@@ -350,6 +419,7 @@ def main(argv=None):
             partner_relative=args.partner_relative,
             contact=(({} if args.contact_radius is None else {"radius": args.contact_radius})
                      if args.contact_adapt else None),
+            auto_contact=args.contact_adapt is None,
             command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
     except TrainingError as exc:
         print(f"train: error: {exc}", file=sys.stderr)
