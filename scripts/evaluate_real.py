@@ -78,13 +78,14 @@ def main(argv=None):
     factories = None
     if args.tune is not None:
         from interaction_learning.tuning import tuned_factories
-        factories = tuned_factories(args.tune or methods, params=params, n_jobs=args.jobs,
+        factories = tuned_factories(args.tune or methods, params=params,
+                                    n_jobs=1 if args.dask_scheduler else args.jobs,
                                     window=args.window, hysteresis=args.hysteresis)
     res = evaluate(trials, methods, features="positions", group_by="group", params=params,
                    progress=lambda s: print(s, flush=True), feature_options=options,
                    joint_names=(t_first.controlled_joints, t_first.partner_joints),
                    factories=factories, window=args.window, hysteresis=args.hysteresis,
-                   lookahead=args.lookahead)
+                   lookahead=args.lookahead, scheduler=args.dask_scheduler)
     behs = res["behaviors"]
 
     def cell(v):

@@ -49,7 +49,12 @@ in the controlled person's frame; ``--contact-adapt`` adds the contact-aware res
 training demonstrations within the contact radius; registered algorithms only; each is then
 also reported as NAME/no_contact, the same fitted model before the adaptation). Both need
 ``--features positions`` and a shared world frame, and combine with the default person-invariant
-features (not ``--velocity``). See doc/contact.md.
+features (not ``--velocity``). As in ``train``, ``--contact-adapt`` is on by default where it
+applies (every bag in one world frame, contact in the bags; said, or why not);
+``--no-contact-adapt`` leaves it out. See doc/contact.md.
+
+``--dask-scheduler tcp://HOST:PORT`` runs the folds on a Dask cluster (the same figures;
+doc/new_partners.md).
 """
 from __future__ import annotations
 

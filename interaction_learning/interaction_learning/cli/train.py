@@ -12,7 +12,10 @@ that parameter, and giving one the chosen algorithm lacks is an error. With ``--
 positions`` the person-invariant features are on by default (rest-relative + size-normalised,
 interaction_learning.features.DEFAULT_POSITION_OPTIONS; recorded in the model file's
 ``feature_options``, applied again at run time); ``--no-rest-relative --no-size-normalised``
-gives the plain body-frame metres.
+gives the plain body-frame metres. The contact model (``--contact-adapt``) is on by default
+where it applies: position features, every bag with both people in one world frame (its info
+``shared_frame``) and contact in the demonstrations; the output says so (which joints meet, on
+how many frames) or why it is off; ``--no-contact-adapt`` leaves it out (doc/contact.md).
 """
 from __future__ import annotations
 
