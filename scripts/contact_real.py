@@ -34,11 +34,13 @@ import time
 METHODS = ["pm_im", "hmm_ppca_im", "ppca_im", "gmr", "ridge", "nn", "promp", "mean"]
 PAIR = "right_hand:right_hand"
 # evaluate's extra flags per variant: plain = evaluate's defaults (the person-invariant features
-# today); contact = --contact-adapt; relative = the partner-relative input alone (today the
-# feature space --contact-adapt runs in, without the adaptation); metres = plain body-frame
-# metres (what --contact-adapt forces today, without the partner channels)
-VARIANTS = {"plain": [], "contact": ["--contact-adapt"], "relative": ["--partner-relative"],
-            "metres": ["--no-rest-relative", "--no-size-normalised"]}
+# today) without the contact model (on by default on these bags); contact = --contact-adapt;
+# relative = the partner-relative input alone (today the feature space --contact-adapt runs in,
+# without the adaptation); metres = plain body-frame metres (what --contact-adapt forces today,
+# without the partner channels)
+VARIANTS = {"plain": ["--no-contact-adapt"], "contact": ["--contact-adapt"],
+            "relative": ["--partner-relative", "--no-contact-adapt"],
+            "metres": ["--no-rest-relative", "--no-size-normalised", "--no-contact-adapt"]}
 
 
 # --split pairs: repetition k goes to pseudo-pair k % 5 with this role assignment (as
