@@ -27,7 +27,8 @@ class JointMapError(RecordingError):
 
 def read_joint_map(path) -> list:
     """[(source name, new name, where)] of a mapping file, ``where`` = "FILE:LINE"."""
-    import yaml
+    import ruamel.yaml
+    from ruamel.yaml.nodes import MappingNode, ScalarNode
     path = str(path)
     try:
         with open(path, encoding="utf-8") as f:
@@ -35,21 +36,22 @@ def read_joint_map(path) -> list:
     except (OSError, UnicodeDecodeError) as exc:
         raise JointMapError(f"{path}: cannot read the joint map ({exc})") from None
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)      # nodes keep their line numbers
-    except yaml.YAMLError as exc:
+        # composed, not constructed: nothing is executed, and the nodes keep their line numbers
+        root = ruamel.yaml.YAML(typ="safe", pure=True).compose(text)
+    except ruamel.yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise JointMapError(f"{path}{line}: not a YAML/JSON joint map ({problem})") from None
     if root is None:
         raise JointMapError(f"{path}: the joint map is empty")
-    if not isinstance(root, yaml.MappingNode):
+    if not isinstance(root, MappingNode):
         raise JointMapError(f"{path}:{root.start_mark.line + 1}: a joint map is a mapping "
                             f"'SOURCE: NEW_NAME', one per line")
     out = []
     for key, value in root.value:
         where = f"{path}:{key.start_mark.line + 1}"
-        if not (isinstance(key, yaml.ScalarNode) and isinstance(value, yaml.ScalarNode)
+        if not (isinstance(key, ScalarNode) and isinstance(value, ScalarNode)
                 and key.value.strip() and value.value.strip()):
             raise JointMapError(f"{where}: expected 'SOURCE: NEW_NAME' (two non-empty names)")
         out.append((key.value.strip(), value.value.strip(), where))
