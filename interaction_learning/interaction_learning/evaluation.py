@@ -45,6 +45,13 @@ Short training data lower the models' tau / state counts with a warning (the mod
 the warnings appear as progress lines). A fold where a method fails is reported (in
 ``errors``) and skipped for that method; a trial too short or with bad values is reported and
 left out before splitting.
+
+How it runs: the options (:class:`EvaluationConfig`) and the trials are checked and split once
+(``_prepare``); each fold (``run_fold``: fit every method on its training trials, score it on
+its test trials) is independent, run here or as one task of a Dask cluster (``scheduler``,
+:mod:`interaction_learning.cluster`); the folds' figures are pooled in fold order
+(``_Totals``), so both give the same result. The methods are :mod:`interaction_learning.methods`,
+the per-trial figures :mod:`interaction_learning.scoring`.
 """
 from __future__ import annotations
 
@@ -59,7 +66,7 @@ from .methods import (LOOKAHEAD_VARIANTS, Method, make_method, method_names, met
                       lookahead_variants)
 from .scoring import Pooled, recognition, trial_errors, wrist_positions
 
-__all__ = ["Trial", "Method", "make_splits", "evaluate", "EvaluationConfig", "run_fold", "make_method",
+__all__ = ["Trial", "Method", "make_splits", "evaluate", "EvaluationConfig", "make_method",
            "method_names", "method_params", "trial_errors", "recognition", "check_trials",
            "wrist_positions", "split_single_trials", "lookahead_variants", "LOOKAHEAD_VARIANTS"]
 
