@@ -257,7 +257,9 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     recorded in the provenance.
     ``partner_relative``: B also holds the partner in the controlled person's frame (positions,
     shared world frame); ``contact``: a dict of :class:`contact.ContactModel` arguments (implies
-    ``partner_relative``): the library's contact model, fitted and saved with it."""
+    ``partner_relative``): the library's contact model, fitted and saved with it;
+    ``auto_contact`` (with ``contact`` None; the command line's default): the contact model
+    where it applies (:func:`contact_default`), said either way."""
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
     from ..cluster import ClusterError
     from ..contract import MODEL_RATE_HZ
