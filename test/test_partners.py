@@ -11,7 +11,7 @@ import pytest
 
 from conftest import shared_path
 from interaction_learning.evaluation import Trial, evaluate, make_splits, recognition
-from interaction_learning.features import (REFERENCE_SIZE_M, FeatureTransform, body_size,
+from interaction_learning.features import (REFERENCE_SIZE_M, FeatureTransform, measure_size,
                                            transform_demos)
 from interaction_learning.importers.nuisi import JOINTS
 
@@ -30,7 +30,8 @@ def _person(rng, T=25):
 def test_size_normalisation_is_invariant_to_scaling_a_person():
     rng = np.random.default_rng(0)
     X = _person(rng)
-    assert body_size(X[:5].reshape(5, 10, 3), JOINTS) == pytest.approx(0.84, abs=0.01)
+    e = measure_size(X[:5].reshape(5, 10, 3), JOINTS)
+    assert e.scaled and len(e.used) == 5 and e.size == pytest.approx(0.80, abs=0.01)
     for opts in (dict(size_normalised=True), ALL):
         ft = FeatureTransform(**opts)
         for c in (0.8, 1.25):
@@ -118,7 +119,11 @@ def test_feature_options_round_trip_drive_the_engine_and_bad_ones_are_refused(tm
     from interaction_learning.inference import InteractionEngine
     from interaction_learning.model_io import ModelFileError, load_library, save_library
     lib, recorded, tr = _library(ALL)
-    assert set(recorded) == set(ALL) | {"size_a", "rest_a"} and len(recorded["rest_a"]) == 30
+    assert set(recorded) == set(ALL) | {"size_a", "rest_a", "size_report"} and len(recorded["rest_a"]) == 30
+    # which segments the size came from, both sides, every person scaled
+    for side in ("controlled", "partner"):
+        rep = recorded["size_report"][side]
+        assert rep["unscaled"] == 0 and rep["people"] == 6 and rep["segments_used"]["neck_pelvis"] == 6
     path = tmp_path / "m.npz"
     meta = save_library(path, lib, JOINTS, JOINTS, 10.0, features="positions", feature_options=recorded)
     lib2, meta2 = load_library(path)
@@ -263,11 +268,14 @@ def test_body_size_takes_the_upper_arm_roots_where_shoulder_names_a_clavicle():
     LUArm): the shoulder width is measured between the upper arms' roots."""
     for names in (("Hips", "Neck", "LeftShoulder", "LeftArm", "RightShoulder", "RightArm"),
                   ("hip", "neck", "LShoulder", "LUArm", "RShoulder", "RUArm")):
-        P = np.array([[0, 0, 0], [0, 0, .5], [0, .03, .5], [0, .17, .48], [0, -.03, .5],
-                      [0, -.17, .48]], float)
-        assert body_size(P, names) == pytest.approx(0.34 + 0.5)
-        assert body_size(1.2 * P, names) == pytest.approx(1.2 * (0.34 + 0.5))
-    assert body_size(P[[0, 1, 2, 4]], ("hip", "neck", "LShoulder", "RShoulder")) == pytest.approx(0.56)
+        P = np.array([[0, 0, 0], [0, 0, .5], [0, .03, .5], [0, .16, .48], [0, -.03, .5],
+                      [0, -.16, .48]], float)
+        e = measure_size(P, names)
+        assert e.scaled and e.used["shoulder_width"] == pytest.approx(REFERENCE_SIZE_M * 0.32 / 0.31)
+        assert measure_size(1.2 * P, names).size == pytest.approx(1.2 * e.size)
+    # the clavicles alone (6 cm apart) disagree with the trunk: not scaled, and it says so
+    e = measure_size(P[[0, 1, 2, 4]], ("hip", "neck", "LShoulder", "RShoulder"))
+    assert not e.scaled and "disagree" in e.reason
 
 
 def test_position_feature_defaults_of_the_command_line_tools():

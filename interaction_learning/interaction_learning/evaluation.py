@@ -432,9 +432,11 @@ class _Acc:
         return out
 
 
-def _feature_views(trials, features, feature_options, joint_names) -> list:
-    """Per trial (A the models see, B the models see, answer -> metres of the recorded A)."""
-    from .features import AMap, FeatureTransform
+def _feature_views(trials, features, feature_options, joint_names, report=None) -> list:
+    """Per trial (A the models see, B the models see, answer -> metres of the recorded A);
+    with size normalisation ``report(line)`` says which segments were measured and who was
+    left unscaled (:func:`features.describe_size_report`)."""
+    from .features import AMap, FeatureTransform, describe_size_report, size_report
     ft = FeatureTransform.from_options(feature_options)
     if not ft.active:
         return [(tr.A, tr.B, AMap.identity()) for tr in trials]
@@ -447,6 +449,11 @@ def _feature_views(trials, features, feature_options, joint_names) -> list:
     for tr in trials:
         An, back = ft.transform_a(tr.A, names_a)     # back: the exact inverse for this person
         out.append((An, ft.transform_b(tr.B, names_b), back))
+    if ft.size_normalised and report:
+        for who, names, X in (("the controlled people", names_a, [tr.A for tr in trials]),
+                              ("the partners", names_b, [ft.partner_input(tr.B) for tr in trials])):
+            report("[evaluate] " + describe_size_report(
+                size_report([ft.size_estimate(x, names) for x in X]), who))
     return out
 
 
@@ -510,6 +517,8 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
         from .features import check_feature_options
         feature_options = check_feature_options(dict(feature_options or {}, partner_relative=True))
         trials = _with_partner_relative(trials)
+    elif (feature_options or {}).get("partner_in_my_frame"):
+        trials = _with_partner_relative(trials)    # the model input is B's second half
     behaviors = sorted({t.behavior for t in trials})
     pairs = [tuple(p) for p in (contact or [])]
     if pairs:
@@ -521,7 +530,7 @@ def evaluate(trials, methods, features="positions", group_by=None, rate=MODEL_RA
             raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
         pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
     splits = make_splits(trials, group_by)
-    views = _feature_views(trials, features, feature_options, joint_names)
+    views = _feature_views(trials, features, feature_options, joint_names, say)
     methods = list(methods)
     known = method_names()
     for m in methods:

@@ -19,51 +19,30 @@ Everything is vectorised numpy with no rclpy: :func:`body_frame` once, then
 :meth:`BodyFrame.apply` per frame (shape (J, 3)) or per trial (shape (T, J, 3)) -- the online
 ingest node and training call the same code.
 
-Person-invariant options (issue 23; :class:`FeatureTransform`, ``feature_options`` in model
-files, ``train`` / ``evaluate`` / ``evaluate_real.py`` flags ``--[no-]size-normalised``,
-``--[no-]rest-relative``, ``--[no-]velocity``). The command-line tools default to
-:data:`DEFAULT_POSITION_OPTIONS` (rest-relative + size-normalised) for position features; the
-library functions and :class:`FeatureTransform` default to off = the body-frame metres above
-(an absent ``feature_options`` in a model file means those). Measured on
-the NuiSI cross-person split (``scripts/evaluate_real.py --split swap``: train with agent /
-person 1 as the partner, test with 2, and the reverse), every method on the same transformed
-features and splits, fixed hyper-parameters; RMSE cm (recognition) of hmm_ppca_im, pm_im,
-and the baselines gmr / mean / nn / ridge:
+Person-invariant options (:class:`FeatureTransform`, ``feature_options`` in model files, the
+``train`` / ``evaluate`` flags ``--[no-]size-normalised``, ``--[no-]rest-own``,
+``--[no-]rest-partner``, ``--[no-]rest-relative`` (both sides), ``--[no-]partner-in-my-frame``,
+``--[no-]velocity``). The command-line tools default to :data:`DEFAULT_POSITION_OPTIONS` for
+position features; the library functions and :class:`FeatureTransform` default to off = the
+body-frame metres above (an absent ``feature_options`` in a model file means those).
 
-============================  ===========  ===========  ====  ====  ====  ====
-features                      hmm_ppca_im  pm_im        gmr   mean  nn    ridge
-============================  ===========  ===========  ====  ====  ====  ====
-body frame (today)            13.4 (60 %)  14.5 (51 %)  13.5  14.1  14.6  16.1
-size-normalised               12.9 (64 %)  14.1 (48 %)  14.1  14.1  14.6  16.0
-rest-relative                 11.5 (67 %)  11.5 (57 %)  11.3  12.7  12.5  15.4
-rest-relative + size          11.4 (68 %)  12.0 (54 %)  11.4  12.6  12.6  15.0
-rest-relative + velocity      12.2 (60 %)  11.9 (56 %)  11.3  12.7  12.6  15.8
-============================  ===========  ===========  ====  ====  ====  ====
+* Size (:func:`measure_size`): several rigid segments (shoulder width, both upper arms,
+  head-chest, neck-pelvis, whichever the skeleton has) over the first frames, each over the
+  frames where it is stable, checked against each other; a person whose segments disagree is
+  not scaled, and the model file (``size_report``) and the log say which segments were used
+  and who was left unscaled. Features in metres of a :data:`REFERENCE_SIZE_M` person, answers
+  rescaled to the controlled person's size.
+* Rest posture, per side: ``rest_own`` subtracts the controlled person's own posture on the
+  first frames from their joints and adds it back to the answers (the answer is their
+  displacement from where they hold themselves); ``rest_partner`` subtracts the partner's
+  from the model's input. The first frames must be at rest (the trials and the judged
+  recordings start before the interaction).
+* ``partner_in_my_frame`` (both people in one world frame): the model's partner input is the
+  partner in the controlled person's body frame (B's partner-relative half,
+  :func:`with_partner_relative`), for every method.
 
-* Size normalisation (:func:`body_size`: shoulder width + neck-pelvis height over the first
-  frames; features in metres of a :data:`REFERENCE_SIZE_M` person, answers rescaled to the
-  controlled person's size): -0.5 cm for hmm_ppca_im, +0.6 cm for gmr, within noise
-  elsewhere. The NuiSI people differ by under 7 % in this size, so it cannot show much here;
-  it is what makes the features of a child and of an adult comparable, and costs nothing.
-* Rest-relative (each person's joints minus their own mean posture over the first frames;
-  answers add the controlled person's own): the largest gain, -1.9 cm for hmm_ppca_im, -3.0
-  for pm_im, -2.2 for gmr, -1.4 for the mean pose. Much of what differs between two people
-  at the same phase of an interaction is their habitual stance (where the free hand hangs,
-  how the torso leans), which the first frames of a repetition show before anything happens.
-* Velocity channels (the partner's per-frame difference appended): worse for the HMMs
-  (+0.7 cm, recognition -7 points for hmm_ppca_im), no change for gmr: off. hmm_ppca_im
-  already has velocity lags; a person's speed does not transfer to another person.
-* Rest-relative + size is the command-line default for position features: it is where the
-  default model is best on the cross-person split (11.4 cm) and invariant to a person's size
-  by construction. On NuiSI rewritten as the judged hidden data are (one world frame, eight
-  upper-body points, 31 Hz, five pseudo-pairs of body scales 0.86-1.14;
-  ``scripts/shared_frame_pairs.py``, ``import_skeletons --format npz``, ``evaluate --group-by
-  group``) it lowers every method's RMSE (hmm_ppca_im 11.0 -> 9.8 cm, pm_im 10.8 -> 9.9, gmr
-  11.4 -> 10.2, ridge 12.3 -> 11.1, nn 11.9 -> 10.8, mean 15.3 -> 13.9), keeps hmm_ppca_im's
-  recognition (89 %) and costs pm_im's (84 -> 76 %: the same people's stance helped it).
-  Rest-relative assumes a trial starts at rest (its first frames are the rest posture): for a
-  recording cut mid-motion use ``--no-rest-relative``. doc/new_partners.md has every method
-  and interaction.
+Which of them are the defaults, and the measurements behind the choice: doc/new_partners.md
+(``python -m studies.strangers_protocol``).
 """
 from __future__ import annotations
 
@@ -179,10 +158,10 @@ def feature_names(joint_names):
     return [f"{j}.{a}" for j in joint_names for a in "xyz"]
 
 
-# -- person-invariant features (issue 23: size normalisation, velocity channels) --------------
-__all__ += ["body_size", "FeatureTransform", "FEATURE_OPTIONS", "check_feature_options",
+# -- person-invariant features (size normalisation, rest posture, velocity channels) ----------
+__all__ += ["FeatureTransform", "FEATURE_OPTIONS", "check_feature_options",
             "feature_channels", "REFERENCE_SIZE_M", "transform_demos"]
-# The measured effect of each choice is in the FeatureTransform docstring; ``feature_options``
+# The measured effect of each choice is in doc/new_partners.md; ``feature_options``
 # (model files, evaluate / train flags) selects them. Absent options = the body-frame metres
 # above, unchanged.
 
@@ -199,61 +178,178 @@ SIZE_FRAMES = 5
 # booleans selecting the transform, and what training recorded for the run-time mapping.
 FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": bool,
                    "size_a": float, "rest_a": list,
-                   # issue 20: B also holds the partner in the controlled person's frame
+                   # the rest posture per side: the controlled person's own rest subtracted
+                   # from A and added back to the answer / the partner's subtracted from B
+                   # (rest_relative = both)
+                   "rest_own": bool, "rest_partner": bool,
+                   # the model's partner input is the partner in the controlled person's body
+                   # frame (where their hands are relative to mine), not in their own frame:
+                   # B's partner-relative half, transformed (needs both people in one frame)
+                   "partner_in_my_frame": bool,
+                   # what training's size measurement found (:func:`measure_size`): the
+                   # segments that agreed, those left out, how many people were left unscaled
+                   "size_report": dict,
+                   # B also holds the partner in the controlled person's frame
                    # (:func:`with_partner_relative`), read by the contact model.
                    "partner_relative": bool,
                    # with partner_relative: the trained controlled people's mean body-frame
                    # origin (pelvis) height above the floor, m; the live robot view's scale
                    # reference (interaction_learning.robot_view)
                    "controlled_height": float}
-_TRANSFORM_KEYS = ("size_normalised", "velocity", "rest_relative")
+_TRANSFORM_KEYS = ("size_normalised", "velocity", "rest_relative", "rest_own", "rest_partner",
+                   "partner_in_my_frame")
 
 
-def _size_parts(p, joint_names):
-    """(..., J, 3) -> list of (..., ) segment lengths and their reference share."""
-    parts = []
-    # The shoulder joints proper: BVH (CMU LeftArm) and KTH (LUArm) name the upper arm's root
-    # so, their "shoulder" is the clavicle (0-7 cm apart); elsewhere (NuiSI, k4abt) "shoulder".
-    for part in ("uarm", "upperarm", "arm", "shoulder"):
-        i, j = side_joint(joint_names, part, "left"), side_joint(joint_names, part, "right")
-        if i is not None and j is not None:
-            break
-    if i is not None and j is not None:
-        parts.append((np.linalg.norm(p[..., i, :] - p[..., j, :], axis=-1), 0.30))
-    k = _find(joint_names, PELVIS_NAMES)
-    n = _find(joint_names, ("neck", "spine_shoulder", "spineshoulder", "neck1", "shouldercenter",
-                            "shoulder_center"))
-    if k is not None and n is not None:
-        parts.append((np.linalg.norm(p[..., n, :] - p[..., k, :], axis=-1), 0.55))
-    return parts
+# -- a body size that holds on depth-camera skeletons ----------------------------------------
+# Segment lengths of the REFERENCE_SIZE_M person (NuiSI at rest, medians over both people of
+# every recording): each measured segment gives its own estimate of the size, and the
+# estimates must agree before anything is scaled.
+SIZE_SEGMENTS = (
+    # (name, (first joint part, side or None), (second joint part, side or None), length m)
+    ("shoulder_width", ("shoulder", "left"), ("shoulder", "right"), 0.31),
+    ("upper_arm_left", ("shoulder", "left"), ("elbow", "left"), 0.28),
+    ("upper_arm_right", ("shoulder", "right"), ("elbow", "right"), 0.28),
+    ("head_chest", ("head", None), ("chest", None), 0.46),
+    ("neck_pelvis", ("neck", None), ("pelvis", None), 0.55),
+)
+# A segment's frames are stable where its length is within this fraction of its median over
+# the calibration frames; a segment stable on fewer than SIZE_MIN_STABLE of them is left out
+# (a turning torso narrows the shoulders, a lost hand shortens the arm).
+SIZE_STABLE_TOL = 0.10
+SIZE_MIN_STABLE = 0.6
+# The segments' size estimates agree when each is within this fraction of their median.
+SIZE_AGREE_TOL = 0.12
+_JOINT_PARTS = {
+    # (part, side) -> spellings of the joint, tried in order. The shoulder is the upper arm's
+    # root (BVH LeftArm, KTH LUArm; their "shoulder" is the clavicle).
+    "shoulder": ("uarm", "upperarm", "arm", "shoulder"),
+    "elbow": ("farm", "forearm", "elbow", "lowerarm"),
+}
+_CENTRE_PARTS = {
+    "head": ("head",),
+    "chest": ("spine_chest", "spinechest", "chest", "torso", "spine_shoulder", "spine1",
+              "spine2"),
+    "neck": ("neck", "spine_shoulder", "spineshoulder", "neck1", "shouldercenter",
+             "shoulder_center"),
+    "pelvis": PELVIS_NAMES,
+}
 
 
-def body_size(first_positions, joint_names) -> float:
-    """A person's size (m) from their first frames ``first_positions`` (T, J, 3) or (J, 3),
-    any rigid frame (world or body frame: only distances count): the median over the frames
-    of shoulder width (between the upper arms' roots: NuiSI/k4abt shoulders, BVH LeftArm /
-    RightArm, KTH LUArm / RUArm) + neck-pelvis height. These two segments are rigid and tracked well at
-    rest; arm length is not used (a lost hand, filled from its elbow, shortens it by 40 % in
-    NuiSI v2). Skeletons lacking one of the two segments use the other one scaled by its
-    share of :data:`REFERENCE_SIZE_M`; lacking both, twice the RMS distance of the joints from
-    their centroid. ValueError for a non-finite or zero size."""
-    p = np.asarray(first_positions, dtype=np.float64)
+def _segment_joints(names, spec):
+    part, side = spec
+    if side is None:
+        return _find(names, _CENTRE_PARTS[part])
+    for spelling in _JOINT_PARTS[part]:
+        i = side_joint(names, spelling, side)
+        if i is not None:
+            return i
+    return None
+
+
+@dataclass(frozen=True)
+class SizeEstimate:
+    """What :func:`measure_size` found: ``size`` (m; REFERENCE_SIZE_M when ``scaled`` is
+    False: nothing is rescaled), ``scaled``, ``confidence`` in [0, 1], ``used`` {segment:
+    size estimate m} (the agreeing segments), ``left_out`` {segment: why}, and ``reason``
+    (one line: what was measured and why it scales or not)."""
+    size: float
+    scaled: bool
+    confidence: float
+    used: dict
+    left_out: dict
+    reason: str
+
+    @property
+    def factor(self) -> float:
+        """REFERENCE_SIZE_M / size: the factor the features are multiplied by (1 unscaled)."""
+        return REFERENCE_SIZE_M / self.size
+
+
+def measure_size(positions, joint_names, stable_tol=SIZE_STABLE_TOL, agree_tol=SIZE_AGREE_TOL,
+                 min_stable=SIZE_MIN_STABLE) -> SizeEstimate:
+    """A person's body size from several rigid segments (:data:`SIZE_SEGMENTS`: shoulder width,
+    both upper arms, head-chest, neck-pelvis, whichever the skeleton has) over calibration
+    frames ``positions`` (T, J, 3) or (J, 3), any rigid frame (only distances count).
+
+    Each segment is measured over the frames where it is stable (its length within
+    ``stable_tol`` of its median; a segment stable on under ``min_stable`` of the frames is
+    left out) and gives its own estimate of the size (its length over its reference share of
+    :data:`REFERENCE_SIZE_M`). The estimates are checked against each other: those within
+    ``agree_tol`` of their median agree. The size is their median when at least two segments
+    agree and they are at least two thirds of the measured ones; otherwise the person is NOT
+    scaled (``scaled`` False, size = REFERENCE_SIZE_M: metres as measured), and ``reason``
+    says which segments disagreed. A single segment is never trusted alone, and there is no
+    fallback on a posture-dependent spread of the joints."""
+    p = np.asarray(positions, dtype=np.float64)
     if p.ndim == 2:
         p = p[None]
     if p.ndim != 3 or p.shape[2] != 3 or p.shape[1] != len(joint_names) or len(p) == 0:
-        raise ValueError(f"body_size needs (T, J, 3) positions for {len(joint_names)} joints, "
-                         f"got shape {np.shape(first_positions)}")
-    parts = _size_parts(p, joint_names)
-    if parts:
-        share = sum(s for _, s in parts)
-        per_frame = sum(v for v, _ in parts) * (1.0 if len(parts) == 2 else 0.85 / share)
-    else:
-        c = p - p.mean(axis=1, keepdims=True)
-        per_frame = 2.0 * np.sqrt(np.mean(np.sum(c ** 2, axis=2), axis=1))
-    size = float(np.median(per_frame))
-    if not (np.isfinite(size) and size > 1e-3):
-        raise ValueError(f"body_size: the first frames give a size of {size!r} m")
-    return size
+        raise ValueError(f"measure_size needs (T, J, 3) positions for {len(joint_names)} joints, "
+                         f"got shape {np.shape(positions)}")
+    est, left_out = {}, {}
+    for name, a, b, ref in SIZE_SEGMENTS:
+        i, j = _segment_joints(joint_names, a), _segment_joints(joint_names, b)
+        if i is None or j is None or i == j:
+            continue
+        length = np.linalg.norm(p[:, i] - p[:, j], axis=1)
+        length = length[np.isfinite(length)]
+        if length.size == 0:
+            left_out[name] = "not finite"
+            continue
+        med = float(np.median(length))
+        if not med > 1e-3:
+            left_out[name] = f"length {med:.3f} m"
+            continue
+        stable = np.abs(length - med) <= stable_tol * med
+        if stable.mean() < min_stable:
+            left_out[name] = f"unstable ({100 * stable.mean():.0f} % of frames within {100 * stable_tol:.0f} %)"
+            continue
+        est[name] = REFERENCE_SIZE_M * float(np.median(length[stable])) / ref
+    measured = ", ".join(f"{k} {v:.2f}" for k, v in est.items()) or "none"
+    if len(est) < 2:
+        why = ("one segment cannot be checked against another" if est else
+               "no segment of " + ", ".join(n for n, *_ in SIZE_SEGMENTS) + " measurable")
+        return SizeEstimate(REFERENCE_SIZE_M, False, 0.0, {}, dict(left_out, **{k: "alone" for k in est}),
+                            f"not scaled: {why} (measured: {measured})")
+    m = float(np.median(list(est.values())))
+    agree = {k: v for k, v in est.items() if abs(v / m - 1.0) <= agree_tol}
+    for k in est:
+        if k not in agree:
+            left_out[k] = f"disagrees ({est[k]:.2f} m against {m:.2f} m)"
+    if len(agree) < 2 or 3 * len(agree) < 2 * len(est):
+        return SizeEstimate(REFERENCE_SIZE_M, False, 0.0, {}, left_out,
+                            f"not scaled: the segments disagree (size estimates {measured} m)")
+    size = float(np.median(list(agree.values())))
+    spread = max(abs(v / size - 1.0) for v in agree.values())
+    confidence = len(agree) / len(est) * max(0.0, 1.0 - spread / agree_tol)
+    out = ", ".join(f"{k} ({why})" for k, why in left_out.items())
+    return SizeEstimate(size, True, float(confidence), agree, left_out,
+                        f"size {size:.3f} m from {', '.join(agree)}" + (f"; left out {out}" if out else ""))
+
+
+def size_report(estimates) -> dict:
+    """What a set of :class:`SizeEstimate` found, for the model file and the log: the segments
+    that agreed (with how many people), those left out (and how often), the people left
+    unscaled."""
+    used, out = {}, {}
+    for e in estimates:
+        for k in e.used:
+            used[k] = used.get(k, 0) + 1
+        for k in e.left_out:
+            out[k] = out.get(k, 0) + 1
+    return {"people": len(estimates), "unscaled": sum(not e.scaled for e in estimates),
+            "segments_used": used, "segments_left_out": out}
+
+
+def describe_size_report(rep, who="") -> str:
+    """One line of a :func:`size_report`."""
+    used = ", ".join(f"{k} {n}" for k, n in rep["segments_used"].items()) or "none"
+    out = ", ".join(f"{k} {n}" for k, n in rep["segments_left_out"].items()) or "none"
+    return (f"size normalisation{' of ' + who if who else ''}: {rep['people'] - rep['unscaled']} "
+            f"of {rep['people']} people scaled; segments used (people): {used}; left out: {out}")
+
+
+__all__ += ["SizeEstimate", "measure_size", "SIZE_SEGMENTS", "size_report", "describe_size_report"]
 
 
 def check_feature_options(options, where="feature_options") -> dict:
@@ -268,13 +364,14 @@ def check_feature_options(options, where="feature_options") -> dict:
             raise ValueError(f"{where}: unknown option {k!r} (known: {sorted(FEATURE_OPTIONS)})")
         want = FEATURE_OPTIONS[k]
         ok = (isinstance(v, bool) if want is bool else
+              isinstance(v, dict) if want is dict else
               isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v > 0
               if want is float else
               isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                           and np.isfinite(x) for x in v))
         if not ok:
             what = {bool: "true or false", float: "a positive number",
-                    list: "a list of finite numbers"}[want]
+                    list: "a list of finite numbers", dict: "an object"}[want]
             raise ValueError(f"{where}: {k} must be {what}, got {v!r:.40}")
         out[k] = v
     if out.get("partner_relative") and out.get("velocity"):
@@ -298,14 +395,18 @@ class FeatureTransform:
     :func:`position_features`), partner B and controlled person A.
 
     * ``size_normalised``: B -> B * REFERENCE_SIZE_M / size_B and A -> A * REFERENCE_SIZE_M /
-      size_A, sizes from :func:`body_size` over each person's first :data:`SIZE_FRAMES` frames;
-      predictions are mapped back with the controlled person's size.
-    * ``rest_relative``: each person's joints relative to their own posture on the first
-      :data:`SIZE_FRAMES` frames (their mean; the trials start at rest), so a person's habitual
-      stance is not read as motion; predictions add the controlled person's rest posture back.
+      size_A, sizes from :func:`measure_size` over each person's first :data:`SIZE_FRAMES`
+      frames (factor 1 where the segments disagree); predictions are mapped back with the
+      controlled person's size.
+    * ``rest_own`` / ``rest_partner``: the controlled person's (A) / the partner's (B) joints
+      relative to their own posture on the first :data:`SIZE_FRAMES` frames (their mean; the
+      trials start at rest), so a person's habitual stance is not read as motion; predictions
+      add the controlled person's rest posture back (``rest_own``). ``rest_relative``: both.
+    * ``partner_in_my_frame``: B arrives as [partner in their own frame, partner in the
+      controlled person's frame] and the model's input is made of the second half.
     * ``velocity``: B gets extra channels, its per-frame difference (normalised units per
       frame, 0 on the first frame), appended after the positions.
-    * ``partner_relative`` (issue 20): B's second half, the partner in the controlled person's
+    * ``partner_relative``: B's second half, the partner in the controlled person's
       frame (:func:`with_partner_relative`), passes through unchanged, in metres: the contact
       model measures distances between the two people with it; the model sees only the first
       half, the partner in their own frame, transformed as above.
@@ -317,13 +418,17 @@ class FeatureTransform:
     at run time with the ones recorded at training (the mean of the trained controlled
     people: ``size_a`` / ``rest_a`` in the model's ``feature_options``).
 
-    Measured effect of each choice: the module docstring's table."""
+    Measured effect of each choice: doc/new_partners.md."""
 
     def __init__(self, size_normalised=False, velocity=False, rest_relative=False,
-                 size_frames=SIZE_FRAMES, partner_relative=False):
+                 size_frames=SIZE_FRAMES, partner_relative=False, rest_own=False,
+                 rest_partner=False, partner_in_my_frame=False):
         self.size_normalised = bool(size_normalised)
         self.velocity = bool(velocity)
         self.rest_relative = bool(rest_relative)
+        self.rest_own = bool(rest_own)
+        self.rest_partner = bool(rest_partner)
+        self.partner_in_my_frame = bool(partner_in_my_frame)
         self.size_frames = int(size_frames)
         self.partner_relative = bool(partner_relative)
         if self.partner_relative and self.velocity:
@@ -336,48 +441,78 @@ class FeatureTransform:
         return cls(**{k: v for k, v in o.items() if k in _TRANSFORM_KEYS + ("partner_relative",)})
 
     @property
+    def rest_a(self) -> bool:
+        """The controlled person's own rest is subtracted from A and added back to answers."""
+        return self.rest_relative or self.rest_own
+
+    @property
+    def rest_b(self) -> bool:
+        """The partner's rest is subtracted from the model's partner input."""
+        return self.rest_relative or self.rest_partner
+
+    @property
     def active(self) -> bool:
-        return self.size_normalised or self.velocity or self.rest_relative
+        return (self.size_normalised or self.velocity or self.rest_a or self.rest_b
+                or self.partner_in_my_frame)
+
+    @property
+    def two_halves(self) -> bool:
+        """B arrives as [partner in their own frame, partner in the controlled person's frame]."""
+        return self.partner_relative or self.partner_in_my_frame
 
     # -- first-frame statistics ----------------------------------------------------------
-    def causal_stats(self, X, joint_names):
-        """(scale (T, 1), rest (T, D)): the factor REFERENCE_SIZE_M / size and the rest
-        posture known at each frame (1 and 0 when the option is off)."""
+    def causal_stats(self, X, joint_names, rest=None):
+        """(scale (T, 1), rest (T, D)): the factor REFERENCE_SIZE_M / size (:func:`measure_size`;
+        1 where the segments disagree) and the rest posture known at each frame (1 and 0 when
+        the option is off). ``rest``: subtract the rest posture (default: the A side's)."""
         X = np.asarray(X, dtype=np.float64)
+        rest_on = self.rest_a if rest is None else bool(rest)
         T, D = X.shape
         scale, rest = np.ones((T, 1)), np.zeros((T, D))
         k = max(1, min(self.size_frames, T))
         for t in range(k):
             if self.size_normalised:
-                scale[t] = REFERENCE_SIZE_M / body_size(X[:t + 1].reshape(t + 1, -1, 3), joint_names)
-            if self.rest_relative:
+                scale[t] = measure_size(X[:t + 1].reshape(t + 1, -1, 3), joint_names).factor
+            if rest_on:
                 rest[t] = X[:t + 1].mean(axis=0)
         scale[k:], rest[k:] = scale[k - 1], rest[k - 1]
         return scale, rest
 
-    def size(self, X, joint_names) -> float:
-        """The frozen size (m) of the person in X (body-frame features (T, J*3)): the median
+    def size_estimate(self, X, joint_names) -> SizeEstimate:
+        """The frozen :class:`SizeEstimate` of the person in X (body-frame features (T, J*3))
         over the first ``size_frames`` frames."""
         X = np.asarray(X, dtype=np.float64)
         k = max(1, min(self.size_frames, len(X)))
-        return body_size(X[:k].reshape(k, -1, 3), joint_names)
+        return measure_size(X[:k].reshape(k, -1, 3), joint_names)
+
+    def size(self, X, joint_names) -> float:
+        """The frozen size (m) of the person in X (REFERENCE_SIZE_M when not scaled)."""
+        return self.size_estimate(X, joint_names).size
 
     def rest(self, X) -> np.ndarray:
         """The frozen rest posture (D,) of the person in X: the mean of the first frames."""
         X = np.asarray(X, dtype=np.float64)
         return X[:max(1, min(self.size_frames, len(X)))].mean(axis=0)
 
+    def partner_input(self, B) -> np.ndarray:
+        """The partner channels the model's input is made of: the partner in the controlled
+        person's frame (``partner_in_my_frame``) or in their own."""
+        B = np.asarray(B, dtype=np.float64)
+        if not self.two_halves:
+            return B
+        half = B.shape[-1] // 2
+        return B[..., half:] if self.partner_in_my_frame else B[..., :half]
+
     # -- batch ---------------------------------------------------------------------------
     def transform_b(self, B, joint_names_b) -> np.ndarray:
         B = np.asarray(B, dtype=np.float64)
+        out = self._transform_own_b(self.partner_input(B), joint_names_b)
         if self.partner_relative:
-            half = B.shape[1] // 2
-            return np.concatenate([self._transform_own_b(B[:, :half], joint_names_b),
-                                   B[:, half:]], axis=1)
-        return self._transform_own_b(B, joint_names_b)
+            return np.concatenate([out, B[:, B.shape[1] // 2:]], axis=1)
+        return out
 
     def _transform_own_b(self, B, joint_names_b) -> np.ndarray:
-        scale, rest = self.causal_stats(B, joint_names_b)
+        scale, rest = self.causal_stats(B, joint_names_b, rest=self.rest_b)
         Bn = (B - rest) * scale
         if self.velocity:
             V = np.zeros_like(Bn)
@@ -388,13 +523,13 @@ class FeatureTransform:
     def transform_a(self, A, joint_names_a):
         """(normalised A, its exact inverse: the :class:`AMap` of this person)."""
         A = np.asarray(A, dtype=np.float64)
-        scale, rest = self.causal_stats(A, joint_names_a)
+        scale, rest = self.causal_stats(A, joint_names_a, rest=self.rest_a)
         return (A - rest) * scale, AMap(scale, rest)
 
     def run_time_map(self, size_a=None, rest_a=None) -> "AMap":
         """The :class:`AMap` of :meth:`inverse_transform_a` (constant over frames)."""
         s = REFERENCE_SIZE_M / float(size_a) if self.size_normalised else 1.0
-        r = np.asarray(rest_a, dtype=np.float64) if self.rest_relative else np.zeros(1)
+        r = np.asarray(rest_a, dtype=np.float64) if self.rest_a else np.zeros(1)
         return AMap(np.full((1, 1), s), r.reshape(1, -1))
 
     def inverse_transform_a(self, A_n, size_a=None, rest_a=None) -> np.ndarray:
@@ -403,7 +538,7 @@ class FeatureTransform:
         M = np.asarray(A_n, dtype=np.float64)
         if self.size_normalised:
             M = M * (float(size_a) / REFERENCE_SIZE_M)
-        if self.rest_relative:
+        if self.rest_a:
             M = M + np.asarray(rest_a, dtype=np.float64)
         return M
 
@@ -416,18 +551,18 @@ class FeatureTransform:
     def step_b(self, b, joint_names_b) -> np.ndarray:
         """One partner frame (J*3,) -> its features, as :meth:`transform_b` gives for it."""
         b = np.asarray(b, dtype=np.float64)
+        out = self._step_own_b(self.partner_input(b), joint_names_b)
         if self.partner_relative:
-            half = b.shape[0] // 2
-            return np.concatenate([self._step_own_b(b[:half], joint_names_b), b[half:]])
-        return self._step_own_b(b, joint_names_b)
+            return np.concatenate([out, b[b.shape[0] // 2:]])
+        return out
 
     def _step_own_b(self, b, joint_names_b) -> np.ndarray:
-        if (self.size_normalised or self.rest_relative) and len(self._first) < self.size_frames:
+        if (self.size_normalised or self.rest_b) and len(self._first) < self.size_frames:
             self._first.append(b)
             F = np.stack(self._first)
             if self.size_normalised:
-                self._scale = REFERENCE_SIZE_M / body_size(F.reshape(len(F), -1, 3), joint_names_b)
-            if self.rest_relative:
+                self._scale = measure_size(F.reshape(len(F), -1, 3), joint_names_b).factor
+            if self.rest_b:
                 self._rest = F.mean(axis=0)
         bn = (b - self._rest) * self._scale
         if self.velocity:
@@ -439,26 +574,31 @@ class FeatureTransform:
 
 def transform_demos(demos, options, joint_names_a, joint_names_b, return_maps=False):
     """Training data through :class:`FeatureTransform`: ({behaviour: [(A_n, B_n)]}, the options
-    to record in the model file, with ``size_a`` (the trained controlled people's mean size, m)
-    and ``rest_a`` (their mean rest posture, J*3) for the run-time mapping). With
-    ``return_maps`` also {behaviour: [:class:`AMap` per trial]} (None when nothing is
+    to record in the model file, with ``size_a`` (the trained controlled people's mean size, m),
+    ``rest_a`` (their mean rest posture, J*3) for the run-time mapping, and ``size_report``
+    (:func:`size_report` of both sides: which segments were measured, who was left unscaled)).
+    With ``return_maps`` also {behaviour: [:class:`AMap` per trial]} (None when nothing is
     transformed): each demonstrator's answers back to their metres, what the contact model
     measures in (``InteractionLibrary.fit(a_maps=...)``)."""
     ft = FeatureTransform.from_options(options)
     opts = {k: v for k, v in check_feature_options(options).items() if k in _TRANSFORM_KEYS and v}
     if not ft.active:
         return (demos, {}, None) if return_maps else (demos, {})
-    out, maps, sizes, rests = {}, {}, [], []
+    out, maps, sizes, rests, est_a, est_b = {}, {}, [], [], [], []
     for name, trials in demos.items():
         for A, B in trials:
             An, back = ft.transform_a(A, joint_names_a)
             out.setdefault(name, []).append((An, ft.transform_b(B, joint_names_b)))
             maps.setdefault(name, []).append(back)
-            sizes.append(ft.size(A, joint_names_a))
+            if ft.size_normalised:
+                est_a.append(ft.size_estimate(A, joint_names_a))
+                est_b.append(ft.size_estimate(ft.partner_input(B), joint_names_b))
+                sizes.append(est_a[-1].size)
             rests.append(ft.rest(A))
     if ft.size_normalised:
         opts["size_a"] = float(np.mean(sizes))
-    if ft.rest_relative:
+        opts["size_report"] = {"controlled": size_report(est_a), "partner": size_report(est_b)}
+    if ft.rest_a:
         opts["rest_a"] = [float(v) for v in np.mean(rests, axis=0)]
     return (out, opts, maps) if return_maps else (out, opts)
 
@@ -492,7 +632,7 @@ class AMap:
 __all__ += ["AMap"]
 
 
-# -- partner-relative input (issue 20; FEATURES.md item 2) -----------------------------------
+# -- partner-relative input -------------------------------------------------------------------
 def partner_relative(frame: BodyFrame, partner_world) -> np.ndarray:
     """The partner's world joints (..., K, 3) in the controlled person's body ``frame``,
     flattened (..., K*3): where the partner is relative to the robot's part."""

@@ -60,7 +60,8 @@ class InteractionEngine:
             from .features import feature_names
             self.value_names_a = feature_names(self.joint_names_a)
             self.value_names_b = feature_names(self.joint_names_b)
-            if (meta.get("feature_options") or {}).get("partner_relative"):
+            fo = meta.get("feature_options") or {}
+            if fo.get("partner_relative") or fo.get("partner_in_my_frame"):
                 # the partner seen from the robot (issue 20): skeleton_ingest computes them
                 from .robot_view import partner_relative_names
                 self.value_names_b = self.value_names_b + partner_relative_names(self.joint_names_b)

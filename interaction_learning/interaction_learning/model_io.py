@@ -191,8 +191,8 @@ def _check_feature_options(where, options, features, n_joints_a) -> dict:
     if o.get("size_normalised") and "size_a" not in o:
         raise ValueError(f"{where} 'feature_options': size_normalised needs size_a (the "
                          f"controlled person's size, m)")
-    if o.get("rest_relative") and len(o.get("rest_a", ())) != 3 * n_joints_a:
-        raise ValueError(f"{where} 'feature_options': rest_relative needs rest_a of "
+    if (o.get("rest_relative") or o.get("rest_own")) and len(o.get("rest_a", ())) != 3 * n_joints_a:
+        raise ValueError(f"{where} 'feature_options': rest_relative / rest_own needs rest_a of "
                          f"{3 * n_joints_a} numbers (the controlled person's rest posture), got "
                          f"{len(o.get('rest_a', ()))}")
     return o

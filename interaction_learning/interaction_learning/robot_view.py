@@ -77,7 +77,7 @@ class RobotView:
         """The view a model's ``feature_options`` asks for (None without partner_relative); a
         ValueError naming ``path`` when the height is missing."""
         fo = feature_options or {}
-        if not fo.get("partner_relative"):
+        if not (fo.get("partner_relative") or fo.get("partner_in_my_frame")):
             return None
         if "controlled_height" not in fo:
             raise ValueError(f"{path}: a partner_relative model without feature_options "

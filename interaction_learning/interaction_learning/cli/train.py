@@ -69,12 +69,24 @@ def add_feature_option_flags(ap):
     on = lambda k: "on" if DEFAULT_POSITION_OPTIONS.get(k) else "off"  # noqa: E731
     g = ap.add_argument_group("person-invariant position features (interaction_learning.features)")
     g.add_argument("--size-normalised", action=argparse.BooleanOptionalAction, default=None,
-                   help="each person's joints divided by their own size (shoulder width + "
-                        "neck-pelvis height over the first frames), answers rescaled to the "
-                        f"controlled person's (default {on('size_normalised')} for positions)")
+                   help="each person's joints divided by their own size (several segments "
+                        "over the first frames, checked against each other; a person whose "
+                        "segments disagree is not scaled, and train / evaluate say which "
+                        "segments were used), answers rescaled to the controlled person's "
+                        f"(default {on('size_normalised')} for positions)")
     g.add_argument("--rest-relative", action=argparse.BooleanOptionalAction, default=None,
-                   help="each person's joints relative to their own posture on the first frames "
+                   help="both --rest-own and --rest-partner "
                         f"(default {on('rest_relative')} for positions)")
+    g.add_argument("--rest-own", action=argparse.BooleanOptionalAction, default=None,
+                   help="the controlled person's own rest posture subtracted from their joints "
+                        f"and added back to the answers (default {on('rest_own')} for positions)")
+    g.add_argument("--rest-partner", action=argparse.BooleanOptionalAction, default=None,
+                   help="the partner's rest posture subtracted from the model's input "
+                        f"(default {on('rest_partner')} for positions)")
+    g.add_argument("--partner-in-my-frame", action=argparse.BooleanOptionalAction, default=None,
+                   help="the model's partner input is the partner in the controlled person's "
+                        "body frame (where their hands are relative to mine; both people in one "
+                        f"world frame) (default {on('partner_in_my_frame')} for positions)")
     g.add_argument("--velocity", action=argparse.BooleanOptionalAction, default=None,
                    help=f"the partner's per-frame velocity as extra input channels (default "
                         f"{on('velocity')} for positions)")
@@ -87,8 +99,9 @@ def feature_options_from(args, features=None) -> dict:
     from ..features import DEFAULT_POSITION_OPTIONS
     features = features or getattr(args, "features", "positions")
     out = {}
-    for k in ("size_normalised", "rest_relative", "velocity"):
-        v = getattr(args, k)
+    for k in ("size_normalised", "rest_relative", "rest_own", "rest_partner",
+              "partner_in_my_frame", "velocity"):
+        v = getattr(args, k, None)
         if v is None:
             v = features == "positions" and bool(DEFAULT_POSITION_OPTIONS.get(k))
         if v:
@@ -210,7 +223,9 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     if feature_options and features != "positions":
         raise TrainingError(f"feature options {sorted(feature_options)} need --features positions")
     partner_relative = bool(partner_relative or contact is not None)
-    if partner_relative and features != "positions":
+    # the model's partner input in the controlled person's frame: read from B's second half
+    in_my_frame = bool((feature_options or {}).get("partner_in_my_frame"))
+    if (partner_relative or in_my_frame) and features != "positions":
         raise TrainingError("--partner-relative and --contact-adapt need --features positions "
                             "(joints in a world frame)")
     if partner_relative and (feature_options or {}).get("velocity"):
@@ -221,7 +236,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         data = load_training_set(bags, labelled, rate, opponent_topic or OPPONENT_TOPIC,
                                  demonstrator_topic or DEMONSTRATOR_TOPIC, exclude,
                                  lambda k, n, bag, beh, T: say(f"[train] read {k}/{n} {bag} ({beh}, {T} frames)"),
-                                 features=features, partner_relative=partner_relative,
+                                 features=features, partner_relative=partner_relative or in_my_frame,
                                  **({} if max_abs_angle is None else {"max_abs_angle": max_abs_angle}))
     except (BagError, OSError) as exc:
         raise TrainingError(str(exc)) from None
@@ -236,12 +251,16 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             data.demos, dict(feature_options or {}, **({"partner_relative": True} if partner_relative else {})),
             data.joint_names_a, data.joint_names_b, return_maps=True)
         groups = {b: [m.group for m in data.meta[b]] for b in demos}
-        if partner_relative:
+        if partner_relative or in_my_frame:
             import numpy as np
-            recorded = dict(recorded, partner_relative=True,
-                            controlled_height=float(np.mean(data.controlled_heights)))
+            recorded = dict(recorded, controlled_height=float(np.mean(data.controlled_heights)),
+                            **({"partner_relative": True} if partner_relative else {}))
+        if "size_report" in recorded:
+            from ..features import describe_size_report
+            for who, rep in recorded["size_report"].items():
+                say("[train] " + describe_size_report(rep, f"the {who} people"))
         if recorded:
-            say(f"[train] feature options {recorded if 'rest_a' not in recorded else dict(recorded, rest_a='...')}")
+            say(f"[train] feature options {({k: v for k, v in recorded.items() if k != 'size_report'} if 'rest_a' not in recorded else dict(recorded, rest_a='...', size_report='...'))}")
         tuning = None
         if tune:
             from ..tuning import InteractionModelCV

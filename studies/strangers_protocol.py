@@ -1,0 +1,427 @@
+"""The development protocol for feature defaults: every feature option, every development set,
+every method against every baseline and the mean posture, on identical splits.
+
+    python -m studies.strangers_protocol [--shared ../shared] [--sets swap pairs kth cmu]
+        [--configs metres rest+size rest_own ...] [--methods ...] [--cache DIR] [--markdown F]
+        [--seed 0]
+
+Development sets (all at the model rate, 10 Hz; both people in one world frame, so every
+feature option applies to every set):
+
+* ``swap``: NuiSI registered into one frame (importers.nuisi_register, own fits; the wave
+  transferred), both role assignments, leave-one-assignment-out (two folds: the test's
+  controlled person was never the controlled person in training). All ten NuiSI points.
+* ``pairs``: the same recordings as five pseudo-pairs (repetition k -> pair k % 5, roles
+  alternating) made to look like the judged captures (:func:`like_real_capture`): reduced to
+  the eight upper-body points (spine_chest, head, shoulders, elbows, hands; no pelvis, no
+  neck), each person scaled about their own floor point by a size of their own (0.8-1.2 x,
+  different per pair and role), heights relative to a sensor (z minus a sensor height per
+  pair), depth-camera size cues (the shoulders jitter by 1.5 cm a frame and narrow towards
+  each other by up to 38 % when the person turns, more in the active part), and a lead-in in
+  the first second (the person still settling: a drift of up to 8 cm decaying to 0, tracker
+  noise of 3 cm decaying over the first 0.5 s). Leave-one-pair-out, five folds.
+* ``kth`` (the handover, giver -> taker): one recording, cut into two halves
+  (evaluation.split_single_trials), leave-one-half-out. The second half starts mid-handover,
+  against the judged recordings' premise (each starts before the interaction): a rest taken
+  from its first frames is a posture in motion.
+* ``cmu`` (walk, shake hands, walk back): the one recording with both role assignments
+  (subject 18 -> 19 and 19 -> 18), leave-one-assignment-out: trained on one person's
+  response, tested on the other's. Each trial starts at the recording's start.
+
+Feature configurations (:data:`CONFIGS`, features.FeatureTransform options). Results are cached
+per (set, configuration) as JSON under ``--cache`` (default /tmp/strangers_protocol), so a rerun
+only computes what is missing; ``--report`` prints the tables from the cache alone. Prints
+progress, the RMSE table per set (cells: RMSE cm, recognition for the project's models), the
+rule's verdict per option (a default is kept only where it is no worse on any set), and for the
+chosen configuration the gain over the mean posture per interaction and per joint.
+"""
+from interaction_learning import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+
+import argparse
+import json
+import os
+import sys
+import time
+
+METHODS = ["pm_im", "hmm_ppca_im", "gmr", "ridge", "nn", "mean"]
+MODELS = ("pm_im", "hmm_ppca_im", "ppca_im", "promp")
+BASELINES = ("gmr", "ridge", "nn", "promp")
+CONFIGS = {
+    "metres": {},
+    "rest+size": {"rest_relative": True, "size_normalised": True},
+    "rest": {"rest_relative": True},
+    "rest_own": {"rest_own": True},
+    "rest_own+size": {"rest_own": True, "size_normalised": True},
+    "mine": {"partner_in_my_frame": True},
+    "rest_own+mine": {"rest_own": True, "partner_in_my_frame": True},
+    "rest_own+size+mine": {"rest_own": True, "size_normalised": True, "partner_in_my_frame": True},
+    "rest_partner": {"rest_partner": True},
+    "rest+size+mine": {"rest_relative": True, "size_normalised": True, "partner_in_my_frame": True},
+}
+SETS = ("swap", "pairs", "kth", "cmu")
+POINTS = {"spine_chest": "torso", "head": "head", "right_shoulder": "right_shoulder",
+          "left_shoulder": "left_shoulder", "right_elbow": "right_elbow",
+          "left_elbow": "left_elbow", "right_hand": "right_hand", "left_hand": "left_hand"}
+PAIR_ROLES = ("partner=1", "partner=2", "partner=1", "partner=2", "partner=1")
+
+
+def _rng(seed, *key):
+    import numpy as np
+    return np.random.default_rng([seed, *key])
+
+
+def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0):
+    """One person's world positions (T, J, 3) -> the same motion as a depth camera of the judged
+    recordings would give it (see the module docstring): the eight points, scaled about the
+    floor point under their first frame's centroid, z relative to the sensor, shoulders that
+    jitter and narrow, a lead-in drift and noise in the first frames."""
+    import numpy as np
+    idx = [list(names).index(POINTS[k]) for k in POINTS]
+    P = np.asarray(P, dtype=np.float64)[:, idx].copy()
+    T = len(P)
+    c = P[0].mean(axis=0)
+    c[2] = 0.0
+    P = c + scale * (P - c)
+    # shoulders narrowing towards each other when the person turns: a smooth random turn,
+    # larger inside the active part
+    k = np.arange(T)
+    turn = np.clip(0.5 + 0.5 * np.sin(2 * np.pi * (k / (rate * rng.uniform(2.0, 5.0)))
+                                       + rng.uniform(0, 2 * np.pi)), 0, 1)
+    inside = np.zeros(T)
+    inside[slice(*active)] = 1.0
+    narrow = 0.38 * turn * (0.3 + 0.7 * inside)
+    names8 = list(POINTS)
+    ls, rs = names8.index("left_shoulder"), names8.index("right_shoulder")
+    mid = 0.5 * (P[:, ls] + P[:, rs])
+    for s in (ls, rs):
+        P[:, s] = mid + (1.0 - narrow)[:, None] * (P[:, s] - mid)
+        P[:, s] += rng.normal(0.0, 0.015, (T, 3))
+    # lead-in: still settling (a drift decaying over the first second) and tracker noise
+    lead = np.clip(1.0 - k / rate, 0, 1)[:, None, None]
+    P += lead * rng.uniform(-0.08, 0.08, 3) * np.array([1.0, 1.0, 0.3])
+    noise = np.clip(1.0 - k / (0.5 * rate), 0, 1)[:, None, None]
+    P += noise * rng.normal(0.0, 0.03, P.shape)
+    P[:, :, 2] -= sensor_height
+    return P, names8
+
+
+def _eval_trial(rec, name, group):
+    from interaction_learning.contact import recording_features
+    from interaction_learning.evaluation import Trial
+    A, B, w = recording_features(rec)
+    return Trial(rec.behavior, A, B, name, group, tuple(rec.active), world=w)
+
+
+def load_set(name, shared, seed=0, say=print):
+    """[evaluation.Trial with world], group_by of one development set."""
+    import dataclasses
+    import re
+    root = os.path.join(shared, "mocap")
+    if name in ("kth", "cmu"):
+        from interaction_learning.evaluation import split_single_trials
+        from interaction_learning.importers import bvh_pair, kth
+        if name == "kth":
+            recs = kth.load(os.path.join(root, "kth_handover", "handover_sample"))
+            return split_single_trials([_eval_trial(r, name, r.group) for r in recs], 2), None
+        out = []
+        for a, b in (("18", "19"), ("19", "18")):     # both role assignments: a new person
+            rec, = bvh_pair.load_pair(os.path.join(root, "cmu", f"{a}_01.bvh"),
+                                      os.path.join(root, "cmu", f"{b}_01.bvh"), "handshake",
+                                      skip_frames=1)
+            out.append(_eval_trial(rec, f"cmu{a}->{b}", f"partner={a}"))
+        return out, "group"
+    from interaction_learning.importers import nuisi_register as nr
+    trials, _ = nr.swap_trials(os.path.join(root, "nuisi"), nr.INTERACTIONS + ("wave1",))
+    if name == "swap":
+        return [_eval_trial(t, f"{t.source['repetition_group']}@{t.group}", t.group)
+                for t in trials], "group"
+    out = []
+    pairs = {}
+    for t in trials:
+        rep = t.source["repetition_group"]
+        k = int(re.findall(r"(\d+)$", rep)[-1]) % 5
+        if t.group != PAIR_ROLES[k]:
+            continue
+        r = _rng(seed, k)
+        if k not in pairs:        # per pair: the two people's sizes and the sensor height
+            pairs[k] = (r.uniform(0.8, 1.2), r.uniform(0.8, 1.2), r.uniform(0.8, 1.3))
+        sp, sc, h = pairs[k]
+        rr = _rng(seed, k, len(out))
+        P, names = like_real_capture(t.partner, t.partner_joints, sp, h, t.active, rr)
+        C, _ = like_real_capture(t.controlled, t.controlled_joints, sc, h, t.active, rr)
+        rec = dataclasses.replace(t, partner=P, controlled=C, partner_joints=names,
+                                  controlled_joints=names, group=f"pair{k}")
+        out.append(_eval_trial(rec, f"{rep}@pair{k}", f"pair{k}"))
+    say("[protocol] pairs: " + ", ".join(f"pair{k} sizes {sp:.2f} / {sc:.2f} (partner / "
+                                         f"controlled), sensor {h:.2f} m"
+                                         for k, (sp, sc, h) in sorted(pairs.items())))
+    return out, "group"
+
+
+class HoldIdle:
+    """A method whose answer keeps each joint the selected behaviour does not use where the
+    controlled person holds it: per behaviour, a joint whose displacement (the normalised
+    answer: with ``rest_own`` the displacement from the person's own rest) has an RMS under
+    ``threshold`` m over the training trials' active frames is answered 0 (= their own rest),
+    every other joint as the wrapped method answers. A response model of "the behaviour's
+    motion, not the pose". For methods that select a behaviour (the project's models)."""
+
+    anticipates = False
+
+    def __init__(self, name, threshold, report=None):
+        from interaction_learning.evaluation import make_method
+        self.inner = make_method(name, report=report)
+        self.threshold = float(threshold)
+        self.behaviors = []
+
+    def fit(self, demos, groups=None, actives=None, **_):
+        import numpy as np
+        self.inner.fit(demos)
+        self.behaviors = self.inner.behaviors
+        keep = []
+        for h in self.behaviors:
+            rows = []
+            for (A, _), act in zip(demos[h], (actives or {}).get(h, [None] * len(demos[h]))):
+                sl = slice(*act) if act else slice(None)
+                rows.append(np.asarray(A)[sl].reshape(-1, A.shape[1] // 3, 3))
+            X = np.concatenate(rows)
+            rms = np.sqrt(np.mean(np.sum(X ** 2, axis=2), axis=0))          # per joint
+            keep.append(np.repeat(rms >= self.threshold, 3))
+        self.keep_ = np.array(keep, dtype=float)
+        return self
+
+    def run(self, B, lookahead=0, a_map=None):
+        import numpy as np
+        mean, sel = self.inner.run(B, a_map=a_map)
+        if sel is None:
+            return mean, sel
+        return np.asarray(mean) * self.keep_[np.asarray(sel)], sel
+
+    def run_contact(self, B, a_map=None):
+        return None
+
+    def record(self):
+        return {"hold_idle_m": self.threshold,
+                "kept_joints": {h: int(k.sum() // 3) for h, k in zip(self.behaviors, self.keep_)}}
+
+
+def hold_factories(methods, threshold):
+    return {m: (lambda report, m=m: HoldIdle(m, threshold, report)) for m in methods
+            if m in MODELS}
+
+
+def joint_names(trials):
+    w = trials[0].world
+    return (list(w["A_joints"]), list(w["B_joints"]))
+
+
+CONTACT_PAIR = ("right_hand", "right_hand")
+
+
+def run_one(set_name, trials, group_by, config, methods, say, contact=False):
+    """evaluation.evaluate of one set and configuration; ``contact``: with the contact model
+    (``--contact right_hand:right_hand --contact-adapt``), reach figures in each summary."""
+    from interaction_learning.evaluation import evaluate
+    t0 = time.perf_counter()
+    features, _, hold = config.partition("@hold")
+    extra = ({"contact": [CONTACT_PAIR], "contact_model": {}} if contact else {})
+    res = evaluate(trials, methods, features="positions", group_by=group_by,
+                   feature_options=CONFIGS[features], joint_names=joint_names(trials),
+                   progress=lambda s: say(f"  {set_name}/{config} {s}"),
+                   factories=hold_factories(methods, float(hold)) if hold else None, **extra)
+    res["joints"] = joint_names(trials)[0]
+    res["wall_s"] = time.perf_counter() - t0
+    return res
+
+
+def cell(s):
+    if s is None or s.get("rmse_cm") is None:
+        return "-"
+    c = f"{s['rmse_cm']:.2f}"
+    if s.get("recognition") is not None:
+        c += f" / {100 * s['recognition']:.0f} %"
+    return c
+
+
+def tables(results, sets, configs, methods):
+    """Markdown: per set a configuration x method table; then the rule's verdict."""
+    lines = []
+    for st in sets:
+        lines += [f"**{st}** (RMSE cm / recognition; best project model / best baseline, / mean)",
+                  "", "| features | " + " | ".join(methods) + " | best model / best baseline | "
+                  "best model / mean |", "|---|" + "---|" * (len(methods) + 2)]
+        for cf in configs:
+            r = results.get((st, cf))
+            if r is None:
+                continue
+            ms = r["methods"]
+            row = [cell(ms.get(m)) for m in methods]
+            rm = {m: ms[m]["rmse_cm"] for m in methods if m in ms and ms[m]["rmse_cm"] is not None}
+            model = min((v for m, v in rm.items() if m in MODELS), default=None)
+            base = min((v for m, v in rm.items() if m in BASELINES), default=None)
+            mean = rm.get("mean")
+            ratio = lambda a, b: f"{a / b:.2f}" if a and b else "-"  # noqa: E731
+            lines.append(f"| {cf} | " + " | ".join(row) + f" | {ratio(model, base)} | "
+                         f"{ratio(model, mean)} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def contact_table(results, sets, configs, methods):
+    """Markdown: per set and configuration, each method's reach (% of the contact frames where
+    the answer's right hand is within 10 cm of the partner's) / median miss cm / RMSE."""
+    lines = []
+    for st in sets:
+        keys = None
+        for cf in configs:
+            r = results.get((st, cf))
+            if r is None:
+                continue
+            if keys is None:
+                keys = [k for k in r["methods"] if k.split("/")[0] in methods]
+                lines += [f"**{st}, contact** (reach / median miss cm / RMSE cm)", "",
+                          "| features | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
+            row = []
+            for k in keys:
+                s = r["methods"].get(k, {})
+                c = s.get("contact") or {}
+                row.append("-" if not c.get("frames") else
+                           f"{100 * c['reach_rate']:.0f} % / {c['median_miss_cm']:.1f} / "
+                           f"{s['rmse_cm']:.1f}")
+            lines.append(f"| {cf} | " + " | ".join(row) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def verdict(results, sets, configs, methods, reference="metres", tol=0.0):
+    """For each configuration: on which sets, for which methods, it is worse than
+    ``reference`` (RMSE more than ``tol`` cm higher): the rule 'a default is kept only where it
+    is no worse on any set'."""
+    lines = ["| features | worse than plain metres on (set: methods, cm) | mean RMSE change, cm |",
+             "|---|---|---|"]
+    for cf in configs:
+        if cf == reference:
+            continue
+        worse, deltas = [], []
+        for st in sets:
+            a, b = results.get((st, cf)), results.get((st, reference))
+            if a is None or b is None:
+                continue
+            bad = []
+            for m in methods:
+                x, y = a["methods"].get(m, {}).get("rmse_cm"), b["methods"].get(m, {}).get("rmse_cm")
+                if x is None or y is None:
+                    continue
+                deltas.append(x - y)
+                if x > y + tol:
+                    bad.append(f"{m} +{x - y:.2f}")
+            if bad:
+                worse.append(f"{st}: " + ", ".join(bad))
+        mean = f"{sum(deltas) / len(deltas):+.2f}" if deltas else "-"
+        lines.append(f"| {cf} | " + ("; ".join(worse) or "**none**") + f" | {mean} |")
+    return "\n".join(lines)
+
+
+def gains(res, methods):
+    """Per interaction and per joint: each method's RMSE minus the mean posture's (cm; negative
+    = a gain over the mean posture)."""
+    behs = res["behaviors"]
+    mean_b = res["per_behavior"]["mean"]
+    lines = ["| method | all | " + " | ".join(behs) + " |", "|---|" + "---|" * (len(behs) + 1)]
+    for m in methods:
+        if m == "mean" or m not in res["methods"]:
+            continue
+        row = [res["methods"][m]["rmse_cm"] - res["methods"]["mean"]["rmse_cm"]]
+        row += [res["per_behavior"][m][b]["rmse_cm"] - mean_b[b]["rmse_cm"] for b in behs]
+        lines.append(f"| {m} | " + " | ".join(f"{v:+.1f}" for v in row) + " |")
+    joints = res["joints"]
+    lines += ["", "| method | " + " | ".join(joints) + " |", "|---|" + "---|" * len(joints)]
+    mj = res["methods"]["mean"]["joint_rmse_cm"]
+    lines.append("| mean (RMSE) | " + " | ".join(f"{v:.1f}" for v in mj) + " |")
+    for m in methods:
+        if m == "mean" or m not in res["methods"] or "joint_rmse_cm" not in res["methods"][m]:
+            continue
+        lines.append(f"| {m} | " + " | ".join(f"{a - b:+.1f}" for a, b in
+                                               zip(res["methods"][m]["joint_rmse_cm"], mj)) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m studies.strangers_protocol", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+                    help="the shared data folder (default ../shared beside the repo)")
+    ap.add_argument("--sets", nargs="+", choices=SETS, default=list(SETS))
+    ap.add_argument("--configs", nargs="+", default=list(CONFIGS),
+                    help="feature configurations (CONFIGS), each optionally with @holdM: the "
+                         "project's models answer 0 displacement for the joints a behaviour "
+                         "moves less than M m RMS (HoldIdle), e.g. rest_own+size@hold0.05")
+    ap.add_argument("--methods", nargs="+", default=METHODS)
+    ap.add_argument("--cache", default="/tmp/strangers_protocol",
+                    help="folder of the cached results (one JSON per set and configuration)")
+    ap.add_argument("--report", action="store_true", help="only print the tables from the cache")
+    ap.add_argument("--gains", default=None, metavar="CONFIG",
+                    help="the configuration whose gains over the mean posture are shown "
+                         "(default: the first of --configs)")
+    ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
+    ap.add_argument("--seed", type=int, default=0, help="the pseudo-pairs' sizes and noise")
+    ap.add_argument("--contact", action="store_true",
+                    help="with the contact model (right hand to the partner's right hand, the "
+                         "judged --contact-adapt): the reach table instead of the RMSE one")
+    args = ap.parse_args(argv)
+    say = lambda s: print(s, flush=True)  # noqa: E731
+    if not os.path.isdir(os.path.join(args.shared, "mocap")):
+        print(f"strangers_protocol: error: {args.shared}/mocap is absent", file=sys.stderr)
+        return 2
+    os.makedirs(args.cache, exist_ok=True)
+    results = {}
+    for st in args.sets:
+        trials = None
+        for cf in args.configs:
+            path = os.path.join(args.cache, f"{st}-{cf}-s{args.seed}"
+                                            f"{'-contact' if args.contact else ''}.json")
+            if os.path.exists(path):
+                with open(path) as f:
+                    res = json.load(f)
+                if all(m in res["methods"] for m in args.methods):
+                    results[(st, cf)] = res
+                    continue
+            if args.report:
+                continue
+            if trials is None:
+                t0 = time.perf_counter()
+                trials, group_by = load_set(st, args.shared, args.seed, say)
+                say(f"[protocol] {st}: {len(trials)} trials in {time.perf_counter() - t0:.0f} s")
+            say(f"[protocol] {st} / {cf} {CONFIGS[cf.partition('@')[0]]}")
+            res = run_one(st, trials, group_by, cf, args.methods, say, args.contact)
+            with open(path, "w") as f:
+                json.dump(res, f, default=str)
+            results[(st, cf)] = res
+            say(f"[protocol] {st} / {cf}: " + ", ".join(
+                f"{m} {cell(res['methods'].get(m))}" for m in args.methods) +
+                f" ({res['wall_s']:.0f} s)")
+    if args.contact:
+        text = contact_table(results, args.sets, args.configs, args.methods)
+        print("\n" + text)
+        if args.markdown:
+            with open(args.markdown, "w") as f:
+                f.write(text + "\n")
+        return 0
+    out = [tables(results, args.sets, args.configs, args.methods), "",
+           verdict(results, args.sets, args.configs, args.methods)]
+    g = args.gains or args.configs[0]
+    for st in args.sets:
+        if (st, g) in results:
+            out += ["", f"**{st}, {g}: RMSE minus the mean posture's, cm (per interaction, then "
+                        f"per joint)**", "", gains(results[(st, g)], args.methods)]
+    text = "\n".join(out)
+    print("\n" + text)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
