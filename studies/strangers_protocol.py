@@ -293,32 +293,55 @@ def contact_table(results, sets, configs, methods):
     return "\n".join(lines)
 
 
-def verdict(results, sets, configs, methods, reference="metres", tol=0.0):
-    """For each configuration: on which sets, for which methods, it is worse than
-    ``reference`` (RMSE more than ``tol`` cm higher): the rule 'a default is kept only where it
-    is no worse on any set'."""
-    lines = ["| features | worse than plain metres on (set: methods, cm) | mean RMSE change, cm |",
-             "|---|---|---|"]
-    for cf in configs:
-        if cf == reference:
-            continue
-        worse, deltas = [], []
+# Each option's marginal effect: (label, configuration with it, the same without it).
+OPTION_TESTS = (
+    ("the defaults (rest_own + size), vs body-frame metres", "rest_own+size", "metres"),
+    ("the defaults (rest_own + size), vs the old ones (rest + size)", "rest_own+size", "rest+size"),
+    ("rest_own (vs body-frame metres)", "rest_own", "metres"),
+    ("rest_partner, on rest_own", "rest", "rest_own"),
+    ("rest_partner, on rest_own + size", "rest+size", "rest_own+size"),
+    ("size_normalised, on rest_own", "rest_own+size", "rest_own"),
+    ("size_normalised, on rest (both)", "rest+size", "rest"),
+    ("partner_in_my_frame, on metres", "mine", "metres"),
+    ("partner_in_my_frame, on rest_own + size", "rest_own+size+mine", "rest_own+size"),
+    ("hold idle joints (6 cm), on rest_own + size", "rest_own+size@hold0.06", "rest_own+size"),
+)
+# RMSE differences within this many cm count as "no worse": the spread between two seeds of
+# the pseudo-pairs is larger (doc/new_partners.md)
+NO_WORSE_CM = 0.15
+
+
+def verdict(results, sets, methods, tol=NO_WORSE_CM):
+    """The rule 'a default is kept only where it is no worse on any set': for each option
+    (:data:`OPTION_TESTS`), per set the methods it makes worse by more than ``tol`` cm, and
+    the mean change over every set and method."""
+    lines = [f"| option | worse by more than {tol} cm on (set: method +cm) | better on | "
+             "mean change, cm | kept? |", "|---|---|---|---|---|"]
+    for label, on, off in OPTION_TESTS:
+        worse, better, deltas = [], [], []
         for st in sets:
-            a, b = results.get((st, cf)), results.get((st, reference))
+            a, b = results.get((st, on)), results.get((st, off))
             if a is None or b is None:
                 continue
-            bad = []
+            bad, good = [], 0
             for m in methods:
-                x, y = a["methods"].get(m, {}).get("rmse_cm"), b["methods"].get(m, {}).get("rmse_cm")
+                x = a["methods"].get(m, {}).get("rmse_cm")
+                y = b["methods"].get(m, {}).get("rmse_cm")
                 if x is None or y is None:
                     continue
                 deltas.append(x - y)
                 if x > y + tol:
                     bad.append(f"{m} +{x - y:.2f}")
+                good += x < y - tol
             if bad:
                 worse.append(f"{st}: " + ", ".join(bad))
-        mean = f"{sum(deltas) / len(deltas):+.2f}" if deltas else "-"
-        lines.append(f"| {cf} | " + ("; ".join(worse) or "**none**") + f" | {mean} |")
+            if good:
+                better.append(f"{st} ({good})")
+        if not deltas:
+            continue
+        lines.append(f"| {label} | " + ("; ".join(worse) or "**none**") + " | "
+                     + (", ".join(better) or "-") + f" | {sum(deltas) / len(deltas):+.2f} | "
+                     + ("yes" if not worse else "no") + " |")
     return "\n".join(lines)
 
 
@@ -409,7 +432,7 @@ def main(argv=None):
                 f.write(text + "\n")
         return 0
     out = [tables(results, args.sets, args.configs, args.methods), "",
-           verdict(results, args.sets, args.configs, args.methods)]
+           verdict(results, args.sets, args.methods)]
     g = args.gains or args.configs[0]
     for st in args.sets:
         if (st, g) in results:

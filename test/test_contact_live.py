@@ -550,7 +550,7 @@ def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
                                 "--tune-grid", "n_components=2,3", "--out", str(out)]) == 0
     lib, meta = load_library(out)
     fo = meta["feature_options"]
-    assert fo["rest_relative"] and fo["size_normalised"] and fo["partner_relative"]
+    assert fo["rest_own"] and fo["size_normalised"] and fo["partner_relative"]
     assert meta["provenance"]["tuning"]["chosen"]["n_components"] in (2, 3)
     assert lib.contact is not None and lib.contact.err_ is not None    # cross-fitted
     plain_out = tmp_path / "plain.npz"
@@ -569,7 +569,7 @@ def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
         np.testing.assert_allclose(live, ft.inverse_transform_a(off, fo["size_a"], fo["rest_a"]),
                                    atol=1e-9)
         accs["contact"].parts[0] += _reach(live, A, B).parts[0]
-        ftp = FeatureTransform(rest_relative=True, size_normalised=True)
+        ftp = FeatureTransform(rest_own=True, size_normalised=True)     # the plain defaults
         p = plain.predict(ftp.transform_b(_offline_B(A, B, False), CONTACT_JOINTS))["mean"]
         pm = ftp.inverse_transform_a(p, size_a=fo["size_a"], rest_a=fo["rest_a"])
         accs["plain"].parts[0] += _reach(pm, A, B).parts[0]
@@ -595,7 +595,7 @@ def test_evaluate_contact_adapt_on_default_features(tmp_path, capsys):
         assert evaluate.main(base + extra + ["--json", str(tmp_path / f"{name}.json")]) == 0
         res[name] = json.loads((tmp_path / f"{name}.json").read_text())["methods"]
     out = capsys.readouterr().out
-    assert "rest_relative" in out and "size_normalised" in out     # the features line
+    assert "rest_own" in out and "size_normalised" in out     # the features line
     assert set(res["adapt"]) == {"ppca_im", "ppca_im/no_contact", "ridge"}
     for key in ("rmse_cm", "recognition"):
         assert res["adapt"]["ppca_im/no_contact"][key] == pytest.approx(res["plain"]["ppca_im"][key], abs=1e-9)

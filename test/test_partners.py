@@ -191,13 +191,14 @@ def test_train_cli_records_feature_options_and_the_tuned_choice(tmp_path):
     assert f"[train] tuned: {t['chosen']}" in r.stdout
     fo = meta["feature_options"]
     assert fo["size_normalised"] and fo["rest_relative"] and 0.7 < fo["size_a"] < 1.1
-    # the defaults for positions: rest-relative + size-normalised, recorded; --no-tune
+    # the defaults for positions: own rest + size-normalised, recorded; --no-tune
     r = run("train", tmp_path / "v2", "--features", "positions", "--iterations", "5",
             "--states", "4", "--out", tmp_path / "default.npz")
     assert r.returncode == 0, r.stderr
     meta = read_metadata(tmp_path / "default.npz")
     fo = meta["feature_options"]
-    assert fo["size_normalised"] and fo["rest_relative"] and "velocity" not in fo
+    assert fo["size_normalised"] and fo["rest_own"] and "velocity" not in fo
+    assert "rest_relative" not in fo and "rest_partner" not in fo
     assert len(fo["rest_a"]) == 3 * len(meta["joint_names_a"]) and 0.7 < fo["size_a"] < 1.1
     assert "tuning" not in meta["provenance"]
     r = run("train", tmp_path / "v2", "--features", "positions", "--iterations", "5",
@@ -237,8 +238,8 @@ def _pair_files(folder, scales, rng):
 def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pairs_out(tmp_path):
     """import_skeletons --format npz, then evaluate --features positions --group-by group with
     the DEFAULT options (how the models are judged on new pairs): the bags keep their pair as
-    group (leave-one-pair-out, one fold per pair), the features are rest-relative + size-
-    normalised, and on pairs of different sizes that beats the body-frame metres."""
+    group (leave-one-pair-out, one fold per pair), the features are the controlled person's own
+    rest + size-normalised, and on pairs of different sizes that beats the body-frame metres."""
     from test_importers import run
     from interaction_learning.bagio import read_demonstration_bag
     (tmp_path / "npz").mkdir()
@@ -258,7 +259,7 @@ def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pai
         out[name] = json.loads((tmp_path / f"{name}.json").read_text())
         assert [sorted({os.path.basename(t).split("-")[0] for t in f["test"]}) for f in out[name]["folds"]] == [
             ["pairA"], ["pairB"], ["pairC"]]
-        assert ("positions (rest_relative, size_normalised)" in r.stdout) == (name == "default")
+        assert ("positions (rest_own, size_normalised)" in r.stdout) == (name == "default")
     for m in ("mean", "ridge"):
         assert out["default"]["methods"][m]["rmse_cm"] < 0.8 * out["off"]["methods"][m]["rmse_cm"]
 
@@ -279,18 +280,26 @@ def test_body_size_takes_the_upper_arm_roots_where_shoulder_names_a_clavicle():
 
 
 def test_position_feature_defaults_of_the_command_line_tools():
-    """train / evaluate: rest-relative + size-normalised for positions unless --no-...;
-    nothing for angles unless asked (then an error downstream)."""
+    """train / evaluate: the controlled person's own rest + size-normalised for positions (what
+    the development protocol keeps; the partner's rest and the partner in my frame off) unless
+    --no-...; --no-rest-relative turns both rest sides off; nothing for angles unless asked
+    (then an error downstream)."""
     from interaction_learning.cli import evaluate as ev, train as tr
     from interaction_learning.cli.train import feature_options_from
     from interaction_learning.features import DEFAULT_POSITION_OPTIONS
-    assert DEFAULT_POSITION_OPTIONS == {"rest_relative": True, "size_normalised": True}
+    assert DEFAULT_POSITION_OPTIONS == {"rest_own": True, "size_normalised": True}
     for ap, pre in ((ev.build_parser(), ["b"]), (tr.build_parser(), ["b", "--out", "m.npz"])):
         def opts(*a):
             return feature_options_from(ap.parse_args(pre + list(a)))
         assert opts("--features", "positions") == DEFAULT_POSITION_OPTIONS
         assert opts("--features", "positions", "--no-rest-relative") == {"size_normalised": True}
+        assert opts("--features", "positions", "--no-rest-own") == {"size_normalised": True}
         assert opts("--features", "positions", "--no-rest-relative", "--no-size-normalised") == {}
+        assert opts("--features", "positions", "--no-rest-relative", "--rest-own") == DEFAULT_POSITION_OPTIONS
+        assert opts("--features", "positions", "--rest-relative") == dict(DEFAULT_POSITION_OPTIONS,
+                                                                          rest_relative=True)
+        assert opts("--features", "positions", "--rest-partner", "--partner-in-my-frame") == dict(
+            DEFAULT_POSITION_OPTIONS, rest_partner=True, partner_in_my_frame=True)
         assert opts("--features", "positions", "--velocity") == dict(DEFAULT_POSITION_OPTIONS,
                                                                      velocity=True)
         assert opts() == {} and opts("--features", "angles") == {}

@@ -661,9 +661,11 @@ __all__ += ["partner_relative", "with_partner_relative", "own_channels"]
 
 
 # What ``train`` / ``evaluate`` / ``evaluate_real.py`` use for ``--features positions`` unless
-# told otherwise (``--no-rest-relative``, ``--no-size-normalised``): the options that won on the
-# cross-person split (module docstring). The library functions (``evaluation.evaluate``,
+# told otherwise (``--no-rest-own``, ``--no-size-normalised``; ``--no-rest-relative`` turns both
+# rest sides off): the options the development protocol keeps (doc/new_partners.md: each is no
+# worse on any development set whose trials start at rest). The partner's rest and the partner
+# in my frame are off: worse on some set. The library functions (``evaluation.evaluate``,
 # ``train_from_bags``, :class:`FeatureTransform`) keep "off" as their own default.
-DEFAULT_POSITION_OPTIONS = {"rest_relative": True, "size_normalised": True}
+DEFAULT_POSITION_OPTIONS = {"rest_own": True, "size_normalised": True}
 __all__ += ["DEFAULT_POSITION_OPTIONS"]
 

@@ -15,9 +15,10 @@ and promp. Bags marked ``held_out`` in a manifest.json are left out unless --inc
 A behaviour with a single trial is cut into --split segments. A bad or short bag is reported and
 skipped. Hyper-parameters: --tau / --states / --latent-dims for the common ones, ``--set
 METHOD.PARAM=VALUE`` for any constructor argument. With ``--features positions`` every method
-gets the person-invariant features by default (rest-relative + size-normalised,
-interaction_learning.features.DEFAULT_POSITION_OPTIONS, the winners on the cross-person split of
-doc/new_partners.md); ``--no-rest-relative`` / ``--no-size-normalised`` turn them off.
+gets the person-invariant features by default (the controlled person's own rest +
+size-normalised, interaction_learning.features.DEFAULT_POSITION_OPTIONS, what the development
+protocol of doc/new_partners.md keeps); ``--no-rest-relative`` / ``--no-size-normalised`` turn
+them off.
 
 ``--lookahead S`` scores the response predicted at t for t + S (the models' anticipation)
 against the truth at t + S, next to the hold-last (the answer at t used for t + S), the

@@ -9,8 +9,8 @@ manifest.json beside the bags are left out unless --include-held-out is given. T
 written only when training succeeded, atomically. The algorithms and their options come from
 the model registry (interaction_learning.models); an option applies to the algorithms that have
 that parameter, and giving one the chosen algorithm lacks is an error. With ``--features
-positions`` the person-invariant features are on by default (rest-relative + size-normalised,
-interaction_learning.features.DEFAULT_POSITION_OPTIONS; recorded in the model file's
+positions`` the person-invariant features are on by default (the controlled person's own rest
++ size-normalised, interaction_learning.features.DEFAULT_POSITION_OPTIONS; recorded in the model file's
 ``feature_options``, applied again at run time); ``--no-rest-relative --no-size-normalised``
 gives the plain body-frame metres.
 """
@@ -61,10 +61,11 @@ def _add_param(group, p, dest, owners, defaults=None):
 
 
 def add_feature_option_flags(ap):
-    """--[no-]size-normalised / --[no-]rest-relative / --[no-]velocity (position features only):
-    the person-invariant feature options of interaction_learning.features.FeatureTransform.
-    Unset, they take :data:`features.DEFAULT_POSITION_OPTIONS` with ``--features positions``
-    (rest-relative + size-normalised: what won on the cross-person split) and are off for angles."""
+    """--[no-]size-normalised / --[no-]rest-own / --[no-]rest-partner / --[no-]rest-relative
+    (both sides) / --[no-]partner-in-my-frame / --[no-]velocity (position features only): the
+    person-invariant feature options of interaction_learning.features.FeatureTransform. Unset,
+    they take :data:`features.DEFAULT_POSITION_OPTIONS` with ``--features positions`` (what
+    the development protocol keeps, doc/new_partners.md) and are off for angles."""
     from ..features import DEFAULT_POSITION_OPTIONS
     on = lambda k: "on" if DEFAULT_POSITION_OPTIONS.get(k) else "off"  # noqa: E731
     g = ap.add_argument_group("person-invariant position features (interaction_learning.features)")
@@ -102,6 +103,8 @@ def feature_options_from(args, features=None) -> dict:
     for k in ("size_normalised", "rest_relative", "rest_own", "rest_partner",
               "partner_in_my_frame", "velocity"):
         v = getattr(args, k, None)
+        if v is None and k in ("rest_own", "rest_partner") and getattr(args, "rest_relative", None) is False:
+            v = False            # --no-rest-relative: no rest on either side unless asked
         if v is None:
             v = features == "positions" and bool(DEFAULT_POSITION_OPTIONS.get(k))
         if v:
