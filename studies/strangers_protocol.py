@@ -70,7 +70,11 @@ def _rng(seed, *key):
     return np.random.default_rng([seed, *key])
 
 
-def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0):
+CAPTURE_PARTS = ("sizes", "shoulders", "lead_in", "sensor")
+
+
+def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0,
+                      parts=CAPTURE_PARTS):
     """One person's world positions (T, J, 3) -> the same motion as a depth camera of the judged
     recordings would give it (see the module docstring): the eight points, scaled about the
     floor point under their first frame's centroid, z relative to the sensor, shoulders that
@@ -81,7 +85,8 @@ def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0):
     T = len(P)
     c = P[0].mean(axis=0)
     c[2] = 0.0
-    P = c + scale * (P - c)
+    if "sizes" in parts:
+        P = c + scale * (P - c)
     # shoulders narrowing towards each other when the person turns: a smooth random turn,
     # larger inside the active part
     k = np.arange(T)
@@ -93,15 +98,18 @@ def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0):
     names8 = list(POINTS)
     ls, rs = names8.index("left_shoulder"), names8.index("right_shoulder")
     mid = 0.5 * (P[:, ls] + P[:, rs])
-    for s in (ls, rs):
-        P[:, s] = mid + (1.0 - narrow)[:, None] * (P[:, s] - mid)
-        P[:, s] += rng.normal(0.0, 0.015, (T, 3))
+    jitter = rng.normal(0.0, 0.015, (2, T, 3))
+    if "shoulders" in parts:
+        for s, j in zip((ls, rs), jitter):
+            P[:, s] = mid + (1.0 - narrow)[:, None] * (P[:, s] - mid) + j
     # lead-in: still settling (a drift decaying over the first second) and tracker noise
     lead = np.clip(1.0 - k / rate, 0, 1)[:, None, None]
-    P += lead * rng.uniform(-0.08, 0.08, 3) * np.array([1.0, 1.0, 0.3])
-    noise = np.clip(1.0 - k / (0.5 * rate), 0, 1)[:, None, None]
-    P += noise * rng.normal(0.0, 0.03, P.shape)
-    P[:, :, 2] -= sensor_height
+    drift = rng.uniform(-0.08, 0.08, 3) * np.array([1.0, 1.0, 0.3])
+    noise = np.clip(1.0 - k / (0.5 * rate), 0, 1)[:, None, None] * rng.normal(0.0, 0.03, P.shape)
+    if "lead_in" in parts:
+        P += lead * drift + noise
+    if "sensor" in parts:
+        P[:, :, 2] -= sensor_height
     return P, names8
 
 
@@ -112,8 +120,9 @@ def _eval_trial(rec, name, group):
     return Trial(rec.behavior, A, B, name, group, tuple(rec.active), world=w)
 
 
-def load_set(name, shared, seed=0, say=print):
-    """[evaluation.Trial with world], group_by of one development set."""
+def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
+    """[evaluation.Trial with world], group_by of one development set; ``capture``: the parts
+    of :func:`like_real_capture` the pseudo-pairs get."""
     import dataclasses
     import re
     root = os.path.join(shared, "mocap")
@@ -147,8 +156,9 @@ def load_set(name, shared, seed=0, say=print):
             pairs[k] = (r.uniform(0.8, 1.2), r.uniform(0.8, 1.2), r.uniform(0.8, 1.3))
         sp, sc, h = pairs[k]
         rr = _rng(seed, k, len(out))
-        P, names = like_real_capture(t.partner, t.partner_joints, sp, h, t.active, rr)
-        C, _ = like_real_capture(t.controlled, t.controlled_joints, sc, h, t.active, rr)
+        P, names = like_real_capture(t.partner, t.partner_joints, sp, h, t.active, rr, parts=capture)
+        C, _ = like_real_capture(t.controlled, t.controlled_joints, sc, h, t.active, rr,
+                                 parts=capture)
         rec = dataclasses.replace(t, partner=P, controlled=C, partner_joints=names,
                                   controlled_joints=names, group=f"pair{k}")
         out.append(_eval_trial(rec, f"{rep}@pair{k}", f"pair{k}"))
@@ -389,6 +399,9 @@ def main(argv=None):
                          "(default: the first of --configs)")
     ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
     ap.add_argument("--seed", type=int, default=0, help="the pseudo-pairs' sizes and noise")
+    ap.add_argument("--capture", nargs="*", choices=CAPTURE_PARTS, default=None,
+                    help="the pseudo-pairs' capture effects (default all: " + ", ".join(CAPTURE_PARTS)
+                         + "; none given: the registered recordings reduced to the eight points)")
     ap.add_argument("--contact", action="store_true",
                     help="with the contact model (right hand to the partner's right hand, the "
                          "judged --contact-adapt): the reach table instead of the RMSE one")
@@ -402,7 +415,8 @@ def main(argv=None):
     for st in args.sets:
         trials = None
         for cf in args.configs:
-            path = os.path.join(args.cache, f"{st}-{cf}-s{args.seed}"
+            cap = "" if args.capture is None else "-cap_" + ("_".join(args.capture) or "none")
+            path = os.path.join(args.cache, f"{st}-{cf}-s{args.seed}{cap}"
                                             f"{'-contact' if args.contact else ''}.json")
             if os.path.exists(path):
                 with open(path) as f:
@@ -414,7 +428,8 @@ def main(argv=None):
                 continue
             if trials is None:
                 t0 = time.perf_counter()
-                trials, group_by = load_set(st, args.shared, args.seed, say)
+                trials, group_by = load_set(st, args.shared, args.seed, say,
+                                            CAPTURE_PARTS if args.capture is None else args.capture)
                 say(f"[protocol] {st}: {len(trials)} trials in {time.perf_counter() - t0:.0f} s")
             say(f"[protocol] {st} / {cf} {CONFIGS[cf.partition('@')[0]]}")
             res = run_one(st, trials, group_by, cf, args.methods, say, args.contact)
