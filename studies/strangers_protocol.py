@@ -71,6 +71,9 @@ def _rng(seed, *key):
 
 
 CAPTURE_PARTS = ("sizes", "shoulders", "lead_in", "sensor")
+# not in the default set: "stance", each controlled person standing where their scaled reach
+# meets the partner's (see load_set)
+CAPTURE_CHOICES = CAPTURE_PARTS + ("stance",)
 
 
 def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0,
@@ -120,6 +123,23 @@ def _eval_trial(rec, name, group):
     return Trial(rec.behavior, A, B, name, group, tuple(rec.active), world=w)
 
 
+CONTACT_BEHAVIOURS = ("fistbump", "handshake", "highfive", "rocket")
+
+
+def _stance(t, P, C, names):
+    """The horizontal shift (3,) that puts the controlled person where their right hand meets
+    the partner's at the recording's closest approach (inside the active part) as it did before
+    the capture effects: people of other sizes stand closer or further to meet."""
+    import numpy as np
+    sl = slice(*t.active)
+    i, j = list(t.partner_joints).index("right_hand"), list(names).index("right_hand")
+    gap0 = t.partner[sl, i] - t.controlled[sl, list(t.controlled_joints).index("right_hand")]
+    f = int(np.argmin(np.linalg.norm(gap0, axis=1)))
+    d = (P[sl][f, j] - C[sl][f, j]) - gap0[f]
+    d[2] = 0.0
+    return d
+
+
 def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
     """[evaluation.Trial with world], group_by of one development set; ``capture``: the parts
     of :func:`like_real_capture` the pseudo-pairs get."""
@@ -159,6 +179,8 @@ def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
         P, names = like_real_capture(t.partner, t.partner_joints, sp, h, t.active, rr, parts=capture)
         C, _ = like_real_capture(t.controlled, t.controlled_joints, sc, h, t.active, rr,
                                  parts=capture)
+        if "stance" in capture and t.behavior in CONTACT_BEHAVIOURS:
+            C = C + _stance(t, P, C, names)
         rec = dataclasses.replace(t, partner=P, controlled=C, partner_joints=names,
                                   controlled_joints=names, group=f"pair{k}")
         out.append(_eval_trial(rec, f"{rep}@pair{k}", f"pair{k}"))
@@ -399,9 +421,11 @@ def main(argv=None):
                          "(default: the first of --configs)")
     ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
     ap.add_argument("--seed", type=int, default=0, help="the pseudo-pairs' sizes and noise")
-    ap.add_argument("--capture", nargs="*", choices=CAPTURE_PARTS, default=None,
-                    help="the pseudo-pairs' capture effects (default all: " + ", ".join(CAPTURE_PARTS)
-                         + "; none given: the registered recordings reduced to the eight points)")
+    ap.add_argument("--capture", nargs="*", choices=CAPTURE_CHOICES, default=None,
+                    help="the pseudo-pairs' capture effects (default: " + ", ".join(CAPTURE_PARTS)
+                         + "; none given: the registered recordings reduced to the eight points; "
+                         "stance: with sizes, each controlled person moved horizontally so that the "
+                         "right hands meet at the recording's closest approach as before scaling)")
     ap.add_argument("--contact", action="store_true",
                     help="with the contact model (right hand to the partner's right hand, the "
                          "judged --contact-adapt): the reach table instead of the RMSE one")

@@ -306,7 +306,7 @@ def main(argv=None):
                                     features=args.features, window=args.window,
                                     hysteresis=args.hysteresis, seed=args.seed,
                                     contact_model=contact_model)
-    if pairs or args.partner_relative or args.contact_adapt:
+    if pairs or args.partner_relative or args.contact_adapt or options.get("partner_in_my_frame"):
         from ..contact import check_world, resolve_pairs
         try:
             for tr in trials:
