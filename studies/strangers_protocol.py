@@ -72,12 +72,13 @@ def _rng(seed, *key):
 
 CAPTURE_PARTS = ("sizes", "shoulders", "lead_in", "sensor")
 # not in the default set: "stance", each controlled person standing where their scaled reach
-# meets the partner's (see load_set)
-CAPTURE_CHOICES = CAPTURE_PARTS + ("stance",)
+# meets the partner's (see load_set); "sizes_meet", the sizes scaled about the point where the
+# two right hands are closest in the recording, so the scaled people still meet there
+CAPTURE_CHOICES = CAPTURE_PARTS + ("stance", "sizes_meet")
 
 
 def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0,
-                      parts=CAPTURE_PARTS):
+                      parts=CAPTURE_PARTS, centre=None):
     """One person's world positions (T, J, 3) -> the same motion as a depth camera of the judged
     recordings would give it (see the module docstring): the eight points, scaled about the
     floor point under their first frame's centroid, z relative to the sensor, shoulders that
@@ -88,7 +89,9 @@ def like_real_capture(P, names, scale, sensor_height, active, rng, rate=10.0,
     T = len(P)
     c = P[0].mean(axis=0)
     c[2] = 0.0
-    if "sizes" in parts:
+    if "sizes_meet" in parts and centre is not None:
+        P = centre + scale * (P - centre)
+    elif "sizes" in parts:
         P = c + scale * (P - c)
     # shoulders narrowing towards each other when the person turns: a smooth random turn,
     # larger inside the active part
@@ -124,6 +127,16 @@ def _eval_trial(rec, name, group):
 
 
 CONTACT_BEHAVIOURS = ("fistbump", "handshake", "highfive", "rocket")
+
+
+def _meeting_point(t):
+    """The midpoint (3,) of the two right hands where they are closest in the active part."""
+    import numpy as np
+    sl = slice(*t.active)
+    a = t.partner[sl, list(t.partner_joints).index("right_hand")]
+    b = t.controlled[sl, list(t.controlled_joints).index("right_hand")]
+    f = int(np.argmin(np.linalg.norm(a - b, axis=1)))
+    return 0.5 * (a[f] + b[f])
 
 
 def _stance(t, P, C, names):
@@ -176,9 +189,11 @@ def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
             pairs[k] = (r.uniform(0.8, 1.2), r.uniform(0.8, 1.2), r.uniform(0.8, 1.3))
         sp, sc, h = pairs[k]
         rr = _rng(seed, k, len(out))
-        P, names = like_real_capture(t.partner, t.partner_joints, sp, h, t.active, rr, parts=capture)
+        centre = _meeting_point(t) if "sizes_meet" in capture else None
+        P, names = like_real_capture(t.partner, t.partner_joints, sp, h, t.active, rr,
+                                     parts=capture, centre=centre)
         C, _ = like_real_capture(t.controlled, t.controlled_joints, sc, h, t.active, rr,
-                                 parts=capture)
+                                 parts=capture, centre=centre)
         if "stance" in capture and t.behavior in CONTACT_BEHAVIOURS:
             C = C + _stance(t, P, C, names)
         rec = dataclasses.replace(t, partner=P, controlled=C, partner_joints=names,
@@ -425,7 +440,9 @@ def main(argv=None):
                     help="the pseudo-pairs' capture effects (default: " + ", ".join(CAPTURE_PARTS)
                          + "; none given: the registered recordings reduced to the eight points; "
                          "stance: with sizes, each controlled person moved horizontally so that the "
-                         "right hands meet at the recording's closest approach as before scaling)")
+                         "right hands meet at the recording's closest approach as before scaling; "
+                         "sizes_meet: the sizes scaled about that meeting point instead of each "
+                         "person's floor point)")
     ap.add_argument("--contact", action="store_true",
                     help="with the contact model (right hand to the partner's right hand, the "
                          "judged --contact-adapt): the reach table instead of the RMSE one")
