@@ -265,14 +265,14 @@ def joint_names(trials):
 CONTACT_PAIR = ("right_hand", "right_hand")
 
 
-def run_one(set_name, trials, group_by, config, methods, say, contact=False):
+def run_one(set_name, trials, group_by, config, methods, say, contact=False, window=10):
     """evaluation.evaluate of one set and configuration; ``contact``: with the contact model
     (``--contact right_hand:right_hand --contact-adapt``), reach figures in each summary."""
     from interaction_learning.evaluation import evaluate
     t0 = time.perf_counter()
     features, _, hold = config.partition("@hold")
     extra = ({"contact": [CONTACT_PAIR], "contact_model": {}} if contact else {})
-    res = evaluate(trials, methods, features="positions", group_by=group_by,
+    res = evaluate(trials, methods, features="positions", group_by=group_by, window=window,
                    feature_options=CONFIGS[features], joint_names=joint_names(trials),
                    progress=lambda s: say(f"  {set_name}/{config} {s}"),
                    factories=hold_factories(methods, float(hold)) if hold else None, **extra)
@@ -443,6 +443,9 @@ def main(argv=None):
                          "right hands meet at the recording's closest approach as before scaling; "
                          "sizes_meet: the sizes scaled about that meeting point instead of each "
                          "person's floor point)")
+    ap.add_argument("--window", type=int, default=10,
+                    help="the behaviour selection's evidence window, frames (default 10, the "
+                         "library's)")
     ap.add_argument("--contact", action="store_true",
                     help="with the contact model (right hand to the partner's right hand, the "
                          "judged --contact-adapt): the reach table instead of the RMSE one")
@@ -457,7 +460,8 @@ def main(argv=None):
         trials = None
         for cf in args.configs:
             cap = "" if args.capture is None else "-cap_" + ("_".join(args.capture) or "none")
-            path = os.path.join(args.cache, f"{st}-{cf}-s{args.seed}{cap}"
+            win = "" if args.window == 10 else f"-w{args.window}"
+            path = os.path.join(args.cache, f"{st}-{cf}-s{args.seed}{cap}{win}"
                                             f"{'-contact' if args.contact else ''}.json")
             if os.path.exists(path):
                 with open(path) as f:
@@ -473,7 +477,7 @@ def main(argv=None):
                                             CAPTURE_PARTS if args.capture is None else args.capture)
                 say(f"[protocol] {st}: {len(trials)} trials in {time.perf_counter() - t0:.0f} s")
             say(f"[protocol] {st} / {cf} {CONFIGS[cf.partition('@')[0]]}")
-            res = run_one(st, trials, group_by, cf, args.methods, say, args.contact)
+            res = run_one(st, trials, group_by, cf, args.methods, say, args.contact, args.window)
             with open(path, "w") as f:
                 json.dump(res, f, default=str)
             results[(st, cf)] = res
