@@ -84,7 +84,9 @@ def test_eight_upper_body_points_work_end_to_end(tmp_path):
     meta = read_metadata(tmp_path / "m.npz")
     assert tuple(meta["joint_names_a"]) == tuple(meta["joint_names_b"]) == UPPER_BODY
     fo = meta["feature_options"]
-    assert fo["rest_relative"] and fo["size_normalised"] and 0.5 < fo["size_a"] < 1.5
+    from interaction_learning.features import DEFAULT_POSITION_OPTIONS
+    assert all(fo[k] for k, on in DEFAULT_POSITION_OPTIONS.items() if on)
+    assert fo["size_normalised"] and 0.5 < fo["size_a"] < 1.5
     lib, _ = load_library(tmp_path / "m.npz")
     assert sorted(lib.behaviors_) == ["bump", "wave"]
 
