@@ -10,6 +10,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AgentPosture.msg"
@@ -19,7 +20,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PartnerForecast.msg"
   "msg/ContactPhase.msg"
   "srv/LoadModel.srv"
-  DEPENDENCIES std_msgs builtin_interfaces geometry_msgs
+  "srv/ForgetBehavior.srv"
+  "action/TeachBehavior.action"
+  DEPENDENCIES std_msgs builtin_interfaces geometry_msgs action_msgs
 )
 
 # No-op on a standard ROS install; repairs imported targets of ROS wheels (see the file).

@@ -3,7 +3,7 @@
 <package format="3">
   <name>interaction_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of the learned human-robot interaction pipeline (postures, responses, behaviour likelihoods, 3-D position skeletons, model loading).</description>
+  <description>Messages and services of the learned human-robot interaction pipeline (postures, responses, behaviour likelihoods, 3-D position skeletons, model loading, teaching a behaviour live).</description>
   <maintainer email="dev@interaction-learning.invalid">Interaction Learning developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +13,7 @@
   <depend>std_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>geometry_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
