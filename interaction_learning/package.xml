@@ -17,6 +17,8 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
   <!-- /tf lookups (skeleton_ingest partner_frame), imported where installed -->
   <exec_depend>tf2_msgs</exec_depend>
   <!-- launch/pipeline.launch.py (it also starts nao_retarget and nao_sim_bridge, which depend
