@@ -14,7 +14,8 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 INSTALL = REPO / "install"
-SHARED = REPO.parent / "shared"
+# ../shared beside the repo; SHARED_DIR names it elsewhere (e.g. a worktree of the repo)
+SHARED = pathlib.Path(os.environ.get("SHARED_DIR") or REPO.parent / "shared")
 MARTIAL_ARTS = REPO / "bags" / "martial_arts"      # the sample bags the tests train on and replay
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))

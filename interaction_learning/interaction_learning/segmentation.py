@@ -90,9 +90,9 @@ class RepetitionSegmenter:
     ``signal_`` (T,), ``windows_`` (the motion windows before padding) and ``repetitions_``;
     ``segment`` returns the repetitions."""
 
-    def __init__(self, high: float = 0.5, low: float = 0.1, smooth_s: float = 0.3,
-                 merge_s: float = 1.0, min_length: float = 2.0, max_length: float = 12.0,
-                 pad_before: float = -0.2, pad_after: float = 0.2):
+    def __init__(self, high: float = 0.5, low: float = 0.2, smooth_s: float = 0.3,
+                 merge_s: float = 1.0, min_length: float = 3.0, max_length: float = 12.0,
+                 pad_before: float = -0.2, pad_after: float = 0.3):
         self.high, self.low, self.smooth_s, self.merge_s = high, low, smooth_s, merge_s
         self.min_length, self.max_length = min_length, max_length
         self.pad_before, self.pad_after = pad_before, pad_after

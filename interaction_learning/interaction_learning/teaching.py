@@ -158,12 +158,13 @@ def choose_demonstrator(buffer: SessionBuffer, body_id: str = "", spot=(0.5, 0.0
 
 
 def check_presence(streams: dict, span_ns: tuple, max_gap: float = 1.0) -> None:
-    """Refuse a session where a person left: ``streams`` {role: SkeletonStream} must cover the
-    session ``span_ns`` (first, last stamp) with no gap longer than ``max_gap`` s."""
+    """Refuse a session where a person left: from their first frame, ``streams`` {role:
+    SkeletonStream} must cover the session ``span_ns`` (first, last stamp) to its end with no
+    gap longer than ``max_gap`` s (coming in late is not leaving)."""
     gap_ns = int(max_gap * 1e9)
     for role, s in streams.items():
         st = s.stamps_ns
-        edges = np.concatenate([[span_ns[0]], st, [span_ns[1]]])
+        edges = np.concatenate([st, [span_ns[1]]])
         d = np.diff(edges)
         k = int(np.argmax(d))
         if d[k] > gap_ns:

@@ -57,15 +57,20 @@ from .. import contract as rt
 from .. import teaching as tc
 from .common import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
 
-SEG_PARAMS = (("high", 0.5, 0.0, 1.0, "motion: fraction of the rest-to-peak range a repetition "
+import inspect as _inspect
+
+from ..segmentation import RepetitionSegmenter as _Seg
+
+_SEG_DEFAULTS = {k: p.default for k, p in _inspect.signature(_Seg).parameters.items()}
+SEG_PARAMS = (("high", _SEG_DEFAULTS["high"], 0.0, 1.0, "motion: fraction of the rest-to-peak range a repetition "
                "must exceed"),
-              ("low", 0.2, 0.0, 1.0, "rest: fraction of the range below which a person is at rest"),
-              ("smooth", 0.3, 0.0, 5.0, "smoothing of the motion signal, s"),
-              ("merge", 1.0, 0.0, 10.0, "motion closer than this is one repetition, s"),
-              ("min_length", 3.0, 0.1, 60.0, "shortest repetition, s"),
-              ("max_length", 12.0, 0.2, 300.0, "longest repetition, s (longer: split)"),
-              ("pad_before", -0.2, -5.0, 5.0, "rest kept before the motion onset, s (< 0: cut)"),
-              ("pad_after", 0.3, -5.0, 5.0, "rest kept after the motion ends, s"))
+              ("low", _SEG_DEFAULTS["low"], 0.0, 1.0, "rest: fraction of the range below which a person is at rest"),
+              ("smooth", _SEG_DEFAULTS["smooth_s"], 0.0, 5.0, "smoothing of the motion signal, s"),
+              ("merge", _SEG_DEFAULTS["merge_s"], 0.0, 10.0, "motion closer than this is one repetition, s"),
+              ("min_length", _SEG_DEFAULTS["min_length"], 0.1, 60.0, "shortest repetition, s"),
+              ("max_length", _SEG_DEFAULTS["max_length"], 0.2, 300.0, "longest repetition, s (longer: split)"),
+              ("pad_before", _SEG_DEFAULTS["pad_before"], -5.0, 5.0, "rest kept before the motion onset, s (< 0: cut)"),
+              ("pad_after", _SEG_DEFAULTS["pad_after"], -5.0, 5.0, "rest kept after the motion ends, s"))
 
 
 class TeachNode(LeanNode):
@@ -95,7 +100,7 @@ class TeachNode(LeanNode):
                                   read_only=True)
         topic = declare_topic(self, "input_topic", "", "the bodies' topic ('' = the input "
                               "type's usual one)")
-        self._up = np.reshape(self._numbers("up_rotation", [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0]), (3, 3))
+        self._up = np.reshape(self._numbers("up_rotation", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]), (3, 3))
         declare_attribute(self, "min_confidence", 0.5, "joints below this confidence are held",
                           min_value=0.0, max_value=1.0)
         declare_attribute(self, "demonstrator_spot", [0.5, 0.0], "where the demonstrator "
@@ -107,7 +112,7 @@ class TeachNode(LeanNode):
                           min_value=1, max_value=1000)
         declare_attribute(self, "max_duration", 600.0, "longest session, s", min_value=1.0,
                           max_value=7200.0)
-        declare_attribute(self, "leave_gap", 1.0, "a person unseen this long mid-session has "
+        declare_attribute(self, "leave_gap", 2.0, "a person unseen this long mid-session has "
                           "left, s", min_value=0.05, max_value=60.0)
         declare_attribute(self, "train_timeout", 600.0, "the training process is stopped after "
                           "this, s", min_value=1.0, max_value=36000.0)
@@ -123,15 +128,16 @@ class TeachNode(LeanNode):
         self._ended = None            # Future: the recording ends
         self.busy = False             # one session or forget at a time
         self.training_pid = None
+        self.received = 0
         cb = ReentrantCallbackGroup()
         self.pub_summary = self.create_publisher(String, summary_topic, rt.qos("reliable"))
         if self.input_type == "skeleton3d":
             self.sub = self.create_subscription(Skeleton3D, topic or rt.HUMAN_SKELETON,
-                                                self.on_skeleton, rt.qos("sensor_data"))
+                                                self.on_skeleton, rt.qos("sensor_data", 50))
         else:
             from visualization_msgs.msg import MarkerArray
             self.sub = self.create_subscription(MarkerArray, topic or rt.BODY_TRACKING_DATA,
-                                                self.on_markers, rt.qos("sensor_data"))
+                                                self.on_markers, rt.qos("sensor_data", 50))
         self.action = ActionServer(self, TeachBehavior, "~/teach", self.execute,
                                    goal_callback=self.on_goal, cancel_callback=lambda g: CancelResponse.ACCEPT,
                                    callback_group=cb)
@@ -167,6 +173,7 @@ class TeachNode(LeanNode):
 
     # -- the live bodies ----------------------------------------------------------------------
     def on_skeleton(self, msg):
+        self.received += 1
         if self.session is None:
             return
         try:
@@ -178,6 +185,7 @@ class TeachNode(LeanNode):
             self.get_logger().warning(f"frame dropped: {exc}", throttle_duration_sec=2.0)
 
     def on_markers(self, msg):
+        self.received += 1
         if self.session is None:
             return
         from .. import skeleton as sk
@@ -335,8 +343,9 @@ class TeachNode(LeanNode):
                           f"{report['model']} ({', '.join(msg.behaviors)}) "
                           f"{time.monotonic() - t_end:.1f} s after the session ended")
         self.get_logger().info(f"teach: {result.message}")
-        self._publish_summary(event="learned", behavior=name, model=report["model"],
-                              seconds_after_session=round(time.monotonic() - t_end, 2), **report)
+        self._publish_summary(event="learned", behavior=name,
+                              seconds_after_session=round(time.monotonic() - t_end, 2),
+                              **{k: v for k, v in report.items() if k not in ("success", "message")})
         goal_handle.succeed()
         return result
 
