@@ -669,3 +669,43 @@ def test_sim_tf_matches_the_simulated_links(sim):
     assert np.allclose(T[:3, 3], node.sim.data.site_xpos[site], atol=1e-6)
     # (orientation to 1e-5: MuJoCo renormalises the free joint's quaternion, qpos keeps it as integrated)
     assert np.allclose(T[:3, :3], node.sim.data.site_xmat[site].reshape(3, 3), atol=1e-5)
+
+
+# -- teach ------------------------------------------------------------------------------------
+def test_teach_parameters_take_effect_or_are_read_only(ros_context, tmp_path):
+    """Every teach parameter: read-only ones refused, the others set at run time take effect
+    (the next session's segmenter, demonstrator choice, training process) or are refused with
+    the reason when out of range."""
+    import numpy as np
+    from interaction_learning.nodes.teach import SEG_PARAMS, TeachNode
+    node = TeachNode(context=ros_context, parameter_overrides=[
+        Parameter("library_dir", value=str(tmp_path / "lib")),
+        Parameter("model_dir", value=str(tmp_path / "models"))])
+    rig = Rig(ros_context, node)
+    try:
+        _every_parameter_handled(node)
+        assert _read_only(node) == ["input_topic", "input_type", "library_dir", "model_dir",
+                                    "summary_topic"]
+        assert_rejected(node, "up_rotation", [0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0],
+                        "read-only")
+        for name in ("input_topic", "input_type", "library_dir", "model_dir", "summary_topic"):
+            assert_rejected(node, name, "other", "read-only")
+        for name, value in (("inference_node", "/robot1/interaction_inference"),
+                            ("algorithm", "pm_im"), ("rate", 30.0), ("algorithm_params", '{"tau": 3}'),
+                            ("min_confidence", 0.3), ("demonstrator_spot", [0.8, 0.1]),
+                            ("min_repetitions", 5), ("max_duration", 120.0), ("leave_gap", 0.5),
+                            ("train_timeout", 60.0), ("summary_period", 1.0)):
+            assert set_param(node, name, value).successful, name
+            assert getattr(node, name) == value, name
+        for name, default, lo, hi, _ in SEG_PARAMS:
+            v = (lo + hi) / 2 if name not in ("high", "low") else {"high": 0.6, "low": 0.15}[name]
+            assert set_param(node, f"seg_{name}", v).successful
+        seg = node._segmenter()
+        assert seg.high == 0.6 and seg.low == 0.15 and seg.merge_s == 5.0
+        assert_rejected(node, "seg_high", 1.5, "<= 1.0")
+        assert_rejected(node, "algorithm", "nope", "must be one of")
+        assert set_param(node, "partner_to_robot", [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]).successful
+        np.testing.assert_allclose(node.to_robot.apply(np.zeros((1, 3))), [[1.0, 0.0, 0.0]])
+        assert_rejected(node, "partner_to_robot", [0.0] * 7, "partner_to_robot")
+    finally:
+        rig.close()

@@ -199,3 +199,78 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
     found = [s for s in summaries if s.get("event") == "segmented"]
     assert found and found[0]["repetitions"] == res.repetitions
     assert set(lib.behaviors()) == {"handshake", "rocket"}
+
+
+def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
+    """Over DDS: a name that exists (refused, replace: true to replace it), too few
+    repetitions, a training process that crashes (killed mid-training): each answer says why,
+    interaction_inference keeps its model, the library is unchanged and no model file is left;
+    forgetting the only behaviour is refused (the library would be empty); forgetting an
+    unknown one is refused by name."""
+    import signal
+    from rclpy.action import ActionClient
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+    from conftest import driver_and_executor, spin_until
+    from interaction_learning import contract as rt
+    from interaction_learning.importers.nuisi import JOINTS
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    from interaction_learning.nodes.teach import TeachNode
+    from interaction_msgs.action import TeachBehavior
+    from interaction_msgs.msg import Skeleton3D
+    from interaction_msgs.srv import ForgetBehavior
+    lib, model = _handshake_library(tmp_path)
+    t, fi, bodies = rocket_scene(shared_path("mocap", "nuisi", "v2"))
+    ns = 1_700_000_000 * 10**9 + np.round(t * 1e9).astype(np.int64)
+    models = tmp_path / "models"
+    teach = TeachNode(context=ros_context, parameter_overrides=[
+        Parameter("library_dir", value=str(lib.root)), Parameter("model_dir", value=str(models)),
+        Parameter("input_topic", value="tracker/bodies"), Parameter("summary_period", value=0.5)])
+    inference = InteractionInferenceNode(context=ros_context, parameter_overrides=[
+        Parameter("model", value=model)])
+    with driver_and_executor(ros_context, teach, inference) as (driver, ex):
+        pub = driver.create_publisher(Skeleton3D, "tracker/bodies", rt.qos("sensor_data"))
+        client = ActionClient(driver, TeachBehavior, "teach/teach")
+        end = driver.create_client(Trigger, "teach/end_session")
+        forget = driver.create_client(ForgetBehavior, "teach/forget")
+        assert client.wait_for_server(timeout_sec=5.0)
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 5.0)
+
+        def session(goal, frames, during=None):
+            g = client.send_goal_async(goal)
+            assert spin_until(ex, g.done, 5.0)
+            if not g.result().accepted:
+                return None
+            for k in range(frames):
+                for b, P in bodies.items():
+                    pub.publish(_skeleton(JOINTS, P[k], ns[k], b))
+                spin_until(ex, lambda: teach.received >= 2 * (k + 1) + session.base, 0.5, step=0.005)
+            session.base += 2 * frames
+            fut = end.call_async(Trigger.Request())
+            assert spin_until(ex, fut.done, 5.0)
+            res = g.result().get_result_async()
+            if during is not None:
+                assert spin_until(ex, lambda: res.done() or during(), 60.0)
+            assert spin_until(ex, res.done, 60.0)
+            return res.result().result
+        session.base = teach.received
+        r = session(TeachBehavior.Goal(behavior="handshake"), 300)
+        assert not r.success and "behaviour 'handshake' exists; send replace: true" in r.message
+        r = session(TeachBehavior.Goal(behavior="rocket", min_repetitions=4), 600)
+        assert not r.success and "fewer than the minimum 4" in r.message, r.message
+
+        def crash():
+            if teach.training_pid:
+                os.kill(teach.training_pid, signal.SIGKILL)
+                return True
+            return False
+        r = session(TeachBehavior.Goal(behavior="rocket"), 1140, during=crash)
+        assert not r.success and "the training process failed (exit code -9" in r.message, r.message
+        for name, words in (("nothing", "no taught behaviour 'nothing'"),
+                            ("handshake", "no behaviour left to train on")):
+            fut = forget.call_async(ForgetBehavior.Request(behavior=name))
+            assert spin_until(ex, fut.done, 60.0)
+            assert not fut.result().success and words in fut.result().message, fut.result().message
+        assert inference.engine.path == model and inference.engine.behaviors == ["handshake"]
+    assert lib.behaviors() == ["handshake"]
+    assert not models.exists() or not [f for f in os.listdir(models) if f.endswith(".npz")]
