@@ -702,7 +702,7 @@ def test_teach_parameters_take_effect_or_are_read_only(ros_context, tmp_path):
             assert set_param(node, f"seg_{name}", v).successful
         seg = node._segmenter()
         assert seg.high == 0.6 and seg.low == 0.15 and seg.merge_s == 5.0
-        assert_rejected(node, "seg_high", 1.5, "<= 1.0")
+        assert_rejected(node, "seg_high", 1.5, "out of range")
         assert_rejected(node, "algorithm", "nope", "must be one of")
         assert set_param(node, "partner_to_robot", [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]).successful
         np.testing.assert_allclose(node.to_robot.apply(np.zeros((1, 3))), [[1.0, 0.0, 0.0]])
