@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactPhase.msg"
   "srv/LoadModel.srv"
   "srv/ForgetBehavior.srv"
+  "srv/StartTeaching.srv"
   "action/TeachBehavior.action"
   DEPENDENCIES std_msgs builtin_interfaces geometry_msgs action_msgs
 )

@@ -129,3 +129,43 @@ def test_cross_process_over_dds(ros_context, installed_env):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_teach_action_and_forget_service_round_trip(ros_context):
+    """interaction_msgs' TeachBehavior action (goal, feedback, result) and ForgetBehavior
+    service over DDS between two nodes."""
+    import rclpy
+    from rclpy.action import ActionClient, ActionServer
+    from interaction_msgs.action import TeachBehavior
+    from interaction_msgs.srv import ForgetBehavior
+    server = rclpy.create_node("teach_server", context=ros_context)
+
+    def execute(handle):
+        handle.publish_feedback(TeachBehavior.Feedback(phase=TeachBehavior.Feedback.PHASE_TRAINING,
+                                                       repetitions=5, lengths=[5.0] * 5, progress=0.5))
+        handle.succeed()
+        return TeachBehavior.Result(success=True, message=f"learned {handle.request.behavior}",
+                                    repetitions=5, lengths=[5.0] * 5, model_path="/tmp/m.npz",
+                                    behaviors=["rocket"])
+
+    ActionServer(server, TeachBehavior, "/teach", execute)
+    server.create_service(ForgetBehavior, "/forget", lambda req, resp: (
+        setattr(resp, "success", False) or setattr(resp, "message", f"no {req.behavior}") or resp))
+    feedback = []
+    with driver_and_executor(ros_context, server, name="teach_client") as (client_node, executor):
+        client = ActionClient(client_node, TeachBehavior, "/teach")
+        assert client.wait_for_server(timeout_sec=5.0)
+        goal = client.send_goal_async(TeachBehavior.Goal(behavior="rocket", replace=True,
+                                                         min_repetitions=3),
+                                      feedback_callback=lambda f: feedback.append(f.feedback))
+        assert spin_until(executor, goal.done, 5.0) and goal.result().accepted
+        result = goal.result().get_result_async()
+        assert spin_until(executor, result.done, 5.0)
+        forget = client_node.create_client(ForgetBehavior, "/forget")
+        assert spin_until(executor, forget.service_is_ready, 5.0)
+        answer = forget.call_async(ForgetBehavior.Request(behavior="wave"))
+        assert spin_until(executor, answer.done, 5.0)
+    r = result.result().result
+    assert r.success and r.message == "learned rocket" and list(r.behaviors) == ["rocket"]
+    assert feedback and feedback[0].phase == "training" and feedback[0].repetitions == 5
+    assert not answer.result().success and answer.result().message == "no wave"

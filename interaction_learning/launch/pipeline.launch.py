@@ -46,6 +46,11 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
                  target meets the partner's hand (doc/contact.md)
   contact_source what sets the contact weight: geometric or model (the contact model's
                  p(contact) on <ns>/interaction/contact) ('' = the parameter file's, geometric)
+  teach          true: start the teach node (action <ns>/teach/teach, doc/teach.md): it records
+                 the two people on teach_topic and swaps newly taught models into
+                 interaction_inference
+  teach_topic    the topic of every tracked body's Skeleton3D for teach (tracker/bodies)
+  library_dir    teach's folder of taught behaviours ('' = ~/.ros/interaction_learning/taught)
 
 All topic names are relative, so the graph moves with the namespace: <ns>/human/joint_states,
 <ns>/interaction/{observed,response,behaviors,markers}, <ns>/nao/{joint_commands,joint_states},
@@ -89,7 +94,7 @@ def _nodes(context):
         "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
         "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay",
         "dds_profile", "lead", "partner_to_robot", "partner_frame", "input_type", "contact_radius",
-        "contact_source")}
+        "contact_source", "teach", "teach_topic", "library_dir")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     robot = cfg["robot"].strip().lower()
@@ -162,6 +167,13 @@ def _nodes(context):
              name="interaction_markers", parameters=common, output="screen", **per_node,
              condition=IfCondition(cfg["markers"])),
     ]
+    if cfg["teach"].lower() in _TRUE:
+        taught = {"library_dir": os.path.abspath(os.path.expanduser(cfg["library_dir"]))} \
+            if cfg["library_dir"].strip() else {}
+        actions.append(Node(package="interaction_learning", executable="teach", name="teach",
+                            output="screen", **per_node,
+                            parameters=[*common, {"input_topic": cfg["teach_topic"]}, taught,
+                                        {k: v for k, v in partner.items() if k == "partner_to_robot"}]))
     if cfg["bag"]:
         args = [os.path.abspath(cfg["bag"]), "--topics", "/human/joint_states",
                 "--wait-for-subscribers", "20"]
@@ -209,6 +221,9 @@ def generate_launch_description():
         ("contact_radius", "", "retarget's contact override, m (0 = off; '' = the parameter file's)"),
         ("contact_source", "", "retarget's contact weight: geometric or model (interaction/contact) "
                                "('' = the parameter file's)"),
+        ("teach", "false", "start the teach node (teach a behaviour live, doc/teach.md)"),
+        ("teach_topic", "tracker/bodies", "teach's input: every tracked body's Skeleton3D"),
+        ("library_dir", "", "teach's folder of taught behaviours ('' = the node's default)"),
     ]
     return LaunchDescription([DeclareLaunchArgument(n, default_value=d, description=h) for n, d, h in args]
                              + [OpaqueFunction(function=_nodes)])

@@ -12,6 +12,8 @@ Action   ~/teach         (interaction_msgs/TeachBehavior): record a session of t
                          model swapped into interaction_inference through its ~/load_model
                          (the same checks); otherwise the running model stays and the result
                          says why. Feedback: phase, repetitions found, their lengths, progress.
+Service  ~/start        (interaction_msgs/StartTeaching): the same session for `ros2 service
+                         call` (the answer: started or why not; the outcome on summary_topic).
 Service  ~/end_session   (std_srvs/Trigger): end the recording of the running session.
 Service  ~/forget        (interaction_msgs/ForgetBehavior): retrain without a behaviour, swap.
 Subscribes input_topic   (input_type skeleton3d: interaction_msgs/Skeleton3D, every body, its
@@ -51,7 +53,7 @@ from std_srvs.srv import Trigger
 
 from interaction_msgs.action import TeachBehavior
 from interaction_msgs.msg import Skeleton3D
-from interaction_msgs.srv import ForgetBehavior, LoadModel
+from interaction_msgs.srv import ForgetBehavior, LoadModel, StartTeaching
 
 from .. import contract as rt
 from .. import teaching as tc
@@ -143,6 +145,8 @@ class TeachNode(LeanNode):
                                    callback_group=cb)
         self.srv_end = self.create_service(Trigger, "~/end_session", self.on_end,
                                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.srv_start = self.create_service(StartTeaching, "~/start", self.on_start,
+                                             callback_group=cb)
         self.srv_forget = self.create_service(ForgetBehavior, "~/forget", self.on_forget,
                                               callback_group=cb)
         self.load_client = self.create_client(LoadModel, f"{self.inference_node}/load_model",
@@ -216,6 +220,25 @@ class TeachNode(LeanNode):
             return GoalResponse.REJECT
         self.busy = True
         return GoalResponse.ACCEPT
+
+    def on_start(self, request, response):
+        """``~/start``: run the session of the action's goal without an action client; the
+        feedback and the result go to the summary topic."""
+        goal = TeachBehavior.Goal(**{f: getattr(request, f) for f in (
+            "behavior", "replace", "demonstrator_id", "duration", "min_repetitions",
+            "max_repetitions")})
+        if self.on_goal(goal) != GoalResponse.ACCEPT:
+            response.success = False
+            response.message = ("a session or a forget request is running" if self.busy else
+                                f"behaviour name {goal.behavior!r} must be 1-64 letters, digits, "
+                                f"'_' or '-'")
+            return response
+        handle = _SummaryHandle(self, goal)
+        self.executor.create_task(self.execute(handle))
+        response.success = True
+        response.message = (f"recording '{goal.behavior}': call ~/end_session to end it; progress "
+                            f"and outcome on {self.pub_summary.topic_name}")
+        return response
 
     def on_end(self, request, response):
         if self._ended is None or self._ended.done():
@@ -470,6 +493,27 @@ class TeachNode(LeanNode):
         self.get_logger().info(f"forget: {response.message}")
         self._publish_summary(event="forgot", behavior=name, model=report["model"])
         return response
+
+
+class _SummaryHandle:
+    """The action goal handle's part the session uses, for a session started by ``~/start``:
+    feedback goes to the summary topic, there is no cancel, the outcome is in the summary."""
+
+    is_cancel_requested = False
+
+    def __init__(self, node, goal):
+        self.node, self.request = node, goal
+
+    def publish_feedback(self, fb):
+        self.node._publish_summary(event="feedback", behavior=self.request.behavior,
+                                   phase=fb.phase, repetitions=fb.repetitions,
+                                   lengths_s=[round(v, 2) for v in fb.lengths],
+                                   progress=round(fb.progress, 3), message=fb.message)
+
+    def succeed(self):
+        pass
+
+    abort = canceled = succeed
 
 
 def main(args=None):
