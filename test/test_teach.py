@@ -49,10 +49,10 @@ def test_rocket_repetitions_against_the_listed_ranges():
     assert len(found) == 12
     err = np.array([[abs(f[0] - t[s]), abs(f[1] - t[e])] for f, (s, e) in zip(found, V2_REPETITIONS)])
     within = int(np.sum(err.max(axis=1) <= 0.3))
-    # measured: 7 of 12 with both boundaries within 0.3 s, 10 of 12 within 0.7 s (the first
-    # one starts with the pair's getting ready); the target is 11 of 12 within 0.3 s
-    assert within >= 7, err.round(2)
-    assert np.sum(err.max(axis=1) <= 0.7) >= 10, err.round(2)
+    # measured (doc/teach.md): 8 of 12 with both boundaries within 0.3 s, 11 within 0.7 s,
+    # the last 1.6 s late (the pair keep moving after it); the target is 11 of 12 within 0.3 s
+    assert within >= 8, err.round(2)
+    assert np.sum(err.max(axis=1) <= 0.7) >= 11, err.round(2)
 
 
 def test_v1_repetitions_plausible():
@@ -61,10 +61,10 @@ def test_v1_repetitions_plausible():
     buf, _ = _session(bodies, t)
     *_, seg = _repetitions(buf)
     lengths = np.array([r.length for r in seg.repetitions_])
-    # measured: 10 repetitions of 3.3-11.5 s; the importer (importers.detect_active on the
-    # hands' height) finds 19: hand shakes with no rest between them are joined in pairs
-    assert 8 <= len(lengths) <= 35, lengths
-    assert np.all((lengths >= 3.0 - 1e-9) & (lengths <= 12.0 + 1e-9))
+    # measured: 14 repetitions of 3.5-7.6 s; the importer (importers.detect_active on the
+    # hands' height) finds 19: hand shakes with no rest between them stay joined in pairs
+    assert 12 <= len(lengths) <= 30, lengths
+    assert np.all((lengths >= 2.0 - 1e-9) & (lengths <= 8.0 + 1e-9)), lengths
 
 
 def test_bad_sessions_say_why():

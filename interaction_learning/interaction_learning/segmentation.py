@@ -11,8 +11,9 @@ much the two people move:
 2. motion windows: runs above ``high`` of the signal's rest-to-peak range (rest = its 10th,
    peak its 90th percentile), widened to where it falls below ``low`` of the range (the onset
    and the return to rest), runs closer than ``merge_s`` joined (a pause inside a repetition);
-3. lengths: a window shorter than ``min_length`` s is joined to the nearer neighbour when the
-   joined window stays within ``max_length``, else dropped; a window longer than
+3. lengths: a window shorter than ``min_length`` s is joined to the nearer neighbour when it
+   is at most ``join_s`` away and the joined window stays within ``max_length``, else dropped
+   (a fidget before the session or between repetitions); a window longer than
    ``max_length`` is split at its quietest frame;
 4. each window is padded by ``pad_before`` / ``pad_after`` s of the surrounding rest (never
    past the midpoint of the gap to the next one), so a repetition starts and ends at rest.
@@ -86,14 +87,15 @@ class RepetitionSegmenter:
 
     Hyper-parameters (constructor; seconds unless noted): ``high``, ``low`` (fractions of the
     rest-to-peak range of the motion signal), ``smooth_s``, ``merge_s``, ``min_length``,
-    ``max_length``, ``pad_before``, ``pad_after``. ``fit(people, names, rate)`` sets
+    ``max_length``, ``pad_before``, ``pad_after``, ``join_s``. ``fit(people, names, rate)`` sets
     ``signal_`` (T,), ``windows_`` (the motion windows before padding) and ``repetitions_``;
     ``segment`` returns the repetitions."""
 
-    def __init__(self, high: float = 0.5, low: float = 0.2, smooth_s: float = 0.3,
-                 merge_s: float = 1.0, min_length: float = 3.0, max_length: float = 12.0,
-                 pad_before: float = -0.2, pad_after: float = 0.3):
+    def __init__(self, high: float = 0.3, low: float = 0.2, smooth_s: float = 0.2,
+                 merge_s: float = 1.0, min_length: float = 2.0, max_length: float = 8.0,
+                 pad_before: float = -0.1, pad_after: float = 0.3, join_s: float = 1.0):
         self.high, self.low, self.smooth_s, self.merge_s = high, low, smooth_s, merge_s
+        self.join_s = join_s
         self.min_length, self.max_length = min_length, max_length
         self.pad_before, self.pad_after = pad_before, pad_after
 
@@ -152,8 +154,8 @@ class RepetitionSegmenter:
             for m in (k - 1, k + 1):
                 if 0 <= m < len(wins):
                     x, y = min(wins[k][0], wins[m][0]), max(wins[k][1], wins[m][1])
-                    if y - x <= hi_n:
-                        gap = wins[max(k, m)][0] - wins[min(k, m)][1]
+                    gap = wins[max(k, m)][0] - wins[min(k, m)][1]
+                    if y - x <= hi_n and gap <= self.join_s * rate:
                         options.append((gap, m, x, y))
             if options:
                 _, m, x, y = min(options)

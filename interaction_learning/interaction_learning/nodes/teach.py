@@ -29,7 +29,7 @@ Parameters library_dir (the taught behaviours' bags), model_dir (the model files
            skeleton frame in the robot's, x y z qx qy qz qw), min_repetitions, max_duration (s),
            leave_gap (s: a person unseen this long mid-session has left), the segmentation's
            seg_high, seg_low, seg_smooth, seg_merge, seg_min_length, seg_max_length,
-           seg_pad_before, seg_pad_after (interaction_learning.segmentation), train_timeout (s),
+           seg_pad_before, seg_pad_after, seg_join (interaction_learning.segmentation), train_timeout (s),
            summary_period (s). Set at run time, every parameter but the topics, input_type,
            library_dir and model_dir (read-only) takes effect from the next session.
 """
@@ -72,7 +72,9 @@ SEG_PARAMS = (("high", _SEG_DEFAULTS["high"], 0.0, 1.0, "motion: fraction of the
               ("min_length", _SEG_DEFAULTS["min_length"], 0.1, 60.0, "shortest repetition, s"),
               ("max_length", _SEG_DEFAULTS["max_length"], 0.2, 300.0, "longest repetition, s (longer: split)"),
               ("pad_before", _SEG_DEFAULTS["pad_before"], -5.0, 5.0, "rest kept before the motion onset, s (< 0: cut)"),
-              ("pad_after", _SEG_DEFAULTS["pad_after"], -5.0, 5.0, "rest kept after the motion ends, s"))
+              ("pad_after", _SEG_DEFAULTS["pad_after"], -5.0, 5.0, "rest kept after the motion ends, s"),
+              ("join", _SEG_DEFAULTS["join_s"], 0.0, 60.0, "a too short motion this close to a "
+               "repetition joins it (else it is dropped), s"))
 
 
 class TeachNode(LeanNode):
@@ -250,8 +252,8 @@ class TeachNode(LeanNode):
 
     def _segmenter(self):
         from ..segmentation import RepetitionSegmenter
-        return RepetitionSegmenter(**{("smooth_s" if n == "smooth" else "merge_s" if n == "merge"
-                                       else n): getattr(self, f"seg_{n}") for n, *_ in SEG_PARAMS})
+        return RepetitionSegmenter(**{(n + "_s" if n in ("smooth", "merge", "join") else n):
+                                      getattr(self, f"seg_{n}") for n, *_ in SEG_PARAMS})
 
     def _publish_summary(self, **fields):
         self.pub_summary.publish(String(data=json.dumps(fields, sort_keys=True)))
