@@ -134,6 +134,7 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
     from interaction_learning.nodes.teach import TeachNode
     from interaction_msgs.action import TeachBehavior
     from interaction_msgs.msg import InteractionResponse, Skeleton3D
+    from interaction_msgs.srv import ForgetBehavior
     lib, model = _handshake_library(tmp_path)
     t, fi, bodies = rocket_scene(shared_path("mocap", "nuisi", "v2"))
     ns = 1_700_000_000 * 10**9 + np.round(t * 1e9).astype(np.int64)
@@ -189,6 +190,11 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
             partner_pub.publish(_skeleton(JOINTS, bodies["3"][k], ns[k], "3"))
             spin_until(ex, lambda: False, 0.01)
         spin_until(ex, lambda: False, 0.5)
+        # forgetting a behaviour: retrained without it and swapped the same way
+        forget = driver.create_client(ForgetBehavior, "teach/forget")
+        fut = forget.call_async(ForgetBehavior.Request(behavior="handshake"))
+        assert spin_until(ex, fut.done, 60.0) and fut.result().success, fut.result().message
+        assert list(fut.result().behaviors) == ["rocket"] == inference.engine.behaviors
     stamps = np.array([rt.stamp_to_ns(r.header.stamp) for r in responses[n0:]])
     gaps = np.diff(stamps) * 1e-9
     assert len(stamps) > 50 and gaps.max() <= 0.1 + 1e-6, gaps.max()     # one model period
@@ -198,7 +204,7 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
     assert {"recording", "segmenting", "training", "swapping"} <= phases
     found = [s for s in summaries if s.get("event") == "segmented"]
     assert found and found[0]["repetitions"] == res.repetitions
-    assert set(lib.behaviors()) == {"handshake", "rocket"}
+    assert lib.behaviors() == ["rocket"]
 
 
 def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
@@ -274,3 +280,26 @@ def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
         assert inference.engine.path == model and inference.engine.behaviors == ["handshake"]
     assert lib.behaviors() == ["handshake"]
     assert not models.exists() or not [f for f in os.listdir(models) if f.endswith(".npz")]
+
+
+def test_training_process_on_a_full_disk_writes_nothing(tmp_path):
+    """The training process (python -m interaction_learning.teaching) with a file-size limit
+    standing in for a full disk: it answers why in its RESULT line, and neither the model nor
+    a temporary file is left behind."""
+    import subprocess
+    import sys
+    lib, model = _handshake_library(tmp_path)
+    out = tmp_path / "full" / "model.npz"
+    out.parent.mkdir()
+    code = ("import resource, runpy, signal, sys\n"
+            "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))\n"
+            "sys.argv = sys.argv[1:]\n"
+            "runpy.run_module('interaction_learning.teaching', run_name='__main__')")
+    p = subprocess.run([sys.executable, "-c", code, "teaching", "--out", str(out),
+                        f"--set=handshake={lib.path('handshake')}"], capture_output=True,
+                       text=True, timeout=120)
+    result = [json.loads(line[7:]) for line in p.stdout.splitlines() if line.startswith("RESULT ")]
+    assert p.returncode == 2 and result and not result[0]["success"], (p.stdout, p.stderr)
+    assert "no model written" in result[0]["message"] and "File too large" in result[0]["message"]
+    assert os.listdir(out.parent) == []
