@@ -4,36 +4,17 @@ demonstration bags train reads, retrained in a separate process, cross-validated
 into a running interaction_inference over real DDS; bad sessions change nothing."""
 import json
 import os
+import sys
 import time
 
 import numpy as np
 import pytest
 
-from conftest import shared_path
-from teach_helpers import rocket_scene, v1_scene
+from conftest import REPO, shared_path
 
-RATE = 30.0
-
-
-def _session(bodies, t, ns0=1_700_000_000 * 10**9):
-    from interaction_learning import teaching as tc
-    from interaction_learning.importers.nuisi import JOINTS
-    buf = tc.SessionBuffer()
-    ns = ns0 + np.round(t * 1e9).astype(np.int64)
-    for k in range(len(t)):
-        for b, P in bodies.items():
-            buf.add(b, int(ns[k]), JOINTS, P[k], None)
-    return buf, ns
-
-
-def _repetitions(buf):
-    from interaction_learning import teaching as tc
-    from interaction_learning.segmentation import RepetitionSegmenter
-    demo, partner = tc.choose_demonstrator(buf, spot=(0.5, 0.0))
-    s = {"demonstrator": buf.stream(demo), "opponent": buf.stream(partner)}
-    t_ns, A, B = tc.session_grid(s["demonstrator"], s["opponent"], RATE)
-    seg = RepetitionSegmenter().fit([A, B], [s["demonstrator"].names, s["opponent"].names], RATE)
-    return demo, partner, t_ns, seg
+sys.path.insert(0, str(REPO))       # the scenes are the study's (python -m studies.teach_segmentation)
+from studies.teach_segmentation import repetitions as _repetitions  # noqa: E402
+from studies.teach_segmentation import rocket_scene, session as _session, v1_scene  # noqa: E402
 
 
 def test_rocket_repetitions_against_the_listed_ranges():
