@@ -284,3 +284,89 @@ def test_training_process_on_a_full_disk_writes_nothing(tmp_path):
     assert p.returncode == 2 and result and not result[0]["success"], (p.stdout, p.stderr)
     assert "no model written" in result[0]["message"] and "File too large" in result[0]["message"]
     assert os.listdir(out.parent) == []
+
+
+def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
+    """Two more live inputs through the teach path over DDS: the Rocket pair as Azure Kinect
+    body-tracking markers (k4abt ids, NuiSI's joints under their k4abt names): two repetitions
+    found, refused because the library holds another joint set; a NuiSI v1 session
+    (wave1, two irregular streams resampled at 15 Hz, no labels) as Skeleton3D: counts and
+    lengths plausible, learned next to handshake."""
+    from geometry_msgs.msg import Point, Pose
+    from rclpy.action import ActionClient
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+    from visualization_msgs.msg import Marker, MarkerArray
+    from conftest import driver_and_executor, spin_until
+    from interaction_learning import contract as rt
+    from interaction_learning import skeleton as sk
+    from interaction_learning.importers.nuisi import JOINTS
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    from interaction_learning.nodes.teach import TeachNode
+    from interaction_msgs.action import TeachBehavior
+    from interaction_msgs.msg import Skeleton3D
+    lib, model = _handshake_library(tmp_path)
+    t, fi, rocket = rocket_scene(shared_path("mocap", "nuisi", "v2"))
+    tv, v1 = v1_scene(shared_path("mocap", "nuisi", "v1"), "wave1")
+    k4 = [sk.K4ABT_JOINTS.index(sk.NUISI_TO_K4ABT[j]) for j in JOINTS]
+    common = [Parameter("library_dir", value=str(lib.root)), Parameter("summary_period", value=0.5),
+              Parameter("model_dir", value=str(tmp_path / "models"))]
+    kinect = TeachNode(context=ros_context, namespace="/k", parameter_overrides=common + [
+        Parameter("input_type", value="azure_kinect"),
+        Parameter("inference_node", value="/interaction_inference")])
+    skel = TeachNode(context=ros_context, parameter_overrides=common + [
+        Parameter("input_topic", value="tracker/bodies")])
+    inference = InteractionInferenceNode(context=ros_context, parameter_overrides=[
+        Parameter("model", value=model)])
+    ns0 = 1_700_000_000 * 10**9
+    with driver_and_executor(ros_context, kinect, skel, inference) as (driver, ex):
+        markers = driver.create_publisher(MarkerArray, "/k/body_tracking_data", rt.qos("sensor_data"))
+        bodies = driver.create_publisher(Skeleton3D, "tracker/bodies", rt.qos("sensor_data"))
+        assert spin_until(ex, lambda: markers.get_subscription_count() and bodies.get_subscription_count(), 5.0)
+
+        def run(ns, publish, frames, node, goal):
+            client = ActionClient(driver, TeachBehavior, f"{ns}teach/teach")
+            end = driver.create_client(Trigger, f"{ns}teach/end_session")
+            assert client.wait_for_server(timeout_sec=5.0)
+            g = client.send_goal_async(goal)
+            assert spin_until(ex, g.done, 5.0) and g.result().accepted
+            base = node.received
+            for k in range(frames):
+                n = publish(k)
+                spin_until(ex, lambda: node.received >= base + n * (k + 1), 0.5, step=0.005)
+            fut = end.call_async(Trigger.Request())
+            assert spin_until(ex, fut.done, 5.0) and fut.result().success
+            res = g.result().get_result_async()
+            assert spin_until(ex, res.done, 60.0)
+            return res.result().result
+
+        def marker_frame(k):
+            msg = MarkerArray()
+            for body, P in (("7", rocket["7"]), ("3", rocket["3"])):
+                for j, (x, y, z) in zip(k4, P[k]):
+                    m = Marker(id=int(body) * 100 + j, action=Marker.ADD)
+                    m.header.stamp = rt.ns_to_stamp(ns0 + int(round(t[k] * 1e9)), type(m.header.stamp))
+                    m.header.frame_id = "depth_camera_link"
+                    m.pose = Pose()
+                    m.pose.position = Point(x=float(x), y=float(y), z=float(z))
+                    msg.markers.append(m)
+            markers.publish(msg)
+            return 1
+        r = run("/k/", marker_frame, 560, kinect, TeachBehavior.Goal(behavior="rocket", min_repetitions=2))
+        # both repetitions found from the markers; the library's handshake has NuiSI's joint
+        # names, these the k4abt ones: one model needs one joint set, so nothing changes
+        assert r.repetitions == 2 and np.all((np.array(r.lengths) > 5.0) & (np.array(r.lengths) < 8.0))
+        assert not r.success and "joint names differ" in r.message, r.message
+        assert inference.engine.path == model and lib.behaviors() == ["handshake"]
+
+        def v1_frame(k):
+            for b, P in v1.items():
+                bodies.publish(_skeleton(JOINTS, P[k], ns0 + int(round(tv[k] * 1e9)), b))
+            return 2
+        r = run("", v1_frame, len(tv), skel, TeachBehavior.Goal(behavior="wave"))
+        assert r.success, r.message
+        lengths = np.array(r.lengths)
+        # the importer finds 27 waves in wave1 (on the hands' height); measured here 18
+        assert 12 <= r.repetitions <= 35 and np.all((lengths >= 1.5) & (lengths <= 8.0)), lengths
+        assert sorted(r.behaviors) == ["handshake", "wave"] == sorted(inference.engine.behaviors)
+    assert lib.behaviors() == ["handshake", "wave"]

@@ -34,7 +34,7 @@ __all__ = ["RepetitionSegmenter", "Repetition", "motion_signal", "ARM_JOINTS", "
 ARM_JOINTS = ("left_elbow", "left_hand", "right_elbow", "right_hand", "left_wrist",
               "right_wrist", "ELBOW_LEFT", "WRIST_LEFT", "HAND_LEFT", "ELBOW_RIGHT",
               "WRIST_RIGHT", "HAND_RIGHT", "LeftForeArm", "LeftHand", "RightForeArm", "RightHand")
-TORSO_JOINTS = ("torso", "waist", "SPINE_NAVEL", "PELVIS", "Spine", "Hips", "chest", "hip")
+TORSO_JOINTS = ("torso", "SPINE_CHEST", "waist", "PELVIS", "Spine", "Hips", "chest", "hip")
 
 
 def _indices(names, wanted):

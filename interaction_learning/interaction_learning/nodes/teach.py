@@ -133,6 +133,7 @@ class TeachNode(LeanNode):
         self.busy = False             # one session or forget at a time
         self.training_pid = None
         self.received = 0
+        self._carried = {}
         cb = ReentrantCallbackGroup()
         self.pub_summary = self.create_publisher(String, summary_topic, rt.qos("reliable"))
         if self.input_type == "skeleton3d":
@@ -203,8 +204,12 @@ class TeachNode(LeanNode):
         pos = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in markers])
         stamp = rt.stamp_to_ns(markers[0].header.stamp)
         self.session.frame_id = markers[0].header.frame_id
-        frame = {str(b): (sk.K4ABT_JOINTS, P @ self._up.T, ok.astype(np.float64))
-                 for b, (P, ok) in bodies_from_markers(ids, pos).items()}
+        frame = {}
+        for b, (P, ok) in bodies_from_markers(ids, pos).items():
+            # the joints a body carries: those of its first frame (a tracker may send a subset)
+            cols = self._carried.setdefault(b, np.flatnonzero(ok))
+            frame[str(b)] = ([sk.K4ABT_JOINTS[j] for j in cols], P[cols] @ self._up.T,
+                             ok[cols].astype(np.float64))
         try:
             self.session.add_frame(stamp, frame)
         except tc.TeachError as exc:
@@ -311,6 +316,7 @@ class TeachNode(LeanNode):
         min_reps = goal.min_repetitions or self.min_repetitions
         duration = min(goal.duration or self.max_duration, self.max_duration)
         self.session = tc.SessionBuffer()
+        self._carried = {}
         self._ended = Future()
         t0 = time.monotonic()
         self.get_logger().info(f"teach '{name}': recording (up to {duration:g} s)")
