@@ -30,8 +30,8 @@ def test_rocket_repetitions_against_the_listed_ranges():
     assert len(found) == 12
     err = np.array([[abs(f[0] - t[s]), abs(f[1] - t[e])] for f, (s, e) in zip(found, V2_REPETITIONS)])
     within = int(np.sum(err.max(axis=1) <= 0.3))
-    # measured (doc/teach.md): 8 of 12 with both boundaries within 0.3 s, 11 within 0.7 s,
-    # the last 1.6 s late (the pair keep moving after it); the target is 11 of 12 within 0.3 s
+    # measured (doc/teach.md): 8 of 12 with both boundaries within 0.3 s, 11 within 0.7 s (the
+    # last one's listed end is 1.6 s into the rest after it); the target is 11 of 12 within 0.3 s
     assert within >= 8, err.round(2)
     assert np.sum(err.max(axis=1) <= 0.7) >= 11, err.round(2)
 
@@ -180,6 +180,8 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
     gaps = np.diff(stamps) * 1e-9
     assert len(stamps) > 50 and gaps.max() <= 0.1 + 1e-6, gaps.max()     # one model period
     after = [r.behavior for r in responses[n_swap:]]
+    print(f"teach: {len(stamps)} responses across the swap, largest stamp gap {gaps.max():.3f} s; "
+          f"after it {after.count('rocket')} of {len(after)} answered as rocket")
     assert len(after) > 30 and after.count("rocket") / len(after) >= 0.5, after
     phases = {f.phase for f in feedback}
     assert {"recording", "segmenting", "training", "swapping"} <= phases
