@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO, shared_path
+from test_ros2_cli import ros2, ros2_env  # noqa: F401  (the real ros2 command line, or a skip)
 
 sys.path.insert(0, str(REPO))       # the scenes are the study's (python -m studies.teach_segmentation)
 from studies.teach_segmentation import repetitions as _repetitions  # noqa: E402
@@ -372,3 +373,63 @@ def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
         assert 12 <= r.repetitions <= 35 and np.all((lengths >= 1.5) & (lengths <= 8.0)), lengths
         assert sorted(r.behaviors) == ["handshake", "wave"] == sorted(inference.engine.behaviors)
     assert lib.behaviors() == ["handshake", "wave"]
+
+
+def test_session_stream_holds_joints_like_the_live_hold():
+    """SessionBuffer.stream (vectorised over the session) gives the frames and held positions
+    body_tracking.JointHold gives frame by frame: low-confidence and NaN joints held, frames
+    with under half the joints confident left out, nothing before the first complete frame."""
+    from interaction_learning import teaching as tc
+    from interaction_learning.body_tracking import JointHold
+    from interaction_learning.ingest import FrameRejected
+    rng = np.random.default_rng(3)
+    T, J = 200, 10
+    P = rng.normal(size=(T, J, 3))
+    C = (rng.random((T, J)) > 0.3).astype(float)
+    P[rng.random((T, J)) < 0.05] = np.nan
+    C[:4] = 0.0
+    C[4] = 1.0
+    C[50:53, :7] = 0.0                                  # three frames mostly untracked
+    names = [f"j{k}" for k in range(J)]
+    buf = tc.SessionBuffer()
+    for k in range(T):
+        buf.add("1", 10**9 + k * 10**8, names, P[k], C[k])
+    s = buf.stream("1")
+    hold, want, stamps = JointHold(0.5, names), [], []
+    for k in range(T):
+        try:
+            want.append(hold.update(P[k], C[k])[0])
+            stamps.append(10**9 + k * 10**8)
+        except FrameRejected:
+            pass
+    np.testing.assert_array_equal(s.stamps_ns, stamps)
+    np.testing.assert_array_equal(s.positions, np.stack(want))
+
+
+def test_ros2_service_call_drives_a_session(tmp_path, ros2_env):
+    """The installed teach node driven with the real `ros2 service call` (skips without the
+    ros2 tools): ~/start answers that it records, a second ~/start is refused while it runs,
+    ~/end_session ends it (nobody tracked: nothing changed), ~/forget of an unknown name says so."""
+    from ros_helpers import Proc
+    env = ros2_env
+    proc = Proc("teach", "--ros-args", "-p", f"library_dir:={tmp_path / 'lib'}",
+                "-p", f"model_dir:={tmp_path / 'models'}", "-r", "__ns:=/teach_cli", env=env)
+    try:
+        calls = (("/teach_cli/teach/start", "interaction_msgs/srv/StartTeaching", "{behavior: wave}",
+                  "recording 'wave'"),
+                 ("/teach_cli/teach/start", "interaction_msgs/srv/StartTeaching", "{behavior: wave}",
+                  "a session or a forget request is running"),
+                 ("/teach_cli/teach/end_session", "std_srvs/srv/Trigger", "{}", "session ended"),
+                 ("/teach_cli/teach/forget", "interaction_msgs/srv/ForgetBehavior",
+                  "{behavior: nothing}", "no taught behaviour 'nothing'"))
+        for service, kind, request, words in calls:
+            for _ in range(10):
+                code, out = ros2(env, "service", "call", service, kind, request)
+                busy = "response" in out and "request is running" in out[out.index("response"):]
+                if "response" in out and (not busy or service.endswith("start")):
+                    break
+                time.sleep(0.5)        # the ended session is still being segmented
+            assert code == 0 and words in out, out
+    finally:
+        log = proc.stop()
+    assert "nothing changed: nobody was tracked during the session" in log, log

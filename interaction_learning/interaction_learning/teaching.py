@@ -98,26 +98,30 @@ class SessionBuffer:
         return (min(firsts), max(lasts)) if firsts else None
 
     def stream(self, body_id, min_confidence: float = 0.5):
-        """One body's frames as a :class:`bagio.SkeletonStream`, low-confidence joints held at
-        their last confident position (:class:`body_tracking.JointHold`); frames before every
-        joint was seen once are left out."""
+        """One body's frames as a :class:`bagio.SkeletonStream`, low-confidence (or NaN) joints
+        held at their last confident position, as :class:`body_tracking.JointHold` holds them
+        live (vectorised over the session): a frame with under half its joints confident is
+        left out, and so are the frames before the first one with every joint."""
         from .bagio import SkeletonStream
-        from .body_tracking import JointHold
-        from .ingest import FrameRejected
         b = self._bodies[body_id]
-        hold = JointHold(min_confidence, b["names"])
-        keep, out = [], []
-        for k, (p, c) in enumerate(zip(b["pos"], b["conf"])):
-            try:
-                held, _ = hold.update(p, c)
-            except FrameRejected:
-                continue
-            keep.append(k)
-            out.append(held)
-        if len(out) < 2:
+        if len(b["stamps"]) < 2:
             raise TeachError(f"body {body_id}: fewer than 2 tracked frames")
+        P, C = np.stack(b["pos"]), np.stack(b["conf"])
+        good = (C >= min_confidence) & np.all(np.isfinite(P), axis=2)
+        ok = good.sum(axis=1) * 2 >= good.shape[1]
+        good &= ok[:, None]                         # a rejected frame updates nothing
+        full = np.flatnonzero(good.all(axis=1))
+        if not len(full):
+            raise TeachError(f"body {body_id}: never tracked with every joint at once")
+        T, J = good.shape
+        last = np.where(good, np.arange(T)[:, None], -1)
+        np.maximum.accumulate(last, axis=0, out=last)
+        keep = ok & (np.arange(T) >= full[0])
+        if keep.sum() < 2:
+            raise TeachError(f"body {body_id}: fewer than 2 tracked frames")
+        held = P[last[keep], np.arange(J)[None, :]]
         stamps = np.asarray(b["stamps"], dtype=np.int64)[keep]
-        return SkeletonStream(names=b["names"], positions=np.stack(out), stamps_ns=stamps,
+        return SkeletonStream(names=b["names"], positions=held, stamps_ns=stamps,
                               frame_id=self.frame_id)
 
 

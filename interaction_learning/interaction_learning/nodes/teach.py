@@ -326,7 +326,9 @@ class TeachNode(LeanNode):
                 raise tc.TeachError("the session was cancelled")
             if time.monotonic() - t0 >= duration:
                 break
-            await self._sleep(self.summary_period)
+            await self._sleep(self.summary_period, wake=self._ended)
+            if self._ended.done():
+                break
             try:
                 *_, seg = self._segment(goal)
                 # finished repetitions only: a window still open at the end is in progress
@@ -380,9 +382,13 @@ class TeachNode(LeanNode):
         goal_handle.succeed()
         return result
 
-    async def _sleep(self, seconds):
+    async def _sleep(self, seconds, wake=None):
+        """Wait ``seconds`` (or until the Future ``wake`` is done), the executor serving all
+        else."""
         done = Future()
         timer = self.create_timer(seconds, lambda: done.done() or done.set_result(True))
+        if wake is not None:
+            wake.add_done_callback(lambda _: done.done() or done.set_result(True))
         try:
             await done
         finally:
