@@ -192,8 +192,8 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
 
 
 def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
-    """Over DDS: a name that exists (refused, replace: true to replace it), too few
-    repetitions, a training process that crashes (killed mid-training): each answer says why,
+    """Over DDS: a name that exists (refused, replace: true to replace it), one person only,
+    the partner leaving mid-session, too few repetitions, a training process that crashes (killed mid-training): each answer says why,
     interaction_inference keeps its model, the library is unchanged and no model file is left;
     forgetting the only behaviour is refused (the library would be empty); forgetting an
     unknown one is refused by name."""
@@ -234,8 +234,9 @@ def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
             for k in range(frames):
                 for b, P in bodies.items():
                     pub.publish(_skeleton(JOINTS, P[k], ns[k], b))
-                spin_until(ex, lambda: teach.received >= 2 * (k + 1) + session.base, 0.5, step=0.005)
-            session.base += 2 * frames
+                spin_until(ex, lambda: teach.received >= len(bodies) * (k + 1) + session.base, 0.5,
+                           step=0.005)
+            session.base += len(bodies) * frames
             fut = end.call_async(Trigger.Request())
             assert spin_until(ex, fut.done, 5.0)
             res = g.result().get_result_async()
@@ -246,6 +247,25 @@ def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
         session.base = teach.received
         r = session(TeachBehavior.Goal(behavior="handshake"), 300)
         assert not r.success and "behaviour 'handshake' exists; send replace: true" in r.message
+        full = bodies
+        bodies = {"7": full["7"]}                           # one person only
+        r = session(TeachBehavior.Goal(behavior="rocket"), 300)
+        assert not r.success and "no second person: only body 7 was tracked" in r.message, r.message
+        bodies = full
+        g = client.send_goal_async(TeachBehavior.Goal(behavior="rocket"))   # the partner leaves
+        assert spin_until(ex, g.done, 5.0) and g.result().accepted
+        for k in range(900):
+            for b, P in (full.items() if k < 600 else [("7", full["7"])]):
+                pub.publish(_skeleton(JOINTS, P[k], ns[k], b))
+            spin_until(ex, lambda: teach.received >= session.base + 2 * min(k + 1, 600)
+                       + max(k + 1 - 600, 0), 0.5, step=0.005)
+        session.base = teach.received
+        fut = end.call_async(Trigger.Request())
+        assert spin_until(ex, fut.done, 5.0)
+        res = g.result().get_result_async()
+        assert spin_until(ex, res.done, 30.0)
+        r = res.result().result
+        assert not r.success and "the partner left the session: not tracked from 21.2 s (for 10.0 s" in r.message, r.message
         r = session(TeachBehavior.Goal(behavior="rocket", min_repetitions=4), 600)
         assert not r.success and "fewer than the minimum 4" in r.message, r.message
 
@@ -294,7 +314,7 @@ def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
     body-tracking markers (k4abt ids, NuiSI's joints under their k4abt names): two repetitions
     found, refused because the library holds another joint set; a NuiSI v1 session
     (wave1, two irregular streams resampled at 15 Hz, no labels) as Skeleton3D: counts and
-    lengths plausible, learned next to handshake."""
+    lengths plausible, learned next to handshake, then replaced by a shorter session."""
     from geometry_msgs.msg import Point, Pose
     from rclpy.action import ActionClient
     from rclpy.parameter import Parameter
@@ -372,7 +392,12 @@ def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
         # the importer finds 27 waves in wave1 (on the hands' height); measured here 18
         assert 12 <= r.repetitions <= 35 and np.all((lengths >= 1.5) & (lengths <= 8.0)), lengths
         assert sorted(r.behaviors) == ["handshake", "wave"] == sorted(inference.engine.behaviors)
+        first = inference.engine.path
+        r = run("", v1_frame, len(tv) // 2, skel, TeachBehavior.Goal(behavior="wave", replace=True))
+        assert r.success and r.repetitions < 18, r.message      # replaced by the shorter session
+        assert inference.engine.path != first and sorted(inference.engine.behaviors) == ["handshake", "wave"]
     assert lib.behaviors() == ["handshake", "wave"]
+    assert len(os.listdir(lib.path("wave"))) == 1              # one session: the new one
 
 
 def test_session_stream_holds_joints_like_the_live_hold():
