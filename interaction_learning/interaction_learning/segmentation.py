@@ -18,8 +18,9 @@ much the two people move:
 4. each window is padded by ``pad_before`` / ``pad_after`` s of the surrounding rest (never
    past the midpoint of the gap to the next one), so a repetition starts and ends at rest.
 
-Everything is vectorised numpy/scipy on the session's grid; a 90 s session at 30 Hz takes a
-few milliseconds.
+The signal and the thresholds are vectorised numpy/scipy over the session's grid; only the
+windows (a few per repetition) are visited one by one. The figures on real sessions are in
+doc/teach.md (``python -m studies.teach_segmentation``).
 """
 from __future__ import annotations
 
