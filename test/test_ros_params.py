@@ -490,7 +490,12 @@ def test_retarget_timeout_and_rest_rate_take_effect(retarget):
     assert node.timer.timer_period_ns == int(1e9 / 50.0)
     assert set_param(node, "timeout", 0.1).successful
     retarget.spin(0.6)
-    assert len(got) > 11                            # moving to rest
+    # Moving to rest: commands again, ending at the rest posture. How many steps it takes depends
+    # on how far the ten responses above got in their microseconds of wall clock (the filter's
+    # clock), so the count is not the check.
+    assert len(got) > 10
+    rest = np.array(got[-1].position)
+    assert np.allclose(rest, node.safety.rest, atol=1e-6), np.abs(rest - node.safety.rest).max()
 
 
 def test_retarget_outputs_switch_at_run_time(retarget):
