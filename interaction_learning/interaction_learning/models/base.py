@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 __all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
-           "check_trials", "check_demos", "check_lookahead", "TransitionPowers"]
+           "check_trials", "check_demos", "check_lookahead"]
 
 
 @dataclass(frozen=True)
@@ -194,26 +194,6 @@ def check_lookahead(k) -> int:
     if isinstance(k, (bool, np.bool_)) or int(k) != k or k < 0:
         raise ValueError(f"lookahead must be a whole number of frames >= 0, got {k!r}")
     return int(k)
-
-
-class TransitionPowers:
-    """Powers A^k of a transition matrix (or a stack of them, (..., N, N)), computed once per k
-    and kept: propagating a filtered posterior k steps ahead is then one vector-matrix product
-    per frame (``propagate``), whatever k is."""
-
-    def __init__(self, transmat: np.ndarray):
-        self.transmat = np.asarray(transmat, dtype=np.float64)
-        self._powers = {}
-
-    def power(self, k: int) -> np.ndarray:
-        P = self._powers.get(k)
-        if P is None:
-            P = self._powers[k] = np.linalg.matrix_power(self.transmat, k)
-        return P
-
-    def propagate(self, alpha: np.ndarray, k: int) -> np.ndarray:
-        """alpha A^k (alpha (..., N) against A (..., N, N))."""
-        return alpha if k == 0 else (alpha[..., None, :] @ self.power(k))[..., 0, :]
 
 
 class InteractionModel(ABC):

@@ -90,13 +90,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg
 
-from .base import InteractionModel, Param, Stepper, TransitionPowers, check_demos, check_lookahead
+from .base import InteractionModel, Param, Stepper, check_demos, check_lookahead
+from .hmm import BlockFilter, TransitionPowers, counts_from_responsibilities, e_step_log, run_em
+from .numerics import LOG_2PI, check_random_state, kmeans, ppca_from_cov, ppca_terms
 
 __all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
 
-_LOG_2PI = float(np.log(2.0 * np.pi))
 _PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
 _TOPOLOGIES = ("left_right", "ergodic")
 _RESPONSES = ("ppca", "state_mean", "linear")
@@ -114,65 +114,14 @@ def partner_features(B: np.ndarray, lag: int, n_lags: int = 1) -> np.ndarray:
                                  for k in range(1, n_lags + 1)], axis=1)
 
 
-def _logsumexp(x, axis):
-    m = np.max(x, axis=axis, keepdims=True)
-    m = np.where(np.isfinite(m), m, 0.0)
-    with np.errstate(divide="ignore"):
-        out = np.log(np.sum(np.exp(x - m), axis=axis, keepdims=True)) + m
-    return np.squeeze(out, axis=axis)
-
-
-def _ppca_from_cov(S, q):
-    """Closed-form ML PPCA for covariance S (D, D): (W (D, q), sigma^2)."""
-    D = S.shape[0]
-    # only the q leading eigenpairs are needed; the rest enter through the trace
-    lam, U = scipy.linalg.eigh(S, subset_by_index=(D - q, D - 1))
-    lam, U = lam[::-1], U[:, ::-1]
-    sigma2 = float(max(np.trace(S) - lam.sum(), 0.0) / (D - q))
-    sigma2 = max(sigma2, 1e-12 * float(np.trace(S)) / D, 1e-300)
-    W = U * np.sqrt(np.maximum(lam - sigma2, 0.0))
-    return W, sigma2
-
-
-def _ppca_terms(W, sigma2):
-    """For N(mu, W W^T + s2 I): P = M^-1 W^T (q, D), M (q, q), logdet of the covariance."""
-    D, q = W.shape
-    M = W.T @ W + sigma2 * np.eye(q)
-    P = np.linalg.solve(M, W.T)
-    logdet = (D - q) * np.log(sigma2) + np.linalg.slogdet(M)[1]
-    return P, M, float(logdet)
-
-
 def _ppca_log_density(Z, mu, W, sigma2):
     """log N(z; mu, W W^T + sigma2 I) per row of Z (T, D), by Woodbury."""
-    P, _, logdet = _ppca_terms(W, sigma2)
+    P, _, logdet = ppca_terms(W, sigma2)
     d = Z - mu
     u = d @ W                                   # (T, q)
     y = d @ P.T
     quad = (np.einsum("td,td->t", d, d) - np.einsum("tq,tq->t", u, y)) / sigma2
-    return -0.5 * (Z.shape[1] * _LOG_2PI + logdet + quad)
-
-
-def _kmeans_labels(X, k, rng, n_iter=50):
-    n = X.shape[0]
-    centers = np.empty((k, X.shape[1]))
-    centers[0] = X[rng.integers(n)]
-    d2 = np.sum((X - centers[0]) ** 2, axis=1)
-    for j in range(1, k):
-        tot = d2.sum()
-        centers[j] = X[rng.choice(n, p=d2 / tot) if tot > 0 else rng.integers(n)]
-        d2 = np.minimum(d2, np.sum((X - centers[j]) ** 2, axis=1))
-    labels = np.full(n, -1)
-    for _ in range(n_iter):
-        dist = np.sum(X ** 2, 1)[:, None] - 2 * X @ centers.T + np.sum(centers ** 2, 1)[None]
-        new = np.argmin(dist, axis=1)
-        if np.array_equal(new, labels):
-            break
-        labels = new
-        for j in range(k):
-            if np.any(labels == j):
-                centers[j] = X[labels == j].mean(axis=0)
-    return labels
+    return -0.5 * (Z.shape[1] * LOG_2PI + logdet + quad)
 
 
 class _BehaviourHMM:
@@ -204,7 +153,7 @@ class _BehaviourHMM:
             d = Z - self.mu[s]
             S = (d * G[:, s:s + 1]).T @ d
             S = (S + _PRIOR_FRAMES * self.r * np.eye(D)) / (Ns[s] + _PRIOR_FRAMES)
-            self.W[s], self.s2[s] = _ppca_from_cov(S, self.q)
+            self.W[s], self.s2[s] = ppca_from_cov(S, self.q)
 
     def _m_step_transitions(self, start_counts, trans_counts):
         mask = self._mask()
@@ -217,7 +166,7 @@ class _BehaviourHMM:
         D = self.mu.shape[1]
         lp = 0.0
         for s in range(self.n):
-            P, _, logdet = _ppca_terms(self.W[s], self.s2[s])
+            P, _, logdet = ppca_terms(self.W[s], self.s2[s])
             # tr(C^-1) = (D - tr(W P)) / s2 (Woodbury)
             tr_inv = (D - np.sum(self.W[s] * P.T)) / self.s2[s]
             lp += -0.5 * _PRIOR_FRAMES * (logdet + self.r * tr_inv)
@@ -226,38 +175,12 @@ class _BehaviourHMM:
         return float(lp)
 
     def _e_step(self, Zs):
-        """Forward-backward in log space for all trials at once (padded to the longest):
-        (total log-likelihood, responsibilities (sum T, n), start counts, transition counts)."""
+        """Forward-backward in log space for all trials at once (:func:`~.hmm.e_step_log`)."""
         mask = self._mask()
         with np.errstate(divide="ignore"):
             logA = np.where(mask, np.log(np.where(mask, self.A, 1.0)), -np.inf)
             logpi = np.log(self.pi)
-        lengths = np.array([len(z) for z in Zs])
-        K, Tm, n = len(Zs), int(lengths.max()), self.n
-        Lflat = self._log_emissions(np.concatenate(Zs))
-        L = np.zeros((K, Tm, n))
-        valid = np.arange(Tm)[None, :] < lengths[:, None]           # (K, Tm)
-        L[valid] = Lflat
-        la = np.empty((K, Tm, n))
-        la[:, 0] = logpi + L[:, 0]
-        for t in range(1, Tm):
-            nxt = L[:, t] + _logsumexp(la[:, t - 1, :, None] + logA[None], axis=1)
-            la[:, t] = np.where(valid[:, t, None], nxt, la[:, t - 1])
-        lb = np.zeros((K, Tm, n))
-        for t in range(Tm - 2, -1, -1):
-            nxt = _logsumexp(logA[None] + (L[:, t + 1] + lb[:, t + 1])[:, None, :], axis=2)
-            lb[:, t] = np.where(valid[:, t + 1, None], nxt, 0.0)
-        last = la[np.arange(K), lengths - 1]
-        ll = _logsumexp(last, axis=1)                                # (K,)
-        G = np.exp(la + lb - ll[:, None, None])
-        G /= G.sum(axis=2, keepdims=True)
-        trans = np.zeros((n, n))
-        if Tm > 1:
-            x = (la[:, :-1, :, None] + logA[None, None] + (L[:, 1:] + lb[:, 1:])[:, :, None, :]
-                 - ll[:, None, None, None])
-            x = np.where(valid[:, 1:, None, None], x, -np.inf)
-            trans = np.exp(x).sum(axis=(0, 1))
-        return float(ll.sum()), G[valid], G[:, 0].sum(axis=0), trans
+        return e_step_log(self._log_emissions(np.concatenate(Zs)), [len(z) for z in Zs], logpi, logA)
 
     def fit(self, Zs, progress=None, label=""):
         n, q = self.n, self.q
@@ -268,37 +191,30 @@ class _BehaviourHMM:
             G = np.concatenate([np.eye(n)[np.minimum((np.arange(len(z)) * n) // len(z), n - 1)]
                                 for z in Zs])
         else:
-            G = np.eye(n)[_kmeans_labels(Z, n, self.rng)]
+            G = np.eye(n)[kmeans(Z, n, self.rng, n_iter=50)]
         self.mu = np.zeros((n, D))
         self.W = np.zeros((n, D, q))
         self.s2 = np.ones(n)
         self._m_step_emissions(Z, G)
-        starts = np.zeros(n)
-        trans = np.zeros((n, n))
-        off = 0
-        for z in Zs:
-            g = G[off: off + len(z)]
-            starts += g[0]
-            trans += g[:-1].T @ g[1:]
-            off += len(z)
-        self._m_step_transitions(starts, trans)
-        hist = []
-        converged = False
-        frames = len(Z)
-        for it in range(self.n_iter):
+        self._m_step_transitions(*counts_from_responsibilities(G, [len(z) for z in Zs]))
+
+        def e_step():
             ll, G, starts, trans = self._e_step(Zs)
-            obj = ll + self._log_prior()      # objective of the current parameters
-            hist.append(obj)
-            if progress is not None:
-                progress(f"[train] {label} EM iteration {it + 1}: log-likelihood {ll:.1f} "
-                         f"(objective {obj:.1f})")
-            if len(hist) > 1:
-                gain = (hist[-1] - hist[-2]) / frames
-                if 0.0 <= gain < self.tol:
-                    converged = True
-                    break
+            return ll + self._log_prior(), (ll, G, starts, trans)   # objective of the current parameters
+
+        def m_step(stats):
+            _, G, starts, trans = stats
             self._m_step_emissions(Z, G)
             self._m_step_transitions(starts, trans)
+
+        def report(it, obj, stats):
+            if progress is not None:
+                progress(f"[train] {label} EM iteration {it + 1}: log-likelihood {stats[0]:.1f} "
+                         f"(objective {obj:.1f})")
+
+        hist, converged, stats = run_em(e_step, m_step, self.n_iter, self.tol, frames=len(Z),
+                                        report=report)
+        G = stats[1]
         self.log_likelihood_ = np.asarray(hist)
         self.n_iter_ = len(hist)
         self.converged_ = converged
@@ -390,7 +306,7 @@ class HMMPPCAIM(InteractionModel):
                     var[lo:hi] = var[lo:hi].mean()
         scale = np.sqrt(np.maximum(var, 1e-6 * max(float(var.mean()), 1e-300)))
         D = Zall.shape[1]
-        rng = np.random.default_rng(self.random_state)
+        rng = check_random_state(self.random_state)
         hmms = []
         for i, (name, trials) in enumerate(demos.items()):
             n, q = self._sizes(trials, D, progress)
@@ -486,7 +402,7 @@ class HMMPPCAIM(InteractionModel):
         self._mu_b = np.ascontiguousarray(mu_b)
         self._mu_b_sq = np.einsum("sd,sd->s", mu_b, mu_b)
         self._s2 = s2
-        self._const = -0.5 * (Db * _LOG_2PI + logdet)
+        self._const = -0.5 * (Db * LOG_2PI + logdet)
         self._q = q
         block = np.repeat(np.arange(len(self.behaviors_)), self.n_states_)
         self._block = block
@@ -571,7 +487,7 @@ class HMMPPCAIM(InteractionModel):
         T = len(X)
         post = np.empty_like(L)
         lls = np.empty((T, len(self.behaviors_)))
-        f = _Filter(self)
+        f = BlockFilter(self.startprob_, self.transmat_, self._starts)
         for t in range(T):
             lls[t] = f.update(L[t])
             post[t] = f.alpha
@@ -693,60 +609,6 @@ class HMMPPCAIM(InteractionModel):
         return m
 
 
-class _Filter:
-    """Forward filter over all behaviours' states at once (block-diagonal transitions)."""
-
-    def __init__(self, model: HMMPPCAIM):
-        self.A = model.transmat_
-        self.AT = np.ascontiguousarray(model.transmat_.T)
-        self.pi = model.startprob_
-        self.block = model._block
-        self.starts = model._starts
-        self.H = len(model.behaviors_)
-        self.logA = None
-        self.alpha = np.zeros_like(self.pi)
-        self.first = True
-        self._ll = np.empty(self.H)
-
-    def reset(self):
-        self.first = True
-
-    def update(self, L):
-        """Absorb per-state emission log-likelihoods L (S,); returns (H,) log p(b*_t | past)."""
-        prior = self.pi if self.first else self.AT @ self.alpha
-        m = np.maximum.reduceat(L, self.starts)
-        e = np.exp(L - m[self.block])
-        p = prior * e
-        c = np.add.reduceat(p, self.starts)
-        ok = c > 1e-250
-        if not ok.all():                     # underflow in a block: redo it in log space
-            return self._log_space(L, prior, ok)
-        self.alpha = p / c[self.block]
-        self.first = False
-        np.log(c, out=self._ll)
-        self._ll += m
-        return self._ll
-
-    def _log_space(self, L, prior, ok):
-        with np.errstate(divide="ignore"):
-            lp = np.log(prior) + L
-        alpha = np.empty_like(lp)
-        out = np.empty(self.H)
-        for h in range(self.H):
-            sl = slice(self.starts[h], self.starts[h + 1] if h + 1 < self.H else len(L))
-            mx = np.max(lp[sl])
-            if not np.isfinite(mx):          # no reachable state explains it: restart the block
-                lp[sl] = np.log(self.pi[sl] + 1e-300) + L[sl]
-                mx = np.max(lp[sl])
-            s = np.sum(np.exp(lp[sl] - mx))
-            out[h] = mx + np.log(s)
-            alpha[sl] = np.exp(lp[sl] - out[h])
-        self.alpha = alpha
-        self.first = False
-        self._ll[:] = out
-        return self._ll
-
-
 class HMMPPCAStepper(Stepper):
     """Online filter of :class:`HMMPPCAIM`: ``step(b)`` -> (H,) log p(b*_t | b*_<t, h);
     ``response(h)`` -> (mean (Da,), variance (Da,)) after the last step."""
@@ -763,7 +625,7 @@ class HMMPPCAStepper(Stepper):
         self._hist = np.zeros((self._span, self.db))          # ring of the last span frames
         self._pos = 0                                         # slot of the oldest frame
         self._x = np.zeros(model._inv_scale_b.shape[0])
-        self._filter = _Filter(model)
+        self._filter = BlockFilter(model.startprob_, model.transmat_, model._starts)
         self._powers = [None] * len(self.behaviors)            # per behaviour, on first use
         self._smoothing = float(model.response_smoothing)
         self._Y = None

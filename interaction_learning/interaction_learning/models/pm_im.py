@@ -50,16 +50,15 @@ import warnings
 
 import numpy as np
 from scipy.linalg.lapack import dtrtri as _dtrtri
-from scipy.special import logsumexp
 
-from .base import (Param, PerBehaviorModel, Stepper, TransitionPowers, check_lookahead, check_trials,
-                   read_array, store_params)
+from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, read_array, store_params
+from .hmm import StackedFilter, e_step_scaling, forward_scaling, run_em
+from .numerics import LOG_2PI, check_random_state, kmeans
 from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
            "select_n_states", "PARAMS"]
 
-_LOG_2PI = float(np.log(2.0 * np.pi))
 _RESPONSES = ("mean", "map", "map_interp")
 
 # Every hyper-parameter of PM-IM, its one default (PathMapHMM, PMIM and the CLIs read them).
@@ -86,38 +85,6 @@ PARAMS = (
     Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
 )
 _D = {p.name: p.default for p in PARAMS}
-
-
-def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 100) -> np.ndarray:
-    """Lloyd's K-means with k-means++ seeding (deterministic for a given rng). Returns labels."""
-    n = X.shape[0]
-    if k > n:
-        raise ValueError(f"cannot make {k} states from {n} training frames")
-    sq = np.einsum("nd,nd->n", X, X)
-    centers = np.empty((k, X.shape[1]))
-    centers[0] = X[rng.integers(n)]
-    d2 = np.maximum(sq - 2 * X @ centers[0] + centers[0] @ centers[0], 0.0)
-    for j in range(1, k):
-        total = d2.sum()
-        idx = rng.choice(n, p=d2 / total) if total > 0 else rng.integers(n)
-        centers[j] = X[idx]
-        d2 = np.minimum(d2, np.maximum(sq - 2 * X @ centers[j] + centers[j] @ centers[j], 0.0))
-    labels = np.full(n, -1)
-    for _ in range(n_iter):
-        dist = sq[:, None] - 2 * X @ centers.T + np.einsum("kd,kd->k", centers, centers)[None]
-        new = np.argmin(dist, axis=1)
-        if np.array_equal(new, labels):
-            break
-        labels = new
-        counts = np.bincount(labels, minlength=k)
-        sums = np.zeros_like(centers)
-        np.add.at(sums, labels, X)
-        empty = counts == 0
-        centers[~empty] = sums[~empty] / counts[~empty, None]
-        if empty.any():  # re-seed empty clusters at the worst-fit points
-            worst = np.argsort(dist[np.arange(n), labels])[::-1][: int(empty.sum())]
-            centers[empty] = X[worst]
-    return labels
 
 
 def _floored_weighted_covariances(X, W, means, floor):
@@ -182,7 +149,7 @@ class GaussianEmission:
             logdet = np.log(self.covars).sum(axis=1)
         else:
             raise ValueError(f"covariance_type must be 'full' or 'diag', got {covariance_type!r}")
-        self.log_norm = -0.5 * (D * _LOG_2PI + logdet)                  # (N,)
+        self.log_norm = -0.5 * (D * LOG_2PI + logdet)                  # (N,)
 
     @property
     def variances(self) -> np.ndarray:
@@ -288,7 +255,7 @@ class PathMapHMM:
         lengths = np.array([len(t[0]) for t in trials])
         X = np.concatenate([A, B], axis=1)
         N = int(self.n_states)
-        rng = np.random.default_rng(self.random_state)
+        rng = check_random_state(self.random_state)
         self.n_features_a_, self.n_features_b_ = da, db
 
         v = self.data_variance
@@ -309,31 +276,20 @@ class PathMapHMM:
         self.n_reseeded_ = 0
         self._m_step(X, W, start_counts, trans_counts, rng, da, initial=True)
 
-        history = []
-        self.converged_ = False
-        previous = None
-        for it in range(int(self.n_iter)):
+        def e_step():
             log_b = self._log_emission_joint(A, B) + self._floor_penalty()
-            ll, W, start_counts, trans_counts = self._e_step(log_b, lengths)
-            if history:
-                gain = ll - history[-1]
-                roundoff = 1e-10 * max(1.0, abs(ll))
-                if gain < -roundoff:
-                    # Cannot happen with exact M-steps: keep the better model and say so.
-                    warnings.warn(f"PM-IM Baum-Welch: log-likelihood went down by {-gain:.3g} at "
-                                  f"iteration {it + 1}; keeping the previous parameters",
-                                  RuntimeWarning, stacklevel=2)
-                    self._set_params(previous)
-                    break
-                if gain < self.tol:
-                    history.append(ll)
-                    self.converged_ = True
-                    break
-            history.append(ll)
+            ll, W, start_counts, trans_counts = e_step_scaling(
+                log_b, lengths, self.startprob_, self.transmat_, self._log_start, self._log_trans)
+            return ll, (W, start_counts, trans_counts)
+
+        def report(it, ll, _):
             if self.verbose and (it % 10 == 0 or it + 1 == self.n_iter):
                 print(f"  [PM-IM] iter {it + 1:3d}  log-likelihood {ll:14.3f}", flush=True)
-            previous = self._get_params()
-            self._m_step(X, W, start_counts, trans_counts, rng, da)
+
+        history, self.converged_, _ = run_em(
+            e_step, lambda st: self._m_step(X, st[0], st[1], st[2], rng, da), self.n_iter, self.tol,
+            snapshot=self._get_params, restore=self._set_params, report=report,
+            name="PM-IM Baum-Welch", objective="log-likelihood")
         self.log_likelihood_ = np.asarray(history)
         self.n_iter_ = len(history)
         return self
@@ -403,58 +359,8 @@ class PathMapHMM:
         return out
 
     def _forward(self, log_b):
-        """Scaled forward pass on one sequence: (alpha (T, N) normalised, log c (T,))."""
-        T, N = log_b.shape
-        m = log_b.max(axis=1)
-        emis = np.exp(log_b - m[:, None])
-        alpha = np.empty((T, N))
-        logc = np.empty(T)
-        a = self.startprob_ * emis[0]
-        for t in range(T):
-            if t > 0:
-                a = (alpha[t - 1] @ self.transmat_) * emis[t]
-            c = a.sum()
-            if not (c > 1e-300 and np.isfinite(c)):
-                # Underflow: redo this step in log space.
-                prev = self._log_start if t == 0 else logsumexp(
-                    np.log(np.maximum(alpha[t - 1], 1e-320))[:, None] + self._log_trans, axis=0)
-                la = prev + log_b[t] - m[t]
-                c_log = logsumexp(la)
-                a = np.exp(la - c_log)
-                alpha[t] = a
-                logc[t] = c_log + m[t]
-                continue
-            alpha[t] = a / c
-            logc[t] = np.log(c) + m[t]
-        return alpha, logc, emis, m
-
-    def _e_step(self, log_b, lengths):
-        T, N = log_b.shape
-        W = np.empty((T, N))
-        start_counts = np.zeros(N)
-        trans_counts = np.zeros((N, N))
-        total = 0.0
-        pos = 0
-        for L in lengths:
-            lb = log_b[pos:pos + L]
-            alpha, logc, emis, m = self._forward(lb)
-            total += logc.sum()
-            # Backward with the same scaling constants: beta_t = A (emis_{t+1} beta_{t+1}) / c_{t+1}
-            c = np.maximum(np.exp(logc - m), 1e-300)  # per-step normaliser, max-shifted units
-            beta = np.empty((L, N))
-            beta[-1] = 1.0
-            for t in range(L - 2, -1, -1):
-                beta[t] = self.transmat_ @ (emis[t + 1] * beta[t + 1]) / c[t + 1]
-            gamma = alpha * beta
-            gamma /= gamma.sum(axis=1, keepdims=True)
-            W[pos:pos + L] = gamma
-            start_counts += gamma[0]
-            if L > 1:
-                # xi summed over t: alpha_t^T (emis_{t+1} beta_{t+1} / c_{t+1}) * A
-                right = emis[1:] * beta[1:] / c[1:, None]
-                trans_counts += (alpha[:-1].T @ right) * self.transmat_
-            pos += L
-        return total, W, start_counts, trans_counts
+        """Scaled forward pass on one sequence (:func:`~.hmm.forward_scaling`)."""
+        return forward_scaling(log_b, self.startprob_, self.transmat_, self._log_start, self._log_trans)
 
     # -- inference -------------------------------------------------------------------------
     def _check_fitted(self):
@@ -534,7 +440,7 @@ class PathMapHMM:
         return (mean, var) if return_variance else mean
 
 
-class ForwardFilter:
+class ForwardFilter(StackedFilter):
     """Online forward filtering of several PathMapHMMs at once (one behaviour each).
 
     All behaviours must share the number of states and the agents' dimensions. One ``step(b)``
@@ -577,33 +483,16 @@ class ForwardFilter:
                 dtype=emission_dtype, rank_tol=emission_rank_tol)
         else:
             self.emission = QuadraticFormEmission(means, precisions, log_norm, dtype=emission_dtype)
-        self._trans = np.stack([m.transmat_ for m in models])      # (H, N, N)
-        self._start = np.stack([m.startprob_ for m in models])     # (H, N)
-        self._log_start = np.log(self._start)
-        self._log_trans = np.log(self._trans)
+        super().__init__(np.stack([m.startprob_ for m in models]),       # (H, N)
+                         np.stack([m.transmat_ for m in models]))        # (H, N, N)
         # Posterior-mean response: E[a] = alpha mu, E[a^2] = alpha (var + mu^2), per behaviour.
         self._mean_a = np.stack([m.means_a_ for m in models])                       # (H, N, Da)
         self._second_a = np.stack([m.emission_a_.variances + m.means_a_ ** 2 for m in models])
-        # Anticipation: the posterior propagated k steps (alpha A^k, powers cached per k) and
-        # the partner's emission moments for its forecast.
-        self._powers = TransitionPowers(self._trans)
+        # The partner's emission moments for its forecast.
         self._mean_b = np.stack([m.means_b_ for m in models])                       # (H, N, Db)
         self._second_b = np.stack([m.emission_b_.variances + m.means_b_ ** 2 for m in models])
-        self.alpha = np.empty((H, N))
-        self._pred = np.empty((H, 1, N))
-        self._emis = np.empty((H, N))
-        self._max = np.empty((H, 1))
-        self._c = np.empty(H)
-        self.last_log_increment = np.zeros(H)
-        # Views made once (a slice per step costs as much as a small ufunc); both emissions
-        # answer in one reused buffer, ``_out``.
+        # Both emissions answer in one reused buffer, ``_out``: its (H, N) view made once.
         self._log_b = self.emission._out.reshape(H, N)
-        self._alpha_row, self._pred_row = self.alpha[:, None, :], self._pred[:, 0, :]
-        self._max_col, self._c_col = self._max[:, 0], self._c[:, None]
-        self.reset()
-
-    def reset(self) -> None:
-        self.t = 0
 
     def emission_log_prob(self, b: np.ndarray) -> np.ndarray:
         """log p_B(b | s) for every behaviour and state, (H, N) (a view of a reused buffer)."""
@@ -613,42 +502,7 @@ class ForwardFilter:
         """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,), in a buffer
         the next step overwrites (``last_log_increment``)."""
         self.emission(b)
-        log_b = self._log_b
-        m, emis, c, a = self._max, self._emis, self._c, self._pred_row
-        np.max(log_b, axis=1, keepdims=True, out=m)
-        np.subtract(log_b, m, out=emis)
-        np.exp(emis, out=emis)
-        if self.t == 0:
-            a[:] = self._start
-        else:
-            np.matmul(self._alpha_row, self._trans, out=self._pred)
-        a *= emis
-        np.sum(a, axis=1, out=c)
-        inc = self.last_log_increment
-        if c.min() > 1e-300:
-            np.log(c, out=inc)
-            inc += self._max_col
-        else:  # underflow (or NaN): this step in log space for those behaviours
-            bad = ~(c > 1e-300)
-            np.log(np.maximum(c, 1e-300), out=inc)
-            inc += self._max_col
-            for h in np.flatnonzero(bad):
-                prev = self._log_start[h] if self.t == 0 else logsumexp(
-                    np.log(np.maximum(self.alpha[h], 1e-320))[:, None] + self._log_trans[h], axis=0)
-                la = prev + log_b[h]
-                inc[h] = logsumexp(la)
-                a[h] = np.exp(la - inc[h])
-                c[h] = 1.0
-        np.divide(a, self._c_col, out=self.alpha)
-        self.t += 1
-        return inc
-
-    def posterior_ahead(self, h: int, lookahead: int = 0) -> np.ndarray:
-        """Behaviour h's filtered posterior propagated ``lookahead`` steps through its
-        transitions, alpha_t A^k (N,): the state distribution k frames ahead given the partner
-        so far. k = 0 is the filtered posterior itself (the same array, no copy)."""
-        w = self.alpha[h]
-        return w if lookahead == 0 else w @ self._powers.power(lookahead)[h]
+        return self.update(self._log_b)
 
     def response(self, h: int, response: str | None = None, lookahead: int = 0):
         """Response of behaviour h from its filtered posterior propagated ``lookahead`` steps
@@ -666,13 +520,7 @@ class ForwardFilter:
         """The partner's predicted frames 1..steps ahead of behaviour h: the posterior
         propagated step by step, then the mixture of the states' partner emissions (means
         (steps, Db), per-dimension variances (steps, Db), law of total variance)."""
-        W = np.empty((steps, self.n_states))
-        w, A = self.alpha[h], self._trans[h]
-        for i in range(steps):
-            w = W[i] = w @ A
-        mean = W @ self._mean_b[h]
-        var = W @ self._second_b[h] - mean * mean
-        return mean, np.maximum(var, 0.0, out=var)
+        return super().forecast(h, steps, self._mean_b[h], self._second_b[h])
 
 
 def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_state"], **hmm_params):

@@ -64,11 +64,10 @@ import warnings
 import numpy as np
 
 from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, read_array, store_params
+from .numerics import LOG_2PI, check_random_state
 
 __all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel", "PPCAIM",
            "PPCAStepper", "PARAMS"]
-
-_LOG_2PI = float(np.log(2.0 * np.pi))
 
 # Every hyper-parameter of PPCA-IM, its one default (the classes below and the CLIs read them).
 PARAMS = (
@@ -89,12 +88,6 @@ PARAMS = (
     Param("random_state", 0, "int", "seed of the EM initialisation", flag="seed"),
 )
 _D = {p.name: p.default for p in PARAMS}
-
-
-def _check_random_state(random_state) -> np.random.Generator:
-    if isinstance(random_state, np.random.Generator):
-        return random_state
-    return np.random.default_rng(random_state)
 
 
 def _as_2d_float(x, name: str, allow_nan: bool = False) -> np.ndarray:
@@ -237,7 +230,7 @@ class PPCA:
             q = min(max(q, 1), min(S - 1, D))
         else:
             q = int(self.n_components)
-        rng = _check_random_state(self.random_state)
+        rng = check_random_state(self.random_state)
         C = rng.uniform(0.0, 1.0, size=(q, D))
         sigma2 = float(rng.uniform(0.0, 1.0))
         sigma2 = max(sigma2, 1e-3)  # a draw of exactly ~0 would make the first E-step singular
@@ -308,7 +301,7 @@ class PPCA:
         P = Zc @ C.T                                              # (S, q)
         W = np.linalg.solve(L, P.T)                               # L^-1 C z
         quad = (np.sum(Zc ** 2) - np.sum(W ** 2)) / sigma2
-        return float(-0.5 * (S * (D * _LOG_2PI + logdet) + quad))
+        return float(-0.5 * (S * (D * LOG_2PI + logdet) + quad))
 
     def _precompute(self) -> None:
         C, s2 = self.components_, self.noise_variance_
@@ -382,7 +375,7 @@ class PPCAConditional:
                    proj=Mo_inv @ Co, back=Mo, loadings_h=loadings_h,
                    mean_h=model.mean_[hidden_idx].copy(), variance_h=var_h,
                    latent_cov=latent_cov, noise_variance=float(s2),
-                   logdet_const=float(-0.5 * (Do * _LOG_2PI + logdet)))
+                   logdet_const=float(-0.5 * (Do * LOG_2PI + logdet)))
 
     def latent(self, Zo: np.ndarray) -> np.ndarray:
         """E[y | z_o] for rows (S, Do) -> (S, q)."""

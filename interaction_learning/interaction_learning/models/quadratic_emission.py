@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .numerics import LOG_2PI
+
 __all__ = ["QuadraticFormEmission", "LowRankEmission", "full_covariance_emission"]
 
 
@@ -91,7 +93,7 @@ class QuadraticFormEmission:
             inv_chol = np.linalg.inv(chol)
             prec = np.swapaxes(inv_chol, 1, 2) @ inv_chol
             logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
-        return cls(means, prec, -0.5 * (D * np.log(2.0 * np.pi) + logdet), dtype, center)
+        return cls(means, prec, -0.5 * (D * LOG_2PI + logdet), dtype, center)
 
     @property
     def bytes_per_frame(self) -> int:
@@ -180,7 +182,7 @@ class LowRankEmission:
         lo, hi = np.flatnonzero(self.low_rank), np.flatnonzero(~self.low_rank)
         self.center = means.mean(axis=0) if center is None else np.asarray(center, np.float64).copy()
         e = means - self.center
-        log_norm = -0.5 * (D * np.log(2.0 * np.pi) + np.log(evals).sum(axis=1))
+        log_norm = -0.5 * (D * LOG_2PI + np.log(evals).sum(axis=1))
 
         # Low-rank states: every one owns at least one row (a zero row if it keeps none), so
         # that the segmented sum never sees an empty segment.
