@@ -33,6 +33,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .codecs import read_array
+
 __all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
            "check_trials", "check_demos", "check_lookahead"]
 
@@ -347,29 +349,6 @@ def store_params(obj, arguments: dict) -> None:
     for k, v in arguments.items():
         if k not in ("self", "__class__"):
             setattr(obj, k, v)
-
-
-def read_array(arrays: dict, key: str, shape: tuple | None = None, ndim: int | None = None,
-               kind: str = "f") -> np.ndarray:
-    """``arrays[key]`` checked: present, of numeric ``kind`` ("f" float, "i" integer), finite,
-    of ``shape`` (None entries match any length) or ``ndim``; ValueError naming the array."""
-    if key not in arrays:
-        raise ValueError(f"missing array '{key}'")
-    arr = np.asarray(arrays[key])
-    if kind == "f" and arr.dtype.kind != "f":
-        raise ValueError(f"array '{key}' must be floating point, got dtype {arr.dtype}")
-    if kind == "i" and arr.dtype.kind not in "iu":
-        raise ValueError(f"array '{key}' must be integer, got dtype {arr.dtype}")
-    if ndim is None and shape is not None:
-        ndim = len(shape)
-    if ndim is not None and arr.ndim != ndim:
-        raise ValueError(f"array '{key}' has shape {arr.shape}, expected {ndim} dimensions"
-                         + (f" {shape}" if shape is not None else ""))
-    if shape is not None and any(s is not None and s != a for s, a in zip(shape, arr.shape)):
-        raise ValueError(f"array '{key}' has shape {arr.shape}, expected {shape}")
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise ValueError(f"array '{key}' has NaN or inf values")
-    return np.ascontiguousarray(arr, dtype=np.float64 if kind == "f" else np.int64)
 
 
 class PerBehaviorModel(InteractionModel):

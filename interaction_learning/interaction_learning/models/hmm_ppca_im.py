@@ -92,6 +92,7 @@ import time
 import numpy as np
 
 from .base import InteractionModel, Param, Stepper, check_demos, check_lookahead
+from .codecs import hmm_ppca_im_arrays, read_behaviors, read_hmm_ppca_im
 from .hmm import BlockFilter, TransitionPowers, counts_from_responsibilities, e_step_log, run_em
 from .numerics import LOG_2PI, check_random_state, kmeans, ppca_from_cov, ppca_terms
 
@@ -522,89 +523,22 @@ class HMMPPCAIM(InteractionModel):
     # -- model files ----------------------------------------------------------------------------
     def to_arrays(self):
         self.check_fitted()
-        arrays = {"offset": self.offset_, "scale": self.scale_, "n_states": self.n_states_,
-                  "means": self.means_, "components": self.components_,
-                  "noise_variance": self.noise_variance_, "startprob": self.startprob_,
-                  "transmat": self.transmat_}
-        if self.response_model == "linear":
-            arrays["linear_coef"] = self.linear_coef_
-            arrays["linear_var"] = self.linear_var_
-        info = {"behaviors": list(self.behaviors_)}
-        return arrays, info
+        return hmm_ppca_im_arrays(self)
 
     @classmethod
     def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
         m = cls(**params)
         m.validate_params()
-        behaviors = info.get("behaviors") if isinstance(info, dict) else None
-        if not isinstance(behaviors, list) or not behaviors or \
-                not all(isinstance(b, str) for b in behaviors) or len(set(behaviors)) != len(behaviors):
-            raise ValueError("info 'behaviors' must be a non-empty list of distinct strings")
+        behaviors = read_behaviors(info)
         da, db = int(n_features_a), int(n_features_b)
         if da < 1 or db < 1:
             raise ValueError(f"feature counts must be positive, got {da}, {db}")
-        H = len(behaviors)
         Dstar = db * (1 + (int(m.n_lags) if int(m.velocity_lag) > 0 else 0))
-        D = da + Dstar
-
-        def get(name, ndim=None, shape=None, integer=False):
-            if name not in arrays:
-                raise ValueError(f"array {name!r} is missing")
-            a = np.asarray(arrays[name])
-            if integer:
-                if a.dtype.kind not in "iu":
-                    raise ValueError(f"array {name!r} must be integer, got {a.dtype}")
-            elif a.dtype.kind not in "fiu":
-                raise ValueError(f"array {name!r} must be numeric, got {a.dtype}")
-            if shape is not None and a.shape != shape:
-                raise ValueError(f"array {name!r} has shape {a.shape}, expected {shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"array {name!r} contains NaN or inf")
-            return a if integer else a.astype(np.float64)
-
-        n_states = get("n_states", shape=(H,), integer=True).astype(np.int64)
-        if np.any(n_states < 1):
-            raise ValueError("array 'n_states' must be >= 1 for every behaviour")
-        S = int(n_states.sum())
-        comps = np.asarray(arrays.get("components", np.zeros(0)))
-        if comps.ndim != 3:
-            raise ValueError(f"array 'components' must be 3-D (states, {D}, q), got {comps.shape}")
-        q = comps.shape[2]
-        if q < 1 or q >= D + 1:
-            raise ValueError(f"array 'components' has q={q}, must be in [1, {D}]")
-        offset = get("offset", shape=(D,))
-        scale = get("scale", shape=(D,))
-        if np.any(scale <= 0):
-            raise ValueError("array 'scale' must be positive")
-        means = get("means", shape=(S, D))
-        comps = get("components", shape=(S, D, q))
-        s2 = get("noise_variance", shape=(S,))
-        if np.any(s2 <= 0):
-            raise ValueError("array 'noise_variance' must be positive")
-        pi = get("startprob", shape=(S,))
-        A = get("transmat", shape=(S, S))
-        if np.any(pi < 0) or np.any(A < 0):
-            raise ValueError("arrays 'startprob' and 'transmat' must be non-negative")
-        starts = np.r_[0, np.cumsum(n_states)[:-1]]
-        block = np.repeat(np.arange(H), n_states)
-        if np.any(A[block[:, None] != block[None, :]] != 0):
-            raise ValueError("array 'transmat' has transitions between behaviours (must be "
-                             "block-diagonal)")
-        if not np.allclose(A.sum(axis=1), 1.0, atol=1e-6):
-            raise ValueError("array 'transmat' rows must sum to 1")
-        for h in range(H):
-            if not np.isclose(pi[starts[h]: starts[h] + n_states[h]].sum(), 1.0, atol=1e-6):
-                raise ValueError(f"array 'startprob' must sum to 1 for behaviour {behaviors[h]!r}")
-        if m.response_model == "linear":
-            m.linear_coef_ = get("linear_coef", shape=(S, da, Dstar + 1))
-            m.linear_var_ = get("linear_var", shape=(S, da))
-            if np.any(m.linear_var_ <= 0):
-                raise ValueError("array 'linear_var' must be positive")
-        m.behaviors_ = list(behaviors)
+        r = read_hmm_ppca_im(arrays, behaviors, da, Dstar, m.response_model == "linear")
+        for k, v in r.items():
+            setattr(m, k + "_", v)
+        m.behaviors_ = behaviors
         m.n_features_a_, m.n_features_b_ = da, db
-        m.offset_, m.scale_, m.n_states_ = offset, scale, n_states
-        m.means_, m.components_, m.noise_variance_ = means, comps, s2
-        m.startprob_, m.transmat_ = pi, A
         m._precompute()
         return m
 

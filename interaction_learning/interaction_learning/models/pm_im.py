@@ -51,7 +51,8 @@ import warnings
 import numpy as np
 from scipy.linalg.lapack import dtrtri as _dtrtri
 
-from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, read_array, store_params
+from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, store_params
+from .codecs import path_map_arrays, read_path_map
 from .hmm import StackedFilter, e_step_scaling, forward_scaling, run_em
 from .numerics import LOG_2PI, check_random_state, kmeans
 from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
@@ -664,10 +665,7 @@ class PMIM(PerBehaviorModel):
         return arrays, info
 
     def _estimator_arrays(self, i, m):
-        arrays = {k: getattr(m, k + "_") for k in ("startprob", "transmat", "means_a", "covars_a",
-                                                   "means_b", "covars_b")}
-        return arrays, {"n_states": int(m.n_states), "n_iter": int(m.n_iter_),
-                        "log_likelihood": float(m.log_likelihood_[-1])}
+        return path_map_arrays(m)
 
     @classmethod
     def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
@@ -676,26 +674,13 @@ class PMIM(PerBehaviorModel):
         return self
 
     def _estimator_from_arrays(self, i, arrays, entry, da, db):
-        full = self.covariance_type == "full"
-        trans = read_array(arrays, f"b{i}/transmat", ndim=2)
-        N = trans.shape[0]
-        if trans.shape != (N, N) or N < 1:
-            raise ValueError(f"array 'b{i}/transmat' has shape {trans.shape}, expected square")
-        m = PathMapHMM(n_states=N, n_iter=self.n_iter, **self._hmm_params())
-        m.transmat_ = trans
-        m.startprob_ = read_array(arrays, f"b{i}/startprob", (N,))
-        for k, arr in (("transmat", m.transmat_), ("startprob", m.startprob_[None])):
-            if np.any(arr < 0) or not np.allclose(arr.sum(axis=1), 1.0, atol=1e-6):
-                raise ValueError(f"array 'b{i}/{k}' is not a probability distribution (per row)")
-        for agent, d in (("a", da), ("b", db)):
-            setattr(m, f"means_{agent}_", read_array(arrays, f"b{i}/means_{agent}", (N, d)))
-            cov = read_array(arrays, f"b{i}/covars_{agent}", (N, d, d) if full else (N, d))
-            if not full and np.any(cov <= 0):
-                raise ValueError(f"array 'b{i}/covars_{agent}' has variances <= 0")
-            setattr(m, f"covars_{agent}_", cov)
+        r = read_path_map(arrays, i, entry, self.covariance_type, da, db)
+        m = PathMapHMM(n_states=r["n_states"], n_iter=self.n_iter, **self._hmm_params())
+        for k in ("transmat", "startprob", "means_a", "covars_a", "means_b", "covars_b"):
+            setattr(m, k + "_", r[k])
         m.n_features_a_, m.n_features_b_ = da, db
-        m.n_iter_ = int(entry.get("n_iter", 0))
-        m.log_likelihood_ = np.array([float(entry.get("log_likelihood", np.nan))])
+        m.n_iter_ = r["n_iter"]
+        m.log_likelihood_ = np.array([r["log_likelihood"]])
         try:
             m._set_emissions()
         except np.linalg.LinAlgError:

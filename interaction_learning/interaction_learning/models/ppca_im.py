@@ -63,7 +63,8 @@ import warnings
 
 import numpy as np
 
-from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, read_array, store_params
+from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, store_params
+from .codecs import ppca_im_arrays, read_ppca_im
 from .numerics import LOG_2PI, check_random_state
 
 __all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel", "PPCAIM",
@@ -733,46 +734,26 @@ class PPCAIM(PerBehaviorModel):
         return PPCAStepper(self.behaviors_, self.estimators_, int(self.tau), self.n_features_b_)
 
     def _estimator_arrays(self, i, m):
-        p = m.ppca_
-        arrays = {"mean": p.mean_, "scale": p.scale_, "components": p.components_}
-        if getattr(m, "latent_dynamics_", None) is not None:
-            arrays.update(zip(("latent_F", "latent_g", "latent_Q"), m.latent_dynamics_))
-        if self.store_training_data:
-            arrays["completed"] = p.completed_
-        return arrays, {"n_components": int(p.n_components_), "noise_variance": float(p.noise_variance_),
-                        "n_iter": int(p.n_iter_), "converged": bool(p.converged_)}
+        return ppca_im_arrays(m, self.store_training_data)
 
     def _estimator_from_arrays(self, i, arrays, entry, da, db):
         tau = int(self.tau)
-        D = da + db * (tau + 1)
-        comp = read_array(arrays, f"b{i}/components", (None, D))
-        if not 1 <= comp.shape[0] <= D:
-            raise ValueError(f"array 'b{i}/components' has {comp.shape[0]} latent dimensions")
-        p = PPCA(comp.shape[0], self.variance_retained, self.max_iter, self.tol, self.scale,
-                 self.random_state)
-        p.mean_ = read_array(arrays, f"b{i}/mean", (D,))
-        p.scale_ = read_array(arrays, f"b{i}/scale", (D,))
-        if not np.all(p.scale_ > 0):
-            raise ValueError(f"array 'b{i}/scale' has values <= 0")
-        p.components_ = comp
-        if f"b{i}/completed" in arrays:
-            p.completed_ = read_array(arrays, f"b{i}/completed", (None, D))
-        s2 = float(entry["noise_variance"])
-        if not (np.isfinite(s2) and s2 > 0):
-            raise ValueError(f"behaviour {i}: noise_variance must be positive, got {s2!r}")
-        p.noise_variance_ = s2
-        p.n_components_, p.n_features_in_ = comp.shape[0], D
-        p.n_iter_ = int(entry.get("n_iter", 0))
-        p.converged_ = bool(entry.get("converged", True))
-        p._precompute()
-        m = PPCAInteractionModel(tau, comp.shape[0], self.variance_retained, self.max_iter,
-                                 self.tol, self.scale, self.random_state)
-        m.ppca_, m.n_features_a_, m.n_features_b_ = p, da, db
-        m.n_frames_ = int(entry.get("frames", 0))
-        m._make_conditional()
+        r = read_ppca_im(arrays, i, entry, tau, da, db)
+        comp = r["components"]
         q = comp.shape[0]
-        if f"b{i}/latent_F" in arrays:     # absent in files written before the anticipation
-            m.latent_dynamics_ = (read_array(arrays, f"b{i}/latent_F", (q, q)),
-                                  read_array(arrays, f"b{i}/latent_g", (q,)),
-                                  read_array(arrays, f"b{i}/latent_Q", (q, q)))
+        p = PPCA(q, self.variance_retained, self.max_iter, self.tol, self.scale, self.random_state)
+        p.mean_, p.scale_, p.components_ = r["mean"], r["scale"], comp
+        if r["completed"] is not None:
+            p.completed_ = r["completed"]
+        p.noise_variance_ = r["noise_variance"]
+        p.n_components_, p.n_features_in_ = q, comp.shape[1]
+        p.n_iter_, p.converged_ = r["n_iter"], r["converged"]
+        p._precompute()
+        m = PPCAInteractionModel(tau, q, self.variance_retained, self.max_iter, self.tol,
+                                 self.scale, self.random_state)
+        m.ppca_, m.n_features_a_, m.n_features_b_ = p, da, db
+        m.n_frames_ = r["frames"]
+        m._make_conditional()
+        if r["latent_dynamics"] is not None:
+            m.latent_dynamics_ = r["latent_dynamics"]
         return m
