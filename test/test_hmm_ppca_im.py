@@ -82,7 +82,7 @@ def test_response_smoothing_weights_the_state_means_by_the_smoothed_posterior():
     for t in range(1, len(w)):
         w[t] = 0.6 * w[t - 1] + 0.4 * raw["posterior"][t]
     n0 = int(m.n_states_[0])
-    expect = w[:, :n0] @ m._resp_mu[:n0]
+    expect = w[:, :n0] @ m.online_view().resp_mu[:n0]
     np.testing.assert_allclose(sm["mean"][:, 0], expect, rtol=1e-10, atol=1e-12)
     # smoother: smaller frame-to-frame jumps than the filtered answer
     assert np.abs(np.diff(sm["mean"][:, 0], axis=0)).sum() < \

@@ -43,7 +43,7 @@ def test_hmm_ppca_response_ahead_uses_propagated_weights(libs):
     for b in B[:12]:
         st.step(b)
     m = lib.model
-    sl = slice(m._starts[1], m._starts[1] + m.n_states_[1])
+    sl = m.online_view().block(1)
     A = m.transmat_[sl, sl]
     st2 = lib.model.stepper()
     for b in B[:12]:

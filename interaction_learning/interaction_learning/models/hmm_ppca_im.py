@@ -91,28 +91,17 @@ import time
 
 import numpy as np
 
-from .base import InteractionModel, Param, Stepper, check_demos, check_lookahead
+from .base import InteractionModel, Param, check_demos
 from .codecs import hmm_ppca_im_arrays, read_behaviors, read_hmm_ppca_im
-from .hmm import BlockFilter, TransitionPowers, counts_from_responsibilities, e_step_log, run_em
+from .hmm import counts_from_responsibilities, e_step_log, run_em
+from .hmm_ppca_online import HMMPPCAOnline, HMMPPCAStepper, partner_features
 from .numerics import LOG_2PI, check_random_state, kmeans, ppca_from_cov, ppca_terms
 
-__all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
+__all__ = ["HMMPPCAIM", "HMMPPCAStepper", "partner_features"]
 
 _PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
 _TOPOLOGIES = ("left_right", "ergodic")
 _RESPONSES = ("ppca", "state_mean", "linear")
-
-
-def partner_features(B: np.ndarray, lag: int, n_lags: int = 1) -> np.ndarray:
-    """``b*_t = [b_t, b_t - b_{t-lag}, ..., b_t - b_{t-n_lags lag}]`` (primed: frames before
-    the first repeat it); ``lag`` or ``n_lags`` 0 = B alone."""
-    if lag == 0 or n_lags == 0:
-        return B
-    span = lag * n_lags
-    P = np.concatenate([np.repeat(B[:1], span, axis=0), B], axis=0)
-    T = len(B)
-    return np.concatenate([B] + [B - P[span - k * lag: span - k * lag + T]
-                                 for k in range(1, n_lags + 1)], axis=1)
 
 
 def _ppca_log_density(Z, mu, W, sigma2):
@@ -380,120 +369,23 @@ class HMMPPCAIM(InteractionModel):
 
     # -- precomputation for inference ----------------------------------------------------------
     def _precompute(self):
-        da = self.n_features_a_
-        self._fc_mean = self._fc_second = None     # the partner forecast's state moments (lazy)
-        S, D, q = self.components_.shape
-        Wb = self.components_[:, da:, :]                   # (S, Db*, q)
-        Wa = self.components_[:, :da, :]
-        s2 = self.noise_variance_
-        Db = D - da
-        M = np.einsum("sdq,sdr->sqr", Wb, Wb) + s2[:, None, None] * np.eye(q)
-        Minv = np.linalg.inv(M)
-        P = np.einsum("sqr,sdr->sqd", Minv, Wb)              # M^-1 W_b^T  (S, q, Db*)
-        logdet = (Db - q) * np.log(s2) + np.linalg.slogdet(M)[1]
-        mu_b = self.means_[:, da:]
-        inv_scale_b = 1.0 / self.scale_[da:]
-        off_b = self.offset_[da:]
-        # Work on raw b*: standardised d = (b* - off) * inv - mu_b = b* * inv - (off * inv + mu_b)
-        self._inv_scale_b = inv_scale_b
-        self._shift_b = off_b * inv_scale_b                   # (Db*,)
-        self._P = np.ascontiguousarray(P.reshape(S * q, Db))  # y_s = P_s (x - mu_s)
-        self._P_mu = np.einsum("sqd,sd->sq", P, mu_b).reshape(S * q)
-        self._M = M
-        self._mu_b = np.ascontiguousarray(mu_b)
-        self._mu_b_sq = np.einsum("sd,sd->s", mu_b, mu_b)
-        self._s2 = s2
-        self._const = -0.5 * (Db * LOG_2PI + logdet)
-        self._q = q
-        block = np.repeat(np.arange(len(self.behaviors_)), self.n_states_)
-        self._block = block
-        self._starts = np.r_[0, np.cumsum(self.n_states_)[:-1]]
-        # response: per state mean = mu_a + Wa y ; var = s2 + s2 diag(Wa Minv Wa^T) (std units)
-        sa = self.scale_[:da]
-        self._resp_Wa = Wa * sa[None, :, None]                 # (S, da, q) data units
-        self._resp_mu = self.means_[:, :da] * sa + self.offset_[:da]
-        self._resp_var = (s2[:, None] + s2[:, None] * np.einsum("saq,sqr,sar->sa", Wa, Minv, Wa)) \
-            * sa ** 2
-        if self.response_model == "state_mean":
-            # no coupling: each state's mean of a, with its marginal variance
-            self._resp_Wa = np.zeros_like(self._resp_Wa)
-            self._resp_var = (s2[:, None] + np.einsum("saq,saq->sa", Wa, Wa)) * sa ** 2
-        if self.response_model == "linear":
-            K = self.linear_coef_                              # (S, da, Db*+1) std units
-            # a_raw = sa * (K_b (b* inv - shift) + c) + off_a
-            self._lin_K = K[:, :, :-1] * inv_scale_b[None, None, :] * sa[None, :, None]
-            self._lin_c = (K[:, :, -1] - np.einsum("sad,d->sa", K[:, :, :-1], self._shift_b)) * sa \
-                + self.offset_[:da]
-            self._resp_var = self.linear_var_ * sa ** 2
+        self._online = HMMPPCAOnline.from_model(self)
+
+    def online_view(self) -> HMMPPCAOnline:
+        """The frozen view of this fitted model that inference reads (built once per fit/load)."""
+        self.check_fitted()
+        return self._online
 
     # -- inference -----------------------------------------------------------------------------
     def features(self, B) -> np.ndarray:
         """Partner features b* of a trial B (T, Db) (primed, as online)."""
-        return partner_features(np.asarray(B, dtype=np.float64), int(self.velocity_lag),
-                                int(self.n_lags))
-
-    def _emissions_std(self, X):
-        """log p(b*_t | s) for rows of *standardised* b* X (T, Db*) -> (T, S); also latents."""
-        S = len(self._s2)
-        q = self._q
-        Y = (X @ self._P.T - self._P_mu).reshape(len(X), S, q)
-        U = np.einsum("sqr,tsr->tsq", self._M, Y)
-        sq = np.einsum("td,td->t", X, X)[:, None] - 2.0 * X @ self._mu_b.T + self._mu_b_sq
-        quad = (sq - np.einsum("tsq,tsq->ts", U, Y)) / self._s2
-        return self._const - 0.5 * quad, Y
-
-    def _responses(self, post, Y, X):
-        """Posterior-weighted means and variances over states for each behaviour.
-        post (T, S) filtered state posteriors (each behaviour's block sums to 1)."""
-        if self.response_model == "linear":
-            Xr = X / self._inv_scale_b + self._shift_b / self._inv_scale_b
-            m = np.einsum("sad,td->tsa", self._lin_K, Xr) + self._lin_c
-        else:
-            m = self._resp_mu + np.einsum("saq,tsq->tsa", self._resp_Wa, Y)    # (T, S, da)
-        H = len(self.behaviors_)
-        T = len(post)
-        means = np.empty((T, H, m.shape[2]))
-        vars_ = np.empty((T, H, m.shape[2]))
-        for h in range(H):
-            sl = slice(self._starts[h], self._starts[h] + self.n_states_[h])
-            w = post[:, sl, None]
-            mh = np.sum(w * m[:, sl], axis=1)
-            second = np.sum(w * (self._resp_var[sl] + m[:, sl] ** 2), axis=1)
-            means[:, h] = mh
-            vars_[:, h] = np.maximum(second - mh ** 2, 0.0)
-        return means, vars_
-
-    def _smoothed(self, post):
-        """The response's state weights: the filtered posteriors (T, S) smoothed over frames
-        (``response_smoothing``; the first frame's weights are its posterior)."""
-        lam = float(self.response_smoothing)
-        if lam == 0.0:
-            return post
-        w = np.empty_like(post)
-        w[0] = post[0]
-        for t in range(1, len(post)):
-            w[t] = lam * w[t - 1] + (1.0 - lam) * post[t]
-        return w
+        return self.online_view().features(B)
 
     def predict(self, B):
         """Offline run over one partner trial B (T, Db), the same maths as the stepper:
         returns dict ``log_likelihoods`` (T, H) per-frame log p(b*_t | b*_<t, h), ``mean``
         (T, H, Da), ``variance`` (T, H, Da), ``posterior`` (T, S) filtered state posteriors."""
-        self.check_fitted()
-        B = np.asarray(B, dtype=np.float64)
-        if B.ndim != 2 or B.shape[1] != self.n_features_b_:
-            raise ValueError(f"B must be (T, {self.n_features_b_}), got {B.shape}")
-        X = self.features(B) * self._inv_scale_b - self._shift_b
-        L, Y = self._emissions_std(X)
-        T = len(X)
-        post = np.empty_like(L)
-        lls = np.empty((T, len(self.behaviors_)))
-        f = BlockFilter(self.startprob_, self.transmat_, self._starts)
-        for t in range(T):
-            lls[t] = f.update(L[t])
-            post[t] = f.alpha
-        means, vars_ = self._responses(self._smoothed(post), Y, X)
-        return {"log_likelihoods": lls, "mean": means, "variance": vars_, "posterior": post}
+        return self.online_view().predict(B, self.response_smoothing)
 
     @classmethod
     def benchmark_grid(cls, level):
@@ -501,9 +393,8 @@ class HMMPPCAIM(InteractionModel):
         return [({"n_states": n, "n_iter": 5}, {"path": "filter", "states": n, "cov": "ppca",
                                                "series": f"HMM-PPCA {n} states"}) for n in states]
 
-    def stepper(self) -> "HMMPPCAStepper":
-        self.check_fitted()
-        return HMMPPCAStepper(self)
+    def stepper(self) -> HMMPPCAStepper:
+        return HMMPPCAStepper(self.online_view(), self.response_smoothing)
 
     def replicate(self, n_behaviors: int) -> "HMMPPCAIM":
         """A model whose ``n_behaviors`` behaviours all copy behaviour 0's HMM (for latency
@@ -541,120 +432,3 @@ class HMMPPCAIM(InteractionModel):
         m.n_features_a_, m.n_features_b_ = da, db
         m._precompute()
         return m
-
-
-class HMMPPCAStepper(Stepper):
-    """Online filter of :class:`HMMPPCAIM`: ``step(b)`` -> (H,) log p(b*_t | b*_<t, h);
-    ``response(h)`` -> (mean (Da,), variance (Da,)) after the last step."""
-
-    RUNTIME_ATTRS = {"response_smoothing": "_smoothing"}
-
-    def __init__(self, model: HMMPPCAIM):
-        self.model = model
-        self.behaviors = list(model.behaviors_)
-        self.lag = int(model.velocity_lag)
-        self.n_lags = int(model.n_lags) if self.lag > 0 else 0
-        self.db = model.n_features_b_
-        self._span = max(self.lag * self.n_lags, 1)
-        self._hist = np.zeros((self._span, self.db))          # ring of the last span frames
-        self._pos = 0                                         # slot of the oldest frame
-        self._x = np.zeros(model._inv_scale_b.shape[0])
-        self._filter = BlockFilter(model.startprob_, model.transmat_, model._starts)
-        self._powers = [None] * len(self.behaviors)            # per behaviour, on first use
-        self._smoothing = float(model.response_smoothing)
-        self._Y = None
-        self.reset()
-
-    def reset(self) -> None:
-        self._count = 0
-        self._pos = 0
-        self._filter.reset()
-        self._Y = None
-        self._w = None                                        # the response's state weights
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        b = np.asarray(b, dtype=np.float64)
-        if b.shape != (self.db,):
-            raise ValueError(f"frame must have {self.db} features, got shape {b.shape}")
-        if not np.all(np.isfinite(b)):
-            raise ValueError("frame contains NaN or inf")
-        db = self.db
-        x = self._x
-        x[:db] = b
-        if self.n_lags > 0:
-            if self._count == 0:
-                self._hist[:] = b
-            span, pos = self._span, self._pos
-            for k in range(1, self.n_lags + 1):          # b_{t-k lag} sits k lag slots back
-                x[k * db:(k + 1) * db] = b - self._hist[(pos - k * self.lag) % span]
-            self._hist[pos] = b
-            self._pos = (pos + 1) % span
-        self._count += 1
-        m = self.model
-        x *= m._inv_scale_b
-        x -= m._shift_b
-        L, Y = m._emissions_std(x[None, :])
-        self._Y = Y
-        self._xs = x[None, :].copy()
-        ll = self._filter.update(L[0]).copy()
-        alpha = self._filter.alpha
-        lam = self._smoothing
-        if self._w is None or lam == 0.0:
-            self._w = alpha.copy()
-        else:
-            self._w *= lam
-            self._w += (1.0 - lam) * alpha
-        return ll
-
-    def _block(self, h: int) -> slice:
-        m = self.model
-        return slice(m._starts[h], m._starts[h] + m.n_states_[h])
-
-    def _powers_of(self, h: int) -> TransitionPowers:
-        p = self._powers[h]
-        if p is None:
-            sl = self._block(h)
-            p = self._powers[h] = TransitionPowers(self.model.transmat_[sl, sl])
-        return p
-
-    def forecast(self, h: int, steps: int):
-        """The partner's frames 1..steps ahead under behaviour h: the filtered posterior of h's
-        block propagated step by step, the states' partner means and variances (the first Db
-        columns of each state's PPCA, in data units) mixed (law of total variance)."""
-        if self._Y is None:
-            raise RuntimeError("forecast() before the first step()")
-        steps = check_lookahead(steps)
-        m, sl = self.model, self._block(h)
-        if m._fc_mean is None:
-            db, da = self.db, m.n_features_a_
-            cols = slice(da, da + db)
-            sc, off = m.scale_[cols], m.offset_[cols]
-            m._fc_mean = m.means_[:, cols] * sc + off
-            Wb = m.components_[:, cols, :]
-            v = (np.einsum("sdq,sdq->sd", Wb, Wb) + m.noise_variance_[:, None]) * sc ** 2
-            m._fc_second = v + m._fc_mean ** 2
-        W = np.empty((steps, sl.stop - sl.start))
-        w, A = self._filter.alpha[sl], m.transmat_[sl, sl]
-        for i in range(steps):
-            w = W[i] = w @ A
-        mean = W @ m._fc_mean[sl]
-        var = W @ m._fc_second[sl] - mean * mean
-        return mean, np.maximum(var, 0.0, out=var)
-
-    def response(self, h: int, lookahead: int = 0):
-        if self._Y is None:
-            raise RuntimeError("response() before the first step()")
-        m = self.model
-        sl = self._block(h)
-        w = self._w[sl]
-        k = check_lookahead(lookahead)
-        if k:
-            w = w @ self._powers_of(h).power(k)
-        if m.response_model == "linear":
-            xr = (self._xs[0] + m._shift_b) / m._inv_scale_b
-            ms = m._lin_K[sl] @ xr + m._lin_c[sl]
-        else:
-            ms = m._resp_mu[sl] + np.einsum("saq,sq->sa", m._resp_Wa[sl], self._Y[0, sl])
-        mean = w @ ms
-        var = np.maximum(w @ (m._resp_var[sl] + ms ** 2) - mean ** 2, 0.0)
-        return mean, var
