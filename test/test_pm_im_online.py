@@ -8,7 +8,7 @@ import pytest
 
 from conftest import MARTIAL_ARTS, REPO
 from interaction_learning.dataset import load_training_set
-from interaction_learning.models import pm_im
+from interaction_learning.models import pm_im, pm_im_online
 from interaction_learning.models.pm_im import ForwardFilter, PathMapHMM
 from interaction_learning.models.quadratic_emission import (LowRankEmission, QuadraticFormEmission,
                                                             full_covariance_emission)
@@ -132,7 +132,7 @@ def test_library_predictions_do_not_flip_with_float32(martial_arts, monkeypatch)
     for dtype in (np.float32, np.float64):
         patched = partial(original, emission_dtype=dtype,
                           emission_rank_tol=1e-8 if dtype == np.float32 else None)
-        for module in (library_module, pm_im):     # whichever builds the filters
+        for module in (library_module, pm_im, pm_im_online):     # whichever builds the filters
             if hasattr(module, "ForwardFilter"):
                 monkeypatch.setattr(module, "ForwardFilter", patched)
         runs[dtype] = [lib.predict(B) for name in sorted(held) for _, B in held[name]]

@@ -7,9 +7,7 @@ training is a standard Gaussian HMM on [a, b] with a block-diagonal covariance p
 Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-Welch, Rabiner
 [20]) over several sequences. Where the paper is silent:
 
-* Forward-backward uses per-frame scaling with emissions shifted by their per-frame maximum, so
-  sequences of any length never underflow; a step whose scaled mass still underflows falls back
-  to log space for that step.
+* Forward-backward: the scaled passes of :mod:`.hmm` (any length, no underflow).
 * Covariance floor, relative to the data: ``Lambda = reg_covar * v * I`` with ``v`` the mean
   per-dimension variance of the training frames (in a library: of all behaviours' frames, so
   that every behaviour has the same floor and their likelihoods stay comparable). Unit-free:
@@ -22,9 +20,8 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   log-likelihood of the HMM whose emissions are ``N(x; mu_s, Sigma_s) exp(-tr(Lambda
   Sigma_s^-1) / 2)``, the expected log-density of each frame jittered by N(0, Lambda). Its M-step
   maximiser is the floored covariance ``S + Lambda`` exactly (the plain log-likelihood with
-  ``S + Lambda`` went down on real data, 49912.4 -> 49912.2). Start and transition rows are the
-  maximisers under ``p >= transition_floor / N`` ("water-filling"), so every state stays
-  reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
+  ``S + Lambda`` is not monotone). Start and transition rows are the maximisers under
+  ``p >= transition_floor / N`` ("water-filling"), so every state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
   be a bug, restores the previous parameters and warns. ``score``/``filter``/``predict`` use the
   plain Gaussians.
 * States are re-seeded only at initialisation (a K-means cluster left empty starts at a random
@@ -32,9 +29,9 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   below ``min_occupancy`` frames keeps its emission parameters (a partial M-step: still monotone)
   instead of being estimated from almost no data; it can pick up frames again later.
 
-At run time only the opponent is observed: ``ForwardFilter`` updates the filtered state
-posterior with p_B alone (one O(N^2) step per frame, causal); the response is the controlled
-agent's emission mean under that posterior (``response="mean"``, continuous), the most likely
+At run time only the opponent is observed: ``ForwardFilter`` (:mod:`.pm_im_online`) updates the
+filtered state posterior with p_B alone (one O(N^2) step per frame, causal); the response is the
+controlled agent's emission mean under that posterior (``response="mean"``, continuous), the most likely
 state's mean (``"map"``, the paper's), or ``"map_interp"`` (the two most likely states' means
 weighted by their posterior, the paper's "interpolation"), with a per-joint variance.
 
@@ -49,13 +46,13 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.linalg.lapack import dtrtri as _dtrtri
 
-from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, store_params
+from .base import Param, PerBehaviorModel, check_trials, store_params
 from .codecs import path_map_arrays, read_path_map
-from .hmm import StackedFilter, e_step_scaling, forward_scaling, run_em
-from .numerics import LOG_2PI, check_random_state, kmeans
-from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
+from .hmm import e_step_scaling, forward_scaling, run_em
+from .numerics import check_random_state, kmeans
+from .pm_im_online import ForwardFilter, PMIMStepper
+from .quadratic_emission import GaussianEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
            "select_n_states", "PARAMS"]
@@ -118,65 +115,6 @@ def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
         clamped |= new
     p[empty] = 1.0 / N
     return p
-
-
-class GaussianEmission:
-    """N Gaussians over one agent's vector, with precomputed precision Cholesky factors.
-
-    ``means`` (N, D); ``covars`` (N, D, D) for full or (N, D) for diagonal covariance.
-    ``log_prob(X)`` -> (T, N). The online path evaluates the same densities as one GEMV
-    (:class:`~interaction_learning.models.quadratic_emission.QuadraticFormEmission`).
-    """
-
-    def __init__(self, means: np.ndarray, covars: np.ndarray, covariance_type: str):
-        self.means = np.asarray(means, dtype=np.float64)
-        self.covars = np.asarray(covars, dtype=np.float64)
-        self.covariance_type = covariance_type
-        N, D = self.means.shape
-        if covariance_type == "full":
-            chol = np.linalg.cholesky(self.covars)                      # (N, D, D) lower
-            inv = np.empty_like(chol)
-            for s in range(N):                                          # L_s^-1 (LAPACK trtri)
-                inv[s], info = _dtrtri(chol[s], lower=1)
-                if info != 0:
-                    raise np.linalg.LinAlgError("singular covariance")
-            self.prec_chol = np.swapaxes(inv, 1, 2)                     # U_s = L_s^-T
-            logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
-            # For log_prob: one (T, D) x (D, N D) GEMM gives x U_s for every state at once.
-            self._prec_flat = np.ascontiguousarray(self.prec_chol.transpose(1, 0, 2).reshape(D, N * D))
-            self._mean_proj = np.einsum("nd,nde->ne", self.means, self.prec_chol)
-        elif covariance_type == "diag":
-            self.prec_chol = 1.0 / np.sqrt(self.covars)                 # (N, D)
-            logdet = np.log(self.covars).sum(axis=1)
-        else:
-            raise ValueError(f"covariance_type must be 'full' or 'diag', got {covariance_type!r}")
-        self.log_norm = -0.5 * (D * LOG_2PI + logdet)                  # (N,)
-
-    @property
-    def variances(self) -> np.ndarray:
-        """Per-dimension variance (N, D)."""
-        if self.covariance_type == "full":
-            return np.diagonal(self.covars, axis1=1, axis2=2).copy()
-        return self.covars
-
-    def log_prob(self, X: np.ndarray) -> np.ndarray:
-        if self.covariance_type == "full":
-            # y_s = (x - mu_s) U_s for all states at once: (T, N, D)
-            N, D = self.means.shape
-            Y = (X @ self._prec_flat).reshape(len(X), N, D)
-            Y -= self._mean_proj[None]
-            quad = np.einsum("tne,tne->tn", Y, Y)
-        else:
-            P = self.prec_chol ** 2
-            quad = (X ** 2) @ P.T - 2 * X @ (self.means * P).T + np.sum(self.means ** 2 * P, axis=1)
-        return self.log_norm[None, :] - 0.5 * quad
-
-    @property
-    def precisions(self) -> np.ndarray:
-        """Precision matrices (N, D, D) for full, diagonal precisions (N, D) for diag."""
-        if self.covariance_type == "full":
-            return self.prec_chol @ np.swapaxes(self.prec_chol, 1, 2)
-        return self.prec_chol ** 2
 
 
 class PathMapHMM:
@@ -343,21 +281,15 @@ class PathMapHMM:
         ma, mb = means[:, :da], means[:, da:]
         ca = self._estimate_covars(Xa, Wl, ma, self.covar_floor_a_)
         cb = self._estimate_covars(Xb, Wl, mb, self.covar_floor_b_)
-        if dead.any():
-            ma, mb, ca, cb = (self._keep(old, new, live) for old, new in
-                              ((self.means_a_, ma), (self.means_b_, mb),
-                               (self.covars_a_, ca), (self.covars_b_, cb)))
-        self.means_a_, self.means_b_, self.covars_a_, self.covars_b_ = ma, mb, ca, cb
+        for k, new in (("means_a_", ma), ("means_b_", mb), ("covars_a_", ca), ("covars_b_", cb)):
+            if dead.any():           # the states below min_occupancy keep their parameters
+                new, old = getattr(self, k).copy(), new
+                new[live] = old
+            setattr(self, k, new)
         eps = float(self.transition_floor) / N
         self.startprob_ = _floored_distribution(start_counts[None], eps)[0]
         self.transmat_ = _floored_distribution(trans_counts, eps)
         self._set_emissions()
-
-    @staticmethod
-    def _keep(old, new, live):
-        out = old.copy()
-        out[live] = new
-        return out
 
     def _forward(self, log_b):
         """Scaled forward pass on one sequence (:func:`~.hmm.forward_scaling`)."""
@@ -441,89 +373,6 @@ class PathMapHMM:
         return (mean, var) if return_variance else mean
 
 
-class ForwardFilter(StackedFilter):
-    """Online forward filtering of several PathMapHMMs at once (one behaviour each).
-
-    All behaviours must share the number of states and the agents' dimensions. One ``step(b)``
-    evaluates every state's p_B(b | s) of every behaviour with a single matrix-vector product,
-    then one O(N^2) forward update per behaviour, batched. The product runs in
-    ``emission_dtype`` (float32 by default: half the bytes of the memory-bound product; the
-    constants, the forward recursion and everything after it stay float64) and, for full
-    covariances, in the smaller of two exact forms: the quadratic form of each precision
-    (:class:`QuadraticFormEmission`, expanded around the mean state) or the precision as the
-    floor minus a low-rank correction (:class:`LowRankEmission`: states that own few frames,
-    the paper's 55-70 states on ~120 frames, have scatters of rank 2-8). ``emission_rank_tol``
-    is the relative weight below which the low-rank form drops an eigen-direction (default
-    1e-8: at most 1e-8 times the floor's Mahalanobis term, 1e-6 nat on the sample bags, below
-    float32's rounding); ``None`` always uses the quadratic form. Preallocated: no per-frame
-    allocation beyond small temporaries.
-    """
-
-    def __init__(self, models, emission_dtype=np.float32, emission_rank_tol=1e-8):
-        models = list(models)
-        if not models:
-            raise ValueError("ForwardFilter needs at least one model")
-        N = models[0].n_states
-        db = models[0].n_features_b_
-        ctype = models[0].covariance_type
-        for m in models:
-            m._check_fitted()
-            if (m.n_states, m.n_features_b_, m.covariance_type) != (N, db, ctype):
-                raise ValueError("all behaviours in one ForwardFilter need the same n_states, "
-                                 "opponent dimension and covariance type")
-        self.models = models
-        H = len(models)
-        self.n_behaviors, self.n_states = H, N
-        em = [m.emission_b_ for m in models]
-        means = np.concatenate([e.means for e in em])
-        precisions = np.concatenate([e.precisions for e in em])
-        log_norm = np.concatenate([e.log_norm for e in em])
-        if ctype == "full":
-            self.emission = full_covariance_emission(
-                means, np.concatenate([m.covars_b_ for m in models]), precisions, log_norm,
-                dtype=emission_dtype, rank_tol=emission_rank_tol)
-        else:
-            self.emission = QuadraticFormEmission(means, precisions, log_norm, dtype=emission_dtype)
-        super().__init__(np.stack([m.startprob_ for m in models]),       # (H, N)
-                         np.stack([m.transmat_ for m in models]))        # (H, N, N)
-        # Posterior-mean response: E[a] = alpha mu, E[a^2] = alpha (var + mu^2), per behaviour.
-        self._mean_a = np.stack([m.means_a_ for m in models])                       # (H, N, Da)
-        self._second_a = np.stack([m.emission_a_.variances + m.means_a_ ** 2 for m in models])
-        # The partner's emission moments for its forecast.
-        self._mean_b = np.stack([m.means_b_ for m in models])                       # (H, N, Db)
-        self._second_b = np.stack([m.emission_b_.variances + m.means_b_ ** 2 for m in models])
-        # Both emissions answer in one reused buffer, ``_out``: its (H, N) view made once.
-        self._log_b = self.emission._out.reshape(H, N)
-
-    def emission_log_prob(self, b: np.ndarray) -> np.ndarray:
-        """log p_B(b | s) for every behaviour and state, (H, N) (a view of a reused buffer)."""
-        return self.emission(b).reshape(self.n_behaviors, self.n_states)
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,), in a buffer
-        the next step overwrites (``last_log_increment``)."""
-        self.emission(b)
-        return self.update(self._log_b)
-
-    def response(self, h: int, response: str | None = None, lookahead: int = 0):
-        """Response of behaviour h from its filtered posterior propagated ``lookahead`` steps
-        (0: the current posterior): (mean (Da,), var (Da,))."""
-        w = self.posterior_ahead(h, lookahead)
-        if (response or self.models[h].response) == "mean":
-            mean = w @ self._mean_a[h]
-            var = w @ self._second_a[h]
-            var -= mean * mean
-            return mean, np.maximum(var, 0.0, out=var)
-        mean, var = self.models[h].response_from_posterior(w[None], response)
-        return mean[0], var[0]
-
-    def forecast(self, h: int, steps: int):
-        """The partner's predicted frames 1..steps ahead of behaviour h: the posterior
-        propagated step by step, then the mixture of the states' partner emissions (means
-        (steps, Db), per-dimension variances (steps, Db), law of total variance)."""
-        return super().forecast(h, steps, self._mean_b[h], self._second_b[h])
-
-
 def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_state"], **hmm_params):
     """Number of PM-IM states by cross-validation on the training trials (paper): for each
     candidate, train on all but one fold of trials and score the held-out trials' joint
@@ -550,43 +399,6 @@ def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_st
         scores[int(n)] = total / max(frames, 1)
     best = max(scores, key=scores.get)
     return best, scores
-
-
-class PMIMStepper(Stepper):
-    """Online PM-IM over all behaviours: batched forward filters (one :class:`ForwardFilter`
-    per group of behaviours with the same state count); ``step`` returns the per-frame
-    predictive log-likelihoods ``log p(b_t | b_<t, h)``."""
-
-    RUNTIME_ATTRS = {"response": "response_rule"}
-
-    def __init__(self, behaviors, estimators, response: str):
-        self.behaviors = list(behaviors)
-        self.response_rule = response
-        groups = {}
-        for h, m in enumerate(estimators):
-            groups.setdefault(m.n_states, []).append(h)
-        self._filters = [(np.array(idx), ForwardFilter([estimators[h] for h in idx]))
-                         for idx in groups.values()]
-        self._where = {int(h): (g, j) for g, (idx, _) in enumerate(self._filters)
-                       for j, h in enumerate(idx)}
-        self._inc = np.empty(len(estimators))
-
-    def reset(self) -> None:
-        for _, f in self._filters:
-            f.reset()
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        for idx, f in self._filters:
-            self._inc[idx] = f.step(b)
-        return self._inc
-
-    def response(self, h: int, lookahead: int = 0):
-        g, j = self._where[h]
-        return self._filters[g][1].response(j, self.response_rule, check_lookahead(lookahead))
-
-    def forecast(self, h: int, steps: int):
-        g, j = self._where[h]
-        return self._filters[g][1].forecast(j, check_lookahead(steps))
 
 
 class PMIM(PerBehaviorModel):
@@ -646,13 +458,6 @@ class PMIM(PerBehaviorModel):
             text += " (cross-validated; held-out log-lik/frame " + ", ".join(
                 f"{k}: {v:.1f}" for k, v in cv.items()) + ")"
         return text
-
-    @classmethod
-    def benchmark_grid(cls, level):
-        states = [10, 30] if level == "tiny" else [10, 30, 70] if level == "quick" else [10, 30, 50, 60, 70]
-        return [({"n_states": n, "covariance_type": cov, "n_iter": 5},
-                 {"path": "filter", "states": n, "cov": cov, "series": f"{n} states" if cov == "full" else ""})
-                for cov in ("full", "diag") for n in states]
 
     def stepper(self) -> PMIMStepper:
         self.check_fitted()

@@ -1,4 +1,6 @@
-"""Per-frame Gaussian log-densities of many states as one matrix-vector product (float32 or 64).
+"""Gaussian emissions of many states: :class:`GaussianEmission` (batched log-densities of a
+trial, with precision Cholesky factors) and the per-frame log-densities as one matrix-vector
+product (float32 or 64), exact or low rank.
 
 For a stack of S Gaussians N(mu_s, Lambda_s^-1) and a frame x, with d = x - c for a fixed
 centre c (the mean of the states' means: "expanded around the mean state"):
@@ -15,17 +17,18 @@ large numbers (the raw expansion at c = 0 loses several digits in float32). The 
 ``(D + K) * S * itemsize`` bytes per frame (K = D(D+1)/2 full, D diagonal): it is memory bound,
 and float32 halves it.
 
-Used by PM-IM's :class:`~interaction_learning.models.pm_im.ForwardFilter`; any model whose
+Used by PM-IM's :class:`~interaction_learning.models.pm_im_online.ForwardFilter`; any model whose
 online step evaluates many Gaussian densities of one frame can use it (e.g. an HMM whose states
 carry Gaussians over the partner's frame).
 """
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dtrtri as _dtrtri
 
 from .numerics import LOG_2PI
 
-__all__ = ["QuadraticFormEmission", "LowRankEmission", "full_covariance_emission"]
+__all__ = ["GaussianEmission", "QuadraticFormEmission", "LowRankEmission", "full_covariance_emission"]
 
 
 class QuadraticFormEmission:
@@ -278,3 +281,62 @@ def full_covariance_emission(means, covariances, precisions, log_norm, dtype=np.
         if low.low_rank.any():
             return low
     return QuadraticFormEmission(means, precisions, log_norm, dtype=dtype)
+
+
+class GaussianEmission:
+    """N Gaussians over one agent's vector, with precomputed precision Cholesky factors.
+
+    ``means`` (N, D); ``covars`` (N, D, D) for full or (N, D) for diagonal covariance.
+    ``log_prob(X)`` -> (T, N). The online path evaluates the same densities as one GEMV
+    (:class:`~interaction_learning.models.quadratic_emission.QuadraticFormEmission`).
+    """
+
+    def __init__(self, means: np.ndarray, covars: np.ndarray, covariance_type: str):
+        self.means = np.asarray(means, dtype=np.float64)
+        self.covars = np.asarray(covars, dtype=np.float64)
+        self.covariance_type = covariance_type
+        N, D = self.means.shape
+        if covariance_type == "full":
+            chol = np.linalg.cholesky(self.covars)                      # (N, D, D) lower
+            inv = np.empty_like(chol)
+            for s in range(N):                                          # L_s^-1 (LAPACK trtri)
+                inv[s], info = _dtrtri(chol[s], lower=1)
+                if info != 0:
+                    raise np.linalg.LinAlgError("singular covariance")
+            self.prec_chol = np.swapaxes(inv, 1, 2)                     # U_s = L_s^-T
+            logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+            # For log_prob: one (T, D) x (D, N D) GEMM gives x U_s for every state at once.
+            self._prec_flat = np.ascontiguousarray(self.prec_chol.transpose(1, 0, 2).reshape(D, N * D))
+            self._mean_proj = np.einsum("nd,nde->ne", self.means, self.prec_chol)
+        elif covariance_type == "diag":
+            self.prec_chol = 1.0 / np.sqrt(self.covars)                 # (N, D)
+            logdet = np.log(self.covars).sum(axis=1)
+        else:
+            raise ValueError(f"covariance_type must be 'full' or 'diag', got {covariance_type!r}")
+        self.log_norm = -0.5 * (D * LOG_2PI + logdet)                  # (N,)
+
+    @property
+    def variances(self) -> np.ndarray:
+        """Per-dimension variance (N, D)."""
+        if self.covariance_type == "full":
+            return np.diagonal(self.covars, axis1=1, axis2=2).copy()
+        return self.covars
+
+    def log_prob(self, X: np.ndarray) -> np.ndarray:
+        if self.covariance_type == "full":
+            # y_s = (x - mu_s) U_s for all states at once: (T, N, D)
+            N, D = self.means.shape
+            Y = (X @ self._prec_flat).reshape(len(X), N, D)
+            Y -= self._mean_proj[None]
+            quad = np.einsum("tne,tne->tn", Y, Y)
+        else:
+            P = self.prec_chol ** 2
+            quad = (X ** 2) @ P.T - 2 * X @ (self.means * P).T + np.sum(self.means ** 2 * P, axis=1)
+        return self.log_norm[None, :] - 0.5 * quad
+
+    @property
+    def precisions(self) -> np.ndarray:
+        """Precision matrices (N, D, D) for full, diagonal precisions (N, D) for diag."""
+        if self.covariance_type == "full":
+            return self.prec_chol @ np.swapaxes(self.prec_chol, 1, 2)
+        return self.prec_chol ** 2
