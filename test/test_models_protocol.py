@@ -125,8 +125,8 @@ def test_train_cli_takes_a_registered_algorithm_and_its_flags(tmp_path, register
 
 
 def test_benchmark_times_a_registered_algorithm(registered, capsys):
-    """benchmark takes its per-frame configurations from each registered class (default: the
-    class defaults, once), so a new algorithm is timed without touching the benchmark."""
+    """benchmark times every registered algorithm (one without a grid of its own: its class
+    defaults, once), so a new algorithm is timed without touching the benchmark."""
     from interaction_learning.cli import benchmark
     rows = benchmark.latency_tables(tiny=True)["latency"]
     mine = [r for r in rows if r["algorithm"] == "constant mean"]

@@ -144,7 +144,7 @@ def test_floored_distribution_is_the_constrained_maximiser():
 
 
 # -- the fast EM kernels equal the direct formulas ------------------------------------------
-from interaction_learning.models.pm_im_speed import direct_formula_kernels  # noqa: E402
+from studies.model_speed import direct_formula_kernels  # noqa: E402
 
 _reference_covariances, _reference_log_prob = direct_formula_kernels()
 

@@ -343,7 +343,7 @@ def _check_meta(path, meta):
             raise ModelFileError(f"{path}: metadata 'model.per_behavior' must be a list of objects")
 
 
-# -- the contact model (issue 20) -------------------------------------------------------------
+# -- the contact model ------------------------------------------------------------------------
 def _load_contact(meta, arrays, da, db):
     """The library's ContactModel from ``contact/*`` arrays and ``meta["contact"]``, or None."""
     info = meta.get("contact")

@@ -1,4 +1,4 @@
-"""Per-frame latency of PPCA-IM and PM-IM (paper Fig. 6) and PM-IM training time vs hmmlearn.
+"""Per-frame latency of every algorithm (paper Fig. 6) and end to end through the ROS graph.
 
     ros2 run interaction_learning benchmark [--quick] [--json FILE]
 
@@ -6,7 +6,8 @@ Models are trained once on synthetic 54-D agents (~120 frames per behaviour, the
 operating point) and replicated to 1..12 behaviours: latency depends on the sizes, not on the
 parameter values. Timings are wall-clock per frame on one core (BLAS threads pinned to 1, see
 interaction_learning.blas_threads; the count measured is printed first), median and p99 over the
-timed frames.
+timed frames. PM-IM's step against the memory-bandwidth bound, its EM speed-up and its training
+time against hmmlearn are a study: ``python -m studies.model_speed``.
 """
 from __future__ import annotations
 
@@ -20,6 +21,56 @@ import time
 
 from ..timing import cell, median_over, percentiles_ms
 from .args import ArgumentParser, number, output_file
+
+
+# The configurations timed per frame, per algorithm: level ("tiny": the test suite's report,
+# "quick", "full") -> [(constructor parameters, table labels)], labels among ``path``, ``tau``,
+# ``states``, ``cov``, ``series`` (the plot's line). An algorithm without an entry is timed
+# with its defaults, once.
+def _ppca_im_grid(level):
+    # The paper's 7 latent dimensions at three embedding lengths.
+    taus = (5, 20) if level == "tiny" else (5, 10, 20)
+    return [({"tau": tau, "n_components": 7}, {"path": "posterior", "tau": tau, "series": f"tau={tau}"})
+            for tau in taus]
+
+
+def _pm_im_grid(level):
+    states = [10, 30] if level == "tiny" else [10, 30, 70] if level == "quick" else [10, 30, 50, 60, 70]
+    return [({"n_states": n, "covariance_type": cov, "n_iter": 5},
+             {"path": "filter", "states": n, "cov": cov, "series": f"{n} states" if cov == "full" else ""})
+            for cov in ("full", "diag") for n in states]
+
+
+def _hmm_ppca_im_grid(level):
+    states = [8] if level == "tiny" else [8, 12]
+    return [({"n_states": n, "n_iter": 5}, {"path": "filter", "states": n, "cov": "ppca",
+                                           "series": f"HMM-PPCA {n} states"}) for n in states]
+
+
+GRIDS = {"ppca_im": _ppca_im_grid, "pm_im": _pm_im_grid, "hmm_ppca_im": _hmm_ppca_im_grid}
+
+
+def grid(name: str, level: str) -> list:
+    """The per-frame configurations of algorithm ``name`` at ``level`` (see ``GRIDS``)."""
+    return GRIDS[name](level) if name in GRIDS else [({}, {"path": "online"})]
+
+
+def _ppca_im_paper_em(model, B):
+    """PPCA-IM's paper-faithful prediction (EM over the training data plus the query), which does
+    not go through the stepper: a few frames only (it is slow)."""
+    from ..models.ppca_im import TemporalEmbedding
+    est = model.estimators_[0]
+    times = []
+    for z in TemporalEmbedding(model.tau).transform(B)[:3]:
+        t0 = time.perf_counter()
+        est.predict_em(z, max_iter=50)
+        times.append(time.perf_counter() - t0)
+    return [({"path": "paper-EM", "tau": model.tau}, times)]
+
+
+# Further per-frame timings of a fitted one-behaviour model that do not go through its stepper:
+# name -> f(model, partner frames) -> [(table labels, per-frame seconds)].
+EXTRA_ROWS = {"ppca_im": _ppca_im_paper_em}
 
 
 def _time_online(lib, B, repeats):
@@ -127,7 +178,7 @@ def _core(args):
     for name in algorithm_names():
         cls = get_algorithm(name)
         seed = {"random_state": args.seed} if "random_state" in cls.defaults() else {}
-        for params, labels in cls.benchmark_grid(level):
+        for params, labels in grid(name, level):
             base = InteractionLibrary(name, **seed, **params).fit({"b0": data})
             cells = dict(algorithm=base.model.title, tau="-", states="-", cov="-", series="")
             cells.update(labels)
@@ -137,33 +188,10 @@ def _core(args):
                 emit(dict(cells, behaviors=H, median_ms=round(med, 4), p99_ms=round(p99, 4)))
             if tiny:
                 continue
-            for extra, times in base.model.benchmark_extra_rows(B_test):
+            for extra, times in EXTRA_ROWS.get(name, lambda m, B: [])(base.model, B_test):
                 med, p99 = percentiles_ms(times)
                 emit(dict(cells, series="", **extra, behaviors=1, median_ms=round(med, 2), p99_ms=round(p99, 2)))
-
-    if tiny:
-        return {"latency": rows, "training": []}
-    # Each algorithm's own speed studies (models.SPEED_STUDIES), with the sample bags'
-    # demonstrations as real data.
-    from ..models import get_speed_studies
-    report = {"latency": rows, "training": []}
-    real = _sample_demos()
-    for name in algorithm_names():
-        studies = get_speed_studies(name)
-        if studies is not None:
-            report.update(studies.studies(args.seed, repeats, real))
-    return report
-
-
-def _sample_demos():
-    """The sample martial-arts bags' demonstrations at the model rate (the paper's operating
-    point: 12 behaviours, ~120 frames each), or None when bags/ is absent (not run from the
-    repository)."""
-    folder = os.path.join("bags", "martial_arts")
-    if not os.path.isdir(folder):
-        return None
-    from ..dataset import load_training_set
-    return load_training_set(paths=[folder]).demos
+    return {"latency": rows, "training": []}
 
 
 def markdown(paths) -> str:
@@ -185,11 +213,6 @@ def markdown(paths) -> str:
             out.append(f"| {row['algorithm']} | {row['path']} | {row['tau']} | {row['states']} | "
                        f"{row['cov']} | {row['behaviors']} | {cell(median_over(same, 'median_ms'), 3)} | "
                        f"{cell(median_over(same, 'p99_ms'), 3)} |")
-    from ..models import algorithm_names, get_speed_studies
-    for name in algorithm_names():
-        studies = get_speed_studies(name)
-        if studies is not None:
-            out += studies.markdown(reports)
     gl = [r for r in reports if r.get("graph_layouts")]
     if gl:
         out += ["", "| layout | in Hz | out Hz | frames lost | skeleton -> response p50 / p99 ms | "

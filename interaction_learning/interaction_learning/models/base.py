@@ -144,7 +144,7 @@ class Stepper(ABC):
     controlled agent's (mean (Da,), variance (Da,)) under behaviour h after the last step.
     ``reset()`` forgets the history (tracking loss). Per-frame paths allocate nothing large.
 
-    Anticipation (issue 22; the paper's first future-work item is predicting the partner):
+    Anticipation (the paper's first future-work item is predicting the partner):
     ``response(h, lookahead=k)`` is the controlled agent's predicted (mean, variance) ``k``
     frames (model rate, an int >= 0) after the last step, from the state the filter holds now
     (an HMM propagates its filtered posterior k steps through its transitions, alpha A^k);
@@ -247,21 +247,6 @@ class InteractionModel(ABC):
     def describe_behavior(self, h: int) -> str:
         """One line about behaviour h's fitted model (training progress and summaries)."""
         return ""
-
-    # -- what `benchmark` times (so that the benchmark names no algorithm) -------------------
-    @classmethod
-    def benchmark_grid(cls, level: str) -> list[tuple[dict, dict]]:
-        """The configurations `benchmark` times per frame, for ``level`` "tiny" (the test suite's
-        report), "quick" or "full": [(constructor parameters, table labels)], labels among
-        ``path``, ``tau``, ``states``, ``cov``, ``series`` (the plot's line). Default: the
-        class defaults, once."""
-        return [({}, {"path": "online"})]
-
-    def benchmark_extra_rows(self, B: np.ndarray) -> list[tuple[dict, list[float]]]:
-        """Further per-frame timings of this fitted one-behaviour model on the partner frames
-        ``B`` that do not go through :meth:`stepper` (e.g. PPCA-IM's paper-faithful EM
-        prediction): [(table labels, per-frame seconds)]. Default: none."""
-        return []
 
     def validate_params(self) -> None:
         """Check every hyper-parameter against its :class:`Param` (raises ValueError)."""

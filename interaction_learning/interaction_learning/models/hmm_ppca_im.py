@@ -55,19 +55,9 @@ movements of the interaction partners in a particular temporal context." This mo
   coupling is shrunk towards its mean of a unless many frames support it; the response is
   ``sum_s w_s (K_s b*_t + c_s)`` with the weights w the filtered posterior smoothed over
   frames (``w_t = s w_{t-1} + (1 - s) alpha_t``: the filtered posterior jumps between adjacent
-  states from frame to frame; the smoothing costs ~0.1 s of lag at 10 Hz). Measured on NuiSI
-  (12-30 repetitions per interaction, one library of 5 behaviours; RMSE over all joints):
-  ========================================  ==========  ====================
-  response                                   rep5 split  block5 (held-out runs)
-  ========================================  ==========  ====================
-  PPCA conditional (``ppca``, the paper's)    10.53 cm    -
-  state means (``state_mean``)                 9.86 cm    10.17 cm
-  state means, smoothed 0.3                    9.73 cm    10.06 cm
-  ridge coupling 1e-2 (least squares)         15.10 cm    -
-  ridge coupling 300                           9.63 cm     9.98 cm
-  ridge coupling 1000, smoothed 0.3            9.50 cm     9.82 cm
-  ========================================  ==========  ====================
-  (same recognition, 97 % / 96 %). The full PPCA coupling ``W_a M_b^-1 W_b^T (b* - mu_b)``
+  states from frame to frame; the smoothing costs about one frame of lag). How the responses
+  compare on the real recordings, and the command that measures it: doc/evaluation.md, "What was
+  tried for hmm_ppca_im". The full PPCA coupling ``W_a M_b^-1 W_b^T (b* - mu_b)``
   and the unshrunk regression over-fit: with 100+ partner features and a few hundred frames
   per state they make spurious loadings (within a phase the follower's free hand moves
   independently of the partner). ``response_model="ppca"`` is the paper's full proposal (the
@@ -386,12 +376,6 @@ class HMMPPCAIM(InteractionModel):
         returns dict ``log_likelihoods`` (T, H) per-frame log p(b*_t | b*_<t, h), ``mean``
         (T, H, Da), ``variance`` (T, H, Da), ``posterior`` (T, S) filtered state posteriors."""
         return self.online_view().predict(B, self.response_smoothing)
-
-    @classmethod
-    def benchmark_grid(cls, level):
-        states = [8] if level == "tiny" else [8, 12]
-        return [({"n_states": n, "n_iter": 5}, {"path": "filter", "states": n, "cov": "ppca",
-                                               "series": f"HMM-PPCA {n} states"}) for n in states]
 
     def stepper(self) -> HMMPPCAStepper:
         return HMMPPCAStepper(self.online_view(), self.response_smoothing)

@@ -72,6 +72,13 @@ class ForwardFilter(StackedFilter):
         # Both emissions answer in one reused buffer, ``_out``: its (H, N) view made once.
         self._log_b = self.emission._out.reshape(H, N)
 
+    @property
+    def bytes_per_step(self) -> int:
+        """Bytes one step and one behaviour's response stream: the emission coefficients, the
+        transition matrices and the response moments (what bounds the step from below)."""
+        return int(self.emission.bytes_per_frame + self._trans.nbytes + self._mean_a[0].nbytes
+                   + self._second_a[0].nbytes)
+
     def emission_log_prob(self, b: np.ndarray) -> np.ndarray:
         """log p_B(b | s) for every behaviour and state, (H, N) (a view of a reused buffer)."""
         return self.emission(b).reshape(self.n_behaviors, self.n_states)

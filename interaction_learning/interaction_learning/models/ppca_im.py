@@ -436,24 +436,6 @@ class PPCAIM(PerBehaviorModel):
         p = self.estimators_[h].ppca_
         return f"latent dims {p.n_components_}, {p.n_iter_} EM iterations"
 
-    @classmethod
-    def benchmark_grid(cls, level):
-        # The paper's 7 latent dimensions at three embedding lengths.
-        taus = (5, 20) if level == "tiny" else (5, 10, 20)
-        return [({"tau": tau, "n_components": 7}, {"path": "posterior", "tau": tau, "series": f"tau={tau}"})
-                for tau in taus]
-
-    def benchmark_extra_rows(self, B):
-        # Paper-faithful: EM over the training data plus the query, a few frames only (it is slow).
-        import time
-        model = self.estimators_[0]
-        times = []
-        for z in TemporalEmbedding(self.tau).transform(B)[:3]:
-            t0 = time.perf_counter()
-            model.predict_em(z, max_iter=50)
-            times.append(time.perf_counter() - t0)
-        return [({"path": "paper-EM", "tau": self.tau}, times)]
-
     def stepper(self) -> PPCAStepper:
         self.check_fitted()
         return PPCAStepper(self.behaviors_, self.estimators_, int(self.tau), self.n_features_b_)

@@ -1,20 +1,33 @@
-"""PM-IM speed studies for ``benchmark`` (found through ``models.SPEED_STUDIES``: the studies
-import the model, never the reverse): the online step against the memory-bandwidth bound of each
-emission formulation, the EM speed-up against the direct formulas, and training time against
-hmmlearn. Plain numpy, no rclpy; prints its tables and returns them as data (``benchmark
---json``), ``markdown`` renders the README's."""
+"""PM-IM speed studies: the online step against the memory-bandwidth bound of each emission
+formulation, the EM speed-up against the direct formulas, and training time against hmmlearn.
+
+    python -m studies.model_speed [--quick] [--seed N] [--json FILE]
+    python -m studies.model_speed --markdown FILE...     # the tables of doc/speed.md (medians)
+
+Timings on one core (BLAS threads pinned to 1, as the nodes); the step-vs-bound table runs on
+a synthetic model and, when bags/ is there (run from the workspace root), on 12 behaviours
+trained on the sample martial-arts bags. Prints its tables and returns them as data.
+"""
 from __future__ import annotations
 
+from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
+import argparse
+import json
+import os
+import sys
 import time
 
-from ..timing import cell, median_ms, median_over
+from interaction_learning.timing import cell, median_ms, median_over
 
-__all__ = ["studies", "markdown", "bandwidth_bound", "em_speed", "direct_formula_kernels"]
+__all__ = ["studies", "markdown", "bandwidth_bound", "em_speed", "direct_formula_kernels",
+           "training_vs_hmmlearn", "main"]
 
 
 def studies(seed: int, repeats: int, real_demos=None) -> dict:
-    """All PM-IM studies: {"bandwidth_bound": rows, "em": row, "training": rows}."""
-    from ..synthetic import demos
+    """All PM-IM studies: {"bandwidth_bound": rows, "em": row, "training": rows};
+    ``real_demos``: the sample bags' demonstrations (or None)."""
+    from interaction_learning.synthetic import demos
     data = demos(n_behaviors=1, n_trials=2, seed=seed, T=60, da=54, db=54)["b0"]
     bound = bandwidth_bound(data, seed, repeats, real_demos)
     em = em_speed(seed)
@@ -23,7 +36,7 @@ def studies(seed: int, repeats: int, real_demos=None) -> dict:
 
 def training_vs_hmmlearn(data, seed):
     """PathMapHMM fit time (20 EM iterations) against hmmlearn's GaussianHMM on the same data."""
-    from .pm_im import PathMapHMM
+    from interaction_learning.models.pm_im import PathMapHMM
     print("\nPM-IM (PathMapHMM) training, one behaviour, 2 trials x 60 frames of 54+54-D (EM 20 iterations)")
     rows = []
     for N, ctype in ((60, "full"), (60, "diag"), (10, "diag"), (5, "full")):
@@ -81,7 +94,7 @@ def _sample_bag_models(demos, N, seed):
     """PM-IM behaviours of N states trained on ``demos`` (the sample bags: the paper's operating
     point, ~120 frames per behaviour at 10 Hz, one floor for all) and their partner frames."""
     import numpy as np
-    from .pm_im import PathMapHMM
+    from interaction_learning.models.pm_im import PathMapHMM
     v = float(np.concatenate([np.concatenate([a, b], axis=1) for t in demos.values()
                               for a, b in t]).var(axis=0).mean())
     models = [PathMapHMM(n_states=N, n_iter=15, random_state=seed, data_variance=v).fit(t)
@@ -98,7 +111,7 @@ def bandwidth_bound(data, seed, repeats, real_demos=None, H=12, N=70):
     (float32, low-rank form where it is smaller); on the benchmark's synthetic model (one
     behaviour replicated) and on 12 behaviours trained on the sample bags."""
     import numpy as np
-    from .pm_im import ForwardFilter, PathMapHMM
+    from interaction_learning.models.pm_im import ForwardFilter, PathMapHMM
     m = PathMapHMM(n_states=N, n_iter=5, random_state=seed).fit(data)
     sets = [("synthetic", [m] * H, data[0][1])]
     if real_demos and len(real_demos) >= H:
@@ -113,8 +126,7 @@ def bandwidth_bound(data, seed, repeats, real_demos=None, H=12, N=70):
     for model_name, models, B in sets:
         for name, dtype, rank_tol in variants:
             f = ForwardFilter(models, emission_dtype=dtype, emission_rank_tol=rank_tol)
-            streamed = (f.emission.bytes_per_frame + f._trans.nbytes + f._mean_a[0].nbytes
-                        + f._second_a[0].nbytes)
+            streamed = f.bytes_per_step
             read, copy = _read_bandwidth(streamed)
             bound_ms = streamed / read * 1e3
             f.step(B[0])
@@ -144,7 +156,7 @@ def direct_formula_kernels():
     ``pm_im._floored_weighted_covariances`` and ``GaussianEmission.log_prob``: a 3-operand einsum
     scatter, and einsum log-densities with solve()-based precision factors. Same results to round-off; used for the speed-up figure and its equality test."""
     import numpy as np
-    from . import pm_im
+    from interaction_learning.models import pm_im
     fast_log_prob = pm_im.GaussianEmission.log_prob
 
     def covariances(X, W, means, floor):
@@ -167,8 +179,8 @@ def direct_formula_kernels():
 def em_speed(seed, H=12, N=70, n_iter=20):
     """Baum-Welch for H behaviours x N states (2 trials x 60 frames of 54+54-D each): the fast
     kernels on all H, the direct formulas on one behaviour (times H), same iterations."""
-    from . import pm_im
-    from ..synthetic import demos
+    from interaction_learning.models import pm_im
+    from interaction_learning.synthetic import demos
     dd = demos(n_behaviors=H, n_trials=2, seed=seed, T=60, da=54, db=54)
     t0 = time.perf_counter()
     lls = [pm_im.PathMapHMM(n_states=N, n_iter=n_iter, tol=-1, random_state=seed).fit(d).log_likelihood_[-1]
@@ -217,3 +229,44 @@ def _hmmlearn_fit(data, N, ctype, seed):
     if not np.isfinite(score):
         return dt, "log-likelihood NaN"
     return dt, f"log-lik {score:.1f}"
+
+
+def _sample_demos():
+    """The sample martial-arts bags' demonstrations at the model rate (the paper's operating
+    point: 12 behaviours, ~120 frames each), or None when bags/ is absent."""
+    folder = os.path.join("bags", "martial_arts")
+    if not os.path.isdir(folder):
+        return None
+    from interaction_learning.dataset import load_training_set
+    return load_training_set(paths=[folder]).demos
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m studies.model_speed", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="one repeat instead of three")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--markdown", nargs="+", metavar="JSON",
+                    help="print doc/speed.md's PM-IM tables from files written by --json (medians), "
+                         "then exit")
+    args = ap.parse_args(argv)
+    if args.markdown:
+        reports = []
+        for path in args.markdown:
+            with open(path) as f:
+                reports.append(json.load(f))
+        print("\n".join(markdown(reports)))
+        return 0
+    print(f"Measured with {blas_threads.describe()}", flush=True)
+    report = {"blas_threads": blas_threads.measured(),
+              **studies(args.seed, 1 if args.quick else 3, _sample_demos())}
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=2)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
