@@ -39,8 +39,9 @@ import warnings
 
 import numpy as np
 
-from .base import Param, PerBehaviorModel, Stepper, check_lookahead, check_trials, store_params
+from .base import Param, PerBehaviorModel, check_trials, store_params
 from .codecs import ppca_im_arrays, read_ppca_im
+from .ppca_online import NO_DYNAMICS, EmbeddingWindow, PPCAOnline, PPCAStepper, latent_ahead
 from .ppca import PARAMS as _PPCA_PARAMS, PPCA, as_2d_float
 
 __all__ = ["TemporalEmbedding", "EmbeddingWindow", "PPCA", "PPCAInteractionModel", "PPCAIM",
@@ -83,42 +84,6 @@ class TemporalEmbedding:
 
     def output_dim(self, n_features: int) -> int:
         return n_features * (self.tau + 1)
-
-
-class EmbeddingWindow:
-    """Online form of :class:`TemporalEmbedding` with no per-frame allocation.
-
-    A doubled ring buffer keeps the last ``tau + 1`` frames contiguous, newest first, so
-    ``push`` returns a view equal to the latest row of ``TemporalEmbedding.transform``. The
-    first frame after a reset fills the whole window (the history is primed with it), so there
-    is an embedding from the first frame on; from frame tau on it equals the paper's eq. (1).
-    """
-
-    def __init__(self, tau: int, n_features: int):
-        self.tau = int(tau)
-        self.n_features = int(n_features)
-        self._length = self.tau + 1
-        self._buffer = np.zeros((2 * self._length, self.n_features))
-        self._head = 0
-        self.count = 0
-
-    def reset(self) -> None:
-        self._head = 0
-        self.count = 0
-
-    @property
-    def ready(self) -> bool:
-        """True once a frame was pushed (the history is primed by the first frame)."""
-        return self.count > 0
-
-    def push(self, frame: np.ndarray) -> np.ndarray:
-        if self.count == 0:
-            self._buffer[:] = frame
-        self._head = (self._head - 1) % self._length
-        self._buffer[self._head] = frame
-        self._buffer[self._head + self._length] = frame
-        self.count += 1
-        return self._buffer[self._head: self._head + self._length].reshape(-1)
 
 
 class PPCAInteractionModel:
@@ -192,17 +157,11 @@ class PPCAInteractionModel:
         (a file written before they existed)."""
         dyn = getattr(self, "latent_dynamics_", None)
         if dyn is None:
-            raise ValueError("this PPCA-IM model has no latent dynamics (written before "
-                             "anticipation existed): retrain it to use a lookahead")
+            raise ValueError(NO_DYNAMICS)
         cache = self.__dict__.setdefault("_ahead", {})
         out = cache.get(k)
         if out is None:
-            F, g, Q = dyn
-            q = len(g)
-            Fk, c, Qk = np.eye(q), np.zeros(q), np.zeros((q, q))
-            for _ in range(k):
-                Fk, c, Qk = F @ Fk, F @ c + g, F @ Qk @ F.T + Q
-            out = cache[k] = (Fk, c, Qk)
+            out = cache[k] = latent_ahead(dyn, k)
         return out
 
     def _make_conditional(self):
@@ -320,87 +279,6 @@ class PPCAInteractionModel:
             raise RuntimeError("this PPCAInteractionModel is not fitted yet: call fit() first")
 
 
-class PPCAStepper(Stepper):
-    """Online PPCA-IM over all behaviours: one embedding window, one mat-vec over the stacked
-    latent projections of every behaviour, then each behaviour's log-density of the embedding
-    (``log p(b*_t | h)``, the paper's selection score) and, on request, its response."""
-
-    def __init__(self, behaviors, estimators, tau: int, n_features_b: int):
-        conds = [m.conditional_ for m in estimators]
-        self.behaviors = list(behaviors)
-        self._window = EmbeddingWindow(tau, n_features_b)
-        self._slices = np.cumsum([0] + [c.proj.shape[0] for c in conds])
-        P = [c.proj * c.inv_scale_o[None, :] for c in conds]
-        self._P = np.ascontiguousarray(np.vstack(P))                       # (sum q, Do)
-        self._P_mu = np.concatenate([p @ c.mean_o for p, c in zip(P, conds)])
-        w2 = np.vstack([c.inv_scale_o ** 2 for c in conds])                # (H, Do)
-        self._mu_w2_mu = np.array([np.sum(c.inv_scale_o ** 2 * c.mean_o ** 2) for c in conds])
-        self._w2_mu_vec = np.ascontiguousarray(w2 * np.vstack([c.mean_o for c in conds]))
-        self._w2 = np.ascontiguousarray(w2)
-        self._conds = conds
-        self._estimators = list(estimators)
-        self._ahead_ops, self._forecast_ops = {}, {}      # anticipation, cached per k / steps
-        self._ll = np.empty(len(conds))
-        self._Y = np.zeros(self._P.shape[0])
-
-    def reset(self) -> None:
-        self._window.reset()
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        z = self._window.push(b)
-        np.subtract(self._P @ z, self._P_mu, out=self._Y)
-        sq = self._w2 @ (z * z) - 2.0 * (self._w2_mu_vec @ z) + self._mu_w2_mu
-        for h, c in enumerate(self._conds):
-            y = self._Y[self._slices[h]: self._slices[h + 1]]
-            self._ll[h] = c.logdet_const - 0.5 * (sq[h] - (c.back @ y) @ y) / c.noise_variance
-        return self._ll
-
-    def response(self, h: int, lookahead: int = 0):
-        c = self._conds[h]
-        y = self._Y[self._slices[h]: self._slices[h + 1]]
-        k = check_lookahead(lookahead)
-        if k == 0:
-            return c.mean_h + c.loadings_h @ y, c.variance_h
-        ops = self._ahead_ops.get((h, k))
-        if ops is None:      # per (behaviour, k): the response is M y + m, its variance constant
-            Fk, ck, Qk = self._estimators[h].ahead(k)
-            L = c.loadings_h
-            ops = self._ahead_ops[(h, k)] = (L @ Fk, c.mean_h + L @ ck,
-                                             c.variance_h + np.einsum("hq,qr,hr->h", L, Qk, L))
-        M, m, var = ops
-        return M @ y + m, var
-
-    def anticipation_problem(self):
-        if any(getattr(e, "latent_dynamics_", None) is None for e in self._estimators):
-            return ("this PPCA-IM model has no latent dynamics (written before anticipation "
-                    "existed): retrain it to use a lookahead")
-        return None
-
-    def forecast(self, h: int, steps: int):
-        """The partner's frames 1..steps ahead: the latent iterated by the AR(1) model, read
-        out through the loadings of the embedding's newest frame (mean, noise + propagated
-        latent variance)."""
-        steps = check_lookahead(steps)
-        y = self._Y[self._slices[h]: self._slices[h + 1]]
-        ops = self._forecast_ops.get((h, steps))
-        if ops is None:      # per (behaviour, steps): all steps' means as one (steps Db, q) product
-            est = self._estimators[h]
-            p, da, db = est.ppca_, est.n_features_a_, est.n_features_b_
-            cols = slice(da, da + db)
-            L = p.components_[:, cols].T * p.scale_[cols][:, None]        # (Db, q)
-            noise = p.noise_variance_ * p.scale_[cols] ** 2
-            M, m, var = [], [], []
-            for i in range(steps):
-                Fk, ck, Qk = est.ahead(i + 1)
-                M.append(L @ Fk)
-                m.append(p.mean_[cols] + L @ ck)
-                var.append(noise + np.einsum("dq,qr,dr->d", L, Qk, L))
-            ops = self._forecast_ops[(h, steps)] = (np.vstack(M), np.concatenate(m),
-                                                    np.stack(var), db)
-        M, m, var, db = ops
-        return (M @ y + m).reshape(steps, db), var.copy()
-
-
 class PPCAIM(PerBehaviorModel):
     """PPCA-IM (paper III-A) as a library algorithm: one :class:`PPCAInteractionModel` per
     behaviour (or one shared over all, ``shared_model``), stepped together by
@@ -436,9 +314,14 @@ class PPCAIM(PerBehaviorModel):
         p = self.estimators_[h].ppca_
         return f"latent dims {p.n_components_}, {p.n_iter_} EM iterations"
 
-    def stepper(self) -> PPCAStepper:
+    def online_view(self) -> PPCAOnline:
+        """The frozen view of this fitted model that the stepper reads."""
         self.check_fitted()
-        return PPCAStepper(self.behaviors_, self.estimators_, int(self.tau), self.n_features_b_)
+        return PPCAOnline.from_estimators(self.behaviors_, self.estimators_, int(self.tau),
+                                          self.n_features_b_)
+
+    def stepper(self) -> PPCAStepper:
+        return PPCAStepper(self.online_view())
 
     def _estimator_arrays(self, i, m):
         return ppca_im_arrays(m, self.store_training_data)
