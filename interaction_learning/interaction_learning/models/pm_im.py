@@ -51,13 +51,12 @@ from .base import Param, PerBehaviorModel, check_trials, store_params
 from .codecs import path_map_arrays, read_path_map
 from .hmm import e_step_scaling, forward_scaling, run_em
 from .numerics import check_random_state, kmeans
-from .pm_im_online import ForwardFilter, PMIMStepper
+from .pm_im_online import RESPONSES, ForwardFilter, PMIMStepper, posterior_response
 from .quadratic_emission import GaussianEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
            "select_n_states", "PARAMS"]
 
-_RESPONSES = ("mean", "map", "map_interp")
 
 # Every hyper-parameter of PM-IM, its one default (PathMapHMM, PMIM and the CLIs read them).
 PARAMS = (
@@ -77,7 +76,7 @@ PARAMS = (
     Param("transition_floor", 1e-6, "float", "lower bound on start and transition probabilities, "
           "times the number of states", low=0.0, high=0.5),
     Param("response", "mean", "str", "response rule: posterior mean, most likely state (paper) or "
-          "the two most likely states interpolated", choices=_RESPONSES, runtime=True),
+          "the two most likely states interpolated", choices=RESPONSES, runtime=True),
     Param("cv_iterations", 20, "int", "Baum-Welch iterations per fold when cross-validating n_states",
           low=1),
     Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
@@ -158,8 +157,8 @@ class PathMapHMM:
             raise ValueError(f"covariance_type must be 'full' or 'diag', got {self.covariance_type!r}")
         if not self.reg_covar > 0:
             raise ValueError(f"reg_covar must be positive, got {self.reg_covar!r}")
-        if self.response not in _RESPONSES:
-            raise ValueError(f"response must be one of {_RESPONSES}, got {self.response!r}")
+        if self.response not in RESPONSES:
+            raise ValueError(f"response must be one of {RESPONSES}, got {self.response!r}")
         if not 0 <= self.transition_floor < 1:
             raise ValueError(f"transition_floor must be in [0, 1), got {self.transition_floor!r}")
 
@@ -346,25 +345,9 @@ class PathMapHMM:
     def response_from_posterior(self, post: np.ndarray, response: str | None = None):
         """Controlled agent's response (T, Da) and per-joint variance (T, Da) from state
         posteriors (T, N)."""
-        response = response or self.response
-        post = np.atleast_2d(post)
-        if response == "map":
-            w = np.zeros_like(post)
-            w[np.arange(len(post)), np.argmax(post, axis=1)] = 1.0
-        elif response == "map_interp":
-            top2 = np.argsort(post, axis=1)[:, -2:]
-            w = np.zeros_like(post)
-            rows = np.arange(len(post))[:, None]
-            w[rows, top2] = post[rows, top2]
-            w /= w.sum(axis=1, keepdims=True)
-        elif response == "mean":
-            w = post
-        else:
-            raise ValueError(f"response must be one of {_RESPONSES}, got {response!r}")
         mu = self.means_a_
-        mean = w @ mu
-        second = w @ (self.emission_a_.variances + mu ** 2)
-        return mean, np.maximum(second - mean ** 2, 0.0)
+        return posterior_response(post, response or self.response, mu,
+                                  self.emission_a_.variances + mu ** 2)
 
     def predict(self, B, response: str | None = None, return_variance=False):
         """Controlled agent's angles for every frame of the opponent trial B (causal filter)."""

@@ -14,7 +14,33 @@ from .base import Stepper, check_lookahead
 from .hmm import StackedFilter
 from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
 
-__all__ = ["ForwardFilter", "PMIMStepper"]
+__all__ = ["ForwardFilter", "PMIMStepper", "posterior_response", "RESPONSES"]
+
+RESPONSES = ("mean", "map", "map_interp")
+
+
+def posterior_response(post: np.ndarray, response: str, means: np.ndarray, second: np.ndarray):
+    """The controlled agent's response (T, Da) and per-joint variance (T, Da) from state
+    posteriors ``post`` (T, N) by rule ``response``: "mean" (posterior mean), "map" (the most
+    likely state) or "map_interp" (the two most likely states weighted by their posterior);
+    ``means`` (N, Da) and second moments ``second`` (N, Da) of the states' emissions."""
+    post = np.atleast_2d(post)
+    if response == "map":
+        w = np.zeros_like(post)
+        w[np.arange(len(post)), np.argmax(post, axis=1)] = 1.0
+    elif response == "map_interp":
+        top2 = np.argsort(post, axis=1)[:, -2:]
+        w = np.zeros_like(post)
+        rows = np.arange(len(post))[:, None]
+        w[rows, top2] = post[rows, top2]
+        w /= w.sum(axis=1, keepdims=True)
+    elif response == "mean":
+        w = post
+    else:
+        raise ValueError(f"response must be one of {RESPONSES}, got {response!r}")
+    mean = w @ means
+    second = w @ second
+    return mean, np.maximum(second - mean ** 2, 0.0)
 
 
 class ForwardFilter(StackedFilter):
@@ -66,6 +92,7 @@ class ForwardFilter(StackedFilter):
         # Posterior-mean response: E[a] = alpha mu, E[a^2] = alpha (var + mu^2), per behaviour.
         self._mean_a = np.stack([m.means_a_ for m in models])                       # (H, N, Da)
         self._second_a = np.stack([m.emission_a_.variances + m.means_a_ ** 2 for m in models])
+        self._rules = [m.response for m in models]        # each HMM's default response rule
         # The partner's emission moments for its forecast.
         self._mean_b = np.stack([m.means_b_ for m in models])                       # (H, N, Db)
         self._second_b = np.stack([m.emission_b_.variances + m.means_b_ ** 2 for m in models])
@@ -93,12 +120,13 @@ class ForwardFilter(StackedFilter):
         """Response of behaviour h from its filtered posterior propagated ``lookahead`` steps
         (0: the current posterior): (mean (Da,), var (Da,))."""
         w = self.posterior_ahead(h, lookahead)
-        if (response or self.models[h].response) == "mean":
+        rule = response or self._rules[h]
+        if rule == "mean":
             mean = w @ self._mean_a[h]
             var = w @ self._second_a[h]
             var -= mean * mean
             return mean, np.maximum(var, 0.0, out=var)
-        mean, var = self.models[h].response_from_posterior(w[None], response)
+        mean, var = posterior_response(w[None], rule, self._mean_a[h], self._second_a[h])
         return mean[0], var[0]
 
     def forecast(self, h: int, steps: int):
