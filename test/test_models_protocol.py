@@ -155,3 +155,62 @@ def test_param_parse_and_check():
     r = Param("covariance_type", "full", "str", "cov", choices=("full", "diag"))
     with pytest.raises(ValueError, match="must be one of"):
         r.parse("spherical")
+
+
+def _state(obj):
+    """Every attribute of a model and of the objects it holds (estimators, PPCAs, HMMs), as
+    {path: value}, to see what stepping changes."""
+    out = {}
+    for k, v in vars(obj).items():
+        if isinstance(v, list) and v and hasattr(v[0], "__dict__"):
+            for i, e in enumerate(v):
+                out.update({f"{k}[{i}].{kk}": vv for kk, vv in _state(e).items()})
+        elif hasattr(v, "__dict__") and not isinstance(v, type) and k != "_online":
+            out.update({f"{k}.{kk}": vv for kk, vv in _state(v).items()})
+        else:
+            out[k] = dict(v) if isinstance(v, dict) else v    # a cache filled in place shows
+    return out
+
+
+def _same(a, b):
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b, equal_nan=True)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a is b or a == b
+
+
+@pytest.mark.parametrize("algorithm", models.algorithm_names())
+def test_a_stepper_leaves_its_model_as_it_found_it(algorithm):
+    """Each algorithm hands its stepper what it needs once: stepping, responding (now and ahead)
+    and forecasting add, change or remove no attribute of the model or of its estimators."""
+    d = demos(n_behaviors=2, n_trials=3, seed=2, T=40)
+    params = {"n_states": 6, "n_iter": 5} if algorithm != "ppca_im" else {"tau": 4}
+    lib = models.get_algorithm(algorithm)(**params).fit(d)
+    before = _state(lib)
+    st = lib.stepper()
+    for b in d["b1"][0][1]:
+        st.step(b)
+        for h in range(2):
+            st.response(h)
+            st.response(h, lookahead=3)
+        st.forecast(1, 4)
+    st.reset()
+    st.step(d["b0"][0][1][0])
+    after = _state(lib)
+    assert before.keys() == after.keys(), sorted(set(before) ^ set(after))
+    changed = [k for k in before if not _same(before[k], after[k])]
+    assert not changed, changed
+
+
+def test_the_hmm_ppca_online_view_is_read_only():
+    d = demos(n_behaviors=2, n_trials=3, seed=2, T=40)
+    m = models.get_algorithm("hmm_ppca_im")(n_states=6, n_iter=5).fit(d)
+    view = m.online_view()
+    with pytest.raises(ValueError, match="read-only"):
+        view.transmat[0, 0] = 0.5
+    with pytest.raises(AttributeError):
+        view.response_model = "ppca"
+    assert m.transmat_.flags.writeable      # the model's own arrays stay the model's

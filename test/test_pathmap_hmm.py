@@ -194,3 +194,53 @@ def test_bad_input():
         PathMapHMM(n_states=10).fit([(np.zeros((5, 2)), np.zeros((5, 2)))])
     with pytest.raises(ValueError, match="covariance_type"):
         PathMapHMM(covariance_type="spherical").fit([(np.zeros((5, 2)), np.zeros((5, 2)))])
+
+
+# -- the shared HMM layer: its two implementations are the same maths ------------------------
+def test_scaled_and_log_space_e_steps_agree():
+    """hmm.e_step_scaling (PM-IM's) and hmm.e_step_log (HMM-PPCA-IM's, all sequences padded at
+    once) give the same log-likelihood, responsibilities and expected counts, on sequences of
+    different lengths with emissions far apart (the scaled pass must not underflow)."""
+    from interaction_learning.models import hmm
+    rng = np.random.default_rng(3)
+    N, lengths = 4, [7, 1, 12]
+    A = rng.dirichlet(np.ones(N), size=N)
+    pi = rng.dirichlet(np.ones(N))
+    log_b = rng.normal(scale=30.0, size=(sum(lengths), N)) - 500.0
+    with np.errstate(divide="ignore"):
+        ls, lt = np.log(pi), np.log(A)
+    ll1, G1, s1, t1 = hmm.e_step_scaling(log_b, lengths, pi, A, ls, lt)
+    ll2, G2, s2, t2 = hmm.e_step_log(log_b, lengths, ls, lt)
+    assert abs(ll1 - ll2) <= 1e-10 * abs(ll1)
+    for x, y in ((G1, G2), (s1, s2), (t1, t2)):
+        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12)
+    # and both equal the brute-force sum over all 4^7 state paths of the first sequence
+    from scipy.special import logsumexp
+    paths = np.array(list(itertools.product(range(N), repeat=7)))
+    lp = ls[paths[:, 0]] + lt[paths[:, :-1], paths[:, 1:]].sum(axis=1) + log_b[np.arange(7), paths].sum(axis=1)
+    seq = hmm.forward_scaling(log_b[:7], pi, A, ls, lt)[1]
+    np.testing.assert_allclose(seq.sum(), logsumexp(lp), rtol=1e-12)
+
+
+def test_run_em_restores_the_previous_parameters_on_a_drop():
+    """With snapshot/restore the EM loop refuses a drop beyond round-off: warns, restores the
+    parameters of the last E-step that improved, stops; a small non-negative gain converges."""
+    from interaction_learning.models import hmm
+    objectives = iter([-10.0, -5.0, -7.0, -1.0])
+    params = {"p": 0}
+    restored = []
+
+    def e_step():
+        return next(objectives), None
+
+    def m_step(_):
+        params["p"] += 1
+
+    with pytest.warns(RuntimeWarning, match="log-likelihood went down by 2"):
+        hist, converged, _ = hmm.run_em(e_step, m_step, 10, 1e-3, snapshot=lambda: dict(params),
+                                        restore=restored.append, name="test",
+                                        objective="log-likelihood")
+    assert list(hist) == [-10.0, -5.0] and not converged and restored == [{"p": 1}]
+    objectives = iter([-10.0, -5.0, -5.0 + 1e-4])
+    hist, converged, _ = hmm.run_em(e_step, m_step, 10, 1e-3, frames=1.0)
+    assert converged and len(hist) == 3

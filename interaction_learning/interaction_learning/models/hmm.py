@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 from scipy.special import logsumexp
 
-__all__ = ["forward_scaling", "backward_scaling", "e_step_scaling", "e_step_log", "run_em",
+__all__ = ["forward_scaling", "backward_scaling", "e_step_scaling", "e_step_log", "viterbi", "run_em",
            "StackedFilter", "BlockFilter", "TransitionPowers", "propagate", "forecast_moments",
            "counts_from_responsibilities"]
 
@@ -138,6 +138,23 @@ def counts_from_responsibilities(G, lengths):
         trans += g[:-1].T @ g[1:]
         off += L
     return starts, trans
+
+
+def viterbi(log_b, log_start, log_trans):
+    """The most likely state path (T,) of one sequence of emission log-likelihoods ``log_b``
+    (T, N), and its log-probability."""
+    T, N = log_b.shape
+    delta = log_start + log_b[0]
+    back = np.empty((T, N), dtype=np.int64)
+    for t in range(1, T):
+        cand = delta[:, None] + log_trans
+        back[t] = np.argmax(cand, axis=0)
+        delta = cand[back[t], np.arange(N)] + log_b[t]
+    path = np.empty(T, dtype=np.int64)
+    path[-1] = int(np.argmax(delta))
+    for t in range(T - 1, 0, -1):
+        path[t - 1] = back[t, path[t]]
+    return path, float(delta.max())
 
 
 # -- the EM loop ---------------------------------------------------------------------------------

@@ -49,7 +49,7 @@ import numpy as np
 
 from .base import Param, PerBehaviorModel, check_trials, store_params
 from .codecs import path_map_arrays, read_path_map
-from .hmm import e_step_scaling, forward_scaling, run_em
+from .hmm import e_step_scaling, forward_scaling, run_em, viterbi
 from .numerics import check_random_state, kmeans
 from .pm_im_online import RESPONSES, ForwardFilter, PMIMStepper, posterior_response
 from .quadratic_emission import GaussianEmission
@@ -328,19 +328,7 @@ class PathMapHMM:
     def viterbi(self, B):
         """Most likely state path given the opponent's frames (paper), and its log-probability."""
         self._check_fitted()
-        log_b = self.emission_b_.log_prob(self._check_b(B))
-        T, N = log_b.shape
-        delta = self._log_start + log_b[0]
-        back = np.empty((T, N), dtype=np.int64)
-        for t in range(1, T):
-            cand = delta[:, None] + self._log_trans
-            back[t] = np.argmax(cand, axis=0)
-            delta = cand[back[t], np.arange(N)] + log_b[t]
-        path = np.empty(T, dtype=np.int64)
-        path[-1] = int(np.argmax(delta))
-        for t in range(T - 1, 0, -1):
-            path[t - 1] = back[t, path[t]]
-        return path, float(delta.max())
+        return viterbi(self.emission_b_.log_prob(self._check_b(B)), self._log_start, self._log_trans)
 
     def response_from_posterior(self, post: np.ndarray, response: str | None = None):
         """Controlled agent's response (T, Da) and per-joint variance (T, Da) from state
