@@ -36,12 +36,11 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from .models.base import check_demos
+from .models.numerics import LOG_2PI as _LOG_2PI, check_random_state as _check_random_state
 
 __all__ = ["BASELINES", "Baseline", "MeanPose", "NearestNeighbour", "RidgeEmbedding",
            "GaussianMixtureRegression", "InteractionProMP", "check_demos", "primed_embedding",
            "gmm_em"]
-
-_LOG_2PI = float(np.log(2.0 * np.pi))
 
 
 # -- shared helpers ------------------------------------------------------------------------
@@ -53,10 +52,6 @@ def primed_embedding(B: np.ndarray, tau: int) -> np.ndarray:
     T = B.shape[0]
     P = np.concatenate([np.repeat(B[:1], tau, axis=0), B], axis=0)
     return np.concatenate([P[tau - k: tau - k + T] for k in range(tau + 1)], axis=1)
-
-
-def _check_random_state(seed) -> np.random.Generator:
-    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
 class Baseline:
@@ -177,7 +172,7 @@ def gmm_em(X, n_components, reg_covar=1e-3, n_iter=100, tol=1e-4, random_state=0
     relative: ``reg_covar * var(X[:, d])`` is added to every component's diagonal, so the floor
     scales with the data. Returns (weights (K,), means (K, D), covars (K, D, D), log-likelihood
     history); the log-likelihood never decreases beyond round-off (plain EM)."""
-    from .models.pm_im import kmeans
+    from .models.numerics import kmeans
     X = np.asarray(X, dtype=np.float64)
     N, D = X.shape
     K = int(min(n_components, N))
