@@ -33,8 +33,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .codecs import read_array
+
 __all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
-           "check_trials", "check_demos", "check_lookahead", "TransitionPowers"]
+           "check_trials", "check_demos", "check_lookahead"]
 
 
 @dataclass(frozen=True)
@@ -142,7 +144,7 @@ class Stepper(ABC):
     controlled agent's (mean (Da,), variance (Da,)) under behaviour h after the last step.
     ``reset()`` forgets the history (tracking loss). Per-frame paths allocate nothing large.
 
-    Anticipation (issue 22; the paper's first future-work item is predicting the partner):
+    Anticipation (the paper's first future-work item is predicting the partner):
     ``response(h, lookahead=k)`` is the controlled agent's predicted (mean, variance) ``k``
     frames (model rate, an int >= 0) after the last step, from the state the filter holds now
     (an HMM propagates its filtered posterior k steps through its transitions, alpha A^k);
@@ -196,26 +198,6 @@ def check_lookahead(k) -> int:
     return int(k)
 
 
-class TransitionPowers:
-    """Powers A^k of a transition matrix (or a stack of them, (..., N, N)), computed once per k
-    and kept: propagating a filtered posterior k steps ahead is then one vector-matrix product
-    per frame (``propagate``), whatever k is."""
-
-    def __init__(self, transmat: np.ndarray):
-        self.transmat = np.asarray(transmat, dtype=np.float64)
-        self._powers = {}
-
-    def power(self, k: int) -> np.ndarray:
-        P = self._powers.get(k)
-        if P is None:
-            P = self._powers[k] = np.linalg.matrix_power(self.transmat, k)
-        return P
-
-    def propagate(self, alpha: np.ndarray, k: int) -> np.ndarray:
-        """alpha A^k (alpha (..., N) against A (..., N, N))."""
-        return alpha if k == 0 else (alpha[..., None, :] @ self.power(k))[..., 0, :]
-
-
 class InteractionModel(ABC):
     """Base class of every algorithm (see the module docstring).
 
@@ -265,21 +247,6 @@ class InteractionModel(ABC):
     def describe_behavior(self, h: int) -> str:
         """One line about behaviour h's fitted model (training progress and summaries)."""
         return ""
-
-    # -- what `benchmark` times (so that the benchmark names no algorithm) -------------------
-    @classmethod
-    def benchmark_grid(cls, level: str) -> list[tuple[dict, dict]]:
-        """The configurations `benchmark` times per frame, for ``level`` "tiny" (the test suite's
-        report), "quick" or "full": [(constructor parameters, table labels)], labels among
-        ``path``, ``tau``, ``states``, ``cov``, ``series`` (the plot's line). Default: the
-        class defaults, once."""
-        return [({}, {"path": "online"})]
-
-    def benchmark_extra_rows(self, B: np.ndarray) -> list[tuple[dict, list[float]]]:
-        """Further per-frame timings of this fitted one-behaviour model on the partner frames
-        ``B`` that do not go through :meth:`stepper` (e.g. PPCA-IM's paper-faithful EM
-        prediction): [(table labels, per-frame seconds)]. Default: none."""
-        return []
 
     def validate_params(self) -> None:
         """Check every hyper-parameter against its :class:`Param` (raises ValueError)."""
@@ -367,29 +334,6 @@ def store_params(obj, arguments: dict) -> None:
     for k, v in arguments.items():
         if k not in ("self", "__class__"):
             setattr(obj, k, v)
-
-
-def read_array(arrays: dict, key: str, shape: tuple | None = None, ndim: int | None = None,
-               kind: str = "f") -> np.ndarray:
-    """``arrays[key]`` checked: present, of numeric ``kind`` ("f" float, "i" integer), finite,
-    of ``shape`` (None entries match any length) or ``ndim``; ValueError naming the array."""
-    if key not in arrays:
-        raise ValueError(f"missing array '{key}'")
-    arr = np.asarray(arrays[key])
-    if kind == "f" and arr.dtype.kind != "f":
-        raise ValueError(f"array '{key}' must be floating point, got dtype {arr.dtype}")
-    if kind == "i" and arr.dtype.kind not in "iu":
-        raise ValueError(f"array '{key}' must be integer, got dtype {arr.dtype}")
-    if ndim is None and shape is not None:
-        ndim = len(shape)
-    if ndim is not None and arr.ndim != ndim:
-        raise ValueError(f"array '{key}' has shape {arr.shape}, expected {ndim} dimensions"
-                         + (f" {shape}" if shape is not None else ""))
-    if shape is not None and any(s is not None and s != a for s, a in zip(shape, arr.shape)):
-        raise ValueError(f"array '{key}' has shape {arr.shape}, expected {shape}")
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise ValueError(f"array '{key}' has NaN or inf values")
-    return np.ascontiguousarray(arr, dtype=np.float64 if kind == "f" else np.int64)
 
 
 class PerBehaviorModel(InteractionModel):

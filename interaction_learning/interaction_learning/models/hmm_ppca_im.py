@@ -55,19 +55,9 @@ movements of the interaction partners in a particular temporal context." This mo
   coupling is shrunk towards its mean of a unless many frames support it; the response is
   ``sum_s w_s (K_s b*_t + c_s)`` with the weights w the filtered posterior smoothed over
   frames (``w_t = s w_{t-1} + (1 - s) alpha_t``: the filtered posterior jumps between adjacent
-  states from frame to frame; the smoothing costs ~0.1 s of lag at 10 Hz). Measured on NuiSI
-  (12-30 repetitions per interaction, one library of 5 behaviours; RMSE over all joints):
-  ========================================  ==========  ====================
-  response                                   rep5 split  block5 (held-out runs)
-  ========================================  ==========  ====================
-  PPCA conditional (``ppca``, the paper's)    10.53 cm    -
-  state means (``state_mean``)                 9.86 cm    10.17 cm
-  state means, smoothed 0.3                    9.73 cm    10.06 cm
-  ridge coupling 1e-2 (least squares)         15.10 cm    -
-  ridge coupling 300                           9.63 cm     9.98 cm
-  ridge coupling 1000, smoothed 0.3            9.50 cm     9.82 cm
-  ========================================  ==========  ====================
-  (same recognition, 97 % / 96 %). The full PPCA coupling ``W_a M_b^-1 W_b^T (b* - mu_b)``
+  states from frame to frame; the smoothing costs about one frame of lag). How the responses
+  compare on the real recordings, and the command that measures it: doc/evaluation.md, "What was
+  tried for hmm_ppca_im". The full PPCA coupling ``W_a M_b^-1 W_b^T (b* - mu_b)``
   and the unshrunk regression over-fit: with 100+ partner features and a few hundred frames
   per state they make spurious loadings (within a phase the follower's free hand moves
   independently of the partner). ``response_model="ppca"`` is the paper's full proposal (the
@@ -90,89 +80,28 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg
 
-from .base import InteractionModel, Param, Stepper, TransitionPowers, check_demos, check_lookahead
+from .base import InteractionModel, Param, check_demos
+from .codecs import hmm_ppca_im_arrays, read_behaviors, read_hmm_ppca_im
+from .hmm import counts_from_responsibilities, e_step_log, run_em
+from .hmm_ppca_online import HMMPPCAOnline, HMMPPCAStepper, partner_features
+from .numerics import LOG_2PI, check_random_state, kmeans, ppca_from_cov, ppca_terms
 
-__all__ = ["HMMPPCAIM", "HMMPPCAStepper"]
+__all__ = ["HMMPPCAIM", "HMMPPCAStepper", "partner_features"]
 
-_LOG_2PI = float(np.log(2.0 * np.pi))
 _PRIOR_FRAMES = 1.0            # nu: weight of the covariance prior, in frames
 _TOPOLOGIES = ("left_right", "ergodic")
 _RESPONSES = ("ppca", "state_mean", "linear")
 
 
-def partner_features(B: np.ndarray, lag: int, n_lags: int = 1) -> np.ndarray:
-    """``b*_t = [b_t, b_t - b_{t-lag}, ..., b_t - b_{t-n_lags lag}]`` (primed: frames before
-    the first repeat it); ``lag`` or ``n_lags`` 0 = B alone."""
-    if lag == 0 or n_lags == 0:
-        return B
-    span = lag * n_lags
-    P = np.concatenate([np.repeat(B[:1], span, axis=0), B], axis=0)
-    T = len(B)
-    return np.concatenate([B] + [B - P[span - k * lag: span - k * lag + T]
-                                 for k in range(1, n_lags + 1)], axis=1)
-
-
-def _logsumexp(x, axis):
-    m = np.max(x, axis=axis, keepdims=True)
-    m = np.where(np.isfinite(m), m, 0.0)
-    with np.errstate(divide="ignore"):
-        out = np.log(np.sum(np.exp(x - m), axis=axis, keepdims=True)) + m
-    return np.squeeze(out, axis=axis)
-
-
-def _ppca_from_cov(S, q):
-    """Closed-form ML PPCA for covariance S (D, D): (W (D, q), sigma^2)."""
-    D = S.shape[0]
-    # only the q leading eigenpairs are needed; the rest enter through the trace
-    lam, U = scipy.linalg.eigh(S, subset_by_index=(D - q, D - 1))
-    lam, U = lam[::-1], U[:, ::-1]
-    sigma2 = float(max(np.trace(S) - lam.sum(), 0.0) / (D - q))
-    sigma2 = max(sigma2, 1e-12 * float(np.trace(S)) / D, 1e-300)
-    W = U * np.sqrt(np.maximum(lam - sigma2, 0.0))
-    return W, sigma2
-
-
-def _ppca_terms(W, sigma2):
-    """For N(mu, W W^T + s2 I): P = M^-1 W^T (q, D), M (q, q), logdet of the covariance."""
-    D, q = W.shape
-    M = W.T @ W + sigma2 * np.eye(q)
-    P = np.linalg.solve(M, W.T)
-    logdet = (D - q) * np.log(sigma2) + np.linalg.slogdet(M)[1]
-    return P, M, float(logdet)
-
-
 def _ppca_log_density(Z, mu, W, sigma2):
     """log N(z; mu, W W^T + sigma2 I) per row of Z (T, D), by Woodbury."""
-    P, _, logdet = _ppca_terms(W, sigma2)
+    P, _, logdet = ppca_terms(W, sigma2)
     d = Z - mu
     u = d @ W                                   # (T, q)
     y = d @ P.T
     quad = (np.einsum("td,td->t", d, d) - np.einsum("tq,tq->t", u, y)) / sigma2
-    return -0.5 * (Z.shape[1] * _LOG_2PI + logdet + quad)
-
-
-def _kmeans_labels(X, k, rng, n_iter=50):
-    n = X.shape[0]
-    centers = np.empty((k, X.shape[1]))
-    centers[0] = X[rng.integers(n)]
-    d2 = np.sum((X - centers[0]) ** 2, axis=1)
-    for j in range(1, k):
-        tot = d2.sum()
-        centers[j] = X[rng.choice(n, p=d2 / tot) if tot > 0 else rng.integers(n)]
-        d2 = np.minimum(d2, np.sum((X - centers[j]) ** 2, axis=1))
-    labels = np.full(n, -1)
-    for _ in range(n_iter):
-        dist = np.sum(X ** 2, 1)[:, None] - 2 * X @ centers.T + np.sum(centers ** 2, 1)[None]
-        new = np.argmin(dist, axis=1)
-        if np.array_equal(new, labels):
-            break
-        labels = new
-        for j in range(k):
-            if np.any(labels == j):
-                centers[j] = X[labels == j].mean(axis=0)
-    return labels
+    return -0.5 * (Z.shape[1] * LOG_2PI + logdet + quad)
 
 
 class _BehaviourHMM:
@@ -204,7 +133,7 @@ class _BehaviourHMM:
             d = Z - self.mu[s]
             S = (d * G[:, s:s + 1]).T @ d
             S = (S + _PRIOR_FRAMES * self.r * np.eye(D)) / (Ns[s] + _PRIOR_FRAMES)
-            self.W[s], self.s2[s] = _ppca_from_cov(S, self.q)
+            self.W[s], self.s2[s] = ppca_from_cov(S, self.q)
 
     def _m_step_transitions(self, start_counts, trans_counts):
         mask = self._mask()
@@ -217,7 +146,7 @@ class _BehaviourHMM:
         D = self.mu.shape[1]
         lp = 0.0
         for s in range(self.n):
-            P, _, logdet = _ppca_terms(self.W[s], self.s2[s])
+            P, _, logdet = ppca_terms(self.W[s], self.s2[s])
             # tr(C^-1) = (D - tr(W P)) / s2 (Woodbury)
             tr_inv = (D - np.sum(self.W[s] * P.T)) / self.s2[s]
             lp += -0.5 * _PRIOR_FRAMES * (logdet + self.r * tr_inv)
@@ -226,38 +155,12 @@ class _BehaviourHMM:
         return float(lp)
 
     def _e_step(self, Zs):
-        """Forward-backward in log space for all trials at once (padded to the longest):
-        (total log-likelihood, responsibilities (sum T, n), start counts, transition counts)."""
+        """Forward-backward in log space for all trials at once (:func:`~.hmm.e_step_log`)."""
         mask = self._mask()
         with np.errstate(divide="ignore"):
             logA = np.where(mask, np.log(np.where(mask, self.A, 1.0)), -np.inf)
             logpi = np.log(self.pi)
-        lengths = np.array([len(z) for z in Zs])
-        K, Tm, n = len(Zs), int(lengths.max()), self.n
-        Lflat = self._log_emissions(np.concatenate(Zs))
-        L = np.zeros((K, Tm, n))
-        valid = np.arange(Tm)[None, :] < lengths[:, None]           # (K, Tm)
-        L[valid] = Lflat
-        la = np.empty((K, Tm, n))
-        la[:, 0] = logpi + L[:, 0]
-        for t in range(1, Tm):
-            nxt = L[:, t] + _logsumexp(la[:, t - 1, :, None] + logA[None], axis=1)
-            la[:, t] = np.where(valid[:, t, None], nxt, la[:, t - 1])
-        lb = np.zeros((K, Tm, n))
-        for t in range(Tm - 2, -1, -1):
-            nxt = _logsumexp(logA[None] + (L[:, t + 1] + lb[:, t + 1])[:, None, :], axis=2)
-            lb[:, t] = np.where(valid[:, t + 1, None], nxt, 0.0)
-        last = la[np.arange(K), lengths - 1]
-        ll = _logsumexp(last, axis=1)                                # (K,)
-        G = np.exp(la + lb - ll[:, None, None])
-        G /= G.sum(axis=2, keepdims=True)
-        trans = np.zeros((n, n))
-        if Tm > 1:
-            x = (la[:, :-1, :, None] + logA[None, None] + (L[:, 1:] + lb[:, 1:])[:, :, None, :]
-                 - ll[:, None, None, None])
-            x = np.where(valid[:, 1:, None, None], x, -np.inf)
-            trans = np.exp(x).sum(axis=(0, 1))
-        return float(ll.sum()), G[valid], G[:, 0].sum(axis=0), trans
+        return e_step_log(self._log_emissions(np.concatenate(Zs)), [len(z) for z in Zs], logpi, logA)
 
     def fit(self, Zs, progress=None, label=""):
         n, q = self.n, self.q
@@ -268,37 +171,30 @@ class _BehaviourHMM:
             G = np.concatenate([np.eye(n)[np.minimum((np.arange(len(z)) * n) // len(z), n - 1)]
                                 for z in Zs])
         else:
-            G = np.eye(n)[_kmeans_labels(Z, n, self.rng)]
+            G = np.eye(n)[kmeans(Z, n, self.rng, n_iter=50)]
         self.mu = np.zeros((n, D))
         self.W = np.zeros((n, D, q))
         self.s2 = np.ones(n)
         self._m_step_emissions(Z, G)
-        starts = np.zeros(n)
-        trans = np.zeros((n, n))
-        off = 0
-        for z in Zs:
-            g = G[off: off + len(z)]
-            starts += g[0]
-            trans += g[:-1].T @ g[1:]
-            off += len(z)
-        self._m_step_transitions(starts, trans)
-        hist = []
-        converged = False
-        frames = len(Z)
-        for it in range(self.n_iter):
+        self._m_step_transitions(*counts_from_responsibilities(G, [len(z) for z in Zs]))
+
+        def e_step():
             ll, G, starts, trans = self._e_step(Zs)
-            obj = ll + self._log_prior()      # objective of the current parameters
-            hist.append(obj)
-            if progress is not None:
-                progress(f"[train] {label} EM iteration {it + 1}: log-likelihood {ll:.1f} "
-                         f"(objective {obj:.1f})")
-            if len(hist) > 1:
-                gain = (hist[-1] - hist[-2]) / frames
-                if 0.0 <= gain < self.tol:
-                    converged = True
-                    break
+            return ll + self._log_prior(), (ll, G, starts, trans)   # objective of the current parameters
+
+        def m_step(stats):
+            _, G, starts, trans = stats
             self._m_step_emissions(Z, G)
             self._m_step_transitions(starts, trans)
+
+        def report(it, obj, stats):
+            if progress is not None:
+                progress(f"[train] {label} EM iteration {it + 1}: log-likelihood {stats[0]:.1f} "
+                         f"(objective {obj:.1f})")
+
+        hist, converged, stats = run_em(e_step, m_step, self.n_iter, self.tol, frames=len(Z),
+                                        report=report)
+        G = stats[1]
         self.log_likelihood_ = np.asarray(hist)
         self.n_iter_ = len(hist)
         self.converged_ = converged
@@ -390,7 +286,7 @@ class HMMPPCAIM(InteractionModel):
                     var[lo:hi] = var[lo:hi].mean()
         scale = np.sqrt(np.maximum(var, 1e-6 * max(float(var.mean()), 1e-300)))
         D = Zall.shape[1]
-        rng = np.random.default_rng(self.random_state)
+        rng = check_random_state(self.random_state)
         hmms = []
         for i, (name, trials) in enumerate(demos.items()):
             n, q = self._sizes(trials, D, progress)
@@ -463,130 +359,26 @@ class HMMPPCAIM(InteractionModel):
 
     # -- precomputation for inference ----------------------------------------------------------
     def _precompute(self):
-        da = self.n_features_a_
-        self._fc_mean = self._fc_second = None     # the partner forecast's state moments (lazy)
-        S, D, q = self.components_.shape
-        Wb = self.components_[:, da:, :]                   # (S, Db*, q)
-        Wa = self.components_[:, :da, :]
-        s2 = self.noise_variance_
-        Db = D - da
-        M = np.einsum("sdq,sdr->sqr", Wb, Wb) + s2[:, None, None] * np.eye(q)
-        Minv = np.linalg.inv(M)
-        P = np.einsum("sqr,sdr->sqd", Minv, Wb)              # M^-1 W_b^T  (S, q, Db*)
-        logdet = (Db - q) * np.log(s2) + np.linalg.slogdet(M)[1]
-        mu_b = self.means_[:, da:]
-        inv_scale_b = 1.0 / self.scale_[da:]
-        off_b = self.offset_[da:]
-        # Work on raw b*: standardised d = (b* - off) * inv - mu_b = b* * inv - (off * inv + mu_b)
-        self._inv_scale_b = inv_scale_b
-        self._shift_b = off_b * inv_scale_b                   # (Db*,)
-        self._P = np.ascontiguousarray(P.reshape(S * q, Db))  # y_s = P_s (x - mu_s)
-        self._P_mu = np.einsum("sqd,sd->sq", P, mu_b).reshape(S * q)
-        self._M = M
-        self._mu_b = np.ascontiguousarray(mu_b)
-        self._mu_b_sq = np.einsum("sd,sd->s", mu_b, mu_b)
-        self._s2 = s2
-        self._const = -0.5 * (Db * _LOG_2PI + logdet)
-        self._q = q
-        block = np.repeat(np.arange(len(self.behaviors_)), self.n_states_)
-        self._block = block
-        self._starts = np.r_[0, np.cumsum(self.n_states_)[:-1]]
-        # response: per state mean = mu_a + Wa y ; var = s2 + s2 diag(Wa Minv Wa^T) (std units)
-        sa = self.scale_[:da]
-        self._resp_Wa = Wa * sa[None, :, None]                 # (S, da, q) data units
-        self._resp_mu = self.means_[:, :da] * sa + self.offset_[:da]
-        self._resp_var = (s2[:, None] + s2[:, None] * np.einsum("saq,sqr,sar->sa", Wa, Minv, Wa)) \
-            * sa ** 2
-        if self.response_model == "state_mean":
-            # no coupling: each state's mean of a, with its marginal variance
-            self._resp_Wa = np.zeros_like(self._resp_Wa)
-            self._resp_var = (s2[:, None] + np.einsum("saq,saq->sa", Wa, Wa)) * sa ** 2
-        if self.response_model == "linear":
-            K = self.linear_coef_                              # (S, da, Db*+1) std units
-            # a_raw = sa * (K_b (b* inv - shift) + c) + off_a
-            self._lin_K = K[:, :, :-1] * inv_scale_b[None, None, :] * sa[None, :, None]
-            self._lin_c = (K[:, :, -1] - np.einsum("sad,d->sa", K[:, :, :-1], self._shift_b)) * sa \
-                + self.offset_[:da]
-            self._resp_var = self.linear_var_ * sa ** 2
+        self._online = HMMPPCAOnline.from_model(self)
+
+    def online_view(self) -> HMMPPCAOnline:
+        """The frozen view of this fitted model that inference reads (built once per fit/load)."""
+        self.check_fitted()
+        return self._online
 
     # -- inference -----------------------------------------------------------------------------
     def features(self, B) -> np.ndarray:
         """Partner features b* of a trial B (T, Db) (primed, as online)."""
-        return partner_features(np.asarray(B, dtype=np.float64), int(self.velocity_lag),
-                                int(self.n_lags))
-
-    def _emissions_std(self, X):
-        """log p(b*_t | s) for rows of *standardised* b* X (T, Db*) -> (T, S); also latents."""
-        S = len(self._s2)
-        q = self._q
-        Y = (X @ self._P.T - self._P_mu).reshape(len(X), S, q)
-        U = np.einsum("sqr,tsr->tsq", self._M, Y)
-        sq = np.einsum("td,td->t", X, X)[:, None] - 2.0 * X @ self._mu_b.T + self._mu_b_sq
-        quad = (sq - np.einsum("tsq,tsq->ts", U, Y)) / self._s2
-        return self._const - 0.5 * quad, Y
-
-    def _responses(self, post, Y, X):
-        """Posterior-weighted means and variances over states for each behaviour.
-        post (T, S) filtered state posteriors (each behaviour's block sums to 1)."""
-        if self.response_model == "linear":
-            Xr = X / self._inv_scale_b + self._shift_b / self._inv_scale_b
-            m = np.einsum("sad,td->tsa", self._lin_K, Xr) + self._lin_c
-        else:
-            m = self._resp_mu + np.einsum("saq,tsq->tsa", self._resp_Wa, Y)    # (T, S, da)
-        H = len(self.behaviors_)
-        T = len(post)
-        means = np.empty((T, H, m.shape[2]))
-        vars_ = np.empty((T, H, m.shape[2]))
-        for h in range(H):
-            sl = slice(self._starts[h], self._starts[h] + self.n_states_[h])
-            w = post[:, sl, None]
-            mh = np.sum(w * m[:, sl], axis=1)
-            second = np.sum(w * (self._resp_var[sl] + m[:, sl] ** 2), axis=1)
-            means[:, h] = mh
-            vars_[:, h] = np.maximum(second - mh ** 2, 0.0)
-        return means, vars_
-
-    def _smoothed(self, post):
-        """The response's state weights: the filtered posteriors (T, S) smoothed over frames
-        (``response_smoothing``; the first frame's weights are its posterior)."""
-        lam = float(self.response_smoothing)
-        if lam == 0.0:
-            return post
-        w = np.empty_like(post)
-        w[0] = post[0]
-        for t in range(1, len(post)):
-            w[t] = lam * w[t - 1] + (1.0 - lam) * post[t]
-        return w
+        return self.online_view().features(B)
 
     def predict(self, B):
         """Offline run over one partner trial B (T, Db), the same maths as the stepper:
         returns dict ``log_likelihoods`` (T, H) per-frame log p(b*_t | b*_<t, h), ``mean``
         (T, H, Da), ``variance`` (T, H, Da), ``posterior`` (T, S) filtered state posteriors."""
-        self.check_fitted()
-        B = np.asarray(B, dtype=np.float64)
-        if B.ndim != 2 or B.shape[1] != self.n_features_b_:
-            raise ValueError(f"B must be (T, {self.n_features_b_}), got {B.shape}")
-        X = self.features(B) * self._inv_scale_b - self._shift_b
-        L, Y = self._emissions_std(X)
-        T = len(X)
-        post = np.empty_like(L)
-        lls = np.empty((T, len(self.behaviors_)))
-        f = _Filter(self)
-        for t in range(T):
-            lls[t] = f.update(L[t])
-            post[t] = f.alpha
-        means, vars_ = self._responses(self._smoothed(post), Y, X)
-        return {"log_likelihoods": lls, "mean": means, "variance": vars_, "posterior": post}
+        return self.online_view().predict(B, self.response_smoothing)
 
-    @classmethod
-    def benchmark_grid(cls, level):
-        states = [8] if level == "tiny" else [8, 12]
-        return [({"n_states": n, "n_iter": 5}, {"path": "filter", "states": n, "cov": "ppca",
-                                               "series": f"HMM-PPCA {n} states"}) for n in states]
-
-    def stepper(self) -> "HMMPPCAStepper":
-        self.check_fitted()
-        return HMMPPCAStepper(self)
+    def stepper(self) -> HMMPPCAStepper:
+        return HMMPPCAStepper(self.online_view(), self.response_smoothing)
 
     def replicate(self, n_behaviors: int) -> "HMMPPCAIM":
         """A model whose ``n_behaviors`` behaviours all copy behaviour 0's HMM (for latency
@@ -606,259 +398,21 @@ class HMMPPCAIM(InteractionModel):
     # -- model files ----------------------------------------------------------------------------
     def to_arrays(self):
         self.check_fitted()
-        arrays = {"offset": self.offset_, "scale": self.scale_, "n_states": self.n_states_,
-                  "means": self.means_, "components": self.components_,
-                  "noise_variance": self.noise_variance_, "startprob": self.startprob_,
-                  "transmat": self.transmat_}
-        if self.response_model == "linear":
-            arrays["linear_coef"] = self.linear_coef_
-            arrays["linear_var"] = self.linear_var_
-        info = {"behaviors": list(self.behaviors_)}
-        return arrays, info
+        return hmm_ppca_im_arrays(self)
 
     @classmethod
     def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
         m = cls(**params)
         m.validate_params()
-        behaviors = info.get("behaviors") if isinstance(info, dict) else None
-        if not isinstance(behaviors, list) or not behaviors or \
-                not all(isinstance(b, str) for b in behaviors) or len(set(behaviors)) != len(behaviors):
-            raise ValueError("info 'behaviors' must be a non-empty list of distinct strings")
+        behaviors = read_behaviors(info)
         da, db = int(n_features_a), int(n_features_b)
         if da < 1 or db < 1:
             raise ValueError(f"feature counts must be positive, got {da}, {db}")
-        H = len(behaviors)
         Dstar = db * (1 + (int(m.n_lags) if int(m.velocity_lag) > 0 else 0))
-        D = da + Dstar
-
-        def get(name, ndim=None, shape=None, integer=False):
-            if name not in arrays:
-                raise ValueError(f"array {name!r} is missing")
-            a = np.asarray(arrays[name])
-            if integer:
-                if a.dtype.kind not in "iu":
-                    raise ValueError(f"array {name!r} must be integer, got {a.dtype}")
-            elif a.dtype.kind not in "fiu":
-                raise ValueError(f"array {name!r} must be numeric, got {a.dtype}")
-            if shape is not None and a.shape != shape:
-                raise ValueError(f"array {name!r} has shape {a.shape}, expected {shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"array {name!r} contains NaN or inf")
-            return a if integer else a.astype(np.float64)
-
-        n_states = get("n_states", shape=(H,), integer=True).astype(np.int64)
-        if np.any(n_states < 1):
-            raise ValueError("array 'n_states' must be >= 1 for every behaviour")
-        S = int(n_states.sum())
-        comps = np.asarray(arrays.get("components", np.zeros(0)))
-        if comps.ndim != 3:
-            raise ValueError(f"array 'components' must be 3-D (states, {D}, q), got {comps.shape}")
-        q = comps.shape[2]
-        if q < 1 or q >= D + 1:
-            raise ValueError(f"array 'components' has q={q}, must be in [1, {D}]")
-        offset = get("offset", shape=(D,))
-        scale = get("scale", shape=(D,))
-        if np.any(scale <= 0):
-            raise ValueError("array 'scale' must be positive")
-        means = get("means", shape=(S, D))
-        comps = get("components", shape=(S, D, q))
-        s2 = get("noise_variance", shape=(S,))
-        if np.any(s2 <= 0):
-            raise ValueError("array 'noise_variance' must be positive")
-        pi = get("startprob", shape=(S,))
-        A = get("transmat", shape=(S, S))
-        if np.any(pi < 0) or np.any(A < 0):
-            raise ValueError("arrays 'startprob' and 'transmat' must be non-negative")
-        starts = np.r_[0, np.cumsum(n_states)[:-1]]
-        block = np.repeat(np.arange(H), n_states)
-        if np.any(A[block[:, None] != block[None, :]] != 0):
-            raise ValueError("array 'transmat' has transitions between behaviours (must be "
-                             "block-diagonal)")
-        if not np.allclose(A.sum(axis=1), 1.0, atol=1e-6):
-            raise ValueError("array 'transmat' rows must sum to 1")
-        for h in range(H):
-            if not np.isclose(pi[starts[h]: starts[h] + n_states[h]].sum(), 1.0, atol=1e-6):
-                raise ValueError(f"array 'startprob' must sum to 1 for behaviour {behaviors[h]!r}")
-        if m.response_model == "linear":
-            m.linear_coef_ = get("linear_coef", shape=(S, da, Dstar + 1))
-            m.linear_var_ = get("linear_var", shape=(S, da))
-            if np.any(m.linear_var_ <= 0):
-                raise ValueError("array 'linear_var' must be positive")
-        m.behaviors_ = list(behaviors)
+        r = read_hmm_ppca_im(arrays, behaviors, da, Dstar, m.response_model == "linear")
+        for k, v in r.items():
+            setattr(m, k + "_", v)
+        m.behaviors_ = behaviors
         m.n_features_a_, m.n_features_b_ = da, db
-        m.offset_, m.scale_, m.n_states_ = offset, scale, n_states
-        m.means_, m.components_, m.noise_variance_ = means, comps, s2
-        m.startprob_, m.transmat_ = pi, A
         m._precompute()
         return m
-
-
-class _Filter:
-    """Forward filter over all behaviours' states at once (block-diagonal transitions)."""
-
-    def __init__(self, model: HMMPPCAIM):
-        self.A = model.transmat_
-        self.AT = np.ascontiguousarray(model.transmat_.T)
-        self.pi = model.startprob_
-        self.block = model._block
-        self.starts = model._starts
-        self.H = len(model.behaviors_)
-        self.logA = None
-        self.alpha = np.zeros_like(self.pi)
-        self.first = True
-        self._ll = np.empty(self.H)
-
-    def reset(self):
-        self.first = True
-
-    def update(self, L):
-        """Absorb per-state emission log-likelihoods L (S,); returns (H,) log p(b*_t | past)."""
-        prior = self.pi if self.first else self.AT @ self.alpha
-        m = np.maximum.reduceat(L, self.starts)
-        e = np.exp(L - m[self.block])
-        p = prior * e
-        c = np.add.reduceat(p, self.starts)
-        ok = c > 1e-250
-        if not ok.all():                     # underflow in a block: redo it in log space
-            return self._log_space(L, prior, ok)
-        self.alpha = p / c[self.block]
-        self.first = False
-        np.log(c, out=self._ll)
-        self._ll += m
-        return self._ll
-
-    def _log_space(self, L, prior, ok):
-        with np.errstate(divide="ignore"):
-            lp = np.log(prior) + L
-        alpha = np.empty_like(lp)
-        out = np.empty(self.H)
-        for h in range(self.H):
-            sl = slice(self.starts[h], self.starts[h + 1] if h + 1 < self.H else len(L))
-            mx = np.max(lp[sl])
-            if not np.isfinite(mx):          # no reachable state explains it: restart the block
-                lp[sl] = np.log(self.pi[sl] + 1e-300) + L[sl]
-                mx = np.max(lp[sl])
-            s = np.sum(np.exp(lp[sl] - mx))
-            out[h] = mx + np.log(s)
-            alpha[sl] = np.exp(lp[sl] - out[h])
-        self.alpha = alpha
-        self.first = False
-        self._ll[:] = out
-        return self._ll
-
-
-class HMMPPCAStepper(Stepper):
-    """Online filter of :class:`HMMPPCAIM`: ``step(b)`` -> (H,) log p(b*_t | b*_<t, h);
-    ``response(h)`` -> (mean (Da,), variance (Da,)) after the last step."""
-
-    RUNTIME_ATTRS = {"response_smoothing": "_smoothing"}
-
-    def __init__(self, model: HMMPPCAIM):
-        self.model = model
-        self.behaviors = list(model.behaviors_)
-        self.lag = int(model.velocity_lag)
-        self.n_lags = int(model.n_lags) if self.lag > 0 else 0
-        self.db = model.n_features_b_
-        self._span = max(self.lag * self.n_lags, 1)
-        self._hist = np.zeros((self._span, self.db))          # ring of the last span frames
-        self._pos = 0                                         # slot of the oldest frame
-        self._x = np.zeros(model._inv_scale_b.shape[0])
-        self._filter = _Filter(model)
-        self._powers = [None] * len(self.behaviors)            # per behaviour, on first use
-        self._smoothing = float(model.response_smoothing)
-        self._Y = None
-        self.reset()
-
-    def reset(self) -> None:
-        self._count = 0
-        self._pos = 0
-        self._filter.reset()
-        self._Y = None
-        self._w = None                                        # the response's state weights
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        b = np.asarray(b, dtype=np.float64)
-        if b.shape != (self.db,):
-            raise ValueError(f"frame must have {self.db} features, got shape {b.shape}")
-        if not np.all(np.isfinite(b)):
-            raise ValueError("frame contains NaN or inf")
-        db = self.db
-        x = self._x
-        x[:db] = b
-        if self.n_lags > 0:
-            if self._count == 0:
-                self._hist[:] = b
-            span, pos = self._span, self._pos
-            for k in range(1, self.n_lags + 1):          # b_{t-k lag} sits k lag slots back
-                x[k * db:(k + 1) * db] = b - self._hist[(pos - k * self.lag) % span]
-            self._hist[pos] = b
-            self._pos = (pos + 1) % span
-        self._count += 1
-        m = self.model
-        x *= m._inv_scale_b
-        x -= m._shift_b
-        L, Y = m._emissions_std(x[None, :])
-        self._Y = Y
-        self._xs = x[None, :].copy()
-        ll = self._filter.update(L[0]).copy()
-        alpha = self._filter.alpha
-        lam = self._smoothing
-        if self._w is None or lam == 0.0:
-            self._w = alpha.copy()
-        else:
-            self._w *= lam
-            self._w += (1.0 - lam) * alpha
-        return ll
-
-    def _block(self, h: int) -> slice:
-        m = self.model
-        return slice(m._starts[h], m._starts[h] + m.n_states_[h])
-
-    def _powers_of(self, h: int) -> TransitionPowers:
-        p = self._powers[h]
-        if p is None:
-            sl = self._block(h)
-            p = self._powers[h] = TransitionPowers(self.model.transmat_[sl, sl])
-        return p
-
-    def forecast(self, h: int, steps: int):
-        """The partner's frames 1..steps ahead under behaviour h: the filtered posterior of h's
-        block propagated step by step, the states' partner means and variances (the first Db
-        columns of each state's PPCA, in data units) mixed (law of total variance)."""
-        if self._Y is None:
-            raise RuntimeError("forecast() before the first step()")
-        steps = check_lookahead(steps)
-        m, sl = self.model, self._block(h)
-        if m._fc_mean is None:
-            db, da = self.db, m.n_features_a_
-            cols = slice(da, da + db)
-            sc, off = m.scale_[cols], m.offset_[cols]
-            m._fc_mean = m.means_[:, cols] * sc + off
-            Wb = m.components_[:, cols, :]
-            v = (np.einsum("sdq,sdq->sd", Wb, Wb) + m.noise_variance_[:, None]) * sc ** 2
-            m._fc_second = v + m._fc_mean ** 2
-        W = np.empty((steps, sl.stop - sl.start))
-        w, A = self._filter.alpha[sl], m.transmat_[sl, sl]
-        for i in range(steps):
-            w = W[i] = w @ A
-        mean = W @ m._fc_mean[sl]
-        var = W @ m._fc_second[sl] - mean * mean
-        return mean, np.maximum(var, 0.0, out=var)
-
-    def response(self, h: int, lookahead: int = 0):
-        if self._Y is None:
-            raise RuntimeError("response() before the first step()")
-        m = self.model
-        sl = self._block(h)
-        w = self._w[sl]
-        k = check_lookahead(lookahead)
-        if k:
-            w = w @ self._powers_of(h).power(k)
-        if m.response_model == "linear":
-            xr = (self._xs[0] + m._shift_b) / m._inv_scale_b
-            ms = m._lin_K[sl] @ xr + m._lin_c[sl]
-        else:
-            ms = m._resp_mu[sl] + np.einsum("saq,sq->sa", m._resp_Wa[sl], self._Y[0, sl])
-        mean = w @ ms
-        var = np.maximum(w @ (m._resp_var[sl] + ms ** 2) - mean ** 2, 0.0)
-        return mean, var

@@ -7,9 +7,7 @@ training is a standard Gaussian HMM on [a, b] with a block-diagonal covariance p
 Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-Welch, Rabiner
 [20]) over several sequences. Where the paper is silent:
 
-* Forward-backward uses per-frame scaling with emissions shifted by their per-frame maximum, so
-  sequences of any length never underflow; a step whose scaled mass still underflows falls back
-  to log space for that step.
+* Forward-backward: the scaled passes of :mod:`.hmm` (any length, no underflow).
 * Covariance floor, relative to the data: ``Lambda = reg_covar * v * I`` with ``v`` the mean
   per-dimension variance of the training frames (in a library: of all behaviours' frames, so
   that every behaviour has the same floor and their likelihoods stay comparable). Unit-free:
@@ -22,9 +20,8 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   log-likelihood of the HMM whose emissions are ``N(x; mu_s, Sigma_s) exp(-tr(Lambda
   Sigma_s^-1) / 2)``, the expected log-density of each frame jittered by N(0, Lambda). Its M-step
   maximiser is the floored covariance ``S + Lambda`` exactly (the plain log-likelihood with
-  ``S + Lambda`` went down on real data, 49912.4 -> 49912.2). Start and transition rows are the
-  maximisers under ``p >= transition_floor / N`` ("water-filling"), so every state stays
-  reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
+  ``S + Lambda`` is not monotone). Start and transition rows are the maximisers under
+  ``p >= transition_floor / N`` ("water-filling"), so every state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
   be a bug, restores the previous parameters and warns. ``score``/``filter``/``predict`` use the
   plain Gaussians.
 * States are re-seeded only at initialisation (a K-means cluster left empty starts at a random
@@ -32,9 +29,9 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   below ``min_occupancy`` frames keeps its emission parameters (a partial M-step: still monotone)
   instead of being estimated from almost no data; it can pick up frames again later.
 
-At run time only the opponent is observed: ``ForwardFilter`` updates the filtered state
-posterior with p_B alone (one O(N^2) step per frame, causal); the response is the controlled
-agent's emission mean under that posterior (``response="mean"``, continuous), the most likely
+At run time only the opponent is observed: ``ForwardFilter`` (:mod:`.pm_im_online`) updates the
+filtered state posterior with p_B alone (one O(N^2) step per frame, causal); the response is the
+controlled agent's emission mean under that posterior (``response="mean"``, continuous), the most likely
 state's mean (``"map"``, the paper's), or ``"map_interp"`` (the two most likely states' means
 weighted by their posterior, the paper's "interpolation"), with a per-joint variance.
 
@@ -49,18 +46,17 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.linalg.lapack import dtrtri as _dtrtri
-from scipy.special import logsumexp
 
-from .base import (Param, PerBehaviorModel, Stepper, TransitionPowers, check_lookahead, check_trials,
-                   read_array, store_params)
-from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
+from .base import Param, PerBehaviorModel, check_trials, store_params
+from .codecs import path_map_arrays, read_path_map
+from .hmm import e_step_scaling, forward_scaling, run_em, viterbi
+from .numerics import check_random_state, kmeans
+from .pm_im_online import RESPONSES, ForwardFilter, PMIMStepper, posterior_response
+from .quadratic_emission import GaussianEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
            "select_n_states", "PARAMS"]
 
-_LOG_2PI = float(np.log(2.0 * np.pi))
-_RESPONSES = ("mean", "map", "map_interp")
 
 # Every hyper-parameter of PM-IM, its one default (PathMapHMM, PMIM and the CLIs read them).
 PARAMS = (
@@ -80,44 +76,12 @@ PARAMS = (
     Param("transition_floor", 1e-6, "float", "lower bound on start and transition probabilities, "
           "times the number of states", low=0.0, high=0.5),
     Param("response", "mean", "str", "response rule: posterior mean, most likely state (paper) or "
-          "the two most likely states interpolated", choices=_RESPONSES, runtime=True),
+          "the two most likely states interpolated", choices=RESPONSES, runtime=True),
     Param("cv_iterations", 20, "int", "Baum-Welch iterations per fold when cross-validating n_states",
           low=1),
     Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
 )
 _D = {p.name: p.default for p in PARAMS}
-
-
-def kmeans(X: np.ndarray, k: int, rng: np.random.Generator, n_iter: int = 100) -> np.ndarray:
-    """Lloyd's K-means with k-means++ seeding (deterministic for a given rng). Returns labels."""
-    n = X.shape[0]
-    if k > n:
-        raise ValueError(f"cannot make {k} states from {n} training frames")
-    sq = np.einsum("nd,nd->n", X, X)
-    centers = np.empty((k, X.shape[1]))
-    centers[0] = X[rng.integers(n)]
-    d2 = np.maximum(sq - 2 * X @ centers[0] + centers[0] @ centers[0], 0.0)
-    for j in range(1, k):
-        total = d2.sum()
-        idx = rng.choice(n, p=d2 / total) if total > 0 else rng.integers(n)
-        centers[j] = X[idx]
-        d2 = np.minimum(d2, np.maximum(sq - 2 * X @ centers[j] + centers[j] @ centers[j], 0.0))
-    labels = np.full(n, -1)
-    for _ in range(n_iter):
-        dist = sq[:, None] - 2 * X @ centers.T + np.einsum("kd,kd->k", centers, centers)[None]
-        new = np.argmin(dist, axis=1)
-        if np.array_equal(new, labels):
-            break
-        labels = new
-        counts = np.bincount(labels, minlength=k)
-        sums = np.zeros_like(centers)
-        np.add.at(sums, labels, X)
-        empty = counts == 0
-        centers[~empty] = sums[~empty] / counts[~empty, None]
-        if empty.any():  # re-seed empty clusters at the worst-fit points
-            worst = np.argsort(dist[np.arange(n), labels])[::-1][: int(empty.sum())]
-            centers[empty] = X[worst]
-    return labels
 
 
 def _floored_weighted_covariances(X, W, means, floor):
@@ -150,65 +114,6 @@ def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
         clamped |= new
     p[empty] = 1.0 / N
     return p
-
-
-class GaussianEmission:
-    """N Gaussians over one agent's vector, with precomputed precision Cholesky factors.
-
-    ``means`` (N, D); ``covars`` (N, D, D) for full or (N, D) for diagonal covariance.
-    ``log_prob(X)`` -> (T, N). The online path evaluates the same densities as one GEMV
-    (:class:`~interaction_learning.models.quadratic_emission.QuadraticFormEmission`).
-    """
-
-    def __init__(self, means: np.ndarray, covars: np.ndarray, covariance_type: str):
-        self.means = np.asarray(means, dtype=np.float64)
-        self.covars = np.asarray(covars, dtype=np.float64)
-        self.covariance_type = covariance_type
-        N, D = self.means.shape
-        if covariance_type == "full":
-            chol = np.linalg.cholesky(self.covars)                      # (N, D, D) lower
-            inv = np.empty_like(chol)
-            for s in range(N):                                          # L_s^-1 (LAPACK trtri)
-                inv[s], info = _dtrtri(chol[s], lower=1)
-                if info != 0:
-                    raise np.linalg.LinAlgError("singular covariance")
-            self.prec_chol = np.swapaxes(inv, 1, 2)                     # U_s = L_s^-T
-            logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
-            # For log_prob: one (T, D) x (D, N D) GEMM gives x U_s for every state at once.
-            self._prec_flat = np.ascontiguousarray(self.prec_chol.transpose(1, 0, 2).reshape(D, N * D))
-            self._mean_proj = np.einsum("nd,nde->ne", self.means, self.prec_chol)
-        elif covariance_type == "diag":
-            self.prec_chol = 1.0 / np.sqrt(self.covars)                 # (N, D)
-            logdet = np.log(self.covars).sum(axis=1)
-        else:
-            raise ValueError(f"covariance_type must be 'full' or 'diag', got {covariance_type!r}")
-        self.log_norm = -0.5 * (D * _LOG_2PI + logdet)                  # (N,)
-
-    @property
-    def variances(self) -> np.ndarray:
-        """Per-dimension variance (N, D)."""
-        if self.covariance_type == "full":
-            return np.diagonal(self.covars, axis1=1, axis2=2).copy()
-        return self.covars
-
-    def log_prob(self, X: np.ndarray) -> np.ndarray:
-        if self.covariance_type == "full":
-            # y_s = (x - mu_s) U_s for all states at once: (T, N, D)
-            N, D = self.means.shape
-            Y = (X @ self._prec_flat).reshape(len(X), N, D)
-            Y -= self._mean_proj[None]
-            quad = np.einsum("tne,tne->tn", Y, Y)
-        else:
-            P = self.prec_chol ** 2
-            quad = (X ** 2) @ P.T - 2 * X @ (self.means * P).T + np.sum(self.means ** 2 * P, axis=1)
-        return self.log_norm[None, :] - 0.5 * quad
-
-    @property
-    def precisions(self) -> np.ndarray:
-        """Precision matrices (N, D, D) for full, diagonal precisions (N, D) for diag."""
-        if self.covariance_type == "full":
-            return self.prec_chol @ np.swapaxes(self.prec_chol, 1, 2)
-        return self.prec_chol ** 2
 
 
 class PathMapHMM:
@@ -252,8 +157,8 @@ class PathMapHMM:
             raise ValueError(f"covariance_type must be 'full' or 'diag', got {self.covariance_type!r}")
         if not self.reg_covar > 0:
             raise ValueError(f"reg_covar must be positive, got {self.reg_covar!r}")
-        if self.response not in _RESPONSES:
-            raise ValueError(f"response must be one of {_RESPONSES}, got {self.response!r}")
+        if self.response not in RESPONSES:
+            raise ValueError(f"response must be one of {RESPONSES}, got {self.response!r}")
         if not 0 <= self.transition_floor < 1:
             raise ValueError(f"transition_floor must be in [0, 1), got {self.transition_floor!r}")
 
@@ -288,7 +193,7 @@ class PathMapHMM:
         lengths = np.array([len(t[0]) for t in trials])
         X = np.concatenate([A, B], axis=1)
         N = int(self.n_states)
-        rng = np.random.default_rng(self.random_state)
+        rng = check_random_state(self.random_state)
         self.n_features_a_, self.n_features_b_ = da, db
 
         v = self.data_variance
@@ -309,31 +214,20 @@ class PathMapHMM:
         self.n_reseeded_ = 0
         self._m_step(X, W, start_counts, trans_counts, rng, da, initial=True)
 
-        history = []
-        self.converged_ = False
-        previous = None
-        for it in range(int(self.n_iter)):
+        def e_step():
             log_b = self._log_emission_joint(A, B) + self._floor_penalty()
-            ll, W, start_counts, trans_counts = self._e_step(log_b, lengths)
-            if history:
-                gain = ll - history[-1]
-                roundoff = 1e-10 * max(1.0, abs(ll))
-                if gain < -roundoff:
-                    # Cannot happen with exact M-steps: keep the better model and say so.
-                    warnings.warn(f"PM-IM Baum-Welch: log-likelihood went down by {-gain:.3g} at "
-                                  f"iteration {it + 1}; keeping the previous parameters",
-                                  RuntimeWarning, stacklevel=2)
-                    self._set_params(previous)
-                    break
-                if gain < self.tol:
-                    history.append(ll)
-                    self.converged_ = True
-                    break
-            history.append(ll)
+            ll, W, start_counts, trans_counts = e_step_scaling(
+                log_b, lengths, self.startprob_, self.transmat_, self._log_start, self._log_trans)
+            return ll, (W, start_counts, trans_counts)
+
+        def report(it, ll, _):
             if self.verbose and (it % 10 == 0 or it + 1 == self.n_iter):
                 print(f"  [PM-IM] iter {it + 1:3d}  log-likelihood {ll:14.3f}", flush=True)
-            previous = self._get_params()
-            self._m_step(X, W, start_counts, trans_counts, rng, da)
+
+        history, self.converged_, _ = run_em(
+            e_step, lambda st: self._m_step(X, st[0], st[1], st[2], rng, da), self.n_iter, self.tol,
+            snapshot=self._get_params, restore=self._set_params, report=report,
+            name="PM-IM Baum-Welch", objective="log-likelihood")
         self.log_likelihood_ = np.asarray(history)
         self.n_iter_ = len(history)
         return self
@@ -386,75 +280,19 @@ class PathMapHMM:
         ma, mb = means[:, :da], means[:, da:]
         ca = self._estimate_covars(Xa, Wl, ma, self.covar_floor_a_)
         cb = self._estimate_covars(Xb, Wl, mb, self.covar_floor_b_)
-        if dead.any():
-            ma, mb, ca, cb = (self._keep(old, new, live) for old, new in
-                              ((self.means_a_, ma), (self.means_b_, mb),
-                               (self.covars_a_, ca), (self.covars_b_, cb)))
-        self.means_a_, self.means_b_, self.covars_a_, self.covars_b_ = ma, mb, ca, cb
+        for k, new in (("means_a_", ma), ("means_b_", mb), ("covars_a_", ca), ("covars_b_", cb)):
+            if dead.any():           # the states below min_occupancy keep their parameters
+                new, old = getattr(self, k).copy(), new
+                new[live] = old
+            setattr(self, k, new)
         eps = float(self.transition_floor) / N
         self.startprob_ = _floored_distribution(start_counts[None], eps)[0]
         self.transmat_ = _floored_distribution(trans_counts, eps)
         self._set_emissions()
 
-    @staticmethod
-    def _keep(old, new, live):
-        out = old.copy()
-        out[live] = new
-        return out
-
     def _forward(self, log_b):
-        """Scaled forward pass on one sequence: (alpha (T, N) normalised, log c (T,))."""
-        T, N = log_b.shape
-        m = log_b.max(axis=1)
-        emis = np.exp(log_b - m[:, None])
-        alpha = np.empty((T, N))
-        logc = np.empty(T)
-        a = self.startprob_ * emis[0]
-        for t in range(T):
-            if t > 0:
-                a = (alpha[t - 1] @ self.transmat_) * emis[t]
-            c = a.sum()
-            if not (c > 1e-300 and np.isfinite(c)):
-                # Underflow: redo this step in log space.
-                prev = self._log_start if t == 0 else logsumexp(
-                    np.log(np.maximum(alpha[t - 1], 1e-320))[:, None] + self._log_trans, axis=0)
-                la = prev + log_b[t] - m[t]
-                c_log = logsumexp(la)
-                a = np.exp(la - c_log)
-                alpha[t] = a
-                logc[t] = c_log + m[t]
-                continue
-            alpha[t] = a / c
-            logc[t] = np.log(c) + m[t]
-        return alpha, logc, emis, m
-
-    def _e_step(self, log_b, lengths):
-        T, N = log_b.shape
-        W = np.empty((T, N))
-        start_counts = np.zeros(N)
-        trans_counts = np.zeros((N, N))
-        total = 0.0
-        pos = 0
-        for L in lengths:
-            lb = log_b[pos:pos + L]
-            alpha, logc, emis, m = self._forward(lb)
-            total += logc.sum()
-            # Backward with the same scaling constants: beta_t = A (emis_{t+1} beta_{t+1}) / c_{t+1}
-            c = np.maximum(np.exp(logc - m), 1e-300)  # per-step normaliser, max-shifted units
-            beta = np.empty((L, N))
-            beta[-1] = 1.0
-            for t in range(L - 2, -1, -1):
-                beta[t] = self.transmat_ @ (emis[t + 1] * beta[t + 1]) / c[t + 1]
-            gamma = alpha * beta
-            gamma /= gamma.sum(axis=1, keepdims=True)
-            W[pos:pos + L] = gamma
-            start_counts += gamma[0]
-            if L > 1:
-                # xi summed over t: alpha_t^T (emis_{t+1} beta_{t+1} / c_{t+1}) * A
-                right = emis[1:] * beta[1:] / c[1:, None]
-                trans_counts += (alpha[:-1].T @ right) * self.transmat_
-            pos += L
-        return total, W, start_counts, trans_counts
+        """Scaled forward pass on one sequence (:func:`~.hmm.forward_scaling`)."""
+        return forward_scaling(log_b, self.startprob_, self.transmat_, self._log_start, self._log_trans)
 
     # -- inference -------------------------------------------------------------------------
     def _check_fitted(self):
@@ -490,189 +328,20 @@ class PathMapHMM:
     def viterbi(self, B):
         """Most likely state path given the opponent's frames (paper), and its log-probability."""
         self._check_fitted()
-        log_b = self.emission_b_.log_prob(self._check_b(B))
-        T, N = log_b.shape
-        delta = self._log_start + log_b[0]
-        back = np.empty((T, N), dtype=np.int64)
-        for t in range(1, T):
-            cand = delta[:, None] + self._log_trans
-            back[t] = np.argmax(cand, axis=0)
-            delta = cand[back[t], np.arange(N)] + log_b[t]
-        path = np.empty(T, dtype=np.int64)
-        path[-1] = int(np.argmax(delta))
-        for t in range(T - 1, 0, -1):
-            path[t - 1] = back[t, path[t]]
-        return path, float(delta.max())
+        return viterbi(self.emission_b_.log_prob(self._check_b(B)), self._log_start, self._log_trans)
 
     def response_from_posterior(self, post: np.ndarray, response: str | None = None):
         """Controlled agent's response (T, Da) and per-joint variance (T, Da) from state
         posteriors (T, N)."""
-        response = response or self.response
-        post = np.atleast_2d(post)
-        if response == "map":
-            w = np.zeros_like(post)
-            w[np.arange(len(post)), np.argmax(post, axis=1)] = 1.0
-        elif response == "map_interp":
-            top2 = np.argsort(post, axis=1)[:, -2:]
-            w = np.zeros_like(post)
-            rows = np.arange(len(post))[:, None]
-            w[rows, top2] = post[rows, top2]
-            w /= w.sum(axis=1, keepdims=True)
-        elif response == "mean":
-            w = post
-        else:
-            raise ValueError(f"response must be one of {_RESPONSES}, got {response!r}")
         mu = self.means_a_
-        mean = w @ mu
-        second = w @ (self.emission_a_.variances + mu ** 2)
-        return mean, np.maximum(second - mean ** 2, 0.0)
+        return posterior_response(post, response or self.response, mu,
+                                  self.emission_a_.variances + mu ** 2)
 
     def predict(self, B, response: str | None = None, return_variance=False):
         """Controlled agent's angles for every frame of the opponent trial B (causal filter)."""
         post, _ = self.filter(B)
         mean, var = self.response_from_posterior(post, response)
         return (mean, var) if return_variance else mean
-
-
-class ForwardFilter:
-    """Online forward filtering of several PathMapHMMs at once (one behaviour each).
-
-    All behaviours must share the number of states and the agents' dimensions. One ``step(b)``
-    evaluates every state's p_B(b | s) of every behaviour with a single matrix-vector product,
-    then one O(N^2) forward update per behaviour, batched. The product runs in
-    ``emission_dtype`` (float32 by default: half the bytes of the memory-bound product; the
-    constants, the forward recursion and everything after it stay float64) and, for full
-    covariances, in the smaller of two exact forms: the quadratic form of each precision
-    (:class:`QuadraticFormEmission`, expanded around the mean state) or the precision as the
-    floor minus a low-rank correction (:class:`LowRankEmission`: states that own few frames,
-    the paper's 55-70 states on ~120 frames, have scatters of rank 2-8). ``emission_rank_tol``
-    is the relative weight below which the low-rank form drops an eigen-direction (default
-    1e-8: at most 1e-8 times the floor's Mahalanobis term, 1e-6 nat on the sample bags, below
-    float32's rounding); ``None`` always uses the quadratic form. Preallocated: no per-frame
-    allocation beyond small temporaries.
-    """
-
-    def __init__(self, models, emission_dtype=np.float32, emission_rank_tol=1e-8):
-        models = list(models)
-        if not models:
-            raise ValueError("ForwardFilter needs at least one model")
-        N = models[0].n_states
-        db = models[0].n_features_b_
-        ctype = models[0].covariance_type
-        for m in models:
-            m._check_fitted()
-            if (m.n_states, m.n_features_b_, m.covariance_type) != (N, db, ctype):
-                raise ValueError("all behaviours in one ForwardFilter need the same n_states, "
-                                 "opponent dimension and covariance type")
-        self.models = models
-        H = len(models)
-        self.n_behaviors, self.n_states = H, N
-        em = [m.emission_b_ for m in models]
-        means = np.concatenate([e.means for e in em])
-        precisions = np.concatenate([e.precisions for e in em])
-        log_norm = np.concatenate([e.log_norm for e in em])
-        if ctype == "full":
-            self.emission = full_covariance_emission(
-                means, np.concatenate([m.covars_b_ for m in models]), precisions, log_norm,
-                dtype=emission_dtype, rank_tol=emission_rank_tol)
-        else:
-            self.emission = QuadraticFormEmission(means, precisions, log_norm, dtype=emission_dtype)
-        self._trans = np.stack([m.transmat_ for m in models])      # (H, N, N)
-        self._start = np.stack([m.startprob_ for m in models])     # (H, N)
-        self._log_start = np.log(self._start)
-        self._log_trans = np.log(self._trans)
-        # Posterior-mean response: E[a] = alpha mu, E[a^2] = alpha (var + mu^2), per behaviour.
-        self._mean_a = np.stack([m.means_a_ for m in models])                       # (H, N, Da)
-        self._second_a = np.stack([m.emission_a_.variances + m.means_a_ ** 2 for m in models])
-        # Anticipation: the posterior propagated k steps (alpha A^k, powers cached per k) and
-        # the partner's emission moments for its forecast.
-        self._powers = TransitionPowers(self._trans)
-        self._mean_b = np.stack([m.means_b_ for m in models])                       # (H, N, Db)
-        self._second_b = np.stack([m.emission_b_.variances + m.means_b_ ** 2 for m in models])
-        self.alpha = np.empty((H, N))
-        self._pred = np.empty((H, 1, N))
-        self._emis = np.empty((H, N))
-        self._max = np.empty((H, 1))
-        self._c = np.empty(H)
-        self.last_log_increment = np.zeros(H)
-        # Views made once (a slice per step costs as much as a small ufunc); both emissions
-        # answer in one reused buffer, ``_out``.
-        self._log_b = self.emission._out.reshape(H, N)
-        self._alpha_row, self._pred_row = self.alpha[:, None, :], self._pred[:, 0, :]
-        self._max_col, self._c_col = self._max[:, 0], self._c[:, None]
-        self.reset()
-
-    def reset(self) -> None:
-        self.t = 0
-
-    def emission_log_prob(self, b: np.ndarray) -> np.ndarray:
-        """log p_B(b | s) for every behaviour and state, (H, N) (a view of a reused buffer)."""
-        return self.emission(b).reshape(self.n_behaviors, self.n_states)
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        """Absorb one opponent frame; returns log p(b_t | b_<t) per behaviour (H,), in a buffer
-        the next step overwrites (``last_log_increment``)."""
-        self.emission(b)
-        log_b = self._log_b
-        m, emis, c, a = self._max, self._emis, self._c, self._pred_row
-        np.max(log_b, axis=1, keepdims=True, out=m)
-        np.subtract(log_b, m, out=emis)
-        np.exp(emis, out=emis)
-        if self.t == 0:
-            a[:] = self._start
-        else:
-            np.matmul(self._alpha_row, self._trans, out=self._pred)
-        a *= emis
-        np.sum(a, axis=1, out=c)
-        inc = self.last_log_increment
-        if c.min() > 1e-300:
-            np.log(c, out=inc)
-            inc += self._max_col
-        else:  # underflow (or NaN): this step in log space for those behaviours
-            bad = ~(c > 1e-300)
-            np.log(np.maximum(c, 1e-300), out=inc)
-            inc += self._max_col
-            for h in np.flatnonzero(bad):
-                prev = self._log_start[h] if self.t == 0 else logsumexp(
-                    np.log(np.maximum(self.alpha[h], 1e-320))[:, None] + self._log_trans[h], axis=0)
-                la = prev + log_b[h]
-                inc[h] = logsumexp(la)
-                a[h] = np.exp(la - inc[h])
-                c[h] = 1.0
-        np.divide(a, self._c_col, out=self.alpha)
-        self.t += 1
-        return inc
-
-    def posterior_ahead(self, h: int, lookahead: int = 0) -> np.ndarray:
-        """Behaviour h's filtered posterior propagated ``lookahead`` steps through its
-        transitions, alpha_t A^k (N,): the state distribution k frames ahead given the partner
-        so far. k = 0 is the filtered posterior itself (the same array, no copy)."""
-        w = self.alpha[h]
-        return w if lookahead == 0 else w @ self._powers.power(lookahead)[h]
-
-    def response(self, h: int, response: str | None = None, lookahead: int = 0):
-        """Response of behaviour h from its filtered posterior propagated ``lookahead`` steps
-        (0: the current posterior): (mean (Da,), var (Da,))."""
-        w = self.posterior_ahead(h, lookahead)
-        if (response or self.models[h].response) == "mean":
-            mean = w @ self._mean_a[h]
-            var = w @ self._second_a[h]
-            var -= mean * mean
-            return mean, np.maximum(var, 0.0, out=var)
-        mean, var = self.models[h].response_from_posterior(w[None], response)
-        return mean[0], var[0]
-
-    def forecast(self, h: int, steps: int):
-        """The partner's predicted frames 1..steps ahead of behaviour h: the posterior
-        propagated step by step, then the mixture of the states' partner emissions (means
-        (steps, Db), per-dimension variances (steps, Db), law of total variance)."""
-        W = np.empty((steps, self.n_states))
-        w, A = self.alpha[h], self._trans[h]
-        for i in range(steps):
-            w = W[i] = w @ A
-        mean = W @ self._mean_b[h]
-        var = W @ self._second_b[h] - mean * mean
-        return mean, np.maximum(var, 0.0, out=var)
 
 
 def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_state"], **hmm_params):
@@ -701,43 +370,6 @@ def select_n_states(trials, candidates, n_folds=None, random_state=_D["random_st
         scores[int(n)] = total / max(frames, 1)
     best = max(scores, key=scores.get)
     return best, scores
-
-
-class PMIMStepper(Stepper):
-    """Online PM-IM over all behaviours: batched forward filters (one :class:`ForwardFilter`
-    per group of behaviours with the same state count); ``step`` returns the per-frame
-    predictive log-likelihoods ``log p(b_t | b_<t, h)``."""
-
-    RUNTIME_ATTRS = {"response": "response_rule"}
-
-    def __init__(self, behaviors, estimators, response: str):
-        self.behaviors = list(behaviors)
-        self.response_rule = response
-        groups = {}
-        for h, m in enumerate(estimators):
-            groups.setdefault(m.n_states, []).append(h)
-        self._filters = [(np.array(idx), ForwardFilter([estimators[h] for h in idx]))
-                         for idx in groups.values()]
-        self._where = {int(h): (g, j) for g, (idx, _) in enumerate(self._filters)
-                       for j, h in enumerate(idx)}
-        self._inc = np.empty(len(estimators))
-
-    def reset(self) -> None:
-        for _, f in self._filters:
-            f.reset()
-
-    def step(self, b: np.ndarray) -> np.ndarray:
-        for idx, f in self._filters:
-            self._inc[idx] = f.step(b)
-        return self._inc
-
-    def response(self, h: int, lookahead: int = 0):
-        g, j = self._where[h]
-        return self._filters[g][1].response(j, self.response_rule, check_lookahead(lookahead))
-
-    def forecast(self, h: int, steps: int):
-        g, j = self._where[h]
-        return self._filters[g][1].forecast(j, check_lookahead(steps))
 
 
 class PMIM(PerBehaviorModel):
@@ -798,13 +430,6 @@ class PMIM(PerBehaviorModel):
                 f"{k}: {v:.1f}" for k, v in cv.items()) + ")"
         return text
 
-    @classmethod
-    def benchmark_grid(cls, level):
-        states = [10, 30] if level == "tiny" else [10, 30, 70] if level == "quick" else [10, 30, 50, 60, 70]
-        return [({"n_states": n, "covariance_type": cov, "n_iter": 5},
-                 {"path": "filter", "states": n, "cov": cov, "series": f"{n} states" if cov == "full" else ""})
-                for cov in ("full", "diag") for n in states]
-
     def stepper(self) -> PMIMStepper:
         self.check_fitted()
         return PMIMStepper(self.behaviors_, self.estimators_, self.response)
@@ -816,10 +441,7 @@ class PMIM(PerBehaviorModel):
         return arrays, info
 
     def _estimator_arrays(self, i, m):
-        arrays = {k: getattr(m, k + "_") for k in ("startprob", "transmat", "means_a", "covars_a",
-                                                   "means_b", "covars_b")}
-        return arrays, {"n_states": int(m.n_states), "n_iter": int(m.n_iter_),
-                        "log_likelihood": float(m.log_likelihood_[-1])}
+        return path_map_arrays(m)
 
     @classmethod
     def from_arrays(cls, params, arrays, info, n_features_a, n_features_b):
@@ -828,26 +450,13 @@ class PMIM(PerBehaviorModel):
         return self
 
     def _estimator_from_arrays(self, i, arrays, entry, da, db):
-        full = self.covariance_type == "full"
-        trans = read_array(arrays, f"b{i}/transmat", ndim=2)
-        N = trans.shape[0]
-        if trans.shape != (N, N) or N < 1:
-            raise ValueError(f"array 'b{i}/transmat' has shape {trans.shape}, expected square")
-        m = PathMapHMM(n_states=N, n_iter=self.n_iter, **self._hmm_params())
-        m.transmat_ = trans
-        m.startprob_ = read_array(arrays, f"b{i}/startprob", (N,))
-        for k, arr in (("transmat", m.transmat_), ("startprob", m.startprob_[None])):
-            if np.any(arr < 0) or not np.allclose(arr.sum(axis=1), 1.0, atol=1e-6):
-                raise ValueError(f"array 'b{i}/{k}' is not a probability distribution (per row)")
-        for agent, d in (("a", da), ("b", db)):
-            setattr(m, f"means_{agent}_", read_array(arrays, f"b{i}/means_{agent}", (N, d)))
-            cov = read_array(arrays, f"b{i}/covars_{agent}", (N, d, d) if full else (N, d))
-            if not full and np.any(cov <= 0):
-                raise ValueError(f"array 'b{i}/covars_{agent}' has variances <= 0")
-            setattr(m, f"covars_{agent}_", cov)
+        r = read_path_map(arrays, i, entry, self.covariance_type, da, db)
+        m = PathMapHMM(n_states=r["n_states"], n_iter=self.n_iter, **self._hmm_params())
+        for k in ("transmat", "startprob", "means_a", "covars_a", "means_b", "covars_b"):
+            setattr(m, k + "_", r[k])
         m.n_features_a_, m.n_features_b_ = da, db
-        m.n_iter_ = int(entry.get("n_iter", 0))
-        m.log_likelihood_ = np.array([float(entry.get("log_likelihood", np.nan))])
+        m.n_iter_ = r["n_iter"]
+        m.log_likelihood_ = np.array([r["log_likelihood"]])
         try:
             m._set_emissions()
         except np.linalg.LinAlgError:
