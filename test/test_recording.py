@@ -30,8 +30,8 @@ def _wait_for_subscription(ex, pub, timeout=30.0):
 
 
 def test_sigkill_loses_at_most_the_last_second_and_the_bag_opens(ros_context, installed_env, tmp_path):
-    from rosbags.rosbag2 import Reader
     from std_msgs.msg import String
+    from interaction_learning.recording import bag_reader
     out = tmp_path / "rec"
     rec = Proc("bag_record", "/reliab/chatter", "--out", out, "--discovery-timeout", "30", env=installed_env)
     with driver_and_executor(ros_context, name="talker") as (node, ex):
@@ -53,7 +53,7 @@ def test_sigkill_loses_at_most_the_last_second_and_the_bag_opens(ros_context, in
             if rec.popen.poll() is None:
                 _kill(rec)
     # The bag opens as it is and holds every message older than ~1 s (+ delivery slack).
-    with Reader(out) as r:
+    with bag_reader(out) as r:
         got = [bytes(raw) for _, _, raw in r.messages()]
         counts = {c.topic: c.msgcount for c in r.connections}
     from rclpy.serialization import deserialize_message
@@ -164,3 +164,25 @@ def test_bag_reindex_repairs_a_torn_recording(tmp_path):
     res = subprocess.run([exe, str(tmp_path / "junk")], capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "not an MCAP file" in res.stderr and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_a_kill_between_chunk_and_metadata_leaves_a_bag_whose_counts_agree(tmp_path, monkeypatch):
+    """The window the SIGKILL test can hit under load, made deterministic: the chunk is on disk,
+    metadata.yaml is still the previous flush's. While the writer lives, readers leave the bag
+    alone; once it is gone (its lock with it), bag_reader reindexes it: counts == messages."""
+    from rosbags.rosbag2 import Reader
+    from interaction_learning import recording
+    from interaction_learning.recording import bag_reader, settle
+    w = _write_bag(tmp_path / "b", 150, flush_every=100)      # 100 flushed, 50 pending
+    assert settle(tmp_path / "b") is False                    # live: the writer holds the lock
+    monkeypatch.setattr(recording, "_write_metadata_yaml", lambda writer: None)
+    w.flush()                                                 # the chunk lands, the metadata not
+    with Reader(tmp_path / "b") as r:                         # what a plain reader saw
+        assert [c.msgcount for c in r.connections] == [100]
+        assert len(list(r.messages())) == 150
+    monkeypatch.undo()
+    w.storage.bio.close()                                     # the process dies: the lock goes
+    with bag_reader(tmp_path / "b") as r:
+        assert [c.msgcount for c in r.connections] == [150]
+        assert len(list(r.messages())) == 150
+    assert settle(tmp_path / "b") is False                    # closed now: nothing more to do

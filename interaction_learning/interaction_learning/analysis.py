@@ -24,11 +24,11 @@ KEY_MOMENT_S = 0.9          # snapshots: the attack at its height, this long aft
 
 def read_topics(bag) -> dict:
     """{absolute topic: [(log time ns, msg)]} of a recorded bag."""
-    from rosbags.rosbag2 import Reader
     from .bagio import typestore
+    from .recording import bag_reader
     ts = typestore()
     out = {}
-    with Reader(bag) as r:
+    with bag_reader(bag) as r:
         for conn, t, raw in r.messages():
             out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
     return out

@@ -460,11 +460,11 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     """Read a demonstration bag (the angle pair, the skeleton pair, or both); raises BagError
     naming the bag and the problem (also for finite but absurd angles beyond
     ``max_abs_angle`` rad, e.g. degrees; 0: no limit)."""
-    from rosbags.rosbag2 import Reader
+    from .recording import bag_reader
     path = os.fspath(path)
     ts = typestore()
     try:
-        with Reader(path) as reader:
+        with bag_reader(path) as reader:
             conns = list(reader.connections)
             topics = {c.topic for c in conns}
             info = {}

@@ -8,6 +8,13 @@ leaves a bag that ``rosbags``/``train``/``bag_replay``/``ros2 bag`` open as it i
 most the messages since the last flush. ``close()`` replaces the provisional end with the full
 summary and index, as rosbags writes it.
 
+The MCAP and metadata.yaml are two files, so a kill between the chunk and the metadata leaves
+metadata.yaml one flush behind the messages. The writer holds an exclusive lock on its MCAP for as
+long as it records (the kernel drops it when the process dies), and every reader of the project
+opens a bag through :func:`bag_reader`: a bag that still ends in the provisional end and whose
+writer is gone is reindexed first (once: the rewritten bag is closed), so its metadata.yaml and
+its messages agree; a bag that is still being recorded is read as it is.
+
 Killed in the few milliseconds while a chunk is being written, the file ends in a torn record:
 :func:`reindex` (the ``bag_reindex`` command, like ``ros2 bag reindex``) reads every complete
 record, drops the torn tail, and rewrites the MCAP (indexed) and metadata.yaml from it.
@@ -15,17 +22,21 @@ record, drops the torn tail, and rewrites the MCAP (indexed) and metadata.yaml f
 """
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
+import struct
 from io import BytesIO, StringIO
 from pathlib import Path
 
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 
-__all__ = ["CrashSafeWriter", "reindex", "RepairError", "mcap_file_of"]
+__all__ = ["CrashSafeWriter", "reindex", "settle", "bag_reader", "RepairError", "mcap_file_of"]
 
 _MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_LIMIT = 2**20          # rosbags' McapWriter closes a chunk beyond this size
+_FOOTER = 1 + 8 + 20          # opcode, record length, summary start, summary offset start, crc
 
 
 class RepairError(ValueError):
@@ -49,10 +60,16 @@ class CrashSafeWriter(Writer):
 
     def open(self) -> None:
         super().open()
+        # Held until close() or the process's death: readers leave a live recording alone.
+        fcntl.flock(self.storage.bio.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         self.flush()
 
     def write(self, connection, timestamp: int, data) -> None:
         self._last_time = max(int(timestamp), self._last_time)
+        # rosbags closes a chunk by itself past 1 MiB, at the file position: after the
+        # provisional end. Flush first, so the chunk goes where the end was.
+        if self.storage.chunk.bio.tell() + len(data) + 64 > _CHUNK_LIMIT:
+            self.flush()
         super().write(connection, self._last_time, data)
 
     def flush(self) -> None:
@@ -131,6 +148,49 @@ def mcap_file_of(bag) -> Path:
     if len(files) != 1:
         raise RepairError(f"{bag}: expected one .mcap file in the bag folder, found {len(files)}")
     return files[0]
+
+
+def _ends_provisionally(f) -> bool:
+    """Whether the open MCAP file ``f`` ends in :class:`CrashSafeWriter`'s provisional end (a
+    footer without summary): the writer never closed it."""
+    size = f.seek(0, os.SEEK_END)
+    if size < len(_MAGIC) * 2 + _FOOTER:
+        return False
+    f.seek(size - len(_MAGIC) - _FOOTER)
+    tail = f.read(_FOOTER + len(_MAGIC))
+    if tail[_FOOTER:] != _MAGIC or tail[0] != 0x02:
+        return False
+    summary_start, = struct.unpack_from("<Q", tail, 9)
+    return summary_start == 0
+
+
+def settle(bag) -> bool:
+    """Reindex a recording whose writer died before closing it (SIGKILL, power cut), so its
+    metadata.yaml counts exactly the messages its MCAP holds. Leaves alone a bag that was closed,
+    one being recorded (its writer holds the lock), a torn one (``bag_reindex`` repairs it on
+    request) and one it may not rewrite (read-only). Returns whether it reindexed."""
+    bag = Path(bag)
+    try:
+        src = mcap_file_of(bag)
+        with open(src, "rb") as f:
+            try:
+                fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return False            # a live writer (or another reader settling it)
+            if not _ends_provisionally(f):
+                return False
+            reindex(bag)                # under the lock
+            return True
+    except (RepairError, OSError):
+        return False
+
+
+def bag_reader(bag):
+    """A rosbags ``Reader`` of ``bag`` (not yet open: ``with bag_reader(p) as r:``) after
+    :func:`settle`: the project's one way to open a bag for reading."""
+    from rosbags.rosbag2 import Reader
+    settle(bag)
+    return Reader(bag)
 
 
 def _scan(path: Path):

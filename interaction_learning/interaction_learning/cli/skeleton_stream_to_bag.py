@@ -22,8 +22,8 @@ import numpy as np
 
 
 def _read(path, topics, ts):
-    from rosbags.rosbag2 import Reader
-    with Reader(path) as reader:
+    from ..recording import bag_reader
+    with bag_reader(path) as reader:
         conns = [c for c in reader.connections if c.topic in topics]
         have = sorted({c.topic for c in reader.connections})
         missing = [t for t in topics if t not in {c.topic for c in conns}]

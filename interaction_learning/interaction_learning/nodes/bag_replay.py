@@ -121,13 +121,13 @@ def main(argv=None):
         remap[a] = b
     import rclpy
     from rclpy.signals import SignalHandlerOptions
-    from rosbags.rosbag2 import Reader
     from rosgraph_msgs.msg import Clock
 
     from .common import finish, request_stop_on_signals
 
     try:
-        reader = Reader(args.bag)
+        from ..recording import bag_reader
+        reader = bag_reader(args.bag)
         reader.open()
     except Exception as exc:
         from ..bagio import REPAIR_HINT
