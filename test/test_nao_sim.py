@@ -98,8 +98,12 @@ def test_sim_node_round_trip(ros_context, tmp_path):
         for k in ("LShoulderPitch", "RElbowRoll", "HeadPitch"):
             assert abs(last[k] - cmd[k]) < 0.05, (k, last[k])
         assert len(states[-1].velocity) == 24 and len(states[-1].effort) == 24
-        # /clock carries the simulated time.
-        assert clocks and abs(clocks[-1].clock.sec + 1e-9 * clocks[-1].clock.nanosec - node.sim.time) < 0.1
+        # /clock carries the simulated time: a tick publishes its joint state and its clock with
+        # the same sim stamp. The clock of the last joint state received may still be in flight
+        # (realtime:=false ticks back to back): wait for it, then compare with the sim's time.
+        want = states[-1].header.stamp
+        assert spin_until(ex, lambda: any(c.clock == want for c in clocks), 5.0)
+        assert 0 < want.sec + 1e-9 * want.nanosec <= node.sim.time + 1e-9      # sim time, not wall
         # A JointTrajectory command is followed as well (its last point).
         tpub = test.create_publisher(JointTrajectory, "/nao/joint_trajectory", 10)
         assert spin_until(ex, lambda: tpub.get_subscription_count() > 0)
