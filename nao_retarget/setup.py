@@ -38,7 +38,6 @@ setup(
             "retarget = nao_retarget.nodes.retarget:main",
             "pipeline = nao_retarget.nodes.pipeline:main",
             "export_models = nao_retarget.export_models:main",
-            "ik_bench = nao_retarget.ik_bench:main",
 
         ],
     },

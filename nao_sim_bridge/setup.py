@@ -19,8 +19,6 @@ setup(
     entry_points={
         "console_scripts": [
             "nao_sim = nao_sim_bridge.nodes.nao_sim:main",
-            "sim_benchmark = nao_sim_bridge.benchmark:main",
-            "balance_replay = nao_sim_bridge.balance_replay:main",
 
         ],
     },

@@ -8,7 +8,7 @@
 3. analyse the recording and write a report folder (index.html + README.md with PNG figures:
    latent trajectories, runtime, generalisation, behaviour likelihoods, NAO snapshots; the KTH
    giver in front of the simulated NAO, without ROS and through `ros2 launch` with the contact
-   model, scripts/contact_sim.py, when ../shared and the ros2 command line are there);
+   model, studies/contact_sim.py, when ../shared and the ros2 command line are there);
 4. print a summary.
 
 usage: scripts/main_job.py [--out DIR] [--quick]
@@ -25,6 +25,9 @@ import time
 
 import numpy as np
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.append(ROOT)           # the studies package beside scripts/
+
 from interaction_learning import analysis, report as rp, skeleton as sk
 from interaction_learning import contract as rt
 from interaction_learning.bagio import read_demonstration_bag
@@ -37,11 +40,10 @@ from interaction_learning.evaluation import wrist_positions
 from interaction_learning.models import DEFAULT_ALGORITHM
 from interaction_learning.pipeline import Pipeline, replay, visualisation_topics
 from nao_retarget.lead import SIM_SERVO_LEAD
-from nao_sim_bridge import balance_report as br
-from nao_sim_bridge.balance_replay import format_table
-from nao_sim_bridge.snapshots import snapshot_figures
+from studies import balance_report as br
+from studies.balance_replay import format_table
+from studies.snapshots import snapshot_figures
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BAGS = os.path.join(ROOT, "bags")
 
 # Quick: a kneeling defence too (the free-standing NAO squats with both feet planted).
@@ -289,9 +291,9 @@ def last_delay_budget(data):
 
 
 def contact_section(report, figs):
-    """The KTH giver, scaled, hands over to the simulated NAO (nao_sim_bridge.contact_replay);
+    """The KTH giver, scaled, hands over to the simulated NAO (studies.contact_replay);
     skipped with a note when ../shared is absent."""
-    from nao_sim_bridge.contact_replay import plot, replay_kth_contact
+    from studies.contact_replay import plot, replay_kth_contact
     shared = os.path.join(ROOT, "..", "shared")
     if not os.path.isdir(os.path.join(shared, "mocap", "kth_handover")):
         return f"skipped: {shared}/mocap/kth_handover is absent"
@@ -306,7 +308,7 @@ def contact_section(report, figs):
 
 
 def contact_graph_section(out, report, figs):
-    """The KTH giver through the whole ROS graph (scripts/contact_sim.py: `ros2 launch ...
+    """The KTH giver through the whole ROS graph (studies/contact_sim.py: `ros2 launch ...
     contact_source:=model`, nao_sim, a model trained by `train --contact-adapt`); skipped with
     a note when ../shared or the ros2 command line is absent."""
     import importlib.util
@@ -317,7 +319,7 @@ def contact_graph_section(out, report, figs):
             "ros2launch", "launch_ros", "composition_interfaces")):
         return ("skipped: the ros2 command line (ros2 launch, composition_interfaces) is not "
                 "installed: set ROS2_TOOLS_SETUP (../shared/ros2_tools/install.sh builds it)")
-    import contact_sim       # scripts/, beside this file
+    from studies import contact_sim
     say("   contact: the KTH giver through the ROS graph (ros2 launch, nao_sim)")
     folder = os.path.join(out, "contact_graph")
     os.makedirs(folder, exist_ok=True)

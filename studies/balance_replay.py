@@ -1,6 +1,6 @@
 """Replay demonstrations on the free-standing simulated NAO, without ROS, faster than real time.
 
-    ros2 run nao_sim_bridge balance_replay [BAG ...] [--margin M] [--sweep] [--json F]
+    python -m studies.balance_replay [BAG ...] [--margin M] [--sweep] [--json F]
 
 For each demonstration bag (default: the held-out trials of the twelve martial-arts defences,
 the high five and the handover in bags/manifest.json) the demonstrator's recorded postures (the
@@ -57,7 +57,7 @@ def replay_trial(bag, com_margin=0.02, rate=10.0, settle=1.0, sim=None, ik=None,
     from nao_retarget.correspondence import HumanToNao
     from nao_retarget.safety import SafetyFilter
     from .balance_eval import BalanceMonitor
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     t0 = time.perf_counter()
     demo = read_demonstration_bag(bag)
     _, A, _ = demo.aligned(rate)
@@ -150,7 +150,7 @@ def replay_fixed_trial(bag, sim, ik, rate=10.0, settle=1.0):
 def sweep(bags, margins=(0.0, 0.04, 0.06, 0.07, 0.075), frames=None):
     """Hand error vs balance margin: for each CoM margin, median hand error and the smallest
     support margin over the trials, in the IK and in the simulator."""
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     sim = NaoSim(floating=True)
     rows = []
     try:
@@ -203,7 +203,7 @@ def main(argv=None):
     except (OSError, ValueError) as exc:
         ap.error(str(exc))
     from nao_retarget.ik import NaoIK
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     sim = NaoSim(floating=True)
     sim_fixed = NaoSim(floating=False) if args.fixed_reference else None
     fixed = NaoIK()

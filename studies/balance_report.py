@@ -53,7 +53,7 @@ def recorded_balance(data, segments, model=None):
     from nao_retarget.balance import BalanceIK, pelvis_rotation, torso_height_target
     from nao_retarget.correspondence import HumanToNao
     from .balance_eval import BalanceMonitor
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     states = data.get(rt.bag_topic(rt.NAO_JOINT_STATES), [])
     odoms = {_stamp(m): m for _, m in data.get(rt.bag_topic(rt.NAO_ODOM), [])}
     resp = sorted(data.get(rt.bag_topic(rt.RESPONSE), []), key=lambda x: x[0])
@@ -136,7 +136,7 @@ def offline_balance(bags_dir, report_dir, quick=False, log=print):
     of the kneel. Returns {"rows": [...], "sweep": [...], "figure": path}."""
     from nao_retarget.ik import NaoIK
     from .balance_replay import held_out_trials, replay_trial, sweep
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     if quick:
         bags = [os.path.join(bags_dir, p) for p in ("martial_arts/kick_left_low_03", "high_five/high_five_03",
                                                     "handover/handover_03")]

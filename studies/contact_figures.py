@@ -8,7 +8,7 @@ leave-one-trial-out, RightHand:RightHand), and ``meet`` (interaction_learning.sy
 contact_pairs: the partner stands 0.75-1.27 m away and the right hands meet half-way, 8 trials;
 both people move the same in their own frames in every trial).
 
-    python scripts/contact_figures.py [--shared ../shared] [--datasets kth cmu high_five handover]
+    python -m studies.contact_figures [--shared ../shared] [--datasets kth cmu high_five handover]
         [--methods pm_im hmm_ppca_im gmr promp] [--trials 6] [--json F]
 
 Every data set at the default radius (0.10 m) and at a radius that the data reach (the marker

@@ -1,5 +1,5 @@
 """The contact model at the simulated NAO through the whole ROS graph, measured from the
-simulator's own output (issue 20, item 3). No rclpy: ``scripts/contact_sim.py`` runs the graph
+simulator's own output (issue 20, item 3). No rclpy: ``python -m studies.contact_sim`` runs the graph
 (skeleton_ingest -> interaction_inference -> retarget -> nao_sim, ``pipeline.launch.py``) and
 hands what it received here.
 
@@ -39,7 +39,7 @@ def measure(scene, frame_times, states, odoms, phases=(), rate=10.0, settle=0.5,
     from nao_retarget.contact_target import into_reach
     from .balance_eval import BalanceMonitor
     from .balance_report import set_state
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
 
     frame_times = np.asarray(frame_times, dtype=float)
     T, period = len(frame_times), 1.0 / float(rate)

@@ -4,7 +4,7 @@ shared frame (interaction_learning.importers.nuisi_register: one yaw + translati
 ESTIMATED by assuming the right hands meet at each repetition's contact moment), evaluated on the
 swap split (train with person 1 observed, test with person 2 observed, and the reverse).
 
-    python scripts/contact_real.py [--shared ../shared] [--work DIR]
+    python -m studies.contact_real [--shared ../shared] [--work DIR]
         [--interactions fistbump1 handshake2 highfive1 rocket [wave1]] [--registration own|others]
         [--methods pm_im hmm_ppca_im ppca_im gmr ridge nn promp mean]
         [--variants plain contact [relative metres]] [--together] [--radius 0.10] [--json F]
@@ -42,7 +42,7 @@ VARIANTS = {"plain": [], "contact": ["--contact-adapt"], "relative": ["--partner
 
 
 # --split pairs: repetition k goes to pseudo-pair k % 5 with this role assignment (as
-# scripts/shared_frame_pairs.py does), so leave-one-group-out has five folds and the training
+# studies/shared_frame_pairs.py does), so leave-one-group-out has five folds and the training
 # side four groups: the path where the contact model cross-fits and chooses its
 # regularisation on folds of groups. The pseudo-pairs are the same two people.
 PAIR_ROLES = ("partner=1", "partner=2", "partner=1", "partner=2", "partner=1")

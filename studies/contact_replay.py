@@ -1,8 +1,8 @@
 """A real recording's partner in front of the simulated NAO, and the NAO's hand meeting theirs
 (issue 20, item 3). No rclpy.
 
-    python -m nao_sim_bridge.contact_replay [--shared ../shared] [--plot contact.png]
-    python -m nao_sim_bridge.contact_replay --model meet_contact.npz [--plot contact_model.png]
+    python -m studies.contact_replay [--shared ../shared] [--plot contact.png]
+    python -m studies.contact_replay --model meet_contact.npz [--plot contact_model.png]
 
 The KTH handover (giver = partner, taker = the robot's part): both people are expressed in the
 taker's body frame (:mod:`interaction_learning.features`), scaled about the taker's pelvis by
@@ -49,7 +49,7 @@ class _StandingNao:
         from nao_retarget.safety import SafetyFilter
         import mujoco
         from .balance_eval import BalanceMonitor
-        from .sim import NaoSim
+        from nao_sim_bridge.sim import NaoSim
         self.nm, self.rate = nm, float(rate)
         self.sim = NaoSim(floating=True)
         self.ik = BalanceIK(com_margin=com_margin)
@@ -271,7 +271,7 @@ def plot_model(out, path):
 
 def plot(out, path):
     """Side view (x-z) at the middle contact frame and the hand distances over time (also of
-    :func:`nao_sim_bridge.contact_graph.measure`'s ROS run: its ``hand_joint``, ``label``,
+    :func:`studies.contact_graph.measure`'s ROS run: its ``hand_joint``, ``label``,
     ``title`` and the p(contact) ``weight`` per frame)."""
     import matplotlib
     matplotlib.use("Agg")

@@ -9,10 +9,10 @@ target pulled to the partner's hand by that p(contact), balance IK, safety filte
 (the free-standing MuJoCo NAO) under one namespace. This script is the partner's sensor: a
 `meet` partner (interaction_learning.synthetic.contact_pairs, the right hands meet half-way),
 scaled to face the 58 cm NAO and seen from a sensor 1 m ahead of it
-(nao_sim_bridge.contact_replay.meet_scene), published as interaction_msgs/Skeleton3D on
+(studies.contact_replay.meet_scene), published as interaction_msgs/Skeleton3D on
 <ns>/human/skeleton at the model's rate: standing at rest until the graph answers and the robot
 stands, then the recording (3 s). It records nao/joint_states, nao/odom and
-interaction/contact and measures them (nao_sim_bridge.contact_graph.measure): the NAO's hand
+interaction/contact and measures them (studies.contact_graph.measure): the NAO's hand
 (the simulator's measured state, the same MuJoCo model) against its contact target and the
 partner's hand on the contact frames, the fall flag and support margin.
 
@@ -23,7 +23,7 @@ Without --model it trains one first (`train --features positions --algorithm ppc
 tests use, or 0.45 on the KTH recording, written as bags into --out). Writes --out/contact_sim.json and contact_sim.png.
 Needs the ros2 command line and launch (source $ROS2_TOOLS_SETUP; ../shared/ros2_tools).
 
-usage: scripts/contact_sim.py [--data meet|kth] [--model NPZ] [--out DIR] [--namespace NS]
+usage: python -m studies.contact_sim [--data meet|kth] [--model NPZ] [--out DIR] [--namespace NS]
                              [--distance M] [--shared DIR]
   (run inside the workspace environment: source scripts/env.sh && source $ROS2_TOOLS_SETUP)
 """
@@ -66,7 +66,7 @@ def train_model(folder, data="meet", shared=None):
     from interaction_learning.cli import train
     from interaction_learning.importers import Trial
     from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
-    from nao_sim_bridge.contact_replay import kth_recording
+    from studies.contact_replay import kth_recording
     bags = os.path.join(folder, f"{data}_bags")
     shutil.rmtree(bags, ignore_errors=True)
     if data == "kth":
@@ -159,8 +159,8 @@ class Partner:
 def run(model, out, namespace="/contact_sim", data="meet", shared=None, distance=1.0, seed=9,
         contact_radius=0.05, settle=1.5, startup=120.0, render=True, lookahead=0.0):
     """Launch the graph, stream the partner, measure; returns the measure's dict."""
-    from nao_sim_bridge.contact_graph import measure
-    from nao_sim_bridge.contact_replay import kth_scene, meet_scene
+    from studies.contact_graph import measure
+    from studies.contact_replay import kth_scene, meet_scene
     scene = kth_scene(model, shared, RATE, SENSOR) if data == "kth" else \
         meet_scene(model, distance, seed, SENSOR)
     joints, frames = scene["joints"], scene["partner_sensor"]
@@ -213,7 +213,7 @@ def run(model, out, namespace="/contact_sim", data="meet", shared=None, distance
 
 def figure(res, data, path):
     """The side view at contact and the hand distances over time (contact_replay.plot)."""
-    from nao_sim_bridge.contact_replay import plot
+    from studies.contact_replay import plot
     res.update(label=f"partner ({'KTH giver' if data == 'kth' else 'meet'}, scaled to NAO)",
                title="through the ROS graph: skeleton_ingest -> interaction_inference -> "
                      "retarget (contact_source model) -> nao_sim")

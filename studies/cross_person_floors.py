@@ -3,7 +3,7 @@
 interaction and its exact timing gives, from the other person (the training side) and from the
 same person (the test person's own other repetitions).
 
-    python scripts/cross_person_floors.py [--shared ../shared] [--rest-relative]
+    python -m studies.cross_person_floors [--shared ../shared] [--rest-relative]
         [--size-normalised] [--told METHOD ...] [--json F]
 
 * ``cross-person phase oracle``: each test repetition's active part is predicted by the mean

@@ -2,7 +2,7 @@
 """The real-data table: every method on the NuiSI recordings (v1: fistbump, handshake, highfive,
 wave; v2: rocket), positions in each person's body frame, at 10 Hz.
 
-    python scripts/evaluate_real.py [--shared ../shared] [--split swap|rep5|rep|block5]
+    python -m studies.evaluate_real [--shared ../shared] [--split swap|rep5|rep|block5]
         [--methods ...] [--set METHOD.PARAM=VALUE ...] [--no-size-normalised]
         [--no-rest-relative] [--velocity] [--tune [METHOD ...]] [--jobs N] [--json F]
         [--markdown F]

@@ -1,6 +1,6 @@
 """CPU cost and quality of the balance IK per command, on the sample bags' real postures.
 
-    ros2 run nao_retarget ik_bench [BAG ...] [--rate HZ] [--agent demonstrator|opponent|both]
+    python -m studies.ik_bench [BAG ...] [--rate HZ] [--agent demonstrator|opponent|both]
                                    [--compare] [--reference] [--json F]
 
 Each trial's recorded postures (default: the held-out martial-arts trials in bags/manifest.json,
@@ -48,9 +48,9 @@ def replay(angles, ik, rate=30.0, mapping=None):
     ``hand`` (T, 2) hand errors (m), ``margin`` (T,) CoM margin (m) and ``required`` (T,) the
     margin the IK must keep there, ``foot`` (T,) worst planted-foot drift (m), ``iterations``,
     ``ik_ms`` and ``command_ms`` (CPU ms), ``success``, ``support`` (number of planted feet)."""
-    from .balance import HAND_FRAMES, pelvis_rotation
-    from .correspondence import HumanToNao
-    from .safety import SafetyFilter
+    from nao_retarget.balance import HAND_FRAMES, pelvis_rotation
+    from nao_retarget.correspondence import HumanToNao
+    from nao_retarget.safety import SafetyFilter
     mapping = mapping or HumanToNao()
     safety = SafetyFilter()
     ik.reset()
@@ -80,7 +80,7 @@ def replay(angles, ik, rate=30.0, mapping=None):
 
 def summary(runs, rate=30.0, velocity_scale=0.5) -> dict:
     """Figures over the concatenated per-frame arrays of several :func:`replay` runs."""
-    from . import nao_model as nm
+    from nao_retarget import nao_model as nm
     lo, hi, vel = nm.limits()
     cat = {k: np.concatenate([r[k] for r in runs]) for k in runs[0]}
     # Slack 1e-6 rad: DAQP's primal feasibility tolerance (many iterates add up to it).
@@ -131,7 +131,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     from interaction_learning.dataset import held_out_bags
 
-    from .balance import BalanceIK
+    from nao_retarget.balance import BalanceIK
     bags = args.bags
     if not bags and os.path.isdir(DEFAULT_BAGS):
         bags = sorted(held_out_bags([DEFAULT_BAGS]) & {os.path.abspath(os.path.join(DEFAULT_BAGS, d))
@@ -155,7 +155,7 @@ def main(argv=None):
         results[label] = summary(runs[label], args.rate)
         _print(label, results[label])
     if args.compare:
-        from . import nao_model as nm
+        from nao_retarget import nao_model as nm
         # The wrist yaws barely move the grippers (1.2 cm lever): the position targets leave
         # them nearly free, so they are compared apart.
         wy = [nm.JOINT_NAMES.index(n) for n in ("LWristYaw", "RWristYaw")]

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How far the simulated NAO's hands trail their IK targets, with and without retarget's lead.
 
-    python scripts/lead_study.py [--leads 0,0.1,0.15,0.2] [--rate 30] [BAG ...]
+    python -m studies.lead_study [--leads 0,0.1,0.15,0.2] [--rate 30] [BAG ...]
 
 Without ROS and faster than real time: each demonstration bag (default: the main job's five
 replays) goes through the retarget chain (correspondence, balance IK, nao_retarget.lead on the

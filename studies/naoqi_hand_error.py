@@ -6,13 +6,13 @@ setAngles semantics, the robot's joint_states read back).
 For each interface: the pipeline's nodes as separate processes (interaction_learning.pipeline,
 as the main job starts them; the free-standing NAO on the floor), replays of held-out trials
 at real speed, a recording of the responses, the robot's joint states and odometry, and the
-main job's measure of it (nao_sim_bridge.balance_report.recorded_balance: median world-frame
+main job's measure of it (studies.balance_report.recorded_balance: median world-frame
 distance of the hands to their targets, per trial). Prints both and their ratio; the issue's
 target is naoqi within 10 % of JointState.
 
 Needs naoqi_bridge_msgs (source the standard tools' setup.bash: ../shared/ros2_tools/install.sh).
 
-usage: scripts/naoqi_hand_error.py [--model FILE] [--out DIR] [--trial REL ...]
+usage: python -m studies.naoqi_hand_error [--model FILE] [--out DIR] [--trial REL ...]
   (run inside the workspace environment: source scripts/env.sh && source $ROS2_TOOLS_SETUP)
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ from interaction_learning import analysis
 from interaction_learning import contract as rt
 from interaction_learning.cli.train import train_from_bags
 from interaction_learning.pipeline import Pipeline, replay
-from nao_sim_bridge import balance_report as br
+from studies import balance_report as br
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BAGS = os.path.join(ROOT, "bags")

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Why the RMSE target on NuiSI is out of reach: a figure and its numbers.
 
-    python scripts/evaluate_real.py --split rep5 --no-rest-relative --no-size-normalised --json nuisi.json
-    python scripts/plot_real_errors.py --json nuisi.json --out doc/nuisi_real_errors.png
+    python -m studies.evaluate_real --split rep5 --no-rest-relative --no-size-normalised --json nuisi.json
+    python -m studies.plot_real_errors --json nuisi.json --out doc/nuisi_real_errors.png
 
 Reads evaluate_real's JSON (per-joint RMSE of every method, ``joint_rmse_cm``) and the NuiSI
 recordings themselves (``--shared``), prints the figures and draws three panels:

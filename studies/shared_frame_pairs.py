@@ -3,7 +3,7 @@
 files with both people in ONE world frame, eight upper-body points, about 31 Hz, and five
 pseudo-pairs of different body sizes, to run the path the project's models are judged by:
 
-    python scripts/shared_frame_pairs.py --out /tmp/pairs_npz [--shared ../shared]
+    python -m studies.shared_frame_pairs --out /tmp/pairs_npz [--shared ../shared]
     ros2 run interaction_learning import_skeletons /tmp/pairs_npz --format npz --out /tmp/pairs
     ros2 run interaction_learning evaluate /tmp/pairs --features positions --group-by group
 

@@ -1,7 +1,7 @@
 """Simulator figures: real-time factor of the NAO model and command-to-state latency through
 the nao_sim node (run as a separate process, as `ros2 run` starts it).
 
-    ros2 run nao_sim_bridge sim_benchmark [--seconds S]
+    python -m studies.sim_benchmark [--seconds S]
 
 Real-time factor: simulated seconds per wall second of mj_step at the model's timestep, one core.
 Latency: a step command is published; reported are the time to the first /nao/joint_states
@@ -25,7 +25,7 @@ def main(argv=None):
     ap.add_argument("--trials", type=number(int, 1, 10000, what="--trials"), default=10, help="step commands for the latency")
     args = ap.parse_args(argv)
     import numpy as np
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     for floating in (True, False):
         s = NaoSim(floating=floating)
         n = int(args.seconds / s.model.opt.timestep)

@@ -25,7 +25,7 @@ def snapshot_figures(key_moments, obs, states_msgs, read_bag, folder, odoms=()):
     from interaction_learning.demonstrations import SEPARATION_CM
     from interaction_msgs.msg import AgentPosture
     from .balance_report import set_state
-    from .sim import NaoSim
+    from nao_sim_bridge.sim import NaoSim
     tracked = AgentPosture.TRACKING_TRACKED
     root = np.asarray(sk.default_offsets()["Hips"])
     odom_by_stamp = {rt.stamp_to_ns(m.header.stamp): m for _, m in odoms}

@@ -18,6 +18,7 @@ SHARED = REPO.parent / "shared"
 MARTIAL_ARTS = REPO / "bags" / "martial_arts"      # the sample bags the tests train on and replay
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+sys.path.append(str(REPO))          # the studies package (studies/), imported like any module
 # MuJoCo picks its OpenGL backend when first imported (by any test module): headless EGL.
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -94,8 +94,8 @@ def test_floating_sim_kneels_without_falling():
     """MuJoCo, floating base on the floor with friction (no welds, no external forces): the
     kneeling defence through the balance IK stands; a posture that throws the CoM over the
     toes is detected as a fall."""
-    from nao_sim_bridge.balance_eval import BalanceMonitor
-    from nao_sim_bridge.balance_replay import replay_trial
+    from studies.balance_eval import BalanceMonitor
+    from studies.balance_replay import replay_trial
     from nao_sim_bridge.sim import NaoSim
     sim = NaoSim(floating=True)
     try:
@@ -127,7 +127,7 @@ def test_fast_iteration_keeps_the_answers_and_the_constraints():
     agree within millimetres, their median within 0.1 mm; every frame meets the constraints
     (feet planted, CoM margin, joint and velocity limits); it takes under 60 % of the QPs and the
     wrist yaws jitter less."""
-    from nao_retarget.ik_bench import command_stream, replay
+    from studies.ik_bench import command_stream, replay
     lo, hi, vel = nm.limits()
     wrists = [nm.JOINT_NAMES.index(n) for n in ("LWristYaw", "RWristYaw")]
     for bag in ("punch_right_high_03", "kick_left_high_03"):

@@ -28,8 +28,8 @@ def _mains():
     from interaction_learning.cli import (bag_reindex, benchmark, bvh_to_bag, evaluate,
                                           make_sample_bags, synthetic_demo, train)
     from interaction_learning.nodes import bag_record, bag_replay
-    from nao_retarget import export_models, ik_bench
-    from nao_sim_bridge import benchmark as sim_benchmark
+    from nao_retarget import export_models
+    from studies import ik_bench, sim_benchmark
     return {"train": train.main, "evaluate": evaluate.main, "bvh_to_bag": bvh_to_bag.main,
             "make_sample_bags": make_sample_bags.main, "synthetic_demo": synthetic_demo.main,
             "benchmark": benchmark.main, "bag_replay": bag_replay.main, "bag_record": bag_record.main,

@@ -246,7 +246,7 @@ def test_kth_giver_in_front_of_the_simulated_nao():
     on the contact frames the NAO's right hand is within 3 cm of its contact target (the giver's
     hand pulled into reach) and within the scaled contact radius of the giver's hand; no fall."""
     from conftest import shared_path
-    from nao_sim_bridge.contact_replay import replay_kth_contact
+    from studies.contact_replay import replay_kth_contact
     shared = shared_path("mocap", "kth_handover", "handover_sample").parent.parent.parent
     out = replay_kth_contact(shared)
     out["sim"].close()

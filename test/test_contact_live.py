@@ -469,13 +469,13 @@ def test_retarget_contact_weight_from_the_model(ros_context):
 
 
 def test_simulated_nao_meets_the_partner_by_the_models_phase(meet_models):
-    """The whole chain without ROS (contact_replay.replay_contact_model): a meet partner scaled
+    """The whole chain without ROS (studies.contact_replay.replay_contact_model): a meet partner scaled
     to face the free-standing MuJoCo NAO, the ingest's robot view, the engine's response and
     p(contact), retarget's override weighted by it, balance IK, safety filter. On the contact
     frames NAO's hand is within 3 cm of its contact target on >= 90 % of them (measured 9/10,
     median 1.0 cm; p(contact) 1.0 there, ~0 at rest), no fall; without the override it stays
     far from the partner's hand."""
-    from nao_sim_bridge.contact_replay import replay_contact_model
+    from studies.contact_replay import replay_contact_model
     out = replay_contact_model(meet_models["contact"])
     out["sim"].close()
     assert out["frames"] >= 8 and not out["fell"]

@@ -17,12 +17,12 @@ from test_ros2_cli import ros2_env  # noqa: F401  (fixture: the standard tools' 
 
 
 def _run_graph(env, out, *args):
-    """scripts/contact_sim.py (it trains the model, launches the graph, streams the partner,
+    """python -m studies.contact_sim (it trains the model, launches the graph, streams the partner,
     measures): its JSON summary, after the checks every run must pass (every frame answered,
     the launch stopped cleanly on SIGINT, no fall, the phase ~1 on the contact frames and ~0 at
     rest, the figure)."""
-    r = subprocess.run([sys.executable, str(REPO / "scripts" / "contact_sim.py"), "--out", str(out),
-                        *args], env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-m", "studies.contact_sim", "--out", str(out),
+                        *args], env=env, cwd=REPO, capture_output=True, text=True, timeout=300)
     log = (out / "launch.log").read_text() if (out / "launch.log").exists() else ""
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:] + log[-3000:]
     s = json.loads((out / "contact_sim.json").read_text())
@@ -95,7 +95,7 @@ def test_measure_reads_the_hand_from_the_simulators_messages():
     bad input is a one-line error naming what is missing."""
     import mujoco
     from nao_retarget.balance import BalanceIK
-    from nao_sim_bridge.contact_graph import measure
+    from studies.contact_graph import measure
     from nao_sim_bridge.sim import NaoSim
     sim = NaoSim(floating=True)
     try:

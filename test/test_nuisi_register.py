@@ -163,13 +163,8 @@ def test_contact_real_script_runs_the_swap_split_on_registered_bags(tmp_path):
     """The script's pipeline (swap .npz -> import_skeletons --format npz -> evaluate --contact)
     on the fist bump: 136 contact frames in 24 test trials; the contact model reaches where the
     plain model does not (measured pm_im 3 % -> 93 %)."""
-    import importlib.util
-    import pathlib
+    from studies import contact_real as mod
     shared = shared_path("mocap", "nuisi").parents[1]
-    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "contact_real.py"
-    spec = importlib.util.spec_from_file_location("contact_real", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     out = tmp_path / "r.json"
     assert mod.main(["--shared", str(shared), "--interactions", "fistbump1", "--methods", "pm_im",
                      "--json", str(out), "--quiet", "--work", str(tmp_path / "w")]) == 0

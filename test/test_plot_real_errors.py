@@ -1,6 +1,5 @@
-"""scripts/plot_real_errors.py: the free-arm floors, the phase oracle, and the figure from an
+"""studies.plot_real_errors: the free-arm floors, the phase oracle, and the figure from an
 evaluate_real JSON on the real NuiSI recordings (skipped without ../shared)."""
-import importlib.util
 import json
 import subprocess
 import sys
@@ -10,14 +9,12 @@ import pytest
 
 from conftest import REPO, SHARED, shared_path
 
-SCRIPT = REPO / "scripts" / "plot_real_errors.py"
+STUDY = [sys.executable, "-m", "studies.plot_real_errors"]
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("plot_real_errors", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from studies import plot_real_errors
+    return plot_real_errors
 
 
 def test_floor_is_the_joint_sets_share_of_the_total():
@@ -54,9 +51,9 @@ def test_figure_and_bounds_on_nuisi(tmp_path):
         for m, v in jr.items()}}
     (tmp_path / "r.json").write_text(json.dumps(res))
     out = tmp_path / "f.png"
-    p = subprocess.run([sys.executable, str(SCRIPT), "--json", str(tmp_path / "r.json"),
+    p = subprocess.run([*STUDY, "--json", str(tmp_path / "r.json"),
                         "--shared", str(SHARED), "--out", str(out)],
-                       capture_output=True, text=True, timeout=300)
+                       cwd=REPO, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size < 150_000
     best_free = np.sqrt((4 ** 2 + 12 ** 2 + 22 ** 2) / 10)      # per joint, the best method
@@ -69,8 +66,8 @@ def test_figure_and_bounds_on_nuisi(tmp_path):
 
 def test_bad_json_is_one_line(tmp_path):
     (tmp_path / "r.json").write_text(json.dumps({"methods": {"gmr": {"rmse_cm": 1.0}}}))
-    p = subprocess.run([sys.executable, str(SCRIPT), "--json", str(tmp_path / "r.json"),
+    p = subprocess.run([*STUDY, "--json", str(tmp_path / "r.json"),
                         "--shared", str(tmp_path), "--out", str(tmp_path / "f.png")],
-                       capture_output=True, text=True, timeout=120)
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
     assert p.stderr.startswith("plot_real_errors: error:") and len(p.stderr.splitlines()) == 1
