@@ -74,7 +74,7 @@ with a throttled warning. No responses for `timeout` seconds: the robot moves sm
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import sys
 import time
@@ -88,36 +88,33 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from interaction_learning import contract as rt
 from interaction_learning import skeleton as sk
-from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
-                                              install_validation, plain, run_node)
-from interaction_msgs.msg import ContactPhase, InteractionResponse, Skeleton3D
+from interaction_learning.contract import MODEL_RATE_HZ, NameIndex
+from interaction_msgs.msg import InteractionResponse
+from interaction_ros import topics as rt
+from interaction_ros.node import (LeanNode, declare, declare_attribute, declare_topic,
+                                  install_validation, plain, run_node)
+from interaction_ros.stamps import duration_msg, ns_to_seconds, stamp_to_ns
 
 from .. import nao_model as nm
 from ..balance import BalanceIK, pelvis_rotation
 from ..correspondence import HumanToNao
 from ..ik import NaoIK
-from ..contact_target import IDENTITY, PartnerContact
 from ..lead import VelocityLead
 from ..position_targets import PositionsToNao, joint_names_of_values
 from ..safety import SafetyFilter
-from .. import naoqi as nq
+from .retarget_contact import PHASE_WAIT, ContactOverride
+from .retarget_naoqi import NaoqiInterface
 
 INTERFACES = ("sim", "naoqi")
-# naoqi: the measured posture is compared with the range of this many recent commands (the
-# robot follows with a delay of a few command periods: that is lag, not a push).
-RECENT_COMMANDS = 5
-# contact_source model: longest wait of a response for its own frame's contact phase, s (the
-# rest timer checks it; the phase is published just before the response, a few ms)
-PHASE_WAIT = 0.03
 
 # Recent per-frame IK figures kept for diagnostics and tests (a ring: a node never grows).
 STATS_FRAMES = 1000
 
 
-class RetargetNode(LeanNode):
-    """retarget node (see module docstring)."""
+class RetargetNode(NaoqiInterface, ContactOverride, LeanNode):
+    """retarget node (see module docstring): the IK core here, the naoqi_driver2 interface
+    (:mod:`.retarget_naoqi`) and the contact override (:mod:`.retarget_contact`) mixed in."""
 
     node_name = "retarget"
 
@@ -176,38 +173,7 @@ class RetargetNode(LeanNode):
                                "fixed-torso IK)", read_only=True)
         self.com_margin = declare(self, "com_margin", 0.02, "CoM margin inside the support polygon, m",
                                   min_value=0.0, max_value=0.05, read_only=True)
-        self.contact = PartnerContact(
-            declare(self, "partner_to_robot", list(IDENTITY), "the partner skeleton's frame in "
-                    "NAO's torso frame: [x y z qx qy qz qw] (static transform)",
-                    on_set=lambda v: self.contact.set_transform(v)),
-            declare(self, "contact_radius", 0.0, "m: the hand target meets the partner's hand "
-                    "while within this of it (0: off)", min_value=0.0, max_value=1.0,
-                    on_set=self._set_contact_radius),
-            declare(self, "partner_hand", "", "the partner's hand joint (empty: the right hand)",
-                    on_set=lambda v: (setattr(self.contact, "joint", v),
-                                      setattr(self.contact, "_names", None))))
-        partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
-                                      "the partner's Skeleton3D (contact)")
-        self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf "
-                                     "frame: look its transform to robot_frame up on /tf and "
-                                     "/tf_static (empty: the static partner_to_robot)",
-                                     read_only=True)
-        self.robot_frame = declare(self, "robot_frame", rt.ROBOT_FRAME, "the robot's tf frame "
-                                   "of the contact targets (NAO's torso)", read_only=True)
-        declare_attribute(self, "tf_max_age", 0.5, "a /tf transform older than this, s, than the "
-                          "partner frame is stale: the partner frame is dropped",
-                          min_value=0.0, max_value=3600.0)
-        self.tf = None
-        self.contact.set_source(declare(
-            self, "contact_source", "geometric", "what sets the contact weight: geometric (the "
-            "response's hand within contact_radius of the partner's) or model (the contact "
-            "model's p(contact) on contact_topic)", choices=PartnerContact.SOURCES,
-            on_set=self._set_contact_source))
-        self._contact_topic = declare_topic(self, "contact_topic", rt.CONTACT_PHASE,
-                                            "the ContactPhase input (contact_source model)")
-        self.sub_phase = None
-        self._phase_ns = None        # stamp of the last contact phase (its observation's)
-        self._held = None            # (response, time.monotonic()) waiting for its phase
+        self._declare_contact()
         if self.interface == "naoqi":
             self._declare_naoqi()
         install_validation(self)
@@ -216,9 +182,9 @@ class RetargetNode(LeanNode):
         self._resting = True
         self.support_margins = deque(maxlen=STATS_FRAMES)     # m, per frame (balance IK)
         self._configure(**cfg)
-        self._name_index = rt.NameIndex(sk.ANGLE_NAMES, what="response")
+        self._name_index = NameIndex(sk.ANGLE_NAMES, what="response")
         self._last_stamp = None
-        self._last_dt = 1.0 / rt.MODEL_RATE_HZ    # until two responses give the real period
+        self._last_dt = 1.0 / MODEL_RATE_HZ    # until two responses give the real period
         self._last_rx = None         # time.monotonic() of the last response
         self.dropped = 0
         self.commands = 0
@@ -249,134 +215,6 @@ class RetargetNode(LeanNode):
                                f"(scales {plain(self.mapping.scales)}); URDF on "
                                f"{self.pub_description.topic_name}")
 
-    # -- naoqi_driver2 interface ------------------------------------------------------------------
-    def _declare_naoqi(self):
-        self._JointAngles = nq.joint_angles_type()
-        self._angles_topic = declare_topic(self, "joint_angles_topic", rt.NAOQI_JOINT_ANGLES,
-                                           "JointAnglesWithSpeed output (naoqi_driver2 input)")
-        self._state_topic = declare_topic(self, "robot_state_topic", rt.NAOQI_JOINT_STATES,
-                                          "the robot's measured JointState (naoqi_driver2 output)")
-        self._diag_topic = declare_topic(self, "diagnostics_topic", rt.DIAGNOSTICS,
-                                         "naoqi_driver2's DiagnosticArray (joint temperature, stiffness)")
-        mp = {"timeout": declare(self, "state_timeout", 0.5, "seconds without joint_states before the "
-                                 "commands stop", min_value=0.05, max_value=60.0,
-                                 on_set=lambda v: self._set_measured(timeout=v)),
-              "resync_bound": declare(self, "resync_bound", 1.0, "rad between a measured joint and its "
-                                      "command beyond which the commands restart from the measured "
-                                      "posture (robot moved by hand)", min_value=0.01, max_value=10.0,
-                                      on_set=lambda v: self._set_measured(resync_bound=v)),
-              "lag_bound": declare(self, "lag_warning", 0.2, "rad of lag behind the commands worth a "
-                                   "warning", min_value=0.005, max_value=10.0,
-                                   on_set=lambda v: self._set_measured(lag_bound=v))}
-        declare_attribute(self, "hot_temperature", nq.HOT_TEMPERATURE, "deg C from which a joint is "
-                          "no longer commanded", min_value=0.0, max_value=200.0)
-        declare_attribute(self, "min_stiffness", nq.MIN_STIFFNESS, "stiffness under which a joint is "
-                          "no longer commanded", min_value=0.0, max_value=1.0)
-        self.measured = nq.MeasuredPosture(**mp)
-        self._mp_cfg = mp
-
-    def _set_measured(self, **change):
-        cfg = {**self._mp_cfg, **change}
-        m = nq.MeasuredPosture(**cfg)        # ValueError (rejects the change) before anything moves
-        m.q, m.t, m._stale = self.measured.q, self.measured.t, self.measured._stale
-        self.measured, self._mp_cfg = m, cfg
-
-    def _start_naoqi(self):
-        from diagnostic_msgs.msg import DiagnosticArray
-        self.pub_angles = self.create_publisher(self._JointAngles, self._angles_topic, 10)
-        self.sub_state = self.create_subscription(JointState, self._state_topic, self.on_state,
-                                                  rt.qos("sensor_data"))
-        self.sub_diag = self.create_subscription(DiagnosticArray, self._diag_topic,
-                                                 self.on_diagnostics, rt.qos("sensor_data"))
-        self.health = {}
-        self.faults = {}                  # joint -> reason (not commanded)
-        self.commanded = np.ones(len(nm.JOINT_NAMES), dtype=bool)
-        self.resyncs = 0
-        self._pair = {**nm.COUPLED, **{l: f for f, l in nm.COUPLED.items()}}
-        self._index = {n: i for i, n in enumerate(nm.JOINT_NAMES)}
-
-    def on_state(self, msg: JointState):
-        now = time.monotonic()
-        try:
-            restarted = self.measured.update(list(msg.name), list(msg.position), now)
-        except (TypeError, ValueError) as exc:
-            self.get_logger().warning(f"bad joint_states on {self.sub_state.topic_name}: {exc}",
-                                      throttle_duration_sec=2.0)
-            return
-        if self.measured.q is None:
-            return
-        if restarted:
-            self._resync(f"joint_states on {self.sub_state.topic_name} "
-                         + ("(re)started" if self.resyncs else "started"))
-            return
-        if self.commands == 0:        # nothing sent yet: the commands will start from here
-            self.q = np.clip(self.measured.q, self.safety.lower, self.safety.upper)
-            self.safety.reset(self.q)
-            self.q = self.safety.last.copy()
-            return
-        if not self.commanded.all():
-            self.safety.hold(~self.commanded, self.measured.q)
-        d = self.measured.deviations(self._sent, self.commanded)
-        moved = d > self.measured.resync_bound
-        k = int(np.argmax(d))
-        dev, joint = float(d[k]), nm.JOINT_NAMES[k]
-        if moved.any():
-            # Those joints (only) restart from where they are: no pull back at speed, and the
-            # rest of the body (the balance IK's stance) carries on.
-            self.safety.hold(moved, self.measured.q)
-            self.q = self.safety.last.copy()
-            self.resyncs += 1
-            self.get_logger().info(f"{', '.join(n for n, m in zip(nm.JOINT_NAMES, moved) if m)} measured "
-                                   f"up to {dev:.2f} rad from the commands (moved by hand?): restarting "
-                                   f"from the measured angle", throttle_duration_sec=1.0)
-        elif dev > self.measured.lag_bound:
-            self.get_logger().warning(f"the robot lags its commands: {joint} {dev:.2f} rad behind "
-                                      f"(lag_warning {self.measured.lag_bound:g} rad)",
-                                      throttle_duration_sec=2.0)
-
-    def _resync(self, why):
-        """The safety filter (and the balance IK's start) restart from the measured posture."""
-        self.q = np.clip(self.measured.q, self.safety.lower, self.safety.upper)
-        self.safety.reset(self.q)
-        self.q = self.safety.last.copy()
-        self._sent = deque([self.q.copy()], maxlen=RECENT_COMMANDS)
-        self._prev_q = self.q
-        self._resting = True
-        self.resyncs += 1
-        self.get_logger().info(f"{why}: commands start from the measured posture")
-
-    def on_diagnostics(self, msg):
-        self.health.update(nq.joint_health(msg.status))
-        faults = nq.faulty_joints(self.health, self.hot_temperature, self.min_stiffness)
-        for j in list(faults):
-            if j in self._pair and self._pair[j] not in faults:
-                faults[self._pair[j]] = f"{j} is the same motor: {faults[j]}"
-        if faults == self.faults:
-            return
-        for j in sorted(set(faults) - set(self.faults)):
-            self.get_logger().warning(f"{j} {faults[j]}: no longer commanded")
-        for j in sorted(set(self.faults) - set(faults)):
-            self.get_logger().info(f"{j} healthy again: commanded again from its measured angle")
-        self.faults = faults
-        self.commanded = np.array([n not in faults for n in nm.JOINT_NAMES])
-        if self.measured.q is not None and not self.commanded.all():
-            self.safety.hold(~self.commanded, self.measured.q)
-
-    def _robot_ready(self, now) -> bool:
-        """naoqi: commands only while the robot's joint_states are fresh (sim: always)."""
-        if self.interface != "naoqi":
-            return True
-        if self.measured.q is None:
-            self.get_logger().info(f"waiting for the robot's joint_states on {self.sub_state.topic_name}",
-                                   throttle_duration_sec=5.0)
-            return False
-        if not self.measured.fresh(now):
-            self.get_logger().warning(f"no joint_states on {self.sub_state.topic_name} for "
-                                      f"{now - self.measured.t:.1f} s: commands stopped",
-                                      throttle_duration_sec=2.0)
-            return False
-        return True
-
     def _configure(self, **change):
         """(Re)build the IK, the correspondence and the safety filter from the settings; the
         safety filter keeps the current posture, so a change never makes the robot jump."""
@@ -405,61 +243,6 @@ class RetargetNode(LeanNode):
         self._fixed = {k for k in ("arm", "leg", "head") if cfg[f"{k}_scale"] > 0}
         self._positions = None       # (value names, PositionsToNao) of position responses
         self._resting = True       # the (new) balance IK starts from where the robot stands
-
-    def _set_contact_source(self, source):
-        self.contact.set_source(source)
-        self._set_contact_radius(self.contact.radius)
-
-    def _subscribe_phase(self):
-        """The ContactPhase subscription exists while contact is on with contact_source model."""
-        want = self.contact.radius > 0 and self.contact.source == "model"
-        if want and self.sub_phase is None:
-            self.sub_phase = self.create_subscription(ContactPhase, self._contact_topic,
-                                                      self.on_contact_phase, rt.qos("reliable"))
-        elif not want and self.sub_phase is not None:
-            self.destroy_subscription(self.sub_phase)
-            self.sub_phase = None
-
-    def on_contact_phase(self, msg: ContactPhase):
-        try:
-            self.contact.update_phase(msg.controlled_joints, msg.weights, time.monotonic())
-        except ValueError as exc:
-            self.get_logger().warning(f"dropped contact phase: {exc}", throttle_duration_sec=2.0)
-            return
-        self._phase_ns = rt.stamp_to_ns(msg.header.stamp)
-        if self._held is not None and self._phase_ns >= rt.stamp_to_ns(self._held[0].header.stamp):
-            self._release()           # the held response's own phase
-
-    def _awaits_phase(self, msg) -> bool:
-        """True when ``msg``'s phase is due but not here yet: contact_source model, the last
-        phase was the previous response's (phases follow the responses) and is fresh."""
-        c = self.contact
-        return (self.sub_phase is not None and self._phase_ns is not None
-                and self._phase_ns == self._last_stamp and rt.stamp_to_ns(msg.header.stamp) > self._phase_ns
-                and c.phase_stamp is not None and time.monotonic() - c.phase_stamp <= c.max_age)
-
-    def _release(self):
-        held, self._held = self._held, None
-        self._respond(held[0])
-
-    def _set_contact_radius(self, radius):
-        """contact_radius > 0: subscribe to the partner's skeleton (and the contact phase with
-        contact_source model); 0: unsubscribe."""
-        self.contact.radius = float(radius)
-        if hasattr(self, "sub_phase"):
-            self._subscribe_phase()
-        if self.contact.radius > 0 and self.sub_partner is None:
-            if self.partner_frame:           # the tf tree, where skeleton_ingest looks it up too
-                from interaction_learning.nodes.tf_listener import TfListener
-                self.tf = TfListener(self)
-            self.sub_partner = self.create_subscription(Skeleton3D, self._partner_topic,
-                                                        self.on_partner, rt.qos("sensor_data"))
-        elif self.contact.radius <= 0 and self.sub_partner is not None:
-            self.destroy_subscription(self.sub_partner)
-            self.sub_partner = None
-            if self.tf is not None:
-                self.tf.destroy()
-                self.tf = None
 
     def _set_lead(self, value):
         self.lead = VelocityLead(value)        # ValueError refuses the change
@@ -513,29 +296,6 @@ class RetargetNode(LeanNode):
         a = v[self._name_index.index(names)]
         return self.mapping.targets(a), pelvis_rotation(a)
 
-    def on_partner(self, msg: Skeleton3D):
-        try:
-            if self.tf is not None:
-                from interaction_learning.tf_tree import TfLookupError
-                try:
-                    self.contact.transform = self.tf.tree.lookup(
-                        self.robot_frame, self.partner_frame, rt.stamp_to_ns(msg.header.stamp),
-                        self.tf_max_age).as_tuple()
-                except TfLookupError as exc:
-                    raise ValueError(str(exc)) from None
-            self.contact.update(msg.joint_names, [(p.x, p.y, p.z) for p in msg.positions],
-                                time.monotonic())
-        except ValueError as exc:
-            self.get_logger().warning(f"dropped partner skeleton: {exc}", throttle_duration_sec=2.0)
-
-    def on_response(self, msg: InteractionResponse):
-        if self._held is not None:    # its phase never came: answered with the latest one
-            self._release()
-        if self._awaits_phase(msg):
-            self._held = (msg, time.monotonic())
-            return
-        self._respond(msg)
-
     def _respond(self, msg: InteractionResponse):
         if not self._robot_ready(time.monotonic()):
             return
@@ -548,9 +308,9 @@ class RetargetNode(LeanNode):
             return
         # The stamps give the stream's period (the IK step, the trajectory point's time_from_start)
         # and nothing else: the safety limits count the elapsed wall-clock time, whatever they say.
-        stamp = rt.stamp_to_ns(msg.header.stamp)
+        stamp = stamp_to_ns(msg.header.stamp)
         if self._last_stamp is not None and stamp > self._last_stamp:
-            self._last_dt = rt.ns_to_seconds(stamp - self._last_stamp)
+            self._last_dt = ns_to_seconds(stamp - self._last_stamp)
         dt = self._last_dt
         t0 = time.perf_counter()
         if self.balance_ik is not None:
@@ -599,30 +359,10 @@ class RetargetNode(LeanNode):
             tr = JointTrajectory()
             tr.header.stamp, tr.header.frame_id = header.stamp, header.frame_id
             tr.joint_names = nm.JOINT_NAMES
-            tr.points = [JointTrajectoryPoint(positions=self.q.tolist(), time_from_start=rt.duration_msg(dt))]
+            tr.points = [JointTrajectoryPoint(positions=self.q.tolist(), time_from_start=duration_msg(dt))]
             self.pub_traj.publish(tr)
         if self.pub_markers is not None and targets is not None:
             self.pub_markers.publish(self._markers(header, targets))
-
-    def _publish_angles(self, header):
-        """One JointAnglesWithSpeed (setAngles) of the joints commanded."""
-        if not self.commanded.any():
-            self.get_logger().warning("no joint may be commanded (diagnostics): nothing sent",
-                                      throttle_duration_sec=2.0)
-            return
-        prev = getattr(self, "_prev_q", None)
-        # Every caller passed _robot_ready: the measured posture is fresh here.
-        for mask, speed in nq.speed_groups(self.q if prev is None else prev, self.q, self.safety.last_dt,
-                                           self._cfg["velocity_scale"], self.commanded,
-                                           measured=self.measured.q):
-            msg = self._JointAngles()
-            msg.header.stamp = header.stamp
-            msg.header.frame_id = header.frame_id
-            names, angles, msg.speed, msg.relative = nq.joint_angles_fields(self.q, speed, mask)
-            msg.joint_names, msg.joint_angles = names, angles
-            self.pub.publish(msg)
-        self._sent.append(self.q.copy())
-        self.commands += 1
 
     def _publish_state(self, header):
         js = JointState()
