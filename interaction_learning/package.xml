@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>interaction_ros</exec_depend>
   <exec_depend>interaction_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -19,8 +20,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <!-- /tf lookups (skeleton_ingest partner_frame), imported where installed -->
   <exec_depend>tf2_msgs</exec_depend>
-  <!-- launch/pipeline.launch.py (it also starts nao_retarget and nao_sim_bridge, which depend
-       on this package: not listed here, to keep the dependency graph acyclic) -->
+  <!-- launch/deprecated/pipeline.launch.py, the old name of interaction_bringup's launch file
+       (which depends on this package: it includes it by path, and is not listed here) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

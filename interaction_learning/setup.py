@@ -11,8 +11,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
-        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
+        # the deprecated name of interaction_bringup's launch file
+        ("share/" + package_name + "/launch", glob("launch/deprecated/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -32,7 +32,7 @@ setup(
             "evaluate = interaction_learning.cli.evaluate:main",
             "skeleton_ingest = interaction_learning.nodes.skeleton_ingest:main",
             "interaction_inference = interaction_learning.nodes.interaction_inference:main",
-            "pipeline = interaction_learning.nodes.pipeline:main",
+            "pipeline = interaction_learning.nodes.deprecated:pipeline",
             "bag_replay = interaction_learning.nodes.bag_replay:main",
             "bag_record = interaction_learning.nodes.bag_record:main",
             "bag_reindex = interaction_learning.cli.bag_reindex:main",

@@ -8,7 +8,10 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>interaction_ros</exec_depend>
   <exec_depend>interaction_learning</exec_depend>
+  <!-- the deprecated `pipeline` executable finds interaction_bringup's at run time -->
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>interaction_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

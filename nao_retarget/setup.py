@@ -36,7 +36,7 @@ setup(
     entry_points={
         "console_scripts": [
             "retarget = nao_retarget.nodes.retarget:main",
-            "pipeline = nao_retarget.nodes.pipeline:main",
+            "pipeline = nao_retarget.nodes.deprecated:pipeline",
             "export_models = nao_retarget.export_models:main",
 
         ],

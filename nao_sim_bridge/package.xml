@@ -17,7 +17,7 @@
   <!-- /tf and /tf_static (optional at run time: without it nao_sim says so once and goes on) -->
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>nao_retarget</exec_depend>
-  <exec_depend>interaction_learning</exec_depend>
+  <exec_depend>interaction_ros</exec_depend>
   <exec_depend>interaction_msgs</exec_depend>
   <!-- Python libraries (pip names in requirements.in: mujoco, pillow comes with matplotlib) -->
   <exec_depend>python3-numpy</exec_depend>

@@ -26,7 +26,7 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Every participant re-announces itself every 0.5 s (not Fast DDS's 3 s), so a process that starts
 # late (a respawned node, a tool) finds the others within about a second; a profile file you set
 # yourself wins (doc/real_nao.md, "Faults").
-export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_ws_root/install/interaction_learning/share/interaction_learning/config/fastdds_discovery.xml}"
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_ws_root/install/interaction_bringup/share/interaction_bringup/config/fastdds_discovery.xml}"
 unset _ws_root _ws_venv _ws_site _ws_libs _d _ws_nounset
 # MuJoCo renders offscreen through EGL on a headless machine.
 if [ -z "${DISPLAY:-}" ]; then export MUJOCO_GL="${MUJOCO_GL:-egl}"; fi

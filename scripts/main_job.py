@@ -33,15 +33,15 @@ from interaction_learning import contract as rt
 from interaction_learning.bagio import read_demonstration_bag
 from interaction_learning.cli.args import number
 from interaction_learning.cli.benchmark import latency_tables
-from interaction_learning.cli.graph_latency import measure
 from interaction_learning.cli.train import train_from_bags
 from interaction_learning.dataset import load_training_set
 from interaction_learning.evaluation import wrist_positions
 from interaction_learning.models import DEFAULT_ALGORITHM
-from interaction_learning.pipeline import Pipeline, replay, visualisation_topics
+from interaction_bringup.process_graph import ProcessGraph, replay, visualisation_topics
 from nao_retarget.lead import SIM_SERVO_LEAD
 from studies import balance_report as br
 from studies.balance_replay import format_table
+from studies.graph_latency import measure
 from studies.snapshots import snapshot_figures
 
 BAGS = os.path.join(ROOT, "bags")
@@ -119,7 +119,7 @@ def main(argv=None):
     rec = os.path.join(out, "pipeline_bag")
     shutil.rmtree(rec, ignore_errors=True)
     segments = []
-    with Pipeline(os.path.join(out, "logs")) as g:
+    with ProcessGraph(os.path.join(out, "logs")) as g:
         g.start_nodes(paths[LIVE], snapshot_dir=os.path.join(out, "snapshots"), floating=True,
                       inference_params=inference_params, delay_monitor=True,
                       retarget_params=[f"lead:={args.lead}"])

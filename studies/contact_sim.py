@@ -42,7 +42,7 @@ import numpy as np
 
 from interaction_learning import contract as rt
 from interaction_learning.cli.args import number
-from interaction_learning.processes import Process
+from interaction_bringup.processes import Process
 
 SENSOR = (1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0)      # a sensor 1 m ahead of NAO's torso, facing it
 TRAIN_DISTANCES = (0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27)   # test_contact_live's

@@ -1,6 +1,9 @@
 """End-to-end latency through the ROS graph, and the highest input rate sustained without drops.
 
-    (part of `ros2 run interaction_learning benchmark --graph MODEL`)
+    python -m studies.graph_latency --graph MODEL [--graph-rates HZ ...] [--sustained] [--json F]
+
+(`ros2 run interaction_learning benchmark --markdown F.json` renders the layout table of
+doc/speed.md from the JSON.)
 
 The pipeline nodes run as separate processes (as `ros2 run` starts them). This process publishes
 a recorded skeleton stream on /human/joint_states at a fixed rate, stamping every frame, and
@@ -9,17 +12,23 @@ time of the frame it answers (matched by stamp), both on this machine's monotoni
 """
 from __future__ import annotations
 
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+
+import argparse
+import json
+import os
+import sys
 import time
 
 import numpy as np
 
-from ..processes import ProcessGroup
-from ..timing import freeze_startup_heap
+from interaction_bringup.processes import ProcessGroup
+from interaction_ros.heap import freeze_startup_heap
 
 
 def _frames(bag):
-    from ..bagio import read_demonstration_bag
-    from .. import skeleton as sk
+    from interaction_learning import skeleton as sk
+    from interaction_learning.bagio import read_demonstration_bag
     d = read_demonstration_bag(bag)
     return sk.kinect_angle_names(2), d.opponent
 
@@ -28,7 +37,7 @@ def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_0
     """Publish ``frames`` (looped) at ``rate`` Hz for ``seconds``, stamps from ``base_s``;
     return the publish times by stamp (ns)."""
     from sensor_msgs.msg import JointState
-    from .. import contract as rt
+    from interaction_learning import contract as rt
     sent = {}
     period = 1.0 / rate
     n = int(seconds * rate)
@@ -62,8 +71,8 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seco
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from interaction_msgs.msg import InteractionResponse
-    from .. import contract as rt
-    from ..model_io import read_metadata
+    from interaction_learning import contract as rt
+    from interaction_learning.model_io import read_metadata
     if ingest_rate is None:
         ingest_rate = float(read_metadata(model)["sample_rate"])
 
@@ -179,8 +188,8 @@ def _cpu_seconds(pid: int) -> float:
 def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.0,
                     layouts=LAYOUTS):
     """For each layout ("separate": skeleton_ingest, interaction_inference and retarget as three
-    processes; "single": the `pipeline` executable (ingest + inference) and retarget in its own
-    process; "single_all": nao_retarget's `pipeline`, all three in one process) and input
+    processes; "single": interaction_bringup's `composed_inference` (ingest + inference) and
+    retarget in its own process; "single_all": `composed_nao`, all three in one process) and input
     rate: p50/p99
     latency skeleton -> response and skeleton -> NAO command, frames lost (outputs due on the
     model-rate grid that never came) and CPU ms per message of every process (from /proc)."""
@@ -188,7 +197,7 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from interaction_msgs.msg import InteractionResponse
-    from .. import contract as rt
+    from interaction_learning import contract as rt
 
     names, frames = _frames(bag)
     rclpy.init()
@@ -213,9 +222,10 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
                 procs = ProcessGroup()
                 ingest = ["-p", f"skeleton_ingest:rate:={model_rate}", "-p", "skeleton_ingest:max_gap:=5.0"]
                 if layout.startswith("single"):
-                    # single_all: nao_retarget's pipeline (ingest + inference + retarget)
-                    procs.start("pipeline", "nao_retarget" if layout == "single_all" else "interaction_learning",
-                                "pipeline", "--ros-args", "-p", f"model:={model}", *ingest)
+                    # single_all: composed_nao (ingest + inference + retarget)
+                    procs.start("composed", "interaction_bringup",
+                                "composed_nao" if layout == "single_all" else "composed_inference",
+                                "--ros-args", "-p", f"model:={model}", *ingest)
                     if layout == "single":
                         procs.start("retarget", "nao_retarget", "retarget")
                 else:
@@ -259,7 +269,7 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
                     row[f"p50_{key}_ms"] = float(np.percentile(lat, 50)) if lat.size else None
                     row[f"p99_{key}_ms"] = float(np.percentile(lat, 99)) if lat.size else None
                 per = {"skeleton_ingest": len(sent), "interaction_inference": len(due),
-                       "retarget": len(due), "pipeline": len(sent)}
+                       "retarget": len(due), "composed": len(sent)}
                 row["cpu_ms_per_msg"] = {k: round(1e3 * (cpu1[k] - cpu0[k]) / max(per[k], 1), 3)
                                          for k in cpu0}
                 rows.append(row)
@@ -273,10 +283,63 @@ def print_layouts(rows):
     print("\nEnd-to-end through the ROS graph: skeleton in -> interaction/response and -> "
           "nao/joint_commands (retarget), by layout")
     print(f"{'layout':>9} {'in Hz':>6} {'out Hz':>6} {'due':>5} {'lost':>5} {'resp p50':>9} {'p99':>7} "
-          f"{'NAO p50':>8} {'p99':>7}  CPU ms per message (per input frame for ingest/pipeline)")
+          f"{'NAO p50':>8} {'p99':>7}  CPU ms per message (per input frame for ingest/composed)")
     f = lambda v: float("nan") if v is None else v  # noqa: E731
     for r in rows:
         cpu = ", ".join(f"{k} {v:.2f}" for k, v in r["cpu_ms_per_msg"].items())
         print(f"{r['layout']:>9} {r['input_hz']:6.0f} {r['model_hz']:6.0f} {r['due']:5d} "
               f"{max(r['lost_response'], r['lost_command']):5d} {f(r['p50_response_ms']):9.2f} "
               f"{f(r['p99_response_ms']):7.2f} {f(r['p50_command_ms']):8.2f} {f(r['p99_command_ms']):7.2f}  {cpu}")
+
+
+def main(argv=None):
+    from interaction_learning.cli.args import ArgumentParser, number, output_file
+    from interaction_ros import blas_threads as bt
+    ap = ArgumentParser(prog="graph_latency", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", metavar="FILE", type=output_file, help="also write the figures as JSON")
+    ap.add_argument("--graph", metavar="MODEL",
+                    help="also measure end-to-end latency through the ROS graph with this model file")
+    ap.add_argument("--graph-bag", metavar="BAG", help="skeleton stream for --graph "
+                    "(default: a held-out martial-arts bag of bags/)")
+    ap.add_argument("--retarget", action="store_true",
+                    help="with --sustained: include the retarget node (latency to /nao/joint_commands)")
+    ap.add_argument("--graph-rates", type=float, nargs="+", default=[30.0, 120.0], metavar="HZ",
+                    help="with --graph: skeleton input rates (default 30 120)")
+    ap.add_argument("--graph-model-rate", type=float, default=30.0, metavar="HZ",
+                    help="with --graph: ingest output (model) rate (default 30)")
+    ap.add_argument("--graph-seconds", type=number(float, 1.0, 3600, what="--graph-seconds"), default=6.0, metavar="S",
+                    help="with --graph: seconds of skeleton stream timed per layout and rate "
+                         "(default 6: 180 commands at 30 Hz, so the p99 is the second worst; "
+                         "longer gives a steadier p99)")
+    ap.add_argument("--sustained", action="store_true",
+                    help="with --graph: also search the highest input rate with no frame lost "
+                         "(separate processes, model at the input rate)")
+    args = ap.parse_args(argv)
+    bag = args.graph_bag or os.path.join("bags", "martial_arts", "kick_left_low_03")
+    if not args.graph:
+        ap.error("--graph MODEL is required")
+    if not os.path.isfile(args.graph):
+        ap.error(f"--graph {args.graph}: no such model file")
+    if not os.path.isdir(bag):
+        ap.error(f"--graph-bag {bag}: no such bag folder (the default is relative to the "
+                 f"workspace root: run from there or name one)")
+    print(f"Measured with {bt.describe()}", flush=True)
+    report = {"blas_threads": bt.measured()}
+    rows = measure_layouts(args.graph, bag, rates=tuple(args.graph_rates),
+                           model_rate=args.graph_model_rate, seconds=args.graph_seconds)
+    print_layouts(rows)
+    report["graph_layouts"] = rows
+    if args.sustained:
+        res = measure(args.graph, bag, retarget=args.retarget)
+        print_results(res, "to /nao/joint_commands" if args.retarget else "to /interaction/response")
+        report["graph"] = res
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=2)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -29,7 +29,7 @@ import time
 from interaction_learning import analysis
 from interaction_learning import contract as rt
 from interaction_learning.cli.train import train_from_bags
-from interaction_learning.pipeline import Pipeline, replay
+from interaction_bringup.process_graph import ProcessGraph, replay
 from studies import balance_report as br
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -85,7 +85,7 @@ def run(interface, model, trials, out):
     states = rt.NAOQI_JOINT_STATES if interface == "naoqi" else rt.NAO_JOINT_STATES
     segments = []
     checker = AnglesChecker() if interface == "naoqi" else None
-    with Pipeline(os.path.join(out, f"logs_{interface}")) as g:
+    with ProcessGraph(os.path.join(out, f"logs_{interface}")) as g:
         g.start_nodes(model, floating=True, interface=interface)
         g.start_recorder(rec, (rt.RESPONSE, states, rt.NAO_ODOM))
         for rel in trials:

@@ -40,7 +40,7 @@ def main(argv=None):
     from sensor_msgs.msg import JointState
     from interaction_learning import contract as rt
     from nao_retarget import nao_model as nm
-    from interaction_learning.processes import Process
+    from interaction_bringup.processes import Process
     proc = Process("nao_sim_bridge", "nao_sim", "--ros-args", "-p", "floating:=false",
                    "-p", "publish_rate:=100.0")
     rclpy.init()

@@ -1,5 +1,5 @@
 """Helpers for the node tests: bag frames as JointState messages, child processes."""
-from interaction_learning.processes import CAPTURE, Process
+from interaction_bringup.processes import CAPTURE, Process
 
 
 def bag_messages(bag, topic="/human/joint_states"):

@@ -12,7 +12,7 @@ import pytest
 from conftest import REPO
 from ros_helpers import Proc
 
-PACKAGES = ["interaction_learning", "nao_retarget", "nao_sim_bridge"]
+PACKAGES = ["interaction_learning", "nao_retarget", "nao_sim_bridge", "interaction_bringup"]
 BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
              "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS", "INTERACTION_LEARNING_BLAS_THREADS")
 

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 
 def ProcRetarget(exe, env=None):
     """nao_retarget's retarget node as a child process (fixed-torso IK)."""
-    from interaction_learning.processes import CAPTURE, Process
+    from interaction_bringup.processes import CAPTURE, Process
     return Process("nao_retarget", exe, "--ros-args", "-p", "balance:=false", env=env, log=CAPTURE)
 
 # camera optical frame (x right, y down, z forward) -> z up (x forward, y left, z up)

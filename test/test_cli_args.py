@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import MARTIAL_ARTS
-from interaction_learning.processes import executable
+from interaction_bringup.processes import executable
 
 BAG = str(MARTIAL_ARTS / "kick_left_low_00")
 
@@ -29,12 +29,13 @@ def _mains():
                                           make_sample_bags, synthetic_demo, train)
     from interaction_learning.nodes import bag_record, bag_replay
     from nao_retarget import export_models
-    from studies import ik_bench, sim_benchmark
+    from studies import graph_latency, ik_bench, sim_benchmark
     return {"train": train.main, "evaluate": evaluate.main, "bvh_to_bag": bvh_to_bag.main,
             "make_sample_bags": make_sample_bags.main, "synthetic_demo": synthetic_demo.main,
             "benchmark": benchmark.main, "bag_replay": bag_replay.main, "bag_record": bag_record.main,
             "bag_reindex": bag_reindex.main, "sim_benchmark": sim_benchmark.main,
-            "export_models": export_models.main, "ik_bench": ik_bench.main}
+            "export_models": export_models.main, "ik_bench": ik_bench.main,
+            "graph_latency": graph_latency.main}
 
 
 def _bad_sets(tmp):
@@ -64,8 +65,8 @@ def _bad_sets(tmp):
              ("make_sample_bags", ["--out", str(tmp / "s"), "--rate", "inf"], "--rate"),
              ("synthetic_demo", ["--behaviors", "0"], "--behaviors"),
              ("benchmark", ["--json", str(tmp)], "is a directory"),
-             ("benchmark", ["--no-core", "--graph", str(tmp / "none.npz")], "no such model file"),
-             ("benchmark", ["--no-core", "--graph", str(tmp / "a_file"), "--graph-bag",
+             ("graph_latency", ["--graph", str(tmp / "none.npz")], "no such model file"),
+             ("graph_latency", ["--graph", str(tmp / "a_file"), "--graph-bag",
                             str(tmp / "nobag")], "no such bag folder"),
              ("bag_replay", [BAG, "--rate", "0"], "--rate"),
              ("bag_replay", [BAG, "--rate", "nan"], "--rate"),

@@ -10,7 +10,10 @@ import pytest
 
 from conftest import INSTALL, REPO
 
-PYTHON_PACKAGES = ["interaction_learning", "nao_retarget", "nao_sim_bridge"]
+# In dependency order: interaction_msgs <- interaction_ros <- interaction_learning, nao_retarget,
+# nao_sim_bridge <- interaction_bringup.
+PYTHON_PACKAGES = ["interaction_ros", "interaction_learning", "nao_retarget", "nao_sim_bridge",
+                   "interaction_bringup"]
 ALL_PACKAGES = ["interaction_msgs"] + PYTHON_PACKAGES
 
 
@@ -170,7 +173,60 @@ def test_every_import_is_a_declared_dependency_and_none_runs_in_a_circle():
     for graph, what in ((uses, "import"), (declares, "declare (package.xml)")):
         circle = _cycle(graph)
         assert circle is None, f"packages {what} each other in a circle: {' -> '.join(circle)}"
-    assert uses["interaction_learning"] == {"interaction_msgs"}, uses     # the base of the house
+    assert uses["interaction_ros"] == set(), uses                       # the shared ROS layer
+    assert uses["interaction_learning"] == {"interaction_msgs", "interaction_ros"}, uses
+    assert "interaction_learning" not in uses["nao_sim_bridge"], uses    # the simulator and its node
+    assert all("interaction_bringup" not in u for p, u in uses.items()), uses     # the top
+
+
+# Calls whose string arguments name the package of an executable they start or look up.
+STARTERS = {"Node", "Process", "executable", "start", "run_moved", "get_package_prefix",
+            "get_package_share_directory", "ComposableNode"}
+# The deprecated names of what moved up to interaction_bringup: they find it at run time and
+# cannot declare it (it depends on them). Each warns when used.
+DEPRECATED_ALIASES = {
+    ("interaction_learning", "interaction_bringup"):
+        {"interaction_learning/launch/deprecated/pipeline.launch.py",
+         "interaction_learning/interaction_learning/nodes/deprecated.py"},
+    ("nao_retarget", "interaction_bringup"): {"nao_retarget/nao_retarget/nodes/deprecated.py"},
+}
+
+
+def started_packages(pkg) -> dict:
+    """{workspace package: {file:line}} whose executables (or launch files) ``pkg``'s code and
+    launch files start: the package names given to Node(...), Process(...), executable(...),
+    ProcessGroup.start(...), run_moved(...) and the ament index look-ups."""
+    files = sorted((REPO / pkg / pkg).rglob("*.py")) + sorted((REPO / pkg).glob("launch/**/*.py"))
+    found = {}
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if not isinstance(node, ast.Call):
+                continue
+            name = getattr(node.func, "attr", None) or getattr(node.func, "id", None)
+            if name not in STARTERS:
+                continue
+            for a in list(node.args) + [k.value for k in node.keywords]:
+                if isinstance(a, ast.Constant) and a.value in ALL_PACKAGES and a.value != pkg:
+                    found.setdefault(a.value, set()).add(f"{f.relative_to(REPO)}:{node.lineno}")
+    return found
+
+
+def test_no_package_starts_an_executable_of_a_package_it_does_not_declare():
+    """The launch file, the composed executables and the process launcher live in
+    interaction_bringup, which declares every package whose executables it starts; no package
+    below starts one of a package above it (the deprecated aliases excepted, listed above)."""
+    problems = []
+    for pkg in PYTHON_PACKAGES:
+        declared = declared_dependencies(pkg)
+        for other, where in sorted(started_packages(pkg).items()):
+            files = {w.rsplit(":", 1)[0] for w in where}
+            if other in declared or files <= DEPRECATED_ALIASES.get((pkg, other), set()):
+                continue
+            problems.append(f"{pkg} starts executables of {other} ({', '.join(sorted(where)[:3])}) "
+                            f"but its package.xml does not declare <exec_depend>{other}</exec_depend>")
+    assert not problems, "\n".join(problems)
+    assert started_packages("interaction_bringup").keys() >= {"interaction_learning", "nao_retarget",
+                                                              "nao_sim_bridge"}
 
 
 def _module_graph(pkg) -> dict:

@@ -63,10 +63,12 @@ def test_the_safety_filter_still_bounds_a_led_command():
 
 
 def test_the_launch_files_sim_lead_is_nao_retargets():
+    """The launch file takes SIM_SERVO_LEAD from nao_retarget.lead, its one source (no copy)."""
     import ast
     from conftest import REPO
-    from nao_retarget.lead import SIM_SERVO_LEAD
-    tree = ast.parse((REPO / "interaction_learning" / "launch" / "pipeline.launch.py").read_text())
-    values = [n.value.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+    tree = ast.parse((REPO / "interaction_bringup" / "launch" / "pipeline.launch.py").read_text())
+    imported = [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module == "nao_retarget.lead"
+                and any(a.name == "SIM_SERVO_LEAD" for a in n.names)]
+    copies = [n for n in ast.walk(tree) if isinstance(n, ast.Assign)
               and any(getattr(t, "id", None) == "SIM_SERVO_LEAD" for t in n.targets)]
-    assert values == [SIM_SERVO_LEAD]
+    assert imported and not copies

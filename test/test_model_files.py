@@ -220,7 +220,7 @@ def test_load_model_service_answers_every_broken_file_and_keeps_the_model(ros_co
 
 
 def test_start_up_with_a_bad_model_file_is_one_line(good, tmp_path, installed_env):
-    from interaction_learning.processes import executable
+    from interaction_bringup.processes import executable
     files = dict((p.name, p) for p, _ in broken_model_files(tmp_path, good))
     for name in ("params_int.npz", "huge_window.npz", "declares_4GiB.npz", "per_behavior_entry_int.npz"):
         res = subprocess.run([executable("interaction_learning", "interaction_inference"), "--ros-args",

@@ -390,7 +390,7 @@ def test_naoqi_a_hot_or_unstiffened_joint_is_no_longer_commanded(ros_context):
 def test_naoqi_interface_without_naoqi_bridge_msgs_is_a_clear_start_up_error(installed_env):
     """Where naoqi_bridge_msgs is not installed, retarget -p interface:=naoqi stops at once
     with an error naming the package (and the default interface never needs it)."""
-    from interaction_learning.processes import executable
+    from interaction_bringup.processes import executable
     env = dict(installed_env)
     tools = "ros2_tools"
     for k in ("PYTHONPATH", "AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "CMAKE_PREFIX_PATH"):

@@ -48,7 +48,7 @@ def test_frames_keep_flowing_while_a_model_loads(ros_context, models):  # noqa: 
 
 @pytest.mark.parametrize("executor", ["single", "events"])
 def test_single_process_pipeline_with_retarget(ros_context, models, installed_env, executor):  # noqa: F811
-    """nao_retarget's `pipeline`: ingest + inference + retarget in one process, the same topics and
+    """interaction_bringup's `composed_nao`: ingest + inference + retarget in one process, the same topics and
     parameters as the separate nodes; every frame answered with a response and a NAO command.
     Also with the opt-in EventsExecutor (INTERACTION_LEARNING_EXECUTOR=events)."""
     from rclpy.qos import qos_profile_sensor_data
@@ -57,7 +57,7 @@ def test_single_process_pipeline_with_retarget(ros_context, models, installed_en
     from conftest import driver_and_executor, spin_until
     from interaction_msgs.msg import InteractionResponse
     from ros_helpers import Process
-    proc = Process("nao_retarget", "pipeline", "--ros-args", "-p", f"model:={models['pm_im']}",
+    proc = Process("interaction_bringup", "composed_nao", "--ros-args", "-p", f"model:={models['pm_im']}",
                    "-p", "skeleton_ingest:max_gap:=2.0",
                    env=dict(installed_env, INTERACTION_LEARNING_EXECUTOR=executor), log="capture")
     with driver_and_executor(ros_context, name="robot_software") as (node, ex):

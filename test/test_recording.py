@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import MARTIAL_ARTS, driver_and_executor, spin_until
-from interaction_learning.processes import executable
+from interaction_bringup.processes import executable
 from ros_helpers import Proc
 
 HELD_OUT = MARTIAL_ARTS / "kick_left_low_03"
@@ -31,7 +31,7 @@ def _wait_for_subscription(ex, pub, timeout=30.0):
 
 def test_sigkill_loses_at_most_the_last_second_and_the_bag_opens(ros_context, installed_env, tmp_path):
     from std_msgs.msg import String
-    from interaction_learning.recording import bag_reader
+    from interaction_learning.bagio import bag_reader
     out = tmp_path / "rec"
     rec = Proc("bag_record", "/reliab/chatter", "--out", out, "--discovery-timeout", "30", env=installed_env)
     with driver_and_executor(ros_context, name="talker") as (node, ex):
@@ -172,9 +172,10 @@ def test_a_kill_between_chunk_and_metadata_leaves_a_bag_whose_counts_agree(tmp_p
     alone; once it is gone (its lock with it), bag_reader reindexes it: counts == messages."""
     from rosbags.rosbag2 import Reader
     from interaction_learning import recording
-    from interaction_learning.recording import bag_reader, settle
+    from interaction_learning.bagio import bag_reader, typestore
+    from interaction_learning.recording import settle
     w = _write_bag(tmp_path / "b", 150, flush_every=100)      # 100 flushed, 50 pending
-    assert settle(tmp_path / "b") is False                    # live: the writer holds the lock
+    assert settle(tmp_path / "b", typestore()) is False                    # live: the writer holds the lock
     monkeypatch.setattr(recording, "_write_metadata_yaml", lambda writer: None)
     w.flush()                                                 # the chunk lands, the metadata not
     with Reader(tmp_path / "b") as r:                         # what a plain reader saw
@@ -185,4 +186,4 @@ def test_a_kill_between_chunk_and_metadata_leaves_a_bag_whose_counts_agree(tmp_p
     with bag_reader(tmp_path / "b") as r:
         assert [c.msgcount for c in r.connections] == [150]
         assert len(list(r.messages())) == 150
-    assert settle(tmp_path / "b") is False                    # closed now: nothing more to do
+    assert settle(tmp_path / "b", typestore()) is False                    # closed now: nothing more to do

@@ -1,16 +1,17 @@
-"""The online pipeline as separate node processes (as `ros2 run` starts them): skeleton_ingest
--> interaction_inference -> retarget -> nao_sim, a recorder, and bag replays into it. Used by
-the main job; plain Python over :mod:`interaction_learning.processes` (rclpy only to wait for
-the graph)."""
+"""The node graph as separate processes (as `ros2 run` starts them): skeleton_ingest ->
+interaction_inference -> retarget -> nao_sim, a recorder, and bag replays into it. Used by the
+main job; plain Python over :mod:`interaction_bringup.processes` (rclpy only to wait for the
+graph)."""
 from __future__ import annotations
 
 import os
 import time
 
-from . import contract as rt
+from interaction_ros import topics as rt
+
 from .processes import CAPTURE, Process, ProcessGroup
 
-__all__ = ["Pipeline", "wait_for_graph", "replay"]
+__all__ = ["ProcessGraph", "wait_for_graph", "replay"]
 
 
 def _graph_counts(topics, timeout: float, condition):
@@ -20,7 +21,7 @@ def _graph_counts(topics, timeout: float, condition):
     from rclpy.context import Context
     ctx = Context()
     rclpy.init(context=ctx)
-    node = rclpy.create_node("pipeline_probe", context=ctx)
+    node = rclpy.create_node("process_graph_probe", context=ctx)
     try:
         end = time.monotonic() + timeout
         while True:
@@ -81,8 +82,8 @@ def visualisation_topics():
         return rt.VISUALISATION_TOPICS
 
 
-class Pipeline(ProcessGroup):
-    """The pipeline's node processes; logs in ``out/logs``."""
+class ProcessGraph(ProcessGroup):
+    """The node graph's processes; logs in ``out/logs``."""
 
     def __init__(self, logdir: str):
         os.makedirs(logdir, exist_ok=True)
@@ -115,7 +116,7 @@ class Pipeline(ProcessGroup):
                      rt.NAOQI_JOINT_STATES if naoqi else rt.NAO_JOINT_STATES) + ((rt.NAO_ODOM,) if floating else ())
         if not wait_for_graph(published, (rt.HUMAN_JOINT_STATES, rt.OBSERVED, rt.RESPONSE, commands)):
             self.check()
-            raise RuntimeError("the pipeline nodes did not come up within 60 s")
+            raise RuntimeError("the node processes did not come up within 60 s")
         if not wait_for_graph(visualisation_topics(), ()):
             self.check()
             raise RuntimeError("the visualisation topics did not come up within 60 s")

@@ -1,11 +1,11 @@
-"""The whole online pipeline under one namespace:
+"""The whole online pipeline under one namespace (this package's launch file):
 
     skeleton_ingest -> interaction_inference -> retarget -> nao_sim   (+ interaction_markers,
     optionally bag_replay feeding human/joint_states)
 
-    ros2 launch interaction_learning pipeline.launch.py model:=/path/to/model.npz namespace:=/robot1
+    ros2 launch interaction_bringup pipeline.launch.py model:=/path/to/model.npz namespace:=/robot1
 
-Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
+Arguments (`ros2 launch interaction_bringup pipeline.launch.py --show-args`):
   model          model library written by `train` (required)
   algorithm      expected algorithm of the file ('' = whatever it holds)
   namespace      namespace of every node and topic ('' = none), e.g. /robot1
@@ -62,10 +62,9 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node, PushRosNamespace
 
+from nao_retarget.lead import SIM_SERVO_LEAD     # s: retarget's lead for the simulated NAO
+
 _TRUE = ("true", "1", "yes", "on")
-# s: retarget's lead for the simulated NAO; = nao_retarget.lead.SIM_SERVO_LEAD (this package does not
-# import nao_retarget; test_lead checks they agree).
-SIM_SERVO_LEAD = 0.15
 
 
 def _dds_env(choice):
@@ -77,7 +76,7 @@ def _dds_env(choice):
         if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE") or \
                 os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") not in ("", "rmw_fastrtps_cpp"):
             return {}        # the user's own DDS set-up wins
-        choice = os.path.join(get_package_share_directory("interaction_learning"), "config",
+        choice = os.path.join(get_package_share_directory("interaction_bringup"), "config",
                               "fastdds_discovery.xml")
     elif not os.path.isfile(choice):
         raise RuntimeError(f"pipeline.launch.py: dds_profile:={choice}: no such file")
@@ -177,7 +176,7 @@ def _nodes(context):
 
 
 def generate_launch_description():
-    share = get_package_share_directory("interaction_learning")
+    share = get_package_share_directory("interaction_bringup")
     args = [
         ("model", "", "model library file written by `train` (required)"),
         ("algorithm", "", "expected algorithm of the model file ('' = whatever it holds)"),

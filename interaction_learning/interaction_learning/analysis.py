@@ -24,8 +24,7 @@ KEY_MOMENT_S = 0.9          # snapshots: the attack at its height, this long aft
 
 def read_topics(bag) -> dict:
     """{absolute topic: [(log time ns, msg)]} of a recorded bag."""
-    from .bagio import typestore
-    from .recording import bag_reader
+    from .bagio import bag_reader, typestore
     ts = typestore()
     out = {}
     with bag_reader(bag) as r:

@@ -14,6 +14,8 @@ import signal
 import tempfile
 import time
 
+from interaction_ros.files import create_new_file  # noqa: F401  (re-exported)
+
 __all__ = ["atomic_write", "remove_stale_temporaries", "cleanup_on_signals", "create_new_file"]
 
 _TMP = re.compile(r"^\.tmp-(?:(\d+)-)?.*$")
@@ -101,10 +103,3 @@ def cleanup_on_signals() -> None:
             signal.signal(sig, handler)
     if signal.getsignal(signal.SIGHUP) in (signal.SIG_DFL, None):
         signal.signal(signal.SIGHUP, _exit_on_signal)
-
-
-def create_new_file(path):
-    """Open a new file for writing (binary) that did not exist: never overwrites a file and never
-    follows a symbolic link at ``path`` (FileExistsError when anything is there)."""
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
-    return os.fdopen(os.open(os.fspath(path), flags, 0o644), "wb")

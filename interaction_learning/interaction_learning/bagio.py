@@ -61,6 +61,16 @@ class BagError(ValueError):
 _TYPESTORE = None
 
 
+def bag_reader(bag):
+    """A rosbags ``Reader`` of ``bag`` (not yet open: ``with bag_reader(p) as r:``) after
+    :func:`interaction_learning.recording.settle` (a recording whose writer died is reindexed
+    first, so its metadata.yaml counts what it holds): the project's one way to open a bag."""
+    from rosbags.rosbag2 import Reader
+    from .recording import settle
+    settle(bag, typestore())
+    return Reader(bag)
+
+
 def typestore():
     """The Jazzy typestore with interaction_msgs registered (from the installed .msg files,
     else from the package sources beside this one; JointState bags need neither)."""
@@ -460,7 +470,6 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     """Read a demonstration bag (the angle pair, the skeleton pair, or both); raises BagError
     naming the bag and the problem (also for finite but absurd angles beyond
     ``max_abs_angle`` rad, e.g. degrees; 0: no limit)."""
-    from .recording import bag_reader
     path = os.fspath(path)
     ts = typestore()
     try:

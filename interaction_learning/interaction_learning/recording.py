@@ -11,7 +11,7 @@ summary and index, as rosbags writes it.
 The MCAP and metadata.yaml are two files, so a kill between the chunk and the metadata leaves
 metadata.yaml one flush behind the messages. The writer holds an exclusive lock on its MCAP for as
 long as it records (the kernel drops it when the process dies), and every reader of the project
-opens a bag through :func:`bag_reader`: a bag that still ends in the provisional end and whose
+opens a bag through :func:`interaction_learning.bagio.bag_reader`, which calls :func:`settle`: a bag that still ends in the provisional end and whose
 writer is gone is reindexed first (once: the rewritten bag is closed), so its metadata.yaml and
 its messages agree; a bag that is still being recorded is read as it is.
 
@@ -32,7 +32,7 @@ from pathlib import Path
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 
-__all__ = ["CrashSafeWriter", "reindex", "settle", "bag_reader", "RepairError", "mcap_file_of"]
+__all__ = ["CrashSafeWriter", "reindex", "settle", "RepairError", "mcap_file_of"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _CHUNK_LIMIT = 2**20          # rosbags' McapWriter closes a chunk beyond this size
@@ -164,7 +164,7 @@ def _ends_provisionally(f) -> bool:
     return summary_start == 0
 
 
-def settle(bag) -> bool:
+def settle(bag, typestore) -> bool:
     """Reindex a recording whose writer died before closing it (SIGKILL, power cut), so its
     metadata.yaml counts exactly the messages its MCAP holds. Leaves alone a bag that was closed,
     one being recorded (its writer holds the lock), a torn one (``bag_reindex`` repairs it on
@@ -179,18 +179,10 @@ def settle(bag) -> bool:
                 return False            # a live writer (or another reader settling it)
             if not _ends_provisionally(f):
                 return False
-            reindex(bag)                # under the lock
+            reindex(bag, typestore)     # under the lock
             return True
     except (RepairError, OSError):
         return False
-
-
-def bag_reader(bag):
-    """A rosbags ``Reader`` of ``bag`` (not yet open: ``with bag_reader(p) as r:``) after
-    :func:`settle`: the project's one way to open a bag for reading."""
-    from rosbags.rosbag2 import Reader
-    settle(bag)
-    return Reader(bag)
 
 
 def _scan(path: Path):
@@ -221,7 +213,7 @@ def _scan(path: Path):
     return schemas, channels, messages, complete and not problem, problem
 
 
-def reindex(bag, typestore=None) -> dict:
+def reindex(bag, typestore) -> dict:
     """Repair a rosbag2 MCAP bag folder in place: keep every complete record, rewrite the MCAP
     (indexed, zstd) and metadata.yaml from them. Returns {"messages": n, "topics": {topic: n},
     "dropped_tail": problem or ""}. The original MCAP is replaced only once the new one is
@@ -250,9 +242,6 @@ def reindex(bag, typestore=None) -> dict:
                 hashes[(tm["name"], tm["type"])] = tm.get("type_description_hash", "")
         except Exception:   # a broken metadata.yaml is what we are here to replace
             pass
-    if typestore is None:
-        from .bagio import typestore as _ts
-        typestore = _ts()
     work = bag.parent / f".{bag.name}.reindex-tmp"
     if work.exists():
         shutil.rmtree(work)

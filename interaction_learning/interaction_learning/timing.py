@@ -4,23 +4,9 @@ from __future__ import annotations
 
 import time
 
+from interaction_ros.heap import freeze_startup_heap  # re-exported: its home is the ROS layer
+
 __all__ = ["median_ms", "percentiles_ms", "median_over", "cell", "freeze_startup_heap"]
-
-
-def freeze_startup_heap() -> int:
-    """Collect once, then move every object alive now (modules, the robot model, the loaded
-    interaction model) out of the cyclic garbage collector's reach (``gc.freeze``).
-
-    Why: a node process holds ~44 000 tracked objects after start-up, and each full (oldest
-    generation) collection walks all of them: 10 ms in the retarget process, one every few
-    hundred messages, which is the p99 of the skeleton -> NAO command latency. Afterwards a
-    full collection walks only what was allocated since (0.002 ms measured right after). Objects
-    frozen here are never freed by the collector (reference counting still frees them); call it
-    once a process has built its long-lived state. Returns the number of objects frozen."""
-    import gc
-    gc.collect()
-    gc.freeze()
-    return gc.get_freeze_count()
 
 
 def median_ms(fn, n: int) -> float:

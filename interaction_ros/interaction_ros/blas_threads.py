@@ -1,7 +1,7 @@
 """Pin the math libraries' thread pools before numpy loads: import this module first.
 
 Every node and command-line tool of the project imports it as its first import (``from
-interaction_learning import blas_threads``), so OpenBLAS/MKL/OpenMP start with one thread per
+interaction_ros import blas_threads``), so OpenBLAS/MKL/OpenMP start with one thread per
 process. Unpinned, OpenBLAS starts one thread per core in every process: the nodes' small
 matrix-vector products then pay for thread hand-offs and the processes fight over the cores
 (measured: 12 ms CPU per message instead of 2.9 ms in interaction_inference on 2 cores).

@@ -1,6 +1,6 @@
 """Small helpers shared by the nodes: declared-and-validated parameters and a `main` that runs
-a node the way `ros2 run` does. Topic names, QoS and stamps are the run-time contract's
-(``interaction_learning.contract``)."""
+a node the way `ros2 run` does. Topic names, QoS and stamps: :mod:`interaction_ros.topics`,
+:mod:`interaction_ros.stamps`."""
 from __future__ import annotations
 
 import math
@@ -13,7 +13,7 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from .. import timing
+from .heap import freeze_startup_heap
 
 TYPE_DESCRIPTION_PARAM = "start_type_description_service"   # rclpy's node parameter
 
@@ -266,7 +266,7 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from .. import blas_threads
+    from . import blas_threads
     entry = args is None
     if args is None:
         args = sys.argv
@@ -307,7 +307,7 @@ def run_node(factory, args=None, executor_factory=None) -> int:
         for node in nodes:
             executor.add_node(node)
         # Start-up state out of the collector's full sweeps: 10 ms each, the latency tail.
-        timing.freeze_startup_heap()
+        freeze_startup_heap()
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -317,3 +317,21 @@ def run_node(factory, args=None, executor_factory=None) -> int:
             executor.shutdown(timeout_sec=0.2)
         finish(nodes, code, entry)
     return code
+
+
+def run_moved(old: str, package: str, executable: str, args=None) -> int:
+    """A deprecated executable name: warn that ``old`` is now ``ros2 run PACKAGE EXECUTABLE``,
+    then replace this process with that executable (same arguments, same process id, so a
+    launch file or a supervisor still manages it)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    args = list(sys.argv if args is None else args)
+    try:
+        path = os.path.join(get_package_prefix(package), "lib", package, executable)
+    except PackageNotFoundError:
+        print(f"{old}: error: it moved to `ros2 run {package} {executable}`, and package "
+              f"{package} is not installed", file=sys.stderr)
+        return 1
+    print(f"{old}: warning: deprecated name, use `ros2 run {package} {executable}`",
+          file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    os.execv(path, [path, *args[1:]])

@@ -23,11 +23,12 @@ def main(argv=None):
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", metavar="BAG_DIR", help="bag folders to repair")
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    from ..bagio import typestore
     from ..recording import RepairError, reindex
     rc = 0
     for bag in args.bags:
         try:
-            res = reindex(bag)
+            res = reindex(bag, typestore())
         except (RepairError, OSError) as exc:
             print(f"bag_reindex: error: {exc}", file=sys.stderr)
             rc = 2

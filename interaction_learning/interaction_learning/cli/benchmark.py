@@ -19,7 +19,7 @@ import sys
 import time
 
 from ..timing import cell, median_over, percentiles_ms
-from .args import ArgumentParser, number, output_file
+from .args import ArgumentParser, output_file
 
 
 def _time_online(lib, B, repeats):
@@ -41,35 +41,11 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer configurations and frames")
     ap.add_argument("--json", metavar="FILE", type=output_file, help="also write the figures as JSON")
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    ap.add_argument("--graph", metavar="MODEL",
-                    help="also measure end-to-end latency through the ROS graph with this model file")
-    ap.add_argument("--graph-bag", metavar="BAG", help="skeleton stream for --graph "
-                    "(default: a held-out martial-arts bag of bags/)")
-    ap.add_argument("--retarget", action="store_true",
-                    help="with --sustained: include the retarget node (latency to /nao/joint_commands)")
-    ap.add_argument("--graph-rates", type=float, nargs="+", default=[30.0, 120.0], metavar="HZ",
-                    help="with --graph: skeleton input rates (default 30 120)")
-    ap.add_argument("--graph-model-rate", type=float, default=30.0, metavar="HZ",
-                    help="with --graph: ingest output (model) rate (default 30)")
-    ap.add_argument("--graph-seconds", type=number(float, 1.0, 3600, what="--graph-seconds"), default=6.0, metavar="S",
-                    help="with --graph: seconds of skeleton stream timed per layout and rate "
-                         "(default 6: 180 commands at 30 Hz, so the p99 is the second worst; "
-                         "longer gives a steadier p99)")
-    ap.add_argument("--sustained", action="store_true",
-                    help="with --graph: also search the highest input rate with no frame lost "
-                         "(separate processes, model at the input rate)")
     ap.add_argument("--no-core", action="store_true", help="skip the learning-core tables")
     ap.add_argument("--markdown", nargs="+", metavar="JSON",
                     help="print the README's tables from files written by --json (medians over "
                          "several files: repeated runs on a shared machine), then exit")
     args = ap.parse_args(argv)
-    # The graph's inputs are checked up front: the core tables before them take minutes.
-    bag = args.graph_bag or os.path.join("bags", "martial_arts", "kick_left_low_03")
-    if args.graph and not os.path.isfile(args.graph):
-        ap.error(f"--graph {args.graph}: no such model file")
-    if args.graph and not os.path.isdir(bag):
-        ap.error(f"--graph-bag {bag}: no such bag folder (the default is relative to the "
-                 f"workspace root: run from there or name one)")
     if args.markdown:
         print(markdown(args.markdown))
         return 0
@@ -78,16 +54,6 @@ def main(argv=None):
     report = {"blas_threads": threads}
     if not args.no_core:
         report.update(_core(args))
-    if args.graph:
-        from .graph_latency import measure, measure_layouts, print_layouts, print_results
-        rows = measure_layouts(args.graph, bag, rates=tuple(args.graph_rates),
-                               model_rate=args.graph_model_rate, seconds=args.graph_seconds)
-        print_layouts(rows)
-        report["graph_layouts"] = rows
-        if args.sustained:
-            res = measure(args.graph, bag, retarget=args.retarget)
-            print_results(res, "to /nao/joint_commands" if args.retarget else "to /interaction/response")
-            report["graph"] = res
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=2)

@@ -22,7 +22,7 @@ import numpy as np
 
 
 def _read(path, topics, ts):
-    from ..recording import bag_reader
+    from ..bagio import bag_reader
     with bag_reader(path) as reader:
         conns = [c for c in reader.connections if c.topic in topics]
         have = sorted({c.topic for c in reader.connections})

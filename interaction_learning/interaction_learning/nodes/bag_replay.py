@@ -126,7 +126,7 @@ def main(argv=None):
     from .common import finish, request_stop_on_signals
 
     try:
-        from ..recording import bag_reader
+        from ..bagio import bag_reader
         reader = bag_reader(args.bag)
         reader.open()
     except Exception as exc:

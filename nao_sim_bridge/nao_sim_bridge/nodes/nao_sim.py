@@ -44,7 +44,7 @@ is commanded. Render headless with MUJOCO_GL=egl.
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import os
 import re
@@ -59,9 +59,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from interaction_learning import contract as rt
-from interaction_learning.nodes.common import (LeanNode, declare, declare_attribute, declare_topic,
-                                              install_validation, run_node, warn_throttled)
+from interaction_ros import topics as rt
+from interaction_ros.node import (LeanNode, declare, declare_attribute, declare_topic,
+                                  install_validation, run_node, warn_throttled)
+from interaction_ros.stamps import seconds_to_stamp
 
 from nao_retarget import nao_model as nm
 
@@ -324,7 +325,7 @@ class NaoSimNode(LeanNode):
             self.pub_odom.publish(od)
 
     def _sim_stamp(self):
-        return rt.seconds_to_stamp(self.sim.time, type(JointState().header.stamp))
+        return seconds_to_stamp(self.sim.time, type(JointState().header.stamp))
 
 
     def on_reset(self, request, response):
@@ -337,7 +338,7 @@ class NaoSimNode(LeanNode):
     def on_snapshot(self, request, response):
         try:
             from PIL import Image
-            from interaction_learning.atomic import create_new_file
+            from interaction_ros.files import create_new_file
             os.makedirs(self.snapshot_dir, exist_ok=True)
             image = Image.fromarray(self.sim.render(self.snap_w, self.snap_h))
             # Never overwrite an earlier snapshot (also one from before a restart) and never
