@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The contact model at the simulated NAO through the whole ROS graph (issue 20, item 3).
 
-`ros2 launch interaction_learning pipeline.launch.py sim:=true input_type:=skeleton3d
+`ros2 launch interaction_bringup pipeline.launch.py sim:=true input_type:=skeleton3d
 contact_radius:=R contact_source:=model partner_to_robot:="1.0 0.2 0.6 0 0 1 0"` starts
 skeleton_ingest (the partner-relative channels from partner_to_robot), interaction_inference (a
 model trained with `train --contact-adapt`, publishing interaction/contact), retarget (its hand
@@ -85,7 +85,7 @@ def train_model(folder, data="meet", shared=None):
 
 
 def launch_command(model, namespace, contact_radius, sensor=SENSOR, lookahead=0.0):
-    return ["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
+    return ["ros2", "launch", "interaction_bringup", "pipeline.launch.py", f"model:={model}",
             f"namespace:={namespace}", "sim:=true", "floating:=true", "markers:=false",
             "delay_monitor:=false", "input_type:=skeleton3d", f"contact_radius:={contact_radius}",
             "contact_source:=model", "partner_to_robot:=" + " ".join(f"{v:g}" for v in sensor),

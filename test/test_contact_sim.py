@@ -1,5 +1,5 @@
 """The contact model at the simulated NAO through the whole ROS graph (issue 20, item 3):
-`ros2 launch interaction_learning pipeline.launch.py sim:=true input_type:=skeleton3d
+`ros2 launch interaction_bringup pipeline.launch.py sim:=true input_type:=skeleton3d
 contact_source:=model partner_to_robot:=...` (skeleton_ingest -> interaction_inference ->
 retarget -> nao_sim over real DDS), a `meet` partner scaled to face the 58 cm NAO streamed as
 Skeleton3D, measured from the simulator's own joint states and odometry
@@ -130,7 +130,7 @@ def test_launch_refuses_a_contact_radius_that_is_not_metres(ros2_env):  # noqa: 
     """pipeline.launch.py's contact arguments: a radius that is not a number is a one-line
     error naming the argument, before any node starts."""
     from ros_helpers import started_with
-    r = subprocess.run(started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py",
+    r = subprocess.run(started_with(["ros2", "launch", "interaction_bringup", "pipeline.launch.py",
                                      "model:=/nonexistent.npz", "contact_radius:=five"], "SIG_DFL"),
                        env=ros2_env, capture_output=True, text=True, timeout=60)
     out = r.stdout + r.stderr

@@ -428,7 +428,7 @@ class LaunchLog:
         return "".join(self.lines)
 
 
-DDS_PROFILE = INSTALL / "interaction_learning" / "share" / "interaction_learning" / "config" / "fastdds_discovery.xml"
+DDS_PROFILE = INSTALL / "interaction_bringup" / "share" / "interaction_bringup" / "config" / "fastdds_discovery.xml"
 
 
 def test_the_launchs_dds_profile_loads_in_fast_dds_and_announces_every_half_second():
@@ -453,7 +453,7 @@ def test_the_launchs_dds_profile_loads_in_fast_dds_and_announces_every_half_seco
 
 
 def test_launch_refuses_a_dds_profile_that_is_not_a_file(ros2_env, model):
-    r = subprocess.run(started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py",
+    r = subprocess.run(started_with(["ros2", "launch", "interaction_bringup", "pipeline.launch.py",
                                      f"model:={model}", "dds_profile:=/nonexistent/profile.xml"], "SIG_DFL"),
                        env=ros2_env, capture_output=True, text=True, timeout=60)
     assert r.returncode != 0
@@ -475,7 +475,7 @@ def test_naoqi_launch_a_sigkilled_node_is_respawned_and_the_robot_never_moves_to
     # Default signal dispositions whatever the test run inherited: `ros2 launch` does not take
     # back an inherited ignored SIGINT (test_ros2_cli says why that matters with respawn).
     launch = subprocess.Popen(
-        started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
+        started_with(["ros2", "launch", "interaction_bringup", "pipeline.launch.py", f"model:={model}",
                       f"namespace:={ns}", "robot:=naoqi", "sim:=true", "floating:=false", "markers:=false",
                       f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true"], "SIG_DFL"),
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)

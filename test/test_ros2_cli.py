@@ -72,11 +72,16 @@ def test_pkg_xml_and_launch_file_are_installed(ros2_env):
     assert rc == 0 and "<exec_depend>tf2_msgs</exec_depend>" in out and "mujoco" in out, out
     rc, out = ros2(ros2_env, "pkg", "xml", "interaction_learning")
     assert rc == 0 and "launch_ros" in out and "ament_index_python" in out and "rosbags" in out, out
-    rc, out = ros2(ros2_env, "launch", "interaction_learning", "pipeline.launch.py", "--show-args")
-    assert rc == 0, out
-    for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag",
-                "input_type", "contact_radius", "contact_source"):
-        assert f"'{arg}'" in out, f"launch argument {arg} missing:\n{out}"
+    rc, out = ros2(ros2_env, "pkg", "xml", "interaction_bringup")
+    assert rc == 0 and all(f"<exec_depend>{p}</exec_depend>" in out for p in (
+        "interaction_learning", "nao_retarget", "nao_sim_bridge")), out
+    # The launch file, and its deprecated name in interaction_learning (it includes it).
+    for pkg in ("interaction_bringup", "interaction_learning"):
+        rc, out = ros2(ros2_env, "launch", pkg, "pipeline.launch.py", "--show-args")
+        assert rc == 0, out
+        for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag",
+                    "input_type", "contact_radius", "contact_source"):
+            assert f"'{arg}'" in out, f"{pkg}: launch argument {arg} missing:\n{out}"
 
 
 def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_context):
@@ -85,7 +90,7 @@ def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_contex
     # `ros2 launch` (upstream) does not take SIGINT back when it inherits it ignored, and with
     # respawn (the default) it would then restart the nodes that the group's SIGINT stopped.
     launch = subprocess.Popen(
-        started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py", f"model:={model}",
+        started_with(["ros2", "launch", "interaction_bringup", "pipeline.launch.py", f"model:={model}",
                       f"namespace:={NS}", f"bag:={MARTIAL_ARTS / 'kick_left_low_03'}", "bag_loop:=true",
                       "floating:=false"], "SIG_DFL"),
         env=ros2_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
