@@ -64,7 +64,7 @@ def train_model(folder, data="meet", shared=None):
     handover) and a ppca_im contact model trained on them by ``train``."""
     from interaction_learning.bagio import write_trial_bag
     from interaction_learning.cli import train
-    from interaction_learning.importers import Trial
+    from interaction_learning.importers import PairRecording
     from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
     from studies.contact_replay import kth_recording
     bags = os.path.join(folder, f"{data}_bags")
@@ -73,7 +73,7 @@ def train_model(folder, data="meet", shared=None):
         write_trial_bag(os.path.join(bags, "kth0"), kth_recording(shared, RATE))
     else:
         for k, (A, B) in enumerate(contact_pairs(TRAIN_DISTANCES, seed=0)):
-            write_trial_bag(os.path.join(bags, f"m{k}"), Trial(
+            write_trial_bag(os.path.join(bags, f"m{k}"), PairRecording(
                 B, A, CONTACT_JOINTS, CONTACT_JOINTS, "meet", f"m{k}", (0, len(A)),
                 np.arange(len(A)) / RATE, RATE, shared_frame=True))
     model = os.path.join(folder, f"{data}_contact.npz")

@@ -48,7 +48,7 @@ def main(argv=None):
 
     import numpy as np
     from interaction_learning.features import body_frame
-    from interaction_learning.importers import Trial, interchange, nuisi
+    from interaction_learning.importers import PairRecording, interchange, nuisi
     root = os.path.join(args.shared, "mocap", "nuisi")
     if not os.path.isdir(root):
         print(f"shared_frame_pairs: error: {root} is absent", file=sys.stderr)
@@ -73,7 +73,7 @@ def main(argv=None):
             P = fp.apply(t.partner).reshape(T, -1, 3)[:, idx_p] * sp
             C = fc.apply(t.controlled).reshape(T, -1, 3)[:, idx_c] * sc
             C = C @ turn.T + np.array([args.distance, 0.0, 0.0])
-            out = Trial(partner=P, controlled=C, partner_joints=list(POINTS),
+            out = PairRecording(partner=P, controlled=C, partner_joints=list(POINTS),
                         controlled_joints=list(POINTS), behavior=t.behavior,
                         group=f"pair{g}", active=tuple(t.active), times=t.times,
                         rate=args.rate, shared_frame=True, source={})

@@ -98,7 +98,7 @@ def test_evaluate_contact_json_and_errors():
 def test_evaluate_cli_contact_errors_are_one_line(tmp_path, capsys):
     from interaction_learning.bagio import write_trial_bag
     from interaction_learning.cli import evaluate as cli
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     A, B = _pair()
     for shared in (True, False):
         for k in range(2):
@@ -330,7 +330,7 @@ def test_evaluate_cli_contact_adapt(tmp_path):
     """``evaluate --contact-adapt`` from bags (synthetic.contact_pairs written as trial bags)."""
     from interaction_learning.bagio import write_trial_bag
     from interaction_learning.cli import evaluate as cli
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     from interaction_learning.synthetic import CONTACT_JOINTS, contact_pairs
     for k, (A, B) in enumerate(contact_pairs((0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27))):
         write_trial_bag(tmp_path / "b" / f"m{k}", Rec(B, A, CONTACT_JOINTS, CONTACT_JOINTS, "meet",

@@ -13,7 +13,7 @@ TEST_DISTANCES = (0.8, 1.0, 1.18)
 
 def _write_bags(folder, distances, seed=0, shared=True):
     from interaction_learning.bagio import write_trial_bag
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     for k, (A, B) in enumerate(contact_pairs(distances, seed=seed)):
         write_trial_bag(folder / f"m{k}", Rec(B, A, CONTACT_JOINTS, CONTACT_JOINTS, "meet", f"m{k}",
                                               (0, len(A)), np.arange(len(A)) / RATE, RATE,

@@ -10,7 +10,7 @@ from conftest import INSTALL, driver_and_executor, shared_path
 from interaction_learning.bagio import read_demonstration_bag, write_trial_bag
 from interaction_learning.dataset import load_training_set
 from interaction_learning.features import body_frame, position_features
-from interaction_learning.importers import Trial, interchange, kth, nuisi
+from interaction_learning.importers import PairRecording, interchange, kth, nuisi
 
 EXE = INSTALL / "interaction_learning" / "lib" / "interaction_learning"
 

@@ -209,7 +209,7 @@ def _pair_files(folder, scales, rng):
     """Interchange files of pseudo-pairs in ONE world frame, face to face 1 m apart, 31 Hz:
     per pair (its name, partner scale, controlled scale) two trials of 'bump' (the partner's
     right hand pushed forward, the controlled person's answers it) and of 'wave' (raised)."""
-    from interaction_learning.importers import Trial as Rec, interchange
+    from interaction_learning.importers import PairRecording as Rec, interchange
     turn = np.diag([-1.0, -1.0, 1.0])
     for pair, sp, sc in scales:
         for beh, axis in (("bump", 0), ("wave", 2)):

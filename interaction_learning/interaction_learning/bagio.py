@@ -515,7 +515,7 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
 
 def write_trial_bag(out_dir, trial, start_time: float = 1_750_000_000.0, overwrite=False,
                     info: dict | None = None, frame_id: str | None = None) -> str:
-    """Write an imported trial (:class:`importers.Trial`) as a bag: both skeletons on
+    """Write an imported trial (:class:`importers.PairRecording`) as a bag: both skeletons on
     /human/skeleton (the partner) and /demonstrator/skeleton (the controlled person), plus the
     angle pair when ``trial.source["angles"]`` has it (BVH); info carries group, active and
     shared_frame."""

@@ -102,7 +102,7 @@ def world_info(A_frame, A_world, B_world, A_joints, B_joints) -> dict:
 
 
 def recording_features(rec):
-    """An imported recording (:class:`interaction_learning.importers.Trial`) with a shared
+    """An imported recording (:class:`interaction_learning.importers.PairRecording`) with a shared
     frame -> (A, B, world): its position features (as ``rec.features()``) and the world dict."""
     from .features import position_features
     if not rec.shared_frame:

@@ -28,7 +28,7 @@ import numpy as np
 
 from . import skeleton as sk
 
-__all__ = ["TASKS", "Trial", "generate_trial", "behavior_names", "min_jerk"]
+__all__ = ["TASKS", "GeneratedTrial", "generate_trial", "behavior_names", "min_jerk"]
 
 TASKS = {
     "boxing": [f"punch_{s}_{h}" for s in ("left", "right") for h in ("high", "centre", "low")],
@@ -53,7 +53,7 @@ def min_jerk(s):
 
 
 @dataclass
-class Trial:
+class GeneratedTrial:
     behavior: str
     rate: float
     opponent: np.ndarray           # (T, 54) canonical angles, rad
@@ -168,7 +168,7 @@ def _trajectory(times, keys):
 
 def generate_trial(behavior: str, rng: np.random.Generator, rate: float = 30.0,
                    duration: float = 5.0, height: float | None = None,
-                   noise_deg: float = 0.5) -> Trial:
+                   noise_deg: float = 0.5) -> GeneratedTrial:
     """One two-person trial of ``behavior`` (see module docstring), seeded by ``rng``."""
     if behavior not in behavior_names():
         raise ValueError(f"unknown behaviour {behavior!r}; known: {behavior_names()}")
@@ -234,11 +234,11 @@ def generate_trial(behavior: str, rng: np.random.Generator, rate: float = 30.0,
         # The kneeling defender's hips go down with the bent knees.
         knee = dem[:, _IDX["LeftLeg.x"]] / np.radians(105)
         dem_root[:, 1] -= 38.0 * np.clip(knee, 0, 1)
-    return Trial(behavior=behavior, rate=rate, opponent=opp, demonstrator=dem,
+    return GeneratedTrial(behavior=behavior, rate=rate, opponent=opp, demonstrator=dem,
                  opponent_root=opp_root, demonstrator_root=dem_root, height=h, onset=onset)
 
 
-def world_positions(trial: Trial):
+def world_positions(trial: GeneratedTrial):
     """Both people's canonical joints in one world frame: (opponent (T, 18, 3), demonstrator
     (T, 18, 3)) in metres, z up (the generator's Y-up frame turned as the BVH importer turns
     it, (x, y, z) -> (z, x, y)), joints :data:`skeleton.JOINTS`; for the contact metric."""

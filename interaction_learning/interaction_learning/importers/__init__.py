@@ -1,4 +1,4 @@
-"""Importers of real two-person recordings into :class:`Trial` objects (plain Python, no rclpy).
+"""Importers of real two-person recordings into :class:`PairRecording` objects (plain Python, no rclpy).
 
 Every importer returns a list of trials, one per repetition of the interaction, each with both
 people's 3-D joint positions resampled onto one uniform grid at the model rate (10 Hz default):
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trial", "RecordingError", "resample_frames", "fill_missing", "level_frame",
+__all__ = ["PairRecording", "RecordingError", "resample_frames", "fill_missing", "level_frame",
            "segment_repetitions", "detect_active"]
 
 
@@ -27,7 +27,7 @@ class RecordingError(ValueError):
 
 
 @dataclass
-class Trial:
+class PairRecording:
     """One repetition of a two-person interaction at the model rate.
 
     ``partner`` (T, J, 3) and ``controlled`` (T, K, 3): metres, z up. When ``shared_frame`` is
@@ -162,7 +162,7 @@ def detect_active(signal: np.ndarray, rate: float, high=0.5, low=0.2, min_s=0.5,
 
 
 def segment_repetitions(active_windows, n_frames: int, rate: float, margin_s: float = 1.5):
-    """Trial ranges around active windows: each trial extends from the previous window's end
+    """PairRecording ranges around active windows: each trial extends from the previous window's end
     (or the midpoint of the gap) to the next window's start, at most ``margin_s`` before and
     after its window. Returns [(start, stop, (active_start, active_stop)) relative to start]."""
     margin = int(round(margin_s * rate))

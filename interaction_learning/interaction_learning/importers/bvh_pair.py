@@ -15,7 +15,7 @@ import os
 import numpy as np
 
 from .. import contract as rt
-from . import RecordingError, Trial, resample_frames
+from . import RecordingError, PairRecording, resample_frames
 from .. import skeleton as sk
 from ..bvh import BVH, read_bvh
 
@@ -45,7 +45,7 @@ def _mapping(bvh):
 def load_pair(partner_bvh, controlled_bvh, behavior: str, rate: float = rt.MODEL_RATE_HZ,
               group: str | None = None, skip_frames: int = 0, length_unit: float | None = None):
     """The two files as one trial (a list of one) at ``rate`` Hz over their common time span;
-    ``Trial.source["angles"]`` holds both people's canonical angles (T, 54) on the same grid."""
+    ``PairRecording.source["angles"]`` holds both people's canonical angles (T, 54) on the same grid."""
     recs = []
     for path in (partner_bvh, controlled_bvh):
         bvh = read_bvh(path)
@@ -69,7 +69,7 @@ def load_pair(partner_bvh, controlled_bvh, behavior: str, rate: float = rt.MODEL
     C = resample_frames(recs[1][1], recs[1][0], grid)
     ang = [resample_frames(r[2], r[0], grid) for r in recs]
     name = group or os.path.splitext(os.path.basename(os.fspath(partner_bvh)))[0]
-    return [Trial(partner=P, controlled=C, partner_joints=sk.JOINTS, controlled_joints=sk.JOINTS,
+    return [PairRecording(partner=P, controlled=C, partner_joints=sk.JOINTS, controlled_joints=sk.JOINTS,
                   behavior=behavior, group=name, active=(0, len(grid)), times=grid,
                   rate=float(rate), shared_frame=True,
                   source={"format": "bvh", "files": {"partner": os.path.abspath(partner_bvh),

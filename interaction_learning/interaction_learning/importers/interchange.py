@@ -21,7 +21,7 @@ import zipfile
 
 import numpy as np
 
-from . import RecordingError, Trial, resample_frames
+from . import RecordingError, PairRecording, resample_frames
 
 __all__ = ["InterchangeError", "REQUIRED", "OPTIONAL", "read", "load", "save"]
 
@@ -123,14 +123,14 @@ def load(path, rate: float = 10.0, behavior: str | None = None, group: str | Non
     else:
         act = (0, len(grid))
     name = os.path.splitext(os.path.basename(os.fspath(path)))[0]
-    return [Trial(partner=P, controlled=C, partner_joints=a["partner_joints"],
+    return [PairRecording(partner=P, controlled=C, partner_joints=a["partner_joints"],
                   controlled_joints=a["controlled_joints"], behavior=behavior or a["behavior"],
                   group=group or a.get("group", name), active=act, times=grid - grid[0],
                   rate=float(rate), shared_frame=a.get("shared_frame", True),
                   source={"format": "npz", "file": os.path.abspath(os.fspath(path))})]
 
 
-def save(path, trial: Trial) -> str:
+def save(path, trial: PairRecording) -> str:
     """Write ``trial`` as an interchange file (atomically); returns the path."""
     path = os.fspath(path)
     tmp = path + ".partial.npz"

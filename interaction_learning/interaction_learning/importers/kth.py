@@ -14,7 +14,7 @@ import os
 import numpy as np
 
 from .. import contract as rt
-from . import RecordingError, Trial, detect_active, resample_frames
+from . import RecordingError, PairRecording, detect_active, resample_frames
 
 __all__ = ["SEGMENTS", "RATE", "read_pose_csv", "load"]
 
@@ -84,7 +84,7 @@ def load(folder, rate: float = rt.MODEL_RATE_HZ, behavior: str = "handover", gro
                                 level=(0.0, speed.max()))
             if win:
                 act = (win[0][0], win[-1][1])
-    return [Trial(partner=P, controlled=C, partner_joints=SEGMENTS, controlled_joints=SEGMENTS,
+    return [PairRecording(partner=P, controlled=C, partner_joints=SEGMENTS, controlled_joints=SEGMENTS,
                   behavior=behavior, group=group or os.path.basename(os.path.normpath(folder)),
                   active=(int(act[0]), int(act[1])), times=grid, rate=float(rate),
                   shared_frame=True,

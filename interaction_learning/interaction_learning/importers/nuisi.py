@@ -16,7 +16,7 @@ For v2 the default is p1 as partner (``partner_person=1``); the two move in cont
 Coordinates: each person is in **their own** sensor frame (camera: v1 x right, y down, z away
 from the sensor; v2 Nuitrack real-world mm, y up). Each stream is turned into a levelled z-up
 frame with :func:`importers.level_frame` (up = the person's median spine direction, x = towards
-the sensor, i.e. the person's front), so ``Trial.shared_frame`` is False: the two people's
+the sensor, i.e. the person's front), so ``PairRecording.shared_frame`` is False: the two people's
 relative placement is unknown, and the position features use each body's forward direction.
 
 Untracked joints (v1: all-zero positions; v2: zero confidence or ``n_joints = 0`` frames) are
@@ -32,7 +32,7 @@ import re
 import numpy as np
 
 from .. import contract as rt
-from . import (RecordingError, Trial, detect_active, fill_missing, level_frame,
+from . import (PairRecording, RecordingError, detect_active, fill_missing, level_frame,
                resample_frames, segment_repetitions)
 
 __all__ = ["JOINTS", "NUITRACK_SLOTS", "V2_REPETITIONS", "V1_INTERACTIONS", "load_v1_pair",
@@ -163,7 +163,7 @@ def load_v1_pair(folder, interaction: str, rate: float = rt.MODEL_RATE_HZ, partn
         raise RecordingError(f"{paths[1]}: no repetition found (the hands never rise)")
     out = []
     for k, (s, e, act) in enumerate(segment_repetitions(windows, len(grid), rate, margin_s)):
-        out.append(Trial(
+        out.append(PairRecording(
             partner=P[s:e], controlled=C[s:e], partner_joints=JOINTS, controlled_joints=JOINTS,
             behavior=behavior or _behavior(interaction), group=f"{interaction}-r{k:02d}",
             active=act, times=grid[s:e], rate=float(rate), shared_frame=False,
@@ -271,7 +271,7 @@ def load_v2(folder, rate: float = rt.MODEL_RATE_HZ, partner_person: int = 1, beh
         P, C = res[partner_person], res[ctrl]
         win = detect_active(_activity(P, C), rate, merge_s=5.0)
         act = (win[0][0], win[-1][1]) if win else (0, len(grid))
-        out.append(Trial(
+        out.append(PairRecording(
             partner=P, controlled=C, partner_joints=JOINTS, controlled_joints=JOINTS,
             behavior=behavior, group=f"rocket-r{k:02d}", active=(int(act[0]), int(act[1])),
             times=grid - data[1]["t"][0], rate=float(rate), shared_frame=False,
@@ -294,7 +294,7 @@ if __name__ == "__main__":  # print the leader lag of every v1 file
 def load_all(root, rate: float = rt.MODEL_RATE_HZ, partner: int = 1):
     """Every interaction of the data set under ``root`` (``<root>/v1``: fist bump, handshake,
     high five, wave; ``<root>/v2``: the rocket fist bump), partner = agent / person ``partner``
-    (default 1; 2 swaps the roles): the evaluation set of ``scripts/evaluate_real.py``.
+    (default 1; 2 swaps the roles): the data set's evaluation set (:func:`evaluation_trials`).
     FileNotFoundError when ``root`` is absent."""
     if not os.path.isdir(root):
         raise FileNotFoundError(f"{root} is absent")
@@ -316,15 +316,17 @@ def person_ids(trial) -> tuple:
 
 
 def evaluation_trials(root, split: str = "swap", rate: float = rt.MODEL_RATE_HZ):
-    """The evaluation trials of ``scripts/evaluate_real.py`` (evaluation.Trial, body-frame
+    """NuiSI's evaluation protocols: the evaluation trials (evaluation.Trial, body-frame
     position features) with their leave-one-group-out group, and the imported trials.
 
     ``swap`` (the cross-person split): both role assignments of every recording; a trial's
     group is its person/role assignment (``partner=1``: agent / person 1 observed, 2 the one
     the robot plays), so leave-one-group-out trains on one assignment and tests on the other:
     the test's controlled person is never the controlled person in training, nor the partner
-    the partner. ``rep5`` / ``rep`` / ``block5``: partner = 1, held-out repetitions (the
-    script's docstring). Returns (trials, imported trials in the same order)."""
+    the partner. ``rep5`` / ``rep`` / ``block5``: partner = 1, held-out repetitions:
+    ``rep5`` groups them by index mod 5 (five folds), ``rep`` leaves one repetition index out at
+    a time, ``block5`` holds out five blocks of consecutive repetitions (a fifth each, in
+    recording order). Returns (trials, imported trials in the same order)."""
     from ..evaluation import Trial
     if split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS}, got {split!r}")

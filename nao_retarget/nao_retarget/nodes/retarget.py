@@ -207,7 +207,7 @@ class RetargetNode(NaoqiInterface, ContactOverride, LeanNode):
         self.pub_description.publish(String(data=nm.urdf()))
         self.sub = self.create_subscription(InteractionResponse, inp, self.on_response, 10)
         # The partner's skeleton only while contact is on: no idle waitable in the wait set.
-        self._partner_topic, self.sub_partner = partner_topic, None
+        self.sub_partner = None
         self._set_contact_radius(self.contact.radius)
         self.timer = None
         self._set_rest_rate(rest_rate)

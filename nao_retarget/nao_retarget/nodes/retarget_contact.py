@@ -35,8 +35,8 @@ class ContactOverride:
             declare(self, "partner_hand", "", "the partner's hand joint (empty: the right hand)",
                     on_set=lambda v: (setattr(self.contact, "joint", v),
                                       setattr(self.contact, "_names", None))))
-        partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
-                                      "the partner's Skeleton3D (contact)")
+        self._partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
+                                            "the partner's Skeleton3D (contact)")
         self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf "
                                      "frame: look its transform to robot_frame up on /tf and "
                                      "/tf_static (empty: the static partner_to_robot)",
