@@ -142,7 +142,7 @@ def main(argv=None):
     balance = br.recorded_balance(data, segments)
     for row in rows:
         row.update({k: balance[row["trial"]].get(k) for k in BALANCE_KEYS})
-    # The NAO's wrists behind the demonstrator's (issue 22): Pinocchio FK of the recorded joint
+    # The NAO's wrists behind the demonstrator's: Pinocchio FK of the recorded joint
     # states vs the demonstrator's retargeted hand targets from the replayed bag.
     lags = analysis.wrist_lag(data, segments, bag, nao_hands(), demonstrator_hands())
     for row in rows:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Contact figures (issue 20): reach rate, miss and whole-body RMSE of the models with and
+"""Contact figures: reach rate, miss and whole-body RMSE of the models with and
 without the contact-aware response, on the recordings with both people in one world frame:
 the KTH handover (giver -> taker, RHand:RHand), the CMU handshake (18_01 -> 19_01,
 RightHand:RightHand; both single recordings, cut into two halves as ``evaluate`` does) and the

@@ -1,5 +1,5 @@
 """The contact model at the simulated NAO through the whole ROS graph, measured from the
-simulator's own output (issue 20, item 3). No rclpy: ``python -m studies.contact_sim`` runs the graph
+simulator's own output. No rclpy: ``python -m studies.contact_sim`` runs the graph
 (skeleton_ingest -> interaction_inference -> retarget -> nao_sim, ``pipeline.launch.py``) and
 hands what it received here.
 

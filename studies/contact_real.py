@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Contact figures on real hand contact (issue 20's development proxy): NuiSI registered into one
+"""Contact figures on real hand contact (the development proxy): NuiSI registered into one
 shared frame (interaction_learning.importers.nuisi_register: one yaw + translation per recording,
 ESTIMATED by assuming the right hands meet at each repetition's contact moment), evaluated on the
 swap split (train with person 1 observed, test with person 2 observed, and the reverse).

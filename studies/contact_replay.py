@@ -1,5 +1,5 @@
-"""A real recording's partner in front of the simulated NAO, and the NAO's hand meeting theirs
-(issue 20, item 3). No rclpy.
+"""A real recording's partner in front of the simulated NAO, and the NAO's hand meeting theirs.
+No rclpy.
 
     python -m studies.contact_replay [--shared ../shared] [--plot contact.png]
     python -m studies.contact_replay --model meet_contact.npz [--plot contact_model.png]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The contact model at the simulated NAO through the whole ROS graph (issue 20, item 3).
+"""The contact model at the simulated NAO through the whole ROS graph.
 
 `ros2 launch interaction_bringup pipeline.launch.py sim:=true input_type:=skeleton3d
 contact_radius:=R contact_source:=model partner_to_robot:="1.0 0.2 0.6 0 0 1 0"` starts

@@ -76,7 +76,7 @@ def analyse_replays(data: dict, segments, behaviors, read_bag, tail_s: float = 0
 
 def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, dt: float = 0.01,
               max_lag: float = 0.6, tail_s: float = 0.5) -> dict:
-    """Per replayed trial, how long the robot's wrists trail the demonstrator's (issue 22): the
+    """Per replayed trial, how long the robot's wrists trail the demonstrator's: the
     cross-correlation peak (:func:`interaction_learning.delay.estimate_lag`, both hands' x, y, z
     in the robot's torso frame, on a ``dt`` grid) of the robot's hands from its recorded joint
     states (``robot_hands(JointState) -> (2, 3)``, e.g. forward kinematics) against the

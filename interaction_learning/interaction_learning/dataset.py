@@ -42,7 +42,7 @@ class TrainingSet:
     meta: dict = field(default_factory=dict)      # behaviour -> list of TrialInfo (same order)
     joint_names_a: tuple = ()            # controlled agent's joints (angle names for angles)
     joint_names_b: tuple = ()            # observed partner's joints
-    # partner_relative (issue 20): each trial's controlled person's body-frame origin height
+    # partner_relative: each trial's controlled person's body-frame origin height
     # above the floor, m (contact.controlled_height), same order as trials()
     controlled_heights: list = field(default_factory=list)
 

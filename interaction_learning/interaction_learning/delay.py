@@ -1,5 +1,5 @@
 """Delays measured from signals (no rclpy): how long one signal trails another, and the delay
-budget of the pipeline (issue 22).
+budget of the pipeline.
 
 * :func:`estimate_lag` - the lag of ``delayed`` behind ``reference`` (both (T, D) on one uniform
   grid): the peak of their correlation over the shifts (Pearson's over each shift's overlap,

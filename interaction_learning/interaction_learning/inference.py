@@ -61,7 +61,7 @@ class InteractionEngine:
             self.value_names_a = feature_names(self.joint_names_a)
             self.value_names_b = feature_names(self.joint_names_b)
             if (meta.get("feature_options") or {}).get("partner_relative"):
-                # the partner seen from the robot (issue 20): skeleton_ingest computes them
+                # the partner seen from the robot: skeleton_ingest computes them
                 from .robot_view import partner_relative_names
                 self.value_names_b = self.value_names_b + partner_relative_names(self.joint_names_b)
         else:

@@ -1,5 +1,5 @@
 """The partner seen from the robot: the live counterpart of the partner-relative channels
-(issue 20; :func:`interaction_learning.features.with_partner_relative`). Plain numpy, no rclpy.
+(:func:`interaction_learning.features.with_partner_relative`). Plain numpy, no rclpy.
 
 Offline, a ``partner_relative`` model gets, next to the partner in their own body frame, the
 partner's joints in the *controlled person's* body frame (origin the pelvis at the first frame,

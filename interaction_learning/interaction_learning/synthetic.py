@@ -37,7 +37,7 @@ CONTACT_JOINTS = ("pelvis", "left_shoulder", "right_shoulder", "right_hand")
 
 
 def contact_pairs(distances=(0.8, 0.93, 1.07, 1.2, 0.87, 1.13), T=30, seed=0):
-    """Two people in one world frame whose right hands meet half-way (issue 20's contact tests):
+    """Two people in one world frame whose right hands meet half-way (the contact tests):
     the controlled person at the origin facing +x, the partner ``distance`` m away facing them;
     both hands rise from their rest (minimum jerk) to the meeting point (x = distance / 2, 1.1 m
     high) on frames [10, 20) and go back. Joints :data:`CONTACT_JOINTS`. In the partner's own

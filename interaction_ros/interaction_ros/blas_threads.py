@@ -4,7 +4,7 @@ Every node and command-line tool of the project imports it as its first import (
 interaction_ros import blas_threads``), so OpenBLAS/MKL/OpenMP start with one thread per
 process. Unpinned, OpenBLAS starts one thread per core in every process: the nodes' small
 matrix-vector products then pay for thread hand-offs and the processes fight over the cores
-(measured: 12 ms CPU per message instead of 2.9 ms in interaction_inference on 2 cores).
+(the CPU per message it costs: doc/speed.md).
 
 Configuration (environment, read once when this module is first imported):
 

@@ -243,9 +243,8 @@ EXECUTORS = ("single", "events")
 def make_executor():
     """The executor a node process spins: ``single`` (default, rclpy's SingleThreadedExecutor)
     or, opt-in with ``INTERACTION_LEARNING_EXECUTOR=events``, rclpy's experimental C++
-    EventsExecutor (no wait set rebuilt per wake-up: 12-46 % less CPU per message in
-    ``benchmark --graph``; experimental in rclpy, so not the default). Raises ValueError on
-    another value."""
+    EventsExecutor (no wait set rebuilt per wake-up, so less CPU per message: doc/speed.md;
+    experimental in rclpy, so not the default). Raises ValueError on another value."""
     from rclpy.executors import SingleThreadedExecutor
     kind = os.environ.get(EXECUTOR_ENV, "single") or "single"
     if kind not in EXECUTORS:

@@ -1,4 +1,4 @@
-"""The partner at the robot (issue 20): the partner's skeleton in the robot's frame and the hand
+"""The partner at the robot: the partner's skeleton in the robot's frame and the hand
 target moved to the partner's hand in the contact phases. Plain numpy, no rclpy.
 
 Frames. The partner's joints arrive in the sensor's frame; :func:`to_robot` maps them into the

@@ -1,13 +1,11 @@
-"""Servo-lag compensation at the robot boundary (issue 22): the head and arm commands lead the
-IK's posture by its velocity times ``lead`` seconds (no rclpy).
+"""Servo-lag compensation at the robot boundary: the head and arm commands lead the IK's
+posture by its velocity times ``lead`` seconds (no rclpy).
 
-Why: a position servo answers a moving setpoint late. On the floating MuJoCo NAO, commanded at
-30 Hz through the balance IK and the safety filter, the hands trail their IK targets by 76 ms
-(five held-out replays, median; the setpoint ramp over one command period is 33 ms of it). With
-q_cmd = q_ik + lead * dq_ik/dt on the head and arms the trail is 21 ms at lead 0.1 s and 2 ms at
-0.15 s, for 0.13-0.37 cm more median hand distance (``scripts/lead_study.py``). It cancels the
-lag of a first-order servo exactly on a constant-velocity motion and so leaves the model's
-response untouched, unlike the model's own ``lookahead``, which forecasts the partner.
+Why: a position servo answers a moving setpoint late, so the robot's hands trail their IK
+targets (on the simulated NAO, by how much with and without a lead: doc/anticipation.md).
+q_cmd = q_ik + lead * dq_ik/dt on the head and arms cancels the lag of a first-order servo
+exactly on a constant-velocity motion and so leaves the model's response untouched, unlike the
+model's own ``lookahead``, which forecasts the partner.
 
 The legs are never led: the balance IK's support constraints hold for its posture, not for an
 extrapolated one. The velocity is the finite difference of two consecutive IK postures over the
@@ -22,7 +20,8 @@ from . import nao_model as nm
 __all__ = ["VelocityLead", "SIM_SERVO_LEAD"]
 
 # The lead that cancels the simulated NAO's servo lag (nao_sim at 30 Hz; the main job's default,
-# pipeline.launch.py's lead:=auto with robot:=sim). A real NAO's is to be measured.
+# interaction_bringup's pipeline.launch.py lead:=auto with robot:=sim). A real NAO's is to be
+# measured.
 SIM_SERVO_LEAD = 0.15
 
 

@@ -3,13 +3,10 @@
 Both versions map onto one joint set of 10 joints, :data:`JOINTS` (NuiSI v1's own names), so
 the four v1 interactions and the v2 rocket fist bump share one feature space.
 
-Roles: the two people start nearly together. Measured on the raw streams (the time at which
-the right hand's height crosses 30 % of its rest-to-peak range, per repetition, agent 2 minus
-agent 1, median): wave1 +0.16 s (agent 1 first in 89 % of repetitions), handshake2 -0.02 s
-(+0.20 s at the half-range crossing, agent 1 first in 84 %), fistbump1 -0.03 s and highfive1
--0.03 s (within one sample of agent 2's ~6 Hz stream). Agent 1 is the one who leads where
-anyone does, so by default agent 1 is the ``partner`` (observed, the leader) and agent 2 the
-``controlled`` agent (the follower, the robot's part); ``partner_agent=2`` swaps them.
+Roles: the two people start nearly together; agent 1 is the one who leads where anyone does
+(the measured lags: doc/data_formats.md), so by default agent 1 is the ``partner`` (observed,
+the leader) and agent 2 the ``controlled`` agent (the follower, the robot's part);
+``partner_agent=2`` swaps them.
 :func:`leader_lag` gives the same figure at the model rate per file (``source["onset_lag_s"]``).
 For v2 the default is p1 as partner (``partner_person=1``); the two move in contact there.
 

@@ -1,5 +1,5 @@
 """NuiSI in one shared frame: person 2's levelled sensor frame registered into person 1's
-(issue 20's development proxy with real hand contact; plain numpy, no rclpy).
+(the development proxy with real hand contact; plain numpy, no rclpy).
 
 NuiSI records each person with their own depth sensor, so the importer (:mod:`.nuisi`) delivers
 each person in their own levelled frame (z up, x towards their sensor) and the relative

@@ -95,7 +95,7 @@ class InteractionInferenceNode(LeanNode):
         self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection",
                                 on_set=lambda v: self._load(self.engine.path, behavior=v,
                                                             keep_algorithm_params=True))
-        # Anticipation (issue 22): answer `lookahead` s ahead, fixed or from the delay budget.
+        # Anticipation: answer `lookahead` s ahead, fixed or from the delay budget.
         self.lookahead = declare(self, "lookahead", 0.0, "answer this far ahead, s (the model "
                                  "predicts the response at t + lookahead; lookahead_mode fixed)",
                                  min_value=0.0, max_value=1.0, on_set=self._set_lookahead)

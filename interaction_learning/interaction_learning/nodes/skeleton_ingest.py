@@ -246,8 +246,8 @@ class SkeletonIngestNode(LeanNode):
             self._feature_names += partner_relative_names(joints)
 
     def _declare_robot_view(self, model, options):
-        """The partner-relative channels of a ``partner_relative`` model (issue 20,
-        interaction_learning.robot_view): the partner's frame in the robot's from the static
+        """The partner-relative channels of a ``partner_relative`` model
+        (interaction_learning.robot_view): the partner's frame in the robot's from the static
         ``partner_to_robot`` or, with ``partner_frame``, from /tf."""
         from .. import tf_tree
         from ..robot_view import RobotView

@@ -23,7 +23,7 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             *_topic names (remap the topics instead)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
-Contact (issue 20): with contact_radius > 0 the partner's skeleton (interaction_msgs/Skeleton3D
+Contact: with contact_radius > 0 the partner's skeleton (interaction_msgs/Skeleton3D
 on partner_topic, default human/skeleton), brought into NAO's torso frame by the static
 transform partner_to_robot [x y z qx qy qz qw] or, with partner_frame set, by the tf tree
 (/tf and /tf_static: partner_frame -> robot_frame, default torso; an edge older than
