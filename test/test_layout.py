@@ -263,3 +263,13 @@ def test_no_module_imports_itself_through_a_circle(pkg):
         graph[mod] = {t for t in graph[mod] if not mod.startswith(t + ".")}
     circle = _cycle(graph)
     assert circle is None, f"{pkg}: modules import each other in a circle: {' -> '.join(circle)}"
+
+
+@pytest.mark.parametrize("pkg,new", [("interaction_learning", "composed_inference"),
+                                     ("nao_retarget", "composed_nao")])
+def test_the_deprecated_pipeline_executables_warn_and_start_the_composed_ones(pkg, new, installed_env):
+    exe = INSTALL / pkg / "lib" / pkg / "pipeline"
+    out = subprocess.run([str(exe), "--help"], env=installed_env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert f"deprecated name, use `ros2 run interaction_bringup {new}`" in out.stderr
+    assert "usage: ros2 run interaction_bringup composed_inference" in out.stdout
