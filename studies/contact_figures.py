@@ -90,8 +90,8 @@ def main(argv=None):
     from interaction_learning.evaluation import evaluate
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"))
+    from studies.paths import SHARED
+    ap.add_argument("--shared", default=SHARED)
     ap.add_argument("--datasets", nargs="+", default=list(RADII), choices=list(RADII))
     ap.add_argument("--methods", nargs="+", default=["pm_im", "hmm_ppca_im", "ppca_im", "gmr"])
     ap.add_argument("--variants", nargs="+", default=["plain", "relative", "contact"],

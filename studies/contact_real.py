@@ -160,10 +160,10 @@ def run(bags, methods, variant, radius, work, name, seed=0):
 
 def main(argv=None):
     from interaction_learning.importers.nuisi_register import INTERACTIONS
-    here = os.path.dirname(os.path.abspath(__file__))
+    from studies.paths import SHARED
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+    ap.add_argument("--shared", default=SHARED,
                     help="the shared data folder (default ../shared)")
     ap.add_argument("--work", metavar="DIR", help="keep the .npz files, bags and per-run JSON here "
                                                   "(default: a temporary folder, removed)")

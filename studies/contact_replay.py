@@ -330,8 +330,8 @@ def plot(out, path):
 def main(argv=None):
     import argparse
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "..", "shared"))
+    from studies.paths import SHARED
+    ap.add_argument("--shared", default=SHARED)
     ap.add_argument("--plot", metavar="PNG")
     ap.add_argument("--model", metavar="NPZ", help="instead of KTH: a contact model trained by "
                     "`train --contact-adapt` on synthetic.contact_pairs bags, its p(contact) in "

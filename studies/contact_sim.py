@@ -47,7 +47,7 @@ from interaction_bringup.processes import Process
 SENSOR = (1.0, 0.2, 0.6, 0.0, 0.0, 1.0, 0.0)      # a sensor 1 m ahead of NAO's torso, facing it
 TRAIN_DISTANCES = (0.75, 0.9, 1.05, 1.2, 0.82, 0.97, 1.12, 1.27)   # test_contact_live's
 RATE = 10.0
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from studies.paths import SHARED  # noqa: E402
 
 
 def say(*a):
@@ -243,7 +243,7 @@ def main(argv=None):
     ap.add_argument("--data", choices=("meet", "kth"), default="meet",
                     help="the partner: meet (synthetic, the hands touch) or kth (the KTH "
                          "handover's giver, a real recording; needs --shared) (default meet)")
-    ap.add_argument("--shared", default=os.path.join(ROOT, "..", "shared"),
+    ap.add_argument("--shared", default=SHARED,
                     help="the project's shared data (default ../shared)")
     ap.add_argument("--model", help="a contact model (train --contact-adapt) on the --data joints "
                     "(default: train one into --out)")

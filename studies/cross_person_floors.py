@@ -87,8 +87,8 @@ def told(trials, folds, method, options, joint_names):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"))
+    from studies.paths import SHARED
+    ap.add_argument("--shared", default=SHARED)
     ap.add_argument("--rest-relative", action="store_true")
     ap.add_argument("--size-normalised", action="store_true", help="for --told")
     ap.add_argument("--told", nargs="*", default=[], metavar="METHOD")

@@ -38,8 +38,8 @@ import time
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+    from studies.paths import SHARED
+    ap.add_argument("--shared", default=SHARED,
                     help="the shared data folder (default ../shared beside the repo)")
     ap.add_argument("--split", choices=("swap", "rep5", "rep", "block5"), default="swap",
                     help="swap (default): the cross-person split (the headline, "

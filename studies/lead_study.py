@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from studies.paths import ROOT  # noqa: E402
 DEFAULT_BAGS = ["martial_arts/kick_left_low_03", "martial_arts/punch_right_high_03", "martial_arts/hook_left_03",
                 "martial_arts/uppercut_right_03", "boxing/punch_right_centre_03"]
 

@@ -32,8 +32,7 @@ from interaction_learning.cli.train import train_from_bags
 from interaction_bringup.process_graph import ProcessGraph, replay
 from studies import balance_report as br
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BAGS = os.path.join(ROOT, "bags")
+from studies.paths import BAGS, ROOT  # noqa: E402
 # The main job's quick set: trained on high fives, handovers and low left kicks, trial 03 held out.
 TRAIN = ["high_five", "handover"] + [f"martial_arts/kick_left_low_{k:02d}" for k in range(3)]
 TRIALS = ["high_five/high_five_03", "handover/handover_03", "martial_arts/kick_left_low_03"]

@@ -176,9 +176,9 @@ def draw(an, peaks, out, dpi=72):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    here = os.path.dirname(os.path.abspath(__file__))
+    from studies.paths import SHARED
     ap.add_argument("--json", required=True, help="evaluate_real.py --json output")
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+    ap.add_argument("--shared", default=SHARED,
                     help="the shared data folder (default ../shared beside the repo)")
     ap.add_argument("--out", default="real_errors.png", help="PNG to write")
     ap.add_argument("--free-arm", default=",".join(FREE_ARM),

@@ -36,8 +36,8 @@ POINTS = ("head", "neck", "left_shoulder", "left_elbow", "left_hand", "right_sho
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+    from studies.paths import SHARED
+    ap.add_argument("--shared", default=SHARED,
                     help="the shared data folder (default ../shared beside the repo)")
     ap.add_argument("--out", required=True, help="folder for the .npz files")
     ap.add_argument("--rate", type=float, default=31.0, help="frame rate of the files, Hz")
