@@ -58,7 +58,7 @@ import time
 from .args import ArgumentParser, number, output_file
 
 def add_run_flags(ap):
-    """The flags of how the methods run and are scored, shared with scripts/evaluate_real.py
+    """The flags of how the methods run and are scored, shared with the real-data studies
     (validated once): the behaviour selection (--window, --hysteresis), tuning (--tune,
     --jobs) and --lookahead."""
     ap.add_argument("--window", type=number(int, 1, 100000, what="--window"), default=10, help="behaviour evidence window, frames")
