@@ -18,12 +18,10 @@
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>nao_retarget</exec_depend>
   <exec_depend>interaction_ros</exec_depend>
-  <exec_depend>interaction_msgs</exec_depend>
-  <!-- Python libraries (pip names in requirements.in: mujoco, pillow comes with matplotlib) -->
+  <!-- Python libraries (pip names in requirements.in: mujoco; pillow for the snapshot service) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-pil</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
