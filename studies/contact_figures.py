@@ -17,7 +17,7 @@ printed). Variants: ``plain`` (today's features), ``relative`` (partner-relative
 ``contact`` (partner-relative input + ContactModel with the same radius; registered algorithms
 only). Prints a markdown table.
 """
-from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
 
 import argparse
 import json

@@ -21,7 +21,7 @@ registration figures, progress, a markdown table (RMSE cm and the contact block 
 method and variant) and writes the JSON. The whole default run takes about a minute on the shared
 2-core machine (measured: 52 s for plain + contact); ``--interactions`` / ``--methods`` for a part.
 """
-from interaction_learning import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
 
 import argparse
 import glob

@@ -25,7 +25,7 @@ to the giver's hand itself on every frame, and a side view at the middle contact
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import os
 

@@ -29,7 +29,7 @@ usage: python -m studies.contact_sim [--data meet|kth] [--model NPZ] [--out DIR]
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import json

@@ -22,7 +22,7 @@ same person (the test person's own other repetitions).
 
 Prints the overall and per-interaction RMSE (cm, active frames, all joints).
 """
-from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
 
 import argparse
 import json

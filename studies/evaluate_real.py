@@ -26,7 +26,7 @@ each repetition's active frames
 (:mod:`interaction_learning.evaluation`). Prints progress, the overall and per-interaction
 table (markdown), and the per-method time.
 """
-from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
 
 import argparse
 import json

@@ -11,7 +11,7 @@ period, as nao_sim does). Printed per lead: the hands' lag behind their IK targe
 distance of the hands from their targets (cm)."""
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import os

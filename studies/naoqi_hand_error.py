@@ -17,7 +17,7 @@ usage: python -m studies.naoqi_hand_error [--model FILE] [--out DIR] [--trial RE
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import json

@@ -22,7 +22,7 @@ recordings themselves (``--shared``), prints the figures and draws three panels:
 Total RMSE is the root of the mean over joints of the squared per-joint RMSE, so a joint set's
 floor is ``sqrt(sum_{j in set} rmse_j^2 / J)``.
 """
-from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
 
 import argparse
 import json

@@ -20,7 +20,7 @@ tests people of sizes never seen in training. It is NOT a set of new people (Nui
 recording): it checks the format path and size invariance, not cross-person generalisation
 (``evaluate_real.py --split swap`` does that).
 """
-from interaction_learning import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401  (pins BLAS threads before numpy)
 
 import argparse
 import os

@@ -4,7 +4,7 @@ whatever else ``interaction_learning.models`` registers), libraries, model files
 The modules here import no rclpy (the ROS nodes live in ``interaction_learning.nodes``), so the
 maths can be tested and benchmarked alone. The names below load on first use: importing the
 package loads no numpy, so that a node or tool can pin the math threads first
-(:mod:`interaction_learning.blas_threads`).
+(:mod:`interaction_ros.blas_threads`).
 """
 import importlib
 
