@@ -11,7 +11,7 @@ Exit status 0 when every bag was repaired, 2 otherwise (one line per problem).
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import sys

@@ -5,12 +5,12 @@
 Models are trained once on synthetic 54-D agents (~120 frames per behaviour, the paper's
 operating point) and replicated to 1..12 behaviours: latency depends on the sizes, not on the
 parameter values. Timings are wall-clock per frame on one core (BLAS threads pinned to 1, see
-interaction_learning.blas_threads; the count measured is printed first), median and p99 over the
+interaction_ros.blas_threads; the count measured is printed first), median and p99 over the
 timed frames.
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import json

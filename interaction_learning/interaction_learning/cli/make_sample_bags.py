@@ -8,7 +8,7 @@ held_out in manifest.json (train skips those unless told otherwise).
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import json
 import os

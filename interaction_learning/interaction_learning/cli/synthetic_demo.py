@@ -5,7 +5,7 @@ held-out trials (behaviour recognition and response error); writes the model fil
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import os
 import sys

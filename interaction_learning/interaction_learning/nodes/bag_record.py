@@ -26,7 +26,7 @@ compatibly with the publishers.
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import sys
@@ -103,7 +103,7 @@ def main(argv=None):
     from ..recording import CrashSafeWriter
     from .bag_replay import _msg_class
     from ..contract import qos
-    from .common import finish, request_stop_on_signals
+    from interaction_ros.node import finish, request_stop_on_signals
 
     import os
     if os.path.exists(args.out):

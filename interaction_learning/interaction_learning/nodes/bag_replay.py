@@ -22,7 +22,7 @@ SIGINT / SIGTERM stop it at once (exit code 0).
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import importlib
@@ -123,7 +123,7 @@ def main(argv=None):
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from .common import finish, request_stop_on_signals
+    from interaction_ros.node import finish, request_stop_on_signals
 
     try:
         from ..bagio import bag_reader

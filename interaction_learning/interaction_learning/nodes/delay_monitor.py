@@ -35,7 +35,7 @@ by name.
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import sys
 from collections import deque
@@ -49,7 +49,7 @@ from interaction_msgs.msg import AgentPosture, InteractionResponse
 
 from .. import contract as rt
 from ..delay import StageLatency, TrackingLag, lookahead_from_budget
-from .common import LeanNode, declare, declare_topic, install_validation, run_node
+from interaction_ros.node import LeanNode, declare, declare_topic, install_validation, run_node
 
 
 class DelayMonitorNode(LeanNode):

@@ -53,7 +53,7 @@ frame answers normally.
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import sys
 import threading
@@ -75,7 +75,7 @@ from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
 from ..plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION
-from .common import LeanNode, declare, declare_topic, install_validation, run_node, undeclare
+from interaction_ros.node import LeanNode, declare, declare_topic, install_validation, run_node, undeclare
 
 
 class InteractionInferenceNode(LeanNode):

@@ -21,7 +21,7 @@ viewer finds the frame at that time. A NOT_TRACKED posture deletes the partner's
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import math
 import sys
@@ -35,7 +35,7 @@ from interaction_msgs.msg import AgentPosture, InteractionResponse
 
 from .. import contract as rt
 from .. import skeleton as sk
-from .common import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
+from interaction_ros.node import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
 
 # Canonical skeleton axes (x left, y up, z forward, cm) -> ROS body axes (x forward, y left,
 # z up, m).
