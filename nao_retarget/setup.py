@@ -36,9 +36,8 @@ setup(
     entry_points={
         "console_scripts": [
             "retarget = nao_retarget.nodes.retarget:main",
-            "pipeline = nao_retarget.nodes.pipeline:main",
+            "pipeline = nao_retarget.nodes.deprecated:pipeline",
             "export_models = nao_retarget.export_models:main",
-            "ik_bench = nao_retarget.ik_bench:main",
 
         ],
     },

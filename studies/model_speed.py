@@ -10,7 +10,7 @@ trained on the sample martial-arts bags. Prints its tables and returns them as d
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import json

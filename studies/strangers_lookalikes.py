@@ -29,7 +29,7 @@ of test frames above it and their accuracy. Splits are the protocol's (studies.s
 recognition of pm_im and hmm_ppca_im with the default features on the same split, read from the
 protocol's cache (run ``python -m studies.strangers_protocol`` first).
 """
-from interaction_learning import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
 
 import argparse
 import json

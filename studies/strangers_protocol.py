@@ -35,7 +35,7 @@ progress, the RMSE table per set (cells: RMSE cm, recognition for the project's 
 rule's verdict per option (a default is kept only where it is no worse on any set), and for the
 chosen configuration the gain over the mean posture per interaction and per joint.
 """
-from interaction_learning import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
 
 import argparse
 import json

@@ -3,7 +3,7 @@
 # tool (unpinned, OpenBLAS spins one thread per core and the small linear algebra of the tests
 # runs up to 10x slower on a loaded 2-core machine). Children inherit the variables; the tests
 # of the pinning itself start their children with a clean environment (test_blas_threads).
-from interaction_learning import blas_threads  # noqa: F401,E402  (first: before numpy)
+from interaction_ros import blas_threads  # noqa: F401,E402  (first: before numpy)
 import contextlib
 import os
 import pathlib
@@ -19,6 +19,7 @@ SHARED = pathlib.Path(os.environ.get("SHARED_DIR") or REPO.parent / "shared")
 MARTIAL_ARTS = REPO / "bags" / "martial_arts"      # the sample bags the tests train on and replay
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+sys.path.append(str(REPO))          # the studies package (studies/), imported like any module
 # MuJoCo picks its OpenGL backend when first imported (by any test module): headless EGL.
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -1,9 +1,9 @@
 """The contact model at the simulated NAO through the whole ROS graph (issue 20, item 3):
-`ros2 launch interaction_learning pipeline.launch.py sim:=true input_type:=skeleton3d
+`ros2 launch interaction_bringup pipeline.launch.py sim:=true input_type:=skeleton3d
 contact_source:=model partner_to_robot:=...` (skeleton_ingest -> interaction_inference ->
 retarget -> nao_sim over real DDS), a `meet` partner scaled to face the 58 cm NAO streamed as
 Skeleton3D, measured from the simulator's own joint states and odometry
-(scripts/contact_sim.py), and the KTH giver (a real recording) the same way; and retarget
+(studies/contact_sim.py), and the KTH giver (a real recording) the same way; and retarget
 answering each response with its own frame's contact phase."""
 import json
 import subprocess
@@ -17,12 +17,12 @@ from test_ros2_cli import ros2_env  # noqa: F401  (fixture: the standard tools' 
 
 
 def _run_graph(env, out, *args):
-    """scripts/contact_sim.py (it trains the model, launches the graph, streams the partner,
+    """python -m studies.contact_sim (it trains the model, launches the graph, streams the partner,
     measures): its JSON summary, after the checks every run must pass (every frame answered,
     the launch stopped cleanly on SIGINT, no fall, the phase ~1 on the contact frames and ~0 at
     rest, the figure)."""
-    r = subprocess.run([sys.executable, str(REPO / "scripts" / "contact_sim.py"), "--out", str(out),
-                        *args], env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-m", "studies.contact_sim", "--out", str(out),
+                        *args], env=env, cwd=REPO, capture_output=True, text=True, timeout=300)
     log = (out / "launch.log").read_text() if (out / "launch.log").exists() else ""
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:] + log[-3000:]
     s = json.loads((out / "contact_sim.json").read_text())
@@ -95,7 +95,7 @@ def test_measure_reads_the_hand_from_the_simulators_messages():
     bad input is a one-line error naming what is missing."""
     import mujoco
     from nao_retarget.balance import BalanceIK
-    from nao_sim_bridge.contact_graph import measure
+    from studies.contact_graph import measure
     from nao_sim_bridge.sim import NaoSim
     sim = NaoSim(floating=True)
     try:
@@ -130,7 +130,7 @@ def test_launch_refuses_a_contact_radius_that_is_not_metres(ros2_env):  # noqa: 
     """pipeline.launch.py's contact arguments: a radius that is not a number is a one-line
     error naming the argument, before any node starts."""
     from ros_helpers import started_with
-    r = subprocess.run(started_with(["ros2", "launch", "interaction_learning", "pipeline.launch.py",
+    r = subprocess.run(started_with(["ros2", "launch", "interaction_bringup", "pipeline.launch.py",
                                      "model:=/nonexistent.npz", "contact_radius:=five"], "SIG_DFL"),
                        env=ros2_env, capture_output=True, text=True, timeout=60)
     out = r.stdout + r.stderr

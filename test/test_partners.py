@@ -1,7 +1,7 @@
 """Issue 23 (new partners): person-invariant features (size normalisation, rest-relative),
 their model-file record and the online engine's use of them, the inner-CV estimator
 (deterministic, parallel == serial) and the NuiSI cross-person split."""
-from interaction_learning import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
+from interaction_ros import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
 
 import json
 import os
@@ -215,7 +215,7 @@ def _pair_files(folder, scales, rng):
     """Interchange files of pseudo-pairs in ONE world frame, face to face 1 m apart, 31 Hz:
     per pair (its name, partner scale, controlled scale) two trials of 'bump' (the partner's
     right hand pushed forward, the controlled person's answers it) and of 'wave' (raised)."""
-    from interaction_learning.importers import Trial as Rec, interchange
+    from interaction_learning.importers import PairRecording as Rec, interchange
     turn = np.diag([-1.0, -1.0, 1.0])
     for pair, sp, sc in scales:
         for beh, axis in (("bump", 0), ("wave", 2)):

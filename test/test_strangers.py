@@ -2,7 +2,7 @@
 checked against each other (no scaling where they disagree, and it says which), the rest
 posture per side, the partner in the controlled person's frame (offline == online, the engine
 included), and the command-line defaults the development protocol chose."""
-from interaction_learning import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
+from interaction_ros import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
 
 import numpy as np
 import pytest

@@ -24,11 +24,10 @@ KEY_MOMENT_S = 0.9          # snapshots: the attack at its height, this long aft
 
 def read_topics(bag) -> dict:
     """{absolute topic: [(log time ns, msg)]} of a recorded bag."""
-    from rosbags.rosbag2 import Reader
-    from .bagio import typestore
+    from .bagio import bag_reader, typestore
     ts = typestore()
     out = {}
-    with Reader(bag) as r:
+    with bag_reader(bag) as r:
         for conn, t, raw in r.messages():
             out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
     return out
@@ -77,7 +76,7 @@ def analyse_replays(data: dict, segments, behaviors, read_bag, tail_s: float = 0
 
 def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, dt: float = 0.01,
               max_lag: float = 0.6, tail_s: float = 0.5) -> dict:
-    """Per replayed trial, how long the robot's wrists trail the demonstrator's (issue 22): the
+    """Per replayed trial, how long the robot's wrists trail the demonstrator's: the
     cross-correlation peak (:func:`interaction_learning.delay.estimate_lag`, both hands' x, y, z
     in the robot's torso frame, on a ``dt`` grid) of the robot's hands from its recorded joint
     states (``robot_hands(JointState) -> (2, 3)``, e.g. forward kinematics) against the

@@ -61,6 +61,16 @@ class BagError(ValueError):
 _TYPESTORE = None
 
 
+def bag_reader(bag):
+    """A rosbags ``Reader`` of ``bag`` (not yet open: ``with bag_reader(p) as r:``) after
+    :func:`interaction_learning.recording.settle` (a recording whose writer died is reindexed
+    first, so its metadata.yaml counts what it holds): the project's one way to open a bag."""
+    from rosbags.rosbag2 import Reader
+    from .recording import settle
+    settle(bag, typestore())
+    return Reader(bag)
+
+
 def typestore():
     """The Jazzy typestore with interaction_msgs registered (from the installed .msg files,
     else from the package sources beside this one; JointState bags need neither)."""
@@ -460,11 +470,10 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     """Read a demonstration bag (the angle pair, the skeleton pair, or both); raises BagError
     naming the bag and the problem (also for finite but absurd angles beyond
     ``max_abs_angle`` rad, e.g. degrees; 0: no limit)."""
-    from rosbags.rosbag2 import Reader
     path = os.fspath(path)
     ts = typestore()
     try:
-        with Reader(path) as reader:
+        with bag_reader(path) as reader:
             conns = list(reader.connections)
             topics = {c.topic for c in conns}
             info = {}
@@ -506,7 +515,7 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
 
 def write_trial_bag(out_dir, trial, start_time: float = 1_750_000_000.0, overwrite=False,
                     info: dict | None = None, frame_id: str | None = None) -> str:
-    """Write an imported trial (:class:`importers.Trial`) as a bag: both skeletons on
+    """Write an imported trial (:class:`importers.PairRecording`) as a bag: both skeletons on
     /human/skeleton (the partner) and /demonstrator/skeleton (the controlled person), plus the
     angle pair when ``trial.source["angles"]`` has it (BVH); info carries group, active and
     shared_frame."""

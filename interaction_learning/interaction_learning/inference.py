@@ -62,7 +62,7 @@ class InteractionEngine:
             self.value_names_b = feature_names(self.joint_names_b)
             fo = meta.get("feature_options") or {}
             if fo.get("partner_relative") or fo.get("partner_in_my_frame"):
-                # the partner seen from the robot (issue 20): skeleton_ingest computes them
+                # the partner seen from the robot: skeleton_ingest computes them
                 from .robot_view import partner_relative_names
                 self.value_names_b = self.value_names_b + partner_relative_names(self.joint_names_b)
         else:

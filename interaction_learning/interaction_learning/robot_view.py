@@ -1,5 +1,5 @@
 """The partner seen from the robot: the live counterpart of the partner-relative channels
-(issue 20; :func:`interaction_learning.features.with_partner_relative`). Plain numpy, no rclpy.
+(:func:`interaction_learning.features.with_partner_relative`). Plain numpy, no rclpy.
 
 Offline, a ``partner_relative`` model gets, next to the partner in their own body frame, the
 partner's joints in the *controlled person's* body frame (origin the pelvis at the first frame,
@@ -19,7 +19,7 @@ Why that scale. For the model the robot *is* the trained controlled person, so t
 scene is expressed at that person's size: distances around the robot are scaled up by the
 human/NAO size ratio, both blocks of B alike (the partner in their own frame is scaled by the
 same 1/s, :meth:`RobotView.own`: the same partner at the same scale in both). The ratio is the
-one ``nao_sim_bridge.contact_replay`` uses to put a recording's partner in front of the
+one ``studies.contact_replay`` uses to put a recording's partner in front of the
 simulated NAO (NAO's standing torso height over the controlled person's pelvis height; here the
 trained controlled people's mean, ``feature_options["controlled_height"]``, recorded by ``train
 --partner-relative/--contact-adapt``), so a recording's partner scaled that way to face the

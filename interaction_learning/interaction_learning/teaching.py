@@ -23,7 +23,7 @@ The ``teach`` node (interaction_learning.nodes.teach) is a thin adapter over thi
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: the training process pins math threads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: the training process pins math threads)
 
 import json
 import os

@@ -11,7 +11,7 @@ Exit status 0 when every bag was repaired, 2 otherwise (one line per problem).
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import sys
@@ -23,11 +23,12 @@ def main(argv=None):
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bags", nargs="+", metavar="BAG_DIR", help="bag folders to repair")
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    from ..bagio import typestore
     from ..recording import RepairError, reindex
     rc = 0
     for bag in args.bags:
         try:
-            res = reindex(bag)
+            res = reindex(bag, typestore())
         except (RepairError, OSError) as exc:
             print(f"bag_reindex: error: {exc}", file=sys.stderr)
             rc = 2

@@ -12,7 +12,7 @@ controlled person) at their recorded stamps, ready for `train --features positio
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import os
@@ -22,8 +22,8 @@ import numpy as np
 
 
 def _read(path, topics, ts):
-    from rosbags.rosbag2 import Reader
-    with Reader(path) as reader:
+    from ..bagio import bag_reader
+    with bag_reader(path) as reader:
         conns = [c for c in reader.connections if c.topic in topics]
         have = sorted({c.topic for c in reader.connections})
         missing = [t for t in topics if t not in {c.topic for c in conns}]

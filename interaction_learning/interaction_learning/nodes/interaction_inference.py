@@ -53,7 +53,7 @@ frame answers normally.
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import sys
 import threading
@@ -75,7 +75,7 @@ from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
 from ..plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION
-from .common import LeanNode, declare, declare_topic, install_validation, run_node, undeclare
+from interaction_ros.node import LeanNode, declare, declare_topic, install_validation, run_node, undeclare
 
 
 class InteractionInferenceNode(LeanNode):
@@ -95,7 +95,7 @@ class InteractionInferenceNode(LeanNode):
         self.behavior = declare(self, "behavior", "", "fixed behaviour; empty for automatic selection",
                                 on_set=lambda v: self._load(self.engine.path, behavior=v,
                                                             keep_algorithm_params=True))
-        # Anticipation (issue 22): answer `lookahead` s ahead, fixed or from the delay budget.
+        # Anticipation: answer `lookahead` s ahead, fixed or from the delay budget.
         self.lookahead = declare(self, "lookahead", 0.0, "answer this far ahead, s (the model "
                                  "predicts the response at t + lookahead; lookahead_mode fixed)",
                                  min_value=0.0, max_value=1.0, on_set=self._set_lookahead)

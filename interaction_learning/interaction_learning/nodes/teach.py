@@ -35,7 +35,7 @@ Parameters library_dir (the taught behaviours' bags), model_dir (the model files
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import json
 import os
@@ -57,7 +57,7 @@ from interaction_msgs.srv import ForgetBehavior, LoadModel, StartTeaching
 
 from .. import contract as rt
 from .. import teaching as tc
-from .common import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
+from interaction_ros.node import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
 
 import inspect as _inspect
 
