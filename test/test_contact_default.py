@@ -17,7 +17,7 @@ def _write(folder, shared=True, meet=True):
     """contact_pairs as trial bags; ``meet=False``: the partner stands 1 m farther, so the
     hands never come within the radius."""
     from interaction_learning.bagio import write_trial_bag
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     contact = 0
     for k, (A, B) in enumerate(contact_pairs(DISTANCES)):
         if not meet:

@@ -92,7 +92,7 @@ def test_evaluate_on_the_cluster_gives_the_serial_figures(scheduler):
 def test_evaluate_cli_on_the_cluster_writes_the_serial_json(scheduler, tmp_path):
     from interaction_learning.bagio import write_trial_bag
     from interaction_learning.cli import evaluate as cli
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     for k, (A, B) in enumerate(contact_pairs(DISTANCES)):
         write_trial_bag(tmp_path / "b" / f"m{k}", Rec(B, A, CONTACT_JOINTS, CONTACT_JOINTS, "meet",
                                                       f"pair{k // 2}", (0, len(A)),
@@ -111,7 +111,7 @@ def test_an_unreachable_scheduler_is_one_line_naming_it(tmp_path, capsys):
     from interaction_learning.cli import train
     from interaction_learning.cluster import ClusterError, connect
     from interaction_learning.bagio import write_trial_bag
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     address = f"tcp://127.0.0.1:{_closed_port()}"
     with pytest.raises(ClusterError, match=f"cannot reach the Dask scheduler at {address}"):
         with connect(address, timeout=1.0):

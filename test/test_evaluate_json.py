@@ -13,7 +13,7 @@ RATE = 10.0
 def _bags(folder):
     """Six trials of two behaviours by three pairs, both people in one world frame."""
     from interaction_learning.bagio import write_trial_bag
-    from interaction_learning.importers import Trial as Rec
+    from interaction_learning.importers import PairRecording as Rec
     for k, (A, B) in enumerate(contact_pairs((0.75, 0.9, 1.05, 1.2, 0.82, 0.97))):
         beh = "lift" if k % 2 else "meet"
         if k % 2:

@@ -29,7 +29,7 @@ def _person(T, scale, lift, rng):
 def _recordings(folder, names=UPPER_BODY, seed=0):
     """Three pairs (different sizes) x two behaviours x two trials, one world frame, 31 Hz:
     the partner's right hand goes forward ("bump") or up ("wave"), the follower's answers."""
-    from interaction_learning.importers import Trial as Rec, interchange
+    from interaction_learning.importers import PairRecording as Rec, interchange
     rng = np.random.default_rng(seed)
     turn = np.diag([-1.0, -1.0, 1.0])                      # the partner faces -x, 1.1 m away
     paths = []
