@@ -184,11 +184,16 @@ def make_splits(trials, group_by=None) -> list:
     return folds
 
 
-def _feature_views(trials, features, feature_options, joint_names, report=None) -> list:
+def _feature_views(trials, features, feature_options, joint_names, report=None, rests=None) -> list:
     """Per trial (A the models see, B the models see, answer -> metres of the recorded A);
     with size normalisation ``report(line)`` says which segments were measured and who was
-    left unscaled (:func:`features.describe_size_report`)."""
-    from .features import AMap, FeatureTransform, describe_size_report, size_report
+    left unscaled (:func:`features.describe_size_report`), with a rest option whose rest was
+    refused (:func:`features.describe_rest_report`). ``rests``: a list to fill with each
+    trial's (controlled, partner) :class:`features.RestEstimate`; a refused person's views
+    here subtract no rest, each fold replaces them with its training people's mean rest
+    (:func:`_fold_views`)."""
+    from .features import (AMap, FeatureTransform, describe_rest_report, describe_size_report,
+                           interaction_start, rest_report, size_report)
     ft = FeatureTransform.from_options(feature_options)
     if not ft.active:
         return [(tr.A, tr.B, AMap.identity()) for tr in trials]
@@ -199,8 +204,16 @@ def _feature_views(trials, features, feature_options, joint_names, report=None) 
     names_a, names_b = joint_names
     out = []
     for tr in trials:
-        An, back = ft.transform_a(tr.A, names_a)     # back: the exact inverse for this person
+        An, back = ft.transform_a(tr.A, names_a, interaction_start(tr.active, len(tr.A)))  # back: the exact inverse for this person
         out.append((An, ft.transform_b(tr.B, names_b), back))
+        if rests is not None and (ft.rest_a or ft.rest_b):
+            rests.append((ft.rest_estimate(tr.A, interaction_start(tr.active, len(tr.A))),
+                          ft.rest_estimate(ft.partner_input(tr.B))))
+    if rests and report:
+        for k, (who, on) in enumerate((("the controlled people", ft.rest_a), ("the partners", ft.rest_b))):
+            if on:
+                report("[evaluate] " + describe_rest_report(rest_report([r[k] for r in rests]), who,
+                                                            "their training people's mean rest"))
     if ft.size_normalised and report:
         for who, names, X in (("the controlled people", names_a, [tr.A for tr in trials]),
                               ("the partners", names_b, [ft.partner_input(tr.B) for tr in trials])):
@@ -248,6 +261,8 @@ class _Plan:
     pairs: list               # the contact metric's joint-name pairs
     pair_idx: list            # per trial, their joint indices
     radius: float | None      # the contact metric's radius, m
+    rests: list | None = None  # per trial (controlled, partner) RestEstimate, when one is refused
+    feature_options: dict | None = None  # as the views were made
 
     @property
     def every(self) -> list:
@@ -287,7 +302,8 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
             raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
         pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
     splits = make_splits(trials, cfg.group_by)
-    views = _feature_views(trials, cfg.features, feature_options, cfg.joint_names, say)
+    rests = []
+    views = _feature_views(trials, cfg.features, feature_options, cfg.joint_names, say, rests)
     methods = list(methods)
     known = method_names()
     for m in methods:
@@ -300,7 +316,36 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
             + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
             for m in methods}
     return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, k_ahead,
-                 pairs, pair_idx, radius)
+                 pairs, pair_idx, radius, rests if any(not e.still for r in rests for e in r) else None,
+                 feature_options)
+
+
+def _fold_views(plan: _Plan, train) -> _Plan:
+    """The plan with the views of the people whose rest was refused remade for this fold:
+    they get the mean rest of the fold's still training people (nobody still on a side: no
+    rest on that side for anyone in the fold), as a model trained on these people records
+    it (``features.transform_demos``) and answers with at run time."""
+    if plan.rests is None:
+        return plan
+    from .features import FeatureTransform, interaction_start, rest_fallback
+    ft = FeatureTransform.from_options(plan.feature_options)
+    fb = [rest_fallback([plan.rests[j][k] for j in train]) for k in (0, 1)]
+    names_a, names_b = plan.cfg.joint_names
+    views = list(plan.views)
+    for i, (ea, eb) in enumerate(plan.rests):
+        still = [not ft.rest_a or ea.still, not ft.rest_b or eb.still]
+        none = ft.rest_a and fb[0] is None
+        if all(still) and not none:
+            continue
+        tr = plan.trials[i]
+        # nobody still on a side: no rest there for anyone (the still people too)
+        An, back = (ft.transform_a(tr.A, names_a, 0, None) if none else
+                    ft.transform_a(tr.A, names_a, interaction_start(tr.active, len(tr.A)), fb[0]))
+        # the partner's side as the engine streams it: a refused partner gets the trained
+        # partners' mean rest (none still: none subtracted from them)
+        Bn = views[i][1] if still[1] else ft.transform_b(tr.B, names_b, fb[1])
+        views[i] = (An, Bn, back)
+    return dataclasses.replace(plan, views=views)
 
 
 def _training_data(plan: _Plan, train) -> tuple:
@@ -399,6 +444,7 @@ def run_fold(plan: _Plan, k: int, log=None) -> dict:
     res = {"fold": fold, "test": [plan.trials[i].name for i in test],
            "behaviors": sorted({plan.trials[i].behavior for i in test}), "methods": {},
            "skipped": False, "log": lines}
+    plan = _fold_views(plan, train)
     data = _training_data(plan, train)
     if not data[0]:
         res["skipped"] = True

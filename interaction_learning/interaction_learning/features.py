@@ -35,8 +35,10 @@ body-frame metres above (an absent ``feature_options`` in a model file means tho
 * Rest posture, per side: ``rest_own`` subtracts the controlled person's own posture on the
   first frames from their joints and adds it back to the answers (the answer is their
   displacement from where they hold themselves); ``rest_partner`` subtracts the partner's
-  from the model's input. The first frames must be at rest (the trials and the judged
-  recordings start before the interaction).
+  from the model's input. The rest is the mean of the first frames when they are still
+  (:func:`measure_rest`); a person who moves there, or whose marked interaction starts at
+  the first frame, is refused and gets the trained people's mean rest (nobody still in
+  training: no rest for anyone), and the model file (``rest_report``) and the log say so.
 * ``partner_in_my_frame`` (both people in one world frame): the model's partner input is the
   partner in the controlled person's body frame (B's partner-relative half,
   :func:`with_partner_relative`), for every method.
@@ -189,6 +191,11 @@ FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": b
                    # what training's size measurement found (:func:`measure_size`): the
                    # segments that agreed, those left out, how many people were left unscaled
                    "size_report": dict,
+                   # what training's rest estimate found (:func:`measure_rest`): per side the
+                   # people whose rest was refused (not still, or no frames before the
+                   # interaction) and why; ``rest_b``: the trained partners' mean rest (J*3),
+                   # a refused partner's rest at run time (with rest_partner)
+                   "rest_report": dict, "rest_b": list,
                    # B also holds the partner in the controlled person's frame
                    # (:func:`with_partner_relative`), read by the contact model.
                    "partner_relative": bool,
@@ -352,6 +359,130 @@ def describe_size_report(rep, who="") -> str:
 __all__ += ["SizeEstimate", "measure_size", "SIZE_SEGMENTS", "size_report", "describe_size_report"]
 
 
+# -- a rest posture with a confidence ------------------------------------------------------------
+# The calibration frames searched for a still window (model-rate frames): the first
+# SIZE_FRAMES only. A later still window was measured worse: searched over the first 2 s (20
+# frames), CMU's walking start finds one mid-walk and costs pm_im 22.9 -> 36.8 cm
+# (doc/new_partners.md); a start that is not still is refused instead.
+REST_FRAMES = 5
+# A window of SIZE_FRAMES frames is still when no joint is further than REST_SPREAD_M from its
+# mean over the window and no joint moves more than REST_STEP_M between two frames of it
+# (0.3 m, 0.25 m a model frame = 2.5 m/s at 10 Hz). They are set on the development sets:
+# the first half second of NuiSI's segmented repetitions, whose interaction starts at frames
+# 0-5, moves up to 0.29 m / 0.25 m a frame and is a rest by their premise; a person walking
+# in (CMU) moves 0.34-0.44 m and is refused. What they cannot see is a slow posture in the
+# middle of an interaction (KTH's second half: 0.06 m): a trial that marks its ``active``
+# part and is active from its first frame has no frames before the interaction, and is
+# refused for that.
+REST_SPREAD_M = 0.30
+REST_STEP_M = 0.25
+
+
+@dataclass(frozen=True)
+class RestEstimate:
+    """What :func:`measure_rest` found: ``rest`` (D,) the mean posture of the first still
+    window, or None (refused: no rest is taken from this person), ``still``, ``window``
+    (first, last + 1 frame) or None, ``end`` (the frame at which the rest is known: the
+    window's last), ``spread`` / ``step`` m (of the chosen window; of the stillest one when
+    refused) and ``reason`` (one line)."""
+    rest: np.ndarray | None
+    still: bool
+    window: tuple | None
+    spread: float
+    step: float
+    reason: str
+
+    @property
+    def end(self) -> int | None:
+        return None if self.window is None else self.window[1] - 1
+
+
+def measure_rest(X, window=SIZE_FRAMES, frames=REST_FRAMES, before=None,
+                 spread_tol=REST_SPREAD_M, step_tol=REST_STEP_M) -> RestEstimate:
+    """A person's rest posture from their calibration frames ``X`` (T, J*3) (body-frame
+    features, metres): the mean of the **first** window of ``window`` frames within the first
+    ``frames`` (default: that one window) that is still (every joint within ``spread_tol`` m of its window mean, no step
+    over ``step_tol`` m between frames). The first, not the stillest: a still start gives the
+    mean of the first frames exactly (the rest of before), and the choice is causal (known at
+    the window's last frame, online as offline). ``before``: the frame where the trial's
+    interaction (``active``) starts, when it is marked; 0 refuses (no frame before the
+    interaction is a rest). Refused (no still window): ``rest`` None; the caller falls back
+    (:meth:`FeatureTransform.causal_stats`), never silently (``reason``)."""
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] % 3 or len(X) == 0:
+        raise ValueError(f"measure_rest needs (T, J*3) features, got shape {X.shape}")
+    w = max(1, min(int(window), len(X)))
+    if before is not None and int(before) <= 0:
+        return RestEstimate(None, False, None, float("nan"), float("nan"),
+                            "refused: active from the first frame (no frame before the interaction)")
+    F = X[:max(w, min(int(frames), len(X)))].reshape(-1, X.shape[1] // 3, 3)
+    win = np.lib.stride_tricks.sliding_window_view(F, w, axis=0)          # (S, J, 3, w)
+    mean = win.mean(axis=3, keepdims=True)
+    spread = np.sqrt(((win - mean) ** 2).sum(axis=2)).max(axis=(1, 2))     # (S,)
+    steps = (np.sqrt((np.diff(win, axis=3) ** 2).sum(axis=2)).max(axis=(1, 2)) if w > 1
+             else np.zeros(len(win)))
+    ok = (spread <= spread_tol) & (steps <= step_tol) & np.isfinite(spread)
+    if not ok.any():
+        s = int(np.nanargmin(spread)) if np.isfinite(spread).any() else 0
+        return RestEstimate(None, False, None, float(spread[s]), float(steps[s]),
+                            f"refused: no still {w}-frame window in the first {len(F)} frames "
+                            f"(stillest: spread {spread[s]:.2f} m, step {steps[s]:.2f} m; "
+                            f"limits {spread_tol:.2f} / {step_tol:.2f} m)")
+    s = int(np.argmax(ok))
+    return RestEstimate(X[s:s + w].mean(axis=0), True, (s, s + w), float(spread[s]),
+                        float(steps[s]), f"rest from frames {s}-{s + w - 1} (spread "
+                                         f"{spread[s]:.2f} m, step {steps[s]:.2f} m)")
+
+
+def rest_track(X, est: RestEstimate, fallback, window=SIZE_FRAMES) -> np.ndarray:
+    """The rest posture known at each frame (T, D), causal: the mean of the frames so far on
+    the first ``window`` - 1 frames (provisional, as the rest of before), from the chosen
+    window's last frame on its mean; before that, and for a refused person throughout,
+    ``fallback`` (D,) (the trained people's mean rest; zeros: no rest). A trial refused for
+    having no frame before the interaction gets ``fallback`` from its first frame."""
+    X = np.asarray(X, dtype=np.float64)
+    T, D = X.shape
+    out = np.empty((T, D))
+    out[:] = np.asarray(fallback, dtype=np.float64).reshape(1, -1) if fallback is not None else 0.0
+    if not (est.window is None and np.isnan(est.spread)):        # not refused up front
+        k = min(max(1, int(window)) - 1, T)
+        out[:k] = np.cumsum(X[:k], axis=0) / np.arange(1, k + 1)[:, None]
+    if est.still:
+        out[est.end:] = est.rest
+    return out
+
+
+def rest_report(estimates) -> dict:
+    """What a set of :class:`RestEstimate` found, for the model file and the log: how many
+    people, how many refused, and why (the reasons' first words, counted)."""
+    why = {}
+    for e in estimates:
+        if not e.still:
+            k = e.reason.split(":", 1)[1].split("(")[0].strip()
+            why[k] = why.get(k, 0) + 1
+    return {"people": len(estimates), "refused": sum(not e.still for e in estimates),
+            "why": why}
+
+
+def describe_rest_report(rep, who="", fallback="the trained people's mean rest") -> str:
+    """One line of a :func:`rest_report`."""
+    why = ", ".join(f"{k} {n}" for k, n in rep["why"].items())
+    return (f"rest posture{' of ' + who if who else ''}: {rep['people'] - rep['refused']} of "
+            f"{rep['people']} people still at the start"
+            + (f"; refused {rep['refused']} ({why}): they get {fallback}" if rep["refused"] else ""))
+
+
+def rest_fallback(estimates) -> np.ndarray | None:
+    """The rest a refused person gets: the mean rest of the still people (None when nobody is
+    still: then no rest is subtracted from anyone, the option cannot be learnt)."""
+    still = [e.rest for e in estimates if e.still]
+    return np.mean(still, axis=0) if still else None
+
+
+__all__ += ["RestEstimate", "measure_rest", "rest_track", "rest_report", "describe_rest_report",
+            "rest_fallback", "interaction_start", "REST_FRAMES", "REST_SPREAD_M", "REST_STEP_M"]
+
+
 def check_feature_options(options, where="feature_options") -> dict:
     """The validated options dict (unknown keys, wrong types: ValueError naming ``where``)."""
     if options is None:
@@ -433,6 +564,8 @@ class FeatureTransform:
         self.partner_relative = bool(partner_relative)
         if self.partner_relative and self.velocity:
             raise ValueError("FeatureTransform: partner_relative cannot be combined with velocity")
+        # streaming: the rest of a partner whose start is not still (the model's rest_b)
+        self.rest_fallback_b = None
         self.reset()
 
     @classmethod
@@ -461,21 +594,24 @@ class FeatureTransform:
         return self.partner_relative or self.partner_in_my_frame
 
     # -- first-frame statistics ----------------------------------------------------------
-    def causal_stats(self, X, joint_names, rest=None):
+    def causal_stats(self, X, joint_names, rest=None, before=None, fallback=None):
         """(scale (T, 1), rest (T, D)): the factor REFERENCE_SIZE_M / size (:func:`measure_size`;
-        1 where the segments disagree) and the rest posture known at each frame (1 and 0 when
-        the option is off). ``rest``: subtract the rest posture (default: the A side's)."""
+        1 where the segments disagree) and the rest posture known at each frame
+        (:func:`measure_rest`, :func:`rest_track`; 1 and 0 when the option is off). ``rest``:
+        subtract the rest posture (default: the A side's); ``before``: the frame where the
+        trial's interaction starts, if marked; ``fallback`` (D,): the rest of a refused person
+        (None: no rest is subtracted from them)."""
         X = np.asarray(X, dtype=np.float64)
         rest_on = self.rest_a if rest is None else bool(rest)
         T, D = X.shape
         scale, rest = np.ones((T, 1)), np.zeros((T, D))
         k = max(1, min(self.size_frames, T))
-        for t in range(k):
-            if self.size_normalised:
+        if self.size_normalised:
+            for t in range(k):
                 scale[t] = measure_size(X[:t + 1].reshape(t + 1, -1, 3), joint_names).factor
-            if rest_on:
-                rest[t] = X[:t + 1].mean(axis=0)
-        scale[k:], rest[k:] = scale[k - 1], rest[k - 1]
+            scale[k:] = scale[k - 1]
+        if rest_on:
+            rest = rest_track(X, self.rest_estimate(X, before), fallback, self.size_frames)
         return scale, rest
 
     def size_estimate(self, X, joint_names) -> SizeEstimate:
@@ -489,10 +625,11 @@ class FeatureTransform:
         """The frozen size (m) of the person in X (REFERENCE_SIZE_M when not scaled)."""
         return self.size_estimate(X, joint_names).size
 
-    def rest(self, X) -> np.ndarray:
-        """The frozen rest posture (D,) of the person in X: the mean of the first frames."""
-        X = np.asarray(X, dtype=np.float64)
-        return X[:max(1, min(self.size_frames, len(X)))].mean(axis=0)
+    def rest_estimate(self, X, before=None) -> RestEstimate:
+        """The :class:`RestEstimate` of the person in X (body-frame features (T, J*3)): the
+        first still ``size_frames`` window of the first :data:`REST_FRAMES` frames (and
+        before the interaction, frame ``before``, when the trial marks it)."""
+        return measure_rest(X, self.size_frames, before=before)
 
     def partner_input(self, B) -> np.ndarray:
         """The partner channels the model's input is made of: the partner in the controlled
@@ -504,15 +641,18 @@ class FeatureTransform:
         return B[..., half:] if self.partner_in_my_frame else B[..., :half]
 
     # -- batch ---------------------------------------------------------------------------
-    def transform_b(self, B, joint_names_b) -> np.ndarray:
+    def transform_b(self, B, joint_names_b, rest_fallback=None) -> np.ndarray:
+        """The partner's features; ``rest_fallback``: the rest of a partner whose start is not
+        still (with ``rest_b``; None: none subtracted). No ``active`` mark is read here: the
+        engine, online, has none."""
         B = np.asarray(B, dtype=np.float64)
-        out = self._transform_own_b(self.partner_input(B), joint_names_b)
+        out = self._transform_own_b(self.partner_input(B), joint_names_b, rest_fallback)
         if self.partner_relative:
             return np.concatenate([out, B[:, B.shape[1] // 2:]], axis=1)
         return out
 
-    def _transform_own_b(self, B, joint_names_b) -> np.ndarray:
-        scale, rest = self.causal_stats(B, joint_names_b, rest=self.rest_b)
+    def _transform_own_b(self, B, joint_names_b, rest_fallback=None) -> np.ndarray:
+        scale, rest = self.causal_stats(B, joint_names_b, rest=self.rest_b, fallback=rest_fallback)
         Bn = (B - rest) * scale
         if self.velocity:
             V = np.zeros_like(Bn)
@@ -520,10 +660,13 @@ class FeatureTransform:
             Bn = np.concatenate([Bn, V], axis=1)
         return Bn
 
-    def transform_a(self, A, joint_names_a):
-        """(normalised A, its exact inverse: the :class:`AMap` of this person)."""
+    def transform_a(self, A, joint_names_a, before=None, rest_fallback=None):
+        """(normalised A, its exact inverse: the :class:`AMap` of this person). ``before``: the
+        frame where the trial's interaction starts (its ``active`` mark), ``rest_fallback``:
+        the rest of a person whose start is not still (see :meth:`causal_stats`)."""
         A = np.asarray(A, dtype=np.float64)
-        scale, rest = self.causal_stats(A, joint_names_a, rest=self.rest_a)
+        scale, rest = self.causal_stats(A, joint_names_a, rest=self.rest_a, before=before,
+                                        fallback=rest_fallback)
         return (A - rest) * scale, AMap(scale, rest)
 
     def run_time_map(self, size_a=None, rest_a=None) -> "AMap":
@@ -544,9 +687,11 @@ class FeatureTransform:
 
     # -- streaming (the inference engine) -----------------------------------------------
     def reset(self):
+        """A new stream: the calibration starts again (``rest_fallback_b`` is kept)."""
         self._first = []
         self._scale, self._rest = 1.0, 0.0
         self._prev = None
+        self.rest_estimate_b_ = None
 
     def step_b(self, b, joint_names_b) -> np.ndarray:
         """One partner frame (J*3,) -> its features, as :meth:`transform_b` gives for it."""
@@ -557,13 +702,18 @@ class FeatureTransform:
         return out
 
     def _step_own_b(self, b, joint_names_b) -> np.ndarray:
-        if (self.size_normalised or self.rest_b) and len(self._first) < self.size_frames:
+        # calibration: the size over the first size_frames frames, the rest over the first
+        # REST_FRAMES, each frame as the batch transform computes it for that frame
+        n = len(self._first)
+        if (self.size_normalised and n < self.size_frames) or (self.rest_b and n < max(REST_FRAMES, self.size_frames)):
             self._first.append(b)
             F = np.stack(self._first)
-            if self.size_normalised:
+            if self.size_normalised and n < self.size_frames:
                 self._scale = measure_size(F.reshape(len(F), -1, 3), joint_names_b).factor
             if self.rest_b:
-                self._rest = F.mean(axis=0)
+                self.rest_estimate_b_ = measure_rest(F, self.size_frames)
+                self._rest = rest_track(F, self.rest_estimate_b_, self.rest_fallback_b,
+                                        self.size_frames)[-1]
         bn = (b - self._rest) * self._scale
         if self.velocity:
             v = np.zeros_like(bn) if self._prev is None else bn - self._prev
@@ -572,34 +722,64 @@ class FeatureTransform:
         return bn
 
 
-def transform_demos(demos, options, joint_names_a, joint_names_b, return_maps=False):
+def interaction_start(active, n_frames):
+    """The frame where a trial's interaction starts (its ``active`` mark), None unmarked (a
+    mark over the whole trial is what the readers give an unmarked one)."""
+    if active is None or (int(active[0]) <= 0 and int(active[1]) >= n_frames):
+        return None
+    return int(active[0])
+
+
+def transform_demos(demos, options, joint_names_a, joint_names_b, return_maps=False,
+                    actives=None):
     """Training data through :class:`FeatureTransform`: ({behaviour: [(A_n, B_n)]}, the options
     to record in the model file, with ``size_a`` (the trained controlled people's mean size, m),
     ``rest_a`` (their mean rest posture, J*3) for the run-time mapping, and ``size_report``
     (:func:`size_report` of both sides: which segments were measured, who was left unscaled)).
     With ``return_maps`` also {behaviour: [:class:`AMap` per trial]} (None when nothing is
     transformed): each demonstrator's answers back to their metres, what the contact model
-    measures in (``InteractionLibrary.fit(a_maps=...)``)."""
+    measures in (``InteractionLibrary.fit(a_maps=...)``).
+
+    The rest postures (:func:`measure_rest`; ``actives`` {behaviour: [(start, end) or None]}:
+    the trials' ``active`` marks, the frames before the interaction): a person whose start
+    is not still gets the still people's mean rest (:func:`rest_fallback`; nobody still: no
+    rest for anyone), recorded as ``rest_a`` / ``rest_b`` (what the run time answers with),
+    and ``rest_report`` says who was refused and why."""
     ft = FeatureTransform.from_options(options)
     opts = {k: v for k, v in check_feature_options(options).items() if k in _TRANSFORM_KEYS and v}
     if not ft.active:
         return (demos, {}, None) if return_maps else (demos, {})
-    out, maps, sizes, rests, est_a, est_b = {}, {}, [], [], [], []
+    acts = {name: list((actives or {}).get(name) or [None] * len(trials))
+            for name, trials in demos.items()}
+    rest_est = {"controlled": [], "partner": []}
+    fb_a = fb_b = None
+    if ft.rest_a or ft.rest_b:
+        for name, trials in demos.items():
+            for (A, B), act in zip(trials, acts[name]):
+                rest_est["controlled"].append(ft.rest_estimate(A, interaction_start(act, len(A))))
+                rest_est["partner"].append(ft.rest_estimate(ft.partner_input(B)))
+        fb_a, fb_b = rest_fallback(rest_est["controlled"]), rest_fallback(rest_est["partner"])
+    out, maps, sizes, est_a, est_b = {}, {}, [], [], []
     for name, trials in demos.items():
-        for A, B in trials:
-            An, back = ft.transform_a(A, joint_names_a)
-            out.setdefault(name, []).append((An, ft.transform_b(B, joint_names_b)))
+        for (A, B), act in zip(trials, acts[name]):
+            An, back = ft.transform_a(A, joint_names_a, interaction_start(act, len(A)), fb_a)
+            out.setdefault(name, []).append((An, ft.transform_b(B, joint_names_b, fb_b)))
             maps.setdefault(name, []).append(back)
             if ft.size_normalised:
                 est_a.append(ft.size_estimate(A, joint_names_a))
                 est_b.append(ft.size_estimate(ft.partner_input(B), joint_names_b))
                 sizes.append(est_a[-1].size)
-            rests.append(ft.rest(A))
     if ft.size_normalised:
         opts["size_a"] = float(np.mean(sizes))
         opts["size_report"] = {"controlled": size_report(est_a), "partner": size_report(est_b)}
+    d = sum(A.shape[1] for A, _ in next(iter(demos.values()))[:1])
     if ft.rest_a:
-        opts["rest_a"] = [float(v) for v in np.mean(rests, axis=0)]
+        opts["rest_a"] = [float(v) for v in (np.zeros(d) if fb_a is None else fb_a)]
+    if ft.rest_b:
+        opts["rest_b"] = [float(v) for v in (np.zeros(len(joint_names_b) * 3) if fb_b is None else fb_b)]
+    if ft.rest_a or ft.rest_b:
+        opts["rest_report"] = {who: rest_report(rest_est[who]) for who, on in
+                               (("controlled", ft.rest_a), ("partner", ft.rest_b)) if on}
     return (out, opts, maps) if return_maps else (out, opts)
 
 

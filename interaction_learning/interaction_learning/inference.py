@@ -86,6 +86,10 @@ class InteractionEngine:
         else:
             self._size_a = float(fo.get("size_a", REFERENCE_SIZE_M))
             self._rest_a = np.asarray(fo.get("rest_a", np.zeros(len(self.value_names_a))))
+            # a partner whose start is not still gets the trained partners' mean rest, as
+            # in training and evaluation (features.measure_rest)
+            if "rest_b" in fo:
+                self.transform.rest_fallback_b = np.asarray(fo["rest_b"], dtype=np.float64)
             self._var_scale = (self._size_a / REFERENCE_SIZE_M) ** 2 if self.transform.size_normalised else 1.0
             # the contact model adapts in metres of the trained controlled person, as trained
             self.predictor.a_map = self.transform.run_time_map(self._size_a, self._rest_a)

@@ -330,7 +330,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         # partner_relative: the partner-relative half of B passes the transform in metres
         demos, recorded, a_maps = transform_demos(
             data.demos, dict(feature_options or {}, **({"partner_relative": True} if partner_relative else {})),
-            data.joint_names_a, data.joint_names_b, return_maps=True)
+            data.joint_names_a, data.joint_names_b, return_maps=True,
+            actives={b: [m.active for m in data.meta[b]] for b in data.demos})
         groups = {b: [m.group for m in data.meta[b]] for b in demos}
         if partner_relative or in_my_frame:
             import numpy as np
@@ -340,8 +341,14 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             from ..features import describe_size_report
             for who, rep in recorded["size_report"].items():
                 say("[train] " + describe_size_report(rep, f"the {who} people"))
+        if "rest_report" in recorded:
+            from ..features import describe_rest_report
+            for who, rep in recorded["rest_report"].items():
+                say("[train] " + describe_rest_report(rep, f"the {who} people"))
         if recorded:
-            say(f"[train] feature options {({k: v for k, v in recorded.items() if k != 'size_report'} if 'rest_a' not in recorded else dict(recorded, rest_a='...', size_report='...'))}")
+            shown = {k: ("..." if k in ("rest_a", "rest_b", "size_report", "rest_report") else v)
+                     for k, v in recorded.items()}
+            say(f"[train] feature options {shown}")
         tuning = None
         if tune:
             from ..tuning import InteractionModelCV
