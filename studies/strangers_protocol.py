@@ -21,9 +21,9 @@ feature option applies to every set):
   the first second (the person still settling: a drift of up to 8 cm decaying to 0, tracker
   noise of 3 cm decaying over the first 0.5 s). Leave-one-pair-out, five folds.
 * ``kth`` (the handover, giver -> taker): one recording, cut into two halves
-  (evaluation.split_single_trials), leave-one-half-out. The second half starts mid-handover,
-  against the judged recordings' premise (each starts before the interaction): a rest taken
-  from its first frames is a posture in motion.
+  (evaluation.split_single_trials), leave-one-half-out. The second half starts mid-handover
+  (active from its first frame): its rest is refused (features.measure_rest) and it gets the
+  still training people's mean rest.
 * ``cmu`` (walk, shake hands, walk back): the one recording with both role assignments
   (subject 18 -> 19 and 19 -> 18), leave-one-assignment-out: trained on one person's
   response, tested on the other's. Each trial starts at the recording's start.

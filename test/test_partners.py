@@ -119,7 +119,7 @@ def test_feature_options_round_trip_drive_the_engine_and_bad_ones_are_refused(tm
     from interaction_learning.inference import InteractionEngine
     from interaction_learning.model_io import ModelFileError, load_library, save_library
     lib, recorded, tr = _library(ALL)
-    assert set(recorded) == set(ALL) | {"size_a", "rest_a", "size_report"} and len(recorded["rest_a"]) == 30
+    assert set(recorded) == set(ALL) | {"size_a", "rest_a", "size_report", "rest_b", "rest_report"} and len(recorded["rest_a"]) == 30
     # which segments the size came from, both sides, every person scaled
     for side in ("controlled", "partner"):
         rep = recorded["size_report"][side]
