@@ -205,58 +205,6 @@ def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
     return out, "group"
 
 
-class HoldIdle:
-    """A method whose answer keeps each joint the selected behaviour does not use where the
-    controlled person holds it: per behaviour, a joint whose displacement (the normalised
-    answer: with ``rest_own`` the displacement from the person's own rest) has an RMS under
-    ``threshold`` m over the training trials' active frames is answered 0 (= their own rest),
-    every other joint as the wrapped method answers. A response model of "the behaviour's
-    motion, not the pose". For methods that select a behaviour (the project's models)."""
-
-    anticipates = False
-
-    def __init__(self, name, threshold, report=None):
-        from interaction_learning.evaluation import make_method
-        self.inner = make_method(name, report=report)
-        self.threshold = float(threshold)
-        self.behaviors = []
-
-    def fit(self, demos, groups=None, actives=None, **_):
-        import numpy as np
-        self.inner.fit(demos)
-        self.behaviors = self.inner.behaviors
-        keep = []
-        for h in self.behaviors:
-            rows = []
-            for (A, _), act in zip(demos[h], (actives or {}).get(h, [None] * len(demos[h]))):
-                sl = slice(*act) if act else slice(None)
-                rows.append(np.asarray(A)[sl].reshape(-1, A.shape[1] // 3, 3))
-            X = np.concatenate(rows)
-            rms = np.sqrt(np.mean(np.sum(X ** 2, axis=2), axis=0))          # per joint
-            keep.append(np.repeat(rms >= self.threshold, 3))
-        self.keep_ = np.array(keep, dtype=float)
-        return self
-
-    def run(self, B, lookahead=0, a_map=None):
-        import numpy as np
-        mean, sel = self.inner.run(B, a_map=a_map)
-        if sel is None:
-            return mean, sel
-        return np.asarray(mean) * self.keep_[np.asarray(sel)], sel
-
-    def run_contact(self, B, a_map=None):
-        return None
-
-    def record(self):
-        return {"hold_idle_m": self.threshold,
-                "kept_joints": {h: int(k.sum() // 3) for h, k in zip(self.behaviors, self.keep_)}}
-
-
-def hold_factories(methods, threshold):
-    return {m: (lambda report, m=m: HoldIdle(m, threshold, report)) for m in methods
-            if m in MODELS}
-
-
 def joint_names(trials):
     w = trials[0].world
     return (list(w["A_joints"]), list(w["B_joints"]))
@@ -272,10 +220,10 @@ def run_one(set_name, trials, group_by, config, methods, say, contact=False, win
     t0 = time.perf_counter()
     features, _, hold = config.partition("@hold")
     extra = ({"contact": [CONTACT_PAIR], "contact_model": {}} if contact else {})
+    options = dict(CONFIGS[features], **({"hold_idle_m": float(hold)} if hold else {}))
     res = evaluate(trials, methods, features="positions", group_by=group_by, window=window,
-                   feature_options=CONFIGS[features], joint_names=joint_names(trials),
-                   progress=lambda s: say(f"  {set_name}/{config} {s}"),
-                   factories=hold_factories(methods, float(hold)) if hold else None, **extra)
+                   feature_options=options, joint_names=joint_names(trials),
+                   progress=lambda s: say(f"  {set_name}/{config} {s}"), **extra)
     res["joints"] = joint_names(trials)[0]
     res["wall_s"] = time.perf_counter() - t0
     return res
@@ -426,7 +374,7 @@ def main(argv=None):
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS),
                     help="feature configurations (CONFIGS), each optionally with @holdM: the "
                          "project's models answer 0 displacement for the joints a behaviour "
-                         "moves less than M m RMS (HoldIdle), e.g. rest_own+size@hold0.05")
+                         "moves less than M m RMS (features hold_idle_m), e.g. rest_own+size@hold0.1")
     ap.add_argument("--methods", nargs="+", default=METHODS)
     ap.add_argument("--cache", default="/tmp/strangers_protocol",
                     help="folder of the cached results (one JSON per set and configuration)")

@@ -538,7 +538,7 @@ def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
     distance is met where the same features without the contact model miss."""
     from interaction_learning.cli import train
     from interaction_learning.contact import ContactAccumulator
-    from interaction_learning.features import FeatureTransform, feature_names
+    from interaction_learning.features import FeatureTransform, feature_names, hold_mask
     from interaction_learning.inference import InteractionEngine
     from interaction_learning.model_io import load_library
     from interaction_learning.robot_view import partner_relative_names
@@ -565,8 +565,11 @@ def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
         engine.reset()
         Bx = _offline_B(A, B, True)
         live = np.array([engine.step(names, b).mean for b in Bx])
-        off = lib.predict(ft.transform_b(Bx, CONTACT_JOINTS),
-                          a_map=ft.run_time_map(fo["size_a"], fo["rest_a"]))["mean"]
+        pred = lib.predict(ft.transform_b(Bx, CONTACT_JOINTS),
+                           a_map=ft.run_time_map(fo["size_a"], fo["rest_a"]))
+        # the default idle-joint hold: the joints a behaviour does not use at the own rest
+        off = pred["mean"] * hold_mask(fo.get("idle_joints", {}), lib.behaviors_,
+                                       CONTACT_JOINTS)[pred["selected"]]
         np.testing.assert_allclose(live, ft.inverse_transform_a(off, fo["size_a"], fo["rest_a"]),
                                    atol=1e-9)
         accs["contact"].parts[0] += _reach(live, A, B).parts[0]

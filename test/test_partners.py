@@ -259,7 +259,7 @@ def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pai
         out[name] = json.loads((tmp_path / f"{name}.json").read_text())
         assert [sorted({os.path.basename(t).split("-")[0] for t in f["test"]}) for f in out[name]["folds"]] == [
             ["pairA"], ["pairB"], ["pairC"]]
-        assert ("positions (rest_own, size_normalised)" in r.stdout) == (name == "default")
+        assert ("positions (hold_idle_m, rest_own, size_normalised)" in r.stdout) == (name == "default")
     for m in ("mean", "ridge"):
         assert out["default"]["methods"][m]["rmse_cm"] < 0.8 * out["off"]["methods"][m]["rmse_cm"]
 
@@ -280,14 +280,15 @@ def test_body_size_takes_the_upper_arm_roots_where_shoulder_names_a_clavicle():
 
 
 def test_position_feature_defaults_of_the_command_line_tools():
-    """train / evaluate: the controlled person's own rest + size-normalised for positions (what
+    """train / evaluate: the controlled person's own rest + size-normalised + idle joints held
+    at the own rest for positions (what
     the development protocol keeps; the partner's rest and the partner in my frame off) unless
     --no-...; --no-rest-relative turns both rest sides off; nothing for angles unless asked
     (then an error downstream)."""
     from interaction_learning.cli import evaluate as ev, train as tr
     from interaction_learning.cli.train import feature_options_from
     from interaction_learning.features import DEFAULT_POSITION_OPTIONS
-    assert DEFAULT_POSITION_OPTIONS == {"rest_own": True, "size_normalised": True}
+    assert DEFAULT_POSITION_OPTIONS == {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1}
     for ap, pre in ((ev.build_parser(), ["b"]), (tr.build_parser(), ["b", "--out", "m.npz"])):
         def opts(*a):
             return feature_options_from(ap.parse_args(pre + list(a)))
@@ -295,6 +296,10 @@ def test_position_feature_defaults_of_the_command_line_tools():
         assert opts("--features", "positions", "--no-rest-relative") == {"size_normalised": True}
         assert opts("--features", "positions", "--no-rest-own") == {"size_normalised": True}
         assert opts("--features", "positions", "--no-rest-relative", "--no-size-normalised") == {}
+        # the idle-joint hold needs the own rest: off without it, or when told
+        assert opts("--features", "positions", "--hold-idle", "0") == {"rest_own": True,
+                                                                        "size_normalised": True}
+        assert opts("--features", "positions", "--hold-idle", "0.2")["hold_idle_m"] == 0.2
         assert opts("--features", "positions", "--no-rest-relative", "--rest-own") == DEFAULT_POSITION_OPTIONS
         assert opts("--features", "positions", "--rest-relative") == dict(DEFAULT_POSITION_OPTIONS,
                                                                           rest_relative=True)

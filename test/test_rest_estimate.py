@@ -1,13 +1,16 @@
 """The rest posture with a confidence: a still start gives the rest of before (the mean of the
 first frames), a moving start or a trial active from its first frame is refused and reported,
 the refused person gets the still people's mean rest (training, evaluation, the model file),
-and the engine streams the same rest as the batch transform (offline == online)."""
+and the engine streams the same rest as the batch transform (offline == online). Idle joints
+held at the own rest: found in training, recorded in the model file, applied online as in
+evaluation."""
 from interaction_learning import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
 
 import numpy as np
+import pytest
 
-from interaction_learning.features import (FeatureTransform, REST_SPREAD_M, measure_rest,
-                                           rest_track, transform_demos)
+from interaction_learning.features import (FeatureTransform, REST_SPREAD_M, check_feature_options,
+                                           hold_mask, measure_rest, rest_track, transform_demos)
 
 EIGHT = ("spine_chest", "head", "right_shoulder", "left_shoulder", "right_elbow", "left_elbow",
          "right_hand", "left_hand")
@@ -100,9 +103,11 @@ def test_the_engine_streams_the_rest_as_the_batch_transform(tmp_path):
     demos = {"push": [(_person(rng), _person(rng, moving_start=k == 0, shift=0.02 * k))
                       for k in range(4)],
              "wave": [(_person(rng, shift=0.1), _person(rng, shift=-0.03 * k)) for k in range(3)]}
-    opts = {"rest_own": True, "rest_partner": True, "size_normalised": True}
+    opts = {"rest_own": True, "rest_partner": True, "size_normalised": True, "hold_idle_m": 0.05}
     dn, rec = transform_demos(demos, opts, EIGHT, EIGHT)
     assert rec["rest_report"]["partner"]["refused"] == 1 and len(rec["rest_b"]) == 24
+    # only the right hand moves (0.3 m forward): every other joint is held, for both behaviours
+    assert rec["idle_joints"] == {b: [n for n in EIGHT if n != "right_hand"] for b in demos}
     lib = InteractionLibrary(get_algorithm("hmm_ppca_im")(n_lags=1)).fit(dn)
     path = tmp_path / "m.npz"
     save_library(path, lib, EIGHT, EIGHT, 10.0, features="positions", feature_options=rec)
@@ -112,8 +117,32 @@ def test_the_engine_streams_the_rest_as_the_batch_transform(tmp_path):
     Bx = _person(rng, moving_start=True)
     got = np.stack([eng.step(eng.value_names_b, b).mean for b in Bx])
     assert not eng.transform.rest_estimate_b_.still
-    ft = FeatureTransform(**opts)
+    ft = FeatureTransform.from_options(opts)
     Bn = ft.transform_b(Bx, EIGHT, rest_fallback=np.asarray(rec["rest_b"]))
     assert np.allclose(Bn[6:], (Bx[6:] - rec["rest_b"]) * Bn[6, 0] / (Bx[6, 0] - rec["rest_b"][0]))
-    want = ft.inverse_transform_a(lib.predict(Bn)["mean"], rec["size_a"], rec["rest_a"])
+    pred = lib.predict(Bn)
+    keep = hold_mask(rec["idle_joints"], lib.behaviors_, EIGHT)
+    want = ft.inverse_transform_a(pred["mean"] * keep[pred["selected"]], rec["size_a"], rec["rest_a"])
     assert np.allclose(got, want, atol=1e-9)
+    # the held joints are the trained rest exactly; the right hand is answered
+    held = np.flatnonzero(keep[0] == 0)
+    assert np.allclose(got[:, held], np.asarray(rec["rest_a"])[held])
+    assert np.abs(got[:, 18:21] - np.asarray(rec["rest_a"])[18:21]).max() > 0.05
+
+
+def test_hold_idle_needs_the_own_rest_and_evaluate_applies_it():
+    from interaction_learning.evaluation import Trial, evaluate
+    with pytest.raises(ValueError, match="hold_idle_m needs rest_own"):
+        check_feature_options({"hold_idle_m": 0.1, "size_normalised": True})
+    rng = np.random.default_rng(4)
+    trials = [Trial(b, _person(rng, shift=0.01 * k), _person(rng), f"{b}{k}", f"g{k % 3}", (10, 30))
+              for k in range(6) for b in ("push", "wave")]
+    common = dict(features="positions", group_by="group", joint_names=(EIGHT, EIGHT))
+    off = evaluate(trials, ["hmm_ppca_im", "mean"], feature_options={"rest_own": True}, **common)
+    on = evaluate(trials, ["hmm_ppca_im", "mean"],
+                  feature_options={"rest_own": True, "hold_idle_m": 0.05}, **common)
+    assert on["methods"]["mean"]["rmse_cm"] == off["methods"]["mean"]["rmse_cm"]  # no selection
+    # every joint but the right hand stays at the person's own rest: no error left there but
+    # the noise of the synthetic people (2 mm), less than the model's answer had
+    jo, jf = on["methods"]["hmm_ppca_im"]["joint_rmse_cm"], off["methods"]["hmm_ppca_im"]["joint_rmse_cm"]
+    assert max(jo[:6] + jo[7:]) < 0.6 and jo[6] == pytest.approx(jf[6])

@@ -263,6 +263,7 @@ class _Plan:
     radius: float | None      # the contact metric's radius, m
     rests: list | None = None  # per trial (controlled, partner) RestEstimate, when one is refused
     feature_options: dict | None = None  # as the views were made
+    hold: dict | None = None  # this fold's idle joints {behaviour: [joint index]} (hold_idle_m)
 
     @property
     def every(self) -> list:
@@ -392,10 +393,16 @@ def _answers(plan: _Plan, m, meth, i) -> tuple:
             meth, dataclasses.replace(tr, A=An, B=Bn), plan.k_ahead, back)
         scored = dataclasses.replace(tr, active=shifted.active)
     out = {}
+    hold = None
+    if plan.hold is not None and getattr(meth, "behaviors", None):
+        from .features import hold_mask
+        hold = hold_mask(plan.hold, meth.behaviors, range(An.shape[1] // 3))
     for suffix, (mean, sel) in answers.items():
         mean = np.asarray(mean)
         if mean.shape != An.shape:
             raise ValueError(f"answered {mean.shape} for a trial of shape {An.shape}")
+        if hold is not None and sel is not None:      # idle joints at the own rest
+            mean = mean * hold[np.asarray(sel)]
         out[suffix] = (back(mean), sel)
     return out, scored
 
@@ -446,6 +453,10 @@ def run_fold(plan: _Plan, k: int, log=None) -> dict:
            "skipped": False, "log": lines}
     plan = _fold_views(plan, train)
     data = _training_data(plan, train)
+    thr = (plan.feature_options or {}).get("hold_idle_m")
+    if thr and data[0]:
+        from .features import idle_joints
+        plan = dataclasses.replace(plan, hold=idle_joints(data[0], data[3], thr))
     if not data[0]:
         res["skipped"] = True
         log(f"[evaluate] fold {fold}: no training trials, skipped")

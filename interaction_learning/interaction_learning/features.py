@@ -196,6 +196,11 @@ FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": b
                    # interaction) and why; ``rest_b``: the trained partners' mean rest (J*3),
                    # a refused partner's rest at run time (with rest_partner)
                    "rest_report": dict, "rest_b": list,
+                   # a joint the selected behaviour does not use stays where the controlled
+                   # person holds it (their own rest): the joints whose displacement from the
+                   # rest has an RMS under hold_idle_m m over a behaviour's training active
+                   # frames; idle_joints {behaviour: [joint names]} what training found
+                   "hold_idle_m": float, "idle_joints": dict,
                    # B also holds the partner in the controlled person's frame
                    # (:func:`with_partner_relative`), read by the contact model.
                    "partner_relative": bool,
@@ -505,6 +510,9 @@ def check_feature_options(options, where="feature_options") -> dict:
                     list: "a list of finite numbers", dict: "an object"}[want]
             raise ValueError(f"{where}: {k} must be {what}, got {v!r:.40}")
         out[k] = v
+    if out.get("hold_idle_m") and not (out.get("rest_own") or out.get("rest_relative")):
+        raise ValueError(f"{where}: hold_idle_m needs rest_own (a held joint stays at the "
+                         f"controlled person's own rest)")
     if out.get("partner_relative") and out.get("velocity"):
         # The contact model finds the partner-relative block as the second half of B; velocity
         # channels would make B three blocks. Velocity is off by default (measured worse).
@@ -780,7 +788,44 @@ def transform_demos(demos, options, joint_names_a, joint_names_b, return_maps=Fa
     if ft.rest_a or ft.rest_b:
         opts["rest_report"] = {who: rest_report(rest_est[who]) for who, on in
                                (("controlled", ft.rest_a), ("partner", ft.rest_b)) if on}
+    thr = check_feature_options(options).get("hold_idle_m")
+    if thr:
+        opts["hold_idle_m"] = float(thr)
+        opts["idle_joints"] = {b: [joint_names_a[j] for j in js] for b, js in
+                               idle_joints(out, acts, thr).items()}
     return (out, opts, maps) if return_maps else (out, opts)
+
+
+# -- idle joints held at the own rest ---------------------------------------------------------
+def idle_joints(demos_n, actives, threshold) -> dict:
+    """{behaviour: [joint index]}: the joints whose normalised answer (with ``rest_own`` the
+    displacement from the person's own rest) has an RMS under ``threshold`` m over the
+    behaviour's training trials' active frames (``actives`` {behaviour: [(start, end) or
+    None]}): the joints the behaviour does not use."""
+    out = {}
+    for b, trials in demos_n.items():
+        acts = list((actives or {}).get(b) or [None] * len(trials))
+        rows = [np.asarray(A)[slice(*act) if act else slice(None)] for (A, _), act in zip(trials, acts)]
+        X = np.concatenate(rows).reshape(-1, rows[0].shape[1] // 3, 3)
+        rms = np.sqrt(np.mean(np.sum(X ** 2, axis=2), axis=0))
+        out[b] = [int(j) for j in np.flatnonzero(rms < float(threshold))]
+    return out
+
+
+def hold_mask(idle, behaviors, joint_names) -> np.ndarray:
+    """(H, J*3) of 1 (answered) and 0 (held at the own rest) per behaviour of ``behaviors``
+    (the library's order: a selection index picks its row), from ``idle`` {behaviour: [joint
+    names or indices]} (``idle_joints`` in a model file)."""
+    names = list(joint_names)
+    keep = np.ones((len(behaviors), 3 * len(names)))
+    for h, b in enumerate(behaviors):
+        for j in idle.get(b, ()):
+            k = j if isinstance(j, (int, np.integer)) else names.index(j)
+            keep[h, 3 * k:3 * k + 3] = 0.0
+    return keep
+
+
+__all__ += ["idle_joints", "hold_mask"]
 
 
 class AMap:
@@ -841,11 +886,12 @@ __all__ += ["partner_relative", "with_partner_relative", "own_channels"]
 
 
 # What ``train`` / ``evaluate`` / ``evaluate_real.py`` use for ``--features positions`` unless
-# told otherwise (``--no-rest-own``, ``--no-size-normalised``; ``--no-rest-relative`` turns both
-# rest sides off): the options the development protocol keeps (doc/new_partners.md: each is no
-# worse on any development set whose trials start at rest). The partner's rest and the partner
-# in my frame are off: worse on some set. The library functions (``evaluation.evaluate``,
-# ``train_from_bags``, :class:`FeatureTransform`) keep "off" as their own default.
-DEFAULT_POSITION_OPTIONS = {"rest_own": True, "size_normalised": True}
+# told otherwise (``--no-rest-own``, ``--no-size-normalised``, ``--hold-idle 0``;
+# ``--no-rest-relative`` turns both rest sides off): the options the development protocol
+# keeps (doc/new_partners.md: each is no worse on any development set, KTH and CMU included
+# with the rest's confidence). The partner's rest and the partner in my frame are off: worse
+# on some set. The library functions (``evaluation.evaluate``, ``train_from_bags``,
+# :class:`FeatureTransform`) keep "off" as their own default.
+DEFAULT_POSITION_OPTIONS = {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1}
 __all__ += ["DEFAULT_POSITION_OPTIONS"]
 

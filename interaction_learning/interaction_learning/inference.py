@@ -90,6 +90,11 @@ class InteractionEngine:
             # in training and evaluation (features.measure_rest)
             if "rest_b" in fo:
                 self.transform.rest_fallback_b = np.asarray(fo["rest_b"], dtype=np.float64)
+            # the joints the selected behaviour does not use stay at the own rest (as trained)
+            self._hold = None
+            if fo.get("idle_joints"):
+                from .features import hold_mask
+                self._hold = hold_mask(fo["idle_joints"], self.behaviors, self.joint_names_a)
             self._var_scale = (self._size_a / REFERENCE_SIZE_M) ** 2 if self.transform.size_normalised else 1.0
             # the contact model adapts in metres of the trained controlled person, as trained
             self.predictor.a_map = self.transform.run_time_map(self._size_a, self._rest_a)
@@ -205,7 +210,8 @@ class InteractionEngine:
                     mean, var = r.mean, r.variance
                 else:
                     r = self.predictor.step(self.transform.step_b(b, self.joint_names_b))
-                    mean = self.transform.inverse_transform_a(r.mean, self._size_a, self._rest_a)
+                    m = r.mean if self._hold is None else r.mean * self._hold[r.selected]
+                    mean = self.transform.inverse_transform_a(m, self._size_a, self._rest_a)
                     var = r.variance * self._var_scale
         except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
             self.reset_state()

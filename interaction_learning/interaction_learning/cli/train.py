@@ -65,7 +65,8 @@ def _add_param(group, p, dest, owners, defaults=None):
 
 def add_feature_option_flags(ap):
     """--[no-]size-normalised / --[no-]rest-own / --[no-]rest-partner / --[no-]rest-relative
-    (both sides) / --[no-]partner-in-my-frame / --[no-]velocity (position features only): the
+    (both sides) / --[no-]partner-in-my-frame / --hold-idle M / --[no-]velocity (position
+    features only): the
     person-invariant feature options of interaction_learning.features.FeatureTransform. Unset,
     they take :data:`features.DEFAULT_POSITION_OPTIONS` with ``--features positions`` (what
     the development protocol keeps, doc/new_partners.md) and are off for angles."""
@@ -91,6 +92,12 @@ def add_feature_option_flags(ap):
                    help="the model's partner input is the partner in the controlled person's "
                         "body frame (where their hands are relative to mine; both people in one "
                         f"world frame) (default {on('partner_in_my_frame')} for positions)")
+    g.add_argument("--hold-idle", type=float, default=None, metavar="M",
+                   help="a joint whose displacement from the own rest has an RMS under M m over "
+                        "a behaviour's training active frames stays at the controlled person's "
+                        "own rest when that behaviour is selected (needs --rest-own; 0: off; "
+                        f"default {DEFAULT_POSITION_OPTIONS.get('hold_idle_m', 0)} for positions "
+                        "with --rest-own)")
     g.add_argument("--velocity", action=argparse.BooleanOptionalAction, default=None,
                    help=f"the partner's per-frame velocity as extra input channels (default "
                         f"{on('velocity')} for positions)")
@@ -112,6 +119,11 @@ def feature_options_from(args, features=None) -> dict:
             v = features == "positions" and bool(DEFAULT_POSITION_OPTIONS.get(k))
         if v:
             out[k] = True
+    hold = getattr(args, "hold_idle", None)
+    if hold is None and features == "positions" and (out.get("rest_own") or out.get("rest_relative")):
+        hold = DEFAULT_POSITION_OPTIONS.get("hold_idle_m")
+    if hold:
+        out["hold_idle_m"] = float(hold)
     return out
 
 
