@@ -290,7 +290,10 @@ def contact_table(results, sets, configs, methods):
 
 # Each option's marginal effect: (label, configuration with it, the same without it).
 OPTION_TESTS = (
-    ("the defaults (rest_own + size), vs body-frame metres", "rest_own+size", "metres"),
+    ("the defaults (rest_own + size + idle joints held at 10 cm), vs body-frame metres",
+     "rest_own+size@hold0.1", "metres"),
+    ("hold idle joints (10 cm), on rest_own + size", "rest_own+size@hold0.1", "rest_own+size"),
+    ("rest_own + size, vs body-frame metres", "rest_own+size", "metres"),
     ("the defaults (rest_own + size), vs the old ones (rest + size)", "rest_own+size", "rest+size"),
     ("rest_own (vs body-frame metres)", "rest_own", "metres"),
     ("rest_partner, on rest_own", "rest", "rest_own"),
