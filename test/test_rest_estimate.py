@@ -146,3 +146,32 @@ def test_hold_idle_needs_the_own_rest_and_evaluate_applies_it():
     # the noise of the synthetic people (2 mm), less than the model's answer had
     jo, jf = on["methods"]["hmm_ppca_im"]["joint_rmse_cm"], off["methods"]["hmm_ppca_im"]["joint_rmse_cm"]
     assert max(jo[:6] + jo[7:]) < 0.6 and jo[6] == pytest.approx(jf[6])
+
+
+def test_train_and_evaluate_say_whose_rest_was_refused(tmp_path, capsys):
+    """The judged path (interchange files -> bags -> train / evaluate with the defaults): the
+    trials of one pair whose ``active`` part starts at their first frame are refused a rest,
+    both commands say so, and the model file records it."""
+    from interaction_learning.cli import evaluate, train
+    from interaction_learning.model_io import read_metadata
+    from test_upper_body import _import, _recordings
+    (tmp_path / "npz").mkdir()
+    paths = _recordings(tmp_path / "npz")
+    for p in paths:
+        if "pairB" in str(p):                      # cut where the interaction starts
+            with np.load(p) as f:
+                a = dict(f)
+            a["active"] = np.array([0, len(a["t"]) - 5])
+            np.savez_compressed(p, **a)
+    assert _import(paths, tmp_path / "bags") == 0
+    capsys.readouterr()
+    assert train.main([str(tmp_path / "bags"), "--features", "positions", "--algorithm",
+                       "pm_im", "--states", "6", "--out", str(tmp_path / "m.npz")]) == 0
+    out = capsys.readouterr().out
+    assert ("[train] rest posture of the controlled people: 8 of 12 people still at the start; "
+            "refused 4 (active from the first frame 4)") in out
+    rep = read_metadata(tmp_path / "m.npz")["feature_options"]["rest_report"]["controlled"]
+    assert rep == {"people": 12, "refused": 4, "why": {"active from the first frame": 4}}
+    assert evaluate.main([str(tmp_path / "bags"), "--features", "positions", "--group-by",
+                          "group", "--methods", "ridge", "mean"]) == 0
+    assert "[evaluate] rest posture of the controlled people: 8 of 12" in capsys.readouterr().out
