@@ -389,13 +389,16 @@ class RestEstimate:
     window, or None (refused: no rest is taken from this person), ``still``, ``window``
     (first, last + 1 frame) or None, ``end`` (the frame at which the rest is known: the
     window's last), ``spread`` / ``step`` m (of the chosen window; of the stillest one when
-    refused) and ``reason`` (one line)."""
+    refused), ``reason`` (one line) and ``no_frame_before`` (refused because the marked
+    interaction starts at the first frame: no frame of the trial is a rest, not even
+    provisionally)."""
     rest: np.ndarray | None
     still: bool
     window: tuple | None
     spread: float
     step: float
     reason: str
+    no_frame_before: bool = False
 
     @property
     def end(self) -> int | None:
@@ -419,7 +422,8 @@ def measure_rest(X, window=SIZE_FRAMES, frames=REST_FRAMES, before=None,
     w = max(1, min(int(window), len(X)))
     if before is not None and int(before) <= 0:
         return RestEstimate(None, False, None, float("nan"), float("nan"),
-                            "refused: active from the first frame (no frame before the interaction)")
+                            "refused: active from the first frame (no frame before the interaction)",
+                            no_frame_before=True)
     F = X[:max(w, min(int(frames), len(X)))].reshape(-1, X.shape[1] // 3, 3)
     win = np.lib.stride_tricks.sliding_window_view(F, w, axis=0)          # (S, J, 3, w)
     mean = win.mean(axis=3, keepdims=True)
@@ -449,7 +453,7 @@ def rest_track(X, est: RestEstimate, fallback, window=SIZE_FRAMES) -> np.ndarray
     T, D = X.shape
     out = np.empty((T, D))
     out[:] = np.asarray(fallback, dtype=np.float64).reshape(1, -1) if fallback is not None else 0.0
-    if not (est.window is None and np.isnan(est.spread)):        # not refused up front
+    if not est.no_frame_before:
         k = min(max(1, int(window)) - 1, T)
         out[:k] = np.cumsum(X[:k], axis=0) / np.arange(1, k + 1)[:, None]
     if est.still:
@@ -538,9 +542,11 @@ class FeatureTransform:
       frames (factor 1 where the segments disagree); predictions are mapped back with the
       controlled person's size.
     * ``rest_own`` / ``rest_partner``: the controlled person's (A) / the partner's (B) joints
-      relative to their own posture on the first :data:`SIZE_FRAMES` frames (their mean; the
-      trials start at rest), so a person's habitual stance is not read as motion; predictions
-      add the controlled person's rest posture back (``rest_own``). ``rest_relative``: both.
+      relative to their own posture on the first :data:`SIZE_FRAMES` frames (their mean, when
+      they are still there: :func:`measure_rest`; otherwise the fallback the caller gives, the
+      trained people's mean rest), so a person's habitual stance is not read as motion;
+      predictions add the controlled person's rest posture back (``rest_own``).
+      ``rest_relative``: both.
     * ``partner_in_my_frame``: B arrives as [partner in their own frame, partner in the
       controlled person's frame] and the model's input is made of the second half.
     * ``velocity``: B gets extra channels, its per-frame difference (normalised units per
