@@ -204,13 +204,14 @@ def _feature_views(trials, features, feature_options, joint_names, report=None, 
     names_a, names_b = joint_names
     out = []
     for tr in trials:
-        An, back = ft.transform_a(tr.A, names_a, interaction_start(tr.active, len(tr.A)))  # back: the exact inverse for this person
+        start = interaction_start(tr.active, len(tr.A))
+        An, back = ft.transform_a(tr.A, names_a, start)     # back: the exact inverse for this person
         out.append((An, ft.transform_b(tr.B, names_b), back))
         if rests is not None and (ft.rest_a or ft.rest_b):
-            rests.append((ft.rest_estimate(tr.A, interaction_start(tr.active, len(tr.A))),
-                          ft.rest_estimate(ft.partner_input(tr.B))))
+            rests.append((ft.rest_estimate(tr.A, start), ft.rest_estimate(ft.partner_input(tr.B))))
     if rests and report:
-        for k, (who, on) in enumerate((("the controlled people", ft.rest_a), ("the partners", ft.rest_b))):
+        sides = (("the controlled people", ft.rest_a), ("the partners", ft.rest_b))
+        for k, (who, on) in enumerate(sides):
             if on:
                 report("[evaluate] " + describe_rest_report(rest_report([r[k] for r in rests]), who,
                                                             "their training people's mean rest"))
@@ -316,9 +317,9 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
                       if k_ahead is not None else [])
             + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
             for m in methods}
+    refused = any(not e.still for r in rests for e in r)
     return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, k_ahead,
-                 pairs, pair_idx, radius, rests if any(not e.still for r in rests for e in r) else None,
-                 feature_options)
+                 pairs, pair_idx, radius, rests if refused else None, feature_options)
 
 
 def _fold_views(plan: _Plan, train) -> _Plan:

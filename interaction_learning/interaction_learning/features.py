@@ -409,8 +409,8 @@ def measure_rest(X, window=SIZE_FRAMES, frames=REST_FRAMES, before=None,
                  spread_tol=REST_SPREAD_M, step_tol=REST_STEP_M) -> RestEstimate:
     """A person's rest posture from their calibration frames ``X`` (T, J*3) (body-frame
     features, metres): the mean of the **first** window of ``window`` frames within the first
-    ``frames`` (default: that one window) that is still (every joint within ``spread_tol`` m of its window mean, no step
-    over ``step_tol`` m between frames). The first, not the stillest: a still start gives the
+    ``frames`` (default: that one window) that is still (every joint within ``spread_tol`` m
+    of its window mean, no step over ``step_tol`` m between frames). The first, not the stillest: a still start gives the
     mean of the first frames exactly (the rest of before), and the choice is causal (known at
     the window's last frame, online as offline). ``before``: the frame where the trial's
     interaction (``active``) starts, when it is marked; 0 refuses (no frame before the
@@ -719,7 +719,8 @@ class FeatureTransform:
         # calibration: the size over the first size_frames frames, the rest over the first
         # REST_FRAMES, each frame as the batch transform computes it for that frame
         n = len(self._first)
-        if (self.size_normalised and n < self.size_frames) or (self.rest_b and n < max(REST_FRAMES, self.size_frames)):
+        calibrating = n < max(REST_FRAMES, self.size_frames)
+        if (self.size_normalised and n < self.size_frames) or (self.rest_b and calibrating):
             self._first.append(b)
             F = np.stack(self._first)
             if self.size_normalised and n < self.size_frames:
@@ -790,7 +791,8 @@ def transform_demos(demos, options, joint_names_a, joint_names_b, return_maps=Fa
     if ft.rest_a:
         opts["rest_a"] = [float(v) for v in (np.zeros(d) if fb_a is None else fb_a)]
     if ft.rest_b:
-        opts["rest_b"] = [float(v) for v in (np.zeros(len(joint_names_b) * 3) if fb_b is None else fb_b)]
+        fb_b = np.zeros(len(joint_names_b) * 3) if fb_b is None else fb_b
+        opts["rest_b"] = [float(v) for v in fb_b]
     if ft.rest_a or ft.rest_b:
         opts["rest_report"] = {who: rest_report(rest_est[who]) for who, on in
                                (("controlled", ft.rest_a), ("partner", ft.rest_b)) if on}
@@ -811,7 +813,8 @@ def idle_joints(demos_n, actives, threshold) -> dict:
     out = {}
     for b, trials in demos_n.items():
         acts = list((actives or {}).get(b) or [None] * len(trials))
-        rows = [np.asarray(A)[slice(*act) if act else slice(None)] for (A, _), act in zip(trials, acts)]
+        rows = [np.asarray(A)[slice(*act) if act else slice(None)]
+                for (A, _), act in zip(trials, acts)]
         X = np.concatenate(rows).reshape(-1, rows[0].shape[1] // 3, 3)
         rms = np.sqrt(np.mean(np.sum(X ** 2, axis=2), axis=0))
         out[b] = [int(j) for j in np.flatnonzero(rms < float(threshold))]
