@@ -1,11 +1,19 @@
 """The repetitions the teach node finds in real sessions: NuiSI v2 Rocket against its listed
 frame ranges, NuiSI v1 counted (no labels), the two people placed as a live sensor sees them.
 
-    python -m studies.teach_segmentation [--shared ../shared] [--json F]
+    python -m studies.teach_segmentation [--shared ../shared] [--json F] [--evidence]
 
 Prints per Rocket repetition the found start/end against the listed range (s), how many are
 within 0.3 s and 0.7 s, and per v1 interaction the count and lengths next to the importer's
-count. The scenes (:func:`rocket_scene`, :func:`v1_scene`) are the ones test/test_teach.py
+count. ``--evidence`` adds what the annotation convention is checked against: per candidate
+motion signal (arm speed, the active hand's speed, hand displacement from the person's own
+rest posture, hand height; both people, either, the demonstrator or the partner alone), the
+onset and return to rest found by back-tracking from each listed repetition's motion to the
+signal's rest band, the best constant (asymmetric) pads chosen with hindsight and how many
+repetitions they would bring within 0.3 s (an upper bound for that signal with any
+thresholds of the segmenter); and per listed boundary what both people's active hands do
+there (speed, height above the waist, distance from their rest posture, when they leave or
+return to rest). The scenes (:func:`rocket_scene`, :func:`v1_scene`) are the ones test/test_teach.py
 streams over DDS. The figures are in doc/teach.md.
 """
 import argparse
@@ -14,6 +22,7 @@ import os
 import sys
 
 import numpy as np
+from scipy.ndimage import median_filter, uniform_filter1d
 
 from interaction_learning.importers import fill_missing, level_frame, nuisi
 
@@ -106,12 +115,145 @@ def rocket_errors(shared, **params):
     return rows, len(found)
 
 
+def _smooth(v, n):
+    n = max(1, int(round(n)))
+    return uniform_filter1d(median_filter(v, size=n | 1, mode="nearest"), n, mode="nearest")
+
+
+def hand_signals(P, rate, smooth_s=0.2):
+    """One person's hand evidence on the session grid, (T, 10, 3) in ``nuisi.JOINTS``:
+    {"arm speed": the segmenter's signal (m/s), "hand speed": the active hand's speed
+    relative to the torso (the hand that moves most over the session), "displacement": the
+    active hand's distance from its rest posture (the median where the arm speed is in its
+    lowest fifth, m), "height": the active hand above the waist (m)}, and the hand's name."""
+    from interaction_learning.segmentation import motion_signal
+    n = smooth_s * rate
+    hands = [J["left_hand"], J["right_hand"]]
+    rel = P[:, hands] - P[:, [J["torso"]]]
+    v = np.linalg.norm(np.gradient(rel, axis=0), axis=2) * rate
+    k = int(np.argmax(np.median(v, axis=0)))
+    arm = motion_signal([P], list(nuisi.JOINTS), rate, smooth_s)
+    h = np.stack([_smooth(rel[:, k, c], n) for c in range(3)], axis=1)
+    rest = np.median(h[arm <= np.percentile(arm, 20)], axis=0)
+    return {"arm speed": arm, "hand speed": _smooth(v[:, k], n),
+            "displacement": np.linalg.norm(h - rest, axis=1),
+            "height": _smooth(P[:, hands[k], 2] - P[:, J["waist"], 2], n)}, ("left_hand", "right_hand")[k]
+
+
+def back_track(s, tt, listed, high=0.3, low=0.1):
+    """Per listed (start, end) s: the onset and return to rest of signal ``s`` (T,) on times
+    ``tt``: from the first / last frame inside the listed range above ``high`` of the
+    signal's rest-to-peak range, back / forward to the nearest frame at or below ``low`` (the
+    onset detection of the EMG / accelerometer literature). (R, 2) s, NaN when no motion."""
+    rest, peak = np.percentile(s, [10, 90])
+    hi, lo = rest + high * (peak - rest), rest + low * (peak - rest)
+    out = np.full((len(listed), 2), np.nan)
+    for r, (a, b) in enumerate(listed):
+        idx = np.flatnonzero((tt >= a) & (tt <= b) & (s > hi))
+        if len(idx):
+            q = np.flatnonzero(s[:idx[0]] <= lo)
+            out[r, 0] = tt[q[-1]] if len(q) else tt[0]
+            q = np.flatnonzero(s[idx[-1]:] <= lo)
+            out[r, 1] = tt[idx[-1] + q[0]] if len(q) else tt[-1]
+    return out
+
+
+def best_pads(events, listed, tol=0.3):
+    """The constant (start, end) offsets (s, with hindsight, 0.02 s steps) that bring the most
+    repetitions' both boundaries within ``tol`` of the listed ones: (count, (start, end))."""
+    d = events - listed
+    grid = np.arange(-2.0, 2.0, 0.02)
+    ok_s = np.abs(d[:, 0][None] - grid[:, None]) <= tol          # (G, R)
+    ok_e = np.abs(d[:, 1][None] - grid[:, None]) <= tol
+    both = ok_s.astype(int) @ ok_e.T.astype(int)                    # (G start, G end)
+    i, j = np.unravel_index(int(np.argmax(both)), both.shape)
+    return int(both[i, j]), (round(float(grid[i]), 2), round(float(grid[j]), 2))
+
+
+def _change(moving, i, side):
+    """Frame where a hand leaves rest (``side`` "start": the first moving frame, searched
+    forward from ``i`` when it is at rest there, backward otherwise) or is back at rest ("end":
+    the first rest frame after the last motion); None when there is none."""
+    if side == "start":
+        if not moving[i]:
+            k = np.flatnonzero(moving[i:])
+            return i + int(k[0]) if len(k) else None
+        k = np.flatnonzero(~moving[:i])
+        return int(k[-1]) + 1 if len(k) else None
+    if not moving[i]:
+        k = np.flatnonzero(moving[:i])
+        return int(k[-1]) + 1 if len(k) else None
+    k = np.flatnonzero(~moving[i:])
+    return i + int(k[0]) if len(k) else None
+
+
+def evidence(shared, rate=30.0, rest_m=0.08):
+    """The Rocket annotation checked against the two people's hands: (signal rows, boundary
+    rows); see the module docstring. ``rest_m``: a hand within this distance of its rest
+    posture is at rest."""
+    t, fi, bodies = rocket_scene(os.path.join(shared, "mocap", "nuisi", "v2"))
+    buf, ns = session(bodies, t)
+    demo, partner, t_ns, seg = repetitions(buf, rate)
+    from interaction_learning import teaching as tc
+    _, A, B = tc.session_grid(buf.stream(demo), buf.stream(partner), rate)
+    tt = (t_ns - ns[0]) * 1e-9
+    listed = np.array([(t[s], t[e]) for s, e in nuisi.V2_REPETITIONS])
+    (sa, ha), (sb, hb) = hand_signals(A, rate), hand_signals(B, rate)
+    signals = []
+    for name in ("arm speed", "hand speed", "displacement", "height"):
+        for who, s in (("both", (sa[name] + sb[name]) / 2), ("either", np.maximum(sa[name], sb[name])),
+                       ("demonstrator", sa[name]), ("partner", sb[name])):
+            best = None
+            for low in (0.02, 0.05, 0.1, 0.2):
+                ev = back_track(s, tt, listed, 0.3, low)
+                n, pads = best_pads(ev, listed)
+                if best is None or n > best[0]:
+                    sd = np.nanstd(ev - listed, axis=0)
+                    best = (n, pads, low, float(sd[0]), float(sd[1]))
+            signals.append((name, who) + best)
+    found = [(tt[r.start], tt[r.stop - 1]) for r in seg.repetitions_]
+    rows = []
+    for r, (a, b) in enumerate(listed):
+        f = min(found, key=lambda x: abs(x[0] - a) + abs(x[1] - b))
+        for side, c, fc in (("start", a, f[0]), ("end", b, f[1])):
+            i = int(np.argmin(np.abs(tt - c)))
+            row = [r + 1, side, float(c), float(fc)]
+            for s in (sa, sb):
+                moving = s["displacement"] > rest_m
+                # when the hand leaves rest (start) / is back at rest (end), relative to c;
+                # NaN when it never does on that side
+                j = _change(moving, i, side)
+                row += [float(s["hand speed"][i]), float(s["height"][i]),
+                        float(s["displacement"][i]), float(tt[j] - c) if j is not None else np.nan]
+            rows.append(row)
+    return signals, rows, (ha, hb)
+
+
+def print_evidence(shared):
+    signals, rows, hands = evidence(shared)
+    print("\nsignal | people | best pads start, end s (hindsight) | reps within 0.3 s | rest band "
+          "(fraction) | spread of onset-listed start, end s")
+    for name, who, n, pads, low, sd0, sd1 in signals:
+        print(f"{name:12s} | {who:12s} | {pads[0]:+.2f}, {pads[1]:+.2f} | {n:2d} of 12 | {low:.2f} | "
+              f"{sd0:.2f}, {sd1:.2f}")
+    print(f"\nper listed boundary: found (default segmenter); demonstrator (p2, {hands[0]}) and "
+          f"partner (p1, {hands[1]}): hand speed m/s, height above the waist m, distance from "
+          f"rest m at the listed time, and when the hand leaves (start) / is back at (end) "
+          f"rest (more / less than 8 cm from it) relative to the listed time, s")
+    print("rep side  | listed | found  | demo speed height dist moves | partner speed height dist moves")
+    for r, side, c, fc, *v in rows:
+        print(f"{r:3d} {side:5s} | {c:6.2f} | {fc:6.2f} | {v[0]:5.2f} {v[1]:+5.2f} {v[2]:4.2f} {v[3]:+5.2f} | "
+              f"{v[4]:5.2f} {v[5]:+5.2f} {v[6]:4.2f} {v[7]:+5.2f}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m studies.teach_segmentation",
                                  description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shared", default=os.path.join(os.path.dirname(__file__), "..", "..", "shared"),
                     help="the shared data folder (default ../shared beside the repo)")
     ap.add_argument("--json", help="also write the figures to this file")
+    ap.add_argument("--evidence", action="store_true",
+                    help="also the candidate signals and the hands at each listed boundary")
     args = ap.parse_args(argv)
     rows, n = rocket_errors(args.shared)
     print(f"Rocket (NuiSI v2): {n} repetitions found, 12 listed")
@@ -130,6 +272,8 @@ def main(argv=None):
         v1[name] = {"found": len(lengths), "lengths_s": lengths, "importer": imported}
         print(f"{name}: {len(lengths)} repetitions ({min(lengths)}-{max(lengths)} s), the importer "
               f"finds {imported}")
+    if args.evidence:
+        print_evidence(args.shared)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"rocket": rows, "v1": v1}, f, indent=1)
