@@ -10,8 +10,8 @@ motion signal (arm speed, the active hand's speed, hand displacement from the pe
 rest posture, hand height; both people, either, the demonstrator or the partner alone), the
 onset and return to rest found by back-tracking from each listed repetition's motion to the
 signal's rest band, the best constant (asymmetric) pads chosen with hindsight and how many
-repetitions they would bring within 0.3 s (an upper bound for that signal with any
-thresholds of the segmenter); and per listed boundary what both people's active hands do
+repetitions they would bring within 0.3 s (a bound on what the segmenter, which widens
+its windows to the rest band the same way, reaches with that signal); and per listed boundary what both people's active hands do
 there (speed, height above the waist, distance from their rest posture, when they leave or
 return to rest). The scenes (:func:`rocket_scene`, :func:`v1_scene`) are the ones test/test_teach.py
 streams over DDS. The figures are in doc/teach.md.

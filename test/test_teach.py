@@ -32,7 +32,8 @@ def test_rocket_repetitions_against_the_listed_ranges():
     err = np.array([[abs(f[0] - t[s]), abs(f[1] - t[e])] for f, (s, e) in zip(found, V2_REPETITIONS)])
     within = int(np.sum(err.max(axis=1) <= 0.3))
     # measured (doc/teach.md): 8 of 12 with both boundaries within 0.3 s, 11 within 0.7 s (the
-    # last one's listed end is 1.6 s into the rest after it); the target is 11 of 12 within 0.3 s
+    # last one's listed end is 1.6 s into the rest after it); the target is 11 of 12 within 0.3 s,
+    # out of reach of the annotation for any signal tried (doc/teach.md, `--evidence`)
     assert within >= 8, err.round(2)
     assert np.sum(err.max(axis=1) <= 0.7) >= 11, err.round(2)
 
