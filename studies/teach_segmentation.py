@@ -1,7 +1,7 @@
 """The repetitions the teach node finds in real sessions: NuiSI v2 Rocket against its listed
 frame ranges, NuiSI v1 counted (no labels), the two people placed as a live sensor sees them.
 
-    python -m studies.teach_segmentation [--shared ../shared] [--json F] [--evidence]
+    python -m studies.teach_segmentation [--shared ../shared] [--json F] [--evidence] [--grid]
 
 Prints per Rocket repetition the found start/end against the listed range (s), how many are
 within 0.3 s and 0.7 s, and per v1 interaction the count and lengths next to the importer's
@@ -13,7 +13,8 @@ signal's rest band, the best constant (asymmetric) pads chosen with hindsight an
 repetitions they would bring within 0.3 s (a bound on what the segmenter, which widens
 its windows to the rest band the same way, reaches with that signal); and per listed boundary what both people's active hands do
 there (speed, height above the waist, distance from their rest posture, when they leave or
-return to rest). The scenes (:func:`rocket_scene`, :func:`v1_scene`) are the ones test/test_teach.py
+return to rest). ``--grid`` runs the segmenter itself on each candidate signal of both
+people over a grid of its settings. The scenes (:func:`rocket_scene`, :func:`v1_scene`) are the ones test/test_teach.py
 streams over DDS. The figures are in doc/teach.md.
 """
 import argparse
@@ -187,17 +188,61 @@ def _change(moving, i, side):
     return i + int(k[0]) if len(k) else None
 
 
+def _rocket_grid(shared, rate):
+    """Rocket on the teach node's grid: (times s (T,), demonstrator (T, 10, 3), partner,
+    listed (12, 2) s, the default segmenter fitted)."""
+    from interaction_learning import teaching as tc
+    t, fi, bodies = rocket_scene(os.path.join(shared, "mocap", "nuisi", "v2"))
+    buf, ns = session(bodies, t)
+    demo, partner, t_ns, seg = repetitions(buf, rate)
+    _, A, B = tc.session_grid(buf.stream(demo), buf.stream(partner), rate)
+    listed = np.array([(t[a], t[b]) for a, b in nuisi.V2_REPETITIONS])
+    return (t_ns - ns[0]) * 1e-9, A, B, listed, seg
+
+
+def _matched(reps, tt, listed):
+    """(R, 2) signed errors (found - listed, s) of the found repetition nearest each listed one."""
+    found = np.array([(tt[r.start], tt[r.stop - 1]) for r in reps])
+    cost = np.abs(found[None, :, 0] - listed[:, None, 0]) + np.abs(found[None, :, 1] - listed[:, None, 1])
+    return found[np.argmin(cost, axis=1)] - listed
+
+
+def segmenter_grid(shared, rate=30.0):
+    """The segmenter itself run on each candidate signal of both people (``fit_signal``) over
+    a grid of smoothing (0.1-0.3 s), thresholds (high 0.2-0.5, low 0.02-0.2) and pads (before
+    -0.6..0.2 s, after -0.3..0.4 s): per signal the best setting that finds 12 repetitions and
+    the best with any count, as (signal, found, within 0.3 s, within 0.7 s, settings)."""
+    from interaction_learning.segmentation import RepetitionSegmenter
+    tt, A, B, listed, _ = _rocket_grid(shared, rate)
+    pads = [(round(b, 1) + 0.0, round(a, 1) + 0.0) for b in np.arange(-0.6, 0.25, 0.1)
+            for a in np.arange(-0.3, 0.45, 0.1)]
+    levels = [(h, lo) for h in (0.2, 0.3, 0.4, 0.5) for lo in (0.02, 0.05, 0.1, 0.15, 0.2) if lo < h]
+    out = []
+    for name in ("arm speed", "hand speed", "displacement", "height"):
+        best = {}
+        for sm in (0.1, 0.2, 0.3):
+            sig = (hand_signals(A, rate, sm)[0][name] + hand_signals(B, rate, sm)[0][name]) / 2
+            for high, low in levels:
+                for pb, pa in pads:
+                    seg = RepetitionSegmenter(high=high, low=low, smooth_s=sm, pad_before=pb,
+                                              pad_after=pa).fit_signal(sig, rate)
+                    err = np.abs(_matched(seg.repetitions_, tt, listed)).max(axis=1)
+                    n = len(seg.repetitions_)
+                    key = (int((err <= 0.3).sum()), int((err <= 0.7).sum()), -float(err.mean()))
+                    for which in ("12 found", "any count") if n == 12 else ("any count",):
+                        if which not in best or key > best[which][0]:
+                            best[which] = (key, n, dict(smooth_s=sm, high=high, low=low,
+                                                        pad_before=pb, pad_after=pa))
+        for which, (key, n, prm) in sorted(best.items()):
+            out.append((name, which, n, key[0], key[1], prm))
+    return out
+
+
 def evidence(shared, rate=30.0, rest_m=0.08):
     """The Rocket annotation checked against the two people's hands: (signal rows, boundary
     rows); see the module docstring. ``rest_m``: a hand within this distance of its rest
     posture is at rest."""
-    t, fi, bodies = rocket_scene(os.path.join(shared, "mocap", "nuisi", "v2"))
-    buf, ns = session(bodies, t)
-    demo, partner, t_ns, seg = repetitions(buf, rate)
-    from interaction_learning import teaching as tc
-    _, A, B = tc.session_grid(buf.stream(demo), buf.stream(partner), rate)
-    tt = (t_ns - ns[0]) * 1e-9
-    listed = np.array([(t[s], t[e]) for s, e in nuisi.V2_REPETITIONS])
+    tt, A, B, listed, seg = _rocket_grid(shared, rate)
     (sa, ha), (sb, hb) = hand_signals(A, rate), hand_signals(B, rate)
     signals = []
     for name in ("arm speed", "hand speed", "displacement", "height"):
@@ -211,10 +256,10 @@ def evidence(shared, rate=30.0, rest_m=0.08):
                     sd = np.nanstd(ev - listed, axis=0)
                     best = (n, pads, low, float(sd[0]), float(sd[1]))
             signals.append((name, who) + best)
-    found = [(tt[r.start], tt[r.stop - 1]) for r in seg.repetitions_]
+    found = _matched(seg.repetitions_, tt, listed) + listed
     rows = []
     for r, (a, b) in enumerate(listed):
-        f = min(found, key=lambda x: abs(x[0] - a) + abs(x[1] - b))
+        f = found[r]
         for side, c, fc in (("start", a, f[0]), ("end", b, f[1])):
             i = int(np.argmin(np.abs(tt - c)))
             row = [r + 1, side, float(c), float(fc)]
@@ -246,6 +291,14 @@ def print_evidence(shared):
               f"{v[4]:5.2f} {v[5]:+5.2f} {v[6]:4.2f} {v[7]:+5.2f}")
 
 
+def print_grid(shared):
+    print("\nthe segmenter on each signal of both people, best of the grid: signal | which | "
+          "found | within 0.3 s | within 0.7 s | settings")
+    for name, which, n, w3, w7, prm in segmenter_grid(shared):
+        print(f"{name:12s} | {which:9s} | {n:2d} | {w3:2d} of 12 | {w7:2d} of 12 | "
+              + " ".join(f"{k}={v}" for k, v in prm.items()))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m studies.teach_segmentation",
                                  description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -254,6 +307,8 @@ def main(argv=None):
     ap.add_argument("--json", help="also write the figures to this file")
     ap.add_argument("--evidence", action="store_true",
                     help="also the candidate signals and the hands at each listed boundary")
+    ap.add_argument("--grid", action="store_true",
+                    help="also the segmenter run on each candidate signal over a grid (a few s)")
     args = ap.parse_args(argv)
     rows, n = rocket_errors(args.shared)
     print(f"Rocket (NuiSI v2): {n} repetitions found, 12 listed")
@@ -274,6 +329,8 @@ def main(argv=None):
               f"finds {imported}")
     if args.evidence:
         print_evidence(args.shared)
+    if args.grid:
+        print_grid(args.shared)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"rocket": rows, "v1": v1}, f, indent=1)

@@ -33,9 +33,14 @@ def test_rocket_repetitions_against_the_listed_ranges():
     within = int(np.sum(err.max(axis=1) <= 0.3))
     # measured (doc/teach.md): 8 of 12 with both boundaries within 0.3 s, 11 within 0.7 s (the
     # last one's listed end is 1.6 s into the rest after it); the target is 11 of 12 within 0.3 s,
-    # out of reach of the annotation for any signal tried (doc/teach.md, `--evidence`)
+    # out of reach of the annotation for any signal tried (doc/teach.md, `--evidence --grid`)
     assert within >= 8, err.round(2)
     assert np.sum(err.max(axis=1) <= 0.7) >= 11, err.round(2)
+    # the same windows from the signal alone (how the study tries other signals)
+    from interaction_learning.segmentation import RepetitionSegmenter
+    again = RepetitionSegmenter().fit_signal(seg.signal_, 30.0)
+    assert [(r.start, r.stop) for r in again.repetitions_] == [(r.start, r.stop) for r in seg.repetitions_]
+    assert again.windows_ == seg.windows_
 
 
 def test_v1_repetitions_plausible():

@@ -90,7 +90,8 @@ class RepetitionSegmenter:
     rest-to-peak range of the motion signal), ``smooth_s``, ``merge_s``, ``min_length``,
     ``max_length``, ``pad_before``, ``pad_after``, ``join_s``. ``fit(people, names, rate)`` sets
     ``signal_`` (T,), ``windows_`` (the motion windows before padding) and ``repetitions_``;
-    ``segment`` returns the repetitions."""
+    ``fit_signal(signal, rate)`` does the same from a signal computed elsewhere; ``segment``
+    returns the repetitions."""
 
     def __init__(self, high: float = 0.3, low: float = 0.2, smooth_s: float = 0.2,
                  merge_s: float = 1.0, min_length: float = 2.0, max_length: float = 8.0,
@@ -114,7 +115,13 @@ class RepetitionSegmenter:
 
     def fit(self, people, names, rate: float):
         self.check()
-        s = motion_signal(people, names, rate, self.smooth_s)
+        return self.fit_signal(motion_signal(people, names, rate, self.smooth_s), rate)
+
+    def fit_signal(self, signal, rate: float):
+        """Steps 2-4 on a motion signal (T,) already computed at ``rate`` Hz (any signal that
+        is low at rest and high in motion; ``smooth_s`` is not applied to it)."""
+        self.check()
+        s = np.asarray(signal, dtype=np.float64)
         self.signal_ = s
         T = len(s)
         rest, peak = np.percentile(s, [10, 90]) if T else (0.0, 0.0)
