@@ -276,7 +276,7 @@ def evidence(shared, rate=30.0, rest_m=0.08):
 
 def print_evidence(shared):
     signals, rows, hands = evidence(shared)
-    print("\nsignal | people | best pads start, end s (hindsight) | reps within 0.3 s | rest band "
+    print("\nsignal | people | best constant onset - listed, start, end s (hindsight) | reps within 0.3 s | rest band "
           "(fraction) | std of onset - listed start, end s")
     for name, who, n, pads, low, sd0, sd1 in signals:
         print(f"{name:12s} | {who:12s} | {pads[0]:+.2f}, {pads[1]:+.2f} | {n:2d} of 12 | {low:.2f} | "
