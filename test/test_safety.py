@@ -112,6 +112,42 @@ def test_filter_holds_on_a_clock_that_does_not_advance():
     np.testing.assert_array_equal(q, f.rest)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_a_held_joint_resumes_from_its_measurement_within_the_limits_since_it_was_measured(seed):
+    """hold(mask, q, t): the held joints' next command is within max_speed * (now - t) of the
+    measured q and accelerates from rest, however long ago the filter's previous call was
+    (a joint resumed 25 ms after its measurement may not be credited the 100 ms before it);
+    without t, or with a measurement from the future, they do not move at all."""
+    rng = np.random.default_rng(seed)
+    f = SafetyFilter(velocity_scale=0.5, acceleration_time=0.1, max_dt=0.2)
+    leader, follower = nm.JOINT_NAMES.index("LHipYawPitch"), nm.JOINT_NAMES.index("RHipYawPitch")
+    t, prev, v_prev = 0.0, f.last.copy(), np.zeros(24)
+    for k in range(300):
+        t_prev, t = t, t + rng.uniform(0.02, 0.25)
+        held = rng.random(24) < 0.3
+        if k % 3 == 0:
+            t_meas = (None, float("nan"), t + 0.01, rng.uniform(t_prev - 0.1, t))[k % 4]
+            meas = np.where(rng.random(24) < 0.05, np.nan, rng.uniform(f.lower, f.upper))
+            f.hold(held, meas, t_meas)
+            held &= np.isfinite(meas)
+            held[follower] = held[leader]     # one motor: the follower is held with its leader
+            start = np.where(held, f.last, prev)
+            ok = t_meas is not None and np.isfinite(t_meas)
+            since = max(t - t_meas, 0.0) if ok else 0.0
+            credit = np.where(held, min(t - t_prev, since, 0.2), min(t - t_prev, 0.2))
+            v0 = np.where(held, 0.0, v_prev if t - t_prev <= 0.2 else 0.0)
+        else:
+            start, credit = prev, np.full(24, min(t - t_prev, 0.2))
+            v0 = v_prev if t - t_prev <= 0.2 else np.zeros(24)
+        q = f(rng.uniform(LOWER - 0.5, UPPER + 0.5), t)
+        assert q[follower] == q[leader]
+        assert np.all(np.abs(q - start) <= f.max_speed * credit * (1 + 1e-9) + 1e-12)
+        moving = credit > 0
+        v = np.where(moving, (q - start) / np.where(moving, credit, 1.0), 0.0)
+        assert np.all(np.abs(v - v0)[moving] <= (f.max_acceleration * credit)[moving] * (1 + 1e-6) + 1e-6)
+        prev, v_prev = q, v
+
+
 def _wall_clock_violations(sent, Q, slack):
     """Largest ratio of displacement to NAO's velocity limit times the publish interval
     (DDS source timestamps, + slack for timer jitter), over all pairs of commands. The node is

@@ -40,7 +40,9 @@ class SafetyFilter:
 
     * ``q_k`` is finite and within ``[lower, upper]``;
     * ``|q_k - q_{k-1}| <= max_speed * max(now_k - now_{k-1}, 0)`` per joint (elapsed wall time
-      between the two calls, whatever stamps the targets carried);
+      between the two calls, whatever stamps the targets carried); for a joint :meth:`hold` put
+      at a measured angle ``q`` taken at time ``t``, ``q_{k-1}`` is that ``q`` and ``now_{k-1}``
+      is ``t`` (the time before the measurement is not credited);
     * with the acceleration limit, the command velocity ``v_k = (q_k - q_{k-1}) / dt_k``
       changes by at most ``max_acceleration * dt_k`` per call (from 0 after a silence longer
       than ``max_dt`` or a reset), and the joint never runs into a limit faster than it can brake;
@@ -81,18 +83,23 @@ class SafetyFilter:
             self.last[f] = self.last[l]
         self.velocity = np.zeros_like(self.last)
         self._t = None
+        self._held_at = np.full_like(self.last, -np.inf)    # per joint: hold() time, until the next call
 
-    def hold(self, mask, q) -> None:
-        """Joints in ``mask`` (bool (24,)) start again from ``q`` at rest (a measured posture:
-        joints the caller stopped commanding, e.g. a hot joint, follow the robot, so they
-        resume from where they are, without a jump)."""
+    def hold(self, mask, q, t=None) -> None:
+        """Joints in ``mask`` (bool (24,)) start again from ``q`` at rest, ``q`` as measured at
+        monotonic time ``t`` (joints the caller stopped commanding, e.g. a hot joint, follow the
+        robot, so they resume from where they are, without a jump). The next call credits them
+        only the time since ``t`` (none when ``t`` is None): their command stays within
+        ``max_speed * (now - t)`` of the measured angle and accelerates from rest from there,
+        not from the filter's previous call, which came before the measurement."""
         mask = np.asarray(mask, dtype=bool)
         q = np.asarray(q, dtype=np.float64)
         ok = mask & np.isfinite(q)
         self.last[ok] = np.clip(q[ok], self.lower[ok], self.upper[ok])
-        for f, l in self._follow:
-            self.last[f] = self.last[l]
         self.velocity[ok] = 0.0
+        self._held_at[ok] = float(t) if t is not None and math.isfinite(t) else np.inf
+        for f, l in self._follow:
+            self.last[f], self.velocity[f], self._held_at[f] = self.last[l], self.velocity[l], self._held_at[l]
 
     def _brake(self, distance, dt):
         """Largest speed towards something ``distance`` away that can still stop before it
@@ -126,7 +133,11 @@ class SafetyFilter:
             self.last_dt = 0.0
             return self.last.copy()
         self.last_dt = elapsed
-        dt = elapsed
+        # Per joint: a held joint is credited only the time since its measurement.
+        dt = np.minimum(elapsed, np.maximum(now - self._held_at, 0.0))
+        frozen = dt < _MIN_DT
+        dt[frozen] = elapsed              # (any positive dt: these joints stay where they are)
+        self._held_at.fill(-np.inf)
         vmax = self.max_speed
         err = q - self.last
         v = err / dt
@@ -141,6 +152,7 @@ class SafetyFilter:
             hi = np.maximum(hi, lo)       # empty only by rounding: the braking bounds keep it feasible
             v = np.clip(v, lo, hi)
         v = np.clip(v, -vmax, vmax)
+        v[frozen] = 0.0
         out = np.clip(self.last + v * dt, self.lower, self.upper)
         for f, l in self._follow:
             out[f] = out[l]

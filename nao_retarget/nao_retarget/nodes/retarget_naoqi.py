@@ -89,7 +89,7 @@ class NaoqiInterface:
             self.q = self.safety.last.copy()
             return
         if not self.commanded.all():
-            self.safety.hold(~self.commanded, self.measured.q)
+            self.safety.hold(~self.commanded, self.measured.q, self.measured.t)
         d = self.measured.deviations(self._sent, self.commanded)
         moved = d > self.measured.resync_bound
         k = int(np.argmax(d))
@@ -97,7 +97,7 @@ class NaoqiInterface:
         if moved.any():
             # Those joints (only) restart from where they are: no pull back at speed, and the
             # rest of the body (the balance IK's stance) carries on.
-            self.safety.hold(moved, self.measured.q)
+            self.safety.hold(moved, self.measured.q, self.measured.t)
             self.q = self.safety.last.copy()
             self.resyncs += 1
             self.get_logger().info(f"{', '.join(n for n, m in zip(nm.JOINT_NAMES, moved) if m)} measured "
@@ -134,7 +134,7 @@ class NaoqiInterface:
         self.faults = faults
         self.commanded = np.array([n not in faults for n in nm.JOINT_NAMES])
         if self.measured.q is not None and not self.commanded.all():
-            self.safety.hold(~self.commanded, self.measured.q)
+            self.safety.hold(~self.commanded, self.measured.q, self.measured.t)
 
     def _robot_ready(self, now) -> bool:
         """naoqi: commands only while the robot's joint_states are fresh (sim: always)."""
