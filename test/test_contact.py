@@ -354,10 +354,10 @@ def test_contact_with_a_lookahead_meets_the_partner_ahead(contact_library):
     lib, _, B = contact_library
     k = 2.0
     on = lib.online()
-    on.lookahead = k
+    on.frames_ahead = k
     half = B.shape[1] // 2
     bare = lib.online()
-    bare.lookahead = k
+    bare.frames_ahead = k
     contact, bare.contact = bare.contact, None
     state = contact.initial_state()
     for t, b in enumerate(B):
@@ -370,4 +370,4 @@ def test_contact_with_a_lookahead_meets_the_partner_ahead(contact_library):
         want = contact.adapt(raw.mean, ahead, raw.selected, raw.variance, state=state)
         np.testing.assert_allclose(r.mean, want, atol=1e-12)
     # offline predict with the lookahead is the same stream
-    np.testing.assert_allclose(lib.predict(B, lookahead=k)["mean"][-1], r.mean, atol=1e-12)
+    np.testing.assert_allclose(lib.predict(B, frames_ahead=k)["mean"][-1], r.mean, atol=1e-12)

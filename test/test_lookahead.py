@@ -32,7 +32,7 @@ def test_pm_im_propagated_posterior_is_alpha_times_a_power(libs):
             direct = direct @ f.models[h].transmat_
         np.testing.assert_allclose(f.posterior_ahead(h, 3), direct, rtol=1e-12, atol=1e-15)
         m = lib.model.estimators_[h]
-        mean, _ = st.response(h, lookahead=3)
+        mean, _ = st.response(h, frames_ahead=3)
         np.testing.assert_allclose(mean, direct @ m.means_a_, rtol=1e-10, atol=1e-12)
 
 
@@ -51,7 +51,7 @@ def test_hmm_ppca_response_ahead_uses_propagated_weights(libs):
     # the same response with the state weights replaced by w A^2, by hand
     w = st._w[sl].copy()
     st2._w[sl] = w @ A @ A
-    np.testing.assert_allclose(st.response(1, lookahead=2)[0], st2.response(1)[0], rtol=1e-10)
+    np.testing.assert_allclose(st.response(1, frames_ahead=2)[0], st2.response(1)[0], rtol=1e-10)
 
 
 @pytest.mark.parametrize("algo", list(PARAMS))
@@ -59,17 +59,17 @@ def test_lookahead_zero_is_the_old_path_and_online_equals_offline(libs, algo):
     lib, d = libs[0][algo], libs[1]
     B = d["b1"][1][1]
     plain = lib.predict(B)
-    zero = lib.predict(B, lookahead=0)
+    zero = lib.predict(B, frames_ahead=0)
     assert plain["mean"].tobytes() == zero["mean"].tobytes()
     assert plain["variance"].tobytes() == zero["variance"].tobytes()
-    ahead = lib.predict(B, lookahead=2.5)
+    ahead = lib.predict(B, frames_ahead=2.5)
     on = lib.online()
-    on.lookahead = 2.5
+    on.frames_ahead = 2.5
     rows = np.array([on.step(b).mean for b in B])
     np.testing.assert_array_equal(rows, ahead["mean"])
     assert not np.allclose(ahead["mean"], plain["mean"])
     # 2.5 frames: halfway between the 2- and 3-frame answers
-    two, three = lib.predict(B, lookahead=2)["mean"], lib.predict(B, lookahead=3)["mean"]
+    two, three = lib.predict(B, frames_ahead=2)["mean"], lib.predict(B, frames_ahead=3)["mean"]
     np.testing.assert_allclose(ahead["mean"], 0.5 * (two + three), rtol=1e-12, atol=1e-14)
 
 
@@ -97,15 +97,15 @@ def test_ppca_latent_dynamics_survive_the_model_file(libs, tmp_path):
     save_library(path, lib, [f"a{i}" for i in range(6)], [f"b{i}" for i in range(6)], 10.0)
     back, _ = load_library(path)
     B = libs[1]["b0"][0][1]
-    np.testing.assert_allclose(back.predict(B, lookahead=3)["mean"], lib.predict(B, lookahead=3)["mean"])
+    np.testing.assert_allclose(back.predict(B, frames_ahead=3)["mean"], lib.predict(B, frames_ahead=3)["mean"])
 
 
 def test_bad_lookahead_is_refused(libs):
     on = libs[0]["pm_im"].online()
     with pytest.raises(ValueError, match="lookahead"):
-        on.lookahead = -1
+        on.frames_ahead = -1
     with pytest.raises(ValueError, match="lookahead"):
-        on.stepper.response(0, lookahead=1.5)
+        on.stepper.response(0, frames_ahead=1.5)
 
 
 def _lag_trials(n=3, T=40):

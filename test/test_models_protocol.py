@@ -195,7 +195,7 @@ def test_a_stepper_leaves_its_model_as_it_found_it(algorithm):
         st.step(b)
         for h in range(2):
             st.response(h)
-            st.response(h, lookahead=3)
+            st.response(h, frames_ahead=3)
         st.forecast(1, 4)
     st.reset()
     st.step(d["b0"][0][1][0])

@@ -153,7 +153,7 @@ class InteractionEngine:
     @property
     def lookahead(self) -> float:
         """The response's lookahead in seconds (frames at the model rate / rate)."""
-        return self.predictor.lookahead / self.sample_rate
+        return self.predictor.frames_ahead / self.sample_rate
 
     def set_lookahead(self, seconds: float) -> None:
         """Answer ``seconds`` ahead (>= 0; fractional frames interpolate): takes effect from the
@@ -161,7 +161,7 @@ class InteractionEngine:
         s = float(seconds)
         if not (np.isfinite(s) and s >= 0):
             raise ValueError(f"lookahead must be >= 0 s, got {seconds!r}")
-        self.predictor.lookahead = s * self.sample_rate
+        self.predictor.frames_ahead = s * self.sample_rate
 
     def forecast(self, horizon: float):
         """The partner's predicted values over ``horizon`` s after the last frame, one row per

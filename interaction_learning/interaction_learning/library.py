@@ -189,16 +189,22 @@ class InteractionLibrary:
         self._check_fitted()
         return self.model.n_features_b_ * (2 if self._split else 1)
 
-    def predict(self, B, behavior: str | None = None, lookahead: float = 0.0, a_map=None):
+    def predict(self, B, behavior: str | None = None, frames_ahead: float = 0.0, a_map=None, *,
+                lookahead: float | None = None):
         """Offline run over one opponent trial B (T, Db), identical to feeding ``online()``
         frame by frame. Returns dict with ``mean`` (T, Da), ``variance`` (T, Da),
         ``log_likelihoods`` (T, H) window evidence, ``selected`` (T,) behaviour indices, and
         with a contact model ``model_mean`` (T, Da), the answers before the contact
-        adaptation. ``lookahead`` (frames at the model rate, >= 0, may be fractional): row t
-        is the response predicted at t for frame t + lookahead (see :class:`OnlinePredictor`).
+        adaptation. ``frames_ahead`` (frames at the model rate, >= 0, may be fractional): row t
+        is the response predicted at t for frame t + frames_ahead (see :class:`OnlinePredictor`).
+        ``lookahead`` is its deprecated former name (a DeprecationWarning, then the same).
         ``a_map``: this person's normalised answers -> metres (see the class docstring)."""
+        if lookahead is not None:
+            warnings.warn("InteractionLibrary.predict(lookahead=) is deprecated: it counts frames, "
+                          "pass frames_ahead=", DeprecationWarning, stacklevel=2)
+            frames_ahead = lookahead
         online = self.online(behavior=behavior)
-        online.lookahead = lookahead
+        online.frames_ahead = frames_ahead
         online.a_map = a_map
         B = np.asarray(B, dtype=np.float64)
         if B.ndim != 2:
@@ -236,9 +242,10 @@ class OnlinePredictor:
     returns the response (every frame, from the first); ``reset()`` forgets the history (e.g.
     on tracking loss).
 
-    ``lookahead`` (frames at the model rate, >= 0; settable at any time): the response is the
-    selected behaviour's prediction that many frames ahead (the stepper's
-    ``response(h, lookahead=k)``); a fractional lookahead interpolates linearly between the
+    ``frames_ahead`` (the lookahead in frames at the model rate, >= 0; settable at any time;
+    ``lookahead`` is its deprecated former name): the response is the selected behaviour's
+    prediction that many frames ahead (the stepper's ``response(h, frames_ahead=k)``); a
+    fractional value interpolates linearly between the
     responses at its two neighbouring whole frames. 0 (default) is the plain response.
     ``forecast(steps)`` is the partner's predicted trajectory under the selected behaviour.
 
@@ -247,25 +254,38 @@ class OnlinePredictor:
     contact model adapts them (its row t at the stream's frame t). With a lookahead the
     contact model meets the partner where they will be then (:meth:`_contact_frame`)."""
 
-    _lookahead = 0.0
+    _frames_ahead = 0.0
     a_map = None
     _k0, _frac = 0, 0.0
 
     @property
-    def lookahead(self) -> float:
-        return self._lookahead
+    def frames_ahead(self) -> float:
+        return self._frames_ahead
 
-    @lookahead.setter
-    def lookahead(self, frames) -> None:
+    @frames_ahead.setter
+    def frames_ahead(self, frames) -> None:
         f = float(frames)
         if not (np.isfinite(f) and f >= 0):
-            raise ValueError(f"lookahead must be >= 0 frames, got {frames!r}")
+            raise ValueError(f"frames_ahead (the lookahead in frames) must be >= 0, got {frames!r}")
         problem = self.stepper.anticipation_problem() if f > 0 else None
         if problem:
             raise ValueError(problem)
-        self._lookahead = f
+        self._frames_ahead = f
         self._k0 = int(np.floor(f))
         self._frac = f - self._k0
+
+    @property
+    def lookahead(self) -> float:
+        """Deprecated former name of :attr:`frames_ahead` (it counts frames, not seconds)."""
+        warnings.warn("OnlinePredictor.lookahead is deprecated: use frames_ahead",
+                      DeprecationWarning, stacklevel=2)
+        return self.frames_ahead
+
+    @lookahead.setter
+    def lookahead(self, frames) -> None:
+        warnings.warn("OnlinePredictor.lookahead is deprecated: use frames_ahead",
+                      DeprecationWarning, stacklevel=2)
+        self.frames_ahead = frames
 
     def forecast(self, steps: int):
         """(means (steps, Db), variances (steps, Db)) of the partner 1..steps frames ahead under
@@ -320,7 +340,7 @@ class OnlinePredictor:
         those channels are the contact model's, the interaction model forecasts only its own
         half), so the hand is sent to where the partner's hand will be when the robot gets
         there, not where it was."""
-        if not self._lookahead:
+        if not self._frames_ahead:
             self._prev_rel = None
             return b
         half = self._db // 2
@@ -329,7 +349,7 @@ class OnlinePredictor:
         if prev is None:
             return b
         out = b.copy()
-        out[half:] = rel + self._lookahead * (rel - prev)
+        out[half:] = rel + self._frames_ahead * (rel - prev)
         return out
 
     def step(self, b) -> _Result:
@@ -337,12 +357,12 @@ class OnlinePredictor:
         if b.shape != (self._db,):
             raise ValueError(f"frame must have {self._db} values, got shape {b.shape}")
         sel = self._evidence(self.stepper.step(b[: self._model_db]))
-        if self._lookahead == 0.0:
+        if self._frames_ahead == 0.0:
             mean, var = self.stepper.response(sel)
         else:
-            mean, var = self.stepper.response(sel, lookahead=self._k0)
+            mean, var = self.stepper.response(sel, frames_ahead=self._k0)
             if self._frac:
-                m1, v1 = self.stepper.response(sel, lookahead=self._k0 + 1)
+                m1, v1 = self.stepper.response(sel, frames_ahead=self._k0 + 1)
                 f = self._frac
                 mean = (1.0 - f) * mean + f * m1
                 var = (1.0 - f) * var + f * v1

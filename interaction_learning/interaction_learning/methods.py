@@ -24,7 +24,7 @@ __all__ = ["Method", "make_method", "method_names", "method_params", "lookahead_
 class Method:
     """A named way of answering: ``fit(demos)`` then ``run(B)`` -> (mean (T, Da), selected
     behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order.
-    ``run(B, lookahead=k)``: row t predicted at t for frame t + k (only methods that
+    ``run(B, frames_ahead=k)``: row t predicted at t for frame t + k (only methods that
     ``anticipates``: the registered algorithms). ``fit(demos, a_maps=, groups=)`` and
     ``run(B, a_map=)``: what a registered algorithm's contact model needs (see
     :class:`~interaction_learning.library.InteractionLibrary`); the baselines ignore them.
@@ -46,11 +46,11 @@ class Method:
         self._state = self._fit(demos, **contact_data)
         return self
 
-    def run(self, B, lookahead=0, a_map=None):
-        if lookahead:
+    def run(self, B, frames_ahead=0, a_map=None):
+        if frames_ahead:
             if self._run_ahead is None:
                 raise ValueError(f"{self.name} cannot predict ahead")
-            return self._run_ahead(self._state, B, lookahead, a_map)
+            return self._run_ahead(self._state, B, frames_ahead, a_map)
         return self._run(self._state, B, a_map)
 
     def run_contact(self, B, a_map=None):
@@ -133,8 +133,8 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
         r = lib.predict(B, a_map=a_map)
         return r["mean"], r["selected"]
 
-    def run_ahead(lib, B, k, a_map=None):
-        r = lib.predict(B, lookahead=k, a_map=a_map)
+    def run_ahead(lib, B, frames_ahead, a_map=None):
+        r = lib.predict(B, frames_ahead=frames_ahead, a_map=a_map)
         return r["mean"], r["selected"]
 
     def run_contact(lib, B, a_map=None):
@@ -169,7 +169,7 @@ def lookahead_variants(meth: Method, trial, k: int, a_map=None):
     out = {"/hold_last": (later(now), None), "/const_velocity": (later(now + k * vel), None),
            "/now": (now, None)}
     if meth.anticipates:
-        ahead, sel_a = meth.run(trial.B, lookahead=k, a_map=a_map)
+        ahead, sel_a = meth.run(trial.B, frames_ahead=k, a_map=a_map)
         out[""] = (later(np.asarray(ahead, dtype=np.float64)), None if sel_a is None else later(sel_a))
     else:
         out[""] = (later(now), None if sel is None else later(np.asarray(sel)))

@@ -263,8 +263,8 @@ class TunedMethod:
         self.behaviors = list(self.cv_.method_.behaviors)
         return self
 
-    def run(self, B, lookahead=0, a_map=None):
-        return self.cv_.method_.run(B, lookahead=lookahead, a_map=a_map)
+    def run(self, B, frames_ahead=0, a_map=None):
+        return self.cv_.method_.run(B, frames_ahead=frames_ahead, a_map=a_map)
 
     def run_contact(self, B, a_map=None):
         return self.cv_.method_.run_contact(B, a_map)

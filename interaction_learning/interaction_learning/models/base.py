@@ -36,7 +36,7 @@ import numpy as np
 from .codecs import read_array
 
 __all__ = ["Param", "InteractionModel", "Stepper", "PerBehaviorModel", "read_array", "store_params",
-           "check_trials", "check_demos", "check_lookahead"]
+           "check_trials", "check_demos", "check_frames_ahead"]
 
 
 @dataclass(frozen=True)
@@ -145,10 +145,10 @@ class Stepper(ABC):
     ``reset()`` forgets the history (tracking loss). Per-frame paths allocate nothing large.
 
     Anticipation (the paper's first future-work item is predicting the partner):
-    ``response(h, lookahead=k)`` is the controlled agent's predicted (mean, variance) ``k``
+    ``response(h, frames_ahead=k)`` is the controlled agent's predicted (mean, variance) ``k``
     frames (model rate, an int >= 0) after the last step, from the state the filter holds now
     (an HMM propagates its filtered posterior k steps through its transitions, alpha A^k);
-    ``lookahead=0`` is the plain response, by the same code path. ``forecast(h, steps)`` is the
+    ``frames_ahead=0`` is the plain response, by the same code path. ``forecast(h, steps)`` is the
     partner's predicted trajectory over the next ``steps`` frames, (means (steps, Db), variances
     (steps, Db)), row i at i + 1 frames ahead. A stepper that cannot anticipate raises
     ValueError saying why.
@@ -177,24 +177,24 @@ class Stepper(ABC):
     def step(self, b: np.ndarray) -> np.ndarray: ...
 
     @abstractmethod
-    def response(self, h: int, lookahead: int = 0) -> tuple[np.ndarray, np.ndarray]: ...
+    def response(self, h: int, frames_ahead: int = 0) -> tuple[np.ndarray, np.ndarray]: ...
 
     def forecast(self, h: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{type(self).__name__} does not forecast the partner")
 
     def anticipation_problem(self) -> str | None:
         """Why this stepper cannot answer with a lookahead > 0 (e.g. an old model file), or None.
-        Default: None if its ``response`` takes a ``lookahead`` argument."""
+        Default: None if its ``response`` takes a ``frames_ahead`` argument."""
         import inspect
-        if "lookahead" not in inspect.signature(self.response).parameters:
-            return f"{type(self).__name__}.response() takes no lookahead: this algorithm cannot anticipate"
+        if "frames_ahead" not in inspect.signature(self.response).parameters:
+            return f"{type(self).__name__}.response() takes no frames_ahead: this algorithm cannot anticipate"
         return None
 
 
-def check_lookahead(k) -> int:
-    """A lookahead in frames: an int >= 0 (ValueError otherwise)."""
+def check_frames_ahead(k) -> int:
+    """A lookahead in frames (``frames_ahead``): an int >= 0 (ValueError otherwise)."""
     if isinstance(k, (bool, np.bool_)) or int(k) != k or k < 0:
-        raise ValueError(f"lookahead must be a whole number of frames >= 0, got {k!r}")
+        raise ValueError(f"frames_ahead (a lookahead in frames) must be a whole number >= 0, got {k!r}")
     return int(k)
 
 

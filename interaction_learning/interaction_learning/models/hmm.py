@@ -294,12 +294,12 @@ class StackedFilter:
         self.t += 1
         return inc
 
-    def posterior_ahead(self, h: int, lookahead: int = 0) -> np.ndarray:
-        """HMM h's filtered posterior propagated ``lookahead`` steps through its transitions,
+    def posterior_ahead(self, h: int, frames_ahead: int = 0) -> np.ndarray:
+        """HMM h's filtered posterior propagated ``frames_ahead`` steps through its transitions,
         alpha_t A^k (N,): the state distribution k frames ahead given the frames so far. k = 0
         is the filtered posterior itself (the same array, no copy)."""
         w = self.alpha[h]
-        return w if lookahead == 0 else w @ self._powers.power(lookahead)[h]
+        return w if frames_ahead == 0 else w @ self._powers.power(frames_ahead)[h]
 
     def forecast(self, h: int, steps: int, means, second):
         """HMM h's emission mixture 1..steps frames ahead (:func:`forecast_moments`)."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .base import Stepper, check_lookahead
+from .base import Stepper, check_frames_ahead
 from .hmm import BlockFilter, TransitionPowers, forecast_moments
 from .numerics import LOG_2PI
 
@@ -272,19 +272,19 @@ class HMMPPCAStepper(Stepper):
         columns of each state's PPCA, in data units) mixed (law of total variance)."""
         if self._Y is None:
             raise RuntimeError("forecast() before the first step()")
-        steps = check_lookahead(steps)
+        steps = check_frames_ahead(steps)
         v = self.view
         sl = v.block(h)
         return forecast_moments(self._filter.alpha[sl], v.transmat[sl, sl], steps,
                                 v.fc_mean[sl], v.fc_second[sl])
 
-    def response(self, h: int, lookahead: int = 0):
+    def response(self, h: int, frames_ahead: int = 0):
         if self._Y is None:
             raise RuntimeError("response() before the first step()")
         v = self.view
         sl = v.block(h)
         w = self._w[sl]
-        k = check_lookahead(lookahead)
+        k = check_frames_ahead(frames_ahead)
         if k:
             w = w @ self._powers_of(h).power(k)
         if v.response_model == "linear":

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Stepper, check_lookahead
+from .base import Stepper, check_frames_ahead
 from .hmm import StackedFilter
 from .quadratic_emission import QuadraticFormEmission, full_covariance_emission
 
@@ -116,10 +116,10 @@ class ForwardFilter(StackedFilter):
         self.emission(b)
         return self.update(self._log_b)
 
-    def response(self, h: int, response: str | None = None, lookahead: int = 0):
-        """Response of behaviour h from its filtered posterior propagated ``lookahead`` steps
+    def response(self, h: int, response: str | None = None, frames_ahead: int = 0):
+        """Response of behaviour h from its filtered posterior propagated ``frames_ahead`` steps
         (0: the current posterior): (mean (Da,), var (Da,))."""
-        w = self.posterior_ahead(h, lookahead)
+        w = self.posterior_ahead(h, frames_ahead)
         rule = response or self._rules[h]
         if rule == "mean":
             mean = w @ self._mean_a[h]
@@ -164,10 +164,10 @@ class PMIMStepper(Stepper):
             self._inc[idx] = f.step(b)
         return self._inc
 
-    def response(self, h: int, lookahead: int = 0):
+    def response(self, h: int, frames_ahead: int = 0):
         g, j = self._where[h]
-        return self._filters[g][1].response(j, self.response_rule, check_lookahead(lookahead))
+        return self._filters[g][1].response(j, self.response_rule, check_frames_ahead(frames_ahead))
 
     def forecast(self, h: int, steps: int):
         g, j = self._where[h]
-        return self._filters[g][1].forecast(j, check_lookahead(steps))
+        return self._filters[g][1].forecast(j, check_frames_ahead(steps))

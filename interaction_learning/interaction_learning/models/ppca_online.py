@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Stepper, check_lookahead
+from .base import Stepper, check_frames_ahead
 
 __all__ = ["EmbeddingWindow", "PPCAOnline", "PPCAStepper", "latent_ahead"]
 
@@ -138,10 +138,10 @@ class PPCAStepper(Stepper):
             raise ValueError(NO_DYNAMICS)
         return latent_ahead(dyn, k)
 
-    def response(self, h: int, lookahead: int = 0):
+    def response(self, h: int, frames_ahead: int = 0):
         c = self._conds[h]
         y = self._Y[self._slices[h]: self._slices[h + 1]]
-        k = check_lookahead(lookahead)
+        k = check_frames_ahead(frames_ahead)
         if k == 0:
             return c.mean_h + c.loadings_h @ y, c.variance_h
         ops = self._ahead_ops.get((h, k))
@@ -160,7 +160,7 @@ class PPCAStepper(Stepper):
         """The partner's frames 1..steps ahead: the latent iterated by the AR(1) model, read
         out through the loadings of the embedding's newest frame (mean, noise + propagated
         latent variance)."""
-        steps = check_lookahead(steps)
+        steps = check_frames_ahead(steps)
         y = self._Y[self._slices[h]: self._slices[h + 1]]
         ops = self._forecast_ops.get((h, steps))
         if ops is None:      # per (behaviour, steps): all steps' means as one (steps Db, q) product
