@@ -148,7 +148,7 @@ def main(argv=None):
     for row in rows:
         row.update(lags[row["trial"]])
     budget = last_delay_budget(data)
-    h = used_lookahead(args.lookahead, args.lookahead_margin, data)
+    h = used_lookahead_s(args.lookahead, args.lookahead_margin, data)
     for trial, v in analysis.response_rmse_ahead(data, segments, bag, h).items():
         next(r for r in rows if r["trial"] == trial)["rmse_rad_at_lookahead"] = v
     say("   balance replay of the defences (no ROS, MuJoCo faster than real time)")
@@ -263,9 +263,10 @@ def demonstrator_hands():
     return hands
 
 
-def used_lookahead(lookahead, margin, data, lookahead_max=0.5):
-    """The lookahead the replay ran with, s: the fixed value, or (auto) the median of the
-    recorded budgets' lookahead_auto_s plus the margin, clipped as interaction_inference does."""
+def used_lookahead_s(lookahead, margin_s, data, lookahead_max_s=0.5):
+    """The lookahead the replay ran with, s: ``lookahead`` (the --lookahead flag: seconds or
+    "auto") as a number, or (auto) the median of the recorded budgets' lookahead_auto_s plus
+    the margin, clipped as interaction_inference does."""
     if lookahead != "auto":
         return float(lookahead)
     vals = []
@@ -273,7 +274,7 @@ def used_lookahead(lookahead, margin, data, lookahead_max=0.5):
         for kv in m.status[0].values:
             if kv.key == "lookahead_auto_s" and kv.value != "nan":
                 vals.append(float(kv.value))
-    return min(float(np.median(vals)) + margin, lookahead_max) if vals else 0.0
+    return min(float(np.median(vals)) + margin_s, lookahead_max_s) if vals else 0.0
 
 
 def last_delay_budget(data):

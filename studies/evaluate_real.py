@@ -85,7 +85,7 @@ def main(argv=None):
                    progress=lambda s: print(s, flush=True), feature_options=options,
                    joint_names=(t_first.controlled_joints, t_first.partner_joints),
                    factories=factories, window=args.window, hysteresis=args.hysteresis,
-                   lookahead=args.lookahead, scheduler=args.dask_scheduler)
+                   lookahead_s=args.lookahead, scheduler=args.dask_scheduler)
     behs = res["behaviors"]
 
     def cell(v):

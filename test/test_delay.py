@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from interaction_learning.delay import TrackingLag, estimate_lag, lookahead_from_budget, resample
+from interaction_learning.delay import TrackingLag, estimate_lag, lookahead_s_from_budget, resample
 
 
 @pytest.mark.parametrize("true_lag", [0.0, 0.05, 0.137, 0.3])
@@ -45,11 +45,11 @@ def test_tracking_lag_online_from_irregular_stamps():
     assert abs(got - lag) < 0.01 and corr > 0.95
 
 
-def test_lookahead_from_budget_sums_and_clips():
-    assert lookahead_from_budget(0.03, 0.15) == pytest.approx(0.18)
-    assert lookahead_from_budget(None, 0.2) == pytest.approx(0.2)
-    assert lookahead_from_budget(0.5, 2.0, max_lookahead=1.0) == 1.0
-    assert lookahead_from_budget(-0.2, None) == 0.0
+def test_lookahead_s_from_budget_sums_and_clips():
+    assert lookahead_s_from_budget(0.03, 0.15) == pytest.approx(0.18)
+    assert lookahead_s_from_budget(None, 0.2) == pytest.approx(0.2)
+    assert lookahead_s_from_budget(0.5, 2.0, max_lookahead_s=1.0) == 1.0
+    assert lookahead_s_from_budget(-0.2, None) == 0.0
 
 
 def test_wrist_lag_of_a_replay_on_the_run_clock():

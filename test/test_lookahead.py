@@ -100,6 +100,19 @@ def test_ppca_latent_dynamics_survive_the_model_file(libs, tmp_path):
     np.testing.assert_allclose(back.predict(B, frames_ahead=3)["mean"], lib.predict(B, frames_ahead=3)["mean"])
 
 
+def test_the_former_lookahead_names_still_work_with_a_deprecation_warning(libs):
+    """predict(lookahead=) and OnlinePredictor.lookahead counted frames: now frames_ahead."""
+    lib = libs[0]["pm_im"]
+    B = libs[1]["b1"][1][1]
+    with pytest.warns(DeprecationWarning, match="frames_ahead"):
+        old = lib.predict(B, lookahead=2)["mean"]
+    np.testing.assert_array_equal(old, lib.predict(B, frames_ahead=2)["mean"])
+    on = lib.online()
+    with pytest.warns(DeprecationWarning, match="frames_ahead"):
+        on.lookahead = 1.5
+    assert on.frames_ahead == 1.5
+
+
 def test_bad_lookahead_is_refused(libs):
     on = libs[0]["pm_im"].online()
     with pytest.raises(ValueError, match="lookahead"):
@@ -126,7 +139,7 @@ def test_evaluate_lookahead_keys_and_baselines():
     from interaction_learning.evaluation import evaluate, trial_errors
     res = evaluate(_lag_trials(), ["pm_im", "ridge"], features="positions", group_by="group",
                    params={"pm_im": {"n_states": 6, "n_iter": 5}, "ridge": {"tau": 2}},
-                   rate=10.0, lookahead=0.3)
+                   rate=10.0, lookahead_s=0.3)
     m = res["methods"]
     assert res["lookahead_s"] == 0.3 and res["lookahead_frames"] == 3
     for name in ("pm_im", "ridge"):
@@ -151,10 +164,20 @@ def test_evaluate_lookahead_keys_and_baselines():
     assert trial_errors(v["/now"][0], scored, "positions")["n_cm"] == 30 * 2
 
 
+def test_evaluate_former_lookahead_keyword_is_seconds_with_a_deprecation_warning():
+    from interaction_learning.evaluation import evaluate
+    with pytest.warns(DeprecationWarning, match="lookahead_s"):
+        res = evaluate(_lag_trials(), ["ridge"], features="positions", group_by="group",
+                       rate=10.0, lookahead=0.3)
+    assert res["lookahead_s"] == 0.3 and res["lookahead_frames"] == 3
+    with pytest.raises(TypeError, match="lookahead_s"):
+        evaluate(_lag_trials(), ["ridge"], lookahead=0.3, lookahead_s=0.3)
+
+
 def test_evaluate_lookahead_zero_equals_now():
     from interaction_learning.evaluation import evaluate
     res = evaluate(_lag_trials(), ["pm_im"], features="positions", group_by="group",
-                   params={"pm_im": {"n_states": 6, "n_iter": 5}}, lookahead=0.0)
+                   params={"pm_im": {"n_states": 6, "n_iter": 5}}, lookahead_s=0.0)
     m = res["methods"]
     assert m["pm_im"]["rmse_cm"] == m["pm_im/hold_last"]["rmse_cm"] == m["pm_im/now"]["rmse_cm"] \
         == m["pm_im/const_velocity"]["rmse_cm"]

@@ -27,11 +27,11 @@ def test_lookahead_parameter_takes_effect_and_matches_an_offline_engine(inferenc
     node, postures = inference.node, _postures(15)
     plain = _run(inference, postures)
     assert set_param(node, "lookahead", 0.3).successful
-    assert node.engine.lookahead == pytest.approx(0.3)
+    assert node.engine.lookahead_s == pytest.approx(0.3)
     ahead = _run(inference, postures)
     assert not np.allclose(plain, ahead)
     offline = InteractionEngine.load(str(models["pm_im"]))
-    offline.set_lookahead(0.3)
+    offline.set_lookahead_s(0.3)
     rows = np.array([offline.step(p.joint_names, p.angles).mean for p in postures])
     np.testing.assert_allclose(ahead, rows, rtol=0, atol=0)
     assert_rejected(node, "lookahead", 1.5, "range")
@@ -52,19 +52,19 @@ def test_auto_lookahead_follows_the_delay_budget(inference):
             KeyValue(key="command_latency_s", value=str(cmd)), KeyValue(key="tracking_lag_s", value=str(lag))])
         pub.publish(DiagnosticArray(status=[st]))
     assert set_param(node, "lookahead", 0.2).successful      # no budget yet: the parameter
-    assert node.engine.lookahead == pytest.approx(0.2)
+    assert node.engine.lookahead_s == pytest.approx(0.2)
     budget(0.03, float("nan"))                               # no tracking lag yet: ignored
     inference.spin(0.3)
-    assert node.auto_lookahead is None and node.engine.lookahead == pytest.approx(0.2)
+    assert node.auto_lookahead_s is None and node.engine.lookahead_s == pytest.approx(0.2)
     budget(0.03, 0.15)
-    assert inference.until(lambda: node.auto_lookahead is not None)
-    assert node.engine.lookahead == pytest.approx(0.18)
+    assert inference.until(lambda: node.auto_lookahead_s is not None)
+    assert node.engine.lookahead_s == pytest.approx(0.18)
     assert set_param(node, "lookahead_margin", 0.1).successful
-    assert node.engine.lookahead == pytest.approx(0.28)
+    assert node.engine.lookahead_s == pytest.approx(0.28)
     budget(0.05, 2.0)                                        # clipped at lookahead_max (0.5)
-    assert inference.until(lambda: abs(node.engine.lookahead - 0.5) < 1e-9)
+    assert inference.until(lambda: abs(node.engine.lookahead_s - 0.5) < 1e-9)
     assert set_param(node, "lookahead_mode", "fixed").successful
-    assert node.engine.lookahead == pytest.approx(0.2) and node.sub_delay is None
+    assert node.engine.lookahead_s == pytest.approx(0.2) and node.sub_delay is None
 
 
 def test_partner_forecast_is_published_with_its_shape(inference):

@@ -11,7 +11,7 @@ budget of the pipeline.
   commands and of its measured joint states (stamped), resampled at ``dt`` and
   cross-correlated; answers None until the window holds enough movement.
 * :class:`StageLatency` - per-stage latency statistics (median, p90) over a sliding window.
-* :func:`lookahead_from_budget` - ``lookahead:=auto``: the downstream delay (sensor stamp ->
+* :func:`lookahead_s_from_budget` - ``lookahead:=auto``: the downstream delay (sensor stamp ->
   command, plus the robot's tracking lag), clipped to [0, max].
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from collections import deque
 
 import numpy as np
 
-__all__ = ["estimate_lag", "resample", "TrackingLag", "StageLatency", "lookahead_from_budget"]
+__all__ = ["estimate_lag", "resample", "TrackingLag", "StageLatency", "lookahead_s_from_budget"]
 
 
 def estimate_lag(reference, delayed, dt: float, max_lag: float | None = None,
@@ -167,10 +167,10 @@ class StageLatency:
         return float(np.median(a)), float(np.percentile(a, 90)), len(a)
 
 
-def lookahead_from_budget(command_latency: float | None, tracking_lag: float | None,
-                          max_lookahead: float = 1.0) -> float:
+def lookahead_s_from_budget(command_latency_s: float | None, tracking_lag_s: float | None,
+                            max_lookahead_s: float = 1.0) -> float:
     """``lookahead:=auto``: the delay from the sensor stamp to the robot's measured motion
     (sensor -> command latency plus the robot's tracking lag; a part not measured yet counts
-    0), clipped to [0, max_lookahead] s."""
-    total = sum(v for v in (command_latency, tracking_lag) if v is not None and np.isfinite(v))
-    return float(np.clip(total, 0.0, max_lookahead))
+    0), clipped to [0, max_lookahead_s] s."""
+    total = sum(v for v in (command_latency_s, tracking_lag_s) if v is not None and np.isfinite(v))
+    return float(np.clip(total, 0.0, max_lookahead_s))

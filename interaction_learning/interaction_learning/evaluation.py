@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,7 +90,7 @@ class EvaluationConfig:
     feature_options: dict | None = None
     joint_names: tuple | None = None
     factories: dict | None = None
-    lookahead: float | None = None
+    lookahead_s: float | None = None
     contact: list | None = None
     contact_radius: float | None = None
     partner_relative: bool = False
@@ -129,10 +130,10 @@ class _Plan:
 def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
     """Check the trials and the options, make the splits and the feature views."""
     k_ahead = None
-    if cfg.lookahead is not None:
-        if not (np.isfinite(cfg.lookahead) and cfg.lookahead >= 0):
-            raise ValueError(f"lookahead must be >= 0 s, got {cfg.lookahead!r}")
-        k_ahead = int(round(float(cfg.lookahead) * cfg.rate))
+    if cfg.lookahead_s is not None:
+        if not (np.isfinite(cfg.lookahead_s) and cfg.lookahead_s >= 0):
+            raise ValueError(f"lookahead_s must be >= 0 s, got {cfg.lookahead_s!r}")
+        k_ahead = int(round(float(cfg.lookahead_s) * cfg.rate))
     trials = check_trials(list(trials), report=say)
     if not trials:
         raise ValueError("no usable trials")
@@ -410,11 +411,28 @@ class _Totals:
                "split": "leave-one-group-out" if cfg.group_by else "leave-one-trial-out",
                "contact_radius": plan.radius if plan.pairs else None}
         if plan.k_ahead is not None:
-            out["lookahead_s"] = float(cfg.lookahead)
+            out["lookahead_s"] = float(cfg.lookahead_s)
             out["lookahead_frames"] = plan.k_ahead
             for m in plan.methods:
                 out["methods"][m]["anticipates"] = make_method(m, (cfg.params or {}).get(m)).anticipates
         return out
+
+
+#: deprecated keyword arguments of :func:`evaluate` -> their names now (they were ambiguous)
+_RENAMED_OPTIONS = {"lookahead": "lookahead_s"}
+
+
+def _renamed_options(options: dict) -> dict:
+    """``options`` with each deprecated name replaced by its new one (a DeprecationWarning)."""
+    out = dict(options)
+    for old, new in _RENAMED_OPTIONS.items():
+        if old in out:
+            if new in out:
+                raise TypeError(f"evaluate: give {new}= only ({old}= is its deprecated name)")
+            warnings.warn(f"evaluate({old}=) is deprecated: pass {new}=", DeprecationWarning,
+                          stacklevel=3)
+            out[new] = out.pop(old)
+    return out
 
 
 def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = None,
@@ -439,7 +457,7 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     training trials' groups and active ranges too, and its ``record()`` lands in the fold's
     ``tuning``).
 
-    ``lookahead`` (seconds, None: off): score the response predicted at t for t + S against the
+    ``lookahead_s`` (seconds, None: off; ``lookahead`` is its deprecated former name): score the response predicted at t for t + S against the
     truth at t + S (S rounded to whole frames at ``rate``), on the frames t + S inside the
     active part; each method NAME is then reported as NAME (its prediction ahead, see
     :func:`lookahead_variants`) next to NAME/hold_last, NAME/const_velocity and NAME/now (the
@@ -469,7 +487,7 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     if config is not None and options:
         raise TypeError(f"evaluate: give the options as config= or as keywords, not both "
                         f"({', '.join(sorted(options))})")
-    cfg = config if config is not None else EvaluationConfig(**options)
+    cfg = config if config is not None else EvaluationConfig(**_renamed_options(options))
     say = progress or (lambda s: None)
     plan = _prepare(trials, methods, cfg, say)
     said = set()

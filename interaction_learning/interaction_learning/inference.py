@@ -151,11 +151,11 @@ class InteractionEngine:
             self.transform.reset()
 
     @property
-    def lookahead(self) -> float:
+    def lookahead_s(self) -> float:
         """The response's lookahead in seconds (frames at the model rate / rate)."""
         return self.predictor.frames_ahead / self.sample_rate
 
-    def set_lookahead(self, seconds: float) -> None:
+    def set_lookahead_s(self, seconds: float) -> None:
         """Answer ``seconds`` ahead (>= 0; fractional frames interpolate): takes effect from the
         next frame, the model's state is kept."""
         s = float(seconds)

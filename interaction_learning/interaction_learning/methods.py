@@ -4,7 +4,7 @@
 through :class:`~interaction_learning.library.InteractionLibrary`: its stepper, the window
 evidence, the hysteresis selection, optionally a contact model) or a baseline of
 :mod:`interaction_learning.baselines`; :func:`make_method` builds one by name with its
-hyper-parameters. :func:`lookahead_variants` gives the answers ``evaluate(lookahead=...)``
+hyper-parameters. :func:`lookahead_variants` gives the answers ``evaluate(lookahead_s=...)``
 scores. No rclpy.
 """
 from __future__ import annotations
@@ -150,7 +150,7 @@ LOOKAHEAD_VARIANTS = ("hold_last", "const_velocity", "now")
 
 
 def lookahead_variants(meth: Method, trial, k: int, a_map=None):
-    """The answers ``evaluate(lookahead=...)`` scores for one test trial, ``k`` frames ahead:
+    """The answers ``evaluate(lookahead_s=...)`` scores for one test trial, ``k`` frames ahead:
     {suffix: (prediction for frame t (T, Da), selection or None)} and the trial restricted to
     the frames t >= k (where a prediction made at t - k exists). Suffix "" is the method's own
     prediction made at t - k for t (a method that cannot anticipate: its answer at t - k, i.e.

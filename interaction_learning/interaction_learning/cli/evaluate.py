@@ -87,7 +87,8 @@ def add_run_flags(ap):
                     help="run the cross-validation's folds on this Dask cluster (e.g. "
                          "tcp://HOST:8786; a --tune grid then runs inside its fold's task); "
                          "the same figures as a serial run")
-    ap.add_argument("--lookahead", type=number(float, 0, 10, what="--lookahead"), default=None,
+    ap.add_argument("--lookahead", dest="lookahead_s", type=number(float, 0, 10, what="--lookahead"),
+                    default=None,
                     metavar="S", help="score the response predicted at t for t + S s against the "
                     "truth at t + S, next to each method's hold-last, constant-velocity and +0 s "
                     "answers (NAME/hold_last, NAME/const_velocity, NAME/now)")
@@ -391,7 +392,7 @@ def main(argv=None):
                        feature_options=options,
                        joint_names=(names.get("a"), names.get("b")) if options else None,
                        factories=factories,
-                       lookahead=args.lookahead,
+                       lookahead_s=args.lookahead_s,
                        contact=pairs, contact_radius=args.contact_radius,
                        partner_relative=args.partner_relative,
                        contact_model=contact_model, scheduler=args.dask_scheduler)

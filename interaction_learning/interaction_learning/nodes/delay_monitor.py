@@ -48,7 +48,7 @@ from sensor_msgs.msg import JointState
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 
 from .. import contract as rt
-from ..delay import StageLatency, TrackingLag, lookahead_from_budget
+from ..delay import StageLatency, TrackingLag, lookahead_s_from_budget
 from interaction_ros.node import LeanNode, declare, declare_topic, install_validation, run_node
 
 
@@ -165,7 +165,7 @@ class DelayMonitorNode(LeanNode):
         if self._lags:        # the median of the recent estimates: one window may catch a pause
             lag = tuple(np.median(np.array(self._lags), axis=0))
         vals["tracking_lag_s"], vals["tracking_correlation"] = lag if lag else (np.nan, np.nan)
-        vals["lookahead_auto_s"] = lookahead_from_budget(
+        vals["lookahead_auto_s"] = lookahead_s_from_budget(
             vals["command_latency_s"] if known else None, lag[0] if lag else None)
         return vals
 

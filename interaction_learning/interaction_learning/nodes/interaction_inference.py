@@ -70,7 +70,7 @@ from interaction_msgs.msg import (AgentPosture, BehaviorLikelihoods, ContactPhas
 from interaction_msgs.srv import LoadModel
 
 from .. import contract as rt
-from ..delay import lookahead_from_budget
+from ..delay import lookahead_s_from_budget
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
 from ..models import algorithm_names
@@ -96,21 +96,21 @@ class InteractionInferenceNode(LeanNode):
                                 on_set=lambda v: self._load(self.engine.path, behavior=v,
                                                             keep_algorithm_params=True))
         # Anticipation: answer `lookahead` s ahead, fixed or from the delay budget.
-        self.lookahead = declare(self, "lookahead", 0.0, "answer this far ahead, s (the model "
-                                 "predicts the response at t + lookahead; lookahead_mode fixed)",
-                                 min_value=0.0, max_value=1.0, on_set=self._set_lookahead)
+        self.lookahead_s = declare(self, "lookahead", 0.0, "answer this far ahead, s (the model "
+                                   "predicts the response at t + lookahead; lookahead_mode fixed)",
+                                   min_value=0.0, max_value=1.0, on_set=self._set_lookahead)
         self.lookahead_mode = declare(self, "lookahead_mode", "fixed", "fixed: the lookahead "
                                       "parameter; auto: the measured downstream delay (delay_topic)",
                                       choices=("fixed", "auto"), on_set=self._set_lookahead_mode)
-        self.lookahead_max = declare(self, "lookahead_max", 0.5, "upper bound of the automatic "
-                                     "lookahead, s", min_value=0.0, max_value=1.0,
-                                     on_set=self._set_lookahead_max)
-        self.lookahead_margin = declare(self, "lookahead_margin", 0.0, "lookahead_mode auto: "
-                                        "added to the measured delay (what the budget cannot see: "
-                                        "the model's own lag, the servos' smoothing), s",
-                                        min_value=0.0, max_value=1.0,
-                                        on_set=self._set_lookahead_margin)
-        self.auto_lookahead = None          # the latest value the delay budget gave, s
+        self.lookahead_max_s = declare(self, "lookahead_max", 0.5, "upper bound of the automatic "
+                                       "lookahead, s", min_value=0.0, max_value=1.0,
+                                       on_set=self._set_lookahead_max)
+        self.lookahead_margin_s = declare(self, "lookahead_margin", 0.0, "lookahead_mode auto: "
+                                          "added to the measured delay (what the budget cannot "
+                                          "see: the model's own lag, the servos' smoothing), s",
+                                          min_value=0.0, max_value=1.0,
+                                          on_set=self._set_lookahead_margin)
+        self.auto_lookahead_s = None        # the latest value the delay budget gave, s
         self.forecast_horizon = declare(self, "forecast_horizon", 0.5, "the partner forecast's "
                                         "horizon, s (0: no forecast)", min_value=0.0, max_value=5.0,
                                         on_set=lambda v: setattr(self, "forecast_horizon", v))
@@ -190,7 +190,7 @@ class InteractionInferenceNode(LeanNode):
             raise ValueError(str(exc)) from None
         except Exception as exc:    # any failure keeps the running model, with the reason
             raise ValueError(f"{path}: {type(exc).__name__}: {exc}") from None
-        engine.set_lookahead(self.effective_lookahead())
+        engine.set_lookahead_s(self.effective_lookahead_s())
         self._swap(engine, redeclare=not keep_algorithm_params)
         self.algorithm, self.behavior = algorithm, behavior
         return engine
@@ -243,29 +243,29 @@ class InteractionInferenceNode(LeanNode):
             self.get_logger().info(f"{p.name}: the model's online state restarts with the new value")
 
     # -- anticipation ----------------------------------------------------------------------
-    def effective_lookahead(self) -> float:
+    def effective_lookahead_s(self) -> float:
         """The lookahead in use, s: the parameter (fixed), or the delay budget's plus the margin,
         capped (auto; the parameter until the first complete budget arrives)."""
-        if self.lookahead_mode == "auto" and self.auto_lookahead is not None:
-            return min(self.auto_lookahead + self.lookahead_margin, self.lookahead_max)
-        return self.lookahead
+        if self.lookahead_mode == "auto" and self.auto_lookahead_s is not None:
+            return min(self.auto_lookahead_s + self.lookahead_margin_s, self.lookahead_max_s)
+        return self.lookahead_s
 
-    def _apply_lookahead(self, seconds):
+    def _apply_lookahead_s(self, seconds):
         if self.engine is not None:
-            self.engine.set_lookahead(seconds)
+            self.engine.set_lookahead_s(seconds)
 
     def _set_lookahead(self, value):
         if self.engine is not None and value > 0:
             problem = self.engine.predictor.stepper.anticipation_problem()
             if problem:
                 raise ValueError(problem)
-        self.lookahead = value
-        self._apply_lookahead(self.effective_lookahead())
+        self.lookahead_s = value
+        self._apply_lookahead_s(self.effective_lookahead_s())
 
     def _set_lookahead_mode(self, value):
         self.lookahead_mode = value
         self._subscribe_budget()
-        self._apply_lookahead(self.effective_lookahead())
+        self._apply_lookahead_s(self.effective_lookahead_s())
 
     def _subscribe_budget(self):
         """The delay budget is read only in auto mode (in fixed mode the node keeps no extra
@@ -281,16 +281,16 @@ class InteractionInferenceNode(LeanNode):
             self.sub_delay = None
 
     def _set_lookahead_margin(self, value):
-        self.lookahead_margin = value
-        self._apply_lookahead(self.effective_lookahead())
+        self.lookahead_margin_s = value
+        self._apply_lookahead_s(self.effective_lookahead_s())
 
     def _set_lookahead_max(self, value):
-        self.lookahead_max = value
-        self._apply_lookahead(self.effective_lookahead())
+        self.lookahead_max_s = value
+        self._apply_lookahead_s(self.effective_lookahead_s())
 
     def on_delay_budget(self, msg: DiagnosticArray):
         """delay_monitor's budget: the sensor -> command latency and the tracking lag (s) give
-        the automatic lookahead (interaction_learning.delay.lookahead_from_budget)."""
+        the automatic lookahead (interaction_learning.delay.lookahead_s_from_budget)."""
         for st in msg.status:
             vals = {kv.key: kv.value for kv in st.values}
             if "tracking_lag_s" not in vals and "command_latency_s" not in vals:
@@ -304,11 +304,11 @@ class InteractionInferenceNode(LeanNode):
                 return v if np.isfinite(v) else None
             if num("tracking_lag_s") is None:   # the robot has not moved enough yet: keep the
                 return                          # previous value (or the lookahead parameter)
-            self.auto_lookahead = lookahead_from_budget(num("command_latency_s"),
-                                                        num("tracking_lag_s"), self.lookahead_max)
+            self.auto_lookahead_s = lookahead_s_from_budget(num("command_latency_s"),
+                                                            num("tracking_lag_s"), self.lookahead_max_s)
             if self.lookahead_mode == "auto":
                 try:
-                    self._apply_lookahead(self.effective_lookahead())
+                    self._apply_lookahead_s(self.effective_lookahead_s())
                 except ValueError as exc:
                     self.get_logger().error(f"automatic lookahead refused: {exc}",
                                             throttle_duration_sec=10.0)
@@ -401,7 +401,7 @@ class InteractionInferenceNode(LeanNode):
     def _load_engine(self, path):
         engine = InteractionEngine.load(path, self.algorithm or None, self.behavior or None,
                                         None, **self.limits)
-        engine.set_lookahead(self.effective_lookahead())
+        engine.set_lookahead_s(self.effective_lookahead_s())
         return engine
 
     async def on_load_model(self, request, response):
@@ -458,7 +458,7 @@ class InteractionInferenceNode(LeanNode):
                                   message=f"{self.engine.algorithm} {len(self.engine.behaviors)} behaviours")
         vals = {"frames": self.frames, "responses": self.responses, "dropped_frames": self.dropped,
                 "rate_mismatches": self.rate_mismatches, "model_rate_hz": self.engine.sample_rate,
-                "model": self.engine.path, "lookahead_s": f"{self.engine.lookahead:.3f}",
+                "model": self.engine.path, "lookahead_s": f"{self.engine.lookahead_s:.3f}",
                 "lookahead_mode": self.lookahead_mode,
                 "latency_p50_ms": f"{np.percentile(lat, 50):.4f}" if lat.size else "nan",
                 "latency_p99_ms": f"{np.percentile(lat, 99):.4f}" if lat.size else "nan"}
