@@ -457,9 +457,9 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     training trials' groups and active ranges too, and its ``record()`` lands in the fold's
     ``tuning``).
 
-    ``lookahead_s`` (seconds, None: off; ``lookahead`` is its deprecated former name): score the response predicted at t for t + S against the
-    truth at t + S (S rounded to whole frames at ``rate``), on the frames t + S inside the
-    active part; each method NAME is then reported as NAME (its prediction ahead, see
+    ``lookahead_s`` (seconds, None: off; ``lookahead`` is its deprecated former name): score
+    the response predicted at t for t + S against the truth at t + S (S rounded to whole
+    frames at ``rate``), on the frames t + S inside the active part; each method NAME is then reported as NAME (its prediction ahead, see
     :func:`lookahead_variants`) next to NAME/hold_last, NAME/const_velocity and NAME/now (the
     error at +0 s on the same frames); the result gains ``lookahead_s`` and
     ``lookahead_frames``.
