@@ -110,7 +110,7 @@ def main(argv=None):
         for radius in sorted({0.10, RADII[ds]}):
             for var in args.variants:
                 res = evaluate(trials, args.methods, features="positions", contact=[pair],
-                               contact_radius=radius, partner_relative=var == "relative",
+                               reach_radius_m=radius, partner_relative=var == "relative",
                                contact_model={"radius": radius} if var == "contact" else None)
                 for m, s in res["methods"].items():
                     c = s["contact"]

@@ -15,7 +15,7 @@ The pipeline is the one the held-out judging uses: the registered trials of both
 are written as interchange .npz files (group = the role assignment ``partner=1|2``), imported with
 ``import_skeletons --format npz``, and each interaction evaluated with
 ``evaluate BAGS --features positions --group-by group --contact right_hand:right_hand
---contact-radius R [--contact-adapt]`` (the commands run in-process through their ``main``, as
+--reach-radius R [--contact-adapt]`` (the commands run in-process through their ``main``, as
 they are: whatever the features / contact options of ``evaluate`` are today). Prints the
 registration figures, progress, a markdown table (RMSE cm and the contact block per interaction,
 method and variant) and writes the JSON. The whole default run takes about a minute on the shared
@@ -147,7 +147,7 @@ def run(bags, methods, variant, radius, work, name, seed=0):
     from interaction_learning.cli import evaluate
     out = os.path.join(work, f"eval_{name}_{variant}.json")
     argv = [*bags, "--features", "positions", "--group-by", "group", "--contact", PAIR,
-            "--contact-radius", f"{radius:g}", "--methods", *methods, "--json", out,
+            "--reach-radius", f"{radius:g}", "--methods", *methods, "--json", out,
             "--seed", str(seed), "--quiet"]
     argv += VARIANTS[variant]
     import contextlib

@@ -19,7 +19,7 @@ partner's hand on the contact frames, the fall flag and support margin.
 --data kth: the KTH handover's giver (a real recording, the taker is the robot's part; contact:
 the right hands within 45 cm, the closest the markers come) instead, 6.7 s.
 Without --model it trains one first (`train --features positions --algorithm ppca_im --tau 3
---latent-dims 2 --contact-adapt --contact-radius 0.05` on the 8 `meet` recordings the contact
+--latent-dims 2 --contact-adapt --contact-threshold 0.05` on the 8 `meet` recordings the contact
 tests use, or 0.45 on the KTH recording, written as bags into --out). Writes --out/contact_sim.json and contact_sim.png.
 Needs the ros2 command line and launch (source $ROS2_TOOLS_SETUP; ../shared/ros2_tools).
 
@@ -78,7 +78,7 @@ def train_model(folder, data="meet", shared=None):
                 np.arange(len(A)) / RATE, RATE, shared_frame=True))
     model = os.path.join(folder, f"{data}_contact.npz")
     if train.main([bags, "--features", "positions", "--algorithm", "ppca_im", "--tau", "3",
-                   "--latent-dims", "2", "--contact-adapt", "--contact-radius", str(RADII[data]),
+                   "--latent-dims", "2", "--contact-adapt", "--contact-threshold", str(RADII[data]),
                    "--quiet", "--out", model]) != 0:
         raise RuntimeError("train --contact-adapt failed")
     return model

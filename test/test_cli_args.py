@@ -203,3 +203,19 @@ Frame Time: 0.01
     p1, _ = bvh.forward_kinematics()
     p2, _ = again.forward_kinematics()
     np.testing.assert_allclose(p1, p2)
+
+
+def test_renamed_contact_flags_keep_their_former_name_with_a_warning(tmp_path):
+    """train's --contact-threshold and evaluate's --reach-radius were both --contact-radius:
+    the former name still parses into the same value and says which name to use now."""
+    from interaction_learning.cli import evaluate, train
+    rc, _, err = _run(train.main, [BAG, "--out", str(tmp_path / "m.npz"), "--contact-radius", "0.2"])
+    assert rc == 2 and "--contact-radius is deprecated, use --contact-threshold" in err, err
+    assert "give --contact-adapt too" in err
+    for argv in ([BAG, "--contact-radius", "0.2"], [BAG, "--reach-radius", "0.2"]):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            args = evaluate.build_parser().parse_args(argv)
+        assert args.reach_radius_m == 0.2
+        assert ("--contact-radius is deprecated, use --reach-radius" in err.getvalue()) == \
+            (argv[1] == "--contact-radius"), err.getvalue()

@@ -313,7 +313,7 @@ def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
         fa, fb = body_frame(A[0], CONTACT_JOINTS, B[0]), body_frame(B[0], CONTACT_JOINTS, A[0])
         trials.append(Trial("meet", fa.apply(A), fb.apply(B), f"d{k}", f"d{k}",
                             world=world_info(fa, A, B, CONTACT_JOINTS, CONTACT_JOINTS)))
-    kw = dict(features="positions", contact=[("right_hand", "right_hand")], contact_radius=0.05,
+    kw = dict(features="positions", contact=[("right_hand", "right_hand")], reach_radius_m=0.05,
               params={"pm_im": {"n_states": 6}})
     plain = evaluate(trials, ["pm_im"], **kw)["methods"]["pm_im"]
     adapted = evaluate(trials, ["pm_im"], contact_model={"radius": 0.05}, **kw)["methods"]["pm_im"]
@@ -341,7 +341,7 @@ def test_evaluate_cli_contact_adapt(tmp_path):
         out = tmp_path / f"c{key}.json"
         assert cli.main([str(tmp_path / "b"), "--features", "positions", "--methods", "ppca_im",
                          "--tau", "3", "--latent-dims", "2", "--contact", "right_hand:right_hand",
-                         "--contact-radius", "0.05", "--json", str(out), "--quiet"] + flag) == 0
+                         "--reach-radius", "0.05", "--json", str(out), "--quiet"] + flag) == 0
         figs[key] = json.loads(out.read_text())["methods"]["ppca_im"]
     assert figs[1]["contact"]["reach_rate"] >= 0.9 > figs[0]["contact"]["reach_rate"]
     assert figs[1]["rmse_cm"] <= figs[0]["rmse_cm"]

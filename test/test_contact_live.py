@@ -35,7 +35,7 @@ def meet_models(tmp_path_factory):
     assert train.main(common + ["--no-rest-relative", "--no-size-normalised", "--no-contact-adapt",
                                 "--out", str(paths["plain"])]) == 0
     assert train.main(common + ["--no-rest-relative", "--no-size-normalised", "--contact-adapt",
-                                "--contact-radius", "0.05", "--out", str(paths["contact"])]) == 0
+                                "--contact-threshold", "0.05", "--out", str(paths["contact"])]) == 0
     return paths
 
 
@@ -546,7 +546,7 @@ def test_train_contact_adapt_on_default_features_and_tuned(tmp_path):
     common = [str(bags), "--features", "positions", "--algorithm", "ppca_im", "--tau", "3",
               "--quiet"]
     out = tmp_path / "m.npz"
-    assert train.main(common + ["--contact-adapt", "--contact-radius", "0.05", "--tune",
+    assert train.main(common + ["--contact-adapt", "--contact-threshold", "0.05", "--tune",
                                 "--tune-grid", "n_components=2,3", "--out", str(out)]) == 0
     lib, meta = load_library(out)
     fo = meta["feature_options"]

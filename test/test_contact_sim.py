@@ -57,7 +57,7 @@ def test_whole_graph_brings_the_nao_hand_to_the_partners(ros2_env, tmp_path):  #
 @pytest.mark.slow
 def test_whole_graph_kth_giver_in_front_of_the_nao(ros2_env, tmp_path):  # noqa: F811
     """A real recording's partner: the KTH giver, scaled to face the NAO, through the same
-    graph with a model trained by `train --contact-adapt --contact-radius 0.45` on the
+    graph with a model trained by `train --contact-adapt --contact-threshold 0.45` on the
     recording. The giver's scaled hand is beyond NAO's reach: the contact target is it pulled
     into reach, and the NAO's hand comes within the contact radius scaled to NAO (16 cm) of the
     giver's on every contact frame. Measured (11 runs): 8 contact frames, within 3 cm of the

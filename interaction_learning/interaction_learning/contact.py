@@ -161,18 +161,18 @@ def resolve_pairs(pairs, world, trial_name="") -> list:
     return out
 
 
-def contact_trial(pred, world, pairs_idx, active: slice, radius: float, rate: float) -> list:
+def contact_trial(pred, world, pairs_idx, active: slice, reach_radius_m: float, rate: float) -> list:
     """Per pair of ``pairs_idx`` one dict of raw figures on one trial: ``miss`` (n,) m over the
     contact frames, ``reached`` (n,) bool, ``episode`` (bool), ``lag_s`` (float or None),
-    ``ever`` (predicted joint within r on some active frame)."""
+    ``ever`` (predicted joint within ``reach_radius_m`` on some active frame)."""
     pw = world["A_frame"].inverse(np.asarray(pred, dtype=np.float64))[active]
     Aw, Bw = world["A_world"][active], world["B_world"][active]
     out = []
     for j, k in pairs_idx:
         d = np.linalg.norm(Aw[:, j] - Bw[:, k], axis=1)
         m = np.linalg.norm(pw[:, j] - Bw[:, k], axis=1)
-        c = d <= radius
-        hit = m <= radius
+        c = d <= reach_radius_m
+        hit = m <= reach_radius_m
         r = {"miss": m[c], "reached": hit[c], "episode": bool(c.any()), "lag_s": None,
              "ever": bool(hit.any())}
         if c.any() and hit.any():

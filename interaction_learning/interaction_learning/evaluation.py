@@ -92,7 +92,7 @@ class EvaluationConfig:
     factories: dict | None = None
     lookahead_s: float | None = None
     contact: list | None = None
-    contact_radius: float | None = None
+    reach_radius_m: float | None = None
     partner_relative: bool = False
     contact_model: dict | None = None
     scheduler: object = None
@@ -113,7 +113,7 @@ class _Plan:
     k_ahead: int | None       # the lookahead in frames
     pairs: list               # the contact metric's joint-name pairs
     pair_idx: list            # per trial, their joint indices
-    radius: float | None      # the contact metric's radius, m
+    reach_radius_m: float | None  # the contact metric's scoring radius, m
     rests: list | None = None  # per trial (controlled, partner) RestEstimate, when one is refused
     feature_options: dict | None = None  # as the views were made
     hold: dict | None = None  # this fold's idle joints {behaviour: [joint index]} (hold_idle_m)
@@ -146,14 +146,15 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
         trials = _with_partner_relative(trials)    # the model input is B's second half
     behaviors = sorted({t.behavior for t in trials})
     pairs = [tuple(p) for p in (cfg.contact or [])]
-    radius, pair_idx = None, []
+    reach_radius_m, pair_idx = None, []
     if pairs:
         from .contact import DEFAULT_RADIUS, resolve_pairs
         if cfg.features != "positions":
             raise ValueError("contact: needs features 'positions' (joints in a world frame)")
-        radius = DEFAULT_RADIUS if cfg.contact_radius is None else float(cfg.contact_radius)
-        if not (np.isfinite(radius) and radius > 0):
-            raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
+        reach_radius_m = DEFAULT_RADIUS if cfg.reach_radius_m is None else float(cfg.reach_radius_m)
+        if not (np.isfinite(reach_radius_m) and reach_radius_m > 0):
+            raise ValueError(f"contact: the reach radius must be a positive number of metres, "
+                             f"got {reach_radius_m!r}")
         pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
     splits = make_splits(trials, cfg.group_by)
     rests = []
@@ -171,7 +172,7 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
             for m in methods}
     refused = any(not e.still for r in rests for e in r)
     return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, k_ahead,
-                 pairs, pair_idx, radius, rests if refused else None, feature_options)
+                 pairs, pair_idx, reach_radius_m, rests if refused else None, feature_options)
 
 
 def _fold_views(plan: _Plan, train) -> _Plan:
@@ -272,7 +273,7 @@ def _score_trial(plan: _Plan, m, meth, i) -> list:
         rec = (None if sel is None else
                recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), cfg.rate))
         con = (contact_trial(mean, tr.world, plan.pair_idx[i], scored.active_slice(),
-                             plan.radius, cfg.rate)
+                             plan.reach_radius_m, cfg.rate)
                if plan.pairs and suffix in ("", "/no_contact") else None)
         rows.append((m + suffix, i, err, rec, con))
     return rows
@@ -409,7 +410,7 @@ class _Totals:
                "folds": self.folds, "errors": self.errors, "behaviors": behaviors,
                "seconds": self.seconds, "features": cfg.features, "confusion": self.confusion,
                "split": "leave-one-group-out" if cfg.group_by else "leave-one-trial-out",
-               "contact_radius": plan.radius if plan.pairs else None}
+               "contact_radius": plan.reach_radius_m if plan.pairs else None}
         if plan.k_ahead is not None:
             out["lookahead_s"] = float(cfg.lookahead_s)
             out["lookahead_frames"] = plan.k_ahead
@@ -419,7 +420,7 @@ class _Totals:
 
 
 #: deprecated keyword arguments of :func:`evaluate` -> their names now (they were ambiguous)
-_RENAMED_OPTIONS = {"lookahead": "lookahead_s"}
+_RENAMED_OPTIONS = {"lookahead": "lookahead_s", "contact_radius": "reach_radius_m"}
 
 
 def _renamed_options(options: dict) -> dict:
@@ -467,7 +468,8 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     ``contact``: [(controlled joint, partner joint)] names (positions features, every trial
     with ``world``): each method's summary (overall and per behaviour) then has ``"contact"``
     (:mod:`interaction_learning.contact`: frames, reach_rate, median_miss_cm, mean_miss_cm,
-    onset_lag_s, never_reached, episodes) within ``contact_radius`` m (default 0.10), and with
+    onset_lag_s, never_reached, episodes) within ``reach_radius_m`` m (default 0.10;
+    ``contact_radius`` is its deprecated former name; the result's ``"contact_radius"``), and with
     more than one pair ``"contact_pairs"`` ({"A:B": the same figures}).
 
     ``partner_relative``: B gets the partner's joints in the controlled person's frame appended

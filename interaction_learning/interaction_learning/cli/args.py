@@ -6,10 +6,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 import tempfile
 
 __all__ = ["ArgumentParser", "generator_parser", "number", "output_file", "output_folder",
-           "check_output_file"]
+           "check_output_file", "StoreWithDeprecatedAlias"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -93,3 +94,19 @@ def output_folder(text):
     if problem:
         raise argparse.ArgumentTypeError(problem)
     return text
+
+
+class StoreWithDeprecatedAlias(argparse._StoreAction):
+    """``store`` for a flag that was renamed: its first option string is the name now, the
+    option strings in ``deprecated=`` (also given to ``add_argument``) still work and print a
+    warning naming the new one (a name that had several meanings keeps working)."""
+
+    def __init__(self, option_strings, dest, deprecated=(), **kwargs):
+        super().__init__(option_strings, dest, **kwargs)
+        self.deprecated = tuple(deprecated)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if option_string in self.deprecated:
+            print(f"{parser.prog}: warning: {option_string} is deprecated, use "
+                  f"{self.option_strings[0]}", file=sys.stderr)
+        setattr(namespace, self.dest, values)

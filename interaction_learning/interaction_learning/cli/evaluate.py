@@ -37,7 +37,7 @@ method's RMSE over the mean posture's, "joint_rmse_cm": {JOINT: the same differe
 (:func:`interaction_learning.scoring.gains_over`). ``--csv`` one row per method and behaviour
 (and "all"), as the printed table.
 
-Contact (``--contact CONTROLLED_JOINT:PARTNER_JOINT``, repeatable, ``--contact-radius M``,
+Contact (``--contact CONTROLLED_JOINT:PARTNER_JOINT``, repeatable, ``--reach-radius M``,
 default 0.10 m; needs ``--features positions`` and bags with both people in one world frame):
 each method's JSON entry gets ``"contact": {"frames", "reach_rate", "median_miss_cm",
 "mean_miss_cm", "onset_lag_s", "never_reached", "episodes"}``: on the active frames where the
@@ -47,7 +47,7 @@ real joint (exact definitions: :mod:`interaction_learning.contact`); the JSON's 
 then has ``"contact_radius"``. ``--partner-relative`` also gives the models the partner's joints
 in the controlled person's frame; ``--contact-adapt`` adds the contact-aware response
 (:class:`interaction_learning.contact.ContactModel`, pairs and phases learned from each fold's
-training demonstrations within the contact radius; registered algorithms only; each is then
+training demonstrations within the reach radius; registered algorithms only; each is then
 also reported as NAME/no_contact, the same fitted model before the adaptation). Both need
 ``--features positions`` and a shared world frame, and combine with the default person-invariant
 features (not ``--velocity``). As in ``train``, ``--contact-adapt`` is on by default where it
@@ -68,7 +68,7 @@ import os
 import sys
 import time
 
-from .args import ArgumentParser, number, output_file
+from .args import ArgumentParser, StoreWithDeprecatedAlias, number, output_file
 
 def add_run_flags(ap):
     """The flags of how the methods run and are scored, shared with the real-data studies
@@ -127,14 +127,20 @@ def build_parser():
     ap.add_argument("--contact", action="append", default=[], metavar="CONTROLLED_JOINT:PARTNER_JOINT",
                     help="contact metric for this joint pair (repeatable; positions features, "
                          "both people in one world frame), e.g. RightHand:RightHand")
-    ap.add_argument("--contact-radius", type=number(float, 0, 10, low_open=True, what="--contact-radius"),
-                    default=None, metavar="M", help="contact radius, metres (default 0.10)")
+    ap.add_argument("--reach-radius", "--contact-radius", dest="reach_radius_m",
+                    action=StoreWithDeprecatedAlias, deprecated=("--contact-radius",),
+                    type=number(float, 0, 10, low_open=True, what="--reach-radius"),
+                    default=None, metavar="M",
+                    help="the contact metric's radius, metres (default 0.10): a frame is in "
+                         "contact when the real pair is within it, reached when the prediction "
+                         "is; also --contact-adapt's learning threshold (--contact-radius: its "
+                         "deprecated former name)")
     ap.add_argument("--partner-relative", action="store_true",
                     help="also give the models the partner's joints in the controlled person's "
                          "frame (positions, shared world frame)")
     ap.add_argument("--contact-adapt", action=argparse.BooleanOptionalAction, default=None,
                     help="contact-aware response: contact pairs and phases learned from the "
-                         "training demonstrations within --contact-radius; the contacting joint "
+                         "training demonstrations within --reach-radius; the contacting joint "
                          "is pulled to the partner's joint plus the learned offset (implies "
                          "--partner-relative; registered algorithms only, each also reported "
                          "as NAME/no_contact). Default: on where it applies, as train's "
@@ -177,7 +183,7 @@ def _contact_default(trials, args, options, names, say):
                     (tr.A, with_partner_relative(tr.B, tr.world["A_frame"], tr.world["B_world"])))
         model, why = contact_default(demos, [tr.name for tr in trials if tr.world is None],
                                      len(trials), (names.get("a"), names.get("b")), say,
-                                     args.contact_radius, who="evaluate")
+                                     args.reach_radius_m, who="evaluate")
     if why:
         say(f"[evaluate] contact model off: {why}")
     return model
@@ -358,7 +364,7 @@ def main(argv=None):
         print("evaluate: error: --partner-relative/--contact-adapt cannot be combined with "
               "--velocity", file=sys.stderr)
         return 2
-    contact_model = (({} if args.contact_radius is None else {"radius": args.contact_radius})
+    contact_model = (({} if args.reach_radius_m is None else {"radius": args.reach_radius_m})
                      if args.contact_adapt else None)
     if args.contact_adapt is None:
         contact_model = _contact_default(trials, args, options, names, say)
@@ -393,7 +399,7 @@ def main(argv=None):
                        joint_names=(names.get("a"), names.get("b")) if options else None,
                        factories=factories,
                        lookahead_s=args.lookahead_s,
-                       contact=pairs, contact_radius=args.contact_radius,
+                       contact=pairs, reach_radius_m=args.reach_radius_m,
                        partner_relative=args.partner_relative,
                        contact_model=contact_model, scheduler=args.dask_scheduler)
     except Exception as exc:  # reported in one line, never a traceback

@@ -25,7 +25,7 @@ import argparse
 import os
 import sys
 import time
-from .args import ArgumentParser, number, output_file
+from .args import ArgumentParser, StoreWithDeprecatedAlias, number, output_file
 
 
 def _algorithm_params():
@@ -205,16 +205,19 @@ def build_parser():
     con.add_argument("--contact-adapt", action=argparse.BooleanOptionalAction, default=None,
                      help="learn the contact-aware response (interaction_learning.contact."
                           "ContactModel: which controlled joint meets which partner joint, the "
-                          "learned placement, the contact phases, within --contact-radius) and "
+                          "learned placement, the contact phases, within --contact-threshold) and "
                           "store it in the model file; implies --partner-relative. Default: on "
                           "where it applies (position features, every bag with both people in "
                           "one world frame, i.e. its info shared_frame, and contact in the "
                           "demonstrations), said in the output with the reason when off; "
                           "--no-contact-adapt: off")
-    con.add_argument("--contact-radius", type=number(float, 0, 10, low_open=True,
-                                                     what="--contact-radius"),
+    con.add_argument("--contact-threshold", "--contact-radius", dest="contact_threshold_m",
+                     action=StoreWithDeprecatedAlias, deprecated=("--contact-radius",),
+                     type=number(float, 0, 10, low_open=True, what="--contact-threshold"),
                      default=None, metavar="M",
-                     help="contact radius of --contact-adapt, metres (default 0.10)")
+                     help="learning threshold of --contact-adapt, metres (default 0.10): a "
+                          "demonstration frame is in contact when the pair is within it "
+                          "(--contact-radius: its deprecated former name)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
 
@@ -236,17 +239,19 @@ def contact_pairs_of(cm, demos) -> list:
             for i, (h, (j, k)) in enumerate(zip(cm.behavior_, cm.pairs_all_))]
 
 
-def contact_found(demos, radius=None) -> list:
+def contact_found(demos, threshold_m=None) -> list:
     """:func:`contact_pairs_of` the pairs a contact model finds in ``demos`` {behaviour: [(A
     metres, B with the partner-relative channels)]} (its discovery on the demonstrators' real
-    joints); [] when they contain no contact."""
+    joints, in contact within ``threshold_m``, default the model's); [] when they contain no
+    contact."""
     from ..contact import ContactModel
-    cm = ContactModel(**({} if radius is None else {"radius": radius}))
+    cm = ContactModel(**({} if threshold_m is None else {"radius": threshold_m}))
     return contact_pairs_of(cm.fit(demos, behaviors=sorted(demos)), demos)
 
 
-def contact_default(demos, not_shared, n_bags, joint_names, say, radius=None, who="train"):
-    """The contact model by default: ({} or {"radius": r} = on, None = off) and why it is off.
+def contact_default(demos, not_shared, n_bags, joint_names, say, threshold_m=None, who="train"):
+    """The contact model by default: ({} or {"radius": threshold_m} = on, None = off) and why it
+    is off (``threshold_m``: the learning threshold, m).
     On when no bag lacks one world frame (``not_shared``: those that do, of ``n_bags``) and
     the ``demos`` {behaviour: [(A metres, B with the partner-relative channels)]} contain
     contact; said on ``say`` with ``joint_names`` = (controlled, partner)."""
@@ -254,17 +259,17 @@ def contact_default(demos, not_shared, n_bags, joint_names, say, radius=None, wh
     if not_shared:
         return None, (f"{len(not_shared)} of {n_bags} bags do not have both people in one world "
                       f"frame (their info says shared_frame false), e.g. {not_shared[0]}")
-    found = contact_found(demos, radius)
+    found = contact_found(demos, threshold_m)
     if not found:
         return None, (f"no contact in the demonstrations (no controlled joint within "
-                      f"{DEFAULT_RADIUS if radius is None else radius:g} m of a partner joint in "
+                      f"{DEFAULT_RADIUS if threshold_m is None else threshold_m:g} m of a partner joint in "
                       f"at least half of a behaviour's demonstrations)")
     a, b = joint_names
     say(f"[{who}] contact model on: the bags share one world frame and the demonstrations "
         f"contain contact (" + "; ".join(f"{beh}: {a[j]} meets {b[k]} on {n} frames"
                                          for beh, j, k, n in found)
         + "); --no-contact-adapt to leave it out")
-    return {} if radius is None else {"radius": radius}, None
+    return {} if threshold_m is None else {"radius": threshold_m}, None
 
 
 class TrainingError(RuntimeError):
@@ -441,8 +446,9 @@ def main(argv=None):
         name, bag = item.split("=", 1)
         labelled.append((name, bag))
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    if args.contact_radius is not None and not args.contact_adapt:
-        ap.error("--contact-radius is the radius of --contact-adapt; give --contact-adapt too")
+    if args.contact_threshold_m is not None and not args.contact_adapt:
+        ap.error("--contact-threshold is the learning threshold of --contact-adapt; give "
+                 "--contact-adapt too")
     options = feature_options_from(args)
     if args.partner_relative or args.contact_adapt:
         if args.features != "positions":
@@ -464,7 +470,7 @@ def main(argv=None):
             feature_options=options, tune=args.tune, tune_grid=grid,
             tune_folds=args.tune_folds, jobs=args.jobs, scheduler=args.dask_scheduler,
             partner_relative=args.partner_relative,
-            contact=(({} if args.contact_radius is None else {"radius": args.contact_radius})
+            contact=(({} if args.contact_threshold_m is None else {"radius": args.contact_threshold_m})
                      if args.contact_adapt else None),
             auto_contact=args.contact_adapt is None,
             command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
