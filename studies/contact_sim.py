@@ -84,10 +84,10 @@ def train_model(folder, data="meet", shared=None):
     return model
 
 
-def launch_command(model, namespace, contact_radius, sensor=SENSOR, lookahead_s=0.0):
+def launch_command(model, namespace, override_radius_m, sensor=SENSOR, lookahead_s=0.0):
     return ["ros2", "launch", "interaction_bringup", "pipeline.launch.py", f"model:={model}",
             f"namespace:={namespace}", "sim:=true", "floating:=true", "markers:=false",
-            "delay_monitor:=false", "input_type:=skeleton3d", f"contact_radius:={contact_radius}",
+            "delay_monitor:=false", "input_type:=skeleton3d", f"contact_radius:={override_radius_m}",
             "contact_source:=model", "partner_to_robot:=" + " ".join(f"{v:g}" for v in sensor),
             f"lookahead:={lookahead_s:g}"]
 
@@ -157,7 +157,7 @@ class Partner:
 
 
 def run(model, out, namespace="/contact_sim", data="meet", shared=None, distance=1.0, seed=9,
-        contact_radius=0.05, settle=1.5, startup=120.0, render=True, lookahead_s=0.0):
+        override_radius_m=0.05, settle=1.5, startup=120.0, render=True, lookahead_s=0.0):
     """Launch the graph, stream the partner, measure; returns the measure's dict."""
     from studies.contact_graph import measure
     from studies.contact_replay import kth_scene, meet_scene
@@ -165,7 +165,7 @@ def run(model, out, namespace="/contact_sim", data="meet", shared=None, distance
         meet_scene(model, distance, seed, SENSOR)
     joints, frames = scene["joints"], scene["partner_sensor"]
     log_path = os.path.join(out, "launch.log")
-    cmd = launch_command(model, namespace, contact_radius, lookahead_s=lookahead_s)
+    cmd = launch_command(model, namespace, override_radius_m, lookahead_s=lookahead_s)
     say("starting", " ".join(cmd))
     launch = Process(None, "ros2 launch", argv=cmd, log=log_path)
     partner = Partner(namespace)
@@ -252,7 +252,8 @@ def main(argv=None):
     ap.add_argument("--distance", type=number(float, 0.5, 1.5, what="--distance"), default=1.0,
                     metavar="M", help="the partner's distance at human scale, m (default 1.0)")
     ap.add_argument("--contact-radius", type=number(float, 0.001, 1.0, what="--contact-radius"),
-                    default=0.05, metavar="M", help="retarget's contact_radius (default 0.05)")
+                    default=0.05, metavar="M",
+                    help="retarget's contact_radius: its contact override radius, m (default 0.05)")
     ap.add_argument("--lookahead", type=number(float, 0.0, 1.0, what="--lookahead"), default=0.0,
                     metavar="S", help="interaction_inference's lookahead, s (default 0): the "
                     "response and the contact model's partner that far ahead")
@@ -268,7 +269,7 @@ def main(argv=None):
         ap.error(f"--data kth: no KTH handover under {args.shared}/mocap/kth_handover (--shared)")
     model = os.path.abspath(args.model) if args.model else train_model(out, args.data, args.shared)
     res = run(model, out, args.namespace, args.data, args.shared, args.distance,
-              contact_radius=args.contact_radius, render=not args.no_plot,
+              override_radius_m=args.contact_radius, render=not args.no_plot,
               lookahead_s=args.lookahead)
     summary = {k: res[k] for k in SUMMARY_KEYS}
     summary.update(model=model, min_support_margin_cm=res["balance"]["min_support_margin_cm"],

@@ -296,7 +296,7 @@ def test_retarget_node_meets_the_partners_hand(ros_context):
             assert not bad.successful and "not unit length" in bad.reason
             assert not node.set_parameters([Parameter("contact_radius", value=-1.0)])[0].successful
             assert node.set_parameters([Parameter("contact_radius", value=0.2)])[0].successful
-            assert node.contact.radius == 0.2
+            assert node.contact.override_radius_m == 0.2
         finally:
             node.destroy_node()
     assert ends[0.1][1] == 1.0 and ends[0.0][1] == 0.0

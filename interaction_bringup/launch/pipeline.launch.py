@@ -42,7 +42,7 @@ Arguments (`ros2 launch interaction_bringup pipeline.launch.py --show-args`):
   input_type     skeleton_ingest's input: joint_state | azure_kinect | skeleton3d ('' = the
                  parameter file's, joint_state); skeleton3d reads <ns>/human/skeleton, the topic
                  retarget's contact override reads the partner's hand from
-  contact_radius retarget's contact override, m ('' = the parameter file's, 0 = off): the hand
+  contact_radius retarget's contact override radius, m ('' = the parameter file's, 0 = off): the hand
                  target meets the partner's hand (doc/contact.md)
   contact_source what sets the contact weight: geometric or model (the contact model's
                  p(contact) on <ns>/interaction/contact) ('' = the parameter file's, geometric)
@@ -217,7 +217,7 @@ def generate_launch_description():
                               "/tf ('' = the static partner_to_robot)"),
         ("input_type", "", "skeleton_ingest's input: joint_state, azure_kinect or skeleton3d "
                            "(human/skeleton) ('' = the parameter file's)"),
-        ("contact_radius", "", "retarget's contact override, m (0 = off; '' = the parameter file's)"),
+        ("contact_radius", "", "retarget's contact override radius, m (0 = off; '' = the parameter file's)"),
         ("contact_source", "", "retarget's contact weight: geometric or model (interaction/contact) "
                                "('' = the parameter file's)"),
         ("teach", "false", "start the teach node (teach a behaviour live, doc/teach.md)"),

@@ -19,9 +19,10 @@ inside the support polygon remain its hard constraints, so balance wins over con
 
 At the node (:class:`PartnerContact`, used by ``retarget``): the contact weight is geometric
 (``source`` ``geometric``, the default), :func:`contact_weight`: 1 while the response's own hand
-target is within ``radius`` of the partner's hand (both in the torso frame), falling linearly to
-0 at twice the radius; the model's response (with its ContactModel, if any) decides when the
-hand goes there, the override makes it meet the partner's real hand. With ``source`` ``model``
+target is within ``override_radius_m`` of the partner's hand (both in the torso frame), falling
+linearly to 0 at twice that radius (the node's ``contact_radius`` parameter); the model's
+response (with its ContactModel, if any) decides when the hand goes there, the override makes
+it meet the partner's real hand. With ``source`` ``model``
 the weight is the ContactModel's own p(contact) of the right hand's pair (interaction_msgs/
 ContactPhase from interaction_inference, :meth:`PartnerContact.update_phase`): the phase the
 model learned from the demonstrations, not a distance rule. A partner frame or a phase older
@@ -82,30 +83,30 @@ def contact_override(targets: dict, partner_hand, weight: float, hand="right_han
     return out
 
 
-def contact_weight(own, partner, radius) -> float:
-    """1 within ``radius`` of ``partner``, 0 beyond 2 ``radius``, linear between; 0 when
-    ``radius`` <= 0 (off)."""
-    if not radius > 0:
+def contact_weight(own, partner, override_radius_m) -> float:
+    """1 within ``override_radius_m`` of ``partner``, 0 beyond twice it, linear between; 0 when
+    ``override_radius_m`` <= 0 (off)."""
+    if not override_radius_m > 0:
         return 0.0
     d = float(np.linalg.norm(np.asarray(own, dtype=np.float64) - partner))
-    return float(np.clip(2.0 - d / radius, 0.0, 1.0))
+    return float(np.clip(2.0 - d / override_radius_m, 0.0, 1.0))
 
 
 class PartnerContact:
     """The live partner's hand in NAO's torso frame and the contact override of the retarget's
     targets (see the module docstring). ``transform``: ``partner_to_robot`` (7 numbers, the
-    partner skeleton's frame in NAO's torso frame); ``radius`` m (0: off); ``joint``: the
+    partner skeleton's frame in NAO's torso frame); ``override_radius_m`` (0: off); ``joint``: the
     partner's hand joint name ("" = the right hand, found by name as position_targets does)."""
 
     SOURCES = ("geometric", "model")
 
-    def __init__(self, transform=IDENTITY, radius=0.0, joint="", hand="right_hand",
+    def __init__(self, transform=IDENTITY, override_radius_m=0.0, joint="", hand="right_hand",
                  max_age=0.5, reach=0.95, source="geometric"):
         self.set_transform(transform)
         self.set_source(source)
         self.phase = None             # the model's p(contact) of the hand's pair (source model)
         self.phase_stamp = None       # wall-clock (monotonic) time it arrived
-        self.radius, self.joint, self.hand = float(radius), str(joint), hand
+        self.override_radius_m, self.joint, self.hand = float(override_radius_m), str(joint), hand
         self.max_age, self.reach = float(max_age), float(reach)
         self.partner = None           # (3,) torso frame
         self.stamp = None             # wall-clock (monotonic) time of the partner frame
@@ -169,12 +170,13 @@ class PartnerContact:
     def apply(self, targets: dict, now) -> dict:
         """``targets`` with the hand moved towards the partner's hand by the contact weight."""
         self.weight = 0.0
-        if (self.radius <= 0 or self.partner is None or self.hand not in targets
+        if (self.override_radius_m <= 0 or self.partner is None or self.hand not in targets
                 or now - self.stamp > self.max_age):
             return targets
         if self.source == "model":
             fresh = self.phase is not None and now - self.phase_stamp <= self.max_age
             self.weight = self.phase if fresh else 0.0
         else:
-            self.weight = contact_weight(targets[self.hand][0], self.partner, self.radius)
+            self.weight = contact_weight(targets[self.hand][0], self.partner,
+                                         self.override_radius_m)
         return contact_override(targets, self.partner, self.weight, self.hand, self.reach)

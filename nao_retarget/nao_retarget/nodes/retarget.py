@@ -23,8 +23,8 @@ Parameters  balance (true: the free-standing robot's balance IK, feet planted an
             *_topic names (remap the topics instead)
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
-Contact: with contact_radius > 0 the partner's skeleton (interaction_msgs/Skeleton3D
-on partner_topic, default human/skeleton), brought into NAO's torso frame by the static
+Contact: with contact_radius (the override radius, m) > 0 the partner's skeleton
+(interaction_msgs/Skeleton3D on partner_topic, default human/skeleton), brought into NAO's torso frame by the static
 transform partner_to_robot [x y z qx qy qz qw] or, with partner_frame set, by the tf tree
 (/tf and /tf_static: partner_frame -> robot_frame, default torso; an edge older than
 tf_max_age s drops the partner frame; needs tf2_msgs), pulls the right-hand target onto the partner's
@@ -208,7 +208,7 @@ class RetargetNode(NaoqiInterface, ContactOverride, LeanNode):
         self.sub = self.create_subscription(InteractionResponse, inp, self.on_response, 10)
         # The partner's skeleton only while contact is on: no idle waitable in the wait set.
         self.sub_partner = None
-        self._set_contact_radius(self.contact.radius)
+        self._set_override_radius(self.contact.override_radius_m)
         self.timer = None
         self._set_rest_rate(rest_rate)
         self.get_logger().info(f"retargeting {self.sub.topic_name} -> {self.pub.topic_name} "

@@ -29,9 +29,9 @@ class ContactOverride:
             declare(self, "partner_to_robot", list(IDENTITY), "the partner skeleton's frame in "
                     "NAO's torso frame: [x y z qx qy qz qw] (static transform)",
                     on_set=lambda v: self.contact.set_transform(v)),
-            declare(self, "contact_radius", 0.0, "m: the hand target meets the partner's hand "
-                    "while within this of it (0: off)", min_value=0.0, max_value=1.0,
-                    on_set=self._set_contact_radius),
+            declare(self, "contact_radius", 0.0, "the contact override radius, m: the hand "
+                    "target meets the partner's hand while within this of it (0: off)",
+                    min_value=0.0, max_value=1.0, on_set=self._set_override_radius),
             declare(self, "partner_hand", "", "the partner's hand joint (empty: the right hand)",
                     on_set=lambda v: (setattr(self.contact, "joint", v),
                                       setattr(self.contact, "_names", None))))
@@ -60,11 +60,11 @@ class ContactOverride:
 
     def _set_contact_source(self, source):
         self.contact.set_source(source)
-        self._set_contact_radius(self.contact.radius)
+        self._set_override_radius(self.contact.override_radius_m)
 
     def _subscribe_phase(self):
         """The ContactPhase subscription exists while contact is on with contact_source model."""
-        want = self.contact.radius > 0 and self.contact.source == "model"
+        want = self.contact.override_radius_m > 0 and self.contact.source == "model"
         if want and self.sub_phase is None:
             self.sub_phase = self.create_subscription(ContactPhase, self._contact_topic,
                                                       self.on_contact_phase, rt.qos("reliable"))
@@ -94,19 +94,19 @@ class ContactOverride:
         held, self._held = self._held, None
         self._respond(held[0])
 
-    def _set_contact_radius(self, radius):
-        """contact_radius > 0: subscribe to the partner's skeleton (and the contact phase with
-        contact_source model); 0: unsubscribe."""
-        self.contact.radius = float(radius)
+    def _set_override_radius(self, override_radius_m):
+        """contact_radius (the override radius, m) > 0: subscribe to the partner's skeleton (and
+        the contact phase with contact_source model); 0: unsubscribe."""
+        self.contact.override_radius_m = float(override_radius_m)
         if hasattr(self, "sub_phase"):
             self._subscribe_phase()
-        if self.contact.radius > 0 and self.sub_partner is None:
+        if self.contact.override_radius_m > 0 and self.sub_partner is None:
             if self.partner_frame:           # the tf tree, where skeleton_ingest looks it up too
                 from interaction_learning.nodes.tf_listener import TfListener
                 self.tf = TfListener(self)
             self.sub_partner = self.create_subscription(Skeleton3D, self._partner_topic,
                                                         self.on_partner, rt.qos("sensor_data"))
-        elif self.contact.radius <= 0 and self.sub_partner is not None:
+        elif self.contact.override_radius_m <= 0 and self.sub_partner is not None:
             self.destroy_subscription(self.sub_partner)
             self.sub_partner = None
             if self.tf is not None:
