@@ -15,7 +15,7 @@ path of a live skeleton. Per frame (10 Hz) the taker's own response gives the re
 filter limits them and MuJoCo runs them on the free-standing NAO. Contact frames: the frames
 where the real taker's right hand is within ``radius`` (human scale; 0.45 m, the KTH hand markers
 never come closer than 41 cm, the baton is between them) of the giver's right hand; on them (and
-``lead`` frames before, for the arm to get there) the right-hand target moves to the giver's
+``lead_frames`` frames before, for the arm to get there) the right-hand target moves to the giver's
 scaled hand, pulled into NAO's reach (:func:`~nao_retarget.contact_target.contact_override`).
 Departure: the contact phase is the recording's own here (its real contact frames), not a
 ContactModel's estimate: the test isolates the robot side.
@@ -74,7 +74,7 @@ class _StandingNao:
         return r, sim.data.site_xpos[self.hand_site].copy()
 
 
-def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_margin=0.02,
+def replay_kth_contact(shared, radius=0.45, lead_frames=3, rate=10.0, settle=1.0, com_margin=0.02,
                        render=False):
     """Run the replay; returns a dict of per-frame arrays and the summary figures."""
     from interaction_learning.features import body_frame
@@ -89,7 +89,7 @@ def replay_kth_contact(shared, radius=0.45, lead=3, rate=10.0, settle=1.0, com_m
     real = np.linalg.norm(A_local[:, ha] - B_local[:, hb], axis=1)
     contact = real <= radius
     near = contact.copy()
-    for k in range(1, lead + 1):
+    for k in range(1, lead_frames + 1):
         near[:-k] |= contact[k:]
 
     nao = _StandingNao(names_a, rate, settle, com_margin)
