@@ -111,7 +111,7 @@ def main(argv=None):
             for var in args.variants:
                 res = evaluate(trials, args.methods, features="positions", contact=[pair],
                                reach_radius_m=radius, partner_relative=var == "relative",
-                               contact_model={"radius": radius} if var == "contact" else None)
+                               contact_model={"contact_threshold_m": radius} if var == "contact" else None)
                 for m, s in res["methods"].items():
                     c = s["contact"]
                     out.setdefault(ds, {}).setdefault(f"{radius:g}", {}).setdefault(var, {})[m] = {

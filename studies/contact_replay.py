@@ -157,7 +157,7 @@ def partner_scene(model, A, B, names_a, names_b, pair, sensor=SENSOR):
     R, t = parse_transform(sensor)
     B_torso = view.scale * fa.apply(B).reshape(B.shape)           # the partner facing NAO
     ja, hk = names_a.index(pair[0]), names_b.index(pair[1])
-    radius = float(library.contact.radius)
+    radius = float(library.contact.contact_threshold_m)
     return {"joints": names_b, "hand": hk, "partner_torso": B_torso,
             "partner_sensor": (B_torso - t) @ R,                    # what the sensor sees
             "robot_in_sensor": (view.scale * fa.apply(A[0].mean(axis=0)[None]).ravel() - t) @ R,

@@ -142,11 +142,18 @@ def _synthetic(behavior="handover", n=4, seed=0):
     return out
 
 
+def test_contact_model_former_radius_keyword_is_the_threshold_with_a_warning():
+    from interaction_learning.contact import ContactModel
+    with pytest.warns(DeprecationWarning, match="contact_threshold_m"):
+        cm = ContactModel(radius=0.35)
+    assert cm.contact_threshold_m == 0.35 and cm.get_params()["contact_threshold_m"] == 0.35
+
+
 def test_contact_discovery_on_the_synthetic_handover():
     from interaction_learning import skeleton as sk
     from interaction_learning.contact import ContactModel
     demos = {"handover": _synthetic()}
-    cm = ContactModel(radius=0.35).fit(demos)
+    cm = ContactModel(contact_threshold_m=0.35).fit(demos)
     found = cm.describe(sk.JOINTS, sk.JOINTS)
     # the taker's right hand meets the giver's right hand (33 cm apart: right hands of two
     # people facing each other are on opposite sides), nothing else within 35 cm
@@ -156,7 +163,7 @@ def test_contact_discovery_on_the_synthetic_handover():
     B = demos["handover"][0][1]
     w = cm.phase_track(B, demos["handover"][0][0], 0)[:, 0]
     assert w[0] < 0.05 and w.max() > 0.5
-    assert ContactModel(radius=0.10).fit(demos).describe() == []
+    assert ContactModel(contact_threshold_m=0.10).fit(demos).describe() == []
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +172,7 @@ def contact_library():
     from interaction_learning.library import InteractionLibrary
     demos = {"handover": _synthetic(n=4), "high_five": _synthetic("high_five", n=3, seed=1)}
     lib = InteractionLibrary("ppca_im", tau=5, n_components=3,
-                             contact=ContactModel(radius=0.35)).fit(demos)
+                             contact=ContactModel(contact_threshold_m=0.35)).fit(demos)
     # the interaction model itself sees the partner in their own frame (the first half of B)
     own = {h: [(A, B[:, : B.shape[1] // 2]) for A, B in ts] for h, ts in demos.items()}
     plain = InteractionLibrary("ppca_im", tau=5, n_components=3).fit(own)
@@ -200,6 +207,7 @@ def test_contact_model_file_round_trip(contact_library, tmp_path):
     assert meta["feature_options"] == {"partner_relative": True} and "contact" in meta
     lib2, meta2 = load_library(path)
     assert meta2["contact"]["params"]["radius"] == 0.35
+    assert lib2.contact.contact_threshold_m == 0.35          # the file's "radius", renamed
     np.testing.assert_array_equal(lib2.predict(B)["mean"], lib.predict(B)["mean"])
     # a broken contact array is one ModelFileError naming it
     with np.load(path, allow_pickle=False) as z:
@@ -316,7 +324,7 @@ def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
     kw = dict(features="positions", contact=[("right_hand", "right_hand")], reach_radius_m=0.05,
               params={"pm_im": {"n_states": 6}})
     plain = evaluate(trials, ["pm_im"], **kw)["methods"]["pm_im"]
-    adapted = evaluate(trials, ["pm_im"], contact_model={"radius": 0.05}, **kw)["methods"]["pm_im"]
+    adapted = evaluate(trials, ["pm_im"], contact_model={"contact_threshold_m": 0.05}, **kw)["methods"]["pm_im"]
     assert adapted["contact"]["frames"] == plain["contact"]["frames"] >= 80
     assert adapted["contact"]["reach_rate"] >= 0.9 > plain["contact"]["reach_rate"]
     assert adapted["contact"]["median_miss_cm"] < 1.0 < plain["contact"]["median_miss_cm"]

@@ -71,7 +71,7 @@ def test_evaluate_on_the_cluster_gives_the_serial_figures(scheduler):
     the seconds differ."""
     from interaction_learning.tuning import tuned_factories
     kw = dict(features="positions", group_by="group", contact=[("right_hand", "right_hand")],
-              contact_model={"radius": 0.08}, params={"pm_im": {"n_states": 5}},
+              contact_model={"contact_threshold_m": 0.08}, params={"pm_im": {"n_states": 5}},
               factories=tuned_factories(["ridge"], grids={"ridge": {"alpha": [1.0, 100.0]}}))
     methods = ["pm_im", "ridge", "mean"]
     lines_s, lines_d = [], []

@@ -11,7 +11,8 @@ one world frame, e.g. NuiSI): a dict with
 * ``A_joints`` (J,), ``B_joints`` (K,): their joint names.
 
 Contact metric (:func:`contact_trial` per trial, :class:`ContactAccumulator` pooled). For a pair
-(controlled joint j, partner joint k) and radius r, over a trial's active frames S:
+(controlled joint j, partner joint k) and reach radius r (``reach_radius_m``), over a trial's
+active frames S:
 
 * real distance d(t) = ||A_world[t, j] - B_world[t, k]||; the *contact frames* are
   C = {t in S : d(t) <= r};
@@ -34,7 +35,7 @@ joints relative to the robot's part are in every frame the model receives, offli
 * Discovery (``fit``), per behaviour, no joint names needed: for every (controlled joint j,
   partner joint k) the distance between the demonstrator's joint and the partner's joint, both
   in the controlled person's frame; a pair is a *contact pair* when that distance falls below
-  ``radius`` in at least ``min_demo_fraction`` of the behaviour's demonstrations (and on
+  ``contact_threshold_m`` in at least ``min_demo_fraction`` of the behaviour's demonstrations (and on
   ``min_frames`` frames in all); each controlled joint keeps the partner joint it meets on the
   most frames. Its *offset* is the learned relative placement a_j - p_k on the contact frames
   (interaction-mesh-like: the robot keeps the demonstrators' relative pose of the two joints,
@@ -65,6 +66,8 @@ joints relative to the robot's part are in every frame the model receives, offli
   metres (``OnlinePredictor.a_map``).
 """
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -215,7 +218,9 @@ class ContactAccumulator:
 
 class ContactModel:
     """Contact pairs, offsets and contact phases learned from demonstrations (see the module
-    docstring). Hyper-parameters: ``radius`` (m), ``min_demo_fraction``, ``min_frames``,
+    docstring). Hyper-parameters: ``contact_threshold_m`` (the learning threshold, m: a
+    demonstration frame is in contact when the pair is within it; ``radius`` is its deprecated
+    former name, and its key in model files), ``min_demo_fraction``, ``min_frames``,
     ``reg`` (covariance regularisation of the phase discriminant and ridge of the placement,
     m^2; default None: chosen in ``fit`` from the cross-fitted answers among
     :data:`REG_GRID`, else :data:`DEFAULT_REG_STD` squared; it sets how far from where the
@@ -241,9 +246,14 @@ class ContactModel:
 
     ARRAYS = ("behavior", "pairs", "offsets", "coefs", "resid", "means", "covs", "priors")
 
-    def __init__(self, radius=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3, reg=None,
-                 fuse=False, model_sees_relative=False, cross_fit=3, phase_filter=True):
-        self.radius = float(radius)
+    def __init__(self, contact_threshold_m=DEFAULT_RADIUS, min_demo_fraction=0.5, min_frames=3,
+                 reg=None, fuse=False, model_sees_relative=False, cross_fit=3, phase_filter=True,
+                 *, radius=None):
+        if radius is not None:
+            warnings.warn("ContactModel(radius=) is deprecated: pass contact_threshold_m=",
+                          DeprecationWarning, stacklevel=2)
+            contact_threshold_m = radius
+        self.contact_threshold_m = float(contact_threshold_m)
         self.min_demo_fraction = float(min_demo_fraction)
         self.min_frames = int(min_frames)
         self.reg = None if reg is None else float(reg)     # None: chosen in fit (reg_)
@@ -251,12 +261,12 @@ class ContactModel:
         self.model_sees_relative = bool(model_sees_relative)
         self.cross_fit = int(cross_fit)
         self.phase_filter = bool(phase_filter)
-        if not (self.radius > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
+        if not (self.contact_threshold_m > 0 and 0 < self.min_demo_fraction <= 1 and self.min_frames >= 1
                 and (self.reg is None or self.reg > 0) and self.cross_fit >= 0):
             raise ValueError(f"ContactModel: bad hyper-parameters {self.get_params()}")
 
     def get_params(self) -> dict:
-        return {"radius": self.radius, "min_demo_fraction": self.min_demo_fraction,
+        return {"contact_threshold_m": self.contact_threshold_m, "min_demo_fraction": self.min_demo_fraction,
                 "min_frames": self.min_frames, "reg": self.reg, "fuse": self.fuse,
                 "model_sees_relative": self.model_sees_relative, "cross_fit": self.cross_fit,
                 "phase_filter": self.phase_filter}
@@ -279,7 +289,7 @@ class ContactModel:
 
         ``reg`` None (default) is chosen from the data: with ``predictions`` and ``folds`` of
         at least two folds, each of :data:`REG_GRID` (std, m) is scored by the same folds
-        (fitted without a fold, its reach within ``radius`` on that fold's contact frames,
+        (fitted without a fold, its reach within ``contact_threshold_m`` on that fold's contact frames,
         adapted from its cross-fitted answers); of those within :data:`REG_REACH_TOLERANCE`
         of the best reach, the one with the lowest squared error of the adapted joints over
         all frames; else :data:`DEFAULT_REG_STD`. ``reg_`` (m^2) is the value
@@ -311,7 +321,7 @@ class ContactModel:
         return self
 
     def _score_reg(self, demos, predictions, folds, ids, reg):
-        """[reach within radius on the held-out folds' contact frames, squared error of the
+        """[reach within contact_threshold_m on the held-out folds' contact frames, squared error of the
         adapted contacting joints over all their frames] of ``reg``, fold by fold."""
         hits = frames = 0
         sq = 0.0
@@ -332,9 +342,9 @@ class ContactModel:
                     out = self.adapt_all(M, B, np.full(len(B), hi))
                     for j, k in pairs:
                         p = B[:, half + 3 * k: half + 3 * k + 3]
-                        real = np.linalg.norm(A[:, 3 * j:3 * j + 3] - p, axis=1) <= self.radius
+                        real = np.linalg.norm(A[:, 3 * j:3 * j + 3] - p, axis=1) <= self.contact_threshold_m
                         miss = np.linalg.norm(out[:, 3 * j:3 * j + 3] - p, axis=1)
-                        hits += int(np.sum(miss[real] <= self.radius))
+                        hits += int(np.sum(miss[real] <= self.contact_threshold_m))
                         frames += int(real.sum())
                         sq += float(np.sum((out[:, 3 * j:3 * j + 3] - A[:, 3 * j:3 * j + 3]) ** 2))
         return [hits / frames if frames else 0.0, sq]
@@ -350,7 +360,7 @@ class ContactModel:
             As = [np.asarray(A, dtype=np.float64).reshape(len(A), -1, 3) for A, _ in trials]
             Ps = [np.asarray(B, dtype=np.float64)[:, db // 2:].reshape(len(B), -1, 3)
                   for _, B in trials]
-            D = [np.linalg.norm(a[:, :, None] - p[:, None], axis=3) <= self.radius
+            D = [np.linalg.norm(a[:, :, None] - p[:, None], axis=3) <= self.contact_threshold_m
                  for a, p in zip(As, Ps)]                       # (T, J, K) contact masks
             frames = sum(c.sum(axis=0) for c in D)              # (J, K)
             demo_frac = sum(c.any(axis=0) for c in D) / len(D)
@@ -533,7 +543,9 @@ class ContactModel:
             arrays["err"] = self.err_
         if self.trans_ is not None:
             arrays["trans"] = self.trans_
-        info = {"params": self.get_params(), "n_features_a": self.n_features_a_,
+        params = self.get_params()        # the model file's key is "radius" (compatibility)
+        info = {"params": {"radius": params.pop("contact_threshold_m"), **params},
+                "n_features_a": self.n_features_a_,
                 "n_features_b": self.n_features_b_, "reg_chosen": self.reg_}
         return arrays, info
 
@@ -541,7 +553,10 @@ class ContactModel:
     def from_arrays(cls, arrays, info, behaviors) -> "ContactModel":
         """Rebuild from :meth:`to_arrays`; every array's shape, range and finiteness is checked
         (ValueError naming the array)."""
-        m = cls(**info["params"])
+        params = dict(info["params"])
+        if "radius" in params:              # the model file's name of contact_threshold_m
+            params["contact_threshold_m"] = params.pop("radius")
+        m = cls(**params)
         m.behaviors_ = list(behaviors)
         m.n_features_a_, m.n_features_b_ = int(info["n_features_a"]), int(info["n_features_b"])
         missing = [k for k in cls.ARRAYS if k not in arrays]

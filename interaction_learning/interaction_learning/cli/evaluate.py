@@ -364,7 +364,8 @@ def main(argv=None):
         print("evaluate: error: --partner-relative/--contact-adapt cannot be combined with "
               "--velocity", file=sys.stderr)
         return 2
-    contact_model = (({} if args.reach_radius_m is None else {"radius": args.reach_radius_m})
+    contact_model = (({} if args.reach_radius_m is None
+                      else {"contact_threshold_m": args.reach_radius_m})    # the same radius
                      if args.contact_adapt else None)
     if args.contact_adapt is None:
         contact_model = _contact_default(trials, args, options, names, say)

@@ -245,12 +245,12 @@ def contact_found(demos, threshold_m=None) -> list:
     joints, in contact within ``threshold_m``, default the model's); [] when they contain no
     contact."""
     from ..contact import ContactModel
-    cm = ContactModel(**({} if threshold_m is None else {"radius": threshold_m}))
+    cm = ContactModel(**({} if threshold_m is None else {"contact_threshold_m": threshold_m}))
     return contact_pairs_of(cm.fit(demos, behaviors=sorted(demos)), demos)
 
 
 def contact_default(demos, not_shared, n_bags, joint_names, say, threshold_m=None, who="train"):
-    """The contact model by default: ({} or {"radius": threshold_m} = on, None = off) and why it
+    """The contact model by default: ({} or {"contact_threshold_m": t} = on, None = off) and why it
     is off (``threshold_m``: the learning threshold, m).
     On when no bag lacks one world frame (``not_shared``: those that do, of ``n_bags``) and
     the ``demos`` {behaviour: [(A metres, B with the partner-relative channels)]} contain
@@ -269,7 +269,7 @@ def contact_default(demos, not_shared, n_bags, joint_names, say, threshold_m=Non
         f"contain contact (" + "; ".join(f"{beh}: {a[j]} meets {b[k]} on {n} frames"
                                          for beh, j, k, n in found)
         + "); --no-contact-adapt to leave it out")
-    return {} if threshold_m is None else {"radius": threshold_m}, None
+    return {} if threshold_m is None else {"contact_threshold_m": threshold_m}, None
 
 
 class TrainingError(RuntimeError):
@@ -404,7 +404,7 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                "choose it on"}.get(getattr(lib, "contact_folds_", None), "default")
         how = "given" if lib.contact.reg is not None else how
         frames = [n for *_, n in contact_pairs_of(lib.contact, demos)]
-        say(f"[train] contact model (radius {lib.contact.radius:g} m, phase regularisation "
+        say(f"[train] contact model (radius {lib.contact.contact_threshold_m:g} m, phase regularisation "
             f"{100 * lib.contact.reg_ ** 0.5:.0f} cm std, {how}): "
             + ("; ".join(f"{d['behavior']}: {d['controlled']} meets {d['partner']} ({n} contact "
                          f"frames)" for d, n in zip(found, frames))
@@ -470,7 +470,8 @@ def main(argv=None):
             feature_options=options, tune=args.tune, tune_grid=grid,
             tune_folds=args.tune_folds, jobs=args.jobs, scheduler=args.dask_scheduler,
             partner_relative=args.partner_relative,
-            contact=(({} if args.contact_threshold_m is None else {"radius": args.contact_threshold_m})
+            contact=(({} if args.contact_threshold_m is None
+                      else {"contact_threshold_m": args.contact_threshold_m})
                      if args.contact_adapt else None),
             auto_contact=args.contact_adapt is None,
             command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
