@@ -97,7 +97,7 @@ def test_train_contact_errors_are_one_line(tmp_path, capsys):
                          "need --features positions"),
                         ([str(nuisi_like), "--contact-adapt", "--velocity"] + base,
                          "cannot be combined with --velocity"),
-                        ([str(nuisi_like), "--contact-radius", "0.2"] + base,
+                        ([str(nuisi_like), "--contact-threshold", "0.2"] + base,
                          "give --contact-adapt too")):
         with pytest.raises(SystemExit):
             train.main(argv)
