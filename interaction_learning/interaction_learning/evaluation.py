@@ -110,7 +110,7 @@ class _Plan:
     behaviors: list
     keys: dict                # {method: the rows it is reported as: NAME[, NAME/variant...]}
     with_contact: set         # methods whose library has a contact model
-    k_ahead: int | None       # the lookahead in frames
+    frames_ahead: int | None  # the lookahead in frames (lookahead_s at the rate)
     pairs: list               # the contact metric's joint-name pairs
     pair_idx: list            # per trial, their joint indices
     reach_radius_m: float | None  # the contact metric's scoring radius, m
@@ -129,11 +129,11 @@ class _Plan:
 
 def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
     """Check the trials and the options, make the splits and the feature views."""
-    k_ahead = None
+    frames_ahead = None
     if cfg.lookahead_s is not None:
         if not (np.isfinite(cfg.lookahead_s) and cfg.lookahead_s >= 0):
             raise ValueError(f"lookahead_s must be >= 0 s, got {cfg.lookahead_s!r}")
-        k_ahead = int(round(float(cfg.lookahead_s) * cfg.rate))
+        frames_ahead = int(round(float(cfg.lookahead_s) * cfg.rate))
     trials = check_trials(list(trials), report=say)
     if not trials:
         raise ValueError("no usable trials")
@@ -167,11 +167,11 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
     from .models import algorithm_names
     with_contact = set(algorithm_names()) if cfg.contact_model is not None else set()
     keys = {m: [m] + ([m + v for v in ("/hold_last", "/const_velocity", "/now")]
-                      if k_ahead is not None else [])
-            + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
+                      if frames_ahead is not None else [])
+            + ([m + "/no_contact"] if m in with_contact and frames_ahead is None else [])
             for m in methods}
     refused = any(not e.still for r in rests for e in r)
-    return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, k_ahead,
+    return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, frames_ahead,
                  pairs, pair_idx, reach_radius_m, rests if refused else None, feature_options)
 
 
@@ -237,14 +237,14 @@ def _answers(plan: _Plan, m, meth, i) -> tuple:
     lookahead)."""
     tr = plan.trials[i]
     An, Bn, back = plan.views[i]
-    if plan.k_ahead is None:
+    if plan.frames_ahead is None:
         both = meth.run_contact(Bn, back) if m in plan.with_contact else None
         answers = ({"": meth.run(Bn, a_map=back)} if both is None else
                    {"": (both[0], both[2]), "/no_contact": (both[1], both[2])})
         scored = tr
     else:
         answers, shifted = lookahead_variants(
-            meth, dataclasses.replace(tr, A=An, B=Bn), plan.k_ahead, back)
+            meth, dataclasses.replace(tr, A=An, B=Bn), plan.frames_ahead, back)
         scored = dataclasses.replace(tr, active=shifted.active)
     out = {}
     hold = None
@@ -411,9 +411,9 @@ class _Totals:
                "seconds": self.seconds, "features": cfg.features, "confusion": self.confusion,
                "split": "leave-one-group-out" if cfg.group_by else "leave-one-trial-out",
                "contact_radius": plan.reach_radius_m if plan.pairs else None}
-        if plan.k_ahead is not None:
+        if plan.frames_ahead is not None:
             out["lookahead_s"] = float(cfg.lookahead_s)
-            out["lookahead_frames"] = plan.k_ahead
+            out["lookahead_frames"] = plan.frames_ahead
             for m in plan.methods:
                 out["methods"][m]["anticipates"] = make_method(m, (cfg.params or {}).get(m)).anticipates
         return out

@@ -149,14 +149,16 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
 LOOKAHEAD_VARIANTS = ("hold_last", "const_velocity", "now")
 
 
-def lookahead_variants(meth: Method, trial, k: int, a_map=None):
-    """The answers ``evaluate(lookahead_s=...)`` scores for one test trial, ``k`` frames ahead:
+def lookahead_variants(meth: Method, trial, frames_ahead: int, a_map=None):
+    """The answers ``evaluate(lookahead_s=...)`` scores for one test trial, ``frames_ahead`` (k)
+    frames ahead:
     {suffix: (prediction for frame t (T, Da), selection or None)} and the trial restricted to
     the frames t >= k (where a prediction made at t - k exists). Suffix "" is the method's own
     prediction made at t - k for t (a method that cannot anticipate: its answer at t - k, i.e.
     hold-last); "/hold_last" the answer at t - k; "/const_velocity" the answer at t - k
     extrapolated at its velocity then, ``a_{t-k} + k (a_{t-k} - a_{t-k-1})``; "/now" the
     answer at t itself (the error at +0 s on the same frames)."""
+    k = frames_ahead
     now, sel = meth.run(trial.B, a_map=a_map)
     now = np.asarray(now, dtype=np.float64)
     T = len(now)
