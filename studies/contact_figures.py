@@ -110,8 +110,8 @@ def main(argv=None):
         for radius in sorted({0.10, RADII[ds]}):
             for var in args.variants:
                 res = evaluate(trials, args.methods, features="positions", contact=[pair],
-                               contact_radius=radius, partner_relative=var == "relative",
-                               contact_model={"radius": radius} if var == "contact" else None)
+                               reach_radius_m=radius, partner_relative=var == "relative",
+                               contact_model={"contact_threshold_m": radius} if var == "contact" else None)
                 for m, s in res["methods"].items():
                     c = s["contact"]
                     out.setdefault(ds, {}).setdefault(f"{radius:g}", {}).setdefault(var, {})[m] = {

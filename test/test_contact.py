@@ -142,11 +142,18 @@ def _synthetic(behavior="handover", n=4, seed=0):
     return out
 
 
+def test_contact_model_former_radius_keyword_is_the_threshold_with_a_warning():
+    from interaction_learning.contact import ContactModel
+    with pytest.warns(DeprecationWarning, match="contact_threshold_m"):
+        cm = ContactModel(radius=0.35)
+    assert cm.contact_threshold_m == 0.35 and cm.get_params()["contact_threshold_m"] == 0.35
+
+
 def test_contact_discovery_on_the_synthetic_handover():
     from interaction_learning import skeleton as sk
     from interaction_learning.contact import ContactModel
     demos = {"handover": _synthetic()}
-    cm = ContactModel(radius=0.35).fit(demos)
+    cm = ContactModel(contact_threshold_m=0.35).fit(demos)
     found = cm.describe(sk.JOINTS, sk.JOINTS)
     # the taker's right hand meets the giver's right hand (33 cm apart: right hands of two
     # people facing each other are on opposite sides), nothing else within 35 cm
@@ -156,7 +163,7 @@ def test_contact_discovery_on_the_synthetic_handover():
     B = demos["handover"][0][1]
     w = cm.phase_track(B, demos["handover"][0][0], 0)[:, 0]
     assert w[0] < 0.05 and w.max() > 0.5
-    assert ContactModel(radius=0.10).fit(demos).describe() == []
+    assert ContactModel(contact_threshold_m=0.10).fit(demos).describe() == []
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +172,7 @@ def contact_library():
     from interaction_learning.library import InteractionLibrary
     demos = {"handover": _synthetic(n=4), "high_five": _synthetic("high_five", n=3, seed=1)}
     lib = InteractionLibrary("ppca_im", tau=5, n_components=3,
-                             contact=ContactModel(radius=0.35)).fit(demos)
+                             contact=ContactModel(contact_threshold_m=0.35)).fit(demos)
     # the interaction model itself sees the partner in their own frame (the first half of B)
     own = {h: [(A, B[:, : B.shape[1] // 2]) for A, B in ts] for h, ts in demos.items()}
     plain = InteractionLibrary("ppca_im", tau=5, n_components=3).fit(own)
@@ -200,6 +207,7 @@ def test_contact_model_file_round_trip(contact_library, tmp_path):
     assert meta["feature_options"] == {"partner_relative": True} and "contact" in meta
     lib2, meta2 = load_library(path)
     assert meta2["contact"]["params"]["radius"] == 0.35
+    assert lib2.contact.contact_threshold_m == 0.35          # the file's "radius", renamed
     np.testing.assert_array_equal(lib2.predict(B)["mean"], lib.predict(B)["mean"])
     # a broken contact array is one ModelFileError naming it
     with np.load(path, allow_pickle=False) as z:
@@ -296,7 +304,7 @@ def test_retarget_node_meets_the_partners_hand(ros_context):
             assert not bad.successful and "not unit length" in bad.reason
             assert not node.set_parameters([Parameter("contact_radius", value=-1.0)])[0].successful
             assert node.set_parameters([Parameter("contact_radius", value=0.2)])[0].successful
-            assert node.contact.radius == 0.2
+            assert node.contact.override_radius_m == 0.2
         finally:
             node.destroy_node()
     assert ends[0.1][1] == 1.0 and ends[0.0][1] == 0.0
@@ -313,10 +321,10 @@ def test_evaluate_with_the_contact_model_meets_a_partner_standing_elsewhere():
         fa, fb = body_frame(A[0], CONTACT_JOINTS, B[0]), body_frame(B[0], CONTACT_JOINTS, A[0])
         trials.append(Trial("meet", fa.apply(A), fb.apply(B), f"d{k}", f"d{k}",
                             world=world_info(fa, A, B, CONTACT_JOINTS, CONTACT_JOINTS)))
-    kw = dict(features="positions", contact=[("right_hand", "right_hand")], contact_radius=0.05,
+    kw = dict(features="positions", contact=[("right_hand", "right_hand")], reach_radius_m=0.05,
               params={"pm_im": {"n_states": 6}})
     plain = evaluate(trials, ["pm_im"], **kw)["methods"]["pm_im"]
-    adapted = evaluate(trials, ["pm_im"], contact_model={"radius": 0.05}, **kw)["methods"]["pm_im"]
+    adapted = evaluate(trials, ["pm_im"], contact_model={"contact_threshold_m": 0.05}, **kw)["methods"]["pm_im"]
     assert adapted["contact"]["frames"] == plain["contact"]["frames"] >= 80
     assert adapted["contact"]["reach_rate"] >= 0.9 > plain["contact"]["reach_rate"]
     assert adapted["contact"]["median_miss_cm"] < 1.0 < plain["contact"]["median_miss_cm"]
@@ -341,7 +349,7 @@ def test_evaluate_cli_contact_adapt(tmp_path):
         out = tmp_path / f"c{key}.json"
         assert cli.main([str(tmp_path / "b"), "--features", "positions", "--methods", "ppca_im",
                          "--tau", "3", "--latent-dims", "2", "--contact", "right_hand:right_hand",
-                         "--contact-radius", "0.05", "--json", str(out), "--quiet"] + flag) == 0
+                         "--reach-radius", "0.05", "--json", str(out), "--quiet"] + flag) == 0
         figs[key] = json.loads(out.read_text())["methods"]["ppca_im"]
     assert figs[1]["contact"]["reach_rate"] >= 0.9 > figs[0]["contact"]["reach_rate"]
     assert figs[1]["rmse_cm"] <= figs[0]["rmse_cm"]
@@ -354,10 +362,10 @@ def test_contact_with_a_lookahead_meets_the_partner_ahead(contact_library):
     lib, _, B = contact_library
     k = 2.0
     on = lib.online()
-    on.lookahead = k
+    on.frames_ahead = k
     half = B.shape[1] // 2
     bare = lib.online()
-    bare.lookahead = k
+    bare.frames_ahead = k
     contact, bare.contact = bare.contact, None
     state = contact.initial_state()
     for t, b in enumerate(B):
@@ -370,4 +378,4 @@ def test_contact_with_a_lookahead_meets_the_partner_ahead(contact_library):
         want = contact.adapt(raw.mean, ahead, raw.selected, raw.variance, state=state)
         np.testing.assert_allclose(r.mean, want, atol=1e-12)
     # offline predict with the lookahead is the same stream
-    np.testing.assert_allclose(lib.predict(B, lookahead=k)["mean"][-1], r.mean, atol=1e-12)
+    np.testing.assert_allclose(lib.predict(B, frames_ahead=k)["mean"][-1], r.mean, atol=1e-12)

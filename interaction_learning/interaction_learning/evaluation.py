@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,9 +90,9 @@ class EvaluationConfig:
     feature_options: dict | None = None
     joint_names: tuple | None = None
     factories: dict | None = None
-    lookahead: float | None = None
+    lookahead_s: float | None = None
     contact: list | None = None
-    contact_radius: float | None = None
+    reach_radius_m: float | None = None
     partner_relative: bool = False
     contact_model: dict | None = None
     scheduler: object = None
@@ -109,10 +110,10 @@ class _Plan:
     behaviors: list
     keys: dict                # {method: the rows it is reported as: NAME[, NAME/variant...]}
     with_contact: set         # methods whose library has a contact model
-    k_ahead: int | None       # the lookahead in frames
+    frames_ahead: int | None  # the lookahead in frames (lookahead_s at the rate)
     pairs: list               # the contact metric's joint-name pairs
     pair_idx: list            # per trial, their joint indices
-    radius: float | None      # the contact metric's radius, m
+    reach_radius_m: float | None  # the contact metric's scoring radius, m
     rests: list | None = None  # per trial (controlled, partner) RestEstimate, when one is refused
     feature_options: dict | None = None  # as the views were made
     hold: dict | None = None  # this fold's idle joints {behaviour: [joint index]} (hold_idle_m)
@@ -128,11 +129,11 @@ class _Plan:
 
 def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
     """Check the trials and the options, make the splits and the feature views."""
-    k_ahead = None
-    if cfg.lookahead is not None:
-        if not (np.isfinite(cfg.lookahead) and cfg.lookahead >= 0):
-            raise ValueError(f"lookahead must be >= 0 s, got {cfg.lookahead!r}")
-        k_ahead = int(round(float(cfg.lookahead) * cfg.rate))
+    frames_ahead = None
+    if cfg.lookahead_s is not None:
+        if not (np.isfinite(cfg.lookahead_s) and cfg.lookahead_s >= 0):
+            raise ValueError(f"lookahead_s must be >= 0 s, got {cfg.lookahead_s!r}")
+        frames_ahead = int(round(float(cfg.lookahead_s) * cfg.rate))
     trials = check_trials(list(trials), report=say)
     if not trials:
         raise ValueError("no usable trials")
@@ -145,14 +146,15 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
         trials = _with_partner_relative(trials)    # the model input is B's second half
     behaviors = sorted({t.behavior for t in trials})
     pairs = [tuple(p) for p in (cfg.contact or [])]
-    radius, pair_idx = None, []
+    reach_radius_m, pair_idx = None, []
     if pairs:
         from .contact import DEFAULT_RADIUS, resolve_pairs
         if cfg.features != "positions":
             raise ValueError("contact: needs features 'positions' (joints in a world frame)")
-        radius = DEFAULT_RADIUS if cfg.contact_radius is None else float(cfg.contact_radius)
-        if not (np.isfinite(radius) and radius > 0):
-            raise ValueError(f"contact: the radius must be a positive number of metres, got {radius!r}")
+        reach_radius_m = DEFAULT_RADIUS if cfg.reach_radius_m is None else float(cfg.reach_radius_m)
+        if not (np.isfinite(reach_radius_m) and reach_radius_m > 0):
+            raise ValueError(f"contact: the reach radius must be a positive number of metres, "
+                             f"got {reach_radius_m!r}")
         pair_idx = [resolve_pairs(pairs, tr.world, tr.name or tr.behavior) for tr in trials]
     splits = make_splits(trials, cfg.group_by)
     rests = []
@@ -165,12 +167,12 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
     from .models import algorithm_names
     with_contact = set(algorithm_names()) if cfg.contact_model is not None else set()
     keys = {m: [m] + ([m + v for v in ("/hold_last", "/const_velocity", "/now")]
-                      if k_ahead is not None else [])
-            + ([m + "/no_contact"] if m in with_contact and k_ahead is None else [])
+                      if frames_ahead is not None else [])
+            + ([m + "/no_contact"] if m in with_contact and frames_ahead is None else [])
             for m in methods}
     refused = any(not e.still for r in rests for e in r)
-    return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, k_ahead,
-                 pairs, pair_idx, radius, rests if refused else None, feature_options)
+    return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, frames_ahead,
+                 pairs, pair_idx, reach_radius_m, rests if refused else None, feature_options)
 
 
 def _fold_views(plan: _Plan, train) -> _Plan:
@@ -235,14 +237,14 @@ def _answers(plan: _Plan, m, meth, i) -> tuple:
     lookahead)."""
     tr = plan.trials[i]
     An, Bn, back = plan.views[i]
-    if plan.k_ahead is None:
+    if plan.frames_ahead is None:
         both = meth.run_contact(Bn, back) if m in plan.with_contact else None
         answers = ({"": meth.run(Bn, a_map=back)} if both is None else
                    {"": (both[0], both[2]), "/no_contact": (both[1], both[2])})
         scored = tr
     else:
         answers, shifted = lookahead_variants(
-            meth, dataclasses.replace(tr, A=An, B=Bn), plan.k_ahead, back)
+            meth, dataclasses.replace(tr, A=An, B=Bn), plan.frames_ahead, back)
         scored = dataclasses.replace(tr, active=shifted.active)
     out = {}
     hold = None
@@ -271,7 +273,7 @@ def _score_trial(plan: _Plan, m, meth, i) -> list:
         rec = (None if sel is None else
                recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), cfg.rate))
         con = (contact_trial(mean, tr.world, plan.pair_idx[i], scored.active_slice(),
-                             plan.radius, cfg.rate)
+                             plan.reach_radius_m, cfg.rate)
                if plan.pairs and suffix in ("", "/no_contact") else None)
         rows.append((m + suffix, i, err, rec, con))
     return rows
@@ -408,13 +410,30 @@ class _Totals:
                "folds": self.folds, "errors": self.errors, "behaviors": behaviors,
                "seconds": self.seconds, "features": cfg.features, "confusion": self.confusion,
                "split": "leave-one-group-out" if cfg.group_by else "leave-one-trial-out",
-               "contact_radius": plan.radius if plan.pairs else None}
-        if plan.k_ahead is not None:
-            out["lookahead_s"] = float(cfg.lookahead)
-            out["lookahead_frames"] = plan.k_ahead
+               "contact_radius": plan.reach_radius_m if plan.pairs else None}
+        if plan.frames_ahead is not None:
+            out["lookahead_s"] = float(cfg.lookahead_s)
+            out["lookahead_frames"] = plan.frames_ahead
             for m in plan.methods:
                 out["methods"][m]["anticipates"] = make_method(m, (cfg.params or {}).get(m)).anticipates
         return out
+
+
+#: deprecated keyword arguments of :func:`evaluate` -> their names now (they were ambiguous)
+_RENAMED_OPTIONS = {"lookahead": "lookahead_s", "contact_radius": "reach_radius_m"}
+
+
+def _renamed_options(options: dict) -> dict:
+    """``options`` with each deprecated name replaced by its new one (a DeprecationWarning)."""
+    out = dict(options)
+    for old, new in _RENAMED_OPTIONS.items():
+        if old in out:
+            if new in out:
+                raise TypeError(f"evaluate: give {new}= only ({old}= is its deprecated name)")
+            warnings.warn(f"evaluate({old}=) is deprecated: pass {new}=", DeprecationWarning,
+                          stacklevel=3)
+            out[new] = out.pop(old)
+    return out
 
 
 def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = None,
@@ -439,9 +458,9 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     training trials' groups and active ranges too, and its ``record()`` lands in the fold's
     ``tuning``).
 
-    ``lookahead`` (seconds, None: off): score the response predicted at t for t + S against the
-    truth at t + S (S rounded to whole frames at ``rate``), on the frames t + S inside the
-    active part; each method NAME is then reported as NAME (its prediction ahead, see
+    ``lookahead_s`` (seconds, None: off; ``lookahead`` is its deprecated former name): score
+    the response predicted at t for t + S against the truth at t + S (S rounded to whole
+    frames at ``rate``), on the frames t + S inside the active part; each method NAME is then reported as NAME (its prediction ahead, see
     :func:`lookahead_variants`) next to NAME/hold_last, NAME/const_velocity and NAME/now (the
     error at +0 s on the same frames); the result gains ``lookahead_s`` and
     ``lookahead_frames``.
@@ -449,7 +468,8 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     ``contact``: [(controlled joint, partner joint)] names (positions features, every trial
     with ``world``): each method's summary (overall and per behaviour) then has ``"contact"``
     (:mod:`interaction_learning.contact`: frames, reach_rate, median_miss_cm, mean_miss_cm,
-    onset_lag_s, never_reached, episodes) within ``contact_radius`` m (default 0.10), and with
+    onset_lag_s, never_reached, episodes) within ``reach_radius_m`` m (default 0.10;
+    ``contact_radius`` is its deprecated former name; the result's ``"contact_radius"``), and with
     more than one pair ``"contact_pairs"`` ({"A:B": the same figures}).
 
     ``partner_relative``: B gets the partner's joints in the controlled person's frame appended
@@ -469,7 +489,7 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     if config is not None and options:
         raise TypeError(f"evaluate: give the options as config= or as keywords, not both "
                         f"({', '.join(sorted(options))})")
-    cfg = config if config is not None else EvaluationConfig(**options)
+    cfg = config if config is not None else EvaluationConfig(**_renamed_options(options))
     say = progress or (lambda s: None)
     plan = _prepare(trials, methods, cfg, say)
     said = set()

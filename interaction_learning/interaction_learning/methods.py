@@ -4,7 +4,7 @@
 through :class:`~interaction_learning.library.InteractionLibrary`: its stepper, the window
 evidence, the hysteresis selection, optionally a contact model) or a baseline of
 :mod:`interaction_learning.baselines`; :func:`make_method` builds one by name with its
-hyper-parameters. :func:`lookahead_variants` gives the answers ``evaluate(lookahead=...)``
+hyper-parameters. :func:`lookahead_variants` gives the answers ``evaluate(lookahead_s=...)``
 scores. No rclpy.
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ __all__ = ["Method", "make_method", "method_names", "method_params", "lookahead_
 class Method:
     """A named way of answering: ``fit(demos)`` then ``run(B)`` -> (mean (T, Da), selected
     behaviour index per frame (T,) or None); ``behaviors`` the fitted behaviours' order.
-    ``run(B, lookahead=k)``: row t predicted at t for frame t + k (only methods that
+    ``run(B, frames_ahead=k)``: row t predicted at t for frame t + k (only methods that
     ``anticipates``: the registered algorithms). ``fit(demos, a_maps=, groups=)`` and
     ``run(B, a_map=)``: what a registered algorithm's contact model needs (see
     :class:`~interaction_learning.library.InteractionLibrary`); the baselines ignore them.
@@ -46,11 +46,11 @@ class Method:
         self._state = self._fit(demos, **contact_data)
         return self
 
-    def run(self, B, lookahead=0, a_map=None):
-        if lookahead:
+    def run(self, B, frames_ahead=0, a_map=None):
+        if frames_ahead:
             if self._run_ahead is None:
                 raise ValueError(f"{self.name} cannot predict ahead")
-            return self._run_ahead(self._state, B, lookahead, a_map)
+            return self._run_ahead(self._state, B, frames_ahead, a_map)
         return self._run(self._state, B, a_map)
 
     def run_contact(self, B, a_map=None):
@@ -133,8 +133,8 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
         r = lib.predict(B, a_map=a_map)
         return r["mean"], r["selected"]
 
-    def run_ahead(lib, B, k, a_map=None):
-        r = lib.predict(B, lookahead=k, a_map=a_map)
+    def run_ahead(lib, B, frames_ahead, a_map=None):
+        r = lib.predict(B, frames_ahead=frames_ahead, a_map=a_map)
         return r["mean"], r["selected"]
 
     def run_contact(lib, B, a_map=None):
@@ -149,14 +149,16 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
 LOOKAHEAD_VARIANTS = ("hold_last", "const_velocity", "now")
 
 
-def lookahead_variants(meth: Method, trial, k: int, a_map=None):
-    """The answers ``evaluate(lookahead=...)`` scores for one test trial, ``k`` frames ahead:
+def lookahead_variants(meth: Method, trial, frames_ahead: int, a_map=None):
+    """The answers ``evaluate(lookahead_s=...)`` scores for one test trial, ``frames_ahead`` (k)
+    frames ahead:
     {suffix: (prediction for frame t (T, Da), selection or None)} and the trial restricted to
     the frames t >= k (where a prediction made at t - k exists). Suffix "" is the method's own
     prediction made at t - k for t (a method that cannot anticipate: its answer at t - k, i.e.
     hold-last); "/hold_last" the answer at t - k; "/const_velocity" the answer at t - k
     extrapolated at its velocity then, ``a_{t-k} + k (a_{t-k} - a_{t-k-1})``; "/now" the
     answer at t itself (the error at +0 s on the same frames)."""
+    k = frames_ahead
     now, sel = meth.run(trial.B, a_map=a_map)
     now = np.asarray(now, dtype=np.float64)
     T = len(now)
@@ -169,7 +171,7 @@ def lookahead_variants(meth: Method, trial, k: int, a_map=None):
     out = {"/hold_last": (later(now), None), "/const_velocity": (later(now + k * vel), None),
            "/now": (now, None)}
     if meth.anticipates:
-        ahead, sel_a = meth.run(trial.B, lookahead=k, a_map=a_map)
+        ahead, sel_a = meth.run(trial.B, frames_ahead=k, a_map=a_map)
         out[""] = (later(np.asarray(ahead, dtype=np.float64)), None if sel_a is None else later(sel_a))
     else:
         out[""] = (later(now), None if sel is None else later(np.asarray(sel)))
