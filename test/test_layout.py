@@ -180,22 +180,12 @@ def test_every_import_is_a_declared_dependency_and_none_runs_in_a_circle():
 
 
 # Calls whose string arguments name the package of an executable they start or look up.
-STARTERS = {"Node", "Process", "executable", "start", "run_moved", "get_package_prefix",
+STARTERS = {"Node", "Process", "executable", "start", "get_package_prefix",
             "get_package_share_directory", "ComposableNode"}
-# The deprecated names of what moved up to interaction_bringup: they find it at run time and
-# cannot declare it (it depends on them). Each warns when used.
-DEPRECATED_ALIASES = {
-    ("interaction_learning", "interaction_bringup"):
-        {"interaction_learning/launch/deprecated/pipeline.launch.py",
-         "interaction_learning/interaction_learning/nodes/deprecated.py"},
-    ("nao_retarget", "interaction_bringup"): {"nao_retarget/nao_retarget/nodes/deprecated.py"},
-}
-
-
 def started_packages(pkg) -> dict:
     """{workspace package: {file:line}} whose executables (or launch files) ``pkg``'s code and
     launch files start: the package names given to Node(...), Process(...), executable(...),
-    ProcessGroup.start(...), run_moved(...) and the ament index look-ups."""
+    ProcessGroup.start(...) and the ament index look-ups."""
     files = sorted((REPO / pkg / pkg).rglob("*.py")) + sorted((REPO / pkg).glob("launch/**/*.py"))
     found = {}
     for f in files:
@@ -214,13 +204,12 @@ def started_packages(pkg) -> dict:
 def test_no_package_starts_an_executable_of_a_package_it_does_not_declare():
     """The launch file, the composed executables and the process launcher live in
     interaction_bringup, which declares every package whose executables it starts; no package
-    below starts one of a package above it (the deprecated aliases excepted, listed above)."""
+    below starts one of a package above it (the names that moved say so and start nothing)."""
     problems = []
     for pkg in PYTHON_PACKAGES:
         declared = declared_dependencies(pkg)
         for other, where in sorted(started_packages(pkg).items()):
-            files = {w.rsplit(":", 1)[0] for w in where}
-            if other in declared or files <= DEPRECATED_ALIASES.get((pkg, other), set()):
+            if other in declared:
                 continue
             problems.append(f"{pkg} starts executables of {other} ({', '.join(sorted(where)[:3])}) "
                             f"but its package.xml does not declare <exec_depend>{other}</exec_depend>")
@@ -267,9 +256,10 @@ def test_no_module_imports_itself_through_a_circle(pkg):
 
 @pytest.mark.parametrize("pkg,new", [("interaction_learning", "composed_inference"),
                                      ("nao_retarget", "composed_nao")])
-def test_the_deprecated_pipeline_executables_warn_and_start_the_composed_ones(pkg, new, installed_env):
+def test_the_moved_pipeline_executables_name_the_composed_ones_and_start_nothing(pkg, new, installed_env):
     exe = INSTALL / pkg / "lib" / pkg / "pipeline"
     out = subprocess.run([str(exe), "--help"], env=installed_env, capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr
-    assert f"deprecated name, use `ros2 run interaction_bringup {new}`" in out.stderr
-    assert "usage: ros2 run interaction_bringup composed_inference" in out.stdout
+    assert out.returncode == 2, out
+    assert out.stderr.strip() == (f"{pkg} pipeline: error: moved to `ros2 run interaction_bringup "
+                                  f"{new}` (same arguments)"), out.stderr
+    assert out.stdout == ""

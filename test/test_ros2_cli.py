@@ -75,13 +75,14 @@ def test_pkg_xml_and_launch_file_are_installed(ros2_env):
     rc, out = ros2(ros2_env, "pkg", "xml", "interaction_bringup")
     assert rc == 0 and all(f"<exec_depend>{p}</exec_depend>" in out for p in (
         "interaction_learning", "nao_retarget", "nao_sim_bridge")), out
-    # The launch file, and its deprecated name in interaction_learning (it includes it).
-    for pkg in ("interaction_bringup", "interaction_learning"):
-        rc, out = ros2(ros2_env, "launch", pkg, "pipeline.launch.py", "--show-args")
-        assert rc == 0, out
-        for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag",
-                    "input_type", "contact_radius", "contact_source"):
-            assert f"'{arg}'" in out, f"{pkg}: launch argument {arg} missing:\n{out}"
+    rc, out = ros2(ros2_env, "launch", "interaction_bringup", "pipeline.launch.py", "--show-args")
+    assert rc == 0, out
+    for arg in ("model", "algorithm", "namespace", "use_sim_time", "sim", "floating", "bag",
+                "input_type", "contact_radius", "contact_source"):
+        assert f"'{arg}'" in out, f"launch argument {arg} missing:\n{out}"
+    # Its old name in interaction_learning says where it moved and starts nothing.
+    rc, out = ros2(ros2_env, "launch", "interaction_learning", "pipeline.launch.py", "--show-args")
+    assert rc != 0 and "ros2 launch interaction_bringup pipeline.launch.py" in out, out
 
 
 def test_launch_under_a_namespace_echo_and_param_set(ros2_env, model, ros_context):

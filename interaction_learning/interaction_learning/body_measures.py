@@ -206,9 +206,8 @@ __all__ += ["SizeEstimate", "measure_size", "SIZE_SEGMENTS", "size_report", "des
 
 # -- a rest posture with a confidence ------------------------------------------------------------
 # The calibration frames searched for a still window (model-rate frames): the first
-# SIZE_FRAMES only. A later still window was measured worse: searched over the first 2 s (20
-# frames), CMU's walking start finds one mid-walk and costs pm_im 22.9 -> 36.8 cm
-# (doc/new_partners.md); a start that is not still is refused instead.
+# SIZE_FRAMES only. A later still window was measured worse (CMU's walking start finds one
+# mid-walk, doc/new_partners.md); a start that is not still is refused instead.
 REST_FRAMES = 5
 # A window of SIZE_FRAMES frames is still when no joint is further than REST_SPREAD_M from its
 # mean over the window and no joint moves more than REST_STEP_M between two frames of it

@@ -224,19 +224,17 @@ class ContactModel:
     ``reg`` (covariance regularisation of the phase discriminant and ridge of the placement,
     m^2; default None: chosen in ``fit`` from the cross-fitted answers among
     :data:`REG_GRID`, else :data:`DEFAULT_REG_STD` squared; it sets how far from where the
-    demonstrators met a new partner's contact is still recognised. Measured on NuiSI
-    registered, swap split, pm_im, reach within 10 cm, fixed values: 5 cm std (the former
-    default) 60 % on the high five and 83 % on the rocket, 10 cm 89 % / 88 %, 15 cm 97 % / 88 %),
-    ``fuse`` (default off: with it the answer keeps a share of the model's own answer, weighed
-    by the model's cross-fitted error; on a new person that error is larger than any estimate
-    from the training people, measured: handshake reach 93 % -> 80 % with it), ``cross_fit``
+    demonstrators met a new partner's contact is still recognised; what each value reaches:
+    doc/contact.md section 2), ``fuse`` (default off: with it the answer keeps a share of the
+    model's own answer, weighed by the model's cross-fitted error; on a new person that error
+    is larger than any estimate from the training people, doc/contact.md), ``cross_fit``
     (folds of :meth:`InteractionLibrary.fit`'s cross-fitted answers; 0 or 1: the
     demonstrator's joint stands for the answer), ``phase_filter`` (the contact phase as a
     two-state forward filter, default; off: each frame alone), ``model_sees_relative``:
     whether the interaction model itself also gets the partner-relative channels (default
     False: the library gives the model the partner in their own frame only, and the contact
     model the rest; with few demonstrations the doubled input made every model's RMSE worse,
-    e.g. pm_im 1.6 -> 2.7 cm on synthetic.contact_pairs). Fitted: ``pairs_`` {behaviour
+    doc/contact.md). Fitted: ``pairs_`` {behaviour
     index: (n, 2) int [controlled joint, partner joint]}, ``offsets_`` (n, 3) (c), ``coefs_``
     (n, 3, 3) (W, in ``o = c + (p - means_[:, 1, :3]) @ coefs_``), the discriminants'
     ``means_`` (n, 2, 6), ``covs_`` (n, 2, 6, 6) (class 0 other, 1 contact; x = [p_k,
@@ -476,8 +474,8 @@ class ContactModel:
         state[idx] = w
         # The onset follows the frame's own evidence: the chain's rare entry would hold the
         # first contact frame back by one frame, and an arm that starts moving a frame late
-        # arrives late (whole graph, meet: 80 % of the contact frames within 3 cm instead of
-        # 100 %). Once in contact the filter holds it through brief doubts.
+        # arrives late (doc/contact.md section 9). Once in contact the filter holds it through
+        # brief doubts.
         return np.maximum(w, _sigmoid(self._prior_odds[idx] + e))
 
     def _evidence(self, B, A, h) -> np.ndarray:

@@ -318,19 +318,10 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     return code
 
 
-def run_moved(old: str, package: str, executable: str, args=None) -> int:
-    """A deprecated executable name: warn that ``old`` is now ``ros2 run PACKAGE EXECUTABLE``,
-    then replace this process with that executable (same arguments, same process id, so a
-    launch file or a supervisor still manages it)."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    args = list(sys.argv if args is None else args)
-    try:
-        path = os.path.join(get_package_prefix(package), "lib", package, executable)
-    except PackageNotFoundError:
-        print(f"{old}: error: it moved to `ros2 run {package} {executable}`, and package "
-              f"{package} is not installed", file=sys.stderr)
-        return 1
-    print(f"{old}: warning: deprecated name, use `ros2 run {package} {executable}`",
-          file=sys.stderr, flush=True)
-    sys.stdout.flush()
-    os.execv(path, [path, *args[1:]])
+def moved_executable(old: str, package: str, executable: str) -> int:
+    """An executable name that moved to a package above this one: one line naming the new
+    command, exit code 2. It starts nothing (a package never starts an executable of a package
+    it does not declare)."""
+    print(f"{old}: error: moved to `ros2 run {package} {executable}` (same arguments)",
+          file=sys.stderr)
+    return 2

@@ -195,7 +195,7 @@ def build_parser():
     tune.add_argument("--dask-scheduler", metavar="ADDRESS", default=None,
                       help="run the --tune grid's fits on this Dask cluster (e.g. "
                            "tcp://HOST:8786) instead of --jobs local workers; the same choice")
-    con = ap.add_argument_group("task-space contact (issue 20; positions, both people in one "
+    con = ap.add_argument_group("task-space contact (positions, both people in one "
                                 "world frame; doc/contact.md)")
     con.add_argument("--partner-relative", action="store_true",
                      help="also give the model the partner's joints in the controlled person's "

@@ -38,22 +38,20 @@ cross-check (``extra["yaw_contact_deg"]`` +- ``yaw_contact_sd_deg``).
 So the result is a shared frame in which the hands meet at contact *by construction*; it is a
 development proxy with real people and real contact motion, not a measurement of where the
 people stood. Validation from what the fit did not use: the torso-torso distance at contact
-(0.5-1.5 m plausible; measured 0.92-1.01 m), the facing at rest, the contact-only yaw, the
-per-repetition residuals (the hand gap left at each contact moment; median 1.6-2.5 cm).
+(0.5-1.5 m plausible), the facing at rest, the contact-only yaw, the per-repetition residuals
+(the hand gap left at each contact moment); the measured values: doc/contact.md section 8.
 :meth:`Registration.summary` prints them, ``as_dict`` records them.
 
 Contacting joints (:data:`CONTACT_JOINTS`): handshake, fist bump and rocket right hand with
 right hand; the high five too (checked on the data: both people raise the right hand across to
 their left, the left hands stay at the hip; pairing a right hand with the other's left hand
-puts the torsos 0.58-0.60 m apart and person 2 40 cm higher or lower).
+puts the torsos too close and one person far higher than the other).
 
 Transfer (:func:`transfer`, :func:`register_all`): NuiSI v1's recordings share their sensors
-(the three contact fits agree within 9 deg and 9 cm), so a recording can be registered with the
-frame of the *other* v1 contact recordings, which does not use its own contact moments: the
-hands then still come within 10 cm at the closest frame of 60 of the 61 repetitions (median gap
-5.3 / 5.8 / 5.8 cm for fist bump / handshake / high five), the floors agree within 3-6 cm and
-the torsos face each other at rest within 167-173 deg. The wave, which has no contact, is
-registered this way (the frame of all three: torsos 1.04 m apart, facing 174 deg at rest).
+(the three contact fits agree closely, doc/contact.md), so a recording can be registered with the
+frame of the *other* v1 contact recordings, which does not use its own contact moments (how
+close the hands then come, how well the floors and the facing agree: doc/contact.md section
+8). The wave, which has no contact, is registered this way (the frame of all three).
 """
 from __future__ import annotations
 

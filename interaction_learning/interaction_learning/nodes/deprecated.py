@@ -1,17 +1,16 @@
-"""Deprecated executable names of this package, kept so existing command lines still work.
+"""Executable names of this package that moved up to interaction_bringup: each says where to,
+in one line, and starts nothing.
 
 usage: ros2 run interaction_learning pipeline ...   (now: ros2 run interaction_bringup composed_inference ...)
 """
-from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
-
 import sys
 
-from interaction_ros.node import run_moved
+from interaction_ros.node import moved_executable
 
 
 def pipeline(args=None) -> int:
-    """`ros2 run interaction_learning pipeline`: warns, then becomes `interaction_bringup composed_inference`."""
-    return run_moved("interaction_learning pipeline", "interaction_bringup", "composed_inference", args)
+    """`ros2 run interaction_learning pipeline`: moved to `ros2 run interaction_bringup composed_inference`."""
+    return moved_executable("interaction_learning pipeline", "interaction_bringup", "composed_inference")
 
 
 if __name__ == "__main__":
