@@ -19,6 +19,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <!-- /tf lookups (skeleton_ingest partner_frame), imported where installed -->
   <exec_depend>tf2_msgs</exec_depend>
+  <!-- input_type ros4hri (optional at run time: the node says so when it is missing) -->
+  <exec_depend>hri_msgs</exec_depend>
   <!-- launch/pipeline.launch.py (it also starts nao_retarget and nao_sim_bridge, which depend
        on this package: not listed here, to keep the dependency graph acyclic) -->
   <exec_depend>launch</exec_depend>

@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Skeleton3D.msg"
   "msg/PartnerForecast.msg"
   "msg/ContactPhase.msg"
+  "msg/FollowedPartner.msg"
   "srv/LoadModel.srv"
   DEPENDENCIES std_msgs builtin_interfaces geometry_msgs
 )

@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = [
     "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
-    "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA",
+    "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA", "FOLLOWED_PARTNER",
     "RESPONSE", "BEHAVIORS", "PARTNER_FORECAST", "CONTACT_PHASE", "DELAY_BUDGET", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
     "NAO_RETARGET_MARKERS", "NAOQI_JOINT_ANGLES", "NAOQI_JOINT_STATES", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
     "MODEL_RATE_HZ", "ANGLE_UNITS", "ROBOT_TORSO_HEIGHT_M", "ROBOT_FRAME", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
@@ -35,6 +35,7 @@ DEMONSTRATION_INFO = "demonstration/info"            # std_msgs/String JSON, in 
 HUMAN_SKELETON = "human/skeleton"                    # interaction_msgs/Skeleton3D, the partner's 3-D joints
 DEMONSTRATOR_SKELETON = "demonstrator/skeleton"      # the demonstrator's 3-D joints, in training bags
 BODY_TRACKING_DATA = "body_tracking_data"            # visualization_msgs/MarkerArray, Azure Kinect driver
+FOLLOWED_PARTNER = "interaction/followed_partner"    # interaction_msgs/FollowedPartner, whom the ingest follows
 OBSERVED = "interaction/observed"                    # interaction_msgs/AgentPosture at the model rate
 RESPONSE = "interaction/response"                    # interaction_msgs/InteractionResponse
 BEHAVIORS = "interaction/behaviors"                  # interaction_msgs/BehaviorLikelihoods

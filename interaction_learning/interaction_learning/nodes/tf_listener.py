@@ -28,14 +28,17 @@ def tf_message_type():
 
 class TfListener:
     """Feeds ``tree`` from ``node``'s subscriptions to tf and tf_static (relative names: /tf and
-    /tf_static in the root namespace). A malformed transform is skipped (counted in ``bad``)."""
+    /tf_static in the root namespace). A malformed transform is skipped (counted in ``bad``).
+    ``on_update(msg, static)``: called after each message's transforms are in the tree (a
+    consumer that reads frames as they arrive)."""
 
-    def __init__(self, node, tree: TfTree | None = None):
+    def __init__(self, node, tree: TfTree | None = None, on_update=None):
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         TFMessage = tf_message_type()
         self.tree = tree if tree is not None else TfTree()
         self.bad = 0
         self.node = node
+        self.on_update = on_update
         static_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -60,6 +63,8 @@ class TfListener:
                 self.bad += 1
                 self.node.get_logger().warning(f"skipped a transform: {exc}",
                                                throttle_duration_sec=5.0)
+        if self.on_update is not None:
+            self.on_update(msg, static)
 
     def destroy(self) -> None:
         for s in self.subs:
