@@ -38,6 +38,7 @@ setup(
             "bag_reindex = interaction_learning.cli.bag_reindex:main",
             "interaction_markers = interaction_learning.nodes.interaction_markers:main",
             "delay_monitor = interaction_learning.nodes.delay_monitor:main",
+            "hri_body_stream = interaction_learning.nodes.hri_body_stream:main",
         ],
     },
 )

@@ -7,8 +7,8 @@ import pytest
 
 from conftest import driver_and_executor, shared_path, spin_until
 from interaction_learning import skeleton as sk
-from interaction_learning.body_tracking import (INFERRED, TRACKED, BodySelector, PositionIngestor,
-                                                bodies_from_markers)
+from interaction_learning.body_tracking import INFERRED, TRACKED, PositionIngestor, bodies_from_markers
+from interaction_learning.partner_policy import PartnerPolicy, robot_frame_points
 from interaction_learning.features import position_features
 from interaction_learning.ingest import FrameRejected
 from ros_helpers import Proc
@@ -42,18 +42,21 @@ def test_bodies_from_markers_and_selection():
     P, present = bodies[3]
     assert present.sum() == 3 and present[[0, 8, 26]].all()            # EAR_RIGHT was NaN
     np.testing.assert_array_equal(P[26], [0, -0.6, 1.5])
-    up = {b: (P @ CAMERA_TO_Z_UP.T, ok) for b, (P, ok) in bodies.items()}
-    sel = BodySelector("nearest")
-    assert sel.select(up) == 3
+    # the policy over the bodies' centroids in the robot's frame (camera -> z up; the robot at
+    # the camera, facing along the camera's view)
+    up = {str(b): robot_frame_points(np.nanmean(P, axis=0) @ CAMERA_TO_Z_UP.T)
+          for b, (P, ok) in bodies.items()}
+    sel = PartnerPolicy("nearest", hold_time=0.0)
+    assert sel.update(0.0, up).body == "3"
     # once chosen, body 3 stays the partner while tracked, even when 7 comes nearer
-    near7 = dict(up)
-    near7[7] = (up[7][0] * 0.1, up[7][1])
-    assert sel.select(near7) == 3
-    assert sel.select({7: near7[7]}) == 7                                  # 3 lost: switch
-    assert BodySelector("fixed", 7).select(up) == 7
-    assert BodySelector("fixed", 5).select(up) is None
-    with pytest.raises(ValueError, match="body_id"):
-        BodySelector("fixed")
+    near7 = {**up, "7": up["7"] * 0.1}
+    assert sel.update(0.1, near7).body == "3"
+    assert sel.update(0.2, {"7": near7["7"]}).body == "3"             # kept through a dropout
+    assert sel.update(1.0, {"7": near7["7"]}).body == "7"             # 3 lost: switch
+    assert PartnerPolicy("fixed", "7", hold_time=0.0).update(0.0, up).body == "7"
+    assert PartnerPolicy("fixed", "5", hold_time=0.0).update(0.0, up).body is None
+    with pytest.raises(ValueError, match="body id"):
+        PartnerPolicy("fixed")
 
 
 def _person():

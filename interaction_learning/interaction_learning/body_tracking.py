@@ -8,8 +8,8 @@ Sources (the ``skeleton_ingest`` node's ``input_type``):
   :func:`bodies_from_markers` groups them into bodies; a joint without a marker is untracked.
 * ``skeleton3d``: ``interaction_msgs/Skeleton3D`` (names, positions, optional confidences).
 
-Several bodies in view: :class:`BodySelector` picks the partner (the body nearest to the robot,
-or a fixed body id) and keeps it while it stays tracked. :class:`PositionIngestor` turns the
+Several bodies in view: :class:`~interaction_learning.partner_policy.PartnerPolicy` picks the
+partner (whom the robot answers, with hysteresis). :class:`PositionIngestor` turns the
 partner's joints into the model's features with the training code
 (:func:`features.body_frame` fixed at the first frame, :meth:`BodyFrame.apply` per frame), holds
 a joint whose confidence is low at its last confident position (tracking state INFERRED), and
@@ -24,7 +24,7 @@ from .features import body_frame
 from .ingest import FrameRejected, RateGrid
 from .skeleton import K4ABT_JOINTS
 
-__all__ = ["bodies_from_markers", "BodySelector", "JointHold", "PositionIngestor", "TRACKED",
+__all__ = ["bodies_from_markers", "JointHold", "PositionIngestor", "TRACKED",
            "INFERRED", "MARKER_ID_STRIDE", "check_rotation"]
 
 MARKER_ID_STRIDE = 100   # Azure Kinect ROS driver: marker id = body_id * 100 + joint index
@@ -47,40 +47,6 @@ def bodies_from_markers(ids, positions, n_joints: int = len(K4ABT_JOINTS),
         P[joint[sel]] = pos[sel]
         out[int(b)] = (P, ~np.isnan(P[:, 0]))
     return out
-
-
-class BodySelector:
-    """Choose the partner among tracked bodies and keep it while it stays tracked.
-
-    ``mode``: ``nearest`` (the body whose joints' centroid is horizontally nearest to
-    ``robot_position``, in the bodies' frame) or ``fixed`` (``body_id`` only). A body counts as
-    tracked while at least ``min_joints`` of its joints are present."""
-
-    def __init__(self, mode: str = "nearest", body_id: int = -1, robot_position=(0.0, 0.0, 0.0),
-                 min_joints: int = 1):
-        if mode not in ("nearest", "fixed"):
-            raise ValueError(f"body selection must be 'nearest' or 'fixed', got {mode!r}")
-        if mode == "fixed" and body_id < 0:
-            raise ValueError("body selection 'fixed' needs body_id >= 0")
-        self.mode, self.body_id = mode, int(body_id)
-        self.robot_position = np.asarray(robot_position, dtype=np.float64)
-        self.min_joints = int(min_joints)
-        self.current = None
-
-    def select(self, bodies: dict):
-        """The partner's body id among ``bodies`` ({id: (positions, present)}), or None."""
-        tracked = {b: v for b, v in bodies.items() if v[1].sum() >= self.min_joints}
-        if self.mode == "fixed":
-            self.current = self.body_id if self.body_id in tracked else None
-            return self.current
-        if self.current in tracked:
-            return self.current
-        self.current = None
-        if tracked:
-            d = {b: np.linalg.norm((np.nanmean(P, axis=0) - self.robot_position)[:2])
-                 for b, (P, _) in tracked.items()}
-            self.current = min(d, key=d.get)
-        return self.current
 
 
 def check_rotation(R) -> np.ndarray:

@@ -9,7 +9,8 @@ partner changed (the models' filters must restart) or only its id did (same pers
 
 Eligible bodies: a finite position in front of the robot (x > 0) within ``max_distance`` (m,
 horizontal) and ``field_of_view`` (full angle, rad, centred on x); with ``mode`` ``engaged``
-also a person whose engagement is ENGAGED; with ``mode`` ``fixed`` only ``fixed_id``.
+also a person whose engagement is ENGAGED; with ``mode`` ``fixed`` only ``fixed_id``, wherever
+it is (the user named it).
 
 Hysteresis, so that a passer-by or a bystander never takes the robot over:
 
@@ -22,8 +23,8 @@ Hysteresis, so that a passer-by or a bystander never takes the robot over:
 * an id change of the same person (the detector re-identifies a body: the followed id vanishes
   and a new id appears within ``max_jump`` m of where it was, or two ids swap) continues the
   follow under the new id without a restart. A followed id whose position jumps by more than
-  ``max_jump`` between two updates less than ``keep_time`` apart is treated as not seen in that
-  update (a swap is resolved by the position, not the id).
+  ``max_jump`` between two consecutive updates is treated as not seen in that update (a swap is
+  resolved by the position, not the id).
 
 Times are the caller's clock in seconds (the node's wall clock), never message stamps.
 """
@@ -115,6 +116,8 @@ class PartnerPolicy:
     def _why_not(self, body, p, engaged) -> str | None:
         if p is None or not np.all(np.isfinite(p)):
             return "no finite position"
+        if self.mode == "fixed":             # the id named: wherever it is
+            return None if body == self.fixed_id else f"not the fixed id {self.fixed_id!r}"
         d = math.hypot(p[0], p[1])
         if d > self.max_distance:
             return f"{d:.2f} m away (max_distance {self.max_distance:g} m)"
@@ -122,8 +125,6 @@ class PartnerPolicy:
                                                   > self.field_of_view / 2):
             return (f"outside the field of view ({math.degrees(math.atan2(p[1], p[0])):.0f} deg, "
                     f"field_of_view {math.degrees(self.field_of_view):.0f} deg)")
-        if self.mode == "fixed" and body != self.fixed_id:
-            return f"not the fixed id {self.fixed_id!r}"
         if self.mode == "engaged" and body not in engaged:
             return "its person is not ENGAGED"
         return None
