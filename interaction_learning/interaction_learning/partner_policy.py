@@ -15,8 +15,10 @@ it is (the user named it).
 Hysteresis, so that a passer-by or a bystander never takes the robot over:
 
 * the followed body is kept while it stays eligible, however near another body comes;
-* a followed body that is not seen or leaves the zone is kept for ``keep_time`` s (a short
-  occlusion, e.g. by a passer-by walking between) before it is released;
+* a followed body that is not seen or leaves the zone is kept for ``keep_time`` s before it is
+  released, and for ``occluded_keep_time`` s while another tracked body stands between the
+  robot and where it was last seen (within ``occlusion_width`` m of that line of sight: a
+  passer-by walking between hides the partner for longer than a detector's dropout);
 * a candidate takes over only once nobody is followed, and only after it has been the best
   eligible body continuously for ``hold_time`` s (a passer-by crossing the view does not
   qualify while the partner is kept, and one walking past an empty scene must linger);
@@ -79,17 +81,21 @@ class PartnerPolicy:
     """Whom to answer (see the module docstring). Hyper-parameters: ``mode``, ``fixed_id``,
     ``max_distance`` (m), ``field_of_view`` (rad, full angle, up to 2 pi), ``hold_time`` (s),
     ``keep_time`` (s), ``max_jump`` (m), ``max_bodies`` (bodies beyond this many, the farthest,
-    are not considered: a flood of detections cannot make the update slow)."""
+    are not considered: a flood of detections cannot make the update slow),
+    ``occluded_keep_time`` (s, at least ``keep_time``), ``occlusion_width`` (m)."""
 
     def __init__(self, mode: str = "nearest", fixed_id: str = "", max_distance: float = 2.5,
                  field_of_view: float = math.radians(120.0), hold_time: float = 0.5,
-                 keep_time: float = 0.5, max_jump: float = 0.4, max_bodies: int = 10):
+                 keep_time: float = 0.5, max_jump: float = 0.4, max_bodies: int = 10,
+                 occluded_keep_time: float = 2.0, occlusion_width: float = 0.4):
         if mode not in MODES:
             raise ValueError(f"partner policy mode must be one of {list(MODES)}, got {mode!r}")
         if mode == "fixed" and not str(fixed_id):
             raise ValueError("partner policy mode 'fixed' needs a body id")
         for name, v in (("max_distance", max_distance), ("hold_time", hold_time),
-                        ("keep_time", keep_time), ("max_jump", max_jump)):
+                        ("keep_time", keep_time), ("max_jump", max_jump),
+                        ("occluded_keep_time", occluded_keep_time),
+                        ("occlusion_width", occlusion_width)):
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"partner policy {name} must be a finite number >= 0, got {v!r}")
         if not 0 < field_of_view <= 2 * math.pi:
@@ -101,6 +107,8 @@ class PartnerPolicy:
         self.max_distance, self.field_of_view = float(max_distance), float(field_of_view)
         self.hold_time, self.keep_time = float(hold_time), float(keep_time)
         self.max_jump, self.max_bodies = float(max_jump), int(max_bodies)
+        self.occluded_keep_time = max(float(occluded_keep_time), self.keep_time)
+        self.occlusion_width = float(occlusion_width)
         self.reset()
 
     def reset(self) -> None:
@@ -158,7 +166,19 @@ class PartnerPolicy:
             self.ignored[cur] = (f"jumped {np.linalg.norm(pos[cur] - prev[cur]):.2f} m "
                                  f"(max_jump {self.max_jump:g} m)")
             del eligible[cur]
-        self._since = {b: self._since.get(b, now) for b in eligible}
+        # a candidate's time: since it became eligible, or since the candidate it continues did
+        # (a vanished candidate's id reappearing as a new id where it was: flickering ids)
+        since, vanished = {}, [c for c in self._since if c not in eligible and c in prev]
+        for b in eligible:
+            if b in self._since:
+                since[b] = self._since[b]
+                continue
+            since[b] = now
+            for c in vanished:
+                if b not in prev and np.linalg.norm(pos[b] - prev[c]) <= self.max_jump:
+                    since[b] = self._since[c]
+                    break
+        self._since = since
         order = sorted(eligible, key=lambda b: (eligible[b], b))
         mode_reason = {"nearest": NEAREST, "engaged": ENGAGED, "fixed": FIXED}[self.mode]
 
@@ -172,7 +192,11 @@ class PartnerPolicy:
                 self._last_seen, self._last_pos = now, pos[cur]
                 return decide(cur, mode_reason, f"following body {cur}, {eligible[cur]:.2f} m away")
             what = self.ignored.get(cur, "not tracked")
-            if now - self._last_seen <= self.keep_time:
+            hidden_by = self._occluder(pos, cur)
+            keep = self.occluded_keep_time if hidden_by else self.keep_time
+            if hidden_by:
+                what += f", hidden behind body {hidden_by}"
+            if now - self._last_seen <= keep:
                 # the same person under another id: an eligible body where the followed one was
                 # that is new or itself jumped there (a re-identification or a swap)
                 for b in order:
@@ -181,10 +205,9 @@ class PartnerPolicy:
                         self._since.pop(cur, None)
                         return decide(b, ID_CHANGE, f"body {cur} continues as body {b} (a new "
                                                     f"id where it was)", renamed=True)
-                return decide(cur, HELD, f"keeping body {cur} ({what}) for up to "
-                                         f"{self.keep_time:g} s")
+                return decide(cur, HELD, f"keeping body {cur} ({what}) for up to {keep:g} s")
             self.current, self._last_pos = None, None
-            left = f"body {cur} left ({what} for over {self.keep_time:g} s)"
+            left = f"body {cur} left ({what} for over {keep:g} s)"
         for b in order[:1]:         # only the best body may take over, once it won hold_time
             waited = now - self._since[b]
             if waited >= self.hold_time - 1e-9:
@@ -199,6 +222,24 @@ class PartnerPolicy:
                                               f"{now - self._since[order[0]]:.2f} s (hold_time "
                                               f"{self.hold_time:g} s)", False, False, order)
         return Decision(None, "", NOBODY, self._nobody_detail(), False, False, order)
+
+    def _occluder(self, pos, cur):
+        """A tracked body between the robot and the followed body's last position (nearer, and
+        within occlusion_width of the line of sight), or None."""
+        last = self._last_pos
+        if last is None:
+            return None
+        r = math.hypot(last[0], last[1])
+        if r < 1e-9:
+            return None
+        u = last[:2] / r
+        for b, p in pos.items():
+            if b == cur or p is None:
+                continue
+            along = float(p[:2] @ u)
+            if 0 < along < r and abs(u[0] * p[1] - u[1] * p[0]) < self.occlusion_width:
+                return b
+        return None
 
     def _continues(self, p, prev) -> bool:
         """Whether a body at ``p`` (previously at ``prev``, None: new) continues the followed

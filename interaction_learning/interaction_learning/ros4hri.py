@@ -54,17 +54,21 @@ LINK_JOINTS = {
 }
 LINKS = tuple(LINK_JOINTS)
 _JOINT_LINK = {j: link for link, joints in LINK_JOINTS.items() for j in joints}
+# recording joints whose names are ROS4HRI link names with another meaning: NuiSI's "torso" is
+# the mid-spine, ROS4HRI's torso frame the shoulder line (NuiSI's "neck")
+NO_FRAME = {"torso": "NuiSI's mid-spine"}
 # ROS4HRI draws 5 lowercase letters; accept any id that makes a valid tf frame name.
 ID_PATTERN = re.compile(r"[A-Za-z0-9_]{1,64}")
 
 
 def links_for(joint_names) -> tuple:
-    """The link frame carrying each of ``joint_names`` (a model's partner joints, or a joint
-    set's names; ROS4HRI link names map to themselves), or a ValueError naming the joints
-    ROS4HRI has no frame for."""
+    """The link frame carrying each of ``joint_names`` (a model's partner joints), or a
+    ValueError naming the joints ROS4HRI has no frame for. ROS4HRI link names map to
+    themselves, but for :data:`NO_FRAME` ("torso" is NuiSI's mid-spine here: the ingest without
+    a model names its joints by :data:`LINKS` directly)."""
     out, missing = [], []
     for j in joint_names:
-        link = j if j in LINK_JOINTS else _JOINT_LINK.get(j)
+        link = _JOINT_LINK.get(j) or (j if j in LINK_JOINTS and j not in NO_FRAME else None)
         (out if link else missing).append(link or j)
     if missing:
         raise ValueError(f"ROS4HRI bodies have no frame for the model's partner joints "

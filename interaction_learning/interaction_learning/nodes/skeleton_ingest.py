@@ -217,12 +217,13 @@ class SkeletonIngestNode(LeanNode):
             joints, options = meta["joint_names_b"], meta.get("feature_options") or {}
         if self.input_type == "ros4hri":
             from .. import ros4hri
-            if joints is None:
-                joints = ros4hri.LINKS
-            try:
-                self._links = ros4hri.links_for(joints)
-            except ValueError as exc:
-                raise ValueError(f"{model}: {exc}") from None
+            if joints is None:                # no model: the link frames by their names
+                joints = self._links = ros4hri.LINKS
+            else:
+                try:
+                    self._links = ros4hri.links_for(joints)
+                except ValueError as exc:
+                    raise ValueError(f"{model}: {exc}") from None
         self._declare_robot_view(model, options)
         R = np.reshape(up, (3, 3))
         # a partner-relative model knows where the robot is (partner_to_robot / tf): with
@@ -282,7 +283,11 @@ class SkeletonIngestNode(LeanNode):
                                               "of range (occlusions)"),
                 ("max_jump", 0.4, 0.0, 10.0, "m: a new id this near where the followed body was "
                                              "continues it; a followed id jumping further is "
-                                             "not it (id swaps)")):
+                                             "not it (id swaps)"),
+                ("occluded_keep_time", 2.0, 0.0, 60.0, "s the followed body is kept while another "
+                                                       "body stands between it and the robot"),
+                ("occlusion_width", 0.4, 0.0, 5.0, "m from the line of sight within which a "
+                                                   "nearer body hides the followed one")):
             cfg[name] = declare(self, name, default, what, min_value=lo, max_value=hi,
                                 on_set=lambda v, n=name: self._set_policy(**{n: v}))
         cfg["max_bodies"] = declare(self, "max_bodies", 10, "bodies considered at once (the "
@@ -310,7 +315,8 @@ class SkeletonIngestNode(LeanNode):
                              "engagement on /humans/persons)")
         new = PartnerPolicy(cfg["mode"], cfg["fixed_id"], cfg["max_distance"],
                             math.radians(cfg["field_of_view"]), cfg["hold_time"], cfg["keep_time"],
-                            cfg["max_jump"], cfg["max_bodies"])
+                            cfg["max_jump"], cfg["max_bodies"], cfg["occluded_keep_time"],
+                            cfg["occlusion_width"])
         if self.policy is not None:
             new.__dict__.update({k: v for k, v in self.policy.__dict__.items()
                                  if k in ("current", "_last_seen", "_last_pos", "_since", "_prev")})
