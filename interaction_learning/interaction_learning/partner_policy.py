@@ -26,7 +26,8 @@ Hysteresis, so that a passer-by or a bystander never takes the robot over:
   and a new id appears within ``max_jump`` m of where it was, or two ids swap) continues the
   follow under the new id without a restart. A followed id whose position jumps by more than
   ``max_jump`` between two consecutive updates is treated as not seen in that update (a swap is
-  resolved by the position, not the id).
+  resolved by the position, not the id). A candidate's new id where another candidate just
+  vanished keeps that candidate's time (ids that flicker still win hold_time).
 
 Times are the caller's clock in seconds (the node's wall clock), never message stamps.
 """

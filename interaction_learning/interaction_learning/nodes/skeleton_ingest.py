@@ -477,6 +477,8 @@ class SkeletonIngestNode(LeanNode):
         persons = {e[1]: pid for pid, e in self._persons.items() if e[1]}
         engagement = {pid: e[2] for pid, e in self._persons.items()}
         self._followed_body = self._choose(bodies, persons, engagement, in_robot_frame=True)
+        if self._followed_body is not None:     # its frames may have arrived before the ids
+            self._ingest_body(self._followed_body)
 
     def on_tf(self, msg, static):
         """A /tf message with the followed body's frames: ingest its joints once every dynamic

@@ -1,0 +1,306 @@
+"""ROS4HRI bodies over real DDS: a real NuiSI partner streamed by the detector stand-in
+(hri_body_stream) as tf frames and tracked ids into skeleton_ingest input_type ros4hri and
+interaction_inference, and retarget's commands. The same recording through Skeleton3D answers
+the same; a passer-by and a bystander never take the robot over; the partner leaving sends the
+robot to rest; a new partner is followed within 1 s; every command is inside the safety
+filter's velocity and acceleration limits; bad input (flickering and swapped ids, a missing
+link, ten bodies, a body 20 m away, NaN frames) kills no node."""
+import time
+
+import numpy as np
+import pytest
+
+from conftest import driver_and_executor, shared_path, spin_until
+from ros_helpers import Proc
+
+
+def _needs_ros4hri():
+    for pkg in ("hri_msgs", "tf2_msgs"):
+        try:
+            __import__(f"{pkg}.msg")
+        except ImportError:
+            pytest.skip(f"{pkg} is not installed here: source build/ros2_tools/install/setup.bash "
+                        f"(built from ../shared/ros2_tools) to run the ROS4HRI tests")
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A PM-IM model of NuiSI waves and high fives on the joints ROS4HRI has (no mid-spine
+    'torso'), and a held-out wave as a Skeleton3D bag."""
+    _needs_ros4hri()
+    from interaction_learning.bagio import write_trial_bag
+    from interaction_learning.importers import nuisi
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import save_library
+    folder = shared_path("mocap", "nuisi", "v1")
+    trials = nuisi.load_v1_pair(folder, "wave1")[:6] + nuisi.load_v1_pair(folder, "highfive1")[:6]
+    keep = [i for i, j in enumerate(trials[0].partner_joints) if j != "torso"]
+    for t in trials:
+        t.partner = t.partner[:, keep]
+        t.partner_joints = tuple(t.partner_joints[i] for i in keep)
+    held = trials.pop(2)
+    demos = {}
+    for t in trials:
+        demos.setdefault(t.behavior, []).append(t.features())
+    lib = InteractionLibrary("pm_im", n_states=8, n_iter=10, random_state=0).fit(demos)
+    tmp = tmp_path_factory.mktemp("ros4hri")
+    model = tmp / "nuisi9.npz"
+    save_library(model, lib, list(held.controlled_joints), list(held.partner_joints), 10.0,
+                 features="positions")
+    bag = write_trial_bag(tmp / "held_wave", held)
+    return {"model": str(model), "bag": str(bag), "frames": held.n_frames, "held": held}
+
+
+def _scene(recording, **kw):
+    """The stand-in's scene in-process (same seed: the same body ids)."""
+    from interaction_learning.hri_scene import Scene, load_partner
+    return Scene(load_partner(recording["bag"]), **kw)
+
+
+def _ingest(recording, input_type, *params, env=None):
+    args = ["--ros-args", "-p", f"input_type:={input_type}", "-p", f"model:={recording['model']}",
+            "-p", "input_qos:=reliable"]
+    for p in params:
+        args += ["-p", p]
+    return Proc("skeleton_ingest", *args, env=env)
+
+
+def _stream(recording, *args, env=None):
+    return Proc("hri_body_stream", recording["bag"], "--settle", "2.0", "--wait-subscribers", "30",
+                *args, env=env)
+
+
+def _wait_chain(node, ex, subscribers_of_observed=1):
+    assert spin_until(ex, lambda: node.count_publishers("/interaction/observed") > 0
+                      and node.count_subscribers("/interaction/observed") >= subscribers_of_observed
+                      and node.count_publishers("/interaction/response") > 0, 30.0)
+    spin_until(ex, lambda: False, 2.0)        # ingest and inference match each other too
+
+
+def _responses_of(recording, installed_env, ros_context, output, input_type):
+    from interaction_msgs.msg import InteractionResponse
+    ingest = _ingest(recording, input_type, "hold_time:=0.0", env=installed_env)
+    inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={recording['model']}",
+                     env=installed_env)
+    with driver_and_executor(ros_context, name=f"probe_{input_type}") as (node, ex):
+        got = []
+        node.create_subscription(InteractionResponse, "/interaction/response", got.append, 500)
+        stream = None
+        try:
+            _wait_chain(node, ex)
+            stream = _stream(recording, "--output", output, env=installed_env)
+            spin_until(ex, lambda: not stream.alive, 60.0)
+            spin_until(ex, lambda: len(got) >= recording["frames"], 10.0)
+        finally:
+            out_s = stream.stop() if stream else ""
+            out_inf, out_ing = inference.stop(), ingest.stop()
+    assert "Traceback" not in out_s + out_inf + out_ing, (out_s, out_ing, out_inf)
+    return np.array([r.positions for r in got]), out_ing
+
+
+def test_ros4hri_responses_equal_the_skeleton3d_path(recording, installed_env, ros_context):
+    hri, log_hri = _responses_of(recording, installed_env, ros_context, "ros4hri", "ros4hri")
+    s3d, log_s3d = _responses_of(recording, installed_env, ros_context, "skeleton3d", "skeleton3d")
+    T = recording["frames"]
+    assert len(hri) == len(s3d) == T, (len(hri), len(s3d), T, log_hri[-2000:])
+    np.testing.assert_allclose(hri, s3d, atol=1e-6, rtol=0)
+    assert np.abs(hri - s3d).max() < 1e-9            # float64 tf frames: far below the target
+    assert np.ptp(hri, axis=0).max() > 0.05          # the robot's answer moves (a real wave)
+
+
+def _followed_log(node):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from interaction_msgs.msg import FollowedPartner
+    got = []
+    node.create_subscription(FollowedPartner, "/interaction/followed_partner",
+                             lambda m: got.append((time.monotonic(), m)),
+                             QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    return got
+
+
+@pytest.mark.parametrize("input_type,selection,seed", [("ros4hri", "nearest", 1),
+                                                       ("ros4hri", "engaged", 2),
+                                                       ("skeleton3d", "nearest", 3)])
+def test_passer_by_and_bystander_never_take_over(recording, installed_env, ros_context,
+                                                 input_type, selection, seed):
+    scenario = ["--partner-distance", "2.0", "--passer-at", "1.0", "--passer-speed", "1.0",
+                "--bystander-offset", "1.0", "--loops", "2", "--seed", str(seed), "--settle", "1.0"]
+    scene = _scene(recording, partner_distance=2.0, passer_at=1.0, passer_speed=1.0,
+                   bystander_offset=1.0, loops=2, seed=seed)
+    ingest = _ingest(recording, input_type, f"body_selection:={selection}", env=installed_env)
+    with driver_and_executor(ros_context, name="probe_policy") as (node, ex):
+        followed = _followed_log(node)
+        stream = None
+        try:
+            assert spin_until(ex, lambda: node.count_publishers("/interaction/followed_partner"), 30.0)
+            out = ["--output", "ros4hri" if input_type == "ros4hri" else "skeleton3d"]
+            if selection == "engaged":
+                out.append("--persons")
+            stream = _stream(recording, *out, *scenario, env=installed_env)
+            spin_until(ex, lambda: not stream.alive, 90.0)
+            spin_until(ex, lambda: False, 1.0)
+        finally:
+            out_s = stream.stop() if stream else ""
+            log = ingest.stop()
+    assert "Traceback" not in out_s + log, log[-3000:]
+    bodies = [m.body_id for _, m in followed if m.body_id]
+    assert bodies and set(bodies) == {scene.partner_id(0)}, ([(m.body_id, m.detail) for _, m in followed],
+                                                             scene.passer_id, scene.bystander_id())
+    reasons = {m.reason for _, m in followed if m.body_id}
+    assert reasons <= {m.REASON_NEAREST, m.REASON_ENGAGED, m.REASON_HELD}
+    assert sum(m.partner_changed for _, m in followed) == 1         # the first follow only
+    if selection == "engaged":
+        assert followed[-1][1].person_id == "person_partner"
+
+
+class SafetyRecorder:
+    """retarget's safety filter, every call's (clock reading, output) recorded: the commands'
+    limits are checked on the filter's own wall-clock readings, not on delivery times."""
+
+    def __init__(self, safety):
+        self.__dict__["_inner"] = safety
+        self.__dict__["calls"] = []
+
+    def __call__(self, q, now):
+        out = self._inner(q, now)
+        self.calls.append((float(now), out.copy(), False))
+        return out
+
+    def reset(self, q=None):
+        self._inner.reset(q)
+        self.calls.append((None, self._inner.last.copy(), True))
+
+    def towards_rest(self, now):
+        return self(self._inner.rest, now)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    def __setattr__(self, name, value):
+        setattr(self._inner, name, value)
+
+
+def _over_limits(calls, safety) -> list:
+    """The calls whose command moved faster than max_speed or changed velocity faster than
+    max_acceleration over the elapsed clock time (velocity 0 after a reset or a silence longer
+    than max_dt)."""
+    bad, prev_t, prev_q, v = [], None, None, np.zeros_like(safety.max_speed)
+    for k, (t, q, is_reset) in enumerate(calls):
+        if is_reset:
+            prev_t, prev_q, v = None, q, np.zeros_like(v)
+            continue
+        if prev_t is not None:
+            elapsed = max(t - prev_t, 0.0)
+            if elapsed > safety.max_dt:
+                v, elapsed = np.zeros_like(v), safety.max_dt
+            if elapsed >= 1e-6:
+                step = np.abs(q - prev_q)
+                if np.any(step > safety.max_speed * max(t - prev_t, 0.0) + 1e-9):
+                    bad.append((k, "velocity", float((step / max(t - prev_t, 1e-12) / safety.max_speed).max())))
+                v_new = (q - prev_q) / elapsed
+                if np.any(np.abs(v_new - v) > safety.max_acceleration * elapsed + 1e-6):
+                    bad.append((k, "acceleration", float(np.abs(v_new - v).max() / elapsed)))
+                v = v_new
+        prev_t = t if t is not None else prev_t
+        prev_q = q
+    return bad
+
+
+def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
+        recording, installed_env, ros_context):
+    from hri_msgs.msg import IdsList
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from nao_retarget import nao_model as nm
+    from nao_retarget.nodes.retarget import RetargetNode
+    from rclpy.parameter import Parameter
+    leave, arrive = 3.0, 8.0
+    scene = _scene(recording, leave_at=leave, new_partner_at=arrive, loops=4)
+    retarget = RetargetNode(context=ros_context, parameter_overrides=[Parameter("balance", value=False)])
+    recorder = retarget.safety = SafetyRecorder(retarget.safety)
+    ingest = _ingest(recording, "ros4hri", env=installed_env)
+    inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={recording['model']}",
+                     env=installed_env)
+    with driver_and_executor(ros_context, retarget, name="probe_change") as (node, ex):
+        followed = _followed_log(node)
+        tracked, commands = [], []
+        node.create_subscription(IdsList, "/humans/bodies/tracked",
+                                 lambda m: tracked.append((time.monotonic(), list(m.ids))),
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_subscription(JointState, "/nao/joint_commands",
+                                 lambda m: commands.append((time.monotonic(), np.array(m.position))), 1000)
+        stream = None
+        try:
+            _wait_chain(node, ex)
+            stream = _stream(recording, "--leave-at", str(leave), "--new-partner-at", str(arrive),
+                             "--loops", "4", "--duration", "14", env=installed_env)
+            spin_until(ex, lambda: not stream.alive, 90.0)
+            spin_until(ex, lambda: False, 1.0)
+        finally:
+            out_s = stream.stop() if stream else ""
+            out_inf, out_ing = inference.stop(), ingest.stop()
+    assert "Traceback" not in out_s + out_inf + out_ing, out_ing[-3000:]
+    new = scene.new_partner_id
+    seq = [(m.body_id, m.partner_changed) for _, m in followed if m.partner_changed]
+    assert [b for b, _ in seq] == [scene.partner_id(0), "", new], [(m.body_id, m.detail) for _, m in followed]
+    # followed within 1 s of the first tracked list naming the new partner
+    t_in = next(t for t, ids in tracked if new in ids)
+    t_follow = next(t for t, m in followed if m.body_id == new)
+    assert t_follow - t_in <= 1.0, t_follow - t_in
+    # between the partner leaving and the new one: the robot went to rest
+    t_left = next(t for t, m in followed if m.partner_changed and not m.body_id)
+    before = [q for t, q in commands if t_left < t < t_in]
+    rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
+    assert before, "no commands after the partner left"
+    np.testing.assert_allclose(before[-1], np.clip(rest, recorder.lower, recorder.upper), atol=1e-6)
+    # the new partner moves the robot again, and no command ever broke the limits
+    after = [q for t, q in commands if t > t_follow]
+    assert after and np.abs(after[-1] - before[-1]).max() > 0.05
+    calls = [c for c in recorder.calls if not c[2]]
+    assert len(calls) >= len(commands) > 50
+    assert _over_limits(recorder.calls, recorder) == []
+    published = np.array([q for _, q in commands])
+    outputs = np.array([q for _, q, _ in calls])
+    assert all(np.abs(outputs - q).max(axis=1).min() < 1e-12 for q in published[::10])
+
+
+def test_bad_input_kills_no_node_and_sends_no_unsafe_command(recording, installed_env, ros_context):
+    from sensor_msgs.msg import JointState
+    from nao_retarget.nodes.retarget import RetargetNode
+    from rclpy.parameter import Parameter
+    retarget = RetargetNode(context=ros_context, parameter_overrides=[Parameter("balance", value=False)])
+    recorder = retarget.safety = SafetyRecorder(retarget.safety)
+    ingest = _ingest(recording, "ros4hri", "warn_period:=0.5", env=installed_env)
+    inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={recording['model']}",
+                     env=installed_env)
+    runs = [["--flicker", "--extra-bodies", "10", "--far-body", "20", "--duration", "4"],
+            ["--swap-at", "1.5", "--bystander-offset", "1.0", "--missing-link", "l_elbow",
+             "--nan-from", "2.0", "0.6", "--id-change-at", "3.0", "--duration", "5"],
+            ["--leave-at", "1.5", "--occlude", "0.5", "0.3", "--duration", "3"]]
+    outs = []
+    with driver_and_executor(ros_context, retarget, name="probe_bad") as (node, ex):
+        followed = _followed_log(node)
+        commands = []
+        node.create_subscription(JointState, "/nao/joint_commands",
+                                 lambda m: commands.append(np.array(m.position)), 1000)
+        try:
+            _wait_chain(node, ex)
+            for k, extra in enumerate(runs):
+                stream = _stream(recording, "--seed", str(10 + k), "--settle", "0.5", *extra,
+                                 env=installed_env)
+                spin_until(ex, lambda: not stream.alive, 90.0)
+                outs.append(stream.stop())
+                spin_until(ex, lambda: False, 1.5)
+                assert ingest.alive and inference.alive, k
+        finally:
+            out_inf, out_ing = inference.stop(), ingest.stop()
+    assert "Traceback" not in "".join(outs) + out_inf + out_ing, out_ing[-3000:]
+    assert commands and np.all(np.isfinite(np.array(commands)))
+    assert _over_limits(recorder.calls, recorder) == []
+    # the log says what happened, once per warn_period at most
+    for words in ("bodies at once", "link frames missing or stale", "skipped a transform",
+                  "continues as body", "partner: "):
+        assert words in out_ing, (words, out_ing[-4000:])
+    assert out_ing.count("bodies at once") <= 4 / 0.5 + 2
+    assert any(m.reason == m.REASON_ID_CHANGE for _, m in followed)
