@@ -147,8 +147,9 @@ def test_passer_by_and_bystander_never_take_over(recording, installed_env, ros_c
     bodies = [m.body_id for _, m in followed if m.body_id]
     assert bodies and set(bodies) == {scene.partner_id(0)}, ([(m.body_id, m.detail) for _, m in followed],
                                                              scene.passer_id, scene.bystander_id())
+    from interaction_msgs.msg import FollowedPartner as F
     reasons = {m.reason for _, m in followed if m.body_id}
-    assert reasons <= {m.REASON_NEAREST, m.REASON_ENGAGED, m.REASON_HELD}
+    assert reasons <= {F.REASON_NEAREST, F.REASON_ENGAGED, F.REASON_HELD}, reasons
     assert sum(m.partner_changed for _, m in followed) == 1         # the first follow only
     if selection == "engaged":
         assert followed[-1][1].person_id == "person_partner"
@@ -303,4 +304,5 @@ def test_bad_input_kills_no_node_and_sends_no_unsafe_command(recording, installe
                   "continues as body", "partner: "):
         assert words in out_ing, (words, out_ing[-4000:])
     assert out_ing.count("bodies at once") <= 4 / 0.5 + 2
-    assert any(m.reason == m.REASON_ID_CHANGE for _, m in followed)
+    from interaction_msgs.msg import FollowedPartner as F
+    assert any(m.reason == F.REASON_ID_CHANGE for _, m in followed)
