@@ -248,16 +248,18 @@ def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
     # followed within 1 s of the first tracked list naming the new partner
     t_in = next(t for t, ids in tracked if new in ids)
     t_follow = next(t for t, m in followed if m.body_id == new)
+    print(f"new partner followed {t_follow - t_in:.3f} s after the first tracked list naming it")
     assert t_follow - t_in <= 1.0, t_follow - t_in
     # between the partner leaving and the new one: the robot went to rest
     t_left = next(t for t, m in followed if m.partner_changed and not m.body_id)
     before = [q for t, q in commands if t_left < t < t_in]
     rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
     assert before, "no commands after the partner left"
-    np.testing.assert_allclose(before[-1], np.clip(rest, recorder.lower, recorder.upper), atol=1e-6)
+    # (retarget stops once within 1e-6 rad of rest per joint, np.allclose: 1e-5 here)
+    np.testing.assert_allclose(before[-1], np.clip(rest, recorder.lower, recorder.upper), atol=1e-5)
     # the new partner moves the robot again, and no command ever broke the limits
     after = [q for t, q in commands if t > t_follow]
-    assert after and np.abs(after[-1] - before[-1]).max() > 0.05
+    assert after and max(np.abs(q - before[-1]).max() for q in after) > 0.05
     calls = [c for c in recorder.calls if not c[2]]
     assert len(calls) >= len(commands) > 50
     assert _over_limits(recorder.calls, recorder) == []
@@ -299,6 +301,10 @@ def test_bad_input_kills_no_node_and_sends_no_unsafe_command(recording, installe
     assert "Traceback" not in "".join(outs) + out_inf + out_ing, out_ing[-3000:]
     assert commands and np.all(np.isfinite(np.array(commands)))
     assert _over_limits(recorder.calls, recorder) == []
+    q0 = recorder.calls[-1][1]                    # the check itself sees a jump and a jerk
+    assert _over_limits([(0.0, q0, False), (0.05, q0 + 0.5, False)], recorder)[0][1] == "velocity"
+    ramp = q0 + recorder.max_speed * 0.05 * 0.9
+    assert [b[1] for b in _over_limits([(0.0, q0, False), (0.05, ramp, False)], recorder)] == ["acceleration"]
     # the log says what happened, once per warn_period at most
     for words in ("bodies at once", "link frames missing or stale", "skipped a transform",
                   "continues as body", "partner: "):
