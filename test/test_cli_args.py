@@ -27,14 +27,15 @@ def _run(main, argv):
 def _mains():
     from interaction_learning.cli import (bag_reindex, benchmark, bvh_to_bag, evaluate,
                                           make_sample_bags, synthetic_demo, train)
-    from interaction_learning.nodes import bag_record, bag_replay
+    from interaction_learning.nodes import bag_record, bag_replay, hri_body_stream
     from nao_retarget import export_models, ik_bench
     from nao_sim_bridge import benchmark as sim_benchmark
     return {"train": train.main, "evaluate": evaluate.main, "bvh_to_bag": bvh_to_bag.main,
             "make_sample_bags": make_sample_bags.main, "synthetic_demo": synthetic_demo.main,
             "benchmark": benchmark.main, "bag_replay": bag_replay.main, "bag_record": bag_record.main,
             "bag_reindex": bag_reindex.main, "sim_benchmark": sim_benchmark.main,
-            "export_models": export_models.main, "ik_bench": ik_bench.main}
+            "export_models": export_models.main, "ik_bench": ik_bench.main,
+            "hri_body_stream": hri_body_stream.main}
 
 
 def _bad_sets(tmp):
@@ -83,7 +84,13 @@ def _bad_sets(tmp):
              ("sim_benchmark", ["--trials", "0"], "--trials"),
              ("export_models", ["--out", str(tmp / "a_file")], "not a folder"),
              ("ik_bench", ["--rate", "0"], "--rate"),
-             ("ik_bench", [str(tmp / "no_bag")], "no_bag")]
+             ("ik_bench", [str(tmp / "no_bag")], "no_bag"),
+             ("hri_body_stream", [str(tmp / "none.npz")], "none.npz"),
+             ("hri_body_stream", [str(tmp / "no_bag")], "no_bag"),
+             ("hri_body_stream", [BAG, "--partner-distance", "0"], "--partner-distance"),
+             ("hri_body_stream", [BAG, "--loops", "0"], "--loops"),
+             ("hri_body_stream", [BAG, "--missing-link", "l_hand"], "--missing-link"),
+             ("hri_body_stream", [BAG], "no Skeleton3D partner stream")]
     return sets
 
 

@@ -183,6 +183,41 @@ def test_ingest_warn_period_takes_effect(ingest):
     assert warnings_for(5) <= 1
 
 
+def test_ingest_partner_policy_parameters_take_effect(ros_context):
+    """The position inputs' partner policy: every parameter set at run time changes the policy
+    (the followed body carried over), a bad value is refused with the reason."""
+    from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
+    node = SkeletonIngestNode(context=ros_context, parameter_overrides=[
+        Parameter("input_type", value="skeleton3d"), Parameter("body_id", value=3)])
+    rig = Rig(ros_context, node)
+    try:
+        _every_parameter_handled(node)
+        assert "followed_topic" in _read_only(node)
+        assert node.policy.fixed_id == "3"
+        for name, value, attr, expect in (
+                ("max_distance", 4.0, "max_distance", 4.0), ("hold_time", 0.2, "hold_time", 0.2),
+                ("keep_time", 0.7, "keep_time", 0.7), ("max_jump", 0.3, "max_jump", 0.3),
+                ("max_bodies", 3, "max_bodies", 3), ("occluded_keep_time", 3.0, "occluded_keep_time", 3.0),
+                ("occlusion_width", 0.5, "occlusion_width", 0.5),
+                ("field_of_view", 90.0, "field_of_view", math.radians(90.0)),
+                ("body_id", "abcde", "fixed_id", "abcde"), ("body_id", -1, "fixed_id", "")):
+            assert set_param(node, name, value).successful, name
+            assert getattr(node.policy, attr) == pytest.approx(expect) if isinstance(expect, float) \
+                else getattr(node.policy, attr) == expect, name
+        node.policy.current = "7"                        # the followed body survives a change
+        assert set_param(node, "robot_yaw", 0.5).successful and node._policy_cfg["robot_yaw"] == 0.5
+        assert node.policy.current == "7"
+        assert_rejected(node, "body_selection", "fixed", "needs a body id")
+        assert set_param(node, "body_id", 7).successful
+        assert set_param(node, "body_selection", "fixed").successful and node.policy.mode == "fixed"
+        assert_rejected(node, "body_selection", "engaged", "needs input_type ros4hri")
+        assert_rejected(node, "hold_time", -1.0, "out of range")
+        assert_rejected(node, "field_of_view", 400.0, "out of range")
+        assert_rejected(node, "body_id", 2.5, "string or an integer")
+    finally:
+        rig.close()
+
+
 # -- interaction_inference ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):

@@ -4,7 +4,7 @@
 # other parameter takes effect when changed with `ros2 param set` (see each node's --help).
 /**/skeleton_ingest:
   ros__parameters:
-    input_type: joint_state               # joint_state | azure_kinect | skeleton3d (read-only)
+    input_type: joint_state               # joint_state | azure_kinect | skeleton3d | ros4hri (read-only)
     input_topic: human/joint_states       # sensor_msgs/JointState (Kinect-style skeleton)
     output_topic: interaction/observed    # interaction_msgs/AgentPosture at the model rate
     input_qos: sensor_data                # sensor_data | reliable

@@ -39,9 +39,14 @@ Arguments (`ros2 launch interaction_learning pipeline.launch.py --show-args`):
                  partner-relative channels) and retarget (its contact override)
   partner_frame  the skeleton's tf frame: both nodes look the transform up on /tf instead
                  ('' = the static partner_to_robot)
-  input_type     skeleton_ingest's input: joint_state | azure_kinect | skeleton3d ('' = the
-                 parameter file's, joint_state); skeleton3d reads <ns>/human/skeleton, the topic
-                 retarget's contact override reads the partner's hand from
+  input_type     skeleton_ingest's input: joint_state | azure_kinect | skeleton3d | ros4hri
+                 ('' = the parameter file's, joint_state); skeleton3d reads <ns>/human/skeleton, the
+                 topic retarget's contact override reads the partner's hand from; ros4hri reads
+                 /humans/bodies/tracked and the bodies' tf frames (hri_body_detect, hri_fullbody;
+                 doc/ros4hri.md)
+  body_selection whom skeleton_ingest answers among several people: nearest | engaged (ros4hri
+                 persons) | fixed ('' = the parameter file's, nearest)
+  reference_frame  input_type ros4hri: the tf frame the bodies are read in ('' = torso)
   contact_radius retarget's contact override, m ('' = the parameter file's, 0 = off): the hand
                  target meets the partner's hand (doc/contact.md)
   contact_source what sets the contact weight: geometric or model (the contact model's
@@ -89,7 +94,7 @@ def _nodes(context):
         "model", "algorithm", "namespace", "use_sim_time", "robot", "sim", "floating", "bag", "bag_loop",
         "markers", "params_file", "lookahead", "delay_monitor", "respawn", "respawn_delay",
         "dds_profile", "lead", "partner_to_robot", "partner_frame", "input_type", "contact_radius",
-        "contact_source")}
+        "contact_source", "body_selection", "reference_frame")}
     if not cfg["model"]:
         raise RuntimeError("pipeline.launch.py: the argument model:=/path/to/model.npz is required")
     robot = cfg["robot"].strip().lower()
@@ -133,6 +138,9 @@ def _nodes(context):
     # parameter file's human/joint_states
     ingest = {"input_type": cfg["input_type"].strip(), "input_topic": ""} \
         if cfg["input_type"].strip() else {}
+    for name in ("body_selection", "reference_frame"):      # the partner policy, ROS4HRI's frame
+        if cfg[name].strip():
+            ingest[name] = cfg[name].strip()
     contact = {}        # retarget's contact override (the nodes check the values)
     if cfg["contact_radius"].strip():
         try:
@@ -204,8 +212,13 @@ def generate_launch_description():
                                  "qz qw', for skeleton_ingest and retarget ('' = the parameter file's)"),
         ("partner_frame", "", "the skeleton's tf frame: skeleton_ingest and retarget look it up on "
                               "/tf ('' = the static partner_to_robot)"),
-        ("input_type", "", "skeleton_ingest's input: joint_state, azure_kinect or skeleton3d "
-                           "(human/skeleton) ('' = the parameter file's)"),
+        ("input_type", "", "skeleton_ingest's input: joint_state, azure_kinect, skeleton3d "
+                           "(human/skeleton) or ros4hri (/humans/bodies/tracked + tf) ('' = the "
+                           "parameter file's)"),
+        ("body_selection", "", "whom skeleton_ingest answers: nearest, engaged (ros4hri) or fixed "
+                               "('' = the parameter file's)"),
+        ("reference_frame", "", "input_type ros4hri: the tf frame the bodies are read in "
+                                "('' = torso)"),
         ("contact_radius", "", "retarget's contact override, m (0 = off; '' = the parameter file's)"),
         ("contact_source", "", "retarget's contact weight: geometric or model (interaction/contact) "
                                "('' = the parameter file's)"),
