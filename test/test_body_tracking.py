@@ -52,7 +52,9 @@ def test_bodies_from_markers_and_selection():
     near7 = {**up, "7": up["7"] * 0.1}
     assert sel.update(0.1, near7).body == "3"
     assert sel.update(0.2, {"7": near7["7"]}).body == "3"             # kept through a dropout
-    assert sel.update(1.0, {"7": near7["7"]}).body == "7"             # 3 lost: switch
+    # 7 stands between the robot and where 3 was: 3 may be hidden, kept occluded_keep_time
+    assert sel.update(1.0, {"7": near7["7"]}).body == "3"
+    assert sel.update(2.5, {"7": near7["7"]}).body == "7"             # 3 lost: switch
     assert PartnerPolicy("fixed", "7", hold_time=0.0).update(0.0, up).body == "7"
     assert PartnerPolicy("fixed", "5", hold_time=0.0).update(0.0, up).body is None
     with pytest.raises(ValueError, match="body id"):
@@ -186,7 +188,9 @@ def test_azure_kinect_markers_drive_ingest_and_inference_in_separate_processes(
     up = ",".join(f"{v:g}" for v in CAMERA_TO_Z_UP.ravel())   # integers, as a user types them
     ingest = Proc("skeleton_ingest", "--ros-args", "-p", "input_type:=azure_kinect",
                   "-p", "input_qos:=reliable", "-p", f"model:={model}",
-                  "-p", f"up_rotation:=[{up}]", env=installed_env)
+                  "-p", f"up_rotation:=[{up}]",
+                  # the robot faces the partner (who stands at -x); answered from the first frame
+                  "-p", "robot_yaw:=3.141592653589793", "-p", "hold_time:=0.0", env=installed_env)
     inference = Proc("interaction_inference", "--ros-args", "-p", f"model:={model}",
                      env=installed_env)
     retarget = ProcRetarget("retarget", env=installed_env)

@@ -285,7 +285,7 @@ def main(argv=None):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from ..hri_scene import Scene, load_partner
-    from .common import exit_now, request_stop_on_signals
+    from .common import finish, request_stop_on_signals
     entry = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = []
@@ -351,13 +351,7 @@ def main(argv=None):
     except (ValueError, RuntimeError) as exc:
         print(f"hri_body_stream: error: {exc}", file=sys.stderr)
         code = 1
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    if entry:
-        exit_now(code)
-    return code
+    return finish([node], code, entry)
 
 
 if __name__ == "__main__":

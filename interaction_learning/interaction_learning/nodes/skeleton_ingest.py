@@ -7,20 +7,33 @@ input_type (read-only):
                 human/joint_states) -> AgentPosture of the 54 canonical angles [rad]
   azure_kinect  visualization_msgs/MarkerArray as the Azure Kinect ROS driver publishes body
                 tracking (default body_tracking_data; id = body_id * 100 + k4abt joint index)
-  skeleton3d    interaction_msgs/Skeleton3D (default human/skeleton)
-  The last two give position features: AgentPosture joint_names "<joint>.x|y|z", values [m]
+  skeleton3d    interaction_msgs/Skeleton3D (default human/skeleton; several bodies by body_id)
+  ros4hri       ROS4HRI bodies: hri_msgs/IdsList on humans/bodies/tracked (reliable, volatile,
+                depth 1) and each body's link frames on /tf and /tf_static (tf2_msgs), read in
+                reference_frame (default torso), mapped onto the model's joints by
+                interaction_learning.ros4hri's table (the wrist for the hand; doc/ros4hri.md);
+                a missing or stale link frame is a joint held at its last position; the persons'
+                engagement from humans/persons/*. Needs hri_msgs and tf2_msgs (a clear start-up
+                error without them)
+  The position inputs give position features: AgentPosture joint_names "<joint>.x|y|z", values [m]
   in the partner's body frame (interaction_learning.features, the code training uses); for a
   partner_relative model also "robot/<joint>.x|y|z": the partner seen from the robot, scaled
   to the trained person's size (interaction_learning.robot_view).
 Subscribes  input_topic   (sensor-data QoS by default)
-Publishes   output_topic  (interaction_msgs/AgentPosture, default interaction/observed)
+Publishes   output_topic  (interaction_msgs/AgentPosture, default interaction/observed);
+            position inputs: followed_topic (interaction_msgs/FollowedPartner, default
+            interaction/followed_partner, transient local: whom the robot answers and why)
 Parameters  model (optional model file: its sample_rate sets the rate and its partner joint set
             is checked against this ingestion's output), rate (Hz; 0 = the model's, or 10
             without a model; a rate that disagrees with the model's is an error), input_type,
             input_topic (empty: the input type's usual topic), output_topic, angle_unit
             (rad|deg; joint_state only), max_gap (s, 0.5), input_qos (sensor_data|reliable),
-            agent_id, max_future (s, 1.0), warn_period (s, 2.0); positions only: body_selection
-            (nearest|fixed), body_id, robot_position (x, y, z in the input frame; with a
+            agent_id, max_future (s, 1.0), warn_period (s, 2.0); positions only, the partner
+            policy (interaction_learning.partner_policy): body_selection (nearest|engaged|fixed),
+            body_id (a string or an integer; '' / -1 none), max_distance (m, 2.5),
+            field_of_view (deg, 120), hold_time (s, 0.5), keep_time (s, 0.5),
+            occluded_keep_time (s, 2.0), occlusion_width (m, 0.4), max_jump (m, 0.4),
+            max_bodies (10), robot_yaw (rad, 0); ros4hri: reference_frame; robot_position (x, y, z in the input frame; with a
             partner-relative model and body_x robot, the default [0, 0, 0] means the robot's torso
             as partner_to_robot / the tf tree place it), body_x
             (forward|robot: the body frame's x), up_rotation (9 numbers, row-major, input frame
@@ -33,8 +46,8 @@ Parameters  model (optional model file: its sample_rate sets the rate and its pa
             4 pi: plausibility limit, 0 = none). A model whose partner joints the
             input lacks (azure_kinect: not k4abt joints) is an error at start-up.
             At run time: rate, angle_unit, max_gap, max_future (restart the output grid),
-            agent_id, warn_period, body_selection, body_id, partner_to_robot, tf_max_age take
-            effect; the others are read-only
+            agent_id, warn_period, the partner policy's parameters, partner_to_robot, tf_max_age
+            take effect; the others are read-only
             (set them at start-up; remap topics instead of renaming them).
 Topic names are relative: they resolve in the node's namespace (`-r __ns:=/robot1`).
 
@@ -42,6 +55,12 @@ Bad frames (length mismatch, NaN/inf, absurd values beyond max_abs_angle, unknow
 joints, stamps out of order or too far in the future, absurd sizes) are dropped with a throttled
 warning and counted; they never reach the output. No valid frame for max_gap seconds publishes
 one NOT_TRACKED posture; tracking resumes with the next good frame.
+
+Several people in view (ROS4HRI bodies, Azure Kinect bodies, Skeleton3D messages of several
+body_ids): the partner policy chooses whom to answer, with hysteresis (a passer-by or a bystander
+does not take over); only the followed body is ingested. When the partner leaves or changes, the
+ingest restarts and publishes one NOT_TRACKED posture (interaction_inference resets its model
+state and behaviour selection; retarget goes to rest or to the new partner within its limits).
 
 Two sensors publishing on input_topic: the ingest follows one, the first whose frames arrive,
 told apart by header.frame_id (each sensor driver stamps its own frame), and logs which it
