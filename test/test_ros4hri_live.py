@@ -231,6 +231,10 @@ def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         node.create_subscription(JointState, "/nao/joint_commands",
                                  lambda m: commands.append((time.monotonic(), np.array(m.position))), 1000)
+        from interaction_msgs.msg import AgentPosture
+        lost = []                 # the NOT_TRACKED postures: interaction_inference's restarts
+        node.create_subscription(AgentPosture, "/interaction/observed", lambda m: lost.append(
+            time.monotonic()) if m.tracking_state == m.TRACKING_NOT_TRACKED else None, 100)
         stream = None
         try:
             _wait_chain(node, ex)
@@ -252,6 +256,7 @@ def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
     assert t_follow - t_in <= 1.0, t_follow - t_in
     # between the partner leaving and the new one: the robot went to rest
     t_left = next(t for t, m in followed if m.partner_changed and not m.body_id)
+    assert any(t_left - 0.5 < t < t_follow for t in lost), (lost, t_left, t_follow)
     before = [q for t, q in commands if t_left < t < t_in]
     rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
     assert before, "no commands after the partner left"
@@ -312,3 +317,33 @@ def test_bad_input_kills_no_node_and_sends_no_unsafe_command(recording, installe
     assert out_ing.count("bodies at once") <= 4 / 0.5 + 2
     from interaction_msgs.msg import FollowedPartner as F
     assert any(m.reason == F.REASON_ID_CHANGE for _, m in followed)
+
+
+def test_startup_fails_in_one_line_without_hri_msgs(installed_env, tmp_path):
+    """Without hri_msgs (ros2_tools not sourced) input_type ros4hri stops at start-up with one
+    clear line naming the package, and the stand-in too."""
+    import os
+    import subprocess
+    env = dict(installed_env)
+    for var in ("PYTHONPATH", "AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "CMAKE_PREFIX_PATH"):
+        env[var] = os.pathsep.join(p for p in env.get(var, "").split(os.pathsep)
+                                   if p and "ros2_tools" not in p)
+    probe = subprocess.run(["python", "-c", "import hri_msgs.msg"], env=env, capture_output=True)
+    if probe.returncode == 0:
+        pytest.skip("hri_msgs is installed outside build/ros2_tools: cannot test its absence")
+    p = Proc("skeleton_ingest", "--ros-args", "-p", "input_type:=ros4hri", env=env)
+    p.popen.wait(timeout=60)
+    out = p.stop()
+    fatal = [ln for ln in out.splitlines() if "FATAL" in ln]
+    assert p.popen.returncode == 1 and len(fatal) == 1, out
+    assert "input_type ros4hri needs the hri_msgs package" in fatal[0] and "Traceback" not in out
+    npz = tmp_path / "x.npz"
+    from interaction_learning.importers import interchange, nuisi
+    trial = nuisi.load_v1_pair(shared_path("mocap", "nuisi", "v1"), "wave1")[0]
+    interchange.save(npz, trial)
+    from interaction_learning.processes import executable
+    r = subprocess.run([executable("interaction_learning", "hri_body_stream"), str(npz),
+                        "--wait-subscribers", "0"], env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "needs the hri_msgs package" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
