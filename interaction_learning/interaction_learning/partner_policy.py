@@ -8,7 +8,8 @@ y left, z up; :func:`robot_frame_points` converts an input frame). The policy an
 partner changed (the models' filters must restart) or only its id did (same person).
 
 Eligible bodies: a finite position in front of the robot (x > 0) within ``max_distance`` (m,
-horizontal) and ``field_of_view`` (full angle, rad, centred on x); with ``mode`` ``engaged``
+horizontal; 0: no limit) and ``field_of_view`` (full angle, rad, centred on x; 2 pi: all
+around, behind included); with ``mode`` ``engaged``
 also a person whose engagement is ENGAGED; with ``mode`` ``fixed`` only ``fixed_id``, wherever
 it is (the user named it).
 
@@ -21,7 +22,8 @@ Hysteresis, so that a passer-by or a bystander never takes the robot over:
   passer-by walking between hides the partner for longer than a detector's dropout);
 * a candidate takes over only once nobody is followed, and only after it has been the best
   eligible body continuously for ``hold_time`` s (a passer-by crossing the view does not
-  qualify while the partner is kept, and one walking past an empty scene must linger);
+  qualify while the partner is kept); the only body in view is followed at once (there is
+  nobody to tell it from);
 * an id change of the same person (the detector re-identifies a body: the followed id vanishes
   and a new id appears within ``max_jump`` m of where it was, or two ids swap) continues the
   follow under the new id without a restart. A followed id whose position jumps by more than
@@ -128,7 +130,7 @@ class PartnerPolicy:
         if self.mode == "fixed":             # the id named: wherever it is
             return None if body == self.fixed_id else f"not the fixed id {self.fixed_id!r}"
         d = math.hypot(p[0], p[1])
-        if d > self.max_distance:
+        if self.max_distance > 0 and d > self.max_distance:
             return f"{d:.2f} m away (max_distance {self.max_distance:g} m)"
         if self.field_of_view < 2 * math.pi and (p[0] <= 0 or abs(math.atan2(p[1], p[0]))
                                                   > self.field_of_view / 2):
@@ -211,7 +213,8 @@ class PartnerPolicy:
             left = f"body {cur} left ({what} for over {keep:g} s)"
         for b in order[:1]:         # only the best body may take over, once it won hold_time
             waited = now - self._since[b]
-            if waited >= self.hold_time - 1e-9:
+            alone = len(pos) == 1   # the only body in view: nobody to tell it from
+            if alone or waited >= self.hold_time - 1e-9:
                 self.current, self._last_seen, self._last_pos = b, now, pos[b]
                 return decide(b, mode_reason, f"following body {b}, the best eligible "
                                               f"({eligible[b]:.2f} m away) for {waited:.2f} s"

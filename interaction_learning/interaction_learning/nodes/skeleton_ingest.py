@@ -33,7 +33,9 @@ Parameters  model (optional model file: its sample_rate sets the rate and its pa
             body_id (a string or an integer; '' / -1 none), max_distance (m, 2.5),
             field_of_view (deg, 120), hold_time (s, 0.5), keep_time (s, 0.5),
             occluded_keep_time (s, 2.0), occlusion_width (m, 0.4), max_jump (m, 0.4),
-            max_bodies (10), robot_yaw (rad, 0); ros4hri: reference_frame; robot_position (x, y, z in the input frame; with a
+            max_bodies (10), robot_yaw (rad, 0) (max_distance 0 and field_of_view 360 by default
+            but for ros4hri: a sensor frame has no "in front" until robot_position and
+            robot_yaw place the robot); ros4hri: reference_frame; robot_position (x, y, z in the input frame; with a
             partner-relative model and body_x robot, the default [0, 0, 0] means the robot's torso
             as partner_to_robot / the tf tree place it), body_x
             (forward|robot: the body frame's x), up_rotation (9 numbers, row-major, input frame
@@ -292,10 +294,15 @@ class SkeletonIngestNode(LeanNode):
         self._param_rules["body_id"] = (None, None, None)
         self._param_appliers["body_id"] = lambda v: self._set_policy(fixed_id=_body_id(v))
         cfg["fixed_id"] = _body_id(self.get_parameter("body_id").value)
+        # the zone in front of the robot: by default only where the input frame is the robot's
+        # (ros4hri's reference_frame); a sensor's frame needs robot_position and robot_yaw first
+        robots = self.input_type == "ros4hri"
         for name, default, lo, hi, what in (
-                ("max_distance", 2.5, 0.0, 100.0, "farthest eligible body, m (horizontal)"),
-                ("field_of_view", 120.0, 1.0, 360.0, "full angle in front of the robot a body "
-                                                     "must be in, deg"),
+                ("max_distance", 2.5 if robots else 0.0, 0.0, 100.0, "farthest eligible body, m "
+                                                                     "(horizontal; 0: no limit)"),
+                ("field_of_view", 120.0 if robots else 360.0, 1.0, 360.0, "full angle in front "
+                                                                          "of the robot a body must "
+                                                                          "be in, deg (360: all)"),
                 ("hold_time", 0.5, 0.0, 60.0, "s a new body must be the best eligible one before "
                                               "it is followed"),
                 ("keep_time", 0.5, 0.0, 60.0, "s the followed body is kept while not seen or out "
