@@ -147,7 +147,7 @@ def test_every_import_is_a_declared_dependency_and_none_runs_in_a_circle():
     ros_modules = {"rclpy", "launch", "launch_ros", "ament_index_python", "rosidl_runtime_py",
                    "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",
                    "geometry_msgs", "trajectory_msgs", "visualization_msgs", "diagnostic_msgs",
-                   "rosgraph_msgs", "nav_msgs", "tf2_msgs", "naoqi_bridge_msgs", *ALL_PACKAGES}
+                   "rosgraph_msgs", "nav_msgs", "tf2_msgs", "naoqi_bridge_msgs", "hri_msgs", *ALL_PACKAGES}
     problems, uses, declares = [], {}, {}
     for pkg in PYTHON_PACKAGES:
         declared = declared_dependencies(pkg)
