@@ -89,7 +89,7 @@ def _responses_of(recording, installed_env, ros_context, output, input_type):
         try:
             _wait_chain(node, ex)
             stream = _stream(recording, "--output", output, env=installed_env)
-            spin_until(ex, lambda: not stream.alive, 60.0)
+            spin_until(ex, lambda: not stream.alive(), 60.0)
             spin_until(ex, lambda: len(got) >= recording["frames"], 10.0)
         finally:
             out_s = stream.stop() if stream else ""
@@ -138,7 +138,7 @@ def test_passer_by_and_bystander_never_take_over(recording, installed_env, ros_c
             if selection == "engaged":
                 out.append("--persons")
             stream = _stream(recording, *out, *scenario, env=installed_env)
-            spin_until(ex, lambda: not stream.alive, 90.0)
+            spin_until(ex, lambda: not stream.alive(), 90.0)
             spin_until(ex, lambda: False, 1.0)
         finally:
             out_s = stream.stop() if stream else ""
@@ -240,7 +240,7 @@ def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
             _wait_chain(node, ex)
             stream = _stream(recording, "--leave-at", str(leave), "--new-partner-at", str(arrive),
                              "--loops", "4", "--duration", "14", env=installed_env)
-            spin_until(ex, lambda: not stream.alive, 90.0)
+            spin_until(ex, lambda: not stream.alive(), 90.0)
             spin_until(ex, lambda: False, 1.0)
         finally:
             out_s = stream.stop() if stream else ""
@@ -297,10 +297,10 @@ def test_bad_input_kills_no_node_and_sends_no_unsafe_command(recording, installe
             for k, extra in enumerate(runs):
                 stream = _stream(recording, "--seed", str(10 + k), "--settle", "0.5", *extra,
                                  env=installed_env)
-                spin_until(ex, lambda: not stream.alive, 90.0)
+                spin_until(ex, lambda: not stream.alive(), 90.0)
                 outs.append(stream.stop())
                 spin_until(ex, lambda: False, 1.5)
-                assert ingest.alive and inference.alive, k
+                assert ingest.alive() and inference.alive(), k
         finally:
             out_inf, out_ing = inference.stop(), ingest.stop()
     assert "Traceback" not in "".join(outs) + out_inf + out_ing, out_ing[-3000:]
