@@ -208,15 +208,17 @@ def _over_limits(calls, safety) -> list:
     return bad
 
 
+@pytest.mark.parametrize("leave,arrive", [(3.0, 8.0), (3.0, 3.0)])
 def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
-        recording, installed_env, ros_context):
+        recording, installed_env, ros_context, leave, arrive):
+    """The partner leaves; a new one steps in 5 s later (the robot rests in between) or as the
+    partner leaves (followed once the partner's keep_time is over: the hysteresis at work)."""
     from hri_msgs.msg import IdsList
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from nao_retarget import nao_model as nm
     from nao_retarget.nodes.retarget import RetargetNode
     from rclpy.parameter import Parameter
-    leave, arrive = 3.0, 8.0
     scene = _scene(recording, leave_at=leave, new_partner_at=arrive, loops=4)
     retarget = RetargetNode(context=ros_context, parameter_overrides=[Parameter("balance", value=False)])
     recorder = retarget.safety = SafetyRecorder(retarget.safety)
@@ -247,16 +249,24 @@ def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
             out_inf, out_ing = inference.stop(), ingest.stop()
     assert "Traceback" not in out_s + out_inf + out_ing, out_ing[-3000:]
     new = scene.new_partner_id
-    seq = [(m.body_id, m.partner_changed) for _, m in followed if m.partner_changed]
-    assert [b for b, _ in seq] == [scene.partner_id(0), "", new], [(m.body_id, m.detail) for _, m in followed]
+    seq = [m.body_id for _, m in followed if m.partner_changed]
+    assert seq in ([scene.partner_id(0), "", new], [scene.partner_id(0), new]), \
+        [(m.body_id, m.detail) for _, m in followed]
     # followed within 1 s of the first tracked list naming the new partner
     t_in = next(t for t, ids in tracked if new in ids)
     t_follow = next(t for t, m in followed if m.body_id == new)
     print(f"new partner followed {t_follow - t_in:.3f} s after the first tracked list naming it")
     assert t_follow - t_in <= 1.0, t_follow - t_in
+    # the partner change restarted interaction_inference (a NOT_TRACKED posture)
+    t_left = next(t for t, m in followed if m.partner_changed and m.body_id != scene.partner_id(0))
+    t_left = min(t_left, t_follow)
+    assert any(t_left - 0.5 < t <= t_follow + 0.1 for t in lost), (lost, t_left, t_follow)
+    calls = [c for c in recorder.calls if not c[2]]
+    assert len(calls) >= len(commands) > 50
+    assert _over_limits(recorder.calls, recorder) == []
+    if arrive - leave < 2.0:
+        return
     # between the partner leaving and the new one: the robot went to rest
-    t_left = next(t for t, m in followed if m.partner_changed and not m.body_id)
-    assert any(t_left - 0.5 < t < t_follow for t in lost), (lost, t_left, t_follow)
     before = [q for t, q in commands if t_left < t < t_in]
     rest = np.array([nm.REST_POSTURE[n] for n in nm.JOINT_NAMES])
     assert before, "no commands after the partner left"
@@ -265,9 +275,6 @@ def test_partner_leaves_to_rest_and_a_new_partner_is_followed_within_1_s(
     # the new partner moves the robot again, and no command ever broke the limits
     after = [q for t, q in commands if t > t_follow]
     assert after and max(np.abs(q - before[-1]).max() for q in after) > 0.05
-    calls = [c for c in recorder.calls if not c[2]]
-    assert len(calls) >= len(commands) > 50
-    assert _over_limits(recorder.calls, recorder) == []
     published = np.array([q for _, q in commands])
     outputs = np.array([q for _, q, _ in calls])
     assert all(np.abs(outputs - q).max(axis=1).min() < 1e-12 for q in published[::10])
