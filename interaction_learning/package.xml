@@ -24,6 +24,8 @@
   <exec_depend>tf2_msgs</exec_depend>
   <!-- launch/deprecated/pipeline.launch.py, the old name of interaction_bringup's launch file
        (which depends on this package: it includes it by path, and is not listed here) -->
+  <!-- input_type ros4hri (optional at run time: the node says so when it is missing) -->
+  <exec_depend>hri_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

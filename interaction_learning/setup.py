@@ -39,6 +39,7 @@ setup(
             "interaction_markers = interaction_learning.nodes.interaction_markers:main",
             "delay_monitor = interaction_learning.nodes.delay_monitor:main",
             "teach = interaction_learning.nodes.teach:main",
+            "hri_body_stream = interaction_learning.nodes.hri_body_stream:main",
         ],
     },
 )

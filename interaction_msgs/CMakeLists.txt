@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Skeleton3D.msg"
   "msg/PartnerForecast.msg"
   "msg/ContactPhase.msg"
+  "msg/FollowedPartner.msg"
   "srv/LoadModel.srv"
   "srv/ForgetBehavior.srv"
   "srv/StartTeaching.srv"

@@ -4,7 +4,7 @@ the refused person gets the still people's mean rest (training, evaluation, the 
 and the engine streams the same rest as the batch transform (offline == online). Idle joints
 held at the own rest: found in training, recorded in the model file, applied online as in
 evaluation."""
-from interaction_learning import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
+from interaction_ros import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
 
 import numpy as np
 import pytest

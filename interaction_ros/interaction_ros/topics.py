@@ -11,7 +11,7 @@ from __future__ import annotations
 
 __all__ = [
     "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
-    "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA",
+    "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA", "FOLLOWED_PARTNER",
     "RESPONSE", "BEHAVIORS", "PARTNER_FORECAST", "CONTACT_PHASE", "DELAY_BUDGET", "NAO_JOINT_COMMANDS",
     "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM", "NAO_RETARGET_MARKERS", "NAOQI_JOINT_ANGLES",
     "NAOQI_JOINT_STATES", "DIAGNOSTICS", "ROBOT_DESCRIPTION", "TF", "TF_STATIC", "INTERACTION_MARKERS",
@@ -25,6 +25,7 @@ DEMONSTRATION_INFO = "demonstration/info"            # std_msgs/String JSON, in 
 HUMAN_SKELETON = "human/skeleton"                    # interaction_msgs/Skeleton3D, the partner's 3-D joints
 DEMONSTRATOR_SKELETON = "demonstrator/skeleton"      # the demonstrator's 3-D joints, in training bags
 BODY_TRACKING_DATA = "body_tracking_data"            # visualization_msgs/MarkerArray, Azure Kinect driver
+FOLLOWED_PARTNER = "interaction/followed_partner"    # interaction_msgs/FollowedPartner, whom the ingest follows
 OBSERVED = "interaction/observed"                    # interaction_msgs/AgentPosture at the model rate
 RESPONSE = "interaction/response"                    # interaction_msgs/InteractionResponse
 BEHAVIORS = "interaction/behaviors"                  # interaction_msgs/BehaviorLikelihoods

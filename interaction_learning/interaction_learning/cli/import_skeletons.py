@@ -36,7 +36,7 @@ shared frame is person 1's with z = 0 at a floor estimated from person 1's trunk
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import json

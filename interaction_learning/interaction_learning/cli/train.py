@@ -19,7 +19,7 @@ how many frames) or why it is off; ``--no-contact-adapt`` leaves it out (doc/con
 """
 from __future__ import annotations
 
-from interaction_learning import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
+from interaction_ros import blas_threads  # noqa: F401,I001  (first: pins math threads before numpy loads)
 
 import argparse
 import os
