@@ -29,7 +29,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.append(ROOT)           # the studies package beside scripts/
 
 from interaction_learning import analysis, report as rp, skeleton as sk
-from interaction_learning import contract as rt
+from interaction_ros.topics import BEHAVIORS, DELAY_BUDGET, NAO_JOINT_COMMANDS, NAO_JOINT_STATES, NAO_ODOM, OBSERVED, PIPELINE_TOPICS, bag_topic
+from interaction_ros.stamps import ns_to_seconds
+from interaction_learning.contract import MODEL_RATE_HZ, NameIndex
 from interaction_learning.bagio import read_demonstration_bag
 from interaction_learning.cli.args import number
 from interaction_learning.cli.benchmark import latency_tables
@@ -125,7 +127,7 @@ def main(argv=None):
                       retarget_params=[f"lead:={args.lead}"])
         # The recording also shows partner and robot in Foxglove (doc/ros_usage.md: "Visualisation"), and
         # keeps the delay budget.
-        g.start_recorder(rec, (*rt.PIPELINE_TOPICS, rt.NAO_ODOM, rt.DELAY_BUDGET,
+        g.start_recorder(rec, (*PIPELINE_TOPICS, NAO_ODOM, DELAY_BUDGET,
                                *visualisation_topics()))
         for label, rel in cfg["replay"]:
             say(f"   replaying {rel} ({label}) at real speed")
@@ -167,7 +169,7 @@ def main(argv=None):
     defence = "punch_right_high"
     tr = load_training_set(labelled=[(defence, os.path.join(BAGS, "martial_arts", f"{defence}_{k:02d}"))
                                      for k in range(3)])
-    _, A_t, B_t = bag(f"martial_arts/{defence}_03").aligned(rt.MODEL_RATE_HZ)
+    _, A_t, B_t = bag(f"martial_arts/{defence}_03").aligned(MODEL_RATE_HZ)
     fist, _ = sk.forward_kinematics(B_t)
     forward = fist[:, sk.JOINTS.index("RightHand"), 2]          # the punching fist, forward (cm)
     figs["latent"] = rp.latent_figure(tr.demos[defence], (A_t, B_t), forward,
@@ -178,7 +180,7 @@ def main(argv=None):
     # Fig. 7: generalisation, trained on high and low right punches, tested on a centre punch.
     gen = load_training_set(labelled=[("punch_right", os.path.join(BAGS, "boxing", f"punch_right_{h}_{k:02d}"))
                                       for h in ("high", "low") for k in range(3)])
-    t_g, A_g, B_g = bag("boxing/punch_right_centre_03").aligned(rt.MODEL_RATE_HZ)
+    t_g, A_g, B_g = bag("boxing/punch_right_centre_03").aligned(MODEL_RATE_HZ)
     hips = np.asarray(sk.default_offsets()["Hips"])
 
     def height(A):          # the blocking (left) wrist's height
@@ -189,17 +191,17 @@ def main(argv=None):
         t_g - t_g[0], height(A_g), preds, os.path.join(report, "fig_generalisation.png"),
         "Defence against an unseen centre punch; models trained on high and low punches (paper Fig. 7)")
     # Fig. 8: likelihoods over the replay.
-    beh = data[rt.bag_topic(rt.BEHAVIORS)]
+    beh = data[bag_topic(BEHAVIORS)]
     tb0 = beh[0][0]
     figs["likelihoods"] = rp.likelihood_figure(
-        [rt.ns_to_seconds(t - tb0) for t, _ in beh], behaviors, [list(m.log_likelihoods) for _, m in beh],
+        [ns_to_seconds(t - tb0) for t, _ in beh], behaviors, [list(m.log_likelihoods) for _, m in beh],
         [m.selected_index for _, m in beh],
         [(w0 - tb0 * 1e-9, w1 - tb0 * 1e-9, label) for label, _, w0, w1 in segments],
         os.path.join(report, "fig_likelihoods.png"))
     # Snapshots: opponent, demonstrator and the simulated NAO at the attack's height.
-    figs["snapshots"] = snapshot_figures(key_moments, data[rt.bag_topic(rt.OBSERVED)],
-                                         data[rt.bag_topic(rt.NAO_JOINT_STATES)], bag, report,
-                                         data.get(rt.bag_topic(rt.NAO_ODOM), []))
+    figs["snapshots"] = snapshot_figures(key_moments, data[bag_topic(OBSERVED)],
+                                         data[bag_topic(NAO_JOINT_STATES)], bag, report,
+                                         data.get(bag_topic(NAO_ODOM), []))
     figs["balance_tradeoff"] = offline["figure"]
     contact_text = contact_section(report, figs)
     contact_graph_text = contact_graph_section(out, report, figs)
@@ -212,8 +214,8 @@ def main(argv=None):
         "generalisation_wrist_height_rms_cm_after_tau": gen_err_hist,
         "balance_replay": offline["rows"], "balance_tradeoff": offline["sweep"],
         "lookahead": args.lookahead, "lead_s": args.lead, "delay_budget": budget,
-        "commands": len(data[rt.bag_topic(rt.NAO_JOINT_COMMANDS)]),
-        "joint_states": len(data[rt.bag_topic(rt.NAO_JOINT_STATES)]), "figures": figs,
+        "commands": len(data[bag_topic(NAO_JOINT_COMMANDS)]),
+        "joint_states": len(data[bag_topic(NAO_JOINT_STATES)]), "figures": figs,
         "recording": rec, "contact": contact_text, "contact_graph": contact_graph_text,
         "wall_time_s": round(time.perf_counter() - t_job, 1),
     }
@@ -243,7 +245,7 @@ def nao_hands():
     from nao_retarget import nao_model as nm
     from nao_retarget.ik import NaoIK
     ik = NaoIK()
-    index = rt.NameIndex(nm.JOINT_NAMES, what="NAO joint state")
+    index = NameIndex(nm.JOINT_NAMES, what="NAO joint state")
 
     def hands(js):
         q = np.asarray(js.position, dtype=float)[index.index(list(js.name))]
@@ -270,7 +272,7 @@ def used_lookahead_s(lookahead, margin_s, data, lookahead_max_s=0.5):
     if lookahead != "auto":
         return float(lookahead)
     vals = []
-    for _, m in data.get(rt.bag_topic(rt.DELAY_BUDGET), []):
+    for _, m in data.get(bag_topic(DELAY_BUDGET), []):
         for kv in m.status[0].values:
             if kv.key == "lookahead_auto_s" and kv.value != "nan":
                 vals.append(float(kv.value))
@@ -279,7 +281,7 @@ def used_lookahead_s(lookahead, margin_s, data, lookahead_max_s=0.5):
 
 def last_delay_budget(data):
     """The delay budget delay_monitor published last in the recording ({key: float})."""
-    msgs = data.get(rt.bag_topic(rt.DELAY_BUDGET), [])
+    msgs = data.get(bag_topic(DELAY_BUDGET), [])
     if not msgs:
         return {}
     out = {}

@@ -16,7 +16,8 @@ import os
 import mujoco
 import numpy as np
 
-from interaction_learning import contract as rt
+from interaction_ros.topics import NAO_JOINT_STATES, NAO_ODOM, RESPONSE, bag_topic
+from interaction_ros.stamps import stamp_to_ns
 
 __all__ = ["recorded_balance", "offline_balance", "tradeoff_figure", "set_state", "odom_base"]
 
@@ -28,7 +29,7 @@ def odom_base(odom) -> np.ndarray:
 
 
 def _stamp(m):
-    return rt.stamp_to_ns(m.header.stamp)
+    return stamp_to_ns(m.header.stamp)
 
 
 def set_state(model, data, joint_state, odom=None):
@@ -54,9 +55,9 @@ def recorded_balance(data, segments, model=None):
     from nao_retarget.correspondence import HumanToNao
     from .balance_eval import BalanceMonitor
     from nao_sim_bridge.sim import NaoSim
-    states = data.get(rt.bag_topic(rt.NAO_JOINT_STATES), [])
-    odoms = {_stamp(m): m for _, m in data.get(rt.bag_topic(rt.NAO_ODOM), [])}
-    resp = sorted(data.get(rt.bag_topic(rt.RESPONSE), []), key=lambda x: x[0])
+    states = data.get(bag_topic(NAO_JOINT_STATES), [])
+    odoms = {_stamp(m): m for _, m in data.get(bag_topic(NAO_ODOM), [])}
+    resp = sorted(data.get(bag_topic(RESPONSE), []), key=lambda x: x[0])
     resp_t = [t for t, _ in resp]
     own = model is None
     sim = NaoSim(floating=True) if own else None

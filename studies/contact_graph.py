@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from interaction_learning import contract as rt
+from interaction_ros.stamps import stamp_to_ns
 
 __all__ = ["measure"]
 
@@ -46,9 +46,9 @@ def measure(scene, frame_times, states, odoms, phases=(), rate=10.0, settle=0.5,
     P, hk, contact = scene["partner_torso"], scene["hand"], np.asarray(scene["contact"], bool)
     if len(P) != T:
         raise ValueError(f"{T} frame times for a scene of {len(P)} frames")
-    by_stamp = {rt.stamp_to_ns(o.header.stamp): o for o in odoms}
-    samples = sorted(((rt.stamp_to_ns(js.header.stamp) * 1e-9, js) for js in states
-                      if rt.stamp_to_ns(js.header.stamp) in by_stamp), key=lambda x: x[0])
+    by_stamp = {stamp_to_ns(o.header.stamp): o for o in odoms}
+    samples = sorted(((stamp_to_ns(js.header.stamp) * 1e-9, js) for js in states
+                      if stamp_to_ns(js.header.stamp) in by_stamp), key=lambda x: x[0])
     t0, t1 = frame_times[0] - settle, frame_times[-1] + period
     samples = [(t, js) for t, js in samples if t0 <= t <= t1]
     if not samples:
@@ -64,7 +64,7 @@ def measure(scene, frame_times, states, odoms, phases=(), rate=10.0, settle=0.5,
         times = np.array([t for t, _ in samples])
         hands, torsos = np.zeros((len(samples), 3)), np.zeros((len(samples), 3))
         for i, (t, js) in enumerate(samples):
-            set_state(model, data, js, by_stamp[rt.stamp_to_ns(js.header.stamp)])
+            set_state(model, data, js, by_stamp[stamp_to_ns(js.header.stamp)])
             mon.update(data, t)
             hands[i], torsos[i] = data.site_xpos[site], data.xpos[torso]
         idx = np.searchsorted(times, frame_times + period, side="right") - 1
@@ -79,13 +79,13 @@ def measure(scene, frame_times, states, odoms, phases=(), rate=10.0, settle=0.5,
         snapshot = None
         if render:
             set_state(model, data, samples[idx[snap]][1],
-                      by_stamp[rt.stamp_to_ns(samples[idx[snap]][1].header.stamp)])
+                      by_stamp[stamp_to_ns(samples[idx[snap]][1].header.stamp)])
             snapshot = sim.render(400, 400, azimuth=90.0, elevation=0.0, distance=1.0)
     finally:
         sim.close()
     weight = np.full(T, np.nan)
     for ph in phases:          # stamped with its observation's (the model-rate grid's) time
-        s = rt.stamp_to_ns(ph.header.stamp) * 1e-9
+        s = stamp_to_ns(ph.header.stamp) * 1e-9
         k = int(np.argmin(np.abs(frame_times - s)))
         if abs(frame_times[k] - s) <= 0.5 * period and len(ph.weights):
             weight[k] = float(ph.weights[0])

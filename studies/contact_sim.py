@@ -40,7 +40,8 @@ import time
 
 import numpy as np
 
-from interaction_learning import contract as rt
+from interaction_ros.topics import CONTACT_PHASE, HUMAN_SKELETON, NAO_JOINT_STATES, NAO_ODOM, RESPONSE, qos
+from interaction_ros.stamps import ns_to_stamp, seconds_to_ns, stamp_to_ns
 from interaction_learning.cli.args import number
 from interaction_bringup.processes import Process
 
@@ -109,14 +110,14 @@ class Partner:
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self.Skeleton3D = Skeleton3D
-        self.pub = self.node.create_publisher(Skeleton3D, rt.HUMAN_SKELETON, rt.qos("sensor_data"))
+        self.pub = self.node.create_publisher(Skeleton3D, HUMAN_SKELETON, qos("sensor_data"))
         self.states, self.odoms, self.phases, self.responses = [], [], [], []
         sub = self.node.create_subscription
-        sub(JointState, rt.NAO_JOINT_STATES, self.states.append, rt.qos("reliable", 1000))
-        sub(Odometry, rt.NAO_ODOM, self.odoms.append, rt.qos("reliable", 1000))
-        sub(ContactPhase, rt.CONTACT_PHASE, self.phases.append, rt.qos("reliable", 100))
-        sub(InteractionResponse, rt.RESPONSE, lambda m: self.responses.append((time.time(), m)),
-            rt.qos("reliable", 100))
+        sub(JointState, NAO_JOINT_STATES, self.states.append, qos("reliable", 1000))
+        sub(Odometry, NAO_ODOM, self.odoms.append, qos("reliable", 1000))
+        sub(ContactPhase, CONTACT_PHASE, self.phases.append, qos("reliable", 100))
+        sub(InteractionResponse, RESPONSE, lambda m: self.responses.append((time.time(), m)),
+            qos("reliable", 100))
 
     def spin_until(self, predicate, timeout, step=0.01):
         end = time.monotonic() + timeout
@@ -130,7 +131,7 @@ class Partner:
         from geometry_msgs.msg import Point
         m = self.Skeleton3D(joint_names=list(joints), confidences=[1.0] * len(joints),
                             positions=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in frame])
-        m.header.stamp = rt.ns_to_stamp(stamp_ns, type(m.header.stamp))
+        m.header.stamp = ns_to_stamp(stamp_ns, type(m.header.stamp))
         m.header.frame_id = "camera"
         self.pub.publish(m)
 
@@ -138,7 +139,7 @@ class Partner:
         """``frames`` at ``rate`` on one schedule over every call, stamped as a sensor with a
         steady clock stamps them (first frame's wall time + k periods) and published at that
         wall-clock time; returns their stamps (s)."""
-        period = rt.seconds_to_ns(1.0 / rate)
+        period = seconds_to_ns(1.0 / rate)
         if getattr(self, "_next_ns", None) is None:
             self._next_ns = time.time_ns()
         times = []
@@ -201,7 +202,7 @@ def run(model, out, namespace="/contact_sim", data="meet", shared=None, distance
     # the graph's answer time: frame published -> its response received here
     lags = []
     for t_rx, m in responses:      # stamped with the observation's (model-rate grid) time
-        s = rt.stamp_to_ns(m.header.stamp) * 1e-9
+        s = stamp_to_ns(m.header.stamp) * 1e-9
         k = int(np.argmin(np.abs(times - s)))
         if abs(times[k] - s) <= 0.5 / RATE:
             lags.append(t_rx - times[k])

@@ -37,11 +37,11 @@ def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_0
     """Publish ``frames`` (looped) at ``rate`` Hz for ``seconds``, stamps from ``base_s``;
     return the publish times by stamp (ns)."""
     from sensor_msgs.msg import JointState
-    from interaction_learning import contract as rt
+    from interaction_ros.stamps import NS_PER_S, ns_to_stamp, seconds_to_ns
     sent = {}
     period = 1.0 / rate
     n = int(seconds * rate)
-    base = rt.NS_PER_S * int(base_s)
+    base = NS_PER_S * int(base_s)
     t0 = time.monotonic() + 0.05
     msg = JointState(name=list(names))
     for k in range(n):
@@ -51,8 +51,8 @@ def run_stream(node, executor, pub, names, frames, rate, seconds, base_s=1_700_0
             if now >= due:
                 break
             executor.spin_once(timeout_sec=min(due - now, 0.005))
-        stamp = base + rt.seconds_to_ns(k / rate)
-        msg.header.stamp = rt.ns_to_stamp(stamp, type(msg.header.stamp))
+        stamp = base + seconds_to_ns(k / rate)
+        msg.header.stamp = ns_to_stamp(stamp, type(msg.header.stamp))
         msg.position = frames[k % len(frames)].tolist()
         sent[stamp] = time.monotonic()
         pub.publish(msg)
@@ -71,7 +71,8 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seco
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from interaction_msgs.msg import InteractionResponse
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import HUMAN_JOINT_STATES, NAO_JOINT_COMMANDS, RESPONSE, qos
+    from interaction_ros.stamps import stamp_to_ns
     from interaction_learning.model_io import read_metadata
     if ingest_rate is None:
         ingest_rate = float(read_metadata(model)["sample_rate"])
@@ -86,13 +87,13 @@ def measure(model, bag, output="response", rates=(30.0,), ingest_rate=None, seco
     arrivals = {}
 
     def on_out(msg):
-        arrivals[rt.stamp_to_ns(msg.header.stamp)] = time.monotonic()
+        arrivals[stamp_to_ns(msg.header.stamp)] = time.monotonic()
     if retarget:
-        topic, mtype = rt.NAO_JOINT_COMMANDS, JointState
+        topic, mtype = NAO_JOINT_COMMANDS, JointState
     else:
-        topic, mtype = rt.RESPONSE, InteractionResponse
+        topic, mtype = RESPONSE, InteractionResponse
     node.create_subscription(mtype, topic, on_out, 1000)
-    pub = node.create_publisher(JointState, rt.HUMAN_JOINT_STATES, rt.qos("sensor_data"))
+    pub = node.create_publisher(JointState, HUMAN_JOINT_STATES, qos("sensor_data"))
 
     sessions = [0]
 
@@ -197,7 +198,8 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from interaction_msgs.msg import InteractionResponse
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import HUMAN_JOINT_STATES, NAO_JOINT_COMMANDS, RESPONSE, qos
+    from interaction_ros.stamps import stamp_to_ns
 
     names, frames = _frames(bag)
     rclpy.init()
@@ -206,13 +208,13 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
     ex.add_node(node)
     freeze_startup_heap()     # the measuring process's own full GC sweeps would show as latency
     arrivals = {"response": {}, "command": {}}
-    node.create_subscription(InteractionResponse, rt.RESPONSE,
-                             lambda m: arrivals["response"].__setitem__(rt.stamp_to_ns(m.header.stamp),
+    node.create_subscription(InteractionResponse, RESPONSE,
+                             lambda m: arrivals["response"].__setitem__(stamp_to_ns(m.header.stamp),
                                                                         time.monotonic()), 1000)
-    node.create_subscription(JointState, rt.NAO_JOINT_COMMANDS,
-                             lambda m: arrivals["command"].__setitem__(rt.stamp_to_ns(m.header.stamp),
+    node.create_subscription(JointState, NAO_JOINT_COMMANDS,
+                             lambda m: arrivals["command"].__setitem__(stamp_to_ns(m.header.stamp),
                                                                        time.monotonic()), 1000)
-    pub = node.create_publisher(JointState, rt.HUMAN_JOINT_STATES, rt.qos("sensor_data"))
+    pub = node.create_publisher(JointState, HUMAN_JOINT_STATES, qos("sensor_data"))
     rows = []
     session = 0
     try:
@@ -238,7 +240,7 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
                     deadline = time.monotonic() + 40
                     while time.monotonic() < deadline and (
                             pub.get_subscription_count() == 0
-                            or node.count_publishers(rt.NAO_JOINT_COMMANDS) == 0):
+                            or node.count_publishers(NAO_JOINT_COMMANDS) == 0):
                         ex.spin_once(timeout_sec=0.05)
                         procs.check()
                     base = 1_700_000_000 + 1000 * session
@@ -256,7 +258,7 @@ def measure_layouts(model, bag, rates=(30.0, 120.0), model_rate=30.0, seconds=6.
                 finally:
                     procs.stop_all(timeout=10)
                     deadline = time.monotonic() + 10
-                    while time.monotonic() < deadline and node.count_publishers(rt.RESPONSE) > 0:
+                    while time.monotonic() < deadline and node.count_publishers(RESPONSE) > 0:
                         ex.spin_once(timeout_sec=0.05)
                 step = max(1, int(round(rate / model_rate)))
                 due = sorted(sent)[::step]

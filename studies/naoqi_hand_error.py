@@ -27,7 +27,7 @@ import sys
 import time
 
 from interaction_learning import analysis
-from interaction_learning import contract as rt
+from interaction_ros.topics import NAOQI_JOINT_ANGLES, NAOQI_JOINT_STATES, NAO_JOINT_STATES, NAO_ODOM, RESPONSE, bag_topic
 from interaction_learning.cli.train import train_from_bags
 from interaction_bringup.process_graph import ProcessGraph, replay
 from studies import balance_report as br
@@ -52,7 +52,7 @@ class AnglesChecker:
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("joint_angles_checker", context=self.ctx)
         self.n, self.bad, self.scale = 0, [], velocity_scale
-        self.node.create_subscription(nq.joint_angles_type(), rt.bag_topic(rt.NAOQI_JOINT_ANGLES), self.check, 1000)
+        self.node.create_subscription(nq.joint_angles_type(), bag_topic(NAOQI_JOINT_ANGLES), self.check, 1000)
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self.thread = threading.Thread(target=self.ex.spin, daemon=True)
@@ -81,12 +81,12 @@ def run(interface, model, trials, out):
     """{trial: recorded_balance summary} of one pass through the pipeline on ``interface``."""
     rec = os.path.join(out, f"bag_{interface}")
     shutil.rmtree(rec, ignore_errors=True)
-    states = rt.NAOQI_JOINT_STATES if interface == "naoqi" else rt.NAO_JOINT_STATES
+    states = NAOQI_JOINT_STATES if interface == "naoqi" else NAO_JOINT_STATES
     segments = []
     checker = AnglesChecker() if interface == "naoqi" else None
     with ProcessGraph(os.path.join(out, f"logs_{interface}")) as g:
         g.start_nodes(model, floating=True, interface=interface)
-        g.start_recorder(rec, (rt.RESPONSE, states, rt.NAO_ODOM))
+        g.start_recorder(rec, (RESPONSE, states, NAO_ODOM))
         for rel in trials:
             print(f"  {interface}: replaying {rel}", flush=True)
             segments.append((rel, rel, *replay(os.path.join(BAGS, rel))))
@@ -100,7 +100,7 @@ def run(interface, model, trials, out):
                  "absolute)"), flush=True)
     data = analysis.read_topics(rec)
     if interface == "naoqi":         # the robot's joint_states: where the main job reads them
-        data[rt.bag_topic(rt.NAO_JOINT_STATES)] = data.pop(rt.bag_topic(rt.NAOQI_JOINT_STATES), [])
+        data[bag_topic(NAO_JOINT_STATES)] = data.pop(bag_topic(NAOQI_JOINT_STATES), [])
     return br.recorded_balance(data, segments)
 
 

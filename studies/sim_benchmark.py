@@ -38,7 +38,7 @@ def main(argv=None):
 
     import rclpy
     from sensor_msgs.msg import JointState
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import NAO_JOINT_COMMANDS, NAO_JOINT_STATES
     from nao_retarget import nao_model as nm
     from interaction_bringup.processes import Process
     proc = Process("nao_sim_bridge", "nao_sim", "--ros-args", "-p", "floating:=false",
@@ -46,9 +46,9 @@ def main(argv=None):
     rclpy.init()
     node = rclpy.create_node("sim_benchmark")
     states = []
-    node.create_subscription(JointState, rt.NAO_JOINT_STATES,
+    node.create_subscription(JointState, NAO_JOINT_STATES,
                              lambda m: states.append((time.monotonic(), dict(zip(m.name, m.position)))), 100)
-    pub = node.create_publisher(JointState, rt.NAO_JOINT_COMMANDS, 10)
+    pub = node.create_publisher(JointState, NAO_JOINT_COMMANDS, 10)
     try:
         end = time.monotonic() + 30
         while time.monotonic() < end and (pub.get_subscription_count() == 0 or not states):

@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 
-from interaction_learning import contract as rt
+from interaction_ros.stamps import ns_to_seconds, seconds_to_ns, stamp_to_ns
 
 __all__ = ["snapshot_figures"]
 
@@ -28,22 +28,22 @@ def snapshot_figures(key_moments, obs, states_msgs, read_bag, folder, odoms=()):
     from nao_sim_bridge.sim import NaoSim
     tracked = AgentPosture.TRACKING_TRACKED
     root = np.asarray(sk.default_offsets()["Hips"])
-    odom_by_stamp = {rt.stamp_to_ns(m.header.stamp): m for _, m in odoms}
+    odom_by_stamp = {stamp_to_ns(m.header.stamp): m for _, m in odoms}
     sim = NaoSim(floating=bool(odom_by_stamp))
     paths = []
     try:
         for k, (label, rel, t_key, lo, hi) in enumerate(key_moments):
             d = read_bag(rel)
-            t_rel = rt.ns_to_seconds(t_key - min(rt.stamp_to_ns(m.header.stamp) for t, m in obs
+            t_rel = ns_to_seconds(t_key - min(stamp_to_ns(m.header.stamp) for t, m in obs
                                                  if lo <= t <= hi and m.tracking_state == tracked))
             i_o = int(np.clip(np.searchsorted(d.opponent_times - d.opponent_times[0], t_rel), 0, len(d.opponent) - 1))
             i_d = int(np.clip(np.searchsorted(d.demonstrator_times - d.demonstrator_times[0], t_rel), 0,
                               len(d.demonstrator) - 1))
             # The NAO state recorded at the same moment (receive time of that observation + 0.2 s).
-            t_obs = [t for t, m in obs if lo <= t <= hi and rt.stamp_to_ns(m.header.stamp) >= t_key]
-            t_nao = (t_obs[0] if t_obs else hi) + rt.seconds_to_ns(0.2)
+            t_obs = [t for t, m in obs if lo <= t <= hi and stamp_to_ns(m.header.stamp) >= t_key]
+            t_nao = (t_obs[0] if t_obs else hi) + seconds_to_ns(0.2)
             js = min(states_msgs, key=lambda x: abs(x[0] - t_nao))[1]
-            set_state(sim.model, sim.data, js, odom_by_stamp.get(rt.stamp_to_ns(js.header.stamp)))
+            set_state(sim.model, sim.data, js, odom_by_stamp.get(stamp_to_ns(js.header.stamp)))
             img = sim.render(360, 420, azimuth=200, elevation=-8, distance=1.0)
             fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.3, 1]})
             rp.draw_skeleton(axes[0], d.opponent[i_o], root, "tab:red", label="opponent (human)")

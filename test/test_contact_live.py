@@ -165,7 +165,8 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
     from geometry_msgs.msg import Point
     from rclpy.parameter import Parameter
     from conftest import driver_and_executor, spin_until
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import CONTACT_PHASE, HUMAN_SKELETON, OBSERVED, PARTNER_FORECAST, RESPONSE, qos
+    from interaction_ros.stamps import NS_PER_S, ns_to_stamp
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
     from interaction_msgs.msg import (AgentPosture, ContactPhase, InteractionResponse,
@@ -179,23 +180,23 @@ def _run_live(ros_context, model, B_sensor, ingest_params=(), tf_publish=None, t
     with driver_and_executor(ros_context, ingest, inference) as (driver, ex):
         if tf_publish is not None:
             tf_publish(driver, ex)
-        pub = driver.create_publisher(Skeleton3D, rt.HUMAN_SKELETON, rt.qos("sensor_data"))
-        driver.create_subscription(AgentPosture, rt.OBSERVED, observed.append, rt.qos("reliable", 100))
-        driver.create_subscription(InteractionResponse, rt.RESPONSE, responses.append,
-                                   rt.qos("reliable", 100))
-        driver.create_subscription(ContactPhase, rt.CONTACT_PHASE, phases.append,
-                                   rt.qos("reliable", 100))
-        driver.create_subscription(PartnerForecast, rt.PARTNER_FORECAST, forecasts.append,
-                                   rt.qos("reliable", 100))
+        pub = driver.create_publisher(Skeleton3D, HUMAN_SKELETON, qos("sensor_data"))
+        driver.create_subscription(AgentPosture, OBSERVED, observed.append, qos("reliable", 100))
+        driver.create_subscription(InteractionResponse, RESPONSE, responses.append,
+                                   qos("reliable", 100))
+        driver.create_subscription(ContactPhase, CONTACT_PHASE, phases.append,
+                                   qos("reliable", 100))
+        driver.create_subscription(PartnerForecast, PARTNER_FORECAST, forecasts.append,
+                                   qos("reliable", 100))
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0
                           and inference.pub_response.get_subscription_count() > 0, 5.0)
-        t0 = driver.get_clock().now().nanoseconds - 10 * rt.NS_PER_S
+        t0 = driver.get_clock().now().nanoseconds - 10 * NS_PER_S
         for k, frame in enumerate(B_sensor):
             m = Skeleton3D(joint_names=list(CONTACT_JOINTS),
                            positions=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in frame],
                            confidences=[1.0] * len(CONTACT_JOINTS))
-            lag = 2 * rt.NS_PER_S if k >= len(B_sensor) - late else 0
-            m.header.stamp = rt.ns_to_stamp(t0 + k * rt.NS_PER_S // 10 + lag, type(m.header.stamp))
+            lag = 2 * NS_PER_S if k >= len(B_sensor) - late else 0
+            m.header.stamp = ns_to_stamp(t0 + k * NS_PER_S // 10 + lag, type(m.header.stamp))
             m.header.frame_id = "camera"
             pub.publish(m)
             assert spin_until(ex, lambda: ingest.received > k, 2.0)
@@ -331,7 +332,8 @@ def test_live_contact_through_tf(meet_models, ros_context):
     from geometry_msgs.msg import TransformStamped
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import TF, TF_STATIC, qos
+    from interaction_ros.stamps import NS_PER_S, ns_to_stamp
     from interaction_learning.model_io import read_metadata
     from interaction_learning.tf_tree import Transform, parse_transform
     height = read_metadata(meet_models["contact"])["feature_options"]["controlled_height"]
@@ -343,7 +345,7 @@ def test_live_contact_through_tf(meet_models, ros_context):
         q = _quat(T.R)
         ts = TransformStamped()
         ts.header.frame_id, ts.child_frame_id = parent, child
-        ts.header.stamp = rt.ns_to_stamp(stamp_ns, type(ts.header.stamp))
+        ts.header.stamp = ns_to_stamp(stamp_ns, type(ts.header.stamp))
         (ts.transform.translation.x, ts.transform.translation.y,
          ts.transform.translation.z) = map(float, T.t)
         (ts.transform.rotation.x, ts.transform.rotation.y, ts.transform.rotation.z,
@@ -353,14 +355,14 @@ def test_live_contact_through_tf(meet_models, ros_context):
     holder = {}
 
     def tf_publish(driver, ex):
-        static = driver.create_publisher(TFMessage, rt.TF_STATIC, QoSProfile(
+        static = driver.create_publisher(TFMessage, TF_STATIC, QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
             reliability=ReliabilityPolicy.RELIABLE))
         static.publish(TFMessage(transforms=[stamped("world", "camera", world_cam, 0)]))
-        holder["tf"] = driver.create_publisher(TFMessage, rt.TF, rt.qos("reliable", 100))
-        t0 = driver.get_clock().now().nanoseconds - 10 * rt.NS_PER_S
+        holder["tf"] = driver.create_publisher(TFMessage, TF, qos("reliable", 100))
+        t0 = driver.get_clock().now().nanoseconds - 10 * NS_PER_S
         holder["tf"].publish(TFMessage(transforms=[
-            stamped("world", "torso", world_torso, t0 + k * rt.NS_PER_S // 10)
+            stamped("world", "torso", world_torso, t0 + k * NS_PER_S // 10)
             for k in range(len(B_sensor))]))
     observed, responses, stats = _run_live(
         ros_context, meet_models["contact"], B_sensor,
@@ -392,14 +394,14 @@ def test_retarget_takes_the_partner_from_the_same_tf_tree(ros_context):
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from conftest import driver_and_executor, spin_until
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import TF_STATIC
     from interaction_msgs.msg import Skeleton3D
     from nao_retarget.contact_target import to_robot
     from nao_retarget.nodes.retarget import RetargetNode
     node = RetargetNode(context=ros_context, parameter_overrides=[
         Parameter("contact_radius", value=0.1), Parameter("partner_frame", value="camera")])
     with driver_and_executor(ros_context, node) as (driver, ex):
-        static = driver.create_publisher(TFMessage, rt.TF_STATIC, QoSProfile(
+        static = driver.create_publisher(TFMessage, TF_STATIC, QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
             reliability=ReliabilityPolicy.RELIABLE))
         ts = TransformStamped()

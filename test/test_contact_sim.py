@@ -77,11 +77,11 @@ def _sim_messages(sim, stamp_ns, dx=0.0):
     stamped ``stamp_ns``."""
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
-    from interaction_learning import contract as rt
+    from interaction_ros.stamps import ns_to_stamp
     q, _, _ = sim.joint_state()
     js = JointState(name=sim.joint_names, position=q.tolist())
     od = Odometry()
-    js.header.stamp = od.header.stamp = rt.ns_to_stamp(stamp_ns, type(js.header.stamp))
+    js.header.stamp = od.header.stamp = ns_to_stamp(stamp_ns, type(js.header.stamp))
     p, o = od.pose.pose.position, od.pose.pose.orientation
     p.x, p.y, p.z = (float(x) for x in sim.data.qpos[:3] + [dx, 0, 0])
     o.w, o.x, o.y, o.z = (float(x) for x in sim.data.qpos[3:7])

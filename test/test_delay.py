@@ -57,7 +57,9 @@ def test_wrist_lag_of_a_replay_on_the_run_clock():
     observations' delivery, then the robot's recorded hands are cross-correlated with them."""
     from types import SimpleNamespace as NS
     from builtin_interfaces.msg import Time
-    from interaction_learning import analysis, contract as rt
+    from interaction_learning import analysis
+    from interaction_ros.topics import NAO_JOINT_STATES, OBSERVED, bag_topic
+    from interaction_ros.stamps import ns_to_stamp
     bag_t0, run_t0, lag = 1_000 * 10**9, 5_000 * 10**9, 0.18
     hands = lambda s: np.array([np.sin(2.3 * s), np.cos(1.7 * s), 0.2 * np.sin(4.1 * s), 0, 0, 0.1])
     demo_t = np.arange(0, 5, 1 / 30)
@@ -65,11 +67,11 @@ def test_wrist_lag_of_a_replay_on_the_run_clock():
               demonstrator=np.stack([hands(s) for s in demo_t]))
 
     def msg(stamp_ns, pos=()):
-        return NS(header=NS(stamp=rt.ns_to_stamp(int(stamp_ns), Time)), position=list(pos))
+        return NS(header=NS(stamp=ns_to_stamp(int(stamp_ns), Time)), position=list(pos))
     # observations every 0.1 s, delivered 2 ms after the replay put the frame out
     obs = [(run_t0 + int(s * 1e9) + 2_000_000, msg(bag_t0 + s * 1e9)) for s in np.arange(0, 5, 0.1)]
     states = [(run_t0 + int(s * 1e9), msg(run_t0 + s * 1e9, hands(s - lag))) for s in np.arange(0, 5, 0.01)]
-    data = {rt.bag_topic(rt.OBSERVED): obs, rt.bag_topic(rt.NAO_JOINT_STATES): states}
+    data = {bag_topic(OBSERVED): obs, bag_topic(NAO_JOINT_STATES): states}
     out = analysis.wrist_lag(data, [("x", "trial", run_t0 * 1e-9, run_t0 * 1e-9 + 5)], lambda b: demo,
                              lambda js: np.reshape(js.position, (2, 3)), lambda a: a.reshape(2, 3))
     assert abs(out["trial"]["wrist_lag_ms"] - 1e3 * lag + 2) < 4 and out["trial"]["wrist_lag_corr"] > 0.95

@@ -99,7 +99,7 @@ def test_a_bag_gives_the_same_model_frames_through_training_and_through_the_inge
     JointState names/positions/stamps, as the node receives them), stamps included; also at a
     rate that does not divide the bag's 30 Hz."""
     from conftest import REPO
-    from interaction_learning import contract as rt
+    from interaction_ros.stamps import stamp_to_ns
     from interaction_learning.dataset import load_training_set
     from rosbags.rosbag2 import Reader
     from interaction_learning.bagio import OPPONENT_TOPIC, read_demonstration_bag, typestore
@@ -115,7 +115,7 @@ def test_a_bag_gives_the_same_model_frames_through_training_and_through_the_inge
         conns = [c for c in r.connections if c.topic == OPPONENT_TOPIC]
         for conn, _, raw in r.messages(connections=conns):
             m = ts.deserialize_cdr(raw, conn.msgtype)
-            online += ing.push(list(m.name), m.position, rt.stamp_to_ns(m.header.stamp))
+            online += ing.push(list(m.name), m.position, stamp_to_ns(m.header.stamp))
     stamps = np.array([t for t, _ in online])
     frames_online = np.array([a for _, a in online])
     # Training keeps the grid points where the demonstrator exists too: a prefix of the stream.

@@ -258,8 +258,10 @@ def test_no_module_imports_itself_through_a_circle(pkg):
                                      ("nao_retarget", "composed_nao")])
 def test_the_moved_pipeline_executables_name_the_composed_ones_and_start_nothing(pkg, new, installed_env):
     exe = INSTALL / pkg / "lib" / pkg / "pipeline"
-    out = subprocess.run([str(exe), "--help"], env=installed_env, capture_output=True, text=True, timeout=60)
+    out = subprocess.run([str(exe), "-p", "x"], env=installed_env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out
     assert out.stderr.strip() == (f"{pkg} pipeline: error: moved to `ros2 run interaction_bringup "
                                   f"{new}` (same arguments)"), out.stderr
     assert out.stdout == ""
+    out = subprocess.run([str(exe), "--help"], env=installed_env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and f"usage: ros2 run interaction_bringup {new}" in out.stdout, out

@@ -94,7 +94,7 @@ def test_delay_monitor_measures_the_stages_and_the_tracking_lag(ros_context):
     the published budget names the tracking lag and the automatic lookahead."""
     from builtin_interfaces.msg import Time
     from sensor_msgs.msg import JointState
-    from interaction_learning import contract as rt
+    from interaction_ros.stamps import ns_to_stamp, seconds_to_ns
     from interaction_learning.nodes.delay_monitor import DelayMonitorNode
     from interaction_msgs.msg import AgentPosture
     node = DelayMonitorNode(context=ros_context, parameter_overrides=[Parameter("period", value=0.1)])
@@ -107,7 +107,7 @@ def test_delay_monitor_measures_the_stages_and_the_tracking_lag(ros_context):
         node._now_ns = lambda: clock[0]             # receive times: those of a live stream
         events = [(i / 30.0, "cmd") for i in range(120)] + [(i / 100.0, "state") for i in range(400)]
         for s, kind in sorted(events):              # 4 s: 30 Hz commands, 100 Hz states 120 ms behind
-            clock[0] = t0 + rt.seconds_to_ns(s)
+            clock[0] = t0 + seconds_to_ns(s)
             if kind == "cmd":
                 node.on_command(JointState(name=names, position=[0.5 * np.sin(2.0 * s), 0.3 * np.sin(3.1 * s)]))
             else:
@@ -115,7 +115,7 @@ def test_delay_monitor_measures_the_stages_and_the_tracking_lag(ros_context):
                                                                      0.5 * np.sin(2.0 * (s - 0.12))]))
         del node._now_ns
         obs = AgentPosture()
-        obs.header.stamp = rt.ns_to_stamp(node.get_clock().now().nanoseconds, Time)
+        obs.header.stamp = ns_to_stamp(node.get_clock().now().nanoseconds, Time)
         node.on_observed(obs)
         node.on_response(InteractionResponse(header=obs.header))
         b = node.budget()

@@ -94,11 +94,11 @@ def _handshake_library(root):
 
 def _skeleton(names, P, stamp_ns, body):
     from geometry_msgs.msg import Point
-    from interaction_learning import contract as rt
+    from interaction_ros.stamps import ns_to_stamp
     from interaction_msgs.msg import Skeleton3D
     m = Skeleton3D(body_id=body, joint_names=list(names),
                    positions=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in P])
-    m.header.stamp = rt.ns_to_stamp(int(stamp_ns), type(m.header.stamp))
+    m.header.stamp = ns_to_stamp(int(stamp_ns), type(m.header.stamp))
     m.header.frame_id = "camera"
     return m
 
@@ -115,7 +115,8 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
     from conftest import driver_and_executor, spin_until
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import HUMAN_SKELETON, RESPONSE, qos
+    from interaction_ros.stamps import stamp_to_ns
     from interaction_learning.importers.nuisi import JOINTS
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_learning.nodes.skeleton_ingest import SkeletonIngestNode
@@ -135,13 +136,13 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
         Parameter("model", value=model)])
     responses, summaries, feedback = [], [], []
     with driver_and_executor(ros_context, teach, ingest, inference) as (driver, ex):
-        bodies_pub = driver.create_publisher(Skeleton3D, "tracker/bodies", rt.qos("sensor_data"))
-        partner_pub = driver.create_publisher(Skeleton3D, rt.HUMAN_SKELETON, rt.qos("reliable", 100))
-        driver.create_subscription(InteractionResponse, rt.RESPONSE, responses.append,
-                                   rt.qos("reliable", 1000))
+        bodies_pub = driver.create_publisher(Skeleton3D, "tracker/bodies", qos("sensor_data"))
+        partner_pub = driver.create_publisher(Skeleton3D, HUMAN_SKELETON, qos("reliable", 100))
+        driver.create_subscription(InteractionResponse, RESPONSE, responses.append,
+                                   qos("reliable", 1000))
         from std_msgs.msg import String
         driver.create_subscription(String, "teach/summary", lambda m: summaries.append(json.loads(m.data)),
-                                   rt.qos("reliable", 100))
+                                   qos("reliable", 100))
         client = ActionClient(driver, TeachBehavior, "teach/teach")
         end = driver.create_client(Trigger, "teach/end_session")
         assert client.wait_for_server(timeout_sec=5.0) and spin_until(
@@ -183,7 +184,7 @@ def test_teach_rocket_live_and_swap_under_stream(tmp_path, ros_context):
         fut = forget.call_async(ForgetBehavior.Request(behavior="handshake"))
         assert spin_until(ex, fut.done, 60.0) and fut.result().success, fut.result().message
         assert list(fut.result().behaviors) == ["rocket"] == inference.engine.behaviors
-    stamps = np.array([rt.stamp_to_ns(r.header.stamp) for r in responses[n0:]])
+    stamps = np.array([stamp_to_ns(r.header.stamp) for r in responses[n0:]])
     gaps = np.diff(stamps) * 1e-9
     assert len(stamps) > 50 and gaps.max() <= 0.1 + 1e-6, gaps.max()     # one model period
     after = [r.behavior for r in responses[n_swap:]]
@@ -208,7 +209,7 @@ def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
     from conftest import driver_and_executor, spin_until
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import qos
     from interaction_learning.importers.nuisi import JOINTS
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
     from interaction_learning.nodes.teach import TeachNode
@@ -225,7 +226,7 @@ def test_teach_failures_keep_the_running_model(tmp_path, ros_context):
     inference = InteractionInferenceNode(context=ros_context, parameter_overrides=[
         Parameter("model", value=model)])
     with driver_and_executor(ros_context, teach, inference) as (driver, ex):
-        pub = driver.create_publisher(Skeleton3D, "tracker/bodies", rt.qos("sensor_data"))
+        pub = driver.create_publisher(Skeleton3D, "tracker/bodies", qos("sensor_data"))
         client = ActionClient(driver, TeachBehavior, "teach/teach")
         end = driver.create_client(Trigger, "teach/end_session")
         forget = driver.create_client(ForgetBehavior, "teach/forget")
@@ -327,7 +328,8 @@ def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
     from std_srvs.srv import Trigger
     from visualization_msgs.msg import Marker, MarkerArray
     from conftest import driver_and_executor, spin_until
-    from interaction_learning import contract as rt
+    from interaction_ros.topics import qos
+    from interaction_ros.stamps import ns_to_stamp
     from interaction_learning import skeleton as sk
     from interaction_learning.importers.nuisi import JOINTS
     from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
@@ -349,8 +351,8 @@ def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
         Parameter("model", value=model)])
     ns0 = 1_700_000_000 * 10**9
     with driver_and_executor(ros_context, kinect, skel, inference) as (driver, ex):
-        markers = driver.create_publisher(MarkerArray, "/k/body_tracking_data", rt.qos("sensor_data"))
-        bodies = driver.create_publisher(Skeleton3D, "tracker/bodies", rt.qos("sensor_data"))
+        markers = driver.create_publisher(MarkerArray, "/k/body_tracking_data", qos("sensor_data"))
+        bodies = driver.create_publisher(Skeleton3D, "tracker/bodies", qos("sensor_data"))
         assert spin_until(ex, lambda: markers.get_subscription_count() and bodies.get_subscription_count(), 5.0)
 
         def run(ns, publish, frames, node, goal):
@@ -374,7 +376,7 @@ def test_teach_azure_kinect_markers_and_a_v1_session(tmp_path, ros_context):
             for body, P in (("7", rocket["7"]), ("3", rocket["3"])):
                 for j, (x, y, z) in zip(k4, P[k]):
                     m = Marker(id=int(body) * 100 + j, action=Marker.ADD)
-                    m.header.stamp = rt.ns_to_stamp(ns0 + int(round(t[k] * 1e9)), type(m.header.stamp))
+                    m.header.stamp = ns_to_stamp(ns0 + int(round(t[k] * 1e9)), type(m.header.stamp))
                     m.header.frame_id = "depth_camera_link"
                     m.pose = Pose()
                     m.pose.position = Point(x=float(x), y=float(y), z=float(z))

@@ -7,7 +7,10 @@ from __future__ import annotations
 import os
 import time
 
-from interaction_ros import topics as rt
+from interaction_ros.topics import (BEHAVIORS, HUMAN_JOINT_STATES, NAOQI_JOINT_ANGLES, NAOQI_JOINT_STATES,
+                                   NAO_JOINT_COMMANDS, NAO_JOINT_STATES, NAO_ODOM, OBSERVED,
+                                   PIPELINE_TOPICS, RESPONSE, TF, TF_STATIC, VISUALISATION_TOPICS,
+                                   bag_topic)
 
 from .processes import CAPTURE, Process, ProcessGroup
 
@@ -25,7 +28,7 @@ def _graph_counts(topics, timeout: float, condition):
     try:
         end = time.monotonic() + timeout
         while True:
-            names = [rt.bag_topic(t) for t in topics]
+            names = [bag_topic(t) for t in topics]
             pubs = [node.count_publishers(t) for t in names]
             subs = [node.count_subscribers(t) for t in names]
             if condition(pubs, subs):
@@ -47,7 +50,7 @@ def wait_for_graph(publishers, subscribers, timeout: float = 60.0) -> bool:
     return ok
 
 
-def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 1.0, timeout: float = 120.0):
+def replay(bag, topics=(HUMAN_JOINT_STATES,), delay: float = 1.0, timeout: float = 120.0):
     """Play ``topics`` of a bag at real speed through bag_replay (waits for subscribers);
     returns (wall start, wall end) in time.time() seconds; RuntimeError with its output if it
     fails.
@@ -60,7 +63,7 @@ def replay(bag, topics=(rt.HUMAN_JOINT_STATES,), delay: float = 1.0, timeout: fl
     t0 = time.time()
     # Reliable, like the job's ingest subscription: the bags offer sensor-data QoS (best effort),
     # and the job measures the models, so no frame may be dropped on a busy machine.
-    p = Process("interaction_learning", "bag_replay", bag, "--topics", *[rt.bag_topic(t) for t in topics],
+    p = Process("interaction_learning", "bag_replay", bag, "--topics", *[bag_topic(t) for t in topics],
                 "--wait-for-subscribers", "20", "--delay", str(delay), "--reliability", "reliable",
                 "--quiet", log=CAPTURE)
     try:
@@ -77,9 +80,9 @@ def visualisation_topics():
     markers and, where tf2_msgs exists (nao_sim publishes tf only then), tf and tf_static."""
     try:
         import tf2_msgs.msg  # noqa: F401
-        return (*rt.VISUALISATION_TOPICS, rt.TF, rt.TF_STATIC)
+        return (*VISUALISATION_TOPICS, TF, TF_STATIC)
     except ImportError:
-        return rt.VISUALISATION_TOPICS
+        return VISUALISATION_TOPICS
 
 
 class ProcessGraph(ProcessGroup):
@@ -111,21 +114,21 @@ class ProcessGraph(ProcessGroup):
         self.start("sim", "nao_sim_bridge", "nao_sim", *sim)
         self.start("markers", "interaction_learning", "interaction_markers")
         naoqi = interface == "naoqi"
-        commands = rt.NAOQI_JOINT_ANGLES if naoqi else rt.NAO_JOINT_COMMANDS
-        published = (rt.OBSERVED, rt.RESPONSE, rt.BEHAVIORS, commands,
-                     rt.NAOQI_JOINT_STATES if naoqi else rt.NAO_JOINT_STATES) + ((rt.NAO_ODOM,) if floating else ())
-        if not wait_for_graph(published, (rt.HUMAN_JOINT_STATES, rt.OBSERVED, rt.RESPONSE, commands)):
+        commands = NAOQI_JOINT_ANGLES if naoqi else NAO_JOINT_COMMANDS
+        published = (OBSERVED, RESPONSE, BEHAVIORS, commands,
+                     NAOQI_JOINT_STATES if naoqi else NAO_JOINT_STATES) + ((NAO_ODOM,) if floating else ())
+        if not wait_for_graph(published, (HUMAN_JOINT_STATES, OBSERVED, RESPONSE, commands)):
             self.check()
             raise RuntimeError("the node processes did not come up within 60 s")
         if not wait_for_graph(visualisation_topics(), ()):
             self.check()
             raise RuntimeError("the visualisation topics did not come up within 60 s")
 
-    def start_recorder(self, out: str, topics=rt.PIPELINE_TOPICS, timeout: float = 30.0):
+    def start_recorder(self, out: str, topics=PIPELINE_TOPICS, timeout: float = 30.0):
         """bag_record of ``topics`` into ``out``; returns once it subscribes to every one of
         them (under load discovery takes seconds: frames before that would be lost)."""
         _, before = _graph_counts(topics, 0.0, lambda p, s: True)
-        self.start("record", "interaction_learning", "bag_record", *[rt.bag_topic(t) for t in topics],
+        self.start("record", "interaction_learning", "bag_record", *[bag_topic(t) for t in topics],
                    "--out", out)
         ok, _ = _graph_counts(topics, timeout, lambda p, s: all(a > b for a, b in zip(s, before)))
         time.sleep(1.0)         # the publishers match the new subscriptions

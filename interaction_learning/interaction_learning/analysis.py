@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import contract as rt
+from interaction_ros.topics import BEHAVIORS, NAO_JOINT_COMMANDS, NAO_JOINT_STATES, OBSERVED, PIPELINE_TOPICS, RESPONSE, bag_topic
+from interaction_ros.stamps import ns_to_seconds, seconds_to_ns, stamp_to_ns
 
 __all__ = ["read_topics", "analyse_replays", "generalisation", "summarise", "wrist_lag",
            "response_rmse_ahead", "RECOGNITION_WINDOW_S"]
@@ -34,7 +35,7 @@ def read_topics(bag) -> dict:
 
 
 def _stamp(m) -> int:
-    return rt.stamp_to_ns(m.header.stamp)
+    return stamp_to_ns(m.header.stamp)
 
 
 def analyse_replays(data: dict, segments, behaviors, read_bag, tail_s: float = 0.5):
@@ -43,14 +44,14 @@ def analyse_replays(data: dict, segments, behaviors, read_bag, tail_s: float = 0
     moment is (label, bag id, stamp ns, lo ns, hi ns)."""
     from interaction_msgs.msg import AgentPosture   # the message constant, not a literal
     tracked = AgentPosture.TRACKING_TRACKED
-    topic = {k: data.get(rt.bag_topic(k), []) for k in rt.PIPELINE_TOPICS}
+    topic = {k: data.get(bag_topic(k), []) for k in PIPELINE_TOPICS}
     missing = [k for k, v in topic.items() if not v]
     if missing:
         raise RuntimeError(f"the recording lacks {missing}: { {t: len(v) for t, v in data.items()} }")
-    obs, resp, beh, cmds = (topic[k] for k in (rt.OBSERVED, rt.RESPONSE, rt.BEHAVIORS, rt.NAO_JOINT_COMMANDS))
+    obs, resp, beh, cmds = (topic[k] for k in (OBSERVED, RESPONSE, BEHAVIORS, NAO_JOINT_COMMANDS))
     rows, key_moments = [], []
     for label, bag, w0, w1 in segments:
-        lo, hi = rt.seconds_to_ns(w0), rt.seconds_to_ns(w1 + tail_s)
+        lo, hi = seconds_to_ns(w0), seconds_to_ns(w1 + tail_s)
         d = read_bag(bag)
         # The demonstrator's recorded angles by stamp, continuous over the stream as the
         # pipeline's ingestion makes them.
@@ -63,14 +64,14 @@ def analyse_replays(data: dict, segments, behaviors, read_bag, tail_s: float = 0
         t_first = min(_stamp(m) for m in rs) if rs else 0
         onset = d.info.get("attack_onset", 2.0)
         a, b = RECOGNITION_WINDOW_S
-        win = [m.selected_behavior for m in bs if onset + a < rt.ns_to_seconds(_stamp(m) - t_first) < onset + b]
+        win = [m.selected_behavior for m in bs if onset + a < ns_to_seconds(_stamp(m) - t_first) < onset + b]
         seen = d.behavior in behaviors
         acc = float(np.mean([s == d.behavior for s in win])) if win else float("nan")
         rows.append(dict(trial=bag, behavior=d.behavior, seen=seen, responses=len(rs),
                          commands=sum(1 for t, _ in cmds if lo <= t <= hi), observations=len(o),
                          rmse_rad=rmse, recognition=acc if seen else None,
                          selected=max(set(win), key=win.count) if win else ""))
-        key_moments.append((label, bag, t_first + rt.seconds_to_ns(onset + KEY_MOMENT_S), lo, hi))
+        key_moments.append((label, bag, t_first + seconds_to_ns(onset + KEY_MOMENT_S), lo, hi))
     return rows, key_moments
 
 
@@ -88,11 +89,11 @@ def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, d
     the observations that waited for a later frame). Returns {trial: {"wrist_lag_ms",
     "wrist_lag_corr"}} (None where a trial has too little of either)."""
     from .delay import estimate_lag, resample
-    human = data.get(rt.bag_topic(rt.OBSERVED), [])
-    states = data.get(rt.bag_topic(rt.NAO_JOINT_STATES), [])
+    human = data.get(bag_topic(OBSERVED), [])
+    states = data.get(bag_topic(NAO_JOINT_STATES), [])
     out = {}
     for _label, bag, w0, w1 in segments:
-        lo, hi = rt.seconds_to_ns(w0), rt.seconds_to_ns(w1 + tail_s)
+        lo, hi = seconds_to_ns(w0), seconds_to_ns(w1 + tail_s)
         hs = [(t, _stamp(m)) for t, m in human if lo <= t <= hi]
         js = [m for t, m in states if lo <= t <= hi]
         out[bag] = {"wrist_lag_ms": None, "wrist_lag_corr": None}
@@ -100,9 +101,9 @@ def wrist_lag(data: dict, segments, read_bag, robot_hands, demonstrator_hands, d
             continue
         offset = int(np.percentile([t - s for t, s in hs], 10))   # bag stamp -> run clock, ns
         d = read_bag(bag)
-        td = rt.ns_to_seconds(d.demonstrator_stamps_ns + offset - lo)
+        td = ns_to_seconds(d.demonstrator_stamps_ns + offset - lo)
         demo = np.stack([np.asarray(demonstrator_hands(a), float).ravel() for a in d.demonstrator])
-        tr = rt.ns_to_seconds(np.array([_stamp(m) for m in js]) - lo)
+        tr = ns_to_seconds(np.array([_stamp(m) for m in js]) - lo)
         robot = np.stack([np.asarray(robot_hands(m), float).ravel() for m in js])
         order = np.argsort(tr, kind="stable")
         tr, robot = tr[order], robot[order]
@@ -120,11 +121,11 @@ def response_rmse_ahead(data: dict, segments, read_bag, lookahead_s: float, tail
     """Per replayed trial, the RMS error (rad) of the responses against the demonstrator's
     recorded angles ``lookahead_s`` after each response's observation stamp (the time an
     anticipating response is meant for; the nearest recorded frame within 20 ms): {trial: rmse}."""
-    resp = data.get(rt.bag_topic(rt.RESPONSE), [])
-    shift = rt.seconds_to_ns(lookahead_s)
+    resp = data.get(bag_topic(RESPONSE), [])
+    shift = seconds_to_ns(lookahead_s)
     out = {}
     for _label, bag, w0, w1 in segments:
-        lo, hi = rt.seconds_to_ns(w0), rt.seconds_to_ns(w1 + tail_s)
+        lo, hi = seconds_to_ns(w0), seconds_to_ns(w1 + tail_s)
         d = read_bag(bag)
         st = np.asarray(d.demonstrator_stamps_ns)
         err = []

@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import contract as rt
+from interaction_ros.topics import DEMONSTRATION_INFO, DEMONSTRATOR_JOINT_STATES, DEMONSTRATOR_SKELETON, HUMAN_JOINT_STATES, HUMAN_SKELETON, bag_topic
+from interaction_ros.stamps import ns_to_seconds, seconds_to_ns, seconds_to_stamp, stamp_to_ns
 from . import skeleton as sk
 from .plausibility import MAX_ABS_ANGLE, ImplausibleValue, check_plausible
 
@@ -37,11 +38,11 @@ __all__ = ["BagError", "Demonstration", "SkeletonStream", "write_demonstration_b
            "DEMONSTRATOR_TOPIC", "OPPONENT_SKELETON_TOPIC", "DEMONSTRATOR_SKELETON_TOPIC",
            "INFO_TOPIC", "SKELETON3D"]
 
-OPPONENT_TOPIC = rt.bag_topic(rt.HUMAN_JOINT_STATES)
-DEMONSTRATOR_TOPIC = rt.bag_topic(rt.DEMONSTRATOR_JOINT_STATES)
-OPPONENT_SKELETON_TOPIC = rt.bag_topic(rt.HUMAN_SKELETON)
-DEMONSTRATOR_SKELETON_TOPIC = rt.bag_topic(rt.DEMONSTRATOR_SKELETON)
-INFO_TOPIC = rt.bag_topic(rt.DEMONSTRATION_INFO)
+OPPONENT_TOPIC = bag_topic(HUMAN_JOINT_STATES)
+DEMONSTRATOR_TOPIC = bag_topic(DEMONSTRATOR_JOINT_STATES)
+OPPONENT_SKELETON_TOPIC = bag_topic(HUMAN_SKELETON)
+DEMONSTRATOR_SKELETON_TOPIC = bag_topic(DEMONSTRATOR_SKELETON)
+INFO_TOPIC = bag_topic(DEMONSTRATION_INFO)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 SKELETON3D = "interaction_msgs/msg/Skeleton3D"
 STRING = "std_msgs/msg/String"
@@ -114,7 +115,7 @@ class SkeletonStream:
 
     @property
     def times(self) -> np.ndarray:
-        return rt.ns_to_seconds(self.stamps_ns)
+        return ns_to_seconds(self.stamps_ns)
 
 
 @dataclass
@@ -160,7 +161,7 @@ class Demonstration:
             start, stop = max(o.times[0], d.times[0]), min(o.times[-1], d.times[-1])
             raise BagError(f"{self.path}: the two skeleton streams overlap for "
                            f"{max(stop - start, 0):.3f} s only")
-        return rt.ns_to_seconds(t_ns), A.reshape(len(t_ns), -1, 3), B.reshape(len(t_ns), -1, 3)
+        return ns_to_seconds(t_ns), A.reshape(len(t_ns), -1, 3), B.reshape(len(t_ns), -1, 3)
 
     def aligned_features(self, rate: float, features: str = "angles"):
         """(times, A, B) at ``rate`` Hz in the model's feature space: ``angles`` (the 54
@@ -206,7 +207,7 @@ class Demonstration:
 
         def ns(stamps, times):
             return stamps if len(stamps) == len(times) else np.array(
-                [rt.seconds_to_ns(t) for t in times], dtype=np.int64)
+                [seconds_to_ns(t) for t in times], dtype=np.int64)
         t_ns, A, B = align_streams(ns(self.demonstrator_stamps_ns, self.demonstrator_times),
                                    self.demonstrator, ns(self.opponent_stamps_ns, self.opponent_times),
                                    self.opponent, rate)
@@ -214,11 +215,11 @@ class Demonstration:
             start = max(self.opponent_times[0], self.demonstrator_times[0])
             stop = min(self.opponent_times[-1], self.demonstrator_times[-1])
             raise BagError(f"{self.path}: the two streams overlap for {max(stop - start, 0):.3f} s only")
-        return rt.ns_to_seconds(t_ns), A, B
+        return ns_to_seconds(t_ns), A, B
 
 
 def _stamp(ts, t: float):
-    return rt.seconds_to_stamp(t, ts.types["builtin_interfaces/msg/Time"])
+    return seconds_to_stamp(t, ts.types["builtin_interfaces/msg/Time"])
 
 
 def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.ndarray | None,
@@ -307,9 +308,9 @@ def write_demonstration_bag(out_dir, behavior: str, rate: float, opponent: np.nd
                 events += [(t, 2 + k, i, c, stream, _skeleton_serializer(ts, Header))
                            for i, t in enumerate(sk_times[role])]
         t_first = min(e[0] for e in events)
-        writer.write(c_info, rt.seconds_to_ns(t_first), ts.serialize_cdr(String(data=text), STRING))
+        writer.write(c_info, seconds_to_ns(t_first), ts.serialize_cdr(String(data=text), STRING))
         for t, _, i, conn, data, make in sorted(events, key=lambda e: e[:3]):
-            writer.write(conn, rt.seconds_to_ns(t), make(t, data[i] if isinstance(data, np.ndarray)
+            writer.write(conn, seconds_to_ns(t), make(t, data[i] if isinstance(data, np.ndarray)
                                                           else (data, i)))
     except BaseException:
         writer.close()
@@ -424,7 +425,7 @@ def _joint_state_stream(path, reader, connections, topic, ts, max_abs_angle=MAX_
             raise BagError(f"{path}: {topic} message {k}: {exc}; positions must be radians "
                            f"(--max-abs-angle to change the limit)") from None
         rows.append(pos[idx])
-        stamps.append(rt.stamp_to_ns(msg.header.stamp))
+        stamps.append(stamp_to_ns(msg.header.stamp))
     stamps = _checked_stamps(path, topic, stamps)
     return stamps, sk.continuous_angles(np.asarray(rows))
 
@@ -456,7 +457,7 @@ def _skeleton_stream(path, reader, connections, topic, ts) -> SkeletonStream:
                            f"{len(names)} joints (give none or one per joint)")
         rows.append(pos)
         confs.append(conf if conf.size else np.ones(len(names)))
-        stamps.append(rt.stamp_to_ns(msg.header.stamp))
+        stamps.append(stamp_to_ns(msg.header.stamp))
     stamps = _checked_stamps(path, topic, stamps)
     return SkeletonStream(names=names0, positions=np.stack(rows), stamps_ns=stamps,
                           confidences=np.stack(confs), frame_id=frame0)
@@ -507,8 +508,8 @@ def read_demonstration_bag(path, opponent_topic=OPPONENT_TOPIC,
     if not name:
         raise BagError(f"{path}: no behaviour label ({INFO_TOPIC} missing); give it with "
                        f"--behavior NAME=BAG")
-    return Demonstration(path=path, behavior=name, opponent_times=rt.ns_to_seconds(ns_b), opponent=B,
-                         demonstrator_times=rt.ns_to_seconds(ns_a), demonstrator=A, info=info,
+    return Demonstration(path=path, behavior=name, opponent_times=ns_to_seconds(ns_b), opponent=B,
+                         demonstrator_times=ns_to_seconds(ns_a), demonstrator=A, info=info,
                          opponent_stamps_ns=ns_b, demonstrator_stamps_ns=ns_a,
                          opponent_skeleton=s_b, demonstrator_skeleton=s_a)
 

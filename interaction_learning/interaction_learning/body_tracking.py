@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import contract as rt
+from .contract import MODEL_RATE_HZ
 from .features import body_frame
 from .ingest import FrameRejected, RateGrid
 from .skeleton import K4ABT_JOINTS
@@ -110,7 +110,7 @@ class PositionIngestor:
     ``robot_position``. ``push`` returns ([(grid stamp ns, features (J*3,))], tracking state) or raises
     :class:`ingest.FrameRejected`."""
 
-    def __init__(self, rate: float = rt.MODEL_RATE_HZ, joint_names=None, up_rotation=None,
+    def __init__(self, rate: float = MODEL_RATE_HZ, joint_names=None, up_rotation=None,
                  robot_position=None, min_confidence: float = 0.5, max_future: float = 1.0,
                  max_gap: float = 0.5, max_joints: int = 1000, robot_view=None,
                  robot_from_view=False):

@@ -1,31 +1,17 @@
-"""The run-time contract: topic names, QoS, stamps, name->index mapping, rates and units.
+"""The model contract: what training and run time must agree on besides the model file itself:
+the default model rate, the angle units, the robot geometry the learning side needs, and the
+joint-name mapping (:class:`NameIndex`, :class:`ContractError`).
 
-One place for what the nodes, tools, tests and the main job must agree on. Imports no rclpy
-at module level, so the maths modules may use it too.
-
-* Topic names, QoS kinds and stamps are the shared ROS layer's (:mod:`interaction_ros.topics`,
-  :mod:`interaction_ros.stamps`: the robot packages use them without this package); they are
-  importable here under the same names.
-* The model rate and the partner's joint set are the model file's (``sample_rate``,
-  ``joint_names_b``); :data:`MODEL_RATE_HZ` is only the default for training.
+Imports no rclpy, so the maths modules use it too. Topic names, QoS kinds and stamps are the
+shared ROS layer's (:mod:`interaction_ros.topics`, :mod:`interaction_ros.stamps`). The model
+rate and the partner's joint set of a trained model are its file's (``sample_rate``,
+``joint_names_b``); :data:`MODEL_RATE_HZ` is only the default for training.
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = [
-    "HUMAN_JOINT_STATES", "DEMONSTRATOR_JOINT_STATES", "DEMONSTRATION_INFO", "OBSERVED",
-    "HUMAN_SKELETON", "DEMONSTRATOR_SKELETON", "BODY_TRACKING_DATA", "FOLLOWED_PARTNER",
-    "RESPONSE", "BEHAVIORS", "PARTNER_FORECAST", "CONTACT_PHASE", "DELAY_BUDGET", "NAO_JOINT_COMMANDS", "NAO_JOINT_STATES", "NAO_JOINT_TRAJECTORY", "NAO_ODOM",
-    "NAO_RETARGET_MARKERS", "NAOQI_JOINT_ANGLES", "NAOQI_JOINT_STATES", "DIAGNOSTICS", "PIPELINE_TOPICS", "bag_topic",
-    "MODEL_RATE_HZ", "ANGLE_UNITS", "ROBOT_TORSO_HEIGHT_M", "ROBOT_FRAME", "NS_PER_S", "stamp_to_ns", "ns_to_stamp", "seconds_to_ns",
-    "seconds_to_stamp",
-    "ns_to_seconds", "duration_msg", "QOS_CHOICES", "qos", "NameIndex", "ContractError",
-]
-
-# -- topics, QoS and stamps: the ROS layer's (interaction_ros), under their names here too ------
-from interaction_ros.stamps import *  # noqa: E402,F401,F403
-from interaction_ros.topics import *  # noqa: E402,F401,F403
+__all__ = ["MODEL_RATE_HZ", "ANGLE_UNITS", "ROBOT_TORSO_HEIGHT_M", "NameIndex", "ContractError"]
 
 
 # -- rates and units ------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import contract as rt
+from .contract import MODEL_RATE_HZ
 from . import skeleton as sk
 from .plausibility import MAX_ABS_ANGLE
 from .bagio import (DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError, find_bags,
@@ -96,7 +96,7 @@ def held_out_bags(paths) -> set:
     return out
 
 
-def load_training_set(paths=(), labelled=(), rate=rt.MODEL_RATE_HZ, opponent_topic=OPPONENT_TOPIC,
+def load_training_set(paths=(), labelled=(), rate=MODEL_RATE_HZ, opponent_topic=OPPONENT_TOPIC,
                       demonstrator_topic=DEMONSTRATOR_TOPIC, exclude=(), progress=None,
                       features="angles", max_abs_angle=MAX_ABS_ANGLE,
                       partner_relative=False) -> TrainingSet:

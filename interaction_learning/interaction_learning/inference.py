@@ -6,7 +6,8 @@ import time
 
 import numpy as np
 
-from . import contract as rt
+from interaction_ros.stamps import ns_to_seconds, seconds_to_ns
+from .contract import NameIndex
 from .model_io import load_library
 from .plausibility import MAX_ABS_ANGLE, MAX_ABS_POSITION, check_plausible, limit_for
 
@@ -69,8 +70,8 @@ class InteractionEngine:
             self.value_names_a, self.value_names_b = self.joint_names_a, self.joint_names_b
         self.predictor = library.online(behavior=behavior or None)
         self.sample_rate = float(meta["sample_rate"])
-        self.period_ns = rt.seconds_to_ns(1.0 / self.sample_rate)
-        self._name_index = rt.NameIndex(self.value_names_b, what="posture")
+        self.period_ns = seconds_to_ns(1.0 / self.sample_rate)
+        self._name_index = NameIndex(self.value_names_b, what="posture")
         self._last_stamp = None
         self.limit, self.limit_unit = limit_for(meta.get("features", "angles"), max_abs_angle,
                                                 max_abs_position)
@@ -179,8 +180,8 @@ class InteractionEngine:
         dt = stamp_ns - last
         if dt > 3 * self.period_ns or abs(dt - self.period_ns) <= 0.25 * self.period_ns:
             return None
-        return (f"postures {rt.ns_to_seconds(dt) * 1e3:.1f} ms apart, but the model {self.path} was "
-                f"trained at {self.sample_rate:g} Hz ({rt.ns_to_seconds(self.period_ns) * 1e3:.1f} ms): "
+        return (f"postures {ns_to_seconds(dt) * 1e3:.1f} ms apart, but the model {self.path} was "
+                f"trained at {self.sample_rate:g} Hz ({ns_to_seconds(self.period_ns) * 1e3:.1f} ms): "
                 f"ingest at the model's rate (skeleton_ingest -p model:=...)")
 
     def step(self, names, angles):

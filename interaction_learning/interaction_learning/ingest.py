@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from . import contract as rt
+from interaction_ros.stamps import ns_to_seconds, seconds_to_ns
+from .contract import ANGLE_UNITS, ContractError, MODEL_RATE_HZ, NameIndex
 from . import skeleton as sk
 from .plausibility import MAX_ABS_ANGLE, ImplausibleValue, check_plausible
 
@@ -34,8 +35,8 @@ class RateGrid:
     floods the output with invented frames."""
 
     def __init__(self, rate: float, max_gap: float = math.inf, origin_ns: int | None = None):
-        self.period_ns = rt.seconds_to_ns(1.0 / float(rate))
-        self.max_gap_ns = math.inf if math.isinf(max_gap) else rt.seconds_to_ns(max_gap)
+        self.period_ns = seconds_to_ns(1.0 / float(rate))
+        self.max_gap_ns = math.inf if math.isinf(max_gap) else seconds_to_ns(max_gap)
         self.origin_ns = origin_ns
         self.reset()
 
@@ -87,7 +88,7 @@ def align_streams(stamps_a, A, stamps_b, B, rate: float):
     origin = int(stamps_b[0])
     tb, Bg = resample_stream(stamps_b, B, rate, origin)
     ta, Ag = resample_stream(stamps_a, A, rate, origin)
-    period = rt.seconds_to_ns(1.0 / float(rate))
+    period = seconds_to_ns(1.0 / float(rate))
     kb = np.rint((tb - origin) / period).astype(np.int64)
     ka = np.rint((ta - origin) / period).astype(np.int64)
     common, ib, ia = np.intersect1d(kb, ka, assume_unique=True, return_indices=True)
@@ -127,19 +128,19 @@ class SkeletonIngestor:
     input stamps. ``reset()`` after tracking loss starts a new grid.
     """
 
-    def __init__(self, rate: float = rt.MODEL_RATE_HZ, unit: str = "rad", max_future: float = 1.0,
+    def __init__(self, rate: float = MODEL_RATE_HZ, unit: str = "rad", max_future: float = 1.0,
                  max_values: int = 1000, max_gap: float = 0.5,
                  max_abs_angle: float = MAX_ABS_ANGLE):
         if not (rate > 0 and math.isfinite(rate)):
             raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
-        if unit not in rt.ANGLE_UNITS:
-            raise ValueError(f"unit must be one of {list(rt.ANGLE_UNITS)}, got {unit!r}")
+        if unit not in ANGLE_UNITS:
+            raise ValueError(f"unit must be one of {list(ANGLE_UNITS)}, got {unit!r}")
         self.rate = float(rate)
-        self.period_ns = rt.seconds_to_ns(1.0 / self.rate)
-        self.scale = rt.ANGLE_UNITS[unit]
-        self.max_future_ns = rt.seconds_to_ns(max_future)
+        self.period_ns = seconds_to_ns(1.0 / self.rate)
+        self.scale = ANGLE_UNITS[unit]
+        self.max_future_ns = seconds_to_ns(max_future)
         self.max_values = int(max_values)
-        self._name_index = rt.NameIndex(what="skeleton frame", resolve=sk.mapping_for_names)
+        self._name_index = NameIndex(what="skeleton frame", resolve=sk.mapping_for_names)
         self._grid = RateGrid(self.rate, max_gap)
         if not max_abs_angle >= 0:
             raise ValueError(f"max_abs_angle must be >= 0 rad (0: no limit), got {max_abs_angle!r}")
@@ -185,12 +186,12 @@ class SkeletonIngestor:
             raise FrameRejected("implausible", str(exc)) from None
         idx = self._map(names)
         if now_ns is not None and stamp_ns > now_ns + self.max_future_ns:
-            raise FrameRejected("stamp_future", f"stamp is {rt.ns_to_seconds(stamp_ns - now_ns):.3f} s "
+            raise FrameRejected("stamp_future", f"stamp is {ns_to_seconds(stamp_ns - now_ns):.3f} s "
                                                 "in the future")
         if self._last_stamp is not None and stamp_ns <= self._last_stamp:
             if not self._last_was_a_future_outlier(stamp_ns, now_ns):
-                raise FrameRejected("stamp_order", f"stamp {rt.ns_to_seconds(stamp_ns):.6f} s is not after "
-                                                   f"the previous {rt.ns_to_seconds(self._last_stamp):.6f} s")
+                raise FrameRejected("stamp_order", f"stamp {ns_to_seconds(stamp_ns):.6f} s is not after "
+                                                   f"the previous {ns_to_seconds(self._last_stamp):.6f} s")
             self.reset()       # the stream goes on from this frame; the outlier is forgotten
         angles = v[idx] * self.scale
         if self._last_angles is None:
@@ -248,21 +249,21 @@ def rate_from_model(model_path=None, rate=None, features: str = "angles") -> flo
     a position model, whose joints the position ingestor checks), or a ``rate`` that disagrees
     with the model's, is a :class:`~interaction_learning.contract.ContractError` naming both."""
     if not model_path:
-        return float(rate) if rate else rt.MODEL_RATE_HZ
+        return float(rate) if rate else MODEL_RATE_HZ
     from .model_io import read_metadata
     meta = read_metadata(model_path)
     model_rate = float(meta["sample_rate"])
     if features == "positions":
         if meta.get("features", "angles") != "positions":
-            raise rt.ContractError(f"{model_path}: the model expects the partner as "
+            raise ContractError(f"{model_path}: the model expects the partner as "
                                    f"{meta.get('features', 'angles')}, but this ingestion "
                                    f"produces positions")
     elif meta.get("features", "angles") != "angles" or list(meta["joint_names_b"]) != list(sk.ANGLE_NAMES):
-        raise rt.ContractError(
+        raise ContractError(
             f"{model_path}: the model expects the partner as {meta.get('features')} of "
             f"{len(meta['joint_names_b'])} joints (first: {meta['joint_names_b'][:3]}), but this "
             f"ingestion produces the {len(sk.ANGLE_NAMES)} canonical angles")
     if rate and abs(float(rate) - model_rate) > 1e-9 * model_rate:
-        raise rt.ContractError(f"rate {rate:g} Hz disagrees with the model {model_path}, trained at "
+        raise ContractError(f"rate {rate:g} Hz disagrees with the model {model_path}, trained at "
                                f"{model_rate:g} Hz (leave rate at 0 to take the model's)")
     return model_rate

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import contract as rt
+from .contract import ROBOT_TORSO_HEIGHT_M
 from .tf_tree import IDENTITY, Transform, parse_transform
 
 __all__ = ["RobotView", "PARTNER_RELATIVE_PREFIX", "partner_relative_names"]
@@ -64,7 +64,7 @@ class RobotView:
     the robot's torso frame); ``robot_height``: the robot's torso height above the floor, m."""
 
     def __init__(self, controlled_height, transform=IDENTITY,
-                 robot_height=rt.ROBOT_TORSO_HEIGHT_M):
+                 robot_height=ROBOT_TORSO_HEIGHT_M):
         h, r = float(controlled_height), float(robot_height)
         if not (np.isfinite(h) and h > 0.05 and np.isfinite(r) and r > 0):
             raise ValueError(f"robot view: heights must be positive metres, got controlled "

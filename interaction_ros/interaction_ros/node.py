@@ -318,10 +318,14 @@ def run_node(factory, args=None, executor_factory=None) -> int:
     return code
 
 
-def moved_executable(old: str, package: str, executable: str) -> int:
+def moved_executable(old: str, package: str, executable: str, args=None) -> int:
     """An executable name that moved to a package above this one: one line naming the new
-    command, exit code 2. It starts nothing (a package never starts an executable of a package
-    it does not declare)."""
+    command, exit code 2 (``--help``: the same as its usage, exit code 0). It starts nothing (a
+    package never starts an executable of a package it does not declare)."""
+    args = list(sys.argv[1:] if args is None else args)
+    if "-h" in args or "--help" in args:
+        print(f"usage: ros2 run {package} {executable} ...   ({old} moved there; same arguments)")
+        return 0
     print(f"{old}: error: moved to `ros2 run {package} {executable}` (same arguments)",
           file=sys.stderr)
     return 2

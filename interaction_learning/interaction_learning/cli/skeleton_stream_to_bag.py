@@ -34,8 +34,8 @@ def _read(path, topics, ts):
 
 
 def _stamp_ns(header):
-    from .. import contract as rt
-    return rt.stamp_to_ns(header.stamp)
+    from interaction_ros.stamps import stamp_to_ns
+    return stamp_to_ns(header.stamp)
 
 
 def convert_stream(path, input_type, rate=None, topic=None, partner_body=None, controlled_body=None,
@@ -43,7 +43,7 @@ def convert_stream(path, input_type, rate=None, topic=None, partner_body=None, c
                    min_confidence=0.5):
     """Both people's position streams of a recorded bag as SkeletonStreams (z up, held joints):
     {"opponent": ..., "demonstrator": ...} plus a dict of what was dropped."""
-    from .. import contract as rt
+    from interaction_ros.topics import BODY_TRACKING_DATA, bag_topic
     from .. import skeleton as sk
     from ..bagio import SkeletonStream, typestore
     from ..body_tracking import JointHold, bodies_from_markers, check_rotation
@@ -75,7 +75,7 @@ def convert_stream(path, input_type, rate=None, topic=None, partner_body=None, c
     if input_type == "azure_kinect":
         if partner_body is None or controlled_body is None:
             raise ValueError("--input-type azure_kinect needs --partner-body and --controlled-body")
-        topic = topic or rt.bag_topic(rt.BODY_TRACKING_DATA)
+        topic = topic or bag_topic(BODY_TRACKING_DATA)
         for _, msg in _read(path, [topic], ts):
             markers = [m for m in msg.markers if m.action == 0]
             if not markers:

@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 
-from .. import contract as rt
+from ..contract import MODEL_RATE_HZ
 from . import RecordingError, PairRecording, resample_frames
 from .. import skeleton as sk
 from ..bvh import BVH, read_bvh
@@ -42,7 +42,7 @@ def _mapping(bvh):
     return sk.MAPPINGS["canonical"] if set(sk.JOINTS) <= set(bvh.names) else sk.CMU_BVH
 
 
-def load_pair(partner_bvh, controlled_bvh, behavior: str, rate: float = rt.MODEL_RATE_HZ,
+def load_pair(partner_bvh, controlled_bvh, behavior: str, rate: float = MODEL_RATE_HZ,
               group: str | None = None, skip_frames: int = 0, length_unit: float | None = None):
     """The two files as one trial (a list of one) at ``rate`` Hz over their common time span;
     ``PairRecording.source["angles"]`` holds both people's canonical angles (T, 54) on the same grid."""

@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from .. import contract as rt
+from ..contract import MODEL_RATE_HZ
 from . import RecordingError, PairRecording, detect_active, resample_frames
 
 __all__ = ["SEGMENTS", "RATE", "read_pose_csv", "load"]
@@ -49,7 +49,7 @@ def read_pose_csv(path) -> np.ndarray:
     return a
 
 
-def load(folder, rate: float = rt.MODEL_RATE_HZ, behavior: str = "handover", group: str | None = None,
+def load(folder, rate: float = MODEL_RATE_HZ, behavior: str = "handover", group: str | None = None,
          source_rate: float = RATE):
     """The handover in ``folder`` as one trial (list of one) at ``rate`` Hz."""
     folder = os.fspath(folder)

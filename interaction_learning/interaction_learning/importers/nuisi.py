@@ -28,7 +28,7 @@ import re
 
 import numpy as np
 
-from .. import contract as rt
+from ..contract import MODEL_RATE_HZ
 from . import (PairRecording, RecordingError, detect_active, fill_missing, level_frame,
                resample_frames, segment_repetitions)
 
@@ -125,7 +125,7 @@ def leader_lag(trials, level=0.3):
     return float(np.nanmedian(lags)) if np.isfinite(lags).any() else float("nan")
 
 
-def load_v1_pair(folder, interaction: str, rate: float = rt.MODEL_RATE_HZ, partner_agent: int = 1,
+def load_v1_pair(folder, interaction: str, rate: float = MODEL_RATE_HZ, partner_agent: int = 1,
                  behavior: str | None = None, margin_s: float = 1.5):
     """The repetitions in ``<folder>/<interaction>_agent{1,2}.npz`` as trials at ``rate`` Hz.
 
@@ -176,7 +176,7 @@ def load_v1_pair(folder, interaction: str, rate: float = rt.MODEL_RATE_HZ, partn
     return out
 
 
-def load_v1(folder, rate: float = rt.MODEL_RATE_HZ, partner_agent: int = 1, interactions=V1_INTERACTIONS):
+def load_v1(folder, rate: float = MODEL_RATE_HZ, partner_agent: int = 1, interactions=V1_INTERACTIONS):
     """All v1 interactions found in ``folder`` (default the four of the data set)."""
     out = []
     for name in interactions:
@@ -222,7 +222,7 @@ def read_v2_text(path):
     return np.array(idx), np.array(times), np.array(pos), np.array(conf)
 
 
-def load_v2(folder, rate: float = rt.MODEL_RATE_HZ, partner_person: int = 1, behavior: str = "rocket",
+def load_v2(folder, rate: float = MODEL_RATE_HZ, partner_person: int = 1, behavior: str = "rocket",
             repetitions=V2_REPETITIONS):
     """The 12 rocket fist bumps of ``<folder>/Rocket_p{1,2}.txt`` as trials at ``rate`` Hz,
     one per repetition frame range; ``active`` is where the hands are raised within it (the
@@ -288,7 +288,7 @@ if __name__ == "__main__":  # print the leader lag of every v1 file
               f"{tr[0].source['onset_lag_s']:+.2f} s at the model rate")
 
 
-def load_all(root, rate: float = rt.MODEL_RATE_HZ, partner: int = 1):
+def load_all(root, rate: float = MODEL_RATE_HZ, partner: int = 1):
     """Every interaction of the data set under ``root`` (``<root>/v1``: fist bump, handshake,
     high five, wave; ``<root>/v2``: the rocket fist bump), partner = agent / person ``partner``
     (default 1; 2 swaps the roles): the data set's evaluation set (:func:`evaluation_trials`).
@@ -312,7 +312,7 @@ def person_ids(trial) -> tuple:
     return f"v1.agent{p}", f"v1.agent{3 - p}"
 
 
-def evaluation_trials(root, split: str = "swap", rate: float = rt.MODEL_RATE_HZ):
+def evaluation_trials(root, split: str = "swap", rate: float = MODEL_RATE_HZ):
     """NuiSI's evaluation protocols: the evaluation trials (evaluation.Trial, body-frame
     position features) with their leave-one-group-out group, and the imported trials.
 

@@ -506,8 +506,8 @@ def load_registered(root, interactions=INTERACTIONS, partner: int = 1, rate: flo
     {interaction: Registration})."""
     import os
     from . import nuisi
-    from .. import contract as rt
-    rate = rt.MODEL_RATE_HZ if rate is None else rate
+    from ..contract import MODEL_RATE_HZ
+    rate = MODEL_RATE_HZ if rate is None else rate
     bad = [n for n in interactions if n not in INTERACTIONS + ("wave1",)]
     if bad:
         raise ValueError(f"interaction must be one of {', '.join(INTERACTIONS + ('wave1',))}, "

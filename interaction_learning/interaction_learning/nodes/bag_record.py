@@ -102,7 +102,7 @@ def main(argv=None):
     from ..bagio import typestore
     from ..recording import CrashSafeWriter
     from .bag_replay import _msg_class
-    from ..contract import qos
+    from interaction_ros.topics import qos
     from interaction_ros.node import finish, request_stop_on_signals
 
     import os

@@ -29,7 +29,7 @@ import importlib
 import sys
 import time
 
-from .. import contract as rt
+from interaction_ros.stamps import ns_to_stamp, seconds_to_ns
 from ..timing import freeze_startup_heap
 
 
@@ -182,7 +182,7 @@ def main(argv=None):
         if args.delay > 0:
             pause(args.delay)
         played = [c for c in conns if c.id in pubs]
-        t_start_bag = reader.start_time + rt.seconds_to_ns(args.start_offset)
+        t_start_bag = reader.start_time + seconds_to_ns(args.start_offset)
         span = max(reader.end_time - t_start_bag, 0)
         # One loop lasts the span plus one period of the densest topic: the next loop's first
         # message then follows the last one as the bag's own messages follow each other.
@@ -199,7 +199,7 @@ def main(argv=None):
                 while not stop.is_set():
                     now = time.monotonic()
                     if clock_pub is not None and now - last_clock >= 1.0 / args.clock:
-                        bag_now = t_start_bag + rt.seconds_to_ns((now - wall0) * args.rate)
+                        bag_now = t_start_bag + seconds_to_ns((now - wall0) * args.rate)
                         clock_pub.publish(Clock(clock=_time(bag_now)))
                         last_clock = now
                     if now >= due:
@@ -231,7 +231,7 @@ def main(argv=None):
 
 def _time(ns):
     from builtin_interfaces.msg import Time
-    return rt.ns_to_stamp(ns, Time)
+    return ns_to_stamp(ns, Time)
 
 
 if __name__ == "__main__":

@@ -47,7 +47,9 @@ from sensor_msgs.msg import JointState
 
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 
-from .. import contract as rt
+from interaction_ros.topics import DELAY_BUDGET, NAO_JOINT_COMMANDS, NAO_JOINT_STATES, OBSERVED, RESPONSE
+from interaction_ros.stamps import ns_to_seconds, seconds_to_ns, stamp_to_ns
+from ..contract import NameIndex
 from ..delay import StageLatency, TrackingLag, lookahead_s_from_budget
 from interaction_ros.node import LeanNode, declare, declare_topic, install_validation, run_node
 
@@ -59,11 +61,11 @@ class DelayMonitorNode(LeanNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        obs = declare_topic(self, "observed_topic", rt.OBSERVED, "AgentPosture input")
-        resp = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse input")
-        cmd = declare_topic(self, "command_topic", rt.NAO_JOINT_COMMANDS, "robot command input")
-        state = declare_topic(self, "state_topic", rt.NAO_JOINT_STATES, "robot joint state input")
-        out = declare_topic(self, "budget_topic", rt.DELAY_BUDGET, "delay budget output")
+        obs = declare_topic(self, "observed_topic", OBSERVED, "AgentPosture input")
+        resp = declare_topic(self, "response_topic", RESPONSE, "InteractionResponse input")
+        cmd = declare_topic(self, "command_topic", NAO_JOINT_COMMANDS, "robot command input")
+        state = declare_topic(self, "state_topic", NAO_JOINT_STATES, "robot joint state input")
+        out = declare_topic(self, "budget_topic", DELAY_BUDGET, "delay budget output")
         self.period = declare(self, "period", 1.0, "publishing period, s", min_value=0.05,
                               max_value=60.0, on_set=self._set_period)
         self.window = declare(self, "window", 4.0, "tracking-lag window, s", min_value=0.5,
@@ -86,7 +88,7 @@ class DelayMonitorNode(LeanNode):
         self._obs_rx = {}                   # observation stamp ns -> receive time ns (recent)
         self._last_resp_rx = None
         self._cmd_names = self._index = None
-        self._state_index = rt.NameIndex(what="joint state")
+        self._state_index = NameIndex(what="joint state")
         self._new_tracker()
         self.pub = self.create_publisher(DiagnosticArray, out, 10)
         self.create_subscription(AgentPosture, obs, self.on_observed, 50)
@@ -113,9 +115,9 @@ class DelayMonitorNode(LeanNode):
         return self.get_clock().now().nanoseconds
 
     def on_observed(self, msg: AgentPosture):
-        now, stamp = self._now_ns(), rt.stamp_to_ns(msg.header.stamp)
-        if abs(now - stamp) <= rt.seconds_to_ns(self.max_clock_offset):
-            self.stages["sensor_to_observed"].add(rt.ns_to_seconds(now - stamp))
+        now, stamp = self._now_ns(), stamp_to_ns(msg.header.stamp)
+        if abs(now - stamp) <= seconds_to_ns(self.max_clock_offset):
+            self.stages["sensor_to_observed"].add(ns_to_seconds(now - stamp))
         self._obs_rx[stamp] = now
         if len(self._obs_rx) > 200:
             for k in list(self._obs_rx)[:100]:
@@ -123,22 +125,22 @@ class DelayMonitorNode(LeanNode):
 
     def on_response(self, msg: InteractionResponse):
         now = self._now_ns()
-        rx = self._obs_rx.pop(rt.stamp_to_ns(msg.header.stamp), None)
+        rx = self._obs_rx.pop(stamp_to_ns(msg.header.stamp), None)
         if rx is not None:
-            self.stages["observed_to_response"].add(rt.ns_to_seconds(now - rx))
+            self.stages["observed_to_response"].add(ns_to_seconds(now - rx))
         self._last_resp_rx = now
 
     def on_command(self, msg: JointState):
         now = self._now_ns()
         if self._last_resp_rx is not None:
-            self.stages["response_to_command"].add(rt.ns_to_seconds(now - self._last_resp_rx))
+            self.stages["response_to_command"].add(ns_to_seconds(now - self._last_resp_rx))
             self._last_resp_rx = None          # one command per response
         if self._cmd_names is None or list(msg.name) != self._cmd_names:
             self._cmd_names = list(msg.name)
-            self._state_index = rt.NameIndex(self._cmd_names, what="joint state")
+            self._state_index = NameIndex(self._cmd_names, what="joint state")
             self.tracker.reset()
         if len(msg.position) == len(msg.name):
-            self.tracker.add_command(rt.ns_to_seconds(now), msg.position)
+            self.tracker.add_command(ns_to_seconds(now), msg.position)
 
     def on_state(self, msg: JointState):
         if self._cmd_names is None or len(msg.position) != len(msg.name):
@@ -148,7 +150,7 @@ class DelayMonitorNode(LeanNode):
         except ValueError as exc:
             self.get_logger().warning(f"{exc}", throttle_duration_sec=10.0)
             return
-        self.tracker.add_state(rt.ns_to_seconds(self._now_ns()), np.asarray(msg.position)[idx])
+        self.tracker.add_state(ns_to_seconds(self._now_ns()), np.asarray(msg.position)[idx])
 
     # -- output -------------------------------------------------------------------------------
     def budget(self) -> dict:

@@ -37,7 +37,9 @@ import time
 
 import numpy as np
 
-from .. import contract as rt
+from interaction_ros.topics import HUMAN_SKELETON, ROBOT_FRAME, TF, TF_STATIC
+from interaction_ros.stamps import ns_to_stamp
+from ..contract import MODEL_RATE_HZ
 from .. import ros4hri
 
 DESCRIPTION = __doc__
@@ -51,8 +53,8 @@ def build_parser():
     ap.add_argument("--output", choices=("ros4hri", "skeleton3d"), default="ros4hri",
                     help="publish ROS4HRI bodies (default) or Skeleton3D messages")
     ap.add_argument("--rate", type=number(float, 0, 1000, low_open=True, what="--rate"),
-                    default=rt.MODEL_RATE_HZ, help="resampling rate of an .npz, Hz (default 10)")
-    ap.add_argument("--reference-frame", default=rt.ROBOT_FRAME,
+                    default=MODEL_RATE_HZ, help="resampling rate of an .npz, Hz (default 10)")
+    ap.add_argument("--reference-frame", default=ROBOT_FRAME,
                     help="the robot's frame the scene is placed in (default torso)")
     ap.add_argument("--camera-frame", default="camera", help="the detector's frame (default camera)")
     ap.add_argument("--camera-pose", type=float, nargs=7, default=[0.05, 0.0, 0.1, 0, 0, 0, 1],
@@ -150,8 +152,8 @@ class Streamer:
             self.TFMessage, self.IdsList = TFMessage, IdsList
             from geometry_msgs.msg import TransformStamped
             self.TransformStamped = TransformStamped
-            self.tf_pub = node.create_publisher(TFMessage, rt.TF, 100)
-            self.static_pub = node.create_publisher(TFMessage, rt.TF_STATIC, QoSProfile(
+            self.tf_pub = node.create_publisher(TFMessage, TF, 100)
+            self.static_pub = node.create_publisher(TFMessage, TF_STATIC, QoSProfile(
                 depth=1, reliability=ReliabilityPolicy.RELIABLE,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL))
             self.tracked_pub = node.create_publisher(IdsList, ros4hri.TRACKED_BODIES, self.reliable1)
@@ -168,7 +170,7 @@ class Streamer:
         else:
             from interaction_msgs.msg import Skeleton3D
             self.Skeleton3D = Skeleton3D
-            self.output = node.create_publisher(Skeleton3D, rt.HUMAN_SKELETON, 50)
+            self.output = node.create_publisher(Skeleton3D, HUMAN_SKELETON, 50)
 
     def publish(self, k, stamp):
         t = k * self.scene.period
@@ -340,7 +342,7 @@ def main(argv=None):
             if stop.is_set():
                 break
             ns = t0_ns + int(round(k * scene.period * 1e9))
-            streamer.publish(k, rt.ns_to_stamp(ns, type(node.get_clock().now().to_msg())))
+            streamer.publish(k, ns_to_stamp(ns, type(node.get_clock().now().to_msg())))
             while not stop.is_set():
                 left = start + (k + 1) * scene.period - time.monotonic()
                 if left <= 0:

@@ -69,7 +69,8 @@ from interaction_msgs.msg import (AgentPosture, BehaviorLikelihoods, ContactPhas
                                   InteractionResponse, PartnerForecast)
 from interaction_msgs.srv import LoadModel
 
-from .. import contract as rt
+from interaction_ros.topics import BEHAVIORS, CONTACT_PHASE, DELAY_BUDGET, DIAGNOSTICS, OBSERVED, PARTNER_FORECAST, RESPONSE, qos
+from interaction_ros.stamps import duration_msg, stamp_to_ns
 from ..delay import lookahead_s_from_budget
 from ..inference import InteractionEngine
 from ..model_io import ModelFileError
@@ -114,14 +115,14 @@ class InteractionInferenceNode(LeanNode):
         self.forecast_horizon = declare(self, "forecast_horizon", 0.5, "the partner forecast's "
                                         "horizon, s (0: no forecast)", min_value=0.0, max_value=5.0,
                                         on_set=lambda v: setattr(self, "forecast_horizon", v))
-        fc = declare_topic(self, "forecast_topic", rt.PARTNER_FORECAST, "PartnerForecast output")
-        ct = declare_topic(self, "contact_topic", rt.CONTACT_PHASE, "ContactPhase output (a model "
+        fc = declare_topic(self, "forecast_topic", PARTNER_FORECAST, "PartnerForecast output")
+        ct = declare_topic(self, "contact_topic", CONTACT_PHASE, "ContactPhase output (a model "
                            "with a contact model: p(contact) per pair, each frame)")
-        delay = declare_topic(self, "delay_topic", rt.DELAY_BUDGET, "delay budget input "
+        delay = declare_topic(self, "delay_topic", DELAY_BUDGET, "delay budget input "
                               "(DiagnosticArray of delay_monitor), read when lookahead_mode is auto")
-        inp = declare_topic(self, "input_topic", rt.OBSERVED, "AgentPosture input")
-        out = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse output")
-        beh = declare_topic(self, "behaviors_topic", rt.BEHAVIORS, "BehaviorLikelihoods output")
+        inp = declare_topic(self, "input_topic", OBSERVED, "AgentPosture input")
+        out = declare_topic(self, "response_topic", RESPONSE, "InteractionResponse output")
+        beh = declare_topic(self, "behaviors_topic", BEHAVIORS, "BehaviorLikelihoods output")
         self.diagnostics_period = declare(self, "diagnostics_period", 1.0, "diagnostics period, s",
                                           min_value=0.05, max_value=3600.0,
                                           on_set=self._set_diagnostics_period)
@@ -150,14 +151,14 @@ class InteractionInferenceNode(LeanNode):
         self.dropped = 0
         self.rate_mismatches = 0
         self.latencies = deque(maxlen=1000)
-        self.pub_response = self.create_publisher(InteractionResponse, out, rt.qos("reliable"))
-        self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, rt.qos("reliable"))
-        self.pub_diag = self.create_publisher(DiagnosticArray, rt.DIAGNOSTICS, 10)
-        self.pub_forecast = self.create_publisher(PartnerForecast, fc, rt.qos("reliable"))
-        self.pub_contact = self.create_publisher(ContactPhase, ct, rt.qos("reliable"))
+        self.pub_response = self.create_publisher(InteractionResponse, out, qos("reliable"))
+        self.pub_behaviors = self.create_publisher(BehaviorLikelihoods, beh, qos("reliable"))
+        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.pub_forecast = self.create_publisher(PartnerForecast, fc, qos("reliable"))
+        self.pub_contact = self.create_publisher(ContactPhase, ct, qos("reliable"))
         self._delay_topic, self.sub_delay = delay, None   # subscribed only in lookahead_mode auto
         self._subscribe_budget()
-        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, rt.qos("reliable"))
+        self.sub = self.create_subscription(AgentPosture, inp, self.on_posture, qos("reliable"))
         # One thread spins everything (a single-threaded executor: no hand-offs, no locks); a
         # model file is read in a worker thread while frames keep flowing through the old model,
         # and the new engine is swapped in on the executor thread, between two frames. (The
@@ -327,7 +328,7 @@ class InteractionInferenceNode(LeanNode):
         # the model's own partner values (a contact model's library forecasts the partner's
         # own-frame half only, not the robot/<joint> channels)
         fc.joint_names = engine.value_names_b[: mean.shape[1]]
-        fc.step = rt.duration_msg(1.0 / engine.sample_rate)
+        fc.step = duration_msg(1.0 / engine.sample_rate)
         fc.steps = int(mean.shape[0])
         fc.positions = mean.ravel().tolist()
         fc.variances = var.ravel().tolist()
@@ -359,7 +360,7 @@ class InteractionInferenceNode(LeanNode):
         if msg.tracking_state == AgentPosture.TRACKING_NOT_TRACKED:
             engine.reset()
             return
-        problem = engine.check_period(rt.stamp_to_ns(msg.header.stamp))
+        problem = engine.check_period(stamp_to_ns(msg.header.stamp))
         if problem:
             self.rate_mismatches += 1
             self.get_logger().error(problem, throttle_duration_sec=2.0)
@@ -384,7 +385,7 @@ class InteractionInferenceNode(LeanNode):
         resp.joint_names = engine.value_names_a
         resp.positions = r.mean.tolist()
         resp.variances = np.broadcast_to(r.variance, r.mean.shape).tolist()
-        resp.processing_time = rt.duration_msg(r.seconds)
+        resp.processing_time = duration_msg(r.seconds)
         self.pub_response.publish(resp)
         lk = BehaviorLikelihoods()
         lk.header = msg.header

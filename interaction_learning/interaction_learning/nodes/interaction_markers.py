@@ -33,7 +33,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from interaction_msgs.msg import AgentPosture, InteractionResponse
 
-from .. import contract as rt
+from interaction_ros.topics import INTERACTION_MARKERS, OBSERVED, RESPONSE
 from .. import skeleton as sk
 from interaction_ros.node import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
 
@@ -62,9 +62,9 @@ class InteractionMarkersNode(LeanNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.node_name, **kwargs)
-        obs = declare_topic(self, "observed_topic", rt.OBSERVED, "AgentPosture input")
-        resp = declare_topic(self, "response_topic", rt.RESPONSE, "InteractionResponse input")
-        out = declare_topic(self, "markers_topic", rt.INTERACTION_MARKERS, "MarkerArray output")
+        obs = declare_topic(self, "observed_topic", OBSERVED, "AgentPosture input")
+        resp = declare_topic(self, "response_topic", RESPONSE, "InteractionResponse input")
+        out = declare_topic(self, "markers_topic", INTERACTION_MARKERS, "MarkerArray output")
         self.frame_id = declare(self, "frame_id", "world", "frame of the markers",
                                 on_set=self._set_frame_id)
         self.poses = {

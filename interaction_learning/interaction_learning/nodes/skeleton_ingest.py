@@ -81,19 +81,23 @@ from sensor_msgs.msg import JointState
 
 from interaction_msgs.msg import AgentPosture
 
-from .. import contract as rt
+from interaction_ros import topics
+from interaction_ros.stamps import ns_to_seconds, ns_to_stamp, seconds_to_ns, stamp_to_ns
+from ..contract import ANGLE_UNITS
 from .. import skeleton as sk
 from ..ingest import FrameRejected, SkeletonIngestor, SourceFollower, rate_from_model
 from ..plausibility import MAX_ABS_ANGLE
+from .skeleton_ingest_people import PartnerChoice
+from .skeleton_ingest_ros4hri import Ros4hriInput
 from interaction_ros.node import (LeanNode, declare, declare_attribute, declare_topic, install_validation,
                                   run_node, warn_throttled)
 
 INPUT_TYPES = ("joint_state", "azure_kinect", "skeleton3d", "ros4hri")
-DEFAULT_TOPICS = {"joint_state": rt.HUMAN_JOINT_STATES, "azure_kinect": rt.BODY_TRACKING_DATA,
-                  "skeleton3d": rt.HUMAN_SKELETON, "ros4hri": "humans/bodies/tracked"}
+DEFAULT_TOPICS = {"joint_state": topics.HUMAN_JOINT_STATES, "azure_kinect": topics.BODY_TRACKING_DATA,
+                  "skeleton3d": topics.HUMAN_SKELETON, "ros4hri": "humans/bodies/tracked"}
 
 
-class SkeletonIngestNode(LeanNode):
+class SkeletonIngestNode(PartnerChoice, Ros4hriInput, LeanNode):
     """skeleton_ingest node (see module docstring)."""
 
     node_name = "skeleton_ingest"
@@ -107,7 +111,7 @@ class SkeletonIngestNode(LeanNode):
         self.input_topic = declare_topic(self, "input_topic", "",
                                          "stream to ingest (empty: the input type's usual topic)")
         self.input_topic = self.input_topic or DEFAULT_TOPICS[self.input_type]
-        self.output_topic = declare_topic(self, "output_topic", rt.OBSERVED,
+        self.output_topic = declare_topic(self, "output_topic", topics.OBSERVED,
                                           "interaction_msgs/AgentPosture output at the model rate")
         self.model = model = declare(self, "model", "", "model file whose sample_rate and joint set this "
                         "ingestion serves (optional)", read_only=True)
@@ -116,7 +120,7 @@ class SkeletonIngestNode(LeanNode):
                             "one); must agree with the model's", min_value=0.0, max_value=1000.0,
                             on_set=lambda v: self._set_grid(rate=v)),
             "unit": declare(self, "angle_unit", "rad", "unit of the incoming positions (joint_state)",
-                            choices=tuple(rt.ANGLE_UNITS), on_set=lambda v: self._set_grid(unit=v)),
+                            choices=tuple(ANGLE_UNITS), on_set=lambda v: self._set_grid(unit=v)),
             "max_gap": declare(self, "max_gap", 0.5, "seconds without a valid frame before NOT_TRACKED",
                                min_value=0.01, max_value=60.0, on_set=lambda v: self._set_grid(max_gap=v)),
             "max_future": declare(self, "max_future", 1.0, "largest accepted stamp lead over now, s",
@@ -159,15 +163,15 @@ class SkeletonIngestNode(LeanNode):
             self._start_ros4hri()
         elif self.input_type == "joint_state":
             self.sub = self.create_subscription(JointState, self.input_topic, self.on_frame,
-                                                rt.qos(qos))
+                                                topics.qos(qos))
         elif self.input_type == "azure_kinect":
             from visualization_msgs.msg import MarkerArray
             self.sub = self.create_subscription(MarkerArray, self.input_topic, self.on_markers,
-                                                rt.qos(qos))
+                                                topics.qos(qos))
         else:
             from interaction_msgs.msg import Skeleton3D
             self.sub = self.create_subscription(Skeleton3D, self.input_topic, self.on_skeleton,
-                                                rt.qos(qos))
+                                                topics.qos(qos))
         # Resolved names (namespace and remapping applied), not the parameters' defaults.
         self.input_topic, self.output_topic = self.sub.topic_name, self.pub.topic_name
         self.get_logger().info(f"ingesting {self.input_topic} -> {self.output_topic} at {self.rate:g} Hz "
@@ -206,7 +210,7 @@ class SkeletonIngestNode(LeanNode):
                                         max_gap=cfg["max_gap"], max_abs_angle=self.max_abs_angle)
         self._grid, self.ingestor = cfg, ingestor
         self.rate, self.max_gap = rate, cfg["max_gap"]
-        self.sources = SourceFollower(rt.seconds_to_ns(self.max_gap))
+        self.sources = SourceFollower(seconds_to_ns(self.max_gap))
         if self.timer is not None:
             self.destroy_timer(self.timer)
         self.timer = self.create_timer(min(self.max_gap / 4.0, 0.1), self.check_tracking)
@@ -277,275 +281,6 @@ class SkeletonIngestNode(LeanNode):
             from ..robot_view import partner_relative_names
             self._feature_names += partner_relative_names(joints)
 
-    def _declare_policy(self):
-        """The partner policy's parameters (interaction_learning.partner_policy): whom to answer
-        when several bodies are in view."""
-        import math
-        from rcl_interfaces.msg import ParameterDescriptor
-        from ..partner_policy import MODES
-        cfg = {"mode": declare(self, "body_selection", "nearest", "whom to answer among the "
-                               "bodies in view: the nearest eligible, the nearest whose person is "
-                               "ENGAGED (ros4hri), or body_id; kept with hysteresis",
-                               choices=MODES, on_set=lambda v: self._set_policy(mode=v))}
-        # body_id: the ROS4HRI id (a string) or an Azure Kinect body number; either typed
-        self.declare_parameter("body_id", "", ParameterDescriptor(
-            description="the partner's body id for body_selection=fixed ('' or -1: none)",
-            dynamic_typing=True))
-        self._param_rules["body_id"] = (None, None, None)
-        self._param_appliers["body_id"] = lambda v: self._set_policy(fixed_id=_body_id(v))
-        cfg["fixed_id"] = _body_id(self.get_parameter("body_id").value)
-        # the zone in front of the robot: by default only where the input frame is the robot's
-        # (ros4hri's reference_frame); a sensor's frame needs robot_position and robot_yaw first
-        robots = self.input_type == "ros4hri"
-        for name, default, lo, hi, what in (
-                ("max_distance", 2.5 if robots else 0.0, 0.0, 100.0, "farthest eligible body, m "
-                                                                     "(horizontal; 0: no limit)"),
-                ("field_of_view", 120.0 if robots else 360.0, 1.0, 360.0, "full angle in front "
-                                                                          "of the robot a body must "
-                                                                          "be in, deg (360: all)"),
-                ("hold_time", 0.5, 0.0, 60.0, "s a new body must be the best eligible one before "
-                                              "it is followed"),
-                ("keep_time", 0.5, 0.0, 60.0, "s the followed body is kept while not seen or out "
-                                              "of range (occlusions)"),
-                ("max_jump", 0.4, 0.0, 10.0, "m: a new id this near where the followed body was "
-                                             "continues it; a followed id jumping further is "
-                                             "not it (id swaps)"),
-                ("occluded_keep_time", 2.0, 0.0, 60.0, "s the followed body is kept while another "
-                                                       "body stands between it and the robot"),
-                ("occlusion_width", 0.4, 0.0, 5.0, "m from the line of sight within which a "
-                                                   "nearer body hides the followed one")):
-            cfg[name] = declare(self, name, default, what, min_value=lo, max_value=hi,
-                                on_set=lambda v, n=name: self._set_policy(**{n: v}))
-        cfg["max_bodies"] = declare(self, "max_bodies", 10, "bodies considered at once (the "
-                                    "nearest); more are ignored with a warning", min_value=1,
-                                    max_value=100, on_set=lambda v: self._set_policy(max_bodies=v))
-        cfg["robot_yaw"] = declare(self, "robot_yaw", 0.0, "the robot's forward direction in the "
-                                   "z-up input frame, rad about z (ros4hri: the reference frame's "
-                                   "x is forward, 0)", min_value=-math.pi, max_value=math.pi,
-                                   on_set=lambda v: self._set_policy(robot_yaw=v))
-        self.followed_topic = declare_topic(self, "followed_topic", rt.FOLLOWED_PARTNER,
-                                            "interaction_msgs/FollowedPartner: whom the robot "
-                                            "answers and why")
-        self._policy_cfg = {}
-        self.policy = None
-        self._set_policy(**cfg)
-
-    def _set_policy(self, **change):
-        """(Re)build the partner policy; the followed body and the candidates' history carry
-        over, so a parameter change alone never switches the partner."""
-        import math
-        from ..partner_policy import PartnerPolicy
-        cfg = {**self._policy_cfg, **change}
-        if cfg["mode"] == "engaged" and self.input_type != "ros4hri":
-            raise ValueError("body_selection engaged needs input_type ros4hri (the persons' "
-                             "engagement on /humans/persons)")
-        new = PartnerPolicy(cfg["mode"], cfg["fixed_id"], cfg["max_distance"],
-                            math.radians(cfg["field_of_view"]), cfg["hold_time"], cfg["keep_time"],
-                            cfg["max_jump"], cfg["max_bodies"], cfg["occluded_keep_time"],
-                            cfg["occlusion_width"])
-        if self.policy is not None:
-            new.__dict__.update({k: v for k, v in self.policy.__dict__.items()
-                                 if k in ("current", "_last_seen", "_last_pos", "_since", "_prev")})
-        self.policy, self._policy_cfg = new, cfg
-
-    def _policy_positions(self, points):
-        """Body reference points (N, 3) of the input frame -> the robot's frame (x forward)."""
-        from ..partner_policy import robot_frame_points
-        R, robot = self._to_robot
-        return robot_frame_points(points @ R.T, robot, self._policy_cfg["robot_yaw"])
-
-    def _choose(self, bodies: dict, persons=None, engagement=None, in_robot_frame=False):
-        """One policy update with {id: reference point in the input frame or None}: the
-        followed body id (or None). A partner change restarts the models' filters: the ingest's
-        state and, through one NOT_TRACKED posture, interaction_inference's."""
-        import numpy as np
-        ids = list(bodies)
-        pts = np.array([bodies[b] if bodies[b] is not None else (np.nan,) * 3 for b in ids],
-                       dtype=np.float64).reshape(-1, 3)
-        robot = pts if in_robot_frame else self._policy_positions(pts)
-        now = self.get_clock().now()
-        d = self.policy.update(now.nanoseconds * 1e-9,
-                               {b: (None if not np.all(np.isfinite(p)) else p)
-                                for b, p in zip(ids, robot)}, persons, engagement)
-        if len(bodies) > self.policy.max_bodies:
-            warn_throttled(self, "bodies", self.warn_period, f"{len(bodies)} bodies at once: only "
-                           f"the nearest {self.policy.max_bodies} are considered (max_bodies)")
-        if d.changed:
-            self.positions.reset()
-            self._hri_stamp = None
-            if self.tracking:
-                self._publish_not_tracked("partner changed" if d.body else "partner left")
-            self.get_logger().info(f"partner: {d.detail}")
-        elif d.renamed:
-            self.get_logger().info(f"partner: {d.detail}")
-        if d.key() != self._followed_key or d.changed:
-            self._followed_key = d.key()
-            self._publish_followed(d, now)
-        return d.body
-
-    def _publish_followed(self, d, now):
-        from interaction_msgs.msg import FollowedPartner
-        msg = FollowedPartner()
-        msg.header.stamp = now.to_msg()
-        msg.header.frame_id = self._followed_frame
-        msg.body_id = d.body or ""
-        msg.person_id = d.person or ""
-        msg.reason = d.reason
-        msg.detail = d.detail
-        msg.partner_changed = bool(d.changed)
-        msg.distance = float(d.distance)
-        msg.candidates = list(d.candidates)
-        self.followed_pub.publish(msg)
-
-    def _declare_ros4hri(self):
-        """input_type ros4hri: the message packages (one clear line when missing) and the frame
-        the bodies are read in."""
-        from .tf_listener import tf_message_type
-        try:
-            from hri_msgs.msg import IdsList  # noqa: F401
-        except ImportError:
-            raise ValueError("input_type ros4hri needs the hri_msgs package, which is not "
-                             "installed here (ROS4HRI's messages: apt ros-$ROS_DISTRO-hri-msgs, "
-                             "or source $ROS2_TOOLS_SETUP, built from ../shared/ros2_tools)") from None
-        try:
-            tf_message_type()
-        except ValueError:
-            raise ValueError("input_type ros4hri reads the bodies from /tf and needs the tf2_msgs "
-                             "package, which is not installed here (a standard ROS 2 install has "
-                             "it; in this venv source $ROS2_TOOLS_SETUP)") from None
-        self.reference_frame = declare(self, "reference_frame", rt.ROBOT_FRAME, "the tf frame the "
-                                       "bodies' joints are read in (z up, x the robot's forward "
-                                       "direction: the robot's torso or base frame)",
-                                       read_only=True)
-        self._followed_frame = self.reference_frame
-
-    def _start_ros4hri(self):
-        """Subscriptions of input_type ros4hri: the tracked bodies (reliable, volatile, depth 1,
-        as the detectors publish), /tf and /tf_static, and the persons (body id, engagement)."""
-        from hri_msgs.msg import IdsList
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from .tf_listener import TfListener
-        from .. import ros4hri
-        if self.tf is None:           # one listener for the bodies and the partner_frame lookup
-            self.hri_tf = TfListener(self, on_update=self.on_tf)
-        else:
-            self.hri_tf = self.tf
-            self.hri_tf.on_update = self.on_tf
-        self._bodies_msg = None                  # the last tracked ids
-        self._hri_stamp = None                   # stamp of the last body frames ingested
-        self._persons = {}                       # person id -> [subscriptions, body id, engagement]
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-        self.sub = self.create_subscription(IdsList, self.input_topic, self.on_tracked, qos)
-        self.persons_sub = self.create_subscription(IdsList, ros4hri.TRACKED_PERSONS,
-                                                    self.on_persons, qos)
-
-    def on_persons(self, msg):
-        """/humans/persons/tracked: subscribe each new person's body_id (transient local) and
-        engagement_status; forget the persons no longer tracked."""
-        from hri_msgs.msg import EngagementLevel
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from std_msgs.msg import String
-        from .. import ros4hri
-        ids, problems = ros4hri.parse_ids(msg.ids, self.policy.max_bodies)
-        if problems:
-            warn_throttled(self, "persons", self.warn_period, f"{self.persons_sub.topic_name}: "
-                           f"{'; '.join(problems[:3])}")
-        for pid in [p for p in self._persons if p not in ids]:
-            for sub in self._persons.pop(pid)[0]:
-                self.destroy_subscription(sub)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        for pid in ids:
-            if pid in self._persons:
-                continue
-            entry = [[], "", 0]
-
-            def on_body(m, e=entry):
-                e[1] = m.data
-
-            def on_engagement(m, e=entry):
-                e[2] = int(m.level)
-            entry[0] = [self.create_subscription(String, ros4hri.person_topic(pid, "body_id"),
-                                                 on_body, latched),
-                        self.create_subscription(EngagementLevel, ros4hri.person_topic(
-                            pid, "engagement_status"), on_engagement, 10)]
-            self._persons[pid] = entry
-
-    def _body_position(self, body_id, at_ns):
-        """body_<id>'s origin in the reference frame, or (None, why)."""
-        import numpy as np
-        from ..tf_tree import TfLookupError
-        from .. import ros4hri
-        try:
-            T = self.hri_tf.tree.lookup(self.reference_frame, ros4hri.body_frame_of(body_id),
-                                        at_ns, self.tf_max_age)
-        except TfLookupError as exc:
-            return None, str(exc)
-        return (T.t, None) if np.all(np.isfinite(T.t)) else (None, "non-finite position")
-
-    def on_tracked(self, msg):
-        """/humans/bodies/tracked: the partner policy over the tracked bodies' positions."""
-        from .. import ros4hri
-        self.received += 1
-        ids, problems = ros4hri.parse_ids(msg.ids, 10 * self.policy.max_bodies)
-        at = rt.stamp_to_ns(msg.header.stamp) or self.get_clock().now().nanoseconds
-        bodies, missing = {}, []
-        for b in ids:
-            bodies[b], why = self._body_position(b, at)
-            if why:
-                missing.append(f"{b}: {why}")
-        if problems or missing:
-            warn_throttled(self, "bodies", self.warn_period, f"{self.input_topic}: "
-                           f"{'; '.join((problems + missing)[:3])}"
-                           + (f" (+{len(problems) + len(missing) - 3} more)"
-                              if len(problems) + len(missing) > 3 else ""))
-        persons = {e[1]: pid for pid, e in self._persons.items() if e[1]}
-        engagement = {pid: e[2] for pid, e in self._persons.items()}
-        self._followed_body = self._choose(bodies, persons, engagement, in_robot_frame=True)
-        if self._followed_body is not None:     # its frames may have arrived before the ids
-            self._ingest_body(self._followed_body)
-
-    def on_tf(self, msg, static):
-        """A /tf message with the followed body's frames: ingest its joints once every dynamic
-        frame of the body is at least as new as the newest (the detector's body_<id> and the
-        link frames may arrive in separate messages)."""
-        body = getattr(self, "_followed_body", None)
-        if body is None or static:
-            return
-        suffix = f"_{body}"
-        if not any(ts.child_frame_id.endswith(suffix) for ts in msg.transforms):
-            return
-        self._ingest_body(body)
-
-    def _ingest_body(self, body):
-        import numpy as np
-        from ..tf_tree import TfLookupError
-        from .. import ros4hri
-        tree = self.hri_tf.tree
-        frames = [ros4hri.frame_of(link, body) for link in self._links]
-        stamps = [tree.edges[f][2] for f in frames if f in tree.edges and not tree.edges[f][3]]
-        if not stamps:
-            return
-        stamp = min(stamps)
-        if self._hri_stamp is not None and stamp <= self._hri_stamp:
-            return                    # this image's frames are not complete yet, or done
-        P = np.full((len(frames), 3), np.nan)
-        conf = np.zeros(len(frames))
-        bad = []
-        for k, f in enumerate(frames):
-            try:
-                P[k] = tree.lookup(self.reference_frame, f, stamp, self.tf_max_age).t
-                conf[k] = 1.0
-            except TfLookupError as exc:
-                bad.append(str(exc))
-        if bad:
-            warn_throttled(self, "links", self.warn_period, f"body {body}: {len(bad)} of "
-                           f"{len(frames)} link frames missing or stale (held at their last "
-                           f"position): {bad[0]}")
-        self._hri_stamp = stamp
-        self._ingest(self.positions.joint_names, P, conf, stamp, self.reference_frame)
-
     def _declare_robot_view(self, model, options):
         """The partner-relative channels of a ``partner_relative`` model
         (interaction_learning.robot_view): the partner's frame in the robot's from the static
@@ -560,7 +295,7 @@ class SkeletonIngestNode(LeanNode):
         self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf frame "
                                      "(the sensor's): look the transform up on /tf and /tf_static "
                                      "(empty: the static partner_to_robot)", read_only=True)
-        self.robot_frame = declare(self, "robot_frame", rt.ROBOT_FRAME, "the robot's tf frame "
+        self.robot_frame = declare(self, "robot_frame", topics.ROBOT_FRAME, "the robot's tf frame "
                                    "the partner is expressed in (NAO's torso)", read_only=True)
         declare_attribute(self, "tf_max_age", 0.5, "a /tf transform older than this, s, than "
                           "the skeleton frame is stale: the frame is dropped",
@@ -604,7 +339,7 @@ class SkeletonIngestNode(LeanNode):
         P, present = bodies[int(body)]
         first = markers[0]
         self._ingest(sk.K4ABT_JOINTS, P, present.astype(np.float64),
-                     rt.stamp_to_ns(first.header.stamp), first.header.frame_id)
+                     stamp_to_ns(first.header.stamp), first.header.frame_id)
 
     def on_skeleton(self, msg):
         """One body's skeleton: with several bodies (body_id) on the topic, the partner policy
@@ -622,7 +357,7 @@ class SkeletonIngestNode(LeanNode):
         ref = pos[ok].mean(axis=0) if ok.any() else None
         seen = self._skeleton_bodies
         seen[msg.body_id] = (ref, now)
-        horizon = rt.seconds_to_ns(max(self._policy_cfg["keep_time"], self.max_gap))
+        horizon = seconds_to_ns(max(self._policy_cfg["keep_time"], self.max_gap))
         for b in [b for b, (_, t) in seen.items() if now - t > horizon]:
             del seen[b]
         if len(seen) > 4 * self.policy.max_bodies:      # a flood of ids: forget the oldest
@@ -630,7 +365,7 @@ class SkeletonIngestNode(LeanNode):
                 del seen[b]
         if self._choose({b: p for b, (p, _) in seen.items()}) != msg.body_id:
             return
-        self._ingest(list(msg.joint_names), pos, c, rt.stamp_to_ns(msg.header.stamp),
+        self._ingest(list(msg.joint_names), pos, c, stamp_to_ns(msg.header.stamp),
                      msg.header.frame_id, checked=True)
 
     def _followed(self, frame_id, now) -> bool:
@@ -694,7 +429,7 @@ class SkeletonIngestNode(LeanNode):
         self.tracking = True
         for t_ns, values in outputs:
             out = AgentPosture()
-            out.header.stamp = rt.ns_to_stamp(t_ns, type(out.header.stamp))
+            out.header.stamp = ns_to_stamp(t_ns, type(out.header.stamp))
             out.header.frame_id = frame_id
             out.agent_id = self.agent_id
             out.role = AgentPosture.ROLE_OPPONENT
@@ -710,7 +445,7 @@ class SkeletonIngestNode(LeanNode):
         if not self._followed(msg.header.frame_id, now):
             return
         try:
-            outputs = self.ingestor.push(msg.name, msg.position, rt.stamp_to_ns(msg.header.stamp), now)
+            outputs = self.ingestor.push(msg.name, msg.position, stamp_to_ns(msg.header.stamp), now)
         except FrameRejected as exc:
             self._drop(exc)
             return
@@ -723,7 +458,7 @@ class SkeletonIngestNode(LeanNode):
         if not self.tracking or self._last_good is None:
             return
         now = self.get_clock().now().nanoseconds
-        if rt.ns_to_seconds(now - self._last_good) > self.max_gap:
+        if ns_to_seconds(now - self._last_good) > self.max_gap:
             self.ingestor.reset()
             self._publish_not_tracked(f"no valid frame on {self.input_topic} for "
                                       f"{self.max_gap:g} s")
@@ -738,17 +473,6 @@ class SkeletonIngestNode(LeanNode):
         out.tracking_state = AgentPosture.TRACKING_NOT_TRACKED
         self.pub.publish(out)
         self.get_logger().warning(f"tracking lost: {why}")
-
-
-def _body_id(value) -> str:
-    """A body_id parameter value as the policy's id: '' for none (-1, '')."""
-    if isinstance(value, bool) or not isinstance(value, (int, str)):
-        raise ValueError(f"body_id must be a string or an integer, got {value!r}")
-    if isinstance(value, int):
-        if value < -1:
-            raise ValueError(f"body_id must be >= -1, got {value}")
-        return "" if value == -1 else str(value)
-    return value.strip()
 
 
 def main(args=None):

@@ -55,7 +55,9 @@ from interaction_msgs.action import TeachBehavior
 from interaction_msgs.msg import Skeleton3D
 from interaction_msgs.srv import ForgetBehavior, LoadModel, StartTeaching
 
-from .. import contract as rt
+from interaction_ros.topics import BODY_TRACKING_DATA, HUMAN_SKELETON, qos
+from interaction_ros.stamps import stamp_to_ns
+from ..contract import MODEL_RATE_HZ
 from .. import teaching as tc
 from interaction_ros.node import LeanNode, declare, declare_attribute, declare_topic, install_validation, run_node
 
@@ -94,7 +96,7 @@ class TeachNode(LeanNode):
                           "interaction_inference node whose ~/load_model swaps the model in")
         declare_attribute(self, "algorithm", "ppca_im", "the algorithm of the retrained library",
                           choices=self._algorithms())
-        declare_attribute(self, "rate", rt.MODEL_RATE_HZ, "model rate, Hz", min_value=1.0,
+        declare_attribute(self, "rate", MODEL_RATE_HZ, "model rate, Hz", min_value=1.0,
                           max_value=120.0)
         declare_attribute(self, "algorithm_params", "{}", "the algorithm's parameters, JSON "
                           "(train's options by their parameter names, e.g. {\"tau\": 5})")
@@ -135,14 +137,14 @@ class TeachNode(LeanNode):
         self.received = 0
         self._carried = {}
         cb = ReentrantCallbackGroup()
-        self.pub_summary = self.create_publisher(String, summary_topic, rt.qos("reliable"))
+        self.pub_summary = self.create_publisher(String, summary_topic, qos("reliable"))
         if self.input_type == "skeleton3d":
-            self.sub = self.create_subscription(Skeleton3D, topic or rt.HUMAN_SKELETON,
-                                                self.on_skeleton, rt.qos("sensor_data", 50))
+            self.sub = self.create_subscription(Skeleton3D, topic or HUMAN_SKELETON,
+                                                self.on_skeleton, qos("sensor_data", 50))
         else:
             from visualization_msgs.msg import MarkerArray
-            self.sub = self.create_subscription(MarkerArray, topic or rt.BODY_TRACKING_DATA,
-                                                self.on_markers, rt.qos("sensor_data", 50))
+            self.sub = self.create_subscription(MarkerArray, topic or BODY_TRACKING_DATA,
+                                                self.on_markers, qos("sensor_data", 50))
         self.action = ActionServer(self, TeachBehavior, "~/teach", self.execute,
                                    goal_callback=self.on_goal, cancel_callback=lambda g: CancelResponse.ACCEPT,
                                    callback_group=cb)
@@ -186,7 +188,7 @@ class TeachNode(LeanNode):
         try:
             P = np.array([(q.x, q.y, q.z) for q in msg.positions]).reshape(-1, 3)
             self.session.frame_id = msg.header.frame_id
-            self.session.add(msg.body_id or "0", rt.stamp_to_ns(msg.header.stamp),
+            self.session.add(msg.body_id or "0", stamp_to_ns(msg.header.stamp),
                              msg.joint_names, P @ self._up.T, msg.confidences)
         except (ValueError, tc.TeachError) as exc:
             self.get_logger().warning(f"frame dropped: {exc}", throttle_duration_sec=2.0)
@@ -202,7 +204,7 @@ class TeachNode(LeanNode):
             return
         ids = np.fromiter((m.id for m in markers), dtype=np.int64, count=len(markers))
         pos = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in markers])
-        stamp = rt.stamp_to_ns(markers[0].header.stamp)
+        stamp = stamp_to_ns(markers[0].header.stamp)
         self.session.frame_id = markers[0].header.frame_id
         frame = {}
         for b, (P, ok) in bodies_from_markers(ids, pos).items():

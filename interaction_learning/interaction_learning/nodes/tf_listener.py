@@ -8,7 +8,8 @@ nao_sim arrive even when published before the node started), /tf reliable, volat
 """
 from __future__ import annotations
 
-from .. import contract as rt
+from interaction_ros.topics import TF, TF_STATIC, qos
+from interaction_ros.stamps import stamp_to_ns
 from ..tf_tree import TfTree, Transform
 
 __all__ = ["TfListener", "tf_message_type"]
@@ -42,8 +43,8 @@ class TfListener:
         static_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.subs = [node.create_subscription(TFMessage, rt.TF, self.on_tf, rt.qos("reliable", 100)),
-                     node.create_subscription(TFMessage, rt.TF_STATIC, self.on_tf_static, static_qos)]
+        self.subs = [node.create_subscription(TFMessage, TF, self.on_tf, qos("reliable", 100)),
+                     node.create_subscription(TFMessage, TF_STATIC, self.on_tf_static, static_qos)]
 
     def on_tf(self, msg) -> None:
         self._add(msg, False)
@@ -58,7 +59,7 @@ class TfListener:
                 T = Transform.from_xyz_quat((tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w),
                                             f"tf {ts.header.frame_id} -> {ts.child_frame_id}")
                 self.tree.set(ts.header.frame_id, ts.child_frame_id, T,
-                              rt.stamp_to_ns(ts.header.stamp), static)
+                              stamp_to_ns(ts.header.stamp), static)
             except ValueError as exc:
                 self.bad += 1
                 self.node.get_logger().warning(f"skipped a transform: {exc}",

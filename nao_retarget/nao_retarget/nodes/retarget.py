@@ -91,7 +91,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from interaction_learning import skeleton as sk
 from interaction_learning.contract import MODEL_RATE_HZ, NameIndex
 from interaction_msgs.msg import InteractionResponse
-from interaction_ros import topics as rt
+from interaction_ros import topics
 from interaction_ros.node import (LeanNode, declare, declare_attribute, declare_topic,
                                   install_validation, plain, run_node)
 from interaction_ros.stamps import duration_msg, ns_to_seconds, stamp_to_ns
@@ -124,11 +124,11 @@ class RetargetNode(NaoqiInterface, ContactOverride, LeanNode):
                                  "commands) or naoqi (naoqi_driver2: JointAnglesWithSpeed, the "
                                  "robot's joint_states and diagnostics)", choices=INTERFACES,
                                  read_only=True)
-        inp = declare_topic(self, "input_topic", rt.RESPONSE, "InteractionResponse input")
-        out = declare_topic(self, "output_topic", rt.NAO_JOINT_COMMANDS, "NAO JointState commands")
-        self._traj_topic = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY,
+        inp = declare_topic(self, "input_topic", topics.RESPONSE, "InteractionResponse input")
+        out = declare_topic(self, "output_topic", topics.NAO_JOINT_COMMANDS, "NAO JointState commands")
+        self._traj_topic = declare_topic(self, "trajectory_topic", topics.NAO_JOINT_TRAJECTORY,
                                          "JointTrajectory output")
-        self._markers_topic = declare_topic(self, "markers_topic", rt.NAO_RETARGET_MARKERS,
+        self._markers_topic = declare_topic(self, "markers_topic", topics.NAO_RETARGET_MARKERS,
                                             "MarkerArray output")
         # IK, correspondence and safety settings: a run-time change rebuilds the part it belongs to.
         cfg = {}
@@ -201,7 +201,7 @@ class RetargetNode(NaoqiInterface, ContactOverride, LeanNode):
         # The robot model's owner publishes it, latched, for RViz / Foxglove (robot_state_publisher's
         # topic and QoS).
         self.pub_description = self.create_publisher(
-            String, rt.ROBOT_DESCRIPTION,
+            String, topics.ROBOT_DESCRIPTION,
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
         self.pub_description.publish(String(data=nm.urdf()))

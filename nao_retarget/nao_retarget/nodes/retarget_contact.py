@@ -9,7 +9,7 @@ import time
 
 from interaction_msgs.msg import ContactPhase, InteractionResponse, Skeleton3D
 
-from interaction_ros import topics as rt
+from interaction_ros import topics
 from interaction_ros.node import declare, declare_attribute, declare_topic
 from interaction_ros.stamps import stamp_to_ns
 
@@ -35,13 +35,13 @@ class ContactOverride:
             declare(self, "partner_hand", "", "the partner's hand joint (empty: the right hand)",
                     on_set=lambda v: (setattr(self.contact, "joint", v),
                                       setattr(self.contact, "_names", None))))
-        self._partner_topic = declare_topic(self, "partner_topic", rt.HUMAN_SKELETON,
+        self._partner_topic = declare_topic(self, "partner_topic", topics.HUMAN_SKELETON,
                                             "the partner's Skeleton3D (contact)")
         self.partner_frame = declare(self, "partner_frame", "", "the partner skeleton's tf "
                                      "frame: look its transform to robot_frame up on /tf and "
                                      "/tf_static (empty: the static partner_to_robot)",
                                      read_only=True)
-        self.robot_frame = declare(self, "robot_frame", rt.ROBOT_FRAME, "the robot's tf frame "
+        self.robot_frame = declare(self, "robot_frame", topics.ROBOT_FRAME, "the robot's tf frame "
                                    "of the contact targets (NAO's torso)", read_only=True)
         declare_attribute(self, "tf_max_age", 0.5, "a /tf transform older than this, s, than the "
                           "partner frame is stale: the partner frame is dropped",
@@ -52,7 +52,7 @@ class ContactOverride:
             "response's hand within contact_radius of the partner's) or model (the contact "
             "model's p(contact) on contact_topic)", choices=PartnerContact.SOURCES,
             on_set=self._set_contact_source))
-        self._contact_topic = declare_topic(self, "contact_topic", rt.CONTACT_PHASE,
+        self._contact_topic = declare_topic(self, "contact_topic", topics.CONTACT_PHASE,
                                             "the ContactPhase input (contact_source model)")
         self.sub_phase = None
         self._phase_ns = None        # stamp of the last contact phase (its observation's)
@@ -67,7 +67,7 @@ class ContactOverride:
         want = self.contact.override_radius_m > 0 and self.contact.source == "model"
         if want and self.sub_phase is None:
             self.sub_phase = self.create_subscription(ContactPhase, self._contact_topic,
-                                                      self.on_contact_phase, rt.qos("reliable"))
+                                                      self.on_contact_phase, topics.qos("reliable"))
         elif not want and self.sub_phase is not None:
             self.destroy_subscription(self.sub_phase)
             self.sub_phase = None
@@ -105,7 +105,7 @@ class ContactOverride:
                 from interaction_learning.nodes.tf_listener import TfListener
                 self.tf = TfListener(self)
             self.sub_partner = self.create_subscription(Skeleton3D, self._partner_topic,
-                                                        self.on_partner, rt.qos("sensor_data"))
+                                                        self.on_partner, topics.qos("sensor_data"))
         elif self.contact.override_radius_m <= 0 and self.sub_partner is not None:
             self.destroy_subscription(self.sub_partner)
             self.sub_partner = None

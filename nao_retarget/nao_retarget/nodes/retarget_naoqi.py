@@ -10,7 +10,7 @@ from collections import deque
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from interaction_ros import topics as rt
+from interaction_ros import topics
 from interaction_ros.node import declare, declare_attribute, declare_topic
 
 from .. import nao_model as nm
@@ -26,11 +26,11 @@ class NaoqiInterface:
 
     def _declare_naoqi(self):
         self._JointAngles = nq.joint_angles_type()
-        self._angles_topic = declare_topic(self, "joint_angles_topic", rt.NAOQI_JOINT_ANGLES,
+        self._angles_topic = declare_topic(self, "joint_angles_topic", topics.NAOQI_JOINT_ANGLES,
                                            "JointAnglesWithSpeed output (naoqi_driver2 input)")
-        self._state_topic = declare_topic(self, "robot_state_topic", rt.NAOQI_JOINT_STATES,
+        self._state_topic = declare_topic(self, "robot_state_topic", topics.NAOQI_JOINT_STATES,
                                           "the robot's measured JointState (naoqi_driver2 output)")
-        self._diag_topic = declare_topic(self, "diagnostics_topic", rt.DIAGNOSTICS,
+        self._diag_topic = declare_topic(self, "diagnostics_topic", topics.DIAGNOSTICS,
                                          "naoqi_driver2's DiagnosticArray (joint temperature, stiffness)")
         mp = {"timeout": declare(self, "state_timeout", 0.5, "seconds without joint_states before the "
                                  "commands stop", min_value=0.05, max_value=60.0,
@@ -59,9 +59,9 @@ class NaoqiInterface:
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_angles = self.create_publisher(self._JointAngles, self._angles_topic, 10)
         self.sub_state = self.create_subscription(JointState, self._state_topic, self.on_state,
-                                                  rt.qos("sensor_data"))
+                                                  topics.qos("sensor_data"))
         self.sub_diag = self.create_subscription(DiagnosticArray, self._diag_topic,
-                                                 self.on_diagnostics, rt.qos("sensor_data"))
+                                                 self.on_diagnostics, topics.qos("sensor_data"))
         self.health = {}
         self.faults = {}                  # joint -> reason (not commanded)
         self.commanded = np.ones(len(nm.JOINT_NAMES), dtype=bool)

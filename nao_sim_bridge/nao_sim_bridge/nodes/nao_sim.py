@@ -59,7 +59,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from interaction_ros import topics as rt
+from interaction_ros import topics
 from interaction_ros.node import (LeanNode, declare, declare_attribute, declare_topic,
                                   install_validation, run_node, warn_throttled)
 from interaction_ros.stamps import seconds_to_stamp
@@ -106,10 +106,10 @@ class NaoSimNode(LeanNode):
                                   on_set=self._set_publish_tf)
         declare_attribute(self, "steps_per_tick", 10, "physics steps per tick when not realtime",
                           min_value=1, max_value=100000)
-        cmd = declare_topic(self, "command_topic", rt.NAOQI_JOINT_ANGLES if naoqi else rt.NAO_JOINT_COMMANDS,
+        cmd = declare_topic(self, "command_topic", topics.NAOQI_JOINT_ANGLES if naoqi else topics.NAO_JOINT_COMMANDS,
                             "command input (JointState; interface naoqi: JointAnglesWithSpeed)")
-        traj = declare_topic(self, "trajectory_topic", rt.NAO_JOINT_TRAJECTORY, "JointTrajectory input")
-        state = declare_topic(self, "state_topic", rt.NAOQI_JOINT_STATES if naoqi else rt.NAO_JOINT_STATES,
+        traj = declare_topic(self, "trajectory_topic", topics.NAO_JOINT_TRAJECTORY, "JointTrajectory input")
+        state = declare_topic(self, "state_topic", topics.NAOQI_JOINT_STATES if naoqi else topics.NAO_JOINT_STATES,
                               "JointState output")
         self.snapshot_dir = declare(self, "snapshot_dir", "nao_snapshots", "folder for snapshot PNGs",
                                     on_set=self._set_snapshot_dir)
@@ -122,7 +122,7 @@ class NaoSimNode(LeanNode):
                           attr="interpolation", min_value=0.0, max_value=2.0)
         self.gravity = declare(self, "gravity_compensation", True, "upper-body gravity feed-forward",
                                read_only=True)
-        self._odom_topic = declare_topic(self, "odom_topic", rt.NAO_ODOM,
+        self._odom_topic = declare_topic(self, "odom_topic", topics.NAO_ODOM,
                                          "Odometry output (torso in the world)")
         install_validation(self)
         self.sim = None
@@ -201,9 +201,9 @@ class NaoSimNode(LeanNode):
                                           "runs on; a standard ROS 2 install has tf2_msgs)")
                 self._said_no_tf = True
         elif on and self.pub_tf is None:
-            self.pub_tf = self.create_publisher(TFMessage, rt.TF, 100)
+            self.pub_tf = self.create_publisher(TFMessage, topics.TF, 100)
             self.pub_tf_static = self.create_publisher(
-                TFMessage, rt.TF_STATIC, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                TFMessage, topics.TF_STATIC, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                                                    reliability=ReliabilityPolicy.RELIABLE))
             self._publish_tf_static()
         elif not on and self.pub_tf is not None:
