@@ -143,7 +143,7 @@ def load_training_set(paths=(), labelled=(), rate=MODEL_RATE_HZ, opponent_topic=
             raise BagError(f"{bag}: joint names differ from {first}'s ({len(na)}/{len(nb)} vs "
                            f"{len(names_a)}/{len(names_b)} joints); one model needs one joint set")
         if partner_relative:
-            from .contact import bag_world, controlled_height
+            from .contact_metrics import bag_world, controlled_height
             from .features import with_partner_relative
             world = bag_world(d, rate)
             if world is None and partner_relative != "auto":

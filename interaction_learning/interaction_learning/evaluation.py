@@ -71,7 +71,7 @@ __all__ = ["Trial", "Method", "make_splits", "evaluate", "EvaluationConfig", "ma
            "method_names", "method_params", "trial_errors", "recognition", "check_trials",
            "wrist_positions", "split_single_trials", "lookahead_variants", "LOOKAHEAD_VARIANTS"]
 
-from .trials import (Trial, _feature_views, _slice_world, _with_partner_relative,  # noqa: E402,F401
+from .trials import (Trial, _feature_views, _with_partner_relative,  # noqa: E402,F401
                      check_trials, make_splits, split_single_trials)
 
 
@@ -264,7 +264,7 @@ def _answers(plan: _Plan, m, meth, i) -> tuple:
 def _score_trial(plan: _Plan, m, meth, i) -> list:
     """[(row, trial index, errors, recognition or None, contact figures or None)] of the fitted
     method ``m`` on test trial ``i``: one row per answer it is reported by."""
-    from .contact import contact_trial
+    from .contact_metrics import contact_trial
     cfg, tr = plan.cfg, plan.trials[i]
     answers, scored = _answers(plan, m, meth, i)
     rows = []
@@ -351,7 +351,7 @@ class _Totals:
         self.folds, self.errors = [], []
         self.confusion = {}      # {method: {true behaviour: {selected behaviour: frames}}}
         if plan.pairs:
-            from .contact import ContactAccumulator
+            from .contact_metrics import ContactAccumulator
             n = len(plan.pairs)
             self.c_all = {m: ContactAccumulator(n) for m in plan.scored_contact}
             self.c_beh = {m: {b: ContactAccumulator(n) for b in behaviors} for m in plan.scored_contact}

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contact_metrics import check_world, slice_world
+
 __all__ = ["Trial", "check_trials", "split_single_trials", "make_splits"]
 
 
@@ -88,20 +90,14 @@ def split_single_trials(trials, parts=2, report=None) -> list:
                 out.append(Trial(name, tr.A[c], tr.B[c], f"{tr.name}#part{k}",
                                  f"{tr.group}#part{k}" if tr.group is not None else f"part{k}",
                                  act, tr.offsets, tr.cm_per_unit,
-                                 world=_slice_world(tr.world, c)))
+                                 world=slice_world(tr.world, c)))
         else:
             out.extend(ts)
     return out
 
 
-def _slice_world(world, index):
-    from .contact import slice_world
-    return slice_world(world, index)
-
-
 def _with_partner_relative(trials) -> list:
     """Copies of ``trials`` whose B carries the partner-relative channels."""
-    from .contact import check_world
     from .features import with_partner_relative
     out = []
     for tr in trials:

@@ -197,7 +197,7 @@ def load_trials(paths, features, rate, include_held_out=False, cm_per_unit=None,
     import numpy as np
     from ..bagio import BagError, find_bags, read_demonstration_bag
     from ..dataset import held_out_bags
-    from ..contact import bag_world
+    from ..contact_metrics import bag_world
     from ..evaluation import Trial
     bags = find_bags(paths)
     held = set() if include_held_out else held_out_bags(paths)
@@ -326,7 +326,7 @@ def main(argv=None):
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
     try:
-        from ..contact import parse_pair
+        from ..contact_metrics import parse_pair
         pairs = [parse_pair(c) for c in args.contact]
         if pairs and args.features != "positions":
             raise ValueError("--contact needs --features positions (joints in a world frame)")
@@ -384,7 +384,7 @@ def main(argv=None):
                                     hysteresis=args.hysteresis, seed=args.seed,
                                     contact_model=contact_model)
     if pairs or args.partner_relative or args.contact_adapt or options.get("partner_in_my_frame"):
-        from ..contact import check_world, resolve_pairs
+        from ..contact_metrics import check_world, resolve_pairs
         try:
             for tr in trials:
                 check_world(tr.name, tr.world)
