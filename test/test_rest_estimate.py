@@ -115,8 +115,25 @@ def test_the_engine_streams_the_rest_as_the_batch_transform(tmp_path):
     assert meta["feature_options"]["rest_report"] == rec["rest_report"]
     eng = InteractionEngine.load(path)
     Bx = _person(rng, moving_start=True)
-    got = np.stack([eng.step(eng.value_names_b, b).mean for b in Bx])
+    got, notes = [], []
+    for t, b in enumerate(Bx):
+        got.append(eng.step(eng.value_names_b, b).mean)
+        c = eng.pop_calibration()
+        if c is not None:
+            notes.append((t, *c))
+    got = np.stack(got)
     assert not eng.transform.rest_estimate_b_.still
+    # said once, when the size and rest freeze, and as a refusal (the node logs it as a warning)
+    assert len(notes) == 1 and notes[0][0] == eng.transform.calibration_frames - 1
+    assert notes[0][2] is True and "rest refused" in notes[0][1]
+    assert "trained partners' mean rest is subtracted instead" in notes[0][1]
+    assert "size " in notes[0][1]
+    # a new stream (tracking lost) calibrates and says so again; a still partner's rest is taken
+    eng.reset()
+    for b in _person(rng):
+        eng.step(eng.value_names_b, b)
+        c = eng.pop_calibration() or c
+    assert c[1] is False and "rest taken from frames 0-4" in c[0]
     ft = FeatureTransform.from_options(opts)
     Bn = ft.transform_b(Bx, EIGHT, rest_fallback=np.asarray(rec["rest_b"]))
     assert np.allclose(Bn[6:], (Bx[6:] - rec["rest_b"]) * Bn[6, 0] / (Bx[6, 0] - rec["rest_b"][0]))

@@ -404,6 +404,7 @@ class FeatureTransform:
         self._scale, self._rest = 1.0, 0.0
         self._prev = None
         self.rest_estimate_b_ = None
+        self.size_estimate_b_ = None
 
     def step_b(self, b, joint_names_b) -> np.ndarray:
         """One partner frame (J*3,) -> its features, as :meth:`transform_b` gives for it."""
@@ -422,7 +423,8 @@ class FeatureTransform:
             self._first.append(b)
             F = np.stack(self._first)
             if self.size_normalised and n < self.size_frames:
-                self._scale = measure_size(F.reshape(len(F), -1, 3), joint_names_b).factor
+                self.size_estimate_b_ = measure_size(F.reshape(len(F), -1, 3), joint_names_b)
+                self._scale = self.size_estimate_b_.factor
             if self.rest_b:
                 self.rest_estimate_b_ = measure_rest(F, self.size_frames)
                 self._rest = rest_track(F, self.rest_estimate_b_, self.rest_fallback_b,
@@ -433,6 +435,42 @@ class FeatureTransform:
             self._prev = bn
             bn = np.concatenate([bn, v])
         return bn
+
+
+    @property
+    def calibration_frames(self) -> int:
+        """Partner frames after which the stream's size and rest are frozen (0: none used)."""
+        n = self.size_frames if self.size_normalised else 0
+        return max(n, REST_FRAMES, self.size_frames) if self.rest_b else n
+
+    def describe_calibration(self) -> str | None:
+        """One line on the partner's frozen size and rest once :attr:`calibration_frames`
+        frames are in (None before, or when neither is used): which segments gave the size or
+        why nobody is scaled, and whether the rest was taken or refused (and then what is
+        subtracted instead), as ``train`` prints for the training people."""
+        if not self.calibration_frames or len(self._first) < self.calibration_frames:
+            return None
+        parts = []
+        if self.size_estimate_b_ is not None:
+            e = self.size_estimate_b_
+            parts.append(f"size {e.size:.3f} m ({e.reason})" if e.scaled
+                         else f"not scaled ({e.reason})")
+        if self.rest_b and self.rest_estimate_b_ is not None:
+            r = self.rest_estimate_b_
+            if r.rest is not None:
+                parts.append(f"rest taken from frames {r.window[0]}-{r.window[1] - 1}")
+            else:
+                instead = ("the trained partners' mean rest is subtracted instead"
+                           if self.rest_fallback_b is not None else "no rest is subtracted")
+                parts.append(f"rest refused ({r.reason}): {instead}")
+        return "partner calibrated: " + "; ".join(parts) if parts else None
+
+    @property
+    def calibration_refused(self) -> bool:
+        """The stream's partner was left unscaled or their rest was refused."""
+        e, r = self.size_estimate_b_, self.rest_estimate_b_
+        return bool((e is not None and not e.scaled) or
+                    (self.rest_b and r is not None and r.rest is None))
 
 
 def interaction_start(active, n_frames):

@@ -99,6 +99,7 @@ class InteractionEngine:
             self._var_scale = (self._size_a / REFERENCE_SIZE_M) ** 2 if self.transform.size_normalised else 1.0
             # the contact model adapts in metres of the trained controlled person, as trained
             self.predictor.a_map = self.transform.run_time_map(self._size_a, self._rest_a)
+        self._calibration_pending = self.transform is not None and self.transform.calibration_frames > 0
 
     @classmethod
     def load(cls, path, algorithm=None, behavior=None, overrides=None, **limits):
@@ -150,6 +151,19 @@ class InteractionEngine:
         self._last_stamp = None
         if self.transform is not None:
             self.transform.reset()
+            self._calibration_pending = self.transform.calibration_frames > 0
+
+    def pop_calibration(self):
+        """Once per stream, when the partner's size and rest are frozen: (one line saying what
+        was measured or refused, True when a size or rest was refused); None otherwise. A
+        node logs it, so a partner left unscaled or without a rest online is never silent."""
+        if not self._calibration_pending:
+            return None
+        note = self.transform.describe_calibration()
+        if note is None:
+            return None
+        self._calibration_pending = False
+        return note, self.transform.calibration_refused
 
     @property
     def lookahead_s(self) -> float:

@@ -371,6 +371,10 @@ class InteractionInferenceNode(LeanNode):
             self.get_logger().warning(f"dropped posture: {exc}", throttle_duration_sec=2.0)
             return
         self.latencies.append(r.seconds)
+        calibration = engine.pop_calibration()
+        if calibration is not None:
+            note, refused = calibration
+            (self.get_logger().warning if refused else self.get_logger().info)(note)
         if r.contact is not None:    # before the response: retarget blends that frame with it
             cp = ContactPhase()
             cp.header = msg.header
