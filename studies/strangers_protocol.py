@@ -211,6 +211,8 @@ def joint_names(trials):
 
 
 CONTACT_PAIR = ("right_hand", "right_hand")
+# the right hands under each set's own joint names (KTH's and CMU's skeletons keep theirs)
+CONTACT_PAIRS = {"kth": ("RHand", "RHand"), "cmu": ("RightHand", "RightHand")}
 
 
 def run_one(set_name, trials, group_by, config, methods, say, contact=False, window=10):
@@ -219,7 +221,8 @@ def run_one(set_name, trials, group_by, config, methods, say, contact=False, win
     from interaction_learning.evaluation import evaluate
     t0 = time.perf_counter()
     features, _, hold = config.partition("@hold")
-    extra = ({"contact": [CONTACT_PAIR], "contact_model": {}} if contact else {})
+    extra = ({"contact": [CONTACT_PAIRS.get(set_name, CONTACT_PAIR)], "contact_model": {}}
+             if contact else {})
     options = dict(CONFIGS[features], **({"hold_idle_m": float(hold)} if hold else {}))
     res = evaluate(trials, methods, features="positions", group_by=group_by, window=window,
                    feature_options=options, joint_names=joint_names(trials),
