@@ -1,0 +1,356 @@
+"""The ceiling of a person-independent model on the development protocol's cross-person splits:
+how far below the mean posture any model can get that does not know the test person.
+
+    python -m studies.strangers_ceiling [--shared ../shared] [--sets swap pairs kth cmu]
+        [--seed 0] [--methods hmm_ppca_im pm_im gmr ridge] [--json F] [--markdown F]
+
+On exactly the splits, features and frames of :mod:`studies.strangers_protocol` (its sets and
+:func:`~studies.strangers_protocol.load_set`; the default position features
+``features.DEFAULT_POSITION_OPTIONS``: displacement from the controlled person's own rest,
+scaled by their size; each answer mapped back to the test person's metres by the same
+``AMap`` the evaluation uses, scored by ``scoring.trial_errors`` on the active frames), every
+test trial gets these answers:
+
+* ``mean``: the mean posture (the ``mean`` baseline, the protocol's reference; its figure is
+  checked against the protocol's own run of ``mean`` when ``--methods`` is given);
+* ``mean+offset``: the mean posture plus the test trial's own constant offset (its mean
+  residual per joint coordinate over the active frames);
+* ``course``: the *oracle behaviour, training time-course*: the mean, over the fold's training
+  trials of the true interaction, of their active parts in the features, each resampled
+  linearly to the test trial's active length (time-normalised), mapped back: the best a model
+  can do that knows the interaction and moves with a typical person's timing;
+* ``course+dtw``: the same template aligned to the test truth by a monotone warping
+  (:func:`monotone_align`: each test frame takes one template frame, the template index never
+  decreasing, any step forward allowed, free ends; the sum of the scored squared errors
+  minimised exactly by dynamic programming): an optimistic bound of what any phase estimate
+  with a person-independent template can achieve;
+* ``course+dtw+offset``: that plus the test trial's own constant offset (as ``mean+offset``,
+  on the residual of ``course+dtw``): what is left when someone tells the model where this
+  person holds their arms.
+
+Also the share of the mean posture's squared error that is each trial's constant offset
+(``L ||mean residual||^2`` over the sum of squared residuals, per joint and pooled; in [0, 1]),
+and with ``--methods`` the protocol's own run of those methods on the same set (its
+:func:`~studies.strangers_protocol.run_one` with the default configuration) beside the
+oracles. Prints progress and, per set, the RMSE tables (overall and per interaction, per
+joint group: hands, elbows) with each row over the mean posture and over the best baseline,
+the two 0.85 target lines.
+"""
+from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+ORACLES = ("mean", "mean+offset", "course", "course+dtw", "course+dtw+offset")
+LABELS = {"mean": "mean posture",
+          "mean+offset": "mean posture + oracle offset",
+          "course": "oracle behaviour, training time-course",
+          "course+dtw": "oracle behaviour + oracle phase (DTW)",
+          "course+dtw+offset": "oracle behaviour + phase + offset"}
+METHODS = ("hmm_ppca_im", "pm_im", "gmr", "ridge")
+MODELS = ("pm_im", "hmm_ppca_im")
+BASELINES = ("gmr", "ridge")
+TARGET = 0.85
+
+
+def resample(x, n) -> np.ndarray:
+    """(T, D) -> (n, D) read at n evenly spaced normalised times (linear interpolation)."""
+    x = np.asarray(x, dtype=np.float64)
+    if len(x) == 1:
+        return np.repeat(x, n, axis=0)
+    pos = np.linspace(0.0, len(x) - 1.0, n)
+    i0 = np.minimum(pos.astype(int), len(x) - 2)
+    f = (pos - i0)[:, None]
+    return x[i0] * (1.0 - f) + x[i0 + 1] * f
+
+
+def monotone_align(cost) -> np.ndarray:
+    """The monotone warping of a template onto a sequence: for ``cost`` (L, M), the index
+    i(t) (L,) into the template minimising sum_t cost[t, i(t)] subject to i non-decreasing
+    (any forward step, free start and end). Exact dynamic programming: D[t] = cost[t] +
+    cummin(D[t-1]), then backtracking."""
+    cost = np.asarray(cost, dtype=np.float64)
+    if cost.ndim != 2 or not cost.size:
+        raise ValueError(f"monotone_align: cost must be a non-empty (L, M) array, got {cost.shape}")
+    D = np.empty_like(cost)
+    D[0] = cost[0]
+    for t in range(1, len(cost)):
+        D[t] = cost[t] + np.minimum.accumulate(D[t - 1])
+    idx = np.empty(len(cost), dtype=int)
+    idx[-1] = int(np.argmin(D[-1]))
+    for t in range(len(cost) - 1, 0, -1):
+        idx[t - 1] = int(np.argmin(D[t - 1, : idx[t] + 1]))
+    return idx
+
+
+def _map_rows(back, n_frames, dim):
+    """The per-frame factors of an answer map: scale (T, 1), rest (T, D)."""
+    return (np.broadcast_to(back.scale, (n_frames, 1)), np.broadcast_to(back.rest, (n_frames, dim)))
+
+
+def trial_answers(A, sl, mean_f, template, back) -> dict:
+    """{oracle: answer (T, D) in the test person's metres} of one test trial: ``A`` its recorded
+    metres (T, D), ``sl`` its active slice, ``mean_f`` the mean posture answer in the features
+    (T, D), ``template`` the training time-course in the features (L, D) for the L active
+    frames (None: no training trial of this interaction; the oracles then answer the mean
+    posture), ``back`` the trial's answer map."""
+    T, D = A.shape
+    out = {"mean": back(mean_f)}
+
+    def plus_offset(P):
+        Q = P.copy()
+        Q[sl] += (A[sl] - P[sl]).mean(axis=0)
+        return Q
+    out["mean+offset"] = plus_offset(out["mean"])
+    if template is None:
+        out["course"] = out["course+dtw"] = out["mean"]
+    else:
+        course = mean_f.copy()
+        course[sl] = template
+        out["course"] = back(course)
+        scale, rest = _map_rows(back, T, D)
+        # cost[t, i]: the scored squared error of answering test frame t with template frame i
+        cand = template[None] / scale[sl][:, None] + rest[sl][:, None]         # (L, L, D)
+        cost = np.sum((cand - A[sl][:, None]) ** 2, axis=2)
+        warped = mean_f.copy()
+        warped[sl] = template[monotone_align(cost)]
+        out["course+dtw"] = back(warped)
+    out["course+dtw+offset"] = plus_offset(out["course+dtw"])
+    return out
+
+
+def offset_sums(A, P, sl) -> tuple:
+    """(squared error per joint (J,), its constant-offset part per joint (J,)) of answer P on
+    the active frames, cm^2: the offset part is L ||mean residual||^2 (the residual's sum of
+    squares minus that about its own mean), so it lies between 0 and the whole."""
+    r = ((A[sl] - P[sl]) * 100.0).reshape(sl.stop - sl.start, -1, 3)
+    return np.sum(r ** 2, axis=(0, 2)), len(r) * np.sum(r.mean(axis=0) ** 2, axis=1)
+
+
+def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> dict:
+    """The oracles' figures on ``trials`` split as evaluation.evaluate splits them
+    (``group_by``), with ``feature_options`` (default: features.DEFAULT_POSITION_OPTIONS) and
+    ``joint_names`` = (controlled, partner): {"methods": {oracle: summary}, "per_behavior":
+    {oracle: {behaviour: summary}}, "offset_share": {"joints": [share per joint], "all":
+    share, "per_behavior": {...}}, "behaviors", "joints"} (summaries as evaluate's:
+    rmse_cm, joint_rmse_cm, trials)."""
+    # the evaluation's own preparation: the same checked trials, splits and feature views
+    # (a refused rest replaced per fold by the training people's mean rest)
+    from interaction_learning.evaluation import EvaluationConfig, _fold_views, _prepare
+    from interaction_learning.features import DEFAULT_POSITION_OPTIONS
+    from interaction_learning.methods import make_method
+    from interaction_learning.scoring import Pooled, trial_errors
+    options = dict(DEFAULT_POSITION_OPTIONS if feature_options is None else feature_options)
+    cfg = EvaluationConfig(features="positions", group_by=group_by, feature_options=options,
+                           joint_names=tuple(joint_names))
+    plan = _prepare(trials, ["mean"], cfg, say)
+    behs = plan.behaviors
+    overall = {o: Pooled() for o in ORACLES}
+    per_b = {o: {b: Pooled() for b in behs} for o in ORACLES}
+    J = plan.trials[0].A.shape[1] // 3
+    share = {"all": np.zeros((2, J)), **{b: np.zeros((2, J)) for b in behs}}
+    t0 = time.perf_counter()
+    for k, (fold, test, train) in enumerate(plan.splits):
+        fp = _fold_views(plan, train)
+        demos = {}
+        for j in train:
+            demos.setdefault(fp.trials[j].behavior, []).append(fp.views[j][:2])
+        mean = make_method("mean").fit({b: demos[b] for b in sorted(demos)})
+        for i in test:
+            tr = fp.trials[i]
+            An, Bn, back = fp.views[i]
+            sl = tr.active_slice()
+            L = sl.stop - sl.start
+            same = [j for j in train if fp.trials[j].behavior == tr.behavior]
+            template = (np.mean([resample(fp.views[j][0][fp.trials[j].active_slice()], L)
+                                 for j in same], axis=0) if same else None)
+            answers = trial_answers(tr.A, sl, mean.run(Bn, a_map=back)[0], template, back)
+            for o, P in answers.items():
+                err = trial_errors(P, tr, "positions")
+                overall[o].add(err, None)
+                per_b[o][tr.behavior].add(err, None)
+            sq, off = offset_sums(tr.A, answers["mean"], sl)
+            for key in ("all", tr.behavior):
+                share[key] += (sq, off)
+        say(f"[ceiling] fold {k + 1}/{len(plan.splits)} {fold} ({time.perf_counter() - t0:.0f} s): "
+            + ", ".join(f"{o} {overall[o].summary('positions', False)['rmse_cm']:.2f}"
+                        for o in ORACLES))
+
+    def ratio(s):
+        return [float(a / b) if b > 0 else None for a, b in zip(s[1], s[0])]
+    return {"methods": {o: overall[o].summary("positions", False) for o in ORACLES},
+            "per_behavior": {o: {b: per_b[o][b].summary("positions", False) for b in behs}
+                             for o in ORACLES},
+            "offset_share": {"joints": ratio(share["all"]), "sums": share["all"].tolist(),
+                             "per_behavior": {b: share[b].tolist() for b in behs}},
+            "behaviors": behs, "joints": list(joint_names[0]), "feature_options": options}
+
+
+# -- joint groups and the report --------------------------------------------------------------
+def joint_groups(names) -> dict:
+    """{"hands": [index], "elbows": [index]} by name (elbow: an elbow or forearm joint, whose
+    position is the elbow in BVH skeletons)."""
+    low = [n.lower() for n in names]
+    return {"hands": [i for i, n in enumerate(low) if "hand" in n],
+            "elbows": [i for i, n in enumerate(low) if "elbow" in n or "forearm" in n
+                       or n.endswith("farm")]}
+
+
+def group_rmse(joint_rmse, idx):
+    """RMS over the joints ``idx`` of per-joint RMSEs (equal frame counts: the pooled RMSE)."""
+    if joint_rmse is None or not idx:
+        return None
+    return float(np.sqrt(np.mean(np.square(np.asarray(joint_rmse)[idx]))))
+
+
+def share_of(sums, idx=None) -> float | None:
+    """The constant-offset share of the squared error over the joints ``idx`` (None: all)."""
+    sq, off = (np.asarray(s) for s in sums)
+    idx = slice(None) if idx is None else idx
+    total = float(sq[idx].sum())
+    return float(off[idx].sum()) / total if total > 0 else None
+
+
+def rows_of(res, proto):
+    """[(row label, {behaviour|"all": summary})]: the oracles, then the protocol's methods."""
+    rows = []
+    for o in ORACLES:
+        rows.append((LABELS[o], {"all": res["methods"][o], **res["per_behavior"][o]}))
+    if proto:
+        for m in proto["methods"]:
+            if m != "mean":
+                rows.append((f"{m} (protocol)", {"all": proto["methods"][m],
+                                                 **proto["per_behavior"][m]}))
+    return rows
+
+
+def best(proto, names):
+    """(name, RMSE) of the best of ``names`` in the protocol's run, or (None, None)."""
+    got = [(proto["methods"][m]["rmse_cm"], m) for m in names
+           if proto and m in proto["methods"] and proto["methods"][m]["rmse_cm"] is not None]
+    return (min(got)[1], min(got)[0]) if got else (None, None)
+
+
+def report(st, res, proto) -> str:
+    """Markdown tables of one set."""
+    f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+    behs = res["behaviors"]
+    mean = {b: s["rmse_cm"] for b, s in [("all", res["methods"]["mean"]),
+                                         *res["per_behavior"]["mean"].items()]}
+    bname, base = best(proto, BASELINES)
+    mname, model = best(proto, MODELS)
+    lines = [f"**{st}**: RMSE cm (over the mean posture" + (f"; over the best baseline, {bname}"
+                                                            if base else "") + ")", "",
+             "| answer | all | " + " | ".join(behs) + " |", "|---|---|" + "---|" * len(behs)]
+    for label, s in rows_of(res, proto):
+        cells = []
+        for b in ["all"] + behs:
+            v = s[b]["rmse_cm"]
+            c = f"{v:.2f} ({v / mean[b]:.2f}" if v is not None else "-"
+            if v is not None and b == "all" and base:
+                c += f"; {v / base:.2f}"
+            cells.append(c + (")" if v is not None else ""))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append(f"| target 0.85 x mean posture | {TARGET * mean['all']:.2f} | "
+                 + " | ".join(f"{TARGET * mean[b]:.2f}" for b in behs) + " |")
+    if base:
+        lines.append(f"| target 0.85 x best baseline ({bname}) | {TARGET * base:.2f} | "
+                     + " | ".join("" for _ in behs) + " |")
+    g = joint_groups(res["joints"])
+    lines += ["", f"**{st}, per joint group** (RMSE cm, over the mean posture's)", "",
+              "| answer | hands | elbows | hands + elbows | other joints |", "|---|---|---|---|---|"]
+    other = [i for i in range(len(res["joints"])) if i not in g["hands"] + g["elbows"]]
+    mj = res["methods"]["mean"].get("joint_rmse_cm")
+    for label, s in rows_of(res, proto):
+        jr = s["all"].get("joint_rmse_cm")
+        cells = []
+        for idx in (g["hands"], g["elbows"], g["hands"] + g["elbows"], other):
+            v, r = group_rmse(jr, idx), group_rmse(mj, idx)
+            cells.append("-" if v is None else f"{v:.2f} ({v / r:.2f})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    sums = res["offset_share"]["sums"]
+    lines += ["", f"**{st}, the mean posture's squared error that is each trial's constant "
+                  "offset**", "", "| | all joints | hands | elbows | hands + elbows | "
+              + " | ".join(behs) + " (all joints) |", "|---|---|---|---|---|" + "---|" * len(behs),
+              "| offset share | " + " | ".join(f(share_of(sums, idx)) for idx in
+                                              (None, g["hands"], g["elbows"],
+                                               g["hands"] + g["elbows"]))
+              + " | " + " | ".join(f(share_of(res["offset_share"]["per_behavior"][b]))
+                                   for b in behs) + " |"]
+    if model:
+        c3 = res["methods"]["course+dtw"]["rmse_cm"]
+        c2 = res["methods"]["course"]["rmse_cm"]
+        lines += ["", f"Best model {mname} {model:.2f} cm = {model / mean['all']:.2f} x mean "
+                      f"posture, {model / base:.2f} x best baseline {bname} {base:.2f}; the "
+                      f"oracles: time-course {c2:.2f} ({c2 / mean['all']:.2f} x mean, "
+                      f"{c2 / base:.2f} x {bname}), + phase {c3:.2f} ({c3 / mean['all']:.2f}, "
+                      f"{c3 / base:.2f})."]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    from studies import strangers_protocol as sp
+    ap = argparse.ArgumentParser(prog="python -m studies.strangers_ceiling", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+                    help="the shared data folder (default ../shared beside the repo)")
+    ap.add_argument("--sets", nargs="+", choices=sp.SETS, default=list(sp.SETS))
+    ap.add_argument("--seed", type=int, default=0, help="the pseudo-pairs' sizes and noise")
+    ap.add_argument("--methods", nargs="*", default=list(METHODS),
+                    help="the protocol's methods run beside the oracles with the default features "
+                         "(its run_one; the mean posture is added and checked against the "
+                         "oracles' own; none: the oracles only)")
+    ap.add_argument("--json", metavar="FILE", help="write every figure here")
+    ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
+    args = ap.parse_args(argv)
+    say = lambda s: print(s, flush=True)  # noqa: E731
+    if not os.path.isdir(os.path.join(args.shared, "mocap")):
+        print(f"strangers_ceiling: error: {args.shared}/mocap is absent", file=sys.stderr)
+        return 2
+    config = default_config(sp)
+    out, texts = {}, []
+    for st in args.sets:
+        t0 = time.perf_counter()
+        trials, group_by = sp.load_set(st, args.shared, args.seed, say)
+        say(f"[ceiling] {st}: {len(trials)} trials, default features {config}")
+        res = ceiling(trials, group_by, sp.joint_names(trials),
+                      say=lambda s: say(f"  {st} {s}"))
+        proto = None
+        if args.methods:
+            proto = sp.run_one(st, trials, group_by, config, list(args.methods) + ["mean"], say)
+            a, b = proto["methods"]["mean"]["rmse_cm"], res["methods"]["mean"]["rmse_cm"]
+            if abs(a - b) > 1e-9:
+                raise RuntimeError(f"{st}: the mean posture is {b} cm here but {a} cm in the "
+                                   "protocol: the splits or the scored frames differ")
+            say(f"[ceiling] {st}: the mean posture {b:.2f} cm, as the protocol's")
+        out[st] = {"ceiling": res, "protocol": proto, "seconds": time.perf_counter() - t0}
+        texts.append(report(st, res, proto))
+        say("\n" + texts[-1] + "\n")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v))
+    if args.markdown:
+        with open(args.markdown, "w") as fh:
+            fh.write("\n\n".join(texts) + "\n")
+    return 0
+
+
+def default_config(sp) -> str:
+    """The protocol's configuration name of features.DEFAULT_POSITION_OPTIONS."""
+    from interaction_learning.features import DEFAULT_POSITION_OPTIONS
+    opts = dict(DEFAULT_POSITION_OPTIONS)
+    hold = opts.pop("hold_idle_m", None)
+    for name, o in sp.CONFIGS.items():
+        if o == opts:
+            return name + (f"@hold{hold:g}" if hold else "")
+    raise RuntimeError(f"no protocol configuration has the default features {DEFAULT_POSITION_OPTIONS}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
