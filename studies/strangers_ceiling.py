@@ -24,9 +24,15 @@ test trial gets these answers:
   decreasing, any step forward allowed, free ends; the sum of the scored squared errors
   minimised exactly by dynamic programming): an optimistic bound of what any phase estimate
   with a person-independent template can achieve;
-* ``course+dtw+offset``: that plus the test trial's own constant offset (as ``mean+offset``,
-  on the residual of ``course+dtw``): what is left when someone tells the model where this
-  person holds their arms.
+* ``course+dtw2``: the same with each step at most two template frames (the phase never more
+  than twice as fast as the template's; free to stop): a phase a real estimator could follow;
+* ``exemplar+dtw``: instead of the mean time-course, the one training repetition of the
+  interaction that fits the test truth best after the same warping (any speed): the bound of
+  an answer that replays one training person's movement (a mean blurs; one person's own
+  movement may be sharper);
+* ``course+dtw+offset``: ``course+dtw`` plus the test trial's own constant offset (as
+  ``mean+offset``, on the residual of ``course+dtw``): what is left when someone tells the
+  model where this person holds their arms.
 
 Also the share of the mean posture's squared error that is each trial's constant offset
 (``L ||mean residual||^2`` over the sum of squared residuals, per joint and pooled; in [0, 1]),
@@ -46,11 +52,15 @@ import time
 
 import numpy as np
 
-ORACLES = ("mean", "mean+offset", "course", "course+dtw", "course+dtw+offset")
+ORACLES = ("mean", "mean+offset", "course", "course+dtw2", "course+dtw", "exemplar+dtw",
+           "course+dtw+offset")
+BOUNDED_STEP = 2     # course+dtw2: the phase at most twice as fast as the template's
 LABELS = {"mean": "mean posture",
           "mean+offset": "mean posture + oracle offset",
           "course": "oracle behaviour, training time-course",
-          "course+dtw": "oracle behaviour + oracle phase (DTW)",
+          "course+dtw2": "oracle behaviour + oracle phase, speed <= 2x (DTW)",
+          "course+dtw": "oracle behaviour + oracle phase, any speed (DTW)",
+          "exemplar+dtw": "oracle best training repetition + oracle phase (DTW)",
           "course+dtw+offset": "oracle behaviour + phase + offset"}
 METHODS = ("hmm_ppca_im", "pm_im", "gmr", "ridge")
 MODELS = ("pm_im", "hmm_ppca_im")
@@ -69,22 +79,33 @@ def resample(x, n) -> np.ndarray:
     return x[i0] * (1.0 - f) + x[i0 + 1] * f
 
 
-def monotone_align(cost) -> np.ndarray:
+def monotone_align(cost, max_step=None) -> np.ndarray:
     """The monotone warping of a template onto a sequence: for ``cost`` (L, M), the index
-    i(t) (L,) into the template minimising sum_t cost[t, i(t)] subject to i non-decreasing
-    (any forward step, free start and end). Exact dynamic programming: D[t] = cost[t] +
-    cummin(D[t-1]), then backtracking."""
+    i(t) (L,) into the template minimising sum_t cost[t, i(t)] subject to i non-decreasing,
+    free start and end, and each step i(t) - i(t-1) at most ``max_step`` (None: any step
+    forward). Exact dynamic programming: D[t] = cost[t] + the minimum of D[t-1] over the
+    allowed predecessors (a running minimum), then backtracking."""
     cost = np.asarray(cost, dtype=np.float64)
     if cost.ndim != 2 or not cost.size:
         raise ValueError(f"monotone_align: cost must be a non-empty (L, M) array, got {cost.shape}")
+    if max_step is not None and int(max_step) < 0:
+        raise ValueError(f"monotone_align: max_step must be >= 0 or None, got {max_step!r}")
     D = np.empty_like(cost)
     D[0] = cost[0]
     for t in range(1, len(cost)):
-        D[t] = cost[t] + np.minimum.accumulate(D[t - 1])
+        prev = D[t - 1]
+        if max_step is None:
+            best = np.minimum.accumulate(prev)
+        else:
+            best = prev.copy()
+            for k in range(1, min(int(max_step), len(prev) - 1) + 1):
+                np.minimum(best[k:], prev[:-k], out=best[k:])
+        D[t] = cost[t] + best
     idx = np.empty(len(cost), dtype=int)
     idx[-1] = int(np.argmin(D[-1]))
     for t in range(len(cost) - 1, 0, -1):
-        idx[t - 1] = int(np.argmin(D[t - 1, : idx[t] + 1]))
+        lo = 0 if max_step is None else max(0, idx[t] - int(max_step))
+        idx[t - 1] = lo + int(np.argmin(D[t - 1, lo: idx[t] + 1]))
     return idx
 
 
@@ -93,33 +114,47 @@ def _map_rows(back, n_frames, dim):
     return (np.broadcast_to(back.scale, (n_frames, 1)), np.broadcast_to(back.rest, (n_frames, dim)))
 
 
-def trial_answers(A, sl, mean_f, template, back) -> dict:
+def warp_onto(template, A, sl, back, max_step=None) -> tuple:
+    """(the template (L, D) warped onto the test truth, its scored sum of squared errors, m^2):
+    :func:`monotone_align` of the template in the features on the recorded metres ``A`` of the
+    active frames ``sl``, through the trial's answer map ``back`` frame by frame."""
+    T, D = A.shape
+    scale, rest = _map_rows(back, T, D)
+    # cost[t, i]: the scored squared error of answering test frame t with template frame i
+    cand = template[None] / scale[sl][:, None] + rest[sl][:, None]             # (L, L, D)
+    cost = np.sum((cand - A[sl][:, None]) ** 2, axis=2)
+    idx = monotone_align(cost, max_step)
+    return template[idx], float(cost[np.arange(len(idx)), idx].sum())
+
+
+def trial_answers(A, sl, mean_f, template, back, exemplars=()) -> dict:
     """{oracle: answer (T, D) in the test person's metres} of one test trial: ``A`` its recorded
     metres (T, D), ``sl`` its active slice, ``mean_f`` the mean posture answer in the features
     (T, D), ``template`` the training time-course in the features (L, D) for the L active
     frames (None: no training trial of this interaction; the oracles then answer the mean
-    posture), ``back`` the trial's answer map."""
-    T, D = A.shape
+    posture), ``back`` the trial's answer map, ``exemplars`` the training repetitions of the
+    interaction resampled alike [(L, D)] (for ``exemplar+dtw``)."""
     out = {"mean": back(mean_f)}
 
     def plus_offset(P):
         Q = P.copy()
         Q[sl] += (A[sl] - P[sl]).mean(axis=0)
         return Q
+
+    def answer(rows):
+        full = mean_f.copy()
+        full[sl] = rows
+        return back(full)
     out["mean+offset"] = plus_offset(out["mean"])
     if template is None:
-        out["course"] = out["course+dtw"] = out["mean"]
+        for o in ORACLES[2:]:
+            out[o] = out["mean"]
     else:
-        course = mean_f.copy()
-        course[sl] = template
-        out["course"] = back(course)
-        scale, rest = _map_rows(back, T, D)
-        # cost[t, i]: the scored squared error of answering test frame t with template frame i
-        cand = template[None] / scale[sl][:, None] + rest[sl][:, None]         # (L, L, D)
-        cost = np.sum((cand - A[sl][:, None]) ** 2, axis=2)
-        warped = mean_f.copy()
-        warped[sl] = template[monotone_align(cost)]
-        out["course+dtw"] = back(warped)
+        out["course"] = answer(template)
+        out["course+dtw2"] = answer(warp_onto(template, A, sl, back, BOUNDED_STEP)[0])
+        out["course+dtw"] = answer(warp_onto(template, A, sl, back)[0])
+        fits = [warp_onto(x, A, sl, back) for x in exemplars] or [(out["course+dtw"][sl], 0.0)]
+        out["exemplar+dtw"] = answer(min(fits, key=lambda f: f[1])[0])
     out["course+dtw+offset"] = plus_offset(out["course+dtw"])
     return out
 
@@ -167,9 +202,10 @@ def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> d
             sl = tr.active_slice()
             L = sl.stop - sl.start
             same = [j for j in train if fp.trials[j].behavior == tr.behavior]
-            template = (np.mean([resample(fp.views[j][0][fp.trials[j].active_slice()], L)
-                                 for j in same], axis=0) if same else None)
-            answers = trial_answers(tr.A, sl, mean.run(Bn, a_map=back)[0], template, back)
+            courses = [resample(fp.views[j][0][fp.trials[j].active_slice()], L) for j in same]
+            template = np.mean(courses, axis=0) if same else None
+            answers = trial_answers(tr.A, sl, mean.run(Bn, a_map=back)[0], template, back,
+                                    courses)
             for o, P in answers.items():
                 err = trial_errors(P, tr, "positions")
                 overall[o].add(err, None)
@@ -177,7 +213,8 @@ def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> d
             sq, off = offset_sums(tr.A, answers["mean"], sl)
             for key in ("all", tr.behavior):
                 share[key] += (sq, off)
-        say(f"[ceiling] fold {k + 1}/{len(plan.splits)} {fold} ({time.perf_counter() - t0:.0f} s): "
+        say(f"[ceiling] fold {k + 1}/{len(plan.splits)} {fold} ({time.perf_counter() - t0:.0f} s), "
+            "pooled so far: "
             + ", ".join(f"{o} {overall[o].summary('positions', False)['rmse_cm']:.2f}"
                         for o in ORACLES))
 
@@ -263,7 +300,8 @@ def report(st, res, proto) -> str:
                      + " | ".join("" for _ in behs) + " |")
     g = joint_groups(res["joints"])
     lines += ["", f"**{st}, per joint group** (RMSE cm, over the mean posture's)", "",
-              "| answer | hands | elbows | hands + elbows | other joints |", "|---|---|---|---|---|"]
+              "| answer | hands | elbows | hands + elbows | other joints |",
+              "|---|---|---|---|---|"]
     other = [i for i in range(len(res["joints"])) if i not in g["hands"] + g["elbows"]]
     mj = res["methods"]["mean"].get("joint_rmse_cm")
     for label, s in rows_of(res, proto):
@@ -283,13 +321,13 @@ def report(st, res, proto) -> str:
               + " | " + " | ".join(f(share_of(res["offset_share"]["per_behavior"][b]))
                                    for b in behs) + " |"]
     if model:
-        c3 = res["methods"]["course+dtw"]["rmse_cm"]
-        c2 = res["methods"]["course"]["rmse_cm"]
-        lines += ["", f"Best model {mname} {model:.2f} cm = {model / mean['all']:.2f} x mean "
-                      f"posture, {model / base:.2f} x best baseline {bname} {base:.2f}; the "
-                      f"oracles: time-course {c2:.2f} ({c2 / mean['all']:.2f} x mean, "
-                      f"{c2 / base:.2f} x {bname}), + phase {c3:.2f} ({c3 / mean['all']:.2f}, "
-                      f"{c3 / base:.2f})."]
+        c = {o: res["methods"][o]["rmse_cm"] for o in ("course", "course+dtw2", "course+dtw")}
+        lines += ["", f"Best model {mname} {model:.2f} cm = {model / mean['all']:.2f} x the mean "
+                      f"posture, {model / base:.2f} x the best baseline ({bname} {base:.2f}, "
+                      f"{base / mean['all']:.2f} x the mean posture); the oracles over the mean "
+                      "posture / over the best baseline: "
+                      + ", ".join(f"{LABELS[o]} {v:.2f} cm ({v / mean['all']:.2f} / {v / base:.2f})"
+                                  for o, v in c.items()) + "."]
     return "\n".join(lines)
 
 
@@ -349,7 +387,8 @@ def default_config(sp) -> str:
     for name, o in sp.CONFIGS.items():
         if o == opts:
             return name + (f"@hold{hold:g}" if hold else "")
-    raise RuntimeError(f"no protocol configuration has the default features {DEFAULT_POSITION_OPTIONS}")
+    raise RuntimeError("no protocol configuration has the default features "
+                       f"{DEFAULT_POSITION_OPTIONS}")
 
 
 if __name__ == "__main__":

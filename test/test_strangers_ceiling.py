@@ -99,7 +99,7 @@ def test_mean_posture_is_the_protocols_on_a_slice_of_swap():
     np.testing.assert_allclose(res["methods"]["mean"]["joint_rmse_cm"],
                                proto["methods"]["mean"]["joint_rmse_cm"], rtol=1e-12)
     r = {o: res["methods"][o]["rmse_cm"] for o in sc.ORACLES}
-    assert r["course+dtw+offset"] < r["course+dtw"] <= r["course"]
+    assert r["course+dtw+offset"] < r["course+dtw"] <= r["course+dtw2"] <= r["course"]
     assert r["mean+offset"] < r["mean"]
     shares = res["offset_share"]["joints"]
     assert all(0.0 <= s <= 1.0 for s in shares)
@@ -111,3 +111,19 @@ def test_mean_posture_is_the_protocols_on_a_slice_of_swap():
     sq, off = np.asarray(sums)
     n = sum((t.active_slice().stop - t.active_slice().start) * len(names[0]) for t in keep)
     assert r["mean+offset"] ** 2 == pytest.approx((sq.sum() - off.sum()) / n, rel=1e-9)
+
+
+def test_bounded_alignment_is_the_best_map_with_bounded_steps():
+    from studies.strangers_ceiling import monotone_align
+    rng = np.random.default_rng(3)
+    for step in (0, 1, 2):
+        for _ in range(10):
+            cost = rng.random((5, 6))
+            idx = monotone_align(cost, step)
+            assert np.all((np.diff(idx) >= 0) & (np.diff(idx) <= step))
+            brute = min(sum(cost[t, i] for t, i in enumerate(m))
+                        for m in itertools.product(range(6), repeat=5)
+                        if all(0 <= b - a <= step for a, b in zip(m, m[1:])))
+            assert cost[np.arange(5), idx].sum() == pytest.approx(brute, abs=1e-12)
+    with pytest.raises(ValueError, match="max_step"):
+        monotone_align(np.zeros((2, 2)), -1)
