@@ -34,6 +34,9 @@ test trial gets these answers:
   ``mean+offset``, on the residual of ``course+dtw``): what is left when someone tells the
   model where this person holds their arms.
 
+Beside them (``--told``) the project's models told the interaction (fitted as the evaluation
+fits them, run with the true behaviour fixed): what is left when recognition is perfect.
+
 Also the share of the mean posture's squared error that is each trial's constant offset
 (``L ||mean residual||^2`` over the sum of squared residuals, per joint and pooled; in [0, 1]),
 and with ``--methods`` the protocol's own run of those methods on the same set (its
@@ -167,17 +170,21 @@ def offset_sums(A, P, sl) -> tuple:
     return np.sum(r ** 2, axis=(0, 2)), len(r) * np.sum(r.mean(axis=0) ** 2, axis=1)
 
 
-def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> dict:
+def ceiling(trials, group_by, joint_names, feature_options=None, say=print, told=()) -> dict:
     """The oracles' figures on ``trials`` split as evaluation.evaluate splits them
     (``group_by``), with ``feature_options`` (default: features.DEFAULT_POSITION_OPTIONS) and
     ``joint_names`` = (controlled, partner): {"methods": {oracle: summary}, "per_behavior":
-    {oracle: {behaviour: summary}}, "offset_share": {"joints": [share per joint], "all":
-    share, "per_behavior": {...}}, "behaviors", "joints"} (summaries as evaluate's:
-    rmse_cm, joint_rmse_cm, trials)."""
+    {oracle: {behaviour: summary}}, "offset_share": {"joints": [share per joint], "sums":
+    (squared error, its offset part) per joint, "per_behavior": {...}}, "behaviors",
+    "joints"} (summaries as evaluate's: rmse_cm, joint_rmse_cm, trials). ``told``: registered
+    algorithms also run told the interaction (``NAME/told``: fitted as the evaluation fits
+    them, run with the true behaviour fixed, idle joints held as the evaluation holds them):
+    the error left when recognition is perfect."""
     # the evaluation's own preparation: the same checked trials, splits and feature views
     # (a refused rest replaced per fold by the training people's mean rest)
-    from interaction_learning.evaluation import EvaluationConfig, _fold_views, _prepare
-    from interaction_learning.features import DEFAULT_POSITION_OPTIONS
+    from interaction_learning.evaluation import (EvaluationConfig, _fold_views, _prepare,
+                                                 _training_data)
+    from interaction_learning.features import DEFAULT_POSITION_OPTIONS, hold_mask, idle_joints
     from interaction_learning.methods import make_method
     from interaction_learning.scoring import Pooled, trial_errors
     options = dict(DEFAULT_POSITION_OPTIONS if feature_options is None else feature_options)
@@ -185,8 +192,9 @@ def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> d
                            joint_names=tuple(joint_names))
     plan = _prepare(trials, ["mean"], cfg, say)
     behs = plan.behaviors
-    overall = {o: Pooled() for o in ORACLES}
-    per_b = {o: {b: Pooled() for b in behs} for o in ORACLES}
+    rows = list(ORACLES) + [f"{m}/told" for m in told]
+    overall = {o: Pooled() for o in rows}
+    per_b = {o: {b: Pooled() for b in behs} for o in rows}
     J = plan.trials[0].A.shape[1] // 3
     share = {"all": np.zeros((2, J)), **{b: np.zeros((2, J)) for b in behs}}
     t0 = time.perf_counter()
@@ -196,6 +204,15 @@ def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> d
         for j in train:
             demos.setdefault(fp.trials[j].behavior, []).append(fp.views[j][:2])
         mean = make_method("mean").fit({b: demos[b] for b in sorted(demos)})
+        models = {}
+        if told:
+            data = _training_data(fp, train)
+            idle = (idle_joints(data[0], data[3], options["hold_idle_m"])
+                    if options.get("hold_idle_m") else None)
+            for m in told:
+                meth = make_method(m, report=lambda s: say(f"[ceiling] {s}")).fit(data[0])
+                models[m] = (meth._state, meth.behaviors,
+                             None if idle is None else hold_mask(idle, meth.behaviors, range(J)))
         for i in test:
             tr = fp.trials[i]
             An, Bn, back = fp.views[i]
@@ -206,6 +223,13 @@ def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> d
             template = np.mean(courses, axis=0) if same else None
             answers = trial_answers(tr.A, sl, mean.run(Bn, a_map=back)[0], template, back,
                                     courses)
+            for m, (lib, names, hold) in models.items():
+                if tr.behavior not in names:
+                    continue
+                ans = lib.predict(Bn, behavior=tr.behavior, a_map=back)["mean"]
+                if hold is not None:          # idle joints at the own rest, as evaluated
+                    ans = ans * hold[names.index(tr.behavior)]
+                answers[f"{m}/told"] = back(ans)
             for o, P in answers.items():
                 err = trial_errors(P, tr, "positions")
                 overall[o].add(err, None)
@@ -213,16 +237,16 @@ def ceiling(trials, group_by, joint_names, feature_options=None, say=print) -> d
             sq, off = offset_sums(tr.A, answers["mean"], sl)
             for key in ("all", tr.behavior):
                 share[key] += (sq, off)
-        say(f"[ceiling] fold {k + 1}/{len(plan.splits)} {fold} ({time.perf_counter() - t0:.0f} s), "
-            "pooled so far: "
-            + ", ".join(f"{o} {overall[o].summary('positions', False)['rmse_cm']:.2f}"
-                        for o in ORACLES))
+        so_far = {o: overall[o].summary("positions", False)["rmse_cm"] for o in rows}
+        say(f"[ceiling] fold {k + 1}/{len(plan.splits)} {fold} "
+            f"({time.perf_counter() - t0:.0f} s), pooled so far: "
+            + ", ".join(f"{o} {v:.2f}" for o, v in so_far.items() if v is not None))
 
     def ratio(s):
         return [float(a / b) if b > 0 else None for a, b in zip(s[1], s[0])]
-    return {"methods": {o: overall[o].summary("positions", False) for o in ORACLES},
+    return {"methods": {o: overall[o].summary("positions", False) for o in rows},
             "per_behavior": {o: {b: per_b[o][b].summary("positions", False) for b in behs}
-                             for o in ORACLES},
+                             for o in rows},
             "offset_share": {"joints": ratio(share["all"]), "sums": share["all"].tolist(),
                              "per_behavior": {b: share[b].tolist() for b in behs}},
             "behaviors": behs, "joints": list(joint_names[0]), "feature_options": options}
@@ -254,10 +278,12 @@ def share_of(sums, idx=None) -> float | None:
 
 
 def rows_of(res, proto):
-    """[(row label, {behaviour|"all": summary})]: the oracles, then the protocol's methods."""
+    """[(row label, {behaviour|"all": summary})]: the oracles, the models told the interaction,
+    then the protocol's methods."""
     rows = []
-    for o in ORACLES:
-        rows.append((LABELS[o], {"all": res["methods"][o], **res["per_behavior"][o]}))
+    for o in res["methods"]:
+        label = LABELS.get(o) or f"{o.partition('/')[0]} told the interaction"
+        rows.append((label, {"all": res["methods"][o], **res["per_behavior"][o]}))
     if proto:
         for m in proto["methods"]:
             if m != "mean":
@@ -344,6 +370,9 @@ def main(argv=None):
                     help="the protocol's methods run beside the oracles with the default features "
                          "(its run_one; the mean posture is added and checked against the "
                          "oracles' own; none: the oracles only)")
+    ap.add_argument("--told", nargs="*", default=list(MODELS), metavar="METHOD",
+                    help="registered algorithms also run told the interaction (default: "
+                         + " ".join(MODELS) + "; none: not run)")
     ap.add_argument("--json", metavar="FILE", help="write every figure here")
     ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
     args = ap.parse_args(argv)
@@ -358,7 +387,7 @@ def main(argv=None):
         trials, group_by = sp.load_set(st, args.shared, args.seed, say)
         say(f"[ceiling] {st}: {len(trials)} trials, default features {config}")
         res = ceiling(trials, group_by, sp.joint_names(trials),
-                      say=lambda s: say(f"  {st} {s}"))
+                      say=lambda s: say(f"  {st} {s}"), told=args.told)
         proto = None
         if args.methods:
             proto = sp.run_one(st, trials, group_by, config, list(args.methods) + ["mean"], say)
