@@ -127,3 +127,26 @@ def test_bounded_alignment_is_the_best_map_with_bounded_steps():
             assert cost[np.arange(5), idx].sum() == pytest.approx(brute, abs=1e-12)
     with pytest.raises(ValueError, match="max_step"):
         monotone_align(np.zeros((2, 2)), -1)
+
+
+def test_told_equals_the_protocols_model_when_there_is_one_interaction():
+    """With one interaction, recognition cannot be wrong: the model told the interaction (fitted
+    as evaluated, idle joints held, mapped back) must score what the protocol scores for it."""
+    shared = shared_path("mocap", "nuisi")
+    from studies import strangers_ceiling as sc
+    from studies import strangers_protocol as sp
+    trials, group_by = sp.load_set("swap", str(shared.parent.parent), 0, lambda s: None)
+    keep = [t for g in ("partner=1", "partner=2")
+            for t in [t for t in trials if t.behavior == "handshake" and t.group == g][:6]]
+    assert len(keep) == 12
+    names = sp.joint_names(keep)
+    res = sc.ceiling(keep, group_by, names, say=lambda s: None, told=["pm_im"])
+    proto = sp.run_one("swap", keep, group_by, sc.default_config(sp), ["pm_im"], lambda s: None)
+    assert res["methods"]["pm_im/told"]["rmse_cm"] == pytest.approx(
+        proto["methods"]["pm_im"]["rmse_cm"], rel=1e-9)
+
+
+def test_the_command_names_missing_data(tmp_path, capsys):
+    from studies.strangers_ceiling import main
+    assert main(["--shared", str(tmp_path)]) == 2
+    assert f"{tmp_path}/mocap is absent" in capsys.readouterr().err
