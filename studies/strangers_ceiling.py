@@ -2,7 +2,8 @@
 how far below the mean posture any model can get that does not know the test person.
 
     python -m studies.strangers_ceiling [--shared ../shared] [--sets swap pairs kth cmu]
-        [--seed 0] [--methods hmm_ppca_im pm_im gmr ridge] [--json F] [--markdown F]
+        [--seed 0] [--methods hmm_ppca_im pm_im gmr ridge] [--told pm_im hmm_ppca_im]
+        [--json F] [--markdown F]
 
 On exactly the splits, features and frames of :mod:`studies.strangers_protocol` (its sets and
 :func:`~studies.strangers_protocol.load_set`; the default position features
