@@ -215,15 +215,29 @@ CONTACT_PAIR = ("right_hand", "right_hand")
 CONTACT_PAIRS = {"kth": ("RHand", "RHand"), "cmu": ("RightHand", "RightHand")}
 
 
+def config_options(config) -> dict:
+    """The feature options of a configuration name: a CONFIGS key, then optionally @holdM (idle
+    joints held, hold_idle_m M) and @recal (the answers recalibrated, recalibrate)."""
+    name, *suffixes = config.split("@")
+    options = dict(CONFIGS[name])
+    for suffix in suffixes:
+        if suffix.startswith("hold"):
+            options["hold_idle_m"] = float(suffix[len("hold"):])
+        elif suffix == "recal":
+            options["recalibrate"] = True
+        else:
+            raise ValueError(f"configuration {config!r}: unknown suffix @{suffix} (@holdM, @recal)")
+    return options
+
+
 def run_one(set_name, trials, group_by, config, methods, say, contact=False, window=10):
     """evaluation.evaluate of one set and configuration; ``contact``: with the contact model
     (``--contact right_hand:right_hand --contact-adapt``), reach figures in each summary."""
     from interaction_learning.evaluation import evaluate
     t0 = time.perf_counter()
-    features, _, hold = config.partition("@hold")
     extra = ({"contact": [CONTACT_PAIRS.get(set_name, CONTACT_PAIR)], "contact_model": {}}
              if contact else {})
-    options = dict(CONFIGS[features], **({"hold_idle_m": float(hold)} if hold else {}))
+    options = config_options(config)
     res = evaluate(trials, methods, features="positions", group_by=group_by, window=window,
                    feature_options=options, joint_names=joint_names(trials),
                    progress=lambda s: say(f"  {set_name}/{config} {s}"), **extra)
@@ -380,7 +394,9 @@ def main(argv=None):
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS),
                     help="feature configurations (CONFIGS), each optionally with @holdM: the "
                          "project's models answer 0 displacement for the joints a behaviour "
-                         "moves less than M m RMS (features hold_idle_m), e.g. rest_own+size@hold0.1")
+                         "moves less than M m RMS (features hold_idle_m), e.g. rest_own+size@hold0.1, "
+                         "and @recal: the project's models' answers recalibrated on cross-fitted "
+                         "answers (features recalibrate), e.g. rest_own+size@hold0.1@recal")
     ap.add_argument("--methods", nargs="+", default=METHODS)
     ap.add_argument("--cache", default="/tmp/strangers_protocol",
                     help="folder of the cached results (one JSON per set and configuration)")
@@ -430,7 +446,7 @@ def main(argv=None):
                 trials, group_by = load_set(st, args.shared, args.seed, say,
                                             CAPTURE_PARTS if args.capture is None else args.capture)
                 say(f"[protocol] {st}: {len(trials)} trials in {time.perf_counter() - t0:.0f} s")
-            say(f"[protocol] {st} / {cf} {CONFIGS[cf.partition('@')[0]]}")
+            say(f"[protocol] {st} / {cf} {config_options(cf)}")
             res = run_one(st, trials, group_by, cf, args.methods, say, args.contact, args.window)
             with open(path, "w") as f:
                 json.dump(res, f, default=str)

@@ -222,13 +222,28 @@ def _fit_method(plan: _Plan, m, data, log, out):
     demos, maps, groups, actives = data
     cfg = plan.cfg
     contact_data = {"a_maps": maps, "groups": groups} if m in plan.with_contact else {}
+    calibration = _calibration_args(plan, m)
+    if calibration is not None:
+        contact_data.update(groups=groups, actives=actives)
     if cfg.factories and m in cfg.factories:
         meth = cfg.factories[m](log)
         meth.fit(demos, groups, actives, **({"a_maps": maps} if contact_data else {}))
         out["tuning"] = meth.record()
         return meth
     return make_method(m, (cfg.params or {}).get(m), cfg.window, cfg.hysteresis, cfg.seed,
-                       lambda line: log(line, once=True), cfg.contact_model).fit(demos, **contact_data)
+                       lambda line: log(line, once=True), cfg.contact_model,
+                       calibration).fit(demos, **contact_data)
+
+
+def _calibration_args(plan: _Plan, m):
+    """The ResponseCalibration arguments of method ``m`` (feature option ``recalibrate``, the
+    registered algorithms only), or None."""
+    if not (plan.feature_options or {}).get("recalibrate"):
+        return None
+    from .models import algorithm_names
+    if m not in algorithm_names():
+        return None
+    return {"channels_per_joint": 3 if plan.cfg.features == "positions" else 1}
 
 
 def _answers(plan: _Plan, m, meth, i) -> tuple:

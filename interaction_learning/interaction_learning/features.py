@@ -173,6 +173,11 @@ FEATURE_OPTIONS = {"size_normalised": bool, "velocity": bool, "rest_relative": b
                    # rest has an RMS under hold_idle_m m over a behaviour's training active
                    # frames; idle_joints {behaviour: [joint names]} what training found
                    "hold_idle_m": float, "idle_joints": dict,
+                   # the model's answers recalibrated per selected behaviour on cross-fitted
+                   # answers to the training groups' partners
+                   # (interaction_learning.recalibration; 3 groups or more); recalibration:
+                   # what training found (on, groups, folds, or the reason it is off)
+                   "recalibrate": bool, "recalibration": dict,
                    # B also holds the partner in the controlled person's frame
                    # (:func:`with_partner_relative`), read by the contact model.
                    "partner_relative": bool,

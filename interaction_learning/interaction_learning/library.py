@@ -60,6 +60,11 @@ class InteractionLibrary:
     contact : optional :class:`~interaction_learning.contact.ContactModel` (partner-relative
         position features): fitted with the model, it adapts every response, online and so in
         ``predict``.
+    calibration : optional :class:`~interaction_learning.recalibration.ResponseCalibration`:
+        learnt in ``fit`` from the model's cross-fitted answers to each group's partners
+        (``groups`` of :data:`~interaction_learning.recalibration.MIN_GROUPS` or more, else it
+        is dropped: ``calibration`` None and ``calibration_report_`` says why); it maps every
+        answer before the contact model adapts it.
 
     ``fit(demos, progress=None, a_maps=None, groups=None)`` fits the model (and the contact
     model); ``behaviors_``, ``n_features_a_``, ``n_features_b_`` are the model's;
@@ -74,7 +79,7 @@ class InteractionLibrary:
     """
 
     def __init__(self, model, window=_SEL["window"], hysteresis=_SEL["hysteresis"], contact=None,
-                 **params):
+                 calibration=None, **params):
         if isinstance(model, str):
             model = get_algorithm(model)(**params)
         elif params:
@@ -85,6 +90,7 @@ class InteractionLibrary:
         self.window = SELECTION_PARAMS[0].check(window)
         self.hysteresis = SELECTION_PARAMS[1].check(hysteresis)
         self.contact = contact
+        self.calibration = calibration
 
     @property
     def algorithm(self) -> str:
@@ -93,31 +99,72 @@ class InteractionLibrary:
     def selection_params(self) -> dict:
         return {"window": self.window, "hysteresis": self.hysteresis}
 
-    def fit(self, demos, progress=None, a_maps=None, groups=None) -> "InteractionLibrary":
+    def fit(self, demos, progress=None, a_maps=None, groups=None, actives=None) -> "InteractionLibrary":
         """``demos``: mapping behaviour name -> list of (A, B) trials; ``a_maps`` (see the class
-        docstring) and ``groups`` {behaviour: [group per trial]} (the contact model's
-        cross-fitting folds: persons or pairs where known) matter only with a contact model."""
+        docstring) and ``groups`` {behaviour: [group per trial]} (the cross-fitting folds:
+        persons or pairs where known) matter only with a contact model or a calibration;
+        ``actives`` {behaviour: [(start, end) or None per trial]}: the frames the calibration
+        learns from (the interaction, not the rest around it; None: every frame)."""
         t0 = time.perf_counter()
         self.model.fit(self._model_demos(demos), progress)
+        answers = folds = None
+        if self.calibration is not None:
+            answers, folds = self._calibrate(demos, groups, progress, actives)
         if self.contact is not None:
+            if answers is None:
+                answers, folds = self._cross_fitted(demos, groups, progress)
+            predictions = None if answers is None else {
+                h: [a_maps[h][i](r["mean"]) if a_maps else r["mean"] for i, r in enumerate(rs)]
+                for h, rs in answers.items()}
             metres = {h: [(a_maps[h][i](A) if a_maps else A, B) for i, (A, B) in enumerate(ts)]
                       for h, ts in demos.items()}
-            predictions, folds = self._cross_fitted(demos, a_maps, groups, progress)
             self.contact.fit(metres, self.model.behaviors_, predictions=predictions, folds=folds)
             self.contact_folds_ = "groups" if folds else "repetitions" if predictions else None
         self.fit_seconds_ = time.perf_counter() - t0
         return self
 
-    def _cross_fitted(self, demos, a_maps, groups, progress):
-        """({behaviour: [the model's answers to each demonstration, metres]} from models fitted
-        without that demonstration's fold (``contact.cross_fit`` folds: by ``groups`` where
-        there are enough, else round robin), {behaviour: [its fold]} when the folds are by
-        group, else None), or (None, None) when cross-fitting is off. Folds of one person's
-        repetitions say how the model misses that person, not a new one, so they do not
-        choose the contact model's regularisation (it keeps its default). The contact
-        model learns its phase and the model's error from what the model answers to partners
-        it was not fitted on, as at run time, not from the demonstrator's own joints."""
-        k = int(self.contact.cross_fit)
+    def _calibrate(self, demos, groups, progress, actives=None):
+        """Fit the calibration on leave-one-group-out answers (up to MAX_FOLDS folds), or
+        drop it with the reason when the demonstrations have fewer than MIN_GROUPS groups.
+        Returns the calibrated cross-fitted answers and their folds (the contact model learns
+        from them: it adapts calibrated answers at run time), or (None, None)."""
+        from .recalibration import MAX_FOLDS, MIN_GROUPS
+        distinct = sorted({str(g) for h in demos for g in (groups or {}).get(h, []) if g is not None})
+        if len(distinct) < MIN_GROUPS:
+            self.calibration = None
+            self.calibration_report_ = {
+                "on": False, "groups": len(distinct),
+                "reason": f"the demonstrations have {len(distinct)} group(s); the calibration "
+                          f"learns from answers to people the model never saw, which needs "
+                          f"{MIN_GROUPS} or more"}
+            return None, None
+        k = min(len(distinct), MAX_FOLDS)
+        answers, folds = self._cross_fitted(demos, groups, progress, k=k, label="calibration")
+        behaviors = list(self.model.behaviors_)
+        flat = [(demos[h][i][0], r, (actives or {}).get(h, [None] * len(demos[h]))[i])
+                for h in demos for i, r in enumerate(answers[h])]
+        self.calibration.fit([r["mean"] for _, r, _ in flat], [r["selected"] for _, r, _ in flat],
+                             [A for A, _, _ in flat], len(behaviors),
+                             actives=[None if a is None else slice(int(a[0]), int(a[1]))
+                                      for _, _, a in flat])
+        for rs in answers.values():
+            for r in rs:
+                r["mean"] = self.calibration.apply_all(r["selected"], r["mean"])
+        self.calibration_report_ = {"on": True, "groups": len(distinct), "folds": k,
+                                    "frames": dict(zip(behaviors, self.calibration.frames_.tolist()))}
+        return answers, folds
+
+    def _cross_fitted(self, demos, groups, progress, k=None, label="contact model"):
+        """({behaviour: [{"mean", "selected"}: the model's answers to each demonstration]} from
+        models fitted without that demonstration's fold (``k`` folds, default the contact
+        model's ``cross_fit``: by ``groups`` where there are at least k, else round robin),
+        {behaviour: [its fold]} when the folds are by group, else None), or (None, None) when
+        cross-fitting is off. Folds of one person's repetitions say how the model misses that
+        person, not a new one, so they do not choose the contact model's regularisation (it
+        keeps its default). The contact model learns its phase and the model's error from what
+        the model answers to partners it was not fitted on, as at run time, not from the
+        demonstrator's own joints; the calibration learns the same way."""
+        k = int(self.contact.cross_fit if k is None else k)
         if k < 2:
             return None, None
         trials = [(h, i) for h in demos for i in range(len(demos[h]))]
@@ -148,10 +195,10 @@ class InteractionLibrary:
             lib = InteractionLibrary(model, window=self.window, hysteresis=self.hysteresis)
             for n in held:
                 h, i = trials[n]
-                mean = lib.predict(model_demos[h][i][1])["mean"]
-                out[h][i] = a_maps[h][i](mean) if a_maps else mean
+                r = lib.predict(model_demos[h][i][1])
+                out[h][i] = {"mean": r["mean"], "selected": r["selected"]}
             if progress:
-                progress(f"contact model: cross-fitted answers, fold {f + 1}/{k}")
+                progress(f"{label}: cross-fitted answers, fold {f + 1}/{k}")
         if not by_group:
             return out, None
         folds = {h: [None] * len(ts) for h, ts in demos.items()}
@@ -306,6 +353,7 @@ class OnlinePredictor:
         self.stepper = library.model.stepper()
         self._db = library.n_features_b_
         self.contact = getattr(library, "contact", None)
+        self.calibration = getattr(library, "calibration", None)
         self._model_db = library.model.n_features_b_
         self._ring = np.zeros((int(library.window), H))
         self._ring_sum = np.zeros(H)
@@ -366,6 +414,8 @@ class OnlinePredictor:
                 f = self._frac
                 mean = (1.0 - f) * mean + f * m1
                 var = (1.0 - f) * var + f * v1
+        if self.calibration is not None:
+            mean, var = self.calibration.apply(sel, mean, var)
         phase = model_mean = None
         if self.contact is not None:
             model_mean = mean

@@ -84,14 +84,16 @@ def _fit_reporting(fit, name, report):
 
 
 def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=None,
-                contact_model=None) -> Method:
+                contact_model=None, calibration=None) -> Method:
     """The method ``name`` with hyper-parameters ``params`` (a dict of constructor arguments;
     unknown ones are an error naming the method). Registered algorithms run through
     :class:`~interaction_learning.library.InteractionLibrary` (``window``, ``hysteresis``);
     ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel` arguments)
     gives that library a contact model; a baseline has none and then sees, like the library's
     model, only the partner in their own frame (B's first half), not the partner-relative
-    channels."""
+    channels. ``calibration`` (a dict of :class:`~interaction_learning.recalibration.
+    ResponseCalibration` arguments) gives a registered algorithm's library the calibration of
+    its answers (learnt in ``fit`` from ``groups``; the baselines have none)."""
     params = dict(params or {})
     if name in BASELINES:
         cls = BASELINES[name]
@@ -120,14 +122,21 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
     if "random_state" in {p.name for p in cls.PARAMS}:
         params.setdefault("random_state", seed)
 
-    def fit(demos, a_maps=None, groups=None):
-        contact = None
+    def fit(demos, a_maps=None, groups=None, actives=None):
+        contact = cal = None
         if contact_model is not None:
             from .contact import ContactModel
             contact = ContactModel(**contact_model)
+        if calibration is not None:
+            from .recalibration import ResponseCalibration
+            cal = ResponseCalibration(**calibration)
         lib = InteractionLibrary(cls(**params), window=window, hysteresis=hysteresis,
-                                 contact=contact)
-        return _fit_reporting(lambda: lib.fit(demos, a_maps=a_maps, groups=groups), name, report)
+                                 contact=contact, calibration=cal)
+        lib = _fit_reporting(lambda: lib.fit(demos, a_maps=a_maps, groups=groups, actives=actives),
+                             name, report)
+        if calibration is not None and report and not lib.calibration_report_["on"]:
+            report(f"[evaluate] {name}: no calibration ({lib.calibration_report_['reason']})")
+        return lib
 
     def run(lib, B, a_map=None):
         r = lib.predict(B, a_map=a_map)

@@ -124,6 +124,10 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
             raise ValueError("a contact model needs feature_options partner_relative")
         c_arrays, meta["contact"] = contact.to_arrays()
         arrays.update({f"contact/{k}": np.asarray(v) for k, v in c_arrays.items()})
+    calibration = getattr(library, "calibration", None)
+    if calibration is not None:
+        k_arrays, meta["calibration"] = calibration.to_arrays()
+        arrays.update({f"calibration/{k}": np.asarray(v) for k, v in k_arrays.items()})
     meta = _jsonable(meta)
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     # Atomic, and no temporary file left behind (nor one of an earlier killed writer).
@@ -142,6 +146,8 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     path = os.fspath(path)
     data, meta = _read(path, max_bytes)
     contact_arrays = {k[len("contact/"):]: data.pop(k) for k in list(data) if k.startswith("contact/")}
+    calibration_arrays = {k[len("calibration/"):]: data.pop(k) for k in list(data)
+                          if k.startswith("calibration/")}
     algo = meta["algorithm"]
     prefix = algo + "/"
     n_behaviors = len(meta["behaviors"])
@@ -169,6 +175,7 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
             raise ValueError(f"array '{unread[0]}' is not part of the format ({len(unread)} unread)")
         lib = InteractionLibrary(model, **{k: v for k, v in meta["selection"].items()})
         lib.contact = _load_contact(meta, contact_arrays, da, db)
+        lib.calibration = _load_calibration(meta, calibration_arrays, n_behaviors, da)
     except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError,
             np.linalg.LinAlgError) as exc:
         text = str(exc).replace("array '", f"array '{prefix}")
@@ -341,6 +348,21 @@ def _check_meta(path, meta):
         per = model.get("per_behavior", [])
         if not isinstance(per, list) or not all(isinstance(e, dict) for e in per):
             raise ModelFileError(f"{path}: metadata 'model.per_behavior' must be a list of objects")
+
+
+# -- the answers' calibration ---------------------------------------------------------------
+def _load_calibration(meta, arrays, n_behaviors, da):
+    """The library's ResponseCalibration from ``calibration/*`` arrays and
+    ``meta["calibration"]``, or None (neither present)."""
+    info = meta.get("calibration")
+    if info is None:
+        if arrays:
+            raise ValueError(f"the array calibration/{sorted(arrays)[0]} without metadata 'calibration'")
+        return None
+    if not isinstance(info, dict):
+        raise ValueError("metadata 'calibration' must be an object")
+    from .recalibration import ResponseCalibration
+    return ResponseCalibration.from_arrays(arrays, info, n_behaviors, da)
 
 
 # -- the contact model ------------------------------------------------------------------------

@@ -1,0 +1,154 @@
+"""The answers' calibration on cross-fitted answers (interaction_learning.recalibration): the
+least-squares shrinkage and offset per selected behaviour, learnt by the library only from
+answers to groups the model never saw (three groups or more, else dropped with the reason),
+applied before the contact model online and offline alike, stored in the model file without
+pickle and checked there, and switched on by the feature option ``recalibrate`` in evaluate."""
+from interaction_ros import blas_threads  # noqa: F401,I001  (one BLAS thread: small matrices)
+
+import numpy as np
+import pytest
+
+from interaction_learning.recalibration import MIN_GROUPS, ResponseCalibration
+
+
+def test_fit_recovers_the_shrinkage_and_offset_per_behaviour_and_joint():
+    rng = np.random.default_rng(0)
+    T, D = 400, 6                                    # two joints of x, y, z
+    P = rng.normal(size=(T, D))
+    sel = (np.arange(T) >= T // 2).astype(int)
+    Y = np.empty_like(P)
+    c = np.array([0.1, -0.2, 0.3, 0.0, 0.5, -0.5])
+    Y[sel == 0] = 0.5 * P[sel == 0] + c                 # behaviour 0: halve, shift
+    Y[sel == 1] = 2.0 * P[sel == 1]                     # behaviour 1: would amplify: clipped at 1
+    cal = ResponseCalibration().fit([P], [sel], [Y], n_behaviors=3)
+    assert np.allclose(cal.weights_[0], 0.5) and np.allclose(cal.offsets_[0], c)
+    assert np.allclose(cal.weights_[1], 1.0)
+    # never selected: the identity
+    assert np.array_equal(cal.weights_[2], np.ones(D)) and not cal.offsets_[2].any()
+    assert cal.frames_.tolist() == [T // 2, T // 2, 0]
+    # one weight per joint: its three channels share it
+    Y2 = P.copy()
+    Y2[:, 0] *= 0.0                                    # x of joint 0 not followed at all
+    cal2 = ResponseCalibration().fit([P], [np.zeros(T, int)], [Y2], n_behaviors=1)
+    assert np.allclose(cal2.weights_[0, :3], 2 / 3, atol=0.05) and np.allclose(cal2.weights_[0, 3:], 1)
+    # an answer that never varies is no evidence: weight 0, the truth's mean
+    flat = np.zeros((T, D))
+    cal3 = ResponseCalibration().fit([flat], [np.zeros(T, int)], [Y], n_behaviors=1)
+    assert not cal3.weights_.any() and np.allclose(cal3.offsets_[0], Y.mean(0))
+
+
+def test_apply_is_apply_all_and_scales_the_variance():
+    rng = np.random.default_rng(1)
+    P, Y = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    sel = rng.integers(0, 2, 50)
+    cal = ResponseCalibration(min_frames=1).fit([P], [sel], [Y + 0.3 * P], n_behaviors=2)
+    M = cal.apply_all(sel, P)
+    for t in (0, 17, 49):
+        m, v = cal.apply(sel[t], P[t], np.ones(3))
+        assert np.allclose(m, M[t]) and np.allclose(v, cal.weights_[sel[t]] ** 2)
+    # only the active part is learnt from
+    act = ResponseCalibration(min_frames=1).fit([P], [sel], [Y], 2, actives=[slice(10, 30)])
+    assert act.frames_.sum() == 20
+
+
+@pytest.mark.parametrize("bad, message", [
+    (lambda P, s, Y: ([P], [s], [Y[:, :2]]), "do not match"),
+    (lambda P, s, Y: ([P], [s + 5], [Y]), "selects behaviour"),
+    (lambda P, s, Y: ([P], [], [Y]), "the same number"),
+])
+def test_bad_calibration_data_is_named(bad, message):
+    P = np.zeros((10, 3))
+    with pytest.raises(ValueError, match=message):
+        ResponseCalibration().fit(*bad(P, np.zeros(10, int), P), n_behaviors=2)
+
+
+def _demos(rng, groups, T=40):
+    """{behaviour: [(A, B)]}: B a partner's push of size g, A the response, person-specific:
+    every group answers with its own gain (what a model cannot know for a new person)."""
+    demos, gr = {}, {}
+    t = np.linspace(0, 1, T)
+    for beh, shape in (("push", np.sin(np.pi * t)), ("wave", np.sin(4 * np.pi * t))):
+        for g in range(groups):
+            for rep in range(3):
+                amp = 0.3 + 0.05 * rep
+                B = np.stack([amp * shape, 0.1 * shape, 0 * t], 1) + rng.normal(0, 0.01, (T, 3))
+                gain = 0.6 + 0.4 * g / max(1, groups - 1)
+                A = np.stack([gain * amp * shape, 0 * t, 0.05 * g + 0 * t], 1) + rng.normal(0, 0.01, (T, 3))
+                demos.setdefault(beh, []).append((A, B))
+                gr.setdefault(beh, []).append(f"g{g}")
+    return demos, gr
+
+
+def test_the_library_learns_it_from_unseen_groups_and_applies_it_online(tmp_path):
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import load_library, save_library
+    from interaction_learning.models import get_algorithm
+    rng = np.random.default_rng(2)
+    demos, groups = _demos(rng, 4)
+    model = lambda: get_algorithm("pm_im")(n_states=6, random_state=0)  # noqa: E731
+    plain = InteractionLibrary(model()).fit(demos)
+    lib = InteractionLibrary(model(), calibration=ResponseCalibration()).fit(demos, groups=groups)
+    assert lib.calibration_report_ == {"on": True, "groups": 4, "folds": 4,
+                                       "frames": dict(zip(lib.behaviors_, lib.calibration.frames_.tolist()))}
+    assert lib.calibration.frames_.sum() == sum(len(A) for ts in demos.values() for A, _ in ts)
+    B = demos["push"][1][1]
+    p, r = plain.predict(B), lib.predict(B)
+    assert np.array_equal(p["selected"], r["selected"])       # the same model, the same picks
+    assert np.allclose(r["mean"], lib.calibration.apply_all(p["selected"], p["mean"]))
+    assert not np.allclose(r["mean"], p["mean"])
+    # the model file keeps it; the loaded library answers bitwise the same
+    path = tmp_path / "m.npz"
+    save_library(path, lib, ["j"], ["k"], 10.0, features="positions")
+    back, meta = load_library(path)
+    assert meta["calibration"] == {"channels_per_joint": 3, "min_frames": 10}
+    assert np.array_equal(back.predict(B)["mean"], r["mean"])
+    # too few groups: dropped, and the library says why
+    few = InteractionLibrary(model(), calibration=ResponseCalibration()).fit(
+        demos, groups={h: ["g0"] * len(g) for h, g in groups.items()})
+    assert few.calibration is None and few.calibration_report_["on"] is False
+    assert f"needs {MIN_GROUPS} or more" in few.calibration_report_["reason"]
+    assert np.array_equal(few.predict(B)["mean"], p["mean"])
+
+
+def test_a_bad_calibration_in_a_model_file_is_refused_naming_it(tmp_path):
+    import json
+    import zipfile
+    from interaction_learning.library import InteractionLibrary
+    from interaction_learning.model_io import ModelFileError, load_library, save_library
+    rng = np.random.default_rng(3)
+    demos, groups = _demos(rng, 3)
+    lib = InteractionLibrary("pm_im", n_states=4, calibration=ResponseCalibration()).fit(demos, groups=groups)
+    path = tmp_path / "m.npz"
+    save_library(path, lib, ["j"], ["k"], 10.0, features="positions")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    bad = dict(arrays)
+    bad["calibration/weights"] = arrays["calibration/weights"] * 3.0
+    np.savez(tmp_path / "bad.npz", **bad)
+    with pytest.raises(ModelFileError, match="calibration/weights is outside"):
+        load_library(tmp_path / "bad.npz")
+    short = {k: v for k, v in arrays.items() if k != "calibration/offsets"}
+    np.savez(tmp_path / "short.npz", **short)
+    with pytest.raises(ModelFileError, match="calibration/offsets is missing"):
+        load_library(tmp_path / "short.npz")
+    meta = json.loads(bytes(arrays["meta"]).decode())
+    meta.pop("calibration")
+    orphan = dict(arrays, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
+    np.savez(tmp_path / "orphan.npz", **orphan)
+    with pytest.raises(ModelFileError, match="without metadata 'calibration'"):
+        load_library(tmp_path / "orphan.npz")
+    assert zipfile.is_zipfile(path)
+
+
+def test_evaluate_recalibrates_the_models_only_when_asked():
+    from interaction_learning.evaluation import Trial, evaluate
+    rng = np.random.default_rng(4)
+    demos, groups = _demos(rng, 4)
+    trials = [Trial(h, A, B, f"{h}{i}", groups[h][i]) for h, ts in demos.items()
+              for i, (A, B) in enumerate(ts)]
+    kw = dict(features="positions", group_by="group", params={"pm_im": {"n_states": 6}})
+    plain = evaluate(trials, ["pm_im", "ridge"], **kw)
+    cal = evaluate(trials, ["pm_im", "ridge"], feature_options={"recalibrate": True}, **kw)
+    assert cal["methods"]["ridge"] == plain["methods"]["ridge"]           # baselines: none
+    assert cal["methods"]["pm_im"]["rmse_cm"] != plain["methods"]["pm_im"]["rmse_cm"]
+    assert cal["methods"]["pm_im"]["recognition"] == plain["methods"]["pm_im"]["recognition"]
