@@ -414,9 +414,10 @@ def default_config(sp) -> str:
     from interaction_learning.features import DEFAULT_POSITION_OPTIONS
     opts = dict(DEFAULT_POSITION_OPTIONS)
     hold = opts.pop("hold_idle_m", None)
+    recal = opts.pop("recalibrate", False)
     for name, o in sp.CONFIGS.items():
         if o == opts:
-            return name + (f"@hold{hold:g}" if hold else "")
+            return name + (f"@hold{hold:g}" if hold else "") + ("@recal" if recal else "")
     raise RuntimeError("no protocol configuration has the default features "
                        f"{DEFAULT_POSITION_OPTIONS}")
 

@@ -125,7 +125,8 @@ def run_set(set_name, shared, seed, methods, say):
     from studies import strangers_protocol as sp
     trials, group_by = sp.load_set(set_name, shared, seed, say)
     cfg = ev.EvaluationConfig(features="positions", group_by=group_by,
-                              feature_options=dict(DEFAULT_POSITION_OPTIONS),
+                              feature_options={k: v for k, v in DEFAULT_POSITION_OPTIONS.items()
+                                               if k != "recalibrate"},    # the plain answers
                               joint_names=sp.joint_names(trials))
     plan = ev._prepare(trials, list(methods) + ["mean"], cfg, lambda s: None)
     outer = {m: [] for m in list(methods) + ["mean"]}        # [(fold, row)]

@@ -30,7 +30,7 @@ def meet_models(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("meet")
     bags = _write_bags(tmp / "bags", TRAIN_DISTANCES)
     common = [str(bags), "--features", "positions", "--algorithm", "ppca_im", "--tau", "3",
-              "--latent-dims", "2", "--quiet"]
+              "--latent-dims", "2", "--no-recalibrate", "--quiet"]
     paths = {"plain": tmp / "plain.npz", "contact": tmp / "contact.npz"}
     assert train.main(common + ["--no-rest-relative", "--no-size-normalised", "--no-contact-adapt",
                                 "--out", str(paths["plain"])]) == 0

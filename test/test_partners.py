@@ -202,7 +202,7 @@ def test_train_cli_records_feature_options_and_the_tuned_choice(tmp_path):
     assert len(fo["rest_a"]) == 3 * len(meta["joint_names_a"]) and 0.7 < fo["size_a"] < 1.1
     assert "tuning" not in meta["provenance"]
     r = run("train", tmp_path / "v2", "--features", "positions", "--iterations", "5",
-            "--states", "4", "--no-rest-relative", "--no-size-normalised",
+            "--states", "4", "--no-rest-relative", "--no-size-normalised", "--no-recalibrate",
             "--out", tmp_path / "plain.npz")
     assert r.returncode == 0, r.stderr
     assert "feature_options" not in read_metadata(tmp_path / "plain.npz")
@@ -259,7 +259,7 @@ def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pai
         out[name] = json.loads((tmp_path / f"{name}.json").read_text())
         assert [sorted({os.path.basename(t).split("-")[0] for t in f["test"]}) for f in out[name]["folds"]] == [
             ["pairA"], ["pairB"], ["pairC"]]
-        assert ("positions (hold_idle_m, rest_own, size_normalised)" in r.stdout) == (name == "default")
+        assert ("positions (hold_idle_m, recalibrate, rest_own, size_normalised)" in r.stdout) == (name == "default")
     for m in ("mean", "ridge"):
         assert out["default"]["methods"][m]["rmse_cm"] < 0.8 * out["off"]["methods"][m]["rmse_cm"]
 
@@ -288,17 +288,21 @@ def test_position_feature_defaults_of_the_command_line_tools():
     from interaction_learning.cli import evaluate as ev, train as tr
     from interaction_learning.cli.train import feature_options_from
     from interaction_learning.features import DEFAULT_POSITION_OPTIONS
-    assert DEFAULT_POSITION_OPTIONS == {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1}
+    assert DEFAULT_POSITION_OPTIONS == {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1,
+                                        "recalibrate": True}
     for ap, pre in ((ev.build_parser(), ["b"]), (tr.build_parser(), ["b", "--out", "m.npz"])):
         def opts(*a):
             return feature_options_from(ap.parse_args(pre + list(a)))
         assert opts("--features", "positions") == DEFAULT_POSITION_OPTIONS
-        assert opts("--features", "positions", "--no-rest-relative") == {"size_normalised": True}
-        assert opts("--features", "positions", "--no-rest-own") == {"size_normalised": True}
-        assert opts("--features", "positions", "--no-rest-relative", "--no-size-normalised") == {}
+        cal = {"recalibrate": True}
+        assert opts("--features", "positions", "--no-rest-relative") == {"size_normalised": True, **cal}
+        assert opts("--features", "positions", "--no-rest-own") == {"size_normalised": True, **cal}
+        assert opts("--features", "positions", "--no-rest-relative", "--no-size-normalised") == cal
+        assert opts("--features", "positions", "--no-rest-relative", "--no-size-normalised",
+                    "--no-recalibrate") == {}
         # the idle-joint hold needs the own rest: off without it, or when told
         assert opts("--features", "positions", "--hold-idle", "0") == {"rest_own": True,
-                                                                        "size_normalised": True}
+                                                                        "size_normalised": True, **cal}
         assert opts("--features", "positions", "--hold-idle", "0.2")["hold_idle_m"] == 0.2
         assert opts("--features", "positions", "--no-rest-relative", "--rest-own") == DEFAULT_POSITION_OPTIONS
         assert opts("--features", "positions", "--rest-relative") == dict(DEFAULT_POSITION_OPTIONS,

@@ -152,3 +152,41 @@ def test_evaluate_recalibrates_the_models_only_when_asked():
     assert cal["methods"]["ridge"] == plain["methods"]["ridge"]           # baselines: none
     assert cal["methods"]["pm_im"]["rmse_cm"] != plain["methods"]["pm_im"]["rmse_cm"]
     assert cal["methods"]["pm_im"]["recognition"] == plain["methods"]["pm_im"]["recognition"]
+
+
+def test_train_recalibrates_on_three_pairs_and_the_engine_applies_it(tmp_path):
+    """import_skeletons --format npz of three pairs, train --recalibrate: the file keeps the
+    calibration and says what it learnt from; the engine answers through it; one pair's
+    bags alone: not recalibrated, and said why."""
+    from test_importers import run
+    from test_partners import _pair_files
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.model_io import read_metadata
+    (tmp_path / "npz").mkdir()
+    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
+                np.random.default_rng(5))
+    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
+            "--out", tmp_path / "bags", "--quiet")
+    assert r.returncode == 0, r.stderr
+    r = run("train", tmp_path / "bags", "--features", "positions", "--recalibrate", "--states", "4",
+            "--iterations", "5", "--no-contact-adapt", "--out", tmp_path / "m.npz")
+    assert r.returncode == 0, r.stderr
+    assert "[train] answers recalibrated on cross-fitted answers to unseen groups (3 groups, 3 folds)" in r.stdout
+    meta = read_metadata(tmp_path / "m.npz")
+    rep = meta["feature_options"]["recalibration"]
+    assert meta["feature_options"]["recalibrate"] and rep["on"] and rep["groups"] == 3
+    eng = InteractionEngine.load(tmp_path / "m.npz")
+    cal = eng.predictor.calibration
+    assert cal is not None and cal.weights_.shape == (2, 3 * len(meta["joint_names_a"]))
+    b = np.zeros(len(eng.value_names_b)) + 0.1
+    with_cal = [eng.step(eng.value_names_b, b).mean for _ in range(3)]
+    eng.reset()
+    eng.predictor.calibration = None
+    without = [eng.step(eng.value_names_b, b).mean for _ in range(3)]
+    assert not np.allclose(with_cal[-1], without[-1])
+    one = sorted((tmp_path / "bags").glob("pairA*"))
+    r = run("train", *one, "--features", "positions", "--recalibrate", "--states", "4",
+            "--iterations", "5", "--no-contact-adapt", "--out", tmp_path / "one.npz")
+    assert r.returncode == 0, r.stderr
+    assert "[train] answers not recalibrated: the demonstrations have 1 group(s)" in r.stdout
+    assert "calibration" not in read_metadata(tmp_path / "one.npz")

@@ -22,7 +22,7 @@ ingest node and training call the same code.
 Person-invariant options (:class:`FeatureTransform`, ``feature_options`` in model files, the
 ``train`` / ``evaluate`` flags ``--[no-]size-normalised``, ``--[no-]rest-own``,
 ``--[no-]rest-partner``, ``--[no-]rest-relative`` (both sides), ``--[no-]partner-in-my-frame``,
-``--[no-]velocity``). The command-line tools default to :data:`DEFAULT_POSITION_OPTIONS` for
+``--hold-idle``, ``--[no-]recalibrate`` (the answers, :mod:`.recalibration`), ``--[no-]velocity``). The command-line tools default to :data:`DEFAULT_POSITION_OPTIONS` for
 position features; the library functions and :class:`FeatureTransform` default to off = the
 body-frame metres above (an absent ``feature_options`` in a model file means those).
 
@@ -609,6 +609,7 @@ __all__ += ["partner_relative", "with_partner_relative", "own_channels"]
 # with the rest's confidence). The partner's rest and the partner in my frame are off: worse
 # on some set. The library functions (``evaluation.evaluate``, ``train_from_bags``,
 # :class:`FeatureTransform`) keep "off" as their own default.
-DEFAULT_POSITION_OPTIONS = {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1}
+DEFAULT_POSITION_OPTIONS = {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1,
+                            "recalibrate": True}
 __all__ += ["DEFAULT_POSITION_OPTIONS"]
 

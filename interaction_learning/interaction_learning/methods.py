@@ -134,8 +134,11 @@ def make_method(name, params=None, window=10, hysteresis=2.0, seed=0, report=Non
                                  contact=contact, calibration=cal)
         lib = _fit_reporting(lambda: lib.fit(demos, a_maps=a_maps, groups=groups, actives=actives),
                              name, report)
-        if calibration is not None and report and not lib.calibration_report_["on"]:
-            report(f"[evaluate] {name}: no calibration ({lib.calibration_report_['reason']})")
+        rep = getattr(lib, "calibration_report_", None)
+        if calibration is not None and report:
+            report(f"[evaluate] {name}: answers recalibrated on cross-fitted answers to unseen "
+                   f"groups ({rep['groups']} groups, {rep['folds']} folds)" if rep["on"] else
+                   f"[evaluate] {name}: answers not recalibrated ({rep['reason']})")
         return lib
 
     def run(lib, B, a_map=None):

@@ -65,8 +65,8 @@ def _add_param(group, p, dest, owners, defaults=None):
 
 def add_feature_option_flags(ap):
     """--[no-]size-normalised / --[no-]rest-own / --[no-]rest-partner / --[no-]rest-relative
-    (both sides) / --[no-]partner-in-my-frame / --hold-idle M / --[no-]velocity (position
-    features only): the
+    (both sides) / --[no-]partner-in-my-frame / --hold-idle M / --[no-]recalibrate /
+    --[no-]velocity (position features only): the
     person-invariant feature options of interaction_learning.features.FeatureTransform. Unset,
     they take :data:`features.DEFAULT_POSITION_OPTIONS` with ``--features positions`` (what
     the development protocol keeps, doc/new_partners.md) and are off for angles."""
@@ -98,6 +98,12 @@ def add_feature_option_flags(ap):
                         "own rest when that behaviour is selected (needs --rest-own; 0: off; "
                         f"default {DEFAULT_POSITION_OPTIONS.get('hold_idle_m', 0)} for positions "
                         "with --rest-own)")
+    g.add_argument("--recalibrate", action=argparse.BooleanOptionalAction, default=None,
+                   help="the model's answers recalibrated per selected behaviour on its "
+                        "cross-fitted answers to the training groups' partners (a shrinkage "
+                        "per joint and an offset; needs bags of 3 groups or more, else off and "
+                        f"said; interaction_learning.recalibration) (default {on('recalibrate')} "
+                        "for positions)")
     g.add_argument("--velocity", action=argparse.BooleanOptionalAction, default=None,
                    help=f"the partner's per-frame velocity as extra input channels (default "
                         f"{on('velocity')} for positions)")
@@ -111,7 +117,7 @@ def feature_options_from(args, features=None) -> dict:
     features = features or getattr(args, "features", "positions")
     out = {}
     for k in ("size_normalised", "rest_relative", "rest_own", "rest_partner",
-              "partner_in_my_frame", "velocity"):
+              "partner_in_my_frame", "velocity", "recalibrate"):
         v = getattr(args, k, None)
         if v is None and k in ("rest_own", "rest_partner") and getattr(args, "rest_relative", None) is False:
             v = False            # --no-rest-relative: no rest on either side unless asked
@@ -381,14 +387,25 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             cv.fit(cv_demos, groups, {b: [m.active for m in data.meta[b]] for b in demos})
             params = dict(params or {}, **cv.best_params_)
             tuning = cv.tuning_record()
-        contact_model = None
+        contact_model = calibration = None
         if contact is not None:
             from ..contact import ContactModel
             contact_model = ContactModel(**contact)
+        if (feature_options or {}).get("recalibrate"):
+            from ..recalibration import ResponseCalibration
+            calibration = ResponseCalibration(channels_per_joint=3 if features == "positions" else 1)
         lib = InteractionLibrary(get_algorithm(algorithm)(**(params or {})),
-                                 contact=contact_model, **(selection or {}))
+                                 contact=contact_model, calibration=calibration, **(selection or {}))
         lib.model.validate_params()
-        lib.fit(demos, progress=lambda line: say(f"[train] {line}"), a_maps=a_maps, groups=groups)
+        lib.fit(demos, progress=lambda line: say(f"[train] {line}"), a_maps=a_maps, groups=groups,
+                actives={b: [m.active for m in data.meta[b]] for b in demos})
+        if calibration is not None:
+            rep = lib.calibration_report_
+            if rep["on"]:               # off: the file answers as without the option
+                recorded = dict(recorded, recalibrate=True, recalibration=rep)
+            say("[train] answers recalibrated on cross-fitted answers to unseen groups "
+                f"({rep['groups']} groups, {rep['folds']} folds)" if rep["on"] else
+                f"[train] answers not recalibrated: {rep['reason']}")
     except (ValueError, FloatingPointError) as exc:
         raise TrainingError(f"training failed, no model written: {exc}") from None
     except ClusterError as exc:
