@@ -18,13 +18,15 @@ and in units of their own size (features.measure_size over the first frames):
 * durations: the time since the hand started moving (displacement over 10 % of the size) and
   since the furthest reach; the hand's speed; the left hand's height above the shoulders.
 
-A multinomial logistic regression (L2, standardised features, scipy L-BFGS) on the training
-trials' active frames gives per-frame log-probabilities; their sum over the last ``window``
-frames goes through the library's hysteresis selector (as eq. 4's window evidence does).
-Its confidence is cross-fitted: within each outer training set, leave-one-group-out gives every
-training frame a prediction from a model that never saw its group, and the confidence level
-above which those held-out predictions are right 90 % of the time is reported with the share
-of test frames above it and their accuracy. Splits are the protocol's (studies.strangers_protocol:
+The evidence and the recogniser are the library's (interaction_learning.lookalike_evidence:
+evidence_features, EvidenceRecognizer, combine_picks). A multinomial logistic regression (L2,
+standardised features, scipy L-BFGS) on the training trials' active frames gives per-frame
+log-probabilities; their sum over the last ``window`` frames goes through the library's
+hysteresis selector (as eq. 4's window evidence does). Its confidence is cross-fitted: within
+each outer training set, leave-one-group-out gives every training frame a prediction from a
+model that never saw its group, and the confidence level above which those held-out
+predictions are right 90 % of the time is reported with the share of test frames above it and
+their accuracy. Splits are the protocol's (studies.strangers_protocol:
 ``swap`` leave-one-assignment-out, ``pairs`` leave-one-pair-out). Beside each figure: eq. 4's
 recognition of pm_im and hmm_ppca_im with the default features on the same split, read from the
 protocol's cache (run ``python -m studies.strangers_protocol`` first).
@@ -37,93 +39,6 @@ import os
 import sys
 
 import numpy as np
-
-EVIDENCE = ("hand_height", "hand_forward", "hand_side", "reach_max", "contact_height",
-            "height_since_contact", "moving_s", "since_reach_s", "hand_speed", "left_height")
-
-
-def evidence(B, names, rate=10.0, calib=5):
-    """(T, len(EVIDENCE)) per-frame causal evidence of one partner trial B (T, K*3), own frame."""
-    from interaction_learning.features import measure_size, side_joint
-    P = np.asarray(B, dtype=np.float64).reshape(len(B), -1, 3)
-    T = len(P)
-    size = measure_size(P[:calib], names).size
-    rh, lh = side_joint(names, "hand", "right"), side_joint(names, "hand", "left")
-    sh = [side_joint(names, "shoulder", s) for s in ("left", "right")]
-    shoulder_z = P[:, sh, 2].mean(axis=1)
-    rest = P[:calib, rh].mean(axis=0)
-    height = (P[:, rh, 2] - shoulder_z) / size
-    fwd = (P[:, rh, 0] - rest[0]) / size
-    side = (P[:, rh, 1] - rest[1]) / size
-    reach = np.maximum.accumulate(fwd)
-    k = np.arange(T)
-    at_max = np.zeros(T, dtype=int)
-    best = 0
-    for t in range(T):                       # the frame of the furthest reach so far
-        if fwd[t] >= fwd[best]:
-            best = t
-        at_max[t] = best
-    contact_h = height[at_max]
-    disp = np.linalg.norm(P[:, rh] - rest, axis=1) / size
-    moving = disp > 0.10
-    onset = np.where(moving.any(), np.argmax(moving), T)
-    started = np.maximum.accumulate(moving)
-    moving_s = np.where(started, (k - np.minimum(onset, k)) / rate, 0.0)
-    since = (k - at_max) / rate
-    speed = np.r_[0.0, np.linalg.norm(np.diff(P[:, rh], axis=0), axis=1)] * rate / size
-    left = (P[:, lh, 2] - shoulder_z) / size
-    return np.column_stack([height, fwd, side, reach, contact_h, height - contact_h,
-                            np.minimum(moving_s, 6.0), np.minimum(since, 6.0), speed, left])
-
-
-class Softmax:
-    """Multinomial logistic regression, L2 ``l2`` on the weights, standardised inputs."""
-
-    def __init__(self, l2=1.0):
-        self.l2 = float(l2)
-
-    def fit(self, X, y, n_classes):
-        from scipy.optimize import minimize
-        from scipy.special import logsumexp
-        self.mu_, self.sd_ = X.mean(axis=0), X.std(axis=0) + 1e-9
-        Z = (X - self.mu_) / self.sd_
-        n, d = Z.shape
-        Y = np.eye(n_classes)[y]
-
-        def loss(w):
-            W = w[:d * n_classes].reshape(d, n_classes)
-            b = w[d * n_classes:]
-            S = Z @ W + b
-            lp = S - logsumexp(S, axis=1, keepdims=True)
-            f = -np.sum(Y * lp) / n + 0.5 * self.l2 * np.sum(W ** 2) / n
-            G = (np.exp(lp) - Y) / n
-            return f, np.r_[(Z.T @ G + self.l2 * W / n).ravel(), G.sum(axis=0)]
-        r = minimize(loss, np.zeros(d * n_classes + n_classes), jac=True, method="L-BFGS-B",
-                     options={"maxiter": 500})
-        self.W_ = r.x[:d * n_classes].reshape(d, n_classes)
-        self.b_ = r.x[d * n_classes:]
-        return self
-
-    def log_proba(self, X):
-        from scipy.special import logsumexp
-        S = ((X - self.mu_) / self.sd_) @ self.W_ + self.b_
-        return S - logsumexp(S, axis=1, keepdims=True)
-
-
-def _select(lp, window, hysteresis):
-    from interaction_learning.library import BehaviorSelector
-    sel = BehaviorSelector(hysteresis)
-    c = np.cumsum(np.vstack([np.zeros(lp.shape[1]), lp]), axis=0)
-    ev = c[1:] - c[np.maximum(np.arange(1, len(lp) + 1) - window, 0)]
-    return np.array([sel.update(e) for e in ev])
-
-
-def _fit(trials, feats, behs, l2):
-    X = np.concatenate([feats[i][trials[i].active_slice()] for i in range(len(trials))])
-    y = np.concatenate([np.full(trials[i].active_slice().stop - trials[i].active_slice().start,
-                                behs.index(trials[i].behavior)) for i in range(len(trials))])
-    return Softmax(l2).fit(X, y, len(behs))
-
 
 def _eq4(trials, train, test, method, say):
     """Eq. 4's per-frame selection of ``method`` (the library, default features) on the test
@@ -143,47 +58,30 @@ def _eq4(trials, train, test, method, say):
 def run(trials, group_by, window=10, hysteresis=2.0, l2=1.0, say=print, rate=10.0,
         combine="hmm_ppca_im"):
     """Outer leave-one-group-out: recognition / decision / confusion of the evidence
-    recogniser, its cross-fitted confidence threshold, and (``combine``) the selection that
-    takes the evidence where it is confident and eq. 4's ``combine`` model elsewhere."""
+    recogniser (interaction_learning.lookalike_evidence, fitted on each fold's training
+    trials and their groups), its cross-fitted confidence level, and (``combine``) the
+    selection that takes the evidence where it is confident and eq. 4's ``combine`` model
+    elsewhere (combine_picks)."""
     from interaction_learning.evaluation import make_splits, recognition
+    from interaction_learning.lookalike_evidence import EvidenceRecognizer, combine_picks
     behs = sorted({t.behavior for t in trials})
-    feats = [evidence(t.B, list(t.world["B_joints"]), rate) for t in trials]
     both = {"correct": 0, "frames": 0, "decisions": [], "eq4_correct": 0}
     correct = frames = 0
     decisions, per_b, conf = [], {}, {b: {c: 0 for c in behs} for b in behs}
     covered = cover_ok = total = 0
     for fold, test, train in make_splits(trials, group_by):
         tr = [trials[i] for i in train]
-        model = _fit(tr, [feats[i] for i in train], behs, l2)
-        # cross-fitted confidence on the training side: each group predicted without it
-        groups = sorted({t.group for t in tr})
-        held_p, held_ok = [], []
-        for g in groups:
-            inner = [j for j, t in enumerate(tr) if t.group != g]
-            out = [j for j, t in enumerate(tr) if t.group == g]
-            if not inner or len({tr[j].behavior for j in inner}) < len(behs):
-                continue
-            m = _fit([tr[j] for j in inner], [feats[train[j]] for j in inner], behs, l2)
-            for j in out:
-                sl = tr[j].active_slice()
-                lp = m.log_proba(feats[train[j]][sl])
-                held_p.append(np.exp(lp.max(axis=1)))
-                held_ok.append(lp.argmax(axis=1) == behs.index(tr[j].behavior))
-        tau = 1.0
-        if held_p:
-            p, ok = np.concatenate(held_p), np.concatenate(held_ok)
-            order = np.argsort(-p)
-            acc = np.cumsum(ok[order]) / np.arange(1, len(p) + 1)
-            good = np.flatnonzero(acc >= 0.9)
-            tau = float(p[order][good[-1]]) if good.size else 1.0
+        model = EvidenceRecognizer(l2=l2, window=window, hysteresis=hysteresis, rate=rate).fit(tr)
+        if model.classes_ != behs:
+            raise ValueError(f"fold {fold}: the training trials lack {sorted(set(behs) - set(model.classes_))}")
+        tau = model.confidence_level_
         eq4 = _eq4(trials, train, test, combine, say) if combine else {}
         for i in test:
             t = trials[i]
-            lp = model.log_proba(feats[i])
-            sel = _select(lp, window, hysteresis)
+            lp = model.predict_log_proba(t.B)
+            sel = model.select_log_proba(lp)
             if combine:
-                sure = np.exp(lp.max(axis=1)) >= tau
-                mixed = np.where(sure, lp.argmax(axis=1), eq4[i])
+                mixed = combine_picks(np.exp(lp), tau, eq4[i], behs)
                 rb = recognition(mixed, behs, t.behavior, t.active_slice(), rate)
                 both["correct"] += rb["correct"]
                 both["frames"] += rb["frames"]
@@ -201,12 +99,13 @@ def run(trials, group_by, window=10, hysteresis=2.0, l2=1.0, say=print, rate=10.
             for name, c in rec["selected"].items():
                 conf[t.behavior][name] = conf[t.behavior].get(name, 0) + c
             sl = t.active_slice()
-            pf = np.exp(lp[sl].max(axis=1))
-            above = pf >= tau
+            above = np.exp(lp[sl].max(axis=1)) >= tau
             covered += int(above.sum())
             cover_ok += int((lp[sl].argmax(axis=1) == behs.index(t.behavior))[above].sum())
             total += sl.stop - sl.start
-        say(f"[lookalikes] fold {fold}: confidence level {tau:.2f} (cross-fitted, 90 % right)")
+        say(f"[lookalikes] fold {fold}: confidence level {tau:.2f} "
+            + ("(cross-fitted, 90 % right)" if model.cross_fitted_ else
+               "(one training group: none can be cross-fitted, never confident)"))
     return {"behaviors": behs, "recognition": correct / max(frames, 1),
             "decision_s": float(np.mean(decisions)),
             "per_behavior": {b: {"recognition": v[0] / max(v[1], 1),
