@@ -422,6 +422,7 @@ class EvidenceRecognizer:
 
     def predict(self, B) -> np.ndarray:
         """(T,) the selected behaviour's name per frame (window and hysteresis, causal)."""
+        self._check_fitted()
         return np.asarray(self.classes_, dtype=object)[self.selection(B)]
 
     def confident(self, proba) -> np.ndarray:

@@ -1,0 +1,164 @@
+"""The look-alike evidence recogniser (interaction_learning.lookalike_evidence) and its report
+beside eq. 4 in evaluate (--lookalike-evidence)."""
+import json
+
+import numpy as np
+import pytest
+
+from interaction_learning.evaluation import Trial, evaluate
+from interaction_learning.lookalike_evidence import (EVIDENCE_FEATURES, EvidenceRecognizer,
+                                                     EvidenceStream, combine_picks,
+                                                     confidence_level, evidence_features)
+
+NAMES = ("spine_chest", "head", "right_shoulder", "left_shoulder", "right_hand", "left_hand")
+RH, LH = NAMES.index("right_hand"), NAMES.index("left_hand")
+
+
+def _partner(kind, rng, T=40, contact=20, size=1.0):
+    """A partner in their own body frame (x forward, z up): the right hand reaches forward to
+    shoulder height by frame ``contact`` (the same for both kinds), then "back" returns to
+    rest and "up" rises above the head. Only what happens after the contact differs."""
+    base = np.array([[0, 0, 1.3], [0, 0, 1.6], [0, -0.18, 1.45], [0, 0.18, 1.45],
+                     [0.05, -0.2, 1.0], [0.05, 0.2, 1.0]]) * size
+    P = np.tile(base, (T, 1, 1))
+    t = np.arange(T)
+    s = np.clip((t - 6) / (contact - 6), 0, 1)[:, None]
+    meet = np.array([0.45, -0.15, 1.4]) * size
+    P[:, RH] = base[RH] + s * (meet - base[RH])
+    after = np.clip((t - contact) / 10, 0, 1)[:, None]
+    goal = base[RH] if kind == "back" else np.array([0.3, -0.15, 1.95]) * size
+    P[:, RH] += after * (goal - meet)
+    P += rng.normal(0, 2e-3, P.shape)
+    return P.reshape(T, -1)
+
+
+def _trials(n_per_group=2, groups=3, seed=0, **kw):
+    rng = np.random.default_rng(seed)
+    out = []
+    for g in range(groups):
+        for kind in ("back", "up"):
+            for k in range(n_per_group):
+                B = _partner(kind, rng, size=0.9 + 0.1 * g, **kw)
+                A = B.copy()          # the controlled person does not matter to the evidence
+                out.append(Trial(kind, A, B, f"{kind}{g}{k}", f"g{g}", (6, len(B)),
+                                 world={"B_joints": list(NAMES)}))
+    return out
+
+
+def test_the_evidence_is_causal_and_the_stream_equals_the_batch():
+    B = _partner("up", np.random.default_rng(1))
+    F = evidence_features(B, NAMES)
+    assert F.shape == (len(B), len(EVIDENCE_FEATURES)) and np.isfinite(F).all()
+    for t in (0, 2, 4, 10, 25):                    # later frames changed: frame t's row is not
+        C = B.copy()
+        C[t + 1:] += np.random.default_rng(t).normal(0, 0.2, C[t + 1:].shape)
+        np.testing.assert_array_equal(evidence_features(C, NAMES)[:t + 1], F[:t + 1])
+    stream = EvidenceStream(NAMES)
+    rows = np.array([stream.step(b).copy() for b in B])
+    np.testing.assert_allclose(rows, F, rtol=0, atol=1e-12)
+    stream.reset()
+    np.testing.assert_allclose(stream.step(B[0]), F[0], atol=1e-12)
+    # what it measures: the contact height at shoulder level, the hand above the head at the end
+    col = {n: k for k, n in enumerate(EVIDENCE_FEATURES)}
+    assert abs(F[24, col["contact_height"]] - (1.4 - 1.45)) < 0.02
+    assert F[-1, col["height_since_contact"]] > 0.4 and F[-1, col["hand_height"]] > 0.4
+
+
+def test_separable_only_after_contact_recognised_after_not_before():
+    train, test = _trials(seed=0), _trials(groups=2, seed=5)
+    rec = EvidenceRecognizer(window=5).fit(train)
+    assert rec.classes_ == ["back", "up"] and rec.coef_.shape == (len(EVIDENCE_FEATURES), 2)
+    assert rec.cross_fitted_ and rec.held_out_frames_ > 0 and 0.5 < rec.confidence_level_ <= 1.0
+    before = after = 0.0
+    for tr in test:
+        p = rec.predict_proba(tr.B)
+        truth = rec.classes_.index(tr.behavior)
+        assert np.allclose(p.sum(axis=1), 1.0)
+        before += p[8:20, truth].mean() / len(test)
+        after += (rec.predict(tr.B)[32:] == tr.behavior).mean() / len(test)
+    assert 0.3 < before < 0.7          # before the contact the two cannot be told apart
+    assert after > 0.95                # well after it they are
+    assert rec.score(test) > 0.6
+    # the online recogniser equals the batch path frame by frame
+    B = test[0].B
+    on = rec.online()
+    steps = [on.step(b) for b in B]
+    np.testing.assert_allclose([s[0] for s in steps], rec.predict_proba(B), atol=1e-12)
+    assert [s[1] for s in steps] == list(rec.selection(B))
+    p = rec.predict_proba(B)
+    assert [s[2] for s in steps] == [int(np.argmax(r)) if r.max() >= rec.confidence_level_ else -1
+                                     for r in p]
+
+
+def test_deterministic_and_round_trip_bitwise():
+    train = _trials()
+    a, b = EvidenceRecognizer().fit(train), EvidenceRecognizer().fit(train)
+    np.testing.assert_array_equal(a.coef_, b.coef_)
+    assert a.confidence_level_ == b.confidence_level_
+    arrays, info = a.to_arrays()
+    info = json.loads(json.dumps(info))                 # what a model file keeps
+    c = EvidenceRecognizer.from_arrays({k: np.array(v) for k, v in arrays.items()}, info)
+    for k in ("coef_", "intercept_", "feature_mean_", "feature_scale_"):
+        np.testing.assert_array_equal(getattr(c, k), getattr(a, k))
+    assert (c.classes_, c.joint_names_, c.confidence_level_, c.get_params()) == (
+        a.classes_, a.joint_names_, a.confidence_level_, a.get_params())
+    np.testing.assert_array_equal(c.predict_proba(train[0].B), a.predict_proba(train[0].B))
+    bad = dict(arrays, coef=arrays["coef"][:3])
+    with pytest.raises(ValueError, match="'coef'"):
+        EvidenceRecognizer.from_arrays(bad, info)
+    with pytest.raises(ValueError, match="'feature_scale'"):
+        EvidenceRecognizer.from_arrays(dict(arrays, feature_scale=-arrays["feature_scale"]), info)
+    with pytest.raises(ValueError, match="confidence_level"):
+        EvidenceRecognizer.from_arrays(arrays, dict(info, confidence_level=3.0))
+
+
+def test_one_group_cannot_cross_fit_the_confidence():
+    train = [t for t in _trials() if t.group == "g0"]
+    rec = EvidenceRecognizer().fit(train)
+    assert not rec.cross_fitted_ and rec.confidence_level_ == np.inf
+    assert not rec.confident(rec.predict_proba(train[0].B)).any()
+    arrays, info = rec.to_arrays()
+    assert info["confidence_level"] is None
+    assert EvidenceRecognizer.from_arrays(arrays, info).confidence_level_ == np.inf
+
+
+def test_bad_input_names_the_problem():
+    tr = _trials()
+    with pytest.raises(ValueError, match="l2"):
+        EvidenceRecognizer(l2=-1)
+    with pytest.raises(ValueError, match="confidence"):
+        EvidenceRecognizer(confidence=1.5)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        EvidenceRecognizer(random_state=0)
+    with pytest.raises(ValueError, match="left hand"):
+        evidence_features(tr[0].B[:, :15], NAMES[:5])
+    with pytest.raises(ValueError, match=r"B: expected \(frames, 18\)"):
+        evidence_features(tr[0].B[:, :12], NAMES)
+    nan = tr[0].B.copy()
+    nan[3, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        evidence_features(nan, NAMES)
+    with pytest.raises(ValueError, match="groups: 2 for 12 trials"):
+        EvidenceRecognizer().fit(tr, groups=["a", "b"])
+    with pytest.raises(ValueError, match=r"trials\[0\]: has no 'B'"):
+        EvidenceRecognizer().fit([object()])
+    with pytest.raises(ValueError, match="joint_names"):
+        EvidenceRecognizer().fit([Trial("x", t.A, t.B) for t in tr])
+    with pytest.raises(RuntimeError, match="not fitted"):
+        EvidenceRecognizer().predict(tr[0].B)
+    with pytest.raises(ValueError, match="frame: expected 18 values"):
+        EvidenceStream(NAMES).step(np.zeros(5))
+
+
+def test_combine_picks_and_the_confidence_level():
+    proba = np.array([[0.9, 0.1], [0.6, 0.4], [0.2, 0.8]])
+    # eq. 4's picks index its own names, here in the other order
+    assert list(combine_picks(proba, 0.7, np.array([0, 0, 1]), ["a", "b"], ["b", "a"])) == [0, 1, 1]
+    assert list(combine_picks(proba, 0.95, np.array([0, 0, 0]), ["a", "b"])) == [0, 0, 0]
+    with pytest.raises(ValueError, match="fallback_classes"):
+        combine_picks(proba, 0.7, np.zeros(3, int), ["a", "b"], ["a", "c"])
+    with pytest.raises(ValueError, match="fallback"):
+        combine_picks(proba, 0.7, np.zeros(2, int), ["a", "b"])
+    # right above 0.8 only: 0.9 ok, 0.85 ok, 0.8 wrong, 0.7 ok -> 90 % needs p >= 0.85
+    assert confidence_level([0.9, 0.85, 0.8, 0.7], [1, 1, 0, 1], 0.9) == 0.85
+    assert confidence_level([0.9], [0], 0.9) == np.inf
