@@ -162,3 +162,45 @@ def test_combine_picks_and_the_confidence_level():
     # right above 0.8 only: 0.9 ok, 0.85 ok, 0.8 wrong, 0.7 ok -> 90 % needs p >= 0.85
     assert confidence_level([0.9, 0.85, 0.8, 0.7], [1, 1, 0, 1], 0.9) == 0.85
     assert confidence_level([0.9], [0], 0.9) == np.inf
+
+
+NEW_KEYS = ("recognition_evidence", "decision_s_evidence", "recognition_combined",
+            "decision_s_combined")
+
+
+def _without_new_keys(res):
+    out = json.loads(json.dumps(res, default=str))
+    for m, s in out["methods"].items():
+        for v in [s] + list(out["per_behavior"][m].values()):
+            for k in NEW_KEYS:
+                v.pop(k, None)
+    for f in out["folds"]:
+        f.pop("lookalike_evidence", None)
+    for m in out["seconds"]:
+        out["seconds"][m] = 0.0
+    return out
+
+
+def test_evaluate_reports_the_evidence_beside_eq4_and_changes_nothing_else():
+    trials = _trials(n_per_group=2, groups=3, seed=2)
+    kw = dict(features="positions", group_by="group", params={"pm_im": {"n_states": 6}})
+    plain = evaluate(trials, ["pm_im", "mean"], **kw)
+    withev = evaluate(_trials(n_per_group=2, groups=3, seed=2), ["pm_im", "mean"],
+                      lookalike_evidence={}, **kw)
+    assert _without_new_keys(withev) == _without_new_keys(plain)
+    for k in NEW_KEYS:
+        assert k not in plain["methods"]["pm_im"]
+    s = withev["methods"]["pm_im"]
+    assert 0.6 < s["recognition_evidence"] <= 1.0 and 0.0 <= s["decision_s_evidence"] <= 4.0
+    assert 0.0 <= s["recognition_combined"] <= 1.0 and s["decision_s_combined"] >= 0.0
+    for b in ("back", "up"):
+        v = withev["per_behavior"]["pm_im"][b]
+        assert all(v[k] is not None for k in NEW_KEYS)
+    assert all(withev["methods"]["mean"][k] is None for k in NEW_KEYS)   # selects nothing
+    levels = [f["lookalike_evidence"] for f in withev["folds"]]
+    assert len(levels) == 3 and all(f["cross_fitted"] and 0.5 < f["confidence_level"] <= 1.0
+                                    for f in levels)
+    with pytest.raises(ValueError, match="lookalike_evidence: needs features 'positions'"):
+        evaluate(trials, ["mean"], features="angles", lookalike_evidence={})
+    with pytest.raises(ValueError, match="l2"):
+        evaluate(trials, ["mean"], features="positions", lookalike_evidence={"l2": -1})

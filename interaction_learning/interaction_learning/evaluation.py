@@ -32,6 +32,10 @@ Metrics, computed only inside each test trial's ``active`` [start, stop) frames 
   stays correct to the end of the active part; a trial never decided (wrong on its last active
   frame) counts as the whole active length (and is counted in ``undecided``).
 
+* ``recognition_evidence`` / ``recognition_combined`` (and their ``decision_s_*``; with
+  ``lookalike_evidence`` only): the same figures of the look-alike evidence recogniser alone
+  and of its combination with the method's selection (:func:`evaluate`).
+
 Aggregation: errors pool squared errors over all test frames of all folds (an RMSE over every
 evaluated frame), recognition pools frames, decision time is the mean over trials. The same
 figures are reported per behaviour. Methods that select no behaviour report ``None`` for
@@ -95,6 +99,7 @@ class EvaluationConfig:
     reach_radius_m: float | None = None
     partner_relative: bool = False
     contact_model: dict | None = None
+    lookalike_evidence: dict | None = None
     scheduler: object = None
 
 
@@ -117,6 +122,8 @@ class _Plan:
     rests: list | None = None  # per trial (controlled, partner) RestEstimate, when one is refused
     feature_options: dict | None = None  # as the views were made
     hold: dict | None = None  # this fold's idle joints {behaviour: [joint index]} (hold_idle_m)
+    evidence: list | None = None  # per trial the look-alike evidence's view (lookalike_evidence)
+    evidence_names: tuple | None = None  # the partner's joint names the evidence reads
 
     @property
     def every(self) -> list:
@@ -171,8 +178,75 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
             + ([m + "/no_contact"] if m in with_contact and frames_ahead is None else [])
             for m in methods}
     refused = any(not e.still for r in rests for e in r)
+    evidence, evidence_names = (_evidence_views(trials, cfg) if cfg.lookalike_evidence is not None
+                                else (None, None))
     return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, frames_ahead,
-                 pairs, pair_idx, reach_radius_m, rests if refused else None, feature_options)
+                 pairs, pair_idx, reach_radius_m, rests if refused else None, feature_options,
+                 evidence=evidence, evidence_names=evidence_names)
+
+
+# -- the look-alike evidence beside eq. 4 (lookalike_evidence) --------------------------------
+def _evidence_recognizer(cfg: EvaluationConfig):
+    """An unfitted :class:`~interaction_learning.lookalike_evidence.EvidenceRecognizer` of
+    ``cfg.lookalike_evidence`` (its hyper-parameters; window, hysteresis and rate default to
+    the evaluation's, so it selects as eq. 4 does)."""
+    from .lookalike_evidence import EvidenceRecognizer
+    params = dict({"window": cfg.window, "hysteresis": cfg.hysteresis, "rate": cfg.rate},
+                  **cfg.lookalike_evidence)
+    return EvidenceRecognizer(**params)
+
+
+def _evidence_views(trials, cfg: EvaluationConfig) -> tuple:
+    """([per trial: the trial with B the partner's own joints only (no partner-relative
+    channels), its group the cross-fitting's (its name when it has none)], the partner's joint
+    names: cfg.joint_names' second, else the first trial's world["B_joints"])."""
+    if cfg.features != "positions":
+        raise ValueError("lookalike_evidence: needs features 'positions' (the partner's joints "
+                         "in their own body frame)")
+    _evidence_recognizer(cfg)                    # its hyper-parameters checked before any fold
+    names = cfg.joint_names[1] if cfg.joint_names and cfg.joint_names[1] else None
+    if names is None:
+        world = trials[0].world or {}
+        names = world.get("B_joints")
+    if not names:
+        raise ValueError("lookalike_evidence: needs the partner's joint names (joint_names or "
+                         "the trials' world['B_joints'])")
+    n = 3 * len(names)
+    if trials[0].B.shape[1] < n:
+        raise ValueError(f"lookalike_evidence: the partner has {trials[0].B.shape[1]} values per "
+                         f"frame, fewer than its {len(names)} joints x 3")
+    return ([dataclasses.replace(tr, B=tr.B[:, :n],
+                                 group=tr.group if tr.group is not None else tr.name)
+             for tr in trials], tuple(names))
+
+
+def _evidence_fold(plan: _Plan, train, test, log, fold) -> dict | None:
+    """The recogniser fitted on the fold's training trials (their groups): {"level",
+    "cross_fitted", "classes", "trials": {test index: (per-frame probabilities, its window
+    and hysteresis selection)}}; None (said) when it cannot be fitted."""
+    try:
+        rec = _evidence_recognizer(plan.cfg).fit([plan.evidence[j] for j in train],
+                                                 joint_names=plan.evidence_names)
+    except ValueError as exc:
+        log(f"[evaluate] fold {fold}: the look-alike evidence failed ({exc}); skipped")
+        return None
+    out = {}
+    for i in test:
+        lp = rec.predict_log_proba(plan.evidence[i].B)
+        out[i] = (np.exp(lp), rec.select_log_proba(lp))
+    return {"level": rec.confidence_level_, "cross_fitted": rec.cross_fitted_,
+            "classes": list(rec.classes_), "trials": out}
+
+
+def _evidence_recognition(ev, meth, i, sel, scored, cfg) -> tuple:
+    """(recognition of the evidence alone, of the combination: the evidence's own pick where it
+    is confident, else the method's ``sel``) on test trial ``i`` as scored."""
+    from .lookalike_evidence import combine_picks
+    proba, own = ev["trials"][i]
+    classes, sl, truth = ev["classes"], scored.active_slice(), scored.behavior
+    mixed = combine_picks(proba, ev["level"], np.asarray(sel), classes, meth.behaviors)
+    return (recognition(own, classes, truth, sl, cfg.rate),
+            recognition(mixed, classes, truth, sl, cfg.rate))
 
 
 def _fold_views(plan: _Plan, train) -> _Plan:
@@ -261,9 +335,11 @@ def _answers(plan: _Plan, m, meth, i) -> tuple:
     return out, scored
 
 
-def _score_trial(plan: _Plan, m, meth, i) -> list:
+def _score_trial(plan: _Plan, m, meth, i, ev=None, ev_rows=None) -> list:
     """[(row, trial index, errors, recognition or None, contact figures or None)] of the fitted
-    method ``m`` on test trial ``i``: one row per answer it is reported by."""
+    method ``m`` on test trial ``i``: one row per answer it is reported by. With the fold's
+    look-alike evidence ``ev`` (:func:`_evidence_fold`), ``ev_rows`` gets (trial index,
+    :func:`_evidence_recognition`) of the method's own selection."""
     from .contact_metrics import contact_trial
     cfg, tr = plan.cfg, plan.trials[i]
     answers, scored = _answers(plan, m, meth, i)
@@ -272,6 +348,8 @@ def _score_trial(plan: _Plan, m, meth, i) -> list:
         err = trial_errors(mean, scored, cfg.features)
         rec = (None if sel is None else
                recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), cfg.rate))
+        if ev is not None and suffix == "" and sel is not None:
+            ev_rows.append((i, _evidence_recognition(ev, meth, i, sel, scored, cfg)))
         con = (contact_trial(mean, tr.world, plan.pair_idx[i], scored.active_slice(),
                              plan.reach_radius_m, cfg.rate)
                if plan.pairs and suffix in ("", "/no_contact") else None)
@@ -279,14 +357,18 @@ def _score_trial(plan: _Plan, m, meth, i) -> list:
     return rows
 
 
-def _run_method(plan: _Plan, m, fold, data, test, log) -> dict:
+def _run_method(plan: _Plan, m, fold, data, test, log, ev=None) -> dict:
     """Method ``m`` fitted on one fold and scored on its test trials: {"rows": see
-    :func:`_score_trial`, "error": message or None, "tuning": record or None, "seconds"}."""
+    :func:`_score_trial`, "error": message or None, "tuning": record or None, "seconds"[,
+    "evidence_rows": with the fold's look-alike evidence ``ev``]}."""
     t0 = time.perf_counter()
     out = {"rows": [], "error": None, "tuning": None}
+    ev_rows = [] if ev is not None else None
     try:
         meth = _fit_method(plan, m, data, log, out)
-        out["rows"] = [row for i in test for row in _score_trial(plan, m, meth, i)]
+        out["rows"] = [row for i in test for row in _score_trial(plan, m, meth, i, ev, ev_rows)]
+        if ev is not None:
+            out["evidence_rows"] = ev_rows
     except Exception as exc:  # one failing fold/method is reported, never a traceback
         out["error"] = f"{type(exc).__name__}: {exc}"
         log(f"[evaluate] fold {fold}: {m} failed ({out['error']}); skipped")
@@ -315,8 +397,12 @@ def run_fold(plan: _Plan, k: int, log=None) -> dict:
         res["skipped"] = True
         log(f"[evaluate] fold {fold}: no training trials, skipped")
         return res
+    ev = _evidence_fold(plan, train, test, log, fold) if plan.evidence is not None else None
+    if ev is not None:
+        res["evidence"] = {"confidence_level": None if np.isinf(ev["level"]) else ev["level"],
+                           "cross_fitted": ev["cross_fitted"]}
     for m in plan.methods:
-        res["methods"][m] = _run_method(plan, m, fold, data, test, log)
+        res["methods"][m] = _run_method(plan, m, fold, data, test, log, ev)
     return res
 
 
@@ -338,6 +424,11 @@ def _fold_figures(m, s) -> str:
     return f"{m} {err}" + (f" {100 * s['recognition']:.0f} %" if s.get("recognition") is not None else "")
 
 
+#: the look-alike evidence's rows beside each method's: the evidence alone, the combination
+EVIDENCE_KINDS = ("evidence", "combined")
+_NO_ERRORS = {"sq_cm": 0.0, "n_cm": 0}     # the evidence answers no pose: recognition only
+
+
 class _Totals:
     """The figures of every reported row pooled over the folds (added in fold order)."""
 
@@ -350,6 +441,10 @@ class _Totals:
         self.seconds = {m: 0.0 for m in plan.methods}
         self.folds, self.errors = [], []
         self.confusion = {}      # {method: {true behaviour: {selected behaviour: frames}}}
+        # the look-alike evidence beside each method: {kind: {method: Pooled}}, per behaviour too
+        self.ev_all = {k: {m: Pooled() for m in plan.methods} for k in EVIDENCE_KINDS}
+        self.ev_beh = {k: {m: {b: Pooled() for b in behaviors} for m in plan.methods}
+                       for k in EVIDENCE_KINDS}
         if plan.pairs:
             from .contact_metrics import ContactAccumulator
             n = len(plan.pairs)
@@ -364,6 +459,8 @@ class _Totals:
             return None
         entry = {"fold": res["fold"], "test": res["test"], "behaviors": res["behaviors"],
                  "methods": {}}
+        if "evidence" in res:
+            entry["lookalike_evidence"] = res["evidence"]
         line = []
         for m, r in res["methods"].items():
             if r["tuning"] is not None:
@@ -387,6 +484,11 @@ class _Totals:
                     acc.add(err, rec)
                 self.overall[key].add(err, rec)
                 self.per_b[key][beh].add(err, rec)
+            for i, recs in r.get("evidence_rows", ()):
+                beh = self.plan.trials[i].behavior
+                for kind, rec in zip(EVIDENCE_KINDS, recs):
+                    self.ev_all[kind][m].add(_NO_ERRORS, rec)
+                    self.ev_beh[kind][m][beh].add(_NO_ERRORS, rec)
             entry["methods"][m] = acc.summary(self.plan.cfg.features, self.recognises[m])
             line.append(_fold_figures(m, entry["methods"][m]))
         self.folds.append(entry)
@@ -406,6 +508,15 @@ class _Totals:
                     s["contact"] = acc.summary()
                     if len(plan.pairs) > 1:
                         s["contact_pairs"] = dict(zip(names, acc.per_pair()))
+        if plan.evidence is not None:
+            for kind in EVIDENCE_KINDS:
+                for m in plan.methods:
+                    pairs_ = [(summaries[m], self.ev_all[kind][m])] + [
+                        (per_behavior[m][b], self.ev_beh[kind][m][b]) for b in behaviors]
+                    for s, acc in pairs_:
+                        fig = acc.summary(cfg.features, self.recognises[m])
+                        s[f"recognition_{kind}"] = fig["recognition"]
+                        s[f"decision_s_{kind}"] = fig["decision_s"]
         out = {"methods": summaries, "per_behavior": per_behavior,
                "folds": self.folds, "errors": self.errors, "behaviors": behaviors,
                "seconds": self.seconds, "features": cfg.features, "confusion": self.confusion,
@@ -481,6 +592,21 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     the two rows differ by the contact model only. Both combine with ``feature_options``
     (not velocity): the partner-relative channels stay in metres, the contact model adapts
     the answers in the test person's metres (their AMap, as scored).
+
+    ``lookalike_evidence``: a dict of
+    :class:`~interaction_learning.lookalike_evidence.EvidenceRecognizer` hyper-parameters
+    (``{}``: its defaults, with this evaluation's window, hysteresis and rate; positions
+    features; the partner's joint names from ``joint_names`` or the trials' ``world``): each
+    fold also fits the look-alike evidence recogniser on its training trials (their groups, for
+    its cross-fitted confidence level) and every method that selects a behaviour gets, beside
+    its own (eq. 4's) figures and without changing them, ``recognition_evidence`` /
+    ``decision_s_evidence`` (the evidence alone, its window and hysteresis selection: the same
+    recogniser for every method, pooled over the folds that method was scored on) and
+    ``recognition_combined`` / ``decision_s_combined`` (per frame the evidence's own pick
+    where its probability reaches the fold's confidence level, else the method's selection),
+    overall and per behaviour (None for methods that select none); each fold's entry gets
+    ``lookalike_evidence`` {"confidence_level" (None: no level could be cross-fitted, never
+    confident), "cross_fitted"}.
 
     ``scheduler``: a Dask scheduler's address (or a ``distributed.Client``): the folds run as
     tasks on that cluster (:mod:`interaction_learning.cluster`), each fitting and scoring every

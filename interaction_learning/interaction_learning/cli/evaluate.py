@@ -54,6 +54,17 @@ features (not ``--velocity``). As in ``train``, ``--contact-adapt`` is on by def
 applies (every bag in one world frame, contact in the bags; said, or why not);
 ``--no-contact-adapt`` leaves it out. See doc/contact.md.
 
+``--lookalike-evidence`` (positions): each fold also fits the look-alike evidence recogniser
+(:mod:`interaction_learning.lookalike_evidence`: the partner's hand height relative to their
+own shoulders, the contact height and what follows it, durations; a cross-fitted confidence
+level from the training trials' groups) and every recognising method is reported beside its
+own eq. 4 figures, which stay as they are, with the evidence alone and with the combination
+(the evidence where it is confident, else the method's selection): a second printed table,
+and in ``--json`` per method and per behaviour ``recognition_evidence``,
+``decision_s_evidence``, ``recognition_combined``, ``decision_s_combined`` (null for methods
+that select no behaviour), each fold's ``lookalike_evidence`` {"confidence_level",
+"cross_fitted"}.
+
 ``--dask-scheduler tcp://HOST:PORT`` runs the folds on a Dask cluster (the same figures;
 doc/new_partners.md).
 """
@@ -146,6 +157,10 @@ def build_parser():
                          "as NAME/no_contact). Default: on where it applies, as train's "
                          "(positions, every bag in one world frame, contact in the bags), said "
                          "with the reason when off; --no-contact-adapt: off")
+    ap.add_argument("--lookalike-evidence", action="store_true",
+                    help="also report, beside each method's eq. 4 recognition, the look-alike "
+                         "evidence recogniser alone and combined with the method's selection "
+                         "(positions; the bags' groups give its cross-fitted confidence)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -284,7 +299,24 @@ def print_contact(res):
 
 
 JSON_KEYS = ("rmse_cm", "recognition", "decision_s", "rmse_rad", "wrist_cm", "contact",
-             "contact_pairs", "joint_rmse_cm")
+             "contact_pairs", "joint_rmse_cm", "recognition_evidence", "decision_s_evidence",
+             "recognition_combined", "decision_s_combined")
+
+
+def print_evidence(res):
+    """The look-alike evidence beside each recognising method's eq. 4 figures."""
+    w = max([12] + [len(m) for m in res["methods"]])
+    print("\nLook-alike evidence beside eq. 4 (recognition % / decision s; combined: the evidence "
+          "where confident, else the method)")
+    print(f"{'method':{w}s} {'behaviour':12s} {'eq. 4':>14s} {'evidence':>14s} {'combined':>14s}")
+    for m, s in res["methods"].items():
+        if s.get("recognition") is None:
+            continue
+        for b, v in [("all", s)] + list(res["per_behavior"][m].items()):
+            cells = [f"{_fmt(v[r], '5.1f', 100)} / {_fmt(v[d], '5.2f')}" for r, d in (
+                ("recognition", "decision_s"), ("recognition_evidence", "decision_s_evidence"),
+                ("recognition_combined", "decision_s_combined"))]
+            print(f"{m:{w}s} {b:12s} " + " ".join(f"{c:>14s}" for c in cells))
 
 
 def json_figures(res, joints=None) -> dict:
@@ -372,6 +404,9 @@ def main(argv=None):
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
         return 2
+    if args.lookalike_evidence and args.features != "positions":
+        print("evaluate: error: --lookalike-evidence needs --features positions", file=sys.stderr)
+        return 2
     factories = None
     if args.tune is not None:
         from ..tuning import tuned_factories
@@ -397,12 +432,14 @@ def main(argv=None):
                        rate=args.rate, params=params, window=args.window,
                        hysteresis=args.hysteresis, seed=args.seed, progress=say,
                        feature_options=options,
-                       joint_names=(names.get("a"), names.get("b")) if options else None,
+                       joint_names=((names.get("a"), names.get("b"))
+                                    if options or args.lookalike_evidence else None),
                        factories=factories,
                        lookahead_s=args.lookahead_s,
                        contact=pairs, reach_radius_m=args.reach_radius_m,
                        partner_relative=args.partner_relative,
-                       contact_model=contact_model, scheduler=args.dask_scheduler)
+                       contact_model=contact_model, scheduler=args.dask_scheduler,
+                       lookalike_evidence={} if args.lookalike_evidence else None)
     except Exception as exc:  # reported in one line, never a traceback
         print(f"evaluate: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
@@ -416,6 +453,8 @@ def main(argv=None):
             print(f"tuned on fold {f['fold']}: {m} {t['chosen']} ({t['rmse_cm']:.2f} cm inner CV)")
     if pairs:
         print_contact(res)
+    if args.lookalike_evidence:
+        print_evidence(res)
     for e in res["errors"]:
         print(f"failed: fold {e['fold']} {e['method']}: {e['error']}")
     if args.json:
