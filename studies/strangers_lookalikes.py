@@ -2,7 +2,7 @@
 between them, reported beside the paper's eq. 4 selection.
 
     python -m studies.strangers_lookalikes [--shared ../shared] [--sets pairs swap]
-        [--window 10] [--hysteresis 2] [--l2 1.0] [--cache /tmp/strangers_protocol]
+        [--window 10] [--hysteresis 2] [--l2 1.0] [--cache /tmp/strangers_protocol] [--product]
 
 Eq. 4 (the library's selection) picks the behaviour whose model best explains the partner's
 recent frames; across people it confuses interactions that start alike (NuiSI: the fist bump
@@ -30,6 +30,11 @@ their accuracy. Splits are the protocol's (studies.strangers_protocol:
 ``swap`` leave-one-assignment-out, ``pairs`` leave-one-pair-out). Beside each figure: eq. 4's
 recognition of pm_im and hmm_ppca_im with the default features on the same split, read from the
 protocol's cache (run ``python -m studies.strangers_protocol`` first).
+
+``--product``: the same recogniser as the product reports it, ``evaluation.evaluate(...,
+lookalike_evidence=...)`` (what ``evaluate --lookalike-evidence`` runs) on the same set with
+the ``--config`` features, pm_im and hmm_ppca_im: per method eq. 4, the evidence alone and the
+combination with that method's selection (all and per interaction).
 """
 from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
 
@@ -118,6 +123,36 @@ def run(trials, group_by, window=10, hysteresis=2.0, l2=1.0, say=print, rate=10.
                 "eq4_recognition": both["eq4_correct"] / max(both["frames"], 1)}}
 
 
+def product(trials, group_by, config, window, hysteresis, l2, say, methods=("pm_im", "hmm_ppca_im")):
+    """Markdown lines: evaluation.evaluate with lookalike_evidence on ``trials`` (the
+    protocol's ``config`` features), per method eq. 4 / the evidence / the combination."""
+    from interaction_learning.evaluation import evaluate
+    from studies.strangers_protocol import CONFIGS, joint_names
+    res = evaluate(trials, list(methods), features="positions", group_by=group_by,
+                   window=window, hysteresis=hysteresis, feature_options=CONFIGS[config],
+                   joint_names=joint_names(trials), lookalike_evidence={"l2": l2},
+                   progress=lambda s: say(f"  [product] {s}"))
+    behs = res["behaviors"]
+
+    def fig(v, kind):
+        r, d = (("recognition", "decision_s") if kind is None else
+                (f"recognition_{kind}", f"decision_s_{kind}"))
+        return f"{100 * v[r]:.0f} % / {v[d]:.2f} s"
+    lines = [f"evaluate(lookalike_evidence) ({config}): recognition of active frames / mean decision s",
+             "", "| method: selection | all | " + " | ".join(behs) + " |",
+             "|---|" + "---|" * (len(behs) + 1)]
+    for m in methods:
+        s, pb = res["methods"][m], res["per_behavior"][m]
+        for kind, what in ((None, "eq. 4"), ("evidence", "evidence"),
+                           ("combined", "evidence where confident, else eq. 4")):
+            lines.append(f"| {m}: {what} | {fig(s, kind)} | "
+                         + " | ".join(fig(pb[b], kind) for b in behs) + " |")
+    levels = [f["lookalike_evidence"]["confidence_level"] for f in res["folds"]]
+    lines += ["", "confidence level per fold: " + ", ".join(
+        "none" if v is None else f"{v:.2f}" for v in levels), ""]
+    return lines
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m studies.strangers_lookalikes", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -131,6 +166,9 @@ def main(argv=None):
                     help="the protocol's cache (eq. 4's figures beside)")
     ap.add_argument("--config", default="rest_own+size", help="the protocol configuration of eq. 4")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--product", action="store_true",
+                    help="also the figures of evaluation.evaluate(lookalike_evidence=...), what "
+                         "evaluate --lookalike-evidence reports")
     args = ap.parse_args(argv)
     from studies.strangers_protocol import load_set
     say = lambda s: print(s, flush=True)  # noqa: E731
@@ -181,6 +219,9 @@ def main(argv=None):
                     lines.append(f"| {b} | " + " | ".join(
                         f"{100 * conf.get(b, {}).get(c, 0) / n:.0f}" for c in behs) + " |")
         lines.append("")
+        if args.product:
+            lines += product(trials, group_by, args.config, args.window, args.hysteresis,
+                             args.l2, say)
     print("\n" + "\n".join(lines))
     return 0
 
