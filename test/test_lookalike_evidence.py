@@ -204,3 +204,77 @@ def test_evaluate_reports_the_evidence_beside_eq4_and_changes_nothing_else():
         evaluate(trials, ["mean"], features="angles", lookalike_evidence={})
     with pytest.raises(ValueError, match="l2"):
         evaluate(trials, ["mean"], features="positions", lookalike_evidence={"l2": -1})
+
+
+def _library_with_evidence(trials):
+    from interaction_learning.library import InteractionLibrary
+    demos = {}
+    for t in trials:
+        demos.setdefault(t.behavior, []).append((t.A, t.B))
+    lib = InteractionLibrary("pm_im", n_states=6, random_state=0).fit(demos)
+    lib.evidence = EvidenceRecognizer(window=lib.window, hysteresis=lib.hysteresis).fit(trials)
+    return lib
+
+
+def test_model_file_keeps_the_recogniser_and_the_engine_reports_its_pick(tmp_path):
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.model_io import ModelFileError, load_library, save_library
+    trials = _trials(seed=3)
+    lib = _library_with_evidence(trials)
+    path = tmp_path / "m.npz"
+    save_library(path, lib, NAMES, NAMES, 10.0, features="positions")
+    back, meta = load_library(path)
+    assert meta["lookalike_evidence"]["classes"] == ["back", "up"]
+    np.testing.assert_array_equal(back.evidence.coef_, lib.evidence.coef_)
+    eng = InteractionEngine.load(path)
+    B = _trials(groups=1, seed=9)[-1].B                      # an "up" partner
+    picks = [eng.step(eng.value_names_b, b) for b in B]
+    assert [r.evidence_behavior for r in picks] == list(lib.evidence.predict(B))
+    assert picks[-1].evidence_behavior == "up" and picks[-1].combined_behavior == "up"
+    sure = lib.evidence.confident(lib.evidence.predict_proba(B))
+    eq4 = [r.behavior for r in picks]
+    own = lib.evidence.predict_proba(B).argmax(axis=1)
+    assert [r.combined_behavior for r in picks] == [
+        lib.evidence.classes_[o] if s else e for o, s, e in zip(own, sure, eq4)]
+    eng.reset()
+    assert eng.step(eng.value_names_b, B[0]).evidence_behavior == picks[0].evidence_behavior
+    # without it: None, and a file whose recogniser does not fit the library is refused
+    plain = _library_with_evidence(trials)
+    plain.evidence = None
+    save_library(tmp_path / "p.npz", plain, NAMES, NAMES, 10.0, features="positions")
+    r = InteractionEngine.load(tmp_path / "p.npz").step(eng.value_names_b, B[0])
+    assert r.evidence_behavior is None and r.combined_behavior is None
+    with pytest.raises(ValueError, match="rate"):
+        save_library(tmp_path / "r.npz", lib, NAMES, NAMES, 20.0, features="positions")
+    import zipfile
+    with zipfile.ZipFile(path) as z, zipfile.ZipFile(tmp_path / "bad.npz", "w") as out:
+        for item in z.infolist():
+            data = z.read(item)
+            if item.filename == "evidence/coef.npy":
+                import io
+                buf = io.BytesIO()
+                np.save(buf, np.zeros((3, 2)))
+                data = buf.getvalue()
+            out.writestr(item, data)
+    with pytest.raises(ModelFileError, match="look-alike evidence: array 'coef'"):
+        load_library(tmp_path / "bad.npz")
+
+
+def test_train_refuses_the_evidence_with_one_group():
+    from types import SimpleNamespace
+    from interaction_learning.cli.train import TrainingError, fit_lookalike_evidence
+    trials = [t for t in _trials() if t.group == "g0"]
+    meta = {b: [SimpleNamespace(active=t.active, group=t.group) for t in trials if t.behavior == b]
+            for b in ("back", "up")}
+    demos = {b: [(t.A, t.B) for t in trials if t.behavior == b] for b in ("back", "up")}
+    data = SimpleNamespace(features="positions", joint_names_b=list(NAMES), demos=demos, meta=meta)
+    with pytest.raises(TrainingError, match="at least two groups"):
+        fit_lookalike_evidence(data, {}, 10, 2.0, 10.0, print)
+    with pytest.raises(TrainingError, match="--features positions"):
+        fit_lookalike_evidence(SimpleNamespace(**dict(data.__dict__, features="angles")), {}, 10, 2.0,
+                               10.0, print)
+    for b in demos:                      # two groups: fitted, its level cross-fitted
+        meta[b] = [SimpleNamespace(active=m.active, group=f"p{k}") for k, m in enumerate(meta[b])]
+    lines = []
+    rec = fit_lookalike_evidence(data, {}, 10, 2.0, 10.0, lines.append)
+    assert rec.cross_fitted_ and "cross-fitted over 2 groups" in lines[0]

@@ -22,14 +22,21 @@ class StateReset(ValueError):
 
 
 class Response:
+    """One frame's answer. ``behavior`` / ``selected``: eq. 4's selection, which drives the
+    response. With the look-alike evidence in the model file (``train --lookalike-evidence``),
+    beside it and changing nothing: ``evidence_behavior`` (the evidence recogniser's window and
+    hysteresis selection) and ``combined_behavior`` (the evidence's own pick of this frame where
+    it reaches its cross-fitted confidence level, else eq. 4's); None without it."""
     __slots__ = ("mean", "variance", "log_likelihoods", "selected", "behavior", "seconds",
-                 "contact")
+                 "contact", "evidence_behavior", "combined_behavior")
 
-    def __init__(self, mean, variance, log_likelihoods, selected, behavior, seconds, contact=None):
+    def __init__(self, mean, variance, log_likelihoods, selected, behavior, seconds, contact=None,
+                 evidence_behavior=None, combined_behavior=None):
         self.mean, self.variance = mean, variance
         self.log_likelihoods, self.selected = log_likelihoods, selected
         self.behavior, self.seconds = behavior, seconds
         self.contact = contact      # p(contact) per pair of the selected behaviour (contact model)
+        self.evidence_behavior, self.combined_behavior = evidence_behavior, combined_behavior
 
 
 class InteractionEngine:
@@ -69,6 +76,10 @@ class InteractionEngine:
         else:
             self.value_names_a, self.value_names_b = self.joint_names_a, self.joint_names_b
         self.predictor = library.online(behavior=behavior or None)
+        # the look-alike evidence reads the partner's own joints (the first values of b)
+        rec = getattr(library, "evidence", None)
+        self.evidence = None if rec is None else rec.online()
+        self._n_own_b = 3 * len(self.joint_names_b)
         self.sample_rate = float(meta["sample_rate"])
         self.period_ns = seconds_to_ns(1.0 / self.sample_rate)
         self._name_index = NameIndex(self.value_names_b, what="posture")
@@ -148,6 +159,8 @@ class InteractionEngine:
     def reset(self) -> None:
         self.predictor.reset()
         self._last_stamp = None
+        if self.evidence is not None:
+            self.evidence.reset()
         if self.transform is not None:
             self.transform.reset()
 
@@ -227,8 +240,12 @@ class InteractionEngine:
             self.reset_state()
             raise StateReset("the model's state or answer became non-finite or absurd on this "
                              "frame; its state was reset (the next valid frame starts afresh)")
+        ev = comb = None
+        if self.evidence is not None:      # a frame the model dropped is dropped here too
+            _, sel_e, own = self.evidence.step(b[:self._n_own_b])
+            ev, comb = self.behaviors[sel_e], self.behaviors[own if own >= 0 else r.selected]
         return Response(mean, var, r.log_likelihoods, r.selected,
-                        self.behaviors[r.selected], time.perf_counter() - t0, r.contact)
+                        self.behaviors[r.selected], time.perf_counter() - t0, r.contact, ev, comb)
 
     def contact_pairs(self, selected) -> tuple:
         """(controlled joint names, partner joint names) of behaviour ``selected``'s contact

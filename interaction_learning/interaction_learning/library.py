@@ -65,6 +65,11 @@ class InteractionLibrary:
     model); ``behaviors_``, ``n_features_a_``, ``n_features_b_`` are the model's;
     ``fit_seconds_`` the training time.
 
+    ``evidence``: None, or a fitted
+    :class:`~interaction_learning.lookalike_evidence.EvidenceRecognizer` of the same behaviours
+    (``train --lookalike-evidence``): saved with the library, and the engine reports its pick
+    beside eq. 4's; it never changes the selection.
+
     With person-invariant features (:class:`~interaction_learning.features.FeatureTransform`)
     the model answers in normalised units while the contact model measures metres of the
     controlled person's body frame: ``a_maps`` {behaviour: [:class:`~interaction_learning.
@@ -85,6 +90,7 @@ class InteractionLibrary:
         self.window = SELECTION_PARAMS[0].check(window)
         self.hysteresis = SELECTION_PARAMS[1].check(hysteresis)
         self.contact = contact
+        self.evidence = None
 
     @property
     def algorithm(self) -> str:

@@ -6,7 +6,10 @@ other key is ``<algorithm>/<array>``, the algorithm's own arrays (``to_arrays()`
 the selection parameters, the behaviours, the features (``angles`` or ``positions``), the joint
 names of both agents and the model rate, and (optional) ``feature_options``, the person-invariant
 feature options (features.FeatureTransform) with the controlled person's size / rest posture for the
-run-time mapping: the file is the contract between training and run time.
+run-time mapping: the file is the contract between training and run time. A library with a
+contact model adds ``contact/<array>`` and metadata ``contact``; one with the look-alike
+evidence recogniser (:mod:`interaction_learning.lookalike_evidence`) ``evidence/<array>`` and
+metadata ``lookalike_evidence`` (its behaviours, partner joints and rate must be the file's).
 No object arrays, so files load with ``allow_pickle=False`` and never execute data. Files are
 written to a temporary file in the same folder, flushed and fsync'ed, then renamed over the
 target: a crash never leaves a half-written model, and readers never see one. Version 1 files
@@ -124,6 +127,13 @@ def save_library(path, library: InteractionLibrary, joint_names_a, joint_names_b
             raise ValueError("a contact model needs feature_options partner_relative")
         c_arrays, meta["contact"] = contact.to_arrays()
         arrays.update({f"contact/{k}": np.asarray(v) for k, v in c_arrays.items()})
+    evidence = getattr(library, "evidence", None)
+    if evidence is not None:
+        if features != "positions":
+            raise ValueError("the look-alike evidence needs position features")
+        e_arrays, meta["lookalike_evidence"] = evidence.to_arrays()
+        _check_evidence_fits(meta["lookalike_evidence"], meta)
+        arrays.update({f"evidence/{k}": np.asarray(v) for k, v in e_arrays.items()})
     meta = _jsonable(meta)
     arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode("utf-8"), dtype=np.uint8)
     # Atomic, and no temporary file left behind (nor one of an earlier killed writer).
@@ -142,6 +152,8 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
     path = os.fspath(path)
     data, meta = _read(path, max_bytes)
     contact_arrays = {k[len("contact/"):]: data.pop(k) for k in list(data) if k.startswith("contact/")}
+    evidence_arrays = {k[len("evidence/"):]: data.pop(k) for k in list(data)
+                       if k.startswith("evidence/")}
     algo = meta["algorithm"]
     prefix = algo + "/"
     n_behaviors = len(meta["behaviors"])
@@ -176,6 +188,10 @@ def load_library(path, max_bytes: int = MAX_MODEL_BYTES) -> tuple[InteractionLib
                              if not isinstance(exc, ValueError) else f"{path}: {algo} model: {text}") from None
     except MemoryError:
         raise ModelFileError(f"{path}: {algo} model: too large to build in memory") from None
+    try:
+        lib.evidence = _load_evidence(meta, evidence_arrays)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelFileError(f"{path}: look-alike evidence: {exc}") from None
     return lib, meta
 
 
@@ -360,3 +376,42 @@ def _load_contact(meta, arrays, da, db):
         raise ValueError(f"metadata 'contact': feature sizes {info.get('n_features_a')!r:.20}/"
                          f"{info.get('n_features_b')!r:.20} differ from the model's {da}/{db}")
     return ContactModel.from_arrays(arrays, info, meta["behaviors"])
+
+
+# -- the look-alike evidence recogniser -------------------------------------------------------
+def _check_evidence_fits(info, meta) -> None:
+    """The recogniser's behaviours, partner joints and rate are the library's (ValueError)."""
+    if meta["features"] != "positions":
+        raise ValueError("metadata 'lookalike_evidence' needs position features")
+    if list(info.get("classes") or []) != list(meta["behaviors"]):
+        raise ValueError(f"its behaviours {info.get('classes')!r:.200} are not the library's "
+                         f"{meta['behaviors']}")
+    if list(info.get("joint_names") or []) != list(meta["joint_names_b"]):
+        raise ValueError("its partner joints are not the file's joint_names_b")
+    params = info.get("params") if isinstance(info.get("params"), dict) else {}
+    if params.get("rate") != meta["sample_rate"]:
+        raise ValueError(f"its rate {params.get('rate')!r:.20} Hz is not the model rate "
+                         f"{meta['sample_rate']} Hz")
+    window = params.get("window", 1)
+    if not isinstance(window, int) or window > MAX_WINDOW:
+        raise ValueError(f"its window {window!r:.20} frames is not a whole number up to {MAX_WINDOW}")
+
+
+def _load_evidence(meta, arrays):
+    """The library's EvidenceRecognizer from ``evidence/*`` arrays and
+    ``meta["lookalike_evidence"]``, or None."""
+    info = meta.get("lookalike_evidence")
+    if info is None:
+        if arrays:
+            raise ValueError(f"array 'evidence/{sorted(arrays)[0]}' without metadata "
+                             "'lookalike_evidence'")
+        return None
+    if not isinstance(info, dict):
+        raise ValueError("metadata 'lookalike_evidence' must be an object")
+    _check_evidence_fits(info, meta)
+    from .lookalike_evidence import EvidenceRecognizer
+    known = {"coef", "intercept", "feature_mean", "feature_scale"}
+    extra = sorted(set(arrays) - known)
+    if extra:
+        raise ValueError(f"array 'evidence/{extra[0]}' is not part of the format")
+    return EvidenceRecognizer.from_arrays(arrays, info)

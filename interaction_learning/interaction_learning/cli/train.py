@@ -218,8 +218,47 @@ def build_parser():
                      help="learning threshold of --contact-adapt, metres (default 0.10): a "
                           "demonstration frame is in contact when the pair is within it "
                           "(--contact-radius: its deprecated former name)")
+    ap.add_argument("--lookalike-evidence", action="store_true",
+                    help="also fit the look-alike evidence recogniser (interaction_learning."
+                         "lookalike_evidence; positions) on the bags, its confidence level "
+                         "cross-fitted over the bags' groups (at least two), and store it in the "
+                         "model file: the engine reports its pick beside eq. 4's, which still "
+                         "drives the response")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
+
+
+def fit_lookalike_evidence(data, params, window, hysteresis, rate, say):
+    """The look-alike evidence recogniser fitted on the training set's raw partners (their own
+    joints), its confidence cross-fitted over the bags' groups; TrainingError when it cannot
+    be (fewer than two groups, or none that can be left out with every behaviour kept)."""
+    from types import SimpleNamespace
+    from ..lookalike_evidence import EvidenceRecognizer
+    if data.features != "positions":
+        raise TrainingError("--lookalike-evidence needs --features positions (the partner's "
+                            "joints in their own body frame)")
+    n = 3 * len(data.joint_names_b)
+    trials = [SimpleNamespace(B=B[:, :n], behavior=b, active=m.active, group=m.group)
+              for b, ts in data.demos.items() for (_, B), m in zip(ts, data.meta[b])]
+    groups = sorted({t.group for t in trials})
+    if len(groups) < 2:
+        raise TrainingError(f"--lookalike-evidence needs bags of at least two groups (the bags' "
+                            f"info 'group', else each bag's name) to cross-fit its confidence "
+                            f"level by leaving one group out; these bags are all {groups}")
+    try:
+        rec = EvidenceRecognizer(**dict({"window": window, "hysteresis": hysteresis, "rate": rate},
+                                        **(params or {})))
+        rec.fit(trials, joint_names=data.joint_names_b)
+    except ValueError as exc:
+        raise TrainingError(f"--lookalike-evidence: {exc}") from None
+    if not rec.cross_fitted_:
+        raise TrainingError("--lookalike-evidence: no group can be left out with every "
+                            "behaviour still in the rest, so its confidence level cannot be "
+                            f"cross-fitted (groups {groups})")
+    say(f"[train] look-alike evidence: confidence level {rec.confidence_level_:.2f} (cross-fitted "
+        f"over {len(groups)} groups: {100 * rec.held_out_accuracy_:.0f} % of "
+        f"{rec.held_out_frames_} held-out frames right overall), {rec.n_frames_} training frames")
+    return rec
 
 
 def contact_blocker(features, feature_options=None):
@@ -280,7 +319,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
                     say=None, features="angles", command="", max_abs_angle=None,
                     feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1,
-                    partner_relative=False, contact=None, scheduler=None, auto_contact=False):
+                    partner_relative=False, contact=None, scheduler=None, auto_contact=False,
+                    lookalike_evidence=None):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
     gets progress lines. Raises :class:`TrainingError` with the message the CLI prints.
@@ -292,7 +332,9 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     shared world frame); ``contact``: a dict of :class:`contact.ContactModel` arguments (implies
     ``partner_relative``): the library's contact model, fitted and saved with it;
     ``auto_contact`` (with ``contact`` None; the command line's default): the contact model
-    where it applies (:func:`contact_default`), said either way."""
+    where it applies (:func:`contact_default`), said either way. ``lookalike_evidence``: a dict
+    of the look-alike evidence recogniser's hyper-parameters ({}: its defaults, the library's
+    window and hysteresis): fitted (:func:`fit_lookalike_evidence`) and saved with the library."""
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
     from ..cluster import ClusterError
     from ..contract import MODEL_RATE_HZ
@@ -388,7 +430,12 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
         lib = InteractionLibrary(get_algorithm(algorithm)(**(params or {})),
                                  contact=contact_model, **(selection or {}))
         lib.model.validate_params()
+        if lookalike_evidence is not None:          # refused before the long fit
+            evidence = fit_lookalike_evidence(data, lookalike_evidence, lib.window,
+                                              lib.hysteresis, rate, say)
         lib.fit(demos, progress=lambda line: say(f"[train] {line}"), a_maps=a_maps, groups=groups)
+        if lookalike_evidence is not None:
+            lib.evidence = evidence
     except (ValueError, FloatingPointError) as exc:
         raise TrainingError(f"training failed, no model written: {exc}") from None
     except ClusterError as exc:
@@ -474,6 +521,7 @@ def main(argv=None):
                       else {"contact_threshold_m": args.contact_threshold_m})
                      if args.contact_adapt else None),
             auto_contact=args.contact_adapt is None,
+            lookalike_evidence={} if args.lookalike_evidence else None,
             command="train " + " ".join(argv if argv is not None else sys.argv[1:]))
     except TrainingError as exc:
         print(f"train: error: {exc}", file=sys.stderr)
