@@ -174,22 +174,22 @@ class EvidenceStream:
     def _update(self, p, t) -> None:
         """Advance the running values by frame ``p`` (K, 3) at index ``t``; the row in _row."""
         j, size, rest = self.joints, self._size, self._rest
-        hand = p[j.right_hand]
+        hx, hy, hz = p[j.right_hand]
         shoulder_z = (p[j.shoulders[0], 2] + p[j.shoulders[1], 2]) / 2
-        height = (hand[2] - shoulder_z) / size
-        fwd = (hand[0] - rest[0]) / size
+        height = (hz - shoulder_z) / size
+        fwd = (hx - rest[0]) / size
         if fwd >= self._reach:
             self._reach, self._at_max, self._contact_h = fwd, t, height
-        d = hand - rest
-        if self._onset is None and math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) / size > MOVING_FRACTION:
+        dx, dy, dz = hx - rest[0], hy - rest[1], hz - rest[2]
+        if self._onset is None and math.sqrt(dx * dx + dy * dy + dz * dz) / size > MOVING_FRACTION:
             self._onset = t
         speed = 0.0
         if self._prev is not None:
-            v = hand - self._prev
-            speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) * self.rate / size
-        self._prev = hand.copy()
+            vx, vy, vz = hx - self._prev[0], hy - self._prev[1], hz - self._prev[2]
+            speed = math.sqrt(vx * vx + vy * vy + vz * vz) * self.rate / size
+        self._prev = (hx, hy, hz)
         r = self._row
-        r[0], r[1], r[2] = height, fwd, (hand[1] - rest[1]) / size
+        r[0], r[1], r[2] = height, fwd, (hy - rest[1]) / size
         r[3], r[4], r[5] = self._reach, self._contact_h, height - self._contact_h
         r[6] = 0.0 if self._onset is None else min((t - self._onset) / self.rate, MAX_DURATION_S)
         r[7] = min((t - self._at_max) / self.rate, MAX_DURATION_S)
@@ -505,8 +505,8 @@ class EvidenceRecognizer:
 class EvidenceOnline:
     """An :class:`EvidenceRecognizer` frame by frame, equal to its batch path: ``step(frame)``
     -> (the frame's probabilities (C,), the window-and-hysteresis selection, the evidence's own
-    pick or -1 when below the confidence level). O(1) per frame (the window kept as a ring of
-    running sums, so the sums are the batch path's to the last bit)."""
+    pick or -1 when below the confidence level). O(1) per frame: the window is a ring of
+    running sums (the batch path's cumulative sums), the softmax of one row."""
 
     def __init__(self, rec: EvidenceRecognizer):
         self.rec = rec
@@ -514,6 +514,7 @@ class EvidenceOnline:
         C = len(rec.classes_)
         self._ring = np.zeros((rec.window + 1, C))    # running sums of the last window+1 frames
         self.selector = BehaviorSelector(rec.hysteresis)
+        self._z = np.zeros(len(EVIDENCE_FEATURES))
         self.reset()
 
     def reset(self) -> None:
@@ -524,8 +525,12 @@ class EvidenceOnline:
 
     def step(self, frame) -> tuple:
         rec, row = self.rec, self.stream.step(frame)
-        lp = _log_softmax((((row - rec.feature_mean_) / rec.feature_scale_) @ rec.coef_
-                           + rec.intercept_)[None])[0]
+        z = np.subtract(row, rec.feature_mean_, out=self._z)
+        z /= rec.feature_scale_
+        lp = z @ rec.coef_
+        lp += rec.intercept_
+        lp -= lp.max()
+        lp -= math.log(np.exp(lp).sum())
         # running sums c[t + 1] = c[t] + lp (the batch path's cumsum); the window's sum is
         # c[t + 1] - c[t + 1 - window] (c[0] = 0), both still in the ring of window + 1
         n, t = self._ring.shape[0], self._t
@@ -535,5 +540,5 @@ class EvidenceOnline:
         past = self._ring[max(t + 1 - rec.window, 0) % n]
         sel = self.selector.update(now - past)
         proba = np.exp(lp)
-        own = int(np.argmax(lp)) if proba.max() >= rec.confidence_level_ else -1
-        return proba, sel, own
+        best = int(np.argmax(lp))
+        return proba, sel, best if proba[best] >= rec.confidence_level_ else -1
