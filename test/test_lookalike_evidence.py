@@ -169,14 +169,16 @@ NEW_KEYS = ("recognition_evidence", "decision_s_evidence", "recognition_combined
 
 
 def _without_new_keys(res):
+    """An evaluate result (or its --json) without the look-alike keys and wall times."""
     out = json.loads(json.dumps(res, default=str))
     for m, s in out["methods"].items():
-        for v in [s] + list(out["per_behavior"][m].values()):
+        per = out["per_behavior"][m] if "per_behavior" in out else s["per_behavior"]
+        for v in [s] + list(per.values()):
             for k in NEW_KEYS:
                 v.pop(k, None)
     for f in out["folds"]:
         f.pop("lookalike_evidence", None)
-    for m in out["seconds"]:
+    for m in out.get("seconds", {}):
         out["seconds"][m] = 0.0
     return out
 
@@ -278,3 +280,39 @@ def test_train_refuses_the_evidence_with_one_group():
     lines = []
     rec = fit_lookalike_evidence(data, {}, 10, 2.0, 10.0, lines.append)
     assert rec.cross_fitted_ and "cross-fitted over 2 groups" in lines[0]
+
+
+def test_evaluate_cli_on_nuisi_look_alikes_adds_keys_and_changes_nothing(tmp_path, installed_env,
+                                                                        capsys):
+    """The NuiSI fist bump and high five (one person pair, shared frame), a few repetitions
+    each: evaluate --json without the flag is the same file with the flag minus its keys."""
+    import subprocess
+    from conftest import INSTALL, shared_path
+    from interaction_learning.cli import evaluate as cli
+    src = [shared_path("mocap", "nuisi", "v1", f) for f in ("fistbump1_agent1.npz",
+                                                            "highfive1_agent1.npz")]
+    exe = INSTALL / "interaction_learning" / "lib" / "interaction_learning"
+    subprocess.run([str(exe / "import_skeletons"), *src, "--format", "nuisi-v1",
+                    "--register-shared-frame", "--out", tmp_path / "v1s"], check=True,
+                   capture_output=True, env=installed_env, timeout=300)
+    bags = sorted((tmp_path / "v1s").glob("fistbump1-r0[0-4]")) + sorted(
+        (tmp_path / "v1s").glob("highfive1-r0[0-4]"))
+    common = [*map(str, bags), "--features", "positions", "--methods", "pm_im", "mean",
+              "--states", "6", "--no-contact-adapt", "--quiet"]
+    assert cli.main(common + ["--json", str(tmp_path / "a.json")]) == 0
+    plain_out = capsys.readouterr().out
+    assert cli.main(common + ["--json", str(tmp_path / "b.json"), "--lookalike-evidence"]) == 0
+    flag_out = capsys.readouterr().out
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("a.json", "b.json"))
+    assert _without_new_keys(b) == _without_new_keys(a) == json.loads(json.dumps(a))
+    strip = lambda t: [ln.split("(")[0] for ln in t.splitlines()]  # noqa: E731 (wall time)
+    assert strip(flag_out)[:len(strip(plain_out))] == strip(plain_out)
+    assert "Look-alike evidence beside eq. 4" in flag_out
+    s = b["methods"]["pm_im"]
+    assert 0.5 <= s["recognition_evidence"] <= 1.0 and 0.0 <= s["recognition_combined"] <= 1.0
+    assert set(s["per_behavior"]) == {"fistbump", "highfive"}
+    assert all(k in s["per_behavior"]["fistbump"] for k in NEW_KEYS)
+    assert b["methods"]["mean"]["recognition_evidence"] is None
+    assert all("confidence_level" in f["lookalike_evidence"] for f in b["folds"])
+    assert cli.main(common[:-1] + ["--features", "angles", "--lookalike-evidence"]) == 2
+    assert "--lookalike-evidence needs --features positions" in capsys.readouterr().err

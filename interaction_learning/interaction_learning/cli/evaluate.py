@@ -310,7 +310,8 @@ def print_evidence(res):
           "where confident, else the method)")
     print(f"{'method':{w}s} {'behaviour':12s} {'eq. 4':>14s} {'evidence':>14s} {'combined':>14s}")
     for m, s in res["methods"].items():
-        if s.get("recognition") is None:
+        # variants (NAME/no_contact, lookahead rows) select as NAME does: reported once, there
+        if s.get("recognition") is None or "recognition_evidence" not in s:
             continue
         for b, v in [("all", s)] + list(res["per_behavior"][m].items()):
             cells = [f"{_fmt(v[r], '5.1f', 100)} / {_fmt(v[d], '5.2f')}" for r, d in (
@@ -364,6 +365,9 @@ def main(argv=None):
             raise ValueError("--contact needs --features positions (joints in a world frame)")
         if (args.partner_relative or args.contact_adapt) and args.features != "positions":
             raise ValueError("--partner-relative and --contact-adapt need --features positions")
+        if args.lookalike_evidence and args.features != "positions":
+            raise ValueError("--lookalike-evidence needs --features positions (the partner's "
+                             "joints in their own body frame)")
     except ValueError as exc:
         print(f"evaluate: error: {exc}", file=sys.stderr)
         return 2
@@ -403,9 +407,6 @@ def main(argv=None):
         contact_model = _contact_default(trials, args, options, names, say)
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
-        return 2
-    if args.lookalike_evidence and args.features != "positions":
-        print("evaluate: error: --lookalike-evidence needs --features positions", file=sys.stderr)
         return 2
     factories = None
     if args.tune is not None:
