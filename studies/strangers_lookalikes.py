@@ -78,7 +78,8 @@ def run(trials, group_by, window=10, hysteresis=2.0, l2=1.0, say=print, rate=10.
         tr = [trials[i] for i in train]
         model = EvidenceRecognizer(l2=l2, window=window, hysteresis=hysteresis, rate=rate).fit(tr)
         if model.classes_ != behs:
-            raise ValueError(f"fold {fold}: the training trials lack {sorted(set(behs) - set(model.classes_))}")
+            missing = sorted(set(behs) - set(model.classes_))
+            raise ValueError(f"fold {fold}: the training trials lack {missing}")
         tau = model.confidence_level_
         eq4 = _eq4(trials, train, test, combine, say) if combine else {}
         for i in test:

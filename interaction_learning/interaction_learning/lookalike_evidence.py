@@ -8,8 +8,8 @@ is where the contact happens relative to the partner's own body and what follows
 module measures that per partner frame and recognises from it:
 
 * :func:`evidence_features`: per frame, causal, of the partner's joints in their own body frame
-  (x forward, y left, z up; positions features) and in units of their own size
-  (:func:`features.measure_size` over the first ``calib`` frames): the right hand's height above
+  (x forward, y left, z up: features.py; positions) and in units of their own size
+  (:func:`body_measures.measure_size` over the first ``calib`` frames): the right hand's height above
   their own shoulders, its forward / sideways displacement from their rest (the mean of the
   first ``calib`` frames), the furthest forward reach so far, the hand's height at that moment
   (the contact height) and its change since (what happens after contact), the time since the
@@ -319,10 +319,11 @@ class EvidenceRecognizer:
     ``confidence_level_``, ``cross_fitted_``, ``held_out_frames_`` / ``held_out_accuracy_``
     (the cross-fitted predictions the level comes from), ``n_frames_`` (training frames).
 
-    Per partner trial ``B``: ``predict_proba`` (T, C) per frame, causal; ``selection`` (T,) indices into ``classes_`` after the window and
-    hysteresis; ``predict`` their names; ``confident`` (T,) frames at or above the level;
-    ``score(trials)`` the share of active frames whose ``predict`` is the trial's behaviour.
-    ``online()``: the same frame by frame (:class:`EvidenceOnline`)."""
+    Per partner trial ``B``: ``predict_proba`` (T, C) per frame, causal; ``selection`` (T,)
+    indices into ``classes_`` after the window and hysteresis; ``predict`` their names;
+    ``confident`` (T,) frames at or above the level; ``score(trials)`` the share of active
+    frames whose ``predict`` is the trial's behaviour. ``online()``: the same frame by frame
+    (:class:`EvidenceOnline`)."""
 
     PARAMS = EVIDENCE_PARAMS
 

@@ -16,6 +16,10 @@ gives the plain body-frame metres. The contact model (``--contact-adapt``) is on
 where it applies: position features, every bag with both people in one world frame (its info
 ``shared_frame``) and contact in the demonstrations; the output says so (which joints meet, on
 how many frames) or why it is off; ``--no-contact-adapt`` leaves it out (doc/contact.md).
+``--lookalike-evidence`` (positions) also fits the look-alike evidence recogniser
+(interaction_learning.lookalike_evidence) on the bags, its confidence level cross-fitted over
+the bags' groups (refused with fewer than two), and stores it in the model file; the engine
+reports its pick beside eq. 4's, which still drives the response.
 """
 from __future__ import annotations
 
