@@ -95,6 +95,12 @@ def test_deterministic_and_round_trip_bitwise():
     a, b = EvidenceRecognizer().fit(train), EvidenceRecognizer().fit(train)
     np.testing.assert_array_equal(a.coef_, b.coef_)
     assert a.confidence_level_ == b.confidence_level_
+    # groups given explicitly are the trials' own: the same fit; one group per trial differs
+    g = EvidenceRecognizer().fit(train, groups=[t.group for t in train])
+    assert g.confidence_level_ == a.confidence_level_ and g.held_out_frames_ == a.held_out_frames_
+    each = EvidenceRecognizer().fit(train, groups=range(len(train)))
+    np.testing.assert_array_equal(each.coef_, a.coef_)          # the model itself: all trials
+    assert each.held_out_frames_ == a.held_out_frames_ == a.n_frames_
     arrays, info = a.to_arrays()
     info = json.loads(json.dumps(info))                 # what a model file keeps
     c = EvidenceRecognizer.from_arrays({k: np.array(v) for k, v in arrays.items()}, info)

@@ -601,7 +601,8 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
     its cross-fitted confidence level) and every method that selects a behaviour gets, beside
     its own (eq. 4's) figures and without changing them, ``recognition_evidence`` /
     ``decision_s_evidence`` (the evidence alone, its window and hysteresis selection: the same
-    recogniser for every method, pooled over the folds that method was scored on) and
+    recogniser for every method, pooled over the folds that method was scored on; a fold where
+    it cannot be fitted is said and left out of these figures) and
     ``recognition_combined`` / ``decision_s_combined`` (per frame the evidence's own pick
     where its probability reaches the fold's confidence level, else the method's selection),
     overall and per behaviour (None for methods that select none); each fold's entry gets
