@@ -465,7 +465,7 @@ def main(argv=None):
            verdict(results, args.sets, args.methods)]
     g = args.gains or args.configs[0]
     for st in args.sets:
-        if (st, g) in results:
+        if (st, g) in results and "mean" in results[(st, g)]["methods"]:
             out += ["", f"**{st}, {g}: RMSE minus the mean posture's, cm (per interaction, then "
                         f"per joint)**", "", gains(results[(st, g)], args.methods)]
     text = "\n".join(out)
