@@ -322,3 +322,49 @@ def test_evaluate_cli_on_nuisi_look_alikes_adds_keys_and_changes_nothing(tmp_pat
     assert all("confidence_level" in f["lookalike_evidence"] for f in b["folds"])
     assert cli.main(common[:-1] + ["--features", "angles", "--lookalike-evidence"]) == 2
     assert "--lookalike-evidence needs --features positions" in capsys.readouterr().err
+
+
+def test_the_inference_node_publishes_the_evidence_beside_eq4(ros_context, tmp_path):
+    """interaction_inference with a model file holding the recogniser: every
+    BehaviorLikelihoods message carries the evidence's pick and the combination beside eq. 4's
+    selection, as the engine computes them; a model without it leaves both empty."""
+    from rclpy.parameter import Parameter
+    from conftest import driver_and_executor, spin_until
+    from interaction_learning.inference import InteractionEngine
+    from interaction_learning.model_io import save_library
+    from interaction_learning.nodes.interaction_inference import InteractionInferenceNode
+    from interaction_msgs.msg import AgentPosture, BehaviorLikelihoods
+    lib = _library_with_evidence(_trials(seed=3))
+    path = tmp_path / "m.npz"
+    save_library(path, lib, NAMES, NAMES, 10.0, features="positions")
+    lib.evidence = None
+    save_library(tmp_path / "plain.npz", lib, NAMES, NAMES, 10.0, features="positions")
+    B = _trials(groups=1, seed=9)[-1].B                      # an "up" partner
+    for model, with_evidence in ((path, True), (tmp_path / "plain.npz", False)):
+        eng = InteractionEngine.load(model)
+        want = [eng.step(eng.value_names_b, b) for b in B]
+        node = InteractionInferenceNode(context=ros_context,
+                                        parameter_overrides=[Parameter("model", value=str(model))])
+        with driver_and_executor(ros_context, node, name="probe") as (drv, ex):
+            got = []
+            drv.create_subscription(BehaviorLikelihoods, "/interaction/behaviors", got.append, 100)
+            pub = drv.create_publisher(AgentPosture, "/interaction/observed", 100)
+            assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                              and node.pub_behaviors.get_subscription_count() > 0, 5.0)
+            for t, b in enumerate(B):
+                m = AgentPosture()
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(t * 100_000_000, 1_000_000_000)
+                m.header.frame_id = "partner"
+                m.joint_names = list(eng.value_names_b)
+                m.angles = b.tolist()
+                m.tracking_state = AgentPosture.TRACKING_TRACKED
+                pub.publish(m)
+                n = t + 1
+                assert spin_until(ex, lambda: len(got) >= n, 5.0), (t, len(got))
+        assert [m.selected_behavior for m in got] == [r.behavior for r in want]
+        if with_evidence:
+            assert [m.evidence_behavior for m in got] == [r.evidence_behavior or "" for r in want]
+            assert [m.combined_behavior for m in got] == [r.combined_behavior or "" for r in want]
+            assert got[-1].evidence_behavior == "up"
+        else:
+            assert {m.evidence_behavior for m in got} == {""} == {m.combined_behavior for m in got}

@@ -398,6 +398,8 @@ class InteractionInferenceNode(LeanNode):
         lk.selected_index = int(r.selected)
         lk.selected_behavior = r.behavior
         lk.window_frames = int(engine.library.window)
+        lk.evidence_behavior = r.evidence_behavior or ""
+        lk.combined_behavior = r.combined_behavior or ""
         self.pub_behaviors.publish(lk)
         self.responses += 1
         if self.forecast_horizon > 0 and self.pub_forecast.get_subscription_count():
