@@ -3,7 +3,7 @@ every method against every baseline and the mean posture, on identical splits.
 
     python -m studies.strangers_protocol [--shared ../shared] [--sets swap pairs kth cmu]
         [--configs metres rest+size rest_own ...] [--methods ...] [--cache DIR] [--markdown F]
-        [--seed 0]
+        [--seed 0] [--set METHOD.PARAM=VALUE ...]
 
 Development sets (all at the model rate, 10 Hz; both people in one world frame, so every
 feature option applies to every set):
@@ -213,16 +213,18 @@ def joint_names(trials):
 CONTACT_PAIR = ("right_hand", "right_hand")
 
 
-def run_one(set_name, trials, group_by, config, methods, say, contact=False, window=10):
+def run_one(set_name, trials, group_by, config, methods, say, contact=False, window=10,
+            params=None):
     """evaluation.evaluate of one set and configuration; ``contact``: with the contact model
-    (``--contact right_hand:right_hand --contact-adapt``), reach figures in each summary."""
+    (``--contact right_hand:right_hand --contact-adapt``), reach figures in each summary;
+    ``params`` {method: {hyper-parameter: value}} (``--set``)."""
     from interaction_learning.evaluation import evaluate
     t0 = time.perf_counter()
     features, _, hold = config.partition("@hold")
     extra = ({"contact": [CONTACT_PAIR], "contact_model": {}} if contact else {})
     options = dict(CONFIGS[features], **({"hold_idle_m": float(hold)} if hold else {}))
     res = evaluate(trials, methods, features="positions", group_by=group_by, window=window,
-                   feature_options=options, joint_names=joint_names(trials),
+                   feature_options=options, joint_names=joint_names(trials), params=params,
                    progress=lambda s: say(f"  {set_name}/{config} {s}"), **extra)
     res["joints"] = joint_names(trials)[0]
     res["wall_s"] = time.perf_counter() - t0
@@ -400,7 +402,17 @@ def main(argv=None):
     ap.add_argument("--contact", action="store_true",
                     help="with the contact model (right hand to the partner's right hand, the "
                          "judged --contact-adapt): the reach table instead of the RMSE one")
+    ap.add_argument("--set", dest="settings", action="append", default=[],
+                    metavar="METHOD.PARAM=VALUE",
+                    help="a method's hyper-parameter (repeatable), e.g. pm_im.topology=left_right; "
+                         "the cache files name the settings")
     args = ap.parse_args(argv)
+    from interaction_learning.cli.evaluate import _parse_sets      # evaluate's own --set
+    try:
+        params = _parse_sets(args.settings, args.methods)
+    except ValueError as exc:
+        print(f"strangers_protocol: error: {exc}", file=sys.stderr)
+        return 2
     say = lambda s: print(s, flush=True)  # noqa: E731
     if not os.path.isdir(os.path.join(args.shared, "mocap")):
         print(f"strangers_protocol: error: {args.shared}/mocap is absent", file=sys.stderr)
@@ -412,6 +424,7 @@ def main(argv=None):
         for cf in args.configs:
             cap = "" if args.capture is None else "-cap_" + ("_".join(args.capture) or "none")
             win = "" if args.window == 10 else f"-w{args.window}"
+            win += "".join(f"-{s}" for s in sorted(args.settings))
             path = os.path.join(args.cache, f"{st}-{cf}-s{args.seed}{cap}{win}"
                                             f"{'-contact' if args.contact else ''}.json")
             if os.path.exists(path):
@@ -428,7 +441,8 @@ def main(argv=None):
                                             CAPTURE_PARTS if args.capture is None else args.capture)
                 say(f"[protocol] {st}: {len(trials)} trials in {time.perf_counter() - t0:.0f} s")
             say(f"[protocol] {st} / {cf} {CONFIGS[cf.partition('@')[0]]}")
-            res = run_one(st, trials, group_by, cf, args.methods, say, args.contact, args.window)
+            res = run_one(st, trials, group_by, cf, args.methods, say, args.contact, args.window,
+                          params)
             with open(path, "w") as f:
                 json.dump(res, f, default=str)
             results[(st, cf)] = res

@@ -49,14 +49,16 @@ import numpy as np
 
 from .base import Param, PerBehaviorModel, check_trials, store_params
 from .codecs import path_map_arrays, read_path_map
-from .hmm import e_step_scaling, forward_scaling, run_em, viterbi
+from .hmm import counts_from_responsibilities, e_step_scaling, forward_scaling, run_em, viterbi
 from .numerics import check_random_state, kmeans
 from .pm_im_online import RESPONSES, ForwardFilter, PMIMStepper, posterior_response
 from .quadratic_emission import GaussianEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
-           "select_n_states", "PARAMS"]
+           "select_n_states", "left_right_band", "time_responsibilities", "PARAMS", "TOPOLOGIES"]
 
+
+TOPOLOGIES = ("ergodic", "left_right")
 
 # Every hyper-parameter of PM-IM, its one default (PathMapHMM, PMIM and the CLIs read them).
 PARAMS = (
@@ -80,6 +82,13 @@ PARAMS = (
     Param("cv_iterations", 20, "int", "Baum-Welch iterations per fold when cross-validating n_states",
           low=1),
     Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
+    Param("topology", "ergodic", "str", "the states: clusters of poses reachable from one "
+          "another, initialised by K-means (paper), or stages of the behaviour in time order "
+          "(left_right: initialised by cutting each trial into equal time segments; banded "
+          "transitions)", choices=TOPOLOGIES),
+    Param("max_jump", 2, "int", "left_right: the largest step forward along the stages in one "
+          "frame (1: stay or next; 2: also skip one, for people faster than the training ones)",
+          low=1),
 )
 _D = {p.name: p.default for p in PARAMS}
 
@@ -96,11 +105,15 @@ def _floored_weighted_covariances(X, W, means, floor):
     return S
 
 
-def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
+def _floored_distribution(counts: np.ndarray, eps: float, allowed: np.ndarray | None = None) -> np.ndarray:
     """Rows p maximising sum_j c_j log p_j subject to p_j >= eps, sum_j p_j = 1 (water-filling:
-    p_j = max(c_j / mu, eps)); an all-zero row becomes uniform."""
+    p_j = max(c_j / mu, eps)); an all-zero row becomes uniform. ``allowed`` (boolean, the shape
+    of ``counts``): the entries outside it are 0 and stay 0, the floor and the uniform row are
+    over the allowed entries only (a banded transition matrix keeps its band)."""
     counts = np.asarray(counts, dtype=np.float64)
     R, N = counts.shape
+    if allowed is not None:
+        counts = np.where(allowed, counts, 0.0)
     total = counts.sum(axis=1, keepdims=True)
     empty = total[:, 0] <= 0
     clamped = np.zeros(counts.shape, dtype=bool)
@@ -109,11 +122,38 @@ def _floored_distribution(counts: np.ndarray, eps: float) -> np.ndarray:
         mass = 1.0 - eps * clamped.sum(axis=1, keepdims=True)
         p = np.where(clamped, eps, free * mass / np.maximum(free.sum(axis=1, keepdims=True), 1e-300))
         new = (p < eps) & ~clamped
+        if allowed is not None:
+            new &= allowed
         if not new.any():
             break
         clamped |= new
-    p[empty] = 1.0 / N
+    if allowed is None:
+        p[empty] = 1.0 / N
+    else:
+        p[empty] = allowed[empty] / allowed[empty].sum(axis=1, keepdims=True)
     return p
+
+
+def left_right_band(n_states: int, max_jump: int) -> np.ndarray:
+    """The allowed transitions (N, N) of the left_right topology: from stage i to i..i+max_jump
+    (the last stage only to itself: a chain at its end stays there, with a finite likelihood)."""
+    step = np.arange(n_states)[None, :] - np.arange(n_states)[:, None]
+    return (step >= 0) & (step <= int(max_jump))
+
+
+def time_responsibilities(lengths, n_states: int) -> np.ndarray:
+    """Each trial cut uniformly in time into ``n_states`` segments: frame t of a trial of L
+    frames covers [t/L, (t+1)/L) of its duration, state s the segment [s/N, (s+1)/N), and the
+    frame's weight for the state is the overlap times L ((sum L, N), rows summing to 1). Every
+    state gets weight from every trial, also from trials shorter than N frames."""
+    g = np.arange(n_states + 1) / n_states
+    out = []
+    for L in lengths:
+        f = np.arange(L + 1) / L
+        lo = np.maximum(f[:-1, None], g[None, :-1])
+        hi = np.minimum(f[1:, None], g[None, 1:])
+        out.append(np.clip(hi - lo, 0.0, None) * L)
+    return np.concatenate(out)
 
 
 class PathMapHMM:
@@ -146,7 +186,7 @@ class PathMapHMM:
                  reg_covar=_D["reg_covar"], n_iter=_D["n_iter"], tol=_D["tol"],
                  min_occupancy=_D["min_occupancy"], transition_floor=_D["transition_floor"],
                  response=_D["response"], random_state=_D["random_state"], verbose=False,
-                 data_variance=None):
+                 data_variance=None, topology=_D["topology"], max_jump=_D["max_jump"]):
         store_params(self, locals())
 
     # -- validation ------------------------------------------------------------------------
@@ -161,6 +201,16 @@ class PathMapHMM:
             raise ValueError(f"response must be one of {RESPONSES}, got {self.response!r}")
         if not 0 <= self.transition_floor < 1:
             raise ValueError(f"transition_floor must be in [0, 1), got {self.transition_floor!r}")
+        if self.topology not in TOPOLOGIES:
+            raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
+        if int(self.max_jump) != self.max_jump or self.max_jump < 1:
+            raise ValueError(f"max_jump must be a positive integer, got {self.max_jump!r}")
+
+    def _allowed_transitions(self):
+        """The transitions the topology allows (N, N), None for ergodic (all)."""
+        if self.topology == "ergodic":
+            return None
+        return left_right_band(int(self.n_states), int(self.max_jump))
 
     @staticmethod
     def _check_trials(trials):
@@ -202,16 +252,22 @@ class PathMapHMM:
         floor = np.full(X.shape[1], float(self.reg_covar) * (v if v > 0 else 1.0))
         self.covar_floor_a_, self.covar_floor_b_ = floor[:da], floor[da:]
 
-        # K-means on [a, b] (paper) -> responsibilities -> initial parameters.
-        labels = kmeans(X, N, rng)
-        W = np.zeros((X.shape[0], N))
-        W[np.arange(X.shape[0]), labels] = 1.0
-        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-        start_counts = np.bincount(labels[starts], minlength=N).astype(float)
-        trans_counts = np.zeros((N, N))
-        for s, L in zip(starts, lengths):
-            np.add.at(trans_counts, (labels[s:s + L - 1], labels[s + 1:s + L]), 1.0)
         self.n_reseeded_ = 0
+        self._band = self._allowed_transitions()
+        if self.topology == "left_right":
+            # Stages by time: each trial cut into N equal segments (state s = segment s).
+            W = time_responsibilities(lengths, N)
+            start_counts, trans_counts = counts_from_responsibilities(W, lengths)
+        else:
+            # K-means on [a, b] (paper) -> responsibilities -> initial parameters.
+            labels = kmeans(X, N, rng)
+            W = np.zeros((X.shape[0], N))
+            W[np.arange(X.shape[0]), labels] = 1.0
+            starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+            start_counts = np.bincount(labels[starts], minlength=N).astype(float)
+            trans_counts = np.zeros((N, N))
+            for s, L in zip(starts, lengths):
+                np.add.at(trans_counts, (labels[s:s + L - 1], labels[s + 1:s + L]), 1.0)
         self._m_step(X, W, start_counts, trans_counts, rng, da, initial=True)
 
         def e_step():
@@ -287,7 +343,7 @@ class PathMapHMM:
             setattr(self, k, new)
         eps = float(self.transition_floor) / N
         self.startprob_ = _floored_distribution(start_counts[None], eps)[0]
-        self.transmat_ = _floored_distribution(trans_counts, eps)
+        self.transmat_ = _floored_distribution(trans_counts, eps, getattr(self, "_band", None))
         self._set_emissions()
 
     def _forward(self, log_b):
@@ -385,7 +441,8 @@ class PMIM(PerBehaviorModel):
         return dict(covariance_type=self.covariance_type, reg_covar=self.reg_covar, tol=self.tol,
                     min_occupancy=self.min_occupancy, transition_floor=self.transition_floor,
                     response=self.response, random_state=self.random_state,
-                    data_variance=getattr(self, "data_variance_", None))
+                    data_variance=getattr(self, "data_variance_", None), topology=self.topology,
+                    max_jump=self.max_jump)
 
     def fit(self, demos, progress=None):
         self.cv_scores_ = {}
@@ -454,6 +511,10 @@ class PMIM(PerBehaviorModel):
         m = PathMapHMM(n_states=r["n_states"], n_iter=self.n_iter, **self._hmm_params())
         for k in ("transmat", "startprob", "means_a", "covars_a", "means_b", "covars_b"):
             setattr(m, k + "_", r[k])
+        band = m._allowed_transitions()
+        if band is not None and np.any(r["transmat"][~band] != 0):
+            raise ValueError(f"array 'b{i}/transmat' has transitions outside the {m.topology} "
+                             f"band (stay or up to {m.max_jump} stages forward)")
         m.n_features_a_, m.n_features_b_ = da, db
         m.n_iter_ = r["n_iter"]
         m.log_likelihood_ = np.array([r["log_likelihood"]])
