@@ -55,9 +55,11 @@ from .pm_im_online import RESPONSES, ForwardFilter, PMIMStepper, posterior_respo
 from .quadratic_emission import GaussianEmission
 
 __all__ = ["PathMapHMM", "GaussianEmission", "ForwardFilter", "kmeans", "PMIM", "PMIMStepper",
-           "select_n_states", "left_right_band", "time_responsibilities", "PARAMS", "TOPOLOGIES"]
+           "select_n_states", "left_right_band", "time_responsibilities", "PARAMS", "INITS",
+           "TOPOLOGIES"]
 
 
+INITS = ("kmeans", "time")
 TOPOLOGIES = ("ergodic", "left_right")
 
 # Every hyper-parameter of PM-IM, its one default (PathMapHMM, PMIM and the CLIs read them).
@@ -82,10 +84,12 @@ PARAMS = (
     Param("cv_iterations", 20, "int", "Baum-Welch iterations per fold when cross-validating n_states",
           low=1),
     Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
-    Param("topology", "ergodic", "str", "the states: clusters of poses reachable from one "
-          "another, initialised by K-means (paper), or stages of the behaviour in time order "
-          "(left_right: initialised by cutting each trial into equal time segments; banded "
-          "transitions)", choices=TOPOLOGIES),
+    Param("init", "kmeans", "str", "the initial states: clusters of poses by K-means on [a, b] "
+          "(paper) or stages of the behaviour in time order (time: each trial cut into equal "
+          "time segments, transitions from one stage to the next)", choices=INITS),
+    Param("topology", "ergodic", "str", "the transitions: any state to any (paper; at least the "
+          "floor) or only forward along the stages, up to max_jump at a time (left_right, "
+          "needs init time)", choices=TOPOLOGIES),
     Param("max_jump", 2, "int", "left_right: the largest step forward along the stages in one "
           "frame (1: stay or next; 2: also skip one, for people faster than the training ones)",
           low=1),
@@ -186,7 +190,8 @@ class PathMapHMM:
                  reg_covar=_D["reg_covar"], n_iter=_D["n_iter"], tol=_D["tol"],
                  min_occupancy=_D["min_occupancy"], transition_floor=_D["transition_floor"],
                  response=_D["response"], random_state=_D["random_state"], verbose=False,
-                 data_variance=None, topology=_D["topology"], max_jump=_D["max_jump"]):
+                 data_variance=None, init=_D["init"], topology=_D["topology"],
+                 max_jump=_D["max_jump"]):
         store_params(self, locals())
 
     # -- validation ------------------------------------------------------------------------
@@ -201,8 +206,13 @@ class PathMapHMM:
             raise ValueError(f"response must be one of {RESPONSES}, got {self.response!r}")
         if not 0 <= self.transition_floor < 1:
             raise ValueError(f"transition_floor must be in [0, 1), got {self.transition_floor!r}")
+        if self.init not in INITS:
+            raise ValueError(f"init must be one of {INITS}, got {self.init!r}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
+        if self.topology == "left_right" and self.init != "time":
+            raise ValueError("topology 'left_right' needs init 'time' (K-means clusters have no "
+                             f"order along the behaviour), got init {self.init!r}")
         if int(self.max_jump) != self.max_jump or self.max_jump < 1:
             raise ValueError(f"max_jump must be a positive integer, got {self.max_jump!r}")
 
@@ -254,7 +264,7 @@ class PathMapHMM:
 
         self.n_reseeded_ = 0
         self._band = self._allowed_transitions()
-        if self.topology == "left_right":
+        if self.init == "time":
             # Stages by time: each trial cut into N equal segments (state s = segment s).
             W = time_responsibilities(lengths, N)
             start_counts, trans_counts = counts_from_responsibilities(W, lengths)
@@ -441,8 +451,8 @@ class PMIM(PerBehaviorModel):
         return dict(covariance_type=self.covariance_type, reg_covar=self.reg_covar, tol=self.tol,
                     min_occupancy=self.min_occupancy, transition_floor=self.transition_floor,
                     response=self.response, random_state=self.random_state,
-                    data_variance=getattr(self, "data_variance_", None), topology=self.topology,
-                    max_jump=self.max_jump)
+                    data_variance=getattr(self, "data_variance_", None), init=self.init,
+                    topology=self.topology, max_jump=self.max_jump)
 
     def fit(self, demos, progress=None):
         self.cv_scores_ = {}

@@ -1,0 +1,142 @@
+"""PM-IM's states as stages of the behaviour: the initialisation and the topology of its HMM on
+the development protocol (studies.strangers_protocol: every set, identical splits, the default
+features), against the paper's PM-IM, the mean posture and gmr.
+
+    python -m studies.strangers_phase [--shared ../shared] [--sets swap pairs kth cmu]
+        [--variants NAME ...] [--config rest_own+size@hold0.1] [--cache DIR] [--markdown F]
+
+Variants (:data:`VARIANTS`, PM-IM hyper-parameters): the paper's (K-means on [a, b], ergodic),
+its K-means seeds (the spread a variant must beat), ``init=time`` (the states start as stages
+in time order, each trial cut into equal segments, transitions free) and ``topology=left_right``
+(the same stages, transitions only forward within the band), at 10, 20 and 30 states. Each
+(set, variant) is cached as JSON under ``--cache``; prints one table (RMSE cm / recognition per
+set) and, per variant, the sets where it is worse than the paper's PM-IM by more than the
+protocol's tolerance (strangers_protocol.NO_WORSE_CM) and where it is better.
+"""
+from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
+
+import argparse
+import json
+import os
+import sys
+
+from studies.strangers_protocol import NO_WORSE_CM, SETS, cell, load_set, run_one
+
+LR = {"init": "time", "topology": "left_right"}
+VARIANTS = {
+    "pm_im (paper: K-means, ergodic, 30 states)": {},
+    "pm_im K-means seed 1": {"random_state": 1},
+    "pm_im K-means seed 2": {"random_state": 2},
+    "pm_im K-means seed 3": {"random_state": 3},
+    "pm_im K-means, 10 states": {"n_states": 10},
+    "pm_im K-means, 20 states": {"n_states": 20},
+    "pm_im init=time, 10 states": {"init": "time", "n_states": 10},
+    "pm_im init=time, 20 states": {"init": "time", "n_states": 20},
+    "pm_im init=time, 30 states": {"init": "time"},
+    "pm_im left_right, 10 states": dict(LR, n_states=10),
+    "pm_im left_right, 20 states": dict(LR, n_states=20),
+    "pm_im left_right, 30 states": dict(LR),
+    "pm_im left_right, 20 states, max_jump 1": dict(LR, n_states=20, max_jump=1),
+    "gmr": None,
+    "mean posture": None,
+}
+REFERENCE = "pm_im (paper: K-means, ergodic, 30 states)"
+
+
+def _key(name):
+    return "".join(c if c.isalnum() else "_" for c in name)
+
+
+def run_variant(st, trials, group_by, config, name, say):
+    """evaluate of one variant on one set: its summary (rmse_cm, recognition, ...)."""
+    params = VARIANTS[name]
+    method = "pm_im" if params is not None else ("mean" if name == "mean posture" else name)
+    res = run_one(st, trials, group_by, config, [method], say,
+                  params={"pm_im": params} if params else None)
+    return dict(res["methods"][method], wall_s=res["wall_s"])
+
+
+def table(results, sets, names):
+    lines = ["| variant | " + " | ".join(sets) + " |", "|---|" + "---|" * len(sets)]
+    for n in names:
+        lines.append(f"| {n} | " + " | ".join(cell(results.get((st, n))) for st in sets) + " |")
+    return "\n".join(lines)
+
+
+def verdict(results, sets, names, tol=NO_WORSE_CM):
+    """Per variant: the sets where it is worse than the reference by more than ``tol`` cm, and
+    where it is better by more than that."""
+    lines = [f"| variant | worse than the paper's by more than {tol} cm | better by more than "
+             f"{tol} cm | mean change, cm |", "|---|---|---|---|"]
+    for n in names:
+        if n == REFERENCE or VARIANTS[n] is None:
+            continue
+        worse, better, deltas = [], [], []
+        for st in sets:
+            a, b = results.get((st, n)), results.get((st, REFERENCE))
+            if a is None or b is None:
+                continue
+            d = a["rmse_cm"] - b["rmse_cm"]
+            deltas.append(d)
+            if d > tol:
+                worse.append(f"{st} {d:+.2f}")
+            elif d < -tol:
+                better.append(f"{st} {d:+.2f}")
+        if deltas:
+            lines.append(f"| {n} | {', '.join(worse) or '**none**'} | {', '.join(better) or '-'} "
+                         f"| {sum(deltas) / len(deltas):+.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m studies.strangers_phase", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap.add_argument("--shared", default=os.path.join(here, "..", "..", "shared"),
+                    help="the shared data folder (default ../shared beside the repo)")
+    ap.add_argument("--sets", nargs="+", choices=SETS, default=list(SETS))
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                    metavar="NAME", help="the variants (default: all of VARIANTS)")
+    ap.add_argument("--config", default="rest_own+size@hold0.1",
+                    help="the feature configuration (strangers_protocol CONFIGS[@holdM]; default "
+                         "the defaults)")
+    ap.add_argument("--cache", default="/tmp/strangers_phase",
+                    help="folder of the cached results (one JSON per set and variant)")
+    ap.add_argument("--seed", type=int, default=0, help="the pseudo-pairs' sizes and noise")
+    ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
+    args = ap.parse_args(argv)
+    say = lambda s: print(s, flush=True)  # noqa: E731
+    if not os.path.isdir(os.path.join(args.shared, "mocap")):
+        print(f"strangers_phase: error: {args.shared}/mocap is absent", file=sys.stderr)
+        return 2
+    os.makedirs(args.cache, exist_ok=True)
+    names = list(args.variants)
+    if REFERENCE not in names:
+        names.insert(0, REFERENCE)
+    results = {}
+    for st in args.sets:
+        trials = None
+        for n in names:
+            path = os.path.join(args.cache, f"{st}-{args.config}-s{args.seed}-{_key(n)}.json")
+            if os.path.exists(path):
+                with open(path) as f:
+                    results[(st, n)] = json.load(f)
+                continue
+            if trials is None:
+                trials, group_by = load_set(st, args.shared, args.seed, say)
+            results[(st, n)] = s = run_variant(st, trials, group_by, args.config, n,
+                                               lambda line: None)
+            with open(path, "w") as f:
+                json.dump(s, f, default=str)
+            say(f"[phase] {st} / {n}: {cell(s)} ({s['wall_s']:.0f} s)")
+    text = (f"RMSE cm / recognition, features {args.config}, pseudo-pair seed {args.seed}\n\n"
+            + table(results, args.sets, names) + "\n\n" + verdict(results, args.sets, names))
+    print("\n" + text)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
