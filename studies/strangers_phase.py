@@ -11,7 +11,9 @@ in time order, each trial cut into equal segments, transitions free) and ``topol
 (the same stages, transitions only forward within the band), at 10, 20 and 30 states. Each
 (set, variant) is cached as JSON under ``--cache``; prints one table (RMSE cm / recognition per
 set) and, per variant, the sets where it is worse than the paper's PM-IM by more than the
-protocol's tolerance (strangers_protocol.NO_WORSE_CM) and where it is better.
+protocol's tolerance (strangers_protocol.NO_WORSE_CM) and where it is better; then, per set,
+the gain over the mean posture per interaction and per joint of the main variants
+(:data:`GAINS`).
 """
 from interaction_ros import blas_threads  # noqa: F401,I001  (pins BLAS threads before numpy)
 
@@ -30,6 +32,9 @@ VARIANTS = {
     "pm_im K-means seed 3": {"random_state": 3},
     "pm_im K-means, 10 states": {"n_states": 10},
     "pm_im K-means, 20 states": {"n_states": 20},
+    "pm_im K-means, 10 states, seed 1": {"n_states": 10, "random_state": 1},
+    "pm_im K-means, 10 states, seed 2": {"n_states": 10, "random_state": 2},
+    "pm_im K-means, 10 states, seed 3": {"n_states": 10, "random_state": 3},
     "pm_im init=time, 10 states": {"init": "time", "n_states": 10},
     "pm_im init=time, 20 states": {"init": "time", "n_states": 20},
     "pm_im init=time, 30 states": {"init": "time"},
@@ -47,19 +52,49 @@ def _key(name):
     return "".join(c if c.isalnum() else "_" for c in name)
 
 
+GAINS = ("pm_im (paper: K-means, ergodic, 30 states)", "pm_im init=time, 10 states",
+         "pm_im init=time, 30 states", "pm_im left_right, 10 states", "pm_im left_right, 20 states",
+         "gmr")
+
+
 def run_variant(st, trials, group_by, config, name, say):
-    """evaluate of one variant on one set: its summary (rmse_cm, recognition, ...)."""
+    """evaluate of one variant on one set: its summary (rmse_cm, recognition, joint_rmse_cm,
+    ...) with ``per_behavior`` {interaction: summary}, ``joints`` and ``wall_s``."""
     params = VARIANTS[name]
     method = "pm_im" if params is not None else ("mean" if name == "mean posture" else name)
     res = run_one(st, trials, group_by, config, [method], say,
                   params={"pm_im": params} if params else None)
-    return dict(res["methods"][method], wall_s=res["wall_s"])
+    return dict(res["methods"][method], per_behavior=res["per_behavior"][method],
+                joints=res["joints"], wall_s=res["wall_s"])
 
 
 def table(results, sets, names):
     lines = ["| variant | " + " | ".join(sets) + " |", "|---|" + "---|" * len(sets)]
     for n in names:
         lines.append(f"| {n} | " + " | ".join(cell(results.get((st, n))) for st in sets) + " |")
+    return "\n".join(lines)
+
+
+def gains(results, st, names):
+    """Per interaction, then per joint, on set ``st``: each variant's RMSE minus the mean
+    posture's (cm; negative: a gain over the mean posture)."""
+    mean = results.get((st, "mean posture"))
+    rows = [(n, results[(st, n)]) for n in names if (st, n) in results and n != "mean posture"]
+    if mean is None or not rows:
+        return ""
+    behs = sorted(mean["per_behavior"])
+    lines = [f"| {st}: RMSE - mean posture's, cm | all | " + " | ".join(behs) + " |",
+             "|---|" + "---|" * (len(behs) + 1)]
+    for n, r in rows:
+        d = [r["rmse_cm"] - mean["rmse_cm"]] + [r["per_behavior"][b]["rmse_cm"] -
+                                                mean["per_behavior"][b]["rmse_cm"] for b in behs]
+        lines.append(f"| {n} | " + " | ".join(f"{v:+.1f}" for v in d) + " |")
+    joints = mean["joints"]
+    lines += ["", f"| {st}: per joint | " + " | ".join(joints) + " |", "|---|" + "---|" * len(joints),
+              "| mean posture (RMSE) | " + " | ".join(f"{v:.1f}" for v in mean["joint_rmse_cm"]) + " |"]
+    for n, r in rows:
+        lines.append(f"| {n} | " + " | ".join(f"{a - b:+.1f}" for a, b in
+                                               zip(r["joint_rmse_cm"], mean["joint_rmse_cm"])) + " |")
     return "\n".join(lines)
 
 
@@ -117,7 +152,7 @@ def main(argv=None):
     for st in args.sets:
         trials = None
         for n in names:
-            path = os.path.join(args.cache, f"{st}-{args.config}-s{args.seed}-{_key(n)}.json")
+            path = os.path.join(args.cache, f"{st}-{args.config}-s{args.seed}-{_key(n)}-v2.json")
             if os.path.exists(path):
                 with open(path) as f:
                     results[(st, n)] = json.load(f)
@@ -131,6 +166,10 @@ def main(argv=None):
             say(f"[phase] {st} / {n}: {cell(s)} ({s['wall_s']:.0f} s)")
     text = (f"RMSE cm / recognition, features {args.config}, pseudo-pair seed {args.seed}\n\n"
             + table(results, args.sets, names) + "\n\n" + verdict(results, args.sets, names))
+    for st in args.sets:
+        g = gains(results, st, [n for n in GAINS if n in names])
+        if g:
+            text += "\n\n" + g
     print("\n" + text)
     if args.markdown:
         with open(args.markdown, "w") as f:

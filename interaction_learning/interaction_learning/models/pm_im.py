@@ -24,6 +24,24 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   ``p >= transition_floor / N`` ("water-filling"), so every state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
   be a bug, restores the previous parameters and warns. ``score``/``filter``/``predict`` use the
   plain Gaussians.
+* States as stages of the behaviour (``init="time"``, a departure; the paper's is
+  ``"kmeans"``): K-means states are clusters of poses, and across people of other poses the
+  filter jumps between them. With ``"time"`` each training trial is cut uniformly in time into N
+  segments (:func:`time_responsibilities`: a frame's weight for a state is its overlap with the
+  state's segment, so every state has frames even from trials shorter than N), the emissions
+  start as those frames' moments and the transitions as stage to next stage; Baum-Welch then
+  re-times them. The cut is over all the frames the model sees, rest included: the trials carry
+  no active range to the model, and the rest before and after the interaction (about a
+  sixth of the frames each on NuiSI, at most a few seconds) is what the first and the last
+  stages learn, their self-loops absorbing a longer or shorter rest.
+* ``topology="left_right"`` (a departure; needs ``init="time"``): the transitions only from
+  stage i to i..i+``max_jump`` (:func:`left_right_band`), start probabilities as in the ergodic
+  model (estimated, floored over every state, so a partner met mid-behaviour can still be
+  followed). Baum-Welch keeps the band: the M-step's water-filling runs inside it (the floor
+  applies there only, zeros stay zero). The last stage self-loops with probability 1, so a chain
+  at its end keeps a finite likelihood and the behaviours stay comparable in eq. 4. With the
+  default ``"ergodic"`` topology the time init keeps every transition at least the floor: the
+  stages' order is a strong preference, not a constraint.
 * States are re-seeded only at initialisation (a K-means cluster left empty starts at a random
   training frame with the floor as covariance). During EM a state whose expected occupancy falls
   below ``min_occupancy`` frames keeps its emission parameters (a partial M-step: still monotone)
@@ -87,9 +105,9 @@ PARAMS = (
     Param("init", "kmeans", "str", "the initial states: clusters of poses by K-means on [a, b] "
           "(paper) or stages of the behaviour in time order (time: each trial cut into equal "
           "time segments, transitions from one stage to the next)", choices=INITS),
-    Param("topology", "ergodic", "str", "the transitions: any state to any (paper; at least the "
-          "floor) or only forward along the stages, up to max_jump at a time (left_right, "
-          "needs init time)", choices=TOPOLOGIES),
+    Param("topology", "ergodic", "str", "the transitions: any state to any (ergodic; pm_im: "
+          "the paper's, every one at least the floor) or forward along the stages (left_right; "
+          "pm_im: up to max_jump stages at a time, needs init time)", choices=TOPOLOGIES),
     Param("max_jump", 2, "int", "left_right: the largest step forward along the stages in one "
           "frame (1: stay or next; 2: also skip one, for people faster than the training ones)",
           low=1),
