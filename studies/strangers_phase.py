@@ -123,6 +123,42 @@ def verdict(results, sets, names, tol=NO_WORSE_CM):
     return "\n".join(lines)
 
 
+def rest_stages(trials, config, n_states, say):
+    """Where a left_right PM-IM puts the rest before and after the interaction: trained on
+    every trial of the set (the features of ``config``), the Viterbi path of each training
+    trial; says the frames in the first and the last stage against the frames before and after
+    the trial's active part (median, correlation) and how many paths end in the last stage."""
+    import numpy as np
+
+    from interaction_learning.features import transform_demos
+    from interaction_learning.models.hmm import viterbi
+    from interaction_learning.models.pm_im import PMIM
+    from studies.strangers_protocol import CONFIGS, joint_names
+    features, _, hold = config.partition("@hold")
+    options = dict(CONFIGS[features], **({"hold_idle_m": float(hold)} if hold else {}))
+    demos, actives = {}, {}
+    for t in trials:
+        demos.setdefault(t.behavior, []).append((t.A, t.B))
+        actives.setdefault(t.behavior, []).append(tuple(t.active))
+    names_a, names_b = joint_names(trials)
+    demos, _ = transform_demos(demos, options, names_a, names_b, actives=actives)
+    model = PMIM(n_states=n_states, init="time", topology="left_right").fit(demos)
+    before, first, after, last, ends = [], [], [], [], []
+    for b, m in zip(model.behaviors_, model.estimators_):
+        for (A, B), (start, stop) in zip(demos[b], actives[b]):
+            path, _ = viterbi(m._log_emission_joint(A, B), m._log_start, m._log_trans)
+            before.append(start)
+            after.append(len(A) - stop)
+            first.append(int(np.sum(path == 0)))
+            last.append(int(np.sum(path == n_states - 1)))
+            ends.append(path[-1] == n_states - 1)
+    say(f"[phase] left_right, {n_states} stages: frames in the first stage {np.median(first):.0f} "
+        f"(median) against {np.median(before):.0f} before the active part (correlation "
+        f"{np.corrcoef(before, first)[0, 1]:.2f}); in the last stage {np.median(last):.0f} against "
+        f"{np.median(after):.0f} after it ({np.corrcoef(after, last)[0, 1]:.2f}); "
+        f"{100 * np.mean(ends):.0f} % of the paths end in the last stage")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m studies.strangers_phase", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -139,11 +175,21 @@ def main(argv=None):
                     help="folder of the cached results (one JSON per set and variant)")
     ap.add_argument("--seed", type=int, default=0, help="the pseudo-pairs' sizes and noise")
     ap.add_argument("--markdown", metavar="FILE", help="also write the tables here")
+    ap.add_argument("--rest-stages", nargs="*", type=int, metavar="N", default=None,
+                    help="instead of the tables: where left_right models of N stages (default "
+                         "10 20) put the rest before and after the interaction, per set")
     args = ap.parse_args(argv)
     say = lambda s: print(s, flush=True)  # noqa: E731
     if not os.path.isdir(os.path.join(args.shared, "mocap")):
         print(f"strangers_phase: error: {args.shared}/mocap is absent", file=sys.stderr)
         return 2
+    if args.rest_stages is not None:
+        for st in args.sets:
+            trials, _ = load_set(st, args.shared, args.seed, lambda line: None)
+            say(f"[phase] {st}:")
+            for n in args.rest_stages or (10, 20):
+                rest_stages(trials, args.config, n, say)
+        return 0
     os.makedirs(args.cache, exist_ok=True)
     names = list(args.variants)
     if REFERENCE not in names:
