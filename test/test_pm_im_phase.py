@@ -74,6 +74,8 @@ def test_left_right_needs_the_time_init_and_a_positive_jump():
         PathMapHMM(n_states=4, max_jump=0, **LR).fit(trials)
     with pytest.raises(ValueError, match="init"):
         PathMapHMM(n_states=4, init="random").fit(trials)
+    with pytest.raises(ValueError, match="left_right.*init 'time'"):
+        PMIM(topology="left_right").validate_params()          # before any behaviour is fitted
 
 
 def test_left_right_online_filter_equals_the_batch_one():

@@ -156,6 +156,12 @@ def _floored_distribution(counts: np.ndarray, eps: float, allowed: np.ndarray | 
     return p
 
 
+def _check_topology(init, topology):
+    if topology == "left_right" and init != "time":
+        raise ValueError("topology 'left_right' needs init 'time' (K-means clusters have no "
+                         f"order along the behaviour), got init {init!r}")
+
+
 def left_right_band(n_states: int, max_jump: int) -> np.ndarray:
     """The allowed transitions (N, N) of the left_right topology: from stage i to i..i+max_jump
     (the last stage only to itself: a chain at its end stays there, with a finite likelihood)."""
@@ -228,9 +234,7 @@ class PathMapHMM:
             raise ValueError(f"init must be one of {INITS}, got {self.init!r}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
-        if self.topology == "left_right" and self.init != "time":
-            raise ValueError("topology 'left_right' needs init 'time' (K-means clusters have no "
-                             f"order along the behaviour), got init {self.init!r}")
+        _check_topology(self.init, self.topology)
         if int(self.max_jump) != self.max_jump or self.max_jump < 1:
             raise ValueError(f"max_jump must be a positive integer, got {self.max_jump!r}")
 
@@ -471,6 +475,10 @@ class PMIM(PerBehaviorModel):
                     response=self.response, random_state=self.random_state,
                     data_variance=getattr(self, "data_variance_", None), init=self.init,
                     topology=self.topology, max_jump=self.max_jump)
+
+    def validate_params(self) -> None:
+        super().validate_params()
+        _check_topology(self.init, self.topology)
 
     def fit(self, demos, progress=None):
         self.cv_scores_ = {}
