@@ -21,7 +21,8 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   Sigma_s^-1) / 2)``, the expected log-density of each frame jittered by N(0, Lambda). Its M-step
   maximiser is the floored covariance ``S + Lambda`` exactly (the plain log-likelihood with
   ``S + Lambda`` is not monotone). Start and transition rows are the maximisers under
-  ``p >= transition_floor / N`` ("water-filling"), so every state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
+  ``p >= transition_floor / N`` ("water-filling"; for ``left_right`` inside the band), so every
+  state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
   be a bug, restores the previous parameters and warns. ``score``/``filter``/``predict`` use the
   plain Gaussians.
 * States as stages of the behaviour (``init="time"``, a departure; the paper's is
@@ -31,9 +32,9 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   state's segment, so every state has frames even from trials shorter than N), the emissions
   start as those frames' moments and the transitions as stage to next stage; Baum-Welch then
   re-times them. The cut is over all the frames the model sees, rest included: the trials carry
-  no active range to the model, and the rest before and after the interaction (about a
-  sixth of the frames each on NuiSI, at most a few seconds) is what the first and the last
-  stages learn, their self-loops absorbing a longer or shorter rest.
+  no active range to the model, and the rest before and after the interaction is what the
+  first and the last stages learn, their self-loops absorbing a longer or shorter rest (how
+  well, on the development sets: doc/new_partners.md, "Timed by the phase").
 * ``topology="left_right"`` (a departure; needs ``init="time"``): the transitions only from
   stage i to i..i+``max_jump`` (:func:`left_right_band`), start probabilities as in the ergodic
   model (estimated, floored over every state, so a partner met mid-behaviour can still be
