@@ -313,3 +313,26 @@ def test_position_feature_defaults_of_the_command_line_tools():
                                                                      velocity=True)
         assert opts() == {} and opts("--features", "angles") == {}
         assert opts("--size-normalised") == {"size_normalised": True}      # refused later
+
+
+def test_position_features_give_pm_im_states_in_time_order_unless_told(tmp_path):
+    """The command-line tools' algorithm defaults for positions (methods.POSITION_PARAMS):
+    pm_im init time; angles keep the paper's K-means; a given value always wins."""
+    from test_importers import run
+    from interaction_learning.methods import POSITION_PARAMS, with_position_params
+    from interaction_learning.model_io import read_metadata
+    assert POSITION_PARAMS == {"pm_im": {"init": "time"}}
+    assert with_position_params({}, ["pm_im", "gmr"], "positions") == {"pm_im": {"init": "time"}}
+    assert with_position_params({}, ["pm_im"], "angles") == {}
+    assert with_position_params({"pm_im": {"init": "kmeans"}}, ["pm_im"], "positions") == {
+        "pm_im": {"init": "kmeans"}}
+    (tmp_path / "npz").mkdir()
+    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2)], np.random.default_rng(4))
+    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
+            "--out", tmp_path / "bags", "--quiet")
+    assert r.returncode == 0, r.stderr
+    for extra, want in (([], "time"), (["--init", "kmeans"], "kmeans")):
+        r = run("train", tmp_path / "bags", "--features", "positions", "--states", "4",
+                "--iterations", "3", "--out", tmp_path / "m.npz", *extra)
+        assert r.returncode == 0, r.stderr
+        assert read_metadata(tmp_path / "m.npz")["params"]["init"] == want

@@ -18,7 +18,26 @@ import numpy as np
 from .baselines import BASELINES
 
 __all__ = ["Method", "make_method", "method_names", "method_params", "lookahead_variants",
-           "LOOKAHEAD_VARIANTS"]
+           "LOOKAHEAD_VARIANTS", "POSITION_PARAMS", "with_position_params"]
+
+#: Hyper-parameters the command-line tools give an algorithm with ``--features positions``
+#: unless told otherwise (what the development protocol on new partners keeps,
+#: doc/new_partners.md): PM-IM's states as stages of the behaviour in time order (``init``
+#: time, transitions still ergodic) instead of the paper's K-means clusters of poses, which on
+#: the paper's own angle data keep their recognition edge and stay its default.
+POSITION_PARAMS = {"pm_im": {"init": "time"}}
+
+
+def with_position_params(params: dict, methods, features: str) -> dict:
+    """``params`` {method: {name: value}} with :data:`POSITION_PARAMS` filled in where unset,
+    for position features (angles: unchanged)."""
+    out = {m: dict(p) for m, p in (params or {}).items()}
+    if features != "positions":
+        return out
+    for m in methods:
+        for k, v in POSITION_PARAMS.get(m, {}).items():
+            out.setdefault(m, {}).setdefault(k, v)
+    return out
 
 
 class Method:

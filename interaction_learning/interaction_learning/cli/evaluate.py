@@ -380,6 +380,8 @@ def main(argv=None):
             # only to PPCA-IM: n_components means mixture components to gmr).
             if value is not None and key in accepted and (key != "n_components" or m == "ppca_im"):
                 p.setdefault(key, value)
+    from ..methods import with_position_params
+    params = with_position_params(params, methods, args.features)
     t0 = time.perf_counter()
     try:
         names = {}

@@ -505,6 +505,9 @@ def main(argv=None):
         if dest not in own:
             ap.error(f"{flag} is not an option of {args.algorithm} (it is one of {', '.join(owners)})")
         params[dest] = value
+    from ..methods import with_position_params
+    params = with_position_params({args.algorithm: params}, [args.algorithm],
+                                  args.features)[args.algorithm]
     selection = {p.name: getattr(args, "sel_" + p.name) for p in SELECTION_PARAMS
                  if getattr(args, "sel_" + p.name) is not None}
     labelled = []

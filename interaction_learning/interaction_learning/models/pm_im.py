@@ -105,7 +105,8 @@ PARAMS = (
     Param("random_state", 0, "int", "seed of the K-means initialisation", flag="seed"),
     Param("init", "kmeans", "str", "the initial states: clusters of poses by K-means on [a, b] "
           "(paper) or stages of the behaviour in time order (time: each trial cut into equal "
-          "time segments, transitions from one stage to the next)", choices=INITS),
+          "time segments, transitions from one stage to the next; what the command-line tools "
+          "use with --features positions)", choices=INITS),
     Param("topology", "ergodic", "str", "the transitions: any state to any (ergodic; pm_im: "
           "the paper's, every one at least the floor) or forward along the stages (left_right; "
           "pm_im: up to max_jump stages at a time, needs init time)", choices=TOPOLOGIES),
