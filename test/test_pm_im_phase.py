@@ -43,9 +43,11 @@ def test_floored_distribution_keeps_zeros_and_is_the_maximiser_inside_the_band()
     assert np.all(p[band] >= eps - 1e-15)
     np.testing.assert_allclose(p[2, band[2]], 1.0 / band[2].sum())
     for i in (0, 1, 3, 4, 5):          # the row restricted to the band: the unmasked maximiser
-        np.testing.assert_allclose(p[i, band[i]], _floored_distribution(counts[i:i + 1, band[i]], eps)[0])
+        sub = _floored_distribution(counts[i:i + 1, band[i]], eps)[0]
+        np.testing.assert_allclose(p[i, band[i]], sub)
     # no mask: the function as before (all entries floored)
-    np.testing.assert_array_equal(_floored_distribution(counts, eps), _floored_distribution(counts, eps, None))
+    np.testing.assert_array_equal(_floored_distribution(counts, eps),
+                                  _floored_distribution(counts, eps, None))
 
 
 @pytest.mark.parametrize("ctype", ["full", "diag"])

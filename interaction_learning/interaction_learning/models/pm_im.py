@@ -22,9 +22,9 @@ Implemented as the paper says: K-means initialisation on [a, b], then EM (Baum-W
   maximiser is the floored covariance ``S + Lambda`` exactly (the plain log-likelihood with
   ``S + Lambda`` is not monotone). Start and transition rows are the maximisers under
   ``p >= transition_floor / N`` ("water-filling"; for ``left_right`` inside the band), so every
-  state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger decrease, which would
-  be a bug, restores the previous parameters and warns. ``score``/``filter``/``predict`` use the
-  plain Gaussians.
+  state stays reachable. ``converged_`` only on a gain in ``[-round-off, tol)``; a larger
+  decrease, which would be a bug, restores the previous parameters and warns.
+  ``score``/``filter``/``predict`` use the plain Gaussians.
 * States as stages of the behaviour (``init="time"``, a departure; the paper's is
   ``"kmeans"``): K-means states are clusters of poses, and across people of other poses the
   filter jumps between them. With ``"time"`` each training trial is cut uniformly in time into N
@@ -128,7 +128,8 @@ def _floored_weighted_covariances(X, W, means, floor):
     return S
 
 
-def _floored_distribution(counts: np.ndarray, eps: float, allowed: np.ndarray | None = None) -> np.ndarray:
+def _floored_distribution(counts: np.ndarray, eps: float,
+                          allowed: np.ndarray | None = None) -> np.ndarray:
     """Rows p maximising sum_j c_j log p_j subject to p_j >= eps, sum_j p_j = 1 (water-filling:
     p_j = max(c_j / mu, eps)); an all-zero row becomes uniform. ``allowed`` (boolean, the shape
     of ``counts``): the entries outside it are 0 and stay 0, the floor and the uniform row are
