@@ -22,8 +22,13 @@ HELD_OUT = MARTIAL_ARTS / "kick_left_low_03"
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    return sample_model_files(tmp_path_factory.mktemp("models"), BEHAVIORS, 3,
-                              pm_im=dict(n_states=15), ppca_im=dict(tau=10, n_components=7))
+    paths = sample_model_files(tmp_path_factory.mktemp("models"), BEHAVIORS, 3,
+                               pm_im=dict(n_states=15), ppca_im=dict(tau=10, n_components=7))
+    # PM-IM with its states as stages in time order (banded transitions): the same engine
+    paths["pm_im left_right"] = sample_model_files(
+        tmp_path_factory.mktemp("models_lr"), BEHAVIORS, 3,
+        pm_im=dict(n_states=15, init="time", topology="left_right"))["pm_im"]
+    return paths
 
 
 class Graph:
@@ -76,7 +81,7 @@ def _during_attack(behaviors):
             if onset + 0.6 < b.header.stamp.sec + 1e-9 * b.header.stamp.nanosec - t0 < onset + 1.3]
 
 
-@pytest.mark.parametrize("algo", ["pm_im", "ppca_im"])
+@pytest.mark.parametrize("algo", ["pm_im", "ppca_im", "pm_im left_right"])
 def test_in_process_graph_answers_every_frame(ros_context, models, algo):
     g = Graph(ros_context, models[algo])
     try:
@@ -98,7 +103,7 @@ def test_in_process_graph_answers_every_frame(ros_context, models, algo):
         rmse = float(np.sqrt(np.mean(np.square(err))))
         assert rmse < 0.06, rmse
         r = g.responses[-1]
-        assert r.algorithm == algo and list(r.joint_names) == list(sk.ANGLE_NAMES)
+        assert r.algorithm == algo.split()[0] and list(r.joint_names) == list(sk.ANGLE_NAMES)
         assert len(r.variances) == 54 and min(r.variances) >= 0
         assert g.behaviors[-1].behaviors == BEHAVIORS and len(g.behaviors[-1].log_likelihoods) == 4
     finally:
