@@ -126,11 +126,14 @@ def run(trials, group_by, window=10, hysteresis=2.0, l2=1.0, say=print, rate=10.
 
 def product(trials, group_by, config, window, hysteresis, l2, say, methods=("pm_im", "hmm_ppca_im")):
     """Markdown lines: evaluation.evaluate with lookalike_evidence on ``trials`` (the
-    protocol's ``config`` features), per method eq. 4 / the evidence / the combination."""
+    protocol's ``config`` features, the algorithms' position defaults as the command-line tools
+    give them: methods.POSITION_PARAMS), per method eq. 4 / the evidence / the combination."""
     from interaction_learning.evaluation import evaluate
-    from studies.strangers_protocol import CONFIGS, joint_names
+    from interaction_learning.methods import with_position_params
+    from studies.strangers_protocol import config_options, joint_names
     res = evaluate(trials, list(methods), features="positions", group_by=group_by,
-                   window=window, hysteresis=hysteresis, feature_options=CONFIGS[config],
+                   params=with_position_params({}, methods, "positions"),
+                   window=window, hysteresis=hysteresis, feature_options=config_options(config),
                    joint_names=joint_names(trials), lookalike_evidence={"l2": l2},
                    progress=lambda s: say(f"  [product] {s}"))
     behs = res["behaviors"]
