@@ -190,3 +190,25 @@ def test_train_recalibrates_on_three_pairs_and_the_engine_applies_it(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "[train] answers not recalibrated: the demonstrations have 1 group(s)" in r.stdout
     assert "calibration" not in read_metadata(tmp_path / "one.npz")
+
+
+def test_tuned_models_are_recalibrated_too():
+    """evaluate --tune: the grid is scored on the model alone, the refitted library is
+    recalibrated on the fold's groups like the untuned one."""
+    from interaction_learning.evaluation import Trial, evaluate
+    from interaction_learning.tuning import InteractionModelCV, tuned_factories
+    rng = np.random.default_rng(6)
+    demos, groups = _demos(rng, 4)
+    cv = InteractionModelCV("pm_im", grid={"n_states": [4, 6]}, max_folds=2,
+                            calibration={"channels_per_joint": 3}).fit(demos, groups)
+    assert cv.library_.calibration is not None and cv.library_.calibration_report_["groups"] == 4
+    trials = [Trial(h, A, B, f"{h}{i}", groups[h][i]) for h, ts in demos.items()
+              for i, (A, B) in enumerate(ts)]
+    kw = dict(features="positions", group_by="group", feature_options={"recalibrate": True})
+    with_cal = evaluate(trials, ["pm_im"], factories=tuned_factories(
+        ["pm_im"], grids={"pm_im": {"n_states": [4, 6]}}, max_folds=2,
+        calibration={"channels_per_joint": 3}), **kw)
+    without = evaluate(trials, ["pm_im"], factories=tuned_factories(
+        ["pm_im"], grids={"pm_im": {"n_states": [4, 6]}}, max_folds=2), **kw)
+    assert [f["tuning"] for f in with_cal["folds"]] == [f["tuning"] for f in without["folds"]]
+    assert with_cal["methods"]["pm_im"]["rmse_cm"] != without["methods"]["pm_im"]["rmse_cm"]

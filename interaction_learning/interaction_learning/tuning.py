@@ -145,7 +145,9 @@ class InteractionModelCV:
     ``contact_model`` (a dict of :class:`~interaction_learning.contact.ContactModel`
     arguments): the refitted library gets a contact model (``fit(..., a_maps=)``); the grid
     is scored on the model's own answers (the contact model moves only the contacting joint
-    in the contact phases, and needs no size of its own).
+    in the contact phases, and needs no size of its own). ``calibration`` (a dict of
+    :class:`~interaction_learning.recalibration.ResponseCalibration` arguments): the refitted
+    library recalibrates its answers (learnt from ``groups``); the grid is scored without it.
 
     ``scheduler``: a Dask scheduler's address (or a ``distributed.Client``): the (grid point,
     fold) fits run as tasks on that cluster instead of joblib's workers (``n_jobs`` is then
@@ -153,10 +155,11 @@ class InteractionModelCV:
 
     def __init__(self, method="hmm_ppca_im", grid=None, params=None, max_folds=3, max_points=16,
                  n_jobs=1, window=10, hysteresis=2.0, seed=0, features="positions", progress=None,
-                 contact_model=None, scheduler=None):
+                 contact_model=None, scheduler=None, calibration=None):
         self.method = method
         self.scheduler = scheduler
         self.contact_model = contact_model
+        self.calibration = calibration
         self.features = features
         self.grid = grid
         self.params = params
@@ -224,13 +227,14 @@ class InteractionModelCV:
         self.n_folds_ = nf
         say(f"[tune] {self.method}: chose {self.best_params_} ({self.best_score_:.2f} cm inner CV)")
         final = make_method(self.method, dict(fixed, **self.best_params_), self.window,
-                            self.hysteresis, self.seed, contact_model=self.contact_model)
-        if self.contact_model is None:
+                            self.hysteresis, self.seed, report=say,
+                            contact_model=self.contact_model, calibration=self.calibration)
+        if self.contact_model is None and self.calibration is None:
             self.method_ = final.fit(
                 {b: [AB[i] for i in range(len(beh)) if beh[i] == b] for b in sorted(demos)})
         else:
             self.method_ = final.fit({b: demos[b] for b in sorted(demos)}, a_maps=a_maps,
-                                     groups=groups)
+                                     groups=groups, actives=active)
         state = self.method_._state
         self.library_ = state if hasattr(state, "online") else None
         self.seconds_ = time.perf_counter() - t0
@@ -278,7 +282,8 @@ class TunedMethod:
 
 
 def tuned_factories(methods, grids=None, params=None, n_jobs=1, max_folds=3, features="positions",
-                    window=10, hysteresis=2.0, seed=0, contact_model=None, scheduler=None):
+                    window=10, hysteresis=2.0, seed=0, contact_model=None, scheduler=None,
+                    calibration=None):
     """{method: factory(report) -> TunedMethod} for ``evaluation.evaluate(factories=...)``;
     ``grids`` {method: grid} (absent: :data:`DEFAULT_GRIDS`; a method without a grid is left
     out: it keeps its fixed values); ``scheduler``: each grid on that Dask cluster."""
@@ -291,5 +296,5 @@ def tuned_factories(methods, grids=None, params=None, n_jobs=1, max_folds=3, fea
         out[m] = (lambda report, m=m, grid=grid: TunedMethod(
             m, grid=grid, params=(params or {}).get(m), n_jobs=n_jobs, max_folds=max_folds,
             features=features, window=window, hysteresis=hysteresis, seed=seed, progress=report,
-            contact_model=contact_model, scheduler=scheduler))
+            contact_model=contact_model, scheduler=scheduler, calibration=calibration))
     return out

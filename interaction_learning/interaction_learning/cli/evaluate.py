@@ -420,7 +420,9 @@ def main(argv=None):
                                     n_jobs=1 if args.dask_scheduler else args.jobs,
                                     features=args.features, window=args.window,
                                     hysteresis=args.hysteresis, seed=args.seed,
-                                    contact_model=contact_model)
+                                    contact_model=contact_model,
+                                    calibration=({"channels_per_joint": 3} if options.get("recalibrate")
+                                                 else None))
     if pairs or args.partner_relative or args.contact_adapt or options.get("partner_in_my_frame"):
         from ..contact_metrics import check_world, resolve_pairs
         try:
