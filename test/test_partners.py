@@ -262,6 +262,15 @@ def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pai
         assert ("positions (hold_idle_m, recalibrate, rest_own, size_normalised)" in r.stdout) == (name == "default")
     for m in ("mean", "ridge"):
         assert out["default"]["methods"][m]["rmse_cm"] < 0.8 * out["off"]["methods"][m]["rmse_cm"]
+    # the project's models: PM-IM's time stages, and the recalibration said off (each fold
+    # trains on two pairs, it needs three groups)
+    r = run("evaluate", tmp_path / "bags", "--features", "positions", "--group-by", "group",
+            "--methods", "pm_im", "--states", "4", "--json", tmp_path / "pm.json")
+    assert r.returncode == 0, r.stderr
+    assert ("[evaluate] pm_im: answers not recalibrated (the demonstrations have 2 group(s); "
+            "the calibration learns from answers to people the model never saw, which needs 3 "
+            "or more)") in r.stdout
+    assert r.stdout.count("answers not recalibrated") == 1          # said once, not per fold
 
 
 def test_body_size_takes_the_upper_arm_roots_where_shoulder_names_a_clavicle():
