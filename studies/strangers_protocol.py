@@ -153,9 +153,10 @@ def _stance(t, P, C, names):
     return d
 
 
-def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
+def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS, recordings=None):
     """[evaluation.Trial with world], group_by of one development set; ``capture``: the parts
-    of :func:`like_real_capture` the pseudo-pairs get."""
+    of :func:`like_real_capture` the pseudo-pairs get; ``recordings``: a list that gets the
+    swap and pairs sets' (PairRecording, trial name) (what ``--export`` writes)."""
     import dataclasses
     import re
     root = os.path.join(shared, "mocap")
@@ -175,6 +176,8 @@ def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
     from interaction_learning.importers import nuisi_register as nr
     trials, _ = nr.swap_trials(os.path.join(root, "nuisi"), nr.INTERACTIONS + ("wave1",))
     if name == "swap":
+        if recordings is not None:
+            recordings += [(t, f"{t.source['repetition_group']}@{t.group}") for t in trials]
         return [_eval_trial(t, f"{t.source['repetition_group']}@{t.group}", t.group)
                 for t in trials], "group"
     out = []
@@ -199,6 +202,8 @@ def load_set(name, shared, seed=0, say=print, capture=CAPTURE_PARTS):
         rec = dataclasses.replace(t, partner=P, controlled=C, partner_joints=names,
                                   controlled_joints=names, group=f"pair{k}")
         out.append(_eval_trial(rec, f"{rep}@pair{k}", f"pair{k}"))
+        if recordings is not None:
+            recordings.append((rec, f"{rep}@pair{k}"))
     say("[protocol] pairs: " + ", ".join(f"pair{k} sizes {sp:.2f} / {sc:.2f} (partner / "
                                          f"controlled), sensor {h:.2f} m"
                                          for k, (sp, sc, h) in sorted(pairs.items())))
@@ -386,6 +391,26 @@ def gains(res, methods):
     return "\n".join(lines)
 
 
+def export_sets(args, say) -> int:
+    """``--export DIR``: each swap / pairs set as interchange files (one per trial, its group and
+    active part kept), e.g. to run the judged path on them: ``import_skeletons DIR/pairs/*.npz
+    --format npz --out bags; evaluate bags --features positions --group-by group``."""
+    from interaction_learning.importers import interchange
+    for st in args.sets:
+        if st not in ("swap", "pairs"):
+            say(f"[protocol] --export: {st} skipped (its recordings are the shared data's own files)")
+            continue
+        recs = []
+        load_set(st, args.shared, args.seed, say,
+                 CAPTURE_PARTS if args.capture is None else args.capture, recordings=recs)
+        folder = os.path.join(args.export, st)
+        os.makedirs(folder, exist_ok=True)
+        for rec, name in recs:
+            interchange.save(os.path.join(folder, name.replace("@", "_") + ".npz"), rec)
+        say(f"[protocol] {st}: {len(recs)} recordings written to {folder}")
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m studies.strangers_protocol", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -425,7 +450,12 @@ def main(argv=None):
                     metavar="METHOD.PARAM=VALUE",
                     help="a method's hyper-parameter (repeatable), e.g. pm_im.topology=left_right; "
                          "the cache files name the settings")
+    ap.add_argument("--export", metavar="DIR",
+                    help="write the swap / pairs sets' recordings as interchange .npz files under "
+                         "DIR/SET (what import_skeletons --format npz reads: the judged path) and stop")
     args = ap.parse_args(argv)
+    if args.export:
+        return export_sets(args, lambda s: print(s, flush=True))
     from interaction_learning.cli.evaluate import _parse_sets      # evaluate's own --set
     try:
         params = _parse_sets(args.settings, args.methods)
