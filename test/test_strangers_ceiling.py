@@ -150,3 +150,22 @@ def test_the_command_names_missing_data(tmp_path, capsys):
     from studies.strangers_ceiling import main
     assert main(["--shared", str(tmp_path)]) == 2
     assert f"{tmp_path}/mocap is absent" in capsys.readouterr().err
+
+
+def test_the_protocol_exports_the_pseudo_pairs_as_the_judged_files(tmp_path):
+    """strangers_protocol --export: one interchange file per pseudo-pair trial, in one world
+    frame, with its pair as group and its active part, which import_skeletons --format npz
+    reads back to the trial the protocol scores."""
+    shared = shared_path("mocap", "nuisi")
+    from studies import strangers_protocol as sp
+    from interaction_learning.importers import interchange
+    assert sp.main(["--shared", str(shared.parent.parent), "--sets", "pairs",
+                    "--export", str(tmp_path)]) == 0
+    files = sorted((tmp_path / "pairs").glob("*.npz"))
+    assert len(files) == 100
+    trials, _ = sp.load_set("pairs", str(shared.parent.parent), 0, lambda s: None)
+    by_name = {t.name.replace("@", "_"): t for t in trials}
+    rec, = interchange.load(files[0])
+    t = by_name[files[0].stem]
+    assert rec.shared_frame and rec.group == t.group and tuple(rec.active) == tuple(t.active)
+    assert rec.partner.shape[1] == 8 and rec.behavior == t.behavior
