@@ -345,3 +345,27 @@ def test_position_features_give_pm_im_states_in_time_order_unless_told(tmp_path)
                 "--iterations", "3", "--out", tmp_path / "m.npz", *extra)
         assert r.returncode == 0, r.stderr
         assert read_metadata(tmp_path / "m.npz")["params"]["init"] == want
+
+
+def test_evaluate_tune_features_chooses_per_fold_and_says_so(tmp_path):
+    """evaluate --tune-features metres on three pairs: every fold names each method's choice
+    between the defaults and the body-frame metres with the inner RMSEs, the JSON keeps it."""
+    from test_importers import run
+    (tmp_path / "npz").mkdir()
+    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
+                np.random.default_rng(3))
+    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
+            "--out", tmp_path / "bags", "--quiet")
+    assert r.returncode == 0, r.stderr
+    r = run("evaluate", tmp_path / "bags", "--features", "positions", "--group-by", "group",
+            "--methods", "ridge", "mean", "--tune-features", "metres", "--json", tmp_path / "t.json")
+    assert r.returncode == 0, r.stderr
+    res = json.loads((tmp_path / "t.json").read_text())
+    assert res["feature_choices"][1] == {"recalibrate": True}          # metres, answers as given
+    assert res["feature_choices"][0]["rest_own"] and res["feature_choices"][0]["size_normalised"]
+    for f in res["folds"]:
+        c = f["feature_choice"]["ridge"]
+        assert c["index"] == int(np.argmin(c["inner_rmse_cm"])) and len(c["inner_rmse_cm"]) == 2
+        assert f"[evaluate] fold {f['fold']}: ridge features" in r.stdout
+    r = run("evaluate", tmp_path / "bags", "--methods", "ridge", "--tune-features")
+    assert r.returncode == 2 and "--tune-features needs --features positions" in r.stderr

@@ -101,6 +101,7 @@ class EvaluationConfig:
     contact_model: dict | None = None
     lookalike_evidence: dict | None = None
     scheduler: object = None
+    feature_choices: list | None = None
 
 
 @dataclass
@@ -633,6 +634,8 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
                         f"({', '.join(sorted(options))})")
     cfg = config if config is not None else EvaluationConfig(**_renamed_options(options))
     say = progress or (lambda s: None)
+    if cfg.feature_choices:
+        return _evaluate_choosing_features(trials, methods, cfg, say)
     plan = _prepare(trials, methods, cfg, say)
     said = set()
 
@@ -652,3 +655,68 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
             say(f"[evaluate] fold {k + 1}/{len(plan.splits)} {res['fold']} "
                 f"({time.perf_counter() - t_start:.0f} s): " + figures)
     return totals.result()
+
+
+# -- feature options chosen per fold by inner cross-validation --------------------------------
+def _inner_choice(cfg: EvaluationConfig, trials, train, m, candidates) -> tuple:
+    """(index of the candidate feature options with the lowest pooled RMSE of method ``m`` in a
+    leave-one-group-out evaluation over the ``train`` trials, [RMSE cm per candidate]), or
+    (0, None) when those trials have fewer than two groups (no person to leave out)."""
+    sub = [trials[j] for j in train]
+    if len({t.group for t in sub if t.group is not None}) < 2:
+        return 0, None
+    scores = []
+    for c in candidates:
+        inner = dataclasses.replace(cfg, feature_options=c, feature_choices=None, group_by="group",
+                                    contact=None, scheduler=None)
+        r = evaluate(sub, [m], config=inner)
+        s = r["methods"].get(m, {}).get("rmse_cm")
+        scores.append(float("inf") if s is None else float(s))
+    return int(np.argmin(scores)), scores
+
+
+def _evaluate_choosing_features(trials, methods, cfg: EvaluationConfig, say) -> dict:
+    """:func:`evaluate` with ``feature_choices``: in each outer fold each method gets the
+    candidate feature options its inner leave-one-group-out cross-validation over the fold's
+    training trials scores best (:func:`_inner_choice`), is fitted with them and scored on the
+    fold's test trials; each fold's entry records ``feature_choice`` {method: {"options",
+    "index", "inner_rmse_cm"}}, the result ``feature_choices`` (the candidates). Serial (the
+    inner evaluations are not sent to a cluster)."""
+    from .features import check_feature_options
+    candidates = [check_feature_options(c, f"feature_choices[{i}]")
+                  for i, c in enumerate(cfg.feature_choices)]
+    if cfg.scheduler is not None:
+        say("[evaluate] feature choices: the folds run here, not on the Dask scheduler")
+    trials = check_trials(list(trials), report=say)
+    base = dataclasses.replace(cfg, feature_choices=None, scheduler=None)
+    plans = [_prepare(trials, methods, dataclasses.replace(base, feature_options=c),
+                      say if i == 0 else (lambda s: None)) for i, c in enumerate(candidates)]
+    totals = _Totals(plans[0])
+    t_start = time.perf_counter()
+    for k, (fold, _test, train) in enumerate(plans[0].splits):
+        chosen = {}
+        for m in plans[0].methods:
+            i, scores = _inner_choice(base, trials, train, m, candidates)
+            chosen[m] = {"options": candidates[i], "index": i, "inner_rmse_cm": scores}
+            say(f"[evaluate] fold {fold}: {m} features {candidates[i]} "
+                + ("(one training group: the first candidate)" if scores is None else
+                   "(inner RMSE " + " / ".join(f"{v:.2f}" for v in scores) + " cm)"))
+        res = None
+        for i, plan in enumerate(plans):
+            ms = [m for m in plan.methods if chosen[m]["index"] == i]
+            if not ms:
+                continue
+            r = run_fold(dataclasses.replace(plan, methods=ms), k, lambda line, once=False: say(line))
+            if res is None:
+                res = r
+            else:
+                res["methods"].update(r["methods"])
+        res["methods"] = {m: res["methods"][m] for m in plans[0].methods if m in res["methods"]}
+        figures = totals.add_fold(res)
+        if figures is not None:
+            totals.folds[-1]["feature_choice"] = chosen
+            say(f"[evaluate] fold {k + 1}/{len(plans[0].splits)} {fold} "
+                f"({time.perf_counter() - t_start:.0f} s): " + figures)
+    out = totals.result()
+    out["feature_choices"] = candidates
+    return out

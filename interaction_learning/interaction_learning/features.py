@@ -611,5 +611,12 @@ __all__ += ["partner_relative", "with_partner_relative", "own_channels"]
 # :class:`FeatureTransform`) keep "off" as their own default.
 DEFAULT_POSITION_OPTIONS = {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1,
                             "recalibrate": True}
-__all__ += ["DEFAULT_POSITION_OPTIONS"]
+__all__ += ["DEFAULT_POSITION_OPTIONS", "FEATURE_CHOICES"]
+
+#: The alternatives ``evaluate --tune-features`` chooses among by inner cross-validation, beside
+#: the options of the command line (the defaults unless told otherwise); the answers'
+#: ``recalibrate`` of the command line is kept in each.
+FEATURE_CHOICES = {"metres": {}, "rest_own": {"rest_own": True, "hold_idle_m": 0.1},
+                   "size": {"size_normalised": True},
+                   "rest+size": {"rest_relative": True, "size_normalised": True}}
 

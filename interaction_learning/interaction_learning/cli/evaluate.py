@@ -34,8 +34,10 @@ RMSE cm}`` per controlled joint (the mean of their squares is ``rmse_cm`` square
 evaluated, every other method's ``gain_over_mean`` is, for "all" and per behaviour,
 ``{"rmse_cm": the mean posture's RMSE minus the method's (positive: better), "ratio": the
 method's RMSE over the mean posture's, "joint_rmse_cm": {JOINT: the same difference}}``
-(:func:`interaction_learning.scoring.gains_over`). ``--csv`` one row per method and behaviour
-(and "all"), as the printed table.
+(:func:`interaction_learning.scoring.gains_over`). With ``--tune-features`` the JSON gains
+``feature_choices`` (the candidate options) and each fold ``feature_choice`` {NAME: {"options",
+"index", "inner_rmse_cm"}}. ``--csv`` one row per method and behaviour (and "all"), as the
+printed table.
 
 Contact (``--contact CONTROLLED_JOINT:PARTNER_JOINT``, repeatable, ``--reach-radius M``,
 default 0.10 m; needs ``--features positions`` and bags with both people in one world frame):
@@ -161,6 +163,15 @@ def build_parser():
                     help="also report, beside each method's eq. 4 recognition, the look-alike "
                          "evidence recogniser alone and combined with the method's selection "
                          "(positions; the bags' groups give its cross-fitted confidence)")
+    from ..features import FEATURE_CHOICES
+    ap.add_argument("--tune-features", nargs="*", metavar="NAME", default=None,
+                    choices=list(FEATURE_CHOICES),
+                    help="positions: in each fold, each method gets the feature options (the "
+                         "command line's, or these alternatives: "
+                         + ", ".join(f"{k} {v}" for k, v in FEATURE_CHOICES.items())
+                         + "; none named: all) its inner leave-one-group-out cross-validation "
+                         "over the fold's training groups scores best; the choice and the inner "
+                         "RMSEs are printed and in --json's folds (feature_choice)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -336,7 +347,10 @@ def json_figures(res, joints=None) -> dict:
         methods[m] = dict(keep(s), per_behavior={b: keep(v) for b, v in res["per_behavior"][m].items()})
         if m in gains:
             methods[m]["gain_over_mean"] = gains[m]
-    return {"methods": methods, "folds": res["folds"]}
+    out = {"methods": methods, "folds": res["folds"]}
+    if "feature_choices" in res:                    # --tune-features: the candidates
+        out["feature_choices"] = res["feature_choices"]
+    return out
 
 
 def main(argv=None):
@@ -365,6 +379,8 @@ def main(argv=None):
             raise ValueError("--contact needs --features positions (joints in a world frame)")
         if (args.partner_relative or args.contact_adapt) and args.features != "positions":
             raise ValueError("--partner-relative and --contact-adapt need --features positions")
+        if args.tune_features is not None and args.features != "positions":
+            raise ValueError("--tune-features needs --features positions")
         if args.lookalike_evidence and args.features != "positions":
             raise ValueError("--lookalike-evidence needs --features positions (the partner's "
                              "joints in their own body frame)")
@@ -410,6 +426,12 @@ def main(argv=None):
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
         return 2
+    choices = None
+    if args.tune_features is not None:
+        from ..features import FEATURE_CHOICES
+        keep = {"recalibrate": True} if options.get("recalibrate") else {}
+        choices = [options] + [dict(FEATURE_CHOICES[n], **keep)
+                               for n in (args.tune_features or list(FEATURE_CHOICES))]
     factories = None
     if args.tune is not None:
         from ..tuning import tuned_factories
@@ -438,7 +460,8 @@ def main(argv=None):
                        hysteresis=args.hysteresis, seed=args.seed, progress=say,
                        feature_options=options,
                        joint_names=((names.get("a"), names.get("b"))
-                                    if options or args.lookalike_evidence else None),
+                                    if options or args.lookalike_evidence or choices else None),
+                       feature_choices=choices,
                        factories=factories,
                        lookahead_s=args.lookahead_s,
                        contact=pairs, reach_radius_m=args.reach_radius_m,
