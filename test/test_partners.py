@@ -369,3 +369,28 @@ def test_evaluate_tune_features_chooses_per_fold_and_says_so(tmp_path):
         assert f"[evaluate] fold {f['fold']}: ridge features" in r.stdout
     r = run("evaluate", tmp_path / "bags", "--methods", "ridge", "--tune-features")
     assert r.returncode == 2 and "--tune-features needs --features positions" in r.stderr
+
+
+def test_train_tune_features_chooses_on_the_bags_groups_and_records_it(tmp_path):
+    from test_importers import run
+    from interaction_learning.model_io import read_metadata
+    (tmp_path / "npz").mkdir()
+    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
+                np.random.default_rng(3))
+    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
+            "--out", tmp_path / "bags", "--quiet")
+    assert r.returncode == 0, r.stderr
+    r = run("train", tmp_path / "bags", "--features", "positions", "--states", "4", "--iterations",
+            "3", "--no-contact-adapt", "--tune-features", "metres", "--out", tmp_path / "m.npz")
+    assert r.returncode == 0, r.stderr
+    meta = read_metadata(tmp_path / "m.npz")
+    c = meta["provenance"]["feature_choice"]
+    assert len(c["candidates"]) == 2 and c["index"] == int(np.argmin(c["inner_rmse_cm"]))
+    assert c["candidates"][1] == {"recalibrate": True}
+    assert "[train] feature options chosen:" in r.stdout
+    chosen = c["candidates"][c["index"]]
+    assert bool(meta.get("feature_options", {}).get("rest_own")) == bool(chosen.get("rest_own"))
+    one = sorted((tmp_path / "bags").glob("pairA*"))
+    r = run("train", *one, "--features", "positions", "--tune-features", "--out", tmp_path / "one.npz")
+    assert r.returncode != 0 and "the bags have 1 group(s)" in r.stderr
+    assert not (tmp_path / "one.npz").exists()

@@ -194,6 +194,14 @@ def build_parser():
                            "bags' groups (persons / pairs; else blocks of trials) on a bounded "
                            "grid, then refit; the choice and its score go into the model file "
                            "(default --no-tune: the fixed values)")
+    from ..features import FEATURE_CHOICES
+    tune.add_argument("--tune-features", nargs="*", metavar="NAME", default=None,
+                      choices=list(FEATURE_CHOICES),
+                      help="positions: choose the feature options (the command line's, or these "
+                           "alternatives: " + ", ".join(FEATURE_CHOICES) + "; none named: all) by "
+                           "leave-one-group-out cross-validation of the algorithm over the bags' "
+                           "groups (two or more), then train with the best; printed and recorded "
+                           "in the model file (provenance.feature_choice)")
     tune.add_argument("--tune-grid", action="append", default=[], metavar="PARAM=V1,V2,...",
                       help="grid of one parameter (repeatable; default the algorithm's grid in "
                            "tuning.DEFAULT_GRIDS)")
@@ -325,12 +333,44 @@ class TrainingError(RuntimeError):
     """Training failed (a bad bag, bad parameters, a failed fit); no model was written."""
 
 
+def choose_feature_options(data, algorithm, params, selection, candidates, say):
+    """(the candidate feature options with the lowest leave-one-group-out RMSE of ``algorithm``
+    over the training set's groups, {"candidates", "inner_rmse_cm", "index"}). Scored on the
+    model alone (the partner in their own frame: a contact model is fitted afterwards, as with
+    ``--tune``); TrainingError with fewer than two groups."""
+    from ..evaluation import Trial, evaluate
+    from ..features import own_channels
+    trials = [Trial(beh, A, own_channels(B) if data.partner_relative else B, f"{beh}{i}",
+                    m.group, m.active)
+              for beh in data.demos
+              for i, ((A, B), m) in enumerate(zip(data.demos[beh], data.meta[beh]))]
+    groups = sorted({str(t.group) for t in trials if t.group is not None})
+    if len(groups) < 2:
+        raise TrainingError(f"--tune-features: the bags have {len(groups)} group(s); choosing "
+                            "the features needs two or more to leave one out")
+    scores = []
+    for i, c in enumerate(candidates):
+        say(f"[train] feature options {i + 1}/{len(candidates)} {c}: leave-one-group-out over "
+            f"{len(groups)} groups")
+        r = evaluate(trials, [algorithm], features=data.features, group_by="group",
+                     params={algorithm: dict(params or {})}, feature_options=c,
+                     joint_names=(tuple(data.joint_names_a), tuple(data.joint_names_b)),
+                     **(selection or {}))
+        s = r["methods"].get(algorithm, {}).get("rmse_cm")
+        scores.append(float("inf") if s is None else float(s))
+    best = min(range(len(scores)), key=lambda j: (scores[j], j))
+    say(f"[train] feature options chosen: {candidates[best]} (inner RMSE "
+        + " / ".join(f"{v:.2f}" for v in scores) + " cm)")
+    return dict(candidates[best]), {"candidates": list(candidates), "inner_rmse_cm": scores,
+                                    "index": best}
+
+
 def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=None, labelled=(),
                     rate=None, include_held_out=False, opponent_topic=None, demonstrator_topic=None,
                     say=None, features="angles", command="", max_abs_angle=None,
                     feature_options=None, tune=False, tune_grid=None, tune_folds=3, jobs=1,
                     partner_relative=False, contact=None, scheduler=None, auto_contact=False,
-                    lookalike_evidence=None):
+                    lookalike_evidence=None, feature_choices=None):
     """Read the bags, fit ``algorithm`` with ``params`` (and the selection parameters), write
     the model file ``out`` atomically; returns (library, metadata, training set). ``say(line)``
     gets progress lines. Raises :class:`TrainingError` with the message the CLI prints.
@@ -344,7 +384,10 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
     ``auto_contact`` (with ``contact`` None; the command line's default): the contact model
     where it applies (:func:`contact_default`), said either way. ``lookalike_evidence``: a dict
     of the look-alike evidence recogniser's hyper-parameters ({}: its defaults, the library's
-    window and hysteresis): fitted (:func:`fit_lookalike_evidence`) and saved with the library."""
+    window and hysteresis): fitted (:func:`fit_lookalike_evidence`) and saved with the library.
+    ``feature_choices``: candidate feature options; the one of the lowest leave-one-group-out
+    RMSE of ``algorithm`` over the bags' groups replaces ``feature_options``
+    (:func:`choose_feature_options`)."""
     from ..bagio import DEMONSTRATOR_TOPIC, OPPONENT_TOPIC, BagError
     from ..cluster import ClusterError
     from ..contract import MODEL_RATE_HZ
@@ -395,6 +438,10 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             f"--include-held-out to use them")
     from ..features import own_channels, transform_demos
     algorithm = algorithm or DEFAULT_ALGORITHM
+    feature_choice = None
+    if feature_choices:
+        feature_options, feature_choice = choose_feature_options(
+            data, algorithm, params, selection, feature_choices, say)
     try:
         # partner_relative: the partner-relative half of B passes the transform in metres
         demos, recorded, a_maps = transform_demos(
@@ -466,6 +513,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
                   "demonstrator_offsets": data.offsets}
     if tuning is not None:
         provenance["tuning"] = tuning
+    if feature_choice is not None:
+        provenance["feature_choice"] = feature_choice
     if lib.contact is not None:
         found = lib.contact.describe(list(data.joint_names_a), list(data.joint_names_b))
         how = {"groups": "chosen on folds of groups", "repetitions": "default: no groups to "
@@ -521,6 +570,14 @@ def main(argv=None):
         ap.error("--contact-threshold is the learning threshold of --contact-adapt; give "
                  "--contact-adapt too")
     options = feature_options_from(args)
+    choices = None
+    if args.tune_features is not None:
+        from ..features import FEATURE_CHOICES
+        if args.features != "positions":
+            ap.error("--tune-features needs --features positions")
+        keep = {"recalibrate": True} if options.get("recalibrate") else {}
+        choices = [options] + [dict(FEATURE_CHOICES[n], **keep)
+                               for n in (args.tune_features or list(FEATURE_CHOICES))]
     if args.partner_relative or args.contact_adapt:
         if args.features != "positions":
             ap.error("--partner-relative and --contact-adapt need --features positions")
@@ -540,7 +597,7 @@ def main(argv=None):
             features=args.features, max_abs_angle=args.max_abs_angle,
             feature_options=options, tune=args.tune, tune_grid=grid,
             tune_folds=args.tune_folds, jobs=args.jobs, scheduler=args.dask_scheduler,
-            partner_relative=args.partner_relative,
+            partner_relative=args.partner_relative, feature_choices=choices,
             contact=(({} if args.contact_threshold_m is None
                       else {"contact_threshold_m": args.contact_threshold_m})
                      if args.contact_adapt else None),
