@@ -216,10 +216,8 @@ def main(argv=None):
         g = gains(results, st, [n for n in GAINS if n in names])
         if g:
             text += "\n\n" + g
-    print("\n" + text)
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write(text + "\n")
+    from studies.paths import print_report
+    print_report(text, args.markdown)
     return 0
 
 

@@ -454,6 +454,7 @@ def main(argv=None):
                     help="write the swap / pairs sets' recordings as interchange .npz files under "
                          "DIR/SET (what import_skeletons --format npz reads: the judged path) and stop")
     args = ap.parse_args(argv)
+    from studies.paths import print_report
     if args.export:
         return export_sets(args, lambda s: print(s, flush=True))
     from interaction_learning.cli.evaluate import _parse_sets      # evaluate's own --set
@@ -499,11 +500,7 @@ def main(argv=None):
                 f"{m} {cell(res['methods'].get(m))}" for m in args.methods) +
                 f" ({res['wall_s']:.0f} s)")
     if args.contact:
-        text = contact_table(results, args.sets, args.configs, args.methods)
-        print("\n" + text)
-        if args.markdown:
-            with open(args.markdown, "w") as f:
-                f.write(text + "\n")
+        print_report(contact_table(results, args.sets, args.configs, args.methods), args.markdown)
         return 0
     out = [tables(results, args.sets, args.configs, args.methods), "",
            verdict(results, args.sets, args.methods)]
@@ -512,11 +509,7 @@ def main(argv=None):
         if (st, g) in results and "mean" in results[(st, g)]["methods"]:
             out += ["", f"**{st}, {g}: RMSE minus the mean posture's, cm (per interaction, then "
                         f"per joint)**", "", gains(results[(st, g)], args.methods)]
-    text = "\n".join(out)
-    print("\n" + text)
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write(text + "\n")
+    print_report("\n".join(out), args.markdown)
     return 0
 
 

@@ -234,6 +234,21 @@ def _pair_files(folder, scales, rng):
                 interchange.save(folder / f"{pair}_{beh}{k}.npz", rec)
 
 
+THREE_PAIRS = (("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85))
+
+
+def pair_bags(tmp_path, pairs=THREE_PAIRS, seed=3):
+    """:func:`_pair_files` imported as a user does (import_skeletons --format npz): the bag
+    folder, each pair its group."""
+    from test_importers import run
+    (tmp_path / "npz").mkdir()
+    _pair_files(tmp_path / "npz", list(pairs), np.random.default_rng(seed))
+    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
+            "--out", tmp_path / "bags", "--quiet")
+    assert r.returncode == 0, r.stderr
+    return tmp_path / "bags"
+
+
 @pytest.mark.slow
 def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pairs_out(tmp_path):
     """import_skeletons --format npz, then evaluate --features positions --group-by group with
@@ -242,12 +257,7 @@ def test_the_judged_path_uses_person_invariant_features_by_default_and_holds_pai
     rest + size-normalised, and on pairs of different sizes that beats the body-frame metres."""
     from test_importers import run
     from interaction_learning.bagio import read_demonstration_bag
-    (tmp_path / "npz").mkdir()
-    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
-                np.random.default_rng(3))
-    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
-            "--out", tmp_path / "bags", "--quiet")
-    assert r.returncode == 0, r.stderr
+    pair_bags(tmp_path, seed=3)
     man = json.loads((tmp_path / "bags" / "manifest.json").read_text())
     assert sorted({b["group"] for b in man["bags"]}) == ["pairA", "pairB", "pairC"]
     assert read_demonstration_bag(tmp_path / "bags" / man["bags"][0]["path"]).group == "pairA"
@@ -335,11 +345,7 @@ def test_position_features_give_pm_im_states_in_time_order_unless_told(tmp_path)
     assert with_position_params({}, ["pm_im"], "angles") == {}
     assert with_position_params({"pm_im": {"init": "kmeans"}}, ["pm_im"], "positions") == {
         "pm_im": {"init": "kmeans"}}
-    (tmp_path / "npz").mkdir()
-    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2)], np.random.default_rng(4))
-    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
-            "--out", tmp_path / "bags", "--quiet")
-    assert r.returncode == 0, r.stderr
+    pair_bags(tmp_path, THREE_PAIRS[:2], seed=4)
     for extra, want in (([], "time"), (["--init", "kmeans"], "kmeans")):
         r = run("train", tmp_path / "bags", "--features", "positions", "--states", "4",
                 "--iterations", "3", "--out", tmp_path / "m.npz", *extra)
@@ -351,12 +357,7 @@ def test_evaluate_tune_features_chooses_per_fold_and_says_so(tmp_path):
     """evaluate --tune-features metres on three pairs: every fold names each method's choice
     between the defaults and the body-frame metres with the inner RMSEs, the JSON keeps it."""
     from test_importers import run
-    (tmp_path / "npz").mkdir()
-    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
-                np.random.default_rng(3))
-    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
-            "--out", tmp_path / "bags", "--quiet")
-    assert r.returncode == 0, r.stderr
+    pair_bags(tmp_path, seed=3)
     r = run("evaluate", tmp_path / "bags", "--features", "positions", "--group-by", "group",
             "--methods", "ridge", "mean", "--tune-features", "metres", "--json", tmp_path / "t.json")
     assert r.returncode == 0, r.stderr
@@ -374,12 +375,7 @@ def test_evaluate_tune_features_chooses_per_fold_and_says_so(tmp_path):
 def test_train_tune_features_chooses_on_the_bags_groups_and_records_it(tmp_path):
     from test_importers import run
     from interaction_learning.model_io import read_metadata
-    (tmp_path / "npz").mkdir()
-    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
-                np.random.default_rng(3))
-    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
-            "--out", tmp_path / "bags", "--quiet")
-    assert r.returncode == 0, r.stderr
+    pair_bags(tmp_path, seed=3)
     r = run("train", tmp_path / "bags", "--features", "positions", "--states", "4", "--iterations",
             "3", "--no-contact-adapt", "--tune-features", "metres", "--out", tmp_path / "m.npz")
     assert r.returncode == 0, r.stderr

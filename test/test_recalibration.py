@@ -159,15 +159,10 @@ def test_train_recalibrates_on_three_pairs_and_the_engine_applies_it(tmp_path):
     calibration and says what it learnt from; the engine answers through it; one pair's
     bags alone: not recalibrated, and said why."""
     from test_importers import run
-    from test_partners import _pair_files
+    from test_partners import pair_bags
     from interaction_learning.inference import InteractionEngine
     from interaction_learning.model_io import read_metadata
-    (tmp_path / "npz").mkdir()
-    _pair_files(tmp_path / "npz", [("pairA", 1.0, 1.0), ("pairB", 0.8, 1.2), ("pairC", 1.2, 0.85)],
-                np.random.default_rng(5))
-    r = run("import_skeletons", *sorted((tmp_path / "npz").glob("*.npz")), "--format", "npz",
-            "--out", tmp_path / "bags", "--quiet")
-    assert r.returncode == 0, r.stderr
+    pair_bags(tmp_path, seed=5)
     r = run("train", tmp_path / "bags", "--features", "positions", "--recalibrate", "--states", "4",
             "--iterations", "5", "--no-contact-adapt", "--out", tmp_path / "m.npz")
     assert r.returncode == 0, r.stderr
