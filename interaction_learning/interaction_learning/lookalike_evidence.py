@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.special import log_softmax
 
 from .body_measures import SIZE_FRAMES, measure_size, side_joint
 from .library import SELECTION_PARAMS, BehaviorSelector
@@ -257,11 +258,6 @@ def combine_picks(proba, level, fallback, classes, fallback_classes=None) -> np.
                     to_ours[fallback.astype(np.int64)])
 
 
-def _log_softmax(S):
-    from scipy.special import logsumexp
-    return S - logsumexp(S, axis=1, keepdims=True)
-
-
 def _fit_softmax(X, y, n_classes, l2, max_iter):
     """(W (d, C), b (C,), mean, scale) of the L2 multinomial logistic regression on X."""
     from scipy.optimize import minimize
@@ -272,7 +268,7 @@ def _fit_softmax(X, y, n_classes, l2, max_iter):
 
     def loss(w):
         W = w[:d * n_classes].reshape(d, n_classes)
-        lp = _log_softmax(Z @ W + w[d * n_classes:])
+        lp = log_softmax(Z @ W + w[d * n_classes:], axis=1)
         G = (np.exp(lp) - Y) / n
         f = -np.sum(Y * lp) / n + 0.5 * l2 * np.sum(W ** 2) / n
         return f, np.r_[(Z.T @ G + l2 * W / n).ravel(), G.sum(axis=0)]
@@ -376,7 +372,7 @@ class EvidenceRecognizer:
             for i in every:
                 if parts[i][3] != g:
                     continue
-                lp = _log_softmax(((feats[i][parts[i][2]] - mui) / sdi) @ Wi + bi)
+                lp = log_softmax(((feats[i][parts[i][2]] - mui) / sdi) @ Wi + bi, axis=1)
                 held_p.append(np.exp(lp.max(axis=1)))
                 held_ok.append(lp.argmax(axis=1) == self.classes_.index(parts[i][1]))
         self.coef_, self.intercept_, self.feature_mean_, self.feature_scale_ = W, b, mu, sd
@@ -399,8 +395,8 @@ class EvidenceRecognizer:
         F = np.asarray(F, dtype=np.float64)
         if F.ndim != 2 or F.shape[1] != len(EVIDENCE_FEATURES):
             raise ValueError(f"evidence: expected (frames, {len(EVIDENCE_FEATURES)}), got {F.shape}")
-        return _log_softmax(((F - self.feature_mean_) / self.feature_scale_) @ self.coef_
-                            + self.intercept_)
+        return log_softmax(((F - self.feature_mean_) / self.feature_scale_) @ self.coef_
+                           + self.intercept_, axis=1)
 
     def predict_log_proba(self, B) -> np.ndarray:
         self._check_fitted()
