@@ -48,7 +48,7 @@ def main(argv=None):
     ap.add_argument("--methods", nargs="+", default=None, help="default: every known method")
     ap.add_argument("--set", action="append", default=[], metavar="METHOD.PARAM=VALUE",
                     help="any hyper-parameter of a method (repeatable), e.g. hmm_ppca_im.n_lags=1")
-    from interaction_learning.cli.train import add_feature_option_flags, feature_options_from
+    from interaction_learning.cli.feature_flags import add_feature_option_flags, feature_options_from
     add_feature_option_flags(ap)
     from interaction_learning.cli.evaluate import add_run_flags
     add_run_flags(ap)

@@ -305,7 +305,7 @@ def test_position_feature_defaults_of_the_command_line_tools():
     --no-...; --no-rest-relative turns both rest sides off; nothing for angles unless asked
     (then an error downstream)."""
     from interaction_learning.cli import evaluate as ev, train as tr
-    from interaction_learning.cli.train import feature_options_from
+    from interaction_learning.cli.feature_flags import feature_options_from
     from interaction_learning.features import DEFAULT_POSITION_OPTIONS
     assert DEFAULT_POSITION_OPTIONS == {"rest_own": True, "size_normalised": True, "hold_idle_m": 0.1,
                                         "recalibrate": True}

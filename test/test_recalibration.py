@@ -210,19 +210,20 @@ def test_tuned_models_are_recalibrated_too():
 
 
 def test_feature_options_chosen_per_fold_by_inner_cross_validation():
-    """evaluate(feature_choices=[...]): each outer fold gives each method the candidate with the
+    """evaluate_choosing_features(trials, methods, [...]): each outer fold gives each method the candidate with the
     lowest inner leave-one-group-out RMSE over its training groups; one candidate equals a
     plain evaluate with it; the choice and the inner scores are in each fold's entry."""
     from interaction_learning.evaluation import Trial, evaluate
+    from interaction_learning.feature_choice import evaluate_choosing_features
     rng = np.random.default_rng(7)
     demos, groups = _demos(rng, 4)
     trials = [Trial(h, A, B, f"{h}{i}", groups[h][i]) for h, ts in demos.items()
               for i, (A, B) in enumerate(ts)]
     kw = dict(features="positions", group_by="group", params={"pm_im": {"n_states": 4}})
-    one = evaluate(trials, ["pm_im", "ridge"], feature_choices=[{"recalibrate": True}], **kw)
+    one = evaluate_choosing_features(trials, ["pm_im", "ridge"], [{"recalibrate": True}], **kw)
     plain = evaluate(trials, ["pm_im", "ridge"], feature_options={"recalibrate": True}, **kw)
     assert one["methods"] == plain["methods"] and one["feature_choices"] == [{"recalibrate": True}]
-    two = evaluate(trials, ["pm_im", "ridge"], feature_choices=[{}, {"recalibrate": True}], **kw)
+    two = evaluate_choosing_features(trials, ["pm_im", "ridge"], [{}, {"recalibrate": True}], **kw)
     assert len(two["folds"]) == 4
     for f in two["folds"]:
         for m in ("pm_im", "ridge"):
@@ -232,4 +233,4 @@ def test_feature_options_chosen_per_fold_by_inner_cross_validation():
         assert f["feature_choice"]["ridge"]["index"] == 0
     assert two["methods"]["ridge"] == plain["methods"]["ridge"]
     with pytest.raises(ValueError, match=r"feature_choices\[1\]: unknown option 'bogus'"):
-        evaluate(trials, ["ridge"], feature_choices=[{}, {"bogus": True}], **kw)
+        evaluate_choosing_features(trials, ["ridge"], [{}, {"bogus": True}], **kw)

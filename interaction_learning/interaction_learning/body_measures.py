@@ -320,6 +320,24 @@ def describe_rest_report(rep, who="", fallback="the trained people's mean rest")
             + (f"; refused {rep['refused']} ({why}): they get {fallback}" if rep["refused"] else ""))
 
 
+def describe_one_person(size=None, rest=None, has_fallback=False) -> str | None:
+    """One line on one person's frozen :class:`SizeEstimate` and :class:`RestEstimate` (either
+    None: not measured): which segments gave the size or why they are not scaled, whether the
+    rest was taken or refused and what is subtracted instead; None when neither is given."""
+    parts = []
+    if size is not None:
+        parts.append(f"size {size.size:.3f} m ({size.reason})" if size.scaled
+                     else f"not scaled ({size.reason})")
+    if rest is not None:
+        if rest.rest is not None:
+            parts.append(f"rest taken from frames {rest.window[0]}-{rest.window[1] - 1}")
+        else:
+            instead = ("the trained partners' mean rest is subtracted instead" if has_fallback
+                       else "no rest is subtracted")
+            parts.append(f"rest refused ({rest.reason}): {instead}")
+    return "; ".join(parts) or None
+
+
 def rest_fallback(estimates) -> np.ndarray | None:
     """The rest a refused person gets: the mean rest of the still people (None when nobody is
     still: then no rest is subtracted from anyone, the option cannot be learnt)."""

@@ -70,6 +70,7 @@ from .contract import MODEL_RATE_HZ
 from .methods import (LOOKAHEAD_VARIANTS, Method, make_method, method_names, method_params,  # noqa: F401
                       lookahead_variants)
 from .scoring import Pooled, recognition, trial_errors, wrist_positions
+from .evidence_scoring import evidence_fold, evidence_recognition, evidence_views
 
 __all__ = ["Trial", "Method", "make_splits", "evaluate", "EvaluationConfig", "make_method",
            "method_names", "method_params", "trial_errors", "recognition", "check_trials",
@@ -101,7 +102,6 @@ class EvaluationConfig:
     contact_model: dict | None = None
     lookalike_evidence: dict | None = None
     scheduler: object = None
-    feature_choices: list | None = None
 
 
 @dataclass
@@ -179,75 +179,11 @@ def _prepare(trials, methods, cfg: EvaluationConfig, say) -> _Plan:
             + ([m + "/no_contact"] if m in with_contact and frames_ahead is None else [])
             for m in methods}
     refused = any(not e.still for r in rests for e in r)
-    evidence, evidence_names = (_evidence_views(trials, cfg) if cfg.lookalike_evidence is not None
+    evidence, evidence_names = (evidence_views(trials, cfg) if cfg.lookalike_evidence is not None
                                 else (None, None))
     return _Plan(cfg, trials, views, splits, methods, behaviors, keys, with_contact, frames_ahead,
                  pairs, pair_idx, reach_radius_m, rests if refused else None, feature_options,
                  evidence=evidence, evidence_names=evidence_names)
-
-
-# -- the look-alike evidence beside eq. 4 (lookalike_evidence) --------------------------------
-def _evidence_recognizer(cfg: EvaluationConfig):
-    """An unfitted :class:`~interaction_learning.lookalike_evidence.EvidenceRecognizer` of
-    ``cfg.lookalike_evidence`` (its hyper-parameters; window, hysteresis and rate default to
-    the evaluation's, so it selects as eq. 4 does)."""
-    from .lookalike_evidence import EvidenceRecognizer
-    params = dict({"window": cfg.window, "hysteresis": cfg.hysteresis, "rate": cfg.rate},
-                  **cfg.lookalike_evidence)
-    return EvidenceRecognizer(**params)
-
-
-def _evidence_views(trials, cfg: EvaluationConfig) -> tuple:
-    """([per trial: the trial with B the partner's own joints only (no partner-relative
-    channels), its group the cross-fitting's (its name when it has none)], the partner's joint
-    names: cfg.joint_names' second, else the first trial's world["B_joints"])."""
-    if cfg.features != "positions":
-        raise ValueError("lookalike_evidence: needs features 'positions' (the partner's joints "
-                         "in their own body frame)")
-    _evidence_recognizer(cfg)                    # its hyper-parameters checked before any fold
-    names = cfg.joint_names[1] if cfg.joint_names and cfg.joint_names[1] else None
-    if names is None:
-        world = trials[0].world or {}
-        names = world.get("B_joints")
-    if not names:
-        raise ValueError("lookalike_evidence: needs the partner's joint names (joint_names or "
-                         "the trials' world['B_joints'])")
-    n = 3 * len(names)
-    if trials[0].B.shape[1] < n:
-        raise ValueError(f"lookalike_evidence: the partner has {trials[0].B.shape[1]} values per "
-                         f"frame, fewer than its {len(names)} joints x 3")
-    return ([dataclasses.replace(tr, B=tr.B[:, :n],
-                                 group=tr.group if tr.group is not None else tr.name)
-             for tr in trials], tuple(names))
-
-
-def _evidence_fold(plan: _Plan, train, test, log, fold) -> dict | None:
-    """The recogniser fitted on the fold's training trials (their groups): {"level",
-    "cross_fitted", "classes", "trials": {test index: (per-frame probabilities, its window
-    and hysteresis selection)}}; None (said) when it cannot be fitted."""
-    try:
-        rec = _evidence_recognizer(plan.cfg).fit([plan.evidence[j] for j in train],
-                                                 joint_names=plan.evidence_names)
-    except ValueError as exc:
-        log(f"[evaluate] fold {fold}: the look-alike evidence failed ({exc}); skipped")
-        return None
-    out = {}
-    for i in test:
-        lp = rec.predict_log_proba(plan.evidence[i].B)
-        out[i] = (np.exp(lp), rec.select_log_proba(lp))
-    return {"level": rec.confidence_level_, "cross_fitted": rec.cross_fitted_,
-            "classes": list(rec.classes_), "trials": out}
-
-
-def _evidence_recognition(ev, meth, i, sel, scored, cfg) -> tuple:
-    """(recognition of the evidence alone, of the combination: the evidence's own pick where it
-    is confident, else the method's ``sel``) on test trial ``i`` as scored."""
-    from .lookalike_evidence import combine_picks
-    proba, own = ev["trials"][i]
-    classes, sl, truth = ev["classes"], scored.active_slice(), scored.behavior
-    mixed = combine_picks(proba, ev["level"], np.asarray(sel), classes, meth.behaviors)
-    return (recognition(own, classes, truth, sl, cfg.rate),
-            recognition(mixed, classes, truth, sl, cfg.rate))
 
 
 def _fold_views(plan: _Plan, train) -> _Plan:
@@ -318,7 +254,8 @@ def _calibration_args(plan: _Plan, m):
     from .models import algorithm_names
     if m not in algorithm_names():
         return None
-    return {"channels_per_joint": 3 if plan.cfg.features == "positions" else 1}
+    from .recalibration import calibration_params
+    return calibration_params(plan.cfg.features)
 
 
 def _answers(plan: _Plan, m, meth, i) -> tuple:
@@ -354,8 +291,8 @@ def _answers(plan: _Plan, m, meth, i) -> tuple:
 def _score_trial(plan: _Plan, m, meth, i, ev=None, ev_rows=None) -> list:
     """[(row, trial index, errors, recognition or None, contact figures or None)] of the fitted
     method ``m`` on test trial ``i``: one row per answer it is reported by. With the fold's
-    look-alike evidence ``ev`` (:func:`_evidence_fold`), ``ev_rows`` gets (trial index,
-    :func:`_evidence_recognition`) of the method's own selection."""
+    look-alike evidence ``ev`` (:func:`evidence_fold`), ``ev_rows`` gets (trial index,
+    :func:`evidence_recognition`) of the method's own selection."""
     from .contact_metrics import contact_trial
     cfg, tr = plan.cfg, plan.trials[i]
     answers, scored = _answers(plan, m, meth, i)
@@ -365,7 +302,7 @@ def _score_trial(plan: _Plan, m, meth, i, ev=None, ev_rows=None) -> list:
         rec = (None if sel is None else
                recognition(sel, meth.behaviors, tr.behavior, scored.active_slice(), cfg.rate))
         if ev is not None and suffix == "" and sel is not None:
-            ev_rows.append((i, _evidence_recognition(ev, meth, i, sel, scored, cfg)))
+            ev_rows.append((i, evidence_recognition(ev, meth, i, sel, scored, cfg)))
         con = (contact_trial(mean, tr.world, plan.pair_idx[i], scored.active_slice(),
                              plan.reach_radius_m, cfg.rate)
                if plan.pairs and suffix in ("", "/no_contact") else None)
@@ -413,7 +350,7 @@ def run_fold(plan: _Plan, k: int, log=None) -> dict:
         res["skipped"] = True
         log(f"[evaluate] fold {fold}: no training trials, skipped")
         return res
-    ev = _evidence_fold(plan, train, test, log, fold) if plan.evidence is not None else None
+    ev = evidence_fold(plan, train, test, log, fold) if plan.evidence is not None else None
     if ev is not None:
         res["evidence"] = {"confidence_level": None if np.isinf(ev["level"]) else ev["level"],
                            "cross_fitted": ev["cross_fitted"]}
@@ -563,6 +500,20 @@ def _renamed_options(options: dict) -> dict:
     return out
 
 
+def once_log(say):
+    """``log(line, once=False)`` for the folds' progress lines: ``once`` lines (the same
+    warning from every fold) reach ``say`` the first time only."""
+    said = set()
+
+    def log(line, once=False):
+        if once:
+            if line in said:
+                return
+            said.add(line)
+        say(line)
+    return log
+
+
 def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = None,
              **options) -> dict:
     """Cross-validate ``methods`` (names, see :func:`method_names`) on ``trials``.
@@ -634,17 +585,8 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
                         f"({', '.join(sorted(options))})")
     cfg = config if config is not None else EvaluationConfig(**_renamed_options(options))
     say = progress or (lambda s: None)
-    if cfg.feature_choices:
-        return _evaluate_choosing_features(trials, methods, cfg, say)
     plan = _prepare(trials, methods, cfg, say)
-    said = set()
-
-    def log(line, once=False):       # once: the same warning from every fold is said once
-        if once:
-            if line in said:
-                return
-            said.add(line)
-        say(line)
+    log = once_log(say)
     totals = _Totals(plan)
     t_start = time.perf_counter()
     for k, res in enumerate(_fold_results(plan, log)):
@@ -656,67 +598,3 @@ def evaluate(trials, methods, progress=None, config: EvaluationConfig | None = N
                 f"({time.perf_counter() - t_start:.0f} s): " + figures)
     return totals.result()
 
-
-# -- feature options chosen per fold by inner cross-validation --------------------------------
-def _inner_choice(cfg: EvaluationConfig, trials, train, m, candidates) -> tuple:
-    """(index of the candidate feature options with the lowest pooled RMSE of method ``m`` in a
-    leave-one-group-out evaluation over the ``train`` trials, [RMSE cm per candidate]), or
-    (0, None) when those trials have fewer than two groups (no person to leave out)."""
-    sub = [trials[j] for j in train]
-    if len({t.group for t in sub if t.group is not None}) < 2:
-        return 0, None
-    scores = []
-    for c in candidates:
-        inner = dataclasses.replace(cfg, feature_options=c, feature_choices=None, group_by="group",
-                                    contact=None, scheduler=None)
-        r = evaluate(sub, [m], config=inner)
-        s = r["methods"].get(m, {}).get("rmse_cm")
-        scores.append(float("inf") if s is None else float(s))
-    return int(np.argmin(scores)), scores
-
-
-def _evaluate_choosing_features(trials, methods, cfg: EvaluationConfig, say) -> dict:
-    """:func:`evaluate` with ``feature_choices``: in each outer fold each method gets the
-    candidate feature options its inner leave-one-group-out cross-validation over the fold's
-    training trials scores best (:func:`_inner_choice`), is fitted with them and scored on the
-    fold's test trials; each fold's entry records ``feature_choice`` {method: {"options",
-    "index", "inner_rmse_cm"}}, the result ``feature_choices`` (the candidates). Serial (the
-    inner evaluations are not sent to a cluster)."""
-    from .features import check_feature_options
-    candidates = [check_feature_options(c, f"feature_choices[{i}]")
-                  for i, c in enumerate(cfg.feature_choices)]
-    if cfg.scheduler is not None:
-        say("[evaluate] feature choices: the folds run here, not on the Dask scheduler")
-    trials = check_trials(list(trials), report=say)
-    base = dataclasses.replace(cfg, feature_choices=None, scheduler=None)
-    plans = [_prepare(trials, methods, dataclasses.replace(base, feature_options=c),
-                      say if i == 0 else (lambda s: None)) for i, c in enumerate(candidates)]
-    totals = _Totals(plans[0])
-    t_start = time.perf_counter()
-    for k, (fold, _test, train) in enumerate(plans[0].splits):
-        chosen = {}
-        for m in plans[0].methods:
-            i, scores = _inner_choice(base, trials, train, m, candidates)
-            chosen[m] = {"options": candidates[i], "index": i, "inner_rmse_cm": scores}
-            say(f"[evaluate] fold {fold}: {m} features {candidates[i]} "
-                + ("(one training group: the first candidate)" if scores is None else
-                   "(inner RMSE " + " / ".join(f"{v:.2f}" for v in scores) + " cm)"))
-        res = None
-        for i, plan in enumerate(plans):
-            ms = [m for m in plan.methods if chosen[m]["index"] == i]
-            if not ms:
-                continue
-            r = run_fold(dataclasses.replace(plan, methods=ms), k, lambda line, once=False: say(line))
-            if res is None:
-                res = r
-            else:
-                res["methods"].update(r["methods"])
-        res["methods"] = {m: res["methods"][m] for m in plans[0].methods if m in res["methods"]}
-        figures = totals.add_fold(res)
-        if figures is not None:
-            totals.folds[-1]["feature_choice"] = chosen
-            say(f"[evaluate] fold {k + 1}/{len(plans[0].splits)} {fold} "
-                f"({time.perf_counter() - t_start:.0f} s): " + figures)
-    out = totals.result()
-    out["feature_choices"] = candidates
-    return out

@@ -24,12 +24,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ResponseCalibration", "MIN_GROUPS", "MAX_FOLDS"]
+__all__ = ["ResponseCalibration", "MIN_GROUPS", "MAX_FOLDS", "calibration_params"]
 
 #: fewest distinct demonstration groups the calibration is learnt from
 MIN_GROUPS = 3
 #: most cross-fitting folds (leave-one-group-out up to this many groups, then groups pooled)
 MAX_FOLDS = 5
+
+
+def calibration_params(features: str) -> dict:
+    """The :class:`ResponseCalibration` arguments for ``features``: x, y, z of a joint share a
+    weight (positions), every angle has its own (angles)."""
+    return {"channels_per_joint": 3 if features == "positions" else 1}
 
 
 class ResponseCalibration:

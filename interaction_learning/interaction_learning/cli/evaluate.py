@@ -134,7 +134,7 @@ def build_parser():
                     help="also use bags a manifest marks held_out")
     ap.add_argument("--cm-per-unit", type=number(float, 0, 1e6, low_open=True, what="--cm-per-unit"), default=None,
                     help="angles: the bags' skeleton length unit in cm (default: from the bags)")
-    from .train import add_feature_option_flags
+    from .feature_flags import add_feature_option_flags, add_tune_features_flag
     add_feature_option_flags(ap)
     add_run_flags(ap)
     ap.add_argument("--contact", action="append", default=[], metavar="CONTROLLED_JOINT:PARTNER_JOINT",
@@ -163,15 +163,10 @@ def build_parser():
                     help="also report, beside each method's eq. 4 recognition, the look-alike "
                          "evidence recogniser alone and combined with the method's selection "
                          "(positions; the bags' groups give its cross-fitted confidence)")
-    from ..features import FEATURE_CHOICES
-    ap.add_argument("--tune-features", nargs="*", metavar="NAME", default=None,
-                    choices=list(FEATURE_CHOICES),
-                    help="positions: in each fold, each method gets the feature options (the "
-                         "command line's, or these alternatives: "
-                         + ", ".join(f"{k} {v}" for k, v in FEATURE_CHOICES.items())
-                         + "; none named: all) its inner leave-one-group-out cross-validation "
-                         "over the fold's training groups scores best; the choice and the inner "
-                         "RMSEs are printed and in --json's folds (feature_choice)")
+    add_tune_features_flag(ap, "in each fold for each method by inner leave-one-group-out "
+                               "cross-validation over the fold's training groups; the choice "
+                               "and the inner RMSEs are printed and in --json's folds "
+                               "(feature_choice)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     return ap
@@ -411,7 +406,7 @@ def main(argv=None):
         print(f"evaluate: error: {len(trials)} usable trial(s); cross-validation needs 2",
               file=sys.stderr)
         return 2
-    from .train import feature_options_from
+    from .feature_flags import feature_options_from
     options = feature_options_from(args)
     if (args.partner_relative or args.contact_adapt) and options.get("velocity"):
         # the contact model finds the partner-relative channels as the second half of B
@@ -426,14 +421,11 @@ def main(argv=None):
     if options and args.features != "positions":
         print(f"evaluate: error: {sorted(options)} need --features positions", file=sys.stderr)
         return 2
-    choices = None
-    if args.tune_features is not None:
-        from ..features import FEATURE_CHOICES
-        keep = {"recalibrate": True} if options.get("recalibrate") else {}
-        choices = [options] + [dict(FEATURE_CHOICES[n], **keep)
-                               for n in (args.tune_features or list(FEATURE_CHOICES))]
+    from .feature_flags import tune_feature_candidates
+    choices = tune_feature_candidates(args, options)
     factories = None
     if args.tune is not None:
+        from ..recalibration import calibration_params
         from ..tuning import tuned_factories
         if args.dask_scheduler and args.jobs != 1:
             say(f"[evaluate] --jobs {args.jobs} unused: with --dask-scheduler each fold's "
@@ -443,8 +435,8 @@ def main(argv=None):
                                     features=args.features, window=args.window,
                                     hysteresis=args.hysteresis, seed=args.seed,
                                     contact_model=contact_model,
-                                    calibration=({"channels_per_joint": 3} if options.get("recalibrate")
-                                                 else None))
+                                    calibration=(calibration_params(args.features)
+                                                 if options.get("recalibrate") else None))
     if pairs or args.partner_relative or args.contact_adapt or options.get("partner_in_my_frame"):
         from ..contact_metrics import check_world, resolve_pairs
         try:
@@ -455,13 +447,18 @@ def main(argv=None):
             print(f"evaluate: error: {exc}", file=sys.stderr)
             return 2
     try:
-        res = evaluate(trials, methods, features=args.features, group_by=args.group_by,
+        run = evaluate
+        if choices is not None:         # --tune-features: the options chosen inside each fold
+            from functools import partial
+
+            from ..feature_choice import evaluate_choosing_features
+            run = partial(evaluate_choosing_features, candidates=choices)
+        res = run(trials, methods, features=args.features, group_by=args.group_by,
                        rate=args.rate, params=params, window=args.window,
                        hysteresis=args.hysteresis, seed=args.seed, progress=say,
                        feature_options=options,
                        joint_names=((names.get("a"), names.get("b"))
                                     if options or args.lookalike_evidence or choices else None),
-                       feature_choices=choices,
                        factories=factories,
                        lookahead_s=args.lookahead_s,
                        contact=pairs, reach_radius_m=args.reach_radius_m,

@@ -30,6 +30,8 @@ import os
 import sys
 import time
 from .args import ArgumentParser, StoreWithDeprecatedAlias, number, output_file
+from .feature_flags import add_feature_option_flags, add_tune_features_flag, feature_options_from
+from .feature_flags import tune_feature_candidates
 
 
 def _algorithm_params():
@@ -65,76 +67,6 @@ def _add_param(group, p, dest, owners, defaults=None):
     group.add_argument(p.cli_flag, dest=dest, type=_converter(p), default=None,
                        metavar=p.kind.upper() if not p.choices else None,
                        help=f"{p.help}{choices}; default {d}{extra}".replace("%", "%%"))
-
-
-def add_feature_option_flags(ap):
-    """--[no-]size-normalised / --[no-]rest-own / --[no-]rest-partner / --[no-]rest-relative
-    (both sides) / --[no-]partner-in-my-frame / --hold-idle M / --[no-]recalibrate /
-    --[no-]velocity (position features only): the
-    person-invariant feature options of interaction_learning.features.FeatureTransform. Unset,
-    they take :data:`features.DEFAULT_POSITION_OPTIONS` with ``--features positions`` (what
-    the development protocol keeps, doc/new_partners.md) and are off for angles."""
-    from ..features import DEFAULT_POSITION_OPTIONS
-    on = lambda k: "on" if DEFAULT_POSITION_OPTIONS.get(k) else "off"  # noqa: E731
-    g = ap.add_argument_group("person-invariant position features (interaction_learning.features)")
-    g.add_argument("--size-normalised", action=argparse.BooleanOptionalAction, default=None,
-                   help="each person's joints divided by their own size (several segments "
-                        "over the first frames, checked against each other; a person whose "
-                        "segments disagree is not scaled, and train / evaluate say which "
-                        "segments were used), answers rescaled to the controlled person's "
-                        f"(default {on('size_normalised')} for positions)")
-    g.add_argument("--rest-relative", action=argparse.BooleanOptionalAction, default=None,
-                   help="both --rest-own and --rest-partner "
-                        f"(default {on('rest_relative')} for positions)")
-    g.add_argument("--rest-own", action=argparse.BooleanOptionalAction, default=None,
-                   help="the controlled person's own rest posture subtracted from their joints "
-                        f"and added back to the answers (default {on('rest_own')} for positions)")
-    g.add_argument("--rest-partner", action=argparse.BooleanOptionalAction, default=None,
-                   help="the partner's rest posture subtracted from the model's input "
-                        f"(default {on('rest_partner')} for positions)")
-    g.add_argument("--partner-in-my-frame", action=argparse.BooleanOptionalAction, default=None,
-                   help="the model's partner input is the partner in the controlled person's "
-                        "body frame (where their hands are relative to mine; both people in one "
-                        f"world frame) (default {on('partner_in_my_frame')} for positions)")
-    g.add_argument("--hold-idle", type=float, default=None, metavar="M",
-                   help="a joint whose displacement from the own rest has an RMS under M m over "
-                        "a behaviour's training active frames stays at the controlled person's "
-                        "own rest when that behaviour is selected (needs --rest-own; 0: off; "
-                        f"default {DEFAULT_POSITION_OPTIONS.get('hold_idle_m', 0)} for positions "
-                        "with --rest-own)")
-    g.add_argument("--recalibrate", action=argparse.BooleanOptionalAction, default=None,
-                   help="the model's answers recalibrated per selected behaviour on its "
-                        "cross-fitted answers to the training groups' partners (a shrinkage "
-                        "per joint and an offset; needs bags of 3 groups or more, else off and "
-                        f"said; interaction_learning.recalibration) (default {on('recalibrate')} "
-                        "for positions)")
-    g.add_argument("--velocity", action=argparse.BooleanOptionalAction, default=None,
-                   help=f"the partner's per-frame velocity as extra input channels (default "
-                        f"{on('velocity')} for positions)")
-
-
-def feature_options_from(args, features=None) -> dict:
-    """The feature options of the parsed flags: the ones given, the rest from
-    DEFAULT_POSITION_OPTIONS when ``features`` (default ``args.features``, else positions) is
-    positions; with angles only the ones switched on explicitly (an error downstream)."""
-    from ..features import DEFAULT_POSITION_OPTIONS
-    features = features or getattr(args, "features", "positions")
-    out = {}
-    for k in ("size_normalised", "rest_relative", "rest_own", "rest_partner",
-              "partner_in_my_frame", "velocity", "recalibrate"):
-        v = getattr(args, k, None)
-        if v is None and k in ("rest_own", "rest_partner") and getattr(args, "rest_relative", None) is False:
-            v = False            # --no-rest-relative: no rest on either side unless asked
-        if v is None:
-            v = features == "positions" and bool(DEFAULT_POSITION_OPTIONS.get(k))
-        if v:
-            out[k] = True
-    hold = getattr(args, "hold_idle", None)
-    if hold is None and features == "positions" and (out.get("rest_own") or out.get("rest_relative")):
-        hold = DEFAULT_POSITION_OPTIONS.get("hold_idle_m")
-    if hold:
-        out["hold_idle_m"] = float(hold)
-    return out
 
 
 def parse_grid(items, cls):
@@ -194,14 +126,9 @@ def build_parser():
                            "bags' groups (persons / pairs; else blocks of trials) on a bounded "
                            "grid, then refit; the choice and its score go into the model file "
                            "(default --no-tune: the fixed values)")
-    from ..features import FEATURE_CHOICES
-    tune.add_argument("--tune-features", nargs="*", metavar="NAME", default=None,
-                      choices=list(FEATURE_CHOICES),
-                      help="positions: choose the feature options (the command line's, or these "
-                           "alternatives: " + ", ".join(FEATURE_CHOICES) + "; none named: all) by "
-                           "leave-one-group-out cross-validation of the algorithm over the bags' "
-                           "groups (two or more), then train with the best; printed and recorded "
-                           "in the model file (provenance.feature_choice)")
+    add_tune_features_flag(tune, "by leave-one-group-out cross-validation of the algorithm over "
+                                 "the bags' groups (two or more), then train with the best; "
+                                 "printed and recorded in the model file (provenance.feature_choice)")
     tune.add_argument("--tune-grid", action="append", default=[], metavar="PARAM=V1,V2,...",
                       help="grid of one parameter (repeatable; default the algorithm's grid in "
                            "tuning.DEFAULT_GRIDS)")
@@ -335,30 +262,26 @@ class TrainingError(RuntimeError):
 
 def choose_feature_options(data, algorithm, params, selection, candidates, say):
     """(the candidate feature options with the lowest leave-one-group-out RMSE of ``algorithm``
-    over the training set's groups, {"candidates", "inner_rmse_cm", "index"}). Scored on the
-    model alone (the partner in their own frame: a contact model is fitted afterwards, as with
-    ``--tune``); TrainingError with fewer than two groups."""
-    from ..evaluation import Trial, evaluate
+    over the training set's groups, {"candidates", "inner_rmse_cm", "index"})
+    (:func:`feature_choice.inner_choice`). Scored on the model alone (the partner in their own
+    frame: a contact model is fitted afterwards, as with ``--tune``); TrainingError with fewer
+    than two groups."""
+    from ..evaluation import EvaluationConfig, Trial
+    from ..feature_choice import inner_choice
     from ..features import own_channels
     trials = [Trial(beh, A, own_channels(B) if data.partner_relative else B, f"{beh}{i}",
                     m.group, m.active)
               for beh in data.demos
               for i, ((A, B), m) in enumerate(zip(data.demos[beh], data.meta[beh]))]
-    groups = sorted({str(t.group) for t in trials if t.group is not None})
-    if len(groups) < 2:
-        raise TrainingError(f"--tune-features: the bags have {len(groups)} group(s); choosing "
+    cfg = EvaluationConfig(features=data.features, params={algorithm: dict(params or {})},
+                           joint_names=(tuple(data.joint_names_a), tuple(data.joint_names_b)),
+                           **(selection or {}))
+    picked = inner_choice(trials, [algorithm], candidates, cfg, lambda line: say(f"[train] {line}"))
+    if picked is None:
+        groups = len({t.group for t in trials if t.group is not None})
+        raise TrainingError(f"--tune-features: the bags have {groups} group(s); choosing "
                             "the features needs two or more to leave one out")
-    scores = []
-    for i, c in enumerate(candidates):
-        say(f"[train] feature options {i + 1}/{len(candidates)} {c}: leave-one-group-out over "
-            f"{len(groups)} groups")
-        r = evaluate(trials, [algorithm], features=data.features, group_by="group",
-                     params={algorithm: dict(params or {})}, feature_options=c,
-                     joint_names=(tuple(data.joint_names_a), tuple(data.joint_names_b)),
-                     **(selection or {}))
-        s = r["methods"].get(algorithm, {}).get("rmse_cm")
-        scores.append(float("inf") if s is None else float(s))
-    best = min(range(len(scores)), key=lambda j: (scores[j], j))
+    best, scores = picked[algorithm]
     say(f"[train] feature options chosen: {candidates[best]} (inner RMSE "
         + " / ".join(f"{v:.2f}" for v in scores) + " cm)")
     return dict(candidates[best]), {"candidates": list(candidates), "inner_rmse_cm": scores,
@@ -485,8 +408,8 @@ def train_from_bags(bags=(), out=None, algorithm=None, params=None, selection=No
             from ..contact import ContactModel
             contact_model = ContactModel(**contact)
         if (feature_options or {}).get("recalibrate"):
-            from ..recalibration import ResponseCalibration
-            calibration = ResponseCalibration(channels_per_joint=3 if features == "positions" else 1)
+            from ..recalibration import ResponseCalibration, calibration_params
+            calibration = ResponseCalibration(**calibration_params(features))
         lib = InteractionLibrary(get_algorithm(algorithm)(**(params or {})),
                                  contact=contact_model, calibration=calibration, **(selection or {}))
         lib.model.validate_params()
@@ -570,14 +493,9 @@ def main(argv=None):
         ap.error("--contact-threshold is the learning threshold of --contact-adapt; give "
                  "--contact-adapt too")
     options = feature_options_from(args)
-    choices = None
-    if args.tune_features is not None:
-        from ..features import FEATURE_CHOICES
-        if args.features != "positions":
-            ap.error("--tune-features needs --features positions")
-        keep = {"recalibrate": True} if options.get("recalibrate") else {}
-        choices = [options] + [dict(FEATURE_CHOICES[n], **keep)
-                               for n in (args.tune_features or list(FEATURE_CHOICES))]
+    if args.tune_features is not None and args.features != "positions":
+        ap.error("--tune-features needs --features positions")
+    choices = tune_feature_candidates(args, options)
     if args.partner_relative or args.contact_adapt:
         if args.features != "positions":
             ap.error("--partner-relative and --contact-adapt need --features positions")
