@@ -285,8 +285,11 @@ def _check_messages(cmds, sent, states=(), scale=SCALE, slack=0.05):
                 ok = abs(v - v0) <= VEL[i] * (t - t0 + slack) + 1e-5
                 if not ok and j >= 0:
                     ok = abs(v - st_q[j][n]) <= VEL[i] * (t - st_t[j] + slack) + 1e-5
+                near = [] if ok else [(round(t - st_t[i], 3), round(st_q[i].get(n, np.nan), 3))
+                                      for i in range(max(j - 4, 0), j + 1)]
                 assert ok, (f"{n} moved {v - v0:.3f} rad in {t - t0:.3f} s (message {k} of {len(cmds)}, "
-                            f"t = {t:.3f}), and is not where the robot was either")
+                            f"t = {t:.3f}, from {v0:.3f} to {v:.3f}), and is not where the robot was "
+                            f"either (the last measured states before it, (s before, rad): {near})")
             last[i] = (t, v)
 
 
